@@ -37,6 +37,9 @@ data:
     seed: 0                 # random seed for the noise
     gaps: []                # [start_step, end_step) ranges without contact
     outliers: {fraction: 0.0, magnitude_mm: 20.0}
+    # Every 40 steps, 4 steps push at 80 deg into the object: inside the motion cone the
+    # contact sticks, so the data exercise both the sticking and the sliding branch.
+    probe_pushes: {every: 40, steps: 4, angle_deg: 80.0}
 
 # The estimator (the NLP solved by IPOPT).
 estimation:

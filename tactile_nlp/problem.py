@@ -131,6 +131,15 @@ class OutlierSpec:
 
 
 @dataclass(frozen=True)
+class ProbePushSpec:
+    """Periodic steep pushes: they fall inside the motion cone, so the contact sticks."""
+
+    every: int = 40  # period in steps (0: never)
+    steps: int = 4  # steps of each period pushed steeply
+    angle_deg: float = 80.0  # their angle from the contact tangent, degrees, [0, 90)
+
+
+@dataclass(frozen=True)
 class SimulateSpec:
     """Simulate a push to generate the contact log."""
 
@@ -143,6 +152,7 @@ class SimulateSpec:
     seed: int = 0  # random seed of the simulation noise, >= 0
     gaps: tuple[tuple[int, int], ...] = ()  # [start_step, end_step) ranges with no contact
     outliers: OutlierSpec = field(default_factory=OutlierSpec)  # injected outliers
+    probe_pushes: ProbePushSpec = field(default_factory=ProbePushSpec)  # steep, sticking pushes
 
     def start_point(self, vertices: np.ndarray) -> np.ndarray:
         """The start point (2,) in the object frame: a bounding-box corner of ``vertices``."""
@@ -340,6 +350,7 @@ _SCHEMA: dict[str, Any] = {
             "seed": None,
             "gaps": None,
             "outliers": {"fraction": None, "magnitude_mm": None},
+            "probe_pushes": {"every": None, "steps": None, "angle_deg": None},
         },
         "log": None,
     },
@@ -773,6 +784,7 @@ def _parse_data(r: _Reader) -> DataSpec:
         gaps.append((int(g[0]), int(g[1])))
     n = s.sub("noise")
     o = s.sub("outliers")
+    pp = s.sub("probe_pushes")
     sim = SimulateSpec(
         steps=steps,
         step_mm=s.num("step_mm", d.step_mm, gt=0),
@@ -787,6 +799,11 @@ def _parse_data(r: _Reader) -> DataSpec:
         outliers=OutlierSpec(
             fraction=o.num("fraction", d.outliers.fraction, ge=0, lt=1),
             magnitude_mm=o.num("magnitude_mm", d.outliers.magnitude_mm, gt=0),
+        ),
+        probe_pushes=ProbePushSpec(
+            every=pp.int("every", d.probe_pushes.every, ge=0),
+            steps=pp.int("steps", d.probe_pushes.steps, ge=0),
+            angle_deg=pp.num("angle_deg", d.probe_pushes.angle_deg, ge=0, lt=90),
         ),
     )
     return DataSpec(simulate=sim, log=None)

@@ -1,0 +1,252 @@
+"""Polygon geometry, written once for numpy arrays and CasADi symbols.
+
+Polygons are (n, 2) arrays of vertices in mm, counter-clockwise, closed implicitly
+(edge i runs from vertex i to vertex i+1 mod n). Every function that the estimator
+uses accepts either numpy arrays or CasADi ``SX``/``MX`` matrices and returns the
+same kind; the simulator and the metrics call the very same code on numbers.
+"""
+
+from __future__ import annotations
+
+from typing import Any
+
+import casadi as ca
+import numpy as np
+
+Array = Any  # numpy array or CasADi SX/MX/DM
+
+_CASADI_TYPES = (ca.SX, ca.MX, ca.DM)
+
+
+def is_symbolic(*xs: Array) -> bool:
+    """True if any argument is a CasADi matrix (then CasADi operators are used)."""
+    return any(isinstance(x, _CASADI_TYPES) for x in xs)
+
+
+def sqrt(x: Array) -> Array:
+    return ca.sqrt(x) if is_symbolic(x) else np.sqrt(x)
+
+
+def fabs(x: Array) -> Array:
+    return ca.fabs(x) if is_symbolic(x) else np.abs(x)
+
+
+def sign(x: Array) -> Array:
+    return ca.sign(x) if is_symbolic(x) else np.sign(x)
+
+
+def asinh(x: Array) -> Array:
+    return ca.asinh(x) if is_symbolic(x) else np.arcsinh(x)
+
+
+def exp(x: Array) -> Array:
+    return ca.exp(x) if is_symbolic(x) else np.exp(x)
+
+
+def cos(x: Array) -> Array:
+    return ca.cos(x) if is_symbolic(x) else np.cos(x)
+
+
+def sin(x: Array) -> Array:
+    return ca.sin(x) if is_symbolic(x) else np.sin(x)
+
+
+def fmin(a: Array, b: Array) -> Array:
+    return ca.fmin(a, b) if is_symbolic(a, b) else np.minimum(a, b)
+
+
+def fmax(a: Array, b: Array) -> Array:
+    return ca.fmax(a, b) if is_symbolic(a, b) else np.maximum(a, b)
+
+
+def where(cond: Array, a: Array, b: Array) -> Array:
+    """Elementwise ``cond ? a : b`` (``if_else`` for CasADi, ``np.where`` for numpy)."""
+    if is_symbolic(cond, a, b):
+        return ca.if_else(cond, a, b)
+    return np.where(cond, a, b)
+
+
+def _next(col: Array) -> Array:
+    """The column shifted by one: element i is element i+1 (mod n)."""
+    if is_symbolic(col):
+        return ca.vertcat(col[1:], col[0])
+    return np.roll(col, -1)
+
+
+def _xy(vertices: Array) -> tuple[Array, Array]:
+    if is_symbolic(vertices):
+        return vertices[:, 0], vertices[:, 1]
+    v = np.asarray(vertices, dtype=float)
+    return v[:, 0], v[:, 1]
+
+
+def _sum(x: Array) -> Array:
+    return ca.sum1(x) if is_symbolic(x) else np.sum(x)
+
+
+def polygon_area(vertices: Array) -> Array:
+    """Signed area (mm^2) by the shoelace formula; positive for counter-clockwise."""
+    x, y = _xy(vertices)
+    return 0.5 * _sum(x * _next(y) - _next(x) * y)
+
+
+def polygon_centroid(vertices: Array) -> tuple[Array, Array]:
+    """Area centroid (cx, cy) in mm."""
+    x, y = _xy(vertices)
+    xn, yn = _next(x), _next(y)
+    cross = x * yn - xn * y
+    a6 = 3.0 * _sum(cross)
+    return _sum((x + xn) * cross) / a6, _sum((y + yn) * cross) / a6
+
+
+def polygon_perimeter(vertices: Array) -> Array:
+    x, y = _xy(vertices)
+    return _sum(sqrt((_next(x) - x) ** 2 + (_next(y) - y) ** 2))
+
+
+def edge_normals(vertices: Array) -> tuple[Array, Array]:
+    """Unit outward normals (nx, ny) of each edge of a counter-clockwise polygon."""
+    x, y = _xy(vertices)
+    ex, ey = _next(x) - x, _next(y) - y
+    length = sqrt(ex**2 + ey**2)
+    return ey / length, -ex / length
+
+
+def point_segment_distance(
+    px: Array, py: Array, ax: Array, ay: Array, bx: Array, by: Array
+) -> tuple[Array, Array, Array]:
+    """Distance from points p to segments ab, with the closest point's parameter u in [0, 1].
+
+    Broadcasts elementwise. Returns (distance, u, signed) where ``signed`` is the
+    distance carrying the sign of the side of the supporting line (positive on the
+    right of a->b, i.e. outside a counter-clockwise polygon).
+    """
+    ex, ey = bx - ax, by - ay
+    len2 = ex**2 + ey**2
+    u = fmin(fmax(((px - ax) * ex + (py - ay) * ey) / len2, 0.0), 1.0)
+    dx, dy = px - (ax + u * ex), py - (ay + u * ey)
+    dist = sqrt(dx**2 + dy**2)
+    side = (px - ax) * ey - (py - ay) * ex  # cross(e, p - a) with sign: > 0 on the right
+    interior = (u > 0.0) * (u < 1.0)
+    # Inside the edge's span the signed distance is the (smooth, linear) line distance.
+    signed = where(interior, side / sqrt(len2), sign(side) * dist)
+    return dist, u, signed
+
+
+def segment_distances(px: Array, py: Array, vertices: Array) -> tuple[Array, Array]:
+    """Distances and signed distances from one point to every edge of the polygon.
+
+    For CasADi input the point is scalar and the results are (n, 1) columns; for numpy
+    ``px, py`` may be arrays of shape (m,) and the results are (m, n).
+    """
+    x, y = _xy(vertices)
+    if is_symbolic(px, py, vertices):
+        return point_segment_distance(px, py, x, y, _next(x), _next(y))[::2]
+    px = np.asarray(px, dtype=float)[..., None]
+    py = np.asarray(py, dtype=float)[..., None]
+    d, _, s = point_segment_distance(px, py, x, y, _next(x), _next(y))
+    return d, s
+
+
+def point_polygon_distance(points: np.ndarray, vertices: np.ndarray) -> np.ndarray:
+    """Unsigned distance (mm) from each of m points (m, 2) to the polygon boundary."""
+    pts = np.atleast_2d(np.asarray(points, dtype=float))
+    d, _ = segment_distances(pts[:, 0], pts[:, 1], vertices)
+    return d.min(axis=1)
+
+
+def closest_boundary_point(
+    point: np.ndarray, vertices: np.ndarray
+) -> tuple[np.ndarray, np.ndarray, float]:
+    """Closest point on a convex polygon's boundary to an outside point, the outward normal there.
+
+    The normal is the unit vector from the closest point towards ``point`` (at a vertex
+    this is how a round probe sees the contact); for a point on the boundary it is the
+    edge normal. Returns (closest point, normal, distance).
+    """
+    v = np.asarray(vertices, dtype=float)
+    a, b = v, np.roll(v, -1, axis=0)
+    d, u, s = point_segment_distance(point[0], point[1], a[:, 0], a[:, 1], b[:, 0], b[:, 1])
+    i = int(np.argmin(d))
+    q = a[i] + u[i] * (b[i] - a[i])
+    diff = point - q
+    dist = float(np.hypot(*diff))
+    if dist > 1e-12:
+        normal = diff / dist * (1.0 if s[i] >= 0 else -1.0)
+    else:
+        e = b[i] - a[i]
+        normal = np.array([e[1], -e[0]]) / np.hypot(*e)
+    return q, normal, dist
+
+
+def softmin_closest_point(
+    px: Array,
+    py: Array,
+    vertices: Array,
+    temperature: Array,
+    kind: str = "weighted",
+) -> tuple[Array, Array, Array]:
+    """Smooth data association of a point with a polygon's edges.
+
+    Weights ``w = softmax(-d_i / temperature)`` over the point-to-segment distances d_i
+    choose the closest edge smoothly. Returns (distance residual, nx, ny), where the normal
+    is the ``w``-weighted edge normal and the distance residual is
+
+    - ``weighted``: the ``w``-weighted signed edge distance. Never biased below the true
+      minimum at ties (collinear midpoints, corners), smooth across an edge.
+    - ``logsumexp``: ``-T log sum exp(-d_i/T)``, the classic softmin, biased low by up to
+      ``T log k`` where k edges are equally close.
+
+    Temperature in mm. Works on CasADi scalars (px, py) or numpy arrays of points.
+    """
+    d, s = segment_distances(px, py, vertices)
+    nx, ny = edge_normals(vertices)
+    if is_symbolic(px, py, vertices, temperature):
+        z = -d / temperature
+        lse = ca.logsumexp(z)
+        w = ca.exp(z - lse)
+        if kind == "logsumexp":
+            dist = -temperature * lse
+        else:
+            dist = ca.dot(w, s)
+        return dist, ca.dot(w, nx), ca.dot(w, ny)
+    z = -d / temperature
+    zmax = z.max(axis=-1, keepdims=True)
+    e = np.exp(z - zmax)
+    lse = np.log(e.sum(axis=-1, keepdims=True)) + zmax
+    w = e / e.sum(axis=-1, keepdims=True)
+    if kind == "logsumexp":
+        dist = (-temperature * lse)[..., 0]
+    else:
+        dist = (w * s).sum(axis=-1)
+    return dist, (w * nx).sum(axis=-1), (w * ny).sum(axis=-1)
+
+
+def rotate(x: Array, y: Array, theta: Array) -> tuple[Array, Array]:
+    """Rotate (x, y) by theta (rad) counter-clockwise."""
+    c, s = cos(theta), sin(theta)
+    return c * x - s * y, s * x + c * y
+
+
+def to_world(points: np.ndarray, pose: np.ndarray) -> np.ndarray:
+    """Object-frame points (m, 2) to world frame for pose [x, y, theta]: R(theta) p + (x, y)."""
+    wx, wy = rotate(points[:, 0], points[:, 1], pose[2])
+    return np.column_stack([wx + pose[0], wy + pose[1]])
+
+
+def to_object(points: np.ndarray, pose: np.ndarray) -> np.ndarray:
+    """World-frame points (m, 2) to the object frame of pose [x, y, theta]."""
+    ox, oy = rotate(points[:, 0] - pose[0], points[:, 1] - pose[1], -pose[2])
+    return np.column_stack([ox, oy])
+
+
+def ellipse_polygon(a: float, b: float, n: int) -> np.ndarray:
+    """A counter-clockwise n-gon inscribed in the ellipse with semi-axes a, b (mm)."""
+    phi = 2.0 * np.pi * np.arange(n) / n
+    return np.column_stack([a * np.cos(phi), b * np.sin(phi)])
+
+
+def regular_polygon(n: int, radius: float, phase: float = 0.0) -> np.ndarray:
+    """A counter-clockwise regular n-gon of circumradius ``radius`` (mm)."""
+    phi = phase + 2.0 * np.pi * np.arange(n) / n
+    return np.column_stack([radius * np.cos(phi), radius * np.sin(phi)])
