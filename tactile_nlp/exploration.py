@@ -3,12 +3,12 @@
 The probe is commanded along the contact tangent (counter-clockwise around the object),
 turned ``push_angle`` into the object; it keeps its previous travel direction as the
 sense of the tangent and closes the loop on the current contact normal (paper V-A).
-The object moves by :func:`tactile_nlp.mechanics.push_twist`. After each step the
-probe is put back at exactly its radius from the moved object (a compliant contour
-follower never penetrates nor loses contact); the step is then re-solved with the probe's
-actual displacement, so that the logged probe motion is exactly the motion that moved
-the object. The log therefore obeys the motion model to round-off, and any model error
-in an estimate comes from the estimator, not from the data.
+The object moves by :func:`tactile_nlp.mechanics.push_twist`, with the step's normal at
+mid-step (:func:`tactile_nlp.mechanics.step_normal`). After each step the probe is put back at
+exactly its radius from the moved object (a compliant contour follower never penetrates nor
+loses contact). The logged probe displacement, contact and mid-step normal reproduce the
+true motion through the same model to about 0.1 % of a step (the re-contact correction of
+a turning edge), 2 % at the few steps where the contact passes from an edge onto a vertex.
 """
 
 from __future__ import annotations
@@ -19,7 +19,7 @@ import numpy as np
 
 from tactile_nlp.contact_log import ContactLog
 from tactile_nlp.geometry import closest_boundary_point, polygon_perimeter, to_object, to_world
-from tactile_nlp.mechanics import limit_surface_c, push_twist
+from tactile_nlp.mechanics import limit_surface_c, push_twist, step_normal
 
 _CORNERS = {
     "lower-left": (-1.0, -1.0),
@@ -95,6 +95,9 @@ def contour_following(
     1 + N(0, motion_pct/100)). ``probe_pushes = (every, steps, angle_deg)``: every ``every``
     steps, ``steps`` steps are pushed at ``angle_deg`` into the object instead (steep pushes
     inside the motion cone stick, so the data exercise both branches of the model).
+    Each step uses the normal at mid-step, ``step_normal(n_k, n_k+1)`` (solved by fixed-point
+    iteration on n_k+1), the convention the estimator's motion model uses too: a chord of the
+    probe's arc around a vertex is then tangent, so rolling over a corner pushes nothing.
     ``no_push``: a boolean mask of steps in which the probe glides along the contour
     without pushing (a contact loss: the object stays put).
     """
@@ -132,25 +135,30 @@ def contour_following(
             tangent = -tangent
         every, n_steep, steep_deg = probe_pushes
         b = np.deg2rad(steep_deg) if every > 0 and k % every < n_steep else beta
-        cmd = step_mm * (np.cos(b) * tangent - np.sin(b) * normal)
+        # Glide: slide along the (momentarily still) object's offset curve by the tangential
+        # part of the step; around a vertex this is a chord of the probe's arc.
+        glide_w = probe + step_mm * np.cos(b) * tangent
+        gq, gn, _ = closest_boundary_point(to_object(glide_w[None, :], pose)[0], v)
+        glide = to_world((gq + probe_radius * gn)[None, :], pose)[0] - probe
         factor = 1.0 + (motion_pct / 100.0) * rng.standard_normal(3) if motion_pct > 0 else 1.0
         r = contact - pose[:2]
-        vp = cmd
+        n_next = normal
         for _ in range(fixed_point_iterations):
-            res = push_twist(r[0], r[1], normal[0], normal[1], vp[0], vp[1], c_true, mu_c)
+            n_step = step_normal(normal, n_next)
+            vp = glide - step_mm * np.sin(b) * n_step
+            res = push_twist(r[0], r[1], n_step[0], n_step[1], vp[0], vp[1], c_true, mu_c)
             tw = np.array([res.twist.vx, res.twist.vy, res.twist.omega], dtype=float) * factor
             if no_push is not None and no_push[k]:
                 tw = np.zeros(3)
             new_pose = pose + tw
-            moved = probe + vp
-            p_obj = to_object(moved[None, :], new_pose)[0]
+            p_obj = to_object((probe + vp)[None, :], new_pose)[0]
             q, n, _ = closest_boundary_point(p_obj, v)
             new_probe = to_world((q + probe_radius * n)[None, :], new_pose)[0]
-            vp_new = new_probe - probe
-            if np.max(np.abs(vp_new - vp)) < 1e-13:
-                vp = vp_new
+            _, n_new, _ = contact_of(new_probe, new_pose)
+            converged = np.max(np.abs(n_new - n_next)) < 1e-14
+            n_next = n_new
+            if converged:
                 break
-            vp = vp_new
         sticking[k] = float(res.sticking)
         direction_prev = vp
         pose, probe = new_pose, new_probe

@@ -169,6 +169,17 @@ def step_pose(x: Array, y: Array, theta: Array, tw: Twist) -> tuple[Array, Array
     return x + tw.vx, y + tw.vy, theta + tw.omega
 
 
+def step_normal(n0: np.ndarray, n1: np.ndarray) -> np.ndarray:
+    """The contact normal of a step from sample k to k+1: the unit bisector of n_k and n_k+1.
+
+    A midpoint rule: for a probe rolling around a vertex, the chord of its arc is
+    perpendicular to this normal, so the discretised step pushes only by its true push.
+    Works row-wise on (m, 2) arrays.
+    """
+    s = np.asarray(n0, dtype=float) + np.asarray(n1, dtype=float)
+    return s / np.linalg.norm(s, axis=-1, keepdims=True)
+
+
 def friction_cone_half_angle(mu: float) -> float:
     """atan(mu) in rad."""
     return math.atan(mu)
