@@ -7,7 +7,7 @@ import pytest
 
 from tactile_nlp.exploration import Noise, add_observation_noise, contour_following
 from tactile_nlp.geometry import ellipse_polygon, point_polygon_distance, to_object
-from tactile_nlp.mechanics import limit_surface_c, push_twist
+from tactile_nlp.mechanics import limit_surface_c, push_twist, step_normal
 
 SQUARE = np.array([[-50.0, -50.0], [50.0, -50.0], [50.0, 50.0], [-50.0, 50.0]])
 RADIUS, MU, STEP = 5.0, 0.25, 0.2
@@ -29,12 +29,13 @@ def _contact_gap(log, v):
     return point_polygon_distance(obj, v)
 
 
-def _model_residual(log, c):
+def _model_residual(log, c, mid_step=True):
+    """Max |pose[k+1] - pose[k] - push_twist(...)| per step, with the mid-step or start normal."""
     out = []
     for k in range(len(log) - 1):
         pose = log.true_pose[k]
         r = log.contact[k] - pose[:2]
-        n = log.normal[k]
+        n = step_normal(log.normal[k], log.normal[k + 1]) if mid_step else log.normal[k]
         vp = log.probe[k + 1] - log.probe[k]
         tw = push_twist(r[0], r[1], n[0], n[1], vp[0], vp[1], c, MU).twist
         pred = pose + np.array([tw.vx, tw.vy, tw.omega], dtype=float)
@@ -69,22 +70,32 @@ def test_object_moves_and_both_branches(square_run):
     assert np.all(log.probe[0] < -45)
 
 
-def test_motion_model_reproduces_log_to_second_order(square_run):
-    """The log obeys push_twist up to the O(step^2) error of an explicit Euler step."""
+def test_motion_model_reproduces_log(square_run):
+    """The module's promise: the log reproduces the motion through push_twist with the
+    mid-step normal to ~0.1 % of a step, 2 % at edge-to-vertex transitions."""
     log, info = square_run
-    res = _model_residual(log, info.c)
-    assert res.max() < 0.25 * STEP**2
-    assert np.median(res) < 1e-3 * STEP
+    res = _model_residual(log, info.c) / STEP
+    assert np.median(res) < 1e-3 and np.quantile(res, 0.95) < 1e-3
+    assert res.max() < 0.02
+    # the start-of-step normal is a worse model of the same data
+    assert _model_residual(log, info.c, mid_step=False).max() > res.max() * STEP
 
 
-@pytest.mark.xfail(
-    strict=True,
-    reason="simulator docstring promises round-off consistency; not achievable (see report): "
-    "an exact rigid step of pose + push_twist keeps the probe in contact only to first order",
-)
-def test_motion_model_reproduces_log_exactly(square_run):
-    log, info = square_run
-    assert _model_residual(log, info.c).max() < 1e-9
+def test_step_normal_is_unit_bisector():
+    n0, n1 = np.array([1.0, 0.0]), np.array([0.0, 1.0])
+    assert np.allclose(step_normal(n0, n1), [np.sqrt(0.5), np.sqrt(0.5)])
+    rows = step_normal(np.array([[0.0, -1.0], [1.0, 0.0]]), np.array([[0.0, -1.0], [0.6, 0.8]]))
+    assert np.allclose(rows, [[0, -1], np.array([2.0, 1.0]) / np.sqrt(5.0)])
+
+
+def test_no_push_keeps_object_still():
+    mask = np.zeros(300, dtype=bool)
+    mask[100:150] = True
+    log, info = contour_following(SQUARE, steps=300, no_push=mask, **KW)
+    assert np.array_equal(log.true_pose[101:151], np.repeat(log.true_pose[100:101], 50, axis=0))
+    assert np.abs(log.true_pose[200] - log.true_pose[150]).max() > 1e-3
+    assert np.abs(_probe_gap(log, SQUARE)).max() < 1e-9
+    assert np.hypot(*(log.probe[150] - log.probe[100])) > 20 * STEP * 0.5
 
 
 def test_reproducible_and_motion_noise():
@@ -107,7 +118,7 @@ def test_ellipse():
     assert np.abs(_contact_gap(log, v)).max() < 1e-9
     assert np.allclose(log.probe - log.contact, RADIUS * log.normal, atol=1e-9)
     assert info.translation_mm > 0.5 and abs(info.rotation_rad) > 1e-3
-    assert _model_residual(log, info.c).max() < 0.25 * STEP**2
+    assert _model_residual(log, info.c).max() < 0.02 * STEP
 
 
 def test_observation_noise(square_run):
