@@ -61,7 +61,7 @@ estimation:
   c_bounds_scale: [0.5, 1.5]  # bounds of a free c relative to c of the initial shape
   initial_guess:
     kind: paper             # paper: circle at the origin | truth | truth+noise
-    radius_mm: 30.0         # radius of the initial circle, mm
+    radius_mm: auto         # initial circle radius, mm; auto: from the data (the paper: 30)
     noise: {position_mm: 2.0, angle_deg: 2.0, shape_mm: 2.0}   # for truth+noise
     seed: 0
   solver:

@@ -16,6 +16,7 @@ import numpy as np
 Array = Any  # numpy array or CasADi SX/MX/DM
 
 _CASADI_TYPES = (ca.SX, ca.MX, ca.DM)
+DISTANCE_FLOOR_MM = 1e-6  # symbolic distances are sqrt(d^2 + floor^2): differentiable at 0
 
 
 def is_symbolic(*xs: Array) -> bool:
@@ -125,7 +126,8 @@ def point_segment_distance(
     len2 = ex**2 + ey**2
     u = fmin(fmax(((px - ax) * ex + (py - ay) * ey) / len2, 0.0), 1.0)
     dx, dy = px - (ax + u * ex), py - (ay + u * ey)
-    dist = sqrt(dx**2 + dy**2)
+    # A floor of DISTANCE_FLOOR_MM keeps derivatives finite for a point on the segment.
+    dist = sqrt(dx**2 + dy**2 + DISTANCE_FLOOR_MM**2) if is_symbolic(dx, dy) else sqrt(dx**2 + dy**2)
     side = (px - ax) * ey - (py - ay) * ex  # cross(e, p - a) with sign: > 0 on the right
     interior = (u > 0.0) * (u < 1.0)
     # Inside the edge's span the signed distance is the (smooth, linear) line distance.

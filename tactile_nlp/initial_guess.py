@@ -358,3 +358,39 @@ def refine_translation(
     rhs = np.concatenate([c.reshape(-1), np.zeros(T + 2 * (T - 2) + 2)])
     x = np.linalg.lstsq(lhs, rhs, rcond=None)[0]
     return x[: 2 * T].reshape(T, 2)
+
+
+def boundary_radius(contact: np.ndarray, period: float) -> float:
+    """Mean distance (mm) of the contacts from their running centre over one revolution.
+
+    For a convex object this is its mean boundary radius, a size estimate from data alone.
+    """
+    centre = _running_mean(np.asarray(contact, dtype=float), max(2, int(round(period))))
+    return float(np.mean(np.hypot(*(contact - centre).T)))
+
+
+def dead_reckoning_poses(
+    contact: np.ndarray,
+    normal: np.ndarray,
+    probe: np.ndarray,
+    start: np.ndarray,
+    c: float,
+    mu_c: float,
+) -> np.ndarray:
+    """Poses (R, 3) at every raw sample by integrating the pushing model from ``start``.
+
+    The odometry of tactile SLAM: each raw step pushes by the logged probe displacement at
+    the logged contact with the mid-step normal, as the estimator's motion model does.
+    """
+    from tactile_nlp.mechanics import push_twist, step_normal
+
+    n_step = step_normal(normal[:-1], normal[1:])
+    vp = np.diff(probe, axis=0)
+    poses = np.zeros((len(contact), 3))
+    poses[0] = start
+    for k in range(len(contact) - 1):
+        q = poses[k]
+        r = contact[k] - q[:2]
+        tw = push_twist(r[0], r[1], n_step[k, 0], n_step[k, 1], vp[k, 0], vp[k, 1], c, mu_c).twist
+        poses[k + 1] = q + np.array([tw.vx, tw.vy, tw.omega], dtype=float)
+    return poses

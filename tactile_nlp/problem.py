@@ -205,7 +205,9 @@ class InitialGuessSpec:
     """Initial guess of the NLP."""
 
     kind: InitialGuessKind = "paper"  # paper (circle) | truth | truth+noise
-    radius_mm: float = 30.0  # radius of the initial circle shape, mm, > 0
+    # radius of the initial circle shape, mm, > 0; "auto": the contacts' mean distance from
+    # their running centre over one revolution (from data alone); the paper used 30 mm
+    radius_mm: float | str = "auto"
     noise: InitialNoiseSpec = field(default_factory=InitialNoiseSpec)  # for truth+noise
     seed: int = 0  # seed of the truth+noise perturbation, >= 0
 
@@ -851,7 +853,11 @@ def _parse_estimation(r: _Reader) -> EstimationSpec:
         c_bounds_scale=(cb[0], cb[1]),
         initial_guess=InitialGuessSpec(
             kind=ig.choice("kind", dig.kind, InitialGuessKind),
-            radius_mm=ig.num("radius_mm", dig.radius_mm, gt=0),
+            radius_mm=(
+                "auto"
+                if ig.get("radius_mm", dig.radius_mm) == "auto"
+                else ig.num("radius_mm", 30.0, gt=0)
+            ),
             noise=InitialNoiseSpec(
                 **{
                     k: ign.num(k, getattr(dig.noise, k), ge=0)

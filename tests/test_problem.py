@@ -49,7 +49,7 @@ def test_square_loads_with_paper_values() -> None:
     assert e.control_points == 8
     w = e.weights
     assert (w.D, w.G, w.K, w.L, w.S) == (10.0, 0.5, 1.0, 10.0, 1.0)
-    assert e.initial_guess.radius_mm == 30.0
+    assert e.initial_guess.radius_mm == "auto"  # the paper used 30 mm: radius_mm=30
     assert e.softmin.temperature_mm == 0.3
     assert e.solver.tol == 1e-8
     assert p.estimator_probe_radius() == 5.0 and p.estimator_mu_c() == 0.25
@@ -258,3 +258,10 @@ def test_polygon_recentred() -> None:
 def test_problem_is_dataclass_instance() -> None:
     p = problem_from_dict({}, "somewhere/else.yaml")
     assert isinstance(p, Problem) and p.name == "else"
+
+
+def test_initial_radius_auto_or_number(tmp_path):
+    p = load_problem(SQUARE, ["estimation.initial_guess.radius_mm=30"])
+    assert p.estimation.initial_guess.radius_mm == 30.0
+    with pytest.raises(ProblemError, match=r"estimation\.initial_guess\.radius_mm"):
+        load_problem(SQUARE, ["estimation.initial_guess.radius_mm=-1"])

@@ -1,0 +1,348 @@
+"""The symbolic NLP of tactile shape and pose recovery (paper section III), in CasADi.
+
+Decision variables ``x = [shape (N x 2, column-major: all x then all y); poses (3 x T,
+column-major: x_t, y_t, theta_t per knot); c (only with a free limit surface)]``.
+Parameters ``p`` hold everything that can change without rebuilding: the softmin
+temperature, mu_c, the five weights, the observations and the raw probe steps.
+
+Residual blocks, weighted by sqrt(alpha) so that the cost is their sum of squares
+(eq. 1): D_t (1 per knot), G_t (2 per knot), K_j (2 per interval), L_j (1 per interval),
+S_i (1 per control point). With ``motion='hard'`` K and L become equality constraints
+``q_{j+1} = prediction(q_j)`` (the linear part when alpha_K > 0, the angular part when
+alpha_L > 0) and leave the cost.
+
+Gauge: the object frame is pinned to the estimated polygon: its area centroid is the
+origin (two equality constraints), and, when both shape and poses are estimated, theta of
+the first knot is fixed at its initial value (a bound). The motion model therefore sees
+poses of the centroid, as the limit-surface model requires.
+
+Construction for speed: one SX function per knot (observation residuals) and one per
+interval (motion prediction through the raw steps), each mapped over time inside an MX
+graph; the graph size does not grow with T.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import casadi as ca
+import numpy as np
+
+from tactile_nlp.contact_log import ContactLog
+from tactile_nlp.geometry import polygon_centroid, rotate, softmin_closest_point
+from tactile_nlp.mechanics import limit_surface_c, push_twist, step_normal, step_pose
+
+WEIGHT_NAMES = ("D", "G", "K", "L", "S")
+STEP_FIELDS = 6  # per raw step: contact x, y, normal x, y, probe displacement x, y
+
+
+@dataclass
+class Structure:
+    """What fixes the NLP's graph; data and weights do not (they are parameters)."""
+
+    n_points: int  # N, polygon control points
+    n_knots: int  # T, estimated poses
+    steps_per_interval: int  # raw steps integrated between two knots (padded)
+    motion: str = "hard"  # hard | soft
+    prediction: str = "integrated"  # integrated | single
+    softmin: str = "weighted"  # weighted | logsumexp
+    hessian: str = "gauss-newton"  # gauss-newton | exact
+    limit_surface: str = "shape"  # shape | free
+    robust: str = "none"  # none | huber | soft_l1 (on D and G)
+    hard_linear: bool = True  # hard mode: constrain the linear motion (alpha_K > 0)
+    hard_angular: bool = True  # hard mode: constrain the rotation (alpha_L > 0)
+    motion_intervals: tuple[int, ...] | None = None  # intervals with a motion term (None: all)
+
+    def intervals(self) -> list[int]:
+        if self.motion_intervals is None:
+            return list(range(self.n_knots - 1))
+        return list(self.motion_intervals)
+
+
+@dataclass
+class TactileData:
+    """Numerical inputs of the NLP prepared from a contact log."""
+
+    knots: np.ndarray  # (T,) indices of the kept raw samples
+    contact: np.ndarray  # (T, 2) observed contact points at the knots, world, mm
+    normal: np.ndarray  # (T, 2) observed unit normals at the knots
+    steps: np.ndarray  # (T-1, k, 6) raw steps per interval (zero-padded)
+    motion_intervals: tuple[int, ...]  # intervals whose motion is predicted (no contact gap)
+
+    @property
+    def n_knots(self) -> int:
+        return len(self.knots)
+
+
+def prepare_data(
+    log: ContactLog,
+    subsample: int,
+    prediction: str = "integrated",
+    max_gap: float | None = None,
+) -> TactileData:
+    """Knots every ``subsample`` rows (and the last row), and the raw steps between them.
+
+    ``integrated`` keeps every raw step of an interval, each with its mid-step normal
+    (:func:`~tactile_nlp.mechanics.step_normal`, as the simulator); ``single`` collapses the interval to
+    one step (first contact, whole probe displacement), the paper's prediction. An interval
+    whose raw samples are further apart in ``t`` than ``max_gap`` (default: 1.5 x the median
+    spacing) crosses a contact loss: it gets no motion term.
+    """
+    n = len(log)
+    knots = np.arange(0, n, subsample)  # 10,000 rows / 25 -> T = 400, as in the paper
+    if len(knots) < 2:
+        raise ValueError(f"a log of {n} rows subsampled by {subsample} leaves fewer than 2 knots")
+    dt = np.diff(log.t)
+    gap_limit = 1.5 * float(np.median(dt)) if max_gap is None else max_gap
+    k = 1 if prediction == "single" else int(np.max(np.diff(knots)))
+    steps = np.zeros((len(knots) - 1, k, STEP_FIELDS))
+    active = []
+    for j, (a, b) in enumerate(zip(knots[:-1], knots[1:])):
+        if np.all(dt[a:b] <= gap_limit):
+            active.append(j)
+        if prediction == "single":
+            steps[j, 0, :4] = np.r_[log.contact[a], log.normal[a]]
+            steps[j, 0, 4:] = log.probe[b] - log.probe[a]
+        else:
+            m = b - a
+            steps[j, :m, 0:2] = log.contact[a:b]
+            steps[j, :m, 2:4] = step_normal(log.normal[a:b], log.normal[a + 1 : b + 1])
+            steps[j, :m, 4:6] = log.probe[a + 1 : b + 1] - log.probe[a:b]
+            # padding: zero probe displacement, any normal: predicts no motion
+            steps[j, m:, 2] = 1.0
+    return TactileData(
+        knots=knots,
+        contact=log.contact[knots].copy(),
+        normal=log.normal[knots].copy(),
+        steps=steps,
+        motion_intervals=tuple(active),
+    )
+
+
+def _robust(r: ca.SX, kind: str, scale: ca.SX) -> ca.SX:
+    """Residual whose square is the robust loss: 2 rho(r) (Huber / soft-L1), sign kept."""
+    if kind == "none":
+        return r
+    a = ca.fabs(r) / scale
+    if kind == "huber":
+        rho = ca.if_else(a <= 1, 0.5 * a**2, a - 0.5)
+    elif kind == "soft_l1":
+        rho = ca.sqrt(1 + a**2) - 1
+    else:
+        raise ValueError(f"unknown robust loss {kind!r}")
+    return scale * ca.sign(r) * ca.sqrt(2 * rho + 1e-300)
+
+
+def observation_function(n_points: int, softmin: str, robust: str = "none") -> ca.Function:
+    """Per-knot SX function (pose, shape, contact, normal, temperature, scale) -> (D, G).
+
+    The observed contact and normal are mapped into the object frame of the pose; D is the
+    softmin distance to the polygon, G the observed minus the soft-associated edge normal.
+    """
+    q = ca.SX.sym("q", 3)
+    shape = ca.SX.sym("shape", n_points, 2)
+    z = ca.SX.sym("z", 4)
+    tau = ca.SX.sym("tau")
+    scale = ca.SX.sym("scale")
+    px, py = rotate(z[0] - q[0], z[1] - q[1], -q[2])
+    nx, ny = rotate(z[2], z[3], -q[2])
+    dist, snx, sny = softmin_closest_point(px, py, shape, tau, kind=softmin)
+    d = _robust(dist, robust, scale)
+    g = ca.vertcat(_robust(nx - snx, robust, scale), _robust(ny - sny, robust, scale))
+    return ca.Function(
+        "observation", [q, shape, z, tau, scale], [d, g],
+        ["q", "shape", "z", "tau", "scale"], ["D", "G"],
+    )
+
+
+def prediction_function(steps_per_interval: int) -> ca.Function:
+    """Per-interval SX function (pose, c, mu, raw steps) -> predicted next pose.
+
+    Integrates :func:`tactile_nlp.mechanics.push_twist` through every raw step, each with
+    its own observed contact, normal and probe displacement, the contact lever arm taken
+    from the current predicted centroid.
+    """
+    q = ca.SX.sym("q", 3)
+    c = ca.SX.sym("c")
+    mu = ca.SX.sym("mu")
+    data = ca.SX.sym("steps", STEP_FIELDS * steps_per_interval)
+    x, y, th = q[0], q[1], q[2]
+    for s in range(steps_per_interval):
+        px, py, nx, ny, vx, vy = (data[STEP_FIELDS * s + i] for i in range(STEP_FIELDS))
+        res = push_twist(px - x, py - y, nx, ny, vx, vy, c, mu)
+        x, y, th = step_pose(x, y, th, res.twist)
+    return ca.Function("prediction", [q, c, mu, data], [ca.vertcat(x, y, th)],
+                       ["q", "c", "mu", "steps"], ["q_next"])
+
+
+def spacing_residuals(shape: ca.MX | ca.SX) -> ca.MX | ca.SX:
+    """Eq. (2): mean edge length minus each edge length."""
+    nxt = ca.vertcat(shape[1:, :], shape[0, :])
+    lengths = ca.sqrt(ca.sum2((nxt - shape) ** 2))
+    return ca.sum1(lengths) / shape.shape[0] - lengths
+
+
+@dataclass
+class Layout:
+    """Where each quantity sits in x and p."""
+
+    n_points: int
+    n_knots: int
+    steps_per_interval: int
+    free_c: bool
+    n_x: int = 0
+    n_p: int = 0
+    p_fields: dict[str, slice] = field(default_factory=dict)
+
+    def __post_init__(self) -> None:
+        self.n_x = 2 * self.n_points + 3 * self.n_knots + (1 if self.free_c else 0)
+        sizes = [
+            ("tau", 1), ("mu", 1), ("weights", 5), ("robust_scale", 1), ("c_fixed", 1),
+            ("obs", 4 * self.n_knots),
+            ("steps", STEP_FIELDS * self.steps_per_interval * (self.n_knots - 1)),
+        ]
+        start = 0
+        for name, size in sizes:
+            self.p_fields[name] = slice(start, start + size)
+            start += size
+        self.n_p = start
+
+    @property
+    def shape_slice(self) -> slice:
+        return slice(0, 2 * self.n_points)
+
+    @property
+    def pose_slice(self) -> slice:
+        return slice(2 * self.n_points, 2 * self.n_points + 3 * self.n_knots)
+
+    def pack_x(self, shape: np.ndarray, poses: np.ndarray, c: float | None = None) -> np.ndarray:
+        parts = [np.asarray(shape, float).T.ravel(), np.asarray(poses, float).ravel()]
+        if self.free_c:
+            parts.append([float(c) if c is not None else 0.0])
+        return np.concatenate(parts)
+
+    def unpack_x(self, x: np.ndarray) -> tuple[np.ndarray, np.ndarray, float | None]:
+        x = np.asarray(x, dtype=float).ravel()
+        shape = x[self.shape_slice].reshape(2, self.n_points).T.copy()
+        poses = x[self.pose_slice].reshape(self.n_knots, 3).copy()
+        return shape, poses, (float(x[-1]) if self.free_c else None)
+
+    def pack_p(
+        self,
+        data: TactileData,
+        weights: dict[str, float],
+        temperature: float,
+        mu_c: float,
+        robust_scale: float = 1.0,
+        c_fixed: float = 0.0,
+    ) -> np.ndarray:
+        p = np.zeros(self.n_p)
+        p[self.p_fields["tau"]] = temperature
+        p[self.p_fields["mu"]] = mu_c
+        p[self.p_fields["weights"]] = [float(weights[k]) for k in WEIGHT_NAMES]
+        p[self.p_fields["robust_scale"]] = robust_scale
+        p[self.p_fields["c_fixed"]] = c_fixed
+        p[self.p_fields["obs"]] = np.column_stack([data.contact, data.normal]).ravel()
+        p[self.p_fields["steps"]] = data.steps.ravel()
+        return p
+
+
+@dataclass
+class TactileNLP:
+    """The built NLP: CasADi expressions plus everything a solver needs."""
+
+    structure: Structure
+    layout: Layout
+    x: ca.MX
+    p: ca.MX
+    f: ca.MX
+    g: ca.MX
+    lbg: np.ndarray
+    ubg: np.ndarray
+    residuals: ca.MX  # r(x, p), cost = sum r^2
+    residual_blocks: dict[str, slice]  # where D, G, K, L, S sit in residuals
+    hess_lag: ca.Function | None  # Gauss-Newton Hessian of the Lagrangian, if chosen
+    c_expr: ca.MX  # the limit-surface constant the motion model uses
+
+    def nlp_dict(self) -> dict[str, ca.MX]:
+        return {"x": self.x, "p": self.p, "f": self.f, "g": self.g}
+
+    def residual_function(self) -> ca.Function:
+        return ca.Function("residuals", [self.x, self.p], [self.residuals], ["x", "p"], ["r"])
+
+
+def build(structure: Structure) -> TactileNLP:
+    """Build the symbolic NLP for a structure; fill in data with ``layout.pack_p``."""
+    N, T, k = structure.n_points, structure.n_knots, structure.steps_per_interval
+    if T < 2:
+        raise ValueError("the NLP needs at least 2 knots")
+    layout = Layout(N, T, k, structure.limit_surface == "free")
+    x = ca.MX.sym("x", layout.n_x)
+    p = ca.MX.sym("p", layout.n_p)
+    shape = ca.reshape(x[layout.shape_slice], N, 2)
+    poses = ca.reshape(x[layout.pose_slice], 3, T)
+    pf = layout.p_fields
+    tau, mu = p[pf["tau"]], p[pf["mu"]]
+    w = p[pf["weights"]]
+    sw = {name: ca.sqrt(w[i]) for i, name in enumerate(WEIGHT_NAMES)}
+    obs = ca.reshape(p[pf["obs"]], 4, T)
+    steps = ca.reshape(p[pf["steps"]], STEP_FIELDS * k, T - 1)
+
+    obs_f = observation_function(N, structure.softmin, structure.robust)
+    D, G = obs_f.map(T)(poses, shape, obs, tau, p[pf["robust_scale"]])
+    blocks: list[tuple[str, ca.MX]] = [
+        ("D", sw["D"] * D.T),
+        ("G", sw["G"] * ca.vec(G)),
+    ]
+
+    if structure.limit_surface == "free":
+        c_expr = x[-1]
+    else:
+        c_shape = ca.SX.sym("s", N, 2)
+        c_fun = ca.Function("limit_surface_c", [c_shape], [limit_surface_c(c_shape)])
+        c_expr = c_fun(shape)
+
+    active = structure.intervals()
+    g_parts: list[ca.MX] = []
+    if active:
+        idx = list(active)
+        pred_f = prediction_function(k).map(len(idx))
+        q_now = poses[:, idx] if len(idx) < T - 1 else poses[:, : T - 1]
+        q_next = poses[:, [j + 1 for j in idx]] if len(idx) < T - 1 else poses[:, 1:]
+        st = steps[:, idx] if len(idx) < T - 1 else steps
+        gap = q_next - pred_f(q_now, c_expr, mu, st)
+        if structure.motion == "soft":
+            blocks.append(("K", sw["K"] * ca.vec(gap[0:2, :])))
+            blocks.append(("L", sw["L"] * gap[2, :].T))
+        else:
+            if structure.hard_linear:
+                g_parts.append(ca.vec(gap[0:2, :]))
+            if structure.hard_angular:
+                g_parts.append(gap[2, :].T)
+    blocks.append(("S", sw["S"] * spacing_residuals(shape)))
+
+    cx, cy = polygon_centroid(shape)
+    g_parts.append(ca.vertcat(cx, cy))
+    g = ca.vertcat(*g_parts)
+
+    residuals = ca.vertcat(*[b for _, b in blocks])
+    offsets: dict[str, slice] = {}
+    start = 0
+    for name, b in blocks:
+        offsets[name] = slice(start, start + b.shape[0])
+        start += b.shape[0]
+    f = ca.sumsqr(residuals)
+
+    hess_lag = None
+    if structure.hessian == "gauss-newton":
+        J = ca.jacobian(residuals, x)
+        lam_f = ca.MX.sym("lam_f")
+        lam_g = ca.MX.sym("lam_g", g.shape[0])
+        H = ca.triu(2 * lam_f * ca.mtimes(J.T, J))
+        hess_lag = ca.Function(
+            "nlp_hess_l", [x, p, lam_f, lam_g], [H],
+            ["x", "p", "lam_f", "lam_g"], ["triu_hess_gamma_x_x"],
+        )
+    zeros = np.zeros(g.shape[0])
+    return TactileNLP(structure, layout, x, p, f, g, zeros, zeros.copy(), residuals, offsets,
+                      hess_lag, c_expr)

@@ -1,0 +1,294 @@
+"""The whole job for one problem: data (simulated or loaded), guess, NLP, IPOPT, metrics.
+
+Used alike by ``tactile-nlp solve``, the sweep runner and the benchmarks, so that every
+number comes from the same code path.
+"""
+
+from __future__ import annotations
+
+import time
+from dataclasses import dataclass, field, replace
+from typing import Any
+
+import numpy as np
+
+from tactile_nlp.contact_log import ContactLog, load_csv
+from tactile_nlp.exploration import Noise, SimulationInfo, add_observation_noise, contour_following
+from tactile_nlp.formulation import Structure, TactileData, TactileNLP, build, prepare_data
+from tactile_nlp.initial_guess import (
+    GuessResult,
+    boundary_radius,
+    circle_shape,
+    noisy_truth_guess,
+    paper_guess,
+    resample_polygon,
+    truth_guess,
+)
+from tactile_nlp.mechanics import limit_surface_c
+from tactile_nlp.metrics import G_metric, evaluate
+from tactile_nlp.problem import Problem
+from tactile_nlp.solver import SolveOutput, SolverOptions, solve
+
+
+class PipelineError(ValueError):
+    """A problem that cannot be run as configured (e.g. mode P without a known shape)."""
+
+
+@dataclass
+class Truth:
+    """Ground truth of a simulated (or annotated) log."""
+
+    vertices: np.ndarray  # (n, 2) true polygon, object frame about its centroid, mm
+    poses: np.ndarray  # (R, 3) true pose at every raw sample of the log
+
+
+def simulate_problem(problem: Problem) -> tuple[ContactLog, SimulationInfo]:
+    """The observed contact log of ``data.simulate`` (noise, outliers, gaps applied).
+
+    The log keeps the true poses (columns true_*). Rows inside a contact gap are dropped;
+    during a gap the probe glides on without pushing, so the object stays put.
+    """
+    sim = problem.data.simulate
+    if sim is None:
+        raise PipelineError(f"{problem.source}: data: no simulate section")
+    v = problem.object.vertices()
+    c_true = problem.object.pressure_c_scale * float(limit_surface_c(v))
+    rng = np.random.default_rng(sim.seed)
+    no_push = np.zeros(sim.steps, dtype=bool)
+    for a, b in sim.gaps:
+        no_push[a:b] = True
+    start = sim.start if isinstance(sim.start, str) else tuple(sim.start)
+    pp = sim.probe_pushes
+    true_log, info = contour_following(
+        v,
+        problem.probe.radius,
+        problem.friction.mu_c,
+        sim.steps,
+        sim.step_mm,
+        sim.push_angle_deg,
+        start=start,
+        initial_pose=tuple(sim.initial_pose),
+        c=c_true,
+        motion_pct=sim.noise.motion_pct,
+        rng=rng,
+        probe_pushes=(pp.every, pp.steps, pp.angle_deg),
+        no_push=no_push if no_push.any() else None,
+    )
+    n = sim.noise
+    log = add_observation_noise(
+        true_log, Noise(n.contact_mm, n.normal_deg, n.motion_pct, n.probe_mm), rng
+    )
+    if sim.outliers.fraction > 0:
+        rows = rng.random(len(log)) < sim.outliers.fraction
+        ang = rng.uniform(0, 2 * np.pi, rows.sum())
+        log.contact[rows] += sim.outliers.magnitude_mm * np.column_stack([np.cos(ang), np.sin(ang)])
+    if no_push.any():
+        keep = ~no_push
+        keep[-1] = True
+        log = ContactLog(
+            t=log.t[keep],
+            probe=log.probe[keep],
+            contact=log.contact[keep],
+            normal=log.normal[keep],
+            true_pose=None if log.true_pose is None else log.true_pose[keep],
+        )
+    return log, info
+
+
+def load_data(problem: Problem) -> tuple[ContactLog, Truth | None, SimulationInfo | None]:
+    """The problem's contact log and, where known, its ground truth."""
+    if problem.data.simulate is not None:
+        log, info = simulate_problem(problem)
+        return log, Truth(problem.object.vertices(), log.true_pose), info
+    path = problem.log_path()
+    log = load_csv(path)
+    truth = None
+    if log.true_pose is not None:
+        truth = Truth(problem.object.vertices(), log.true_pose)
+    return log, truth, None
+
+
+@dataclass
+class Estimate:
+    """Everything one solve produced."""
+
+    shape: np.ndarray  # (N, 2) estimated control points, object frame, mm
+    poses: np.ndarray  # (T, 3) estimated poses at the knots
+    knots: np.ndarray  # (T,) row indices of the knots in the log
+    c: float  # limit-surface constant of the estimate (mm)
+    guess: GuessResult
+    solve: SolveOutput
+    nlp: TactileNLP
+    data: TactileData
+    x0: np.ndarray
+    p: np.ndarray
+    lbx: np.ndarray
+    ubx: np.ndarray
+    build_s: float  # symbolic construction
+    guess_s: float
+    metrics: dict[str, float] = field(default_factory=dict)  # empty without truth
+    metrics_initial: dict[str, float] = field(default_factory=dict)
+    warnings: list[str] = field(default_factory=list)
+
+
+def structure_for(problem: Problem, n_points: int, data: TactileData) -> Structure:
+    """The NLP structure a problem asks for."""
+    est = problem.estimation
+    return Structure(
+        n_points=n_points,
+        n_knots=data.n_knots,
+        steps_per_interval=data.steps.shape[1],
+        motion=est.motion,
+        prediction=est.prediction,
+        softmin=est.softmin.kind,
+        hessian=est.hessian,
+        limit_surface=est.limit_surface,
+        robust=est.robust,
+        hard_linear=est.weights.K > 0,
+        hard_angular=est.weights.L > 0,
+        motion_intervals=data.motion_intervals,
+    )
+
+
+def solver_options(problem: Problem) -> SolverOptions:
+    s = problem.estimation.solver
+    opts = SolverOptions(s.max_iter, s.tol, s.linear_solver, s.print_level)
+    opts.ipopt.update(dict(s.ipopt))
+    return opts
+
+
+def estimator_log(problem: Problem, log: ContactLog) -> ContactLog:
+    """The log as the estimator sees it: with ``estimation.probe_radius`` set, contacts are
+    re-derived from probe centre and normal with that radius (a probe without a skin)."""
+    r = problem.estimation.probe_radius
+    if r is None:
+        return log
+    return replace(log, contact=log.probe - r * log.normal)
+
+
+def make_guess(
+    problem: Problem, data: TactileData, n_points: int, truth: Truth | None
+) -> GuessResult:
+    """The initial guess the problem asks for (the paper's, or the truth for experiments)."""
+    ig = problem.estimation.initial_guess
+    if ig.kind == "paper":
+        radius = 30.0 if ig.radius_mm == "auto" else float(ig.radius_mm)
+        g = paper_guess(data.contact, data.normal, n_points, radius)
+        if ig.radius_mm == "auto":
+            g.shape = circle_shape(n_points, boundary_radius(data.contact, g.period))
+        return g
+    if truth is None:
+        raise PipelineError(
+            f"{problem.source}: estimation.initial_guess.kind: {ig.kind!r} needs the ground "
+            "truth, which this log does not have"
+        )
+    shape = resample_polygon(truth.vertices, n_points)
+    poses = truth.poses[data.knots]
+    if ig.kind == "truth":
+        return truth_guess(shape, poses)
+    rng = np.random.default_rng(ig.seed)
+    n = ig.noise
+    return noisy_truth_guess(shape, poses, n.position_mm, n.angle_deg, n.shape_mm, rng)
+
+
+def estimate(problem: Problem, log: ContactLog, truth: Truth | None = None) -> Estimate:
+    """Build, guess and solve; evaluate against the truth when there is one."""
+    est = problem.estimation
+    log = estimator_log(problem, log)
+    data = prepare_data(log, est.subsample, est.prediction)
+    if est.mode in ("P", "S") and truth is None:
+        raise PipelineError(
+            f"{problem.source}: estimation.mode: {est.mode} fixes the true "
+            f"{'shape' if est.mode == 'P' else 'poses'}, but the log has no ground truth"
+        )
+    n_points = len(truth.vertices) if est.mode == "P" else est.control_points
+
+    t0 = time.perf_counter()
+    nlp = build(structure_for(problem, n_points, data))
+    t1 = time.perf_counter()
+    guess = make_guess(problem, data, n_points, truth)
+    t2 = time.perf_counter()
+
+    lay = nlp.layout
+    shape0, poses0 = guess.shape.copy(), guess.poses.copy()
+    lbx = np.full(lay.n_x, -np.inf)
+    ubx = np.full(lay.n_x, np.inf)
+    if est.mode == "P":
+        shape0 = truth.vertices.copy()
+        lbx[lay.shape_slice] = ubx[lay.shape_slice] = lay.pack_x(shape0, poses0)[lay.shape_slice]
+    if est.mode == "S":
+        poses0 = truth.poses[data.knots].copy()
+        lbx[lay.pose_slice] = ubx[lay.pose_slice] = poses0.ravel()
+    if est.mode == "PS":
+        i = lay.pose_slice.start + 2  # gauge: theta of the first knot
+        lbx[i] = ubx[i] = poses0[0, 2]
+    c0 = float(limit_surface_c(shape0))
+    if lay.free_c:
+        lo, hi = est.c_bounds_scale
+        lbx[-1], ubx[-1] = lo * c0, hi * c0
+    x0 = lay.pack_x(shape0, poses0, c0)
+    weights = {k: getattr(est.weights, k) for k in ("D", "G", "K", "L", "S")}
+    p = lay.pack_p(
+        data, weights, est.softmin.temperature_mm, problem.estimator_mu_c(), est.robust_scale
+    )
+    options = solver_options(problem)
+    out = solve(nlp, x0, p, lbx, ubx, options)
+    shape, poses, c_free = lay.unpack_x(out.x)
+    c = c_free if c_free is not None else float(limit_surface_c(shape))
+    result = Estimate(shape, poses, data.knots, c, guess, out, nlp, data, x0, p, lbx, ubx,
+                      t1 - t0, t2 - t1)
+    if truth is not None:
+        true_poses = truth.poses[data.knots]
+        result.metrics = evaluate(shape, poses, truth.vertices, true_poses)
+        result.metrics["c_true_uniform_mm"] = float(limit_surface_c(truth.vertices))
+        result.metrics_initial = {"G_mm": G_metric(shape0, poses0, truth.vertices, true_poses)}
+    if not out.success:
+        result.warnings.append(
+            f"IPOPT did not converge: status {out.status} after {out.iterations} iterations; "
+            "the result is its last iterate"
+        )
+    return result
+
+
+def summary(problem: Problem, result: Estimate, total_s: float) -> dict[str, Any]:
+    """The result.json content."""
+    s = result.solve
+    m = result.metrics
+    return {
+        "problem": problem.name,
+        "source": problem.source,
+        "mode": problem.estimation.mode,
+        "motion": problem.estimation.motion,
+        "prediction": problem.estimation.prediction,
+        "hessian": problem.estimation.hessian,
+        "success": s.success,
+        "status": s.status,
+        "iterations": s.iterations,
+        "G_mm": m.get("G_mm"),
+        "G_initial_mm": result.metrics_initial.get("G_mm"),
+        "metrics": m,
+        "cost": s.f,
+        "constraint_violation": s.constraint_violation,
+        "n_timesteps": int(len(result.knots)),
+        "n_control_points": int(len(result.shape)),
+        "c_mm": result.c,
+        "guess": {
+            "method": result.guess.method,
+            "n_corners": result.guess.n_corners,
+            "period_knots": result.guess.period,
+            "dtheta_per_rev_rad": result.guess.dtheta_per_rev,
+        },
+        "time": {
+            "build_s": result.build_s + s.solver_build_s,
+            "symbolic_s": result.build_s,
+            "nlpsol_s": s.solver_build_s,
+            "guess_s": result.guess_s,
+            "solve_s": s.solve_s,
+            "total_s": total_s,
+        },
+        "shape": result.shape.tolist(),
+        "poses": result.poses.tolist(),
+        "knots": result.knots.tolist(),
+        "warnings": result.warnings,
+        "settings": problem.to_dict(),
+    }

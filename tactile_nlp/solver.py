@@ -1,0 +1,110 @@
+"""Numerical solution of a built :class:`~tactile_nlp.formulation.TactileNLP` with IPOPT."""
+
+from __future__ import annotations
+
+import time
+from dataclasses import dataclass, field
+from typing import Any
+
+import casadi as ca
+import numpy as np
+
+from tactile_nlp.formulation import TactileNLP
+
+# IPOPT return statuses that count as a converged solve.
+SUCCESS_STATUSES = ("Solve_Succeeded", "Solved_To_Acceptable_Level")
+
+
+@dataclass
+class SolverOptions:
+    """IPOPT settings (the YAML's ``estimation.solver``)."""
+
+    max_iter: int = 500  # IPOPT iteration limit
+    tol: float = 1e-8  # IPOPT convergence tolerance
+    linear_solver: str = "mumps"  # the wheel ships mumps and spral; HSL needs ipopt.hsllib
+    print_level: int = 0  # IPOPT verbosity 0..12
+    ipopt: dict[str, Any] = field(default_factory=dict)  # further IPOPT options, verbatim
+
+
+# Contact switching (stick/slide, the nearest edge) leaves kinks in the NLP, and at the
+# optimum IPOPT can cycle between two iterates on either side of one. These defaults stop a
+# solve whose cost has stalled (relative change < 1e-3 for 3 iterations) with feasible
+# constraints, as "Solved_To_Acceptable_Level". Any of them can be overridden in
+# ``estimation.solver.ipopt``.
+STALL_TERMINATION: dict[str, Any] = {
+    "acceptable_tol": 1e20,
+    "acceptable_obj_change_tol": 1e-3,
+    "acceptable_iter": 3,
+    "acceptable_constr_viol_tol": 1e-6,
+}
+
+
+@dataclass
+class SolveOutput:
+    """What IPOPT returned, with timings."""
+
+    x: np.ndarray  # final iterate (also when not converged)
+    f: float  # final cost
+    status: str  # IPOPT's return status
+    success: bool  # status is a converged one
+    iterations: int
+    solver_build_s: float  # nlpsol construction (derivative generation)
+    solve_s: float  # IPOPT wall time
+    constraint_violation: float  # max |g - bounds| at the final iterate
+    stats: dict[str, Any]
+
+
+def ipopt_options(nlp: TactileNLP, options: SolverOptions) -> dict[str, Any]:
+    """The nlpsol option dict: silence, tolerances, the Gauss-Newton Hessian if built."""
+    opts: dict[str, Any] = {
+        "print_time": False,
+        "ipopt.print_level": options.print_level,
+        "ipopt.sb": "yes",
+        "ipopt.max_iter": options.max_iter,
+        "ipopt.tol": options.tol,
+        "ipopt.linear_solver": options.linear_solver,
+    }
+    for key, value in {**STALL_TERMINATION, **options.ipopt}.items():
+        opts[f"ipopt.{key}"] = value
+    if nlp.hess_lag is not None:
+        opts["hess_lag"] = nlp.hess_lag
+    return opts
+
+
+def make_solver(nlp: TactileNLP, options: SolverOptions) -> ca.Function:
+    """An IPOPT ``nlpsol`` for the NLP (reusable across data: data are parameters)."""
+    return ca.nlpsol("tactile_nlp", "ipopt", nlp.nlp_dict(), ipopt_options(nlp, options))
+
+
+def solve(
+    nlp: TactileNLP,
+    x0: np.ndarray,
+    p: np.ndarray,
+    lbx: np.ndarray,
+    ubx: np.ndarray,
+    options: SolverOptions | None = None,
+    solver: ca.Function | None = None,
+) -> SolveOutput:
+    """Run IPOPT from ``x0``; never raises on non-convergence (see ``success``)."""
+    options = options or SolverOptions()
+    t0 = time.perf_counter()
+    if solver is None:
+        solver = make_solver(nlp, options)
+    t1 = time.perf_counter()
+    res = solver(x0=x0, p=p, lbx=lbx, ubx=ubx, lbg=nlp.lbg, ubg=nlp.ubg)
+    t2 = time.perf_counter()
+    stats = solver.stats()
+    status = str(stats.get("return_status", "unknown"))
+    g = np.asarray(res["g"]).ravel()
+    viol = float(np.max(np.abs(g - nlp.lbg))) if g.size else 0.0
+    return SolveOutput(
+        x=np.asarray(res["x"]).ravel(),
+        f=float(res["f"]),
+        status=status,
+        success=status in SUCCESS_STATUSES,
+        iterations=int(stats.get("iter_count", -1)),
+        solver_build_s=t1 - t0,
+        solve_s=t2 - t1,
+        constraint_violation=viol,
+        stats={k: v for k, v in stats.items() if isinstance(v, (int, float, str, bool))},
+    )
