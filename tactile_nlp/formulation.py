@@ -83,10 +83,10 @@ def prepare_data(
     """Knots every ``subsample`` rows (and the last row), and the raw steps between them.
 
     ``integrated`` keeps every raw step of an interval, each with its mid-step normal
-    (:func:`~tactile_nlp.mechanics.step_normal`, as the simulator); ``single`` collapses the interval to
-    one step (first contact, whole probe displacement), the paper's prediction. An interval
-    whose raw samples are further apart in ``t`` than ``max_gap`` (default: 1.5 x the median
-    spacing) crosses a contact loss: it gets no motion term.
+    (:func:`~tactile_nlp.mechanics.step_normal`, as the simulator); ``single`` collapses the
+    interval to one step (first contact, whole probe displacement), the paper's prediction. An
+    interval whose raw samples are further apart in ``t`` than ``max_gap`` (default: 1.5 x the
+    median spacing) crosses a contact loss: it gets no motion term.
     """
     n = len(log)
     knots = np.arange(0, n, subsample)  # 10,000 rows / 25 -> T = 400, as in the paper

@@ -127,7 +127,8 @@ def point_segment_distance(
     u = fmin(fmax(((px - ax) * ex + (py - ay) * ey) / len2, 0.0), 1.0)
     dx, dy = px - (ax + u * ex), py - (ay + u * ey)
     # A floor of DISTANCE_FLOOR_MM keeps derivatives finite for a point on the segment.
-    dist = sqrt(dx**2 + dy**2 + DISTANCE_FLOOR_MM**2) if is_symbolic(dx, dy) else sqrt(dx**2 + dy**2)
+    floor2 = DISTANCE_FLOOR_MM**2 if is_symbolic(dx, dy) else 0.0
+    dist = sqrt(dx**2 + dy**2 + floor2)
     side = (px - ax) * ey - (py - ay) * ex  # cross(e, p - a) with sign: > 0 on the right
     interior = (u > 0.0) * (u < 1.0)
     # Inside the edge's span the signed distance is the (smooth, linear) line distance.
@@ -174,7 +175,9 @@ def closest_boundary_point(
     diff = point - q
     dist = float(np.hypot(*diff))
     if dist > 1e-12:
-        normal = diff / dist * (1.0 if s[i] >= 0 else -1.0)
+        # outside a convex polygon iff on the outer side of some edge's line
+        outside = bool(np.any(s > 0))
+        normal = diff / dist * (1.0 if outside else -1.0)
     else:
         e = b[i] - a[i]
         normal = np.array([e[1], -e[0]]) / np.hypot(*e)
