@@ -1,0 +1,154 @@
+"""Command line: ``tactile-nlp simulate | solve | sweep | export | bench``.
+
+Exit codes: 0 done; 1 unexpected error; 2 bad input (the message names the file, key or
+row); 3 IPOPT did not converge (all results are still written).
+"""
+
+from __future__ import annotations
+
+import argparse
+import importlib
+import sys
+import time
+from collections.abc import Callable
+from pathlib import Path
+
+EXIT_OK, EXIT_ERROR, EXIT_BAD_INPUT, EXIT_NOT_CONVERGED = 0, 1, 2, 3
+
+# Modules that add sub-commands: each has ``register(subparsers)``; a module missing from
+# this installation (an optional feature) is left out.
+_PLUGINS = ("tactile_nlp.sweep", "tactile_nlp.codegen", "tactile_nlp.bench")
+
+
+def _add_problem_args(p: argparse.ArgumentParser) -> None:
+    p.add_argument("problem", type=Path, help="problem YAML file (units: mm, rad)")
+    p.add_argument(
+        "--set", dest="overrides", action="append", default=[], metavar="KEY.PATH=VALUE",
+        help="override a key of the YAML, e.g. --set estimation.motion=soft (repeatable)",
+    )
+
+
+def _log(msg: str) -> None:
+    print(msg, file=sys.stderr, flush=True)
+
+
+def cmd_simulate(args: argparse.Namespace) -> int:
+    from tactile_nlp.pipeline import load_data
+    from tactile_nlp.problem import load_problem
+    from tactile_nlp.report import write_simulation
+
+    problem = load_problem(args.problem, args.overrides)
+    if problem.data.simulate is None:
+        _log(f"{args.problem}: data: this problem loads a log ({problem.data.log}); "
+             "nothing to simulate")
+        return EXIT_BAD_INPUT
+    t0 = time.perf_counter()
+    _log(f"simulating {problem.data.simulate.steps} steps of {problem.name} ...")
+    log, truth, info = load_data(problem)
+    files = write_simulation(args.out, log, truth)
+    _log(f"done in {time.perf_counter() - t0:.1f} s: c = {info.c:.3f} mm, "
+         f"{info.revolutions:.2f} revolutions, sticking {100 * info.stick_fraction:.1f} % of "
+         f"steps, object moved {info.translation_mm:.1f} mm (path {info.path_mm:.1f} mm) and "
+         f"turned {info.rotation_rad * 57.29577951308232:.1f} deg")
+    for f in files:
+        print(f)
+    return EXIT_OK
+
+
+def cmd_solve(args: argparse.Namespace) -> int:
+    from tactile_nlp.pipeline import estimate, load_data, summary
+    from tactile_nlp.problem import load_problem
+    from tactile_nlp.report import write_estimate
+
+    t0 = time.perf_counter()
+    problem = load_problem(args.problem, args.overrides)
+    _log(f"{problem.name}: loading data ...")
+    log, truth, _ = load_data(problem)
+    est = problem.estimation
+    _log(f"{problem.name}: {len(log)} samples; solving mode {est.mode}, motion {est.motion}, "
+         f"prediction {est.prediction}, subsample {est.subsample} ...")
+    if args.compiled is not None:
+        from tactile_nlp.codegen import estimate_compiled
+
+        result = estimate_compiled(problem, log, truth, args.compiled)
+    else:
+        result = estimate(problem, log, truth)
+    info = summary(problem, result, time.perf_counter() - t0)
+    files = write_estimate(args.out, info, result, log, truth,
+                           problem.estimator_probe_radius(), plots=not args.no_plots)
+    s = result.solve
+    g = info["G_mm"]
+    g0 = info["G_initial_mm"]
+    metric = "" if g is None else f", G = {g:.4f} mm (initial guess {g0:.2f} mm)"
+    _log(f"{s.status} after {s.iterations} iterations, cost {s.f:.6g}{metric}; "
+         f"build {info['time']['build_s']:.2f} s, solve {s.solve_s:.2f} s")
+    for f in files:
+        print(f)
+    for w in result.warnings:
+        _log(f"WARNING: {w}")
+    return EXIT_OK if s.success else EXIT_NOT_CONVERGED
+
+
+def build_parser() -> argparse.ArgumentParser:
+    parser = argparse.ArgumentParser(
+        prog="tactile-nlp",
+        description="Recover the shape and trajectory of a pushed planar object from contact "
+        "points and normals (Yu et al., IROS 2015) as a CasADi NLP solved by IPOPT. "
+        "Units: millimetres and radians.",
+    )
+    sub = parser.add_subparsers(dest="command", required=True, metavar="COMMAND")
+
+    p = sub.add_parser("simulate", help="simulate contour following; write contacts.csv + PNG",
+                       description="Simulate the problem's push (data.simulate) and write "
+                       "OUT/contacts.csv and OUT/contacts.png (like the paper's Fig. 2b).")
+    _add_problem_args(p)
+    p.add_argument("--out", type=Path, required=True, help="output folder")
+    p.set_defaults(func=cmd_simulate)
+
+    p = sub.add_parser("solve", help="estimate shape and poses; write result.json, CSV, PNGs",
+                       description="Simulate or load the contact log, build the NLP, make the "
+                       "initial guess, solve with IPOPT, evaluate against the truth when known, "
+                       "and write OUT/result.json, OUT/poses.csv and figures. Exit code 3 if "
+                       "IPOPT did not converge (results are still written).")
+    _add_problem_args(p)
+    p.add_argument("--out", type=Path, required=True, help="output folder")
+    p.add_argument("--compiled", type=Path, default=None, metavar="DIR",
+                   help="solve with the compiled library exported to DIR by `tactile-nlp export`")
+    p.add_argument("--no-plots", action="store_true", help="skip the figures")
+    p.set_defaults(func=cmd_solve)
+
+    for name in _PLUGINS:
+        try:
+            module = importlib.import_module(name)
+        except ModuleNotFoundError as exc:
+            if exc.name != name:
+                raise
+            continue
+        module.register(sub)
+    return parser
+
+
+def _user_errors() -> tuple[type[BaseException], ...]:
+    from tactile_nlp.contact_log import ContactLogError
+    from tactile_nlp.pipeline import PipelineError
+    from tactile_nlp.problem import ProblemError
+
+    return ProblemError, ContactLogError, PipelineError, FileNotFoundError
+
+
+def main(argv: list[str] | None = None) -> int:
+    parser = build_parser()
+    args = parser.parse_args(argv)
+    func: Callable[[argparse.Namespace], int] = args.func
+    try:
+        return func(args)
+    except _user_errors() as exc:
+        _log(f"error: {exc}")
+        return EXIT_BAD_INPUT
+    except KeyboardInterrupt:
+        _log("interrupted")
+        return 130
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,110 @@
+"""Writing results: result.json (atomically), poses CSV, figures."""
+
+from __future__ import annotations
+
+import json
+import os
+import tempfile
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from tactile_nlp import plotting
+from tactile_nlp.contact_log import ContactLog, save_csv
+from tactile_nlp.pipeline import Estimate, Truth
+
+
+def write_json_atomic(path: Path, data: dict[str, Any]) -> None:
+    """Write JSON to a temporary file in the same folder, then rename: never half a file."""
+    path.parent.mkdir(parents=True, exist_ok=True)
+    fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.", suffix=".tmp")
+    try:
+        with os.fdopen(fd, "w") as f:
+            json.dump(_jsonable(data), f, indent=1)
+            f.flush()
+            os.fsync(f.fileno())
+        os.replace(tmp, path)
+    except BaseException:
+        Path(tmp).unlink(missing_ok=True)
+        raise
+
+
+def _jsonable(x: Any) -> Any:
+    if isinstance(x, dict):
+        return {str(k): _jsonable(v) for k, v in x.items()}
+    if isinstance(x, (list, tuple)):
+        return [_jsonable(v) for v in x]
+    if isinstance(x, np.ndarray):
+        return _jsonable(x.tolist())
+    if isinstance(x, (np.floating, float)):
+        v = float(x)
+        return v if np.isfinite(v) else None
+    if isinstance(x, np.integer):
+        return int(x)
+    return x
+
+
+def write_poses_csv(path: Path, result: Estimate, log: ContactLog) -> None:
+    """Estimated poses per knot: knot, t, x, y, theta (mm, rad)."""
+    rows = np.column_stack([result.knots, log.t[result.knots], result.poses])
+    header = "knot,t,x,y,theta"
+    np.savetxt(path, rows, delimiter=",", header=header, comments="", fmt="%.17g")
+
+
+def write_simulation(out: Path, log: ContactLog, truth: Truth | None) -> list[Path]:
+    """contacts.csv and the Fig. 2b picture of a (simulated) log."""
+    out.mkdir(parents=True, exist_ok=True)
+    save_csv(log, out / "contacts.csv")
+    png = plotting.plot_contacts(
+        out / "contacts.png",
+        log.contact,
+        log.normal,
+        probe=log.probe,
+        true_vertices=None if truth is None else truth.vertices,
+        true_poses=None if truth is None else truth.poses,
+    )
+    return [out / "contacts.csv", png]
+
+
+def write_estimate(
+    out: Path,
+    summary: dict[str, Any],
+    result: Estimate,
+    log: ContactLog,
+    truth: Truth | None,
+    probe_radius: float,
+    plots: bool = True,
+) -> list[Path]:
+    """result.json, poses.csv and (optionally) the paper's Fig. 2c/2d and Fig. 7."""
+    out.mkdir(parents=True, exist_ok=True)
+    written = [out / "result.json", out / "poses.csv"]
+    write_json_atomic(out / "result.json", summary)
+    write_poses_csv(out / "poses.csv", result, log)
+    if not plots:
+        return written
+    k = result.knots
+    contact, probe = log.contact[k], log.probe[k]
+    tv = None if truth is None else truth.vertices
+    tp = None if truth is None else truth.poses[k]
+    t_mid = len(k) // 2
+    common = dict(true_vertices=tv, true_poses=tp)
+    written.append(plotting.plot_instant(
+        out / "initial_guess.png", t_mid, contact, probe, probe_radius,
+        result.guess.shape, result.guess.poses, title=f"Initial guess, t = {t_mid}", **common,
+    ))
+    written.append(plotting.plot_instant(
+        out / "estimate.png", t_mid, contact, probe, probe_radius, result.shape, result.poses,
+        guess_shape=result.guess.shape, guess_poses=result.guess.poses,
+        title=f"Estimate, t = {t_mid} (G = {_fmt(summary.get('G_mm'))} mm)", **common,
+    ))
+    idx = [int(i) for i in np.linspace(0, len(k) - 1, 8)]
+    written.append(plotting.plot_instants(
+        out / "instants.png", idx, contact, probe, probe_radius, result.shape, result.poses,
+        title=f"{summary['problem']}: estimate (solid) vs truth (dashed)", **common,
+    ))
+    return written
+
+
+def _fmt(v: float | None) -> str:
+    return "n/a" if v is None else f"{v:.3f}"
