@@ -119,8 +119,9 @@ def point_segment_distance(
     """Distance from points p to segments ab, with the closest point's parameter u in [0, 1].
 
     Broadcasts elementwise. Returns (distance, u, signed) where ``signed`` is the
-    distance carrying the sign of the side of the supporting line (positive on the
-    right of a->b, i.e. outside a counter-clockwise polygon).
+    distance: within the segment's span, the distance to its line, positive on the right
+    of a->b (outside a counter-clockwise polygon) and negative on the left; beyond an end,
+    the (positive) distance to that end.
     """
     ex, ey = bx - ax, by - ay
     len2 = ex**2 + ey**2
@@ -132,7 +133,10 @@ def point_segment_distance(
     side = (px - ax) * ey - (py - ay) * ex  # cross(e, p - a) with sign: > 0 on the right
     interior = (u > 0.0) * (u < 1.0)
     # Inside the edge's span the signed distance is the (smooth, linear) line distance.
-    signed = where(interior, side / sqrt(len2), sign(side) * dist)
+    # Beyond an end it is the positive distance to that end: for a convex polygon a point
+    # whose closest feature is a vertex lies outside (the side of this edge's line says
+    # nothing there: a point off a corner can be on the inner side of one edge's line).
+    signed = where(interior, side / sqrt(len2), dist)
     return dist, u, signed
 
 

@@ -116,9 +116,9 @@ def test_square_normals_hand():
         ((3.0, -4.0), 4.0, 0.3, 4.0),  # interior, right of a->b (outside a CCW polygon)
         ((3.0, 4.0), 4.0, 0.3, -4.0),  # interior, left (inside)
         ((-3.0, -4.0), 5.0, 0.0, 5.0),  # beyond a
-        ((-3.0, 4.0), 5.0, 0.0, -5.0),
+        ((-3.0, 4.0), 5.0, 0.0, 5.0),  # beyond an end: positive whatever the side
         ((13.0, -4.0), 5.0, 1.0, 5.0),  # beyond b
-        ((13.0, 4.0), 5.0, 1.0, -5.0),
+        ((13.0, 4.0), 5.0, 1.0, 5.0),
         ((7.5, 0.0), 0.0, 0.75, 0.0),  # on the segment
     ],
 )

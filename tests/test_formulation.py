@@ -1,0 +1,175 @@
+"""The symbolic NLP: each residual block on hand-built cases, and symbolic vs numeric models."""
+
+from __future__ import annotations
+
+import casadi as ca
+import numpy as np
+import pytest
+
+from tactile_nlp.contact_log import ContactLog
+from tactile_nlp.exploration import contour_following
+from tactile_nlp.formulation import (
+    Structure,
+    build,
+    observation_function,
+    prediction_function,
+    prepare_data,
+    spacing_residuals,
+)
+from tactile_nlp.geometry import point_polygon_distance, regular_polygon
+from tactile_nlp.initial_guess import dead_reckoning_poses, resample_polygon
+from tactile_nlp.mechanics import limit_surface_c
+
+SQUARE = np.array([[-50.0, -50.0], [50.0, -50.0], [50.0, 50.0], [-50.0, 50.0]])
+WEIGHTS = {"D": 10.0, "G": 0.5, "K": 1.0, "L": 10.0, "S": 1.0}
+
+
+@pytest.fixture(scope="module")
+def short_log() -> tuple[ContactLog, float]:
+    log, info = contour_following(SQUARE, 5.0, 0.25, 1200, 0.2, 10.0, probe_pushes=(40, 4, 80.0))
+    return log, info.c
+
+
+def _obs(pose, contact, normal, shape=SQUARE, tau=0.3, kind="weighted"):
+    f = observation_function(len(shape), kind)
+    d, g = f(pose, shape, np.r_[contact, normal], tau, 1.0)
+    return float(d), np.asarray(g).ravel()
+
+
+def test_point_on_edge_has_zero_D_and_G():
+    d, g = _obs([0, 0, 0], [10.0, -50.0], [0.0, -1.0])
+    assert abs(d) < 1e-9
+    np.testing.assert_allclose(g, 0.0, atol=1e-9)
+
+
+def test_D_is_the_distance_in_the_object_frame_of_the_pose():
+    # the object is turned by 90 deg and shifted: the world point (x0 + 60, y0) is 10 mm
+    # outside the edge that now faces +x
+    pose = [7.0, -3.0, np.pi / 2]
+    d, _ = _obs(pose, [7.0 + 60.0, -3.0], [1.0, 0.0])
+    assert d == pytest.approx(10.0, abs=1e-6)
+    # a point inside: signed distance is negative
+    d_in, _ = _obs(pose, [7.0 + 45.0, -3.0], [1.0, 0.0])
+    assert d_in == pytest.approx(-5.0, abs=1e-6)
+
+
+def test_G_is_observed_minus_edge_normal():
+    ang = np.deg2rad(20)
+    n_obs = np.array([np.sin(ang), -np.cos(ang)])  # bottom edge normal turned by 20 deg
+    _, g = _obs([0, 0, 0], [0.0, -50.0], n_obs)
+    np.testing.assert_allclose(g, n_obs - np.array([0.0, -1.0]), atol=1e-9)
+
+
+@pytest.mark.parametrize("kind", ["weighted", "logsumexp"])
+def test_softmin_tends_to_the_hard_distance(kind):
+    rng = np.random.default_rng(3)
+    pts = rng.uniform(-80, 80, size=(20, 2))
+    pts = pts[np.max(np.abs(pts), axis=1) > 52]  # outside the square
+    hard = point_polygon_distance(pts, SQUARE)
+    for tau, tol in [(3.0, 2.5), (0.3, 0.25), (0.01, 0.01)]:
+        soft = np.array([_obs([0, 0, 0], p, [0, 1], tau=tau, kind=kind)[0] for p in pts])
+        assert np.max(np.abs(soft - hard)) < tol, (kind, tau)
+
+
+def test_spacing_prior_zero_for_a_rotated_regular_polygon_only():
+    s = ca.SX.sym("s", 8, 2)
+    f = ca.Function("S", [s], [spacing_residuals(s)])
+    for phase in (0.0, 0.3, 1.1):
+        np.testing.assert_allclose(np.asarray(f(regular_polygon(8, 40.0, phase))), 0, atol=1e-9)
+    irregular = regular_polygon(8, 40.0)
+    irregular[0] += [5.0, 0.0]
+    assert np.max(np.abs(np.asarray(f(irregular)))) > 0.5
+    # resampled square with corners and midpoints: all edges 50 mm -> zero too
+    np.testing.assert_allclose(np.asarray(f(resample_polygon(SQUARE, 8))), 0, atol=1e-9)
+
+
+def test_prepare_data_knots_and_gaps(short_log):
+    log, _ = short_log
+    data = prepare_data(log, 25)
+    assert list(data.knots[:3]) == [0, 25, 50] and len(data.knots) == 1200 // 25
+    assert data.steps.shape == (len(data.knots) - 1, 25, 6)
+    assert data.motion_intervals == tuple(range(len(data.knots) - 1))
+    single = prepare_data(log, 25, "single")
+    assert single.steps.shape[1] == 1
+    # a gap of 100 rows in the log: the interval across it has no motion term
+    keep = np.ones(len(log), bool)
+    keep[300:400] = False
+    gapped = ContactLog(log.t[keep], log.probe[keep], log.contact[keep], log.normal[keep],
+                        log.true_pose[keep])
+    g = prepare_data(gapped, 25)
+    missing = set(range(len(g.knots) - 1)) - set(g.motion_intervals)
+    assert len(missing) == 1
+    j = missing.pop()
+    assert g.knots[j] < 300 <= g.knots[j + 1]
+
+
+def test_symbolic_prediction_equals_numeric_dead_reckoning(short_log):
+    log, c = short_log
+    data = prepare_data(log, 25)
+    f = prediction_function(25)
+    raw = dead_reckoning_poses(log.contact, log.normal, log.probe, log.true_pose[0], c, 0.25)
+    q = log.true_pose[0]
+    for j in range(len(data.knots) - 1):
+        q = np.asarray(f(q, c, 0.25, data.steps[j].ravel())).ravel()
+        np.testing.assert_allclose(q, raw[data.knots[j + 1]], atol=1e-9)
+    # and the model reproduces the simulator's truth closely (see exploration docstring)
+    assert np.max(np.abs(raw[:, :2] - log.true_pose[:, :2])) < 0.05
+
+
+def _nlp_at_truth(log, c, motion="hard", hessian="gauss-newton"):
+    data = prepare_data(log, 25)
+    nlp = build(Structure(8, data.n_knots, 25, motion=motion, hessian=hessian))
+    lay = nlp.layout
+    p = lay.pack_p(data, WEIGHTS, 0.3, 0.25)
+    x = lay.pack_x(resample_polygon(SQUARE, 8), log.true_pose[data.knots])
+    return nlp, x, p
+
+
+def test_truth_nearly_satisfies_the_hard_motion_constraints(short_log):
+    log, c = short_log
+    nlp, x, p = _nlp_at_truth(log, c)
+    g = np.asarray(ca.Function("g", [nlp.x, nlp.p], [nlp.g])(x, p)).ravel()
+    T = nlp.layout.n_knots
+    assert g.shape == (3 * (T - 1) + 2,)
+    assert np.max(np.abs(g)) < 5e-3  # mm / rad over 25 raw steps
+    c_fun = ca.Function("c", [nlp.x], [nlp.c_expr])
+    assert float(c_fun(x)) == pytest.approx(float(limit_surface_c(SQUARE)), rel=1e-9)
+
+
+def test_soft_blocks_and_weights(short_log):
+    log, c = short_log
+    nlp, x, p = _nlp_at_truth(log, c, motion="soft")
+    T = nlp.layout.n_knots
+    sizes = {k: s.stop - s.start for k, s in nlp.residual_blocks.items()}
+    assert sizes == {"D": T, "G": 2 * T, "K": 2 * (T - 1), "L": T - 1, "S": 8}
+    assert nlp.g.shape[0] == 2  # only the centroid gauge
+    r = np.asarray(nlp.residual_function()(x, p)).ravel()
+    f = float(ca.Function("f", [nlp.x, nlp.p], [nlp.f])(x, p))
+    assert f == pytest.approx(np.sum(r**2))
+    # a zero weight removes a block's contribution; weights are parameters (no rebuild)
+    lay = nlp.layout
+    p0 = p.copy()
+    p0[lay.p_fields["weights"]] = [10.0, 0.0, 1.0, 10.0, 1.0]
+    r0 = np.asarray(nlp.residual_function()(x, p0)).ravel()
+    np.testing.assert_allclose(r0[nlp.residual_blocks["G"]], 0.0)
+    np.testing.assert_allclose(r0[nlp.residual_blocks["D"]], r[nlp.residual_blocks["D"]])
+
+
+def test_gauss_newton_hessian_is_2JtJ(short_log):
+    log, c = short_log
+    nlp, x, p = _nlp_at_truth(log, c, motion="soft")
+    x = x + np.random.default_rng(0).normal(0, 0.5, x.shape)
+    J = ca.Function("J", [nlp.x, nlp.p], [ca.jacobian(nlp.residuals, nlp.x)])
+    Jn = np.asarray(J(x, p).full())
+    H = np.asarray(nlp.hess_lag(x, p, 0.7, np.zeros(nlp.g.shape[0])).full())
+    np.testing.assert_allclose(H, np.triu(2 * 0.7 * Jn.T @ Jn), rtol=1e-9, atol=1e-9)
+
+
+def test_hard_mode_drops_constraints_of_zero_weights(short_log):
+    log, _ = short_log
+    data = prepare_data(log, 25)
+    T = data.n_knots
+    only_angle = build(Structure(8, T, 25, motion="hard", hard_linear=False))
+    assert only_angle.g.shape[0] == (T - 1) + 2
+    none = build(Structure(8, T, 25, motion="hard", hard_linear=False, hard_angular=False))
+    assert none.g.shape[0] == 2
