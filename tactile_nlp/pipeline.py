@@ -7,6 +7,7 @@ number comes from the same code path.
 from __future__ import annotations
 
 import time
+from collections.abc import Callable
 from dataclasses import dataclass, field, replace
 from typing import Any
 
@@ -132,13 +133,18 @@ class Estimate:
 
 
 def structure_for(problem: Problem, n_points: int, data: TactileData) -> Structure:
-    """The NLP structure a problem asks for."""
+    """The NLP structure a problem asks for.
+
+    In mode S the poses are fixed, so hard motion constraints would over-determine the
+    problem (the true poses satisfy the discretised model only approximately): there the
+    motion model is always a soft penalty, which informs the shape through c.
+    """
     est = problem.estimation
     return Structure(
         n_points=n_points,
         n_knots=data.n_knots,
         steps_per_interval=data.steps.shape[1],
-        motion=est.motion,
+        motion="soft" if est.mode == "S" else est.motion,
         prediction=est.prediction,
         softmin=est.softmin.kind,
         hessian=est.hessian,
@@ -191,8 +197,17 @@ def make_guess(
     return noisy_truth_guess(shape, poses, n.position_mm, n.angle_deg, n.shape_mm, rng)
 
 
-def estimate(problem: Problem, log: ContactLog, truth: Truth | None = None) -> Estimate:
-    """Build, guess and solve; evaluate against the truth when there is one."""
+def estimate(
+    problem: Problem,
+    log: ContactLog,
+    truth: Truth | None = None,
+    solver_factory: Callable[[TactileNLP, SolverOptions], Any] | None = None,
+) -> Estimate:
+    """Build, guess and solve; evaluate against the truth when there is one.
+
+    ``solver_factory(nlp, options)`` may supply a prebuilt solver Function (e.g. one loaded
+    from a compiled library); by default a fresh IPOPT nlpsol is made.
+    """
     est = problem.estimation
     log = estimator_log(problem, log)
     data = prepare_data(log, est.subsample, est.prediction)
@@ -232,7 +247,8 @@ def estimate(problem: Problem, log: ContactLog, truth: Truth | None = None) -> E
         data, weights, est.softmin.temperature_mm, problem.estimator_mu_c(), est.robust_scale
     )
     options = solver_options(problem)
-    out = solve(nlp, x0, p, lbx, ubx, options)
+    solver = None if solver_factory is None else solver_factory(nlp, options)
+    out = solve(nlp, x0, p, lbx, ubx, options, solver=solver)
     shape, poses, c_free = lay.unpack_x(out.x)
     c = c_free if c_free is not None else float(limit_surface_c(shape))
     result = Estimate(shape, poses, data.knots, c, guess, out, nlp, data, x0, p, lbx, ubx,
@@ -258,7 +274,8 @@ def summary(problem: Problem, result: Estimate, total_s: float) -> dict[str, Any
         "problem": problem.name,
         "source": problem.source,
         "mode": problem.estimation.mode,
-        "motion": problem.estimation.motion,
+        "motion": result.nlp.structure.motion,
+        "motion_requested": problem.estimation.motion,
         "prediction": problem.estimation.prediction,
         "hessian": problem.estimation.hessian,
         "success": s.success,

@@ -1,0 +1,145 @@
+"""End-to-end tests of the command line on small problems."""
+
+from __future__ import annotations
+
+import json
+import shutil
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from tactile_nlp.cli import EXIT_BAD_INPUT, EXIT_NOT_CONVERGED, EXIT_OK, main
+
+ROOT = Path(__file__).resolve().parent.parent
+SQUARE = ROOT / "problems" / "square.yaml"
+# ~1 revolution, T = 150 knots: a full solve in about a second
+SMALL = [
+    "--set", "data.simulate.steps=1500",
+    "--set", "data.simulate.step_mm=0.4",
+    "--set", "estimation.subsample=10",
+]
+
+
+def test_help_lists_the_sub_commands(capsys):
+    with pytest.raises(SystemExit) as e:
+        main(["--help"])
+    assert e.value.code == 0
+    out = capsys.readouterr().out
+    for cmd in ("simulate", "solve"):
+        assert cmd in out
+
+
+def test_simulate_writes_contacts_and_figure(tmp_path, capsys):
+    out = tmp_path / "sim"
+    assert main(["simulate", str(SQUARE), "--out", str(out), *SMALL]) == EXIT_OK
+    from tactile_nlp.contact_log import load_csv
+
+    log = load_csv(out / "contacts.csv")
+    assert len(log) == 1500 and log.true_pose is not None
+    assert (out / "contacts.png").stat().st_size > 5000
+    assert "revolutions" in capsys.readouterr().err
+
+
+def test_solve_writes_results_and_improves_on_the_guess(tmp_path):
+    out = tmp_path / "solve"
+    assert main(["solve", str(SQUARE), "--out", str(out), *SMALL]) == EXIT_OK
+    r = json.loads((out / "result.json").read_text())
+    for key in ("problem", "mode", "motion", "success", "status", "iterations", "G_mm",
+                "G_initial_mm", "cost", "n_timesteps", "n_control_points", "time", "shape",
+                "poses"):
+        assert key in r, key
+    for key in ("build_s", "solve_s", "total_s"):
+        assert r["time"][key] >= 0
+    assert r["success"] and r["n_timesteps"] == 150 and r["n_control_points"] == 8
+    assert r["G_mm"] < 1.0 < 10.0 < r["G_initial_mm"]
+    assert np.array(r["shape"]).shape == (8, 2) and np.array(r["poses"]).shape == (150, 3)
+    poses = np.loadtxt(out / "poses.csv", delimiter=",", skiprows=1)
+    np.testing.assert_allclose(poses[:, 2:], r["poses"])
+    for png in ("initial_guess.png", "estimate.png", "instants.png"):
+        assert (out / png).stat().st_size > 5000
+
+
+@pytest.mark.parametrize("mode, limit", [("P", 1.0), ("S", 0.5)])
+def test_modes_with_known_pose_or_shape(tmp_path, mode, limit):
+    out = tmp_path / mode
+    args = ["solve", str(SQUARE), "--out", str(out), *SMALL, "--no-plots",
+            "--set", f"estimation.mode={mode}"]
+    assert main(args) == EXIT_OK
+    r = json.loads((out / "result.json").read_text())
+    assert r["mode"] == mode and r["G_mm"] < limit
+    if mode == "P":
+        assert r["n_control_points"] == 4  # the true polygon itself
+
+
+def test_soft_formulation_runs(tmp_path):
+    out = tmp_path / "soft"
+    code = main(["solve", str(SQUARE), "--out", str(out), *SMALL, "--no-plots",
+                 "--set", "estimation.motion=soft"])
+    r = json.loads((out / "result.json").read_text())
+    assert r["motion"] == "soft"
+    assert code in (EXIT_OK, EXIT_NOT_CONVERGED) and (code == EXIT_OK) == r["success"]
+    assert r["G_mm"] < r["G_initial_mm"]
+
+
+def test_non_convergence_is_reported_and_results_kept(tmp_path, capsys):
+    out = tmp_path / "nc"
+    code = main(["solve", str(SQUARE), "--out", str(out), *SMALL, "--no-plots",
+                 "--set", "estimation.solver.max_iter=1"])
+    assert code == EXIT_NOT_CONVERGED
+    r = json.loads((out / "result.json").read_text())
+    assert not r["success"] and r["status"] == "Maximum_Iterations_Exceeded"
+    assert r["warnings"] and "did not converge" in capsys.readouterr().err
+
+
+def test_malformed_yaml_exits_with_file_and_key(tmp_path, capsys):
+    bad = tmp_path / "bad.yaml"
+    bad.write_text(SQUARE.read_text().replace("D: 10.0", "D: ten"))
+    assert main(["solve", str(bad), "--out", str(tmp_path / "o")]) == EXIT_BAD_INPUT
+    err = capsys.readouterr().err
+    assert "bad.yaml" in err and "estimation.weights.D" in err and "Traceback" not in err
+    assert main(["solve", str(SQUARE), "--out", str(tmp_path / "o"),
+                 "--set", "estimation.nope=1"]) == EXIT_BAD_INPUT
+    assert "nope" in capsys.readouterr().err
+
+
+def test_log_with_a_bad_row_exits_with_file_row_and_column(tmp_path, capsys):
+    out = tmp_path / "sim"
+    assert main(["simulate", str(SQUARE), "--out", str(out), *SMALL]) == EXIT_OK
+    lines = (out / "contacts.csv").read_text().splitlines()
+    header_at = next(i for i, line in enumerate(lines) if line.startswith("t,"))
+    cols = lines[header_at].split(",")
+    row = lines[header_at + 5].split(",")
+    row[cols.index("normal_x")] = "nan"
+    lines[header_at + 5] = ",".join(row)
+    (tmp_path / "bad.csv").write_text("\n".join(lines) + "\n")
+    problem = tmp_path / "p.yaml"
+    text = SQUARE.read_text()
+    start = text.index("data:")
+    end = text.index("\n# The estimator")
+    problem.write_text(text[:start] + "data:\n  log: bad.csv\n" + text[end:])
+    assert main(["solve", str(problem), "--out", str(tmp_path / "o")]) == EXIT_BAD_INPUT
+    err = capsys.readouterr().err
+    assert "bad.csv" in err and "normal_x" in err and "row 5" in err
+
+
+def test_foreign_log_without_truth_omits_metrics(tmp_path):
+    out = tmp_path / "sim"
+    assert main(["simulate", str(SQUARE), "--out", str(out), *SMALL]) == EXIT_OK
+    from tactile_nlp.contact_log import ContactLog, load_csv, save_csv
+
+    log = load_csv(out / "contacts.csv")
+    save_csv(ContactLog(log.t, log.probe, log.contact, log.normal), tmp_path / "robot.csv")
+    problem = tmp_path / "robot.yaml"
+    problem.write_text("name: robot\ndata:\n  log: robot.csv\nestimation:\n  subsample: 10\n")
+    assert main(["solve", str(problem), "--out", str(tmp_path / "o"), "--no-plots"]) == EXIT_OK
+    r = json.loads((tmp_path / "o" / "result.json").read_text())
+    assert r["G_mm"] is None and r["metrics"] == {} and len(r["poses"]) == 150
+    # modes that need the truth say so
+    code = main(["solve", str(problem), "--out", str(tmp_path / "o2"),
+                 "--set", "estimation.mode=S"])
+    assert code == EXIT_BAD_INPUT
+
+
+def test_console_script_is_installed():
+    assert shutil.which("tactile-nlp") is not None
