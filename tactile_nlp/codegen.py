@@ -1,0 +1,429 @@
+"""C code generation of the tactile NLP (issue 5): ``tactile-nlp export`` and compiled solves.
+
+The export writes the CasADi-generated oracle functions IPOPT needs (``nlp_f``,
+``nlp_grad_f``, ``nlp_g``, ``nlp_jac_g``, ``nlp_hess_l``; plus ``nlp`` and ``nlp_grad`` that
+CasADi's nlpsol wants when it loads an oracle from a library) into one C file, compiles it
+into ``libtactile_nlp.so`` and builds ``tactile_solve``, a small C driver of IPOPT's C
+interface. The MX graph with mapped SX functions is generated as is (no expansion), so the
+code size does not grow with the number of knots.
+
+The same library serves Python: :func:`estimate_compiled` loads it with
+``nlpsol('tactile_nlp', 'ipopt', 'libtactile_nlp.so', opts)``, after checking that the problem
+builds the same NLP structure as the one exported (``manifest.json``).
+
+CasADi 3.8 can also generate the whole nlpsol call (``solver.generate()`` emits the IPOPT
+calls through IpStdCInterface.h), but with the IPOPT options baked into the code and without
+the IPOPT return status among its outputs; the hand-written driver reads the options at run
+time and reports the status.
+"""
+
+from __future__ import annotations
+
+import argparse
+import dataclasses
+import json
+import os
+import shutil
+import subprocess
+import sys
+import time
+from importlib import resources
+from pathlib import Path
+from typing import Any
+
+import casadi as ca
+import numpy as np
+
+from tactile_nlp.pipeline import Estimate, PipelineError, Truth, estimate, load_data
+from tactile_nlp.problem import Problem
+from tactile_nlp.solver import SolverOptions, ipopt_options, make_solver
+
+GENERATED = "tactile_nlp_nlp"  # generated C source and header (without extension)
+LIBRARY = "libtactile_nlp.so"
+DRIVER = "tactile_solve"
+ORACLES = ("nlp_f", "nlp_grad_f", "nlp_g", "nlp_jac_g", "nlp_grad", "nlp_hess_l")
+MANIFEST_VERSION = 1
+DEFAULT_OPT = "-O1"  # -O1: about half the compile time of -O2, same solve speed here
+
+
+class CodegenError(PipelineError):
+    """An export or compiled solve that cannot proceed (no compiler, wrong library...)."""
+
+
+def casadi_dir() -> Path:
+    """The casadi package folder: it ships libipopt.so, libcasadi.so and the IPOPT headers."""
+    return Path(os.path.dirname(ca.__file__))
+
+
+def find_compiler() -> str:
+    """The C compiler: $CC, else cc, gcc or clang on PATH; a clear error when there is none."""
+    names = [os.environ["CC"]] if os.environ.get("CC") else []
+    names += ["cc", "gcc", "clang"]
+    for name in names:
+        path = shutil.which(name)
+        if path:
+            return path
+    raise CodegenError(
+        f"no C compiler found (looked for {', '.join(dict.fromkeys(names))} on PATH): "
+        "install one, e.g. `apt-get install gcc`, or set CC to its path"
+    )
+
+
+def structure_dict(structure: Any) -> dict[str, Any]:
+    """A Structure as JSON-comparable data (tuples as lists)."""
+    d = dataclasses.asdict(structure)
+    if d.get("motion_intervals") is not None:
+        d["motion_intervals"] = [int(i) for i in d["motion_intervals"]]
+    return d
+
+
+def _template(name: str) -> str:
+    return resources.files("tactile_nlp").joinpath("templates", name).read_text()
+
+
+def _write_vector(path: Path, v: np.ndarray) -> None:
+    np.savetxt(path, np.asarray(v, dtype=float).ravel(), fmt="%.17g")
+
+
+def _option_lines(opts: dict[str, Any]) -> list[str]:
+    """ipopt.* entries of an nlpsol option dict as 'name int|num|str value' lines."""
+    lines = []
+    for key, value in opts.items():
+        if not key.startswith("ipopt."):
+            continue
+        name = key[len("ipopt."):]
+        if isinstance(value, bool):
+            lines.append(f"{name} str {'yes' if value else 'no'}")
+        elif isinstance(value, int):
+            lines.append(f"{name} int {value}")
+        elif isinstance(value, float):
+            lines.append(f"{name} num {value!r}")
+        else:
+            text = str(value)
+            if not text or any(c.isspace() for c in text):
+                raise CodegenError(f"IPOPT option {name}={text!r}: the C driver takes one word")
+            lines.append(f"{name} str {text}")
+    return lines
+
+
+def generate_source(solver: ca.Function, folder: Path) -> Path:
+    """Write GENERATED.c/.h with the oracle functions of an IPOPT nlpsol (MX, not expanded)."""
+    cg = ca.CodeGenerator(f"{GENERATED}.c", {"with_header": True})
+    cg.add(solver.oracle())  # 'nlp': (x, p) -> (f, g)
+    for name in ORACLES:
+        cg.add(solver.get_function(name))
+    cg.generate(str(folder) + os.sep)
+    return folder / f"{GENERATED}.c"
+
+
+def compile_commands(folder: Path, cc: str, opt: str) -> list[list[str]]:
+    """The compiler calls of the Makefile, as argument lists (run in ``folder``)."""
+    cdir = casadi_dir()
+    return [
+        [cc, *opt.split(), "-fPIC", "-shared", "-w", f"{GENERATED}.c", "-o", LIBRARY, "-lm"],
+        [cc, *opt.split(), "-Wall", "-I.", f"-I{cdir / 'include'}", f"{DRIVER}.c", "-o", DRIVER,
+         "-L.", f"-l:{LIBRARY}", f"-L{cdir}", "-l:libipopt.so",
+         "-Wl,-rpath,$ORIGIN", f"-Wl,-rpath,{cdir}", "-lm"],
+    ]
+
+
+def compile_folder(folder: Path, opt: str = DEFAULT_OPT) -> dict[str, float]:
+    """Compile the library and the driver in ``folder``; wall time of each (s)."""
+    cc = find_compiler()
+    times = {}
+    for label, cmd in zip(("library_s", "driver_s"), compile_commands(folder, cc, opt)):
+        t0 = time.perf_counter()
+        proc = subprocess.run(cmd, cwd=folder, capture_output=True, text=True)
+        times[label] = time.perf_counter() - t0
+        if proc.returncode != 0:
+            raise CodegenError(
+                f"compiling in {folder} failed ({' '.join(cmd)}):\n{proc.stderr[-4000:]}"
+            )
+    return times
+
+
+def _layout_header(nlp: Any) -> str:
+    lay = nlp.layout
+    lines = [
+        "/* Layout of the exported tactile NLP (generated by `tactile-nlp export`). */",
+        "#ifndef TACTILE_NLP_H",
+        "#define TACTILE_NLP_H",
+        f'#include "{GENERATED}.h" /* entry points: nlp_f, nlp_grad_f, nlp_g, nlp_jac_g, '
+        "nlp_hess_l, ... */",
+        f"#define TACTILE_N_POINTS {lay.n_points} /* N shape control points */",
+        f"#define TACTILE_N_KNOTS {lay.n_knots} /* T poses */",
+        f"#define TACTILE_STEPS_PER_INTERVAL {lay.steps_per_interval}",
+        f"#define TACTILE_FREE_C {int(lay.free_c)}",
+        f"#define TACTILE_N_X {lay.n_x}",
+        f"#define TACTILE_N_G {nlp.g.shape[0]}",
+        f"#define TACTILE_N_P {lay.n_p}",
+        f"#define TACTILE_POSE_OFFSET {lay.pose_slice.start} /* x[.. + 3t + {{0,1,2}}] */",
+    ]
+    for name, sl in lay.p_fields.items():
+        lines.append(f"#define TACTILE_P_{name.upper()} {sl.start} /* {sl.stop - sl.start} */")
+    lines += ["#endif", ""]
+    return "\n".join(lines)
+
+
+def _readme(problem: Problem, nlp: Any, manifest: dict[str, Any]) -> str:
+    lay = nlp.layout
+    fields = {
+        "tau": "softmin temperature (mm)",
+        "mu": "probe-object friction coefficient mu_c the estimator uses",
+        "weights": "cost weights alpha_D, alpha_G, alpha_K, alpha_L, alpha_S",
+        "robust_scale": "robust-loss scale (mm for D)",
+        "c_fixed": "unused placeholder (0)",
+        "obs": "per knot t: contact x, y (mm, world), normal x, y (4T values, knot-major)",
+        "steps": "per interval j, raw step s: contact x, y, normal x, y, probe dx, dy "
+                 "(6 k (T-1) values, interval-major, zero-padded)",
+    }
+    rows = "\n".join(
+        f"| `{n}` | {sl.start}..{sl.stop - 1} | {fields.get(n, '')} |"
+        for n, sl in lay.p_fields.items()
+    )
+    s = manifest["sizes"]
+    return f"""# Exported tactile NLP: {problem.name}
+
+Generated by `tactile-nlp export` (CasADi {ca.__version__}) for a problem with
+N = {lay.n_points} control points, T = {lay.n_knots} knots, k = {lay.steps_per_interval} raw
+steps per interval ({s['n_x']} variables, {s['n_g']} constraints, {s['n_p']} parameters).
+The NLP structure (motion model, Hessian, intervals with a motion term...) is recorded in
+`manifest.json`; `tactile-nlp solve --compiled DIR` refuses a problem whose structure differs.
+Data, weights and the softmin temperature are parameters: any log of the same structure runs
+on the same library.
+
+## Files
+
+- `{GENERATED}.c`, `{GENERATED}.h`: CasADi-generated functions (`nlp_f`, `nlp_grad_f`,
+  `nlp_g`, `nlp_jac_g`, `nlp_hess_l` [{problem.estimation.hessian} Hessian, upper triangle],
+  `nlp`, `nlp_grad`), each with `_work`, `_sparsity_in/out` helpers. Inputs `(x, p)`, the
+  Hessian `(x, p, lam_f, lam_g)`.
+- `tactile_nlp.h`: sizes and offsets (`TACTILE_N_X`, `TACTILE_P_OBS`, ...).
+- `{LIBRARY}`: the compiled functions (no dependencies besides libm).
+- `tactile_solve.c` / `tactile_solve`: IPOPT driver through IPOPT's C interface.
+- Inputs for this problem's log: `x0.txt`, `lbx.txt`, `ubx.txt`, `lbg.txt`, `ubg.txt`,
+  `p.txt` (one number per line, `inf` allowed), `knots.txt` (log rows of the knots),
+  `ipopt_options.txt` (`name int|num|str value`, the problem's `estimation.solver`).
+- `reference/`: the plain Python solve of the same inputs (`shape.csv`, `poses.csv`,
+  `status.txt`), for comparison.
+
+## Build
+
+    make            # or: make CASADI_DIR=/path/to/site-packages/casadi OPT=-O2
+
+It needs a C compiler and links `libipopt.so` from the casadi wheel
+(`python -c "import casadi, os; print(os.path.dirname(casadi.__file__))"`, currently
+`{casadi_dir()}`), whose folder also holds the header `include/coin-or/IpStdCInterface.h`;
+the rpath points there. libcasadi is not needed by the C program.
+
+## Run
+
+    ./tactile_solve . out     # reads the inputs here, writes out/shape.csv, out/poses.csv,
+                              # out/x.txt, out/status.txt; exit 0 converged, 3 not converged
+
+`tactile_solve` reads `p` fully precomputed: the contact log is turned into `p` by Python
+(`tactile-nlp export` with another log gives another `p.txt`; `--inputs-only` skips the
+compile). Decision variables: `x = [shape x (N), shape y (N), (x, y, theta) per knot (3T)
+{'' if not lay.free_c else ', c'}]`, mm and rad, object frame about the polygon's centroid.
+
+## Parameters `p`
+
+| field | indices | meaning |
+|---|---|---|
+{rows}
+"""
+
+
+def export(
+    problem: Problem,
+    folder: Path,
+    opt: str = DEFAULT_OPT,
+    compile_code: bool = True,
+) -> dict[str, Any]:
+    """Solve the problem in Python, generate its C code and inputs into ``folder``, compile.
+
+    Returns the manifest (also written as ``folder/manifest.json``).
+    """
+    folder.mkdir(parents=True, exist_ok=True)
+    log, truth, _ = load_data(problem)
+    captured: dict[str, Any] = {}
+
+    def factory(nlp: Any, options: SolverOptions) -> ca.Function:
+        solver = make_solver(nlp, options)
+        captured.update(solver=solver, nlp=nlp, opts=ipopt_options(nlp, options))
+        return solver
+
+    t0 = time.perf_counter()
+    result = estimate(problem, log, truth, solver_factory=factory)
+    reference_s = time.perf_counter() - t0
+    nlp, solver = captured["nlp"], captured["solver"]
+    for name in ("nlp_grad_f", "nlp_g"):
+        f = solver.get_function(name)
+        if not f.sparsity_out(f.n_out() - 1).is_dense():
+            raise CodegenError(f"{name}: sparse output; the C driver expects it dense")
+
+    t0 = time.perf_counter()
+    source = generate_source(solver, folder)
+    generate_s = time.perf_counter() - t0
+    (folder / "tactile_nlp.h").write_text(_layout_header(nlp))
+    (folder / f"{DRIVER}.c").write_text(_template(f"{DRIVER}.c"))
+    makefile = _template("Makefile.in")
+    for key, value in {"CASADI_DIR": str(casadi_dir()), "OPT": opt, "LIBRARY": LIBRARY,
+                       "GENERATED": GENERATED}.items():
+        makefile = makefile.replace(f"@{key}@", value)
+    (folder / "Makefile").write_text(makefile)
+    write_inputs(folder, result, captured["opts"])
+    write_solution(folder / "reference", result.solve.x, result, result.solve.status,
+                   result.solve.iterations, result.solve.f)
+
+    text = source.read_text()
+    manifest: dict[str, Any] = {
+        "version": MANIFEST_VERSION,
+        "problem": problem.name,
+        "casadi": ca.__version__,
+        "structure": structure_dict(nlp.structure),
+        "sizes": {"n_x": nlp.layout.n_x, "n_p": nlp.layout.n_p, "n_g": int(nlp.g.shape[0]),
+                  "nnz_jac_g": int(solver.get_function("nlp_jac_g").sparsity_out(1).nnz()),
+                  "nnz_hess_l": int(solver.get_function("nlp_hess_l").sparsity_out(0).nnz())},
+        "p_fields": {k: [v.start, v.stop] for k, v in nlp.layout.p_fields.items()},
+        "library": LIBRARY,
+        "source": {"file": source.name, "bytes": len(text.encode()),
+                   "lines": text.count("\n")},
+        "time_s": {"reference_solve": reference_s, "generate": generate_s},
+        "opt": opt,
+    }
+    if compile_code:
+        manifest["time_s"].update(compile_folder(folder, opt))
+    (folder / "manifest.json").write_text(json.dumps(manifest, indent=1) + "\n")
+    (folder / "README.md").write_text(_readme(problem, nlp, manifest))
+    return manifest
+
+
+def write_inputs(folder: Path, result: Estimate, opts: dict[str, Any]) -> None:
+    """The driver's inputs for this log: x0, bounds, p, knots, IPOPT options."""
+    nlp = result.nlp
+    for name, v in (("x0", result.x0), ("lbx", result.lbx), ("ubx", result.ubx),
+                    ("lbg", nlp.lbg), ("ubg", nlp.ubg), ("p", result.p)):
+        _write_vector(folder / f"{name}.txt", v)
+    np.savetxt(folder / "knots.txt", result.knots, fmt="%d")
+    (folder / "ipopt_options.txt").write_text("\n".join(_option_lines(opts)) + "\n")
+
+
+def write_solution(
+    folder: Path, x: np.ndarray, result: Estimate, status: str, iterations: int, cost: float
+) -> None:
+    """shape.csv, poses.csv, status.txt in the driver's output format."""
+    folder.mkdir(parents=True, exist_ok=True)
+    shape, poses, _ = result.nlp.layout.unpack_x(x)
+    np.savetxt(folder / "shape.csv", np.column_stack([np.arange(len(shape)), shape]),
+               delimiter=",", header="point,x,y", comments="", fmt="%.17g")
+    np.savetxt(folder / "poses.csv", np.column_stack([result.knots, poses]),
+               delimiter=",", header="knot,x,y,theta", comments="", fmt="%.17g")
+    (folder / "status.txt").write_text(
+        f"status {status}\niterations {iterations}\ncost {cost!r}\n"
+    )
+
+
+def read_manifest(folder: Path) -> dict[str, Any]:
+    """The export's manifest; a clear error when the folder is not an export."""
+    path = Path(folder) / "manifest.json"
+    if not path.is_file():
+        raise CodegenError(f"{folder}: no manifest.json: not a `tactile-nlp export` folder")
+    manifest = json.loads(path.read_text())
+    if manifest.get("version") != MANIFEST_VERSION:
+        raise CodegenError(f"{path}: manifest version {manifest.get('version')}, "
+                           f"expected {MANIFEST_VERSION}: export again")
+    return manifest
+
+
+def check_structure(manifest: dict[str, Any], nlp: Any, folder: Path) -> None:
+    """Refuse a library built for another NLP structure (sizes, motion model, intervals...)."""
+    have = structure_dict(nlp.structure)
+    want = manifest["structure"]
+    diff = [f"{k}: problem {have.get(k)!r}, library {want.get(k)!r}"
+            for k in sorted(set(have) | set(want)) if have.get(k) != want.get(k)]
+    sizes = {"n_x": nlp.layout.n_x, "n_p": nlp.layout.n_p, "n_g": int(nlp.g.shape[0])}
+    diff += [f"{k}: problem {v}, library {manifest['sizes'].get(k)}"
+             for k, v in sizes.items() if manifest["sizes"].get(k) != v]
+    if diff:
+        shown = "; ".join(d if len(d) < 200 else d[:200] + "..." for d in diff)
+        raise CodegenError(f"{folder}: the compiled library was exported for another NLP "
+                           f"structure ({shown}); export this problem again")
+
+
+def compiled_solver_factory(folder: Path) -> Any:
+    """A pipeline ``solver_factory`` loading IPOPT's oracle from the exported library."""
+    folder = Path(folder)
+    manifest = read_manifest(folder)
+    lib = folder / manifest.get("library", LIBRARY)
+    if not lib.is_file():
+        raise CodegenError(f"{lib}: missing: run `make` in {folder} or export again")
+
+    def factory(nlp: Any, options: SolverOptions) -> ca.Function:
+        check_structure(manifest, nlp, folder)
+        opts = ipopt_options(nlp, options)
+        opts.pop("hess_lag", None)  # the library's nlp_hess_l is the exported Hessian
+        return ca.nlpsol("tactile_nlp", "ipopt", str(lib.resolve()), opts)
+
+    return factory
+
+
+def estimate_compiled(
+    problem: Problem, log: Any, truth: Truth | None, folder: Path
+) -> Estimate:
+    """:func:`tactile_nlp.pipeline.estimate`, solving with the compiled library in ``folder``."""
+    return estimate(problem, log, truth, solver_factory=compiled_solver_factory(folder))
+
+
+def run_driver(folder: Path, out: Path, inputs: Path | None = None,
+               timeout: float = 600.0) -> dict[str, str]:
+    """Run the compiled ``tactile_solve`` and return its status.txt as a dict."""
+    out.mkdir(parents=True, exist_ok=True)
+    exe = Path(folder) / DRIVER
+    proc = subprocess.run([str(exe.resolve()), str(inputs or folder), str(out)],
+                          capture_output=True, text=True, timeout=timeout)
+    if proc.returncode not in (0, 3):
+        raise CodegenError(f"{exe} failed ({proc.returncode}): {proc.stderr[-2000:]}")
+    status = {}
+    for line in (out / "status.txt").read_text().splitlines():
+        key, _, value = line.partition(" ")
+        status[key] = value
+    return status
+
+
+def cmd_export(args: argparse.Namespace) -> int:
+    from tactile_nlp.problem import load_problem
+
+    problem = load_problem(args.problem, args.overrides)
+    if not args.inputs_only:
+        find_compiler()  # fail before the (possibly long) reference solve
+    print(f"{problem.name}: solving in Python, generating C code into {args.out} ...",
+          file=sys.stderr, flush=True)
+    m = export(problem, args.out, args.opt, compile_code=not args.inputs_only)
+    t = m["time_s"]
+    compiled = (f", compiled in {t['library_s']:.1f} s (library) + {t['driver_s']:.1f} s "
+                f"(driver) with {m['opt']}" if "library_s" in t else " (not compiled)")
+    print(f"{m['source']['file']}: {m['source']['bytes']} bytes, {m['source']['lines']} lines, "
+          f"generated in {t['generate']:.2f} s{compiled}", file=sys.stderr)
+    for name in ("manifest.json", "Makefile", "README.md", LIBRARY, DRIVER):
+        if (args.out / name).exists():
+            print(args.out / name)
+    return 0
+
+
+def register(subparsers: Any) -> None:
+    """Add the ``export`` sub-command."""
+    p = subparsers.add_parser(
+        "export", help="generate, compile and document C code of the problem's NLP",
+        description="Generate the CasADi C code of the problem's NLP (f, grad f, g, jac g, "
+        "Hessian), compile it into OUT/libtactile_nlp.so and the IPOPT driver OUT/tactile_solve, "
+        "and write the inputs of the problem's log, a Makefile, README.md and manifest.json.",
+    )
+    p.add_argument("problem", type=Path, help="problem YAML file (units: mm, rad)")
+    p.add_argument("--set", dest="overrides", action="append", default=[],
+                   metavar="KEY.PATH=VALUE", help="override a key of the YAML (repeatable)")
+    p.add_argument("--out", type=Path, required=True, help="output folder")
+    p.add_argument("--opt", default=DEFAULT_OPT, help=f"optimisation flags (default {DEFAULT_OPT})")
+    p.add_argument("--inputs-only", action="store_true",
+                   help="write code and inputs, do not compile")
+    p.set_defaults(func=cmd_export)
