@@ -291,6 +291,9 @@ def export(
                    "lines": text.count("\n")},
         "time_s": {"reference_solve": reference_s, "generate": generate_s},
         "opt": opt,
+        "reference": {"status": result.solve.status, "iterations": result.solve.iterations,
+                      "cost": result.solve.f, "solve_s": result.solve.solve_s,
+                      "G_mm": result.metrics.get("G_mm")},
     }
     if compile_code:
         manifest["time_s"].update(compile_folder(folder, opt))
@@ -423,7 +426,8 @@ def register(subparsers: Any) -> None:
     p.add_argument("--set", dest="overrides", action="append", default=[],
                    metavar="KEY.PATH=VALUE", help="override a key of the YAML (repeatable)")
     p.add_argument("--out", type=Path, required=True, help="output folder")
-    p.add_argument("--opt", default=DEFAULT_OPT, help=f"optimisation flags (default {DEFAULT_OPT})")
+    p.add_argument("--opt", default=DEFAULT_OPT,
+                   help=f"optimisation flags, e.g. --opt=-O2 (default {DEFAULT_OPT})")
     p.add_argument("--inputs-only", action="store_true",
                    help="write code and inputs, do not compile")
     p.set_defaults(func=cmd_export)
