@@ -234,6 +234,15 @@ def sweep_from_dict(d: dict, source: str, base_dir: Path) -> Sweep:
     paper = _parse_paper(d.get("paper"), source)
     figures = _parse_figures(d.get("figures"), source)
 
+    # each key path on its own first, so that an error names the line of the sweep file
+    checks = [(f"matrix.{k}", k, v[0]) for k, v in matrix.items()]
+    checks += [(f"{w}.set.{k}", k, v) for _, sets, w in specs for k, v in sets.items()]
+    for where, k, v in checks:
+        try:
+            apply_overrides(base, [f"{k}={json.dumps(v)}"], base_source)
+        except ProblemError as exc:
+            raise ProblemError(source, where, exc.detail) from exc
+
     cases: list[Case] = []
     seen: dict[str, str] = {}
     combos = list(itertools.product(*matrix.values())) if matrix else [()]
