@@ -18,7 +18,8 @@ import numpy as np  # noqa: E402
 from matplotlib.axes import Axes  # noqa: E402
 from matplotlib.patches import Circle  # noqa: E402
 
-from tactile_nlp.geometry import to_world  # noqa: E402
+from tactile_nlp.geometry import polygon_area, to_world  # noqa: E402
+from tactile_nlp.geometry import polygon_centroid as _area_centroid  # noqa: E402
 
 DPI = 120
 MAX_ARROWS = 300
@@ -52,15 +53,9 @@ def _closed(points: np.ndarray) -> np.ndarray:
 def polygon_centroid(vertices: np.ndarray) -> np.ndarray:
     """Area centroid of a polygon (n, 2); vertex mean if degenerate."""
     v = np.asarray(vertices, dtype=float)
-    x, y = v[:, 0], v[:, 1]
-    xn, yn = np.roll(x, -1), np.roll(y, -1)
-    cross = x * yn - xn * y
-    area = 0.5 * cross.sum()
-    if abs(area) < 1e-12:
+    if abs(float(polygon_area(v))) < 1e-12:
         return v.mean(axis=0)
-    cx = ((x + xn) * cross).sum() / (6.0 * area)
-    cy = ((y + yn) * cross).sum() / (6.0 * area)
-    return np.array([cx, cy])
+    return np.array(_area_centroid(v))
 
 
 def _world_polygon(vertices: np.ndarray, pose: np.ndarray) -> np.ndarray:

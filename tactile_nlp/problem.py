@@ -22,6 +22,8 @@ from typing import Any, Literal, get_args
 import numpy as np
 import yaml
 
+from tactile_nlp import geometry
+
 Mode = Literal["PS", "P", "S"]
 Motion = Literal["hard", "soft"]
 Prediction = Literal["integrated", "single"]
@@ -300,16 +302,11 @@ class Problem:
 
 def polygon_centroid(v: np.ndarray) -> np.ndarray:
     """Area centroid (2,) of a simple polygon given as (n, 2) vertices."""
-    x, y = v[:, 0], v[:, 1]
-    xn, yn = np.roll(x, -1), np.roll(y, -1)
-    cross = x * yn - xn * y
-    area = cross.sum() / 2.0
-    return np.array([((x + xn) * cross).sum(), ((y + yn) * cross).sum()]) / (6.0 * area)
+    return np.array(geometry.polygon_centroid(np.asarray(v, dtype=float)))
 
 
 def _signed_area(v: np.ndarray) -> float:
-    x, y = v[:, 0], v[:, 1]
-    return float((x * np.roll(y, -1) - np.roll(x, -1) * y).sum() / 2.0)
+    return float(geometry.polygon_area(np.asarray(v, dtype=float)))
 
 
 def _plain(x: Any) -> Any:
