@@ -364,8 +364,10 @@ def compiled_solver_factory(folder: Path) -> Any:
 
     def factory(nlp: Any, options: SolverOptions) -> ca.Function:
         check_structure(manifest, nlp, folder)
-        opts = ipopt_options(nlp, options)
-        opts.pop("hess_lag", None)  # the library's nlp_hess_l is the exported Hessian
+        # Function-valued options (hess_lag, jac_g, grad_f...) were compiled into the library's
+        # nlp_hess_l, nlp_jac_g, nlp_grad_f: passing them again would run them in Python.
+        opts = {k: v for k, v in ipopt_options(nlp, options).items()
+                if not isinstance(v, ca.Function)}
         return ca.nlpsol("tactile_nlp", "ipopt", str(lib.resolve()), opts)
 
     return factory
