@@ -263,6 +263,9 @@ class TactileNLP:
     residual_blocks: dict[str, slice]  # where D, G, K, L, S sit in residuals
     hess_lag: ca.Function | None  # Gauss-Newton Hessian of the Lagrangian, if chosen
     c_expr: ca.MX  # the limit-surface constant the motion model uses
+    residual_jacobian: ca.MX | None = None  # d residuals / dx, assembled from mapped SX blocks
+    jac_g: ca.Function | None = None  # (x, p) -> (g, jac_g_x), from the same blocks
+    grad_f: ca.Function | None = None  # (x, p) -> (f, grad_f_x) = 2 J^T r
 
     def nlp_dict(self) -> dict[str, ca.MX]:
         return {"x": self.x, "p": self.p, "f": self.f, "g": self.g}
@@ -333,16 +336,174 @@ def build(structure: Structure) -> TactileNLP:
         start += b.shape[0]
     f = ca.sumsqr(residuals)
 
+    J, Jg = _structured_jacobians(
+        structure, layout, x, p, shape, poses, obs, steps, obs_f, c_expr, sw, offsets,
+        residuals.shape[0], g.shape[0],
+    )
+    jac_g = ca.Function("nlp_jac_g", [x, p], [g, Jg], ["x", "p"], ["g", "jac_g_x"])
+    grad_f = ca.Function("nlp_grad_f", [x, p], [f, 2 * ca.mtimes(J.T, residuals)],
+                         ["x", "p"], ["f", "grad_f_x"])
     hess_lag = None
     if structure.hessian == "gauss-newton":
-        J = ca.jacobian(residuals, x)
         lam_f = ca.MX.sym("lam_f")
         lam_g = ca.MX.sym("lam_g", g.shape[0])
-        H = ca.triu(2 * lam_f * ca.mtimes(J.T, J))
+        H = ca.triu(2 * lam_f * ca.mtimes(J.T, J))  # J: the structured Jacobian
         hess_lag = ca.Function(
             "nlp_hess_l", [x, p, lam_f, lam_g], [H],
             ["x", "p", "lam_f", "lam_g"], ["triu_hess_gamma_x_x"],
         )
     zeros = np.zeros(g.shape[0])
     return TactileNLP(structure, layout, x, p, f, g, zeros, zeros.copy(), residuals, offsets,
-                      hess_lag, c_expr)
+                      hess_lag, c_expr, J, jac_g, grad_f)
+
+
+class _Triplets:
+    """Sparse-matrix builder: blocks of (rows, cols, MX nonzeros), assembled once."""
+
+    def __init__(self, n_rows: int, n_cols: int) -> None:
+        self.shape = (n_rows, n_cols)
+        self.rows: list[np.ndarray] = []
+        self.cols: list[np.ndarray] = []
+        self.vals: list[ca.MX] = []
+
+    def add(self, rows: np.ndarray, cols: np.ndarray, vals: ca.MX) -> None:
+        rows, cols = np.asarray(rows).ravel(), np.asarray(cols).ravel()
+        keep = rows >= 0  # row -1: an entry that has no place in this matrix
+        if not keep.any():
+            return
+        if not keep.all():
+            vals = vals[np.flatnonzero(keep).tolist()]
+        self.rows.append(rows[keep])
+        self.cols.append(cols[keep])
+        self.vals.append(vals)
+
+    def matrix(self) -> ca.MX:
+        if not self.rows:
+            return ca.MX(ca.Sparsity(*self.shape))
+        rows, cols = np.concatenate(self.rows), np.concatenate(self.cols)
+        order = np.lexsort((rows, cols))  # column-major, as CasADi stores nonzeros
+        sp = ca.Sparsity.triplet(*self.shape, rows[order].tolist(), cols[order].tolist())
+        if sp.nnz() != len(rows):
+            raise ValueError("overlapping Jacobian blocks")
+        return ca.MX(sp, ca.vertcat(*self.vals)[order.tolist()])
+
+
+def _dense_jacobian_function(
+    f: ca.Function, wrt: list[int], outs: list[int], name: str
+) -> ca.Function:
+    """SX function with f's inputs and the dense Jacobian of outputs ``outs`` (stacked) with
+    respect to inputs ``wrt`` (stacked, each vectorised column-major)."""
+    args = [ca.SX.sym(f.name_in(i), f.sparsity_in(i)) for i in range(f.n_in())]
+    res = f.call(args)
+    y = ca.vertcat(*[ca.vec(res[i]) for i in outs])
+    z = ca.vertcat(*[ca.vec(args[i]) for i in wrt])
+    return ca.Function(name, args, [ca.densify(ca.jacobian(y, z))])
+
+
+def _structured_jacobians(
+    structure: Structure,
+    layout: Layout,
+    x: ca.MX,
+    p: ca.MX,
+    shape: ca.MX,
+    poses: ca.MX,
+    obs: ca.MX,
+    steps: ca.MX,
+    obs_f: ca.Function,
+    c_expr: ca.MX,
+    sw: dict[str, ca.MX],
+    offsets: dict[str, slice],
+    n_r: int,
+    n_g: int,
+) -> tuple[ca.MX, ca.MX]:
+    """Jacobians of the residuals and of g, assembled from per-knot / per-interval SX
+    Jacobians mapped over time.
+
+    Why: CasADi's MX Jacobian of the mapped graph propagates every shape direction through
+    every raw motion step (c depends on the whole shape), about 20 directions per
+    interval; here each interval differentiates only with respect to its pose and the
+    scalar c (4 directions), and the chain rule through c is one outer product.
+    """
+    N, T = layout.n_points, layout.n_knots
+    n_s = 2 * N
+    pose0 = layout.pose_slice.start
+    pf = layout.p_fields
+    Jr = _Triplets(n_r, layout.n_x)
+    Jg = _Triplets(n_g, layout.n_x)
+
+    # observations: [D; G] per knot w.r.t. [q; vec(shape)], dense 3 x (3 + 2N)
+    obs_j = _dense_jacobian_function(obs_f, [0, 1], [0, 1], "observation_jac")
+    M = obs_j.map(T)(poses, shape, obs, p[pf["tau"]], p[pf["robust_scale"]])  # 3 x T(3+2N)
+    wts = ca.vertcat(sw["D"], sw["G"], sw["G"])
+    M = M * ca.repmat(wts, 1, M.shape[1])
+    t_i, c_i, r_i = np.meshgrid(np.arange(T), np.arange(3 + n_s), np.arange(3), indexing="ij")
+    rows = np.where(r_i == 0, offsets["D"].start + t_i, offsets["G"].start + 2 * t_i + r_i - 1)
+    cols = np.where(c_i < 3, pose0 + 3 * t_i + c_i, c_i - 3)
+    Jr.add(rows, cols, ca.vec(M))
+
+    # c as a function of x: its nonzero columns and gradient
+    if structure.limit_surface == "free":
+        c_cols = np.array([layout.n_x - 1])
+        c_grad = ca.MX(1.0)
+    else:
+        s_sym = ca.SX.sym("s", N, 2)
+        c_fun = ca.Function("c", [s_sym], [limit_surface_c(s_sym)])
+        c_cols = np.arange(n_s)
+        c_grad = _dense_jacobian_function(c_fun, [0], [0], "c_jac")(shape).T  # 2N x 1
+
+    # motion: gap_i = q_{j+1} - pred(q_j, c) for each active interval j
+    active = structure.intervals()
+    if active:
+        n = len(active)
+        idx = np.asarray(active)
+        pred_f = prediction_function(layout.steps_per_interval)
+        pred_j = _dense_jacobian_function(pred_f, [0, 1], [0], "prediction_jac")  # 3 x 4
+        q_now = poses[:, idx.tolist()] if n < T - 1 else poses[:, : T - 1]
+        st = steps[:, idx.tolist()] if n < T - 1 else steps
+        A = pred_j.map(n)(q_now, c_expr, p[pf["mu"]], st)  # 3 x 4n: [dq/dq | dq/dc] each
+        i_i, c_i, r_i = np.meshgrid(np.arange(n), np.arange(4), np.arange(3), indexing="ij")
+        cols_q = pose0 + 3 * idx[i_i] + c_i
+        # the rows of each gap component, in the residuals (soft) or in g (hard)
+        if structure.motion == "soft":
+            kr = np.where(np.arange(3)[None, :] < 2,
+                          offsets["K"].start + 2 * np.arange(n)[:, None] + np.arange(3)[None, :],
+                          offsets["L"].start + np.arange(n)[:, None])
+            scale = ca.vertcat(sw["K"], sw["K"], sw["L"])
+            target = Jr
+        else:
+            lin = 2 * n if structure.hard_linear else 0
+            kr = np.where(np.arange(3)[None, :] < 2,
+                          2 * np.arange(n)[:, None] + np.arange(3)[None, :]
+                          if structure.hard_linear else -1,
+                          lin + np.arange(n)[:, None] if structure.hard_angular else -1)
+            scale = ca.MX.ones(3, 1)
+            target = Jg
+        kr = np.broadcast_to(kr, (n, 3))
+        rows_a = kr[i_i, r_i]
+        Aq = -A * ca.repmat(scale, 1, A.shape[1])
+        sel = (c_i < 3).ravel()
+        nz = ca.vec(Aq)
+        target.add(rows_a.ravel()[sel], cols_q.ravel()[sel], nz[np.flatnonzero(sel).tolist()])
+        # + identity on q_{j+1}
+        i2, r2 = np.meshgrid(np.arange(n), np.arange(3), indexing="ij")
+        target.add(kr[i2, r2], pose0 + 3 * (idx[i2] + 1) + r2,
+                   ca.repmat(scale, n, 1))
+        # chain rule through c: -(dq/dc) (dc/dx), an outer product
+        b = nz[np.flatnonzero(~sel).tolist()]  # 3n: interval-major, component
+        outer = ca.mtimes(b, c_grad.T)  # 3n x n_c
+        k_i, i3, r3 = np.meshgrid(np.arange(len(c_cols)), np.arange(n), np.arange(3),
+                                  indexing="ij")
+        target.add(kr[i3, r3], c_cols[k_i], ca.vec(outer))
+
+    # spacing residuals and the centroid constraints depend on the shape only
+    s_sym = ca.SX.sym("s", N, 2)
+    spacing_j = ca.Function("spacing_jac", [s_sym], [ca.densify(
+        ca.jacobian(spacing_residuals(s_sym), ca.vec(s_sym)))])(shape)  # N x 2N
+    r_i, c_i = np.meshgrid(np.arange(N), np.arange(n_s), indexing="ij")
+    Jr.add((offsets["S"].start + r_i).T, c_i.T, ca.vec(sw["S"] * spacing_j))
+    cen = ca.vertcat(*polygon_centroid(s_sym))
+    cen_j = ca.Function("centroid_jac", [s_sym], [ca.densify(
+        ca.jacobian(cen, ca.vec(s_sym)))])(shape)  # 2 x 2N
+    r_i, c_i = np.meshgrid(np.arange(2), np.arange(n_s), indexing="ij")
+    Jg.add((n_g - 2 + r_i).T, c_i.T, ca.vec(cen_j))
+    return Jr.matrix(), Jg.matrix()

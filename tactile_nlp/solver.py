@@ -68,6 +68,12 @@ def ipopt_options(nlp: TactileNLP, options: SolverOptions) -> dict[str, Any]:
         opts[f"ipopt.{key}"] = value
     if nlp.hess_lag is not None:
         opts["hess_lag"] = nlp.hess_lag
+    # Structured derivatives (per-knot/per-interval SX Jacobians mapped over time): several
+    # times cheaper than CasADi's MX Jacobian of the mapped graph (results/benchmarks.md).
+    if getattr(nlp, "jac_g", None) is not None:
+        opts["jac_g"] = nlp.jac_g
+    if getattr(nlp, "grad_f", None) is not None:
+        opts["grad_f"] = nlp.grad_f
     return opts
 
 

@@ -1,0 +1,469 @@
+"""``tactile-nlp bench``: scaling of build and solve time, IPOPT iterations, peak memory and
+accuracy G in the number of knots T and control points N, and the scipy ``least_squares``
+(trust-region-reflective) peer, the paper's solver class (MATLAB lsqnonlin).
+
+Each configuration runs in a fresh subprocess so that its peak resident memory
+(``ru_maxrss``, which sees CasADi's and IPOPT's C allocations) is its own. The simulated
+contact log is made once per run and handed to the workers as a pickle. Times are wall
+seconds on this machine; compare them as ratios within one run.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import pickle
+import platform
+import resource
+import subprocess
+import sys
+import tempfile
+import time
+from dataclasses import asdict, dataclass, field
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+DEFAULT_PROBLEM = Path("problems/square.yaml")
+RAW_STEPS = 10_000  # the square's simulated log length
+SUBSAMPLE_FOR_T = {400: 25, 1000: 10, 2500: 4, 10000: 1}
+
+
+@dataclass
+class Config:
+    """One benchmark case."""
+
+    T: int  # nominal knot count (the log's rows / subsample)
+    N: int  # control points
+    motion: str  # hard | soft
+    solver: str = "ipopt"  # ipopt | trf (the scipy peer, soft cost only)
+    overrides: list[str] = field(default_factory=list)  # extra problem overrides
+
+    @property
+    def subsample(self) -> int:
+        return SUBSAMPLE_FOR_T.get(self.T, max(1, RAW_STEPS // self.T))
+
+    def problem_overrides(self) -> list[str]:
+        return [
+            f"estimation.subsample={self.subsample}",
+            f"estimation.control_points={self.N}",
+            f"estimation.motion={self.motion}",
+            *self.overrides,
+        ]
+
+    @property
+    def label(self) -> str:
+        extra = " ".join(self.overrides)
+        return f"{self.solver} {self.motion} T={self.T} N={self.N}" + (f" {extra}" if extra else "")
+
+
+def fit_exponent(ts: list[float], seconds: list[float]) -> float:
+    """Least-squares slope of log(seconds) against log(T): time ~ T^slope."""
+    if len(ts) < 2:
+        return float("nan")
+    slope, _ = np.polyfit(np.log(np.asarray(ts, float)), np.log(np.asarray(seconds, float)), 1)
+    return float(slope)
+
+
+def machine_info() -> dict[str, Any]:
+    """CPU, core count and library versions (for results/benchmarks.md)."""
+    import casadi
+    import scipy
+
+    cpu = platform.processor() or "unknown"
+    try:
+        for line in Path("/proc/cpuinfo").read_text().splitlines():
+            if line.startswith("model name"):
+                cpu = line.split(":", 1)[1].strip()
+                break
+    except OSError:
+        pass
+    return {
+        "cpu": cpu,
+        "cores": os.cpu_count(),
+        "platform": platform.platform(),
+        "python": platform.python_version(),
+        "casadi": casadi.__version__,
+        "numpy": np.__version__,
+        "scipy": scipy.__version__,
+    }
+
+
+def _maxrss_mb() -> float:
+    return resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024.0  # Linux: KiB
+
+
+# --------------------------------------------------------------------------------------------
+# Workers (run in a subprocess)
+# --------------------------------------------------------------------------------------------
+
+
+def run_ipopt(problem_path: Path, cfg: Config, log: Any, truth: Any) -> dict[str, Any]:
+    """One IPOPT solve through the pipeline, as ``tactile-nlp solve`` does it."""
+    from tactile_nlp.pipeline import estimate
+    from tactile_nlp.problem import load_problem
+
+    problem = load_problem(problem_path, cfg.problem_overrides())
+    rss0 = _maxrss_mb()
+    t0 = time.perf_counter()
+    est = estimate(problem, log, truth)
+    total = time.perf_counter() - t0
+    s = est.solve
+    build = est.build_s + s.solver_build_s
+    return {
+        "knots": int(len(est.knots)),
+        "symbolic_s": est.build_s,
+        "nlpsol_s": s.solver_build_s,
+        "build_s": build,
+        "solve_s": s.solve_s,
+        "build_solve_s": build + s.solve_s,
+        "pipeline_s": total,
+        "iterations": s.iterations,
+        "s_per_iter": s.solve_s / max(s.iterations, 1),
+        "status": s.status,
+        "success": s.success,
+        "G_mm": est.metrics.get("G_mm"),
+        "G_initial_mm": est.metrics_initial.get("G_mm"),
+        "cost": s.f,
+        "constraint_violation": s.constraint_violation,
+        "rss_before_mb": rss0,
+        "timing": {k[7:]: v for k, v in s.stats.items() if k.startswith("t_wall_")},
+    }
+
+
+def run_trf(
+    problem_path: Path, cfg: Config, log: Any, truth: Any, centroid_weight: float = 1e6,
+    max_nfev: int = 1000,
+) -> dict[str, Any]:
+    """The peer: scipy ``least_squares(method='trf')`` on the soft-penalty cost.
+
+    Same residual vector r(x, p) (cost = sum r^2), same start and fixed variables as the
+    IPOPT solve, with CasADi's exact sparse Jacobian. trf takes no equality constraints: the
+    two centroid constraints are appended as residuals weighted by sqrt(centroid_weight);
+    variables with lbx == ubx (the gauge) are removed.
+    """
+    import casadi as ca
+    import scipy.sparse as sp
+    from scipy.optimize import least_squares
+
+    from tactile_nlp.metrics import G_metric
+    from tactile_nlp.problem import load_problem
+
+    cfg_ipopt = Config(cfg.T, cfg.N, "soft", "ipopt", [*cfg.overrides,
+                                                      "estimation.solver.max_iter=1"])
+    problem = load_problem(problem_path, cfg_ipopt.problem_overrides())
+    rss0 = _maxrss_mb()
+    t0 = time.perf_counter()
+    from tactile_nlp.pipeline import estimate
+
+    est = estimate(problem, log, truth)  # the NLP and the start (its 1 IPOPT iteration unused)
+    nlp, x0, p = est.nlp, est.x0, est.p
+    t_setup = est.build_s + est.guess_s
+    t1 = time.perf_counter()
+    x, pp = nlp.x, nlp.p
+    free = np.flatnonzero(est.lbx != est.ubx)
+    r_all = ca.vertcat(nlp.residuals, np.sqrt(centroid_weight) * nlp.g)
+    r_fun = ca.Function("r", [x, pp], [r_all])
+    j_fun = ca.Function("J", [x, pp], [ca.jacobian(r_all, x)])
+    j_sp = j_fun.sparsity_out(0)
+    rows, cols = j_sp.get_triplet()
+    n_r = r_all.shape[0]
+    t_build = time.perf_counter() - t1
+    xfull = x0.copy()
+
+    def full(z: np.ndarray) -> np.ndarray:
+        xfull[free] = z
+        return xfull
+
+    def fun(z: np.ndarray) -> np.ndarray:
+        return np.asarray(r_fun(full(z), p)).ravel()
+
+    def jac(z: np.ndarray) -> sp.csr_matrix:
+        nz = np.asarray(j_fun(full(z), p).nonzeros())
+        m = sp.csc_matrix((nz, (rows, cols)), shape=(n_r, nlp.layout.n_x))
+        return m[:, free]
+
+    t2 = time.perf_counter()
+    res = least_squares(fun, x0[free], jac=jac, method="trf", x_scale="jac",
+                        max_nfev=max_nfev, ftol=1e-8, xtol=1e-8, gtol=1e-8)
+    solve_s = time.perf_counter() - t2
+    shape, poses, _ = nlp.layout.unpack_x(full(res.x))
+    true_poses = truth.poses[est.knots]
+    G = G_metric(shape, poses, truth.vertices, true_poses)
+    build = t_setup + t_build
+    return {
+        "knots": int(len(est.knots)),
+        "symbolic_s": est.build_s,
+        "nlpsol_s": t_build,
+        "build_s": build,
+        "solve_s": solve_s,
+        "build_solve_s": build + solve_s,
+        "pipeline_s": time.perf_counter() - t0,
+        "iterations": int(res.nfev),
+        "s_per_iter": solve_s / max(int(res.nfev), 1),
+        "status": f"trf status {res.status}: {res.message}",
+        "success": bool(res.status > 0),
+        "G_mm": G,
+        "G_initial_mm": est.metrics_initial.get("G_mm"),
+        "cost": float(np.sum(np.asarray(r_fun(full(res.x), p))[: nlp.residuals.shape[0]] ** 2)),
+        "constraint_violation": float(np.max(np.abs(np.asarray(nlp_g(nlp, full(res.x), p))))),
+        "rss_before_mb": rss0,
+        "timing": {"njev": int(res.njev) if res.njev is not None else -1},
+    }
+
+
+def nlp_g(nlp: Any, x: np.ndarray, p: np.ndarray) -> np.ndarray:
+    """The NLP's constraint vector at x (for the peer's violation)."""
+    import casadi as ca
+
+    return np.asarray(ca.Function("g", [nlp.x, nlp.p], [nlp.g])(x, p)).ravel()
+
+
+def worker(cfg_json: str, log_pickle: Path, problem_path: Path) -> dict[str, Any]:
+    """Run one configuration in this process and return its record."""
+    cfg = Config(**json.loads(cfg_json))
+    with open(log_pickle, "rb") as fh:
+        log, truth = pickle.load(fh)
+    rec = run_trf(problem_path, cfg, log, truth) if cfg.solver == "trf" else run_ipopt(
+        problem_path, cfg, log, truth)
+    rec["maxrss_mb"] = _maxrss_mb()
+    return rec
+
+
+# --------------------------------------------------------------------------------------------
+# Driver
+# --------------------------------------------------------------------------------------------
+
+
+def simulate_once(problem_path: Path, path: Path) -> float:
+    """Simulate the problem's log once and pickle (log, truth); returns seconds."""
+    from tactile_nlp.pipeline import load_data
+    from tactile_nlp.problem import load_problem
+
+    t0 = time.perf_counter()
+    log, truth, _ = load_data(load_problem(problem_path))
+    with open(path, "wb") as fh:
+        pickle.dump((log, truth), fh)
+    return time.perf_counter() - t0
+
+
+def run_config(cfg: Config, log_pickle: Path, problem_path: Path, timeout: float,
+               env: dict[str, str] | None = None) -> dict[str, Any]:
+    """Run one configuration in a fresh interpreter; a crash or timeout gives a record too."""
+    cmd = [sys.executable, "-m", "tactile_nlp.bench", "--worker", json.dumps(asdict(cfg)),
+           "--log", str(log_pickle), "--problem", str(problem_path)]
+    rec: dict[str, Any] = {"config": asdict(cfg), "label": cfg.label}
+    t0 = time.perf_counter()
+    try:
+        out = subprocess.run(cmd, capture_output=True, text=True, timeout=timeout,
+                             env={**os.environ, **(env or {})})
+    except subprocess.TimeoutExpired:
+        rec.update(status=f"timeout after {timeout:.0f} s", success=False)
+        return rec
+    rec["wall_s"] = time.perf_counter() - t0
+    lines = [ln for ln in out.stdout.splitlines() if ln.startswith("{")]
+    if out.returncode != 0 or not lines:
+        rec.update(status=f"worker failed (exit {out.returncode}): {out.stderr[-500:]}",
+                   success=False)
+        return rec
+    rec.update(json.loads(lines[-1]))
+    return rec
+
+
+def default_configs(ts: list[int], ns: list[int], motions: list[str],
+                    soft_max_t: int) -> list[Config]:
+    """T sweep at N = 8 and N sweep at the smallest T, for each motion model."""
+    cfgs: list[Config] = []
+    for motion in motions:
+        for t in ts:
+            if motion == "soft" and t > soft_max_t:
+                continue
+            cfgs.append(Config(t, ns[0], motion))
+        for n in ns[1:]:
+            cfgs.append(Config(ts[0], n, motion))
+    return cfgs
+
+
+def _fmt(v: Any, spec: str) -> str:
+    return "-" if v is None else format(v, spec)
+
+
+def table(records: list[dict[str, Any]]) -> str:
+    """Markdown table of the records."""
+    head = ("| case | T | build s | solve s | build+solve s | iter | s/iter | peak MB | G mm "
+            "| status |\n|---|---:|---:|---:|---:|---:|---:|---:|---:|---|")
+    rows = [head]
+    for r in records:
+        status = str(r.get("status", ""))[:48].replace("|", "/")
+        rows.append(
+            f"| {r['label']} | {r.get('knots', '-')} | {_fmt(r.get('build_s'), '.2f')} | "
+            f"{_fmt(r.get('solve_s'), '.2f')} | {_fmt(r.get('build_solve_s'), '.2f')} | "
+            f"{r.get('iterations', '-')} | {_fmt(r.get('s_per_iter'), '.3f')} | "
+            f"{_fmt(r.get('maxrss_mb'), '.0f')} | {_fmt(r.get('G_mm'), '.4f')} | {status} |"
+        )
+    return "\n".join(rows)
+
+
+def exponents(records: list[dict[str, Any]]) -> dict[str, float]:
+    """Growth exponent of build+solve time in T, per solver/motion at the first N."""
+    out: dict[str, float] = {}
+    groups: dict[str, tuple[list[float], list[float]]] = {}
+    for r in records:
+        c = r["config"]
+        if c["N"] != 8 or c["overrides"] or "build_solve_s" not in r:
+            continue
+        ts, ss = groups.setdefault(f"{c['solver']} {c['motion']}", ([], []))
+        ts.append(r["knots"])
+        ss.append(r["build_solve_s"])
+    for k, (ts, ss) in groups.items():
+        if len(ts) >= 2:
+            out[k] = fit_exponent(ts, ss)
+    return out
+
+
+def run(args: argparse.Namespace) -> int:
+    """The ``bench`` sub-command."""
+    ts = [int(v) for v in args.T.split(",")]
+    ns = [int(v) for v in args.N.split(",")]
+    motions = args.motion.split(",")
+    cfgs = default_configs(ts, ns, motions, args.soft_max_T)
+    extra = [f"estimation.solver.ipopt.max_wall_time={args.max_wall}"]
+    for c in cfgs:
+        c.overrides = []
+    if args.peer:
+        cfgs.append(Config(ts[0], ns[0], "soft", "trf"))
+    out_dir = Path(args.out)
+    out_dir.mkdir(parents=True, exist_ok=True)
+    info = machine_info()
+    print(f"machine: {info['cpu']}, {info['cores']} cores; casadi {info['casadi']}",
+          file=sys.stderr)
+    records: list[dict[str, Any]] = []
+    with tempfile.TemporaryDirectory() as tmp:
+        log_pickle = Path(tmp) / "log.pkl"
+        sim_s = simulate_once(args.problem, log_pickle)
+        print(f"simulated the log once in {sim_s:.1f} s (not counted)", file=sys.stderr)
+        for cfg in cfgs:
+            run_cfg = Config(cfg.T, cfg.N, cfg.motion, cfg.solver,
+                             extra if cfg.solver == "ipopt" else [])
+            rec = run_config(run_cfg, log_pickle, args.problem, args.timeout)
+            rec["config"] = asdict(cfg)
+            rec["label"] = cfg.label
+            records.append(rec)
+            print(f"{cfg.label}: build+solve {_fmt(rec.get('build_solve_s'), '.2f')} s, "
+                  f"{rec.get('iterations', '-')} it, G {_fmt(rec.get('G_mm'), '.4f')} mm, "
+                  f"{rec.get('status')}", file=sys.stderr, flush=True)
+    exps = exponents(records)
+    peer = _peer_summary(records)
+    text = table(records)
+    print(text)
+    for k, v in exps.items():
+        print(f"growth exponent of build+solve in T ({k}): {v:.2f}")
+    for line in peer:
+        print(line)
+    cmd = "tactile-nlp bench " + " ".join(getattr(args, "argv_echo", sys.argv[2:]))
+    payload = {"command": cmd, "machine": info, "simulate_s": sim_s, "records": records,
+               "exponents": exps, "peer": peer}
+    (out_dir / "benchmarks.json").write_text(json.dumps(payload, indent=2, default=str) + "\n")
+    if args.markdown:
+        write_markdown(out_dir / "benchmarks.md", payload, text)
+    return 0
+
+
+def _peer_summary(records: list[dict[str, Any]]) -> list[str]:
+    """Lines comparing the trf peer with IPOPT at the same T and N."""
+    lines = []
+    for r in records:
+        c = r["config"]
+        if c["solver"] != "trf" or "build_solve_s" not in r:
+            continue
+        for o in records:
+            oc = o["config"]
+            if (oc["solver"] == "ipopt" and oc["T"] == c["T"] and oc["N"] == c["N"]
+                    and not oc["overrides"] and "build_solve_s" in o):
+                ratio = r["build_solve_s"] / o["build_solve_s"]
+                lines.append(
+                    f"peer trf soft T={c['T']} N={c['N']}: {r['build_solve_s']:.2f} s, "
+                    f"G {r['G_mm']:.4f} mm vs IPOPT {oc['motion']}: {o['build_solve_s']:.2f} s, "
+                    f"G {o['G_mm']:.4f} mm: IPOPT {ratio:.1f}x faster")
+    return lines
+
+
+def write_markdown(path: Path, payload: dict[str, Any], text: str) -> None:
+    """results/benchmarks.md: command, machine, table, exponents, peer (the notes section
+    below the marker line is kept across runs)."""
+    m = payload["machine"]
+    marker = "<!-- notes: kept across bench runs -->"
+    notes = ""
+    if path.exists():
+        old = path.read_text()
+        if marker in old:
+            notes = old.split(marker, 1)[1]
+    body = [
+        "# Benchmarks (square, noiseless, mode PS)",
+        "",
+        f"Command: `{payload['command']}`",
+        "",
+        f"Machine: {m['cpu']}, {m['cores']} cores, {m['platform']}; Python {m['python']}, "
+        f"CasADi {m['casadi']}, NumPy {m['numpy']}, SciPy {m['scipy']}.",
+        "",
+        f"The 10,000-step log was simulated once ({payload['simulate_s']:.1f} s, not counted). "
+        "Each row is a fresh subprocess; build = symbolic + nlpsol; peak MB = ru_maxrss of "
+        "that subprocess (includes the interpreter and the loaded log).",
+        "",
+        text,
+        "",
+    ]
+    for k, v in payload["exponents"].items():
+        body.append(f"- growth exponent of build+solve time in T ({k}, N = 8): **{v:.2f}**")
+    for line in payload["peer"]:
+        body.append(f"- {line}")
+    body += ["", marker]
+    path.write_text("\n".join(body) + (notes if notes else "\n"))
+
+
+def register(subparsers: Any) -> None:
+    """Add ``bench`` to the CLI."""
+    p = subparsers.add_parser(
+        "bench", help="scaling benchmark (time, iterations, memory, G) and the trf peer",
+        description="Time build and solve for T knots x N control points x motion model, "
+        "each in a fresh subprocess (peak memory via ru_maxrss), and compare with scipy "
+        "least_squares(method='trf') on the soft cost. Writes OUT/benchmarks.json (and "
+        "OUT/benchmarks.md with --markdown).")
+    add_arguments(p)
+    p.set_defaults(func=run)
+
+
+def add_arguments(p: argparse.ArgumentParser) -> None:
+    p.add_argument("--problem", type=Path, default=DEFAULT_PROBLEM, help="problem YAML")
+    p.add_argument("--T", default="400,1000,2500,10000", help="knot counts (comma-separated)")
+    p.add_argument("--N", default="8,16,32", help="control points (first: the T sweep's)")
+    p.add_argument("--motion", default="hard,soft", help="motion models")
+    p.add_argument("--soft-max-T", type=int, default=10000, help="largest T for soft")
+    p.add_argument("--peer", action="store_true", help="also run the scipy trf peer")
+    p.add_argument("--max-wall", type=float, default=300.0, help="IPOPT max_wall_time, s")
+    p.add_argument("--timeout", type=float, default=900.0, help="per-configuration limit, s")
+    p.add_argument("--out", default="results", help="output folder")
+    p.add_argument("--markdown", action="store_true", help="also write OUT/benchmarks.md")
+
+
+def main(argv: list[str] | None = None) -> int:
+    argv = sys.argv[1:] if argv is None else argv
+    if argv and argv[0] == "--worker":
+        p = argparse.ArgumentParser()
+        p.add_argument("--worker")
+        p.add_argument("--log", type=Path)
+        p.add_argument("--problem", type=Path)
+        a = p.parse_args(argv)
+        print(json.dumps(worker(a.worker, a.log, a.problem), default=str))
+        return 0
+    p = argparse.ArgumentParser(prog="python -m tactile_nlp.bench")
+    add_arguments(p)
+    args = p.parse_args(argv)
+    args.argv_echo = argv
+    return run(args)
+
+
+if __name__ == "__main__":
+    sys.exit(main())
