@@ -164,9 +164,15 @@ def run_trf(
     t1 = time.perf_counter()
     x, pp = nlp.x, nlp.p
     free = np.flatnonzero(est.lbx != est.ubx)
-    r_all = ca.vertcat(nlp.residuals, np.sqrt(centroid_weight) * nlp.g)
+    r_all = ca.vertcat(nlp.residuals, np.sqrt(centroid_weight) * nlp.g)  # soft: g = centroid
     r_fun = ca.Function("r", [x, pp], [r_all])
-    j_fun = ca.Function("J", [x, pp], [ca.jacobian(r_all, x)])
+    # the same structured Jacobian IPOPT gets (residual rows, then the centroid rows of jac_g)
+    n_g = nlp.g.shape[0]
+    j_r = nlp.residual_jacobian
+    if j_r is None:
+        j_r = ca.jacobian(nlp.residuals, x)
+    j_c = nlp.jac_g(x, pp)[1][n_g - 2:, :] if nlp.jac_g is not None else ca.jacobian(nlp.g, x)
+    j_fun = ca.Function("J", [x, pp], [ca.vertcat(j_r, np.sqrt(centroid_weight) * j_c)])
     j_sp = j_fun.sparsity_out(0)
     rows, cols = j_sp.get_triplet()
     n_r = r_all.shape[0]

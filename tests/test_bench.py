@@ -1,0 +1,33 @@
+"""Fast checks of the benchmark helpers (no solves)."""
+
+from __future__ import annotations
+
+import numpy as np
+
+from tactile_nlp.bench import Config, default_configs, exponents, fit_exponent, table
+
+
+def test_fit_exponent_recovers_a_power_law() -> None:
+    ts = [400.0, 1000.0, 2500.0, 10000.0]
+    assert abs(fit_exponent(ts, [2e-3 * t**1.1 for t in ts]) - 1.1) < 1e-9
+    assert np.isnan(fit_exponent([400.0], [1.0]))
+
+
+def test_configs_subsample_and_sweeps() -> None:
+    assert [Config(t, 8, "hard").subsample for t in (400, 1000, 2500, 10000)] == [25, 10, 4, 1]
+    cfgs = default_configs([400, 1000], [8, 16], ["hard", "soft"], soft_max_t=400)
+    labels = [c.label for c in cfgs]
+    assert labels == ["ipopt hard T=400 N=8", "ipopt hard T=1000 N=8", "ipopt hard T=400 N=16",
+                      "ipopt soft T=400 N=8", "ipopt soft T=400 N=16"]
+    assert "estimation.subsample=10" in cfgs[1].problem_overrides()
+
+
+def test_table_and_exponents_from_records() -> None:
+    recs = [{"config": {"T": t, "N": 8, "motion": "hard", "solver": "ipopt", "overrides": []},
+             "label": f"ipopt hard T={t} N=8", "knots": t, "build_solve_s": 1e-3 * t,
+             "iterations": 9, "G_mm": 0.04, "status": "ok"} for t in (400, 10000)]
+    recs.append({"config": {"T": 400, "N": 8, "motion": "soft", "solver": "trf",
+                            "overrides": []}, "label": "trf soft", "status": "timeout"})
+    assert abs(exponents(recs)["ipopt hard"] - 1.0) < 1e-9
+    text = table(recs)
+    assert text.count("\n") == 4 and "timeout" in text
