@@ -202,13 +202,23 @@ def estimate(
     log: ContactLog,
     truth: Truth | None = None,
     solver_factory: Callable[[TactileNLP, SolverOptions], Any] | None = None,
+    warm: Estimate | None = None,
 ) -> Estimate:
     """Build, guess and solve; evaluate against the truth when there is one.
 
     ``solver_factory(nlp, options)`` may supply a prebuilt solver Function (e.g. one loaded
-    from a compiled library); by default a fresh IPOPT nlpsol is made.
+    from a compiled library); by default a fresh IPOPT nlpsol is made. ``warm``: start from
+    that estimate's shape and poses instead of the initial guess (same knots). With
+    ``estimation.limit_surface: staged`` the problem is solved with c from the shape first,
+    then again with c free, warm-started (a free c from the paper guess runs to its bound).
     """
     est = problem.estimation
+    if est.limit_surface == "staged":
+        first = estimate(_with_limit_surface(problem, "shape"), log, truth, solver_factory)
+        second = estimate(_with_limit_surface(problem, "free"), log, truth, warm=first)
+        second.guess, second.metrics_initial = first.guess, first.metrics_initial
+        second.warnings = first.warnings + second.warnings
+        return second
     log = estimator_log(problem, log)
     data = prepare_data(log, est.subsample, est.prediction)
     if est.mode in ("P", "S") and truth is None:
@@ -226,6 +236,8 @@ def estimate(
 
     lay = nlp.layout
     shape0, poses0 = guess.shape.copy(), guess.poses.copy()
+    if warm is not None:
+        shape0, poses0 = warm.shape.copy(), warm.poses.copy()
     lbx = np.full(lay.n_x, -np.inf)
     ubx = np.full(lay.n_x, np.inf)
     if est.mode == "P":
@@ -264,6 +276,11 @@ def estimate(
             "the result is its last iterate"
         )
     return result
+
+
+def _with_limit_surface(problem: Problem, kind: str) -> Problem:
+    """The problem with ``estimation.limit_surface`` replaced (one stage of ``staged``)."""
+    return replace(problem, estimation=replace(problem.estimation, limit_surface=kind))
 
 
 def summary(problem: Problem, result: Estimate, total_s: float) -> dict[str, Any]:

@@ -30,7 +30,7 @@ Prediction = Literal["integrated", "single"]
 SoftminKind = Literal["weighted", "logsumexp"]
 Hessian = Literal["gauss-newton", "exact"]
 Robust = Literal["none", "huber", "soft_l1"]
-LimitSurface = Literal["shape", "free"]
+LimitSurface = Literal["shape", "free", "staged"]
 InitialGuessKind = Literal["paper", "truth", "truth+noise"]
 LinearSolver = Literal["mumps", "spral", "ma27", "ma57", "ma86", "ma97"]
 Corner = Literal["lower-left", "lower-right", "upper-left", "upper-right"]
@@ -241,7 +241,8 @@ class EstimationSpec:
     robust_scale: float = 1.0  # robust loss scale (mm for D, unit-normal units for G), > 0
     probe_radius: float | None = None  # radius the estimator believes, mm; None: probe.radius
     friction_mu_c: float | None = None  # mu_c the estimator believes; None: friction.mu_c
-    limit_surface: LimitSurface = "shape"  # c from the estimated shape, or c free (bounded)
+    # c from the estimated shape, c free (bounded), or staged: shape first, then free warm-started
+    limit_surface: LimitSurface = "shape"
     c_bounds_scale: tuple[float, float] = (0.5, 1.5)  # free-c bounds relative to initial c
     initial_guess: InitialGuessSpec = field(default_factory=InitialGuessSpec)  # initial guess
     solver: SolverSpec = field(default_factory=SolverSpec)  # IPOPT settings
