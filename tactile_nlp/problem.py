@@ -446,20 +446,38 @@ def _yaml_error(source: str, exc: yaml.YAMLError, what: str = "invalid YAML") ->
 # --------------------------------------------------------------------------------------------
 
 
+def read_yaml_mapping(
+    path: str | Path, *, source: str | None = None, key: str = "", what: str = "file"
+) -> dict:
+    """Read a YAML file whose top level must be a mapping (problem and sweep files).
+
+    Errors are :class:`ProblemError`: an unreadable file is reported under ``source`` and
+    ``key`` (default: the file itself) as "cannot read {what}"; bad YAML and a non-mapping
+    top level are reported against the file itself.
+    """
+    path = Path(path)
+    file = str(path)
+    try:
+        text = path.read_text(encoding="utf-8")
+    except OSError as exc:
+        where = f"cannot read {what}" if source is None else f"cannot read {what} {file!r}"
+        raise ProblemError(
+            file if source is None else source, key, f"{where}: {exc.strerror or exc}"
+        ) from exc
+    try:
+        d = _yaml_load(text)
+    except yaml.YAMLError as exc:
+        raise _yaml_error(file, exc) from exc
+    if not isinstance(d, dict):
+        raise ProblemError(file, "", f"expected a mapping at the top level, got {_got(d)}")
+    return d
+
+
 def load_problem(path: str | Path, overrides: list[str] | None = None) -> Problem:
     """Read a problem YAML file, apply ``key.path=value`` overrides, and validate it."""
     path = Path(path)
     source = str(path)
-    try:
-        text = path.read_text(encoding="utf-8")
-    except OSError as exc:
-        raise ProblemError(source, "", f"cannot read file: {exc.strerror or exc}") from exc
-    try:
-        d = _yaml_load(text)
-    except yaml.YAMLError as exc:
-        raise _yaml_error(source, exc) from exc
-    if not isinstance(d, dict):
-        raise ProblemError(source, "", f"expected a mapping at the top level, got {_got(d)}")
+    d = read_yaml_mapping(path)
     if overrides:
         d = apply_overrides(d, overrides, source)
     return problem_from_dict(d, source, base_dir=path.parent, default_name=path.stem)

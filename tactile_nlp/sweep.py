@@ -38,16 +38,13 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
-import yaml
-
 from tactile_nlp.problem import (
     Problem,
     ProblemError,
     _got,
-    _yaml_error,
-    _yaml_load,
     apply_overrides,
     problem_from_dict,
+    read_yaml_mapping,
 )
 
 EXIT_OK, EXIT_FAILED = 0, 3
@@ -129,18 +126,7 @@ def _range_values(source: str, key: str, v: Any) -> list[Any]:
 def load_sweep(path: str | Path) -> Sweep:
     """Read and validate a sweep file; every case's problem is validated here, up front."""
     path = Path(path)
-    source = str(path)
-    try:
-        text = path.read_text(encoding="utf-8")
-    except OSError as exc:
-        raise ProblemError(source, "", f"cannot read file: {exc.strerror or exc}") from exc
-    try:
-        d = _yaml_load(text)
-    except yaml.YAMLError as exc:
-        raise _yaml_error(source, exc) from exc
-    if not isinstance(d, dict):
-        raise ProblemError(source, "", f"expected a mapping at the top level, got {_got(d)}")
-    return sweep_from_dict(d, source, path.parent)
+    return sweep_from_dict(read_yaml_mapping(path), str(path), path.parent)
 
 
 def _load_base(d: dict, source: str, base_dir: Path) -> tuple[dict, str, Path, str]:
@@ -148,18 +134,7 @@ def _load_base(d: dict, source: str, base_dir: Path) -> tuple[dict, str, Path, s
     if isinstance(base, str):
         p = Path(base).expanduser()
         p = p if p.is_absolute() else base_dir / p
-        try:
-            text = p.read_text(encoding="utf-8")
-        except OSError as exc:
-            raise ProblemError(
-                source, "base", f"cannot read problem file {str(p)!r}: {exc.strerror or exc}"
-            ) from exc
-        try:
-            bd = _yaml_load(text)
-        except yaml.YAMLError as exc:
-            raise _yaml_error(str(p), exc) from exc
-        if not isinstance(bd, dict):
-            raise ProblemError(str(p), "", f"expected a mapping at the top level, got {_got(bd)}")
+        bd = read_yaml_mapping(p, source=source, key="base", what="problem file")
         return bd, str(p), p.parent, p.stem
     if isinstance(base, dict):
         return base, f"{source}: base", base_dir, Path(source).stem
