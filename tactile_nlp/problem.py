@@ -827,6 +827,16 @@ def _parse_data(r: _Reader) -> DataSpec:
     return DataSpec(simulate=sim, log=None)
 
 
+def _radius_or_auto(r: _Reader, default: float | str) -> float | str:
+    """``initial_guess.radius_mm``: a number > 0 (mm) or ``auto``."""
+    v = r.get("radius_mm", default)
+    if v == "auto":
+        return "auto"
+    if not _is_num(v) or not math.isfinite(v) or v <= 0:
+        raise r.error("radius_mm", "expected a number > 0 or 'auto'", v)
+    return float(v)
+
+
 def _parse_estimation(r: _Reader) -> EstimationSpec:
     d = EstimationSpec()
     w = r.sub("weights")
@@ -869,11 +879,7 @@ def _parse_estimation(r: _Reader) -> EstimationSpec:
         c_bounds_scale=(cb[0], cb[1]),
         initial_guess=InitialGuessSpec(
             kind=ig.choice("kind", dig.kind, InitialGuessKind),
-            radius_mm=(
-                "auto"
-                if ig.get("radius_mm", dig.radius_mm) == "auto"
-                else ig.num("radius_mm", 30.0, gt=0)
-            ),
+            radius_mm=_radius_or_auto(ig, dig.radius_mm),
             noise=InitialNoiseSpec(
                 **{
                     k: ign.num(k, getattr(dig.noise, k), ge=0)

@@ -265,3 +265,5 @@ def test_initial_radius_auto_or_number(tmp_path):
     assert p.estimation.initial_guess.radius_mm == 30.0
     with pytest.raises(ProblemError, match=r"estimation\.initial_guess\.radius_mm"):
         load_problem(SQUARE, ["estimation.initial_guess.radius_mm=-1"])
+    with pytest.raises(ProblemError, match=r"radius_mm: expected a number > 0 or 'auto'"):
+        load_problem(SQUARE, ["estimation.initial_guess.radius_mm=big"])
