@@ -7,6 +7,7 @@ Every function writes one PNG and returns its ``Path``. Units are mm and rad; a 
 from __future__ import annotations
 
 from collections.abc import Sequence
+from dataclasses import dataclass
 from pathlib import Path
 
 import matplotlib
@@ -213,36 +214,55 @@ def plot_contacts(
     return _save(fig, path)
 
 
+@dataclass(frozen=True)
+class _Scene:
+    """What an instant figure draws: the data, the estimate and, when known, truth and guess."""
+
+    contact: np.ndarray
+    probe: np.ndarray | None
+    probe_radius: float
+    estimate_shape: np.ndarray
+    estimate_poses: np.ndarray
+    true_vertices: np.ndarray | None
+    true_poses: np.ndarray | None
+    guess_shape: np.ndarray | None
+    guess_poses: np.ndarray | None
+
+    def half_width(self) -> float:
+        """Half-width of a view that holds every shape plus the probe."""
+        return _half_width(
+            [self.estimate_shape, self.true_vertices, self.guess_shape], self.probe_radius
+        )
+
+
 def _instant_panel(
-    ax: Axes,
-    t: int,
-    contact: np.ndarray,
-    probe: np.ndarray | None,
-    probe_radius: float,
-    estimate_shape: np.ndarray,
-    estimate_poses: np.ndarray,
-    true_vertices: np.ndarray | None,
-    true_poses: np.ndarray | None,
-    guess_shape: np.ndarray | None,
-    guess_poses: np.ndarray | None,
-    labels: bool,
-    nearby: bool,
+    ax: Axes, t: int, sc: _Scene, half_width: float, labels: bool, nearby: bool
 ) -> None:
-    """Draw estimate, guess, truth, probe and contacts at knot ``t`` on ``ax``."""
+    """Draw estimate, guess, truth, probe and contacts at knot ``t`` on ``ax``, in a view of
+    ``half_width`` centred on the (true) centroid."""
 
     def lab(s: str) -> str | None:
         return s if labels else None
 
-    if guess_shape is not None and guess_poses is not None:
-        _draw_shape(ax, guess_shape, np.asarray(guess_poses)[t], "guess", lab("initial guess"))
-    if true_vertices is not None and true_poses is not None:
-        _draw_shape(ax, true_vertices, np.asarray(true_poses)[t], "truth", lab("ground truth"))
+    if sc.guess_shape is not None and sc.guess_poses is not None:
+        _draw_shape(
+            ax, sc.guess_shape, np.asarray(sc.guess_poses)[t], "guess", lab("initial guess")
+        )
+    if sc.true_vertices is not None and sc.true_poses is not None:
+        _draw_shape(
+            ax, sc.true_vertices, np.asarray(sc.true_poses)[t], "truth", lab("ground truth")
+        )
     _draw_shape(
-        ax, estimate_shape, np.asarray(estimate_poses)[t], "estimate", lab("estimate"), knots=True
+        ax,
+        sc.estimate_shape,
+        np.asarray(sc.estimate_poses)[t],
+        "estimate",
+        lab("estimate"),
+        knots=True,
     )
-    if probe is not None:
-        _draw_probe(ax, np.asarray(probe, dtype=float)[t], probe_radius, lab("probe"))
-    contact = np.asarray(contact, dtype=float)
+    if sc.probe is not None:
+        _draw_probe(ax, np.asarray(sc.probe, dtype=float)[t], sc.probe_radius, lab("probe"))
+    contact = np.asarray(sc.contact, dtype=float)
     if nearby:
         lo, hi = max(0, t - NEARBY_KNOTS), min(len(contact), t + NEARBY_KNOTS + 1)
         near = contact[lo:hi]
@@ -264,6 +284,9 @@ def _instant_panel(
         zorder=7,
         label=lab("contact"),
     )
+    c = _centre(t, sc.estimate_shape, sc.estimate_poses, sc.true_vertices, sc.true_poses)
+    ax.set_xlim(c[0] - half_width, c[0] + half_width)
+    ax.set_ylim(c[1] - half_width, c[1] + half_width)
 
 
 def _centre(
@@ -306,28 +329,14 @@ def plot_instant(
     title: str = "",
 ) -> Path:
     """One instant as in Fig. 2c/2d: estimate (solid, knots), guess (dotted), truth (dashed)."""
+    sc = _Scene(
+        contact, probe, probe_radius, estimate_shape, estimate_poses,
+        true_vertices, true_poses, guess_shape, guess_poses,
+    )  # fmt: skip
     t = int(t_index)
     fig = plt.figure(figsize=(6.5, 6.5))
     ax = fig.add_subplot(1, 1, 1)
-    _instant_panel(
-        ax,
-        t,
-        contact,
-        probe,
-        probe_radius,
-        estimate_shape,
-        estimate_poses,
-        true_vertices,
-        true_poses,
-        guess_shape,
-        guess_poses,
-        labels=True,
-        nearby=True,
-    )
-    c = _centre(t, estimate_shape, estimate_poses, true_vertices, true_poses)
-    h = _half_width([estimate_shape, true_vertices, guess_shape], probe_radius)
-    ax.set_xlim(c[0] - h, c[0] + h)
-    ax.set_ylim(c[1] - h, c[1] + h)
+    _instant_panel(ax, t, sc, sc.half_width(), labels=True, nearby=True)
     _mm_axes(ax)
     ax.set_aspect("equal", adjustable="box")
     ax.set_title(title or f"t = {t}")
@@ -351,34 +360,21 @@ def plot_instants(
     ncols: int = 4,
 ) -> Path:
     """A grid of instants as in Fig. 7, each panel centred on the (true) centroid."""
+    sc = _Scene(
+        contact, probe, probe_radius, estimate_shape, estimate_poses,
+        true_vertices, true_poses, guess_shape, guess_poses,
+    )  # fmt: skip
     idx = [int(i) for i in indices]
     n = max(1, len(idx))
     ncols = max(1, min(ncols, n))
     nrows = int(np.ceil(n / ncols))
     fig = plt.figure(figsize=(3.2 * ncols, 3.3 * nrows + 0.8), layout="constrained")
-    h = _half_width([estimate_shape, true_vertices, guess_shape], probe_radius)
+    h = sc.half_width()
     axes: list[Axes] = []
     for k, t in enumerate(idx):
         ax = fig.add_subplot(nrows, ncols, k + 1)
         axes.append(ax)
-        _instant_panel(
-            ax,
-            t,
-            contact,
-            probe,
-            probe_radius,
-            estimate_shape,
-            estimate_poses,
-            true_vertices,
-            true_poses,
-            guess_shape,
-            guess_poses,
-            labels=(k == 0),
-            nearby=False,
-        )
-        c = _centre(t, estimate_shape, estimate_poses, true_vertices, true_poses)
-        ax.set_xlim(c[0] - h, c[0] + h)
-        ax.set_ylim(c[1] - h, c[1] + h)
+        _instant_panel(ax, t, sc, h, labels=(k == 0), nearby=False)
         ax.set_aspect("equal", adjustable="box")
         ax.set_title(f"t = {t}", fontsize=10)
         ax.tick_params(labelsize=7)
