@@ -108,18 +108,22 @@ def pose_errors(poses: np.ndarray, true_poses: np.ndarray) -> dict[str, float]:
     }
 
 
-def _outlines(
+def _outline_distances(
     shape: np.ndarray,
     poses: np.ndarray,
     true_vertices: np.ndarray,
     true_poses: np.ndarray,
     at: int,
     samples: int,
-) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
-    """Both outlines posed in the world at knot ``at``: (est verts, est samples, true ...)."""
+) -> tuple[np.ndarray, np.ndarray]:
+    """Both outlines posed in the world at knot ``at``, each sampled at ``samples`` points:
+    the distances (mm) of the estimate's samples to the true outline and of the truth's
+    samples to the estimated outline."""
     est = to_world(np.asarray(shape, dtype=float), np.asarray(poses, dtype=float)[at])
     tru = to_world(np.asarray(true_vertices, dtype=float), np.asarray(true_poses, dtype=float)[at])
-    return est, resample_polygon(est, samples), tru, resample_polygon(tru, samples)
+    d_est = point_polygon_distance(resample_polygon(est, samples), tru)
+    d_tru = point_polygon_distance(resample_polygon(tru, samples), est)
+    return d_est, d_tru
 
 
 def shape_error(
@@ -131,10 +135,8 @@ def shape_error(
     samples: int = 500,
 ) -> float:
     """Symmetric mean boundary distance (mm) of the two outlines posed at knot ``at``."""
-    est, est_s, tru, tru_s = _outlines(shape, poses, true_vertices, true_poses, at, samples)
-    d_est = point_polygon_distance(est_s, tru).mean()
-    d_tru = point_polygon_distance(tru_s, est).mean()
-    return float(0.5 * (d_est + d_tru))
+    d_est, d_tru = _outline_distances(shape, poses, true_vertices, true_poses, at, samples)
+    return float(0.5 * (d_est.mean() + d_tru.mean()))
 
 
 def hausdorff(
@@ -146,10 +148,8 @@ def hausdorff(
     samples: int = 500,
 ) -> float:
     """Hausdorff distance (mm) between the two outlines posed at knot ``at``."""
-    est, est_s, tru, tru_s = _outlines(shape, poses, true_vertices, true_poses, at, samples)
-    return float(
-        max(point_polygon_distance(est_s, tru).max(), point_polygon_distance(tru_s, est).max())
-    )
+    d_est, d_tru = _outline_distances(shape, poses, true_vertices, true_poses, at, samples)
+    return float(max(d_est.max(), d_tru.max()))
 
 
 def evaluate(
