@@ -50,6 +50,7 @@ from tactile_nlp.problem import (
 EXIT_OK, EXIT_FAILED = 0, 3
 SEED_KEYS = ("data.simulate.seed",)  # matrix keys aggregated over in summary.md
 LOG_SECTIONS = ("data", "object", "probe", "friction")  # what a simulated log depends on
+CASE_FIGURES = ("initial_guess.png", "estimate.png", "instants.png")  # --plots, per case
 _SWEEP_KEYS = ("base", "matrix", "cases", "paper", "figures", "description")
 _PAPER_KEYS = ("G_mm", "resnorm", "time_s")
 
@@ -492,12 +493,15 @@ def _case_dir(out: Path, case: Case) -> Path:
     return out / "cases" / case.case_id
 
 
-def _is_done(out: Path, case: Case) -> bool:
-    """result.json exists and holds exactly this case's settings."""
-    p = _case_dir(out, case) / "result.json"
+def _is_done(out: Path, case: Case, plots: bool = False) -> bool:
+    """result.json exists and holds exactly this case's settings (and, with ``plots``, the
+    case's figures exist too: a case finished without them is solved again to draw them)."""
+    d = _case_dir(out, case)
     try:
-        stored = json.loads(p.read_text())
+        stored = json.loads((d / "result.json").read_text())
     except (OSError, ValueError):
+        return False
+    if plots and not all((d / f).exists() for f in CASE_FIGURES):
         return False
     return stored.get("settings") == case.settings
 
@@ -534,7 +538,7 @@ def run_sweep(
     pending: list[Case] = []
     prog = _Progress(len(sweep.cases))
     for c in sweep.cases:
-        if not force and _is_done(out, c):
+        if not force and _is_done(out, c, plots):
             prog.skipped += 1
         else:
             pending.append(c)
@@ -978,7 +982,11 @@ def register(subparsers: Any) -> None:
         "--workers", type=int, default=None, help="worker processes (default: os.cpu_count())"
     )
     p.add_argument("--force", action="store_true", help="redo cases that are already done")
-    p.add_argument("--plots", action="store_true", help="also write each case's figures")
+    p.add_argument(
+        "--plots",
+        action="store_true",
+        help="also write each case's figures (re-solving finished cases that lack them)",
+    )
     p.add_argument(
         "--executor",
         choices=("process", "dask"),

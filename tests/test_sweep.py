@@ -146,6 +146,28 @@ def test_sweep_runs_resumes_and_forces(tmp_path: Path, capsys: pytest.CaptureFix
     assert after.keys() == before.keys() and all(after[k] > before[k] for k in before)
 
 
+def test_plots_writes_case_figures_and_fills_in_finished_cases(
+    tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
+    """``--plots`` end to end: a one-case sweep (hard motion, one seed)."""
+    p = write(tmp_path, TINY.replace("[hard, soft]", "[hard]").replace("[0, 1]", "[0]")
+              + "cases:\n  - {name: P, set: {estimation.mode: P}}\n")
+    out = tmp_path / "out"
+    assert main(["sweep", str(p), "--out", str(out), "--workers", "1"]) == 0
+    (case,) = out.glob("cases/*")
+    assert not any((case / f).exists() for f in sweep_mod.CASE_FIGURES)
+    capsys.readouterr()
+    # a finished case without figures is solved again to draw them
+    assert main(["sweep", str(p), "--out", str(out), "--workers", "1", "--plots"]) == 0
+    assert "0 already done, 1 to run" in capsys.readouterr().err
+    for f in (*sweep_mod.CASE_FIGURES, "poses.csv", "result.json"):
+        assert (case / f).stat().st_size > 0, f
+    assert (case / "instants.png").read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
+    assert not list(out.glob("cases/.*"))  # no temporary plot folders left behind
+    assert main(["sweep", str(p), "--out", str(out), "--workers", "1", "--plots"]) == 0
+    assert "1 already done, 0 to run" in capsys.readouterr().err
+
+
 def test_failing_case_is_recorded_and_others_finish(tmp_path: Path) -> None:
     base = yaml.safe_load(SQUARE.read_text())
     base["data"]["simulate"]["steps"] = 600
