@@ -14,6 +14,12 @@ from typing import Any
 import numpy as np
 
 from tactile_nlp.contact_log import ContactLog, load_csv
+from tactile_nlp.continuation import (
+    CoarseStage,
+    interpolate_poses,
+    plan_coarse_stage,
+    transfer_shape,
+)
 from tactile_nlp.exploration import Noise, SimulationInfo, add_observation_noise, contour_following
 from tactile_nlp.formulation import Structure, TactileData, TactileNLP, build, prepare_data
 from tactile_nlp.initial_guess import (
@@ -130,6 +136,40 @@ class Estimate:
     metrics: dict[str, float] = field(default_factory=dict)  # empty without truth
     metrics_initial: dict[str, float] = field(default_factory=dict)
     warnings: list[str] = field(default_factory=list)
+    # earlier solves that led to this one (coarse-to-fine, robust, staged c), first to last
+    stages: list[dict[str, Any]] = field(default_factory=list)
+
+    @property
+    def total_build_s(self) -> float:
+        """Symbolic construction + nlpsol of every stage."""
+        return self.build_s + self.solve.solver_build_s + sum(s["build_s"] for s in self.stages)
+
+    @property
+    def total_solve_s(self) -> float:
+        """IPOPT wall time of every stage."""
+        return self.solve.solve_s + sum(s["solve_s"] for s in self.stages)
+
+    @property
+    def total_iterations(self) -> int:
+        """IPOPT iterations of every stage."""
+        return self.solve.iterations + sum(s["iterations"] for s in self.stages)
+
+    def stage_record(self, label: str) -> dict[str, Any]:
+        """This solve as one entry of a later stage's ``stages``."""
+        return {
+            "stage": label,
+            "n_knots": int(len(self.knots)),
+            "n_control_points": int(len(self.shape)),
+            "limit_surface": self.nlp.structure.limit_surface,
+            "robust": self.nlp.structure.robust,
+            "status": self.solve.status,
+            "success": self.solve.success,
+            "iterations": self.solve.iterations,
+            "build_s": self.build_s + self.solve.solver_build_s,
+            "solve_s": self.solve.solve_s,
+            "cost": self.solve.f,
+            "G_mm": self.metrics.get("G_mm"),
+        }
 
 
 def structure_for(problem: Problem, n_points: int, data: TactileData) -> Structure:
@@ -208,17 +248,70 @@ def estimate(
 
     ``solver_factory(nlp, options)`` may supply a prebuilt solver Function (e.g. one loaded
     from a compiled library); by default a fresh IPOPT nlpsol is made. ``warm``: start from
-    that estimate's shape and poses instead of the initial guess (same knots). With
-    ``estimation.limit_surface: staged`` the problem is solved with c from the shape first,
-    then again with c free, warm-started (a free c from the paper guess runs to its bound).
+    that estimate's shape and poses instead of the initial guess (resampled to this problem's
+    control points, interpolated to its knots).
+
+    Some settings run more than one solve, each warm-started from the one before (the
+    earlier ones are listed in ``Estimate.stages``):
+
+    - ``estimation.limit_surface: staged``: c from the shape first, then c free (a free c
+      from the paper guess runs to its bound);
+    - ``estimation.robust`` other than ``none``: the plain least-squares solve first, then
+      the robust one (from the circle guess a robust loss discounts the very data that
+      would pull the shape out of it, see tests/test_imperfect.py);
+    - ``estimation.continuation`` (mode PS, paper guess): a problem with more than
+      ``max_knots`` knots or ``max_points`` control points is preceded by one with at most
+      that many (see :mod:`tactile_nlp.continuation`).
     """
     est = problem.estimation
     if est.limit_surface == "staged":
-        first = estimate(_with_limit_surface(problem, "shape"), log, truth, solver_factory)
-        second = estimate(_with_limit_surface(problem, "free"), log, truth, warm=first)
-        second.guess, second.metrics_initial = first.guess, first.metrics_initial
-        second.warnings = first.warnings + second.warnings
-        return second
+        first = estimate(_with(problem, limit_surface="shape"), log, truth, solver_factory)
+        second = estimate(_with(problem, limit_surface="free"), log, truth, warm=first)
+        return _chain(first, second, "c from the shape")
+    if warm is None and est.robust != "none":
+        first = estimate(_with(problem, robust="none"), log, truth)
+        second = estimate(problem, log, truth, solver_factory, warm=first)
+        return _chain(first, second, "without the robust loss")
+    coarse = None if warm is not None else coarse_stage_of(problem, len(log))
+    if coarse is not None:
+        cont = replace(est.continuation, enabled=False)
+        small = _with(
+            problem, subsample=coarse.subsample, control_points=coarse.n_points, continuation=cont
+        )
+        first = estimate(small, log, truth)
+        second = estimate(problem, log, truth, solver_factory, warm=first)
+        label = f"coarse: {len(first.knots)} knots, {coarse.n_points} control points"
+        return _chain(first, second, label)
+    return _solve_once(problem, log, truth, solver_factory, warm)
+
+
+def coarse_stage_of(problem: Problem, n_rows: int) -> CoarseStage | None:
+    """The coarse stage ``estimation.continuation`` asks for on a log of ``n_rows``, if any."""
+    est = problem.estimation
+    c = est.continuation
+    if not c.enabled or est.mode != "PS" or est.initial_guess.kind != "paper":
+        return None
+    return plan_coarse_stage(n_rows, est.subsample, est.control_points, c.max_knots, c.max_points)
+
+
+def _chain(first: Estimate, second: Estimate, label: str) -> Estimate:
+    """``second`` with ``first`` recorded as its earlier stage (guess and warnings carried)."""
+    second.stages = first.stages + [first.stage_record(label)]
+    second.guess, second.metrics_initial = first.guess, first.metrics_initial
+    second.guess_s += first.guess_s
+    second.warnings = [f"stage '{label}': {w}" for w in first.warnings] + second.warnings
+    return second
+
+
+def _solve_once(
+    problem: Problem,
+    log: ContactLog,
+    truth: Truth | None,
+    solver_factory: Callable[[TactileNLP, SolverOptions], Any] | None,
+    warm: Estimate | None,
+) -> Estimate:
+    """One IPOPT solve of the problem as configured (no stages)."""
+    est = problem.estimation
     log = estimator_log(problem, log)
     data = prepare_data(log, est.subsample, est.prediction)
     if est.mode in ("P", "S") and truth is None:
@@ -237,7 +330,13 @@ def estimate(
     lay = nlp.layout
     shape0, poses0 = guess.shape.copy(), guess.poses.copy()
     if warm is not None:
-        shape0, poses0 = warm.shape.copy(), warm.poses.copy()
+        shape0 = transfer_shape(warm.shape, n_points)
+        same_knots = np.array_equal(warm.knots, data.knots)
+        poses0 = (
+            warm.poses.copy()
+            if same_knots
+            else interpolate_poses(warm.knots, warm.poses, data.knots)
+        )
     lbx = np.full(lay.n_x, -np.inf)
     ubx = np.full(lay.n_x, np.inf)
     if est.mode == "P":
@@ -249,10 +348,13 @@ def estimate(
     if est.mode == "PS":
         i = lay.pose_slice.start + 2  # gauge: theta of the first knot
         lbx[i] = ubx[i] = poses0[0, 2]
-    c0 = float(limit_surface_c(shape0))
+    c_shape = float(limit_surface_c(shape0))
+    c0 = c_shape
     if lay.free_c:
         lo, hi = est.c_bounds_scale
-        lbx[-1], ubx[-1] = lo * c0, hi * c0
+        lbx[-1], ubx[-1] = lo * c_shape, hi * c_shape
+        if warm is not None:  # a free c carried over, inside this stage's bounds
+            c0 = float(np.clip(warm.c, lbx[-1], ubx[-1]))
     x0 = lay.pack_x(shape0, poses0, c0)
     weights = {k: getattr(est.weights, k) for k in ("D", "G", "K", "L", "S")}
     p = lay.pack_p(
@@ -278,9 +380,9 @@ def estimate(
     return result
 
 
-def _with_limit_surface(problem: Problem, kind: str) -> Problem:
-    """The problem with ``estimation.limit_surface`` replaced (one stage of ``staged``)."""
-    return replace(problem, estimation=replace(problem.estimation, limit_surface=kind))
+def _with(problem: Problem, **estimation: Any) -> Problem:
+    """The problem with some ``estimation`` settings replaced (one stage of a staged solve)."""
+    return replace(problem, estimation=replace(problem.estimation, **estimation))
 
 
 def summary(problem: Problem, result: Estimate, total_s: float) -> dict[str, Any]:
@@ -297,7 +399,8 @@ def summary(problem: Problem, result: Estimate, total_s: float) -> dict[str, Any
         "hessian": problem.estimation.hessian,
         "success": s.success,
         "status": s.status,
-        "iterations": s.iterations,
+        "iterations": result.total_iterations,  # all stages
+        "iterations_last_stage": s.iterations,
         "G_mm": m.get("G_mm"),
         "G_initial_mm": result.metrics_initial.get("G_mm"),
         "metrics": m,
@@ -312,14 +415,15 @@ def summary(problem: Problem, result: Estimate, total_s: float) -> dict[str, Any
             "period_knots": result.guess.period,
             "dtheta_per_rev_rad": result.guess.dtheta_per_rev,
         },
-        "time": {
-            "build_s": result.build_s + s.solver_build_s,
+        "time": {  # build_s and solve_s: all stages; symbolic_s, nlpsol_s: the last one
+            "build_s": result.total_build_s,
             "symbolic_s": result.build_s,
             "nlpsol_s": s.solver_build_s,
             "guess_s": result.guess_s,
-            "solve_s": s.solve_s,
+            "solve_s": result.total_solve_s,
             "total_s": total_s,
         },
+        "stages": result.stages,
         "shape": result.shape.tolist(),
         "poses": result.poses.tolist(),
         "knots": result.knots.tolist(),

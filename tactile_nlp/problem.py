@@ -215,6 +215,15 @@ class InitialGuessSpec:
 
 
 @dataclass(frozen=True)
+class ContinuationSpec:
+    """Coarse-to-fine start (mode PS, paper guess): a smaller problem is solved first."""
+
+    enabled: bool = True  # solve the coarse problem first when the requested one is larger
+    max_knots: int = 400  # coarse stage: at most this many knots, >= 20
+    max_points: int = 8  # coarse stage: at most this many control points, >= 3
+
+
+@dataclass(frozen=True)
 class SolverSpec:
     """IPOPT settings."""
 
@@ -245,6 +254,8 @@ class EstimationSpec:
     limit_surface: LimitSurface = "shape"
     c_bounds_scale: tuple[float, float] = (0.5, 1.5)  # free-c bounds relative to initial c
     initial_guess: InitialGuessSpec = field(default_factory=InitialGuessSpec)  # initial guess
+    # coarse-to-fine start for large T or N (see tactile_nlp.continuation)
+    continuation: ContinuationSpec = field(default_factory=ContinuationSpec)
     solver: SolverSpec = field(default_factory=SolverSpec)  # IPOPT settings
 
 
@@ -375,6 +386,7 @@ _SCHEMA: dict[str, Any] = {
             "noise": {"position_mm": None, "angle_deg": None, "shape_mm": None},
             "seed": None,
         },
+        "continuation": {"enabled": None, "max_knots": None, "max_points": None},
         "solver": {
             "max_iter": None,
             "tol": None,
@@ -652,6 +664,12 @@ class _Reader:
             raise self.error(k, expected, v)
         return v
 
+    def flag(self, k: str, default: bool) -> bool:
+        v = self.d.get(k, default)
+        if not isinstance(v, bool):
+            raise self.error(k, "expected true or false", v)
+        return v
+
     def choice(self, k: str, default: str, lit: Any) -> Any:
         choices = get_args(lit)
         v = self.d.get(k, default)
@@ -848,6 +866,8 @@ def _parse_estimation(r: _Reader) -> EstimationSpec:
     ig = r.sub("initial_guess")
     ign = ig.sub("noise")
     dig = d.initial_guess
+    cont = r.sub("continuation")
+    dc = d.continuation
     sv = r.sub("solver")
     ipopt = sv.get("ipopt", {})
     if ipopt is None:
@@ -887,6 +907,11 @@ def _parse_estimation(r: _Reader) -> EstimationSpec:
                 }
             ),
             seed=ig.int("seed", dig.seed, ge=0),
+        ),
+        continuation=ContinuationSpec(
+            enabled=cont.flag("enabled", dc.enabled),
+            max_knots=cont.int("max_knots", dc.max_knots, ge=20),
+            max_points=cont.int("max_points", dc.max_points, ge=3),
         ),
         solver=SolverSpec(
             max_iter=sv.int("max_iter", d.solver.max_iter, ge=1),

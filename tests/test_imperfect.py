@@ -41,15 +41,20 @@ def test_gap_gets_no_motion_term_and_stays_accurate():
 
 
 def robust_pair(loss: str):
-    """(plain, robust) on 5 % outliers of 20 mm. The robust solve is warm-started from the
-    plain one: from the paper's circle guess every residual is an 'outlier' to Huber /
-    soft-L1 and IPOPT wanders off (G of 1e7 mm seen), so the loss is a second stage."""
+    """(plain, robust) on 5 % outliers of 20 mm, both from the paper's circle guess. From
+    there every residual is an 'outlier' to Huber / soft-L1 and IPOPT wanders off (G of
+    1e7 mm seen), so ``estimate`` runs the robust loss as a second stage after the plain
+    least-squares solve: checked here through ``stages``."""
     outliers = ["data.simulate.outliers.fraction=0.05", "data.simulate.outliers.magnitude_mm=20"]
     problem = load_problem(SQUARE, SHORT + outliers)
     log, truth, _ = load_data(problem)
     plain = estimate(problem, log, truth)
     rob = load_problem(SQUARE, SHORT + outliers + [f"estimation.robust={loss}"])
-    return plain, estimate(rob, log, truth, warm=plain)
+    robust = estimate(rob, log, truth)
+    assert [s["robust"] for s in robust.stages] == ["none"]
+    assert robust.nlp.structure.robust == loss
+    assert robust.stages[0]["G_mm"] == pytest.approx(plain.metrics["G_mm"], rel=1e-6)
+    return plain, robust
 
 
 def test_huber_helps_on_outliers():

@@ -1,0 +1,61 @@
+"""Coarse-to-fine continuation: solve a smaller problem first, warm-start the requested one.
+
+Why: from the paper's circle guess, joint pose + shape solves with many knots or many control
+points end in wrong local minima that the paper-sized problem (T = 400 knots, N = 8) does not
+have: on the noise-free square, hard motion, T = 1000 gave G = 22.5 mm and N = 16 gave
+G = 11.4 mm. The T = 400, N = 8 solution, interpolated in time and resampled along its
+outline, starts the large problem next to the right minimum (G = 0.039 / 0.032 mm, fewer
+iterations). This module only plans the coarse stage and maps its solution onto the fine
+problem; :func:`tactile_nlp.pipeline.estimate` runs the stages.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+
+from tactile_nlp.initial_guess import resample_polygon
+
+
+@dataclass(frozen=True)
+class CoarseStage:
+    """Settings of the coarse stage."""
+
+    subsample: int  # knot stride of the coarse problem (>= the requested one)
+    n_points: int  # control points of the coarse problem (<= the requested ones)
+
+
+def plan_coarse_stage(
+    n_rows: int, subsample: int, n_points: int, max_knots: int, max_points: int
+) -> CoarseStage | None:
+    """The coarse stage for a log of ``n_rows`` rows, or None when the problem is small already.
+
+    The coarse problem keeps at most ``max_knots`` knots (a larger knot stride; its knots need
+    not be among the fine ones, the warm start interpolates) and at most ``max_points``
+    control points.
+    """
+    coarse_sub = max(subsample, math.ceil(n_rows / max_knots))
+    coarse_n = min(n_points, max_points)
+    if coarse_sub == subsample and coarse_n == n_points:
+        return None
+    return CoarseStage(coarse_sub, coarse_n)
+
+
+def interpolate_poses(
+    knots_from: np.ndarray, poses: np.ndarray, knots_to: np.ndarray
+) -> np.ndarray:
+    """Poses at the rows ``knots_to``: linear in x, y and the unwrapped angle, clamped at the
+    ends (the coarse solution mapped onto the fine knots)."""
+    k = np.asarray(knots_from, dtype=float)
+    q = np.asarray(poses, dtype=float)
+    t = np.asarray(knots_to, dtype=float)
+    theta = np.unwrap(q[:, 2])
+    return np.column_stack([np.interp(t, k, v) for v in (q[:, 0], q[:, 1], theta)])
+
+
+def transfer_shape(shape: np.ndarray, n_points: int) -> np.ndarray:
+    """The coarse outline as ``n_points`` control points (unchanged if the count matches)."""
+    s = np.asarray(shape, dtype=float)
+    return s.copy() if len(s) == n_points else resample_polygon(s, n_points)
