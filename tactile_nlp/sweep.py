@@ -493,9 +493,53 @@ def _case_dir(out: Path, case: Case) -> Path:
     return out / "cases" / case.case_id
 
 
+def _settings_match(stored: Any, case: Case) -> bool:
+    """The stored settings are this case's, read with today's schema.
+
+    A result written before an option existed lacks its key; read again through
+    :func:`problem_from_dict`, the key gets its default, so a version that only adds options
+    (with defaults that reproduce the old behaviour) does not redo finished cases.
+    """
+    if not isinstance(stored, dict):
+        return False
+    if stored == case.settings:
+        return True
+    try:
+        upgraded = problem_from_dict(stored, case.problem.source, base_dir=case.problem.base_dir)
+    except ProblemError:
+        return False
+    return _normalise(upgraded.to_dict()) == case.settings
+
+
+def _adopt_moved_results(out: Path, cases: list[Case]) -> int:
+    """Rename case folders whose id changed (the id hashes the settings, so a new option's
+    default changes it) but whose result matches: found by the same label prefix."""
+    cases_dir = out / "cases"
+    if not cases_dir.is_dir():
+        return 0
+    moved = 0
+    for c in cases:
+        target = _case_dir(out, c)
+        if (target / "result.json").exists():
+            continue
+        prefix = c.case_id.rsplit("-", 1)[0] + "-"
+        for d in sorted(cases_dir.glob(prefix + "*")):
+            rest = d.name[len(prefix):]
+            if d == target or not re.fullmatch(r"[0-9a-f]+", rest) or not d.is_dir():
+                continue
+            stored = _read_json(d / "result.json")
+            if stored is not None and _settings_match(stored.get("settings"), c):
+                if target.exists():
+                    shutil.rmtree(target)
+                os.replace(d, target)
+                moved += 1
+                break
+    return moved
+
+
 def _is_done(out: Path, case: Case, plots: bool = False) -> bool:
-    """result.json exists and holds exactly this case's settings (and, with ``plots``, the
-    case's figures exist too: a case finished without them is solved again to draw them)."""
+    """result.json exists and holds this case's settings (and, with ``plots``, the case's
+    figures exist too: a case finished without them is solved again to draw them)."""
     d = _case_dir(out, case)
     try:
         stored = json.loads((d / "result.json").read_text())
@@ -503,7 +547,7 @@ def _is_done(out: Path, case: Case, plots: bool = False) -> bool:
         return False
     if plots and not all((d / f).exists() for f in CASE_FIGURES):
         return False
-    return stored.get("settings") == case.settings
+    return _settings_match(stored.get("settings"), case)
 
 
 def _meta(case: Case) -> dict[str, Any]:
@@ -535,6 +579,10 @@ def run_sweep(
     logs_dir.mkdir(exist_ok=True)
     (logs_dir / ".gitignore").write_text("*\n")
     t0 = time.perf_counter()
+    moved = _adopt_moved_results(out, sweep.cases)
+    if moved:
+        print(f"[sweep] {moved} finished cases found under their previous folder names "
+              "(renamed)", file=sys.stderr, flush=True)
     pending: list[Case] = []
     prog = _Progress(len(sweep.cases))
     for c in sweep.cases:
@@ -732,7 +780,7 @@ def collect_rows(sweep: Sweep, out: Path) -> list[dict[str, Any]]:
             row[k] = None
         row.update(status="pending", failed=True, error="")
         res = _read_json(d / "result.json")
-        if res is not None and res.get("settings") == c.settings:
+        if res is not None and _settings_match(res.get("settings"), c):
             t = res["time"]
             row.update(
                 G_mm=res.get("G_mm"),
@@ -746,7 +794,7 @@ def collect_rows(sweep: Sweep, out: Path) -> list[dict[str, Any]]:
                 row["error"] = "; ".join(res.get("warnings", []))
         else:
             fail = _read_json(d / "failed.json")
-            if fail is not None and fail.get("settings") == c.settings:
+            if fail is not None and _settings_match(fail.get("settings"), c):
                 row.update(status="error", error=fail.get("error", ""))
         p = sweep.paper.get(c.experiment, {})
         for k in _PAPER_KEYS:

@@ -146,6 +146,30 @@ def test_sweep_runs_resumes_and_forces(tmp_path: Path, capsys: pytest.CaptureFix
     assert after.keys() == before.keys() and all(after[k] > before[k] for k in before)
 
 
+def test_results_of_an_older_version_are_kept(
+    tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
+    """A result written before an option existed (its key missing from the stored settings,
+    so its folder hash differs) still counts as done, under the new folder name."""
+    p = tiny(tmp_path)
+    out = tmp_path / "out"
+    assert main(["sweep", str(p), "--out", str(out), "--workers", "1"]) == 0
+    for f in out.glob("cases/*/result.json"):  # as an older version wrote it
+        res = json.loads(f.read_text())
+        del res["settings"]["estimation"]["continuation"]
+        f.write_text(json.dumps(res))
+    before = mtimes(out)
+    for i, f in enumerate(sorted(out.glob("cases/*/result.json"))):
+        f.parent.rename(f.parent.with_name(f.parent.name.rsplit("-", 1)[0] + f"-0123abc{i}"))
+    capsys.readouterr()
+    assert main(["sweep", str(p), "--out", str(out), "--workers", "1"]) == 0
+    err = capsys.readouterr().err
+    assert "4 finished cases found under their previous folder names" in err
+    assert "4 already done, 0 to run" in err
+    assert mtimes(out) == before  # same folder names as before, nothing solved again
+    assert len(read_csv(out / "table.csv")) == 4
+
+
 def test_plots_writes_case_figures_and_fills_in_finished_cases(
     tmp_path: Path, capsys: pytest.CaptureFixture[str]
 ) -> None:
