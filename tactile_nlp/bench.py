@@ -111,17 +111,23 @@ def run_ipopt(problem_path: Path, cfg: Config, log: Any, truth: Any) -> dict[str
     est = estimate(problem, log, truth)
     total = time.perf_counter() - t0
     s = est.solve
-    build = est.build_s + s.solver_build_s
+    build = est.total_build_s  # every stage (coarse-to-fine continuation included)
+    solve_s = est.total_solve_s
     return {
         "knots": int(len(est.knots)),
         "symbolic_s": est.build_s,
         "nlpsol_s": s.solver_build_s,
         "build_s": build,
-        "solve_s": s.solve_s,
-        "build_solve_s": build + s.solve_s,
+        "solve_s": solve_s,
+        "build_solve_s": build + solve_s,
         "pipeline_s": total,
-        "iterations": s.iterations,
-        "s_per_iter": s.solve_s / max(s.iterations, 1),
+        "iterations": est.total_iterations,
+        "s_per_iter": solve_s / max(est.total_iterations, 1),
+        "stages": [
+            f"{st['n_knots']} knots, N {st['n_control_points']}: {st['iterations']} it, "
+            f"{st['build_s'] + st['solve_s']:.2f} s, G {st['G_mm']:.4f} mm"
+            for st in est.stages
+        ],
         "status": s.status,
         "success": s.success,
         "G_mm": est.metrics.get("G_mm"),
@@ -151,14 +157,16 @@ def run_trf(
     from tactile_nlp.metrics import G_metric
     from tactile_nlp.problem import load_problem
 
-    cfg_ipopt = Config(cfg.T, cfg.N, "soft", "ipopt", [*cfg.overrides,
-                                                      "estimation.solver.max_iter=1"])
+    # the NLP and the start only: one IPOPT iteration (unused), no coarse-to-fine stage (the
+    # peer starts from the paper's guess, as lsqnonlin did)
+    cfg_ipopt = Config(cfg.T, cfg.N, "soft", "ipopt", [
+        *cfg.overrides, "estimation.solver.max_iter=1", "estimation.continuation.enabled=false"])
     problem = load_problem(problem_path, cfg_ipopt.problem_overrides())
     rss0 = _maxrss_mb()
     t0 = time.perf_counter()
     from tactile_nlp.pipeline import estimate
 
-    est = estimate(problem, log, truth)  # the NLP and the start (its 1 IPOPT iteration unused)
+    est = estimate(problem, log, truth)
     nlp, x0, p = est.nlp, est.x0, est.p
     t_setup = est.build_s + est.guess_s
     t1 = time.perf_counter()
@@ -299,7 +307,7 @@ def _fmt(v: Any, spec: str) -> str:
 def table(records: list[dict[str, Any]]) -> str:
     """Markdown table of the records."""
     head = ("| case | T | build s | solve s | build+solve s | iter | s/iter | peak MB | G mm "
-            "| status |\n|---|---:|---:|---:|---:|---:|---:|---:|---:|---|")
+            "| status | earlier stages |\n|---|---:|---:|---:|---:|---:|---:|---:|---:|---|---|")
     rows = [head]
     for r in records:
         status = str(r.get("status", ""))[:48].replace("|", "/")
@@ -307,7 +315,8 @@ def table(records: list[dict[str, Any]]) -> str:
             f"| {r['label']} | {r.get('knots', '-')} | {_fmt(r.get('build_s'), '.2f')} | "
             f"{_fmt(r.get('solve_s'), '.2f')} | {_fmt(r.get('build_solve_s'), '.2f')} | "
             f"{r.get('iterations', '-')} | {_fmt(r.get('s_per_iter'), '.3f')} | "
-            f"{_fmt(r.get('maxrss_mb'), '.0f')} | {_fmt(r.get('G_mm'), '.4f')} | {status} |"
+            f"{_fmt(r.get('maxrss_mb'), '.0f')} | {_fmt(r.get('G_mm'), '.4f')} | {status} | "
+            f"{'; '.join(r.get('stages', [])) or '-'} |"
         )
     return "\n".join(rows)
 
@@ -339,7 +348,8 @@ def run(args: argparse.Namespace) -> int:
     for c in cfgs:
         c.overrides = []
     if args.peer:
-        cfgs.append(Config(ts[0], ns[0], "soft", "trf"))
+        peer_ts = [int(v) for v in args.peer_T.split(",")] if args.peer_T else ts[:1]
+        cfgs += [Config(t, ns[0], "soft", "trf") for t in peer_ts]
     out_dir = Path(args.out)
     out_dir.mkdir(parents=True, exist_ok=True)
     info = machine_info()
@@ -448,6 +458,8 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("--motion", default="hard,soft", help="motion models")
     p.add_argument("--soft-max-T", type=int, default=10000, help="largest T for soft")
     p.add_argument("--peer", action="store_true", help="also run the scipy trf peer")
+    p.add_argument("--peer-T", default=None,
+                   help="knot counts of the peer runs (comma-separated; default: the first T)")
     p.add_argument("--max-wall", type=float, default=300.0, help="IPOPT max_wall_time, s")
     p.add_argument("--timeout", type=float, default=900.0, help="per-configuration limit, s")
     p.add_argument("--out", default="results", help="output folder")
