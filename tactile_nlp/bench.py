@@ -123,6 +123,7 @@ def run_ipopt(problem_path: Path, cfg: Config, log: Any, truth: Any) -> dict[str
         "pipeline_s": total,
         "iterations": est.total_iterations,
         "s_per_iter": solve_s / max(est.total_iterations, 1),
+        "last_stage_solve_s": s.solve_s,
         "stages": [
             f"{st['n_knots']} knots, N {st['n_control_points']}: {st['iterations']} it, "
             f"{st['build_s'] + st['solve_s']:.2f} s, G {st['G_mm']:.4f} mm"
@@ -321,6 +322,28 @@ def table(records: list[dict[str, Any]]) -> str:
     return "\n".join(rows)
 
 
+PROFILED = ("nlp_f", "nlp_g", "nlp_grad_f", "nlp_jac_g", "nlp_hess_l")
+
+
+def profile_table(records: list[dict[str, Any]]) -> str:
+    """Where the solve time goes: IPOPT's wall time per callback (last stage of each IPOPT
+    row), the rest of the solve (IPOPT's own linear algebra and bookkeeping) and the build."""
+    head = ("Profile of the last IPOPT stage (s; `rest`: IPOPT's own work, mostly the MUMPS "
+            "factorisation):\n\n| case | build | " + " | ".join(PROFILED)
+            + " | rest | solve |\n|---|" + "---:|" * (len(PROFILED) + 3))
+    rows = [head]
+    for r in records:
+        t = r.get("timing") or {}
+        if r["config"]["solver"] != "ipopt" or "last_stage_solve_s" not in r:
+            continue
+        parts = [t.get(k, 0.0) for k in PROFILED]
+        solve = r["last_stage_solve_s"]
+        rows.append(f"| {r['label']} | {r['symbolic_s'] + r['nlpsol_s']:.2f} | "
+                    + " | ".join(f"{v:.3f}" for v in parts)
+                    + f" | {solve - sum(parts):.3f} | {solve:.3f} |")
+    return "\n".join(rows)
+
+
 def exponents(records: list[dict[str, Any]]) -> dict[str, float]:
     """Growth exponent of build+solve time in T, per solver/motion at the first N."""
     out: dict[str, float] = {}
@@ -435,7 +458,7 @@ def write_markdown(path: Path, payload: dict[str, Any], text: str) -> None:
         body.append(f"- growth exponent of build+solve time in T ({k}, N = 8): **{v:.2f}**")
     for line in payload["peer"]:
         body.append(f"- {line}")
-    body += ["", marker]
+    body += ["", profile_table(payload["records"]), "", marker]
     path.write_text("\n".join(body) + (notes if notes else "\n"))
 
 

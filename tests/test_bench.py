@@ -31,3 +31,16 @@ def test_table_and_exponents_from_records() -> None:
     assert abs(exponents(recs)["ipopt hard"] - 1.0) < 1e-9
     text = table(recs)
     assert text.count("\n") == 4 and "timeout" in text
+
+
+def test_profile_table_splits_the_solve():
+    from tactile_nlp.bench import profile_table
+
+    rec = {"label": "ipopt hard T=400 N=8", "config": {"solver": "ipopt"}, "symbolic_s": 0.1,
+           "nlpsol_s": 0.02, "last_stage_solve_s": 0.3,
+           "timing": {"nlp_f": 0.01, "nlp_jac_g": 0.1, "nlp_grad_f": 0.05}}
+    peer = {"label": "trf", "config": {"solver": "trf"}, "timing": {"njev": 3}}
+    rows = profile_table([rec, peer]).splitlines()
+    assert len(rows) == 5  # caption, blank, header, rule, one IPOPT row (the peer has none)
+    cells = [c.strip() for c in rows[-1].strip("|").split("|")]
+    assert cells[1] == "0.12" and cells[-2] == "0.140" and cells[-1] == "0.300"
