@@ -1,17 +1,26 @@
 """Contact logs from a real physics engine (MuJoCo), not from our pushing model.
 
 An independent check of the estimator: a prism (the problem's polygon, extruded 20 mm) rests
-on a frictional floor on a grid of small spherical feet (rigid base, no tilt: an approximately
-uniform pressure distribution, as the estimator assumes). A kinematic (mocap) cylinder of the
-problem's probe radius follows the contour counter-clockwise with a simple controller on the
-measured contact normal: move ``step_mm`` along the tangent turned ``push_angle_deg`` into the
-object; without contact, move straight back along the last normal. MuJoCo resolves friction
-(elliptic cones, probe-object and floor mu = problem values) and dynamics at a low probe speed
-(quasi-static), so the motion comes from the engine, not from tactile_nlp.mechanics.
+on a frictional floor on small spherical feet (4 DOF x/y/z/yaw: a rigid base that cannot tilt,
+so every foot sinks equally and carries a load set by its contact stiffness). The feet sit at
+the centroids of a 10 mm grid's cells clipped to the polygon, each with a stiffness
+proportional to its cell's area: the support's centre of pressure is the area centroid and its
+c (measured from the engine's foot forces) within 1 % of uniform pressure's, as the estimator
+assumes. A probe cylinder of the problem's radius, a body on two slide joints whose position
+and velocity are set at every engine step (a kinematic probe whose velocity the contact sees;
+a mocap body would move with zero velocity and its friction would not drag the object), follows
+the contour counter-clockwise with a simple controller on the sensed normal: move ``step_mm``
+along the tangent turned ``push_angle_deg`` into the object (``probe_pushes`` steeper); without
+contact, move straight back along the last normal. MuJoCo resolves friction (elliptic cones,
+impratio 10, noslip; probe-object and floor mu = the problem's) at 2 mm/s, slow enough to be
+quasi-static (see ``SPEED``), so the motion comes from the engine, not from
+tactile_nlp.mechanics.
 
-Each control step logs probe centre, contact = probe - r * normal (normal from the engine's
-contact frame, object -> probe) and the true centroid pose; steps without contact are not logged
-(a gap in t). Output: problems/physics/<name>.csv and problems/physics_<name>.yaml (data.log).
+Each control step logs the probe centre, the sensed object surface point (probe - (radius +
+gap) * normal, the normal from the engine's contact frame or, at a gap below 1 mm, along the
+shortest segment; object -> probe) and the true pose of the centroid frame (the body origin is
+the area centroid; yaw about it). Steps without contact are not logged (a gap in t). Output:
+problems/physics/<name>.csv and problems/physics_<name>.yaml (data.log).
 
 Usage: ``python benchmarks/physics_logs.py [square triangle ...] [--steps N]``.
 Needs the optional extra: ``pip install -e .[physics]``. Units: mm and rad in the log
@@ -23,20 +32,52 @@ from __future__ import annotations
 import argparse
 import re
 import time
+from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
 
 from tactile_nlp.contact_log import ContactLog, save_csv
+from tactile_nlp.mechanics import limit_surface_c
 from tactile_nlp.problem import load_problem
 
 ROOT = Path(__file__).resolve().parents[1]
 HEIGHT = 0.02  # prism height, m
 MASS = 0.2  # object mass, kg
 FOOT_R = 0.002  # radius of the support feet, m
-FOOT_PITCH = 0.015  # spacing of the support-feet grid, m
-SPEED = 0.01  # probe speed, m/s (quasi-static: mu g / speed >> 1 / step time)
+# probe speed, m/s. Quasi-static needs the object's coasting distance v^2 / (2 mu g) to be
+# far below the probe's push into the object per step (step_mm sin(push angle) = 35 um):
+# 10 mm/s coasts 20 um (the object runs ahead and turns half as much as the model says),
+# 2 mm/s 0.8 um (the model's rotation within 7 %, see benchmarks/physics_compare.py).
+SPEED = 0.002
 DT = 0.002  # engine time step, s
+SENSE = 0.001  # m: the probe senses the object (normal, gap) up to this distance
+PROBE_MASS = 100.0  # kg: the driven probe's velocity is reset every engine step anyway
+DMAX = 0.95  # MuJoCo's default solimp dmax
+
+
+def foot_solref(timeconst: float, weight: float) -> tuple[float, float]:
+    """Direct (negative) solref of a foot carrying ``weight`` times the mean foot's load: the
+    stiffness and damping of MuJoCo's (timeconst, damping ratio 1) contact, the stiffness
+    scaled by the weight (all feet sink equally: rigid base, no tilt)."""
+    return -weight / (DMAX**2 * timeconst**2), -2.0 / (DMAX * timeconst)
+
+
+@dataclass(frozen=True)
+class Engine:
+    """Engine set-up. The defaults are the closest the engine gets to quasi-static Coulomb
+    pushing on a uniform-pressure support; the alternatives reproduce earlier set-ups."""
+
+    probe: str = "driven"  # driven: slide joints, qpos/qvel set each step | mocap (zero velocity)
+    feet: str = "cells"  # cells: area-weighted feet at clipped-cell centroids | grid: equal feet
+    foot_pitch_mm: float = 10.0
+    cone: str = "elliptic"  # elliptic | pyramidal
+    impratio: float = 10.0
+    noslip_iterations: int = 20
+    speed_mm_s: float = 1000 * SPEED
+    steep_pushes: bool = True  # the YAML's probe_pushes (steep pushes that may stick)
+    timeconst: float = 0.02  # s, contact softness (MuJoCo's default solref 0.02 1)
+    damping: float = 0.0  # joint damping of the object (x, y: N s/m; yaw: N m s / 50 mm^2)
 
 
 def _inside(pts: np.ndarray, v: np.ndarray, margin: float) -> np.ndarray:
@@ -49,48 +90,155 @@ def _inside(pts: np.ndarray, v: np.ndarray, margin: float) -> np.ndarray:
     return ok
 
 
-def model_xml(v_mm: np.ndarray, radius_mm: float, mu_s: float, mu_c: float) -> str:
-    """MJCF of floor, prism on feet (slide x, y, z + hinge z) and the mocap probe."""
+def support_feet(v_mm: np.ndarray, pitch_mm: float, kind: str) -> tuple[np.ndarray, np.ndarray]:
+    """Positions (n, 2) mm and weights (n,) (mean 1) of the support feet of polygon ``v_mm``.
+
+    ``cells``: a square grid of ``pitch_mm`` cells clipped to the polygon; a foot at each
+    clipped cell's centroid carries a share of the weight proportional to the cell's area
+    (the support's centre of pressure is the area centroid, its c within 1 % of uniform
+    pressure's). ``grid``: equal feet on a grid at least a foot radius inside the polygon.
+    """
+    from matplotlib.path import Path as MplPath
+
+    v = np.asarray(v_mm, dtype=float)
+    lo, hi = v.min(axis=0), v.max(axis=0)
+    if kind == "grid":
+        xs, ys = np.arange(lo[0], hi[0], pitch_mm), np.arange(lo[1], hi[1], pitch_mm)
+        gx, gy = np.meshgrid(xs, ys)
+        grid = np.column_stack([gx.ravel(), gy.ravel()])
+        grid = grid + (v.mean(axis=0) - grid.mean(axis=0))  # centre the grid
+        feet = grid[_inside(grid, v, 1000 * FOOT_R)]
+        return feet, np.ones(len(feet))
+    if kind != "cells":
+        raise ValueError(f"feet: {kind!r}")
+    n = 24  # sub-samples per cell side
+    s = (np.arange(n) + 0.5) / n * pitch_mm
+    path = MplPath(v)
+    pos, w = [], []
+    for x in np.arange(lo[0], hi[0], pitch_mm):
+        for y in np.arange(lo[1], hi[1], pitch_mm):
+            X, Y = np.meshgrid(x + s, y + s)
+            pts = np.column_stack([X.ravel(), Y.ravel()])
+            ins = path.contains_points(pts)
+            if ins.mean() > 0.02:
+                pos.append(pts[ins].mean(axis=0))
+                w.append(ins.mean())
+    w_arr = np.array(w)
+    return np.array(pos), w_arr / w_arr.mean()
+
+
+def model_xml(
+    v_mm: np.ndarray, radius_mm: float, mu_s: float, mu_c: float, eng: Engine = Engine()
+) -> str:
+    """MJCF of floor, prism on feet (slide x, y, z + hinge z) and the probe."""
     v = v_mm / 1000.0
     verts = " ".join(f"{x:.6f} {y:.6f} {z:.6f}" for z in (0.0, HEIGHT) for x, y in v)
-    lo, hi = v.min(axis=0), v.max(axis=0)
-    gx, gy = np.meshgrid(np.arange(lo[0], hi[0], FOOT_PITCH), np.arange(lo[1], hi[1], FOOT_PITCH))
-    grid = np.column_stack([gx.ravel(), gy.ravel()])
-    grid = grid + (v.mean(axis=0) - grid.mean(axis=0))  # centre the grid
-    feet = grid[_inside(grid, v, FOOT_R)]
+    feet, weight = support_feet(v_mm, eng.foot_pitch_mm, eng.feet)
     foot_mass = 0.2 * MASS / len(feet)
     feet_xml = "\n".join(
-        f'<geom type="sphere" size="{FOOT_R}" pos="{x:.6f} {y:.6f} 0" mass="{foot_mass:.6g}" '
-        f'contype="1" conaffinity="1" friction="{mu_s} 0 0"/>'
-        for x, y in feet
+        f'<geom type="sphere" size="{FOOT_R}" pos="{x / 1000:.6f} {y / 1000:.6f} 0" '
+        f'mass="{foot_mass:.6g}" contype="1" conaffinity="1" friction="{mu_s} 0 0" '
+        f'priority="1" solref="{k:.6g} {b:.6g}"/>'  # the foot's solref rules its contact
+        for (x, y), (k, b) in zip(feet, (foot_solref(eng.timeconst, wi) for wi in weight))
     )
     r = radius_mm / 1000.0
+    if eng.probe == "mocap":
+        probe_body = f'<body name="probe" mocap="true" pos="0 0 {FOOT_R + HEIGHT / 2}">'
+    elif eng.probe == "driven":
+        probe_body = (
+            f'<body name="probe" pos="0 0 {FOOT_R + HEIGHT / 2}">\n'
+            '      <joint name="px" type="slide" axis="1 0 0"/>\n'
+            '      <joint name="py" type="slide" axis="0 1 0"/>'
+        )
+    else:
+        raise ValueError(f"probe: {eng.probe!r}")
+    dmp = eng.damping
+    probe_solref = f' solref="{eng.timeconst} 1"'
     return f"""
 <mujoco>
-  <option timestep="{DT}" cone="elliptic" impratio="10" noslip_iterations="5" gravity="0 0 -9.81"/>
+  <option timestep="{DT}" cone="{eng.cone}" impratio="{eng.impratio}"
+          noslip_iterations="{eng.noslip_iterations}" gravity="0 0 -9.81"/>
   <asset><mesh name="prism" vertex="{verts}"/></asset>
   <worldbody>
     <geom name="floor" type="plane" size="1 1 0.1" contype="1" conaffinity="1"
           friction="{mu_s} 0 0"/>
     <body name="object" pos="0 0 {FOOT_R}">
-      <joint name="x" type="slide" axis="1 0 0" damping="0.05"/>
-      <joint name="y" type="slide" axis="0 1 0" damping="0.05"/>
+      <joint name="x" type="slide" axis="1 0 0" damping="{dmp}"/>
+      <joint name="y" type="slide" axis="0 1 0" damping="{dmp}"/>
       <joint name="z" type="slide" axis="0 0 1"/>
-      <joint name="yaw" type="hinge" axis="0 0 1" damping="0.0005"/>
+      <joint name="yaw" type="hinge" axis="0 0 1" damping="{dmp * 0.0025}"/>
       <geom name="prism" type="mesh" mesh="prism" mass="{0.8 * MASS}" contype="2"
             conaffinity="2" friction="{mu_c} 0 0"/>
       {feet_xml}
     </body>
-    <body name="probe" mocap="true" pos="0 0 {FOOT_R + HEIGHT / 2}">
+    {probe_body}
       <geom name="probe" type="cylinder" size="{r} {HEIGHT}" contype="2" conaffinity="2"
-            friction="{mu_c} 0 0"/>
+            friction="{mu_c} 0 0" mass="{PROBE_MASS}"{probe_solref}/>
     </body>
   </worldbody>
 </mujoco>
 """
 
 
-def simulate(problem_path: Path, steps: int) -> tuple[ContactLog, dict[str, float]]:
+def support_forces(m, d) -> tuple[np.ndarray, np.ndarray]:  # noqa: ANN001 (mujoco types)
+    """World (x, y) mm and normal force N of every foot-floor contact of the current state."""
+    import mujoco
+
+    floor = mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_GEOM, "floor")
+    pos, fn = [], []
+    f6 = np.zeros(6)
+    for i in range(d.ncon):
+        c = d.contact[i]
+        if floor in (c.geom1, c.geom2):
+            mujoco.mj_contactForce(m, d, i, f6)
+            pos.append(np.array(c.pos[:2]) * 1000.0)
+            fn.append(f6[0])
+    return np.array(pos), np.array(fn)
+
+
+def sense(m, d, g_probe: int, g_prism: int) -> tuple[np.ndarray | None, float]:  # noqa: ANN001
+    """The probe's tactile reading: (normal object -> probe in the plane, gap mm) or (None, 0).
+
+    A penetrating side contact gives the engine's contact normal and depth; a gap below
+    ``SENSE`` gives the direction of the shortest segment between the two geoms.
+    """
+    import mujoco
+
+    for i in range(d.ncon):
+        c = d.contact[i]
+        if {c.geom1, c.geom2} == {g_probe, g_prism}:
+            n = np.array(c.frame[:2])
+            if np.hypot(*n) < 0.5:  # not a side contact
+                continue
+            n = n / np.hypot(*n)
+            return (n if c.geom1 == g_prism else -n), 1000.0 * c.dist  # object -> probe
+    fromto = np.zeros(6)
+    dist = mujoco.mj_geomDistance(m, d, g_prism, g_probe, SENSE, fromto)
+    if 0.0 <= dist < SENSE:
+        seg = fromto[3:5] - fromto[0:2]
+        if np.hypot(*seg) > 1e-9:
+            return seg / np.hypot(*seg), 1000.0 * dist
+    return None, 0.0
+
+
+def probe_force(m, d, g_probe: int, g_prism: int) -> np.ndarray:  # noqa: ANN001
+    """World (x, y) force, N, of the probe on the object in the current state."""
+    import mujoco
+
+    total = np.zeros(2)
+    f6 = np.zeros(6)
+    for i in range(d.ncon):
+        c = d.contact[i]
+        if {c.geom1, c.geom2} == {g_probe, g_prism} and c.efc_address >= 0:
+            mujoco.mj_contactForce(m, d, i, f6)
+            fw = np.array(c.frame).reshape(3, 3).T @ f6[:3]  # on geom2, world frame
+            total += (fw if c.geom2 == g_prism else -fw)[:2]
+    return total
+
+
+def simulate(
+    problem_path: Path, steps: int, eng: Engine = Engine()
+) -> tuple[ContactLog, dict[str, float]]:
     """Run the engine for ``steps`` control steps of the problem's contour following."""
     import mujoco
 
@@ -99,52 +247,83 @@ def simulate(problem_path: Path, steps: int) -> tuple[ContactLog, dict[str, floa
     assert sim is not None
     v = pb.object.vertices()
     r_mm = pb.probe.radius
-    m = mujoco.MjModel.from_xml_string(model_xml(v, r_mm, pb.friction.mu_s, pb.friction.mu_c))
+    m = mujoco.MjModel.from_xml_string(
+        model_xml(v, r_mm, pb.friction.mu_s, pb.friction.mu_c, eng)
+    )
     d = mujoco.MjData(m)
     g_probe = mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_GEOM, "probe")
     g_prism = mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_GEOM, "prism")
-    qx, qy, qyaw = (
-        m.jnt_qposadr[mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_JOINT, j)] for j in ("x", "y", "yaw")
-    )
-    for _ in range(300):  # settle on the feet
-        mujoco.mj_step(m, d)
+
+    def adr(j: str) -> int:
+        return int(m.jnt_qposadr[mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_JOINT, j)])
+
+    qx, qy, qyaw = adr("x"), adr("y"), adr("yaw")
+    driven = eng.probe == "driven"
+    if driven:
+        px, py = adr("px"), adr("py")
+        vx_, vy_ = (
+            int(m.jnt_dofadr[mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_JOINT, j)])
+            for j in ("px", "py")
+        )
+
+    def place_probe(p: np.ndarray, vel: np.ndarray) -> None:
+        if driven:
+            d.qpos[px], d.qpos[py] = p
+            d.qvel[vx_], d.qvel[vy_] = vel
+        else:
+            d.mocap_pos[0] = [*p, z]
 
     # start: probe just outside the lower-left bounding-box corner's nearest boundary point
     start = sim.start_point(v)
     u = start / np.hypot(*start)
     probe = (start + u * (r_mm + 0.5)) / 1000.0
-    n_last = u.copy()
     z = FOOT_R + HEIGHT / 2
+    place_probe(probe, np.zeros(2))
+    for _ in range(300):  # settle on the feet
+        place_probe(probe, np.zeros(2))
+        mujoco.mj_step(m, d)
+    fpos, fn = support_forces(m, d)
+    rel = fpos - np.array([d.qpos[qx], d.qpos[qy]]) * 1000.0
+    c_support = float(fn @ np.hypot(*rel.T) / fn.sum())
+    cop = fn @ rel / fn.sum()
+
+    n_last = u.copy()
     beta = np.deg2rad(sim.push_angle_deg)
+    pp = sim.probe_pushes
     step = sim.step_mm / 1000.0
-    sub = max(1, int(round(step / SPEED / DT)))
+    speed = eng.speed_mm_s / 1000.0
+    sub = max(1, int(round(step / speed / DT)))
     rows: list[list[float]] = []
+    forces: list[np.ndarray] = []  # mean force of the probe on the object during each step, N
+    gaps: list[float] = []  # probe-object distance at each logged step, mm (< 0: penetration)
     lost = 0
     for k in range(steps):
-        contact_n = None
-        for i in range(d.ncon):
-            c = d.contact[i]
-            if {c.geom1, c.geom2} == {g_probe, g_prism}:
-                n = np.array(c.frame[:2])
-                if np.hypot(*n) < 0.5:  # not a side contact
-                    continue
-                n = n / np.hypot(*n)
-                contact_n = n if c.geom1 == g_prism else -n  # object -> probe
-                break
+        mujoco.mj_forward(m, d)  # contacts of the current state (the probe was just placed)
+        contact_n, gap_mm = sense(m, d, g_probe, g_prism)
         pose = np.array([d.qpos[qx], d.qpos[qy], d.qpos[qyaw]]) * np.array([1e3, 1e3, 1.0])
         p_mm = probe * 1000.0
         if contact_n is not None:
-            rows.append([k, *p_mm, *(p_mm - r_mm * contact_n), *contact_n, *pose])
+            # the object's surface point: probe centre - (radius + gap) along the normal
+            rows.append([k, *p_mm, *(p_mm - (r_mm + gap_mm) * contact_n), *contact_n, *pose])
             n_last = contact_n
             tangent = np.array([-n_last[1], n_last[0]])  # CCW around the object
-            move = step * (np.cos(beta) * tangent - np.sin(beta) * n_last)
+            steep = eng.steep_pushes and pp.every > 0 and k % pp.every < pp.steps
+            b = np.deg2rad(pp.angle_deg) if steep else beta
+            move = step * (np.cos(b) * tangent - np.sin(b) * n_last)
         else:
             lost += 1
             move = -step * n_last
+        vel = move / (sub * DT)
+        f_step = np.zeros(2)
         for j in range(sub):
-            d.mocap_pos[0] = [*(probe + move * (j + 1) / sub), z]
+            place_probe(probe + move * j / sub, vel)
             mujoco.mj_step(m, d)
+            f_step += probe_force(m, d, g_probe, g_prism) / sub
+        if contact_n is not None:
+            forces.append(f_step)
+            gaps.append(gap_mm)
         probe = probe + move
+        place_probe(probe, np.zeros(2))
     arr = np.array(rows)
     log = ContactLog(
         t=arr[:, 0],
@@ -160,6 +339,12 @@ def simulate(problem_path: Path, steps: int) -> tuple[ContactLog, dict[str, floa
         "revolutions": float(abs(ang[-1] - ang[0]) / (2 * np.pi)),
         "rotation_rad": float(log.true_pose[-1, 2] - log.true_pose[0, 2]),
         "translation_mm": float(np.hypot(*(log.true_pose[-1, :2] - log.true_pose[0, :2]))),
+        "feet": len(fpos),
+        "c_support_mm": c_support,
+        "c_uniform_mm": float(limit_surface_c(v)),
+        "cop_offset_mm": float(np.hypot(*cop)),
+        "probe_force": np.array(forces),
+        "gap_mm": np.array(gaps),
     }
     return log, info
 
@@ -203,6 +388,7 @@ def main() -> None:
         log, info = simulate(src, steps)
         save_csv(log, ROOT / "problems" / "physics" / f"{name}.csv")
         yml = write_problem(name, src)
+        info = {k: v for k, v in info.items() if not isinstance(v, np.ndarray)}
         print(f"{name}: {time.perf_counter() - t0:.1f} s, {info} -> {yml.relative_to(ROOT)}")
 
 
