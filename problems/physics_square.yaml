@@ -50,6 +50,10 @@ estimation:
     radius_mm: auto         # initial circle radius, mm; auto: from the data (the paper: 30)
     noise: {position_mm: 2.0, angle_deg: 2.0, shape_mm: 2.0}   # for truth+noise
     seed: 0
+  # Coarse-to-fine start (mode PS, paper guess): with more knots than max_knots or more
+  # control points than max_points, a problem with at most that many is solved first and
+  # its solution (interpolated, resampled) starts the requested one.
+  continuation: {enabled: true, max_knots: 400, max_points: 8}
   solver:
     max_iter: 500
     tol: 1.0e-8
