@@ -36,6 +36,11 @@ STALL_TERMINATION: dict[str, Any] = {
     "acceptable_obj_change_tol": 1e-3,
     "acceptable_iter": 3,
     "acceptable_constr_viol_tol": 1e-6,
+    # the only inequalities are the bounds of a free c, far from the solution; at the kinks
+    # the barrier subproblem never converges, mu stays at 0.1 and the complementarity test
+    # (default 0.01) would block this stop: free-c solves then ran to max_iter
+    # (results/pressure.md, before: 500 iterations; after: 11 in the second stage)
+    "acceptable_compl_inf_tol": 1e20,
 }
 
 

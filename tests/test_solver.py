@@ -1,0 +1,31 @@
+"""solver: IPOPT options and the stall termination, on a short simulated log."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+from tactile_nlp.pipeline import estimate, load_data
+from tactile_nlp.problem import load_problem
+
+SQUARE = Path(__file__).resolve().parent.parent / "problems" / "square.yaml"
+HALF = ["data.simulate.steps=5000"]  # half the paper's push, T = 200 (the short logs of the
+# other tests, 0.4 mm steps, do not show the stall: they converge either way)
+
+
+def test_free_c_stops_at_the_stall_instead_of_max_iter():
+    """A free c brings the only inequalities (its bounds); the barrier parameter stays at
+    0.1 near the kinks, which used to block the stall stop until max_iter."""
+    over = HALF + ["object.pressure_c_scale=1.15", "estimation.limit_surface=staged",
+                    "estimation.solver.max_iter=60"]
+    problem = load_problem(SQUARE, over)
+    log, truth, _ = load_data(problem)
+    r = estimate(problem, log, truth)
+    assert r.solve.success, r.solve.status
+    assert r.solve.iterations < 60
+    c_true = 1.15 * r.metrics["c_true_uniform_mm"]
+    assert abs(r.c / c_true - 1) < 0.01
+    assert r.metrics["G_mm"] < 0.05
+    # the same solve with IPOPT's default complementarity test runs to max_iter
+    default_test = "estimation.solver.ipopt={acceptable_compl_inf_tol: 0.01}"
+    blocked = load_problem(SQUARE, over + [default_test])
+    assert estimate(blocked, log, truth).solve.status == "Maximum_Iterations_Exceeded"
