@@ -247,7 +247,8 @@ def estimate(
     """Build, guess and solve; evaluate against the truth when there is one.
 
     ``solver_factory(nlp, options)`` may supply a prebuilt solver Function (e.g. one loaded
-    from a compiled library); by default a fresh IPOPT nlpsol is made. ``warm``: start from
+    from a compiled library) for the last stage, the requested problem; by default, and for
+    earlier stages, a fresh IPOPT nlpsol is made. ``warm``: start from
     that estimate's shape and poses instead of the initial guess (resampled to this problem's
     control points, interpolated to its knots).
 
@@ -265,8 +266,8 @@ def estimate(
     """
     est = problem.estimation
     if est.limit_surface == "staged":
-        first = estimate(_with(problem, limit_surface="shape"), log, truth, solver_factory)
-        second = estimate(_with(problem, limit_surface="free"), log, truth, warm=first)
+        first = estimate(_with(problem, limit_surface="shape"), log, truth)
+        second = estimate(_with(problem, limit_surface="free"), log, truth, solver_factory, first)
         return _chain(first, second, "c from the shape")
     if warm is None and est.robust != "none":
         first = estimate(_with(problem, robust="none"), log, truth)
