@@ -66,8 +66,9 @@ estimation:
     seed: 0
   # Coarse-to-fine start (mode PS, paper guess): with more knots than max_knots or more
   # control points than max_points, a problem with at most that many is solved first and
-  # its solution (interpolated, resampled) starts the requested one.
-  continuation: {enabled: true, max_knots: 400, max_points: 8}
+  # its solution (interpolated, resampled) starts the requested one. max_iter caps the
+  # coarse solve: it only has to land near the right minimum.
+  continuation: {enabled: true, max_knots: 400, max_points: 8, max_iter: 50}
   solver:
     max_iter: 500
     tol: 1.0e-8

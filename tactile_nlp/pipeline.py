@@ -262,7 +262,7 @@ def estimate(
       would pull the shape out of it, see tests/test_imperfect.py);
     - ``estimation.continuation`` (mode PS, paper guess): a problem with more than
       ``max_knots`` knots or ``max_points`` control points is preceded by one with at most
-      that many (see :mod:`tactile_nlp.continuation`).
+      that many, capped at ``max_iter`` iterations (see :mod:`tactile_nlp.continuation`).
     """
     est = problem.estimation
     if est.limit_surface == "staged":
@@ -276,10 +276,14 @@ def estimate(
     coarse = None if warm is not None else coarse_stage_of(problem, len(log))
     if coarse is not None:
         cont = replace(est.continuation, enabled=False)
+        cap = min(est.solver.max_iter, est.continuation.max_iter)
         small = _with(
-            problem, subsample=coarse.subsample, control_points=coarse.n_points, continuation=cont
+            problem, subsample=coarse.subsample, control_points=coarse.n_points,
+            continuation=cont, solver=replace(est.solver, max_iter=cap),
         )
         first = estimate(small, log, truth)
+        if first.solve.status == "Maximum_Iterations_Exceeded":  # expected: only a start
+            first.warnings = [w for w in first.warnings if "did not converge" not in w]
         second = estimate(problem, log, truth, solver_factory, warm=first)
         label = f"coarse: {len(first.knots)} knots, {coarse.n_points} control points"
         return _chain(first, second, label)

@@ -221,6 +221,7 @@ class ContinuationSpec:
     enabled: bool = True  # solve the coarse problem first when the requested one is larger
     max_knots: int = 400  # coarse stage: at most this many knots, >= 20
     max_points: int = 8  # coarse stage: at most this many control points, >= 3
+    max_iter: int = 50  # coarse stage: IPOPT iteration cap (it only makes the start), >= 1
 
 
 @dataclass(frozen=True)
@@ -386,7 +387,7 @@ _SCHEMA: dict[str, Any] = {
             "noise": {"position_mm": None, "angle_deg": None, "shape_mm": None},
             "seed": None,
         },
-        "continuation": {"enabled": None, "max_knots": None, "max_points": None},
+        "continuation": {"enabled": None, "max_knots": None, "max_points": None, "max_iter": None},
         "solver": {
             "max_iter": None,
             "tol": None,
@@ -912,6 +913,7 @@ def _parse_estimation(r: _Reader) -> EstimationSpec:
             enabled=cont.flag("enabled", dc.enabled),
             max_knots=cont.int("max_knots", dc.max_knots, ge=20),
             max_points=cont.int("max_points", dc.max_points, ge=3),
+            max_iter=cont.int("max_iter", dc.max_iter, ge=1),
         ),
         solver=SolverSpec(
             max_iter=sv.int("max_iter", d.solver.max_iter, ge=1),

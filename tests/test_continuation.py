@@ -79,3 +79,12 @@ def test_continuation_off_is_one_solve():
 def test_bad_continuation_flag_names_the_key(tmp_path):
     with pytest.raises(ProblemError, match=r"estimation\.continuation\.enabled.*true or false"):
         load_problem(SQUARE, ["estimation.continuation.enabled=3"])
+
+
+def test_coarse_stage_is_capped_and_its_cap_is_no_warning():
+    problem = load_problem(SQUARE, SMALL + ["estimation.continuation.max_iter=3"])
+    log, truth, _ = load_data(problem)
+    result = estimate(problem, log, truth)
+    assert result.stages[0]["iterations"] == 3
+    assert result.stages[0]["status"] == "Maximum_Iterations_Exceeded"
+    assert not any("coarse" in w for w in result.warnings)
