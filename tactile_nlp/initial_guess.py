@@ -7,9 +7,11 @@ is chosen by the periodicity of the peak spacings; peaks k apart give the period
 the object rotation per revolution Delta theta; theta_t = t Delta theta / DeltaT. The
 translation guess is the mean contact point over the revolution centred at t.
 
-Without usable corners (a disk, a smooth oval) the period comes from the normals and the
-contact-radius signature instead (see :func:`paper_guess`); ``GuessResult.method`` says
-which path was taken. Units: mm and rad; t is the knot index.
+When the contact curvature shows no periodic corners (contact noise buries them), the same
+corner search runs on the turn rate of the normals. Without usable corners at all (a disk,
+a smooth oval) the period comes from the normals and the contact-radius signature instead
+(see :func:`paper_guess`); ``GuessResult.method`` says which path was taken. Units: mm and
+rad; t is the knot index.
 """
 
 from __future__ import annotations
@@ -32,7 +34,7 @@ class GuessResult:
     n_corners: int = 0  # chosen number of corners (0 if not corner based)
     period: float = float("nan")  # knots per revolution of the probe around the object
     dtheta_per_rev: float = 0.0  # object rotation per revolution, rad
-    method: str = ""  # 'corners', 'signature', 'normals', 'truth', 'noisy-truth'
+    method: str = ""  # 'corners', 'normal-turn corners', 'signature', 'normals', 'truth', ...
 
 
 def circle_shape(n_points: int, radius: float) -> np.ndarray:
@@ -82,6 +84,23 @@ def curvature_profile(contact: np.ndarray, smooth: int = 3) -> np.ndarray:
     """
     acc = np.zeros(len(contact))
     acc[1:-1] = np.hypot(*(contact[2:] - 2.0 * contact[1:-1] + contact[:-2]).T)
+    if smooth > 1:
+        acc = np.convolve(acc, np.ones(smooth) / smooth, mode="same")
+    return acc
+
+
+def turn_profile(normal_angle: np.ndarray, smooth: int = 3) -> np.ndarray:
+    """|turn| of the unwrapped normal angle per knot (rad, central difference), 0 at both ends.
+
+    The second signal of a corner: the contact point stalls there while the normal swings
+    through the corner's exterior angle. Contact-location noise does not enter it (the
+    second difference of noisy contacts buries the corners at 0.5 mm of noise on the square,
+    this profile keeps them at 4 mm); normal noise of a few degrees is small against a
+    corner's tens of degrees.
+    """
+    phi = np.asarray(normal_angle, dtype=float)
+    acc = np.zeros(len(phi))
+    acc[1:-1] = 0.5 * np.abs(phi[2:] - phi[:-2])
     if smooth > 1:
         acc = np.convolve(acc, np.ones(smooth) / smooth, mode="same")
     return acc
@@ -240,10 +259,14 @@ def paper_guess(
     p0 = TWO_PI * (T - 1) / total if total > 1e-9 else float(T)
     window = int(max(2, round(p0 / (2 * max_corners))))
 
-    profile = curvature_profile(contact)
-    peaks = find_peaks(profile, window)
-    k, period, _ = _score_corners(peaks, phi, range(2, max_corners + 1))
+    k_range = range(2, max_corners + 1)
+    peaks = find_peaks(curvature_profile(contact), window)
+    k, period, _ = _score_corners(peaks, phi, k_range)
     method = "corners"
+    if k == 0:  # the contact curvature is buried (noise) or absent: the normals' turn rate
+        peaks = find_peaks(turn_profile(phi), window)
+        k, period, _ = _score_corners(peaks, phi, k_range)
+        method = "normal-turn corners"
     if k == 0:
         peaks = np.zeros(0, dtype=int)
         period, method = _signature_period(contact, phi)

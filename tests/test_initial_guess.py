@@ -103,6 +103,30 @@ def test_square_guess(square_log):
     assert 0.0 < G < 30.0
 
 
+@pytest.mark.parametrize("contact_mm", [0.5, 2.0, 4.0])
+def test_noisy_contacts_find_corners_by_the_normal_turn(square_log, contact_mm):
+    """Contact noise buries the corners in the contact curvature (the paper's signal); the
+    normals' turn rate keeps them, and the guess keeps the noise-free period and rotation."""
+    log = square_log
+    rng = np.random.default_rng(1)
+    noisy = log.contact + rng.normal(0.0, contact_mm, log.contact.shape)
+    g = paper_guess(noisy, log.normal, 8, 30.0)
+    period, dtheta = truth_period(log.probe, log.true_pose)
+    assert g.method == "normal-turn corners" and g.n_corners == 4
+    assert abs(g.period - period) < 0.05 * period
+    assert abs(np.rad2deg(g.dtheta_per_rev - dtheta)) < 2.0
+
+
+def test_turn_profile_peaks_at_corners():
+    from tactile_nlp.initial_guess import turn_profile
+
+    phi = np.concatenate([np.zeros(10), np.linspace(0, np.pi / 2, 4)[1:], np.full(10, np.pi / 2)])
+    prof = turn_profile(phi, smooth=1)
+    assert prof[0] == prof[-1] == 0.0
+    assert np.argmax(prof) in (10, 11)
+    assert prof[5] == 0.0 and prof[11] == pytest.approx(np.pi / 6)
+
+
 def hexagon() -> np.ndarray:
     v = np.array([[60, 0], [35, 45], [-20, 55], [-60, 10], [-40, -40], [20, -50.0]])
     return v - np.array(polygon_centroid(v))
