@@ -38,6 +38,10 @@ CASES = [
 for r in (5.0, 5.25, 5.5, 6.0):
     CASES.append(("radius", f"estimator believes r = {r} mm (truth 5)", [],
                   [f"estimation.probe_radius={r}"], False))
+for r in (5.5, 6.0):
+    CASES.append(("radius", f"believes r = {r} mm, probe_radius_search (+-1 mm)", [],
+                  [f"estimation.probe_radius={r}", "estimation.probe_radius_search.enabled=true"],
+                  False))
 
 
 def run_case(data: list[str], est: list[str], bridge: bool) -> dict:
@@ -52,6 +56,7 @@ def run_case(data: list[str], est: list[str], bridge: bool) -> dict:
         "G": m["G_mm"], "shape": m["shape_error_mm"], "status": r.solve.status,
         "it": r.total_iterations, "s": time.perf_counter() - t0,
         "motion_terms": f"{len(r.data.motion_intervals)}/{r.data.n_knots - 1}",
+        "radius": r.probe_radius,
     }
 
 
@@ -65,20 +70,23 @@ def main() -> None:
         "Command: `python benchmarks/imperfect.py` (the logs of tests/test_imperfect.py).",
         "G: the paper's metric (mm); shape error: RMS distance of the estimated outline to "
         "the true one (mm); motion terms: intervals with a motion constraint / all; time and "
-        "iterations: all stages (a robust loss is a second stage after the plain solve).",
+        "iterations: all stages (a robust loss is a second stage after the plain solve; the "
+        "radius search is a solve per radius tried).",
         "",
-        "| case | G mm | shape err mm | motion terms | IPOPT it | time s | status |",
-        "|---|---:|---:|---:|---:|---:|---|",
+        "| case | G mm | shape err mm | radius used mm | motion terms | IPOPT it | time s "
+        "| status |",
+        "|---|---:|---:|---:|---:|---:|---:|---|",
     ]
     group = None
     for g, label, data, est, bridge in CASES:
         if g != group and group is not None:
-            lines.append("| | | | | | | |")
+            lines.append("| | | | | | | | |")
         group = g
         r = run_case(data, est, bridge)
         print(f"{label}: G {r['G']:.4f} mm", flush=True)
-        lines.append(f"| {label} | {r['G']:.3f} | {r['shape']:.3f} | {r['motion_terms']} | "
-                     f"{r['it']} | {r['s']:.1f} | {r['status']} |")
+        rad = "logged contacts" if r["radius"] is None else f"{r['radius']:.3f}"
+        lines.append(f"| {label} | {r['G']:.3f} | {r['shape']:.3f} | {rad} | "
+                     f"{r['motion_terms']} | {r['it']} | {r['s']:.1f} | {r['status']} |")
     a.out.write_text("\n".join(lines) + "\n")
     print(a.out)
 

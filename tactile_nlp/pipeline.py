@@ -34,6 +34,7 @@ from tactile_nlp.initial_guess import (
 from tactile_nlp.mechanics import limit_surface_c
 from tactile_nlp.metrics import G_metric, evaluate
 from tactile_nlp.problem import Problem
+from tactile_nlp.radius_search import golden_section
 from tactile_nlp.solver import SolveOutput, SolverOptions, solve
 
 
@@ -136,8 +137,9 @@ class Estimate:
     metrics: dict[str, float] = field(default_factory=dict)  # empty without truth
     metrics_initial: dict[str, float] = field(default_factory=dict)
     warnings: list[str] = field(default_factory=list)
-    # earlier solves that led to this one (coarse-to-fine, robust, staged c), first to last
+    # earlier solves that led to this one (coarse-to-fine, robust, staged c, radius search)
     stages: list[dict[str, Any]] = field(default_factory=list)
+    probe_radius: float | None = None  # radius the contacts were re-derived with (None: logged)
 
     @property
     def total_build_s(self) -> float:
@@ -260,6 +262,9 @@ def estimate(
     - ``estimation.robust`` other than ``none``: the plain least-squares solve first, then
       the robust one (from the circle guess a robust loss discounts the very data that
       would pull the shape out of it, see tests/test_imperfect.py);
+    - ``estimation.probe_radius_search``: a solve at the believed radius, then a
+      golden-section search of the radius by the final cost, each solve warm-started from
+      the best so far (see :mod:`tactile_nlp.radius_search`);
     - ``estimation.continuation`` (mode PS, paper guess): a problem with more than
       ``max_knots`` knots or ``max_points`` control points is preceded by one with at most
       that many, capped at ``max_iter`` iterations (see :mod:`tactile_nlp.continuation`).
@@ -267,12 +272,15 @@ def estimate(
     est = problem.estimation
     if est.limit_surface == "staged":
         first = estimate(_with(problem, limit_surface="shape"), log, truth)
-        second = estimate(_with(problem, limit_surface="free"), log, truth, solver_factory, first)
+        later = _carry_radius(_with(problem, limit_surface="free"), first)
+        second = estimate(later, log, truth, solver_factory, first)
         return _chain(first, second, "c from the shape")
     if warm is None and est.robust != "none":
         first = estimate(_with(problem, robust="none"), log, truth)
-        second = estimate(problem, log, truth, solver_factory, warm=first)
+        second = estimate(_carry_radius(problem, first), log, truth, solver_factory, warm=first)
         return _chain(first, second, "without the robust loss")
+    if warm is None and est.probe_radius_search.enabled:
+        return _search_probe_radius(problem, log, truth, solver_factory)
     coarse = None if warm is not None else coarse_stage_of(problem, len(log))
     if coarse is not None:
         cont = replace(est.continuation, enabled=False)
@@ -288,6 +296,52 @@ def estimate(
         label = f"coarse: {len(first.knots)} knots, {coarse.n_points} control points"
         return _chain(first, second, label)
     return _solve_once(problem, log, truth, solver_factory, warm)
+
+
+def _carry_radius(problem: Problem, first: Estimate) -> Problem:
+    """A later stage keeps the radius an earlier stage's search settled on."""
+    if not problem.estimation.probe_radius_search.enabled:
+        return problem
+    off = replace(problem.estimation.probe_radius_search, enabled=False)
+    return _with(problem, probe_radius=first.probe_radius, probe_radius_search=off)
+
+
+def _search_probe_radius(
+    problem: Problem,
+    log: ContactLog,
+    truth: Truth | None,
+    solver_factory: Callable[[TactileNLP, SolverOptions], Any] | None,
+) -> Estimate:
+    """The lowest-cost solve over believed probe radii (golden section), the others recorded
+    as stages. All solves have the same size, so a solver factory serves each of them."""
+    spec = problem.estimation.probe_radius_search
+    r0 = problem.estimator_probe_radius()
+    off = replace(spec, enabled=False)
+
+    def at(r: float) -> Problem:
+        return _with(problem, probe_radius=r, probe_radius_search=off)
+
+    runs = [(r0, estimate(at(r0), log, truth, solver_factory))]
+    best = runs[0][1]
+
+    def cost(r: float) -> float:
+        nonlocal best
+        e = estimate(at(r), log, truth, solver_factory, warm=best)
+        runs.append((r, e))
+        if e.solve.f < best.solve.f:
+            best = e
+        return e.solve.f
+
+    lo = max(r0 - spec.half_width_mm, 1e-3)
+    golden_section(cost, lo, r0 + spec.half_width_mm, spec.tol_mm)
+    stages: list[dict[str, Any]] = []
+    for r, e in runs:
+        if e is not best:
+            stages += e.stages + [e.stage_record(f"radius {r:.3f} mm")]
+    best.stages = stages + best.stages
+    first = runs[0][1]
+    best.guess, best.metrics_initial = first.guess, first.metrics_initial
+    return best  # (warnings of the solves at other radii are theirs, not this result's)
 
 
 def coarse_stage_of(problem: Problem, n_rows: int) -> CoarseStage | None:
@@ -371,7 +425,7 @@ def _solve_once(
     shape, poses, c_free = lay.unpack_x(out.x)
     c = c_free if c_free is not None else float(limit_surface_c(shape))
     result = Estimate(shape, poses, data.knots, c, guess, out, nlp, data, x0, p, lbx, ubx,
-                      t1 - t0, t2 - t1)
+                      t1 - t0, t2 - t1, probe_radius=est.probe_radius)
     if truth is not None:
         true_poses = truth.poses[data.knots]
         result.metrics = evaluate(shape, poses, truth.vertices, true_poses)
@@ -414,6 +468,7 @@ def summary(problem: Problem, result: Estimate, total_s: float) -> dict[str, Any
         "n_timesteps": int(len(result.knots)),
         "n_control_points": int(len(result.shape)),
         "c_mm": result.c,
+        "probe_radius_mm": result.probe_radius,  # contacts re-derived with it (None: logged)
         "guess": {
             "method": result.guess.method,
             "n_corners": result.guess.n_corners,

@@ -225,6 +225,15 @@ class ContinuationSpec:
 
 
 @dataclass(frozen=True)
+class ProbeRadiusSearchSpec:
+    """Refine the believed probe radius by the solve's cost (see tactile_nlp.radius_search)."""
+
+    enabled: bool = False  # search (contacts re-derived from probe centre - r * normal)
+    half_width_mm: float = 1.0  # search [r - half_width, r + half_width] around the belief, > 0
+    tol_mm: float = 0.1  # final bracket width, mm, > 0
+
+
+@dataclass(frozen=True)
 class SolverSpec:
     """IPOPT settings."""
 
@@ -250,6 +259,7 @@ class EstimationSpec:
     robust: Robust = "none"  # robust loss on D and G residuals
     robust_scale: float = 1.0  # robust loss scale (mm for D, unit-normal units for G), > 0
     probe_radius: float | None = None  # radius the estimator believes, mm; None: probe.radius
+    probe_radius_search: ProbeRadiusSearchSpec = field(default_factory=ProbeRadiusSearchSpec)
     friction_mu_c: float | None = None  # mu_c the estimator believes; None: friction.mu_c
     # c from the estimated shape, c free (bounded), or staged: shape first, then free warm-started
     limit_surface: LimitSurface = "shape"
@@ -378,6 +388,7 @@ _SCHEMA: dict[str, Any] = {
         "robust": None,
         "robust_scale": None,
         "probe_radius": None,
+        "probe_radius_search": {"enabled": None, "half_width_mm": None, "tol_mm": None},
         "friction_mu_c": None,
         "limit_surface": None,
         "c_bounds_scale": None,
@@ -869,6 +880,8 @@ def _parse_estimation(r: _Reader) -> EstimationSpec:
     dig = d.initial_guess
     cont = r.sub("continuation")
     dc = d.continuation
+    prs = r.sub("probe_radius_search")
+    dprs = d.probe_radius_search
     sv = r.sub("solver")
     ipopt = sv.get("ipopt", {})
     if ipopt is None:
@@ -895,6 +908,11 @@ def _parse_estimation(r: _Reader) -> EstimationSpec:
         robust=r.choice("robust", d.robust, Robust),
         robust_scale=r.num("robust_scale", d.robust_scale, gt=0),
         probe_radius=r.num("probe_radius", None, gt=0, nullable=True),
+        probe_radius_search=ProbeRadiusSearchSpec(
+            enabled=prs.flag("enabled", dprs.enabled),
+            half_width_mm=prs.num("half_width_mm", dprs.half_width_mm, gt=0),
+            tol_mm=prs.num("tol_mm", dprs.tol_mm, gt=0),
+        ),
         friction_mu_c=r.num("friction_mu_c", None, ge=0, nullable=True),
         limit_surface=r.choice("limit_surface", d.limit_surface, LimitSurface),
         c_bounds_scale=(cb[0], cb[1]),
