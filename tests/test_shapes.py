@@ -25,9 +25,13 @@ def test_contour_following_and_guess(name, method, corners):
     assert info.revolutions > 2.0 and info.max_contact_error_mm < 1e-6
     data = prepare_data(log, 10, problem.estimation.prediction)
     guess = make_guess(problem, data, problem.estimation.control_points, truth)
-    # the estimator never assumes a corner count; on these 2.4-revolution logs the corner
-    # detector still falls back for the polygons (the full 10,000-step logs find 3 and 6)
-    assert guess.method in ("corners", "signature", "normals")
+    # the estimator never assumes a corner count; on these 2.4-revolution logs (T = 600)
+    # the contact curvature misses the polygons' corners, the normals' turn rate finds them
     if method == "signature":
-        assert guess.method == "signature" and guess.n_corners == corners
+        # no corners: the radius signature, or the normals' turn rate, which peaks twice a
+        # revolution at the ends of the major axis (on this log: period 248 knots, truth 247)
+        assert (guess.method, guess.n_corners) in (("signature", 0), ("normal-turn corners", 2))
+    else:
+        assert guess.method in ("corners", "normal-turn corners")
+        assert guess.n_corners == corners
     assert 50.0 < guess.period < 400.0
