@@ -13,6 +13,7 @@ from __future__ import annotations
 import argparse
 import platform
 import statistics
+import sys
 import tempfile
 import time
 from pathlib import Path
@@ -65,9 +66,10 @@ def bench(problem_path: Path, overrides: list[str], repeats: int, opt: str) -> d
 
 def report(results: list[dict], repeats: int, opt: str) -> str:
     lines = [
-        "# Code generation benchmark (issue 5)",
+        "# Code generation benchmark",
         "",
-        f"`python benchmarks/codegen_bench.py` — {platform.processor() or platform.machine()}, "
+        f"`{' '.join(['python benchmarks/codegen_bench.py', *sys.argv[1:]])}` — "
+        f"{platform.processor() or platform.machine()}, "
         f"Python {platform.python_version()}, {repeats} repeats (median), compile flags `{opt}`.",
         "Solve time is IPOPT wall time (`SolveOutput.solve_s`) of the same start, data and "
         "options; *plain* evaluates the MX graph in CasADi's virtual machine, *compiled* loads "

@@ -35,7 +35,7 @@ CASES = [
     ("outliers", "5 % outliers, robust: huber", OUTLIERS, ["estimation.robust=huber"], False),
     ("outliers", "5 % outliers, robust: soft_l1", OUTLIERS, ["estimation.robust=soft_l1"], False),
 ]
-for r in (5.0, 5.25, 5.5, 6.0):
+for r in (4.5, 4.75, 5.0, 5.25, 5.5, 6.0):
     CASES.append(("radius", f"estimator believes r = {r} mm (truth 5)", [],
                   [f"estimation.probe_radius={r}"], False))
 for r in (5.5, 6.0):
@@ -54,6 +54,7 @@ def run_case(data: list[str], est: list[str], bridge: bool) -> dict:
     m = r.metrics
     return {
         "G": m["G_mm"], "shape": m["shape_error_mm"], "status": r.solve.status,
+        "cost": r.solve.f,
         "it": r.total_iterations, "s": time.perf_counter() - t0,
         "motion_terms": f"{len(r.data.motion_intervals)}/{r.data.n_knots - 1}",
         "radius": r.probe_radius,
@@ -71,21 +72,22 @@ def main() -> None:
         "G: the paper's metric (mm); shape error: RMS distance of the estimated outline to "
         "the true one (mm); motion terms: intervals with a motion constraint / all; time and "
         "iterations: all stages (a robust loss is a second stage after the plain solve; the "
-        "radius search is a solve per radius tried).",
+        "radius search is a solve per radius tried); final cost: of the solve reported (the "
+        "radius search compares it across radii).",
         "",
-        "| case | G mm | shape err mm | radius used mm | motion terms | IPOPT it | time s "
-        "| status |",
-        "|---|---:|---:|---:|---:|---:|---:|---|",
+        "| case | G mm | shape err mm | radius used mm | final cost | motion terms | IPOPT it "
+        "| time s | status |",
+        "|---|---:|---:|---:|---:|---:|---:|---:|---|",
     ]
     group = None
     for g, label, data, est, bridge in CASES:
         if g != group and group is not None:
-            lines.append("| | | | | | | | |")
+            lines.append("| | | | | | | | | |")
         group = g
         r = run_case(data, est, bridge)
         print(f"{label}: G {r['G']:.4f} mm", flush=True)
         rad = "logged contacts" if r["radius"] is None else f"{r['radius']:.3f}"
-        lines.append(f"| {label} | {r['G']:.3f} | {r['shape']:.3f} | {rad} | "
+        lines.append(f"| {label} | {r['G']:.3f} | {r['shape']:.3f} | {rad} | {r['cost']:.2f} | "
                      f"{r['motion_terms']} | {r['it']} | {r['s']:.1f} | {r['status']} |")
     a.out.write_text("\n".join(lines) + "\n")
     print(a.out)

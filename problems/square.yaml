@@ -1,13 +1,16 @@
 # The set-up of Yu et al., "Shape and pose recovery from planar pushing" (IROS 2015):
 # a 100 mm square pushed by a 5 mm-radius probe from its lower-left corner.
 # Units: mm and radians everywhere; keys ending _deg are degrees, _pct percent.
-# Override any key from the command line with key.path=value, e.g. estimation.motion=soft.
+# Override any key from the command line with --set key.path=value, e.g.
+# tactile-nlp solve problems/square.yaml --out out --set estimation.motion=soft
 name: square
 
 # The true object. Vertices are listed counter-clockwise in mm; they are re-centred so that
 # the area centroid is the object-frame origin (poses refer to that frame).
 object:
   polygon: [[-50, -50], [50, -50], [50, 50], [-50, 50]]
+  # instead of polygon: ellipse: {a: 60.0, b: 40.0, n_vertices: 64}  (semi-axes mm, and the
+  # vertex count of the polygon that stands for it; see problems/ellipse.yaml)
   # True limit-surface constant = pressure_c_scale * c(uniform pressure). 1.0: uniform.
   pressure_c_scale: 1.0
 
@@ -36,6 +39,7 @@ data:
       probe_mm: 0.0         # additive noise on probe positions, mm
     seed: 0                 # random seed for the noise
     gaps: []                # [start_step, end_step) ranges without contact
+    # this fraction of contact points moved by magnitude_mm in a random direction
     outliers: {fraction: 0.0, magnitude_mm: 20.0}
     # Every 40 steps, 4 steps push at 80 deg into the object: inside the motion cone the
     # contact sticks, so the data exercise both the sticking and the sliding branch.
@@ -55,15 +59,20 @@ estimation:
   hessian: gauss-newton     # gauss-newton | exact
   robust: none              # none | huber | soft_l1
   robust_scale: 1.0         # robust-loss scale (mm for D, unit-normal units for G)
-  probe_radius: null        # radius the estimator believes, mm (null: probe.radius)
+  probe_radius: null        # radius the estimator believes, mm (null: probe.radius); when
+                            # set, contacts are re-derived as probe centre - radius * normal
+  # Refine that radius by the solve's cost: golden section over +-half_width_mm, one
+  # warm-started solve per radius tried, to a bracket of tol_mm (results/imperfect.md).
+  probe_radius_search: {enabled: false, half_width_mm: 1.0, tol_mm: 0.1}
   friction_mu_c: null       # mu_c the estimator believes (null: friction.mu_c)
-  limit_surface: shape      # c from the estimated shape (uniform pressure) | free
+  limit_surface: shape      # shape: c of the estimated shape (uniform pressure) | free: c a
+                            # bounded decision variable | staged: shape first, then free
   c_bounds_scale: [0.5, 1.5]  # bounds of a free c relative to c of the initial shape
   initial_guess:
     kind: paper             # paper: circle at the origin | truth | truth+noise
     radius_mm: auto         # initial circle radius, mm; auto: from the data (the paper: 30)
     noise: {position_mm: 2.0, angle_deg: 2.0, shape_mm: 2.0}   # for truth+noise
-    seed: 0
+    seed: 0                 # random seed of the truth+noise perturbation
   # Coarse-to-fine start (mode PS, paper guess): with more knots than max_knots or more
   # control points than max_points, a problem with at most that many is solved first and
   # its solution (interpolated, resampled) starts the requested one. max_iter caps the

@@ -80,7 +80,8 @@ def prepare_data(
     prediction: str = "integrated",
     max_gap: float | None = None,
 ) -> TactileData:
-    """Knots every ``subsample`` rows (and the last row), and the raw steps between them.
+    """Knots every ``subsample`` rows from row 0, and the raw steps between them (rows after
+    the last knot are not used: 10,000 rows / 25 give knots 0, 25, ..., 9975).
 
     ``integrated`` keeps every raw step of an interval, each with its mid-step normal
     (:func:`~tactile_nlp.mechanics.step_normal`, as the simulator); ``single`` collapses the

@@ -199,6 +199,7 @@ def structure_for(problem: Problem, n_points: int, data: TactileData) -> Structu
 
 
 def solver_options(problem: Problem) -> SolverOptions:
+    """IPOPT settings of ``estimation.solver`` (extra IPOPT options passed through)."""
     s = problem.estimation.solver
     opts = SolverOptions(s.max_iter, s.tol, s.linear_solver, s.print_level)
     opts.ipopt.update(dict(s.ipopt))
@@ -249,10 +250,12 @@ def estimate(
     """Build, guess and solve; evaluate against the truth when there is one.
 
     ``solver_factory(nlp, options)`` may supply a prebuilt solver Function (e.g. one loaded
-    from a compiled library) for the last stage, the requested problem; by default, and for
-    earlier stages, a fresh IPOPT nlpsol is made. ``warm``: start from
-    that estimate's shape and poses instead of the initial guess (resampled to this problem's
-    control points, interpolated to its knots).
+    from a compiled library) for the solves of the requested problem's size: the last stage,
+    and every solve of a radius search; coarse, plain-before-robust and shape-c stages get a
+    fresh IPOPT nlpsol. ``warm``: start from that estimate's shape and poses instead of the
+    initial guess (resampled to this problem's control points, interpolated to its knots);
+    a warm start skips the robust, radius-search and coarse stages (it is a start already),
+    but not ``staged``, whose first stage ignores it.
 
     Some settings run more than one solve, each warm-started from the one before (the
     earlier ones are listed in ``Estimate.stages``):

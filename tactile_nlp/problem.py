@@ -180,8 +180,8 @@ class WeightsSpec:
 
     D: float = 10.0  # contact point on the boundary (distance)
     G: float = 0.5  # normal agreement
-    K: float = 1.0  # motion (kinematics / limit surface) consistency
-    L: float = 10.0  # probe does not penetrate the object
+    K: float = 1.0  # linear motion gap (pose j+1 vs the model's prediction from pose j)
+    L: float = 10.0  # angular motion gap
     S: float = 1.0  # shape regularisation
 
 

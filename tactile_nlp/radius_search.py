@@ -3,11 +3,12 @@
 Why: contacts re-derived from the probe centre with a wrong radius shift the outline by the
 error, and geometry alone cannot tell the two apart (an offset outline fits them as well).
 The mechanics can: the pushes' moment arms and c change with the offset, and the final cost
-of the solve is clearly curved in the believed radius (square, T = 250, true 5 mm: cost 2.8
-at 4.75 mm, 4.1 at 5.0, 42 at 5.5, 135 at 6.0). A golden-section search over the radius,
-each evaluation a solve warm-started from the best so far, picks the radius the data like
-best. It is biased low by about 0.2 mm on the square (the cost's minimum is not at the
-truth), so it pays when the radius may be off by more than that.
+of the solve is clearly curved in the believed radius (results/imperfect.md, square,
+T = 250, true 5 mm: cost 9.7 at 4.5 mm, 2.8 at 4.75, 4.1 at 5.0, 42 at 5.5, 135 at 6.0). A
+golden-section search over the radius, each evaluation a solve warm-started from the best so
+far, picks the radius the data like best. The cost's minimum is not exactly at the truth
+(there: between 4.75 and 5.0 mm), so it pays when the radius may be off by more than about
+0.2 mm.
 """
 
 from __future__ import annotations

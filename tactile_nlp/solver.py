@@ -55,12 +55,14 @@ class SolveOutput:
     iterations: int
     solver_build_s: float  # nlpsol construction (derivative generation)
     solve_s: float  # IPOPT wall time
-    constraint_violation: float  # max |g - bounds| at the final iterate
+    constraint_violation: float  # max |g - lbg| at the final iterate (all g are equalities)
     stats: dict[str, Any]
 
 
 def ipopt_options(nlp: TactileNLP, options: SolverOptions) -> dict[str, Any]:
-    """The nlpsol option dict: silence, tolerances, the Gauss-Newton Hessian if built."""
+    """The nlpsol option dict: silence, tolerances, STALL_TERMINATION (then the user's
+    ``ipopt`` options over it), the Gauss-Newton Hessian and the structured ``jac_g`` and
+    ``grad_f`` when the NLP has them."""
     opts: dict[str, Any] = {
         "print_time": False,
         "ipopt.print_level": options.print_level,
