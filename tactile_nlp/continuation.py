@@ -16,7 +16,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from tactile_nlp.initial_guess import resample_polygon
+from tactile_nlp.initial_guess import MIN_KNOTS, resample_polygon
 
 
 @dataclass(frozen=True)
@@ -28,15 +28,23 @@ class CoarseStage:
 
 
 def plan_coarse_stage(
-    n_rows: int, subsample: int, n_points: int, max_knots: int, max_points: int
+    n_rows: int,
+    subsample: int,
+    n_points: int,
+    max_knots: int,
+    max_points: int,
+    min_knots: int = MIN_KNOTS,
 ) -> CoarseStage | None:
     """The coarse stage for a log of ``n_rows`` rows, or None when the problem is small already.
 
     The coarse problem keeps at most ``max_knots`` knots (a larger knot stride; its knots need
     not be among the fine ones, the warm start interpolates) and at most ``max_points``
-    control points.
+    control points. A stride that would leave fewer than ``min_knots`` knots (the initial
+    guess needs them) is not used.
     """
     coarse_sub = max(subsample, math.ceil(n_rows / max_knots))
+    if len(range(0, n_rows, coarse_sub)) < min_knots:
+        coarse_sub = subsample
     coarse_n = min(n_points, max_points)
     if coarse_sub == subsample and coarse_n == n_points:
         return None

@@ -125,13 +125,13 @@ def _robust(r: ca.SX, kind: str, scale: ca.SX) -> ca.SX:
     if kind == "none":
         return r
     a = ca.fabs(r) / scale
-    if kind == "huber":
-        rho = ca.if_else(a <= 1, 0.5 * a**2, a - 0.5)
-    elif kind == "soft_l1":
-        rho = ca.sqrt(1 + a**2) - 1
-    else:
-        raise ValueError(f"unknown robust loss {kind!r}")
-    return scale * ca.sign(r) * ca.sqrt(2 * rho + 1e-300)
+    if kind == "huber":  # rho = a^2/2 (a <= 1), a - 1/2 (a > 1)
+        return ca.if_else(a <= 1, r, scale * ca.sign(r) * ca.sqrt(2 * a - 1))
+    if kind == "soft_l1":
+        # rho = sqrt(1 + a^2) - 1 = a^2 / (1 + sqrt(1 + a^2)): written without the
+        # cancellation, whose derivative blew up (1e142 at |r| = 1e-8) at near-exact starts
+        return r * ca.sqrt(2 / (1 + ca.sqrt(1 + a**2)))
+    raise ValueError(f"unknown robust loss {kind!r}")
 
 
 def observation_function(n_points: int, softmin: str, robust: str = "none") -> ca.Function:

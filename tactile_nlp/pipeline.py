@@ -336,7 +336,7 @@ def _search_probe_radius(
         return e.solve.f
 
     lo = max(r0 - spec.half_width_mm, 1e-3)
-    golden_section(cost, lo, r0 + spec.half_width_mm, spec.tol_mm)
+    golden_section(cost, lo, max(r0 + spec.half_width_mm, lo + 2 * spec.tol_mm), spec.tol_mm)
     stages: list[dict[str, Any]] = []
     for r, e in runs:
         if e is not best:
@@ -344,6 +344,7 @@ def _search_probe_radius(
     best.stages = stages + best.stages
     first = runs[0][1]
     best.guess, best.metrics_initial = first.guess, first.metrics_initial
+    best.guess_s = sum(e.guess_s for _, e in runs)
     return best  # (warnings of the solves at other radii are theirs, not this result's)
 
 

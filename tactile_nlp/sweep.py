@@ -504,11 +504,29 @@ def _settings_match(stored: Any, case: Case) -> bool:
         return False
     if stored == case.settings:
         return True
+    if not _added_options_inert(stored, case):
+        return False
     try:
         upgraded = problem_from_dict(stored, case.problem.source, base_dir=case.problem.base_dir)
     except ProblemError:
         return False
     return _normalise(upgraded.to_dict()) == case.settings
+
+
+def _added_options_inert(stored: dict, case: Case) -> bool:
+    """Options added after a result was written take their defaults when it is read again;
+    that is only right where the default does what the old version did. The coarse-to-fine
+    start (on by default) changes results above 400 knots or 8 control points, so a result
+    without that key counts only where the case would have no coarse stage."""
+    est = stored.get("estimation")
+    if isinstance(est, dict) and "continuation" in est:
+        return True
+    sim = case.problem.data.simulate
+    if sim is None:  # the log's length is unknown here: do not guess
+        return False
+    from tactile_nlp.pipeline import coarse_stage_of
+
+    return coarse_stage_of(case.problem, sim.steps) is None  # steps >= rows: conservative
 
 
 def _adopt_moved_results(out: Path, cases: list[Case]) -> int:

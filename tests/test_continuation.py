@@ -88,3 +88,10 @@ def test_coarse_stage_is_capped_and_its_cap_is_no_warning():
     assert result.stages[0]["iterations"] == 3
     assert result.stages[0]["status"] == "Maximum_Iterations_Exceeded"
     assert not any("coarse" in w for w in result.warnings)
+
+
+def test_no_coarse_stage_that_leaves_too_few_knots_for_the_guess():
+    # 30 rows, stride 2 would give 15 knots (< 20 the guess needs): keep the requested one
+    assert plan_coarse_stage(30, 1, 8, 20, 8) is None
+    st = plan_coarse_stage(30, 1, 16, 20, 8)  # only the control points are reduced
+    assert (st.subsample, st.n_points) == (1, 8)

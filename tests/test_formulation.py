@@ -173,3 +173,22 @@ def test_hard_mode_drops_constraints_of_zero_weights(short_log):
     assert only_angle.g.shape[0] == (T - 1) + 2
     none = build(Structure(8, T, 25, motion="hard", hard_linear=False, hard_angular=False))
     assert none.g.shape[0] == 2
+
+
+@pytest.mark.parametrize("kind", ["huber", "soft_l1"])
+def test_robust_residual_squares_to_the_loss_and_is_smooth_at_zero(kind):
+    from tactile_nlp.formulation import _robust
+
+    r, s = ca.SX.sym("r"), ca.SX.sym("s")
+    out = _robust(r, kind, s)
+    f = ca.Function("f", [r, s], [out, ca.jacobian(out, r)])
+    scale = 2.0
+    for x in (-7.0, -1.5, -0.3, 0.4, 2.0, 5.0):
+        a = abs(x) / scale
+        rho = (0.5 * a * a if a <= 1 else a - 0.5) if kind == "huber" else np.sqrt(1 + a * a) - 1
+        v, _ = f(x, scale)
+        assert float(v) ** 2 == pytest.approx(2 * scale**2 * rho, rel=1e-12)
+        assert np.sign(float(v)) == np.sign(x)
+    for x in (1e-14, 1e-10, 1e-8, -1e-8):  # the slope near a perfect fit is 1, not huge
+        _, d = f(x, scale)
+        assert float(d) == pytest.approx(1.0, abs=1e-9)

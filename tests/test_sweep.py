@@ -170,6 +170,28 @@ def test_results_of_an_older_version_are_kept(
     assert len(read_csv(out / "table.csv")) == 4
 
 
+def test_an_older_result_counts_only_where_the_new_default_changes_nothing(
+    tmp_path: Path,
+) -> None:
+    """Without the continuation key a stored result matches a case that would get no coarse
+    stage (the default then does what the old version did), not one that would."""
+    import copy
+
+    from tactile_nlp.sweep import _settings_match
+
+    text = (f"base: {SQUARE}\nmatrix:\n  data.simulate.steps: [600]\n"
+            "  estimation.subsample: [10]\ncases:\n"
+            "  - {name: N6, set: {estimation.control_points: 6}}\n"
+            "  - {name: N16, set: {estimation.control_points: 16}}\n")
+    sw = load_sweep(write(tmp_path, text))
+    assert [c.problem.estimation.control_points for c in sw.cases] == [6, 16]
+    for case in sw.cases:
+        old = copy.deepcopy(case.settings)
+        del old["estimation"]["continuation"]
+        expected = case.problem.estimation.control_points <= 8
+        assert _settings_match(old, case) is expected, case.case_id
+
+
 def test_plots_writes_case_figures_and_fills_in_finished_cases(
     tmp_path: Path, capsys: pytest.CaptureFixture[str]
 ) -> None:
