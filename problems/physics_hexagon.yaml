@@ -53,4 +53,5 @@ estimation:
     tol: 1.0e-8
     linear_solver: mumps
     print_level: 0          # IPOPT verbosity 0..12
+    threads: 1              # threads evaluating the model functions (CasADi thread map)
     ipopt: {}               # extra IPOPT options, passed through verbatim

@@ -24,6 +24,7 @@ graph; the graph size does not grow with T.
 from __future__ import annotations
 
 from dataclasses import dataclass, field
+from functools import cache
 
 import casadi as ca
 import numpy as np
@@ -52,6 +53,7 @@ class Structure:
     hard_linear: bool = True  # hard mode: constrain the linear motion (alpha_K > 0)
     hard_angular: bool = True  # hard mode: constrain the rotation (alpha_L > 0)
     motion_intervals: tuple[int, ...] | None = None  # intervals with a motion term (None: all)
+    threads: int = 1  # CasADi thread map of the per-knot / per-interval functions (1: serial)
 
     def intervals(self) -> list[int]:
         if self.motion_intervals is None:
@@ -134,6 +136,23 @@ def _robust(r: ca.SX, kind: str, scale: ca.SX) -> ca.SX:
     raise ValueError(f"unknown robust loss {kind!r}")
 
 
+# The SX functions below are cached: a coarse and a fine stage, the NLP and its structured
+# Jacobians, and the solves of a sweep share them (CasADi Functions are immutable). ``cse``
+# (merging repeated subexpressions: 10-20 % fewer instructions) is used on the per-knot and
+# per-step functions only; the per-interval ones are chains of the per-step one, inlined,
+# which builds 5x faster than a CSE pass over the whole chain for about the same count.
+SX_OPTIONS = {"cse": True}
+
+
+def _map(f: ca.Function, n: int, threads: int) -> ca.Function:
+    """f evaluated n times: serially, or in ``threads`` chunks on as many threads (the same
+    numbers: each evaluation is independent)."""
+    if threads > 1 and n >= 2 * threads:
+        return f.map(n, "thread", threads)
+    return f.map(n)
+
+
+@cache
 def observation_function(n_points: int, softmin: str, robust: str = "none") -> ca.Function:
     """Per-knot SX function (pose, shape, contact, normal, temperature, scale) -> (D, G).
 
@@ -152,10 +171,51 @@ def observation_function(n_points: int, softmin: str, robust: str = "none") -> c
     g = ca.vertcat(_robust(nx - snx, robust, scale), _robust(ny - sny, robust, scale))
     return ca.Function(
         "observation", [q, shape, z, tau, scale], [d, g],
-        ["q", "shape", "z", "tau", "scale"], ["D", "G"],
+        ["q", "shape", "z", "tau", "scale"], ["D", "G"], SX_OPTIONS,
     )
 
 
+@cache
+def step_function() -> ca.Function:
+    """SX function (pose, c, mu, one raw step) -> (pose after it, its Jacobian with respect
+    to [pose; c], 3 x 4, sparse: theta enters nothing but itself)."""
+    q = ca.SX.sym("q", 3)
+    c = ca.SX.sym("c")
+    mu = ca.SX.sym("mu")
+    step = ca.SX.sym("step", STEP_FIELDS)
+    px, py, nx, ny, vx, vy = (step[i] for i in range(STEP_FIELDS))
+    res = push_twist(px - q[0], py - q[1], nx, ny, vx, vy, c, mu)
+    q_next = ca.vertcat(*step_pose(q[0], q[1], q[2], res.twist))
+    return ca.Function("step", [q, c, mu, step], [q_next, ca.jacobian(q_next, ca.vertcat(q, c))],
+                       ["q", "c", "mu", "step"], ["q_next", "jac"], SX_OPTIONS)
+
+
+def _chain(steps_per_interval: int, with_jacobian: bool) -> ca.Function:
+    """The step function composed over an interval's raw steps (inlined: calling an SX
+    function on SX arguments copies its expression graph), with the forward-propagated
+    Jacobian d q_end / d[q; c] = A_k (... (A_1 [I 0] + [0 b_1]) ...) + [0 b_k] if asked."""
+    q = ca.SX.sym("q", 3)
+    c = ca.SX.sym("c")
+    mu = ca.SX.sym("mu")
+    data = ca.SX.sym("steps", STEP_FIELDS * steps_per_interval)
+    step = step_function()
+    q_end = q
+    jac = ca.SX.eye(3)  # d q / d q_0; the c column is kept apart
+    jac_c = ca.SX(3, 1)
+    for s in range(steps_per_interval):
+        q_end, js = step(q_end, c, mu, data[STEP_FIELDS * s : STEP_FIELDS * (s + 1)])
+        if with_jacobian:
+            a = js[:, 0:3]
+            jac, jac_c = ca.mtimes(a, jac), ca.mtimes(a, jac_c) + js[:, 3]
+    names_in = ["q", "c", "mu", "steps"]
+    if with_jacobian:
+        return ca.Function("prediction_jac", [q, c, mu, data],
+                           [q_end, ca.densify(ca.horzcat(jac, jac_c))], names_in,
+                           ["q_next", "jac"])
+    return ca.Function("prediction", [q, c, mu, data], [q_end], names_in, ["q_next"])
+
+
+@cache
 def prediction_function(steps_per_interval: int) -> ca.Function:
     """Per-interval SX function (pose, c, mu, raw steps) -> predicted next pose.
 
@@ -163,17 +223,7 @@ def prediction_function(steps_per_interval: int) -> ca.Function:
     its own observed contact, normal and probe displacement, the contact lever arm taken
     from the current predicted centroid.
     """
-    q = ca.SX.sym("q", 3)
-    c = ca.SX.sym("c")
-    mu = ca.SX.sym("mu")
-    data = ca.SX.sym("steps", STEP_FIELDS * steps_per_interval)
-    x, y, th = q[0], q[1], q[2]
-    for s in range(steps_per_interval):
-        px, py, nx, ny, vx, vy = (data[STEP_FIELDS * s + i] for i in range(STEP_FIELDS))
-        res = push_twist(px - x, py - y, nx, ny, vx, vy, c, mu)
-        x, y, th = step_pose(x, y, th, res.twist)
-    return ca.Function("prediction", [q, c, mu, data], [ca.vertcat(x, y, th)],
-                       ["q", "c", "mu", "steps"], ["q_next"])
+    return _chain(steps_per_interval, with_jacobian=False)
 
 
 def spacing_residuals(shape: ca.MX | ca.SX) -> ca.MX | ca.SX:
@@ -292,13 +342,6 @@ def build(structure: Structure) -> TactileNLP:
     obs = ca.reshape(p[pf["obs"]], 4, T)
     steps = ca.reshape(p[pf["steps"]], STEP_FIELDS * k, T - 1)
 
-    obs_f = observation_function(N, structure.softmin, structure.robust)
-    D, G = obs_f.map(T)(poses, shape, obs, tau, p[pf["robust_scale"]])
-    blocks: list[tuple[str, ca.MX]] = [
-        ("D", sw["D"] * D.T),
-        ("G", sw["G"] * ca.vec(G)),
-    ]
-
     if structure.limit_surface == "free":
         c_expr = x[-1]
     else:
@@ -307,28 +350,35 @@ def build(structure: Structure) -> TactileNLP:
         c_expr = c_fun(shape)
 
     active = structure.intervals()
-    g_parts: list[ca.MX] = []
-    if active:
-        idx = list(active)
-        pred_f = prediction_function(k).map(len(idx))
-        q_now = poses[:, idx] if len(idx) < T - 1 else poses[:, : T - 1]
-        q_next = poses[:, [j + 1 for j in idx]] if len(idx) < T - 1 else poses[:, 1:]
-        st = steps[:, idx] if len(idx) < T - 1 else steps
-        gap = q_next - pred_f(q_now, c_expr, mu, st)
-        if structure.motion == "soft":
-            blocks.append(("K", sw["K"] * ca.vec(gap[0:2, :])))
-            blocks.append(("L", sw["L"] * gap[2, :].T))
-        else:
-            if structure.hard_linear:
-                g_parts.append(ca.vec(gap[0:2, :]))
-            if structure.hard_angular:
-                g_parts.append(gap[2, :].T)
-    blocks.append(("S", sw["S"] * spacing_residuals(shape)))
+    idx = list(active)
+    every = len(idx) == T - 1
+    q_now = poses[:, : T - 1] if every else poses[:, idx]
+    q_next = poses[:, 1:] if every else poses[:, [j + 1 for j in idx]]
+    st = steps if every else steps[:, idx]
 
-    cx, cy = polygon_centroid(shape)
-    g_parts.append(ca.vertcat(cx, cy))
-    g = ca.vertcat(*g_parts)
+    def assemble(D: ca.MX, G: ca.MX, q_pred: ca.MX | None) -> tuple[list, ca.MX]:
+        """Residual blocks and g from the observation values and the predicted poses."""
+        blocks: list[tuple[str, ca.MX]] = [("D", sw["D"] * D.T), ("G", sw["G"] * ca.vec(G))]
+        g_parts: list[ca.MX] = []
+        if q_pred is not None:
+            gap = q_next - q_pred
+            if structure.motion == "soft":
+                blocks.append(("K", sw["K"] * ca.vec(gap[0:2, :])))
+                blocks.append(("L", sw["L"] * gap[2, :].T))
+            else:
+                if structure.hard_linear:
+                    g_parts.append(ca.vec(gap[0:2, :]))
+                if structure.hard_angular:
+                    g_parts.append(gap[2, :].T)
+        blocks.append(("S", sw["S"] * spacing_residuals(shape)))
+        g_parts.append(ca.vertcat(*polygon_centroid(shape)))
+        return blocks, ca.vertcat(*g_parts)
 
+    obs_f = observation_function(N, structure.softmin, structure.robust)
+    th = structure.threads
+    D, G = _map(obs_f, T, th)(poses, shape, obs, tau, p[pf["robust_scale"]])
+    q_pred = _map(prediction_function(k), len(idx), th)(q_now, c_expr, mu, st) if idx else None
+    blocks, g = assemble(D, G, q_pred)
     residuals = ca.vertcat(*[b for _, b in blocks])
     offsets: dict[str, slice] = {}
     start = 0
@@ -337,12 +387,16 @@ def build(structure: Structure) -> TactileNLP:
         start += b.shape[0]
     f = ca.sumsqr(residuals)
 
-    J, Jg = _structured_jacobians(
-        structure, layout, x, p, shape, poses, obs, steps, obs_f, c_expr, sw, offsets,
+    J, Jg, values = _structured_jacobians(
+        structure, layout, x, p, shape, poses, obs, steps, c_expr, sw, offsets,
         residuals.shape[0], g.shape[0],
     )
-    jac_g = ca.Function("nlp_jac_g", [x, p], [g, Jg], ["x", "p"], ["g", "jac_g_x"])
-    grad_f = ca.Function("nlp_grad_f", [x, p], [f, 2 * ca.mtimes(J.T, residuals)],
+    # the derivative functions take the values from their own Jacobian evaluations (same
+    # numbers: the SX functions are the same), not from a second evaluation of the model
+    blocks_j, g_j = assemble(*values)
+    r_j = ca.vertcat(*[b for _, b in blocks_j])
+    jac_g = ca.Function("nlp_jac_g", [x, p], [g_j, Jg], ["x", "p"], ["g", "jac_g_x"])
+    grad_f = ca.Function("nlp_grad_f", [x, p], [ca.sumsqr(r_j), 2 * ca.mtimes(J.T, r_j)],
                          ["x", "p"], ["f", "grad_f_x"])
     hess_lag = None
     if structure.hessian == "gauss-newton":
@@ -392,13 +446,30 @@ class _Triplets:
 def _dense_jacobian_function(
     f: ca.Function, wrt: list[int], outs: list[int], name: str
 ) -> ca.Function:
-    """SX function with f's inputs and the dense Jacobian of outputs ``outs`` (stacked) with
-    respect to inputs ``wrt`` (stacked, each vectorised column-major)."""
+    """SX function with f's inputs and outputs (f's outputs ``outs``, then their dense
+    Jacobian, stacked, with respect to inputs ``wrt``, stacked and vectorised column-major).
+
+    The values come with the Jacobian because they share its forward sweep: a caller that
+    needs both (``jac_g`` needs g) gets them from one evaluation."""
     args = [ca.SX.sym(f.name_in(i), f.sparsity_in(i)) for i in range(f.n_in())]
     res = f.call(args)
     y = ca.vertcat(*[ca.vec(res[i]) for i in outs])
     z = ca.vertcat(*[ca.vec(args[i]) for i in wrt])
-    return ca.Function(name, args, [ca.densify(ca.jacobian(y, z))])
+    return ca.Function(name, args, [res[i] for i in outs] + [ca.densify(ca.jacobian(y, z))],
+                       SX_OPTIONS)
+
+
+@cache
+def observation_jacobian(n_points: int, softmin: str, robust: str = "none") -> ca.Function:
+    """(q, shape, z, tau, scale) -> (D, G, d[D; G]/d[q; vec(shape)]), 3 x (3 + 2N)."""
+    return _dense_jacobian_function(observation_function(n_points, softmin, robust), [0, 1],
+                                    [0, 1], "observation_jac")
+
+
+@cache
+def prediction_jacobian(steps_per_interval: int) -> ca.Function:
+    """(q, c, mu, steps) -> (q_next, d q_next / d[q; c]), 3 x 4 dense."""
+    return _chain(steps_per_interval, with_jacobian=True)
 
 
 def _structured_jacobians(
@@ -410,15 +481,15 @@ def _structured_jacobians(
     poses: ca.MX,
     obs: ca.MX,
     steps: ca.MX,
-    obs_f: ca.Function,
     c_expr: ca.MX,
     sw: dict[str, ca.MX],
     offsets: dict[str, slice],
     n_r: int,
     n_g: int,
-) -> tuple[ca.MX, ca.MX]:
+) -> tuple[ca.MX, ca.MX, tuple[ca.MX, ca.MX, ca.MX | None]]:
     """Jacobians of the residuals and of g, assembled from per-knot / per-interval SX
-    Jacobians mapped over time.
+    Jacobians mapped over time, and the values those evaluations give on the way:
+    (D, G, predicted poses or None).
 
     Why: CasADi's MX Jacobian of the mapped graph propagates every shape direction through
     every raw motion step (c depends on the whole shape), about 20 directions per
@@ -433,8 +504,10 @@ def _structured_jacobians(
     Jg = _Triplets(n_g, layout.n_x)
 
     # observations: [D; G] per knot w.r.t. [q; vec(shape)], dense 3 x (3 + 2N)
-    obs_j = _dense_jacobian_function(obs_f, [0, 1], [0, 1], "observation_jac")
-    M = obs_j.map(T)(poses, shape, obs, p[pf["tau"]], p[pf["robust_scale"]])  # 3 x T(3+2N)
+    obs_j = observation_jacobian(N, structure.softmin, structure.robust)
+    D, G, M = _map(obs_j, T, structure.threads)(poses, shape, obs, p[pf["tau"]],
+                                                p[pf["robust_scale"]])
+    q_pred = None  # M: 3 x T(3 + 2N)
     wts = ca.vertcat(sw["D"], sw["G"], sw["G"])
     M = M * ca.repmat(wts, 1, M.shape[1])
     t_i, c_i, r_i = np.meshgrid(np.arange(T), np.arange(3 + n_s), np.arange(3), indexing="ij")
@@ -450,18 +523,18 @@ def _structured_jacobians(
         s_sym = ca.SX.sym("s", N, 2)
         c_fun = ca.Function("c", [s_sym], [limit_surface_c(s_sym)])
         c_cols = np.arange(n_s)
-        c_grad = _dense_jacobian_function(c_fun, [0], [0], "c_jac")(shape).T  # 2N x 1
+        c_grad = _dense_jacobian_function(c_fun, [0], [0], "c_jac")(shape)[1].T  # 2N x 1
 
     # motion: gap_i = q_{j+1} - pred(q_j, c) for each active interval j
     active = structure.intervals()
     if active:
         n = len(active)
         idx = np.asarray(active)
-        pred_f = prediction_function(layout.steps_per_interval)
-        pred_j = _dense_jacobian_function(pred_f, [0, 1], [0], "prediction_jac")  # 3 x 4
+        pred_j = prediction_jacobian(layout.steps_per_interval)  # q_next, 3 x 4
         q_now = poses[:, idx.tolist()] if n < T - 1 else poses[:, : T - 1]
         st = steps[:, idx.tolist()] if n < T - 1 else steps
-        A = pred_j.map(n)(q_now, c_expr, p[pf["mu"]], st)  # 3 x 4n: [dq/dq | dq/dc] each
+        # A: 3 x 4n, [dq/dq | dq/dc] for each interval
+        q_pred, A = _map(pred_j, n, structure.threads)(q_now, c_expr, p[pf["mu"]], st)
         i_i, c_i, r_i = np.meshgrid(np.arange(n), np.arange(4), np.arange(3), indexing="ij")
         cols_q = pose0 + 3 * idx[i_i] + c_i
         # the rows of each gap component, in the residuals (soft) or in g (hard)
@@ -507,4 +580,4 @@ def _structured_jacobians(
         ca.jacobian(cen, ca.vec(s_sym)))])(shape)  # 2 x 2N
     r_i, c_i = np.meshgrid(np.arange(2), np.arange(n_s), indexing="ij")
     Jg.add((n_g - 2 + r_i).T, c_i.T, ca.vec(cen_j))
-    return Jr.matrix(), Jg.matrix()
+    return Jr.matrix(), Jg.matrix(), (D, G, q_pred)

@@ -195,6 +195,7 @@ def structure_for(problem: Problem, n_points: int, data: TactileData) -> Structu
         hard_linear=est.weights.K > 0,
         hard_angular=est.weights.L > 0,
         motion_intervals=data.motion_intervals,
+        threads=est.solver.threads,
     )
 
 

@@ -241,6 +241,7 @@ class SolverSpec:
     tol: float = 1.0e-8  # IPOPT convergence tolerance, > 0
     linear_solver: LinearSolver = "mumps"  # IPOPT linear solver
     print_level: int = 0  # IPOPT print level, 0..12
+    threads: int = 1  # threads evaluating the per-knot / per-interval model functions, >= 1
     ipopt: dict[str, Any] = field(default_factory=dict)  # extra IPOPT options, verbatim
 
 
@@ -404,6 +405,7 @@ _SCHEMA: dict[str, Any] = {
             "tol": None,
             "linear_solver": None,
             "print_level": None,
+            "threads": None,
             "ipopt": _FREE,
         },
     },
@@ -938,6 +940,7 @@ def _parse_estimation(r: _Reader) -> EstimationSpec:
             tol=sv.num("tol", d.solver.tol, gt=0),
             linear_solver=sv.choice("linear_solver", d.solver.linear_solver, LinearSolver),
             print_level=sv.int("print_level", d.solver.print_level, ge=0, le=12),
+            threads=sv.int("threads", d.solver.threads, ge=1, le=64),
             ipopt=dict(ipopt),
         ),
     )

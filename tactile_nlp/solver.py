@@ -43,6 +43,13 @@ STALL_TERMINATION: dict[str, Any] = {
     "acceptable_compl_inf_tol": 1e20,
 }
 
+# The gauge (theta of the first knot) is a variable with lbx == ubx. IPOPT's default
+# ``make_parameter`` also computes that variable's bound multiplier, from a second
+# objective gradient at every iterate: 22 grad_f calls for 9 iterations (results/
+# benchmarks.md). ``make_parameter_nodual`` removes it the same way without the multiplier
+# (nothing here reads it): 11 calls, the same iterates.
+FIXED_VARIABLES: dict[str, Any] = {"fixed_variable_treatment": "make_parameter_nodual"}
+
 
 @dataclass
 class SolveOutput:
@@ -60,9 +67,9 @@ class SolveOutput:
 
 
 def ipopt_options(nlp: TactileNLP, options: SolverOptions) -> dict[str, Any]:
-    """The nlpsol option dict: silence, tolerances, STALL_TERMINATION (then the user's
-    ``ipopt`` options over it), the Gauss-Newton Hessian and the structured ``jac_g`` and
-    ``grad_f`` when the NLP has them."""
+    """The nlpsol option dict: silence, tolerances, STALL_TERMINATION and FIXED_VARIABLES
+    (then the user's ``ipopt`` options over them), the Gauss-Newton Hessian and the
+    structured ``jac_g`` and ``grad_f`` when the NLP has them."""
     opts: dict[str, Any] = {
         "print_time": False,
         "ipopt.print_level": options.print_level,
@@ -71,7 +78,7 @@ def ipopt_options(nlp: TactileNLP, options: SolverOptions) -> dict[str, Any]:
         "ipopt.tol": options.tol,
         "ipopt.linear_solver": options.linear_solver,
     }
-    for key, value in {**STALL_TERMINATION, **options.ipopt}.items():
+    for key, value in {**STALL_TERMINATION, **FIXED_VARIABLES, **options.ipopt}.items():
         opts[f"ipopt.{key}"] = value
     if nlp.hess_lag is not None:
         opts["hess_lag"] = nlp.hess_lag
