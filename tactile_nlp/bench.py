@@ -182,24 +182,44 @@ def run_trf(
     if j_r is None:
         j_r = ca.jacobian(nlp.residuals, x)
     j_c = nlp.jac_g(x, pp)[1][n_g - 2:, :] if nlp.jac_g is not None else ca.jacobian(nlp.g, x)
-    j_fun = ca.Function("J", [x, pp], [ca.vertcat(j_r, np.sqrt(centroid_weight) * j_c)])
-    j_sp = j_fun.sparsity_out(0)
-    rows, cols = j_sp.get_triplet()
+    j_all = ca.vertcat(j_r, np.sqrt(centroid_weight) * j_c)
+    j_sp = j_all.sparsity()
+    j_fun = ca.Function("J", [x, pp], [j_all.nz[:]])  # the nonzeros, column-major, dense
     n_r = r_all.shape[0]
+    # the Jacobian of the free variables as a CSC matrix: structure fixed once, each call
+    # only fills in the data (no per-call triplet sorting or Python lists)
+    colind = np.asarray(j_sp.colind())
+    row = np.asarray(j_sp.row())
+    keep = np.concatenate([np.arange(colind[c], colind[c + 1]) for c in free])
+    indptr = np.concatenate([[0], np.cumsum(np.diff(colind)[free])])
+    rows_free = row[keep]
     t_build = time.perf_counter() - t1
-    xfull = x0.copy()
+    # CasADi's buffer interface: the functions read x and p and write their outputs in
+    # place, without a DM conversion per call (that alone was a third of the peer's time)
+    xfull = np.ascontiguousarray(x0, dtype=float).copy()
+    p_c = np.ascontiguousarray(p, dtype=float)
+    r_out = np.zeros(n_r)
+    j_out = np.zeros(j_sp.nnz())
+    r_buf, r_eval = r_fun.buffer()
+    j_buf, j_eval = j_fun.buffer()
+    for buf, out in ((r_buf, r_out), (j_buf, j_out)):
+        buf.set_arg(0, memoryview(xfull))
+        buf.set_arg(1, memoryview(p_c))
+        buf.set_res(0, memoryview(out))
 
     def full(z: np.ndarray) -> np.ndarray:
         xfull[free] = z
         return xfull
 
     def fun(z: np.ndarray) -> np.ndarray:
-        return np.asarray(r_fun(full(z), p)).ravel()
+        full(z)
+        r_eval()
+        return r_out.copy()
 
-    def jac(z: np.ndarray) -> sp.csr_matrix:
-        nz = np.asarray(j_fun(full(z), p).nonzeros())
-        m = sp.csc_matrix((nz, (rows, cols)), shape=(n_r, nlp.layout.n_x))
-        return m[:, free]
+    def jac(z: np.ndarray) -> sp.csc_matrix:
+        full(z)
+        j_eval()
+        return sp.csc_matrix((j_out[keep], rows_free, indptr), shape=(n_r, len(free)))
 
     t2 = time.perf_counter()
     res = least_squares(fun, x0[free], jac=jac, method="trf", x_scale="jac",
@@ -223,7 +243,7 @@ def run_trf(
         "success": bool(res.status > 0),
         "G_mm": G,
         "G_initial_mm": est.metrics_initial.get("G_mm"),
-        "cost": float(np.sum(np.asarray(r_fun(full(res.x), p))[: nlp.residuals.shape[0]] ** 2)),
+        "cost": float(np.sum(fun(res.x)[: nlp.residuals.shape[0]] ** 2)),
         "constraint_violation": float(np.max(np.abs(np.asarray(nlp_g(nlp, full(res.x), p))))),
         "rss_before_mb": rss0,
         "timing": {"njev": int(res.njev) if res.njev is not None else -1},

@@ -192,3 +192,53 @@ def test_robust_residual_squares_to_the_loss_and_is_smooth_at_zero(kind):
     for x in (1e-14, 1e-10, 1e-8, -1e-8):  # the slope near a perfect fit is 1, not huge
         _, d = f(x, scale)
         assert float(d) == pytest.approx(1.0, abs=1e-9)
+
+
+@pytest.mark.parametrize(
+    "kw",
+    [
+        {"motion": "hard"},
+        {"motion": "soft"},
+        {"motion": "hard", "limit_surface": "free", "robust": "huber"},
+        {"motion": "soft", "robust": "soft_l1", "threads": 2},
+        {"motion": "hard", "hard_angular": False, "motion_intervals": (0, 1, 2, 4, 5, 7)},
+    ],
+)
+def test_structured_derivatives_equal_casadi_ad(short_log, kw):
+    """jac_g, grad_f and the residual Jacobian (chained per-step Jacobians, values taken from
+    the same evaluation) against CasADi's own AD of the plain expressions."""
+    log, c = short_log
+    data = prepare_data(log, 25)
+    nlp = build(Structure(8, data.n_knots, 25, **kw))
+    lay = nlp.layout
+    p = lay.pack_p(data, WEIGHTS, 0.3, 0.25)
+    rng = np.random.default_rng(1)
+    x = lay.pack_x(resample_polygon(SQUARE, 8), log.true_pose[data.knots], c)
+    x = x + rng.normal(0, 0.3, x.shape)
+    ref = ca.Function("ref", [nlp.x, nlp.p], [
+        nlp.g, ca.jacobian(nlp.g, nlp.x), nlp.f, ca.gradient(nlp.f, nlp.x),
+        ca.jacobian(nlp.residuals, nlp.x)])
+    g0, jg0, f0, gf0, jr0 = (np.asarray(v.full()) for v in ref(x, p))
+    g1, jg1 = (np.asarray(v.full()) for v in nlp.jac_g(x, p))
+    f1, gf1 = (np.asarray(v.full()) for v in nlp.grad_f(x, p))
+    jr1 = np.asarray(ca.Function("J", [nlp.x, nlp.p], [nlp.residual_jacobian])(x, p).full())
+    np.testing.assert_allclose(g1, g0, rtol=1e-12, atol=1e-12)
+    np.testing.assert_allclose(jg1, jg0, rtol=1e-9, atol=1e-9)
+    assert f1.item() == pytest.approx(f0.item(), rel=1e-12)
+    np.testing.assert_allclose(gf1, gf0, rtol=1e-8, atol=1e-8 * np.max(np.abs(gf0)))
+    np.testing.assert_allclose(jr1, jr0, rtol=1e-9, atol=1e-9)
+
+
+def test_thread_map_gives_the_same_numbers(short_log):
+    log, c = short_log
+    data = prepare_data(log, 25)
+    p = None
+    out = []
+    for threads in (1, 2):
+        nlp = build(Structure(8, data.n_knots, 25, motion="soft", threads=threads))
+        lay = nlp.layout
+        p = lay.pack_p(data, WEIGHTS, 0.3, 0.25)
+        x = lay.pack_x(resample_polygon(SQUARE, 8), log.true_pose[data.knots])
+        out.append([np.asarray(v.full()) for v in nlp.grad_f(x, p)])
+    for a, b in zip(*out):
+        np.testing.assert_array_equal(a, b)

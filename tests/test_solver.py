@@ -29,3 +29,21 @@ def test_free_c_stops_at_the_stall_instead_of_max_iter():
     default_test = "estimation.solver.ipopt={acceptable_compl_inf_tol: 0.01}"
     blocked = load_problem(SQUARE, over + [default_test])
     assert estimate(blocked, log, truth).solve.status == "Maximum_Iterations_Exceeded"
+
+
+def test_fixed_gauge_costs_one_gradient_an_iterate():
+    """make_parameter_nodual: IPOPT's default treatment of the fixed gauge variable
+    evaluated the objective gradient twice at every iterate (for that variable's bound
+    multiplier); the same iterates come with half the calls."""
+    over = HALF + ["estimation.solver.max_iter=8"]
+    problem = load_problem(SQUARE, over)
+    log, truth, _ = load_data(problem)
+    r = estimate(problem, log, truth)
+    default = load_problem(SQUARE, over + [
+        "estimation.solver.ipopt={fixed_variable_treatment: make_parameter}"])
+    r0 = estimate(default, log, truth)
+    n, n0 = r.solve.stats["n_call_nlp_grad_f"], r0.solve.stats["n_call_nlp_grad_f"]
+    assert n <= r.solve.iterations + 2
+    assert n0 >= 2 * r0.solve.iterations
+    assert r.solve.iterations == r0.solve.iterations
+    assert abs(r.solve.f - r0.solve.f) <= 1e-9 * abs(r0.solve.f)
