@@ -20,7 +20,7 @@ import subprocess
 import sys
 import tempfile
 import time
-from dataclasses import asdict, dataclass, field
+from dataclasses import asdict, dataclass, field, replace
 from pathlib import Path
 from typing import Any
 
@@ -40,6 +40,8 @@ class Config:
     motion: str  # hard | soft
     solver: str = "ipopt"  # ipopt | trf (the scipy peer, soft cost only)
     overrides: list[str] = field(default_factory=list)  # extra problem overrides
+    threads: int = 1  # estimation.solver.threads
+    stiff: float = 1.0  # the motion weights K and L multiplied by this (soft only)
 
     @property
     def subsample(self) -> int:
@@ -50,13 +52,31 @@ class Config:
             f"estimation.subsample={self.subsample}",
             f"estimation.control_points={self.N}",
             f"estimation.motion={self.motion}",
+            f"estimation.solver.threads={self.threads}",
             *self.overrides,
         ]
 
     @property
     def label(self) -> str:
         extra = " ".join(self.overrides)
-        return f"{self.solver} {self.motion} T={self.T} N={self.N}" + (f" {extra}" if extra else "")
+        tags = [f"K,L x{self.stiff:g}"] if self.stiff != 1.0 else []
+        tags += [f"threads={self.threads}"] if self.threads != 1 else []
+        tags += [extra] if extra else []
+        return f"{self.solver} {self.motion} T={self.T} N={self.N}" + "".join(
+            f" {t}" for t in tags)
+
+    def load(self, problem_path: Path, extra: list[str] | None = None) -> Any:
+        """The configured problem (stiff: the file's K and L times ``stiff``)."""
+        from tactile_nlp.problem import load_problem
+
+        over = self.problem_overrides() + list(extra or [])
+        problem = load_problem(problem_path, over)
+        if self.stiff != 1.0:
+            w = problem.estimation.weights
+            problem = load_problem(problem_path, over + [
+                f"estimation.weights.K={w.K * self.stiff:g}",
+                f"estimation.weights.L={w.L * self.stiff:g}"])
+        return problem
 
 
 def fit_exponent(ts: list[float], seconds: list[float]) -> float:
@@ -103,9 +123,8 @@ def _maxrss_mb() -> float:
 def run_ipopt(problem_path: Path, cfg: Config, log: Any, truth: Any) -> dict[str, Any]:
     """One IPOPT solve through the pipeline, as ``tactile-nlp solve`` does it."""
     from tactile_nlp.pipeline import estimate
-    from tactile_nlp.problem import load_problem
 
-    problem = load_problem(problem_path, cfg.problem_overrides())
+    problem = cfg.load(problem_path)
     rss0 = _maxrss_mb()
     t0 = time.perf_counter()
     est = estimate(problem, log, truth)
@@ -157,13 +176,12 @@ def run_trf(
     from scipy.optimize import least_squares
 
     from tactile_nlp.metrics import G_metric
-    from tactile_nlp.problem import load_problem
 
     # the NLP and the start only: one IPOPT iteration (unused), no coarse-to-fine stage (the
     # peer starts from the paper's guess, as lsqnonlin did)
-    cfg_ipopt = Config(cfg.T, cfg.N, "soft", "ipopt", [
-        *cfg.overrides, "estimation.solver.max_iter=1", "estimation.continuation.enabled=false"])
-    problem = load_problem(problem_path, cfg_ipopt.problem_overrides())
+    problem = cfg.load(problem_path, [
+        "estimation.motion=soft", "estimation.solver.max_iter=1",
+        "estimation.continuation.enabled=false"])
     rss0 = _maxrss_mb()
     t0 = time.perf_counter()
     from tactile_nlp.pipeline import estimate
@@ -371,7 +389,8 @@ def exponents(records: list[dict[str, Any]]) -> dict[str, float]:
     groups: dict[str, tuple[list[float], list[float]]] = {}
     for r in records:
         c = r["config"]
-        if c["N"] != 8 or c["overrides"] or "build_solve_s" not in r:
+        variant = c["overrides"] or c.get("threads", 1) != 1 or c.get("stiff", 1.0) != 1.0
+        if c["N"] != 8 or variant or "build_solve_s" not in r:
             continue
         ts, ss = groups.setdefault(f"{c['solver']} {c['motion']}", ([], []))
         ts.append(r["knots"])
@@ -394,6 +413,13 @@ def run(args: argparse.Namespace) -> int:
     if args.peer:
         peer_ts = [int(v) for v in args.peer_T.split(",")] if args.peer_T else ts[:1]
         cfgs += [Config(t, ns[0], "soft", "trf") for t in peer_ts]
+        for m in [float(v) for v in args.stiff.split(",")] if args.stiff else []:
+            # the peer with stiff motion penalties, and IPOPT on that same cost
+            cfgs += [Config(t, ns[0], "soft", solver, stiff=m)
+                     for t in peer_ts for solver in ("trf", "ipopt")]
+        if args.threads > 1:
+            cfgs += [Config(t, ns[0], motion, solver, threads=args.threads)
+                     for t in peer_ts for motion, solver in (("hard", "ipopt"), ("soft", "trf"))]
     out_dir = Path(args.out)
     out_dir.mkdir(parents=True, exist_ok=True)
     info = machine_info()
@@ -405,8 +431,7 @@ def run(args: argparse.Namespace) -> int:
         sim_s = simulate_once(args.problem, log_pickle)
         print(f"simulated the log once in {sim_s:.1f} s (not counted)", file=sys.stderr)
         for cfg in cfgs:
-            run_cfg = Config(cfg.T, cfg.N, cfg.motion, cfg.solver,
-                             extra if cfg.solver == "ipopt" else [])
+            run_cfg = replace(cfg, overrides=extra if cfg.solver == "ipopt" else [])
             rec = run_config(run_cfg, log_pickle, args.problem, args.timeout)
             rec["config"] = asdict(cfg)
             rec["label"] = cfg.label
@@ -432,21 +457,27 @@ def run(args: argparse.Namespace) -> int:
 
 
 def _peer_summary(records: list[dict[str, Any]]) -> list[str]:
-    """Lines comparing the trf peer with IPOPT at the same T and N."""
+    """Lines comparing each trf row with the IPOPT rows at the same T, N and threads: the
+    hard default, and the soft cost with the same motion weights (the same cost as the peer)."""
     lines = []
     for r in records:
         c = r["config"]
         if c["solver"] != "trf" or "build_solve_s" not in r:
             continue
+        stiff = c.get("stiff", 1.0)
         for o in records:
             oc = o["config"]
-            if (oc["solver"] == "ipopt" and oc["T"] == c["T"] and oc["N"] == c["N"]
-                    and not oc["overrides"] and "build_solve_s" in o):
-                ratio = r["build_solve_s"] / o["build_solve_s"]
-                lines.append(
-                    f"peer trf soft T={c['T']} N={c['N']}: {r['build_solve_s']:.2f} s, "
-                    f"G {r['G_mm']:.4f} mm vs IPOPT {oc['motion']}: {o['build_solve_s']:.2f} s, "
-                    f"G {o['G_mm']:.4f} mm: IPOPT {ratio:.1f}x faster")
+            same = (oc["solver"] == "ipopt" and oc["T"] == c["T"] and oc["N"] == c["N"]
+                    and oc.get("threads", 1) == c.get("threads", 1) and not oc["overrides"]
+                    and "build_solve_s" in o)
+            if not same or (oc["motion"], oc.get("stiff", 1.0)) not in (
+                    ("hard", 1.0), ("soft", stiff)):
+                continue
+            ratio = r["build_solve_s"] / o["build_solve_s"]
+            lines.append(
+                f"peer {r['label']}: {r['build_solve_s']:.2f} s, G {r['G_mm']:.4f} mm vs "
+                f"{o['label']}: {o['build_solve_s']:.2f} s, G {o['G_mm']:.4f} mm: "
+                f"IPOPT {ratio:.1f}x faster")
     return lines
 
 
@@ -504,6 +535,13 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("--peer", action="store_true", help="also run the scipy trf peer")
     p.add_argument("--peer-T", default=None,
                    help="knot counts of the peer runs (comma-separated; default: the first T)")
+    p.add_argument("--stiff", default=None,
+                   help="with --peer: also the peer and IPOPT soft with the motion weights K, L "
+                   "multiplied by these factors (comma-separated), a penalty approximation "
+                   "of the hard constraints")
+    p.add_argument("--threads", type=int, default=1,
+                   help="with --peer: also IPOPT hard and the peer with this many threads "
+                   "(estimation.solver.threads) at the peer's T")
     p.add_argument("--max-wall", type=float, default=300.0, help="IPOPT max_wall_time, s")
     p.add_argument("--timeout", type=float, default=900.0, help="per-configuration limit, s")
     p.add_argument("--out", default="results", help="output folder")

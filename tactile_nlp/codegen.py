@@ -249,7 +249,7 @@ def export(
     captured: dict[str, Any] = {}
 
     def factory(nlp: Any, options: SolverOptions) -> ca.Function:
-        solver = make_solver(nlp, options)
+        solver = make_solver(nlp, options, cached=False)  # generated C: no Python callbacks
         captured.update(solver=solver, nlp=nlp, opts=ipopt_options(nlp, options))
         return solver
 

@@ -317,6 +317,9 @@ class TactileNLP:
     residual_jacobian: ca.MX | None = None  # d residuals / dx, assembled from mapped SX blocks
     jac_g: ca.Function | None = None  # (x, p) -> (g, jac_g_x), from the same blocks
     grad_f: ca.Function | None = None  # (x, p) -> (f, grad_f_x) = 2 J^T r
+    # (x, p) -> (f, grad_f_x, g, jac_g_x, triu(2 J^T J) or an empty matrix): every
+    # derivative IPOPT asks for at an iterate, from one evaluation of the mapped Jacobians
+    derivatives: ca.Function | None = None
 
     def nlp_dict(self) -> dict[str, ca.MX]:
         return {"x": self.x, "p": self.p, "f": self.f, "g": self.g}
@@ -398,18 +401,24 @@ def build(structure: Structure) -> TactileNLP:
     jac_g = ca.Function("nlp_jac_g", [x, p], [g_j, Jg], ["x", "p"], ["g", "jac_g_x"])
     grad_f = ca.Function("nlp_grad_f", [x, p], [ca.sumsqr(r_j), 2 * ca.mtimes(J.T, r_j)],
                          ["x", "p"], ["f", "grad_f_x"])
+    f_j, grad = ca.sumsqr(r_j), 2 * ca.mtimes(J.T, r_j)
+    jac_g = ca.Function("nlp_jac_g", [x, p], [g_j, Jg], ["x", "p"], ["g", "jac_g_x"])
+    grad_f = ca.Function("nlp_grad_f", [x, p], [f_j, grad], ["x", "p"], ["f", "grad_f_x"])
     hess_lag = None
+    gn = ca.MX(0, 0)
     if structure.hessian == "gauss-newton":
         lam_f = ca.MX.sym("lam_f")
         lam_g = ca.MX.sym("lam_g", g.shape[0])
-        H = ca.triu(2 * lam_f * ca.mtimes(J.T, J))  # J: the structured Jacobian
+        gn = ca.triu(2 * ca.mtimes(J.T, J))  # J: the structured Jacobian
         hess_lag = ca.Function(
-            "nlp_hess_l", [x, p, lam_f, lam_g], [H],
+            "nlp_hess_l", [x, p, lam_f, lam_g], [lam_f * gn],
             ["x", "p", "lam_f", "lam_g"], ["triu_hess_gamma_x_x"],
         )
+    derivatives = ca.Function("nlp_derivatives", [x, p], [f_j, grad, g_j, Jg, gn],
+                              ["x", "p"], ["f", "grad_f", "g", "jac_g", "hess_gn"])
     zeros = np.zeros(g.shape[0])
     return TactileNLP(structure, layout, x, p, f, g, zeros, zeros.copy(), residuals, offsets,
-                      hess_lag, c_expr, J, jac_g, grad_f)
+                      hess_lag, c_expr, J, jac_g, grad_f, derivatives)
 
 
 class _Triplets:

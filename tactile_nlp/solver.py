@@ -10,6 +10,7 @@ import casadi as ca
 import numpy as np
 
 from tactile_nlp.formulation import TactileNLP
+from tactile_nlp.iterate_cache import cached_oracles
 
 # IPOPT return statuses that count as a converged solve.
 SUCCESS_STATUSES = ("Solve_Succeeded", "Solved_To_Acceptable_Level")
@@ -91,9 +92,20 @@ def ipopt_options(nlp: TactileNLP, options: SolverOptions) -> dict[str, Any]:
     return opts
 
 
-def make_solver(nlp: TactileNLP, options: SolverOptions) -> ca.Function:
-    """An IPOPT ``nlpsol`` for the NLP (reusable across data: data are parameters)."""
-    return ca.nlpsol("tactile_nlp", "ipopt", nlp.nlp_dict(), ipopt_options(nlp, options))
+def make_solver(nlp: TactileNLP, options: SolverOptions, cached: bool = True) -> ca.Function:
+    """An IPOPT ``nlpsol`` for the NLP (reusable across data: data are parameters).
+
+    ``cached``: IPOPT's grad_f, jac_g and hess_lag come from one evaluation per iterate
+    (:mod:`tactile_nlp.iterate_cache`); Python callbacks, so not for code generation
+    (:mod:`tactile_nlp.codegen` asks for ``cached=False``)."""
+    opts = ipopt_options(nlp, options)
+    keep = None
+    if cached and nlp.derivatives is not None:
+        keep = cached_oracles(nlp)
+        opts.update({k: v for k, v in keep.items() if k != "cache"})
+    solver = ca.nlpsol("tactile_nlp", "ipopt", nlp.nlp_dict(), opts)
+    solver._tactile_oracles = keep  # the callbacks must outlive the solver's calls
+    return solver
 
 
 def solve(

@@ -44,3 +44,32 @@ def test_profile_table_splits_the_solve():
     assert len(rows) == 5  # caption, blank, header, rule, one IPOPT row (the peer has none)
     cells = [c.strip() for c in rows[-1].strip("|").split("|")]
     assert cells[1] == "0.12" and cells[-2] == "0.140" and cells[-1] == "0.300"
+
+
+def test_stiff_and_thread_variants_are_labelled_and_kept_out_of_the_exponents(tmp_path):
+    from pathlib import Path
+
+    from tactile_nlp.bench import _peer_summary
+
+    square = Path(__file__).resolve().parent.parent / "problems" / "square.yaml"
+    stiff = Config(400, 8, "soft", "trf", stiff=1e4)
+    assert stiff.label == "trf soft T=400 N=8 K,L x10000"
+    problem = stiff.load(square)
+    assert (problem.estimation.weights.K, problem.estimation.weights.L) == (1e4, 1e5)
+    threaded = Config(400, 8, "hard", threads=2)
+    assert threaded.load(square).estimation.solver.threads == 2
+
+    def rec(cfg, seconds, g):
+        return {"config": {**cfg.__dict__}, "label": cfg.label, "knots": cfg.T,
+                "build_solve_s": seconds, "G_mm": g, "status": "ok"}
+
+    recs = [rec(Config(400, 8, "hard"), 0.2, 0.04), rec(Config(10000, 8, "hard"), 2.0, 0.039),
+            rec(Config(10000, 8, "hard", threads=2), 0.2, 0.039),
+            rec(Config(400, 8, "soft", "trf"), 2.0, 11.8), rec(stiff, 1.0, 0.009),
+            rec(Config(400, 8, "soft", stiff=1e4), 0.5, 0.013)]
+    assert abs(exponents(recs)["ipopt hard"] - np.log(10) / np.log(25)) < 1e-9
+    lines = _peer_summary(recs)
+    # the paper-weight peer against IPOPT hard; the stiff peer against hard and the same cost
+    assert len(lines) == 3
+    assert "IPOPT 10.0x faster" in lines[0]
+    assert any("K,L x10000: 1.00 s" in ln and "2.0x faster" in ln for ln in lines)

@@ -47,3 +47,33 @@ def test_fixed_gauge_costs_one_gradient_an_iterate():
     assert n0 >= 2 * r0.solve.iterations
     assert r.solve.iterations == r0.solve.iterations
     assert abs(r.solve.f - r0.solve.f) <= 1e-9 * abs(r0.solve.f)
+
+
+def test_iterate_cache_evaluates_each_iterate_once_and_changes_nothing():
+    """The cached grad_f / jac_g / hess_lag (one evaluation per iterate) give IPOPT the same
+    numbers as the three separate CasADi functions: the same iterates, bit for bit."""
+    import numpy as np
+
+    from tactile_nlp import solver as solver_mod
+
+    problem = load_problem(SQUARE, HALF + ["estimation.solver.max_iter=6"])
+    log, truth, _ = load_data(problem)
+    made = []
+
+    def factory(cached):
+        def make(nlp, options):
+            s = solver_mod.make_solver(nlp, options, cached=cached)
+            made.append(s)
+            return s
+        return make
+
+    plain = estimate(problem, log, truth, solver_factory=factory(False))
+    fast = estimate(problem, log, truth, solver_factory=factory(True))
+    np.testing.assert_array_equal(fast.solve.x, plain.solve.x)
+    assert fast.solve.iterations == plain.solve.iterations
+    assert made[0]._tactile_oracles is None
+    cache = made[1]._tactile_oracles["cache"]
+    n = fast.solve.iterations
+    # IPOPT asks for grad_f, jac_g and hess_lag at every iterate: 3 requests, 1 evaluation
+    assert cache.requests >= 3 * n
+    assert n <= cache.evaluations <= n + 3
