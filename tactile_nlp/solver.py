@@ -51,6 +51,12 @@ STALL_TERMINATION: dict[str, Any] = {
 # (nothing here reads it): 11 calls, the same iterates.
 FIXED_VARIABLES: dict[str, Any] = {"fixed_variable_treatment": "make_parameter_nodual"}
 
+# MUMPS ordering: QAMD, the approximate minimum degree for matrices with quasi-dense rows,
+# which the KKT matrix has (the shape's 2N columns meet every observation and, through c,
+# every motion constraint). Against IPOPT's automatic choice, the same iterates and 10-25 %
+# less linear-algebra time from T = 1,000 up (results/benchmarks.md).
+MUMPS_OPTIONS: dict[str, Any] = {"mumps_pivot_order": 6}
+
 
 @dataclass
 class SolveOutput:
@@ -68,9 +74,9 @@ class SolveOutput:
 
 
 def ipopt_options(nlp: TactileNLP, options: SolverOptions) -> dict[str, Any]:
-    """The nlpsol option dict: silence, tolerances, STALL_TERMINATION and FIXED_VARIABLES
-    (then the user's ``ipopt`` options over them), the Gauss-Newton Hessian and the
-    structured ``jac_g`` and ``grad_f`` when the NLP has them."""
+    """The nlpsol option dict: silence, tolerances, STALL_TERMINATION, FIXED_VARIABLES and
+    (with MUMPS) MUMPS_OPTIONS, then the user's ``ipopt`` options over them; the
+    Gauss-Newton Hessian and the structured ``jac_g`` and ``grad_f`` when the NLP has them."""
     opts: dict[str, Any] = {
         "print_time": False,
         "ipopt.print_level": options.print_level,
@@ -79,7 +85,10 @@ def ipopt_options(nlp: TactileNLP, options: SolverOptions) -> dict[str, Any]:
         "ipopt.tol": options.tol,
         "ipopt.linear_solver": options.linear_solver,
     }
-    for key, value in {**STALL_TERMINATION, **FIXED_VARIABLES, **options.ipopt}.items():
+    defaults = {**STALL_TERMINATION, **FIXED_VARIABLES}
+    if options.linear_solver == "mumps":
+        defaults.update(MUMPS_OPTIONS)
+    for key, value in {**defaults, **options.ipopt}.items():
         opts[f"ipopt.{key}"] = value
     if nlp.hess_lag is not None:
         opts["hess_lag"] = nlp.hess_lag
