@@ -139,8 +139,9 @@ def _robust(r: ca.SX, kind: str, scale: ca.SX) -> ca.SX:
 # The SX functions below are cached: a coarse and a fine stage, the NLP and its structured
 # Jacobians, and the solves of a sweep share them (CasADi Functions are immutable). ``cse``
 # (merging repeated subexpressions: 10-20 % fewer instructions) is used on the per-knot and
-# per-step functions only; the per-interval ones are chains of the per-step one, inlined,
-# which builds 5x faster than a CSE pass over the whole chain for about the same count.
+# per-step functions only; the per-interval ones are chains of the per-step one, inlined:
+# for 25 raw steps, 7,339 instructions built in 4.5 ms, against 8,683 in 27 ms for a CSE
+# pass over the whole interval's Jacobian.
 SX_OPTIONS = {"cse": True}
 
 
