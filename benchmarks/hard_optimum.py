@@ -67,7 +67,6 @@ def with_constraint_curvature(structure: Any) -> Any:
     H = ca.triu(2 * lam_f * ca.mtimes(J.T, J) + ca.hessian(ca.dot(lam_g, nlp.g), nlp.x)[0])
     nlp.hess_lag = ca.Function("nlp_hess_l", [nlp.x, nlp.p, lam_f, lam_g], [H],
                                ["x", "p", "lam_f", "lam_g"], ["triu_hess_gamma_x_x"])
-    nlp.derivatives = None  # the iterate cache serves the Gauss-Newton Hessian only
     return nlp
 
 

@@ -74,8 +74,8 @@ class Config:
         if self.stiff != 1.0:
             w = problem.estimation.weights
             problem = load_problem(problem_path, over + [
-                f"estimation.weights.K={w.K * self.stiff:g}",
-                f"estimation.weights.L={w.L * self.stiff:g}"])
+                f"estimation.weights.K={w.K * self.stiff!r}",
+                f"estimation.weights.L={w.L * self.stiff!r}"])
         return problem
 
 
@@ -169,26 +169,73 @@ def run_trf(
     Same residual vector r(x, p) (cost = sum r^2), same start and fixed variables as the
     IPOPT solve, with CasADi's exact sparse Jacobian. trf takes no equality constraints: the
     two centroid constraints are appended as residuals weighted by sqrt(centroid_weight);
-    variables with lbx == ubx (the gauge) are removed.
+    variables with lbx == ubx (the gauge) are removed. Where the IPOPT pipeline would solve
+    a coarse stage first (``estimation.continuation``: more than 400 knots), the peer does
+    the same with trf: a trf solve at the coarse size from the paper's guess, interpolated
+    to the requested knots as the start of the final trf solve.
     """
+    from tactile_nlp.pipeline import _with, coarse_stage_of
+
+    problem = cfg.load(problem_path, ["estimation.motion=soft"])
+    coarse = coarse_stage_of(problem, len(log))
+    stages = []
+    rss0 = _maxrss_mb()
+    t0 = time.perf_counter()
+    warm = None
+    if coarse is not None:
+        small = _with(problem, subsample=coarse.subsample, control_points=coarse.n_points)
+        first = _trf_stage(small, log, truth, None, centroid_weight, max_nfev)
+        stages.append(first)
+        warm = replace(first["est"], shape=first["shape"], poses=first["poses"])
+    last = _trf_stage(problem, log, truth, warm, centroid_weight, max_nfev)
+    stages.append(last)
+    est, res = last["est"], last["res"]
+    build = sum(st["build_s"] for st in stages)
+    solve_s = sum(st["solve_s"] for st in stages)
+    nfev = sum(int(st["res"].nfev) for st in stages)
+    return {
+        "knots": int(len(est.knots)),
+        "symbolic_s": est.build_s,
+        "nlpsol_s": last["build_s"] - est.build_s,
+        "build_s": build,
+        "solve_s": solve_s,
+        "build_solve_s": build + solve_s,
+        "pipeline_s": time.perf_counter() - t0,
+        "iterations": nfev,
+        "s_per_iter": solve_s / max(nfev, 1),
+        "last_stage_solve_s": last["solve_s"],
+        "stages": [
+            f"{len(st['est'].knots)} knots, N {len(st['shape'])}: {int(st['res'].nfev)} "
+            f"evaluations, {st['build_s'] + st['solve_s']:.2f} s, G {st['G_mm']:.4f} mm"
+            for st in stages[:-1]
+        ],
+        "status": f"trf status {res.status}: {res.message}",
+        "success": bool(res.status > 0),
+        "G_mm": last["G_mm"],
+        "G_initial_mm": stages[0]["est"].metrics_initial.get("G_mm"),
+        "cost": last["cost"],
+        "constraint_violation": last["constraint_violation"],
+        "rss_before_mb": rss0,
+        "timing": {"njev": sum(int(st["res"].njev or 0) for st in stages)},
+    }
+
+
+def _trf_stage(problem: Any, log: Any, truth: Any, warm: Any, centroid_weight: float,
+               max_nfev: int) -> dict[str, Any]:
+    """One trf solve of the problem's soft cost (from ``warm`` if given, else the guess)."""
     import casadi as ca
     import scipy.sparse as sp
     from scipy.optimize import least_squares
 
     from tactile_nlp.metrics import G_metric
+    from tactile_nlp.pipeline import _with, estimate
 
-    # the NLP and the start only: one IPOPT iteration (unused), no coarse-to-fine stage (the
-    # peer starts from the paper's guess, as lsqnonlin did)
-    problem = cfg.load(problem_path, [
-        "estimation.motion=soft", "estimation.solver.max_iter=1",
-        "estimation.continuation.enabled=false"])
-    rss0 = _maxrss_mb()
-    t0 = time.perf_counter()
-    from tactile_nlp.pipeline import estimate
-
-    est = estimate(problem, log, truth)
+    # the NLP and the start only: one IPOPT iteration (unused), no stages of its own
+    e = problem.estimation
+    setup = _with(problem, motion="soft", continuation=replace(e.continuation, enabled=False),
+                  solver=replace(e.solver, max_iter=1))
+    est = estimate(setup, log, truth, warm=warm)
     nlp, x0, p = est.nlp, est.x0, est.p
-    t_setup = est.build_s + est.guess_s
     t1 = time.perf_counter()
     x, pp = nlp.x, nlp.p
     free = np.flatnonzero(est.lbx != est.ubx)
@@ -244,27 +291,12 @@ def run_trf(
                         max_nfev=max_nfev, ftol=1e-8, xtol=1e-8, gtol=1e-8)
     solve_s = time.perf_counter() - t2
     shape, poses, _ = nlp.layout.unpack_x(full(res.x))
-    true_poses = truth.poses[est.knots]
-    G = G_metric(shape, poses, truth.vertices, true_poses)
-    build = t_setup + t_build
+    G = G_metric(shape, poses, truth.vertices, truth.poses[est.knots])
     return {
-        "knots": int(len(est.knots)),
-        "symbolic_s": est.build_s,
-        "nlpsol_s": t_build,
-        "build_s": build,
-        "solve_s": solve_s,
-        "build_solve_s": build + solve_s,
-        "pipeline_s": time.perf_counter() - t0,
-        "iterations": int(res.nfev),
-        "s_per_iter": solve_s / max(int(res.nfev), 1),
-        "status": f"trf status {res.status}: {res.message}",
-        "success": bool(res.status > 0),
-        "G_mm": G,
-        "G_initial_mm": est.metrics_initial.get("G_mm"),
+        "est": est, "res": res, "shape": shape, "poses": poses, "G_mm": G,
+        "build_s": est.build_s + t_build, "solve_s": solve_s,
         "cost": float(np.sum(fun(res.x)[: nlp.residuals.shape[0]] ** 2)),
-        "constraint_violation": float(np.max(np.abs(np.asarray(nlp_g(nlp, full(res.x), p))))),
-        "rss_before_mb": rss0,
-        "timing": {"njev": int(res.njev) if res.njev is not None else -1},
+        "constraint_violation": float(np.max(np.abs(nlp_g(nlp, full(res.x), p)))),
     }
 
 

@@ -70,8 +70,10 @@ def find_compiler() -> str:
 
 
 def structure_dict(structure: Any) -> dict[str, Any]:
-    """A Structure as JSON-comparable data (tuples as lists)."""
+    """A Structure as JSON-comparable data (tuples as lists), without ``threads`` (the
+    thread count of the Python evaluation is not part of the exported library)."""
     d = dataclasses.asdict(structure)
+    d.pop("threads", None)
     if d.get("motion_intervals") is not None:
         d["motion_intervals"] = [int(i) for i in d["motion_intervals"]]
     return d
@@ -244,6 +246,11 @@ def export(
 
     Returns the manifest (also written as ``folder/manifest.json``).
     """
+    # serial maps: a CasADi thread map would generate pthread code the driver does not link
+    est = problem.estimation
+    if est.solver.threads != 1:
+        solver = dataclasses.replace(est.solver, threads=1)
+        problem = dataclasses.replace(problem, estimation=dataclasses.replace(est, solver=solver))
     folder.mkdir(parents=True, exist_ok=True)
     log, truth, _ = load_data(problem)
     captured: dict[str, Any] = {}

@@ -321,6 +321,9 @@ class TactileNLP:
     # (x, p) -> (f, grad_f_x, g, jac_g_x, triu(2 J^T J) or an empty matrix): every
     # derivative IPOPT asks for at an iterate, from one evaluation of the mapped Jacobians
     derivatives: ca.Function | None = None
+    # the (grad_f, jac_g, hess_lag) that ``derivatives`` reproduces: a caller that replaces
+    # one of them (e.g. another Hessian) must not be served the built one from the cache
+    derivative_sources: tuple = ()
 
     def nlp_dict(self) -> dict[str, ca.MX]:
         return {"x": self.x, "p": self.p, "f": self.f, "g": self.g}
@@ -399,9 +402,6 @@ def build(structure: Structure) -> TactileNLP:
     # numbers: the SX functions are the same), not from a second evaluation of the model
     blocks_j, g_j = assemble(*values)
     r_j = ca.vertcat(*[b for _, b in blocks_j])
-    jac_g = ca.Function("nlp_jac_g", [x, p], [g_j, Jg], ["x", "p"], ["g", "jac_g_x"])
-    grad_f = ca.Function("nlp_grad_f", [x, p], [ca.sumsqr(r_j), 2 * ca.mtimes(J.T, r_j)],
-                         ["x", "p"], ["f", "grad_f_x"])
     f_j, grad = ca.sumsqr(r_j), 2 * ca.mtimes(J.T, r_j)
     jac_g = ca.Function("nlp_jac_g", [x, p], [g_j, Jg], ["x", "p"], ["g", "jac_g_x"])
     grad_f = ca.Function("nlp_grad_f", [x, p], [f_j, grad], ["x", "p"], ["f", "grad_f_x"])
@@ -419,7 +419,8 @@ def build(structure: Structure) -> TactileNLP:
                               ["x", "p"], ["f", "grad_f", "g", "jac_g", "hess_gn"])
     zeros = np.zeros(g.shape[0])
     return TactileNLP(structure, layout, x, p, f, g, zeros, zeros.copy(), residuals, offsets,
-                      hess_lag, c_expr, J, jac_g, grad_f, derivatives)
+                      hess_lag, c_expr, J, jac_g, grad_f, derivatives,
+                      (grad_f, jac_g, hess_lag))
 
 
 class _Triplets:

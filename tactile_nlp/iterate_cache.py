@@ -7,12 +7,19 @@ gradient are both built on them). Here one Function (``TactileNLP.derivatives``)
 all of them once per iterate; three ``casadi.Callback`` objects hand IPOPT its parts.
 
 The callbacks use CasADi's buffer interface (memoryviews of IPOPT's own arrays: no DM
-conversion), and the cache is keyed by the exact bytes of x and p, so a call at a new
-point, or with other data, always evaluates afresh. Measured in results/benchmarks.md.
+conversion), and the cache is keyed by the values of x and p (compared in full), so a call
+at a new point, or with other data, always evaluates afresh. Measured in
+results/benchmarks.md and results/speed_options.md.
+
+Limits: the callbacks are Python objects and live as long as the solver Function that
+:func:`tactile_nlp.solver.make_solver` returns (it holds them); a solver kept only on the
+C++ side (e.g. inside another CasADi Function) raises "Callback object has been deleted"
+once that Python object is gone. Calls are serialised by a lock (one cache per solver).
 """
 
 from __future__ import annotations
 
+import threading
 from typing import Any
 
 import casadi as ca
@@ -40,12 +47,14 @@ class IterateCache:
         self.valid = False
         self.evaluations = 0  # how often the combined function ran
         self.requests = 0  # how often a callback asked for it
+        self.lock = threading.Lock()
 
-    def at(self, x: memoryview, p: memoryview) -> list[np.ndarray]:
-        """The outputs at (x, p), evaluated only if (x, p) differs from the last call."""
+    def at(self, x: memoryview | None, p: memoryview | None) -> list[np.ndarray]:
+        """The outputs at (x, p), evaluated only if (x, p) differs from the last call (a
+        missing input is zeros, as CasADi passes it). Call under ``self.lock``."""
         self.requests += 1
-        xa = np.frombuffer(x, dtype=float)
-        pa = np.frombuffer(p, dtype=float) if p is not None else self.p
+        xa = np.zeros_like(self.x) if x is None else np.frombuffer(x, dtype=float)
+        pa = np.zeros_like(self.p) if p is None else np.frombuffer(p, dtype=float)
         if not (self.valid and np.array_equal(xa, self.x) and np.array_equal(pa, self.p)):
             self.x[:] = xa
             self.p[:] = pa
@@ -93,27 +102,39 @@ class _Part(ca.Callback):
         return True
 
     def eval_buffer(self, arg: list[Any], res: list[Any]) -> int:
-        out = self.cache.at(arg[0], arg[1])
         scale = 1.0
         if self.scale_by is not None:
-            scale = float(np.frombuffer(arg[self.scale_by], dtype=float)[0])
-        for r, k in zip(res, self.outputs):
-            if r is not None:
-                np.frombuffer(r, dtype=float)[:] = out[k] * scale if scale != 1.0 else out[k]
+            a = arg[self.scale_by]
+            scale = 0.0 if a is None else float(np.frombuffer(a, dtype=float)[0])
+        with self.cache.lock:
+            out = self.cache.at(arg[0], arg[1])
+            for r, k in zip(res, self.outputs):
+                if r is not None:
+                    np.multiply(out[k], scale, out=np.frombuffer(r, dtype=float))
         return 0
 
 
+def can_cache(nlp: TactileNLP) -> bool:
+    """The NLP's grad_f and jac_g are still the ones its ``derivatives`` reproduces."""
+    src = nlp.derivative_sources
+    return (nlp.derivatives is not None and len(src) == 3 and nlp.grad_f is src[0]
+            and nlp.jac_g is src[1])
+
+
 def cached_oracles(nlp: TactileNLP) -> dict[str, Any]:
-    """nlpsol options ``grad_f``, ``jac_g`` (and ``hess_lag`` with the Gauss-Newton
-    Hessian) served by one :class:`IterateCache`. The returned dict also holds the cache
-    under ``"cache"``: keep it (and the callbacks) alive as long as the solver."""
+    """nlpsol options ``grad_f``, ``jac_g`` (and ``hess_lag`` when it is the built
+    Gauss-Newton Hessian; another one is left to the caller) served by one
+    :class:`IterateCache`. The returned dict also holds the cache under ``"cache"``: keep
+    it (and the callbacks) alive as long as the solver."""
+    if not can_cache(nlp):
+        raise ValueError("the NLP's derivative functions were replaced: nothing to cache")
     cache = IterateCache(nlp)
     sx, sp = nlp.x.sparsity(), nlp.p.sparsity()
     opts: dict[str, Any] = {
         "grad_f": _Part("nlp_grad_f", cache, ["x", "p"], [sx, sp], ["f", "grad_f_x"], [0, 1]),
         "jac_g": _Part("nlp_jac_g", cache, ["x", "p"], [sx, sp], ["g", "jac_g_x"], [2, 3]),
     }
-    if nlp.hess_lag is not None:
+    if nlp.hess_lag is not None and nlp.hess_lag is nlp.derivative_sources[2]:
         opts["hess_lag"] = _Part(
             "nlp_hess_l", cache, ["x", "p", "lam_f", "lam_g"],
             [sx, sp, ca.Sparsity.dense(1, 1), ca.Sparsity.dense(nlp.g.shape[0], 1)],

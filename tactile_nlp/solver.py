@@ -10,7 +10,7 @@ import casadi as ca
 import numpy as np
 
 from tactile_nlp.formulation import TactileNLP
-from tactile_nlp.iterate_cache import cached_oracles
+from tactile_nlp.iterate_cache import cached_oracles, can_cache
 
 # IPOPT return statuses that count as a converged solve.
 SUCCESS_STATUSES = ("Solve_Succeeded", "Solved_To_Acceptable_Level")
@@ -109,7 +109,7 @@ def make_solver(nlp: TactileNLP, options: SolverOptions, cached: bool = True) ->
     (:mod:`tactile_nlp.codegen` asks for ``cached=False``)."""
     opts = ipopt_options(nlp, options)
     keep = None
-    if cached and nlp.derivatives is not None:
+    if cached and can_cache(nlp):
         keep = cached_oracles(nlp)
         opts.update({k: v for k, v in keep.items() if k != "cache"})
     solver = ca.nlpsol("tactile_nlp", "ipopt", nlp.nlp_dict(), opts)

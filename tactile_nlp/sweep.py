@@ -101,6 +101,23 @@ def _normalise(x: Any) -> Any:
     return json.loads(json.dumps(_jsonable(x), sort_keys=True))
 
 
+# Settings that choose the machine's resources, not the numbers: left out of a case's
+# settings (its identity and hash), so that a run with more threads reuses the results.
+RESOURCE_KEYS = (("estimation", "solver", "threads"),)
+
+
+def case_settings(problem: Any) -> dict[str, Any]:
+    """A problem's settings as a case stores and compares them (resources left out)."""
+    d = _normalise(problem.to_dict())
+    for path in RESOURCE_KEYS:
+        node = d
+        for key in path[:-1]:
+            node = node.get(key, {}) if isinstance(node, dict) else {}
+        if isinstance(node, dict):
+            node.pop(path[-1], None)
+    return d
+
+
 def _hash(x: Any, n: int = 8) -> str:
     return hashlib.sha1(json.dumps(x, sort_keys=True).encode()).hexdigest()[:n]
 
@@ -239,7 +256,7 @@ def sweep_from_dict(d: dict, source: str, base_dir: Path) -> Sweep:
                 raise ProblemError(
                     source, f"{ctx}: {exc.key}" if exc.key else ctx, exc.detail
                 ) from exc
-            settings = _normalise(problem.to_dict())
+            settings = case_settings(problem)
             h = _hash(settings)
             case_id = f"{_slug(label)}-{h}"
             if case_id in seen:
@@ -510,7 +527,7 @@ def _settings_match(stored: Any, case: Case) -> bool:
         upgraded = problem_from_dict(stored, case.problem.source, base_dir=case.problem.base_dir)
     except ProblemError:
         return False
-    return _normalise(upgraded.to_dict()) == case.settings
+    return case_settings(upgraded) == case.settings
 
 
 def _added_options_inert(stored: dict, case: Case) -> bool:

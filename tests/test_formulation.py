@@ -242,3 +242,19 @@ def test_thread_map_gives_the_same_numbers(short_log):
         out.append([np.asarray(v.full()) for v in nlp.grad_f(x, p)])
     for a, b in zip(*out):
         np.testing.assert_array_equal(a, b)
+
+
+def test_threads_make_a_thread_map_and_reach_the_structure():
+    from tactile_nlp.formulation import _map
+    from tactile_nlp.pipeline import structure_for
+    from tactile_nlp.problem import load_problem
+
+    f = observation_function(8, "weighted")
+    assert _map(f, 48, 2).class_name() == "ThreadMap"
+    assert _map(f, 48, 1).class_name() == "Map"
+    from pathlib import Path
+
+    square = Path(__file__).resolve().parent.parent / "problems" / "square.yaml"
+    problem = load_problem(square, ["estimation.solver.threads=2"])
+    data = prepare_data(contour_following(SQUARE, 5.0, 0.25, 200, 0.2, 10.0)[0], 25)
+    assert structure_for(problem, 8, data).threads == 2

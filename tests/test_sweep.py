@@ -296,3 +296,18 @@ def test_dask_executor(tmp_path: Path) -> None:
         assert mtimes(out) == before
     rows = read_csv(out / "table.csv")
     assert all(r["failed"] == "False" for r in rows)
+
+
+def test_threads_are_a_resource_not_part_of_a_case(tmp_path: Path) -> None:
+    """More threads give the same numbers: the case ids and settings leave them out, so a
+    rerun with a threaded base problem reuses the finished cases."""
+    base = SQUARE.read_text().replace("    threads: 1 ", "    threads: 2 ")
+    assert "threads: 2" in base
+    threaded = write(tmp_path, base, "square_threads.yaml")
+    one = load_sweep(tiny(tmp_path))
+    two = load_sweep(write(tmp_path, tiny(tmp_path).read_text().replace(str(SQUARE),
+                                                                        str(threaded)),
+                           "threads.yaml"))
+    assert all(c.problem.estimation.solver.threads == 2 for c in two.cases)
+    assert [c.case_id for c in two.cases] == [c.case_id for c in one.cases]
+    assert "threads" not in one.cases[0].settings["estimation"]["solver"]
