@@ -73,11 +73,13 @@ def main(argv: list[str] | None = None) -> int:
         f"Machine: {platform.processor() or platform.machine()}, {os.cpu_count()} cores; "
         f"load average {load0:.2f} at the start. Square, noise-free, N = 8, hard, P+S; "
         "seconds: the whole `estimate()` (build, coarse stage if any, solve) in one "
-        "process, variants interleaved; best and median of the repeats. grad_f calls: "
-        "the last stage's `n_call_nlp_grad_f` (with the cache: the combined evaluations).",
+        "process, variants interleaved; best and median of the repeats. grad_f requests: "
+        "the last stage's `n_call_nlp_grad_f`, IPOPT's calls of its gradient callback (with "
+        "the cache, a second call at the same iterate is a cache read). Differences under "
+        "about 10 % are within the run-to-run noise of this shared machine.",
         "",
         "| T | variant | best s | median s | vs default (median) | iterations | G mm "
-        "| grad_f calls |",
+        "| grad_f requests |",
         "|---:|---|---:|---:|---:|---:|---:|---:|",
     ]
     for T in args.T:
