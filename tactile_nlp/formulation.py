@@ -402,7 +402,10 @@ def build(structure: Structure) -> TactileNLP:
     # numbers: the SX functions are the same), not from a second evaluation of the model
     blocks_j, g_j = assemble(*values)
     r_j = ca.vertcat(*[b for _, b in blocks_j])
-    f_j, grad = ca.sumsqr(r_j), 2 * ca.mtimes(J.T, r_j)
+    # dense: a variable that does not enter f (a free c with hard motion) is a structural
+    # zero of the gradient, and IPOPT's dense gradient array would keep garbage there
+    f_j, grad = ca.sumsqr(r_j), ca.densify(2 * ca.mtimes(J.T, r_j))
+    g_j = ca.densify(g_j)
     jac_g = ca.Function("nlp_jac_g", [x, p], [g_j, Jg], ["x", "p"], ["g", "jac_g_x"])
     grad_f = ca.Function("nlp_grad_f", [x, p], [f_j, grad], ["x", "p"], ["f", "grad_f_x"])
     hess_lag = None

@@ -258,3 +258,22 @@ def test_threads_make_a_thread_map_and_reach_the_structure():
     problem = load_problem(square, ["estimation.solver.threads=2"])
     data = prepare_data(contour_following(SQUARE, 5.0, 0.25, 200, 0.2, 10.0)[0], 25)
     assert structure_for(problem, 8, data).threads == 2
+
+
+@pytest.mark.parametrize("limit_surface", ["shape", "free"])
+@pytest.mark.parametrize("motion", ["hard", "soft"])
+def test_ipopt_gets_dense_gradient_and_constraints(short_log, motion, limit_surface):
+    """IPOPT writes grad_f and g into dense arrays: a sparse output would leave its
+    structural zeros (c free with hard motion: f does not depend on c) as whatever memory
+    held, which made free-c solves non-deterministic and now and then Invalid_Number."""
+    log, c = short_log
+    data = prepare_data(log, 25)
+    nlp = build(Structure(8, data.n_knots, 25, motion=motion, limit_surface=limit_surface))
+    assert nlp.grad_f.sparsity_out(1).is_dense()
+    assert nlp.jac_g.sparsity_out(0).is_dense()
+    for i in (1, 2):
+        assert nlp.derivatives.sparsity_out(i).is_dense()
+    if limit_surface == "free" and motion == "hard":
+        x = nlp.layout.pack_x(resample_polygon(SQUARE, 8), log.true_pose[data.knots], c)
+        p = nlp.layout.pack_p(data, WEIGHTS, 0.3, 0.25)
+        assert float(nlp.grad_f(x, p)[1][-1]) == 0.0  # f does not depend on c
