@@ -386,6 +386,7 @@ def build(structure: Structure) -> TactileNLP:
     D, G = _map(obs_f, T, th)(poses, shape, obs, tau, p[pf["robust_scale"]])
     q_pred = _map(prediction_function(k), len(idx), th)(q_now, c_expr, mu, st) if idx else None
     blocks, g = assemble(D, G, q_pred)
+    g = ca.densify(g)  # IPOPT reads g into a dense array (see grad below)
     residuals = ca.vertcat(*[b for _, b in blocks])
     offsets: dict[str, slice] = {}
     start = 0
