@@ -138,6 +138,7 @@ def test_override_value_is_validated() -> None:
         ("estimation: {subsample: 2.5}\n", "estimation.subsample", "expected an integer >= 1"),
         ("estimation: {subsample: true}\n", "estimation.subsample", "integer"),
         ("estimation: {solver: {print_level: 13}}\n", "estimation.solver.print_level", "<= 12"),
+        ("estimation: {solver: {threads: 0}}\n", "estimation.solver.threads", ">= 1"),
         ("estimation: {mode: PQ}\n", "estimation.mode", "expected one of PS | P | S"),
         (
             "data: {simulate: {push_angle_deg: 90}}\n",
