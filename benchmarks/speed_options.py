@@ -30,11 +30,11 @@ from pathlib import Path
 from typing import Any
 
 from tactile_nlp import pipeline, solver
+from tactile_nlp.bench import SUBSAMPLE_FOR_T
 from tactile_nlp.problem import load_problem
 
 ROOT = Path(__file__).resolve().parents[1]
 PROBLEM = ROOT / "problems" / "square.yaml"
-SUBSAMPLE = {400: 25, 1000: 10, 2500: 4, 10000: 1}
 VARIANTS: list[tuple[str, list[str], bool]] = [  # label, overrides, iterate cache
     ("default", [], True),
     ("no iterate cache", [], False),
@@ -83,7 +83,7 @@ def main(argv: list[str] | None = None) -> int:
         "|---:|---|---:|---:|---:|---:|---:|---:|",
     ]
     for T in args.T:
-        problems = [(label, load_problem(PROBLEM, [f"estimation.subsample={SUBSAMPLE[T]}",
+        problems = [(label, load_problem(PROBLEM, [f"estimation.subsample={SUBSAMPLE_FOR_T[T]}",
                                                    *over]), cached)
                     for label, over, cached in VARIANTS]
         runs: dict[str, list[dict[str, Any]]] = {label: [] for label, _, _ in problems}

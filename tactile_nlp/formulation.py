@@ -352,9 +352,7 @@ def build(structure: Structure) -> TactileNLP:
     if structure.limit_surface == "free":
         c_expr = x[-1]
     else:
-        c_shape = ca.SX.sym("s", N, 2)
-        c_fun = ca.Function("limit_surface_c", [c_shape], [limit_surface_c(c_shape)])
-        c_expr = c_fun(shape)
+        c_expr = limit_surface_function(N)(shape)
 
     active = structure.intervals()
     idx = list(active)
@@ -482,6 +480,19 @@ def observation_jacobian(n_points: int, softmin: str, robust: str = "none") -> c
 
 
 @cache
+def limit_surface_function(n_points: int) -> ca.Function:
+    """SX function shape (N x 2) -> c of the polygon under uniform pressure."""
+    s = ca.SX.sym("shape", n_points, 2)
+    return ca.Function("limit_surface_c", [s], [limit_surface_c(s)])
+
+
+@cache
+def limit_surface_jacobian(n_points: int) -> ca.Function:
+    """shape -> (c, dc / d vec(shape)), 1 x 2N."""
+    return _dense_jacobian_function(limit_surface_function(n_points), [0], [0], "c_jac")
+
+
+@cache
 def prediction_jacobian(steps_per_interval: int) -> ca.Function:
     """(q, c, mu, steps) -> (q_next, d q_next / d[q; c]), 3 x 4 dense."""
     return _chain(steps_per_interval, with_jacobian=True)
@@ -521,8 +532,8 @@ def _structured_jacobians(
     # observations: [D; G] per knot w.r.t. [q; vec(shape)], dense 3 x (3 + 2N)
     obs_j = observation_jacobian(N, structure.softmin, structure.robust)
     D, G, M = _map(obs_j, T, structure.threads)(poses, shape, obs, p[pf["tau"]],
-                                                p[pf["robust_scale"]])
-    q_pred = None  # M: 3 x T(3 + 2N)
+                                                p[pf["robust_scale"]])  # M: 3 x T(3 + 2N)
+    q_pred = None  # the predicted poses, if there is a motion model
     wts = ca.vertcat(sw["D"], sw["G"], sw["G"])
     M = M * ca.repmat(wts, 1, M.shape[1])
     t_i, c_i, r_i = np.meshgrid(np.arange(T), np.arange(3 + n_s), np.arange(3), indexing="ij")
@@ -535,10 +546,8 @@ def _structured_jacobians(
         c_cols = np.array([layout.n_x - 1])
         c_grad = ca.MX(1.0)
     else:
-        s_sym = ca.SX.sym("s", N, 2)
-        c_fun = ca.Function("c", [s_sym], [limit_surface_c(s_sym)])
         c_cols = np.arange(n_s)
-        c_grad = _dense_jacobian_function(c_fun, [0], [0], "c_jac")(shape)[1].T  # 2N x 1
+        c_grad = limit_surface_jacobian(N)(shape)[1].T  # 2N x 1
 
     # motion: gap_i = q_{j+1} - pred(q_j, c) for each active interval j
     active = structure.intervals()
