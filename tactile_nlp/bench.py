@@ -558,20 +558,52 @@ def register(subparsers: Any) -> None:
     p.set_defaults(func=run)
 
 
+def _number_list(kind: type, what: str) -> Any:
+    """argparse type: a comma-separated list of positive numbers, kept as the text (the
+    command line is echoed into results/benchmarks.md)."""
+
+    def check(text: str) -> str:
+        try:
+            values = [kind(v) for v in text.split(",")]
+        except ValueError:
+            values = []
+        if not values or any(v <= 0 for v in values):
+            raise argparse.ArgumentTypeError(
+                f"expected comma-separated positive {what}, e.g. "
+                f"{'400,1000' if kind is int else '1e4,1e5'}; got {text!r}")
+        return text
+
+    return check
+
+
+def _positive_int(text: str) -> int:
+    """argparse type: an integer >= 1."""
+    try:
+        value = int(text)
+    except ValueError:
+        value = 0
+    if value < 1:
+        raise argparse.ArgumentTypeError(f"expected an integer >= 1, got {text!r}")
+    return value
+
+
 def add_arguments(p: argparse.ArgumentParser) -> None:
+    ints, floats = _number_list(int, "integers"), _number_list(float, "numbers")
     p.add_argument("--problem", type=Path, default=DEFAULT_PROBLEM, help="problem YAML")
-    p.add_argument("--T", default="400,1000,2500,10000", help="knot counts (comma-separated)")
-    p.add_argument("--N", default="8,16,32", help="control points (first: the T sweep's)")
+    p.add_argument("--T", type=ints, default="400,1000,2500,10000",
+                   help="knot counts (comma-separated)")
+    p.add_argument("--N", type=ints, default="8,16,32",
+                   help="control points (first: the T sweep's)")
     p.add_argument("--motion", default="hard,soft", help="motion models")
     p.add_argument("--soft-max-T", type=int, default=10000, help="largest T for soft")
     p.add_argument("--peer", action="store_true", help="also run the scipy trf peer")
-    p.add_argument("--peer-T", default=None,
+    p.add_argument("--peer-T", type=ints, default=None,
                    help="knot counts of the peer runs (comma-separated; default: the first T)")
-    p.add_argument("--stiff", default=None,
+    p.add_argument("--stiff", type=floats, default=None,
                    help="with --peer: also the peer and IPOPT soft with the motion weights K, L "
                    "multiplied by these factors (comma-separated), a penalty approximation "
                    "of the hard constraints")
-    p.add_argument("--threads", type=int, default=1,
+    p.add_argument("--threads", type=_positive_int, default=1,
                    help="with --peer: also IPOPT hard and the peer with this many threads "
                    "(estimation.solver.threads) at the peer's T")
     p.add_argument("--max-wall", type=float, default=300.0, help="IPOPT max_wall_time, s")

@@ -73,3 +73,15 @@ def test_stiff_and_thread_variants_are_labelled_and_kept_out_of_the_exponents(tm
     assert len(lines) == 3
     assert "IPOPT 10.0x faster" in lines[0]
     assert any("K,L x10000: 1.00 s" in ln and "2.0x faster" in ln for ln in lines)
+
+
+def test_bad_list_arguments_are_usage_errors(capsys) -> None:
+    import pytest
+
+    from tactile_nlp.bench import main
+
+    for bad in (["--stiff", "abc"], ["--T", "400,x"], ["--N", "-3"], ["--threads", "0"]):
+        with pytest.raises(SystemExit) as exc:
+            main(bad)
+        assert exc.value.code == 2
+        assert bad[0] in capsys.readouterr().err
