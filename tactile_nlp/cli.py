@@ -1,7 +1,8 @@
 """Command line: ``tactile-nlp simulate | solve | sweep | export | bench``.
 
 Exit codes: 0 done; 1 unexpected error; 2 bad input (the message names the file, key or
-row); 3 IPOPT did not converge (all results are still written).
+row); 3 IPOPT did not converge (all results are still written); 130 interrupted (SIGINT),
+143 terminated (SIGTERM): nothing is written after the signal.
 """
 
 from __future__ import annotations
@@ -14,6 +15,7 @@ from collections.abc import Callable
 from pathlib import Path
 
 EXIT_OK, EXIT_ERROR, EXIT_BAD_INPUT, EXIT_NOT_CONVERGED = 0, 1, 2, 3
+EXIT_INTERRUPTED = 130  # 128 + SIGINT; SIGTERM gives 143
 
 # Modules that add sub-commands: each has ``register(subparsers)``; a module missing from
 # this installation (an optional feature) is left out.
@@ -143,14 +145,18 @@ def main(argv: list[str] | None = None) -> int:
     parser = build_parser()
     args = parser.parse_args(argv)
     func: Callable[[argparse.Namespace], int] = args.func
+    from tactile_nlp import interrupts
+
     try:
-        return func(args)
+        with interrupts.handling(interrupts.CLI_SIGNALS):
+            return func(args)
     except _user_errors() as exc:
         _log(f"error: {exc}")
         return EXIT_BAD_INPUT
-    except KeyboardInterrupt:
-        _log("interrupted")
-        return 130
+    except KeyboardInterrupt as exc:  # Interrupted (SIGINT/SIGTERM) or a plain Ctrl-C
+        code = getattr(exc, "exit_code", EXIT_INTERRUPTED)
+        _log(f"{exc or 'interrupted'}")
+        return code
 
 
 if __name__ == "__main__":

@@ -9,6 +9,7 @@ from typing import Any
 import casadi as ca
 import numpy as np
 
+from tactile_nlp import interrupts
 from tactile_nlp.formulation import TactileNLP
 from tactile_nlp.iterate_cache import cached_oracles, can_cache
 
@@ -126,13 +127,21 @@ def solve(
     options: SolverOptions | None = None,
     solver: ca.Function | None = None,
 ) -> SolveOutput:
-    """Run IPOPT from ``x0``; never raises on non-convergence (see ``success``)."""
+    """Run IPOPT from ``x0``; never raises on non-convergence (see ``success``).
+
+    An interrupt (Ctrl-C, or SIGTERM under the CLI) raises
+    :class:`~tactile_nlp.interrupts.Interrupted` instead of returning the iterate CasADi
+    hands back (status ``NonIpopt_Exception_Thrown``), also when it came during the build."""
     options = options or SolverOptions()
     t0 = time.perf_counter()
     if solver is None:
         solver = make_solver(nlp, options)
     t1 = time.perf_counter()
-    res = solver(x0=x0, p=p, lbx=lbx, ubx=ubx, lbg=nlp.lbg, ubg=nlp.ubg)
+    with interrupts.handling():
+        try:
+            res = solver(x0=x0, p=p, lbx=lbx, ubx=ubx, lbg=nlp.lbg, ubg=nlp.ubg)
+        finally:
+            interrupts.check()  # CasADi returns normally (or raises) after a signal
     t2 = time.perf_counter()
     stats = solver.stats()
     status = str(stats.get("return_status", "unknown"))

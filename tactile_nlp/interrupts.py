@@ -1,0 +1,75 @@
+"""Interrupts (SIGINT, SIGTERM) that stop a job at any stage, inside IPOPT included, and are
+never mistaken for a result.
+
+Why this is needed: CasADi checks for Python signals while IPOPT runs and turns a
+KeyboardInterrupt into the IPOPT status ``NonIpopt_Exception_Thrown``, returning normally
+with a junk iterate (cost nan, a garbage iteration count); a staged job then went on to its
+next stage, and the CLI wrote the junk over a finished result with exit code 3. Here the
+handler records which signal arrived and raises :class:`Interrupted` (a KeyboardInterrupt,
+which makes CasADi stop IPOPT promptly); :func:`check`, called after every solve (also when
+the solve raised), raises it again, so nothing after an interrupt is reported or written.
+Exit code: 128 + the signal number (130 for SIGINT, 143 for SIGTERM).
+"""
+
+from __future__ import annotations
+
+import signal
+import threading
+from collections.abc import Iterator
+from contextlib import contextmanager
+from types import FrameType
+
+CLI_SIGNALS = (signal.SIGINT, signal.SIGTERM)  # what the command line turns into an exit
+_received: int | None = None  # the first signal that arrived while a handler was installed
+
+
+class Interrupted(KeyboardInterrupt):
+    """The job was interrupted by a signal; ``exit_code`` is 128 + its number."""
+
+    def __init__(self, signum: int) -> None:
+        self.signum = signum
+        self.exit_code = 128 + signum
+        super().__init__(f"interrupted by {signal.Signals(signum).name}")
+
+
+def _handler(signum: int, frame: FrameType | None) -> None:
+    global _received
+    if _received is None:
+        _received = signum
+    raise Interrupted(signum)
+
+
+def received() -> int | None:
+    """The signal that interrupted the job (None: none)."""
+    return _received
+
+
+def reset() -> None:
+    """Forget an earlier interrupt (tests; a program that handled it and goes on)."""
+    global _received
+    _received = None
+
+
+def check() -> None:
+    """Raise :class:`Interrupted` if a signal arrived while a handler was installed."""
+    if _received is not None:
+        raise Interrupted(_received)
+
+
+@contextmanager
+def handling(signals: tuple[int, ...] = (signal.SIGINT,)) -> Iterator[None]:
+    """Within the block, ``signals`` raise :class:`Interrupted` and are remembered for
+    :func:`check`. Outside the main thread (where Python delivers no signals) and where a
+    handler of this module is installed already, it does nothing."""
+    if threading.current_thread() is not threading.main_thread():
+        yield
+        return
+    previous = {s: signal.getsignal(s) for s in signals}
+    mine = [s for s, h in previous.items() if h is not _handler]
+    for s in mine:
+        signal.signal(s, _handler)
+    try:
+        yield
+    finally:
+        for s in mine:
+            signal.signal(s, previous[s])
