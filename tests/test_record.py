@@ -1,0 +1,73 @@
+"""The result record: round trips, older files, the published JSON schema."""
+
+from __future__ import annotations
+
+import dataclasses
+import json
+
+import pytest
+
+from tactile_nlp import record
+from tactile_nlp.record import COLUMNS, Result
+
+
+def _result(**changes) -> Result:
+    base = Result(
+        problem="square", source="problems/square.yaml", mode="PS", motion="hard",
+        motion_requested="hard", prediction="integrated", hessian="gauss-newton",
+        success=True, status="Solve_Succeeded", iterations=12, iterations_last_stage=9,
+        G_mm=0.04, G_initial_mm=11.6, metrics={"G_mm": 0.04}, cost=4.5,
+        constraint_violation=1e-9, n_timesteps=2, n_control_points=3, c_mm=38.26,
+        probe_radius_mm=None,
+        guess=record.Guess("corners", 4, 106.3, 0.6),
+        time=record.Timing(0.1, 0.05, 0.05, 0.01, 0.2, 0.4),
+        stages=[record.Stage("coarse: 400 knots, 8 control points", 400, 8, "shape", "none",
+                             "Maximum_Iterations_Exceeded", False, 3, 0.1, 0.2, 5.0, None)],
+        shape=[[0.0, 0.0], [1.0, 0.0], [0.0, 1.0]], poses=[[0, 0, 0], [1, 0, 0.1]],
+        knots=[0, 25], warnings=[], settings={"name": "square"},
+    )
+    return dataclasses.replace(base, **changes)
+
+
+def test_round_trip_keeps_every_key_in_order():
+    r = _result()
+    d = json.loads(json.dumps(r.to_dict()))
+    assert list(d)[:3] == ["problem", "source", "mode"] and d["version"] == record.RECORD_VERSION
+    assert "sweep" not in d and "load_s" not in d["time"]  # optional and absent: left out
+    assert Result.from_dict(d) == r
+    assert Result.from_dict(d).stages[0].status == "Maximum_Iterations_Exceeded"
+
+
+def test_an_older_file_without_version_or_optional_keys_reads():
+    d = _result().to_dict()
+    del d["version"]
+    old = Result.from_dict(d)
+    assert old.version == 0 and old.sweep is None and old.time.load_s is None
+    with_sweep = Result.from_dict({**d, "sweep": {"case_id": "x"}})
+    assert with_sweep.sweep == {"case_id": "x"}
+
+
+def test_columns_read_the_record():
+    r = _result()
+    values = {c.name: c.get(r) for c in COLUMNS}
+    assert values["G_mm"] == 0.04 and values["resnorm"] == 4.5
+    assert values["time_s"] == pytest.approx(0.1 + 0.01 + 0.2)
+    assert values["iterations"] == 12
+
+
+def test_committed_schema_is_current():
+    assert record.SCHEMA_PATH.read_text() == record.schema_text(), (
+        "run `python -m tactile_nlp.record` to regenerate tactile_nlp/result.schema.json")
+
+
+def test_schema_accepts_a_record_and_rejects_a_wrong_type():
+    jsonschema = pytest.importorskip("jsonschema")
+    schema = record.json_schema()
+    jsonschema.Draft202012Validator.check_schema(schema)
+    v = jsonschema.Draft202012Validator(schema)
+    d = json.loads(json.dumps(_result().to_dict()))
+    assert not list(v.iter_errors(d))
+    d["iterations"] = "twelve"
+    assert [e.path[-1] for e in v.iter_errors(d)] == ["iterations"]
+    del d["status"]
+    assert any("status" in e.message for e in v.iter_errors(d))
