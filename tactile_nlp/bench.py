@@ -144,9 +144,9 @@ def run_ipopt(problem_path: Path, cfg: Config, log: Any, truth: Any) -> dict[str
         "s_per_iter": solve_s / max(est.total_iterations, 1),
         "last_stage_solve_s": s.solve_s,
         "stages": [
-            f"{st['n_knots']} knots, N {st['n_control_points']}: {st['iterations']} it, "
-            f"{st['build_s'] + st['solve_s']:.2f} s, G "
-            + ("-" if st["G_mm"] is None else f"{st['G_mm']:.4f} mm")
+            f"{st.n_knots} knots, N {st.n_control_points}: {st.iterations} it, "
+            f"{st.build_s + st.solve_s:.2f} s, G "
+            + ("-" if st.G_mm is None else f"{st.G_mm:.4f} mm")
             for st in est.stages
         ],
         "status": s.status,

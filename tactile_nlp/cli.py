@@ -81,7 +81,7 @@ def cmd_solve(args: argparse.Namespace) -> int:
     g0 = info["G_initial_mm"]
     metric = "" if g is None else f", G = {g:.4f} mm (initial guess {g0:.2f} mm)"
     for st in result.stages:
-        _log(f"stage '{st['stage']}': {st['status']} after {st['iterations']} iterations")
+        _log(f"stage '{st.stage}': {st.status} after {st.iterations} iterations")
     _log(f"{s.status} after {s.iterations} iterations, cost {s.f:.6g}{metric}; "
          f"build {result.total_build_s:.2f} s, solve {result.total_solve_s:.2f} s"
          + (f" (all {len(result.stages) + 1} stages)" if result.stages else ""))

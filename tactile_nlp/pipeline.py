@@ -13,13 +13,9 @@ from typing import Any
 
 import numpy as np
 
+from tactile_nlp import record, stages
 from tactile_nlp.contact_log import ContactLog, load_csv
-from tactile_nlp.continuation import (
-    CoarseStage,
-    interpolate_poses,
-    plan_coarse_stage,
-    transfer_shape,
-)
+from tactile_nlp.continuation import CoarseStage, interpolate_poses, transfer_shape
 from tactile_nlp.exploration import Noise, SimulationInfo, add_observation_noise, contour_following
 from tactile_nlp.formulation import Structure, TactileData, TactileNLP, build, prepare_data
 from tactile_nlp.initial_guess import (
@@ -34,7 +30,6 @@ from tactile_nlp.initial_guess import (
 from tactile_nlp.mechanics import limit_surface_c
 from tactile_nlp.metrics import G_metric, evaluate
 from tactile_nlp.problem import Problem
-from tactile_nlp.radius_search import golden_section
 from tactile_nlp.solver import SolveOutput, SolverOptions, solve
 
 
@@ -138,40 +133,40 @@ class Estimate:
     metrics_initial: dict[str, float] = field(default_factory=dict)
     warnings: list[str] = field(default_factory=list)
     # earlier solves that led to this one (coarse-to-fine, robust, staged c, radius search)
-    stages: list[dict[str, Any]] = field(default_factory=list)
+    stages: list[record.Stage] = field(default_factory=list)
     probe_radius: float | None = None  # radius the contacts were re-derived with (None: logged)
 
     @property
     def total_build_s(self) -> float:
         """Symbolic construction + nlpsol of every stage."""
-        return self.build_s + self.solve.solver_build_s + sum(s["build_s"] for s in self.stages)
+        return self.build_s + self.solve.solver_build_s + sum(s.build_s for s in self.stages)
 
     @property
     def total_solve_s(self) -> float:
         """IPOPT wall time of every stage."""
-        return self.solve.solve_s + sum(s["solve_s"] for s in self.stages)
+        return self.solve.solve_s + sum(s.solve_s for s in self.stages)
 
     @property
     def total_iterations(self) -> int:
         """IPOPT iterations of every stage."""
-        return self.solve.iterations + sum(s["iterations"] for s in self.stages)
+        return self.solve.iterations + sum(s.iterations for s in self.stages)
 
-    def stage_record(self, label: str) -> dict[str, Any]:
+    def stage_record(self, label: str) -> record.Stage:
         """This solve as one entry of a later stage's ``stages``."""
-        return {
-            "stage": label,
-            "n_knots": int(len(self.knots)),
-            "n_control_points": int(len(self.shape)),
-            "limit_surface": self.nlp.structure.limit_surface,
-            "robust": self.nlp.structure.robust,
-            "status": self.solve.status,
-            "success": self.solve.success,
-            "iterations": self.solve.iterations,
-            "build_s": self.build_s + self.solve.solver_build_s,
-            "solve_s": self.solve.solve_s,
-            "cost": self.solve.f,
-            "G_mm": self.metrics.get("G_mm"),
-        }
+        return record.Stage(
+            stage=label,
+            n_knots=int(len(self.knots)),
+            n_control_points=int(len(self.shape)),
+            limit_surface=self.nlp.structure.limit_surface,
+            robust=self.nlp.structure.robust,
+            status=self.solve.status,
+            success=self.solve.success,
+            iterations=self.solve.iterations,
+            build_s=self.build_s + self.solve.solver_build_s,
+            solve_s=self.solve.solve_s,
+            cost=_finite(self.solve.f),
+            G_mm=self.metrics.get("G_mm"),
+        )
 
 
 def structure_for(problem: Problem, n_points: int, data: TactileData) -> Structure:
@@ -248,123 +243,26 @@ def estimate(
     solver_factory: Callable[[TactileNLP, SolverOptions], Any] | None = None,
     warm: Estimate | None = None,
 ) -> Estimate:
-    """Build, guess and solve; evaluate against the truth when there is one.
+    """Build, guess and solve, in the stages the settings ask for (:mod:`tactile_nlp.stages`:
+    coarse, main, radius search, robust, free c); evaluate against the truth when known.
 
     ``solver_factory(nlp, options)`` may supply a prebuilt solver Function (e.g. one loaded
-    from a compiled library) for the solves of the requested problem's size: the last stage,
-    and every solve of a radius search; coarse, plain-before-robust and shape-c stages get a
+    from a compiled library) for the solves with the requested problem's NLP structure (the
+    last stage, and a radius search that is last but for nothing else); earlier stages get a
     fresh IPOPT nlpsol. ``warm``: start from that estimate's shape and poses instead of the
     initial guess (resampled to this problem's control points, interpolated to its knots);
-    a warm start skips the robust, radius-search and coarse stages (it is a start already),
-    but not ``staged``, whose first stage ignores it.
-
-    Some settings run more than one solve, each warm-started from the one before (the
-    earlier ones are listed in ``Estimate.stages``):
-
-    - ``estimation.limit_surface: staged``: c from the shape first, then c free (a free c
-      from the paper guess runs to its bound);
-    - ``estimation.robust`` other than ``none``: the plain least-squares solve first, then
-      the robust one (from the circle guess a robust loss discounts the very data that
-      would pull the shape out of it, see tests/test_imperfect.py);
-    - ``estimation.probe_radius_search``: a solve at the believed radius, then a
-      golden-section search of the radius by the final cost, each solve warm-started from
-      the best so far (see :mod:`tactile_nlp.radius_search`);
-    - ``estimation.continuation`` (mode PS, paper guess): a problem with more than
-      ``max_knots`` knots or ``max_points`` control points is preceded by one with at most
-      that many, capped at ``max_iter`` iterations (see :mod:`tactile_nlp.continuation`).
+    a warm start replaces the coarse, radius-search and robust stages, not ``staged`` c.
     """
-    est = problem.estimation
-    if est.limit_surface == "staged":
-        first = estimate(_with(problem, limit_surface="shape"), log, truth)
-        later = _carry_radius(_with(problem, limit_surface="free"), first)
-        second = estimate(later, log, truth, solver_factory, first)
-        return _chain(first, second, "c from the shape")
-    if warm is None and est.robust != "none":
-        first = estimate(_with(problem, robust="none"), log, truth)
-        second = estimate(_carry_radius(problem, first), log, truth, solver_factory, warm=first)
-        return _chain(first, second, "without the robust loss")
-    if warm is None and est.probe_radius_search.enabled:
-        return _search_probe_radius(problem, log, truth, solver_factory)
-    coarse = None if warm is not None else coarse_stage_of(problem, len(log))
-    if coarse is not None:
-        cont = replace(est.continuation, enabled=False)
-        cap = min(est.solver.max_iter, est.continuation.max_iter)
-        small = _with(
-            problem, subsample=coarse.subsample, control_points=coarse.n_points,
-            continuation=cont, solver=replace(est.solver, max_iter=cap),
-        )
-        first = estimate(small, log, truth)
-        if first.solve.status == "Maximum_Iterations_Exceeded":  # expected: only a start
-            first.warnings = [w for w in first.warnings if "did not converge" not in w]
-        second = estimate(problem, log, truth, solver_factory, warm=first)
-        label = f"coarse: {len(first.knots)} knots, {coarse.n_points} control points"
-        return _chain(first, second, label)
-    return _solve_once(problem, log, truth, solver_factory, warm)
+    def solve_stage(p: Problem, start: Estimate | None, final: bool) -> Estimate:
+        return _solve_once(p, log, truth, solver_factory if final else None, start)
 
-
-def _carry_radius(problem: Problem, first: Estimate) -> Problem:
-    """A later stage keeps the radius an earlier stage's search settled on."""
-    if not problem.estimation.probe_radius_search.enabled:
-        return problem
-    off = replace(problem.estimation.probe_radius_search, enabled=False)
-    return _with(problem, probe_radius=first.probe_radius, probe_radius_search=off)
-
-
-def _search_probe_radius(
-    problem: Problem,
-    log: ContactLog,
-    truth: Truth | None,
-    solver_factory: Callable[[TactileNLP, SolverOptions], Any] | None,
-) -> Estimate:
-    """The lowest-cost solve over believed probe radii (golden section), the others recorded
-    as stages. All solves have the same size, so a solver factory serves each of them."""
-    spec = problem.estimation.probe_radius_search
-    r0 = problem.estimator_probe_radius()
-    off = replace(spec, enabled=False)
-
-    def at(r: float) -> Problem:
-        return _with(problem, probe_radius=r, probe_radius_search=off)
-
-    runs = [(r0, estimate(at(r0), log, truth, solver_factory))]
-    best = runs[0][1]
-
-    def cost(r: float) -> float:
-        nonlocal best
-        e = estimate(at(r), log, truth, solver_factory, warm=best)
-        runs.append((r, e))
-        if e.solve.f < best.solve.f:
-            best = e
-        return e.solve.f
-
-    lo = max(r0 - spec.half_width_mm, 1e-3)
-    golden_section(cost, lo, max(r0 + spec.half_width_mm, lo + 2 * spec.tol_mm), spec.tol_mm)
-    stages: list[dict[str, Any]] = []
-    for r, e in runs:
-        if e is not best:
-            stages += e.stages + [e.stage_record(f"radius {r:.3f} mm")]
-    best.stages = stages + best.stages
-    first = runs[0][1]
-    best.guess, best.metrics_initial = first.guess, first.metrics_initial
-    best.guess_s = sum(e.guess_s for _, e in runs)
-    return best  # (warnings of the solves at other radii are theirs, not this result's)
+    plan = stages.plan(problem, len(log), warm=warm is not None)
+    return stages.run(plan, stages.StageContext(log, truth, solve_stage), problem, warm)
 
 
 def coarse_stage_of(problem: Problem, n_rows: int) -> CoarseStage | None:
     """The coarse stage ``estimation.continuation`` asks for on a log of ``n_rows``, if any."""
-    est = problem.estimation
-    c = est.continuation
-    if not c.enabled or est.mode != "PS" or est.initial_guess.kind != "paper":
-        return None
-    return plan_coarse_stage(n_rows, est.subsample, est.control_points, c.max_knots, c.max_points)
-
-
-def _chain(first: Estimate, second: Estimate, label: str) -> Estimate:
-    """``second`` with ``first`` recorded as its earlier stage (guess and warnings carried)."""
-    second.stages = first.stages + [first.stage_record(label)]
-    second.guess, second.metrics_initial = first.guess, first.metrics_initial
-    second.guess_s += first.guess_s
-    second.warnings = [f"stage '{label}': {w}" for w in first.warnings] + second.warnings
-    return second
+    return stages.coarse_stage_of(problem, n_rows)
 
 
 def _solve_once(
@@ -445,53 +343,66 @@ def _solve_once(
 
 
 def _with(problem: Problem, **estimation: Any) -> Problem:
-    """The problem with some ``estimation`` settings replaced (one stage of a staged solve)."""
-    return replace(problem, estimation=replace(problem.estimation, **estimation))
+    """Deprecated alias of :func:`tactile_nlp.stages.with_estimation`."""
+    return stages.with_estimation(problem, **estimation)
+
+
+def result_record(problem: Problem, result: Estimate, total_s: float) -> record.Result:
+    """The result record of a job (what result.json holds)."""
+    s = result.solve
+    m = result.metrics
+    return record.Result(
+        problem=problem.name,
+        source=problem.source,
+        mode=problem.estimation.mode,
+        motion=result.nlp.structure.motion,
+        motion_requested=problem.estimation.motion,
+        prediction=problem.estimation.prediction,
+        hessian=problem.estimation.hessian,
+        success=s.success,
+        status=s.status,
+        iterations=result.total_iterations,
+        iterations_last_stage=s.iterations,
+        G_mm=m.get("G_mm"),
+        G_initial_mm=result.metrics_initial.get("G_mm"),
+        metrics={k: _finite(v) for k, v in m.items()},
+        cost=_finite(s.f),
+        constraint_violation=_finite(s.constraint_violation),
+        n_timesteps=int(len(result.knots)),
+        n_control_points=int(len(result.shape)),
+        c_mm=_finite(result.c),
+        probe_radius_mm=result.probe_radius,
+        guess=record.Guess(
+            method=result.guess.method,
+            n_corners=result.guess.n_corners,
+            period_knots=_finite(result.guess.period),
+            dtheta_per_rev_rad=_finite(result.guess.dtheta_per_rev),
+        ),
+        time=record.Timing(
+            build_s=result.total_build_s,
+            symbolic_s=result.build_s,
+            nlpsol_s=s.solver_build_s,
+            guess_s=result.guess_s,
+            solve_s=result.total_solve_s,
+            total_s=total_s,
+        ),
+        stages=list(result.stages),
+        shape=result.shape.tolist(),
+        poses=result.poses.tolist(),
+        knots=result.knots.tolist(),
+        warnings=list(result.warnings),
+        settings=problem.to_dict(),
+    )
 
 
 def summary(problem: Problem, result: Estimate, total_s: float) -> dict[str, Any]:
-    """The result.json content."""
-    s = result.solve
-    m = result.metrics
-    return {
-        "problem": problem.name,
-        "source": problem.source,
-        "mode": problem.estimation.mode,
-        "motion": result.nlp.structure.motion,
-        "motion_requested": problem.estimation.motion,
-        "prediction": problem.estimation.prediction,
-        "hessian": problem.estimation.hessian,
-        "success": s.success,
-        "status": s.status,
-        "iterations": result.total_iterations,  # all stages
-        "iterations_last_stage": s.iterations,
-        "G_mm": m.get("G_mm"),
-        "G_initial_mm": result.metrics_initial.get("G_mm"),
-        "metrics": m,
-        "cost": s.f,
-        "constraint_violation": s.constraint_violation,
-        "n_timesteps": int(len(result.knots)),
-        "n_control_points": int(len(result.shape)),
-        "c_mm": result.c,
-        "probe_radius_mm": result.probe_radius,  # contacts re-derived with it (None: logged)
-        "guess": {
-            "method": result.guess.method,
-            "n_corners": result.guess.n_corners,
-            "period_knots": result.guess.period,
-            "dtheta_per_rev_rad": result.guess.dtheta_per_rev,
-        },
-        "time": {  # build_s and solve_s: all stages; symbolic_s, nlpsol_s: the last one
-            "build_s": result.total_build_s,
-            "symbolic_s": result.build_s,
-            "nlpsol_s": s.solver_build_s,
-            "guess_s": result.guess_s,
-            "solve_s": result.total_solve_s,
-            "total_s": total_s,
-        },
-        "stages": result.stages,
-        "shape": result.shape.tolist(),
-        "poses": result.poses.tolist(),
-        "knots": result.knots.tolist(),
-        "warnings": result.warnings,
-        "settings": problem.to_dict(),
-    }
+    """The result.json content (:func:`result_record` as a dict)."""
+    return result_record(problem, result, total_s).to_dict()
+
+
+def _finite(v: Any) -> float | None:
+    """A number for the record: None where it is missing or not finite (JSON has no nan)."""
+    if v is None:
+        return None
+    v = float(v)
+    return v if np.isfinite(v) else None

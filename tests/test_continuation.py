@@ -60,11 +60,11 @@ def test_continuation_runs_a_coarse_stage_first():
     log, truth, _ = load_data(problem)
     result = estimate(problem, log, truth)
     assert len(result.knots) == 500
-    assert [s["n_knots"] for s in result.stages] == [250]
+    assert [s.n_knots for s in result.stages] == [250]
     assert result.solve.success
     assert result.metrics["G_mm"] < 0.5
     info = summary(problem, result, 1.0)
-    assert info["iterations"] == result.solve.iterations + result.stages[0]["iterations"]
+    assert info["iterations"] == result.solve.iterations + result.stages[0].iterations
     assert info["time"]["solve_s"] > result.solve.solve_s
     assert info["stages"][0]["stage"].startswith("coarse")
 
@@ -85,8 +85,8 @@ def test_coarse_stage_is_capped_and_its_cap_is_no_warning():
     problem = load_problem(SQUARE, SMALL + ["estimation.continuation.max_iter=3"])
     log, truth, _ = load_data(problem)
     result = estimate(problem, log, truth)
-    assert result.stages[0]["iterations"] == 3
-    assert result.stages[0]["status"] == "Maximum_Iterations_Exceeded"
+    assert result.stages[0].iterations == 3
+    assert result.stages[0].status == "Maximum_Iterations_Exceeded"
     assert not any("coarse" in w for w in result.warnings)
 
 

@@ -51,9 +51,9 @@ def robust_pair(loss: str):
     plain = estimate(problem, log, truth)
     rob = load_problem(SQUARE, SHORT + outliers + [f"estimation.robust={loss}"])
     robust = estimate(rob, log, truth)
-    assert [s["robust"] for s in robust.stages] == ["none"]
+    assert [s.robust for s in robust.stages] == ["none"]
     assert robust.nlp.structure.robust == loss
-    assert robust.stages[0]["G_mm"] == pytest.approx(plain.metrics["G_mm"], rel=1e-6)
+    assert robust.stages[0].G_mm == pytest.approx(plain.metrics["G_mm"], rel=1e-6)
     return plain, robust
 
 

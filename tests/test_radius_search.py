@@ -39,4 +39,4 @@ def test_radius_search_helps_with_a_wrong_radius():
     assert result.solve.success
     assert abs(result.probe_radius - 5.0) < 0.3
     assert result.metrics["G_mm"] < 0.7 * plain.metrics["G_mm"]
-    assert any(s["stage"].startswith("radius") for s in result.stages)
+    assert any(s.stage.startswith("radius") for s in result.stages)

@@ -1,0 +1,264 @@
+"""A job as an explicit list of solve stages, each warm-starting the next.
+
+Some settings need more than one solve; :func:`plan` lists them in the order they run:
+
+- ``coarse`` (``estimation.continuation``, mode PS, paper guess): a problem with more than
+  ``max_knots`` knots or ``max_points`` control points is first solved at that size, capped
+  at ``max_iter`` iterations (see :mod:`tactile_nlp.continuation`);
+- ``main``: the problem with every later stage's feature turned off;
+- ``radius search`` (``estimation.probe_radius_search``): a golden-section search of the
+  believed probe radius by the final cost, one warm-started solve per radius (see
+  :mod:`tactile_nlp.radius_search`);
+- ``robust`` (``estimation.robust`` other than none): the robust loss, warm-started from the
+  plain least-squares solve (from the circle guess a robust loss discounts the very data
+  that would pull the shape out of it, tests/test_imperfect.py);
+- ``free c`` (``estimation.limit_surface: staged``): c free, warm-started from the solve
+  with c from the shape (a free c from the paper guess runs to its bound).
+
+Each stage takes the problem as configured and the estimate so far, and returns a new
+estimate; :func:`run` records the superseded one under ``Estimate.stages`` with a label that
+says what the next stage changed. To add a stage: a class with ``run`` (and ``applies``),
+and its place in :func:`plan`.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+from dataclasses import dataclass, replace
+from typing import TYPE_CHECKING, Any
+
+from tactile_nlp.continuation import plan_coarse_stage
+from tactile_nlp.problem import Problem
+from tactile_nlp.radius_search import golden_section
+
+if TYPE_CHECKING:  # the pipeline imports this module; the types only, to avoid the cycle
+    from tactile_nlp.contact_log import ContactLog
+    from tactile_nlp.pipeline import Estimate, Truth
+
+
+def with_estimation(problem: Problem, **changes: Any) -> Problem:
+    """The problem with some ``estimation`` settings replaced (one stage's variant)."""
+    return replace(problem, estimation=replace(problem.estimation, **changes))
+
+
+@dataclass
+class StageContext:
+    """What every stage needs: the data and how to run one solve."""
+
+    log: ContactLog
+    truth: Truth | None
+    # solve(problem, warm, final): one IPOPT solve of ``problem`` from ``warm`` (None: the
+    # initial guess); ``final``: it has the requested problem's NLP structure, so a
+    # prebuilt solver (a compiled library) may serve it
+    solve: Callable[[Problem, Estimate | None, bool], Estimate]
+
+
+class Stage:
+    """One step of a job: ``run`` turns the estimate so far into the next one."""
+
+    name = "stage"
+    records_itself = False  # True: run() has recorded the superseded estimate already
+
+    def problem(self, requested: Problem, prev: Estimate | None) -> Problem:
+        """The variant this stage solves: the request with later stages' features off."""
+        return requested
+
+    def label(self, prev: Estimate) -> str:
+        """How the estimate this stage replaces is recorded (what this stage changed)."""
+        return self.name
+
+    def run(self, ctx: StageContext, requested: Problem, prev: Estimate | None) -> Estimate:
+        raise NotImplementedError
+
+
+def _carry_radius(problem: Problem, prev: Estimate | None) -> Problem:
+    """After a radius search, later stages keep the radius it settled on."""
+    if prev is None or not problem.estimation.probe_radius_search.enabled:
+        return problem
+    off = replace(problem.estimation.probe_radius_search, enabled=False)
+    return with_estimation(problem, probe_radius=prev.probe_radius, probe_radius_search=off)
+
+
+def _earlier_off(problem: Problem, after: str) -> Problem:
+    """``problem`` with the features of every stage after ``after`` turned off."""
+    order = ("coarse", "main", "radius search", "robust", "free c")
+    later = order[order.index(after) + 1:]
+    est = problem.estimation
+    changes: dict[str, Any] = {}
+    if "free c" in later and est.limit_surface == "staged":
+        changes["limit_surface"] = "shape"
+    if "robust" in later and est.robust != "none":
+        changes["robust"] = "none"
+    if "radius search" in later and est.probe_radius_search.enabled:
+        changes["probe_radius_search"] = replace(est.probe_radius_search, enabled=False)
+    return with_estimation(problem, **changes) if changes else problem
+
+
+@dataclass
+class Coarse(Stage):
+    """A smaller problem first: at most ``max_knots`` knots, ``max_points`` points."""
+
+    subsample: int
+    n_points: int
+    name = "coarse"
+
+    def problem(self, requested: Problem, prev: Estimate | None) -> Problem:
+        est = requested.estimation
+        cap = min(est.solver.max_iter, est.continuation.max_iter)
+        return with_estimation(
+            _earlier_off(requested, "coarse"), subsample=self.subsample,
+            control_points=self.n_points,
+            continuation=replace(est.continuation, enabled=False),
+            solver=replace(est.solver, max_iter=cap))
+
+    def run(self, ctx: StageContext, requested: Problem, prev: Estimate | None) -> Estimate:
+        first = ctx.solve(self.problem(requested, prev), prev, False)
+        if first.solve.status == "Maximum_Iterations_Exceeded":  # expected: only a start
+            first.warnings = [w for w in first.warnings if "did not converge" not in w]
+        return first
+
+
+class Main(Stage):
+    """The requested problem, every later stage's feature off."""
+
+    name = "main"
+
+    def __init__(self, final: bool) -> None:
+        self.final = final  # no later stage: the requested NLP structure
+
+    def label(self, prev: Estimate) -> str:
+        return f"coarse: {len(prev.knots)} knots, {len(prev.shape)} control points"
+
+    def run(self, ctx: StageContext, requested: Problem, prev: Estimate | None) -> Estimate:
+        return ctx.solve(_earlier_off(requested, "main"), prev, self.final)
+
+
+class RadiusSearch(Stage):
+    """The lowest-cost solve over believed probe radii (golden section); the solves at the
+    other radii are recorded as stages. All have the same size and structure."""
+
+    name = "radius search"
+    records_itself = True
+
+    def __init__(self, final: bool) -> None:
+        self.final = final
+
+    def run(self, ctx: StageContext, requested: Problem, prev: Estimate | None) -> Estimate:
+        assert prev is not None, "the radius search starts from the main solve"
+        base = _earlier_off(requested, "radius search")
+        spec = requested.estimation.probe_radius_search
+        r0 = requested.estimator_probe_radius()
+        off = replace(spec, enabled=False)
+        runs = [(r0, prev)]
+        best = prev
+
+        def cost(r: float) -> float:
+            nonlocal best
+            e = ctx.solve(with_estimation(base, probe_radius=r, probe_radius_search=off),
+                          best, self.final)
+            runs.append((r, e))
+            if e.solve.f < best.solve.f:
+                best = e
+            return e.solve.f
+
+        lo = max(r0 - spec.half_width_mm, 1e-3)
+        golden_section(cost, lo, max(r0 + spec.half_width_mm, lo + 2 * spec.tol_mm),
+                       spec.tol_mm)
+        if best is prev:
+            earlier = list(prev.stages)
+        else:
+            earlier = prev.stages + [prev.stage_record(f"radius {r0:.3f} mm")]
+        for r, e in runs[1:]:
+            if e is not best:
+                earlier.append(e.stage_record(f"radius {r:.3f} mm"))
+        best.stages = earlier
+        best.guess, best.metrics_initial = prev.guess, prev.metrics_initial
+        best.guess_s = sum(e.guess_s for _, e in runs)
+        if best is not prev:  # the main solve's warnings stay with the main solve's record
+            best.warnings = [w for w in prev.warnings if w.startswith("stage ")] + [
+                w for w in best.warnings if not w.startswith("stage ")]
+        return best
+
+
+class Robust(Stage):
+    """The robust loss on D and G, warm-started from the plain least-squares solve."""
+
+    name = "robust"
+
+    def __init__(self, final: bool) -> None:
+        self.final = final
+
+    def label(self, prev: Estimate) -> str:
+        return "without the robust loss"
+
+    def run(self, ctx: StageContext, requested: Problem, prev: Estimate | None) -> Estimate:
+        return ctx.solve(_carry_radius(_earlier_off(requested, "robust"), prev), prev,
+                         self.final)
+
+
+class FreeC(Stage):
+    """c a decision variable, warm-started from the solve with c from the shape."""
+
+    name = "free c"
+
+    def label(self, prev: Estimate) -> str:
+        return "c from the shape"
+
+    def run(self, ctx: StageContext, requested: Problem, prev: Estimate | None) -> Estimate:
+        problem = with_estimation(requested, limit_surface="free")
+        return ctx.solve(_carry_radius(problem, prev), prev, True)
+
+
+def plan(problem: Problem, n_rows: int, warm: bool = False) -> list[Stage]:
+    """The stages a problem asks for on a log of ``n_rows`` rows. ``warm``: the job starts
+    from a given estimate, which replaces the coarse, radius-search and robust stages."""
+    est = problem.estimation
+    free_c = est.limit_surface == "staged"
+    robust = est.robust != "none" and not warm
+    search = est.probe_radius_search.enabled and not warm
+    stages: list[Stage] = []
+    coarse = None if warm else coarse_stage_of(problem, n_rows)
+    if coarse is not None:
+        stages.append(Coarse(coarse.subsample, coarse.n_points))
+    stages.append(Main(final=not (search or robust or free_c)))
+    if search:
+        stages.append(RadiusSearch(final=not (robust or free_c)))
+    if robust:
+        stages.append(Robust(final=not free_c))
+    if free_c:
+        stages.append(FreeC())
+    return stages
+
+
+def coarse_stage_of(problem: Problem, n_rows: int) -> Any:
+    """The coarse stage ``estimation.continuation`` asks for on a log of ``n_rows``, if any
+    (a :class:`~tactile_nlp.continuation.CoarseStage`, or None)."""
+    est = problem.estimation
+    c = est.continuation
+    if not c.enabled or est.mode != "PS" or est.initial_guess.kind != "paper":
+        return None
+    return plan_coarse_stage(n_rows, est.subsample, est.control_points, c.max_knots, c.max_points)
+
+
+def run(stages: list[Stage], ctx: StageContext, requested: Problem,
+        warm: Estimate | None = None) -> Estimate:
+    """Run the stages in order; each superseded estimate is recorded in the next one's
+    ``stages`` (its guess, guess time and warnings carried forward)."""
+    current = warm
+    for i, stage in enumerate(stages):
+        nxt = stage.run(ctx, requested, current)
+        first_from_warm = i == 0 and warm is not None  # a given start is not a stage
+        if current is not None and nxt is not current and not (first_from_warm
+                                                                or stage.records_itself):
+            _supersede(current, nxt, stage.label(current))
+        current = nxt
+    assert current is not None
+    return current
+
+
+def _supersede(first: Estimate, second: Estimate, label: str) -> None:
+    """``second`` with ``first`` recorded as its earlier stage."""
+    second.stages = first.stages + [first.stage_record(label)] + second.stages
+    second.guess, second.metrics_initial = first.guess, first.metrics_initial
+    second.guess_s += first.guess_s
+    second.warnings = [f"stage '{label}': {w}" for w in first.warnings] + second.warnings
