@@ -135,10 +135,11 @@ def build_parser() -> argparse.ArgumentParser:
 
 def _user_errors() -> tuple[type[BaseException], ...]:
     from tactile_nlp.contact_log import ContactLogError
+    from tactile_nlp.data_checks import DataError
     from tactile_nlp.pipeline import PipelineError
     from tactile_nlp.problem import ProblemError
 
-    return ProblemError, ContactLogError, PipelineError, FileNotFoundError
+    return ProblemError, ContactLogError, DataError, PipelineError, FileNotFoundError
 
 
 def main(argv: list[str] | None = None) -> int:

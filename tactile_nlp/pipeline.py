@@ -13,7 +13,7 @@ from typing import Any
 
 import numpy as np
 
-from tactile_nlp import record, stages
+from tactile_nlp import data_checks, record, stages
 from tactile_nlp.contact_log import ContactLog, load_csv
 from tactile_nlp.continuation import CoarseStage, interpolate_poses, transfer_shape
 from tactile_nlp.exploration import Noise, SimulationInfo, add_observation_noise, contour_following
@@ -249,15 +249,22 @@ def estimate(
     ``solver_factory(nlp, options)`` may supply a prebuilt solver Function (e.g. one loaded
     from a compiled library) for the solves with the requested problem's NLP structure (the
     last stage, and a radius search that is last but for nothing else); earlier stages get a
-    fresh IPOPT nlpsol. ``warm``: start from that estimate's shape and poses instead of the
+    fresh IPOPT nlpsol. The log is first checked against the model
+    (:mod:`tactile_nlp.data_checks`): a contradiction raises ``DataError``, doubts become
+    warnings of the result. ``warm``: start from that estimate's shape and poses instead of the
     initial guess (resampled to this problem's control points, interpolated to its knots);
     a warm start replaces the coarse, radius-search and robust stages, not ``staged`` c.
     """
+    found = data_checks.check_log(log, problem.estimator_probe_radius())
+    data_warnings = data_checks.enforce(found, problem.source)  # DataError: nothing to solve
+
     def solve_stage(p: Problem, start: Estimate | None, final: bool) -> Estimate:
         return _solve_once(p, log, truth, solver_factory if final else None, start)
 
     plan = stages.plan(problem, len(log), warm=warm is not None)
-    return stages.run(plan, stages.StageContext(log, truth, solve_stage), problem, warm)
+    result = stages.run(plan, stages.StageContext(log, truth, solve_stage), problem, warm)
+    result.warnings = [f"data: {w}" for w in data_warnings] + result.warnings
+    return result
 
 
 def coarse_stage_of(problem: Problem, n_rows: int) -> CoarseStage | None:
