@@ -46,6 +46,7 @@ from tactile_nlp.problem import (
     problem_from_dict,
     read_yaml_mapping,
 )
+from tactile_nlp.schema import fill_legacy_keys, identity_omissions
 
 EXIT_OK, EXIT_FAILED = 0, 3
 SEED_KEYS = ("data.simulate.seed",)  # matrix keys aggregated over in summary.md
@@ -101,15 +102,13 @@ def _normalise(x: Any) -> Any:
     return json.loads(json.dumps(_jsonable(x), sort_keys=True))
 
 
-# Settings that choose the machine's resources, not the numbers: left out of a case's
-# settings (its identity and hash), so that a run with more threads reuses the results.
-RESOURCE_KEYS = (("estimation", "solver", "threads"),)
-
-
 def case_settings(problem: Any) -> dict[str, Any]:
-    """A problem's settings as a case stores and compares them (resources left out)."""
+    """A problem's settings as a case stores and compares them: without the keys its
+    identity leaves out (machine resources such as threads, and keys at their legacy value:
+    :func:`tactile_nlp.schema.identity_omissions`), so that a run with more threads, or a
+    version that only added keys, reuses the results."""
     d = _normalise(problem.to_dict())
-    for path in RESOURCE_KEYS:
+    for path in identity_omissions(problem):
         node = d
         for key in path[:-1]:
             node = node.get(key, {}) if isinstance(node, dict) else {}
@@ -513,37 +512,24 @@ def _case_dir(out: Path, case: Case) -> Path:
 def _settings_match(stored: Any, case: Case) -> bool:
     """The stored settings are this case's, read with today's schema.
 
-    A result written before an option existed lacks its key; read again through
-    :func:`problem_from_dict`, the key gets its default, so a version that only adds options
-    (with defaults that reproduce the old behaviour) does not redo finished cases.
+    A result written before a key existed lacks it; read again through
+    :func:`problem_from_dict`, the key gets its default, which does what the old version
+    did unless the key declares otherwise in the schema: then it counts as the value the
+    old version behaved as, where this case computes the same
+    (``legacy`` metadata, :func:`tactile_nlp.schema.fill_legacy_keys`).
     """
     if not isinstance(stored, dict):
         return False
     if stored == case.settings:
         return True
-    if not _added_options_inert(stored, case):
+    filled = fill_legacy_keys(stored, case.problem)
+    if filled is None:
         return False
     try:
-        upgraded = problem_from_dict(stored, case.problem.source, base_dir=case.problem.base_dir)
+        upgraded = problem_from_dict(filled, case.problem.source, base_dir=case.problem.base_dir)
     except ProblemError:
         return False
     return case_settings(upgraded) == case.settings
-
-
-def _added_options_inert(stored: dict, case: Case) -> bool:
-    """Options added after a result was written take their defaults when it is read again;
-    that is only right where the default does what the old version did. The coarse-to-fine
-    start (on by default) changes results above 400 knots or 8 control points, so a result
-    without that key counts only where the case would have no coarse stage."""
-    est = stored.get("estimation")
-    if isinstance(est, dict) and "continuation" in est:
-        return True
-    sim = case.problem.data.simulate
-    if sim is None:  # the log's length is unknown here: do not guess
-        return False
-    from tactile_nlp.pipeline import coarse_stage_of
-
-    return coarse_stage_of(case.problem, sim.steps) is None  # steps >= rows: conservative
 
 
 def _adopt_moved_results(out: Path, cases: list[Case]) -> int:

@@ -192,6 +192,53 @@ def test_an_older_result_counts_only_where_the_new_default_changes_nothing(
         assert _settings_match(old, case) is expected, case.case_id
 
 
+def test_an_older_result_matches_a_case_at_the_legacy_value(tmp_path: Path) -> None:
+    """A case that turns the coarse stage off where it would run computes what a version
+    without estimation.continuation did: that version's result counts as its own."""
+    text = (f"base: {SQUARE}\nmatrix:\n  data.simulate.steps: [600]\n"
+            "  estimation.subsample: [10]\ncases:\n  - {name: N16, set: "
+            "{estimation.control_points: 16, estimation.continuation.enabled: false}}\n")
+    (case,) = load_sweep(write(tmp_path, text)).cases
+    old = json.loads(json.dumps(case.problem.to_dict()))
+    del old["estimation"]["continuation"], old["estimation"]["initial_guess"]["pose"]
+    assert sweep_mod._settings_match(old, case)
+    old["estimation"]["control_points"] = 12
+    assert not sweep_mod._settings_match(old, case)
+
+
+def test_a_key_added_at_its_legacy_value_changes_no_case(tmp_path: Path) -> None:
+    """estimation.initial_guess.pose (null: the guess as before) is left out of a case's id
+    and settings; a result stored with it (null) or without it (older) matches."""
+    sw = load_sweep(tiny(tmp_path))
+    for case in sw.cases:
+        assert "pose" not in case.settings["estimation"]["initial_guess"]
+        stored = json.loads(json.dumps(case.problem.to_dict()))  # as result.json holds it
+        assert stored["estimation"]["initial_guess"]["pose"] is None
+        assert sweep_mod._settings_match(stored, case)
+        del stored["estimation"]["initial_guess"]["pose"]
+        assert sweep_mod._settings_match(stored, case)
+    posed = load_sweep(write(tmp_path, TINY + "  estimation.initial_guess.pose: [[0, 0, 0]]\n"
+                             "cases:\n  - {name: P, set: {estimation.mode: P}}\n", "posed.yaml"))
+    assert {c.case_id for c in posed.cases}.isdisjoint(c.case_id for c in sw.cases)
+    for case, plain_case in zip(posed.cases, sw.cases):
+        assert not sweep_mod._settings_match(plain_case.problem.to_dict(), case)
+
+
+@pytest.mark.parametrize(("name", "n_cases"), [("table1", 18), ("fig8", 90)])
+def test_committed_sweep_results_are_found_done(name: str, n_cases: int) -> None:
+    """Today's settings of every case of the committed sweeps match their stored results
+    under the same folder names: a key or default change that would make `tactile-nlp
+    sweep problems/<name>.yaml --out results/<name>` solve (or rename) anything fails here."""
+    root = SQUARE.parent.parent
+    out = root / "results" / name
+    if not (out / "cases").is_dir():
+        pytest.skip(f"{out} holds no case results")
+    sw = load_sweep(root / "problems" / f"{name}.yaml")
+    assert len(sw.cases) == n_cases
+    missing = [c.case_id for c in sw.cases if not sweep_mod._is_done(out, c)]
+    assert missing == []
+
+
 def test_plots_writes_case_figures_and_fills_in_finished_cases(
     tmp_path: Path, capsys: pytest.CaptureFixture[str]
 ) -> None:
