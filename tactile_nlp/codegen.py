@@ -36,7 +36,8 @@ import numpy as np
 
 from tactile_nlp.pipeline import Estimate, PipelineError, Truth, estimate, load_data
 from tactile_nlp.problem import Problem
-from tactile_nlp.solver import SolverOptions, ipopt_options, make_solver
+from tactile_nlp.settings import SolverSpec
+from tactile_nlp.solver import ipopt_options, make_solver
 
 GENERATED = "tactile_nlp_nlp"  # generated C source and header (without extension)
 LIBRARY = "libtactile_nlp.so"
@@ -255,7 +256,7 @@ def export(
     log, truth, _ = load_data(problem)
     captured: dict[str, Any] = {}
 
-    def factory(nlp: Any, options: SolverOptions) -> ca.Function:
+    def factory(nlp: Any, options: SolverSpec) -> ca.Function:
         solver = make_solver(nlp, options, cached=False)  # generated C: no Python callbacks
         captured.update(solver=solver, nlp=nlp, opts=ipopt_options(nlp, options))
         return solver
@@ -369,7 +370,7 @@ def compiled_solver_factory(folder: Path) -> Any:
     if not lib.is_file():
         raise CodegenError(f"{lib}: missing: run `make` in {folder} or export again")
 
-    def factory(nlp: Any, options: SolverOptions) -> ca.Function:
+    def factory(nlp: Any, options: SolverSpec) -> ca.Function:
         check_structure(manifest, nlp, folder)
         # Function-valued options (hess_lag, jac_g, grad_f...) were compiled into the library's
         # nlp_hess_l, nlp_jac_g, nlp_grad_f: passing them again would run them in Python.

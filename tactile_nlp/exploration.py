@@ -20,6 +20,7 @@ import numpy as np
 from tactile_nlp.contact_log import ContactLog
 from tactile_nlp.geometry import closest_boundary_point, polygon_perimeter, to_object, to_world
 from tactile_nlp.mechanics import limit_surface_c, push_twist, step_normal
+from tactile_nlp.settings import NoiseSpec
 
 _CORNERS = {
     "lower-left": (-1.0, -1.0),
@@ -27,16 +28,6 @@ _CORNERS = {
     "upper-left": (-1.0, 1.0),
     "upper-right": (1.0, 1.0),
 }
-
-
-@dataclass
-class Noise:
-    """Gaussian noise levels of a simulation (all default to none)."""
-
-    contact_mm: float = 0.0  # std of additive noise on each contact-point coordinate, mm
-    normal_deg: float = 0.0  # std of the rotation applied to each observed normal, degrees
-    motion_pct: float = 0.0  # std of multiplicative noise on each true step component, percent
-    probe_mm: float = 0.0  # std of additive noise on each observed probe coordinate, mm
 
 
 @dataclass
@@ -193,8 +184,11 @@ def revolutions(log: ContactLog) -> float:
     return float(abs(ang[-1] - ang[0]) / (2 * np.pi))
 
 
-def add_observation_noise(log: ContactLog, noise: Noise, rng: np.random.Generator) -> ContactLog:
-    """A copy of the log with Gaussian noise on contacts, normals (rotation) and probe positions."""
+def add_observation_noise(
+    log: ContactLog, noise: NoiseSpec, rng: np.random.Generator
+) -> ContactLog:
+    """A copy of the log with Gaussian noise on contacts, normals (rotation) and probe positions
+    (``noise.motion_pct`` is applied by the simulation itself)."""
     T = len(log)
     contact = log.contact + noise.contact_mm * rng.standard_normal((T, 2))
     ang = np.deg2rad(noise.normal_deg) * rng.standard_normal(T)

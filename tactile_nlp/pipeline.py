@@ -20,7 +20,7 @@ from tactile_nlp.continuation import (
     plan_coarse_stage,
     transfer_shape,
 )
-from tactile_nlp.exploration import Noise, SimulationInfo, add_observation_noise, contour_following
+from tactile_nlp.exploration import SimulationInfo, add_observation_noise, contour_following
 from tactile_nlp.formulation import Structure, TactileData, TactileNLP, build, prepare_data
 from tactile_nlp.initial_guess import (
     GuessResult,
@@ -35,7 +35,8 @@ from tactile_nlp.mechanics import limit_surface_c
 from tactile_nlp.metrics import G_metric, evaluate
 from tactile_nlp.problem import Problem
 from tactile_nlp.radius_search import golden_section
-from tactile_nlp.solver import SolveOutput, SolverOptions, solve
+from tactile_nlp.settings import SolverSpec
+from tactile_nlp.solver import SolveOutput, solve
 
 
 class PipelineError(ValueError):
@@ -82,10 +83,7 @@ def simulate_problem(problem: Problem) -> tuple[ContactLog, SimulationInfo]:
         probe_pushes=(pp.every, pp.steps, pp.angle_deg),
         no_push=no_push if no_push.any() else None,
     )
-    n = sim.noise
-    log = add_observation_noise(
-        true_log, Noise(n.contact_mm, n.normal_deg, n.motion_pct, n.probe_mm), rng
-    )
+    log = add_observation_noise(true_log, sim.noise, rng)
     if sim.outliers.fraction > 0:
         rows = rng.random(len(log)) < sim.outliers.fraction
         ang = rng.uniform(0, 2 * np.pi, rows.sum())
@@ -199,14 +197,6 @@ def structure_for(problem: Problem, n_points: int, data: TactileData) -> Structu
     )
 
 
-def solver_options(problem: Problem) -> SolverOptions:
-    """IPOPT settings of ``estimation.solver`` (extra IPOPT options passed through)."""
-    s = problem.estimation.solver
-    opts = SolverOptions(s.max_iter, s.tol, s.linear_solver, s.print_level)
-    opts.ipopt.update(dict(s.ipopt))
-    return opts
-
-
 def estimator_log(problem: Problem, log: ContactLog) -> ContactLog:
     """The log as the estimator sees it: with ``estimation.probe_radius`` set, contacts are
     re-derived from probe centre and normal with that radius (a probe without a skin)."""
@@ -245,7 +235,7 @@ def estimate(
     problem: Problem,
     log: ContactLog,
     truth: Truth | None = None,
-    solver_factory: Callable[[TactileNLP, SolverOptions], Any] | None = None,
+    solver_factory: Callable[[TactileNLP, SolverSpec], Any] | None = None,
     warm: Estimate | None = None,
 ) -> Estimate:
     """Build, guess and solve; evaluate against the truth when there is one.
@@ -314,7 +304,7 @@ def _search_probe_radius(
     problem: Problem,
     log: ContactLog,
     truth: Truth | None,
-    solver_factory: Callable[[TactileNLP, SolverOptions], Any] | None,
+    solver_factory: Callable[[TactileNLP, SolverSpec], Any] | None,
 ) -> Estimate:
     """The lowest-cost solve over believed probe radii (golden section), the others recorded
     as stages. All solves have the same size, so a solver factory serves each of them."""
@@ -371,7 +361,7 @@ def _solve_once(
     problem: Problem,
     log: ContactLog,
     truth: Truth | None,
-    solver_factory: Callable[[TactileNLP, SolverOptions], Any] | None,
+    solver_factory: Callable[[TactileNLP, SolverSpec], Any] | None,
     warm: Estimate | None,
 ) -> Estimate:
     """One IPOPT solve of the problem as configured (no stages)."""
@@ -424,7 +414,7 @@ def _solve_once(
     p = lay.pack_p(
         data, weights, est.softmin.temperature_mm, problem.estimator_mu_c(), est.robust_scale
     )
-    options = solver_options(problem)
+    options = est.solver
     solver = None if solver_factory is None else solver_factory(nlp, options)
     out = solve(nlp, x0, p, lbx, ubx, options, solver=solver)
     shape, poses, c_free = lay.unpack_x(out.x)

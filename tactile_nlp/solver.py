@@ -3,7 +3,7 @@
 from __future__ import annotations
 
 import time
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 from typing import Any
 
 import casadi as ca
@@ -11,20 +11,10 @@ import numpy as np
 
 from tactile_nlp.formulation import TactileNLP
 from tactile_nlp.iterate_cache import cached_oracles, can_cache
+from tactile_nlp.settings import SolverSpec
 
 # IPOPT return statuses that count as a converged solve.
 SUCCESS_STATUSES = ("Solve_Succeeded", "Solved_To_Acceptable_Level")
-
-
-@dataclass
-class SolverOptions:
-    """IPOPT settings (the YAML's ``estimation.solver``)."""
-
-    max_iter: int = 500  # IPOPT iteration limit
-    tol: float = 1e-8  # IPOPT convergence tolerance
-    linear_solver: str = "mumps"  # the wheel ships mumps and spral; HSL needs ipopt.hsllib
-    print_level: int = 0  # IPOPT verbosity 0..12
-    ipopt: dict[str, Any] = field(default_factory=dict)  # further IPOPT options, verbatim
 
 
 # Contact switching (stick/slide, the nearest edge) leaves kinks in the NLP, and at the
@@ -73,7 +63,7 @@ class SolveOutput:
     stats: dict[str, Any]
 
 
-def ipopt_options(nlp: TactileNLP, options: SolverOptions) -> dict[str, Any]:
+def ipopt_options(nlp: TactileNLP, options: SolverSpec) -> dict[str, Any]:
     """The nlpsol option dict: silence, tolerances, STALL_TERMINATION, FIXED_VARIABLES and
     (with MUMPS) MUMPS_OPTIONS, then the user's ``ipopt`` options over them; the
     Gauss-Newton Hessian and the structured ``jac_g`` and ``grad_f`` when the NLP has them."""
@@ -101,7 +91,7 @@ def ipopt_options(nlp: TactileNLP, options: SolverOptions) -> dict[str, Any]:
     return opts
 
 
-def make_solver(nlp: TactileNLP, options: SolverOptions, cached: bool = True) -> ca.Function:
+def make_solver(nlp: TactileNLP, options: SolverSpec, cached: bool = True) -> ca.Function:
     """An IPOPT ``nlpsol`` for the NLP (reusable across data: data are parameters).
 
     ``cached``: IPOPT's grad_f, jac_g and hess_lag come from one evaluation per iterate
@@ -123,11 +113,12 @@ def solve(
     p: np.ndarray,
     lbx: np.ndarray,
     ubx: np.ndarray,
-    options: SolverOptions | None = None,
+    options: SolverSpec | None = None,
     solver: ca.Function | None = None,
 ) -> SolveOutput:
-    """Run IPOPT from ``x0``; never raises on non-convergence (see ``success``)."""
-    options = options or SolverOptions()
+    """Run IPOPT from ``x0`` with ``options`` (default: the YAML's defaults); never raises on
+    non-convergence (see ``success``)."""
+    options = options or SolverSpec()
     t0 = time.perf_counter()
     if solver is None:
         solver = make_solver(nlp, options)

@@ -5,9 +5,10 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from tactile_nlp.exploration import Noise, add_observation_noise, contour_following
+from tactile_nlp.exploration import add_observation_noise, contour_following
 from tactile_nlp.geometry import ellipse_polygon, point_polygon_distance, to_object
 from tactile_nlp.mechanics import limit_surface_c, push_twist, step_normal
+from tactile_nlp.settings import NoiseSpec
 
 SQUARE = np.array([[-50.0, -50.0], [50.0, -50.0], [50.0, 50.0], [-50.0, 50.0]])
 RADIUS, MU, STEP = 5.0, 0.25, 0.2
@@ -123,7 +124,7 @@ def test_ellipse():
 
 def test_observation_noise(square_run):
     log, _ = square_run
-    noise = Noise(contact_mm=0.5, normal_deg=3.0, probe_mm=0.2)
+    noise = NoiseSpec(contact_mm=0.5, normal_deg=3.0, probe_mm=0.2)
     a = add_observation_noise(log, noise, np.random.default_rng(1))
     b = add_observation_noise(log, noise, np.random.default_rng(1))
     c = add_observation_noise(log, noise, np.random.default_rng(2))
@@ -137,6 +138,6 @@ def test_observation_noise(square_run):
     ang = np.arctan2(cross, np.sum(log.normal * a.normal, axis=1))
     assert np.rad2deg(np.std(ang)) == pytest.approx(3.0, rel=0.1)
     assert np.array_equal(a.true_pose, log.true_pose) and a.true_pose is not log.true_pose
-    z = add_observation_noise(log, Noise(), np.random.default_rng(3))
+    z = add_observation_noise(log, NoiseSpec(), np.random.default_rng(3))
     assert np.allclose(z.contact, log.contact) and np.allclose(z.normal, log.normal)
     assert np.array_equal(z.probe, log.probe)

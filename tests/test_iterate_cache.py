@@ -10,7 +10,8 @@ from tactile_nlp.exploration import contour_following
 from tactile_nlp.formulation import Structure, build, prepare_data
 from tactile_nlp.initial_guess import resample_polygon
 from tactile_nlp.iterate_cache import cached_oracles, can_cache
-from tactile_nlp.solver import SolverOptions, make_solver
+from tactile_nlp.settings import SolverSpec
+from tactile_nlp.solver import make_solver
 
 SQUARE = np.array([[-50.0, -50.0], [50.0, -50.0], [50.0, 50.0], [-50.0, 50.0]])
 WEIGHTS = {"D": 10.0, "G": 0.5, "K": 1.0, "L": 10.0, "S": 1.0}
@@ -61,13 +62,13 @@ def test_a_replaced_hessian_is_left_alone_and_replaced_derivatives_are_not_cache
     custom.grad_f = ca.Function("g", [custom.x, custom.p], [custom.f, ca.gradient(custom.f,
                                                                                   custom.x)])
     assert not can_cache(custom)
-    solver = make_solver(custom, SolverOptions(max_iter=1))
+    solver = make_solver(custom, SolverSpec(max_iter=1))
     assert solver._tactile_oracles is None  # falls back to the plain functions
 
 
 def test_one_cached_solver_reused_with_other_data_gives_the_uncached_answers(small):
     nlp, x, p = small
-    opts = SolverOptions(max_iter=4)
+    opts = SolverSpec(max_iter=4)
     fast, plain = make_solver(nlp, opts), make_solver(nlp, opts, cached=False)
     lbx, ubx = np.full(x.shape, -np.inf), np.full(x.shape, np.inf)
     i = nlp.layout.pose_slice.start + 2
