@@ -1,4 +1,4 @@
-"""Command line: ``tactile-nlp simulate | solve | sweep | export | bench``.
+"""Command line: ``tactile-nlp simulate | solve | keys | sweep | export | bench``.
 
 Exit codes: 0 done; 1 unexpected error; 2 bad input (the message names the file, key or
 row); 3 IPOPT did not converge (all results are still written).
@@ -92,6 +92,19 @@ def cmd_solve(args: argparse.Namespace) -> int:
     return EXIT_OK if s.success else EXIT_NOT_CONVERGED
 
 
+def cmd_keys(args: argparse.Namespace) -> int:
+    from tactile_nlp.problem import render_keys
+
+    try:
+        text = render_keys(args.prefix)
+    except KeyError:
+        _log(f"error: no problem-file key is {args.prefix!r} or below it "
+             "(`tactile-nlp keys` lists them all)")
+        return EXIT_BAD_INPUT
+    print(text)
+    return EXIT_OK
+
+
 def build_parser() -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(
         prog="tactile-nlp",
@@ -119,6 +132,14 @@ def build_parser() -> argparse.ArgumentParser:
                    help="solve with the compiled library exported to DIR by `tactile-nlp export`")
     p.add_argument("--no-plots", action="store_true", help="skip the figures")
     p.set_defaults(func=cmd_solve)
+
+    p = sub.add_parser("keys", help="list the problem-file keys: default, unit, range, doc",
+                       description="Print every key of a problem file (or those under PREFIX) "
+                       "with its default, unit, what a value must be, and what it does; all "
+                       "derived from tactile_nlp/settings.py, the schema.")
+    p.add_argument("prefix", nargs="?", default="", metavar="PREFIX",
+                   help="a key path, e.g. estimation.solver (default: all keys)")
+    p.set_defaults(func=cmd_keys)
 
     for name in _PLUGINS:
         try:

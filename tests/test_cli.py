@@ -26,8 +26,26 @@ def test_help_lists_the_sub_commands(capsys):
         main(["--help"])
     assert e.value.code == 0
     out = capsys.readouterr().out
-    for cmd in ("simulate", "solve"):
+    for cmd in ("simulate", "solve", "keys"):
         assert cmd in out
+
+
+def test_keys_lists_the_schema(capsys):
+    from tactile_nlp.problem import Problem
+    from tactile_nlp.schema import leaf_paths
+
+    assert main(["keys"]) == EXIT_OK
+    out = capsys.readouterr().out
+    listed = [line.split(" = ")[0].split(":")[0] for line in out.splitlines()
+              if not line.startswith(" ")]
+    assert set(leaf_paths(Problem)) <= set(listed)
+    assert "data.simulate.step_mm = 0.2\n    probe travel per step  [a number > 0; in mm]" in out
+    assert main(["keys", "estimation.solver"]) == EXIT_OK
+    out = capsys.readouterr().out
+    assert out.startswith("estimation.solver: section") and "estimation.mode" not in out
+    assert "estimation.solver.print_level = 0" in out and "[an integer >= 0 and <= 12]" in out
+    assert main(["keys", "estimation.solvr"]) == EXIT_BAD_INPUT
+    assert "no problem-file key is 'estimation.solvr'" in capsys.readouterr().err
 
 
 def test_simulate_writes_contacts_and_figure(tmp_path, capsys):

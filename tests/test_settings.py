@@ -1,0 +1,108 @@
+"""Tests of the problem-file schema (tactile_nlp.settings): problems/square.yaml documents
+exactly its keys, every key has its doc, and the keys added for later work are inert."""
+
+from __future__ import annotations
+
+import re
+from pathlib import Path
+from typing import Any
+
+import pytest
+import yaml
+
+from tactile_nlp.problem import Problem, ProblemError, load_problem, problem_from_dict
+from tactile_nlp.schema import fill_legacy_keys, identity_omissions, key_docs, leaf_paths
+
+SQUARE = Path(__file__).resolve().parent.parent / "problems" / "square.yaml"
+
+_KEY_LINE = re.compile(r"^(?P<indent> *)(?P<key>[A-Za-z_]\w*):")
+_COMMENTED_KEY = re.compile(r"^(?P<indent> *)# (?P<body>[a-z_]\w*: .*)$")
+
+
+def _flatten(d: Any, prefix: tuple[str, ...], sections: set[str]) -> set[str]:
+    out: set[str] = set()
+    for k, v in d.items():
+        path = prefix + (str(k),)
+        if ".".join(path) in sections and isinstance(v, dict):
+            out |= _flatten(v, path, sections)
+        else:
+            out.add(".".join(path))
+    return out
+
+
+def documented_keys(text: str) -> tuple[set[str], set[str]]:
+    """(keys given, keys on commented-out key lines such as ``# log: x.csv``) of a YAML file;
+    a commented key belongs to the section its indentation puts it in."""
+    sections = {k.path for k in key_docs(Problem) if k.section}
+    given = _flatten(yaml.safe_load(text), (), sections)
+    commented: set[str] = set()
+    stack: list[str] = []
+    for line in text.splitlines():
+        if m := _KEY_LINE.match(line):
+            stack = stack[: len(m["indent"]) // 2] + [m["key"]]
+        elif m := _COMMENTED_KEY.match(line):
+            fragment = yaml.safe_load(m["body"])
+            commented |= _flatten(fragment, tuple(stack[: len(m["indent"]) // 2]), sections)
+    return given, commented
+
+
+def test_square_yaml_documents_exactly_the_schema_keys() -> None:
+    given, commented = documented_keys(SQUARE.read_text())
+    leaves = set(leaf_paths(Problem))
+    assert given <= leaves, f"unknown keys in square.yaml: {sorted(given - leaves)}"
+    assert commented <= leaves, f"unknown commented keys: {sorted(commented - leaves)}"
+    assert leaves - given - commented == set(), "keys missing from square.yaml"
+    alternatives = {k.path for k in key_docs(Problem) if k.alternative_to}
+    for path in commented:  # only the alternative of an exclusive pair is commented out
+        assert any(path == a or path.startswith(a + ".") for a in alternatives), path
+    assert {"object.ellipse.a", "data.log"} <= commented
+
+
+def test_the_scanner_sees_a_missing_and_an_unknown_key() -> None:
+    text = SQUARE.read_text().replace("    seed: 0                 # random seed of the sim",
+                                      "    sead: 0                 # random seed of the sim")
+    given, _ = documented_keys(text)
+    assert "data.simulate.sead" in given and "data.simulate.seed" not in given
+    _, commented = documented_keys(text.replace("  # log: contacts.csv", "  # lag: x.csv"))
+    assert "data.lag" in commented and "data.log" not in commented
+
+
+def test_every_key_has_a_doc_and_known_units() -> None:
+    for k in key_docs(Problem):
+        assert k.doc and k.doc == k.doc.strip() and "\n" not in k.doc, k.path
+        assert k.unit in (None, "mm", "deg", "rad", "%", "steps"), k.path
+        name = k.path.rsplit(".", 1)[-1]
+        if name.endswith("_mm"):
+            assert k.unit == "mm", k.path
+        if name.endswith("_deg"):
+            assert k.unit == "deg", k.path
+        if name.endswith("_pct"):
+            assert k.unit == "%", k.path
+
+
+def test_initial_guess_pose() -> None:
+    assert load_problem(SQUARE).estimation.initial_guess.pose is None
+    p = load_problem(SQUARE, ["estimation.initial_guess.pose=[1, -2, 0.5]"])
+    assert p.estimation.initial_guess.pose == (1.0, -2.0, 0.5)
+    assert p.to_dict()["estimation"]["initial_guess"]["pose"] == [1.0, -2.0, 0.5]
+    assert problem_from_dict(p.to_dict()) == p
+    with pytest.raises(ProblemError, match=r"initial_guess\.pose: expected null or a list of 3 "
+                       r"numbers \[x mm, y mm, theta rad\], got \[1, 2\]"):
+        load_problem(SQUARE, ["estimation.initial_guess.pose=[1, 2]"])
+
+
+def test_pose_is_inert_for_results_and_case_identity() -> None:
+    """A result stored before the key existed matches; a null pose is not in a case's id."""
+    p = load_problem(SQUARE)
+    stored = p.to_dict()
+    del stored["estimation"]["initial_guess"]["pose"]
+    assert problem_from_dict(fill_legacy_keys(stored, p)) == p
+    assert ("estimation", "initial_guess", "pose") in identity_omissions(p)
+    given = load_problem(SQUARE, ["estimation.initial_guess.pose=[0, 0, 0]"])
+    assert fill_legacy_keys(stored, given) is None
+    assert ("estimation", "initial_guess", "pose") not in identity_omissions(given)
+
+
+def test_threads_is_a_resource() -> None:
+    omitted = identity_omissions(load_problem(SQUARE))
+    assert ("estimation", "solver", "threads") in omitted
