@@ -16,7 +16,7 @@ import numpy as np
 from tactile_nlp import data_checks, record, stages
 from tactile_nlp.contact_log import ContactLog, load_csv
 from tactile_nlp.continuation import CoarseStage, interpolate_poses, transfer_shape
-from tactile_nlp.exploration import Noise, SimulationInfo, add_observation_noise, contour_following
+from tactile_nlp.exploration import SimulationInfo, add_observation_noise, contour_following
 from tactile_nlp.formulation import Structure, TactileData, TactileNLP, build, prepare_data
 from tactile_nlp.initial_guess import (
     GuessResult,
@@ -30,7 +30,8 @@ from tactile_nlp.initial_guess import (
 from tactile_nlp.mechanics import limit_surface_c
 from tactile_nlp.metrics import G_metric, evaluate
 from tactile_nlp.problem import Problem
-from tactile_nlp.solver import SolveOutput, SolverOptions, solve
+from tactile_nlp.settings import SolverSpec
+from tactile_nlp.solver import SolveOutput, solve
 
 
 class PipelineError(ValueError):
@@ -77,10 +78,7 @@ def simulate_problem(problem: Problem) -> tuple[ContactLog, SimulationInfo]:
         probe_pushes=(pp.every, pp.steps, pp.angle_deg),
         no_push=no_push if no_push.any() else None,
     )
-    n = sim.noise
-    log = add_observation_noise(
-        true_log, Noise(n.contact_mm, n.normal_deg, n.motion_pct, n.probe_mm), rng
-    )
+    log = add_observation_noise(true_log, sim.noise, rng)
     if sim.outliers.fraction > 0:
         rows = rng.random(len(log)) < sim.outliers.fraction
         ang = rng.uniform(0, 2 * np.pi, rows.sum())
@@ -194,14 +192,6 @@ def structure_for(problem: Problem, n_points: int, data: TactileData) -> Structu
     )
 
 
-def solver_options(problem: Problem) -> SolverOptions:
-    """IPOPT settings of ``estimation.solver`` (extra IPOPT options passed through)."""
-    s = problem.estimation.solver
-    opts = SolverOptions(s.max_iter, s.tol, s.linear_solver, s.print_level)
-    opts.ipopt.update(dict(s.ipopt))
-    return opts
-
-
 def estimator_log(problem: Problem, log: ContactLog) -> ContactLog:
     """The log as the estimator sees it: with ``estimation.probe_radius`` set, contacts are
     re-derived from probe centre and normal with that radius (a probe without a skin)."""
@@ -240,7 +230,7 @@ def estimate(
     problem: Problem,
     log: ContactLog,
     truth: Truth | None = None,
-    solver_factory: Callable[[TactileNLP, SolverOptions], Any] | None = None,
+    solver_factory: Callable[[TactileNLP, SolverSpec], Any] | None = None,
     warm: Estimate | None = None,
 ) -> Estimate:
     """Build, guess and solve, in the stages the settings ask for (:mod:`tactile_nlp.stages`:
@@ -276,7 +266,7 @@ def _solve_once(
     problem: Problem,
     log: ContactLog,
     truth: Truth | None,
-    solver_factory: Callable[[TactileNLP, SolverOptions], Any] | None,
+    solver_factory: Callable[[TactileNLP, SolverSpec], Any] | None,
     warm: Estimate | None,
 ) -> Estimate:
     """One IPOPT solve of the problem as configured (no stages)."""
@@ -329,7 +319,7 @@ def _solve_once(
     p = lay.pack_p(
         data, weights, est.softmin.temperature_mm, problem.estimator_mu_c(), est.robust_scale
     )
-    options = solver_options(problem)
+    options = est.solver
     solver = None if solver_factory is None else solver_factory(nlp, options)
     out = solve(nlp, x0, p, lbx, ubx, options, solver=solver)
     shape, poses, c_free = lay.unpack_x(out.x)
