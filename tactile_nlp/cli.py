@@ -1,4 +1,4 @@
-"""Command line: ``tactile-nlp simulate | solve | sweep | export | bench``.
+"""Command line: ``tactile-nlp simulate | solve | sweep | export | bench | import``.
 
 Exit codes: 0 done; 1 unexpected error; 2 bad input (the message names the file, key or
 row); 3 IPOPT did not converge (all results are still written).
@@ -17,7 +17,9 @@ EXIT_OK, EXIT_ERROR, EXIT_BAD_INPUT, EXIT_NOT_CONVERGED = 0, 1, 2, 3
 
 # Modules that add sub-commands: each has ``register(subparsers)``; a module missing from
 # this installation (an optional feature) is left out.
-_PLUGINS = ("tactile_nlp.sweep", "tactile_nlp.codegen", "tactile_nlp.bench")
+_PLUGINS = (
+    "tactile_nlp.sweep", "tactile_nlp.codegen", "tactile_nlp.bench", "tactile_nlp.importers.command"
+)
 
 
 def _add_problem_args(p: argparse.ArgumentParser) -> None:
