@@ -34,7 +34,7 @@ import math
 import os
 import sys
 import time
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from pathlib import Path
 
 import numpy as np
@@ -44,9 +44,9 @@ from tactile_nlp.importers.mit_push import NOMINAL_MU_C, ImportedPush, import_pu
 from tactile_nlp.mechanics import Twist, limit_surface_c, push_twist, step_normal, step_pose
 
 ROOT = Path(__file__).resolve().parents[1]
-C_SCALES = np.round(np.arange(0.5, 1.5001, 0.05), 3)
+C_SCALES = np.round(np.arange(0.3, 1.6001, 0.05), 3)
 MUS = np.round(np.arange(0.0, 1.0001, 0.05), 3)
-RADIUS_OFFSETS = (-1.0, -0.5, 0.0, 0.5, 1.0, 1.5, 2.0)  # mm beyond nominal; None: per push
+RADIUS_OFFSETS = (-1.0, -0.5, 0.0, 0.5, 1.0, 1.5, 2.0, 2.5, 3.0)  # mm beyond nominal
 MIN_ROTATION_DEG = 2.0  # rotation ratios only for pushes that turn at least this much
 
 
@@ -60,10 +60,14 @@ def shared_dir() -> Path:
 
 
 def import_all(h5_dir: Path, work: Path | None) -> list[ImportedPush]:
-    """Every push of the folder imported (and written under ``work`` if given)."""
+    """Every push of the folder imported (and written under ``work`` if given); a push with
+    fewer than 2 rows in contact is left out, with a note on stderr."""
     pushes = []
     for path in sorted(h5_dir.glob("*.h5")):
         imp = import_push(path)
+        if imp.detection.in_contact.sum() < 2:
+            print(f"{path.name}: fewer than 2 rows in contact, left out", file=sys.stderr)
+            continue
         if work is not None:
             write_import(imp, work / path.stem)
         pushes.append(imp)
@@ -223,9 +227,11 @@ def nominal_table(errors: list[PushErrors], combos: list) -> list[str]:
     return lines
 
 
-def identify(errors: list[PushErrors], subset: list[int]) -> int:
-    """The grid setting with the lowest mean cost over ``subset``."""
+def identify(errors: list[PushErrors], subset: list[int], allowed: np.ndarray | None = None) -> int:
+    """The grid setting with the lowest mean cost over ``subset`` (among ``allowed``)."""
     cost = np.mean([errors[i].cost() for i in subset], axis=0)
+    if allowed is not None:
+        cost = np.where(allowed, cost, np.inf)
     return int(np.argmin(cost))
 
 
@@ -236,30 +242,48 @@ def _label(combo: tuple[float, float, float | None]) -> str:
 
 
 def identification_table(errors: list[PushErrors], combos: list) -> list[str]:
-    """Identified settings (all shapes together, then per shape) and their test errors."""
+    """Identified settings and their test errors: all shapes together (radius the effective
+    one, or free), then per shape (effective radius)."""
     train, test = split(errors)
     jn = nominal_index(combos, True)
+    effective = np.array([off is None for _, _, off in combos])
     lines = [
         "| fitted on | setting | test pushes | final translation error (mm), nominal -> fitted "
         "| final rotation error (deg), nominal -> fitted | measured / predicted rotation, "
-        "fitted |",
+        "nominal -> fitted |",
         "|---|---|---:|---|---|---|",
     ]
-    groups = [("all shapes", train, test)] + [
-        (shape, [i for i in train if errors[i].shape == shape],
-         [i for i in test if errors[i].shape == shape])
-        for shape in sorted({e.shape for e in errors})
-    ]
-    for label, tr, te in groups:
-        j = identify(errors, tr)
+    groups = [("all shapes", train, test, effective), ("all shapes, radius free", train, test,
+                                                        None)]
+    groups += [(shape, [i for i in train if errors[i].shape == shape],
+                [i for i in test if errors[i].shape == shape], effective)
+               for shape in sorted({e.shape for e in errors})]
+    for label, tr, te, allowed in groups:
+        j = identify(errors, tr, allowed)
         es = [errors[i] for i in te]
         lines.append(
             f"| {label} ({len(tr)} pushes) | {_label(combos[j])} | {len(te)} "
             f"| {_q([e.trans_err_mm[jn] for e in es], '{:.1f}')} -> "
             f"{_q([e.trans_err_mm[j] for e in es], '{:.1f}')} "
             f"| {_q([e.rot_err_deg[jn] for e in es], '{:.1f}')} -> "
-            f"{_q([e.rot_err_deg[j] for e in es], '{:.1f}')} | {_q(ratios(es, j))} |"
+            f"{_q([e.rot_err_deg[j] for e in es], '{:.1f}')} "
+            f"| {_q(ratios(es, jn))} -> {_q(ratios(es, j))} |"
         )
+    return lines
+
+
+def radius_table(errors: list[PushErrors], combos: list) -> list[str]:
+    """How well the fitting half pins the radius: its best cost for each radius option."""
+    train, _ = split(errors)
+    cost = np.mean([errors[i].cost() for i in train], axis=0)
+    lines = ["| radius | best c scale, mu_c | fitting-half cost (deg^2 + mm^2) |",
+             "|---|---|---:|"]
+    for off in (None, *RADIUS_OFFSETS):
+        idx = [k for k, (_, _, o) in enumerate(combos) if o == off]
+        k = idx[int(np.argmin(cost[idx]))]
+        s, mu, _ = combos[k]
+        radius = "effective (per push)" if off is None else f"nominal {off:+.1f} mm"
+        lines.append(f"| {radius} | {s:.2f}, {mu:.2f} | {cost[k]:.1f} |")
     return lines
 
 
@@ -267,16 +291,70 @@ def per_push_table(errors: list[PushErrors], pushes: list[ImportedPush], combos:
     """One row a push: contact rows, travel, rotations, nominal errors (effective radius)."""
     je = nominal_index(combos, True)
     lines = ["| push | rows in contact | travel (mm) | rotation measured (deg) | predicted "
-             "| final translation error (mm) | final rotation error (deg) | offset (mm) |",
-             "|---|---:|---:|---:|---:|---:|---:|---:|"]
+             "| final translation error (mm) | final rotation error (deg) | offset (mm) "
+             "| force samples repeated (%) | probe dt max / median |",
+             "|---|---:|---:|---:|---:|---:|---:|---:|---:|---:|"]
     for e, imp in zip(errors, pushes):
         short = e.name.replace("motion_surface=abs_shape=", "")
+        dt = np.diff(imp.streams.t_s)
         lines.append(
             f"| {short} | {int(imp.detection.in_contact.sum())} of {len(imp.poses)} "
             f"| {e.travel_mm:.1f} | {math.degrees(e.rot_measured):+.1f} "
             f"| {math.degrees(e.rot_predicted[je]):+.1f} | {e.trans_err_mm[je]:.1f} "
-            f"| {e.rot_err_deg[je]:.1f} | {e.offset_mm:+.2f} |")
+            f"| {e.rot_err_deg[je]:.1f} | {e.offset_mm:+.2f} "
+            f"| {100 * imp.force_frozen_fraction:.0f} | {dt.max() / np.median(dt):.1f} |")
     return lines
+
+
+def frame_check(pushes: list[ImportedPush]) -> list[str]:
+    """Per shape: the median probe-centre distance minus the nominal radius while the object
+    moves, with the outline turned by the default quarter turn and without it."""
+    lines = ["| shape | pushes | quarter turn (default): median, range of per-push medians (mm) "
+             "| no turn: same |", "|---|---:|---|---|"]
+    rows: dict[str, tuple[list[float], list[float]]] = {}
+    for imp in pushes:
+        unturned = replace(imp.options, outline_yaw_offset=0.0,
+                           detection=replace(imp.options.detection, probe_offset_mm=0.0))
+        other = import_push(imp.source, imp.outline_source, unturned)
+        turned_gap, plain_gap = [], []
+        for p, out in ((imp, turned_gap), (other, plain_gap)):
+            moving = p.detection.moving
+            if moving.any():
+                out.append(float(np.median(p.detection.gap_mm[moving])))
+        t, n = rows.setdefault(imp.shape or "?", ([], []))
+        t += turned_gap
+        n += plain_gap
+    for shape, (t, n) in sorted(rows.items()):
+        lines.append(f"| {shape} | {len(t)} | {np.median(t):+.2f} ({min(t):+.2f} to {max(t):+.2f}) "
+                     f"| {np.median(n):+.2f} ({min(n):+.2f} to {max(n):+.2f}) |")
+    return lines
+
+
+def findings(errors: list[PushErrors], combos: list) -> list[str]:
+    """The headline figures, in words (all computed here)."""
+    jn, je = nominal_index(combos, False), nominal_index(combos, True)
+    train, test = split(errors)
+    effective = np.array([off is None for _, _, off in combos])
+    j = identify(errors, train, effective)
+    te = [errors[i] for i in test]
+    offsets = [e.offset_mm for e in errors]
+    s, mu, _ = combos[j]
+    return [
+        "- Nominal physics under-predicts the rotation: measured / predicted "
+        f"{_q(ratios(errors, jn))} over the pushes that turn (r nominal; "
+        f"{_q(ratios(errors, je))} with the effective radius); dead reckoning ends "
+        f"{_q([e.trans_err_mm[je] for e in errors], '{:.1f}')} mm and "
+        f"{_q([e.rot_err_deg[je] for e in errors], '{:.1f}')} deg from the Vicon pose.",
+        f"- Probe offset (effective minus nominal radius, per push): median "
+        f"{np.median(offsets):+.2f} mm, range {min(offsets):+.2f} to {max(offsets):+.2f} mm; "
+        "the radius hardly matters to the motion (table below).",
+        f"- Fitted on half the pushes (effective radius): c scale {s:.2f}, mu_c {mu:.2f}; on the "
+        "other half the final rotation error goes from "
+        f"{_q([e.rot_err_deg[je] for e in te], '{:.1f}')} to "
+        f"{_q([e.rot_err_deg[j] for e in te], '{:.1f}')} deg, the translation error from "
+        f"{_q([e.trans_err_mm[je] for e in te], '{:.1f}')} to "
+        f"{_q([e.trans_err_mm[j] for e in te], '{:.1f}')} mm.",
+    ]
 
 
 def report(errors: list[PushErrors], pushes: list[ImportedPush], combos: list,
@@ -289,6 +367,8 @@ def report(errors: list[PushErrors], pushes: list[ImportedPush], combos: list,
         f"Command: `{command}` ({seconds:.0f} s). Data: {len(errors)} pushes of the shared MIT "
         "subset, imported with the default settings of `tactile-nlp import mit-push` "
         "(README, *Importing MIT pushes*). Method: the docstring of benchmarks/real_physics.py.",
+        "",
+        *findings(errors, combos),
         "",
         "Dead reckoning from the measured first pose along the measured probe path, nominal "
         f"physics (mu_c = {NOMINAL_MU_C}, c of the outline under uniform pressure). Medians "
@@ -310,6 +390,20 @@ def report(errors: list[PushErrors], pushes: list[ImportedPush], combos: list,
         "radius.",
         "",
         *identification_table(errors, combos),
+        "",
+        "The radius is hardly identified: the fitting half's best cost for each radius option "
+        "(all shapes):",
+        "",
+        *radius_table(errors, combos),
+        "",
+        "## Frames: the outline's quarter turn",
+        "",
+        "Probe-centre distance to the outline minus the nominal radius over the rows where the "
+        "object moves (pushes that move), with the outline in the Vicon frame turned by the "
+        "importer's default quarter turn, and without it (below -4.745 mm: the probe centre "
+        "is inside the outline). ellip1 and rect1 look the same under a quarter turn:",
+        "",
+        *frame_check(pushes),
         "",
         "## Per push (nominal physics, effective radius)",
         "",

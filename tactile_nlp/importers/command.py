@@ -65,7 +65,7 @@ def first_pose(imp: ImportedPush) -> list[float]:
     return [float(v) for v in imp.contact_log().true_pose[0]]
 
 
-def _header(imp: ImportedPush) -> list[str]:
+def _header(imp: ImportedPush, initial_pose: bool) -> list[str]:
     s = imp.summary()
     o = imp.options
     cx, cy = imp.outline_centroid
@@ -85,9 +85,10 @@ def _header(imp: ImportedPush) -> list[str]:
         f"{s['probe_offset_mm']:+.3f} mm ("
         + ("estimated" if s["probe_offset_estimated"] else "given") + ").",
         f"First recorded object pose (centroid frame, mm, rad): [{pose}]",
+    ] + ([] if initial_pose else [
         "TODO(initial_guess.pose): once the schema has estimation.initial_guess.pose, start",
         f"  from it: estimation: {{initial_guess: {{pose: [{pose}]}}}} (or --initial-pose).",
-    ]
+    ])
 
 
 def _replace_atomically(path: Path, write: Any) -> None:
@@ -120,7 +121,7 @@ def write_import(
     d = problem_dict(imp, name, mu_c, sub, initial_pose)
     checked = problem_dict(imp, name, mu_c, sub, False) if initial_pose else d
     problem_from_dict(checked, str(out / "problem.yaml"), base_dir=out)
-    header = _header(imp)
+    header = _header(imp, initial_pose)
     text = "".join(f"# {line}\n" for line in header)
     text += yaml.safe_dump(d, sort_keys=False, default_flow_style=None, width=100)
     csv_path, yaml_path = out / "contacts.csv", out / "problem.yaml"
@@ -142,7 +143,7 @@ def describe(imp: ImportedPush) -> str:
     """One paragraph for stderr: what was detected."""
     s = imp.summary()
     text = (f"{imp.source.name}: {s['rows']} probe samples, {s['in_contact']} in contact "
-            f"({s['contact_segments']} segments)")
+            f"({s['contact_segments']} contact segments)")
     if s["in_contact"]:
         text += (f"; push {s['push_length_mm']:.1f} mm, object travel "
                  f"{s['object_travel_mm']:.1f} mm, rotation "

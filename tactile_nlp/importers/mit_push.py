@@ -14,12 +14,13 @@ The import, one function a step:
    stream's samples; probe samples outside the other streams' span are dropped (no
    extrapolation); m -> mm.
 3. Frames (:func:`centroid_poses`). Measured on the 67 pushes: world = R(yaw + delta) V + (x, y)
-   for outline points V, with ``delta = OUTLINE_YAW_OFFSET`` (a quarter turn); with delta = 0
-   the probe centre sits 17-33 mm off (or 4 mm inside) the hexagon, ellipse and butterfly
-   outlines while it pushes them, with a quarter turn within -1.5..+1.7 mm of its radius on
-   every push. The shapes are symmetric under a half turn, so the sign of delta is not
-   identifiable. The pose written to the log is that of the outline's area-centroid frame,
-   p = V - c: ``theta = yaw + delta``, ``(x, y) + R(theta) c``.
+   for outline points V, with ``delta = OUTLINE_YAW_OFFSET`` (a quarter turn): with delta = 0
+   the probe centre sits tens of mm off (or inside) the butterfly and wide-ellipse outlines
+   and 2.5 mm inside the hexagon while it pushes them; with a quarter turn within
+   -1.5..+1.7 mm of its radius on every push (benchmarks/real_physics.py, *Frames*). The
+   shapes are symmetric under a half turn, so the sign of delta is not identifiable. The
+   pose written to the log is that of the outline's area-centroid frame, p = V - c:
+   ``theta = yaw + delta``, ``(x, y) + R(theta) c``.
 4. Contact geometry (:func:`contact_geometry`): the closest outline point to the probe centre
    at the measured pose (:func:`tactile_nlp.geometry.closest_boundary_point`), the outward
    normal there (from the object into the probe); optionally the normal from the force
@@ -278,8 +279,10 @@ class ContactDetection:
     ``offset`` (effective minus nominal radius) is ``probe_offset_mm`` or, when None, the
     median distance-minus-radius over the rows where the object moves (an outline point moves
     more than ``moving_mm`` over +-``moving_window`` samples) and the live force is above the
-    threshold. An estimate beyond +-``max_offset_mm`` means the outline does not fit the Vicon
-    pose (a wrong shape file or yaw offset) and is an error.
+    threshold (see :func:`_estimate_offset`). When most of those rows lie beyond
+    +-``max_offset_mm`` the outline does not fit the Vicon pose (a wrong shape file or yaw
+    offset): an error. A stream is frozen when more than ``frozen_limit`` of its samples
+    repeat their predecessor exactly (the dataset's ``rect1`` streams: 98-99 %).
     """
 
     probe_radius_mm: float = NOMINAL_PROBE_RADIUS_MM  # nominal probe radius, mm

@@ -81,7 +81,7 @@ def load_npy_outline(path: str | Path, scale: float = 1000.0) -> np.ndarray:
     """An outline stored as an (n, 2) ``.npy`` array (the MIT dataset's ``<shape>_ext.npy``,
     metres): multiplied by ``scale`` (default m -> mm), cleaned, counter-clockwise."""
     try:
-        raw = np.load(path, allow_pickle=False)
-    except (OSError, ValueError) as exc:
+        raw = np.asarray(np.load(path, allow_pickle=False), dtype=float)
+    except (OSError, ValueError, TypeError) as exc:
         raise OutlineError(f"{path}: cannot read the outline (.npy, (n, 2) floats): {exc}") from exc
-    return clean_outline(np.asarray(raw, dtype=float) * scale, str(path))
+    return clean_outline(raw * scale, str(path))
