@@ -45,8 +45,10 @@ def cmd_simulate(args: argparse.Namespace) -> int:
     t0 = time.perf_counter()
     _log(f"simulating {problem.data.simulate.steps} steps of {problem.name} ...")
     log, truth, info = load_data(problem)
+    t1 = time.perf_counter()
     files = write_simulation(args.out, log, truth)
-    _log(f"done in {time.perf_counter() - t0:.1f} s: c = {info.c:.3f} mm, "
+    _log(f"simulated in {t1 - t0:.3f} s (files written in {time.perf_counter() - t1:.1f} s): "
+         f"c = {info.c:.3f} mm, "
          f"{info.revolutions:.2f} revolutions, sticking {100 * info.stick_fraction:.1f} % of "
          f"steps, object moved {info.translation_mm:.1f} mm (path {info.path_mm:.1f} mm) and "
          f"turned {info.rotation_rad * 57.29577951308232:.1f} deg")

@@ -13,13 +13,28 @@ a turning edge), 2 % at the few steps where the contact passes from an edge onto
 
 from __future__ import annotations
 
+import functools
 from dataclasses import dataclass
 
+import casadi as ca
 import numpy as np
 
 from tactile_nlp.contact_log import ContactLog
-from tactile_nlp.geometry import closest_boundary_point, polygon_perimeter, to_object, to_world
-from tactile_nlp.mechanics import limit_surface_c, push_twist, step_normal
+from tactile_nlp.geometry import (
+    closest_boundary_point,
+    closest_boundary_point_xy,
+    fabs,
+    fmax,
+    point_polygon_distance,
+    polygon_perimeter,
+    rotate,
+    to_object,
+    to_object_xy,
+    to_world,
+    to_world_xy,
+    where,
+)
+from tactile_nlp.mechanics import limit_surface_c, push_twist, step_normal_xy
 
 _CORNERS = {
     "lower-left": (-1.0, -1.0),
@@ -100,76 +115,47 @@ def contour_following(
     probe's arc around a vertex is then tangent, so rolling over a corner pushes nothing.
     ``no_push``: a boolean mask of steps in which the probe glides along the contour
     without pushing (a contact loss: the object stays put).
+
+    The steps run in one call of a CasADi Function (:func:`contour_step` accumulated over
+    the steps, evaluated by CasADi's virtual machine), built from the geometry and mechanics
+    the estimator uses.
     """
     v = np.asarray(vertices, dtype=float)
     c_true = float(limit_surface_c(v)) if c is None else float(c)
     rng = rng if rng is not None else np.random.default_rng(0)
-    beta = np.deg2rad(push_angle_deg)
+    T = steps
     pose = np.array(initial_pose, dtype=float)
     probe = start_probe(v, start, probe_radius, pose)
-
-    def contact_of(probe_w: np.ndarray, pose_: np.ndarray) -> tuple[np.ndarray, np.ndarray, float]:
-        p_obj = to_object(probe_w[None, :], pose_)[0]
-        q, n, d = closest_boundary_point(p_obj, v)
-        q_w = to_world(q[None, :], pose_)[0]
-        cth, sth = np.cos(pose_[2]), np.sin(pose_[2])
-        n_w = np.array([cth * n[0] - sth * n[1], sth * n[0] + cth * n[1]])
-        return q_w, n_w, d
-
-    T = steps
-    t_probe = np.zeros((T, 2))
-    t_contact = np.zeros((T, 2))
-    t_normal = np.zeros((T, 2))
-    t_pose = np.zeros((T, 3))
-    sticking = np.zeros(T)
-    contact_err = 0.0
-    direction_prev = None
-    for k in range(T):
-        contact, normal, dist = contact_of(probe, pose)
-        contact_err = max(contact_err, abs(dist - probe_radius))
-        t_probe[k], t_contact[k], t_normal[k], t_pose[k] = probe, contact, normal, pose
-        if k == T - 1:
-            break
-        tangent = np.array([-normal[1], normal[0]])
-        if direction_prev is not None and tangent @ direction_prev < 0:
-            tangent = -tangent
-        every, n_steep, steep_deg = probe_pushes
-        b = np.deg2rad(steep_deg) if every > 0 and k % every < n_steep else beta
-        # Glide: slide along the (momentarily still) object's offset curve by the tangential
-        # part of the step; around a vertex this is a chord of the probe's arc.
-        glide_w = probe + step_mm * np.cos(b) * tangent
-        gq, gn, _ = closest_boundary_point(to_object(glide_w[None, :], pose)[0], v)
-        glide = to_world((gq + probe_radius * gn)[None, :], pose)[0] - probe
-        factor = 1.0 + (motion_pct / 100.0) * rng.standard_normal(3) if motion_pct > 0 else 1.0
-        r = contact - pose[:2]
-        n_next = normal
-        for _ in range(fixed_point_iterations):
-            n_step = step_normal(normal, n_next)
-            vp = glide - step_mm * np.sin(b) * n_step
-            res = push_twist(r[0], r[1], n_step[0], n_step[1], vp[0], vp[1], c_true, mu_c)
-            tw = np.array([res.twist.vx, res.twist.vy, res.twist.omega], dtype=float) * factor
-            if no_push is not None and no_push[k]:
-                tw = np.zeros(3)
-            new_pose = pose + tw
-            p_obj = to_object((probe + vp)[None, :], new_pose)[0]
-            q, n, _ = closest_boundary_point(p_obj, v)
-            new_probe = to_world((q + probe_radius * n)[None, :], new_pose)[0]
-            _, n_new, _ = contact_of(new_probe, new_pose)
-            converged = np.max(np.abs(n_new - n_next)) < 1e-14
-            n_next = n_new
-            if converged:
-                break
-        sticking[k] = float(res.sticking)
-        direction_prev = vp
-        pose, probe = new_pose, new_probe
-
+    q, n, _ = closest_boundary_point(to_object(probe[None, :], pose)[0], v)
+    contact, normal = to_world(q[None, :], pose)[0], rotate(n[0], n[1], pose[2])
+    state0 = np.concatenate([pose, probe, contact, normal, [0.0, 0.0]])
+    states, sticking = state0[None, :], np.zeros(T)
+    if T > 1:
+        inputs = _step_inputs(
+            T - 1, step_mm, push_angle_deg, probe_pushes, motion_pct, rng, no_push
+        )
+        param = [probe_radius, c_true, mu_c]
+        state, chunks = state0, []
+        for a in range(0, T - 1, _CHUNK):
+            b = min(a + _CHUNK, T - 1)
+            run = _steps_function(len(v), fixed_point_iterations, b - a)
+            out, stick = run(state, inputs[a:b].T, v, param)
+            out = np.asarray(out)
+            state = out[:, -1]
+            chunks.append(out.T)
+            sticking[a:b] = np.asarray(stick).ravel()
+        states = np.vstack([states, *chunks])
+    t_pose, t_probe = states[:, 0:3], states[:, 3:5]
     log = ContactLog(
         t=np.arange(T, dtype=float),
         probe=t_probe,
-        contact=t_contact,
-        normal=t_normal,
+        contact=states[:, 5:7],
+        normal=states[:, 7:9],
         true_pose=t_pose,
     )
+    # the probe's distance to the object, recomputed (not the step's own): an honest check
+    ox, oy = to_object_xy(t_probe[:, 0], t_probe[:, 1], t_pose.T)
+    contact_err = np.abs(point_polygon_distance(np.column_stack([ox, oy]), v) - probe_radius)
     info = SimulationInfo(
         c=c_true,
         revolutions=revolutions(log),
@@ -177,10 +163,104 @@ def contour_following(
         translation_mm=float(np.hypot(*(t_pose[-1, :2] - t_pose[0, :2]))),
         path_mm=float(np.sum(np.hypot(*np.diff(t_pose[:, :2], axis=0).T))),
         rotation_rad=float(t_pose[-1, 2] - t_pose[0, 2]),
-        max_contact_error_mm=float(contact_err),
+        max_contact_error_mm=float(contact_err.max()),
         sticking=sticking,
     )
     return log, info
+
+
+def _step_inputs(
+    n: int,
+    step_mm: float,
+    push_angle_deg: float,
+    probe_pushes: tuple[int, int, float],
+    motion_pct: float,
+    rng: np.random.Generator,
+    no_push: np.ndarray | None,
+) -> np.ndarray:
+    """The (n, 6) inputs of :func:`contour_step` for steps 0..n-1: tangential and normal
+    travel (mm), the motion-noise factors of (vx, vy, omega), 1 where the step does not push.
+
+    The noise is drawn as the step-by-step loop drew it (3 normals a step, in step order)."""
+    every, n_steep, steep_deg = probe_pushes
+    k = np.arange(n)
+    steep = (k % every < n_steep) if every > 0 else np.zeros(n, dtype=bool)
+    b_usual, b_steep = np.deg2rad(push_angle_deg), np.deg2rad(steep_deg)
+    out = np.empty((n, 6))
+    out[:, 0] = np.where(steep, step_mm * np.cos(b_steep), step_mm * np.cos(b_usual))
+    out[:, 1] = np.where(steep, step_mm * np.sin(b_steep), step_mm * np.sin(b_usual))
+    out[:, 2:5] = 1.0
+    if motion_pct > 0:
+        out[:, 2:5] = 1.0 + (motion_pct / 100.0) * rng.standard_normal((n, 3))
+    out[:, 5] = 0.0 if no_push is None else np.asarray(no_push, dtype=bool)[:n]
+    return out
+
+
+_CHUNK = 1000  # steps a call: CasADi builds a mapaccum of 10,000 far slower than one of 1,000
+
+
+@functools.lru_cache(maxsize=32)
+def _steps_function(n_vertices: int, fixed_point_iterations: int, n_steps: int) -> ca.Function:
+    """:func:`contour_step` accumulated over ``n_steps`` steps (one call runs them all)."""
+    return contour_step(n_vertices, fixed_point_iterations).mapaccum(n_steps)
+
+
+@functools.lru_cache(maxsize=16)
+def contour_step(n_vertices: int, fixed_point_iterations: int = 6) -> ca.Function:
+    """One step of contour following as a CasADi SX Function (cached per polygon size).
+
+    ``(state, step, vertices, [radius, c, mu_c]) -> (next state, sticking)``; the state is
+    (pose x, y, theta, probe x, y, contact x, y, normal x, y, last pusher displacement x, y),
+    ``step`` one row of :func:`_step_inputs`. The probe glides along the still object's
+    offset curve by the tangential travel, then pushes by the normal travel along the
+    mid-step normal (the next normal found by fixed-point iteration, stopped as soon as it
+    moves by less than 1e-14, as a loop with ``break`` would); the probe is then put back on
+    the moved object's offset curve. Each closest point is computed once and reused.
+    """
+    state = ca.SX.sym("state", 11)
+    step = ca.SX.sym("step", 6)
+    verts = ca.SX.sym("vertices", n_vertices, 2)
+    prm = ca.SX.sym("param", 3)
+    radius, c, mu = prm[0], prm[1], prm[2]
+    pose = state[0], state[1], state[2]
+    px, py, cx, cy, nx, ny, dx, dy = (state[i] for i in range(3, 11))
+    along, into, no_push = step[0], step[1], step[5]
+    # tangent counter-clockwise, in the sense of the last displacement
+    flip = -ny * dx + nx * dy < 0
+    tx, ty = where(flip, ny, -ny), where(flip, -nx, nx)
+    # glide: onto the still object's offset curve, along the tangential part of the step
+    gx, gy = to_object_xy(px + along * tx, py + along * ty, pose)
+    qx, qy, qnx, qny, _ = closest_boundary_point_xy(gx, gy, verts)
+    gx, gy = to_world_xy(qx + radius * qnx, qy + radius * qny, pose)
+    gx, gy = gx - px, gy - py
+    rx, ry = cx - pose[0], cy - pose[1]
+    done, now, n_next = 0, [], (nx, ny)
+    for i in range(fixed_point_iterations):
+        sx, sy = step_normal_xy(nx, ny, *n_next)
+        vpx, vpy = gx - into * sx, gy - into * sy
+        res = push_twist(rx, ry, sx, sy, vpx, vpy, c, mu)
+        tw = [where(no_push, 0.0, t * step[2 + j]) for j, t in enumerate(res.twist)]
+        new_pose = (pose[0] + tw[0], pose[1] + tw[1], pose[2] + tw[2])
+        ox, oy = to_object_xy(px + vpx, py + vpy, new_pose)
+        qx, qy, qnx, qny, _ = closest_boundary_point_xy(ox, oy, verts)
+        n_new = rotate(qnx, qny, new_pose[2])
+        candidate = [
+            *new_pose,
+            *to_world_xy(qx + radius * qnx, qy + radius * qny, new_pose),
+            *to_world_xy(qx, qy, new_pose),
+            *n_new,
+            vpx, vpy, res.sticking,
+        ]
+        now = candidate if i == 0 else [where(done, a, b) for a, b in zip(now, candidate)]
+        converged = fmax(fabs(n_new[0] - n_next[0]), fabs(n_new[1] - n_next[1])) < 1e-14
+        n_next = (now[7], now[8])
+        done = converged if i == 0 else fmax(done, converged)
+    # one evaluation of each edge's vector, length, ... for all the closest points
+    next_state, sticking = ca.cse([ca.vertcat(*now[:11]), now[11]])
+    return ca.Function(
+        "contour_step", [state, step, verts, prm], [next_state, sticking],
+        ["state", "step", "vertices", "param"], ["next_state", "sticking"],
+    )
 
 
 def revolutions(log: ContactLog) -> float:

@@ -52,6 +52,11 @@ def sin(x: Array) -> Array:
     return ca.sin(x) if is_symbolic(x) else np.sin(x)
 
 
+def hypot(x: Array, y: Array) -> Array:
+    """sqrt(x^2 + y^2) without overflow (C's hypot, bit for bit the same in both)."""
+    return ca.hypot(x, y) if is_symbolic(x, y) else np.hypot(x, y)
+
+
 def fmin(a: Array, b: Array) -> Array:
     return ca.fmin(a, b) if is_symbolic(a, b) else np.minimum(a, b)
 
@@ -83,6 +88,10 @@ def _xy(vertices: Array) -> tuple[Array, Array]:
 
 def _sum(x: Array) -> Array:
     return ca.sum1(x) if is_symbolic(x) else np.sum(x)
+
+
+def _max(x: Array) -> Array:
+    return ca.mmax(x) if is_symbolic(x) else np.max(x)
 
 
 def polygon_area(vertices: Array) -> Array:
@@ -162,30 +171,53 @@ def point_polygon_distance(points: np.ndarray, vertices: np.ndarray) -> np.ndarr
     return d.min(axis=1)
 
 
+def _at_first_minimum(d: Array, *columns: Array) -> list[Array]:
+    """The elements of ``columns`` at the first index where ``d`` is smallest (np.argmin's
+    rule for ties); for CasADi a scan of ``if_else`` selections."""
+    if not is_symbolic(d, *columns):
+        i = int(np.argmin(d))
+        return [col[i] for col in columns]
+    best, out = d[0], [col[0] for col in columns]
+    for i in range(1, d.shape[0]):
+        smaller = d[i] < best
+        best = ca.if_else(smaller, d[i], best)
+        out = [ca.if_else(smaller, col[i], o) for col, o in zip(columns, out)]
+    return out
+
+
+def closest_boundary_point_xy(
+    px: Array, py: Array, vertices: Array
+) -> tuple[Array, Array, Array, Array, Array]:
+    """Closest point (qx, qy) on a convex polygon's boundary to a point, the outward normal
+    (nx, ny) there and the distance: numbers or CasADi scalars (the simulator's step).
+
+    The normal is the unit vector from the closest point towards the point (at a vertex
+    this is how a round probe sees the contact), flipped for a point inside; for a point
+    on the boundary it is the edge normal.
+    """
+    x, y = _xy(vertices)
+    xn, yn = _next(x), _next(y)
+    d, u, s = point_segment_distance(px, py, x, y, xn, yn)
+    ax, ay, ex, ey, ui = _at_first_minimum(d, x, y, xn - x, yn - y, u)
+    qx, qy = ax + ui * ex, ay + ui * ey
+    dx, dy = px - qx, py - qy
+    dist = hypot(dx, dy)
+    on_boundary = dist <= 1e-12
+    # outside a convex polygon iff on the outer side of some edge's line
+    outward = where(_max(s) > 0, 1.0, -1.0)
+    safe = where(on_boundary, 1.0, dist)
+    length = hypot(ex, ey)
+    nx = where(on_boundary, ey / length, dx / safe * outward)
+    ny = where(on_boundary, -ex / length, dy / safe * outward)
+    return qx, qy, nx, ny, dist
+
+
 def closest_boundary_point(
     point: np.ndarray, vertices: np.ndarray
 ) -> tuple[np.ndarray, np.ndarray, float]:
-    """Closest point on a convex polygon's boundary to an outside point, the outward normal there.
-
-    The normal is the unit vector from the closest point towards ``point`` (at a vertex
-    this is how a round probe sees the contact); for a point on the boundary it is the
-    edge normal. Returns (closest point, normal, distance).
-    """
-    v = np.asarray(vertices, dtype=float)
-    a, b = v, np.roll(v, -1, axis=0)
-    d, u, s = point_segment_distance(point[0], point[1], a[:, 0], a[:, 1], b[:, 0], b[:, 1])
-    i = int(np.argmin(d))
-    q = a[i] + u[i] * (b[i] - a[i])
-    diff = point - q
-    dist = float(np.hypot(*diff))
-    if dist > 1e-12:
-        # outside a convex polygon iff on the outer side of some edge's line
-        outside = bool(np.any(s > 0))
-        normal = diff / dist * (1.0 if outside else -1.0)
-    else:
-        e = b[i] - a[i]
-        normal = np.array([e[1], -e[0]]) / np.hypot(*e)
-    return q, normal, dist
+    """:func:`closest_boundary_point_xy` of a numpy point (2,): (point, normal, distance)."""
+    qx, qy, nx, ny, dist = closest_boundary_point_xy(point[0], point[1], vertices)
+    return np.array([qx, qy]), np.array([nx, ny]), float(dist)
 
 
 def softmin_closest_point(
@@ -237,16 +269,25 @@ def rotate(x: Array, y: Array, theta: Array) -> tuple[Array, Array]:
     return c * x - s * y, s * x + c * y
 
 
+def to_world_xy(x: Array, y: Array, pose: Array) -> tuple[Array, Array]:
+    """Object-frame coordinates to world for pose [x, y, theta]: R(theta) p + (x, y)."""
+    wx, wy = rotate(x, y, pose[2])
+    return wx + pose[0], wy + pose[1]
+
+
+def to_object_xy(x: Array, y: Array, pose: Array) -> tuple[Array, Array]:
+    """World coordinates to the object frame of pose [x, y, theta]."""
+    return rotate(x - pose[0], y - pose[1], -pose[2])
+
+
 def to_world(points: np.ndarray, pose: np.ndarray) -> np.ndarray:
     """Object-frame points (m, 2) to world frame for pose [x, y, theta]: R(theta) p + (x, y)."""
-    wx, wy = rotate(points[:, 0], points[:, 1], pose[2])
-    return np.column_stack([wx + pose[0], wy + pose[1]])
+    return np.column_stack(to_world_xy(points[:, 0], points[:, 1], pose))
 
 
 def to_object(points: np.ndarray, pose: np.ndarray) -> np.ndarray:
     """World-frame points (m, 2) to the object frame of pose [x, y, theta]."""
-    ox, oy = rotate(points[:, 0] - pose[0], points[:, 1] - pose[1], -pose[2])
-    return np.column_stack([ox, oy])
+    return np.column_stack(to_object_xy(points[:, 0], points[:, 1], pose))
 
 
 def ellipse_polygon(a: float, b: float, n: int) -> np.ndarray:

@@ -169,15 +169,22 @@ def step_pose(x: Array, y: Array, theta: Array, tw: Twist) -> tuple[Array, Array
     return x + tw.vx, y + tw.vy, theta + tw.omega
 
 
-def step_normal(n0: np.ndarray, n1: np.ndarray) -> np.ndarray:
+def step_normal_xy(n0x: Array, n0y: Array, n1x: Array, n1y: Array) -> tuple[Array, Array]:
     """The contact normal of a step from sample k to k+1: the unit bisector of n_k and n_k+1.
 
     A midpoint rule: for a probe rolling around a vertex, the chord of its arc is
     perpendicular to this normal, so the discretised step pushes only by its true push.
-    Works row-wise on (m, 2) arrays.
+    Components: numbers, numpy arrays or CasADi symbols.
     """
-    s = np.asarray(n0, dtype=float) + np.asarray(n1, dtype=float)
-    return s / np.linalg.norm(s, axis=-1, keepdims=True)
+    sx, sy = n0x + n1x, n0y + n1y
+    length = sqrt(sx**2 + sy**2)
+    return sx / length, sy / length
+
+
+def step_normal(n0: np.ndarray, n1: np.ndarray) -> np.ndarray:
+    """:func:`step_normal_xy` of numpy normals (2,) or rows (m, 2)."""
+    a, b = np.asarray(n0, dtype=float), np.asarray(n1, dtype=float)
+    return np.stack(step_normal_xy(a[..., 0], a[..., 1], b[..., 0], b[..., 1]), axis=-1)
 
 
 def friction_cone_half_angle(mu: float) -> float:

@@ -38,7 +38,8 @@ def test_simulate_writes_contacts_and_figure(tmp_path, capsys):
     log = load_csv(out / "contacts.csv")
     assert len(log) == 1500 and log.true_pose is not None
     assert (out / "contacts.png").stat().st_size > 5000
-    assert "revolutions" in capsys.readouterr().err
+    err = capsys.readouterr().err
+    assert "revolutions" in err and "simulated in" in err
 
 
 def test_solve_writes_results_and_improves_on_the_guess(tmp_path):
