@@ -1,4 +1,9 @@
-"""Writing results: result.json (atomically), poses CSV, figures."""
+"""Writing results: result.json (atomically), poses CSV, figures.
+
+matplotlib is imported only where a figure is drawn (:mod:`tactile_nlp.plotting`, imported
+inside the functions that plot): a solve without figures, a sweep worker or the bench does
+not pay its import.
+"""
 
 from __future__ import annotations
 
@@ -10,7 +15,6 @@ from typing import Any
 
 import numpy as np
 
-from tactile_nlp import plotting
 from tactile_nlp.contact_log import ContactLog, save_csv
 from tactile_nlp.pipeline import Estimate, Truth
 
@@ -61,6 +65,8 @@ def write_poses_csv(path: Path, result: Estimate, log: ContactLog) -> None:
 
 def write_simulation(out: Path, log: ContactLog, truth: Truth | None) -> list[Path]:
     """contacts.csv and the Fig. 2b picture of a (simulated) log."""
+    from tactile_nlp import plotting
+
     out.mkdir(parents=True, exist_ok=True)
     save_csv(log, out / "contacts.csv")
     png = plotting.plot_contacts(
@@ -90,6 +96,8 @@ def write_estimate(
     write_poses_csv(out / "poses.csv", result, log)
     if not plots:
         return written
+    from tactile_nlp import plotting
+
     k = result.knots
     contact, probe = log.contact[k], log.probe[k]
     tv = None if truth is None else truth.vertices

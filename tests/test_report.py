@@ -17,3 +17,27 @@ def test_json_written_whole_with_ordinary_permissions(tmp_path):
     os.umask(mask)
     assert stat.S_IMODE(path.stat().st_mode) == 0o666 & ~mask  # not mkstemp's 0600
     assert list(tmp_path.iterdir()) == [path]  # no temporary file left behind
+
+
+def test_nothing_imports_matplotlib_until_a_figure_is_drawn(tmp_path):
+    """Importing the modules and a whole solve with --no-plots, in a fresh interpreter,
+    leave matplotlib unimported (it costs a solve, sweep worker or bench ~0.5 s)."""
+    import subprocess
+    import sys
+    from pathlib import Path
+
+    square = Path(__file__).resolve().parents[1] / "problems" / "square.yaml"
+    code = f"""
+import sys
+import tactile_nlp.report, tactile_nlp.pipeline, tactile_nlp.sweep, tactile_nlp.bench
+from tactile_nlp.cli import main
+assert "matplotlib" not in sys.modules, "on import"
+rc = main(["solve", {str(square)!r}, "--out", {str(tmp_path / "s")!r}, "--no-plots",
+           "--set", "data.simulate.steps=300", "--set", "estimation.subsample=10"])
+assert rc in (0, 3), rc
+assert "matplotlib" not in sys.modules, "by the solve"
+"""
+    proc = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True)
+    assert proc.returncode == 0, proc.stderr[-2000:]
+    assert (tmp_path / "s" / "result.json").exists()
+    assert not (tmp_path / "s" / "estimate.png").exists()
