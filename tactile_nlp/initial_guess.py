@@ -35,6 +35,9 @@ class GuessResult:
     period: float = float("nan")  # knots per revolution of the probe around the object
     dtheta_per_rev: float = 0.0  # object rotation per revolution, rad
     method: str = ""  # 'corners', 'normal-turn corners', 'signature', 'normals', 'truth', ...
+    # rows of the log that ``poses`` are at (set by the pipeline): a coarse stage's guess,
+    # carried to the final estimate, is on the coarse stage's knots, not the final ones
+    knots: np.ndarray | None = None
 
 
 def circle_shape(n_points: int, radius: float) -> np.ndarray:

@@ -388,7 +388,7 @@ def _solve_once(
     t0 = time.perf_counter()
     nlp = build(structure_for(problem, n_points, data))
     t1 = time.perf_counter()
-    guess = make_guess(problem, data, n_points, truth)
+    guess = replace(make_guess(problem, data, n_points, truth), knots=data.knots)
     t2 = time.perf_counter()
 
     lay = nlp.layout
@@ -476,6 +476,7 @@ def summary(problem: Problem, result: Estimate, total_s: float) -> dict[str, Any
         "probe_radius_mm": result.probe_radius,  # contacts re-derived with it (None: logged)
         "guess": {
             "method": result.guess.method,
+            "n_knots": None if result.guess.knots is None else len(result.guess.knots),
             "n_corners": result.guess.n_corners,
             "period_knots": result.guess.period,
             "dtheta_per_rev_rad": result.guess.dtheta_per_rev,

@@ -228,6 +228,17 @@ class _Scene:
     guess_shape: np.ndarray | None
     guess_poses: np.ndarray | None
 
+    def __post_init__(self) -> None:
+        """Every per-knot array must be on the same knots (one row a knot)."""
+        n = len(self.contact)
+        for name in ("probe", "estimate_poses", "true_poses", "guess_poses"):
+            value = getattr(self, name)
+            if value is not None and len(value) != n:
+                raise ValueError(
+                    f"instant figure: {name} has {len(value)} rows, the contacts {n}: "
+                    "every per-knot array must be on the same knots"
+                )
+
     def half_width(self) -> float:
         """Half-width of a view that holds every shape plus the probe."""
         return _half_width(

@@ -16,6 +16,7 @@ from typing import Any
 import numpy as np
 
 from tactile_nlp.contact_log import ContactLog, save_csv
+from tactile_nlp.continuation import interpolate_poses
 from tactile_nlp.pipeline import Estimate, Truth
 
 
@@ -100,17 +101,18 @@ def write_estimate(
 
     k = result.knots
     contact, probe = log.contact[k], log.probe[k]
+    guess_poses = guess_poses_at_knots(result)
     tv = None if truth is None else truth.vertices
     tp = None if truth is None else truth.poses[k]
     t_mid = len(k) // 2
     common = dict(true_vertices=tv, true_poses=tp)
     written.append(plotting.plot_instant(
         out / "initial_guess.png", t_mid, contact, probe, probe_radius,
-        result.guess.shape, result.guess.poses, title=f"Initial guess, t = {t_mid}", **common,
+        result.guess.shape, guess_poses, title=f"Initial guess, t = {t_mid}", **common,
     ))
     written.append(plotting.plot_instant(
         out / "estimate.png", t_mid, contact, probe, probe_radius, result.shape, result.poses,
-        guess_shape=result.guess.shape, guess_poses=result.guess.poses,
+        guess_shape=result.guess.shape, guess_poses=guess_poses,
         title=f"Estimate, t = {t_mid} (G = {_fmt(summary.get('G_mm'))} mm)", **common,
     ))
     idx = [int(i) for i in np.linspace(0, len(k) - 1, 8)]
@@ -119,6 +121,16 @@ def write_estimate(
         title=f"{summary['problem']}: estimate (solid) vs truth (dashed)", **common,
     ))
     return written
+
+
+def guess_poses_at_knots(result: Estimate) -> np.ndarray:
+    """The initial guess's poses at the estimate's knots. A coarse stage's guess (the start
+    of the whole chain of solves) was made on that stage's knots; it is interpolated onto
+    the final ones (:func:`~tactile_nlp.continuation.interpolate_poses`)."""
+    g = result.guess
+    if g.knots is None or np.array_equal(g.knots, result.knots):
+        return g.poses
+    return interpolate_poses(g.knots, g.poses, result.knots)
 
 
 def _fmt(v: float | None) -> str:

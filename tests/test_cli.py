@@ -61,6 +61,21 @@ def test_solve_writes_results_and_improves_on_the_guess(tmp_path):
         assert (out / png).stat().st_size > 5000
 
 
+def test_full_rate_solve_after_a_coarse_stage_draws_its_figures(tmp_path):
+    """Every sample a knot (1500) with at most 150 knots in the coarse stage: the guess is
+    the coarse stage's (150 knots), the figures show it at the final knots (issue 16)."""
+    out = tmp_path / "full"
+    args = ["solve", str(SQUARE), "--out", str(out), *SMALL,
+            "--set", "estimation.subsample=1", "--set", "estimation.continuation.max_knots=150"]
+    assert main(args) == EXIT_OK
+    r = json.loads((out / "result.json").read_text())
+    assert r["n_timesteps"] == 1500 and len(r["stages"]) == 1
+    assert r["stages"][0]["n_knots"] == 150 and r["guess"]["n_knots"] == 150
+    assert r["G_mm"] < 0.2
+    for png in ("initial_guess.png", "estimate.png", "instants.png"):
+        assert (out / png).stat().st_size > 5000
+
+
 @pytest.mark.parametrize("mode, limit", [("P", 1.0), ("S", 0.5)])
 def test_modes_with_known_pose_or_shape(tmp_path, mode, limit):
     out = tmp_path / mode

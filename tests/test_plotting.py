@@ -119,6 +119,17 @@ def test_plot_instant_without_truth(tmp_path: Path, scene: dict) -> None:
     _check(out)
 
 
+def test_instant_arrays_on_other_knots_are_refused(tmp_path: Path, scene: dict) -> None:
+    """Guess poses on fewer knots than the contacts (a coarse stage's) name the array."""
+    with pytest.raises(ValueError, match="guess_poses has 10 rows, the contacts 40"):
+        plotting.plot_instant(
+            tmp_path / "i.png", 20, scene["contact"], scene["probe"], PROBE_R,
+            scene["est_shape"], scene["est_poses"], scene["sq"], scene["poses"],
+            guess_shape=scene["guess_shape"], guess_poses=scene["guess_poses"][:10],
+        )
+    assert not plt.get_fignums() and not (tmp_path / "i.png").exists()
+
+
 def test_plot_instants(tmp_path: Path, scene: dict) -> None:
     out = plotting.plot_instants(
         tmp_path / "instants.png",

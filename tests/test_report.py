@@ -41,3 +41,25 @@ assert "matplotlib" not in sys.modules, "by the solve"
     assert proc.returncode == 0, proc.stderr[-2000:]
     assert (tmp_path / "s" / "result.json").exists()
     assert not (tmp_path / "s" / "estimate.png").exists()
+
+
+def test_guess_poses_follow_the_estimate_knots():
+    """A coarse stage's guess (on its own knots) is interpolated onto the estimate's knots;
+    a guess on the estimate's knots is used as it is."""
+    from types import SimpleNamespace
+
+    import numpy as np
+
+    from tactile_nlp.initial_guess import GuessResult
+    from tactile_nlp.report import guess_poses_at_knots
+
+    coarse = np.array([0, 10, 20])
+    poses = np.array([[0.0, 0.0, 0.0], [10.0, -5.0, 0.5], [20.0, -10.0, 1.0]])
+    guess = GuessResult(shape=np.zeros((4, 2)), poses=poses, knots=coarse)
+    fine = SimpleNamespace(guess=guess, knots=np.arange(0, 21, 5))
+    np.testing.assert_allclose(
+        guess_poses_at_knots(fine),
+        [[0, 0, 0], [5, -2.5, 0.25], [10, -5, 0.5], [15, -7.5, 0.75], [20, -10, 1.0]],
+    )
+    same = SimpleNamespace(guess=guess, knots=coarse)
+    assert guess_poses_at_knots(same) is poses
