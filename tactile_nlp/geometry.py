@@ -173,16 +173,14 @@ def point_polygon_distance(points: np.ndarray, vertices: np.ndarray) -> np.ndarr
 
 def _at_first_minimum(d: Array, *columns: Array) -> list[Array]:
     """The elements of ``columns`` at the first index where ``d`` is smallest (np.argmin's
-    rule for ties); for CasADi a scan of ``if_else`` selections."""
+    rule for ties). For CasADi, dot products with the indicator of that index: exact, as
+    the other terms are zeros."""
     if not is_symbolic(d, *columns):
         i = int(np.argmin(d))
         return [col[i] for col in columns]
-    best, out = d[0], [col[0] for col in columns]
-    for i in range(1, d.shape[0]):
-        smaller = d[i] < best
-        best = ca.if_else(smaller, d[i], best)
-        out = [ca.if_else(smaller, col[i], o) for col, o in zip(columns, out)]
-    return out
+    is_min = d == ca.mmin(d)
+    first = is_min * (ca.cumsum(is_min) == 1)
+    return [ca.dot(first, col) for col in columns]
 
 
 def closest_boundary_point_xy(
@@ -198,8 +196,8 @@ def closest_boundary_point_xy(
     x, y = _xy(vertices)
     xn, yn = _next(x), _next(y)
     d, u, s = point_segment_distance(px, py, x, y, xn, yn)
-    ax, ay, ex, ey, ui = _at_first_minimum(d, x, y, xn - x, yn - y, u)
-    qx, qy = ax + ui * ex, ay + ui * ey
+    ex, ey = xn - x, yn - y
+    qx, qy, ex, ey = _at_first_minimum(d, x + u * ex, y + u * ey, ex, ey)
     dx, dy = px - qx, py - qy
     dist = hypot(dx, dy)
     on_boundary = dist <= 1e-12
