@@ -13,6 +13,7 @@ Usage: ``python benchmarks/import_time.py [--repeat 7] [--out results/import_tim
 from __future__ import annotations
 
 import argparse
+import os
 import statistics
 import subprocess
 import sys
@@ -42,6 +43,7 @@ def main() -> None:
     ap.add_argument("--repeat", type=int, default=7)
     ap.add_argument("--out", type=Path, default=None)
     a = ap.parse_args()
+    load0 = os.getloadavg()[0]
     times: dict[str, list[float]] = {name: [] for name in CASES}
     mpl: dict[str, bool] = {}
     for _ in range(a.repeat):  # interleaved, so that load changes hit every case alike
@@ -66,6 +68,8 @@ def main() -> None:
     now = statistics.median(times["tactile_nlp.report (now)"])
     before = statistics.median(times["tactile_nlp.report + plotting (before)"])
     lines += ["", f"Saved by the lazy import (medians): {before - now:.3f} s a process."]
+    lines += ["", f"Machine: {os.cpu_count()} cores, load average {load0:.1f} at the start, "
+              f"{os.getloadavg()[0]:.1f} at the end (1 min)."]
     text = "\n".join(lines) + "\n"
     print(text)
     if a.out is not None:

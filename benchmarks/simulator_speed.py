@@ -18,6 +18,7 @@ Usage: ``python benchmarks/simulator_speed.py [--problems square hexagon ...] [-
 from __future__ import annotations
 
 import argparse
+import os
 import sys
 import time
 from pathlib import Path
@@ -98,6 +99,7 @@ def main() -> None:
     ap.add_argument("--perturbed", action="store_true")
     ap.add_argument("--out", type=Path, default=None, help="write the report here too")
     a = ap.parse_args()
+    load0 = os.getloadavg()[0]
     rows = []
     for name in a.problems:
         path = ROOT / "problems" / f"{name}.yaml"
@@ -146,6 +148,8 @@ def main() -> None:
             f"{sq['cold'][0] / solve_s:.2f} x that solve (target: at most 2 x); "
             f"the old loop {sq['old'][0] / solve_s:.0f} x."
         )
+    lines += ["", f"Machine: {os.cpu_count()} cores, load average {load0:.1f} at the start, "
+              f"{os.getloadavg()[0]:.1f} at the end (1 min)."]
     text = "\n".join(lines) + "\n"
     print(text)
     if a.out is not None:

@@ -134,17 +134,9 @@ def contour_following(
         inputs = _step_inputs(
             T - 1, step_mm, push_angle_deg, probe_pushes, motion_pct, rng, no_push
         )
-        param = [probe_radius, c_true, mu_c]
-        state, chunks = state0, []
-        for a in range(0, T - 1, _CHUNK):
-            b = min(a + _CHUNK, T - 1)
-            run = _steps_function(len(v), fixed_point_iterations, b - a)
-            out, stick = run(state, inputs[a:b].T, v, param)
-            out = np.asarray(out)
-            state = out[:, -1]
-            chunks.append(out.T)
-            sticking[a:b] = np.asarray(stick).ravel()
-        states = np.vstack([states, *chunks])
+        param = np.array([probe_radius, c_true, mu_c])
+        after, sticking[:-1] = _run_steps(state0, inputs, v, param, fixed_point_iterations)
+        states = np.vstack([states, after])
     t_pose, t_probe = states[:, 0:3], states[:, 3:5]
     log = ContactLog(
         t=np.arange(T, dtype=float),
@@ -196,13 +188,37 @@ def _step_inputs(
     return out
 
 
-_CHUNK = 1000  # steps a call: CasADi builds a mapaccum of 10,000 far slower than one of 1,000
+_CHUNK = 500  # steps a call: CasADi takes 20x longer to build a mapaccum of 1,000 steps
+_IDLE_STEP = (0.0, 0.0, 1.0, 1.0, 1.0, 1.0)  # no travel, no push: pads the last call
 
 
-@functools.lru_cache(maxsize=32)
-def _steps_function(n_vertices: int, fixed_point_iterations: int, n_steps: int) -> ca.Function:
-    """:func:`contour_step` accumulated over ``n_steps`` steps (one call runs them all)."""
-    return contour_step(n_vertices, fixed_point_iterations).mapaccum(n_steps)
+def _run_steps(
+    state0: np.ndarray, inputs: np.ndarray, vertices: np.ndarray, param: np.ndarray,
+    fixed_point_iterations: int,
+) -> tuple[np.ndarray, np.ndarray]:
+    """The states after each of the steps ``inputs`` (n, 6) and their sticking flags, in
+    calls of :func:`contour_step` accumulated over ``_CHUNK`` steps (the last call padded
+    with idle steps, so that one Function serves every log length)."""
+    run = _steps_function(len(vertices), fixed_point_iterations)
+    n = len(inputs)
+    states, sticking = np.empty((n, 11)), np.empty(n)
+    state = state0
+    for a in range(0, n, _CHUNK):
+        block = inputs[a : a + _CHUNK]
+        m = len(block)
+        if m < _CHUNK:
+            block = np.vstack([block, np.tile(_IDLE_STEP, (_CHUNK - m, 1))])
+        out, stick = run(state, block.T, vertices, param)
+        states[a : a + m] = np.asarray(out).T[:m]
+        sticking[a : a + m] = np.asarray(stick).ravel()[:m]
+        state = states[a + m - 1]
+    return states, sticking
+
+
+@functools.lru_cache(maxsize=16)
+def _steps_function(n_vertices: int, fixed_point_iterations: int) -> ca.Function:
+    """:func:`contour_step` accumulated over ``_CHUNK`` steps (one call runs them all)."""
+    return contour_step(n_vertices, fixed_point_iterations).mapaccum(_CHUNK)
 
 
 @functools.lru_cache(maxsize=16)
