@@ -9,6 +9,11 @@ exactly its radius from the moved object (a compliant contour follower never pen
 loses contact). The logged probe displacement, contact and mid-step normal reproduce the
 true motion through the same model to about 0.1 % of a step (the re-contact correction of
 a turning edge), 2 % at the few steps where the contact passes from an edge onto a vertex.
+
+One step is a CasADi SX Function (:func:`contour_step`) built from the very geometry and
+mechanics functions the estimator uses, on symbols; the steps run 500 at a time in CasADi's
+virtual machine (``mapaccum``), with no numpy call a step (results/simulator.md:
+``python benchmarks/simulator_speed.py``).
 """
 
 from __future__ import annotations
