@@ -283,7 +283,7 @@ def _solve_once(
     t0 = time.perf_counter()
     nlp = build(structure_for(problem, n_points, data))
     t1 = time.perf_counter()
-    guess = make_guess(problem, data, n_points, truth)
+    guess = replace(make_guess(problem, data, n_points, truth), knots=data.knots)
     t2 = time.perf_counter()
 
     lay = nlp.layout
@@ -374,6 +374,7 @@ def result_record(problem: Problem, result: Estimate, total_s: float) -> record.
             n_corners=result.guess.n_corners,
             period_knots=_finite(result.guess.period),
             dtheta_per_rev_rad=_finite(result.guess.dtheta_per_rev),
+            n_knots=None if result.guess.knots is None else int(len(result.guess.knots)),
         ),
         time=record.Timing(
             build_s=result.total_build_s,

@@ -44,6 +44,8 @@ class Guess:
     period_knots: float | None = doc("knots per revolution of the contact around the object",
                                      None)
     dtheta_per_rev_rad: float | None = doc("object rotation per contact revolution, rad", None)
+    n_knots: int | None = doc("knots the guess's poses are at (a coarse stage's, if one ran)",
+                              None)
 
 
 @dataclass
