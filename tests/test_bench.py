@@ -46,18 +46,15 @@ def test_profile_table_splits_the_solve():
     assert cells[1] == "0.12" and cells[-2] == "0.140" and cells[-1] == "0.300"
 
 
-def test_stiff_and_thread_variants_are_labelled_and_kept_out_of_the_exponents(tmp_path):
-    from pathlib import Path
-
+def test_stiff_and_thread_variants_are_labelled_and_kept_out_of_the_exponents(square_yaml):
     from tactile_nlp.bench import _peer_summary
 
-    square = Path(__file__).resolve().parent.parent / "problems" / "square.yaml"
     stiff = Config(400, 8, "soft", "trf", stiff=1e4)
     assert stiff.label == "trf soft T=400 N=8 K,L x10000"
-    problem = stiff.load(square)
+    problem = stiff.load(square_yaml)
     assert (problem.estimation.weights.K, problem.estimation.weights.L) == (1e4, 1e5)
     threaded = Config(400, 8, "hard", threads=2)
-    assert threaded.load(square).estimation.solver.threads == 2
+    assert threaded.load(square_yaml).estimation.solver.threads == 2
 
     def rec(cfg, seconds, g):
         return {"config": {**cfg.__dict__}, "label": cfg.label, "knots": cfg.T,

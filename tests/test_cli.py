@@ -4,15 +4,12 @@ from __future__ import annotations
 
 import json
 import shutil
-from pathlib import Path
 
 import numpy as np
 import pytest
 
 from tactile_nlp.cli import EXIT_BAD_INPUT, EXIT_NOT_CONVERGED, EXIT_OK, main
 
-ROOT = Path(__file__).resolve().parent.parent
-SQUARE = ROOT / "problems" / "square.yaml"
 # ~1 revolution, T = 150 knots: a full solve in about a second
 SMALL = [
     "--set", "data.simulate.steps=1500",
@@ -30,9 +27,9 @@ def test_help_lists_the_sub_commands(capsys):
         assert cmd in out
 
 
-def test_simulate_writes_contacts_and_figure(tmp_path, capsys):
+def test_simulate_writes_contacts_and_figure(square_yaml, tmp_path, capsys):
     out = tmp_path / "sim"
-    assert main(["simulate", str(SQUARE), "--out", str(out), *SMALL]) == EXIT_OK
+    assert main(["simulate", str(square_yaml), "--out", str(out), *SMALL]) == EXIT_OK
     from tactile_nlp.contact_log import load_csv
 
     log = load_csv(out / "contacts.csv")
@@ -41,9 +38,9 @@ def test_simulate_writes_contacts_and_figure(tmp_path, capsys):
     assert "revolutions" in capsys.readouterr().err
 
 
-def test_solve_writes_results_and_improves_on_the_guess(tmp_path):
+def test_solve_writes_results_and_improves_on_the_guess(square_yaml, tmp_path):
     out = tmp_path / "solve"
-    assert main(["solve", str(SQUARE), "--out", str(out), *SMALL]) == EXIT_OK
+    assert main(["solve", str(square_yaml), "--out", str(out), *SMALL]) == EXIT_OK
     r = json.loads((out / "result.json").read_text())
     for key in ("problem", "mode", "motion", "success", "status", "iterations", "G_mm",
                 "G_initial_mm", "cost", "n_timesteps", "n_control_points", "time", "shape",
@@ -61,9 +58,9 @@ def test_solve_writes_results_and_improves_on_the_guess(tmp_path):
 
 
 @pytest.mark.parametrize("mode, limit", [("P", 1.0), ("S", 0.5)])
-def test_modes_with_known_pose_or_shape(tmp_path, mode, limit):
+def test_modes_with_known_pose_or_shape(square_yaml, tmp_path, mode, limit):
     out = tmp_path / mode
-    args = ["solve", str(SQUARE), "--out", str(out), *SMALL, "--no-plots",
+    args = ["solve", str(square_yaml), "--out", str(out), *SMALL, "--no-plots",
             "--set", f"estimation.mode={mode}"]
     assert main(args) == EXIT_OK
     r = json.loads((out / "result.json").read_text())
@@ -72,9 +69,9 @@ def test_modes_with_known_pose_or_shape(tmp_path, mode, limit):
         assert r["n_control_points"] == 4  # the true polygon itself
 
 
-def test_soft_formulation_runs(tmp_path):
+def test_soft_formulation_runs(square_yaml, tmp_path):
     out = tmp_path / "soft"
-    code = main(["solve", str(SQUARE), "--out", str(out), *SMALL, "--no-plots",
+    code = main(["solve", str(square_yaml), "--out", str(out), *SMALL, "--no-plots",
                  "--set", "estimation.motion=soft"])
     r = json.loads((out / "result.json").read_text())
     assert r["motion"] == "soft"
@@ -82,9 +79,9 @@ def test_soft_formulation_runs(tmp_path):
     assert r["G_mm"] < r["G_initial_mm"]
 
 
-def test_non_convergence_is_reported_and_results_kept(tmp_path, capsys):
+def test_non_convergence_is_reported_and_results_kept(square_yaml, tmp_path, capsys):
     out = tmp_path / "nc"
-    code = main(["solve", str(SQUARE), "--out", str(out), *SMALL, "--no-plots",
+    code = main(["solve", str(square_yaml), "--out", str(out), *SMALL, "--no-plots",
                  "--set", "estimation.solver.max_iter=1"])
     assert code == EXIT_NOT_CONVERGED
     r = json.loads((out / "result.json").read_text())
@@ -92,20 +89,20 @@ def test_non_convergence_is_reported_and_results_kept(tmp_path, capsys):
     assert r["warnings"] and "did not converge" in capsys.readouterr().err
 
 
-def test_malformed_yaml_exits_with_file_and_key(tmp_path, capsys):
+def test_malformed_yaml_exits_with_file_and_key(square_yaml, tmp_path, capsys):
     bad = tmp_path / "bad.yaml"
-    bad.write_text(SQUARE.read_text().replace("D: 10.0", "D: ten"))
+    bad.write_text(square_yaml.read_text().replace("D: 10.0", "D: ten"))
     assert main(["solve", str(bad), "--out", str(tmp_path / "o")]) == EXIT_BAD_INPUT
     err = capsys.readouterr().err
     assert "bad.yaml" in err and "estimation.weights.D" in err and "Traceback" not in err
-    assert main(["solve", str(SQUARE), "--out", str(tmp_path / "o"),
+    assert main(["solve", str(square_yaml), "--out", str(tmp_path / "o"),
                  "--set", "estimation.nope=1"]) == EXIT_BAD_INPUT
     assert "nope" in capsys.readouterr().err
 
 
-def test_log_with_a_bad_row_exits_with_file_row_and_column(tmp_path, capsys):
+def test_log_with_a_bad_row_exits_with_file_row_and_column(square_yaml, tmp_path, capsys):
     out = tmp_path / "sim"
-    assert main(["simulate", str(SQUARE), "--out", str(out), *SMALL]) == EXIT_OK
+    assert main(["simulate", str(square_yaml), "--out", str(out), *SMALL]) == EXIT_OK
     lines = (out / "contacts.csv").read_text().splitlines()
     header_at = next(i for i, line in enumerate(lines) if line.startswith("t,"))
     cols = lines[header_at].split(",")
@@ -114,7 +111,7 @@ def test_log_with_a_bad_row_exits_with_file_row_and_column(tmp_path, capsys):
     lines[header_at + 5] = ",".join(row)
     (tmp_path / "bad.csv").write_text("\n".join(lines) + "\n")
     problem = tmp_path / "p.yaml"
-    text = SQUARE.read_text()
+    text = square_yaml.read_text()
     start = text.index("data:")
     end = text.index("\n# The estimator")
     problem.write_text(text[:start] + "data:\n  log: bad.csv\n" + text[end:])
@@ -123,9 +120,9 @@ def test_log_with_a_bad_row_exits_with_file_row_and_column(tmp_path, capsys):
     assert "bad.csv" in err and "normal_x" in err and "row 5" in err
 
 
-def test_foreign_log_without_truth_omits_metrics(tmp_path):
+def test_foreign_log_without_truth_omits_metrics(square_yaml, tmp_path):
     out = tmp_path / "sim"
-    assert main(["simulate", str(SQUARE), "--out", str(out), *SMALL]) == EXIT_OK
+    assert main(["simulate", str(square_yaml), "--out", str(out), *SMALL]) == EXIT_OK
     from tactile_nlp.contact_log import ContactLog, load_csv, save_csv
 
     log = load_csv(out / "contacts.csv")

@@ -14,10 +14,6 @@ from tactile_nlp.cli import build_parser, main
 from tactile_nlp.pipeline import load_data
 from tactile_nlp.problem import load_problem
 
-ROOT = Path(__file__).resolve().parents[1]
-SQUARE = ROOT / "problems" / "square.yaml"
-SMALL = ["data.simulate.steps=600", "estimation.subsample=10", "estimation.control_points=6"]
-
 needs_cc = pytest.mark.skipif(
     not any(shutil.which(c) for c in ("cc", "gcc", "clang")), reason="no C compiler"
 )
@@ -32,12 +28,12 @@ def _rel(a: np.ndarray, b: np.ndarray) -> float:
 
 
 @pytest.fixture(scope="module")
-def exported(tmp_path_factory: pytest.TempPathFactory) -> Path:
+def exported(square_yaml, tiny_overrides, tmp_path_factory: pytest.TempPathFactory) -> Path:
     out = tmp_path_factory.mktemp("export")
     if not any(shutil.which(c) for c in ("cc", "gcc", "clang")):
         pytest.skip("no C compiler")
-    args = ["export", str(SQUARE), "--out", str(out)]
-    for s in SMALL:
+    args = ["export", str(square_yaml), "--out", str(out)]
+    for s in tiny_overrides:
         args += ["--set", s]
     assert main(args) == 0
     return out
@@ -62,8 +58,8 @@ def test_export_writes_documented_folder(exported: Path) -> None:
 
 
 @needs_cc
-def test_compiled_solve_matches_plain(exported: Path) -> None:
-    problem = load_problem(SQUARE, SMALL)
+def test_compiled_solve_matches_plain(square_yaml, tiny_overrides, exported: Path) -> None:
+    problem = load_problem(square_yaml, tiny_overrides)
     log, truth, _ = load_data(problem)
     est = codegen.estimate_compiled(problem, log, truth, exported)
     ref = json.loads((exported / "manifest.json").read_text())["reference"]
@@ -87,8 +83,8 @@ def test_c_driver_matches_python(exported: Path, tmp_path: Path) -> None:
 
 
 @needs_cc
-def test_compiled_refuses_other_structure(exported: Path) -> None:
-    problem = load_problem(SQUARE, [*SMALL[:2], "estimation.control_points=7"])
+def test_compiled_refuses_other_structure(square_yaml, tiny_overrides, exported: Path) -> None:
+    problem = load_problem(square_yaml, [*tiny_overrides[:2], "estimation.control_points=7"])
     log, truth, _ = load_data(problem)
     with pytest.raises(codegen.CodegenError, match="n_points: problem 7, library 6"):
         codegen.estimate_compiled(problem, log, truth, exported)
@@ -99,13 +95,15 @@ def test_compiled_needs_export_folder(tmp_path: Path) -> None:
         codegen.compiled_solver_factory(tmp_path)
 
 
-def test_missing_compiler_is_a_clear_error(monkeypatch: pytest.MonkeyPatch, tmp_path: Path) -> None:
+def test_missing_compiler_is_a_clear_error(
+    square_yaml: Path, monkeypatch: pytest.MonkeyPatch, tmp_path: Path
+) -> None:
     monkeypatch.delenv("CC", raising=False)
     monkeypatch.setattr(codegen.shutil, "which", lambda name: None)
     with pytest.raises(codegen.CodegenError, match="no C compiler found .*cc, gcc, clang"):
         codegen.find_compiler()
     # the CLI reports it as bad input (exit 2) before any solving
-    assert main(["export", str(SQUARE), "--out", str(tmp_path / "x")]) == 2
+    assert main(["export", str(square_yaml), "--out", str(tmp_path / "x")]) == 2
 
 
 def test_missing_compiler_via_path(monkeypatch: pytest.MonkeyPatch, tmp_path: Path) -> None:
@@ -115,8 +113,8 @@ def test_missing_compiler_via_path(monkeypatch: pytest.MonkeyPatch, tmp_path: Pa
         codegen.find_compiler()
 
 
-def test_export_subcommand_registered() -> None:
-    args = build_parser().parse_args(["export", str(SQUARE), "--out", "x", "--opt=-O2"])
+def test_export_subcommand_registered(square_yaml) -> None:
+    args = build_parser().parse_args(["export", str(square_yaml), "--out", "x", "--opt=-O2"])
     assert args.func is codegen.cmd_export and args.opt == "-O2"
 
 

@@ -2,16 +2,12 @@
 
 from __future__ import annotations
 
-from pathlib import Path
-
 import numpy as np
 import pytest
 
 from tactile_nlp.continuation import interpolate_poses, plan_coarse_stage, transfer_shape
 from tactile_nlp.pipeline import estimate, load_data, summary
 from tactile_nlp.problem import ProblemError, load_problem
-
-SQUARE = Path(__file__).resolve().parent.parent / "problems" / "square.yaml"
 
 
 def test_plan_none_when_small_already():
@@ -55,8 +51,8 @@ SMALL = [
 ]
 
 
-def test_continuation_runs_a_coarse_stage_first():
-    problem = load_problem(SQUARE, SMALL)
+def test_continuation_runs_a_coarse_stage_first(square_yaml):
+    problem = load_problem(square_yaml, SMALL)
     log, truth, _ = load_data(problem)
     result = estimate(problem, log, truth)
     assert len(result.knots) == 500
@@ -69,20 +65,20 @@ def test_continuation_runs_a_coarse_stage_first():
     assert info["stages"][0]["stage"].startswith("coarse")
 
 
-def test_continuation_off_is_one_solve():
-    problem = load_problem(SQUARE, SMALL + ["estimation.continuation.enabled=false"])
+def test_continuation_off_is_one_solve(square_yaml):
+    problem = load_problem(square_yaml, SMALL + ["estimation.continuation.enabled=false"])
     log, truth, _ = load_data(problem)
     result = estimate(problem, log, truth)
     assert result.stages == []
 
 
-def test_bad_continuation_flag_names_the_key(tmp_path):
+def test_bad_continuation_flag_names_the_key(square_yaml, tmp_path):
     with pytest.raises(ProblemError, match=r"estimation\.continuation\.enabled.*true or false"):
-        load_problem(SQUARE, ["estimation.continuation.enabled=3"])
+        load_problem(square_yaml, ["estimation.continuation.enabled=3"])
 
 
-def test_coarse_stage_is_capped_and_its_cap_is_no_warning():
-    problem = load_problem(SQUARE, SMALL + ["estimation.continuation.max_iter=3"])
+def test_coarse_stage_is_capped_and_its_cap_is_no_warning(square_yaml):
+    problem = load_problem(square_yaml, SMALL + ["estimation.continuation.max_iter=3"])
     log, truth, _ = load_data(problem)
     result = estimate(problem, log, truth)
     assert result.stages[0]["iterations"] == 3

@@ -9,14 +9,13 @@ from tactile_nlp.exploration import Noise, add_observation_noise, contour_follow
 from tactile_nlp.geometry import ellipse_polygon, point_polygon_distance, to_object
 from tactile_nlp.mechanics import limit_surface_c, push_twist, step_normal
 
-SQUARE = np.array([[-50.0, -50.0], [50.0, -50.0], [50.0, 50.0], [-50.0, 50.0]])
 RADIUS, MU, STEP = 5.0, 0.25, 0.2
 KW = dict(probe_radius=RADIUS, mu_c=MU, step_mm=STEP, push_angle_deg=10.0)
 
 
 @pytest.fixture(scope="module")
-def square_run():
-    return contour_following(SQUARE, steps=800, probe_pushes=(40, 4, 80.0), **KW)
+def square_run(square_log):
+    return square_log(800)  # the square with KW's probe, friction, step and push angle
 
 
 def _probe_gap(log, v):
@@ -43,16 +42,16 @@ def _model_residual(log, c, mid_step=True):
     return np.array(out)
 
 
-def test_contact_geometry(square_run):
+def test_contact_geometry(square, square_run):
     log, info = square_run
     assert len(log) == 800 and log.true_pose.shape == (800, 3)
-    assert np.abs(_probe_gap(log, SQUARE)).max() < 1e-9
-    assert np.abs(_contact_gap(log, SQUARE)).max() < 1e-9
+    assert np.abs(_probe_gap(log, square)).max() < 1e-9
+    assert np.abs(_contact_gap(log, square)).max() < 1e-9
     assert np.allclose(np.linalg.norm(log.normal, axis=1), 1.0, atol=1e-12)
     # normal points from the contact to the probe centre, which is one radius away
     assert np.allclose(log.probe - log.contact, RADIUS * log.normal, atol=1e-9)
     assert info.max_contact_error_mm < 1e-9
-    assert info.c == pytest.approx(limit_surface_c(SQUARE))
+    assert info.c == pytest.approx(limit_surface_c(square))
 
 
 def test_object_moves_and_both_branches(square_run):
@@ -88,27 +87,27 @@ def test_step_normal_is_unit_bisector():
     assert np.allclose(rows, [[0, -1], np.array([2.0, 1.0]) / np.sqrt(5.0)])
 
 
-def test_no_push_keeps_object_still():
+def test_no_push_keeps_object_still(square):
     mask = np.zeros(300, dtype=bool)
     mask[100:150] = True
-    log, info = contour_following(SQUARE, steps=300, no_push=mask, **KW)
+    log, info = contour_following(square, steps=300, no_push=mask, **KW)
     assert np.array_equal(log.true_pose[101:151], np.repeat(log.true_pose[100:101], 50, axis=0))
     assert np.abs(log.true_pose[200] - log.true_pose[150]).max() > 1e-3
-    assert np.abs(_probe_gap(log, SQUARE)).max() < 1e-9
+    assert np.abs(_probe_gap(log, square)).max() < 1e-9
     assert np.hypot(*(log.probe[150] - log.probe[100])) > 20 * STEP * 0.5
 
 
-def test_reproducible_and_motion_noise():
-    a, _ = contour_following(SQUARE, steps=300, motion_pct=5.0, rng=np.random.default_rng(7), **KW)
-    b, _ = contour_following(SQUARE, steps=300, motion_pct=5.0, rng=np.random.default_rng(7), **KW)
-    c, _ = contour_following(SQUARE, steps=300, **KW)
-    d, _ = contour_following(SQUARE, steps=300, **KW)
+def test_reproducible_and_motion_noise(square):
+    a, _ = contour_following(square, steps=300, motion_pct=5.0, rng=np.random.default_rng(7), **KW)
+    b, _ = contour_following(square, steps=300, motion_pct=5.0, rng=np.random.default_rng(7), **KW)
+    c, _ = contour_following(square, steps=300, **KW)
+    d, _ = contour_following(square, steps=300, **KW)
     for x, y in ((a, b), (c, d)):
         for f in ("probe", "contact", "normal", "true_pose"):
             assert np.array_equal(getattr(x, f), getattr(y, f))
     assert np.abs(a.true_pose - c.true_pose).max() > 1e-3
     # noisy motion still keeps the probe in contact with the moved object
-    assert np.abs(_probe_gap(a, SQUARE)).max() < 1e-9
+    assert np.abs(_probe_gap(a, square)).max() < 1e-9
 
 
 def test_ellipse():

@@ -20,58 +20,57 @@ from tactile_nlp.geometry import point_polygon_distance, regular_polygon
 from tactile_nlp.initial_guess import dead_reckoning_poses, resample_polygon
 from tactile_nlp.mechanics import limit_surface_c
 
-SQUARE = np.array([[-50.0, -50.0], [50.0, -50.0], [50.0, 50.0], [-50.0, 50.0]])
 WEIGHTS = {"D": 10.0, "G": 0.5, "K": 1.0, "L": 10.0, "S": 1.0}
 
 
 @pytest.fixture(scope="module")
-def short_log() -> tuple[ContactLog, float]:
-    log, info = contour_following(SQUARE, 5.0, 0.25, 1200, 0.2, 10.0, probe_pushes=(40, 4, 80.0))
+def short_log(square_log) -> tuple[ContactLog, float]:
+    log, info = square_log(1200)
     return log, info.c
 
 
-def _obs(pose, contact, normal, shape=SQUARE, tau=0.3, kind="weighted"):
+def _obs(shape, pose, contact, normal, tau=0.3, kind="weighted"):
     f = observation_function(len(shape), kind)
     d, g = f(pose, shape, np.r_[contact, normal], tau, 1.0)
     return float(d), np.asarray(g).ravel()
 
 
-def test_point_on_edge_has_zero_D_and_G():
-    d, g = _obs([0, 0, 0], [10.0, -50.0], [0.0, -1.0])
+def test_point_on_edge_has_zero_D_and_G(square):
+    d, g = _obs(square, [0, 0, 0], [10.0, -50.0], [0.0, -1.0])
     assert abs(d) < 1e-9
     np.testing.assert_allclose(g, 0.0, atol=1e-9)
 
 
-def test_D_is_the_distance_in_the_object_frame_of_the_pose():
+def test_D_is_the_distance_in_the_object_frame_of_the_pose(square):
     # the object is turned by 90 deg and shifted: the world point (x0 + 60, y0) is 10 mm
     # outside the edge that now faces +x
     pose = [7.0, -3.0, np.pi / 2]
-    d, _ = _obs(pose, [7.0 + 60.0, -3.0], [1.0, 0.0])
+    d, _ = _obs(square, pose, [7.0 + 60.0, -3.0], [1.0, 0.0])
     assert d == pytest.approx(10.0, abs=1e-6)
     # a point inside: signed distance is negative
-    d_in, _ = _obs(pose, [7.0 + 45.0, -3.0], [1.0, 0.0])
+    d_in, _ = _obs(square, pose, [7.0 + 45.0, -3.0], [1.0, 0.0])
     assert d_in == pytest.approx(-5.0, abs=1e-6)
 
 
-def test_G_is_observed_minus_edge_normal():
+def test_G_is_observed_minus_edge_normal(square):
     ang = np.deg2rad(20)
     n_obs = np.array([np.sin(ang), -np.cos(ang)])  # bottom edge normal turned by 20 deg
-    _, g = _obs([0, 0, 0], [0.0, -50.0], n_obs)
+    _, g = _obs(square, [0, 0, 0], [0.0, -50.0], n_obs)
     np.testing.assert_allclose(g, n_obs - np.array([0.0, -1.0]), atol=1e-9)
 
 
 @pytest.mark.parametrize("kind", ["weighted", "logsumexp"])
-def test_softmin_tends_to_the_hard_distance(kind):
+def test_softmin_tends_to_the_hard_distance(square, kind):
     rng = np.random.default_rng(3)
     pts = rng.uniform(-80, 80, size=(20, 2))
     pts = pts[np.max(np.abs(pts), axis=1) > 52]  # outside the square
-    hard = point_polygon_distance(pts, SQUARE)
+    hard = point_polygon_distance(pts, square)
     for tau, tol in [(3.0, 2.5), (0.3, 0.25), (0.01, 0.01)]:
-        soft = np.array([_obs([0, 0, 0], p, [0, 1], tau=tau, kind=kind)[0] for p in pts])
+        soft = np.array([_obs(square, [0, 0, 0], p, [0, 1], tau=tau, kind=kind)[0] for p in pts])
         assert np.max(np.abs(soft - hard)) < tol, (kind, tau)
 
 
-def test_spacing_prior_zero_for_a_rotated_regular_polygon_only():
+def test_spacing_prior_zero_for_a_rotated_regular_polygon_only(square):
     s = ca.SX.sym("s", 8, 2)
     f = ca.Function("S", [s], [spacing_residuals(s)])
     for phase in (0.0, 0.3, 1.1):
@@ -80,7 +79,7 @@ def test_spacing_prior_zero_for_a_rotated_regular_polygon_only():
     irregular[0] += [5.0, 0.0]
     assert np.max(np.abs(np.asarray(f(irregular)))) > 0.5
     # resampled square with corners and midpoints: all edges 50 mm -> zero too
-    np.testing.assert_allclose(np.asarray(f(resample_polygon(SQUARE, 8))), 0, atol=1e-9)
+    np.testing.assert_allclose(np.asarray(f(resample_polygon(square, 8))), 0, atol=1e-9)
 
 
 def test_prepare_data_knots_and_gaps(short_log):
@@ -116,29 +115,29 @@ def test_symbolic_prediction_equals_numeric_dead_reckoning(short_log):
     assert np.max(np.abs(raw[:, :2] - log.true_pose[:, :2])) < 0.05
 
 
-def _nlp_at_truth(log, c, motion="hard", hessian="gauss-newton"):
+def _nlp_at_truth(log, c, square, motion="hard", hessian="gauss-newton"):
     data = prepare_data(log, 25)
     nlp = build(Structure(8, data.n_knots, 25, motion=motion, hessian=hessian))
     lay = nlp.layout
     p = lay.pack_p(data, WEIGHTS, 0.3, 0.25)
-    x = lay.pack_x(resample_polygon(SQUARE, 8), log.true_pose[data.knots])
+    x = lay.pack_x(resample_polygon(square, 8), log.true_pose[data.knots])
     return nlp, x, p
 
 
-def test_truth_nearly_satisfies_the_hard_motion_constraints(short_log):
+def test_truth_nearly_satisfies_the_hard_motion_constraints(square, short_log):
     log, c = short_log
-    nlp, x, p = _nlp_at_truth(log, c)
+    nlp, x, p = _nlp_at_truth(log, c, square)
     g = np.asarray(ca.Function("g", [nlp.x, nlp.p], [nlp.g])(x, p)).ravel()
     T = nlp.layout.n_knots
     assert g.shape == (3 * (T - 1) + 2,)
     assert np.max(np.abs(g)) < 5e-3  # mm / rad over 25 raw steps
     c_fun = ca.Function("c", [nlp.x], [nlp.c_expr])
-    assert float(c_fun(x)) == pytest.approx(float(limit_surface_c(SQUARE)), rel=1e-9)
+    assert float(c_fun(x)) == pytest.approx(float(limit_surface_c(square)), rel=1e-9)
 
 
-def test_soft_blocks_and_weights(short_log):
+def test_soft_blocks_and_weights(square, short_log):
     log, c = short_log
-    nlp, x, p = _nlp_at_truth(log, c, motion="soft")
+    nlp, x, p = _nlp_at_truth(log, c, square, motion="soft")
     T = nlp.layout.n_knots
     sizes = {k: s.stop - s.start for k, s in nlp.residual_blocks.items()}
     assert sizes == {"D": T, "G": 2 * T, "K": 2 * (T - 1), "L": T - 1, "S": 8}
@@ -155,9 +154,9 @@ def test_soft_blocks_and_weights(short_log):
     np.testing.assert_allclose(r0[nlp.residual_blocks["D"]], r[nlp.residual_blocks["D"]])
 
 
-def test_gauss_newton_hessian_is_2JtJ(short_log):
+def test_gauss_newton_hessian_is_2JtJ(square, short_log):
     log, c = short_log
-    nlp, x, p = _nlp_at_truth(log, c, motion="soft")
+    nlp, x, p = _nlp_at_truth(log, c, square, motion="soft")
     x = x + np.random.default_rng(0).normal(0, 0.5, x.shape)
     J = ca.Function("J", [nlp.x, nlp.p], [ca.jacobian(nlp.residuals, nlp.x)])
     Jn = np.asarray(J(x, p).full())
@@ -204,7 +203,7 @@ def test_robust_residual_squares_to_the_loss_and_is_smooth_at_zero(kind):
         {"motion": "hard", "hard_angular": False, "motion_intervals": (0, 1, 2, 4, 5, 7)},
     ],
 )
-def test_structured_derivatives_equal_casadi_ad(short_log, kw):
+def test_structured_derivatives_equal_casadi_ad(square, short_log, kw):
     """jac_g, grad_f and the residual Jacobian (chained per-step Jacobians, values taken from
     the same evaluation) against CasADi's own AD of the plain expressions."""
     log, c = short_log
@@ -213,7 +212,7 @@ def test_structured_derivatives_equal_casadi_ad(short_log, kw):
     lay = nlp.layout
     p = lay.pack_p(data, WEIGHTS, 0.3, 0.25)
     rng = np.random.default_rng(1)
-    x = lay.pack_x(resample_polygon(SQUARE, 8), log.true_pose[data.knots], c)
+    x = lay.pack_x(resample_polygon(square, 8), log.true_pose[data.knots], c)
     x = x + rng.normal(0, 0.3, x.shape)
     ref = ca.Function("ref", [nlp.x, nlp.p], [
         nlp.g, ca.jacobian(nlp.g, nlp.x), nlp.f, ca.gradient(nlp.f, nlp.x),
@@ -229,7 +228,7 @@ def test_structured_derivatives_equal_casadi_ad(short_log, kw):
     np.testing.assert_allclose(jr1, jr0, rtol=1e-9, atol=1e-9)
 
 
-def test_thread_map_gives_the_same_numbers(short_log):
+def test_thread_map_gives_the_same_numbers(square, short_log):
     log, c = short_log
     data = prepare_data(log, 25)
     p = None
@@ -238,13 +237,13 @@ def test_thread_map_gives_the_same_numbers(short_log):
         nlp = build(Structure(8, data.n_knots, 25, motion="soft", threads=threads))
         lay = nlp.layout
         p = lay.pack_p(data, WEIGHTS, 0.3, 0.25)
-        x = lay.pack_x(resample_polygon(SQUARE, 8), log.true_pose[data.knots])
+        x = lay.pack_x(resample_polygon(square, 8), log.true_pose[data.knots])
         out.append([np.asarray(v.full()) for v in nlp.grad_f(x, p)])
     for a, b in zip(*out):
         np.testing.assert_array_equal(a, b)
 
 
-def test_threads_make_a_thread_map_and_reach_the_structure():
+def test_threads_make_a_thread_map_and_reach_the_structure(square, square_yaml):
     from tactile_nlp.formulation import _map
     from tactile_nlp.pipeline import structure_for
     from tactile_nlp.problem import load_problem
@@ -252,17 +251,14 @@ def test_threads_make_a_thread_map_and_reach_the_structure():
     f = observation_function(8, "weighted")
     assert _map(f, 48, 2).class_name() == "ThreadMap"
     assert _map(f, 48, 1).class_name() == "Map"
-    from pathlib import Path
-
-    square = Path(__file__).resolve().parent.parent / "problems" / "square.yaml"
-    problem = load_problem(square, ["estimation.solver.threads=2"])
-    data = prepare_data(contour_following(SQUARE, 5.0, 0.25, 200, 0.2, 10.0)[0], 25)
+    problem = load_problem(square_yaml, ["estimation.solver.threads=2"])
+    data = prepare_data(contour_following(square, 5.0, 0.25, 200, 0.2, 10.0)[0], 25)
     assert structure_for(problem, 8, data).threads == 2
 
 
 @pytest.mark.parametrize("limit_surface", ["shape", "free"])
 @pytest.mark.parametrize("motion", ["hard", "soft"])
-def test_ipopt_gets_dense_gradient_and_constraints(short_log, motion, limit_surface):
+def test_ipopt_gets_dense_gradient_and_constraints(square, short_log, motion, limit_surface):
     """IPOPT writes grad_f and g into dense arrays: a sparse output would leave its
     structural zeros (c free with hard motion: f does not depend on c) as whatever memory
     held, which made free-c solves non-deterministic and now and then Invalid_Number."""
@@ -274,6 +270,6 @@ def test_ipopt_gets_dense_gradient_and_constraints(short_log, motion, limit_surf
     for i in (1, 2):
         assert nlp.derivatives.sparsity_out(i).is_dense()
     if limit_surface == "free" and motion == "hard":
-        x = nlp.layout.pack_x(resample_polygon(SQUARE, 8), log.true_pose[data.knots], c)
+        x = nlp.layout.pack_x(resample_polygon(square, 8), log.true_pose[data.knots], c)
         p = nlp.layout.pack_p(data, WEIGHTS, 0.3, 0.25)
         assert float(nlp.grad_f(x, p)[1][-1]) == 0.0  # f does not depend on c

@@ -9,9 +9,6 @@ from scipy.spatial import ConvexHull
 
 from tactile_nlp import geometry as g
 
-SQUARE = np.array([[-50.0, -50.0], [50.0, -50.0], [50.0, 50.0], [-50.0, 50.0]])
-# An irregular convex pentagon, counter-clockwise, not centred.
-PENTA = np.array([[3.0, -2.0], [71.0, 5.0], [88.0, 47.0], [40.0, 80.0], [-6.0, 31.0]])
 TRI = np.array([[0.0, 0.0], [4.0, 0.0], [0.0, 3.0]])  # 3-4-5 right triangle
 
 
@@ -34,10 +31,10 @@ def _dense_boundary(v: np.ndarray, per_edge: int) -> np.ndarray:
 # ----------------------------------------------------------------------------- area, centroid
 
 
-def test_hand_values():
-    assert g.polygon_area(SQUARE) == pytest.approx(1e4)
-    assert g.polygon_perimeter(SQUARE) == pytest.approx(400.0)
-    assert np.allclose(g.polygon_centroid(SQUARE), (0.0, 0.0), atol=1e-12)
+def test_hand_values(square):
+    assert g.polygon_area(square) == pytest.approx(1e4)
+    assert g.polygon_perimeter(square) == pytest.approx(400.0)
+    assert np.allclose(g.polygon_centroid(square), (0.0, 0.0), atol=1e-12)
     assert g.polygon_area(TRI) == pytest.approx(6.0)
     assert g.polygon_perimeter(TRI) == pytest.approx(12.0)
     assert np.allclose(g.polygon_centroid(TRI), (4.0 / 3.0, 1.0))
@@ -46,10 +43,9 @@ def test_hand_values():
     assert np.allclose(g.polygon_centroid(TRI[::-1]), (4.0 / 3.0, 1.0))
 
 
-@pytest.mark.parametrize(
-    "v", [PENTA, g.ellipse_polygon(60, 40, 64), g.regular_polygon(7, 30.0, 0.3) + [5.0, -9.0]]
-)
-def test_area_centroid_independent(v):
+@pytest.mark.parametrize("polygon", ["pentagon", "ellipse", "heptagon"], indirect=True)
+def test_area_centroid_independent(polygon):
+    v = polygon
     area, cen = _fan(v)
     assert g.polygon_area(v) == pytest.approx(area, rel=1e-12)
     assert g.polygon_area(v) == pytest.approx(ConvexHull(v).volume, rel=1e-12)
@@ -67,18 +63,18 @@ def test_regular_polygon_and_ellipse_hand_values():
     assert g.polygon_area(e) > 0  # counter-clockwise
 
 
-def test_casadi_matches_numpy():
-    n = len(PENTA)
+def test_casadi_matches_numpy(pentagon):
+    n = len(pentagon)
     V = ca.SX.sym("V", n, 2)
     cx, cy = g.polygon_centroid(V)
     nx, ny = g.edge_normals(V)
     f = ca.Function("f", [V], [g.polygon_area(V), cx, cy, g.polygon_perimeter(V), nx, ny])
-    out = [np.asarray(o).ravel() for o in f(PENTA)]
-    nnx, nny = g.edge_normals(PENTA)
+    out = [np.asarray(o).ravel() for o in f(pentagon)]
+    nnx, nny = g.edge_normals(pentagon)
     expect = [
-        [g.polygon_area(PENTA)],
-        *[[c] for c in g.polygon_centroid(PENTA)],
-        [g.polygon_perimeter(PENTA)],
+        [g.polygon_area(pentagon)],
+        *[[c] for c in g.polygon_centroid(pentagon)],
+        [g.polygon_perimeter(pentagon)],
         nnx,
         nny,
     ]
@@ -89,8 +85,9 @@ def test_casadi_matches_numpy():
 # ----------------------------------------------------------------------------- normals
 
 
-@pytest.mark.parametrize("v", [SQUARE, PENTA, g.ellipse_polygon(60, 40, 64)])
-def test_edge_normals_outward_unit(v):
+@pytest.mark.parametrize("polygon", ["square", "pentagon", "ellipse"], indirect=True)
+def test_edge_normals_outward_unit(polygon):
+    v = polygon
     nx, ny = g.edge_normals(v)
     assert np.allclose(np.hypot(nx, ny), 1.0)
     a, b = v, np.roll(v, -1, axis=0)
@@ -102,8 +99,8 @@ def test_edge_normals_outward_unit(v):
     assert np.all(nx * (mid[:, 0] - cen[0]) + ny * (mid[:, 1] - cen[1]) > 0)
 
 
-def test_square_normals_hand():
-    nx, ny = g.edge_normals(SQUARE)
+def test_square_normals_hand(square):
+    nx, ny = g.edge_normals(square)
     assert np.allclose(np.column_stack([nx, ny]), [[0, -1], [1, 0], [0, 1], [-1, 0]])
 
 
@@ -129,84 +126,84 @@ def test_point_segment_distance(p, dist, u, signed):
     assert s == pytest.approx(signed, abs=1e-12)
 
 
-def test_signed_positive_outside_ccw_polygon():
+def test_signed_positive_outside_ccw_polygon(pentagon):
     rng = np.random.default_rng(1)
     pts = rng.uniform(-30, 120, size=(400, 2))
-    d, s = g.segment_distances(pts[:, 0], pts[:, 1], PENTA)
+    d, s = g.segment_distances(pts[:, 0], pts[:, 1], pentagon)
     i = np.argmin(d, axis=1)
     s_min = s[np.arange(len(pts)), i]
     from matplotlib.path import Path
 
-    inside = Path(PENTA).contains_points(pts)
+    inside = Path(pentagon).contains_points(pts)
     assert np.all(s_min[inside] < 0) and np.all(s_min[~inside] > 0)
     assert np.allclose(np.abs(s_min), d.min(axis=1))
 
 
-def test_point_polygon_distance_vs_dense_sampling():
+def test_point_polygon_distance_vs_dense_sampling(pentagon):
     rng = np.random.default_rng(2)
     pts = rng.uniform(-40, 130, size=(60, 2))
-    dense = _dense_boundary(PENTA, 20000)  # spacing < 5e-3 mm
+    dense = _dense_boundary(pentagon, 20000)  # spacing < 5e-3 mm
     brute = np.min(np.hypot(*(pts[:, None, :] - dense[None]).transpose(2, 0, 1)), axis=1)
-    d = g.point_polygon_distance(pts, PENTA)
+    d = g.point_polygon_distance(pts, pentagon)
     assert np.all(d <= brute + 1e-12)
     assert np.allclose(d, brute, atol=1e-4)
 
 
-def test_closest_boundary_point_edge_and_vertex():
-    q, n, d = g.closest_boundary_point(np.array([10.0, -60.0]), SQUARE)
+def test_closest_boundary_point_edge_and_vertex(square):
+    q, n, d = g.closest_boundary_point(np.array([10.0, -60.0]), square)
     assert np.allclose(q, [10, -50]) and np.allclose(n, [0, -1]) and d == pytest.approx(10)
     p = np.array([60.0, -70.0])
-    q, n, d = g.closest_boundary_point(p, SQUARE)
+    q, n, d = g.closest_boundary_point(p, square)
     assert np.allclose(q, [50, -50])
     assert np.allclose(n, (p - q) / np.hypot(10, 20))
     assert d == pytest.approx(np.hypot(10, 20))
     # a point on the boundary gets the edge normal
-    q, n, d = g.closest_boundary_point(np.array([50.0, 20.0]), SQUARE)
+    q, n, d = g.closest_boundary_point(np.array([50.0, 20.0]), square)
     assert np.allclose(q, [50, 20]) and np.allclose(n, [1, 0]) and d == 0
 
 
 # ----------------------------------------------------------------------------- softmin
 
 
-def test_softmin_on_edge():
+def test_softmin_on_edge(square):
     # exact up to exp(-40 / T) from the next-nearest edge, 40 mm away
     for T in (0.25, 0.5, 1.0):
-        dist, nx, ny = g.softmin_closest_point(np.array([10.0]), np.array([-50.0]), SQUARE, T)
+        dist, nx, ny = g.softmin_closest_point(np.array([10.0]), np.array([-50.0]), square, T)
         assert abs(dist[0]) < 1e-12
         assert np.allclose([nx[0], ny[0]], [0, -1], atol=1e-12)
 
 
-def test_softmin_temperature_to_zero():
+def test_softmin_temperature_to_zero(pentagon):
     rng = np.random.default_rng(3)
     pts = rng.uniform(-30, 120, size=(200, 2))
-    d, s = g.segment_distances(pts[:, 0], pts[:, 1], PENTA)
+    d, s = g.segment_distances(pts[:, 0], pts[:, 1], pentagon)
     i = np.argmin(d, axis=1)
     dmin = d.min(axis=1)
     smin = s[np.arange(len(pts)), i]
     errs_w, errs_l = [], []
     for T in (1.0, 0.1, 1e-3):
-        w, _, _ = g.softmin_closest_point(pts[:, 0], pts[:, 1], PENTA, T)
-        lse, _, _ = g.softmin_closest_point(pts[:, 0], pts[:, 1], PENTA, T, kind="logsumexp")
+        w, _, _ = g.softmin_closest_point(pts[:, 0], pts[:, 1], pentagon, T)
+        lse, _, _ = g.softmin_closest_point(pts[:, 0], pts[:, 1], pentagon, T, kind="logsumexp")
         assert np.all(lse <= dmin + 1e-12) and np.all(lse >= dmin - T * np.log(5) - 1e-12)
         errs_w.append(np.abs(w - smin).max())
         errs_l.append(np.abs(lse - dmin).max())
     assert errs_l[-1] < 1e-2 and errs_l[0] > errs_l[1] > errs_l[2]
     assert errs_w[-1] < 1e-3 and errs_w[0] >= errs_w[2]
     # weighted: exact away from ties; at T = 1e-3 only near-ties contribute
-    w, _, _ = g.softmin_closest_point(pts[:, 0], pts[:, 1], PENTA, 1e-3)
+    w, _, _ = g.softmin_closest_point(pts[:, 0], pts[:, 1], pentagon, 1e-3)
     gap = np.sort(d, axis=1)[:, 1] - dmin
     clear = gap > 0.1
     assert clear.sum() > 100
     assert np.allclose(w[clear], smin[clear], atol=1e-12)
 
 
-def test_softmin_bias_at_ties():
+def test_softmin_bias_at_ties(square):
     T = 0.5
     # outside the corner (50, 50), equidistant from the right and top edges
     p = (57.0, 57.0)
     dtrue = 7.0 * np.sqrt(2)
-    w, nx, ny = g.softmin_closest_point(np.array([p[0]]), np.array([p[1]]), SQUARE, T)
-    lse, _, _ = g.softmin_closest_point(np.array([p[0]]), np.array([p[1]]), SQUARE, T, "logsumexp")
+    w, nx, ny = g.softmin_closest_point(np.array([p[0]]), np.array([p[1]]), square, T)
+    lse, _, _ = g.softmin_closest_point(np.array([p[0]]), np.array([p[1]]), square, T, "logsumexp")
     assert lse[0] == pytest.approx(dtrue - T * np.log(2), abs=1e-9)
     assert w[0] >= dtrue - 1e-12 and w[0] == pytest.approx(dtrue, abs=1e-9)
     assert np.allclose([nx[0], ny[0]], [0.5, 0.5], atol=1e-9)
@@ -218,24 +215,24 @@ def test_softmin_bias_at_ties():
     assert w[0] == pytest.approx(10.0, abs=1e-12)
     assert np.allclose([nx[0], ny[0]], [0, -1], atol=1e-12)
     # the square's centre: 4 equal distances
-    lse, _, _ = g.softmin_closest_point(np.array([0.0]), np.array([0.0]), SQUARE, T, "logsumexp")
+    lse, _, _ = g.softmin_closest_point(np.array([0.0]), np.array([0.0]), square, T, "logsumexp")
     assert lse[0] == pytest.approx(50.0 - T * np.log(4), abs=1e-9)
 
 
 @pytest.mark.parametrize("kind", ["weighted", "logsumexp"])
-def test_softmin_casadi_matches_numpy(kind):
+def test_softmin_casadi_matches_numpy(pentagon, kind):
     px, py, T = ca.SX.sym("px"), ca.SX.sym("py"), ca.SX.sym("T")
-    V = ca.SX.sym("V", len(PENTA), 2)
+    V = ca.SX.sym("V", len(pentagon), 2)
     f = ca.Function("f", [px, py, V, T], list(g.softmin_closest_point(px, py, V, T, kind)))
     fdm = ca.Function(
-        "fdm", [px, py, T], list(g.softmin_closest_point(px, py, ca.DM(PENTA), T, kind))
+        "fdm", [px, py, T], list(g.softmin_closest_point(px, py, ca.DM(pentagon), T, kind))
     )
     rng = np.random.default_rng(4)
     pts = rng.uniform(-30, 120, size=(30, 2))
     for T_ in (0.3, 2.0):
-        ref = g.softmin_closest_point(pts[:, 0], pts[:, 1], PENTA, T_, kind)
+        ref = g.softmin_closest_point(pts[:, 0], pts[:, 1], pentagon, T_, kind)
         for j, (x, y) in enumerate(pts):
-            for fun, args in ((f, (x, y, PENTA, T_)), (fdm, (x, y, T_))):
+            for fun, args in ((f, (x, y, pentagon, T_)), (fdm, (x, y, T_))):
                 out = [float(o) for o in fun(*args)]
                 assert np.allclose(out, [r[j] for r in ref], rtol=1e-12, atol=1e-12)
 

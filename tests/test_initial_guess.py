@@ -22,8 +22,6 @@ from tactile_nlp.initial_guess import (
 )
 from tactile_nlp.metrics import G_metric, pose_errors
 
-SQUARE = np.array([[-50, -50], [50, -50], [50, 50], [-50, 50.0]])
-
 
 def truth_period(probe: np.ndarray, poses: np.ndarray) -> tuple[float, float]:
     """(knots per revolution, rotation per revolution) from the probe angle in the object frame."""
@@ -65,25 +63,26 @@ def synthetic_log(vertices: np.ndarray, T: int = 400, revs: float = 4.0, radius:
 
 
 @pytest.fixture(scope="module")
-def square_log():
-    return simulate(SQUARE, 0.2)
+def square_knots(square_log):
+    """The square's 10,000-step log of 0.2 mm subsampled to 400 knots (as ``simulate``)."""
+    return square_log(10000)[0].subsample(25)
 
 
-def test_helpers():
+def test_helpers(square):
     c = circle_shape(8, 30.0)
     assert c.shape == (8, 2) and np.allclose(np.hypot(*c.T), 30.0)
     (ax, ay), (bx, by) = c[1] - c[0], c[2] - c[1]
     assert ax * by - ay * bx > 0  # counter-clockwise
-    r = resample_polygon(SQUARE, 8)
-    assert np.allclose(r[::2], SQUARE) and np.allclose(r[1], [0, -50])
+    r = resample_polygon(square, 8)
+    assert np.allclose(r[::2], square) and np.allclose(r[1], [0, -50])
     g = truth_guess(r, np.zeros((5, 3)))
     assert g.method == "truth"
     n = noisy_truth_guess(r, np.zeros((5, 3)), 1.0, 2.0, 0.5, np.random.default_rng(0))
     assert n.poses.shape == (5, 3) and not np.allclose(n.shape, r)
 
 
-def test_square_guess(square_log):
-    log = square_log
+def test_square_guess(square, square_knots):
+    log = square_knots
     assert abs(len(log) - 400) <= 1
     g = paper_guess(log.contact, log.normal, 8, 30.0)
     period, dtheta = truth_period(log.probe, log.true_pose)
@@ -98,16 +97,16 @@ def test_square_guess(square_log):
     ref = g.poses.copy()
     ref[:, :2] = refine_translation(log.contact, log.normal, g.poses[:, 2], g.period)
     assert pose_errors(ref, log.true_pose)["translation_rmse_mm"] < 10.0
-    G = G_metric(g.shape, g.poses, SQUARE, log.true_pose)
+    G = G_metric(g.shape, g.poses, square, log.true_pose)
     print(f"square: G of the guess {G:.1f} mm, {e}")
     assert 0.0 < G < 30.0
 
 
 @pytest.mark.parametrize("contact_mm", [0.5, 2.0, 4.0])
-def test_noisy_contacts_find_corners_by_the_normal_turn(square_log, contact_mm):
+def test_noisy_contacts_find_corners_by_the_normal_turn(square_knots, contact_mm):
     """Contact noise buries the corners in the contact curvature (the paper's signal); the
     normals' turn rate keeps them, and the guess keeps the noise-free period and rotation."""
-    log = square_log
+    log = square_knots
     rng = np.random.default_rng(1)
     noisy = log.contact + rng.normal(0.0, contact_mm, log.contact.shape)
     g = paper_guess(noisy, log.normal, 8, 30.0)

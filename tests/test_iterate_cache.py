@@ -6,22 +6,20 @@ import casadi as ca
 import numpy as np
 import pytest
 
-from tactile_nlp.exploration import contour_following
 from tactile_nlp.formulation import Structure, build, prepare_data
 from tactile_nlp.initial_guess import resample_polygon
 from tactile_nlp.iterate_cache import cached_oracles, can_cache
 from tactile_nlp.solver import SolverOptions, make_solver
 
-SQUARE = np.array([[-50.0, -50.0], [50.0, -50.0], [50.0, 50.0], [-50.0, 50.0]])
 WEIGHTS = {"D": 10.0, "G": 0.5, "K": 1.0, "L": 10.0, "S": 1.0}
 
 
 @pytest.fixture(scope="module")
-def small():
-    log, info = contour_following(SQUARE, 5.0, 0.25, 600, 0.2, 10.0, probe_pushes=(40, 4, 80.0))
+def small(square, square_log):
+    log, info = square_log(600)
     data = prepare_data(log, 25)
     nlp = build(Structure(8, data.n_knots, 25))
-    x = nlp.layout.pack_x(resample_polygon(SQUARE, 8), log.true_pose[data.knots])
+    x = nlp.layout.pack_x(resample_polygon(square, 8), log.true_pose[data.knots])
     p = nlp.layout.pack_p(data, WEIGHTS, 0.3, 0.25)
     return nlp, x, p
 

@@ -10,10 +10,8 @@ import pytest
 from scipy.integrate import dblquad
 
 from tactile_nlp import mechanics as m
-from tactile_nlp.geometry import ellipse_polygon, polygon_centroid, regular_polygon
+from tactile_nlp.geometry import polygon_centroid, regular_polygon
 
-SQUARE = np.array([[-50.0, -50.0], [50.0, -50.0], [50.0, 50.0], [-50.0, 50.0]])
-PENTA = np.array([[3.0, -2.0], [71.0, 5.0], [88.0, 47.0], [40.0, 80.0], [-6.0, 31.0]])
 MU = 0.25
 C_SQ = 100.0 / 6.0 * (np.sqrt(2.0) + np.log(1.0 + np.sqrt(2.0)))
 
@@ -48,10 +46,10 @@ def _twist(res):
 # ----------------------------------------------------------------------------- limit surface
 
 
-def test_c_square_closed_form():
+def test_c_square_closed_form(square):
     # mean distance from the centre of a unit square: (sqrt2 + ln(1 + sqrt2)) / 6
     assert C_SQ == pytest.approx(38.2598, abs=5e-5)
-    assert m.limit_surface_c(SQUARE) == pytest.approx(C_SQ, rel=1e-13)
+    assert m.limit_surface_c(square) == pytest.approx(C_SQ, rel=1e-13)
 
 
 def test_c_disk():
@@ -69,8 +67,9 @@ def test_c_equilateral_triangle_closed_form():
     assert _c_dblquad(tri) == pytest.approx(expect, rel=1e-9)
 
 
-@pytest.mark.parametrize("v", [PENTA, ellipse_polygon(60, 40, 64), SQUARE])
-def test_c_vs_independent_integrals(v):
+@pytest.mark.parametrize("polygon", ["pentagon", "ellipse", "square"], indirect=True)
+def test_c_vs_independent_integrals(polygon):
+    v = polygon
     c = m.limit_surface_c(v)
     assert c == pytest.approx(_c_dblquad(v), rel=1e-9)
     assert c == pytest.approx(m.limit_surface_c_quadrature(v), rel=2e-3)
@@ -83,18 +82,18 @@ def test_c_vs_independent_integrals(v):
     assert c == pytest.approx(r.mean(), rel=3 * r.std() / np.sqrt(r.size) / r.mean())
 
 
-def test_c_invariance_and_casadi():
-    c0 = m.limit_surface_c(PENTA)
+def test_c_invariance_and_casadi(pentagon):
+    c0 = m.limit_surface_c(pentagon)
     th = 1.1
     rot = np.array([[np.cos(th), -np.sin(th)], [np.sin(th), np.cos(th)]])
-    assert m.limit_surface_c(PENTA @ rot.T) == pytest.approx(c0, rel=1e-12)
-    assert m.limit_surface_c(PENTA + [500.0, -300.0]) == pytest.approx(c0, rel=1e-10)
-    assert m.limit_surface_c(np.roll(PENTA, 2, axis=0)) == pytest.approx(c0, rel=1e-12)
-    V = ca.SX.sym("V", len(PENTA), 2)
+    assert m.limit_surface_c(pentagon @ rot.T) == pytest.approx(c0, rel=1e-12)
+    assert m.limit_surface_c(pentagon + [500.0, -300.0]) == pytest.approx(c0, rel=1e-10)
+    assert m.limit_surface_c(np.roll(pentagon, 2, axis=0)) == pytest.approx(c0, rel=1e-12)
+    V = ca.SX.sym("V", len(pentagon), 2)
     f = ca.Function("c", [V], [m.limit_surface_c(V)])
-    assert float(f(PENTA)) == pytest.approx(c0, rel=1e-13)
+    assert float(f(pentagon)) == pytest.approx(c0, rel=1e-13)
     # scales linearly with size
-    assert m.limit_surface_c(3 * PENTA) == pytest.approx(3 * c0, rel=1e-12)
+    assert m.limit_surface_c(3 * pentagon) == pytest.approx(3 * c0, rel=1e-12)
 
 
 # ----------------------------------------------------------------------------- eq. (9)
@@ -145,25 +144,25 @@ def test_force_twist_limit_surface_relation():
 # ----------------------------------------------------------------------------- motion cone
 
 
-def _random_contacts(rng, k):
+def _random_contacts(square, rng, k):
     """Contacts on the 100 mm square (edges and vertices) with outward normals."""
     out = []
     for _ in range(k):
         if rng.random() < 0.3:  # a vertex with a normal in its normal cone
             i = rng.integers(4)
             phi = rng.uniform(-np.pi / 4 + i * np.pi / 2, np.pi / 4 + i * np.pi / 2) - 3 * np.pi / 4
-            out.append((SQUARE[i], np.array([np.cos(phi), np.sin(phi)])))
+            out.append((square[i], np.array([np.cos(phi), np.sin(phi)])))
         else:
             i = rng.integers(4)
-            a, b = SQUARE[i], SQUARE[(i + 1) % 4]
+            a, b = square[i], square[(i + 1) % 4]
             e = b - a
             out.append((a + rng.random() * e, np.array([e[1], -e[0]]) / 100.0))
     return out
 
 
-def test_motion_cone_edges_are_friction_cone_edges():
+def test_motion_cone_edges_are_friction_cone_edges(square):
     rng = np.random.default_rng(2)
-    for r, n in _random_contacts(rng, 40):
+    for r, n in _random_contacts(square, rng, 40):
         (vrx, vry), (vlx, vly) = m.motion_cone(r[0], r[1], n[0], n[1], C_SQ, MU)
         for (vx, vy), sgn in (((vrx, vry), -1.0), ((vlx, vly), 1.0)):
             f = _inv_mobility(r[0], r[1], vx, vy, C_SQ)
@@ -172,9 +171,9 @@ def test_motion_cone_edges_are_friction_cone_edges():
         assert vrx * vly - vry * vlx > 0  # left is counter-clockwise from right
 
 
-def test_push_twist_stick_inside_slide_outside():
+def test_push_twist_stick_inside_slide_outside(square):
     rng = np.random.default_rng(3)
-    for r, n in _random_contacts(rng, 40):
+    for r, n in _random_contacts(square, rng, 40):
         (vr, vl) = (np.array(e) for e in m.motion_cone(r[0], r[1], n[0], n[1], C_SQ, MU))
         a, b = rng.uniform(0.05, 1.0, size=2)
         vp = a * vr / np.hypot(*vr) + b * vl / np.hypot(*vl)
@@ -197,12 +196,12 @@ def test_push_twist_stick_inside_slide_outside():
             assert vo @ n == pytest.approx(vp @ n, abs=1e-14)
 
 
-def test_push_twist_coulomb_random():
+def test_push_twist_coulomb_random(square):
     """Every random push: contact normal velocity matched, the force obeys Coulomb friction,
     strictly inside the cone when sticking, on the edge opposing the slip when sliding."""
     rng = np.random.default_rng(4)
     counts = {0: 0, 1: 0}
-    for r, n in _random_contacts(rng, 400):
+    for r, n in _random_contacts(square, rng, 400):
         phi = rng.uniform(0, 2 * np.pi)
         vp = rng.uniform(0.01, 0.5) * np.array([np.cos(phi), np.sin(phi)])
         if vp @ n > 0:
@@ -232,9 +231,9 @@ def test_push_twist_coulomb_random():
     assert counts[0] > 50 and counts[1] > 50
 
 
-def test_mirror_symmetry_and_linearity():
+def test_mirror_symmetry_and_linearity(square):
     rng = np.random.default_rng(5)
-    for r, n in _random_contacts(rng, 50):
+    for r, n in _random_contacts(square, rng, 50):
         phi = rng.uniform(0, 2 * np.pi)
         vp = 0.2 * np.array([np.cos(phi), np.sin(phi)])
         if vp @ n > 0:
@@ -259,9 +258,9 @@ def test_no_support_friction_argument():
     assert "mu_s" not in inspect.signature(m.sticking_twist).parameters
 
 
-def test_vectorized_scalar_casadi_agree():
+def test_vectorized_scalar_casadi_agree(square):
     rng = np.random.default_rng(6)
-    cont = _random_contacts(rng, 60)
+    cont = _random_contacts(square, rng, 60)
     r = np.array([c[0] for c in cont])
     n = np.array([c[1] for c in cont])
     phi = rng.uniform(0, 2 * np.pi, size=60)

@@ -14,8 +14,6 @@ from tactile_nlp.metrics import (
     world_points,
 )
 
-SQUARE = np.array([[-50, -50], [50, -50], [50, 50], [-50, 50.0]])
-
 
 @pytest.fixture(scope="module")
 def poses() -> np.ndarray:
@@ -23,21 +21,21 @@ def poses() -> np.ndarray:
     return np.column_stack([20 * np.sin(3 * t), -10 * t, 2.0 * t])
 
 
-def test_G_zero_for_truth(poses):
-    assert G_metric(SQUARE, poses, SQUARE, poses) == pytest.approx(0.0, abs=1e-10)
-    eight = resample_polygon(SQUARE, 8)  # corners and edge midpoints
+def test_G_zero_for_truth(square, poses):
+    assert G_metric(square, poses, square, poses) == pytest.approx(0.0, abs=1e-10)
+    eight = resample_polygon(square, 8)  # corners and edge midpoints
     assert np.allclose(eight[1], [0.0, -50.0])
-    assert G_metric(eight, poses, SQUARE, poses) == pytest.approx(0.0, abs=1e-10)
+    assert G_metric(eight, poses, square, poses) == pytest.approx(0.0, abs=1e-10)
 
 
-def test_G_hand_values(poses):
+def test_G_hand_values(square, poses):
     mids = np.array([[0, -51], [51, 0], [0, 51], [-51, 0.0]])  # 1 mm outside each edge
-    assert G_metric(mids, poses, SQUARE, poses) == pytest.approx(1.0, abs=1e-10)
+    assert G_metric(mids, poses, square, poses) == pytest.approx(1.0, abs=1e-10)
     # every world pose shifted by (d, 0) in the world: points -> (+-d along x of true frame)
     d = 3.0
     moved = poses.copy()
     moved[:, 0] += d
-    eight = resample_polygon(SQUARE, 8)
+    eight = resample_polygon(square, 8)
     local = world_points(eight, moved) - poses[:, None, :2]
     c, s = np.cos(poses[:, 2])[:, None], np.sin(poses[:, 2])[:, None]
     lx = c * local[..., 0] + s * local[..., 1]
@@ -47,18 +45,18 @@ def test_G_hand_values(poses):
     out = np.hypot(np.maximum(ax, 0), np.maximum(ay, 0))
     inside = np.minimum(np.maximum(ax, ay), 0)
     dist = np.where((ax > 0) | (ay > 0), out, -inside)
-    assert G_metric(eight, moved, SQUARE, poses) == pytest.approx(np.sqrt(np.mean(dist**2)))
+    assert G_metric(eight, moved, square, poses) == pytest.approx(np.sqrt(np.mean(dist**2)))
     # without rotation: the two right corners and the two x-edge midpoints are d off, the
     # left corners slide along the horizontal edges and the y-edge midpoints too: 0
     flat = poses.copy()
     flat[:, 2] = 0.0
     moved_flat = flat.copy()
     moved_flat[:, 0] += d
-    assert G_metric(eight, moved_flat, SQUARE, flat) == pytest.approx(d * np.sqrt(4 / 8))
+    assert G_metric(eight, moved_flat, square, flat) == pytest.approx(d * np.sqrt(4 / 8))
 
 
-def test_G_invariant_to_regauging(poses):
-    shape = resample_polygon(SQUARE, 8) * 1.1 + [2.0, -1.0]
+def test_G_invariant_to_regauging(square, poses):
+    shape = resample_polygon(square, 8) * 1.1 + [2.0, -1.0]
     phi, a = 0.7, np.array([5.0, -3.0])
     c, s = np.cos(phi), np.sin(phi)
     rot = np.array([[c, -s], [s, c]])
@@ -67,8 +65,8 @@ def test_G_invariant_to_regauging(poses):
     ainv = -(rot.T @ a)
     poses2 = compose_offset(poses, ainv, -phi)
     assert np.allclose(world_points(shape2, poses2), world_points(shape, poses))
-    assert G_metric(shape2, poses2, SQUARE, poses) == pytest.approx(
-        G_metric(shape, poses, SQUARE, poses)
+    assert G_metric(shape2, poses2, square, poses) == pytest.approx(
+        G_metric(shape, poses, square, poses)
     )
 
 
@@ -82,13 +80,13 @@ def test_pose_alignment_recovers_offset(poses):
     assert e["aligned_rotation_rmse_deg"] == pytest.approx(0.0, abs=1e-9)
 
 
-def test_shape_error_and_evaluate(poses):
-    assert shape_error(SQUARE, poses, SQUARE, poses) == pytest.approx(0.0, abs=1e-9)
-    big = SQUARE * 1.02  # edges 1 mm outside
-    assert shape_error(big, poses, SQUARE, poses) == pytest.approx(1.0, rel=0.05)
-    assert hausdorff(big, poses, SQUARE, poses) == pytest.approx(np.sqrt(2), rel=0.01)
-    ev = evaluate(big, poses, SQUARE, poses)
+def test_shape_error_and_evaluate(square, poses):
+    assert shape_error(square, poses, square, poses) == pytest.approx(0.0, abs=1e-9)
+    big = square * 1.02  # edges 1 mm outside
+    assert shape_error(big, poses, square, poses) == pytest.approx(1.0, rel=0.05)
+    assert hausdorff(big, poses, square, poses) == pytest.approx(np.sqrt(2), rel=0.01)
+    ev = evaluate(big, poses, square, poses)
     assert set(ev) >= {"G_mm", "translation_rmse_mm", "aligned_rotation_rmse_deg",
                        "shape_error_mm"}
     with pytest.raises(ValueError):
-        G_metric(SQUARE, poses, SQUARE, poses[:-1])
+        G_metric(square, poses, square, poses[:-1])

@@ -12,7 +12,6 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from tactile_nlp.exploration import contour_following
 from tactile_nlp.geometry import polygon_centroid
 from tactile_nlp.mechanics import limit_surface_c
 
@@ -20,12 +19,12 @@ sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "benchmarks"))
 physics_logs = pytest.importorskip("physics_logs")
 physics_compare = pytest.importorskip("physics_compare")
 
-SQUARE = np.array([[-50.0, -50.0], [50.0, -50.0], [50.0, 50.0], [-50.0, 50.0]])
 TRIANGLE = np.array([[-60.0, -34.641016], [60.0, -34.641016], [0.0, 69.282032]])
 
 
-@pytest.mark.parametrize("v", [SQUARE, TRIANGLE], ids=["square", "triangle"])
-def test_cell_feet_are_a_uniform_pressure(v):
+@pytest.mark.parametrize("name", ["square", "triangle"])
+def test_cell_feet_are_a_uniform_pressure(name, square):
+    v = square if name == "square" else TRIANGLE
     feet, w = physics_logs.support_feet(v, 10.0, "cells")
     assert np.isclose(w.mean(), 1.0)
     cop = (w[:, None] * feet).sum(axis=0) / w.sum()
@@ -39,9 +38,9 @@ def test_equal_grid_feet_of_a_triangle_are_off_centre():
     assert np.hypot(*feet.mean(axis=0)) > 3.0  # mm: why the grid was replaced
 
 
-def test_step_mismatch_of_our_own_simulator_is_nil():
-    c = float(limit_surface_c(SQUARE))
-    log, info = contour_following(SQUARE, 5.0, 0.25, 600, 0.2, 10.0, probe_pushes=(40, 4, 80.0))
+def test_step_mismatch_of_our_own_simulator_is_nil(square, square_log):
+    c = float(limit_surface_c(square))
+    log, info = square_log(600)
     out = physics_compare.step_mismatch(log, c, 0.25)
     assert out["pushing"] > 500
     assert abs(out["omega_ratio"] - 1.0) < 0.02

@@ -14,16 +14,11 @@ from tactile_nlp.geometry import to_world
 PROBE_R = 5.0
 
 
-def _square(side: float = 100.0) -> np.ndarray:
-    h = side / 2.0
-    return np.array([[-h, -h], [h, -h], [h, h], [-h, h]])
-
-
 @pytest.fixture()
-def scene() -> dict[str, np.ndarray]:
+def scene(square: np.ndarray) -> dict[str, np.ndarray]:
     """A 100 mm square drifting and turning, probed at points along its boundary."""
     t_count = 40
-    sq = _square()
+    sq = square
     s = np.linspace(0.0, 1.0, t_count)
     poses = np.column_stack([20.0 * s, 10.0 * s, 0.4 * s])
     # contact walks around the boundary: perimeter parameter in the object frame
@@ -195,6 +190,11 @@ def test_plot_bars(tmp_path: Path, span: float) -> None:
     _check(out)
 
 
-def test_polygon_centroid_offset_square() -> None:
-    c = plotting.polygon_centroid(_square() + np.array([3.0, -2.0]))
-    np.testing.assert_allclose(c, [3.0, -2.0], atol=1e-12)
+def test_a_collapsed_estimate_is_drawn_about_its_points(tmp_path: Path, scene: dict) -> None:
+    """A shape of zero area (an estimate that collapsed onto a line) has no area centroid:
+    the view is centred on its points instead of failing on a division by zero."""
+    flat = np.column_stack([np.linspace(-40.0, 40.0, 8), np.zeros(8)])
+    with np.errstate(all="raise"):  # the area centroid of a line would divide by zero
+        out = plotting.plot_instant(tmp_path / "flat.png", 0, scene["contact"], None, PROBE_R,
+                                    flat, scene["est_poses"], None, None)
+    _check(out)

@@ -9,16 +9,14 @@ import numpy as np
 import pytest
 import yaml
 
+from tactile_nlp.geometry import polygon_centroid
 from tactile_nlp.problem import (
     Problem,
     ProblemError,
     apply_overrides,
     load_problem,
-    polygon_centroid,
     problem_from_dict,
 )
-
-SQUARE = Path(__file__).resolve().parent.parent / "problems" / "square.yaml"
 
 
 def write(tmp_path: Path, text: str, name: str = "p.yaml") -> Path:
@@ -31,8 +29,8 @@ def write_dict(tmp_path: Path, d: dict, name: str = "p.yaml") -> Path:
     return write(tmp_path, yaml.safe_dump(d), name)
 
 
-def test_square_loads_with_paper_values() -> None:
-    p = load_problem(SQUARE)
+def test_square_loads_with_paper_values(square_yaml) -> None:
+    p = load_problem(square_yaml)
     assert p.name == "square"
     v = p.object.vertices()
     assert v.shape == (4, 2)
@@ -56,8 +54,8 @@ def test_square_loads_with_paper_values() -> None:
     np.testing.assert_array_equal(sim.start_point(v), [-50.0, -50.0])
 
 
-def test_square_yaml_equals_defaults() -> None:
-    assert load_problem(SQUARE) == problem_from_dict({"name": "square"})
+def test_square_yaml_equals_defaults(square_yaml) -> None:
+    assert load_problem(square_yaml) == problem_from_dict({"name": "square"})
 
 
 def test_defaults_fill_in(tmp_path: Path) -> None:
@@ -72,9 +70,9 @@ def test_defaults_fill_in(tmp_path: Path) -> None:
     assert p.object.polygon is not None and len(p.object.polygon) == 4
 
 
-def test_to_dict_round_trip() -> None:
+def test_to_dict_round_trip(square_yaml) -> None:
     p = load_problem(
-        SQUARE,
+        square_yaml,
         ["estimation.solver.ipopt={mu_strategy: adaptive}", "data.simulate.gaps=[[10, 20]]"],
     )
     d = p.to_dict()
@@ -86,9 +84,9 @@ def test_to_dict_round_trip() -> None:
     assert "polygon" not in ell.to_dict()["object"]
 
 
-def test_overrides() -> None:
+def test_overrides(square_yaml) -> None:
     p = load_problem(
-        SQUARE,
+        square_yaml,
         [
             "estimation.motion=soft",
             "data.simulate.noise.contact_mm=0.5",
@@ -104,14 +102,14 @@ def test_overrides() -> None:
     assert p.data.simulate.start == (10.0, -20.0)
 
 
-def test_override_unknown_key_errors() -> None:
+def test_override_unknown_key_errors(square_yaml) -> None:
     with pytest.raises(ProblemError) as ei:
-        load_problem(SQUARE, ["estimation.wieghts.D=1"])
+        load_problem(square_yaml, ["estimation.wieghts.D=1"])
     msg = str(ei.value)
     assert "square.yaml" in msg and "estimation.wieghts" in msg and "override" in msg
     assert "weights" in msg  # lists the allowed keys
     with pytest.raises(ProblemError, match="key.path=value"):
-        load_problem(SQUARE, ["estimation.motion"])
+        load_problem(square_yaml, ["estimation.motion"])
 
 
 def test_override_does_not_mutate_and_switches_exclusive() -> None:
@@ -121,9 +119,9 @@ def test_override_does_not_mutate_and_switches_exclusive() -> None:
     assert out == {"data": {"log": "run.csv"}}
 
 
-def test_override_value_is_validated() -> None:
+def test_override_value_is_validated(square_yaml) -> None:
     with pytest.raises(ProblemError, match=r"estimation\.motion: expected one of hard \| soft"):
-        load_problem(SQUARE, ["estimation.motion=medium"])
+        load_problem(square_yaml, ["estimation.motion=medium"])
 
 
 @pytest.mark.parametrize(
@@ -227,10 +225,10 @@ def test_relative_log_path(tmp_path: Path) -> None:
     assert q.log_path() == Path(absolute)
 
 
-def test_override_log_replaces_simulate() -> None:
-    p = load_problem(SQUARE, ["data.log=contacts.csv"])
+def test_override_log_replaces_simulate(square_yaml) -> None:
+    p = load_problem(square_yaml, ["data.log=contacts.csv"])
     assert p.data.simulate is None
-    assert p.log_path() == SQUARE.parent / "contacts.csv"
+    assert p.log_path() == square_yaml.parent / "contacts.csv"
 
 
 def test_ellipse_vertices_ccw_and_centred() -> None:
@@ -261,10 +259,10 @@ def test_problem_is_dataclass_instance() -> None:
     assert isinstance(p, Problem) and p.name == "else"
 
 
-def test_initial_radius_auto_or_number(tmp_path):
-    p = load_problem(SQUARE, ["estimation.initial_guess.radius_mm=30"])
+def test_initial_radius_auto_or_number(square_yaml, tmp_path):
+    p = load_problem(square_yaml, ["estimation.initial_guess.radius_mm=30"])
     assert p.estimation.initial_guess.radius_mm == 30.0
     with pytest.raises(ProblemError, match=r"estimation\.initial_guess\.radius_mm"):
-        load_problem(SQUARE, ["estimation.initial_guess.radius_mm=-1"])
+        load_problem(square_yaml, ["estimation.initial_guess.radius_mm=-1"])
     with pytest.raises(ProblemError, match=r"radius_mm: expected a number > 0 or 'auto'"):
-        load_problem(SQUARE, ["estimation.initial_guess.radius_mm=big"])
+        load_problem(square_yaml, ["estimation.initial_guess.radius_mm=big"])

@@ -2,16 +2,11 @@
 
 from __future__ import annotations
 
-from pathlib import Path
-
 import pytest
 
 from tactile_nlp.pipeline import estimate, load_data
 from tactile_nlp.problem import load_problem
 from tactile_nlp.radius_search import golden_section
-
-SQUARE = Path(__file__).resolve().parent.parent / "problems" / "square.yaml"
-SHORT = ["data.simulate.steps=2500", "data.simulate.step_mm=0.4", "estimation.subsample=10"]
 
 
 def test_golden_section_finds_a_parabola_minimum():
@@ -27,14 +22,16 @@ def test_golden_section_rejects_a_bad_bracket():
         golden_section(abs, 1.0, 1.0, 0.1)
 
 
-def test_radius_search_helps_with_a_wrong_radius():
+def test_radius_search_helps_with_a_wrong_radius(square_yaml, short_overrides):
     """Believing 5.5 mm for a 5 mm probe: the search moves the radius toward the truth and
     G drops well below the wrong-radius solve's."""
     wrong = ["estimation.probe_radius=5.5"]
-    problem = load_problem(SQUARE, SHORT + wrong)
+    problem = load_problem(square_yaml, short_overrides + wrong)
     log, truth, _ = load_data(problem)
     plain = estimate(problem, log, truth)
-    searched = load_problem(SQUARE, SHORT + wrong + ["estimation.probe_radius_search.enabled=true"])
+    searched = load_problem(
+        square_yaml, short_overrides + wrong + ["estimation.probe_radius_search.enabled=true"]
+    )
     result = estimate(searched, log, truth)
     assert result.solve.success
     assert abs(result.probe_radius - 5.0) < 0.3

@@ -2,15 +2,12 @@
 
 from __future__ import annotations
 
-from pathlib import Path
-
 import pytest
 
 from tactile_nlp.formulation import prepare_data
 from tactile_nlp.pipeline import load_data, make_guess
 from tactile_nlp.problem import load_problem
 
-PROBLEMS = Path(__file__).resolve().parent.parent / "problems"
 SHORT = ["data.simulate.steps=6000", "estimation.subsample=10"]
 
 
@@ -18,8 +15,8 @@ SHORT = ["data.simulate.steps=6000", "estimation.subsample=10"]
     "name, method, corners",
     [("triangle", "corners", 3), ("hexagon", "corners", 6), ("ellipse", "signature", 0)],
 )
-def test_contour_following_and_guess(name, method, corners):
-    problem = load_problem(PROBLEMS / f"{name}.yaml", SHORT)
+def test_contour_following_and_guess(problems_dir, name, method, corners):
+    problem = load_problem(problems_dir / f"{name}.yaml", SHORT)
     log, truth, info = load_data(problem)
     # ~4 revolutions in 10,000 steps: over two in 6,000 (no jam at acute corners)
     assert info.revolutions > 2.0 and info.max_contact_error_mm < 1e-6

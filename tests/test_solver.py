@@ -2,22 +2,19 @@
 
 from __future__ import annotations
 
-from pathlib import Path
-
 from tactile_nlp.pipeline import estimate, load_data
 from tactile_nlp.problem import load_problem
 
-SQUARE = Path(__file__).resolve().parent.parent / "problems" / "square.yaml"
 HALF = ["data.simulate.steps=5000"]  # half the paper's push, T = 200 (the short logs of the
 # other tests, 0.4 mm steps, do not show the stall: they converge either way)
 
 
-def test_free_c_stops_at_the_stall_instead_of_max_iter():
+def test_free_c_stops_at_the_stall_instead_of_max_iter(square_yaml):
     """A free c brings the only inequalities (its bounds); the barrier parameter stays at
     0.1 near the kinks, which used to block the stall stop until max_iter."""
     over = HALF + ["object.pressure_c_scale=1.15", "estimation.limit_surface=staged",
                     "estimation.solver.max_iter=60"]
-    problem = load_problem(SQUARE, over)
+    problem = load_problem(square_yaml, over)
     log, truth, _ = load_data(problem)
     r = estimate(problem, log, truth)
     assert r.solve.success, r.solve.status
@@ -27,19 +24,19 @@ def test_free_c_stops_at_the_stall_instead_of_max_iter():
     assert r.metrics["G_mm"] < 0.05
     # the same solve with IPOPT's default complementarity test runs to max_iter
     default_test = "estimation.solver.ipopt={acceptable_compl_inf_tol: 0.01}"
-    blocked = load_problem(SQUARE, over + [default_test])
+    blocked = load_problem(square_yaml, over + [default_test])
     assert estimate(blocked, log, truth).solve.status == "Maximum_Iterations_Exceeded"
 
 
-def test_fixed_gauge_costs_one_gradient_an_iterate():
+def test_fixed_gauge_costs_one_gradient_an_iterate(square_yaml):
     """make_parameter_nodual: IPOPT's default treatment of the fixed gauge variable
     evaluated the objective gradient twice at every iterate (for that variable's bound
     multiplier); the same iterates come with half the calls."""
     over = HALF + ["estimation.solver.max_iter=8"]
-    problem = load_problem(SQUARE, over)
+    problem = load_problem(square_yaml, over)
     log, truth, _ = load_data(problem)
     r = estimate(problem, log, truth)
-    default = load_problem(SQUARE, over + [
+    default = load_problem(square_yaml, over + [
         "estimation.solver.ipopt={fixed_variable_treatment: make_parameter}"])
     r0 = estimate(default, log, truth)
     n, n0 = r.solve.stats["n_call_nlp_grad_f"], r0.solve.stats["n_call_nlp_grad_f"]
@@ -49,14 +46,14 @@ def test_fixed_gauge_costs_one_gradient_an_iterate():
     assert abs(r.solve.f - r0.solve.f) <= 1e-9 * abs(r0.solve.f)
 
 
-def test_iterate_cache_evaluates_each_iterate_once_and_changes_nothing():
+def test_iterate_cache_evaluates_each_iterate_once_and_changes_nothing(square_yaml):
     """The cached grad_f / jac_g / hess_lag (one evaluation per iterate) give IPOPT the same
     numbers as the three separate CasADi functions: the same iterates, bit for bit."""
     import numpy as np
 
     from tactile_nlp import solver as solver_mod
 
-    problem = load_problem(SQUARE, HALF + ["estimation.solver.max_iter=6"])
+    problem = load_problem(square_yaml, HALF + ["estimation.solver.max_iter=6"])
     log, truth, _ = load_data(problem)
     made = []
 

@@ -1,0 +1,114 @@
+"""Shared fixtures: the test polygons, the repository's problem files, the overrides that
+make the square's problem small, and tiny simulated logs of the square.
+
+Units: mm and rad. The polygons and the simulated logs are made once per session and
+shared; the polygons are read-only arrays (an in-place change raises).
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+ROOT = Path(__file__).resolve().parents[1]
+
+# the paper's 100 mm square about its centroid, and an irregular convex pentagon off the
+# origin (counter-clockwise both)
+_SQUARE = ((-50.0, -50.0), (50.0, -50.0), (50.0, 50.0), (-50.0, 50.0))
+_PENTAGON = ((3.0, -2.0), (71.0, 5.0), (88.0, 47.0), (40.0, 80.0), (-6.0, 31.0))
+
+# problems/square.yaml made small with these overrides (key.path=value)
+TINY = ["data.simulate.steps=600", "estimation.subsample=10", "estimation.control_points=6"]
+SHORT = ["data.simulate.steps=2500", "data.simulate.step_mm=0.4", "estimation.subsample=10"]
+
+
+def _read_only(vertices: tuple) -> np.ndarray:
+    a = np.array(vertices, dtype=float)
+    a.setflags(write=False)
+    return a
+
+
+@pytest.fixture(scope="session")
+def square() -> np.ndarray:
+    """The paper's 100 mm square (4, 2), counter-clockwise about its centroid, mm."""
+    return _read_only(_SQUARE)
+
+
+@pytest.fixture(scope="session")
+def pentagon() -> np.ndarray:
+    """An irregular convex pentagon (5, 2), counter-clockwise, off the origin, mm."""
+    return _read_only(_PENTAGON)
+
+
+@pytest.fixture
+def polygon(request: pytest.FixtureRequest) -> np.ndarray:
+    """A polygon by name, for ``parametrize("polygon", [...], indirect=True)``: square,
+    pentagon, ellipse (60 x 40 mm semi-axes, 64 vertices) or heptagon (regular, radius
+    30 mm, turned by 0.3 rad, centred at (5, -9))."""
+    from tactile_nlp.geometry import ellipse_polygon, regular_polygon
+
+    name = request.param
+    if name == "ellipse":
+        return ellipse_polygon(60, 40, 64)
+    if name == "heptagon":
+        return regular_polygon(7, 30.0, 0.3) + np.array([5.0, -9.0])
+    return _read_only({"square": _SQUARE, "pentagon": _PENTAGON}[name])
+
+
+@pytest.fixture(scope="session")
+def problems_dir() -> Path:
+    """The repository's problems/ folder."""
+    return ROOT / "problems"
+
+
+@pytest.fixture(scope="session")
+def square_yaml(problems_dir: Path) -> Path:
+    """problems/square.yaml: the paper's set-up."""
+    return problems_dir / "square.yaml"
+
+
+@pytest.fixture(scope="session")
+def tiny_overrides() -> list[str]:
+    """The square made tiny: 600 steps, T = 60 knots, 6 control points (a solve in well
+    under a second). Shared: add to it (``tiny_overrides + [...]``), do not change it."""
+    return TINY
+
+
+@pytest.fixture(scope="session")
+def short_overrides() -> list[str]:
+    """The square's short log: 2500 steps of 0.4 mm (about 2 revolutions), T = 250.
+    Shared: add to it, do not change it."""
+    return SHORT
+
+
+@pytest.fixture(scope="session")
+def square_log(square: np.ndarray) -> Callable[[int], tuple]:
+    """``square_log(steps)``: the square pushed ``steps`` steps of 0.2 mm by the 5 mm probe
+    (mu 0.25, pushes at 10 deg, the paper's probe pushes), as (ContactLog, info); each log is
+    simulated once per session."""
+    from tactile_nlp.exploration import contour_following
+
+    made: dict[int, tuple] = {}
+
+    def make(steps: int) -> tuple:
+        if steps not in made:
+            made[steps] = contour_following(square, 5.0, 0.25, steps, 0.2, 10.0,
+                                            probe_pushes=(40, 4, 80.0))
+        return made[steps]
+
+    return make
+
+
+@pytest.fixture
+def write_file(tmp_path: Path) -> Callable[..., Path]:
+    """``write_file(text, name)``: write UTF-8 text to ``tmp_path / name``; returns the path."""
+
+    def write(text: str, name: str = "file.yaml") -> Path:
+        path = tmp_path / name
+        path.write_text(text, encoding="utf-8")
+        return path
+
+    return write
