@@ -34,6 +34,7 @@ from typing import Any
 import casadi as ca
 import numpy as np
 
+from tactile_nlp.fileio import jsonable, write_text_atomic
 from tactile_nlp.pipeline import Estimate, PipelineError, Truth, estimate, load_data
 from tactile_nlp.problem import Problem
 from tactile_nlp.solver import SolverOptions, ipopt_options, make_solver
@@ -72,10 +73,8 @@ def find_compiler() -> str:
 def structure_dict(structure: Any) -> dict[str, Any]:
     """A Structure as JSON-comparable data (tuples as lists), without ``threads`` (the
     thread count of the Python evaluation is not part of the exported library)."""
-    d = dataclasses.asdict(structure)
+    d = jsonable(structure)
     d.pop("threads", None)
-    if d.get("motion_intervals") is not None:
-        d["motion_intervals"] = [int(i) for i in d["motion_intervals"]]
     return d
 
 
@@ -304,7 +303,7 @@ def export(
     }
     if compile_code:
         manifest["time_s"].update(compile_folder(folder, opt))
-    (folder / "manifest.json").write_text(json.dumps(manifest, indent=1) + "\n")
+    write_text_atomic(folder / "manifest.json", json.dumps(manifest, indent=1) + "\n")
     (folder / "README.md").write_text(_readme(problem, nlp, manifest))
     return manifest
 
