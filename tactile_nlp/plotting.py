@@ -19,8 +19,7 @@ import numpy as np  # noqa: E402
 from matplotlib.axes import Axes  # noqa: E402
 from matplotlib.patches import Circle  # noqa: E402
 
-from tactile_nlp.geometry import polygon_area, to_world  # noqa: E402
-from tactile_nlp.geometry import polygon_centroid as _area_centroid  # noqa: E402
+from tactile_nlp.geometry import polygon_area, polygon_centroid, to_world  # noqa: E402
 
 DPI = 120
 MAX_ARROWS = 300
@@ -51,12 +50,13 @@ def _closed(points: np.ndarray) -> np.ndarray:
     return np.vstack([pts, pts[:1]])
 
 
-def polygon_centroid(vertices: np.ndarray) -> np.ndarray:
-    """Area centroid of a polygon (n, 2); vertex mean if degenerate."""
+def _drawn_centroid(vertices: np.ndarray) -> np.ndarray:
+    """Where to centre a drawn polygon (n, 2): its area centroid, or the vertex mean of a
+    degenerate (zero-area) estimate, which has no centroid."""
     v = np.asarray(vertices, dtype=float)
     if abs(float(polygon_area(v))) < 1e-12:
         return v.mean(axis=0)
-    return np.array(_area_centroid(v))
+    return np.array(polygon_centroid(v))
 
 
 def _world_polygon(vertices: np.ndarray, pose: np.ndarray) -> np.ndarray:
@@ -66,7 +66,7 @@ def _world_polygon(vertices: np.ndarray, pose: np.ndarray) -> np.ndarray:
 
 def _centroid_path(vertices: np.ndarray, poses: np.ndarray) -> np.ndarray:
     """World centroid (R, 2) of the polygon along ``poses`` (R, 3)."""
-    c = polygon_centroid(vertices)[None, :]
+    c = _drawn_centroid(vertices)[None, :]
     return np.vstack([to_world(c, p)[0] for p in np.asarray(poses, dtype=float)])
 
 
@@ -310,7 +310,7 @@ def _half_width(
     for s in shapes:
         if s is not None:
             s = np.asarray(s, dtype=float)
-            radius = max(radius, float(np.linalg.norm(s - polygon_centroid(s), axis=1).max()))
+            radius = max(radius, float(np.linalg.norm(s - _drawn_centroid(s), axis=1).max()))
     return margin * (radius + 2.0 * probe_radius)
 
 

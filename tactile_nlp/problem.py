@@ -23,6 +23,7 @@ import numpy as np
 import yaml
 
 from tactile_nlp import geometry
+from tactile_nlp.fileio import jsonable
 
 Mode = Literal["PS", "P", "S"]
 Motion = Literal["hard", "soft"]
@@ -91,12 +92,12 @@ class ObjectSpec:
 
     def centroid(self) -> np.ndarray:
         """Area centroid (2,) of ``raw_vertices()`` in the frame the file uses, mm."""
-        return polygon_centroid(self.raw_vertices())
+        return np.array(geometry.polygon_centroid(self.raw_vertices()))
 
     def vertices(self) -> np.ndarray:
         """CCW vertices (n, 2) of the object in its centroid frame, mm."""
         v = self.raw_vertices()
-        return v - polygon_centroid(v)
+        return v - np.array(geometry.polygon_centroid(v))
 
 
 @dataclass(frozen=True)
@@ -324,26 +325,14 @@ class Problem:
         }
 
 
-def polygon_centroid(v: np.ndarray) -> np.ndarray:
-    """Area centroid (2,) of a simple polygon given as (n, 2) vertices."""
-    return np.array(geometry.polygon_centroid(np.asarray(v, dtype=float)))
-
-
 def _signed_area(v: np.ndarray) -> float:
     return float(geometry.polygon_area(np.asarray(v, dtype=float)))
 
 
 def _plain(x: Any) -> Any:
-    """Dataclasses / tuples / Paths -> dicts / lists / str, recursively (JSON-able)."""
-    if hasattr(x, "__dataclass_fields__"):
-        return {k: _plain(getattr(x, k)) for k in x.__dataclass_fields__}
-    if isinstance(x, (tuple, list)):
-        return [_plain(i) for i in x]
-    if isinstance(x, dict):
-        return {str(k): _plain(v) for k, v in x.items()}
-    if isinstance(x, Path):
-        return str(x)
-    return x
+    """Dataclasses / tuples / Paths -> dicts / lists / str, recursively (JSON-able); an
+    ``.inf`` a file gave stays a float, so that the dict round-trips."""
+    return jsonable(x, finite=False)
 
 
 # --------------------------------------------------------------------------------------------
