@@ -42,7 +42,7 @@ PROBLEM = ROOT / "problems" / "square.yaml"
 
 def hard_measures(problem: Any, est: Any, shape: np.ndarray, poses: np.ndarray) -> tuple:
     """(f, max |g| linear, max |g| angular) of the hard NLP at (shape, poses)."""
-    hard = pipeline._with(problem, motion="hard")
+    hard = pipeline.with_estimation(problem, motion="hard")
     nlp = build(pipeline.structure_for(hard, len(shape), est.data))
     lay = nlp.layout
     e = hard.estimation

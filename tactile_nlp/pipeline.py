@@ -444,9 +444,14 @@ def _solve_once(
     return result
 
 
-def _with(problem: Problem, **estimation: Any) -> Problem:
-    """The problem with some ``estimation`` settings replaced (one stage of a staged solve)."""
-    return replace(problem, estimation=replace(problem.estimation, **estimation))
+def with_estimation(problem: Problem, **changes: Any) -> Problem:
+    """The problem with some ``estimation`` settings replaced, e.g.
+    ``with_estimation(problem, motion="soft", subsample=10)`` (one stage of a staged solve,
+    or a variant a benchmark or peer solves). The problem itself is not changed."""
+    return replace(problem, estimation=replace(problem.estimation, **changes))
+
+
+_with = with_estimation  # the name this module's stages use
 
 
 def summary(problem: Problem, result: Estimate, total_s: float) -> dict[str, Any]:
