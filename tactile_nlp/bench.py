@@ -1,6 +1,7 @@
 """``tactile-nlp bench``: scaling of build and solve time, IPOPT iterations, peak memory and
 accuracy G in the number of knots T and control points N, and the scipy ``least_squares``
-(trust-region-reflective) peer, the paper's solver class (MATLAB lsqnonlin).
+(trust-region-reflective) peer, the paper's solver class (MATLAB lsqnonlin), from
+:mod:`tactile_nlp.peers.trf`.
 
 Each configuration runs in a fresh subprocess so that its peak resident memory
 (``ru_maxrss``, which sees CasADi's and IPOPT's C allocations) is its own. The simulated
@@ -164,147 +165,41 @@ def run_trf(
     problem_path: Path, cfg: Config, log: Any, truth: Any, centroid_weight: float = 1e6,
     max_nfev: int = 1000,
 ) -> dict[str, Any]:
-    """The peer: scipy ``least_squares(method='trf')`` on the soft-penalty cost.
-
-    Same residual vector r(x, p) (cost = sum r^2), same start and fixed variables as the
-    IPOPT solve, with CasADi's exact sparse Jacobian. trf takes no equality constraints: the
-    two centroid constraints are appended as residuals weighted by sqrt(centroid_weight);
-    variables with lbx == ubx (the gauge) are removed. Where the IPOPT pipeline would solve
-    a coarse stage first (``estimation.continuation``: more than 400 knots), the peer does
-    the same with trf: a trf solve at the coarse size from the paper's guess, interpolated
-    to the requested knots as the start of the final trf solve.
-    """
-    from tactile_nlp.pipeline import _with, coarse_stage_of
+    """The peer (:mod:`tactile_nlp.peers.trf`) on the configuration's soft cost, as a record
+    with the same keys as :func:`run_ipopt` (iterations: residual evaluations)."""
+    from tactile_nlp.peers.trf import TrustRegionReflective
 
     problem = cfg.load(problem_path, ["estimation.motion=soft"])
-    coarse = coarse_stage_of(problem, len(log))
-    stages = []
     rss0 = _maxrss_mb()
-    t0 = time.perf_counter()
-    warm = None
-    if coarse is not None:
-        small = _with(problem, subsample=coarse.subsample, control_points=coarse.n_points)
-        first = _trf_stage(small, log, truth, None, centroid_weight, max_nfev)
-        stages.append(first)
-        warm = replace(first["est"], shape=first["shape"], poses=first["poses"])
-    last = _trf_stage(problem, log, truth, warm, centroid_weight, max_nfev)
-    stages.append(last)
-    est, res = last["est"], last["res"]
-    build = sum(st["build_s"] for st in stages)
-    solve_s = sum(st["solve_s"] for st in stages)
-    nfev = sum(int(st["res"].nfev) for st in stages)
+    run = TrustRegionReflective(centroid_weight, max_nfev).solve(problem, log, truth)
+    last = run.last
+    build, solve_s, nfev = run.total("build_s"), run.total("solve_s"), run.total("evaluations")
     return {
-        "knots": int(len(est.knots)),
-        "symbolic_s": est.build_s,
-        "nlpsol_s": last["build_s"] - est.build_s,
+        "knots": last.n_knots,
+        "symbolic_s": last.symbolic_s,
+        "nlpsol_s": last.build_s - last.symbolic_s,
         "build_s": build,
         "solve_s": solve_s,
         "build_solve_s": build + solve_s,
-        "pipeline_s": time.perf_counter() - t0,
+        "pipeline_s": run.wall_s,
         "iterations": nfev,
         "s_per_iter": solve_s / max(nfev, 1),
-        "last_stage_solve_s": last["solve_s"],
+        "last_stage_solve_s": last.solve_s,
         "stages": [
-            f"{len(st['est'].knots)} knots, N {len(st['shape'])}: {int(st['res'].nfev)} "
-            f"evaluations, {st['build_s'] + st['solve_s']:.2f} s, G {st['G_mm']:.4f} mm"
-            for st in stages[:-1]
+            f"{st.n_knots} knots, N {st.n_points}: {st.evaluations} "
+            f"evaluations, {st.build_s + st.solve_s:.2f} s, G {st.G_mm:.4f} mm"
+            for st in run.stages[:-1]
         ],
-        "status": f"trf status {res.status}: {res.message}",
-        "success": bool(res.status > 0),
-        "G_mm": last["G_mm"],
-        "G_initial_mm": stages[0]["est"].metrics_initial.get("G_mm"),
-        "cost": last["cost"],
-        "constraint_violation": last["constraint_violation"],
+        "status": last.status,
+        "success": last.success,
+        "G_mm": last.G_mm,
+        "G_initial_mm": run.stages[0].G_initial_mm,
+        "cost": last.cost,
+        "constraint_violation": last.constraint_violation,
         "rss_before_mb": rss0,
-        "timing": {"njev": sum(int(st["res"].njev or 0) for st in stages)},
+        "timing": {"njev": run.total("jacobian_evaluations"),
+                   "callbacks_s": run.total("callback_s")},
     }
-
-
-def _trf_stage(problem: Any, log: Any, truth: Any, warm: Any, centroid_weight: float,
-               max_nfev: int) -> dict[str, Any]:
-    """One trf solve of the problem's soft cost (from ``warm`` if given, else the guess)."""
-    import casadi as ca
-    import scipy.sparse as sp
-    from scipy.optimize import least_squares
-
-    from tactile_nlp.metrics import G_metric
-    from tactile_nlp.pipeline import _with, estimate
-
-    # the NLP and the start only: one IPOPT iteration (unused), no stages of its own
-    e = problem.estimation
-    setup = _with(problem, motion="soft", continuation=replace(e.continuation, enabled=False),
-                  solver=replace(e.solver, max_iter=1))
-    est = estimate(setup, log, truth, warm=warm)
-    nlp, x0, p = est.nlp, est.x0, est.p
-    t1 = time.perf_counter()
-    x, pp = nlp.x, nlp.p
-    free = np.flatnonzero(est.lbx != est.ubx)
-    r_all = ca.vertcat(nlp.residuals, np.sqrt(centroid_weight) * nlp.g)  # soft: g = centroid
-    r_fun = ca.Function("r", [x, pp], [r_all])
-    # the same structured Jacobian IPOPT gets (residual rows, then the centroid rows of jac_g)
-    n_g = nlp.g.shape[0]
-    j_r = nlp.residual_jacobian
-    if j_r is None:
-        j_r = ca.jacobian(nlp.residuals, x)
-    j_c = nlp.jac_g(x, pp)[1][n_g - 2:, :] if nlp.jac_g is not None else ca.jacobian(nlp.g, x)
-    j_all = ca.vertcat(j_r, np.sqrt(centroid_weight) * j_c)
-    j_sp = j_all.sparsity()
-    j_fun = ca.Function("J", [x, pp], [j_all.nz[:]])  # the nonzeros, column-major, dense
-    n_r = r_all.shape[0]
-    # the Jacobian of the free variables as a CSC matrix: structure fixed once, each call
-    # only fills in the data (no per-call triplet sorting or Python lists)
-    colind = np.asarray(j_sp.colind())
-    row = np.asarray(j_sp.row())
-    keep = np.concatenate([np.arange(colind[c], colind[c + 1]) for c in free])
-    indptr = np.concatenate([[0], np.cumsum(np.diff(colind)[free])])
-    rows_free = row[keep]
-    t_build = time.perf_counter() - t1
-    # CasADi's buffer interface: the functions read x and p and write their outputs in
-    # place, without a DM conversion per call (that alone was a third of the peer's time)
-    xfull = np.ascontiguousarray(x0, dtype=float).copy()
-    p_c = np.ascontiguousarray(p, dtype=float)
-    r_out = np.zeros(n_r)
-    j_out = np.zeros(j_sp.nnz())
-    r_buf, r_eval = r_fun.buffer()
-    j_buf, j_eval = j_fun.buffer()
-    for buf, out in ((r_buf, r_out), (j_buf, j_out)):
-        buf.set_arg(0, memoryview(xfull))
-        buf.set_arg(1, memoryview(p_c))
-        buf.set_res(0, memoryview(out))
-
-    def full(z: np.ndarray) -> np.ndarray:
-        xfull[free] = z
-        return xfull
-
-    def fun(z: np.ndarray) -> np.ndarray:
-        full(z)
-        r_eval()
-        return r_out.copy()
-
-    def jac(z: np.ndarray) -> sp.csc_matrix:
-        full(z)
-        j_eval()
-        return sp.csc_matrix((j_out[keep], rows_free, indptr), shape=(n_r, len(free)))
-
-    t2 = time.perf_counter()
-    res = least_squares(fun, x0[free], jac=jac, method="trf", x_scale="jac",
-                        max_nfev=max_nfev, ftol=1e-8, xtol=1e-8, gtol=1e-8)
-    solve_s = time.perf_counter() - t2
-    shape, poses, _ = nlp.layout.unpack_x(full(res.x))
-    G = G_metric(shape, poses, truth.vertices, truth.poses[est.knots])
-    return {
-        "est": est, "res": res, "shape": shape, "poses": poses, "G_mm": G,
-        "build_s": est.build_s + t_build, "solve_s": solve_s,
-        "cost": float(np.sum(fun(res.x)[: nlp.residuals.shape[0]] ** 2)),
-        "constraint_violation": float(np.max(np.abs(nlp_g(nlp, full(res.x), p)))),
-    }
-
-
-def nlp_g(nlp: Any, x: np.ndarray, p: np.ndarray) -> np.ndarray:
-    """The NLP's constraint vector at x (for the peer's violation)."""
-    import casadi as ca
-
-    return np.asarray(ca.Function("g", [nlp.x, nlp.p], [nlp.g])(x, p)).ravel()
 
 
 def worker(cfg_json: str, log_pickle: Path, problem_path: Path) -> dict[str, Any]:
