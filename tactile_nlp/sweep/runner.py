@@ -1,0 +1,322 @@
+"""Running a sweep's pending cases in parallel: the scheduler and its executors.
+
+Tasks are of two kinds: simulate a log into the cache (``("sim", log key)``), then solve
+each case that reads it (``("case", Case)``). The scheduler keeps at most a few tasks per
+worker in flight, writes each case's result or failure as it comes back, and prints a
+progress line. A worker process that dies (a segfault, an out-of-memory kill) breaks the
+local pool: the pool is restarted and the tasks that were in flight are run again one at
+a time, so that a second death is the task's own and fails only that case.
+"""
+
+from __future__ import annotations
+
+import concurrent.futures as cf
+import os
+import sys
+import time
+from collections.abc import Callable
+from concurrent.futures.process import BrokenProcessPool
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+from tactile_nlp.problem import ProblemError
+from tactile_nlp.sweep import worker
+from tactile_nlp.sweep.spec import Case, Sweep
+from tactile_nlp.sweep.store import SweepStore, case_meta, log_key
+
+Task = tuple[str, Any]  # ("sim", log key) | ("case", Case)
+MAX_CRASHES = 2  # deaths of a worker while running a task before that task counts as failed
+
+
+# --------------------------------------------------------------------------------------------
+# Executors
+# --------------------------------------------------------------------------------------------
+
+
+class Executor:
+    """Minimal interface over a process pool or a Dask client: submit and wait."""
+
+    limit = 10**9  # tasks in flight at most
+
+    def submit(self, fn: Callable[..., Any], *args: Any) -> Any:
+        raise NotImplementedError
+
+    def wait(self, futures: set[Any]) -> set[Any]:
+        raise NotImplementedError
+
+    def result(self, fut: Any) -> Any:
+        return fut.result()
+
+    def broken(self, exc: BaseException) -> bool:
+        """Whether ``exc`` says the worker process died (rather than the task raising)."""
+        return False
+
+    def restart(self) -> None:
+        raise NotImplementedError
+
+    def close(self, cancel: bool = False) -> None:
+        raise NotImplementedError
+
+
+class PoolExecutor(Executor):
+    """A local ``ProcessPoolExecutor`` of ``workers`` processes."""
+
+    def __init__(self, workers: int) -> None:
+        self.workers = workers
+        self.limit = 4 * workers
+        self.pool = cf.ProcessPoolExecutor(max_workers=workers)
+
+    def submit(self, fn: Callable[..., Any], *args: Any) -> Any:
+        return self.pool.submit(fn, *args)
+
+    def wait(self, futures: set[Any]) -> set[Any]:
+        done, _ = cf.wait(futures, return_when=cf.FIRST_COMPLETED)
+        return done
+
+    def broken(self, exc: BaseException) -> bool:
+        return isinstance(exc, BrokenProcessPool)
+
+    def restart(self) -> None:
+        self.pool.shutdown(wait=False, cancel_futures=True)
+        self.pool = cf.ProcessPoolExecutor(max_workers=self.workers)
+
+    def close(self, cancel: bool = False) -> None:
+        self.pool.shutdown(wait=not cancel, cancel_futures=cancel)
+
+
+class DaskExecutor(Executor):
+    """An existing Dask cluster, reached through its scheduler's address."""
+
+    def __init__(self, address: str) -> None:
+        from distributed import Client
+
+        self.client = Client(address)
+
+    def submit(self, fn: Callable[..., Any], *args: Any) -> Any:
+        return self.client.submit(fn, *args, pure=False)
+
+    def wait(self, futures: set[Any]) -> set[Any]:
+        from distributed import wait
+
+        done, _ = wait(list(futures), return_when="FIRST_COMPLETED")
+        return set(done)
+
+    def close(self, cancel: bool = False) -> None:
+        self.client.close()
+
+
+def make_executor(kind: str, workers: int | None, scheduler: str | None, source: str) -> Executor:
+    """``process`` (a local pool, default os.cpu_count() workers) or ``dask``."""
+    if kind == "dask":
+        if not scheduler:
+            raise ProblemError(source, "", "--executor dask needs --scheduler ADDRESS")
+        return DaskExecutor(scheduler)
+    return PoolExecutor(workers or os.cpu_count() or 1)
+
+
+# --------------------------------------------------------------------------------------------
+# Progress
+# --------------------------------------------------------------------------------------------
+
+
+@dataclass
+class Progress:
+    """Counts of the sweep's cases and the ``[sweep] ...`` progress line on stderr."""
+
+    total: int
+    skipped: int = 0
+    done: int = 0
+    failed: int = 0
+    t0: float = field(default_factory=time.perf_counter)
+
+    def line(self, note: str = "") -> None:
+        el = time.perf_counter() - self.t0
+        finished = self.done + self.failed
+        left = self.total - self.skipped - finished
+        eta = "?" if finished == 0 else f"{el / finished * left:.0f} s"
+        msg = (
+            f"[sweep] {self.skipped + finished}/{self.total} ({self.done} done, "
+            f"{self.failed} failed, {self.skipped} skipped), elapsed {el:.0f} s, ETA {eta}"
+        )
+        print(msg + (f"  {note}" if note else ""), file=sys.stderr, flush=True)
+
+    def stats(self) -> dict[str, Any]:
+        """What ``run_sweep`` returns."""
+        return {
+            "total": self.total,
+            "skipped": self.skipped,
+            "done": self.done,
+            "failed": self.failed,
+            "wall_s": time.perf_counter() - self.t0,
+        }
+
+
+# --------------------------------------------------------------------------------------------
+# Scheduler
+# --------------------------------------------------------------------------------------------
+
+
+class Scheduler:
+    """Runs the pending cases of one sweep on an executor, writing results to the store."""
+
+    def __init__(
+        self, store: SweepStore, executor: Executor, progress: Progress, plots: bool = False
+    ) -> None:
+        self.store = store
+        self.ex = executor
+        self.progress = progress
+        self.plots = plots
+        self.queue: list[Task] = []
+        self.running: dict[Any, Task] = {}  # future -> task
+        self.isolate: list[Task] = []  # tasks in flight when a worker died: rerun one by one
+        self.crashes: dict[str, int] = {}  # task name -> worker deaths while running it
+        self.by_log: dict[str, list[Case]] = {}  # log key -> the cases waiting for that log
+
+    def plan(self, pending: list[Case]) -> None:
+        """Queue the simulations of missing logs first, then the cases that can start now."""
+        ready: list[Case] = []
+        for c in pending:
+            k = log_key(c.problem)
+            if k is None or self.store.log_file(k).exists():
+                ready.append(c)
+            else:
+                self.by_log.setdefault(k, []).append(c)
+        self.queue = [("sim", k) for k in self.by_log] + [("case", c) for c in ready]
+
+    def run(self) -> None:
+        """Until every task is finished; Ctrl-C cancels what is queued and re-raises."""
+        try:
+            while self.queue or self.running or self.isolate:
+                self._fill()
+                self._collect(self.ex.wait(set(self.running)))
+        except KeyboardInterrupt:
+            self.ex.close(cancel=True)
+            raise
+        self.ex.close()
+
+    def _fill(self) -> None:
+        if self.isolate and not self.running:
+            self.submit(self.isolate.pop(0))  # one at a time: a second death is this task's own
+        elif not self.isolate:
+            while self.queue and len(self.running) < self.ex.limit:
+                self.submit(self.queue.pop(0))
+
+    def submit(self, task: Task) -> None:
+        kind, obj = task
+        if kind == "sim":
+            problem = self.by_log[obj][0].problem  # any of the cases that share the log
+            fut = self.ex.submit(worker.simulate_to_cache, problem, str(self.store.log_file(obj)))
+        else:
+            lp = self.store.log_path(obj.problem)
+            pdir = str(self.store.case_dir(obj)) if self.plots else None
+            fut = self.ex.submit(
+                worker.run_case, obj.problem, case_meta(obj), None if lp is None else str(lp), pdir
+            )
+        self.running[fut] = task
+
+    def _collect(self, done: set[Any]) -> None:
+        """Finish the tasks that came back; after a worker death, restart the pool."""
+        broken = False
+        for fut in done:
+            task = self.running.pop(fut)
+            try:
+                res, exc = self.ex.result(fut), None
+            except BaseException as e:  # noqa: BLE001 - worker crash or task error
+                if isinstance(e, KeyboardInterrupt):
+                    raise
+                res, exc = None, e
+            if exc is not None and self.ex.broken(exc):
+                broken = True
+                self._worker_died(task, f"worker process died while running this task ({exc})")
+                continue
+            self.finish(task, res, exc)
+        if broken:
+            for task in list(self.running.values()):  # siblings of the crash: rerun them
+                self._worker_died(task, "worker process died while running this task")
+            self.running.clear()
+            self.progress.line("a worker process died; restarting the pool")
+            self.ex.restart()
+
+    def _worker_died(self, task: Task, message: str) -> None:
+        """A task that was in flight when a worker died: rerun alone, or fail the second time."""
+        name = task[1] if task[0] == "sim" else task[1].case_id
+        self.crashes[name] = self.crashes.get(name, 0) + 1
+        if self.crashes[name] >= MAX_CRASHES:
+            self.finish(task, None, RuntimeError(message))
+        else:
+            self.isolate.append(task)
+
+    def finish(self, task: Task, res: Any, exc: BaseException | None) -> None:
+        """Record a task's outcome: queue a log's cases, or write a case's result."""
+        kind, obj = task
+        if kind == "sim":
+            for c in self.by_log[obj]:
+                if exc is not None:
+                    self.record_failure(c, f"simulation failed: {type(exc).__name__}: {exc}")
+                else:
+                    self.queue.append(("case", c))
+            return
+        if exc is not None:
+            self.record_failure(obj, f"{type(exc).__name__}: {exc}")
+        elif not res["ok"]:
+            self.record_failure(obj, res["error"], res.get("traceback", ""))
+        else:
+            self.record_result(obj, res["summary"])
+
+    def record_result(self, case: Case, summary: dict[str, Any]) -> None:
+        self.store.write_result(case, summary)
+        if summary["success"]:
+            self.progress.done += 1
+        else:
+            self.progress.failed += 1
+        g = summary.get("G_mm")
+        self.progress.line(
+            f"{case.case_id}: {summary['status']}, {summary['iterations']} it, "
+            f"G = {'n/a' if g is None else f'{g:.3f}'} mm"
+        )
+
+    def record_failure(self, case: Case, error: str, tb: str = "") -> None:
+        self.store.write_failure(case, error, tb)
+        self.progress.failed += 1
+        self.progress.line(f"FAILED {case.case_id}: {error.splitlines()[0][:200]}")
+
+
+def run_sweep(
+    sweep: Sweep,
+    out: Path,
+    *,
+    workers: int | None = None,
+    force: bool = False,
+    plots: bool = False,
+    executor: str = "process",
+    scheduler: str | None = None,
+) -> dict[str, Any]:
+    """Run every pending case of ``sweep`` into ``out``; returns counts and wall time."""
+    store = SweepStore(out)
+    store.prepare()
+    prog = Progress(len(sweep.cases))
+    moved = store.adopt_moved_results(sweep.cases)
+    if moved:
+        print(f"[sweep] {moved} finished cases found under their previous folder names "
+              "(renamed)", file=sys.stderr, flush=True)
+    pending: list[Case] = []
+    for c in sweep.cases:
+        if not force and store.is_done(c, plots):
+            prog.skipped += 1
+        else:
+            pending.append(c)
+    print(
+        f"[sweep] {sweep.source}: {len(sweep.cases)} cases, {prog.skipped} already done, "
+        f"{len(pending)} to run -> {out}",
+        file=sys.stderr,
+        flush=True,
+    )
+    if not pending:
+        return prog.stats()
+    ex = make_executor(executor, workers, scheduler, sweep.source)
+    sched = Scheduler(store, ex, prog, plots)
+    sched.plan(pending)
+    sched.run()
+    return prog.stats()
+
