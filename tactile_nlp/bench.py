@@ -27,6 +27,8 @@ from typing import Any
 
 import numpy as np
 
+from tactile_nlp.fileio import write_text_atomic
+
 DEFAULT_PROBLEM = Path("problems/square.yaml")
 RAW_STEPS = 10_000  # the square's simulated log length
 SUBSAMPLE_FOR_T = {400: 25, 1000: 10, 2500: 4, 10000: 1}
@@ -377,7 +379,8 @@ def run(args: argparse.Namespace) -> int:
     cmd = "tactile-nlp bench " + " ".join(getattr(args, "argv_echo", sys.argv[2:]))
     payload = {"command": cmd, "machine": info, "simulate_s": sim_s, "records": records,
                "exponents": exps, "peer": peer}
-    (out_dir / "benchmarks.json").write_text(json.dumps(payload, indent=2, default=str) + "\n")
+    text_json = json.dumps(payload, indent=2, default=str) + "\n"
+    write_text_atomic(out_dir / "benchmarks.json", text_json)
     if args.markdown:
         write_markdown(out_dir / "benchmarks.md", payload, text)
     return 0
@@ -438,7 +441,7 @@ def write_markdown(path: Path, payload: dict[str, Any], text: str) -> None:
     for line in payload["peer"]:
         body.append(f"- {line}")
     body += ["", profile_table(payload["records"]), "", marker]
-    path.write_text("\n".join(body) + (notes if notes else "\n"))
+    write_text_atomic(path, "\n".join(body) + (notes if notes else "\n"))
 
 
 def register(subparsers: Any) -> None:
