@@ -242,6 +242,28 @@ def test_killed_sweep_resumes_without_redoing(tiny_sweep, tmp_path, mtimes) -> N
     assert len(final) == 4 and all(final[k] == first[k] for k in first)
 
 
+def test_ctrl_c_exits_130_and_writes_the_tables_of_what_is_finished(
+    tiny_sweep, tmp_path, mtimes, read_csv
+) -> None:
+    out = tmp_path / "out"
+    cmd = [sys.executable, "-m", "tactile_nlp.cli", "sweep", str(tiny_sweep()), "--out",
+           str(out), "--workers", "1"]
+    proc = subprocess.Popen(cmd, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True)
+    deadline = time.time() + 60
+    while not mtimes(out) and time.time() < deadline and proc.poll() is None:
+        time.sleep(0.05)
+    proc.send_signal(signal.SIGINT)
+    _, err = proc.communicate(timeout=60)
+    assert proc.returncode == 130, err
+    assert "interrupted" in err
+    done = mtimes(out)
+    assert 1 <= len(done) < 4
+    rows = read_csv(out / "table.csv")
+    assert sum(r["status"] == "pending" for r in rows) == 4 - len(done)
+    for f in out.glob("cases/*/result.json"):
+        json.loads(f.read_text())  # finished results kept whole
+
+
 def test_dask_executor(tiny_sweep, tmp_path, mtimes, read_csv) -> None:
     distributed = pytest.importorskip("distributed")
     p = tiny_sweep()
