@@ -32,6 +32,7 @@ from tactile_nlp.metrics import G_metric, evaluate
 from tactile_nlp.problem import Problem
 from tactile_nlp.settings import SolverSpec
 from tactile_nlp.solver import SolveOutput, solve
+from tactile_nlp.stages import with_estimation  # noqa: F401 (public here: peers, benchmarks)
 
 
 class PipelineError(ValueError):
@@ -337,11 +338,6 @@ def _solve_once(
             "the result is its last iterate"
         )
     return result
-
-
-def _with(problem: Problem, **estimation: Any) -> Problem:
-    """Deprecated alias of :func:`tactile_nlp.stages.with_estimation`."""
-    return stages.with_estimation(problem, **estimation)
 
 
 def result_record(problem: Problem, result: Estimate, total_s: float) -> record.Result:

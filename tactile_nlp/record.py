@@ -144,16 +144,16 @@ class Column:
     name: str  # csv header and row key
     header: str  # markdown header
     get: Callable[[Result], Any]  # the value from a finished case's result
+    summary: str = ""  # summary.md: "mean" (mean ± std over converged cases) or ""
     doc: str = ""
 
 
 COLUMNS: tuple[Column, ...] = (
-    Column("G_mm", "G (mm)", lambda r: r.G_mm, "the paper's metric (eq. 10)"),
-    Column("resnorm", "Resnorm", lambda r: r.cost, "final cost"),
-    Column("time_s", "time (s)", lambda r: r.time_s,
+    Column("G_mm", "G (mm)", lambda r: r.G_mm, "mean", "the paper's metric (eq. 10)"),
+    Column("resnorm", "Resnorm", lambda r: r.cost, "mean", "final cost"),
+    Column("time_s", "time (s)", lambda r: r.time_s, "mean",
            "build + guess + IPOPT wall time (the cached log simulation excluded)"),
-    Column("iterations", "IPOPT it", lambda r: r.iterations, "all stages"),
-    Column("status", "status", lambda r: r.status, "IPOPT's status"),
+    Column("iterations", "IPOPT it", lambda r: r.iterations, "", "all stages"),
 )
 
 
