@@ -109,7 +109,8 @@ def load_data(problem: Problem) -> tuple[ContactLog, Truth | None, SimulationInf
         log, info = simulate_problem(problem)
         return log, Truth(problem.object.vertices(), log.true_pose), info
     path = problem.log_path()
-    log = load_csv(path)
+    # rows without contact are left out (a jump in t) until the estimator reads the time line
+    log = load_csv(path).in_contact_rows()
     truth = None
     if log.true_pose is not None:
         truth = Truth(problem.object.vertices(), log.true_pose)

@@ -32,7 +32,7 @@ def make_log(n: int = 7, truth: bool = True, seed: int = 1) -> ContactLog:
 
 
 def assert_logs_equal(a: ContactLog, b: ContactLog) -> None:
-    for name in ("t", "probe", "contact", "normal"):
+    for name in ("t", "probe", "contact", "normal", "in_contact"):
         np.testing.assert_array_equal(getattr(a, name), getattr(b, name))
     if a.true_pose is None:
         assert b.true_pose is None
@@ -47,8 +47,8 @@ def test_csv_round_trip_exact(tmp_path: Path, truth: bool) -> None:
     path = tmp_path / "log.csv"
     save_csv(log, path)
     lines = path.read_text().splitlines()
-    assert lines[0].startswith("# tactile_nlp contact log")
-    assert lines[1].startswith(HEADER)
+    assert lines[0] == HEADER + (",true_x,true_y,true_theta" if truth else "")  # no comment
+    assert len(lines) == len(log) + 1
     assert_logs_equal(log, load_csv(path))
 
 
@@ -193,3 +193,197 @@ def test_npz_validation(tmp_path: Path) -> None:
     np.savez(tmp_path / "partial.npz", t=log.t)
     with pytest.raises(ContactLogError, match="probe, contact, normal"):
         load_npz(tmp_path / "partial.npz")
+
+
+# --------------------------------------------------------------------------------------------
+# Rows without contact, encodings, what other readers see
+# --------------------------------------------------------------------------------------------
+
+
+def make_flicker_log(n: int = 9) -> ContactLog:
+    """make_log with rows 2, 3 and 6 without contact."""
+    log = make_log(n=n)
+    on = np.ones(n, dtype=bool)
+    on[[2, 3, 6]] = False
+    return ContactLog(log.t, log.probe, log.contact, log.normal, log.true_pose, in_contact=on)
+
+
+def test_in_contact_defaults_to_every_row_and_blanks_the_others() -> None:
+    log = make_log(n=5)
+    assert log.in_contact is not None and log.in_contact.dtype == bool
+    assert log.in_contact.all() and log.all_in_contact
+    contact = log.contact.copy()
+    off = ContactLog(log.t, log.probe, contact, log.normal, in_contact=[1, 0, 1, 1, 0])
+    assert not off.all_in_contact
+    assert np.isnan(off.contact[[1, 4]]).all() and np.isnan(off.normal[[1, 4]]).all()
+    np.testing.assert_array_equal(off.contact[[0, 2, 3]], contact[[0, 2, 3]])
+    np.testing.assert_array_equal(contact, log.contact)  # the caller's array is untouched
+    with pytest.raises(ValueError, match=r"ContactLog\.in_contact"):
+        ContactLog(log.t, log.probe, log.contact, log.normal, in_contact=np.ones(4, bool))
+    with pytest.raises(ValueError, match=r"ContactLog\.in_contact"):
+        ContactLog(log.t, log.probe, log.contact, log.normal, in_contact=[0, 1, 2, 1, 1])
+
+
+def test_in_contact_rows_and_slicing_carry_the_mask() -> None:
+    log = make_flicker_log()
+    on = log.in_contact_rows()
+    assert len(on) == 6 and on.all_in_contact
+    np.testing.assert_array_equal(on.t, log.t[[0, 1, 4, 5, 7, 8]])
+    assert on.true_pose is not None and log.true_pose is not None
+    np.testing.assert_array_equal(on.true_pose, log.true_pose[[0, 1, 4, 5, 7, 8]])
+    np.testing.assert_array_equal(log.slice(1, 5).in_contact, [True, False, False, True])
+    np.testing.assert_array_equal(log.subsample(3).in_contact, [True, False, False, True])
+
+
+@pytest.mark.parametrize("decimals", [None, 6])
+def test_csv_round_trip_with_rows_without_contact(tmp_path: Path, decimals: int | None) -> None:
+    log = make_flicker_log()
+    path = tmp_path / "flicker.csv"
+    save_csv(log, path, decimals=decimals)
+    lines = path.read_text().splitlines()
+    assert lines[0] == HEADER + ",true_x,true_y,true_theta,in_contact"
+    row3 = lines[3].split(",")  # data row 3 = log row 2, without contact
+    assert row3[3:7] == ["", "", "", ""] and row3[-1] == "0" and lines[1].endswith(",1")
+    back = load_csv(path)
+    if decimals is None:
+        assert_logs_equal(log, back)
+    else:
+        np.testing.assert_array_equal(back.in_contact, log.in_contact)
+        np.testing.assert_allclose(back.probe, log.probe, rtol=0, atol=5e-7)
+        np.testing.assert_allclose(back.contact, log.contact, rtol=0, atol=5e-7)
+        assert max(len(c.split(".")[-1]) for c in lines[1].split(",") if "." in c) <= 6
+
+
+def test_decimals_drop_trailing_zeros_and_negative_zero(tmp_path: Path) -> None:
+    log = ContactLog(
+        t=[0.0, 0.5], probe=[[1.25, -1e-9], [2.0, 3.0]], contact=[[0.0, 0.0], [1.0, 1.0]],
+        normal=[[1.0, 0.0], [0.0, 1.0]],
+    )
+    path = tmp_path / "short.csv"
+    save_csv(log, path, decimals=6)
+    assert path.read_text().splitlines()[1:] == ["0,1.25,0,0,0,1,0", "0.5,2,3,1,1,0,1"]
+
+
+def test_npz_round_trip_with_rows_without_contact_and_old_files(tmp_path: Path) -> None:
+    log = make_flicker_log()
+    save_npz(log, tmp_path / "flicker.npz")
+    assert_logs_equal(log, load_npz(tmp_path / "flicker.npz"))
+    old = make_log(n=5)  # an npz of an earlier version: no in_contact array
+    np.savez(tmp_path / "old.npz", t=old.t, probe=old.probe, contact=old.contact,
+             normal=old.normal)
+    back = load_npz(tmp_path / "old.npz")
+    assert back.all_in_contact and len(back) == 5
+
+
+def test_written_log_opens_with_csv_reader_and_genfromtxt_defaults(tmp_path: Path) -> None:
+    import csv
+
+    log = make_flicker_log()
+    path = tmp_path / "plain.csv"
+    save_csv(log, path)
+    with open(path, newline="") as f:
+        rows = list(csv.reader(f))
+    assert rows[0][:7] == HEADER.split(",") and len(rows) == len(log) + 1
+    assert all(len(r) == len(rows[0]) for r in rows)
+    table = np.genfromtxt(path, delimiter=",", names=True)
+    assert table.dtype.names is not None and table.dtype.names[0] == "t"
+    np.testing.assert_array_equal(table["t"], log.t)
+    np.testing.assert_array_equal(table["contact_x"], log.contact[:, 0])  # NaN where empty
+    np.testing.assert_array_equal(table["in_contact"], log.in_contact.astype(float))
+
+
+def test_written_log_opens_with_pandas_defaults(tmp_path: Path) -> None:
+    pd = pytest.importorskip("pandas")
+    log = make_flicker_log()
+    save_csv(log, tmp_path / "pd.csv")
+    df = pd.read_csv(tmp_path / "pd.csv")
+    assert list(df.columns[:7]) == HEADER.split(",") and len(df) == len(log)
+    np.testing.assert_array_equal(df["contact_y"].to_numpy(), log.contact[:, 1])
+
+
+def test_hand_written_rows_without_contact_empty_or_nan(tmp_path: Path) -> None:
+    path = tmp_path / "rig.csv"
+    path.write_text(
+        HEADER + "\n"
+        "0,0,5,0,0,0,1\n"
+        "1,1,5,,,,\n"
+        "2,2,5,NaN,nan,NAN,nan\n"
+        "3,3,5,3,0,0,1\n"
+    )
+    log = load_csv(path)
+    np.testing.assert_array_equal(log.in_contact, [True, False, False, True])
+    np.testing.assert_array_equal(log.probe[:, 0], [0, 1, 2, 3])
+    assert np.isnan(log.contact[1:3]).all() and np.isnan(log.normal[1:3]).all()
+
+
+def test_in_contact_column_words_and_ignored_cells(tmp_path: Path) -> None:
+    path = tmp_path / "flags.csv"
+    path.write_text(
+        HEADER + ",in_contact\n"
+        "0,0,5,0,0,0,1,TRUE\n"
+        "1,1,5,1,0,0,1,false\n"  # a logger repeating the last contact: the flag rules
+        "2,2,5,,,,,0\n"
+        "3,3,5,3,0,0,1,1\n"
+    )
+    log = load_csv(path)
+    np.testing.assert_array_equal(log.in_contact, [True, False, False, True])
+    assert np.isnan(log.contact[1]).all()
+
+
+@pytest.mark.parametrize(
+    ("row", "header_extra", "column", "fragment"),
+    [
+        ("1,1,5,1,,0,1", "", "contact_y", "contact_y empty but contact_x, normal_x, normal_y"),
+        ("1,1,5,,,0,", "", "contact_x,contact_y,normal_y", "leaves all of"),
+        ("1,1,5,1,0,,1,1", ",in_contact", "normal_x", "in_contact is 1 but normal_x empty"),
+        ("1,1,5,1,0,0,1,maybe", ",in_contact", "in_contact", "cannot read 'maybe'"),
+        ("1,1,5,1,0,0,1,", ",in_contact", "in_contact", "cannot read ''"),
+        ("1,,5,,,,", "", "probe_x", "cannot parse ''"),
+        ("1,1,nan,,,,", "", "probe_y", "non-finite"),
+    ],
+)
+def test_rows_without_contact_stay_strict(
+    tmp_path: Path, row: str, header_extra: str, column: str, fragment: str
+) -> None:
+    ok = "0,0,5,0,0,0,1" + (",1" if header_extra else "")
+    path = tmp_path / "strict.csv"
+    path.write_text(f"{HEADER}{header_extra}\n{ok}\n{row}\n{ok.replace('0,0,5', '2,0,5', 1)}\n")
+    with pytest.raises(ContactLogError) as ei:
+        load_csv(path)
+    msg = str(ei.value)
+    assert "strict.csv" in msg and fragment in msg and "data row 2 (line 3)" in msg
+    assert ei.value.column == column
+
+
+def test_all_rows_without_contact_is_an_error(tmp_path: Path) -> None:
+    path = tmp_path / "none.csv"
+    path.write_text(HEADER + "\n0,0,5,,,,\n1,1,5,,,,\n2,2,5,0,0,0,1\n")
+    with pytest.raises(ContactLogError, match=r"none\.csv: need at least 2 rows in contact, got 1"):
+        load_csv(path)
+
+
+def test_byte_order_mark_and_comment_line_accepted(tmp_path: Path) -> None:
+    body = HEADER + "\n0,0,5,0,0,0,1\n1,1,5,1,0,0,1\n"
+    path = tmp_path / "bom.csv"
+    path.write_bytes(b"\xef\xbb\xbf" + body.encode())
+    assert len(load_csv(path)) == 2
+    path.write_bytes(b"\xef\xbb\xbf# old tactile_nlp comment line\n" + body.encode())
+    assert len(load_csv(path)) == 2
+
+
+def test_latin1_and_binary_files_get_a_clear_error(tmp_path: Path) -> None:
+    path = tmp_path / "latin1.csv"
+    path.write_bytes(("# Messung Stoß\n" + HEADER + "\n0,0,5,0,0,0,1\n").encode("latin-1"))
+    with pytest.raises(ContactLogError) as ei:
+        load_csv(path)
+    assert "latin1.csv" in str(ei.value) and "not UTF-8" in str(ei.value)
+    assert ei.value.line == 1
+    path = tmp_path / "log.npz"
+    save_npz(make_log(), path)
+    with pytest.raises(ContactLogError) as ei:
+        load_csv(path)
+    assert "log.npz" in str(ei.value) and "not a CSV text file" in str(ei.value)
+    path = tmp_path / "utf16.csv"
+    path.write_bytes((HEADER + "\n").encode("utf-16"))
+    with pytest.raises(ContactLogError, match="UTF-16"):
+        load_csv(path)
