@@ -93,7 +93,7 @@ class Timeline:
 
     kinds: np.ndarray  # (R-1,) IntervalKind values (int8), interval i = row i -> row i+1
     periods: np.ndarray  # (R-1,) nominal sample periods per interval (1: no sample missing)
-    period: float  # nominal sample period, unit of t
+    period: float  # nominal sample period (least squares over the counted samples), unit of t
     counting: str  # spacing | lattice: how the periods were counted
     jitter: float  # largest |spacing / period - periods| over the intervals, in periods
     spans: tuple[Span, ...]
@@ -338,6 +338,8 @@ def classify(
         )
     p = nominal_period(log.t) if period is None else float(period)
     periods, used = count_periods(log.t, p, counting)
+    k = np.concatenate([[0], np.cumsum(periods)])
+    p = float(np.polyfit(k, log.t, 1)[0])  # the mean period of the counted samples
     kinds = _classify_intervals(log, periods, int(max_dropout_samples), float(max_retreat_mm))
     rows = np.flatnonzero(on)
     return Timeline(
