@@ -195,7 +195,9 @@ def main(argv: list[str] | None = None) -> None:
         for label, out in rows:
             print(f"| {label} | " + " | ".join(f"{out[k]:.3g}" for k in STUDY_KEYS) + " |")
         return
-    paths = a.problems or sorted((ROOT / "problems").glob("physics_*.yaml"))
+    paths = a.problems or sorted(  # the clean engine logs (the rough ones: physics_rough.py)
+        p for p in (ROOT / "problems").glob("physics_*.yaml") if "rough" not in p.stem
+    )
     for p in paths:
         out = check_problem(p)
         print(p.name, " ".join(f"{k}={v:.4g}" if isinstance(v, float) else f"{k}={v}"

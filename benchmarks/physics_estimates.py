@@ -57,7 +57,7 @@ def main(argv: list[str] | None = None) -> None:
     paths = (
         [ROOT / "problems" / f"physics_{s}.yaml" for s in a.shapes]
         if a.shapes
-        else sorted((ROOT / "problems").glob("physics_*.yaml"))
+        else sorted(p for p in (ROOT / "problems").glob("physics_*.yaml") if "rough" not in p.stem)
     )
     print("Model vs engine, step by step (benchmarks/physics_compare.py):\n")
     keys = ["pushing", "omega_ratio", "omega_slope", "omega_sign", "lin_ratio", "dir_err_deg",

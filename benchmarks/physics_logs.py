@@ -20,7 +20,9 @@ Each control step logs the probe centre, the sensed object surface point (probe 
 gap) * normal, the normal from the engine's contact frame or, at a gap below 1 mm, along the
 shortest segment; object -> probe) and the true pose of the centroid frame (the body origin is
 the area centroid; yaw about it). Steps without contact are not logged (a gap in t). Output:
-problems/physics/<name>.csv and problems/physics_<name>.yaml (data.log).
+problems/physics/<name>.csv and problems/physics_<name>.yaml (data.log). ``simulate`` also
+logs every step (rows without contact), several samples per control step, and a rim-heavy
+support (``Engine.rim_power``): benchmarks/physics_rough.py uses them for a rig's rough logs.
 
 Usage: ``python benchmarks/physics_logs.py [square triangle ...] [--steps N]``.
 Needs the optional extra: ``pip install -e .[physics]``. Units: mm and rad in the log
@@ -78,6 +80,7 @@ class Engine:
     steep_pushes: bool = True  # the YAML's probe_pushes (steep pushes that may stick)
     timeconst: float = 0.02  # s, contact softness (MuJoCo's default solref 0.02 1)
     damping: float = 0.0  # joint damping of the object (x, y: N s/m; yaw: N m s / 50 mm^2)
+    rim_power: float = 0.0  # feet weights x |r|^p (centre of pressure kept): 0 uniform, 1 rim
 
 
 def _inside(pts: np.ndarray, v: np.ndarray, margin: float) -> np.ndarray:
@@ -90,13 +93,18 @@ def _inside(pts: np.ndarray, v: np.ndarray, margin: float) -> np.ndarray:
     return ok
 
 
-def support_feet(v_mm: np.ndarray, pitch_mm: float, kind: str) -> tuple[np.ndarray, np.ndarray]:
+def support_feet(
+    v_mm: np.ndarray, pitch_mm: float, kind: str, rim_power: float = 0.0
+) -> tuple[np.ndarray, np.ndarray]:
     """Positions (n, 2) mm and weights (n,) (mean 1) of the support feet of polygon ``v_mm``.
 
     ``cells``: a square grid of ``pitch_mm`` cells clipped to the polygon; a foot at each
     clipped cell's centroid carries a share of the weight proportional to the cell's area
     (the support's centre of pressure is the area centroid, its c within 1 % of uniform
     pressure's). ``grid``: equal feet on a grid at least a foot radius inside the polygon.
+    ``rim_power`` p > 0 (cells only): weights also proportional to |r|^p, r from the area
+    centroid, times a linear factor 1 + g.r that keeps the centre of pressure there (a
+    rim-heavy support: p = 1 gives a disk c 12.5 % above uniform pressure's).
     """
     from matplotlib.path import Path as MplPath
 
@@ -123,8 +131,15 @@ def support_feet(v_mm: np.ndarray, pitch_mm: float, kind: str) -> tuple[np.ndarr
             if ins.mean() > 0.02:
                 pos.append(pts[ins].mean(axis=0))
                 w.append(ins.mean())
-    w_arr = np.array(w)
-    return np.array(pos), w_arr / w_arr.mean()
+    w_arr, pos_arr = np.array(w), np.array(pos)
+    if rim_power > 0:
+        r = pos_arr - (w_arr @ pos_arr) / w_arr.sum()  # from the area centroid
+        w_arr = w_arr * np.hypot(*r.T) ** rim_power
+        g = -np.linalg.solve((w_arr[:, None] * r).T @ r, w_arr @ r)  # sum w (1 + g.r) r = 0
+        w_arr = w_arr * (1.0 + r @ g)
+        if np.any(w_arr <= 0):
+            raise ValueError(f"rim_power {rim_power}: a foot weight is not positive")
+    return pos_arr, w_arr / w_arr.mean()
 
 
 def model_xml(
@@ -133,7 +148,7 @@ def model_xml(
     """MJCF of floor, prism on feet (slide x, y, z + hinge z) and the probe."""
     v = v_mm / 1000.0
     verts = " ".join(f"{x:.6f} {y:.6f} {z:.6f}" for z in (0.0, HEIGHT) for x, y in v)
-    feet, weight = support_feet(v_mm, eng.foot_pitch_mm, eng.feet)
+    feet, weight = support_feet(v_mm, eng.foot_pitch_mm, eng.feet, eng.rim_power)
     foot_mass = 0.2 * MASS / len(feet)
     feet_xml = "\n".join(
         f'<geom type="sphere" size="{FOOT_R}" pos="{x / 1000:.6f} {y / 1000:.6f} 0" '
@@ -237,9 +252,21 @@ def probe_force(m, d, g_probe: int, g_prism: int) -> np.ndarray:  # noqa: ANN001
 
 
 def simulate(
-    problem_path: Path, steps: int, eng: Engine = Engine()
+    problem_path: Path,
+    steps: int,
+    eng: Engine = Engine(),
+    step_mm: float | None = None,
+    all_rows: bool = False,
+    samples_per_step: int = 1,
 ) -> tuple[ContactLog, dict[str, float]]:
-    """Run the engine for ``steps`` control steps of the problem's contour following."""
+    """Run the engine for ``steps`` control steps of the problem's contour following.
+
+    The log has a row per step in contact (t = step index); with ``all_rows`` every step is
+    a row, those where the probe senses no contact without contact (``in_contact`` False;
+    ``probe_force`` and ``gap_mm`` follow the rows either way). ``step_mm``: probe travel per
+    step (default: the YAML's), the steep pushes' cadence scaled to keep their length in mm;
+    ``samples_per_step``: rows logged per control step (a sensor faster than the controller;
+    t = sample index), each with its own sensing of the contact."""
     import mujoco
 
     pb = load_problem(problem_path)
@@ -290,38 +317,52 @@ def simulate(
     n_last = u.copy()
     beta = np.deg2rad(sim.push_angle_deg)
     pp = sim.probe_pushes
-    step = sim.step_mm / 1000.0
+    step = (step_mm or sim.step_mm) / 1000.0
+    scale = sim.step_mm / (1000.0 * step)  # steep pushes every ``pp.every`` YAML steps
+    pp_every, pp_steps = int(round(pp.every * scale)), int(round(pp.steps * scale))
     speed = eng.speed_mm_s / 1000.0
     sub = max(1, int(round(step / speed / DT)))
     rows: list[list[float]] = []
     forces: list[np.ndarray] = []  # mean force of the probe on the object during each step, N
     gaps: list[float] = []  # probe-object distance at each logged step, mm (< 0: penetration)
     lost = 0
+    sps = samples_per_step
+    if sps < 1 or sub % sps:
+        raise ValueError(f"samples_per_step {sps}: must divide the {sub} engine steps a step")
+    per = sub // sps  # engine steps per logged sample
+
+    def record(k: int, contact_n: np.ndarray | None, gap_mm: float, p_mm: np.ndarray) -> None:
+        pose = np.array([d.qpos[qx], d.qpos[qy], d.qpos[qyaw]]) * np.array([1e3, 1e3, 1.0])
+        if contact_n is None:
+            rows.append([k, *p_mm, np.nan, np.nan, np.nan, np.nan, *pose])
+        else:  # the object's surface point: probe centre - (radius + gap) along the normal
+            rows.append([k, *p_mm, *(p_mm - (r_mm + gap_mm) * contact_n), *contact_n, *pose])
+        gaps.append(gap_mm if contact_n is not None else np.nan)
+
     for k in range(steps):
         mujoco.mj_forward(m, d)  # contacts of the current state (the probe was just placed)
         contact_n, gap_mm = sense(m, d, g_probe, g_prism)
-        pose = np.array([d.qpos[qx], d.qpos[qy], d.qpos[qyaw]]) * np.array([1e3, 1e3, 1.0])
-        p_mm = probe * 1000.0
         if contact_n is not None:
-            # the object's surface point: probe centre - (radius + gap) along the normal
-            rows.append([k, *p_mm, *(p_mm - (r_mm + gap_mm) * contact_n), *contact_n, *pose])
             n_last = contact_n
             tangent = np.array([-n_last[1], n_last[0]])  # CCW around the object
-            steep = eng.steep_pushes and pp.every > 0 and k % pp.every < pp.steps
+            steep = eng.steep_pushes and pp_every > 0 and k % pp_every < pp_steps
             b = np.deg2rad(pp.angle_deg) if steep else beta
             move = step * (np.cos(b) * tangent - np.sin(b) * n_last)
         else:
             lost += 1
             move = -step * n_last
         vel = move / (sub * DT)
-        f_step = np.zeros(2)
-        for j in range(sub):
-            place_probe(probe + move * j / sub, vel)
-            mujoco.mj_step(m, d)
-            f_step += probe_force(m, d, g_probe, g_prism) / sub
-        if contact_n is not None:
+        for i in range(sps):  # the samples of this control step
+            if i:
+                mujoco.mj_forward(m, d)
+                contact_n, gap_mm = sense(m, d, g_probe, g_prism)
+            record(k * sps + i, contact_n, gap_mm, (probe + move * i / sps) * 1000.0)
+            f_step = np.zeros(2)
+            for j in range(i * per, (i + 1) * per):
+                place_probe(probe + move * j / sub, vel)
+                mujoco.mj_step(m, d)
+                f_step += probe_force(m, d, g_probe, g_prism) / per
             forces.append(f_step)
-            gaps.append(gap_mm)
         probe = probe + move
         place_probe(probe, np.zeros(2))
     arr = np.array(rows)
@@ -331,10 +372,13 @@ def simulate(
         contact=arr[:, 3:5],
         normal=arr[:, 5:7],
         true_pose=arr[:, 7:10],
+        in_contact=np.isfinite(arr[:, 3]),
     )
+    keep = log.in_contact if not all_rows else np.ones(len(log), dtype=bool)
+    log = log.in_contact_rows() if not all_rows else log
     ang = np.unwrap(np.arctan2(*(log.probe - log.true_pose[:, :2]).T[::-1]) - log.true_pose[:, 2])
     info = {
-        "rows": len(log),
+        "rows": int(keep.sum()),
         "lost_steps": lost,
         "revolutions": float(abs(ang[-1] - ang[0]) / (2 * np.pi)),
         "rotation_rad": float(log.true_pose[-1, 2] - log.true_pose[0, 2]),
@@ -343,8 +387,8 @@ def simulate(
         "c_support_mm": c_support,
         "c_uniform_mm": float(limit_surface_c(v)),
         "cop_offset_mm": float(np.hypot(*cop)),
-        "probe_force": np.array(forces),
-        "gap_mm": np.array(gaps),
+        "probe_force": np.array(forces)[keep],
+        "gap_mm": np.array(gaps)[keep],
     }
     return log, info
 

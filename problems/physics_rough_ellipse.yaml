@@ -1,0 +1,60 @@
+# A rough contact log of ellipse.yaml's object from the MuJoCo engine (benchmarks/physics_rough.py):
+# 11804 rows at 100 Hz (t in s, stamps jittered by up to +-0.45 period), probe at 6 mm/s,
+# 158 contact flicker events (196 absent rows, 166 rows without contact), 338 engine samples without contact;
+# rim-heavy support: the engine's c = 38.27 mm = 1.138 x uniform pressure's. Details: physics_rough/ellipse.json.
+# An ellipse with semi-axes 60 mm (x) and 40 mm (y), discretised with 64 vertices, pushed by
+# a 5 mm-radius probe. No corners: the initial guess falls back to the contact-radius
+# signature for the period. Units: mm and radians; _deg keys are degrees.
+name: physics_rough_ellipse
+
+# The true object. Vertices are listed counter-clockwise in mm; they are re-centred so that
+# the area centroid is the object-frame origin (poses refer to that frame).
+object:
+  ellipse: {a: 60.0, b: 40.0, n_vertices: 64}   # semi-axes mm, polygon discretisation
+  # True limit-surface constant = pressure_c_scale * c(uniform pressure). 1.0: uniform.
+  pressure_c_scale: 1.1375   # the engine's measured c / uniform pressure's
+
+# The probe is a disc of this radius (mm).
+probe:
+  radius: 5.0
+
+# Coulomb friction: mu_s object-support (no effect on quasi-static motion), mu_c probe-object.
+friction:
+  mu_s: 0.25
+  mu_c: 0.25
+
+# The contact data: a contact-log CSV relative to this file (the engine's, roughened:
+# see physics_rough/ellipse.json).
+data:
+  log: physics_rough/ellipse.csv
+
+# The estimator (the NLP solved by IPOPT).
+estimation:
+  mode: PS                  # PS: pose and shape | P: pose only | S: shape only
+  motion: hard              # motion model as hard constraints or soft cost
+  prediction: integrated    # integrated | single
+  subsample: 30             # 11804 rows -> about 400 knots
+  control_points: 32        # N shape control points
+  weights: {D: 10.0, G: 0.5, K: 1.0, L: 10.0, S: 1.0}   # cost weights, as in the paper
+  softmin:
+    kind: weighted          # weighted | logsumexp
+    temperature_mm: 0.3     # smoothing of the distance to the nearest edge, mm
+  hessian: gauss-newton     # gauss-newton | exact
+  robust: none              # none | huber | soft_l1
+  robust_scale: 1.0         # robust-loss scale (mm for D, unit-normal units for G)
+  probe_radius: null        # radius the estimator believes, mm (null: probe.radius)
+  friction_mu_c: null       # mu_c the estimator believes (null: friction.mu_c)
+  limit_surface: shape      # c from the estimated shape (uniform pressure) | free
+  c_bounds_scale: [0.5, 1.5]  # bounds of a free c relative to c of the initial shape
+  initial_guess:
+    kind: paper             # paper: circle at the origin | truth | truth+noise
+    radius_mm: auto         # initial circle radius, mm; auto: from the data (the paper: 30)
+    noise: {position_mm: 2.0, angle_deg: 2.0, shape_mm: 2.0}   # for truth+noise
+    seed: 0
+  solver:
+    max_iter: 500
+    tol: 1.0e-8
+    linear_solver: mumps
+    print_level: 0          # IPOPT verbosity 0..12
+    threads: 1              # threads evaluating the model functions (CasADi thread map)
+    ipopt: {}               # extra IPOPT options, passed through verbatim
