@@ -393,16 +393,21 @@ def simulate(
     return log, info
 
 
+def log_problem_text(source: Path, name: str, log: str, data_comment: str) -> str:
+    """The source problem's YAML text renamed ``name``, its data section ``log: <log>``
+    (relative to problems/) with ``data_comment`` (comment lines) above it."""
+    text = source.read_text()
+    text = re.sub(r"(?ms)^data:\n.*?(?=^\S)", f"data:\n  log: {log}\n\n", text)
+    text = re.sub(r"(?m)^name: .*$", f"name: {name}", text)
+    return re.sub(r"(?m)^# Where the contact data comes from:.*\n#.*\n", data_comment, text)
+
+
 def write_problem(name: str, source: Path) -> Path:
     """problems/physics_<name>.yaml: the source problem with ``data: {log: ...}``."""
-    text = source.read_text()
-    text = re.sub(r"(?ms)^data:\n.*?(?=^\S)", f"data:\n  log: physics/{name}.csv\n\n", text)
-    text = re.sub(r"(?m)^name: .*$", f"name: physics_{name}", text)
-    text = re.sub(
-        r"(?m)^# Where the contact data comes from:.*\n#.*\n",
+    text = log_problem_text(
+        source, f"physics_{name}", f"physics/{name}.csv",
         "# The contact data: a contact-log CSV relative to this file (the engine's; steps without\n"
         "# contact are absent, a gap in t).\n",
-        text,
     )
     header = (
         f"# Contact log of {source.name}'s object from the MuJoCo engine "

@@ -152,14 +152,10 @@ def write_meta(path: Path, meta: dict) -> None:
 def write_rough_problem(name: str, source: Path, rows: int, c_scale: float, note: str) -> Path:
     """problems/physics_rough_<name>.yaml: the source problem with the rough log, the engine's
     c scale, subsample = rows / 400 and the shape's control points."""
-    text = source.read_text()
-    text = re.sub(r"(?ms)^data:\n.*?(?=^\S)", f"data:\n  log: physics_rough/{name}.csv\n\n", text)
-    text = re.sub(r"(?m)^name: .*$", f"name: physics_rough_{name}", text)
-    text = re.sub(
-        r"(?m)^# Where the contact data comes from:.*\n#.*\n",
+    text = pl.log_problem_text(
+        source, f"physics_rough_{name}", f"physics_rough/{name}.csv",
         "# The contact data: a contact-log CSV relative to this file (the engine's, roughened:\n"
-        "# see physics_rough/" + name + ".json).\n",
-        text,
+        f"# see physics_rough/{name}.json).\n",
     )
     text = re.sub(
         r"(?m)^  pressure_c_scale: .*$",
