@@ -143,3 +143,22 @@ def test_foreign_log_without_truth_omits_metrics(tmp_path):
 
 def test_console_script_is_installed():
     assert shutil.which("tactile-nlp") is not None
+
+
+def test_log_with_rows_without_contact_solves_on_its_contact_rows(tmp_path):
+    out = tmp_path / "sim"
+    assert main(["simulate", str(SQUARE), "--out", str(out), *SMALL]) == EXIT_OK
+    from tactile_nlp.contact_log import ContactLog, load_csv, save_csv
+
+    log = load_csv(out / "contacts.csv")
+    on = np.ones(len(log), dtype=bool)
+    on[[100, 101, 102, 700]] = False  # a rig's flicker: rows kept, contact cells empty
+    save_csv(ContactLog(log.t, log.probe, log.contact, log.normal, log.true_pose, on),
+             tmp_path / "rig.csv")
+    assert ",in_contact" in (tmp_path / "rig.csv").read_text().splitlines()[0]
+    problem = tmp_path / "rig.yaml"
+    problem.write_text("name: rig\ndata:\n  log: rig.csv\nestimation:\n  subsample: 10\n")
+    assert main(["solve", str(problem), "--out", str(tmp_path / "o"), "--no-plots"]) == EXIT_OK
+    r = json.loads((tmp_path / "o" / "result.json").read_text())
+    assert len(r["poses"]) == -(-(len(log) - 4) // 10)  # knots over the rows in contact
+    assert r["G_mm"] is not None  # the true poses followed the rows kept
