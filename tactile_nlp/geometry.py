@@ -183,6 +183,21 @@ def _at_first_minimum(d: Array, *columns: Array) -> list[Array]:
     return [ca.dot(first, col) for col in columns]
 
 
+def points_in_polygon(points: np.ndarray, vertices: np.ndarray) -> np.ndarray:
+    """(n,) bool: which of ``points`` (n, 2) lie inside the simple polygon ``vertices``
+    (k, 2), by the even-odd rule (ray casting along +x; a point on the boundary may fall
+    either way)."""
+    p = np.atleast_2d(np.asarray(points, dtype=float))
+    v = np.asarray(vertices, dtype=float)
+    x0, y0 = v[:, 0][None, :], v[:, 1][None, :]
+    x1, y1 = np.roll(v[:, 0], -1)[None, :], np.roll(v[:, 1], -1)[None, :]
+    px, py = p[:, 0][:, None], p[:, 1][:, None]
+    straddles = (y0 > py) != (y1 > py)
+    with np.errstate(divide="ignore", invalid="ignore"):
+        x_cross = x0 + (py - y0) * (x1 - x0) / (y1 - y0)
+    return np.count_nonzero(straddles & (px < x_cross), axis=1) % 2 == 1
+
+
 def closest_boundary_point_xy(
     px: Array, py: Array, vertices: Array
 ) -> tuple[Array, Array, Array, Array, Array]:

@@ -250,3 +250,12 @@ def test_frames_inverse_and_hand():
     assert np.allclose(g.to_object(w, pose), pts)
     assert np.allclose(g.to_world(g.to_object(pts, pose), pose), pts)
     assert np.allclose(g.to_world(np.array([[1.0, 0.0]]), np.array([0, 0, np.pi / 2])), [[0, 1]])
+
+
+def test_points_in_polygon_by_the_even_odd_rule(square):
+    pts = np.array([[0.0, 0.0], [49.0, -49.0], [51.0, 0.0], [0.0, 60.0], [-50.5, 10.0]])
+    np.testing.assert_array_equal(g.points_in_polygon(pts, square),
+                                  [True, True, False, False, False])
+    notch = np.array([[0, 0], [4, 0], [4, 4], [2, 1], [0, 4]], dtype=float)  # non-convex
+    np.testing.assert_array_equal(g.points_in_polygon([[2.0, 3.0], [1.0, 1.0]], notch),
+                                  [False, True])

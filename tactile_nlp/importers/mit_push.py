@@ -36,10 +36,15 @@ from pathlib import Path
 from typing import Any, Literal
 
 import numpy as np
-from matplotlib.path import Path as MplPath
 
 from tactile_nlp.contact_log import ContactLog
-from tactile_nlp.geometry import closest_boundary_point, polygon_centroid, to_object, to_world
+from tactile_nlp.geometry import (
+    closest_boundary_point,
+    points_in_polygon,
+    polygon_centroid,
+    to_object,
+    to_world,
+)
 from tactile_nlp.importers.outline import load_npy_outline, simplify_outline
 
 DATASETS = ("tip_pose", "object_pose", "ft_wrench")
@@ -231,7 +236,6 @@ def contact_geometry(
     n = len(probe)
     contact, normal, dist = np.zeros((n, 2)), np.zeros((n, 2)), np.zeros(n)
     inside = np.zeros(n, dtype=bool)
-    outline = MplPath(vertices)
     for k in range(n):
         p_obj = to_object(probe[k : k + 1], poses[k])[0]
         q, nrm, d = closest_boundary_point(p_obj, vertices)
@@ -239,7 +243,7 @@ def contact_geometry(
         c, s = math.cos(poses[k, 2]), math.sin(poses[k, 2])
         normal[k] = (c * nrm[0] - s * nrm[1], s * nrm[0] + c * nrm[1])
         dist[k] = d
-        inside[k] = bool(outline.contains_point(p_obj))
+        inside[k] = bool(points_in_polygon(p_obj, vertices)[0])
     return contact, normal, dist, inside
 
 
