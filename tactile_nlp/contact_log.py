@@ -23,6 +23,8 @@ from pathlib import Path
 
 import numpy as np
 
+from tactile_nlp.fileio import NotTextError, decode_text
+
 NORMAL_TOL = 1e-3  # allowed deviation of |normal| from 1
 REQUIRED_COLUMNS = ("t", "probe_x", "probe_y", "contact_x", "contact_y", "normal_x", "normal_y")
 CONTACT_COLUMNS = ("contact_x", "contact_y", "normal_x", "normal_y")  # empty: no contact
@@ -187,7 +189,7 @@ def _validate(log: ContactLog, path: str | Path, lines: list[int] | None = None)
             i, j = int(hits[0, 0]), int(hits[0, 1])
             raise ContactLogError(
                 path,
-                f"non-finite value {a2[i, j]!r}"
+                f"non-finite value {float(a2[i, j])!r}"
                 + (" in a row in contact" if name in ("contact", "normal") else ""),
                 row=i + 1,
                 line=line(i),
@@ -209,7 +211,8 @@ def _validate(log: ContactLog, path: str | Path, lines: list[int] | None = None)
         i = int(bad_t[0]) + 1
         raise ContactLogError(
             path,
-            f"t must be strictly increasing: t={log.t[i]!r} after t={log.t[i - 1]!r}",
+            f"t must be strictly increasing: t={float(log.t[i])!r} after "
+            f"t={float(log.t[i - 1])!r}",
             row=i + 1,
             line=line(i),
             column="t",
@@ -275,23 +278,11 @@ def _read_text(path: str | Path) -> str:
         data = Path(path).read_bytes()
     except OSError as exc:
         raise ContactLogError(path, f"cannot read file: {exc.strerror or exc}") from exc
-    nul = data.find(b"\x00")
-    if nul >= 0:
-        raise ContactLogError(
-            path,
-            f"not a CSV text file: NUL byte at offset {nul} (a binary file, or UTF-16 text; "
-            "save it as UTF-8 CSV)",
-            line=data[:nul].count(b"\n") + 1,
-        )
     try:
-        return data.decode("utf-8-sig")
-    except UnicodeDecodeError as exc:
-        raise ContactLogError(
-            path,
-            f"not UTF-8 text: byte 0x{data[exc.start]:02x} at offset {exc.start} is not valid "
-            "UTF-8 (is it Latin-1 or another 8-bit encoding? save the file as UTF-8)",
-            line=data[: exc.start].count(b"\n") + 1,
-        ) from None
+        return decode_text(data)
+    except NotTextError as exc:
+        raise ContactLogError(path, str(exc).replace("not a text file", "not a CSV text file"),
+                              line=exc.line) from None
 
 
 def _split_lines(

@@ -5,25 +5,35 @@ pushes move: the contact sits one probe radius from the probe centre, the normal
 the object into the probe, the contacts vary, and the probe pushes into the object somewhere.
 Data that contradict this used to be solved without a word (normals flipped: G 17 mm with
 exit 0; contacts 50 mm from a 5 mm probe: G 34 mm; all rows identical: "G = 0.0, cost 0.0",
-which looks perfect). Each rule here is either an error (the data cannot be what the file
-says: exit 2 before the solve) or a warning kept with the result, and names the rows.
+which looks perfect; a probe sliding along one face of an object that never moves:
+"Solve_Succeeded" with a shape thousands of mm wide). Each rule here is either an error (the
+data cannot be what the file says, or cannot determine what is asked: exit 2 before the
+solve) or a warning kept with the result, and names the rows. :func:`check_problem_log` adds
+the checks that depend on the settings: enough knots (and not too many) at the subsample,
+and, where the shape is estimated, normals that turn enough to outline a shape.
 
 Rows are 1-based data rows, as :class:`~tactile_nlp.contact_log.ContactLogError` counts them.
 """
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
-from typing import Literal
+from typing import TYPE_CHECKING, Literal
 
 import numpy as np
 
 from tactile_nlp.contact_log import ContactLog
 
+if TYPE_CHECKING:
+    from tactile_nlp.problem import Problem
+
 MAX_ROWS_SHOWN = 5  # rows named in a message
 FLIPPED_FRACTION = 0.5  # normals facing away from the probe at more rows than this: an error
 MIN_SPREAD_MM = 0.1  # contacts (or the probe) within this of each other everywhere: no data
 MIN_PUSH_MM = 0.05  # total probe travel into the object below this: nothing is pushed
+MIN_NORMAL_TURN_DEG = 30.0  # normals spanning fewer directions than this: one face only
+PARTIAL_TURN_DEG = 300.0  # normals spanning fewer: part of the outline is never touched
 
 
 class DataError(ValueError):
@@ -122,3 +132,74 @@ def enforce(findings: list[Finding], source: str) -> list[str]:
     if errors:
         raise DataError(f"{source}: " + "; ".join(errors))
     return [f.message for f in findings if f.level == "warning"]
+
+
+def normal_coverage_deg(normals: np.ndarray) -> float:
+    """The range of directions the normals cover, degrees (360 less the largest gap between
+    neighbouring directions; 0 when they all point the same way)."""
+    ang = np.sort(np.degrees(np.arctan2(normals[:, 1], normals[:, 0])))
+    if len(ang) < 2:
+        return 0.0
+    gaps = np.diff(np.r_[ang, ang[0] + 360.0])
+    return float(360.0 - gaps.max())
+
+
+def knot_count_problem(n_rows: int, subsample: int, paper_guess: bool) -> str | None:
+    """Why ``n_rows`` rows at knot stride ``subsample`` are too few or too many knots for the
+    estimator (None: they are not). The paper's initial guess needs MIN_KNOTS knots to find
+    the period; any solve needs 2; more than MAX_KNOTS would take hours and gigabytes."""
+    from tactile_nlp.initial_guess import MIN_KNOTS
+    from tactile_nlp.settings import MAX_KNOTS
+
+    knots = len(range(0, n_rows, subsample))
+    need = MIN_KNOTS if paper_guess else 2
+    why = " (the paper's initial guess finds the period from them)" if paper_guess else ""
+    if knots < need:
+        if n_rows < need:
+            return (f"{n_rows} row{'s' * (n_rows != 1)} in contact give {knots} "
+                    f"knot{'s' * (knots != 1)}, but the estimator needs at least {need} "
+                    f"knots{why}: the log is too short")
+        most = math.ceil(n_rows / (need - 1)) - 1
+        return (f"{n_rows} rows at estimation.subsample = {subsample} give {knots} "
+                f"knot{'s' * (knots != 1)}, but the estimator needs at least {need}{why}: use "
+                f"estimation.subsample <= {most}")
+    if knots > MAX_KNOTS:
+        return (f"{n_rows} rows at estimation.subsample = {subsample} give {knots} knots; at "
+                f"most {MAX_KNOTS} are supported (T = 10,000 takes about 2.4 s and 330 MB, "
+                f"time and memory grow with T): use estimation.subsample >= "
+                f"{math.ceil(n_rows / MAX_KNOTS)}")
+    return None
+
+
+def check_problem_log(problem: Problem, log: ContactLog) -> list[Finding]:
+    """:func:`check_log` with the probe radius the estimator believes, then the checks that
+    depend on the settings: the knot count, and (modes PS and S, where the shape is
+    estimated) the range of directions the normals cover."""
+    found = check_log(log, problem.estimator_probe_radius())
+    est = problem.estimation
+    why = knot_count_problem(len(log), est.subsample, est.initial_guess.kind == "paper")
+    if why is not None:
+        found.append(Finding("error", why))
+    if est.mode != "P" and len(log) > 1:
+        normals = log.normal
+        frame = "world"
+        if est.mode == "S" and log.true_pose is not None:  # poses known: the object's frame
+            c, s = np.cos(log.true_pose[:, 2]), np.sin(log.true_pose[:, 2])
+            normals = np.column_stack([c * normals[:, 0] + s * normals[:, 1],
+                                       -s * normals[:, 0] + c * normals[:, 1]])
+            frame = "object"
+        turn = normal_coverage_deg(normals)
+        if turn < MIN_NORMAL_TURN_DEG:
+            mean = normals.mean(axis=0)
+            found.append(Finding("error", f"the normals cover only {turn:.1f} deg of directions "
+                                 f"(in the {frame} frame, all {len(log)} rows near "
+                                 f"({mean[0]:.3g}, {mean[1]:.3g})): the probe touched one "
+                                 "face only, which cannot determine a closed outline (mode "
+                                 f"{est.mode} estimates the shape; mode P, a known shape, can "
+                                 "use such a log)"))
+        elif turn < PARTIAL_TURN_DEG:
+            found.append(Finding("warning", f"the normals cover only {turn:.0f} deg of "
+                                 f"directions ({frame} frame): the outline is estimated only "
+                                 "where the probe touched it; elsewhere the control points "
+                                 "follow the shape regularisation (S)"))
+    return found

@@ -114,6 +114,61 @@ def polygon_perimeter(vertices: Array) -> Array:
     return _sum(sqrt((_next(x) - x) ** 2 + (_next(y) - y) ** 2))
 
 
+def reflex_vertices(vertices: np.ndarray, rel_tol: float = 1e-9) -> np.ndarray:
+    """Indices of the vertices at which a counter-clockwise polygon turns clockwise (the
+    polygon is convex when there are none; straight-through vertices are not reflex)."""
+    v = np.asarray(vertices, dtype=float)
+    a, b = v - np.roll(v, 1, axis=0), np.roll(v, -1, axis=0) - v
+    cross = a[:, 0] * b[:, 1] - a[:, 1] * b[:, 0]
+    scale = np.hypot(*a.T) * np.hypot(*b.T)
+    return np.flatnonzero(cross < -rel_tol * scale)
+
+
+def _orientation(p: np.ndarray, q: np.ndarray, r: np.ndarray, tol: np.ndarray) -> np.ndarray:
+    """Sign (-1, 0, 1) of the turn p -> q -> r, rows broadcast; 0 within ``tol``."""
+    c = (q[..., 0] - p[..., 0]) * (r[..., 1] - p[..., 1]) - (q[..., 1] - p[..., 1]) * (
+        r[..., 0] - p[..., 0])
+    return np.where(np.abs(c) <= tol, 0, np.sign(c))
+
+
+def _on_segment(p: np.ndarray, q: np.ndarray, r: np.ndarray) -> np.ndarray:
+    """r (collinear with p, q) lies within the bounding box of the segment p q."""
+    return ((np.minimum(p[..., 0], q[..., 0]) <= r[..., 0])
+            & (r[..., 0] <= np.maximum(p[..., 0], q[..., 0]))
+            & (np.minimum(p[..., 1], q[..., 1]) <= r[..., 1])
+            & (r[..., 1] <= np.maximum(p[..., 1], q[..., 1])))
+
+
+def polygon_self_intersections(vertices: np.ndarray) -> list[tuple[int, int]]:
+    """Pairs (i, j), i < j, of edges of a closed polygon (edge i runs from vertex i to i + 1)
+    that cross or touch although they are not neighbours, or that are neighbours folding back
+    onto each other. Empty for a simple polygon."""
+    v = np.asarray(vertices, dtype=float)
+    n = len(v)
+    a, b = v, np.roll(v, -1, axis=0)
+    tol = 1e-12 * max(float(np.abs(v).max()), 1.0) ** 2
+    found: list[tuple[int, int]] = []
+    for i in range(n):  # edge i against edges j > i, vectorised over j
+        j = np.arange(i + 1, n)
+        if not len(j):
+            continue
+        p1, p2, q1, q2 = a[i][None], b[i][None], a[j], b[j]
+        o1, o2 = _orientation(p1, p2, q1, tol), _orientation(p1, p2, q2, tol)
+        o3, o4 = _orientation(q1, q2, p1, tol), _orientation(q1, q2, p2, tol)
+        cross = (o1 * o2 < 0) & (o3 * o4 < 0)
+        touch = (((o1 == 0) & _on_segment(p1, p2, q1)) | ((o2 == 0) & _on_segment(p1, p2, q2))
+                 | ((o3 == 0) & _on_segment(q1, q2, p1)) | ((o4 == 0) & _on_segment(q1, q2, p2)))
+        hit = cross | touch
+        nxt, prv = j == (i + 1) % n, (j + 1) % n == i
+        # neighbours share a vertex: they only count when collinear and folding back
+        d1, d2 = p2 - p1, q2 - q1
+        back = (d1[..., 0] * d2[..., 0] + d1[..., 1] * d2[..., 1]) < 0
+        fold = (o1 == 0) & (o2 == 0) & back
+        hit = np.where(nxt | prv, fold, hit)
+        found += [(i, int(k)) for k in j[hit]]
+    return found
+
+
 def edge_normals(vertices: Array) -> tuple[Array, Array]:
     """Unit outward normals (nx, ny) of each edge of a counter-clockwise polygon."""
     x, y = _xy(vertices)

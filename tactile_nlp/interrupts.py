@@ -9,6 +9,10 @@ handler records which signal arrived and raises :class:`Interrupted` (a Keyboard
 which makes CasADi stop IPOPT promptly); :func:`check`, called after every solve (also when
 the solve raised), raises it again, so nothing after an interrupt is reported or written.
 Exit code: 128 + the signal number (130 for SIGINT, 143 for SIGTERM).
+
+:func:`deferred` holds the signals back for a short block that must not be cut in two (moving
+a run's finished files into place); :func:`raise_interrupt` is the handler's action, for
+handlers of their own (a sweep's worker processes).
 """
 
 from __future__ import annotations
@@ -32,11 +36,16 @@ class Interrupted(KeyboardInterrupt):
         super().__init__(f"interrupted by {signal.Signals(signum).name}")
 
 
-def _handler(signum: int, frame: FrameType | None) -> None:
+def raise_interrupt(signum: int) -> None:
+    """Record ``signum`` for :func:`check` and raise :class:`Interrupted`."""
     global _received
     if _received is None:
         _received = signum
     raise Interrupted(signum)
+
+
+def _handler(signum: int, frame: FrameType | None) -> None:
+    raise_interrupt(signum)
 
 
 def received() -> int | None:
@@ -73,3 +82,17 @@ def handling(signals: tuple[int, ...] = (signal.SIGINT,)) -> Iterator[None]:
     finally:
         for s in mine:
             signal.signal(s, previous[s])
+
+
+@contextmanager
+def deferred(signals: tuple[int, ...] = CLI_SIGNALS) -> Iterator[None]:
+    """Within the block, ``signals`` are held back (blocked); one that arrived meanwhile is
+    delivered, and acted on, when the block ends. Outside the main thread it does nothing."""
+    if threading.current_thread() is not threading.main_thread():
+        yield
+        return
+    previous = signal.pthread_sigmask(signal.SIG_BLOCK, signals)
+    try:
+        yield
+    finally:
+        signal.pthread_sigmask(signal.SIG_SETMASK, previous)

@@ -247,7 +247,7 @@ def estimate(
     initial guess (resampled to this problem's control points, interpolated to its knots);
     a warm start replaces the coarse, radius-search and robust stages, not ``staged`` c.
     """
-    found = data_checks.check_log(log, problem.estimator_probe_radius())
+    found = data_checks.check_problem_log(problem, log)
     data_warnings = data_checks.enforce(found, problem.source)  # DataError: nothing to solve
 
     def solve_stage(p: Problem, start: Estimate | None, final: bool) -> Estimate:

@@ -18,8 +18,9 @@ from pathlib import Path
 from typing import Any
 
 from tactile_nlp import schema
-from tactile_nlp.schema import KeyPath, setting
+from tactile_nlp.schema import KeyPath, rules, setting
 from tactile_nlp.settings import (
+    PROBLEM_RULES,
     ContinuationSpec,
     Corner,
     DataSpec,
@@ -65,6 +66,7 @@ __all__ = [
 ]
 
 
+@rules(*PROBLEM_RULES)
 @dataclass(frozen=True)
 class Problem:
     """A validated problem: true object, probe, friction, data source and estimator settings."""

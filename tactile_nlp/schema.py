@@ -172,11 +172,18 @@ def _is_num(v: Any) -> bool:
     return isinstance(v, (int, float)) and not isinstance(v, bool)
 
 
+def number_text(b: float) -> str:
+    """A bound as messages show it: ``0.25``, ``500``, ``1000000``, ``1e9``, ``1e-5``."""
+    if float(b).is_integer() and abs(b) < 1e7:
+        return str(int(b))
+    return f"{b:g}".replace("e+0", "e").replace("e+", "e").replace("e-0", "e-")
+
+
 def _range_text(s: Setting | None) -> str:
     if s is None:
         return ""
     ops = ((">", s.gt), (">=", s.ge), ("<", s.lt), ("<=", s.le))
-    return " and ".join(f"{op} {b:g}" for op, b in ops if b is not None)
+    return " and ".join(f"{op} {number_text(b)}" for op, b in ops if b is not None)
 
 
 def _in_range(v: float, s: Setting | None) -> bool:

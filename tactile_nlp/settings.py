@@ -8,6 +8,14 @@ radians; names ending ``_deg`` are degrees, ``_pct`` percent.
 
 A new key is one field here (with its doc and, if its default could change the results of
 an older version without it, ``legacy=``), a line in ``problems/square.yaml`` and a test.
+
+Every number has a plausible range, upper bounds included (a 1e300 friction coefficient, 1e9
+simulation steps or a 1 km probe are refused with the bound in the message, not run): the
+limits, :data:`LIMITS` and the ``le``/``lt`` of each field, are far beyond any committed
+problem, sweep or import, and far below what would overflow, exhaust memory or run for
+hours. Rules that span sections (a polygon the model can handle, enough knots for the
+estimator, IPOPT options IPOPT accepts) are the ``*_rule`` functions attached to the problem
+and the solver section.
 """
 
 from __future__ import annotations
@@ -31,6 +39,20 @@ InitialGuessKind = Literal["paper", "truth", "truth+noise"]
 LinearSolver = Literal["mumps", "spral", "ma27", "ma57", "ma86", "ma97"]
 Corner = Literal["lower-left", "lower-right", "upper-left", "upper-right"]
 
+# Plausibility limits of numbers that appear in several keys (mm, rad)
+MAX_COORD_MM = 1.0e4  # a vertex or start point within 10 m of the object frame's origin
+MAX_POSITION_MM = 1.0e5  # a pose within 100 m of the world origin
+MAX_ANGLE_RAD = 1.0e3  # a pose angle within about 160 turns
+MAX_VERTICES = 2000  # an outline's vertices (the geometry is O(n) a step, the checks O(n^2))
+MAX_SEED = 2**32 - 1  # a 32-bit random seed
+MAX_MU = 2.0  # a friction coefficient (rubber on rough ground is about 1-2)
+MAX_RADIUS_MM = 500.0  # a probe radius
+MAX_STEPS = 1_000_000  # simulated steps (12 s of simulation), a knot stride
+MAX_KNOTS = 20_000  # knots of a solve (T = 10,000 takes 2.4 s and 330 MB, linear in T)
+MAX_CONTROL_POINTS = 256  # N (N = 32 takes 1 s at T = 400; the NLP's dense block is 2N wide)
+MAX_ITERATIONS = 100_000  # IPOPT iterations
+MAX_WEIGHT = 1.0e9  # a cost weight (the stiff-penalty studies use 1e6)
+
 _SQUARE: tuple[tuple[float, float], ...] = (
     (-50.0, -50.0),
     (50.0, -50.0),
@@ -49,9 +71,22 @@ def polygon_centroid(v: np.ndarray) -> np.ndarray:
 # --------------------------------------------------------------------------------------------
 
 
+def _within(at: KeyPath, values: tuple[float, ...], limits: tuple[float, ...],
+            units: tuple[str, ...]) -> None:
+    """Each |value| within its limit; the error names the entry and the limit."""
+    for i, (v, lim, unit) in enumerate(zip(values, limits, units)):
+        if abs(v) > lim:
+            raise (at / f"[{i}]").expected(f"a number with |value| <= {lim:g} {unit}", v)
+
+
 def _check_polygon(pts: tuple[tuple[float, float], ...], at: KeyPath) -> Any:
-    """Each vertex once, >= 3 distinct, counter-clockwise, non-zero area."""
+    """Each vertex once, >= 3 distinct, coordinates within MAX_COORD_MM, a simple polygon (no
+    edge crossing or touching another), counter-clockwise, non-zero area."""
     n = len(pts)
+    if n > MAX_VERTICES:
+        raise at.expected(f"at most {MAX_VERTICES} vertices", f"{n} vertices")
+    for i, p in enumerate(pts):
+        _within(at / f"[{i}]", p, (MAX_COORD_MM,) * 2, ("mm",) * 2)
     for i in range(n):
         if pts[i] == pts[(i + 1) % n]:
             raise (at / f"[{(i + 1) % n}]").problem(
@@ -60,23 +95,55 @@ def _check_polygon(pts: tuple[tuple[float, float], ...], at: KeyPath) -> Any:
             )
     if len(set(pts)) < 3:
         raise at.expected(">= 3 distinct vertices", [list(p) for p in pts])
-    area = float(geometry.polygon_area(np.array(pts, dtype=float)))
+    first: dict[tuple[float, float], int] = {}
+    for i, p in enumerate(pts):
+        if p in first:
+            raise (at / f"[{i}]").problem(
+                f"repeats vertex [{first[p]}] {list(p)}: the outline touches itself there; "
+                "a polygon must be simple (each vertex once, no edge meeting another)"
+            )
+        first[p] = i
+    v = np.array(pts, dtype=float)
+    area = float(geometry.polygon_area(v))
+    if abs(area) < 1e-9:
+        raise at.problem("polygon has zero area")
+    crossing = geometry.polygon_self_intersections(v)
+    if crossing:
+        i, j = crossing[0]
+        raise at.problem(
+            f"edge [{i}]-[{(i + 1) % n}] {list(pts[i])}-{list(pts[(i + 1) % n])} crosses or "
+            f"touches edge [{j}]-[{(j + 1) % n}] {list(pts[j])}-{list(pts[(j + 1) % n])}: "
+            "a polygon must be simple (a bow-tie or a self-touching outline has no inside "
+            "the model can use)"
+        )
     if area < 0:
         raise at.problem(
             f"vertices are clockwise (signed area {area:g} mm^2); list vertices counter-clockwise"
         )
-    if area < 1e-9:
-        raise at.problem("polygon has zero area")
     return pts
+
+
+def _check_start(start: Any, at: KeyPath) -> Any:
+    if not isinstance(start, str):
+        _within(at, start, (MAX_COORD_MM,) * 2, ("mm",) * 2)
+    return start
+
+
+def _check_pose(pose: Any, at: KeyPath) -> Any:
+    if pose is not None:
+        _within(at, pose, (MAX_POSITION_MM, MAX_POSITION_MM, MAX_ANGLE_RAD), ("mm", "mm", "rad"))
+    return pose
 
 
 @dataclass(frozen=True)
 class EllipseSpec:
     """An ellipse with semi-axes ``a`` (along x) and ``b`` (along y), discretised CCW."""
 
-    a: float = setting(doc="semi-axis along the object x axis", unit="mm", gt=0)
-    b: float = setting(doc="semi-axis along the object y axis", unit="mm", gt=0)
-    n_vertices: int = setting(64, doc="vertices of the polygon that stands for it", ge=8)
+    a: float = setting(doc="semi-axis along the object x axis", unit="mm", gt=0, le=MAX_COORD_MM)
+    b: float = setting(doc="semi-axis along the object y axis", unit="mm", gt=0, le=MAX_COORD_MM)
+    n_vertices: int = setting(
+        64, doc="vertices of the polygon that stands for it", ge=8, le=MAX_VERTICES
+    )
 
 
 @rules(Exclusive(("polygon", "ellipse")))
@@ -94,12 +161,13 @@ class ObjectSpec:
         doc="counter-clockwise vertices [x, y], each once; re-centred on the area centroid",
         min_items=3,
         shape="[x, y] (mm)",
-        expect="a list of >= 3 vertices [x, y] (mm)",
+        expect=f"a list of >= 3 vertices [x, y] (at most {MAX_VERTICES}; mm, |x|, |y| <= "
+        f"{MAX_COORD_MM:g}) of a simple polygon",
         check=_check_polygon,
     )
     ellipse: EllipseSpec | None = setting(None, doc="an ellipse, discretised as a polygon")
     pressure_c_scale: float = setting(
-        1.0, doc="true limit-surface c = scale * c(uniform pressure); 1: uniform", gt=0
+        1.0, doc="true limit-surface c = scale * c(uniform pressure); 1: uniform", gt=0, le=3
     )
 
     def raw_vertices(self) -> np.ndarray:
@@ -125,7 +193,7 @@ class ObjectSpec:
 class ProbeSpec:
     """The probe: a disc."""
 
-    radius: float = setting(5.0, doc="probe radius", unit="mm", gt=0)
+    radius: float = setting(5.0, doc="probe radius", unit="mm", gt=0, le=MAX_RADIUS_MM)
 
 
 @dataclass(frozen=True)
@@ -133,9 +201,9 @@ class FrictionSpec:
     """Coulomb friction coefficients."""
 
     mu_s: float = setting(
-        0.25, doc="object-support friction (no effect on quasi-static motion)", ge=0
+        0.25, doc="object-support friction (no effect on quasi-static motion)", ge=0, le=MAX_MU
     )
-    mu_c: float = setting(0.25, doc="probe-object friction", ge=0)
+    mu_c: float = setting(0.25, doc="probe-object friction", ge=0, le=MAX_MU)
 
 
 # --------------------------------------------------------------------------------------------
@@ -148,14 +216,16 @@ class NoiseSpec:
     """Simulated measurement / motion noise (standard deviations; all zero: noise-free)."""
 
     contact_mm: float = setting(
-        0.0, doc="additive Gaussian noise on contact points", unit="mm", ge=0
+        0.0, doc="additive Gaussian noise on contact points", unit="mm", ge=0, le=100
     )
-    normal_deg: float = setting(0.0, doc="Gaussian rotation of the normals", unit="deg", ge=0)
+    normal_deg: float = setting(
+        0.0, doc="Gaussian rotation of the normals", unit="deg", ge=0, le=180
+    )
     motion_pct: float = setting(
-        0.0, doc="multiplicative noise on each true motion step", unit="%", ge=0
+        0.0, doc="multiplicative noise on each true motion step", unit="%", ge=0, le=100
     )
     probe_mm: float = setting(
-        0.0, doc="additive Gaussian noise on probe positions", unit="mm", ge=0
+        0.0, doc="additive Gaussian noise on probe positions", unit="mm", ge=0, le=100
     )
 
 
@@ -164,15 +234,19 @@ class OutlierSpec:
     """Gross outliers: this fraction of contact points moved by magnitude_mm, random direction."""
 
     fraction: float = setting(0.0, doc="fraction of rows corrupted", ge=0, lt=1)
-    magnitude_mm: float = setting(20.0, doc="size of the corruption", unit="mm", gt=0)
+    magnitude_mm: float = setting(
+        20.0, doc="size of the corruption", unit="mm", gt=0, le=MAX_COORD_MM
+    )
 
 
 @dataclass(frozen=True)
 class ProbePushSpec:
     """Periodic steep pushes: they fall inside the motion cone, so the contact sticks."""
 
-    every: int = setting(40, doc="period of the steep pushes (0: never)", unit="steps", ge=0)
-    steps: int = setting(4, doc="steps of each period pushed steeply", ge=0)
+    every: int = setting(
+        40, doc="period of the steep pushes (0: never)", unit="steps", ge=0, le=MAX_STEPS
+    )
+    steps: int = setting(4, doc="steps of each period pushed steeply", ge=0, le=MAX_STEPS)
     angle_deg: float = setting(
         80.0, doc="their angle from the contact tangent", unit="deg", ge=0, lt=90
     )
@@ -193,21 +267,26 @@ def _gaps_within_steps(values: dict[str, Any], at: KeyPath) -> None:
 class SimulateSpec:
     """Simulate a push to generate the contact log."""
 
-    steps: int = setting(10000, doc="number of simulation steps", ge=2)
-    step_mm: float = setting(0.2, doc="probe travel per step", unit="mm", gt=0)
+    steps: int = setting(10000, doc="number of simulation steps", ge=2, le=MAX_STEPS)
+    step_mm: float = setting(0.2, doc="probe travel per step", unit="mm", gt=0, le=10)
     push_angle_deg: float = setting(
         10.0, doc="commanded motion angle from the contact tangent", unit="deg", ge=0, lt=90
     )
     start: Corner | tuple[float, float] = setting(
         "lower-left",
         doc="the probe starts in contact nearest this bounding-box corner or object-frame point",
-        shape="[x, y] (mm)",
+        shape=f"[x, y] (mm, |x|, |y| <= {MAX_COORD_MM:g})",
+        check=_check_start,
     )
     initial_pose: tuple[float, float, float] = setting(
-        (0.0, 0.0, 0.0), doc="true pose at t = 0", shape="[x mm, y mm, theta rad]"
+        (0.0, 0.0, 0.0),
+        doc="true pose at t = 0",
+        shape=f"[x mm, y mm, theta rad] (|x|, |y| <= {MAX_POSITION_MM:g}, |theta| <= "
+        f"{MAX_ANGLE_RAD:g})",
+        check=_check_pose,
     )
     noise: NoiseSpec = setting(default_factory=NoiseSpec, doc="measurement / motion noise")
-    seed: int = setting(0, doc="random seed of the simulation noise", ge=0)
+    seed: int = setting(0, doc="random seed of the simulation noise", ge=0, le=MAX_SEED)
     gaps: tuple[tuple[int, int], ...] = setting(
         (),
         doc="[start_step, end_step) ranges without contact (the probe glides, nothing moves)",
@@ -253,13 +332,13 @@ class DataSpec:
 class WeightsSpec:
     """Cost weights of the estimator's residual groups (as in the paper)."""
 
-    D: float = setting(10.0, doc="contact point on the boundary (distance)", ge=0)
-    G: float = setting(0.5, doc="normal agreement", ge=0)
+    D: float = setting(10.0, doc="contact point on the boundary (distance)", ge=0, le=MAX_WEIGHT)
+    G: float = setting(0.5, doc="normal agreement", ge=0, le=MAX_WEIGHT)
     K: float = setting(
-        1.0, doc="linear motion gap (pose j+1 vs the prediction from pose j)", ge=0
+        1.0, doc="linear motion gap (pose j+1 vs the prediction from pose j)", ge=0, le=MAX_WEIGHT
     )
-    L: float = setting(10.0, doc="angular motion gap", ge=0)
-    S: float = setting(1.0, doc="shape regularisation", ge=0)
+    L: float = setting(10.0, doc="angular motion gap", ge=0, le=MAX_WEIGHT)
+    S: float = setting(1.0, doc="shape regularisation", ge=0, le=MAX_WEIGHT)
 
 
 @dataclass(frozen=True)
@@ -270,7 +349,7 @@ class SoftminSpec:
         "weighted", doc="weighted: never below the true distance | logsumexp: biased low at ties"
     )
     temperature_mm: float = setting(
-        0.3, doc="smoothing of the distance to the nearest edge", unit="mm", gt=0
+        0.3, doc="smoothing of the distance to the nearest edge", unit="mm", gt=0, le=100
     )
 
 
@@ -278,9 +357,9 @@ class SoftminSpec:
 class InitialNoiseSpec:
     """Perturbation of the truth for ``initial_guess.kind: truth+noise`` (std devs)."""
 
-    position_mm: float = setting(2.0, doc="pose position noise", unit="mm", ge=0)
-    angle_deg: float = setting(2.0, doc="pose angle noise", unit="deg", ge=0)
-    shape_mm: float = setting(2.0, doc="control-point noise", unit="mm", ge=0)
+    position_mm: float = setting(2.0, doc="pose position noise", unit="mm", ge=0, le=1000)
+    angle_deg: float = setting(2.0, doc="pose angle noise", unit="deg", ge=0, le=180)
+    shape_mm: float = setting(2.0, doc="control-point noise", unit="mm", ge=0, le=1000)
 
 
 @dataclass(frozen=True)
@@ -295,15 +374,18 @@ class InitialGuessSpec:
         doc="initial circle radius; auto: from the contacts alone (the paper used 30)",
         unit="mm",
         gt=0,
+        le=MAX_COORD_MM,
     )
     noise: InitialNoiseSpec = setting(
         default_factory=InitialNoiseSpec, doc="perturbation for truth+noise"
     )
-    seed: int = setting(0, doc="random seed of the truth+noise perturbation", ge=0)
+    seed: int = setting(0, doc="random seed of the truth+noise perturbation", ge=0, le=MAX_SEED)
     pose: tuple[float, float, float] | None = setting(
         None,
         doc="the first knot's pose for a guess; used by mode P/PS guesses when given",
-        shape="[x mm, y mm, theta rad]",
+        shape=f"[x mm, y mm, theta rad] (|x|, |y| <= {MAX_POSITION_MM:g}, |theta| <= "
+        f"{MAX_ANGLE_RAD:g})",
+        check=_check_pose,
         legacy=None,
     )
 
@@ -330,10 +412,15 @@ class ContinuationSpec:
         legacy=False,
         legacy_equivalent=_no_coarse_stage,
     )
-    max_knots: int = setting(400, doc="coarse stage: at most this many knots", ge=20)
-    max_points: int = setting(8, doc="coarse stage: at most this many control points", ge=3)
+    max_knots: int = setting(
+        400, doc="coarse stage: at most this many knots", ge=20, le=MAX_KNOTS
+    )
+    max_points: int = setting(
+        8, doc="coarse stage: at most this many control points", ge=3, le=MAX_CONTROL_POINTS
+    )
     max_iter: int = setting(
-        50, doc="coarse stage: IPOPT iteration cap (it only makes the start)", ge=1
+        50, doc="coarse stage: IPOPT iteration cap (it only makes the start)", ge=1,
+        le=MAX_ITERATIONS,
     )
 
 
@@ -345,26 +432,46 @@ class ProbeRadiusSearchSpec:
         False, doc="golden-section search, one warm-started solve per radius tried"
     )
     half_width_mm: float = setting(
-        1.0, doc="search [r - half_width, r + half_width] around the belief", unit="mm", gt=0
+        1.0, doc="search [r - half_width, r + half_width] around the belief", unit="mm", gt=0,
+        le=100,
     )
-    tol_mm: float = setting(0.1, doc="final bracket width", unit="mm", gt=0)
+    tol_mm: float = setting(
+        0.1, doc="final bracket width (each halving of it costs about 1.4 solves)", unit="mm",
+        ge=0.001, le=100,
+    )
 
 
 def _check_ipopt(options: dict, at: KeyPath) -> dict:
     for k, v in options.items():
         if not isinstance(k, str):
             raise at.expected("option names (strings)", k)
-        if not isinstance(v, (str, int, float)):
+        if isinstance(v, bool) or not isinstance(v, (str, int, float)):
             raise (at / k).expected("a string or number", v)
+        if isinstance(v, float) and not np.isfinite(v):
+            raise (at / k).expected("a finite number", v)
     return options
 
 
+def ipopt_accepts_rule(values: dict[str, Any], at: KeyPath) -> None:
+    """IPOPT accepts the options (names, types, ranges, the linear solver): tried on a
+    one-variable problem now, not found out after the simulation (tactile_nlp.ipopt_check)."""
+    if not values["ipopt"] and values["linear_solver"] == "mumps":
+        return  # the defaults: IPOPT takes them
+    from tactile_nlp.ipopt_check import option_problem
+
+    found = option_problem(values["linear_solver"], values["ipopt"])
+    if found is not None:
+        key, message = found
+        raise (at / key).problem(message)
+
+
+@rules(ipopt_accepts_rule)
 @dataclass(frozen=True)
 class SolverSpec:
     """IPOPT settings (the YAML's ``estimation.solver``)."""
 
-    max_iter: int = setting(500, doc="maximum IPOPT iterations", ge=1)
-    tol: float = setting(1.0e-8, doc="IPOPT convergence tolerance", gt=0)
+    max_iter: int = setting(500, doc="maximum IPOPT iterations", ge=1, le=MAX_ITERATIONS)
+    tol: float = setting(1.0e-8, doc="IPOPT convergence tolerance", gt=0, le=1)
     linear_solver: LinearSolver = setting(
         "mumps", doc="IPOPT linear solver (the wheel ships mumps and spral; HSL: ipopt.hsllib)"
     )
@@ -385,8 +492,8 @@ class SolverSpec:
 
 
 def _lo_below_hi(v: tuple[float, float], at: KeyPath) -> tuple[float, float]:
-    if not 0 < v[0] < v[1]:
-        raise at.expected("[lo, hi] with 0 < lo < hi", list(v))
+    if not 0 < v[0] < v[1] <= 10:
+        raise at.expected("[lo, hi] with 0 < lo < hi <= 10", list(v))
     return v
 
 
@@ -399,14 +506,18 @@ class EstimationSpec:
     prediction: Prediction = setting(
         "integrated", doc="integrate the motion between samples, or one step"
     )
-    subsample: int = setting(25, doc="keep every n-th contact-log row (a knot)", ge=1)
-    control_points: int = setting(8, doc="number of shape control points N", ge=3)
+    subsample: int = setting(
+        25, doc="keep every n-th contact-log row (a knot)", ge=1, le=MAX_STEPS
+    )
+    control_points: int = setting(
+        8, doc="number of shape control points N", ge=3, le=MAX_CONTROL_POINTS
+    )
     weights: WeightsSpec = setting(default_factory=WeightsSpec, doc="cost weights")
     softmin: SoftminSpec = setting(default_factory=SoftminSpec, doc="smooth distance to edges")
     hessian: Hessian = setting("gauss-newton", doc="Hessian approximation")
     robust: Robust = setting("none", doc="robust loss on the D and G residuals")
     robust_scale: float = setting(
-        1.0, doc="robust loss scale (mm for D, unit-normal units for G)", gt=0
+        1.0, doc="robust loss scale (mm for D, unit-normal units for G)", gt=0, le=1000
     )
     probe_radius: float | None = setting(
         None,
@@ -414,12 +525,13 @@ class EstimationSpec:
         "re-derived as probe centre - radius * normal",
         unit="mm",
         gt=0,
+        le=MAX_RADIUS_MM,
     )
     probe_radius_search: ProbeRadiusSearchSpec = setting(
         default_factory=ProbeRadiusSearchSpec, doc="refine that radius by the solve's cost"
     )
     friction_mu_c: float | None = setting(
-        None, doc="mu_c the estimator believes (null: friction.mu_c)", ge=0
+        None, doc="mu_c the estimator believes (null: friction.mu_c)", ge=0, le=MAX_MU
     )
     limit_surface: LimitSurface = setting(
         "shape",
@@ -429,7 +541,7 @@ class EstimationSpec:
     c_bounds_scale: tuple[float, float] = setting(
         (0.5, 1.5),
         doc="bounds of a free c relative to c of the initial shape",
-        shape="[lo, hi] with 0 < lo < hi",
+        shape="[lo, hi] with 0 < lo < hi <= 10",
         check=_lo_below_hi,
     )
     initial_guess: InitialGuessSpec = setting(
@@ -439,3 +551,57 @@ class EstimationSpec:
         default_factory=ContinuationSpec, doc="coarse-to-fine start for large T or N"
     )
     solver: SolverSpec = setting(default_factory=SolverSpec, doc="IPOPT settings")
+
+
+# --------------------------------------------------------------------------------------------
+# Rules that span sections (attached to the problem in tactile_nlp.problem)
+# --------------------------------------------------------------------------------------------
+
+
+def polygon_fits_the_model_rule(values: dict[str, Any], at: KeyPath) -> None:
+    """A non-convex outline only as the known shape of a recorded log (mode P): the
+    simulator and the estimated shape (modes PS, S) assume a convex object, which a round
+    probe touches everywhere; into a concavity narrower than the probe it cannot reach."""
+    obj, data, est = values["object"], values["data"], values["estimation"]
+    if obj.polygon is None:
+        return
+    reflex = geometry.reflex_vertices(np.array(obj.polygon, dtype=float))
+    if not len(reflex) or (data.log is not None and est.mode == "P"):
+        return
+    i = int(reflex[0])
+    use = "data.simulate" if data.simulate is not None else f"estimation.mode {est.mode}"
+    raise (at / "object" / "polygon").problem(
+        f"not convex: the outline turns inwards at vertex [{i}] {list(obj.polygon[i])}"
+        + (f" (and {len(reflex) - 1} more)" if len(reflex) > 1 else "")
+        + f"; {use} needs a convex object (the simulator and the estimated shape assume one: "
+        "a round probe cannot follow a concavity narrower than itself); a non-convex outline "
+        "is accepted as the known shape of a recorded log (data.log with estimation.mode P)"
+    )
+
+
+def simulated_rows(sim: SimulateSpec) -> int:
+    """Rows of the log ``sim`` makes: its steps less those inside gaps (the last is kept)."""
+    inside = np.zeros(sim.steps, dtype=bool)
+    for a, b in sim.gaps:
+        inside[a:b] = True
+    inside[-1] = False
+    return int(sim.steps - inside.sum())
+
+
+def enough_knots_rule(values: dict[str, Any], at: KeyPath) -> None:
+    """A simulated log gives the estimator enough knots, and not too many, at the subsample
+    (a recorded log is checked when it is read: tactile_nlp.data_checks)."""
+    sim, est = values["data"].simulate, values["estimation"]
+    if sim is None:
+        return
+    from tactile_nlp.data_checks import knot_count_problem
+
+    rows = simulated_rows(sim)
+    why = knot_count_problem(rows, est.subsample, est.initial_guess.kind == "paper")
+    if why is not None:
+        short = knot_count_problem(rows, 1, est.initial_guess.kind == "paper") is not None
+        key = "data.simulate.steps" if short and rows < MAX_KNOTS else "estimation.subsample"
+        raise (at / key).problem(f"the simulated log: {why}")
+
+
+PROBLEM_RULES = (polygon_fits_the_model_rule, enough_knots_rule)

@@ -1,7 +1,9 @@
 """Reading problem and sweep YAML files strictly, and the error every bad input raises.
 
-The loader rejects duplicate keys and reads YAML 1.2 floats such as ``1e-8``; every error is
-a :class:`ProblemError` whose message names the file, the key path and what was expected.
+The loader rejects duplicate keys and reads YAML 1.2 floats such as ``1e-8``; files are UTF-8
+(a byte-order mark is fine; a binary or Latin-1 file is refused, saying where it stops being
+text); every error is a :class:`ProblemError` whose message names the file, the key path and
+what was expected.
 """
 
 from __future__ import annotations
@@ -11,6 +13,8 @@ from pathlib import Path
 from typing import Any
 
 import yaml
+
+from tactile_nlp.fileio import NotTextError, decode_text
 
 
 class ProblemError(ValueError):
@@ -83,12 +87,16 @@ def read_yaml_mapping(
     path = Path(path)
     file = str(path)
     try:
-        text = path.read_text(encoding="utf-8")
+        data = path.read_bytes()
     except OSError as exc:
         where = f"cannot read {what}" if source is None else f"cannot read {what} {file!r}"
         raise ProblemError(
             file if source is None else source, key, f"{where}: {exc.strerror or exc}"
         ) from exc
+    try:
+        text = decode_text(data)
+    except NotTextError as exc:
+        raise ProblemError(file, "", f"line {exc.line}: {exc}") from None
     try:
         d = yaml_load(text)
     except yaml.YAMLError as exc:

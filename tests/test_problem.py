@@ -130,7 +130,7 @@ def test_override_value_is_validated(square_yaml) -> None:
         ("probe: {radius: 5, colour: red}\n", "probe.colour", "allowed keys: radius"),
         ("bogus: 1\n", "bogus", "allowed keys"),
         ("estimation:\n  weights: {D: ten}\n", "estimation.weights.D", "expected a number >= 0"),
-        ("probe: {radius: true}\n", "probe.radius", "expected a number > 0, got True"),
+        ("probe: {radius: true}\n", "probe.radius", "expected a number > 0 and <= 500, got True"),
         ("probe: {radius: -1}\n", "probe.radius", "expected a number > 0"),
         ("probe: {radius: .nan}\n", "probe.radius", "expected a number > 0"),
         ("estimation: {subsample: 2.5}\n", "estimation.subsample", "expected an integer >= 1"),
@@ -183,7 +183,8 @@ def test_error_message_format(tmp_path: Path) -> None:
     path = write(tmp_path, "estimation:\n  weights: {D: ten}\n", "x.yaml")
     with pytest.raises(ProblemError) as ei:
         load_problem(path)
-    assert str(ei.value) == f"{path}: estimation.weights.D: expected a number >= 0, got 'ten'"
+    assert str(ei.value) == (
+        f"{path}: estimation.weights.D: expected a number >= 0 and <= 1e9, got 'ten'")
     assert ei.value.key == "estimation.weights.D"
 
 
@@ -264,5 +265,6 @@ def test_initial_radius_auto_or_number(square_yaml, tmp_path):
     assert p.estimation.initial_guess.radius_mm == 30.0
     with pytest.raises(ProblemError, match=r"estimation\.initial_guess\.radius_mm"):
         load_problem(square_yaml, ["estimation.initial_guess.radius_mm=-1"])
-    with pytest.raises(ProblemError, match=r"radius_mm: expected a number > 0 or 'auto'"):
+    with pytest.raises(ProblemError,
+                       match=r"radius_mm: expected a number > 0 and <= 10000 or 'auto'"):
         load_problem(square_yaml, ["estimation.initial_guess.radius_mm=big"])

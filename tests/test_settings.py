@@ -87,7 +87,8 @@ def test_initial_guess_pose() -> None:
     assert p.to_dict()["estimation"]["initial_guess"]["pose"] == [1.0, -2.0, 0.5]
     assert problem_from_dict(p.to_dict()) == p
     with pytest.raises(ProblemError, match=r"initial_guess\.pose: expected null or a list of 3 "
-                       r"numbers \[x mm, y mm, theta rad\], got \[1, 2\]"):
+                       r"numbers \[x mm, y mm, theta rad\] \(\|x\|, \|y\| <= 100000, "
+                       r"\|theta\| <= 1000\), got \[1, 2\]"):
         load_problem(SQUARE, ["estimation.initial_guess.pose=[1, 2]"])
 
 
