@@ -1,18 +1,22 @@
 """Command line: ``tactile-nlp simulate | solve | keys | sweep | export | bench | import``.
 
 Exit codes: 0 done; 1 unexpected error; 2 bad input (the message names the file, key or
-row); 3 IPOPT did not converge (all results are still written); 130 interrupted (SIGINT),
-143 terminated (SIGTERM): nothing is written after the signal.
+row; an ``--out`` that cannot be written is found before any work); 3 IPOPT did not converge
+(all results are still written); 130 interrupted (SIGINT), 143 terminated (SIGTERM), at any
+stage: a run's files are moved into ``--out`` together only when all are written, so an
+interrupted run changes nothing there.
 """
 
 from __future__ import annotations
 
 import argparse
 import importlib
+import logging
 import sys
 import time
 from collections.abc import Callable
 from pathlib import Path
+from typing import Any
 
 EXIT_OK, EXIT_ERROR, EXIT_BAD_INPUT, EXIT_NOT_CONVERGED = 0, 1, 2, 3
 EXIT_INTERRUPTED = 130  # 128 + SIGINT; SIGTERM gives 143
@@ -36,7 +40,32 @@ def _log(msg: str) -> None:
     print(msg, file=sys.stderr, flush=True)
 
 
+def _show_progress() -> None:
+    """The package's progress messages (logging, level INFO: each solve stage as it starts)
+    on stderr, once."""
+    logger = logging.getLogger("tactile_nlp")
+    if not any(getattr(h, "_tactile_cli", False) for h in logger.handlers):
+        handler = logging.StreamHandler(sys.stderr)
+        handler.setFormatter(logging.Formatter("%(message)s"))
+        handler._tactile_cli = True  # type: ignore[attr-defined]
+        logger.addHandler(handler)
+    logger.setLevel(logging.INFO)
+
+
+def _describe_input(problem: Any) -> str:
+    """What ``load_data`` will read: the log's path and size, or the simulation."""
+    path = problem.log_path()
+    if path is None:
+        return f"simulating {problem.data.simulate.steps} steps"
+    try:
+        size = f" ({path.stat().st_size / 1e6:.1f} MB)"
+    except OSError:
+        size = ""
+    return f"reading {path}{size}"
+
+
 def cmd_simulate(args: argparse.Namespace) -> int:
+    from tactile_nlp.fileio import check_output_dir
     from tactile_nlp.pipeline import load_data
     from tactile_nlp.problem import load_problem
     from tactile_nlp.report import write_simulation
@@ -46,6 +75,7 @@ def cmd_simulate(args: argparse.Namespace) -> int:
         _log(f"{args.problem}: data: this problem loads a log ({problem.data.log}); "
              "nothing to simulate")
         return EXIT_BAD_INPUT
+    check_output_dir(args.out)
     t0 = time.perf_counter()
     _log(f"simulating {problem.data.simulate.steps} steps of {problem.name} ...")
     log, truth, info = load_data(problem)
@@ -62,23 +92,26 @@ def cmd_simulate(args: argparse.Namespace) -> int:
 
 
 def cmd_solve(args: argparse.Namespace) -> int:
+    from tactile_nlp.fileio import check_output_dir
     from tactile_nlp.pipeline import estimate, load_data, summary
     from tactile_nlp.problem import load_problem
     from tactile_nlp.report import write_estimate
 
     t0 = time.perf_counter()
     problem = load_problem(args.problem, args.overrides)
-    _log(f"{problem.name}: loading data ...")
+    check_output_dir(args.out)
+    factory = None
+    if args.compiled is not None:  # a broken export is found before the data are read
+        from tactile_nlp.codegen import compiled_solver_factory
+
+        factory = compiled_solver_factory(args.compiled)
+    _log(f"{problem.name}: loading data ({_describe_input(problem)}) ...")
     log, truth, _ = load_data(problem)
     est = problem.estimation
-    _log(f"{problem.name}: {len(log)} samples; solving mode {est.mode}, motion {est.motion}, "
-         f"prediction {est.prediction}, subsample {est.subsample} ...")
-    if args.compiled is not None:
-        from tactile_nlp.codegen import estimate_compiled
-
-        result = estimate_compiled(problem, log, truth, args.compiled)
-    else:
-        result = estimate(problem, log, truth)
+    _log(f"{problem.name}: {len(log)} samples (loaded in {time.perf_counter() - t0:.1f} s); "
+         f"solving mode {est.mode}, motion {est.motion}, prediction {est.prediction}, "
+         f"subsample {est.subsample} ...")
+    result = estimate(problem, log, truth, solver_factory=factory)
     info = summary(problem, result, time.perf_counter() - t0)
     files = write_estimate(args.out, info, result, log, truth,
                            problem.estimator_probe_radius(), plots=not args.no_plots)
@@ -161,20 +194,24 @@ def build_parser() -> argparse.ArgumentParser:
 def _user_errors() -> tuple[type[BaseException], ...]:
     from tactile_nlp.contact_log import ContactLogError
     from tactile_nlp.data_checks import DataError
+    from tactile_nlp.fileio import OutputError
     from tactile_nlp.pipeline import PipelineError
     from tactile_nlp.problem import ProblemError
 
-    return ProblemError, ContactLogError, DataError, PipelineError, FileNotFoundError
+    return ProblemError, ContactLogError, DataError, PipelineError, OutputError, FileNotFoundError
 
 
 def main(argv: list[str] | None = None) -> int:
-    parser = build_parser()
-    args = parser.parse_args(argv)
-    func: Callable[[argparse.Namespace], int] = args.func
+    """Run one sub-command; its exit code. SIGINT and SIGTERM are handled from the start
+    (the imports of the sub-commands included): exit 128 + the signal number."""
     from tactile_nlp import interrupts
 
     try:
         with interrupts.handling(interrupts.CLI_SIGNALS):
+            parser = build_parser()
+            args = parser.parse_args(argv)
+            func: Callable[[argparse.Namespace], int] = args.func
+            _show_progress()
             return func(args)
     except _user_errors() as exc:
         _log(f"error: {exc}")

@@ -9,7 +9,12 @@ code size does not grow with the number of knots.
 
 The same library serves Python: :func:`estimate_compiled` loads it with
 ``nlpsol('tactile_nlp', 'ipopt', 'libtactile_nlp.so', opts)``, after checking that the problem
-builds the same NLP structure as the one exported (``manifest.json``).
+builds the same NLP structure as the one exported (``manifest.json``) and that the library
+is whole: the manifest records its size and SHA-256, and a library that differs (rebuilt
+with ``make``) is loaded only if its ELF structure fits in the file (a truncated library
+used to crash the process with a bus error when loaded). The export is written into a
+staging folder and moved into ``OUT`` when complete (manifest.json last): an interrupted or
+failed export leaves an earlier one in place.
 
 CasADi 3.8 can also generate the whole nlpsol call (``solver.generate()`` emits the IPOPT
 calls through IpStdCInterface.h), but with the IPOPT options baked into the code and without
@@ -21,9 +26,11 @@ from __future__ import annotations
 
 import argparse
 import dataclasses
+import hashlib
 import json
 import os
 import shutil
+import struct
 import subprocess
 import sys
 import time
@@ -34,7 +41,7 @@ from typing import Any
 import casadi as ca
 import numpy as np
 
-from tactile_nlp.fileio import jsonable, write_text_atomic
+from tactile_nlp.fileio import check_output_dir, jsonable, staged_outputs, write_text_atomic
 from tactile_nlp.pipeline import Estimate, PipelineError, Truth, estimate, load_data
 from tactile_nlp.problem import Problem
 from tactile_nlp.settings import SolverSpec
@@ -46,6 +53,11 @@ DRIVER = "tactile_solve"
 ORACLES = ("nlp_f", "nlp_grad_f", "nlp_g", "nlp_jac_g", "nlp_grad", "nlp_hess_l")
 MANIFEST_VERSION = 1
 DEFAULT_OPT = "-O1"  # -O1: about half the compile time of -O2, same solve speed here
+INPUTS = ("x0", "lbx", "ubx", "lbg", "ubg", "p")  # the driver's input vectors (NAME.txt)
+# every file an export writes (relative to OUT): an export replaces all of them
+EXPORT_FILES = (f"{GENERATED}.c", f"{GENERATED}.h", "tactile_nlp.h", f"{DRIVER}.c", "Makefile",
+                *(f"{n}.txt" for n in INPUTS), "knots.txt", "ipopt_options.txt", "reference",
+                "README.md", LIBRARY, DRIVER, "manifest.json")
 
 
 class CodegenError(PipelineError):
@@ -58,9 +70,18 @@ def casadi_dir() -> Path:
 
 
 def find_compiler() -> str:
-    """The C compiler: $CC, else cc, gcc or clang on PATH; a clear error when there is none."""
-    names = [os.environ["CC"]] if os.environ.get("CC") else []
-    names += ["cc", "gcc", "clang"]
+    """The C compiler: $CC when set (an error if it is not an executable program), else cc,
+    gcc or clang on PATH; a clear error when there is none."""
+    cc = os.environ.get("CC", "").strip()
+    if cc:
+        path = shutil.which(cc)
+        if path is None:
+            raise CodegenError(
+                f"CC={cc}: not found or not executable (CC must name one compiler program, "
+                "on PATH or by its path); fix it, or unset CC to use cc, gcc or clang"
+            )
+        return path
+    names = ["cc", "gcc", "clang"]
     for name in names:
         path = shutil.which(name)
         if path:
@@ -251,7 +272,6 @@ def export(
     if est.solver.threads != 1:
         solver = dataclasses.replace(est.solver, threads=1)
         problem = dataclasses.replace(problem, estimation=dataclasses.replace(est, solver=solver))
-    folder.mkdir(parents=True, exist_ok=True)
     log, truth, _ = load_data(problem)
     captured: dict[str, Any] = {}
 
@@ -263,12 +283,22 @@ def export(
     t0 = time.perf_counter()
     result = estimate(problem, log, truth, solver_factory=factory)
     reference_s = time.perf_counter() - t0
-    nlp, solver = captured["nlp"], captured["solver"]
+    solver = captured["solver"]
     for name in ("nlp_grad_f", "nlp_g"):
         f = solver.get_function(name)
         if not f.sparsity_out(f.n_out() - 1).is_dense():
             raise CodegenError(f"{name}: sparse output; the C driver expects it dense")
 
+    with staged_outputs(folder, EXPORT_FILES, last="manifest.json") as stage:
+        return _write_export(stage, problem, result, captured, reference_s, opt, compile_code)
+
+
+def _write_export(
+    folder: Path, problem: Problem, result: Estimate, captured: dict[str, Any],
+    reference_s: float, opt: str, compile_code: bool,
+) -> dict[str, Any]:
+    """Generate, document and (with ``compile_code``) compile the export in ``folder``."""
+    nlp, solver = captured["nlp"], captured["solver"]
     t0 = time.perf_counter()
     source = generate_source(solver, folder)
     generate_s = time.perf_counter() - t0
@@ -304,6 +334,7 @@ def export(
     }
     if compile_code:
         manifest["time_s"].update(compile_folder(folder, opt))
+        manifest["files"] = {name: file_record(folder / name) for name in (LIBRARY, DRIVER)}
     write_text_atomic(folder / "manifest.json", json.dumps(manifest, indent=1) + "\n")
     (folder / "README.md").write_text(_readme(problem, nlp, manifest))
     return manifest
@@ -312,9 +343,10 @@ def export(
 def write_inputs(folder: Path, result: Estimate, opts: dict[str, Any]) -> None:
     """The driver's inputs for this log: x0, bounds, p, knots, IPOPT options."""
     nlp = result.nlp
-    for name, v in (("x0", result.x0), ("lbx", result.lbx), ("ubx", result.ubx),
-                    ("lbg", nlp.lbg), ("ubg", nlp.ubg), ("p", result.p)):
-        _write_vector(folder / f"{name}.txt", v)
+    vectors = dict(x0=result.x0, lbx=result.lbx, ubx=result.ubx, lbg=nlp.lbg, ubg=nlp.ubg,
+                   p=result.p)
+    for name in INPUTS:
+        _write_vector(folder / f"{name}.txt", vectors[name])
     np.savetxt(folder / "knots.txt", result.knots, fmt="%d")
     (folder / "ipopt_options.txt").write_text("\n".join(_option_lines(opts)) + "\n")
 
@@ -335,15 +367,77 @@ def write_solution(
 
 
 def read_manifest(folder: Path) -> dict[str, Any]:
-    """The export's manifest; a clear error when the folder is not an export."""
+    """The export's manifest; a clear error when the folder is not an export, or the
+    manifest is not one (not JSON, not UTF-8, fields missing)."""
     path = Path(folder) / "manifest.json"
     if not path.is_file():
         raise CodegenError(f"{folder}: no manifest.json: not a `tactile-nlp export` folder")
-    manifest = json.loads(path.read_text())
-    if manifest.get("version") != MANIFEST_VERSION:
-        raise CodegenError(f"{path}: manifest version {manifest.get('version')}, "
+    try:
+        manifest = json.loads(path.read_bytes().decode("utf-8"))
+    except (OSError, ValueError) as exc:  # JSONDecodeError and UnicodeDecodeError included
+        raise CodegenError(f"{path}: not a readable manifest ({exc}): the export is damaged; "
+                           "export again") from None
+    if not isinstance(manifest, dict) or manifest.get("version") != MANIFEST_VERSION:
+        version = manifest.get("version") if isinstance(manifest, dict) else None
+        raise CodegenError(f"{path}: manifest version {version}, "
                            f"expected {MANIFEST_VERSION}: export again")
+    bad = [k for k, kind in (("structure", dict), ("sizes", dict)) if
+           not isinstance(manifest.get(k), kind)]
+    if bad:
+        raise CodegenError(f"{path}: {', '.join(bad)} missing or malformed: the export is "
+                           "damaged; export again")
     return manifest
+
+
+def file_record(path: Path) -> dict[str, Any]:
+    """Size and SHA-256 of a file, as the manifest records the library and the driver."""
+    data = path.read_bytes()
+    return {"bytes": len(data), "sha256": hashlib.sha256(data).hexdigest()}
+
+
+def elf_problem(path: Path) -> str | None:
+    """Why ``path`` is not a whole ELF file (None: it is, or it is not ELF at all): its
+    header, program headers and loadable segments must lie inside the file (a truncated
+    library passes ``dlopen``'s first checks and then crashes the process with SIGBUS)."""
+    data = path.read_bytes()
+    if data[:4] != b"\x7fELF":
+        return None
+    if len(data) < 64 or data[4] not in (1, 2) or data[5] not in (1, 2):
+        return f"an ELF header of {len(data)} bytes"
+    wide, end = data[4] == 2, "<" if data[5] == 1 else ">"
+    if wide:
+        phoff, shoff = struct.unpack_from(end + "QQ", data, 32)
+        phentsize, phnum, shentsize, shnum = struct.unpack_from(end + "HHHH", data, 54)
+    else:
+        phoff, shoff = struct.unpack_from(end + "II", data, 28)
+        phentsize, phnum, shentsize, shnum = struct.unpack_from(end + "HHHH", data, 42)
+    size = len(data)
+    if phoff + phentsize * phnum > size or shoff + shentsize * shnum > size:
+        return f"its headers end beyond its {size} bytes (truncated)"
+    for i in range(phnum):
+        at = phoff + i * phentsize
+        if wide:
+            kind, _, offset, _, _, filesz = struct.unpack_from(end + "IIQQQQ", data, at)
+        else:
+            kind, offset, _, _, filesz = struct.unpack_from(end + "IIIII", data, at)
+        if kind == 1 and offset + filesz > size:  # PT_LOAD
+            return f"a loadable segment ends at byte {offset + filesz} of {size} (truncated)"
+    return None
+
+
+def check_library(lib: Path, manifest: dict[str, Any]) -> str | None:
+    """Refuse a library that is damaged; a note (not an error) when it differs from the one
+    the export recorded but is whole (rebuilt with ``make``, say)."""
+    if not lib.is_file():
+        raise CodegenError(f"{lib}: missing: run `make` in {lib.parent} or export again")
+    why = elf_problem(lib)
+    if why is not None:
+        raise CodegenError(f"{lib}: damaged: {why}; run `make` in {lib.parent} or export again")
+    recorded = manifest.get("files", {}).get(lib.name)
+    if isinstance(recorded, dict) and file_record(lib) != recorded:
+        return (f"{lib} differs from the library the export recorded (size or SHA-256 in "
+                "manifest.json): rebuilt? it is used as it is")
+    return None
 
 
 def check_structure(manifest: dict[str, Any], nlp: Any, folder: Path) -> None:
@@ -365,9 +459,10 @@ def compiled_solver_factory(folder: Path) -> Any:
     """A pipeline ``solver_factory`` loading IPOPT's oracle from the exported library."""
     folder = Path(folder)
     manifest = read_manifest(folder)
-    lib = folder / manifest.get("library", LIBRARY)
-    if not lib.is_file():
-        raise CodegenError(f"{lib}: missing: run `make` in {folder} or export again")
+    lib = folder / str(manifest.get("library", LIBRARY))
+    note = check_library(lib, manifest)
+    if note is not None:
+        print(f"note: {note}", file=sys.stderr, flush=True)
 
     def factory(nlp: Any, options: SolverSpec) -> ca.Function:
         check_structure(manifest, nlp, folder)
@@ -375,7 +470,11 @@ def compiled_solver_factory(folder: Path) -> Any:
         # nlp_hess_l, nlp_jac_g, nlp_grad_f: passing them again would run them in Python.
         opts = {k: v for k, v in ipopt_options(nlp, options).items()
                 if not isinstance(v, ca.Function)}
-        return ca.nlpsol("tactile_nlp", "ipopt", str(lib.resolve()), opts)
+        try:
+            return ca.nlpsol("tactile_nlp", "ipopt", str(lib.resolve()), opts)
+        except RuntimeError as exc:
+            raise CodegenError(f"{lib}: CasADi cannot load it as the exported NLP "
+                               f"({str(exc).strip().splitlines()[-1]}): export again") from None
 
     return factory
 
@@ -407,6 +506,7 @@ def cmd_export(args: argparse.Namespace) -> int:
     from tactile_nlp.problem import load_problem
 
     problem = load_problem(args.problem, args.overrides)
+    check_output_dir(args.out)
     if not args.inputs_only:
         find_compiler()  # fail before the (possibly long) reference solve
     print(f"{problem.name}: solving in Python, generating C code into {args.out} ...",

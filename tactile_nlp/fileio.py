@@ -232,13 +232,14 @@ def staged_outputs(
     try:
         yield stage
         produced = _files_below(stage)
+        made = {q for p in produced for q in (p, *p.parents)}  # files and their folders
         final = [p for p in produced if str(p) == last]
         with interrupts.deferred():
             for rel in produced:
                 if rel not in final:
                     _move(stage / rel, out / rel)
             for name in managed:
-                if Path(name) not in produced:
+                if Path(name) not in made:
                     _remove(out / name)
             for rel in final:
                 _move(stage / rel, out / rel)
@@ -261,15 +262,17 @@ def _remove(path: Path) -> None:
 
 
 @contextmanager
-def exclusive_lock(folder: str | Path, what: str = "this folder") -> Iterator[None]:
-    """Hold ``folder/.lock`` (an advisory ``flock``, released when the process ends, however
-    it ends) for the block; :class:`OutputError` when another process holds it, with that
-    process's id."""
+def exclusive_lock(
+    path: str | Path, what: str = "a run", folder: str | Path | None = None
+) -> Iterator[None]:
+    """Hold the lock file ``path`` (an advisory ``flock``, released when the process ends,
+    however it ends) for the block; :class:`OutputError` when another process holds it,
+    naming that process and ``folder`` (default: the lock file's)."""
     import fcntl
 
-    folder = Path(folder)
-    folder.mkdir(parents=True, exist_ok=True)
-    path = folder / ".lock"
+    path = Path(path)
+    folder = path.parent if folder is None else folder
+    path.parent.mkdir(parents=True, exist_ok=True)
     fd = os.open(path, os.O_RDWR | os.O_CREAT, 0o666)
     try:
         try:
@@ -277,8 +280,8 @@ def exclusive_lock(folder: str | Path, what: str = "this folder") -> Iterator[No
         except BlockingIOError:
             holder = os.pread(fd, 64, 0).decode(errors="replace").strip() or "?"
             raise OutputError(
-                f"{folder}: another process (pid {holder}) is running {what} into this folder; "
-                "wait for it to finish, or use another --out"
+                f"{folder}: another process (pid {holder}) is running {what} into this "
+                "folder; wait for it to finish, or use another --out"
             ) from None
         os.ftruncate(fd, 0)
         os.pwrite(fd, f"{os.getpid()}\n".encode(), 0)

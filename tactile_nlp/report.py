@@ -1,4 +1,10 @@
-"""Writing results: result.json (atomically), poses CSV, figures.
+"""Writing results: result.json, poses CSV, figures, all or nothing.
+
+A run's files are written into a staging folder inside the output folder and moved into
+place together when all are written (:func:`tactile_nlp.fileio.staged_outputs`, result.json
+last): an error or an interrupt while drawing the figures leaves the previous run's files as
+they were, and a run that writes fewer files (``--no-plots``) removes the previous run's
+figures instead of leaving them beside a result they do not show.
 
 matplotlib is imported only where a figure is drawn (:mod:`tactile_nlp.plotting`, imported
 inside the functions that plot): a solve without figures, a sweep worker or the bench does
@@ -14,8 +20,12 @@ import numpy as np
 
 from tactile_nlp.contact_log import ContactLog, save_csv
 from tactile_nlp.continuation import interpolate_poses
-from tactile_nlp.fileio import write_json_atomic
+from tactile_nlp.fileio import staged_outputs, write_json_atomic
 from tactile_nlp.pipeline import Estimate, Truth
+
+SIMULATION_FILES = ("contacts.csv", "contacts.png")  # what `simulate` writes
+FIGURES = ("initial_guess.png", "estimate.png", "instants.png")  # a solve's figures
+ESTIMATE_FILES = ("result.json", "poses.csv", *FIGURES)  # what `solve` writes
 
 
 def write_poses_csv(path: Path, result: Estimate, log: ContactLog) -> None:
@@ -26,20 +36,21 @@ def write_poses_csv(path: Path, result: Estimate, log: ContactLog) -> None:
 
 
 def write_simulation(out: Path, log: ContactLog, truth: Truth | None) -> list[Path]:
-    """contacts.csv and the Fig. 2b picture of a (simulated) log."""
+    """contacts.csv and the Fig. 2b picture of a (simulated) log, moved into ``out``
+    together."""
     from tactile_nlp import plotting
 
-    out.mkdir(parents=True, exist_ok=True)
-    save_csv(log, out / "contacts.csv")
-    png = plotting.plot_contacts(
-        out / "contacts.png",
-        log.contact,
-        log.normal,
-        probe=log.probe,
-        true_vertices=None if truth is None else truth.vertices,
-        true_poses=None if truth is None else truth.poses,
-    )
-    return [out / "contacts.csv", png]
+    with staged_outputs(out, SIMULATION_FILES) as stage:
+        save_csv(log, stage / "contacts.csv")
+        plotting.plot_contacts(
+            stage / "contacts.png",
+            log.contact,
+            log.normal,
+            probe=log.probe,
+            true_vertices=None if truth is None else truth.vertices,
+            true_poses=None if truth is None else truth.poses,
+        )
+    return [out / name for name in SIMULATION_FILES]
 
 
 def write_estimate(
@@ -51,11 +62,31 @@ def write_estimate(
     probe_radius: float,
     plots: bool = True,
 ) -> list[Path]:
-    """result.json, poses.csv and (optionally) the paper's Fig. 2c/2d and Fig. 7."""
-    out.mkdir(parents=True, exist_ok=True)
-    written = [out / "result.json", out / "poses.csv"]
-    write_json_atomic(out / "result.json", summary)
-    write_poses_csv(out / "poses.csv", result, log)
+    """result.json, poses.csv and (optionally) the paper's Fig. 2c/2d and Fig. 7, moved into
+    ``out`` together (result.json last); the previous run's figures go when ``plots`` is
+    off."""
+    with staged_outputs(out, ESTIMATE_FILES, last="result.json") as stage:
+        names = write_estimate_files(stage, summary, result, log, truth, probe_radius, plots)
+    return [out / name for name in names]
+
+
+def write_estimate_files(
+    folder: Path,
+    summary: dict[str, Any],
+    result: Estimate,
+    log: ContactLog,
+    truth: Truth | None,
+    probe_radius: float,
+    plots: bool = True,
+    with_result: bool = True,
+) -> list[str]:
+    """Write a solve's files into ``folder`` as they come (result.json too with
+    ``with_result``); returns their names."""
+    written = ["poses.csv"]
+    if with_result:
+        write_json_atomic(folder / "result.json", summary)
+        written.insert(0, "result.json")
+    write_poses_csv(folder / "poses.csv", result, log)
     if not plots:
         return written
     from tactile_nlp import plotting
@@ -67,21 +98,21 @@ def write_estimate(
     tp = None if truth is None else truth.poses[k]
     t_mid = len(k) // 2
     common = dict(true_vertices=tv, true_poses=tp)
-    written.append(plotting.plot_instant(
-        out / "initial_guess.png", t_mid, contact, probe, probe_radius,
+    plotting.plot_instant(
+        folder / "initial_guess.png", t_mid, contact, probe, probe_radius,
         result.guess.shape, guess_poses, title=f"Initial guess, t = {t_mid}", **common,
-    ))
-    written.append(plotting.plot_instant(
-        out / "estimate.png", t_mid, contact, probe, probe_radius, result.shape, result.poses,
+    )
+    plotting.plot_instant(
+        folder / "estimate.png", t_mid, contact, probe, probe_radius, result.shape, result.poses,
         guess_shape=result.guess.shape, guess_poses=guess_poses,
         title=f"Estimate, t = {t_mid} (G = {_fmt(summary.get('G_mm'))} mm)", **common,
-    ))
+    )
     idx = [int(i) for i in np.linspace(0, len(k) - 1, 8)]
-    written.append(plotting.plot_instants(
-        out / "instants.png", idx, contact, probe, probe_radius, result.shape, result.poses,
+    plotting.plot_instants(
+        folder / "instants.png", idx, contact, probe, probe_radius, result.shape, result.poses,
         title=f"{summary['problem']}: estimate (solid) vs truth (dashed)", **common,
-    ))
-    return written
+    )
+    return written + list(FIGURES)
 
 
 def guess_poses_at_knots(result: Estimate) -> np.ndarray:

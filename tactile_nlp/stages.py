@@ -23,6 +23,7 @@ and its place in :func:`plan`.
 
 from __future__ import annotations
 
+import logging
 from collections.abc import Callable
 from dataclasses import dataclass, replace
 from typing import TYPE_CHECKING, Any
@@ -34,6 +35,8 @@ from tactile_nlp.radius_search import golden_section
 if TYPE_CHECKING:  # the pipeline imports this module; the types only, to avoid the cycle
     from tactile_nlp.contact_log import ContactLog
     from tactile_nlp.pipeline import Estimate, Truth
+
+_progress = logging.getLogger(__name__)  # each stage as it starts (the CLI shows it)
 
 
 def with_estimation(problem: Problem, **changes: Any) -> Problem:
@@ -246,6 +249,10 @@ def run(stages: list[Stage], ctx: StageContext, requested: Problem,
     ``stages`` (its guess, guess time and warnings carried forward)."""
     current = warm
     for i, stage in enumerate(stages):
+        est = stage.problem(requested, current).estimation
+        _progress.info("stage %d of %d (%s): %d knots, %d control points ...", i + 1,
+                       len(stages), stage.name, len(range(0, len(ctx.log), est.subsample)),
+                       est.control_points)
         nxt = stage.run(ctx, requested, current)
         first_from_warm = i == 0 and warm is not None  # a given start is not a stage
         if current is not None and nxt is not current and not (first_from_warm

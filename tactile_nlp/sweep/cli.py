@@ -1,8 +1,10 @@
 """``tactile-nlp sweep SWEEP --out OUT``: run a sweep file, then write its tables and figures.
 
 Exit codes: 0 every case succeeded; 3 a case failed (raised, or IPOPT did not converge) or
-is still pending; 2 a malformed sweep file (before anything runs); 130 interrupted, after
-writing the tables of what is finished.
+is still pending (a case whose worker was interrupted stays pending); 2 a malformed sweep
+file, a bad option, an ``--out`` that cannot be written or that another sweep is writing
+(before anything runs); 130 (SIGINT) or 143 (SIGTERM) interrupted, after writing the tables
+of what is finished, with the workers stopped.
 """
 
 from __future__ import annotations
@@ -12,12 +14,26 @@ import sys
 from pathlib import Path
 from typing import Any
 
+from tactile_nlp.fileio import check_output_dir, exclusive_lock
 from tactile_nlp.sweep.figures import write_figures
 from tactile_nlp.sweep.runner import run_sweep
 from tactile_nlp.sweep.spec import load_sweep
 from tactile_nlp.sweep.tables import collect_rows, write_tables
 
 EXIT_OK, EXIT_FAILED = 0, 3
+MAX_WORKERS = 1024
+
+
+def _workers(text: str) -> int:
+    """argparse type of --workers: an integer from 1 to MAX_WORKERS."""
+    try:
+        n = int(text)
+    except ValueError:
+        n = 0
+    if not 1 <= n <= MAX_WORKERS:
+        raise argparse.ArgumentTypeError(
+            f"expected an integer from 1 to {MAX_WORKERS}, got {text!r}")
+    return n
 
 
 def register(subparsers: Any) -> None:
@@ -33,7 +49,8 @@ def register(subparsers: Any) -> None:
     p.add_argument("sweep", type=Path, help="sweep YAML file")
     p.add_argument("--out", type=Path, required=True, help="output folder")
     p.add_argument(
-        "--workers", type=int, default=None, help="worker processes (default: os.cpu_count())"
+        "--workers", type=_workers, default=None,
+        help="worker processes, 1 to 1024 (default: os.cpu_count())"
     )
     p.add_argument("--force", action="store_true", help="redo cases that are already done")
     p.add_argument(
@@ -59,7 +76,12 @@ def register(subparsers: Any) -> None:
 def run(args: argparse.Namespace) -> int:
     """Run the sweep, then write tables and figures; 0 if every case succeeded, else 3."""
     sweep = load_sweep(args.sweep)
-    out: Path = args.out
+    out: Path = check_output_dir(args.out)
+    with exclusive_lock(out / ".logs" / "sweep.lock", "a sweep", folder=out):
+        return _run_locked(sweep, out, args)
+
+
+def _run_locked(sweep: Any, out: Path, args: argparse.Namespace) -> int:
     rows: list[dict[str, Any]] = []
     stats: dict[str, Any] = {}
     try:
@@ -80,8 +102,8 @@ def run(args: argparse.Namespace) -> int:
     n_bad = sum(1 for r in rows if r["failed"])
     print(
         f"[sweep] finished in {stats['wall_s']:.1f} s: {stats['done']} solved, "
-        f"{stats['failed']} failed, {stats['skipped']} skipped; {n_bad} of {len(rows)} rows "
-        "failed or pending",
+        f"{stats['failed']} failed, {stats.get('interrupted', 0)} interrupted, "
+        f"{stats['skipped']} skipped; {n_bad} of {len(rows)} rows failed or pending",
         file=sys.stderr,
         flush=True,
     )

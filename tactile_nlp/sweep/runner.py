@@ -5,7 +5,11 @@ each case that reads it (``("case", Case)``). The scheduler keeps at most a few 
 worker in flight, writes each case's result or failure as it comes back, and prints a
 progress line. A worker process that dies (a segfault, an out-of-memory kill) breaks the
 local pool: the pool is restarted and the tasks that were in flight are run again one at
-a time, so that a second death is the task's own and fails only that case.
+a time, so that a second death is the task's own and fails only that case. A task stopped by
+a signal to its worker (:class:`~tactile_nlp.sweep.worker.TaskInterrupted`) records nothing:
+the case stays as it was (pending, or its earlier result) and runs again next time. When the
+sweep itself is interrupted, its workers are stopped with it (SIGTERM, then SIGKILL after a
+few seconds); if it is killed outright they notice and exit (``worker.init_worker``).
 """
 
 from __future__ import annotations
@@ -59,13 +63,20 @@ class Executor:
         raise NotImplementedError
 
 
+STOP_GRACE_S = 3.0  # an interrupted sweep's workers get this long to stop before SIGKILL
+
+
 class PoolExecutor(Executor):
-    """A local ``ProcessPoolExecutor`` of ``workers`` processes."""
+    """A local ``ProcessPoolExecutor`` of ``workers`` processes (signals and the watch on the
+    parent set up by ``worker.init_worker``)."""
 
     def __init__(self, workers: int) -> None:
         self.workers = workers
         self.limit = 4 * workers
-        self.pool = cf.ProcessPoolExecutor(max_workers=workers)
+        self.pool = self._new_pool()
+
+    def _new_pool(self) -> cf.ProcessPoolExecutor:
+        return cf.ProcessPoolExecutor(max_workers=self.workers, initializer=worker.init_worker)
 
     def submit(self, fn: Callable[..., Any], *args: Any) -> Any:
         return self.pool.submit(fn, *args)
@@ -79,10 +90,23 @@ class PoolExecutor(Executor):
 
     def restart(self) -> None:
         self.pool.shutdown(wait=False, cancel_futures=True)
-        self.pool = cf.ProcessPoolExecutor(max_workers=self.workers)
+        self.pool = self._new_pool()
 
     def close(self, cancel: bool = False) -> None:
+        """Shut the pool down; with ``cancel`` (an interrupt) its workers are stopped too:
+        SIGTERM (a task stops, cleaning up), SIGKILL for any still alive after a grace."""
+        procs = list((getattr(self.pool, "_processes", None) or {}).values())
         self.pool.shutdown(wait=not cancel, cancel_futures=cancel)
+        if not cancel:
+            return
+        for proc in procs:
+            if proc.exitcode is None:
+                proc.terminate()
+        deadline = time.monotonic() + STOP_GRACE_S
+        for proc in procs:
+            proc.join(max(0.0, deadline - time.monotonic()))
+            if proc.exitcode is None:
+                proc.kill()
 
 
 class DaskExecutor(Executor):
@@ -128,16 +152,19 @@ class Progress:
     skipped: int = 0
     done: int = 0
     failed: int = 0
+    interrupted: int = 0  # stopped by a signal to their worker: nothing recorded
     t0: float = field(default_factory=time.perf_counter)
 
     def line(self, note: str = "") -> None:
         el = time.perf_counter() - self.t0
         finished = self.done + self.failed
-        left = self.total - self.skipped - finished
+        left = self.total - self.skipped - finished - self.interrupted
         eta = "?" if finished == 0 else f"{el / finished * left:.0f} s"
+        stopped = f", {self.interrupted} interrupted" if self.interrupted else ""
         msg = (
             f"[sweep] {self.skipped + finished}/{self.total} ({self.done} done, "
-            f"{self.failed} failed, {self.skipped} skipped), elapsed {el:.0f} s, ETA {eta}"
+            f"{self.failed} failed{stopped}, {self.skipped} skipped), elapsed {el:.0f} s, "
+            f"ETA {eta}"
         )
         print(msg + (f"  {note}" if note else ""), file=sys.stderr, flush=True)
 
@@ -148,6 +175,7 @@ class Progress:
             "skipped": self.skipped,
             "done": self.done,
             "failed": self.failed,
+            "interrupted": self.interrupted,
             "wall_s": time.perf_counter() - self.t0,
         }
 
@@ -248,8 +276,17 @@ class Scheduler:
             self.isolate.append(task)
 
     def finish(self, task: Task, res: Any, exc: BaseException | None) -> None:
-        """Record a task's outcome: queue a log's cases, or write a case's result."""
+        """Record a task's outcome: queue a log's cases, or write a case's result (nothing
+        for a task stopped by a signal to its worker)."""
         kind, obj = task
+        if isinstance(exc, worker.TaskInterrupted):
+            cases = self.by_log[obj] if kind == "sim" else [obj]
+            self.progress.interrupted += len(cases)
+            what = "the simulation of its log" if kind == "sim" else "its solve"
+            for c in cases:
+                self.progress.line(f"INTERRUPTED {c.case_id}: {what} was {exc}; nothing "
+                                   "recorded (it runs again next time)")
+            return
         if kind == "sim":
             for c in self.by_log[obj]:
                 if exc is not None:

@@ -4,20 +4,91 @@ Both run in another process (a local pool or a Dask worker), so they take and re
 picklable values, and a case's exception comes back as a value: one bad case never stops
 the sweep. Every case goes through the same code path as ``tactile-nlp solve``
 (pipeline.load_data, estimate, summary).
+
+Signals, in a local pool's worker (:func:`init_worker`): SIGINT or SIGTERM while a task runs
+stops it (inside IPOPT too) and raises :class:`TaskInterrupted`, so that the sweep records
+nothing for it (never the junk iterate CasADi returns after a signal, which a rerun would
+have counted as done); an idle worker ignores SIGINT (the sweep's main process decides) and
+exits on SIGTERM. A worker whose parent is gone (the sweep killed, even by SIGKILL) stops
+its task and exits within a second.
 """
 
 from __future__ import annotations
 
+import _thread
 import os
-import shutil
-import tempfile
+import signal
+import sys
+import threading
 import time
 import traceback
+from collections.abc import Iterator
+from contextlib import contextmanager
 from pathlib import Path
+from types import FrameType
 from typing import Any
 
-from tactile_nlp.fileio import atomic_path
+from tactile_nlp import interrupts
+from tactile_nlp.fileio import atomic_path, staged_outputs
 from tactile_nlp.problem import Problem
+
+PARENT_POLL_S = 0.5  # how often a worker checks that the sweep's process is still there
+_state = {"worker": False, "busy": False, "orphaned": False}
+
+
+class TaskInterrupted(Exception):  # noqa: N818 - names what happened, as Interrupted does
+    """A task stopped by a signal to its worker process: nothing of it is to be recorded."""
+
+    def __init__(self, signum: int, pid: int) -> None:
+        super().__init__(signum, pid)
+        self.signum, self.pid = signum, pid
+
+    def __str__(self) -> str:
+        return f"interrupted by {signal.Signals(self.signum).name} in worker process {self.pid}"
+
+
+def init_worker() -> None:
+    """Set up a pool's worker process: its signal handlers and the watch on its parent."""
+    _state["worker"] = True
+    for s in interrupts.CLI_SIGNALS:
+        signal.signal(s, _on_signal)
+    threading.Thread(target=_watch_parent, args=(os.getppid(),), daemon=True).start()
+
+
+def _on_signal(signum: int, frame: FrameType | None) -> None:
+    if _state["busy"]:
+        interrupts.raise_interrupt(signum)  # stops the task, inside IPOPT too
+    if signum != signal.SIGINT:
+        os._exit(128 + signum)  # an idle worker told to go
+
+
+def _watch_parent(parent: int) -> None:
+    """Exit when the parent process is gone (a task first unwinds, cleaning up)."""
+    while os.getppid() == parent:
+        time.sleep(PARENT_POLL_S)
+    _state["orphaned"] = True
+    if _state["busy"]:
+        _thread.interrupt_main(signal.SIGTERM)
+        time.sleep(5.0)
+    os._exit(128 + signal.SIGTERM)
+
+
+@contextmanager
+def _task() -> Iterator[None]:
+    """One task in a worker: an interrupt becomes :class:`TaskInterrupted` (outside a pool's
+    worker, e.g. an in-process executor, it stays an interrupt)."""
+    interrupts.reset()  # an earlier task's interrupt is not this one's
+    _state["busy"] = True
+    try:
+        yield
+    except KeyboardInterrupt as exc:
+        if not _state["worker"]:
+            raise
+        if _state["orphaned"]:
+            os._exit(128 + signal.SIGTERM)
+        raise TaskInterrupted(getattr(exc, "signum", signal.SIGINT), os.getpid()) from None
+    finally:
+        _state["busy"] = False
 
 
 def simulate_to_cache(problem: Problem, path: str) -> float:
@@ -26,9 +97,10 @@ def simulate_to_cache(problem: Problem, path: str) -> float:
     from tactile_nlp.pipeline import simulate_problem
 
     t0 = time.perf_counter()
-    log, _ = simulate_problem(problem)
-    with atomic_path(path) as tmp:
-        save_npz(log, tmp)
+    with _task():
+        log, _ = simulate_problem(problem)
+        with atomic_path(path) as tmp:
+            save_npz(log, tmp)
     return time.perf_counter() - t0
 
 
@@ -37,9 +109,20 @@ def run_case(
 ) -> dict[str, Any]:
     """Solve one case; returns {"ok": True, "summary": ...} or {"ok": False, "error": ...}.
 
-    Exceptions are caught and returned so that one bad case never stops the sweep. With
-    ``plots_dir`` the figures (and poses.csv) are written there, via a temporary folder.
+    Exceptions are caught and returned so that one bad case never stops the sweep; a signal
+    to the worker raises :class:`TaskInterrupted`. With ``plots_dir`` the figures (and
+    poses.csv) are written there, via a temporary folder.
     """
+    if _state["worker"]:
+        print(f"[sweep] {meta.get('case_id')}: solving in worker process {os.getpid()}",
+              file=sys.stderr, flush=True)
+    with _task():
+        return _run_case(problem, meta, log_path, plots_dir)
+
+
+def _run_case(
+    problem: Problem, meta: dict[str, Any], log_path: str | None, plots_dir: str | None
+) -> dict[str, Any]:
     from tactile_nlp.contact_log import load_npz
     from tactile_nlp.pipeline import Truth, estimate, load_data, summary
 
@@ -71,17 +154,11 @@ def run_case(
 def _write_plots(
     case_dir: Path, info: dict, result: Any, log: Any, truth: Any, problem: Problem
 ) -> None:
-    from tactile_nlp.report import write_estimate
+    """poses.csv and the figures, moved into the case folder together; result.json is not
+    among them: the sweep writes it last, as the done mark."""
+    from tactile_nlp.report import ESTIMATE_FILES, write_estimate_files
 
-    case_dir.parent.mkdir(parents=True, exist_ok=True)
-    tmp = Path(tempfile.mkdtemp(dir=case_dir.parent, prefix=f".{case_dir.name}.plots."))
-    try:
-        files = write_estimate(
-            tmp, info, result, log, truth, problem.estimator_probe_radius(), plots=True
-        )
-        case_dir.mkdir(parents=True, exist_ok=True)
-        for f in files:
-            if f.name != "result.json":  # the sweep writes result.json last, as the done mark
-                os.replace(f, case_dir / f.name)
-    finally:
-        shutil.rmtree(tmp, ignore_errors=True)
+    managed = [f for f in ESTIMATE_FILES if f != "result.json"]
+    with staged_outputs(case_dir, managed) as stage:
+        write_estimate_files(stage, info, result, log, truth, problem.estimator_probe_radius(),
+                             plots=True, with_result=False)
