@@ -27,7 +27,8 @@ from typing import Any
 
 import numpy as np
 
-from tactile_nlp.fileio import write_text_atomic
+from tactile_nlp import interrupts
+from tactile_nlp.fileio import check_output_dir, write_text_atomic
 
 DEFAULT_PROBLEM = Path("problems/square.yaml")
 RAW_STEPS = 10_000  # the square's simulated log length
@@ -349,8 +350,7 @@ def run(args: argparse.Namespace) -> int:
         if args.threads > 1:
             cfgs += [Config(t, ns[0], motion, solver, threads=args.threads)
                      for t in peer_ts for motion, solver in (("hard", "ipopt"), ("soft", "trf"))]
-    out_dir = Path(args.out)
-    out_dir.mkdir(parents=True, exist_ok=True)
+    out_dir = check_output_dir(args.out)  # before hours of benchmarks
     info = machine_info()
     print(f"machine: {info['cpu']}, {info['cores']} cores; casadi {info['casadi']}",
           file=sys.stderr)
@@ -380,9 +380,10 @@ def run(args: argparse.Namespace) -> int:
     payload = {"command": cmd, "machine": info, "simulate_s": sim_s, "records": records,
                "exponents": exps, "peer": peer}
     text_json = json.dumps(payload, indent=2, default=str) + "\n"
-    write_text_atomic(out_dir / "benchmarks.json", text_json)
-    if args.markdown:
-        write_markdown(out_dir / "benchmarks.md", payload, text)
+    with interrupts.deferred():  # both files of this run, or neither
+        write_text_atomic(out_dir / "benchmarks.json", text_json)
+        if args.markdown:
+            write_markdown(out_dir / "benchmarks.md", payload, text)
     return 0
 
 

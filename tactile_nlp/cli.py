@@ -92,6 +92,7 @@ def cmd_simulate(args: argparse.Namespace) -> int:
 
 
 def cmd_solve(args: argparse.Namespace) -> int:
+    from tactile_nlp.data_checks import check_simulated_knots
     from tactile_nlp.fileio import check_output_dir
     from tactile_nlp.pipeline import estimate, load_data, summary
     from tactile_nlp.problem import load_problem
@@ -99,6 +100,7 @@ def cmd_solve(args: argparse.Namespace) -> int:
 
     t0 = time.perf_counter()
     problem = load_problem(args.problem, args.overrides)
+    check_simulated_knots(problem)  # before the simulation
     check_output_dir(args.out)
     factory = None
     if args.compiled is not None:  # a broken export is found before the data are read

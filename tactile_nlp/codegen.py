@@ -41,6 +41,7 @@ from typing import Any
 import casadi as ca
 import numpy as np
 
+from tactile_nlp.data_checks import check_simulated_knots
 from tactile_nlp.fileio import check_output_dir, jsonable, staged_outputs, write_text_atomic
 from tactile_nlp.pipeline import Estimate, PipelineError, Truth, estimate, load_data
 from tactile_nlp.problem import Problem
@@ -272,6 +273,7 @@ def export(
     if est.solver.threads != 1:
         solver = dataclasses.replace(est.solver, threads=1)
         problem = dataclasses.replace(problem, estimation=dataclasses.replace(est, solver=solver))
+    check_simulated_knots(problem)
     log, truth, _ = load_data(problem)
     captured: dict[str, Any] = {}
 

@@ -203,3 +203,22 @@ def check_problem_log(problem: Problem, log: ContactLog) -> list[Finding]:
                                  "where the probe touched it; elsewhere the control points "
                                  "follow the shape regularisation (S)"))
     return found
+
+
+def check_simulated_knots(problem: Problem) -> None:
+    """Before a simulated problem is simulated for a solve: raise ``ProblemError`` naming
+    ``data.simulate.steps`` or ``estimation.subsample`` when its log would give the
+    estimator too few knots or too many (the same rule as :func:`check_problem_log`)."""
+    from tactile_nlp.schema import KeyPath
+    from tactile_nlp.settings import MAX_KNOTS, simulated_rows
+
+    sim, est = problem.data.simulate, problem.estimation
+    if sim is None:
+        return
+    paper = est.initial_guess.kind == "paper"
+    rows = simulated_rows(sim)
+    why = knot_count_problem(rows, est.subsample, paper)
+    if why is not None:
+        short = knot_count_problem(rows, 1, paper) is not None and rows < MAX_KNOTS
+        key = "data.simulate.steps" if short else "estimation.subsample"
+        raise (KeyPath(problem.source) / key).problem(f"the simulated log: {why}")

@@ -13,9 +13,10 @@ Every number has a plausible range, upper bounds included (a 1e300 friction coef
 simulation steps or a 1 km probe are refused with the bound in the message, not run): the
 limits, :data:`LIMITS` and the ``le``/``lt`` of each field, are far beyond any committed
 problem, sweep or import, and far below what would overflow, exhaust memory or run for
-hours. Rules that span sections (a polygon the model can handle, enough knots for the
-estimator, IPOPT options IPOPT accepts) are the ``*_rule`` functions attached to the problem
-and the solver section.
+hours. Rules that span sections (a polygon the model can handle,
+IPOPT options IPOPT accepts) are the ``*_rule`` functions attached to the problem and the
+solver section; whether a log gives the estimator enough knots is checked where a problem is
+solved (tactile_nlp.data_checks), since a short log is fine to simulate.
 """
 
 from __future__ import annotations
@@ -588,20 +589,4 @@ def simulated_rows(sim: SimulateSpec) -> int:
     return int(sim.steps - inside.sum())
 
 
-def enough_knots_rule(values: dict[str, Any], at: KeyPath) -> None:
-    """A simulated log gives the estimator enough knots, and not too many, at the subsample
-    (a recorded log is checked when it is read: tactile_nlp.data_checks)."""
-    sim, est = values["data"].simulate, values["estimation"]
-    if sim is None:
-        return
-    from tactile_nlp.data_checks import knot_count_problem
-
-    rows = simulated_rows(sim)
-    why = knot_count_problem(rows, est.subsample, est.initial_guess.kind == "paper")
-    if why is not None:
-        short = knot_count_problem(rows, 1, est.initial_guess.kind == "paper") is not None
-        key = "data.simulate.steps" if short and rows < MAX_KNOTS else "estimation.subsample"
-        raise (at / key).problem(f"the simulated log: {why}")
-
-
-PROBLEM_RULES = (polygon_fits_the_model_rule, enough_knots_rule)
+PROBLEM_RULES = (polygon_fits_the_model_rule,)

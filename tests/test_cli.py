@@ -36,7 +36,8 @@ def test_keys_lists_the_schema(capsys):
     listed = [line.split(" = ")[0].split(":")[0] for line in out.splitlines()
               if not line.startswith(" ")]
     assert set(leaf_paths(Problem)) <= set(listed)
-    assert "data.simulate.step_mm = 0.2\n    probe travel per step  [a number > 0; in mm]" in out
+    assert ("data.simulate.step_mm = 0.2\n    probe travel per step  "
+            "[a number > 0 and <= 10; in mm]" in out)
     assert main(["keys", "estimation.solver"]) == EXIT_OK
     out = capsys.readouterr().out
     assert out.startswith("estimation.solver: section") and "estimation.mode" not in out

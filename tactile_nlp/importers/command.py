@@ -3,15 +3,15 @@
 Writes DIR/contacts.csv (the rows in contact, with the Vicon poses as ``true_*``) and
 DIR/problem.yaml (the outline as ``object.polygon``, the probe's effective radius, friction,
 ``data.log``, mode P), so that ``tactile-nlp solve DIR/problem.yaml --out OUT`` runs as is.
-Files are written to a temporary name and renamed: an interrupted import never leaves a
-half-written file in place of a finished one.
+Both files are written into a staging folder and moved into place together
+(:func:`tactile_nlp.fileio.staged_outputs`): an interrupted import never leaves a half-written
+file, or a new log beside an old problem file, in place of a finished import.
 """
 
 from __future__ import annotations
 
 import argparse
 import math
-import os
 import sys
 from pathlib import Path
 from typing import Any
@@ -19,6 +19,7 @@ from typing import Any
 import yaml
 
 from tactile_nlp.contact_log import save_csv
+from tactile_nlp.fileio import check_output_dir, staged_outputs
 from tactile_nlp.importers.mit_push import (
     NOMINAL_MU_C,
     NOMINAL_PROBE_RADIUS_MM,
@@ -91,14 +92,7 @@ def _header(imp: ImportedPush, initial_pose: bool) -> list[str]:
     ])
 
 
-def _replace_atomically(path: Path, write: Any) -> None:
-    tmp = path.with_name(f".{path.name}.tmp{os.getpid()}")
-    try:
-        write(tmp)
-        os.replace(tmp, path)
-    finally:
-        if tmp.exists():
-            tmp.unlink()
+IMPORT_FILES = ("contacts.csv", "problem.yaml")  # what an import writes
 
 
 def write_import(
@@ -115,7 +109,6 @@ def write_import(
     log = imp.contact_log()
     if len(log) < 2:
         raise MitPushError(f"{imp.source}: {len(log)} rows in contact: nothing to write")
-    out.mkdir(parents=True, exist_ok=True)
     name = name or imp.source.stem
     sub = subsample or default_subsample(len(log))
     d = problem_dict(imp, name, mu_c, sub, initial_pose)
@@ -124,10 +117,10 @@ def write_import(
     header = _header(imp, initial_pose)
     text = "".join(f"# {line}\n" for line in header)
     text += yaml.safe_dump(d, sort_keys=False, default_flow_style=None, width=100)
-    csv_path, yaml_path = out / "contacts.csv", out / "problem.yaml"
-    _replace_atomically(csv_path, lambda p: save_csv(log, p))
-    _replace_atomically(yaml_path, lambda p: p.write_text(text, encoding="utf-8"))
-    return csv_path, yaml_path
+    with staged_outputs(out, IMPORT_FILES) as stage:
+        save_csv(log, stage / "contacts.csv")
+        (stage / "problem.yaml").write_text(text, encoding="utf-8")
+    return out / "contacts.csv", out / "problem.yaml"
 
 
 def schema_knows_initial_pose(imp: ImportedPush) -> bool:
@@ -165,6 +158,7 @@ def cmd_mit_push(args: argparse.Namespace) -> int:
         detection=det, outline_yaw_offset=math.radians(args.outline_yaw_offset_deg),
         simplify_mm=args.simplify, normals=args.normals, time_base=args.time_base,
     )
+    check_output_dir(args.out)  # before the import's work (an OutputError: exit 2)
     try:
         imp = import_push(args.file, args.shape_file, opts)
         _log(describe(imp))

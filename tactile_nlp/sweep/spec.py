@@ -18,6 +18,7 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
+from tactile_nlp.data_checks import check_simulated_knots
 from tactile_nlp.problem import (
     Problem,
     ProblemError,
@@ -212,6 +213,7 @@ def _expand(
                 problem = problem_from_dict(
                     pd, base_source, base_dir=problem_dir, default_name=base_name
                 )
+                check_simulated_knots(problem)  # every case is solved
             except ProblemError as exc:
                 raise ProblemError(
                     source, f"{ctx}: {exc.key}" if exc.key else ctx, exc.detail

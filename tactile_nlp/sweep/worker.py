@@ -9,13 +9,14 @@ Signals, in a local pool's worker (:func:`init_worker`): SIGINT or SIGTERM while
 stops it (inside IPOPT too) and raises :class:`TaskInterrupted`, so that the sweep records
 nothing for it (never the junk iterate CasADi returns after a signal, which a rerun would
 have counted as done); an idle worker ignores SIGINT (the sweep's main process decides) and
-exits on SIGTERM. A worker whose parent is gone (the sweep killed, even by SIGKILL) stops
-its task and exits within a second.
+exits on SIGTERM (a busy one before its next task). A worker whose parent is gone (the
+sweep killed, even by SIGKILL) stops its task and exits within a second.
 """
 
 from __future__ import annotations
 
 import _thread
+import logging
 import os
 import signal
 import sys
@@ -33,7 +34,7 @@ from tactile_nlp.fileio import atomic_path, staged_outputs
 from tactile_nlp.problem import Problem
 
 PARENT_POLL_S = 0.5  # how often a worker checks that the sweep's process is still there
-_state = {"worker": False, "busy": False, "orphaned": False}
+_state = {"worker": False, "busy": False, "orphaned": False, "stopping": False}
 
 
 class TaskInterrupted(Exception):  # noqa: N818 - names what happened, as Interrupted does
@@ -50,12 +51,15 @@ class TaskInterrupted(Exception):  # noqa: N818 - names what happened, as Interr
 def init_worker() -> None:
     """Set up a pool's worker process: its signal handlers and the watch on its parent."""
     _state["worker"] = True
+    logging.getLogger("tactile_nlp").setLevel(logging.WARNING)  # no stage lines from workers
     for s in interrupts.CLI_SIGNALS:
         signal.signal(s, _on_signal)
     threading.Thread(target=_watch_parent, args=(os.getppid(),), daemon=True).start()
 
 
 def _on_signal(signum: int, frame: FrameType | None) -> None:
+    if signum != signal.SIGINT:
+        _state["stopping"] = True  # SIGTERM: after this task, no other
     if _state["busy"]:
         interrupts.raise_interrupt(signum)  # stops the task, inside IPOPT too
     if signum != signal.SIGINT:
@@ -77,6 +81,8 @@ def _watch_parent(parent: int) -> None:
 def _task() -> Iterator[None]:
     """One task in a worker: an interrupt becomes :class:`TaskInterrupted` (outside a pool's
     worker, e.g. an in-process executor, it stays an interrupt)."""
+    if _state["stopping"]:
+        os._exit(128 + signal.SIGTERM)  # told to go while busy with the previous task
     interrupts.reset()  # an earlier task's interrupt is not this one's
     _state["busy"] = True
     try:
@@ -113,10 +119,10 @@ def run_case(
     to the worker raises :class:`TaskInterrupted`. With ``plots_dir`` the figures (and
     poses.csv) are written there, via a temporary folder.
     """
-    if _state["worker"]:
-        print(f"[sweep] {meta.get('case_id')}: solving in worker process {os.getpid()}",
-              file=sys.stderr, flush=True)
     with _task():
+        if _state["worker"]:
+            print(f"[sweep] {meta.get('case_id')}: solving in worker process {os.getpid()}",
+                  file=sys.stderr, flush=True)
         return _run_case(problem, meta, log_path, plots_dir)
 
 
