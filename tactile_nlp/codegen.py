@@ -335,6 +335,7 @@ def _write_export(
                       "G_mm": result.metrics.get("G_mm")},
     }
     if compile_code:
+        print(f"compiling {LIBRARY} and {DRIVER} ({opt}) ...", file=sys.stderr, flush=True)
         manifest["time_s"].update(compile_folder(folder, opt))
         manifest["files"] = {name: file_record(folder / name) for name in (LIBRARY, DRIVER)}
     write_text_atomic(folder / "manifest.json", json.dumps(manifest, indent=1) + "\n")

@@ -140,3 +140,183 @@ def make_record() -> Callable[..., object]:
         return dataclasses.replace(base, **changes)
 
     return _make
+
+
+class CliRun:
+    """``python -m tactile_nlp.cli ARGS`` in a subprocess of its own session, its stderr
+    captured to a file: wait for a line, send a signal at that known point, collect the exit
+    code. ``stdout``/``stderr``: a file descriptor to use instead (e.g. a full pipe)."""
+
+    def __init__(self, args: list[str], tmp: Path, stdout: int | None = None,
+                 stderr: int | None = None) -> None:
+        import os
+        import subprocess
+        import sys
+
+        self.err_path = tmp / f"stderr-{len(list(tmp.glob('stderr-*')))}.txt"
+        self._err = open(self.err_path, "w")  # noqa: SIM115 - closed in finish()
+        env = {**os.environ, "PYTHONUNBUFFERED": "1"}
+        self.proc = subprocess.Popen(
+            [sys.executable, "-m", "tactile_nlp.cli", *args], cwd=ROOT, env=env,
+            stdout=subprocess.DEVNULL if stdout is None else stdout,
+            stderr=self._err if stderr is None else stderr, start_new_session=True)
+        self.pid = self.proc.pid
+
+    def stderr(self) -> str:
+        return self.err_path.read_text()
+
+    def wait_for(self, text: str, timeout: float = 120.0) -> None:
+        """Until ``text`` shows on stderr (fails if the process ends first)."""
+        import time
+
+        deadline = time.time() + timeout
+        while text not in self.stderr():
+            assert self.proc.poll() is None, f"ended before {text!r}:\n{self.stderr()}"
+            assert time.time() < deadline, f"no {text!r} in {timeout} s:\n{self.stderr()}"
+            time.sleep(0.02)
+
+    def wait_until(self, condition: Callable[[], bool], what: str, timeout: float = 60.0) -> None:
+        import time
+
+        deadline = time.time() + timeout
+        while not condition():
+            assert self.proc.poll() is None, f"ended before {what}:\n{self.stderr()}"
+            assert time.time() < deadline, f"never {what}:\n{self.stderr()}"
+            time.sleep(0.02)
+
+    def wchan(self) -> str:
+        """Where in the kernel the process waits (Linux), e.g. ``anon_pipe_write``."""
+        try:
+            return Path(f"/proc/{self.pid}/wchan").read_text()
+        except OSError:
+            return ""
+
+    def children(self) -> list[int]:
+        """Process ids of its child processes (Linux /proc)."""
+        kids: list[int] = []
+        for task in Path(f"/proc/{self.pid}/task").glob("*"):
+            try:
+                kids += [int(k) for k in (task / "children").read_text().split()]
+            except OSError:
+                pass
+        return kids
+
+    def signal(self, signum: int) -> None:
+        self.proc.send_signal(signum)
+
+    def finish(self, timeout: float = 120.0) -> tuple[int, str]:
+        """Exit code and stderr."""
+        try:
+            code = self.proc.wait(timeout=timeout)
+        finally:
+            self.kill()
+        return code, self.stderr()
+
+    def kill(self) -> None:
+        """End what is left of the run's session (its process group), if anything."""
+        import os
+        import signal
+
+        try:
+            os.killpg(self.pid, signal.SIGKILL)
+        except (ProcessLookupError, PermissionError):
+            pass
+        self.proc.wait()
+        self._err.close()
+
+
+def _process_alive(pid: int) -> bool:
+    try:
+        state = Path(f"/proc/{pid}/stat").read_text().rsplit(")", 1)[1].split()[0]
+    except (OSError, IndexError):
+        return False
+    return state != "Z"
+
+
+@pytest.fixture(scope="session")
+def process_alive() -> Callable[[int], bool]:
+    """``process_alive(pid)``: whether the process exists and is not a zombie (Linux
+    /proc)."""
+    return _process_alive
+
+
+@pytest.fixture
+def cli_run(tmp_path: Path) -> Callable[..., CliRun]:
+    """``cli_run(args, stdout=None, stderr=None)``: start a :class:`CliRun`; whatever is left
+    of it is killed at the end of the test."""
+    runs: list[CliRun] = []
+
+    def start(args: list[str], **kw: int | None) -> CliRun:
+        run = CliRun([str(a) for a in args], tmp_path, **kw)
+        runs.append(run)
+        return run
+
+    yield start
+    for run in runs:
+        if run.proc.returncode is None or not run._err.closed:
+            run.kill()
+
+
+class FullPipe:
+    """A pipe of 4096 bytes, already full, so that a process's first write to it blocks at
+    a known point; :meth:`drain` then reads what the process writes until it closes it."""
+
+    def __init__(self) -> None:
+        import fcntl
+        import os
+
+        self.r, self.w = os.pipe()
+        fcntl.fcntl(self.w, fcntl.F_SETPIPE_SZ, 4096)
+        os.write(self.w, b"\0" * 4096)
+
+    def close_write(self) -> None:
+        """Close this process's write end (after the child has it)."""
+        import os
+
+        if self.w >= 0:
+            os.close(self.w)
+            self.w = -1
+
+    def drain(self) -> Callable[[], bytes]:
+        """Start reading the pipe in a thread until every writer has closed it; returns a
+        function that waits for the end and gives what was read (the prefill stripped)."""
+        import os
+        import threading
+
+        self.close_write()
+        chunks: list[bytes] = []
+
+        def read() -> None:
+            while chunk := os.read(self.r, 65536):
+                chunks.append(chunk)
+
+        reader = threading.Thread(target=read, daemon=True)
+        reader.start()
+
+        def result() -> bytes:
+            reader.join(timeout=60)
+            return b"".join(chunks).lstrip(b"\0")
+
+        return result
+
+    def close(self) -> None:
+        import os
+
+        self.close_write()
+        if self.r >= 0:
+            os.close(self.r)
+            self.r = -1
+
+
+@pytest.fixture
+def full_pipe() -> Callable[[], FullPipe]:
+    """``full_pipe()``: a new :class:`FullPipe`, closed at the end of the test."""
+    pipes: list[FullPipe] = []
+
+    def make() -> FullPipe:
+        pipes.append(FullPipe())
+        return pipes[-1]
+
+    yield make
+    for pipe in pipes:
+        pipe.close()

@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import json
 import os
+import shutil
 import signal
 import subprocess
 import sys
@@ -134,3 +135,104 @@ def test_interrupted_solve_exits_128_plus_signal_and_keeps_the_earlier_result(
     assert "Traceback" not in err and "interrupted by" in err
     assert json.loads((out / "result.json").read_text()) == earlier
     assert sorted(p.name for p in out.iterdir()) == ["result.json"]
+
+
+# --------------------------------------------------------------------------------------------
+# Every sub-command, signalled at a known point: exit 128 + signal, nothing earlier replaced
+# --------------------------------------------------------------------------------------------
+
+
+def _snapshot(folder: Path) -> dict[str, bytes]:
+    """Every file below ``folder`` (relative path -> content), hidden ones included."""
+    return {str(p.relative_to(folder)): p.read_bytes() for p in folder.rglob("*") if p.is_file()}
+
+
+def _earlier(folder: Path, *names: str) -> dict[str, bytes]:
+    """A finished earlier run's files in ``folder``; returns the snapshot to compare with."""
+    folder.mkdir(parents=True, exist_ok=True)
+    for name in names:
+        (folder / name).write_text(f"{name} of a finished earlier run\n")
+    return _snapshot(folder)
+
+
+def test_ctrl_c_in_the_coarse_stage_stops_the_solve(cli_run, tmp_path):
+    """The issue: Ctrl-C during a coarse stage was ignored (the junk iterate started the main
+    stage). 40,000 steps at subsample 4, a 5,000-knot coarse stage of about 3 s."""
+    out = tmp_path / "out"
+    before = _earlier(out, "result.json", "poses.csv", "estimate.png")
+    run = cli_run(["solve", "problems/square.yaml", "--out", out, "--no-plots",
+                   "--set", "data.simulate.steps=40000", "--set", "estimation.subsample=4",
+                   "--set", "estimation.continuation.max_knots=5000"])
+    run.wait_for("stage 1 of 2 (coarse)")
+    time.sleep(0.7)
+    run.signal(signal.SIGINT)
+    code, err = run.finish()
+    assert code == 130, err
+    assert "stage 2 of 2" not in err and "Traceback" not in err and "interrupted by SIGINT" in err
+    assert _snapshot(out) == before  # nothing replaced, no staging folder left
+
+
+@pytest.mark.parametrize("signum", [signal.SIGINT, signal.SIGTERM])
+def test_interrupted_simulation_keeps_the_earlier_log(cli_run, tmp_path, signum):
+    out = tmp_path / "out"
+    before = _earlier(out, "contacts.csv", "contacts.png")
+    run = cli_run(["simulate", "problems/square.yaml", "--out", out,
+                   "--set", "data.simulate.steps=1000000"])  # about 12 s of simulation
+    run.wait_for("simulating 1000000 steps")
+    time.sleep(0.3)
+    run.signal(signum)
+    code, err = run.finish()
+    assert code == 128 + signum, err
+    assert "Traceback" not in err
+    assert _snapshot(out) == before
+
+
+@pytest.mark.skipif(not any(shutil.which(c) for c in ("cc", "gcc", "clang")),
+                    reason="no C compiler")
+def test_interrupted_export_keeps_the_earlier_export_and_stops_the_compiler(
+        cli_run, tmp_path, process_alive):
+    out = tmp_path / "export"
+    before = _earlier(out, "manifest.json", "libtactile_nlp.so", "tactile_solve", "README.md")
+    run = cli_run(["export", "problems/square.yaml", "--out", out,
+                   "--set", "data.simulate.steps=600", "--set", "estimation.subsample=10"])
+    run.wait_for("compiling libtactile_nlp.so")
+    run.wait_until(lambda: bool(run.children()), "a compiler process")
+    compilers = run.children()
+    run.signal(signal.SIGTERM)
+    code, err = run.finish()
+    assert code == 143, err
+    assert "Traceback" not in err
+    assert _snapshot(out) == before
+    assert not any(process_alive(pid) for pid in compilers)
+
+
+def test_interrupted_bench_writes_nothing_and_stops_its_configuration(
+        cli_run, tmp_path, process_alive):
+    out = tmp_path / "results"
+    run = cli_run(["bench", "--T", "400", "--N", "8", "--motion", "hard", "--out", out])
+    run.wait_for("simulated the log once")
+    run.wait_until(lambda: bool(run.children()), "a configuration's process")
+    children = run.children()
+    time.sleep(0.3)
+    run.signal(signal.SIGTERM)
+    code, err = run.finish()
+    assert code == 143, err
+    assert "Traceback" not in err
+    assert not out.exists() or not any(out.iterdir())
+    time.sleep(0.2)
+    assert not any(process_alive(pid) for pid in children)
+
+
+@pytest.mark.skipif(not Path("/proc/self/wchan").exists(), reason="needs Linux /proc")
+def test_interrupted_keys_exits_130_without_a_traceback(cli_run, full_pipe):
+    """`keys` is instant: SIGINT while it waits to write its listing (its stdout a full
+    pipe: a known point inside the command)."""
+    pipe = full_pipe()
+    run = cli_run(["keys"], stdout=pipe.w)
+    run.wait_until(lambda: "pipe_write" in run.wchan(), "blocked writing its listing")
+    run.signal(signal.SIGINT)
+    read = pipe.drain()
+    code, err = run.finish()
+    assert code == 130, err
+    assert "Traceback" not in err and "interrupted by SIGINT" in err
+    assert b"estimation.solver" not in read()  # stopped before the rest of the listing

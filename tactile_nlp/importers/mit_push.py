@@ -107,7 +107,7 @@ def _check_stream(path: Path, name: str, a: Any) -> tuple[np.ndarray, str | None
         i, j = int(bad[0, 0]), int(bad[0, 1])
         raise MitPushError(
             f"{path}: dataset '{name}': row {i + 1} of {len(arr)}, column {j} "
-            f"({COLUMNS[name][j]}): non-finite value {arr[i, j]!r}"
+            f"({COLUMNS[name][j]}): non-finite value {float(arr[i, j])!r}"
         )
     order = np.argsort(arr[:, 0], kind="stable")
     unsorted = int(np.sum(order != np.arange(len(arr))))
