@@ -399,12 +399,13 @@ def file_record(path: Path) -> dict[str, Any]:
 
 
 def elf_problem(path: Path) -> str | None:
-    """Why ``path`` is not a whole ELF file (None: it is, or it is not ELF at all): its
-    header, program headers and loadable segments must lie inside the file (a truncated
-    library passes ``dlopen``'s first checks and then crashes the process with SIGBUS)."""
+    """Why ``path`` is not a whole ELF file (None: it is; off Linux, a file that is not ELF
+    is not judged): its header, program headers and loadable segments must lie inside the
+    file (a truncated library passes ``dlopen``'s first checks and then crashes the process
+    with SIGBUS)."""
     data = path.read_bytes()
     if data[:4] != b"\x7fELF":
-        return None
+        return "no ELF header: not a shared library" if sys.platform.startswith("linux") else None
     if len(data) < 64 or data[4] not in (1, 2) or data[5] not in (1, 2):
         return f"an ELF header of {len(data)} bytes"
     wide, end = data[4] == 2, "<" if data[5] == 1 else ">"

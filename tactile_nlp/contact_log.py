@@ -20,6 +20,7 @@ from __future__ import annotations
 import csv
 import io
 import re
+import warnings
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -454,8 +455,10 @@ def _load_numeric(path: str | Path, text: str) -> ContactLog | None:
         wanted = _check_header(path, header, first)
         if IN_CONTACT_COLUMN in wanted:
             return None  # words (true/false): the checking reader
-        data = np.loadtxt(path, delimiter=",", skiprows=first, comments="#", ndmin=2,
-                          dtype=float, encoding="utf-8-sig")
+        with warnings.catch_warnings():  # "input contained no data": the checking reader says
+            warnings.simplefilter("ignore")
+            data = np.loadtxt(path, delimiter=",", skiprows=first, comments="#", ndmin=2,
+                              dtype=float, encoding="utf-8-sig")
     except (ContactLogError, ValueError):
         return None
     if data.shape[0] < 2 or data.shape[1] != len(header):

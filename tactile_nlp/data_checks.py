@@ -90,13 +90,14 @@ def check_log(log: ContactLog, probe_radius: float) -> list[Finding]:
     dist = facing
     offset = float(np.median(dist) - probe_radius)
     far = max(2.0 * probe_radius, 10.0)  # beyond any calibration offset: another model
-    if abs(offset) > far:
+    inside = abs(offset) > 10.0 and np.median(dist) < probe_radius / 3  # a radius far too big
+    if abs(offset) > far or inside:
         found.append(Finding("error", f"the contacts sit {np.median(dist):.3g} mm from the "
                              f"probe centre along the normal (median over {n} rows), but the "
-                             f"probe radius is "
-                             f"{probe_radius:g} mm: check probe.radius and the contact "
-                             "columns (contact_x, contact_y must be the contact point, "
-                             "probe_x, probe_y the probe centre)"))
+                             f"probe radius is {probe_radius:g} mm: check probe.radius (and "
+                             "estimation.probe_radius) and the contact columns (contact_x, "
+                             "contact_y must be the contact point, probe_x, probe_y the "
+                             "probe centre)"))
     else:
         if abs(offset) > max(0.5, 0.1 * probe_radius):
             found.append(Finding("warning", f"the contacts sit {offset:+.2f} mm (median) off "

@@ -86,13 +86,27 @@ def handling(signals: tuple[int, ...] = (signal.SIGINT,)) -> Iterator[None]:
 
 @contextmanager
 def deferred(signals: tuple[int, ...] = CLI_SIGNALS) -> Iterator[None]:
-    """Within the block, ``signals`` are held back (blocked); one that arrived meanwhile is
-    delivered, and acted on, when the block ends. Outside the main thread it does nothing."""
+    """Within the block, ``signals`` are held back: one that arrives is only noted, and acted
+    on as the handler it found would have when the block ends (an :class:`Interrupted`, a
+    KeyboardInterrupt, or the default action). Outside the main thread it does nothing.
+    (Python-level, not a thread's signal mask: a signal to the process may be delivered to
+    any of its threads, but Python runs handlers in the main thread.)"""
     if threading.current_thread() is not threading.main_thread():
         yield
         return
-    previous = signal.pthread_sigmask(signal.SIG_BLOCK, signals)
+    held: list[int] = []
+    previous = {s: signal.getsignal(s) for s in signals}
+    for s in signals:
+        signal.signal(s, lambda signum, frame: held.append(signum))
     try:
         yield
     finally:
-        signal.pthread_sigmask(signal.SIG_SETMASK, previous)
+        for s in signals:
+            signal.signal(s, previous[s])
+        if held:
+            signum = held[0]
+            action = previous[signum]
+            if callable(action):
+                action(signum, None)
+            elif action == signal.SIG_DFL:
+                signal.raise_signal(signum)

@@ -173,10 +173,13 @@ def _is_num(v: Any) -> bool:
 
 
 def number_text(b: float) -> str:
-    """A bound as messages show it: ``0.25``, ``500``, ``1000000``, ``1e9``, ``1e-5``."""
-    if float(b).is_integer() and abs(b) < 1e7:
+    """A bound as messages show it: ``0.25``, ``500``, ``1000000``, ``4294967295``, ``1e9``,
+    ``1e-5`` (integers exactly, but for powers of ten from 1e7 up)."""
+    short = f"{b:g}".replace("e+0", "e").replace("e+", "e").replace("e-0", "e-")
+    if float(b).is_integer() and abs(b) < 1e16 and not (abs(b) >= 1e7 and short.startswith(
+            ("1e", "-1e"))):
         return str(int(b))
-    return f"{b:g}".replace("e+0", "e").replace("e+", "e").replace("e-0", "e-")
+    return short
 
 
 def _range_text(s: Setting | None) -> str:

@@ -44,7 +44,7 @@ Corner = Literal["lower-left", "lower-right", "upper-left", "upper-right"]
 MAX_COORD_MM = 1.0e4  # a vertex or start point within 10 m of the object frame's origin
 MAX_POSITION_MM = 1.0e5  # a pose within 100 m of the world origin
 MAX_ANGLE_RAD = 1.0e3  # a pose angle within about 160 turns
-MAX_VERTICES = 2000  # an outline's vertices (the geometry is O(n) a step, the checks O(n^2))
+MAX_VERTICES = 512  # an outline's vertices (the MIT outlines: <= 99; a simulated step: O(n))
 MAX_SEED = 2**32 - 1  # a 32-bit random seed
 MAX_MU = 2.0  # a friction coefficient (rubber on rough ground is about 1-2)
 MAX_RADIUS_MM = 500.0  # a probe radius
@@ -106,8 +106,8 @@ def _check_polygon(pts: tuple[tuple[float, float], ...], at: KeyPath) -> Any:
         first[p] = i
     v = np.array(pts, dtype=float)
     area = float(geometry.polygon_area(v))
-    if abs(area) < 1e-9:
-        raise at.problem("polygon has zero area")
+    if np.linalg.matrix_rank(v - v[0], tol=1e-9 * max(1.0, float(np.abs(v).max()))) < 2:
+        raise at.problem("polygon has zero area (its vertices lie on one line)")
     crossing = geometry.polygon_self_intersections(v)
     if crossing:
         i, j = crossing[0]
@@ -117,6 +117,8 @@ def _check_polygon(pts: tuple[tuple[float, float], ...], at: KeyPath) -> Any:
             "a polygon must be simple (a bow-tie or a self-touching outline has no inside "
             "the model can use)"
         )
+    if abs(area) < 1e-9:
+        raise at.problem("polygon has zero area")
     if area < 0:
         raise at.problem(
             f"vertices are clockwise (signed area {area:g} mm^2); list vertices counter-clockwise"

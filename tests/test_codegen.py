@@ -122,3 +122,41 @@ def test_option_lines_types() -> None:
     lines = codegen._option_lines({"ipopt.max_iter": 5, "ipopt.tol": 1e-8, "ipopt.sb": "yes",
                                    "print_time": False})
     assert lines == ["max_iter int 5", "tol num 1e-08", "sb str yes"]
+
+
+@needs_cc
+def test_manifest_records_the_library_and_a_damaged_copy_is_refused(
+        exported: Path, tmp_path: Path, square_yaml, tiny_overrides) -> None:
+    import hashlib
+
+    m = json.loads((exported / "manifest.json").read_text())
+    lib = (exported / codegen.LIBRARY).read_bytes()
+    assert m["files"][codegen.LIBRARY] == {"bytes": len(lib),
+                                           "sha256": hashlib.sha256(lib).hexdigest()}
+    assert codegen.check_library(exported / codegen.LIBRARY, m) is None
+    copy = tmp_path / "copy"
+    shutil.copytree(exported, copy)
+    (copy / codegen.LIBRARY).write_bytes(lib[: len(lib) - 4096])  # truncated: a bus error once
+    with pytest.raises(codegen.CodegenError, match="damaged: .*truncated"):
+        codegen.compiled_solver_factory(copy)
+    # rebuilt (another library, whole): a note, and it is used
+    (copy / codegen.LIBRARY).write_bytes(lib + b"\0" * 16)
+    assert "differs from the library the export recorded" in codegen.check_library(
+        copy / codegen.LIBRARY, m)
+
+
+def test_elf_check_by_hand(tmp_path: Path) -> None:
+    import struct
+
+    head = bytearray(64)
+    head[:6] = b"\x7fELF\x02\x01"  # 64-bit, little-endian
+    struct.pack_into("<QQ", head, 32, 64, 0)  # program headers at 64, no section headers
+    struct.pack_into("<HHHH", head, 54, 56, 1, 64, 0)  # one program header of 56 bytes
+    ph = struct.pack("<IIQQQQQQ", 1, 5, 0, 0, 0, 200, 200, 4096)  # PT_LOAD, 200 bytes
+    f = tmp_path / "lib.so"
+    f.write_bytes(bytes(head) + ph + b"\0" * 80)  # 200 bytes: whole
+    assert codegen.elf_problem(f) is None
+    f.write_bytes(bytes(head) + ph + b"\0" * 10)  # 130 bytes: the segment is cut
+    assert "a loadable segment ends at byte 200 of 130" in codegen.elf_problem(f)
+    f.write_bytes(bytes(head))  # the program header itself is missing
+    assert "headers end beyond" in codegen.elf_problem(f)

@@ -387,3 +387,51 @@ def test_latin1_and_binary_files_get_a_clear_error(tmp_path: Path) -> None:
     path.write_bytes((HEADER + "\n").encode("utf-16"))
     with pytest.raises(ContactLogError, match="UTF-16"):
         load_csv(path)
+
+
+@pytest.mark.parametrize("truth", [True, False])
+def test_the_numeric_reader_and_the_checking_reader_agree(tmp_path: Path, monkeypatch,
+                                                          truth: bool) -> None:
+    """A log of numbers only is read by numpy's parser (fast); it gives what the checking
+    reader gives, comment lines, blank lines, a BOM and an extra column included."""
+    from tactile_nlp import contact_log
+
+    log = make_log(500, truth=truth)
+    save_csv(log, tmp_path / "a.csv")
+    lines = (tmp_path / "a.csv").read_text().splitlines()
+    text = "# a comment\n\n" + lines[0] + ",extra\n" + "\n".join(
+        ln + f",{i}" + ("\n# midway\n" if i == 100 else "") for i, ln in enumerate(lines[1:]))
+    (tmp_path / "b.csv").write_bytes(b"\xef\xbb\xbf" + text.encode())
+    fast = load_csv(tmp_path / "b.csv")
+    assert contact_log._load_numeric(tmp_path / "b.csv", text) is not None  # the fast path
+    monkeypatch.setattr(contact_log, "_load_numeric", lambda path, text: None)
+    assert_logs_equal(fast, load_csv(tmp_path / "b.csv"))
+    assert_logs_equal(fast, log)
+
+
+def test_errors_in_a_numeric_log_still_name_the_line(tmp_path: Path) -> None:
+    log = make_log(50)
+    save_csv(log, tmp_path / "a.csv")
+    lines = (tmp_path / "a.csv").read_text().splitlines()
+    cells = lines[20].split(",")
+    cells[5] = "3.0"  # a normal of length 3: numpy reads it, the checks refuse it
+    lines[20] = ",".join(cells)
+    (tmp_path / "b.csv").write_text("# comment\n" + "\n".join(lines) + "\n")
+    with pytest.raises(ContactLogError) as e:
+        load_csv(tmp_path / "b.csv")
+    assert (e.value.row, e.value.line) == (20, 22) and "unit vector" in str(e.value)
+    lines[30] += " # inline"  # a comment after data: refused, as always
+    (tmp_path / "c.csv").write_text("\n".join(lines) + "\n")
+    with pytest.raises(ContactLogError, match="cannot parse"):
+        load_csv(tmp_path / "c.csv")
+
+
+def test_non_finite_values_are_shown_as_numbers(tmp_path: Path) -> None:
+    """The issue: messages showed np.float64(nan)."""
+    save_csv(make_log(10), tmp_path / "a.csv")
+    lines = (tmp_path / "a.csv").read_text().splitlines()
+    lines[3] = "nan," + lines[3].split(",", 1)[1]
+    (tmp_path / "b.csv").write_text("\n".join(lines) + "\n")
+    with pytest.raises(ContactLogError) as e:
+        load_csv(tmp_path / "b.csv")
+    assert "non-finite value nan" in str(e.value) and "np.float64" not in str(e.value)

@@ -108,3 +108,136 @@ def test_solve_keeps_a_warning_in_the_result(tmp_path):
 
     assert json.loads(json.dumps(summary(problem, result, 1.0)))["warnings"][0].startswith(
         "data: ")
+
+
+# --------------------------------------------------------------------------------------------
+# The issue's cases through the command line: exit 2 before the solve, nothing replaced
+# --------------------------------------------------------------------------------------------
+
+
+def _earlier_result(out: Path) -> bytes:
+    out.mkdir(parents=True, exist_ok=True)
+    (out / "result.json").write_text('{"status": "Solve_Succeeded", "G_mm": 0.04}')
+    return (out / "result.json").read_bytes()
+
+
+def _solve_log(tmp_path: Path, log: ContactLog, mode: str = "PS", subsample: int = 5,
+               radius: float = 5.0) -> tuple[int, str, Path]:
+    import contextlib
+    import io
+
+    save_csv(log, tmp_path / "log.csv")
+    (tmp_path / "p.yaml").write_text(f"probe: {{radius: {radius}}}\ndata: {{log: log.csv}}\n"
+                                     f"estimation: {{mode: {mode}, subsample: {subsample}, "
+                                     "solver: {max_iter: 40}}\n")
+    out = tmp_path / "out"
+    err = io.StringIO()
+    with contextlib.redirect_stderr(err):
+        code = main(["solve", str(tmp_path / "p.yaml"), "--out", str(out), "--no-plots"])
+    return code, err.getvalue(), out
+
+
+@pytest.mark.parametrize("case", ["flipped normals", "contacts 50 mm from a 5 mm probe",
+                                  "one face of an object that never moves",
+                                  "all rows identical", "a believed radius 100 times too big"])
+def test_data_that_contradict_the_model_exit_2_and_replace_nothing(case, tmp_path):
+    log = _square_log()  # a probe sliding along one face of a fixed square
+    if case == "flipped normals":
+        log, why = replace(log, normal=-log.normal), "normals point from the probe into"
+    elif case == "contacts 50 mm from a 5 mm probe":
+        log, why = _square_log(radius=50.0), "49.9 mm from the probe centre"
+    elif case == "one face of an object that never moves":
+        log = replace(log, true_pose=np.zeros((len(log), 3)))
+        why = "the normals cover only 0.0 deg of directions"
+    elif case == "all rows identical":
+        log = replace(log, contact=np.tile(log.contact[0], (200, 1)),
+                      probe=np.tile(log.probe[0], (200, 1)))
+        why = "contacts do not vary"
+    else:
+        why = "but the probe radius is 500 mm"
+    before = _earlier_result(tmp_path / "out")
+    code, err, out = _solve_log(tmp_path, log, radius=500.0 if "believed" in case else 5.0)
+    assert code == EXIT_BAD_INPUT, err
+    assert why in err and "Traceback" not in err
+    assert (out / "result.json").read_bytes() == before and sorted(out.iterdir()) == [
+        out / "result.json"]
+
+
+def test_one_face_is_fine_where_the_shape_is_known(tmp_path, square):
+    """The same one-face log in mode P (the square known): solved, the poses estimated."""
+    log = replace(_square_log(), true_pose=np.zeros((200, 3)))
+    code, err, out = _solve_log(tmp_path, log, mode="P")
+    assert code in (0, 3), err
+    assert json.loads((out / "result.json").read_text())["G_mm"] is not None
+
+
+def test_logs_too_short_for_the_estimator_exit_2(tmp_path):
+    """The issue: 2 or 3 rows gave a ValueError traceback."""
+    for n in (2, 3, 19):
+        code, err, _ = _solve_log(tmp_path, _square_log(n), subsample=1)
+        assert code == EXIT_BAD_INPUT and "Traceback" not in err, err
+        assert f"{n} rows in contact give {n} knots" in err and "needs at least 20" in err
+    code, err, _ = _solve_log(tmp_path, _square_log(200), subsample=50)
+    assert code == EXIT_BAD_INPUT and "use estimation.subsample <= 10" in err, err
+
+
+@pytest.mark.parametrize(("overrides", "key", "why"), [
+    (["data.simulate.steps=2"], "data.simulate.steps", "2 rows in contact give 1 knot"),
+    (["estimation.subsample=5000"], "estimation.subsample", "use estimation.subsample <= 526"),
+    (["data.simulate.gaps=[[0, 10000]]"], "data.simulate.steps", "1 row in contact"),
+    (["data.simulate.steps=1000000"], "estimation.subsample", "give 40000 knots; at most 20000"),
+    (["data.simulate.steps=1000000", "estimation.subsample=10"], "estimation.subsample",
+     "use estimation.subsample >= 50"),
+])
+def test_a_simulated_log_with_too_few_or_too_many_knots_is_refused_before_simulating(
+        overrides, key, why, tmp_path, capsys, monkeypatch):
+    """The issue: steps: 2 and subsample: 5000 gave tracebacks after the simulation; a probe
+    that never touches (a gap over every step) exit 3 with G = 0.0; 1,000,000 steps at
+    subsample 10 (100,000 knots) sat in the coarse stage for minutes."""
+    from tactile_nlp import pipeline
+
+    monkeypatch.setattr(pipeline, "load_data", lambda *a: pytest.fail("simulated first"))
+    argv = ["solve", str(ROOT / "problems" / "square.yaml"), "--out", str(tmp_path / "o")]
+    for o in overrides:
+        argv += ["--set", o]
+    assert main(argv) == EXIT_BAD_INPUT
+    err = capsys.readouterr().err
+    assert f"square.yaml: {key}: the simulated log: " in err and why in err, err
+
+
+def test_a_log_too_short_to_solve_is_fine_to_simulate(tmp_path):
+    from tactile_nlp.contact_log import load_csv
+
+    argv = ["simulate", str(ROOT / "problems" / "square.yaml"), "--out", str(tmp_path),
+            "--set", "data.simulate.steps=2"]
+    assert main(argv) == 0
+    assert len(load_csv(tmp_path / "contacts.csv")) == 2
+
+
+def test_normal_coverage_and_knot_counts_by_hand():
+    from tactile_nlp.data_checks import knot_count_problem, normal_coverage_deg
+
+    ang = np.radians([0.0, 90.0, 180.0])
+    assert normal_coverage_deg(np.column_stack([np.cos(ang), np.sin(ang)])) == pytest.approx(180)
+    ang = np.radians([350.0, 10.0])  # across the +-180 cut: 20 degrees
+    assert normal_coverage_deg(np.column_stack([np.cos(ang), np.sin(ang)])) == pytest.approx(20)
+    assert normal_coverage_deg(np.tile([0.0, -1.0], (5, 1))) == 0.0
+    assert knot_count_problem(10_000, 25, True) is None  # 400 knots
+    assert "use estimation.subsample <= 526" in knot_count_problem(10_000, 5000, True)
+    assert len(range(0, 10_000, 526)) == 20 and len(range(0, 10_000, 527)) == 19
+    assert knot_count_problem(3, 1, False) is None  # 3 knots: enough without the paper guess
+    assert "at least 2" in knot_count_problem(1, 1, False)
+    assert "at most 20000" in knot_count_problem(400_001, 20, True)
+    assert knot_count_problem(400_000, 20, True) is None
+
+
+def test_a_few_directions_are_a_warning_a_full_turn_nothing(square_log):
+    from tactile_nlp.data_checks import check_problem_log
+    from tactile_nlp.problem import load_problem
+
+    problem = load_problem(ROOT / "problems" / "square.yaml")
+    log, _ = square_log(600)  # about 51 degrees of the outline
+    found = [f for f in check_problem_log(problem, log) if "directions" in f.message]
+    assert [f.level for f in found] == ["warning"] and "51 deg" in found[0].message
+    log, _ = square_log(10000)  # four revolutions
+    assert not [f for f in check_problem_log(problem, log) if "directions" in f.message]

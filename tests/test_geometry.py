@@ -259,3 +259,30 @@ def test_points_in_polygon_by_the_even_odd_rule(square):
     notch = np.array([[0, 0], [4, 0], [4, 4], [2, 1], [0, 4]], dtype=float)  # non-convex
     np.testing.assert_array_equal(g.points_in_polygon([[2.0, 3.0], [1.0, 1.0]], notch),
                                   [False, True])
+
+
+def test_reflex_vertices_by_hand(square):
+    from tactile_nlp.geometry import ellipse_polygon, reflex_vertices
+
+    assert list(reflex_vertices(square)) == []
+    assert list(reflex_vertices(ellipse_polygon(60, 40, 64))) == []
+    ell = np.array([[0, 0], [100, 0], [100, 40], [40, 40], [40, 100], [0, 100]], float)
+    assert list(reflex_vertices(ell)) == [3]  # the inner corner of the L
+    straight = np.array([[0, 0], [50, 0], [100, 0], [100, 100], [0, 100]], float)
+    assert list(reflex_vertices(straight)) == []  # a straight-through vertex is not reflex
+
+
+@pytest.mark.parametrize(("vertices", "pairs"), [
+    ([[-50, -50], [50, -50], [50, 50], [-50, 50]], []),
+    ([[0, 0], [100, 0], [100, 40], [40, 40], [40, 100], [0, 100]], []),  # simple, not convex
+    ([[0, 0], [100, 100], [100, 0], [0, 100]], [(0, 2)]),  # bow-tie: edges 0 and 2 cross
+    ([[0, 0], [100, 60], [100, 0], [0, 80]], [(0, 2)]),  # asymmetric bow-tie
+    ([[0, 0], [100, 0], [50, 50], [100, 100], [0, 100], [50, 50]],  # touches itself at [2]
+     [(1, 4), (1, 5), (2, 4), (2, 5)]),
+    ([[0, 0], [100, 0], [100, 100], [100, 50], [0, 100]], [(1, 2), (1, 3)]),  # a spike
+    ([[0, 0], [60, 0], [60, 60], [30, -10], [0, 60]], [(0, 2), (0, 3)]),  # a vertex crosses
+])
+def test_self_intersections_by_hand(vertices, pairs):
+    from tactile_nlp.geometry import polygon_self_intersections
+
+    assert polygon_self_intersections(np.array(vertices, float)) == pairs

@@ -47,3 +47,56 @@ def test_guess_poses_follow_the_estimate_knots():
     )
     same = SimpleNamespace(guess=guess, knots=coarse)
     assert guess_poses_at_knots(same) is poses
+
+
+def _tiny_estimate():
+    from tactile_nlp.pipeline import estimate, load_data, summary
+    from tactile_nlp.problem import load_problem
+
+    square = __import__("pathlib").Path(__file__).resolve().parents[1] / "problems" / "square.yaml"
+    problem = load_problem(square, ["data.simulate.steps=600", "estimation.subsample=10",
+                                    "estimation.mode=P"])
+    log, truth, _ = load_data(problem)
+    result = estimate(problem, log, truth)
+    return summary(problem, result, 1.0), result, log, truth
+
+
+def _files(folder):
+    return {p.name: p.read_bytes() for p in folder.iterdir()}
+
+
+def test_an_interrupt_while_drawing_keeps_the_earlier_result_whole(tmp_path, monkeypatch):
+    """The issue: result.json was written first, then the figures; an interrupt or error
+    while drawing left a new result.json beside the old PNGs."""
+    import pytest
+
+    from tactile_nlp import plotting
+    from tactile_nlp.report import write_estimate
+
+    info, result, log, truth = _tiny_estimate()
+    out = tmp_path / "out"
+    write_estimate(out, info, result, log, truth, 5.0, plots=True)
+    before = _files(out)
+    assert sorted(before) == ["estimate.png", "initial_guess.png", "instants.png", "poses.csv",
+                              "result.json"]
+
+    def stop(*a, **k):
+        raise KeyboardInterrupt
+
+    monkeypatch.setattr(plotting, "plot_instants", stop)  # the last figure
+    changed = {**info, "cost": 123.0}
+    with pytest.raises(KeyboardInterrupt):
+        write_estimate(out, changed, result, log, truth, 5.0, plots=True)
+    assert _files(out) == before and not list(out.glob(".*"))
+
+
+def test_a_run_without_figures_removes_the_earlier_figures(tmp_path):
+    from tactile_nlp.report import write_estimate
+
+    info, result, log, truth = _tiny_estimate()
+    out = tmp_path / "out"
+    write_estimate(out, info, result, log, truth, 5.0, plots=True)
+    (out / "notes.txt").write_text("mine")  # not a solve's file: left alone
+    files = write_estimate(out, info, result, log, truth, 5.0, plots=False)
+    assert [f.name for f in files] == ["result.json", "poses.csv"]
+    assert sorted(_files(out)) == ["notes.txt", "poses.csv", "result.json"]

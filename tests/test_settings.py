@@ -107,3 +107,39 @@ def test_pose_is_inert_for_results_and_case_identity() -> None:
 def test_threads_is_a_resource() -> None:
     omitted = identity_omissions(load_problem(SQUARE))
     assert ("estimation", "solver", "threads") in omitted
+
+
+def test_every_committed_problem_and_sweep_loads_within_the_bounds() -> None:
+    """The upper bounds refuse none of problems/ (the sweeps' every case included)."""
+    from tactile_nlp.sweep import load_sweep
+
+    folder = SQUARE.parent
+    sweeps = {"table1.yaml": 18, "fig8.yaml": 90}
+    for path in sorted(folder.glob("*.yaml")):
+        if path.name in sweeps:
+            assert len(load_sweep(path).cases) == sweeps[path.name]
+        else:
+            load_problem(path)
+
+
+L_SHAPE = "[[0, 0], [100, 0], [100, 40], [40, 40], [40, 100], [0, 100]]"
+
+
+def test_a_non_convex_outline_only_as_the_known_shape_of_a_log(tmp_path) -> None:
+    with pytest.raises(ProblemError, match=r"object\.polygon: not convex: .* vertex \[3\] "
+                                           r"\[40\.0, 40\.0\]; data\.simulate needs"):
+        load_problem(SQUARE, [f"object.polygon={L_SHAPE}"])
+    (tmp_path / "log.csv").write_text("")  # not read when the problem is loaded
+    with pytest.raises(ProblemError, match="estimation.mode PS needs a convex object"):
+        load_problem(SQUARE, [f"object.polygon={L_SHAPE}", "data.log=log.csv"])
+    p = load_problem(SQUARE, [f"object.polygon={L_SHAPE}", "data.log=log.csv",
+                              "estimation.mode=P"])
+    assert len(p.object.vertices()) == 6
+
+
+def test_the_keys_listing_shows_the_bounds(capsys) -> None:
+    from tactile_nlp.problem import render_keys
+
+    text = render_keys("friction")
+    assert "friction.mu_c = 0.25\n    probe-object friction  [a number >= 0 and <= 2]" in text
+    assert "[an integer >= 2 and <= 1000000]" in render_keys("data.simulate.steps")
