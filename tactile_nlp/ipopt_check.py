@@ -20,6 +20,8 @@ from functools import lru_cache
 from types import SimpleNamespace
 from typing import Any
 
+from tactile_nlp import interrupts
+
 
 @contextmanager
 def _stdout_captured(into: list[str]) -> Iterator[None]:
@@ -47,7 +49,10 @@ def _run(opts: dict[str, Any]) -> str | None:
     try:
         with _stdout_captured(printed):
             solver = ca.nlpsol("ipopt_option_check", "ipopt", {"x": x, "f": (x - 1) ** 2}, opts)
-            solver(x0=0.0)
+            try:
+                solver(x0=0.0)
+            finally:
+                interrupts.check()  # CasADi turns a signal inside IPOPT into a status
         status = str(solver.stats().get("return_status"))
     except RuntimeError as exc:
         lines = [ln.strip() for ln in str(exc).splitlines() if ln.strip()]

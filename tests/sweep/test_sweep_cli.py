@@ -29,3 +29,13 @@ def test_sweep_is_a_sub_command(capsys) -> None:
     out = capsys.readouterr().out
     for flag in ("--out", "--workers", "--force", "--plots", "--executor", "--scheduler"):
         assert flag in out
+
+
+def test_a_case_with_too_few_knots_is_refused_before_anything_runs(square_yaml, write_file,
+                                                                  tmp_path, capsys) -> None:
+    p = write_file(f"base: {square_yaml}\ncases:\n  - {{name: ok, set: {{}}}}\n"
+                   "  - {name: sparse, set: {estimation.subsample: 5000}}\n", "sweep.yaml")
+    assert main(["sweep", str(p), "--out", str(tmp_path / "o")]) == 2
+    err = capsys.readouterr().err
+    assert "cases[1] (sparse): " in err and "estimation.subsample" in err and "<= 526" in err
+    assert not (tmp_path / "o").exists()
