@@ -220,6 +220,7 @@ def main(argv: list[str] | None = None) -> int:
     (the imports of the sub-commands included): exit 128 + the signal number."""
     from tactile_nlp import interrupts
 
+    interrupts.reset()
     try:
         with interrupts.handling(interrupts.CLI_SIGNALS):
             parser = build_parser()
@@ -227,13 +228,17 @@ def main(argv: list[str] | None = None) -> int:
             func: Callable[[argparse.Namespace], int] = args.func
             _show_progress()
             return func(args)
-    except _user_errors() as exc:
-        _log(f"error: {exc}")
-        return EXIT_BAD_INPUT
-    except KeyboardInterrupt as exc:  # Interrupted (SIGINT/SIGTERM) or a plain Ctrl-C
-        code = getattr(exc, "exit_code", EXIT_INTERRUPTED)
-        _log(f"{exc or 'interrupted'}")
-        return code
+    except SystemExit:
+        raise
+    except BaseException as exc:
+        stop = interrupts.cause(exc)  # whatever a signal turned into on its way up
+        if stop is not None or isinstance(exc, KeyboardInterrupt):
+            _log(f"{stop or exc or 'interrupted'}")
+            return stop.exit_code if stop is not None else EXIT_INTERRUPTED
+        if isinstance(exc, _user_errors()):
+            _log(f"error: {exc}")
+            return EXIT_BAD_INPUT
+        raise
 
 
 if __name__ == "__main__":

@@ -65,6 +65,15 @@ def check() -> None:
         raise Interrupted(_received)
 
 
+def cause(exc: BaseException) -> Interrupted | None:
+    """The interrupt behind ``exc``, if a signal arrived: an exception raised after it is
+    its consequence, whatever its type (a signal handler that raises inside a C extension
+    can surface as a SystemError or a RuntimeError there, e.g. inside a CasADi call)."""
+    if isinstance(exc, Interrupted):
+        return exc
+    return None if _received is None else Interrupted(_received)
+
+
 @contextmanager
 def handling(signals: tuple[int, ...] = (signal.SIGINT,)) -> Iterator[None]:
     """Within the block, ``signals`` raise :class:`Interrupted` and are remembered for

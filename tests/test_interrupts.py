@@ -236,3 +236,47 @@ def test_interrupted_keys_exits_130_without_a_traceback(cli_run, full_pipe):
     assert code == 130, err
     assert "Traceback" not in err and "interrupted by SIGINT" in err
     assert b"estimation.solver" not in read()  # stopped before the rest of the listing
+
+
+def test_an_interrupt_that_surfaces_as_another_exception_still_exits_as_interrupted(
+        monkeypatch, capsys):
+    """A handler that raises inside a C extension (a CasADi call) can surface as a
+    SystemError ("returned a result with an exception set"): once a signal has arrived,
+    whatever follows is its consequence (found by the simulation's signal test, about one
+    run in ten)."""
+    from tactile_nlp import cli
+
+    def keys(args):  # noqa: ANN001, ANN202
+        try:
+            interrupts.raise_interrupt(signal.SIGTERM)
+        except KeyboardInterrupt:
+            raise SystemError("<function DM.__array__> returned a result with an exception "
+                              "set") from None
+
+    monkeypatch.setattr(cli, "cmd_keys", keys)
+    try:
+        assert cli.main(["keys"]) == 143
+    finally:
+        interrupts.reset()
+    err = capsys.readouterr().err
+    assert "interrupted by SIGTERM" in err and "Traceback" not in err
+    monkeypatch.setattr(cli, "cmd_keys", lambda args: 1 / 0)  # no signal: a plain error
+    with pytest.raises(ZeroDivisionError):
+        cli.main(["keys"])
+
+
+def test_a_worker_task_interrupted_inside_a_c_call_is_task_interrupted(monkeypatch):
+    from tactile_nlp.sweep import worker
+
+    monkeypatch.setitem(worker._state, "worker", True)
+    try:
+        with pytest.raises(worker.TaskInterrupted, match="interrupted by SIGINT"):
+            with worker._task():
+                try:
+                    interrupts.raise_interrupt(signal.SIGINT)
+                except KeyboardInterrupt:
+                    raise RuntimeError("KeyboardInterruptException") from None
+        with pytest.raises(ValueError), worker._task():  # no signal: the task's own error
+            raise ValueError("bad case")
+    finally:
+        interrupts.reset()

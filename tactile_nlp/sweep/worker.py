@@ -87,12 +87,14 @@ def _task() -> Iterator[None]:
     _state["busy"] = True
     try:
         yield
-    except KeyboardInterrupt as exc:
-        if not _state["worker"]:
+    except BaseException as exc:
+        stop = interrupts.cause(exc)  # a signal, whatever it turned into (in a C call)
+        if not _state["worker"] or (stop is None and not isinstance(exc, KeyboardInterrupt)):
             raise
         if _state["orphaned"]:
             os._exit(128 + signal.SIGTERM)
-        raise TaskInterrupted(getattr(exc, "signum", signal.SIGINT), os.getpid()) from None
+        signum = stop.signum if stop is not None else signal.SIGINT
+        raise TaskInterrupted(signum, os.getpid()) from None
     finally:
         _state["busy"] = False
 
@@ -148,6 +150,8 @@ def _run_case(
             _write_plots(Path(plots_dir), info, result, log, truth, problem)
         return {"ok": True, "summary": info}
     except Exception as exc:  # noqa: BLE001 - recorded as a failed case, the sweep goes on
+        if _state["worker"] and interrupts.cause(exc) is not None:
+            raise  # a signal, not the case's failure: _task makes it TaskInterrupted
         tb = traceback.format_exc(limit=4)
         return {
             "ok": False,
