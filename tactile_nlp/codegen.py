@@ -34,9 +34,11 @@ from typing import Any
 import casadi as ca
 import numpy as np
 
+from tactile_nlp.layout import global_scalar
 from tactile_nlp.pipeline import Estimate, PipelineError, Truth, estimate, load_data
 from tactile_nlp.problem import Problem
 from tactile_nlp.solver import SolverOptions, ipopt_options, make_solver
+from tactile_nlp.terms import WEIGHTS
 
 GENERATED = "tactile_nlp_nlp"  # generated C source and header (without extension)
 LIBRARY = "libtactile_nlp.so"
@@ -161,28 +163,45 @@ def _layout_header(nlp: Any) -> str:
         f"#define TACTILE_N_P {lay.n_p}",
         f"#define TACTILE_POSE_OFFSET {lay.pose_slice.start} /* x[.. + 3t + {{0,1,2}}] */",
     ]
+    for name in lay.globals:
+        lines.append(f"#define TACTILE_X_{name.upper()} {lay.global_index(name)} "
+                     f"/* {global_scalar(name).doc} */")
     for name, sl in lay.p_fields.items():
         lines.append(f"#define TACTILE_P_{name.upper()} {sl.start} /* {sl.stop - sl.start} */")
+    for i, w in enumerate(WEIGHTS):
+        lines.append(f"#define TACTILE_WEIGHT_{w.key.upper()} {i} "
+                     f"/* p[TACTILE_P_WEIGHTS + {i}]: {w.doc} */")
+    for kind, blocks in (("R", nlp.residual_blocks), ("G", nlp.constraint_blocks)):
+        for name, sl in blocks.items():
+            lines.append(f"#define TACTILE_{kind}_{name.upper()} {sl.start} "
+                         f"/* {sl.stop - sl.start} rows of {'r' if kind == 'R' else 'g'} */")
     lines += ["#endif", ""]
+    return "\n".join(lines)
+
+
+def _terms_rows(nlp: Any) -> str:
+    """Markdown rows: each term of the registry, where it sits in this NLP (r, g or not)."""
+    lines = []
+    for t in nlp.terms:
+        for vec, blocks in (("r", nlp.residual_blocks), ("g", nlp.constraint_blocks)):
+            if t.name in blocks:
+                sl = blocks[t.name]
+                where = f"{vec}[{sl.start}..{sl.stop - 1}]"
+                break
+        else:
+            where = "not in this NLP"
+        w = f"`{t.weight.key}`" if t.weight else "-"
+        lines.append(f"| {t.name} | {w} | {t.scope.name} | {where} | {t.doc} |")
     return "\n".join(lines)
 
 
 def _readme(problem: Problem, nlp: Any, manifest: dict[str, Any]) -> str:
     lay = nlp.layout
-    fields = {
-        "tau": "softmin temperature (mm)",
-        "mu": "probe-object friction coefficient mu_c the estimator uses",
-        "weights": "cost weights alpha_D, alpha_G, alpha_K, alpha_L, alpha_S",
-        "robust_scale": "robust-loss scale (mm for D)",
-        "c_fixed": "unused placeholder (0)",
-        "obs": "per knot t: contact x, y (mm, world), normal x, y (4T values, knot-major)",
-        "steps": "per interval j, raw step s: contact x, y, normal x, y, probe dx, dy "
-                 "(6 k (T-1) values, interval-major, zero-padded)",
-    }
     rows = "\n".join(
-        f"| `{n}` | {sl.start}..{sl.stop - 1} | {fields.get(n, '')} |"
-        for n, sl in lay.p_fields.items()
+        f"| `{f.name}` | {lay.p_fields[f.name].start}..{lay.p_fields[f.name].stop - 1} "
+        f"| {f.doc} |" for f in lay.fields
     )
+    x_globals = "".join(f", {name}" for name in lay.globals)
     s = manifest["sizes"]
     return f"""# Exported tactile NLP: {problem.name}
 
@@ -225,8 +244,17 @@ the rpath points there. libcasadi is not needed by the C program.
 
 `tactile_solve` reads `p` fully precomputed: the contact log is turned into `p` by Python
 (`tactile-nlp export` with another log gives another `p.txt`; `--inputs-only` skips the
-compile). Decision variables: `x = [shape x (N), shape y (N), (x, y, theta) per knot (3T)
-{'' if not lay.free_c else ', c'}]`, mm and rad, object frame about the polygon's centroid.
+compile). Decision variables: `x = [shape x (N), shape y (N), (x, y, theta) per knot
+(3T){x_globals}]`, mm and rad, object frame about the polygon's centroid.
+
+## Residual terms
+
+The cost is the sum of squares of the weighted residuals r (sqrt(alpha) times each row);
+the constraints are g = 0. Offsets: `TACTILE_R_*`, `TACTILE_G_*` in `tactile_nlp.h`.
+
+| term | weight | scope | rows | meaning |
+|---|---|---|---|---|
+{_terms_rows(nlp)}
 
 ## Parameters `p`
 

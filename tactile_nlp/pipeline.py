@@ -21,7 +21,15 @@ from tactile_nlp.continuation import (
     transfer_shape,
 )
 from tactile_nlp.exploration import Noise, SimulationInfo, add_observation_noise, contour_following
-from tactile_nlp.formulation import Structure, TactileData, TactileNLP, build, prepare_data
+from tactile_nlp.formulation import (
+    Structure,
+    TactileData,
+    TactileNLP,
+    build,
+    pack_parameters,
+    prepare_data,
+    start_point,
+)
 from tactile_nlp.initial_guess import (
     GuessResult,
     boundary_radius,
@@ -36,6 +44,7 @@ from tactile_nlp.metrics import G_metric, evaluate
 from tactile_nlp.problem import Problem
 from tactile_nlp.radius_search import golden_section
 from tactile_nlp.solver import SolveOutput, SolverOptions, solve
+from tactile_nlp.terms import hard_constraint_flags, weights_of
 
 
 class PipelineError(ValueError):
@@ -192,8 +201,7 @@ def structure_for(problem: Problem, n_points: int, data: TactileData) -> Structu
         hessian=est.hessian,
         limit_surface=est.limit_surface,
         robust=est.robust,
-        hard_linear=est.weights.K > 0,
-        hard_angular=est.weights.L > 0,
+        **hard_constraint_flags(weights_of(est.weights)),  # a zero weight: no constraint
         motion_intervals=data.motion_intervals,
         threads=est.solver.threads,
     )
@@ -401,29 +409,14 @@ def _solve_once(
             if same_knots
             else interpolate_poses(warm.knots, warm.poses, data.knots)
         )
-    lbx = np.full(lay.n_x, -np.inf)
-    ubx = np.full(lay.n_x, np.inf)
-    if est.mode == "P":
-        shape0 = truth.vertices.copy()
-        lbx[lay.shape_slice] = ubx[lay.shape_slice] = lay.pack_x(shape0, poses0)[lay.shape_slice]
-    if est.mode == "S":
-        poses0 = truth.poses[data.knots].copy()
-        lbx[lay.pose_slice] = ubx[lay.pose_slice] = poses0.ravel()
-    if est.mode == "PS":
-        i = lay.pose_slice.start + 2  # gauge: theta of the first knot
-        lbx[i] = ubx[i] = poses0[0, 2]
-    c_shape = float(limit_surface_c(shape0))
-    c0 = c_shape
-    if lay.free_c:
-        lo, hi = est.c_bounds_scale
-        lbx[-1], ubx[-1] = lo * c_shape, hi * c_shape
-        if warm is not None:  # a free c carried over, inside this stage's bounds
-            c0 = float(np.clip(warm.c, lbx[-1], ubx[-1]))
-    x0 = lay.pack_x(shape0, poses0, c0)
-    weights = {k: getattr(est.weights, k) for k in ("D", "G", "K", "L", "S")}
-    p = lay.pack_p(
-        data, weights, est.softmin.temperature_mm, problem.estimator_mu_c(), est.robust_scale
+    x0, lbx, ubx = start_point(
+        nlp, est.mode, shape0, poses0,
+        true_shape=None if truth is None else truth.vertices,
+        true_poses=None if truth is None else truth.poses[data.knots],
+        c_start=None if warm is None else warm.c, c_bounds_scale=est.c_bounds_scale,
     )
+    shape0, poses0, _ = lay.unpack_x(x0)
+    p = pack_parameters(lay, data, est, problem.estimator_mu_c())
     options = solver_options(problem)
     solver = None if solver_factory is None else solver_factory(nlp, options)
     out = solve(nlp, x0, p, lbx, ubx, options, solver=solver)

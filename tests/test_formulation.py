@@ -8,26 +8,14 @@ import pytest
 
 from tactile_nlp.contact_log import ContactLog
 from tactile_nlp.exploration import contour_following
-from tactile_nlp.formulation import (
-    Structure,
-    build,
-    observation_function,
-    prediction_function,
-    prepare_data,
-    spacing_residuals,
-)
+from tactile_nlp.formulation import Structure, build, parameter_values, prepare_data
 from tactile_nlp.geometry import point_polygon_distance, regular_polygon
 from tactile_nlp.initial_guess import dead_reckoning_poses, resample_polygon
 from tactile_nlp.mechanics import limit_surface_c
+from tactile_nlp.terms import observation_function, prediction_function, spacing_residuals
 
 SQUARE = np.array([[-50.0, -50.0], [50.0, -50.0], [50.0, 50.0], [-50.0, 50.0]])
 WEIGHTS = {"D": 10.0, "G": 0.5, "K": 1.0, "L": 10.0, "S": 1.0}
-
-
-@pytest.fixture(scope="module")
-def short_log() -> tuple[ContactLog, float]:
-    log, info = contour_following(SQUARE, 5.0, 0.25, 1200, 0.2, 10.0, probe_pushes=(40, 4, 80.0))
-    return log, info.c
 
 
 def _obs(pose, contact, normal, shape=SQUARE, tau=0.3, kind="weighted"):
@@ -120,7 +108,7 @@ def _nlp_at_truth(log, c, motion="hard", hessian="gauss-newton"):
     data = prepare_data(log, 25)
     nlp = build(Structure(8, data.n_knots, 25, motion=motion, hessian=hessian))
     lay = nlp.layout
-    p = lay.pack_p(data, WEIGHTS, 0.3, 0.25)
+    p = lay.pack_p(data, WEIGHTS, **parameter_values(0.3, 0.25))
     x = lay.pack_x(resample_polygon(SQUARE, 8), log.true_pose[data.knots])
     return nlp, x, p
 
@@ -177,10 +165,10 @@ def test_hard_mode_drops_constraints_of_zero_weights(short_log):
 
 @pytest.mark.parametrize("kind", ["huber", "soft_l1"])
 def test_robust_residual_squares_to_the_loss_and_is_smooth_at_zero(kind):
-    from tactile_nlp.formulation import _robust
+    from tactile_nlp.terms import robust_residual
 
     r, s = ca.SX.sym("r"), ca.SX.sym("s")
-    out = _robust(r, kind, s)
+    out = robust_residual(r, kind, s)
     f = ca.Function("f", [r, s], [out, ca.jacobian(out, r)])
     scale = 2.0
     for x in (-7.0, -1.5, -0.3, 0.4, 2.0, 5.0):
@@ -204,29 +192,18 @@ def test_robust_residual_squares_to_the_loss_and_is_smooth_at_zero(kind):
         {"motion": "hard", "hard_angular": False, "motion_intervals": (0, 1, 2, 4, 5, 7)},
     ],
 )
-def test_structured_derivatives_equal_casadi_ad(short_log, kw):
-    """jac_g, grad_f and the residual Jacobian (chained per-step Jacobians, values taken from
-    the same evaluation) against CasADi's own AD of the plain expressions."""
+def test_structured_derivatives_equal_casadi_ad(short_log, check_derivatives, kw):
+    """The whole registry: jac_g, grad_f, the residual Jacobian and the Gauss-Newton Hessian
+    (chained per-step Jacobians, values from the same evaluation) against CasADi's AD."""
     log, c = short_log
     data = prepare_data(log, 25)
     nlp = build(Structure(8, data.n_knots, 25, **kw))
     lay = nlp.layout
-    p = lay.pack_p(data, WEIGHTS, 0.3, 0.25)
+    p = lay.pack_p(data, WEIGHTS, **parameter_values(0.3, 0.25))
     rng = np.random.default_rng(1)
     x = lay.pack_x(resample_polygon(SQUARE, 8), log.true_pose[data.knots], c)
     x = x + rng.normal(0, 0.3, x.shape)
-    ref = ca.Function("ref", [nlp.x, nlp.p], [
-        nlp.g, ca.jacobian(nlp.g, nlp.x), nlp.f, ca.gradient(nlp.f, nlp.x),
-        ca.jacobian(nlp.residuals, nlp.x)])
-    g0, jg0, f0, gf0, jr0 = (np.asarray(v.full()) for v in ref(x, p))
-    g1, jg1 = (np.asarray(v.full()) for v in nlp.jac_g(x, p))
-    f1, gf1 = (np.asarray(v.full()) for v in nlp.grad_f(x, p))
-    jr1 = np.asarray(ca.Function("J", [nlp.x, nlp.p], [nlp.residual_jacobian])(x, p).full())
-    np.testing.assert_allclose(g1, g0, rtol=1e-12, atol=1e-12)
-    np.testing.assert_allclose(jg1, jg0, rtol=1e-9, atol=1e-9)
-    assert f1.item() == pytest.approx(f0.item(), rel=1e-12)
-    np.testing.assert_allclose(gf1, gf0, rtol=1e-8, atol=1e-8 * np.max(np.abs(gf0)))
-    np.testing.assert_allclose(jr1, jr0, rtol=1e-9, atol=1e-9)
+    check_derivatives(nlp, x, p)
 
 
 def test_thread_map_gives_the_same_numbers(short_log):
@@ -237,7 +214,7 @@ def test_thread_map_gives_the_same_numbers(short_log):
     for threads in (1, 2):
         nlp = build(Structure(8, data.n_knots, 25, motion="soft", threads=threads))
         lay = nlp.layout
-        p = lay.pack_p(data, WEIGHTS, 0.3, 0.25)
+        p = lay.pack_p(data, WEIGHTS, **parameter_values(0.3, 0.25))
         x = lay.pack_x(resample_polygon(SQUARE, 8), log.true_pose[data.knots])
         out.append([np.asarray(v.full()) for v in nlp.grad_f(x, p)])
     for a, b in zip(*out):
@@ -245,13 +222,13 @@ def test_thread_map_gives_the_same_numbers(short_log):
 
 
 def test_threads_make_a_thread_map_and_reach_the_structure():
-    from tactile_nlp.formulation import _map
+    from tactile_nlp.assembly import map_items
     from tactile_nlp.pipeline import structure_for
     from tactile_nlp.problem import load_problem
 
     f = observation_function(8, "weighted")
-    assert _map(f, 48, 2).class_name() == "ThreadMap"
-    assert _map(f, 48, 1).class_name() == "Map"
+    assert map_items(f, 48, 2).class_name() == "ThreadMap"
+    assert map_items(f, 48, 1).class_name() == "Map"
     from pathlib import Path
 
     square = Path(__file__).resolve().parent.parent / "problems" / "square.yaml"
@@ -275,5 +252,5 @@ def test_ipopt_gets_dense_gradient_and_constraints(short_log, motion, limit_surf
         assert nlp.derivatives.sparsity_out(i).is_dense()
     if limit_surface == "free" and motion == "hard":
         x = nlp.layout.pack_x(resample_polygon(SQUARE, 8), log.true_pose[data.knots], c)
-        p = nlp.layout.pack_p(data, WEIGHTS, 0.3, 0.25)
+        p = nlp.layout.pack_p(data, WEIGHTS, **parameter_values(0.3, 0.25))
         assert float(nlp.grad_f(x, p)[1][-1]) == 0.0  # f does not depend on c

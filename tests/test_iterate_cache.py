@@ -7,7 +7,7 @@ import numpy as np
 import pytest
 
 from tactile_nlp.exploration import contour_following
-from tactile_nlp.formulation import Structure, build, prepare_data
+from tactile_nlp.formulation import Structure, build, parameter_values, prepare_data
 from tactile_nlp.initial_guess import resample_polygon
 from tactile_nlp.iterate_cache import cached_oracles, can_cache
 from tactile_nlp.solver import SolverOptions, make_solver
@@ -22,7 +22,7 @@ def small():
     data = prepare_data(log, 25)
     nlp = build(Structure(8, data.n_knots, 25))
     x = nlp.layout.pack_x(resample_polygon(SQUARE, 8), log.true_pose[data.knots])
-    p = nlp.layout.pack_p(data, WEIGHTS, 0.3, 0.25)
+    p = nlp.layout.pack_p(data, WEIGHTS, **parameter_values(0.3, 0.25))
     return nlp, x, p
 
 

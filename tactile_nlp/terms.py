@@ -1,0 +1,411 @@
+"""The residual terms of the tactile NLP as objects (paper section III, eq. 1 and 2).
+
+Each :class:`Term` declares its name, its weight (YAML key under ``estimation.weights``,
+default, one-line doc), its scope (one item per knot, per motion interval, or a single
+item for the shape or global scalars), its rows per item, the SX function that computes
+them, the variables and parameter fields it reads (``inputs``), and whether it is a cost
+(weighted by sqrt(alpha): the cost is the sum of squares of all weighted rows), a
+constraint (the centroid gauge), or a cost that ``motion: hard`` turns into an equality
+constraint (K and L; a zero weight then removes the constraint). The formulation, its
+structured Jacobians, the exported code's documentation and README.md's table of terms
+all iterate over ``TERMS``: a new term is one ``Term`` here plus its tests.
+
+Terms whose ``function`` returns the same CasADi Function share one evaluation (D and G
+from one softmin association, K and L from one motion prediction); ``output`` says which
+of the function's outputs is the term's. Jacobians are CasADi AD of the function with
+respect to the term's variables, dense per item, unless the term brings its own
+(``jacobian``: the motion chain propagates d pose / d [pose; c] step by step).
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable, Mapping
+from dataclasses import dataclass
+from functools import cache
+from typing import Any
+
+import casadi as ca
+import numpy as np
+
+from tactile_nlp.geometry import polygon_centroid, rotate, softmin_closest_point
+from tactile_nlp.layout import STEP_FIELDS, ParamField, Structure, global_scalar
+from tactile_nlp.mechanics import push_twist, step_pose
+
+# ``cse`` (merging repeated subexpressions: 10-20 % fewer instructions) is used on the
+# per-knot and per-step functions only; the per-interval ones are chains of the per-step
+# one, inlined: for 25 raw steps, 7,339 instructions built in 4.5 ms, against 8,683 in
+# 27 ms for a CSE pass over the whole interval's Jacobian. The functions are cached: a
+# coarse and a fine stage, the NLP and its Jacobians, the solves of a sweep share them.
+SX_OPTIONS = {"cse": True}
+
+
+# --- what a term is made of ----------------------------------------------------------
+
+
+@dataclass(frozen=True)
+class Weight:
+    """A cost weight alpha: its key under ``estimation.weights``, default and meaning."""
+
+    key: str
+    default: float
+    doc: str
+
+
+@dataclass(frozen=True)
+class Scope:
+    """What a term's items are: ``per`` names the index space of item-wise inputs ("knot",
+    "interval", or None for a single item), ``items`` which indices the structure uses."""
+
+    name: str
+    per: str | None
+    items: Callable[[Structure], list[int]]
+    doc: str
+
+
+KNOTS = Scope("knot", "knot", lambda s: list(range(s.n_knots)), "one item per knot")
+MOTION_INTERVALS = Scope("interval", "interval", lambda s: s.intervals(),
+                         "one item per interval with a motion model (none across contact gaps)")
+SHAPE_ONLY = Scope("shape", None, lambda s: [0], "one item, a function of the shape only")
+GLOBAL = Scope("global", None, lambda s: [0], "one item (global scalars, the shape, a pose)")
+
+
+@dataclass(frozen=True)
+class PoseInput:
+    """The pose (x, y, theta) of one knot per item; ``knot`` maps item indices to knots."""
+
+    name: str
+    knot: Callable[[np.ndarray], np.ndarray]
+
+
+@dataclass(frozen=True)
+class ShapeInput:
+    """The N x 2 control points."""
+
+    name: str = "shape"
+
+
+@dataclass(frozen=True)
+class GlobalInput:
+    """A global scalar of :data:`tactile_nlp.layout.GLOBALS` by name (c, mu)."""
+
+    name: str
+
+
+Input = PoseInput | ShapeInput | GlobalInput | ParamField
+
+POSE = PoseInput("q", lambda items: items)  # the item's own knot (or an interval's first)
+NEXT_POSE = PoseInput("q_next", lambda items: items + 1)  # an interval's second knot
+FIRST_POSE = PoseInput("q_first", lambda items: np.zeros_like(items))  # knot 0
+SHAPE = ShapeInput()
+
+
+@dataclass(frozen=True)
+class Term:
+    """One residual block; see the module docstring."""
+
+    name: str
+    doc: str
+    scope: Scope
+    rows: int | str  # per item: a number or an expression in N, T, k ("N": one per point)
+    inputs: tuple[Input, ...]  # the arguments of ``function``, in order
+    function: Callable[[Structure], ca.Function]  # -> cached SX Function
+    output: int = 0  # which output of ``function`` holds this term's rows
+    weight: Weight | None = None  # None: unweighted (scale 1)
+    constraint: bool = False  # always an equality constraint g = 0 (no weight)
+    hard: str | None = None  # Structure flag: with motion 'hard', constraint if set, else gone
+    robust: bool = False  # ``Structure.robust`` applies (inside ``function``)
+    # (structure, indices of the inputs to differentiate) -> SX Function (inputs) ->
+    # (function's outputs..., d[all outputs stacked] / d[those inputs stacked]); None: AD
+    jacobian: Callable[[Structure, tuple[int, ...]], ca.Function] | None = None
+    cse: bool = True  # CSE pass over the term's Jacobian function (False: long chains)
+
+    def rows_for(self, structure: Structure) -> int:
+        if isinstance(self.rows, int):
+            return self.rows
+        dims = {"N": structure.n_points, "T": structure.n_knots, "k": structure.steps_per_interval}
+        return int(eval(self.rows, {"__builtins__": {}}, dims))  # a declaration, not input
+
+    def role(self, structure: Structure) -> str | None:
+        """'cost', 'constraint' or None (not part of this NLP)."""
+        if self.constraint:
+            return "constraint"
+        if self.hard is not None and structure.motion == "hard":
+            return "constraint" if getattr(structure, self.hard) else None
+        return "cost"
+
+
+# --- parameter fields ----------------------------------------------------------------
+
+TAU = ParamField("tau", "softmin temperature (mm)")
+ROBUST_SCALE = ParamField("robust_scale", "robust-loss scale (mm for D)", default=1.0)
+OBS = ParamField(
+    "obs", "per knot t: contact x, y (mm, world), normal x, y (4T values, knot-major)",
+    per="knot", shape=(4, 1),
+    from_data=lambda d: np.column_stack([d.contact, d.normal]).ravel(),
+)
+STEPS = ParamField(
+    "steps", "per interval j, raw step s: contact x, y, normal x, y, probe dx, dy "
+    "(6 k (T-1) values, interval-major, zero-padded)",
+    per="interval", shape=lambda s: (STEP_FIELDS * s.steps_per_interval, 1),
+    from_data=lambda d: d.steps.ravel(),
+)
+
+
+# --- the SX functions ----------------------------------------------------------------
+
+
+def robust_residual(r: ca.SX, kind: str, scale: ca.SX) -> ca.SX:
+    """Residual whose square is the robust loss: 2 rho(r) (Huber / soft-L1), sign kept."""
+    if kind == "none":
+        return r
+    a = ca.fabs(r) / scale
+    if kind == "huber":  # rho = a^2/2 (a <= 1), a - 1/2 (a > 1)
+        return ca.if_else(a <= 1, r, scale * ca.sign(r) * ca.sqrt(2 * a - 1))
+    if kind == "soft_l1":
+        # rho = sqrt(1 + a^2) - 1 = a^2 / (1 + sqrt(1 + a^2)): written without the
+        # cancellation, whose derivative blew up (1e142 at |r| = 1e-8) at near-exact starts
+        return r * ca.sqrt(2 / (1 + ca.sqrt(1 + a**2)))
+    raise ValueError(f"unknown robust loss {kind!r}")
+
+
+@cache
+def observation_function(n_points: int, softmin: str, robust: str = "none") -> ca.Function:
+    """Per-knot SX function (pose, shape, contact, normal, temperature, scale) -> (D, G).
+
+    The observed contact and normal are mapped into the object frame of the pose; D is the
+    softmin distance to the polygon, G the observed minus the soft-associated edge normal.
+    """
+    q = ca.SX.sym("q", 3)
+    shape = ca.SX.sym("shape", n_points, 2)
+    z = ca.SX.sym("z", 4)
+    tau = ca.SX.sym("tau")
+    scale = ca.SX.sym("scale")
+    px, py = rotate(z[0] - q[0], z[1] - q[1], -q[2])
+    nx, ny = rotate(z[2], z[3], -q[2])
+    dist, snx, sny = softmin_closest_point(px, py, shape, tau, kind=softmin)
+    d = robust_residual(dist, robust, scale)
+    g = ca.vertcat(robust_residual(nx - snx, robust, scale),
+                   robust_residual(ny - sny, robust, scale))
+    return ca.Function(
+        "observation", [q, shape, z, tau, scale], [d, g],
+        ["q", "shape", "z", "tau", "scale"], ["D", "G"], SX_OPTIONS,
+    )
+
+
+@cache
+def step_function() -> ca.Function:
+    """SX function (pose, c, mu, one raw step) -> (pose after it, its Jacobian with respect
+    to [pose; c], 3 x 4, sparse: theta enters nothing but itself)."""
+    q = ca.SX.sym("q", 3)
+    c = ca.SX.sym("c")
+    mu = ca.SX.sym("mu")
+    step = ca.SX.sym("step", STEP_FIELDS)
+    px, py, nx, ny, vx, vy = (step[i] for i in range(STEP_FIELDS))
+    res = push_twist(px - q[0], py - q[1], nx, ny, vx, vy, c, mu)
+    q_next = ca.vertcat(*step_pose(q[0], q[1], q[2], res.twist))
+    return ca.Function("step", [q, c, mu, step], [q_next, ca.jacobian(q_next, ca.vertcat(q, c))],
+                       ["q", "c", "mu", "step"], ["q_next", "jac"], SX_OPTIONS)
+
+
+def _chain(steps_per_interval: int, with_jacobian: bool) -> ca.Function:
+    """The step function composed over an interval's raw steps (inlined: calling an SX
+    function on SX arguments copies its expression graph), with the forward-propagated
+    Jacobian d q_end / d[q; c] = A_k (... (A_1 [I 0] + [0 b_1]) ...) + [0 b_k] if asked."""
+    q = ca.SX.sym("q", 3)
+    c = ca.SX.sym("c")
+    mu = ca.SX.sym("mu")
+    data = ca.SX.sym("steps", STEP_FIELDS * steps_per_interval)
+    step = step_function()
+    q_end = q
+    jac = ca.SX.eye(3)  # d q / d q_0; the c column is kept apart
+    jac_c = ca.SX(3, 1)
+    for s in range(steps_per_interval):
+        q_end, js = step(q_end, c, mu, data[STEP_FIELDS * s : STEP_FIELDS * (s + 1)])
+        if with_jacobian:
+            a = js[:, 0:3]
+            jac, jac_c = ca.mtimes(a, jac), ca.mtimes(a, jac_c) + js[:, 3]
+    names_in = ["q", "c", "mu", "steps"]
+    if with_jacobian:
+        return ca.Function("prediction_jac", [q, c, mu, data],
+                           [q_end, ca.densify(ca.horzcat(jac, jac_c))], names_in,
+                           ["q_next", "jac"])
+    return ca.Function("prediction", [q, c, mu, data], [q_end], names_in, ["q_next"])
+
+
+@cache
+def prediction_function(steps_per_interval: int) -> ca.Function:
+    """Per-interval SX function (pose, c, mu, raw steps) -> predicted next pose.
+
+    Integrates :func:`tactile_nlp.mechanics.push_twist` through every raw step, each with
+    its own observed contact, normal and probe displacement, the contact lever arm taken
+    from the current predicted centroid.
+    """
+    return _chain(steps_per_interval, with_jacobian=False)
+
+
+@cache
+def prediction_jacobian(steps_per_interval: int) -> ca.Function:
+    """(q, c, mu, steps) -> (q_next, d q_next / d[q; c]), 3 x 4 dense."""
+    return _chain(steps_per_interval, with_jacobian=True)
+
+
+def _motion_symbols(steps_per_interval: int) -> list[ca.SX]:
+    return [ca.SX.sym("q", 3), ca.SX.sym("q_next", 3), ca.SX.sym("c"), ca.SX.sym("mu"),
+            ca.SX.sym("steps", STEP_FIELDS * steps_per_interval)]
+
+
+@cache
+def motion_gap_function(steps_per_interval: int) -> ca.Function:
+    """Per-interval SX function (q_j, q_j+1, c, mu, raw steps) -> (K, L): the linear and the
+    angular gap between q_j+1 and the prediction from q_j."""
+    q, q_next, c, mu, steps = args = _motion_symbols(steps_per_interval)
+    gap = q_next - prediction_function(steps_per_interval)(q, c, mu, steps)
+    return ca.Function("motion_gap", args, [gap[0:2], gap[2]],
+                       ["q", "q_next", "c", "mu", "steps"], ["K", "L"])
+
+
+@cache
+def motion_gap_jacobian(steps_per_interval: int, wrt: tuple[int, ...]) -> ca.Function:
+    """(q_j, q_j+1, c, mu, steps) -> (K, L, d[K; L] / d[inputs ``wrt``]) from the
+    forward-propagated chain: [-dpred/dq, I, -dpred/dc] for q, q_next, c."""
+    if not set(wrt) <= {0, 1, 2}:
+        raise NotImplementedError("the motion chain differentiates by q, q_next and c only")
+    q, q_next, c, mu, steps = args = _motion_symbols(steps_per_interval)
+    pred, jac = prediction_jacobian(steps_per_interval)(q, c, mu, steps)
+    gap = q_next - pred
+    blocks = {0: -jac[:, 0:3], 1: ca.SX.eye(3), 2: -jac[:, 3]}
+    return ca.Function("motion_gap_jac", args,
+                       [gap[0:2], gap[2], ca.horzcat(*[blocks[i] for i in wrt])])
+
+
+def spacing_residuals(shape: ca.MX | ca.SX) -> ca.MX | ca.SX:
+    """Eq. (2): mean edge length minus each edge length."""
+    nxt = ca.vertcat(shape[1:, :], shape[0, :])
+    lengths = ca.sqrt(ca.sum2((nxt - shape) ** 2))
+    return ca.sum1(lengths) / shape.shape[0] - lengths
+
+
+@cache
+def spacing_function(n_points: int) -> ca.Function:
+    """SX function shape -> the N spacing residuals of eq. (2)."""
+    s = ca.SX.sym("shape", n_points, 2)
+    return ca.Function("spacing", [s], [spacing_residuals(s)], ["shape"], ["S"])
+
+
+@cache
+def centroid_function(n_points: int) -> ca.Function:
+    """SX function shape -> its area centroid (the gauge: constrained to the origin)."""
+    s = ca.SX.sym("shape", n_points, 2)
+    return ca.Function("centroid", [s], [ca.vertcat(*polygon_centroid(s))], ["shape"],
+                       ["centroid"])
+
+
+def _observation(s: Structure) -> ca.Function:
+    return observation_function(s.n_points, s.softmin, s.robust)
+
+
+def _motion_jacobian(s: Structure, wrt: tuple[int, ...]) -> ca.Function:
+    return motion_gap_jacobian(s.steps_per_interval, wrt)
+
+
+# --- the registry --------------------------------------------------------------------
+
+_OBSERVATION_INPUTS = (POSE, SHAPE, OBS, TAU, ROBUST_SCALE)
+_MOTION_INPUTS = (POSE, NEXT_POSE, GlobalInput("c"), GlobalInput("mu"), STEPS)
+
+TERMS: tuple[Term, ...] = (
+    Term("D", "softmin distance from the observed contact to the polygon, object frame",
+         KNOTS, 1, _OBSERVATION_INPUTS, _observation, output=0, robust=True,
+         weight=Weight("D", 10.0, "contact point on the boundary (distance)")),
+    Term("G", "observed minus soft-associated edge normal (x, y)",
+         KNOTS, 2, _OBSERVATION_INPUTS, _observation, output=1, robust=True,
+         weight=Weight("G", 0.5, "normal agreement")),
+    Term("K", "q_j+1 minus the motion model's prediction from q_j: x, y (mm)",
+         MOTION_INTERVALS, 2, _MOTION_INPUTS, lambda s: motion_gap_function(s.steps_per_interval),
+         output=0, hard="hard_linear", jacobian=_motion_jacobian, cse=False,
+         weight=Weight("K", 1.0,
+                       "linear motion gap (pose j+1 vs the model's prediction from pose j)")),
+    Term("L", "q_j+1 minus the motion model's prediction from q_j: theta (rad)",
+         MOTION_INTERVALS, 1, _MOTION_INPUTS, lambda s: motion_gap_function(s.steps_per_interval),
+         output=1, hard="hard_angular", jacobian=_motion_jacobian, cse=False,
+         weight=Weight("L", 10.0, "angular motion gap")),
+    Term("S", "mean edge length minus each edge length (eq. 2)",
+         SHAPE_ONLY, "N", (SHAPE,), lambda s: spacing_function(s.n_points),
+         weight=Weight("S", 1.0, "shape regularisation")),
+    Term("centroid", "area centroid of the polygon (gauge: the object frame's origin)",
+         SHAPE_ONLY, 2, (SHAPE,), lambda s: centroid_function(s.n_points), constraint=True),
+)
+
+
+def weight_keys(terms: tuple[Term, ...]) -> tuple[str, ...]:
+    """The weight keys of the terms, in order (the layout of p's "weights" field)."""
+    return tuple(dict.fromkeys(t.weight.key for t in terms if t.weight is not None))
+
+
+WEIGHT_KEYS: tuple[str, ...] = weight_keys(TERMS)
+WEIGHTS: tuple[Weight, ...] = tuple(
+    next(t.weight for t in TERMS if t.weight is not None and t.weight.key == k)
+    for k in WEIGHT_KEYS)
+
+
+def term(name: str) -> Term:
+    """The registered term of that name."""
+    for t in TERMS:
+        if t.name == name:
+            return t
+    raise KeyError(f"no term {name!r} (terms: {', '.join(t.name for t in TERMS)})")
+
+
+def weights_of(spec: Any) -> dict[str, float]:
+    """The weights of a settings object with one attribute per weight key (WeightsSpec)."""
+    return {k: float(getattr(spec, k)) for k in WEIGHT_KEYS}
+
+
+def hard_constraint_flags(weights: Mapping[str, float]) -> dict[str, bool]:
+    """Structure flags of the terms that ``motion: hard`` constrains: set when the weight is
+    positive (a zero weight removes the constraint)."""
+    return {t.hard: weights[t.weight.key] > 0 for t in TERMS
+            if t.hard is not None and t.weight is not None}
+
+
+def parameter_fields(terms: tuple[Term, ...] = TERMS) -> tuple[ParamField, ...]:
+    """The fields of p: the weights, then every field the terms read (directly or through
+    a global scalar that is a parameter): shared ones, then per-knot, then per-interval
+    ones, each in the order of first use."""
+    keys = weight_keys(terms)
+    out: dict[str, ParamField] = {"weights": ParamField(
+        "weights", "cost weights " + ", ".join(f"alpha_{k}" for k in keys) + ", in this order",
+        shape=(len(keys), 1))}
+    for t in terms:
+        for inp in t.inputs:
+            f = global_scalar(inp.name).parameter if isinstance(inp, GlobalInput) else inp
+            if isinstance(f, ParamField):
+                if out.setdefault(f.name, f) is not f:
+                    raise ValueError(f"two parameter fields named {f.name!r}")
+    rank = {None: 0, "knot": 1, "interval": 2}
+    return tuple(sorted(out.values(), key=lambda f: rank[f.per]))
+
+
+def _role_text(t: Term) -> str:
+    if t.constraint:
+        return "constraint"
+    if t.hard is not None:
+        return "cost; constraint with `motion: hard`"
+    return "cost"
+
+
+def terms_table() -> str:
+    """Markdown table of the registry (README.md's copy is checked against it)."""
+    lines = ["| term | weight key (default) | scope | rows per item | depends on | role | what |",
+             "|---|---|---|---:|---|---|---|"]
+    for t in TERMS:
+        w = f"`{t.weight.key}` ({t.weight.default:g})" if t.weight else "-"
+        robust = "; robust loss applies" if t.robust else ""
+        reads = ", ".join(inp.name for inp in t.inputs)
+        lines.append(f"| {t.name} | {w} | {t.scope.name} | {t.rows} | {reads} "
+                     f"| {_role_text(t)}{robust} | {t.doc} |")
+    return "\n".join(lines)
+
+
+if __name__ == "__main__":
+    print(terms_table())

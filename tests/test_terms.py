@@ -1,0 +1,287 @@
+"""The registry of residual terms: declarations, settings and docs that follow it, each
+term's structured derivatives against CasADi AD, and terms added from outside the
+registry (the extension points the design promises)."""
+
+from __future__ import annotations
+
+import dataclasses
+from pathlib import Path
+
+import casadi as ca
+import numpy as np
+import pytest
+
+from tactile_nlp.formulation import Structure, build, parameter_values, prepare_data
+from tactile_nlp.initial_guess import resample_polygon
+from tactile_nlp.layout import ParamField, global_scalar
+from tactile_nlp.mechanics import limit_surface_c
+from tactile_nlp.problem import WeightsSpec
+from tactile_nlp.terms import (
+    FIRST_POSE,
+    GLOBAL,
+    NEXT_POSE,
+    POSE,
+    SHAPE,
+    TERMS,
+    WEIGHT_KEYS,
+    WEIGHTS,
+    GlobalInput,
+    PoseInput,
+    Scope,
+    ShapeInput,
+    Term,
+    Weight,
+    hard_constraint_flags,
+    parameter_fields,
+    term,
+    terms_table,
+)
+
+SQUARE = np.array([[-50.0, -50.0], [50.0, -50.0], [50.0, 50.0], [-50.0, 50.0]])
+ROOT = Path(__file__).resolve().parents[1]
+WEIGHTS_DICT = {w.key: w.default for w in WEIGHTS}
+
+
+def _structure(data, **kw) -> Structure:
+    return Structure(8, data.n_knots, data.steps.shape[1], **kw)
+
+
+def _point(nlp, log, data, c, seed=1, values=None):
+    """A perturbed truth x and p with the values the layout's fields need."""
+    lay = nlp.layout
+    vals = {**parameter_values(0.3, 0.25), **(values or {})}
+    weights = {t.weight.key: t.weight.default for t in nlp.terms if t.weight is not None}
+    p = lay.pack_p(data, weights, **{k: v for k, v in vals.items() if k in lay.p_fields})
+    x = lay.pack_x(resample_polygon(SQUARE, 8), log.true_pose[data.knots], c)
+    return x + np.random.default_rng(seed).normal(0, 0.3, x.shape), p
+
+
+# --- declarations --------------------------------------------------------------------
+
+
+def test_registry_declarations_match_the_functions():
+    s = Structure(8, 12, 25)
+    names = [t.name for t in TERMS]
+    assert len(set(names)) == len(names)
+    for t in TERMS:
+        f = t.function(s)
+        assert f.n_in() == len(t.inputs), t.name
+        assert f.numel_out(t.output) == t.rows_for(s), t.name
+        for inp, i in zip(t.inputs, range(f.n_in())):
+            if isinstance(inp, ParamField):
+                rows, cols = inp.entry_shape(s)
+                assert f.numel_in(i) == rows * cols, (t.name, inp.name)
+                assert inp.per in (None, t.scope.per), (t.name, inp.name)
+            elif isinstance(inp, PoseInput):
+                assert f.numel_in(i) == 3, (t.name, inp.name)
+            elif isinstance(inp, ShapeInput):
+                assert f.size_in(i) == (8, 2)
+            else:
+                assert isinstance(inp, GlobalInput) and f.numel_in(i) == 1
+                global_scalar(inp.name)  # declared in layout.GLOBALS
+        assert (t.weight is None) == t.constraint, t.name  # costs are weighted here
+        if t.hard is not None:
+            assert hasattr(s, t.hard), t.name  # the Structure flag exists
+
+
+def test_registry_weights_agree_with_weights_spec():
+    """The YAML keys of estimation.weights (WeightsSpec) are the registry's weight keys,
+    in the same order, with the same defaults."""
+    fields = dataclasses.fields(WeightsSpec)
+    assert tuple(f.name for f in fields) == WEIGHT_KEYS
+    assert {f.name: f.default for f in fields} == WEIGHTS_DICT
+    assert all(w.doc for w in WEIGHTS)
+
+
+def test_readme_holds_the_current_terms_table():
+    text = (ROOT / "README.md").read_text()
+    dedented = "\n".join(line[2:] if line.startswith("  |") else line
+                         for line in text.splitlines())
+    assert terms_table() in dedented, "README.md: paste `python -m tactile_nlp.terms`"
+
+
+def test_hard_flags_follow_positive_weights():
+    assert hard_constraint_flags(WEIGHTS_DICT) == {"hard_linear": True, "hard_angular": True}
+    assert hard_constraint_flags({**WEIGHTS_DICT, "K": 0.0}) == {
+        "hard_linear": False, "hard_angular": True}
+
+
+def test_roles_in_hard_and_soft_motion():
+    hard, soft = Structure(8, 5, 1, motion="hard", hard_angular=False), Structure(8, 5, 1,
+                                                                                    motion="soft")
+    assert {t.name: t.role(hard) for t in TERMS} == {
+        "D": "cost", "G": "cost", "K": "constraint", "L": None, "S": "cost",
+        "centroid": "constraint"}
+    assert {t.name: t.role(soft) for t in TERMS}["L"] == "cost"
+
+
+def test_parameter_fields_are_unique_and_ordered_shared_first():
+    fields = parameter_fields()
+    names = [f.name for f in fields]
+    assert names[0] == "weights" and len(set(names)) == len(names)
+    assert {"tau", "robust_scale", "mu", "obs", "steps"} <= set(names)
+    per = [f.per for f in fields]
+    assert per == sorted(per, key=lambda v: {None: 0, "knot": 1, "interval": 2}[v])
+
+
+# --- every term alone: structured derivatives = AD -----------------------------------
+
+
+def _variants(t: Term) -> list[dict]:
+    out = [{"motion": "soft"}, {"motion": "soft", "threads": 2}]
+    if t.hard is not None:
+        out.append({"motion": "hard"})
+    if any(isinstance(i, GlobalInput) and i.name == "c" for i in t.inputs):
+        out += [{"motion": "soft", "limit_surface": "free"},
+                {"motion": "hard", "limit_surface": "free"}]
+    if t.robust:
+        out += [{"motion": "soft", "robust": "huber"}, {"motion": "soft", "robust": "soft_l1"}]
+    if t.scope.per == "interval":
+        out.append({"motion": "soft", "motion_intervals": (0, 1, 2, 4, 5, 7)})
+    return out
+
+
+@pytest.mark.parametrize("t", TERMS, ids=lambda t: t.name)
+def test_each_term_alone_has_structured_derivatives_equal_to_ad(short_log, check_derivatives, t):
+    log, c = short_log
+    data = prepare_data(log, 25)
+    for kw in _variants(t):
+        s = _structure(data, **kw)
+        nlp = build(s, terms=(t,))
+        role = t.role(s)
+        blocks = nlp.residual_blocks if role == "cost" else nlp.constraint_blocks
+        n_items = len(t.scope.items(s))
+        assert blocks == {t.name: slice(0, t.rows_for(s) * n_items)}, kw
+        x, p = _point(nlp, log, data, c)
+        check_derivatives(nlp, x, p)
+
+
+@pytest.mark.parametrize("t", [t for t in TERMS if t.robust], ids=lambda t: t.name)
+def test_robust_terms_take_the_robust_loss(short_log, t):
+    """A term declared robust gets rows whose square is 2 rho(r): Huber, scale 0.1."""
+    log, c = short_log
+    data = prepare_data(log, 25)
+    rows = {}
+    for kind in ("none", "huber"):
+        nlp = build(_structure(data, motion="soft", robust=kind), terms=(t,))
+        x, p = _point(nlp, log, data, c, seed=3, values={"robust_scale": 0.1})
+        x[nlp.layout.pose_slice] += 2.0  # far off
+        rows[kind] = np.asarray(nlp.residual_function()(x, p)).ravel()
+    sw, scale = np.sqrt(t.weight.default), 0.1
+    a = np.abs(rows["none"]) / sw / scale
+    big, small = a > 1, a <= 1
+    assert big.sum() > 10 and small.any()
+    np.testing.assert_allclose(np.abs(rows["huber"][big]), sw * scale * np.sqrt(2 * a[big] - 1),
+                               rtol=1e-9)
+    np.testing.assert_allclose(rows["huber"][small], rows["none"][small], rtol=1e-12)
+
+
+# --- terms from outside the registry: the extension points ---------------------------
+
+C_PRIOR = ParamField("c_prior", "prior mean of c (mm)")
+
+
+def _prior_c_function(s: Structure) -> ca.Function:
+    c, c0 = ca.SX.sym("c"), ca.SX.sym("c0")
+    return ca.Function("prior_c", [c, c0], [c - c0])
+
+
+PRIOR_C = Term("prior_c", "weak prior on c", GLOBAL, 1, (GlobalInput("c"), C_PRIOR),
+               _prior_c_function, weight=Weight("prior_c", 0.01, "prior on c"))
+
+
+def _arrival_function(s: Structure) -> ca.Function:
+    n = 2 * s.n_points + 3
+    shape, q0 = ca.SX.sym("shape", s.n_points, 2), ca.SX.sym("q0", 3)
+    lm, zbar = ca.SX.sym("L", n, n), ca.SX.sym("zbar", n)
+    return ca.Function("arrival", [shape, q0, lm, zbar],
+                       [ca.mtimes(lm, ca.vertcat(ca.vec(shape), q0) - zbar)])
+
+
+ARRIVAL = Term(
+    "arrival", "Gaussian prior on the shape and the first pose: L (z - z_bar)", GLOBAL,
+    "2*N + 3", (SHAPE, FIRST_POSE,
+                ParamField("arrival_L", "square root information", shape=lambda s: (
+                    2 * s.n_points + 3, 2 * s.n_points + 3)),
+                ParamField("arrival_zbar", "prior mean", shape=lambda s: (2 * s.n_points + 3, 1))),
+    _arrival_function)  # unweighted cost
+
+
+def _still_function(s: Structure) -> ca.Function:
+    q, q1 = ca.SX.sym("q", 3), ca.SX.sym("q_next", 3)
+    return ca.Function("still", [q, q1], [q1 - q])
+
+
+GAPS = Scope("gap", "interval",
+             lambda s: sorted(set(range(s.n_knots - 1)) - set(s.intervals())),
+             "intervals across a contact gap")
+STILL = Term("still", "held still across a contact gap", GAPS, 3, (POSE, NEXT_POSE),
+             _still_function, weight=Weight("still", 1.0, "held still"))
+
+
+@pytest.mark.parametrize("limit_surface", ["shape", "free"])
+def test_a_new_prior_on_c_is_one_term(short_log, check_derivatives, limit_surface):
+    """A global-scope term on c: through the shape (chain rule) or on the free variable."""
+    log, c = short_log
+    data = prepare_data(log, 25)
+    s = _structure(data, motion="soft", limit_surface=limit_surface)
+    nlp = build(s, terms=TERMS + (PRIOR_C,))
+    assert "c_prior" in nlp.layout.p_fields and nlp.layout.weight_keys[-1] == "prior_c"
+    lay = nlp.layout
+    x = _point(nlp, log, data, c, values={"c_prior": 30.0})[0]
+    p = lay.pack_p(data, {**WEIGHTS_DICT, "prior_c": 0.04}, c_prior=30.0,
+                   **parameter_values(0.3, 0.25))
+    r = np.asarray(nlp.residual_function()(x, p)).ravel()[nlp.residual_blocks["prior_c"]]
+    shape, _, c_free = lay.unpack_x(x)
+    c_now = c_free if limit_surface == "free" else limit_surface_c(shape)
+    assert r[0] == pytest.approx(0.2 * (c_now - 30.0), rel=1e-12)
+    check_derivatives(nlp, x, p)
+
+
+def test_a_new_arrival_cost_is_one_term(short_log, check_derivatives):
+    log, c = short_log
+    data = prepare_data(log, 25)
+    nlp = build(_structure(data, motion="hard"), terms=TERMS + (ARRIVAL,))
+    n = 2 * 8 + 3
+    rng = np.random.default_rng(5)
+    lm, zbar = rng.normal(size=(n, n)), rng.normal(size=n)
+    x = _point(nlp, log, data, c, values={"arrival_L": lm, "arrival_zbar": zbar})[0]
+    p = nlp.layout.pack_p(data, WEIGHTS_DICT, arrival_L=lm.T.ravel(), arrival_zbar=zbar,
+                          **parameter_values(0.3, 0.25))
+    r = np.asarray(nlp.residual_function()(x, p)).ravel()[nlp.residual_blocks["arrival"]]
+    z = np.r_[x[nlp.layout.shape_slice], x[nlp.layout.pose_slice][:3]]
+    np.testing.assert_allclose(r, lm @ (z - zbar), rtol=1e-10, atol=1e-10)
+    check_derivatives(nlp, x, p)
+
+
+def test_a_new_held_still_term_on_gap_intervals_is_one_term(short_log, check_derivatives):
+    log, c = short_log
+    data = prepare_data(log, 25)
+    s = _structure(data, motion="soft", motion_intervals=(0, 1, 2, 4, 5, 7))
+    nlp = build(s, terms=TERMS + (STILL,))
+    gaps = GAPS.items(s)
+    assert nlp.residual_blocks["still"] == slice(nlp.residual_blocks["S"].stop,
+                                                nlp.residual_blocks["S"].stop + 3 * len(gaps))
+    x, p = _point(nlp, log, data, c)
+    r = np.asarray(nlp.residual_function()(x, p)).ravel()[nlp.residual_blocks["still"]]
+    poses = nlp.layout.unpack_x(x)[1]
+    expected = np.concatenate([poses[j + 1] - poses[j] for j in gaps])
+    np.testing.assert_allclose(r, expected, rtol=1e-12, atol=1e-12)
+    check_derivatives(nlp, x, p)
+
+
+def test_pose_inputs_out_of_knot_order_are_refused(short_log):
+    log, _ = short_log
+    data = prepare_data(log, 25)
+    backwards = dataclasses.replace(STILL, name="backwards", scope=term("K").scope,
+                                    inputs=(NEXT_POSE, POSE))
+    with pytest.raises(ValueError, match="increasing knot order"):
+        build(_structure(data, motion="soft"), terms=(backwards,))
+
+
+def test_declared_rows_are_checked(short_log):
+    log, _ = short_log
+    data = prepare_data(log, 25)
+    wrong = dataclasses.replace(STILL, name="wrong", rows=2, scope=term("K").scope)
+    with pytest.raises(ValueError, match="declares 2 rows"):
+        build(_structure(data, motion="soft"), terms=(wrong,))
