@@ -31,7 +31,7 @@ import casadi as ca
 import numpy as np
 
 from tactile_nlp import pipeline
-from tactile_nlp.formulation import build
+from tactile_nlp.formulation import build, pack_parameters
 from tactile_nlp.initial_guess import resample_polygon
 from tactile_nlp.metrics import G_metric
 from tactile_nlp.problem import load_problem
@@ -45,15 +45,11 @@ def hard_measures(problem: Any, est: Any, shape: np.ndarray, poses: np.ndarray) 
     hard = pipeline._with(problem, motion="hard")
     nlp = build(pipeline.structure_for(hard, len(shape), est.data))
     lay = nlp.layout
-    e = hard.estimation
-    weights = {k: getattr(e.weights, k) for k in ("D", "G", "K", "L", "S")}
-    p = lay.pack_p(est.data, weights, e.softmin.temperature_mm, hard.estimator_mu_c(),
-                   e.robust_scale)
+    p = pack_parameters(lay, est.data, hard.estimation, hard.estimator_mu_c())
     x = lay.pack_x(shape, poses)
     fg = ca.Function("fg", [nlp.x, nlp.p], [nlp.f, nlp.g])
     f, g = (np.asarray(v).ravel() for v in fg(x, p))
-    n = len(est.data.motion_intervals)
-    lin, ang = g[: 2 * n], g[2 * n: 3 * n]
+    lin, ang = g[nlp.constraint_blocks["K"]], g[nlp.constraint_blocks["L"]]
     return float(f[0]), float(np.max(np.abs(lin))), float(np.max(np.abs(ang)))
 
 

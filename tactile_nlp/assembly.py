@@ -70,6 +70,9 @@ class Group:
 
 def group_terms(structure: Structure, terms: tuple[Term, ...]) -> list[Group]:
     """The terms this structure uses (a role, at least one item), grouped by function."""
+    names = [t.name for t in terms]
+    if len(set(names)) != len(names):
+        raise ValueError(f"term names must be unique: {names}")
     groups: dict[tuple, Group] = {}
     for t in terms:
         role = t.role(structure)
@@ -189,15 +192,23 @@ def _free_globals_in_x_order(sym: Symbols, group: Group) -> tuple[int, ...]:
 
 @cache
 def placed_jacobian_function(
-    f: ca.Function, jac: ca.Function, outputs: tuple[int, ...], sources: tuple[str, ...],
+    f: ca.Function, jac: ca.Function | None, outputs: tuple[int, ...], sources: tuple[str, ...],
     free_order: tuple[int, ...], n_points: int, cse: bool,
 ) -> ca.Function:
     """SX function (f's inputs, one scale per output in ``outputs``, d global / d vec(shape)
     per 'derived' input) -> per output: (scale * rows, scale * J_item^T) with J_item^T's
-    rows in x order: the shape, the pose inputs in input order, the free globals."""
+    rows in x order: the shape, the pose inputs in input order, the free globals.
+
+    ``jac``: the term's own Jacobian function (f's outputs, then d[outputs] / d[inputs that
+    are not 'fixed']); None: CasADi AD of f, dense."""
     args = [ca.SX.sym(f.name_in(i), f.sparsity_in(i)) for i in range(f.n_in())]
     wrt = [i for i, s in enumerate(sources) if s != "fixed"]
-    res = jac.call(args)
+    if jac is None:
+        res = f.call(args)
+        y = ca.vertcat(*[ca.vec(r) for r in res])
+        res.append(ca.densify(ca.jacobian(y, ca.vertcat(*[ca.vec(args[i]) for i in wrt]))))
+    else:
+        res = jac.call(args)
     J = res[-1]
     col, start = {}, 0
     for i in wrt:
@@ -260,8 +271,7 @@ def jacobian_blocks(sym: Symbols, group: Group) -> dict[str, tuple[ca.MX, ca.MX]
     t0 = group.first
     sources = tuple(sym.source(inp) for inp in t0.inputs)
     wrt = tuple(i for i, s in enumerate(sources) if s != "fixed")
-    jac = (t0.jacobian(sym.structure, wrt) if t0.jacobian is not None else
-           dense_jacobian_function(group.function, wrt, tuple(range(group.function.n_out()))))
+    jac = t0.jacobian(sym.structure, wrt) if t0.jacobian is not None else None
     free_order = _free_globals_in_x_order(sym, group)
     outputs = tuple(t.output for t, _ in group.terms)
     placed = placed_jacobian_function(group.function, jac, outputs, sources, free_order,

@@ -254,3 +254,62 @@ def test_ipopt_gets_dense_gradient_and_constraints(short_log, motion, limit_surf
         x = nlp.layout.pack_x(resample_polygon(SQUARE, 8), log.true_pose[data.knots], c)
         p = nlp.layout.pack_p(data, WEIGHTS, **parameter_values(0.3, 0.25))
         assert float(nlp.grad_f(x, p)[1][-1]) == 0.0  # f does not depend on c
+
+
+def test_start_point_fixes_what_the_mode_knows_and_the_gauge():
+    from tactile_nlp.formulation import start_point
+
+    nlp = build(Structure(4, 3, 1))
+    lay = nlp.layout
+    shape = resample_polygon(SQUARE, 4) * 0.9
+    poses = np.array([[1.0, 2.0, 0.3], [2.0, 2.0, 0.4], [3.0, 2.0, 0.5]])
+    x0, lb, ub = start_point(nlp, "PS", shape, poses)
+    np.testing.assert_array_equal(x0, lay.pack_x(shape, poses))
+    fixed = np.flatnonzero(lb == ub)
+    assert list(fixed) == [lay.pose_slice.start + 2] and lb[fixed[0]] == 0.3  # theta_0
+    assert np.all(np.isinf(np.delete(lb, fixed)))
+    true_poses = poses + 1.0
+    x0, lb, ub = start_point(nlp, "S", shape, poses, true_poses=true_poses)
+    np.testing.assert_array_equal(lay.unpack_x(x0)[1], true_poses)
+    assert np.all(lb[lay.pose_slice] == ub[lay.pose_slice])
+    assert np.all(np.isinf(lb[lay.shape_slice]))
+    x0, lb, ub = start_point(nlp, "P", shape, poses, true_shape=SQUARE)
+    np.testing.assert_array_equal(lay.unpack_x(x0)[0], SQUARE)
+    assert np.all(lb[lay.shape_slice] == x0[lay.shape_slice])
+    assert np.all(np.isinf(lb[lay.pose_slice]))
+    with pytest.raises(ValueError, match="mode P fixes the true shape"):
+        start_point(nlp, "P", shape, poses)
+
+
+def test_start_point_bounds_a_free_c_around_the_start_shape():
+    from tactile_nlp.formulation import start_point
+
+    nlp = build(Structure(4, 3, 1, limit_surface="free"))
+    lay = nlp.layout
+    poses = np.zeros((3, 3))
+    c_sq = float(limit_surface_c(SQUARE))
+    x0, lb, ub = start_point(nlp, "PS", SQUARE, poses, c_bounds_scale=(0.5, 2.0))
+    i = lay.global_index("c")
+    assert (lb[i], x0[i], ub[i]) == pytest.approx((0.5 * c_sq, c_sq, 2.0 * c_sq))
+    x0, _, _ = start_point(nlp, "PS", SQUARE, poses, c_start=1e3, c_bounds_scale=(0.5, 2.0))
+    assert x0[i] == pytest.approx(2.0 * c_sq)  # a carried-over c, clipped into the bounds
+    x0, _, _ = start_point(nlp, "P", 0.5 * SQUARE, poses, true_shape=SQUARE, c_start=30.0)
+    assert x0[i] == 30.0  # the bounds follow the shape that is fixed (the true one)
+
+
+def test_pack_parameters_reads_the_estimation_settings(short_log):
+    from tactile_nlp.formulation import pack_parameters
+    from tactile_nlp.problem import EstimationSpec, SoftminSpec, WeightsSpec
+
+    log, _ = short_log
+    data = prepare_data(log, 25)
+    nlp = build(Structure(8, data.n_knots, 25))
+    est = EstimationSpec(weights=WeightsSpec(D=3.0, K=0.0), softmin=SoftminSpec(
+        temperature_mm=0.7), robust_scale=2.5)
+    p = pack_parameters(nlp.layout, data, est, mu_c=0.4)
+    pf = nlp.layout.p_fields
+    np.testing.assert_array_equal(p[pf["weights"]], [3.0, 0.5, 0.0, 10.0, 1.0])
+    assert (p[pf["tau"]][0], p[pf["mu"]][0], p[pf["robust_scale"]][0]) == (0.7, 0.4, 2.5)
+    np.testing.assert_array_equal(p, nlp.layout.pack_p(data, {"D": 3.0, "G": 0.5, "K": 0.0,
+                                                               "L": 10.0, "S": 1.0},
+                                                       tau=0.7, mu=0.4, robust_scale=2.5))
