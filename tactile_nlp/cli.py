@@ -1,7 +1,8 @@
-"""Command line: ``tactile-nlp simulate | solve | sweep | export | bench``.
+"""Command line: ``tactile-nlp simulate | solve | keys | sweep | export | bench | import``.
 
 Exit codes: 0 done; 1 unexpected error; 2 bad input (the message names the file, key or
-row); 3 IPOPT did not converge (all results are still written).
+row); 3 IPOPT did not converge (all results are still written); 130 interrupted (SIGINT),
+143 terminated (SIGTERM): nothing is written after the signal.
 """
 
 from __future__ import annotations
@@ -14,10 +15,13 @@ from collections.abc import Callable
 from pathlib import Path
 
 EXIT_OK, EXIT_ERROR, EXIT_BAD_INPUT, EXIT_NOT_CONVERGED = 0, 1, 2, 3
+EXIT_INTERRUPTED = 130  # 128 + SIGINT; SIGTERM gives 143
 
 # Modules that add sub-commands: each has ``register(subparsers)``; a module missing from
 # this installation (an optional feature) is left out.
-_PLUGINS = ("tactile_nlp.sweep", "tactile_nlp.codegen", "tactile_nlp.bench")
+_PLUGINS = (
+    "tactile_nlp.sweep", "tactile_nlp.codegen", "tactile_nlp.bench", "tactile_nlp.importers.command"
+)
 
 
 def _add_problem_args(p: argparse.ArgumentParser) -> None:
@@ -45,8 +49,10 @@ def cmd_simulate(args: argparse.Namespace) -> int:
     t0 = time.perf_counter()
     _log(f"simulating {problem.data.simulate.steps} steps of {problem.name} ...")
     log, truth, info = load_data(problem)
+    t1 = time.perf_counter()
     files = write_simulation(args.out, log, truth)
-    _log(f"done in {time.perf_counter() - t0:.1f} s: c = {info.c:.3f} mm, "
+    _log(f"simulated in {t1 - t0:.3f} s (files written in {time.perf_counter() - t1:.1f} s): "
+         f"c = {info.c:.3f} mm, "
          f"{info.revolutions:.2f} revolutions, sticking {100 * info.stick_fraction:.1f} % of "
          f"steps, object moved {info.translation_mm:.1f} mm (path {info.path_mm:.1f} mm) and "
          f"turned {info.rotation_rad * 57.29577951308232:.1f} deg")
@@ -81,7 +87,7 @@ def cmd_solve(args: argparse.Namespace) -> int:
     g0 = info["G_initial_mm"]
     metric = "" if g is None else f", G = {g:.4f} mm (initial guess {g0:.2f} mm)"
     for st in result.stages:
-        _log(f"stage '{st['stage']}': {st['status']} after {st['iterations']} iterations")
+        _log(f"stage '{st.stage}': {st.status} after {st.iterations} iterations")
     _log(f"{s.status} after {s.iterations} iterations, cost {s.f:.6g}{metric}; "
          f"build {result.total_build_s:.2f} s, solve {result.total_solve_s:.2f} s"
          + (f" (all {len(result.stages) + 1} stages)" if result.stages else ""))
@@ -90,6 +96,19 @@ def cmd_solve(args: argparse.Namespace) -> int:
     for w in result.warnings:
         _log(f"WARNING: {w}")
     return EXIT_OK if s.success else EXIT_NOT_CONVERGED
+
+
+def cmd_keys(args: argparse.Namespace) -> int:
+    from tactile_nlp.problem import render_keys
+
+    try:
+        text = render_keys(args.prefix)
+    except KeyError:
+        _log(f"error: no problem-file key is {args.prefix!r} or below it "
+             "(`tactile-nlp keys` lists them all)")
+        return EXIT_BAD_INPUT
+    print(text)
+    return EXIT_OK
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -120,6 +139,14 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--no-plots", action="store_true", help="skip the figures")
     p.set_defaults(func=cmd_solve)
 
+    p = sub.add_parser("keys", help="list the problem-file keys: default, unit, range, doc",
+                       description="Print every key of a problem file (or those under PREFIX) "
+                       "with its default, unit, what a value must be, and what it does; all "
+                       "derived from tactile_nlp/settings.py, the schema.")
+    p.add_argument("prefix", nargs="?", default="", metavar="PREFIX",
+                   help="a key path, e.g. estimation.solver (default: all keys)")
+    p.set_defaults(func=cmd_keys)
+
     for name in _PLUGINS:
         try:
             module = importlib.import_module(name)
@@ -133,24 +160,29 @@ def build_parser() -> argparse.ArgumentParser:
 
 def _user_errors() -> tuple[type[BaseException], ...]:
     from tactile_nlp.contact_log import ContactLogError
+    from tactile_nlp.data_checks import DataError
     from tactile_nlp.pipeline import PipelineError
     from tactile_nlp.problem import ProblemError
 
-    return ProblemError, ContactLogError, PipelineError, FileNotFoundError
+    return ProblemError, ContactLogError, DataError, PipelineError, FileNotFoundError
 
 
 def main(argv: list[str] | None = None) -> int:
     parser = build_parser()
     args = parser.parse_args(argv)
     func: Callable[[argparse.Namespace], int] = args.func
+    from tactile_nlp import interrupts
+
     try:
-        return func(args)
+        with interrupts.handling(interrupts.CLI_SIGNALS):
+            return func(args)
     except _user_errors() as exc:
         _log(f"error: {exc}")
         return EXIT_BAD_INPUT
-    except KeyboardInterrupt:
-        _log("interrupted")
-        return 130
+    except KeyboardInterrupt as exc:  # Interrupted (SIGINT/SIGTERM) or a plain Ctrl-C
+        code = getattr(exc, "exit_code", EXIT_INTERRUPTED)
+        _log(f"{exc or 'interrupted'}")
+        return code
 
 
 if __name__ == "__main__":

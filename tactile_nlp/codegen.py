@@ -34,10 +34,12 @@ from typing import Any
 import casadi as ca
 import numpy as np
 
+from tactile_nlp.fileio import jsonable, write_text_atomic
 from tactile_nlp.layout import global_scalar
 from tactile_nlp.pipeline import Estimate, PipelineError, Truth, estimate, load_data
 from tactile_nlp.problem import Problem
-from tactile_nlp.solver import SolverOptions, ipopt_options, make_solver
+from tactile_nlp.settings import SolverSpec
+from tactile_nlp.solver import ipopt_options, make_solver
 from tactile_nlp.terms import WEIGHTS
 
 GENERATED = "tactile_nlp_nlp"  # generated C source and header (without extension)
@@ -74,10 +76,8 @@ def find_compiler() -> str:
 def structure_dict(structure: Any) -> dict[str, Any]:
     """A Structure as JSON-comparable data (tuples as lists), without ``threads`` (the
     thread count of the Python evaluation is not part of the exported library)."""
-    d = dataclasses.asdict(structure)
+    d = jsonable(structure)
     d.pop("threads", None)
-    if d.get("motion_intervals") is not None:
-        d["motion_intervals"] = [int(i) for i in d["motion_intervals"]]
     return d
 
 
@@ -283,7 +283,7 @@ def export(
     log, truth, _ = load_data(problem)
     captured: dict[str, Any] = {}
 
-    def factory(nlp: Any, options: SolverOptions) -> ca.Function:
+    def factory(nlp: Any, options: SolverSpec) -> ca.Function:
         solver = make_solver(nlp, options, cached=False)  # generated C: no Python callbacks
         captured.update(solver=solver, nlp=nlp, opts=ipopt_options(nlp, options))
         return solver
@@ -332,7 +332,7 @@ def export(
     }
     if compile_code:
         manifest["time_s"].update(compile_folder(folder, opt))
-    (folder / "manifest.json").write_text(json.dumps(manifest, indent=1) + "\n")
+    write_text_atomic(folder / "manifest.json", json.dumps(manifest, indent=1) + "\n")
     (folder / "README.md").write_text(_readme(problem, nlp, manifest))
     return manifest
 
@@ -397,7 +397,7 @@ def compiled_solver_factory(folder: Path) -> Any:
     if not lib.is_file():
         raise CodegenError(f"{lib}: missing: run `make` in {folder} or export again")
 
-    def factory(nlp: Any, options: SolverOptions) -> ca.Function:
+    def factory(nlp: Any, options: SolverSpec) -> ca.Function:
         check_structure(manifest, nlp, folder)
         # Function-valued options (hess_lag, jac_g, grad_f...) were compiled into the library's
         # nlp_hess_l, nlp_jac_g, nlp_grad_f: passing them again would run them in Python.

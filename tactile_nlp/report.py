@@ -1,55 +1,21 @@
-"""Writing results: result.json (atomically), poses CSV, figures."""
+"""Writing results: result.json (atomically), poses CSV, figures.
+
+matplotlib is imported only where a figure is drawn (:mod:`tactile_nlp.plotting`, imported
+inside the functions that plot): a solve without figures, a sweep worker or the bench does
+not pay its import.
+"""
 
 from __future__ import annotations
 
-import json
-import os
-import tempfile
 from pathlib import Path
 from typing import Any
 
 import numpy as np
 
-from tactile_nlp import plotting
 from tactile_nlp.contact_log import ContactLog, save_csv
+from tactile_nlp.continuation import interpolate_poses
+from tactile_nlp.fileio import write_json_atomic
 from tactile_nlp.pipeline import Estimate, Truth
-
-
-def _umask() -> int:
-    mask = os.umask(0)
-    os.umask(mask)
-    return mask
-
-
-def write_json_atomic(path: Path, data: dict[str, Any]) -> None:
-    """Write JSON to a temporary file in the same folder, then rename: never half a file."""
-    path.parent.mkdir(parents=True, exist_ok=True)
-    fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.", suffix=".tmp")
-    try:
-        os.fchmod(fd, 0o666 & ~_umask())  # mkstemp makes 0600; a result is an ordinary file
-        with os.fdopen(fd, "w") as f:
-            json.dump(_jsonable(data), f, indent=1)
-            f.flush()
-            os.fsync(f.fileno())
-        os.replace(tmp, path)
-    except BaseException:
-        Path(tmp).unlink(missing_ok=True)
-        raise
-
-
-def _jsonable(x: Any) -> Any:
-    if isinstance(x, dict):
-        return {str(k): _jsonable(v) for k, v in x.items()}
-    if isinstance(x, (list, tuple)):
-        return [_jsonable(v) for v in x]
-    if isinstance(x, np.ndarray):
-        return _jsonable(x.tolist())
-    if isinstance(x, (np.floating, float)):
-        v = float(x)
-        return v if np.isfinite(v) else None
-    if isinstance(x, np.integer):
-        return int(x)
-    return x
 
 
 def write_poses_csv(path: Path, result: Estimate, log: ContactLog) -> None:
@@ -61,6 +27,8 @@ def write_poses_csv(path: Path, result: Estimate, log: ContactLog) -> None:
 
 def write_simulation(out: Path, log: ContactLog, truth: Truth | None) -> list[Path]:
     """contacts.csv and the Fig. 2b picture of a (simulated) log."""
+    from tactile_nlp import plotting
+
     out.mkdir(parents=True, exist_ok=True)
     save_csv(log, out / "contacts.csv")
     png = plotting.plot_contacts(
@@ -90,19 +58,22 @@ def write_estimate(
     write_poses_csv(out / "poses.csv", result, log)
     if not plots:
         return written
+    from tactile_nlp import plotting
+
     k = result.knots
     contact, probe = log.contact[k], log.probe[k]
+    guess_poses = guess_poses_at_knots(result)
     tv = None if truth is None else truth.vertices
     tp = None if truth is None else truth.poses[k]
     t_mid = len(k) // 2
     common = dict(true_vertices=tv, true_poses=tp)
     written.append(plotting.plot_instant(
         out / "initial_guess.png", t_mid, contact, probe, probe_radius,
-        result.guess.shape, result.guess.poses, title=f"Initial guess, t = {t_mid}", **common,
+        result.guess.shape, guess_poses, title=f"Initial guess, t = {t_mid}", **common,
     ))
     written.append(plotting.plot_instant(
         out / "estimate.png", t_mid, contact, probe, probe_radius, result.shape, result.poses,
-        guess_shape=result.guess.shape, guess_poses=result.guess.poses,
+        guess_shape=result.guess.shape, guess_poses=guess_poses,
         title=f"Estimate, t = {t_mid} (G = {_fmt(summary.get('G_mm'))} mm)", **common,
     ))
     idx = [int(i) for i in np.linspace(0, len(k) - 1, 8)]
@@ -111,6 +82,16 @@ def write_estimate(
         title=f"{summary['problem']}: estimate (solid) vs truth (dashed)", **common,
     ))
     return written
+
+
+def guess_poses_at_knots(result: Estimate) -> np.ndarray:
+    """The initial guess's poses at the estimate's knots. A coarse stage's guess (the start
+    of the whole chain of solves) was made on that stage's knots; it is interpolated onto
+    the final ones (:func:`~tactile_nlp.continuation.interpolate_poses`)."""
+    g = result.guess
+    if g.knots is None or np.array_equal(g.knots, result.knots):
+        return g.poses
+    return interpolate_poses(g.knots, g.poses, result.knots)
 
 
 def _fmt(v: float | None) -> str:

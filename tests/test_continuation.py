@@ -2,16 +2,12 @@
 
 from __future__ import annotations
 
-from pathlib import Path
-
 import numpy as np
 import pytest
 
 from tactile_nlp.continuation import interpolate_poses, plan_coarse_stage, transfer_shape
 from tactile_nlp.pipeline import estimate, load_data, summary
 from tactile_nlp.problem import ProblemError, load_problem
-
-SQUARE = Path(__file__).resolve().parent.parent / "problems" / "square.yaml"
 
 
 def test_plan_none_when_small_already():
@@ -55,38 +51,38 @@ SMALL = [
 ]
 
 
-def test_continuation_runs_a_coarse_stage_first():
-    problem = load_problem(SQUARE, SMALL)
+def test_continuation_runs_a_coarse_stage_first(square_yaml):
+    problem = load_problem(square_yaml, SMALL)
     log, truth, _ = load_data(problem)
     result = estimate(problem, log, truth)
     assert len(result.knots) == 500
-    assert [s["n_knots"] for s in result.stages] == [250]
+    assert [s.n_knots for s in result.stages] == [250]
     assert result.solve.success
     assert result.metrics["G_mm"] < 0.5
     info = summary(problem, result, 1.0)
-    assert info["iterations"] == result.solve.iterations + result.stages[0]["iterations"]
+    assert info["iterations"] == result.solve.iterations + result.stages[0].iterations
     assert info["time"]["solve_s"] > result.solve.solve_s
     assert info["stages"][0]["stage"].startswith("coarse")
 
 
-def test_continuation_off_is_one_solve():
-    problem = load_problem(SQUARE, SMALL + ["estimation.continuation.enabled=false"])
+def test_continuation_off_is_one_solve(square_yaml):
+    problem = load_problem(square_yaml, SMALL + ["estimation.continuation.enabled=false"])
     log, truth, _ = load_data(problem)
     result = estimate(problem, log, truth)
     assert result.stages == []
 
 
-def test_bad_continuation_flag_names_the_key(tmp_path):
+def test_bad_continuation_flag_names_the_key(square_yaml, tmp_path):
     with pytest.raises(ProblemError, match=r"estimation\.continuation\.enabled.*true or false"):
-        load_problem(SQUARE, ["estimation.continuation.enabled=3"])
+        load_problem(square_yaml, ["estimation.continuation.enabled=3"])
 
 
-def test_coarse_stage_is_capped_and_its_cap_is_no_warning():
-    problem = load_problem(SQUARE, SMALL + ["estimation.continuation.max_iter=3"])
+def test_coarse_stage_is_capped_and_its_cap_is_no_warning(square_yaml):
+    problem = load_problem(square_yaml, SMALL + ["estimation.continuation.max_iter=3"])
     log, truth, _ = load_data(problem)
     result = estimate(problem, log, truth)
-    assert result.stages[0]["iterations"] == 3
-    assert result.stages[0]["status"] == "Maximum_Iterations_Exceeded"
+    assert result.stages[0].iterations == 3
+    assert result.stages[0].status == "Maximum_Iterations_Exceeded"
     assert not any("coarse" in w for w in result.warnings)
 
 

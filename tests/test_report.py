@@ -1,19 +1,49 @@
-"""report: atomic JSON writes."""
+"""report: what a solve writes, and that it imports matplotlib only to draw."""
 
 from __future__ import annotations
 
-import json
-import os
-import stat
 
-from tactile_nlp.report import write_json_atomic
+def test_nothing_imports_matplotlib_until_a_figure_is_drawn(tmp_path):
+    """Importing the modules and a whole solve with --no-plots, in a fresh interpreter,
+    leave matplotlib unimported (it costs a solve, sweep worker or bench ~0.5 s)."""
+    import subprocess
+    import sys
+    from pathlib import Path
+
+    square = Path(__file__).resolve().parents[1] / "problems" / "square.yaml"
+    code = f"""
+import sys
+import tactile_nlp.report, tactile_nlp.pipeline, tactile_nlp.sweep, tactile_nlp.bench
+from tactile_nlp.cli import main
+assert "matplotlib" not in sys.modules, "on import"
+rc = main(["solve", {str(square)!r}, "--out", {str(tmp_path / "s")!r}, "--no-plots",
+           "--set", "data.simulate.steps=300", "--set", "estimation.subsample=10"])
+assert rc in (0, 3), rc
+assert "matplotlib" not in sys.modules, "by the solve"
+"""
+    proc = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True)
+    assert proc.returncode == 0, proc.stderr[-2000:]
+    assert (tmp_path / "s" / "result.json").exists()
+    assert not (tmp_path / "s" / "estimate.png").exists()
 
 
-def test_json_written_whole_with_ordinary_permissions(tmp_path):
-    path = tmp_path / "result.json"
-    write_json_atomic(path, {"G_mm": 0.04, "shape": [[1.0, 2.0]]})
-    assert json.loads(path.read_text()) == {"G_mm": 0.04, "shape": [[1.0, 2.0]]}
-    mask = os.umask(0)
-    os.umask(mask)
-    assert stat.S_IMODE(path.stat().st_mode) == 0o666 & ~mask  # not mkstemp's 0600
-    assert list(tmp_path.iterdir()) == [path]  # no temporary file left behind
+def test_guess_poses_follow_the_estimate_knots():
+    """A coarse stage's guess (on its own knots) is interpolated onto the estimate's knots;
+    a guess on the estimate's knots is used as it is."""
+    from types import SimpleNamespace
+
+    import numpy as np
+
+    from tactile_nlp.initial_guess import GuessResult
+    from tactile_nlp.report import guess_poses_at_knots
+
+    coarse = np.array([0, 10, 20])
+    poses = np.array([[0.0, 0.0, 0.0], [10.0, -5.0, 0.5], [20.0, -10.0, 1.0]])
+    guess = GuessResult(shape=np.zeros((4, 2)), poses=poses, knots=coarse)
+    fine = SimpleNamespace(guess=guess, knots=np.arange(0, 21, 5))
+    np.testing.assert_allclose(
+        guess_poses_at_knots(fine),
+        [[0, 0, 0], [5, -2.5, 0.25], [10, -5, 0.5], [15, -7.5, 0.75], [20, -10, 1.0]],
+    )
+    same = SimpleNamespace(guess=guess, knots=coarse)
+    assert guess_poses_at_knots(same) is poses

@@ -15,7 +15,7 @@ from tactile_nlp.formulation import Structure, build, parameter_values, prepare_
 from tactile_nlp.initial_guess import resample_polygon
 from tactile_nlp.layout import ParamField, global_scalar
 from tactile_nlp.mechanics import limit_surface_c
-from tactile_nlp.problem import WeightsSpec
+from tactile_nlp.settings import WeightsSpec
 from tactile_nlp.terms import (
     FIRST_POSE,
     GLOBAL,
@@ -37,7 +37,6 @@ from tactile_nlp.terms import (
     terms_table,
 )
 
-SQUARE = np.array([[-50.0, -50.0], [50.0, -50.0], [50.0, 50.0], [-50.0, 50.0]])
 ROOT = Path(__file__).resolve().parents[1]
 WEIGHTS_DICT = {w.key: w.default for w in WEIGHTS}
 
@@ -46,13 +45,20 @@ def _structure(data, **kw) -> Structure:
     return Structure(8, data.n_knots, data.steps.shape[1], **kw)
 
 
-def _point(nlp, log, data, c, seed=1, values=None):
+@pytest.fixture(scope="module")
+def short_log(square, square_log):
+    """The square's 1,200-step log, its c (mm) and the square resampled to 8 points."""
+    log, info = square_log(1200)
+    return log, info.c, resample_polygon(square, 8)
+
+
+def _point(nlp, log, data, c, shape8, seed=1, values=None):
     """A perturbed truth x and p with the values the layout's fields need."""
     lay = nlp.layout
     vals = {**parameter_values(0.3, 0.25), **(values or {})}
     weights = {t.weight.key: t.weight.default for t in nlp.terms if t.weight is not None}
     p = lay.pack_p(data, weights, **{k: v for k, v in vals.items() if k in lay.p_fields})
-    x = lay.pack_x(resample_polygon(SQUARE, 8), log.true_pose[data.knots], c)
+    x = lay.pack_x(shape8, log.true_pose[data.knots], c)
     return x + np.random.default_rng(seed).normal(0, 0.3, x.shape), p
 
 
@@ -90,7 +96,7 @@ def test_registry_weights_agree_with_weights_spec():
     fields = dataclasses.fields(WeightsSpec)
     assert tuple(f.name for f in fields) == WEIGHT_KEYS
     assert {f.name: f.default for f in fields} == WEIGHTS_DICT
-    assert all(w.doc for w in WEIGHTS)
+    assert {f.name: f.metadata["setting"].doc for f in fields} == {w.key: w.doc for w in WEIGHTS}
 
 
 def test_readme_holds_the_current_terms_table():
@@ -143,7 +149,7 @@ def _variants(t: Term) -> list[dict]:
 
 @pytest.mark.parametrize("t", TERMS, ids=lambda t: t.name)
 def test_each_term_alone_has_structured_derivatives_equal_to_ad(short_log, check_derivatives, t):
-    log, c = short_log
+    log, c, shape8 = short_log
     data = prepare_data(log, 25)
     for kw in _variants(t):
         s = _structure(data, **kw)
@@ -152,19 +158,19 @@ def test_each_term_alone_has_structured_derivatives_equal_to_ad(short_log, check
         blocks = nlp.residual_blocks if role == "cost" else nlp.constraint_blocks
         n_items = len(t.scope.items(s))
         assert blocks == {t.name: slice(0, t.rows_for(s) * n_items)}, kw
-        x, p = _point(nlp, log, data, c)
+        x, p = _point(nlp, log, data, c, shape8)
         check_derivatives(nlp, x, p)
 
 
 @pytest.mark.parametrize("t", [t for t in TERMS if t.robust], ids=lambda t: t.name)
 def test_robust_terms_take_the_robust_loss(short_log, t):
     """A term declared robust gets rows whose square is 2 rho(r): Huber, scale 0.1."""
-    log, c = short_log
+    log, c, shape8 = short_log
     data = prepare_data(log, 25)
     rows = {}
     for kind in ("none", "huber"):
         nlp = build(_structure(data, motion="soft", robust=kind), terms=(t,))
-        x, p = _point(nlp, log, data, c, seed=3, values={"robust_scale": 0.1})
+        x, p = _point(nlp, log, data, c, shape8, seed=3, values={"robust_scale": 0.1})
         x[nlp.layout.pose_slice] += 2.0  # far off
         rows[kind] = np.asarray(nlp.residual_function()(x, p)).ravel()
     sw, scale = np.sqrt(t.weight.default), 0.1
@@ -222,13 +228,13 @@ STILL = Term("still", "held still across a contact gap", GAPS, 3, (POSE, NEXT_PO
 @pytest.mark.parametrize("limit_surface", ["shape", "free"])
 def test_a_new_prior_on_c_is_one_term(short_log, check_derivatives, limit_surface):
     """A global-scope term on c: through the shape (chain rule) or on the free variable."""
-    log, c = short_log
+    log, c, shape8 = short_log
     data = prepare_data(log, 25)
     s = _structure(data, motion="soft", limit_surface=limit_surface)
     nlp = build(s, terms=TERMS + (PRIOR_C,))
     assert "c_prior" in nlp.layout.p_fields and nlp.layout.weight_keys[-1] == "prior_c"
     lay = nlp.layout
-    x = _point(nlp, log, data, c, values={"c_prior": 30.0})[0]
+    x = _point(nlp, log, data, c, shape8, values={"c_prior": 30.0})[0]
     p = lay.pack_p(data, {**WEIGHTS_DICT, "prior_c": 0.04}, c_prior=30.0,
                    **parameter_values(0.3, 0.25))
     r = np.asarray(nlp.residual_function()(x, p)).ravel()[nlp.residual_blocks["prior_c"]]
@@ -239,13 +245,13 @@ def test_a_new_prior_on_c_is_one_term(short_log, check_derivatives, limit_surfac
 
 
 def test_a_new_arrival_cost_is_one_term(short_log, check_derivatives):
-    log, c = short_log
+    log, c, shape8 = short_log
     data = prepare_data(log, 25)
     nlp = build(_structure(data, motion="hard"), terms=TERMS + (ARRIVAL,))
     n = 2 * 8 + 3
     rng = np.random.default_rng(5)
     lm, zbar = rng.normal(size=(n, n)), rng.normal(size=n)
-    x = _point(nlp, log, data, c, values={"arrival_L": lm, "arrival_zbar": zbar})[0]
+    x = _point(nlp, log, data, c, shape8, values={"arrival_L": lm, "arrival_zbar": zbar})[0]
     p = nlp.layout.pack_p(data, WEIGHTS_DICT, arrival_L=lm.T.ravel(), arrival_zbar=zbar,
                           **parameter_values(0.3, 0.25))
     r = np.asarray(nlp.residual_function()(x, p)).ravel()[nlp.residual_blocks["arrival"]]
@@ -255,14 +261,14 @@ def test_a_new_arrival_cost_is_one_term(short_log, check_derivatives):
 
 
 def test_a_new_held_still_term_on_gap_intervals_is_one_term(short_log, check_derivatives):
-    log, c = short_log
+    log, c, shape8 = short_log
     data = prepare_data(log, 25)
     s = _structure(data, motion="soft", motion_intervals=(0, 1, 2, 4, 5, 7))
     nlp = build(s, terms=TERMS + (STILL,))
     gaps = GAPS.items(s)
     assert nlp.residual_blocks["still"] == slice(nlp.residual_blocks["S"].stop,
                                                 nlp.residual_blocks["S"].stop + 3 * len(gaps))
-    x, p = _point(nlp, log, data, c)
+    x, p = _point(nlp, log, data, c, shape8)
     r = np.asarray(nlp.residual_function()(x, p)).ravel()[nlp.residual_blocks["still"]]
     poses = nlp.layout.unpack_x(x)[1]
     expected = np.concatenate([poses[j + 1] - poses[j] for j in gaps])
@@ -271,7 +277,7 @@ def test_a_new_held_still_term_on_gap_intervals_is_one_term(short_log, check_der
 
 
 def test_pose_inputs_out_of_knot_order_are_refused(short_log):
-    log, _ = short_log
+    log, _, _ = short_log
     data = prepare_data(log, 25)
     backwards = dataclasses.replace(STILL, name="backwards", scope=term("K").scope,
                                     inputs=(NEXT_POSE, POSE))
@@ -280,7 +286,7 @@ def test_pose_inputs_out_of_knot_order_are_refused(short_log):
 
 
 def test_declared_rows_are_checked(short_log):
-    log, _ = short_log
+    log, _, _ = short_log
     data = prepare_data(log, 25)
     wrong = dataclasses.replace(STILL, name="wrong", rows=2, scope=term("K").scope)
     with pytest.raises(ValueError, match="declares 2 rows"):
