@@ -8,17 +8,11 @@ import pytest
 
 from tactile_nlp.contact_log import ContactLog
 from tactile_nlp.exploration import contour_following
-from tactile_nlp.formulation import (
-    Structure,
-    build,
-    observation_function,
-    prediction_function,
-    prepare_data,
-    spacing_residuals,
-)
+from tactile_nlp.formulation import Structure, build, parameter_values, prepare_data
 from tactile_nlp.geometry import point_polygon_distance, regular_polygon
 from tactile_nlp.initial_guess import dead_reckoning_poses, resample_polygon
 from tactile_nlp.mechanics import limit_surface_c
+from tactile_nlp.terms import observation_function, prediction_function, spacing_residuals
 
 WEIGHTS = {"D": 10.0, "G": 0.5, "K": 1.0, "L": 10.0, "S": 1.0}
 
@@ -119,7 +113,7 @@ def _nlp_at_truth(log, c, square, motion="hard", hessian="gauss-newton"):
     data = prepare_data(log, 25)
     nlp = build(Structure(8, data.n_knots, 25, motion=motion, hessian=hessian))
     lay = nlp.layout
-    p = lay.pack_p(data, WEIGHTS, 0.3, 0.25)
+    p = lay.pack_p(data, WEIGHTS, **parameter_values(0.3, 0.25))
     x = lay.pack_x(resample_polygon(square, 8), log.true_pose[data.knots])
     return nlp, x, p
 
@@ -176,10 +170,10 @@ def test_hard_mode_drops_constraints_of_zero_weights(short_log):
 
 @pytest.mark.parametrize("kind", ["huber", "soft_l1"])
 def test_robust_residual_squares_to_the_loss_and_is_smooth_at_zero(kind):
-    from tactile_nlp.formulation import _robust
+    from tactile_nlp.terms import robust_residual
 
     r, s = ca.SX.sym("r"), ca.SX.sym("s")
-    out = _robust(r, kind, s)
+    out = robust_residual(r, kind, s)
     f = ca.Function("f", [r, s], [out, ca.jacobian(out, r)])
     scale = 2.0
     for x in (-7.0, -1.5, -0.3, 0.4, 2.0, 5.0):
@@ -203,29 +197,18 @@ def test_robust_residual_squares_to_the_loss_and_is_smooth_at_zero(kind):
         {"motion": "hard", "hard_angular": False, "motion_intervals": (0, 1, 2, 4, 5, 7)},
     ],
 )
-def test_structured_derivatives_equal_casadi_ad(square, short_log, kw):
-    """jac_g, grad_f and the residual Jacobian (chained per-step Jacobians, values taken from
-    the same evaluation) against CasADi's own AD of the plain expressions."""
+def test_structured_derivatives_equal_casadi_ad(square, short_log, check_derivatives, kw):
+    """The whole registry: jac_g, grad_f, the residual Jacobian and the Gauss-Newton Hessian
+    (chained per-step Jacobians, values from the same evaluation) against CasADi's AD."""
     log, c = short_log
     data = prepare_data(log, 25)
     nlp = build(Structure(8, data.n_knots, 25, **kw))
     lay = nlp.layout
-    p = lay.pack_p(data, WEIGHTS, 0.3, 0.25)
+    p = lay.pack_p(data, WEIGHTS, **parameter_values(0.3, 0.25))
     rng = np.random.default_rng(1)
     x = lay.pack_x(resample_polygon(square, 8), log.true_pose[data.knots], c)
     x = x + rng.normal(0, 0.3, x.shape)
-    ref = ca.Function("ref", [nlp.x, nlp.p], [
-        nlp.g, ca.jacobian(nlp.g, nlp.x), nlp.f, ca.gradient(nlp.f, nlp.x),
-        ca.jacobian(nlp.residuals, nlp.x)])
-    g0, jg0, f0, gf0, jr0 = (np.asarray(v.full()) for v in ref(x, p))
-    g1, jg1 = (np.asarray(v.full()) for v in nlp.jac_g(x, p))
-    f1, gf1 = (np.asarray(v.full()) for v in nlp.grad_f(x, p))
-    jr1 = np.asarray(ca.Function("J", [nlp.x, nlp.p], [nlp.residual_jacobian])(x, p).full())
-    np.testing.assert_allclose(g1, g0, rtol=1e-12, atol=1e-12)
-    np.testing.assert_allclose(jg1, jg0, rtol=1e-9, atol=1e-9)
-    assert f1.item() == pytest.approx(f0.item(), rel=1e-12)
-    np.testing.assert_allclose(gf1, gf0, rtol=1e-8, atol=1e-8 * np.max(np.abs(gf0)))
-    np.testing.assert_allclose(jr1, jr0, rtol=1e-9, atol=1e-9)
+    check_derivatives(nlp, x, p)
 
 
 def test_thread_map_gives_the_same_numbers(square, short_log):
@@ -236,7 +219,7 @@ def test_thread_map_gives_the_same_numbers(square, short_log):
     for threads in (1, 2):
         nlp = build(Structure(8, data.n_knots, 25, motion="soft", threads=threads))
         lay = nlp.layout
-        p = lay.pack_p(data, WEIGHTS, 0.3, 0.25)
+        p = lay.pack_p(data, WEIGHTS, **parameter_values(0.3, 0.25))
         x = lay.pack_x(resample_polygon(square, 8), log.true_pose[data.knots])
         out.append([np.asarray(v.full()) for v in nlp.grad_f(x, p)])
     for a, b in zip(*out):
@@ -244,13 +227,13 @@ def test_thread_map_gives_the_same_numbers(square, short_log):
 
 
 def test_threads_make_a_thread_map_and_reach_the_structure(square, square_yaml):
-    from tactile_nlp.formulation import _map
+    from tactile_nlp.assembly import map_items
     from tactile_nlp.pipeline import structure_for
     from tactile_nlp.problem import load_problem
 
     f = observation_function(8, "weighted")
-    assert _map(f, 48, 2).class_name() == "ThreadMap"
-    assert _map(f, 48, 1).class_name() == "Map"
+    assert map_items(f, 48, 2).class_name() == "ThreadMap"
+    assert map_items(f, 48, 1).class_name() == "Map"
     problem = load_problem(square_yaml, ["estimation.solver.threads=2"])
     data = prepare_data(contour_following(square, 5.0, 0.25, 200, 0.2, 10.0)[0], 25)
     assert structure_for(problem, 8, data).threads == 2
@@ -271,5 +254,64 @@ def test_ipopt_gets_dense_gradient_and_constraints(square, short_log, motion, li
         assert nlp.derivatives.sparsity_out(i).is_dense()
     if limit_surface == "free" and motion == "hard":
         x = nlp.layout.pack_x(resample_polygon(square, 8), log.true_pose[data.knots], c)
-        p = nlp.layout.pack_p(data, WEIGHTS, 0.3, 0.25)
+        p = nlp.layout.pack_p(data, WEIGHTS, **parameter_values(0.3, 0.25))
         assert float(nlp.grad_f(x, p)[1][-1]) == 0.0  # f does not depend on c
+
+
+def test_start_point_fixes_what_the_mode_knows_and_the_gauge(square):
+    from tactile_nlp.formulation import start_point
+
+    nlp = build(Structure(4, 3, 1))
+    lay = nlp.layout
+    shape = resample_polygon(square, 4) * 0.9
+    poses = np.array([[1.0, 2.0, 0.3], [2.0, 2.0, 0.4], [3.0, 2.0, 0.5]])
+    x0, lb, ub = start_point(nlp, "PS", shape, poses)
+    np.testing.assert_array_equal(x0, lay.pack_x(shape, poses))
+    fixed = np.flatnonzero(lb == ub)
+    assert list(fixed) == [lay.pose_slice.start + 2] and lb[fixed[0]] == 0.3  # theta_0
+    assert np.all(np.isinf(np.delete(lb, fixed)))
+    true_poses = poses + 1.0
+    x0, lb, ub = start_point(nlp, "S", shape, poses, true_poses=true_poses)
+    np.testing.assert_array_equal(lay.unpack_x(x0)[1], true_poses)
+    assert np.all(lb[lay.pose_slice] == ub[lay.pose_slice])
+    assert np.all(np.isinf(lb[lay.shape_slice]))
+    x0, lb, ub = start_point(nlp, "P", shape, poses, true_shape=square)
+    np.testing.assert_array_equal(lay.unpack_x(x0)[0], square)
+    assert np.all(lb[lay.shape_slice] == x0[lay.shape_slice])
+    assert np.all(np.isinf(lb[lay.pose_slice]))
+    with pytest.raises(ValueError, match="mode P fixes the true shape"):
+        start_point(nlp, "P", shape, poses)
+
+
+def test_start_point_bounds_a_free_c_around_the_start_shape(square):
+    from tactile_nlp.formulation import start_point
+
+    nlp = build(Structure(4, 3, 1, limit_surface="free"))
+    lay = nlp.layout
+    poses = np.zeros((3, 3))
+    c_sq = float(limit_surface_c(square))
+    x0, lb, ub = start_point(nlp, "PS", square, poses, c_bounds_scale=(0.5, 2.0))
+    i = lay.global_index("c")
+    assert (lb[i], x0[i], ub[i]) == pytest.approx((0.5 * c_sq, c_sq, 2.0 * c_sq))
+    x0, _, _ = start_point(nlp, "PS", square, poses, c_start=1e3, c_bounds_scale=(0.5, 2.0))
+    assert x0[i] == pytest.approx(2.0 * c_sq)  # a carried-over c, clipped into the bounds
+    x0, _, _ = start_point(nlp, "P", 0.5 * square, poses, true_shape=square, c_start=30.0)
+    assert x0[i] == 30.0  # the bounds follow the shape that is fixed (the true one)
+
+
+def test_pack_parameters_reads_the_estimation_settings(short_log):
+    from tactile_nlp.formulation import pack_parameters
+    from tactile_nlp.settings import EstimationSpec, SoftminSpec, WeightsSpec
+
+    log, _ = short_log
+    data = prepare_data(log, 25)
+    nlp = build(Structure(8, data.n_knots, 25))
+    est = EstimationSpec(weights=WeightsSpec(D=3.0, K=0.0), softmin=SoftminSpec(
+        temperature_mm=0.7), robust_scale=2.5)
+    p = pack_parameters(nlp.layout, data, est, mu_c=0.4)
+    pf = nlp.layout.p_fields
+    np.testing.assert_array_equal(p[pf["weights"]], [3.0, 0.5, 0.0, 10.0, 1.0])
+    assert (p[pf["tau"]][0], p[pf["mu"]][0], p[pf["robust_scale"]][0]) == (0.7, 0.4, 2.5)
+    np.testing.assert_array_equal(p, nlp.layout.pack_p(data, {"D": 3.0, "G": 0.5, "K": 0.0,
+                                                               "L": 10.0, "S": 1.0},
+                                                       tau=0.7, mu=0.4, robust_scale=2.5))
