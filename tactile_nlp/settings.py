@@ -12,13 +12,14 @@ an older version without it, ``legacy=``), a line in ``problems/square.yaml`` an
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, make_dataclass
 from typing import Any, Literal
 
 import numpy as np
 
 from tactile_nlp import geometry
 from tactile_nlp.schema import Exclusive, KeyPath, rules, setting
+from tactile_nlp.terms import WEIGHTS
 
 Mode = Literal["PS", "P", "S"]
 Motion = Literal["hard", "soft"]
@@ -249,17 +250,15 @@ class DataSpec:
 # --------------------------------------------------------------------------------------------
 
 
-@dataclass(frozen=True)
-class WeightsSpec:
-    """Cost weights of the estimator's residual groups (as in the paper)."""
-
-    D: float = setting(10.0, doc="contact point on the boundary (distance)", ge=0)
-    G: float = setting(0.5, doc="normal agreement", ge=0)
-    K: float = setting(
-        1.0, doc="linear motion gap (pose j+1 vs the prediction from pose j)", ge=0
-    )
-    L: float = setting(10.0, doc="angular motion gap", ge=0)
-    S: float = setting(1.0, doc="shape regularisation", ge=0)
+# The cost weights: one key per weighted residual term of the registry (tactile_nlp.terms:
+# each term declares its weight's key, default and doc), so a new term brings its key here.
+WeightsSpec = make_dataclass(
+    "WeightsSpec",
+    [(w.key, float, setting(w.default, doc=w.doc, ge=0)) for w in WEIGHTS],
+    frozen=True,
+)
+WeightsSpec.__module__ = __name__  # (make_dataclass's module= needs Python 3.12)
+WeightsSpec.__doc__ = "Cost weights of the estimator's residual terms (as in the paper)."
 
 
 @dataclass(frozen=True)

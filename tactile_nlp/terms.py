@@ -19,9 +19,10 @@ respect to the term's variables, dense per item, unless the term brings its own
 To add a term: write its SX function (arguments in the order of its ``inputs``), declare
 any new parameter field (a ``ParamField`` with ``from_data``, or a value that
 ``formulation.pack_parameters`` reads from the settings) or global scalar
-(``layout.GLOBALS``), and append a ``Term`` to ``TERMS``. Its weight key needs its YAML
-key in ``problem.WeightsSpec`` (tests/test_terms.py checks that they agree), and README.md
-its row of the table (``python -m tactile_nlp.terms`` prints it; a test compares).
+(``layout.GLOBALS``), and append a ``Term`` to ``TERMS``. Its weight becomes the YAML key
+``estimation.weights.<key>`` (``settings.WeightsSpec`` is made from ``WEIGHTS``; add the
+key to problems/square.yaml, whose test lists every key), and README.md gets its row of
+the table (``python -m tactile_nlp.terms`` prints it; a test compares).
 Tests: its residual on a hand-computed case, and its structured derivatives against AD
 (tests/test_terms.py runs every registered term through that).
 """

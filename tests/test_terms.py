@@ -91,8 +91,10 @@ def test_registry_declarations_match_the_functions():
 
 
 def test_registry_weights_agree_with_weights_spec():
-    """The YAML keys of estimation.weights (WeightsSpec) are the registry's weight keys,
-    in the same order, with the same defaults."""
+    """The YAML keys of estimation.weights (WeightsSpec, made from the registry) are the
+    registry's weight keys, in the same order, with the same defaults and docs; the paper's
+    weights are the defaults."""
+    assert WEIGHTS_DICT == {"D": 10.0, "G": 0.5, "K": 1.0, "L": 10.0, "S": 1.0}
     fields = dataclasses.fields(WeightsSpec)
     assert tuple(f.name for f in fields) == WEIGHT_KEYS
     assert {f.name: f.default for f in fields} == WEIGHTS_DICT
