@@ -115,6 +115,40 @@ def _mm_axes(ax: Axes) -> None:
     ax.grid(True, lw=0.4, alpha=0.4)
 
 
+def _draw_true_motion(ax: Axes, true_vertices: np.ndarray, true_poses: np.ndarray,
+                      n_outlines: int) -> None:
+    """A few true outlines, fading in with time, and the true centroid path."""
+    poses = np.asarray(true_poses, dtype=float)
+    k = max(1, min(int(n_outlines), len(poses)))
+    idx = np.unique(np.linspace(0, len(poses) - 1, k).round().astype(int))
+    for j, i in enumerate(idx):
+        poly = _world_polygon(true_vertices, poses[i])
+        ax.plot(poly[:, 0], poly[:, 1], "-", color="0.45", lw=0.9,
+                alpha=0.25 + 0.6 * (j + 1) / len(idx),
+                label="true outline" if j == 0 else None, zorder=1)
+    cpath = _centroid_path(true_vertices, poses)
+    ax.plot(cpath[:, 0], cpath[:, 1], "--", color="0.2", lw=1.0, label="true centroid path",
+            zorder=2)
+    ax.plot(cpath[0, 0], cpath[0, 1], "s", color="0.2", ms=4, zorder=2)
+
+
+def _draw_contacts(fig: plt.Figure, ax: Axes, contact: np.ndarray, normal: np.ndarray,
+                   normal_every: int | None) -> None:
+    """Contact points coloured by sample, with a thinned set of normal arrows."""
+    r = len(contact)
+    step = normal_every if normal_every else max(1, int(np.ceil(r / MAX_ARROWS)))
+    sel = np.arange(0, r, step)
+    n = normal[sel]
+    norms = np.linalg.norm(n, axis=1, keepdims=True)
+    n = ARROW_MM * n / np.where(norms > 0, norms, 1.0)
+    ax.quiver(contact[sel, 0], contact[sel, 1], n[:, 0], n[:, 1], angles="xy",
+              scale_units="xy", scale=1.0, width=0.0025, color="tab:purple", alpha=0.7,
+              label="contact normal", zorder=3)
+    sc = ax.scatter(contact[:, 0], contact[:, 1], c=np.arange(r), cmap="viridis", s=4, lw=0,
+                    label="contact point", zorder=4)
+    fig.colorbar(sc, ax=ax, shrink=0.85).set_label("sample")
+
+
 def plot_contacts(
     path: str | Path,
     contact: np.ndarray,
@@ -128,88 +162,18 @@ def plot_contacts(
     """Input data as in Fig. 2b: contacts coloured by time, normals, true outlines and path."""
     contact = np.asarray(contact, dtype=float)
     normal = np.asarray(normal, dtype=float)
-    r = len(contact)
     fig = plt.figure(figsize=(7.5, 6.5))
     ax = fig.add_subplot(1, 1, 1)
-
-    have_truth = true_vertices is not None and true_poses is not None
-    if have_truth:
-        poses = np.asarray(true_poses, dtype=float)
-        k = max(1, min(int(n_outlines), len(poses)))
-        idx = np.unique(np.linspace(0, len(poses) - 1, k).round().astype(int))
-        for j, i in enumerate(idx):
-            alpha = 0.25 + 0.6 * (j + 1) / len(idx)
-            poly = _world_polygon(true_vertices, poses[i])
-            ax.plot(
-                poly[:, 0],
-                poly[:, 1],
-                "-",
-                color="0.45",
-                lw=0.9,
-                alpha=alpha,
-                label="true outline" if j == 0 else None,
-                zorder=1,
-            )
-        cpath = _centroid_path(true_vertices, poses)
-        ax.plot(
-            cpath[:, 0],
-            cpath[:, 1],
-            "--",
-            color="0.2",
-            lw=1.0,
-            label="true centroid path",
-            zorder=2,
-        )
-        ax.plot(cpath[0, 0], cpath[0, 1], "s", color="0.2", ms=4, zorder=2)
-
+    if true_vertices is not None and true_poses is not None:
+        _draw_true_motion(ax, true_vertices, true_poses, n_outlines)
     if probe is not None:
         pr = np.asarray(probe, dtype=float)
-        ax.plot(
-            pr[:, 0],
-            pr[:, 1],
-            "-",
-            color=PROBE_COLOR,
-            lw=0.5,
-            alpha=0.5,
-            label="probe centre",
-            zorder=2,
-        )
-
-    if r > 0:
-        step = normal_every if normal_every else max(1, int(np.ceil(r / MAX_ARROWS)))
-        sel = np.arange(0, r, step)
-        n = normal[sel]
-        norms = np.linalg.norm(n, axis=1, keepdims=True)
-        n = ARROW_MM * n / np.where(norms > 0, norms, 1.0)
-        ax.quiver(
-            contact[sel, 0],
-            contact[sel, 1],
-            n[:, 0],
-            n[:, 1],
-            angles="xy",
-            scale_units="xy",
-            scale=1.0,
-            width=0.0025,
-            color="tab:purple",
-            alpha=0.7,
-            label="contact normal",
-            zorder=3,
-        )
-        sc = ax.scatter(
-            contact[:, 0],
-            contact[:, 1],
-            c=np.arange(r),
-            cmap="viridis",
-            s=4,
-            lw=0,
-            label="contact point",
-            zorder=4,
-        )
-        cb = fig.colorbar(sc, ax=ax, shrink=0.85)
-        cb.set_label("sample")
-
+        ax.plot(pr[:, 0], pr[:, 1], "-", color=PROBE_COLOR, lw=0.5, alpha=0.5,
+                label="probe centre", zorder=2)
+    if len(contact) > 0:
+        _draw_contacts(fig, ax, contact, normal, normal_every)
     _mm_axes(ax)
-    ax.set_title(f"Contact data: {r} samples")
+    ax.set_title(f"Contact data: {len(contact)} samples")
     ax.legend(loc="upper left", bbox_to_anchor=(0.0, -0.12), ncol=3, fontsize=8, frameon=False)
     return _save(fig, path)
 
