@@ -320,3 +320,32 @@ def full_pipe() -> Callable[[], FullPipe]:
     yield make
     for pipe in pipes:
         pipe.close()
+
+
+def _assert_structured_derivatives_match_ad(nlp, x: np.ndarray, p: np.ndarray) -> None:
+    """jac_g, grad_f, the residual Jacobian and the Gauss-Newton Hessian of the structured
+    assembly (values from the same evaluation) against CasADi's own AD of the plain
+    expressions."""
+    import casadi as ca
+
+    ref = ca.Function("ref", [nlp.x, nlp.p], [
+        nlp.g, ca.jacobian(nlp.g, nlp.x), nlp.f, ca.gradient(nlp.f, nlp.x),
+        ca.jacobian(nlp.residuals, nlp.x)])
+    g0, jg0, f0, gf0, jr0 = (np.asarray(v.full()) for v in ref(x, p))
+    g1, jg1 = (np.asarray(v.full()) for v in nlp.jac_g(x, p))
+    f1, gf1 = (np.asarray(v.full()) for v in nlp.grad_f(x, p))
+    jr1 = np.asarray(ca.Function("J", [nlp.x, nlp.p], [nlp.residual_jacobian])(x, p).full())
+    np.testing.assert_allclose(g1, g0, rtol=1e-12, atol=1e-12)
+    np.testing.assert_allclose(jg1, jg0, rtol=1e-9, atol=1e-9)
+    assert f1.item() == pytest.approx(f0.item(), rel=1e-12, abs=1e-300)
+    np.testing.assert_allclose(gf1, gf0, rtol=1e-8, atol=1e-8 * max(np.max(np.abs(gf0)), 1e-8))
+    np.testing.assert_allclose(jr1, jr0, rtol=1e-9, atol=1e-9)
+    if nlp.hess_lag is not None:  # Gauss-Newton: 2 J^T J of the same J
+        h = np.asarray(nlp.hess_lag(x, p, 1.0, np.zeros(nlp.g.shape[0])).full())
+        np.testing.assert_allclose(h, np.triu(2 * jr0.T @ jr0), rtol=1e-9, atol=1e-9)
+
+
+@pytest.fixture
+def check_derivatives() -> Callable[..., None]:
+    """``check_derivatives(nlp, x, p)``: the NLP's structured derivatives equal CasADi AD."""
+    return _assert_structured_derivatives_match_ad
