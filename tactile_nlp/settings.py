@@ -50,7 +50,7 @@ MAX_SEED = 2**32 - 1  # a 32-bit random seed
 MAX_MU = 2.0  # a friction coefficient (rubber on rough ground is about 1-2)
 MAX_RADIUS_MM = 500.0  # a probe radius
 MAX_STEPS = 1_000_000  # simulated steps (12 s of simulation), a knot stride
-MAX_KNOTS = 20_000  # knots of a solve (T = 10,000 takes 2.4 s and 330 MB, linear in T)
+MAX_KNOTS = 100_000  # knots of a solve: a 400 s log at 250 Hz, unsubsampled (issue 16)
 MAX_CONTROL_POINTS = 256  # N (N = 32 takes 1 s at T = 400; the NLP's dense block is 2N wide)
 MAX_ITERATIONS = 100_000  # IPOPT iterations
 MAX_WEIGHT = 1.0e9  # a cost weight (the stiff-penalty studies use 1e6)

@@ -185,9 +185,10 @@ def test_logs_too_short_for_the_estimator_exit_2(tmp_path):
     (["data.simulate.steps=2"], "data.simulate.steps", "2 rows in contact give 1 knot"),
     (["estimation.subsample=5000"], "estimation.subsample", "use estimation.subsample <= 526"),
     (["data.simulate.gaps=[[0, 10000]]"], "data.simulate.steps", "1 row in contact"),
-    (["data.simulate.steps=1000000"], "estimation.subsample", "give 40000 knots; at most 20000"),
-    (["data.simulate.steps=1000000", "estimation.subsample=10"], "estimation.subsample",
-     "use estimation.subsample >= 50"),
+    (["data.simulate.steps=1000000", "estimation.subsample=5"], "estimation.subsample",
+     "give 200000 knots; at most 100000"),
+    (["data.simulate.steps=1000000", "estimation.subsample=1"], "estimation.subsample",
+     "use estimation.subsample >= 10"),
 ])
 def test_a_simulated_log_with_too_few_or_too_many_knots_is_refused_before_simulating(
         overrides, key, why, tmp_path, capsys, monkeypatch):
@@ -227,8 +228,8 @@ def test_normal_coverage_and_knot_counts_by_hand():
     assert len(range(0, 10_000, 526)) == 20 and len(range(0, 10_000, 527)) == 19
     assert knot_count_problem(3, 1, False) is None  # 3 knots: enough without the paper guess
     assert "at least 2" in knot_count_problem(1, 1, False)
-    assert "at most 20000" in knot_count_problem(400_001, 20, True)
-    assert knot_count_problem(400_000, 20, True) is None
+    assert "at most 100000" in knot_count_problem(2_000_001, 20, True)
+    assert knot_count_problem(2_000_000, 20, True) is None
 
 
 def test_a_few_directions_are_a_warning_a_full_turn_nothing(square_log):
