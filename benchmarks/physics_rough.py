@@ -3,7 +3,7 @@
 The clean engine logs (problems/physics/) are what an ideal sensor would give. These add what
 a real rig does to a log, each recorded so the estimator can be checked against it:
 
-- a 100 Hz sensor: one row per sample, the probe at every sample and the contact only when
+- a ``RATE_HZ`` sensor: one row per sample, the probe at every sample and the contact only when
   the engine has one (rows without contact keep t, the probe and the true pose);
 - contact flicker: the sensor misses the contact while the probe keeps pushing (the engine
   run is unaffected), about ``FLICKER_PCT`` % of the samples, half the events single samples,
@@ -13,9 +13,12 @@ a real rig does to a log, each recorded so the estimator can be checked against 
 - a rim-heavy support: the feet's weights times |r| (centre of pressure kept at the
   centroid), so that the engine's c is 12-17 % above uniform pressure's; the YAML's
   ``object.pressure_c_scale`` records the engine's measured c over uniform pressure's;
-- a faster push: ``SPEED_MM_S`` (3x the clean logs' 2 mm/s). How quasi-static that is, is
-  measured on the engine's own rows (benchmarks/physics_compare.step_mismatch with the
-  engine's c) and written to the JSON.
+- the probe at ``SPEED_MM_S``, the clean logs' 2 mm/s: an earlier version pushed at 6 mm/s,
+  where the engine turned the object only 0.54-0.65 x as much per step as the quasi-static
+  model (least-squares slope; 0.87 at 3 mm/s, 0.76 at 4 mm/s, 1.02 at 2 mm/s on 4,000 samples
+  of the square): not a property a quasi-static estimator should be asked to absorb. How
+  quasi-static the push is, is measured on the engine's own rows
+  (benchmarks/physics_compare.step_mismatch with the engine's c) and written to the JSON.
 
 Output per shape: problems/physics_rough/<shape>.csv (1e-6 mm, 1e-6 rad, 1e-6 s),
 problems/physics_rough/<shape>.json (the set-up, the flicker events, the quasi-static
@@ -23,7 +26,8 @@ figures) and problems/physics_rough_<shape>.yaml (default settings but subsample
 and, for the ellipse, 32 control points).
 
 Usage: ``python benchmarks/physics_rough.py [square triangle hexagon ellipse] [--samples N]``
-(about 12,000 samples each). Needs the optional extra: ``pip install -e .[physics]``.
+(18,000 samples at 50 Hz each, about 1.5 revolutions; 3-10 min a shape). Needs the optional
+extra: ``pip install -e .[physics]``.
 """
 
 from __future__ import annotations
@@ -46,9 +50,9 @@ sys.path.insert(0, str(Path(__file__).resolve().parent))
 import physics_logs as pl  # noqa: E402  (a sibling script)
 
 ROOT = Path(__file__).resolve().parents[1]
-RATE_HZ = 100.0  # sensor rate: one row per sample
-SAMPLES = 12000
-SPEED_MM_S = 6.0  # probe speed, 3x the clean logs'
+RATE_HZ = 50.0  # sensor rate: one row per sample
+SAMPLES = 18000  # 720 mm of probe travel, about 1.5 revolutions
+SPEED_MM_S = 2.0  # probe speed: the clean logs'
 RIM_POWER = 1.0  # feet weights x |r|
 FLICKER_PCT = 3.0  # samples whose contact the sensor misses
 JITTER = 0.45  # time-stamp jitter, +- periods
@@ -189,7 +193,8 @@ def make(name: str, samples: int, speed_mm_s: float, seed: int) -> dict:
     t0 = time.perf_counter()
     log, info = pl.simulate(src, samples, eng, step_mm=step_mm, all_rows=True)
     engine_s = time.perf_counter() - t0
-    rough, stats = roughen(log, np.random.default_rng([seed, zlib.crc32(name.encode())]))
+    rough, stats = roughen(log, np.random.default_rng([seed, zlib.crc32(name.encode())]),
+                           period=1.0 / RATE_HZ)
     qs = quasi_static(log, info, pb.friction.mu_c, pb.friction.mu_s, step_mm,
                       sim.push_angle_deg, speed_mm_s)
     c_scale = info["c_support_mm"] / info["c_uniform_mm"]

@@ -58,8 +58,16 @@ estimation:
   prediction: integrated    # integrated: motion integrated between samples | single: one step
   subsample: 25             # keep every 25th contact (>= 1): 10000 steps -> T = 400 knots
   control_points: 8         # N shape control points, >= 3
-  weights: {D: 10.0, G: 0.5, K: 1.0, L: 10.0, S: 1.0}   # cost weights >= 0, as in the paper:
-                            # distance, normal, linear motion, angular motion, shape
+  weights:                  # cost weights >= 0
+    D: 10.0                 # the paper's: distance,
+    G: 0.5                  # normal,
+    K: 1.0                  # linear motion,
+    L: 10.0                 # angular motion,
+    S: 1.0                  # shape
+    c_prior: 25.0           # priors on estimated physics, 1 / sd^2: c's relative deviation
+    mu_prior: 100.0         # from c_scale x c(uniform pressure); mu_c's from the believed one;
+    offset_prior: 1.0       # the probe offset (mm^-2)
+    gap: 1.0                # across a gap, pose change beyond the probe's travel (mm^-2)
   softmin:
     kind: weighted          # weighted: never below the true distance | logsumexp: biased low
                             # at ties
@@ -77,6 +85,30 @@ estimation:
                             # bounded decision variable | staged: shape first, then free
   c_bounds_scale: [0.5, 1.5]  # [lo, hi] with 0 < lo < hi: bounds of a free c relative to c
                               # of the initial shape
+  # What the estimator knows of the physics; what it does not know it estimates: a bounded
+  # decision variable with a weak prior (estimation.weights.*_prior) around the believed
+  # value. Each: auto (staged for data.log, known for data.simulate) | known | staged (known
+  # first, then estimated, warm-started) | free (estimated from the start).
+  physics:
+    c: auto                 # limit-surface c; known: c_scale x c(uniform pressure) of the
+                            # estimated shape (limit_surface free/staged frees it too)
+    mu_c: auto              # probe-object friction; known: friction_mu_c or friction.mu_c
+    probe_offset: known     # probe-radius offset delta, mm: contacts = probe - (r + delta) n
+    c_scale: 1.0            # c believed / c(uniform pressure) of the shape, > 0: the known
+                            # value or the prior mean
+    mu_c_bounds: [0.05, 1.0]              # [lo, hi], 0 < lo < hi: bounds of an estimated mu_c
+    probe_offset_bounds_mm: [-3.0, 3.0]   # [lo, hi], lo < hi: bounds of an estimated offset
+  # How the log's time line is read (tactile_nlp.timeline): a few samples without contact
+  # between two contacts are a dropout, bridged by the motion model; longer, or with the
+  # probe moved away, a loss: the object holds still; rows missing for longer, a gap: the
+  # interval is cut, only a weak prior (weights.gap) ties its poses.
+  time_line:
+    max_dropout_samples: 5  # samples (absent rows or rows without contact) a dropout spans, >= 0
+    max_retreat_mm: 1.0     # probe motion away from the object that makes a loss, mm >= 0
+    counting: auto          # missing samples counted by spacing | lattice (jittered stamps) | auto
+    max_normal_jump_deg: 45.0   # a contact whose normal jumps further from both neighbours'
+                                # (which agree): a sensing glitch, a row without contact;
+                                # (0, 180], 180: off
   initial_guess:
     kind: paper             # paper: circle at the origin | truth | truth+noise
     radius_mm: auto         # initial circle radius, mm > 0; auto: from the contacts alone

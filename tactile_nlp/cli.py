@@ -62,7 +62,7 @@ def cmd_simulate(args: argparse.Namespace) -> int:
 
 
 def cmd_solve(args: argparse.Namespace) -> int:
-    from tactile_nlp.pipeline import estimate, load_data, summary
+    from tactile_nlp.pipeline import estimate, load_data, summary, time_line_text
     from tactile_nlp.problem import load_problem
     from tactile_nlp.report import write_estimate
 
@@ -82,6 +82,7 @@ def cmd_solve(args: argparse.Namespace) -> int:
     info = summary(problem, result, time.perf_counter() - t0)
     files = write_estimate(args.out, info, result, log, truth,
                            problem.estimator_probe_radius(), plots=not args.no_plots)
+    _log(f"{problem.name}: {time_line_text(result)}")
     s = result.solve
     g = info["G_mm"]
     g0 = info["G_initial_mm"]

@@ -31,69 +31,165 @@ from tactile_nlp.contact_log import ContactLog
 from tactile_nlp.layout import STEP_FIELDS, Layout, Structure
 from tactile_nlp.mechanics import limit_surface_c, step_normal
 from tactile_nlp.terms import TERMS, Term, parameter_fields, weight_keys, weights_of
+from tactile_nlp.timeline import IntervalKind, Timeline, classify
 
-__all__ = ["Layout", "Structure", "TactileData", "TactileNLP", "build", "pack_parameters",
-           "parameter_values", "prepare_data", "start_point"]
+__all__ = ["GlobalBounds", "Layout", "Structure", "TactileData", "TactileNLP", "build",
+           "pack_parameters", "parameter_values", "prepare_data", "raw_steps", "start_point"]
 
 
 @dataclass
 class TactileData:
-    """Numerical inputs of the NLP prepared from a contact log."""
+    """Numerical inputs of the NLP prepared from a contact log and its time line."""
 
-    knots: np.ndarray  # (T,) indices of the kept raw samples
+    knots: np.ndarray  # (T,) row indices of the knots (rows in contact)
     contact: np.ndarray  # (T, 2) observed contact points at the knots, world, mm
     normal: np.ndarray  # (T, 2) observed unit normals at the knots
     steps: np.ndarray  # (T-1, k, 6) raw steps per interval (zero-padded)
-    motion_intervals: tuple[int, ...]  # intervals whose motion is predicted (no contact gap)
+    motion_intervals: tuple[int, ...]  # intervals with a motion relation (all but the cut)
+    cut_intervals: tuple[int, ...] = ()  # intervals across a gap: the gap prior only
+    travel: np.ndarray | None = None  # (T-1,) probe travel per interval, mm (gap prior bound)
+    bridged_intervals: tuple[int, ...] = ()  # intervals whose motion bridges a dropout
+    held_intervals: tuple[int, ...] = ()  # intervals holding the object still over a loss
+    timeline: Timeline | None = None  # the log's time line (tactile_nlp.timeline)
+
+    def __post_init__(self) -> None:
+        if self.travel is None:
+            self.travel = np.zeros(len(self.knots) - 1)
 
     @property
     def n_knots(self) -> int:
         return len(self.knots)
+
+    def segments(self) -> list[tuple[int, int]]:
+        """(first, last) knots of each run tied together by motion relations (a cut
+        interval ends one)."""
+        cuts = sorted(self.cut_intervals)
+        starts = [0] + [j + 1 for j in cuts]
+        ends = cuts + [self.n_knots - 1]
+        return list(zip(starts, ends))
+
+
+def _lerp_rows(a: np.ndarray, b: np.ndarray, f: np.ndarray) -> np.ndarray:
+    return a[None, :] + f[:, None] * (b - a)[None, :]
+
+
+def _bridge(log: ContactLog, tl: Timeline, lattice: np.ndarray, i: int) -> np.ndarray:
+    """The sub-steps (m, 6) of raw interval ``i`` inside a dropout: one per sample period;
+    contact and normal interpolated between the contacts on either side (by sample time;
+    the normal at mid-step, as :func:`step_normal` does for a seen step), the probe's
+    measured displacement split evenly over the periods of absent rows."""
+    rows = np.flatnonzero(log.in_contact)
+    a = int(rows[np.searchsorted(rows, i, side="right") - 1])
+    b = int(rows[np.searchsorted(rows, i + 1, side="left")])
+    m = int(tl.periods[i])
+    u = lattice[i] + np.arange(m, dtype=float)
+    span = float(lattice[b] - lattice[a])
+    contact = _lerp_rows(log.contact[a], log.contact[b], (u - lattice[a]) / span)
+    normal = _lerp_rows(log.normal[a], log.normal[b], (u + 0.5 - lattice[a]) / span)
+    length = np.hypot(normal[:, 0], normal[:, 1])
+    normal = np.where(length[:, None] > 1e-9, normal / np.maximum(length, 1e-300)[:, None],
+                      log.normal[a][None, :])
+    dp = np.repeat(((log.probe[i + 1] - log.probe[i]) / m)[None, :], m, axis=0)
+    return np.column_stack([contact, normal, dp])
+
+
+def raw_steps(log: ContactLog, tl: Timeline) -> tuple[np.ndarray, np.ndarray]:
+    """Every raw step the motion model integrates, (M, 6) (contact, step normal, probe
+    displacement), and the raw interval each comes from (M,), in time order.
+
+    A contact interval is one step (its contact, the bisector of its two normals, the probe
+    step); a dropout is bridged (:func:`_bridge`); a loss and a gap have no steps (nothing
+    pushes: the object holds still; across a gap the interval is cut instead)."""
+    c = np.flatnonzero(tl.kinds == IntervalKind.CONTACT)
+    parts = [np.column_stack([log.contact[c], step_normal(log.normal[c], log.normal[c + 1]),
+                              log.probe[c + 1] - log.probe[c]])]
+    source = [c]
+    lattice = np.concatenate([[0], np.cumsum(tl.periods)])
+    for i in np.flatnonzero(tl.kinds == IntervalKind.DROPOUT).tolist():
+        parts.append(_bridge(log, tl, lattice, i))
+        source.append(np.full(len(parts[-1]), i))
+    steps, src = np.concatenate(parts), np.concatenate(source)
+    order = np.argsort(src, kind="stable")
+    return steps[order], src[order]
+
+
+def _interval_travel(log: ContactLog, tl: Timeline, knots: np.ndarray) -> np.ndarray:
+    """(T-1,) the probe's travel over each knot interval, mm: its path through the rows, and
+    across an interval without rows the larger of the straight line and the median probe
+    speed over the missing periods (the probe's path there is not known)."""
+    step = np.hypot(*np.diff(log.probe, axis=0).T)
+    seen = tl.kinds == IntervalKind.CONTACT
+    speed = float(np.median(step[seen])) if seen.any() else 0.0
+    per = np.where(tl.periods > 1, np.maximum(step, speed * tl.periods), step)
+    cum = np.concatenate([[0.0], np.cumsum(per)])
+    return cum[knots[1:]] - cum[knots[:-1]]
+
+
+def _intervals_with(kind: IntervalKind, tl: Timeline, knots: np.ndarray) -> tuple[int, ...]:
+    raw = np.flatnonzero(tl.kinds == kind)
+    j = np.searchsorted(knots, raw, side="right") - 1
+    j = j[(j >= 0) & (j < len(knots) - 1)]
+    return tuple(int(v) for v in np.unique(j))
 
 
 def prepare_data(
     log: ContactLog,
     subsample: int,
     prediction: str = "integrated",
-    max_gap: float | None = None,
+    timeline: Timeline | None = None,
 ) -> TactileData:
-    """Knots every ``subsample`` rows from row 0, and the raw steps between them (rows after
-    the last knot are not used: 10,000 rows / 25 give knots 0, 25, ..., 9975).
+    """Knots every ``subsample`` rows in contact from the first one, and the raw steps
+    between them (rows after the last knot are not used: 10,000 rows / 25 give knots 0,
+    25, ..., 9975), read through the log's time line (default: :func:`classify` with its
+    defaults).
 
-    ``integrated`` keeps every raw step of an interval, each with its mid-step normal
-    (:func:`~tactile_nlp.mechanics.step_normal`, as the simulator); ``single`` collapses the
-    interval to one step (first contact, whole probe displacement), the paper's prediction. An
-    interval whose raw samples are further apart in ``t`` than ``max_gap`` (default: 1.5 x the
-    median spacing) crosses a contact loss: it gets no motion term.
+    ``integrated`` keeps every raw step of an interval (:func:`raw_steps`: seen steps with
+    their mid-step normal, as the simulator; dropouts bridged; nothing across a loss, the
+    object held still); ``single`` collapses the interval to one step (first contact, the
+    probe's displacement over the steps that push), the paper's prediction. An interval
+    across a gap (rows missing for longer than a dropout) is cut: no motion term, only the
+    weak gap prior (the object moved no further than the probe travelled).
     """
-    n = len(log)
-    knots = np.arange(0, n, subsample)  # 10,000 rows / 25 -> T = 400, as in the paper
+    tl = classify(log) if timeline is None else timeline
+    rows = np.flatnonzero(log.in_contact)
+    knots = rows[::subsample]  # 10,000 rows / 25 -> T = 400, as in the paper
     if len(knots) < 2:
-        raise ValueError(f"a log of {n} rows subsampled by {subsample} leaves fewer than 2 knots")
-    dt = np.diff(log.t)
-    gap_limit = 1.5 * float(np.median(dt)) if max_gap is None else max_gap
-    k = 1 if prediction == "single" else int(np.max(np.diff(knots)))
-    steps = np.zeros((len(knots) - 1, k, STEP_FIELDS))
-    active = []
-    for j, (a, b) in enumerate(zip(knots[:-1], knots[1:])):
-        if np.all(dt[a:b] <= gap_limit):
-            active.append(j)
-        if prediction == "single":
-            steps[j, 0, :4] = np.r_[log.contact[a], log.normal[a]]
-            steps[j, 0, 4:] = log.probe[b] - log.probe[a]
-        else:
-            m = b - a
-            steps[j, :m, 0:2] = log.contact[a:b]
-            steps[j, :m, 2:4] = step_normal(log.normal[a:b], log.normal[a + 1 : b + 1])
-            steps[j, :m, 4:6] = log.probe[a + 1 : b + 1] - log.probe[a:b]
-            # padding: zero probe displacement, any normal: predicts no motion
-            steps[j, m:, 2] = 1.0
+        raise ValueError(f"a log of {len(rows)} rows in contact subsampled by {subsample} "
+                         "leaves fewer than 2 knots")
+    cut = _intervals_with(IntervalKind.GAP, tl, knots)
+    steps_all, src = raw_steps(log, tl)
+    j = np.searchsorted(knots, src, side="right") - 1
+    use = (j >= 0) & (j < len(knots) - 1) & ~np.isin(j, cut)
+    steps_all, j = steps_all[use], j[use]
+    counts = np.bincount(j, minlength=len(knots) - 1)
+    if prediction == "single":
+        steps = np.zeros((len(knots) - 1, 1, STEP_FIELDS))
+        steps[:, 0, 2] = 1.0
+        steps[:, 0, :4] = np.column_stack([log.contact[knots[:-1]], log.normal[knots[:-1]]])
+        held = np.zeros((len(log), 2))  # probe displacement over each raw interval that
+        loss = np.flatnonzero(tl.kinds == IntervalKind.LOSS)  # does not push (a loss)
+        held[loss] = log.probe[loss + 1] - log.probe[loss]
+        cum = np.concatenate([np.zeros((1, 2)), np.cumsum(held, axis=0)])
+        steps[:, 0, 4:] = (log.probe[knots[1:]] - log.probe[knots[:-1]]
+                           - (cum[knots[1:]] - cum[knots[:-1]]))
+        steps[list(cut), 0, 4:] = 0.0
+    else:
+        k = max(1, int(counts.max()))
+        steps = np.zeros((len(knots) - 1, k, STEP_FIELDS))
+        steps[:, :, 2] = 1.0  # padding: zero probe displacement, any normal: no motion
+        first = np.concatenate([[0], np.cumsum(counts)[:-1]])
+        steps[j, np.arange(len(j)) - first[j]] = steps_all
     return TactileData(
         knots=knots,
         contact=log.contact[knots].copy(),
         normal=log.normal[knots].copy(),
         steps=steps,
-        motion_intervals=tuple(active),
+        motion_intervals=tuple(i for i in range(len(knots) - 1) if i not in set(cut)),
+        cut_intervals=cut,
+        travel=_interval_travel(log, tl, knots),
+        bridged_intervals=_intervals_with(IntervalKind.DROPOUT, tl, knots),
+        held_intervals=_intervals_with(IntervalKind.LOSS, tl, knots),
+        timeline=tl,
     )
 
 
@@ -199,6 +295,16 @@ def _hstack(n_rows: int, blocks: list[ca.MX]) -> ca.MX:
     return ca.horzcat(*blocks) if blocks else ca.MX(ca.Sparsity(n_rows, 0))
 
 
+@dataclass(frozen=True)
+class GlobalBounds:
+    """Bounds and start values of the global scalars that are estimated."""
+
+    c_bounds_scale: tuple[float, float] = (0.5, 2.0)  # x c of the start shape
+    mu: float = 0.25  # the believed mu_c: the start of an estimated one
+    mu_bounds: tuple[float, float] = (0.05, 1.0)
+    offset_bounds_mm: tuple[float, float] = (-3.0, 3.0)
+
+
 def start_point(
     nlp: TactileNLP,
     mode: str,
@@ -208,16 +314,21 @@ def start_point(
     true_poses: np.ndarray | None = None,
     c_start: float | None = None,
     c_bounds_scale: tuple[float, float] = (0.5, 2.0),
+    bounds: GlobalBounds | None = None,
+    starts: dict[str, float] | None = None,
 ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """x0, lbx, ubx of a solve in ``mode`` (PS: shape and poses, P: poses of the known
     ``true_shape``, S: shape at the known ``true_poses`` of the knots).
 
     What mode P/S knows is fixed (lbx = ubx); in mode PS the gauge fixes theta of the first
-    knot at its start value (the centroid gauge is a constraint of the NLP). A free c
-    starts at ``c_start`` (default: c of the start shape), inside bounds that are
-    ``c_bounds_scale`` times c of the start shape.
+    knot at its start value (the centroid gauge is a constraint of the NLP). c starts at
+    ``c_start`` (default: c of the start shape; a c tied to the shape by its constraint
+    is not bounded); an estimated c is bounded to ``c_bounds_scale`` times c of the start
+    shape. An estimated mu_c or probe offset starts at ``starts`` (e.g. a value carried
+    over from an earlier stage; default: the believed mu_c, offset 0), inside ``bounds``.
     """
     lay = nlp.layout
+    bounds = bounds or GlobalBounds(c_bounds_scale=c_bounds_scale)
     lbx = np.full(lay.n_x, -np.inf)
     ubx = np.full(lay.n_x, np.inf)
     if mode in ("P", "S") and (true_shape if mode == "P" else true_poses) is None:
@@ -233,27 +344,34 @@ def start_point(
         i = lay.pose_slice.start + 2  # gauge: theta of the first knot
         lbx[i] = ubx[i] = poses[0, 2]
     c_shape = float(limit_surface_c(shape))
-    c0 = c_shape
-    if lay.free_c:
-        i = lay.global_index("c")
-        lo, hi = c_bounds_scale
-        lbx[i], ubx[i] = lo * c_shape, hi * c_shape
-        if c_start is not None:  # e.g. a free c carried over, inside this stage's bounds
-            c0 = float(np.clip(c_start, lbx[i], ubx[i]))
-    return lay.pack_x(shape, poses, c0), lbx, ubx
+    box = {"c": tuple(b * c_shape for b in bounds.c_bounds_scale), "mu": bounds.mu_bounds,
+           "probe_offset": bounds.offset_bounds_mm}
+    values = {"c": c_shape, "mu": bounds.mu, "probe_offset": 0.0}
+    estimated = {"c": nlp.structure.limit_surface == "free",
+                 "mu": nlp.structure.friction == "free",
+                 "probe_offset": nlp.structure.probe_offset == "free"}
+    given = {**(starts or {}), **({} if c_start is None else {"c": c_start})}
+    for name in lay.globals:
+        i = lay.global_index(name)
+        if estimated[name]:
+            lbx[i], ubx[i] = box[name]
+            if name in given:  # e.g. carried over, inside this stage's bounds
+                values[name] = float(np.clip(given[name], lbx[i], ubx[i]))
+    return lay.pack_x(shape, poses, **{n: values[n] for n in lay.globals}), lbx, ubx
 
 
 def parameter_values(
-    temperature: float, mu_c: float, robust_scale: float = 1.0
+    temperature: float, mu_c: float, robust_scale: float = 1.0, c_scale: float = 1.0
 ) -> dict[str, float]:
     """The scalar parameter fields by name (``layout.pack_p(data, weights, **values)``)."""
-    return {"tau": temperature, "mu": mu_c, "robust_scale": robust_scale}
+    return {"tau": temperature, "mu": mu_c, "robust_scale": robust_scale, "c_scale": c_scale}
 
 
 def pack_parameters(layout: Layout, data: TactileData, estimation: Any, mu_c: float) -> np.ndarray:
     """p from the estimation settings (``problem.EstimationSpec``: the weights by the
-    registry's keys, the softmin temperature, the robust scale), the friction mu_c the
-    estimator uses and the data."""
-    values = parameter_values(estimation.softmin.temperature_mm, mu_c, estimation.robust_scale)
+    registry's keys, the softmin temperature, the robust scale, the believed c scale), the
+    friction mu_c the estimator believes and the data."""
+    values = parameter_values(estimation.softmin.temperature_mm, mu_c, estimation.robust_scale,
+                              estimation.physics.c_scale)
     return layout.pack_p(data, weights_of(estimation.weights),
                          **{k: v for k, v in values.items() if k in layout.p_fields})

@@ -3,10 +3,20 @@ decision vector x (shape, poses, named global scalars) and the parameter vector 
 declared by the residual terms of :mod:`tactile_nlp.terms`).
 
 ``x = [shape (N x 2, column-major: all x then all y); poses (3 x T, column-major: x_t, y_t,
-theta_t per knot); the free global scalars of GLOBALS, in that order]``. A global scalar is
-a decision variable in some structures and a known quantity in others: c is free with
-``limit_surface: free`` and a function of the shape otherwise; mu_c is always a parameter
-today. Adding one (a probe-radius offset, a free mu_c) is one ``GlobalScalar`` in GLOBALS.
+theta_t per knot); the global scalars of GLOBALS that are decision variables, in that
+order]``. A global scalar is a decision variable in some structures and a known quantity in
+others:
+
+- c (limit-surface constant) is always a decision variable ("lifted"): with ``limit_surface:
+  shape`` one equality constraint (the ``limit_surface`` term) ties it to c of the estimated
+  shape, with ``free`` a weak prior does (the ``c_prior`` term). Lifting keeps the motion
+  rows free of the 2N dense shape entries that the chain rule through c(shape) put in every
+  one of them (``lift_c=False`` keeps that older form: c a function of the shape);
+- mu (probe-object friction mu_c) and probe_offset (the probe-radius offset delta: contacts
+  are probe - (r + delta) n) are parameters, or decision variables with ``friction: free`` /
+  ``probe_offset: free`` (each with its weak prior term).
+
+Adding one is one ``GlobalScalar`` in GLOBALS.
 """
 
 from __future__ import annotations
@@ -35,11 +45,15 @@ class Structure:
     prediction: str = "integrated"  # integrated | single
     softmin: str = "weighted"  # weighted | logsumexp
     hessian: str = "gauss-newton"  # gauss-newton | exact
-    limit_surface: str = "shape"  # shape | free
+    limit_surface: str = "shape"  # shape: c = c(shape) | free: c estimated (weak prior)
+    friction: str = "known"  # known: mu_c a parameter | free: estimated (weak prior)
+    probe_offset: str = "known"  # known: the offset a parameter (0) | free: estimated
+    lift_c: bool = True  # c a decision variable even when it is c(shape) (a constraint)
     robust: str = "none"  # none | huber | soft_l1 (on the terms that declare robust=True)
     hard_linear: bool = True  # hard mode: constrain the linear motion (alpha_K > 0)
     hard_angular: bool = True  # hard mode: constrain the rotation (alpha_L > 0)
     motion_intervals: tuple[int, ...] | None = None  # intervals with a motion term (None: all)
+    cut_intervals: tuple[int, ...] = ()  # intervals across a gap: a weak prior, no motion term
     threads: int = 1  # CasADi thread map of the per-knot / per-interval functions (1: serial)
 
     def intervals(self) -> list[int]:
@@ -77,9 +91,9 @@ def limit_surface_function(n_points: int) -> ca.Function:
 
 @dataclass(frozen=True)
 class GlobalScalar:
-    """A scalar the terms can depend on (``terms.GlobalInput``): a decision variable when
-    ``free(structure)``, else a function of the shape (``of_shape``: its Jacobian reaches
-    the shape by the chain rule) or a parameter field."""
+    """A scalar the terms can depend on (``terms.GlobalInput``): a decision variable (in x)
+    when ``free(structure)``, else a function of the shape (``of_shape``: its Jacobian
+    reaches the shape by the chain rule) or a parameter field."""
 
     name: str
     doc: str
@@ -94,12 +108,18 @@ class GlobalScalar:
         return "shape" if self.of_shape is not None else "parameter"
 
 
-MU_FIELD = ParamField("mu", "probe-object friction coefficient mu_c the estimator uses")
+MU_FIELD = ParamField("mu", "probe-object friction coefficient mu_c the estimator believes "
+                      "(its value when known, its prior mean when estimated)")
+OFFSET_FIELD = ParamField("probe_offset", "probe-radius offset (mm) the estimator believes "
+                          "(its value when known, its prior mean when estimated)", default=0.0)
 GLOBALS: tuple[GlobalScalar, ...] = (
     GlobalScalar("c", "limit-surface constant c (mm) of the motion model",
-                 free=lambda s: s.limit_surface == "free", of_shape=limit_surface_function),
+                 free=lambda s: s.lift_c or s.limit_surface == "free",
+                 of_shape=limit_surface_function),
     GlobalScalar("mu", "probe-object friction coefficient mu_c of the motion model",
-                 free=lambda s: False, parameter=MU_FIELD),
+                 free=lambda s: s.friction == "free", parameter=MU_FIELD),
+    GlobalScalar("probe_offset", "probe-radius offset delta (mm): contacts = probe - (r + "
+                 "delta) n", free=lambda s: s.probe_offset == "free", parameter=OFFSET_FIELD),
 )
 
 
@@ -144,6 +164,7 @@ class Layout:
 
     @property
     def free_c(self) -> bool:
+        """c is a decision variable (free, or lifted with its constraint)."""
         return "c" in self.globals
 
     @property
@@ -170,7 +191,7 @@ class Layout:
                                np.asarray(poses, float).ravel(), g])
 
     def unpack_x(self, x: np.ndarray) -> tuple[np.ndarray, np.ndarray, float | None]:
-        """(shape, poses, c if free else None)."""
+        """(shape, poses, c if it is a decision variable else None)."""
         x = np.asarray(x, dtype=float).ravel()
         shape = x[self.shape_slice].reshape(2, self.n_points).T.copy()
         poses = x[self.pose_slice].reshape(self.n_knots, 3).copy()

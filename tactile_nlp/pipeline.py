@@ -18,6 +18,7 @@ from tactile_nlp.contact_log import ContactLog, load_csv
 from tactile_nlp.continuation import CoarseStage, interpolate_poses, transfer_shape
 from tactile_nlp.exploration import SimulationInfo, add_observation_noise, contour_following
 from tactile_nlp.formulation import (
+    GlobalBounds,
     Structure,
     TactileData,
     TactileNLP,
@@ -38,10 +39,11 @@ from tactile_nlp.initial_guess import (
 from tactile_nlp.mechanics import limit_surface_c
 from tactile_nlp.metrics import G_metric, evaluate
 from tactile_nlp.problem import Problem
-from tactile_nlp.settings import SolverSpec
+from tactile_nlp.settings import SolverSpec, physics_modes
 from tactile_nlp.solver import SolveOutput, solve
 from tactile_nlp.stages import with_estimation  # noqa: F401 (public here: peers, benchmarks)
 from tactile_nlp.terms import hard_constraint_flags, weights_of
+from tactile_nlp.timeline import Timeline, classify, normal_glitches, without_glitches
 
 
 class PipelineError(ValueError):
@@ -112,8 +114,7 @@ def load_data(problem: Problem) -> tuple[ContactLog, Truth | None, SimulationInf
         log, info = simulate_problem(problem)
         return log, Truth(problem.object.vertices(), log.true_pose), info
     path = problem.log_path()
-    # rows without contact are left out (a jump in t) until the estimator reads the time line
-    log = load_csv(path).in_contact_rows()
+    log = load_csv(path)  # all rows: the time line reads the rows without contact too
     truth = None
     if log.true_pose is not None:
         truth = Truth(problem.object.vertices(), log.true_pose)
@@ -144,6 +145,9 @@ class Estimate:
     # earlier solves that led to this one (coarse-to-fine, robust, staged c, radius search)
     stages: list[record.Stage] = field(default_factory=list)
     probe_radius: float | None = None  # radius the contacts were re-derived with (None: logged)
+    physics: dict[str, float] = field(default_factory=dict)  # c, mu, probe_offset used
+    unpinned: list[tuple[int, int, np.ndarray]] = field(default_factory=list)  # runs not pinned
+    glitch_rows: list[int] = field(default_factory=list)  # rows read as without contact
 
     @property
     def total_build_s(self) -> float:
@@ -186,6 +190,7 @@ def structure_for(problem: Problem, n_points: int, data: TactileData) -> Structu
     motion model is always a soft penalty, which informs the shape through c.
     """
     est = problem.estimation
+    modes = physics_modes(problem)  # a stage's problem has staged quantities resolved
     return Structure(
         n_points=n_points,
         n_knots=data.n_knots,
@@ -194,12 +199,33 @@ def structure_for(problem: Problem, n_points: int, data: TactileData) -> Structu
         prediction=est.prediction,
         softmin=est.softmin.kind,
         hessian=est.hessian,
-        limit_surface=est.limit_surface,
+        limit_surface="free" if modes["c"] == "free" else "shape",
+        friction="free" if modes["mu_c"] == "free" else "known",
+        probe_offset="free" if modes["probe_offset"] == "free" else "known",
         robust=est.robust,
         **hard_constraint_flags(weights_of(est.weights)),  # a zero weight: no constraint
         motion_intervals=data.motion_intervals,
+        cut_intervals=data.cut_intervals,
         threads=est.solver.threads,
     )
+
+
+def estimator_rows(problem: Problem, log: ContactLog) -> tuple[ContactLog, np.ndarray]:
+    """The log with its sensing glitches made rows without contact
+    (``estimation.time_line.max_normal_jump_deg``), and those rows."""
+    glitches = normal_glitches(log, problem.estimation.time_line.max_normal_jump_deg)
+    return without_glitches(log, glitches), glitches
+
+
+def time_line_of(problem: Problem, log: ContactLog) -> Timeline:
+    """The time line of a log (its glitches already out) as ``estimation.time_line`` reads
+    it."""
+    tl = problem.estimation.time_line
+    try:
+        return classify(log, max_dropout_samples=tl.max_dropout_samples,
+                        max_retreat_mm=tl.max_retreat_mm, counting=tl.counting)
+    except ValueError as e:
+        raise PipelineError(f"{problem.source}: {e}") from e
 
 
 def estimator_log(problem: Problem, log: ContactLog) -> ContactLog:
@@ -256,15 +282,54 @@ def estimate(
     a warm start replaces the coarse, radius-search and robust stages, not ``staged`` c.
     """
     found = data_checks.check_log(log, problem.estimator_probe_radius())
+    log, glitches = estimator_rows(problem, log)
+    timeline = time_line_of(problem, log)
     data_warnings = data_checks.enforce(found, problem.source)  # DataError: nothing to solve
 
     def solve_stage(p: Problem, start: Estimate | None, final: bool) -> Estimate:
-        return _solve_once(p, log, truth, solver_factory if final else None, start)
+        return _solve_once(p, log, truth, solver_factory if final else None, start, timeline)
 
-    plan = stages.plan(problem, len(log), warm=warm is not None)
+    n_rows = int(np.sum(log.in_contact))  # knots are rows in contact
+    plan = stages.plan(problem, n_rows, warm=warm is not None)
     result = stages.run(plan, stages.StageContext(log, truth, solve_stage), problem, warm)
     result.warnings = [f"data: {w}" for w in data_warnings] + result.warnings
+    result.glitch_rows = [int(i) for i in glitches]
+    result.unpinned = unpinned_knots(result.data, result.poses)
+    result.warnings += [unpinned_warning(result, a, b, u) for a, b, u in result.unpinned]
     return result
+
+
+MIN_PINNING = 1.0  # least information sum (n.u)^2 over a run's contact normals, any u
+
+
+def unpinned_knots(data: TactileData, poses: np.ndarray) -> list[tuple[int, int, np.ndarray]]:
+    """Runs of knots tied together by motion relations whose poses the contacts do not pin
+    down: (first knot, last knot, the object-frame direction u it can slide along unseen).
+
+    Within a run the motion relations make every pose a function of the first, which the
+    run's contacts must fix: along a direction u that no contact normal has a component in
+    (all contacts on one edge, or a single knot), nothing does. The test: the smallest
+    eigenvalue of sum n n^T over the run's object-frame normals is below MIN_PINNING."""
+    out = []
+    for a, b in data.segments():
+        th = poses[a : b + 1, 2]
+        n = data.normal[a : b + 1]
+        c, s = np.cos(th), np.sin(th)
+        n_obj = np.column_stack([c * n[:, 0] + s * n[:, 1], -s * n[:, 0] + c * n[:, 1]])
+        w, v = np.linalg.eigh(n_obj.T @ n_obj)
+        if w[0] < MIN_PINNING:
+            out.append((int(a), int(b), v[:, 0]))
+    return out
+
+
+def unpinned_warning(result: Estimate, a: int, b: int, u: np.ndarray) -> str:
+    """The warning naming the knots (and log rows) of an unpinned run."""
+    rows = result.knots
+    which = f"knot {a} (log row {rows[a]})" if a == b else (
+        f"knots {a}-{b} (log rows {rows[a]}-{rows[b]})")
+    return (f"the data do not pin down the pose of {which}: no contact normal there has a "
+            f"component along ({u[0]:.2f}, {u[1]:.2f}) (object frame), so the object may "
+            "have slid that way unseen; treat these poses as unknown")
 
 
 def coarse_stage_of(problem: Problem, n_rows: int) -> CoarseStage | None:
@@ -278,11 +343,13 @@ def _solve_once(
     truth: Truth | None,
     solver_factory: Callable[[TactileNLP, SolverSpec], Any] | None,
     warm: Estimate | None,
+    timeline: Timeline | None = None,
 ) -> Estimate:
     """One IPOPT solve of the problem as configured (no stages)."""
     est = problem.estimation
+    timeline = time_line_of(problem, log) if timeline is None else timeline
     log = estimator_log(problem, log)
-    data = prepare_data(log, est.subsample, est.prediction)
+    data = prepare_data(log, est.subsample, est.prediction, timeline)
     if est.mode in ("P", "S") and truth is None:
         raise PipelineError(
             f"{problem.source}: estimation.mode: {est.mode} fixes the true "
@@ -306,21 +373,27 @@ def _solve_once(
             if same_knots
             else interpolate_poses(warm.knots, warm.poses, data.knots)
         )
+    mu_c = problem.estimator_mu_c()
+    ph = est.physics
+    bounds = GlobalBounds(est.c_bounds_scale, mu_c, ph.mu_c_bounds, ph.probe_offset_bounds_mm)
     x0, lbx, ubx = start_point(
         nlp, est.mode, shape0, poses0,
         true_shape=None if truth is None else truth.vertices,
         true_poses=None if truth is None else truth.poses[data.knots],
-        c_start=None if warm is None else warm.c, c_bounds_scale=est.c_bounds_scale,
+        c_start=None if warm is None else warm.c, bounds=bounds,
+        starts=None if warm is None else {k: v for k, v in warm.physics.items() if k != "c"},
     )
     shape0, poses0, _ = lay.unpack_x(x0)
-    p = pack_parameters(lay, data, est, problem.estimator_mu_c())
+    p = pack_parameters(lay, data, est, mu_c)
     options = est.solver
     solver = None if solver_factory is None else solver_factory(nlp, options)
     out = solve(nlp, x0, p, lbx, ubx, options, solver=solver)
-    shape, poses, c_free = lay.unpack_x(out.x)
-    c = c_free if c_free is not None else float(limit_surface_c(shape))
+    shape, poses, c_x = lay.unpack_x(out.x)
+    c = c_x if c_x is not None else ph.c_scale * float(limit_surface_c(shape))
     result = Estimate(shape, poses, data.knots, c, guess, out, nlp, data, x0, p, lbx, ubx,
-                      t1 - t0, t2 - t1, probe_radius=est.probe_radius)
+                      t1 - t0, t2 - t1, probe_radius=est.probe_radius,
+                      physics={"c": c, "mu": mu_c, "probe_offset": 0.0,
+                               **lay.global_values(out.x)})
     if truth is not None:
         true_poses = truth.poses[data.knots]
         result.metrics = evaluate(shape, poses, truth.vertices, true_poses)
@@ -380,7 +453,57 @@ def result_record(problem: Problem, result: Estimate, total_s: float) -> record.
         knots=result.knots.tolist(),
         warnings=list(result.warnings),
         settings=problem.to_dict(),
+        physics=physics_record(result),
+        time_line=time_line_record(result),
     )
+
+
+def physics_record(result: Estimate) -> record.Physics:
+    """What the motion model used, and which quantities were estimated."""
+    s = result.nlp.structure
+    ph = result.physics
+    lay = result.nlp.layout
+    free = {"c": s.limit_surface == "free", "mu": s.friction == "free",
+            "probe_offset": s.probe_offset == "free"}
+    names = {"c": "c", "mu": "mu_c", "probe_offset": "probe_offset"}
+    at_bound = []
+    for g, is_free in free.items():
+        if is_free:
+            i = lay.global_index(g)
+            lo, hi = result.lbx[i], result.ubx[i]
+            if min(ph[g] - lo, hi - ph[g]) <= 1e-6 * max(1.0, abs(hi - lo)):
+                at_bound.append(names[g])
+    return record.Physics(
+        c_mm=float(ph["c"]), c_estimated=free["c"],
+        c_uniform_mm=float(limit_surface_c(result.shape)),
+        mu_c=float(ph["mu"]), mu_c_estimated=free["mu"],
+        probe_offset_mm=float(ph["probe_offset"]), probe_offset_estimated=free["probe_offset"],
+        at_bound=at_bound)
+
+
+def time_line_record(result: Estimate) -> record.TimeLine | None:
+    """How the log's time line was read (None: no time line, e.g. a hand-made TactileData)."""
+    d = result.data
+    if d.timeline is None:
+        return None
+    return record.TimeLine(
+        summary=d.timeline.summary(), counts=d.timeline.counts(),
+        knot_intervals=d.n_knots - 1, intervals_bridged=len(d.bridged_intervals),
+        intervals_held=len(d.held_intervals), intervals_cut=len(d.cut_intervals),
+        unpinned_knots=[[a, b] for a, b, _ in result.unpinned],
+        glitch_rows=list(result.glitch_rows))
+
+
+def time_line_text(result: Estimate) -> str:
+    """One line for stderr: what the time line gave the knot intervals."""
+    t = time_line_record(result)
+    if t is None:
+        return "time line: none"
+    glitches = f"{len(t.glitch_rows)} rows with a glitching normal read as without contact; "
+    return (f"{glitches if t.glitch_rows else ''}{t.summary}; of {t.knot_intervals} knot "
+            f"intervals {t.intervals_bridged} bridge "
+            f"a dropout, {t.intervals_held} hold the object still over a loss, "
+            f"{t.intervals_cut} are cut by a gap (weak prior only)")
 
 
 def summary(problem: Problem, result: Estimate, total_s: float) -> dict[str, Any]:

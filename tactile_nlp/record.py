@@ -80,6 +80,43 @@ class Stage:
 
 
 @dataclass
+class Physics:
+    """The physics the motion model used: each quantity's value and whether it was estimated
+    (a decision variable with a weak prior) or known (settings: estimation.physics)."""
+
+    c_mm: float = doc("limit-surface constant c, mm")
+    c_estimated: bool = doc("c was a free decision variable (else c_scale x c(shape))")
+    c_uniform_mm: float = doc("c(uniform pressure) of the estimated shape, mm")
+    mu_c: float = doc("probe-object friction coefficient")
+    mu_c_estimated: bool = doc("mu_c was a free decision variable (else the believed one)")
+    probe_offset_mm: float = doc("probe-radius offset delta: contacts = probe - (r + delta) n")
+    probe_offset_estimated: bool = doc("the offset was a free decision variable (else 0)")
+    at_bound: list[str] = doc("estimated quantities that ended on a bound (c, mu_c, "
+                              "probe_offset): the bound, not the data, decided them",
+                              default_factory=list)
+
+
+@dataclass
+class TimeLine:
+    """How the estimator read the log's time line (tactile_nlp.timeline): raw spans, and the
+    knot intervals whose motion relation bridges a dropout, holds the object still over a
+    loss, or is cut by a gap (only the weak gap prior ties its poses)."""
+
+    summary: str = doc("one line: rows, period, dropouts, losses, gaps")
+    counts: dict[str, int] = doc("rows, spans and samples per kind (Timeline.counts)")
+    knot_intervals: int = doc("intervals between knots (T - 1)")
+    intervals_bridged: int = doc("knot intervals whose motion bridges a dropout")
+    intervals_held: int = doc("knot intervals that hold the object still over a loss")
+    intervals_cut: int = doc("knot intervals across a gap: no motion term, the gap prior")
+    unpinned_knots: list[list[int]] = doc(
+        "[first, last] knots of each run whose poses the contacts do not pin down",
+        default_factory=list)
+    glitch_rows: list[int] = doc("log rows (0-based) whose normal glitched (a one-row spike "
+                                 "of more than max_normal_jump_deg), read as without contact",
+                                 default_factory=list)
+
+
+@dataclass
 class Result:
     """The content of result.json (one solve, all its stages)."""
 
@@ -114,6 +151,8 @@ class Result:
     settings: dict[str, Any] = doc("the problem's full settings (every default filled in)")
     sweep: dict[str, Any] | None = doc("the sweep case this result belongs to (sweeps only)",
                                        None)
+    physics: Physics | None = doc("the physics used: values, which were estimated", None)
+    time_line: TimeLine | None = doc("how the log's time line was read", None)
     version: int = doc("version of this record's layout", RECORD_VERSION)
 
     def to_dict(self) -> dict[str, Any]:

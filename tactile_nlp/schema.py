@@ -13,7 +13,7 @@ declarations this module derives, for any root section class:
 - :func:`key_docs` / :func:`render_keys`: the documentation of every key;
 - :func:`fill_legacy_keys` and :func:`identity_omissions`: how results written by a
   version without some key are kept (``legacy`` metadata) and what a case's identity leaves
-  out (``resource`` keys, keys at their legacy value).
+  out (``resource`` keys, keys at their legacy value or acting as it: ``legacy_when``).
 
 Rules that span fields (a gap must end before the last step) are functions attached to the
 section with :func:`rules`; keys of which only one may be given are declared with
@@ -64,6 +64,9 @@ class Setting:
     check: Callable[[Any, KeyPath], Any] | None = None  # custom check after the generic one
     legacy: Any = UNSET  # the value a version without this key behaved as
     legacy_equivalent: Callable[[Any], bool] | None = None  # root -> default acts as legacy
+    # root -> the key's value acts as its legacy value in this root, so results keep their
+    # case id too (e.g. an "auto" that resolves to the old behaviour for simulated data)
+    legacy_when: Callable[[Any], bool] | None = None
     resource: bool = False  # chooses machine resources, not numbers (not part of a case's id)
     default_doc: str | None = None  # how the docs show a default given elsewhere
 
@@ -548,8 +551,10 @@ def _has_path(d: Any, path: tuple[str, ...]) -> bool:
     return True
 
 
-def _at_legacy(value: Any, s: Setting) -> bool:
-    return s.legacy is not UNSET and plain(value) == plain(s.legacy)
+def _at_legacy(value: Any, s: Setting, root: Any) -> bool:
+    if s.legacy is UNSET:
+        return False
+    return plain(value) == plain(s.legacy) or (s.legacy_when is not None and s.legacy_when(root))
 
 
 def fill_legacy_keys(stored: dict, obj: Any) -> dict | None:
@@ -563,7 +568,8 @@ def fill_legacy_keys(stored: dict, obj: Any) -> dict | None:
     for path, value, s in _declared(obj):
         if s.legacy is UNSET or _has_path(stored, path):
             continue
-        if not (_at_legacy(value, s) or (s.legacy_equivalent and s.legacy_equivalent(obj))):
+        if not (_at_legacy(value, s, obj)
+                or (s.legacy_equivalent and s.legacy_equivalent(obj))):
             return None
         node = out
         for k in path[:-1]:
@@ -578,4 +584,13 @@ def identity_omissions(obj: Any) -> list[tuple[str, ...]]:
     """Key paths left out of a settings object's identity (a sweep case's id and stored
     settings): ``resource`` keys (they do not change the numbers) and keys at their legacy
     value (a version without the key computed the same, so its results keep their id)."""
-    return [p for p, v, s in _declared(obj) if s.resource or _at_legacy(v, s)]
+    declared = list(_declared(obj))
+    out = [p for p, v, s in declared if s.resource or _at_legacy(v, s, obj)]
+    omitted = set(out)
+    for p, v, _ in reversed(declared):  # sections bottom-up: one left empty goes too
+        if is_dataclass(v) and p not in omitted:
+            inner = [q for q, _, _ in declared if len(q) == len(p) + 1 and q[: len(p)] == p]
+            if inner and all(q in omitted for q in inner):
+                omitted.add(p)
+                out.append(p)
+    return out

@@ -28,6 +28,8 @@ SoftminKind = Literal["weighted", "logsumexp"]
 Hessian = Literal["gauss-newton", "exact"]
 Robust = Literal["none", "huber", "soft_l1"]
 LimitSurface = Literal["shape", "free", "staged"]
+PhysicsMode = Literal["auto", "known", "staged", "free"]
+Counting = Literal["auto", "spacing", "lattice"]
 InitialGuessKind = Literal["paper", "truth", "truth+noise"]
 LinearSolver = Literal["mumps", "spral", "ma27", "ma57", "ma86", "ma97"]
 Corner = Literal["lower-left", "lower-right", "upper-left", "upper-right"]
@@ -250,13 +252,157 @@ class DataSpec:
 # --------------------------------------------------------------------------------------------
 
 
+# --- what the estimator knows of the physics ---------------------------------------------
+
+PHYSICS_QUANTITIES = ("c", "mu_c", "probe_offset")  # PhysicsSpec keys, in this order
+
+
+def physics_modes(problem: Any) -> dict[str, str]:
+    """How each physics quantity enters the estimate of ``problem``: known | staged | free.
+
+    ``auto`` is staged for a recorded log (``data.log``: the physics of a real rig is
+    unknown) and known for a simulated one (the problem file's physics made the data);
+    ``estimation.limit_surface: free | staged`` frees c whatever ``physics.c`` says."""
+    est = problem.estimation
+    log = problem.data.log is not None
+    modes = {}
+    for q in PHYSICS_QUANTITIES:
+        m = getattr(est.physics, q)
+        modes[q] = ("staged" if log else "known") if m == "auto" else m
+    if est.limit_surface != "shape":
+        modes["c"] = est.limit_surface
+    return modes
+
+
+def _known_here(quantity: str, with_limit_surface: bool = False) -> Any:
+    """legacy_when: ``quantity`` is known in the root (what a version that could not estimate
+    it computed); with ``with_limit_surface``, as estimation.limit_surface leaves it too."""
+
+    def known(problem: Any) -> bool:
+        if with_limit_surface:
+            return physics_modes(problem)[quantity] == "known"
+        m = getattr(problem.estimation.physics, quantity)
+        return m == "known" or (m == "auto" and problem.data.log is None)
+
+    return known
+
+
+def _no_simulated_gap(problem: Any) -> bool:
+    """legacy_when of the gap prior: a simulated log without gaps (a log file may have any)."""
+    sim = problem.data.simulate
+    return sim is not None and not sim.gaps
+
+
+def _gaps_all_long(problem: Any) -> bool:
+    """legacy_when of the time line: a simulated log whose gaps are all longer than a
+    dropout, which an older version cut as the time line does (a log file: unknown)."""
+    sim = problem.data.simulate
+    n = problem.estimation.time_line.max_dropout_samples
+    return sim is not None and all(b - a > n for a, b in sim.gaps)
+
+
+def _smooth_simulated_normals(problem: Any) -> bool:
+    """legacy_when of the glitch test: a simulated log's normals turn a few degrees a step
+    (noise of a few degrees at most), never 45 deg away and back; a log file: unknown."""
+    sim = problem.data.simulate
+    return sim is not None and sim.noise.normal_deg < 10.0
+
+
+def _lo_below_hi(v: tuple[float, float], at: KeyPath) -> tuple[float, float]:
+    if not 0 < v[0] < v[1]:
+        raise at.expected("[lo, hi] with 0 < lo < hi", list(v))
+    return v
+
+
+def _lo_below_hi_any(v: tuple[float, float], at: KeyPath) -> tuple[float, float]:
+    if not v[0] < v[1]:
+        raise at.expected("[lo, hi] with lo < hi", list(v))
+    return v
+
+
+@dataclass(frozen=True)
+class PhysicsSpec:
+    """What the estimator knows of the physics. A quantity not known is estimated: a bounded
+    decision variable with a weak prior around the believed value (the prior's weight is
+    ``estimation.weights.<quantity>_prior``), ``staged`` after a solve with it known
+    (warm-started: from the paper's guess a free c runs to its bound), ``free`` from the
+    start. ``auto``: staged for a recorded log (data.log), known for a simulated one."""
+
+    c: PhysicsMode = setting(
+        "auto",
+        doc="limit-surface c: known = c_scale x c(uniform pressure) of the estimated shape; "
+        "estimation.limit_surface free/staged frees it too",
+        legacy="known", legacy_when=_known_here("c"),
+    )
+    mu_c: PhysicsMode = setting(
+        "auto", doc="probe-object friction: known = estimation.friction_mu_c or friction.mu_c",
+        legacy="known", legacy_when=_known_here("mu_c"),
+    )
+    probe_offset: PhysicsMode = setting(
+        "known",
+        doc="probe-radius offset delta (contacts = probe - (r + delta) n, r the believed "
+        "radius): known = 0",
+        legacy="known", legacy_when=_known_here("probe_offset"),
+    )
+    c_scale: float = setting(
+        1.0, doc="c believed, relative to c(uniform pressure) of the estimated shape: its "
+        "value when known, its prior mean when estimated", gt=0, legacy=1.0,
+    )
+    mu_c_bounds: tuple[float, float] = setting(
+        (0.05, 1.0), doc="bounds of an estimated mu_c", shape="[lo, hi] with 0 < lo < hi",
+        check=_lo_below_hi, legacy=(0.05, 1.0),
+    )
+    probe_offset_bounds_mm: tuple[float, float] = setting(
+        (-3.0, 3.0), doc="bounds of an estimated probe-radius offset", unit="mm",
+        shape="[lo, hi] with lo < hi", check=_lo_below_hi_any, legacy=(-3.0, 3.0),
+    )
+
+
+@dataclass(frozen=True)
+class TimeLineSpec:
+    """How the log's time line is read (tactile_nlp.timeline): which missing samples a push
+    bridges (a dropout), which mean the probe left (a loss: the object holds still) and
+    which leave the motion unknown (a gap: only a weak prior)."""
+
+    max_dropout_samples: int = setting(
+        5, doc="samples without contact (absent rows or rows without contact) between two "
+        "contacts that the motion model bridges; longer: a loss (rows) or a gap (no rows)",
+        ge=0, legacy=0, legacy_when=_gaps_all_long,
+    )
+    max_retreat_mm: float = setting(
+        1.0, doc="probe motion away from the object during rows without contact that makes "
+        "a stretch a loss however short", unit="mm", ge=0, legacy=1.0,
+    )
+    counting: Counting = setting(
+        "auto", doc="how missing samples are counted: spacing (round each spacing) | lattice "
+        "(fit a sample lattice: jittered stamps) | auto", legacy="auto",
+    )
+    max_normal_jump_deg: float = setting(
+        45.0, doc="a row in contact whose normal is further than this from both neighbouring "
+        "contacts' (which agree) is a sensing glitch, read as a row without contact; 180: off",
+        unit="deg", gt=0, le=180, legacy=180.0, legacy_when=_smooth_simulated_normals,
+    )
+
+
 # The cost weights: one key per weighted residual term of the registry (tactile_nlp.terms:
 # each term declares its weight's key, default and doc), so a new term brings its key here.
+# Weights of terms an older version did not have: (legacy value, root -> the term is absent).
+_WEIGHT_LEGACY: dict[str, tuple[float, Any]] = {
+    "c_prior": (0.0, _known_here("c", with_limit_surface=True)),
+    "mu_prior": (0.0, _known_here("mu_c", with_limit_surface=True)),
+    "offset_prior": (0.0, _known_here("probe_offset", with_limit_surface=True)),
+    "gap": (0.0, _no_simulated_gap),
+}
+
+
+def _weight_setting(w: Any) -> Any:
+    legacy, when = _WEIGHT_LEGACY.get(w.key, (None, None))
+    extra = {} if when is None else {"legacy": legacy, "legacy_when": when}
+    return setting(w.default, doc=w.doc, ge=0, **extra)
+
+
 WeightsSpec = make_dataclass(
-    "WeightsSpec",
-    [(w.key, float, setting(w.default, doc=w.doc, ge=0)) for w in WEIGHTS],
-    frozen=True,
-)
+    "WeightsSpec", [(w.key, float, _weight_setting(w)) for w in WEIGHTS], frozen=True)
 WeightsSpec.__module__ = __name__  # (make_dataclass's module= needs Python 3.12)
 WeightsSpec.__doc__ = "Cost weights of the estimator's residual terms (as in the paper)."
 
@@ -383,12 +529,6 @@ class SolverSpec:
     )
 
 
-def _lo_below_hi(v: tuple[float, float], at: KeyPath) -> tuple[float, float]:
-    if not 0 < v[0] < v[1]:
-        raise at.expected("[lo, hi] with 0 < lo < hi", list(v))
-    return v
-
-
 @dataclass(frozen=True)
 class EstimationSpec:
     """Estimator configuration (the NLP solved by IPOPT)."""
@@ -430,6 +570,12 @@ class EstimationSpec:
         doc="bounds of a free c relative to c of the initial shape",
         shape="[lo, hi] with 0 < lo < hi",
         check=_lo_below_hi,
+    )
+    physics: PhysicsSpec = setting(
+        default_factory=PhysicsSpec, doc="what the estimator knows of c, mu_c, the probe offset"
+    )
+    time_line: TimeLineSpec = setting(
+        default_factory=TimeLineSpec, doc="how the log's time line is read (dropouts, losses, gaps)"
     )
     initial_guess: InitialGuessSpec = setting(
         default_factory=InitialGuessSpec, doc="initial guess of the NLP"

@@ -35,6 +35,17 @@ STALL_TERMINATION: dict[str, Any] = {
     "acceptable_compl_inf_tol": 1e20,
 }
 
+# With mu_c (or the probe offset) estimated, the stick/slide switches move with the variable
+# itself and IPOPT can end in a 2-cycle across a kink: on the physics-engine square the cost
+# alternated 13.47 / 13.50 (2e-3 relative) with constraint violations 6e-5 / 9e-6 mm from
+# iteration 4 to the iteration limit (500, 63 s; the exact Hessian cycles too). Such NLPs
+# stop when the cost changes by less than 1e-2 (relative) for 3 iterations with the
+# constraints met to 1e-4 (mm, rad): 16 iterations there, G 0.36 mm.
+FREE_PHYSICS_STALL: dict[str, Any] = {
+    "acceptable_obj_change_tol": 1e-2,
+    "acceptable_constr_viol_tol": 1e-4,
+}
+
 # The gauge (theta of the first knot) is a variable with lbx == ubx. IPOPT's default
 # ``make_parameter`` also computes that variable's bound multiplier, from a second
 # objective gradient at every iterate: 22 grad_f calls for 9 iterations (results/
@@ -77,6 +88,9 @@ def ipopt_options(nlp: TactileNLP, options: SolverSpec) -> dict[str, Any]:
         "ipopt.linear_solver": options.linear_solver,
     }
     defaults = {**STALL_TERMINATION, **FIXED_VARIABLES}
+    structure = getattr(nlp, "structure", None)
+    if structure is not None and "free" in (structure.friction, structure.probe_offset):
+        defaults.update(FREE_PHYSICS_STALL)
     if options.linear_solver == "mumps":
         defaults.update(MUMPS_OPTIONS)
     for key, value in {**defaults, **options.ipopt}.items():

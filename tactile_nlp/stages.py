@@ -12,8 +12,10 @@ Some settings need more than one solve; :func:`plan` lists them in the order the
 - ``robust`` (``estimation.robust`` other than none): the robust loss, warm-started from the
   plain least-squares solve (from the circle guess a robust loss discounts the very data
   that would pull the shape out of it, tests/test_imperfect.py);
-- ``free c`` (``estimation.limit_surface: staged``): c free, warm-started from the solve
-  with c from the shape (a free c from the paper guess runs to its bound).
+- ``free c`` (``estimation.limit_surface: staged``, or any ``estimation.physics`` quantity
+  staged: by default c and mu_c on a recorded log): the staged physics quantities
+  estimated, warm-started from the solve with them known (a free c from the paper guess
+  runs to its bound).
 
 Each stage takes the problem as configured and the estimate so far, and returns a new
 estimate; :func:`run` records the superseded one under ``Estimate.stages`` with a label that
@@ -30,6 +32,7 @@ from typing import TYPE_CHECKING, Any
 from tactile_nlp.continuation import plan_coarse_stage
 from tactile_nlp.problem import Problem
 from tactile_nlp.radius_search import golden_section
+from tactile_nlp.settings import PHYSICS_QUANTITIES, physics_modes
 
 if TYPE_CHECKING:  # the pipeline imports this module; the types only, to avoid the cycle
     from tactile_nlp.contact_log import ContactLog
@@ -79,14 +82,31 @@ def _carry_radius(problem: Problem, prev: Estimate | None) -> Problem:
     return with_estimation(problem, probe_radius=prev.probe_radius, probe_radius_search=off)
 
 
+def _physics_as(problem: Problem, staged_to: str) -> dict[str, Any]:
+    """The estimation changes that make every staged physics quantity ``staged_to`` (known
+    or free), the others resolved as they are (``auto`` no longer depends on the data)."""
+    modes = physics_modes(problem)
+    resolved = {q: staged_to if m == "staged" else m for q, m in modes.items()}
+    est = problem.estimation
+    physics = replace(est.physics, **resolved)
+    return {"physics": physics,
+            "limit_surface": "free" if resolved["c"] == "free" else "shape"}
+
+
+def staged_physics(problem: Problem) -> list[str]:
+    """The physics quantities a later stage estimates (c, mu_c, probe_offset)."""
+    modes = physics_modes(problem)
+    return [q for q in PHYSICS_QUANTITIES if modes[q] == "staged"]
+
+
 def _earlier_off(problem: Problem, after: str) -> Problem:
     """``problem`` with the features of every stage after ``after`` turned off."""
     order = ("coarse", "main", "radius search", "robust", "free c")
     later = order[order.index(after) + 1:]
     est = problem.estimation
     changes: dict[str, Any] = {}
-    if "free c" in later and est.limit_surface == "staged":
-        changes["limit_surface"] = "shape"
+    if "free c" in later and staged_physics(problem):
+        changes.update(_physics_as(problem, "known"))
     if "robust" in later and est.robust != "none":
         changes["robust"] = "none"
     if "radius search" in later and est.probe_radius_search.enabled:
@@ -197,15 +217,24 @@ class Robust(Stage):
 
 
 class FreeC(Stage):
-    """c a decision variable, warm-started from the solve with c from the shape."""
+    """The staged physics quantities (c, mu_c, probe offset) decision variables, warm-started
+    from the solve with them known."""
 
     name = "free c"
 
     def label(self, prev: Estimate) -> str:
-        return "c from the shape"
+        staged = [q for q in PHYSICS_QUANTITIES if q in self.staged]
+        if staged == ["c"]:
+            return "c from the shape"
+        known = {"c": "c from the shape", "mu_c": f"mu_c = {prev.physics.get('mu', 0):.3g}",
+                 "probe_offset": "probe offset 0"}
+        return "physics known: " + ", ".join(known[q] for q in staged)
+
+    def __init__(self, staged: list[str] | None = None) -> None:
+        self.staged = staged or ["c"]
 
     def run(self, ctx: StageContext, requested: Problem, prev: Estimate | None) -> Estimate:
-        problem = with_estimation(requested, limit_surface="free")
+        problem = with_estimation(requested, **_physics_as(requested, "free"))
         return ctx.solve(_carry_radius(problem, prev), prev, True)
 
 
@@ -213,7 +242,8 @@ def plan(problem: Problem, n_rows: int, warm: bool = False) -> list[Stage]:
     """The stages a problem asks for on a log of ``n_rows`` rows. ``warm``: the job starts
     from a given estimate, which replaces the coarse, radius-search and robust stages."""
     est = problem.estimation
-    free_c = est.limit_surface == "staged"
+    staged = staged_physics(problem)
+    free_c = bool(staged)
     robust = est.robust != "none" and not warm
     search = est.probe_radius_search.enabled and not warm
     stages: list[Stage] = []
@@ -226,7 +256,7 @@ def plan(problem: Problem, n_rows: int, warm: bool = False) -> list[Stage]:
     if robust:
         stages.append(Robust(final=not free_c))
     if free_c:
-        stages.append(FreeC())
+        stages.append(FreeC(staged))
     return stages
 
 

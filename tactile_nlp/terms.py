@@ -38,8 +38,15 @@ import casadi as ca
 import numpy as np
 
 from tactile_nlp.geometry import polygon_centroid, rotate, softmin_closest_point
-from tactile_nlp.layout import STEP_FIELDS, ParamField, Structure, global_scalar
-from tactile_nlp.mechanics import push_twist, step_pose
+from tactile_nlp.layout import (
+    MU_FIELD,
+    OFFSET_FIELD,
+    STEP_FIELDS,
+    ParamField,
+    Structure,
+    global_scalar,
+)
+from tactile_nlp.mechanics import limit_surface_c, push_twist, step_pose
 
 # ``cse`` (merging repeated subexpressions: 10-20 % fewer instructions) is used on the
 # per-knot and per-step functions only; the per-interval ones are chains of the per-step
@@ -75,6 +82,8 @@ class Scope:
 KNOTS = Scope("knot", "knot", lambda s: list(range(s.n_knots)), "one item per knot")
 MOTION_INTERVALS = Scope("interval", "interval", lambda s: s.intervals(),
                          "one item per interval with a motion model (none across contact gaps)")
+CUT_INTERVALS = Scope("cut", "interval", lambda s: list(s.cut_intervals),
+                      "one item per interval across a gap in the log (motion unknown)")
 SHAPE_ONLY = Scope("shape", None, lambda s: [0], "one item, a function of the shape only")
 GLOBAL = Scope("global", None, lambda s: [0], "one item (global scalars, the shape, a pose)")
 
@@ -128,6 +137,9 @@ class Term:
     # (function's outputs..., d[all outputs stacked] / d[those inputs stacked]); None: AD
     jacobian: Callable[[Structure, tuple[int, ...]], ca.Function] | None = None
     cse: bool = True  # CSE pass over the term's Jacobian function (False: long chains)
+    # structure -> the term is part of this NLP (None: always); e.g. a prior on c only
+    # where c is estimated
+    active: Callable[[Structure], bool] | None = None
 
     def rows_for(self, structure: Structure) -> int:
         if isinstance(self.rows, int):
@@ -137,6 +149,8 @@ class Term:
 
     def role(self, structure: Structure) -> str | None:
         """'cost', 'constraint' or None (not part of this NLP)."""
+        if self.active is not None and not self.active(structure):
+            return None
         if self.constraint:
             return "constraint"
         if self.hard is not None and structure.motion == "hard":
@@ -153,6 +167,12 @@ OBS = ParamField(
     per="knot", shape=(4, 1),
     from_data=lambda d: np.column_stack([d.contact, d.normal]).ravel(),
 )
+C_SCALE = ParamField("c_scale", "c the estimator believes, relative to c(uniform pressure) of "
+                     "the estimated shape: its value when known, its prior mean when estimated",
+                     default=1.0)
+TRAVEL = ParamField("travel", "per interval: the probe's travel (mm), the bound of the gap "
+                    "prior on an interval across a gap (T-1 values)", per="interval",
+                    from_data=lambda d: d.travel)
 STEPS = ParamField(
     "steps", "per interval j, raw step s: contact x, y, normal x, y, probe dx, dy "
     "(6 k (T-1) values, interval-major, zero-padded)",
@@ -180,110 +200,132 @@ def robust_residual(r: ca.SX, kind: str, scale: ca.SX) -> ca.SX:
 
 @cache
 def observation_function(n_points: int, softmin: str, robust: str = "none") -> ca.Function:
-    """Per-knot SX function (pose, shape, contact, normal, temperature, scale) -> (D, G).
+    """Per-knot SX function (pose, shape, contact and normal, temperature, scale, probe
+    offset) -> (D, G).
 
-    The observed contact and normal are mapped into the object frame of the pose; D is the
-    softmin distance to the polygon, G the observed minus the soft-associated edge normal.
+    The observed contact, moved by the probe offset delta along the normal (contacts =
+    probe - (r + delta) n), and the normal are mapped into the object frame of the pose; D
+    is the softmin distance to the polygon, G the observed minus the soft-associated edge
+    normal.
     """
     q = ca.SX.sym("q", 3)
     shape = ca.SX.sym("shape", n_points, 2)
     z = ca.SX.sym("z", 4)
     tau = ca.SX.sym("tau")
     scale = ca.SX.sym("scale")
-    px, py = rotate(z[0] - q[0], z[1] - q[1], -q[2])
+    off = ca.SX.sym("offset")
+    px, py = rotate(z[0] - off * z[2] - q[0], z[1] - off * z[3] - q[1], -q[2])
     nx, ny = rotate(z[2], z[3], -q[2])
     dist, snx, sny = softmin_closest_point(px, py, shape, tau, kind=softmin)
     d = robust_residual(dist, robust, scale)
     g = ca.vertcat(robust_residual(nx - snx, robust, scale),
                    robust_residual(ny - sny, robust, scale))
     return ca.Function(
-        "observation", [q, shape, z, tau, scale], [d, g],
-        ["q", "shape", "z", "tau", "scale"], ["D", "G"], SX_OPTIONS,
+        "observation", [q, shape, z, tau, scale, off], [d, g],
+        ["q", "shape", "z", "tau", "scale", "offset"], ["D", "G"], SX_OPTIONS,
     )
 
 
 @cache
 def step_function() -> ca.Function:
-    """SX function (pose, c, mu, one raw step) -> (pose after it, its Jacobian with respect
-    to [pose; c], 3 x 4, sparse: theta enters nothing but itself)."""
+    """SX function (pose, c, mu, probe offset, one raw step) -> (pose after it, its Jacobian
+    with respect to [pose; c; mu; offset], 3 x 6, sparse: theta enters nothing but itself).
+
+    The step's contact is moved by the probe offset delta along the step normal (contacts
+    = probe - (r + delta) n: the lever arm of the push)."""
     q = ca.SX.sym("q", 3)
     c = ca.SX.sym("c")
     mu = ca.SX.sym("mu")
+    off = ca.SX.sym("offset")
     step = ca.SX.sym("step", STEP_FIELDS)
     px, py, nx, ny, vx, vy = (step[i] for i in range(STEP_FIELDS))
-    res = push_twist(px - q[0], py - q[1], nx, ny, vx, vy, c, mu)
+    res = push_twist(px - off * nx - q[0], py - off * ny - q[1], nx, ny, vx, vy, c, mu)
     q_next = ca.vertcat(*step_pose(q[0], q[1], q[2], res.twist))
-    return ca.Function("step", [q, c, mu, step], [q_next, ca.jacobian(q_next, ca.vertcat(q, c))],
-                       ["q", "c", "mu", "step"], ["q_next", "jac"], SX_OPTIONS)
+    return ca.Function("step", [q, c, mu, off, step],
+                       [q_next, ca.jacobian(q_next, ca.vertcat(q, c, mu, off))],
+                       ["q", "c", "mu", "offset", "step"], ["q_next", "jac"], SX_OPTIONS)
 
 
-def _chain(steps_per_interval: int, with_jacobian: bool) -> ca.Function:
+MOTION_GLOBALS = ("c", "mu", "probe_offset")  # the global inputs of the motion chain, in order
+
+
+def _chain(steps_per_interval: int, globals_wrt: tuple[int, ...] | None) -> ca.Function:
     """The step function composed over an interval's raw steps (inlined: calling an SX
-    function on SX arguments copies its expression graph), with the forward-propagated
-    Jacobian d q_end / d[q; c] = A_k (... (A_1 [I 0] + [0 b_1]) ...) + [0 b_k] if asked."""
+    function on SX arguments copies its expression graph), with, unless ``globals_wrt`` is
+    None, the forward-propagated Jacobian d q_end / d[q; globals ``globals_wrt`` (indices
+    into MOTION_GLOBALS)] = A_k (... (A_1 [I 0] + [0 b_1]) ...) + [0 b_k]."""
     q = ca.SX.sym("q", 3)
     c = ca.SX.sym("c")
     mu = ca.SX.sym("mu")
+    off = ca.SX.sym("offset")
     data = ca.SX.sym("steps", STEP_FIELDS * steps_per_interval)
     step = step_function()
     q_end = q
-    jac = ca.SX.eye(3)  # d q / d q_0; the c column is kept apart
-    jac_c = ca.SX(3, 1)
+    jac = ca.SX.eye(3)  # d q / d q_0; the global columns are kept apart
+    cols = [ca.SX(3, 1) for _ in globals_wrt or ()]
     for s in range(steps_per_interval):
-        q_end, js = step(q_end, c, mu, data[STEP_FIELDS * s : STEP_FIELDS * (s + 1)])
-        if with_jacobian:
+        q_end, js = step(q_end, c, mu, off, data[STEP_FIELDS * s : STEP_FIELDS * (s + 1)])
+        if globals_wrt is not None:
             a = js[:, 0:3]
-            jac, jac_c = ca.mtimes(a, jac), ca.mtimes(a, jac_c) + js[:, 3]
-    names_in = ["q", "c", "mu", "steps"]
-    if with_jacobian:
-        return ca.Function("prediction_jac", [q, c, mu, data],
-                           [q_end, ca.densify(ca.horzcat(jac, jac_c))], names_in,
+            jac = ca.mtimes(a, jac)
+            cols = [ca.mtimes(a, col) + js[:, 3 + g] for col, g in zip(cols, globals_wrt)]
+    names_in = ["q", "c", "mu", "offset", "steps"]
+    if globals_wrt is not None:
+        return ca.Function("prediction_jac", [q, c, mu, off, data],
+                           [q_end, ca.densify(ca.horzcat(jac, *cols))], names_in,
                            ["q_next", "jac"])
-    return ca.Function("prediction", [q, c, mu, data], [q_end], names_in, ["q_next"])
+    return ca.Function("prediction", [q, c, mu, off, data], [q_end], names_in, ["q_next"])
 
 
 @cache
 def prediction_function(steps_per_interval: int) -> ca.Function:
-    """Per-interval SX function (pose, c, mu, raw steps) -> predicted next pose.
+    """Per-interval SX function (pose, c, mu, offset, raw steps) -> predicted next pose.
 
     Integrates :func:`tactile_nlp.mechanics.push_twist` through every raw step, each with
     its own observed contact, normal and probe displacement, the contact lever arm taken
     from the current predicted centroid.
     """
-    return _chain(steps_per_interval, with_jacobian=False)
+    return _chain(steps_per_interval, None)
 
 
 @cache
-def prediction_jacobian(steps_per_interval: int) -> ca.Function:
-    """(q, c, mu, steps) -> (q_next, d q_next / d[q; c]), 3 x 4 dense."""
-    return _chain(steps_per_interval, with_jacobian=True)
+def prediction_jacobian(steps_per_interval: int,
+                        globals_wrt: tuple[int, ...] = (0,)) -> ca.Function:
+    """(q, c, mu, offset, steps) -> (q_next, d q_next / d[q; the globals ``globals_wrt``]),
+    3 x (3 + len(globals_wrt)) dense; the default is the c column alone."""
+    return _chain(steps_per_interval, tuple(globals_wrt))
 
 
 def _motion_symbols(steps_per_interval: int) -> list[ca.SX]:
     return [ca.SX.sym("q", 3), ca.SX.sym("q_next", 3), ca.SX.sym("c"), ca.SX.sym("mu"),
-            ca.SX.sym("steps", STEP_FIELDS * steps_per_interval)]
+            ca.SX.sym("offset"), ca.SX.sym("steps", STEP_FIELDS * steps_per_interval)]
+
+
+_MOTION_NAMES = ["q", "q_next", "c", "mu", "offset", "steps"]
 
 
 @cache
 def motion_gap_function(steps_per_interval: int) -> ca.Function:
-    """Per-interval SX function (q_j, q_j+1, c, mu, raw steps) -> (K, L): the linear and the
-    angular gap between q_j+1 and the prediction from q_j."""
-    q, q_next, c, mu, steps = args = _motion_symbols(steps_per_interval)
-    gap = q_next - prediction_function(steps_per_interval)(q, c, mu, steps)
-    return ca.Function("motion_gap", args, [gap[0:2], gap[2]],
-                       ["q", "q_next", "c", "mu", "steps"], ["K", "L"])
+    """Per-interval SX function (q_j, q_j+1, c, mu, offset, raw steps) -> (K, L): the linear
+    and the angular gap between q_j+1 and the prediction from q_j."""
+    q, q_next, c, mu, off, steps = args = _motion_symbols(steps_per_interval)
+    gap = q_next - prediction_function(steps_per_interval)(q, c, mu, off, steps)
+    return ca.Function("motion_gap", args, [gap[0:2], gap[2]], _MOTION_NAMES, ["K", "L"])
 
 
 @cache
 def motion_gap_jacobian(steps_per_interval: int, wrt: tuple[int, ...]) -> ca.Function:
-    """(q_j, q_j+1, c, mu, steps) -> (K, L, d[K; L] / d[inputs ``wrt``]) from the
-    forward-propagated chain: [-dpred/dq, I, -dpred/dc] for q, q_next, c."""
-    if not set(wrt) <= {0, 1, 2}:
-        raise NotImplementedError("the motion chain differentiates by q, q_next and c only")
-    q, q_next, c, mu, steps = args = _motion_symbols(steps_per_interval)
-    pred, jac = prediction_jacobian(steps_per_interval)(q, c, mu, steps)
+    """(q_j, q_j+1, c, mu, offset, steps) -> (K, L, d[K; L] / d[inputs ``wrt``]) from the
+    forward-propagated chain: [-dpred/dq, I, -dpred/dc, -dpred/dmu, -dpred/doffset]."""
+    if not set(wrt) <= {0, 1, 2, 3, 4}:
+        raise NotImplementedError("the motion chain differentiates by q, q_next and the globals")
+    q, q_next, c, mu, off, steps = args = _motion_symbols(steps_per_interval)
+    globals_wrt = tuple(i - 2 for i in wrt if i >= 2)
+    pred, jac = prediction_jacobian(steps_per_interval, globals_wrt)(q, c, mu, off, steps)
     gap = q_next - pred
-    blocks = {0: -jac[:, 0:3], 1: ca.SX.eye(3), 2: -jac[:, 3]}
+    blocks = {0: -jac[:, 0:3], 1: ca.SX.eye(3)}
+    for k, g in enumerate(globals_wrt):
+        blocks[2 + g] = -jac[:, 3 + k]
     return ca.Function("motion_gap_jac", args,
                        [gap[0:2], gap[2], ca.horzcat(*[blocks[i] for i in wrt])])
 
@@ -310,6 +352,43 @@ def centroid_function(n_points: int) -> ca.Function:
                        ["centroid"])
 
 
+@cache
+def limit_surface_function(n_points: int) -> ca.Function:
+    """SX function (c, shape, scale) -> (c - scale c(shape) in mm: the constraint of a known
+    c; c / (scale c(shape)) - 1: the relative deviation a prior on an estimated c weighs),
+    with c(shape) the uniform-pressure constant of the polygon."""
+    c, scale = ca.SX.sym("c"), ca.SX.sym("c_scale")
+    shape = ca.SX.sym("shape", n_points, 2)
+    c_shape = scale * limit_surface_c(shape)
+    return ca.Function("limit_surface", [c, shape, scale], [c - c_shape, c / c_shape - 1],
+                       ["c", "shape", "c_scale"], ["constraint", "prior"], SX_OPTIONS)
+
+
+@cache
+def deviation_function(name: str) -> ca.Function:
+    """SX function (value, prior mean) -> value - mean (a scalar prior's residual)."""
+    v, m = ca.SX.sym("value"), ca.SX.sym("mean")
+    return ca.Function(name, [v, m], [v - m], ["value", "mean"], ["deviation"])
+
+
+GAP_EPS = 1e-6  # smooths |.| at zero in the gap prior (mm, rad)
+
+
+@cache
+def gap_function() -> ca.Function:
+    """SX function (q_j, q_j+1, c, probe travel s) -> the hinges max(0, |dx, dy| - s) and
+    max(0, c |dtheta| - s) (mm): zero while the object moved no further than the probe
+    travelled, and turned no more than a push over s can turn it (|omega| <= |v| / (2c) for
+    a push anywhere; bounded here by s / c, a factor 2 of slack)."""
+    q, q1 = ca.SX.sym("q", 3), ca.SX.sym("q_next", 3)
+    c, s = ca.SX.sym("c"), ca.SX.sym("travel")
+    d = q1 - q
+    lin = ca.sqrt(d[0] ** 2 + d[1] ** 2 + GAP_EPS**2)
+    ang = c * ca.sqrt(d[2] ** 2 + GAP_EPS**2)
+    return ca.Function("gap", [q, q1, c, s], [ca.vertcat(ca.fmax(lin - s, 0), ca.fmax(ang - s, 0))],
+                       ["q", "q_next", "c", "travel"], ["gap"])
+
+
 def _observation(s: Structure) -> ca.Function:
     return observation_function(s.n_points, s.softmin, s.robust)
 
@@ -320,8 +399,10 @@ def _motion_jacobian(s: Structure, wrt: tuple[int, ...]) -> ca.Function:
 
 # --- the registry --------------------------------------------------------------------
 
-_OBSERVATION_INPUTS = (POSE, SHAPE, OBS, TAU, ROBUST_SCALE)
-_MOTION_INPUTS = (POSE, NEXT_POSE, GlobalInput("c"), GlobalInput("mu"), STEPS)
+C, MU, OFFSET = GlobalInput("c"), GlobalInput("mu"), GlobalInput("probe_offset")
+_OBSERVATION_INPUTS = (POSE, SHAPE, OBS, TAU, ROBUST_SCALE, OFFSET)
+_MOTION_INPUTS = (POSE, NEXT_POSE, C, MU, OFFSET, STEPS)
+_LIMIT_SURFACE_INPUTS = (C, SHAPE, C_SCALE)
 
 TERMS: tuple[Term, ...] = (
     Term("D", "softmin distance from the observed contact to the polygon, object frame",
@@ -343,6 +424,29 @@ TERMS: tuple[Term, ...] = (
          weight=Weight("S", 1.0, "shape regularisation")),
     Term("centroid", "area centroid of the polygon (gauge: the object frame's origin)",
          SHAPE_ONLY, 2, (SHAPE,), lambda s: centroid_function(s.n_points), constraint=True),
+    Term("limit_surface", "c minus c_scale x c(uniform pressure) of the shape (mm): c known",
+         GLOBAL, 1, _LIMIT_SURFACE_INPUTS, lambda s: limit_surface_function(s.n_points),
+         output=0, constraint=True,
+         active=lambda s: s.lift_c and s.limit_surface == "shape"),
+    Term("c_prior", "c / (c_scale x c(uniform pressure) of the shape) - 1: c estimated",
+         GLOBAL, 1, _LIMIT_SURFACE_INPUTS, lambda s: limit_surface_function(s.n_points),
+         output=1, active=lambda s: s.limit_surface == "free",
+         weight=Weight("c_prior", 25.0, "weak prior on an estimated c: 1 / sd^2 of its "
+                       "relative deviation from c_scale x c(uniform pressure)")),
+    Term("mu_prior", "mu_c minus the mu_c believed: mu_c estimated",
+         GLOBAL, 1, (MU, MU_FIELD), lambda s: deviation_function("mu_prior"),
+         active=lambda s: s.friction == "free",
+         weight=Weight("mu_prior", 100.0, "weak prior on an estimated mu_c: 1 / sd^2 of its "
+                       "deviation from the believed mu_c")),
+    Term("offset_prior", "probe offset minus the one believed (mm): offset estimated",
+         GLOBAL, 1, (OFFSET, OFFSET_FIELD), lambda s: deviation_function("offset_prior"),
+         active=lambda s: s.probe_offset == "free",
+         weight=Weight("offset_prior", 1.0, "weak prior on an estimated probe-radius offset: "
+                       "1 / sd^2 (mm^-2)")),
+    Term("gap", "hinges: pose change beyond the probe's travel across a gap (mm)",
+         CUT_INTERVALS, 2, (POSE, NEXT_POSE, C, TRAVEL), lambda s: gap_function(),
+         weight=Weight("gap", 1.0, "weak prior across a gap in the log: the object moved "
+                       "no further than the probe travelled (mm^-2)")),
 )
 
 

@@ -34,6 +34,13 @@ number, else keeps whichever counting finds fewer irregular intervals (a clock w
 drifts faster than the lattice follows falls back to spacing). Neither can make jitter look
 like a loss or a gap: at most one sample is miscounted.
 
+Sensing glitches: :func:`normal_glitches` finds rows in contact whose normal turns by more
+than ``max_jump_deg`` (default 45 deg) away from both neighbouring contacts and back, while the
+neighbours agree: a flipped or spurious normal (the physics-engine logs have a few, their
+contact placed up to 10 mm off the object), not a motion: a probe rolling around a vertex
+turns the normal by a few degrees a sample. :func:`without_glitches` makes them rows without
+contact, which the time line then bridges as dropouts.
+
 Units: ``t`` in any unit (the period is in it too), positions in mm.
 """
 
@@ -48,6 +55,7 @@ from tactile_nlp.contact_log import ContactLog
 
 DEFAULT_MAX_DROPOUT_SAMPLES = 5  # samples without contact a dropout may span
 DEFAULT_MAX_RETREAT_MM = 1.0  # probe motion away from the object that makes a loss, mm
+DEFAULT_MAX_NORMAL_JUMP_DEG = 45.0  # a normal that jumps further from both neighbours: glitch
 COUNTINGS = ("auto", "spacing", "lattice")
 _SPACING_CLEAR = 0.25  # auto: spacings this close (periods) to whole numbers are unambiguous
 _LATTICE_MIN_ROWS = 20  # below this, counting is by spacing
@@ -157,6 +165,37 @@ class Timeline:
             f"{c['rows_before_first_contact']} rows before the first contact, "
             f"{c['rows_after_last_contact']} after the last"
         )
+
+
+def normal_glitches(log: ContactLog, max_jump_deg: float = DEFAULT_MAX_NORMAL_JUMP_DEG
+                    ) -> np.ndarray:
+    """Rows in contact whose normal is more than ``max_jump_deg`` from the normals of both
+    neighbouring rows in contact, which agree with each other within it (a one-row spike)."""
+    if not 0 < max_jump_deg <= 180:
+        raise ValueError(f"max_jump_deg: expected a number in (0, 180], got {max_jump_deg!r}")
+    assert log.in_contact is not None
+    rows = np.flatnonzero(log.in_contact)
+    if len(rows) < 3 or max_jump_deg >= 180:
+        return np.zeros(0, dtype=int)
+    n = log.normal[rows]
+    cos_max = np.cos(np.deg2rad(max_jump_deg))
+
+    def cos(a: np.ndarray, b: np.ndarray) -> np.ndarray:
+        return np.einsum("ij,ij->i", a, b)
+
+    spike = ((cos(n[1:-1], n[:-2]) < cos_max) & (cos(n[1:-1], n[2:]) < cos_max)
+             & (cos(n[:-2], n[2:]) >= cos_max))
+    return rows[1:-1][spike]
+
+
+def without_glitches(log: ContactLog, rows: np.ndarray) -> ContactLog:
+    """The log with ``rows`` made rows without contact (a copy; the log itself if none)."""
+    if len(rows) == 0:
+        return log
+    assert log.in_contact is not None
+    on = log.in_contact.copy()
+    on[rows] = False
+    return ContactLog(log.t, log.probe, log.contact, log.normal, log.true_pose, in_contact=on)
 
 
 def nominal_period(t: np.ndarray) -> float:

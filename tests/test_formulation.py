@@ -12,9 +12,15 @@ from tactile_nlp.formulation import Structure, build, parameter_values, prepare_
 from tactile_nlp.geometry import point_polygon_distance, regular_polygon
 from tactile_nlp.initial_guess import dead_reckoning_poses, resample_polygon
 from tactile_nlp.mechanics import limit_surface_c
-from tactile_nlp.terms import observation_function, prediction_function, spacing_residuals
+from tactile_nlp.terms import (
+    WEIGHT_KEYS,
+    observation_function,
+    prediction_function,
+    spacing_residuals,
+)
+from tactile_nlp.terms import WEIGHTS as REGISTRY_WEIGHTS
 
-WEIGHTS = {"D": 10.0, "G": 0.5, "K": 1.0, "L": 10.0, "S": 1.0}
+WEIGHTS = {w.key: w.default for w in REGISTRY_WEIGHTS}  # the paper's D, G, K, L, S and more
 
 
 @pytest.fixture(scope="module")
@@ -25,7 +31,7 @@ def short_log(square_log) -> tuple[ContactLog, float]:
 
 def _obs(shape, pose, contact, normal, tau=0.3, kind="weighted"):
     f = observation_function(len(shape), kind)
-    d, g = f(pose, shape, np.r_[contact, normal], tau, 1.0)
+    d, g = f(pose, shape, np.r_[contact, normal], tau, 1.0, 0.0)
     return float(d), np.asarray(g).ravel()
 
 
@@ -91,9 +97,12 @@ def test_prepare_data_knots_and_gaps(short_log):
                         log.true_pose[keep])
     g = prepare_data(gapped, 25)
     missing = set(range(len(g.knots) - 1)) - set(g.motion_intervals)
-    assert len(missing) == 1
+    assert len(missing) == 1 and g.cut_intervals == tuple(missing)  # cut: the gap prior only
     j = missing.pop()
     assert g.knots[j] < 300 <= g.knots[j + 1]
+    # its travel bound: the probe's path there, at least its median speed over the gap
+    step = np.hypot(*np.diff(log.probe, axis=0).T)
+    assert g.travel[j] >= 0.99 * np.median(step) * 125
 
 
 def test_symbolic_prediction_equals_numeric_dead_reckoning(short_log):
@@ -103,7 +112,7 @@ def test_symbolic_prediction_equals_numeric_dead_reckoning(short_log):
     raw = dead_reckoning_poses(log.contact, log.normal, log.probe, log.true_pose[0], c, 0.25)
     q = log.true_pose[0]
     for j in range(len(data.knots) - 1):
-        q = np.asarray(f(q, c, 0.25, data.steps[j].ravel())).ravel()
+        q = np.asarray(f(q, c, 0.25, 0.0, data.steps[j].ravel())).ravel()
         np.testing.assert_allclose(q, raw[data.knots[j + 1]], atol=1e-9)
     # and the model reproduces the simulator's truth closely (see exploration docstring)
     assert np.max(np.abs(raw[:, :2] - log.true_pose[:, :2])) < 0.05
@@ -114,19 +123,26 @@ def _nlp_at_truth(log, c, square, motion="hard", hessian="gauss-newton"):
     nlp = build(Structure(8, data.n_knots, 25, motion=motion, hessian=hessian))
     lay = nlp.layout
     p = lay.pack_p(data, WEIGHTS, **parameter_values(0.3, 0.25))
-    x = lay.pack_x(resample_polygon(square, 8), log.true_pose[data.knots])
+    shape = resample_polygon(square, 8)
+    x = lay.pack_x(shape, log.true_pose[data.knots], float(limit_surface_c(shape)))
     return nlp, x, p
 
 
 def test_truth_nearly_satisfies_the_hard_motion_constraints(square, short_log):
     log, c = short_log
     nlp, x, p = _nlp_at_truth(log, c, square)
-    g = np.asarray(ca.Function("g", [nlp.x, nlp.p], [nlp.g])(x, p)).ravel()
+    g_fun = ca.Function("g", [nlp.x, nlp.p], [nlp.g])
+    g = np.asarray(g_fun(x, p)).ravel()
     T = nlp.layout.n_knots
-    assert g.shape == (3 * (T - 1) + 2,)
+    assert g.shape == (3 * (T - 1) + 2 + 1,)  # motion, centroid, c = c(shape)
     assert np.max(np.abs(g)) < 5e-3  # mm / rad over 25 raw steps
     c_fun = ca.Function("c", [nlp.x], [nlp.c_expr])
     assert float(c_fun(x)) == pytest.approx(float(limit_surface_c(square)), rel=1e-9)
+    # c is lifted: a variable of x, tied to c(shape) by its own constraint row (mm)
+    i = nlp.layout.global_index("c")
+    x[i] += 0.5
+    row = np.asarray(g_fun(x, p)).ravel()[nlp.constraint_blocks["limit_surface"]]
+    assert row == pytest.approx([0.5], abs=1e-9)
 
 
 def test_soft_blocks_and_weights(square, short_log):
@@ -135,14 +151,14 @@ def test_soft_blocks_and_weights(square, short_log):
     T = nlp.layout.n_knots
     sizes = {k: s.stop - s.start for k, s in nlp.residual_blocks.items()}
     assert sizes == {"D": T, "G": 2 * T, "K": 2 * (T - 1), "L": T - 1, "S": 8}
-    assert nlp.g.shape[0] == 2  # only the centroid gauge
+    assert nlp.g.shape[0] == 3  # the centroid gauge and c = c(shape)
     r = np.asarray(nlp.residual_function()(x, p)).ravel()
     f = float(ca.Function("f", [nlp.x, nlp.p], [nlp.f])(x, p))
     assert f == pytest.approx(np.sum(r**2))
     # a zero weight removes a block's contribution; weights are parameters (no rebuild)
     lay = nlp.layout
     p0 = p.copy()
-    p0[lay.p_fields["weights"]] = [10.0, 0.0, 1.0, 10.0, 1.0]
+    p0[lay.p_fields["weights"]] = [{**WEIGHTS, "G": 0.0}[k] for k in WEIGHT_KEYS]
     r0 = np.asarray(nlp.residual_function()(x, p0)).ravel()
     np.testing.assert_allclose(r0[nlp.residual_blocks["G"]], 0.0)
     np.testing.assert_allclose(r0[nlp.residual_blocks["D"]], r[nlp.residual_blocks["D"]])
@@ -163,9 +179,9 @@ def test_hard_mode_drops_constraints_of_zero_weights(short_log):
     data = prepare_data(log, 25)
     T = data.n_knots
     only_angle = build(Structure(8, T, 25, motion="hard", hard_linear=False))
-    assert only_angle.g.shape[0] == (T - 1) + 2
+    assert only_angle.g.shape[0] == (T - 1) + 3
     none = build(Structure(8, T, 25, motion="hard", hard_linear=False, hard_angular=False))
-    assert none.g.shape[0] == 2
+    assert none.g.shape[0] == 3
 
 
 @pytest.mark.parametrize("kind", ["huber", "soft_l1"])
@@ -194,7 +210,12 @@ def test_robust_residual_squares_to_the_loss_and_is_smooth_at_zero(kind):
         {"motion": "soft"},
         {"motion": "hard", "limit_surface": "free", "robust": "huber"},
         {"motion": "soft", "robust": "soft_l1", "threads": 2},
-        {"motion": "hard", "hard_angular": False, "motion_intervals": (0, 1, 2, 4, 5, 7)},
+        {"motion": "hard", "hard_angular": False, "motion_intervals": (0, 1, 2, 4, 5, 7),
+         "cut_intervals": (3, 6)},
+        {"motion": "hard", "lift_c": False},
+        {"motion": "hard", "limit_surface": "free", "friction": "free", "probe_offset": "free"},
+        {"motion": "soft", "friction": "free", "probe_offset": "free", "cut_intervals": (3,),
+         "motion_intervals": (0, 1, 2, 4, 5, 6, 7)},
     ],
 )
 def test_structured_derivatives_equal_casadi_ad(square, short_log, check_derivatives, kw):
@@ -206,7 +227,9 @@ def test_structured_derivatives_equal_casadi_ad(square, short_log, check_derivat
     lay = nlp.layout
     p = lay.pack_p(data, WEIGHTS, **parameter_values(0.3, 0.25))
     rng = np.random.default_rng(1)
-    x = lay.pack_x(resample_polygon(square, 8), log.true_pose[data.knots], c)
+    glob = {"c": c, "mu": 0.3, "probe_offset": 0.4}
+    x = lay.pack_x(resample_polygon(square, 8), log.true_pose[data.knots],
+                   **{n: glob[n] for n in lay.globals})
     x = x + rng.normal(0, 0.3, x.shape)
     check_derivatives(nlp, x, p)
 
@@ -220,7 +243,7 @@ def test_thread_map_gives_the_same_numbers(square, short_log):
         nlp = build(Structure(8, data.n_knots, 25, motion="soft", threads=threads))
         lay = nlp.layout
         p = lay.pack_p(data, WEIGHTS, **parameter_values(0.3, 0.25))
-        x = lay.pack_x(resample_polygon(square, 8), log.true_pose[data.knots])
+        x = lay.pack_x(resample_polygon(square, 8), log.true_pose[data.knots], c)
         out.append([np.asarray(v.full()) for v in nlp.grad_f(x, p)])
     for a, b in zip(*out):
         np.testing.assert_array_equal(a, b)
@@ -254,7 +277,8 @@ def test_ipopt_gets_dense_gradient_and_constraints(square, short_log, motion, li
         assert nlp.derivatives.sparsity_out(i).is_dense()
     if limit_surface == "free" and motion == "hard":
         x = nlp.layout.pack_x(resample_polygon(square, 8), log.true_pose[data.knots], c)
-        p = nlp.layout.pack_p(data, WEIGHTS, **parameter_values(0.3, 0.25))
+        no_prior = {**WEIGHTS, "c_prior": 0.0}
+        p = nlp.layout.pack_p(data, no_prior, **parameter_values(0.3, 0.25))
         assert float(nlp.grad_f(x, p)[1][-1]) == 0.0  # f does not depend on c
 
 
@@ -266,7 +290,7 @@ def test_start_point_fixes_what_the_mode_knows_and_the_gauge(square):
     shape = resample_polygon(square, 4) * 0.9
     poses = np.array([[1.0, 2.0, 0.3], [2.0, 2.0, 0.4], [3.0, 2.0, 0.5]])
     x0, lb, ub = start_point(nlp, "PS", shape, poses)
-    np.testing.assert_array_equal(x0, lay.pack_x(shape, poses))
+    np.testing.assert_array_equal(x0, lay.pack_x(shape, poses, float(limit_surface_c(shape))))
     fixed = np.flatnonzero(lb == ub)
     assert list(fixed) == [lay.pose_slice.start + 2] and lb[fixed[0]] == 0.3  # theta_0
     assert np.all(np.isinf(np.delete(lb, fixed)))
@@ -297,6 +321,25 @@ def test_start_point_bounds_a_free_c_around_the_start_shape(square):
     assert x0[i] == pytest.approx(2.0 * c_sq)  # a carried-over c, clipped into the bounds
     x0, _, _ = start_point(nlp, "P", 0.5 * square, poses, true_shape=square, c_start=30.0)
     assert x0[i] == 30.0  # the bounds follow the shape that is fixed (the true one)
+    tied = build(Structure(4, 3, 1))  # c lifted but known: c(shape), no bounds
+    x0, lb, ub = start_point(tied, "PS", square, poses, c_start=1e3)
+    j = tied.layout.global_index("c")
+    assert x0[j] == pytest.approx(c_sq) and np.isinf(lb[j]) and np.isinf(ub[j])
+
+
+def test_start_point_bounds_an_estimated_mu_and_offset(square):
+    from tactile_nlp.formulation import GlobalBounds, start_point
+
+    nlp = build(Structure(4, 3, 1, friction="free", probe_offset="free"))
+    lay = nlp.layout
+    b = GlobalBounds(mu=0.3, mu_bounds=(0.1, 0.8), offset_bounds_mm=(-2.0, 1.0))
+    x0, lb, ub = start_point(nlp, "PS", square, np.zeros((3, 3)), bounds=b)
+    i, j = lay.global_index("mu"), lay.global_index("probe_offset")
+    assert (lb[i], x0[i], ub[i]) == (0.1, 0.3, 0.8)  # starts at the believed mu_c
+    assert (lb[j], x0[j], ub[j]) == (-2.0, 0.0, 1.0)
+    x0, _, _ = start_point(nlp, "PS", square, np.zeros((3, 3)), bounds=b,
+                           starts={"mu": 0.9, "probe_offset": -0.5})
+    assert (x0[i], x0[j]) == (0.8, -0.5)  # carried over, clipped into the bounds
 
 
 def test_pack_parameters_reads_the_estimation_settings(short_log):
@@ -310,8 +353,9 @@ def test_pack_parameters_reads_the_estimation_settings(short_log):
         temperature_mm=0.7), robust_scale=2.5)
     p = pack_parameters(nlp.layout, data, est, mu_c=0.4)
     pf = nlp.layout.p_fields
-    np.testing.assert_array_equal(p[pf["weights"]], [3.0, 0.5, 0.0, 10.0, 1.0])
+    weights = {**WEIGHTS, "D": 3.0, "K": 0.0}
+    np.testing.assert_array_equal(p[pf["weights"]], [weights[k] for k in WEIGHT_KEYS])
     assert (p[pf["tau"]][0], p[pf["mu"]][0], p[pf["robust_scale"]][0]) == (0.7, 0.4, 2.5)
-    np.testing.assert_array_equal(p, nlp.layout.pack_p(data, {"D": 3.0, "G": 0.5, "K": 0.0,
-                                                               "L": 10.0, "S": 1.0},
-                                                       tau=0.7, mu=0.4, robust_scale=2.5))
+    assert p[pf["c_scale"]][0] == 1.0
+    np.testing.assert_array_equal(p, nlp.layout.pack_p(data, weights, tau=0.7, mu=0.4,
+                                                       robust_scale=2.5, c_scale=1.0))

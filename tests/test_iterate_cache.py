@@ -11,8 +11,9 @@ from tactile_nlp.initial_guess import resample_polygon
 from tactile_nlp.iterate_cache import cached_oracles, can_cache
 from tactile_nlp.settings import SolverSpec
 from tactile_nlp.solver import make_solver
+from tactile_nlp.terms import WEIGHTS as REGISTRY_WEIGHTS
 
-WEIGHTS = {"D": 10.0, "G": 0.5, "K": 1.0, "L": 10.0, "S": 1.0}
+WEIGHTS = {w.key: w.default for w in REGISTRY_WEIGHTS}
 
 
 @pytest.fixture(scope="module")
@@ -20,7 +21,7 @@ def small(square, square_log):
     log, info = square_log(600)
     data = prepare_data(log, 25)
     nlp = build(Structure(8, data.n_knots, 25))
-    x = nlp.layout.pack_x(resample_polygon(square, 8), log.true_pose[data.knots])
+    x = nlp.layout.pack_x(resample_polygon(square, 8), log.true_pose[data.knots], info.c)
     p = nlp.layout.pack_p(data, WEIGHTS, **parameter_values(0.3, 0.25))
     return nlp, x, p
 

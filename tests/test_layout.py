@@ -18,7 +18,7 @@ def _layout(free: tuple[str, ...] = ("c",), T: int = 4, k: int = 3) -> Layout:
 def _data(T: int = 4, k: int = 3) -> SimpleNamespace:
     rng = np.random.default_rng(0)
     return SimpleNamespace(contact=rng.normal(size=(T, 2)), normal=rng.normal(size=(T, 2)),
-                           steps=rng.normal(size=(T - 1, k, 6)))
+                           steps=rng.normal(size=(T - 1, k, 6)), travel=rng.random(T - 1))
 
 
 def test_x_holds_shape_poses_then_free_globals():
@@ -40,13 +40,20 @@ def test_x_holds_shape_poses_then_free_globals():
 
 
 def test_globals_resolve_per_structure():
-    c, mu = global_scalar("c"), global_scalar("mu")
-    assert [g.name for g in GLOBALS] == ["c", "mu"]
-    assert c.source(Structure(8, 5, 1)) == "shape"
-    assert c.source(Structure(8, 5, 1, limit_surface="free")) == "free"
+    c, mu, off = global_scalar("c"), global_scalar("mu"), global_scalar("probe_offset")
+    assert [g.name for g in GLOBALS] == ["c", "mu", "probe_offset"]
+    assert c.source(Structure(8, 5, 1)) == "free"  # lifted: a variable with its constraint
+    assert c.source(Structure(8, 5, 1, lift_c=False)) == "shape"
+    assert c.source(Structure(8, 5, 1, limit_surface="free", lift_c=False)) == "free"
     assert mu.source(Structure(8, 5, 1)) == "parameter"
-    assert Layout.for_structure(Structure(8, 5, 1, limit_surface="free"), (), ()).globals == ("c",)
-    with pytest.raises(KeyError, match="known: c, mu"):
+    assert mu.source(Structure(8, 5, 1, friction="free")) == "free"
+    assert off.source(Structure(8, 5, 1)) == "parameter"
+    assert off.source(Structure(8, 5, 1, probe_offset="free")) == "free"
+    assert Layout.for_structure(Structure(8, 5, 1), (), ()).globals == ("c",)
+    assert Layout.for_structure(Structure(8, 5, 1, lift_c=False), (), ()).globals == ()
+    every = Structure(8, 5, 1, friction="free", probe_offset="free")
+    assert Layout.for_structure(every, (), ()).globals == ("c", "mu", "probe_offset")
+    with pytest.raises(KeyError, match="known: c, mu, probe_offset"):
         global_scalar("nope")
 
 
@@ -54,15 +61,18 @@ def test_p_fields_sizes_and_packing():
     lay = _layout()
     T, k = 4, 3
     sizes = {n: sl.stop - sl.start for n, sl in lay.p_fields.items()}
-    assert sizes == {"weights": 5, "tau": 1, "robust_scale": 1, "mu": 1, "obs": 4 * T,
-                     "steps": 6 * k * (T - 1)}
+    assert sizes == {"weights": len(WEIGHT_KEYS), "tau": 1, "robust_scale": 1, "mu": 1,
+                     "probe_offset": 1, "c_scale": 1, "obs": 4 * T, "steps": 6 * k * (T - 1),
+                     "travel": T - 1}
     assert lay.n_p == sum(sizes.values())
     d = _data()
-    w = dict(zip(WEIGHT_KEYS, [1.0, 2.0, 3.0, 4.0, 5.0]))
+    w = {k: float(i + 1) for i, k in enumerate(WEIGHT_KEYS)}
     p = lay.pack_p(d, w, tau=0.3, mu=0.25)
-    np.testing.assert_array_equal(p[lay.p_fields["weights"]], [1, 2, 3, 4, 5])
+    np.testing.assert_array_equal(p[lay.p_fields["weights"]], np.arange(1, len(w) + 1))
     assert p[lay.p_fields["tau"]][0] == 0.3 and p[lay.p_fields["mu"]][0] == 0.25
     assert p[lay.p_fields["robust_scale"]][0] == 1.0  # the field's default
+    assert p[lay.p_fields["probe_offset"]][0] == 0.0 and p[lay.p_fields["c_scale"]][0] == 1.0
+    np.testing.assert_array_equal(p[lay.p_fields["travel"]], d.travel)
     obs = p[lay.p_fields["obs"]].reshape(T, 4)  # knot-major: column t of a 4 x T matrix
     np.testing.assert_array_equal(obs[2], np.r_[d.contact[2], d.normal[2]])
     steps = p[lay.p_fields["steps"]].reshape(T - 1, k, 6)

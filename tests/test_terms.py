@@ -14,7 +14,6 @@ import pytest
 from tactile_nlp.formulation import Structure, build, parameter_values, prepare_data
 from tactile_nlp.initial_guess import resample_polygon
 from tactile_nlp.layout import ParamField, global_scalar
-from tactile_nlp.mechanics import limit_surface_c
 from tactile_nlp.settings import WeightsSpec
 from tactile_nlp.terms import (
     FIRST_POSE,
@@ -58,8 +57,12 @@ def _point(nlp, log, data, c, shape8, seed=1, values=None):
     vals = {**parameter_values(0.3, 0.25), **(values or {})}
     weights = {t.weight.key: t.weight.default for t in nlp.terms if t.weight is not None}
     p = lay.pack_p(data, weights, **{k: v for k, v in vals.items() if k in lay.p_fields})
-    x = lay.pack_x(shape8, log.true_pose[data.knots], c)
-    return x + np.random.default_rng(seed).normal(0, 0.3, x.shape), p
+    glob = {"c": c, "mu": 0.25, "probe_offset": 0.2}
+    x = lay.pack_x(shape8, log.true_pose[data.knots], **{n: glob[n] for n in lay.globals})
+    dx = np.random.default_rng(seed).normal(0, 0.3, x.shape)
+    for n in lay.globals:  # small moves of the globals (mu stays inside a sane range)
+        dx[lay.global_index(n)] *= {"c": 1.0, "mu": 0.1, "probe_offset": 1.0}[n]
+    return x + dx, p
 
 
 # --- declarations --------------------------------------------------------------------
@@ -94,7 +97,12 @@ def test_registry_weights_agree_with_weights_spec():
     """The YAML keys of estimation.weights (WeightsSpec, made from the registry) are the
     registry's weight keys, in the same order, with the same defaults and docs; the paper's
     weights are the defaults."""
-    assert WEIGHTS_DICT == {"D": 10.0, "G": 0.5, "K": 1.0, "L": 10.0, "S": 1.0}
+    paper = {"D": 10.0, "G": 0.5, "K": 1.0, "L": 10.0, "S": 1.0}
+    assert {k: WEIGHTS_DICT[k] for k in paper} == paper
+    # the priors of estimated physics (1 / sd^2: sd 0.2 of c's relative deviation, 0.1 of
+    # mu_c, 1 mm of the probe offset) and the gap prior's hinge (mm^-2)
+    assert {k: v for k, v in WEIGHTS_DICT.items() if k not in paper} == {
+        "c_prior": 25.0, "mu_prior": 100.0, "offset_prior": 1.0, "gap": 1.0}
     fields = dataclasses.fields(WeightsSpec)
     assert tuple(f.name for f in fields) == WEIGHT_KEYS
     assert {f.name: f.default for f in fields} == WEIGHTS_DICT
@@ -119,8 +127,14 @@ def test_roles_in_hard_and_soft_motion():
                                                                                     motion="soft")
     assert {t.name: t.role(hard) for t in TERMS} == {
         "D": "cost", "G": "cost", "K": "constraint", "L": None, "S": "cost",
-        "centroid": "constraint"}
+        "centroid": "constraint", "limit_surface": "constraint", "c_prior": None,
+        "mu_prior": None, "offset_prior": None, "gap": "cost"}
     assert {t.name: t.role(soft) for t in TERMS}["L"] == "cost"
+    free = Structure(8, 5, 1, limit_surface="free", friction="free", probe_offset="free")
+    assert {n: term(n).role(free) for n in ("limit_surface", "c_prior", "mu_prior",
+                                            "offset_prior")} == {
+        "limit_surface": None, "c_prior": "cost", "mu_prior": "cost", "offset_prior": "cost"}
+    assert term("limit_surface").role(Structure(8, 5, 1, lift_c=False)) is None
 
 
 def test_parameter_fields_are_unique_and_ordered_shared_first():
@@ -139,13 +153,30 @@ def _variants(t: Term) -> list[dict]:
     out = [{"motion": "soft"}, {"motion": "soft", "threads": 2}]
     if t.hard is not None:
         out.append({"motion": "hard"})
-    if any(isinstance(i, GlobalInput) and i.name == "c" for i in t.inputs):
+    names = {i.name for i in t.inputs if isinstance(i, GlobalInput)}
+    if "c" in names:
         out += [{"motion": "soft", "limit_surface": "free"},
-                {"motion": "hard", "limit_surface": "free"}]
+                {"motion": "hard", "limit_surface": "free"},
+                {"motion": "soft", "lift_c": False}]  # c(shape): the chain rule
+    if "mu" in names:
+        out += [{"motion": "soft", "friction": "free"},
+                {"motion": "hard", "friction": "free", "limit_surface": "free"}]
+    if "probe_offset" in names:
+        out += [{"motion": "soft", "probe_offset": "free"},
+                {"motion": "hard", "probe_offset": "free", "friction": "free"}]
+    if t.active is not None:  # the structures where the term is part of the NLP
+        out = [kw for kw in out if t.active(Structure(8, 5, 1, **kw))] or [
+            {"motion": "soft", "limit_surface": "free", "friction": "free",
+             "probe_offset": "free"}] + ([{"motion": "soft"}] if t.active(Structure(8, 5, 1))
+                                         else [])
     if t.robust:
         out += [{"motion": "soft", "robust": "huber"}, {"motion": "soft", "robust": "soft_l1"}]
     if t.scope.per == "interval":
-        out.append({"motion": "soft", "motion_intervals": (0, 1, 2, 4, 5, 7)})
+        out.append({"motion": "soft", "motion_intervals": (0, 1, 2, 4, 5, 7),
+                    "cut_intervals": (3, 6)})
+    if t.scope.name == "cut":  # items only where intervals are cut
+        out = [{**kw, "motion_intervals": (0, 1, 2, 4, 5, 7), "cut_intervals": (3, 6)}
+               for kw in out]
     return out
 
 
@@ -229,7 +260,7 @@ STILL = Term("still", "held still across a contact gap", GAPS, 3, (POSE, NEXT_PO
 
 @pytest.mark.parametrize("limit_surface", ["shape", "free"])
 def test_a_new_prior_on_c_is_one_term(short_log, check_derivatives, limit_surface):
-    """A global-scope term on c: through the shape (chain rule) or on the free variable."""
+    """A global-scope term on c, the lifted variable (with c known or estimated)."""
     log, c, shape8 = short_log
     data = prepare_data(log, 25)
     s = _structure(data, motion="soft", limit_surface=limit_surface)
@@ -240,9 +271,9 @@ def test_a_new_prior_on_c_is_one_term(short_log, check_derivatives, limit_surfac
     p = lay.pack_p(data, {**WEIGHTS_DICT, "prior_c": 0.04}, c_prior=30.0,
                    **parameter_values(0.3, 0.25))
     r = np.asarray(nlp.residual_function()(x, p)).ravel()[nlp.residual_blocks["prior_c"]]
-    shape, _, c_free = lay.unpack_x(x)
-    c_now = c_free if limit_surface == "free" else limit_surface_c(shape)
-    assert r[0] == pytest.approx(0.2 * (c_now - 30.0), rel=1e-12)
+    shape, _, c_x = lay.unpack_x(x)
+    assert c_x is not None  # lifted: a variable (tied to c(shape) by a constraint) or free
+    assert r[0] == pytest.approx(0.2 * (c_x - 30.0), rel=1e-12)
     check_derivatives(nlp, x, p)
 
 

@@ -41,14 +41,14 @@ class BufferedResiduals:
         self._csc = sp.csc_matrix
         x, pp = nlp.x, nlp.p
         self.free = free
-        r_all = ca.vertcat(nlp.residuals, np.sqrt(centroid_weight) * nlp.g)  # soft: g = centroid
+        # soft: g = the centroid gauge and c = c(shape) (the lifted c's constraint)
+        r_all = ca.vertcat(nlp.residuals, np.sqrt(centroid_weight) * nlp.g)
         r_fun = ca.Function("r", [x, pp], [r_all])
-        # the same structured Jacobian IPOPT gets (residual rows, then the centroid rows of jac_g)
-        n_g = nlp.g.shape[0]
+        # the same structured Jacobian IPOPT gets (residual rows, then the rows of jac_g)
         j_r = nlp.residual_jacobian
         if j_r is None:
             j_r = ca.jacobian(nlp.residuals, x)
-        j_c = nlp.jac_g(x, pp)[1][n_g - 2:, :] if nlp.jac_g is not None else ca.jacobian(nlp.g, x)
+        j_c = nlp.jac_g(x, pp)[1] if nlp.jac_g is not None else ca.jacobian(nlp.g, x)
         j_all = ca.vertcat(j_r, np.sqrt(centroid_weight) * j_c)
         j_sp = j_all.sparsity()
         j_fun = ca.Function("J", [x, pp], [j_all.nz[:]])  # the nonzeros, column-major, dense
