@@ -32,7 +32,7 @@ estimation:
   motion: hard              # motion model as hard constraints or soft cost
   prediction: integrated    # integrated | single
   subsample: 25             # keep every 25th contact: 10000 steps -> T = 400 samples
-  control_points: 16        # N shape control points
+  control_points: 32        # N: a 32-gon follows the curve (a 16-gon costs ~0.75 mm of G)
   weights: {D: 10.0, G: 0.5, K: 1.0, L: 10.0, S: 1.0}   # cost weights, as in the paper
   softmin:
     kind: weighted          # weighted | logsumexp

@@ -87,8 +87,8 @@ estimation:
                               # of the initial shape
   # What the estimator knows of the physics; what it does not know it estimates: a bounded
   # decision variable with a weak prior (estimation.weights.*_prior) around the believed
-  # value. Each: auto (staged for data.log, known for data.simulate) | known | staged (known
-  # first, then estimated, warm-started) | free (estimated from the start).
+  # value. Each: auto (free for data.log, known for data.simulate) | known | free (estimated
+  # from the start) | staged (known first, then estimated, warm-started).
   physics:
     c: auto                 # limit-surface c; known: c_scale x c(uniform pressure) of the
                             # estimated shape (limit_surface free/staged frees it too)

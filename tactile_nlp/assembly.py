@@ -128,7 +128,8 @@ class Symbols:
             if src == "free":
                 self._globals[name] = self.x[self.layout.global_index(name)]
             elif src == "shape":
-                self._globals[name] = g.of_shape(self.layout.n_points)(self.shape)
+                self._globals[name] = self._scale(g) * g.of_shape(self.layout.n_points)(
+                    self.shape)
             else:
                 self._globals[name] = self.field(g.parameter, np.zeros(1, int))
         return self._globals[name]
@@ -136,9 +137,18 @@ class Symbols:
     def global_gradient(self, name: str) -> ca.MX:
         """d value / d vec(shape), 2N x 1, of a global that is a function of the shape."""
         if name not in self._gradients:
-            f = global_scalar(name).of_shape(self.layout.n_points)
-            self._gradients[name] = dense_jacobian_function(f, (0,), (0,))(self.shape)[1].T
+            g = global_scalar(name)
+            f = g.of_shape(self.layout.n_points)
+            grad = dense_jacobian_function(f, (0,), (0,))(self.shape)[1].T
+            self._gradients[name] = self._scale(g) * grad
         return self._gradients[name]
+
+    def _scale(self, g: object) -> ca.MX:
+        """The parameter a global that is a function of the shape is multiplied by (1)."""
+        scale = getattr(g, "scale", None)
+        if scale is None or scale.name not in self.layout.p_fields:  # (no term reads it)
+            return ca.MX(1.0)
+        return self.field(scale, np.zeros(1, int))
 
     def argument(self, inp: object, items: np.ndarray) -> ca.MX:
         if isinstance(inp, PoseInput):

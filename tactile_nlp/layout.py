@@ -7,11 +7,12 @@ theta_t per knot); the global scalars of GLOBALS that are decision variables, in
 order]``. A global scalar is a decision variable in some structures and a known quantity in
 others:
 
-- c (limit-surface constant) is always a decision variable ("lifted"): with ``limit_surface:
-  shape`` one equality constraint (the ``limit_surface`` term) ties it to c of the estimated
-  shape, with ``free`` a weak prior does (the ``c_prior`` term). Lifting keeps the motion
-  rows free of the 2N dense shape entries that the chain rule through c(shape) put in every
-  one of them (``lift_c=False`` keeps that older form: c a function of the shape);
+- c (limit-surface constant): with ``limit_surface: shape`` a function of the shape (c_scale
+  x c(uniform pressure), its Jacobian reaching the shape by the chain rule: 2N dense shape
+  entries in every motion row), or, with ``lift_c``, a decision variable tied to it by one
+  equality constraint (the ``limit_surface`` term: the same optimum, 40 % fewer KKT
+  nonzeros, but another path from the guess: off by default, see README *Speed*); with
+  ``free`` a decision variable with a weak prior (the ``c_prior`` term);
 - mu (probe-object friction mu_c) and probe_offset (the probe-radius offset delta: contacts
   are probe - (r + delta) n) are parameters, or decision variables with ``friction: free`` /
   ``probe_offset: free`` (each with its weak prior term).
@@ -48,7 +49,7 @@ class Structure:
     limit_surface: str = "shape"  # shape: c = c(shape) | free: c estimated (weak prior)
     friction: str = "known"  # known: mu_c a parameter | free: estimated (weak prior)
     probe_offset: str = "known"  # known: the offset a parameter (0) | free: estimated
-    lift_c: bool = True  # c a decision variable even when it is c(shape) (a constraint)
+    lift_c: bool = False  # c a decision variable even when it is c(shape) (a constraint)
     robust: str = "none"  # none | huber | soft_l1 (on the terms that declare robust=True)
     hard_linear: bool = True  # hard mode: constrain the linear motion (alpha_K > 0)
     hard_angular: bool = True  # hard mode: constrain the rotation (alpha_L > 0)
@@ -100,6 +101,7 @@ class GlobalScalar:
     free: Callable[[Structure], bool]
     of_shape: Callable[[int], ca.Function] | None = None  # n_points -> SX shape -> value
     parameter: ParamField | None = None
+    scale: ParamField | None = None  # a function of the shape: times this parameter
 
     def source(self, structure: Structure) -> str:
         """'free', 'shape' or 'parameter' in this structure."""
@@ -108,6 +110,9 @@ class GlobalScalar:
         return "shape" if self.of_shape is not None else "parameter"
 
 
+C_SCALE = ParamField("c_scale", "c the estimator believes, relative to c(uniform pressure) of "
+                     "the estimated shape: its value when known, its prior mean when estimated",
+                     default=1.0)
 MU_FIELD = ParamField("mu", "probe-object friction coefficient mu_c the estimator believes "
                       "(its value when known, its prior mean when estimated)")
 OFFSET_FIELD = ParamField("probe_offset", "probe-radius offset (mm) the estimator believes "
@@ -115,7 +120,7 @@ OFFSET_FIELD = ParamField("probe_offset", "probe-radius offset (mm) the estimato
 GLOBALS: tuple[GlobalScalar, ...] = (
     GlobalScalar("c", "limit-surface constant c (mm) of the motion model",
                  free=lambda s: s.lift_c or s.limit_surface == "free",
-                 of_shape=limit_surface_function),
+                 of_shape=limit_surface_function, scale=C_SCALE),
     GlobalScalar("mu", "probe-object friction coefficient mu_c of the motion model",
                  free=lambda s: s.friction == "free", parameter=MU_FIELD),
     GlobalScalar("probe_offset", "probe-radius offset delta (mm): contacts = probe - (r + "

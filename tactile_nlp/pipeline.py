@@ -294,9 +294,43 @@ def estimate(
     result = stages.run(plan, stages.StageContext(log, truth, solve_stage), problem, warm)
     result.warnings = [f"data: {w}" for w in data_warnings] + result.warnings
     result.glitch_rows = [int(i) for i in glitches]
+    result.warnings += physics_warnings(problem, result)
     result.unpinned = unpinned_knots(result.data, result.poses)
     result.warnings += [unpinned_warning(result, a, b, u) for a, b, u in result.unpinned]
     return result
+
+
+PRIOR_SDS = 2.0  # an estimate further than this many prior sd from its belief is flagged
+
+
+def physics_warnings(problem: Problem, result: Estimate) -> list[str]:
+    """Estimated physics that ended on a bound or more than PRIOR_SDS prior sd from the
+    belief: the data pulled it there, so the model may not fit them (a wrong start, or
+    physics the model lacks, absorbed by c or mu_c)."""
+    rec = physics_record(result)
+    w = problem.estimation.weights
+    belief_c = problem.estimation.physics.c_scale * rec.c_uniform_mm
+    checks = [
+        ("c", rec.c_estimated, rec.c_mm, belief_c, belief_c / np.sqrt(max(w.c_prior, 1e-300)),
+         "mm", "c_scale x c(uniform pressure) of the estimated shape"),
+        ("mu_c", rec.mu_c_estimated, rec.mu_c, problem.estimator_mu_c(),
+         1 / np.sqrt(max(w.mu_prior, 1e-300)), "", "the believed mu_c"),
+        ("probe_offset", rec.probe_offset_estimated, rec.probe_offset_mm, 0.0,
+         1 / np.sqrt(max(w.offset_prior, 1e-300)), "mm", "0"),
+    ]
+    out = []
+    for name, estimated, value, belief, sd, unit, what in checks:
+        if not estimated:
+            continue
+        z = (value - belief) / sd
+        if name in rec.at_bound or abs(z) > PRIOR_SDS:
+            where = "on its bound" if name in rec.at_bound else f"{abs(z):.1f} prior sd off"
+            shown = f"{value:.4g}{(' ' + unit) if unit else ''}"
+            out.append(f"physics: the estimated {name} = {shown} is {where} (belief: {what}, "
+                       f"{belief:.4g}): the data pulled it there; the motion model may not "
+                       "fit them (a wrong start, or physics the model lacks): check the shape "
+                       "and poses")
+    return out
 
 
 MIN_PINNING = 1.0  # least information sum (n.u)^2 over a run's contact normals, any u

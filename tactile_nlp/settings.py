@@ -260,15 +260,16 @@ PHYSICS_QUANTITIES = ("c", "mu_c", "probe_offset")  # PhysicsSpec keys, in this 
 def physics_modes(problem: Any) -> dict[str, str]:
     """How each physics quantity enters the estimate of ``problem``: known | staged | free.
 
-    ``auto`` is staged for a recorded log (``data.log``: the physics of a real rig is
-    unknown) and known for a simulated one (the problem file's physics made the data);
+    ``auto`` is free for a recorded log (``data.log``: the physics of a real rig is unknown;
+    with its prior, an estimated c no longer runs to its bound from the paper's guess) and
+    known for a simulated one (the problem file's physics made the data);
     ``estimation.limit_surface: free | staged`` frees c whatever ``physics.c`` says."""
     est = problem.estimation
     log = problem.data.log is not None
     modes = {}
     for q in PHYSICS_QUANTITIES:
         m = getattr(est.physics, q)
-        modes[q] = ("staged" if log else "known") if m == "auto" else m
+        modes[q] = ("free" if log else "known") if m == "auto" else m
     if est.limit_surface != "shape":
         modes["c"] = est.limit_surface
     return modes
@@ -324,9 +325,9 @@ def _lo_below_hi_any(v: tuple[float, float], at: KeyPath) -> tuple[float, float]
 class PhysicsSpec:
     """What the estimator knows of the physics. A quantity not known is estimated: a bounded
     decision variable with a weak prior around the believed value (the prior's weight is
-    ``estimation.weights.<quantity>_prior``), ``staged`` after a solve with it known
-    (warm-started: from the paper's guess a free c runs to its bound), ``free`` from the
-    start. ``auto``: staged for a recorded log (data.log), known for a simulated one."""
+    ``estimation.weights.<quantity>_prior``), ``free`` from the start, or ``staged``: after
+    a solve with it known, warm-started. ``auto``: free for a recorded log (data.log), known
+    for a simulated one."""
 
     c: PhysicsMode = setting(
         "auto",

@@ -39,6 +39,7 @@ import numpy as np
 
 from tactile_nlp.geometry import polygon_centroid, rotate, softmin_closest_point
 from tactile_nlp.layout import (
+    C_SCALE,
     MU_FIELD,
     OFFSET_FIELD,
     STEP_FIELDS,
@@ -167,9 +168,6 @@ OBS = ParamField(
     per="knot", shape=(4, 1),
     from_data=lambda d: np.column_stack([d.contact, d.normal]).ravel(),
 )
-C_SCALE = ParamField("c_scale", "c the estimator believes, relative to c(uniform pressure) of "
-                     "the estimated shape: its value when known, its prior mean when estimated",
-                     default=1.0)
 TRAVEL = ParamField("travel", "per interval: the probe's travel (mm), the bound of the gap "
                     "prior on an interval across a gap (T-1 values)", per="interval",
                     from_data=lambda d: d.travel)
@@ -241,8 +239,12 @@ def step_function() -> ca.Function:
     px, py, nx, ny, vx, vy = (step[i] for i in range(STEP_FIELDS))
     res = push_twist(px - off * nx - q[0], py - off * ny - q[1], nx, ny, vx, vy, c, mu)
     q_next = ca.vertcat(*step_pose(q[0], q[1], q[2], res.twist))
-    return ca.Function("step", [q, c, mu, off, step],
-                       [q_next, ca.jacobian(q_next, ca.vertcat(q, c, mu, off))],
+    # the [q; c] block as one Jacobian, as before mu and the offset were inputs: the same
+    # expression graph, so the same rounding (hard solves without part of the motion model,
+    # Table I's -K and -L rows, land elsewhere on rounding-level changes)
+    jac = ca.horzcat(ca.jacobian(q_next, ca.vertcat(q, c)), ca.jacobian(q_next, mu),
+                     ca.jacobian(q_next, off))
+    return ca.Function("step", [q, c, mu, off, step], [q_next, jac],
                        ["q", "c", "mu", "offset", "step"], ["q_next", "jac"], SX_OPTIONS)
 
 
@@ -491,9 +493,13 @@ def parameter_fields(terms: tuple[Term, ...] = TERMS) -> tuple[ParamField, ...]:
         shape=(len(keys), 1))}
     for t in terms:
         for inp in t.inputs:
-            f = global_scalar(inp.name).parameter if isinstance(inp, GlobalInput) else inp
-            if isinstance(f, ParamField):
-                if out.setdefault(f.name, f) is not f:
+            if isinstance(inp, GlobalInput):
+                g = global_scalar(inp.name)
+                fields = [g.parameter, g.scale]
+            else:
+                fields = [inp]
+            for f in fields:
+                if isinstance(f, ParamField) and out.setdefault(f.name, f) is not f:
                     raise ValueError(f"two parameter fields named {f.name!r}")
     rank = {None: 0, "knot": 1, "interval": 2}
     return tuple(sorted(out.values(), key=lambda f: rank[f.per]))

@@ -193,3 +193,66 @@ def test_log_with_rows_without_contact_solves_on_its_contact_rows(square_yaml, t
     r = json.loads((tmp_path / "o" / "result.json").read_text())
     assert len(r["poses"]) == -(-(len(log) - 4) // 10)  # knots over the rows in contact
     assert r["G_mm"] is not None  # the true poses followed the rows kept
+
+
+def test_a_rig_log_bridges_flicker_and_estimates_its_physics(square_yaml, tmp_path):
+    """A recorded log (data.log) with flicker, two rows absent and one normal glitch: every
+    knot interval keeps a motion relation, c and mu_c are estimated by default, and
+    result.json and stderr say what the time line did and what was estimated. The start is
+    the truth perturbed (2 mm, 2 deg): from the paper's guess this short log (1.1
+    revolutions) ends in a local minimum with a misplaced control point, which free physics
+    bends further (c 1.6 x, mu_c 0.6, G 4 mm: both flagged by a warning)."""
+    out = tmp_path / "sim"
+    assert main(["simulate", str(square_yaml), "--out", str(out), *SMALL]) == EXIT_OK
+    from tactile_nlp.contact_log import ContactLog, load_csv, save_csv
+
+    log = load_csv(out / "contacts.csv")
+    keep = np.ones(len(log), dtype=bool)
+    keep[[300, 301]] = False  # absent rows
+    on = np.ones(len(log), dtype=bool)
+    on[[100, 101, 102]] = False  # rows without contact
+    normal = log.normal.copy()
+    normal[400] = -normal[400]  # a glitch: the contact flipped to the probe's far side
+    contact = log.contact.copy()
+    contact[400] = log.probe[400] - 5.0 * normal[400]
+    rig = ContactLog(log.t[keep], log.probe[keep], contact[keep], normal[keep],
+                     log.true_pose[keep], on[keep])
+    save_csv(rig, tmp_path / "rig.csv")
+    problem = tmp_path / "rig.yaml"
+    problem.write_text("name: rig\ndata:\n  log: rig.csv\nestimation:\n  subsample: 10\n"
+                       "  initial_guess: {kind: truth+noise}\n")
+    code = main(["solve", str(problem), "--out", str(tmp_path / "o"), "--no-plots"])
+    assert code == EXIT_OK
+    r = json.loads((tmp_path / "o" / "result.json").read_text())
+    tl = r["time_line"]
+    assert tl["counts"]["dropouts"] == 3 and tl["glitch_rows"] == [398]  # 2 absent before
+    assert tl["intervals_bridged"] == 3 and tl["intervals_cut"] == tl["intervals_held"] == 0
+    ph = r["physics"]
+    assert ph["c_estimated"] and ph["mu_c_estimated"] and not ph["probe_offset_estimated"]
+    assert abs(ph["mu_c"] - 0.25) < 0.02 and abs(ph["c_mm"] / ph["c_uniform_mm"] - 1) < 0.02
+    assert r["G_mm"] < 0.15 and not any("physics:" in w for w in r["warnings"])
+
+
+def test_a_log_whose_tail_slides_along_one_edge_is_flagged(square_yaml, tmp_path, capsys):
+    """Rows missing for longer than a dropout cut the log; the knots after the cut see one
+    edge only: the warning names them (the data cannot pin their position along it)."""
+    out = tmp_path / "sim"
+    assert main(["simulate", str(square_yaml), "--out", str(out), *SMALL]) == EXIT_OK
+    from tactile_nlp.contact_log import load_csv, save_csv
+
+    log = load_csv(out / "contacts.csv")
+    n = len(log)
+    tail = log.slice(None, None)
+    keep = np.ones(n, dtype=bool)
+    keep[n - 60 : n - 25] = False  # 35 rows missing: a gap; 25 rows left after it
+    save_csv(tail._take(np.flatnonzero(keep)), tmp_path / "cut.csv")
+    problem = tmp_path / "cut.yaml"
+    problem.write_text("name: cut\ndata:\n  log: cut.csv\nestimation:\n  subsample: 10\n"
+                       "  physics: {c: known, mu_c: known}\n")
+    main(["solve", str(problem), "--out", str(tmp_path / "o"), "--no-plots"])
+    r = json.loads((tmp_path / "o" / "result.json").read_text())
+    assert r["time_line"]["intervals_cut"] == 1
+    (first, last), = r["time_line"]["unpinned_knots"]
+    assert last == r["n_timesteps"] - 1 and first >= r["n_timesteps"] - 4
+    assert any("do not pin down the pose of knots" in w for w in r["warnings"])
+    assert "are cut by a gap" in capsys.readouterr().err

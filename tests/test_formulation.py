@@ -134,15 +134,41 @@ def test_truth_nearly_satisfies_the_hard_motion_constraints(square, short_log):
     g_fun = ca.Function("g", [nlp.x, nlp.p], [nlp.g])
     g = np.asarray(g_fun(x, p)).ravel()
     T = nlp.layout.n_knots
-    assert g.shape == (3 * (T - 1) + 2 + 1,)  # motion, centroid, c = c(shape)
+    assert g.shape == (3 * (T - 1) + 2,)  # motion, centroid
     assert np.max(np.abs(g)) < 5e-3  # mm / rad over 25 raw steps
-    c_fun = ca.Function("c", [nlp.x], [nlp.c_expr])
-    assert float(c_fun(x)) == pytest.approx(float(limit_surface_c(square)), rel=1e-9)
-    # c is lifted: a variable of x, tied to c(shape) by its own constraint row (mm)
-    i = nlp.layout.global_index("c")
-    x[i] += 0.5
-    row = np.asarray(g_fun(x, p)).ravel()[nlp.constraint_blocks["limit_surface"]]
-    assert row == pytest.approx([0.5], abs=1e-9)
+    c_fun = ca.Function("c", [nlp.x, nlp.p], [nlp.c_expr])
+    assert float(c_fun(x, p)) == pytest.approx(float(limit_surface_c(square)), rel=1e-9)
+
+
+def test_a_lifted_c_is_a_variable_tied_to_the_shape_by_one_constraint(square, short_log):
+    log, _ = short_log
+    data = prepare_data(log, 25)
+    nlp = build(Structure(8, data.n_knots, 25, lift_c=True))
+    lay = nlp.layout
+    p = lay.pack_p(data, WEIGHTS, **parameter_values(0.3, 0.25, c_scale=1.1))
+    shape = resample_polygon(square, 8)
+    c = 1.1 * float(limit_surface_c(shape))
+    x = lay.pack_x(shape, log.true_pose[data.knots], c)
+    g_fun = ca.Function("g", [nlp.x, nlp.p], [nlp.g])
+    assert nlp.g.shape[0] == 3 * (data.n_knots - 1) + 2 + 1  # motion, centroid, c = c(shape)
+    row = nlp.constraint_blocks["limit_surface"]
+    assert np.asarray(g_fun(x, p)).ravel()[row] == pytest.approx([0.0], abs=1e-9)
+    x[lay.global_index("c")] += 0.5
+    assert np.asarray(g_fun(x, p)).ravel()[row] == pytest.approx([0.5], abs=1e-9)  # mm
+
+
+def test_c_scale_multiplies_a_c_of_the_shape(square, short_log):
+    log, _ = short_log
+    data = prepare_data(log, 25)
+    nlp = build(Structure(8, data.n_knots, 25))
+    lay = nlp.layout
+    shape = resample_polygon(square, 8)
+    x = lay.pack_x(shape, log.true_pose[data.knots])
+    c_fun = ca.Function("c", [nlp.x, nlp.p], [nlp.c_expr])
+    for scale in (1.0, 1.15):
+        p = lay.pack_p(data, WEIGHTS, **parameter_values(0.3, 0.25, c_scale=scale))
+        assert float(c_fun(x, p)) == pytest.approx(scale * float(limit_surface_c(shape)),
+                                                    rel=1e-12)
 
 
 def test_soft_blocks_and_weights(square, short_log):
@@ -151,7 +177,7 @@ def test_soft_blocks_and_weights(square, short_log):
     T = nlp.layout.n_knots
     sizes = {k: s.stop - s.start for k, s in nlp.residual_blocks.items()}
     assert sizes == {"D": T, "G": 2 * T, "K": 2 * (T - 1), "L": T - 1, "S": 8}
-    assert nlp.g.shape[0] == 3  # the centroid gauge and c = c(shape)
+    assert nlp.g.shape[0] == 2  # only the centroid gauge
     r = np.asarray(nlp.residual_function()(x, p)).ravel()
     f = float(ca.Function("f", [nlp.x, nlp.p], [nlp.f])(x, p))
     assert f == pytest.approx(np.sum(r**2))
@@ -179,9 +205,9 @@ def test_hard_mode_drops_constraints_of_zero_weights(short_log):
     data = prepare_data(log, 25)
     T = data.n_knots
     only_angle = build(Structure(8, T, 25, motion="hard", hard_linear=False))
-    assert only_angle.g.shape[0] == (T - 1) + 3
+    assert only_angle.g.shape[0] == (T - 1) + 2
     none = build(Structure(8, T, 25, motion="hard", hard_linear=False, hard_angular=False))
-    assert none.g.shape[0] == 3
+    assert none.g.shape[0] == 2
 
 
 @pytest.mark.parametrize("kind", ["huber", "soft_l1"])
@@ -212,7 +238,8 @@ def test_robust_residual_squares_to_the_loss_and_is_smooth_at_zero(kind):
         {"motion": "soft", "robust": "soft_l1", "threads": 2},
         {"motion": "hard", "hard_angular": False, "motion_intervals": (0, 1, 2, 4, 5, 7),
          "cut_intervals": (3, 6)},
-        {"motion": "hard", "lift_c": False},
+        {"motion": "hard", "lift_c": True},
+        {"motion": "soft", "lift_c": True, "robust": "huber"},
         {"motion": "hard", "limit_surface": "free", "friction": "free", "probe_offset": "free"},
         {"motion": "soft", "friction": "free", "probe_offset": "free", "cut_intervals": (3,),
          "motion_intervals": (0, 1, 2, 4, 5, 6, 7)},
@@ -290,7 +317,7 @@ def test_start_point_fixes_what_the_mode_knows_and_the_gauge(square):
     shape = resample_polygon(square, 4) * 0.9
     poses = np.array([[1.0, 2.0, 0.3], [2.0, 2.0, 0.4], [3.0, 2.0, 0.5]])
     x0, lb, ub = start_point(nlp, "PS", shape, poses)
-    np.testing.assert_array_equal(x0, lay.pack_x(shape, poses, float(limit_surface_c(shape))))
+    np.testing.assert_array_equal(x0, lay.pack_x(shape, poses))
     fixed = np.flatnonzero(lb == ub)
     assert list(fixed) == [lay.pose_slice.start + 2] and lb[fixed[0]] == 0.3  # theta_0
     assert np.all(np.isinf(np.delete(lb, fixed)))
@@ -321,7 +348,7 @@ def test_start_point_bounds_a_free_c_around_the_start_shape(square):
     assert x0[i] == pytest.approx(2.0 * c_sq)  # a carried-over c, clipped into the bounds
     x0, _, _ = start_point(nlp, "P", 0.5 * square, poses, true_shape=square, c_start=30.0)
     assert x0[i] == 30.0  # the bounds follow the shape that is fixed (the true one)
-    tied = build(Structure(4, 3, 1))  # c lifted but known: c(shape), no bounds
+    tied = build(Structure(4, 3, 1, lift_c=True))  # c lifted but known: c(shape), no bounds
     x0, lb, ub = start_point(tied, "PS", square, poses, c_start=1e3)
     j = tied.layout.global_index("c")
     assert x0[j] == pytest.approx(c_sq) and np.isinf(lb[j]) and np.isinf(ub[j])
@@ -359,3 +386,87 @@ def test_pack_parameters_reads_the_estimation_settings(short_log):
     assert p[pf["c_scale"]][0] == 1.0
     np.testing.assert_array_equal(p, nlp.layout.pack_p(data, weights, tau=0.7, mu=0.4,
                                                        robust_scale=2.5, c_scale=1.0))
+
+
+# --- the time line in the data: dropouts bridged, losses held, gaps cut -----------------
+
+
+def _with_rows(log: ContactLog, drop: list[int] = (), off: list[int] = ()) -> ContactLog:
+    """The log without rows ``drop`` (a jump in t) and with rows ``off`` without contact."""
+    keep = np.ones(len(log), dtype=bool)
+    keep[list(drop)] = False
+    on = np.ones(len(log), dtype=bool)
+    on[list(off)] = False
+    return ContactLog(log.t[keep], log.probe[keep], log.contact[keep], log.normal[keep],
+                      log.true_pose[keep], in_contact=on[keep])
+
+
+def _interval_errors(log: ContactLog, data, c: float) -> np.ndarray:
+    """Per knot interval: |prediction from the true pose at its first knot - the true pose
+    at its second| (mm, x and y), through the interval's raw steps."""
+    f = prediction_function(data.steps.shape[1])
+    out = []
+    for j in range(data.n_knots - 1):
+        a, b = data.knots[j], data.knots[j + 1]
+        q = np.asarray(f(log.true_pose[a], c, 0.25, 0.0, data.steps[j].ravel())).ravel()
+        out.append(np.hypot(*(q[:2] - log.true_pose[b, :2])))
+    return np.array(out)
+
+
+def test_a_dropout_is_bridged_by_the_motion_model(short_log):
+    """Rows missing (2 absent) or logged without contact (3 rows) while the probe pushes:
+    the interval's chain runs through every sample, the contact and normal interpolated:
+    the prediction stays as close to the truth as across seen steps."""
+    log, c = short_log
+    rough = _with_rows(log, drop=[60, 61], off=[130, 131, 132])
+    data = prepare_data(rough, 25)
+    assert np.all(rough.in_contact[data.knots])  # knots are rows in contact
+    assert data.bridged_intervals == (2, 5) and not data.cut_intervals
+    assert data.motion_intervals == tuple(range(data.n_knots - 1))
+    # interval 2 spans 25 rows with 2 samples absent: 27 steps; interval 5: 25 + 3 rows
+    moving = np.any(data.steps[:, :, 4:] != 0, axis=2).sum(axis=1)
+    assert moving[2] == 27 and moving[5] == 28 and moving[0] == 25
+    err = _interval_errors(rough, data, c)
+    plain = np.delete(err, [2, 5])
+    assert err[2] < 3 * plain.max() + 1e-4 and err[5] < 3 * plain.max() + 1e-4
+    # the absent samples' probe step is split evenly: their steps move half the jump each
+    i = list(rough.t).index(62.0)  # the first row after the absent ones
+    half = (rough.probe[i] - rough.probe[i - 1]) / 3  # three periods: 59.. -> 62
+    row = data.steps[2]
+    assert any(np.allclose(s[4:], half) for s in row)
+
+
+def test_a_loss_holds_the_object_still(short_log):
+    """The probe retreats 3 mm off the object for 30 rows without contact: nothing is
+    pushed there, so those rows add no steps (the pose carries over unchanged)."""
+    log, _ = short_log
+    moved = ContactLog(log.t, log.probe.copy(), log.contact, log.normal, log.true_pose)
+    rows = np.arange(300, 330)
+    moved.probe[rows] += 3.0 * log.normal[rows]
+    rough = _with_rows(moved, off=list(rows))
+    data = prepare_data(rough, 25)
+    j = int(np.searchsorted(data.knots, 299, side="right") - 1)
+    assert data.held_intervals == (j,) and j in data.motion_intervals
+    moving = np.any(data.steps[:, :, 4:] != 0, axis=2).sum(axis=1)
+    # the 25 rows in contact of interval j contribute their steps but the last, which ends
+    # in the loss: 24 steps; the loss's 31 raw intervals none
+    assert moving[j] == 24
+    assert data.travel[j] > 30 * 0.2  # the probe's path there, retreat included
+
+
+def test_knots_skip_rows_without_contact_and_the_time_line_is_kept(short_log):
+    log, _ = short_log
+    rough = _with_rows(log, off=[25, 26])
+    data = prepare_data(rough, 25)
+    assert list(data.knots[:3]) == [0, 27, 52]  # every 25th row in contact
+    assert data.timeline is not None and data.timeline.counts()["dropouts"] == 1
+    assert data.segments() == [(0, data.n_knots - 1)]
+
+
+def test_a_gap_cuts_its_interval_into_segments(short_log):
+    log, _ = short_log
+    rough = _with_rows(log, drop=list(range(500, 560)))
+    data = prepare_data(rough, 25)
+    (j,) = data.cut_intervals
+    assert data.segments() == [(0, j), (j + 1, data.n_knots - 1)]
+    assert np.all(data.steps[j, :, 4:] == 0)  # no motion term there: no steps either

@@ -42,16 +42,16 @@ def test_x_holds_shape_poses_then_free_globals():
 def test_globals_resolve_per_structure():
     c, mu, off = global_scalar("c"), global_scalar("mu"), global_scalar("probe_offset")
     assert [g.name for g in GLOBALS] == ["c", "mu", "probe_offset"]
-    assert c.source(Structure(8, 5, 1)) == "free"  # lifted: a variable with its constraint
-    assert c.source(Structure(8, 5, 1, lift_c=False)) == "shape"
-    assert c.source(Structure(8, 5, 1, limit_surface="free", lift_c=False)) == "free"
+    assert c.source(Structure(8, 5, 1)) == "shape"  # c(shape), the chain rule
+    assert c.source(Structure(8, 5, 1, lift_c=True)) == "free"  # a variable, constrained
+    assert c.source(Structure(8, 5, 1, limit_surface="free")) == "free"
     assert mu.source(Structure(8, 5, 1)) == "parameter"
     assert mu.source(Structure(8, 5, 1, friction="free")) == "free"
     assert off.source(Structure(8, 5, 1)) == "parameter"
     assert off.source(Structure(8, 5, 1, probe_offset="free")) == "free"
-    assert Layout.for_structure(Structure(8, 5, 1), (), ()).globals == ("c",)
-    assert Layout.for_structure(Structure(8, 5, 1, lift_c=False), (), ()).globals == ()
-    every = Structure(8, 5, 1, friction="free", probe_offset="free")
+    assert Layout.for_structure(Structure(8, 5, 1), (), ()).globals == ()
+    assert Layout.for_structure(Structure(8, 5, 1, lift_c=True), (), ()).globals == ("c",)
+    every = Structure(8, 5, 1, limit_surface="free", friction="free", probe_offset="free")
     assert Layout.for_structure(every, (), ()).globals == ("c", "mu", "probe_offset")
     with pytest.raises(KeyError, match="known: c, mu, probe_offset"):
         global_scalar("nope")

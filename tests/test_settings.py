@@ -106,3 +106,67 @@ def test_pose_is_inert_for_results_and_case_identity() -> None:
 def test_threads_is_a_resource() -> None:
     omitted = identity_omissions(load_problem(SQUARE))
     assert ("estimation", "solver", "threads") in omitted
+
+
+# --- unknown physics and the time line -------------------------------------------------
+
+
+def _log_problem(*overrides: str) -> Problem:
+    return load_problem(SQUARE, ["data.log=contacts.csv", *overrides])
+
+
+def test_physics_is_known_for_a_simulation_and_estimated_for_a_log() -> None:
+    from tactile_nlp.settings import physics_modes
+
+    assert physics_modes(load_problem(SQUARE)) == {
+        "c": "known", "mu_c": "known", "probe_offset": "known"}
+    assert physics_modes(_log_problem()) == {"c": "free", "mu_c": "free",
+                                             "probe_offset": "known"}
+    assert physics_modes(_log_problem("estimation.physics.c=known"))["c"] == "known"
+    staged = load_problem(SQUARE, ["estimation.physics.mu_c=staged"])
+    assert physics_modes(staged)["mu_c"] == "staged"
+    # the older key frees c whatever physics.c says
+    assert physics_modes(load_problem(SQUARE, ["estimation.limit_surface=staged"]))["c"] == "staged"
+    assert physics_modes(_log_problem("estimation.physics.c=known",
+                                      "estimation.limit_surface=free"))["c"] == "free"
+
+
+def test_new_physics_and_time_line_keys_keep_simulated_results_and_redo_logged_ones() -> None:
+    """A simulated problem's result stored before the keys existed matches (auto means known
+    there, the priors' terms are absent, a simulated log has no glitches or short gaps); a
+    recorded log's does not (its physics is now estimated, its time line read)."""
+    new = [("estimation", "physics"), ("estimation", "time_line")] + [
+        ("estimation", "weights", k) for k in ("c_prior", "mu_prior", "offset_prior", "gap")]
+
+    def older(p: Problem) -> dict:
+        d = p.to_dict()
+        for path in new:
+            node = d
+            for k in path[:-1]:
+                node = node[k]
+            del node[path[-1]]
+        return d
+
+    sim = load_problem(SQUARE)
+    assert problem_from_dict(fill_legacy_keys(older(sim), sim)) == sim
+    assert set(new) <= set(identity_omissions(sim))  # the case ids do not change
+    log = _log_problem()
+    assert fill_legacy_keys(older(log), log) is None
+    estimated = load_problem(SQUARE, ["estimation.physics.c=free"])
+    assert fill_legacy_keys(older(estimated), estimated) is None
+    assert ("estimation", "weights", "c_prior") not in identity_omissions(estimated)
+    gaps = load_problem(SQUARE, ["data.simulate.gaps=[[100, 103]]"])  # a 3-step gap: bridged
+    assert fill_legacy_keys(older(gaps), gaps) is None
+    long_gap = load_problem(SQUARE, ["data.simulate.gaps=[[100, 300]]",
+                                     "estimation.weights.gap=0"])
+    assert problem_from_dict(fill_legacy_keys(older(long_gap), long_gap)) == long_gap
+
+
+def test_physics_bounds_are_checked() -> None:
+    with pytest.raises(ProblemError, match=r"mu_c_bounds: expected \[lo, hi\] with 0 < lo < hi"):
+        load_problem(SQUARE, ["estimation.physics.mu_c_bounds=[0.5, 0.1]"])
+    with pytest.raises(ProblemError, match=r"probe_offset_bounds_mm: expected \[lo, hi\] with "
+                       "lo < hi"):
+        load_problem(SQUARE, ["estimation.physics.probe_offset_bounds_mm=[1, -1]"])
+    with pytest.raises(ProblemError, match="max_normal_jump_deg"):
+        load_problem(SQUARE, ["estimation.time_line.max_normal_jump_deg=200"])

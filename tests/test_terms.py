@@ -14,6 +14,7 @@ import pytest
 from tactile_nlp.formulation import Structure, build, parameter_values, prepare_data
 from tactile_nlp.initial_guess import resample_polygon
 from tactile_nlp.layout import ParamField, global_scalar
+from tactile_nlp.mechanics import limit_surface_c
 from tactile_nlp.settings import WeightsSpec
 from tactile_nlp.terms import (
     FIRST_POSE,
@@ -31,6 +32,7 @@ from tactile_nlp.terms import (
     Term,
     Weight,
     hard_constraint_flags,
+    observation_function,
     parameter_fields,
     term,
     terms_table,
@@ -127,14 +129,14 @@ def test_roles_in_hard_and_soft_motion():
                                                                                     motion="soft")
     assert {t.name: t.role(hard) for t in TERMS} == {
         "D": "cost", "G": "cost", "K": "constraint", "L": None, "S": "cost",
-        "centroid": "constraint", "limit_surface": "constraint", "c_prior": None,
+        "centroid": "constraint", "limit_surface": None, "c_prior": None,
         "mu_prior": None, "offset_prior": None, "gap": "cost"}
     assert {t.name: t.role(soft) for t in TERMS}["L"] == "cost"
     free = Structure(8, 5, 1, limit_surface="free", friction="free", probe_offset="free")
     assert {n: term(n).role(free) for n in ("limit_surface", "c_prior", "mu_prior",
                                             "offset_prior")} == {
         "limit_surface": None, "c_prior": "cost", "mu_prior": "cost", "offset_prior": "cost"}
-    assert term("limit_surface").role(Structure(8, 5, 1, lift_c=False)) is None
+    assert term("limit_surface").role(Structure(8, 5, 1, lift_c=True)) == "constraint"
 
 
 def test_parameter_fields_are_unique_and_ordered_shared_first():
@@ -157,7 +159,8 @@ def _variants(t: Term) -> list[dict]:
     if "c" in names:
         out += [{"motion": "soft", "limit_surface": "free"},
                 {"motion": "hard", "limit_surface": "free"},
-                {"motion": "soft", "lift_c": False}]  # c(shape): the chain rule
+                {"motion": "soft", "lift_c": True},  # c a variable tied to c(shape)
+                {"motion": "hard", "lift_c": True}]
     if "mu" in names:
         out += [{"motion": "soft", "friction": "free"},
                 {"motion": "hard", "friction": "free", "limit_surface": "free"}]
@@ -260,7 +263,7 @@ STILL = Term("still", "held still across a contact gap", GAPS, 3, (POSE, NEXT_PO
 
 @pytest.mark.parametrize("limit_surface", ["shape", "free"])
 def test_a_new_prior_on_c_is_one_term(short_log, check_derivatives, limit_surface):
-    """A global-scope term on c, the lifted variable (with c known or estimated)."""
+    """A global-scope term on c: through the shape (chain rule) or on the free variable."""
     log, c, shape8 = short_log
     data = prepare_data(log, 25)
     s = _structure(data, motion="soft", limit_surface=limit_surface)
@@ -271,9 +274,9 @@ def test_a_new_prior_on_c_is_one_term(short_log, check_derivatives, limit_surfac
     p = lay.pack_p(data, {**WEIGHTS_DICT, "prior_c": 0.04}, c_prior=30.0,
                    **parameter_values(0.3, 0.25))
     r = np.asarray(nlp.residual_function()(x, p)).ravel()[nlp.residual_blocks["prior_c"]]
-    shape, _, c_x = lay.unpack_x(x)
-    assert c_x is not None  # lifted: a variable (tied to c(shape) by a constraint) or free
-    assert r[0] == pytest.approx(0.2 * (c_x - 30.0), rel=1e-12)
+    shape, _, c_free = lay.unpack_x(x)
+    c_now = c_free if limit_surface == "free" else limit_surface_c(shape)
+    assert r[0] == pytest.approx(0.2 * (c_now - 30.0), rel=1e-12)
     check_derivatives(nlp, x, p)
 
 
@@ -324,3 +327,65 @@ def test_declared_rows_are_checked(short_log):
     wrong = dataclasses.replace(STILL, name="wrong", rows=2, scope=term("K").scope)
     with pytest.raises(ValueError, match="declares 2 rows"):
         build(_structure(data, motion="soft"), terms=(wrong,))
+
+
+# --- the terms of the time line and of unknown physics, on hand-computed cases -------
+
+
+def test_gap_prior_is_zero_within_the_probe_travel_and_a_hinge_beyond():
+    from tactile_nlp.terms import gap_function
+
+    f = gap_function()
+    q0 = np.array([1.0, 2.0, 0.1])
+    moved = q0 + [3.0, 4.0, 0.2]  # 5 mm and 0.2 rad; c = 40 mm: c |dtheta| = 8 mm
+    r = np.asarray(f(q0, moved, 40.0, 6.0)).ravel()
+    assert r == pytest.approx([0.0, 2.0], abs=1e-5)
+    r = np.asarray(f(q0, moved, 40.0, 4.0)).ravel()
+    assert r == pytest.approx([1.0, 4.0], abs=1e-5)
+    assert np.all(np.asarray(f(q0, q0, 40.0, 0.0)) == pytest.approx(0.0, abs=1e-4))
+
+
+def test_limit_surface_term_is_c_minus_scaled_c_of_the_shape(square):
+    from tactile_nlp.terms import limit_surface_function
+
+    c_sq = float(limit_surface_c(square))
+    out = limit_surface_function(4)(40.0, square, 1.1)
+    assert float(out[0]) == pytest.approx(40.0 - 1.1 * c_sq, rel=1e-12)  # constraint, mm
+    assert float(out[1]) == pytest.approx(40.0 / (1.1 * c_sq) - 1, rel=1e-12)  # prior
+
+
+def test_an_estimated_mu_changes_the_sliding_prediction(short_log):
+    """mu_c enters the motion chain (the motion cone's edges): a different mu predicts a
+    different pose, and its Jacobian column equals finite differences."""
+    from tactile_nlp.terms import prediction_function, prediction_jacobian
+
+    log, c, _ = short_log
+    data = prepare_data(log, 25)
+    q, steps = log.true_pose[0], data.steps[0].ravel()
+    f, jf = prediction_function(25), prediction_jacobian(25, (0, 1, 2))
+    p1 = np.asarray(f(q, c, 0.25, 0.0, steps)).ravel()
+    p2 = np.asarray(f(q, c, 0.45, 0.0, steps)).ravel()
+    assert np.abs(p1 - p2).max() > 1e-3
+    _, jac = jf(q, c, 0.25, 0.3, steps)
+    jac = np.asarray(jac)
+    h = 1e-6
+    for col, (dmu, doff) in ((4, (h, 0)), (5, (0, h))):
+        fd = (np.asarray(f(q, c, 0.25 + dmu, 0.3 + doff, steps)).ravel()
+              - np.asarray(f(q, c, 0.25 - dmu, 0.3 - doff, steps)).ravel()) / (2 * h)
+        np.testing.assert_allclose(jac[:, col], fd, rtol=1e-5, atol=1e-8)
+
+
+def test_the_probe_offset_moves_the_contact_along_the_normal(square):
+    """contacts = probe - (r + delta) n: the observed contact 2 mm outside the bottom edge
+    lies on it with delta = 2 mm."""
+    f = observation_function(4, "weighted")
+    z = np.array([10.0, -52.0, 0.0, -1.0])
+    d0 = float(f([0, 0, 0], square, z, 0.3, 1.0, 0.0)[0])
+    d2 = float(f([0, 0, 0], square, z, 0.3, 1.0, 2.0)[0])
+    assert d0 == pytest.approx(2.0, abs=1e-6) and d2 == pytest.approx(0.0, abs=1e-6)
+
+
+def test_priors_are_the_deviation_from_the_belief():
+    from tactile_nlp.terms import deviation_function
+
+    assert float(deviation_function("mu_prior")(0.31, 0.25)) == pytest.approx(0.06)

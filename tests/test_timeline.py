@@ -6,7 +6,14 @@ import numpy as np
 import pytest
 
 from tactile_nlp.contact_log import ContactLog
-from tactile_nlp.timeline import IntervalKind, classify, count_periods, nominal_period
+from tactile_nlp.timeline import (
+    IntervalKind,
+    classify,
+    count_periods,
+    nominal_period,
+    normal_glitches,
+    without_glitches,
+)
 
 K = IntervalKind
 PERIOD = 0.01  # s, a 100 Hz rig
@@ -208,3 +215,32 @@ def test_summary_line_names_the_counts() -> None:
     assert line.startswith("time line: 198 rows (188 in contact), period 0.01")
     assert "1 dropouts bridged (2 samples: 2 absent, 0 rows without contact)" in line
     assert "1 losses held (10 samples)" in line and "0 gaps cut" in line
+
+
+def test_a_one_row_normal_spike_is_a_glitch_and_a_gradual_turn_is_not() -> None:
+    log = push_log()
+    ang = np.deg2rad(np.clip(np.arange(200) - 100, 0, 90))  # rolling: 90 deg in 90 rows
+    log.normal[:] = np.column_stack([-np.sin(ang), np.cos(ang)])
+    assert normal_glitches(log).size == 0
+    log.normal[40] = -log.normal[40]  # flipped, as the engine logs have a few
+    a = np.deg2rad(60.0)  # row 150 turned 60 deg off its neighbours, which agree
+    n = log.normal[150].copy()
+    log.normal[150] = [np.cos(a) * n[0] - np.sin(a) * n[1], np.sin(a) * n[0] + np.cos(a) * n[1]]
+    np.testing.assert_array_equal(normal_glitches(log), [40, 150])
+    assert normal_glitches(log, 80.0).tolist() == [40]
+    log.normal[41] = log.normal[40]  # two rows in a row: not a one-row spike
+    assert normal_glitches(log).tolist() == [150]
+    clean = without_glitches(log, np.array([150]))
+    assert not clean.in_contact[150] and np.isnan(clean.contact[150]).all()
+    assert log.in_contact[150]  # the caller's log is left alone
+    assert without_glitches(log, np.array([], dtype=int)) is log
+    with pytest.raises(ValueError, match="max_jump_deg"):
+        normal_glitches(log, 0.0)
+
+
+def test_a_glitch_read_as_without_contact_becomes_a_one_sample_dropout() -> None:
+    log = push_log()
+    log.normal[70] = -log.normal[70]
+    tl = classify(without_glitches(log, normal_glitches(log)))
+    drop = [s for s in tl.spans if s.kind == K.DROPOUT]
+    assert len(drop) == 1 and (drop[0].first_row, drop[0].last_row) == (69, 71)
