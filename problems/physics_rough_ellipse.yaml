@@ -1,6 +1,6 @@
 # A rough contact log of ellipse.yaml's object from the MuJoCo engine (benchmarks/physics_rough.py):
-# 11804 rows at 100 Hz (t in s, stamps jittered by up to +-0.45 period), probe at 6 mm/s,
-# 158 contact flicker events (196 absent rows, 166 rows without contact), 338 engine samples without contact;
+# 17719 rows at 50 Hz (t in s, stamps jittered by up to +-0.45 period), probe at 2 mm/s,
+# 253 contact flicker events (281 absent rows, 259 rows without contact), 506 engine samples without contact;
 # rim-heavy support: the engine's c = 38.27 mm = 1.138 x uniform pressure's. Details: physics_rough/ellipse.json.
 # An ellipse with semi-axes 60 mm (x) and 40 mm (y), discretised with 64 vertices, pushed by
 # a 5 mm-radius probe. No corners: the initial guess falls back to the contact-radius
@@ -33,7 +33,7 @@ estimation:
   mode: PS                  # PS: pose and shape | P: pose only | S: shape only
   motion: hard              # motion model as hard constraints or soft cost
   prediction: integrated    # integrated | single
-  subsample: 30             # 11804 rows -> about 400 knots
+  subsample: 44             # 17719 rows -> about 400 knots
   control_points: 32        # N shape control points
   weights: {D: 10.0, G: 0.5, K: 1.0, L: 10.0, S: 1.0}   # cost weights, as in the paper
   softmin:

@@ -1,6 +1,6 @@
 # A rough contact log of hexagon.yaml's object from the MuJoCo engine (benchmarks/physics_rough.py):
-# 11839 rows at 100 Hz (t in s, stamps jittered by up to +-0.45 period), probe at 6 mm/s,
-# 176 contact flicker events (161 absent rows, 201 rows without contact), 276 engine samples without contact;
+# 17745 rows at 50 Hz (t in s, stamps jittered by up to +-0.45 period), probe at 2 mm/s,
+# 256 contact flicker events (255 absent rows, 285 rows without contact), 413 engine samples without contact;
 # rim-heavy support: the engine's c = 39.18 mm = 1.120 x uniform pressure's. Details: physics_rough/hexagon.json.
 # An irregular convex hexagon (unequal sides, 52-76 mm) pushed by a 5 mm-radius probe.
 # Same set-up as square.yaml otherwise. Units: mm and radians; _deg keys are degrees.
@@ -32,7 +32,7 @@ estimation:
   mode: PS                  # PS: pose and shape | P: pose only | S: shape only
   motion: hard              # motion model as hard constraints or soft cost
   prediction: integrated    # integrated | single
-  subsample: 30             # 11839 rows -> about 400 knots
+  subsample: 44             # 17745 rows -> about 400 knots
   control_points: 8         # N shape control points
   weights: {D: 10.0, G: 0.5, K: 1.0, L: 10.0, S: 1.0}   # cost weights, as in the paper
   softmin:

@@ -1,6 +1,6 @@
 # A rough contact log of triangle.yaml's object from the MuJoCo engine (benchmarks/physics_rough.py):
-# 11787 rows at 100 Hz (t in s, stamps jittered by up to +-0.45 period), probe at 6 mm/s,
-# 148 contact flicker events (213 absent rows, 149 rows without contact), 0 engine samples without contact;
+# 17702 rows at 50 Hz (t in s, stamps jittered by up to +-0.45 period), probe at 2 mm/s,
+# 237 contact flicker events (298 absent rows, 242 rows without contact), 0 engine samples without contact;
 # rim-heavy support: the engine's c = 37.36 mm = 1.172 x uniform pressure's. Details: physics_rough/triangle.json.
 # An equilateral triangle of 120 mm side (60-degree corners) pushed by a 5 mm-radius probe.
 # Same set-up as square.yaml otherwise. Units: mm and radians; _deg keys are degrees.
@@ -32,7 +32,7 @@ estimation:
   mode: PS                  # PS: pose and shape | P: pose only | S: shape only
   motion: hard              # motion model as hard constraints or soft cost
   prediction: integrated    # integrated | single
-  subsample: 29             # 11787 rows -> about 400 knots
+  subsample: 44             # 17702 rows -> about 400 knots
   control_points: 8         # N shape control points
   weights: {D: 10.0, G: 0.5, K: 1.0, L: 10.0, S: 1.0}   # cost weights, as in the paper
   softmin:

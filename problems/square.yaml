@@ -98,6 +98,9 @@ estimation:
                             # value or the prior mean
     mu_c_bounds: [0.05, 1.0]              # [lo, hi], 0 < lo < hi: bounds of an estimated mu_c
     probe_offset_bounds_mm: [-3.0, 3.0]   # [lo, hi], lo < hi: bounds of an estimated offset
+  lift_c: false             # true: c a decision variable tied to c(shape) by one constraint
+                            # (40 % fewer KKT nonzeros at T = 10,000; another path from the
+                            # paper guess, so Table I's r30 row ends at 17 mm, not 0.080)
   # How the log's time line is read (tactile_nlp.timeline): a few samples without contact
   # between two contacts are a dropout, bridged by the motion model; longer, or with the
   # probe moved away, a loss: the object holds still; rows missing for longer, a gap: the

@@ -202,6 +202,7 @@ def structure_for(problem: Problem, n_points: int, data: TactileData) -> Structu
         limit_surface="free" if modes["c"] == "free" else "shape",
         friction="free" if modes["mu_c"] == "free" else "known",
         probe_offset="free" if modes["probe_offset"] == "free" else "known",
+        lift_c=est.lift_c,
         robust=est.robust,
         **hard_constraint_flags(weights_of(est.weights)),  # a zero weight: no constraint
         motion_intervals=data.motion_intervals,

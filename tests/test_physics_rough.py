@@ -83,7 +83,8 @@ def test_committed_rough_log_matches_its_record(shape: str) -> None:
     pb = load_problem(ROOT / "problems" / f"physics_rough_{shape}.yaml")
     log = load_csv(pb.log_path())
     rec = meta["log"]
-    assert len(log) == rec["rows"] and rec["samples"] == 12000
+    assert len(log) == rec["rows"] and rec["samples"] == physics_rough.SAMPLES
+    assert meta["engine"]["speed_mm_s"] == physics_rough.SPEED_MM_S
     assert int(np.sum(~log.in_contact)) == rec["rows_without_contact"]
     assert 0.02 <= rec["flicker_samples"] / rec["samples"] <= 0.04
     assert pb.object.pressure_c_scale == pytest.approx(meta["support"]["c_scale"], abs=1e-4)
@@ -99,7 +100,8 @@ def test_committed_rough_log_matches_its_record(shape: str) -> None:
     drops = {(int(sample[s.first_row]) + 1, s.samples_without_contact)
              for s in tl.spans if s.kind == IntervalKind.DROPOUT}
     assert drops == {(s, length) for s, length, _ in meta["flicker_events"]}
-    assert np.isclose(log.t[-1] - log.t[0], 0.01 * (rec["samples"] - 1), atol=0.01)
+    assert np.isclose(log.t[-1] - log.t[0], rec["period_s"] * (rec["samples"] - 1),
+                      atol=rec["period_s"])
 
 
 @pytest.mark.slow
