@@ -25,7 +25,9 @@ problems/physics_rough/<shape>.json (the set-up, the flicker events, the quasi-s
 figures) and problems/physics_rough_<shape>.yaml (default settings but subsample = rows / 400
 and, for the ellipse, 32 control points).
 
-Usage: ``python benchmarks/physics_rough.py [square triangle hexagon ellipse] [--samples N]``
+Usage: ``python benchmarks/physics_rough.py [square triangle hexagon ellipse] [--samples N]``;
+``python benchmarks/physics_rough.py square --speed-study 2,3,4,6 --samples 4000 --rate 100``
+prints how quasi-static the engine is at each speed (the study behind ``SPEED_MM_S``).
 (18,000 samples at 50 Hz each, about 1.5 revolutions; 3-10 min a shape). Needs the optional
 extra: ``pip install -e .[physics]``.
 """
@@ -226,15 +228,45 @@ def make(name: str, samples: int, speed_mm_s: float, seed: int) -> dict:
     return meta
 
 
+def speed_study(name: str, samples: int, speeds: list[float], rate_hz: float) -> None:
+    """How quasi-static the engine is at each probe speed: the step figures of ``samples``
+    rim-supported samples at ``rate_hz`` (nothing written)."""
+    pb = load_problem(ROOT / "problems" / f"{name}.yaml")
+    sim = pb.data.simulate
+    assert sim is not None
+    print("| speed mm/s | samples | omega_slope | omega_ratio | dir_err_deg | net_rot_engine | "
+          "net_rot_model | revolutions |")
+    print("|---:|---:|---:|---:|---:|---:|---:|---:|")
+    for v in speeds:
+        step_mm = v / rate_hz
+        eng = replace(pl.Engine(), speed_mm_s=v, rim_power=RIM_POWER)
+        log, info = pl.simulate(ROOT / "problems" / f"{name}.yaml", samples, eng,
+                                step_mm=step_mm, all_rows=True)
+        q = quasi_static(log, info, pb.friction.mu_c, pb.friction.mu_s, step_mm,
+                         sim.push_angle_deg, v)
+        print(f"| {v:g} | {samples} | {q['omega_slope']:.3f} | {q['omega_ratio']:.3f} | "
+              f"{q['dir_err_deg']:.2f} | {q['net_rot_engine']:.3f} | {q['net_rot_model']:.3f} "
+              f"| {info['revolutions']:.3f} |", flush=True)
+
+
 def main() -> None:
-    """Generate the rough logs, JSONs and YAMLs of the named shapes."""
+    """Generate the rough logs, JSONs and YAMLs of the named shapes (or, with
+    ``--speed-study``, only measure how quasi-static the engine is at several speeds)."""
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("shapes", nargs="*", default=["square", "triangle", "hexagon", "ellipse"])
     ap.add_argument("--samples", type=int, default=SAMPLES, help="sensor samples")
     ap.add_argument("--speed", type=float, default=SPEED_MM_S, help="probe speed, mm/s")
     ap.add_argument("--seed", type=int, default=SEED,
                     help="flicker and jitter seed (with the shape's name)")
+    ap.add_argument("--speed-study", type=str, default=None, metavar="SPEEDS",
+                    help="comma-separated speeds (mm/s): print the step figures of each on "
+                    "the first shape (e.g. --speed-study 2,3,4,6 --samples 4000 --rate 100)")
+    ap.add_argument("--rate", type=float, default=RATE_HZ, help="sensor rate of the study, Hz")
     a = ap.parse_args()
+    if a.speed_study:
+        speed_study(a.shapes[0], a.samples, [float(v) for v in a.speed_study.split(",")],
+                    a.rate)
+        return
     for name in a.shapes:
         t0 = time.perf_counter()
         meta = make(name, a.samples, a.speed, a.seed)

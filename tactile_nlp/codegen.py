@@ -157,7 +157,8 @@ def _layout_header(nlp: Any) -> str:
         f"#define TACTILE_N_POINTS {lay.n_points} /* N shape control points */",
         f"#define TACTILE_N_KNOTS {lay.n_knots} /* T poses */",
         f"#define TACTILE_STEPS_PER_INTERVAL {lay.steps_per_interval}",
-        f"#define TACTILE_FREE_C {int(lay.free_c)}",
+        f"#define TACTILE_FREE_C {int(nlp.structure.limit_surface == 'free')}"
+        " /* c estimated (in x at TACTILE_X_C also when lifted, tied to c(shape)) */",
         f"#define TACTILE_N_X {lay.n_x}",
         f"#define TACTILE_N_G {nlp.g.shape[0]}",
         f"#define TACTILE_N_P {lay.n_p}",

@@ -15,7 +15,12 @@ estimated, theta of the first knot is fixed at its initial value (a bound, set b
 limit-surface model requires.
 
 Everything that can change without rebuilding is a parameter (data, weights, softmin
-temperature, mu_c): one built NLP serves any log of the same structure.
+temperature, mu_c when known): one built NLP serves any log of the same structure.
+
+The data come through the log's time line (:mod:`tactile_nlp.timeline`,
+:func:`prepare_data`): knots are rows in contact; a dropout is bridged by the motion model,
+a loss holds the object still, a gap cuts its interval (the weak ``gap`` prior ties the two
+poses instead); every knot interval keeps a relation to its neighbours.
 """
 
 from __future__ import annotations

@@ -563,8 +563,9 @@ class EstimationSpec:
     )
     limit_surface: LimitSurface = setting(
         "shape",
-        doc="shape: c of the estimated shape (uniform pressure) | free: c a bounded "
-        "variable | staged: shape first, then free",
+        doc="shape: c of the estimated shape (uniform pressure), unless estimation.physics.c "
+        "estimates it (auto does on a recorded log) | free: c a bounded variable | staged: "
+        "shape first, then free",
     )
     c_bounds_scale: tuple[float, float] = setting(
         (0.5, 1.5),

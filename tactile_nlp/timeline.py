@@ -8,14 +8,14 @@ gets one kind, from the number of nominal sample periods it spans and the contac
 - ``DROPOUT``: inside a push, a few samples without contact, absent (a jump in t) or present
   with ``in_contact`` False, between two rows in contact: at most ``max_dropout_samples``
   samples in all, and no row of it has the probe more than ``max_retreat_mm`` away from the
-  object along the last contact normal. To be bridged with the motion model over the probe's
-  displacement, as if the contact had been seen.
+  object along the last contact normal. Bridged with the motion model over the probe's
+  displacement, as if the contact had been seen (``formulation.prepare_data``).
 - ``LOSS``: the probe left and came back: rows without contact for longer than a dropout, or
   the probe moved away by more than ``max_retreat_mm``. Nothing pushes: the object holds
   still across it (quasi-static).
 - ``GAP``: inside such a stretch, an interval with no rows at all and more than
   ``max_dropout_samples`` samples missing: the motion is unknown; a weak prior (the object
-  moved no more than the probe travelled) is all that is left.
+  moved no more than the probe travelled: the ``gap`` term) is all that is left.
 - ``OUTSIDE``: before the first or after the last row in contact: nothing is known about the
   object there.
 
