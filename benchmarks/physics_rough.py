@@ -3,7 +3,7 @@
 The clean engine logs (problems/physics/) are what an ideal sensor would give. These add what
 a real rig does to a log, each recorded so the estimator can be checked against it:
 
-- a 100 Hz sensor: one row per sample, the probe at every sample and the contact only when
+- a ``RATE_HZ`` sensor: one row per sample, the probe at every sample and the contact only when
   the engine has one (rows without contact keep t, the probe and the true pose);
 - contact flicker: the sensor misses the contact while the probe keeps pushing (the engine
   run is unaffected), about ``FLICKER_PCT`` % of the samples, half the events single samples,
@@ -13,17 +13,23 @@ a real rig does to a log, each recorded so the estimator can be checked against 
 - a rim-heavy support: the feet's weights times |r| (centre of pressure kept at the
   centroid), so that the engine's c is 12-17 % above uniform pressure's; the YAML's
   ``object.pressure_c_scale`` records the engine's measured c over uniform pressure's;
-- a faster push: ``SPEED_MM_S`` (3x the clean logs' 2 mm/s). How quasi-static that is, is
-  measured on the engine's own rows (benchmarks/physics_compare.step_mismatch with the
-  engine's c) and written to the JSON.
+- the probe at ``SPEED_MM_S``, the clean logs' 2 mm/s: an earlier version pushed at 6 mm/s,
+  where the engine turned the object only 0.54-0.65 x as much per step as the quasi-static
+  model (least-squares slope; 0.87 at 3 mm/s, 0.76 at 4 mm/s, 1.02 at 2 mm/s on 4,000 samples
+  of the square): not a property a quasi-static estimator should be asked to absorb. How
+  quasi-static the push is, is measured on the engine's own rows
+  (benchmarks/physics_compare.step_mismatch with the engine's c) and written to the JSON.
 
 Output per shape: problems/physics_rough/<shape>.csv (1e-6 mm, 1e-6 rad, 1e-6 s),
 problems/physics_rough/<shape>.json (the set-up, the flicker events, the quasi-static
 figures) and problems/physics_rough_<shape>.yaml (default settings but subsample = rows / 400
 and, for the ellipse, 32 control points).
 
-Usage: ``python benchmarks/physics_rough.py [square triangle hexagon ellipse] [--samples N]``
-(about 12,000 samples each). Needs the optional extra: ``pip install -e .[physics]``.
+Usage: ``python benchmarks/physics_rough.py [square triangle hexagon ellipse] [--samples N]``;
+``python benchmarks/physics_rough.py square --speed-study 2,3,4,6 --samples 4000 --rate 100``
+prints how quasi-static the engine is at each speed (the study behind ``SPEED_MM_S``).
+(18,000 samples at 50 Hz each, about 1.5 revolutions; 3-10 min a shape). Needs the optional
+extra: ``pip install -e .[physics]``.
 """
 
 from __future__ import annotations
@@ -46,9 +52,9 @@ sys.path.insert(0, str(Path(__file__).resolve().parent))
 import physics_logs as pl  # noqa: E402  (a sibling script)
 
 ROOT = Path(__file__).resolve().parents[1]
-RATE_HZ = 100.0  # sensor rate: one row per sample
-SAMPLES = 12000
-SPEED_MM_S = 6.0  # probe speed, 3x the clean logs'
+RATE_HZ = 50.0  # sensor rate: one row per sample
+SAMPLES = 18000  # 720 mm of probe travel, about 1.5 revolutions
+SPEED_MM_S = 2.0  # probe speed: the clean logs'
 RIM_POWER = 1.0  # feet weights x |r|
 FLICKER_PCT = 3.0  # samples whose contact the sensor misses
 JITTER = 0.45  # time-stamp jitter, +- periods
@@ -189,7 +195,8 @@ def make(name: str, samples: int, speed_mm_s: float, seed: int) -> dict:
     t0 = time.perf_counter()
     log, info = pl.simulate(src, samples, eng, step_mm=step_mm, all_rows=True)
     engine_s = time.perf_counter() - t0
-    rough, stats = roughen(log, np.random.default_rng([seed, zlib.crc32(name.encode())]))
+    rough, stats = roughen(log, np.random.default_rng([seed, zlib.crc32(name.encode())]),
+                           period=1.0 / RATE_HZ)
     qs = quasi_static(log, info, pb.friction.mu_c, pb.friction.mu_s, step_mm,
                       sim.push_angle_deg, speed_mm_s)
     c_scale = info["c_support_mm"] / info["c_uniform_mm"]
@@ -221,15 +228,45 @@ def make(name: str, samples: int, speed_mm_s: float, seed: int) -> dict:
     return meta
 
 
+def speed_study(name: str, samples: int, speeds: list[float], rate_hz: float) -> None:
+    """How quasi-static the engine is at each probe speed: the step figures of ``samples``
+    rim-supported samples at ``rate_hz`` (nothing written)."""
+    pb = load_problem(ROOT / "problems" / f"{name}.yaml")
+    sim = pb.data.simulate
+    assert sim is not None
+    print("| speed mm/s | samples | omega_slope | omega_ratio | dir_err_deg | net_rot_engine | "
+          "net_rot_model | revolutions |")
+    print("|---:|---:|---:|---:|---:|---:|---:|---:|")
+    for v in speeds:
+        step_mm = v / rate_hz
+        eng = replace(pl.Engine(), speed_mm_s=v, rim_power=RIM_POWER)
+        log, info = pl.simulate(ROOT / "problems" / f"{name}.yaml", samples, eng,
+                                step_mm=step_mm, all_rows=True)
+        q = quasi_static(log, info, pb.friction.mu_c, pb.friction.mu_s, step_mm,
+                         sim.push_angle_deg, v)
+        print(f"| {v:g} | {samples} | {q['omega_slope']:.3f} | {q['omega_ratio']:.3f} | "
+              f"{q['dir_err_deg']:.2f} | {q['net_rot_engine']:.3f} | {q['net_rot_model']:.3f} "
+              f"| {info['revolutions']:.3f} |", flush=True)
+
+
 def main() -> None:
-    """Generate the rough logs, JSONs and YAMLs of the named shapes."""
+    """Generate the rough logs, JSONs and YAMLs of the named shapes (or, with
+    ``--speed-study``, only measure how quasi-static the engine is at several speeds)."""
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("shapes", nargs="*", default=["square", "triangle", "hexagon", "ellipse"])
     ap.add_argument("--samples", type=int, default=SAMPLES, help="sensor samples")
     ap.add_argument("--speed", type=float, default=SPEED_MM_S, help="probe speed, mm/s")
     ap.add_argument("--seed", type=int, default=SEED,
                     help="flicker and jitter seed (with the shape's name)")
+    ap.add_argument("--speed-study", type=str, default=None, metavar="SPEEDS",
+                    help="comma-separated speeds (mm/s): print the step figures of each on "
+                    "the first shape (e.g. --speed-study 2,3,4,6 --samples 4000 --rate 100)")
+    ap.add_argument("--rate", type=float, default=RATE_HZ, help="sensor rate of the study, Hz")
     a = ap.parse_args()
+    if a.speed_study:
+        speed_study(a.shapes[0], a.samples, [float(v) for v in a.speed_study.split(",")],
+                    a.rate)
+        return
     for name in a.shapes:
         t0 = time.perf_counter()
         meta = make(name, a.samples, a.speed, a.seed)

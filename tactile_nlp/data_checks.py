@@ -176,6 +176,8 @@ def check_problem_log(problem: Problem, log: ContactLog) -> list[Finding]:
     """:func:`check_log` with the probe radius the estimator believes, then the checks that
     depend on the settings: the knot count, and (modes PS and S, where the shape is
     estimated) the range of directions the normals cover."""
+    if log.in_contact is not None and not log.in_contact.all():
+        log = log.in_contact_rows()  # the checks read contacts: rows without them say nothing
     found = check_log(log, problem.estimator_probe_radius())
     est = problem.estimation
     why = knot_count_problem(len(log), est.subsample, est.initial_guess.kind == "paper")

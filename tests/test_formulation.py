@@ -12,9 +12,15 @@ from tactile_nlp.formulation import Structure, build, parameter_values, prepare_
 from tactile_nlp.geometry import point_polygon_distance, regular_polygon
 from tactile_nlp.initial_guess import dead_reckoning_poses, resample_polygon
 from tactile_nlp.mechanics import limit_surface_c
-from tactile_nlp.terms import observation_function, prediction_function, spacing_residuals
+from tactile_nlp.terms import (
+    WEIGHT_KEYS,
+    observation_function,
+    prediction_function,
+    spacing_residuals,
+)
+from tactile_nlp.terms import WEIGHTS as REGISTRY_WEIGHTS
 
-WEIGHTS = {"D": 10.0, "G": 0.5, "K": 1.0, "L": 10.0, "S": 1.0}
+WEIGHTS = {w.key: w.default for w in REGISTRY_WEIGHTS}  # the paper's D, G, K, L, S and more
 
 
 @pytest.fixture(scope="module")
@@ -25,7 +31,7 @@ def short_log(square_log) -> tuple[ContactLog, float]:
 
 def _obs(shape, pose, contact, normal, tau=0.3, kind="weighted"):
     f = observation_function(len(shape), kind)
-    d, g = f(pose, shape, np.r_[contact, normal], tau, 1.0)
+    d, g = f(pose, shape, np.r_[contact, normal], tau, 1.0, 0.0)
     return float(d), np.asarray(g).ravel()
 
 
@@ -91,9 +97,12 @@ def test_prepare_data_knots_and_gaps(short_log):
                         log.true_pose[keep])
     g = prepare_data(gapped, 25)
     missing = set(range(len(g.knots) - 1)) - set(g.motion_intervals)
-    assert len(missing) == 1
+    assert len(missing) == 1 and g.cut_intervals == tuple(missing)  # cut: the gap prior only
     j = missing.pop()
     assert g.knots[j] < 300 <= g.knots[j + 1]
+    # its travel bound: the probe's path there, at least its median speed over the gap
+    step = np.hypot(*np.diff(log.probe, axis=0).T)
+    assert g.travel[j] >= 0.99 * np.median(step) * 125
 
 
 def test_symbolic_prediction_equals_numeric_dead_reckoning(short_log):
@@ -103,7 +112,7 @@ def test_symbolic_prediction_equals_numeric_dead_reckoning(short_log):
     raw = dead_reckoning_poses(log.contact, log.normal, log.probe, log.true_pose[0], c, 0.25)
     q = log.true_pose[0]
     for j in range(len(data.knots) - 1):
-        q = np.asarray(f(q, c, 0.25, data.steps[j].ravel())).ravel()
+        q = np.asarray(f(q, c, 0.25, 0.0, data.steps[j].ravel())).ravel()
         np.testing.assert_allclose(q, raw[data.knots[j + 1]], atol=1e-9)
     # and the model reproduces the simulator's truth closely (see exploration docstring)
     assert np.max(np.abs(raw[:, :2] - log.true_pose[:, :2])) < 0.05
@@ -114,19 +123,52 @@ def _nlp_at_truth(log, c, square, motion="hard", hessian="gauss-newton"):
     nlp = build(Structure(8, data.n_knots, 25, motion=motion, hessian=hessian))
     lay = nlp.layout
     p = lay.pack_p(data, WEIGHTS, **parameter_values(0.3, 0.25))
-    x = lay.pack_x(resample_polygon(square, 8), log.true_pose[data.knots])
+    shape = resample_polygon(square, 8)
+    x = lay.pack_x(shape, log.true_pose[data.knots], float(limit_surface_c(shape)))
     return nlp, x, p
 
 
 def test_truth_nearly_satisfies_the_hard_motion_constraints(square, short_log):
     log, c = short_log
     nlp, x, p = _nlp_at_truth(log, c, square)
-    g = np.asarray(ca.Function("g", [nlp.x, nlp.p], [nlp.g])(x, p)).ravel()
+    g_fun = ca.Function("g", [nlp.x, nlp.p], [nlp.g])
+    g = np.asarray(g_fun(x, p)).ravel()
     T = nlp.layout.n_knots
-    assert g.shape == (3 * (T - 1) + 2,)
+    assert g.shape == (3 * (T - 1) + 2,)  # motion, centroid
     assert np.max(np.abs(g)) < 5e-3  # mm / rad over 25 raw steps
-    c_fun = ca.Function("c", [nlp.x], [nlp.c_expr])
-    assert float(c_fun(x)) == pytest.approx(float(limit_surface_c(square)), rel=1e-9)
+    c_fun = ca.Function("c", [nlp.x, nlp.p], [nlp.c_expr])
+    assert float(c_fun(x, p)) == pytest.approx(float(limit_surface_c(square)), rel=1e-9)
+
+
+def test_a_lifted_c_is_a_variable_tied_to_the_shape_by_one_constraint(square, short_log):
+    log, _ = short_log
+    data = prepare_data(log, 25)
+    nlp = build(Structure(8, data.n_knots, 25, lift_c=True))
+    lay = nlp.layout
+    p = lay.pack_p(data, WEIGHTS, **parameter_values(0.3, 0.25, c_scale=1.1))
+    shape = resample_polygon(square, 8)
+    c = 1.1 * float(limit_surface_c(shape))
+    x = lay.pack_x(shape, log.true_pose[data.knots], c)
+    g_fun = ca.Function("g", [nlp.x, nlp.p], [nlp.g])
+    assert nlp.g.shape[0] == 3 * (data.n_knots - 1) + 2 + 1  # motion, centroid, c = c(shape)
+    row = nlp.constraint_blocks["limit_surface"]
+    assert np.asarray(g_fun(x, p)).ravel()[row] == pytest.approx([0.0], abs=1e-9)
+    x[lay.global_index("c")] += 0.5
+    assert np.asarray(g_fun(x, p)).ravel()[row] == pytest.approx([0.5], abs=1e-9)  # mm
+
+
+def test_c_scale_multiplies_a_c_of_the_shape(square, short_log):
+    log, _ = short_log
+    data = prepare_data(log, 25)
+    nlp = build(Structure(8, data.n_knots, 25))
+    lay = nlp.layout
+    shape = resample_polygon(square, 8)
+    x = lay.pack_x(shape, log.true_pose[data.knots])
+    c_fun = ca.Function("c", [nlp.x, nlp.p], [nlp.c_expr])
+    for scale in (1.0, 1.15):
+        p = lay.pack_p(data, WEIGHTS, **parameter_values(0.3, 0.25, c_scale=scale))
+        assert float(c_fun(x, p)) == pytest.approx(scale * float(limit_surface_c(shape)),
+                                                    rel=1e-12)
 
 
 def test_soft_blocks_and_weights(square, short_log):
@@ -142,7 +184,7 @@ def test_soft_blocks_and_weights(square, short_log):
     # a zero weight removes a block's contribution; weights are parameters (no rebuild)
     lay = nlp.layout
     p0 = p.copy()
-    p0[lay.p_fields["weights"]] = [10.0, 0.0, 1.0, 10.0, 1.0]
+    p0[lay.p_fields["weights"]] = [{**WEIGHTS, "G": 0.0}[k] for k in WEIGHT_KEYS]
     r0 = np.asarray(nlp.residual_function()(x, p0)).ravel()
     np.testing.assert_allclose(r0[nlp.residual_blocks["G"]], 0.0)
     np.testing.assert_allclose(r0[nlp.residual_blocks["D"]], r[nlp.residual_blocks["D"]])
@@ -194,7 +236,13 @@ def test_robust_residual_squares_to_the_loss_and_is_smooth_at_zero(kind):
         {"motion": "soft"},
         {"motion": "hard", "limit_surface": "free", "robust": "huber"},
         {"motion": "soft", "robust": "soft_l1", "threads": 2},
-        {"motion": "hard", "hard_angular": False, "motion_intervals": (0, 1, 2, 4, 5, 7)},
+        {"motion": "hard", "hard_angular": False, "motion_intervals": (0, 1, 2, 4, 5, 7),
+         "cut_intervals": (3, 6)},
+        {"motion": "hard", "lift_c": True},
+        {"motion": "soft", "lift_c": True, "robust": "huber"},
+        {"motion": "hard", "limit_surface": "free", "friction": "free", "probe_offset": "free"},
+        {"motion": "soft", "friction": "free", "probe_offset": "free", "cut_intervals": (3,),
+         "motion_intervals": (0, 1, 2, 4, 5, 6, 7)},
     ],
 )
 def test_structured_derivatives_equal_casadi_ad(square, short_log, check_derivatives, kw):
@@ -206,7 +254,9 @@ def test_structured_derivatives_equal_casadi_ad(square, short_log, check_derivat
     lay = nlp.layout
     p = lay.pack_p(data, WEIGHTS, **parameter_values(0.3, 0.25))
     rng = np.random.default_rng(1)
-    x = lay.pack_x(resample_polygon(square, 8), log.true_pose[data.knots], c)
+    glob = {"c": c, "mu": 0.3, "probe_offset": 0.4}
+    x = lay.pack_x(resample_polygon(square, 8), log.true_pose[data.knots],
+                   **{n: glob[n] for n in lay.globals})
     x = x + rng.normal(0, 0.3, x.shape)
     check_derivatives(nlp, x, p)
 
@@ -220,7 +270,7 @@ def test_thread_map_gives_the_same_numbers(square, short_log):
         nlp = build(Structure(8, data.n_knots, 25, motion="soft", threads=threads))
         lay = nlp.layout
         p = lay.pack_p(data, WEIGHTS, **parameter_values(0.3, 0.25))
-        x = lay.pack_x(resample_polygon(square, 8), log.true_pose[data.knots])
+        x = lay.pack_x(resample_polygon(square, 8), log.true_pose[data.knots], c)
         out.append([np.asarray(v.full()) for v in nlp.grad_f(x, p)])
     for a, b in zip(*out):
         np.testing.assert_array_equal(a, b)
@@ -254,7 +304,8 @@ def test_ipopt_gets_dense_gradient_and_constraints(square, short_log, motion, li
         assert nlp.derivatives.sparsity_out(i).is_dense()
     if limit_surface == "free" and motion == "hard":
         x = nlp.layout.pack_x(resample_polygon(square, 8), log.true_pose[data.knots], c)
-        p = nlp.layout.pack_p(data, WEIGHTS, **parameter_values(0.3, 0.25))
+        no_prior = {**WEIGHTS, "c_prior": 0.0}
+        p = nlp.layout.pack_p(data, no_prior, **parameter_values(0.3, 0.25))
         assert float(nlp.grad_f(x, p)[1][-1]) == 0.0  # f does not depend on c
 
 
@@ -297,6 +348,25 @@ def test_start_point_bounds_a_free_c_around_the_start_shape(square):
     assert x0[i] == pytest.approx(2.0 * c_sq)  # a carried-over c, clipped into the bounds
     x0, _, _ = start_point(nlp, "P", 0.5 * square, poses, true_shape=square, c_start=30.0)
     assert x0[i] == 30.0  # the bounds follow the shape that is fixed (the true one)
+    tied = build(Structure(4, 3, 1, lift_c=True))  # c lifted but known: c(shape), no bounds
+    x0, lb, ub = start_point(tied, "PS", square, poses, c_start=1e3)
+    j = tied.layout.global_index("c")
+    assert x0[j] == pytest.approx(c_sq) and np.isinf(lb[j]) and np.isinf(ub[j])
+
+
+def test_start_point_bounds_an_estimated_mu_and_offset(square):
+    from tactile_nlp.formulation import GlobalBounds, start_point
+
+    nlp = build(Structure(4, 3, 1, friction="free", probe_offset="free"))
+    lay = nlp.layout
+    b = GlobalBounds(mu=0.3, mu_bounds=(0.1, 0.8), offset_bounds_mm=(-2.0, 1.0))
+    x0, lb, ub = start_point(nlp, "PS", square, np.zeros((3, 3)), bounds=b)
+    i, j = lay.global_index("mu"), lay.global_index("probe_offset")
+    assert (lb[i], x0[i], ub[i]) == (0.1, 0.3, 0.8)  # starts at the believed mu_c
+    assert (lb[j], x0[j], ub[j]) == (-2.0, 0.0, 1.0)
+    x0, _, _ = start_point(nlp, "PS", square, np.zeros((3, 3)), bounds=b,
+                           starts={"mu": 0.9, "probe_offset": -0.5})
+    assert (x0[i], x0[j]) == (0.8, -0.5)  # carried over, clipped into the bounds
 
 
 def test_pack_parameters_reads_the_estimation_settings(short_log):
@@ -310,8 +380,93 @@ def test_pack_parameters_reads_the_estimation_settings(short_log):
         temperature_mm=0.7), robust_scale=2.5)
     p = pack_parameters(nlp.layout, data, est, mu_c=0.4)
     pf = nlp.layout.p_fields
-    np.testing.assert_array_equal(p[pf["weights"]], [3.0, 0.5, 0.0, 10.0, 1.0])
+    weights = {**WEIGHTS, "D": 3.0, "K": 0.0}
+    np.testing.assert_array_equal(p[pf["weights"]], [weights[k] for k in WEIGHT_KEYS])
     assert (p[pf["tau"]][0], p[pf["mu"]][0], p[pf["robust_scale"]][0]) == (0.7, 0.4, 2.5)
-    np.testing.assert_array_equal(p, nlp.layout.pack_p(data, {"D": 3.0, "G": 0.5, "K": 0.0,
-                                                               "L": 10.0, "S": 1.0},
-                                                       tau=0.7, mu=0.4, robust_scale=2.5))
+    assert p[pf["c_scale"]][0] == 1.0
+    np.testing.assert_array_equal(p, nlp.layout.pack_p(data, weights, tau=0.7, mu=0.4,
+                                                       robust_scale=2.5, c_scale=1.0))
+
+
+# --- the time line in the data: dropouts bridged, losses held, gaps cut -----------------
+
+
+def _with_rows(log: ContactLog, drop: list[int] = (), off: list[int] = ()) -> ContactLog:
+    """The log without rows ``drop`` (a jump in t) and with rows ``off`` without contact."""
+    keep = np.ones(len(log), dtype=bool)
+    keep[list(drop)] = False
+    on = np.ones(len(log), dtype=bool)
+    on[list(off)] = False
+    return ContactLog(log.t[keep], log.probe[keep], log.contact[keep], log.normal[keep],
+                      log.true_pose[keep], in_contact=on[keep])
+
+
+def _interval_errors(log: ContactLog, data, c: float) -> np.ndarray:
+    """Per knot interval: |prediction from the true pose at its first knot - the true pose
+    at its second| (mm, x and y), through the interval's raw steps."""
+    f = prediction_function(data.steps.shape[1])
+    out = []
+    for j in range(data.n_knots - 1):
+        a, b = data.knots[j], data.knots[j + 1]
+        q = np.asarray(f(log.true_pose[a], c, 0.25, 0.0, data.steps[j].ravel())).ravel()
+        out.append(np.hypot(*(q[:2] - log.true_pose[b, :2])))
+    return np.array(out)
+
+
+def test_a_dropout_is_bridged_by_the_motion_model(short_log):
+    """Rows missing (2 absent) or logged without contact (3 rows) while the probe pushes:
+    the interval's chain runs through every sample, the contact and normal interpolated:
+    the prediction stays as close to the truth as across seen steps."""
+    log, c = short_log
+    rough = _with_rows(log, drop=[60, 61], off=[130, 131, 132])
+    data = prepare_data(rough, 25)
+    assert np.all(rough.in_contact[data.knots])  # knots are rows in contact
+    assert data.bridged_intervals == (2, 5) and not data.cut_intervals
+    assert data.motion_intervals == tuple(range(data.n_knots - 1))
+    # interval 2 spans 25 rows with 2 samples absent: 27 steps; interval 5: 25 + 3 rows
+    moving = np.any(data.steps[:, :, 4:] != 0, axis=2).sum(axis=1)
+    assert moving[2] == 27 and moving[5] == 28 and moving[0] == 25
+    err = _interval_errors(rough, data, c)
+    plain = np.delete(err, [2, 5])
+    assert err[2] < 3 * plain.max() + 1e-4 and err[5] < 3 * plain.max() + 1e-4
+    # the absent samples' probe step is split evenly: their steps move half the jump each
+    i = list(rough.t).index(62.0)  # the first row after the absent ones
+    half = (rough.probe[i] - rough.probe[i - 1]) / 3  # three periods: 59.. -> 62
+    row = data.steps[2]
+    assert any(np.allclose(s[4:], half) for s in row)
+
+
+def test_a_loss_holds_the_object_still(short_log):
+    """The probe retreats 3 mm off the object for 30 rows without contact: nothing is
+    pushed there, so those rows add no steps (the pose carries over unchanged)."""
+    log, _ = short_log
+    moved = ContactLog(log.t, log.probe.copy(), log.contact, log.normal, log.true_pose)
+    rows = np.arange(300, 330)
+    moved.probe[rows] += 3.0 * log.normal[rows]
+    rough = _with_rows(moved, off=list(rows))
+    data = prepare_data(rough, 25)
+    j = int(np.searchsorted(data.knots, 299, side="right") - 1)
+    assert data.held_intervals == (j,) and j in data.motion_intervals
+    moving = np.any(data.steps[:, :, 4:] != 0, axis=2).sum(axis=1)
+    # the 25 rows in contact of interval j contribute their steps but the last, which ends
+    # in the loss: 24 steps; the loss's 31 raw intervals none
+    assert moving[j] == 24
+    assert data.travel[j] > 30 * 0.2  # the probe's path there, retreat included
+
+
+def test_knots_skip_rows_without_contact_and_the_time_line_is_kept(short_log):
+    log, _ = short_log
+    rough = _with_rows(log, off=[25, 26])
+    data = prepare_data(rough, 25)
+    assert list(data.knots[:3]) == [0, 27, 52]  # every 25th row in contact
+    assert data.timeline is not None and data.timeline.counts()["dropouts"] == 1
+    assert data.segments() == [(0, data.n_knots - 1)]
+
+
+def test_a_gap_cuts_its_interval_into_segments(short_log):
+    log, _ = short_log
+    rough = _with_rows(log, drop=list(range(500, 560)))
+    data = prepare_data(rough, 25)
+    (j,) = data.cut_intervals
+    assert data.segments() == [(0, j), (j + 1, data.n_knots - 1)]
+    assert np.all(data.steps[j, :, 4:] == 0)  # no motion term there: no steps either

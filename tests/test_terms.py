@@ -32,6 +32,7 @@ from tactile_nlp.terms import (
     Term,
     Weight,
     hard_constraint_flags,
+    observation_function,
     parameter_fields,
     term,
     terms_table,
@@ -58,8 +59,12 @@ def _point(nlp, log, data, c, shape8, seed=1, values=None):
     vals = {**parameter_values(0.3, 0.25), **(values or {})}
     weights = {t.weight.key: t.weight.default for t in nlp.terms if t.weight is not None}
     p = lay.pack_p(data, weights, **{k: v for k, v in vals.items() if k in lay.p_fields})
-    x = lay.pack_x(shape8, log.true_pose[data.knots], c)
-    return x + np.random.default_rng(seed).normal(0, 0.3, x.shape), p
+    glob = {"c": c, "mu": 0.25, "probe_offset": 0.2}
+    x = lay.pack_x(shape8, log.true_pose[data.knots], **{n: glob[n] for n in lay.globals})
+    dx = np.random.default_rng(seed).normal(0, 0.3, x.shape)
+    for n in lay.globals:  # small moves of the globals (mu stays inside a sane range)
+        dx[lay.global_index(n)] *= {"c": 1.0, "mu": 0.1, "probe_offset": 1.0}[n]
+    return x + dx, p
 
 
 # --- declarations --------------------------------------------------------------------
@@ -94,7 +99,12 @@ def test_registry_weights_agree_with_weights_spec():
     """The YAML keys of estimation.weights (WeightsSpec, made from the registry) are the
     registry's weight keys, in the same order, with the same defaults and docs; the paper's
     weights are the defaults."""
-    assert WEIGHTS_DICT == {"D": 10.0, "G": 0.5, "K": 1.0, "L": 10.0, "S": 1.0}
+    paper = {"D": 10.0, "G": 0.5, "K": 1.0, "L": 10.0, "S": 1.0}
+    assert {k: WEIGHTS_DICT[k] for k in paper} == paper
+    # the priors of estimated physics (1 / sd^2: sd 0.2 of c's relative deviation, 0.1 of
+    # mu_c, 1 mm of the probe offset) and the gap prior's hinge (mm^-2)
+    assert {k: v for k, v in WEIGHTS_DICT.items() if k not in paper} == {
+        "c_prior": 25.0, "mu_prior": 100.0, "offset_prior": 1.0, "gap": 1.0}
     fields = dataclasses.fields(WeightsSpec)
     assert tuple(f.name for f in fields) == WEIGHT_KEYS
     assert {f.name: f.default for f in fields} == WEIGHTS_DICT
@@ -119,8 +129,14 @@ def test_roles_in_hard_and_soft_motion():
                                                                                     motion="soft")
     assert {t.name: t.role(hard) for t in TERMS} == {
         "D": "cost", "G": "cost", "K": "constraint", "L": None, "S": "cost",
-        "centroid": "constraint"}
+        "centroid": "constraint", "limit_surface": None, "c_prior": None,
+        "mu_prior": None, "offset_prior": None, "gap": "cost"}
     assert {t.name: t.role(soft) for t in TERMS}["L"] == "cost"
+    free = Structure(8, 5, 1, limit_surface="free", friction="free", probe_offset="free")
+    assert {n: term(n).role(free) for n in ("limit_surface", "c_prior", "mu_prior",
+                                            "offset_prior")} == {
+        "limit_surface": None, "c_prior": "cost", "mu_prior": "cost", "offset_prior": "cost"}
+    assert term("limit_surface").role(Structure(8, 5, 1, lift_c=True)) == "constraint"
 
 
 def test_parameter_fields_are_unique_and_ordered_shared_first():
@@ -139,13 +155,31 @@ def _variants(t: Term) -> list[dict]:
     out = [{"motion": "soft"}, {"motion": "soft", "threads": 2}]
     if t.hard is not None:
         out.append({"motion": "hard"})
-    if any(isinstance(i, GlobalInput) and i.name == "c" for i in t.inputs):
+    names = {i.name for i in t.inputs if isinstance(i, GlobalInput)}
+    if "c" in names:
         out += [{"motion": "soft", "limit_surface": "free"},
-                {"motion": "hard", "limit_surface": "free"}]
+                {"motion": "hard", "limit_surface": "free"},
+                {"motion": "soft", "lift_c": True},  # c a variable tied to c(shape)
+                {"motion": "hard", "lift_c": True}]
+    if "mu" in names:
+        out += [{"motion": "soft", "friction": "free"},
+                {"motion": "hard", "friction": "free", "limit_surface": "free"}]
+    if "probe_offset" in names:
+        out += [{"motion": "soft", "probe_offset": "free"},
+                {"motion": "hard", "probe_offset": "free", "friction": "free"}]
+    if t.active is not None:  # the structures where the term is part of the NLP
+        out = [kw for kw in out if t.active(Structure(8, 5, 1, **kw))] or [
+            {"motion": "soft", "limit_surface": "free", "friction": "free",
+             "probe_offset": "free"}] + ([{"motion": "soft"}] if t.active(Structure(8, 5, 1))
+                                         else [])
     if t.robust:
         out += [{"motion": "soft", "robust": "huber"}, {"motion": "soft", "robust": "soft_l1"}]
     if t.scope.per == "interval":
-        out.append({"motion": "soft", "motion_intervals": (0, 1, 2, 4, 5, 7)})
+        out.append({"motion": "soft", "motion_intervals": (0, 1, 2, 4, 5, 7),
+                    "cut_intervals": (3, 6)})
+    if t.scope.name == "cut":  # items only where intervals are cut
+        out = [{**kw, "motion_intervals": (0, 1, 2, 4, 5, 7), "cut_intervals": (3, 6)}
+               for kw in out]
     return out
 
 
@@ -293,3 +327,65 @@ def test_declared_rows_are_checked(short_log):
     wrong = dataclasses.replace(STILL, name="wrong", rows=2, scope=term("K").scope)
     with pytest.raises(ValueError, match="declares 2 rows"):
         build(_structure(data, motion="soft"), terms=(wrong,))
+
+
+# --- the terms of the time line and of unknown physics, on hand-computed cases -------
+
+
+def test_gap_prior_is_zero_within_the_probe_travel_and_a_hinge_beyond():
+    from tactile_nlp.terms import gap_function
+
+    f = gap_function()
+    q0 = np.array([1.0, 2.0, 0.1])
+    moved = q0 + [3.0, 4.0, 0.2]  # 5 mm and 0.2 rad; c = 40 mm: c |dtheta| = 8 mm
+    r = np.asarray(f(q0, moved, 40.0, 6.0)).ravel()
+    assert r == pytest.approx([0.0, 2.0], abs=1e-5)
+    r = np.asarray(f(q0, moved, 40.0, 4.0)).ravel()
+    assert r == pytest.approx([1.0, 4.0], abs=1e-5)
+    assert np.all(np.asarray(f(q0, q0, 40.0, 0.0)) == pytest.approx(0.0, abs=1e-4))
+
+
+def test_limit_surface_term_is_c_minus_scaled_c_of_the_shape(square):
+    from tactile_nlp.terms import limit_surface_function
+
+    c_sq = float(limit_surface_c(square))
+    out = limit_surface_function(4)(40.0, square, 1.1)
+    assert float(out[0]) == pytest.approx(40.0 - 1.1 * c_sq, rel=1e-12)  # constraint, mm
+    assert float(out[1]) == pytest.approx(40.0 / (1.1 * c_sq) - 1, rel=1e-12)  # prior
+
+
+def test_an_estimated_mu_changes_the_sliding_prediction(short_log):
+    """mu_c enters the motion chain (the motion cone's edges): a different mu predicts a
+    different pose, and its Jacobian column equals finite differences."""
+    from tactile_nlp.terms import prediction_function, prediction_jacobian
+
+    log, c, _ = short_log
+    data = prepare_data(log, 25)
+    q, steps = log.true_pose[0], data.steps[0].ravel()
+    f, jf = prediction_function(25), prediction_jacobian(25, (0, 1, 2))
+    p1 = np.asarray(f(q, c, 0.25, 0.0, steps)).ravel()
+    p2 = np.asarray(f(q, c, 0.45, 0.0, steps)).ravel()
+    assert np.abs(p1 - p2).max() > 1e-3
+    _, jac = jf(q, c, 0.25, 0.3, steps)
+    jac = np.asarray(jac)
+    h = 1e-6
+    for col, (dmu, doff) in ((4, (h, 0)), (5, (0, h))):
+        fd = (np.asarray(f(q, c, 0.25 + dmu, 0.3 + doff, steps)).ravel()
+              - np.asarray(f(q, c, 0.25 - dmu, 0.3 - doff, steps)).ravel()) / (2 * h)
+        np.testing.assert_allclose(jac[:, col], fd, rtol=1e-5, atol=1e-8)
+
+
+def test_the_probe_offset_moves_the_contact_along_the_normal(square):
+    """contacts = probe - (r + delta) n: the observed contact 2 mm outside the bottom edge
+    lies on it with delta = 2 mm."""
+    f = observation_function(4, "weighted")
+    z = np.array([10.0, -52.0, 0.0, -1.0])
+    d0 = float(f([0, 0, 0], square, z, 0.3, 1.0, 0.0)[0])
+    d2 = float(f([0, 0, 0], square, z, 0.3, 1.0, 2.0)[0])
+    assert d0 == pytest.approx(2.0, abs=1e-6) and d2 == pytest.approx(0.0, abs=1e-6)
+
+
+def test_priors_are_the_deviation_from_the_belief():
+    from tactile_nlp.terms import deviation_function
+
+    assert float(deviation_function("mu_prior")(0.31, 0.25)) == pytest.approx(0.06)
