@@ -58,8 +58,10 @@ estimation:
   prediction: integrated    # integrated: motion integrated between samples | single: one step
   subsample: 25             # keep every 25th contact (>= 1): 10000 steps -> T = 400 knots
   control_points: 8         # N shape control points, >= 3
-  weights: {D: 10.0, G: 0.5, K: 1.0, L: 10.0, S: 1.0}   # cost weights >= 0, as in the paper:
-                            # distance, normal, linear motion, angular motion, shape
+  weights: {D: 10.0, G: 0.5, K: 1.0, L: 10.0, S: 1.0, F: 10.0, V: 0.0, R: 1.0}
+                            # cost weights >= 0: distance, normal, linear motion, angular
+                            # motion, shape (the paper's); free space (the probe's path),
+                            # convexity (0: off), size prior (logs that do not go around)
   softmin:
     kind: weighted          # weighted: never below the true distance | logsumexp: biased low
                             # at ties
@@ -72,11 +74,15 @@ estimation:
   # Refine that radius by the solve's cost: golden section over +-half_width_mm (> 0), one
   # warm-started solve per radius tried, to a bracket of tol_mm (> 0; results/imperfect.md).
   probe_radius_search: {enabled: false, half_width_mm: 1.0, tol_mm: 0.1}
+  free_space_margin_mm: 0.5 # free space (weight F): the probe centre may come this much
+                            # closer than the probe radius before it costs, mm >= 0
   friction_mu_c: null       # mu_c the estimator believes, >= 0 (null: friction.mu_c)
   limit_surface: shape      # shape: c of the estimated shape (uniform pressure) | free: c a
                             # bounded decision variable | staged: shape first, then free
   c_bounds_scale: [0.5, 1.5]  # [lo, hi] with 0 < lo < hi: bounds of a free c relative to c
                               # of the initial shape
+  recover: true             # an implausible main estimate (a blow-up): try a coarse and a
+                            # robust restart before giving up (exit 3)
   initial_guess:
     kind: paper             # paper: circle at the origin | truth | truth+noise
     radius_mm: auto         # initial circle radius, mm > 0; auto: from the contacts alone
@@ -85,8 +91,12 @@ estimation:
     # and control points (mm)
     noise: {position_mm: 2.0, angle_deg: 2.0, shape_mm: 2.0}
     seed: 0                 # random seed of the truth+noise perturbation, >= 0
-    pose: null              # the first knot's pose for a guess, [x mm, y mm, theta rad];
-                            # used by mode P/PS guesses when given
+    pose: null              # the first knot's pose [x mm, y mm, theta rad] (centroid frame),
+                            # e.g. vision at the start: mode P dead-reckons the guess from it,
+                            # mode PS starts there
+    partial_logs: true      # a log that does not go once around gets a guess that does not
+                            # assume a revolution; false: the paper's guess always
+    hold_pose: true         # mode P: hold the first knot at pose (measured); false: a guess
   # Coarse-to-fine start (mode PS, paper guess): with more knots than max_knots (>= 20) or
   # more control points than max_points (>= 3), a problem with at most that many is solved
   # first and its solution (interpolated, resampled) starts the requested one. max_iter

@@ -45,6 +45,9 @@ class TactileData:
     normal: np.ndarray  # (T, 2) observed unit normals at the knots
     steps: np.ndarray  # (T-1, k, 6) raw steps per interval (zero-padded)
     motion_intervals: tuple[int, ...]  # intervals whose motion is predicted (no contact gap)
+    # (T-1, m, 5) probe samples of the free-space term (terms.FREE), or None: unused
+    free_space: np.ndarray | None = None
+    size_prior_mm: float | None = None  # the size term's prior (terms.SIZE): partial logs
 
     @property
     def n_knots(self) -> int:

@@ -41,6 +41,8 @@ class Structure:
     hard_angular: bool = True  # hard mode: constrain the rotation (alpha_L > 0)
     motion_intervals: tuple[int, ...] | None = None  # intervals with a motion term (None: all)
     threads: int = 1  # CasADi thread map of the per-knot / per-interval functions (1: serial)
+    optional_terms: tuple[str, ...] = ()  # the optional terms (terms.Term.optional) included
+    frame_fixed: bool = False  # a known shape and a held first pose: no gauge constraint
 
     def intervals(self) -> list[int]:
         if self.motion_intervals is None:

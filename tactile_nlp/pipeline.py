@@ -13,7 +13,7 @@ from typing import Any
 
 import numpy as np
 
-from tactile_nlp import data_checks, record, stages
+from tactile_nlp import data_checks, plausibility, record, stages
 from tactile_nlp.contact_log import ContactLog, load_csv
 from tactile_nlp.continuation import CoarseStage, interpolate_poses, transfer_shape
 from tactile_nlp.exploration import SimulationInfo, add_observation_noise, contour_following
@@ -26,22 +26,30 @@ from tactile_nlp.formulation import (
     prepare_data,
     start_point,
 )
+from tactile_nlp.free_space import probe_samples
 from tactile_nlp.initial_guess import (
     GuessResult,
     boundary_radius,
     circle_shape,
+    is_partial,
+    known_shape_guess,
     noisy_truth_guess,
     paper_guess,
+    partial_guess,
     resample_polygon,
     truth_guess,
 )
 from tactile_nlp.mechanics import limit_surface_c
 from tactile_nlp.metrics import G_metric, evaluate
+from tactile_nlp.plausibility import Plausibility
 from tactile_nlp.problem import Problem
 from tactile_nlp.settings import SolverSpec
 from tactile_nlp.solver import SolveOutput, solve
 from tactile_nlp.stages import with_estimation  # noqa: F401 (public here: peers, benchmarks)
-from tactile_nlp.terms import hard_constraint_flags, weights_of
+from tactile_nlp.terms import hard_constraint_flags, optional_terms, weights_of
+
+COVERAGE_WARNING = 0.9  # mode PS: warn when the contacts covered less of the outline
+PARTIAL_RADIUS_MM = 30.0  # a partial log's circle guess (mode PS, radius auto): the paper's
 
 
 class PipelineError(ValueError):
@@ -144,6 +152,8 @@ class Estimate:
     # earlier solves that led to this one (coarse-to-fine, robust, staged c, radius search)
     stages: list[record.Stage] = field(default_factory=list)
     probe_radius: float | None = None  # radius the contacts were re-derived with (None: logged)
+    # the checks of the estimate against the data (None: not checked)
+    plausibility: Plausibility | None = None
 
     @property
     def total_build_s(self) -> float:
@@ -199,7 +209,22 @@ def structure_for(problem: Problem, n_points: int, data: TactileData) -> Structu
         **hard_constraint_flags(weights_of(est.weights)),  # a zero weight: no constraint
         motion_intervals=data.motion_intervals,
         threads=est.solver.threads,
+        # a zero weight: not built; the size prior only where it has a size (partial logs)
+        optional_terms=tuple(t for t in optional_terms(weights_of(est.weights))
+                             if t != "R" or data.size_prior_mm),
+        frame_fixed=holds_first_pose(problem),  # the centroid gauge is then redundant
     )
+
+
+def with_free_space(problem: Problem, log: ContactLog, data: TactileData) -> TactileData:
+    """The data with the free-space term's probe samples (:mod:`tactile_nlp.free_space`)
+    when its weight is positive: clearance = the believed radius minus the margin."""
+    if "F" not in optional_terms(weights_of(problem.estimation.weights)):
+        return data
+    clearance = problem.estimator_probe_radius() - problem.estimation.free_space_margin_mm
+    samples = probe_samples(log.probe, log.normal, data.knots, data.steps.shape[1],
+                            data.motion_intervals, clearance)
+    return replace(data, free_space=samples)
 
 
 def estimator_log(problem: Problem, log: ContactLog) -> ContactLog:
@@ -214,14 +239,13 @@ def estimator_log(problem: Problem, log: ContactLog) -> ContactLog:
 def make_guess(
     problem: Problem, data: TactileData, n_points: int, truth: Truth | None
 ) -> GuessResult:
-    """The initial guess the problem asks for (the paper's, or the truth for experiments)."""
+    """The initial guess the problem asks for: the paper's (a log that goes once around),
+    the known outline dead-reckoned from the first pose (mode P with a pose, or a partial
+    log), a circle behind the first contact (mode PS, a partial log), or the truth for
+    experiments."""
     ig = problem.estimation.initial_guess
     if ig.kind == "paper":
-        radius = 30.0 if ig.radius_mm == "auto" else float(ig.radius_mm)
-        g = paper_guess(data.contact, data.normal, n_points, radius)
-        if ig.radius_mm == "auto":
-            g.shape = circle_shape(n_points, boundary_radius(data.contact, g.period))
-        return g
+        return _data_guess(problem, data, n_points, truth)
     if truth is None:
         raise PipelineError(
             f"{problem.source}: estimation.initial_guess.kind: {ig.kind!r} needs the ground "
@@ -234,6 +258,72 @@ def make_guess(
     rng = np.random.default_rng(ig.seed)
     n = ig.noise
     return noisy_truth_guess(shape, poses, n.position_mm, n.angle_deg, n.shape_mm, rng)
+
+
+def _data_guess(
+    problem: Problem, data: TactileData, n_points: int, truth: Truth | None
+) -> GuessResult:
+    """The guess from the data (``initial_guess.kind: paper``), see :func:`make_guess`."""
+    est = problem.estimation
+    ig = est.initial_guess
+    pose = None if ig.pose is None else np.asarray(ig.pose, dtype=float)
+    partial = ig.partial_logs and is_partial(data.normal)
+    if est.mode == "P" and truth is not None and (pose is not None or partial):
+        v = truth.vertices
+        w = est.weights
+        return known_shape_guess(v, data.contact, data.normal, data.steps,
+                                 data.motion_intervals, float(limit_surface_c(v)),
+                                 problem.estimator_mu_c(), pose, weights=(w.D, w.G))
+    radius = None if ig.radius_mm == "auto" else float(ig.radius_mm)
+    if partial and est.mode == "PS":
+        return partial_guess(data.contact, data.normal, data.steps, data.motion_intervals,
+                             n_points, partial_radius(problem, data), problem.estimator_mu_c(),
+                             pose)
+    g = paper_guess(data.contact, data.normal, n_points, 30.0 if radius is None else radius)
+    if radius is None:
+        g.shape = circle_shape(n_points, boundary_radius(data.contact, g.period))
+    if pose is not None:  # the guess moved rigidly so that its first knot is at the pose
+        g.poses[:, :2] += pose[:2] - g.poses[0, :2]
+        g.poses[:, 2] += pose[2] - g.poses[0, 2]
+    return g
+
+
+def holds_first_pose(problem: Problem) -> bool:
+    """Mode P with a first pose to hold (``initial_guess.pose`` and ``hold_pose``)."""
+    ig = problem.estimation.initial_guess
+    return problem.estimation.mode == "P" and ig.pose is not None and ig.hold_pose
+
+
+def partial_radius(problem: Problem, data: TactileData) -> float:
+    """The size of a partial log's circle guess (mode PS): ``initial_guess.radius_mm``, or
+    with ``auto`` the paper's 30 mm unless the contacts span more than twice that (one side
+    seen: the size is a prior)."""
+    r = problem.estimation.initial_guess.radius_mm
+    if r != "auto":
+        return float(r)
+    return max(PARTIAL_RADIUS_MM, 0.5 * float(np.max(np.ptp(data.contact, axis=0))))
+
+
+def with_size_prior(problem: Problem, data: TactileData) -> TactileData:
+    """A partial log in mode PS gets the size term's prior (the circle guess's radius): the
+    contacts seen from one side cannot tell how large the rest is."""
+    ig = problem.estimation.initial_guess
+    if (problem.estimation.mode != "PS" or ig.kind != "paper" or not ig.partial_logs
+            or not is_partial(data.normal)):
+        return data
+    return replace(data, size_prior_mm=partial_radius(problem, data))
+
+
+def hold_first_pose(problem: Problem, lay: Any, x0: np.ndarray, lbx: np.ndarray,
+                    ubx: np.ndarray) -> None:
+    """Mode P with ``initial_guess.pose`` and ``hold_pose``: the first knot is held at the
+    given (measured) pose, in place. With a known outline on a one-sided push the pose
+    along the pushed face is otherwise pinned by nothing but the motion model."""
+    if not holds_first_pose(problem):
+        return
+    i = lay.pose_slice.start
+    x0[i : i + 3] = lbx[i : i + 3] = ubx[i : i + 3] = np.asarray(
+        problem.estimation.initial_guess.pose, dtype=float)
 
 
 def estimate(
@@ -283,6 +373,7 @@ def _solve_once(
     est = problem.estimation
     log = estimator_log(problem, log)
     data = prepare_data(log, est.subsample, est.prediction)
+    data = with_size_prior(problem, with_free_space(problem, log, data))
     if est.mode in ("P", "S") and truth is None:
         raise PipelineError(
             f"{problem.source}: estimation.mode: {est.mode} fixes the true "
@@ -312,6 +403,7 @@ def _solve_once(
         true_poses=None if truth is None else truth.poses[data.knots],
         c_start=None if warm is None else warm.c, c_bounds_scale=est.c_bounds_scale,
     )
+    hold_first_pose(problem, lay, x0, lbx, ubx)
     shape0, poses0, _ = lay.unpack_x(x0)
     p = pack_parameters(lay, data, est, problem.estimator_mu_c())
     options = est.solver
@@ -331,7 +423,29 @@ def _solve_once(
             f"IPOPT did not converge: status {out.status} after {out.iterations} iterations; "
             "the result is its last iterate"
         )
+    _check_plausibility(result, est.mode, log, guess.shape)
     return result
+
+
+def _check_plausibility(result: Estimate, mode: str, log: ContactLog,
+                        initial_shape: np.ndarray) -> None:
+    """Check the estimate against the data (:mod:`tactile_nlp.plausibility`); an implausible
+    one is no success, whatever IPOPT's status, and its warning says what is wrong."""
+    if mode == "S":  # the poses are the truth's; the shape alone is checked by G and S
+        return
+    s = result.solve
+    pl = plausibility.check(result.shape, result.poses, result.c, result.data, log.probe,
+                            s.constraint_violation, initial_shape, shape_known=mode == "P")
+    result.plausibility = pl
+    if mode == "PS" and pl.coverage is not None and pl.coverage < COVERAGE_WARNING:
+        result.warnings.append(
+            f"the contacts covered {100 * pl.coverage:.0f} % of the estimated outline; the rest "
+            "is unobserved: its shape there comes from the priors (even spacing S, the size "
+            "prior R, the probe's free space F), not from contacts")
+    if not pl.ok:
+        s.success = False
+        result.warnings.append(f"implausible estimate (IPOPT: {s.status}): "
+                               + "; ".join(pl.problems))
 
 
 def result_record(problem: Problem, result: Estimate, total_s: float) -> record.Result:
@@ -380,6 +494,9 @@ def result_record(problem: Problem, result: Estimate, total_s: float) -> record.
         knots=result.knots.tolist(),
         warnings=list(result.warnings),
         settings=problem.to_dict(),
+        plausibility=None if result.plausibility is None else {
+            k: (_finite(v) if isinstance(v, float) else v)
+            for k, v in result.plausibility.to_dict().items()},
     )
 
 

@@ -90,7 +90,8 @@ class Result:
     motion_requested: str = doc("estimation.motion as configured")
     prediction: str = doc("integrated | single")
     hessian: str = doc("gauss-newton | exact")
-    success: bool = doc("IPOPT converged (Solve_Succeeded or Solved_To_Acceptable_Level)")
+    success: bool = doc("IPOPT converged (Solve_Succeeded or Solved_To_Acceptable_Level) and "
+                        "the estimate is plausible (see plausibility)")
     status: str = doc("IPOPT's return status of the last stage")
     iterations: int = doc("IPOPT iterations of all stages")
     iterations_last_stage: int = doc("IPOPT iterations of the last stage")
@@ -114,6 +115,11 @@ class Result:
     settings: dict[str, Any] = doc("the problem's full settings (every default filled in)")
     sweep: dict[str, Any] | None = doc("the sweep case this result belongs to (sweeps only)",
                                        None)
+    plausibility: dict[str, Any] | None = doc(
+        "the estimate checked against the data (tactile_nlp.plausibility): problems found "
+        "(empty: plausible), shape and contact extents (mm), centroid and probe paths (mm), "
+        "turn (rad), intervals with a motion term, coverage (fraction of the outline the "
+        "contacts touched); None: not checked (mode S, older files)", None)
     version: int = doc("version of this record's layout", RECORD_VERSION)
 
     def to_dict(self) -> dict[str, Any]:

@@ -254,7 +254,9 @@ class DataSpec:
 # each term declares its weight's key, default and doc), so a new term brings its key here.
 WeightsSpec = make_dataclass(
     "WeightsSpec",
-    [(w.key, float, setting(w.default, doc=w.doc, ge=0)) for w in WEIGHTS],
+    [(w.key, float, setting(w.default, doc=w.doc, ge=0,
+                            **({} if w.legacy is None else {"legacy": w.legacy})))
+     for w in WEIGHTS],
     frozen=True,
 )
 WeightsSpec.__module__ = __name__  # (make_dataclass's module= needs Python 3.12)
@@ -282,6 +284,21 @@ class InitialNoiseSpec:
     shape_mm: float = setting(2.0, doc="control-point noise", unit="mm", ge=0)
 
 
+def _goes_around(problem: Any) -> bool:
+    """A simulated log whose probe travels at least twice the object's perimeter goes
+    around it (``partial_logs`` then changes nothing); a log file: unknown here."""
+    sim = problem.data.simulate
+    if sim is None:
+        return False
+    perimeter = float(geometry.polygon_perimeter(problem.object.vertices()))
+    return sim.steps * sim.step_mm >= 2.0 * perimeter
+
+
+def _no_pose(problem: Any) -> bool:
+    """No first pose is given (``hold_pose`` then changes nothing)."""
+    return problem.estimation.initial_guess.pose is None
+
+
 @dataclass(frozen=True)
 class InitialGuessSpec:
     """Initial guess of the NLP."""
@@ -301,9 +318,25 @@ class InitialGuessSpec:
     seed: int = setting(0, doc="random seed of the truth+noise perturbation", ge=0)
     pose: tuple[float, float, float] | None = setting(
         None,
-        doc="the first knot's pose for a guess; used by mode P/PS guesses when given",
+        doc="the first knot's pose [x, y, theta] (centroid frame), e.g. from vision at the "
+        "start: mode P dead-reckons the guess from it, mode PS starts there",
         shape="[x mm, y mm, theta rad]",
         legacy=None,
+    )
+    partial_logs: bool = setting(
+        True,
+        doc="a log whose contacts do not go once around the object (its normals turn less "
+        "than 3/4 of a turn) gets a guess that does not assume a revolution; false: the "
+        "paper's guess always",
+        legacy=False,
+        legacy_equivalent=_goes_around,
+    )
+    hold_pose: bool = setting(
+        True,
+        doc="mode P: hold the first knot at pose (a measured pose); false: pose only starts "
+        "the guess",
+        legacy=False,
+        legacy_equivalent=_no_pose,
     )
 
 
@@ -417,6 +450,13 @@ class EstimationSpec:
     probe_radius_search: ProbeRadiusSearchSpec = setting(
         default_factory=ProbeRadiusSearchSpec, doc="refine that radius by the solve's cost"
     )
+    free_space_margin_mm: float = setting(
+        0.5,
+        doc="free-space term (weight F): the probe centre may come this much closer to the "
+        "outline than the probe radius before it costs (contact noise, radius error)",
+        unit="mm",
+        ge=0,
+    )
     friction_mu_c: float | None = setting(
         None, doc="mu_c the estimator believes (null: friction.mu_c)", ge=0
     )
@@ -430,6 +470,12 @@ class EstimationSpec:
         doc="bounds of a free c relative to c of the initial shape",
         shape="[lo, hi] with 0 < lo < hi",
         check=_lo_below_hi,
+    )
+    recover: bool = setting(
+        True,
+        doc="when the main solve's estimate is implausible (tactile_nlp.plausibility), try a "
+        "coarse restart and a robust restart before giving up",
+        legacy=False,
     )
     initial_guess: InitialGuessSpec = setting(
         default_factory=InitialGuessSpec, doc="initial guess of the NLP"

@@ -15,6 +15,15 @@ Some settings need more than one solve; :func:`plan` lists them in the order the
 - ``free c`` (``estimation.limit_surface: staged``): c free, warm-started from the solve
   with c from the shape (a free c from the paper guess runs to its bound).
 
+Every solve is checked against the data (:mod:`tactile_nlp.plausibility`); an implausible
+estimate is no success. When the main solve's is implausible, ``recover`` runs next: a coarse
+restart from the initial guess (a quarter of the knots, at most 100, and at most 8 control
+points, then the requested size warm-started), then a robust (Huber) restart; the first
+plausible estimate replaces the main one, else the job ends there, no success, with what
+went wrong in its warnings. An implausible coarse stage does not start the main solve (the
+initial guess does), a later stage never starts from an implausible estimate, and a later
+stage whose estimate is implausible gives way to the estimate before it (no success).
+
 Each stage takes the problem as configured and the estimate so far, and returns a new
 estimate; :func:`run` records the superseded one under ``Estimate.stages`` with a label that
 says what the next stage changed. To add a stage: a class with ``run`` (and ``applies``),
@@ -23,11 +32,13 @@ and its place in :func:`plan`.
 
 from __future__ import annotations
 
+import math
 from collections.abc import Callable
 from dataclasses import dataclass, replace
 from typing import TYPE_CHECKING, Any
 
 from tactile_nlp.continuation import plan_coarse_stage
+from tactile_nlp.initial_guess import MIN_KNOTS
 from tactile_nlp.problem import Problem
 from tactile_nlp.radius_search import golden_section
 
@@ -115,6 +126,11 @@ class Coarse(Stage):
         first = ctx.solve(self.problem(requested, prev), prev, False)
         if first.solve.status == "Maximum_Iterations_Exceeded":  # expected: only a start
             first.warnings = [w for w in first.warnings if "did not converge" not in w]
+            pl = first.plausibility
+            if pl is not None and not pl.blow_up:  # unconverged constraints, nothing worse
+                pl.drop("constraints")
+                first.warnings = [w for w in first.warnings
+                                  if not w.startswith("implausible estimate")]
         return first
 
 
@@ -123,14 +139,107 @@ class Main(Stage):
 
     name = "main"
 
-    def __init__(self, final: bool) -> None:
+    def __init__(self, final: bool, given_start: bool = False) -> None:
         self.final = final  # no later stage: the requested NLP structure
+        self.given_start = given_start  # prev is the caller's start: taken as it is
 
     def label(self, prev: Estimate) -> str:
         return f"coarse: {len(prev.knots)} knots, {len(prev.shape)} control points"
 
     def run(self, ctx: StageContext, requested: Problem, prev: Estimate | None) -> Estimate:
-        return ctx.solve(_earlier_off(requested, "main"), prev, self.final)
+        # not from a coarse stage's blow-up (the caller's start is the caller's business)
+        start = prev if self.given_start or prev is None or plausible(prev) else None
+        return ctx.solve(_earlier_off(requested, "main"), start, self.final)
+
+
+def plausible(e: Estimate) -> bool:
+    """The estimate passed the checks against the data (or was not checked)."""
+    return e.plausibility is None or e.plausibility.ok
+
+
+RESTART_KNOTS = 100  # recovery: the coarse restart has at most this many knots
+
+
+class Recover(Stage):
+    """After an implausible main estimate: a coarse restart from the initial guess, then a
+    robust restart; the first plausible estimate replaces it (see the module docstring)."""
+
+    name = "recover"
+    records_itself = True
+
+    def __init__(self, final: bool) -> None:
+        self.final = final
+
+    def tries(self, ctx: StageContext, requested: Problem,
+              prev: Estimate) -> list[tuple[str, Callable[[Estimate | None], list[Estimate]]]]:
+        """(label, solves from the last try's estimate) of each recovery, in order."""
+        base = _earlier_off(requested, "main")
+        est = base.estimation
+        n_rows = len(ctx.log)
+        knots = max(MIN_KNOTS, min(RESTART_KNOTS, len(prev.knots) // 4))
+        sub = max(est.subsample, math.ceil(n_rows / knots))
+        out = []
+        if len(range(0, n_rows, sub)) >= MIN_KNOTS and sub > est.subsample:
+            coarse = with_estimation(
+                base, subsample=sub, control_points=min(est.control_points, 8),
+                continuation=replace(est.continuation, enabled=False),
+                solver=replace(est.solver, max_iter=min(est.solver.max_iter,
+                                                        est.continuation.max_iter)))
+
+            def restart(_: Estimate | None) -> list[Estimate]:
+                first = ctx.solve(coarse, None, False)
+                return [first, ctx.solve(base, first if plausible(first) else None,
+                                         self.final)]
+
+            out.append((f"coarse restart ({len(range(0, n_rows, sub))} knots)", restart))
+        if est.robust == "none":
+            robust = with_estimation(base, robust="huber")
+
+            def robust_restart(last: Estimate | None) -> list[Estimate]:
+                start = last if last is not None and plausible(last) else None
+                return [ctx.solve(robust, start, False)]  # not the requested structure
+
+            out.append(("robust (huber) restart", robust_restart))
+        return out
+
+    def run(self, ctx: StageContext, requested: Problem, prev: Estimate | None) -> Estimate:
+        assert prev is not None, "recovery follows the main solve"
+        if plausible(prev):
+            return prev
+        failed: list[tuple[str, Estimate]] = []
+        last = None
+        for label, attempt in self.tries(ctx, requested, prev):
+            solves = attempt(last)
+            last = solves[-1]
+            if plausible(last):
+                return _recovered(prev, failed, solves, label)
+            failed += [(f"{label}: {'coarse' if i < len(solves) - 1 else 'final'}", e)
+                       for i, e in enumerate(solves)]
+        for label, e in failed:
+            prev.stages.append(e.stage_record(f"recovery, {label}"))
+        what = "; ".join(f"{label}: {', '.join(e.plausibility.problems[:1])}"
+                         for label, e in failed if e.plausibility and e.plausibility.problems)
+        prev.warnings.append("no recovery found a plausible estimate"
+                             + (f" ({what})" if what else " (no recovery applies)")
+                             + "; the result is the implausible main estimate")
+        return prev
+
+
+def _recovered(prev: Estimate, failed: list[tuple[str, Estimate]], solves: list[Estimate],
+               label: str) -> Estimate:
+    """The plausible last of ``solves``, with the implausible estimate, the failed tries and
+    the earlier solves of its own try recorded as its stages."""
+    best = solves[-1]
+    earlier = prev.stages + [prev.stage_record("implausible (replaced by the recovery)")]
+    earlier += [e.stage_record(f"recovery, {lab}") for lab, e in failed]
+    earlier += [e.stage_record(f"recovery, {label}: coarse") for e in solves[:-1]]
+    best.stages = earlier + best.stages
+    best.guess, best.metrics_initial = prev.guess, prev.metrics_initial
+    best.guess_s += prev.guess_s + sum(e.guess_s for e in solves[:-1])
+    best.warnings = ([f"stage 'main': {w}" for w in prev.warnings]
+                     + [f"recovered by a {label}: the main solve was implausible"]
+                     + best.warnings)
+    return best
 
 
 class RadiusSearch(Stage):
@@ -211,7 +320,8 @@ class FreeC(Stage):
 
 def plan(problem: Problem, n_rows: int, warm: bool = False) -> list[Stage]:
     """The stages a problem asks for on a log of ``n_rows`` rows. ``warm``: the job starts
-    from a given estimate, which replaces the coarse, radius-search and robust stages."""
+    from a given estimate, which replaces the coarse, recovery, radius-search and robust
+    stages."""
     est = problem.estimation
     free_c = est.limit_surface == "staged"
     robust = est.robust != "none" and not warm
@@ -220,7 +330,9 @@ def plan(problem: Problem, n_rows: int, warm: bool = False) -> list[Stage]:
     coarse = None if warm else coarse_stage_of(problem, n_rows)
     if coarse is not None:
         stages.append(Coarse(coarse.subsample, coarse.n_points))
-    stages.append(Main(final=not (search or robust or free_c)))
+    stages.append(Main(final=not (search or robust or free_c), given_start=warm))
+    if est.recover and not warm:  # a given start (a peer's, a warm job's) is taken as it is
+        stages.append(Recover(final=not (search or robust or free_c)))
     if search:
         stages.append(RadiusSearch(final=not (robust or free_c)))
     if robust:
@@ -246,14 +358,32 @@ def run(stages: list[Stage], ctx: StageContext, requested: Problem,
     ``stages`` (its guess, guess time and warnings carried forward)."""
     current = warm
     for i, stage in enumerate(stages):
+        later = not isinstance(stage, (Coarse, Main, Recover))
+        if later and current is not None and not plausible(current):
+            current.warnings.append(f"stage '{stage.name}' not run: it would start from an "
+                                    "implausible estimate")
+            continue
         nxt = stage.run(ctx, requested, current)
         first_from_warm = i == 0 and warm is not None  # a given start is not a stage
+        if later and current is not None and not plausible(nxt) and plausible(current):
+            _fall_back(current, nxt, stage.name)
+            continue
         if current is not None and nxt is not current and not (first_from_warm
                                                                 or stage.records_itself):
             _supersede(current, nxt, stage.label(current))
         current = nxt
     assert current is not None
     return current
+
+
+def _fall_back(kept: Estimate, failed: Estimate, name: str) -> None:
+    """A later stage's implausible estimate gives way to the one before it: recorded, and
+    the job is no success (it did not do what was asked)."""
+    kept.stages = kept.stages + failed.stages + [failed.stage_record(f"{name} (implausible)")]
+    kept.solve.success = False
+    problems = "; ".join(failed.plausibility.problems) if failed.plausibility else ""
+    kept.warnings.append(f"stage '{name}' gave an implausible estimate ({problems}); the "
+                         "result is the estimate before it")
 
 
 def _supersede(first: Estimate, second: Estimate, label: str) -> None:

@@ -54,11 +54,14 @@ SX_OPTIONS = {"cse": True}
 
 @dataclass(frozen=True)
 class Weight:
-    """A cost weight alpha: its key under ``estimation.weights``, default and meaning."""
+    """A cost weight alpha: its key under ``estimation.weights``, default and meaning;
+    ``legacy``: the value a version without the key behaved as (None: it always had it),
+    for the sweep store's resume rule (``schema.setting(legacy=...)``)."""
 
     key: str
     default: float
     doc: str
+    legacy: float | None = None
 
 
 @dataclass(frozen=True)
@@ -75,6 +78,8 @@ class Scope:
 KNOTS = Scope("knot", "knot", lambda s: list(range(s.n_knots)), "one item per knot")
 MOTION_INTERVALS = Scope("interval", "interval", lambda s: s.intervals(),
                          "one item per interval with a motion model (none across contact gaps)")
+ALL_INTERVALS = Scope("every interval", "interval", lambda s: list(range(s.n_knots - 1)),
+                      "one item per interval, across contact gaps too")
 SHAPE_ONLY = Scope("shape", None, lambda s: [0], "one item, a function of the shape only")
 GLOBAL = Scope("global", None, lambda s: [0], "one item (global scalars, the shape, a pose)")
 
@@ -128,15 +133,23 @@ class Term:
     # (function's outputs..., d[all outputs stacked] / d[those inputs stacked]); None: AD
     jacobian: Callable[[Structure, tuple[int, ...]], ca.Function] | None = None
     cse: bool = True  # CSE pass over the term's Jacobian function (False: long chains)
+    # optional: part of the NLP only where the structure lists it (``Structure.optional_terms``:
+    # the pipeline lists those whose weight is positive), so a zero weight costs nothing
+    optional: bool = False
+    unless: str | None = None  # Structure flag: when set, the term is not part of the NLP
 
     def rows_for(self, structure: Structure) -> int:
         if isinstance(self.rows, int):
             return self.rows
         dims = {"N": structure.n_points, "T": structure.n_knots, "k": structure.steps_per_interval}
-        return int(eval(self.rows, {"__builtins__": {}}, dims))  # a declaration, not input
+        return int(eval(self.rows, {"__builtins__": {"min": min}}, dims))  # a declaration
 
     def role(self, structure: Structure) -> str | None:
         """'cost', 'constraint' or None (not part of this NLP)."""
+        if self.optional and self.name not in structure.optional_terms:
+            return None
+        if self.unless is not None and getattr(structure, self.unless):
+            return None
         if self.constraint:
             return "constraint"
         if self.hard is not None and structure.motion == "hard":
@@ -158,6 +171,40 @@ STEPS = ParamField(
     "(6 k (T-1) values, interval-major, zero-padded)",
     per="interval", shape=lambda s: (STEP_FIELDS * s.steps_per_interval, 1),
     from_data=lambda d: d.steps.ravel(),
+)
+
+FREE_SPACE_SAMPLES = 5  # probe samples per interval the free-space term checks (at most k)
+FREE_SPACE_FIELDS = 5  # per sample: probe x, y, fraction, weight, clearance
+
+
+def free_space_samples(steps_per_interval: int) -> int:
+    """Probe samples per interval of the free-space term: every raw row up to
+    FREE_SPACE_SAMPLES, else that many spread over the interval's rows."""
+    return min(steps_per_interval, FREE_SPACE_SAMPLES)
+
+
+def _free_space_values(d: Any) -> np.ndarray:
+    """The FREE field from ``TactileData.free_space`` (zeros, i.e. unused samples, without)."""
+    m = free_space_samples(d.steps.shape[1])
+    v = getattr(d, "free_space", None)
+    if v is None:
+        return np.zeros(d.steps.shape[0] * m * FREE_SPACE_FIELDS)
+    return np.asarray(v, dtype=float).ravel()
+
+
+FREE = ParamField(
+    "free", "per interval j, sample s: probe centre x, y (mm, world), fraction of the way "
+    "from knot j to j+1, weight (0: unused), clearance (mm: probe radius - margin) "
+    "(5 m (T-1) values, interval-major; m = min(k, 5))",
+    per="interval", shape=lambda s: (FREE_SPACE_FIELDS * free_space_samples(s.steps_per_interval),
+                                     1),
+    from_data=_free_space_values,
+)
+
+SIZE = ParamField(
+    "size", "size prior: mean distance (mm) of the control points from the centroid that the "
+    "size term pulls towards (0: unused)",
+    from_data=lambda d: getattr(d, "size_prior_mm", None) or 0.0,
 )
 
 
@@ -310,6 +357,64 @@ def centroid_function(n_points: int) -> ca.Function:
                        ["centroid"])
 
 
+@cache
+def free_space_function(n_points: int, samples: int, softmin: str) -> ca.Function:
+    """Per-interval SX function (q_j, q_j+1, shape, probe samples, temperature) -> the
+    free-space rows: w * max(0, clearance - d) per probe sample, with d the softmin signed
+    distance (negative inside) of the probe centre to the polygon, in the object frame of
+    the pose interpolated linearly between the two knots at the sample's fraction.
+
+    The probe disc never overlaps the object: its centre stays at least the probe radius
+    from the outline at every sample, not only where the contact is logged; a control point
+    that no contact pins (a spike past a corner the probe rounded) is pushed back out of
+    the probe's path.
+    """
+    q, q_next = ca.SX.sym("q", 3), ca.SX.sym("q_next", 3)
+    shape = ca.SX.sym("shape", n_points, 2)
+    z = ca.SX.sym("free", FREE_SPACE_FIELDS * samples)
+    tau = ca.SX.sym("tau")
+    rows = []
+    for i in range(samples):
+        px, py, lam, w, clearance = (z[FREE_SPACE_FIELDS * i + j] for j in range(5))
+        qi = q + lam * (q_next - q)
+        ox, oy = rotate(px - qi[0], py - qi[1], -qi[2])
+        dist, _, _ = softmin_closest_point(ox, oy, shape, tau, kind=softmin)
+        rows.append(w * ca.fmax(0.0, clearance - dist))
+    return ca.Function("free_space", [q, q_next, shape, z, tau], [ca.vertcat(*rows)],
+                       ["q", "q_next", "shape", "free", "tau"], ["F"], SX_OPTIONS)
+
+
+def turn_angles(shape: ca.SX | ca.MX) -> ca.SX | ca.MX:
+    """Signed turn (rad) of the outline at each control point, from edge i-1 into edge i:
+    positive at a convex corner of a counter-clockwise polygon, negative at a dent."""
+    nxt = ca.vertcat(shape[1:, :], shape[0, :])
+    prev = ca.vertcat(shape[-1, :], shape[:-1, :])
+    a, b = shape - prev, nxt - shape
+    cross = a[:, 0] * b[:, 1] - a[:, 1] * b[:, 0]
+    dot = a[:, 0] * b[:, 0] + a[:, 1] * b[:, 1]
+    return ca.atan2(cross, dot)
+
+
+@cache
+def convexity_function(n_points: int) -> ca.Function:
+    """SX function shape -> max(0, -turn) at each control point (rad): the objects are
+    convex, so a dent is penalised and a straight or convex corner costs nothing."""
+    s = ca.SX.sym("shape", n_points, 2)
+    return ca.Function("convexity", [s], [ca.fmax(0.0, -turn_angles(s))], ["shape"], ["V"],
+                       SX_OPTIONS)
+
+
+@cache
+def size_function(n_points: int) -> ca.Function:
+    """SX function (shape, prior mean radius) -> mean distance of the control points from
+    the centroid (the object frame's origin) minus the prior: a weak pull on the size where
+    the contacts cannot tell it (a log seen from one side)."""
+    s = ca.SX.sym("shape", n_points, 2)
+    r0 = ca.SX.sym("size")
+    mean = ca.sum1(ca.sqrt(ca.sum2(s**2))) / n_points
+    return ca.Function("size", [s, r0], [mean - r0], ["shape", "size"], ["R"], SX_OPTIONS)
+
+
 def _observation(s: Structure) -> ca.Function:
     return observation_function(s.n_points, s.softmin, s.robust)
 
@@ -341,8 +446,24 @@ TERMS: tuple[Term, ...] = (
     Term("S", "mean edge length minus each edge length (eq. 2)",
          SHAPE_ONLY, "N", (SHAPE,), lambda s: spacing_function(s.n_points),
          weight=Weight("S", 1.0, "shape regularisation")),
+    Term("F", "probe centre inside the polygon or closer than the probe radius (free space)",
+         ALL_INTERVALS, "min(k, 5)", (POSE, NEXT_POSE, SHAPE, FREE, TAU),
+         lambda s: free_space_function(s.n_points, free_space_samples(s.steps_per_interval),
+                                       s.softmin),
+         optional=True,
+         weight=Weight("F", 10.0, "free space: the probe's path never overlaps the object",
+                       legacy=0.0)),
+    Term("V", "dent at a control point: max(0, -turn angle) (the objects are convex)",
+         SHAPE_ONLY, "N", (SHAPE,), lambda s: convexity_function(s.n_points), optional=True,
+         weight=Weight("V", 0.0, "convexity of the outline", legacy=0.0)),
+    Term("R", "mean distance of the control points from the centroid minus the prior size "
+         "(mm; partial logs only)",
+         SHAPE_ONLY, 1, (SHAPE, SIZE), lambda s: size_function(s.n_points), optional=True,
+         weight=Weight("R", 1.0, "size prior where the contacts do not go around the object",
+                       legacy=0.0)),
     Term("centroid", "area centroid of the polygon (gauge: the object frame's origin)",
-         SHAPE_ONLY, 2, (SHAPE,), lambda s: centroid_function(s.n_points), constraint=True),
+         SHAPE_ONLY, 2, (SHAPE,), lambda s: centroid_function(s.n_points), constraint=True,
+         unless="frame_fixed"),
 )
 
 
@@ -377,6 +498,12 @@ def hard_constraint_flags(weights: Mapping[str, float]) -> dict[str, bool]:
             if t.hard is not None and t.weight is not None}
 
 
+def optional_terms(weights: Mapping[str, float]) -> tuple[str, ...]:
+    """The optional terms a structure includes: those whose weight is positive."""
+    return tuple(t.name for t in TERMS if t.optional and t.weight is not None
+                 and weights[t.weight.key] > 0)
+
+
 def parameter_fields(terms: tuple[Term, ...] = TERMS) -> tuple[ParamField, ...]:
     """The fields of p: the weights, then every field the terms read (directly or through
     a global scalar that is a parameter): shared ones, then per-knot, then per-interval
@@ -397,10 +524,10 @@ def parameter_fields(terms: tuple[Term, ...] = TERMS) -> tuple[ParamField, ...]:
 
 def _role_text(t: Term) -> str:
     if t.constraint:
-        return "constraint"
+        return "constraint" + (f"; none when `{t.unless}`" if t.unless else "")
     if t.hard is not None:
         return "cost; constraint with `motion: hard`"
-    return "cost"
+    return "cost; in the NLP only with a positive weight" if t.optional else "cost"
 
 
 def terms_table() -> str:

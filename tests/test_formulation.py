@@ -12,9 +12,10 @@ from tactile_nlp.formulation import Structure, build, parameter_values, prepare_
 from tactile_nlp.geometry import point_polygon_distance, regular_polygon
 from tactile_nlp.initial_guess import dead_reckoning_poses, resample_polygon
 from tactile_nlp.mechanics import limit_surface_c
+from tactile_nlp.terms import WEIGHTS as REGISTRY_WEIGHTS
 from tactile_nlp.terms import observation_function, prediction_function, spacing_residuals
 
-WEIGHTS = {"D": 10.0, "G": 0.5, "K": 1.0, "L": 10.0, "S": 1.0}
+WEIGHTS = {w.key: w.default for w in REGISTRY_WEIGHTS}  # the paper's five, and the rest
 
 
 @pytest.fixture(scope="module")
@@ -142,7 +143,7 @@ def test_soft_blocks_and_weights(square, short_log):
     # a zero weight removes a block's contribution; weights are parameters (no rebuild)
     lay = nlp.layout
     p0 = p.copy()
-    p0[lay.p_fields["weights"]] = [10.0, 0.0, 1.0, 10.0, 1.0]
+    p0[lay.p_fields["weights"]] = [10.0, 0.0, 1.0, 10.0, 1.0] + [0.0] * (len(WEIGHTS) - 5)
     r0 = np.asarray(nlp.residual_function()(x, p0)).ravel()
     np.testing.assert_allclose(r0[nlp.residual_blocks["G"]], 0.0)
     np.testing.assert_allclose(r0[nlp.residual_blocks["D"]], r[nlp.residual_blocks["D"]])
@@ -310,8 +311,7 @@ def test_pack_parameters_reads_the_estimation_settings(short_log):
         temperature_mm=0.7), robust_scale=2.5)
     p = pack_parameters(nlp.layout, data, est, mu_c=0.4)
     pf = nlp.layout.p_fields
-    np.testing.assert_array_equal(p[pf["weights"]], [3.0, 0.5, 0.0, 10.0, 1.0])
+    np.testing.assert_array_equal(p[pf["weights"]][:5], [3.0, 0.5, 0.0, 10.0, 1.0])
     assert (p[pf["tau"]][0], p[pf["mu"]][0], p[pf["robust_scale"]][0]) == (0.7, 0.4, 2.5)
-    np.testing.assert_array_equal(p, nlp.layout.pack_p(data, {"D": 3.0, "G": 0.5, "K": 0.0,
-                                                               "L": 10.0, "S": 1.0},
+    np.testing.assert_array_equal(p, nlp.layout.pack_p(data, {**WEIGHTS, "D": 3.0, "K": 0.0},
                                                        tau=0.7, mu=0.4, robust_scale=2.5))

@@ -11,8 +11,9 @@ from tactile_nlp.initial_guess import resample_polygon
 from tactile_nlp.iterate_cache import cached_oracles, can_cache
 from tactile_nlp.settings import SolverSpec
 from tactile_nlp.solver import make_solver
+from tactile_nlp.terms import WEIGHTS as REGISTRY_WEIGHTS
 
-WEIGHTS = {"D": 10.0, "G": 0.5, "K": 1.0, "L": 10.0, "S": 1.0}
+WEIGHTS = {w.key: w.default for w in REGISTRY_WEIGHTS}  # the paper's five, and the rest
 
 
 @pytest.fixture(scope="module")

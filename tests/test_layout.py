@@ -54,13 +54,14 @@ def test_p_fields_sizes_and_packing():
     lay = _layout()
     T, k = 4, 3
     sizes = {n: sl.stop - sl.start for n, sl in lay.p_fields.items()}
-    assert sizes == {"weights": 5, "tau": 1, "robust_scale": 1, "mu": 1, "obs": 4 * T,
-                     "steps": 6 * k * (T - 1)}
+    assert sizes == {"weights": len(WEIGHT_KEYS), "tau": 1, "robust_scale": 1, "mu": 1,
+                     "obs": 4 * T, "steps": 6 * k * (T - 1), "free": 5 * min(k, 5) * (T - 1),
+                     "size": 1}
     assert lay.n_p == sum(sizes.values())
     d = _data()
-    w = dict(zip(WEIGHT_KEYS, [1.0, 2.0, 3.0, 4.0, 5.0]))
+    w = dict(zip(WEIGHT_KEYS, 1.0 + np.arange(len(WEIGHT_KEYS))))
     p = lay.pack_p(d, w, tau=0.3, mu=0.25)
-    np.testing.assert_array_equal(p[lay.p_fields["weights"]], [1, 2, 3, 4, 5])
+    np.testing.assert_array_equal(p[lay.p_fields["weights"]], 1 + np.arange(len(WEIGHT_KEYS)))
     assert p[lay.p_fields["tau"]][0] == 0.3 and p[lay.p_fields["mu"]][0] == 0.25
     assert p[lay.p_fields["robust_scale"]][0] == 1.0  # the field's default
     obs = p[lay.p_fields["obs"]].reshape(T, 4)  # knot-major: column t of a 4 x T matrix

@@ -12,6 +12,7 @@ import numpy as np
 import pytest
 
 from tactile_nlp.formulation import Structure, build, parameter_values, prepare_data
+from tactile_nlp.free_space import probe_samples
 from tactile_nlp.initial_guess import resample_polygon
 from tactile_nlp.layout import ParamField, global_scalar
 from tactile_nlp.mechanics import limit_surface_c
@@ -31,6 +32,8 @@ from tactile_nlp.terms import (
     ShapeInput,
     Term,
     Weight,
+    convexity_function,
+    free_space_function,
     hard_constraint_flags,
     parameter_fields,
     term,
@@ -41,8 +44,11 @@ ROOT = Path(__file__).resolve().parents[1]
 WEIGHTS_DICT = {w.key: w.default for w in WEIGHTS}
 
 
+ALL_OPTIONAL = tuple(t.name for t in TERMS if t.optional)
+
+
 def _structure(data, **kw) -> Structure:
-    return Structure(8, data.n_knots, data.steps.shape[1], **kw)
+    return Structure(8, data.n_knots, data.steps.shape[1], optional_terms=ALL_OPTIONAL, **kw)
 
 
 @pytest.fixture(scope="module")
@@ -94,7 +100,8 @@ def test_registry_weights_agree_with_weights_spec():
     """The YAML keys of estimation.weights (WeightsSpec, made from the registry) are the
     registry's weight keys, in the same order, with the same defaults and docs; the paper's
     weights are the defaults."""
-    assert WEIGHTS_DICT == {"D": 10.0, "G": 0.5, "K": 1.0, "L": 10.0, "S": 1.0}
+    paper = {"D": 10.0, "G": 0.5, "K": 1.0, "L": 10.0, "S": 1.0}
+    assert {k: WEIGHTS_DICT[k] for k in paper} == paper
     fields = dataclasses.fields(WeightsSpec)
     assert tuple(f.name for f in fields) == WEIGHT_KEYS
     assert {f.name: f.default for f in fields} == WEIGHTS_DICT
@@ -118,9 +125,12 @@ def test_roles_in_hard_and_soft_motion():
     hard, soft = Structure(8, 5, 1, motion="hard", hard_angular=False), Structure(8, 5, 1,
                                                                                     motion="soft")
     assert {t.name: t.role(hard) for t in TERMS} == {
-        "D": "cost", "G": "cost", "K": "constraint", "L": None, "S": "cost",
-        "centroid": "constraint"}
+        "D": "cost", "G": "cost", "K": "constraint", "L": None, "S": "cost", "F": None,
+        "V": None, "R": None, "centroid": "constraint"}
     assert {t.name: t.role(soft) for t in TERMS}["L"] == "cost"
+    listed = Structure(8, 5, 1, optional_terms=("F",))
+    assert {t.name: t.role(listed) for t in TERMS if t.optional} == {
+        "F": "cost", "V": None, "R": None}
 
 
 def test_parameter_fields_are_unique_and_ordered_shared_first():
@@ -149,10 +159,18 @@ def _variants(t: Term) -> list[dict]:
     return out
 
 
+def _data_with_free_space(log, clearance=5.5):
+    """The short log's data with the free-space samples (some of them active: the perturbed
+    poses of ``_point`` push the probe into the polygon here and there)."""
+    data = prepare_data(log, 25)
+    return dataclasses.replace(data, free_space=probe_samples(
+        log.probe, log.normal, data.knots, 25, data.motion_intervals, clearance))
+
+
 @pytest.mark.parametrize("t", TERMS, ids=lambda t: t.name)
 def test_each_term_alone_has_structured_derivatives_equal_to_ad(short_log, check_derivatives, t):
     log, c, shape8 = short_log
-    data = prepare_data(log, 25)
+    data = _data_with_free_space(log)
     for kw in _variants(t):
         s = _structure(data, **kw)
         nlp = build(s, terms=(t,))
@@ -268,8 +286,8 @@ def test_a_new_held_still_term_on_gap_intervals_is_one_term(short_log, check_der
     s = _structure(data, motion="soft", motion_intervals=(0, 1, 2, 4, 5, 7))
     nlp = build(s, terms=TERMS + (STILL,))
     gaps = GAPS.items(s)
-    assert nlp.residual_blocks["still"] == slice(nlp.residual_blocks["S"].stop,
-                                                nlp.residual_blocks["S"].stop + 3 * len(gaps))
+    last = max(b.stop for k, b in nlp.residual_blocks.items() if k != "still")  # appended
+    assert nlp.residual_blocks["still"] == slice(last, last + 3 * len(gaps))
     x, p = _point(nlp, log, data, c, shape8)
     r = np.asarray(nlp.residual_function()(x, p)).ravel()[nlp.residual_blocks["still"]]
     poses = nlp.layout.unpack_x(x)[1]
@@ -293,3 +311,47 @@ def test_declared_rows_are_checked(short_log):
     wrong = dataclasses.replace(STILL, name="wrong", rows=2, scope=term("K").scope)
     with pytest.raises(ValueError, match="declares 2 rows"):
         build(_structure(data, motion="soft"), terms=(wrong,))
+
+
+# --- the free-space and convexity terms on hand-computed cases -------------------------
+
+
+def test_free_space_rows_by_hand(square):
+    """Probe samples against the square, each row w * max(0, clearance - signed distance)
+    in the frame of the pose interpolated between the two knots."""
+    f = free_space_function(4, 5, "weighted")
+    q, q_next = np.zeros(3), np.array([0.0, 2.0, 0.0])  # the object moves 2 mm up
+    samples = np.array([
+        [0.0, -52.0, 0.0, 1.0, 4.5],  # 2 mm below the bottom edge: 4.5 - 2
+        [0.0, -52.0, 0.5, 1.0, 4.5],  # half way: the object at y = 1, 3 mm: 4.5 - 3
+        [0.0, -40.0, 0.0, 1.0, 4.5],  # 10 mm inside: 4.5 + 10
+        [-53.0, -53.0, 0.0, 1.0, 4.5],  # off the corner, 3 sqrt 2 mm: 4.5 - 4.243
+        [0.0, -40.0, 0.0, 0.0, 4.5],  # unused (weight 0)
+    ])
+    rows = np.asarray(f(q, q_next, square, samples.ravel(), 0.3)).ravel()
+    np.testing.assert_allclose(rows, [2.5, 1.5, 14.5, 4.5 - 3 * np.sqrt(2), 0.0], atol=1e-9)
+    clear = samples.copy()
+    clear[:, 1] -= 20.0  # every probe 20 mm further down: outside the clearance
+    assert np.all(np.asarray(f(q, q_next, square, clear.ravel(), 0.3)) == 0.0)
+    turned = np.asarray(f(np.array([0.0, 0.0, np.pi / 2]), np.array([0.0, 0.0, np.pi / 2]),
+                          square, samples[:1].ravel().tolist() * 5, 0.3)).ravel()
+    np.testing.assert_allclose(turned, 2.5, atol=1e-9)  # a quarter turn: another edge
+
+
+def test_convexity_rows_by_hand():
+    dented = np.array([[-50.0, -50.0], [50.0, -50.0], [50.0, 50.0], [0.0, 20.0],
+                       [-50.0, 50.0]])
+    rows = np.asarray(convexity_function(5)(dented)).ravel()
+    np.testing.assert_allclose(rows, [0, 0, 0, -np.arctan2(-3000.0, 1600.0), 0], atol=1e-12)
+    assert np.all(np.asarray(convexity_function(8)(resample_polygon(
+        np.array([[-1.0, -1.0], [1.0, -1.0], [1.0, 1.0], [-1.0, 1.0]]), 8))) == 0.0)
+
+
+def test_free_space_term_is_built_only_with_a_positive_weight(short_log):
+    log, _, _ = short_log
+    data = _data_with_free_space(log)
+    off = build(Structure(8, data.n_knots, 25))
+    on = build(Structure(8, data.n_knots, 25, optional_terms=("F",)))
+    assert "F" not in off.residual_blocks
+    assert on.residual_blocks["F"].stop - on.residual_blocks["F"].start == 5 * (
+        data.n_knots - 1)

@@ -136,7 +136,7 @@ class TrustRegionReflective:
 
         # the NLP and the start only: one IPOPT iteration (unused), no stages of its own
         e = problem.estimation
-        setup = with_estimation(problem, motion="soft",
+        setup = with_estimation(problem, motion="soft", recover=False,
                                 continuation=replace(e.continuation, enabled=False),
                                 solver=replace(e.solver, max_iter=1))
         est = estimate(setup, log, truth, warm=warm)

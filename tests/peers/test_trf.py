@@ -16,12 +16,17 @@ from tactile_nlp.problem import load_problem
 pytest.importorskip("scipy")
 
 
+# the tiny log goes a third of the way around the square: the paper's guess, as these tests
+# were written for (not the partial-log guesses)
+PAPER_GUESS = "estimation.initial_guess.partial_logs=false"
+
+
 @pytest.fixture(scope="module")
 def tiny(square_yaml, tiny_overrides):  # noqa: ANN001, ANN201
     """The tiny square, soft (the peer's cost), poses only (trf converges in about 100
     evaluations), its log and truth."""
     problem = load_problem(square_yaml, [*tiny_overrides, "estimation.motion=soft",
-                                         "estimation.mode=P"])
+                                         "estimation.mode=P", PAPER_GUESS])
     log, truth, _ = load_data(problem)
     return problem, log, truth
 
@@ -86,7 +91,7 @@ def test_a_coarse_stage_first_unless_given_a_start(tiny, square_yaml, tiny_overr
     starts the final one; a given start skips it."""
     _, log, truth = tiny
     coarse = load_problem(square_yaml, [*tiny_overrides, "estimation.motion=soft",
-                                        "estimation.continuation.max_knots=30"])
+                                        "estimation.continuation.max_knots=30", PAPER_GUESS])
     peer = TrustRegionReflective(max_nfev=20)  # the stages, not their convergence
     run = peer.solve(coarse, log, truth)
     assert [s.n_knots for s in run.stages] == [30, 60]
