@@ -1,8 +1,10 @@
 """``tactile-nlp import mit-push FILE.h5 --out DIR``: a contact log and a problem file.
 
-Writes DIR/contacts.csv (the rows in contact, with the Vicon poses as ``true_*``) and
+Writes DIR/contacts.csv (every probe sample, ``in_contact`` 1 where a contact was detected
+and empty contact and normal cells elsewhere, with the Vicon poses as ``true_*``) and
 DIR/problem.yaml (the outline as ``object.polygon``, the probe's effective radius, friction,
-``data.log``, mode P), so that ``tactile-nlp solve DIR/problem.yaml --out OUT`` runs as is.
+``data.log``, mode P, the first recorded pose as ``estimation.initial_guess.pose``), so that
+``tactile-nlp solve DIR/problem.yaml --out OUT`` runs as is.
 Files are written to a temporary name and renamed: an interrupted import never leaves a
 half-written file in place of a finished one.
 """
@@ -16,6 +18,7 @@ import sys
 from pathlib import Path
 from typing import Any
 
+import numpy as np
 import yaml
 
 from tactile_nlp.contact_log import save_csv
@@ -31,11 +34,21 @@ from tactile_nlp.importers.mit_push import (
     import_push,
 )
 from tactile_nlp.importers.outline import OutlineError
-from tactile_nlp.problem import ProblemError, problem_from_dict
+from tactile_nlp.problem import problem_from_dict
 
 EXIT_OK, EXIT_BAD_INPUT = 0, 2
 KNOTS_TARGET = 50  # default subsample: about this many knots
 MIN_GUESS_KNOTS = 20  # the paper's initial guess needs this many knots (initial_guess.MIN_KNOTS)
+
+
+# The estimator on real pushes (results/real.md, benchmarks/real.py: the best of the
+# configurations measured there). The model under-predicts the real rotation (by 1.4 x, with a
+# wide spread: results/real_physics.md), so hard motion constraints make the poses the
+# model's dead reckoning; as a soft cost, with the normals weighted as the measurements they
+# are (G 10, not the paper's 0.5) and the rotation gap as the model's (L 1000), the data
+# correct it; c is estimated after a first solve with c from the outline.
+REAL_PUSH_ESTIMATION: dict[str, Any] = {
+    "motion": "soft", "weights": {"G": 10.0, "L": 1000.0}, "limit_surface": "staged"}
 
 
 def default_subsample(n_rows: int) -> int:
@@ -46,8 +59,9 @@ def default_subsample(n_rows: int) -> int:
 def problem_dict(
     imp: ImportedPush, name: str, mu_c: float, subsample: int, initial_pose: bool
 ) -> dict[str, Any]:
-    """The problem file's content (mode P: the outline is known, the poses are estimated)."""
-    est: dict[str, Any] = {"mode": "P", "subsample": subsample}
+    """The problem file's content (mode P: the outline is known, the poses are estimated),
+    with the estimator settings :data:`REAL_PUSH_ESTIMATION` for real pushes."""
+    est: dict[str, Any] = {"mode": "P", "subsample": subsample, **REAL_PUSH_ESTIMATION}
     if initial_pose:
         est["initial_guess"] = {"pose": first_pose(imp)}
     return {
@@ -61,15 +75,16 @@ def problem_dict(
 
 
 def first_pose(imp: ImportedPush) -> list[float]:
-    """The object pose (centroid frame) at the log's first row."""
-    return [float(v) for v in imp.contact_log().true_pose[0]]
+    """The object pose (centroid frame) at the log's first row in contact (the first knot
+    of the estimator, which reads the rows in contact)."""
+    first = int(np.flatnonzero(imp.detection.in_contact)[0])
+    return [float(v) for v in imp.poses[first]]
 
 
-def _header(imp: ImportedPush, initial_pose: bool) -> list[str]:
+def _header(imp: ImportedPush) -> list[str]:
     s = imp.summary()
     o = imp.options
     cx, cy = imp.outline_centroid
-    pose = ", ".join(f"{v:.6g}" for v in first_pose(imp))
     return [
         "Imported by `tactile-nlp import mit-push` (MIT pushing dataset) from",
         f"  {imp.source.name}",
@@ -78,17 +93,21 @@ def _header(imp: ImportedPush, initial_pose: bool) -> list[str]:
         f"  counter-clockwise, simplified to {len(imp.vertices)} of {imp.n_outline_raw} vertices "
         f"(Ramer-Douglas-Peucker, {o.simplify_mm:g} mm),",
         f"  about its area centroid ({cx:.4f}, {cy:.4f}) mm of the outline file's frame.",
-        f"data.log: the {s['in_contact']} of {s['rows']} probe samples in contact; t = "
-        + ("probe-stream sample index;" if o.time_base == "samples" else "seconds;"),
-        "  true_* = the Vicon pose of the centroid frame.",
+        f"data.log: all {s['rows']} probe samples, {s['in_contact']} in contact (in_contact "
+        "1; the others with",
+        "  empty contact and normal cells); t = "
+        + ("probe-stream sample index;" if o.time_base == "samples" else "seconds;")
+        + " true_* = the Vicon pose of the centroid frame.",
         f"probe.radius: effective radius = nominal {o.detection.probe_radius_mm:g} mm "
         f"{s['probe_offset_mm']:+.3f} mm ("
         + ("estimated" if s["probe_offset_estimated"] else "given") + ").",
-        f"First recorded object pose (centroid frame, mm, rad): [{pose}]",
-    ] + ([] if initial_pose else [
-        "TODO(initial_guess.pose): once the schema has estimation.initial_guess.pose, start",
-        f"  from it: estimation: {{initial_guess: {{pose: [{pose}]}}}} (or --initial-pose).",
-    ])
+        "estimation: soft motion, G 10, L 1000, c estimated (staged): the settings for real",
+        "  pushes of results/real.md (the paper's hard motion from the schema: motion: hard).",
+        "estimation.initial_guess.pose: the Vicon pose (centroid frame, mm, rad) at the first "
+        "row in contact,",
+        "  as vision at the start would give it; mode P holds the first knot there "
+        "(initial_guess.hold_pose).",
+    ]
 
 
 def _replace_atomically(path: Path, write: Any) -> None:
@@ -108,35 +127,26 @@ def write_import(
     name: str | None = None,
     mu_c: float = NOMINAL_MU_C,
     subsample: int | None = None,
-    initial_pose: bool = False,
+    initial_pose: bool = True,
 ) -> tuple[Path, Path]:
-    """Write OUT/contacts.csv and OUT/problem.yaml; the problem is validated before writing
-    (with ``initial_pose``, without that key if today's schema does not know it)."""
+    """Write OUT/contacts.csv and OUT/problem.yaml (validated before writing); with
+    ``initial_pose``, the first recorded pose as ``estimation.initial_guess.pose``."""
     log = imp.contact_log()
-    if len(log) < 2:
-        raise MitPushError(f"{imp.source}: {len(log)} rows in contact: nothing to write")
+    n_contact = int(log.in_contact.sum())
+    if n_contact < 2:
+        raise MitPushError(f"{imp.source}: {n_contact} rows in contact: nothing to write")
     out.mkdir(parents=True, exist_ok=True)
     name = name or imp.source.stem
-    sub = subsample or default_subsample(len(log))
+    sub = subsample or default_subsample(n_contact)
     d = problem_dict(imp, name, mu_c, sub, initial_pose)
-    checked = problem_dict(imp, name, mu_c, sub, False) if initial_pose else d
-    problem_from_dict(checked, str(out / "problem.yaml"), base_dir=out)
-    header = _header(imp, initial_pose)
+    problem_from_dict(d, str(out / "problem.yaml"), base_dir=out)
+    header = _header(imp) if initial_pose else _header(imp)[:-2]
     text = "".join(f"# {line}\n" for line in header)
     text += yaml.safe_dump(d, sort_keys=False, default_flow_style=None, width=100)
     csv_path, yaml_path = out / "contacts.csv", out / "problem.yaml"
     _replace_atomically(csv_path, lambda p: save_csv(log, p))
     _replace_atomically(yaml_path, lambda p: p.write_text(text, encoding="utf-8"))
     return csv_path, yaml_path
-
-
-def schema_knows_initial_pose(imp: ImportedPush) -> bool:
-    """Whether this installation's problem schema accepts ``estimation.initial_guess.pose``."""
-    try:
-        problem_from_dict(problem_dict(imp, "check", NOMINAL_MU_C, 1, True))
-    except ProblemError:
-        return False
-    return True
 
 
 def describe(imp: ImportedPush) -> str:
@@ -168,17 +178,14 @@ def cmd_mit_push(args: argparse.Namespace) -> int:
     try:
         imp = import_push(args.file, args.shape_file, opts)
         _log(describe(imp))
-        if args.initial_pose and not schema_knows_initial_pose(imp):
-            _log("WARNING: this installation's schema does not know "
-                 "estimation.initial_guess.pose yet: problem.yaml will not load until it does")
         files = write_import(imp, args.out, name=args.name, mu_c=args.mu_c,
                              subsample=args.subsample, initial_pose=args.initial_pose)
     except (MitPushError, OutlineError, MissingExtraError) as exc:
         _log(f"error: {exc}")
         return EXIT_BAD_INPUT
-    if imp.detection.in_contact.sum() < MIN_GUESS_KNOTS:
-        _log(f"WARNING: fewer than {MIN_GUESS_KNOTS} rows in contact: the paper's initial "
-             "guess needs that many knots, so `tactile-nlp solve` will refuse this log")
+    if imp.detection.in_contact.sum() < MIN_GUESS_KNOTS and not args.initial_pose:
+        _log(f"WARNING: fewer than {MIN_GUESS_KNOTS} rows in contact: without a first pose "
+             "the guess needs that many knots, so `tactile-nlp solve` will refuse this log")
     for f in files:
         print(f)
     return EXIT_OK
@@ -242,9 +249,10 @@ def _add_mit_push(sub: Any) -> None:
                    help="probe-object friction")
     p.add_argument("--subsample", type=_positive(int), default=None,
                    help=f"estimation.subsample (default: about {KNOTS_TARGET} knots)")
-    p.add_argument("--initial-pose", action="store_true",
-                   help="write estimation.initial_guess.pose (the first recorded pose); needs "
-                   "a schema that has that key")
+    p.add_argument("--initial-pose", action=argparse.BooleanOptionalAction, default=True,
+                   help="write estimation.initial_guess.pose, the Vicon pose at the first row "
+                   "in contact (default; --no-initial-pose: the solve then guesses it from "
+                   "the contacts)")
     p.set_defaults(func=cmd_mit_push)
 
 

@@ -443,18 +443,16 @@ class ImportedPush:
         return self.streams.sample.astype(float)
 
     def contact_log(self) -> ContactLog:
-        """The rows in contact as a ContactLog with the true (Vicon, centroid-frame) poses.
-
-        Rows without contact are left out until the CSV format allows them; to write every
-        row then, replace ``keep`` by all rows with NaN contact/normal where not in contact.
-        """
-        keep = self.detection.in_contact
+        """Every row as a ContactLog with the true (Vicon, centroid-frame) poses; rows
+        without contact (``in_contact`` False) have NaN contact and normal, written as empty
+        cells, so that the time line sees the probe where it does not touch."""
         return ContactLog(
-            t=self.log_t()[keep],
-            probe=self.streams.probe[keep],
-            contact=self.contact[keep],
-            normal=self.normal[keep],
-            true_pose=self.poses[keep],
+            t=self.log_t(),
+            probe=self.streams.probe,
+            contact=self.contact,
+            normal=self.normal,
+            true_pose=self.poses,
+            in_contact=self.detection.in_contact,
         )
 
     def summary(self) -> dict[str, Any]:

@@ -133,12 +133,19 @@ def test_force_normals_refused_on_a_frozen_stream(frozen_push):
         import_push(frozen_push.h5, options=ImportOptions(normals="force"))
 
 
-def test_contact_log_rows_and_truth(push):
+def test_contact_log_has_every_row_and_the_truth(push):
     imp = import_push(push.h5)
     log = imp.contact_log()
+    assert len(log) == len(push.probe)  # every probe sample, in contact or not
+    assert np.array_equal(log.t, np.arange(len(log), dtype=float))  # sample index
+    assert np.array_equal(log.in_contact, push.phase == 2)
+    assert np.allclose(log.true_pose, push.poses)
+    assert np.all(np.isnan(log.contact[~log.in_contact]))  # no contact where none was
+    assert np.all(np.isfinite(log.contact[log.in_contact]))
     rows = np.flatnonzero(imp.detection.in_contact)
-    assert np.array_equal(log.t, rows.astype(float))  # probe-stream sample index
-    assert np.allclose(log.true_pose, push.poses[rows])
+    contact = log.in_contact_rows()  # what the estimator reads today
+    assert np.array_equal(contact.t, rows.astype(float))
+    assert np.allclose(contact.true_pose, push.poses[rows])
     sec = import_push(push.h5, options=ImportOptions(time_base="seconds")).contact_log()
     assert np.allclose(np.diff(sec.t), 0.004, rtol=0, atol=1e-6)  # Unix-time resolution
 
@@ -149,24 +156,27 @@ def test_cli_writes_a_log_and_a_problem_that_load(push, tmp_path, capsys):
     captured = capsys.readouterr()
     assert "100 in contact" in captured.err and "probe offset +1.20 mm" in captured.err
     log = load_csv(out / "contacts.csv")
-    assert len(log) == 100 and log.true_pose is not None
+    assert len(log) == len(push.probe) and int(log.in_contact.sum()) == 100
+    assert log.true_pose is not None
+    header = (out / "contacts.csv").read_text().splitlines()[0]
+    assert header.endswith(",in_contact")
     problem = load_problem(out / "problem.yaml")
     assert problem.estimation.mode == "P"
-    assert problem.estimation.subsample == default_subsample(100) == 2
+    assert problem.estimation.subsample == default_subsample(100) == 2  # of the contact rows
     assert problem.probe.radius == pytest.approx(R_EFF)
     assert problem.log_path() == out / "contacts.csv"
     assert np.allclose(problem.object.vertices(), problem.object.raw_vertices(), atol=1e-6)
-    text = (out / "problem.yaml").read_text()
-    assert "TODO(initial_guess.pose)" in text  # not written: today's schema rejects it
-    assert "initial_guess" not in yaml.safe_load(text)["estimation"]
+    first = push.poses[push.phase == 2][0]  # the first recorded pose in contact, held
+    assert np.allclose(problem.estimation.initial_guess.pose, first)
+    assert problem.estimation.initial_guess.hold_pose
 
 
-def test_cli_initial_pose_flag_writes_the_first_pose(push, tmp_path):
+def test_cli_no_initial_pose_leaves_the_pose_out(push, tmp_path):
     out = tmp_path / "imported"
-    assert main(["import", "mit-push", str(push.h5), "--out", str(out), "--initial-pose"]) == 0
+    assert main(["import", "mit-push", str(push.h5), "--out", str(out),
+                 "--no-initial-pose"]) == 0
     est = yaml.safe_load((out / "problem.yaml").read_text())["estimation"]
-    first = push.poses[push.phase == 2][0]
-    assert np.allclose(est["initial_guess"]["pose"], first)
+    assert "initial_guess" not in est
 
 
 def test_cli_solve_runs_on_the_import(push, tmp_path):
@@ -174,9 +184,10 @@ def test_cli_solve_runs_on_the_import(push, tmp_path):
     assert main(["import", "mit-push", str(push.h5), "--out", str(out)]) == 0
     code = main(["solve", str(out / "problem.yaml"), "--out", str(tmp_path / "solved"),
                  "--no-plots"])
-    assert code in (0, 3)  # converged or not, it ran in mode P against the Vicon poses
+    assert code == 0  # mode P from the held first pose: the synthetic push is a straight one
     result = yaml.safe_load((tmp_path / "solved" / "result.json").read_text())
-    assert result["mode"] == "P" and result["G_mm"] is not None
+    assert result["mode"] == "P" and result["guess"]["method"] == "pose + dead reckoning"
+    assert result["metrics"]["translation_rmse_mm"] < 1.0
 
 
 def test_cli_errors_exit_2(tmp_path, capsys):

@@ -63,7 +63,7 @@ def test_replay_matches_the_scalar_dead_reckoning_on_a_real_push():
     assert np.all(np.diff(rows) == 1)  # one contact segment: both replays see the same steps
     mu, scale = 0.3, 0.9
     pred, _ = real_physics.replay(imp, _physics([scale], [mu], [np.nan]))
-    log = imp.contact_log()
+    log = imp.contact_log().in_contact_rows()
     ref = dead_reckoning_poses(log.contact, log.normal, log.probe, log.true_pose[0],
                                scale * float(limit_surface_c(imp.vertices)), mu)
     # replay contacts: probe - r_eff n; logged contacts: the closest outline point (within
