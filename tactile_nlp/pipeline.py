@@ -31,16 +31,14 @@ from tactile_nlp.initial_guess import (
     GuessResult,
     boundary_radius,
     circle_shape,
-    is_partial,
-    known_shape_guess,
     noisy_truth_guess,
     paper_guess,
-    partial_guess,
     resample_polygon,
     truth_guess,
 )
 from tactile_nlp.mechanics import limit_surface_c
 from tactile_nlp.metrics import G_metric, evaluate
+from tactile_nlp.partial_logs import is_partial, known_shape_guess, partial_guess
 from tactile_nlp.plausibility import Plausibility
 from tactile_nlp.problem import Problem
 from tactile_nlp.settings import SolverSpec
