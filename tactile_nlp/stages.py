@@ -16,13 +16,15 @@ Some settings need more than one solve; :func:`plan` lists them in the order the
   with c from the shape (a free c from the paper guess runs to its bound).
 
 Every solve is checked against the data (:mod:`tactile_nlp.plausibility`); an implausible
-estimate is no success. When the main solve's is implausible, ``recover`` runs next: a coarse
-restart from the initial guess (a quarter of the knots, at most 100, and at most 8 control
-points, then the requested size warm-started), then a robust (Huber) restart; the first
-plausible estimate replaces the main one, else the job ends there, no success, with what
-went wrong in its warnings. An implausible coarse stage does not start the main solve (the
-initial guess does), a later stage never starts from an implausible estimate, and a later
-stage whose estimate is implausible gives way to the estimate before it (no success).
+estimate is no success. When the main solve's has blown up (a check failed other than the
+constraints', which an unconverged solve fails too), ``recover`` runs next: a coarse restart
+from the initial guess (a quarter of the knots, at most 100, and at most 8 control points,
+then the requested problem warm-started), then a robust (Huber) restart (then the requested
+problem warm-started from it); the first estimate that has not blown up replaces the main
+one, else the job ends there, no success, with what went wrong in its warnings. A coarse
+stage that blew up does not start the main solve (the initial guess does), a later stage
+never starts from a blow-up, and a later stage that blows up gives way to the estimate
+before it (no success).
 
 Each stage takes the problem as configured and the estimate so far, and returns a new
 estimate; :func:`run` records the superseded one under ``Estimate.stages`` with a label that
@@ -148,13 +150,19 @@ class Main(Stage):
 
     def run(self, ctx: StageContext, requested: Problem, prev: Estimate | None) -> Estimate:
         # not from a coarse stage's blow-up (the caller's start is the caller's business)
-        start = prev if self.given_start or prev is None or plausible(prev) else None
+        start = prev if self.given_start or prev is None or not blown_up(prev) else None
         return ctx.solve(_earlier_off(requested, "main"), start, self.final)
 
 
 def plausible(e: Estimate) -> bool:
     """The estimate passed the checks against the data (or was not checked)."""
     return e.plausibility is None or e.plausibility.ok
+
+
+def blown_up(e: Estimate) -> bool:
+    """The estimate failed a check other than the constraints' (which an unconverged solve
+    fails too: that one is no success, but no reason to restart or to distrust a start)."""
+    return e.plausibility is not None and e.plausibility.blow_up
 
 
 RESTART_KNOTS = 100  # recovery: the coarse restart has at most this many knots
@@ -188,7 +196,7 @@ class Recover(Stage):
 
             def restart(_: Estimate | None) -> list[Estimate]:
                 first = ctx.solve(coarse, None, False)
-                return [first, ctx.solve(base, first if plausible(first) else None,
+                return [first, ctx.solve(base, None if blown_up(first) else first,
                                          self.final)]
 
             out.append((f"coarse restart ({len(range(0, n_rows, sub))} knots)", restart))
@@ -196,24 +204,27 @@ class Recover(Stage):
             robust = with_estimation(base, robust="huber")
 
             def robust_restart(last: Estimate | None) -> list[Estimate]:
-                start = last if last is not None and plausible(last) else None
-                return [ctx.solve(robust, start, False)]  # not the requested structure
+                start = last if last is not None and not blown_up(last) else None
+                first = ctx.solve(robust, start, False)  # not the requested structure
+                # then the requested (plain) cost from it: the result solves what was asked
+                return [first, ctx.solve(base, None if blown_up(first) else first,
+                                         self.final)]
 
             out.append(("robust (huber) restart", robust_restart))
         return out
 
     def run(self, ctx: StageContext, requested: Problem, prev: Estimate | None) -> Estimate:
         assert prev is not None, "recovery follows the main solve"
-        if plausible(prev):
+        if not blown_up(prev):  # plausible, or only unconverged: no restart
             return prev
         failed: list[tuple[str, Estimate]] = []
         last = None
         for label, attempt in self.tries(ctx, requested, prev):
             solves = attempt(last)
             last = solves[-1]
-            if plausible(last):
+            if not blown_up(last):
                 return _recovered(prev, failed, solves, label)
-            failed += [(f"{label}: {'coarse' if i < len(solves) - 1 else 'final'}", e)
+            failed += [(f"{label}: {'first' if i < len(solves) - 1 else 'final'}", e)
                        for i, e in enumerate(solves)]
         for label, e in failed:
             prev.stages.append(e.stage_record(f"recovery, {label}"))
@@ -232,7 +243,7 @@ def _recovered(prev: Estimate, failed: list[tuple[str, Estimate]], solves: list[
     best = solves[-1]
     earlier = prev.stages + [prev.stage_record("implausible (replaced by the recovery)")]
     earlier += [e.stage_record(f"recovery, {lab}") for lab, e in failed]
-    earlier += [e.stage_record(f"recovery, {label}: coarse") for e in solves[:-1]]
+    earlier += [e.stage_record(f"recovery, {label}: first") for e in solves[:-1]]
     best.stages = earlier + best.stages
     best.guess, best.metrics_initial = prev.guess, prev.metrics_initial
     best.guess_s += prev.guess_s + sum(e.guess_s for e in solves[:-1])
@@ -330,9 +341,10 @@ def plan(problem: Problem, n_rows: int, warm: bool = False) -> list[Stage]:
     coarse = None if warm else coarse_stage_of(problem, n_rows)
     if coarse is not None:
         stages.append(Coarse(coarse.subsample, coarse.n_points))
-    stages.append(Main(final=not (search or robust or free_c), given_start=warm))
+    after_main = search or robust or free_c
+    stages.append(Main(final=not after_main, given_start=warm))
     if est.recover and not warm:  # a given start (a peer's, a warm job's) is taken as it is
-        stages.append(Recover(final=not (search or robust or free_c)))
+        stages.append(Recover(final=not after_main))
     if search:
         stages.append(RadiusSearch(final=not (robust or free_c)))
     if robust:
@@ -359,13 +371,13 @@ def run(stages: list[Stage], ctx: StageContext, requested: Problem,
     current = warm
     for i, stage in enumerate(stages):
         later = not isinstance(stage, (Coarse, Main, Recover))
-        if later and current is not None and not plausible(current):
+        if later and current is not None and blown_up(current):
             current.warnings.append(f"stage '{stage.name}' not run: it would start from an "
                                     "implausible estimate")
             continue
         nxt = stage.run(ctx, requested, current)
         first_from_warm = i == 0 and warm is not None  # a given start is not a stage
-        if later and current is not None and not plausible(nxt) and plausible(current):
+        if later and current is not None and blown_up(nxt) and not blown_up(current):
             _fall_back(current, nxt, stage.name)
             continue
         if current is not None and nxt is not current and not (first_from_warm

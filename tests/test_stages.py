@@ -34,12 +34,21 @@ class FakeEstimate:
     plausibility: Plausibility | None = None
 
     def __post_init__(self) -> None:
-        self.plausibility = Plausibility(problems=[] if self.ok else [f"{self.name} blew up"])
+        self.plausibility = Plausibility(problems=[] if self.ok else [f"{self.name} blew up"],
+                                         codes=[] if self.ok else ["shape"])
         self.solve = type("S", (), {"success": self.ok})()
 
     def stage_record(self, label: str) -> record.Stage:
         return record.Stage(label, len(self.knots), len(self.shape), "shape", "none",
                             self.name, self.ok, 1, 0.0, 0.0, None, None)
+
+
+def _unconverged() -> FakeEstimate:
+    e = FakeEstimate("main", True)
+    e.ok = False
+    e.plausibility = Plausibility(problems=["the hard constraints are violated"],
+                                  codes=["constraints"])
+    return e
 
 
 def _context(outcomes: dict[str, bool], calls: list[str]) -> stages.StageContext:
@@ -80,7 +89,7 @@ def test_the_coarse_restart_comes_first(problem):
     assert calls == ["main", "coarse", "main warm"]
     assert out.name == "main warm" and out.ok
     assert [s.stage for s in out.stages] == ["implausible (replaced by the recovery)",
-                                            "recovery, coarse restart (30 knots): coarse"]
+                                            "recovery, coarse restart (30 knots): first"]
     assert any("recovered by a coarse restart" in w for w in out.warnings)
 
 
@@ -89,9 +98,12 @@ def test_then_a_robust_restart_then_it_gives_up(problem):
     ctx = _context({"main": False, "coarse": False, "robust": True}, calls)
     out = stages.run(stages.plan(problem, 1200), ctx, problem)
     # the coarse restart's blow-up starts nothing: the final solve and the robust one start
-    # from the guess
-    assert calls == ["main", "coarse", "main", "robust"]
-    assert out.name == "robust" and out.ok
+    # from the guess; the requested problem is then solved from the robust estimate
+    ctx = _context({"main": False, "coarse": False, "robust": True, "main warm": True}, calls)
+    calls.clear()
+    out = stages.run(stages.plan(problem, 1200), ctx, problem)
+    assert calls == ["main", "coarse", "main", "robust", "main warm"]
+    assert out.name == "main warm" and out.ok
     assert any("recovered by a robust (huber) restart" in w for w in out.warnings)
     calls.clear()
     ctx = _context({"main": False, "coarse": False, "robust": False}, calls)
@@ -99,7 +111,13 @@ def test_then_a_robust_restart_then_it_gives_up(problem):
     assert out.name == "main" and not out.solve.success
     assert "no recovery found a plausible estimate" in out.warnings[-1]
     assert "coarse restart (30 knots): final: main blew up" in out.warnings[-1]
-    assert len(out.stages) == 3  # the coarse restart's two solves and the robust one
+    assert len(out.stages) == 4  # the coarse restart's two solves, the robust try's two
+    calls.clear()  # an unconverged main solve (violated constraints only) is not restarted
+    ctx = _context({"main": False}, calls)
+    unconverged = stages.plan(problem, 1200)
+    out = stages.run(unconverged, type(ctx)(ctx.log, None, lambda p, w, f: _unconverged()),
+                     problem)
+    assert not out.ok and out.stages == []
 
 
 def test_no_recovery_when_switched_off_or_from_a_given_start(problem):
@@ -146,5 +164,5 @@ def test_a_blow_up_exits_3_with_what_went_wrong(square_yaml, tmp_path, capsys):
     pl = r.plausibility
     assert pl["centroid_path_mm"] > 4 * pl["probe_path_mm"] and pl["problems"]
     assert [s.stage.split(":")[0] for s in r.stages] == [
-        "recovery, coarse restart (30 knots)"] * 2 + ["recovery, robust (huber) restart"]
+        "recovery, coarse restart (30 knots)"] * 2 + ["recovery, robust (huber) restart"] * 2
     assert "WARNING: implausible estimate" in capsys.readouterr().err
