@@ -64,6 +64,9 @@ estimation:
     K: 1.0                  # linear motion,
     L: 10.0                 # angular motion,
     S: 1.0                  # shape
+    F: 10.0                 # free space: the probe's path never overlaps the object
+    V: 0.0                  # convexity of the outline (0: off)
+    R: 1.0                  # size prior (logs that do not go around the object)
     c_prior: 25.0           # priors on estimated physics, 1 / sd^2: c's relative deviation
     mu_prior: 100.0         # from c_scale x c(uniform pressure); mu_c's from the believed one;
     offset_prior: 1.0       # the probe offset (mm^-2)
@@ -80,6 +83,8 @@ estimation:
   # Refine that radius by the solve's cost: golden section over +-half_width_mm (> 0), one
   # warm-started solve per radius tried, to a bracket of tol_mm (> 0; results/imperfect.md).
   probe_radius_search: {enabled: false, half_width_mm: 1.0, tol_mm: 0.1}
+  free_space_margin_mm: 0.5 # free space (weight F): the probe centre may come this much
+                            # closer than the probe radius before it costs, mm >= 0
   friction_mu_c: null       # mu_c the estimator believes, >= 0 (null: friction.mu_c)
   limit_surface: shape      # shape: c of the estimated shape (uniform pressure) | free: c a
                             # bounded decision variable | staged: shape first, then free
@@ -112,6 +117,8 @@ estimation:
     max_normal_jump_deg: 45.0   # a contact whose normal jumps further from both neighbours'
                                 # (which agree): a sensing glitch, a row without contact;
                                 # (0, 180], 180: off
+  recover: true             # an implausible main estimate (a blow-up): try a coarse and a
+                            # robust restart before giving up (exit 3)
   initial_guess:
     kind: paper             # paper: circle at the origin | truth | truth+noise
     radius_mm: auto         # initial circle radius, mm > 0; auto: from the contacts alone
@@ -120,8 +127,12 @@ estimation:
     # and control points (mm)
     noise: {position_mm: 2.0, angle_deg: 2.0, shape_mm: 2.0}
     seed: 0                 # random seed of the truth+noise perturbation, >= 0
-    pose: null              # the first knot's pose for a guess, [x mm, y mm, theta rad];
-                            # used by mode P/PS guesses when given
+    pose: null              # the first knot's pose [x mm, y mm, theta rad] (centroid frame),
+                            # e.g. vision at the start: mode P dead-reckons the guess from it,
+                            # mode PS starts there
+    partial_logs: true      # a log that does not go once around gets a guess that does not
+                            # assume a revolution; false: the paper's guess always
+    hold_pose: true         # mode P: hold the first knot at pose (measured); false: a guess
   # Coarse-to-fine start (mode PS, paper guess): with more knots than max_knots (>= 20) or
   # more control points than max_points (>= 3), a problem with at most that many is solved
   # first and its solution (interpolated, resampled) starts the requested one. max_iter

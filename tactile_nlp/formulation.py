@@ -56,6 +56,9 @@ class TactileData:
     bridged_intervals: tuple[int, ...] = ()  # intervals whose motion bridges a dropout
     held_intervals: tuple[int, ...] = ()  # intervals holding the object still over a loss
     timeline: Timeline | None = None  # the log's time line (tactile_nlp.timeline)
+    # (T-1, m, 5) probe samples of the free-space term (terms.FREE), or None: unused
+    free_space: np.ndarray | None = None
+    size_prior_mm: float | None = None  # the size term's prior (terms.SIZE): partial logs
 
     def __post_init__(self) -> None:
         if self.travel is None:

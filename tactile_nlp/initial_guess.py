@@ -420,3 +420,4 @@ def dead_reckoning_poses(
         tw = push_twist(r[0], r[1], n_step[k, 0], n_step[k, 1], vp[k, 0], vp[k, 1], c, mu_c).twist
         poses[k + 1] = q + np.array([tw.vx, tw.vy, tw.omega], dtype=float)
     return poses
+

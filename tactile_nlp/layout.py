@@ -56,6 +56,8 @@ class Structure:
     motion_intervals: tuple[int, ...] | None = None  # intervals with a motion term (None: all)
     cut_intervals: tuple[int, ...] = ()  # intervals across a gap: a weak prior, no motion term
     threads: int = 1  # CasADi thread map of the per-knot / per-interval functions (1: serial)
+    optional_terms: tuple[str, ...] = ()  # the optional terms (terms.Term.optional) included
+    frame_fixed: bool = False  # a known shape and a held first pose: no gauge constraint
 
     def intervals(self) -> list[int]:
         if self.motion_intervals is None:

@@ -127,7 +127,8 @@ class Result:
     motion_requested: str = doc("estimation.motion as configured")
     prediction: str = doc("integrated | single")
     hessian: str = doc("gauss-newton | exact")
-    success: bool = doc("IPOPT converged (Solve_Succeeded or Solved_To_Acceptable_Level)")
+    success: bool = doc("IPOPT converged (Solve_Succeeded or Solved_To_Acceptable_Level) and "
+                        "the estimate is plausible (see plausibility)")
     status: str = doc("IPOPT's return status of the last stage")
     iterations: int = doc("IPOPT iterations of all stages")
     iterations_last_stage: int = doc("IPOPT iterations of the last stage")
@@ -153,6 +154,11 @@ class Result:
                                        None)
     physics: Physics | None = doc("the physics used: values, which were estimated", None)
     time_line: TimeLine | None = doc("how the log's time line was read", None)
+    plausibility: dict[str, Any] | None = doc(
+        "the estimate checked against the data (tactile_nlp.plausibility): problems found "
+        "(empty: plausible), shape and contact extents (mm), centroid and probe paths (mm), "
+        "turn (rad), intervals with a motion term, coverage (fraction of the outline the "
+        "contacts touched); None: not checked (mode S, older files)", None)
     version: int = doc("version of this record's layout", RECORD_VERSION)
 
     def to_dict(self) -> dict[str, Any]:

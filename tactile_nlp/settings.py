@@ -479,8 +479,9 @@ _WEIGHT_LEGACY: dict[str, tuple[float, Any]] = {
 
 
 def _weight_setting(w: Any) -> Any:
-    legacy, when = _WEIGHT_LEGACY.get(w.key, (None, None))
-    extra = {} if when is None else {"legacy": legacy, "legacy_when": when}
+    legacy, when = _WEIGHT_LEGACY.get(w.key, (w.legacy, None))
+    extra = {} if legacy is None else {"legacy": legacy}
+    extra.update({} if when is None else {"legacy_when": when})
     return setting(w.default, doc=w.doc, ge=0, le=MAX_WEIGHT, **extra)
 
 
@@ -511,6 +512,21 @@ class InitialNoiseSpec:
     shape_mm: float = setting(2.0, doc="control-point noise", unit="mm", ge=0, le=1000)
 
 
+def _goes_around(problem: Any) -> bool:
+    """A simulated log whose probe travels at least twice the object's perimeter goes
+    around it (``partial_logs`` then changes nothing); a log file: unknown here."""
+    sim = problem.data.simulate
+    if sim is None:
+        return False
+    perimeter = float(geometry.polygon_perimeter(problem.object.vertices()))
+    return sim.steps * sim.step_mm >= 2.0 * perimeter
+
+
+def _no_pose(problem: Any) -> bool:
+    """No first pose is given (``hold_pose`` then changes nothing)."""
+    return problem.estimation.initial_guess.pose is None
+
+
 @dataclass(frozen=True)
 class InitialGuessSpec:
     """Initial guess of the NLP."""
@@ -531,11 +547,27 @@ class InitialGuessSpec:
     seed: int = setting(0, doc="random seed of the truth+noise perturbation", ge=0, le=MAX_SEED)
     pose: tuple[float, float, float] | None = setting(
         None,
-        doc="the first knot's pose for a guess; used by mode P/PS guesses when given",
+        doc="the first knot's pose [x, y, theta] (centroid frame), e.g. from vision at the "
+        "start: mode P dead-reckons the guess from it, mode PS starts there",
         shape=f"[x mm, y mm, theta rad] (|x|, |y| <= {MAX_POSITION_MM:g}, |theta| <= "
         f"{MAX_ANGLE_RAD:g})",
         check=_check_pose,
         legacy=None,
+    )
+    partial_logs: bool = setting(
+        True,
+        doc="a log whose contacts do not go once around the object (its normals turn less "
+        "than 3/4 of a turn) gets a guess that does not assume a revolution; false: the "
+        "paper's guess always",
+        legacy=False,
+        legacy_equivalent=_goes_around,
+    )
+    hold_pose: bool = setting(
+        True,
+        doc="mode P: hold the first knot at pose (a measured pose); false: pose only starts "
+        "the guess",
+        legacy=False,
+        legacy_equivalent=_no_pose,
     )
 
 
@@ -673,6 +705,14 @@ class EstimationSpec:
     probe_radius_search: ProbeRadiusSearchSpec = setting(
         default_factory=ProbeRadiusSearchSpec, doc="refine that radius by the solve's cost"
     )
+    free_space_margin_mm: float = setting(
+        0.5,
+        doc="free-space term (weight F): the probe centre may come this much closer to the "
+        "outline than the probe radius before it costs (contact noise, radius error)",
+        unit="mm",
+        ge=0,
+        le=100,
+    )
     friction_mu_c: float | None = setting(
         None, doc="mu_c the estimator believes (null: friction.mu_c)", ge=0, le=MAX_MU
     )
@@ -698,6 +738,12 @@ class EstimationSpec:
     )
     time_line: TimeLineSpec = setting(
         default_factory=TimeLineSpec, doc="how the log's time line is read (dropouts, losses, gaps)"
+    )
+    recover: bool = setting(
+        True,
+        doc="when the main solve's estimate is implausible (tactile_nlp.plausibility), try a "
+        "coarse restart and a robust restart before giving up",
+        legacy=False,
     )
     initial_guess: InitialGuessSpec = setting(
         default_factory=InitialGuessSpec, doc="initial guess of the NLP"

@@ -165,3 +165,4 @@ def test_circle_does_not_raise():
 def test_short_input_raises():
     with pytest.raises(ValueError, match="at least"):
         paper_guess(np.zeros((10, 2)), np.tile([1.0, 0.0], (10, 1)), 8, 30.0)
+

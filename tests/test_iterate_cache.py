@@ -13,7 +13,7 @@ from tactile_nlp.settings import SolverSpec
 from tactile_nlp.solver import make_solver
 from tactile_nlp.terms import WEIGHTS as REGISTRY_WEIGHTS
 
-WEIGHTS = {w.key: w.default for w in REGISTRY_WEIGHTS}
+WEIGHTS = {w.key: w.default for w in REGISTRY_WEIGHTS}  # the paper's five, and the rest
 
 
 @pytest.fixture(scope="module")

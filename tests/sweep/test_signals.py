@@ -16,16 +16,16 @@ import pytest
 from tactile_nlp.cli import main
 from tactile_nlp.fileio import exclusive_lock
 
-# "long": the square in mode PS at T = 60, which IPOPT does not converge: with max_iter
-# 5000 it runs about 15 s, so a signal half a second after it starts lands inside IPOPT.
+# "long": the square in mode PS at T = 3,000 to a tolerance IPOPT cannot reach: about 10 s,
+# so a signal half a second after it starts lands inside the build or IPOPT.
 SWEEP = """base: {base}
 matrix:
-  data.simulate.steps: [600]
-  estimation.subsample: [10]
   estimation.control_points: [6]
 cases:
-  - {{name: long, set: {{estimation.solver.max_iter: 5000}}}}
-  - {{name: short, set: {{estimation.mode: P}}}}
+  - {{name: long, set: {{data.simulate.steps: 6000, estimation.subsample: 2,
+                         estimation.solver.max_iter: 5000, estimation.solver.tol: 1.0e-20}}}}
+  - {{name: short, set: {{data.simulate.steps: 600, estimation.subsample: 10,
+                          estimation.mode: P}}}}
 """
 
 
