@@ -99,3 +99,13 @@ estimation:
     print_level: 0          # IPOPT verbosity 0..12
     threads: 1              # threads evaluating the model functions, 1..64 (CasADi thread map)
     ipopt: {}               # extra IPOPT options, passed through verbatim
+  # Posterior covariance at the solution (tactile_nlp/uncertainty.py; result.json:
+  # uncertainty, 2-sigma ellipses and bands in the figures; results/uncertainty.md).
+  uncertainty:
+    enabled: true           # compute it after the last stage (a few % of the solve time)
+    noise:                  # sensor noise it assumes, standard deviations >= 0; null: from
+                            # the residuals of the solution (variance components)
+      contact_mm: null      # contact points, mm (null: from the D residuals)
+      normal_deg: null      # normal directions, degrees (null: from the G residuals)
+      motion_pct: null      # per-step error of the motion model, % of each step's twist
+                            # component (null: none; the residuals cannot tell it)

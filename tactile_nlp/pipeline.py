@@ -144,6 +144,9 @@ class Estimate:
     # earlier solves that led to this one (coarse-to-fine, robust, staged c, radius search)
     stages: list[record.Stage] = field(default_factory=list)
     probe_radius: float | None = None  # radius the contacts were re-derived with (None: logged)
+    # the posterior covariance of the last stage (estimation.uncertainty) and its record
+    posterior: Any = None  # tactile_nlp.uncertainty.Posterior
+    uncertainty: record.Uncertainty | None = None
 
     @property
     def total_build_s(self) -> float:
@@ -264,7 +267,24 @@ def estimate(
     plan = stages.plan(problem, len(log), warm=warm is not None)
     result = stages.run(plan, stages.StageContext(log, truth, solve_stage), problem, warm)
     result.warnings = [f"data: {w}" for w in data_warnings] + result.warnings
+    if problem.estimation.uncertainty.enabled:
+        attach_uncertainty(result, problem)
     return result
+
+
+def attach_uncertainty(result: Estimate, problem: Problem) -> None:
+    """The posterior covariance at the last stage's solution (``estimation.uncertainty``),
+    into ``result.posterior`` and ``result.uncertainty``; where it cannot be computed (the
+    data leave the estimate unidentified) a warning says why."""
+    from tactile_nlp import uncertainty
+
+    try:
+        result.posterior, result.uncertainty = uncertainty.of_estimate(
+            result, problem.estimation.uncertainty)
+    except ValueError as e:
+        result.warnings.append(f"uncertainty not computed: {e}")
+        return
+    result.warnings += [f"uncertainty: {w}" for w in result.posterior.warnings]
 
 
 def coarse_stage_of(problem: Problem, n_rows: int) -> CoarseStage | None:
@@ -380,6 +400,7 @@ def result_record(problem: Problem, result: Estimate, total_s: float) -> record.
         knots=result.knots.tolist(),
         warnings=list(result.warnings),
         settings=problem.to_dict(),
+        uncertainty=result.uncertainty,
     )
 
 

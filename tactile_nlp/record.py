@@ -80,6 +80,29 @@ class Stage:
 
 
 @dataclass
+class Uncertainty:
+    """Posterior covariance at the solution (``tactile_nlp.uncertainty``): mm and rad."""
+
+    method: str = doc("nullspace | banded | dense: how it was computed")
+    variance_factor: float = doc("r^T r / (m - dim) of the weighted residuals (one scalar)")
+    residual_std: dict[str, float | None] = doc(
+        "noise std of each residual group's rows, unweighted (D mm, G unit-normal, S mm)")
+    residual_std_source: dict[str, str] = doc("per group: data (its residuals) | settings")
+    propagated_noise: dict[str, float] = doc(
+        "noise propagated through the motion model's data and steps: contact_mm, "
+        "normal_deg, motion_pct")
+    shape_cov: list[list[list[float]]] = doc(
+        "covariance of each control point (N x 2 x 2), object frame, mm^2")
+    shape_normal_std: list[float] = doc(
+        "std of each control point along the outline normal there (N), mm")
+    poses_std: list[list[float]] = doc("std of each knot's pose (T x 3): x mm, y mm, theta rad")
+    globals_std: dict[str, float] = doc("std of each free global scalar (c: mm)")
+    stationarity_sigma: float | None = doc(
+        "the Gauss-Newton step left at the solution, in posterior standard deviations")
+    time_s: float = doc("wall time of the covariance, s")
+
+
+@dataclass
 class Result:
     """The content of result.json (one solve, all its stages)."""
 
@@ -114,6 +137,8 @@ class Result:
     settings: dict[str, Any] = doc("the problem's full settings (every default filled in)")
     sweep: dict[str, Any] | None = doc("the sweep case this result belongs to (sweeps only)",
                                        None)
+    uncertainty: Uncertainty | None = doc(
+        "posterior covariance at the solution (None: not computed)", None)
     version: int = doc("version of this record's layout", RECORD_VERSION)
 
     def to_dict(self) -> dict[str, Any]:

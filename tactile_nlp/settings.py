@@ -383,6 +383,34 @@ class SolverSpec:
     )
 
 
+@dataclass(frozen=True)
+class SensorNoiseSpec:
+    """Noise the posterior covariance assumes (standard deviations); null: from the data."""
+
+    contact_mm: float | None = setting(
+        None, doc="contact-point noise (null: estimated from the D residuals)", unit="mm",
+        ge=0, legacy=None)
+    normal_deg: float | None = setting(
+        None, doc="normal-direction noise (null: estimated from the G residuals)", unit="deg",
+        ge=0, legacy=None)
+    motion_pct: float | None = setting(
+        None, doc="per-step error of the motion model, % of each step's twist component "
+        "(null: none; the residuals cannot tell it)", unit="%", ge=0, legacy=None)
+
+
+@dataclass(frozen=True)
+class UncertaintySpec:
+    """Posterior covariance of shape and poses at the solution (tactile_nlp.uncertainty)."""
+
+    # the estimate does not depend on these keys: results of a version without them are
+    # kept (legacy: what it computed is what enabled=true computes, without the covariance)
+    enabled: bool = setting(
+        True, doc="compute the covariance after the last stage (result.json: uncertainty)",
+        legacy=True)
+    noise: SensorNoiseSpec = setting(
+        default_factory=SensorNoiseSpec, doc="sensor noise assumed (null: from the data)")
+
+
 def _lo_below_hi(v: tuple[float, float], at: KeyPath) -> tuple[float, float]:
     if not 0 < v[0] < v[1]:
         raise at.expected("[lo, hi] with 0 < lo < hi", list(v))
@@ -438,3 +466,5 @@ class EstimationSpec:
         default_factory=ContinuationSpec, doc="coarse-to-fine start for large T or N"
     )
     solver: SolverSpec = setting(default_factory=SolverSpec, doc="IPOPT settings")
+    uncertainty: UncertaintySpec = setting(
+        default_factory=UncertaintySpec, doc="posterior covariance at the solution")

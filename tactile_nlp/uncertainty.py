@@ -1,0 +1,501 @@
+"""How sure are we: the posterior covariance of shape, poses and free globals at a solution.
+
+The estimate x* of the tactile NLP is linearised there (Gauss-Newton: the structured
+residual Jacobian J of the weighted residuals, the constraint Jacobian A) and its error
+covariance computed on the constraint manifold by :mod:`tactile_nlp.covariance`:
+
+- **observation noise** of each residual group (D, G, S, ...): the sandwich
+  ``K (Z^T J^T Sigma J Z) K`` of the estimator as solved, with Sigma = s_g^2 I per group. The
+  variance components s_g^2 come from the residuals at the solution (Helmert's equations:
+  one scalar cannot calibrate D, G and the spacing prior S together, their residuals differ
+  by orders of magnitude), unless ``estimation.uncertainty.noise`` gives the sensor's
+  (contact_mm for D, normal_deg for G);
+- **motion-model noise** (hard motion): the pose after each interval is a function of the
+  pose before, the shape and c through the raw steps; its data (contact points, normals of
+  every raw step) are as noisy as the observations, and the truth may not follow the model
+  (``noise.motion_pct``, the simulator's motion noise). Their covariance is propagated
+  through the interval's steps (:func:`motion_noise_function`) and then along the chain.
+
+What it leaves out, measured in results/uncertainty.md: the bias of the estimator (the
+point-to-polygon distance of noisy contacts at a vertex pushes corners outward, and c of
+the shape carries that into the rotation), the correlation of a knot's contact with the
+first raw step of its interval, and the correlation of consecutive normals.
+
+Units: mm and rad (standard deviations of x, y in mm, theta in rad; shape in the object
+frame). Fixed variables (the gauge theta_0, a known shape or known poses) have no variance.
+
+API (also for an online tracker's arrival cost): :func:`linearize` (J, r, A at x),
+:func:`posterior` -> :class:`Posterior` with ``covariance(idx)`` (any subset of x) and
+``marginal_information(idx)``; :func:`of_estimate` for the pipeline.
+"""
+
+from __future__ import annotations
+
+import time
+import weakref
+from dataclasses import dataclass, field
+from functools import cache
+from typing import Any
+
+import casadi as ca
+import numpy as np
+
+from tactile_nlp import record
+from tactile_nlp.assembly import Group, Symbols, group_terms, map_items
+from tactile_nlp.covariance import (
+    BandedCovariance,
+    DenseCovariance,
+    Linearization,
+    NullspaceCovariance,
+    Sparse,
+    arrow_basis,
+    chain_noise_by_knot,
+    dense_tangent,
+    helmert,
+    reduced_inverse,
+    tangent_space,
+)
+from tactile_nlp.formulation import TactileNLP
+from tactile_nlp.layout import STEP_FIELDS
+from tactile_nlp.settings import SensorNoiseSpec
+from tactile_nlp.terms import STEPS, step_function
+
+# The sensor each residual group measures, for noise given in the settings: D's residual
+# moves 1:1 with a contact point's displacement along the normal (mm), G's with a normal's
+# rotation (rad). Other groups (the spacing prior S, terms added later) take their variance
+# component from their residuals.
+SENSOR_OF_GROUP = {"D": "contact", "G": "normal"}
+
+STATIONARITY_WARN = 0.5  # warn when the Gauss-Newton step left exceeds this many sigma
+MAX_TANGENT_DIM = 400  # null-space method up to this many coordinates (Z is n x r, dense)
+MAX_DENSE_N = 3000  # dense fallback up to this many variables
+
+
+@dataclass
+class Noise:
+    """Standard deviations the motion model's data and process noise are propagated with:
+    contact mm, normal rad, motion a fraction of each step's twist component."""
+
+    contact_mm: float = 0.0
+    normal_rad: float = 0.0
+    motion_frac: float = 0.0
+
+    def variances(self) -> np.ndarray:
+        return np.array([self.contact_mm**2, self.normal_rad**2, self.motion_frac**2])
+
+
+# ------------------------------------------------------------------------------------------
+# Linearisation
+# ------------------------------------------------------------------------------------------
+
+
+class _Evaluator:
+    """The residuals, J and A of an NLP at (x, p), their nonzeros through CasADi's buffer
+    interface (a DM conversion of them costs more than all the linear algebra)."""
+
+    def __init__(self, nlp: TactileNLP) -> None:
+        J = nlp.residual_jacobian
+        A = nlp.jac_g(nlp.x, nlp.p)[1]
+        self.patterns = [(sp.shape, np.asarray(sp.colind()), np.asarray(sp.row()))
+                         for sp in (J.sparsity(), A.sparsity())]
+        f = ca.Function("uncertainty_lin", [nlp.x, nlp.p], [nlp.residuals, J.nz[:], A.nz[:]])
+        self.x, self.p = np.zeros(nlp.layout.n_x), np.zeros(nlp.layout.n_p)
+        self.out = [np.zeros(f.numel_out(i)) for i in range(3)]
+        self.buf, self.run = f.buffer()
+        self.buf.set_arg(0, memoryview(self.x))
+        self.buf.set_arg(1, memoryview(self.p))
+        for i, o in enumerate(self.out):
+            self.buf.set_res(i, memoryview(o))
+        self.noise: dict[bool, Any] = {}
+
+    def __call__(self, x: np.ndarray, p: np.ndarray) -> tuple[np.ndarray, Sparse, Sparse]:
+        self.x[:], self.p[:] = x, p
+        self.run()
+        r, jnz, anz = (o.copy() for o in self.out)
+        (js, jc, jr), (as_, ac, ar) = self.patterns
+        return r, Sparse.from_csc(js, jc, jr, jnz), Sparse.from_csc(as_, ac, ar, anz)
+
+
+_EVALUATORS: dict[int, _Evaluator] = {}
+
+
+def _evaluator(nlp: TactileNLP) -> _Evaluator:
+    """One evaluator per built NLP (dropped with it)."""
+    key = id(nlp)
+    if key not in _EVALUATORS:
+        if nlp.residual_jacobian is None or nlp.jac_g is None:
+            raise ValueError("the NLP has no structured Jacobians")
+        _EVALUATORS[key] = _Evaluator(nlp)
+        weakref.finalize(nlp, _EVALUATORS.pop, key, None)
+    return _EVALUATORS[key]
+
+
+def linearize(nlp: TactileNLP, x: np.ndarray, p: np.ndarray, lbx: np.ndarray,
+              ubx: np.ndarray, bound_tol: float = 1e-9) -> Linearization:
+    """J, r, A at x; a variable is free unless lbx == ubx or it sits on a bound (an active
+    bound pins it, like a free c at its limit)."""
+    r, J, A = _evaluator(nlp)(x, p)
+    x = np.asarray(x, dtype=float)
+    span = np.maximum(1.0, np.abs(x))
+    on_bound = (np.abs(x - lbx) <= bound_tol * span) | (np.abs(ubx - x) <= bound_tol * span)
+    lay = nlp.layout
+    poses = np.arange(lay.pose_slice.start, lay.pose_slice.stop).reshape(lay.n_knots, 3)
+    return Linearization(J, r, A, ~on_bound, dict(nlp.residual_blocks), poses)
+
+
+def active_bounds(lin: Linearization, lbx: np.ndarray, ubx: np.ndarray) -> np.ndarray:
+    """Variables fixed by an active bound rather than by lbx == ubx."""
+    return ~lin.free & (np.asarray(lbx) < np.asarray(ubx))
+
+
+# ------------------------------------------------------------------------------------------
+# The motion model's noise
+# ------------------------------------------------------------------------------------------
+
+
+@cache
+def step_noise_function(normals: bool) -> ca.Function:
+    """SX (q, c, mu, one raw step, variances [contact^2, normal^2, motion^2]) -> (q after
+    the step, d q_next / d q, the covariance the step adds): from the step's contact point
+    (var contact^2 I), its mid-step normal if ``normals`` (rotated, var normal^2 / 2: the
+    bisector of two samples) and the motion itself (each twist component times
+    1 + N(0, motion^2), as ``data.simulate.noise.motion_pct`` perturbs the truth).
+
+    The contact enters the step only through the lever arm contact - (x, y), so its
+    Jacobian is [I; 0] minus the pose Jacobian's first two columns: no second derivative."""
+    q, c, mu = ca.SX.sym("q", 3), ca.SX.sym("c"), ca.SX.sym("mu")
+    st, var = ca.SX.sym("step", STEP_FIELDS), ca.SX.sym("var", 3)
+    q_next, jac = step_function()(q, c, mu, st)
+    A = jac[:, 0:3]
+    G_contact = ca.vertcat(ca.SX.eye(2), ca.SX(1, 2)) - A[:, 0:2]
+    twist = q_next - q
+    added = var[0] * ca.mtimes(G_contact, G_contact.T) + var[2] * ca.diag(twist**2)
+    if normals:
+        G_normal = ca.mtimes(ca.jacobian(q_next, st[2:4]), ca.vertcat(-st[3], st[2]))
+        added += 0.5 * var[1] * ca.mtimes(G_normal, G_normal.T)
+    return ca.Function("step_noise", [q, c, mu, st, var], [q_next, A, added], {"cse": True})
+
+
+@cache
+def motion_noise_function(steps_per_interval: int, normals: bool = False) -> ca.Function:
+    """SX (q_j, q_j+1, c, mu, raw steps, variances) -> 3 x 3 covariance of the motion gap
+    [K; L] = q_j+1 - prediction(q_j): the step noise of :func:`step_noise_function`
+    propagated through the interval's steps, S <- A_s S A_s^T + added_s (the arguments of
+    :func:`tactile_nlp.terms.motion_gap_function`, plus the variances)."""
+    q, q_next, c, mu = ca.SX.sym("q", 3), ca.SX.sym("q_next", 3), ca.SX.sym("c"), ca.SX.sym("mu")
+    data = ca.SX.sym("steps", STEP_FIELDS * steps_per_interval)
+    var = ca.SX.sym("var", 3)
+    f = step_noise_function(normals)
+    S, qs = ca.SX(3, 3), q
+    for s in range(steps_per_interval):
+        qs, A, added = f(qs, c, mu, data[STEP_FIELDS * s: STEP_FIELDS * (s + 1)], var)
+        S = ca.mtimes([A, S, A.T]) + added
+    return ca.Function("motion_noise", [q, q_next, c, mu, data, var], [ca.densify(S)])
+
+
+def _motion_group(nlp: TactileNLP) -> Group | None:
+    """The group of terms that reads the raw steps (K, L), if the NLP has one."""
+    for g in group_terms(nlp.structure, nlp.terms):
+        if STEPS in g.first.inputs:
+            return g
+    return None
+
+
+def motion_noise(nlp: TactileNLP, x: np.ndarray, p: np.ndarray,
+                 noise: Noise) -> tuple[np.ndarray, np.ndarray]:
+    """The hard motion constraints' noise: (rows (items, k) of g, their covariance
+    (items, k, k)), one item per interval with a motion constraint (none: empty arrays)."""
+    none = np.zeros((0, 0), dtype=int), np.zeros((0, 0, 0))
+    group = _motion_group(nlp)
+    if group is None or not np.any(noise.variances()) or nlp.constraint_blocks is None:
+        return none
+    cons = [(t, nlp.constraint_blocks[t.name]) for t, role in group.terms
+            if role == "constraint" and t.name in nlp.constraint_blocks]
+    if not cons:
+        return none
+    names = ("q", "q_next", "c", "mu", "steps")
+    inputs = group.first.inputs
+    if tuple(inp.name for inp in inputs) != names:
+        raise ValueError(f"the motion terms read {[i.name for i in inputs]}, not {names}")
+    ev = _evaluator(nlp)
+    normals = noise.normal_rad > 0
+    if normals not in ev.noise:
+        sym = Symbols(nlp.structure, nlp.layout, nlp.x, nlp.p)
+        fun = motion_noise_function(nlp.structure.steps_per_interval, normals)
+        var = ca.MX.sym("var", 3)
+        args = [sym.argument(inp, group.items) for inp in inputs]
+        out = map_items(fun, len(group.items), 1).call(args + [var])[0]
+        f = ca.Function("motion_noise", [nlp.x, nlp.p, var], [out])
+        res, v = np.zeros(f.numel_out(0)), np.zeros(3)
+        buf, run = f.buffer()
+        for i, a in enumerate((ev.x, ev.p, v)):
+            buf.set_arg(i, memoryview(a))
+        buf.set_res(0, memoryview(res))
+        ev.noise[normals] = (buf, run, res, v)
+    _, run, res, v = ev.noise[normals]
+    ev.x[:], ev.p[:], v[:] = x, p, noise.variances()
+    run()
+    n = len(group.items)
+    cov = res.reshape(n, 3, 3).transpose(0, 2, 1)  # 3 x 3n, column-major: item, column, row
+    f = group.function
+    offset = np.cumsum([0] + [f.numel_out(o) for o in range(f.n_out())])
+    rows, local = [], []
+    for t, sl in cons:  # term t's rows of item i: sl.start + k i ... (item-major)
+        k = f.numel_out(t.output)
+        rows.append(sl.start + k * np.arange(n)[:, None] + np.arange(k)[None, :])
+        local += list(range(offset[t.output], offset[t.output] + k))
+    return np.hstack(rows), cov[:, local][:, :, local]
+
+
+# ------------------------------------------------------------------------------------------
+# The posterior
+# ------------------------------------------------------------------------------------------
+
+
+@dataclass
+class Posterior:
+    """The Gaussian approximation of the estimate's error at the solution."""
+
+    method: str  # nullspace | banded | dense
+    cov: NullspaceCovariance | BandedCovariance | DenseCovariance
+    n_points: int
+    components: dict[str, float]  # variance component of each residual group (weighted)
+    sources: dict[str, str]  # group -> "data" | "settings"
+    weights: dict[str, float]  # alpha of each group (1 for an unweighted one)
+    variance_factor: float  # r^T r / (m - dim): the single a-posteriori factor
+    noise: Noise  # what the motion model's data and process noise were propagated with
+    stationarity_sigma: float  # the remaining Gauss-Newton step, in standard deviations
+    time_s: float = 0.0
+    warnings: list[str] = field(default_factory=list)
+
+    def covariance(self, idx: np.ndarray) -> np.ndarray:
+        """Covariance (k, k) of the decision variables ``idx`` (indices into x)."""
+        return self.cov.block(np.asarray(idx, dtype=int))
+
+    def pose_cov(self) -> np.ndarray:
+        """(T, 3, 3): x mm, y mm, theta rad of each knot."""
+        return self.cov.pose_blocks()
+
+    def shape_cov(self) -> np.ndarray:
+        """(N, 2, 2) covariance of each control point, object frame, mm^2."""
+        N = self.n_points
+        C = self.covariance(np.r_[np.arange(N), N + np.arange(N)])
+        i = np.arange(N)
+        return np.stack([np.stack([C[i, i], C[i, N + i]], -1),
+                         np.stack([C[N + i, i], C[N + i, N + i]], -1)], -2)
+
+    def marginal_information(self, idx: np.ndarray, rtol: float = 1e-10
+                             ) -> tuple[np.ndarray, np.ndarray]:
+        """(information, null basis) of the marginal of ``idx``: the pseudo-inverse of its
+        covariance on its range, and an orthonormal basis of the directions without variance
+        (fixed or constrained: the gauge, the centroid), which a prior on these variables
+        must keep as constraints, not penalise. An arrival cost is then
+        0.5 (z - z*)^T information (z - z*) with the null directions held."""
+        C = self.covariance(idx)
+        w, U = np.linalg.eigh(C)
+        keep = w > rtol * max(w.max(initial=0.0), 1e-300)
+        info = (U[:, keep] / w[keep]) @ U[:, keep].T
+        return 0.5 * (info + info.T), U[:, ~keep]
+
+
+def _group_weights(nlp: TactileNLP, p: np.ndarray) -> dict[str, float]:
+    """alpha of each residual group (the registry's weight key; 1 for unweighted terms)."""
+    w = dict(zip(nlp.layout.weight_keys, p[nlp.layout.p_fields["weights"]]))
+    return {t.name: float(w[t.weight.key]) if t.weight else 1.0 for t in nlp.terms
+            if t.name in nlp.residual_blocks}
+
+
+def _settings_components(spec: SensorNoiseSpec, weights: dict[str, float]) -> dict[str, float]:
+    """Variance components (weighted units) of the groups whose sensor noise is given."""
+    given = {"contact": spec.contact_mm,
+             "normal": None if spec.normal_deg is None else np.deg2rad(spec.normal_deg)}
+    return {g: weights[g] * float(given[s]) ** 2 for g, s in SENSOR_OF_GROUP.items()
+            if g in weights and given[s] is not None}
+
+
+def _propagated_noise(spec: SensorNoiseSpec, s2: dict[str, float],
+                      weights: dict[str, float]) -> Noise:
+    """The noise of the motion model's data and steps: as given; else the contact noise
+    from D's component (D's residuals are contact noise along the normal, plus what the
+    model misses), the normals' none (G's residuals measure mostly the model's error at the
+    corners, where a rolling probe's normal lies between two edge normals: 20-40 degrees
+    rms on the square, not the sensor's), the motion's none."""
+    w = weights.get("D", 0.0)
+    contact = (float(spec.contact_mm) if spec.contact_mm is not None
+               else float(np.sqrt(s2["D"] / w)) if w > 0 and "D" in s2 else 0.0)
+    return Noise(contact, 0.0 if spec.normal_deg is None else float(np.deg2rad(spec.normal_deg)),
+                 0.0 if spec.motion_pct is None else spec.motion_pct / 100.0)
+
+
+def posterior(nlp: TactileNLP, x: np.ndarray, p: np.ndarray, lbx: np.ndarray,
+              ubx: np.ndarray, noise: SensorNoiseSpec | None = None) -> Posterior:
+    """The posterior of the estimate x (see the module docstring). Raises ValueError where
+    the information is singular or the structure is one no method handles."""
+    t0 = time.perf_counter()
+    spec = noise or SensorNoiseSpec()
+    lin = linearize(nlp, x, p, lbx, ubx)
+    warnings = []
+    if np.any(active_bounds(lin, lbx, ubx)):
+        warnings.append("a variable sits on its bound: it is held fixed (no variance)")
+    weights = _group_weights(nlp, p)
+    given = _settings_components(spec, weights)
+    try:
+        tangent = tangent_space(lin, max_dim=MAX_TANGENT_DIM)
+    except ValueError:
+        tangent = None
+    if tangent is not None and tangent.chain is not None:
+        post = _nullspace(nlp, lin, tangent, x, p, spec, weights, given)
+    elif tangent is None and lin.n > MAX_DENSE_N and nlp.structure.motion == "soft":
+        post = _banded(nlp, lin, spec, weights, given)
+    elif lin.n <= MAX_DENSE_N or tangent is not None:
+        post = _dense(nlp, lin, x, p, spec, weights, given)
+    else:
+        raise ValueError(f"no covariance method for this structure ({lin.n} variables, "
+                         f"motion {nlp.structure.motion}, a large tangent space)")
+    post.warnings = warnings + post.warnings
+    post.time_s = time.perf_counter() - t0
+    return post
+
+
+def _components(lin: Linearization, JZ: np.ndarray, K: np.ndarray,
+                given: dict[str, float]) -> tuple[dict[str, float], dict[str, str]]:
+    normals = {g: JZ[s].T @ JZ[s] for g, s in lin.groups.items()}
+    sq = {g: float(lin.r[s] @ lin.r[s]) for g, s in lin.groups.items()}
+    rows = {g: s.stop - s.start for g, s in lin.groups.items()}
+    s2 = helmert(normals, sq, rows, K)
+    s2.update(given)
+    return s2, {g: ("settings" if g in given else "data") for g in s2}
+
+
+def _stationarity(JZ: np.ndarray, r: np.ndarray, K: np.ndarray, W: np.ndarray) -> float:
+    """The Gauss-Newton step that remains at x, du = -K (JZ)^T r, as a Mahalanobis length
+    in the posterior of the tangent coordinates (0: a stationary point)."""
+    du = -K @ (JZ.T @ r)
+    return float(np.sqrt(max(du @ np.linalg.lstsq(W, du, rcond=1e-12)[0], 0.0)))
+
+
+def _nullspace(nlp: TactileNLP, lin: Linearization, tangent: Any, x: np.ndarray,
+               p: np.ndarray, spec: SensorNoiseSpec, weights: dict[str, float],
+               given: dict[str, float]) -> Posterior:
+    JZ = lin.J.dot(tangent.Z)
+    K = reduced_inverse(JZ)
+    s2, sources = _components(lin, JZ, K, given)
+    meat = sum(s2[g] * (JZ[s].T @ JZ[s]) for g, s in lin.groups.items())
+    motion = _propagated_noise(spec, s2, weights)
+    rows, cov_rows = motion_noise(nlp, x, p, motion)
+    by_knot = chain_noise_by_knot(lin, tangent.chain, rows, cov_rows) if rows.size else None
+    cov = NullspaceCovariance.build(lin, tangent, JZ, meat, by_knot)
+    dim = tangent.Z.shape[1]
+    return Posterior("nullspace", cov, nlp.layout.n_points, s2, sources, weights,
+                     float(lin.r @ lin.r) / max(len(lin.r) - dim, 1), motion,
+                     _stationarity(JZ, lin.r, cov.K, cov.W))
+
+
+def _row_variances(lin: Linearization, s2: dict[str, float]) -> np.ndarray:
+    v = np.zeros(len(lin.r))
+    for g, s in lin.groups.items():
+        v[s] = s2[g]
+    return v
+
+
+def _dense(nlp: TactileNLP, lin: Linearization, x: np.ndarray, p: np.ndarray,
+           spec: SensorNoiseSpec, weights: dict[str, float],
+           given: dict[str, float]) -> Posterior:
+    """Any structure, dense: for small problems (and when no chain is found)."""
+    Z = dense_tangent(lin)
+    JZ = lin.J.dense() @ Z
+    K = reduced_inverse(JZ)
+    s2, sources = _components(lin, JZ, K, given)
+    motion = _propagated_noise(spec, s2, weights)
+    cons = np.zeros((lin.A.shape[0], lin.A.shape[0]))
+    rows, cov_rows = motion_noise(nlp, x, p, motion)
+    for r, c in zip(rows, cov_rows):
+        cons[np.ix_(r, r)] += c
+    cov = DenseCovariance.build(lin, np.diag(_row_variances(lin, s2)), cons, Z)
+    W = K @ (JZ.T @ (_row_variances(lin, s2)[:, None] * JZ)) @ K
+    return Posterior("dense", cov, nlp.layout.n_points, s2, sources, weights,
+                     float(lin.r @ lin.r) / max(len(lin.r) - Z.shape[1], 1), motion,
+                     _stationarity(JZ, lin.r, K, W))
+
+
+def _banded(nlp: TactileNLP, lin: Linearization, spec: SensorNoiseSpec,
+            weights: dict[str, float], given: dict[str, float]) -> Posterior:
+    """Soft motion, large: the posterior with variance-component weights, H^-1 with
+    H = J^T diag(1 / s_g^2) J on the tangent space of the gauge. Each component is the
+    group's mean square residual scaled by the overall redundancy (m - dim) / m (Helmert's
+    traces would need the whole inverse)."""
+    Za = arrow_basis(lin, np.zeros(0, dtype=int))
+    dim = int(np.sum(lin.free & lin.pose_mask())) + Za.shape[1]
+    m = len(lin.r)
+    red = max(m - dim, 1) / m
+    s2 = {g: float(lin.r[s] @ lin.r[s]) / max((s.stop - s.start) * red, 1e-300)
+          for g, s in lin.groups.items()}
+    s2.update(given)
+    s2 = {g: max(v, 1e-300) for g, v in s2.items()}
+    sources = {g: ("settings" if g in given else "data") for g in s2}
+    cov = BandedCovariance.build(lin, 1.0 / _row_variances(lin, s2), Za)
+    return Posterior("banded", cov, nlp.layout.n_points, s2, sources, weights,
+                     float(lin.r @ lin.r) / max(m - dim, 1), _propagated_noise(spec, s2, weights),
+                     float("nan"))
+
+
+# ------------------------------------------------------------------------------------------
+# The record
+# ------------------------------------------------------------------------------------------
+
+
+def vertex_normals(shape: np.ndarray) -> np.ndarray:
+    """(N, 2) outward unit normal of a counter-clockwise outline at each control point:
+    normal to the chord between its two neighbours."""
+    chord = np.roll(shape, -1, axis=0) - np.roll(shape, 1, axis=0)
+    n = np.column_stack([chord[:, 1], -chord[:, 0]])
+    return n / np.linalg.norm(n, axis=1, keepdims=True)
+
+
+def summary(post: Posterior, shape: np.ndarray, globals_index: dict[str, int]
+            ) -> record.Uncertainty:
+    """The ``uncertainty`` entry of result.json."""
+    sc = post.shape_cov()
+    nrm = vertex_normals(np.asarray(shape, dtype=float))
+    normal_std = np.sqrt(np.maximum(np.einsum("ni,nij,nj->n", nrm, sc, nrm), 0.0))
+    pc = post.pose_cov()
+    poses_std = np.sqrt(np.maximum(np.diagonal(pc, axis1=1, axis2=2), 0.0))
+    gstd = {k: float(np.sqrt(max(post.covariance([i])[0, 0], 0.0)))
+            for k, i in globals_index.items()}
+    resid = {g: float(np.sqrt(v / post.weights[g])) if post.weights.get(g, 0) > 0 else None
+             for g, v in post.components.items()}
+    return record.Uncertainty(
+        method=post.method,
+        variance_factor=post.variance_factor,
+        residual_std=resid,
+        residual_std_source=dict(post.sources),
+        propagated_noise={"contact_mm": post.noise.contact_mm,
+                          "normal_deg": float(np.rad2deg(post.noise.normal_rad)),
+                          "motion_pct": 100.0 * post.noise.motion_frac},
+        shape_cov=sc.tolist(),
+        shape_normal_std=normal_std.tolist(),
+        poses_std=poses_std.tolist(),
+        globals_std=gstd,
+        stationarity_sigma=(None if not np.isfinite(post.stationarity_sigma)
+                            else post.stationarity_sigma),
+        time_s=post.time_s,
+    )
+
+
+def of_estimate(result: Any, spec: Any) -> tuple[Posterior, record.Uncertainty]:
+    """The posterior of a pipeline :class:`~tactile_nlp.pipeline.Estimate` (its last
+    stage) with ``estimation.uncertainty`` settings ``spec``, and its record."""
+    nlp = result.nlp
+    post = posterior(nlp, result.solve.x, result.p, result.lbx, result.ubx, spec.noise)
+    if not result.solve.success:
+        post.warnings.append(f"evaluated at IPOPT's last iterate ({result.solve.status})")
+    if post.stationarity_sigma > STATIONARITY_WARN:
+        post.warnings.append(
+            f"the solution is not stationary: a Gauss-Newton step of "
+            f"{post.stationarity_sigma:.2g} standard deviations is left")
+    lay = nlp.layout
+    return post, summary(post, result.shape, {g: lay.global_index(g) for g in lay.globals})
+
+
+__all__ = ["Noise", "Posterior", "linearize", "motion_noise", "motion_noise_function",
+           "of_estimate", "posterior", "summary", "vertex_normals"]
