@@ -227,6 +227,9 @@ class _Scene:
     true_poses: np.ndarray | None
     guess_shape: np.ndarray | None
     guess_poses: np.ndarray | None
+    # knot -> (N, 2, 2) covariance of the control points in the world at that knot: the
+    # 2-sigma band and ellipses (tactile_nlp.uncertainty_plots)
+    shape_cov: dict[int, np.ndarray] | None = None
 
     def __post_init__(self) -> None:
         """Every per-knot array must be on the same knots (one row a knot)."""
@@ -271,6 +274,13 @@ def _instant_panel(
         lab("estimate"),
         knots=True,
     )
+    if sc.shape_cov is not None and t in sc.shape_cov:
+        from tactile_nlp.uncertainty_plots import display_scale, draw_shape_uncertainty
+
+        cov = sc.shape_cov[t]
+        pts = to_world(sc.estimate_shape, np.asarray(sc.estimate_poses)[t])
+        draw_shape_uncertainty(ax, pts, cov, lab("estimate ±2σ"),
+                               display_scale(pts, cov, half_width))
     if sc.probe is not None:
         _draw_probe(ax, np.asarray(sc.probe, dtype=float)[t], sc.probe_radius, lab("probe"))
     contact = np.asarray(sc.contact, dtype=float)
@@ -338,11 +348,14 @@ def plot_instant(
     guess_shape: np.ndarray | None = None,
     guess_poses: np.ndarray | None = None,
     title: str = "",
+    shape_cov: dict[int, np.ndarray] | None = None,
 ) -> Path:
-    """One instant as in Fig. 2c/2d: estimate (solid, knots), guess (dotted), truth (dashed)."""
+    """One instant as in Fig. 2c/2d: estimate (solid, knots), guess (dotted), truth (dashed);
+    with ``shape_cov`` (knot -> (N, 2, 2) world covariance of the control points) the
+    estimate's 2-sigma band and ellipses."""
     sc = _Scene(
         contact, probe, probe_radius, estimate_shape, estimate_poses,
-        true_vertices, true_poses, guess_shape, guess_poses,
+        true_vertices, true_poses, guess_shape, guess_poses, shape_cov,
     )  # fmt: skip
     t = int(t_index)
     fig = plt.figure(figsize=(6.5, 6.5))
@@ -369,11 +382,12 @@ def plot_instants(
     guess_poses: np.ndarray | None = None,
     title: str = "",
     ncols: int = 4,
+    shape_cov: dict[int, np.ndarray] | None = None,
 ) -> Path:
     """A grid of instants as in Fig. 7, each panel centred on the (true) centroid."""
     sc = _Scene(
         contact, probe, probe_radius, estimate_shape, estimate_poses,
-        true_vertices, true_poses, guess_shape, guess_poses,
+        true_vertices, true_poses, guess_shape, guess_poses, shape_cov,
     )  # fmt: skip
     idx = [int(i) for i in indices]
     n = max(1, len(idx))

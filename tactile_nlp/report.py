@@ -51,7 +51,9 @@ def write_estimate(
     probe_radius: float,
     plots: bool = True,
 ) -> list[Path]:
-    """result.json, poses.csv and (optionally) the paper's Fig. 2c/2d and Fig. 7."""
+    """result.json, poses.csv and (optionally) the paper's Fig. 2c/2d and Fig. 7, with the
+    2-sigma ellipses and bands and poses.png (pose errors, 2-sigma bands) where the result
+    has its uncertainty."""
     out.mkdir(parents=True, exist_ok=True)
     written = [out / "result.json", out / "poses.csv"]
     write_json_atomic(out / "result.json", summary)
@@ -67,6 +69,12 @@ def write_estimate(
     tp = None if truth is None else truth.poses[k]
     t_mid = len(k) // 2
     common = dict(true_vertices=tv, true_poses=tp)
+    unc = result.uncertainty
+    idx = [int(i) for i in np.linspace(0, len(k) - 1, 8)]
+    cov = None
+    if result.posterior is not None:
+        cov = {t: result.posterior.world_shape_cov(t, result.shape, result.poses[t])
+               for t in {t_mid, *idx}}
     written.append(plotting.plot_instant(
         out / "initial_guess.png", t_mid, contact, probe, probe_radius,
         result.guess.shape, guess_poses, title=f"Initial guess, t = {t_mid}", **common,
@@ -74,13 +82,22 @@ def write_estimate(
     written.append(plotting.plot_instant(
         out / "estimate.png", t_mid, contact, probe, probe_radius, result.shape, result.poses,
         guess_shape=result.guess.shape, guess_poses=guess_poses,
-        title=f"Estimate, t = {t_mid} (G = {_fmt(summary.get('G_mm'))} mm)", **common,
+        title=f"Estimate, t = {t_mid} (G = {_fmt(summary.get('G_mm'))} mm)", shape_cov=cov,
+        **common,
     ))
-    idx = [int(i) for i in np.linspace(0, len(k) - 1, 8)]
     written.append(plotting.plot_instants(
         out / "instants.png", idx, contact, probe, probe_radius, result.shape, result.poses,
-        title=f"{summary['problem']}: estimate (solid) vs truth (dashed)", **common,
+        title=f"{summary['problem']}: estimate (solid) vs truth (dashed)", shape_cov=cov,
+        **common,
     ))
+    if unc is not None:
+        from tactile_nlp.uncertainty import truth_in_gauge
+        from tactile_nlp.uncertainty_plots import plot_pose_bands
+
+        err = None if tp is None else result.poses - truth_in_gauge(tp, result.poses)
+        written.append(plot_pose_bands(
+            out / "poses.png", log.t[k], np.asarray(unc.poses_std), err,
+            title=f"{summary['problem']}: pose errors and 2-sigma bands"))
     return written
 
 

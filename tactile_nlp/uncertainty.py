@@ -284,6 +284,25 @@ class Posterior:
         return np.stack([np.stack([C[i, i], C[i, N + i]], -1),
                          np.stack([C[N + i, i], C[N + i, N + i]], -1)], -2)
 
+    def world_shape_cov(self, knot: int, shape: np.ndarray, pose: np.ndarray) -> np.ndarray:
+        """(N, 2, 2) covariance of the control points placed in the world by the pose of
+        ``knot``, w_i = R(theta) s_i + (x, y): shape and pose together, so that the object
+        frame's own uncertainty (its origin is the centroid of the estimated outline)
+        cancels where the outline was seen. ``shape`` (N, 2), ``pose`` (3,): the estimate."""
+        N = self.n_points
+        q = self.cov.lin.poses[knot]
+        C = self.covariance(np.r_[np.arange(2 * N), q])
+        c, s = np.cos(pose[2]), np.sin(pose[2])
+        R = np.array([[c, -s], [s, c]])
+        dR = np.array([[-s, -c], [c, -s]]) @ np.asarray(shape, dtype=float).T  # (2, N)
+        Jw = np.zeros((N, 2, 2 * N + 3))
+        i = np.arange(N)
+        Jw[i, :, i] = R[:, 0]
+        Jw[i, :, N + i] = R[:, 1]
+        Jw[:, :, 2 * N:2 * N + 2] = np.eye(2)
+        Jw[:, :, 2 * N + 2] = dR.T
+        return Jw @ C @ np.swapaxes(Jw, 1, 2)
+
     def marginal_information(self, idx: np.ndarray, rtol: float = 1e-10
                              ) -> tuple[np.ndarray, np.ndarray]:
         """(information, null basis) of the marginal of ``idx``: the pseudo-inverse of its
@@ -442,6 +461,50 @@ def _banded(nlp: TactileNLP, lin: Linearization, spec: SensorNoiseSpec,
 # ------------------------------------------------------------------------------------------
 # The record
 # ------------------------------------------------------------------------------------------
+
+
+def truth_in_gauge(true_poses: np.ndarray, poses: np.ndarray) -> np.ndarray:
+    """True poses (T, 3) in the estimate's gauge: the object frame's origin is the centroid
+    in both; theta is turned by the estimate's theta_0 minus the true one, the gauge fixed
+    at the guess, without using the data (x, y unchanged)."""
+    out = np.array(true_poses, dtype=float)
+    out[:, 2] += float(poses[0, 2]) - out[0, 2]
+    return out
+
+
+def shape_in_gauge(true_vertices: np.ndarray, true_poses: np.ndarray,
+                   poses: np.ndarray) -> np.ndarray:
+    """The true outline (n, 2) in the estimate's object frame: the true object frame turned
+    by theta_0 true minus theta_0 estimated (the same gauge as :func:`truth_in_gauge`)."""
+    d = float(true_poses[0, 2] - poses[0, 2])
+    c, s = np.cos(d), np.sin(d)
+    return np.asarray(true_vertices, dtype=float) @ np.array([[c, s], [-s, c]])
+
+
+def normal_errors(shape: np.ndarray, true_outline: np.ndarray, corner_mm: float = 3.0
+                  ) -> tuple[np.ndarray, np.ndarray]:
+    """Each control point's offset from the true outline along an outline normal, mm
+    (positive outside), and that normal (N, 2): the tangential position of a point on a
+    straight edge is not identified, so only the normal offset is compared. A point within
+    ``corner_mm`` of a true vertex is compared with that vertex along the estimated outline's
+    normal there (:func:`vertex_normals`: at a corner both coordinates are identified, and
+    the distance to the outline would be one-sided); any other with the closest point of the
+    true outline along the true edge's normal."""
+    from tactile_nlp.geometry import closest_boundary_point
+
+    shape = np.asarray(shape, dtype=float)
+    true_outline = np.asarray(true_outline, dtype=float)
+    est_normals = vertex_normals(shape)
+    err, nrm = np.empty(len(shape)), np.empty((len(shape), 2))
+    for i, p in enumerate(shape):
+        d = np.hypot(*(true_outline - p).T)
+        k = int(np.argmin(d))
+        if d[k] < corner_mm:
+            q, n = true_outline[k], est_normals[i]
+        else:
+            q, n, _ = closest_boundary_point(p, true_outline)
+        err[i], nrm[i] = float(np.dot(p - q, n)), n
+    return err, nrm
 
 
 def vertex_normals(shape: np.ndarray) -> np.ndarray:
