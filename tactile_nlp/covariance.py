@@ -49,16 +49,48 @@ import numpy as np
 
 
 @dataclass
+class SparsePlan:
+    """How :class:`Sparse` multiplies a sparsity pattern (it depends on the pattern only, so
+    one plan serves every evaluation of the same Jacobian): columns that are mostly nonzero
+    (the shape's: every residual and motion constraint depends on the whole outline) as one
+    dense block, the other nonzeros sorted by row and by column for segment sums."""
+
+    heavy: np.ndarray  # the dense columns
+    block_nz: np.ndarray  # their nonzeros
+    block_at: tuple[np.ndarray, np.ndarray]  # (row, position in heavy) of those
+    by_row: tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]  # nz, rows, cols, starts
+    by_col: tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]  # nz, cols, rows, starts
+
+    @classmethod
+    def of(cls, shape: tuple[int, int], row: np.ndarray, col: np.ndarray) -> SparsePlan:
+        count = np.bincount(col, minlength=shape[1])
+        heavy = np.flatnonzero(count > max(shape[0] // 4, 8))
+        is_heavy = np.zeros(shape[1], dtype=bool)
+        is_heavy[heavy] = True
+        h = np.flatnonzero(is_heavy[col])
+        light = np.flatnonzero(~is_heavy[col])
+
+        def sorted_by(key: np.ndarray, other: np.ndarray) -> tuple:
+            nz = light[np.argsort(key[light], kind="stable")]
+            k = key[nz]
+            starts = np.flatnonzero(np.r_[True, k[1:] != k[:-1]]) if len(k) else k
+            return nz, k, other[nz], starts
+
+        return cls(heavy, h, (row[h], np.searchsorted(heavy, col[h])),
+                   sorted_by(row, col), sorted_by(col, row))
+
+
+@dataclass
 class Sparse:
     """A sparse matrix as CasADi lays out its nonzeros (column-major), with products by
-    dense matrices in numpy (no conversion of dense blocks to CasADi: it costs more than
-    the products). Columns that are mostly nonzero (the shape's: every residual and motion
-    constraint depends on the whole outline) are multiplied as one dense block."""
+    dense matrices in numpy (a conversion of dense blocks to CasADi costs more than the
+    products), following a :class:`SparsePlan`."""
 
     shape: tuple[int, int]
     row: np.ndarray
     col: np.ndarray
     val: np.ndarray
+    plan: SparsePlan | None = None
 
     @classmethod
     def from_csc(cls, shape: tuple[int, int], colind: np.ndarray, row: np.ndarray,
@@ -76,44 +108,33 @@ class Sparse:
         np.add.at(out, (self.row, self.col), self.val)
         return out
 
-    def _split(self) -> tuple[np.ndarray, np.ndarray, tuple]:
-        """(heavy columns, their dense block (m, h), the other nonzeros (row, col, val)
-        sorted by row and by column)."""
-        if getattr(self, "_parts", None) is None:
-            count = np.bincount(self.col, minlength=self.shape[1])
-            heavy = np.flatnonzero(count > max(self.shape[0] // 4, 8))
-            is_heavy = np.zeros(self.shape[1], dtype=bool)
-            is_heavy[heavy] = True
-            h = is_heavy[self.col]
-            block = np.zeros((self.shape[0], len(heavy)))
-            block[self.row[h], np.searchsorted(heavy, self.col[h])] = self.val[h]
-            r, c, v = self.row[~h], self.col[~h], self.val[~h]
-            by_row, by_col = np.argsort(r, kind="stable"), np.argsort(c, kind="stable")
-            self._parts = (heavy, block, (r[by_row], c[by_row], v[by_row]),
-                           (c[by_col], r[by_col], v[by_col]))
-        return self._parts
+    def _parts(self) -> tuple[SparsePlan, np.ndarray]:
+        if self.plan is None:
+            self.plan = SparsePlan.of(self.shape, self.row, self.col)
+        if getattr(self, "_block", None) is None:
+            self._block = np.zeros((self.shape[0], len(self.plan.heavy)))
+            self._block[self.plan.block_at] = self.val[self.plan.block_nz]
+        return self.plan, self._block
 
     def dot(self, X: np.ndarray) -> np.ndarray:
         """M X for X (n, k)."""
-        heavy, block, by_row, _ = self._split()
-        return _reduce(*by_row, X, self.shape[0]) + block @ X[heavy]
+        plan, block = self._parts()
+        return _reduce(self.val, *plan.by_row, X, self.shape[0]) + block @ X[plan.heavy]
 
     def tdot(self, X: np.ndarray) -> np.ndarray:
         """M^T X for X (m, k)."""
-        heavy, block, _, by_col = self._split()
-        out = _reduce(*by_col, X, self.shape[1])
-        out[heavy] += block.T @ X
+        plan, block = self._parts()
+        out = _reduce(self.val, *plan.by_col, X, self.shape[1])
+        out[plan.heavy] += block.T @ X
         return out
 
 
-def _reduce(out_idx: np.ndarray, in_idx: np.ndarray, val: np.ndarray, X: np.ndarray,
-            n_out: int) -> np.ndarray:
-    """sum over the nonzeros (sorted by out_idx) of val * X[in_idx], into out_idx."""
+def _reduce(val: np.ndarray, nz: np.ndarray, out_idx: np.ndarray, in_idx: np.ndarray,
+            starts: np.ndarray, X: np.ndarray, n_out: int) -> np.ndarray:
+    """sum over the nonzeros ``nz`` (sorted by out_idx) of val * X[in_idx], into out_idx."""
     out = np.zeros((n_out, X.shape[1]))
-    if len(val) == 0:
-        return out
-    starts = np.flatnonzero(np.r_[True, out_idx[1:] != out_idx[:-1]])
-    out[out_idx[starts]] = np.add.reduceat(val[:, None] * X[in_idx], starts, axis=0)
+    if len(nz):
+        out[out_idx[starts]] = np.add.reduceat(val[nz, None] * X[in_idx], starts, axis=0)
     return out
 
 
@@ -160,17 +181,30 @@ def null_space(M: np.ndarray, rtol: float = 1e-10) -> np.ndarray:
 # ------------------------------------------------------------------------------------------
 
 
-def affine_scan(F: np.ndarray, g: np.ndarray, apply: Callable, reverse: bool = False
-                ) -> np.ndarray:
+def scan_passes(F: np.ndarray, reverse: bool = False) -> list[np.ndarray]:
+    """The transition products of each pass of :func:`affine_scan` over ``F`` (T, b, b): they
+    do not depend on the right-hand sides, so a chain solved many times computes them once."""
+    F = F[::-1].copy() if reverse else F.copy()
+    out, s = [], 1
+    while s < len(F):
+        out.append(F.copy())
+        F[s:] = F[s:] @ F[:-s]
+        s *= 2
+    return out
+
+
+def affine_scan(F: np.ndarray | list[np.ndarray], g: np.ndarray, apply: Callable,
+                reverse: bool = False) -> np.ndarray:
     """All x_t of x_t = apply(F_t, x_t-1) + g_t from x_-1 = 0 (``reverse``: from the last
     t down, x_t = apply(F_t, x_t+1) + g_t), ``apply`` linear in x and composable as
     apply(F_b, apply(F_a, x)) = apply(F_b F_a, x): a Hillis-Steele prefix scan, log2 T
-    passes over all knots at once instead of T small steps."""
-    F, g = (F[::-1].copy(), g[::-1].copy()) if reverse else (F.copy(), g.copy())
+    passes over all knots at once instead of T small steps. ``F``: the transitions (T, b, b)
+    or their :func:`scan_passes` (same ``reverse``)."""
+    passes = scan_passes(F, reverse) if isinstance(F, np.ndarray) else F
+    g = g[::-1].copy() if reverse else g.copy()
     s = 1
-    while s < len(F):
-        g[s:] = apply(F[s:], g[:-s]) + g[s:]
-        F[s:] = F[s:] @ F[:-s]
+    for Fp in passes:
+        g[s:] = apply(Fp[s:], g[:-s]) + g[s:]
         s *= 2
     return g[::-1] if reverse else g
 
@@ -204,24 +238,28 @@ class Chain:
         m[self.knot, self.comp] = True
         return m
 
+    def __post_init__(self) -> None:
+        DinvT = np.swapaxes(self.Dinv, 1, 2)
+        Bnext = np.zeros_like(self.B)
+        Bnext[:-1] = np.swapaxes(self.B[1:], 1, 2)
+        self._forward = scan_passes(-self.Dinv @ self.B)
+        self._backward = scan_passes(-DinvT @ Bnext, reverse=True)
+
     def solve(self, b: np.ndarray) -> np.ndarray:
         """x (T, 3, k) of D_t x_t + B_t x_t-1 = b_t."""
-        return affine_scan(-self.Dinv @ self.B, self.Dinv @ b, _times)
+        return affine_scan(self._forward, self.Dinv @ b, _times)
 
     def solve_transposed(self, c: np.ndarray) -> np.ndarray:
         """y (T, 3, k) of the transposed system, D_t^T y_t + B_t+1^T y_t+1 = c_t; at the
         pivots it is A[rows, pivots]^-T applied to c at the pivots (c zero elsewhere)."""
-        DinvT = np.swapaxes(self.Dinv, 1, 2)
-        Bnext = np.zeros_like(self.B)
-        Bnext[:-1] = np.swapaxes(self.B[1:], 1, 2)
-        return affine_scan(-DinvT @ Bnext, DinvT @ c, _times, reverse=True)
+        return affine_scan(self._backward, np.swapaxes(self.Dinv, 1, 2) @ c, _times,
+                           reverse=True)
 
     def covariance_blocks(self, noise: np.ndarray) -> np.ndarray:
         """Diagonal knot blocks (T, 3, 3) of Cov x_p, x_p = -A_dep^-1 n, for constraint noise
         of covariance ``noise`` (T, 3, 3) by pivot knot and component: the recursion
         S_t = F_t S_t-1 F_t^T + D_t^-1 N_t D_t^-T, F_t = -D_t^-1 B_t."""
-        Q = _congruence(self.Dinv, noise)
-        return affine_scan(-self.Dinv @ self.B, Q, _congruence)
+        return affine_scan(self._forward, _congruence(self.Dinv, noise), _congruence)
 
 
 def chain_rows(lin: Linearization) -> tuple[np.ndarray, np.ndarray]:
@@ -460,11 +498,12 @@ class NullspaceCovariance:
         Zi = self.tangent.Z[idx]
         C = Zi @ self.W @ Zi.T
         if self.Y is not None:
-            E = np.zeros((self.lin.n, len(idx)))
-            E[idx, np.arange(len(idx))] = 1.0
             ZKY = Zi @ self.K @ self.Y[idx].T
-            C = (C + self.sigma_p_times(E)[idx] - ZKY - ZKY.T
-                 + Zi @ self.K @ (self.V.T @ self.Y) @ self.K @ Zi.T)
+            C = C - ZKY - ZKY.T + Zi @ self.K @ (self.V.T @ self.Y) @ self.K @ Zi.T
+            if np.isin(idx, self.tangent.chain.pivots).any():  # Sigma_p is zero elsewhere
+                E = np.zeros((self.lin.n, len(idx)))
+                E[idx, np.arange(len(idx))] = 1.0
+                C = C + self.sigma_p_times(E)[idx]
         return 0.5 * (C + C.T)
 
     def pose_blocks(self) -> np.ndarray:

@@ -48,6 +48,7 @@ from tactile_nlp.covariance import (
     Linearization,
     NullspaceCovariance,
     Sparse,
+    SparsePlan,
     arrow_basis,
     chain_noise_by_knot,
     dense_tangent,
@@ -96,8 +97,11 @@ class _Evaluator:
     def __init__(self, nlp: TactileNLP) -> None:
         J = nlp.residual_jacobian
         A = nlp.jac_g(nlp.x, nlp.p)[1]
-        self.patterns = [(sp.shape, np.asarray(sp.colind()), np.asarray(sp.row()))
-                         for sp in (J.sparsity(), A.sparsity())]
+        self.patterns = []
+        for sp in (J.sparsity(), A.sparsity()):
+            M = Sparse.from_csc(sp.shape, np.asarray(sp.colind()), np.asarray(sp.row()),
+                                np.zeros(sp.nnz()))
+            self.patterns.append((M.shape, M.row, M.col, SparsePlan.of(M.shape, M.row, M.col)))
         f = ca.Function("uncertainty_lin", [nlp.x, nlp.p], [nlp.residuals, J.nz[:], A.nz[:]])
         self.x, self.p = np.zeros(nlp.layout.n_x), np.zeros(nlp.layout.n_p)
         self.out = [np.zeros(f.numel_out(i)) for i in range(3)]
@@ -112,8 +116,9 @@ class _Evaluator:
         self.x[:], self.p[:] = x, p
         self.run()
         r, jnz, anz = (o.copy() for o in self.out)
-        (js, jc, jr), (as_, ac, ar) = self.patterns
-        return r, Sparse.from_csc(js, jc, jr, jnz), Sparse.from_csc(as_, ac, ar, anz)
+        J, A = (Sparse(shape, row, col, v, plan)
+                for (shape, row, col, plan), v in zip(self.patterns, (jnz, anz)))
+        return r, J, A
 
 
 _EVALUATORS: dict[int, _Evaluator] = {}
@@ -267,6 +272,7 @@ class Posterior:
     stationarity_sigma: float  # the remaining Gauss-Newton step, in standard deviations
     time_s: float = 0.0
     warnings: list[str] = field(default_factory=list)
+    phases: dict[str, float] = field(default_factory=dict)  # wall time of each step, s
 
     def covariance(self, idx: np.ndarray) -> np.ndarray:
         """Covariance (k, k) of the decision variables ``idx`` (indices into x)."""
@@ -353,6 +359,7 @@ def posterior(nlp: TactileNLP, x: np.ndarray, p: np.ndarray, lbx: np.ndarray,
     t0 = time.perf_counter()
     spec = noise or SensorNoiseSpec()
     lin = linearize(nlp, x, p, lbx, ubx)
+    t1 = time.perf_counter()
     warnings = []
     if np.any(active_bounds(lin, lbx, ubx)):
         warnings.append("a variable sits on its bound: it is held fixed (no variance)")
@@ -362,6 +369,7 @@ def posterior(nlp: TactileNLP, x: np.ndarray, p: np.ndarray, lbx: np.ndarray,
         tangent = tangent_space(lin, max_dim=MAX_TANGENT_DIM)
     except ValueError:
         tangent = None
+    t2 = time.perf_counter()
     if tangent is not None and tangent.chain is not None:
         post = _nullspace(nlp, lin, tangent, x, p, spec, weights, given)
     elif tangent is None and lin.n > MAX_DENSE_N and nlp.structure.motion == "soft":
@@ -373,6 +381,8 @@ def posterior(nlp: TactileNLP, x: np.ndarray, p: np.ndarray, lbx: np.ndarray,
                          f"motion {nlp.structure.motion}, a large tangent space)")
     post.warnings = warnings + post.warnings
     post.time_s = time.perf_counter() - t0
+    post.phases = {"linearize": t1 - t0, "tangent space": t2 - t1,
+                   **post.phases, "total": post.time_s}
     return post
 
 
@@ -401,13 +411,17 @@ def _nullspace(nlp: TactileNLP, lin: Linearization, tangent: Any, x: np.ndarray,
     s2, sources = _components(lin, JZ, K, given)
     meat = sum(s2[g] * (JZ[s].T @ JZ[s]) for g, s in lin.groups.items())
     motion = _propagated_noise(spec, s2, weights)
+    t0 = time.perf_counter()
     rows, cov_rows = motion_noise(nlp, x, p, motion)
+    t1 = time.perf_counter()
     by_knot = chain_noise_by_knot(lin, tangent.chain, rows, cov_rows) if rows.size else None
     cov = NullspaceCovariance.build(lin, tangent, JZ, meat, by_knot)
     dim = tangent.Z.shape[1]
-    return Posterior("nullspace", cov, nlp.layout.n_points, s2, sources, weights,
+    post = Posterior("nullspace", cov, nlp.layout.n_points, s2, sources, weights,
                      float(lin.r @ lin.r) / max(len(lin.r) - dim, 1), motion,
                      _stationarity(JZ, lin.r, cov.K, cov.W))
+    post.phases = {"motion noise": t1 - t0}
+    return post
 
 
 def _row_variances(lin: Linearization, s2: dict[str, float]) -> np.ndarray:
@@ -557,7 +571,11 @@ def of_estimate(result: Any, spec: Any) -> tuple[Posterior, record.Uncertainty]:
             f"the solution is not stationary: a Gauss-Newton step of "
             f"{post.stationarity_sigma:.2g} standard deviations is left")
     lay = nlp.layout
-    return post, summary(post, result.shape, {g: lay.global_index(g) for g in lay.globals})
+    t0 = time.perf_counter()
+    rec = summary(post, result.shape, {g: lay.global_index(g) for g in lay.globals})
+    post.phases["record"] = time.perf_counter() - t0
+    post.time_s = rec.time_s = post.time_s + post.phases["record"]
+    return post, rec
 
 
 __all__ = ["Noise", "Posterior", "linearize", "motion_noise", "motion_noise_function",
