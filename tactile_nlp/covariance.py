@@ -169,7 +169,7 @@ class Linearization:
 
 def null_space(M: np.ndarray, rtol: float = 1e-10) -> np.ndarray:
     """Orthonormal basis (columns) of the null space of a small dense matrix."""
-    if M.shape[0] == 0:
+    if M.shape[0] == 0 or M.shape[1] == 0:
         return np.eye(M.shape[1])
     _, s, vt = np.linalg.svd(M)
     rank = int(np.sum(s > rtol * max(s[0], 1e-300)))

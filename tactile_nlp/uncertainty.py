@@ -51,6 +51,7 @@ from tactile_nlp.covariance import (
     SparsePlan,
     arrow_basis,
     chain_noise_by_knot,
+    chain_rows,
     dense_tangent,
     helmert,
     reduced_inverse,
@@ -69,7 +70,7 @@ SENSOR_OF_GROUP = {"D": "contact", "G": "normal"}
 
 STATIONARITY_WARN = 0.5  # warn when the Gauss-Newton step left exceeds this many sigma
 MAX_TANGENT_DIM = 400  # null-space method up to this many coordinates (Z is n x r, dense)
-MAX_DENSE_N = 3000  # dense fallback up to this many variables
+MAX_DENSE_N = 2000  # dense fallback up to this many variables (n^3 work)
 
 
 @dataclass
@@ -370,15 +371,16 @@ def posterior(nlp: TactileNLP, x: np.ndarray, p: np.ndarray, lbx: np.ndarray,
     except ValueError:
         tangent = None
     t2 = time.perf_counter()
-    if tangent is not None and tangent.chain is not None:
+    if tangent is not None:
         post = _nullspace(nlp, lin, tangent, x, p, spec, weights, given)
-    elif tangent is None and lin.n > MAX_DENSE_N and nlp.structure.motion == "soft":
+    elif not len(chain_rows(lin)[0]):
         post = _banded(nlp, lin, spec, weights, given)
-    elif lin.n <= MAX_DENSE_N or tangent is not None:
+    elif lin.n <= MAX_DENSE_N:
         post = _dense(nlp, lin, x, p, spec, weights, given)
     else:
         raise ValueError(f"no covariance method for this structure ({lin.n} variables, "
-                         f"motion {nlp.structure.motion}, a large tangent space)")
+                         f"motion {nlp.structure.motion}, a tangent space of more than "
+                         f"{MAX_TANGENT_DIM} dimensions)")
     post.warnings = warnings + post.warnings
     post.time_s = time.perf_counter() - t0
     post.phases = {"linearize": t1 - t0, "tangent space": t2 - t1,
@@ -412,16 +414,30 @@ def _nullspace(nlp: TactileNLP, lin: Linearization, tangent: Any, x: np.ndarray,
     meat = sum(s2[g] * (JZ[s].T @ JZ[s]) for g, s in lin.groups.items())
     motion = _propagated_noise(spec, s2, weights)
     t0 = time.perf_counter()
-    rows, cov_rows = motion_noise(nlp, x, p, motion)
+    rows, cov_rows, warn = _motion_noise_or_warning(nlp, x, p, motion)
     t1 = time.perf_counter()
-    by_knot = chain_noise_by_knot(lin, tangent.chain, rows, cov_rows) if rows.size else None
+    by_knot = None
+    if rows.size and tangent.chain is not None:
+        by_knot = chain_noise_by_knot(lin, tangent.chain, rows, cov_rows)
     cov = NullspaceCovariance.build(lin, tangent, JZ, meat, by_knot)
     dim = tangent.Z.shape[1]
     post = Posterior("nullspace", cov, nlp.layout.n_points, s2, sources, weights,
                      float(lin.r @ lin.r) / max(len(lin.r) - dim, 1), motion,
                      _stationarity(JZ, lin.r, cov.K, cov.W))
     post.phases = {"motion noise": t1 - t0}
+    post.warnings += warn
     return post
+
+
+def _motion_noise_or_warning(nlp: TactileNLP, x: np.ndarray, p: np.ndarray, noise: Noise
+                             ) -> tuple[np.ndarray, np.ndarray, list[str]]:
+    """:func:`motion_noise`, or none with a warning where this NLP's motion terms are not the
+    ones it knows (the rest of the covariance does not depend on them)."""
+    try:
+        return (*motion_noise(nlp, x, p, noise), [])
+    except (ValueError, RuntimeError, NotImplementedError) as e:
+        return (np.zeros((0, 0), dtype=int), np.zeros((0, 0, 0)),
+                [f"the motion model's noise is not propagated ({e})"])
 
 
 def _row_variances(lin: Linearization, s2: dict[str, float]) -> np.ndarray:
@@ -434,26 +450,30 @@ def _row_variances(lin: Linearization, s2: dict[str, float]) -> np.ndarray:
 def _dense(nlp: TactileNLP, lin: Linearization, x: np.ndarray, p: np.ndarray,
            spec: SensorNoiseSpec, weights: dict[str, float],
            given: dict[str, float]) -> Posterior:
-    """Any structure, dense: for small problems (and when no chain is found)."""
+    """Any structure, dense: small problems whose constraints the other methods do not
+    handle (hard motion with one of K, L weighted zero: a free theta or x, y at every knot)."""
     Z = dense_tangent(lin)
     JZ = lin.J.dense() @ Z
     K = reduced_inverse(JZ)
     s2, sources = _components(lin, JZ, K, given)
     motion = _propagated_noise(spec, s2, weights)
     cons = np.zeros((lin.A.shape[0], lin.A.shape[0]))
-    rows, cov_rows = motion_noise(nlp, x, p, motion)
+    rows, cov_rows, warn = _motion_noise_or_warning(nlp, x, p, motion)
     for r, c in zip(rows, cov_rows):
         cons[np.ix_(r, r)] += c
     cov = DenseCovariance.build(lin, np.diag(_row_variances(lin, s2)), cons, Z)
     W = K @ (JZ.T @ (_row_variances(lin, s2)[:, None] * JZ)) @ K
-    return Posterior("dense", cov, nlp.layout.n_points, s2, sources, weights,
+    post = Posterior("dense", cov, nlp.layout.n_points, s2, sources, weights,
                      float(lin.r @ lin.r) / max(len(lin.r) - Z.shape[1], 1), motion,
                      _stationarity(JZ, lin.r, K, W))
+    post.warnings += warn
+    return post
 
 
 def _banded(nlp: TactileNLP, lin: Linearization, spec: SensorNoiseSpec,
             weights: dict[str, float], given: dict[str, float]) -> Posterior:
-    """Soft motion, large: the posterior with variance-component weights, H^-1 with
+    """No constraint on the poses (soft motion): the posterior with variance-component
+    weights, H^-1 with
     H = J^T diag(1 / s_g^2) J on the tangent space of the gauge. Each component is the
     group's mean square residual scaled by the overall redundancy (m - dim) / m (Helmert's
     traces would need the whole inverse)."""

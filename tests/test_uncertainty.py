@@ -191,7 +191,7 @@ def test_marginal_information(short_noisy):
     np.testing.assert_allclose(info @ C @ info, info, atol=1e-8 * np.max(np.abs(info)))
 
 
-def test_soft_motion_banded_equals_dense(square_yaml, short_overrides, monkeypatch):
+def test_soft_motion_banded_equals_dense(square_yaml, short_overrides):
     """Soft motion (no chain): ``banded`` is the posterior H^-1 of the variance-component
     weights, H = Z^T J^T diag(1 / s_g^2) J Z; against that inverse computed densely."""
     from tactile_nlp.covariance import dense_tangent
@@ -199,8 +199,6 @@ def test_soft_motion_banded_equals_dense(square_yaml, short_overrides, monkeypat
     res = _solve(square_yaml, short_overrides + NOISY + [
         "estimation.motion=soft", "estimation.initial_guess.kind=truth",
         "estimation.uncertainty.enabled=false"])[3]
-    assert U.posterior(res.nlp, res.solve.x, res.p, res.lbx, res.ubx).method == "dense"
-    monkeypatch.setattr(U, "MAX_DENSE_N", 0)
     post = U.posterior(res.nlp, res.solve.x, res.p, res.lbx, res.ubx)
     assert post.method == "banded"
     lin = U.linearize(res.nlp, res.solve.x, res.p, res.lbx, res.ubx)
@@ -262,3 +260,17 @@ def test_truth_in_gauge_and_normal_errors(square):
     n = U.vertex_normals(shape)[2]
     np.testing.assert_allclose(nrm[2], n)
     assert err[2] == pytest.approx(np.dot([1.0, 0.0], n))
+
+
+@pytest.mark.parametrize("mode", ["P", "S"])
+def test_known_shape_or_poses_have_no_variance(square_yaml, short_overrides, mode):
+    """Mode P fixes the shape (then theta_0 is free: the known outline fixes the frame),
+    mode S the poses: what is known has no variance, the rest has."""
+    res = _solve(square_yaml, short_overrides + NOISY + [f"estimation.mode={mode}"])[3]
+    u = res.uncertainty
+    assert u is not None and u.method == "nullspace", res.warnings
+    poses_std, shape_std = np.array(u.poses_std), np.array(u.shape_normal_std)
+    if mode == "P":
+        assert np.all(shape_std == 0) and np.all(poses_std > 0)
+    else:
+        assert np.all(poses_std == 0) and np.all(shape_std > 0)
