@@ -21,7 +21,8 @@ knots (or points) and seeds; nominal 68.3 % and 95.4 %. ``k95``: the factor the 
 deviations would need for 95.4 % inside 2 sigma.
 
 Usage: ``python benchmarks/uncertainty.py [--seeds 50] [--jobs 2] [--out
-results/uncertainty.md] [--no-physics] [--scenarios NAME ...]``.
+results/uncertainty.md] [--no-physics] [--scenarios NAME ...] [--cache FILE]``;
+``--figures-only`` writes the README's figures (results/uncertainty_*.png) instead.
 """
 
 from __future__ import annotations
@@ -157,6 +158,38 @@ def _table(rows: list[tuple[str, str, dict]]) -> list[str]:
     return lines
 
 
+# the square's log cut after 1,200 steps: bottom and right side seen, the left never
+PARTIAL = ["data.simulate.steps=1200", "estimation.subsample=10",
+           "estimation.initial_guess.kind=truth+noise", "data.simulate.noise.contact_mm=0.5"]
+
+
+def figures(out_dir: Path) -> list[Path]:
+    """The README's figures: the partial log's estimate with its 2-sigma band (seen sides
+    thin, unseen wide) and the full log's pose errors with their bands (contact 1 mm)."""
+    import shutil
+    import tempfile
+
+    from tactile_nlp.cli import main as cli
+
+    written = []
+    with tempfile.TemporaryDirectory() as tmp:
+        for name, overrides, files in (
+                ("partial", PARTIAL, {"estimate.png": "uncertainty_partial.png"}),
+                ("full", ["data.simulate.noise.contact_mm=1.0"],
+                 {"poses.png": "uncertainty_poses.png",
+                  "estimate.png": "uncertainty_estimate.png"})):
+            args = ["solve", str(SQUARE), "--out", f"{tmp}/{name}"]
+            for o in overrides:
+                args += ["--set", o]
+            if cli(args) != 0:
+                raise RuntimeError(f"the {name} solve failed")
+            for src, dst in files.items():
+                out_dir.mkdir(parents=True, exist_ok=True)
+                shutil.copyfile(f"{tmp}/{name}/{src}", out_dir / dst)
+                written.append(out_dir / dst)
+    return written
+
+
 def _git() -> str:
     try:
         return subprocess.run(["git", "rev-parse", "--short", "HEAD"], cwd=ROOT, text=True,
@@ -172,10 +205,16 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--out", type=Path, default=ROOT / "results" / "uncertainty.md")
     ap.add_argument("--scenarios", nargs="*", default=list(SCENARIOS))
     ap.add_argument("--no-physics", action="store_true")
+    ap.add_argument("--figures-only", action="store_true",
+                    help="only the README's figures (results/uncertainty_*.png)")
     ap.add_argument("--cache", type=Path, default=None,
                     help="pickle of the solves: written after solving, read instead of "
                     "solving if it exists (to redo the tables)")
     a = ap.parse_args(argv)
+    if a.figures_only:
+        for f in figures(a.out.parent):
+            print(f)
+        return 0
     t0 = time.perf_counter()
     jobs = [(name, (str(SQUARE), SCENARIOS[name][0] + [f"data.simulate.seed={s}"],
                     SCENARIOS[name][1])) for name in a.scenarios for s in range(a.seeds)]
@@ -184,14 +223,16 @@ def main(argv: list[str] | None = None) -> int:
             for c in ("shape", "staged"):
                 jobs.append((f"{path.stem}, c {c}",
                              (str(path), [f"estimation.limit_surface={c}"], None)))
+    a.code = _git()  # the code the solves ran (read before them)
     if a.cache is not None and a.cache.exists():
-        jobs, results, wall = pickle.loads(a.cache.read_bytes())
+        jobs, results, wall, *code = pickle.loads(a.cache.read_bytes())
+        a.code = code[0] if code else "unknown"
     else:
         with ProcessPoolExecutor(max_workers=a.jobs) as pool:
             results = list(pool.map(solve_case, [j for _, j in jobs], chunksize=1))
         wall = time.perf_counter() - t0
         if a.cache is not None:
-            a.cache.write_bytes(pickle.dumps((jobs, results, wall)))
+            a.cache.write_bytes(pickle.dumps((jobs, results, wall, a.code)))
     by_case: dict[str, list[dict]] = {}
     for (name, _), r in zip(jobs, results):
         by_case.setdefault(name, []).append(r)
@@ -217,7 +258,7 @@ def write_report(a: argparse.Namespace, by_case: dict[str, list[dict]], wall: fl
         "",
         f"Command: `python benchmarks/uncertainty.py --seeds {a.seeds} --jobs {a.jobs}` "
         f"({wall / 60:.0f} min on a shared {os.cpu_count()}-core machine, Python "
-        f"{platform.python_version()}, code at {_git()}). Every number below comes from it.",
+        f"{platform.python_version()}, code at {a.code}). Every number below comes from it.",
         "",
         __doc__.split("\n\n", 1)[1].split("Usage:")[0].strip(),
         "",
