@@ -24,9 +24,11 @@ first raw step of its interval, and the correlation of consecutive normals.
 Units: mm and rad (standard deviations of x, y in mm, theta in rad; shape in the object
 frame). Fixed variables (the gauge theta_0, a known shape or known poses) have no variance.
 
-API (also for an online tracker's arrival cost): :func:`linearize` (J, r, A at x),
-:func:`posterior` -> :class:`Posterior` with ``covariance(idx)`` (any subset of x) and
-``marginal_information(idx)``; :func:`of_estimate` for the pipeline.
+API (also for an online tracker's arrival cost): :func:`posterior` -> :class:`Posterior`
+with ``covariance(idx)`` (any subset of x), ``marginal_information(idx)`` (its information
+and the directions without variance), ``linearization`` and ``row_weights()`` (the data's
+Gauss-Newton information J^T diag(w) J); :func:`information` (the marginal information in
+one call); :func:`of_estimate` for the pipeline.
 """
 
 from __future__ import annotations
@@ -310,6 +312,16 @@ class Posterior:
         Jw[:, :, 2 * N + 2] = dR.T
         return Jw @ C @ np.swapaxes(Jw, 1, 2)
 
+    @property
+    def linearization(self) -> Linearization:
+        """J, r, A and the free variables at the solution."""
+        return self.cov.lin
+
+    def row_weights(self) -> np.ndarray:
+        """1 / s_g^2 of each weighted residual row: the Gauss-Newton information of the
+        data is J^T diag(w) J (on the tangent space of the constraints)."""
+        return 1.0 / _row_variances(self.cov.lin, self.components)
+
     def marginal_information(self, idx: np.ndarray, rtol: float = 1e-10
                              ) -> tuple[np.ndarray, np.ndarray]:
         """(information, null basis) of the marginal of ``idx``: the pseudo-inverse of its
@@ -322,6 +334,17 @@ class Posterior:
         keep = w > rtol * max(w.max(initial=0.0), 1e-300)
         info = (U[:, keep] / w[keep]) @ U[:, keep].T
         return 0.5 * (info + info.T), U[:, ~keep]
+
+
+def information(nlp: TactileNLP, x: np.ndarray, p: np.ndarray, lbx: np.ndarray,
+                ubx: np.ndarray, idx: np.ndarray, noise: SensorNoiseSpec | None = None
+                ) -> tuple[np.ndarray, np.ndarray]:
+    """The information (k, k) of the marginal posterior of the variables ``idx`` at the
+    solution x, and the basis (k, j) of their directions without variance (fixed or held by
+    the constraints): :meth:`Posterior.marginal_information` of :func:`posterior`. For an
+    arrival cost, 0.5 (z - x[idx])^T information (z - x[idx]), with the null directions
+    kept as constraints."""
+    return posterior(nlp, x, p, lbx, ubx, noise).marginal_information(idx)
 
 
 def _group_weights(nlp: TactileNLP, p: np.ndarray) -> dict[str, float]:
@@ -598,5 +621,6 @@ def of_estimate(result: Any, spec: Any) -> tuple[Posterior, record.Uncertainty]:
     return post, rec
 
 
-__all__ = ["Noise", "Posterior", "linearize", "motion_noise", "motion_noise_function",
-           "of_estimate", "posterior", "summary", "vertex_normals"]
+__all__ = ["Noise", "Posterior", "information", "linearize", "motion_noise",
+           "motion_noise_function", "normal_errors", "of_estimate", "posterior",
+           "shape_in_gauge", "summary", "truth_in_gauge", "vertex_normals"]
