@@ -38,105 +38,25 @@ formulas with dense matrices, for small problems and as the tests' reference.
 
 from __future__ import annotations
 
-from collections.abc import Callable
 from dataclasses import dataclass
 
 import numpy as np
 
-# ------------------------------------------------------------------------------------------
-# Sparse matrices (CSC triplets, as CasADi stores them)
-# ------------------------------------------------------------------------------------------
+from tactile_nlp.chain_linalg import (
+    Sparse,
+    affine_scan,
+    block_tridiagonal_inverse,
+    congruence,
+    null_space,
+    same_row_pairs,
+    scan_passes,
+    times,
+)
 
-
-@dataclass
-class SparsePlan:
-    """How :class:`Sparse` multiplies a sparsity pattern (it depends on the pattern only, so
-    one plan serves every evaluation of the same Jacobian): columns that are mostly nonzero
-    (the shape's: every residual and motion constraint depends on the whole outline) as one
-    dense block, the other nonzeros sorted by row and by column for segment sums."""
-
-    heavy: np.ndarray  # the dense columns
-    block_nz: np.ndarray  # their nonzeros
-    block_at: tuple[np.ndarray, np.ndarray]  # (row, position in heavy) of those
-    by_row: tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]  # nz, rows, cols, starts
-    by_col: tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]  # nz, cols, rows, starts
-
-    @classmethod
-    def of(cls, shape: tuple[int, int], row: np.ndarray, col: np.ndarray) -> SparsePlan:
-        count = np.bincount(col, minlength=shape[1])
-        heavy = np.flatnonzero(count > max(shape[0] // 4, 8))
-        is_heavy = np.zeros(shape[1], dtype=bool)
-        is_heavy[heavy] = True
-        h = np.flatnonzero(is_heavy[col])
-        light = np.flatnonzero(~is_heavy[col])
-
-        def sorted_by(key: np.ndarray, other: np.ndarray) -> tuple:
-            nz = light[np.argsort(key[light], kind="stable")]
-            k = key[nz]
-            starts = np.flatnonzero(np.r_[True, k[1:] != k[:-1]]) if len(k) else k
-            return nz, k, other[nz], starts
-
-        return cls(heavy, h, (row[h], np.searchsorted(heavy, col[h])),
-                   sorted_by(row, col), sorted_by(col, row))
-
-
-@dataclass
-class Sparse:
-    """A sparse matrix as CasADi lays out its nonzeros (column-major), with products by
-    dense matrices in numpy (a conversion of dense blocks to CasADi costs more than the
-    products), following a :class:`SparsePlan`."""
-
-    shape: tuple[int, int]
-    row: np.ndarray
-    col: np.ndarray
-    val: np.ndarray
-    plan: SparsePlan | None = None
-
-    @classmethod
-    def from_csc(cls, shape: tuple[int, int], colind: np.ndarray, row: np.ndarray,
-                 val: np.ndarray) -> Sparse:
-        col = np.repeat(np.arange(shape[1]), np.diff(np.asarray(colind)))
-        return cls(shape, np.asarray(row, dtype=int), col, np.asarray(val, dtype=float))
-
-    @classmethod
-    def from_dense(cls, M: np.ndarray) -> Sparse:
-        c, r = np.nonzero(np.asarray(M).T)  # column-major order
-        return cls(M.shape, r, c, np.asarray(M)[r, c].astype(float))
-
-    def dense(self) -> np.ndarray:
-        out = np.zeros(self.shape)
-        np.add.at(out, (self.row, self.col), self.val)
-        return out
-
-    def _parts(self) -> tuple[SparsePlan, np.ndarray]:
-        if self.plan is None:
-            self.plan = SparsePlan.of(self.shape, self.row, self.col)
-        if getattr(self, "_block", None) is None:
-            self._block = np.zeros((self.shape[0], len(self.plan.heavy)))
-            self._block[self.plan.block_at] = self.val[self.plan.block_nz]
-        return self.plan, self._block
-
-    def dot(self, X: np.ndarray) -> np.ndarray:
-        """M X for X (n, k)."""
-        plan, block = self._parts()
-        return _reduce(self.val, *plan.by_row, X, self.shape[0]) + block @ X[plan.heavy]
-
-    def tdot(self, X: np.ndarray) -> np.ndarray:
-        """M^T X for X (m, k)."""
-        plan, block = self._parts()
-        out = _reduce(self.val, *plan.by_col, X, self.shape[1])
-        out[plan.heavy] += block.T @ X
-        return out
-
-
-def _reduce(val: np.ndarray, nz: np.ndarray, out_idx: np.ndarray, in_idx: np.ndarray,
-            starts: np.ndarray, X: np.ndarray, n_out: int) -> np.ndarray:
-    """sum over the nonzeros ``nz`` (sorted by out_idx) of val * X[in_idx], into out_idx."""
-    out = np.zeros((n_out, X.shape[1]))
-    if len(nz):
-        out[out_idx[starts]] = np.add.reduceat(val[nz, None] * X[in_idx], starts, axis=0)
-    return out
-
+__all__ = ["BandedCovariance", "Chain", "DenseCovariance", "Linearization",
+           "NullspaceCovariance", "Sparse", "Tangent", "arrow_basis", "chain_noise_by_knot",
+           "chain_rows", "dense_tangent", "helmert", "make_chain", "reduced_inverse",
+           "tangent_space"]
 
 @dataclass
 class Linearization:
@@ -167,54 +87,9 @@ class Linearization:
         return knot, comp
 
 
-def null_space(M: np.ndarray, rtol: float = 1e-10) -> np.ndarray:
-    """Orthonormal basis (columns) of the null space of a small dense matrix."""
-    if M.shape[0] == 0 or M.shape[1] == 0:
-        return np.eye(M.shape[1])
-    _, s, vt = np.linalg.svd(M)
-    rank = int(np.sum(s > rtol * max(s[0], 1e-300)))
-    return vt[rank:].T.copy()
-
-
 # ------------------------------------------------------------------------------------------
 # Chains: the constraint rows on the poses, knot by knot
 # ------------------------------------------------------------------------------------------
-
-
-def scan_passes(F: np.ndarray, reverse: bool = False) -> list[np.ndarray]:
-    """The transition products of each pass of :func:`affine_scan` over ``F`` (T, b, b): they
-    do not depend on the right-hand sides, so a chain solved many times computes them once."""
-    F = F[::-1].copy() if reverse else F.copy()
-    out, s = [], 1
-    while s < len(F):
-        out.append(F.copy())
-        F[s:] = F[s:] @ F[:-s]
-        s *= 2
-    return out
-
-
-def affine_scan(F: np.ndarray | list[np.ndarray], g: np.ndarray, apply: Callable,
-                reverse: bool = False) -> np.ndarray:
-    """All x_t of x_t = apply(F_t, x_t-1) + g_t from x_-1 = 0 (``reverse``: from the last
-    t down, x_t = apply(F_t, x_t+1) + g_t), ``apply`` linear in x and composable as
-    apply(F_b, apply(F_a, x)) = apply(F_b F_a, x): a Hillis-Steele prefix scan, log2 T
-    passes over all knots at once instead of T small steps. ``F``: the transitions (T, b, b)
-    or their :func:`scan_passes` (same ``reverse``)."""
-    passes = scan_passes(F, reverse) if isinstance(F, np.ndarray) else F
-    g = g[::-1].copy() if reverse else g.copy()
-    s = 1
-    for Fp in passes:
-        g[s:] = apply(Fp[s:], g[:-s]) + g[s:]
-        s *= 2
-    return g[::-1] if reverse else g
-
-
-def _times(F: np.ndarray, x: np.ndarray) -> np.ndarray:
-    return F @ x
-
-
-def _congruence(F: np.ndarray, S: np.ndarray) -> np.ndarray:
-    return F @ S @ np.swapaxes(F, -1, -2)
 
 
 @dataclass
@@ -247,19 +122,19 @@ class Chain:
 
     def solve(self, b: np.ndarray) -> np.ndarray:
         """x (T, 3, k) of D_t x_t + B_t x_t-1 = b_t."""
-        return affine_scan(self._forward, self.Dinv @ b, _times)
+        return affine_scan(self._forward, self.Dinv @ b, times)
 
     def solve_transposed(self, c: np.ndarray) -> np.ndarray:
         """y (T, 3, k) of the transposed system, D_t^T y_t + B_t+1^T y_t+1 = c_t; at the
         pivots it is A[rows, pivots]^-T applied to c at the pivots (c zero elsewhere)."""
-        return affine_scan(self._backward, np.swapaxes(self.Dinv, 1, 2) @ c, _times,
+        return affine_scan(self._backward, np.swapaxes(self.Dinv, 1, 2) @ c, times,
                            reverse=True)
 
     def covariance_blocks(self, noise: np.ndarray) -> np.ndarray:
         """Diagonal knot blocks (T, 3, 3) of Cov x_p, x_p = -A_dep^-1 n, for constraint noise
         of covariance ``noise`` (T, 3, 3) by pivot knot and component: the recursion
         S_t = F_t S_t-1 F_t^T + D_t^-1 N_t D_t^-T, F_t = -D_t^-1 B_t."""
-        return affine_scan(self._forward, _congruence(self.Dinv, noise), _congruence)
+        return affine_scan(self._forward, congruence(self.Dinv, noise), congruence)
 
 
 def chain_rows(lin: Linearization) -> tuple[np.ndarray, np.ndarray]:
@@ -475,11 +350,11 @@ class NullspaceCovariance:
         if noise is not None and ch is not None and np.any(noise):
             out.noise = noise
             out.V = lin.J.tdot(JZ)
-            out.Y = out.sigma_p_times(out.V)
+            out.Y = out.sigma_ptimes(out.V)
             out.chain_blocks = ch.covariance_blocks(noise)
         return out
 
-    def sigma_p_times(self, X: np.ndarray) -> np.ndarray:
+    def sigma_ptimes(self, X: np.ndarray) -> np.ndarray:
         """Sigma_p X = A_dep^-1 Sigma_n A_dep^-T X (at the pivots; zero elsewhere)."""
         ch, P = self.tangent.chain, self.lin.poses
         assert ch is not None and self.noise is not None
@@ -503,17 +378,17 @@ class NullspaceCovariance:
             if np.isin(idx, self.tangent.chain.pivots).any():  # Sigma_p is zero elsewhere
                 E = np.zeros((self.lin.n, len(idx)))
                 E[idx, np.arange(len(idx))] = 1.0
-                C = C + self.sigma_p_times(E)[idx]
+                C = C + self.sigma_ptimes(E)[idx]
         return 0.5 * (C + C.T)
 
     def pose_blocks(self) -> np.ndarray:
         """(T, 3, 3) covariance of each knot's pose."""
         Zp = self.tangent.Z[self.lin.poses]  # (T, 3, r)
-        C = _congruence(Zp, self.W)
+        C = congruence(Zp, self.W)
         if self.Y is not None:
             ZKY = Zp @ self.K @ np.swapaxes(self.Y[self.lin.poses], 1, 2)
             C = (C + self.chain_blocks - ZKY - np.swapaxes(ZKY, 1, 2)
-                 + _congruence(Zp, self.K @ (self.V.T @ self.Y) @ self.K))
+                 + congruence(Zp, self.K @ (self.V.T @ self.Y) @ self.K))
         return 0.5 * (C + np.swapaxes(C, 1, 2))
 
 
@@ -597,7 +472,7 @@ class BandedCovariance:
         on_pose = (knot[J.col] >= 0) & lin.free[J.col]
         r, c, v = J.row[on_pose], J.col[on_pose], J.val[on_pose]
         # pose-pose blocks: per row, the outer product of its pose entries
-        a, b = np.nonzero(r[:, None] == r[None, :]) if len(r) < 2000 else _same_row_pairs(r)
+        a, b = np.nonzero(r[:, None] == r[None, :]) if len(r) < 2000 else same_row_pairs(r)
         dk = knot[c[b]] - knot[c[a]]
         if np.any(np.abs(dk) > 1):
             raise ValueError("the information couples poses that are not consecutive")
@@ -617,7 +492,7 @@ class BandedCovariance:
         Wm = solve(Hpa)  # H_pp^-1 H_pa
         arrow_cov = np.linalg.inv(Za.T @ HZa - np.einsum("tia,tib->ab", Hpa, Wm))
         cross = -Wm @ arrow_cov
-        pose_cov = Sd + _congruence(Wm, arrow_cov)
+        pose_cov = Sd + congruence(Wm, arrow_cov)
         pose_cov = np.where(fixed[:, :, None] | fixed[:, None, :], 0.0, pose_cov)
         cross[fixed] = 0.0
         return cls(lin, Za, arrow_cov, pose_cov, cross)
@@ -642,49 +517,3 @@ class BandedCovariance:
 
     def pose_blocks(self) -> np.ndarray:
         return self.pose_cov
-
-
-def _same_row_pairs(r: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """All (a, b) with r[a] == r[b] (rows with few entries each)."""
-    order = np.argsort(r, kind="stable")
-    rs = r[order]
-    starts = np.flatnonzero(np.r_[True, rs[1:] != rs[:-1]])
-    counts = np.diff(np.r_[starts, len(rs)])
-    a_list, b_list = [], []
-    for k in np.unique(counts):
-        s = starts[counts == k]
-        idx = s[:, None] + np.arange(k)[None, :]  # (groups, k)
-        a_list.append(order[np.repeat(idx, k, axis=1)].ravel())
-        b_list.append(order[np.tile(idx, (1, k))].ravel())
-    return np.concatenate(a_list), np.concatenate(b_list)
-
-
-def block_tridiagonal_inverse(
-    diag: np.ndarray, off: np.ndarray
-) -> tuple[np.ndarray, Callable[[np.ndarray], np.ndarray]]:
-    """For the SPD block-tridiagonal H with diagonal blocks ``diag`` (T, b, b) and upper
-    blocks ``off`` (T-1, b, b) (H[t, t+1]): the diagonal blocks of H^-1 and a solver
-    X (T, b, k) -> H^-1 X (block LDL^T: forward elimination, backward substitution)."""
-    T = len(diag)
-    Dinv = np.empty_like(diag)
-    d = diag[0]
-    for t in range(T):
-        if t > 0:
-            d = diag[t] - off[t - 1].T @ Dinv[t - 1] @ off[t - 1]
-        Dinv[t] = np.linalg.inv(d)
-    G = Dinv[:-1] @ off  # (T-1, b, b)
-    Sd = np.empty_like(diag)
-    Sd[-1] = Dinv[-1]
-    for t in range(T - 2, -1, -1):
-        Sd[t] = Dinv[t] + G[t] @ Sd[t + 1] @ G[t].T
-
-    def solve(X: np.ndarray) -> np.ndarray:
-        y = X.copy()
-        for t in range(1, T):
-            y[t] -= off[t - 1].T @ (Dinv[t - 1] @ y[t - 1])
-        z = Dinv @ y
-        for t in range(T - 2, -1, -1):
-            z[t] -= G[t] @ z[t + 1]
-        return z
-
-    return Sd, solve

@@ -36,21 +36,18 @@ from __future__ import annotations
 import time
 import weakref
 from dataclasses import dataclass, field
-from functools import cache
 from typing import Any
 
 import casadi as ca
 import numpy as np
 
 from tactile_nlp import record
-from tactile_nlp.assembly import Group, Symbols, group_terms, map_items
+from tactile_nlp.chain_linalg import Sparse, SparsePlan
 from tactile_nlp.covariance import (
     BandedCovariance,
     DenseCovariance,
     Linearization,
     NullspaceCovariance,
-    Sparse,
-    SparsePlan,
     arrow_basis,
     chain_noise_by_knot,
     chain_rows,
@@ -60,9 +57,8 @@ from tactile_nlp.covariance import (
     tangent_space,
 )
 from tactile_nlp.formulation import TactileNLP
-from tactile_nlp.layout import STEP_FIELDS
+from tactile_nlp.motion_noise import Noise, motion_noise
 from tactile_nlp.settings import SensorNoiseSpec
-from tactile_nlp.terms import STEPS, step_function
 
 # The sensor each residual group measures, for noise given in the settings: D's residual
 # moves 1:1 with a contact point's displacement along the normal (mm), G's with a normal's
@@ -73,19 +69,6 @@ SENSOR_OF_GROUP = {"D": "contact", "G": "normal"}
 STATIONARITY_WARN = 0.5  # warn when the Gauss-Newton step left exceeds this many sigma
 MAX_TANGENT_DIM = 400  # null-space method up to this many coordinates (Z is n x r, dense)
 MAX_DENSE_N = 2000  # dense fallback up to this many variables (n^3 work)
-
-
-@dataclass
-class Noise:
-    """Standard deviations the motion model's data and process noise are propagated with:
-    contact mm, normal rad, motion a fraction of each step's twist component."""
-
-    contact_mm: float = 0.0
-    normal_rad: float = 0.0
-    motion_frac: float = 0.0
-
-    def variances(self) -> np.ndarray:
-        return np.array([self.contact_mm**2, self.normal_rad**2, self.motion_frac**2])
 
 
 # ------------------------------------------------------------------------------------------
@@ -113,7 +96,6 @@ class _Evaluator:
         self.buf.set_arg(1, memoryview(self.p))
         for i, o in enumerate(self.out):
             self.buf.set_res(i, memoryview(o))
-        self.noise: dict[bool, Any] = {}
 
     def __call__(self, x: np.ndarray, p: np.ndarray) -> tuple[np.ndarray, Sparse, Sparse]:
         self.x[:], self.p[:] = x, p
@@ -154,105 +136,6 @@ def linearize(nlp: TactileNLP, x: np.ndarray, p: np.ndarray, lbx: np.ndarray,
 def active_bounds(lin: Linearization, lbx: np.ndarray, ubx: np.ndarray) -> np.ndarray:
     """Variables fixed by an active bound rather than by lbx == ubx."""
     return ~lin.free & (np.asarray(lbx) < np.asarray(ubx))
-
-
-# ------------------------------------------------------------------------------------------
-# The motion model's noise
-# ------------------------------------------------------------------------------------------
-
-
-@cache
-def step_noise_function(normals: bool) -> ca.Function:
-    """SX (q, c, mu, one raw step, variances [contact^2, normal^2, motion^2]) -> (q after
-    the step, d q_next / d q, the covariance the step adds): from the step's contact point
-    (var contact^2 I), its mid-step normal if ``normals`` (rotated, var normal^2 / 2: the
-    bisector of two samples) and the motion itself (each twist component times
-    1 + N(0, motion^2), as ``data.simulate.noise.motion_pct`` perturbs the truth).
-
-    The contact enters the step only through the lever arm contact - (x, y), so its
-    Jacobian is [I; 0] minus the pose Jacobian's first two columns: no second derivative."""
-    q, c, mu = ca.SX.sym("q", 3), ca.SX.sym("c"), ca.SX.sym("mu")
-    st, var = ca.SX.sym("step", STEP_FIELDS), ca.SX.sym("var", 3)
-    q_next, jac = step_function()(q, c, mu, st)
-    A = jac[:, 0:3]
-    G_contact = ca.vertcat(ca.SX.eye(2), ca.SX(1, 2)) - A[:, 0:2]
-    twist = q_next - q
-    added = var[0] * ca.mtimes(G_contact, G_contact.T) + var[2] * ca.diag(twist**2)
-    if normals:
-        G_normal = ca.mtimes(ca.jacobian(q_next, st[2:4]), ca.vertcat(-st[3], st[2]))
-        added += 0.5 * var[1] * ca.mtimes(G_normal, G_normal.T)
-    return ca.Function("step_noise", [q, c, mu, st, var], [q_next, A, added], {"cse": True})
-
-
-@cache
-def motion_noise_function(steps_per_interval: int, normals: bool = False) -> ca.Function:
-    """SX (q_j, q_j+1, c, mu, raw steps, variances) -> 3 x 3 covariance of the motion gap
-    [K; L] = q_j+1 - prediction(q_j): the step noise of :func:`step_noise_function`
-    propagated through the interval's steps, S <- A_s S A_s^T + added_s (the arguments of
-    :func:`tactile_nlp.terms.motion_gap_function`, plus the variances)."""
-    q, q_next, c, mu = ca.SX.sym("q", 3), ca.SX.sym("q_next", 3), ca.SX.sym("c"), ca.SX.sym("mu")
-    data = ca.SX.sym("steps", STEP_FIELDS * steps_per_interval)
-    var = ca.SX.sym("var", 3)
-    f = step_noise_function(normals)
-    S, qs = ca.SX(3, 3), q
-    for s in range(steps_per_interval):
-        qs, A, added = f(qs, c, mu, data[STEP_FIELDS * s: STEP_FIELDS * (s + 1)], var)
-        S = ca.mtimes([A, S, A.T]) + added
-    return ca.Function("motion_noise", [q, q_next, c, mu, data, var], [ca.densify(S)])
-
-
-def _motion_group(nlp: TactileNLP) -> Group | None:
-    """The group of terms that reads the raw steps (K, L), if the NLP has one."""
-    for g in group_terms(nlp.structure, nlp.terms):
-        if STEPS in g.first.inputs:
-            return g
-    return None
-
-
-def motion_noise(nlp: TactileNLP, x: np.ndarray, p: np.ndarray,
-                 noise: Noise) -> tuple[np.ndarray, np.ndarray]:
-    """The hard motion constraints' noise: (rows (items, k) of g, their covariance
-    (items, k, k)), one item per interval with a motion constraint (none: empty arrays)."""
-    none = np.zeros((0, 0), dtype=int), np.zeros((0, 0, 0))
-    group = _motion_group(nlp)
-    if group is None or not np.any(noise.variances()) or nlp.constraint_blocks is None:
-        return none
-    cons = [(t, nlp.constraint_blocks[t.name]) for t, role in group.terms
-            if role == "constraint" and t.name in nlp.constraint_blocks]
-    if not cons:
-        return none
-    names = ("q", "q_next", "c", "mu", "steps")
-    inputs = group.first.inputs
-    if tuple(inp.name for inp in inputs) != names:
-        raise ValueError(f"the motion terms read {[i.name for i in inputs]}, not {names}")
-    ev = _evaluator(nlp)
-    normals = noise.normal_rad > 0
-    if normals not in ev.noise:
-        sym = Symbols(nlp.structure, nlp.layout, nlp.x, nlp.p)
-        fun = motion_noise_function(nlp.structure.steps_per_interval, normals)
-        var = ca.MX.sym("var", 3)
-        args = [sym.argument(inp, group.items) for inp in inputs]
-        out = map_items(fun, len(group.items), 1).call(args + [var])[0]
-        f = ca.Function("motion_noise", [nlp.x, nlp.p, var], [out])
-        res, v = np.zeros(f.numel_out(0)), np.zeros(3)
-        buf, run = f.buffer()
-        for i, a in enumerate((ev.x, ev.p, v)):
-            buf.set_arg(i, memoryview(a))
-        buf.set_res(0, memoryview(res))
-        ev.noise[normals] = (buf, run, res, v)
-    _, run, res, v = ev.noise[normals]
-    ev.x[:], ev.p[:], v[:] = x, p, noise.variances()
-    run()
-    n = len(group.items)
-    cov = res.reshape(n, 3, 3).transpose(0, 2, 1)  # 3 x 3n, column-major: item, column, row
-    f = group.function
-    offset = np.cumsum([0] + [f.numel_out(o) for o in range(f.n_out())])
-    rows, local = [], []
-    for t, sl in cons:  # term t's rows of item i: sl.start + k i ... (item-major)
-        k = f.numel_out(t.output)
-        rows.append(sl.start + k * np.arange(n)[:, None] + np.arange(k)[None, :])
-        local += list(range(offset[t.output], offset[t.output] + k))
-    return np.hstack(rows), cov[:, local][:, :, local]
 
 
 # ------------------------------------------------------------------------------------------
@@ -622,5 +505,5 @@ def of_estimate(result: Any, spec: Any) -> tuple[Posterior, record.Uncertainty]:
 
 
 __all__ = ["Noise", "Posterior", "information", "linearize", "motion_noise",
-           "motion_noise_function", "normal_errors", "of_estimate", "posterior",
+           "normal_errors", "of_estimate", "posterior",
            "shape_in_gauge", "summary", "truth_in_gauge", "vertex_normals"]

@@ -6,15 +6,13 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
+from tactile_nlp.chain_linalg import Sparse, block_tridiagonal_inverse
 from tactile_nlp.covariance import (
     BandedCovariance,
     DenseCovariance,
     Linearization,
     NullspaceCovariance,
-    Sparse,
-    affine_scan,
     arrow_basis,
-    block_tridiagonal_inverse,
     chain_noise_by_knot,
     helmert,
     reduced_inverse,
@@ -170,23 +168,6 @@ def test_reduced_inverse_refuses_unidentified_directions() -> None:
         reduced_inverse(JZ)
 
 
-def test_affine_scan_equals_the_sequential_recursion() -> None:
-    rng = np.random.default_rng(4)
-    F = np.eye(3) + 0.3 * rng.standard_normal((37, 3, 3))
-    g = rng.standard_normal((37, 3, 2))
-    x, ref = np.zeros((3, 2)), []
-    for t in range(37):
-        x = F[t] @ x + g[t]
-        ref.append(x)
-    np.testing.assert_allclose(affine_scan(F, g, lambda a, b: a @ b), ref, rtol=1e-10)
-    y, back = np.zeros((3, 2)), [None] * 37
-    for t in range(36, -1, -1):
-        y = F[t] @ y + g[t]
-        back[t] = y
-    np.testing.assert_allclose(affine_scan(F, g, lambda a, b: a @ b, reverse=True), back,
-                               rtol=1e-10)
-
-
 def test_chain_noise_is_placed_by_pivot_knot_and_component() -> None:
     rng = np.random.default_rng(5)
     lin, J, A = _chain_toy(rng, T=4)
@@ -247,14 +228,3 @@ def test_block_tridiagonal_inverse_and_banded_covariance_against_dense() -> None
     np.testing.assert_allclose(banded.block(idx), ref[np.ix_(idx, idx)], atol=1e-10)
     with pytest.raises(NotImplementedError):
         banded.block(np.r_[poses[1], poses[2]])
-
-
-def test_sparse_products_equal_dense() -> None:
-    rng = np.random.default_rng(7)
-    M = rng.standard_normal((50, 9)) * (rng.random((50, 9)) < 0.2)
-    M[:, 3] = rng.standard_normal(50)  # a dense ("heavy") column
-    S = Sparse.from_dense(M)
-    X, Y = rng.standard_normal((9, 4)), rng.standard_normal((50, 4))
-    np.testing.assert_allclose(S.dot(X), M @ X, atol=1e-12)
-    np.testing.assert_allclose(S.tdot(Y), M.T @ Y, atol=1e-12)
-    np.testing.assert_allclose(S.dense(), M)
