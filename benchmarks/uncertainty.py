@@ -7,8 +7,10 @@ guess), over --seeds seeds per scenario: contact noise 0.5, 1 and 2 mm; motion n
 (``limit_surface: staged``). Each solve gets two covariances: ``data`` (the default: every
 noise level from the residuals; the motion model's process noise, which the residuals
 cannot tell, none) and ``given`` (``estimation.uncertainty.noise`` set to the simulator's
-contact_mm and motion_pct). Physics-engine logs: problems/physics_*.yaml and
-physics_rough_*.yaml, each once, ``data`` only, with c from the shape and with c staged.
+contact_mm and motion_pct). Physics-engine logs: problems/physics_<shape>.yaml, each once,
+with c from the shape and with c staged, ``data`` and with the model's mismatch taken as
+process noise (``noise.motion_pct`` 1, 3, 10 %); the rough engine logs are left out: the
+estimator, which does not use the time line yet, diverges on them.
 
 Quantities, compared in the estimate's gauge (the truth's object frame turned by theta_0
 true - theta_0 guessed, which uses no data: ``uncertainty.truth_in_gauge``): the pose x, y
@@ -41,7 +43,11 @@ import numpy as np
 
 ROOT = Path(__file__).resolve().parents[1]
 SQUARE = ROOT / "problems" / "square.yaml"
-PHYSICS = sorted((ROOT / "problems").glob("physics_*.yaml"))
+# the clean engine logs; the rough ones (physics_rough_*.yaml) need the time line, which
+# the estimator does not use yet: it diverges on them (README, Physics-engine check)
+PHYSICS = sorted(p for p in (ROOT / "problems").glob("physics_*.yaml")
+                 if not p.stem.startswith("physics_rough"))
+PHYSICS_MOTION_PCT = (1.0, 3.0, 10.0)  # model mismatch taken as process noise
 
 # name -> (overrides, the simulator's noise for the ``given`` covariance)
 SCENARIOS: dict[str, tuple[list[str], dict[str, float]]] = {
@@ -88,8 +94,9 @@ def z_scores(res, truth, post) -> dict[str, np.ndarray]:
     return {k: np.abs(v) for k, v in out.items()}, signed
 
 
-def solve_case(args: tuple[str, list[str], dict[str, float] | None]) -> dict:
-    """One solve and its covariances: z-scores by variant and quantity, timings."""
+def solve_case(args: tuple[str, list[str], dict[str, dict[str, float]]]) -> dict:
+    """One solve and its covariances (name -> ``estimation.uncertainty.noise`` keys; the
+    first is ``data``): z-scores by variant and quantity, timings."""
     import warnings
 
     from tactile_nlp import uncertainty as U
@@ -97,16 +104,14 @@ def solve_case(args: tuple[str, list[str], dict[str, float] | None]) -> dict:
     from tactile_nlp.problem import load_problem
     from tactile_nlp.settings import SensorNoiseSpec
 
-    path, overrides, given = args
+    path, overrides, variants = args
     problem = load_problem(path, overrides + ["estimation.uncertainty.enabled=false"])
     log, truth, _ = load_data(problem)
     res = estimate(problem, log, truth)
     # the true c: the simulator's (or, for an engine log, its measured) pressure scale
     res.metrics["c_true_mm"] = (problem.object.pressure_c_scale
                                 * res.metrics["c_true_uniform_mm"])
-    specs = {"data": SensorNoiseSpec()}
-    if given is not None:
-        specs["given"] = SensorNoiseSpec(**given)
+    specs = {name: SensorNoiseSpec(**keys) for name, keys in variants.items()}
     out = {"status": res.solve.status, "success": res.solve.success, "G": res.metrics["G_mm"],
            "solve_s": res.total_solve_s}
     for name, spec in specs.items():
@@ -217,12 +222,15 @@ def main(argv: list[str] | None = None) -> int:
         return 0
     t0 = time.perf_counter()
     jobs = [(name, (str(SQUARE), SCENARIOS[name][0] + [f"data.simulate.seed={s}"],
-                    SCENARIOS[name][1])) for name in a.scenarios for s in range(a.seeds)]
+                    {"data": {}, "given": SCENARIOS[name][1]}))
+            for name in a.scenarios for s in range(a.seeds)]
     if not a.no_physics:
+        variants = {"data": {}, **{f"motion {m:g} %": {"motion_pct": m}
+                                   for m in PHYSICS_MOTION_PCT}}
         for path in PHYSICS:
             for c in ("shape", "staged"):
                 jobs.append((f"{path.stem}, c {c}",
-                             (str(path), [f"estimation.limit_surface={c}"], None)))
+                             (str(path), [f"estimation.limit_surface={c}"], variants)))
     a.code = _git()  # the code the solves ran (read before them)
     if a.cache is not None and a.cache.exists():
         jobs, results, wall, *code = pickle.loads(a.cache.read_bytes())
@@ -245,8 +253,8 @@ def main(argv: list[str] | None = None) -> int:
 def write_report(a: argparse.Namespace, by_case: dict[str, list[dict]], wall: float) -> None:
     sim = [(c, v, coverage(by_case[c], v)) for c in a.scenarios if c in by_case
            for v in ("data", "given")]
-    phys = [(c, "data", coverage(runs, "data")) for c, runs in by_case.items()
-            if c not in SCENARIOS]
+    phys = [(c, v, coverage(runs, v)) for c, runs in by_case.items() if c not in SCENARIOS
+            for v in runs[0] if isinstance(runs[0][v], dict) and "z" in runs[0][v]]
     stat = [r[v]["stationarity"] for runs in by_case.values() for r in runs
             for v in ("data", "given") if v in r and "z" in r[v]]
     times = [(r["data"]["time_s"], r["solve_s"]) for c in a.scenarios
@@ -294,7 +302,9 @@ def write_report(a: argparse.Namespace, by_case: dict[str, list[dict]], wall: fl
     lines.append("")
     if phys:
         lines += ["## Physics-engine logs (MuJoCo, where the model is wrong)", "",
-                  "One log each; ``data`` covariance. G in mm.", "",
+                  "One log each (the clean ones, problems/physics_<shape>.yaml); ``data``: "
+                  "the default covariance; ``motion P %``: ``noise.motion_pct: P``, the "
+                  "model's mismatch with the engine taken as process noise. G in mm.", "",
                   *_table([(f"{c} (G {by_case[c][0]['G']:.2f})", v, cov)
                            for c, v, cov in phys]), ""]
     if stat:

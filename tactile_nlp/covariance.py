@@ -350,11 +350,11 @@ class NullspaceCovariance:
         if noise is not None and ch is not None and np.any(noise):
             out.noise = noise
             out.V = lin.J.tdot(JZ)
-            out.Y = out.sigma_ptimes(out.V)
+            out.Y = out.sigma_p_times(out.V)
             out.chain_blocks = ch.covariance_blocks(noise)
         return out
 
-    def sigma_ptimes(self, X: np.ndarray) -> np.ndarray:
+    def sigma_p_times(self, X: np.ndarray) -> np.ndarray:
         """Sigma_p X = A_dep^-1 Sigma_n A_dep^-T X (at the pivots; zero elsewhere)."""
         ch, P = self.tangent.chain, self.lin.poses
         assert ch is not None and self.noise is not None
@@ -378,7 +378,17 @@ class NullspaceCovariance:
             if np.isin(idx, self.tangent.chain.pivots).any():  # Sigma_p is zero elsewhere
                 E = np.zeros((self.lin.n, len(idx)))
                 E[idx, np.arange(len(idx))] = 1.0
-                C = C + self.sigma_ptimes(E)[idx]
+                C = C + self.sigma_p_times(E)[idx]
+        return 0.5 * (C + C.T)
+
+    def tangent_cov(self) -> np.ndarray:
+        """(r, r) covariance of the tangent coordinates u = Z^T dx (Z is orthonormal)."""
+        C = self.W
+        if self.Y is not None:
+            Z = self.tangent.Z
+            ZSZ = Z.T @ self.sigma_p_times(Z)
+            YZK = self.K @ (self.Y.T @ Z)
+            C = C + ZSZ - YZK - YZK.T + self.K @ (self.V.T @ self.Y) @ self.K
         return 0.5 * (C + C.T)
 
     def pose_blocks(self) -> np.ndarray:

@@ -306,7 +306,7 @@ def _components(lin: Linearization, JZ: np.ndarray, K: np.ndarray,
 
 def _stationarity(JZ: np.ndarray, r: np.ndarray, K: np.ndarray, W: np.ndarray) -> float:
     """The Gauss-Newton step that remains at x, du = -K (JZ)^T r, as a Mahalanobis length
-    in the posterior of the tangent coordinates (0: a stationary point)."""
+    in the posterior ``W`` of the tangent coordinates (0: a stationary point)."""
     du = -K @ (JZ.T @ r)
     return float(np.sqrt(max(du @ np.linalg.lstsq(W, du, rcond=1e-12)[0], 0.0)))
 
@@ -329,7 +329,7 @@ def _nullspace(nlp: TactileNLP, lin: Linearization, tangent: Any, x: np.ndarray,
     dim = tangent.Z.shape[1]
     post = Posterior("nullspace", cov, nlp.layout.n_points, s2, sources, weights,
                      float(lin.r @ lin.r) / max(len(lin.r) - dim, 1), motion,
-                     _stationarity(JZ, lin.r, cov.K, cov.W))
+                     _stationarity(JZ, lin.r, cov.K, cov.tangent_cov()))
     post.phases = {"motion noise": t1 - t0}
     post.warnings += warn
     return post

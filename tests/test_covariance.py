@@ -120,6 +120,8 @@ def test_sandwich_and_constraint_noise_match_a_monte_carlo_of_the_exact_solution
     dense = DenseCovariance.build(lin, np.diag(sd_rows**2), cons)
     C = ns.block(np.arange(lin.n))
     np.testing.assert_allclose(C, dense.C, atol=1e-12)
+    Z = tangent.Z  # the tangent coordinates u = Z^T dx
+    np.testing.assert_allclose(ns.tangent_cov(), Z.T @ C @ Z, atol=1e-12)
     np.testing.assert_allclose(ns.pose_blocks(), dense.pose_blocks(), atol=1e-12)
     # Monte Carlo: y = eps, n ~ N(0, cons); solve min ||J x - eps||^2 s.t. A x = -n exactly
     K = np.block([[J[:, f].T @ J[:, f], A[:, f].T], [A[:, f], np.zeros((c, c))]])
