@@ -255,8 +255,10 @@ def write_report(a: argparse.Namespace, by_case: dict[str, list[dict]], wall: fl
            for v in ("data", "given")]
     phys = [(c, v, coverage(runs, v)) for c, runs in by_case.items() if c not in SCENARIOS
             for v in runs[0] if isinstance(runs[0][v], dict) and "z" in runs[0][v]]
-    stat = [r[v]["stationarity"] for runs in by_case.values() for r in runs
-            for v in ("data", "given") if v in r and "z" in r[v]]
+    stat = {kind: [r[v]["stationarity"] for c, runs in by_case.items()
+                   if (c in SCENARIOS) == (kind == "simulated") for r in runs
+                   for v in r if isinstance(r[v], dict) and "z" in r[v]]
+            for kind in ("simulated", "engine")}
     times = [(r["data"]["time_s"], r["solve_s"]) for c in a.scenarios
              for r in by_case.get(c, []) if "z" in r.get("data", {})]
     failed = {c: sum(not r["success"] for r in runs) for c, runs in by_case.items()}
@@ -307,12 +309,15 @@ def write_report(a: argparse.Namespace, by_case: dict[str, list[dict]], wall: fl
                   "model's mismatch with the engine taken as process noise. G in mm.", "",
                   *_table([(f"{c} (G {by_case[c][0]['G']:.2f})", v, cov)
                            for c, v, cov in phys]), ""]
-    if stat:
+    if any(stat.values()):
         lines += ["## At the optimum?", "",
                   "The stall termination (solver.STALL_TERMINATION) stops near the optimum; "
                   "the Gauss-Newton step left there, in posterior standard deviations "
-                  f"(stationarity_sigma): median {np.median(stat):.3f}, 95th percentile "
-                  f"{np.quantile(stat, 0.95):.3f}, max {np.max(stat):.3f}.", ""]
+                  "(stationarity_sigma):", ""]
+        lines += [f"- {kind} logs: median {np.median(v):.3f}, 95th percentile "
+                  f"{np.quantile(v, 0.95):.3f}, max {np.max(v):.3f} ({len(v)} covariances)"
+                  for kind, v in stat.items() if v]
+        lines.append("")
     if times:
         t = np.array(times)
         med = np.median(t, axis=0)

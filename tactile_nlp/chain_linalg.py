@@ -33,14 +33,15 @@ class SparsePlan:
         h = np.flatnonzero(is_heavy[col])
         light = np.flatnonzero(~is_heavy[col])
 
-        def sorted_by(key: np.ndarray, other: np.ndarray) -> tuple:
-            nz = light[np.argsort(key[light], kind="stable")]
+        def sorted_by(key: np.ndarray, other: np.ndarray, presorted: bool) -> tuple:
+            nz = light if presorted else light[np.argsort(key[light], kind="stable")]
             k = key[nz]
             starts = np.flatnonzero(np.r_[True, k[1:] != k[:-1]]) if len(k) else k
             return nz, k, other[nz], starts
 
+        by_col_sorted = bool(np.all(np.diff(col) >= 0))  # CasADi's column-major order
         return cls(heavy, h, (row[h], np.searchsorted(heavy, col[h])),
-                   sorted_by(row, col), sorted_by(col, row))
+                   sorted_by(row, col, False), sorted_by(col, row, by_col_sorted))
 
 
 @dataclass
@@ -79,10 +80,16 @@ class Sparse:
             self._block[self.plan.block_at] = self.val[self.plan.block_nz]
         return self.plan, self._block
 
-    def dot(self, X: np.ndarray) -> np.ndarray:
-        """M X for X (n, k)."""
+    def dot(self, X: np.ndarray, support: np.ndarray | None = None) -> np.ndarray:
+        """M X for X (n, k); ``support`` (n,) bool: the rows of X that may be nonzero (the
+        other nonzeros of M are skipped)."""
         plan, block = self._parts()
-        return _reduce(self.val, *plan.by_row, X, self.shape[0]) + block @ X[plan.heavy]
+        nz, rows, cols, starts = plan.by_row
+        if support is not None:
+            keep = support[cols]
+            nz, rows, cols = nz[keep], rows[keep], cols[keep]
+            starts = np.flatnonzero(np.r_[True, rows[1:] != rows[:-1]]) if len(rows) else rows
+        return _reduce(self.val, nz, rows, cols, starts, X, self.shape[0]) + block @ X[plan.heavy]
 
     def tdot(self, X: np.ndarray) -> np.ndarray:
         """M^T X for X (m, k)."""

@@ -266,9 +266,9 @@ def tangent_space(lin: Linearization, max_dim: int | None = None) -> Tangent:
     if len(rows):
         chain = make_chain(lin, rows, pivots)
         rhs = Z[lin.poses].copy()  # the coordinates' values; at the pivots: -A Z (arrow)
-        arrow_part = Z.copy()
-        arrow_part[lin.poses.ravel()] = 0.0  # the poses enter through D and B
-        rhs[chain.knot, chain.comp] = -lin.A.dot(arrow_part)[rows]
+        arrow = ~lin.pose_mask()  # the poses enter through D and B
+        arrow_part = np.where(arrow[:, None], Z, 0.0)
+        rhs[chain.knot, chain.comp] = -lin.A.dot(arrow_part, support=arrow)[rows]
         Z[lin.poses] = chain.solve(rhs)
     return Tangent(orthonormalize(Z), chain)
 
@@ -336,6 +336,7 @@ class NullspaceCovariance:
     noise: np.ndarray | None = None  # (T, 3, 3) constraint noise (chain_noise_by_knot)
     V: np.ndarray | None = None  # (n, r) J^T J Z
     Y: np.ndarray | None = None  # (n, r) Sigma_p V
+    SZ: np.ndarray | None = None  # (n, r) Sigma_p Z
     chain_blocks: np.ndarray | None = None  # (T, 3, 3) diagonal blocks of Sigma_p
     method: str = "nullspace"
 
@@ -350,7 +351,9 @@ class NullspaceCovariance:
         if noise is not None and ch is not None and np.any(noise):
             out.noise = noise
             out.V = lin.J.tdot(JZ)
-            out.Y = out.sigma_p_times(out.V)
+            r = out.V.shape[1]
+            both = out.sigma_p_times(np.hstack([out.V, tangent.Z]))  # one pair of scans
+            out.Y, out.SZ = both[:, :r], both[:, r:]
             out.chain_blocks = ch.covariance_blocks(noise)
         return out
 
@@ -386,7 +389,7 @@ class NullspaceCovariance:
         C = self.W
         if self.Y is not None:
             Z = self.tangent.Z
-            ZSZ = Z.T @ self.sigma_p_times(Z)
+            ZSZ = Z.T @ self.SZ
             YZK = self.K @ (self.Y.T @ Z)
             C = C + ZSZ - YZK - YZK.T + self.K @ (self.V.T @ self.Y) @ self.K
         return 0.5 * (C + C.T)
