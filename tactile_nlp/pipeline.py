@@ -156,6 +156,9 @@ class Estimate:
     glitch_rows: list[int] = field(default_factory=list)  # rows read as without contact
     # the checks of the estimate against the data (None: not checked)
     plausibility: Plausibility | None = None
+    # the posterior covariance of the last stage (estimation.uncertainty) and its record
+    posterior: Any = None  # tactile_nlp.uncertainty.Posterior
+    uncertainty: record.Uncertainty | None = None
 
     @property
     def total_build_s(self) -> float:
@@ -239,6 +242,8 @@ def time_line_of(problem: Problem, log: ContactLog) -> Timeline:
                         max_retreat_mm=tl.max_retreat_mm, counting=tl.counting)
     except ValueError as e:
         raise PipelineError(f"{problem.source}: {e}") from e
+
+
 def with_free_space(problem: Problem, log: ContactLog, data: TactileData) -> TactileData:
     """The data with the free-space term's probe samples (:mod:`tactile_nlp.free_space`)
     when its weight is positive: clearance = the believed radius minus the margin."""
@@ -384,6 +389,8 @@ def estimate(
     result.warnings += physics_warnings(problem, result)
     result.unpinned = unpinned_knots(result.data, result.poses)
     result.warnings += [unpinned_warning(result, a, b, u) for a, b, u in result.unpinned]
+    if problem.estimation.uncertainty.enabled:
+        attach_uncertainty(result, problem)
     return result
 
 
@@ -451,6 +458,22 @@ def unpinned_warning(result: Estimate, a: int, b: int, u: np.ndarray) -> str:
     return (f"the data do not pin down the pose of {which}: no contact normal there has a "
             f"component along ({u[0]:.2f}, {u[1]:.2f}) (object frame), so the object may "
             "have slid that way unseen; treat these poses as unknown")
+
+
+def attach_uncertainty(result: Estimate, problem: Problem) -> None:
+    """The posterior covariance at the last stage's solution (``estimation.uncertainty``),
+    into ``result.posterior`` and ``result.uncertainty``; where it cannot be computed (the
+    data leave the estimate unidentified) a warning says why."""
+    from tactile_nlp import uncertainty
+
+    try:
+        result.posterior, result.uncertainty = uncertainty.of_estimate(
+            result, problem.estimation.uncertainty)
+    except ValueError as e:
+        result.warnings.append(f"uncertainty not computed: {e}")
+        return
+    result.warnings += [f"uncertainty: {w}" for w in result.posterior.warnings]
+
 
 
 def coarse_stage_of(problem: Problem, n_rows: int) -> CoarseStage | None:
@@ -603,6 +626,7 @@ def result_record(problem: Problem, result: Estimate, total_s: float) -> record.
         plausibility=None if result.plausibility is None else {
             k: (_finite(v) if isinstance(v, float) else v)
             for k, v in result.plausibility.to_dict().items()},
+        uncertainty=result.uncertainty,
     )
 
 

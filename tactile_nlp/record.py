@@ -117,6 +117,29 @@ class TimeLine:
 
 
 @dataclass
+class Uncertainty:
+    """Posterior covariance at the solution (``tactile_nlp.uncertainty``): mm and rad."""
+
+    method: str = doc("nullspace | banded | dense: how it was computed")
+    variance_factor: float = doc("r^T r / (m - dim) of the weighted residuals (one scalar)")
+    residual_std: dict[str, float | None] = doc(
+        "noise std of each residual group's rows, unweighted (D mm, G unit-normal, S mm)")
+    residual_std_source: dict[str, str] = doc("per group: data (its residuals) | settings")
+    propagated_noise: dict[str, float] = doc(
+        "noise propagated through the motion model's data and steps: contact_mm, "
+        "normal_deg, motion_pct")
+    shape_cov: list[list[list[float]]] = doc(
+        "covariance of each control point (N x 2 x 2), object frame, mm^2")
+    shape_normal_std: list[float] = doc(
+        "std of each control point along the outline normal there (N), mm")
+    poses_std: list[list[float]] = doc("std of each knot's pose (T x 3): x mm, y mm, theta rad")
+    globals_std: dict[str, float] = doc("std of each free global scalar (c: mm)")
+    stationarity_sigma: float | None = doc(
+        "the Gauss-Newton step left at the solution, in posterior standard deviations")
+    time_s: float = doc("wall time of the covariance, s")
+
+
+@dataclass
 class Result:
     """The content of result.json (one solve, all its stages)."""
 
@@ -159,6 +182,8 @@ class Result:
         "(empty: plausible), shape and contact extents (mm), centroid and probe paths (mm), "
         "turn (rad), intervals with a motion term, coverage (fraction of the outline the "
         "contacts touched); None: not checked (mode S, older files)", None)
+    uncertainty: Uncertainty | None = doc(
+        "posterior covariance at the solution (None: not computed)", None)
     version: int = doc("version of this record's layout", RECORD_VERSION)
 
     def to_dict(self) -> dict[str, Any]:

@@ -25,7 +25,8 @@ from tactile_nlp.pipeline import Estimate, Truth
 
 SIMULATION_FILES = ("contacts.csv", "contacts.png")  # what `simulate` writes
 FIGURES = ("initial_guess.png", "estimate.png", "instants.png")  # a solve's figures
-ESTIMATE_FILES = ("result.json", "poses.csv", *FIGURES)  # what `solve` writes
+POSE_BANDS = "poses.png"  # pose errors and 2-sigma bands (a result with its uncertainty)
+ESTIMATE_FILES = ("result.json", "poses.csv", *FIGURES, POSE_BANDS)  # what `solve` writes
 
 
 def write_poses_csv(path: Path, result: Estimate, log: ContactLog) -> None:
@@ -81,7 +82,9 @@ def write_estimate_files(
     with_result: bool = True,
 ) -> list[str]:
     """Write a solve's files into ``folder`` as they come (result.json too with
-    ``with_result``); returns their names."""
+    ``with_result``); returns their names. The figures carry the 2-sigma ellipses and
+    bands, and poses.png (pose errors, 2-sigma bands) is drawn, where the result has its
+    uncertainty."""
     written = ["poses.csv"]
     if with_result:
         write_json_atomic(folder / "result.json", summary)
@@ -98,6 +101,12 @@ def write_estimate_files(
     tp = None if truth is None else truth.poses[k]
     t_mid = len(k) // 2
     common = dict(true_vertices=tv, true_poses=tp)
+    unc = result.uncertainty
+    idx = [int(i) for i in np.linspace(0, len(k) - 1, 8)]
+    cov = None
+    if result.posterior is not None:
+        cov = {t: result.posterior.world_shape_cov(t, result.shape, result.poses[t])
+               for t in {t_mid, *idx}}
     plotting.plot_instant(
         folder / "initial_guess.png", t_mid, contact, probe, probe_radius,
         result.guess.shape, guess_poses, title=f"Initial guess, t = {t_mid}", **common,
@@ -105,14 +114,24 @@ def write_estimate_files(
     plotting.plot_instant(
         folder / "estimate.png", t_mid, contact, probe, probe_radius, result.shape, result.poses,
         guess_shape=result.guess.shape, guess_poses=guess_poses,
-        title=f"Estimate, t = {t_mid} (G = {_fmt(summary.get('G_mm'))} mm)", **common,
+        title=f"Estimate, t = {t_mid} (G = {_fmt(summary.get('G_mm'))} mm)", shape_cov=cov,
+        **common,
     )
-    idx = [int(i) for i in np.linspace(0, len(k) - 1, 8)]
     plotting.plot_instants(
         folder / "instants.png", idx, contact, probe, probe_radius, result.shape, result.poses,
-        title=f"{summary['problem']}: estimate (solid) vs truth (dashed)", **common,
+        title=f"{summary['problem']}: estimate (solid) vs truth (dashed)", shape_cov=cov,
+        **common,
     )
-    return written + list(FIGURES)
+    written += list(FIGURES)
+    if unc is not None:
+        from tactile_nlp.uncertainty import truth_in_gauge
+        from tactile_nlp.uncertainty_plots import plot_pose_bands
+
+        err = None if tp is None else result.poses - truth_in_gauge(tp, result.poses)
+        plot_pose_bands(folder / POSE_BANDS, log.t[k], np.asarray(unc.poses_std), err,
+                        title=f"{summary['problem']}: pose errors and 2-sigma bands")
+        written.append(POSE_BANDS)
+    return written
 
 
 def guess_poses_at_knots(result: Estimate) -> np.ndarray:

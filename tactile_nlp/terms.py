@@ -139,6 +139,9 @@ class Term:
     constraint: bool = False  # always an equality constraint g = 0 (no weight)
     hard: str | None = None  # Structure flag: with motion 'hard', constraint if set, else gone
     robust: bool = False  # ``Structure.robust`` applies (inside ``function``)
+    # prior: the weight is the information (1 / sd^2) of a belief, not a noise level the
+    # posterior covariance estimates from the residuals (tactile_nlp.uncertainty)
+    prior: bool = False
     # (structure, indices of the inputs to differentiate) -> SX Function (inputs) ->
     # (function's outputs..., d[all outputs stacked] / d[those inputs stacked]); None: AD
     jacobian: Callable[[Structure, tuple[int, ...]], ca.Function] | None = None
@@ -436,6 +439,9 @@ def gap_function() -> ca.Function:
     ang = c * ca.sqrt(d[2] ** 2 + GAP_EPS**2)
     return ca.Function("gap", [q, q1, c, s], [ca.vertcat(ca.fmax(lin - s, 0), ca.fmax(ang - s, 0))],
                        ["q", "q_next", "c", "travel"], ["gap"])
+
+
+@cache
 def free_space_function(n_points: int, samples: int, softmin: str) -> ca.Function:
     """Per-interval SX function (q_j, q_j+1, shape, probe samples, temperature) -> the
     free-space rows: w * max(0, clearance - d) per probe sample, with d the softmin signed
@@ -532,15 +538,15 @@ TERMS: tuple[Term, ...] = (
                                        s.softmin),
          optional=True,
          weight=Weight("F", 10.0, "free space: the probe's path never overlaps the object",
-                       legacy=0.0)),
+                       legacy=0.0), prior=True),
     Term("V", "dent at a control point: max(0, -turn angle) (the objects are convex)",
          SHAPE_ONLY, "N", (SHAPE,), lambda s: convexity_function(s.n_points), optional=True,
-         weight=Weight("V", 0.0, "convexity of the outline", legacy=0.0)),
+         weight=Weight("V", 0.0, "convexity of the outline", legacy=0.0), prior=True),
     Term("R", "mean distance of the control points from the centroid minus the prior size "
          "(mm; partial logs only)",
          SHAPE_ONLY, 1, (SHAPE, SIZE), lambda s: size_function(s.n_points), optional=True,
          weight=Weight("R", 1.0, "size prior where the contacts do not go around the object",
-                       legacy=0.0)),
+                       legacy=0.0), prior=True),
     Term("centroid", "area centroid of the polygon (gauge: the object frame's origin)",
          SHAPE_ONLY, 2, (SHAPE,), lambda s: centroid_function(s.n_points), constraint=True,
          unless="frame_fixed"),
@@ -552,21 +558,21 @@ TERMS: tuple[Term, ...] = (
          GLOBAL, 1, _LIMIT_SURFACE_INPUTS, lambda s: limit_surface_function(s.n_points),
          output=1, active=lambda s: s.limit_surface == "free",
          weight=Weight("c_prior", 25.0, "weak prior on an estimated c: 1 / sd^2 of its "
-                       "relative deviation from c_scale x c(uniform pressure)")),
+                       "relative deviation from c_scale x c(uniform pressure)"), prior=True),
     Term("mu_prior", "mu_c minus the mu_c believed: mu_c estimated",
          GLOBAL, 1, (MU, MU_FIELD), lambda s: deviation_function("mu_prior"),
          active=lambda s: s.friction == "free",
          weight=Weight("mu_prior", 100.0, "weak prior on an estimated mu_c: 1 / sd^2 of its "
-                       "deviation from the believed mu_c")),
+                       "deviation from the believed mu_c"), prior=True),
     Term("offset_prior", "probe offset minus the one believed (mm): offset estimated",
          GLOBAL, 1, (OFFSET, OFFSET_FIELD), lambda s: deviation_function("offset_prior"),
          active=lambda s: s.probe_offset == "free",
          weight=Weight("offset_prior", 1.0, "weak prior on an estimated probe-radius offset: "
-                       "1 / sd^2 (mm^-2)")),
+                       "1 / sd^2 (mm^-2)"), prior=True),
     Term("gap", "hinges: pose change beyond the probe's travel across a gap (mm)",
          CUT_INTERVALS, 2, (POSE, NEXT_POSE, C, TRAVEL), lambda s: gap_function(),
          weight=Weight("gap", 1.0, "weak prior across a gap in the log: the object moved "
-                       "no further than the probe travelled (mm^-2)")),
+                       "no further than the probe travelled (mm^-2)"), prior=True),
 )
 
 

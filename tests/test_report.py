@@ -78,12 +78,12 @@ def test_an_interrupt_while_drawing_keeps_the_earlier_result_whole(tmp_path, mon
     write_estimate(out, info, result, log, truth, 5.0, plots=True)
     before = _files(out)
     assert sorted(before) == ["estimate.png", "initial_guess.png", "instants.png", "poses.csv",
-                              "result.json"]
+                              "poses.png", "result.json"]  # poses.png: the 2-sigma bands
 
     def stop(*a, **k):
         raise KeyboardInterrupt
 
-    monkeypatch.setattr(plotting, "plot_instants", stop)  # the last figure
+    monkeypatch.setattr(plotting, "plot_instants", stop)  # a figure after result.json
     changed = {**info, "cost": 123.0}
     with pytest.raises(KeyboardInterrupt):
         write_estimate(out, changed, result, log, truth, 5.0, plots=True)
