@@ -36,6 +36,7 @@ from tactile_nlp.settings import (
     Motion,
     NoiseSpec,
     ObjectSpec,
+    OnlineSpec,
     OutlierSpec,
     Prediction,
     ProbePushSpec,
@@ -76,6 +77,9 @@ class Problem:
     data: DataSpec = setting(default_factory=DataSpec, doc="where the contact data come from")
     estimation: EstimationSpec = setting(
         default_factory=EstimationSpec, doc="the estimator (the NLP solved by IPOPT)"
+    )
+    online: OnlineSpec = setting(
+        default_factory=OnlineSpec, doc="the moving-horizon tracker (tactile-nlp track)"
     )
     base_dir: Path = field(default=Path("."), compare=False)  # directory of the YAML file
     source: str = field(default="<dict>", compare=False)  # file name used in error messages

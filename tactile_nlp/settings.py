@@ -438,3 +438,31 @@ class EstimationSpec:
         default_factory=ContinuationSpec, doc="coarse-to-fine start for large T or N"
     )
     solver: SolverSpec = setting(default_factory=SolverSpec, doc="IPOPT settings")
+
+
+# --------------------------------------------------------------------------------------------
+# online
+# --------------------------------------------------------------------------------------------
+
+
+@dataclass(frozen=True)
+class OnlineSpec:
+    """The moving-horizon tracker (``tactile-nlp track``, tactile_nlp.online): the window
+    NLP of the last ``window_knots`` knots with an arrival cost, one solve per knot."""
+
+    window_knots: int = setting(20, doc="knots W in the moving window", ge=2)
+    solver: Literal["ipopt", "sqp"] = setting(
+        "ipopt", doc="window solver: ipopt (warm-started) | sqp (sqpmethod with qrqp)")
+    max_iter: int = setting(10, doc="iteration budget of each window solve", ge=1)
+    start_radius_mm: float = setting(
+        50.0, doc="radius of the start circle when estimation.initial_guess.radius_mm is "
+        "auto (no revolution seen yet to measure it)", unit="mm", gt=0)
+    start_revolutions: float = setting(
+        1.0, doc="the start-up ends when the contact normal has turned this many "
+        "revolutions: the batch solves the data so far and starts the tracking", gt=0)
+    shape_prior_mm: float | None = setting(
+        20.0, doc="std of a Gaussian prior on the control points at the start circle, kept "
+        "by the arrival cost (null: none; the batch has none)", unit="mm", gt=0)
+    time_unit_s: float = setting(
+        0.004, doc="seconds per unit of the log's t (0.004: t counts samples at 250 Hz)",
+        unit="s", gt=0)

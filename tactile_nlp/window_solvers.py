@@ -1,0 +1,115 @@
+"""Solvers of the window NLP (tactile_nlp.window) with a fixed small budget per update.
+
+The window problem is built once; each update only changes x0, p and the bounds. Two
+solvers from the casadi wheel, chosen by ``online.solver``:
+
+- ``ipopt``: IPOPT with the batch's options (tactile_nlp.solver: the structured
+  derivatives, the Gauss-Newton Hessian, the stall stop), warm-started, capped at
+  ``online.max_iter`` iterations;
+- ``sqp``: CasADi's ``sqpmethod`` with the ``qrqp`` QP solver: Gauss-Newton SQP, one sparse
+  QP per iteration, from the same derivative functions; stops when the step is small.
+
+Measured side by side in results/online.md (``python benchmarks/online.py``).
+"""
+
+from __future__ import annotations
+
+import time
+from dataclasses import dataclass
+from typing import Any
+
+import casadi as ca
+import numpy as np
+
+from tactile_nlp.settings import SolverSpec
+from tactile_nlp.solver import SUCCESS_STATUSES, ipopt_options
+from tactile_nlp.window import Window
+
+SOLVERS = ("ipopt", "sqp")
+# an update that used its whole budget is not a failure: the next update continues from it
+BUDGET_STATUSES = ("Maximum_Iterations_Exceeded",)
+
+# IPOPT warm-started from the previous window: the only inequalities are a free c's
+# bounds, far from the solution, so a small barrier parameter from the start
+IPOPT_WARM: dict[str, Any] = {"mu_init": 1e-6, "warm_start_init_point": "yes",
+                              "warm_start_bound_push": 1e-9, "warm_start_mult_bound_push": 1e-9}
+
+
+@dataclass
+class WindowSolve:
+    """One update's solve."""
+
+    x: np.ndarray
+    f: float
+    status: str
+    success: bool  # converged, or stopped by the budget with a finite iterate
+    iterations: int
+    solve_s: float
+
+
+class WindowSolver:
+    """A built solver of one window NLP: ``solve(x0, p, lbx, ubx)``."""
+
+    def __init__(self, window: Window, function: ca.Function, name: str) -> None:
+        self.window, self.function, self.name = window, function, name
+
+    def solve(self, x0: np.ndarray, p: np.ndarray, lbx: np.ndarray,
+              ubx: np.ndarray) -> WindowSolve:
+        nlp = self.window.nlp
+        t0 = time.perf_counter()
+        res = self.function(x0=x0, p=p, lbx=lbx, ubx=ubx, lbg=nlp.lbg, ubg=nlp.ubg)
+        dt = time.perf_counter() - t0
+        stats = self.function.stats()
+        status = str(stats.get("return_status", "unknown"))
+        x = np.asarray(res["x"]).ravel()
+        ok = bool(np.all(np.isfinite(x))) and (
+            status in SUCCESS_STATUSES + BUDGET_STATUSES or bool(stats.get("success")))
+        return WindowSolve(x, float(res["f"]), status, ok, int(stats.get("iter_count", -1)), dt)
+
+
+def _jac_fg(window: Window) -> ca.Function:
+    nlp = window.nlp
+    f, grad = nlp.grad_f(nlp.x, nlp.p)
+    g, jg = nlp.jac_g(nlp.x, nlp.p)
+    return ca.Function("nlp_jac_fg", [nlp.x, nlp.p], [f, grad, g, jg],
+                       ["x", "p"], ["f", "grad_f_x", "g", "jac_g_x"])
+
+
+def _gauss_newton(window: Window) -> ca.Function:
+    nlp = window.nlp
+    lam_f, lam_g = ca.MX.sym("lam_f"), ca.MX.sym("lam_g", nlp.g.shape[0])
+    jac = nlp.residual_jacobian
+    return ca.Function("nlp_hess_l", [nlp.x, nlp.p, lam_f, lam_g],
+                       [lam_f * 2 * ca.mtimes(jac.T, jac)],
+                       ["x", "p", "lam_f", "lam_g"], ["hess_gamma_x_x"])
+
+
+def sqp_options(window: Window, max_iter: int) -> dict[str, Any]:
+    """sqpmethod + qrqp options: Gauss-Newton Hessian, structured derivatives, silent."""
+    return {
+        "qpsol": "qrqp", "max_iter": max_iter, "hess_lag": _gauss_newton(window),
+        "jac_fg": _jac_fg(window), "tol_pr": 1e-8, "tol_du": 1e-6, "min_step_size": 1e-12,
+        "print_time": False, "print_header": False, "print_iteration": False,
+        "print_status": False, "error_on_fail": False,
+        "qpsol_options": {"print_iter": False, "print_header": False, "print_info": False,
+                          "error_on_fail": False},
+    }
+
+
+def make_window_solver(window: Window, name: str, max_iter: int,
+                       spec: SolverSpec | None = None) -> WindowSolver:
+    """The window's solver ``name`` (one of SOLVERS) with ``max_iter`` iterations an update."""
+    nlp = window.nlp
+    if name == "ipopt":
+        spec = SolverSpec(max_iter=max_iter) if spec is None else spec
+        opts = ipopt_options(nlp, SolverSpec(max_iter=max_iter, tol=spec.tol,
+                                             linear_solver=spec.linear_solver,
+                                             ipopt=spec.ipopt))
+        opts.update({f"ipopt.{k}": v for k, v in IPOPT_WARM.items()})
+        function = ca.nlpsol("window_ipopt", "ipopt", nlp.nlp_dict(), opts)
+    elif name == "sqp":
+        function = ca.nlpsol("window_sqp", "sqpmethod", nlp.nlp_dict(),
+                             sqp_options(window, max_iter))
+    else:
+        raise ValueError(f"unknown window solver {name!r} (choices: {', '.join(SOLVERS)})")
+    return WindowSolver(window, function, name)
