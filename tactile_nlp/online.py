@@ -41,14 +41,21 @@ from tactile_nlp.arrival import GaussianPrior
 from tactile_nlp.contact_log import ContactLog
 from tactile_nlp.formulation import parameter_values, prepare_data
 from tactile_nlp.initial_guess import circle_shape
-from tactile_nlp.layout import STEP_FIELDS
+from tactile_nlp.layout import STEP_FIELDS, limit_surface_function
 from tactile_nlp.mechanics import limit_surface_c
 from tactile_nlp.pipeline import Estimate, PipelineError, estimate, structure_for
 from tactile_nlp.problem import Problem
 from tactile_nlp.terms import prediction_function, weights_of
-from tactile_nlp.window import Linearization, Window, WindowData, build_window, \
-    leaving_prior, z_index
-from tactile_nlp.window_solvers import WindowSolve, WindowSolver, make_window_solver
+from tactile_nlp.window import (
+    Linearization,
+    Window,
+    WindowData,
+    build_window,
+    leaving_prior,
+    shift_function,
+    z_index,
+)
+from tactile_nlp.window_solvers import Buffered, WindowSolve, WindowSolver, make_window_solver
 
 # The rotation gauge once the first knot has left: a residual row GAUGE_WEIGHT * (theta_0 -
 # its fixed value) in the arrival cost (1/rad): stiff next to the data (a D row moves by
@@ -136,11 +143,14 @@ class Tracker:
         self._max_gap: float | None = None
         self._turn = 0.0  # accumulated turn of the knots' contact normals, rad
         self._windows: dict[tuple[int, ...], tuple[Window, WindowSolver]] = {}
+        self._shift_functions: dict[int, Buffered | bool] = {}
+        self._c_function: Buffered | None = None
         self.first = 0  # global index of the window's first knot
         self.n_valid = 0  # knots of the window with data: first..first + n_valid - 1
         self.x: np.ndarray | None = None  # the last window solution (W-knot layout)
         self.prior: GaussianPrior | None = None  # the arrival cost on z at knot ``first``
         self.c_bounds = (0.0, np.inf)
+        self._published: TrackState | None = None
 
     # --- the stream ----------------------------------------------------------------------
 
@@ -151,6 +161,15 @@ class Tracker:
             return self.state(sample.t)
         return self.solve(t0, sample.t)
 
+    def state(self, t: float) -> TrackState:
+        """The last published estimate, at time t (no solve)."""
+        if self._published is None:
+            shape = circle_shape(self.problem.estimation.control_points, self.start_radius)
+            self._published = TrackState(t, -1, np.full(3, np.nan), shape,
+                                         float(limit_surface_c(shape)), self.phase)
+        return replace(self._published, t=t, solved=False, iterations=0, status="",
+                       success=True, latency_ms=0.0)
+
     def add(self, sample: Sample) -> int:
         """Buffer a sample without solving; returns the knots it completed (0 or 1)."""
         if not sample.in_contact:
@@ -160,7 +179,8 @@ class Tracker:
         if self._rows and not row[0] > self._rows[-1][0]:
             raise TrackerError(f"sample at t = {row[0]!r} after t = {self._rows[-1][0]!r}: "
                                "time must increase")
-        if not all(np.all(np.isfinite(v)) for v in row[1:]) or row[1:][0].shape != (2,):
+        values = np.concatenate(row[1:])
+        if values.shape != (6,) or not np.isfinite(values).all():
             raise TrackerError(f"sample at t = {row[0]!r}: probe, contact and normal must "
                                "be finite 2-vectors")
         if self._rows:
@@ -213,10 +233,11 @@ class Tracker:
                 if target == n - 1:
                     break
         self.updates += 1
-        state = self.state(self.knots.t[-1] if t_now is None else t_now)
+        state = self._estimate(self.knots.t[-1] if t_now is None else t_now)
         state.solved = True
         state.iterations, state.status, state.success = out.iterations, out.status, out.success
         state.latency_ms = 1e3 * (time.perf_counter() - t_start)
+        self._published = state
         return state
 
     def _window(self, first: int) -> tuple[Window, WindowSolver]:
@@ -259,15 +280,28 @@ class Tracker:
         m = first - self.first
         if m <= 0:
             return
-        w, _ = self._window(self.first)
-        p = self._parameters(w, self.first)
-        gauge = GAUGE_WEIGHT if self.first == 0 else None
-        self.prior = leaving_prior(w.linearization, self.x, p, m, gauge)
-        lay = w.nlp.layout
-        shape, poses, _ = lay.unpack_x(self.x)
-        poses = np.vstack([poses[m:], np.tile(poses[-1], (m, 1))])
-        self.x = lay.pack_x(shape, poses, **lay.global_values(self.x))
-        self.first, self.n_valid = first, self.n_valid - m
+        for _ in range(m):  # one knot at a time, all linearised at the same solution
+            w, _ = self._window(self.first)
+            p = self._parameters(w, self.first)
+            gauge = GAUGE_WEIGHT if self.first == 0 else 0.0
+            shift = self._shift_functions.get(id(w))
+            if shift is None:
+                try:
+                    shift = Buffered(shift_function(w))
+                except ValueError:  # e.g. hard motion with only K or L: the general path
+                    shift = False
+                self._shift_functions[id(w)] = shift
+            if shift:
+                r, zbar = shift(self.x, p, gauge)
+                k = len(zbar)
+                self.prior = GaussianPrior(r.reshape(k, k, order="F").copy(), zbar.copy())
+            else:
+                self.prior = leaving_prior(w.linearization, self.x, p, 1, gauge or None)
+            lay = w.nlp.layout
+            shape, poses, _ = lay.unpack_x(self.x)
+            poses = np.vstack([poses[1:], poses[-1:]])
+            self.x = lay.pack_x(shape, poses, **lay.global_values(self.x))
+            self.first, self.n_valid = self.first + 1, self.n_valid - 1
 
     def _solve_window(self, last: int) -> WindowSolve:
         """Solve the window ending at knot ``last`` from the shifted solution, the new
@@ -277,7 +311,7 @@ class Tracker:
         lay = w.nlp.layout
         shape, poses, _ = lay.unpack_x(self.x)
         glob = lay.global_values(self.x)
-        c = glob.get("c", float(limit_surface_c(shape)))
+        c = glob["c"] if "c" in glob else self._c_of(shape)
         n_valid = last - self.first + 1
         for j in range(self.n_valid, n_valid):
             q = poses[j - 1]
@@ -358,18 +392,20 @@ class Tracker:
 
     # --- what is published -------------------------------------------------------------
 
-    def state(self, t: float) -> TrackState:
-        """The current estimate: the newest estimated knot's pose, the shape, c."""
-        if self.x is None:
-            shape = circle_shape(self.problem.estimation.control_points, self.start_radius)
-            return TrackState(t, -1, np.full(3, np.nan), shape, float(limit_surface_c(shape)),
-                              self.phase)
+    def _estimate(self, t: float) -> TrackState:
+        """The current solution as a state: the newest knot's pose, the shape, c."""
         lay = self._window(self.first)[0].nlp.layout
         shape, poses, c = lay.unpack_x(self.x)
-        c = float(limit_surface_c(shape)) if c is None else c
+        c = self._c_of(shape) if c is None else c
         last = self.first + self.n_valid - 1
         return TrackState(t, last, poses[self.n_valid - 1].copy(), shape, c, self.phase,
                           window_knots=self.n_valid)
+
+    def _c_of(self, shape: np.ndarray) -> float:
+        """c of the shape under uniform pressure (the compiled function of the layout)."""
+        if self._c_function is None:
+            self._c_function = Buffered(limit_surface_function(len(shape)))
+        return float(self._c_function(shape)[0][0])
 
     def knot_poses(self) -> np.ndarray:
         """(T, 3): each knot's pose as last estimated (final once it left the window)."""

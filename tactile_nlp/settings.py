@@ -451,9 +451,11 @@ class OnlineSpec:
     NLP of the last ``window_knots`` knots with an arrival cost, one solve per knot."""
 
     window_knots: int = setting(20, doc="knots W in the moving window", ge=2)
-    solver: Literal["ipopt", "sqp"] = setting(
-        "ipopt", doc="window solver: ipopt (warm-started) | sqp (sqpmethod with qrqp)")
-    max_iter: int = setting(10, doc="iteration budget of each window solve", ge=1)
+    solver: Literal["gn", "ipopt", "sqp"] = setting(
+        "gn", doc="window solver: gn (max_iter full Gauss-Newton steps) | ipopt "
+        "(warm-started) | sqp (sqpmethod with qrqp)")
+    max_iter: int = setting(
+        3, doc="iteration budget of each window solve (gn: exactly this many steps)", ge=1)
     start_radius_mm: float = setting(
         50.0, doc="radius of the start circle when estimation.initial_guess.radius_mm is "
         "auto (no revolution seen yet to measure it)", unit="mm", gt=0)

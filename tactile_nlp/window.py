@@ -191,6 +191,100 @@ def leaving_prior(lin: Linearization, x: np.ndarray, p: np.ndarray, m: int,
     return prior
 
 
+def householder_r(m: ca.SX, r: ca.SX) -> tuple[ca.SX, ca.SX]:
+    """(R, Q^T r)[:k] of the QR factorisation of m (rows x k, rows >= k) by Householder
+    reflections, as SX expressions (fixed sizes, code-generable); a zero column stays
+    zero."""
+    rows, k = m.shape
+    a, b = ca.SX(m), ca.SX(r)
+    for j in range(k):
+        x = a[j:, j]
+        norm = ca.sqrt(ca.sumsqr(x))
+        alpha = -ca.if_else(x[0] >= 0, 1, -1) * norm
+        v = ca.vertcat(x[0] - alpha, x[1:])
+        vv = ca.sumsqr(v)
+        scale = ca.if_else(vv > 0, 2 / (vv + (vv == 0)), 0)
+        a[j:, j:] = a[j:, j:] - scale * ca.mtimes(v, ca.mtimes(v.T, a[j:, j:]))
+        b[j:] = b[j:] - scale * v * ca.dot(v, b[j:])
+    return ca.triu(a[:k, :]), b[:k]
+
+
+def back_substitute(rr: ca.SX, b: ca.SX, rtol: float = 1e-12) -> ca.SX:
+    """y with rr y = b for upper-triangular rr; a (numerically) zero pivot gives 0."""
+    k = rr.shape[0]
+    big = ca.mmax(ca.fabs(ca.diag(rr)))
+    y = [ca.SX(0)] * k
+    for i in range(k - 1, -1, -1):
+        acc = b[i] - sum((rr[i, j] * y[j] for j in range(i + 1, k)), ca.SX(0))
+        piv = rr[i, i]
+        ok = ca.fabs(piv) > rtol * big
+        y[i] = ca.if_else(ok, acc / (piv + (1 - ok)), 0)
+    return ca.vertcat(*y)
+
+
+@cache
+def _eliminate(n_rows: int, n_cons: int, k: int) -> ca.Function:
+    """SX (M, r, A) -> (R, mean): the arrival cost on the k kept variables left by
+    ||M dv + r||^2 over v = (3 hidden, k kept) with A dv = 0 (n_cons = 3: the hidden pose
+    is determined by the kept ones, hard motion; 0: it is minimised over, soft motion)."""
+    m, r = ca.SX.sym("M", n_rows, 3 + k), ca.SX.sym("r", n_rows)
+    a = ca.SX.sym("A", n_cons, 3 + k)
+    mh, my = m[:, :3], m[:, 3:]
+    if n_cons == 3:  # dq = -A_h^-1 A_y dy
+        m_eff, r_eff = my - ca.mtimes(mh, ca.solve(a[:, :3], a[:, 3:])), r
+    else:  # project out what the hidden pose can absorb
+        q, _ = _householder_q(mh)
+        m_eff = my - ca.mtimes(q, ca.mtimes(q.T, my))
+        r_eff = r - ca.mtimes(q, ca.mtimes(q.T, r))
+    if n_rows < k:
+        m_eff = ca.vertcat(m_eff, ca.SX(k - n_rows, k))
+        r_eff = ca.vertcat(r_eff, ca.SX(k - n_rows, 1))
+    rr, b = householder_r(m_eff, r_eff)
+    return ca.Function("eliminate", [m, r, a], [rr, -back_substitute(rr, b)],
+                       ["M", "r", "A"], ["R", "mean"])
+
+
+def _householder_q(m: ca.SX) -> tuple[ca.SX, ca.SX]:
+    """Orthonormal columns spanning m's columns (rows x c, full column rank), via
+    Gram-Schmidt twice (enough for the 3 hidden pose columns)."""
+    cols = []
+    for j in range(m.shape[1]):
+        v = m[:, j]
+        for _ in range(2):
+            for c in cols:
+                v = v - c * ca.dot(c, v)
+        cols.append(v / ca.sqrt(ca.sumsqr(v)))
+    return ca.horzcat(*cols), ca.SX(0)
+
+
+def shift_function(window: Window) -> ca.Function:
+    """(x, p, gauge) -> (R, z_bar): the arrival cost of the window's next position when its
+    first knot leaves: :func:`leaving_prior` with m = 1 as one CasADi Function (the
+    elimination and QR in SX, code-generable), for hard motion (both K and L constrained)
+    or soft motion. ``gauge``: the weight of the row on theta of the first knot (0: none)."""
+    nlp, lin = window.nlp, window.linearization
+    lay = nlp.layout
+    hidden = lay.pose_slice.start + np.arange(3)
+    keep = z_index(lay, 1)
+    v = np.r_[hidden, keep].tolist()
+    rows = np.flatnonzero(lin.pattern_r[:, hidden].any(axis=1)).tolist()
+    crows = np.flatnonzero(lin.pattern_g[:, hidden].any(axis=1)).tolist()
+    reach = lin.pattern_r[rows].any(axis=0) | lin.pattern_g[crows].any(axis=0)
+    if set(np.flatnonzero(reach)) - set(v) or len(crows) not in (0, 3):
+        raise ValueError("the window's first knot is not separable as a hard (3 constraints) "
+                         "or soft (none) motion knot")
+    gauge = ca.MX.sym("gauge")
+    jg = nlp.jac_g(nlp.x, nlp.p)[1]
+    e = np.zeros((1, len(v)))
+    e[0, 2] = 1.0
+    m = ca.vertcat(nlp.residual_jacobian[rows, v], gauge * ca.DM(e))
+    r = ca.vertcat(nlp.residuals[rows], 0)
+    rr, mean = _eliminate(len(rows) + 1, len(crows), len(keep))(m, r, jg[crows, v])
+    return ca.Function("window_shift", [nlp.x, nlp.p, gauge],
+                       [ca.densify(rr), nlp.x[keep.tolist()] + mean],
+                       ["x", "p", "gauge"], ["R", "zbar"])
+
+
 @dataclass
 class Window:
     """A built window NLP and its linearization."""

@@ -25,7 +25,10 @@ from tactile_nlp.settings import SolverSpec
 from tactile_nlp.solver import SUCCESS_STATUSES, ipopt_options
 from tactile_nlp.window import Window
 
-SOLVERS = ("ipopt", "sqp")
+SOLVERS = ("gn", "ipopt", "sqp")
+# the Gauss-Newton KKT system [H + d I, A^T; A, -e I] is quasi-definite for d, e > 0, so
+# CasADi's LDL (no pivoting, code-generated) factorises it; small next to H (entries 1e-2..1e8)
+GN_REGULARISATION = (1e-9, 1e-12)
 # an update that used its whole budget is not a failure: the next update continues from it
 BUDGET_STATUSES = ("Maximum_Iterations_Exceeded",)
 
@@ -96,10 +99,82 @@ def sqp_options(window: Window, max_iter: int) -> dict[str, Any]:
     }
 
 
+def gauss_newton_function(window: Window, iterations: int) -> ca.Function:
+    """(x0, p, fixed) -> (x, f, |g|_1, |last step|_inf): ``iterations`` full Gauss-Newton
+    SQP steps, unrolled into one Function (a fixed cost per update, code-generable).
+
+    Each step solves the KKT system of the Gauss-Newton model (Hessian 2 J^T J, the
+    constraints linearised) with CasADi's sparse LDL; variables with ``fixed`` = 1 (the
+    gauge) do not move."""
+    nlp = window.nlp
+    n, m = nlp.layout.n_x, nlp.g.shape[0]
+    x, p, fixed = nlp.x, nlp.p, ca.MX.sym("fixed", n)
+    free = 1 - fixed
+    d, e = GN_REGULARISATION
+    xk, dx = x, ca.MX.zeros(n)
+    for _ in range(iterations):
+        _, grad, g, jg, h_up = nlp.derivatives(xk, p)
+        h = h_up + h_up.T - ca.diag(ca.diag(h_up))
+        a = ca.mtimes(jg, ca.diag(free))
+        kkt = ca.blockcat([[ca.mtimes([ca.diag(free), h, ca.diag(free)]) + ca.diag(fixed)
+                            + d * ca.DM.eye(n), a.T], [a, -e * ca.DM.eye(m)]])
+        dx = ca.solve(kkt, ca.vertcat(-free * grad, -g), "ldl")[:n]
+        xk = xk + dx
+    f_end, g_end = ca.Function("fg", [x, p], [nlp.f, nlp.g])(xk, p)
+    return ca.Function("window_gauss_newton", [x, p, fixed],
+                       [xk, f_end, ca.norm_1(g_end), ca.norm_inf(dx)],
+                       ["x0", "p", "fixed"], ["x", "f", "g_norm", "step"])
+
+
+class Buffered:
+    """A CasADi Function called through its buffer interface: numpy arrays in and out, no
+    DM conversion (which costs about a millisecond for the window's 3,000-odd parameters).
+    The outputs are views, overwritten by the next call."""
+
+    def __init__(self, function: ca.Function) -> None:
+        f = self.function = function
+        self.inputs = [np.zeros(f.nnz_in(i)) for i in range(f.n_in())]
+        self.outputs = [np.zeros(f.nnz_out(i)) for i in range(f.n_out())]
+        self._buf, self._eval = f.buffer()
+        for i, a in enumerate(self.inputs):
+            self._buf.set_arg(i, memoryview(a))
+        for i, o in enumerate(self.outputs):
+            self._buf.set_res(i, memoryview(o))
+
+    def __call__(self, *args: Any) -> list[np.ndarray]:
+        for a, v in zip(self.inputs, args):
+            a[:] = np.asarray(v, dtype=float).ravel(order="F")
+        self._eval()
+        if self._buf.ret() != 0:
+            raise RuntimeError(f"evaluation of {self.function.name()} failed")
+        return self.outputs
+
+
+class GaussNewtonSolver(WindowSolver):
+    """The unrolled Gauss-Newton function (:func:`gauss_newton_function`), buffered."""
+
+    def __init__(self, window: Window, iterations: int) -> None:
+        super().__init__(window, gauss_newton_function(window, iterations), "gn")
+        self.iterations = iterations
+        self.call = Buffered(self.function)
+
+    def solve(self, x0: np.ndarray, p: np.ndarray, lbx: np.ndarray,
+              ubx: np.ndarray) -> WindowSolve:
+        t0 = time.perf_counter()
+        out = self.call(x0, p, lbx == ubx)
+        x = np.clip(out[0], lbx, ubx)  # a free c kept inside its bounds
+        f = float(out[1][0])
+        ok = bool(np.all(np.isfinite(x)) and np.isfinite(f))
+        status = "Gauss_Newton_Steps" if ok else "Gauss_Newton_Not_Finite"
+        return WindowSolve(x.copy(), f, status, ok, self.iterations, time.perf_counter() - t0)
+
+
 def make_window_solver(window: Window, name: str, max_iter: int,
                        spec: SolverSpec | None = None) -> WindowSolver:
     """The window's solver ``name`` (one of SOLVERS) with ``max_iter`` iterations an update."""
     nlp = window.nlp
+    if name == "gn":
+        return GaussNewtonSolver(window, max_iter)
     if name == "ipopt":
         spec = SolverSpec(max_iter=max_iter) if spec is None else spec
         opts = ipopt_options(nlp, SolverSpec(max_iter=max_iter, tol=spec.tol,
