@@ -40,7 +40,7 @@ import numpy as np
 from tactile_nlp.arrival import GaussianPrior
 from tactile_nlp.contact_log import ContactLog
 from tactile_nlp.formulation import parameter_values, prepare_data
-from tactile_nlp.initial_guess import circle_shape
+from tactile_nlp.initial_guess import MIN_KNOTS, circle_shape, paper_guess
 from tactile_nlp.layout import STEP_FIELDS, limit_surface_function
 from tactile_nlp.mechanics import limit_surface_c
 from tactile_nlp.pipeline import Estimate, PipelineError, estimate, structure_for
@@ -223,8 +223,8 @@ class Tracker:
             return self.state(self.knots.t[-1] if n else 0.0)
         if self.x is None:
             self._start()
-        revolutions = abs(self._turn) / (2 * np.pi)
-        if self.phase == START_UP and revolutions >= self.problem.online.start_revolutions:
+        if self.phase == START_UP and self._seen_revolutions() >= \
+                self.problem.online.start_revolutions:
             out = self._reinitialise()
         else:
             while True:  # the kept pose must be in the last solution: <= W - 1 knots a solve
@@ -239,6 +239,15 @@ class Tracker:
         state.latency_ms = 1e3 * (time.perf_counter() - t_start)
         self._published = state
         return state
+
+    def _seen_revolutions(self) -> float:
+        """Revolutions of the probe around the object so far: the knots over the period
+        the paper's guess finds in them (its corners or normals), once the contact normal
+        has turned by 0.9 of a turn (before, too few knots for a period)."""
+        if abs(self._turn) < 0.9 * 2 * np.pi or len(self.knots) < MIN_KNOTS:
+            return 0.0
+        g = paper_guess(np.asarray(self.knots.contact), np.asarray(self.knots.normal), 3, 1.0)
+        return len(self.knots) / g.period
 
     def _window(self, first: int) -> tuple[Window, WindowSolver]:
         """The window NLP (built once per pattern of intervals with a motion term)."""

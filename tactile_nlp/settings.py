@@ -460,8 +460,8 @@ class OnlineSpec:
         50.0, doc="radius of the start circle when estimation.initial_guess.radius_mm is "
         "auto (no revolution seen yet to measure it)", unit="mm", gt=0)
     start_revolutions: float = setting(
-        1.0, doc="the start-up ends when the contact normal has turned this many "
-        "revolutions: the batch solves the data so far and starts the tracking", gt=0)
+        1.3, doc="the start-up ends once the knots cover this many revolutions of the "
+        "probe (by the paper guess's period): the batch solves the data so far", ge=1)
     shape_prior_mm: float | None = setting(
         20.0, doc="std of a Gaussian prior on the control points at the start circle, kept "
         "by the arrival cost (null: none; the batch has none)", unit="mm", gt=0)
