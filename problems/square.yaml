@@ -99,3 +99,18 @@ estimation:
     print_level: 0          # IPOPT verbosity 0..12
     threads: 1              # threads evaluating the model functions, 1..64 (CasADi thread map)
     ipopt: {}               # extra IPOPT options, passed through verbatim
+
+# The online tracker (`tactile-nlp track`): a moving window of the last knots, solved once
+# per knot from the previous solution; what left the window is summarised by an arrival
+# cost (README, *Online*).
+online:
+  window_knots: 20          # knots W in the moving window, >= 2
+  solver: gn                # gn: max_iter full Gauss-Newton steps | ipopt: warm-started IPOPT
+                            # | sqp: CasADi's sqpmethod with qrqp
+  max_iter: 3               # iteration budget of each window solve, >= 1 (gn: exactly this many)
+  start_radius_mm: 50.0     # start circle's radius, mm > 0, when initial_guess.radius_mm is auto
+  start_revolutions: 1.3    # the start-up ends once the knots cover this many revolutions (>= 1,
+                            # by the paper guess's period): the batch solves the data so far
+  shape_prior_mm: 20.0      # std of the start-up's prior holding the control points at the start
+                            # circle, mm > 0 (null: none); dropped when the start-up ends
+  time_unit_s: 0.004        # seconds per unit of the log's t, > 0 (0.004: samples at 250 Hz)

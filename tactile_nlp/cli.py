@@ -1,4 +1,5 @@
-"""Command line: ``tactile-nlp simulate | solve | keys | sweep | export | bench | import``.
+"""Command line: ``tactile-nlp simulate | solve | keys | sweep | export | bench | import |
+track``.
 
 Exit codes: 0 done; 1 unexpected error; 2 bad input (the message names the file, key or
 row); 3 IPOPT did not converge (all results are still written); 130 interrupted (SIGINT),
@@ -20,7 +21,8 @@ EXIT_INTERRUPTED = 130  # 128 + SIGINT; SIGTERM gives 143
 # Modules that add sub-commands: each has ``register(subparsers)``; a module missing from
 # this installation (an optional feature) is left out.
 _PLUGINS = (
-    "tactile_nlp.sweep", "tactile_nlp.codegen", "tactile_nlp.bench", "tactile_nlp.importers.command"
+    "tactile_nlp.sweep", "tactile_nlp.codegen", "tactile_nlp.bench", "tactile_nlp.importers.command",
+    "tactile_nlp.track",
 )
 
 

@@ -41,7 +41,7 @@ from tactile_nlp.arrival import GaussianPrior
 from tactile_nlp.contact_log import ContactLog
 from tactile_nlp.formulation import parameter_values, prepare_data
 from tactile_nlp.initial_guess import MIN_KNOTS, circle_shape, paper_guess
-from tactile_nlp.layout import STEP_FIELDS, limit_surface_function
+from tactile_nlp.layout import STEP_FIELDS, Structure, limit_surface_function
 from tactile_nlp.mechanics import limit_surface_c
 from tactile_nlp.pipeline import Estimate, PipelineError, estimate, structure_for
 from tactile_nlp.problem import Problem
@@ -145,6 +145,10 @@ class Tracker:
         self._windows: dict[tuple[int, ...], tuple[Window, WindowSolver]] = {}
         self._shift_functions: dict[int, Buffered | bool] = {}
         self._c_function: Buffered | None = None
+        self.build_s = 0.0  # building the window NLPs and their solvers
+        self.cost = float("nan")  # of the last window solve
+        self.constraint_violation = float("nan")
+        self._window(0)  # built before the stream starts (every interval with a motion term)
         self.first = 0  # global index of the window's first knot
         self.n_valid = 0  # knots of the window with data: first..first + n_valid - 1
         self.x: np.ndarray | None = None  # the last window solution (W-knot layout)
@@ -260,9 +264,11 @@ class Tracker:
                                np.zeros((self.W - 1, k, STEP_FIELDS)), active)
             s = replace(structure_for(self.problem, est.control_points, probe),
                         limit_surface=self.limit_surface, threads=1)
+            t0 = time.perf_counter()
             w = build_window(s)
             self._windows[active] = (w, make_window_solver(w, self.solver_name, self.max_iter,
                                                            est.solver))
+            self.build_s += time.perf_counter() - t0
         return self._windows[active]
 
     def _start(self) -> None:
@@ -339,6 +345,7 @@ class Tracker:
             lbx[i], ubx[i] = self.c_bounds
         out = solver.solve(x0, self._parameters(w, self.first), lbx, ubx)
         self.x = out.x
+        self.cost, self.constraint_violation = out.f, out.constraint_violation
         _, poses, _ = lay.unpack_x(self.x)
         for j in range(n_valid):
             self.knots.poses[self.first + j] = poses[j].copy()
@@ -377,8 +384,9 @@ class Tracker:
                                                                                1))])
         self.x = wlay.pack_x(result.shape, poses, **lay.global_values(x))
         s = result.solve
+        self.cost, self.constraint_violation = s.f, s.constraint_violation
         return WindowSolve(self.x, s.f, s.status, s.success, result.total_iterations,
-                           time.perf_counter() - t0)
+                           time.perf_counter() - t0, s.constraint_violation)
 
     def _parameters(self, w: Window, first: int) -> np.ndarray:
         """p of the window starting at knot ``first``, with the knots received so far."""
@@ -415,6 +423,11 @@ class Tracker:
         if self._c_function is None:
             self._c_function = Buffered(limit_surface_function(len(shape)))
         return float(self._c_function(shape)[0][0])
+
+    @property
+    def structure(self) -> Structure:
+        """The window NLP's structure (motion model, sizes...)."""
+        return self._window(self.first)[0].structure
 
     def knot_poses(self) -> np.ndarray:
         """(T, 3): each knot's pose as last estimated (final once it left the window)."""

@@ -80,6 +80,32 @@ class Stage:
 
 
 @dataclass
+class Latency:
+    """Percentiles of the delay from a knot's last sample to its published estimate, ms."""
+
+    p50: float = doc("median, ms")
+    p99: float = doc("99th percentile, ms")
+    max: float = doc("largest, ms")
+
+
+@dataclass
+class Online:
+    """The moving-horizon tracker's run (``tactile-nlp track``): its speed and set-up."""
+
+    updates: int = doc("window updates published (one per knot, after the first)")
+    rate_hz: float | None = doc("updates per second of the tracker's own compute time")
+    latency_ms: Latency = doc("delay from a knot's last sample to its estimate, ms")
+    window_knots: int = doc("knots W of the moving window")
+    solver: str = doc("window solver: gn | ipopt | sqp")
+    max_iter: int = doc("iteration budget of a window solve")
+    realtime: bool = doc("the log was replayed at its recorded rate (else as fast as possible)")
+    compute_s: float = doc("wall time inside the tracker, all updates together, s")
+    duration_s: float = doc("duration of the recording, s")
+    start_up_knots: int = doc("knots solved by the batch that ended the start-up (all knots "
+                              "if it never ended)")
+
+
+@dataclass
 class Result:
     """The content of result.json (one solve, all its stages)."""
 
@@ -114,6 +140,8 @@ class Result:
     settings: dict[str, Any] = doc("the problem's full settings (every default filled in)")
     sweep: dict[str, Any] | None = doc("the sweep case this result belongs to (sweeps only)",
                                        None)
+    online: Online | None = doc("the tracker's run (tactile-nlp track only); poses are each "
+                                "knot's last estimate, G uses them with the final shape", None)
     version: int = doc("version of this record's layout", RECORD_VERSION)
 
     def to_dict(self) -> dict[str, Any]:

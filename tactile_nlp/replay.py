@@ -18,9 +18,12 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from tactile_nlp import record
 from tactile_nlp.contact_log import ContactLog
+from tactile_nlp.fileio import jsonable
 from tactile_nlp.metrics import evaluate
-from tactile_nlp.online import Sample, Tracker, TrackState
+from tactile_nlp.online import TRACKING, Sample, Tracker, TrackState
+from tactile_nlp.problem import Problem
 
 
 @dataclass
@@ -57,9 +60,9 @@ def samples_of(log: ContactLog) -> list[Sample]:
 
 
 def replay(tracker: Tracker, log: ContactLog, realtime: bool = False,
-           progress: Callable[[Replay, int], None] | None = None) -> Replay:
-    """Feed the log to the tracker as a stream; ``progress(replay, samples_taken)`` is called
-    after each update."""
+           observe: Callable[[Replay, int], None] | None = None) -> Replay:
+    """Feed the log to the tracker as a stream; ``observe(replay, samples_taken)`` is called
+    after each update, outside the timed part (progress lines, G over time)."""
     unit = tracker.problem.online.time_unit_s
     samples = samples_of(log)
     out = Replay(duration_s=float(log.t[-1] - log.t[0]) * unit, realtime=realtime)
@@ -79,16 +82,18 @@ def replay(tracker: Tracker, log: ContactLog, realtime: bool = False,
             i += 1
             if not realtime or i >= n or start + arrival[i] > time.perf_counter():
                 break
+        published = False
         if pending:
             state = tracker.solve(t0, samples[i - 1].t)
             now = time.perf_counter()
-            if state.solved:
+            published = state.solved
+            if published:
                 for a in pending:
                     out.updates.append(UpdateRow(state.t, state.knot, state.latency_ms,
                                                  1e3 * (now - a), state))
-                if progress is not None:
-                    progress(out, i)
         out.compute_s += time.perf_counter() - t0
+        if published and observe is not None:
+            observe(out, i)
     out.wall_s = time.perf_counter() - start
     return out
 
@@ -100,21 +105,48 @@ def final_metrics(tracker: Tracker, truth_vertices: np.ndarray,
     return evaluate(tracker.state(0.0).shape, tracker.knot_poses(), truth_vertices, true_poses)
 
 
-def online_summary(rep: Replay, tracker: Tracker) -> dict[str, object]:
+def online_summary(rep: Replay, tracker: Tracker) -> record.Online:
     """The record's ``online`` figures: updates, rate, delays (p50, p99, max), window."""
     delay = np.array([u.delay_ms for u in rep.updates]) if rep.updates else np.zeros(1)
-    latency = np.array([u.latency_ms for u in rep.updates]) if rep.updates else np.zeros(1)
-    busy = float(latency.sum()) / 1e3
-    return {
-        "updates": len(rep.updates),
-        "rate_hz": len(rep.updates) / busy if busy > 0 else None,
-        "latency_ms": {"p50": float(np.percentile(delay, 50)),
-                       "p99": float(np.percentile(delay, 99)), "max": float(delay.max())},
-        "window_knots": tracker.W,
-        "solver": tracker.solver_name,
-        "max_iter": tracker.max_iter,
-        "realtime": rep.realtime,
-        "compute_s": rep.compute_s,
-        "duration_s": rep.duration_s,
-        "start_up_knots": len(tracker.knots if tracker.reinit is None else tracker.reinit.knots),
-    }
+    busy = sum(u.latency_ms for u in rep.updates) / 1e3
+    knots = tracker.knots if tracker.reinit is None else tracker.reinit.knots
+    return record.Online(
+        updates=len(rep.updates), rate_hz=len(rep.updates) / busy if busy > 0 else None,
+        latency_ms=record.Latency(float(np.percentile(delay, 50)),
+                                  float(np.percentile(delay, 99)), float(delay.max())),
+        window_knots=tracker.W, solver=tracker.solver_name, max_iter=tracker.max_iter,
+        realtime=rep.realtime, compute_s=rep.compute_s, duration_s=rep.duration_s,
+        start_up_knots=len(knots))
+
+
+def track_record(problem: Problem, tracker: Tracker, rep: Replay, metrics: dict[str, float],
+                 warnings: list[str], total_s: float) -> record.Result:
+    """The result.json of a replay: the usual record (final shape, each knot's last pose,
+    the start-up batch as a stage) and its ``online`` figures."""
+    last = rep.final
+    est = problem.estimation
+    re = tracker.reinit
+    guess = record.Guess(method="circle (start-up)") if re is None else record.Guess(
+        method=re.guess.method, n_corners=re.guess.n_corners,
+        period_knots=jsonable(re.guess.period),
+        dtheta_per_rev_rad=jsonable(re.guess.dtheta_per_rev),
+        n_knots=len(re.knots))
+    solve_s = sum(u.latency_ms for u in rep.updates) / 1e3
+    return record.Result(
+        problem=problem.name, source=problem.source, mode=est.mode,
+        motion=tracker.structure.motion, motion_requested=est.motion,
+        prediction=est.prediction, hessian=est.hessian,
+        success=all(u.state.success for u in rep.updates) and tracker.phase == TRACKING,
+        status=last.status, iterations=int(sum(u.state.iterations for u in rep.updates)),
+        iterations_last_stage=last.iterations, G_mm=metrics.get("G_mm"), G_initial_mm=None,
+        metrics={k: jsonable(v) for k, v in metrics.items()}, cost=jsonable(tracker.cost),
+        constraint_violation=jsonable(tracker.constraint_violation),
+        n_timesteps=len(tracker.knots), n_control_points=len(last.shape), c_mm=jsonable(last.c),
+        probe_radius_mm=est.probe_radius, guess=guess,
+        time=record.Timing(build_s=tracker.build_s, symbolic_s=tracker.build_s, nlpsol_s=0.0,
+                           guess_s=0.0 if re is None else re.guess_s, solve_s=solve_s,
+                           total_s=total_s),
+        stages=[] if re is None else [re.stage_record(f"start-up batch: {len(re.knots)} knots")],
+        shape=last.shape.tolist(), poses=tracker.knot_poses().tolist(),
+        knots=tracker.knot_rows().tolist(), warnings=list(warnings),
+        settings=problem.to_dict(), online=online_summary(rep, tracker))

@@ -463,8 +463,8 @@ class OnlineSpec:
         1.3, doc="the start-up ends once the knots cover this many revolutions of the "
         "probe (by the paper guess's period): the batch solves the data so far", ge=1)
     shape_prior_mm: float | None = setting(
-        20.0, doc="std of a Gaussian prior on the control points at the start circle, kept "
-        "by the arrival cost (null: none; the batch has none)", unit="mm", gt=0)
+        20.0, doc="std of the start-up's Gaussian prior holding the control points at the "
+        "start circle (null: none); dropped when the start-up ends", unit="mm", gt=0)
     time_unit_s: float = setting(
         0.004, doc="seconds per unit of the log's t (0.004: t counts samples at 250 Hz)",
         unit="s", gt=0)

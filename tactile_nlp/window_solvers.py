@@ -48,6 +48,7 @@ class WindowSolve:
     success: bool  # converged, or stopped by the budget with a finite iterate
     iterations: int
     solve_s: float
+    constraint_violation: float = 0.0  # max |g| at x
 
 
 class WindowSolver:
@@ -67,7 +68,9 @@ class WindowSolver:
         x = np.asarray(res["x"]).ravel()
         ok = bool(np.all(np.isfinite(x))) and (
             status in SUCCESS_STATUSES + BUDGET_STATUSES or bool(stats.get("success")))
-        return WindowSolve(x, float(res["f"]), status, ok, int(stats.get("iter_count", -1)), dt)
+        g = np.asarray(res["g"]).ravel()
+        return WindowSolve(x, float(res["f"]), status, ok, int(stats.get("iter_count", -1)), dt,
+                           float(np.max(np.abs(g))) if g.size else 0.0)
 
 
 def _jac_fg(window: Window) -> ca.Function:
@@ -100,7 +103,7 @@ def sqp_options(window: Window, max_iter: int) -> dict[str, Any]:
 
 
 def gauss_newton_function(window: Window, iterations: int) -> ca.Function:
-    """(x0, p, fixed) -> (x, f, |g|_1, |last step|_inf): ``iterations`` full Gauss-Newton
+    """(x0, p, fixed) -> (x, f, |g|_inf, |last step|_inf): ``iterations`` full Gauss-Newton
     SQP steps, unrolled into one Function (a fixed cost per update, code-generable).
 
     Each step solves the KKT system of the Gauss-Newton model (Hessian 2 J^T J, the
@@ -122,7 +125,7 @@ def gauss_newton_function(window: Window, iterations: int) -> ca.Function:
         xk = xk + dx
     f_end, g_end = ca.Function("fg", [x, p], [nlp.f, nlp.g])(xk, p)
     return ca.Function("window_gauss_newton", [x, p, fixed],
-                       [xk, f_end, ca.norm_1(g_end), ca.norm_inf(dx)],
+                       [xk, f_end, ca.norm_inf(g_end), ca.norm_inf(dx)],
                        ["x0", "p", "fixed"], ["x", "f", "g_norm", "step"])
 
 
@@ -163,10 +166,11 @@ class GaussNewtonSolver(WindowSolver):
         t0 = time.perf_counter()
         out = self.call(x0, p, lbx == ubx)
         x = np.clip(out[0], lbx, ubx)  # a free c kept inside its bounds
-        f = float(out[1][0])
+        f, viol = float(out[1][0]), float(out[2][0])
         ok = bool(np.all(np.isfinite(x)) and np.isfinite(f))
         status = "Gauss_Newton_Steps" if ok else "Gauss_Newton_Not_Finite"
-        return WindowSolve(x.copy(), f, status, ok, self.iterations, time.perf_counter() - t0)
+        return WindowSolve(x.copy(), f, status, ok, self.iterations, time.perf_counter() - t0,
+                           viol)
 
 
 def make_window_solver(window: Window, name: str, max_iter: int,

@@ -70,7 +70,7 @@ def test_the_scanner_sees_a_missing_and_an_unknown_key() -> None:
 def test_every_key_has_a_doc_and_known_units() -> None:
     for k in key_docs(Problem):
         assert k.doc and k.doc == k.doc.strip() and "\n" not in k.doc, k.path
-        assert k.unit in (None, "mm", "deg", "rad", "%", "steps"), k.path
+        assert k.unit in (None, "mm", "deg", "rad", "%", "steps", "s"), k.path
         name = k.path.rsplit(".", 1)[-1]
         if name.endswith("_mm"):
             assert k.unit == "mm", k.path
@@ -78,6 +78,8 @@ def test_every_key_has_a_doc_and_known_units() -> None:
             assert k.unit == "deg", k.path
         if name.endswith("_pct"):
             assert k.unit == "%", k.path
+        if name.endswith("_unit_s"):
+            assert k.unit == "s", k.path
 
 
 def test_initial_guess_pose() -> None:
