@@ -37,8 +37,20 @@ class GaussianPrior:
         """No information at all (R = 0)."""
         return cls(np.zeros((k, k)), np.zeros(k) if mean is None else np.asarray(mean, float))
 
+    @classmethod
+    def from_offset(cls, r: np.ndarray, r_mean: np.ndarray, rtol: float = 1e-12) -> GaussianPrior:
+        """The prior ``||R y - r_mean||^2``: its mean by least squares (free, min-norm,
+        where R informs nothing)."""
+        r = np.asarray(r, float)
+        return cls(r, np.linalg.lstsq(r, np.asarray(r_mean, float).ravel(), rcond=rtol)[0])
+
     def residual(self, y: np.ndarray) -> np.ndarray:
         return self.R @ (np.asarray(y, float) - self.mean)
+
+    @property
+    def offset(self) -> np.ndarray:
+        """R mean (the prior's residual is R y - offset)."""
+        return self.R @ self.mean
 
     @property
     def information(self) -> np.ndarray:

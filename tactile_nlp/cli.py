@@ -21,8 +21,8 @@ EXIT_INTERRUPTED = 130  # 128 + SIGINT; SIGTERM gives 143
 # Modules that add sub-commands: each has ``register(subparsers)``; a module missing from
 # this installation (an optional feature) is left out.
 _PLUGINS = (
-    "tactile_nlp.sweep", "tactile_nlp.codegen", "tactile_nlp.bench", "tactile_nlp.importers.command",
-    "tactile_nlp.track",
+    "tactile_nlp.sweep", "tactile_nlp.codegen", "tactile_nlp.bench",
+    "tactile_nlp.importers.command", "tactile_nlp.track",
 )
 
 

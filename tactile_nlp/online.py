@@ -307,9 +307,9 @@ class Tracker:
                     shift = False
                 self._shift_functions[id(w)] = shift
             if shift:
-                r, zbar = shift(self.x, p, gauge)
-                k = len(zbar)
-                self.prior = GaussianPrior(r.reshape(k, k, order="F").copy(), zbar.copy())
+                r, offset = shift(self.x, p, gauge)
+                k = len(offset)
+                self.prior = GaussianPrior.from_offset(r.reshape(k, k, order="F"), offset)
             else:
                 self.prior = leaving_prior(w.linearization, self.x, p, 1, gauge or None)
             lay = w.nlp.layout
@@ -405,7 +405,7 @@ class Tracker:
         lay = w.nlp.layout
         return lay.pack_p(data, weights_of(est.weights),
                           **{k: v for k, v in values.items() if k in lay.p_fields},
-                          arrival_R=self.prior.R.T.ravel(), arrival_zbar=self.prior.mean)
+                          arrival_R=self.prior.R.T.ravel(), arrival_offset=self.prior.offset)
 
     # --- what is published -------------------------------------------------------------
 

@@ -80,23 +80,26 @@ def _arrival_function(n_points: int, n_globals: int) -> ca.Function:
     k = 2 * n_points + 3 + n_globals
     shape, q0 = ca.SX.sym("shape", n_points, 2), ca.SX.sym("q0", 3)
     g = [ca.SX.sym(f"g{i}") for i in range(n_globals)]
-    r, zbar = ca.SX.sym("R", k, k), ca.SX.sym("zbar", k)
+    r, offset = ca.SX.sym("R", k, k), ca.SX.sym("offset", k)
     z = ca.vertcat(ca.vec(shape), q0, *g)
-    return ca.Function("arrival", [shape, q0, *g, r, zbar], [ca.mtimes(r, z - zbar)],
-                       ["shape", "q0", *[f"g{i}" for i in range(n_globals)], "R", "zbar"],
+    return ca.Function("arrival", [shape, q0, *g, r, offset], [ca.mtimes(r, z) - offset],
+                       ["shape", "q0", *[f"g{i}" for i in range(n_globals)], "R", "offset"],
                        ["arrival"])
 
 
 def arrival_term(structure: Structure) -> Term:
-    """The arrival cost ``R (z - z_bar)``, z = (vec shape, first pose, free globals)."""
+    """The arrival cost ``R z - offset`` (= R (z - mean)), z = (vec shape, first pose, free
+    globals): the offset, not the mean, so that an R that informs only some directions
+    (a start-up prior) is exact too."""
     names = free_globals(structure)
     k = arrival_size(structure)
     return Term(
-        ARRIVAL, "arrival cost: R (z - z_bar), z = (shape, first pose, free globals)", GLOBAL,
+        ARRIVAL, "arrival cost: R z - R z_bar, z = (shape, first pose, free globals)", GLOBAL,
         k, (SHAPE, FIRST_POSE, *[GlobalInput(n) for n in names],
             ParamField("arrival_R", "square-root information of the arrival cost (k x k)",
                        shape=(k, k)),
-            ParamField("arrival_zbar", "mean of the arrival cost (k)", shape=(k, 1))),
+            ParamField("arrival_offset", "R times the mean of the arrival cost (k)",
+                       shape=(k, 1))),
         lambda s: _arrival_function(s.n_points, len(names)))
 
 
@@ -209,24 +212,12 @@ def householder_r(m: ca.SX, r: ca.SX) -> tuple[ca.SX, ca.SX]:
     return ca.triu(a[:k, :]), b[:k]
 
 
-def back_substitute(rr: ca.SX, b: ca.SX, rtol: float = 1e-12) -> ca.SX:
-    """y with rr y = b for upper-triangular rr; a (numerically) zero pivot gives 0."""
-    k = rr.shape[0]
-    big = ca.mmax(ca.fabs(ca.diag(rr)))
-    y = [ca.SX(0)] * k
-    for i in range(k - 1, -1, -1):
-        acc = b[i] - sum((rr[i, j] * y[j] for j in range(i + 1, k)), ca.SX(0))
-        piv = rr[i, i]
-        ok = ca.fabs(piv) > rtol * big
-        y[i] = ca.if_else(ok, acc / (piv + (1 - ok)), 0)
-    return ca.vertcat(*y)
-
-
 @cache
 def _eliminate(n_rows: int, n_cons: int, k: int) -> ca.Function:
-    """SX (M, r, A) -> (R, mean): the arrival cost on the k kept variables left by
-    ||M dv + r||^2 over v = (3 hidden, k kept) with A dv = 0 (n_cons = 3: the hidden pose
-    is determined by the kept ones, hard motion; 0: it is minimised over, soft motion)."""
+    """SX (M, r, A) -> (R, b): the arrival cost ||R dy + b||^2 (+ a constant) on the k
+    kept variables left by ||M dv + r||^2 over v = (3 hidden, k kept) with A dv = 0
+    (n_cons = 3: the hidden pose is determined by the kept ones, hard motion; 0: it is
+    minimised over, soft motion)."""
     m, r = ca.SX.sym("M", n_rows, 3 + k), ca.SX.sym("r", n_rows)
     a = ca.SX.sym("A", n_cons, 3 + k)
     mh, my = m[:, :3], m[:, 3:]
@@ -240,8 +231,7 @@ def _eliminate(n_rows: int, n_cons: int, k: int) -> ca.Function:
         m_eff = ca.vertcat(m_eff, ca.SX(k - n_rows, k))
         r_eff = ca.vertcat(r_eff, ca.SX(k - n_rows, 1))
     rr, b = householder_r(m_eff, r_eff)
-    return ca.Function("eliminate", [m, r, a], [rr, -back_substitute(rr, b)],
-                       ["M", "r", "A"], ["R", "mean"])
+    return ca.Function("eliminate", [m, r, a], [rr, b], ["M", "r", "A"], ["R", "b"])
 
 
 def _householder_q(m: ca.SX) -> tuple[ca.SX, ca.SX]:
@@ -258,7 +248,7 @@ def _householder_q(m: ca.SX) -> tuple[ca.SX, ca.SX]:
 
 
 def shift_function(window: Window) -> ca.Function:
-    """(x, p, gauge) -> (R, z_bar): the arrival cost of the window's next position when its
+    """(x, p, gauge) -> (R, offset): the arrival cost of the window's next position when its
     first knot leaves: :func:`leaving_prior` with m = 1 as one CasADi Function (the
     elimination and QR in SX, code-generable), for hard motion (both K and L constrained)
     or soft motion. ``gauge``: the weight of the row on theta of the first knot (0: none)."""
@@ -279,10 +269,11 @@ def shift_function(window: Window) -> ca.Function:
     e[0, 2] = 1.0
     m = ca.vertcat(nlp.residual_jacobian[rows, v], gauge * ca.DM(e))
     r = ca.vertcat(nlp.residuals[rows], 0)
-    rr, mean = _eliminate(len(rows) + 1, len(crows), len(keep))(m, r, jg[crows, v])
+    rr, b = _eliminate(len(rows) + 1, len(crows), len(keep))(m, r, jg[crows, v])
+    rr = ca.densify(rr)
     return ca.Function("window_shift", [nlp.x, nlp.p, gauge],
-                       [ca.densify(rr), nlp.x[keep.tolist()] + mean],
-                       ["x", "p", "gauge"], ["R", "zbar"])
+                       [rr, ca.mtimes(rr, nlp.x[keep.tolist()]) - b],
+                       ["x", "p", "gauge"], ["R", "offset"])
 
 
 @dataclass

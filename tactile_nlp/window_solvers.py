@@ -29,6 +29,7 @@ SOLVERS = ("gn", "ipopt", "sqp")
 # the Gauss-Newton KKT system [H + d I, A^T; A, -e I] is quasi-definite for d, e > 0, so
 # CasADi's LDL (no pivoting, code-generated) factorises it; small next to H (entries 1e-2..1e8)
 GN_REGULARISATION = (1e-9, 1e-12)
+LINE_SEARCH = (1.0, 0.5, 0.25, 0.125)  # step lengths tried by the Gauss-Newton steps
 # an update that used its whole budget is not a failure: the next update continues from it
 BUDGET_STATUSES = ("Maximum_Iterations_Exceeded",)
 
@@ -102,31 +103,32 @@ def sqp_options(window: Window, max_iter: int) -> dict[str, Any]:
     }
 
 
-def gauss_newton_function(window: Window, iterations: int) -> ca.Function:
-    """(x0, p, fixed) -> (x, f, |g|_inf, |last step|_inf): ``iterations`` full Gauss-Newton
-    SQP steps, unrolled into one Function (a fixed cost per update, code-generable).
+def gauss_newton_functions(window: Window) -> tuple[ca.Function, ca.Function]:
+    """The Gauss-Newton SQP step and the merit of the window NLP, as two Functions
+    (code-generable; :class:`GaussNewtonSolver` and the exported C tracker loop over them).
 
-    Each step solves the KKT system of the Gauss-Newton model (Hessian 2 J^T J, the
-    constraints linearised) with CasADi's sparse LDL; variables with ``fixed`` = 1 (the
-    gauge) do not move."""
+    ``step(x, p, fixed) -> (dx, f, |g|_1, nu)``: the KKT system of the Gauss-Newton model
+    (Hessian 2 J^T J, the constraints linearised) solved with CasADi's sparse LDL (it is
+    quasi-definite, GN_REGULARISATION); variables with ``fixed`` = 1 (the gauge) do not
+    move; nu = 2 |lambda|_inf + 1, the weight of |g|_1 in the merit. ``merit(x, p) -> (f,
+    |g|_1, |g|_inf)``."""
     nlp = window.nlp
     n, m = nlp.layout.n_x, nlp.g.shape[0]
     x, p, fixed = nlp.x, nlp.p, ca.MX.sym("fixed", n)
     free = 1 - fixed
     d, e = GN_REGULARISATION
-    xk, dx = x, ca.MX.zeros(n)
-    for _ in range(iterations):
-        _, grad, g, jg, h_up = nlp.derivatives(xk, p)
-        h = h_up + h_up.T - ca.diag(ca.diag(h_up))
-        a = ca.mtimes(jg, ca.diag(free))
-        kkt = ca.blockcat([[ca.mtimes([ca.diag(free), h, ca.diag(free)]) + ca.diag(fixed)
-                            + d * ca.DM.eye(n), a.T], [a, -e * ca.DM.eye(m)]])
-        dx = ca.solve(kkt, ca.vertcat(-free * grad, -g), "ldl")[:n]
-        xk = xk + dx
-    f_end, g_end = ca.Function("fg", [x, p], [nlp.f, nlp.g])(xk, p)
-    return ca.Function("window_gauss_newton", [x, p, fixed],
-                       [xk, f_end, ca.norm_inf(g_end), ca.norm_inf(dx)],
-                       ["x0", "p", "fixed"], ["x", "f", "g_norm", "step"])
+    f, grad, g, jg, h_up = nlp.derivatives(x, p)
+    h = h_up + h_up.T - ca.diag(ca.diag(h_up))
+    a = ca.mtimes(jg, ca.diag(free))
+    kkt = ca.blockcat([[ca.mtimes([ca.diag(free), h, ca.diag(free)]) + ca.diag(fixed)
+                        + d * ca.DM.eye(n), a.T], [a, -e * ca.DM.eye(m)]])
+    sol = ca.solve(kkt, ca.vertcat(-free * grad, -g), "ldl")
+    step = ca.Function("window_gn_step", [x, p, fixed],
+                       [sol[:n], f, ca.norm_1(g), 2 * ca.norm_inf(sol[n:]) + 1],
+                       ["x", "p", "fixed"], ["dx", "f", "g_norm1", "nu"])
+    merit = ca.Function("window_merit", [x, p], [nlp.f, ca.norm_1(nlp.g), ca.norm_inf(nlp.g)],
+                        ["x", "p"], ["f", "g_norm1", "g_norm_inf"])
+    return step, merit
 
 
 class Buffered:
@@ -154,23 +156,44 @@ class Buffered:
 
 
 class GaussNewtonSolver(WindowSolver):
-    """The unrolled Gauss-Newton function (:func:`gauss_newton_function`), buffered."""
+    """At most ``iterations`` Gauss-Newton SQP steps (:func:`gauss_newton_functions`), each
+    of the first length in LINE_SEARCH that lowers the merit f + nu |g|_1; none lowers it:
+    stop (contact switching leaves kinks at which full steps cycle: on the square between
+    two points 2.5 % apart in cost). The C tracker (tactile_nlp.track_export) runs this
+    same loop on the generated functions."""
 
     def __init__(self, window: Window, iterations: int) -> None:
-        super().__init__(window, gauss_newton_function(window, iterations), "gn")
+        step, merit = gauss_newton_functions(window)
+        super().__init__(window, step, "gn")
         self.iterations = iterations
-        self.call = Buffered(self.function)
+        self.step, self.merit = Buffered(step), Buffered(merit)
 
     def solve(self, x0: np.ndarray, p: np.ndarray, lbx: np.ndarray,
               ubx: np.ndarray) -> WindowSolve:
         t0 = time.perf_counter()
-        out = self.call(x0, p, lbx == ubx)
-        x = np.clip(out[0], lbx, ubx)  # a free c kept inside its bounds
-        f, viol = float(out[1][0]), float(out[2][0])
+        x, fixed = np.clip(x0, lbx, ubx), (lbx == ubx).astype(float)
+        taken = 0
+        f, viol = float("nan"), float("nan")
+        for _ in range(self.iterations):
+            dx, f0, g0, nu = (v.copy() for v in self.step(x, p, fixed))
+            merit0 = f0[0] + nu[0] * g0[0]
+            f = f0[0]
+            for alpha in LINE_SEARCH:
+                x_try = np.clip(x + alpha * dx, lbx, ubx)  # a free c inside its bounds
+                f_try, g_try, g_inf = self.merit(x_try, p)
+                if f_try[0] + nu[0] * g_try[0] < merit0:
+                    x, f, viol = x_try, float(f_try[0]), float(g_inf[0])
+                    taken += 1
+                    break
+            else:
+                break  # no step length lowers the merit: as far as this model goes
+        if not np.isfinite(viol):
+            f_end, _, g_inf = self.merit(x, p)
+            f, viol = float(f_end[0]), float(g_inf[0])
         ok = bool(np.all(np.isfinite(x)) and np.isfinite(f))
-        status = "Gauss_Newton_Steps" if ok else "Gauss_Newton_Not_Finite"
-        return WindowSolve(x.copy(), f, status, ok, self.iterations, time.perf_counter() - t0,
-                           viol)
+        status = ("Gauss_Newton_Steps" if taken == self.iterations else
+                  "Gauss_Newton_Stalled") if ok else "Gauss_Newton_Not_Finite"
+        return WindowSolve(x, f, status, ok, taken, time.perf_counter() - t0, viol)
 
 
 def make_window_solver(window: Window, name: str, max_iter: int,
