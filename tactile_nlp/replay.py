@@ -80,7 +80,7 @@ def replay(tracker: Tracker, log: ContactLog, realtime: bool = False,
             if tracker.add(samples[i]):
                 pending.append(start + arrival[i] if realtime else t0)
             i += 1
-            if not realtime or i >= n or start + arrival[i] > time.perf_counter():
+            if not realtime or i >= n or start + arrival[i] > t0:  # what had come by t0
                 break
         published = False
         if pending:
