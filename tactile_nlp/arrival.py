@@ -31,6 +31,7 @@ class GaussianPrior:
 
     R: np.ndarray
     mean: np.ndarray
+    given_offset: np.ndarray | None = None  # R mean as given (from_offset), kept exactly
 
     @classmethod
     def none(cls, k: int, mean: np.ndarray | None = None) -> GaussianPrior:
@@ -41,8 +42,8 @@ class GaussianPrior:
     def from_offset(cls, r: np.ndarray, r_mean: np.ndarray, rtol: float = 1e-12) -> GaussianPrior:
         """The prior ``||R y - r_mean||^2``: its mean by least squares (free, min-norm,
         where R informs nothing)."""
-        r = np.asarray(r, float)
-        return cls(r, np.linalg.lstsq(r, np.asarray(r_mean, float).ravel(), rcond=rtol)[0])
+        r, b = np.asarray(r, float).copy(), np.asarray(r_mean, float).ravel().copy()
+        return cls(r, np.linalg.lstsq(r, b, rcond=rtol)[0], b)
 
     def residual(self, y: np.ndarray) -> np.ndarray:
         return self.R @ (np.asarray(y, float) - self.mean)
@@ -50,7 +51,7 @@ class GaussianPrior:
     @property
     def offset(self) -> np.ndarray:
         """R mean (the prior's residual is R y - offset)."""
-        return self.R @ self.mean
+        return self.R @ self.mean if self.given_offset is None else self.given_offset
 
     @property
     def information(self) -> np.ndarray:

@@ -1,5 +1,5 @@
 """Command line: ``tactile-nlp simulate | solve | keys | sweep | export | bench | import |
-track``.
+track | export-tracker``.
 
 Exit codes: 0 done; 1 unexpected error; 2 bad input (the message names the file, key or
 row); 3 IPOPT did not converge (all results are still written); 130 interrupted (SIGINT),
@@ -22,7 +22,7 @@ EXIT_INTERRUPTED = 130  # 128 + SIGINT; SIGTERM gives 143
 # this installation (an optional feature) is left out.
 _PLUGINS = (
     "tactile_nlp.sweep", "tactile_nlp.codegen", "tactile_nlp.bench",
-    "tactile_nlp.importers.command", "tactile_nlp.track",
+    "tactile_nlp.importers.command", "tactile_nlp.track", "tactile_nlp.track_export",
 )
 
 

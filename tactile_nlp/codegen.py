@@ -131,11 +131,18 @@ def compile_commands(folder: Path, cc: str, opt: str) -> list[list[str]]:
     ]
 
 
-def compile_folder(folder: Path, opt: str = DEFAULT_OPT) -> dict[str, float]:
-    """Compile the library and the driver in ``folder``; wall time of each (s)."""
+def compile_folder(folder: Path, opt: str = DEFAULT_OPT,
+                   commands: Any = None) -> dict[str, float]:
+    """Compile the library and the driver in ``folder``; wall time of each (s).
+    ``commands(folder, cc, opt)``: other labelled compiler calls [(label, argv), ...] (the
+    tracker's export, tactile_nlp.track_export)."""
     cc = find_compiler()
     times = {}
-    for label, cmd in zip(("library_s", "driver_s"), compile_commands(folder, cc, opt)):
+    if commands is None:
+        labelled = list(zip(("library_s", "driver_s"), compile_commands(folder, cc, opt)))
+    else:
+        labelled = commands(folder, cc, opt)
+    for label, cmd in labelled:
         t0 = time.perf_counter()
         proc = subprocess.run(cmd, cwd=folder, capture_output=True, text=True)
         times[label] = time.perf_counter() - t0

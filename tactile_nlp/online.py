@@ -33,8 +33,10 @@ Units: mm and rad; ``t`` in the log's unit (``online.time_unit_s`` seconds each)
 from __future__ import annotations
 
 import time
+from collections.abc import Callable
 from dataclasses import dataclass, field, replace
 
+import casadi as ca
 import numpy as np
 
 from tactile_nlp.arrival import GaussianPrior
@@ -116,7 +118,8 @@ class Tracker:
     """The moving-horizon estimator of shape and pose (see the module docstring)."""
 
     def __init__(self, problem: Problem, window_knots: int | None = None,
-                 solver: str | None = None, max_iter: int | None = None) -> None:
+                 solver: str | None = None, max_iter: int | None = None,
+                 compiled: Callable[[Window], dict[str, ca.Function]] | None = None) -> None:
         est, online = problem.estimation, problem.online
         if est.mode != "PS":
             raise TrackerError(f"{problem.source}: the tracker estimates shape and pose "
@@ -133,6 +136,7 @@ class Tracker:
         radius = est.initial_guess.radius_mm
         self.start_radius = float(online.start_radius_mm if radius == "auto" else radius)
         self.theta0 = 0.0 if est.initial_guess.pose is None else float(est.initial_guess.pose[2])
+        self.compiled = compiled  # window -> its functions from a compiled library
         self.knots = _Knots()
         self.phase = START_UP
         self.updates = 0
@@ -266,8 +270,11 @@ class Tracker:
                         limit_surface=self.limit_surface, threads=1)
             t0 = time.perf_counter()
             w = build_window(s)
+            functions = None if self.compiled is None else self.compiled(w)
             self._windows[active] = (w, make_window_solver(w, self.solver_name, self.max_iter,
-                                                           est.solver))
+                                                           est.solver, functions))
+            if functions is not None:
+                self._shift_functions[id(w)] = Buffered(functions["window_shift"])
             self.build_s += time.perf_counter() - t0
         return self._windows[active]
 
@@ -337,19 +344,25 @@ class Tracker:
             poses[j:] = q
         self.n_valid = n_valid
         x0 = lay.pack_x(shape, poses, **glob)
-        lbx, ubx = np.full(lay.n_x, -np.inf), np.full(lay.n_x, np.inf)
-        if self.first == 0:
-            lbx[lay.pose_slice.start + 2] = ubx[lay.pose_slice.start + 2] = self.theta0
-        if lay.free_c:
-            i = lay.global_index("c")
-            lbx[i], ubx[i] = self.c_bounds
-        out = solver.solve(x0, self._parameters(w, self.first), lbx, ubx)
+        out = solver.solve(x0, self._parameters(w, self.first), *self.bounds(w))
         self.x = out.x
         self.cost, self.constraint_violation = out.f, out.constraint_violation
         _, poses, _ = lay.unpack_x(self.x)
         for j in range(n_valid):
             self.knots.poses[self.first + j] = poses[j].copy()
         return out
+
+    def bounds(self, w: Window) -> tuple[np.ndarray, np.ndarray]:
+        """lbx, ubx of the window now: theta of knot 0 fixed while it is in the window (the
+        gauge), a free c inside its bounds."""
+        lay = w.nlp.layout
+        lbx, ubx = np.full(lay.n_x, -np.inf), np.full(lay.n_x, np.inf)
+        if self.first == 0:
+            lbx[lay.pose_slice.start + 2] = ubx[lay.pose_slice.start + 2] = self.theta0
+        if lay.free_c:
+            i = lay.global_index("c")
+            lbx[i], ubx[i] = self.c_bounds
+        return lbx, ubx
 
     def _reinitialise(self) -> WindowSolve:
         """End the start-up: the batch solve of the data so far, marginalised onto the

@@ -53,7 +53,12 @@ def cmd_track(args: argparse.Namespace) -> int:
             f"{problem.source}: online.window_knots: a window of {online.window_knots} knots "
             f"is longer than the log ({n_knots} knots of {est.subsample} rows): that is the "
             "batch solve, `tactile-nlp solve`")
-    tracker = Tracker(problem)
+    compiled = None
+    if args.compiled is not None:
+        from tactile_nlp.track_export import compiled_functions
+
+        compiled = compiled_functions(args.compiled)
+    tracker = Tracker(problem, compiled=compiled)
     _log(f"{problem.name}: tracking {len(log)} samples ({n_knots} knots) with a window of "
          f"{tracker.W} knots, solver {tracker.solver_name} ({tracker.max_iter} iterations), "
          f"{'in real time' if args.realtime else 'as fast as possible'} ...")
@@ -158,5 +163,8 @@ def register(subparsers: Any) -> None:
     p.add_argument("--realtime", action="store_true",
                    help="deliver the samples at their recorded rate (online.time_unit_s "
                    "seconds per unit of t), not as fast as the tracker takes them")
+    p.add_argument("--compiled", type=Path, default=None, metavar="DIR",
+                   help="the window's functions from the library `tactile-nlp "
+                   "export-tracker` compiled into DIR")
     p.add_argument("--no-plots", action="store_true", help="skip the figure")
     p.set_defaults(func=cmd_track)

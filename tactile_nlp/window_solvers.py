@@ -162,8 +162,9 @@ class GaussNewtonSolver(WindowSolver):
     two points 2.5 % apart in cost). The C tracker (tactile_nlp.track_export) runs this
     same loop on the generated functions."""
 
-    def __init__(self, window: Window, iterations: int) -> None:
-        step, merit = gauss_newton_functions(window)
+    def __init__(self, window: Window, iterations: int,
+                 functions: tuple[ca.Function, ca.Function] | None = None) -> None:
+        step, merit = gauss_newton_functions(window) if functions is None else functions
         super().__init__(window, step, "gn")
         self.iterations = iterations
         self.step, self.merit = Buffered(step), Buffered(merit)
@@ -197,11 +198,17 @@ class GaussNewtonSolver(WindowSolver):
 
 
 def make_window_solver(window: Window, name: str, max_iter: int,
-                       spec: SolverSpec | None = None) -> WindowSolver:
-    """The window's solver ``name`` (one of SOLVERS) with ``max_iter`` iterations an update."""
+                       spec: SolverSpec | None = None,
+                       functions: dict[str, ca.Function] | None = None) -> WindowSolver:
+    """The window's solver ``name`` (one of SOLVERS) with ``max_iter`` iterations an update;
+    ``functions``: the window's functions from a compiled library (gn only)."""
     nlp = window.nlp
     if name == "gn":
-        return GaussNewtonSolver(window, max_iter)
+        pair = None if functions is None else (functions["window_gn_step"],
+                                               functions["window_merit"])
+        return GaussNewtonSolver(window, max_iter, pair)
+    if functions is not None:
+        raise ValueError(f"compiled window functions serve the gn solver, not {name!r}")
     if name == "ipopt":
         spec = SolverSpec(max_iter=max_iter) if spec is None else spec
         opts = ipopt_options(nlp, SolverSpec(max_iter=max_iter, tol=spec.tol,

@@ -1,0 +1,183 @@
+"""The online tracker against the batch solve of the same log: latency, update rate, G.
+
+For each problem: the batch solve (``tactile-nlp solve``) and the tracker
+(``tactile-nlp track``, as fast as possible) for each window size W and solver; every run
+is the CLI in a fresh process, the figures are read back from its result.json and
+track.csv. Then the cost growth: the square pushed 4x longer (40,000 samples, 1,600
+knots), the time of an update against the knot index. Writes results/online.md and
+results/online.json (and results/online_growth.png).
+
+Usage: ``python benchmarks/online.py [--problems square hexagon ...] [--windows 10 20 40]
+[--solvers gn ipopt sqp] [--sqp-problems square] [--growth-steps 40000] [--out results]``
+"""
+
+from __future__ import annotations
+
+import argparse
+import csv
+import json
+import subprocess
+import sys
+import tempfile
+import time
+from pathlib import Path
+
+import numpy as np
+
+ROOT = Path(__file__).resolve().parents[1]
+PROBLEMS = ["square", "hexagon", "ellipse", "physics_square", "physics_triangle",
+            "physics_hexagon", "physics_ellipse"]
+NOISY = ("square", ["data.simulate.noise.contact_mm=0.5"], "square, contact noise 0.5 mm")
+
+
+def cli(args: list[str]) -> tuple[int, float]:
+    t0 = time.perf_counter()
+    proc = subprocess.run([sys.executable, "-m", "tactile_nlp.cli", *args], cwd=ROOT,
+                          capture_output=True, text=True)
+    if proc.returncode not in (0, 3):
+        raise RuntimeError(f"{' '.join(args)}: exit {proc.returncode}\n{proc.stderr[-2000:]}")
+    return proc.returncode, time.perf_counter() - t0
+
+
+def sets(overrides: list[str]) -> list[str]:
+    return [a for o in overrides for a in ("--set", o)]
+
+
+def batch(problem: str, overrides: list[str], out: Path) -> dict:
+    code, wall = cli(["solve", f"problems/{problem}.yaml", "--out", str(out), "--no-plots",
+                      *sets(overrides)])
+    r = json.loads((out / "result.json").read_text())
+    return {"G_mm": r["G_mm"], "success": r["success"], "time_s": r["time"]["build_s"]
+            + r["time"]["guess_s"] + r["time"]["solve_s"], "knots": r["n_timesteps"]}
+
+
+def track(problem: str, overrides: list[str], out: Path) -> dict:
+    code, wall = cli(["track", f"problems/{problem}.yaml", "--out", str(out), "--no-plots",
+                      *sets(overrides)])
+    r = json.loads((out / "result.json").read_text())
+    with open(out / "track.csv", newline="") as f:
+        rows = list(csv.DictReader(f))
+    lat = np.array([float(x["latency_ms"]) for x in rows])
+    tracking = np.array([x["phase"] == "tracking" for x in rows])
+    o = r["online"]
+    return {"G_mm": r["G_mm"], "success": r["success"], "exit": code,
+            "compute_s": o["compute_s"], "duration_s": o["duration_s"],
+            "rate_hz": o["rate_hz"], "delay_ms": o["latency_ms"],
+            "tracking_ms": {"p50": float(np.percentile(lat[tracking], 50)),
+                            "p99": float(np.percentile(lat[tracking], 99))}
+            if tracking.any() else None,
+            "start_up_knots": o["start_up_knots"], "build_s": r["time"]["build_s"],
+            "latency_by_knot": [[int(x["knot"]), float(x["latency_ms"]), x["phase"]]
+                                for x in rows]}
+
+
+def growth(steps: int, tmp: Path) -> dict:
+    """The square pushed ``steps`` samples: update time against the knot index."""
+    res = track("square", [f"data.simulate.steps={steps}"], tmp / "growth")
+    rows = [(k, ms) for k, ms, ph in res["latency_by_knot"] if ph == "tracking"]
+    k, ms = np.array(rows).T
+    quarter = len(k) // 4
+    slope = np.polyfit(k, ms, 1)[0]
+    return {"steps": steps, "knots": int(k.max()) + 1, "first_quarter_ms": float(np.mean(
+        ms[:quarter])), "last_quarter_ms": float(np.mean(ms[-quarter:])),
+        "slope_ms_per_1000_knots": float(1000 * slope), "G_mm": res["G_mm"],
+        "compute_s": res["compute_s"], "duration_s": res["duration_s"], "knot": k.tolist(),
+        "ms": ms.tolist()}
+
+
+def fmt(v: float | None, spec: str = ".3g") -> str:
+    return "-" if v is None else format(v, spec)
+
+
+def table(rows: list[dict]) -> list[str]:
+    out = ["| problem | W | solver | G (mm) | G / batch | delay p50 / p99 / max (ms) | "
+           "tracking update p50 / p99 (ms) | all updates (s) | x real time | "
+           "/ batch time |",
+           "|---|---:|---|---:|---:|---|---|---:|---:|---:|"]
+    for r in rows:
+        t, b = r["track"], r["batch"]
+        d, tr = t["delay_ms"], t["tracking_ms"] or {"p50": None, "p99": None}
+        ok = "" if t["success"] else " (not converged)"
+        out.append(
+            f"| {r['label']} | {r['W']} | {r['solver']} | {fmt(t['G_mm'])}{ok} | "
+            f"{fmt(t['G_mm'] / b['G_mm'], '.2f')} | {d['p50']:.1f} / {d['p99']:.1f} / "
+            f"{d['max']:.0f} | {fmt(tr['p50'], '.1f')} / {fmt(tr['p99'], '.1f')} | "
+            f"{t['compute_s']:.2f} | {t['duration_s'] / t['compute_s']:.1f} | "
+            f"{t['compute_s'] / b['time_s']:.1f} |")
+    return out
+
+
+def plot_growth(g: dict, path: Path) -> None:
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    fig, ax = plt.subplots(figsize=(8, 3.5))
+    ax.plot(g["knot"], g["ms"], ".", ms=2)
+    ax.set(xlabel="knot", ylabel="update time (ms)", yscale="log",
+           title=f"square, {g['steps']:,} samples: the time of an update against the knot")
+    ax.grid(True, lw=0.4, alpha=0.4)
+    fig.savefig(path, dpi=120, bbox_inches="tight")
+    plt.close(fig)
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--problems", nargs="*", default=PROBLEMS)
+    ap.add_argument("--windows", nargs="*", type=int, default=[10, 20, 40])
+    ap.add_argument("--solvers", nargs="*", default=["gn", "ipopt"])
+    ap.add_argument("--sqp-problems", nargs="*", default=["square"])
+    ap.add_argument("--growth-steps", type=int, default=40000)
+    ap.add_argument("--out", type=Path, default=ROOT / "results")
+    a = ap.parse_args()
+    tmp = Path(tempfile.mkdtemp(prefix="online_"))
+    cases = [(p, [], p) for p in a.problems]
+    if "square" in a.problems:
+        cases.insert(1, NOISY)
+    rows = []
+    for name, overrides, label in cases:
+        b = batch(name, overrides, tmp / f"{label}_batch")
+        print(f"{label}: batch G {b['G_mm']:.4g} mm in {b['time_s']:.2f} s", file=sys.stderr)
+        solvers = a.solvers + (["sqp"] if name in a.sqp_problems and not overrides else [])
+        for solver in solvers:
+            for w in a.windows:
+                ov = overrides + [f"online.window_knots={w}", f"online.solver={solver}"]
+                if solver != "gn":
+                    ov.append("online.max_iter=10")
+                t = track(name, ov, tmp / f"{label}_{solver}_{w}")
+                rows.append({"label": label, "W": w, "solver": solver, "batch": b, "track": t})
+                print(f"  W {w} {solver}: G {t['G_mm']:.4g} mm, {t['compute_s']:.2f} s, delay "
+                      f"p99 {t['delay_ms']['p99']:.1f} ms", file=sys.stderr)
+    g = growth(a.growth_steps, tmp) if a.growth_steps else None
+    a.out.mkdir(parents=True, exist_ok=True)
+    for r in rows:
+        r["track"].pop("latency_by_knot")
+    (a.out / "online.json").write_text(json.dumps({"rows": rows, "growth": g}, indent=1) + "\n")
+    lines = ["# Online tracker against the batch solve", "",
+             "`python benchmarks/online.py` (" + time.strftime("%Y-%m-%d") + "): every run is "
+             "`tactile-nlp track PROBLEM --no-plots --set online.window_knots=W --set "
+             "online.solver=S` (gn: 3 steps an update; ipopt, sqp: at most 10 iterations) in a "
+             "fresh process, replayed as fast as possible, against `tactile-nlp solve` of the "
+             "same log in the same run. G: the final shape with each knot's pose as it was "
+             "last estimated. Delay: a knot's last sample to its estimate; the max is the "
+             "update that ends the start-up (one batch solve of the data so far). x real time: "
+             "the recording's duration (250 Hz samples) over all updates together; / batch "
+             "time: all updates together over the batch's build + guess + solve.", ""]
+    lines += table(rows)
+    if g is not None:
+        plot_growth(g, a.out / "online_growth.png")
+        lines += ["", "## Cost growth", "",
+                  f"The square pushed {g['steps']:,} samples ({g['knots']} knots, "
+                  f"{g['duration_s']:.0f} s at 250 Hz), W = 20, gn: tracking updates took "
+                  f"{g['first_quarter_ms']:.2f} ms on average in the first quarter of the "
+                  f"log and {g['last_quarter_ms']:.2f} ms in the last (least-squares slope "
+                  f"{g['slope_ms_per_1000_knots']:+.3f} ms per 1,000 knots); all updates "
+                  f"{g['compute_s']:.1f} s, G = {g['G_mm']:.4g} mm.", "",
+                  "![update time against the knot](online_growth.png)"]
+    (a.out / "online.md").write_text("\n".join(lines) + "\n")
+    print(a.out / "online.md")
+
+
+if __name__ == "__main__":
+    main()

@@ -1,0 +1,298 @@
+/* tactile_track: the moving-horizon tracker's tracking phase, outside Python.
+ *
+ * Usage: tactile_track START_DIR SAMPLES.csv OUT_DIR
+ *   START_DIR holds the tracker's state when the tracking phase began (written by
+ *   `tactile-nlp export-tracker`): x.txt (window solution), p.txt (window parameters:
+ *   data, weights, arrival cost), lbx.txt, ubx.txt (bounds: the gauge, a free c),
+ *   state.txt ("first", "n_valid", "rows", "max_gap" lines), rows.txt (the raw rows since
+ *   the newest knot: t probe_x probe_y contact_x contact_y normal_x normal_y).
+ *   SAMPLES.csv: the rest of the stream, rows in contact (t,probe_x,probe_y,contact_x,
+ *   contact_y,normal_x,normal_y; a header line).
+ *   OUT_DIR/track.csv: one row per update (knot, t, x, y, theta, c, iterations,
+ *   update_us, s0_x, s0_y, ...): mm, rad.
+ * Each knot: the window shifts (window_shift: the arrival cost of the leaving knot), the new
+ * knot's raw steps (interval_steps) and predicted pose (predict) enter, and Gauss-Newton
+ * steps (window_gn_step, with the merit window_merit for the step length) solve it: the
+ * same functions, the same loop as tactile_nlp.window_solvers.GaussNewtonSolver.
+ * Exit code: 0 done, 2 bad input (a contact gap, which the window cannot take), 1 error. */
+#include <errno.h>
+#include <math.h>
+#include <stdio.h>
+#include <stdlib.h>
+#include <string.h>
+#include <sys/stat.h>
+#include <time.h>
+
+#include "tactile_track.h"
+
+typedef int (*eval_fn)(const casadi_real **, casadi_real **, casadi_int *, casadi_real *, int);
+typedef int (*work_fn)(casadi_int *, casadi_int *, casadi_int *, casadi_int *);
+
+static const casadi_real **g_arg;
+static casadi_real **g_res;
+static casadi_int *g_iw;
+static casadi_real *g_w;
+
+static void grow(casadi_int *s, work_fn work) {
+  casadi_int a[4];
+  work(&a[0], &a[1], &a[2], &a[3]);
+  for (int i = 0; i < 4; ++i)
+    if (a[i] > s[i]) s[i] = a[i];
+}
+
+static void *need(void *p) {
+  if (!p) {
+    fprintf(stderr, "tactile_track: out of memory\n");
+    exit(1);
+  }
+  return p;
+}
+
+static void alloc_work(void) {
+  casadi_int s[4] = {0, 0, 0, 0};
+  grow(s, window_gn_step_work);
+  grow(s, window_merit_work);
+  grow(s, window_shift_work);
+  grow(s, predict_work);
+  grow(s, shape_c_work);
+  grow(s, interval_steps_work);
+  g_arg = need(calloc((size_t)s[0] + 1, sizeof *g_arg));
+  g_res = need(calloc((size_t)s[1] + 1, sizeof *g_res));
+  g_iw = need(calloc((size_t)s[2] + 1, sizeof *g_iw));
+  g_w = need(calloc((size_t)s[3] + 1, sizeof *g_w));
+}
+
+/* f(in...) -> out...; a failed evaluation is fatal */
+static void call(eval_fn f, const char *name, int n_in, const double **in, int n_out,
+                 double **out) {
+  for (int i = 0; i < n_in; ++i) g_arg[i] = in[i];
+  for (int i = 0; i < n_out; ++i) g_res[i] = out[i];
+  if (f(g_arg, g_res, g_iw, g_w, 0)) {
+    fprintf(stderr, "tactile_track: evaluation of %s failed\n", name);
+    exit(1);
+  }
+}
+
+static double *read_vector(const char *dir, const char *name, int n) {
+  char path[4096];
+  snprintf(path, sizeof path, "%s/%s", dir, name);
+  FILE *f = fopen(path, "r");
+  if (!f) {
+    fprintf(stderr, "tactile_track: %s: %s\n", path, strerror(errno));
+    exit(2);
+  }
+  double *v = need(calloc((size_t)n + 1, sizeof *v));
+  char tok[64];
+  for (int i = 0; i < n; ++i) {
+    if (fscanf(f, "%63s", tok) != 1) {
+      fprintf(stderr, "tactile_track: %s: expected %d numbers, found %d\n", path, n, i);
+      exit(2);
+    }
+    v[i] = strtod(tok, NULL); /* accepts inf, -inf */
+  }
+  fclose(f);
+  return v;
+}
+
+static double state_value(const char *dir, const char *key) {
+  char path[4096], name[64];
+  double v;
+  snprintf(path, sizeof path, "%s/state.txt", dir);
+  FILE *f = fopen(path, "r");
+  if (!f) {
+    fprintf(stderr, "tactile_track: %s: %s\n", path, strerror(errno));
+    exit(2);
+  }
+  while (fscanf(f, "%63s %lf", name, &v) == 2)
+    if (!strcmp(name, key)) {
+      fclose(f);
+      return v;
+    }
+  fprintf(stderr, "tactile_track: %s: no line '%s'\n", path, key);
+  exit(2);
+}
+
+/* the window */
+static double x[TRK_N_X], p[TRK_N_P], lbx[TRK_N_X], ubx[TRK_N_X], fixed_[TRK_N_X];
+static int first, n_valid;
+/* raw rows since the newest knot (the open interval), 7 values each */
+static double rows[TRK_S + 1][7];
+static int n_rows;
+
+static double *pose(int j) { return x + TRK_POSE_OFFSET + 3 * j; }
+
+static double shape_c_of(void) {
+  if (TRK_X_C >= 0) return x[TRK_X_C];
+  double c;
+  const double *in[1] = {x};
+  double *out[1] = {&c};
+  call(shape_c, "shape_c", 1, in, 1, out);
+  return c;
+}
+
+/* The arrival cost of the leaving first knot, then everything moves one knot down. */
+static void shift(void) {
+  double r[TRK_K * TRK_K], off[TRK_K], gauge = first == 0 ? TRK_GAUGE_WEIGHT : 0.0;
+  const double *in[3] = {x, p, &gauge};
+  double *out[2] = {r, off};
+  call(window_shift, "window_shift", 3, in, 2, out);
+  memcpy(p + TRK_P_ARRIVAL_R, r, sizeof r);
+  memcpy(p + TRK_P_ARRIVAL_OFFSET, off, sizeof off);
+  memmove(pose(0), pose(1), sizeof(double) * 3 * (TRK_W - 1));
+  memmove(p + TRK_P_OBS, p + TRK_P_OBS + 4, sizeof(double) * 4 * (TRK_W - 1));
+  memmove(p + TRK_P_KNOT_SCALE, p + TRK_P_KNOT_SCALE + 1, sizeof(double) * (TRK_W - 1));
+  memmove(p + TRK_P_STEPS, p + TRK_P_STEPS + 6 * TRK_S, sizeof(double) * 6 * TRK_S * (TRK_W - 2));
+  first += 1;
+  n_valid -= 1;
+  if (first == 1) { /* the gauge (theta of knot 0) left with it */
+    lbx[TRK_POSE_OFFSET + 2] = -INFINITY;
+    ubx[TRK_POSE_OFFSET + 2] = INFINITY;
+  }
+}
+
+/* A knot at the last raw row: its data, its predicted pose. */
+static void add_knot(void) {
+  double steps[6 * TRK_S], contact[2 * TRK_S], normal[2 * (TRK_S + 1)], probe[2 * (TRK_S + 1)];
+  for (int i = 0; i <= TRK_S; ++i) { /* column-major (rows x 2) inputs */
+    if (i < TRK_S) {
+      contact[i] = rows[i][3];
+      contact[TRK_S + i] = rows[i][4];
+    }
+    normal[i] = rows[i][5];
+    normal[TRK_S + 1 + i] = rows[i][6];
+    probe[i] = rows[i][1];
+    probe[TRK_S + 1 + i] = rows[i][2];
+  }
+  const double *in[3] = {contact, normal, probe};
+  double *out[1] = {steps};
+  call(interval_steps, "interval_steps", 3, in, 1, out);
+  if (n_valid == TRK_W) shift();
+  int j = n_valid; /* the new knot's place in the window */
+  memcpy(p + TRK_P_STEPS + 6 * TRK_S * (j - 1), steps, sizeof steps);
+  double c = shape_c_of(), mu = p[TRK_P_MU], q[3];
+  const double *pin[4] = {pose(j - 1), &c, &mu, steps};
+  double *pout[1] = {q};
+  call(predict, "predict", 4, pin, 1, pout);
+  for (int k = j; k < TRK_W; ++k) { /* the new knot, and the padding after it */
+    memcpy(pose(k), q, sizeof q);
+    memcpy(p + TRK_P_OBS + 4 * k, &rows[TRK_S][3], sizeof(double) * 4);
+  }
+  p[TRK_P_KNOT_SCALE + j] = 1.0;
+  n_valid += 1;
+}
+
+static double clip(double v, double lo, double hi) { return v < lo ? lo : (v > hi ? hi : v); }
+
+/* At most TRK_MAX_ITER Gauss-Newton steps, each of the first length of TRK_LINE_SEARCH that
+ * lowers the merit f + nu |g|_1 (none: stop). Returns the steps taken. */
+static int solve(void) {
+  static const double alphas[] = TRK_LINE_SEARCH;
+  double dx[TRK_N_X], xt[TRK_N_X], f0, g1, nu, ft, gt, gi;
+  int taken = 0;
+  for (int i = 0; i < TRK_N_X; ++i) {
+    x[i] = clip(x[i], lbx[i], ubx[i]);
+    fixed_[i] = lbx[i] == ubx[i];
+  }
+  for (int it = 0; it < TRK_MAX_ITER; ++it) {
+    const double *in[3] = {x, p, fixed_};
+    double *out[4] = {dx, &f0, &g1, &nu};
+    call(window_gn_step, "window_gn_step", 3, in, 4, out);
+    int found = 0;
+    for (size_t a = 0; a < sizeof alphas / sizeof alphas[0] && !found; ++a) {
+      for (int i = 0; i < TRK_N_X; ++i) xt[i] = clip(x[i] + alphas[a] * dx[i], lbx[i], ubx[i]);
+      const double *min[2] = {xt, p};
+      double *mout[3] = {&ft, &gt, &gi};
+      call(window_merit, "window_merit", 2, min, 3, mout);
+      if (ft + nu * gt < f0 + nu * g1) {
+        memcpy(x, xt, sizeof x);
+        found = 1;
+        taken += 1;
+      }
+    }
+    if (!found) break;
+  }
+  return taken;
+}
+
+static double now_us(void) {
+  struct timespec ts;
+  clock_gettime(CLOCK_MONOTONIC, &ts);
+  return 1e6 * (double)ts.tv_sec + 1e-3 * (double)ts.tv_nsec;
+}
+
+int main(int argc, char **argv) {
+  if (argc != 4) {
+    fprintf(stderr, "usage: %s START_DIR SAMPLES.csv OUT_DIR\n", argv[0]);
+    return 2;
+  }
+  const char *start = argv[1];
+  alloc_work();
+  double *v = read_vector(start, "x.txt", TRK_N_X);
+  memcpy(x, v, sizeof x);
+  v = read_vector(start, "p.txt", TRK_N_P);
+  memcpy(p, v, sizeof p);
+  v = read_vector(start, "lbx.txt", TRK_N_X);
+  memcpy(lbx, v, sizeof lbx);
+  v = read_vector(start, "ubx.txt", TRK_N_X);
+  memcpy(ubx, v, sizeof ubx);
+  first = (int)state_value(start, "first");
+  n_valid = (int)state_value(start, "n_valid");
+  n_rows = (int)state_value(start, "rows");
+  double max_gap = state_value(start, "max_gap");
+  if (n_rows < 1 || n_rows > TRK_S) {
+    fprintf(stderr, "tactile_track: %s/state.txt: rows %d not in 1..%d\n", start, n_rows, TRK_S);
+    return 2;
+  }
+  v = read_vector(start, "rows.txt", 7 * n_rows);
+  for (int i = 0; i < n_rows; ++i) memcpy(rows[i], v + 7 * i, sizeof rows[i]);
+
+  FILE *in = fopen(argv[2], "r");
+  if (!in) {
+    fprintf(stderr, "tactile_track: %s: %s\n", argv[2], strerror(errno));
+    return 2;
+  }
+  mkdir(argv[3], 0777);
+  char path[4096], line[4096];
+  snprintf(path, sizeof path, "%s/track.csv", argv[3]);
+  FILE *out = fopen(path, "w");
+  if (!out) {
+    fprintf(stderr, "tactile_track: %s: %s\n", path, strerror(errno));
+    return 1;
+  }
+  fprintf(out, "knot,t,x,y,theta,c,iterations,update_us");
+  for (int i = 0; i < TRK_N; ++i) fprintf(out, ",s%d_x,s%d_y", i, i);
+  fprintf(out, "\n");
+  long line_no = 1;
+  if (!fgets(line, sizeof line, in)) return 2; /* header */
+  while (fgets(line, sizeof line, in)) {
+    double r[7];
+    line_no += 1;
+    if (sscanf(line, "%lf,%lf,%lf,%lf,%lf,%lf,%lf", &r[0], &r[1], &r[2], &r[3], &r[4], &r[5],
+               &r[6]) != 7) {
+      fprintf(stderr, "tactile_track: %s, line %ld: expected 7 numbers\n", argv[2], line_no);
+      return 2;
+    }
+    if (r[0] - rows[n_rows - 1][0] > max_gap) {
+      fprintf(stderr, "tactile_track: %s, line %ld: a contact gap (t %g after %g): the "
+              "exported window has a motion term on every interval; track in Python\n",
+              argv[2], line_no, r[0], rows[n_rows - 1][0]);
+      return 2;
+    }
+    memcpy(rows[n_rows++], r, sizeof r);
+    if (n_rows <= TRK_S) continue;
+    double t0 = now_us();
+    add_knot();
+    int it = solve();
+    double us = now_us() - t0;
+    const double *q = pose(n_valid - 1);
+    fprintf(out, "%d,%.17g,%.17g,%.17g,%.17g,%.17g,%d,%.1f", first + n_valid - 1, r[0], q[0],
+            q[1], q[2], shape_c_of(), it, us);
+    for (int i = 0; i < TRK_N; ++i) fprintf(out, ",%.17g,%.17g", x[i], x[TRK_N + i]);
+    fprintf(out, "\n");
+    memcpy(rows[0], rows[TRK_S], sizeof rows[0]);
+    n_rows = 1;
+  }
+  fclose(out);
+  fclose(in);
+  return 0;
+}
