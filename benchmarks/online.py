@@ -71,6 +71,32 @@ def track(problem: str, overrides: list[str], out: Path) -> dict:
                                 for x in rows]}
 
 
+def compiled(problem: str, w: int, tmp: Path) -> dict:
+    """export-tracker, then track --compiled, and the C program against the Python
+    reference of the same tracking phase."""
+    folder = tmp / f"export_{problem}_{w}"
+    ov = [f"online.window_knots={w}"]
+    _, export_s = cli(["export-tracker", f"problems/{problem}.yaml", "--out", str(folder),
+                       *sets(ov)])
+    t = track(problem, ov, tmp / f"compiled_{problem}_{w}")
+    t0 = time.perf_counter()
+    subprocess.run([str(folder / "tactile_track"), str(folder / "start"),
+                    str(folder / "samples.csv"), str(folder / "out")], check=True)
+    c_wall = time.perf_counter() - t0
+    c = np.genfromtxt(folder / "out" / "track.csv", delimiter=",", names=True)
+    py = np.genfromtxt(folder / "reference" / "track.csv", delimiter=",", names=True)
+    cols = [n for n in c.dtype.names if n not in ("knot", "t", "iterations", "update_us")]
+    m = json.loads((folder / "manifest.json").read_text())
+    return {"export_s": export_s, "compile_s": m["time_s"].get("library_s"),
+            "track": t, "c_updates": len(c), "c_wall_s": c_wall,
+            "c_update_us": {"p50": float(np.percentile(c["update_us"], 50)),
+                            "p99": float(np.percentile(c["update_us"], 99))},
+            "py_update_us": {"p50": float(np.percentile(py["update_us"], 50)),
+                             "p99": float(np.percentile(py["update_us"], 99))},
+            "max_diff": float(max(np.max(np.abs(c[k] - py[k])) for k in cols)),
+            "same_iterations": bool(np.array_equal(c["iterations"], py["iterations"]))}
+
+
 def growth(steps: int, tmp: Path) -> dict:
     """The square pushed ``steps`` samples: update time against the knot index."""
     res = track("square", [f"data.simulate.steps={steps}"], tmp / "growth")
@@ -129,6 +155,7 @@ def main() -> None:
     ap.add_argument("--solvers", nargs="*", default=["gn", "ipopt"])
     ap.add_argument("--sqp-problems", nargs="*", default=["square"])
     ap.add_argument("--growth-steps", type=int, default=40000)
+    ap.add_argument("--compiled-problems", nargs="*", default=["square"])
     ap.add_argument("--out", type=Path, default=ROOT / "results")
     a = ap.parse_args()
     tmp = Path(tempfile.mkdtemp(prefix="online_"))
@@ -149,11 +176,25 @@ def main() -> None:
                 rows.append({"label": label, "W": w, "solver": solver, "batch": b, "track": t})
                 print(f"  W {w} {solver}: G {t['G_mm']:.4g} mm, {t['compute_s']:.2f} s, delay "
                       f"p99 {t['delay_ms']['p99']:.1f} ms", file=sys.stderr)
+    exported = []
+    for name in a.compiled_problems:
+        b = next(r["batch"] for r in rows if r["label"] == name)
+        for w in a.windows:
+            e = compiled(name, w, tmp)
+            exported.append({"label": name, "W": w, "batch": b, **e})
+            rows.append({"label": name, "W": w, "solver": "gn, compiled", "batch": b,
+                         "track": e["track"]})
+            print(f"  W {w} compiled: {e['track']['compute_s']:.2f} s; C tracker "
+                  f"{e['c_update_us']['p50']:.0f} us an update, differs by {e['max_diff']:.1e}",
+                  file=sys.stderr)
     g = growth(a.growth_steps, tmp) if a.growth_steps else None
     a.out.mkdir(parents=True, exist_ok=True)
     for r in rows:
         r["track"].pop("latency_by_knot")
-    (a.out / "online.json").write_text(json.dumps({"rows": rows, "growth": g}, indent=1) + "\n")
+    for e in exported:
+        e["track"].pop("latency_by_knot", None)
+    (a.out / "online.json").write_text(json.dumps({"rows": rows, "growth": g,
+                                                   "exported": exported}, indent=1) + "\n")
     lines = ["# Online tracker against the batch solve", "",
              "`python benchmarks/online.py` (" + time.strftime("%Y-%m-%d") + "): every run is "
              "`tactile-nlp track PROBLEM --no-plots --set online.window_knots=W --set "
@@ -165,6 +206,22 @@ def main() -> None:
              "the recording's duration (250 Hz samples) over all updates together; / batch "
              "time: all updates together over the batch's build + guess + solve.", ""]
     lines += table(rows)
+    if exported:
+        lines += ["", "## The tracker as C", "",
+                  "`tactile-nlp export-tracker PROBLEM --out DIR --set online.window_knots=W` "
+                  "(generate and compile at -O1), then `DIR/tactile_track DIR/start "
+                  "DIR/samples.csv DIR/out`: the tracking phase from the Python tracker's state "
+                  "when it began, against the Python tracker's updates from that state "
+                  "(DIR/reference/track.csv). Update time: shift, predict, Gauss-Newton steps.",
+                  "", "| problem | W | compile (s) | updates | C update p50 / p99 (us) | "
+                  "Python update p50 / p99 (us) | C program, all (s) | max difference "
+                  "(mm, rad) | same iterations |", "|---|---:|---:|---:|---|---|---:|---:|---|"]
+        for e in exported:
+            lines.append(
+                f"| {e['label']} | {e['W']} | {fmt(e['compile_s'], '.1f')} | {e['c_updates']} "
+                f"| {e['c_update_us']['p50']:.0f} / {e['c_update_us']['p99']:.0f} | "
+                f"{e['py_update_us']['p50']:.0f} / {e['py_update_us']['p99']:.0f} | "
+                f"{e['c_wall_s']:.2f} | {e['max_diff']:.1e} | {e['same_iterations']} |")
     if g is not None:
         plot_growth(g, a.out / "online_growth.png")
         lines += ["", "## Cost growth", "",

@@ -78,8 +78,10 @@ class Problem:
     estimation: EstimationSpec = setting(
         default_factory=EstimationSpec, doc="the estimator (the NLP solved by IPOPT)"
     )
-    online: OnlineSpec = setting(
-        default_factory=OnlineSpec, doc="the moving-horizon tracker (tactile-nlp track)"
+    online: OnlineSpec = setting(  # the batch never reads it: at its defaults a sweep
+        default_factory=OnlineSpec,  # case's identity leaves it out (older results keep
+        doc="the moving-horizon tracker (tactile-nlp track)",  # their ids)
+        legacy=OnlineSpec(),
     )
     base_dir: Path = field(default=Path("."), compare=False)  # directory of the YAML file
     source: str = field(default="<dict>", compare=False)  # file name used in error messages

@@ -105,6 +105,19 @@ def test_pose_is_inert_for_results_and_case_identity() -> None:
     assert ("estimation", "initial_guess", "pose") not in identity_omissions(given)
 
 
+def test_the_online_section_is_inert_for_batch_results_and_case_identity() -> None:
+    """The batch never reads the tracker's settings: a result stored before the section
+    existed matches, and at its defaults a case's id leaves it out; changed, it counts."""
+    p = load_problem(SQUARE)
+    stored = p.to_dict()
+    del stored["online"]
+    assert problem_from_dict(fill_legacy_keys(stored, p)) == p
+    assert ("online",) in identity_omissions(p)
+    changed = load_problem(SQUARE, ["online.window_knots=40"])
+    assert fill_legacy_keys(stored, changed) is None
+    assert ("online",) not in identity_omissions(changed)
+
+
 def test_threads_is_a_resource() -> None:
     omitted = identity_omissions(load_problem(SQUARE))
     assert ("estimation", "solver", "threads") in omitted
