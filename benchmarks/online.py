@@ -58,7 +58,9 @@ def track(problem: str, overrides: list[str], out: Path) -> dict:
     with open(out / "track.csv", newline="") as f:
         rows = list(csv.DictReader(f))
     lat = np.array([float(x["latency_ms"]) for x in rows])
+    # the tracking phase's updates, without its first (the batch solve that began it)
     tracking = np.array([x["phase"] == "tracking" for x in rows])
+    tracking[np.argmax(tracking)] = False
     o = r["online"]
     return {"G_mm": r["G_mm"], "success": r["success"], "exit": code,
             "compute_s": o["compute_s"], "duration_s": o["duration_s"],
@@ -100,7 +102,7 @@ def compiled(problem: str, w: int, tmp: Path) -> dict:
 def growth(steps: int, tmp: Path) -> dict:
     """The square pushed ``steps`` samples: update time against the knot index."""
     res = track("square", [f"data.simulate.steps={steps}"], tmp / "growth")
-    rows = [(k, ms) for k, ms, ph in res["latency_by_knot"] if ph == "tracking"]
+    rows = [(k, ms) for k, ms, ph in res["latency_by_knot"] if ph == "tracking"][1:]
     k, ms = np.array(rows).T
     quarter = len(k) // 4
     slope = np.polyfit(k, ms, 1)[0]

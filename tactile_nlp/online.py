@@ -411,7 +411,8 @@ class Tracker:
         n_steps = max(0, min(W - 1, len(kn.steps) - first))
         if n_steps:
             steps[:n_steps] = np.asarray(kn.steps[first : first + n_steps])
-        data = WindowData(idx, np.asarray(kn.contact)[idx], np.asarray(kn.normal)[idx], steps,
+        data = WindowData(idx, np.array([kn.contact[i] for i in idx]),
+                          np.array([kn.normal[i] for i in idx]), steps,
                           (), (np.arange(first, first + W) < len(kn)).astype(float))
         est = self.problem.estimation
         values = parameter_values(est.softmin.temperature_mm, self.mu_c, est.robust_scale)
