@@ -70,7 +70,7 @@ def test_the_scanner_sees_a_missing_and_an_unknown_key() -> None:
 def test_every_key_has_a_doc_and_known_units() -> None:
     for k in key_docs(Problem):
         assert k.doc and k.doc == k.doc.strip() and "\n" not in k.doc, k.path
-        assert k.unit in (None, "mm", "deg", "rad", "%", "steps"), k.path
+        assert k.unit in (None, "mm", "deg", "rad", "%", "steps", "s"), k.path
         name = k.path.rsplit(".", 1)[-1]
         if name.endswith("_mm"):
             assert k.unit == "mm", k.path
@@ -78,6 +78,8 @@ def test_every_key_has_a_doc_and_known_units() -> None:
             assert k.unit == "deg", k.path
         if name.endswith("_pct"):
             assert k.unit == "%", k.path
+        if name.endswith("_unit_s"):
+            assert k.unit == "s", k.path
 
 
 def test_initial_guess_pose() -> None:
@@ -102,6 +104,19 @@ def test_pose_is_inert_for_results_and_case_identity() -> None:
     given = load_problem(SQUARE, ["estimation.initial_guess.pose=[0, 0, 0]"])
     assert fill_legacy_keys(stored, given) is None
     assert ("estimation", "initial_guess", "pose") not in identity_omissions(given)
+
+
+def test_the_online_section_is_inert_for_batch_results_and_case_identity() -> None:
+    """The batch never reads the tracker's settings: a result stored before the section
+    existed matches, and at its defaults a case's id leaves it out; changed, it counts."""
+    p = load_problem(SQUARE)
+    stored = p.to_dict()
+    del stored["online"]
+    assert problem_from_dict(fill_legacy_keys(stored, p)) == p
+    assert ("online",) in identity_omissions(p)
+    changed = load_problem(SQUARE, ["online.window_knots=40"])
+    assert fill_legacy_keys(stored, changed) is None
+    assert ("online",) not in identity_omissions(changed)
 
 
 def test_threads_is_a_resource() -> None:
