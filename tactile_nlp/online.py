@@ -48,6 +48,7 @@ from tactile_nlp.mechanics import limit_surface_c
 from tactile_nlp.pipeline import Estimate, PipelineError, estimate, structure_for
 from tactile_nlp.problem import Problem
 from tactile_nlp.terms import prediction_function, weights_of
+from tactile_nlp.timeline import classify
 from tactile_nlp.window import (
     Linearization,
     Window,
@@ -144,7 +145,7 @@ class Tracker:
         self._rows: list[tuple[float, np.ndarray, np.ndarray, np.ndarray]] = []
         self._interval_start = 0  # index in _rows of the newest knot's row
         self._rows_seen = 0
-        self._max_gap: float | None = None
+        self._period: float | None = None  # the log's sample period (unit of t)
         self._turn = 0.0  # accumulated turn of the knots' contact normals, rad
         self._windows: dict[tuple[int, ...], tuple[Window, WindowSolver]] = {}
         self._shift_functions: dict[int, Buffered | bool] = {}
@@ -212,11 +213,18 @@ class Tracker:
     def _add_interval(self) -> None:
         """The raw steps from the last knot to this row, as the batch prepares them."""
         t, probe, contact, normal = (np.array(v) for v in zip(*self._rows[self._interval_start:]))
-        if self._max_gap is None:  # the batch's rule, on the first interval's spacing
-            self._max_gap = 1.5 * float(np.median(np.diff(t)))
+        if self._period is None:  # the sample period, from the first interval's spacing
+            self._period = float(np.median(np.diff(t)))
         piece = ContactLog(t=t, probe=probe, contact=contact, normal=normal)
+        # the batch's time line (tactile_nlp.timeline) on the interval's rows: missing rows
+        # of a dropout are bridged, a longer jump in t is a gap (the tracker keeps only rows
+        # in contact, so a loss, rows without contact, reads as a dropout or a gap here)
+        tl = self.problem.estimation.time_line
+        timeline = classify(piece, max_dropout_samples=tl.max_dropout_samples,
+                            max_retreat_mm=tl.max_retreat_mm, period=self._period,
+                            counting=tl.counting)
         data = prepare_data(piece, self.subsample, self.problem.estimation.prediction,
-                            max_gap=self._max_gap)
+                            timeline)
         self.knots.steps.append(data.steps[0])
         self.knots.active.append(0 in data.motion_intervals)
 
@@ -266,8 +274,9 @@ class Tracker:
             k = 1 if est.prediction == "single" else self.subsample
             probe = WindowData(np.arange(self.W), np.zeros((self.W, 2)), np.zeros((self.W, 2)),
                                np.zeros((self.W - 1, k, STEP_FIELDS)), active)
+            # the window has no free-space samples nor a size prior: no optional terms
             s = replace(structure_for(self.problem, est.control_points, probe),
-                        limit_surface=self.limit_surface, threads=1)
+                        limit_surface=self.limit_surface, threads=1, optional_terms=())
             t0 = time.perf_counter()
             w = build_window(s)
             functions = None if self.compiled is None else self.compiled(w)
@@ -340,7 +349,7 @@ class Tracker:
             if self.knots.active[self.first + j - 1]:
                 steps = self.knots.steps[self.first + j - 1].ravel()
                 q = np.asarray(prediction_function(steps.size // STEP_FIELDS)(
-                    q, c, self.mu_c, steps)).ravel()
+                    q, c, self.mu_c, 0.0, steps)).ravel()  # no probe offset online
             poses[j:] = q
         self.n_valid = n_valid
         x0 = lay.pack_x(shape, poses, **glob)
@@ -413,7 +422,7 @@ class Tracker:
             steps[:n_steps] = np.asarray(kn.steps[first : first + n_steps])
         data = WindowData(idx, np.array([kn.contact[i] for i in idx]),
                           np.array([kn.normal[i] for i in idx]), steps,
-                          (), (np.arange(first, first + W) < len(kn)).astype(float))
+                          (), knot_scale=(np.arange(first, first + W) < len(kn)).astype(float))
         est = self.problem.estimation
         values = parameter_values(est.softmin.temperature_mm, self.mu_c, est.robust_scale)
         lay = w.nlp.layout

@@ -81,12 +81,22 @@ def _renamed(f: ca.Function, name: str) -> ca.Function:
     return ca.Function(name, args, f.call(args), f.name_in(), f.name_out())
 
 
+def _predict_function(steps_per_interval: int) -> ca.Function:
+    """(q, c, mu, steps) -> the predicted next pose: the motion chain with no probe offset
+    (the tracker does not estimate one)."""
+    f = prediction_function(steps_per_interval)
+    q, c, mu = ca.SX.sym("q", 3), ca.SX.sym("c"), ca.SX.sym("mu")
+    steps = ca.SX.sym("steps", f.sparsity_in(4))
+    return ca.Function("predict", [q, c, mu, steps], [f(q, c, mu, 0.0, steps)],
+                       ["q", "c", "mu", "steps"], [f.name_out(0)])
+
+
 def tracker_functions(window: Window, subsample: int) -> list[ca.Function]:
     """The functions the exported tracker is made of (FUNCTIONS, in that order)."""
     step, merit = gauss_newton_functions(window)
     lay = window.nlp.layout
     return [step, merit, shift_function(window),
-            _renamed(prediction_function(lay.steps_per_interval), "predict"),
+            _predict_function(lay.steps_per_interval),
             _renamed(limit_surface_function(lay.n_points), "shape_c"),
             interval_steps_function(subsample)]
 
@@ -151,6 +161,13 @@ def _rows_csv(samples: list[Any]) -> str:
     return "\n".join(lines) + "\n"
 
 
+def _max_gap(tracker: Tracker) -> float:
+    """The largest step in t the C tracker takes (1.5 periods): it has no time line, so it
+    stops at any missing row (the Python tracker bridges a dropout, cuts at a gap)."""
+    period = tracker._period
+    return float("inf") if period is None else 1.5 * period
+
+
 def write_start(folder: Path, tracker: Tracker) -> None:
     """The tracker's state (window solution, parameters, bounds, the open interval's rows)."""
     folder.mkdir(parents=True, exist_ok=True)
@@ -162,7 +179,7 @@ def write_start(folder: Path, tracker: Tracker) -> None:
     rows = tracker._rows[tracker._interval_start:]
     (folder / "state.txt").write_text(
         f"first {tracker.first}\nn_valid {tracker.n_valid}\nrows {len(rows)}\n"
-        f"max_gap {tracker._max_gap!r}\n")
+        f"max_gap {_max_gap(tracker)!r}\n")
     np.savetxt(folder / "rows.txt", np.array([[r[0], *r[1], *r[2], *r[3]] for r in rows]),
                fmt="%.17g")
 

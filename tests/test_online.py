@@ -29,7 +29,12 @@ ONE_AND_A_HALF = ["data.simulate.steps=1500", "data.simulate.step_mm=0.5",
 @pytest.fixture(scope="module")
 def short_run(square_yaml, short_overrides):
     """The square's short log (250 knots, 2 revolutions) tracked with W = 10, and the batch."""
-    problem = load_problem(square_yaml, short_overrides + ["online.window_knots=10"])
+    # F = 0: on the start-up's 167 knots (1.3 revolutions) the free-space term leads the
+    # batch to G = 0.151 mm (0.033 without it; the whole log: 0.045 either way), which the
+    # tracker then carries (0.106 at the end): a known weakness of F on partial overlaps,
+    # kept out of this test of the tracker's mechanics (README, Online)
+    problem = load_problem(square_yaml, short_overrides + ["online.window_knots=10",
+                                                           "estimation.weights.F=0"])
     log, truth, _ = load_data(problem)
     tracker = Tracker(problem)
     rep = replay(tracker, log)
@@ -159,7 +164,7 @@ def test_masked_tail_knots_do_not_count(square_yaml, square_log):
     steps[k - 1:] = 0.0
     steps[k - 1:, :, 2] = 1.0
     part = WindowData(data.knots, data.contact, data.normal, steps, data.motion_intervals,
-                      (np.arange(data.n_knots) < k).astype(float))
+                      knot_scale=(np.arange(data.n_knots) < k).astype(float))
     head = prepare_data(log.slice(0, (k - 1) * 25 + 1), 25)
     batch = build(structure_for(problem, 8, head))
     poses = log.true_pose[data.knots].copy()

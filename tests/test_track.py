@@ -32,7 +32,8 @@ def _sets(overrides: list[str]) -> list[str]:
 @pytest.fixture(scope="module")
 def tracked(square_yaml, short_overrides, tmp_path_factory):
     out = tmp_path_factory.mktemp("track")
-    overrides = short_overrides + ["online.window_knots=10"]
+    overrides = short_overrides + ["online.window_knots=10", "estimation.weights.F=0"]  # see
+    # tests/test_online.py: F on the start-up batch
     code = main(["track", str(square_yaml), "--out", str(out), *_sets(overrides)])
     return code, out, overrides
 

@@ -71,7 +71,9 @@ def test_another_structure_or_a_batch_export_is_refused(exported: Path, square_y
     other = load_problem(square_yaml, SMALL + ["online.window_knots=12"])
     with pytest.raises(CodegenError, match="n_knots"):
         Tracker(other, compiled=compiled_functions(exported))
-    (tmp_path / "manifest.json").write_text(json.dumps({"version": 1, "structure": {}}))
+    batch = json.loads((exported / "manifest.json").read_text())
+    batch.pop("kind")  # a whole, valid manifest, but of the batch NLP's export
+    (tmp_path / "manifest.json").write_text(json.dumps(batch))
     with pytest.raises(CodegenError, match="not of the tracker"):
         compiled_functions(tmp_path)
 
