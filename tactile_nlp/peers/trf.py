@@ -18,19 +18,20 @@ fills in its data. Units: mm and rad.
 from __future__ import annotations
 
 import time
-from dataclasses import replace
 from typing import Any
 
 import numpy as np
 
-from tactile_nlp.peers import PeerResult, PeerStage
+from tactile_nlp.peers import GTrace, PeerStage, StagedPeer, finish_stage, nlp_g, stage_setup
+
+__all__ = ["BufferedResiduals", "TrustRegionReflective", "nlp_g"]
 
 
 class BufferedResiduals:
     """r(x) and its Jacobian over the free variables, as scipy's ``fun`` and ``jac``.
 
     The fixed variables keep their values in ``x0``. Counts the calls and the wall time spent
-    in them (``callback_s``).
+    in them (``callback_s``; of that, inside the CasADi evaluations: ``model_s``).
     """
 
     def __init__(self, nlp: Any, x0: np.ndarray, p: np.ndarray, free: np.ndarray,
@@ -74,6 +75,7 @@ class BufferedResiduals:
             buf.set_arg(1, memoryview(self.p))
             buf.set_res(0, memoryview(out))
         self.callback_s = 0.0
+        self.model_s = 0.0  # of callback_s: inside the CasADi evaluations
 
     def full(self, z: np.ndarray) -> np.ndarray:
         """The whole variable vector with the free variables set to ``z``."""
@@ -83,7 +85,9 @@ class BufferedResiduals:
     def fun(self, z: np.ndarray) -> np.ndarray:
         t0 = time.perf_counter()
         self.full(z)
+        t1 = time.perf_counter()
         self._r_eval()
+        self.model_s += time.perf_counter() - t1
         out = self.r_out.copy()
         self.callback_s += time.perf_counter() - t0
         return out
@@ -91,14 +95,16 @@ class BufferedResiduals:
     def jac(self, z: np.ndarray) -> Any:
         t0 = time.perf_counter()
         self.full(z)
+        t1 = time.perf_counter()
         self._j_eval()
+        self.model_s += time.perf_counter() - t1
         out = self._csc((self.j_out[self.keep], self.rows_free, self.indptr),
                             shape=(self.n_r, len(self.free)))
         self.callback_s += time.perf_counter() - t0
         return out
 
 
-class TrustRegionReflective:
+class TrustRegionReflective(StagedPeer):
     """The peer: ``least_squares(method='trf', x_scale='jac')``, tolerances 1e-8."""
 
     name = "trf"
@@ -107,67 +113,29 @@ class TrustRegionReflective:
         self.centroid_weight = centroid_weight
         self.max_nfev = max_nfev
 
-    def solve(self, problem: Any, log: Any, truth: Any, start: Any = None) -> PeerResult:
-        """Solve the problem's soft cost (a coarse stage first where the pipeline has one;
-        none from a given ``start``, as in the pipeline)."""
-        from tactile_nlp.pipeline import coarse_stage_of, with_estimation
-
-        coarse = None if start is not None else coarse_stage_of(problem, len(log))
-        t0 = time.perf_counter()
-        stages = []
-        warm = start
-        if coarse is not None:
-            small = with_estimation(problem, subsample=coarse.subsample,
-                                    control_points=coarse.n_points)
-            first, est = self.solve_stage(small, log, truth, None)
-            stages.append(first)
-            warm = replace(est, shape=first.shape, poses=first.poses)
-        last, _ = self.solve_stage(problem, log, truth, warm)
-        stages.append(last)
-        return PeerResult(stages, time.perf_counter() - t0)
-
     def solve_stage(self, problem: Any, log: Any, truth: Any, warm: Any) -> tuple[PeerStage, Any]:
         """One trf solve of the problem's soft cost (from ``warm`` if given, else the guess);
         returns the stage and the pipeline's estimate it started from."""
         from scipy.optimize import least_squares
 
-        from tactile_nlp.metrics import G_metric
-        from tactile_nlp.pipeline import estimate, with_estimation
-
-        # the NLP and the start only: one IPOPT iteration (unused), no stages of its own
-        e = problem.estimation
-        setup = with_estimation(problem, motion="soft",
-                                continuation=replace(e.continuation, enabled=False),
-                                solver=replace(e.solver, max_iter=1))
-        est = estimate(setup, log, truth, warm=warm)
-        nlp, x0, p = est.nlp, est.x0, est.p
+        s = stage_setup(problem, log, truth, warm)
         t1 = time.perf_counter()
-        free = np.flatnonzero(est.lbx != est.ubx)
-        r = BufferedResiduals(nlp, x0, p, free, self.centroid_weight)
+        r = BufferedResiduals(s.nlp, s.x0, s.p, s.free, self.centroid_weight)
         t_build = time.perf_counter() - t1
-        t2 = time.perf_counter()
-        res = least_squares(r.fun, x0[free], jac=r.jac, method="trf", x_scale="jac",
-                            max_nfev=self.max_nfev, ftol=1e-8, xtol=1e-8, gtol=1e-8)
-        solve_s = time.perf_counter() - t2
-        callback_s = r.callback_s
-        shape, poses, _ = nlp.layout.unpack_x(r.full(res.x))
-        G = None if truth is None else G_metric(shape, poses, truth.vertices,
-                                                truth.poses[est.knots])
-        stage = PeerStage(
-            n_knots=int(len(est.knots)), n_points=int(len(shape)), symbolic_s=est.build_s,
-            build_s=est.build_s + t_build, solve_s=solve_s, evaluations=int(res.nfev),
-            jacobian_evaluations=int(res.njev or 0), callback_s=callback_s, G_mm=G,
-            G_initial_mm=est.metrics_initial.get("G_mm"),
-            cost=float(np.sum(r.fun(res.x)[: nlp.residuals.shape[0]] ** 2)),
-            constraint_violation=float(np.max(np.abs(nlp_g(nlp, r.full(res.x), p)))),
+        trace = GTrace(s.G_of_x)
+
+        def each_iteration(intermediate_result: Any) -> None:
+            trace.record(r.full(intermediate_result.x).copy())
+
+        trace.start()
+        res = least_squares(r.fun, s.x0[s.free], jac=r.jac, method="trf", x_scale="jac",
+                            max_nfev=self.max_nfev, ftol=1e-8, xtol=1e-8, gtol=1e-8,
+                            callback=each_iteration)
+        solve_s = trace.elapsed()
+        stage = finish_stage(
+            s, r.full(res.x).copy(), t_build, solve_s, evaluations=int(res.nfev),
+            jacobian_evaluations=int(res.njev or 0), iterations=int(res.njev or 0),
+            callback_s=r.callback_s, model_s=r.model_s,
             status=f"trf status {res.status}: {res.message}", success=bool(res.status > 0),
-            shape=shape, poses=poses,
-        )
-        return stage, est
-
-
-def nlp_g(nlp: Any, x: np.ndarray, p: np.ndarray) -> np.ndarray:
-    """The NLP's constraint vector at x (for the peer's violation)."""
-    import casadi as ca
-
-    return np.asarray(ca.Function("g", [nlp.x, nlp.p], [nlp.g])(x, p)).ravel()
+            trace=trace.points)
+        return stage, s.est

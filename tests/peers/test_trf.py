@@ -100,5 +100,5 @@ def test_a_coarse_stage_first_unless_given_a_start(tiny, square_yaml, tiny_overr
 
 
 def test_unknown_peer() -> None:
-    with pytest.raises(ValueError, match="unknown peer 'ceres'; known: trf"):
-        get_peer("ceres")
+    with pytest.raises(ValueError, match="unknown peer 'lsqnonlin'; known: trf, gtsam, ceres"):
+        get_peer("lsqnonlin")
