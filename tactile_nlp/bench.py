@@ -1,12 +1,16 @@
 """``tactile-nlp bench``: scaling of build and solve time, IPOPT iterations, peak memory and
-accuracy G in the number of knots T and control points N, and the scipy ``least_squares``
-(trust-region-reflective) peer, the paper's solver class (MATLAB lsqnonlin), from
-:mod:`tactile_nlp.peers.trf`.
+accuracy G in the number of knots T (400 to 10,000 from the problem's 10,000-step log, and
+100,000: the same push sampled ten times as often, every sample a knot) and control points
+N; the simulator's time; and the peers of :mod:`tactile_nlp.peers` (scipy's
+trust-region-reflective ``least_squares``, the paper's solver class; GTSAM and Ceres
+Levenberg-Marquardt on a factor graph) on the same residuals, start and machine, with their
+time to reach G <= 0.05 mm.
 
 Each configuration runs in a fresh subprocess so that its peak resident memory
-(``ru_maxrss``, which sees CasADi's and IPOPT's C allocations) is its own. The simulated
+(``ru_maxrss``, which sees CasADi's and IPOPT's C allocations) is its own. Each simulated
 contact log is made once per run and handed to the workers as a pickle. Times are wall
-seconds on this machine; compare them as ratios within one run.
+seconds on this machine; compare them as ratios within one run (the tables and ratios:
+:mod:`tactile_nlp.bench_report`).
 """
 
 from __future__ import annotations
@@ -27,11 +31,22 @@ from typing import Any
 
 import numpy as np
 
+from tactile_nlp.bench_report import (  # noqa: F401 (the bench's tables, public here)
+    PEER_SOLVERS,
+    exponents,
+    fit_exponent,
+    peer_summary,
+    profile_table,
+    ratio_lines,
+    table,
+    write_markdown,
+)
 from tactile_nlp.fileio import write_text_atomic
 
 DEFAULT_PROBLEM = Path("problems/square.yaml")
 RAW_STEPS = 10_000  # the square's simulated log length
 SUBSAMPLE_FOR_T = {400: 25, 1000: 10, 2500: 4, 10000: 1}
+_peer_summary = peer_summary  # the name the tests know
 
 
 @dataclass
@@ -41,14 +56,23 @@ class Config:
     T: int  # nominal knot count (the log's rows / subsample)
     N: int  # control points
     motion: str  # hard | soft
-    solver: str = "ipopt"  # ipopt | trf (the scipy peer, soft cost only)
+    solver: str = "ipopt"  # ipopt | trf | gtsam | ceres (peers: soft cost only) | simulate
     overrides: list[str] = field(default_factory=list)  # extra problem overrides
     threads: int = 1  # estimation.solver.threads
     stiff: float = 1.0  # the motion weights K and L multiplied by this (soft only)
+    base_rows: int = RAW_STEPS  # the problem file's log length (data.simulate.steps)
+
+    @property
+    def rows(self) -> int:
+        """Rows of the log this case reads: the 10,000-step log, or above 10,000 knots the
+        same push sampled T / 10,000 times as often (every sample a knot)."""
+        return max(self.base_rows, self.T)
 
     @property
     def subsample(self) -> int:
-        return SUBSAMPLE_FOR_T.get(self.T, max(1, RAW_STEPS // self.T))
+        if self.base_rows == RAW_STEPS and self.T in SUBSAMPLE_FOR_T:
+            return SUBSAMPLE_FOR_T[self.T]
+        return max(1, self.rows // self.T)
 
     def problem_overrides(self) -> list[str]:
         return [
@@ -61,6 +85,8 @@ class Config:
 
     @property
     def label(self) -> str:
+        if self.solver == "simulate":
+            return f"simulate {self.rows:,} steps"
         extra = " ".join(self.overrides)
         tags = [f"K,L x{self.stiff:g}"] if self.stiff != 1.0 else []
         tags += [f"threads={self.threads}"] if self.threads != 1 else []
@@ -72,7 +98,8 @@ class Config:
         """The configured problem (stiff: the file's K and L times ``stiff``)."""
         from tactile_nlp.problem import load_problem
 
-        over = self.problem_overrides() + list(extra or [])
+        over = log_overrides(problem_path, self.rows) + self.problem_overrides() + list(
+            extra or [])
         problem = load_problem(problem_path, over)
         if self.stiff != 1.0:
             w = problem.estimation.weights
@@ -82,12 +109,23 @@ class Config:
         return problem
 
 
-def fit_exponent(ts: list[float], seconds: list[float]) -> float:
-    """Least-squares slope of log(seconds) against log(T): time ~ T^slope."""
-    if len(ts) < 2:
-        return float("nan")
-    slope, _ = np.polyfit(np.log(np.asarray(ts, float)), np.log(np.asarray(seconds, float)), 1)
-    return float(slope)
+def log_overrides(problem_path: Path, rows: int) -> list[str]:
+    """Problem overrides for a log of ``rows`` rows: the file's push sampled ``rows / steps``
+    times as often (steps of that fraction of the length, the probe pushes' period and
+    length scaled alike); none at the file's own length."""
+    from tactile_nlp.problem import load_problem
+
+    sim = load_problem(problem_path).data.simulate
+    if sim is None or rows == sim.steps:
+        return []
+    if rows % sim.steps or sim.gaps:
+        raise ValueError(f"{problem_path}: a log of {rows} rows needs a multiple of the "
+                         f"file's {sim.steps} steps and no contact gaps")
+    k = rows // sim.steps
+    pp = sim.probe_pushes
+    return [f"data.simulate.steps={rows}", f"data.simulate.step_mm={sim.step_mm / k!r}",
+            f"data.simulate.probe_pushes.every={pp.every * k}",
+            f"data.simulate.probe_pushes.steps={pp.steps * k}"]
 
 
 def machine_info() -> dict[str, Any]:
@@ -103,6 +141,14 @@ def machine_info() -> dict[str, Any]:
                 break
     except OSError:
         pass
+    from importlib import metadata
+
+    peers = {}
+    for lib in ("gtsam", "pyceres"):
+        try:
+            peers[lib] = metadata.version(lib)
+        except metadata.PackageNotFoundError:
+            pass
     return {
         "cpu": cpu,
         "cores": os.cpu_count(),
@@ -111,6 +157,7 @@ def machine_info() -> dict[str, Any]:
         "casadi": casadi.__version__,
         "numpy": np.__version__,
         "scipy": scipy.__version__,
+        "peers": peers,
     }
 
 
@@ -163,19 +210,24 @@ def run_ipopt(problem_path: Path, cfg: Config, log: Any, truth: Any) -> dict[str
     }
 
 
-def run_trf(
-    problem_path: Path, cfg: Config, log: Any, truth: Any, centroid_weight: float = 1e6,
-    max_nfev: int = 1000,
-) -> dict[str, Any]:
-    """The peer (:mod:`tactile_nlp.peers.trf`) on the configuration's soft cost, as a record
-    with the same keys as :func:`run_ipopt` (iterations: residual evaluations)."""
-    from tactile_nlp.peers.trf import TrustRegionReflective
+def run_peer(problem_path: Path, cfg: Config, log: Any, truth: Any) -> dict[str, Any]:
+    """A peer (:mod:`tactile_nlp.peers`) on the configuration's soft cost, as a record with
+    the same keys as :func:`run_ipopt` (iterations: the peer's own; trf: its Jacobian
+    evaluations) and the peer's: time to G <= G_TARGET_MM, best G, callback times."""
+    from tactile_nlp.bench_report import G_TARGET_MM
+    from tactile_nlp.peers import get_peer
 
     problem = cfg.load(problem_path, ["estimation.motion=soft"])
     rss0 = _maxrss_mb()
-    run = TrustRegionReflective(centroid_weight, max_nfev).solve(problem, log, truth)
+    # the iteration limit of the problem (estimation.solver.max_iter), as IPOPT's; trf counts
+    # evaluations, about two an iteration
+    cap = problem.estimation.solver.max_iter
+    limit = {"max_nfev": 2 * cap} if cfg.solver == "trf" else {"max_iterations": cap}
+    run = get_peer(cfg.solver, **limit).solve(problem, log, truth)
     last = run.last
-    build, solve_s, nfev = run.total("build_s"), run.total("solve_s"), run.total("evaluations")
+    build, solve_s = run.total("build_s"), run.total("solve_s")
+    before = sum(s.build_s + s.solve_s for s in run.stages[:-1]) + last.build_s
+    best = min(last.trace, key=lambda tg: tg[1], default=None)
     return {
         "knots": last.n_knots,
         "symbolic_s": last.symbolic_s,
@@ -184,33 +236,54 @@ def run_trf(
         "solve_s": solve_s,
         "build_solve_s": build + solve_s,
         "pipeline_s": run.wall_s,
-        "iterations": nfev,
-        "s_per_iter": solve_s / max(nfev, 1),
+        "iterations": run.total("iterations"),
+        "peer_iterations": run.total("iterations"),
+        "evaluations": run.total("evaluations"),
+        "s_per_iter": solve_s / max(run.total("iterations"), 1),
         "last_stage_solve_s": last.solve_s,
         "stages": [
-            f"{st.n_knots} knots, N {st.n_points}: {st.evaluations} "
-            f"evaluations, {st.build_s + st.solve_s:.2f} s, G {st.G_mm:.4f} mm"
+            f"{st.n_knots} knots, N {st.n_points}: {st.iterations} iterations, "
+            f"{st.build_s + st.solve_s:.2f} s, G {st.G_mm:.4f} mm"
             for st in run.stages[:-1]
         ],
         "status": last.status,
         "success": last.success,
         "G_mm": last.G_mm,
         "G_initial_mm": run.stages[0].G_initial_mm,
+        "time_to_G_s": run.time_to_G(G_TARGET_MM),
+        "best_G": None if best is None else (before + best[0], best[1]),
         "cost": last.cost,
         "constraint_violation": last.constraint_violation,
+        "callbacks_s": run.total("callback_s"),
+        "model_s": run.total("model_s"),
         "rss_before_mb": rss0,
         "timing": {"njev": run.total("jacobian_evaluations"),
                    "callbacks_s": run.total("callback_s")},
     }
 
 
+def run_simulate(problem_path: Path, cfg: Config) -> dict[str, Any]:
+    """The problem's log simulated in this (fresh) process: CasADi's functions built too."""
+    from tactile_nlp.pipeline import simulate_problem
+    from tactile_nlp.problem import load_problem
+
+    problem = load_problem(problem_path, log_overrides(problem_path, cfg.rows))
+    t0 = time.perf_counter()
+    log, _ = simulate_problem(problem)
+    return {"simulate_s": time.perf_counter() - t0, "rows": len(log)}
+
+
 def worker(cfg_json: str, log_pickle: Path, problem_path: Path) -> dict[str, Any]:
     """Run one configuration in this process and return its record."""
     cfg = Config(**json.loads(cfg_json))
+    if cfg.solver == "simulate":
+        rec = run_simulate(problem_path, cfg)
+        rec["maxrss_mb"] = _maxrss_mb()
+        return rec
     with open(log_pickle, "rb") as fh:
         log, truth = pickle.load(fh)
-    rec = run_trf(problem_path, cfg, log, truth) if cfg.solver == "trf" else run_ipopt(
-        problem_path, cfg, log, truth)
+    run = run_ipopt if cfg.solver == "ipopt" else run_peer
+    rec = run(problem_path, cfg, log, truth)
     rec["maxrss_mb"] = _maxrss_mb()
     return rec
 
@@ -220,13 +293,14 @@ def worker(cfg_json: str, log_pickle: Path, problem_path: Path) -> dict[str, Any
 # --------------------------------------------------------------------------------------------
 
 
-def simulate_once(problem_path: Path, path: Path) -> float:
-    """Simulate the problem's log once and pickle (log, truth); returns seconds."""
+def simulate_once(problem_path: Path, path: Path, rows: int = RAW_STEPS) -> float:
+    """Simulate the problem's log of ``rows`` rows once and pickle (log, truth); returns
+    seconds."""
     from tactile_nlp.pipeline import load_data
     from tactile_nlp.problem import load_problem
 
     t0 = time.perf_counter()
-    log, truth, _ = load_data(load_problem(problem_path))
+    log, truth, _ = load_data(load_problem(problem_path, log_overrides(problem_path, rows)))
     with open(path, "wb") as fh:
         pickle.dump((log, truth), fh)
     return time.perf_counter() - t0
@@ -273,185 +347,127 @@ def _fmt(v: Any, spec: str) -> str:
     return "-" if v is None else format(v, spec)
 
 
-def table(records: list[dict[str, Any]]) -> str:
-    """Markdown table of the records."""
-    head = ("| case | T | build s | solve s | build+solve s | iter | s/iter | peak MB | G mm "
-            "| status | earlier stages |\n|---|---:|---:|---:|---:|---:|---:|---:|---:|---|---|")
-    rows = [head]
-    for r in records:
-        status = str(r.get("status", ""))[:48].replace("|", "/")
-        rows.append(
-            f"| {r['label']} | {r.get('knots', '-')} | {_fmt(r.get('build_s'), '.2f')} | "
-            f"{_fmt(r.get('solve_s'), '.2f')} | {_fmt(r.get('build_solve_s'), '.2f')} | "
-            f"{r.get('iterations', '-')} | {_fmt(r.get('s_per_iter'), '.3f')} | "
-            f"{_fmt(r.get('maxrss_mb'), '.0f')} | {_fmt(r.get('G_mm'), '.4f')} | {status} | "
-            f"{'; '.join(r.get('stages', [])) or '-'} |"
-        )
-    return "\n".join(rows)
+def peer_configs(peers: list[str], peer_ts: list[int], n: int, stiff: list[float],
+                 threads: int) -> list[Config]:
+    """The peer cases: trf on the paper's weights and each stiff factor, GTSAM and Ceres on
+    each stiff factor (the paper's weights if none); IPOPT soft on each stiff cost; with
+    ``threads`` > 1 IPOPT hard and trf threaded."""
+    cfgs: list[Config] = []
+    for t in peer_ts:
+        for m in [1.0, *stiff]:
+            for name in peers:
+                if m == 1.0 and name != "trf" and stiff:
+                    continue
+                cfgs.append(Config(t, n, "soft", name, stiff=m))
+            if m != 1.0:
+                cfgs.append(Config(t, n, "soft", "ipopt", stiff=m))  # IPOPT on the same cost
+    if threads > 1:
+        cfgs += [Config(t, n, motion, solver, threads=threads) for t in peer_ts
+                 for motion, solver in (("hard", "ipopt"), ("soft", "trf")) if solver in
+                 ("ipopt", *peers)]
+    return cfgs
 
 
-PROFILED = ("nlp_f", "nlp_g", "nlp_grad_f", "nlp_jac_g", "nlp_hess_l")
+def _file_rows(problem_path: Path) -> int:
+    """The problem file's log length (its simulated steps)."""
+    from tactile_nlp.problem import load_problem
+
+    sim = load_problem(problem_path).data.simulate
+    if sim is None:
+        raise SystemExit(f"bench: {problem_path}: the benchmark simulates its log; this "
+                         "problem has no data.simulate section")
+    return sim.steps
 
 
-def profile_table(records: list[dict[str, Any]]) -> str:
-    """Where the solve time goes: IPOPT's wall time per callback (last stage of each IPOPT
-    row), the rest of the solve (IPOPT's own linear algebra and bookkeeping) and the build."""
-    head = ("Profile of the last IPOPT stage (s; `rest`: IPOPT's own work, mostly the MUMPS "
-            "factorisation):\n\n| case | build | " + " | ".join(PROFILED)
-            + " | rest | solve |\n|---|" + "---:|" * (len(PROFILED) + 3))
-    rows = [head]
-    for r in records:
-        t = r.get("timing") or {}
-        if r["config"]["solver"] != "ipopt" or "last_stage_solve_s" not in r:
-            continue
-        parts = [t.get(k, 0.0) for k in PROFILED]
-        solve = r["last_stage_solve_s"]
-        rows.append(f"| {r['label']} | {r['symbolic_s'] + r['nlpsol_s']:.2f} | "
-                    + " | ".join(f"{v:.3f}" for v in parts)
-                    + f" | {solve - sum(parts):.3f} | {solve:.3f} |")
-    return "\n".join(rows)
-
-
-def exponents(records: list[dict[str, Any]]) -> dict[str, float]:
-    """Growth exponent of build+solve time in T, per solver/motion at the first N."""
-    out: dict[str, float] = {}
-    groups: dict[str, tuple[list[float], list[float]]] = {}
-    for r in records:
-        c = r["config"]
-        variant = c["overrides"] or c.get("threads", 1) != 1 or c.get("stiff", 1.0) != 1.0
-        if c["N"] != 8 or variant or "build_solve_s" not in r:
-            continue
-        ts, ss = groups.setdefault(f"{c['solver']} {c['motion']}", ([], []))
-        ts.append(r["knots"])
-        ss.append(r["build_solve_s"])
-    for k, (ts, ss) in groups.items():
-        if len(ts) >= 2:
-            out[k] = fit_exponent(ts, ss)
-    return out
+def _load_average() -> float | None:
+    try:
+        return float(os.getloadavg()[0])
+    except OSError:
+        return None
 
 
 def run(args: argparse.Namespace) -> int:
     """The ``bench`` sub-command."""
+    from tactile_nlp.peers import missing_library
+
     ts = [int(v) for v in args.T.split(",")]
     ns = [int(v) for v in args.N.split(",")]
     motions = args.motion.split(",")
     cfgs = default_configs(ts, ns, motions, args.soft_max_T)
     extra = [f"estimation.solver.ipopt.max_wall_time={args.max_wall}"]
-    for c in cfgs:
-        c.overrides = []
+    skipped: list[str] = []
     if args.peer:
+        peers = []
+        for name in args.peer.split(","):
+            why = missing_library(name)
+            if why is None:
+                peers.append(name)
+            else:
+                skipped.append(f"{why}: its rows are left out")
+                print(f"bench: {skipped[-1]}", file=sys.stderr)
         peer_ts = [int(v) for v in args.peer_T.split(",")] if args.peer_T else ts[:1]
-        cfgs += [Config(t, ns[0], "soft", "trf") for t in peer_ts]
-        for m in [float(v) for v in args.stiff.split(",")] if args.stiff else []:
-            # the peer with stiff motion penalties, and IPOPT on that same cost
-            cfgs += [Config(t, ns[0], "soft", solver, stiff=m)
-                     for t in peer_ts for solver in ("trf", "ipopt")]
-        if args.threads > 1:
-            cfgs += [Config(t, ns[0], motion, solver, threads=args.threads)
-                     for t in peer_ts for motion, solver in (("hard", "ipopt"), ("soft", "trf"))]
+        stiff = [float(v) for v in args.stiff.split(",")] if args.stiff else []
+        cfgs += peer_configs(peers, peer_ts, ns[0], stiff, args.threads)
+    if args.simulate:
+        cfgs.insert(0, Config(RAW_STEPS, 0, "-", "simulate"))
+    base = _file_rows(args.problem)
+    cfgs = [replace(c, base_rows=base, T=base if c.solver == "simulate" else c.T) for c in cfgs]
     out_dir = Path(args.out)
     out_dir.mkdir(parents=True, exist_ok=True)
     info = machine_info()
-    print(f"machine: {info['cpu']}, {info['cores']} cores; casadi {info['casadi']}",
-          file=sys.stderr)
+    load = {"start": _load_average()}
+    print(f"machine: {info['cpu']}, {info['cores']} cores; casadi {info['casadi']}; load "
+          f"{_fmt(load['start'], '.2f')}", file=sys.stderr)
     records: list[dict[str, Any]] = []
+    sim_s: dict[int, float] = {}
     with tempfile.TemporaryDirectory() as tmp:
-        log_pickle = Path(tmp) / "log.pkl"
-        sim_s = simulate_once(args.problem, log_pickle)
-        print(f"simulated the log once in {sim_s:.1f} s (not counted)", file=sys.stderr)
+        pickles = {}
+        for rows in sorted({c.rows for c in cfgs if c.solver != "simulate"}):
+            pickles[rows] = Path(tmp) / f"log_{rows}.pkl"
+            sim_s[rows] = simulate_once(args.problem, pickles[rows], rows)
+            print(f"simulated the {rows:,}-row log once in {sim_s[rows]:.1f} s (not counted)",
+                  file=sys.stderr)
         for cfg in cfgs:
             run_cfg = replace(cfg, overrides=extra if cfg.solver == "ipopt" else [])
-            rec = run_config(run_cfg, log_pickle, args.problem, args.timeout)
+            rec = run_config(run_cfg, pickles.get(cfg.rows, Path(tmp) / "none"), args.problem,
+                             args.timeout)
             rec["config"] = asdict(cfg)
             rec["label"] = cfg.label
             records.append(rec)
-            print(f"{cfg.label}: build+solve {_fmt(rec.get('build_solve_s'), '.2f')} s, "
-                  f"{rec.get('iterations', '-')} it, G {_fmt(rec.get('G_mm'), '.4f')} mm, "
-                  f"{rec.get('status')}", file=sys.stderr, flush=True)
+            what = (f"{_fmt(rec.get('simulate_s'), '.3f')} s" if cfg.solver == "simulate" else
+                    f"build+solve {_fmt(rec.get('build_solve_s'), '.2f')} s, "
+                    f"{rec.get('iterations', '-')} it, G {_fmt(rec.get('G_mm'), '.4f')} mm, "
+                    f"{rec.get('status')}")
+            print(f"{cfg.label}: {what}", file=sys.stderr, flush=True)
+    load["end"] = _load_average()
     exps = exponents(records)
-    peer = _peer_summary(records)
+    peer = peer_summary(records)
     text = table(records)
     print(text)
+    for line in ratio_lines(records):
+        print(line)
     for k, v in exps.items():
         print(f"growth exponent of build+solve in T ({k}): {v:.2f}")
-    for line in peer:
+    for line in skipped + peer:
         print(line)
     cmd = "tactile-nlp bench " + " ".join(getattr(args, "argv_echo", sys.argv[2:]))
-    payload = {"command": cmd, "machine": info, "simulate_s": sim_s, "records": records,
-               "exponents": exps, "peer": peer}
+    payload = {"command": cmd, "machine": info, "load": load, "simulate_s": sim_s,
+               "records": records, "exponents": exps, "peer": peer, "skipped": skipped}
     text_json = json.dumps(payload, indent=2, default=str) + "\n"
     write_text_atomic(out_dir / "benchmarks.json", text_json)
     if args.markdown:
-        write_markdown(out_dir / "benchmarks.md", payload, text)
+        write_markdown(out_dir / "benchmarks.md", payload)
     return 0
-
-
-def _peer_summary(records: list[dict[str, Any]]) -> list[str]:
-    """Lines comparing each trf row with the IPOPT rows at the same T, N and threads: the
-    hard default, and the soft cost with the same motion weights (the same cost as the peer)."""
-    lines = []
-    for r in records:
-        c = r["config"]
-        if c["solver"] != "trf" or "build_solve_s" not in r:
-            continue
-        stiff = c.get("stiff", 1.0)
-        for o in records:
-            oc = o["config"]
-            same = (oc["solver"] == "ipopt" and oc["T"] == c["T"] and oc["N"] == c["N"]
-                    and oc.get("threads", 1) == c.get("threads", 1) and not oc["overrides"]
-                    and "build_solve_s" in o)
-            if not same or (oc["motion"], oc.get("stiff", 1.0)) not in (
-                    ("hard", 1.0), ("soft", stiff)):
-                continue
-            ratio = r["build_solve_s"] / o["build_solve_s"]
-            lines.append(
-                f"peer {r['label']}: {r['build_solve_s']:.2f} s, G {r['G_mm']:.4f} mm vs "
-                f"{o['label']}: {o['build_solve_s']:.2f} s, G {o['G_mm']:.4f} mm: "
-                f"IPOPT {ratio:.1f}x faster")
-    return lines
-
-
-def write_markdown(path: Path, payload: dict[str, Any], text: str) -> None:
-    """results/benchmarks.md: command, machine, table, exponents, peer (the notes section
-    below the marker line is kept across runs)."""
-    m = payload["machine"]
-    marker = "<!-- notes: kept across bench runs -->"
-    notes = ""
-    if path.exists():
-        old = path.read_text()
-        if marker in old:
-            notes = old.split(marker, 1)[1]
-    body = [
-        "# Benchmarks (square, noiseless, mode PS)",
-        "",
-        f"Command: `{payload['command']}`",
-        "",
-        f"Machine: {m['cpu']}, {m['cores']} cores, {m['platform']}; Python {m['python']}, "
-        f"CasADi {m['casadi']}, NumPy {m['numpy']}, SciPy {m['scipy']}.",
-        "",
-        f"The 10,000-step log was simulated once ({payload['simulate_s']:.1f} s, not counted). "
-        "Each row is a fresh subprocess; build = symbolic + nlpsol; peak MB = ru_maxrss of "
-        "that subprocess (includes the interpreter and the loaded log).",
-        "",
-        text,
-        "",
-    ]
-    for k, v in payload["exponents"].items():
-        body.append(f"- growth exponent of build+solve time in T ({k}, N = 8): **{v:.2f}**")
-    for line in payload["peer"]:
-        body.append(f"- {line}")
-    body += ["", profile_table(payload["records"]), "", marker]
-    write_text_atomic(path, "\n".join(body) + (notes if notes else "\n"))
 
 
 def register(subparsers: Any) -> None:
     """Add ``bench`` to the CLI."""
     p = subparsers.add_parser(
-        "bench", help="scaling benchmark (time, iterations, memory, G) and the trf peer",
+        "bench", help="scaling benchmark (time, iterations, memory, G) and the peers",
         description="Time build and solve for T knots x N control points x motion model, "
-        "each in a fresh subprocess (peak memory via ru_maxrss), and compare with scipy "
-        "least_squares(method='trf') on the soft cost. Writes OUT/benchmarks.json (and "
-        "OUT/benchmarks.md with --markdown).")
+        "each in a fresh subprocess (peak memory via ru_maxrss), the simulator, and the "
+        "peers (scipy least_squares trf, GTSAM and Ceres Levenberg-Marquardt) on the soft "
+        "cost. Writes OUT/benchmarks.json (and OUT/benchmarks.md with --markdown).")
     add_arguments(p)
     p.set_defaults(func=run)
 
@@ -474,6 +490,16 @@ def _number_list(kind: type, what: str) -> Any:
     return check
 
 
+def _peer_list(text: str) -> str:
+    """argparse type: comma-separated peer names."""
+    names = text.split(",")
+    bad = [n for n in names if n not in PEER_SOLVERS]
+    if bad or not names:
+        raise argparse.ArgumentTypeError(
+            f"expected peers from {', '.join(PEER_SOLVERS)} (comma-separated), got {text!r}")
+    return text
+
+
 def _positive_int(text: str) -> int:
     """argparse type: an integer >= 1."""
     try:
@@ -494,13 +520,18 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
                    help="control points (first: the T sweep's)")
     p.add_argument("--motion", default="hard,soft", help="motion models")
     p.add_argument("--soft-max-T", type=int, default=10000, help="largest T for soft")
-    p.add_argument("--peer", action="store_true", help="also run the scipy trf peer")
+    p.add_argument("--peer", nargs="?", const=",".join(PEER_SOLVERS), default=None,
+                   type=_peer_list,
+                   help="also run these peers (comma-separated, of trf, gtsam, ceres; alone: "
+                   "all); one whose library is not installed is reported and left out")
+    p.add_argument("--simulate", action="store_true",
+                   help="also time the simulation of the problem's log in a fresh process")
     p.add_argument("--peer-T", type=ints, default=None,
                    help="knot counts of the peer runs (comma-separated; default: the first T)")
     p.add_argument("--stiff", type=floats, default=None,
-                   help="with --peer: also the peer and IPOPT soft with the motion weights K, L "
+                   help="with --peer: the peers and IPOPT soft with the motion weights K, L "
                    "multiplied by these factors (comma-separated), a penalty approximation "
-                   "of the hard constraints")
+                   "of the hard constraints (trf also runs the paper's weights)")
     p.add_argument("--threads", type=_positive_int, default=1,
                    help="with --peer: also IPOPT hard and the peer with this many threads "
                    "(estimation.solver.threads) at the peer's T")
