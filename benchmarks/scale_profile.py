@@ -11,8 +11,9 @@ chain rule through c: the shape columns of the motion rows, which lifting c into
 variable with one constraint would replace by one column.
 
 Part 2, at T = 10,000 (one process, variants interleaved, CPU and wall seconds of the whole
-``estimate()``): the default; the fine stage stopped after one stalled iteration instead of
-three (``acceptable_iter: 1`` in that stage only); no coarse stage. These are measurements
+``estimate()``, and their ratio to the T = 400 solve measured alongside): the default; the
+fine stage stopped after one stalled iteration instead of three (``acceptable_iter: 1`` in
+that stage only); no coarse stage. These are measurements
 of paths the pipeline does not take, to say what they would gain, not options it offers.
 
 Usage: ``python benchmarks/scale_profile.py [--T 400 10000 100000] [--repeats 3]
@@ -140,7 +141,11 @@ def what_if(repeats: int) -> list[dict[str, Any]]:
         return pipeline.estimate(with_estimation(problem, continuation=replace(
             e.continuation, enabled=False)), log, truth)
 
-    variants = [("default (coarse stage, then the fine one; 3 stalled iterations to stop)",
+    def reference() -> Any:
+        return pipeline.estimate(coarse, log, truth)
+
+    variants = [("T = 400, the reference of the ratios", reference),
+                ("default (coarse stage, then the fine one; 3 stalled iterations to stop)",
                  default),
                 ("fine stage stopped after 1 stalled iteration", one_stalled),
                 ("no coarse stage (from the circle)", no_coarse)]
@@ -154,11 +159,15 @@ def what_if(repeats: int) -> list[dict[str, Any]]:
                                "fine_iterations": est.solve.iterations,
                                "G_mm": est.metrics["G_mm"]})
     out = []
+    ref = float(np.median([r["wall_s"] for r in rows[variants[0][0]]]))
+    ref_cpu = float(np.median([r["cpu_s"] for r in rows[variants[0][0]]]))
     for name, runs in rows.items():
         out.append({"variant": name, "wall_s": float(np.median([r["wall_s"] for r in runs])),
                     "cpu_s": float(np.median([r["cpu_s"] for r in runs])),
                     "iterations": runs[0]["iterations"],
-                    "fine_iterations": runs[0]["fine_iterations"], "G_mm": runs[0]["G_mm"]})
+                    "fine_iterations": runs[0]["fine_iterations"], "G_mm": runs[0]["G_mm"],
+                    "ratio": float(np.median([r["wall_s"] for r in runs])) / ref,
+                    "ratio_cpu": float(np.median([r["cpu_s"] for r in runs])) / ref_cpu})
     return out
 
 
@@ -204,10 +213,12 @@ def markdown(rows: list[dict[str, Any]], ifs: list[dict[str, Any]], cmd: str,
             f"{removed / (k['jac_g'] + k['hess']):.0%} |")
     lines += ["", "What shorter paths would gain at T = 10,000 (medians of the repeats, "
               "one process, interleaved):", "",
-              "| variant | wall s | CPU s | iterations (fine stage) | G mm |",
-              "|---|---:|---:|---|---:|"]
+              "| variant | wall s | CPU s | / T = 400 (wall, CPU) | iterations (last stage) "
+              "| G mm |",
+              "|---|---:|---:|---|---|---:|"]
     for v in ifs:
         lines.append(f"| {v['variant']} | {v['wall_s']:.2f} | {v['cpu_s']:.2f} | "
+                     f"{v['ratio']:.1f}x, {v['ratio_cpu']:.1f}x | "
                      f"{v['iterations']} ({v['fine_iterations']}) | {v['G_mm']:.4f} |")
     return "\n".join(lines) + "\n"
 
