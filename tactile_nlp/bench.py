@@ -379,6 +379,16 @@ def _file_rows(problem_path: Path) -> int:
     return sim.steps
 
 
+BLAS_THREAD_VARIABLES = ("OPENBLAS_NUM_THREADS", "OMP_NUM_THREADS", "MKL_NUM_THREADS")
+
+
+def blas_env(threads: int) -> dict[str, str]:
+    """The workers' BLAS and OpenMP thread counts (the same for every solver). On this shared
+    2-core machine a second BLAS thread spins against the other processes: in a loaded run
+    it made trf 9x and IPOPT 2x slower at T = 2,500 and 10,000 than one thread did."""
+    return {k: str(threads) for k in BLAS_THREAD_VARIABLES}
+
+
 def _load_average() -> float | None:
     try:
         return float(os.getloadavg()[0])
@@ -430,7 +440,7 @@ def run(args: argparse.Namespace) -> int:
         for cfg in cfgs:
             run_cfg = replace(cfg, overrides=extra if cfg.solver == "ipopt" else [])
             rec = run_config(run_cfg, pickles.get(cfg.rows, Path(tmp) / "none"), args.problem,
-                             args.timeout)
+                             args.timeout, env=blas_env(args.blas_threads))
             rec["config"] = asdict(cfg)
             rec["label"] = cfg.label
             records.append(rec)
@@ -451,6 +461,7 @@ def run(args: argparse.Namespace) -> int:
     for line in skipped + peer:
         print(line)
     cmd = "tactile-nlp bench " + " ".join(getattr(args, "argv_echo", sys.argv[2:]))
+    info["blas_threads"] = args.blas_threads
     payload = {"command": cmd, "machine": info, "load": load, "simulate_s": sim_s,
                "records": records, "exponents": exps, "peer": peer, "skipped": skipped}
     text_json = json.dumps(payload, indent=2, default=str) + "\n"
@@ -536,6 +547,9 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
                    help="with --peer: also IPOPT hard and the peer with this many threads "
                    "(estimation.solver.threads) at the peer's T")
     p.add_argument("--max-wall", type=float, default=300.0, help="IPOPT max_wall_time, s")
+    p.add_argument("--blas-threads", type=_positive_int, default=1,
+                   help="BLAS and OpenMP threads of each worker (OPENBLAS_NUM_THREADS, "
+                   "OMP_NUM_THREADS, MKL_NUM_THREADS), the same for every solver")
     p.add_argument("--timeout", type=float, default=900.0, help="per-configuration limit, s")
     p.add_argument("--out", default="results", help="output folder")
     p.add_argument("--markdown", action="store_true", help="also write OUT/benchmarks.md")

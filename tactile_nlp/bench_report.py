@@ -216,7 +216,8 @@ def write_markdown(path: Path, payload: dict[str, Any]) -> None:
         "",
         f"Machine: {m['cpu']}, {m['cores']} cores, {m['platform']}; Python {m['python']}, "
         f"CasADi {m['casadi']}, NumPy {m['numpy']}, SciPy {m['scipy']}"
-        + "".join(f", {k} {v}" for k, v in m.get("peers", {}).items()) + ". "
+        + "".join(f", {k} {v}" for k, v in m.get("peers", {}).items()) + "; "
+        f"{m.get('blas_threads', '-')} BLAS/OpenMP thread(s) per worker. "
         f"Load average (1 min) {_fmt(load.get('start'), '.2f')} at the start, "
         f"{_fmt(load.get('end'), '.2f')} at the end.",
         "",

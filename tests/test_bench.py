@@ -178,6 +178,9 @@ def test_bench_end_to_end(tmp_path, square_yaml, monkeypatch) -> None:
     trf = recs["trf soft T=60 N=6"]
     assert trf["callbacks_s"] > trf["model_s"] > 0 and trf["best_G"] is not None
     assert set(payload["simulate_s"]) == {"600", "1200"}
+    assert payload["machine"]["blas_threads"] == 1
+    assert bench.blas_env(1) == {"OPENBLAS_NUM_THREADS": "1", "OMP_NUM_THREADS": "1",
+                                 "MKL_NUM_THREADS": "1"}
     assert payload["skipped"] == ["gtsam is not here: its rows are left out"]
     md = (out / "benchmarks.md").read_text()
     assert "| trf soft T=60 N=6 |" in md and "time to G <= 0.05 mm" in md
