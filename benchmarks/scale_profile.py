@@ -16,6 +16,8 @@ fine stage stopped after one stalled iteration instead of three (``acceptable_it
 that stage only); no coarse stage. These are measurements
 of paths the pipeline does not take, to say what they would gain, not options it offers.
 
+One BLAS/OpenMP thread (as ``tactile-nlp bench``'s workers).
+
 Usage: ``python benchmarks/scale_profile.py [--T 400 10000 100000] [--repeats 3]
 [--out results/scale_profile.md]``
 """
@@ -33,7 +35,11 @@ from dataclasses import replace
 from pathlib import Path
 from typing import Any
 
-import numpy as np
+# one BLAS/OpenMP thread, as tactile-nlp bench's workers (set before numpy loads OpenBLAS)
+for _var in ("OPENBLAS_NUM_THREADS", "OMP_NUM_THREADS", "MKL_NUM_THREADS"):
+    os.environ.setdefault(_var, "1")
+
+import numpy as np  # noqa: E402
 
 ROOT = Path(__file__).resolve().parents[1]
 PROBLEM = ROOT / "problems" / "square.yaml"
