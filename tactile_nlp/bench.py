@@ -32,6 +32,7 @@ from typing import Any
 import numpy as np
 
 from tactile_nlp.bench_report import (  # noqa: F401 (the bench's tables, public here)
+    G_TARGET_MM,
     PEER_SOLVERS,
     exponents,
     fit_exponent,
@@ -41,6 +42,7 @@ from tactile_nlp.bench_report import (  # noqa: F401 (the bench's tables, public
     table,
     write_markdown,
 )
+from tactile_nlp.bench_trace import IterationTrace
 from tactile_nlp.fileio import write_text_atomic
 
 DEFAULT_PROBLEM = Path("problems/square.yaml")
@@ -176,12 +178,15 @@ def run_ipopt(problem_path: Path, cfg: Config, log: Any, truth: Any) -> dict[str
 
     problem = cfg.load(problem_path)
     rss0 = _maxrss_mb()
+    trace = IterationTrace(truth, np.arange(0, len(log), cfg.subsample)) if truth else None
     t0 = time.perf_counter()
-    est = estimate(problem, log, truth)
+    est = estimate(problem, log, truth, solver_factory=None if trace is None else trace.solver)
     total = time.perf_counter() - t0
     s = est.solve
     build = est.total_build_s  # every stage (coarse-to-fine continuation included)
-    solve_s = est.total_solve_s
+    # the G trace's own evaluations (inside IPOPT's iteration callback) are not IPOPT's time
+    paused = 0.0 if trace is None else trace.paused_s
+    solve_s = est.total_solve_s - paused
     return {
         "knots": int(len(est.knots)),
         "symbolic_s": est.build_s,
@@ -192,7 +197,7 @@ def run_ipopt(problem_path: Path, cfg: Config, log: Any, truth: Any) -> dict[str
         "pipeline_s": total,
         "iterations": est.total_iterations,
         "s_per_iter": solve_s / max(est.total_iterations, 1),
-        "last_stage_solve_s": s.solve_s,
+        "last_stage_solve_s": s.solve_s - paused,
         "stages": [
             f"{st.n_knots} knots, N {st.n_control_points}: {st.iterations} it, "
             f"{st.build_s + st.solve_s:.2f} s, G "
@@ -207,6 +212,9 @@ def run_ipopt(problem_path: Path, cfg: Config, log: Any, truth: Any) -> dict[str
         "constraint_violation": s.constraint_violation,
         "rss_before_mb": rss0,
         "timing": {k[7:]: v for k, v in s.stats.items() if k.startswith("t_wall_")},
+        "time_to_G_s": None if trace is None else trace.time_to_G(
+            build + est.total_solve_s - s.solve_s, G_TARGET_MM),
+        "G_trace_s": paused,
     }
 
 

@@ -3,8 +3,8 @@ records its workers return (:mod:`tactile_nlp.bench`).
 
 Every ratio is of two rows of the same run (compare ratios measured together: absolute
 seconds drift on a shared machine). The peers' time to a given G comes from their G trace
-(:meth:`tactile_nlp.peers.PeerResult.time_to_G`); IPOPT's figure is its whole build and
-solve, an upper bound of its time to that G.
+(:meth:`tactile_nlp.peers.PeerResult.time_to_G`), IPOPT's from its iteration callback
+(:class:`tactile_nlp.bench_trace.IterationTrace`), both without the G evaluations.
 """
 
 from __future__ import annotations
@@ -165,9 +165,9 @@ def ratio_lines(records: list[dict[str, Any]]) -> list[str]:
 
 
 def peer_summary(records: list[dict[str, Any]]) -> list[str]:
-    """Per peer row: its time to G <= G_TARGET_MM (or its best G) against IPOPT hard at the
-    same T, N and threads (the whole build + solve, which ends at G 0.039-0.040 mm), and its
-    whole time against IPOPT on the same cost (the soft rows with the same motion weights)."""
+    """Per peer row: its time to G <= G_TARGET_MM (or its best G) against IPOPT hard's at
+    the same T, N and threads, and its whole run against IPOPT on the same cost (the soft
+    row with the same motion weights)."""
     lines = []
     for r in records:
         c = r["config"]
@@ -187,12 +187,16 @@ def peer_summary(records: list[dict[str, Any]]) -> list[str]:
         for o in (hard, same):
             if o is None:
                 continue
-            mine = reach if (o is hard and reach is not None) else r["build_solve_s"]
-            what = "its time to G" if (o is hard and reach is not None) else "its whole run"
+            both = o is hard and reach is not None and o.get("time_to_G_s") is not None
+            mine, theirs = ((reach, o["time_to_G_s"]) if both
+                            else (r["build_solve_s"], o["build_solve_s"]))
+            what = "time to G" if both else "whole runs"
             lines.append(
                 f"peer {r['label']}: {got}, whole run {r['build_solve_s']:.2f} s, final G "
-                f"{r['G_mm']:.4f} mm vs {o['label']}: {o['build_solve_s']:.2f} s, G "
-                f"{o['G_mm']:.4f} mm: IPOPT {mine / o['build_solve_s']:.1f}x faster ({what})")
+                f"{r['G_mm']:.4f} mm vs {o['label']}: "
+                + (f"G <= {G_TARGET_MM} mm after {o['time_to_G_s']:.2f} s, " if both else "")
+                + f"whole run {o['build_solve_s']:.2f} s, G {o['G_mm']:.4f} mm: "
+                f"IPOPT {mine / theirs:.1f}x faster ({what})")
     return lines
 
 

@@ -92,19 +92,24 @@ def ipopt_options(nlp: TactileNLP, options: SolverSpec) -> dict[str, Any]:
     return opts
 
 
-def make_solver(nlp: TactileNLP, options: SolverSpec, cached: bool = True) -> ca.Function:
+def make_solver(nlp: TactileNLP, options: SolverSpec, cached: bool = True,
+                iteration_callback: ca.Function | None = None) -> ca.Function:
     """An IPOPT ``nlpsol`` for the NLP (reusable across data: data are parameters).
 
     ``cached``: IPOPT's grad_f, jac_g and hess_lag come from one evaluation per iterate
     (:mod:`tactile_nlp.iterate_cache`); Python callbacks, so not for code generation
-    (:mod:`tactile_nlp.codegen` asks for ``cached=False``)."""
+    (:mod:`tactile_nlp.codegen` asks for ``cached=False``). ``iteration_callback``: called
+    with nlpsol's outputs after every iteration (CasADi's option; the benchmark's G trace)."""
     opts = ipopt_options(nlp, options)
+    if iteration_callback is not None:
+        opts["iteration_callback"] = iteration_callback
     keep = None
     if cached and can_cache(nlp):
         keep = cached_oracles(nlp)
         opts.update({k: v for k, v in keep.items() if k != "cache"})
     solver = ca.nlpsol("tactile_nlp", "ipopt", nlp.nlp_dict(), opts)
     solver._tactile_oracles = keep  # the callbacks must outlive the solver's calls
+    solver._tactile_iteration_callback = iteration_callback  # so must this one
     return solver
 
 

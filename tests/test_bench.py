@@ -72,13 +72,14 @@ def test_stiff_and_thread_variants_are_labelled_and_kept_out_of_the_exponents(sq
     assert abs(exponents(recs)["ipopt hard"] - np.log(10) / np.log(25)) < 1e-9
     recs[3]["best_G"] = (1.5, 11.8)  # the paper-weight peer never reaches 0.05 mm
     recs[4]["time_to_G_s"] = 0.6  # the stiff one does, after 0.6 s of its 1.0 s
+    recs[0]["time_to_G_s"] = 0.15  # IPOPT hard, after 0.15 s of its 0.2 s
     lines = _peer_summary(recs)
     # the paper-weight peer against IPOPT hard; the stiff peer against hard and the same cost
     assert len(lines) == 3
     assert "never G <= 0.05 mm (best 11.8000 mm at 1.50 s)" in lines[0]
-    assert "IPOPT 10.0x faster (its whole run)" in lines[0]
-    assert "G <= 0.05 mm after 0.60 s" in lines[1] and "3.0x faster (its time to G)" in lines[1]
-    assert "K,L x10000" in lines[2] and "2.0x faster (its whole run)" in lines[2]
+    assert "IPOPT 10.0x faster (whole runs)" in lines[0]
+    assert "G <= 0.05 mm after 0.60 s" in lines[1] and "4.0x faster (time to G)" in lines[1]
+    assert "K,L x10000" in lines[2] and "2.0x faster (whole runs)" in lines[2]
 
 
 def test_bad_list_arguments_are_usage_errors(capsys) -> None:
@@ -174,6 +175,8 @@ def test_bench_end_to_end(tmp_path, square_yaml, monkeypatch) -> None:
     assert recs["simulate 600 steps"]["rows"] == 600
     full = recs["ipopt hard T=1200 N=6"]
     assert full["knots"] == 1200 and full["stages"]  # every sample of the 1,200-row log
+    assert full["G_trace_s"] > 0.0  # IPOPT's G trace ran, its time left out of the solve
+    assert full["time_to_G_s"] is None or full["time_to_G_s"] <= full["build_solve_s"]
     assert recs["ipopt hard T=60 N=6"]["knots"] == 60
     trf = recs["trf soft T=60 N=6"]
     assert trf["callbacks_s"] > trf["model_s"] > 0 and trf["best_G"] is not None
@@ -185,3 +188,12 @@ def test_bench_end_to_end(tmp_path, square_yaml, monkeypatch) -> None:
     md = (out / "benchmarks.md").read_text()
     assert "| trf soft T=60 N=6 |" in md and "time to G <= 0.05 mm" in md
     assert "- gtsam is not here: its rows are left out" in md
+
+
+def test_iteration_trace_time_to_G() -> None:  # noqa: N802
+    from tactile_nlp.bench_trace import IterationTrace
+
+    trace = IterationTrace(truth=None, knots=np.arange(3))
+    trace.points = [(0.1, 3.0), (0.2, 0.06), (0.3, 0.049), (0.4, 0.03)]
+    assert trace.time_to_G(1.5, 0.05) == pytest.approx(1.8)
+    assert trace.time_to_G(1.5, 0.01) is None
