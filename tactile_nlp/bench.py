@@ -7,7 +7,7 @@ Levenberg-Marquardt on a factor graph) on the same residuals, start and machine,
 time to reach G <= 0.05 mm.
 
 Each configuration runs in a fresh subprocess so that its peak resident memory
-(``ru_maxrss``, which sees CasADi's and IPOPT's C allocations) is its own. Each simulated
+(VmHWM, which sees CasADi's and IPOPT's C allocations) is its own. Each simulated
 contact log is made once per run and handed to the workers as a pickle. Times are wall
 seconds on this machine; compare them as ratios within one run (the tables and ratios:
 :mod:`tactile_nlp.bench_report`).
@@ -164,6 +164,16 @@ def machine_info() -> dict[str, Any]:
 
 
 def _maxrss_mb() -> float:
+    """This process's peak resident memory, MB: VmHWM of /proc/self/status, the high-water
+    mark of this program image. (``ru_maxrss`` keeps the parent's resident size at the fork
+    as a floor across exec: the driver's, once it holds the 100,000-row log.)"""
+    try:
+        with open("/proc/self/status") as fh:
+            for line in fh:
+                if line.startswith("VmHWM:"):
+                    return int(line.split()[1]) / 1024.0  # kB
+    except OSError:
+        pass
     return resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024.0  # Linux: KiB
 
 
@@ -484,7 +494,7 @@ def register(subparsers: Any) -> None:
     p = subparsers.add_parser(
         "bench", help="scaling benchmark (time, iterations, memory, G) and the peers",
         description="Time build and solve for T knots x N control points x motion model, "
-        "each in a fresh subprocess (peak memory via ru_maxrss), the simulator, and the "
+        "each in a fresh subprocess (peak memory: VmHWM), the simulator, and the "
         "peers (scipy least_squares trf, GTSAM and Ceres Levenberg-Marquardt) on the soft "
         "cost. Writes OUT/benchmarks.json (and OUT/benchmarks.md with --markdown).")
     add_arguments(p)

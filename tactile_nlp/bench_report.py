@@ -229,8 +229,8 @@ def write_markdown(path: Path, payload: dict[str, Any]) -> None:
         "from the problem's 10,000-step log, subsampled; T = 100,000 from the same push "
         "sampled 10 times as often (100,000 steps of a tenth of the length, the probe pushes "
         "scaled alike: the 400 s log at 250 Hz instead of 25 Hz), every sample a knot. Each "
-        "row is a fresh subprocess; build = symbolic + nlpsol; peak MB = ru_maxrss of that "
-        "subprocess (includes the interpreter and the loaded log).",
+        "row is a fresh subprocess; build = symbolic + nlpsol; peak MB = the peak resident "
+        "memory of that subprocess (VmHWM; includes the interpreter and the loaded log).",
         "",
         table(recs),
         "",
