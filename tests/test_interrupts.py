@@ -209,8 +209,8 @@ def test_interrupted_export_keeps_the_earlier_export_and_stops_the_compiler(
 def test_interrupted_bench_writes_nothing_and_stops_its_configuration(
         cli_run, tmp_path, process_alive):
     out = tmp_path / "results"
-    run = cli_run(["bench", "--T", "400", "--N", "8", "--motion", "hard", "--out", out])
-    run.wait_for("simulated the log once")
+    run = cli_run(["bench", "--T", "10000", "--N", "8", "--motion", "hard", "--out", out])
+    run.wait_for("log once in")
     run.wait_until(lambda: bool(run.children()), "a configuration's process")
     children = run.children()
     time.sleep(0.3)

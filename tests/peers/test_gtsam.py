@@ -15,8 +15,11 @@ pytest.importorskip("gtsam", reason="the GTSAM peer needs gtsam (pip install tac
 
 @pytest.fixture(scope="module")
 def tiny(square_yaml, tiny_overrides):  # noqa: ANN001, ANN201
+    # the tiny log goes a third of the way around: the paper's guess, as in test_trf.py
     problem = load_problem(square_yaml, [*tiny_overrides, "estimation.motion=soft",
-                                         "estimation.mode=P"])
+                                         "estimation.mode=P",
+                                         "estimation.initial_guess.partial_logs=false",
+                                         "estimation.weights.F=0"])
     log, truth, _ = load_data(problem)
     return problem, log, truth
 
