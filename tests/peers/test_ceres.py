@@ -16,7 +16,8 @@ pytest.importorskip("pyceres", reason="the Ceres peer needs pyceres (pip install
 def _problem(square_yaml, tiny_overrides, *extra):  # noqa: ANN001, ANN202
     # the tiny log goes a third of the way around: the paper's guess, as in test_trf.py
     problem = load_problem(square_yaml, [*tiny_overrides, "estimation.motion=soft",
-                                         "estimation.initial_guess.partial_logs=false", "estimation.weights.F=0",
+                                         "estimation.initial_guess.partial_logs=false",
+                                         "estimation.weights.F=0",
                                          *extra])
     log, truth, _ = load_data(problem)
     return problem, log, truth
