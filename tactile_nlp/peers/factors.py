@@ -1,15 +1,19 @@
 """The soft cost of the pipeline's NLP as a factor graph, for the peers GTSAM and Ceres.
 
-Factors, one kind per term scope: one per knot (its observation terms D and G: the knot's
-pose and the shape), one per motion interval (K and L: the interval's two poses and the
-shape, through c: the factor between consecutive poses, as an odometry factor would sit),
+Factors, one kind per set of items the terms' scopes give: one per knot (its observation
+terms D and G: the knot's pose and the shape), one per motion interval (K and L: the
+interval's two poses and the shape, through c: the factor between consecutive poses, as an
+odometry factor would sit; with them the free space F, whose scope, every interval, is the
+same set where the log has no gap), one per interval across a gap (the gap prior; and F
+there, a kind of its own with F's every interval where motion and every interval differ),
 and one for the shape (the spacing S, and the centroid gauge as residuals weighted by
 sqrt(centroid_weight), as for trf). Variables (a GTSAM key, a Ceres parameter block): the
 shape, each pose, each free global scalar, holding only their free entries (the gauge theta
 of knot 0 is a constant inside the factors of knot 0, so it stays exactly fixed).
 
 Each kind is evaluated by one small CasADi function made from the same term registry as the
-NLP: the NLP built on 2 knots and one interval, its rows of that kind selected and expanded
+NLP: the NLP built on 2 knots and one interval (a motion interval, or for the gap prior a
+cut one), its rows of that kind selected and expanded
 to SX, so that a factor evaluates its own rows only, with the same SX functions and the same
 structured Jacobians; a factor's data (its knot's observation, its interval's raw steps,
 the weights) is its row of a per-kind parameter table. Together the factors reproduce the
@@ -24,9 +28,6 @@ from typing import Any
 
 import casadi as ca
 import numpy as np
-
-KINDS = ("knot", "interval", "shape")  # term scopes: per knot, per interval, single
-_KIND_OF_SCOPE = {"knot": "knot", "interval": "interval", None: "shape"}
 
 
 @dataclass
@@ -70,10 +71,13 @@ class FactorModel:
         s, lay = nlp.structure, nlp.layout
         if s.motion != "soft":
             raise ValueError("factor-graph peers take least squares: build the NLP soft")
-        intervals = s.intervals()
-        small = build(replace(s, n_knots=2, threads=1,
-                              motion_intervals=(0,) if intervals else ()), nlp.terms)
-        self.small = small
+        # the 2-knot NLPs whose interval 0 is a motion interval, or a cut one (gap prior)
+        smalls = [build(replace(s, n_knots=2, threads=1, motion_intervals=(0,),
+                                cut_intervals=()), nlp.terms)]
+        if s.cut_intervals:
+            smalls.append(build(replace(s, n_knots=2, threads=1, motion_intervals=(),
+                                        cut_intervals=(0,)), nlp.terms))
+        self.small = smalls[0]
         self.model_s = 0.0
         self.calls = {"r": 0, "rj": 0}
         x0 = np.asarray(x0, dtype=float)
@@ -89,30 +93,25 @@ class FactorModel:
                 self.variables.append(f)
         self.var_names = list(var_of_block)
         self.variables_block = blocks
-        items = {"knot": np.arange(s.n_knots), "interval": np.asarray(intervals, dtype=int),
-                 "shape": np.zeros(1, dtype=int)}
-        rows_of, used_blocks = _kind_rows(small, centroid_weight)
         self.kinds: dict[str, _Kind] = {}
         self.factors: list[Factor] = []
-        small_blocks = _blocks(small.layout)
-        for kind in ("shape", "knot", "interval"):
-            if kind not in rows_of or len(items[kind]) == 0:
-                continue
-            r_expr, j_expr, local = rows_of[kind], used_blocks[kind][0], used_blocks[kind][1]
+        small_blocks = _blocks(self.small.layout)  # the same layout in every small NLP
+        for kind, names, items in _kind_groups(nlp):
+            small = _small_with(smalls, [t for t in nlp.terms if t.name in names])
+            r_expr, j_expr, local = _kind_rows(small, names, centroid_weight)
             cols = np.concatenate([small_blocks[b] for b in local])
-            self.kinds[kind] = self._make_kind(kind, r_expr, j_expr[:, cols.tolist()],
-                                               items[kind], lay, p, x0, small_blocks, blocks)
+            self.kinds[kind] = self._make_kind(small, kind, r_expr, j_expr[:, cols.tolist()],
+                                               items, lay, p, x0, small_blocks, blocks)
             col_pos = {int(c): i for i, c in enumerate(cols)}
-            for k, knots in enumerate(_knots_of(kind, items[kind], lay.n_knots)):
+            for k, knots in enumerate(_knots_of(kind, items, lay.n_knots)):
                 f = self._factor(kind, k, knots, local, small_blocks, var_of_block, is_free,
                                  col_pos)
                 if f.variables:  # a factor of fixed variables only is a constant: left out
                     self.factors.append(f)
 
-    def _make_kind(self, kind: str, r_expr: ca.MX, j_expr: ca.MX, items: np.ndarray,
-                   lay: Any, p: np.ndarray, x0: np.ndarray, small_blocks: dict,
-                   blocks: dict) -> _Kind:
-        small = self.small
+    def _make_kind(self, small: Any, kind: str, r_expr: ca.MX, j_expr: ca.MX,
+                   items: np.ndarray, lay: Any, p: np.ndarray, x0: np.ndarray,
+                   small_blocks: dict, blocks: dict) -> _Kind:
         xs, ps = small.x, small.p
         f_r = ca.Function(f"{kind}_r", [xs, ps], [r_expr]).expand()
         f_rj = ca.Function(f"{kind}_rj", [xs, ps], [r_expr, ca.densify(j_expr)]).expand()
@@ -208,9 +207,9 @@ def _knots_of(kind: str, items: np.ndarray, n_knots: int) -> list[tuple[int, int
     """The big NLP's knots that the small NLP's knots 0 and 1 stand for."""
     if kind == "knot":
         return [(int(t), int(t)) for t in items]
-    if kind == "interval":
-        return [(int(j), int(j) + 1) for j in items]
-    return [(0, min(1, n_knots - 1))] * len(items)
+    if kind == "shape":
+        return [(0, min(1, n_knots - 1))] * len(items)
+    return [(int(j), int(j) + 1) for j in items]  # a kind of intervals
 
 
 def _interval_of(kind: str, items: np.ndarray, n_knots: int) -> list[int]:
@@ -241,15 +240,52 @@ def _small_p(small: Any, lay: Any, p: np.ndarray, knots: tuple[int, int],
     return out
 
 
-def _kind_rows(small: Any, centroid_weight: float) -> tuple[dict, dict]:
-    """Per kind: its weighted residual rows (MX of the small x, p), and (its Jacobian rows
-    over the whole small x, the small blocks they touch)."""
+def _kind_groups(nlp: Any) -> list[tuple[str, set[str], np.ndarray]]:
+    """The factor kinds of ``nlp``: (name, its terms, its items), shape first. Terms per
+    interval whose scopes give the same intervals share a kind (K, L and F where the log has
+    no gap), named after the first one's scope ("interval": the motion intervals,
+    "every_interval", "cut")."""
+    s = nlp.structure
+    present = set(nlp.residual_blocks) | set(nlp.constraint_blocks or {})
+    groups: dict[tuple, tuple[str, set[str], np.ndarray]] = {}
+    for t in nlp.terms:
+        if t.name not in present:
+            continue
+        if t.scope.per is None:
+            key, name, items = ("shape",), "shape", np.zeros(1, dtype=int)
+        elif t.scope.per == "knot":
+            key, name, items = ("knot",), "knot", np.arange(s.n_knots)
+        else:
+            items = np.asarray(t.scope.items(s), dtype=int)
+            key, name = ("interval", tuple(items.tolist())), t.scope.name.replace(" ", "_")
+        if len(items):
+            groups.setdefault(key, (name, set(), items))[1].add(t.name)
+    order = {"shape": 0, "knot": 1}
+    return sorted(groups.values(), key=lambda g: order.get(g[0], 2))
+
+
+def _small_with(smalls: list, terms: list) -> Any:
+    """The small NLP in which every one of ``terms`` has an item 0 (a per-interval term:
+    its scope takes the small NLP's only interval)."""
+    for small in smalls:
+        present = set(small.residual_blocks) | set(small.constraint_blocks or {})
+        if all(t.name in present and 0 in t.scope.items(small.structure) for t in terms):
+            return small
+    raise ValueError(f"no 2-knot NLP holds the terms {[t.name for t in terms]} together")
+
+
+def _kind_rows(small: Any, names: set[str], centroid_weight: float) -> tuple[ca.MX, ca.MX,
+                                                                               list]:
+    """The weighted residual rows of the terms ``names`` at item 0 of the small NLP (MX of
+    the small x, p), their Jacobian rows over the whole small x, and the small blocks they
+    touch."""
     n_g = small.g.shape[0]
     j_g = small.jac_g.call([small.x, small.p])[1] if n_g else ca.MX(0, small.layout.n_x)
     w = float(np.sqrt(centroid_weight))
-    r_parts: dict[str, list] = {}
-    j_parts: dict[str, list] = {}
+    r_parts, j_parts = [], []
     for t in small.terms:
+        if t.name not in names:
+            continue
         for blocks, vec, jac, scale in (
             (small.residual_blocks, small.residuals, small.residual_jacobian, 1.0),
             (small.constraint_blocks or {}, small.g, j_g, w),
@@ -257,17 +293,11 @@ def _kind_rows(small: Any, centroid_weight: float) -> tuple[dict, dict]:
             if t.name not in blocks:
                 continue
             sl = blocks[t.name]
-            kind = _KIND_OF_SCOPE[t.scope.per]
-            n = t.rows_for(small.structure) if kind != "shape" else sl.stop - sl.start
+            n = t.rows_for(small.structure) if t.scope.per is not None else sl.stop - sl.start
             rows = list(range(sl.start, sl.start + n))  # item 0 of the small NLP
-            r_parts.setdefault(kind, []).append(scale * vec[rows])
-            j_parts.setdefault(kind, []).append(scale * jac[rows, :])
-    small_blocks = _blocks(small.layout)
-    rows_of, used = {}, {}
-    for kind, parts in r_parts.items():
-        jac = ca.vertcat(*j_parts[kind])
-        touched = set(np.asarray(jac.sparsity().get_col(), dtype=int).tolist())
-        local = [b for b, idx in small_blocks.items() if touched & set(idx.tolist())]
-        rows_of[kind] = ca.vertcat(*parts)
-        used[kind] = (jac, local)
-    return rows_of, used
+            r_parts.append(scale * vec[rows])
+            j_parts.append(scale * jac[rows, :])
+    jac = ca.vertcat(*j_parts)
+    touched = set(np.asarray(jac.sparsity().get_col(), dtype=int).tolist())
+    local = [b for b, idx in _blocks(small.layout).items() if touched & set(idx.tolist())]
+    return ca.vertcat(*r_parts), jac, local

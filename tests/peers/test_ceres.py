@@ -15,6 +15,8 @@ pytest.importorskip("pyceres", reason="the Ceres peer needs pyceres (pip install
 
 def _problem(square_yaml, tiny_overrides, *extra):  # noqa: ANN001, ANN202
     # the tiny log goes a third of the way around: the paper's guess, as in test_trf.py
+    # F = 0: with F on, LM (the factors' cost and gradient are the NLP's: test_factors.py)
+    # goes to another local minimum from this guess, of lower cost and G 29 of 39 mm
     problem = load_problem(square_yaml, [*tiny_overrides, "estimation.motion=soft",
                                          "estimation.initial_guess.partial_logs=false",
                                          "estimation.weights.F=0",

@@ -90,3 +90,66 @@ def test_factors_need_the_soft_cost(square_yaml, tiny_overrides) -> None:
                    log, truth)
     with pytest.raises(ValueError, match="least squares"):
         FactorModel(est.nlp, est.x0, est.p, np.arange(len(est.x0)), 1e6)
+
+
+def _nlp_cost_and_gradient(s, x: np.ndarray, centroid_weight: float  # noqa: ANN001
+                           ) -> tuple[np.ndarray, float, np.ndarray, float]:
+    """From the NLP itself (nlp.residuals, nlp.residual_jacobian, AD of the gauge g): its
+    residual vector r, the soft cost 0.5 ||r||^2, its gradient J^T r, and the part of the
+    cost in rows of single-item terms and g (the shape factor's, a constant in mode P)."""
+    import casadi as ca
+
+    nlp, w = s.nlp, np.sqrt(centroid_weight)
+    r_all = ca.vertcat(nlp.residuals, w * nlp.g)
+    j_all = ca.vertcat(nlp.residual_jacobian, w * ca.jacobian(nlp.g, nlp.x))
+    r, J = (np.asarray(v) for v in ca.Function("rj", [nlp.x, nlp.p], [r_all, j_all])(x, s.p))
+    r = r.ravel()
+    single = [np.arange(sl.start, sl.stop) for t in nlp.terms
+              if t.scope.per is None and (sl := nlp.residual_blocks.get(t.name)) is not None]
+    single.append(np.arange(nlp.residuals.shape[0], len(r)))
+    rows = np.concatenate(single)
+    return r, 0.5 * float(r @ r), J.T @ r, 0.5 * float(r[rows] @ r[rows])
+
+
+@pytest.mark.parametrize("gaps", ["[]", "[[200, 260], [400, 430]]"], ids=["no gap", "gaps"])
+@pytest.mark.parametrize("mode", ["P", "PS"])
+def test_factors_give_the_soft_cost_and_gradient_with_free_space(
+        square_yaml, tiny_overrides, mode, gaps) -> None:  # noqa: ANN001
+    """F on (its default weight), from the paper's guess, where the probe's path crosses the
+    guessed square: the factors' 0.5 sum ||r_f||^2 and sum J_f^T r_f are the NLP's soft cost
+    and gradient, also on a log with gaps (F on every interval, the cut ones too, and the gap
+    prior on the cut ones, where no motion term is)."""
+    problem = load_problem(square_yaml, [*tiny_overrides, "estimation.motion=soft",
+                                         f"estimation.mode={mode}", f"data.simulate.gaps={gaps}",
+                                         "estimation.initial_guess.partial_logs=false"])
+    log, truth, _ = load_data(problem)
+    s = stage_setup(problem, log, truth, None)
+    st, n_x, w = s.nlp.structure, len(s.x0), 1e6
+    assert "F" in st.optional_terms
+    model = FactorModel(s.nlp, s.x0, s.p, s.free, centroid_weight=w)
+    kinds = [f.kind for f in model.factors]
+    cuts = list(st.cut_intervals)
+    assert len(cuts) == (2 if gaps != "[]" else 0)
+    assert kinds.count("interval") == len(st.intervals())
+    # F: with the motion terms where every interval has them, else a factor per interval
+    assert kinds.count("every_interval") == (st.n_knots - 1 if cuts else 0)
+    assert kinds.count("cut") == len(cuts)
+    x1 = s.x0.copy()
+    x1[s.free] += np.random.default_rng(2).normal(0.0, 0.3, len(s.free))
+    if cuts:  # the poses after the first gap moved on: the gap prior's hinges bite
+        x1[s.nlp.layout.pose_slice.start + 3 * (cuts[0] + 1):
+           s.nlp.layout.pose_slice.start + 3 * st.n_knots:3] += 40.0
+    for x in (s.x0, x1):
+        r, cost_ref, grad_ref, constant = _nlp_cost_and_gradient(s, x, w)
+        f_rows = r[s.nlp.residual_blocks["F"]].reshape(st.n_knots - 1, -1)
+        assert np.count_nonzero(f_rows) > 10  # F is active, not a zero block
+        for j in cuts:  # ... on the cut intervals too (from the paper's guess)
+            assert np.any(f_rows[j] != 0)
+        if cuts and x is x1:
+            assert r[s.nlp.residual_blocks["gap"]][0] > 0  # the first gap's linear hinge
+        cost, grad, _ = _assemble(model, x, n_x)
+        if "shape" not in kinds:
+            cost += 2 * constant
+        assert 0.5 * cost == pytest.approx(cost_ref, rel=1e-12)
+        g_ref = grad_ref[s.free]  # the fixed entries are no variables of the graph
+        np.testing.assert_allclose(grad[s.free], g_ref, rtol=1e-10, atol=1e-9 * np.abs(g_ref).max())
