@@ -43,9 +43,11 @@ sys.path.insert(0, str(Path(__file__).resolve().parent))
 from real_physics import Physics, replay, shared_dir, split  # noqa: E402
 
 from tactile_nlp import pipeline  # noqa: E402
+from tactile_nlp.data_checks import DataError  # noqa: E402
 from tactile_nlp.importers.command import write_import  # noqa: E402
 from tactile_nlp.importers.mit_push import NOMINAL_MU_C, ImportedPush, import_push  # noqa: E402
 from tactile_nlp.problem import load_problem  # noqa: E402
+from tactile_nlp.yaml_io import ProblemError  # noqa: E402
 
 ROOT = Path(__file__).resolve().parents[1]
 MU_GRID = (0.1, 0.25, 0.4, 0.6, 0.9)  # mu_c values tried per push; the lowest cost wins
@@ -95,6 +97,7 @@ class Push:
     folder: Path
     runs: dict[int, Run] = field(default_factory=dict)
     ps: dict[str, dict] = field(default_factory=dict)  # mode PS: 'paper' and 'default'
+    ps_refused: str = ""  # why mode PS refused the push's problem (a non-convex outline)
 
     @property
     def shape(self) -> str:
@@ -137,7 +140,13 @@ def run_ps(push: Push) -> None:
     """Mode PS from the paper's guess and with the defaults: what the checks say."""
     for key, extra in (("paper", ["estimation.initial_guess.partial_logs=false"]),
                        ("default", [])):
-        est, s = solve(push.folder, ["estimation.mode=PS", *extra])
+        try:
+            est, s = solve(push.folder, ["estimation.mode=PS", *extra])
+        except (ProblemError, DataError) as e:  # mode PS refuses it (exit 2): a non-convex
+            # outline, or normals that cover one face only (no closed outline to estimate)
+            push.ps_refused = str(e).split(": ", 2)[-1]
+            push.ps = {}
+            return
         pl = est.plausibility
         push.ps[key] = {
             "status": est.solve.status, "success": bool(est.solve.success), "s": s,
@@ -245,7 +254,7 @@ def ps_table(pushes: list[Push]) -> list[str]:
     lines = ["| shape | guess | pushes | exit 0 (success) | exit 3 | of which implausible "
              "| shape extent (mm), median (max) | coverage of the outline |",
              "|---|---|---:|---:|---:|---:|---|---|"]
-    for shape in [*_shapes(pushes), "all"]:
+    for shape in [*_shapes([p for p in pushes if p.ps]), "all"]:
         ps = [p for p in pushes if shape in ("all", p.shape) and p.ps]
         for key, label in (("paper", "paper's (a revolution assumed)"),
                            ("default", "partial-log + size prior (default)")):
@@ -257,6 +266,19 @@ def ps_table(pushes: list[Push]) -> list[str]:
                 f"| {np.median(ext):.4g} ({max(ext):.4g}) "
                 f"| {_q([x['coverage'] for x in r])} |")
     return lines
+
+
+def refused_lines(pushes: list[Push]) -> list[str]:
+    """The shapes mode PS refused (non-convex outlines), one line, if any."""
+    refused = sorted({p.shape for p in pushes if p.ps_refused})
+    if not refused:
+        return []
+    n = sum(bool(p.ps_refused) for p in pushes)
+    why = sorted({p.ps_refused.split(":")[0][:60] for p in pushes if p.ps_refused})
+    return [f"Not in the table: {n} pushes of {', '.join(refused)}, which mode PS refuses "
+            "(exit 2) before solving: a non-convex outline (the estimated shape is convex; "
+            "mode P takes it) or normals covering one face only (no closed outline to "
+            f"estimate). Reasons: {'; '.join(why)}.", ""]
 
 
 def ps_examples(pushes: list[Push], n: int = 5) -> list[str]:
@@ -350,6 +372,7 @@ def report(pushes: list[Push], rough: list[str] | None, command: str, seconds: f
         "",
         *ps_table(pushes),
         "",
+        *refused_lines(pushes),
         "The largest shapes from the paper's guess:",
         "",
         *ps_examples(pushes),

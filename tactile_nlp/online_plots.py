@@ -90,13 +90,9 @@ def plot_track(path: str | Path, instants: Sequence[Instant],
         if k == 0:
             ax.set_ylabel("y (mm)")
             ax.legend(fontsize=8)
-    out = Path(path)
-    out.parent.mkdir(parents=True, exist_ok=True)
-    try:
-        fig.savefig(out, dpi=DPI, bbox_inches="tight")
-    finally:
-        plt.close(fig)
-    return out
+    from tactile_nlp.plotting import save_figure
+
+    return save_figure(fig, path)
 
 
 def _instants(tracking: np.ndarray, n: int) -> list[int]:

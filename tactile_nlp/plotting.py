@@ -33,7 +33,7 @@ PROBE_COLOR = "tab:red"
 CONTACT_COLOR = "tab:green"
 
 
-def _save(fig: plt.Figure, path: str | Path) -> Path:
+def save_figure(fig: plt.Figure, path: str | Path) -> Path:
     """Write ``fig`` to ``path`` (parents created) and close it."""
     out = Path(path)
     out.parent.mkdir(parents=True, exist_ok=True)
@@ -175,7 +175,7 @@ def plot_contacts(
     _mm_axes(ax)
     ax.set_title(f"Contact data: {len(contact)} samples")
     ax.legend(loc="upper left", bbox_to_anchor=(0.0, -0.12), ncol=3, fontsize=8, frameon=False)
-    return _save(fig, path)
+    return save_figure(fig, path)
 
 
 @dataclass(frozen=True)
@@ -329,7 +329,7 @@ def plot_instant(
     ax.set_aspect("equal", adjustable="box")
     ax.set_title(title or f"t = {t}")
     ax.legend(loc="upper left", bbox_to_anchor=(1.02, 1.0), fontsize=8, borderaxespad=0.0)
-    return _save(fig, path)
+    return save_figure(fig, path)
 
 
 def plot_instants(
@@ -384,7 +384,7 @@ def plot_instants(
             fontsize=9,
             frameon=False,
         )
-    return _save(fig, path)
+    return save_figure(fig, path)
 
 
 def plot_convergence(path: str | Path, history: dict[str, list[float]]) -> Path:
@@ -406,7 +406,7 @@ def plot_convergence(path: str | Path, history: dict[str, list[float]]) -> Path:
     ax.grid(True, which="both", lw=0.4, alpha=0.4)
     if history:
         ax.legend(loc="best", fontsize=9)
-    return _save(fig, path)
+    return save_figure(fig, path)
 
 
 def plot_noise_sensitivity(path: str | Path, panels: list[dict]) -> Path:
@@ -427,7 +427,7 @@ def plot_noise_sensitivity(path: str | Path, panels: list[dict]) -> Path:
         ax.grid(True, lw=0.4, alpha=0.4)
         if panel.get("series"):
             ax.legend(loc="upper left", fontsize=8)
-    return _save(fig, path)
+    return save_figure(fig, path)
 
 
 def plot_bars(
@@ -485,4 +485,4 @@ def plot_bars(
     ax.set_title(f"{value} by {label} and {group}")
     ax.grid(True, axis="y", which="both", lw=0.4, alpha=0.4)
     ax.legend(loc="upper left", bbox_to_anchor=(1.01, 1.0), fontsize=9, borderaxespad=0.0)
-    return _save(fig, path)
+    return save_figure(fig, path)

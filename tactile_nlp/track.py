@@ -117,8 +117,22 @@ def cmd_track(args: argparse.Namespace) -> int:
 
 def write_outputs(out: Path, rep: Any, history: list[dict[str, Any]], tracker: Any,
                   result: Any, truth: Any, plots: bool = True) -> list[Path]:
-    """track.csv, result.json and (``plots``) track.png, each written atomically."""
-    out.mkdir(parents=True, exist_ok=True)
+    """track.csv, result.json and (``plots``) track.png, moved into ``out`` together
+    (result.json last; :func:`tactile_nlp.fileio.staged_outputs`): an interrupted run
+    replaces nothing, and a run without plots removes the previous run's figure."""
+    from tactile_nlp.fileio import staged_outputs
+
+    with staged_outputs(out, TRACK_FILES, last="result.json") as stage:
+        names = _write_track_files(stage, rep, history, tracker, result, truth, plots)
+    return [Path(out) / n for n in names]
+
+
+TRACK_FILES = ("track.csv", "result.json", "track.png")  # what `track` writes
+
+
+def _write_track_files(out: Path, rep: Any, history: list[dict[str, Any]], tracker: Any,
+                       result: Any, truth: Any, plots: bool) -> list[str]:
+    """Write the track's files into ``out`` (a staging folder); returns their names."""
     unit = tracker.problem.online.time_unit_s
     t0 = rep.updates[0].t if rep.updates else 0.0
     n = len(rep.final.shape)
@@ -142,9 +156,8 @@ def write_outputs(out: Path, rep: Any, history: list[dict[str, Any]], tracker: A
         instants = [Instant((u.t - t0) * unit, u.delay_ms, u.state.phase, u.state.shape,
                             u.state.pose, h["G_mm"], h["true_pose"])
                     for u, h in zip(rep.updates, history)]
-        files.append(plot_track(out / "track.png", instants,
-                                None if truth is None else truth.vertices))
-    return files
+        plot_track(out / "track.png", instants, None if truth is None else truth.vertices)
+    return [Path(f).name for f in files] + (["track.png"] if plots else [])
 
 
 def register(subparsers: Any) -> None:
