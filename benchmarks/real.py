@@ -433,16 +433,26 @@ def main(argv: list[str] | None = None) -> int:
         folder = args.work / path.stem
         write_import(imp, folder)
         pushes.append(Push(imp, folder))
-    for n, push in enumerate(pushes):
-        for j, cfg in enumerate(CONFIGS):
-            push.runs[j] = run_config(push, cfg)
+    refused: list[str] = []
+    for n, push in enumerate(list(pushes)):
+        try:
+            for j, cfg in enumerate(CONFIGS):
+                push.runs[j] = run_config(push, cfg)
+        except (DataError, ProblemError, pipeline.PipelineError) as e:  # exit 2 in the CLI
+            refused.append(f"- {push.name}: {str(e).split(': ', 1)[-1]}")
+            pushes.remove(push)
+            print(f"[{n + 1}] {push.name}: refused: {e}", file=sys.stderr, flush=True)
+            continue
         run_ps(push)
         r = push.runs[DEFAULT]
-        print(f"[{n + 1}/{len(pushes)}] {push.name}: {r.translation_mm:.2f} mm, "
+        print(f"[{n + 1}] {push.name}: {r.translation_mm:.2f} mm, "
               f"{r.rotation_deg:.2f} deg", file=sys.stderr, flush=True)
     rough = rough_table() if args.rough else None
     command = "python benchmarks/real.py" + "".join(f" {a}" for a in (argv or []))
     text = report(pushes, rough, command, time.perf_counter() - t0)
+    if refused:
+        text += ("\n## Pushes the estimator refused (exit 2 in the CLI)\n\n"
+                 + "\n".join(refused) + "\n")
     args.out.parent.mkdir(parents=True, exist_ok=True)
     args.out.write_text(text, encoding="utf-8")
     print(args.out)

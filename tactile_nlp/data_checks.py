@@ -180,7 +180,11 @@ def check_problem_log(problem: Problem, log: ContactLog) -> list[Finding]:
         log = log.in_contact_rows()  # the checks read contacts: rows without them say nothing
     found = check_log(log, problem.estimator_probe_radius())
     est = problem.estimation
-    why = knot_count_problem(len(log), est.subsample, est.initial_guess.kind == "paper")
+    from tactile_nlp.partial_logs import needs_period
+
+    knots = log.normal[:: est.subsample]
+    period = len(log) > 1 and needs_period(est.mode, est.initial_guess, knots)
+    why = knot_count_problem(len(log), est.subsample, period)
     if why is not None:
         found.append(Finding("error", why))
     if est.mode != "P" and len(log) > 1:

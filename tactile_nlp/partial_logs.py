@@ -83,6 +83,19 @@ def is_partial(normal: np.ndarray) -> bool:
     return revolutions(normal) < MIN_REVOLUTIONS
 
 
+def needs_period(mode: str, initial_guess: Any, normal: np.ndarray) -> bool:
+    """Whether the initial guess a solve makes is the paper's, which finds the log's period
+    (and so needs enough knots: initial_guess.MIN_KNOTS): not for mode P with a first pose
+    or on a partial log (the known outline dead-reckoned), nor for mode PS on a partial log
+    (a circle behind the first contact) (the choice of ``pipeline.make_guess``)."""
+    if initial_guess.kind != "paper":
+        return False
+    partial = bool(initial_guess.partial_logs) and is_partial(normal)
+    if mode == "P" and (initial_guess.pose is not None or partial):
+        return False
+    return not (mode == "PS" and partial)
+
+
 def _outline_candidates(vertices: np.ndarray, contact: np.ndarray, normal: np.ndarray,
                         spacing_mm: float, cone_step: float = np.radians(5.0)) -> np.ndarray:
     """First poses (M, 3) that put an outline point on the first contact with its outward

@@ -122,14 +122,14 @@ def _earlier_result(out: Path) -> bytes:
 
 
 def _solve_log(tmp_path: Path, log: ContactLog, mode: str = "PS", subsample: int = 5,
-               radius: float = 5.0) -> tuple[int, str, Path]:
+               radius: float = 5.0, guess: str = "") -> tuple[int, str, Path]:
     import contextlib
     import io
 
     save_csv(log, tmp_path / "log.csv")
     (tmp_path / "p.yaml").write_text(f"probe: {{radius: {radius}}}\ndata: {{log: log.csv}}\n"
                                      f"estimation: {{mode: {mode}, subsample: {subsample}, "
-                                     "solver: {max_iter: 40}}\n")
+                                     f"solver: {{max_iter: 40}}{guess}}}\n")
     out = tmp_path / "out"
     err = io.StringIO()
     with contextlib.redirect_stderr(err):
@@ -172,13 +172,28 @@ def test_one_face_is_fine_where_the_shape_is_known(tmp_path, square):
 
 
 def test_logs_too_short_for_the_estimator_exit_2(tmp_path):
-    """The issue: 2 or 3 rows gave a ValueError traceback."""
+    """The issue: 2 or 3 rows gave a ValueError traceback. (The paper's guess, which finds
+    the period and needs 20 knots: a partial log in mode PS would get the circle guess,
+    which needs 2, and then fail the one-face check.)"""
+    paper = ", initial_guess: {partial_logs: false}"
     for n in (2, 3, 19):
-        code, err, _ = _solve_log(tmp_path, _square_log(n), subsample=1)
+        code, err, _ = _solve_log(tmp_path, _square_log(n), subsample=1, guess=paper)
         assert code == EXIT_BAD_INPUT and "Traceback" not in err, err
         assert f"{n} rows in contact give {n} knots" in err and "needs at least 20" in err
-    code, err, _ = _solve_log(tmp_path, _square_log(200), subsample=50)
+    code, err, _ = _solve_log(tmp_path, _square_log(200), subsample=50, guess=paper)
     assert code == EXIT_BAD_INPUT and "use estimation.subsample <= 10" in err, err
+
+
+def test_a_guess_without_the_period_needs_two_knots_only(tmp_path, square):
+    """Mode P with a first pose dead-reckons the known outline: no period to find, so a
+    10-row push (an MIT push had 10 rows in contact) is solved, not refused for 20 knots."""
+    log = replace(_square_log(10), true_pose=np.zeros((10, 3)))
+    code, err, _ = _solve_log(tmp_path, log, mode="P", subsample=1,
+                              guess=", initial_guess: {pose: [0.0, 0.0, 0.0]}")
+    assert code in (0, 3) and "needs at least" not in err, err
+    code, err, _ = _solve_log(tmp_path, log, mode="P", subsample=1,
+                              guess=", initial_guess: {partial_logs: false}")
+    assert code == EXIT_BAD_INPUT and "needs at least 20 knots" in err, err
 
 
 @pytest.mark.parametrize(("overrides", "key", "why"), [

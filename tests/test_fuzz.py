@@ -290,8 +290,8 @@ def _csv_variants(text: str) -> dict[str, tuple[bytes, list[str]]]:
                            ["data row 3", "cannot parse"]),
         "header only": (enc(header + "\n"), ["at least 2 data rows"]),
         "empty": (b"", ["no header line"]),
-        "2 rows": (enc("\n".join(lines[:3]) + "\n"), ["2 rows", "too short"]),
-        "3 rows": (enc("\n".join(lines[:4]) + "\n"), ["3 rows", "too short"]),
+        "2 rows": (enc("\n".join(lines[:3]) + "\n"), ["2 rows", "needs at least 2"]),
+        "3 rows": (enc("\n".join(lines[:4]) + "\n"), ["3 rows", "needs at least 2"]),
         "all rows identical": (enc("\n".join([header] + [
             ",".join([str(i), *same.split(",")[1:]]) for i in range(100)]) + "\n"),
             ["contacts do not vary"]),
