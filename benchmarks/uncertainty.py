@@ -9,8 +9,9 @@ noise level from the residuals; the motion model's process noise, which the resi
 cannot tell, none) and ``given`` (``estimation.uncertainty.noise`` set to the simulator's
 contact_mm and motion_pct). Physics-engine logs: problems/physics_<shape>.yaml, each once,
 with c from the shape and with c staged, ``data`` and with the model's mismatch taken as
-process noise (``noise.motion_pct`` 1, 3, 10 %); the rough engine logs are left out: the
-estimator, which does not use the time line yet, diverges on them.
+process noise (``noise.motion_pct`` 1, 3, 10 %); the rough engine logs are left out (this
+study was set up before the estimator read the time line; they no longer diverge, see
+results/physics.md, but are not calibrated here).
 
 Quantities, compared in the estimate's gauge (the truth's object frame turned by theta_0
 true - theta_0 guessed, which uses no data: ``uncertainty.truth_in_gauge``): the pose x, y
