@@ -47,6 +47,8 @@ from tactile_nlp.layout import STEP_FIELDS, Structure, limit_surface_function
 from tactile_nlp.mechanics import limit_surface_c
 from tactile_nlp.pipeline import Estimate, PipelineError, estimate, structure_for
 from tactile_nlp.problem import Problem
+from tactile_nlp.settings import physics_modes
+from tactile_nlp.stages import with_estimation
 from tactile_nlp.terms import prediction_function, weights_of
 from tactile_nlp.timeline import classify
 from tactile_nlp.window import (
@@ -125,6 +127,14 @@ class Tracker:
         if est.mode != "PS":
             raise TrackerError(f"{problem.source}: the tracker estimates shape and pose "
                                f"(estimation.mode: PS), not mode {est.mode}")
+        # the tracker estimates c at most (free or staged: free from the start); mu_c and the
+        # probe offset stay at their believed values, in the window and the start-up batch
+        c_mode = physics_modes(problem)["c"]
+        self.limit_surface = "shape" if c_mode == "known" else "free"
+        problem = with_estimation(problem, limit_surface="shape", physics=replace(
+            est.physics, c="known" if c_mode == "known" else "free", mu_c="known",
+            probe_offset="known"))
+        est = problem.estimation
         self.problem = problem
         self.W = int(window_knots or online.window_knots)
         if self.W < 2:
@@ -132,7 +142,6 @@ class Tracker:
         self.subsample = est.subsample
         self.solver_name = solver or online.solver
         self.max_iter = int(max_iter or online.max_iter)
-        self.limit_surface = "free" if est.limit_surface == "staged" else est.limit_surface
         self.mu_c = problem.estimator_mu_c()
         radius = est.initial_guess.radius_mm
         self.start_radius = float(online.start_radius_mm if radius == "auto" else radius)

@@ -222,3 +222,25 @@ def test_samples_completing_several_knots_at_once_are_caught_up(short_run):
     g_one = final_metrics(one, truth.vertices, truth.poses[one.knot_rows()])["G_mm"]
     g_behind = final_metrics(behind, truth.vertices, truth.poses[behind.knot_rows()])["G_mm"]
     assert g_behind < 1.5 * g_one
+
+
+def test_a_recorded_log_is_tracked_with_c_free_and_the_rest_known(square_yaml, tmp_path):
+    """On a log the batch estimates c and mu_c (estimation.physics: auto); the tracker
+    estimates c at most: its window and its start-up batch keep mu_c and the probe offset
+    known (with mu_c free the batch's arrival prior had one column more than the window)."""
+    from tactile_nlp.contact_log import save_csv
+    from tactile_nlp.settings import physics_modes
+
+    log, _, _ = load_data(load_problem(square_yaml, ONE_AND_A_HALF))
+    save_csv(log, tmp_path / "log.csv")
+    (tmp_path / "p.yaml").write_text("probe: {radius: 5.0}\ndata: {log: log.csv}\n"
+                                     "estimation: {subsample: 12}\n"
+                                     "online: {window_knots: 10}\n")
+    problem = load_problem(tmp_path / "p.yaml")
+    assert physics_modes(problem) == {"c": "free", "mu_c": "free", "probe_offset": "known"}
+    tracker = Tracker(problem)
+    assert physics_modes(tracker.problem) == {"c": "free", "mu_c": "known",
+                                              "probe_offset": "known"}
+    rep = replay(tracker, log)
+    assert tracker.phase == "tracking" and all(u.state.success for u in rep.updates)
+    assert np.all(np.isfinite(tracker.knot_poses()))
