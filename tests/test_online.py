@@ -241,6 +241,7 @@ def test_a_recorded_log_is_tracked_with_c_free_and_the_rest_known(square_yaml, t
     tracker = Tracker(problem)
     assert physics_modes(tracker.problem) == {"c": "free", "mu_c": "known",
                                               "probe_offset": "known"}
+    assert tracker.problem.estimation.time_line.max_normal_jump_deg == 180.0  # no glitch test
     rep = replay(tracker, log)
     assert tracker.phase == "tracking" and all(u.state.success for u in rep.updates)
     assert np.all(np.isfinite(tracker.knot_poses()))
