@@ -368,3 +368,40 @@ def regular_polygon(n: int, radius: float, phase: float = 0.0) -> np.ndarray:
     """A counter-clockwise regular n-gon of circumradius ``radius`` (mm)."""
     phi = phase + 2.0 * np.pi * np.arange(n) / n
     return np.column_stack([radius * np.cos(phi), radius * np.sin(phi)])
+
+
+def convex_hull(points: np.ndarray) -> np.ndarray:
+    """(H, 2) vertices of the convex hull of ``points`` (N, 2), counter-clockwise (Andrew's
+    monotone chain, O(N log N); collinear points dropped; fewer than 3 distinct points are
+    returned as they are)."""
+    p = np.unique(np.asarray(points, dtype=float).reshape(-1, 2), axis=0)  # sorted by x, y
+    if len(p) < 3:
+        return p
+
+    def chain(pts: np.ndarray) -> list[tuple[float, float]]:
+        out: list[tuple[float, float]] = []
+        for x, y in pts.tolist():
+            while len(out) >= 2:
+                (ax, ay), (bx, by) = out[-2], out[-1]
+                if (bx - ax) * (y - ay) - (by - ay) * (x - ax) > 0:
+                    break
+                out.pop()
+            out.append((x, y))
+        return out
+
+    lower, upper = chain(p), chain(p[::-1])
+    return np.array(lower[:-1] + upper[:-1])
+
+
+def point_set_diameter(points: np.ndarray, chunk: int = 512) -> float:
+    """The largest distance between two of ``points`` (N, 2), mm: over the vertices of their
+    convex hull, in chunks of rows (memory O(chunk x H), not O(N^2))."""
+    h = convex_hull(points)
+    if len(h) < 2:
+        return 0.0
+    best = 0.0
+    for i in range(0, len(h), chunk):
+        d = h[i : i + chunk, None, :] - h[None, :, :]
+        best = max(best, float(np.max(np.sum(d**2, axis=-1))))
+    return float(np.sqrt(best))
+

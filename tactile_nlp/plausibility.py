@@ -30,7 +30,7 @@ from typing import Any
 
 import numpy as np
 
-from tactile_nlp.geometry import closest_boundary_point, polygon_perimeter
+from tactile_nlp.geometry import closest_boundary_point, point_set_diameter, polygon_perimeter
 
 SHAPE_FACTOR = 5.0
 TRAVEL_FACTOR = 4.0
@@ -78,9 +78,10 @@ class Plausibility:
 
 
 def _diameter(points: np.ndarray) -> float:
+    """The extent of a point set, mm (its diameter; 0 for none). The pairwise form took
+    O(N^2) memory: 1.6 GB at T = 10,000 knots, 149 GB at 100,000."""
     p = np.asarray(points, dtype=float)
-    d = p[:, None, :] - p[None, :, :]
-    return float(np.sqrt(np.max(np.sum(d**2, axis=-1)))) if len(p) else 0.0
+    return point_set_diameter(p) if len(p) else 0.0
 
 
 def outline_coverage(shape: np.ndarray, poses: np.ndarray, contact: np.ndarray,

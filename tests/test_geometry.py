@@ -286,3 +286,23 @@ def test_self_intersections_by_hand(vertices, pairs):
     from tactile_nlp.geometry import polygon_self_intersections
 
     assert polygon_self_intersections(np.array(vertices, float)) == pairs
+
+
+def test_convex_hull_and_diameter_against_brute_force():
+    """The hull's vertices are points of the set, the set lies inside it, and the diameter
+    equals the pairwise maximum (brute force on a small set); a line and a point too."""
+    from tactile_nlp.geometry import convex_hull, point_set_diameter
+
+    rng = np.random.default_rng(3)
+    pts = rng.normal(size=(300, 2)) * [40.0, 15.0]
+    h = convex_hull(pts)
+    assert all(any(np.allclose(v, q) for q in pts) for v in h)
+    edges = np.roll(h, -1, axis=0) - h
+    rel = pts[:, None, :] - h[None, :, :]
+    cross = edges[None, :, 0] * rel[:, :, 1] - edges[None, :, 1] * rel[:, :, 0]
+    assert np.all(cross >= -1e-9)  # counter-clockwise, every point inside
+    brute = np.sqrt(np.max(np.sum((pts[:, None] - pts[None]) ** 2, axis=-1)))
+    assert point_set_diameter(pts, chunk=7) == pytest.approx(brute, rel=1e-12)
+    line = np.column_stack([np.linspace(0, 10, 50), np.zeros(50)])
+    assert point_set_diameter(line) == pytest.approx(10.0)
+    assert point_set_diameter(np.zeros((5, 2))) == 0.0
