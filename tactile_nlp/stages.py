@@ -75,7 +75,7 @@ class StageContext:
 
     def n_rows(self) -> int:
         """Rows in contact: the knots are taken from them."""
-        mask = getattr(self.log, "in_contact", None)
+        mask = self.log.in_contact
         return len(self.log) if mask is None else int(np.sum(mask))
 
 
