@@ -20,10 +20,10 @@ from pathlib import Path
 
 import numpy as np
 
-from tactile_nlp import codegen
-from tactile_nlp.pipeline import estimate, load_data
-from tactile_nlp.problem import load_problem
-from tactile_nlp.solver import make_solver
+from tactile_nlp.config.problem import load_problem
+from tactile_nlp.estimate.pipeline import estimate, load_data
+from tactile_nlp.estimate.solver import make_solver
+from tactile_nlp.export import codegen
 
 SMALL = ["data.simulate.steps=600", "estimation.subsample=10", "estimation.control_points=6"]
 

@@ -1,6 +1,6 @@
 """The probe's path as free space: the estimate with and without the free-space term F.
 
-For each problem below, the same solve (``tactile_nlp.pipeline.estimate``, mode PS) with
+For each problem below, the same solve (``tactile_nlp.estimate.pipeline.estimate``, mode PS) with
 ``estimation.weights.F`` 0 (the term off) and 10 (the default), and, on the physics-engine
 logs, with the convexity term V 10 instead: G, shape error, Hausdorff distance, pose RMSE,
 c, the deepest probe sample inside the probe radius of the estimated outline (at the pose
@@ -27,10 +27,10 @@ from pathlib import Path
 
 import numpy as np
 
-from tactile_nlp import pipeline
-from tactile_nlp.free_space import probe_samples
-from tactile_nlp.problem import load_problem
-from tactile_nlp.terms import free_space_function
+from tactile_nlp.config.problem import load_problem
+from tactile_nlp.estimate import pipeline
+from tactile_nlp.nlp.free_space import probe_samples
+from tactile_nlp.nlp.functions import free_space_function
 
 ROOT = Path(__file__).resolve().parents[1]
 VARIANTS = (("F 0 (off)", ["estimation.weights.F=0"]), ("F 10 (default)", []),

@@ -30,11 +30,11 @@ from typing import Any
 import casadi as ca
 import numpy as np
 
-from tactile_nlp import pipeline
-from tactile_nlp.formulation import build, pack_parameters
-from tactile_nlp.initial_guess import resample_polygon
-from tactile_nlp.metrics import G_metric
-from tactile_nlp.problem import load_problem
+from tactile_nlp.config.problem import load_problem
+from tactile_nlp.estimate import pipeline
+from tactile_nlp.estimate.initial_guess import resample_polygon
+from tactile_nlp.estimate.metrics import G_metric
+from tactile_nlp.nlp.formulation import build, pack_parameters
 
 ROOT = Path(__file__).resolve().parents[1]
 PROBLEM = ROOT / "problems" / "square.yaml"

@@ -16,8 +16,8 @@ from pathlib import Path
 
 import numpy as np
 
-from tactile_nlp.pipeline import estimate, load_data
-from tactile_nlp.problem import load_problem
+from tactile_nlp.config.problem import load_problem
+from tactile_nlp.estimate.pipeline import estimate, load_data
 
 ROOT = Path(__file__).resolve().parents[1]
 SQUARE = ROOT / "problems" / "square.yaml"

@@ -1,7 +1,8 @@
-"""Import time of tactile_nlp.report without and with matplotlib (the figures' module).
+"""Import time of tactile_nlp.output.report without and with matplotlib (the figures' module).
 
 ``tactile-nlp solve`` (with or without --no-plots), the sweep workers and the bench import
-tactile_nlp.report; it used to import tactile_nlp.plotting, hence matplotlib, at the top.
+tactile_nlp.output.report; it used to import tactile_nlp.output.figures, hence matplotlib, at the
+top.
 It now imports plotting only where a figure is drawn. Each import is timed inside a fresh
 interpreter (``time.perf_counter`` around the import statement), ``--repeat`` times; the
 table gives the minimum and the median. "before" is report plus plotting: what importing
@@ -20,9 +21,10 @@ import sys
 from pathlib import Path
 
 CASES = {
-    "tactile_nlp.report (now)": "import tactile_nlp.report",
-    "tactile_nlp.report + plotting (before)": "import tactile_nlp.report, tactile_nlp.plotting",
-    "tactile_nlp.pipeline": "import tactile_nlp.pipeline",
+    "tactile_nlp.output.report (now)": "import tactile_nlp.output.report",
+    "tactile_nlp.output.report + plotting (before)": (
+        "import tactile_nlp.output.report, tactile_nlp.output.figures"),
+    "tactile_nlp.estimate.pipeline": "import tactile_nlp.estimate.pipeline",
 }
 
 
@@ -65,8 +67,8 @@ def main() -> None:
             f"| {name} | {'yes' if mpl[name] else 'no'} | {min(ts):.3f} "
             f"| {statistics.median(ts):.3f} |"
         )
-    now = statistics.median(times["tactile_nlp.report (now)"])
-    before = statistics.median(times["tactile_nlp.report + plotting (before)"])
+    now = statistics.median(times["tactile_nlp.output.report (now)"])
+    before = statistics.median(times["tactile_nlp.output.report + plotting (before)"])
     lines += ["", f"Saved by the lazy import (medians): {before - now:.3f} s a process."]
     lines += ["", f"Machine: {os.cpu_count()} cores, load average {load0:.1f} at the start, "
               f"{os.getloadavg()[0]:.1f} at the end (1 min)."]

@@ -40,9 +40,9 @@ print(json.dumps({"rows": len(log), "s": s,
 
 def write_log(path: Path, rows: int) -> None:
     """The square's simulated log, repeated to ``rows`` rows."""
-    from tactile_nlp.contact_log import ContactLog, save_csv
-    from tactile_nlp.pipeline import load_data
-    from tactile_nlp.problem import load_problem
+    from tactile_nlp.config.problem import load_problem
+    from tactile_nlp.data.contact_log import ContactLog, save_csv
+    from tactile_nlp.estimate.pipeline import load_data
 
     log, _, _ = load_data(load_problem(ROOT / "problems" / "square.yaml"))
     idx = np.arange(rows) % len(log)
@@ -91,7 +91,7 @@ def main() -> int:
     text = "\n".join(lines)
     print(text)
     if args.out is not None:
-        from tactile_nlp.fileio import write_text_atomic
+        from tactile_nlp.base.fileio import write_text_atomic
 
         write_text_atomic(args.out, text)
     return 0

@@ -3,7 +3,7 @@
 For every pair of consecutive logged steps (k, k+1) of an engine log (no gap in t), the
 engine's own data give the model's inputs: contact r = contact_k - centroid_k, the step's
 normal ``step_normal(n_k, n_k+1)`` and the probe displacement ``probe_k+1 - probe_k``;
-``tactile_nlp.mechanics.push_twist`` then predicts the object's displacement, which is
+``tactile_nlp.model.mechanics.push_twist`` then predicts the object's displacement, which is
 compared with the engine's true one (the true_* columns). Reported (per step, mm and rad):
 
 - ``omega_ratio``: sum |omega_engine| / sum |omega_model| and the least-squares slope of
@@ -33,8 +33,8 @@ from pathlib import Path
 
 import numpy as np
 
-from tactile_nlp.contact_log import ContactLog
-from tactile_nlp.mechanics import (
+from tactile_nlp.data.contact_log import ContactLog
+from tactile_nlp.model.mechanics import (
     Twist,
     contact_point_velocity,
     limit_surface_c,
@@ -101,7 +101,7 @@ def force_mismatch(log: ContactLog, force: np.ndarray, c: float, mu: float) -> d
     ``ls_omega_ratio``: sum |omega_engine| / sum |omega_LS| with the LS twist scaled to the
     engine's linear displacement.
     """
-    from tactile_nlp.mechanics import force_twist
+    from tactile_nlp.model.mechanics import force_twist
 
     ok = np.diff(log.t) == 1
     k = np.flatnonzero(ok)
@@ -130,8 +130,8 @@ def force_mismatch(log: ContactLog, force: np.ndarray, c: float, mu: float) -> d
 
 def check_problem(path: Path) -> dict:
     """``step_mismatch`` of a physics problem's log, with the true shape's uniform c."""
-    from tactile_nlp.contact_log import load_csv
-    from tactile_nlp.problem import load_problem
+    from tactile_nlp.config.problem import load_problem
+    from tactile_nlp.data.contact_log import load_csv
 
     pb = load_problem(path)
     log = load_csv(pb.log_path())
@@ -144,8 +144,7 @@ def engine_study(shape: str, steps: int) -> list[tuple[str, dict]]:
     a time; each row: the step figures, ``force_mismatch`` and the support's measured c."""
     from dataclasses import replace
 
-    sys.path.insert(0, str(Path(__file__).resolve().parent))
-    import physics_logs as pl
+    from tactile_nlp.bench import engine_logs as pl
 
     old = pl.Engine(probe="mocap", feet="grid", foot_pitch_mm=15.0, noslip_iterations=5,
                     speed_mm_s=10.0, damping=0.05, steep_pushes=False)
@@ -161,7 +160,7 @@ def engine_study(shape: str, steps: int) -> list[tuple[str, dict]]:
         ("committed, 1 mm/s", replace(pl.Engine(), speed_mm_s=1.0)),
     ]
     problem = ROOT / "problems" / f"{shape}.yaml"
-    from tactile_nlp.problem import load_problem
+    from tactile_nlp.config.problem import load_problem
 
     mu = load_problem(problem).friction.mu_c
     rows = []

@@ -49,11 +49,10 @@ import subprocess
 import sys
 from pathlib import Path
 
-from tactile_nlp.mechanics import limit_surface_c
-from tactile_nlp.problem import load_problem
+from tactile_nlp.config.problem import load_problem
+from tactile_nlp.model.mechanics import limit_surface_c
 
 ROOT = Path(__file__).resolve().parents[1]
-sys.path.insert(0, str(Path(__file__).resolve().parent))
 
 SHAPES = ("square", "triangle", "hexagon", "ellipse")
 FORMULATIONS = {
@@ -192,7 +191,7 @@ def thinned_problem(shape: str, n: int, out: Path, seed: int = 0) -> Path:
     and a copy of its YAML reading it; returns the YAML."""
     import numpy as np
 
-    from tactile_nlp.contact_log import load_csv, save_csv
+    from tactile_nlp.data.contact_log import load_csv, save_csv
 
     src = ROOT / "problems" / f"physics_{shape}.yaml"
     log = load_csv(load_problem(src).log_path())

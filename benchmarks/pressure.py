@@ -21,11 +21,9 @@ import tempfile
 from pathlib import Path
 
 import numpy as np
-
-sys.path.insert(0, str(Path(__file__).resolve().parent))
 from shapes import fmt, run  # noqa: E402  (same CLI runner as benchmarks/shapes.py)
 
-from tactile_nlp.mechanics import limit_surface_c, limit_surface_c_quadrature  # noqa: E402
+from tactile_nlp.model.mechanics import limit_surface_c, limit_surface_c_quadrature  # noqa: E402
 
 ROOT = Path(__file__).resolve().parents[1]
 PROBLEM = ROOT / "problems" / "square.yaml"
@@ -170,7 +168,7 @@ def main() -> None:
         "",
         "c = m_max / f_max = (integral |r| p dA) / (integral p dA) (mu cancels): the "
         "pressure-weighted mean distance from the centre of friction, so moving the pressure "
-        "outward raises c. Computed with `tactile_nlp.mechanics.limit_surface_c` (uniform "
+        "outward raises c. Computed with `tactile_nlp.model.mechanics.limit_surface_c` (uniform "
         "pressure on the support; a band's integral is the outer polygon's minus the inner's):",
         "",
         *physics_check(),

@@ -39,15 +39,13 @@ from pathlib import Path
 
 import numpy as np
 
-sys.path.insert(0, str(Path(__file__).resolve().parent))
-from real_physics import Physics, replay, shared_dir, split  # noqa: E402
-
-from tactile_nlp import pipeline  # noqa: E402
-from tactile_nlp.data_checks import DataError  # noqa: E402
-from tactile_nlp.importers.command import write_import  # noqa: E402
-from tactile_nlp.importers.mit_push import NOMINAL_MU_C, ImportedPush, import_push  # noqa: E402
-from tactile_nlp.problem import load_problem  # noqa: E402
-from tactile_nlp.yaml_io import ProblemError  # noqa: E402
+from tactile_nlp.bench.real_physics import Physics, replay, shared_dir, split  # noqa: E402
+from tactile_nlp.commands.import_data import write_import  # noqa: E402
+from tactile_nlp.config.problem import load_problem  # noqa: E402
+from tactile_nlp.config.yaml_io import ProblemError  # noqa: E402
+from tactile_nlp.data.mit_push import NOMINAL_MU_C, ImportedPush, import_push  # noqa: E402
+from tactile_nlp.estimate import pipeline  # noqa: E402
+from tactile_nlp.estimate.data_checks import DataError  # noqa: E402
 
 ROOT = Path(__file__).resolve().parents[1]
 MU_GRID = (0.1, 0.25, 0.4, 0.6, 0.9)  # mu_c values tried per push; the lowest cost wins
@@ -366,7 +364,8 @@ def report(pushes: list[Push], rough: list[str] | None, command: str, seconds: f
         "",
         "Every push touches one side of the block. From the paper's guess (which assumes the "
         "contacts go once around) IPOPT can stop 'successfully' at a shape many times the "
-        "block; the plausibility checks (tactile_nlp.plausibility) make such a solve exit 3 "
+        "block; the plausibility checks (tactile_nlp.estimate.plausibility) make such a "
+        "solve exit 3 "
         "with what is wrong. The defaults guess from the contacts seen (a circle behind the "
         "first contact) and hold the unseen size with the prior R:",
         "",

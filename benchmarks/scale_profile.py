@@ -78,10 +78,10 @@ def kkt_counts(nlp: Any) -> dict[str, int]:
 
 def phases(T: int) -> dict[str, Any]:
     """One solve at T knots (N = 8, hard), phase by phase (runs in this process)."""
-    from tactile_nlp import pipeline
-    from tactile_nlp.bench import Config
-    from tactile_nlp.formulation import prepare_data
-    from tactile_nlp.solver import make_solver
+    from tactile_nlp.bench.runner import Config
+    from tactile_nlp.estimate import pipeline
+    from tactile_nlp.estimate.solver import make_solver
+    from tactile_nlp.nlp.formulation import prepare_data
 
     cfg = Config(T, 8, "hard")
     problem = cfg.load(PROBLEM)
@@ -123,9 +123,9 @@ def phases(T: int) -> dict[str, Any]:
 
 def what_if(repeats: int) -> list[dict[str, Any]]:
     """T = 10,000: the default, the fine stage with acceptable_iter 1, no coarse stage."""
-    from tactile_nlp import pipeline
-    from tactile_nlp.bench import Config
-    from tactile_nlp.stages import with_estimation
+    from tactile_nlp.bench.runner import Config
+    from tactile_nlp.estimate import pipeline
+    from tactile_nlp.estimate.stages import with_estimation
 
     problem = Config(10000, 8, "hard").load(PROBLEM)
     coarse = Config(400, 8, "hard").load(PROBLEM)
@@ -239,7 +239,7 @@ def main(argv: list[str] | None = None) -> int:
     if args.phases:
         print(json.dumps(phases(args.phases)))
         return 0
-    from tactile_nlp.fileio import write_text_atomic
+    from tactile_nlp.base.fileio import write_text_atomic
 
     load0 = os.getloadavg()[0]
     rows = [_in_subprocess(t) for t in args.T]

@@ -2,7 +2,7 @@
 largest difference of the logs, column by column; and the T = 400 solve it has to beat.
 
 "old" is the step-by-step numpy loop this version replaced (benchmarks/reference_simulator.py),
-"new" is ``tactile_nlp.exploration.contour_following`` (all steps in CasADi calls): "cold"
+"new" is ``tactile_nlp.data.simulator.contour_following`` (all steps in CasADi calls): "cold"
 includes building its CasADi Functions (a fresh process, e.g. ``tactile-nlp simulate``),
 "warm" reuses them (a sweep worker's later cases). Both run through
 ``pipeline.simulate_problem``, so noise, outliers and gaps are applied the same way.
@@ -25,13 +25,13 @@ from pathlib import Path
 
 import numpy as np
 
+from tactile_nlp.bench import reference_simulator
+from tactile_nlp.config.problem import load_problem
+from tactile_nlp.data import simulator as exploration
+from tactile_nlp.estimate import pipeline
+
 ROOT = Path(__file__).resolve().parents[1]
-sys.path.insert(0, str(Path(__file__).resolve().parent))
 
-import reference_simulator  # noqa: E402
-
-from tactile_nlp import exploration, pipeline  # noqa: E402
-from tactile_nlp.problem import load_problem  # noqa: E402
 
 PROBLEMS = ["square", "hexagon", "triangle", "ellipse"]
 COLUMNS = ["t", "probe", "contact", "normal", "true_pose"]

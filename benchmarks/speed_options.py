@@ -29,9 +29,9 @@ import time
 from pathlib import Path
 from typing import Any
 
-from tactile_nlp import pipeline, solver
-from tactile_nlp.bench import SUBSAMPLE_FOR_T
-from tactile_nlp.problem import load_problem
+from tactile_nlp.bench.runner import SUBSAMPLE_FOR_T
+from tactile_nlp.config.problem import load_problem
+from tactile_nlp.estimate import pipeline, solver
 
 ROOT = Path(__file__).resolve().parents[1]
 PROBLEM = ROOT / "problems" / "square.yaml"

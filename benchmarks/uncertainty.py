@@ -1,5 +1,5 @@
 """Calibration of the posterior covariance (issue 15): do the 1- and 2-sigma intervals of
-``tactile_nlp.uncertainty`` hold the truth as often as they claim?
+``tactile_nlp.posterior.uncertainty`` hold the truth as often as they claim?
 
 Simulated: the square of problems/square.yaml (T = 400, N = 8, hard motion, the paper's
 guess), over --seeds seeds per scenario: contact noise 0.5, 1 and 2 mm; motion noise 10 %
@@ -72,7 +72,7 @@ QUANTITIES = ("x", "y", "theta", "edge point", "corner point", "c")
 
 def z_scores(res, truth, post) -> dict[str, np.ndarray]:
     """|error| / std of each quantity of one solve."""
-    from tactile_nlp import uncertainty as U
+    from tactile_nlp.posterior import uncertainty as U
 
     tp = U.truth_in_gauge(truth.poses[res.knots], res.poses)
     err = res.poses - tp
@@ -100,10 +100,10 @@ def solve_case(args: tuple[str, list[str], dict[str, dict[str, float]]]) -> dict
     first is ``data``): z-scores by variant and quantity, timings."""
     import warnings
 
-    from tactile_nlp import uncertainty as U
-    from tactile_nlp.pipeline import estimate, load_data
-    from tactile_nlp.problem import load_problem
-    from tactile_nlp.settings import SensorNoiseSpec
+    from tactile_nlp.config.estimation_settings import SensorNoiseSpec
+    from tactile_nlp.config.problem import load_problem
+    from tactile_nlp.estimate.pipeline import estimate, load_data
+    from tactile_nlp.posterior import uncertainty as U
 
     path, overrides, variants = args
     problem = load_problem(path, overrides + ["estimation.uncertainty.enabled=false"])

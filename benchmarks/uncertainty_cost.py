@@ -28,9 +28,9 @@ CHILD = r"""
 import json, sys, time
 import numpy as np
 from tactile_nlp import uncertainty as U
-from tactile_nlp.pipeline import estimate, load_data
-from tactile_nlp.problem import load_problem
-from tactile_nlp.settings import UncertaintySpec
+from tactile_nlp.estimate.pipeline import estimate, load_data
+from tactile_nlp.config.problem import load_problem
+from tactile_nlp.config.estimation_settings import UncertaintySpec
 
 T, noise, repeats = int(sys.argv[1]), float(sys.argv[2]), int(sys.argv[3])
 sub = {400: 25, 10000: 1}[T] if T in (400, 10000) else 10000 // T

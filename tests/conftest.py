@@ -48,7 +48,7 @@ def polygon(request: pytest.FixtureRequest) -> np.ndarray:
     """A polygon by name, for ``parametrize("polygon", [...], indirect=True)``: square,
     pentagon, ellipse (60 x 40 mm semi-axes, 64 vertices) or heptagon (regular, radius
     30 mm, turned by 0.3 rad, centred at (5, -9))."""
-    from tactile_nlp.geometry import ellipse_polygon, regular_polygon
+    from tactile_nlp.model.geometry import ellipse_polygon, regular_polygon
 
     name = request.param
     if name == "ellipse":
@@ -89,7 +89,7 @@ def square_log(square: np.ndarray) -> Callable[[int], tuple]:
     """``square_log(steps)``: the square pushed ``steps`` steps of 0.2 mm by the 5 mm probe
     (mu 0.25, pushes at 10 deg, the paper's probe pushes), as (ContactLog, info); each log is
     simulated once per session."""
-    from tactile_nlp.exploration import contour_following
+    from tactile_nlp.data.simulator import contour_following
 
     made: dict[int, tuple] = {}
 
@@ -116,11 +116,11 @@ def write_file(tmp_path: Path) -> Callable[..., Path]:
 
 @pytest.fixture(scope="session")
 def make_record() -> Callable[..., object]:
-    """``make_record(**changes)``: a complete :class:`tactile_nlp.record.Result` of a small
+    """``make_record(**changes)``: a complete :class:`tactile_nlp.base.record.Result` of a small
     solve, with fields replaced by ``changes`` (a test's result.json without solving)."""
     import dataclasses
 
-    from tactile_nlp import record
+    from tactile_nlp.base import record
 
     def _make(**changes: object) -> record.Result:
         base = record.Result(

@@ -7,8 +7,9 @@ import json
 import numpy as np
 import pytest
 
-from tactile_nlp.cli import EXIT_OK, main
-from tactile_nlp.contact_log import ContactLog, load_csv, save_csv
+from tactile_nlp.cli import main
+from tactile_nlp.commands.common import EXIT_OK
+from tactile_nlp.data.contact_log import ContactLog, load_csv, save_csv
 
 # The documented format: optional '#' comment lines, a header naming the columns (any order;
 # true_x, true_y, true_theta optional), one row per sample; mm, rad; normal object -> probe.

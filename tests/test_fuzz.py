@@ -25,11 +25,13 @@ from typing import Any, get_args
 import numpy as np
 import pytest
 
-from tactile_nlp import fileio
-from tactile_nlp.cli import EXIT_BAD_INPUT, main
-from tactile_nlp.contact_log import save_csv
-from tactile_nlp.problem import Problem, ProblemError, load_problem
-from tactile_nlp.schema import _section_of, keys_of
+from tactile_nlp.base import fileio
+from tactile_nlp.cli import main
+from tactile_nlp.commands.common import EXIT_BAD_INPUT
+from tactile_nlp.config.problem import Problem, load_problem
+from tactile_nlp.config.schema import _section_of, keys_of
+from tactile_nlp.config.yaml_io import ProblemError
+from tactile_nlp.data.contact_log import save_csv
 
 SEED = 17
 ROOT = Path(__file__).resolve().parents[1]
@@ -133,7 +135,7 @@ def test_hostile_numbers_are_refused_naming_the_key_and_bound(path: str, kind: t
 
 
 def _bound(b: float) -> str:
-    from tactile_nlp.schema import number_text
+    from tactile_nlp.config.schema import number_text
 
     return number_text(b)
 
@@ -208,7 +210,7 @@ def test_accepted_extremes_run_to_an_honest_exit(override: str, tmp_path: Path,
 @pytest.fixture(scope="module")
 def good_log(tmp_path_factory: pytest.TempPathFactory) -> Path:
     """A tiny simulated square log (600 rows, with the true poses) as CSV."""
-    from tactile_nlp.pipeline import load_data
+    from tactile_nlp.estimate.pipeline import load_data
 
     log, _, _ = load_data(load_problem(SQUARE, ["data.simulate.steps=600"]))
     path = tmp_path_factory.mktemp("log") / "good.csv"
@@ -433,8 +435,10 @@ def _commands(tmp_path: Path, out: Path) -> dict[str, list[Any]]:
 def no_work(monkeypatch: pytest.MonkeyPatch) -> None:
     """Any simulation, log loading, sweep or benchmark fails the test: an output folder
     must be refused before the work (the issue: after the solve, so the work was lost)."""
-    from tactile_nlp import bench, codegen, pipeline
-    from tactile_nlp.sweep import cli as sweep_cli
+    from tactile_nlp.bench import runner as bench
+    from tactile_nlp.commands import sweep as sweep_cli
+    from tactile_nlp.estimate import pipeline
+    from tactile_nlp.export import codegen
 
     def fail(*a: Any, **k: Any) -> None:
         pytest.fail("the work started before --out was checked")
@@ -545,7 +549,7 @@ def test_a_damaged_export_is_refused_before_the_solve(damage, fake_export, tmp_p
                                                       earlier, monkeypatch):
     """The issue: a corrupt manifest gave a JSONDecodeError traceback, a truncated library a
     bus error (exit 135) with no message."""
-    from tactile_nlp import pipeline
+    from tactile_nlp.estimate import pipeline
 
     monkeypatch.setattr(pipeline, "load_data", lambda *a: pytest.fail("the data were read"))
     before = earlier()
@@ -558,7 +562,7 @@ def test_a_damaged_export_is_refused_before_the_solve(damage, fake_export, tmp_p
 
 def test_a_cc_that_does_not_exist_is_an_error(tmp_path, capsys, monkeypatch):
     """The issue: CC=/nonexistent/cc was silently ignored (cc used instead)."""
-    from tactile_nlp import codegen
+    from tactile_nlp.export import codegen
 
     monkeypatch.setenv("CC", "/nonexistent/cc")
     monkeypatch.setattr(codegen, "load_data", lambda *a: pytest.fail("solved first"))

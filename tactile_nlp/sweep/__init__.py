@@ -8,20 +8,13 @@ cases whose result holds the same settings (``store``, which also caches each di
 simulated log once); a case that raises is written as ``failed.json`` and retried on the
 next run; a worker that dies is detected and the sweep goes on. The tables (``tables``:
 table.csv, table.md, summary.md) and figures (``figures``) are written from the case files.
-``cli`` is the sub-command. Units: mm and rad.
+The sub-command is :mod:`tactile_nlp.commands.sweep`. Units: mm and rad.
 """
 
-from tactile_nlp.sweep.cli import EXIT_FAILED, EXIT_OK, register, run
 from tactile_nlp.sweep.figures import write_figures
 from tactile_nlp.sweep.runner import Scheduler, run_sweep
 from tactile_nlp.sweep.spec import Case, Sweep, load_sweep, sweep_from_dict
-from tactile_nlp.sweep.store import (
-    CASE_FIGURES,
-    SweepStore,
-    case_settings,
-    log_key,
-    settings_match,
-)
+from tactile_nlp.sweep.store import CASE_FIGURES, SweepStore, case_settings, log_key, settings_match
 from tactile_nlp.sweep.tables import Column, all_columns, collect_rows, write_tables
 from tactile_nlp.sweep.worker import run_case, simulate_to_cache
 
@@ -30,8 +23,6 @@ _settings_match = settings_match  # the single-module sweep's name for it
 __all__ = [
     "CASE_FIGURES",
     "all_columns",
-    "EXIT_FAILED",
-    "EXIT_OK",
     "Case",
     "Column",
     "Scheduler",
@@ -41,8 +32,6 @@ __all__ = [
     "collect_rows",
     "load_sweep",
     "log_key",
-    "register",
-    "run",
     "run_case",
     "run_sweep",
     "settings_match",

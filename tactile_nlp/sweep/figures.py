@@ -14,7 +14,7 @@ from tactile_nlp.sweep.tables import mean_std
 
 def write_figures(sweep: Sweep, out: Path, rows: list[dict]) -> list[Path]:
     """The figures the sweep file asks for (bars of G, Fig. 8 noise sensitivity)."""
-    from tactile_nlp import plotting
+    from tactile_nlp.output import figures as plotting
 
     written = []
     for f in sweep.figures:

@@ -24,7 +24,7 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
-from tactile_nlp.problem import ProblemError
+from tactile_nlp.config.yaml_io import ProblemError
 from tactile_nlp.sweep import worker
 from tactile_nlp.sweep.spec import Case, Sweep
 from tactile_nlp.sweep.store import SweepStore, case_meta, log_key

@@ -18,15 +18,9 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
-from tactile_nlp.data_checks import check_simulated_knots
-from tactile_nlp.problem import (
-    Problem,
-    ProblemError,
-    _got,
-    apply_overrides,
-    problem_from_dict,
-    read_yaml_mapping,
-)
+from tactile_nlp.config.problem import Problem, _got, apply_overrides, problem_from_dict
+from tactile_nlp.config.yaml_io import ProblemError, read_yaml_mapping
+from tactile_nlp.estimate.data_checks import check_simulated_knots
 from tactile_nlp.sweep.store import case_id_for, case_settings, settings_hash
 
 SWEEP_KEYS = ("base", "matrix", "cases", "paper", "figures", "description")

@@ -23,9 +23,10 @@ import shutil
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
-from tactile_nlp.fileio import normalise, write_json_atomic
-from tactile_nlp.problem import Problem, ProblemError, problem_from_dict
-from tactile_nlp.schema import fill_legacy_keys, identity_omissions
+from tactile_nlp.base.fileio import normalise, write_json_atomic
+from tactile_nlp.config.problem import Problem, problem_from_dict
+from tactile_nlp.config.schema import fill_legacy_keys, identity_omissions
+from tactile_nlp.config.yaml_io import ProblemError
 
 if TYPE_CHECKING:
     from tactile_nlp.sweep.spec import Case
@@ -43,7 +44,7 @@ CASE_FIGURES = ("initial_guess.png", "estimate.png", "instants.png")  # --plots,
 def case_settings(problem: Any) -> dict[str, Any]:
     """A problem's settings as a case stores and compares them: without the keys its
     identity leaves out (machine resources such as threads, and keys at their legacy value:
-    :func:`tactile_nlp.schema.identity_omissions`), so that a run with more threads, or a
+    :func:`tactile_nlp.config.schema.identity_omissions`), so that a run with more threads, or a
     version that only added keys, reuses the results."""
     d = normalise(problem.to_dict())
     for path in identity_omissions(problem):
@@ -98,7 +99,7 @@ def settings_match(stored: Any, case: Case) -> bool:
     :func:`problem_from_dict`, the key gets its default, which does what the old version
     did unless the key declares otherwise in the schema: then it counts as the value the
     old version behaved as, where this case computes the same
-    (``legacy`` metadata, :func:`tactile_nlp.schema.fill_legacy_keys`).
+    (``legacy`` metadata, :func:`tactile_nlp.config.schema.fill_legacy_keys`).
     """
     if not isinstance(stored, dict):
         return False

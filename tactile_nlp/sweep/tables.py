@@ -2,7 +2,7 @@
 (mean ± std over the seeds).
 
 Every column is declared once: the columns read from a case's result are
-:data:`tactile_nlp.record.COLUMNS` (a new result column is one entry there); the columns of
+:data:`tactile_nlp.base.record.COLUMNS` (a new result column is one entry there); the columns of
 the case itself (id, experiment, formulation, status, paper values, error) are
 :data:`CASE_COLUMNS` and :data:`CASE_TAIL` here. The rows, the CSV, table.md and
 summary.md all read :func:`all_columns`. The sweep's own matrix keys (all but the
@@ -19,8 +19,8 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
-from tactile_nlp import record
-from tactile_nlp.fileio import write_text_atomic
+from tactile_nlp.base import record
+from tactile_nlp.base.fileio import write_text_atomic
 from tactile_nlp.sweep.spec import SEED_KEYS, Case, Sweep, short_key
 from tactile_nlp.sweep.store import SweepStore
 
@@ -103,7 +103,7 @@ CASE_TAIL = (
 
 
 def all_columns() -> tuple[Column, ...]:
-    """Every column: the case's, the result record's (:data:`tactile_nlp.record.COLUMNS`,
+    """Every column: the case's, the result record's (:data:`tactile_nlp.base.record.COLUMNS`,
     read at call time), then status, paper values and the error."""
     return (*CASE_COLUMNS, *(_from_record(c) for c in record.COLUMNS), *CASE_TAIL)
 

@@ -29,9 +29,9 @@ from pathlib import Path
 from types import FrameType
 from typing import Any
 
-from tactile_nlp import interrupts
-from tactile_nlp.fileio import atomic_path, staged_outputs
-from tactile_nlp.problem import Problem
+from tactile_nlp.base import interrupts
+from tactile_nlp.base.fileio import atomic_path, staged_outputs
+from tactile_nlp.config.problem import Problem
 
 PARENT_POLL_S = 0.5  # how often a worker checks that the sweep's process is still there
 _state = {"worker": False, "busy": False, "orphaned": False, "stopping": False}
@@ -101,8 +101,8 @@ def _task() -> Iterator[None]:
 
 def simulate_to_cache(problem: Problem, path: str) -> float:
     """Simulate the problem's log and save it atomically as NPZ; returns seconds taken."""
-    from tactile_nlp.contact_log import save_npz
-    from tactile_nlp.pipeline import simulate_problem
+    from tactile_nlp.data.contact_log import save_npz
+    from tactile_nlp.estimate.pipeline import simulate_problem
 
     t0 = time.perf_counter()
     with _task():
@@ -131,8 +131,9 @@ def run_case(
 def _run_case(
     problem: Problem, meta: dict[str, Any], log_path: str | None, plots_dir: str | None
 ) -> dict[str, Any]:
-    from tactile_nlp.contact_log import load_npz
-    from tactile_nlp.pipeline import Truth, estimate, load_data, summary
+    from tactile_nlp.data.contact_log import load_npz
+    from tactile_nlp.estimate.outcome import Truth
+    from tactile_nlp.estimate.pipeline import estimate, load_data, summary
 
     t0 = time.perf_counter()
     try:
@@ -166,7 +167,7 @@ def _write_plots(
 ) -> None:
     """poses.csv and the figures, moved into the case folder together; result.json is not
     among them: the sweep writes it last, as the done mark."""
-    from tactile_nlp.report import ESTIMATE_FILES, write_estimate_files
+    from tactile_nlp.output.report import ESTIMATE_FILES, write_estimate_files
 
     managed = [f for f in ESTIMATE_FILES if f != "result.json"]
     with staged_outputs(case_dir, managed) as stage:

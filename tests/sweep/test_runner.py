@@ -17,9 +17,11 @@ import pytest
 import yaml
 
 from tactile_nlp.cli import main
-from tactile_nlp.sweep import CASE_FIGURES, collect_rows, load_sweep, run_sweep, worker
-from tactile_nlp.sweep.runner import Executor, Progress, Scheduler
-from tactile_nlp.sweep.store import SweepStore
+from tactile_nlp.sweep import worker
+from tactile_nlp.sweep.runner import Executor, Progress, Scheduler, run_sweep
+from tactile_nlp.sweep.spec import load_sweep
+from tactile_nlp.sweep.store import CASE_FIGURES, SweepStore
+from tactile_nlp.sweep.tables import collect_rows
 
 TWO_CASES = ("cases:\n  - {name: P, set: {estimation.mode: P}}\n"
              "  - {name: crash, set: {estimation.mode: P, estimation.subsample: 12}}\n")

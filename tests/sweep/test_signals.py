@@ -13,8 +13,8 @@ from pathlib import Path
 
 import pytest
 
+from tactile_nlp.base.fileio import exclusive_lock
 from tactile_nlp.cli import main
-from tactile_nlp.fileio import exclusive_lock
 
 # "long": the square in mode PS at T = 3,000 to a tolerance IPOPT cannot reach: about 10 s,
 # so a signal half a second after it starts lands inside the build or IPOPT.

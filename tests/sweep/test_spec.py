@@ -4,8 +4,9 @@ from __future__ import annotations
 
 import pytest
 
-from tactile_nlp.problem import ProblemError
-from tactile_nlp.sweep import load_sweep, log_key
+from tactile_nlp.config.yaml_io import ProblemError
+from tactile_nlp.sweep.spec import load_sweep
+from tactile_nlp.sweep.store import log_key
 
 
 def test_expansion_ids_and_settings(tiny_sweep) -> None:

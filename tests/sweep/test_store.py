@@ -8,7 +8,8 @@ import json
 import pytest
 
 from tactile_nlp.cli import main
-from tactile_nlp.sweep import CASE_FIGURES, SweepStore, load_sweep, settings_match
+from tactile_nlp.sweep.spec import load_sweep
+from tactile_nlp.sweep.store import CASE_FIGURES, SweepStore, settings_match
 
 
 def test_result_and_failure_marks(tiny_sweep, tmp_path) -> None:

@@ -7,8 +7,9 @@ import csv
 
 import pytest
 
-from tactile_nlp import record
-from tactile_nlp.sweep import load_sweep, tables
+from tactile_nlp.base import record
+from tactile_nlp.sweep import tables
+from tactile_nlp.sweep.spec import load_sweep
 from tactile_nlp.sweep.store import SweepStore
 
 PAPER = "paper:\n  P: {G_mm: 5.3, resnorm: 0.0, time_s: 2500}\n"

@@ -1,0 +1,67 @@
+"""The Python API: what a robot program or a notebook calls instead of the command line.
+
+    import tactile_nlp as tn
+
+    problem = tn.load_problem("problems/square.yaml", ["data.simulate.steps=4000"])
+    log, truth = tn.simulate(problem)          # or: log = tn.load_log("contacts.csv")
+    result = tn.solve(problem, log, truth)     # a tn.Result, as result.json holds it
+    print(result.G_mm, result.shape)
+
+    tracker = tn.Tracker(problem)              # online: one tn.Sample at a time
+    state = tracker.update(tn.Sample(t, probe, contact, normal))
+
+Units: mm and radians. ``solve`` runs the same code path as ``tactile-nlp solve`` (stages,
+checks, posterior); it raises :class:`PipelineError` (a subclass of ValueError) on a problem
+that cannot run as configured, and returns a result whose ``success`` is False when the
+solver did not converge.
+"""
+
+from __future__ import annotations
+
+import time
+from pathlib import Path
+
+from tactile_nlp.base.record import Result
+from tactile_nlp.config.problem import Problem, load_problem
+from tactile_nlp.data.contact_log import ContactLog, load_csv
+from tactile_nlp.estimate.outcome import Estimate, PipelineError, Truth
+from tactile_nlp.estimate.pipeline import estimate, load_data, result_record
+from tactile_nlp.online.tracker import Sample, Tracker, TrackState
+
+__all__ = [
+    "ContactLog", "Estimate", "PipelineError", "Problem", "Result", "Sample", "Tracker",
+    "TrackState", "Truth", "load_log", "load_problem", "simulate", "solve", "solve_estimate",
+]
+
+
+def load_log(path: str | Path) -> ContactLog:
+    """A contact log from a CSV file (columns and units: README's "Your own log")."""
+    return load_csv(Path(path))
+
+
+def simulate(problem: Problem) -> tuple[ContactLog, Truth]:
+    """The log of the problem's simulated push (``data.simulate``) and its ground truth."""
+    if problem.data.simulate is None:
+        raise PipelineError(f"{problem.source}: data: this problem loads a log; nothing to "
+                            "simulate")
+    log, truth, _ = load_data(problem)
+    assert truth is not None
+    return log, truth
+
+
+def solve_estimate(problem: Problem, log: ContactLog | None = None,
+                   truth: Truth | None = None) -> Estimate:
+    """The full in-memory estimate (NLP, iterate, posterior) of the problem on ``log``
+    (default: the problem's own data, simulated or read)."""
+    if log is None:
+        log, truth, _ = load_data(problem)
+    return estimate(problem, log, truth)
+
+
+def solve(problem: Problem, log: ContactLog | None = None,
+          truth: Truth | None = None) -> Result:
+    """Estimate shape and poses; the result record (what ``result.json`` holds). ``truth``
+    (optional) is used for the metrics only, never as an input."""
+    t0 = time.perf_counter()
+    est = solve_estimate(problem, log, truth)
+    return result_record(problem, est, time.perf_counter() - t0)

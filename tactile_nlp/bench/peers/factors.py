@@ -1,0 +1,303 @@
+"""The soft cost of the pipeline's NLP as a factor graph, for the peers GTSAM and Ceres.
+
+Factors, one kind per set of items the terms' scopes give: one per knot (its observation
+terms D and G: the knot's pose and the shape), one per motion interval (K and L: the
+interval's two poses and the shape, through c: the factor between consecutive poses, as an
+odometry factor would sit; with them the free space F, whose scope, every interval, is the
+same set where the log has no gap), one per interval across a gap (the gap prior; and F
+there, a kind of its own with F's every interval where motion and every interval differ),
+and one for the shape (the spacing S, and the centroid gauge as residuals weighted by
+sqrt(centroid_weight), as for trf). Variables (a GTSAM key, a Ceres parameter block): the
+shape, each pose, each free global scalar, holding only their free entries (the gauge theta
+of knot 0 is a constant inside the factors of knot 0, so it stays exactly fixed).
+
+Each kind is evaluated by one small CasADi function made from the same term registry as the
+NLP: the NLP built on 2 knots and one interval (a motion interval, or for the gap prior a
+cut one), its rows of that kind selected and expanded
+to SX, so that a factor evaluates its own rows only, with the same SX functions and the same
+structured Jacobians; a factor's data (its knot's observation, its interval's raw steps,
+the weights) is its row of a per-kind parameter table. Together the factors reproduce the
+pipeline's residual vector (tests/peers/test_factors.py). Units: mm and rad.
+"""
+
+from __future__ import annotations
+
+import time
+from dataclasses import dataclass, replace
+from typing import Any
+
+import casadi as ca
+import numpy as np
+
+
+@dataclass
+class Factor:
+    """One factor: its kind, item (knot, interval or 0), variables and where they go."""
+
+    kind: str
+    item: int  # row of the kind's tables
+    variables: list[int]  # variable ids, in block order
+    positions: list[np.ndarray]  # per variable: its entries' places in the small x
+    jacobian_columns: list[np.ndarray]  # per variable: its columns of the kind's Jacobian
+
+
+@dataclass
+class _Kind:
+    rows: int
+    r: Any  # (x_small, p_small) -> r  (buffer evaluation)
+    rj: Any  # (x_small, p_small) -> (r, J dense rows x cols, column-major)
+    x: np.ndarray
+    p: np.ndarray
+    r_out: np.ndarray
+    rj_out: tuple[np.ndarray, np.ndarray]
+    x_template: np.ndarray  # (items, n_x small): the start's values (the fixed entries)
+    params: np.ndarray  # (items, n_p small)
+    n_cols: int
+
+
+class FactorModel:
+    """The factors of ``nlp``'s soft cost at parameters ``p``, with ``x0`` for the fixed
+    entries and ``free`` the indices of the free variables of x.
+
+    ``variables``: per variable id, the indices in x of its free entries; ``factors``: the
+    factors, shape factor first (a factor whose variables are all fixed, as the shape's in
+    mode P, is a constant of the cost and left out). ``evaluate`` counts its wall time in
+    ``model_s``."""
+
+    def __init__(self, nlp: Any, x0: np.ndarray, p: np.ndarray, free: np.ndarray,
+                 centroid_weight: float) -> None:
+        from tactile_nlp.nlp.formulation import build
+
+        s, lay = nlp.structure, nlp.layout
+        if s.motion != "soft":
+            raise ValueError("factor-graph peers take least squares: build the NLP soft")
+        # the 2-knot NLPs whose interval 0 is a motion interval, or a cut one (gap prior)
+        smalls = [build(replace(s, n_knots=2, threads=1, motion_intervals=(0,),
+                                cut_intervals=()), nlp.terms)]
+        if s.cut_intervals:
+            smalls.append(build(replace(s, n_knots=2, threads=1, motion_intervals=(),
+                                        cut_intervals=(0,)), nlp.terms))
+        self.small = smalls[0]
+        self.model_s = 0.0
+        self.calls = {"r": 0, "rj": 0}
+        x0 = np.asarray(x0, dtype=float)
+        is_free = np.zeros(lay.n_x, dtype=bool)
+        is_free[np.asarray(free, dtype=int)] = True
+        blocks = _blocks(lay)
+        self.variables: list[np.ndarray] = []
+        var_of_block: dict[tuple, int] = {}
+        for key, idx in blocks.items():
+            f = idx[is_free[idx]]
+            if len(f):
+                var_of_block[key] = len(self.variables)
+                self.variables.append(f)
+        self.var_names = list(var_of_block)
+        self.variables_block = blocks
+        self.kinds: dict[str, _Kind] = {}
+        self.factors: list[Factor] = []
+        small_blocks = _blocks(self.small.layout)  # the same layout in every small NLP
+        for kind, names, items in _kind_groups(nlp):
+            small = _small_with(smalls, [t for t in nlp.terms if t.name in names])
+            r_expr, j_expr, local = _kind_rows(small, names, centroid_weight)
+            cols = np.concatenate([small_blocks[b] for b in local])
+            self.kinds[kind] = self._make_kind(small, kind, r_expr, j_expr[:, cols.tolist()],
+                                               items, lay, p, x0, small_blocks, blocks)
+            col_pos = {int(c): i for i, c in enumerate(cols)}
+            for k, knots in enumerate(_knots_of(kind, items, lay.n_knots)):
+                f = self._factor(kind, k, knots, local, small_blocks, var_of_block, is_free,
+                                 col_pos)
+                if f.variables:  # a factor of fixed variables only is a constant: left out
+                    self.factors.append(f)
+
+    def _make_kind(self, small: Any, kind: str, r_expr: ca.MX, j_expr: ca.MX,
+                   items: np.ndarray, lay: Any, p: np.ndarray, x0: np.ndarray,
+                   small_blocks: dict, blocks: dict) -> _Kind:
+        xs, ps = small.x, small.p
+        f_r = ca.Function(f"{kind}_r", [xs, ps], [r_expr]).expand()
+        f_rj = ca.Function(f"{kind}_rj", [xs, ps], [r_expr, ca.densify(j_expr)]).expand()
+        x = np.zeros(small.layout.n_x)
+        pp = np.zeros(small.layout.n_p)
+        r_out = np.zeros(r_expr.shape[0])
+        rj_out = (np.zeros(r_expr.shape[0]), np.zeros(j_expr.shape[0] * j_expr.shape[1]))
+        bufs = []
+        for fn, outs in ((f_r, (r_out,)), (f_rj, rj_out)):
+            buf, ev = fn.buffer()
+            buf.set_arg(0, memoryview(x))
+            buf.set_arg(1, memoryview(pp))
+            for i, o in enumerate(outs):
+                buf.set_res(i, memoryview(o))
+            bufs.append((buf, ev))
+        self._keep = getattr(self, "_keep", []) + [b for b, _ in bufs]
+        knots_of = _knots_of(kind, items, lay.n_knots)
+        interval_of = _interval_of(kind, items, lay.n_knots)
+        params = np.stack([_small_p(small.layout, lay, p, kn, iv)
+                           for kn, iv in zip(knots_of, interval_of)])
+        template = np.zeros((len(items), small.layout.n_x))
+        for b, idx in small_blocks.items():
+            big = np.stack([blocks[_big_key(b, kn)] for kn in knots_of])
+            template[:, idx] = x0[big]
+        return _Kind(r_expr.shape[0], bufs[0][1], bufs[1][1], x, pp, r_out, rj_out, template,
+                     params, j_expr.shape[1])
+
+    def _factor(self, kind: str, k: int, knots: tuple[int, int], local: list,
+                small_blocks: dict, var_of_block: dict, is_free: np.ndarray,
+                col_pos: dict[int, int]) -> Factor:
+        variables, positions, jcols = [], [], []
+        for b in local:
+            key = _big_key(b, knots)
+            if key not in var_of_block:
+                continue  # wholly fixed: a constant of the factor
+            mask = is_free[self.variables_block[key]]
+            variables.append(var_of_block[key])
+            positions.append(small_blocks[b][mask])
+            jcols.append(np.array([col_pos[int(c)] for c in small_blocks[b][mask]]))
+        return Factor(kind, k, variables, positions, jcols)
+
+    def evaluate(self, f: Factor, values: list[np.ndarray], jacobian: bool
+                 ) -> tuple[np.ndarray, list[np.ndarray] | None]:
+        """Factor ``f``'s weighted residual rows at its variables' ``values`` and, if
+        asked, its Jacobian block per variable (rows x the variable's size)."""
+        kd = self.kinds[f.kind]
+        kd.x[:] = kd.x_template[f.item]
+        for pos, v in zip(f.positions, values):
+            kd.x[pos] = v
+        kd.p[:] = kd.params[f.item]
+        t0 = time.perf_counter()
+        if jacobian:
+            kd.rj()
+            self.calls["rj"] += 1
+        else:
+            kd.r()
+            self.calls["r"] += 1
+        self.model_s += time.perf_counter() - t0
+        if not jacobian:
+            return kd.r_out.copy(), None
+        J = kd.rj_out[1].reshape(kd.n_cols, kd.rows).T
+        return kd.rj_out[0].copy(), [np.ascontiguousarray(J[:, c]) for c in f.jacobian_columns]
+
+    def values_of(self, x: np.ndarray) -> list[np.ndarray]:
+        """Each variable's value in the whole vector x."""
+        return [np.asarray(x, dtype=float)[idx].copy() for idx in self.variables]
+
+    def x_of(self, x0: np.ndarray, values: list[np.ndarray]) -> np.ndarray:
+        """The whole vector: x0 with the variables' values put in."""
+        x = np.asarray(x0, dtype=float).copy()
+        for idx, v in zip(self.variables, values):
+            x[idx] = v
+        return x
+
+
+def _blocks(lay: Any) -> dict[tuple, np.ndarray]:
+    """The variable blocks of a layout: ('shape',), ('pose', t), ('global', name)."""
+    out: dict[tuple, np.ndarray] = {("shape",): np.arange(lay.shape_slice.start,
+                                                           lay.shape_slice.stop)}
+    for t in range(lay.n_knots):
+        out[("pose", t)] = lay.pose_slice.start + 3 * t + np.arange(3)
+    for g in lay.globals:
+        out[("global", g)] = np.array([lay.global_index(g)])
+    return out
+
+
+def _big_key(b: tuple, knots: tuple[int, int]) -> tuple:
+    """The big NLP's block for small block ``b`` of a factor at ``knots``."""
+    return ("pose", knots[b[1]]) if b[0] == "pose" else b
+
+
+def _knots_of(kind: str, items: np.ndarray, n_knots: int) -> list[tuple[int, int]]:
+    """The big NLP's knots that the small NLP's knots 0 and 1 stand for."""
+    if kind == "knot":
+        return [(int(t), int(t)) for t in items]
+    if kind == "shape":
+        return [(0, min(1, n_knots - 1))] * len(items)
+    return [(int(j), int(j) + 1) for j in items]  # a kind of intervals
+
+
+def _interval_of(kind: str, items: np.ndarray, n_knots: int) -> list[int]:
+    last = max(n_knots - 2, 0)
+    if kind == "shape":
+        return [0] * len(items)
+    return [int(min(j, last)) for j in items]
+
+
+def _small_p(small: Any, lay: Any, p: np.ndarray, knots: tuple[int, int],
+             interval: int) -> np.ndarray:
+    """The small NLP's p for a factor: shared fields copied, its knots' and its interval's
+    entries of the per-knot and per-interval fields."""
+    from tactile_nlp.nlp.layout import Structure
+
+    out = np.zeros(small.n_p)
+    st = Structure(lay.n_points, lay.n_knots, lay.steps_per_interval)
+    for f in small.fields:
+        big, sm = p[lay.p_fields[f.name]], small.p_fields[f.name]
+        rows, cols = f.entry_shape(st)
+        size = rows * cols
+        if f.per is None:
+            out[sm] = big
+        elif f.per == "knot":
+            out[sm] = np.concatenate([big[size * k: size * (k + 1)] for k in knots])
+        else:
+            out[sm] = big[size * interval: size * (interval + 1)]
+    return out
+
+
+def _kind_groups(nlp: Any) -> list[tuple[str, set[str], np.ndarray]]:
+    """The factor kinds of ``nlp``: (name, its terms, its items), shape first. Terms per
+    interval whose scopes give the same intervals share a kind (K, L and F where the log has
+    no gap), named after the first one's scope ("interval": the motion intervals,
+    "every_interval", "cut")."""
+    s = nlp.structure
+    present = set(nlp.residual_blocks) | set(nlp.constraint_blocks or {})
+    groups: dict[tuple, tuple[str, set[str], np.ndarray]] = {}
+    for t in nlp.terms:
+        if t.name not in present:
+            continue
+        if t.scope.per is None:
+            key, name, items = ("shape",), "shape", np.zeros(1, dtype=int)
+        elif t.scope.per == "knot":
+            key, name, items = ("knot",), "knot", np.arange(s.n_knots)
+        else:
+            items = np.asarray(t.scope.items(s), dtype=int)
+            key, name = ("interval", tuple(items.tolist())), t.scope.name.replace(" ", "_")
+        if len(items):
+            groups.setdefault(key, (name, set(), items))[1].add(t.name)
+    order = {"shape": 0, "knot": 1}
+    return sorted(groups.values(), key=lambda g: order.get(g[0], 2))
+
+
+def _small_with(smalls: list, terms: list) -> Any:
+    """The small NLP in which every one of ``terms`` has an item 0 (a per-interval term:
+    its scope takes the small NLP's only interval)."""
+    for small in smalls:
+        present = set(small.residual_blocks) | set(small.constraint_blocks or {})
+        if all(t.name in present and 0 in t.scope.items(small.structure) for t in terms):
+            return small
+    raise ValueError(f"no 2-knot NLP holds the terms {[t.name for t in terms]} together")
+
+
+def _kind_rows(small: Any, names: set[str], centroid_weight: float) -> tuple[ca.MX, ca.MX,
+                                                                               list]:
+    """The weighted residual rows of the terms ``names`` at item 0 of the small NLP (MX of
+    the small x, p), their Jacobian rows over the whole small x, and the small blocks they
+    touch."""
+    n_g = small.g.shape[0]
+    j_g = small.jac_g.call([small.x, small.p])[1] if n_g else ca.MX(0, small.layout.n_x)
+    w = float(np.sqrt(centroid_weight))
+    r_parts, j_parts = [], []
+    for t in small.terms:
+        if t.name not in names:
+            continue
+        for blocks, vec, jac, scale in (
+            (small.residual_blocks, small.residuals, small.residual_jacobian, 1.0),
+            (small.constraint_blocks or {}, small.g, j_g, w),
+        ):
+            if t.name not in blocks:
+                continue
+            sl = blocks[t.name]
+            n = t.rows_for(small.structure) if t.scope.per is not None else sl.stop - sl.start
+            rows = list(range(sl.start, sl.start + n))  # item 0 of the small NLP
+            r_parts.append(scale * vec[rows])
+            j_parts.append(scale * jac[rows, :])
+    jac = ca.vertcat(*j_parts)
+    touched = set(np.asarray(jac.sparsity().get_col(), dtype=int).tolist())
+    local = [b for b, idx in _blocks(small.layout).items() if touched & set(idx.tolist())]
+    return ca.vertcat(*r_parts), jac, local

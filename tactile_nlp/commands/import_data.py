@@ -1,0 +1,260 @@
+"""``tactile-nlp import mit-push FILE.h5 --out DIR``: a contact log and a problem file.
+
+Writes DIR/contacts.csv (every probe sample, ``in_contact`` 1 where a contact was detected
+and empty contact and normal cells elsewhere, with the Vicon poses as ``true_*``) and
+DIR/problem.yaml (the outline as ``object.polygon``, the probe's effective radius, friction,
+``data.log``, mode P, the first recorded pose as ``estimation.initial_guess.pose``), so that
+``tactile-nlp solve DIR/problem.yaml --out OUT`` runs as is.
+Both files are written into a staging folder and moved into place together
+(:func:`tactile_nlp.base.fileio.staged_outputs`): an interrupted import never leaves a half-written
+file, or a new log beside an old problem file, in place of a finished import.
+"""
+
+from __future__ import annotations
+
+import argparse
+import math
+import sys
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import yaml
+
+from tactile_nlp.base.fileio import check_output_dir, staged_outputs
+from tactile_nlp.config.problem import problem_from_dict
+from tactile_nlp.data.contact_log import save_csv
+from tactile_nlp.data.mit_push import (
+    NOMINAL_MU_C,
+    NOMINAL_PROBE_RADIUS_MM,
+    OUTLINE_YAW_OFFSET,
+    ContactDetection,
+    ImportedPush,
+    ImportOptions,
+    MissingExtraError,
+    MitPushError,
+    import_push,
+)
+from tactile_nlp.data.outline import OutlineError
+
+EXIT_OK, EXIT_BAD_INPUT = 0, 2
+KNOTS_TARGET = 50  # default subsample: about this many knots
+MIN_GUESS_KNOTS = 20  # the paper's initial guess needs this many knots (initial_guess.MIN_KNOTS)
+
+
+# The estimator on real pushes (results/real.md, benchmarks/real.py: the best of the
+# configurations measured there). The model under-predicts the real rotation (by 1.4 x, with a
+# wide spread: results/real_physics.md), so hard motion constraints make the poses the
+# model's dead reckoning; as a soft cost, with the normals weighted as the measurements they
+# are (G 10, not the paper's 0.5) and the rotation gap as the model's (L 1000), the data
+# correct it; c is estimated after a first solve with c from the outline.
+REAL_PUSH_ESTIMATION: dict[str, Any] = {
+    "motion": "soft", "weights": {"G": 10.0, "L": 1000.0}, "limit_surface": "staged"}
+
+
+def default_subsample(n_rows: int) -> int:
+    """About ``KNOTS_TARGET`` knots (every row for short logs)."""
+    return max(1, n_rows // KNOTS_TARGET)
+
+
+def problem_dict(
+    imp: ImportedPush, name: str, mu_c: float, subsample: int, initial_pose: bool
+) -> dict[str, Any]:
+    """The problem file's content (mode P: the outline is known, the poses are estimated),
+    with the estimator settings :data:`REAL_PUSH_ESTIMATION` for real pushes."""
+    est: dict[str, Any] = {"mode": "P", "subsample": subsample, **REAL_PUSH_ESTIMATION}
+    if initial_pose:
+        est["initial_guess"] = {"pose": first_pose(imp)}
+    return {
+        "name": name,
+        "probe": {"radius": round(imp.effective_radius_mm, 4)},
+        "friction": {"mu_s": mu_c, "mu_c": mu_c},
+        "object": {"polygon": [[float(x), float(y)] for x, y in imp.vertices]},
+        "data": {"log": "contacts.csv"},
+        "estimation": est,
+    }
+
+
+def first_pose(imp: ImportedPush) -> list[float]:
+    """The object pose (centroid frame) at the log's first row in contact (the first knot
+    of the estimator, which reads the rows in contact)."""
+    first = int(np.flatnonzero(imp.detection.in_contact)[0])
+    return [float(v) for v in imp.poses[first]]
+
+
+def _header(imp: ImportedPush) -> list[str]:
+    s = imp.summary()
+    o = imp.options
+    cx, cy = imp.outline_centroid
+    return [
+        "Imported by `tactile-nlp import mit-push` (MIT pushing dataset) from",
+        f"  {imp.source.name}",
+        f"object.polygon: {imp.outline_source.name} in mm, turned by the outline yaw offset "
+        f"{math.degrees(o.outline_yaw_offset):g} deg,",
+        f"  counter-clockwise, simplified to {len(imp.vertices)} of {imp.n_outline_raw} vertices "
+        f"(Ramer-Douglas-Peucker, {o.simplify_mm:g} mm),",
+        f"  about its area centroid ({cx:.4f}, {cy:.4f}) mm of the outline file's frame.",
+        f"data.log: all {s['rows']} probe samples, {s['in_contact']} in contact (in_contact "
+        "1; the others with",
+        "  empty contact and normal cells); t = "
+        + ("probe-stream sample index;" if o.time_base == "samples" else "seconds;")
+        + " true_* = the Vicon pose of the centroid frame.",
+        f"probe.radius: effective radius = nominal {o.detection.probe_radius_mm:g} mm "
+        f"{s['probe_offset_mm']:+.3f} mm ("
+        + ("estimated" if s["probe_offset_estimated"] else "given") + ").",
+        "estimation: soft motion, G 10, L 1000, c estimated (staged): the settings for real",
+        "  pushes of results/real.md (the paper's hard motion from the schema: motion: hard).",
+        "estimation.initial_guess.pose: the Vicon pose (centroid frame, mm, rad) at the first "
+        "row in contact,",
+        "  as vision at the start would give it; mode P holds the first knot there "
+        "(initial_guess.hold_pose).",
+    ]
+
+
+IMPORT_FILES = ("contacts.csv", "problem.yaml")  # what an import writes
+
+
+def write_import(
+    imp: ImportedPush,
+    out: Path,
+    *,
+    name: str | None = None,
+    mu_c: float = NOMINAL_MU_C,
+    subsample: int | None = None,
+    initial_pose: bool = True,
+) -> tuple[Path, Path]:
+    """Write OUT/contacts.csv and OUT/problem.yaml (validated before writing); with
+    ``initial_pose``, the first recorded pose as ``estimation.initial_guess.pose``."""
+    log = imp.contact_log()
+    n_contact = int(log.in_contact.sum())
+    if n_contact < 2:
+        raise MitPushError(f"{imp.source}: {n_contact} rows in contact: nothing to write")
+    name = name or imp.source.stem
+    sub = subsample or default_subsample(n_contact)
+    d = problem_dict(imp, name, mu_c, sub, initial_pose)
+    problem_from_dict(d, str(out / "problem.yaml"), base_dir=out)
+    header = _header(imp) if initial_pose else _header(imp)[:-2]
+    text = "".join(f"# {line}\n" for line in header)
+    text += yaml.safe_dump(d, sort_keys=False, default_flow_style=None, width=100)
+    with staged_outputs(out, IMPORT_FILES) as stage:
+        save_csv(log, stage / "contacts.csv")
+        (stage / "problem.yaml").write_text(text, encoding="utf-8")
+    return out / "contacts.csv", out / "problem.yaml"
+
+
+def describe(imp: ImportedPush) -> str:
+    """One paragraph for stderr: what was detected."""
+    s = imp.summary()
+    text = (f"{imp.source.name}: {s['rows']} probe samples, {s['in_contact']} in contact "
+            f"({s['contact_segments']} contact segments)")
+    if s["in_contact"]:
+        text += (f"; push {s['push_length_mm']:.1f} mm, object travel "
+                 f"{s['object_travel_mm']:.1f} mm, rotation "
+                 f"{math.degrees(s['object_rotation_rad']):+.1f} deg")
+    how = "estimated" if s["probe_offset_estimated"] else "given"
+    text += (f"; probe offset {s['probe_offset_mm']:+.2f} mm ({how}; effective radius "
+             f"{s['effective_radius_mm']:.3f} mm); force stream "
+             + ("frozen (not used)" if s["force_frozen"] else "live"))
+    return text + "".join(f"\n  note: {n}" for n in imp.notes)
+
+
+def cmd_mit_push(args: argparse.Namespace) -> int:
+    """Import one push and write DIR/contacts.csv and DIR/problem.yaml."""
+    det = ContactDetection(
+        probe_radius_mm=args.probe_radius, probe_offset_mm=args.probe_offset,
+        tolerance_mm=args.tolerance, force_threshold_n=args.force_threshold,
+    )
+    opts = ImportOptions(
+        detection=det, outline_yaw_offset=math.radians(args.outline_yaw_offset_deg),
+        simplify_mm=args.simplify, normals=args.normals, time_base=args.time_base,
+    )
+    check_output_dir(args.out)  # before the import's work (an OutputError: exit 2)
+    try:
+        imp = import_push(args.file, args.shape_file, opts)
+        _log(describe(imp))
+        files = write_import(imp, args.out, name=args.name, mu_c=args.mu_c,
+                             subsample=args.subsample, initial_pose=args.initial_pose)
+    except (MitPushError, OutlineError, MissingExtraError) as exc:
+        _log(f"error: {exc}")
+        return EXIT_BAD_INPUT
+    if imp.detection.in_contact.sum() < MIN_GUESS_KNOTS and not args.initial_pose:
+        _log(f"WARNING: fewer than {MIN_GUESS_KNOTS} rows in contact: without a first pose "
+             "the guess needs that many knots, so `tactile-nlp solve` will refuse this log")
+    for f in files:
+        print(f)
+    return EXIT_OK
+
+
+def _log(msg: str) -> None:
+    print(msg, file=sys.stderr, flush=True)
+
+
+def _positive(kind: type, zero: bool = False) -> Any:
+    """argparse type: a number > 0 (>= 0 with ``zero``)."""
+    what = f"{'non-negative' if zero else 'positive'} {'integer' if kind is int else 'number'}"
+
+    def check(text: str) -> Any:
+        try:
+            v = kind(text)
+        except ValueError:
+            v = None
+        if v is None or not math.isfinite(v) or not (v >= 0 if zero else v > 0):
+            raise argparse.ArgumentTypeError(f"expected a {what}, got {text!r}")
+        return v
+
+    return check
+
+
+def _add_mit_push(sub: Any) -> None:
+    p = sub.add_parser(
+        "mit-push", help="one push of the MIT pushing dataset (h5; needs the [mit] extra)",
+        description="Read one push (tip_pose, object_pose, ft_wrench), resample it onto the "
+        "probe stream, convert m -> mm and the Vicon pose to the outline's centroid frame, "
+        "detect contact (probe-to-outline distance within --tolerance of the effective radius, "
+        "and |F| >= --force-threshold where the force stream is live), and write "
+        "OUT/contacts.csv and OUT/problem.yaml (mode P).")
+    p.add_argument("file", type=Path, help="push file, motion_surface=..._shape=<shape>_....h5")
+    p.add_argument("--shape-file", type=Path, default=None, metavar="SHAPE_ext.npy",
+                   help="outline (m); default: ../shapes/<shape>_ext.npy beside the file")
+    p.add_argument("--out", type=Path, required=True, help="output folder")
+    p.add_argument("--name", default=None, help="problem name (default: the file's stem)")
+    p.add_argument("--normals", choices=("outline", "force"), default="outline",
+                   help="contact normals from the outline at the Vicon pose (default) or the "
+                   "force direction (refused on a frozen force stream)")
+    p.add_argument("--time-base", choices=("samples", "seconds"), default="samples",
+                   help="log t: probe-stream sample index (default; a dropped row is a contact "
+                   "loss) or seconds (the stream's timing jitter then reads as gaps)")
+    p.add_argument("--probe-radius", type=_positive(float), default=NOMINAL_PROBE_RADIUS_MM,
+                   help=f"nominal probe radius, mm (default {NOMINAL_PROBE_RADIUS_MM})")
+    p.add_argument("--probe-offset", type=float, default=None, metavar="MM",
+                   help="effective minus nominal radius, mm (default: estimated per push)")
+    p.add_argument("--tolerance", type=_positive(float), default=ContactDetection.tolerance_mm,
+                   metavar="MM", help="contact band half-width around the effective radius")
+    p.add_argument("--force-threshold", type=_positive(float, zero=True),
+                   default=ContactDetection.force_threshold_n, metavar="N",
+                   help="minimum force of a contact where the stream is live")
+    p.add_argument("--outline-yaw-offset-deg", type=float,
+                   default=math.degrees(OUTLINE_YAW_OFFSET),
+                   help="outline frame = Vicon frame turned by this, degrees (default 90)")
+    p.add_argument("--simplify", type=_positive(float, zero=True),
+                   default=ImportOptions.simplify_mm, metavar="MM",
+                   help="outline simplification tolerance, mm (0: only collinear points)")
+    p.add_argument("--mu-c", type=_positive(float, zero=True), default=NOMINAL_MU_C,
+                   help="probe-object friction")
+    p.add_argument("--subsample", type=_positive(int), default=None,
+                   help=f"estimation.subsample (default: about {KNOTS_TARGET} knots)")
+    p.add_argument("--initial-pose", action=argparse.BooleanOptionalAction, default=True,
+                   help="write estimation.initial_guess.pose, the Vicon pose at the first row "
+                   "in contact (default; --no-initial-pose: the solve then guesses it from "
+                   "the contacts)")
+    p.set_defaults(func=cmd_mit_push)
+
+
+def register(subparsers: Any) -> None:
+    """Add ``import <format>`` to the CLI."""
+    p = subparsers.add_parser(
+        "import", help="import a recording in a foreign format (contact log + problem file)",
+        description="Convert a recording into the project's contact log (CSV) and a problem "
+        "file that `tactile-nlp solve` runs.")
+    sub = p.add_subparsers(dest="format", required=True, metavar="FORMAT")
+    _add_mit_push(sub)

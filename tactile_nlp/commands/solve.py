@@ -1,0 +1,145 @@
+"""``tactile-nlp simulate``, ``solve`` and ``keys``: the main job and its helpers."""
+
+from __future__ import annotations
+
+import argparse
+import time
+from pathlib import Path
+from typing import Any
+
+from tactile_nlp.commands.common import (
+    EXIT_BAD_INPUT,
+    EXIT_NOT_CONVERGED,
+    EXIT_OK,
+    add_out_arg,
+    add_problem_args,
+)
+from tactile_nlp.commands.common import log as say
+
+
+def describe_input(problem: Any) -> str:
+    """What ``load_data`` will read: the log's path and size, or the simulation."""
+    path = problem.log_path()
+    if path is None:
+        return f"simulating {problem.data.simulate.steps} steps"
+    try:
+        size = f" ({path.stat().st_size / 1e6:.1f} MB)"
+    except OSError:
+        size = ""
+    return f"reading {path}{size}"
+
+
+def cmd_simulate(args: argparse.Namespace) -> int:
+    from tactile_nlp.base.fileio import check_output_dir
+    from tactile_nlp.config.problem import load_problem
+    from tactile_nlp.estimate.pipeline import load_data
+    from tactile_nlp.output.report import write_simulation
+
+    problem = load_problem(args.problem, args.overrides)
+    if problem.data.simulate is None:
+        say(f"{args.problem}: data: this problem loads a log ({problem.data.log}); "
+             "nothing to simulate")
+        return EXIT_BAD_INPUT
+    check_output_dir(args.out)
+    t0 = time.perf_counter()
+    say(f"simulating {problem.data.simulate.steps} steps of {problem.name} ...")
+    log, truth, info = load_data(problem)
+    t1 = time.perf_counter()
+    files = write_simulation(args.out, log, truth)
+    say(f"simulated in {t1 - t0:.3f} s (files written in {time.perf_counter() - t1:.1f} s): "
+         f"c = {info.c:.3f} mm, "
+         f"{info.revolutions:.2f} revolutions, sticking {100 * info.stick_fraction:.1f} % of "
+         f"steps, object moved {info.translation_mm:.1f} mm (path {info.path_mm:.1f} mm) and "
+         f"turned {info.rotation_rad * 57.29577951308232:.1f} deg")
+    for f in files:
+        print(f)
+    return EXIT_OK
+
+
+def cmd_solve(args: argparse.Namespace) -> int:
+    from tactile_nlp.base.fileio import check_output_dir
+    from tactile_nlp.config.problem import load_problem
+    from tactile_nlp.estimate.data_checks import check_simulated_knots
+    from tactile_nlp.estimate.diagnostics import time_line_text
+    from tactile_nlp.estimate.pipeline import estimate, load_data, summary
+    from tactile_nlp.output.report import write_estimate
+
+    t0 = time.perf_counter()
+    problem = load_problem(args.problem, args.overrides)
+    check_simulated_knots(problem)  # before the simulation
+    check_output_dir(args.out)
+    factory = None
+    if args.compiled is not None:  # a broken export is found before the data are read
+        from tactile_nlp.export.codegen import compiled_solver_factory
+
+        factory = compiled_solver_factory(args.compiled)
+    say(f"{problem.name}: loading data ({describe_input(problem)}) ...")
+    log, truth, _ = load_data(problem)
+    est = problem.estimation
+    say(f"{problem.name}: {len(log)} samples (loaded in {time.perf_counter() - t0:.1f} s); "
+         f"solving mode {est.mode}, motion {est.motion}, prediction {est.prediction}, "
+         f"subsample {est.subsample} ...")
+    result = estimate(problem, log, truth, solver_factory=factory)
+    info = summary(problem, result, time.perf_counter() - t0)
+    files = write_estimate(args.out, info, result, log, truth,
+                           problem.estimator_probe_radius(), plots=not args.no_plots)
+    say(f"{problem.name}: {time_line_text(result)}")
+    s = result.solve
+    g = info["G_mm"]
+    g0 = info["G_initial_mm"]
+    metric = "" if g is None else f", G = {g:.4f} mm (initial guess {g0:.2f} mm)"
+    for st in result.stages:
+        say(f"stage '{st.stage}': {st.status} after {st.iterations} iterations")
+    say(f"{s.status} after {s.iterations} iterations, cost {s.f:.6g}{metric}; "
+         f"build {result.total_build_s:.2f} s, solve {result.total_solve_s:.2f} s"
+         + (f" (all {len(result.stages) + 1} stages)" if result.stages else ""))
+    for f in files:
+        print(f)
+    for w in result.warnings:
+        say(f"WARNING: {w}")
+    return EXIT_OK if s.success else EXIT_NOT_CONVERGED
+
+
+def cmd_keys(args: argparse.Namespace) -> int:
+    from tactile_nlp.config.problem import render_keys
+
+    try:
+        text = render_keys(args.prefix)
+    except KeyError:
+        say(f"error: no problem-file key is {args.prefix!r} or below it "
+             "(`tactile-nlp keys` lists them all)")
+        return EXIT_BAD_INPUT
+    print(text)
+    return EXIT_OK
+
+
+def register(subparsers: Any) -> None:
+    """Add ``simulate``, ``solve`` and ``keys``."""
+    p = subparsers.add_parser(
+        "simulate", help="simulate contour following; write contacts.csv + PNG",
+        description="Simulate the problem's push (data.simulate) and write "
+        "OUT/contacts.csv and OUT/contacts.png (like the paper's Fig. 2b).")
+    add_problem_args(p)
+    add_out_arg(p)
+    p.set_defaults(func=cmd_simulate)
+
+    p = subparsers.add_parser(
+        "solve", help="estimate shape and poses; write result.json, CSV, PNGs",
+        description="Simulate or load the contact log, build the NLP, make the "
+        "initial guess, solve with IPOPT, evaluate against the truth when known, "
+        "and write OUT/result.json, OUT/poses.csv and figures. Exit code 3 if "
+        "IPOPT did not converge (results are still written).")
+    add_problem_args(p)
+    add_out_arg(p)
+    p.add_argument("--compiled", type=Path, default=None, metavar="DIR",
+                   help="solve with the compiled library exported to DIR by `tactile-nlp export`")
+    p.add_argument("--no-plots", action="store_true", help="skip the figures")
+    p.set_defaults(func=cmd_solve)
+
+    p = subparsers.add_parser("keys", help="list the problem-file keys: default, unit, range, doc",
+                       description="Print every key of a problem file (or those under PREFIX) "
+                       "with its default, unit, what a value must be, and what it does; all "
+                       "derived from tactile_nlp/config/estimation_settings.py, the schema.")
+    p.add_argument("prefix", nargs="?", default="", metavar="PREFIX",
+                   help="a key path, e.g. estimation.solver (default: all keys)")
+    p.set_defaults(func=cmd_keys)

@@ -1,0 +1,182 @@
+"""``tactile-nlp track PROBLEM.yaml --out DIR [--realtime]``: the problem's log replayed as a
+stream through the moving-horizon tracker (tactile_nlp.online.tracker).
+
+Writes ``DIR/track.csv`` (one row per update: t, time_s, knot, phase, latency_ms,
+delay_ms, iterations, status, the newest knot's pose x, y, theta, c, G_mm of the estimate
+so far when the truth is known, and the shape s0_x, s0_y, ...), ``DIR/result.json`` (the
+result record with its ``online`` figures; G uses each knot's pose as last estimated and
+the final shape) and ``DIR/track.png`` (G and the outline over time, the delays). Exit
+codes as ``solve``: 0 done, 2 bad input, 3 an update failed or the start-up never ended
+(the estimates are provisional), 130 interrupted (nothing is written).
+"""
+
+from __future__ import annotations
+
+import argparse
+import csv
+import io
+import json
+import sys
+import time
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from tactile_nlp.base.fileio import write_text_atomic
+from tactile_nlp.commands.common import add_out_arg, add_problem_args
+
+
+def _log(msg: str) -> None:
+    print(msg, file=sys.stderr, flush=True)
+
+
+def knots_in(log: Any, subsample: int) -> int:
+    """Knots the batch (and the tracker) make of a log: rows in contact 0, s, 2s, ..."""
+    rows = int(np.sum(log.in_contact)) if log.in_contact is not None else len(log)
+    return len(range(0, rows, subsample))
+
+
+def cmd_track(args: argparse.Namespace) -> int:
+    from tactile_nlp.config.problem import load_problem
+    from tactile_nlp.estimate.metrics import G_metric
+    from tactile_nlp.estimate.pipeline import load_data
+    from tactile_nlp.online.replay import final_metrics, replay, track_record
+    from tactile_nlp.online.tracker import TRACKING, Tracker, TrackerError
+
+    t_start = time.perf_counter()
+    problem = load_problem(args.problem, args.overrides)
+    log, truth, _ = load_data(problem)
+    online, est = problem.online, problem.estimation
+    n_knots = knots_in(log, est.subsample)
+    if online.window_knots > n_knots:
+        raise TrackerError(
+            f"{problem.source}: online.window_knots: a window of {online.window_knots} knots "
+            f"is longer than the log ({n_knots} knots of {est.subsample} rows): that is the "
+            "batch solve, `tactile-nlp solve`")
+    compiled = None
+    if args.compiled is not None:
+        from tactile_nlp.export.tracker import compiled_functions
+
+        compiled = compiled_functions(args.compiled)
+    tracker = Tracker(problem, compiled=compiled)
+    _log(f"{problem.name}: tracking {len(log)} samples ({n_knots} knots) with a window of "
+         f"{tracker.W} knots, solver {tracker.solver_name} ({tracker.max_iter} iterations), "
+         f"{'in real time' if args.realtime else 'as fast as possible'} ...")
+    history: list[dict[str, Any]] = []
+    last_line = [0.0]
+    rows = tracker.knot_rows
+
+    def observe(rep: Any, taken: int) -> None:
+        u = rep.updates[-1]
+        g = None
+        if truth is not None:
+            k = u.state.knot + 1
+            g = G_metric(u.state.shape, tracker.knot_poses()[:k], truth.vertices,
+                         truth.poses[rows()[:k]])
+        history.append({"G_mm": g, "true_pose": None if truth is None else
+                        truth.poses[rows()[u.state.knot]]})
+        now = time.perf_counter()
+        if now - last_line[0] > 1.0 or taken == len(log):
+            last_line[0] = now
+            delays = np.array([v.delay_ms for v in rep.updates])
+            gtxt = "" if g is None else f", G so far {g:.4g} mm"
+            _log(f"track: knot {u.state.knot + 1}/{n_knots}, t {u.t:g}, {u.state.phase}, "
+                 f"delay p50 {np.median(delays):.1f} ms, p99 {np.percentile(delays, 99):.1f} "
+                 f"ms{gtxt}")
+
+    rep = replay(tracker, log, realtime=args.realtime, observe=observe)
+    if not rep.updates:
+        raise TrackerError(f"{problem.source}: the log has fewer than 2 knots: nothing to track")
+    warnings = []
+    if tracker.phase != TRACKING:
+        warnings.append(f"the start-up never ended: the log covers less than "
+                        f"online.start_revolutions = {online.start_revolutions} revolutions; "
+                        "the estimates are provisional (the start circle under a prior)")
+    failed = [u for u in rep.updates if not u.state.success]
+    if failed:
+        warnings.append(f"{len(failed)} updates failed (first at knot {failed[0].knot}: "
+                        f"status {failed[0].state.status})")
+    metrics = {} if truth is None else final_metrics(tracker, truth.vertices,
+                                                     truth.poses[tracker.knot_rows()])
+    result = track_record(problem, tracker, rep, metrics, warnings,
+                          time.perf_counter() - t_start)
+    files = write_outputs(args.out, rep, history, tracker, result, truth,
+                          plots=not args.no_plots)
+    o = result.online
+    gtxt = "" if result.G_mm is None else f", G = {result.G_mm:.4f} mm"
+    _log(f"{o.updates} updates in {o.compute_s:.2f} s for {o.duration_s:.1f} s of recording "
+         f"({o.duration_s / max(o.compute_s, 1e-9):.1f}x real time), delay p50 "
+         f"{o.latency_ms.p50:.1f} ms, p99 {o.latency_ms.p99:.1f} ms, max "
+         f"{o.latency_ms.max:.0f} ms{gtxt}")
+    for f in files:
+        print(f)
+    for w in warnings:
+        _log(f"WARNING: {w}")
+    return 0 if result.success else 3
+
+
+def write_outputs(out: Path, rep: Any, history: list[dict[str, Any]], tracker: Any,
+                  result: Any, truth: Any, plots: bool = True) -> list[Path]:
+    """track.csv, result.json and (``plots``) track.png, moved into ``out`` together
+    (result.json last; :func:`tactile_nlp.base.fileio.staged_outputs`): an interrupted run
+    replaces nothing, and a run without plots removes the previous run's figure."""
+    from tactile_nlp.base.fileio import staged_outputs
+
+    with staged_outputs(out, TRACK_FILES, last="result.json") as stage:
+        names = _write_track_files(stage, rep, history, tracker, result, truth, plots)
+    return [Path(out) / n for n in names]
+
+
+TRACK_FILES = ("track.csv", "result.json", "track.png")  # what `track` writes
+
+
+def _write_track_files(out: Path, rep: Any, history: list[dict[str, Any]], tracker: Any,
+                       result: Any, truth: Any, plots: bool) -> list[str]:
+    """Write the track's files into ``out`` (a staging folder); returns their names."""
+    unit = tracker.problem.online.time_unit_s
+    t0 = rep.updates[0].t if rep.updates else 0.0
+    n = len(rep.final.shape)
+    head = ["t", "time_s", "knot", "phase", "latency_ms", "delay_ms", "iterations", "status",
+            "x", "y", "theta", "c", "G_mm"] + [f"s{i}_{a}" for i in range(n) for a in "xy"]
+    text = io.StringIO()
+    w = csv.writer(text, lineterminator="\n")
+    w.writerow(head)
+    for u, h in zip(rep.updates, history):
+        s = u.state
+        g = "" if h["G_mm"] is None else repr(h["G_mm"])
+        w.writerow([repr(u.t), repr((u.t - t0) * unit), s.knot, s.phase, f"{u.latency_ms:.4f}",
+                    f"{u.delay_ms:.4f}", s.iterations, s.status, *map(repr, s.pose.tolist()),
+                    repr(s.c), g, *map(repr, s.shape.ravel().tolist())])
+    files = [write_text_atomic(out / "track.csv", text.getvalue())]
+    files.append(write_text_atomic(out / "result.json",
+                                   json.dumps(result.to_dict(), indent=1) + "\n"))
+    if plots:
+        from tactile_nlp.output.track_figures import Instant, plot_track
+
+        instants = [Instant((u.t - t0) * unit, u.delay_ms, u.state.phase, u.state.shape,
+                            u.state.pose, h["G_mm"], h["true_pose"])
+                    for u, h in zip(rep.updates, history)]
+        plot_track(out / "track.png", instants, None if truth is None else truth.vertices)
+    return [Path(f).name for f in files] + (["track.png"] if plots else [])
+
+
+def register(subparsers: Any) -> None:
+    """Add the ``track`` sub-command."""
+    p = subparsers.add_parser(
+        "track", help="replay the problem's log through the online tracker",
+        description="Replay the problem's contact log (data.log, or data.simulate's) as a "
+        "stream through the moving-horizon tracker (settings: the online section) and write "
+        "OUT/track.csv (one row per update), OUT/result.json (with online: updates, rate, "
+        "delays, window) and OUT/track.png. Exit code 3 if an update failed or the start-up "
+        "never ended.")
+    add_problem_args(p)
+    add_out_arg(p)
+    p.add_argument("--realtime", action="store_true",
+                   help="deliver the samples at their recorded rate (online.time_unit_s "
+                   "seconds per unit of t), not as fast as the tracker takes them")
+    p.add_argument("--compiled", type=Path, default=None, metavar="DIR",
+                   help="the window's functions from the library `tactile-nlp "
+                   "export-tracker` compiled into DIR")
+    p.add_argument("--no-plots", action="store_true", help="skip the figure")
+    p.set_defaults(func=cmd_track)

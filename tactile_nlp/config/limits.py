@@ -1,0 +1,38 @@
+"""The types and plausibility limits shared by the settings sections (mm, rad).
+
+Every number of a problem file has a plausible range, upper bounds included: far beyond any
+committed problem, sweep or import, and far below what would overflow, exhaust memory or run
+for hours.
+"""
+
+from __future__ import annotations
+
+from typing import Literal
+
+Mode = Literal["PS", "P", "S"]
+Motion = Literal["hard", "soft"]
+Prediction = Literal["integrated", "single"]
+SoftminKind = Literal["weighted", "logsumexp"]
+Hessian = Literal["gauss-newton", "exact"]
+Robust = Literal["none", "huber", "soft_l1"]
+LimitSurface = Literal["shape", "free", "staged"]
+PhysicsMode = Literal["auto", "known", "staged", "free"]
+Counting = Literal["auto", "spacing", "lattice"]
+InitialGuessKind = Literal["paper", "truth", "truth+noise"]
+LinearSolver = Literal["mumps", "spral", "ma27", "ma57", "ma86", "ma97"]
+Corner = Literal["lower-left", "lower-right", "upper-left", "upper-right"]
+
+# Plausibility limits of numbers that appear in several keys (mm, rad)
+MAX_COORD_MM = 1.0e4  # a vertex or start point within 10 m of the object frame's origin
+MAX_POSITION_MM = 1.0e5  # a pose within 100 m of the world origin
+MAX_ANGLE_RAD = 1.0e3  # a pose angle within about 160 turns
+MAX_VERTICES = 512  # an outline's vertices (the MIT outlines: <= 99; a simulated step: O(n))
+MAX_SEED = 2**32 - 1  # a 32-bit random seed
+MAX_MU = 2.0  # a friction coefficient (rubber on rough ground is about 1-2)
+MAX_RADIUS_MM = 500.0  # a probe radius
+MAX_STEPS = 1_000_000  # simulated steps (12 s of simulation), a knot stride
+MAX_KNOTS = 100_000  # knots of a solve: a 400 s log at 250 Hz, unsubsampled (issue 16)
+MAX_CONTROL_POINTS = 256  # N (N = 32 takes 1 s at T = 400; the NLP's dense block is 2N wide)
+MAX_ITERATIONS = 100_000  # IPOPT iterations
+MAX_WEIGHT = 1.0e9  # a cost weight (the stiff-penalty studies use 1e6)
+MIN_KNOTS = 20  # knots the initial guess needs (it finds the period of the contact normals)

@@ -1,0 +1,194 @@
+"""Problem files: a :class:`Problem` read from YAML, with ``key.path=value`` overrides.
+
+A problem file describes the object, probe, friction, where the contact data comes from
+(simulation or a recorded log) and how the estimator is configured. Every key is optional
+except the ellipse semi-axes; the sections and their keys, defaults, units and bounds are
+declared once, in :mod:`tactile_nlp.config.estimation_settings` (list them with ``tactile-nlp
+keys``).
+Units: mm and radians; names ending ``_deg`` are degrees, ``_pct`` percent.
+
+Validation is strict so that a typo never silently falls back to a default: unknown keys,
+wrong types (``True`` is not a number), out-of-range values and malformed YAML all raise
+:class:`ProblemError` whose message names the file, the key path and what was expected.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from tactile_nlp.config import schema
+from tactile_nlp.config.data_settings import (
+    DataSpec,
+    NoiseSpec,
+    OutlierSpec,
+    ProbePushSpec,
+    SimulateSpec,
+)
+from tactile_nlp.config.estimation_settings import (
+    ContinuationSpec,
+    EstimationSpec,
+    InitialGuessSpec,
+    InitialNoiseSpec,
+    ProbeRadiusSearchSpec,
+    SoftminSpec,
+    SolverSpec,
+    WeightsSpec,
+)
+from tactile_nlp.config.ipopt import ipopt_accepts_rule
+from tactile_nlp.config.limits import (
+    Corner,
+    Hessian,
+    InitialGuessKind,
+    LimitSurface,
+    LinearSolver,
+    Mode,
+    Motion,
+    Prediction,
+    Robust,
+    SoftminKind,
+)
+from tactile_nlp.config.online_settings import OnlineSpec
+from tactile_nlp.config.schema import KeyPath, rules, setting
+from tactile_nlp.config.world_settings import (
+    EllipseSpec,
+    FrictionSpec,
+    ObjectSpec,
+    ProbeSpec,
+    polygon_centroid,
+)
+from tactile_nlp.config.yaml_io import ProblemError, read_yaml_mapping
+from tactile_nlp.config.yaml_io import got as _got
+from tactile_nlp.model import geometry
+
+# The sections (tactile_nlp.config.estimation_settings) and the file reading
+# (tactile_nlp.config.yaml_io) are
+# importable from here too, as they were before they had modules of their own.
+__all__ = [
+    "ContinuationSpec", "Corner", "DataSpec", "EllipseSpec", "EstimationSpec", "FrictionSpec",
+    "Hessian", "InitialGuessKind", "InitialGuessSpec", "InitialNoiseSpec", "LimitSurface",
+    "LinearSolver", "Mode", "Motion", "NoiseSpec", "ObjectSpec", "OutlierSpec", "Prediction",
+    "Problem", "ProblemError", "ProbePushSpec", "ProbeRadiusSearchSpec", "ProbeSpec", "Robust",
+    "SimulateSpec", "SoftminKind", "SoftminSpec", "SolverSpec", "WeightsSpec", "_got",
+    "apply_overrides", "load_problem", "polygon_centroid", "problem_from_dict",
+    "read_yaml_mapping", "render_keys",
+]
+
+
+def polygon_fits_the_model_rule(values: dict[str, Any], at: KeyPath) -> None:
+    """A non-convex outline only as the known shape of a recorded log (mode P): the
+    simulator and the estimated shape (modes PS, S) assume a convex object, which a round
+    probe touches everywhere; into a concavity narrower than the probe it cannot reach."""
+    obj, data, est = values["object"], values["data"], values["estimation"]
+    if obj.polygon is None:
+        return
+    reflex = geometry.reflex_vertices(np.array(obj.polygon, dtype=float))
+    if not len(reflex) or (data.log is not None and est.mode == "P"):
+        return
+    i = int(reflex[0])
+    use = "data.simulate" if data.simulate is not None else f"estimation.mode {est.mode}"
+    raise (at / "object" / "polygon").problem(
+        f"not convex: the outline turns inwards at vertex [{i}] {list(obj.polygon[i])}"
+        + (f" (and {len(reflex) - 1} more)" if len(reflex) > 1 else "")
+        + f"; {use} needs a convex object (the simulator and the estimated shape assume one: "
+        "a round probe cannot follow a concavity narrower than itself); a non-convex outline "
+        "is accepted as the known shape of a recorded log (data.log with estimation.mode P)"
+    )
+
+
+PROBLEM_RULES = (polygon_fits_the_model_rule,)
+
+
+@rules(*PROBLEM_RULES, ipopt_accepts_rule)
+@dataclass(frozen=True)
+class Problem:
+    """A validated problem: true object, probe, friction, data source and estimator settings."""
+
+    name: str = setting(doc="problem name", default_doc="the file's stem")
+    object: ObjectSpec = setting(default_factory=ObjectSpec, doc="the true object")
+    probe: ProbeSpec = setting(default_factory=ProbeSpec, doc="the true probe (a disc)")
+    friction: FrictionSpec = setting(default_factory=FrictionSpec, doc="true friction")
+    data: DataSpec = setting(default_factory=DataSpec, doc="where the contact data come from")
+    estimation: EstimationSpec = setting(
+        default_factory=EstimationSpec, doc="the estimator (the NLP solved by IPOPT)"
+    )
+    online: OnlineSpec = setting(  # the batch never reads it: at its defaults a sweep
+        default_factory=OnlineSpec,  # case's identity leaves it out (older results keep
+        doc="the moving-horizon tracker (tactile-nlp track)",  # their ids)
+        legacy=OnlineSpec(),
+    )
+    base_dir: Path = field(default=Path("."), compare=False)  # directory of the YAML file
+    source: str = field(default="<dict>", compare=False)  # file name used in error messages
+
+    def log_path(self) -> Path | None:
+        """Path of ``data.log`` resolved relative to ``base_dir``; None when simulating."""
+        if self.data.log is None:
+            return None
+        p = Path(self.data.log).expanduser()
+        return p if p.is_absolute() else self.base_dir / p
+
+    def estimator_probe_radius(self) -> float:
+        """Probe radius the estimator uses (``estimation.probe_radius`` or ``probe.radius``)."""
+        r = self.estimation.probe_radius
+        return self.probe.radius if r is None else r
+
+    def estimator_mu_c(self) -> float:
+        """Probe-object friction the estimator uses (``estimation.friction_mu_c`` or true)."""
+        m = self.estimation.friction_mu_c
+        return self.friction.mu_c if m is None else m
+
+    def to_dict(self) -> dict[str, Any]:
+        """Plain JSON-able dict with all defaults filled in; round-trips via problem_from_dict."""
+        return schema.plain(self)
+
+
+def load_problem(path: str | Path, overrides: list[str] | None = None) -> Problem:
+    """Read a problem YAML file, apply ``key.path=value`` overrides, and validate it."""
+    path = Path(path)
+    source = str(path)
+    d = read_yaml_mapping(path)
+    if overrides:
+        d = apply_overrides(d, overrides, source)
+    return problem_from_dict(d, source, base_dir=path.parent, default_name=path.stem)
+
+
+def apply_overrides(d: dict, overrides: list[str], source: str) -> dict:
+    """Return a deep copy of ``d`` with ``key.path=value`` overrides applied (YAML values).
+
+    Setting one of a mutually exclusive pair as a whole (``data.log=x.csv``,
+    ``object.ellipse={a: 60, b: 40}``) drops the other (``data.simulate``, ``object.polygon``).
+    """
+    return schema.apply_overrides(Problem, d, overrides, source)
+
+
+def problem_from_dict(
+    d: dict,
+    source: str = "<dict>",
+    *,
+    base_dir: str | Path | None = None,
+    default_name: str | None = None,
+) -> Problem:
+    """Validate a problem dict (as read from YAML) and build a :class:`Problem`.
+
+    ``base_dir`` resolves relative paths (default: the current directory); ``default_name``
+    is used when ``name`` is absent (default: the stem of ``source`` or ``"problem"``).
+    """
+    if default_name is None:
+        default_name = "problem" if source.startswith("<") else Path(source).stem
+    if isinstance(d, dict) and "name" not in d:
+        d = {"name": default_name, **d}
+    return schema.read_section(
+        Problem,
+        d,
+        KeyPath(source),
+        base_dir=Path(base_dir) if base_dir is not None else Path("."),
+        source=source,
+    )
+
+
+def render_keys(prefix: str = "") -> str:
+    """The documentation of every problem-file key under ``prefix`` (``tactile-nlp keys``)."""
+    return schema.render_keys(Problem, prefix)

@@ -1,0 +1,106 @@
+"""Reading problem and sweep YAML files strictly, and the error every bad input raises.
+
+The loader rejects duplicate keys and reads YAML 1.2 floats such as ``1e-8``; files are UTF-8
+(a byte-order mark is fine; a binary or Latin-1 file is refused, saying where it stops being
+text); every error is a :class:`ProblemError` whose message names the file, the key path and
+what was expected.
+"""
+
+from __future__ import annotations
+
+import re
+from pathlib import Path
+from typing import Any
+
+import yaml
+
+from tactile_nlp.base.fileio import NotTextError, decode_text
+
+
+class ProblemError(ValueError):
+    """Invalid problem file or override; the message names the file, key path and expectation."""
+
+    def __init__(self, source: str, key: str, message: str) -> None:
+        self.source = source  # file name (or "<dict>") the problem came from
+        self.key = key  # dotted key path of the offending value ("" for file-level errors)
+        self.detail = message  # what was wrong / expected
+        super().__init__(f"{source}: {key}: {message}" if key else f"{source}: {message}")
+
+
+def got(v: Any) -> str:
+    """A value as an error message quotes it (cut to 60 characters)."""
+    s = repr(v)
+    return s if len(s) <= 60 else s[:57] + "..."
+
+
+class _Loader(yaml.SafeLoader):
+    """SafeLoader that rejects duplicate keys and reads ``1e-8`` as a float (YAML 1.2)."""
+
+    def construct_mapping(self, node: yaml.MappingNode, deep: bool = False) -> dict[Any, Any]:
+        seen: set[Any] = set()
+        for key_node, _ in node.value:
+            key = self.construct_object(key_node, deep=deep)
+            if key in seen:
+                raise yaml.constructor.ConstructorError(
+                    None, None, f"duplicate key {key!r}", key_node.start_mark
+                )
+            seen.add(key)
+        return super().construct_mapping(node, deep=deep)
+
+
+_Loader.add_implicit_resolver(
+    "tag:yaml.org,2002:float",
+    re.compile(
+        r"""^(?:[-+]?(?:[0-9][0-9_]*)\.[0-9_]*(?:[eE][-+]?[0-9]+)?
+        |[-+]?(?:[0-9][0-9_]*)(?:[eE][-+]?[0-9]+)
+        |\.[0-9_]+(?:[eE][-+]?[0-9]+)?
+        |[-+]?\.(?:inf|Inf|INF)
+        |\.(?:nan|NaN|NAN))$""",
+        re.X,
+    ),
+    list("-+0123456789."),
+)
+
+
+def yaml_load(text: str) -> Any:
+    """Parse YAML text with the strict loader (raises yaml.YAMLError)."""
+    return yaml.load(text, Loader=_Loader)  # noqa: S506 - _Loader is a SafeLoader
+
+
+def _yaml_error(source: str, exc: yaml.YAMLError, what: str = "invalid YAML") -> ProblemError:
+    mark = getattr(exc, "problem_mark", None)
+    problem = getattr(exc, "problem", None) or str(exc)
+    if mark is not None:
+        return ProblemError(source, "", f"line {mark.line + 1}: {what}: {problem}")
+    return ProblemError(source, "", f"{what}: {problem}")
+
+
+def read_yaml_mapping(
+    path: str | Path, *, source: str | None = None, key: str = "", what: str = "file"
+) -> dict:
+    """Read a YAML file whose top level must be a mapping (problem and sweep files).
+
+    Errors are :class:`ProblemError`: an unreadable file is reported under ``source`` and
+    ``key`` (default: the file itself) as "cannot read {what}"; bad YAML and a non-mapping
+    top level are reported against the file itself.
+    """
+    path = Path(path)
+    file = str(path)
+    try:
+        data = path.read_bytes()
+    except OSError as exc:
+        where = f"cannot read {what}" if source is None else f"cannot read {what} {file!r}"
+        raise ProblemError(
+            file if source is None else source, key, f"{where}: {exc.strerror or exc}"
+        ) from exc
+    try:
+        text = decode_text(data)
+    except NotTextError as exc:
+        raise ProblemError(file, "", f"line {exc.line}: {exc}") from None
+    try:
+        d = yaml_load(text)
+    except yaml.YAMLError as exc:
+        raise _yaml_error(file, exc) from exc
+    if not isinstance(d, dict):
+        raise ProblemError(file, "", f"expected a mapping at the top level, got {got(d)}")
+    return d

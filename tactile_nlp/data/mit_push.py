@@ -1,0 +1,543 @@
+"""One push of the MIT pushing dataset (Yu, Bauza, Fazeli, Rodriguez, IROS 2016) -> contact log.
+
+A push file (h5) holds three datasets, each ``(n, 4)`` float64 with column 0 a Unix time in s,
+about 250 Hz, the streams not synchronised: ``tip_pose`` [t, x m, y m, yaw] (the probe
+centre, world frame), ``object_pose`` [t, x m, y m, yaw rad] (the block's Vicon frame) and
+``ft_wrench`` [t, fx N, fy N, tz N m] (the probe force, world frame). The outline
+(``shapes/<shape>_ext.npy``) is in metres in the block's own frame.
+
+The import, one function a step:
+
+1. :func:`read_push`: the three streams, validated (a malformed file names the file, the
+   dataset and what was expected); each stream's rows sorted by time, repeated stamps dropped.
+2. :func:`resample`: object pose (yaw unwrapped) and force interpolated linearly onto the probe
+   stream's samples; probe samples outside the other streams' span are dropped (no
+   extrapolation); m -> mm.
+3. Frames (:func:`centroid_poses`). Measured on the 67 pushes: world = R(yaw + delta) V + (x, y)
+   for outline points V, with ``delta = OUTLINE_YAW_OFFSET`` (a quarter turn): with delta = 0
+   the probe centre sits tens of mm off (or inside) the butterfly and wide-ellipse outlines
+   and 2.5 mm inside the hexagon while it pushes them; with a quarter turn within
+   -1.5..+1.7 mm of its radius on every push (benchmarks/real_physics.py, *Frames*). The
+   shapes are symmetric under a half turn, so the sign of delta is not identifiable. The
+   pose written to the log is that of the outline's area-centroid frame, p = V - c:
+   ``theta = yaw + delta``, ``(x, y) + R(theta) c``.
+4. Contact geometry (:func:`contact_geometry`): the closest outline point to the probe centre
+   at the measured pose (:func:`tactile_nlp.model.geometry.closest_boundary_point`), the outward
+   normal there (from the object into the probe); optionally the normal from the force
+   direction (:func:`force_normals`; refused on a frozen stream).
+5. Contact detection (:func:`detect_contact`, settings :class:`ContactDetection`).
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any, Literal
+
+import numpy as np
+
+from tactile_nlp.data.contact_log import ContactLog
+from tactile_nlp.data.outline import load_npy_outline, simplify_outline
+from tactile_nlp.model.geometry import (
+    closest_boundary_point,
+    points_in_polygon,
+    polygon_centroid,
+    to_object,
+    to_world,
+)
+
+DATASETS = ("tip_pose", "object_pose", "ft_wrench")
+COLUMNS = {
+    "tip_pose": ("t s", "x m", "y m", "yaw rad"),
+    "object_pose": ("t s", "x m", "y m", "yaw rad"),
+    "ft_wrench": ("t s", "fx N", "fy N", "tz N m"),
+}
+NOMINAL_PROBE_RADIUS_MM = 4.745  # the dataset's probe database
+OUTLINE_YAW_OFFSET = math.pi / 2  # outline frame = Vicon frame turned by this (see docstring)
+NOMINAL_MU_C = 0.25  # probe-block friction the dataset's README suggests
+
+TimeBase = Literal["samples", "seconds"]
+NormalSource = Literal["outline", "force"]
+
+
+class MitPushError(ValueError):
+    """A push file that cannot be imported; the message names the file, dataset and problem."""
+
+
+class MissingExtraError(RuntimeError):
+    """An optional dependency is not installed; the message names the pip extra."""
+
+
+@dataclass
+class RawPush:
+    """The three streams of a push file as read: (n, 4) arrays, rows sorted by time, SI units."""
+
+    path: Path
+    tip_pose: np.ndarray
+    object_pose: np.ndarray
+    ft_wrench: np.ndarray
+    notes: list[str] = field(default_factory=list)  # what was repaired (sorted, duplicates)
+
+
+def _h5py() -> Any:
+    try:
+        import h5py
+    except ImportError as exc:
+        raise MissingExtraError(
+            "reading MIT pushing h5 files needs h5py, an optional extra: "
+            "pip install 'tactile_nlp[mit]' (or pip install h5py)"
+        ) from exc
+    return h5py
+
+
+def _check_stream(path: Path, name: str, a: Any) -> tuple[np.ndarray, str | None]:
+    """The stream as float (n, 4), rows sorted by time, repeated stamps dropped; a note if so."""
+    try:
+        arr = np.asarray(a, dtype=float)
+    except (TypeError, ValueError) as exc:
+        raise MitPushError(f"{path}: dataset '{name}': expected float numbers: {exc}") from None
+    if arr.ndim != 2 or arr.shape[1] != 4 or arr.shape[0] < 2:
+        raise MitPushError(
+            f"{path}: dataset '{name}': expected shape (n, 4) with n >= 2 rows "
+            f"[{', '.join(COLUMNS[name])}], got {arr.shape}"
+        )
+    bad = np.argwhere(~np.isfinite(arr))
+    if bad.size:
+        i, j = int(bad[0, 0]), int(bad[0, 1])
+        raise MitPushError(
+            f"{path}: dataset '{name}': row {i + 1} of {len(arr)}, column {j} "
+            f"({COLUMNS[name][j]}): non-finite value {float(arr[i, j])!r}"
+        )
+    order = np.argsort(arr[:, 0], kind="stable")
+    unsorted = int(np.sum(order != np.arange(len(arr))))
+    arr = arr[order]
+    keep = np.r_[True, np.diff(arr[:, 0]) > 0]
+    repeated = int(np.sum(~keep))
+    arr = arr[keep]
+    if len(arr) < 2:
+        raise MitPushError(f"{path}: dataset '{name}': fewer than 2 distinct time stamps")
+    note = None
+    if unsorted or repeated:
+        note = (f"{name}: {unsorted} rows out of time order (sorted), "
+                f"{repeated} repeated time stamps (dropped)")
+    return arr, note
+
+
+def read_push(path: str | Path) -> RawPush:
+    """Read and validate a push file's three streams (needs h5py: the ``mit`` extra)."""
+    h5py = _h5py()
+    path = Path(path)
+    if not path.is_file():
+        raise MitPushError(f"{path}: no such file")
+    try:
+        h5 = h5py.File(path, "r")
+    except OSError as exc:
+        raise MitPushError(f"{path}: cannot open as an HDF5 file: {exc}") from None
+    streams: dict[str, np.ndarray] = {}
+    notes: list[str] = []
+    with h5:
+        for name in DATASETS:
+            if name not in h5 or not isinstance(h5[name], h5py.Dataset):
+                have = ", ".join(sorted(h5.keys())) or "none"
+                raise MitPushError(
+                    f"{path}: dataset '{name}' missing (the file has: {have}); expected "
+                    f"{', '.join(DATASETS)}, each of shape (n, 4)"
+                )
+            streams[name], note = _check_stream(path, name, h5[name][()])
+            if note:
+                notes.append(note)
+    return RawPush(path, streams["tip_pose"], streams["object_pose"], streams["ft_wrench"], notes)
+
+
+@dataclass
+class Streams:
+    """A push on the probe stream's time base: mm, rad, N (world frame)."""
+
+    t_s: np.ndarray  # (R,) seconds since the first probe sample kept
+    sample: np.ndarray  # (R,) row index of each sample in the (sorted) tip_pose stream
+    probe: np.ndarray  # (R, 2) probe centre, mm
+    vicon_pose: np.ndarray  # (R, 3) the block's Vicon frame [x mm, y mm, yaw rad], yaw unwrapped
+    force: np.ndarray  # (R, 2) probe force [fx, fy], N
+
+
+def resample(raw: RawPush) -> Streams:
+    """Object pose and force interpolated onto the probe samples inside all streams' span."""
+    tip, obj, ft = raw.tip_pose, raw.object_pose, raw.ft_wrench
+    t = tip[:, 0]
+    lo = max(obj[0, 0], ft[0, 0])
+    hi = min(obj[-1, 0], ft[-1, 0])
+    rows = np.flatnonzero((t >= lo) & (t <= hi))
+    if len(rows) < 2:
+        raise MitPushError(
+            f"{raw.path}: the probe stream overlaps the object_pose and ft_wrench streams in "
+            f"{len(rows)} samples; expected at least 2 (are the time stamps of one clock?)"
+        )
+    tk = t[rows]
+    yaw = np.unwrap(obj[:, 3])
+    pose = np.column_stack([
+        1000.0 * np.interp(tk, obj[:, 0], obj[:, 1]),
+        1000.0 * np.interp(tk, obj[:, 0], obj[:, 2]),
+        np.interp(tk, obj[:, 0], yaw),
+    ])
+    force = np.column_stack([np.interp(tk, ft[:, 0], ft[:, 1]), np.interp(tk, ft[:, 0], ft[:, 2])])
+    return Streams(tk - tk[0], rows, 1000.0 * tip[rows, 1:3], pose, force)
+
+
+def force_frozen_fraction(ft_wrench: np.ndarray) -> float:
+    """Fraction of force samples identical (fx, fy, tz) to their predecessor.
+
+    A live force-torque sensor never repeats all three channels bit for bit (0 % on the
+    dataset's live streams); the ``rect1`` streams hold a constant for 98-99 % of samples.
+    """
+    same = np.all(np.diff(ft_wrench[:, 1:], axis=0) == 0, axis=1)
+    return float(np.mean(same)) if len(same) else 0.0
+
+
+# --------------------------------------------------------------------------------------------
+# Frames and contact geometry
+# --------------------------------------------------------------------------------------------
+
+
+def centroid_frame(outline_mm: np.ndarray, simplify_mm: float) -> tuple[np.ndarray, np.ndarray]:
+    """The outline (outline frame, CCW, mm) simplified and moved to its area centroid.
+
+    Returns (vertices about the centroid, centroid c in the outline frame). The centroid is
+    that of the simplified polygon, the one written to the problem file, so the poses and
+    contacts agree exactly with ``ObjectSpec.vertices()``.
+    """
+    v = simplify_outline(outline_mm, simplify_mm)
+    c = np.array(polygon_centroid(v), dtype=float)
+    return np.round(v - c, 6), c  # 1e-6 mm: short numbers in the problem file
+
+
+def centroid_poses(vicon_pose: np.ndarray, centroid: np.ndarray, yaw_offset: float) -> np.ndarray:
+    """Poses (R, 3) of the centroid frame from the Vicon poses (R, 3).
+
+    world = R(yaw + yaw_offset) (p + c) + (x, y) = R(theta) p + [(x, y) + R(theta) c].
+    """
+    theta = vicon_pose[:, 2] + yaw_offset
+    ct, st = np.cos(theta), np.sin(theta)
+    x = vicon_pose[:, 0] + ct * centroid[0] - st * centroid[1]
+    y = vicon_pose[:, 1] + st * centroid[0] + ct * centroid[1]
+    return np.column_stack([x, y, theta])
+
+
+def contact_geometry(
+    probe: np.ndarray, vertices: np.ndarray, poses: np.ndarray
+) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+    """Per row: closest outline point (world), outward normal there (object -> probe, world),
+    probe-centre-to-outline distance (mm) and whether the probe centre is inside the outline.
+
+    Works in each row's object frame with :func:`~tactile_nlp.model.geometry.closest_boundary_point`
+    (whose normal is the direction from the closest point to the probe centre: the edge
+    normal on an edge, as a round probe sees a vertex at a vertex).
+    """
+    n = len(probe)
+    contact, normal, dist = np.zeros((n, 2)), np.zeros((n, 2)), np.zeros(n)
+    inside = np.zeros(n, dtype=bool)
+    for k in range(n):
+        p_obj = to_object(probe[k : k + 1], poses[k])[0]
+        q, nrm, d = closest_boundary_point(p_obj, vertices)
+        contact[k] = to_world(q[None, :], poses[k])[0]
+        c, s = math.cos(poses[k, 2]), math.sin(poses[k, 2])
+        normal[k] = (c * nrm[0] - s * nrm[1], s * nrm[0] + c * nrm[1])
+        dist[k] = d
+        inside[k] = bool(points_in_polygon(p_obj, vertices)[0])
+    return contact, normal, dist, inside
+
+
+def force_normals(
+    force: np.ndarray, frozen_fraction: float, limit: float, source: str
+) -> np.ndarray:
+    """Unit normals (R, 2) from the force direction: the force the probe measures points from
+    the object into the probe (checked on the dataset: it is within 10-15 deg of the outline
+    normal on sliding pushes). Refuses a frozen stream and rows without force."""
+    if frozen_fraction > limit:
+        raise MitPushError(
+            f"{source}: ft_wrench: the force stream is frozen ({100 * frozen_fraction:.0f} % of "
+            f"samples repeat their predecessor, limit {100 * limit:.0f} %): normals cannot come "
+            "from the force here; use the outline normals"
+        )
+    mag = np.hypot(force[:, 0], force[:, 1])
+    if np.any(mag <= 0):
+        raise MitPushError(f"{source}: ft_wrench: zero force at a contact row: no direction")
+    return force / mag[:, None]
+
+
+# --------------------------------------------------------------------------------------------
+# Contact detection
+# --------------------------------------------------------------------------------------------
+
+
+@dataclass(frozen=True)
+class ContactDetection:
+    """How contact is detected; a row is in contact when all of these hold:
+
+    - the probe centre is outside the outline at the Vicon pose, at a distance within
+      ``tolerance_mm`` of the effective radius ``probe_radius_mm + offset``;
+    - where the force stream is live (not frozen), |F| >= ``force_threshold_n``; a run of at
+      most ``fill_rows`` rows between contact rows that fails only this force test is filled
+      (the force flickers below the threshold for a sample while the probe keeps pushing).
+
+    ``offset`` (effective minus nominal radius) is ``probe_offset_mm`` or, when None, the
+    median distance-minus-radius over the rows where the object moves (an outline point moves
+    more than ``moving_mm`` over +-``moving_window`` samples) and the live force is above the
+    threshold (see :func:`_estimate_offset`). When most of those rows lie beyond
+    +-``max_offset_mm`` the outline does not fit the Vicon pose (a wrong shape file or yaw
+    offset): an error. A stream is frozen when more than ``frozen_limit`` of its samples
+    repeat their predecessor exactly (the dataset's ``rect1`` streams: 98-99 %).
+    """
+
+    probe_radius_mm: float = NOMINAL_PROBE_RADIUS_MM  # nominal probe radius, mm
+    probe_offset_mm: float | None = None  # effective - nominal radius, mm; None: per push
+    tolerance_mm: float = 1.0  # half-width of the distance band around the effective radius
+    force_threshold_n: float = 0.5  # minimum force magnitude of a contact (live streams), N
+    moving_mm: float = 0.5  # outline displacement over the window that counts as moving, mm
+    moving_window: int = 10  # half-width of that window, samples
+    fill_rows: int = 3  # longest run of force-only dropouts inside contact that is filled
+    max_offset_mm: float = 3.0  # |estimated offset| above this: outline does not fit, error
+    frozen_limit: float = 0.5  # force stream frozen if more samples repeat their predecessor
+
+
+@dataclass
+class Detection:
+    """The result of :func:`detect_contact`, kept per row for the log and the summary."""
+
+    in_contact: np.ndarray  # (R,) bool
+    gap_mm: np.ndarray  # (R,) probe-centre-to-outline distance minus the nominal radius
+    offset_mm: float  # effective minus nominal radius used
+    offset_estimated: bool  # True: the per-push estimate, False: given
+    moving: np.ndarray  # (R,) bool, the object moves (offset estimate rows)
+    force_live: bool  # False: the force stream is frozen and was not used
+
+
+def outline_moving(
+    poses: np.ndarray, vertices: np.ndarray, window: int, moving_mm: float
+) -> np.ndarray:
+    """Rows where some outline point moves more than ``moving_mm`` over +-``window`` rows
+    (bounded by |d(x, y)| + |d theta| * max vertex radius)."""
+    n = len(poses)
+    a = np.clip(np.arange(n) - window, 0, n - 1)
+    b = np.clip(np.arange(n) + window, 0, n - 1)
+    reach = float(np.max(np.hypot(vertices[:, 0], vertices[:, 1])))
+    d = np.hypot(*(poses[b, :2] - poses[a, :2]).T) + np.abs(poses[b, 2] - poses[a, 2]) * reach
+    return d > moving_mm
+
+
+def fill_holes(flag: np.ndarray, allowed: np.ndarray, max_len: int) -> np.ndarray:
+    """``flag`` with each run of at most ``max_len`` False rows between True rows set True,
+    where ``allowed`` holds on the whole run."""
+    out = flag.copy()
+    idx = np.flatnonzero(flag)
+    for a, b in zip(idx[:-1], idx[1:]):
+        if 1 < b - a <= max_len + 1 and np.all(allowed[a + 1 : b]):
+            out[a + 1 : b] = True
+    return out
+
+
+def _estimate_offset(
+    gap: np.ndarray,
+    inside: np.ndarray,
+    moving: np.ndarray,
+    pushed: np.ndarray | None,
+    s: ContactDetection,
+    source: str,
+) -> float:
+    """Median gap over the rows where the object moves (and the live force pushes), most of
+    which must lie within ``max_offset_mm + tolerance_mm`` of the nominal radius, or the
+    outline does not fit. When the object never moves (a grazing push), the plausible rows
+    where the force says contact (the force also sees the probe's own deceleration)."""
+    plausible_gap = (np.abs(gap) <= s.max_offset_mm + s.tolerance_mm) & ~inside
+    rows = moving & (pushed if pushed is not None else True)
+    if np.any(rows):
+        plausible = rows & plausible_gap
+        if plausible.sum() < 0.5 * rows.sum():
+            raise MitPushError(
+                f"{source}: while the object moves the probe centre sits a median "
+                f"{np.median(gap[rows]):+.2f} mm beyond the nominal radius {s.probe_radius_mm} "
+                f"mm (plausible: within +-{s.max_offset_mm} mm): the outline does not fit the "
+                "Vicon pose (wrong shape file or outline yaw offset?)"
+            )
+    else:
+        plausible = (pushed if pushed is not None else False) & plausible_gap
+    if not np.any(plausible):
+        raise MitPushError(
+            f"{source}: cannot estimate the probe offset: the object never moves"
+            + ("" if pushed is not None else " and the force stream is frozen")
+            + " and the force shows no contact near the outline; give it (--probe-offset)"
+        )
+    return float(np.median(gap[plausible]))
+
+
+def detect_contact(
+    dist: np.ndarray,
+    inside: np.ndarray,
+    force: np.ndarray,
+    force_live: bool,
+    moving: np.ndarray,
+    settings: ContactDetection,
+    source: str,
+) -> Detection:
+    """Contact per row by distance band and force (see :class:`ContactDetection`)."""
+    s = settings
+    gap = dist - s.probe_radius_mm
+    gap[inside] = -dist[inside] - s.probe_radius_mm  # inside: further than any contact
+    pushed = np.hypot(force[:, 0], force[:, 1]) >= s.force_threshold_n if force_live else None
+    if s.probe_offset_mm is None:
+        offset = _estimate_offset(gap, inside, moving, pushed, s, source)
+    else:
+        offset = float(s.probe_offset_mm)
+    touching = (np.abs(gap - offset) <= s.tolerance_mm) & ~inside
+    in_contact = touching
+    if pushed is not None:
+        in_contact = fill_holes(touching & pushed, touching, s.fill_rows)
+    return Detection(in_contact, gap, offset, s.probe_offset_mm is None, moving, force_live)
+
+
+# --------------------------------------------------------------------------------------------
+# The whole import
+# --------------------------------------------------------------------------------------------
+
+
+@dataclass(frozen=True)
+class ImportOptions:
+    """Everything the import of one push can be told (defaults: the study's)."""
+
+    detection: ContactDetection = field(default_factory=ContactDetection)
+    outline_yaw_offset: float = OUTLINE_YAW_OFFSET  # rad, see the module docstring
+    simplify_mm: float = 0.05  # outline simplification tolerance (Ramer-Douglas-Peucker), mm
+    normals: NormalSource = "outline"  # outline normals or the force direction
+    time_base: TimeBase = "samples"  # log t: probe-stream sample index, or seconds
+
+
+@dataclass
+class ImportedPush:
+    """One push, imported: every resampled row with its contact flag."""
+
+    source: Path
+    outline_source: Path
+    shape: str | None
+    push_params: dict[str, float]  # from the file name (v mm/s, i side, s position, t angle rad)
+    vertices: np.ndarray  # (n, 2) outline about its area centroid, CCW, mm
+    n_outline_raw: int  # vertices of the outline file (cleaned) before simplification
+    outline_centroid: np.ndarray  # (2,) centroid in the outline file's frame, mm
+    streams: Streams
+    poses: np.ndarray  # (R, 3) centroid-frame poses
+    contact: np.ndarray  # (R, 2) closest outline point, world, mm
+    normal: np.ndarray  # (R, 2) unit normal object -> probe (outline or force)
+    detection: Detection
+    force_frozen_fraction: float
+    options: ImportOptions
+    notes: list[str] = field(default_factory=list)
+
+    @property
+    def effective_radius_mm(self) -> float:
+        return self.options.detection.probe_radius_mm + self.detection.offset_mm
+
+    def log_t(self) -> np.ndarray:
+        """The log's t column: the probe-stream sample index (a dropped row is then a real
+        gap for the estimator's contact-loss test) or seconds since the first sample."""
+        if self.options.time_base == "seconds":
+            return self.streams.t_s
+        return self.streams.sample.astype(float)
+
+    def contact_log(self) -> ContactLog:
+        """Every row as a ContactLog with the true (Vicon, centroid-frame) poses; rows
+        without contact (``in_contact`` False) have NaN contact and normal, written as empty
+        cells, so that the time line sees the probe where it does not touch."""
+        return ContactLog(
+            t=self.log_t(),
+            probe=self.streams.probe,
+            contact=self.contact,
+            normal=self.normal,
+            true_pose=self.poses,
+            in_contact=self.detection.in_contact,
+        )
+
+    def summary(self) -> dict[str, Any]:
+        """Rows, contact rows and segments, push length, object travel and rotation, offset."""
+        c = self.detection.in_contact
+        rows = np.flatnonzero(c)
+        out: dict[str, Any] = {
+            "rows": int(len(c)),
+            "in_contact": int(c.sum()),
+            "contact_segments": int(np.sum(np.diff(np.r_[0, c.astype(int)]) == 1)),
+            "force_frozen": not self.detection.force_live,
+            "probe_offset_mm": self.detection.offset_mm,
+            "probe_offset_estimated": self.detection.offset_estimated,
+            "effective_radius_mm": self.effective_radius_mm,
+        }
+        if len(rows):
+            a, b = rows[0], rows[-1]
+            p = self.streams.probe[a : b + 1]
+            out["push_length_mm"] = float(np.sum(np.hypot(*np.diff(p, axis=0).T)))
+            out["object_travel_mm"] = float(np.hypot(*(self.poses[b, :2] - self.poses[a, :2])))
+            out["object_rotation_rad"] = float(self.poses[b, 2] - self.poses[a, 2])
+            out["first_pose"] = self.poses[a].tolist()
+        return out
+
+
+def parse_file_name(path: str | Path) -> dict[str, str]:
+    """The ``key=value`` fields of a dataset file name (motion_surface, shape, a, v, i, s, t):
+    each value runs to the last ``_`` before the next ``=``."""
+    stem = Path(path).name.removesuffix(".h5")
+    parts = stem.split("=")
+    fields: dict[str, str] = {}
+    key = parts[0]
+    for part in parts[1:-1]:
+        value, sep, next_key = part.rpartition("_")
+        if not sep:
+            return fields  # not of the form key=value_key=value...
+        fields[key], key = value, next_key
+    if len(parts) > 1:
+        fields[key] = parts[-1]
+    return fields
+
+
+def default_shape_file(path: str | Path) -> Path:
+    """``<file's folder>/../shapes/<shape>_ext.npy`` from the file name's ``shape=`` field."""
+    shape = parse_file_name(path).get("shape")
+    if not shape:
+        raise MitPushError(f"{path}: no 'shape=<name>' field in the file name; give the outline "
+                           "file (--shape-file SHAPE_ext.npy)")
+    return Path(path).resolve().parent.parent / "shapes" / f"{shape}_ext.npy"
+
+
+def import_push(
+    path: str | Path, shape_file: str | Path | None = None, options: ImportOptions | None = None
+) -> ImportedPush:
+    """Read, resample, convert frames, compute contacts and normals, detect contact."""
+    opts = options or ImportOptions()
+    path = Path(path)
+    shape_path = Path(shape_file) if shape_file is not None else default_shape_file(path)
+    if not shape_path.is_file():
+        raise MitPushError(f"{shape_path}: outline file not found (give --shape-file)")
+    raw = read_push(path)
+    streams = resample(raw)
+    outline = load_npy_outline(shape_path)
+    vertices, centroid = centroid_frame(outline, opts.simplify_mm)
+    poses = centroid_poses(streams.vicon_pose, centroid, opts.outline_yaw_offset)
+    contact, normal, dist, inside = contact_geometry(streams.probe, vertices, poses)
+    frozen = force_frozen_fraction(raw.ft_wrench)
+    d = opts.detection
+    live = frozen <= d.frozen_limit
+    moving = outline_moving(poses, vertices, d.moving_window, d.moving_mm)
+    det = detect_contact(dist, inside, streams.force, live, moving, d, str(path))
+    if opts.normals == "force":
+        normal = normal.copy()
+        c = det.in_contact
+        normal[c] = force_normals(streams.force[c], frozen, d.frozen_limit, str(path))
+    fields = parse_file_name(path)
+    params = {}
+    for k in ("v", "i", "s", "t"):
+        try:
+            params[k] = float(fields[k])
+        except (KeyError, ValueError):
+            pass
+    return ImportedPush(
+        source=path, outline_source=shape_path, shape=fields.get("shape"), push_params=params,
+        vertices=vertices, n_outline_raw=len(outline), outline_centroid=centroid,
+        streams=streams, poses=poses, contact=contact, normal=normal, detection=det,
+        force_frozen_fraction=frozen, options=opts, notes=list(raw.notes),
+    )

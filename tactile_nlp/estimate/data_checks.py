@@ -1,0 +1,231 @@
+"""Checks of a contact log against the model, before anything is solved.
+
+The estimator assumes a round probe of the configured radius touching a rigid object that the
+pushes move: the contact sits one probe radius from the probe centre, the normal points from
+the object into the probe, the contacts vary, and the probe pushes into the object somewhere.
+Data that contradict this used to be solved without a word (normals flipped: G 17 mm with
+exit 0; contacts 50 mm from a 5 mm probe: G 34 mm; all rows identical: "G = 0.0, cost 0.0",
+which looks perfect; a probe sliding along one face of an object that never moves:
+"Solve_Succeeded" with a shape thousands of mm wide). Each rule here is either an error (the
+data cannot be what the file says, or cannot determine what is asked: exit 2 before the
+solve) or a warning kept with the result, and names the rows. :func:`check_problem_log` adds
+the checks that depend on the settings: enough knots (and not too many) at the subsample,
+and, where the shape is estimated, normals that turn enough to outline a shape.
+
+Rows are 1-based data rows, as :class:`~tactile_nlp.data.contact_log.ContactLogError` counts them.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+from typing import TYPE_CHECKING, Literal
+
+import numpy as np
+
+from tactile_nlp.data.contact_log import ContactLog
+
+if TYPE_CHECKING:
+    from tactile_nlp.config.problem import Problem
+
+MAX_ROWS_SHOWN = 5  # rows named in a message
+FLIPPED_FRACTION = 0.5  # normals facing away from the probe at more rows than this: an error
+MIN_SPREAD_MM = 0.1  # contacts (or the probe) within this of each other everywhere: no data
+MIN_PUSH_MM = 0.05  # total probe travel into the object below this: nothing is pushed
+MIN_NORMAL_TURN_DEG = 30.0  # normals spanning fewer directions than this: one face only
+PARTIAL_TURN_DEG = 300.0  # normals spanning fewer: part of the outline is never touched
+
+
+class DataError(ValueError):
+    """The log contradicts the model so plainly that solving it would be meaningless."""
+
+
+@dataclass(frozen=True)
+class Finding:
+    """One contradiction between the log and the model."""
+
+    level: Literal["error", "warning"]
+    message: str  # what is wrong, with numbers and the first rows
+
+
+def _rows(idx: np.ndarray) -> str:
+    shown = ", ".join(str(int(i) + 1) for i in idx[:MAX_ROWS_SHOWN])
+    more = f" and {len(idx) - MAX_ROWS_SHOWN} more" if len(idx) > MAX_ROWS_SHOWN else ""
+    return f"row{'s' if len(idx) > 1 else ''} {shown}{more}"
+
+
+def _spread(points: np.ndarray) -> float:
+    """Diagonal of the bounding box, mm."""
+    return float(np.hypot(*(points.max(axis=0) - points.min(axis=0))))
+
+
+def check_log(log: ContactLog, probe_radius: float) -> list[Finding]:
+    """Every contradiction between ``log`` and the model of a probe of ``probe_radius`` mm."""
+    found: list[Finding] = []
+    n = len(log)
+    rel = log.probe - log.contact  # contact -> probe centre
+
+    if _spread(log.contact) < MIN_SPREAD_MM:
+        found.append(Finding("error", f"the contacts do not vary: all {n} rows lie within "
+                             f"{MIN_SPREAD_MM} mm of ({log.contact[0, 0]:.6g}, "
+                             f"{log.contact[0, 1]:.6g}) mm, so they say nothing of a shape"))
+    if _spread(log.probe) < MIN_SPREAD_MM:
+        found.append(Finding("error", f"the probe does not move: all {n} rows lie within "
+                             f"{MIN_SPREAD_MM} mm of ({log.probe[0, 0]:.6g}, "
+                             f"{log.probe[0, 1]:.6g}) mm, so nothing is pushed"))
+
+    facing = np.einsum("ij,ij->i", log.normal, rel)
+    away = np.flatnonzero(facing < 0)
+    if len(away) > FLIPPED_FRACTION * n:
+        found.append(Finding("error", f"the normals point from the probe into the object at "
+                             f"{len(away)} of {n} rows ({_rows(away)}); normal_x, normal_y "
+                             "must point from the object into the probe (flip their sign?)"))
+    elif len(away):
+        found.append(Finding("warning", f"the normal points away from the probe at "
+                             f"{len(away)} of {n} rows ({_rows(away)}): noisy contacts, or "
+                             "normals of the wrong sign there"))
+
+    # the probe centre's distance from the contact along the normal: one radius (contact
+    # noise is symmetric along it, unlike the Euclidean distance, which noise biases up)
+    dist = facing
+    offset = float(np.median(dist) - probe_radius)
+    far = max(2.0 * probe_radius, 10.0)  # beyond any calibration offset: another model
+    inside = abs(offset) > 10.0 and np.median(dist) < probe_radius / 3  # a radius far too big
+    if abs(offset) > far or inside:
+        found.append(Finding("error", f"the contacts sit {np.median(dist):.3g} mm from the "
+                             f"probe centre along the normal (median over {n} rows), but the "
+                             f"probe radius is {probe_radius:g} mm: check probe.radius (and "
+                             "estimation.probe_radius) and the contact columns (contact_x, "
+                             "contact_y must be the contact point, probe_x, probe_y the "
+                             "probe centre)"))
+    else:
+        if abs(offset) > max(0.5, 0.1 * probe_radius):
+            found.append(Finding("warning", f"the contacts sit {offset:+.2f} mm (median) off "
+                                 f"the probe radius {probe_radius:g} mm: a calibration offset "
+                                 "or a wrong probe.radius (estimation.probe_radius_search "
+                                 "can estimate it)"))
+        stray = np.flatnonzero(np.abs(dist - probe_radius) > far)
+        if len(stray):
+            found.append(Finding("warning", f"{len(stray)} rows have a contact more than "
+                                 f"{far:g} mm off the probe radius ({_rows(stray)}): "
+                                 "outliers? (estimation.robust: huber)"))
+
+    step = np.diff(log.probe, axis=0)
+    push = np.maximum(0.0, -np.einsum("ij,ij->i", step, log.normal[:-1]))
+    if n > 1 and push.sum() < MIN_PUSH_MM and _spread(log.probe) >= MIN_SPREAD_MM:
+        found.append(Finding("warning", f"the probe never pushes into the object (it moves "
+                             f"{float(push.sum()):.3g} mm along the inward normals in all): the "
+                             "motion model predicts no motion, so only the contacts fix the "
+                             "poses"))
+    if log.true_pose is not None and n > 1 and push.sum() >= MIN_PUSH_MM:
+        moved = np.abs(log.true_pose - log.true_pose[0]).max(axis=0)
+        if moved[0] < 1e-9 and moved[1] < 1e-9 and moved[2] < 1e-12:
+            found.append(Finding("warning", "the true pose never changes although the probe "
+                                 f"pushes {float(push.sum()):.3g} mm into the object: the data "
+                                 "contradict the motion model (a fixed object?)"))
+    return found
+
+
+def enforce(findings: list[Finding], source: str) -> list[str]:
+    """Raise :class:`DataError` naming ``source`` if any finding is an error; else return the
+    warnings' messages."""
+    errors = [f.message for f in findings if f.level == "error"]
+    if errors:
+        raise DataError(f"{source}: " + "; ".join(errors))
+    return [f.message for f in findings if f.level == "warning"]
+
+
+def normal_coverage_deg(normals: np.ndarray) -> float:
+    """The range of directions the normals cover, degrees (360 less the largest gap between
+    neighbouring directions; 0 when they all point the same way)."""
+    ang = np.sort(np.degrees(np.arctan2(normals[:, 1], normals[:, 0])))
+    if len(ang) < 2:
+        return 0.0
+    gaps = np.diff(np.r_[ang, ang[0] + 360.0])
+    return float(360.0 - gaps.max())
+
+
+def knot_count_problem(n_rows: int, subsample: int, paper_guess: bool) -> str | None:
+    """Why ``n_rows`` rows at knot stride ``subsample`` are too few or too many knots for the
+    estimator (None: they are not). The paper's initial guess needs MIN_KNOTS knots to find
+    the period; any solve needs 2; more than MAX_KNOTS would take hours and gigabytes."""
+    from tactile_nlp.config.limits import MAX_KNOTS, MIN_KNOTS
+
+    knots = len(range(0, n_rows, subsample))
+    need = MIN_KNOTS if paper_guess else 2
+    why = " (the paper's initial guess finds the period from them)" if paper_guess else ""
+    if knots < need:
+        if n_rows < need:
+            return (f"{n_rows} row{'s' * (n_rows != 1)} in contact give {knots} "
+                    f"knot{'s' * (knots != 1)}, but the estimator needs at least {need} "
+                    f"knots{why}: the log is too short")
+        most = math.ceil(n_rows / (need - 1)) - 1
+        return (f"{n_rows} rows at estimation.subsample = {subsample} give {knots} "
+                f"knot{'s' * (knots != 1)}, but the estimator needs at least {need}{why}: use "
+                f"estimation.subsample <= {most}")
+    if knots > MAX_KNOTS:
+        return (f"{n_rows} rows at estimation.subsample = {subsample} give {knots} knots; at "
+                f"most {MAX_KNOTS} are supported (T = 10,000 takes about 2.4 s and 330 MB, "
+                f"time and memory grow with T): use estimation.subsample >= "
+                f"{math.ceil(n_rows / MAX_KNOTS)}")
+    return None
+
+
+def check_problem_log(problem: Problem, log: ContactLog) -> list[Finding]:
+    """:func:`check_log` with the probe radius the estimator believes, then the checks that
+    depend on the settings: the knot count, and (modes PS and S, where the shape is
+    estimated) the range of directions the normals cover."""
+    if log.in_contact is not None and not log.in_contact.all():
+        log = log.in_contact_rows()  # the checks read contacts: rows without them say nothing
+    found = check_log(log, problem.estimator_probe_radius())
+    est = problem.estimation
+    from tactile_nlp.estimate.partial_logs import needs_period
+
+    knots = log.normal[:: est.subsample]
+    period = len(log) > 1 and needs_period(est.mode, est.initial_guess, knots)
+    why = knot_count_problem(len(log), est.subsample, period)
+    if why is not None:
+        found.append(Finding("error", why))
+    if est.mode != "P" and len(log) > 1:
+        normals = log.normal
+        frame = "world"
+        if est.mode == "S" and log.true_pose is not None:  # poses known: the object's frame
+            c, s = np.cos(log.true_pose[:, 2]), np.sin(log.true_pose[:, 2])
+            normals = np.column_stack([c * normals[:, 0] + s * normals[:, 1],
+                                       -s * normals[:, 0] + c * normals[:, 1]])
+            frame = "object"
+        turn = normal_coverage_deg(normals)
+        if turn < MIN_NORMAL_TURN_DEG:
+            mean = normals.mean(axis=0)
+            found.append(Finding("error", f"the normals cover only {turn:.1f} deg of directions "
+                                 f"(in the {frame} frame, all {len(log)} rows near "
+                                 f"({mean[0]:.3g}, {mean[1]:.3g})): the probe touched one "
+                                 "face only, which cannot determine a closed outline (mode "
+                                 f"{est.mode} estimates the shape; mode P, a known shape, can "
+                                 "use such a log)"))
+        elif turn < PARTIAL_TURN_DEG:
+            found.append(Finding("warning", f"the normals cover only {turn:.0f} deg of "
+                                 f"directions ({frame} frame): the outline is estimated only "
+                                 "where the probe touched it; elsewhere the control points "
+                                 "follow the shape regularisation (S)"))
+    return found
+
+
+def check_simulated_knots(problem: Problem) -> None:
+    """Before a simulated problem is simulated for a solve: raise ``ProblemError`` naming
+    ``data.simulate.steps`` or ``estimation.subsample`` when its log would give the
+    estimator too few knots or too many (the same rule as :func:`check_problem_log`)."""
+    from tactile_nlp.config.data_settings import simulated_rows
+    from tactile_nlp.config.limits import MAX_KNOTS
+    from tactile_nlp.config.schema import KeyPath
+
+    sim, est = problem.data.simulate, problem.estimation
+    if sim is None:
+        return
+    paper = est.initial_guess.kind == "paper"
+    rows = simulated_rows(sim)
+    why = knot_count_problem(rows, est.subsample, paper)
+    if why is not None:
+        short = knot_count_problem(rows, 1, paper) is not None and rows < MAX_KNOTS
+        key = "data.simulate.steps" if short else "estimation.subsample"
+        raise (KeyPath(problem.source) / key).problem(f"the simulated log: {why}")

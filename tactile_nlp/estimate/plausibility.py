@@ -1,0 +1,176 @@
+"""Is an estimate a solution? Checks of the last iterate against what the data allow.
+
+IPOPT's status says whether the iterate satisfies its tests, not whether it means anything:
+on a log whose poses are barely constrained (most intervals without a motion term) or seen
+from one side, a solve can stop "successfully" at a kilometre-wide shape. A quasi-static
+object pushed by a probe cannot do what such iterates do, so an estimate is implausible when
+
+- its shape is much larger than the contacts' extent: the estimated outline is more than
+  :data:`SHAPE_FACTOR` times as wide as the larger of the contacts' world extent and the
+  initial shape (a push seen from one side may grow the shape past the contacts, not by
+  orders of magnitude);
+- its poses move more than the probe could move them: the centroid's path is longer than
+  :data:`TRAVEL_FACTOR` times the probe's path plus :data:`TRAVEL_SLACK_MM` (a push moves
+  the object's contact point with the probe, so the centroid at most about twice as fast:
+  sticking twists give |v_centroid| <= 2 |v_probe|), or it turns more than
+  :data:`TRAVEL_FACTOR` times probe path / (2 c) plus :data:`TURN_SLACK_RAD` (a push at any
+  lever arm turns it at most |v_probe| / (2 c));
+- its hard constraints are violated by more than :data:`CONSTRAINT_TOL` (mm, rad);
+- it is not finite.
+
+:func:`check` returns the problems found, each as one sentence with the numbers, plus the
+figures a reader needs to see why (the share of intervals with a motion term; how much of
+the outline the contacts covered: :func:`outline_coverage`). Units: mm and rad.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+from typing import Any
+
+import numpy as np
+
+from tactile_nlp.model.geometry import closest_boundary_point, point_set_diameter, polygon_perimeter
+
+SHAPE_FACTOR = 5.0
+TRAVEL_FACTOR = 4.0
+TRAVEL_SLACK_MM = 2.0
+TURN_SLACK_RAD = 0.2
+CONSTRAINT_TOL = 1e-4
+
+
+@dataclass
+class Plausibility:
+    """The figures of :func:`check` and the problems found (empty: plausible)."""
+
+    problems: list[str] = field(default_factory=list)
+    # per problem: "nonfinite", "shape", "travel", "turn", "c" (a blow-up) or "constraints"
+    codes: list[str] = field(default_factory=list)
+    shape_extent_mm: float | None = None  # widest distance between control points
+    contact_extent_mm: float | None = None  # widest distance between observed contacts, world
+    centroid_path_mm: float | None = None  # the estimated centroid's path length
+    turn_path_rad: float | None = None  # sum of |theta_j+1 - theta_j|
+    probe_path_mm: float | None = None  # the probe's path length over the knots' rows
+    motion_intervals: int = 0  # intervals with a motion term
+    intervals: int = 0
+    coverage: float | None = None  # fraction of the estimated outline the contacts touched
+
+    @property
+    def ok(self) -> bool:
+        return not self.problems
+
+    @property
+    def blow_up(self) -> bool:
+        """A problem other than violated constraints (which an unconverged iterate has)."""
+        return any(c != "constraints" for c in self.codes)
+
+    def add(self, code: str, text: str) -> None:
+        self.codes.append(code)
+        self.problems.append(text)
+
+    def drop(self, code: str) -> None:
+        """Forget the problems of one kind (e.g. a capped stage's violated constraints)."""
+        keep = [(c, p) for c, p in zip(self.codes, self.problems) if c != code]
+        self.codes, self.problems = [c for c, _ in keep], [p for _, p in keep]
+
+    def to_dict(self) -> dict[str, Any]:
+        return {k: v for k, v in self.__dict__.items()}
+
+
+def _diameter(points: np.ndarray) -> float:
+    """The extent of a point set, mm (its diameter; 0 for none). The pairwise form took
+    O(N^2) memory: 1.6 GB at T = 10,000 knots, 149 GB at 100,000."""
+    p = np.asarray(points, dtype=float)
+    return point_set_diameter(p) if len(p) else 0.0
+
+
+def outline_coverage(shape: np.ndarray, poses: np.ndarray, contact: np.ndarray,
+                     max_step_mm: float | None = None) -> float:
+    """Fraction (0-1) of the outline's perimeter the contacts touched: each knot's contact,
+    in the object frame of its pose, projected on the outline; the arc between the
+    projections of consecutive knots counts as touched (the probe slid over it) when it is
+    shorter than ``max_step_mm`` (default: 3 x the median arc between knots, at least 1 mm).
+    """
+    shape = np.asarray(shape, dtype=float)
+    perim = float(polygon_perimeter(shape))
+    if not np.isfinite(perim) or perim <= 0:
+        return 0.0
+    nxt = np.roll(shape, -1, axis=0)
+    seg = np.hypot(*(nxt - shape).T)
+    start = np.r_[0.0, np.cumsum(seg)[:-1]]
+    s = np.zeros(len(poses))
+    for k, (c, q) in enumerate(zip(contact, poses)):
+        cs, sn = np.cos(q[2]), np.sin(q[2])
+        d = c - q[:2]
+        p = np.array([cs * d[0] + sn * d[1], -sn * d[0] + cs * d[1]])
+        b, _, _ = closest_boundary_point(p, shape)
+        i = int(np.argmin([np.hypot(*(b - a)) + np.hypot(*(b - e)) - ln
+                           for a, e, ln in zip(shape, nxt, seg)]))
+        s[k] = start[i] + np.hypot(*(b - shape[i]))
+    step = (s[1:] - s[:-1] + perim / 2) % perim - perim / 2  # shortest signed arc
+    limit = max_step_mm or max(1.0, 3.0 * float(np.median(np.abs(step)))) if len(step) else 1.0
+    bins = np.zeros(720, dtype=bool)  # the perimeter in 720 arcs
+    for a, d in zip(s[:-1], step):
+        if abs(d) <= limit:
+            lo, hi = sorted((a, a + d))
+            idx = np.arange(int(np.floor(lo / perim * 720)), int(np.ceil(hi / perim * 720)) + 1)
+            bins[idx % 720] = True
+    for a in s:  # every contact touches at least its own arc
+        bins[int(a / perim * 720) % 720] = True
+    return float(bins.mean())
+
+
+def check(
+    shape: np.ndarray,
+    poses: np.ndarray,
+    c: float,
+    data: Any,
+    probe: np.ndarray,
+    constraint_violation: float,
+    initial_shape: np.ndarray,
+    shape_known: bool = False,
+) -> Plausibility:
+    """The plausibility of an estimate (shape, poses at ``data.knots``, c) of the log whose
+    estimator rows have the probe centres ``probe`` (see the module docstring)."""
+    out = Plausibility(intervals=int(data.n_knots - 1),
+                       motion_intervals=int(len(data.motion_intervals)))
+    x = np.concatenate([np.ravel(shape), np.ravel(poses), [c]])
+    if not np.all(np.isfinite(x)):
+        out.add("nonfinite", "the estimate is not finite (NaN or infinite values)")
+        return out
+    out.contact_extent_mm = _diameter(data.contact)
+    out.shape_extent_mm = _diameter(shape)
+    rows = np.arange(int(data.knots[0]), int(data.knots[-1]) + 1)
+    out.probe_path_mm = float(np.sum(np.hypot(*np.diff(probe[rows], axis=0).T)))
+    dq = np.diff(poses, axis=0)
+    out.centroid_path_mm = float(np.sum(np.hypot(dq[:, 0], dq[:, 1])))
+    out.turn_path_rad = float(np.sum(np.abs(dq[:, 2])))
+    if not shape_known:
+        scale = max(out.contact_extent_mm, _diameter(initial_shape))
+        if out.shape_extent_mm > SHAPE_FACTOR * scale:
+            out.add("shape",
+                f"the shape is {out.shape_extent_mm:.4g} mm across, the contacts span "
+                f"{out.contact_extent_mm:.4g} mm (limit {SHAPE_FACTOR:g} x "
+                f"{scale:.4g} mm, the larger of that and the initial shape)")
+    limit = TRAVEL_FACTOR * out.probe_path_mm + TRAVEL_SLACK_MM
+    if out.centroid_path_mm > limit:
+        out.add("travel", f"the object's centroid travels {out.centroid_path_mm:.4g} mm "
+                f"while the probe travels {out.probe_path_mm:.4g} mm (limit {limit:.4g} mm)")
+    if c > 0:
+        turn = TRAVEL_FACTOR * out.probe_path_mm / (2 * c) + TURN_SLACK_RAD
+        if out.turn_path_rad > turn:
+            out.add("turn", f"the object turns {out.turn_path_rad:.4g} rad in all while the "
+                    f"probe travels {out.probe_path_mm:.4g} mm at c = {c:.4g} mm (limit "
+                    f"{turn:.4g} rad)")
+    else:
+        out.add("c", f"the limit-surface constant c = {c:.4g} mm is not positive")
+    if constraint_violation > CONSTRAINT_TOL:
+        out.add("constraints", f"the hard constraints are violated by "
+                f"{constraint_violation:.3g} (limit {CONSTRAINT_TOL:g} mm, rad)")
+    if out.blow_up and out.motion_intervals < 0.5 * out.intervals:
+        out.add("note",
+            f"only {out.motion_intervals} of {out.intervals} intervals have a motion term (t "
+            "jumps of more than 1.5 x the median spacing read as contact losses), so the "
+            "poses are hardly constrained")
+    out.coverage = outline_coverage(shape, poses, data.contact)
+    return out

@@ -1,0 +1,443 @@
+"""A job as an explicit list of solve stages, each warm-starting the next.
+
+Some settings need more than one solve; :func:`plan` lists them in the order they run:
+
+- ``coarse`` (``estimation.continuation``, mode PS, paper guess): a problem with more than
+  ``max_knots`` knots or ``max_points`` control points is first solved at that size, capped
+  at ``max_iter`` iterations (see :mod:`tactile_nlp.estimate.continuation`);
+- ``main``: the problem with every later stage's feature turned off;
+- ``radius search`` (``estimation.probe_radius_search``): a golden-section search of the
+  believed probe radius by the final cost, one warm-started solve per radius (see
+  :mod:`tactile_nlp.estimate.radius_search`);
+- ``robust`` (``estimation.robust`` other than none): the robust loss, warm-started from the
+  plain least-squares solve (from the circle guess a robust loss discounts the very data
+  that would pull the shape out of it, tests/test_imperfect.py);
+- ``free c`` (``estimation.limit_surface: staged``, or any ``estimation.physics`` quantity
+  staged: by default c and mu_c on a recorded log): the staged physics quantities
+  estimated, warm-started from the solve with them known (a free c from the paper guess
+  runs to its bound).
+
+Every solve is checked against the data (:mod:`tactile_nlp.estimate.plausibility`); an implausible
+estimate is no success. When the main solve's has blown up (a check failed other than the
+constraints', which an unconverged solve fails too), ``recover`` runs next: a coarse restart
+from the initial guess (a quarter of the knots, at most 100, and at most 8 control points,
+then the requested problem warm-started), then a robust (Huber) restart (then the requested
+problem warm-started from it); the first estimate that has not blown up replaces the main
+one, else the job ends there, no success, with what went wrong in its warnings. A coarse
+stage that blew up does not start the main solve (the initial guess does), a later stage
+never starts from a blow-up, and a later stage that blows up gives way to the estimate
+before it (no success).
+
+Each stage takes the problem as configured and the estimate so far, and returns a new
+estimate; :func:`run` records the superseded one under ``Estimate.stages`` with a label that
+says what the next stage changed. To add a stage: a class with ``run`` (and ``applies``),
+and its place in :func:`plan`.
+"""
+
+from __future__ import annotations
+
+import logging
+import math
+from collections.abc import Callable
+from dataclasses import dataclass, replace
+from typing import TYPE_CHECKING, Any
+
+import numpy as np
+
+from tactile_nlp.config.coarse import coarse_stage_of
+from tactile_nlp.config.estimation_settings import PHYSICS_QUANTITIES, physics_modes
+from tactile_nlp.config.limits import MIN_KNOTS
+from tactile_nlp.config.problem import Problem
+from tactile_nlp.estimate.radius_search import golden_section
+
+if TYPE_CHECKING:  # the pipeline imports this module; the types only, to avoid the cycle
+    from tactile_nlp.data.contact_log import ContactLog
+    from tactile_nlp.estimate.outcome import Estimate, Truth
+
+_progress = logging.getLogger(__name__)  # each stage as it starts (the CLI shows it)
+
+
+def with_estimation(problem: Problem, **changes: Any) -> Problem:
+    """The problem with some ``estimation`` settings replaced (one stage's variant)."""
+    return replace(problem, estimation=replace(problem.estimation, **changes))
+
+
+@dataclass
+class StageContext:
+    """What every stage needs: the data and how to run one solve."""
+
+    log: ContactLog
+    truth: Truth | None
+    # solve(problem, warm, final): one IPOPT solve of ``problem`` from ``warm`` (None: the
+    # initial guess); ``final``: it has the requested problem's NLP structure, so a
+    # prebuilt solver (a compiled library) may serve it
+    solve: Callable[[Problem, Estimate | None, bool], Estimate]
+
+    def n_rows(self) -> int:
+        """Rows in contact: the knots are taken from them."""
+        mask = self.log.in_contact
+        return len(self.log) if mask is None else int(np.sum(mask))
+
+
+class Stage:
+    """One step of a job: ``run`` turns the estimate so far into the next one."""
+
+    name = "stage"
+    records_itself = False  # True: run() has recorded the superseded estimate already
+
+    def problem(self, requested: Problem, prev: Estimate | None) -> Problem:
+        """The variant this stage solves: the request with later stages' features off."""
+        return requested
+
+    def label(self, prev: Estimate) -> str:
+        """How the estimate this stage replaces is recorded (what this stage changed)."""
+        return self.name
+
+    def run(self, ctx: StageContext, requested: Problem, prev: Estimate | None) -> Estimate:
+        raise NotImplementedError
+
+
+def _carry_radius(problem: Problem, prev: Estimate | None) -> Problem:
+    """After a radius search, later stages keep the radius it settled on."""
+    if prev is None or not problem.estimation.probe_radius_search.enabled:
+        return problem
+    off = replace(problem.estimation.probe_radius_search, enabled=False)
+    return with_estimation(problem, probe_radius=prev.probe_radius, probe_radius_search=off)
+
+
+def _physics_as(problem: Problem, staged_to: str) -> dict[str, Any]:
+    """The estimation changes that make every staged physics quantity ``staged_to`` (known
+    or free), the others resolved as they are (``auto`` no longer depends on the data)."""
+    modes = physics_modes(problem)
+    resolved = {q: staged_to if m == "staged" else m for q, m in modes.items()}
+    est = problem.estimation
+    physics = replace(est.physics, **resolved)
+    return {"physics": physics,
+            "limit_surface": "free" if resolved["c"] == "free" else "shape"}
+
+
+def staged_physics(problem: Problem) -> list[str]:
+    """The physics quantities a later stage estimates (c, mu_c, probe_offset)."""
+    modes = physics_modes(problem)
+    return [q for q in PHYSICS_QUANTITIES if modes[q] == "staged"]
+
+
+def _earlier_off(problem: Problem, after: str) -> Problem:
+    """``problem`` with the features of every stage after ``after`` turned off."""
+    order = ("coarse", "main", "radius search", "robust", "free c")
+    later = order[order.index(after) + 1:]
+    est = problem.estimation
+    changes: dict[str, Any] = {}
+    if "free c" in later and staged_physics(problem):
+        changes.update(_physics_as(problem, "known"))
+    if "robust" in later and est.robust != "none":
+        changes["robust"] = "none"
+    if "radius search" in later and est.probe_radius_search.enabled:
+        changes["probe_radius_search"] = replace(est.probe_radius_search, enabled=False)
+    return with_estimation(problem, **changes) if changes else problem
+
+
+@dataclass
+class Coarse(Stage):
+    """A smaller problem first: at most ``max_knots`` knots, ``max_points`` points."""
+
+    subsample: int
+    n_points: int
+    name = "coarse"
+
+    def problem(self, requested: Problem, prev: Estimate | None) -> Problem:
+        est = requested.estimation
+        cap = min(est.solver.max_iter, est.continuation.max_iter)
+        return with_estimation(
+            _earlier_off(requested, "coarse"), subsample=self.subsample,
+            control_points=self.n_points,
+            continuation=replace(est.continuation, enabled=False),
+            solver=replace(est.solver, max_iter=cap))
+
+    def run(self, ctx: StageContext, requested: Problem, prev: Estimate | None) -> Estimate:
+        first = ctx.solve(self.problem(requested, prev), prev, False)
+        if first.solve.status == "Maximum_Iterations_Exceeded":  # expected: only a start
+            first.warnings = [w for w in first.warnings if "did not converge" not in w]
+            pl = first.plausibility
+            if pl is not None and not pl.blow_up:  # unconverged constraints, nothing worse
+                pl.drop("constraints")
+                first.warnings = [w for w in first.warnings
+                                  if not w.startswith("implausible estimate")]
+        return first
+
+
+class Main(Stage):
+    """The requested problem, every later stage's feature off."""
+
+    name = "main"
+
+    def __init__(self, final: bool, given_start: bool = False) -> None:
+        self.final = final  # no later stage: the requested NLP structure
+        self.given_start = given_start  # prev is the caller's start: taken as it is
+
+    def label(self, prev: Estimate) -> str:
+        return f"coarse: {len(prev.knots)} knots, {len(prev.shape)} control points"
+
+    def run(self, ctx: StageContext, requested: Problem, prev: Estimate | None) -> Estimate:
+        # not from a coarse stage's blow-up (the caller's start is the caller's business)
+        start = prev if self.given_start or prev is None or not blown_up(prev) else None
+        return ctx.solve(_earlier_off(requested, "main"), start, self.final)
+
+
+def plausible(e: Estimate) -> bool:
+    """The estimate passed the checks against the data (or was not checked)."""
+    return e.plausibility is None or e.plausibility.ok
+
+
+def blown_up(e: Estimate) -> bool:
+    """The estimate failed a check other than the constraints' (which an unconverged solve
+    fails too: that one is no success, but no reason to restart or to distrust a start)."""
+    return e.plausibility is not None and e.plausibility.blow_up
+
+
+RESTART_KNOTS = 100  # recovery: the coarse restart has at most this many knots
+
+
+class Recover(Stage):
+    """After an implausible main estimate: a coarse restart from the initial guess, then a
+    robust restart; the first plausible estimate replaces it (see the module docstring)."""
+
+    name = "recover"
+    records_itself = True
+
+    def __init__(self, final: bool) -> None:
+        self.final = final
+
+    def tries(self, ctx: StageContext, requested: Problem,
+              prev: Estimate) -> list[tuple[str, Callable[[Estimate | None], list[Estimate]]]]:
+        """(label, solves from the last try's estimate) of each recovery, in order."""
+        base = _earlier_off(requested, "main")
+        est = base.estimation
+        n_rows = ctx.n_rows()
+        knots = max(MIN_KNOTS, min(RESTART_KNOTS, len(prev.knots) // 4))
+        sub = max(est.subsample, math.ceil(n_rows / knots))
+        out = []
+        if len(range(0, n_rows, sub)) >= MIN_KNOTS and sub > est.subsample:
+            coarse = with_estimation(
+                base, subsample=sub, control_points=min(est.control_points, 8),
+                continuation=replace(est.continuation, enabled=False),
+                solver=replace(est.solver, max_iter=min(est.solver.max_iter,
+                                                        est.continuation.max_iter)))
+
+            def restart(_: Estimate | None) -> list[Estimate]:
+                first = ctx.solve(coarse, None, False)
+                return [first, ctx.solve(base, None if blown_up(first) else first,
+                                         self.final)]
+
+            out.append((f"coarse restart ({len(range(0, n_rows, sub))} knots)", restart))
+        if est.robust == "none":
+            robust = with_estimation(base, robust="huber")
+
+            def robust_restart(last: Estimate | None) -> list[Estimate]:
+                start = last if last is not None and not blown_up(last) else None
+                first = ctx.solve(robust, start, False)  # not the requested structure
+                # then the requested (plain) cost from it: the result solves what was asked
+                return [first, ctx.solve(base, None if blown_up(first) else first,
+                                         self.final)]
+
+            out.append(("robust (huber) restart", robust_restart))
+        return out
+
+    def run(self, ctx: StageContext, requested: Problem, prev: Estimate | None) -> Estimate:
+        assert prev is not None, "recovery follows the main solve"
+        if not blown_up(prev):  # plausible, or only unconverged: no restart
+            return prev
+        failed: list[tuple[str, Estimate]] = []
+        last = None
+        for label, attempt in self.tries(ctx, requested, prev):
+            solves = attempt(last)
+            last = solves[-1]
+            if not blown_up(last):
+                return _recovered(prev, failed, solves, label)
+            failed += [(f"{label}: {'first' if i < len(solves) - 1 else 'final'}", e)
+                       for i, e in enumerate(solves)]
+        for label, e in failed:
+            prev.stages.append(e.stage_record(f"recovery, {label}"))
+        what = "; ".join(f"{label}: {', '.join(e.plausibility.problems[:1])}"
+                         for label, e in failed if e.plausibility and e.plausibility.problems)
+        prev.warnings.append("no recovery found a plausible estimate"
+                             + (f" ({what})" if what else " (no recovery applies)")
+                             + "; the result is the implausible main estimate")
+        return prev
+
+
+def _recovered(prev: Estimate, failed: list[tuple[str, Estimate]], solves: list[Estimate],
+               label: str) -> Estimate:
+    """The plausible last of ``solves``, with the implausible estimate, the failed tries and
+    the earlier solves of its own try recorded as its stages."""
+    best = solves[-1]
+    earlier = prev.stages + [prev.stage_record("implausible (replaced by the recovery)")]
+    earlier += [e.stage_record(f"recovery, {lab}") for lab, e in failed]
+    earlier += [e.stage_record(f"recovery, {label}: first") for e in solves[:-1]]
+    best.stages = earlier + best.stages
+    best.guess, best.metrics_initial = prev.guess, prev.metrics_initial
+    best.guess_s += prev.guess_s + sum(e.guess_s for e in solves[:-1])
+    best.warnings = ([f"stage 'main': {w}" for w in prev.warnings]
+                     + [f"recovered by a {label}: the main solve was implausible"]
+                     + best.warnings)
+    return best
+
+
+class RadiusSearch(Stage):
+    """The lowest-cost solve over believed probe radii (golden section); the solves at the
+    other radii are recorded as stages. All have the same size and structure."""
+
+    name = "radius search"
+    records_itself = True
+
+    def __init__(self, final: bool) -> None:
+        self.final = final
+
+    def run(self, ctx: StageContext, requested: Problem, prev: Estimate | None) -> Estimate:
+        assert prev is not None, "the radius search starts from the main solve"
+        base = _earlier_off(requested, "radius search")
+        spec = requested.estimation.probe_radius_search
+        r0 = requested.estimator_probe_radius()
+        off = replace(spec, enabled=False)
+        runs = [(r0, prev)]
+        best = prev
+
+        def cost(r: float) -> float:
+            nonlocal best
+            e = ctx.solve(with_estimation(base, probe_radius=r, probe_radius_search=off),
+                          best, self.final)
+            runs.append((r, e))
+            if e.solve.f < best.solve.f:
+                best = e
+            return e.solve.f
+
+        lo = max(r0 - spec.half_width_mm, 1e-3)
+        golden_section(cost, lo, max(r0 + spec.half_width_mm, lo + 2 * spec.tol_mm),
+                       spec.tol_mm)
+        if best is prev:
+            earlier = list(prev.stages)
+        else:
+            earlier = prev.stages + [prev.stage_record(f"radius {r0:.3f} mm")]
+        for r, e in runs[1:]:
+            if e is not best:
+                earlier.append(e.stage_record(f"radius {r:.3f} mm"))
+        best.stages = earlier
+        best.guess, best.metrics_initial = prev.guess, prev.metrics_initial
+        best.guess_s = sum(e.guess_s for _, e in runs)
+        if best is not prev:  # the main solve's warnings stay with the main solve's record
+            best.warnings = [w for w in prev.warnings if w.startswith("stage ")] + [
+                w for w in best.warnings if not w.startswith("stage ")]
+        return best
+
+
+class Robust(Stage):
+    """The robust loss on D and G, warm-started from the plain least-squares solve."""
+
+    name = "robust"
+
+    def __init__(self, final: bool) -> None:
+        self.final = final
+
+    def label(self, prev: Estimate) -> str:
+        return "without the robust loss"
+
+    def run(self, ctx: StageContext, requested: Problem, prev: Estimate | None) -> Estimate:
+        return ctx.solve(_carry_radius(_earlier_off(requested, "robust"), prev), prev,
+                         self.final)
+
+
+class FreeC(Stage):
+    """The staged physics quantities (c, mu_c, probe offset) decision variables, warm-started
+    from the solve with them known."""
+
+    name = "free c"
+
+    def label(self, prev: Estimate) -> str:
+        staged = [q for q in PHYSICS_QUANTITIES if q in self.staged]
+        if staged == ["c"]:
+            return "c from the shape"
+        known = {"c": "c from the shape", "mu_c": f"mu_c = {prev.physics.get('mu', 0):.3g}",
+                 "probe_offset": "probe offset 0"}
+        return "physics known: " + ", ".join(known[q] for q in staged)
+
+    def __init__(self, staged: list[str] | None = None) -> None:
+        self.staged = staged or ["c"]
+
+    def run(self, ctx: StageContext, requested: Problem, prev: Estimate | None) -> Estimate:
+        problem = with_estimation(requested, **_physics_as(requested, "free"))
+        return ctx.solve(_carry_radius(problem, prev), prev, True)
+
+
+def plan(problem: Problem, n_rows: int, warm: bool = False) -> list[Stage]:
+    """The stages a problem asks for on a log of ``n_rows`` rows. ``warm``: the job starts
+    from a given estimate, which replaces the coarse, recovery, radius-search and robust
+    stages."""
+    est = problem.estimation
+    staged = staged_physics(problem)
+    free_c = bool(staged)
+    robust = est.robust != "none" and not warm
+    search = est.probe_radius_search.enabled and not warm
+    stages: list[Stage] = []
+    coarse = None if warm else coarse_stage_of(problem, n_rows)
+    if coarse is not None:
+        stages.append(Coarse(coarse.subsample, coarse.n_points))
+    after_main = search or robust or free_c
+    stages.append(Main(final=not after_main, given_start=warm))
+    if est.recover and not warm:  # a given start (a peer's, a warm job's) is taken as it is
+        stages.append(Recover(final=not after_main))
+    if search:
+        stages.append(RadiusSearch(final=not (robust or free_c)))
+    if robust:
+        stages.append(Robust(final=not free_c))
+    if free_c:
+        stages.append(FreeC(staged))
+    return stages
+
+
+def run(stages: list[Stage], ctx: StageContext, requested: Problem,
+        warm: Estimate | None = None) -> Estimate:
+    """Run the stages in order; each superseded estimate is recorded in the next one's
+    ``stages`` (its guess, guess time and warnings carried forward)."""
+    current = warm
+    for i, stage in enumerate(stages):
+        later = not isinstance(stage, (Coarse, Main, Recover))
+        if later and current is not None and blown_up(current):
+            current.warnings.append(f"stage '{stage.name}' not run: it would start from an "
+                                    "implausible estimate")
+            continue
+        if isinstance(stage, Recover) and current is not None and not blown_up(current):
+            continue  # plausible: nothing to recover (and nothing to report)
+        est = stage.problem(requested, current).estimation
+        n_rows = ctx.n_rows()
+        _progress.info("stage %d of %d (%s): %d knots, %d control points ...", i + 1,
+                       len(stages), stage.name, len(range(0, n_rows, est.subsample)),
+                       est.control_points)
+        nxt = stage.run(ctx, requested, current)
+        first_from_warm = i == 0 and warm is not None  # a given start is not a stage
+        if later and current is not None and blown_up(nxt) and not blown_up(current):
+            _fall_back(current, nxt, stage.name)
+            continue
+        if current is not None and nxt is not current and not (first_from_warm
+                                                                or stage.records_itself):
+            _supersede(current, nxt, stage.label(current))
+        current = nxt
+    assert current is not None
+    return current
+
+
+def _fall_back(kept: Estimate, failed: Estimate, name: str) -> None:
+    """A later stage's implausible estimate gives way to the one before it: recorded, and
+    the job is no success (it did not do what was asked)."""
+    kept.stages = kept.stages + failed.stages + [failed.stage_record(f"{name} (implausible)")]
+    kept.solve.success = False
+    problems = "; ".join(failed.plausibility.problems) if failed.plausibility else ""
+    kept.warnings.append(f"stage '{name}' gave an implausible estimate ({problems}); the "
+                         "result is the estimate before it")
+
+
+def _supersede(first: Estimate, second: Estimate, label: str) -> None:
+    """``second`` with ``first`` recorded as its earlier stage."""
+    second.stages = first.stages + [first.stage_record(label)] + second.stages
+    second.guess, second.metrics_initial = first.guess, first.metrics_initial
+    second.guess_s += first.guess_s
+    second.warnings = [f"stage '{label}': {w}" for w in first.warnings] + second.warnings

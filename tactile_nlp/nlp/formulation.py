@@ -1,0 +1,385 @@
+"""The symbolic NLP of tactile shape and pose recovery (paper section III), in CasADi.
+
+Decision variables x and parameters p are laid out by :mod:`tactile_nlp.nlp.layout`; the
+residual terms (D, G, K, L, S and the centroid gauge) are the objects of
+:mod:`tactile_nlp.nlp.terms`, evaluated and differentiated by :mod:`tactile_nlp.nlp.assembly`.
+The cost is the sum of squares of the weighted cost rows (eq. 1); the constraints g = 0
+are the constraint terms in registry order. With ``motion='hard'`` K and L become
+equality constraints ``q_{j+1} = prediction(q_j)`` (the linear part when alpha_K > 0, the
+angular part when alpha_L > 0) and leave the cost.
+
+Gauge: the object frame is pinned to the estimated polygon: its area centroid is the
+origin (the centroid term, two equality constraints), and, when both shape and poses are
+estimated, theta of the first knot is fixed at its initial value (a bound, set by
+:func:`start_point`). The motion model therefore sees poses of the centroid, as the
+limit-surface model requires.
+
+Everything that can change without rebuilding is a parameter (data, weights, softmin
+temperature, mu_c when known): one built NLP serves any log of the same structure.
+
+The data come through the log's time line (:mod:`tactile_nlp.data.timeline`,
+:func:`prepare_data`): knots are rows in contact; a dropout is bridged by the motion model,
+a loss holds the object still, a gap cuts its interval (the weak ``gap`` prior ties the two
+poses instead); every knot interval keeps a relation to its neighbours.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from typing import Any
+
+import casadi as ca
+import numpy as np
+
+from tactile_nlp.data.contact_log import ContactLog
+from tactile_nlp.data.timeline import IntervalKind, Timeline, classify
+from tactile_nlp.model.mechanics import limit_surface_c, step_normal
+from tactile_nlp.nlp.assembly import Symbols, evaluate, group_terms, jacobian_blocks
+from tactile_nlp.nlp.layout import STEP_FIELDS, Layout, Structure
+from tactile_nlp.nlp.terms import TERMS, Term, parameter_fields, weight_keys, weights_of
+
+__all__ = ["GlobalBounds", "Layout", "Structure", "TactileData", "TactileNLP", "build",
+           "pack_parameters", "parameter_values", "prepare_data", "raw_steps", "start_point"]
+
+
+@dataclass
+class TactileData:
+    """Numerical inputs of the NLP prepared from a contact log and its time line."""
+
+    knots: np.ndarray  # (T,) row indices of the knots (rows in contact)
+    contact: np.ndarray  # (T, 2) observed contact points at the knots, world, mm
+    normal: np.ndarray  # (T, 2) observed unit normals at the knots
+    steps: np.ndarray  # (T-1, k, 6) raw steps per interval (zero-padded)
+    motion_intervals: tuple[int, ...]  # intervals with a motion relation (all but the cut)
+    cut_intervals: tuple[int, ...] = ()  # intervals across a gap: the gap prior only
+    travel: np.ndarray | None = None  # (T-1,) probe travel per interval, mm (gap prior bound)
+    bridged_intervals: tuple[int, ...] = ()  # intervals whose motion bridges a dropout
+    held_intervals: tuple[int, ...] = ()  # intervals holding the object still over a loss
+    timeline: Timeline | None = None  # the log's time line (tactile_nlp.data.timeline)
+    # (T-1, m, 5) probe samples of the free-space term (terms.FREE), or None: unused
+    free_space: np.ndarray | None = None
+    size_prior_mm: float | None = None  # the size term's prior (terms.SIZE): partial logs
+
+    def __post_init__(self) -> None:
+        if self.travel is None:
+            self.travel = np.zeros(len(self.knots) - 1)
+
+    @property
+    def n_knots(self) -> int:
+        return len(self.knots)
+
+    def segments(self) -> list[tuple[int, int]]:
+        """(first, last) knots of each run tied together by motion relations (a cut
+        interval ends one)."""
+        cuts = sorted(self.cut_intervals)
+        starts = [0] + [j + 1 for j in cuts]
+        ends = cuts + [self.n_knots - 1]
+        return list(zip(starts, ends))
+
+
+def _lerp_rows(a: np.ndarray, b: np.ndarray, f: np.ndarray) -> np.ndarray:
+    return a[None, :] + f[:, None] * (b - a)[None, :]
+
+
+def _bridge(log: ContactLog, tl: Timeline, lattice: np.ndarray, i: int) -> np.ndarray:
+    """The sub-steps (m, 6) of raw interval ``i`` inside a dropout: one per sample period;
+    contact and normal interpolated between the contacts on either side (by sample time;
+    the normal at mid-step, as :func:`step_normal` does for a seen step), the probe's
+    measured displacement split evenly over the periods of absent rows."""
+    rows = np.flatnonzero(log.in_contact)
+    a = int(rows[np.searchsorted(rows, i, side="right") - 1])
+    b = int(rows[np.searchsorted(rows, i + 1, side="left")])
+    m = int(tl.periods[i])
+    u = lattice[i] + np.arange(m, dtype=float)
+    span = float(lattice[b] - lattice[a])
+    contact = _lerp_rows(log.contact[a], log.contact[b], (u - lattice[a]) / span)
+    normal = _lerp_rows(log.normal[a], log.normal[b], (u + 0.5 - lattice[a]) / span)
+    length = np.hypot(normal[:, 0], normal[:, 1])
+    normal = np.where(length[:, None] > 1e-9, normal / np.maximum(length, 1e-300)[:, None],
+                      log.normal[a][None, :])
+    dp = np.repeat(((log.probe[i + 1] - log.probe[i]) / m)[None, :], m, axis=0)
+    return np.column_stack([contact, normal, dp])
+
+
+def raw_steps(log: ContactLog, tl: Timeline) -> tuple[np.ndarray, np.ndarray]:
+    """Every raw step the motion model integrates, (M, 6) (contact, step normal, probe
+    displacement), and the raw interval each comes from (M,), in time order.
+
+    A contact interval is one step (its contact, the bisector of its two normals, the probe
+    step); a dropout is bridged (:func:`_bridge`); a loss and a gap have no steps (nothing
+    pushes: the object holds still; across a gap the interval is cut instead)."""
+    c = np.flatnonzero(tl.kinds == IntervalKind.CONTACT)
+    parts = [np.column_stack([log.contact[c], step_normal(log.normal[c], log.normal[c + 1]),
+                              log.probe[c + 1] - log.probe[c]])]
+    source = [c]
+    lattice = np.concatenate([[0], np.cumsum(tl.periods)])
+    for i in np.flatnonzero(tl.kinds == IntervalKind.DROPOUT).tolist():
+        parts.append(_bridge(log, tl, lattice, i))
+        source.append(np.full(len(parts[-1]), i))
+    steps, src = np.concatenate(parts), np.concatenate(source)
+    order = np.argsort(src, kind="stable")
+    return steps[order], src[order]
+
+
+def _interval_travel(log: ContactLog, tl: Timeline, knots: np.ndarray) -> np.ndarray:
+    """(T-1,) the probe's travel over each knot interval, mm: its path through the rows, and
+    across an interval without rows the larger of the straight line and the median probe
+    speed over the missing periods (the probe's path there is not known)."""
+    step = np.hypot(*np.diff(log.probe, axis=0).T)
+    seen = tl.kinds == IntervalKind.CONTACT
+    speed = float(np.median(step[seen])) if seen.any() else 0.0
+    per = np.where(tl.periods > 1, np.maximum(step, speed * tl.periods), step)
+    cum = np.concatenate([[0.0], np.cumsum(per)])
+    return cum[knots[1:]] - cum[knots[:-1]]
+
+
+def _intervals_with(kind: IntervalKind, tl: Timeline, knots: np.ndarray) -> tuple[int, ...]:
+    raw = np.flatnonzero(tl.kinds == kind)
+    j = np.searchsorted(knots, raw, side="right") - 1
+    j = j[(j >= 0) & (j < len(knots) - 1)]
+    return tuple(int(v) for v in np.unique(j))
+
+
+def prepare_data(
+    log: ContactLog,
+    subsample: int,
+    prediction: str = "integrated",
+    timeline: Timeline | None = None,
+) -> TactileData:
+    """Knots every ``subsample`` rows in contact from the first one, and the raw steps
+    between them (rows after the last knot are not used: 10,000 rows / 25 give knots 0,
+    25, ..., 9975), read through the log's time line (default: :func:`classify` with its
+    defaults).
+
+    ``integrated`` keeps every raw step of an interval (:func:`raw_steps`: seen steps with
+    their mid-step normal, as the simulator; dropouts bridged; nothing across a loss, the
+    object held still); ``single`` collapses the interval to one step (first contact, the
+    probe's displacement over the steps that push), the paper's prediction. An interval
+    across a gap (rows missing for longer than a dropout) is cut: no motion term, only the
+    weak gap prior (the object moved no further than the probe travelled).
+    """
+    tl = classify(log) if timeline is None else timeline
+    rows = np.flatnonzero(log.in_contact)
+    knots = rows[::subsample]  # 10,000 rows / 25 -> T = 400, as in the paper
+    if len(knots) < 2:
+        raise ValueError(f"a log of {len(rows)} rows in contact subsampled by {subsample} "
+                         "leaves fewer than 2 knots")
+    cut = _intervals_with(IntervalKind.GAP, tl, knots)
+    steps_all, src = raw_steps(log, tl)
+    j = np.searchsorted(knots, src, side="right") - 1
+    use = (j >= 0) & (j < len(knots) - 1) & ~np.isin(j, cut)
+    steps_all, j = steps_all[use], j[use]
+    counts = np.bincount(j, minlength=len(knots) - 1)
+    if prediction == "single":
+        steps = np.zeros((len(knots) - 1, 1, STEP_FIELDS))
+        steps[:, 0, 2] = 1.0
+        steps[:, 0, :4] = np.column_stack([log.contact[knots[:-1]], log.normal[knots[:-1]]])
+        held = np.zeros((len(log), 2))  # probe displacement over each raw interval that
+        loss = np.flatnonzero(tl.kinds == IntervalKind.LOSS)  # does not push (a loss)
+        held[loss] = log.probe[loss + 1] - log.probe[loss]
+        cum = np.concatenate([np.zeros((1, 2)), np.cumsum(held, axis=0)])
+        steps[:, 0, 4:] = (log.probe[knots[1:]] - log.probe[knots[:-1]]
+                           - (cum[knots[1:]] - cum[knots[:-1]]))
+        steps[list(cut), 0, 4:] = 0.0
+    else:
+        k = max(1, int(counts.max()))
+        steps = np.zeros((len(knots) - 1, k, STEP_FIELDS))
+        steps[:, :, 2] = 1.0  # padding: zero probe displacement, any normal: no motion
+        first = np.concatenate([[0], np.cumsum(counts)[:-1]])
+        steps[j, np.arange(len(j)) - first[j]] = steps_all
+    return TactileData(
+        knots=knots,
+        contact=log.contact[knots].copy(),
+        normal=log.normal[knots].copy(),
+        steps=steps,
+        motion_intervals=tuple(i for i in range(len(knots) - 1) if i not in set(cut)),
+        cut_intervals=cut,
+        travel=_interval_travel(log, tl, knots),
+        bridged_intervals=_intervals_with(IntervalKind.DROPOUT, tl, knots),
+        held_intervals=_intervals_with(IntervalKind.LOSS, tl, knots),
+        timeline=tl,
+    )
+
+
+@dataclass
+class TactileNLP:
+    """The built NLP: CasADi expressions plus everything a solver needs."""
+
+    structure: Structure
+    layout: Layout
+    x: ca.MX
+    p: ca.MX
+    f: ca.MX
+    g: ca.MX
+    lbg: np.ndarray
+    ubg: np.ndarray
+    residuals: ca.MX  # r(x, p), cost = sum r^2
+    residual_blocks: dict[str, slice]  # where each cost term sits in residuals
+    hess_lag: ca.Function | None  # Gauss-Newton Hessian of the Lagrangian, if chosen
+    c_expr: ca.MX  # the limit-surface constant the motion model uses
+    residual_jacobian: ca.MX | None = None  # d residuals / dx, assembled from mapped SX blocks
+    jac_g: ca.Function | None = None  # (x, p) -> (g, jac_g_x), from the same blocks
+    grad_f: ca.Function | None = None  # (x, p) -> (f, grad_f_x) = 2 J^T r
+    # (x, p) -> (f, grad_f_x, g, jac_g_x, triu(2 J^T J) or an empty matrix): every
+    # derivative IPOPT asks for at an iterate, from one evaluation of the mapped Jacobians
+    derivatives: ca.Function | None = None
+    # the (grad_f, jac_g, hess_lag) that ``derivatives`` reproduces: a caller that replaces
+    # one of them (e.g. another Hessian) must not be served the built one from the cache
+    derivative_sources: tuple = ()
+    constraint_blocks: dict[str, slice] | None = None  # where each constraint term sits in g
+    terms: tuple[Term, ...] = ()  # the registry the NLP was built from
+
+    def nlp_dict(self) -> dict[str, ca.MX]:
+        return {"x": self.x, "p": self.p, "f": self.f, "g": self.g}
+
+    def residual_function(self) -> ca.Function:
+        return ca.Function("residuals", [self.x, self.p], [self.residuals], ["x", "p"], ["r"])
+
+
+def _stack(blocks: list[tuple[str, ca.MX]]) -> tuple[ca.MX, dict[str, slice]]:
+    """The blocks one under the other, and where each sits."""
+    offsets, start = {}, 0
+    for name, b in blocks:
+        offsets[name] = slice(start, start + b.shape[0])
+        start += b.shape[0]
+    return (ca.vertcat(*[b for _, b in blocks]) if blocks else ca.MX(0, 1)), offsets
+
+
+def build(structure: Structure, terms: tuple[Term, ...] = TERMS) -> TactileNLP:
+    """Build the symbolic NLP for a structure; fill in p with ``layout.pack_p`` or
+    :func:`pack_parameters`."""
+    if structure.n_knots < 2:
+        raise ValueError("the NLP needs at least 2 knots")
+    layout = Layout.for_structure(structure, parameter_fields(terms), weight_keys(terms))
+    x = ca.MX.sym("x", layout.n_x)
+    p = ca.MX.sym("p", layout.n_p)
+    sym = Symbols(structure, layout, x, p)
+    groups = group_terms(structure, terms)
+    roles = {t.name: role for g in groups for t, role in g.terms}
+    order = [t.name for t in terms if t.name in roles]  # registry order
+    plain: dict[str, ca.MX] = {}
+    placed: dict[str, tuple[ca.MX, ca.MX]] = {}
+    for group in groups:
+        plain.update(evaluate(sym, group))
+        placed.update(jacobian_blocks(sym, group))
+    cost = [n for n in order if roles[n] == "cost"]
+    cons = [n for n in order if roles[n] == "constraint"]
+    residuals, offsets = _stack([(n, plain[n]) for n in cost])
+    g, g_offsets = _stack([(n, plain[n]) for n in cons])
+    g = ca.densify(g)  # IPOPT reads g into a dense array (see grad below)
+    f = ca.sumsqr(residuals)
+
+    # the derivative functions take the values from their own Jacobian evaluations (same
+    # numbers: the SX functions are the same), not from a second evaluation of the model
+    r_j = _stack([(n, placed[n][0]) for n in cost])[0]
+    g_j = ca.densify(_stack([(n, placed[n][0]) for n in cons])[0])
+    JT = _hstack(layout.n_x, [placed[n][1] for n in cost])
+    JgT = _hstack(layout.n_x, [placed[n][1] for n in cons])
+    J, Jg = JT.T, JgT.T
+    # dense: a variable that does not enter f (a free c with hard motion) is a structural
+    # zero of the gradient, and IPOPT's dense gradient array would keep garbage there
+    f_j, grad = ca.sumsqr(r_j), ca.densify(2 * ca.mtimes(JT, r_j))
+    jac_g = ca.Function("nlp_jac_g", [x, p], [g_j, Jg], ["x", "p"], ["g", "jac_g_x"])
+    grad_f = ca.Function("nlp_grad_f", [x, p], [f_j, grad], ["x", "p"], ["f", "grad_f_x"])
+    hess_lag = None
+    gn = ca.MX(0, 0)
+    if structure.hessian == "gauss-newton":
+        lam_f = ca.MX.sym("lam_f")
+        lam_g = ca.MX.sym("lam_g", g.shape[0])
+        gn = ca.triu(2 * ca.mtimes(JT, J))  # J: the structured Jacobian
+        hess_lag = ca.Function(
+            "nlp_hess_l", [x, p, lam_f, lam_g], [lam_f * gn],
+            ["x", "p", "lam_f", "lam_g"], ["triu_hess_gamma_x_x"],
+        )
+    derivatives = ca.Function("nlp_derivatives", [x, p], [f_j, grad, g_j, Jg, gn],
+                              ["x", "p"], ["f", "grad_f", "g", "jac_g", "hess_gn"])
+    zeros = np.zeros(g.shape[0])
+    return TactileNLP(structure, layout, x, p, f, g, zeros, zeros.copy(), residuals, offsets,
+                      hess_lag, sym.global_value("c"), J, jac_g, grad_f, derivatives,
+                      (grad_f, jac_g, hess_lag), g_offsets, terms)
+
+
+def _hstack(n_rows: int, blocks: list[ca.MX]) -> ca.MX:
+    return ca.horzcat(*blocks) if blocks else ca.MX(ca.Sparsity(n_rows, 0))
+
+
+@dataclass(frozen=True)
+class GlobalBounds:
+    """Bounds and start values of the global scalars that are estimated."""
+
+    c_bounds_scale: tuple[float, float] = (0.5, 2.0)  # x c of the start shape
+    mu: float = 0.25  # the believed mu_c: the start of an estimated one
+    mu_bounds: tuple[float, float] = (0.05, 1.0)
+    offset_bounds_mm: tuple[float, float] = (-3.0, 3.0)
+
+
+def start_point(
+    nlp: TactileNLP,
+    mode: str,
+    shape: np.ndarray,
+    poses: np.ndarray,
+    true_shape: np.ndarray | None = None,
+    true_poses: np.ndarray | None = None,
+    c_start: float | None = None,
+    c_bounds_scale: tuple[float, float] = (0.5, 2.0),
+    bounds: GlobalBounds | None = None,
+    starts: dict[str, float] | None = None,
+) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """x0, lbx, ubx of a solve in ``mode`` (PS: shape and poses, P: poses of the known
+    ``true_shape``, S: shape at the known ``true_poses`` of the knots).
+
+    What mode P/S knows is fixed (lbx = ubx); in mode PS the gauge fixes theta of the first
+    knot at its start value (the centroid gauge is a constraint of the NLP). c starts at
+    ``c_start`` (default: c of the start shape; a c tied to the shape by its constraint
+    is not bounded); an estimated c is bounded to ``c_bounds_scale`` times c of the start
+    shape. An estimated mu_c or probe offset starts at ``starts`` (e.g. a value carried
+    over from an earlier stage; default: the believed mu_c, offset 0), inside ``bounds``.
+    """
+    lay = nlp.layout
+    bounds = bounds or GlobalBounds(c_bounds_scale=c_bounds_scale)
+    lbx = np.full(lay.n_x, -np.inf)
+    ubx = np.full(lay.n_x, np.inf)
+    if mode in ("P", "S") and (true_shape if mode == "P" else true_poses) is None:
+        raise ValueError(f"mode {mode} fixes the true {'shape' if mode == 'P' else 'poses'}: "
+                         "give them")
+    if mode == "P":
+        shape = np.asarray(true_shape, dtype=float).copy()
+        lbx[lay.shape_slice] = ubx[lay.shape_slice] = lay.pack_x(shape, poses)[lay.shape_slice]
+    if mode == "S":
+        poses = np.asarray(true_poses, dtype=float).copy()
+        lbx[lay.pose_slice] = ubx[lay.pose_slice] = poses.ravel()
+    if mode == "PS":
+        i = lay.pose_slice.start + 2  # gauge: theta of the first knot
+        lbx[i] = ubx[i] = poses[0, 2]
+    c_shape = float(limit_surface_c(shape))
+    box = {"c": tuple(b * c_shape for b in bounds.c_bounds_scale), "mu": bounds.mu_bounds,
+           "probe_offset": bounds.offset_bounds_mm}
+    values = {"c": c_shape, "mu": bounds.mu, "probe_offset": 0.0}
+    estimated = {"c": nlp.structure.limit_surface == "free",
+                 "mu": nlp.structure.friction == "free",
+                 "probe_offset": nlp.structure.probe_offset == "free"}
+    given = {**(starts or {}), **({} if c_start is None else {"c": c_start})}
+    for name in lay.globals:
+        i = lay.global_index(name)
+        if estimated[name]:
+            lbx[i], ubx[i] = box[name]
+            if name in given:  # e.g. carried over, inside this stage's bounds
+                values[name] = float(np.clip(given[name], lbx[i], ubx[i]))
+    return lay.pack_x(shape, poses, **{n: values[n] for n in lay.globals}), lbx, ubx
+
+
+def parameter_values(
+    temperature: float, mu_c: float, robust_scale: float = 1.0, c_scale: float = 1.0
+) -> dict[str, float]:
+    """The scalar parameter fields by name (``layout.pack_p(data, weights, **values)``)."""
+    return {"tau": temperature, "mu": mu_c, "robust_scale": robust_scale, "c_scale": c_scale}
+
+
+def pack_parameters(layout: Layout, data: TactileData, estimation: Any, mu_c: float) -> np.ndarray:
+    """p from the estimation settings (``problem.EstimationSpec``: the weights by the
+    registry's keys, the softmin temperature, the robust scale, the believed c scale), the
+    friction mu_c the estimator believes and the data."""
+    values = parameter_values(estimation.softmin.temperature_mm, mu_c, estimation.robust_scale,
+                              estimation.physics.c_scale)
+    return layout.pack_p(data, weights_of(estimation.weights),
+                         **{k: v for k, v in values.items() if k in layout.p_fields})

@@ -1,0 +1,485 @@
+"""Online estimation: a moving-horizon (fixed-lag) tracker of shape and pose while the
+probe is still pushing.
+
+``Tracker(problem).update(sample) -> TrackState``: samples (t, probe, contact, normal,
+in_contact) arrive one at a time; every ``estimation.subsample`` rows in contact complete a
+knot, as in the batch (knots at rows 0, s, 2s, ...; the motion between two knots integrates
+every raw step: :func:`tactile_nlp.nlp.formulation.prepare_data` on the interval's rows; rows
+without contact are left out, a jump in t, as the batch does). Each completed knot
+triggers one update of the window of the last W knots (:mod:`tactile_nlp.online.window`): the
+window shifts, the new knot's pose is predicted by the motion model from the last one, and
+the window NLP is solved from the previous solution with a fixed iteration budget.
+
+What left the window is summarised by the arrival cost
+(:func:`tactile_nlp.online.window.leaving_prior`): at each shift the residual rows and hard
+constraints that reach the leaving knots' poses, linearised at the last solution, are
+marginalised onto (shape, first kept pose, free globals).
+
+The start. Before the probe has gone once around the object the problem is ill-posed (the
+batch itself diverges on the square's first 3/4 revolution): the tracker runs the same
+window from a circle tangent to the first contact (radius ``estimation.initial_guess.
+radius_mm``, or ``online.start_radius_mm`` when that is auto) held by a weak prior
+(``online.shape_prior_mm``), theta of the first knot fixed (the batch's gauge); its
+estimates are provisional (``TrackState.phase == "start-up"``). Once the contact normal has
+turned by ``online.start_revolutions`` revolutions, the batch estimator
+(:func:`tactile_nlp.estimate.pipeline.estimate`: the paper's guess, IPOPT, its stages) solves the
+data so far, once; its solution is the estimate of every knot so far and, marginalised
+onto the last W knots, starts the tracking phase (the provisional prior is dropped). A
+window longer than the log is therefore the batch solve (tests/test_online.py).
+
+Units: mm and rad; ``t`` in the log's unit (``online.time_unit_s`` seconds each).
+"""
+
+from __future__ import annotations
+
+import time
+from collections.abc import Callable
+from dataclasses import dataclass, field, replace
+
+import casadi as ca
+import numpy as np
+
+from tactile_nlp.config.estimation_settings import physics_modes
+from tactile_nlp.config.limits import MIN_KNOTS
+from tactile_nlp.config.problem import Problem
+from tactile_nlp.data.contact_log import ContactLog
+from tactile_nlp.data.timeline import classify
+from tactile_nlp.estimate.initial_guess import circle_shape, paper_guess
+from tactile_nlp.estimate.outcome import Estimate, PipelineError
+from tactile_nlp.estimate.pipeline import estimate, structure_for
+from tactile_nlp.estimate.stages import with_estimation
+from tactile_nlp.model.mechanics import limit_surface_c
+from tactile_nlp.nlp.formulation import parameter_values, prepare_data
+from tactile_nlp.nlp.functions import prediction_function
+from tactile_nlp.nlp.layout import STEP_FIELDS, Structure, limit_surface_function
+from tactile_nlp.nlp.terms import weights_of
+from tactile_nlp.online.arrival import GaussianPrior
+from tactile_nlp.online.window import (
+    Linearization,
+    Window,
+    WindowData,
+    build_window,
+    leaving_prior,
+    shift_function,
+    z_index,
+)
+from tactile_nlp.online.window_solvers import (
+    Buffered,
+    WindowSolve,
+    WindowSolver,
+    make_window_solver,
+)
+
+# The rotation gauge once the first knot has left: a residual row GAUGE_WEIGHT * (theta_0 -
+# its fixed value) in the arrival cost (1/rad): stiff next to the data (a D row moves by
+# about sqrt(10) * 50 mm per rad), and well inside double precision in the QR.
+GAUGE_WEIGHT = 1e4
+START_UP, TRACKING = "start-up", "tracking"
+
+
+@dataclass
+class Sample:
+    """One raw sample of the stream (world frame, mm; t in the log's unit)."""
+
+    t: float
+    probe: np.ndarray
+    contact: np.ndarray
+    normal: np.ndarray
+    in_contact: bool = True
+
+
+@dataclass
+class TrackState:
+    """What the tracker publishes after a sample (solved: it completed a knot)."""
+
+    t: float  # time of the newest sample
+    knot: int  # index of the newest estimated knot (-1: none yet)
+    pose: np.ndarray  # (3,) its estimated pose (x mm, y mm, theta rad)
+    shape: np.ndarray  # (N, 2) current shape estimate, object frame, mm
+    c: float  # limit-surface constant of the estimate, mm
+    phase: str  # "start-up" (provisional, before a revolution) | "tracking"
+    solved: bool = False
+    iterations: int = 0
+    status: str = ""
+    success: bool = True
+    latency_ms: float = 0.0  # wall time from taking the sample to returning this state
+    window_knots: int = 0  # knots in the window (grows to W)
+
+
+@dataclass
+class _Knots:
+    """Per knot: the data the window reads and the last estimate of its pose."""
+
+    t: list[float] = field(default_factory=list)
+    contact: list[np.ndarray] = field(default_factory=list)
+    normal: list[np.ndarray] = field(default_factory=list)
+    steps: list[np.ndarray] = field(default_factory=list)  # per interval (k, 6)
+    active: list[bool] = field(default_factory=list)  # per interval: a motion term
+    poses: list[np.ndarray] = field(default_factory=list)  # last estimate
+
+    def __len__(self) -> int:
+        return len(self.t)
+
+
+class TrackerError(PipelineError):
+    """A tracker that cannot run as configured, or a stream it cannot take."""
+
+
+class Tracker:
+    """The moving-horizon estimator of shape and pose (see the module docstring)."""
+
+    def __init__(self, problem: Problem, window_knots: int | None = None,
+                 solver: str | None = None, max_iter: int | None = None,
+                 compiled: Callable[[Window], dict[str, ca.Function]] | None = None) -> None:
+        est, online = problem.estimation, problem.online
+        if est.mode != "PS":
+            raise TrackerError(f"{problem.source}: the tracker estimates shape and pose "
+                               f"(estimation.mode: PS), not mode {est.mode}")
+        # the tracker estimates c at most (free or staged: free from the start); mu_c and the
+        # probe offset stay at their believed values, in the window and the start-up batch
+        c_mode = physics_modes(problem)["c"]
+        self.limit_surface = "shape" if c_mode == "known" else "free"
+        # and it reads every row in contact as a contact (no normal-glitch test: the batch
+        # would drop a row the tracker keeps, and their knots would differ)
+        problem = with_estimation(problem, limit_surface="shape", physics=replace(
+            est.physics, c="known" if c_mode == "known" else "free", mu_c="known",
+            probe_offset="known"), time_line=replace(est.time_line, max_normal_jump_deg=180.0))
+        est = problem.estimation
+        self.problem = problem
+        self.W = int(window_knots or online.window_knots)
+        if self.W < 2:
+            raise TrackerError(f"{problem.source}: online.window_knots: need >= 2, got {self.W}")
+        self.subsample = est.subsample
+        self.solver_name = solver or online.solver
+        self.max_iter = int(max_iter or online.max_iter)
+        self.mu_c = problem.estimator_mu_c()
+        radius = est.initial_guess.radius_mm
+        self.start_radius = float(online.start_radius_mm if radius == "auto" else radius)
+        self.theta0 = 0.0 if est.initial_guess.pose is None else float(est.initial_guess.pose[2])
+        self.compiled = compiled  # window -> its functions from a compiled library
+        self.knots = _Knots()
+        self.phase = START_UP
+        self.updates = 0
+        self.reinit: Estimate | None = None  # the batch solve that ended the start-up
+        self._rows: list[tuple[float, np.ndarray, np.ndarray, np.ndarray]] = []
+        self._interval_start = 0  # index in _rows of the newest knot's row
+        self._rows_seen = 0
+        self._period: float | None = None  # the log's sample period (unit of t)
+        self._turn = 0.0  # accumulated turn of the knots' contact normals, rad
+        self._windows: dict[tuple[int, ...], tuple[Window, WindowSolver]] = {}
+        self._shift_functions: dict[int, Buffered | bool] = {}
+        self._c_function: Buffered | None = None
+        self.build_s = 0.0  # building the window NLPs and their solvers
+        self.cost = float("nan")  # of the last window solve
+        self.constraint_violation = float("nan")
+        self._window(0)  # built before the stream starts (every interval with a motion term)
+        self.first = 0  # global index of the window's first knot
+        self.n_valid = 0  # knots of the window with data: first..first + n_valid - 1
+        self.x: np.ndarray | None = None  # the last window solution (W-knot layout)
+        self.prior: GaussianPrior | None = None  # the arrival cost on z at knot ``first``
+        self.c_bounds = (0.0, np.inf)
+        self._published: TrackState | None = None
+
+    # --- the stream ----------------------------------------------------------------------
+
+    def update(self, sample: Sample) -> TrackState:
+        """Take one sample; solve the window if it completed a knot."""
+        t0 = time.perf_counter()
+        if not self.add(sample):
+            return self.state(sample.t)
+        return self.solve(t0, sample.t)
+
+    def state(self, t: float) -> TrackState:
+        """The last published estimate, at time t (no solve)."""
+        if self._published is None:
+            shape = circle_shape(self.problem.estimation.control_points, self.start_radius)
+            self._published = TrackState(t, -1, np.full(3, np.nan), shape,
+                                         float(limit_surface_c(shape)), self.phase)
+        return replace(self._published, t=t, solved=False, iterations=0, status="",
+                       success=True, latency_ms=0.0)
+
+    def add(self, sample: Sample) -> int:
+        """Buffer a sample without solving; returns the knots it completed (0 or 1)."""
+        if not sample.in_contact:
+            return 0
+        row = (float(sample.t), np.asarray(sample.probe, float),
+               np.asarray(sample.contact, float), np.asarray(sample.normal, float))
+        if self._rows and not row[0] > self._rows[-1][0]:
+            raise TrackerError(f"sample at t = {row[0]!r} after t = {self._rows[-1][0]!r}: "
+                               "time must increase")
+        values = np.concatenate(row[1:])
+        if values.shape != (6,) or not np.isfinite(values).all():
+            raise TrackerError(f"sample at t = {row[0]!r}: probe, contact and normal must "
+                               "be finite 2-vectors")
+        if self._rows:
+            self._turn += _angle_step(self._rows[-1][3], row[3])
+        self._rows.append(row)
+        self._rows_seen += 1
+        if (self._rows_seen - 1) % self.subsample:
+            return 0
+        if len(self.knots):
+            self._add_interval()
+        self.knots.t.append(row[0])
+        self.knots.contact.append(row[2])
+        self.knots.normal.append(row[3])
+        self.knots.poses.append(np.full(3, np.nan))
+        self._interval_start = len(self._rows) - 1
+        if self.phase == TRACKING:  # the start-up keeps every row for the batch solve
+            self._rows = self._rows[-1:]
+            self._interval_start = 0
+        return 1
+
+    def _add_interval(self) -> None:
+        """The raw steps from the last knot to this row, as the batch prepares them."""
+        t, probe, contact, normal = (np.array(v) for v in zip(*self._rows[self._interval_start:]))
+        if self._period is None:  # the sample period, from the first interval's spacing
+            self._period = float(np.median(np.diff(t)))
+        piece = ContactLog(t=t, probe=probe, contact=contact, normal=normal)
+        # the batch's time line (tactile_nlp.data.timeline) on the interval's rows: missing rows
+        # of a dropout are bridged, a longer jump in t is a gap (the tracker keeps only rows
+        # in contact, so a loss, rows without contact, reads as a dropout or a gap here)
+        tl = self.problem.estimation.time_line
+        timeline = classify(piece, max_dropout_samples=tl.max_dropout_samples,
+                            max_retreat_mm=tl.max_retreat_mm, period=self._period,
+                            counting=tl.counting)
+        data = prepare_data(piece, self.subsample, self.problem.estimation.prediction,
+                            timeline)
+        self.knots.steps.append(data.steps[0])
+        self.knots.active.append(0 in data.motion_intervals)
+
+    # --- one update --------------------------------------------------------------------
+
+    def solve(self, t_start: float | None = None, t_now: float | None = None) -> TrackState:
+        """Bring the estimate up to the newest knot: one window solve (or a few, if several
+        knots are pending), or the batch solve that ends the start-up."""
+        t_start = time.perf_counter() if t_start is None else t_start
+        n = len(self.knots)
+        if n < 2:
+            return self.state(self.knots.t[-1] if n else 0.0)
+        if self.x is None:
+            self._start()
+        if self.phase == START_UP and self._seen_revolutions() >= \
+                self.problem.online.start_revolutions:
+            out = self._reinitialise()
+        else:
+            while True:  # the kept pose must be in the last solution: <= W - 1 knots a solve
+                target = min(n - 1, self.first + self.n_valid + self.W - 2)
+                out = self._solve_window(target)
+                if target == n - 1:
+                    break
+        self.updates += 1
+        state = self._estimate(self.knots.t[-1] if t_now is None else t_now)
+        state.solved = True
+        state.iterations, state.status, state.success = out.iterations, out.status, out.success
+        state.latency_ms = 1e3 * (time.perf_counter() - t_start)
+        self._published = state
+        return state
+
+    def _seen_revolutions(self) -> float:
+        """Revolutions of the probe around the object so far: the knots over the period
+        the paper's guess finds in them (its corners or normals), once the contact normal
+        has turned by 0.9 of a turn (before, too few knots for a period)."""
+        if abs(self._turn) < 0.9 * 2 * np.pi or len(self.knots) < MIN_KNOTS:
+            return 0.0
+        g = paper_guess(np.asarray(self.knots.contact), np.asarray(self.knots.normal), 3, 1.0)
+        return len(self.knots) / g.period
+
+    def _window(self, first: int) -> tuple[Window, WindowSolver]:
+        """The window NLP (built once per pattern of intervals with a motion term)."""
+        act = self.knots.active[first : first + self.W - 1]
+        active = tuple(j for j in range(self.W - 1) if j >= len(act) or act[j])
+        if active not in self._windows:
+            est = self.problem.estimation
+            k = 1 if est.prediction == "single" else self.subsample
+            probe = WindowData(np.arange(self.W), np.zeros((self.W, 2)), np.zeros((self.W, 2)),
+                               np.zeros((self.W - 1, k, STEP_FIELDS)), active)
+            # the window has no free-space samples nor a size prior: no optional terms
+            s = replace(structure_for(self.problem, est.control_points, probe),
+                        limit_surface=self.limit_surface, threads=1, optional_terms=())
+            t0 = time.perf_counter()
+            w = build_window(s)
+            functions = None if self.compiled is None else self.compiled(w)
+            self._windows[active] = (w, make_window_solver(w, self.solver_name, self.max_iter,
+                                                           est.solver, functions))
+            if functions is not None:
+                self._shift_functions[id(w)] = Buffered(functions["window_shift"])
+            self.build_s += time.perf_counter() - t0
+        return self._windows[active]
+
+    def _start(self) -> None:
+        """The provisional start: a circle tangent to the first contact, theta_0 fixed, the
+        circle held by a weak prior."""
+        est = self.problem.estimation
+        shape = circle_shape(est.control_points, self.start_radius)
+        centre = self.knots.contact[0] - self.start_radius * self.knots.normal[0]
+        pose = np.array([centre[0], centre[1], self.theta0])
+        self.knots.poses[0] = pose
+        c = float(limit_surface_c(shape))
+        self.c_bounds = (est.c_bounds_scale[0] * c, est.c_bounds_scale[1] * c)
+        lay = self._window(0)[0].nlp.layout
+        self.x = lay.pack_x(shape, np.tile(pose, (self.W, 1)), c)
+        self.first, self.n_valid = 0, 1
+        self.prior = GaussianPrior.none(len(z_index(lay, 0)), self.x[z_index(lay, 0)])
+        sigma = self.problem.online.shape_prior_mm
+        if sigma is not None:
+            k = 2 * est.control_points
+            self.prior.R[np.arange(k), np.arange(k)] = 1.0 / sigma
+
+    def _shift(self, first: int) -> None:
+        """Move the window's first knot to ``first``: marginalise the knots that leave."""
+        m = first - self.first
+        if m <= 0:
+            return
+        for _ in range(m):  # one knot at a time, all linearised at the same solution
+            w, _ = self._window(self.first)
+            p = self._parameters(w, self.first)
+            gauge = GAUGE_WEIGHT if self.first == 0 else 0.0
+            shift = self._shift_functions.get(id(w))
+            if shift is None:
+                try:
+                    shift = Buffered(shift_function(w))
+                except ValueError:  # e.g. hard motion with only K or L: the general path
+                    shift = False
+                self._shift_functions[id(w)] = shift
+            if shift:
+                r, offset = shift(self.x, p, gauge)
+                k = len(offset)
+                self.prior = GaussianPrior.from_offset(r.reshape(k, k, order="F"), offset)
+            else:
+                self.prior = leaving_prior(w.linearization, self.x, p, 1, gauge or None)
+            lay = w.nlp.layout
+            shape, poses, _ = lay.unpack_x(self.x)
+            poses = np.vstack([poses[1:], poses[-1:]])
+            self.x = lay.pack_x(shape, poses, **lay.global_values(self.x))
+            self.first, self.n_valid = self.first + 1, self.n_valid - 1
+
+    def _solve_window(self, last: int) -> WindowSolve:
+        """Solve the window ending at knot ``last`` from the shifted solution, the new
+        knots' poses predicted by the motion model."""
+        self._shift(max(self.first, last - self.W + 1))
+        w, solver = self._window(self.first)
+        lay = w.nlp.layout
+        shape, poses, _ = lay.unpack_x(self.x)
+        glob = lay.global_values(self.x)
+        c = glob["c"] if "c" in glob else self._c_of(shape)
+        n_valid = last - self.first + 1
+        for j in range(self.n_valid, n_valid):
+            q = poses[j - 1]
+            if self.knots.active[self.first + j - 1]:
+                steps = self.knots.steps[self.first + j - 1].ravel()
+                q = np.asarray(prediction_function(steps.size // STEP_FIELDS)(
+                    q, c, self.mu_c, 0.0, steps)).ravel()  # no probe offset online
+            poses[j:] = q
+        self.n_valid = n_valid
+        x0 = lay.pack_x(shape, poses, **glob)
+        out = solver.solve(x0, self._parameters(w, self.first), *self.bounds(w))
+        self.x = out.x
+        self.cost, self.constraint_violation = out.f, out.constraint_violation
+        _, poses, _ = lay.unpack_x(self.x)
+        for j in range(n_valid):
+            self.knots.poses[self.first + j] = poses[j].copy()
+        return out
+
+    def bounds(self, w: Window) -> tuple[np.ndarray, np.ndarray]:
+        """lbx, ubx of the window now: theta of knot 0 fixed while it is in the window (the
+        gauge), a free c inside its bounds."""
+        lay = w.nlp.layout
+        lbx, ubx = np.full(lay.n_x, -np.inf), np.full(lay.n_x, np.inf)
+        if self.first == 0:
+            lbx[lay.pose_slice.start + 2] = ubx[lay.pose_slice.start + 2] = self.theta0
+        if lay.free_c:
+            i = lay.global_index("c")
+            lbx[i], ubx[i] = self.c_bounds
+        return lbx, ubx
+
+    def _reinitialise(self) -> WindowSolve:
+        """End the start-up: the batch solve of the data so far, marginalised onto the
+        last W knots."""
+        t, probe, contact, normal = (np.array(v) for v in zip(*self._rows))
+        log = ContactLog(t=t, probe=probe, contact=contact, normal=normal)
+        t0 = time.perf_counter()
+        result = estimate(self.problem, log)
+        n = len(self.knots)
+        if len(result.knots) != n:
+            raise TrackerError(f"the batch solve has {len(result.knots)} knots, the tracker {n}")
+        self.reinit = result
+        x, lay = result.solve.x, result.nlp.layout
+        self.theta0 = float(result.poses[0, 2])
+        if lay.free_c:
+            i = lay.global_index("c")
+            self.c_bounds = (float(result.lbx[i]), float(result.ubx[i]))
+        first = max(0, n - self.W)
+        if first:
+            lin = Linearization.of(result.nlp)
+            self.prior = leaving_prior(lin, x, result.p, first, GAUGE_WEIGHT)
+        else:
+            self.prior = GaussianPrior.none(len(z_index(lay, 0)), x[z_index(lay, 0)])
+        for j in range(n):
+            self.knots.poses[j] = result.poses[j].copy()
+        self.first, self.n_valid = first, n - first
+        self._rows = self._rows[-1:]
+        self._interval_start = 0
+        self.phase = TRACKING
+        wlay = self._window(first)[0].nlp.layout
+        poses = np.vstack([result.poses[first:], np.tile(result.poses[-1], (self.W - n + first,
+                                                                               1))])
+        self.x = wlay.pack_x(result.shape, poses, **lay.global_values(x))
+        s = result.solve
+        self.cost, self.constraint_violation = s.f, s.constraint_violation
+        return WindowSolve(self.x, s.f, s.status, s.success, result.total_iterations,
+                           time.perf_counter() - t0, s.constraint_violation)
+
+    def _parameters(self, w: Window, first: int) -> np.ndarray:
+        """p of the window starting at knot ``first``, with the knots received so far."""
+        W, kn = self.W, self.knots
+        idx = np.minimum(np.arange(first, first + W), len(kn) - 1)
+        k = w.structure.steps_per_interval
+        steps = np.zeros((W - 1, k, STEP_FIELDS))
+        steps[:, :, 2] = 1.0  # padding: no probe displacement, predicts no motion
+        n_steps = max(0, min(W - 1, len(kn.steps) - first))
+        if n_steps:
+            steps[:n_steps] = np.asarray(kn.steps[first : first + n_steps])
+        data = WindowData(idx, np.array([kn.contact[i] for i in idx]),
+                          np.array([kn.normal[i] for i in idx]), steps,
+                          (), knot_scale=(np.arange(first, first + W) < len(kn)).astype(float))
+        est = self.problem.estimation
+        values = parameter_values(est.softmin.temperature_mm, self.mu_c, est.robust_scale)
+        lay = w.nlp.layout
+        return lay.pack_p(data, weights_of(est.weights),
+                          **{k: v for k, v in values.items() if k in lay.p_fields},
+                          arrival_R=self.prior.R.T.ravel(), arrival_offset=self.prior.offset)
+
+    # --- what is published -------------------------------------------------------------
+
+    def _estimate(self, t: float) -> TrackState:
+        """The current solution as a state: the newest knot's pose, the shape, c."""
+        lay = self._window(self.first)[0].nlp.layout
+        shape, poses, c = lay.unpack_x(self.x)
+        c = self._c_of(shape) if c is None else c
+        last = self.first + self.n_valid - 1
+        return TrackState(t, last, poses[self.n_valid - 1].copy(), shape, c, self.phase,
+                          window_knots=self.n_valid)
+
+    def _c_of(self, shape: np.ndarray) -> float:
+        """c of the shape under uniform pressure (the compiled function of the layout)."""
+        if self._c_function is None:
+            self._c_function = Buffered(limit_surface_function(len(shape)))
+        return float(self._c_function(shape)[0][0])
+
+    @property
+    def structure(self) -> Structure:
+        """The window NLP's structure (motion model, sizes...)."""
+        return self._window(self.first)[0].structure
+
+    def knot_poses(self) -> np.ndarray:
+        """(T, 3): each knot's pose as last estimated (final once it left the window)."""
+        return np.array(self.knots.poses)
+
+    def knot_rows(self) -> np.ndarray:
+        """Row (among the rows in contact) of each knot."""
+        return np.arange(len(self.knots)) * self.subsample
+
+
+def _angle_step(n0: np.ndarray, n1: np.ndarray) -> float:
+    """Signed angle (rad) from unit vector n0 to n1, in (-pi, pi]."""
+    return float(np.arctan2(n0[0] * n1[1] - n0[1] * n1[0], n0 @ n1))

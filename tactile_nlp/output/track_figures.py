@@ -1,0 +1,106 @@
+"""The tracker's figure: the shape estimate converging over time (G, and the estimated
+outline at a few instants against the truth) and the latency of every update.
+
+One PNG a call, returned as a ``Path``; mm, rad and seconds. Imported only when figures
+are asked for (matplotlib is not loaded by a run without them).
+"""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+from dataclasses import dataclass
+from pathlib import Path
+
+import matplotlib
+
+matplotlib.use("Agg")
+
+import matplotlib.pyplot as plt  # noqa: E402
+import numpy as np  # noqa: E402
+
+from tactile_nlp.model.geometry import to_world  # noqa: E402
+
+DPI = 120
+TARGET_MS = 100.0  # a knot's estimate within 100 ms of its last sample (the issue's target)
+
+
+@dataclass
+class Instant:
+    """One published update as the figure draws it."""
+
+    time_s: float  # since the first sample
+    delay_ms: float
+    phase: str
+    shape: np.ndarray  # (N, 2) object frame
+    pose: np.ndarray  # (3,) of the newest knot
+    G_mm: float | None = None  # of the estimate so far (None: no truth)
+    true_pose: np.ndarray | None = None  # (3,) of the newest knot
+
+
+def _closed(p: np.ndarray) -> np.ndarray:
+    return np.vstack([p, p[:1]])
+
+
+def plot_track(path: str | Path, instants: Sequence[Instant],
+               true_vertices: np.ndarray | None = None, n_shapes: int = 4,
+               batch_G_mm: float | None = None) -> Path:
+    """G over time, the delay over time and the outline at ``n_shapes`` instants (the end
+    of the start-up, then evenly to the last update), in the world at the newest knot."""
+    t = np.array([i.time_s for i in instants])
+    delay = np.array([i.delay_ms for i in instants])
+    tracking = np.array([i.phase == "tracking" for i in instants])
+    fig = plt.figure(figsize=(12, 7.6))
+    grid = fig.add_gridspec(2, n_shapes, hspace=0.35, wspace=0.3)
+    ax_g = fig.add_subplot(grid[0, : n_shapes // 2])
+    ax_l = fig.add_subplot(grid[0, n_shapes // 2 :])
+    g = np.array([np.nan if i.G_mm is None else i.G_mm for i in instants])
+    if np.isfinite(g).any():
+        ax_g.semilogy(t[~tracking], g[~tracking], ".", ms=3, color="tab:orange",
+                      label="start-up (provisional)")
+        ax_g.semilogy(t[tracking], g[tracking], "-", color="tab:blue", label="tracking")
+        if batch_G_mm is not None:
+            ax_g.axhline(batch_G_mm, color="black", ls="--", lw=1, label="batch, whole log")
+        ax_g.legend(fontsize=8)
+    ax_g.set(xlabel="time (s)", ylabel="G so far (mm)",
+             title="G: the shape now, each knot's pose as last estimated")
+    ax_l.plot(t, delay, ".", ms=3, color="tab:blue")
+    if len(delay):
+        ax_l.axhline(np.percentile(delay, 99), color="tab:red", lw=1,
+                     label=f"p99 {np.percentile(delay, 99):.1f} ms")
+    ax_l.axhline(TARGET_MS, color="black", ls="--", lw=1, label=f"{TARGET_MS:g} ms target")
+    ax_l.set_yscale("log")
+    ax_l.set(xlabel="time (s)", ylabel="delay (ms)",
+             title="last sample of a knot -> its estimate")
+    ax_l.legend(fontsize=8)
+    for ax in (ax_g, ax_l):
+        ax.grid(True, lw=0.4, alpha=0.4)
+    for k, idx in enumerate(_instants(tracking, n_shapes)):
+        ax = fig.add_subplot(grid[1, k])
+        it = instants[idx]
+        est = _closed(to_world(it.shape, it.pose))
+        ax.plot(est[:, 0], est[:, 1], "-o", ms=3, color="tab:blue", label="estimate")
+        if true_vertices is not None and it.true_pose is not None:
+            tru = _closed(to_world(np.asarray(true_vertices, float), it.true_pose))
+            ax.plot(tru[:, 0], tru[:, 1], "--", color="black", lw=1.2, label="truth")
+        label = "" if it.G_mm is None else f", G {it.G_mm:.3g} mm"
+        ax.set_title(f"{it.time_s:.1f} s, {it.phase}{label}", fontsize=8)
+        ax.set_aspect("equal", adjustable="datalim")
+        ax.set_xlabel("x (mm)")
+        ax.grid(True, lw=0.4, alpha=0.4)
+        if k == 0:
+            ax.set_ylabel("y (mm)")
+            ax.legend(fontsize=8)
+    from tactile_nlp.output.style import save_figure
+
+    return save_figure(fig, path)
+
+
+def _instants(tracking: np.ndarray, n: int) -> list[int]:
+    """n update indices: two in the start-up (a third and two thirds into it), the first of
+    the tracking phase, then evenly spaced to the last."""
+    if not len(tracking):
+        return []
+    first = int(np.argmax(tracking)) if tracking.any() else len(tracking) - 1
+    early = [int(first / 3), int(2 * first / 3)] if first >= 3 else []
+    late = np.linspace(first, len(tracking) - 1, max(n - len(early), 1))
+    return sorted({*early, *(int(round(v)) for v in late)})[:n]

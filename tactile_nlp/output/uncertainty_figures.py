@@ -1,0 +1,114 @@
+"""Figures of the posterior covariance (:mod:`tactile_nlp.posterior.uncertainty`): 2-sigma ellipses
+at
+the control points with a 2-sigma band along the outline, drawn into the instant figures of
+:mod:`tactile_nlp.output.figures`, and the pose errors with their 2-sigma bands over time.
+
+The band's half-width along an edge is twice the standard deviation of the edge's normal
+offset, interpolated linearly between its two control points (each point's 2 x 2 covariance
+projected on the edge normal): where the probe never touched the outline the band is wide.
+The instants draw the control points' covariance in the world at that knot (shape and pose
+together: the object frame's own uncertainty, its centroid, cancels for what was seen).
+Where the band would be thinner than a line it is drawn magnified, and the legend says so.
+Units: mm and rad.
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import matplotlib
+
+matplotlib.use("Agg")
+
+import matplotlib.pyplot as plt  # noqa: E402
+import numpy as np  # noqa: E402
+from matplotlib.axes import Axes  # noqa: E402
+from matplotlib.patches import Ellipse, Polygon  # noqa: E402
+
+from tactile_nlp.output.style import DPI, EST_COLOR  # noqa: E402
+
+BAND_ALPHA = 0.25
+SIGMAS = 2.0
+SAMPLES_PER_EDGE = 12
+
+
+def outline_band(points: np.ndarray, cov: np.ndarray, sigmas: float = SIGMAS
+                 ) -> tuple[np.ndarray, np.ndarray]:
+    """(outer, inner) offset outlines (M, 2) of a counter-clockwise outline ``points`` (N, 2)
+    with covariances ``cov`` (N, 2, 2) in the same frame: each edge sampled and moved along
+    its outward normal by +- ``sigmas`` times its interpolated normal standard deviation."""
+    points = np.asarray(points, dtype=float)
+    e = np.roll(points, -1, axis=0) - points
+    n = np.column_stack([e[:, 1], -e[:, 0]]) / np.linalg.norm(e, axis=1, keepdims=True)
+    s0 = np.sqrt(np.maximum(np.einsum("ni,nij,nj->n", n, cov, n), 0.0))
+    s1 = np.sqrt(np.maximum(np.einsum("ni,nij,nj->n", n, np.roll(cov, -1, 0), n), 0.0))
+    u = np.linspace(0.0, 1.0, SAMPLES_PER_EDGE, endpoint=False)[None, :, None]
+    pts = points[:, None, :] + u * e[:, None, :]
+    half = sigmas * ((1 - u) * s0[:, None, None] + u * s1[:, None, None])
+    return (pts + half * n[:, None, :]).reshape(-1, 2), (pts - half * n[:, None, :]).reshape(-1, 2)
+
+
+def display_scale(points: np.ndarray, cov: np.ndarray, half_width: float,
+                  fraction: float = 0.02) -> float:
+    """1, or the factor (1, 2, 5 x 10^k) that makes the band's widest half-width about
+    ``fraction`` of the view's half-width where it would be too thin to see."""
+    outer, inner = outline_band(points, cov)
+    extent = 0.5 * float(np.max(np.linalg.norm(outer - inner, axis=1), initial=0.0))
+    if extent <= 0 or extent >= fraction * half_width:
+        return 1.0
+    want = fraction * half_width / extent
+    k = 10.0 ** np.floor(np.log10(want))
+    return float(max(m * k for m in (1, 2, 5) if m * k <= want))
+
+
+def draw_shape_uncertainty(ax: Axes, points: np.ndarray, cov: np.ndarray,
+                           label: str | None = None, scale: float = 1.0) -> None:
+    """The 2-sigma band along the outline and the 2-sigma ellipse of each control point:
+    ``points`` (N, 2) and ``cov`` (N, 2, 2) in the axes' frame (the world at one knot),
+    standard deviations drawn ``scale`` times (said in the label)."""
+    cov = np.asarray(cov, dtype=float) * scale**2
+    outer, inner = outline_band(points, cov)
+    ring = np.vstack([outer, outer[:1], inner[:1], inner[::-1]])
+    if label is not None and scale != 1.0:
+        label = f"{label} (drawn x{scale:g})"
+    ax.add_patch(Polygon(ring, closed=True, fc=EST_COLOR, ec="none", alpha=BAND_ALPHA,
+                         zorder=2, label=label))
+    for p, C in zip(np.asarray(points, dtype=float), cov):
+        lam, U = np.linalg.eigh(C)
+        lam = np.maximum(lam, 0.0)
+        angle = float(np.degrees(np.arctan2(U[1, 1], U[0, 1])))
+        ax.add_patch(Ellipse((float(p[0]), float(p[1])), 2 * SIGMAS * np.sqrt(lam[1]),
+                             2 * SIGMAS * np.sqrt(lam[0]), angle=angle, fill=False,
+                             ec=EST_COLOR, lw=0.9, zorder=5))
+
+
+def plot_pose_bands(path: str | Path, t: np.ndarray, poses_std: np.ndarray,
+                    errors: np.ndarray | None = None, title: str = "") -> Path:
+    """x, y (mm) and theta (deg) against ``t``: the 2-sigma band about zero and, where the
+    truth is known, the estimate's error (estimate minus truth in the estimate's gauge)."""
+    t = np.asarray(t, dtype=float)
+    std = np.asarray(poses_std, dtype=float)
+    fig, axes = plt.subplots(3, 1, figsize=(7.5, 6.5), sharex=True, layout="constrained")
+    scale = (1.0, 1.0, 180.0 / np.pi)
+    names = ("x error (mm)", "y error (mm)", "theta error (deg)")
+    for k, ax in enumerate(axes):
+        band = SIGMAS * std[:, k] * scale[k]
+        ax.fill_between(t, -band, band, color=EST_COLOR, alpha=BAND_ALPHA, lw=0,
+                        label=f"±{SIGMAS:g} sigma")
+        if errors is not None:
+            ax.plot(t, np.asarray(errors)[:, k] * scale[k], "-", color="black", lw=0.9,
+                    label="estimate - truth")
+        ax.axhline(0.0, color="0.5", lw=0.6)
+        ax.set_ylabel(names[k])
+        ax.grid(True, lw=0.4, alpha=0.4)
+    axes[0].legend(loc="upper left", fontsize=8)
+    axes[-1].set_xlabel("t")
+    if title:
+        fig.suptitle(title)
+    out = Path(path)
+    out.parent.mkdir(parents=True, exist_ok=True)
+    try:
+        fig.savefig(out, dpi=DPI)
+    finally:
+        plt.close(fig)
+    return out

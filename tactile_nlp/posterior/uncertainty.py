@@ -1,0 +1,519 @@
+"""How sure are we: the posterior covariance of shape, poses and free globals at a solution.
+
+The estimate x* of the tactile NLP is linearised there (Gauss-Newton: the structured
+residual Jacobian J of the weighted residuals, the constraint Jacobian A) and its error
+covariance computed on the constraint manifold by :mod:`tactile_nlp.posterior.covariance`:
+
+- **observation noise** of each residual group (D, G, S, ...): the sandwich
+  ``K (Z^T J^T Sigma J Z) K`` of the estimator as solved, with Sigma = s_g^2 I per group. The
+  variance components s_g^2 come from the residuals at the solution (Helmert's equations:
+  one scalar cannot calibrate D, G and the spacing prior S together, their residuals differ
+  by orders of magnitude), unless ``estimation.uncertainty.noise`` gives the sensor's
+  (contact_mm for D, normal_deg for G);
+- **motion-model noise** (hard motion): the pose after each interval is a function of the
+  pose before, the shape and c through the raw steps; its data (contact points, normals of
+  every raw step) are as noisy as the observations, and the truth may not follow the model
+  (``noise.motion_pct``, the simulator's motion noise). Their covariance is propagated
+  through the interval's steps (:func:`motion_noise_function`) and then along the chain.
+
+What it leaves out, measured in results/uncertainty.md: the bias of the estimator (the
+point-to-polygon distance of noisy contacts at a vertex pushes corners outward, and c of
+the shape carries that into the rotation), the correlation of a knot's contact with the
+first raw step of its interval, and the correlation of consecutive normals.
+
+Units: mm and rad (standard deviations of x, y in mm, theta in rad; shape in the object
+frame). Fixed variables (the gauge theta_0, a known shape or known poses) have no variance.
+
+API (also for an online tracker's arrival cost): :func:`posterior` -> :class:`Posterior`
+with ``covariance(idx)`` (any subset of x), ``marginal_information(idx)`` (its information
+and the directions without variance), ``linearization`` and ``row_weights()`` (the data's
+Gauss-Newton information J^T diag(w) J); :func:`information` (the marginal information in
+one call); :func:`of_estimate` for the pipeline.
+"""
+
+from __future__ import annotations
+
+import time
+import weakref
+from dataclasses import dataclass, field
+from typing import Any
+
+import casadi as ca
+import numpy as np
+
+from tactile_nlp.base import record
+from tactile_nlp.config.estimation_settings import SensorNoiseSpec
+from tactile_nlp.nlp.formulation import TactileNLP
+from tactile_nlp.nlp.terms import TERMS
+from tactile_nlp.posterior.chain_linalg import Sparse, SparsePlan
+from tactile_nlp.posterior.covariance import (
+    BandedCovariance,
+    DenseCovariance,
+    Linearization,
+    NullspaceCovariance,
+    arrow_basis,
+    chain_noise_by_knot,
+    chain_rows,
+    dense_tangent,
+    helmert,
+    reduced_inverse,
+    tangent_space,
+)
+from tactile_nlp.posterior.motion_noise import Noise, motion_noise
+
+# The sensor each residual group measures, for noise given in the settings: D's residual
+# moves 1:1 with a contact point's displacement along the normal (mm), G's with a normal's
+# rotation (rad). Other groups (the spacing prior S, terms added later) take their variance
+# component from their residuals.
+SENSOR_OF_GROUP = {"D": "contact", "G": "normal"}
+PRIOR_GROUPS = frozenset(t.name for t in TERMS if t.prior)  # weights are informations
+
+STATIONARITY_WARN = 0.5  # warn when the Gauss-Newton step left exceeds this many sigma
+MAX_TANGENT_DIM = 400  # null-space method up to this many coordinates (Z is n x r, dense)
+MAX_DENSE_N = 2000  # dense fallback up to this many variables (n^3 work)
+
+
+# ------------------------------------------------------------------------------------------
+# Linearisation
+# ------------------------------------------------------------------------------------------
+
+
+class _Evaluator:
+    """The residuals, J and A of an NLP at (x, p), their nonzeros through CasADi's buffer
+    interface (a DM conversion of them costs more than all the linear algebra)."""
+
+    def __init__(self, nlp: TactileNLP) -> None:
+        J = nlp.residual_jacobian
+        A = nlp.jac_g(nlp.x, nlp.p)[1]
+        self.patterns = []
+        for sp in (J.sparsity(), A.sparsity()):
+            M = Sparse.from_csc(sp.shape, np.asarray(sp.colind()), np.asarray(sp.row()),
+                                np.zeros(sp.nnz()))
+            self.patterns.append((M.shape, M.row, M.col, SparsePlan.of(M.shape, M.row, M.col)))
+        f = ca.Function("uncertainty_lin", [nlp.x, nlp.p], [nlp.residuals, J.nz[:], A.nz[:]])
+        self.x, self.p = np.zeros(nlp.layout.n_x), np.zeros(nlp.layout.n_p)
+        self.out = [np.zeros(f.numel_out(i)) for i in range(3)]
+        self.buf, self.run = f.buffer()
+        self.buf.set_arg(0, memoryview(self.x))
+        self.buf.set_arg(1, memoryview(self.p))
+        for i, o in enumerate(self.out):
+            self.buf.set_res(i, memoryview(o))
+
+    def __call__(self, x: np.ndarray, p: np.ndarray) -> tuple[np.ndarray, Sparse, Sparse]:
+        self.x[:], self.p[:] = x, p
+        self.run()
+        r, jnz, anz = (o.copy() for o in self.out)
+        J, A = (Sparse(shape, row, col, v, plan)
+                for (shape, row, col, plan), v in zip(self.patterns, (jnz, anz)))
+        return r, J, A
+
+
+_EVALUATORS: dict[int, _Evaluator] = {}
+
+
+def _evaluator(nlp: TactileNLP) -> _Evaluator:
+    """One evaluator per built NLP (dropped with it)."""
+    key = id(nlp)
+    if key not in _EVALUATORS:
+        if nlp.residual_jacobian is None or nlp.jac_g is None:
+            raise ValueError("the NLP has no structured Jacobians")
+        _EVALUATORS[key] = _Evaluator(nlp)
+        weakref.finalize(nlp, _EVALUATORS.pop, key, None)
+    return _EVALUATORS[key]
+
+
+def linearize(nlp: TactileNLP, x: np.ndarray, p: np.ndarray, lbx: np.ndarray,
+              ubx: np.ndarray, bound_tol: float = 1e-9) -> Linearization:
+    """J, r, A at x; a variable is free unless lbx == ubx or it sits on a bound (an active
+    bound pins it, like a free c at its limit)."""
+    r, J, A = _evaluator(nlp)(x, p)
+    x = np.asarray(x, dtype=float)
+    span = np.maximum(1.0, np.abs(x))
+    on_bound = (np.abs(x - lbx) <= bound_tol * span) | (np.abs(ubx - x) <= bound_tol * span)
+    lay = nlp.layout
+    poses = np.arange(lay.pose_slice.start, lay.pose_slice.stop).reshape(lay.n_knots, 3)
+    return Linearization(J, r, A, ~on_bound, dict(nlp.residual_blocks), poses)
+
+
+def active_bounds(lin: Linearization, lbx: np.ndarray, ubx: np.ndarray) -> np.ndarray:
+    """Variables fixed by an active bound rather than by lbx == ubx."""
+    return ~lin.free & (np.asarray(lbx) < np.asarray(ubx))
+
+
+# ------------------------------------------------------------------------------------------
+# The posterior
+# ------------------------------------------------------------------------------------------
+
+
+@dataclass
+class Posterior:
+    """The Gaussian approximation of the estimate's error at the solution."""
+
+    method: str  # nullspace | banded | dense
+    cov: NullspaceCovariance | BandedCovariance | DenseCovariance
+    n_points: int
+    components: dict[str, float]  # variance component of each residual group (weighted)
+    sources: dict[str, str]  # group -> "data" | "settings"
+    weights: dict[str, float]  # alpha of each group (1 for an unweighted one)
+    variance_factor: float  # r^T r / (m - dim): the single a-posteriori factor
+    noise: Noise  # what the motion model's data and process noise were propagated with
+    stationarity_sigma: float  # the remaining Gauss-Newton step, in standard deviations
+    time_s: float = 0.0
+    warnings: list[str] = field(default_factory=list)
+    phases: dict[str, float] = field(default_factory=dict)  # wall time of each step, s
+
+    def covariance(self, idx: np.ndarray) -> np.ndarray:
+        """Covariance (k, k) of the decision variables ``idx`` (indices into x)."""
+        return self.cov.block(np.asarray(idx, dtype=int))
+
+    def pose_cov(self) -> np.ndarray:
+        """(T, 3, 3): x mm, y mm, theta rad of each knot."""
+        return self.cov.pose_blocks()
+
+    def shape_cov(self) -> np.ndarray:
+        """(N, 2, 2) covariance of each control point, object frame, mm^2."""
+        N = self.n_points
+        C = self.covariance(np.r_[np.arange(N), N + np.arange(N)])
+        i = np.arange(N)
+        return np.stack([np.stack([C[i, i], C[i, N + i]], -1),
+                         np.stack([C[N + i, i], C[N + i, N + i]], -1)], -2)
+
+    def world_shape_cov(self, knot: int, shape: np.ndarray, pose: np.ndarray) -> np.ndarray:
+        """(N, 2, 2) covariance of the control points placed in the world by the pose of
+        ``knot``, w_i = R(theta) s_i + (x, y): shape and pose together, so that the object
+        frame's own uncertainty (its origin is the centroid of the estimated outline)
+        cancels where the outline was seen. ``shape`` (N, 2), ``pose`` (3,): the estimate."""
+        N = self.n_points
+        q = self.cov.lin.poses[knot]
+        C = self.covariance(np.r_[np.arange(2 * N), q])
+        c, s = np.cos(pose[2]), np.sin(pose[2])
+        R = np.array([[c, -s], [s, c]])
+        dR = np.array([[-s, -c], [c, -s]]) @ np.asarray(shape, dtype=float).T  # (2, N)
+        Jw = np.zeros((N, 2, 2 * N + 3))
+        i = np.arange(N)
+        Jw[i, :, i] = R[:, 0]
+        Jw[i, :, N + i] = R[:, 1]
+        Jw[:, :, 2 * N:2 * N + 2] = np.eye(2)
+        Jw[:, :, 2 * N + 2] = dR.T
+        return Jw @ C @ np.swapaxes(Jw, 1, 2)
+
+    @property
+    def linearization(self) -> Linearization:
+        """J, r, A and the free variables at the solution."""
+        return self.cov.lin
+
+    def row_weights(self) -> np.ndarray:
+        """1 / s_g^2 of each weighted residual row: the Gauss-Newton information of the
+        data is J^T diag(w) J (on the tangent space of the constraints)."""
+        return 1.0 / _row_variances(self.cov.lin, self.components)
+
+    def marginal_information(self, idx: np.ndarray, rtol: float = 1e-10
+                             ) -> tuple[np.ndarray, np.ndarray]:
+        """(information, null basis) of the marginal of ``idx``: the pseudo-inverse of its
+        covariance on its range, and an orthonormal basis of the directions without variance
+        (fixed or constrained: the gauge, the centroid), which a prior on these variables
+        must keep as constraints, not penalise. An arrival cost is then
+        0.5 (z - z*)^T information (z - z*) with the null directions held."""
+        C = self.covariance(idx)
+        w, U = np.linalg.eigh(C)
+        keep = w > rtol * max(w.max(initial=0.0), 1e-300)
+        info = (U[:, keep] / w[keep]) @ U[:, keep].T
+        return 0.5 * (info + info.T), U[:, ~keep]
+
+
+def information(nlp: TactileNLP, x: np.ndarray, p: np.ndarray, lbx: np.ndarray,
+                ubx: np.ndarray, idx: np.ndarray, noise: SensorNoiseSpec | None = None
+                ) -> tuple[np.ndarray, np.ndarray]:
+    """The information (k, k) of the marginal posterior of the variables ``idx`` at the
+    solution x, and the basis (k, j) of their directions without variance (fixed or held by
+    the constraints): :meth:`Posterior.marginal_information` of :func:`posterior`. For an
+    arrival cost, 0.5 (z - x[idx])^T information (z - x[idx]), with the null directions
+    kept as constraints."""
+    return posterior(nlp, x, p, lbx, ubx, noise).marginal_information(idx)
+
+
+def _group_weights(nlp: TactileNLP, p: np.ndarray) -> dict[str, float]:
+    """alpha of each residual group (the registry's weight key; 1 for unweighted terms)."""
+    w = dict(zip(nlp.layout.weight_keys, p[nlp.layout.p_fields["weights"]]))
+    return {t.name: float(w[t.weight.key]) if t.weight else 1.0 for t in nlp.terms
+            if t.name in nlp.residual_blocks}
+
+
+def _source(group: str, given: dict[str, float]) -> str:
+    """Where a group's variance component comes from: data | settings | prior."""
+    if group in PRIOR_GROUPS:
+        return "prior"
+    return "settings" if group in given else "data"
+
+
+def _settings_components(spec: SensorNoiseSpec, weights: dict[str, float]) -> dict[str, float]:
+    """Variance components (weighted units) of the groups whose sensor noise is given."""
+    given = {"contact": spec.contact_mm,
+             "normal": None if spec.normal_deg is None else np.deg2rad(spec.normal_deg)}
+    out = {g: weights[g] * float(given[s]) ** 2 for g, s in SENSOR_OF_GROUP.items()
+           if g in weights and given[s] is not None}
+    # a prior's weight is its information: its weighted residual has unit variance
+    return out | {t.name: 1.0 for t in TERMS if t.prior and t.name in weights}
+
+
+def _propagated_noise(spec: SensorNoiseSpec, s2: dict[str, float],
+                      weights: dict[str, float]) -> Noise:
+    """The noise of the motion model's data and steps: as given; else the contact noise
+    from D's component (D's residuals are contact noise along the normal, plus what the
+    model misses), the normals' none (G's residuals measure mostly the model's error at the
+    corners, where a rolling probe's normal lies between two edge normals: 20-40 degrees
+    rms on the square, not the sensor's), the motion's none."""
+    w = weights.get("D", 0.0)
+    contact = (float(spec.contact_mm) if spec.contact_mm is not None
+               else float(np.sqrt(s2["D"] / w)) if w > 0 and "D" in s2 else 0.0)
+    return Noise(contact, 0.0 if spec.normal_deg is None else float(np.deg2rad(spec.normal_deg)),
+                 0.0 if spec.motion_pct is None else spec.motion_pct / 100.0)
+
+
+def posterior(nlp: TactileNLP, x: np.ndarray, p: np.ndarray, lbx: np.ndarray,
+              ubx: np.ndarray, noise: SensorNoiseSpec | None = None) -> Posterior:
+    """The posterior of the estimate x (see the module docstring). Raises ValueError where
+    the information is singular or the structure is one no method handles."""
+    t0 = time.perf_counter()
+    spec = noise or SensorNoiseSpec()
+    lin = linearize(nlp, x, p, lbx, ubx)
+    t1 = time.perf_counter()
+    warnings = []
+    if np.any(active_bounds(lin, lbx, ubx)):
+        warnings.append("a variable sits on its bound: it is held fixed (no variance)")
+    weights = _group_weights(nlp, p)
+    given = _settings_components(spec, weights)
+    try:
+        tangent = tangent_space(lin, max_dim=MAX_TANGENT_DIM)
+    except ValueError:
+        tangent = None
+    t2 = time.perf_counter()
+    if tangent is not None:
+        post = _nullspace(nlp, lin, tangent, x, p, spec, weights, given)
+    elif not len(chain_rows(lin)[0]):
+        post = _banded(nlp, lin, spec, weights, given)
+    elif lin.n <= MAX_DENSE_N:
+        post = _dense(nlp, lin, x, p, spec, weights, given)
+    else:
+        raise ValueError(f"no covariance method for this structure ({lin.n} variables, "
+                         f"motion {nlp.structure.motion}, a tangent space of more than "
+                         f"{MAX_TANGENT_DIM} dimensions)")
+    post.warnings = warnings + post.warnings
+    post.time_s = time.perf_counter() - t0
+    post.phases = {"linearize": t1 - t0, "tangent space": t2 - t1,
+                   **post.phases, "total": post.time_s}
+    return post
+
+
+def _components(lin: Linearization, JZ: np.ndarray, K: np.ndarray,
+                given: dict[str, float]) -> tuple[dict[str, float], dict[str, str]]:
+    normals = {g: JZ[s].T @ JZ[s] for g, s in lin.groups.items()}
+    sq = {g: float(lin.r[s] @ lin.r[s]) for g, s in lin.groups.items()}
+    rows = {g: s.stop - s.start for g, s in lin.groups.items()}
+    s2 = helmert(normals, sq, rows, K, given)
+    return s2, {g: _source(g, given) for g in s2}
+
+
+def _stationarity(JZ: np.ndarray, r: np.ndarray, K: np.ndarray, W: np.ndarray) -> float:
+    """The Gauss-Newton step that remains at x, du = -K (JZ)^T r, as a Mahalanobis length
+    in the posterior ``W`` of the tangent coordinates (0: a stationary point)."""
+    du = -K @ (JZ.T @ r)
+    return float(np.sqrt(max(du @ np.linalg.lstsq(W, du, rcond=1e-12)[0], 0.0)))
+
+
+def _nullspace(nlp: TactileNLP, lin: Linearization, tangent: Any, x: np.ndarray,
+               p: np.ndarray, spec: SensorNoiseSpec, weights: dict[str, float],
+               given: dict[str, float]) -> Posterior:
+    JZ = lin.J.dot(tangent.Z)
+    K = reduced_inverse(JZ)
+    s2, sources = _components(lin, JZ, K, given)
+    meat = sum(s2[g] * (JZ[s].T @ JZ[s]) for g, s in lin.groups.items())
+    motion = _propagated_noise(spec, s2, weights)
+    t0 = time.perf_counter()
+    rows, cov_rows, warn = _motion_noise_or_warning(nlp, x, p, motion)
+    t1 = time.perf_counter()
+    by_knot = None
+    if rows.size and tangent.chain is not None:
+        by_knot = chain_noise_by_knot(lin, tangent.chain, rows, cov_rows)
+    cov = NullspaceCovariance.build(lin, tangent, JZ, meat, by_knot)
+    dim = tangent.Z.shape[1]
+    post = Posterior("nullspace", cov, nlp.layout.n_points, s2, sources, weights,
+                     float(lin.r @ lin.r) / max(len(lin.r) - dim, 1), motion,
+                     _stationarity(JZ, lin.r, cov.K, cov.tangent_cov()))
+    post.phases = {"motion noise": t1 - t0}
+    post.warnings += warn
+    return post
+
+
+def _motion_noise_or_warning(nlp: TactileNLP, x: np.ndarray, p: np.ndarray, noise: Noise
+                             ) -> tuple[np.ndarray, np.ndarray, list[str]]:
+    """:func:`motion_noise`, or none with a warning where this NLP's motion terms are not the
+    ones it knows (the rest of the covariance does not depend on them)."""
+    try:
+        return (*motion_noise(nlp, x, p, noise), [])
+    except (ValueError, RuntimeError, NotImplementedError) as e:
+        return (np.zeros((0, 0), dtype=int), np.zeros((0, 0, 0)),
+                [f"the motion model's noise is not propagated ({e})"])
+
+
+def _row_variances(lin: Linearization, s2: dict[str, float]) -> np.ndarray:
+    v = np.zeros(len(lin.r))
+    for g, s in lin.groups.items():
+        v[s] = s2[g]
+    return v
+
+
+def _dense(nlp: TactileNLP, lin: Linearization, x: np.ndarray, p: np.ndarray,
+           spec: SensorNoiseSpec, weights: dict[str, float],
+           given: dict[str, float]) -> Posterior:
+    """Any structure, dense: small problems whose constraints the other methods do not
+    handle (hard motion with one of K, L weighted zero: a free theta or x, y at every knot)."""
+    Z = dense_tangent(lin)
+    JZ = lin.J.dense() @ Z
+    K = reduced_inverse(JZ)
+    s2, sources = _components(lin, JZ, K, given)
+    motion = _propagated_noise(spec, s2, weights)
+    cons = np.zeros((lin.A.shape[0], lin.A.shape[0]))
+    rows, cov_rows, warn = _motion_noise_or_warning(nlp, x, p, motion)
+    for r, c in zip(rows, cov_rows):
+        cons[np.ix_(r, r)] += c
+    cov = DenseCovariance.build(lin, np.diag(_row_variances(lin, s2)), cons, Z)
+    W = K @ (JZ.T @ (_row_variances(lin, s2)[:, None] * JZ)) @ K
+    post = Posterior("dense", cov, nlp.layout.n_points, s2, sources, weights,
+                     float(lin.r @ lin.r) / max(len(lin.r) - Z.shape[1], 1), motion,
+                     _stationarity(JZ, lin.r, K, W))
+    post.warnings += warn
+    return post
+
+
+def _banded(nlp: TactileNLP, lin: Linearization, spec: SensorNoiseSpec,
+            weights: dict[str, float], given: dict[str, float]) -> Posterior:
+    """No constraint on the poses (soft motion): the posterior with variance-component
+    weights, H^-1 with
+    H = J^T diag(1 / s_g^2) J on the tangent space of the gauge. Each component is the
+    group's mean square residual scaled by the overall redundancy (m - dim) / m (Helmert's
+    traces would need the whole inverse)."""
+    Za = arrow_basis(lin, np.zeros(0, dtype=int))
+    dim = int(np.sum(lin.free & lin.pose_mask())) + Za.shape[1]
+    m = len(lin.r)
+    red = max(m - dim, 1) / m
+    s2 = {g: float(lin.r[s] @ lin.r[s]) / max((s.stop - s.start) * red, 1e-300)
+          for g, s in lin.groups.items()}
+    s2.update(given)
+    s2 = {g: max(v, 1e-300) for g, v in s2.items()}
+    sources = {g: _source(g, given) for g in s2}
+    cov = BandedCovariance.build(lin, 1.0 / _row_variances(lin, s2), Za)
+    return Posterior("banded", cov, nlp.layout.n_points, s2, sources, weights,
+                     float(lin.r @ lin.r) / max(m - dim, 1), _propagated_noise(spec, s2, weights),
+                     float("nan"))
+
+
+# ------------------------------------------------------------------------------------------
+# The record
+# ------------------------------------------------------------------------------------------
+
+
+def truth_in_gauge(true_poses: np.ndarray, poses: np.ndarray) -> np.ndarray:
+    """True poses (T, 3) in the estimate's gauge: the object frame's origin is the centroid
+    in both; theta is turned by the estimate's theta_0 minus the true one, the gauge fixed
+    at the guess, without using the data (x, y unchanged)."""
+    out = np.array(true_poses, dtype=float)
+    out[:, 2] += float(poses[0, 2]) - out[0, 2]
+    return out
+
+
+def shape_in_gauge(true_vertices: np.ndarray, true_poses: np.ndarray,
+                   poses: np.ndarray) -> np.ndarray:
+    """The true outline (n, 2) in the estimate's object frame: the true object frame turned
+    by theta_0 true minus theta_0 estimated (the same gauge as :func:`truth_in_gauge`)."""
+    d = float(true_poses[0, 2] - poses[0, 2])
+    c, s = np.cos(d), np.sin(d)
+    return np.asarray(true_vertices, dtype=float) @ np.array([[c, s], [-s, c]])
+
+
+def normal_errors(shape: np.ndarray, true_outline: np.ndarray, corner_mm: float = 3.0
+                  ) -> tuple[np.ndarray, np.ndarray]:
+    """Each control point's offset from the true outline along an outline normal, mm
+    (positive outside), and that normal (N, 2): the tangential position of a point on a
+    straight edge is not identified, so only the normal offset is compared. A point within
+    ``corner_mm`` of a true vertex is compared with that vertex along the estimated outline's
+    normal there (:func:`vertex_normals`: at a corner both coordinates are identified, and
+    the distance to the outline would be one-sided); any other with the closest point of the
+    true outline along the true edge's normal."""
+    from tactile_nlp.model.geometry import closest_boundary_point
+
+    shape = np.asarray(shape, dtype=float)
+    true_outline = np.asarray(true_outline, dtype=float)
+    est_normals = vertex_normals(shape)
+    err, nrm = np.empty(len(shape)), np.empty((len(shape), 2))
+    for i, p in enumerate(shape):
+        d = np.hypot(*(true_outline - p).T)
+        k = int(np.argmin(d))
+        if d[k] < corner_mm:
+            q, n = true_outline[k], est_normals[i]
+        else:
+            q, n, _ = closest_boundary_point(p, true_outline)
+        err[i], nrm[i] = float(np.dot(p - q, n)), n
+    return err, nrm
+
+
+def vertex_normals(shape: np.ndarray) -> np.ndarray:
+    """(N, 2) outward unit normal of a counter-clockwise outline at each control point:
+    normal to the chord between its two neighbours."""
+    chord = np.roll(shape, -1, axis=0) - np.roll(shape, 1, axis=0)
+    n = np.column_stack([chord[:, 1], -chord[:, 0]])
+    return n / np.linalg.norm(n, axis=1, keepdims=True)
+
+
+def summary(post: Posterior, shape: np.ndarray, globals_index: dict[str, int]
+            ) -> record.Uncertainty:
+    """The ``uncertainty`` entry of result.json."""
+    sc = post.shape_cov()
+    nrm = vertex_normals(np.asarray(shape, dtype=float))
+    normal_std = np.sqrt(np.maximum(np.einsum("ni,nij,nj->n", nrm, sc, nrm), 0.0))
+    pc = post.pose_cov()
+    poses_std = np.sqrt(np.maximum(np.diagonal(pc, axis1=1, axis2=2), 0.0))
+    gstd = {k: float(np.sqrt(max(post.covariance([i])[0, 0], 0.0)))
+            for k, i in globals_index.items()}
+    resid = {g: float(np.sqrt(v / post.weights[g])) if post.weights.get(g, 0) > 0 else None
+             for g, v in post.components.items()}
+    return record.Uncertainty(
+        method=post.method,
+        variance_factor=post.variance_factor,
+        residual_std=resid,
+        residual_std_source=dict(post.sources),
+        propagated_noise={"contact_mm": post.noise.contact_mm,
+                          "normal_deg": float(np.rad2deg(post.noise.normal_rad)),
+                          "motion_pct": 100.0 * post.noise.motion_frac},
+        shape_cov=sc.tolist(),
+        shape_normal_std=normal_std.tolist(),
+        poses_std=poses_std.tolist(),
+        globals_std=gstd,
+        stationarity_sigma=(None if not np.isfinite(post.stationarity_sigma)
+                            else post.stationarity_sigma),
+        time_s=post.time_s,
+    )
+
+
+def of_estimate(result: Any, spec: Any) -> tuple[Posterior, record.Uncertainty]:
+    """The posterior of a pipeline :class:`~tactile_nlp.estimate.pipeline.Estimate` (its last
+    stage) with ``estimation.uncertainty`` settings ``spec``, and its record."""
+    nlp = result.nlp
+    post = posterior(nlp, result.solve.x, result.p, result.lbx, result.ubx, spec.noise)
+    if not result.solve.success:
+        post.warnings.append(f"evaluated at IPOPT's last iterate ({result.solve.status})")
+    if post.stationarity_sigma > STATIONARITY_WARN:
+        post.warnings.append(
+            f"the solution is not stationary: a Gauss-Newton step of "
+            f"{post.stationarity_sigma:.2g} standard deviations is left")
+    lay = nlp.layout
+    t0 = time.perf_counter()
+    rec = summary(post, result.shape, {g: lay.global_index(g) for g in lay.globals})
+    post.phases["record"] = time.perf_counter() - t0
+    post.time_s = rec.time_s = post.time_s + post.phases["record"]
+    return post, rec
+
+
+__all__ = ["Noise", "Posterior", "information", "linearize", "motion_noise",
+           "normal_errors", "of_estimate", "posterior",
+           "shape_in_gauge", "summary", "truth_in_gauge", "vertex_normals"]

@@ -1,0 +1,260 @@
+"""End-to-end tests of the command line on small problems."""
+
+from __future__ import annotations
+
+import json
+import shutil
+
+import numpy as np
+import pytest
+
+from tactile_nlp.cli import main
+from tactile_nlp.commands.common import EXIT_BAD_INPUT, EXIT_NOT_CONVERGED, EXIT_OK
+
+# ~1 revolution, T = 150 knots: a full solve in about a second
+SMALL = [
+    "--set", "data.simulate.steps=1500",
+    "--set", "data.simulate.step_mm=0.4",
+    "--set", "estimation.subsample=10",
+]
+
+
+def test_help_lists_the_sub_commands(capsys):
+    with pytest.raises(SystemExit) as e:
+        main(["--help"])
+    assert e.value.code == 0
+    out = capsys.readouterr().out
+    for cmd in ("simulate", "solve", "keys"):
+        assert cmd in out
+
+
+def test_keys_lists_the_schema(capsys):
+    from tactile_nlp.config.problem import Problem
+    from tactile_nlp.config.schema import leaf_paths
+
+    assert main(["keys"]) == EXIT_OK
+    out = capsys.readouterr().out
+    listed = [line.split(" = ")[0].split(":")[0] for line in out.splitlines()
+              if not line.startswith(" ")]
+    assert set(leaf_paths(Problem)) <= set(listed)
+    assert ("data.simulate.step_mm = 0.2\n    probe travel per step  "
+            "[a number > 0 and <= 10; in mm]" in out)
+    assert main(["keys", "estimation.solver"]) == EXIT_OK
+    out = capsys.readouterr().out
+    assert out.startswith("estimation.solver: section") and "estimation.mode" not in out
+    assert "estimation.solver.print_level = 0" in out and "[an integer >= 0 and <= 12]" in out
+    assert main(["keys", "estimation.solvr"]) == EXIT_BAD_INPUT
+    assert "no problem-file key is 'estimation.solvr'" in capsys.readouterr().err
+
+
+def test_simulate_writes_contacts_and_figure(square_yaml, tmp_path, capsys):
+    out = tmp_path / "sim"
+    assert main(["simulate", str(square_yaml), "--out", str(out), *SMALL]) == EXIT_OK
+    from tactile_nlp.data.contact_log import load_csv
+
+    log = load_csv(out / "contacts.csv")
+    assert len(log) == 1500 and log.true_pose is not None
+    assert (out / "contacts.png").stat().st_size > 5000
+    err = capsys.readouterr().err
+    assert "revolutions" in err and "simulated in" in err
+
+
+def test_solve_writes_results_and_improves_on_the_guess(square_yaml, tmp_path):
+    out = tmp_path / "solve"
+    assert main(["solve", str(square_yaml), "--out", str(out), *SMALL]) == EXIT_OK
+    r = json.loads((out / "result.json").read_text())
+    for key in ("problem", "mode", "motion", "success", "status", "iterations", "G_mm",
+                "G_initial_mm", "cost", "n_timesteps", "n_control_points", "time", "shape",
+                "poses"):
+        assert key in r, key
+    for key in ("build_s", "solve_s", "total_s"):
+        assert r["time"][key] >= 0
+    assert r["success"] and r["n_timesteps"] == 150 and r["n_control_points"] == 8
+    assert r["G_mm"] < 1.0 < 10.0 < r["G_initial_mm"]
+    assert np.array(r["shape"]).shape == (8, 2) and np.array(r["poses"]).shape == (150, 3)
+    poses = np.loadtxt(out / "poses.csv", delimiter=",", skiprows=1)
+    np.testing.assert_allclose(poses[:, 2:], r["poses"])
+    for png in ("initial_guess.png", "estimate.png", "instants.png"):
+        assert (out / png).stat().st_size > 5000
+
+
+def test_full_rate_solve_after_a_coarse_stage_draws_its_figures(square_yaml, tmp_path):
+    """Every sample a knot (1500) with at most 150 knots in the coarse stage: the guess is
+    the coarse stage's (150 knots), the figures show it at the final knots (issue 16)."""
+    out = tmp_path / "full"
+    args = ["solve", str(square_yaml), "--out", str(out), *SMALL,
+            "--set", "estimation.subsample=1", "--set", "estimation.continuation.max_knots=150"]
+    assert main(args) == EXIT_OK
+    r = json.loads((out / "result.json").read_text())
+    assert r["n_timesteps"] == 1500 and len(r["stages"]) == 1
+    assert r["stages"][0]["n_knots"] == 150 and r["guess"]["n_knots"] == 150
+    assert r["G_mm"] < 0.2
+    for png in ("initial_guess.png", "estimate.png", "instants.png"):
+        assert (out / png).stat().st_size > 5000
+
+
+@pytest.mark.parametrize("mode, limit", [("P", 1.0), ("S", 0.5)])
+def test_modes_with_known_pose_or_shape(square_yaml, tmp_path, mode, limit):
+    out = tmp_path / mode
+    args = ["solve", str(square_yaml), "--out", str(out), *SMALL, "--no-plots",
+            "--set", f"estimation.mode={mode}"]
+    assert main(args) == EXIT_OK
+    r = json.loads((out / "result.json").read_text())
+    assert r["mode"] == mode and r["G_mm"] < limit
+    if mode == "P":
+        assert r["n_control_points"] == 4  # the true polygon itself
+
+
+def test_soft_formulation_runs(square_yaml, tmp_path):
+    out = tmp_path / "soft"
+    code = main(["solve", str(square_yaml), "--out", str(out), *SMALL, "--no-plots",
+                 "--set", "estimation.motion=soft"])
+    r = json.loads((out / "result.json").read_text())
+    assert r["motion"] == "soft"
+    assert code in (EXIT_OK, EXIT_NOT_CONVERGED) and (code == EXIT_OK) == r["success"]
+    assert r["G_mm"] < r["G_initial_mm"]
+
+
+def test_non_convergence_is_reported_and_results_kept(square_yaml, tmp_path, capsys):
+    out = tmp_path / "nc"
+    code = main(["solve", str(square_yaml), "--out", str(out), *SMALL, "--no-plots",
+                 "--set", "estimation.solver.max_iter=1"])
+    assert code == EXIT_NOT_CONVERGED
+    r = json.loads((out / "result.json").read_text())
+    assert not r["success"] and r["status"] == "Maximum_Iterations_Exceeded"
+    assert r["warnings"] and "did not converge" in capsys.readouterr().err
+
+
+def test_malformed_yaml_exits_with_file_and_key(square_yaml, tmp_path, capsys):
+    bad = tmp_path / "bad.yaml"
+    bad.write_text(square_yaml.read_text().replace("D: 10.0", "D: ten"))
+    assert main(["solve", str(bad), "--out", str(tmp_path / "o")]) == EXIT_BAD_INPUT
+    err = capsys.readouterr().err
+    assert "bad.yaml" in err and "estimation.weights.D" in err and "Traceback" not in err
+    assert main(["solve", str(square_yaml), "--out", str(tmp_path / "o"),
+                 "--set", "estimation.nope=1"]) == EXIT_BAD_INPUT
+    assert "nope" in capsys.readouterr().err
+
+
+def test_log_with_a_bad_row_exits_with_file_row_and_column(square_yaml, tmp_path, capsys):
+    out = tmp_path / "sim"
+    assert main(["simulate", str(square_yaml), "--out", str(out), *SMALL]) == EXIT_OK
+    lines = (out / "contacts.csv").read_text().splitlines()
+    header_at = next(i for i, line in enumerate(lines) if line.startswith("t,"))
+    cols = lines[header_at].split(",")
+    row = lines[header_at + 5].split(",")
+    row[cols.index("normal_x")] = "nan"
+    lines[header_at + 5] = ",".join(row)
+    (tmp_path / "bad.csv").write_text("\n".join(lines) + "\n")
+    problem = tmp_path / "p.yaml"
+    text = square_yaml.read_text()
+    start = text.index("data:")
+    end = text.index("\n# The estimator")
+    problem.write_text(text[:start] + "data:\n  log: bad.csv\n" + text[end:])
+    assert main(["solve", str(problem), "--out", str(tmp_path / "o")]) == EXIT_BAD_INPUT
+    err = capsys.readouterr().err
+    assert "bad.csv" in err and "normal_x" in err and "row 5" in err
+
+
+def test_foreign_log_without_truth_omits_metrics(square_yaml, tmp_path):
+    out = tmp_path / "sim"
+    assert main(["simulate", str(square_yaml), "--out", str(out), *SMALL]) == EXIT_OK
+    from tactile_nlp.data.contact_log import ContactLog, load_csv, save_csv
+
+    log = load_csv(out / "contacts.csv")
+    save_csv(ContactLog(log.t, log.probe, log.contact, log.normal), tmp_path / "robot.csv")
+    problem = tmp_path / "robot.yaml"
+    problem.write_text("name: robot\ndata:\n  log: robot.csv\nestimation:\n  subsample: 10\n")
+    assert main(["solve", str(problem), "--out", str(tmp_path / "o"), "--no-plots"]) == EXIT_OK
+    r = json.loads((tmp_path / "o" / "result.json").read_text())
+    assert r["G_mm"] is None and r["metrics"] == {} and len(r["poses"]) == 150
+    # modes that need the truth say so
+    code = main(["solve", str(problem), "--out", str(tmp_path / "o2"),
+                 "--set", "estimation.mode=S"])
+    assert code == EXIT_BAD_INPUT
+
+
+def test_console_script_is_installed():
+    assert shutil.which("tactile-nlp") is not None
+
+
+def test_log_with_rows_without_contact_solves_on_its_contact_rows(square_yaml, tmp_path):
+    out = tmp_path / "sim"
+    assert main(["simulate", str(square_yaml), "--out", str(out), *SMALL]) == EXIT_OK
+    from tactile_nlp.data.contact_log import ContactLog, load_csv, save_csv
+
+    log = load_csv(out / "contacts.csv")
+    on = np.ones(len(log), dtype=bool)
+    on[[100, 101, 102, 700]] = False  # a rig's flicker: rows kept, contact cells empty
+    save_csv(ContactLog(log.t, log.probe, log.contact, log.normal, log.true_pose, on),
+             tmp_path / "rig.csv")
+    assert ",in_contact" in (tmp_path / "rig.csv").read_text().splitlines()[0]
+    problem = tmp_path / "rig.yaml"
+    problem.write_text("name: rig\ndata:\n  log: rig.csv\nestimation:\n  subsample: 10\n")
+    assert main(["solve", str(problem), "--out", str(tmp_path / "o"), "--no-plots"]) == EXIT_OK
+    r = json.loads((tmp_path / "o" / "result.json").read_text())
+    assert len(r["poses"]) == -(-(len(log) - 4) // 10)  # knots over the rows in contact
+    assert r["G_mm"] is not None  # the true poses followed the rows kept
+
+
+def test_a_rig_log_bridges_flicker_and_estimates_its_physics(square_yaml, tmp_path):
+    """A recorded log (data.log) with flicker, two rows absent and one normal glitch: every
+    knot interval keeps a motion relation, c and mu_c are estimated by default, and
+    result.json and stderr say what the time line did and what was estimated. The start is
+    the truth perturbed (2 mm, 2 deg): from the paper's guess this short log (1.1
+    revolutions) ends in a local minimum with a misplaced control point, which free physics
+    bends further (c 1.6 x, mu_c 0.6, G 4 mm: both flagged by a warning)."""
+    out = tmp_path / "sim"
+    assert main(["simulate", str(square_yaml), "--out", str(out), *SMALL]) == EXIT_OK
+    from tactile_nlp.data.contact_log import ContactLog, load_csv, save_csv
+
+    log = load_csv(out / "contacts.csv")
+    keep = np.ones(len(log), dtype=bool)
+    keep[[300, 301]] = False  # absent rows
+    on = np.ones(len(log), dtype=bool)
+    on[[100, 101, 102]] = False  # rows without contact
+    normal = log.normal.copy()
+    normal[400] = -normal[400]  # a glitch: the contact flipped to the probe's far side
+    contact = log.contact.copy()
+    contact[400] = log.probe[400] - 5.0 * normal[400]
+    rig = ContactLog(log.t[keep], log.probe[keep], contact[keep], normal[keep],
+                     log.true_pose[keep], on[keep])
+    save_csv(rig, tmp_path / "rig.csv")
+    problem = tmp_path / "rig.yaml"
+    problem.write_text("name: rig\ndata:\n  log: rig.csv\nestimation:\n  subsample: 10\n"
+                       "  initial_guess: {kind: truth+noise}\n")
+    code = main(["solve", str(problem), "--out", str(tmp_path / "o"), "--no-plots"])
+    assert code == EXIT_OK
+    r = json.loads((tmp_path / "o" / "result.json").read_text())
+    tl = r["time_line"]
+    assert tl["counts"]["dropouts"] == 3 and tl["glitch_rows"] == [398]  # 2 absent before
+    assert tl["intervals_bridged"] == 3 and tl["intervals_cut"] == tl["intervals_held"] == 0
+    ph = r["physics"]
+    assert ph["c_estimated"] and ph["mu_c_estimated"] and not ph["probe_offset_estimated"]
+    assert abs(ph["mu_c"] - 0.25) < 0.02 and abs(ph["c_mm"] / ph["c_uniform_mm"] - 1) < 0.02
+    assert r["G_mm"] < 0.15 and not any("physics:" in w for w in r["warnings"])
+
+
+def test_a_log_whose_tail_slides_along_one_edge_is_flagged(square_yaml, tmp_path, capsys):
+    """Rows missing for longer than a dropout cut the log; the knots after the cut see one
+    edge only: the warning names them (the data cannot pin their position along it)."""
+    out = tmp_path / "sim"
+    assert main(["simulate", str(square_yaml), "--out", str(out), *SMALL]) == EXIT_OK
+    from tactile_nlp.data.contact_log import load_csv, save_csv
+
+    log = load_csv(out / "contacts.csv")
+    n = len(log)
+    tail = log.slice(None, None)
+    keep = np.ones(n, dtype=bool)
+    keep[n - 60 : n - 25] = False  # 35 rows missing: a gap; 25 rows left after it
+    save_csv(tail._take(np.flatnonzero(keep)), tmp_path / "cut.csv")
+    problem = tmp_path / "cut.yaml"
+    problem.write_text("name: cut\ndata:\n  log: cut.csv\nestimation:\n  subsample: 10\n"
+                       "  physics: {c: known, mu_c: known}\n")
+    main(["solve", str(problem), "--out", str(tmp_path / "o"), "--no-plots"])
+    r = json.loads((tmp_path / "o" / "result.json").read_text())
+    assert r["time_line"]["intervals_cut"] == 1
+    (first, last), = r["time_line"]["unpinned_knots"]
+    assert last == r["n_timesteps"] - 1 and first >= r["n_timesteps"] - 4
+    assert any("do not pin down the pose of knots" in w for w in r["warnings"])
+    assert "are cut by a gap" in capsys.readouterr().err

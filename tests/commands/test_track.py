@@ -1,0 +1,144 @@
+"""``tactile-nlp track`` end to end: files, record, figures, real-time replay, bad input and
+interrupts."""
+
+from __future__ import annotations
+
+import csv
+import json
+import os
+import signal
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import jsonschema
+import numpy as np
+import pytest
+
+from tactile_nlp.base.record import SCHEMA_PATH, Result
+from tactile_nlp.cli import main
+from tactile_nlp.commands.common import EXIT_BAD_INPUT, EXIT_NOT_CONVERGED, EXIT_OK
+from tactile_nlp.config.problem import load_problem
+from tactile_nlp.estimate.metrics import G_metric
+from tactile_nlp.estimate.pipeline import load_data
+
+ROOT = Path(__file__).resolve().parents[2]
+
+
+def _sets(overrides: list[str]) -> list[str]:
+    return [a for o in overrides for a in ("--set", o)]
+
+
+@pytest.fixture(scope="module")
+def tracked(square_yaml, short_overrides, tmp_path_factory):
+    out = tmp_path_factory.mktemp("track")
+    overrides = short_overrides + ["online.window_knots=10", "estimation.weights.F=0"]  # see
+    # tests/test_online.py: F on the start-up batch
+    code = main(["track", str(square_yaml), "--out", str(out), *_sets(overrides)])
+    return code, out, overrides
+
+
+def test_track_writes_csv_record_and_figure(tracked, square_yaml, capsys):
+    code, out, overrides = tracked
+    assert code == EXIT_OK
+    assert sorted(p.name for p in out.iterdir()) == ["result.json", "track.csv", "track.png"]
+    data = json.loads((out / "result.json").read_text())
+    jsonschema.validate(data, json.loads(SCHEMA_PATH.read_text()))
+    res = Result.from_dict(data)
+    o = res.online
+    assert o.updates == 249 and o.window_knots == 10 and o.solver == "gn" and not o.realtime
+    assert o.latency_ms.p50 <= o.latency_ms.p99 <= o.latency_ms.max
+    assert o.duration_s == pytest.approx(2499 * 0.004)
+    assert res.success and res.n_timesteps == 250 and len(res.poses) == 250
+    assert res.stages and res.stages[0].stage.startswith("start-up batch")
+    # G is the final shape with each knot's pose as last estimated: recompute it
+    problem = load_problem(square_yaml, overrides)
+    _, truth, _ = load_data(problem)
+    g = G_metric(np.array(res.shape), np.array(res.poses), truth.vertices,
+                 truth.poses[np.array(res.knots)])
+    assert res.G_mm == pytest.approx(g, rel=1e-12) and g < 0.06
+    with open(out / "track.csv", newline="") as f:
+        rows = list(csv.DictReader(f))
+    assert len(rows) == 249
+    assert {"t", "latency_ms", "iterations", "status", "x", "y", "theta", "c", "s0_x",
+            "s7_y"} <= set(rows[0])
+    assert [r["phase"] for r in rows].count("tracking") == 249 - o.start_up_knots + 2
+    last = rows[-1]
+    np.testing.assert_allclose([float(last[f"s{i}_{a}"]) for i in range(8) for a in "xy"],
+                               np.ravel(res.shape), rtol=0, atol=0)
+    assert float(last["G_mm"]) == pytest.approx(res.G_mm, rel=1e-12)
+
+
+def test_a_log_shorter_than_the_start_up_is_provisional(square_yaml, tiny_overrides, tmp_path,
+                                                        capsys):
+    """600 steps: no revolution. Replayed in real time (1 ms a sample): the samples come at
+    their recorded rate, the estimates stay provisional, exit 3 with a warning."""
+    out = tmp_path / "out"
+    overrides = tiny_overrides + ["online.window_knots=10", "online.time_unit_s=0.001"]
+    t0 = time.perf_counter()
+    code = main(["track", str(square_yaml), "--out", str(out), "--realtime", "--no-plots",
+                 *_sets(overrides)])
+    wall = time.perf_counter() - t0
+    err = capsys.readouterr().err
+    assert code == EXIT_NOT_CONVERGED
+    assert "start-up never ended" in err and "provisional" in err
+    res = Result.from_dict(json.loads((out / "result.json").read_text()))
+    assert not res.success and res.online.realtime and res.online.start_up_knots == 60
+    assert "start-up never ended" in res.warnings[0]
+    assert wall >= res.online.duration_s == pytest.approx(0.599)
+    with open(out / "track.csv", newline="") as f:
+        rows = list(csv.DictReader(f))
+    assert {r["phase"] for r in rows} == {"start-up"}
+    assert all(float(r["delay_ms"]) >= float(r["latency_ms"]) for r in rows)
+    assert not (out / "track.png").exists()
+
+
+def test_a_window_longer_than_the_log_is_refused(square_yaml, tiny_overrides, tmp_path,
+                                                 capsys):
+    code = main(["track", str(square_yaml), "--out", str(tmp_path / "o"),
+                 *_sets(tiny_overrides + ["online.window_knots=100"])])
+    assert code == EXIT_BAD_INPUT
+    err = capsys.readouterr().err
+    assert "online.window_knots" in err and "60 knots" in err and "tactile-nlp solve" in err
+    assert not (tmp_path / "o").exists()
+
+
+def test_a_problem_whose_log_is_missing_is_refused(tmp_path, capsys, write_file):
+    problem = write_file("data:\n  log: nowhere.csv\n", "p.yaml")
+    code = main(["track", str(problem), "--out", str(tmp_path / "o")])
+    assert code == EXIT_BAD_INPUT
+    assert "nowhere.csv" in capsys.readouterr().err
+
+
+def test_a_problem_with_a_bad_online_key_is_refused(square_yaml, tmp_path, capsys):
+    code = main(["track", str(square_yaml), "--out", str(tmp_path / "o"),
+                 "--set", "online.solver=fatrop"])
+    assert code == EXIT_BAD_INPUT
+    err = capsys.readouterr().err
+    assert "online.solver" in err and "gn" in err
+
+
+def test_an_interrupted_track_exits_130_and_keeps_the_earlier_result(tmp_path, tracked):
+    out = tmp_path / "out"
+    out.mkdir()
+    earlier = {"note": "a finished result"}
+    (out / "result.json").write_text(json.dumps(earlier))
+    env = {**os.environ, "PYTHONUNBUFFERED": "1"}
+    err_path = tmp_path / "stderr.txt"
+    with open(err_path, "w") as err:
+        proc = subprocess.Popen(
+            [sys.executable, "-m", "tactile_nlp.cli", "track", "problems/square.yaml",
+             "--out", str(out), "--realtime"], stdout=subprocess.DEVNULL, stderr=err, env=env,
+            cwd=ROOT)
+        deadline = time.time() + 120
+        while "track: knot" not in err_path.read_text() and proc.poll() is None:
+            assert time.time() < deadline, "the replay never started"
+            time.sleep(0.05)
+        proc.send_signal(signal.SIGINT)
+        code = proc.wait(timeout=60)
+    text = err_path.read_text()
+    assert code == 130, text
+    assert "Traceback" not in text
+    assert json.loads((out / "result.json").read_text()) == earlier
+    assert sorted(p.name for p in out.iterdir()) == ["result.json"]

@@ -1,0 +1,260 @@
+"""Checks of a log against the model: contradictions are errors naming rows, doubts warnings."""
+
+from __future__ import annotations
+
+import json
+from dataclasses import replace
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from tactile_nlp.cli import main
+from tactile_nlp.commands.common import EXIT_BAD_INPUT
+from tactile_nlp.data.contact_log import ContactLog, save_csv
+from tactile_nlp.estimate.data_checks import DataError, check_log, enforce
+
+ROOT = Path(__file__).resolve().parents[2]
+
+
+def _square_log(n: int = 200, radius: float = 5.0) -> ContactLog:
+    """A probe sliding round a fixed 100 mm square's lower edge and pushing slightly in."""
+    x = np.linspace(-40.0, 40.0, n)
+    contact = np.column_stack([x, np.full(n, -50.0)])
+    normal = np.tile([0.0, -1.0], (n, 1))
+    probe = contact + radius * normal
+    probe[:, 1] += np.linspace(0.0, 0.1, n)  # 0.1 mm into the object: it is pushed
+    return ContactLog(t=np.arange(n, dtype=float), probe=probe, contact=contact, normal=normal)
+
+
+def _levels(log: ContactLog, radius: float = 5.0) -> list[tuple[str, str]]:
+    return [(f.level, f.message) for f in check_log(log, radius)]
+
+
+def test_a_consistent_log_has_no_findings():
+    assert _levels(_square_log()) == []
+
+
+def test_flipped_normals_are_an_error_naming_rows():
+    log = _square_log()
+    found = _levels(replace(log, normal=-log.normal))
+    assert found[0][0] == "error" and "rows 1, 2, 3, 4, 5 and 195 more" in found[0][1]
+    with pytest.raises(DataError, match=r"src\.csv: the normals point from the probe"):
+        enforce(check_log(replace(log, normal=-log.normal), 5.0), "src.csv")
+
+
+def test_a_few_flipped_normals_are_a_warning():
+    log = _square_log()
+    normal = log.normal.copy()
+    normal[[10, 20]] *= -1
+    (level, msg), = _levels(replace(log, normal=normal))
+    assert level == "warning" and "2 of 200 rows (rows 11, 21)" in msg
+
+
+def test_contacts_far_from_the_probe_are_an_error():
+    log = _square_log(radius=50.0)
+    (level, msg), = _levels(log, radius=5.0)
+    assert level == "error" and "49.9 mm from the probe centre" in msg and "radius is 5 mm" in msg
+
+
+def test_a_calibration_offset_is_a_warning_with_its_size():
+    (level, msg), = _levels(_square_log(radius=6.6), radius=5.0)
+    assert level == "warning" and "+1.55 mm" in msg  # 1.6 less half the push
+
+
+def test_identical_rows_and_a_still_probe_are_errors():
+    log = _square_log()
+    same = replace(log, contact=np.tile(log.contact[0], (200, 1)),
+                   probe=np.tile(log.probe[0], (200, 1)))
+    found = _levels(same)
+    assert [lv for lv, _ in found] == ["error", "error"]
+    assert "contacts do not vary" in found[0][1] and "probe does not move" in found[1][1]
+
+
+def test_a_probe_that_never_pushes_is_a_warning():
+    log = _square_log()
+    probe = log.contact + 5.0 * log.normal  # slides along, never into the object
+    (level, msg), = _levels(replace(log, probe=probe))
+    assert level == "warning" and "never pushes" in msg
+
+
+def test_an_object_that_never_moves_under_pushes_is_a_warning():
+    log = replace(_square_log(), true_pose=np.zeros((200, 3)))
+    (level, msg), = _levels(log)
+    assert level == "warning" and "true pose never changes" in msg
+
+
+def test_solve_refuses_flipped_normals_with_exit_2_and_writes_nothing(tmp_path, capsys):
+    log = _square_log()
+    save_csv(replace(log, normal=-log.normal), tmp_path / "flipped.csv")
+    (tmp_path / "p.yaml").write_text("data: {log: flipped.csv}\nestimation: {subsample: 5}\n")
+    out = tmp_path / "out"
+    assert main(["solve", str(tmp_path / "p.yaml"), "--out", str(out)]) == EXIT_BAD_INPUT
+    err = capsys.readouterr().err
+    assert "p.yaml: the normals point from the probe into the object" in err
+    assert "Traceback" not in err and not (out / "result.json").exists()
+
+
+def test_solve_keeps_a_warning_in_the_result(tmp_path):
+    from tactile_nlp.config.problem import load_problem
+    from tactile_nlp.estimate.pipeline import estimate, load_data
+
+    problem = load_problem(ROOT / "problems" / "square.yaml", [
+        "data.simulate.steps=1500", "data.simulate.step_mm=0.4", "estimation.subsample=10",
+        "probe.radius=5.0", "estimation.probe_radius=6.6"])
+    log, truth, _ = load_data(problem)
+    result = estimate(problem, log, truth)
+    assert any(w.startswith("data: the contacts sit -1.60 mm") for w in result.warnings)
+    from tactile_nlp.estimate.pipeline import summary
+
+    assert json.loads(json.dumps(summary(problem, result, 1.0)))["warnings"][0].startswith(
+        "data: ")
+
+
+# --------------------------------------------------------------------------------------------
+# The issue's cases through the command line: exit 2 before the solve, nothing replaced
+# --------------------------------------------------------------------------------------------
+
+
+def _earlier_result(out: Path) -> bytes:
+    out.mkdir(parents=True, exist_ok=True)
+    (out / "result.json").write_text('{"status": "Solve_Succeeded", "G_mm": 0.04}')
+    return (out / "result.json").read_bytes()
+
+
+def _solve_log(tmp_path: Path, log: ContactLog, mode: str = "PS", subsample: int = 5,
+               radius: float = 5.0, guess: str = "") -> tuple[int, str, Path]:
+    import contextlib
+    import io
+
+    save_csv(log, tmp_path / "log.csv")
+    (tmp_path / "p.yaml").write_text(f"probe: {{radius: {radius}}}\ndata: {{log: log.csv}}\n"
+                                     f"estimation: {{mode: {mode}, subsample: {subsample}, "
+                                     f"solver: {{max_iter: 40}}{guess}}}\n")
+    out = tmp_path / "out"
+    err = io.StringIO()
+    with contextlib.redirect_stderr(err):
+        code = main(["solve", str(tmp_path / "p.yaml"), "--out", str(out), "--no-plots"])
+    return code, err.getvalue(), out
+
+
+@pytest.mark.parametrize("case", ["flipped normals", "contacts 50 mm from a 5 mm probe",
+                                  "one face of an object that never moves",
+                                  "all rows identical", "a believed radius 100 times too big"])
+def test_data_that_contradict_the_model_exit_2_and_replace_nothing(case, tmp_path):
+    log = _square_log()  # a probe sliding along one face of a fixed square
+    if case == "flipped normals":
+        log, why = replace(log, normal=-log.normal), "normals point from the probe into"
+    elif case == "contacts 50 mm from a 5 mm probe":
+        log, why = _square_log(radius=50.0), "49.9 mm from the probe centre"
+    elif case == "one face of an object that never moves":
+        log = replace(log, true_pose=np.zeros((len(log), 3)))
+        why = "the normals cover only 0.0 deg of directions"
+    elif case == "all rows identical":
+        log = replace(log, contact=np.tile(log.contact[0], (200, 1)),
+                      probe=np.tile(log.probe[0], (200, 1)))
+        why = "contacts do not vary"
+    else:
+        why = "but the probe radius is 500 mm"
+    before = _earlier_result(tmp_path / "out")
+    code, err, out = _solve_log(tmp_path, log, radius=500.0 if "believed" in case else 5.0)
+    assert code == EXIT_BAD_INPUT, err
+    assert why in err and "Traceback" not in err
+    assert (out / "result.json").read_bytes() == before and sorted(out.iterdir()) == [
+        out / "result.json"]
+
+
+def test_one_face_is_fine_where_the_shape_is_known(tmp_path, square):
+    """The same one-face log in mode P (the square known): solved, the poses estimated."""
+    log = replace(_square_log(), true_pose=np.zeros((200, 3)))
+    code, err, out = _solve_log(tmp_path, log, mode="P")
+    assert code in (0, 3), err
+    assert json.loads((out / "result.json").read_text())["G_mm"] is not None
+
+
+def test_logs_too_short_for_the_estimator_exit_2(tmp_path):
+    """The issue: 2 or 3 rows gave a ValueError traceback. (The paper's guess, which finds
+    the period and needs 20 knots: a partial log in mode PS would get the circle guess,
+    which needs 2, and then fail the one-face check.)"""
+    paper = ", initial_guess: {partial_logs: false}"
+    for n in (2, 3, 19):
+        code, err, _ = _solve_log(tmp_path, _square_log(n), subsample=1, guess=paper)
+        assert code == EXIT_BAD_INPUT and "Traceback" not in err, err
+        assert f"{n} rows in contact give {n} knots" in err and "needs at least 20" in err
+    code, err, _ = _solve_log(tmp_path, _square_log(200), subsample=50, guess=paper)
+    assert code == EXIT_BAD_INPUT and "use estimation.subsample <= 10" in err, err
+
+
+def test_a_guess_without_the_period_needs_two_knots_only(tmp_path, square):
+    """Mode P with a first pose dead-reckons the known outline: no period to find, so a
+    10-row push (an MIT push had 10 rows in contact) is solved, not refused for 20 knots."""
+    log = replace(_square_log(10), true_pose=np.zeros((10, 3)))
+    code, err, _ = _solve_log(tmp_path, log, mode="P", subsample=1,
+                              guess=", initial_guess: {pose: [0.0, 0.0, 0.0]}")
+    assert code in (0, 3) and "needs at least" not in err, err
+    code, err, _ = _solve_log(tmp_path, log, mode="P", subsample=1,
+                              guess=", initial_guess: {partial_logs: false}")
+    assert code == EXIT_BAD_INPUT and "needs at least 20 knots" in err, err
+
+
+@pytest.mark.parametrize(("overrides", "key", "why"), [
+    (["data.simulate.steps=2"], "data.simulate.steps", "2 rows in contact give 1 knot"),
+    (["estimation.subsample=5000"], "estimation.subsample", "use estimation.subsample <= 526"),
+    (["data.simulate.gaps=[[0, 10000]]"], "data.simulate.steps", "1 row in contact"),
+    (["data.simulate.steps=1000000", "estimation.subsample=5"], "estimation.subsample",
+     "give 200000 knots; at most 100000"),
+    (["data.simulate.steps=1000000", "estimation.subsample=1"], "estimation.subsample",
+     "use estimation.subsample >= 10"),
+])
+def test_a_simulated_log_with_too_few_or_too_many_knots_is_refused_before_simulating(
+        overrides, key, why, tmp_path, capsys, monkeypatch):
+    """The issue: steps: 2 and subsample: 5000 gave tracebacks after the simulation; a probe
+    that never touches (a gap over every step) exit 3 with G = 0.0; 1,000,000 steps at
+    subsample 10 (100,000 knots) sat in the coarse stage for minutes."""
+    from tactile_nlp.estimate import pipeline
+
+    monkeypatch.setattr(pipeline, "load_data", lambda *a: pytest.fail("simulated first"))
+    argv = ["solve", str(ROOT / "problems" / "square.yaml"), "--out", str(tmp_path / "o")]
+    for o in overrides:
+        argv += ["--set", o]
+    assert main(argv) == EXIT_BAD_INPUT
+    err = capsys.readouterr().err
+    assert f"square.yaml: {key}: the simulated log: " in err and why in err, err
+
+
+def test_a_log_too_short_to_solve_is_fine_to_simulate(tmp_path):
+    from tactile_nlp.data.contact_log import load_csv
+
+    argv = ["simulate", str(ROOT / "problems" / "square.yaml"), "--out", str(tmp_path),
+            "--set", "data.simulate.steps=2"]
+    assert main(argv) == 0
+    assert len(load_csv(tmp_path / "contacts.csv")) == 2
+
+
+def test_normal_coverage_and_knot_counts_by_hand():
+    from tactile_nlp.estimate.data_checks import knot_count_problem, normal_coverage_deg
+
+    ang = np.radians([0.0, 90.0, 180.0])
+    assert normal_coverage_deg(np.column_stack([np.cos(ang), np.sin(ang)])) == pytest.approx(180)
+    ang = np.radians([350.0, 10.0])  # across the +-180 cut: 20 degrees
+    assert normal_coverage_deg(np.column_stack([np.cos(ang), np.sin(ang)])) == pytest.approx(20)
+    assert normal_coverage_deg(np.tile([0.0, -1.0], (5, 1))) == 0.0
+    assert knot_count_problem(10_000, 25, True) is None  # 400 knots
+    assert "use estimation.subsample <= 526" in knot_count_problem(10_000, 5000, True)
+    assert len(range(0, 10_000, 526)) == 20 and len(range(0, 10_000, 527)) == 19
+    assert knot_count_problem(3, 1, False) is None  # 3 knots: enough without the paper guess
+    assert "at least 2" in knot_count_problem(1, 1, False)
+    assert "at most 100000" in knot_count_problem(2_000_001, 20, True)
+    assert knot_count_problem(2_000_000, 20, True) is None
+
+
+def test_a_few_directions_are_a_warning_a_full_turn_nothing(square_log):
+    from tactile_nlp.config.problem import load_problem
+    from tactile_nlp.estimate.data_checks import check_problem_log
+
+    problem = load_problem(ROOT / "problems" / "square.yaml")
+    log, _ = square_log(600)  # about 51 degrees of the outline
+    found = [f for f in check_problem_log(problem, log) if "directions" in f.message]
+    assert [f.level for f in found] == ["warning"] and "51 deg" in found[0].message
+    log, _ = square_log(10000)  # four revolutions
+    assert not [f for f in check_problem_log(problem, log) if "directions" in f.message]

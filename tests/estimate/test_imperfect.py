@@ -1,0 +1,86 @@
+"""Imperfect data: contact gaps, outliers and a wrong probe radius, on short simulated logs.
+
+Each test compares the option with the run that lacks it, with a wide margin (not flaky).
+Short logs: the square, 2500 steps of 0.4 mm (about 2 revolutions), subsample 10, T = 250.
+"""
+
+from __future__ import annotations
+
+from dataclasses import replace
+
+import numpy as np
+import pytest
+
+from tactile_nlp.config.problem import load_problem
+from tactile_nlp.estimate.pipeline import estimate, load_data
+
+
+@pytest.fixture
+def solve(square_yaml, short_overrides):
+    """``solve(overrides, bridge_gaps=False)``: simulate and estimate the short square
+    problem; ``bridge_gaps`` renumbers t so the estimator cannot see a contact gap (its
+    motion term wrongly spans it)."""
+
+    def run(overrides: list[str], bridge_gaps: bool = False):
+        problem = load_problem(square_yaml, short_overrides + overrides)
+        log, truth, _ = load_data(problem)
+        if bridge_gaps:
+            log = replace(log, t=np.arange(len(log), dtype=float))
+        return estimate(problem, log, truth)
+
+    return run
+
+
+def test_gap_gets_no_motion_term_and_stays_accurate(solve):
+    gap = ["data.simulate.gaps=[[1000,1150]]"]  # 150 steps (60 mm of probe travel) lost
+    with_gap = solve(gap)
+    assert with_gap.solve.success
+    assert with_gap.metrics["G_mm"] < 0.5
+    # the interval over the gap has no motion term (raw t spacing > 1.5 x median)
+    assert len(with_gap.data.motion_intervals) < with_gap.data.n_knots - 1
+    bridged = solve(gap, bridge_gaps=True)
+    assert bridged.metrics["G_mm"] > 5 * with_gap.metrics["G_mm"]
+
+
+def robust_pair(square_yaml, short_overrides, loss: str):
+    """(plain, robust) on 5 % outliers of 20 mm, both from the paper's circle guess. From
+    there every residual is an 'outlier' to Huber / soft-L1 and IPOPT wanders off (G of
+    1e7 mm seen), so ``estimate`` runs the robust loss as a second stage after the plain
+    least-squares solve: checked here through ``stages``."""
+    outliers = ["data.simulate.outliers.fraction=0.05", "data.simulate.outliers.magnitude_mm=20"]
+    problem = load_problem(square_yaml, short_overrides + outliers)
+    log, truth, _ = load_data(problem)
+    plain = estimate(problem, log, truth)
+    rob = load_problem(square_yaml, short_overrides + outliers + [f"estimation.robust={loss}"])
+    robust = estimate(rob, log, truth)
+    assert [s.robust for s in robust.stages] == ["none"]
+    assert robust.nlp.structure.robust == loss
+    assert robust.stages[0].G_mm == pytest.approx(plain.metrics["G_mm"], rel=1e-6)
+    return plain, robust
+
+
+def test_huber_helps_on_outliers(square_yaml, short_overrides):
+    plain, robust = robust_pair(square_yaml, short_overrides, "huber")
+    assert robust.solve.success
+    assert robust.metrics["G_mm"] < 0.6 * plain.metrics["G_mm"]
+
+
+@pytest.mark.slow
+def test_soft_l1_helps_on_outliers(square_yaml, short_overrides):
+    plain, robust = robust_pair(square_yaml, short_overrides, "soft_l1")
+    assert robust.solve.success
+    assert robust.metrics["G_mm"] < 0.6 * plain.metrics["G_mm"]
+
+
+def test_wrong_probe_radius_degrades_gracefully(solve):
+    """Believing r = 5.5 mm (truth 5): contacts re-derived 0.5 mm inside the true boundary.
+
+    The shape shrinks by about that offset and the solve still converges; with the right
+    radius the same re-derivation is exact.
+    """
+    right = solve(["estimation.probe_radius=5.0"])
+    wrong = solve(["estimation.probe_radius=5.5"])
+    assert right.solve.success and wrong.solve.success
+    assert right.metrics["G_mm"] < 0.3
+    assert wrong.metrics["G_mm"] < 1.5
+    assert 0.2 < wrong.metrics["shape_error_mm"] < 1.0

@@ -1,0 +1,92 @@
+"""Tests of the evaluation metrics (G of eq. 10, pose errors with gauge alignment, shape error)."""
+
+import numpy as np
+import pytest
+
+from tactile_nlp.estimate.initial_guess import resample_polygon
+from tactile_nlp.estimate.metrics import (
+    G_metric,
+    compose_offset,
+    evaluate,
+    hausdorff,
+    pose_errors,
+    shape_error,
+    world_points,
+)
+
+
+@pytest.fixture(scope="module")
+def poses() -> np.ndarray:
+    t = np.linspace(0.0, 1.0, 50)
+    return np.column_stack([20 * np.sin(3 * t), -10 * t, 2.0 * t])
+
+
+def test_G_zero_for_truth(square, poses):
+    assert G_metric(square, poses, square, poses) == pytest.approx(0.0, abs=1e-10)
+    eight = resample_polygon(square, 8)  # corners and edge midpoints
+    assert np.allclose(eight[1], [0.0, -50.0])
+    assert G_metric(eight, poses, square, poses) == pytest.approx(0.0, abs=1e-10)
+
+
+def test_G_hand_values(square, poses):
+    mids = np.array([[0, -51], [51, 0], [0, 51], [-51, 0.0]])  # 1 mm outside each edge
+    assert G_metric(mids, poses, square, poses) == pytest.approx(1.0, abs=1e-10)
+    # every world pose shifted by (d, 0) in the world: points -> (+-d along x of true frame)
+    d = 3.0
+    moved = poses.copy()
+    moved[:, 0] += d
+    eight = resample_polygon(square, 8)
+    local = world_points(eight, moved) - poses[:, None, :2]
+    c, s = np.cos(poses[:, 2])[:, None], np.sin(poses[:, 2])[:, None]
+    lx = c * local[..., 0] + s * local[..., 1]
+    ly = -s * local[..., 0] + c * local[..., 1]
+    # by hand for a square: distance to the boundary of |x|, |y| <= 50
+    ax, ay = np.abs(lx) - 50, np.abs(ly) - 50
+    out = np.hypot(np.maximum(ax, 0), np.maximum(ay, 0))
+    inside = np.minimum(np.maximum(ax, ay), 0)
+    dist = np.where((ax > 0) | (ay > 0), out, -inside)
+    assert G_metric(eight, moved, square, poses) == pytest.approx(np.sqrt(np.mean(dist**2)))
+    # without rotation: the two right corners and the two x-edge midpoints are d off, the
+    # left corners slide along the horizontal edges and the y-edge midpoints too: 0
+    flat = poses.copy()
+    flat[:, 2] = 0.0
+    moved_flat = flat.copy()
+    moved_flat[:, 0] += d
+    assert G_metric(eight, moved_flat, square, flat) == pytest.approx(d * np.sqrt(4 / 8))
+
+
+def test_G_invariant_to_regauging(square, poses):
+    shape = resample_polygon(square, 8) * 1.1 + [2.0, -1.0]
+    phi, a = 0.7, np.array([5.0, -3.0])
+    c, s = np.cos(phi), np.sin(phi)
+    rot = np.array([[c, -s], [s, c]])
+    shape2 = shape @ rot.T + a  # s' = R(phi) s + a
+    # world unchanged: pose' composed with the inverse transform
+    ainv = -(rot.T @ a)
+    poses2 = compose_offset(poses, ainv, -phi)
+    assert np.allclose(world_points(shape2, poses2), world_points(shape, poses))
+    assert G_metric(shape2, poses2, square, poses) == pytest.approx(
+        G_metric(shape, poses, square, poses)
+    )
+
+
+def test_pose_alignment_recovers_offset(poses):
+    est = compose_offset(poses, np.array([7.0, -4.0]), 0.4)
+    est[:, 2] += 2 * np.pi  # wrapping must not matter
+    e = pose_errors(est, poses)
+    assert e["rotation_rmse_deg"] == pytest.approx(np.rad2deg(0.4))
+    assert e["translation_rmse_mm"] == pytest.approx(np.hypot(7, 4))
+    assert e["aligned_translation_rmse_mm"] == pytest.approx(0.0, abs=1e-9)
+    assert e["aligned_rotation_rmse_deg"] == pytest.approx(0.0, abs=1e-9)
+
+
+def test_shape_error_and_evaluate(square, poses):
+    assert shape_error(square, poses, square, poses) == pytest.approx(0.0, abs=1e-9)
+    big = square * 1.02  # edges 1 mm outside
+    assert shape_error(big, poses, square, poses) == pytest.approx(1.0, rel=0.05)
+    assert hausdorff(big, poses, square, poses) == pytest.approx(np.sqrt(2), rel=0.01)
+    ev = evaluate(big, poses, square, poses)
+    assert set(ev) >= {"G_mm", "translation_rmse_mm", "aligned_rotation_rmse_deg",
+                       "shape_error_mm"}
+    with pytest.raises(ValueError):
+        G_metric(square, poses, square, poses[:-1])

@@ -1,0 +1,66 @@
+"""What the pipeline says about an estimate beside the numbers: poses the data do not pin
+down, estimated physics far from its prior (tactile_nlp.estimate.pipeline)."""
+
+from __future__ import annotations
+
+from types import SimpleNamespace
+
+import numpy as np
+
+from tactile_nlp.config.problem import load_problem
+from tactile_nlp.estimate.diagnostics import physics_record, physics_warnings, unpinned_knots
+from tactile_nlp.model.mechanics import limit_surface_c
+from tactile_nlp.nlp.formulation import TactileData, build
+from tactile_nlp.nlp.layout import Structure
+
+
+def _data(normals: np.ndarray, cut: tuple[int, ...] = ()) -> TactileData:
+    t = len(normals)
+    return TactileData(knots=np.arange(t), contact=np.zeros((t, 2)), normal=normals,
+                       steps=np.zeros((t - 1, 1, 6)),
+                       motion_intervals=tuple(i for i in range(t - 1) if i not in cut),
+                       cut_intervals=cut)
+
+
+def test_a_run_of_contacts_on_one_edge_is_not_pinned_down():
+    bottom, right = np.tile([0.0, -1.0], (20, 1)), np.tile([1.0, 0.0], (20, 1))
+    poses = np.zeros((40, 3))
+    assert unpinned_knots(_data(np.vstack([bottom, right])), poses) == []
+    # cut after knot 29: knots 30-39 see the right edge only: free to slide along y
+    ((a, b, u),) = unpinned_knots(_data(np.vstack([bottom, right]), cut=(29,)), poses)
+    assert (a, b) == (30, 39) and abs(u[1]) == 1.0
+    # the object turned by 90 deg over the run: its object-frame normals span two edges
+    turned = poses.copy()
+    turned[30:35, 2] = np.pi / 2
+    assert unpinned_knots(_data(np.vstack([bottom, right]), cut=(29,)), turned) == []
+    # a single knot between two cuts: one normal cannot fix a pose (nor can knots 0-9)
+    one = unpinned_knots(_data(np.vstack([bottom, right]), cut=(9, 10)), poses)
+    assert [(a, b) for a, b, _ in one] == [(0, 9), (10, 10)]
+
+
+def _result(square, c: float, mu: float, structure: Structure):
+    nlp = build(structure)
+    lay = nlp.layout
+    lbx, ubx = np.full(lay.n_x, -np.inf), np.full(lay.n_x, np.inf)
+    box = {"c": (0.5 * 38.26, 2.0 * 38.26), "mu": (0.05, 1.0), "probe_offset": (-3.0, 3.0)}
+    for name in lay.globals:
+        lbx[lay.global_index(name)], ubx[lay.global_index(name)] = box[name]
+    return SimpleNamespace(nlp=nlp, shape=square, lbx=lbx, ubx=ubx,
+                           physics={"c": c, "mu": mu, "probe_offset": 0.0})
+
+
+def test_estimated_physics_far_from_its_prior_or_on_a_bound_is_flagged(square, square_yaml):
+    problem = load_problem(square_yaml)  # priors: sd 0.2 of c / c(shape), 0.1 of mu_c
+    c0 = float(limit_surface_c(square))
+    free = Structure(4, 3, 1, limit_surface="free", friction="free")
+    assert physics_warnings(problem, _result(square, 1.3 * c0, 0.42, free)) == []
+    far = physics_warnings(problem, _result(square, 1.6 * c0, 0.61, free))
+    assert len(far) == 2 and "c = 61.22 mm is 3.0 prior sd off" in far[0]
+    assert "mu_c = 0.61 is 3.6 prior sd off (belief: the believed mu_c, 0.25)" in far[1]
+    rec = physics_record(_result(square, 1.2 * c0, 1.0, free))
+    assert rec.at_bound == ["mu_c"] and rec.c_estimated and rec.mu_c_estimated
+    assert not rec.probe_offset_estimated and rec.c_uniform_mm == c0
+    (bound,) = physics_warnings(problem, _result(square, 1.2 * c0, 1.0, free))
+    assert "mu_c = 1 is on its bound" in bound
+    known = Structure(4, 3, 1)  # nothing estimated: nothing to flag
+    assert physics_warnings(problem, _result(square, 2.0 * c0, 0.9, known)) == []

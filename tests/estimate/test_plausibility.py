@@ -1,0 +1,100 @@
+"""The checks of an estimate against the data (tactile_nlp.estimate.plausibility), on hand-made
+estimates: a balloon, a run-away trajectory, violated constraints, and the outline coverage
+of contacts along one side."""
+
+from __future__ import annotations
+
+from types import SimpleNamespace
+
+import numpy as np
+import pytest
+
+from tactile_nlp.estimate.initial_guess import circle_shape
+from tactile_nlp.estimate.plausibility import (
+    SHAPE_FACTOR,
+    TRAVEL_FACTOR,
+    TRAVEL_SLACK_MM,
+    check,
+    outline_coverage,
+)
+
+
+def _along_bottom(square: np.ndarray, n: int = 21):
+    """Contacts along the square's bottom edge, x = -40..40 mm, the object at rest at the
+    origin, the probe 5 mm below each contact (every knot is a row)."""
+    x = np.linspace(-40.0, 40.0, n)
+    contact = np.column_stack([x, np.full(n, -50.0)])
+    data = SimpleNamespace(contact=contact, knots=np.arange(n), n_knots=n,
+                           motion_intervals=tuple(range(n - 1)))
+    probe = contact + np.array([0.0, -5.0])
+    return data, probe, np.zeros((n, 3))
+
+
+def test_a_plausible_estimate_passes(square):
+    data, probe, poses = _along_bottom(square)
+    pl = check(square, poses, 38.26, data, probe, 1e-9, circle_shape(8, 30.0))
+    assert pl.ok and pl.problems == []
+    assert pl.shape_extent_mm == pytest.approx(100 * np.sqrt(2))
+    assert pl.contact_extent_mm == pytest.approx(80.0)
+    assert pl.probe_path_mm == pytest.approx(80.0)
+    assert pl.centroid_path_mm == 0.0 and pl.turn_path_rad == 0.0
+
+
+def test_a_balloon_is_implausible(square):
+    data, probe, poses = _along_bottom(square)
+    balloon = 1e4 * square  # a 1.4 km wide square through nothing the data say
+    pl = check(balloon, poses, 382600.0, data, probe, 0.0, circle_shape(8, 30.0))
+    assert not pl.ok
+    assert "the shape is 1.414e+06 mm across, the contacts span 80 mm" in pl.problems[0]
+    # just under the limit is fine: SHAPE_FACTOR x the contacts' 80 mm
+    wide = circle_shape(8, 0.49 * SHAPE_FACTOR * 80.0)
+    assert check(wide, poses, 100.0, data, probe, 0.0, circle_shape(8, 30.0)).ok
+    # and with a known shape (mode P) the shape is not checked
+    assert check(balloon, poses, 382600.0, data, probe, 0.0, balloon, shape_known=True).ok
+
+
+def test_poses_that_outrun_the_probe_are_implausible(square):
+    data, probe, poses = _along_bottom(square)
+    limit = TRAVEL_FACTOR * 80.0 + TRAVEL_SLACK_MM
+    run = poses.copy()
+    run[:, 0] = np.linspace(0.0, 1.01 * limit, len(run))
+    pl = check(square, run, 38.26, data, probe, 0.0, circle_shape(8, 30.0))
+    assert len(pl.problems) == 1 and "centroid travels" in pl.problems[0]
+    run[:, 0] = np.linspace(0.0, 0.99 * limit, len(run))
+    assert check(square, run, 38.26, data, probe, 0.0, circle_shape(8, 30.0)).ok
+    spin = poses.copy()
+    spin[:, 2] = np.linspace(0.0, 20.0, len(spin))  # 20 rad for 80 mm of probe at c 38 mm
+    pl = check(square, spin, 38.26, data, probe, 0.0, circle_shape(8, 30.0))
+    assert any("turns 20 rad" in p for p in pl.problems)
+
+
+def test_violated_constraints_and_nan_are_implausible(square):
+    data, probe, poses = _along_bottom(square)
+    pl = check(square, poses, 38.26, data, probe, 0.01, circle_shape(8, 30.0))
+    assert pl.problems == ["the hard constraints are violated by 0.01 (limit 0.0001 mm, rad)"]
+    bad = poses.copy()
+    bad[3, 1] = np.nan
+    pl = check(square, bad, 38.26, data, probe, 0.0, circle_shape(8, 30.0))
+    assert pl.problems == ["the estimate is not finite (NaN or infinite values)"]
+
+
+def test_few_motion_intervals_are_named_with_an_implausible_estimate(square):
+    data, probe, poses = _along_bottom(square)
+    data.motion_intervals = (0, 1)
+    pl = check(1e4 * square, poses, 1e5, data, probe, 0.0, circle_shape(8, 30.0))
+    assert "only 2 of 20 intervals have a motion term" in pl.problems[-1]
+    assert check(square, poses, 38.26, data, probe, 0.0, circle_shape(8, 30.0)).ok  # no noise
+
+
+def test_coverage_of_one_side_and_of_a_revolution(square):
+    data, _, poses = _along_bottom(square)
+    # 80 of the 400 mm perimeter, within a bin of 0.55 mm at each end
+    assert outline_coverage(square, poses, data.contact) == pytest.approx(0.2, abs=0.01)
+    t = np.linspace(0, 2 * np.pi, 200, endpoint=False)
+    around = np.column_stack([80 * np.cos(t), 80 * np.sin(t)])  # outside, all around
+    assert outline_coverage(square, np.zeros((200, 3)), around) == pytest.approx(1.0, abs=0.01)
+    # in the object frame: the same contacts with the object turned and moved
+    q = np.tile([10.0, -20.0, 0.7], (len(poses), 1))
+    c, s = np.cos(0.7), np.sin(0.7)
+    world = data.contact @ np.array([[c, s], [-s, c]]) + q[:, :2]
+    assert outline_coverage(square, q, world) == pytest.approx(0.2, abs=0.01)

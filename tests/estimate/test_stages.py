@@ -1,0 +1,169 @@
+"""The stage list and what happens to an implausible estimate: a blow-up that IPOPT calls
+solved exits 3, the recovery's order and records (on stand-in solves), later stages that do
+not start from a blow-up."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field, replace
+
+import numpy as np
+import pytest
+
+from tactile_nlp.base import record
+from tactile_nlp.cli import main
+from tactile_nlp.config.problem import load_problem
+from tactile_nlp.data.contact_log import save_csv
+from tactile_nlp.estimate import stages
+from tactile_nlp.estimate.pipeline import load_data
+from tactile_nlp.estimate.plausibility import Plausibility
+
+
+@dataclass
+class FakeEstimate:
+    """What the stages read of an estimate."""
+
+    name: str
+    ok: bool
+    knots: np.ndarray = field(default_factory=lambda: np.arange(0, 1200, 10))
+    shape: np.ndarray = field(default_factory=lambda: np.zeros((8, 2)))
+    stages: list = field(default_factory=list)
+    warnings: list = field(default_factory=list)
+    guess: object = None
+    metrics_initial: dict = field(default_factory=dict)
+    guess_s: float = 0.0
+    solve: object = None
+    plausibility: Plausibility | None = None
+
+    def __post_init__(self) -> None:
+        self.plausibility = Plausibility(problems=[] if self.ok else [f"{self.name} blew up"],
+                                         codes=[] if self.ok else ["shape"])
+        self.solve = type("S", (), {"success": self.ok})()
+
+    def stage_record(self, label: str) -> record.Stage:
+        return record.Stage(label, len(self.knots), len(self.shape), "shape", "none",
+                            self.name, self.ok, 1, 0.0, 0.0, None, None)
+
+
+def _unconverged() -> FakeEstimate:
+    e = FakeEstimate("main", True)
+    e.ok = False
+    e.plausibility = Plausibility(problems=["the hard constraints are violated"],
+                                  codes=["constraints"])
+    return e
+
+
+def _context(outcomes: dict[str, bool], calls: list[str]) -> stages.StageContext:
+    """Solves that are plausible or not by what they solve: 'coarse' (fewer knots),
+    'robust' (a robust loss) or 'main', each from the guess or ' warm' (from a start;
+    without its own entry, as from the guess)."""
+
+    def solve(problem, warm, final):  # noqa: ANN001, ANN202
+        est = problem.estimation
+        kind = "robust" if est.robust != "none" else "coarse" if est.subsample > 10 else "main"
+        kind += "" if warm is None else " warm"
+        calls.append(kind)
+        return FakeEstimate(kind, outcomes.get(kind, outcomes.get(kind.split()[0])))
+
+    log = type("L", (), {"__len__": lambda self: 1200, "in_contact": None})()
+    return stages.StageContext(log, None, solve)
+
+
+@pytest.fixture
+def problem(square_yaml):
+    return load_problem(square_yaml, ["data.simulate.steps=1200", "estimation.subsample=10"])
+
+
+def test_a_plausible_main_estimate_is_kept(problem):
+    calls = []
+    ctx = _context({"main": True, "coarse": True, "robust": True}, calls)
+    out = stages.run(stages.plan(problem, 1200), ctx, problem)
+    assert calls == ["main"] and out.name == "main" and out.stages == []
+
+
+def test_the_coarse_restart_comes_first(problem):
+    calls = []
+    ctx = _context({"main": False, "coarse": True, "main warm": True, "robust": True}, calls)
+    plan = stages.plan(problem, 1200)
+    assert [s.name for s in plan] == ["main", "recover"]
+    out = stages.run(plan, ctx, problem)
+    # from the guess: 30 knots (a quarter of 120), then the requested size from it
+    assert calls == ["main", "coarse", "main warm"]
+    assert out.name == "main warm" and out.ok
+    assert [s.stage for s in out.stages] == ["implausible (replaced by the recovery)",
+                                            "recovery, coarse restart (30 knots): first"]
+    assert any("recovered by a coarse restart" in w for w in out.warnings)
+
+
+def test_then_a_robust_restart_then_it_gives_up(problem):
+    calls = []
+    ctx = _context({"main": False, "coarse": False, "robust": True}, calls)
+    out = stages.run(stages.plan(problem, 1200), ctx, problem)
+    # the coarse restart's blow-up starts nothing: the final solve and the robust one start
+    # from the guess; the requested problem is then solved from the robust estimate
+    ctx = _context({"main": False, "coarse": False, "robust": True, "main warm": True}, calls)
+    calls.clear()
+    out = stages.run(stages.plan(problem, 1200), ctx, problem)
+    assert calls == ["main", "coarse", "main", "robust", "main warm"]
+    assert out.name == "main warm" and out.ok
+    assert any("recovered by a robust (huber) restart" in w for w in out.warnings)
+    calls.clear()
+    ctx = _context({"main": False, "coarse": False, "robust": False}, calls)
+    out = stages.run(stages.plan(problem, 1200), ctx, problem)
+    assert out.name == "main" and not out.solve.success
+    assert "no recovery found a plausible estimate" in out.warnings[-1]
+    assert "coarse restart (30 knots): final: main blew up" in out.warnings[-1]
+    assert len(out.stages) == 4  # the coarse restart's two solves, the robust try's two
+    calls.clear()  # an unconverged main solve (violated constraints only) is not restarted
+    ctx = _context({"main": False}, calls)
+    unconverged = stages.plan(problem, 1200)
+    out = stages.run(unconverged, type(ctx)(ctx.log, None, lambda p, w, f: _unconverged()),
+                     problem)
+    assert not out.ok and out.stages == []
+
+
+def test_no_recovery_when_switched_off_or_from_a_given_start(problem):
+    off = stages.plan(replace(problem, estimation=replace(problem.estimation, recover=False)),
+                      1200)
+    assert [s.name for s in off] == ["main"]
+    assert [s.name for s in stages.plan(problem, 1200, warm=True)] == ["main"]
+
+
+def test_later_stages_do_not_start_from_a_blow_up(problem):
+    staged = replace(problem, estimation=replace(problem.estimation, limit_surface="staged",
+                                                 recover=False))
+    calls = []
+    ctx = _context({"main": False, "coarse": True, "robust": True}, calls)
+    out = stages.run(stages.plan(staged, 1200), ctx, staged)
+    assert calls == ["main"]  # the free-c stage was not run
+    assert "stage 'free c' not run" in out.warnings[-1]
+
+
+# --- end to end: a blow-up IPOPT calls solved ------------------------------------------
+
+
+def test_a_blow_up_exits_3_with_what_went_wrong(square_yaml, tmp_path, capsys):
+    """A square log whose time stamps jump every other row: every interval reads as a
+    contact loss, the poses are free and run away (the object travels metres and spins 50
+    rad for 24 cm of probe travel). IPOPT stops as Solved_To_Acceptable_Level; the estimate
+    is no solution: exit 3, and the warnings say why (the travel against the probe's, the
+    intervals without a motion term), after the recovery tried and failed. (Without the
+    free-space term and the gap prior: with them IPOPT does not call this iterate solved.)"""
+    sim = load_problem(square_yaml, ["data.simulate.steps=1200"])
+    log, _, _ = load_data(sim)
+    rows = np.arange(len(log))
+    save_csv(replace(log, t=rows + 10.0 * (rows // 2)), tmp_path / "jumpy.csv")
+    (tmp_path / "p.yaml").write_text("probe: {radius: 5.0}\ndata: {log: jumpy.csv}\n"
+                                     "estimation: {subsample: 10, control_points: 6, "
+                                     "weights: {F: 0.0, gap: 0.0}, solver: {max_iter: 100}}\n")
+    out = tmp_path / "out"
+    assert main(["solve", str(tmp_path / "p.yaml"), "--out", str(out), "--no-plots"]) == 3
+    r = record.Result.from_dict(__import__("json").loads((out / "result.json").read_text()))
+    assert r.status == "Solved_To_Acceptable_Level" and not r.success  # IPOPT: "solved"
+    text = " ".join(r.warnings)
+    assert "implausible estimate (IPOPT: Solved_To_Acceptable_Level)" in text
+    assert "0 of 119 intervals have a motion term" in text and "no recovery found" in text
+    pl = r.plausibility
+    assert pl["centroid_path_mm"] > 4 * pl["probe_path_mm"] and pl["problems"]
+    assert [s.stage.split(":")[0] for s in r.stages] == [
+        "recovery, coarse restart (30 knots)"] * 2 + ["recovery, robust (huber) restart"] * 2
+    assert "WARNING: implausible estimate" in capsys.readouterr().err

@@ -1,0 +1,101 @@
+"""The tracker as C (tactile_nlp.export.tracker): the C program's updates equal the Python
+tracker's, the compiled library serves the Python tracker, other structures and contact
+gaps are refused."""
+
+from __future__ import annotations
+
+import json
+import shutil
+import subprocess
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from tactile_nlp.cli import main
+from tactile_nlp.config.problem import load_problem
+from tactile_nlp.estimate.pipeline import load_data
+from tactile_nlp.export.codegen import CodegenError
+from tactile_nlp.export.tracker import compiled_functions, interval_steps_function, run_driver
+from tactile_nlp.nlp.formulation import prepare_data
+from tactile_nlp.online.replay import final_metrics, replay
+from tactile_nlp.online.tracker import Tracker
+
+SMALL = ["data.simulate.steps=2500", "data.simulate.step_mm=0.4", "estimation.subsample=10",
+         "online.window_knots=10"]
+
+
+def _table(path: Path) -> np.ndarray:
+    return np.genfromtxt(path, delimiter=",", names=True)
+
+
+@pytest.fixture(scope="module")
+def exported(square_yaml, tmp_path_factory) -> Path:
+    if not any(shutil.which(c) for c in ("cc", "gcc", "clang")):
+        pytest.skip("no C compiler")
+    out = tmp_path_factory.mktemp("tracker")
+    args = ["export-tracker", str(square_yaml), "--out", str(out)]
+    for s in SMALL:
+        args += ["--set", s]
+    assert main(args) == 0
+    return out
+
+
+def test_the_c_tracker_gives_the_python_trackers_estimates(exported: Path, tmp_path: Path):
+    manifest = json.loads((exported / "manifest.json").read_text())
+    assert manifest["kind"] == "tracker" and manifest["structure"]["n_knots"] == 10
+    c = _table(run_driver(exported, tmp_path / "out"))
+    py = _table(exported / "reference" / "track.csv")
+    assert len(c) == len(py) == manifest["start"]["samples_after"] // 10 > 50
+    np.testing.assert_array_equal(c["knot"], py["knot"])
+    np.testing.assert_array_equal(c["iterations"], py["iterations"])
+    cols = ["x", "y", "theta", "c"] + [f"s{i}_{a}" for i in range(8) for a in "xy"]
+    diff = max(np.max(np.abs(c[k] - py[k])) for k in cols)
+    assert diff < 1e-6  # mm, rad (measured: 0: the same functions, the same loop)
+
+
+def test_the_compiled_library_serves_the_python_tracker(exported: Path, square_yaml):
+    problem = load_problem(square_yaml, SMALL)
+    log, truth, _ = load_data(problem)
+    plain, fast = Tracker(problem), Tracker(problem, compiled=compiled_functions(exported))
+    replay(plain, log)
+    replay(fast, log)
+    np.testing.assert_allclose(fast.knot_poses(), plain.knot_poses(), atol=1e-6)
+    g = [final_metrics(t, truth.vertices, truth.poses[t.knot_rows()])["G_mm"]
+         for t in (plain, fast)]
+    assert g[1] == pytest.approx(g[0], abs=1e-6)
+
+
+def test_another_structure_or_a_batch_export_is_refused(exported: Path, square_yaml,
+                                                        tmp_path: Path):
+    other = load_problem(square_yaml, SMALL + ["online.window_knots=12"])
+    with pytest.raises(CodegenError, match="n_knots"):
+        Tracker(other, compiled=compiled_functions(exported))
+    batch = json.loads((exported / "manifest.json").read_text())
+    batch.pop("kind")  # a whole, valid manifest, but of the batch NLP's export
+    (tmp_path / "manifest.json").write_text(json.dumps(batch))
+    with pytest.raises(CodegenError, match="not of the tracker"):
+        compiled_functions(tmp_path)
+
+
+def test_the_c_tracker_stops_at_a_contact_gap(exported: Path, tmp_path: Path):
+    lines = (exported / "samples.csv").read_text().splitlines()
+    head, rows = lines[0], lines[1:]
+    cells = rows[30].split(",")
+    cells[0] = repr(float(cells[0]) + 50.0)  # t jumps: a contact gap
+    gap = [head] + rows[:30] + [",".join(cells)]
+    (tmp_path / "samples.csv").write_text("\n".join(gap) + "\n")
+    proc = subprocess.run([str(exported / "tactile_track"), str(exported / "start"),
+                           str(tmp_path / "samples.csv"), str(tmp_path / "out")],
+                          capture_output=True, text=True)
+    assert proc.returncode == 2 and "contact gap" in proc.stderr and "line 32" in proc.stderr
+
+
+def test_interval_steps_are_prepare_datas(square_log):
+    log, _ = square_log(300)
+    data = prepare_data(log, 25)
+    f = interval_steps_function(25)
+    for j in (0, 5, 10):
+        a, b = 25 * j, 25 * (j + 1)
+        steps = np.asarray(f(log.contact[a:b], log.normal[a:b + 1], log.probe[a:b + 1])).ravel()
+        np.testing.assert_allclose(steps, data.steps[j].ravel(), rtol=1e-14, atol=1e-14)

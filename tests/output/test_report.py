@@ -1,0 +1,103 @@
+"""report: what a solve writes, and that it imports matplotlib only to draw."""
+
+from __future__ import annotations
+
+
+def test_nothing_imports_matplotlib_until_a_figure_is_drawn(tmp_path):
+    """Importing the modules and a whole solve with --no-plots, in a fresh interpreter,
+    leave matplotlib unimported (it costs a solve, sweep worker or bench ~0.5 s)."""
+    import subprocess
+    import sys
+    from pathlib import Path
+
+    square = Path(__file__).resolve().parents[2] / "problems" / "square.yaml"
+    code = f"""
+import sys
+import tactile_nlp.output.report, tactile_nlp.estimate.pipeline, tactile_nlp.sweep
+import tactile_nlp.bench.runner
+from tactile_nlp.cli import main
+assert "matplotlib" not in sys.modules, "on import"
+rc = main(["solve", {str(square)!r}, "--out", {str(tmp_path / "s")!r}, "--no-plots",
+           "--set", "data.simulate.steps=300", "--set", "estimation.subsample=10"])
+assert rc in (0, 3), rc
+assert "matplotlib" not in sys.modules, "by the solve"
+"""
+    proc = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True)
+    assert proc.returncode == 0, proc.stderr[-2000:]
+    assert (tmp_path / "s" / "result.json").exists()
+    assert not (tmp_path / "s" / "estimate.png").exists()
+
+
+def test_guess_poses_follow_the_estimate_knots():
+    """A coarse stage's guess (on its own knots) is interpolated onto the estimate's knots;
+    a guess on the estimate's knots is used as it is."""
+    from types import SimpleNamespace
+
+    import numpy as np
+
+    from tactile_nlp.estimate.initial_guess import GuessResult
+    from tactile_nlp.output.report import guess_poses_at_knots
+
+    coarse = np.array([0, 10, 20])
+    poses = np.array([[0.0, 0.0, 0.0], [10.0, -5.0, 0.5], [20.0, -10.0, 1.0]])
+    guess = GuessResult(shape=np.zeros((4, 2)), poses=poses, knots=coarse)
+    fine = SimpleNamespace(guess=guess, knots=np.arange(0, 21, 5))
+    np.testing.assert_allclose(
+        guess_poses_at_knots(fine),
+        [[0, 0, 0], [5, -2.5, 0.25], [10, -5, 0.5], [15, -7.5, 0.75], [20, -10, 1.0]],
+    )
+    same = SimpleNamespace(guess=guess, knots=coarse)
+    assert guess_poses_at_knots(same) is poses
+
+
+def _tiny_estimate():
+    from tactile_nlp.config.problem import load_problem
+    from tactile_nlp.estimate.pipeline import estimate, load_data, summary
+
+    square = __import__("pathlib").Path(__file__).resolve().parents[2] / "problems" / "square.yaml"
+    problem = load_problem(square, ["data.simulate.steps=600", "estimation.subsample=10",
+                                    "estimation.mode=P"])
+    log, truth, _ = load_data(problem)
+    result = estimate(problem, log, truth)
+    return summary(problem, result, 1.0), result, log, truth
+
+
+def _files(folder):
+    return {p.name: p.read_bytes() for p in folder.iterdir()}
+
+
+def test_an_interrupt_while_drawing_keeps_the_earlier_result_whole(tmp_path, monkeypatch):
+    """The issue: result.json was written first, then the figures; an interrupt or error
+    while drawing left a new result.json beside the old PNGs."""
+    import pytest
+
+    from tactile_nlp.output import figures as plotting
+    from tactile_nlp.output.report import write_estimate
+
+    info, result, log, truth = _tiny_estimate()
+    out = tmp_path / "out"
+    write_estimate(out, info, result, log, truth, 5.0, plots=True)
+    before = _files(out)
+    assert sorted(before) == ["estimate.png", "initial_guess.png", "instants.png", "poses.csv",
+                              "poses.png", "result.json"]  # poses.png: the 2-sigma bands
+
+    def stop(*a, **k):
+        raise KeyboardInterrupt
+
+    monkeypatch.setattr(plotting, "plot_instants", stop)  # a figure after result.json
+    changed = {**info, "cost": 123.0}
+    with pytest.raises(KeyboardInterrupt):
+        write_estimate(out, changed, result, log, truth, 5.0, plots=True)
+    assert _files(out) == before and not list(out.glob(".*"))
+
+
+def test_a_run_without_figures_removes_the_earlier_figures(tmp_path):
+    from tactile_nlp.output.report import write_estimate
+
+    info, result, log, truth = _tiny_estimate()
+    out = tmp_path / "out"
+    write_estimate(out, info, result, log, truth, 5.0, plots=True)
+    (out / "notes.txt").write_text("mine")  # not a solve's file: left alone
+    files = write_estimate(out, info, result, log, truth, 5.0, plots=False)
+    assert [f.name for f in files] == ["result.json", "poses.csv"]
+    assert sorted(_files(out)) == ["notes.txt", "poses.csv", "result.json"]

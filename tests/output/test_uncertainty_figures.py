@@ -1,0 +1,80 @@
+"""tactile_nlp.output.uncertainty_figures: the band's geometry, its display scale, the figures; the
+solve's figures with the uncertainty (CLI end to end)."""
+
+from __future__ import annotations
+
+import json
+
+import numpy as np
+import pytest
+
+from tactile_nlp.output import uncertainty_figures as P
+
+
+def test_band_is_two_sigma_of_the_normal_offset(square):
+    """Isotropic 1 mm^2 at every point: the band is the outline offset by +-2 mm; a point
+    with 4 mm^2 along one edge's normal widens that edge's band towards it."""
+    cov = np.tile(np.eye(2), (4, 1, 1))
+    outer, inner = P.outline_band(np.asarray(square), cov)
+    # every sample of the bottom edge (y = -50) moves to y = -52 and -48
+    bottom = np.abs(outer[:, 1] + 52) < 1e-12
+    assert bottom.sum() == P.SAMPLES_PER_EDGE
+    np.testing.assert_allclose(inner[bottom, 1], -48.0)
+    cov[1] = np.diag([1.0, 4.0])  # point (50, -50): y std 2 mm
+    outer, _ = P.outline_band(np.asarray(square), cov)
+    first = outer[:P.SAMPLES_PER_EDGE]  # the bottom edge from (-50, -50) to (50, -50)
+    half = -50 - first[:, 1]
+    np.testing.assert_allclose(half, 2 * (1 + np.linspace(0, 1, P.SAMPLES_PER_EDGE,
+                                                          endpoint=False)))
+
+
+def test_display_scale_magnifies_thin_bands_only(square):
+    thin = np.tile(np.eye(2) * 0.01**2, (4, 1, 1))  # 2 sigma = 0.02 mm
+    s = P.display_scale(np.asarray(square), thin, half_width=100.0)
+    assert s in (50.0, 100.0) and s * 0.02 <= 0.02 * 100.0
+    assert P.display_scale(np.asarray(square), np.tile(np.eye(2), (4, 1, 1)), 100.0) == 1.0
+
+
+def test_pose_bands_figure(tmp_path):
+    t = np.arange(50.0)
+    std = np.column_stack([np.full(50, 0.1), np.full(50, 0.2), np.linspace(0, 0.01, 50)])
+    out = P.plot_pose_bands(tmp_path / "p.png", t, std, errors=0.5 * std, title="x")
+    assert out.stat().st_size > 5000
+
+
+def test_solve_writes_the_uncertainty_and_its_figures(square_yaml, short_overrides, tmp_path):
+    """tactile-nlp solve on the short noisy square: result.json's uncertainty, poses.png, and
+    the band drawn into estimate.png (it differs from the same figure without it)."""
+    from tactile_nlp.cli import main
+
+    args = ["solve", str(square_yaml), "--set", "data.simulate.noise.contact_mm=0.5"]
+    for o in short_overrides:
+        args += ["--set", o]
+    assert main(args + ["--out", str(tmp_path / "on")]) == 0
+    rec = json.loads((tmp_path / "on" / "result.json").read_text())
+    assert rec["uncertainty"]["method"] == "nullspace"
+    assert len(rec["uncertainty"]["poses_std"]) == rec["n_timesteps"]
+    assert (tmp_path / "on" / "poses.png").stat().st_size > 5000
+    assert main(args + ["--set", "estimation.uncertainty.enabled=false",
+                        "--out", str(tmp_path / "off")]) == 0
+    assert "uncertainty" not in json.loads((tmp_path / "off" / "result.json").read_text())
+    assert not (tmp_path / "off" / "poses.png").exists()
+    on = (tmp_path / "on" / "estimate.png").read_bytes()
+    assert on != (tmp_path / "off" / "estimate.png").read_bytes()
+
+
+@pytest.mark.parametrize("scale", [1.0, 20.0])
+def test_draw_shape_uncertainty_labels_its_magnification(square, scale):
+    import matplotlib.pyplot as plt
+
+    fig, ax = plt.subplots()
+    try:
+        P.draw_shape_uncertainty(ax, np.asarray(square), np.tile(np.eye(2), (4, 1, 1)),
+                                 label="estimate ±2σ", scale=scale)
+        labels = [p.get_label() for p in ax.patches]
+        assert labels[0] == ("estimate ±2σ" if scale == 1 else "estimate ±2σ (drawn x20)")
+        assert len(ax.patches) == 1 + 4  # the band and one ellipse a point
+        w = ax.patches[1].width
+        assert w == pytest.approx(4.0 * scale)  # 2 sigma each way, 1 mm std
+    finally:
+        plt.close(fig)

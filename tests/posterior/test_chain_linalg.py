@@ -1,0 +1,57 @@
+"""tactile_nlp.posterior.chain_linalg: sparse products and the affine prefix scan against dense and
+sequential references (the block-tridiagonal inverse: tests/test_covariance.py)."""
+
+from __future__ import annotations
+
+import numpy as np
+
+from tactile_nlp.posterior.chain_linalg import Sparse, affine_scan, congruence, same_row_pairs
+
+
+def test_affine_scan_equals_the_sequential_recursion() -> None:
+    rng = np.random.default_rng(4)
+    F = np.eye(3) + 0.3 * rng.standard_normal((37, 3, 3))
+    g = rng.standard_normal((37, 3, 2))
+    x, ref = np.zeros((3, 2)), []
+    for t in range(37):
+        x = F[t] @ x + g[t]
+        ref.append(x)
+    np.testing.assert_allclose(affine_scan(F, g, lambda a, b: a @ b), ref, rtol=1e-10)
+    y, back = np.zeros((3, 2)), [None] * 37
+    for t in range(36, -1, -1):
+        y = F[t] @ y + g[t]
+        back[t] = y
+    np.testing.assert_allclose(affine_scan(F, g, lambda a, b: a @ b, reverse=True), back,
+                               rtol=1e-10)
+
+
+def test_affine_scan_of_congruences_is_the_covariance_recursion() -> None:
+    """S_t = F_t S_t-1 F_t^T + Q_t, the recursion of a random walk's covariance."""
+    rng = np.random.default_rng(8)
+    F = np.eye(3) + 0.2 * rng.standard_normal((20, 3, 3))
+    L = rng.standard_normal((20, 3, 3))
+    Q = L @ np.swapaxes(L, 1, 2)
+    S, ref = np.zeros((3, 3)), []
+    for t in range(20):
+        S = F[t] @ S @ F[t].T + Q[t]
+        ref.append(S)
+    np.testing.assert_allclose(affine_scan(F, Q, congruence), ref, rtol=1e-10)
+
+
+def test_sparse_products_equal_dense() -> None:
+    rng = np.random.default_rng(7)
+    M = rng.standard_normal((50, 9)) * (rng.random((50, 9)) < 0.2)
+    M[:, 3] = rng.standard_normal(50)  # a dense ("heavy") column
+    S = Sparse.from_dense(M)
+    X, Y = rng.standard_normal((9, 4)), rng.standard_normal((50, 4))
+    np.testing.assert_allclose(S.dot(X), M @ X, atol=1e-12)
+    np.testing.assert_allclose(S.tdot(Y), M.T @ Y, atol=1e-12)
+    np.testing.assert_allclose(S.dense(), M)
+
+
+def test_same_row_pairs_lists_every_pair_within_a_row() -> None:
+    r = np.array([3, 1, 3, 0, 1, 3])
+    a, b = same_row_pairs(r)
+    got = sorted(zip(a.tolist(), b.tolist()))
+    ref = sorted((i, j) for i in range(6) for j in range(6) if r[i] == r[j])
+    assert got == ref

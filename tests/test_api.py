@@ -1,0 +1,69 @@
+"""The public Python API (tactile_nlp.api, re-exported by tactile_nlp) and the README's
+example of it, run as a user would."""
+
+from __future__ import annotations
+
+import re
+import subprocess
+import sys
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+import tactile_nlp as tn
+
+ROOT = Path(__file__).resolve().parents[1]
+
+
+def test_the_api_names_are_exported_and_typed() -> None:
+    for name in tn.__all__:
+        assert getattr(tn, name) is not None
+    with pytest.raises(AttributeError):
+        tn.no_such_name  # noqa: B018
+    assert tn.solve.__annotations__["return"] in ("Result", tn.Result)
+
+
+def test_load_simulate_solve_on_a_short_push() -> None:
+    problem = tn.load_problem(ROOT / "problems" / "square.yaml",
+                              ["data.simulate.steps=1500", "estimation.uncertainty.enabled=false"])
+    log, truth = tn.simulate(problem)
+    assert len(log) == 1500 and truth.poses.shape == (1500, 3)
+    result = tn.solve(problem, log, truth)
+    assert isinstance(result, tn.Result)
+    assert len(result.shape) == problem.estimation.control_points
+    assert len(result.poses) == len(result.knots)
+    assert result.to_dict()["problem"] == problem.name
+
+
+def test_simulate_refuses_a_problem_that_reads_a_log(tmp_path: Path) -> None:
+    yaml = tmp_path / "p.yaml"
+    (tmp_path / "c.csv").write_text("t,probe_x,probe_y,contact_x,contact_y,normal_x,normal_y\n")
+    yaml.write_text("data: {log: c.csv}\n")
+    problem = tn.load_problem(yaml)
+    with pytest.raises(tn.PipelineError, match="nothing to simulate"):
+        tn.simulate(problem)
+
+
+def test_the_tracker_takes_samples_one_at_a_time() -> None:
+    problem = tn.load_problem(ROOT / "problems" / "square.yaml", ["data.simulate.steps=300"])
+    log, _ = tn.simulate(problem)
+    tracker = tn.Tracker(problem)
+    states = [tracker.update(tn.Sample(float(log.t[i]), log.probe[i], log.contact[i],
+                                       log.normal[i])) for i in range(len(log))]
+    assert isinstance(states[-1], tn.TrackState)
+    assert np.all(np.isfinite(states[-1].shape))
+
+
+def _readme_api_example() -> str | None:
+    text = (ROOT / "README.md").read_text()
+    m = re.search(r"<!-- api-example -->\s*```python\n(.*?)```", text, re.S)
+    return m.group(1) if m else None
+
+
+def test_the_readme_api_example_runs(tmp_path: Path) -> None:
+    code = _readme_api_example()
+    assert code is not None, "README.md: the Python API example (after <!-- api-example -->)"
+    run = subprocess.run([sys.executable, "-c", code], cwd=ROOT, capture_output=True,
+                         text=True, timeout=600)
+    assert run.returncode == 0, run.stderr[-2000:]
