@@ -62,7 +62,7 @@ def plot_track(path: str | Path, instants: Sequence[Instant],
             ax_g.axhline(batch_G_mm, color="black", ls="--", lw=1, label="batch, whole log")
         ax_g.legend(fontsize=8)
     ax_g.set(xlabel="time (s)", ylabel="G so far (mm)",
-             title="G: the shape now, each knot's pose as last estimated")
+             title="G: the shape now, each knot's pose\nas last estimated")
     ax_l.plot(t, delay, ".", ms=3, color="tab:blue")
     if len(delay):
         ax_l.axhline(np.percentile(delay, 99), color="tab:red", lw=1,
@@ -83,7 +83,9 @@ def plot_track(path: str | Path, instants: Sequence[Instant],
             tru = _closed(to_world(np.asarray(true_vertices, float), it.true_pose))
             ax.plot(tru[:, 0], tru[:, 1], "--", color="black", lw=1.2, label="truth")
         label = "" if it.G_mm is None else f", G {it.G_mm:.3g} mm"
-        ax.set_title(f"{it.time_s:.1f} s, {it.phase}{label}", fontsize=8)
+        from tactile_nlp.plotting import wrap_title
+
+        ax.set_title(wrap_title(f"{it.time_s:.1f} s, {it.phase}{label}", 30), fontsize=8)
         ax.set_aspect("equal", adjustable="datalim")
         ax.set_xlabel("x (mm)")
         ax.grid(True, lw=0.4, alpha=0.4)

@@ -9,6 +9,7 @@ from __future__ import annotations
 from collections.abc import Sequence
 from dataclasses import dataclass
 from pathlib import Path
+from textwrap import fill
 
 import matplotlib
 
@@ -25,6 +26,8 @@ DPI = 120
 MAX_ARROWS = 300
 ARROW_MM = 5.0
 NEARBY_KNOTS = 5
+MAX_BAND_FRACTION = 0.25  # no uncertainty mark wider than this share of the view's half-width
+TITLE_CHARS = 60  # titles longer than this wrap
 
 EST_COLOR = "tab:blue"
 TRUE_COLOR = "black"
@@ -42,6 +45,12 @@ def save_figure(fig: plt.Figure, path: str | Path) -> Path:
     finally:
         plt.close(fig)
     return out
+
+
+def wrap_title(text: str, width: int = TITLE_CHARS) -> str:
+    """``text`` wrapped onto lines of at most ``width`` characters (a long title otherwise
+    runs past the figure)."""
+    return "\n".join(fill(line, width) for line in str(text).splitlines() or [""])
 
 
 def _closed(points: np.ndarray) -> np.ndarray:
@@ -243,8 +252,9 @@ def _instant_panel(
 
         cov = sc.shape_cov[t]
         pts = to_world(sc.estimate_shape, np.asarray(sc.estimate_poses)[t])
-        draw_shape_uncertainty(ax, pts, cov, lab("estimate ±2σ"),
-                               display_scale(pts, cov, half_width))
+        draw_shape_uncertainty(ax, pts, cov, lab("estimate ±2σ, identified directions"),
+                               display_scale(pts, cov, half_width),
+                               max_extent=MAX_BAND_FRACTION * half_width)
     if sc.probe is not None:
         _draw_probe(ax, np.asarray(sc.probe, dtype=float)[t], sc.probe_radius, lab("probe"))
     contact = np.asarray(sc.contact, dtype=float)
@@ -258,7 +268,7 @@ def _instant_panel(
             color="0.35",
             ms=3,
             zorder=6,
-            label=lab(f"contacts t±{NEARBY_KNOTS}"),
+            label=lab(f"contacts, knots ±{NEARBY_KNOTS}"),
         )
     ax.plot(
         [contact[t, 0]],
@@ -327,7 +337,7 @@ def plot_instant(
     _instant_panel(ax, t, sc, sc.half_width(), labels=True, nearby=True)
     _mm_axes(ax)
     ax.set_aspect("equal", adjustable="box")
-    ax.set_title(title or f"t = {t}")
+    ax.set_title(wrap_title(title or f"knot {t}"))
     ax.legend(loc="upper left", bbox_to_anchor=(1.02, 1.0), fontsize=8, borderaxespad=0.0)
     return save_figure(fig, path)
 
@@ -347,8 +357,10 @@ def plot_instants(
     title: str = "",
     ncols: int = 4,
     shape_cov: dict[int, np.ndarray] | None = None,
+    panel_titles: Sequence[str] | None = None,
 ) -> Path:
-    """A grid of instants as in Fig. 7, each panel centred on the (true) centroid."""
+    """A grid of instants as in Fig. 7, each panel centred on the (true) centroid; panel
+    ``k`` titled ``panel_titles[k]`` (default: its knot number)."""
     sc = _Scene(
         contact, probe, probe_radius, estimate_shape, estimate_poses,
         true_vertices, true_poses, guess_shape, guess_poses, shape_cov,
@@ -365,7 +377,8 @@ def plot_instants(
         axes.append(ax)
         _instant_panel(ax, t, sc, h, labels=(k == 0), nearby=False)
         ax.set_aspect("equal", adjustable="box")
-        ax.set_title(f"t = {t}", fontsize=10)
+        name = panel_titles[k] if panel_titles is not None else f"knot {t}"
+        ax.set_title(wrap_title(name, 32), fontsize=10)
         ax.tick_params(labelsize=7)
         ax.grid(True, lw=0.4, alpha=0.4)
         if k % ncols == 0:
@@ -373,7 +386,7 @@ def plot_instants(
         if k >= n - ncols:
             ax.set_xlabel("x (mm)")
     if title:
-        fig.suptitle(title)
+        fig.suptitle(wrap_title(title, 100))
     if axes:
         handles, labels = axes[0].get_legend_handles_labels()
         fig.legend(

@@ -29,11 +29,24 @@ POSE_BANDS = "poses.png"  # pose errors and 2-sigma bands (a result with its unc
 ESTIMATE_FILES = ("result.json", "poses.csv", *FIGURES, POSE_BANDS)  # what `solve` writes
 
 
+POSES_HEADER = "knot,t,x,y,theta,sample"  # units: see POSES_COLUMNS (docs/data.md)
+POSES_COLUMNS = {
+    "knot": "knot number, 0 .. K-1 (one row a knot)",
+    "t": "the log's t column at the knot (s for a recorded log; the step for a simulated one)",
+    "x": "pose x of the object frame (the estimated centroid) in the world, mm",
+    "y": "pose y, mm",
+    "theta": "pose angle, rad",
+    "sample": "the log row (0-based) the knot sits on",
+}
+
+
 def write_poses_csv(path: Path, result: Estimate, log: ContactLog) -> None:
-    """Estimated poses per knot: knot, t, x, y, theta (mm, rad)."""
-    rows = np.column_stack([result.knots, log.t[result.knots], result.poses])
-    header = "knot,t,x,y,theta"
-    np.savetxt(path, rows, delimiter=",", header=header, comments="", fmt="%.17g")
+    """Estimated poses per knot: knot number, the log's t, x, y (mm), theta (rad) and the
+    log row (``sample``), appended last so that scripts reading x, y, theta by position
+    keep working."""
+    knots = np.asarray(result.knots)
+    rows = np.column_stack([np.arange(len(knots)), log.t[knots], result.poses, knots])
+    np.savetxt(path, rows, delimiter=",", header=POSES_HEADER, comments="", fmt="%.17g")
 
 
 def write_simulation(out: Path, log: ContactLog, truth: Truth | None) -> list[Path]:
@@ -107,20 +120,22 @@ def write_estimate_files(
     if result.posterior is not None:
         cov = {t: result.posterior.world_shape_cov(t, result.shape, result.poses[t])
                for t in {t_mid, *idx}}
+    at = _knot_label(log, k, t_mid)
     plotting.plot_instant(
         folder / "initial_guess.png", t_mid, contact, probe, probe_radius,
-        result.guess.shape, guess_poses, title=f"Initial guess, t = {t_mid}", **common,
+        result.guess.shape, guess_poses, title=f"Initial guess, {at}", **common,
     )
     plotting.plot_instant(
         folder / "estimate.png", t_mid, contact, probe, probe_radius, result.shape, result.poses,
         guess_shape=result.guess.shape, guess_poses=guess_poses,
-        title=f"Estimate, t = {t_mid} (G = {_fmt(summary.get('G_mm'))} mm)", shape_cov=cov,
+        title=f"Estimate, {at} (G = {_fmt(summary.get('G_mm'))} mm)", shape_cov=cov,
         **common,
     )
+    vs = "estimate (solid) vs truth (dashed)" if tv is not None else "estimate"
     plotting.plot_instants(
         folder / "instants.png", idx, contact, probe, probe_radius, result.shape, result.poses,
-        title=f"{summary['problem']}: estimate (solid) vs truth (dashed)", shape_cov=cov,
-        **common,
+        title=f"{summary['problem']}: {vs}", shape_cov=cov,
+        panel_titles=[_knot_label(log, k, i) for i in idx], **common,
     )
     written += list(FIGURES)
     if unc is not None:
@@ -128,8 +143,10 @@ def write_estimate_files(
         from tactile_nlp.uncertainty_plots import plot_pose_bands
 
         err = None if tp is None else result.poses - truth_in_gauge(tp, result.poses)
+        what = "pose errors and" if err is not None else "pose"
         plot_pose_bands(folder / POSE_BANDS, log.t[k], np.asarray(unc.poses_std), err,
-                        title=f"{summary['problem']}: pose errors and 2-sigma bands")
+                        title=f"{summary['problem']}: {what} 2-sigma bands "
+                              f"({unc.method} posterior, {_noise_words(unc)})")
         written.append(POSE_BANDS)
     return written
 
@@ -142,6 +159,18 @@ def guess_poses_at_knots(result: Estimate) -> np.ndarray:
     if g.knots is None or np.array_equal(g.knots, result.knots):
         return g.poses
     return interpolate_poses(g.knots, g.poses, result.knots)
+
+
+def _knot_label(log: ContactLog, knots: np.ndarray, i: int) -> str:
+    """'knot i of K (t = ...)': the knot number and the log's time at it."""
+    return f"knot {i} of {len(knots)} (t = {float(log.t[knots[i]]):.6g})"
+
+
+def _noise_words(unc: Any) -> str:
+    """Where the band's noise levels came from, in a few words (the uncertainty record's
+    residual_std_source: each group's residuals or the settings)."""
+    sources = sorted(set(dict(getattr(unc, "residual_std_source", {}) or {}).values()))
+    return "noise from " + " and ".join(sources) if sources else "noise as configured"
 
 
 def _fmt(v: float | None) -> str:

@@ -29,13 +29,15 @@ from tactile_nlp.plotting import DPI, EST_COLOR  # noqa: E402
 BAND_ALPHA = 0.25
 SIGMAS = 2.0
 SAMPLES_PER_EDGE = 12
+CORNER_RAD = np.radians(20.0)  # a smaller turn: a point on a straight edge
 
 
-def outline_band(points: np.ndarray, cov: np.ndarray, sigmas: float = SIGMAS
-                 ) -> tuple[np.ndarray, np.ndarray]:
+def outline_band(points: np.ndarray, cov: np.ndarray, sigmas: float = SIGMAS,
+                 max_half: float = np.inf) -> tuple[np.ndarray, np.ndarray]:
     """(outer, inner) offset outlines (M, 2) of a counter-clockwise outline ``points`` (N, 2)
     with covariances ``cov`` (N, 2, 2) in the same frame: each edge sampled and moved along
-    its outward normal by +- ``sigmas`` times its interpolated normal standard deviation."""
+    its outward normal by +- ``sigmas`` times its interpolated normal standard deviation,
+    at most ``max_half``."""
     points = np.asarray(points, dtype=float)
     e = np.roll(points, -1, axis=0) - points
     n = np.column_stack([e[:, 1], -e[:, 0]]) / np.linalg.norm(e, axis=1, keepdims=True)
@@ -43,7 +45,7 @@ def outline_band(points: np.ndarray, cov: np.ndarray, sigmas: float = SIGMAS
     s1 = np.sqrt(np.maximum(np.einsum("ni,nij,nj->n", n, np.roll(cov, -1, 0), n), 0.0))
     u = np.linspace(0.0, 1.0, SAMPLES_PER_EDGE, endpoint=False)[None, :, None]
     pts = points[:, None, :] + u * e[:, None, :]
-    half = sigmas * ((1 - u) * s0[:, None, None] + u * s1[:, None, None])
+    half = np.minimum(sigmas * ((1 - u) * s0[:, None, None] + u * s1[:, None, None]), max_half)
     return (pts + half * n[:, None, :]).reshape(-1, 2), (pts - half * n[:, None, :]).reshape(-1, 2)
 
 
@@ -60,31 +62,75 @@ def display_scale(points: np.ndarray, cov: np.ndarray, half_width: float,
     return float(max(m * k for m in (1, 2, 5) if m * k <= want))
 
 
+def corner_turns(points: np.ndarray) -> np.ndarray:
+    """(N,) turning angle (rad, absolute) of a closed outline at each point: about 0 for a
+    point on a straight edge, whose position along the edge the data cannot identify."""
+    p = np.asarray(points, dtype=float)
+    a = p - np.roll(p, 1, axis=0)
+    b = np.roll(p, -1, axis=0) - p
+    cross = a[:, 0] * b[:, 1] - a[:, 1] * b[:, 0]
+    return np.abs(np.arctan2(cross, np.einsum("ij,ij->i", a, b)))
+
+
+def point_normals(points: np.ndarray) -> np.ndarray:
+    """(N, 2) outward unit normal at each point of a counter-clockwise outline: the normal
+    of the chord between its two neighbours (the edge normal on a straight edge)."""
+    p = np.asarray(points, dtype=float)
+    chord = np.roll(p, -1, axis=0) - np.roll(p, 1, axis=0)
+    n = np.column_stack([chord[:, 1], -chord[:, 0]])
+    return n / np.maximum(np.linalg.norm(n, axis=1, keepdims=True), 1e-300)
+
+
+def _draw_marks(ax: Axes, points: np.ndarray, cov: np.ndarray, max_extent: float) -> None:
+    """Each point's identified uncertainty: a 2-sigma ellipse at a corner whose ellipse fits
+    in ``max_extent``, else a 2-sigma bar along the point's normal (the along-edge position
+    of a point on a straight edge is not identified, and is not drawn)."""
+    turns = corner_turns(points)
+    normals = point_normals(points)
+    for p, C, turn, n in zip(points, cov, turns, normals):
+        lam, U = np.linalg.eigh(C)
+        lam = np.maximum(lam, 0.0)
+        if turn >= CORNER_RAD and SIGMAS * np.sqrt(lam[1]) <= max_extent:
+            angle = float(np.degrees(np.arctan2(U[1, 1], U[0, 1])))
+            ax.add_patch(Ellipse((float(p[0]), float(p[1])), 2 * SIGMAS * np.sqrt(lam[1]),
+                                 2 * SIGMAS * np.sqrt(lam[0]), angle=angle, fill=False,
+                                 ec=EST_COLOR, lw=0.9, zorder=5))
+            continue
+        half = min(SIGMAS * float(np.sqrt(max(n @ C @ n, 0.0))), max_extent)
+        seg = np.array([p - half * n, p + half * n])
+        ax.plot(seg[:, 0], seg[:, 1], "-", color=EST_COLOR, lw=1.4, zorder=5,
+                solid_capstyle="butt")
+
+
 def draw_shape_uncertainty(ax: Axes, points: np.ndarray, cov: np.ndarray,
-                           label: str | None = None, scale: float = 1.0) -> None:
-    """The 2-sigma band along the outline and the 2-sigma ellipse of each control point:
-    ``points`` (N, 2) and ``cov`` (N, 2, 2) in the axes' frame (the world at one knot),
-    standard deviations drawn ``scale`` times (said in the label)."""
+                           label: str | None = None, scale: float = 1.0,
+                           max_extent: float | None = None) -> None:
+    """The 2-sigma band along the outline and, at each control point, what the data
+    identify: a 2-sigma ellipse at a corner, a 2-sigma bar along the normal on a straight
+    edge. ``points`` (N, 2) and ``cov`` (N, 2, 2) in the axes' frame (the world at one
+    knot), standard deviations drawn ``scale`` times (said in the label); no half-width
+    drawn exceeds ``max_extent`` (mm; default: the outline's size), so an unidentified
+    direction never draws across the view."""
+    points = np.asarray(points, dtype=float)
     cov = np.asarray(cov, dtype=float) * scale**2
-    outer, inner = outline_band(points, cov)
+    if max_extent is None:
+        max_extent = 0.5 * float(np.ptp(points, axis=0).max(initial=0.0)) or 1.0
+    outer, inner = outline_band(points, cov, max_half=max_extent)
     ring = np.vstack([outer, outer[:1], inner[:1], inner[::-1]])
     if label is not None and scale != 1.0:
         label = f"{label} (drawn x{scale:g})"
     ax.add_patch(Polygon(ring, closed=True, fc=EST_COLOR, ec="none", alpha=BAND_ALPHA,
                          zorder=2, label=label))
-    for p, C in zip(np.asarray(points, dtype=float), cov):
-        lam, U = np.linalg.eigh(C)
-        lam = np.maximum(lam, 0.0)
-        angle = float(np.degrees(np.arctan2(U[1, 1], U[0, 1])))
-        ax.add_patch(Ellipse((float(p[0]), float(p[1])), 2 * SIGMAS * np.sqrt(lam[1]),
-                             2 * SIGMAS * np.sqrt(lam[0]), angle=angle, fill=False,
-                             ec=EST_COLOR, lw=0.9, zorder=5))
+    _draw_marks(ax, points, cov, max_extent)
 
 
 def plot_pose_bands(path: str | Path, t: np.ndarray, poses_std: np.ndarray,
-                    errors: np.ndarray | None = None, title: str = "") -> Path:
+                    errors: np.ndarray | None = None, title: str = "",
+                    xlabel: str = "t (the log's time column)",
+                    band_label: str = "±2 sigma (posterior)") -> Path:
     """x, y (mm) and theta (deg) against ``t``: the 2-sigma band about zero and, where the
-    truth is known, the estimate's error (estimate minus truth in the estimate's gauge)."""
+    truth is known, the estimate's error (estimate minus truth in the estimate's gauge);
+    ``band_label`` says which covariance the band is."""
     t = np.asarray(t, dtype=float)
     std = np.asarray(poses_std, dtype=float)
     fig, axes = plt.subplots(3, 1, figsize=(7.5, 6.5), sharex=True, layout="constrained")
@@ -93,7 +139,7 @@ def plot_pose_bands(path: str | Path, t: np.ndarray, poses_std: np.ndarray,
     for k, ax in enumerate(axes):
         band = SIGMAS * std[:, k] * scale[k]
         ax.fill_between(t, -band, band, color=EST_COLOR, alpha=BAND_ALPHA, lw=0,
-                        label=f"±{SIGMAS:g} sigma")
+                        label=band_label)
         if errors is not None:
             ax.plot(t, np.asarray(errors)[:, k] * scale[k], "-", color="black", lw=0.9,
                     label="estimate - truth")
@@ -101,9 +147,11 @@ def plot_pose_bands(path: str | Path, t: np.ndarray, poses_std: np.ndarray,
         ax.set_ylabel(names[k])
         ax.grid(True, lw=0.4, alpha=0.4)
     axes[0].legend(loc="upper left", fontsize=8)
-    axes[-1].set_xlabel("t")
+    axes[-1].set_xlabel(xlabel)
     if title:
-        fig.suptitle(title)
+        from tactile_nlp.plotting import wrap_title
+
+        fig.suptitle(wrap_title(title, 90))
     out = Path(path)
     out.parent.mkdir(parents=True, exist_ok=True)
     try:

@@ -72,7 +72,8 @@ def test_solve_writes_results_and_improves_on_the_guess(square_yaml, tmp_path):
     assert r["G_mm"] < 1.0 < 10.0 < r["G_initial_mm"]
     assert np.array(r["shape"]).shape == (8, 2) and np.array(r["poses"]).shape == (150, 3)
     poses = np.loadtxt(out / "poses.csv", delimiter=",", skiprows=1)
-    np.testing.assert_allclose(poses[:, 2:], r["poses"])
+    np.testing.assert_allclose(poses[:, 2:5], r["poses"])
+    assert list(poses[:, 0]) == list(range(150))  # knot numbers; the log row is "sample"
     for png in ("initial_guess.png", "estimate.png", "instants.png"):
         assert (out / png).stat().st_size > 5000
 

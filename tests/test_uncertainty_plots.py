@@ -78,3 +78,45 @@ def test_draw_shape_uncertainty_labels_its_magnification(square, scale):
         assert w == pytest.approx(4.0 * scale)  # 2 sigma each way, 1 mm std
     finally:
         plt.close(fig)
+
+
+def test_a_point_on_a_straight_edge_draws_its_normal_offset_only():
+    """A triangle with a control point mid-edge whose along-edge std is 8 mm (not
+    identified) and normal std 0.1 mm: no ellipse there, a bar along the normal of 2 sigma
+    each way; the corners keep their ellipses; nothing drawn beyond ``max_extent``."""
+    import matplotlib.pyplot as plt
+
+    pts = np.array([[0.0, 0.0], [60.0, 0.0], [120.0, 0.0], [60.0, 100.0]])
+    cov = np.tile(np.eye(2) * 0.01, (4, 1, 1))
+    cov[1] = np.diag([64.0, 0.01])  # along the edge (x): 8 mm; normal (y): 0.1 mm
+    fig, ax = plt.subplots()
+    try:
+        P.draw_shape_uncertainty(ax, pts, cov, label="b", scale=10.0, max_extent=5.0)
+        ellipses = [p for p in ax.patches if p.__class__.__name__ == "Ellipse"]
+        assert len(ellipses) == 3  # the corners only
+        assert max(e.width for e in ellipses) <= 2 * 5.0 + 1e-9
+        (bar,) = ax.lines
+        xy = bar.get_xydata()
+        np.testing.assert_allclose(xy[:, 0], 60.0)  # along the normal (y), at the point
+        np.testing.assert_allclose(np.sort(xy[:, 1]), [-2.0, 2.0])  # 2 sigma x10 = 2 mm
+        band = ax.patches[0].get_xy()
+        assert np.abs(band[:, 1]).min() >= 0 and band[:, 1].min() >= -5.0 - 1e-9
+    finally:
+        plt.close(fig)
+
+
+def test_an_unidentified_corner_is_capped(square):
+    """A corner whose ellipse would be wider than ``max_extent`` is drawn as its normal bar,
+    clipped to ``max_extent``."""
+    import matplotlib.pyplot as plt
+
+    cov = np.tile(np.eye(2) * 400.0, (4, 1, 1))  # 20 mm std: 2 sigma 40 mm
+    fig, ax = plt.subplots()
+    try:
+        P.draw_shape_uncertainty(ax, np.asarray(square), cov, max_extent=10.0)
+        assert not [p for p in ax.patches if p.__class__.__name__ == "Ellipse"]
+        for line in ax.lines:
+            xy = line.get_xydata()
+            assert np.linalg.norm(xy[1] - xy[0]) <= 20.0 + 1e-9
+    finally:
+        plt.close(fig)
