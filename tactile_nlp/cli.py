@@ -1,9 +1,10 @@
 """Command line: ``tactile-nlp simulate | solve | keys | sweep | export | bench | import |
 track | export-tracker``.
 
-Exit codes: 0 done; 1 unexpected error; 2 bad input (the message names the file, key or
-row; an ``--out`` that cannot be written is found before any work); 3 IPOPT did not converge
-(all results are still written); 130 interrupted (SIGINT), 143 terminated (SIGTERM), at any
+Exit codes (:data:`EXIT_CODES_HELP`): 0 done; 1 unexpected error; 2 bad input (the message
+names the file, key or row; an ``--out`` that cannot be written is found before any work); 3
+IPOPT did not converge, or the estimate is implausible or has no pose pinned down (all results
+are still written); 130 interrupted (SIGINT), 143 terminated (SIGTERM), at any
 stage: a run's files are moved into ``--out`` together only when all are written, so an
 interrupted run changes nothing there.
 """
@@ -21,6 +22,36 @@ from typing import Any
 
 EXIT_OK, EXIT_ERROR, EXIT_BAD_INPUT, EXIT_NOT_CONVERGED = 0, 1, 2, 3
 EXIT_INTERRUPTED = 130  # 128 + SIGINT; SIGTERM gives 143
+EXIT_CODES_HELP = """exit codes:
+  0    done (a solve: converged, and the estimate is plausible)
+  1    unexpected error (a bug: please report it with the command)
+  2    bad input or command line: the message names the file, key or row
+  3    the solver did not converge, or its estimate is implausible or unpinned
+       (the results of its last iterate are still written, with a warning)
+  130  interrupted (SIGINT, Ctrl-C); nothing in --out is replaced
+  143  terminated (SIGTERM); nothing in --out is replaced"""
+
+
+class HelpFormatter(argparse.ArgumentDefaultsHelpFormatter):
+    """Defaults shown; a text's lines that start with a space kept as they are (the exit
+    code table), the others wrapped."""
+
+    def _get_help_string(self, action: argparse.Action) -> str | None:
+        """The help with '(default: X)' where X says something (not None, False, [] or a
+        default the help already names)."""
+        text = action.help or ""
+        if action.default in (None, False, [], argparse.SUPPRESS) or "default" in text:
+            return action.help
+        return super()._get_help_string(action)
+
+    def _fill_text(self, text: str, width: int, indent: str) -> str:
+        out = []
+        for line in text.splitlines():
+            if line.startswith(" ") or not line:
+                out.append(indent + line)
+            else:
+                out.append(super()._fill_text(line, width, indent))
+        return "\n".join(out)
 
 # Modules that add sub-commands: each has ``register(subparsers)``; a module missing from
 # this installation (an optional feature) is left out.
@@ -107,8 +138,9 @@ def cmd_simulate(args: argparse.Namespace) -> int:
 
 def cmd_solve(args: argparse.Namespace) -> int:
     from tactile_nlp.data_checks import check_simulated_knots
+    from tactile_nlp.diagnostics import knot_intervals_text
     from tactile_nlp.fileio import check_output_dir
-    from tactile_nlp.pipeline import estimate, load_data, summary, time_line_text
+    from tactile_nlp.pipeline import estimate, load_data, summary
     from tactile_nlp.problem import load_problem
     from tactile_nlp.report import write_estimate
 
@@ -131,7 +163,7 @@ def cmd_solve(args: argparse.Namespace) -> int:
     info = summary(problem, result, time.perf_counter() - t0)
     files = write_estimate(args.out, info, result, log, truth,
                            problem.estimator_probe_radius(), plots=not args.no_plots)
-    _log(f"{problem.name}: {time_line_text(result)}")
+    _log(f"{problem.name}: {knot_intervals_text(result)}")
     s = result.solve
     g = info["G_mm"]
     g0 = info["G_initial_mm"]
@@ -140,7 +172,8 @@ def cmd_solve(args: argparse.Namespace) -> int:
         _log(f"stage '{st.stage}': {st.status} after {st.iterations} iterations")
     _log(f"{s.status} after {s.iterations} iterations, cost {s.f:.6g}{metric}; "
          f"build {result.total_build_s:.2f} s, solve {result.total_solve_s:.2f} s"
-         + (f" (all {len(result.stages) + 1} stages)" if result.stages else ""))
+         + (f" (summed over {len(result.stages) + 1} solves: result.json's stages and "
+            "the last)" if result.stages else ""))
     for f in files:
         print(f)
     for w in result.warnings:
@@ -167,7 +200,13 @@ def build_parser() -> argparse.ArgumentParser:
         description="Recover the shape and trajectory of a pushed planar object from contact "
         "points and normals (Yu et al., IROS 2015) as a CasADi NLP solved by IPOPT. "
         "Units: millimetres and radians.",
+        epilog=EXIT_CODES_HELP, formatter_class=HelpFormatter,
     )
+    from tactile_nlp import __version__
+
+    parser.add_argument("--version", action="version", version=f"tactile-nlp {__version__}")
+    parser.add_argument("--verbose", action="store_true",
+                        help="also show the libraries' own messages (CasADi, IPOPT) on stderr")
     sub = parser.add_subparsers(dest="command", required=True, metavar="COMMAND")
 
     p = sub.add_parser("simulate", help="simulate contour following; write contacts.csv + PNG",
@@ -180,8 +219,8 @@ def build_parser() -> argparse.ArgumentParser:
     p = sub.add_parser("solve", help="estimate shape and poses; write result.json, CSV, PNGs",
                        description="Simulate or load the contact log, build the NLP, make the "
                        "initial guess, solve with IPOPT, evaluate against the truth when known, "
-                       "and write OUT/result.json, OUT/poses.csv and figures. Exit code 3 if "
-                       "IPOPT did not converge (results are still written).")
+                       "and write OUT/result.json, OUT/poses.csv and figures.",
+                       epilog=EXIT_CODES_HELP)
     _add_problem_args(p)
     p.add_argument("--out", type=Path, required=True, help="output folder")
     p.add_argument("--compiled", type=Path, default=None, metavar="DIR",
@@ -205,6 +244,13 @@ def build_parser() -> argparse.ArgumentParser:
                 raise
             continue
         module.register(sub)
+    for command in sub.choices.values():  # every sub-command, the plugins' too
+        command.formatter_class = HelpFormatter
+        if command.epilog is None:
+            command.epilog = EXIT_CODES_HELP
+        command.add_argument("--verbose", action="store_true", default=argparse.SUPPRESS,
+                             help="also show the libraries' own messages (CasADi, IPOPT) on "
+                             "stderr (default: hidden)")
     return parser
 
 
@@ -222,6 +268,7 @@ def main(argv: list[str] | None = None) -> int:
     """Run one sub-command; its exit code. SIGINT and SIGTERM are handled from the start
     (the imports of the sub-commands included): exit 128 + the signal number."""
     from tactile_nlp import interrupts
+    from tactile_nlp.stderr_filter import library_lines_hidden
 
     interrupts.reset()
     try:
@@ -230,7 +277,8 @@ def main(argv: list[str] | None = None) -> int:
             args = parser.parse_args(argv)
             func: Callable[[argparse.Namespace], int] = args.func
             _show_progress()
-            return func(args)
+            with library_lines_hidden(not getattr(args, "verbose", False)):
+                return func(args)
     except SystemExit:
         raise
     except BaseException as exc:

@@ -129,3 +129,14 @@ def time_line_text(result: Estimate) -> str:
             f"intervals {t.intervals_bridged} bridge "
             f"a dropout, {t.intervals_held} hold the object still over a loss, "
             f"{t.intervals_cut} are cut by a gap (weak prior only)")
+
+
+def knot_intervals_text(result: Estimate) -> str:
+    """One line for stderr after the solve: what the time line gave the knot intervals (the
+    time line itself is reported before the solve)."""
+    t = time_line_record(result)
+    if t is None:
+        return "time line: none"
+    return (f"of {t.knot_intervals} knot intervals {t.intervals_bridged} bridge a dropout, "
+            f"{t.intervals_held} hold the object still over a loss, {t.intervals_cut} are "
+            "cut by a gap (weak prior only)")

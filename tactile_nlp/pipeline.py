@@ -6,6 +6,7 @@ number comes from the same code path.
 
 from __future__ import annotations
 
+import logging
 import time
 from collections.abc import Callable
 from dataclasses import dataclass, field, replace
@@ -13,7 +14,7 @@ from typing import Any
 
 import numpy as np
 
-from tactile_nlp import data_checks, plausibility, record, stages
+from tactile_nlp import data_checks, plausibility, record, solve_progress, stages
 from tactile_nlp.contact_log import ContactLog, load_csv
 from tactile_nlp.continuation import CoarseStage, interpolate_poses, transfer_shape
 from tactile_nlp.diagnostics import (  # noqa: F401 (public here: the pipeline's findings)
@@ -51,7 +52,7 @@ from tactile_nlp.partial_logs import is_partial, known_shape_guess, partial_gues
 from tactile_nlp.plausibility import Plausibility
 from tactile_nlp.problem import Problem
 from tactile_nlp.settings import SolverSpec, physics_modes
-from tactile_nlp.solver import SolveOutput, solve
+from tactile_nlp.solver import SolveOutput, make_solver, solve
 from tactile_nlp.stages import with_estimation  # noqa: F401 (public here: peers, benchmarks)
 from tactile_nlp.terms import hard_constraint_flags, optional_terms, weights_of
 from tactile_nlp.timeline import Timeline, classify, normal_glitches, without_glitches
@@ -362,6 +363,9 @@ def hold_first_pose(problem: Problem, lay: Any, x0: np.ndarray, lbx: np.ndarray,
         problem.estimation.initial_guess.pose, dtype=float)
 
 
+_progress = logging.getLogger("tactile_nlp.pipeline")  # the time line before the solve
+
+
 def estimate(
     problem: Problem,
     log: ContactLog,
@@ -385,6 +389,8 @@ def estimate(
     log, glitches = estimator_rows(problem, log)
     timeline = time_line_of(problem, log)
     data_warnings = data_checks.enforce(found, problem.source)  # DataError: nothing to solve
+    glitched = f"; {len(glitches)} rows with a glitching normal read as without contact"
+    _progress.info("%s: %s%s", problem.name, timeline.summary(), glitched if len(glitches) else "")
 
     def solve_stage(p: Problem, start: Estimate | None, final: bool) -> Estimate:
         return _solve_once(p, log, truth, solver_factory if final else None, start, timeline)
@@ -396,7 +402,15 @@ def estimate(
     result.glitch_rows = [int(i) for i in glitches]
     result.warnings += physics_warnings(problem, result)
     result.unpinned = unpinned_knots(result.data, result.poses)
+    if holds_first_pose(problem):  # the held (measured) first pose pins its run
+        result.unpinned = [r for r in result.unpinned if r[0] != 0]
     result.warnings += [unpinned_warning(result, a, b, u) for a, b, u in result.unpinned]
+    if sum(b - a + 1 for a, b, _ in result.unpinned) >= len(result.knots):
+        result.solve.success = False  # exit 3: no pose of this result is an estimate
+        result.warnings.append("no pose is pinned down by the data: the result is not an "
+                               "estimate of the trajectory (give the first pose, "
+                               "estimation.initial_guess.pose with hold_pose, or push "
+                               "more than one face)")
     if problem.estimation.uncertainty.enabled:
         attach_uncertainty(result, problem)
     return result
@@ -475,6 +489,10 @@ def _solve_once(
     p = pack_parameters(lay, data, est, mu_c)
     options = est.solver
     solver = None if solver_factory is None else solver_factory(nlp, options)
+    if solver is None and solve_progress.wanted():  # a line every second or two
+        solver = make_solver(nlp, options,
+                             iteration_callback=solve_progress.progress_callback(
+                                 nlp, truth, data.knots))
     out = solve(nlp, x0, p, lbx, ubx, options, solver=solver)
     shape, poses, c_x = lay.unpack_x(out.x)
     c = c_x if c_x is not None else ph.c_scale * float(limit_surface_c(shape))
@@ -496,6 +514,15 @@ def _solve_once(
     return result
 
 
+def _constraint_words(result: Estimate) -> str:
+    """What the NLP's equality constraints are, for a message: the motion model's when it is
+    hard, else only the outline's centroid at the object-frame origin."""
+    structure = getattr(result.nlp, "structure", None)
+    if structure is not None and getattr(structure, "motion", "hard") == "soft":
+        return "centroid constraints (the outline's centroid at the object origin)"
+    return "hard constraints"
+
+
 def _check_plausibility(result: Estimate, mode: str, log: ContactLog,
                         initial_shape: np.ndarray) -> None:
     """Check the estimate against the data (:mod:`tactile_nlp.plausibility`); an implausible
@@ -504,7 +531,8 @@ def _check_plausibility(result: Estimate, mode: str, log: ContactLog,
         return
     s = result.solve
     pl = plausibility.check(result.shape, result.poses, result.c, result.data, log.probe,
-                            s.constraint_violation, initial_shape, shape_known=mode == "P")
+                            s.constraint_violation, initial_shape, shape_known=mode == "P",
+                            constraints=_constraint_words(result))
     result.plausibility = pl
     if mode == "PS" and pl.coverage is not None and pl.coverage < COVERAGE_WARNING:
         result.warnings.append(

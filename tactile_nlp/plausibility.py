@@ -129,9 +129,11 @@ def check(
     constraint_violation: float,
     initial_shape: np.ndarray,
     shape_known: bool = False,
+    constraints: str = "hard constraints",
 ) -> Plausibility:
     """The plausibility of an estimate (shape, poses at ``data.knots``, c) of the log whose
-    estimator rows have the probe centres ``probe`` (see the module docstring)."""
+    estimator rows have the probe centres ``probe`` (see the module docstring);
+    ``constraints`` names the NLP's equality constraints in the message."""
     out = Plausibility(intervals=int(data.n_knots - 1),
                        motion_intervals=int(len(data.motion_intervals)))
     x = np.concatenate([np.ravel(shape), np.ravel(poses), [c]])
@@ -165,7 +167,7 @@ def check(
     else:
         out.add("c", f"the limit-surface constant c = {c:.4g} mm is not positive")
     if constraint_violation > CONSTRAINT_TOL:
-        out.add("constraints", f"the hard constraints are violated by "
+        out.add("constraints", f"the {constraints} are violated by "
                 f"{constraint_violation:.3g} (limit {CONSTRAINT_TOL:g} mm, rad)")
     if out.blow_up and out.motion_intervals < 0.5 * out.intervals:
         out.add("note",

@@ -419,9 +419,11 @@ def run(stages: list[Stage], ctx: StageContext, requested: Problem,
             continue  # plausible: nothing to recover (and nothing to report)
         est = stage.problem(requested, current).estimation
         n_rows = ctx.n_rows()
-        _progress.info("stage %d of %d (%s): %d knots, %d control points ...", i + 1,
-                       len(stages), stage.name, len(range(0, n_rows, est.subsample)),
-                       est.control_points)
+        shape = (f"the known outline ({len(ctx.truth.vertices)} vertices)"
+                 if est.mode == "P" and ctx.truth is not None
+                 else f"{est.control_points} control points")
+        _progress.info("%s (%s): %d knots, %s ...", _which(stage, stages), stage.name,
+                       len(range(0, n_rows, est.subsample)), shape)
         nxt = stage.run(ctx, requested, current)
         first_from_warm = i == 0 and warm is not None  # a given start is not a stage
         if later and current is not None and blown_up(nxt) and not blown_up(current):
@@ -433,6 +435,15 @@ def run(stages: list[Stage], ctx: StageContext, requested: Problem,
         current = nxt
     assert current is not None
     return current
+
+
+def _which(stage: Stage, stages: list[Stage]) -> str:
+    """'stage k of n', counting the stages that always run (a recovery runs only after an
+    implausible estimate: it is named, not counted)."""
+    if isinstance(stage, Recover):
+        return "extra stage, the estimate being implausible"
+    counted = [s for s in stages if not isinstance(s, Recover)]
+    return f"stage {counted.index(stage) + 1} of {len(counted)}"
 
 
 def _fall_back(kept: Estimate, failed: Estimate, name: str) -> None:

@@ -72,6 +72,9 @@ def test_violated_constraints_and_nan_are_implausible(square):
     data, probe, poses = _along_bottom(square)
     pl = check(square, poses, 38.26, data, probe, 0.01, circle_shape(8, 30.0))
     assert pl.problems == ["the hard constraints are violated by 0.01 (limit 0.0001 mm, rad)"]
+    soft = check(square, poses, 38.26, data, probe, 0.01, circle_shape(8, 30.0),
+                 constraints="centroid constraints")
+    assert soft.problems == ["the centroid constraints are violated by 0.01 (limit 0.0001 mm, rad)"]
     bad = poses.copy()
     bad[3, 1] = np.nan
     pl = check(square, bad, 38.26, data, probe, 0.0, circle_shape(8, 30.0))
