@@ -244,14 +244,23 @@ def build_parser() -> argparse.ArgumentParser:
                 raise
             continue
         module.register(sub)
-    for command in sub.choices.values():  # every sub-command, the plugins' too
+    _common_options(sub)
+    return parser
+
+
+def _common_options(sub: Any) -> None:
+    """Every sub-command (the plugins' and nested ones too): defaults and exit codes in its
+    help, and ``--verbose``."""
+    for command in sub.choices.values():
         command.formatter_class = HelpFormatter
         if command.epilog is None:
             command.epilog = EXIT_CODES_HELP
         command.add_argument("--verbose", action="store_true", default=argparse.SUPPRESS,
                              help="also show the libraries' own messages (CasADi, IPOPT) on "
                              "stderr (default: hidden)")
-    return parser
+        for action in command._actions:
+            if isinstance(action, argparse._SubParsersAction):
+                _common_options(action)
 
 
 def _user_errors() -> tuple[type[BaseException], ...]:

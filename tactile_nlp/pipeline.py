@@ -405,14 +405,14 @@ def estimate(
     if holds_first_pose(problem):  # the held (measured) first pose pins its run
         result.unpinned = [r for r in result.unpinned if r[0] != 0]
     result.warnings += [unpinned_warning(result, a, b, u) for a, b, u in result.unpinned]
+    if problem.estimation.uncertainty.enabled:
+        attach_uncertainty(result, problem)
     if sum(b - a + 1 for a, b, _ in result.unpinned) >= len(result.knots):
         result.solve.success = False  # exit 3: no pose of this result is an estimate
         result.warnings.append("no pose is pinned down by the data: the result is not an "
                                "estimate of the trajectory (give the first pose, "
                                "estimation.initial_guess.pose with hold_pose, or push "
                                "more than one face)")
-    if problem.estimation.uncertainty.enabled:
-        attach_uncertainty(result, problem)
     return result
 
 

@@ -47,7 +47,9 @@ Corner = Literal["lower-left", "lower-right", "upper-left", "upper-right"]
 MAX_COORD_MM = 1.0e4  # a vertex or start point within 10 m of the object frame's origin
 MAX_POSITION_MM = 1.0e5  # a pose within 100 m of the world origin
 MAX_ANGLE_RAD = 1.0e3  # a pose angle within about 160 turns
-MAX_VERTICES = 512  # an outline's vertices (the MIT outlines: <= 99; a simulated step: O(n))
+# an outline's vertices: a CAD export of a curved part has 1,000s (the MIT outlines <= 99); a
+# simulated step and the metrics are O(n), the simplicity check O(n^2) (2.5 s at 4,096)
+MAX_VERTICES = 4096
 MAX_SEED = 2**32 - 1  # a 32-bit random seed
 MAX_MU = 2.0  # a friction coefficient (rubber on rough ground is about 1-2)
 MAX_RADIUS_MM = 500.0  # a probe radius

@@ -354,9 +354,9 @@ POLYGONS = {
     "clockwise": ([[0, 0], [0, 100], [100, 100], [100, 0]], "clockwise"),
     "two vertices": ([[0, 0], [100, 0]], ">= 3 vertices"),
     "far away": ([[0, 0], [1e5, 0], [0, 100]], "<= 10000"),
-    "too many vertices": ([[math.cos(a), math.sin(a)] for a in np.linspace(0, 6.28, 600,
+    "too many vertices": ([[math.cos(a), math.sin(a)] for a in np.linspace(0, 6.28, 4100,
                                                                           endpoint=False)],
-                          "at most 512"),
+                          "at most 4096"),
 }
 
 

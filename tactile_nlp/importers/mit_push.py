@@ -510,6 +510,9 @@ def import_push(
     """Read, resample, convert frames, compute contacts and normals, detect contact."""
     opts = options or ImportOptions()
     path = Path(path)
+    if not path.is_file():  # before the outline: a missing push must not blame the outline
+        raise MitPushError(f"{path}: push file not found (the MIT data are not part of this "
+                           "repository: give the path of an h5 file of the dataset)")
     shape_path = Path(shape_file) if shape_file is not None else default_shape_file(path)
     if not shape_path.is_file():
         raise MitPushError(f"{shape_path}: outline file not found (give --shape-file)")
