@@ -107,4 +107,4 @@ def progress_callback(nlp: Any, truth: Any = None, knots: np.ndarray | None = No
             shape, poses, _ = lay.unpack_x(x)
             return float(G_metric(shape, poses, truth.vertices, true_poses))
 
-    return ProgressCallback(lay.n_x, nlp.lbg, G_of)
+    return ProgressCallback(lay.n_x, nlp.lbg, G_of, every_s=EVERY_S)

@@ -1,0 +1,141 @@
+"""What a new user meets first: the README's cheap commands run as written, the reference in
+docs/cli.md is what the code gives, the help texts name every exit code, a solve reports its
+progress in its own words (no CasADi lines), and a real outline's size is accepted."""
+
+from __future__ import annotations
+
+import io
+import json
+import os
+import re
+import shutil
+import subprocess
+import sys
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from tactile_nlp.cli import main
+
+ROOT = Path(__file__).resolve().parent.parent
+README = ROOT / "README.md"
+RUN_MARK = "<!-- test: run -->"  # the README's blocks marked so are run by this test
+
+
+def readme_blocks() -> list[str]:
+    """The shell blocks of README.md that follow a RUN_MARK comment."""
+    text = README.read_text(encoding="utf-8")
+    pattern = re.escape(RUN_MARK) + r"\s*```(?:bash|sh|console)\n(.*?)```"
+    return re.findall(pattern, text, flags=re.S)
+
+
+def test_the_readme_marks_its_cheap_blocks():
+    blocks = readme_blocks()
+    assert len(blocks) >= 3, "README.md: mark the cheap shell blocks with " + RUN_MARK
+    assert any("keys" in b for b in blocks) and any("--help" in b for b in blocks)
+
+
+@pytest.mark.parametrize("index", range(len(readme_blocks())))
+def test_a_readme_block_runs_as_written(index, tmp_path):
+    """Each marked block, line by line in a scratch folder holding a copy of problems/ (the
+    README's paths are relative to a checkout), with `tactile-nlp` as this checkout's CLI;
+    every line must exit 0."""
+    shutil.copytree(ROOT / "problems", tmp_path / "problems",
+                    ignore=shutil.ignore_patterns("physics*", "*.h5"))
+    env = {**os.environ, "PYTHONPATH": str(ROOT)}
+    cli = f"{sys.executable} -m tactile_nlp.cli"
+    script = readme_blocks()[index]
+    for line in [ln for ln in script.splitlines() if ln.strip() and not ln.startswith("#")]:
+        command = re.sub(r"^tactile-nlp\b", cli, line.strip())
+        command = command.replace("| tactile-nlp", f"| {cli}").replace("python ", f"{sys.executable} ")
+        done = subprocess.run(command, shell=True, cwd=tmp_path, env=env, capture_output=True,
+                              text=True, timeout=300)
+        assert done.returncode == 0, f"README block {index}: {line}\n{done.stderr[-2000:]}"
+
+
+def test_the_committed_reference_is_what_the_code_gives():
+    from tactile_nlp.docs_reference import main as reference
+
+    assert reference(["--check"]) == 0, "run: python -m tactile_nlp.docs_reference"
+
+
+def test_help_names_every_exit_code_and_the_defaults(capsys):
+    with pytest.raises(SystemExit):
+        main(["solve", "--help"])
+    out = capsys.readouterr().out
+    for code in ("0", "1", "2", "3", "130", "143"):
+        assert re.search(rf"^\s+{code}\s", out, flags=re.M), code
+    assert "--verbose" in out
+    with pytest.raises(SystemExit):
+        main(["bench", "--help"])
+    assert "(default: 400,1000,2500,10000)" in " ".join(capsys.readouterr().out.split())
+
+
+def test_library_lines_are_dropped_and_the_rest_kept():
+    from tactile_nlp.stderr_filter import LibraryLineFilter
+
+    out = io.StringIO()
+    f = LibraryLineFilter(out)
+    for piece in ("CasADi - ", "2026-12-24", " WARNING(\"KeyboardInterruptException\") ",
+                  "[.../ipopt_nlp.cpp:114]", "\n", "interrupted by SIGINT", "\n", "Cas"):
+        f.write(piece)
+    f.write("e closed\n")
+    f.close()
+    assert out.getvalue() == "interrupted by SIGINT\nCase closed\n"
+    assert len(f.dropped) == 1 and "KeyboardInterruptException" in f.dropped[0]
+
+
+SHORT = ["--set", "data.simulate.steps=1500", "--set", "data.simulate.step_mm=0.4",
+         "--set", "estimation.subsample=10", "--no-plots"]
+
+
+def test_a_solve_reports_the_time_line_first_and_its_iterations(tmp_path, capsys, monkeypatch):
+    """With a line due at every iteration: IPOPT iterations with cost, violation and G, the
+    time line before the first stage, stage counts that agree."""
+    from tactile_nlp import solve_progress
+
+    monkeypatch.setattr(solve_progress, "EVERY_S", 0.0)
+    code = main(["solve", str(ROOT / "problems" / "square.yaml"), "--out", str(tmp_path / "o"),
+                 *SHORT])
+    err = capsys.readouterr().err
+    assert code == 0
+    lines = err.splitlines()
+    first_stage = next(i for i, ln in enumerate(lines) if ln.startswith("stage 1 of"))
+    assert any("time line:" in ln for ln in lines[:first_stage])
+    its = [ln for ln in lines if ln.strip().startswith("IPOPT iteration")]
+    assert len(its) >= 3
+    assert re.search(r"cost [\d.e+-]+, constraint violation [\d.e+-]+ \(mm, rad\), G so far "
+                     r"[\d.e+-]+ mm", its[-1])
+    counts = {int(m.group(1)) for m in re.finditer(r"stage \d+ of (\d+)", err)}
+    assert len(counts) == 1
+    assert "CasADi -" not in err
+    r = json.loads((tmp_path / "o" / "result.json").read_text())
+    assert r["iterations"] >= len(its) - 1
+
+
+def test_an_outline_of_1024_vertices_is_accepted(tmp_path):
+    """An ellipse as a CAD export gives it: 1,024 vertices (the bound was 512)."""
+    a = np.linspace(0.0, 2 * np.pi, 1024, endpoint=False)
+    poly = np.column_stack([60 * np.cos(a), 40 * np.sin(a)]).round(6).tolist()
+    code = main(["simulate", str(ROOT / "problems" / "square.yaml"), "--out",
+                 str(tmp_path / "s"), "--set", f"object.polygon={json.dumps(poly)}",
+                 "--set", "data.simulate.steps=200"])
+    assert code == 0 and (tmp_path / "s" / "contacts.csv").stat().st_size > 1000
+
+
+def test_a_missing_push_file_is_named_not_the_outline(tmp_path, capsys):
+    missing = tmp_path / "motion_surface=abs_shape=hex_a=0_v=100_i=1.000_s=0.600_t=0.000.h5"
+    code = main(["import", "mit-push", str(missing), "--out", str(tmp_path / "o")])
+    err = capsys.readouterr().err
+    assert code == 2 and "push file not found" in err and "outline" not in err
+
+
+def test_poses_csv_names_knot_sample_and_t(tmp_path):
+    assert main(["solve", str(ROOT / "problems" / "square.yaml"), "--out", str(tmp_path / "o"),
+                 *SHORT]) == 0
+    rows = np.genfromtxt(tmp_path / "o" / "poses.csv", delimiter=",", names=True)
+    assert rows.dtype.names == ("knot", "t", "x", "y", "theta", "sample")
+    np.testing.assert_array_equal(rows["knot"], np.arange(len(rows)))
+    np.testing.assert_array_equal(rows["sample"], 10 * np.arange(len(rows)))  # subsample 10
+    np.testing.assert_array_equal(rows["t"], rows["sample"])  # a simulation's t is its step
