@@ -38,20 +38,19 @@ def test_the_readme_marks_its_cheap_blocks():
 
 @pytest.mark.parametrize("index", range(len(readme_blocks())))
 def test_a_readme_block_runs_as_written(index, tmp_path):
-    """Each marked block, line by line in a scratch folder holding a copy of problems/ (the
-    README's paths are relative to a checkout), with `tactile-nlp` as this checkout's CLI;
-    every line must exit 0."""
+    """Each marked block as one bash script (``set -e``: every command must succeed) in a
+    scratch folder holding a copy of problems/ (the README's paths are relative to a
+    checkout), with ``tactile-nlp`` this checkout's CLI."""
     shutil.copytree(ROOT / "problems", tmp_path / "problems",
-                    ignore=shutil.ignore_patterns("physics*", "*.h5"))
+                    ignore=shutil.ignore_patterns("physics*"))
     env = {**os.environ, "PYTHONPATH": str(ROOT)}
-    cli = f"{sys.executable} -m tactile_nlp.cli"
-    script = readme_blocks()[index]
-    for line in [ln for ln in script.splitlines() if ln.strip() and not ln.startswith("#")]:
-        command = re.sub(r"^tactile-nlp\b", cli, line.strip())
-        command = command.replace("| tactile-nlp", f"| {cli}").replace("python ", f"{sys.executable} ")
-        done = subprocess.run(command, shell=True, cwd=tmp_path, env=env, capture_output=True,
-                              text=True, timeout=300)
-        assert done.returncode == 0, f"README block {index}: {line}\n{done.stderr[-2000:]}"
+    preamble = (f'set -euo pipefail\ntactile-nlp() {{ "{sys.executable}" -m tactile_nlp.cli '
+                f'"$@"; }}\npython() {{ "{sys.executable}" "$@"; }}\n')
+    script = tmp_path / "block.sh"
+    script.write_text(preamble + readme_blocks()[index])
+    done = subprocess.run(["bash", str(script)], cwd=tmp_path, env=env, capture_output=True,
+                          text=True, timeout=600)
+    assert done.returncode == 0, f"README block {index}:\n{done.stderr[-3000:]}"
 
 
 def test_the_committed_reference_is_what_the_code_gives():
