@@ -508,7 +508,7 @@ def of_estimate(result: Any, spec: Any) -> tuple[Posterior, record.Uncertainty]:
             f"{post.stationarity_sigma:.2g} standard deviations is left (IPOPT stops where "
             "the cost stalls; the contact switches make the cost kinked, so the step does "
             "not vanish there): the bands are centred on the estimate, which may sit that "
-            "far from the local model's minimum; see docs/uncertainty.md")
+            "far from the local model's minimum (docs/method.md, stationarity)")
     lay = nlp.layout
     t0 = time.perf_counter()
     rec = summary(post, result.shape, {g: lay.global_index(g) for g in lay.globals})

@@ -119,11 +119,11 @@ def test_registry_weights_agree_with_weights_spec():
     assert {f.name: f.metadata["setting"].doc for f in fields} == {w.key: w.doc for w in WEIGHTS}
 
 
-def test_readme_holds_the_current_terms_table():
-    text = (ROOT / "README.md").read_text()
+def test_the_method_page_holds_the_current_terms_table():
+    text = (ROOT / "docs" / "method.md").read_text()
     dedented = "\n".join(line[2:] if line.startswith("  |") else line
                          for line in text.splitlines())
-    assert terms_table() in dedented, "README.md: paste `python -m tactile_nlp.terms`"
+    assert terms_table() in dedented, "docs/method.md: paste `python -m tactile_nlp.terms`"
 
 
 def test_hard_flags_follow_positive_weights():
