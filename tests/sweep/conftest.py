@@ -21,7 +21,10 @@ matrix:
   estimation.motion: [hard, soft]
   data.simulate.seed: [0, 1]
 """
-ONE_CASE = "cases:\n  - {name: P, set: {estimation.mode: P}}\n"
+# mode P with the first pose given (the simulation's, as vision would give it): the 600
+# steps push one face only, so without it no pose is pinned down by the data (exit 3)
+ONE_CASE = ("cases:\n  - {name: P, set: {estimation.mode: P, "
+            "estimation.initial_guess.pose: [0, 0, 0]}}\n")
 
 
 @pytest.fixture

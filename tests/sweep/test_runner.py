@@ -21,8 +21,11 @@ from tactile_nlp.sweep import CASE_FIGURES, collect_rows, load_sweep, run_sweep,
 from tactile_nlp.sweep.runner import Executor, Progress, Scheduler
 from tactile_nlp.sweep.store import SweepStore
 
-TWO_CASES = ("cases:\n  - {name: P, set: {estimation.mode: P}}\n"
-             "  - {name: crash, set: {estimation.mode: P, estimation.subsample: 12}}\n")
+P_POSE = "estimation.initial_guess.pose: [0, 0, 0]"  # the first pose given: conftest.ONE_CASE
+TWO_CASES = ("cases:\n  - {name: P, set: {estimation.mode: P, "
+             "estimation.initial_guess.pose: [0, 0, 0]}}\n"
+             "  - {name: crash, set: {estimation.mode: P, estimation.subsample: 12, "
+             "estimation.initial_guess.pose: [0, 0, 0]}}\n")
 
 
 class _Done:
@@ -158,7 +161,8 @@ def test_plots_writes_case_figures_and_fills_in_finished_cases(
 ) -> None:
     """``--plots`` end to end: a one-case sweep (hard motion, one seed)."""
     text = tiny_sweep_text.replace("[hard, soft]", "[hard]").replace("[0, 1]", "[0]")
-    p = write_file(text + "cases:\n  - {name: P, set: {estimation.mode: P}}\n", "sweep.yaml")
+    case = "cases:\n  - {name: P, set: {estimation.mode: P, " + P_POSE + "}}\n"
+    p = write_file(text + case, "sweep.yaml")
     out = tmp_path / "out"
     assert main(["sweep", str(p), "--out", str(out), "--workers", "1"]) == 0
     (case,) = out.glob("cases/*")
@@ -181,6 +185,7 @@ def test_failing_case_is_recorded_and_others_finish(
     base = yaml.safe_load(square_yaml.read_text())
     base["data"]["simulate"]["steps"] = 600
     base["estimation"].update(subsample=10, control_points=6, mode="P")
+    base["estimation"]["initial_guess"]["pose"] = [0.0, 0.0, 0.0]  # see conftest.ONE_CASE
     write_file(yaml.safe_dump(base), "tiny.yaml")
     p = write_file("base: tiny.yaml\nmatrix:\n  estimation.motion: [hard, soft]\n"
                    "cases:\n  - {name: P, set: {}}\n"

@@ -25,7 +25,7 @@ cases:
   - {{name: long, set: {{data.simulate.steps: 6000, estimation.subsample: 2,
                          estimation.solver.max_iter: 5000, estimation.solver.tol: 1.0e-20}}}}
   - {{name: short, set: {{data.simulate.steps: 600, estimation.subsample: 10,
-                          estimation.mode: P}}}}
+                          estimation.mode: P, estimation.initial_guess.pose: [0, 0, 0]}}}}
 """
 
 
