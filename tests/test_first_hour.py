@@ -138,3 +138,12 @@ def test_poses_csv_names_knot_sample_and_t(tmp_path):
     np.testing.assert_array_equal(rows["knot"], np.arange(len(rows)))
     np.testing.assert_array_equal(rows["sample"], 10 * np.arange(len(rows)))  # subsample 10
     np.testing.assert_array_equal(rows["t"], rows["sample"])  # a simulation's t is its step
+
+
+def test_long_titles_wrap_and_short_ones_stay():
+    from tactile_nlp.plotting import wrap_title
+
+    long = "a problem name of many words " * 5
+    assert all(len(line) <= 60 for line in wrap_title(long).splitlines())
+    assert len(wrap_title(long).splitlines()) > 1
+    assert wrap_title("knot 3 of 40 (t = 0.5)") == "knot 3 of 40 (t = 0.5)"
