@@ -514,15 +514,6 @@ def _solve_once(
     return result
 
 
-def _constraint_words(result: Estimate) -> str:
-    """What the NLP's equality constraints are, for a message: the motion model's when it is
-    hard, else only the outline's centroid at the object-frame origin."""
-    structure = getattr(result.nlp, "structure", None)
-    if structure is not None and getattr(structure, "motion", "hard") == "soft":
-        return "centroid constraints (the outline's centroid at the object origin)"
-    return "hard constraints"
-
-
 def _check_plausibility(result: Estimate, mode: str, log: ContactLog,
                         initial_shape: np.ndarray) -> None:
     """Check the estimate against the data (:mod:`tactile_nlp.plausibility`); an implausible
@@ -532,7 +523,7 @@ def _check_plausibility(result: Estimate, mode: str, log: ContactLog,
     s = result.solve
     pl = plausibility.check(result.shape, result.poses, result.c, result.data, log.probe,
                             s.constraint_violation, initial_shape, shape_known=mode == "P",
-                            constraints=_constraint_words(result))
+                            constraints=plausibility.constraint_words(result.nlp))
     result.plausibility = pl
     if mode == "PS" and pl.coverage is not None and pl.coverage < COVERAGE_WARNING:
         result.warnings.append(

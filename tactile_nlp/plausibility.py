@@ -120,6 +120,15 @@ def outline_coverage(shape: np.ndarray, poses: np.ndarray, contact: np.ndarray,
     return float(bins.mean())
 
 
+def constraint_words(nlp: Any) -> str:
+    """What the NLP's equality constraints are, for a message: the motion model's when it is
+    hard, else only the outline's centroid at the object-frame origin."""
+    structure = getattr(nlp, "structure", None)
+    if structure is not None and getattr(structure, "motion", "hard") == "soft":
+        return "centroid constraints (the outline's centroid at the object origin)"
+    return "hard constraints"
+
+
 def check(
     shape: np.ndarray,
     poses: np.ndarray,

@@ -147,3 +147,16 @@ def test_long_titles_wrap_and_short_ones_stay():
     assert all(len(line) <= 60 for line in wrap_title(long).splitlines())
     assert len(wrap_title(long).splitlines()) > 1
     assert wrap_title("knot 3 of 40 (t = 0.5)") == "knot 3 of 40 (t = 0.5)"
+
+
+def test_soft_motion_does_not_talk_of_hard_constraints():
+    """With soft motion the only equality constraints are the centroid's: the message says
+    so."""
+    from types import SimpleNamespace
+
+    from tactile_nlp.plausibility import constraint_words
+
+    soft = SimpleNamespace(structure=SimpleNamespace(motion="soft"))
+    hard = SimpleNamespace(structure=SimpleNamespace(motion="hard"))
+    assert "hard" not in constraint_words(soft) and "centroid" in constraint_words(soft)
+    assert constraint_words(hard) == "hard constraints"
