@@ -19,6 +19,8 @@ virtual machine (``mapaccum``), with no numpy call a step (results/simulator.md:
 from __future__ import annotations
 
 import functools
+import logging
+import time
 from dataclasses import dataclass
 
 import casadi as ca
@@ -186,6 +188,8 @@ def _step_inputs(
 
 _CHUNK = 500  # steps a call: CasADi takes 20x longer to build a mapaccum of 1,000 steps
 _IDLE_STEP = (0.0, 0.0, 1.0, 1.0, 1.0, 1.0)  # no travel, no push: pads the last call
+PROGRESS_EVERY_S = 2.0  # seconds between two progress lines of a long simulation
+_progress = logging.getLogger(__name__)  # the CLI shows it
 
 
 def _run_steps(
@@ -199,7 +203,13 @@ def _run_steps(
     n = len(inputs)
     states, sticking = np.empty((n, 11)), np.empty(n)
     state = state0
+    t0 = time.perf_counter()
+    due = t0 + PROGRESS_EVERY_S
     for a in range(0, n, _CHUNK):
+        if time.perf_counter() >= due:  # a long simulation says how far it is
+            due = time.perf_counter() + PROGRESS_EVERY_S
+            _progress.info("  simulated %s of %s samples (%.1f s)", f"{a + 1:,}",
+                           f"{n + 1:,}", time.perf_counter() - t0)
         block = inputs[a : a + _CHUNK]
         m = len(block)
         if m < _CHUNK:

@@ -160,3 +160,14 @@ def test_soft_motion_does_not_talk_of_hard_constraints():
     hard = SimpleNamespace(structure=SimpleNamespace(motion="hard"))
     assert "hard" not in constraint_words(soft) and "centroid" in constraint_words(soft)
     assert constraint_words(hard) == "hard constraints"
+
+
+def test_a_long_simulation_reports_its_progress(tmp_path, capsys, monkeypatch):
+    from tactile_nlp import exploration
+
+    monkeypatch.setattr(exploration, "PROGRESS_EVERY_S", 0.0)
+    assert main(["simulate", str(ROOT / "problems" / "square.yaml"), "--out",
+                 str(tmp_path / "s"), "--set", "data.simulate.steps=1200"]) == 0
+    lines = [ln for ln in capsys.readouterr().err.splitlines() if "simulated" in ln and
+             " of " in ln]
+    assert lines and lines[0].strip().startswith("simulated 1 of 1,200 samples")
