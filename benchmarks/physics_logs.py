@@ -33,6 +33,7 @@ from __future__ import annotations
 
 import argparse
 import re
+import sys
 import time
 from dataclasses import dataclass
 from pathlib import Path
@@ -426,6 +427,12 @@ def main() -> None:
     ap.add_argument("--steps", type=int, default=None, help="control steps (default: YAML's)")
     ap.add_argument("--yaml-only", action="store_true", help="rewrite the YAMLs only")
     a = ap.parse_args()
+    if not a.yaml_only:
+        import importlib.util
+
+        if importlib.util.find_spec("mujoco") is None:
+            sys.exit("physics_logs.py needs MuJoCo, an optional extra: "
+                     'pip install -e ".[physics]" (or pip install mujoco)')
     (ROOT / "problems" / "physics").mkdir(parents=True, exist_ok=True)
     for name in a.shapes:
         src = ROOT / "problems" / f"{name}.yaml"

@@ -113,8 +113,14 @@ class DaskExecutor(Executor):
     """An existing Dask cluster, reached through its scheduler's address."""
 
     def __init__(self, address: str) -> None:
-        from distributed import Client
+        try:
+            from distributed import Client
+        except ModuleNotFoundError as exc:  # an optional extra: say how to get it (exit 2)
+            from tactile_nlp.pipeline import PipelineError
 
+            raise PipelineError(
+                "--executor dask needs Dask's distributed package, an optional extra: "
+                "pip install -e \".[dask]\" (or pip install 'dask[distributed]')") from exc
         self.client = Client(address)
 
     def submit(self, fn: Callable[..., Any], *args: Any) -> Any:
