@@ -26,11 +26,13 @@ from tactile_nlp.config.problem import Problem, load_problem
 from tactile_nlp.data.contact_log import ContactLog, load_csv
 from tactile_nlp.estimate.outcome import Estimate, PipelineError, Truth
 from tactile_nlp.estimate.pipeline import estimate, load_data, result_record
+from tactile_nlp.online.replay import samples_of
 from tactile_nlp.online.tracker import Sample, Tracker, TrackState
 
 __all__ = [
     "ContactLog", "Estimate", "PipelineError", "Problem", "Result", "Sample", "Tracker",
-    "TrackState", "Truth", "load_log", "load_problem", "simulate", "solve", "solve_estimate",
+    "TrackState", "Truth", "load_log", "load_problem", "samples_of", "simulate", "solve",
+    "solve_estimate",
 ]
 
 

@@ -1,9 +1,10 @@
 """Command line: ``tactile-nlp simulate | solve | keys | sweep | export | bench | import |
 track | export-tracker``.
 
-Exit codes: 0 done; 1 unexpected error; 2 bad input (the message names the file, key or
-row; an ``--out`` that cannot be written is found before any work); 3 IPOPT did not converge
-(all results are still written); 130 interrupted (SIGINT), 143 terminated (SIGTERM), at any
+Exit codes (:data:`EXIT_CODES_HELP`): 0 done; 1 unexpected error; 2 bad input (the message
+names the file, key or row; an ``--out`` that cannot be written is found before any work); 3
+IPOPT did not converge, or the estimate is implausible or has no pose pinned down (all results
+are still written); 130 interrupted (SIGINT), 143 terminated (SIGTERM), at any
 stage: a run's files are moved into ``--out`` together only when all are written, so an
 interrupted run changes nothing there.
 """
@@ -20,10 +21,12 @@ from typing import Any
 from tactile_nlp import __version__
 from tactile_nlp.commands.common import (  # noqa: F401 (the exit codes, public here too)
     EXIT_BAD_INPUT,
+    EXIT_CODES_HELP,
     EXIT_ERROR,
     EXIT_INTERRUPTED,
     EXIT_NOT_CONVERGED,
     EXIT_OK,
+    HelpFormatter,
 )
 
 # Modules that add sub-commands: each has ``register(subparsers)``; a module missing from
@@ -69,6 +72,7 @@ def build_parser() -> argparse.ArgumentParser:
         description="Recover the shape and trajectory of a pushed planar object from contact "
         "points and normals (Yu et al., IROS 2015) as a CasADi NLP solved by IPOPT. "
         "Units: millimetres and radians.",
+        epilog=EXIT_CODES_HELP, formatter_class=HelpFormatter,
     )
     parser.add_argument("--version", action="version", version=f"tactile-nlp {__version__}")
     sub = parser.add_subparsers(dest="command", required=True, metavar="COMMAND")
@@ -81,7 +85,23 @@ def build_parser() -> argparse.ArgumentParser:
                 raise
             continue
         module.register(sub)
+    _common_options(sub)
     return parser
+
+
+def _common_options(sub: Any) -> None:
+    """Every sub-command (the plugins' and nested ones too): defaults and exit codes in its
+    help, and ``--verbose``."""
+    for command in sub.choices.values():
+        command.formatter_class = HelpFormatter
+        if command.epilog is None:
+            command.epilog = EXIT_CODES_HELP
+        command.add_argument("--verbose", action="store_true", default=argparse.SUPPRESS,
+                             help="also show the libraries' own messages (CasADi, IPOPT) on "
+                             "stderr (default: hidden)")
+        for action in command._actions:
+            if isinstance(action, argparse._SubParsersAction):
+                _common_options(action)
 
 
 def _user_errors() -> tuple[type[BaseException], ...]:
@@ -98,6 +118,7 @@ def main(argv: list[str] | None = None) -> int:
     """Run one sub-command; its exit code. SIGINT and SIGTERM are handled from the start
     (the imports of the sub-commands included): exit 128 + the signal number."""
     from tactile_nlp.base import interrupts
+    from tactile_nlp.base.stderr_filter import library_lines_hidden
 
     interrupts.reset()
     try:
@@ -106,7 +127,8 @@ def main(argv: list[str] | None = None) -> int:
             args = parser.parse_args(argv)
             func: Callable[[argparse.Namespace], int] = args.func
             _show_progress()
-            return func(args)
+            with library_lines_hidden(not getattr(args, "verbose", False)):
+                return func(args)
     except SystemExit:
         raise
     except BaseException as exc:

@@ -11,12 +11,36 @@ from pathlib import Path
 EXIT_OK, EXIT_ERROR, EXIT_BAD_INPUT, EXIT_NOT_CONVERGED = 0, 1, 2, 3
 EXIT_INTERRUPTED = 130  # 128 + SIGINT; SIGTERM gives 143
 
-EXIT_CODES_HELP = (
-    "exit codes: 0 done; 1 unexpected error; 2 bad input (the message names the file, key "
-    "or row); 3 the solver did not converge or the estimate is implausible (results are "
-    "still written); 130 interrupted (SIGINT), 143 terminated (SIGTERM): nothing in --out "
-    "is replaced"
-)
+EXIT_CODES_HELP = """exit codes:
+  0    done (a solve: converged, and the estimate is plausible)
+  1    unexpected error (a bug: please report it with the command)
+  2    bad input or command line: the message names the file, key or row
+  3    the solver did not converge, or its estimate is implausible or unpinned
+       (the results of its last iterate are still written, with a warning)
+  130  interrupted (SIGINT, Ctrl-C); nothing in --out is replaced
+  143  terminated (SIGTERM); nothing in --out is replaced"""
+
+
+class HelpFormatter(argparse.ArgumentDefaultsHelpFormatter):
+    """Defaults shown; a text's lines that start with a space kept as they are (the exit
+    code table), the others wrapped."""
+
+    def _get_help_string(self, action: argparse.Action) -> str | None:
+        """The help with '(default: X)' where X says something (not None, False, [] or a
+        default the help already names)."""
+        text = action.help or ""
+        if action.default in (None, False, [], argparse.SUPPRESS) or "default" in text:
+            return action.help
+        return super()._get_help_string(action)
+
+    def _fill_text(self, text: str, width: int, indent: str) -> str:
+        out = []
+        for line in text.splitlines():
+            if line.startswith(" ") or not line:
+                out.append(indent + line)
+            else:
+                out.append(super()._fill_text(line, width, indent))
+        return "\n".join(out)
 
 
 def add_problem_args(p: argparse.ArgumentParser) -> None:

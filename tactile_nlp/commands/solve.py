@@ -9,6 +9,7 @@ from typing import Any
 
 from tactile_nlp.commands.common import (
     EXIT_BAD_INPUT,
+    EXIT_CODES_HELP,
     EXIT_NOT_CONVERGED,
     EXIT_OK,
     add_out_arg,
@@ -60,7 +61,7 @@ def cmd_solve(args: argparse.Namespace) -> int:
     from tactile_nlp.base.fileio import check_output_dir
     from tactile_nlp.config.problem import load_problem
     from tactile_nlp.estimate.data_checks import check_simulated_knots
-    from tactile_nlp.estimate.diagnostics import time_line_text
+    from tactile_nlp.estimate.diagnostics import knot_intervals_text
     from tactile_nlp.estimate.pipeline import estimate, load_data, summary
     from tactile_nlp.output.report import write_estimate
 
@@ -83,7 +84,7 @@ def cmd_solve(args: argparse.Namespace) -> int:
     info = summary(problem, result, time.perf_counter() - t0)
     files = write_estimate(args.out, info, result, log, truth,
                            problem.estimator_probe_radius(), plots=not args.no_plots)
-    say(f"{problem.name}: {time_line_text(result)}")
+    say(f"{problem.name}: {knot_intervals_text(result)}")
     s = result.solve
     g = info["G_mm"]
     g0 = info["G_initial_mm"]
@@ -92,7 +93,8 @@ def cmd_solve(args: argparse.Namespace) -> int:
         say(f"stage '{st.stage}': {st.status} after {st.iterations} iterations")
     say(f"{s.status} after {s.iterations} iterations, cost {s.f:.6g}{metric}; "
          f"build {result.total_build_s:.2f} s, solve {result.total_solve_s:.2f} s"
-         + (f" (all {len(result.stages) + 1} stages)" if result.stages else ""))
+         + (f" (summed over {len(result.stages) + 1} solves: result.json's stages and "
+            "the last)" if result.stages else ""))
     for f in files:
         print(f)
     for w in result.warnings:
@@ -127,8 +129,8 @@ def register(subparsers: Any) -> None:
         "solve", help="estimate shape and poses; write result.json, CSV, PNGs",
         description="Simulate or load the contact log, build the NLP, make the "
         "initial guess, solve with IPOPT, evaluate against the truth when known, "
-        "and write OUT/result.json, OUT/poses.csv and figures. Exit code 3 if "
-        "IPOPT did not converge (results are still written).")
+        "and write OUT/result.json, OUT/poses.csv and figures.",
+        epilog=EXIT_CODES_HELP)
     add_problem_args(p)
     add_out_arg(p)
     p.add_argument("--compiled", type=Path, default=None, metavar="DIR",

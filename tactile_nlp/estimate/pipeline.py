@@ -6,6 +6,7 @@ number comes from the same code path.
 
 from __future__ import annotations
 
+import logging
 import time
 from collections.abc import Callable
 from dataclasses import replace
@@ -19,7 +20,7 @@ from tactile_nlp.config.problem import Problem
 from tactile_nlp.data.contact_log import ContactLog, load_csv
 from tactile_nlp.data.simulator import SimulationInfo, add_observation_noise, contour_following
 from tactile_nlp.data.timeline import Timeline, classify, normal_glitches, without_glitches
-from tactile_nlp.estimate import data_checks, plausibility, stages
+from tactile_nlp.estimate import data_checks, plausibility, solve_progress, stages
 from tactile_nlp.estimate.continuation import interpolate_poses, transfer_shape
 from tactile_nlp.estimate.diagnostics import (  # noqa: F401 (public here: the pipeline's findings)
     physics_record,
@@ -41,7 +42,7 @@ from tactile_nlp.estimate.initial_guess import (
 from tactile_nlp.estimate.metrics import G_metric, evaluate
 from tactile_nlp.estimate.outcome import Estimate, PipelineError, Truth, _finite
 from tactile_nlp.estimate.partial_logs import is_partial, known_shape_guess, partial_guess
-from tactile_nlp.estimate.solver import solve
+from tactile_nlp.estimate.solver import make_solver, solve
 from tactile_nlp.estimate.stages import (  # noqa: F401 (public here: peers, benchmarks)
     with_estimation,
 )
@@ -287,6 +288,9 @@ def hold_first_pose(problem: Problem, lay: Any, x0: np.ndarray, lbx: np.ndarray,
         problem.estimation.initial_guess.pose, dtype=float)
 
 
+_progress = logging.getLogger("tactile_nlp.estimate.pipeline")  # the time line before the solve
+
+
 def estimate(
     problem: Problem,
     log: ContactLog,
@@ -311,6 +315,8 @@ def estimate(
     log, glitches = estimator_rows(problem, log)
     timeline = time_line_of(problem, log)
     data_warnings = data_checks.enforce(found, problem.source)  # DataError: nothing to solve
+    glitched = f"; {len(glitches)} rows with a glitching normal read as without contact"
+    _progress.info("%s: %s%s", problem.name, timeline.summary(), glitched if len(glitches) else "")
 
     def solve_stage(p: Problem, start: Estimate | None, final: bool) -> Estimate:
         return _solve_once(p, log, truth, solver_factory if final else None, start, timeline)
@@ -322,9 +328,17 @@ def estimate(
     result.glitch_rows = [int(i) for i in glitches]
     result.warnings += physics_warnings(problem, result)
     result.unpinned = unpinned_knots(result.data, result.poses)
+    if holds_first_pose(problem):  # the held (measured) first pose pins its run
+        result.unpinned = [r for r in result.unpinned if r[0] != 0]
     result.warnings += [unpinned_warning(result, a, b, u) for a, b, u in result.unpinned]
     if problem.estimation.uncertainty.enabled:
         attach_uncertainty(result, problem)
+    if sum(b - a + 1 for a, b, _ in result.unpinned) >= len(result.knots):
+        result.solve.success = False  # exit 3: no pose of this result is an estimate
+        result.warnings.append("no pose is pinned down by the data: the result is not an "
+                               "estimate of the trajectory (give the first pose, "
+                               "estimation.initial_guess.pose with hold_pose, or push "
+                               "more than one face)")
     return result
 
 
@@ -396,6 +410,10 @@ def _solve_once(
     p = pack_parameters(lay, data, est, mu_c)
     options = est.solver
     solver = None if solver_factory is None else solver_factory(nlp, options)
+    if solver is None and solve_progress.wanted():  # a line every second or two
+        solver = make_solver(nlp, options,
+                             iteration_callback=solve_progress.progress_callback(
+                                 nlp, truth, data.knots))
     out = solve(nlp, x0, p, lbx, ubx, options, solver=solver)
     shape, poses, c_x = lay.unpack_x(out.x)
     c = c_x if c_x is not None else ph.c_scale * float(limit_surface_c(shape))
@@ -426,7 +444,8 @@ def _check_plausibility(result: Estimate, mode: str, log: ContactLog,
         return
     s = result.solve
     pl = plausibility.check(result.shape, result.poses, result.c, result.data, log.probe,
-                            s.constraint_violation, initial_shape, shape_known=mode == "P")
+                            s.constraint_violation, initial_shape, shape_known=mode == "P",
+                            constraints=plausibility.constraint_words(result.nlp))
     result.plausibility = pl
     if mode == "PS" and pl.coverage is not None and pl.coverage < COVERAGE_WARNING:
         result.warnings.append(

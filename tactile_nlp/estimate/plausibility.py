@@ -120,6 +120,15 @@ def outline_coverage(shape: np.ndarray, poses: np.ndarray, contact: np.ndarray,
     return float(bins.mean())
 
 
+def constraint_words(nlp: Any) -> str:
+    """What the NLP's equality constraints are, for a message: the motion model's when it is
+    hard, else only the outline's centroid at the object-frame origin."""
+    structure = getattr(nlp, "structure", None)
+    if structure is not None and getattr(structure, "motion", "hard") == "soft":
+        return "centroid constraints (the outline's centroid at the object origin)"
+    return "hard constraints"
+
+
 def check(
     shape: np.ndarray,
     poses: np.ndarray,
@@ -129,9 +138,11 @@ def check(
     constraint_violation: float,
     initial_shape: np.ndarray,
     shape_known: bool = False,
+    constraints: str = "hard constraints",
 ) -> Plausibility:
     """The plausibility of an estimate (shape, poses at ``data.knots``, c) of the log whose
-    estimator rows have the probe centres ``probe`` (see the module docstring)."""
+    estimator rows have the probe centres ``probe`` (see the module docstring);
+    ``constraints`` names the NLP's equality constraints in the message."""
     out = Plausibility(intervals=int(data.n_knots - 1),
                        motion_intervals=int(len(data.motion_intervals)))
     x = np.concatenate([np.ravel(shape), np.ravel(poses), [c]])
@@ -165,7 +176,7 @@ def check(
     else:
         out.add("c", f"the limit-surface constant c = {c:.4g} mm is not positive")
     if constraint_violation > CONSTRAINT_TOL:
-        out.add("constraints", f"the hard constraints are violated by "
+        out.add("constraints", f"the {constraints} are violated by "
                 f"{constraint_violation:.3g} (limit {CONSTRAINT_TOL:g} mm, rad)")
     if out.blow_up and out.motion_intervals < 0.5 * out.intervals:
         out.add("note",

@@ -7,6 +7,7 @@ sweep's); it selects matplotlib's file-only backend (Agg) before pyplot is impor
 from __future__ import annotations
 
 from pathlib import Path
+from textwrap import fill
 
 import matplotlib
 
@@ -18,6 +19,8 @@ DPI = 120
 MAX_ARROWS = 300
 ARROW_MM = 5.0
 NEARBY_KNOTS = 5
+MAX_BAND_FRACTION = 0.25  # no uncertainty mark wider than this share of the view's half-width
+TITLE_CHARS = 60  # titles longer than this wrap
 
 EST_COLOR = "tab:blue"
 TRUE_COLOR = "black"
@@ -35,3 +38,9 @@ def save_figure(fig: plt.Figure, path: str | Path) -> Path:
     finally:
         plt.close(fig)
     return out
+
+
+def wrap_title(text: str, width: int = TITLE_CHARS) -> str:
+    """``text`` wrapped onto lines of at most ``width`` characters (a long title otherwise
+    runs past the figure)."""
+    return "\n".join(fill(line, width) for line in str(text).splitlines() or [""])
