@@ -44,7 +44,7 @@ from tactile_nlp.bench_report import (  # noqa: F401 (the bench's tables, public
     write_markdown,
 )
 from tactile_nlp.bench_trace import IterationTrace
-from tactile_nlp.fileio import check_output_dir, write_text_atomic
+from tactile_nlp.fileio import check_output_dir, output_path, write_text_atomic
 
 DEFAULT_PROBLEM = Path("problems/square.yaml")
 RAW_STEPS = 10_000  # the square's simulated log length
@@ -571,7 +571,7 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
                    help="BLAS and OpenMP threads of each worker (OPENBLAS_NUM_THREADS, "
                    "OMP_NUM_THREADS, MKL_NUM_THREADS), the same for every solver")
     p.add_argument("--timeout", type=float, default=900.0, help="per-configuration limit, s")
-    p.add_argument("--out", default="results", help="output folder")
+    p.add_argument("--out", type=output_path, default="results", help="output folder")
     p.add_argument("--markdown", action="store_true", help="also write OUT/benchmarks.md")
 
 

@@ -169,12 +169,13 @@ def build_parser() -> argparse.ArgumentParser:
         "Units: millimetres and radians.",
     )
     sub = parser.add_subparsers(dest="command", required=True, metavar="COMMAND")
+    from tactile_nlp.fileio import output_path
 
     p = sub.add_parser("simulate", help="simulate contour following; write contacts.csv + PNG",
                        description="Simulate the problem's push (data.simulate) and write "
                        "OUT/contacts.csv and OUT/contacts.png (like the paper's Fig. 2b).")
     _add_problem_args(p)
-    p.add_argument("--out", type=Path, required=True, help="output folder")
+    p.add_argument("--out", type=output_path, required=True, help="output folder")
     p.set_defaults(func=cmd_simulate)
 
     p = sub.add_parser("solve", help="estimate shape and poses; write result.json, CSV, PNGs",
@@ -183,7 +184,7 @@ def build_parser() -> argparse.ArgumentParser:
                        "and write OUT/result.json, OUT/poses.csv and figures. Exit code 3 if "
                        "IPOPT did not converge (results are still written).")
     _add_problem_args(p)
-    p.add_argument("--out", type=Path, required=True, help="output folder")
+    p.add_argument("--out", type=output_path, required=True, help="output folder")
     p.add_argument("--compiled", type=Path, default=None, metavar="DIR",
                    help="solve with the compiled library exported to DIR by `tactile-nlp export`")
     p.add_argument("--no-plots", action="store_true", help="skip the figures")

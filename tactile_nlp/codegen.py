@@ -10,9 +10,9 @@ code size does not grow with the number of knots.
 The same library serves Python: :func:`estimate_compiled` loads it with
 ``nlpsol('tactile_nlp', 'ipopt', 'libtactile_nlp.so', opts)``, after checking that the problem
 builds the same NLP structure as the one exported (``manifest.json``) and that the library
-is whole: the manifest records its size and SHA-256, and a library that differs (rebuilt
-with ``make``) is loaded only if its ELF structure fits in the file (a truncated library
-used to crash the process with a bus error when loaded). The export is written into a
+is whole: the manifest records its size and SHA-256, and a library that differs (damaged,
+or rebuilt with ``make``) is refused before it is loaded (a flipped bit used to give a
+wrong result or a segfault, a truncated library a bus error). The export is written into a
 staging folder and moved into ``OUT`` when complete (manifest.json last): an interrupted or
 failed export leaves an earlier one in place.
 
@@ -42,7 +42,13 @@ import casadi as ca
 import numpy as np
 
 from tactile_nlp.data_checks import check_simulated_knots
-from tactile_nlp.fileio import check_output_dir, jsonable, staged_outputs, write_text_atomic
+from tactile_nlp.fileio import (
+    check_output_dir,
+    jsonable,
+    output_path,
+    staged_outputs,
+    write_text_atomic,
+)
 from tactile_nlp.layout import global_scalar
 from tactile_nlp.pipeline import Estimate, PipelineError, Truth, estimate, load_data
 from tactile_nlp.problem import Problem
@@ -466,17 +472,27 @@ def elf_problem(path: Path) -> str | None:
 
 
 def check_library(lib: Path, manifest: dict[str, Any]) -> str | None:
-    """Refuse a library that is damaged; a note (not an error) when it differs from the one
-    the export recorded but is whole (rebuilt with ``make``, say)."""
+    """Refuse a library that is damaged or differs from the one the export compiled (size
+    or SHA-256 in manifest.json: a flipped bit, a rebuild): it is never loaded, since a
+    library that is not what was exported can crash the process or solve another problem.
+    A note (not an error) for a library the export did not compile (``--inputs-only``,
+    then ``make``): nothing records what it should be."""
     if not lib.is_file():
         raise CodegenError(f"{lib}: missing: run `make` in {lib.parent} or export again")
     why = elf_problem(lib)
     if why is not None:
         raise CodegenError(f"{lib}: damaged: {why}; run `make` in {lib.parent} or export again")
     recorded = manifest.get("files", {}).get(lib.name)
-    if isinstance(recorded, dict) and file_record(lib) != recorded:
-        return (f"{lib} differs from the library the export recorded (size or SHA-256 in "
-                "manifest.json): rebuilt? it is used as it is")
+    if not isinstance(recorded, dict):
+        return (f"{lib}: built after an export with --inputs-only; the export recorded no "
+                "checksum to verify it against")
+    have = file_record(lib)
+    if have != recorded:
+        raise CodegenError(
+            f"{lib}: differs from the library the export compiled ({have['bytes']} bytes, "
+            f"SHA-256 {have['sha256'][:12]}..., the manifest {recorded.get('bytes')} bytes, "
+            f"{str(recorded.get('sha256'))[:12]}...): damaged or rebuilt, it is not used; "
+            "export again (`--opt` chooses the compiler flags)")
     return None
 
 
@@ -574,7 +590,7 @@ def register(subparsers: Any) -> None:
     p.add_argument("problem", type=Path, help="problem YAML file (units: mm, rad)")
     p.add_argument("--set", dest="overrides", action="append", default=[],
                    metavar="KEY.PATH=VALUE", help="override a key of the YAML (repeatable)")
-    p.add_argument("--out", type=Path, required=True, help="output folder")
+    p.add_argument("--out", type=output_path, required=True, help="output folder")
     p.add_argument("--opt", default=DEFAULT_OPT,
                    help=f"optimisation flags, e.g. --opt=-O2 (default {DEFAULT_OPT})")
     p.add_argument("--inputs-only", action="store_true",

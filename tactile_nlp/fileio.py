@@ -9,8 +9,10 @@ gets ordinary permissions (0666 less the umask), not ``mkstemp``'s 0600.
 poses.csv and figures; an export's folder): they are written into a staging folder inside
 the output folder and moved into place only when the run completes, with SIGINT and SIGTERM
 held back for that short commit; the previous run's files that this run does not produce
-are removed. An interrupted or failed run leaves the output folder as it was (a run killed
-outright may leave a ``.partial-*`` folder, which the next run into it removes).
+are removed, if the folder's record of what the tool wrote there (``WRITTEN``) lists them
+as they are (a user's file of the same name is never removed). An interrupted or failed run
+leaves the output folder as it was (a run killed outright may leave a ``.partial-*`` folder,
+which the next run into it removes).
 :func:`check_output_dir` finds, before any work, an ``--out`` that cannot be written, and
 :func:`exclusive_lock` keeps two runs out of one folder.
 
@@ -144,6 +146,50 @@ def decode_text(data: bytes) -> str:
         ) from None
 
 
+class TooLargeError(ValueError):
+    """An input larger than its bound (a file, or a stream such as ``/dev/zero``)."""
+
+
+CHUNK_BYTES = 1 << 20  # read_bounded reads this much at a time
+
+
+def read_bounded(path: str | Path, limit: int, what: str = "file") -> bytes:
+    """The bytes of ``path``, read in chunks and refused (:class:`TooLargeError`) past
+    ``limit`` bytes, so that an endless stream (``/dev/zero``, a pipe) is never read whole.
+    A NUL byte (binary data) is refused as soon as its chunk is read (:class:`NotTextError`):
+    a text reader gets no further. Raises OSError where the file cannot be read."""
+    parts: list[bytes] = []
+    size = 0
+    with open(path, "rb") as f:
+        while True:
+            chunk = f.read(CHUNK_BYTES)
+            if not chunk:
+                break
+            nul = chunk.find(b"\x00")
+            if nul >= 0:
+                head = b"".join(parts) + chunk[:nul]
+                raise NotTextError(
+                    f"not a text file: NUL byte at offset {size + nul} (a binary file, or "
+                    "UTF-16 text; save it as UTF-8)", size + nul, head.count(b"\n") + 1)
+            size += len(chunk)
+            if size > limit:
+                raise TooLargeError(f"{what} larger than {limit / 1e6:g} MB (the bound of "
+                                    f"such a file): is it the right file?")
+            parts.append(chunk)
+    return b"".join(parts)
+
+
+def output_path(text: str) -> Path:
+    """argparse type of ``--out``: a folder path; an empty one is refused (``Path('')`` is
+    the current folder, where a run would write among, and remove, the user's files)."""
+    import argparse
+
+    if not text.strip():
+        raise argparse.ArgumentTypeError(
+            f"expected a folder, got {text!r} (the current folder is '.')")
+    return Path(text)
+
+
 # --------------------------------------------------------------------------------------------
 # Output folders
 # --------------------------------------------------------------------------------------------
@@ -222,9 +268,10 @@ def staged_outputs(
     """A staging folder for the outputs of one run into ``out``; when the block completes,
     every file written below it is moved to the same place in ``out`` (``last``, e.g.
     ``result.json``, after all others) and each path in ``managed`` (this kind of run's
-    outputs, relative to ``out``) that the run did not produce is removed, with SIGINT and
-    SIGTERM held back meanwhile. On an exception (an interrupt included) nothing in ``out``
-    changes and the staging folder is removed."""
+    outputs, relative to ``out``) that the run did not produce is removed, if the folder's
+    record (:data:`WRITTEN`) says a run of the tool wrote it as it is (a file of the user's
+    of that name stays), with SIGINT and SIGTERM held back meanwhile. On an exception (an
+    interrupt included) nothing in ``out`` changes and the staging folder is removed."""
     out = Path(out)
     out.mkdir(parents=True, exist_ok=True)
     _remove_stale_staging(out)
@@ -234,17 +281,67 @@ def staged_outputs(
         produced = _files_below(stage)
         made = {q for p in produced for q in (p, *p.parents)}  # files and their folders
         final = [p for p in produced if str(p) == last]
+        ours = read_written(out)
+        gone = [n for n in managed if Path(n) not in made and _ours(out, n, ours)]
+        records = {str(rel): file_digest(stage / rel) for rel in produced}
         with interrupts.deferred():
             for rel in produced:
                 if rel not in final:
                     _move(stage / rel, out / rel)
-            for name in managed:
-                if Path(name) not in made:
-                    _remove(out / name)
+            for name in gone:
+                _remove(out / name)
+                for k in [k for k in ours if k == name or k.startswith(name + "/")]:
+                    del ours[k]
             for rel in final:
                 _move(stage / rel, out / rel)
+            _write_written(out, {**ours, **records})
     finally:
         shutil.rmtree(stage, ignore_errors=True)
+
+
+WRITTEN = ".tactile_nlp_written.json"  # an output folder's record of the files runs wrote
+
+
+def file_digest(path: Path) -> dict[str, Any]:
+    """Size and SHA-256 of a file, as an output folder's record keeps them."""
+    import hashlib
+
+    h = hashlib.sha256()
+    with open(path, "rb") as f:
+        for chunk in iter(lambda: f.read(CHUNK_BYTES), b""):
+            h.update(chunk)
+    return {"bytes": path.stat().st_size, "sha256": h.hexdigest()}
+
+
+def read_written(out: Path) -> dict[str, Any]:
+    """The record of the files earlier runs wrote into ``out`` (path -> size and SHA-256);
+    empty when there is none or it is not readable."""
+    try:
+        d = json.loads(read_bounded(Path(out) / WRITTEN, 16 << 20).decode("utf-8"))
+    except (OSError, ValueError):
+        return {}
+    return d.get("files", {}) if isinstance(d, dict) and isinstance(d.get("files"), dict) else {}
+
+
+def _ours(out: Path, name: str, ours: dict[str, Any]) -> bool:
+    """Whether ``out/name`` (a file, or a folder of files) is what runs of the tool wrote
+    there, as the folder's record says (each file's size and SHA-256): only then is it
+    removed, never a file of the user's."""
+    path = out / name
+    if path.is_symlink() or not path.exists():
+        return False
+    files = sorted(p for p in path.rglob("*") if not p.is_dir()) if path.is_dir() else [path]
+    try:
+        return all(not p.is_symlink() and ours.get(str(p.relative_to(out))) == file_digest(p)
+                   for p in files)
+    except OSError:
+        return False
+
+
+def _write_written(out: Path, files: dict[str, Any]) -> None:
+    """Write the record of the files in ``out`` that runs of the tool wrote."""
+    files = {k: v for k, v in sorted(files.items()) if (out / k).exists()}
+    write_json_atomic(out / WRITTEN, {"files": files})
 
 
 def _move(src: Path, target: Path) -> None:

@@ -23,7 +23,7 @@ from typing import Any
 
 import numpy as np
 
-from tactile_nlp.fileio import write_text_atomic
+from tactile_nlp.fileio import check_output_dir, output_path, write_text_atomic
 
 
 def _log(msg: str) -> None:
@@ -45,6 +45,7 @@ def cmd_track(args: argparse.Namespace) -> int:
 
     t_start = time.perf_counter()
     problem = load_problem(args.problem, args.overrides)
+    check_output_dir(args.out)  # before the replay (an OutputError: exit 2)
     log, truth, _ = load_data(problem)
     online, est = problem.online, problem.estimation
     n_knots = knots_in(log, est.subsample)
@@ -172,7 +173,7 @@ def register(subparsers: Any) -> None:
     p.add_argument("problem", type=Path, help="problem YAML file (units: mm, rad)")
     p.add_argument("--set", dest="overrides", action="append", default=[],
                    metavar="KEY.PATH=VALUE", help="override a key of the YAML (repeatable)")
-    p.add_argument("--out", type=Path, required=True, help="output folder")
+    p.add_argument("--out", type=output_path, required=True, help="output folder")
     p.add_argument("--realtime", action="store_true",
                    help="deliver the samples at their recorded rate (online.time_unit_s "
                    "seconds per unit of t), not as fast as the tracker takes them")

@@ -39,13 +39,15 @@ from tactile_nlp.codegen import (
     DEFAULT_OPT,
     MANIFEST_VERSION,
     CodegenError,
+    check_library,
     check_structure,
     compile_folder,
+    file_record,
     find_compiler,
     read_manifest,
     structure_dict,
 )
-from tactile_nlp.fileio import write_text_atomic
+from tactile_nlp.fileio import check_output_dir, output_path, staged_outputs, write_text_atomic
 from tactile_nlp.layout import limit_surface_function
 from tactile_nlp.mechanics import step_normal_xy
 from tactile_nlp.online import GAUGE_WEIGHT, TRACKING, Tracker
@@ -222,7 +224,19 @@ def export_tracker(problem: Problem, folder: Path, opt: str = DEFAULT_OPT,
     w, _ = tracker._window(tracker.first)
     if tracker.W - 1 != len(w.structure.intervals()):
         raise CodegenError("the exported window needs a motion term on every interval")
-    folder.mkdir(parents=True, exist_ok=True)
+    with staged_outputs(folder, TRACKER_FILES, last="manifest.json") as stage:
+        return _write_tracker(problem, stage, tracker, w, samples, i, opt, compile_code)
+
+
+TRACKER_FILES = (f"{GENERATED}.c", f"{GENERATED}.h", "tactile_track.h", f"{DRIVER}.c",
+                 "Makefile", "start", "samples.csv", "reference", "README.md", LIBRARY, DRIVER,
+                 "manifest.json")  # what an export of the tracker writes (all replaced)
+
+
+def _write_tracker(problem: Problem, folder: Path, tracker: Tracker, w: Window,
+                   samples: list[Any], i: int, opt: str, compile_code: bool) -> dict[str, Any]:
+    """Write the tracker's export into ``folder`` (a staging folder) from the tracker at
+    the start of its tracking phase (sample ``i``); returns the manifest."""
     write_start(folder / "start", tracker)
     write_text_atomic(folder / "samples.csv", _rows_csv(samples[i:]))
     t0 = time.perf_counter()
@@ -255,6 +269,7 @@ def export_tracker(problem: Problem, folder: Path, opt: str = DEFAULT_OPT,
     }
     if compile_code:
         manifest["time_s"].update(compile_folder(folder, opt, _commands))
+        manifest["files"] = {name: file_record(folder / name) for name in (LIBRARY, DRIVER)}
     write_text_atomic(folder / "manifest.json", json.dumps(manifest, indent=1) + "\n")
     (folder / "README.md").write_text(_readme(problem, manifest))
     return manifest
@@ -301,9 +316,8 @@ def compiled_functions(folder: Path) -> Any:
     if manifest.get("kind") != "tracker":
         raise CodegenError(f"{folder}: an export of the batch NLP, not of the tracker "
                            "(`tactile-nlp export-tracker`)")
-    lib = folder / manifest.get("library", LIBRARY)
-    if not lib.is_file():
-        raise CodegenError(f"{lib}: missing: run `make` in {folder} or export again")
+    lib = folder / str(manifest.get("library", LIBRARY))
+    check_library(lib, manifest)
 
     def load(window: Window) -> dict[str, ca.Function]:
         check_structure(manifest, window.nlp, folder)
@@ -316,6 +330,7 @@ def cmd_export_tracker(args: argparse.Namespace) -> int:
     from tactile_nlp.problem import load_problem
 
     problem = load_problem(args.problem, args.overrides)
+    check_output_dir(args.out)  # before the tracker's run
     if not args.inputs_only:
         find_compiler()
     print(f"{problem.name}: running the Python tracker to its tracking phase, generating C "
@@ -344,7 +359,7 @@ def register(subparsers: Any) -> None:
     p.add_argument("problem", type=Path, help="problem YAML file (units: mm, rad)")
     p.add_argument("--set", dest="overrides", action="append", default=[],
                    metavar="KEY.PATH=VALUE", help="override a key of the YAML (repeatable)")
-    p.add_argument("--out", type=Path, required=True, help="output folder")
+    p.add_argument("--out", type=output_path, required=True, help="output folder")
     p.add_argument("--opt", default=DEFAULT_OPT, help=f"optimisation flags (default {DEFAULT_OPT})")
     p.add_argument("--inputs-only", action="store_true", help="do not compile")
     p.set_defaults(func=cmd_export_tracker)

@@ -139,10 +139,20 @@ def test_manifest_records_the_library_and_a_damaged_copy_is_refused(
     (copy / codegen.LIBRARY).write_bytes(lib[: len(lib) - 4096])  # truncated: a bus error once
     with pytest.raises(codegen.CodegenError, match="damaged: .*truncated"):
         codegen.compiled_solver_factory(copy)
-    # rebuilt (another library, whole): a note, and it is used
-    (copy / codegen.LIBRARY).write_bytes(lib + b"\0" * 16)
-    assert "differs from the library the export recorded" in codegen.check_library(
-        copy / codegen.LIBRARY, m)
+    # whole but not the library exported (one flipped bit in its code, or rebuilt): refused
+    # before it is loaded, never used (a flipped bit gave a wrong result, or a segfault)
+    flipped = bytearray(lib)
+    flipped[len(lib) // 2] ^= 0x10
+    for other in (bytes(flipped), lib + b"\0" * 16):
+        (copy / codegen.LIBRARY).write_bytes(other)
+        assert codegen.elf_problem(copy / codegen.LIBRARY) is None  # the ELF check passes
+        with pytest.raises(codegen.CodegenError, match="differs from the library the export "
+                           "compiled.*not used; export again"):
+            codegen.compiled_solver_factory(copy)
+    # built by hand after --inputs-only: no record to check against, a note
+    del m["files"]
+    (copy / codegen.LIBRARY).write_bytes(lib)
+    assert "recorded no checksum" in codegen.check_library(copy / codegen.LIBRARY, m)
 
 
 def test_elf_check_by_hand(tmp_path: Path) -> None:

@@ -109,12 +109,14 @@ def test_normalise_sorts_keys_and_compares_equal_after_a_file_round_trip(tmp_pat
 
 
 def test_staged_outputs_move_in_together_and_remove_what_the_run_did_not_make(tmp_path):
-    from tactile_nlp.fileio import staged_outputs
+    from tactile_nlp.fileio import WRITTEN, staged_outputs
 
     out = tmp_path / "out"
-    out.mkdir()
-    for name in ("result.json", "a.png", "b.png", "other.txt"):
-        (out / name).write_text(f"old {name}")
+    managed = ["result.json", "a.png", "b.png", "sub"]
+    with staged_outputs(out, managed) as st:  # an earlier run: its b.png is recorded
+        for name in ("result.json", "a.png", "b.png"):
+            (st / name).write_text(f"old {name}")
+    (out / "other.txt").write_text("old other.txt")
     order: list[str] = []
     real_replace = os.replace
 
@@ -124,7 +126,6 @@ def test_staged_outputs_move_in_together_and_remove_what_the_run_did_not_make(tm
 
     os.replace = spy
     try:
-        managed = ["result.json", "a.png", "b.png", "sub"]
         with staged_outputs(out, managed, last="result.json") as st:
             (st / "result.json").write_text("new")
             (st / "a.png").write_text("new a")
@@ -133,11 +134,36 @@ def test_staged_outputs_move_in_together_and_remove_what_the_run_did_not_make(tm
             assert st.parent == out and st.name.startswith(".partial-")
     finally:
         os.replace = real_replace
-    assert order[-1] == "result.json"  # the done mark last
-    assert {p.name: p.read_text() for p in out.iterdir() if p.is_file()} == {
-        "result.json": "new", "a.png": "new a", "other.txt": "old other.txt"}  # b.png gone
+    assert [n for n in order if n != WRITTEN][-1] == "result.json"  # the done mark last
+    assert {p.name: p.read_text() for p in out.iterdir() if p.is_file() and p.name != WRITTEN
+            } == {"result.json": "new", "a.png": "new a", "other.txt": "old other.txt"}
     assert (out / "sub" / "x.txt").read_text() == "new x"
     assert not list(out.glob(".partial-*"))
+    assert sorted(json.loads((out / WRITTEN).read_text())["files"]) == [
+        "a.png", "result.json", "sub/x.txt"]
+
+
+def test_staged_outputs_never_remove_a_file_the_tool_did_not_write(tmp_path):
+    """A run that writes fewer files (--no-plots) removes the figures an earlier run wrote,
+    never a user's file of the same name, nor one the user changed since."""
+    from tactile_nlp.fileio import staged_outputs
+
+    out = tmp_path / "out"
+    out.mkdir()
+    (out / "estimate.png").write_bytes(b"the user's own figure")
+    managed = ["result.json", "estimate.png", "instants.png", "sub"]
+    (out / "sub").mkdir()
+    (out / "sub" / "notes.txt").write_text("the user's")
+    with staged_outputs(out, managed) as st:
+        (st / "result.json").write_text("new")
+    assert (out / "estimate.png").read_bytes() == b"the user's own figure"
+    assert (out / "sub" / "notes.txt").read_text() == "the user's"
+    with staged_outputs(out, managed) as st:  # the tool's instants.png, then edited by hand
+        (st / "instants.png").write_text("the tool's")
+    (out / "instants.png").write_text("edited by the user")
+    with staged_outputs(out, managed) as st:
+        (st / "result.json").write_text("newer")
+    assert (out / "instants.png").read_text() == "edited by the user"
 
 
 def test_staged_outputs_change_nothing_when_the_run_fails(tmp_path):
@@ -195,7 +221,9 @@ def test_the_commit_holds_signals_back(tmp_path):
     finally:
         os.replace = real_replace
         interrupts.reset()
-    assert sorted(moved) == ["a", "b", "result.json"]
+    from tactile_nlp.fileio import WRITTEN
+
+    assert sorted(moved) == sorted(["a", "b", "result.json", WRITTEN])
 
 
 def test_check_output_dir_names_what_is_wrong_and_creates_nothing(tmp_path, monkeypatch):

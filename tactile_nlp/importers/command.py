@@ -22,7 +22,7 @@ import numpy as np
 import yaml
 
 from tactile_nlp.contact_log import save_csv
-from tactile_nlp.fileio import check_output_dir, staged_outputs
+from tactile_nlp.fileio import check_output_dir, output_path, staged_outputs
 from tactile_nlp.importers.mit_push import (
     NOMINAL_MU_C,
     NOMINAL_PROBE_RADIUS_MM,
@@ -216,7 +216,7 @@ def _add_mit_push(sub: Any) -> None:
     p.add_argument("file", type=Path, help="push file, motion_surface=..._shape=<shape>_....h5")
     p.add_argument("--shape-file", type=Path, default=None, metavar="SHAPE_ext.npy",
                    help="outline (m); default: ../shapes/<shape>_ext.npy beside the file")
-    p.add_argument("--out", type=Path, required=True, help="output folder")
+    p.add_argument("--out", type=output_path, required=True, help="output folder")
     p.add_argument("--name", default=None, help="problem name (default: the file's stem)")
     p.add_argument("--normals", choices=("outline", "force"), default="outline",
                    help="contact normals from the outline at the Vicon pose (default) or the "

@@ -14,7 +14,7 @@ import sys
 from pathlib import Path
 from typing import Any
 
-from tactile_nlp.fileio import check_output_dir, exclusive_lock
+from tactile_nlp.fileio import check_output_dir, exclusive_lock, output_path
 from tactile_nlp.sweep.figures import write_figures
 from tactile_nlp.sweep.runner import run_sweep
 from tactile_nlp.sweep.spec import load_sweep
@@ -47,7 +47,7 @@ def register(subparsers: Any) -> None:
         "with unchanged settings are skipped. Exit code 3 if any case failed.",
     )
     p.add_argument("sweep", type=Path, help="sweep YAML file")
-    p.add_argument("--out", type=Path, required=True, help="output folder")
+    p.add_argument("--out", type=output_path, required=True, help="output folder")
     p.add_argument(
         "--workers", type=_workers, default=None,
         help="worker processes, 1 to 1024 (default: os.cpu_count())"
