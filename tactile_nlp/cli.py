@@ -1,7 +1,8 @@
 """Command line: ``tactile-nlp simulate | solve | keys | sweep | export | bench | import |
 track | export-tracker``.
 
-Exit codes: 0 done; 1 unexpected error; 2 bad input (the message names the file, key or
+Exit codes: 0 done; 1 unexpected or system error (a full disk or stdout: one line on stderr);
+2 bad input (the message names the file, key or
 row; an ``--out`` that cannot be written is found before any work); 3 IPOPT did not converge
 (all results are still written); 130 interrupted (SIGINT), 143 terminated (SIGTERM), at any
 stage: a run's files are moved into ``--out`` together only when all are written, so an
@@ -225,13 +226,19 @@ def main(argv: list[str] | None = None) -> int:
     from tactile_nlp import interrupts
 
     interrupts.reset()
+    _crash_messages()
     try:
         with interrupts.handling(interrupts.CLI_SIGNALS):
             parser = build_parser()
             args = parser.parse_args(argv)
             func: Callable[[argparse.Namespace], int] = args.func
             _show_progress()
-            return func(args)
+            code = func(args)
+            try:  # a full or closed stdout is an error here, not at exit
+                sys.stdout.flush()
+            except OSError as exc:
+                return _os_error(exc, stdout=True)
+            return code
     except SystemExit:
         raise
     except BaseException as exc:
@@ -242,7 +249,48 @@ def main(argv: list[str] | None = None) -> int:
         if isinstance(exc, _user_errors()):
             _log(f"error: {exc}")
             return EXIT_BAD_INPUT
+        if isinstance(exc, OSError):
+            return _os_error(exc)
         raise
+
+
+def _os_error(exc: OSError, stdout: bool = False) -> int:
+    """A system error (a full disk, a closed or full stdout, an unreadable device) as one
+    line on stderr and exit 1, not a traceback; the run's staged files were not moved in."""
+    import errno
+    import os
+
+    stdout_broken = stdout
+    try:
+        sys.stdout.flush()
+    except OSError:
+        stdout_broken = True
+    if stdout_broken:  # nothing more to it: the exit-time flush must not fail again
+        devnull = os.open(os.devnull, os.O_WRONLY)
+        os.dup2(devnull, sys.stdout.fileno())
+        os.close(devnull)
+    where = (f" {exc.filename}" if exc.filename else
+             " to stdout" if stdout_broken else " (stdout or an output file)")
+    why = {errno.ENOSPC: "no space left on the device", errno.EPIPE: "the reader has gone",
+           errno.EDQUOT: "disk quota exceeded"}.get(exc.errno or 0, exc.strerror or str(exc))
+    try:
+        _log(f"error: cannot write{where}: {why}" if exc.errno in (errno.ENOSPC, errno.EPIPE,
+             errno.EDQUOT) else f"error: {why}{where}")
+    except OSError:
+        pass
+    return EXIT_ERROR
+
+
+def _crash_messages() -> None:
+    """A fatal signal in native code (a damaged library, a solver's crash) prints the
+    Python stack on stderr instead of dying silently."""
+    import faulthandler
+
+    if not faulthandler.is_enabled():
+        try:
+            faulthandler.enable()
+        except (OSError, RuntimeError, ValueError, AttributeError):  # no usable stderr
+            pass
 
 
 if __name__ == "__main__":

@@ -23,12 +23,20 @@ import re
 import warnings
 from dataclasses import dataclass
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 
-from tactile_nlp.fileio import NotTextError, decode_text
+from tactile_nlp.fileio import NotTextError, TooLargeError, decode_text, read_bounded
 
 NORMAL_TOL = 1e-3  # allowed deviation of |normal| from 1
+MAX_COORD_MM = 1.0e4  # |x|, |y| of a probe, contact or true position: 10 m, as a problem
+# file's coordinates (settings.MAX_COORD_MM; a test holds them equal)
+MAX_LOG_BYTES = 1 << 30  # a CSV log (1 GiB: about 7 million rows); a stream is cut there
+# A number in a CSV cell: decimal digits (ASCII), an optional point and exponent, or nan / inf
+# (non-finite values are then refused by name); not Python's 1_000, nor other digits.
+_NUMBER = re.compile(r"[+-]?(?:[0-9]+\.?[0-9]*|\.[0-9]+)(?:[eE][+-]?[0-9]+)?"
+                     r"|[+-]?(?:nan|inf|infinity)", re.IGNORECASE | re.ASCII)
 REQUIRED_COLUMNS = ("t", "probe_x", "probe_y", "contact_x", "contact_y", "normal_x", "normal_y")
 CONTACT_COLUMNS = ("contact_x", "contact_y", "normal_x", "normal_y")  # empty: no contact
 TRUTH_COLUMNS = ("true_x", "true_y", "true_theta")
@@ -198,6 +206,7 @@ def _validate(log: ContactLog, path: str | Path, lines: list[int] | None = None)
                 line=line(i),
                 column=cols[j],
             )
+    _check_coordinates(log, path, line)
     norms = np.hypot(log.normal[:, 0], log.normal[:, 1])
     bad_n = np.flatnonzero(on & (np.abs(norms - 1.0) > NORMAL_TOL))
     if bad_n.size:
@@ -226,6 +235,33 @@ def _validate(log: ContactLog, path: str | Path, lines: list[int] | None = None)
             f"need at least 2 rows in contact, got {int(on.sum())} of {n} rows (a row without "
             f"contact has empty {', '.join(CONTACT_COLUMNS)} cells or {IN_CONTACT_COLUMN} = 0)",
         )
+
+
+def _check_coordinates(log: ContactLog, path: str | Path, line: Any) -> None:
+    """Positions within MAX_COORD_MM (10 m) of the origin, as a problem file's: a value
+    beyond is a unit or column mistake (metres as micrometres, a time stamp as x)."""
+    assert log.in_contact is not None
+    fields = [("probe", log.probe, None), ("contact", log.contact, log.in_contact)]
+    if log.true_pose is not None:
+        fields.append(("true_pose", log.true_pose[:, :2], None))
+    for name, arr, rows in fields:
+        big = np.abs(arr) > MAX_COORD_MM
+        if rows is not None:
+            big &= rows[:, None]
+        hits = np.argwhere(big)
+        if hits.size:
+            i, j = int(hits[0, 0]), int(hits[0, 1])
+            raise ContactLogError(
+                path, f"{float(arr[i, j])!r} mm is beyond the bound of a coordinate, "
+                f"|x|, |y| <= {MAX_COORD_MM:g} mm (10 m): are the units mm?",
+                row=i + 1, line=line(i), column=_FIELD_COLUMNS[name][j])
+
+
+def _number(s: str) -> float:
+    """A CSV cell as a number, strictly (:data:`_NUMBER`): ValueError otherwise."""
+    if not _NUMBER.fullmatch(s):
+        raise ValueError(s)
+    return float(s)
 
 
 # --------------------------------------------------------------------------------------------
@@ -278,11 +314,11 @@ def _read_text(path: str | Path) -> str:
     """The file as text: UTF-8, with or without a byte-order mark; anything else is refused
     with an error naming the file and where it stopped being text."""
     try:
-        data = Path(path).read_bytes()
+        return decode_text(read_bounded(path, MAX_LOG_BYTES, "a contact log"))
     except OSError as exc:
         raise ContactLogError(path, f"cannot read file: {exc.strerror or exc}") from exc
-    try:
-        return decode_text(data)
+    except TooLargeError as exc:
+        raise ContactLogError(path, str(exc)) from None
     except NotTextError as exc:
         raise ContactLogError(path, str(exc).replace("not a text file", "not a CSV text file"),
                               line=exc.line) from None
@@ -374,11 +410,12 @@ def _parse_rows(
                 data[r, j] = np.nan
                 continue
             try:
-                data[r, j] = float(s)
+                data[r, j] = _number(s)
             except ValueError:
                 raise ContactLogError(
-                    path, f"cannot parse {s!r} as a number", row=r + 1, line=lines[r], column=c
-                ) from None
+                    path, f"cannot parse {s!r} as a number (decimal digits with an optional "
+                    "point and exponent, e.g. -12.5 or 1e-3)", row=r + 1, line=lines[r],
+                    column=c) from None
         on[r] = _row_in_contact(path, flag, empty, r, lines[r])
     return data, on
 
@@ -457,8 +494,8 @@ def _load_numeric(path: str | Path, text: str) -> ContactLog | None:
             return None  # words (true/false): the checking reader
         with warnings.catch_warnings():  # "input contained no data": the checking reader says
             warnings.simplefilter("ignore")
-            data = np.loadtxt(path, delimiter=",", skiprows=first, comments="#", ndmin=2,
-                              dtype=float, encoding="utf-8-sig")
+            data = np.loadtxt(io.StringIO(text), delimiter=",", skiprows=first,
+                              comments="#", ndmin=2, dtype=float)
     except (ContactLogError, ValueError):
         return None
     if data.shape[0] < 2 or data.shape[1] != len(header):

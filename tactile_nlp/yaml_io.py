@@ -2,7 +2,9 @@
 
 The loader rejects duplicate keys and reads YAML 1.2 floats such as ``1e-8``; files are UTF-8
 (a byte-order mark is fine; a binary or Latin-1 file is refused, saying where it stops being
-text); every error is a :class:`ProblemError` whose message names the file, the key path and
+text); a file is read up to MAX_YAML_BYTES and its aliases may not expand it beyond
+MAX_YAML_NODES values (an alias bomb is refused at once); every error is a
+:class:`ProblemError` whose message names the file, the key path and
 what was expected.
 """
 
@@ -14,7 +16,7 @@ from typing import Any
 
 import yaml
 
-from tactile_nlp.fileio import NotTextError, decode_text
+from tactile_nlp.fileio import NotTextError, TooLargeError, decode_text, read_bounded
 
 
 class ProblemError(ValueError):
@@ -62,9 +64,48 @@ _Loader.add_implicit_resolver(
 )
 
 
+MAX_YAML_BYTES = 8 << 20  # a problem or sweep file (the shipped ones: at most 13 kB)
+MAX_YAML_NODES = 1_000_000  # values of a file with its aliases expanded (10,000 vertices: 30,001)
+
+
+class _Bounded(_Loader):
+    """The strict loader, refusing a document that its aliases make larger than
+    MAX_YAML_NODES values (an alias bomb: nine lines that expand to 10**9 values), before
+    anything is built from it."""
+
+    def compose_document(self) -> Any:
+        node = super().compose_document()
+        size = _expanded_size(node, {})
+        if size > MAX_YAML_NODES:
+            raise yaml.composer.ComposerError(
+                None, None, f"more than {MAX_YAML_NODES:,} values with its aliases (*name) "
+                "expanded: refused (an alias bomb?)", node.start_mark)
+        return node
+
+
+def _expanded_size(node: yaml.Node, memo: dict[int, int]) -> int:
+    """Values under ``node`` (itself included) with every alias expanded; ``memo``: by node."""
+    key = id(node)
+    if key in memo:
+        return memo[key]
+    memo[key] = MAX_YAML_NODES + 1  # a node that contains itself: refused
+    if isinstance(node, yaml.SequenceNode):
+        size = 1 + sum(_expanded_size(v, memo) for v in node.value)
+    elif isinstance(node, yaml.MappingNode):
+        size = 1 + sum(_expanded_size(k, memo) + _expanded_size(v, memo) for k, v in node.value)
+    else:
+        size = 1
+    memo[key] = min(size, MAX_YAML_NODES + 1)
+    return memo[key]
+
+
 def yaml_load(text: str) -> Any:
-    """Parse YAML text with the strict loader (raises yaml.YAMLError)."""
-    return yaml.load(text, Loader=_Loader)  # noqa: S506 - _Loader is a SafeLoader
+    """Parse YAML text with the strict loader (raises yaml.YAMLError; a document nested
+    too deeply for the parser is one too)."""
+    try:
+        return yaml.load(text, Loader=_Bounded)  # noqa: S506 - _Bounded is a SafeLoader
+    except RecursionError:
+        raise yaml.YAMLError("nested too deeply") from None
 
 
 def _yaml_error(source: str, exc: yaml.YAMLError, what: str = "invalid YAML") -> ProblemError:
@@ -87,16 +128,16 @@ def read_yaml_mapping(
     path = Path(path)
     file = str(path)
     try:
-        data = path.read_bytes()
+        text = decode_text(read_bounded(path, MAX_YAML_BYTES, "a YAML file"))
     except OSError as exc:
         where = f"cannot read {what}" if source is None else f"cannot read {what} {file!r}"
         raise ProblemError(
             file if source is None else source, key, f"{where}: {exc.strerror or exc}"
         ) from exc
-    try:
-        text = decode_text(data)
     except NotTextError as exc:
         raise ProblemError(file, "", f"line {exc.line}: {exc}") from None
+    except TooLargeError as exc:
+        raise ProblemError(file, "", str(exc)) from None
     try:
         d = yaml_load(text)
     except yaml.YAMLError as exc:
