@@ -304,8 +304,9 @@ def _data_guess(
     ig = est.initial_guess
     pose = None if ig.pose is None else np.asarray(ig.pose, dtype=float)
     partial = ig.partial_logs and is_partial(data.normal)
-    if est.mode == "P" and truth is not None and (pose is not None or partial):
-        v = truth.vertices
+    if est.mode == "P" and (pose is not None or partial):
+        v = known_shape(problem, truth)
+        assert v is not None
         w = est.weights
         return known_shape_guess(v, data.contact, data.normal, data.steps,
                                  data.motion_intervals, float(limit_surface_c(v)),
@@ -322,6 +323,24 @@ def _data_guess(
         g.poses[:, :2] += pose[:2] - g.poses[0, :2]
         g.poses[:, 2] += pose[2] - g.poses[0, 2]
     return g
+
+
+def known_shape(problem: Problem, truth: Truth | None) -> np.ndarray | None:
+    """The outline mode P holds fixed: ``object.polygon`` (or ``object.ellipse``), the
+    object's shape as the user knows it, also on a log without ground truth (a real
+    recording: the truth columns are for evaluation only). None in modes PS and S; mode S
+    (the poses fixed) needs the log's true poses."""
+    est = problem.estimation
+    if est.mode == "S" and truth is None:
+        raise PipelineError(f"{problem.source}: estimation.mode: S fixes the true poses, but "
+                            "the log has no ground truth (true_x, true_y, true_theta)")
+    if est.mode != "P":
+        return None
+    if truth is None and not problem.object_given:
+        raise PipelineError(
+            f"{problem.source}: estimation.mode: P holds the object's outline fixed: give it "
+            "as object.polygon (or object.ellipse); the log has no ground truth either")
+    return problem.object.vertices() if truth is None else truth.vertices
 
 
 def holds_first_pose(problem: Problem) -> bool:
@@ -437,12 +456,8 @@ def _solve_once(
     log = estimator_log(problem, log)
     data = prepare_data(log, est.subsample, est.prediction, timeline)
     data = with_size_prior(problem, with_free_space(problem, log, data))
-    if est.mode in ("P", "S") and truth is None:
-        raise PipelineError(
-            f"{problem.source}: estimation.mode: {est.mode} fixes the true "
-            f"{'shape' if est.mode == 'P' else 'poses'}, but the log has no ground truth"
-        )
-    n_points = len(truth.vertices) if est.mode == "P" else est.control_points
+    known = known_shape(problem, truth)
+    n_points = len(known) if known is not None else est.control_points
 
     t0 = time.perf_counter()
     nlp = build(structure_for(problem, n_points, data))
@@ -465,7 +480,7 @@ def _solve_once(
     bounds = GlobalBounds(est.c_bounds_scale, mu_c, ph.mu_c_bounds, ph.probe_offset_bounds_mm)
     x0, lbx, ubx = start_point(
         nlp, est.mode, shape0, poses0,
-        true_shape=None if truth is None else truth.vertices,
+        true_shape=known,
         true_poses=None if truth is None else truth.poses[data.knots],
         c_start=None if warm is None else warm.c, bounds=bounds,
         starts=None if warm is None else {k: v for k, v in warm.physics.items() if k != "c"},

@@ -86,6 +86,9 @@ class Problem:
         legacy=OnlineSpec(),
     )
     base_dir: Path = field(default=Path("."), compare=False)  # directory of the YAML file
+    # whether the file gives ``object`` (False: the default square, which mode P on a log
+    # without truth must not take for the user's outline)
+    object_given: bool = field(default=True, compare=False)
     source: str = field(default="<dict>", compare=False)  # file name used in error messages
 
     def log_path(self) -> Path | None:
@@ -151,6 +154,7 @@ def problem_from_dict(
         KeyPath(source),
         base_dir=Path(base_dir) if base_dir is not None else Path("."),
         source=source,
+        object_given=not isinstance(d, dict) or d.get("object") is not None,
     )
 
 

@@ -447,7 +447,9 @@ def apply_overrides(root: type, d: dict, overrides: list[str], source: str) -> d
         try:
             value = yaml_load(text) if text.strip() else None
         except yaml.YAMLError as exc:
-            raise ProblemError(source, key, f"override {ov!r}: invalid YAML value") from exc
+            why = getattr(exc, "problem", None) or str(exc)
+            raise ProblemError(source, key, f"override {got(ov)}: invalid YAML value: "
+                               f"{why}") from exc
         target: Any = out
         for i, k in enumerate(parts[:-1]):
             nxt = target.get(k)
