@@ -36,6 +36,7 @@ from tactile_nlp.importers.mit_push import (
 )
 from tactile_nlp.importers.outline import OutlineError
 from tactile_nlp.problem import problem_from_dict
+from tactile_nlp.settings import MAX_MU
 
 EXIT_OK, EXIT_BAD_INPUT = 0, 2
 KNOTS_TARGET = 50  # default subsample: about this many knots
@@ -189,20 +190,34 @@ def _log(msg: str) -> None:
     print(msg, file=sys.stderr, flush=True)
 
 
-def _positive(kind: type, zero: bool = False) -> Any:
-    """argparse type: a number > 0 (>= 0 with ``zero``)."""
+def _positive(kind: type, zero: bool = False, most: float | None = None) -> Any:
+    """argparse type: a number > 0 (>= 0 with ``zero``; at most ``most``)."""
     what = f"{'non-negative' if zero else 'positive'} {'integer' if kind is int else 'number'}"
+    if most is not None:
+        what += f" <= {most:g}"
 
     def check(text: str) -> Any:
         try:
             v = kind(text)
         except ValueError:
             v = None
-        if v is None or not math.isfinite(v) or not (v >= 0 if zero else v > 0):
+        if (v is None or not math.isfinite(v) or not (v >= 0 if zero else v > 0)
+                or (most is not None and v > most)):
             raise argparse.ArgumentTypeError(f"expected a {what}, got {text!r}")
         return v
 
     return check
+
+
+def _finite(text: str) -> float:
+    """argparse type: a finite number."""
+    try:
+        v = float(text)
+    except ValueError:
+        v = math.nan
+    if not math.isfinite(v):
+        raise argparse.ArgumentTypeError(f"expected a finite number, got {text!r}")
+    return v
 
 
 def _add_mit_push(sub: Any) -> None:
@@ -233,14 +248,14 @@ def _add_mit_push(sub: Any) -> None:
     p.add_argument("--force-threshold", type=_positive(float, zero=True),
                    default=ContactDetection.force_threshold_n, metavar="N",
                    help="minimum force of a contact where the stream is live")
-    p.add_argument("--outline-yaw-offset-deg", type=float,
+    p.add_argument("--outline-yaw-offset-deg", type=_finite,
                    default=math.degrees(OUTLINE_YAW_OFFSET),
                    help="outline frame = Vicon frame turned by this, degrees (default 90)")
     p.add_argument("--simplify", type=_positive(float, zero=True),
                    default=ImportOptions.simplify_mm, metavar="MM",
                    help="outline simplification tolerance, mm (0: only collinear points)")
-    p.add_argument("--mu-c", type=_positive(float, zero=True), default=NOMINAL_MU_C,
-                   help="probe-object friction")
+    p.add_argument("--mu-c", type=_positive(float, zero=True, most=MAX_MU), default=NOMINAL_MU_C,
+                   help=f"probe-object friction, 0..{MAX_MU:g} (friction.mu_c and mu_s)")
     p.add_argument("--subsample", type=_positive(int), default=None,
                    help=f"estimation.subsample (default: about {KNOTS_TARGET} knots)")
     p.add_argument("--initial-pose", action=argparse.BooleanOptionalAction, default=True,

@@ -504,15 +504,38 @@ def default_shape_file(path: str | Path) -> Path:
     return Path(path).resolve().parent.parent / "shapes" / f"{shape}_ext.npy"
 
 
+def check_shape_matches(path: Path, shape_path: Path) -> None:
+    """Refuse an outline file of the dataset's naming (``<shape>_ext.npy``) that names another
+    shape than the push's file name (``shape=<shape>``): the ellipse's outline for a hexagon
+    push gives contacts and poses of the wrong object. An outline of another name (a user's
+    own) is taken as given."""
+    shape = parse_file_name(path).get("shape")
+    name = shape_path.name
+    if shape and name.endswith("_ext.npy") and name.removesuffix("_ext.npy") != shape:
+        raise MitPushError(
+            f"{shape_path}: the outline of shape {name.removesuffix('_ext.npy')!r}, but "
+            f"{path.name} is a push of shape {shape!r}: give {shape}_ext.npy (--shape-file)")
+
+
 def import_push(
     path: str | Path, shape_file: str | Path | None = None, options: ImportOptions | None = None
 ) -> ImportedPush:
     """Read, resample, convert frames, compute contacts and normals, detect contact."""
     opts = options or ImportOptions()
     path = Path(path)
-    shape_path = Path(shape_file) if shape_file is not None else default_shape_file(path)
-    if not shape_path.is_file():
-        raise MitPushError(f"{shape_path}: outline file not found (give --shape-file)")
+    if not path.is_file():
+        raise MitPushError(f"{path}: no such push file" if not path.exists() else
+                           f"{path}: not a file (a push is one .h5 file)")
+    if shape_file is None:
+        shape_path = default_shape_file(path)
+        if not shape_path.is_file():
+            raise MitPushError(f"{shape_path}: outline file not found (the dataset's "
+                               "shapes/ folder beside h5/; give --shape-file)")
+    else:
+        shape_path = Path(shape_file)
+        if not shape_path.is_file():
+            raise MitPushError(f"{shape_path}: no such outline file (--shape-file)")
+        check_shape_matches(path, shape_path)
     raw = read_push(path)
     streams = resample(raw)
     outline = load_npy_outline(shape_path)

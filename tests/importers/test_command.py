@@ -75,3 +75,60 @@ def test_one_push_of_every_real_shape_imports_and_loads(tmp_path):
         assert concave == (shape == "butter"), shape
     assert main(["solve", str(tmp_path / "hex" / "problem.yaml"), "--out",
                  str(tmp_path / "hex" / "solve"), "--no-plots"]) in (0, 3)
+
+
+# --------------------------------------------------------------------------------------------
+# The importer's checks of its arguments
+# --------------------------------------------------------------------------------------------
+
+
+def test_a_missing_push_file_is_reported_as_missing(tmp_path, capsys):
+    """Not as "outline file not found" nor "no 'shape=' field in the file name"."""
+    for name in ("motion_surface=abs_shape=hex_a=0_v=10_i=0.000_s=0.500_t=0.000.h5",
+                 "nothing.h5"):
+        missing = tmp_path / "h5" / name
+        assert main(["import", "mit-push", str(missing), "--out", str(tmp_path / "o")]) == 2
+        err = capsys.readouterr().err
+        assert f"{missing}: no such push file" in err, err
+        assert "outline" not in err and "shape=" not in err.replace(str(missing), "")
+
+
+def test_an_outline_of_another_shape_is_refused(push, tmp_path, capsys):
+    import shutil
+
+    other = tmp_path / "shapes" / "ellip1_ext.npy"  # the dataset's name of another shape
+    shutil.copy(push.shape, other)
+    assert main(["import", "mit-push", str(push.h5), "--shape-file", str(other),
+                 "--out", str(tmp_path / "o")]) == 2
+    err = capsys.readouterr().err
+    assert (f"{other}: the outline of shape 'ellip1', but {push.h5.name} is a push of shape "
+            "'sq': give sq_ext.npy") in err
+    assert not (tmp_path / "o").exists()
+    mine = tmp_path / "my_outline.npy"  # a user's own file name: taken as given
+    shutil.copy(push.shape, mine)
+    assert main(["import", "mit-push", str(push.h5), "--shape-file", str(mine),
+                 "--out", str(tmp_path / "o")]) == 0
+    capsys.readouterr()
+    gone = tmp_path / "gone_ext.npy"
+    assert main(["import", "mit-push", str(push.h5), "--shape-file", str(gone),
+                 "--out", str(tmp_path / "o")]) == 2
+    assert f"{gone}: no such outline file (--shape-file)" in capsys.readouterr().err
+
+
+@pytest.mark.parametrize(("option", "value", "expect"), [
+    ("--mu-c", "50", "argument --mu-c: expected a non-negative number <= 2, got '50'"),
+    ("--mu-c", "nan", "argument --mu-c: expected a non-negative number <= 2, got 'nan'"),
+    ("--outline-yaw-offset-deg", "nan",
+     "argument --outline-yaw-offset-deg: expected a finite number, got 'nan'"),
+    ("--outline-yaw-offset-deg", "inf",
+     "argument --outline-yaw-offset-deg: expected a finite number, got 'inf'"),
+])
+def test_bad_importer_numbers_are_named_by_their_option(push, tmp_path, capsys, option, value,
+                                                        expect):
+    """--mu-c 50 was reported as friction.mu_s; a nan yaw offset was accepted."""
+    with pytest.raises(SystemExit) as exc:
+        main(["import", "mit-push", str(push.h5), f"{option}={value}",
+              "--out", str(tmp_path / "o")])
+    assert exc.value.code == 2
+    err = capsys.readouterr().err
+    assert expect in err and "mu_s" not in err
