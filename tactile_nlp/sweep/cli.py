@@ -2,23 +2,26 @@
 
 Exit codes: 0 every case succeeded; 3 a case failed (raised, or IPOPT did not converge) or
 is still pending (a case whose worker was interrupted stays pending); 2 a malformed sweep
-file, a bad option, an ``--out`` that cannot be written or that another sweep is writing
-(before anything runs); 130 (SIGINT) or 143 (SIGTERM) interrupted, after writing the tables
-of what is finished, with the workers stopped.
+file, a bad option, an ``--out`` that cannot be written or that another sweep is writing,
+a Dask scheduler that does not answer within ``--scheduler-timeout`` (before anything
+runs); 130 (SIGINT) or 143 (SIGTERM) interrupted, after writing the tables of what is
+finished, with the workers stopped.
 """
 
 from __future__ import annotations
 
 import argparse
+import math
 import sys
 from pathlib import Path
 from typing import Any
 
 from tactile_nlp.fileio import check_output_dir, exclusive_lock, output_path
 from tactile_nlp.sweep.figures import write_figures
-from tactile_nlp.sweep.runner import run_sweep
+from tactile_nlp.sweep.runner import make_executor, run_sweep
 from tactile_nlp.sweep.spec import load_sweep
 from tactile_nlp.sweep.tables import collect_rows, write_tables
+from tactile_nlp.yaml_io import ProblemError
 
 EXIT_OK, EXIT_FAILED = 0, 3
 MAX_WORKERS = 1024
@@ -70,6 +73,13 @@ def register(subparsers: Any) -> None:
         metavar="ADDRESS",
         help="Dask scheduler address, e.g. tcp://127.0.0.1:8786",
     )
+    p.add_argument(
+        "--scheduler-timeout",
+        type=float,
+        default=10.0,
+        metavar="S",
+        help="seconds to wait for the Dask scheduler to answer (default 10)",
+    )
     p.set_defaults(func=run)
 
 
@@ -77,6 +87,12 @@ def run(args: argparse.Namespace) -> int:
     """Run the sweep, then write tables and figures; 0 if every case succeeded, else 3."""
     sweep = load_sweep(args.sweep)
     out: Path = check_output_dir(args.out)
+    if args.executor == "dask":  # an unreachable scheduler: refused before out is touched
+        if not math.isfinite(args.scheduler_timeout) or args.scheduler_timeout <= 0:
+            raise ProblemError(sweep.source, "", "--scheduler-timeout: expected a positive "
+                               f"number of seconds, got {args.scheduler_timeout!r}")
+        args.executor = make_executor("dask", args.workers, args.scheduler, sweep.source,
+                                      args.scheduler_timeout)
     with exclusive_lock(out / ".logs" / "sweep.lock", "a sweep", folder=out):
         return _run_locked(sweep, out, args)
 

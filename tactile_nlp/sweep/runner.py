@@ -112,10 +112,17 @@ class PoolExecutor(Executor):
 class DaskExecutor(Executor):
     """An existing Dask cluster, reached through its scheduler's address."""
 
-    def __init__(self, address: str) -> None:
+    def __init__(self, address: str, timeout_s: float = 10.0, source: str = "") -> None:
         from distributed import Client
 
-        self.client = Client(address)
+        try:
+            self.client = Client(address, timeout=timeout_s)
+        except (OSError, TimeoutError, ValueError) as exc:  # refused, unreachable, bad scheme
+            why = str(exc).strip().splitlines()[0] if str(exc).strip() else type(exc).__name__
+            raise ProblemError(
+                source, "", f"--scheduler {address}: cannot reach the Dask scheduler within "
+                f"{timeout_s:g} s ({why}); is it running there? (--scheduler-timeout)"
+            ) from None
 
     def submit(self, fn: Callable[..., Any], *args: Any) -> Any:
         return self.client.submit(fn, *args, pure=False)
@@ -130,12 +137,14 @@ class DaskExecutor(Executor):
         self.client.close()
 
 
-def make_executor(kind: str, workers: int | None, scheduler: str | None, source: str) -> Executor:
-    """``process`` (a local pool, default os.cpu_count() workers) or ``dask``."""
+def make_executor(kind: str, workers: int | None, scheduler: str | None, source: str,
+                  scheduler_timeout_s: float = 10.0) -> Executor:
+    """``process`` (a local pool, default os.cpu_count() workers) or ``dask`` (a scheduler
+    that does not answer within ``scheduler_timeout_s``: a ProblemError)."""
     if kind == "dask":
         if not scheduler:
             raise ProblemError(source, "", "--executor dask needs --scheduler ADDRESS")
-        return DaskExecutor(scheduler)
+        return DaskExecutor(scheduler, scheduler_timeout_s, source)
     return PoolExecutor(workers or os.cpu_count() or 1)
 
 
@@ -326,10 +335,12 @@ def run_sweep(
     workers: int | None = None,
     force: bool = False,
     plots: bool = False,
-    executor: str = "process",
+    executor: str | Executor = "process",
     scheduler: str | None = None,
 ) -> dict[str, Any]:
-    """Run every pending case of ``sweep`` into ``out``; returns counts and wall time."""
+    """Run every pending case of ``sweep`` into ``out``; returns counts and wall time.
+    ``executor``: ``process``, ``dask`` (with ``scheduler``) or an :class:`Executor` made
+    already (the command line connects to a Dask scheduler before it touches ``out``)."""
     store = SweepStore(out)
     store.prepare()
     prog = Progress(len(sweep.cases))
@@ -350,8 +361,11 @@ def run_sweep(
         flush=True,
     )
     if not pending:
+        if isinstance(executor, Executor):
+            executor.close()
         return prog.stats()
-    ex = make_executor(executor, workers, scheduler, sweep.source)
+    ex = (executor if isinstance(executor, Executor) else
+          make_executor(executor, workers, scheduler, sweep.source))
     sched = Scheduler(store, ex, prog, plots)
     sched.plan(pending)
     sched.run()

@@ -39,3 +39,24 @@ def test_a_case_with_too_few_knots_is_refused_before_anything_runs(square_yaml, 
     err = capsys.readouterr().err
     assert "cases[1] (sparse): " in err and "estimation.subsample" in err and "<= 526" in err
     assert not (tmp_path / "o").exists()
+
+
+@pytest.mark.parametrize("address", ["tcp://127.0.0.1:1", "nosuch://x"])
+def test_an_unreachable_dask_scheduler_is_a_clear_error_before_out_is_touched(
+        tiny_sweep, tmp_path, capsys, address) -> None:
+    """It was an OSError traceback after 30 s."""
+    import time
+
+    pytest.importorskip("distributed")
+    p = tiny_sweep()
+    out = tmp_path / "o"
+    t0 = time.perf_counter()
+    assert main(["sweep", str(p), "--out", str(out), "--executor", "dask", "--scheduler",
+                 address, "--scheduler-timeout", "1"]) == 2
+    assert time.perf_counter() - t0 < 20
+    err = capsys.readouterr().err
+    assert f"--scheduler {address}: cannot reach the Dask scheduler within 1 s" in err
+    assert "Traceback" not in err and not out.exists()
+    assert main(["sweep", str(p), "--out", str(out), "--executor", "dask", "--scheduler",
+                 address, "--scheduler-timeout", "nan"]) == 2
+    assert "--scheduler-timeout: expected a positive number" in capsys.readouterr().err
