@@ -19,13 +19,18 @@ once that Python object is gone. Calls are serialised by a lock (one cache per s
 
 from __future__ import annotations
 
+import logging
 import threading
+import time
 from typing import Any
 
 import casadi as ca
 import numpy as np
 
 from tactile_nlp.formulation import TactileNLP
+
+PROGRESS_S = 15.0  # a long solve says how far it is every this many seconds
+_log = logging.getLogger("tactile_nlp.solver")
 
 
 class IterateCache:
@@ -48,6 +53,20 @@ class IterateCache:
         self.evaluations = 0  # how often the combined function ran
         self.requests = 0  # how often a callback asked for it
         self.lock = threading.Lock()
+        self.start_clock()
+
+    def start_clock(self) -> None:
+        """A solve begins: its progress is reported from now (every PROGRESS_S seconds)."""
+        self._started = self._noted = time.monotonic()
+        self._first = self.evaluations
+
+    def _progress(self) -> None:
+        """Log how far a long solve is (a large N or T can take minutes an iteration)."""
+        now = time.monotonic()
+        if now - self._noted >= PROGRESS_S:
+            self._noted = now
+            _log.info("  IPOPT: %d iterates in %.0f s, cost %.6g ...", self.evaluations -
+                      self._first, now - self._started, float(self.out[0][0]))
 
     def at(self, x: memoryview | None, p: memoryview | None) -> list[np.ndarray]:
         """The outputs at (x, p), evaluated only if (x, p) differs from the last call (a
@@ -64,6 +83,7 @@ class IterateCache:
                 raise RuntimeError("evaluation of the NLP derivatives failed")
             self.valid = True
             self.evaluations += 1
+            self._progress()
         return self.out
 
 

@@ -53,7 +53,10 @@ MAX_MU = 2.0  # a friction coefficient (rubber on rough ground is about 1-2)
 MAX_RADIUS_MM = 500.0  # a probe radius
 MAX_STEPS = 1_000_000  # simulated steps (12 s of simulation), a knot stride
 MAX_KNOTS = 100_000  # knots of a solve: a 400 s log at 250 Hz, unsubsampled (issue 16)
-MAX_CONTROL_POINTS = 256  # N (N = 32 takes 1 s at T = 400; the NLP's dense block is 2N wide)
+# N: the NLP's dense block is 2N wide. The square at T = 400 (the shipped problem, 2 shared
+# cores): N = 64 solves in 10 s, N = 128 in 64 s (36 iterations), N = 256 was still in its
+# main stage after 5 minutes; a long solve logs its progress every 15 s.
+MAX_CONTROL_POINTS = 128
 MAX_ITERATIONS = 100_000  # IPOPT iterations
 MAX_WEIGHT = 1.0e9  # a cost weight (the stiff-penalty studies use 1e6)
 

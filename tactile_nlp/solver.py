@@ -147,6 +147,9 @@ def solve(
     if solver is None:
         solver = make_solver(nlp, options)
     t1 = time.perf_counter()
+    keep = getattr(solver, "_tactile_oracles", None)
+    if keep is not None:  # progress of this solve, from now
+        keep["cache"].start_clock()
     with interrupts.handling():
         try:
             res = solver(x0=x0, p=p, lbx=lbx, ubx=ubx, lbg=nlp.lbg, ubg=nlp.ubg)

@@ -344,3 +344,53 @@ def test_mode_p_without_truth_needs_the_outline(tmp_path, capsys):
     assert main(["solve", str(problem_file), "--out", str(tmp_path / "out")]) == 2
     assert "mode: S fixes the true poses, but the log has no ground truth" in (
         capsys.readouterr().err)
+
+
+# --------------------------------------------------------------------------------------------
+# Sizes: sweep matrices, control points
+# --------------------------------------------------------------------------------------------
+
+
+def test_a_sweep_matrix_beyond_the_bound_is_refused_before_expanding(tmp_path, capsys):
+    """A 10**6-case matrix was expanded (and every case validated) with no bound."""
+    from tactile_nlp.sweep.spec import MAX_CASES
+
+    sweep = tmp_path / "sweep.yaml"
+    sweep.write_text(f"base: {SQUARE}\nmatrix:\n  data.simulate.seed: '0..999'\n"
+                     "  estimation.subsample: '1..1000'\n")
+    t0 = time.perf_counter()
+    assert main(["sweep", str(sweep), "--out", str(tmp_path / "out")]) == 2
+    assert time.perf_counter() - t0 < 5
+    err = capsys.readouterr().err
+    assert f"matrix: 1000 x 1000 = 1,000,000 cases, more than a sweep's {MAX_CASES:,}" in err
+    sweep.write_text(f"base: {SQUARE}\nmatrix:\n  data.simulate.seed: '0..99999999'\n")
+    assert main(["sweep", str(sweep), "--out", str(tmp_path / "out")]) == 2
+    assert "the range '0..99999999' has 100,000,000 values" in capsys.readouterr().err
+    assert not (tmp_path / "out").exists()
+
+
+def test_control_points_are_bounded(tmp_path, capsys):
+    from tactile_nlp.settings import MAX_CONTROL_POINTS
+
+    assert MAX_CONTROL_POINTS == 128
+    assert main(["solve", str(SQUARE), "--out", str(tmp_path / "out"), "--set",
+                 "estimation.control_points=256"]) == 2
+    assert "estimation.control_points: " in capsys.readouterr().err
+
+
+def test_a_long_solve_reports_its_progress(monkeypatch, caplog):
+    """256 control points ran for minutes without a word; a solve now logs its iterates."""
+    import logging
+
+    from tactile_nlp import iterate_cache
+    from tactile_nlp.pipeline import estimate, load_data
+    from tactile_nlp.problem import load_problem
+
+    monkeypatch.setattr(iterate_cache, "PROGRESS_S", 0.0)
+    problem = load_problem(SQUARE, [*TINY, "estimation.continuation.enabled=false"])
+    log, truth, _ = load_data(problem)
+    with caplog.at_level(logging.INFO, logger="tactile_nlp"):
+        result = estimate(problem, log, truth)
+    lines = [r.getMessage() for r in caplog.records if "IPOPT:" in r.getMessage()]
+    assert len(lines) >= result.solve.iterations > 0
+    assert lines[0].startswith("  IPOPT: 1 iterates in 0 s, cost ")

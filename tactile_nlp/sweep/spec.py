@@ -13,7 +13,10 @@ from __future__ import annotations
 
 import itertools
 import json
+import logging
+import math
 import re
+import time
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
@@ -31,6 +34,11 @@ from tactile_nlp.sweep.store import case_id_for, case_settings, settings_hash
 
 SWEEP_KEYS = ("base", "matrix", "cases", "paper", "figures", "description")
 PAPER_KEYS = ("G_mm", "resnorm", "time_s")
+# At most this many cases in one sweep file: each is validated when the file is read (about
+# 3 ms) and solved (1 s for the tiniest problems, minutes for the shipped ones): 10,000 are a
+# day of solving on a few cores; a bigger study is several sweep files.
+MAX_CASES = 10_000
+_log = logging.getLogger("tactile_nlp.sweep")
 SEED_KEYS = ("data.simulate.seed",)  # matrix keys aggregated over in summary.md
 FORMULATION_KEY = "estimation.motion"  # shown as the ``formulation`` column, not by its name
 
@@ -148,7 +156,11 @@ def _range_values(source: str, key: str, v: Any) -> list[Any]:
     if isinstance(v, str):
         m = re.fullmatch(r"\s*(-?\d+)\s*\.\.\s*(-?\d+)\s*", v)
         if m and int(m.group(1)) <= int(m.group(2)):
-            return list(range(int(m.group(1)), int(m.group(2)) + 1))
+            a, b = int(m.group(1)), int(m.group(2))
+            if b - a + 1 > MAX_CASES:
+                raise ProblemError(source, key, f"the range {v.strip()!r} has {b - a + 1:,} "
+                                   f"values, more than a sweep's {MAX_CASES:,} cases")
+            return list(range(a, b + 1))
     if isinstance(v, list) and v:
         return v
     raise ProblemError(
@@ -199,7 +211,17 @@ def _expand(
     base, base_source, problem_dir, base_name = base_ctx
     cases: list[Case] = []
     seen: dict[str, str] = {}
+    n = len(specs) * math.prod(len(v) for v in matrix.values())
+    if n > MAX_CASES:
+        sizes = " x ".join([str(len(specs))] * (len(specs) > 1) +
+                           [str(len(v)) for v in matrix.values()])
+        raise ProblemError(source, "matrix" if matrix else "cases",
+                           f"{sizes} = {n:,} cases, more than a sweep's {MAX_CASES:,}: split "
+                           "the study into several sweep files")
     combos = list(itertools.product(*matrix.values())) if matrix else [()]
+    t_last = time.monotonic()
+    if n > 500:
+        _log.info("[sweep] %s: validating %d cases ...", source, n)
     for name, sets, where in specs:
         for combo in combos:
             mvals = dict(zip(matrix.keys(), combo))
@@ -225,6 +247,9 @@ def _expand(
                 raise ProblemError(source, ctx, f"same settings as case {seen[case_id]!r}")
             seen[case_id] = label
             cases.append(Case(case_id, name, mvals, overrides, problem, settings, h))
+            if time.monotonic() - t_last > 5.0:
+                t_last = time.monotonic()
+                _log.info("[sweep] %d of %d cases validated", len(cases), n)
     return cases
 
 
