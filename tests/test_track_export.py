@@ -99,3 +99,49 @@ def test_interval_steps_are_prepare_datas(square_log):
         a, b = 25 * j, 25 * (j + 1)
         steps = np.asarray(f(log.contact[a:b], log.normal[a:b + 1], log.probe[a:b + 1])).ravel()
         np.testing.assert_allclose(steps, data.steps[j].ravel(), rtol=1e-14, atol=1e-14)
+
+
+def _snapshot(folder: Path) -> dict[str, bytes]:
+    return {str(p.relative_to(folder)): p.read_bytes() for p in folder.rglob("*") if p.is_file()}
+
+
+def test_a_changed_tracker_library_is_refused_before_it_is_loaded(exported: Path,
+                                                                   tmp_path: Path):
+    from tactile_nlp.track_export import LIBRARY
+
+    manifest = json.loads((exported / "manifest.json").read_text())
+    lib = (exported / LIBRARY).read_bytes()
+    assert manifest["files"][LIBRARY]["bytes"] == len(lib)
+    copy = tmp_path / "copy"
+    shutil.copytree(exported, copy)
+    flipped = bytearray(lib)
+    flipped[len(lib) // 2] ^= 0x01  # one bit: the ELF structure is whole, the code is not
+    (copy / LIBRARY).write_bytes(bytes(flipped))
+    with pytest.raises(CodegenError, match="differs from the library the export compiled"):
+        compiled_functions(copy)
+    (copy / LIBRARY).write_bytes(lib[:4096])
+    with pytest.raises(CodegenError, match="damaged"):
+        compiled_functions(copy)
+
+
+def test_an_interrupted_export_tracker_leaves_the_earlier_export(exported: Path, square_yaml,
+                                                                 tmp_path: Path, monkeypatch,
+                                                                 capsys):
+    """It wrote into --out as it went: a SIGINT left start/ of a new run beside an old
+    samples.csv ("start/x.txt: expected 76 numbers, found 46")."""
+    from tactile_nlp import interrupts, track_export
+
+    out = tmp_path / "out"
+    shutil.copytree(exported, out)
+    before = _snapshot(out)
+
+    def interrupted(*args, **kw):  # noqa: ANN002, ANN003, ANN202
+        interrupts.raise_interrupt(2)  # SIGINT, as the handler raises it
+
+    monkeypatch.setattr(track_export, "reference_rows", interrupted)
+    args = ["export-tracker", str(square_yaml), "--out", str(out), "--inputs-only"]
+    for s in SMALL + ["online.window_knots=12"]:  # another export's files
+        args += ["--set", s]
+    assert main(args) == 130
+    assert "interrupted by SIGINT" in capsys.readouterr().err
+    assert _snapshot(out) == before and not list(out.glob(".partial-*"))
