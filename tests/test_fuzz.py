@@ -473,7 +473,7 @@ def test_two_solves_into_one_folder_leave_only_the_second_ones_files(tmp_path, c
     assert {"estimate.png", "instants.png", "initial_guess.png"} <= set(snapshot(out))
     first = json.loads((out / "result.json").read_text())
     assert main([*argv, "--no-plots", "--set", "estimation.weights.D=5"]) in (0, 3)
-    assert sorted(snapshot(out)) == ["poses.csv", "result.json"]
+    assert sorted(snapshot(out)) == sorted([fileio.WRITTEN, "poses.csv", "result.json"])
     assert json.loads((out / "result.json").read_text())["cost"] != first["cost"]
     capsys.readouterr()
 
