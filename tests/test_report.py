@@ -62,7 +62,10 @@ def _tiny_estimate():
 
 
 def _files(folder):
-    return {p.name: p.read_bytes() for p in folder.iterdir()}
+    """The folder's files, without the record of what the tool wrote (fileio.WRITTEN)."""
+    from tactile_nlp.fileio import WRITTEN
+
+    return {p.name: p.read_bytes() for p in folder.iterdir() if p.name != WRITTEN}
 
 
 def test_an_interrupt_while_drawing_keeps_the_earlier_result_whole(tmp_path, monkeypatch):
@@ -87,7 +90,7 @@ def test_an_interrupt_while_drawing_keeps_the_earlier_result_whole(tmp_path, mon
     changed = {**info, "cost": 123.0}
     with pytest.raises(KeyboardInterrupt):
         write_estimate(out, changed, result, log, truth, 5.0, plots=True)
-    assert _files(out) == before and not list(out.glob(".*"))
+    assert _files(out) == before and not list(out.glob(".partial-*"))
 
 
 def test_a_run_without_figures_removes_the_earlier_figures(tmp_path):

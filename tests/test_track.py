@@ -41,7 +41,10 @@ def tracked(square_yaml, short_overrides, tmp_path_factory):
 def test_track_writes_csv_record_and_figure(tracked, square_yaml, capsys):
     code, out, overrides = tracked
     assert code == EXIT_OK
-    assert sorted(p.name for p in out.iterdir()) == ["result.json", "track.csv", "track.png"]
+    from tactile_nlp.fileio import WRITTEN
+
+    assert sorted(p.name for p in out.iterdir()) == sorted(
+        [WRITTEN, "result.json", "track.csv", "track.png"])  # WRITTEN: what the run wrote
     data = json.loads((out / "result.json").read_text())
     jsonschema.validate(data, json.loads(SCHEMA_PATH.read_text()))
     res = Result.from_dict(data)
