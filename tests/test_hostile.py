@@ -329,6 +329,15 @@ def test_mode_p_on_a_log_without_truth_takes_the_shape_from_object_polygon(tmp_p
     assert np.allclose(result.shape, problem.object.vertices())  # held fixed
     g = G_metric(result.shape, result.poses, problem.object.vertices(), true_poses[result.knots])
     assert g < 0.5, g
+    # the truth columns change nothing but the evaluation: the same log with them, the same
+    # estimate
+    with_truth = type(log)(t=log.t, probe=log.probe, contact=log.contact, normal=log.normal,
+                           true_pose=true_poses)
+    _, truth2, _ = load_data(load_problem(SQUARE, ["data.simulate.steps=2500",
+                                                   "data.simulate.step_mm=0.4"]))
+    again = estimate(problem, with_truth, truth2)
+    np.testing.assert_array_equal(again.poses, result.poses)
+    assert again.metrics["G_mm"] == pytest.approx(g, rel=1e-9)
     assert main(["solve", str(problem_file), "--out", str(tmp_path / "out")]) == 0
     assert "Traceback" not in capsys.readouterr().err
 
