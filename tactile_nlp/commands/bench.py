@@ -10,6 +10,7 @@ from typing import Any
 
 from tactile_nlp.bench.report import PEER_SOLVERS
 from tactile_nlp.bench.runner import DEFAULT_PROBLEM, run, worker
+from tactile_nlp.commands.common import add_out_arg
 
 
 def register(subparsers: Any) -> None:
@@ -92,7 +93,7 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
                    help="BLAS and OpenMP threads of each worker (OPENBLAS_NUM_THREADS, "
                    "OMP_NUM_THREADS, MKL_NUM_THREADS), the same for every solver")
     p.add_argument("--timeout", type=float, default=900.0, help="per-configuration limit, s")
-    p.add_argument("--out", default="results", help="output folder")
+    add_out_arg(p, required=False, default="results")
     p.add_argument("--markdown", action="store_true", help="also write OUT/benchmarks.md")
 
 

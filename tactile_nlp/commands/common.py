@@ -8,6 +8,8 @@ import argparse
 import sys
 from pathlib import Path
 
+from tactile_nlp.base.fileio import output_path
+
 EXIT_OK, EXIT_ERROR, EXIT_BAD_INPUT, EXIT_NOT_CONVERGED = 0, 1, 2, 3
 EXIT_INTERRUPTED = 130  # 128 + SIGINT; SIGTERM gives 143
 
@@ -55,7 +57,7 @@ def add_problem_args(p: argparse.ArgumentParser) -> None:
 def add_out_arg(p: argparse.ArgumentParser, required: bool = True,
                 default: str | None = None) -> None:
     """``--out``: the folder the sub-command's files are moved into when all are written."""
-    p.add_argument("--out", type=Path, required=required, default=default,
+    p.add_argument("--out", type=output_path, required=required, default=default,
                    help="output folder (its files are replaced only when a run completes)"
                    + (f" (default {default})" if default else ""))
 

@@ -7,6 +7,7 @@ import argparse
 import sys
 from typing import Any
 
+from tactile_nlp.base.fileio import check_output_dir
 from tactile_nlp.commands.common import add_out_arg, add_problem_args
 from tactile_nlp.export.codegen import DEFAULT_OPT, find_compiler
 from tactile_nlp.export.tracker import DRIVER, GENERATED, LIBRARY, export_tracker
@@ -16,6 +17,7 @@ def cmd_export_tracker(args: argparse.Namespace) -> int:
     from tactile_nlp.config.problem import load_problem
 
     problem = load_problem(args.problem, args.overrides)
+    check_output_dir(args.out)  # before the tracker's run
     if not args.inputs_only:
         find_compiler()
     print(f"{problem.name}: running the Python tracker to its tracking phase, generating C "

@@ -22,6 +22,8 @@ import numpy as np
 import yaml
 
 from tactile_nlp.base.fileio import check_output_dir, staged_outputs
+from tactile_nlp.commands.common import add_out_arg
+from tactile_nlp.config.limits import MAX_MU
 from tactile_nlp.config.problem import problem_from_dict
 from tactile_nlp.data.contact_log import save_csv
 from tactile_nlp.data.mit_push import (
@@ -189,20 +191,34 @@ def _log(msg: str) -> None:
     print(msg, file=sys.stderr, flush=True)
 
 
-def _positive(kind: type, zero: bool = False) -> Any:
-    """argparse type: a number > 0 (>= 0 with ``zero``)."""
+def _positive(kind: type, zero: bool = False, most: float | None = None) -> Any:
+    """argparse type: a number > 0 (>= 0 with ``zero``; at most ``most``)."""
     what = f"{'non-negative' if zero else 'positive'} {'integer' if kind is int else 'number'}"
+    if most is not None:
+        what += f" <= {most:g}"
 
     def check(text: str) -> Any:
         try:
             v = kind(text)
         except ValueError:
             v = None
-        if v is None or not math.isfinite(v) or not (v >= 0 if zero else v > 0):
+        if (v is None or not math.isfinite(v) or not (v >= 0 if zero else v > 0)
+                or (most is not None and v > most)):
             raise argparse.ArgumentTypeError(f"expected a {what}, got {text!r}")
         return v
 
     return check
+
+
+def _finite(text: str) -> float:
+    """argparse type: a finite number."""
+    try:
+        v = float(text)
+    except ValueError:
+        v = math.nan
+    if not math.isfinite(v):
+        raise argparse.ArgumentTypeError(f"expected a finite number, got {text!r}")
+    return v
 
 
 def _add_mit_push(sub: Any) -> None:
@@ -216,7 +232,7 @@ def _add_mit_push(sub: Any) -> None:
     p.add_argument("file", type=Path, help="push file, motion_surface=..._shape=<shape>_....h5")
     p.add_argument("--shape-file", type=Path, default=None, metavar="SHAPE_ext.npy",
                    help="outline (m); default: ../shapes/<shape>_ext.npy beside the file")
-    p.add_argument("--out", type=Path, required=True, help="output folder")
+    add_out_arg(p)
     p.add_argument("--name", default=None, help="problem name (default: the file's stem)")
     p.add_argument("--normals", choices=("outline", "force"), default="outline",
                    help="contact normals from the outline at the Vicon pose (default) or the "
@@ -233,14 +249,14 @@ def _add_mit_push(sub: Any) -> None:
     p.add_argument("--force-threshold", type=_positive(float, zero=True),
                    default=ContactDetection.force_threshold_n, metavar="N",
                    help="minimum force of a contact where the stream is live")
-    p.add_argument("--outline-yaw-offset-deg", type=float,
+    p.add_argument("--outline-yaw-offset-deg", type=_finite,
                    default=math.degrees(OUTLINE_YAW_OFFSET),
                    help="outline frame = Vicon frame turned by this, degrees (default 90)")
     p.add_argument("--simplify", type=_positive(float, zero=True),
                    default=ImportOptions.simplify_mm, metavar="MM",
                    help="outline simplification tolerance, mm (0: only collinear points)")
-    p.add_argument("--mu-c", type=_positive(float, zero=True), default=NOMINAL_MU_C,
-                   help="probe-object friction")
+    p.add_argument("--mu-c", type=_positive(float, zero=True, most=MAX_MU), default=NOMINAL_MU_C,
+                   help=f"probe-object friction, 0..{MAX_MU:g} (friction.mu_c and mu_s)")
     p.add_argument("--subsample", type=_positive(int), default=None,
                    help=f"estimation.subsample (default: about {KNOTS_TARGET} knots)")
     p.add_argument("--initial-pose", action=argparse.BooleanOptionalAction, default=True,

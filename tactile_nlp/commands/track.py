@@ -23,7 +23,7 @@ from typing import Any
 
 import numpy as np
 
-from tactile_nlp.base.fileio import write_text_atomic
+from tactile_nlp.base.fileio import check_output_dir, write_text_atomic
 from tactile_nlp.commands.common import add_out_arg, add_problem_args
 
 
@@ -46,6 +46,7 @@ def cmd_track(args: argparse.Namespace) -> int:
 
     t_start = time.perf_counter()
     problem = load_problem(args.problem, args.overrides)
+    check_output_dir(args.out)  # before the replay (an OutputError: exit 2)
     log, truth, _ = load_data(problem)
     online, est = problem.online, problem.estimation
     n_knots = knots_in(log, est.subsample)

@@ -33,14 +33,16 @@ from typing import Any
 import casadi as ca
 import numpy as np
 
-from tactile_nlp.base.fileio import write_text_atomic
+from tactile_nlp.base.fileio import staged_outputs, write_text_atomic
 from tactile_nlp.config.problem import Problem
 from tactile_nlp.export.codegen import (
     DEFAULT_OPT,
     MANIFEST_VERSION,
     CodegenError,
+    check_library,
     check_structure,
     compile_folder,
+    file_record,
     read_manifest,
     structure_dict,
 )
@@ -219,7 +221,19 @@ def export_tracker(problem: Problem, folder: Path, opt: str = DEFAULT_OPT,
     w, _ = tracker._window(tracker.first)
     if tracker.W - 1 != len(w.structure.intervals()):
         raise CodegenError("the exported window needs a motion term on every interval")
-    folder.mkdir(parents=True, exist_ok=True)
+    with staged_outputs(folder, TRACKER_FILES, last="manifest.json") as stage:
+        return _write_tracker(problem, stage, tracker, w, samples, i, opt, compile_code)
+
+
+TRACKER_FILES = (f"{GENERATED}.c", f"{GENERATED}.h", "tactile_track.h", f"{DRIVER}.c",
+                 "Makefile", "start", "samples.csv", "reference", "README.md", LIBRARY, DRIVER,
+                 "manifest.json")  # what an export of the tracker writes (all replaced)
+
+
+def _write_tracker(problem: Problem, folder: Path, tracker: Tracker, w: Window,
+                   samples: list[Any], i: int, opt: str, compile_code: bool) -> dict[str, Any]:
+    """Write the tracker's export into ``folder`` (a staging folder) from the tracker at
+    the start of its tracking phase (sample ``i``); returns the manifest."""
     write_start(folder / "start", tracker)
     write_text_atomic(folder / "samples.csv", _rows_csv(samples[i:]))
     t0 = time.perf_counter()
@@ -252,6 +266,7 @@ def export_tracker(problem: Problem, folder: Path, opt: str = DEFAULT_OPT,
     }
     if compile_code:
         manifest["time_s"].update(compile_folder(folder, opt, _commands))
+        manifest["files"] = {name: file_record(folder / name) for name in (LIBRARY, DRIVER)}
     write_text_atomic(folder / "manifest.json", json.dumps(manifest, indent=1) + "\n")
     (folder / "README.md").write_text(_readme(problem, manifest))
     return manifest
@@ -298,9 +313,8 @@ def compiled_functions(folder: Path) -> Any:
     if manifest.get("kind") != "tracker":
         raise CodegenError(f"{folder}: an export of the batch NLP, not of the tracker "
                            "(`tactile-nlp export-tracker`)")
-    lib = folder / manifest.get("library", LIBRARY)
-    if not lib.is_file():
-        raise CodegenError(f"{lib}: missing: run `make` in {folder} or export again")
+    lib = folder / str(manifest.get("library", LIBRARY))
+    check_library(lib, manifest)
 
     def load(window: Window) -> dict[str, ca.Function]:
         check_structure(manifest, window.nlp, folder)
