@@ -137,6 +137,23 @@ class Uncertainty:
     stationarity_sigma: float | None = doc(
         "the Gauss-Newton step left at the solution, in posterior standard deviations")
     time_s: float = doc("wall time of the covariance, s")
+    estimator: str = doc(
+        "plain (white noise of the residuals' size) | sandwich (the block sandwich: score "
+        "contributions summed over blocks of consecutive knots, robust to a wrong model) | "
+        "long-run (each group's variance times its residuals' long-run variance factor)",
+        default="plain")
+    block_knots: int = doc("knots per block of the sandwich's meat, from the residuals' "
+                           "autocorrelation (1: no blocks)", default=1)
+    motion_pct_source: str = doc(
+        "where propagated_noise.motion_pct comes from: none | settings | data (the motion "
+        "model's error estimated from the residuals)", default="none")
+    shape_tangent_std: list[float] = doc(
+        "std of each control point along the outline's tangent there (N), mm",
+        default_factory=list)
+    shape_tangent_identified: list[bool] = doc(
+        "per control point: the data identify its position along the outline (its tangent "
+        "std at most 10 times the normal std; a point on a straight edge can slide)",
+        default_factory=list)
 
 
 @dataclass

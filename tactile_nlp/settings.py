@@ -698,6 +698,10 @@ class UncertaintySpec:
         legacy=True)
     noise: SensorNoiseSpec = setting(
         default_factory=SensorNoiseSpec, doc="sensor noise assumed (null: from the data)")
+    method: Literal["robust", "plain"] = setting(
+        "robust", doc="robust: the block sandwich (HAC) with the motion model's error "
+        "estimated from the residuals, for a model that is wrong | plain: white noise of "
+        "the residuals' size, right only where the model is exact", legacy="plain")
 
 
 @dataclass(frozen=True)

@@ -56,7 +56,9 @@ from tactile_nlp.covariance import (
     reduced_inverse,
     tangent_space,
 )
+from tactile_nlp import robust_posterior as RP
 from tactile_nlp.formulation import TactileNLP
+from tactile_nlp.robust_covariance import long_run_factors
 from tactile_nlp.motion_noise import Noise, motion_noise
 from tactile_nlp.settings import SensorNoiseSpec
 from tactile_nlp.terms import TERMS
@@ -161,6 +163,9 @@ class Posterior:
     time_s: float = 0.0
     warnings: list[str] = field(default_factory=list)
     phases: dict[str, float] = field(default_factory=dict)  # wall time of each step, s
+    estimator: str = "plain"  # plain | sandwich | long-run (tactile_nlp.robust_covariance)
+    block_knots: int = 1  # knots per block of the sandwich's meat (1: none)
+    motion_source: str = "none"  # where the motion noise comes from: none | settings | data
 
     def covariance(self, idx: np.ndarray) -> np.ndarray:
         """Covariance (k, k) of the decision variables ``idx`` (indices into x)."""
@@ -271,9 +276,15 @@ def _propagated_noise(spec: SensorNoiseSpec, s2: dict[str, float],
 
 
 def posterior(nlp: TactileNLP, x: np.ndarray, p: np.ndarray, lbx: np.ndarray,
-              ubx: np.ndarray, noise: SensorNoiseSpec | None = None) -> Posterior:
-    """The posterior of the estimate x (see the module docstring). Raises ValueError where
-    the information is singular or the structure is one no method handles."""
+              ubx: np.ndarray, noise: SensorNoiseSpec | None = None,
+              method: str = "plain") -> Posterior:
+    """The posterior of the estimate x (see the module docstring). ``method``: plain (white
+    noise) | robust (:mod:`tactile_nlp.robust_posterior`: the block sandwich and the motion
+    model's error from the residuals). Raises ValueError where the information is singular
+    or the structure is one no method handles."""
+    if method not in ("plain", "robust"):
+        raise ValueError(f"unknown covariance method {method!r} (plain | robust)")
+    robust = method == "robust"
     t0 = time.perf_counter()
     spec = noise or SensorNoiseSpec()
     lin = linearize(nlp, x, p, lbx, ubx)
@@ -289,11 +300,11 @@ def posterior(nlp: TactileNLP, x: np.ndarray, p: np.ndarray, lbx: np.ndarray,
         tangent = None
     t2 = time.perf_counter()
     if tangent is not None:
-        post = _nullspace(nlp, lin, tangent, x, p, spec, weights, given)
+        post = _nullspace(nlp, lin, tangent, x, p, spec, weights, given, robust)
     elif not len(chain_rows(lin)[0]):
-        post = _banded(nlp, lin, spec, weights, given)
+        post = _banded(nlp, lin, spec, weights, given, robust)
     elif lin.n <= MAX_DENSE_N:
-        post = _dense(nlp, lin, x, p, spec, weights, given)
+        post = _dense(nlp, lin, x, p, spec, weights, given, robust)
     else:
         raise ValueError(f"no covariance method for this structure ({lin.n} variables, "
                          f"motion {nlp.structure.motion}, a tangent space of more than "
@@ -323,12 +334,22 @@ def _stationarity(JZ: np.ndarray, r: np.ndarray, K: np.ndarray, W: np.ndarray) -
 
 def _nullspace(nlp: TactileNLP, lin: Linearization, tangent: Any, x: np.ndarray,
                p: np.ndarray, spec: SensorNoiseSpec, weights: dict[str, float],
-               given: dict[str, float]) -> Posterior:
+               given: dict[str, float], robust: bool = False) -> Posterior:
     JZ = lin.J.dot(tangent.Z)
     K = reduced_inverse(JZ)
     s2, sources = _components(lin, JZ, K, given)
-    meat = sum(s2[g] * (JZ[s].T @ JZ[s]) for g, s in lin.groups.items())
     motion = _propagated_noise(spec, s2, weights)
+    t_robust = time.perf_counter()
+    block, motion_source = 1, "none" if spec.motion_pct is None else "settings"
+    if robust:
+        rk = RP.knots_of_rows(lin)
+        meat, block = RP.hac_meat(lin, JZ, s2, rk)
+        if spec.motion_pct is None:
+            pct = RP.model_error_pct(nlp, lin, tangent, JZ, x, p, rk)
+            motion = Noise(motion.contact_mm, motion.normal_rad, pct / 100.0)
+            motion_source = "data"
+    else:
+        meat = sum(s2[g] * (JZ[s].T @ JZ[s]) for g, s in lin.groups.items())
     t0 = time.perf_counter()
     rows, cov_rows, warn = _motion_noise_or_warning(nlp, x, p, motion)
     t1 = time.perf_counter()
@@ -340,8 +361,10 @@ def _nullspace(nlp: TactileNLP, lin: Linearization, tangent: Any, x: np.ndarray,
     post = Posterior("nullspace", cov, nlp.layout.n_points, s2, sources, weights,
                      float(lin.r @ lin.r) / max(len(lin.r) - dim, 1), motion,
                      _stationarity(JZ, lin.r, cov.K, cov.tangent_cov()))
-    post.phases = {"motion noise": t1 - t0}
+    post.phases = {"robust meat": t0 - t_robust, "motion noise": t1 - t0}
     post.warnings += warn
+    post.estimator = "sandwich" if robust else "plain"
+    post.block_knots, post.motion_source = block, motion_source
     return post
 
 
@@ -365,7 +388,7 @@ def _row_variances(lin: Linearization, s2: dict[str, float]) -> np.ndarray:
 
 def _dense(nlp: TactileNLP, lin: Linearization, x: np.ndarray, p: np.ndarray,
            spec: SensorNoiseSpec, weights: dict[str, float],
-           given: dict[str, float]) -> Posterior:
+           given: dict[str, float], robust: bool = False) -> Posterior:
     """Any structure, dense: small problems whose constraints the other methods do not
     handle (hard motion with one of K, L weighted zero: a free theta or x, y at every knot)."""
     Z = dense_tangent(lin)
@@ -373,6 +396,9 @@ def _dense(nlp: TactileNLP, lin: Linearization, x: np.ndarray, p: np.ndarray,
     K = reduced_inverse(JZ)
     s2, sources = _components(lin, JZ, K, given)
     motion = _propagated_noise(spec, s2, weights)
+    block = 1
+    if robust:
+        s2, block = _long_run(lin, s2, given)
     cons = np.zeros((lin.A.shape[0], lin.A.shape[0]))
     rows, cov_rows, warn = _motion_noise_or_warning(nlp, x, p, motion)
     for r, c in zip(rows, cov_rows):
@@ -383,11 +409,23 @@ def _dense(nlp: TactileNLP, lin: Linearization, x: np.ndarray, p: np.ndarray,
                      float(lin.r @ lin.r) / max(len(lin.r) - Z.shape[1], 1), motion,
                      _stationarity(JZ, lin.r, K, W))
     post.warnings += warn
+    post.estimator, post.block_knots = ("long-run" if robust else "plain"), block
+    post.motion_source = "none" if spec.motion_pct is None else "settings"
     return post
 
 
+def _long_run(lin: Linearization, s2: dict[str, float], given: dict[str, float]
+              ) -> tuple[dict[str, float], int]:
+    """Each data group's variance component times its residuals' long-run variance factor
+    (:func:`tactile_nlp.robust_covariance.long_run_factors`); given ones are kept."""
+    factors, block = long_run_factors(lin.r, RP.knots_of_rows(lin), lin.groups)
+    return ({g: v * (factors.get(g, 1.0) if g not in given else 1.0) for g, v in s2.items()},
+            block)
+
+
 def _banded(nlp: TactileNLP, lin: Linearization, spec: SensorNoiseSpec,
-            weights: dict[str, float], given: dict[str, float]) -> Posterior:
+            weights: dict[str, float], given: dict[str, float],
+            robust: bool = False) -> Posterior:
     """No constraint on the poses (soft motion): the posterior with variance-component
     weights, H^-1 with
     H = J^T diag(1 / s_g^2) J on the tangent space of the gauge. Each component is the
@@ -402,10 +440,15 @@ def _banded(nlp: TactileNLP, lin: Linearization, spec: SensorNoiseSpec,
     s2.update(given)
     s2 = {g: max(v, 1e-300) for g, v in s2.items()}
     sources = {g: _source(g, given) for g in s2}
+    motion = _propagated_noise(spec, s2, weights)
+    block = 1
+    if robust:
+        s2, block = _long_run(lin, s2, given)
     cov = BandedCovariance.build(lin, 1.0 / _row_variances(lin, s2), Za)
-    return Posterior("banded", cov, nlp.layout.n_points, s2, sources, weights,
-                     float(lin.r @ lin.r) / max(m - dim, 1), _propagated_noise(spec, s2, weights),
-                     float("nan"))
+    post = Posterior("banded", cov, nlp.layout.n_points, s2, sources, weights,
+                     float(lin.r @ lin.r) / max(m - dim, 1), motion, float("nan"))
+    post.estimator, post.block_knots = ("long-run" if robust else "plain"), block
+    return post
 
 
 # ------------------------------------------------------------------------------------------
@@ -470,7 +513,7 @@ def summary(post: Posterior, shape: np.ndarray, globals_index: dict[str, int]
     """The ``uncertainty`` entry of result.json."""
     sc = post.shape_cov()
     nrm = vertex_normals(np.asarray(shape, dtype=float))
-    normal_std = np.sqrt(np.maximum(np.einsum("ni,nij,nj->n", nrm, sc, nrm), 0.0))
+    normal_std, tangent_std, identified = RP.identified_axes(sc, nrm)
     pc = post.pose_cov()
     poses_std = np.sqrt(np.maximum(np.diagonal(pc, axis1=1, axis2=2), 0.0))
     gstd = {k: float(np.sqrt(max(post.covariance([i])[0, 0], 0.0)))
@@ -492,6 +535,11 @@ def summary(post: Posterior, shape: np.ndarray, globals_index: dict[str, int]
         stationarity_sigma=(None if not np.isfinite(post.stationarity_sigma)
                             else post.stationarity_sigma),
         time_s=post.time_s,
+        estimator=post.estimator,
+        block_knots=int(post.block_knots),
+        motion_pct_source=post.motion_source,
+        shape_tangent_std=tangent_std.tolist(),
+        shape_tangent_identified=[bool(v) for v in identified],
     )
 
 
@@ -499,7 +547,8 @@ def of_estimate(result: Any, spec: Any) -> tuple[Posterior, record.Uncertainty]:
     """The posterior of a pipeline :class:`~tactile_nlp.pipeline.Estimate` (its last
     stage) with ``estimation.uncertainty`` settings ``spec``, and its record."""
     nlp = result.nlp
-    post = posterior(nlp, result.solve.x, result.p, result.lbx, result.ubx, spec.noise)
+    post = posterior(nlp, result.solve.x, result.p, result.lbx, result.ubx, spec.noise,
+                     spec.method)
     if not result.solve.success:
         post.warnings.append(f"evaluated at IPOPT's last iterate ({result.solve.status})")
     if post.stationarity_sigma > STATIONARITY_WARN:

@@ -1,0 +1,243 @@
+"""Plain against robust covariance where the model is wrong: pooled coverage and reliability
+diagrams on every kind of data the project has.
+
+Data sets (each solve once with the defaults, then two covariances of the same solution:
+``plain``, white noise of the residuals' size, and ``robust``, the default: the block
+sandwich with the motion model's error estimated from the residuals):
+
+- *simulated*: problems/square.yaml with contact noise 0.5, 1 and 2 mm, --seeds seeds each;
+- *default job*: problems/square.yaml as it is (noiseless: the discretised model's mismatch
+  with the simulator is the only error);
+- *engine clean* / *engine rough*: problems/physics_<shape>.yaml and
+  problems/physics_rough_<shape>.yaml (MuJoCo logs; true_* columns the engine's pose);
+- *real pushes*: the shared MIT pushes imported as ``tactile-nlp import mit-push`` does
+  (mode P, soft motion, the first Vicon pose held), the first --pushes of each shape
+  (CPU is scarce); the Vicon as truth. Its own error (about 0.5 mm / 0.5 deg) is folded in
+  quadrature: z = error / sqrt(std^2 + vicon^2), the error of a difference of two
+  independent estimates.
+
+Quantities: x, y, theta at every knot whose std is not zero (a held first pose has none),
+each control point's offset along the outline normal (edge and corner points apart, as in
+results/uncertainty.md). Coverage: the fraction of |z| below 2 pooled over knots and solves
+of a data set; k95 the factor the stds would need for 95.4 %. Reliability diagram: for
+claimed levels 5-99 %, the observed fraction inside the two-sided Gaussian interval.
+
+Usage: ``python benchmarks/uncertainty_robust.py [--seeds 5] [--pushes 2] [--jobs 2]
+[--out results/uncertainty_robust.md] [--figures docs/figures]``.
+"""
+
+from __future__ import annotations
+
+import argparse
+import os
+import pickle
+import sys
+import time
+import warnings
+from concurrent.futures import ProcessPoolExecutor
+from pathlib import Path
+
+import numpy as np
+
+sys.path.insert(0, str(Path(__file__).resolve().parent))
+from uncertainty import z_scores  # noqa: E402
+
+ROOT = Path(__file__).resolve().parents[1]
+VICON_MM, VICON_RAD = 0.5, float(np.deg2rad(0.5))
+POSE_Q = ("x", "y", "theta")
+QUANTITIES = ("x", "y", "theta", "edge point", "corner point")
+LEVELS = np.r_[0.05, np.arange(0.1, 0.91, 0.1), 0.95, 0.99]
+
+
+def _z_real(res, truth, post) -> dict[str, np.ndarray]:
+    """|error| / sqrt(std^2 + vicon^2) of the poses (mode P: no shape)."""
+    tp = truth.poses[res.knots]
+    err = res.poses - tp
+    var = np.diagonal(post.pose_cov(), axis1=1, axis2=2)
+    out = {}
+    for i, q in enumerate(POSE_Q):
+        keep = var[:, i] > 0
+        v = var[keep, i] + (VICON_RAD if i == 2 else VICON_MM) ** 2
+        out[q] = np.abs(err[keep, i]) / np.sqrt(v)
+    return out
+
+
+def solve_case(job: tuple[str, str, list[str]]) -> dict:
+    """One solve, its plain and robust covariance: z-scores, times."""
+    from tactile_nlp import uncertainty as U
+    from tactile_nlp.pipeline import estimate, load_data
+    from tactile_nlp.problem import load_problem
+
+    kind, path, overrides = job
+    problem = load_problem(path, overrides + ["estimation.uncertainty.enabled=false"])
+    log, truth, _ = load_data(problem)
+    t0 = time.perf_counter()
+    res = estimate(problem, log, truth)
+    out = {"solve_s": time.perf_counter() - t0, "success": bool(res.solve.success)}
+    for method in ("plain", "robust"):
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore")
+            try:
+                post = U.posterior(res.nlp, res.solve.x, res.p, res.lbx, res.ubx, None, method)
+            except ValueError as e:
+                out[method] = {"error": str(e)}
+                continue
+        if kind == "real pushes":
+            z = _z_real(res, truth, post)
+        else:
+            z = z_scores(res, truth, post)[0]
+            z = {k: v[np.isfinite(v)] for k, v in z.items()}
+        out[method] = {"z": z, "block": post.block_knots,
+                       "motion_pct": 100 * post.noise.motion_frac, "time_s": post.time_s}
+    return out
+
+
+def jobs_of(a: argparse.Namespace) -> list[tuple[str, str, list[str]]]:
+    """(data set, problem file, overrides) of every solve."""
+    sq = str(ROOT / "problems" / "square.yaml")
+    jobs = [("simulated", sq, [f"data.simulate.noise.contact_mm={c}",
+                               f"data.simulate.seed={s}"])
+            for c in (0.5, 1.0, 2.0) for s in range(a.seeds)]
+    jobs.append(("default job", sq, []))
+    for p in sorted((ROOT / "problems").glob("physics_*.yaml")):
+        jobs.append(("engine rough" if "rough" in p.stem else "engine clean", str(p), []))
+    jobs += [("real pushes", str(p), []) for p in import_pushes(a)]
+    return jobs
+
+
+def import_pushes(a: argparse.Namespace) -> list[Path]:
+    """The first --pushes pushes of each shape, imported with the defaults into --work."""
+    from real_physics import shared_dir
+
+    from tactile_nlp.importers.command import write_import
+    from tactile_nlp.importers.mit_push import import_push
+
+    h5 = sorted((shared_dir() / "data" / "mit-push" / "h5").glob("*.h5"))
+    by_shape: dict[str, list[Path]] = {}
+    for f in h5:
+        by_shape.setdefault(f.name.split("shape=")[1].split("_")[0], []).append(f)
+    out = []
+    for files in by_shape.values():
+        for f in files[:a.pushes]:
+            folder = a.work / f.stem
+            if not (folder / "problem.yaml").exists():
+                write_import(import_push(f), folder)
+            out.append(folder / "problem.yaml")
+    return out
+
+
+def pooled(runs: list[dict], method: str) -> dict[str, np.ndarray]:
+    z = {}
+    for r in runs:
+        for q, v in r.get(method, {}).get("z", {}).items():
+            z.setdefault(q, []).append(v)
+    return {q: np.concatenate(v) for q, v in z.items() if sum(map(len, v))}
+
+
+def reliability(z: np.ndarray) -> np.ndarray:
+    """Observed coverage of the two-sided Gaussian intervals at LEVELS."""
+    from scipy.stats import norm
+
+    return np.array([np.mean(z < norm.ppf(0.5 + p / 2)) for p in LEVELS])
+
+
+def figure(name: str, by_method: dict[str, dict[str, np.ndarray]], out: Path) -> Path:
+    """Reliability diagram of one data set: claimed level against observed coverage."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    fig, axes = plt.subplots(1, 2, figsize=(9, 4.2), sharey=True)
+    for ax, method in zip(axes, ("plain", "robust")):
+        ax.plot([0, 1], [0, 1], "k:", lw=1, label="calibrated")
+        ax.axhspan(0.80, 0.98, xmin=0.9, xmax=1.0, color="g", alpha=0.15)
+        for q, z in by_method[method].items():
+            ax.plot(LEVELS, reliability(z), "o-", ms=3, label=f"{q} ({len(z)})")
+        ax.set_title(f"{name}: {method}")
+        ax.set_xlabel("claimed level")
+        ax.set_xlim(0, 1)
+        ax.set_ylim(0, 1.02)
+        ax.grid(alpha=0.3)
+    axes[0].set_ylabel("observed coverage")
+    axes[1].legend(fontsize=7, loc="upper left")
+    fig.tight_layout()
+    out.mkdir(parents=True, exist_ok=True)
+    path = out / f"reliability_{name.replace(' ', '_')}.png"
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+    return path
+
+
+def _cell(z: np.ndarray | None) -> str:
+    if z is None or not len(z):
+        return "-"
+    return f"**{100 * np.mean(z < 2):.1f}** ({np.quantile(z, 0.9545) / 2:.2f})"
+
+
+def report(a: argparse.Namespace, jobs: list, results: list, wall: float) -> list[str]:
+    kinds = list(dict.fromkeys(k for k, _, _ in jobs))
+    by_kind = {k: [r for (kk, _, _), r in zip(jobs, results) if kk == k] for k in kinds}
+    lines = ["# Plain and robust covariance on data where the model is wrong", "",
+             f"Command: `python benchmarks/uncertainty_robust.py --seeds {a.seeds} --pushes "
+             f"{a.pushes} --jobs {a.jobs}` ({wall / 60:.0f} min on a shared "
+             f"{os.cpu_count()}-core machine). Every number below comes from it.", "",
+             __doc__.split("\n\n", 1)[1].split("Usage:")[0].strip(), "",
+             "Cells: **% within 2 sigma** (k95), pooled; target 80-98 %.", "",
+             "| data set | solves | covariance | " + " | ".join(QUANTITIES)
+             + " | block knots (median) | motion model error % (median) |",
+             "|---|---:|---|" + "---:|" * (len(QUANTITIES) + 2)]
+    figs = []
+    for k in kinds:
+        runs = by_kind[k]
+        pm = {m: pooled(runs, m) for m in ("plain", "robust")}
+        for m in ("plain", "robust"):
+            ok = [r[m] for r in runs if "z" in r.get(m, {})]
+            blk = np.median([o["block"] for o in ok]) if ok else float("nan")
+            mp = np.median([o["motion_pct"] for o in ok]) if ok else float("nan")
+            lines.append(f"| {k} | {len(runs)} | {m} | "
+                         + " | ".join(_cell(pm[m].get(q)) for q in QUANTITIES)
+                         + f" | {blk:.0f} | {mp:.2f} |")
+        figs.append(figure(k, pm, a.figures))
+    fails = sum(not r["success"] for r in results)
+    errs = sum("error" in r.get("robust", {}) for r in results)
+    lines += ["", f"Solves not converged (last iterate kept): {fails}; covariance not "
+              f"computed: {errs}.", ""]
+    t = np.array([(r["robust"]["time_s"], r["solve_s"]) for r in results
+                  if "z" in r.get("robust", {})])
+    if len(t):
+        lines += [f"Robust covariance time (first call in a worker included): median "
+                  f"{np.median(t[:, 0]):.3f} s against a median solve of "
+                  f"{np.median(t[:, 1]):.3f} s.", ""]
+    lines += ["Figures: " + ", ".join(f"`{f.relative_to(ROOT)}`" for f in figs), ""]
+    return lines
+
+
+def main(argv: list[str] | None = None) -> int:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--seeds", type=int, default=5)
+    ap.add_argument("--pushes", type=int, default=2)
+    ap.add_argument("--jobs", type=int, default=2)
+    ap.add_argument("--work", type=Path, default=ROOT / "out" / "uncertainty_robust")
+    ap.add_argument("--out", type=Path, default=ROOT / "results" / "uncertainty_robust.md")
+    ap.add_argument("--figures", type=Path, default=ROOT / "docs" / "figures")
+    ap.add_argument("--cache", type=Path, default=None, help="pickle of the solves")
+    a = ap.parse_args(argv)
+    t0 = time.perf_counter()
+    if a.cache is not None and a.cache.exists():
+        jobs, results, wall = pickle.loads(a.cache.read_bytes())
+    else:
+        jobs = jobs_of(a)
+        with ProcessPoolExecutor(max_workers=a.jobs) as pool:
+            results = list(pool.map(solve_case, jobs, chunksize=1))
+        wall = time.perf_counter() - t0
+        if a.cache is not None:
+            a.cache.write_bytes(pickle.dumps((jobs, results, wall)))
+    a.out.parent.mkdir(parents=True, exist_ok=True)
+    a.out.write_text("\n".join(report(a, jobs, results, wall)) + "\n")
+    print(a.out)
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,133 @@
+"""The robust posterior of a solved NLP (the default, ``estimation.uncertainty.method:
+robust``): the block sandwich of :mod:`tactile_nlp.robust_covariance` for the shape, the
+first pose and the globals, and the hard motion model's own error as process noise, its
+size estimated from the residuals.
+
+Why both. With hard motion every pose is the motion model integrated from the first pose:
+the sandwich widens what the data decide (shape, c, first pose), but a model whose motion
+drifts from the truth (friction, pressure distribution, discretisation) moves every later
+pose by an error the constraints hide. That error is taken as per-step process noise of
+the twist (``noise.motion_pct``), its size from the residuals: the part of the residuals'
+sum of squares that white noise does not explain (white noise's level from the first
+differences of each residual series, which a slow drift hardly changes), divided by what
+1 % of process noise adds to that sum after the fit (:func:`model_error_pct`). Assumptions:
+the model error is a random walk of the twist (it is not: a constant friction error grows
+linearly; results/uncertainty.md measures what that costs), white sensor noise is rough
+from knot to knot, and a smooth drift of the residuals is the motion's.
+"""
+
+from __future__ import annotations
+
+import time
+from typing import Any
+
+import numpy as np
+
+from tactile_nlp.covariance import (
+    Linearization,
+    NullspaceCovariance,
+    Tangent,
+    chain_noise_by_knot,
+)
+from tactile_nlp.motion_noise import Noise, motion_noise
+from tactile_nlp.robust_covariance import block_length, block_meat, knot_scores, row_knots
+
+__all__ = ["hac_meat", "identified_axes", "model_error_pct", "white_excess"]
+
+TEMPLATE_FRAC = 0.01  # process noise of the template: 1 % of each twist component
+MAX_MODEL_ERROR_PCT = 100.0  # the settings' bound of noise.motion_pct
+
+
+def knots_of_rows(lin: Linearization) -> np.ndarray:
+    """(m,) the knot of each residual row (-1: none), :func:`row_knots`."""
+    knot, _ = lin.knot_of()
+    return row_knots(lin.J, knot, lin.free)
+
+
+def hac_meat(lin: Linearization, JZ: np.ndarray, s2: dict[str, float], rk: np.ndarray
+             ) -> tuple[np.ndarray, int]:
+    """(meat, block length): the block meat of the knots' scores plus the model-based meat
+    s_g^2 (J_g Z)^T (J_g Z) of the rows that belong to no knot (priors)."""
+    G = knot_scores(JZ, lin.r, rk, len(lin.poses))
+    b = block_length(G)
+    meat = block_meat(G, b)
+    for g, s in lin.groups.items():
+        off = rk[s] < 0
+        if np.any(off):
+            Jg = JZ[s][off]
+            meat = meat + s2[g] * (Jg.T @ Jg)
+    return meat, b
+
+
+def white_excess(lin: Linearization, rk: np.ndarray) -> float:
+    """Sum over the residual groups with knot rows of r_g^T r_g minus what white noise
+    explains: m_g times half the mean square first difference of the group's residuals
+    summed per knot (a smooth drift hardly changes the differences)."""
+    T = len(lin.poses)
+    out = 0.0
+    for s in lin.groups.values():
+        k = rk[s]
+        on = k >= 0
+        if T < 3 or not np.any(on):
+            continue
+        series = np.zeros(T)
+        np.add.at(series, k[on], lin.r[s][on])
+        rr = lin.r[s][on]
+        white = float(np.sum(np.diff(series) ** 2)) / (2 * (T - 1)) * T
+        out += float(rr @ rr) - white
+    return out
+
+
+def _pose_rows(lin: Linearization, rk: np.ndarray) -> np.ndarray:
+    """(m, 3) each knot row's Jacobian with respect to its own knot's pose."""
+    knot, comp = lin.knot_of()
+    J = lin.J
+    sel = (knot[J.col] >= 0) & lin.free[J.col] & (rk[J.row] == knot[J.col])
+    Jp = np.zeros((J.shape[0], 3))
+    np.add.at(Jp, (J.row[sel], comp[J.col[sel]]), J.val[sel])
+    return Jp
+
+
+def model_error_pct(nlp: Any, lin: Linearization, tangent: Tangent, JZ: np.ndarray,
+                    x: np.ndarray, p: np.ndarray, rk: np.ndarray) -> float:
+    """The motion model's error as process noise, % of each step's twist, from the
+    residuals (module docstring): excess / (tr(J S J^T) - tr(K V^T S V)), S the poses'
+    covariance under 1 % process noise; 0 where the residuals show no excess."""
+    if tangent.chain is None:
+        return 0.0
+    excess = white_excess(lin, rk)
+    if excess <= 0:
+        return 0.0
+    rows, cov = motion_noise(nlp, x, p, Noise(0.0, 0.0, TEMPLATE_FRAC))
+    if not rows.size:
+        return 0.0
+    by_knot = chain_noise_by_knot(lin, tangent.chain, rows, cov)
+    t = NullspaceCovariance.build(lin, tangent, JZ, np.zeros((JZ.shape[1],) * 2), by_knot)
+    if t.Y is None:
+        return 0.0
+    on = rk >= 0
+    Jp = _pose_rows(lin, rk)[on]
+    raw = float(np.einsum("mi,mij,mj->", Jp, t.chain_blocks[rk[on]], Jp))
+    fitted = float(np.trace(t.K @ (t.V.T @ t.Y)))
+    denom = raw - fitted
+    if denom <= 1e-12 * max(raw, 1e-300):
+        return 0.0
+    return float(min(100 * TEMPLATE_FRAC * np.sqrt(excess / denom), MAX_MODEL_ERROR_PCT))
+
+
+def identified_axes(shape_cov: np.ndarray, normals: np.ndarray, ratio: float = 10.0
+                    ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Per control point: the std along the outline normal and along the tangent (mm), and
+    whether the tangential direction is identified (its std at most ``ratio`` times the
+    normal one): a point on a straight edge can slide along it without changing the fit."""
+    t = np.column_stack([-normals[:, 1], normals[:, 0]])
+    sn = np.sqrt(np.maximum(np.einsum("ni,nij,nj->n", normals, shape_cov, normals), 0.0))
+    st = np.sqrt(np.maximum(np.einsum("ni,nij,nj->n", t, shape_cov, t), 0.0))
+    return sn, st, st <= ratio * np.maximum(sn, 1e-12)
+
+
+def timed(f: Any, *args: Any) -> tuple[Any, float]:
+    """f(*args) and its wall time, s."""
+    t0 = time.perf_counter()
+    out = f(*args)
+    return out, time.perf_counter() - t0
