@@ -1,0 +1,93 @@
+"""A self-check of the bands on the user's own log (``solve ... --calibration-check``): do
+the posterior's standard deviations hold for this log, without any truth?
+
+The log is cut into two overlapping parts (rows [0, 0.6 n) and [0.4 n, n)), each solved
+with the problem's settings and given its posterior. At the knot both parts share (row
+0.5 n; the cut points are moved to multiples of the subsample), both place their outline
+in the world: each control point of one part is compared with the other part's outline
+along the outline normal, in units of the two parts' standard deviations together
+(z = d / sqrt(var_1 + var_2): their data overlap by a third of the log, so the z-scores
+are somewhat too small, and a check that fails is all the more a failure). The k95 of
+these z-scores is the factor the bands would need for 95 % of the points inside 2 sigma;
+``holds`` where it is at most :data:`K95_LIMIT`. Mode PS only (mode P: no shape to
+compare). Units: mm.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+from typing import Any
+
+import numpy as np
+
+from tactile_nlp.geometry import closest_boundary_point
+
+__all__ = ["CalibrationCheck", "calibration_check"]
+
+K95_LIMIT = 1.5  # bands too narrow by more than this factor: the check fails
+
+
+@dataclass
+class CalibrationCheck:
+    """The outcome of :func:`calibration_check`."""
+
+    k95: float  # the factor the stds would need (95.4 % within 2 sigma)
+    holds: bool  # k95 <= K95_LIMIT
+    z: list[float] = field(default_factory=list)  # |d| / sd of each compared point
+    parts: list[tuple[int, int]] = field(default_factory=list)  # row ranges solved
+    shared_row: int = 0  # the log row both parts compare at
+    method: str = ""  # the covariance method checked (estimation.uncertainty.method)
+
+    def as_dict(self) -> dict[str, Any]:
+        return {"k95": self.k95, "holds": self.holds, "z": self.z,
+                "parts": [list(p) for p in self.parts], "shared_row": self.shared_row,
+                "method": self.method, "k95_limit": K95_LIMIT}
+
+
+def _world(res: Any, row: int) -> tuple[np.ndarray, np.ndarray]:
+    """The part's control points (N, 2) in the world at the knot of ``row`` and their
+    world covariance (N, 2, 2)."""
+    k = int(np.argmin(np.abs(np.asarray(res.knots) - row)))
+    pose = res.poses[k]
+    c, s = np.cos(pose[2]), np.sin(pose[2])
+    w = res.shape @ np.array([[c, s], [-s, c]]) + pose[:2]
+    return w, res.posterior.world_shape_cov(k, res.shape, pose)
+
+
+def _cuts(n: int, step: int) -> tuple[int, int, int]:
+    """(start of part 2, shared row, end of part 1) on multiples of ``step``."""
+    def snap(v: float) -> int:
+        return int(round(v / step)) * step
+    b, shared = snap(0.4 * n), snap(0.5 * n)
+    return b, shared, min(snap(0.6 * n) + 1, n)
+
+
+def calibration_check(problem: Any, log: Any) -> CalibrationCheck:
+    """Solve the two parts of ``log`` with ``problem``'s settings and compare them
+    (module docstring). Raises ValueError where it does not apply (mode P; a part
+    without a posterior)."""
+    from tactile_nlp.pipeline import estimate
+
+    if problem.estimation.mode != "PS":
+        raise ValueError("the calibration check compares outlines: mode PS only")
+    n, step = len(log), problem.estimation.subsample
+    b, shared, e = _cuts(n, step)
+    parts = [(0, e), (b, n)]
+    sols = []
+    for lo, hi in parts:
+        res = estimate(problem, log._take(slice(lo, hi)))
+        if res.posterior is None:
+            raise ValueError(f"no posterior for rows {lo}-{hi}: {res.warnings[-1:]}")
+        sols.append(res)
+    w = [_world(r, shared - lo) for r, (lo, _) in zip(sols, parts)]
+    z = []
+    for i, j in ((0, 1), (1, 0)):
+        (pts, cov), (other, ocov) = w[i], w[j]
+        for p, C in zip(pts, cov):
+            q, nrm, _ = closest_boundary_point(p, other)
+            k = int(np.argmin(np.linalg.norm(other - q, axis=1)))
+            var = float(nrm @ C @ nrm + nrm @ ocov[k] @ nrm)
+            z.append(abs(float(np.dot(p - q, nrm))) / np.sqrt(max(var, 1e-300)))
+    k95 = float(np.quantile(z, 0.9545) / 2)
+    return CalibrationCheck(k95, k95 <= K95_LIMIT, z, parts, shared,
+                            problem.estimation.uncertainty.method)

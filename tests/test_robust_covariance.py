@@ -1,0 +1,99 @@
+"""tactile_nlp.robust_covariance: the block sandwich against the plain covariance where the
+model is exact, and against the theory's widening where the errors are AR(1); the
+calibration self-check on a deliberately wrong model."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from tactile_nlp.chain_linalg import Sparse
+from tactile_nlp.robust_covariance import (
+    bartlett_factor,
+    block_length,
+    block_meat,
+    knot_scores,
+    row_knots,
+)
+
+
+def _sandwich(X: np.ndarray, y: np.ndarray, knot: np.ndarray, b: int | None = None):
+    """(plain covariance, sandwich, block length) of least squares y ~ X, rows at knots."""
+    beta = np.linalg.lstsq(X, y, rcond=None)[0]
+    r = X @ beta - y
+    K = np.linalg.inv(X.T @ X)
+    s2 = float(r @ r) / (len(y) - X.shape[1])
+    G = knot_scores(X, r, knot, int(knot.max()) + 1)
+    b = block_length(G) if b is None else b
+    return s2 * K, K @ block_meat(G, b) @ K, b
+
+
+def test_row_knots_from_the_pose_columns():
+    # columns: 0 shape, 1-3 pose of knot 0, 4-6 pose of knot 1
+    J = np.zeros((3, 7))
+    J[0, [0, 1]] = 1.0
+    J[1, [2, 5]] = 1.0
+    J[2, 0] = 1.0
+    pose_knot = np.array([-1, 0, 0, 0, 1, 1, 1])
+    got = row_knots(Sparse.from_dense(J), pose_knot, np.ones(7, dtype=bool))
+    assert got.tolist() == [0, 1, -1]
+
+
+def test_sandwich_equals_plain_on_a_linear_gaussian_toy():
+    rng = np.random.default_rng(0)
+    T, per = 3000, 2
+    knot = np.repeat(np.arange(T), per)
+    X = np.column_stack([np.ones(T * per), rng.standard_normal(T * per),
+                         np.sin(np.linspace(0, 20, T * per))])
+    y = X @ np.array([1.0, -2.0, 0.5]) + 0.7 * rng.standard_normal(T * per)
+    plain, sand, b = _sandwich(X, y, knot)
+    assert b <= 3  # white noise: (almost) no blocks
+    ratio = np.sqrt(np.diag(sand) / np.diag(plain))
+    assert np.all(np.abs(ratio - 1) < 0.1), ratio
+
+
+def test_block_method_widens_an_ar1_error_by_the_theory_factor():
+    # the mean of AR(1) errors: Var = s^2 / T (1 + phi) / (1 - phi) for large T
+    rng = np.random.default_rng(1)
+    T, phi, reps = 2000, 0.6, 40
+    theory = np.sqrt((1 + phi) / (1 - phi))  # 2.0
+    ratios, errs, sds = [], [], []
+    for _ in range(reps):
+        e = np.zeros(T)
+        w = rng.standard_normal(T)
+        for t in range(1, T):
+            e[t] = phi * e[t - 1] + w[t]
+        X = np.ones((T, 1))
+        plain, sand, b = _sandwich(X, e, np.arange(T))
+        ratios.append(np.sqrt(sand[0, 0] / plain[0, 0]))
+        errs.append(e.mean())
+        sds.append(np.sqrt(sand[0, 0]))
+    assert abs(np.mean(ratios) / theory - 1) < 0.12, (np.mean(ratios), theory)
+    # and the widened band holds the truth (0) about as often as it claims
+    z = np.abs(np.array(errs)) / np.array(sds)
+    assert np.mean(z < 2) >= 0.85
+    assert bartlett_factor(np.ones(5), 1) == 1.0
+
+
+def test_block_meat_of_one_knot_blocks_is_the_sum_of_outer_products():
+    G = np.random.default_rng(2).standard_normal((50, 3))
+    assert np.allclose(block_meat(G, 1), G.T @ G)
+
+
+@pytest.mark.slow
+def test_self_check_flags_a_deliberately_wrong_model():
+    from tactile_nlp.calibration import calibration_check
+    from tactile_nlp.pipeline import load_data
+    from tactile_nlp.problem import load_problem
+
+    def check(*overrides: str):
+        pr = load_problem("problems/square.yaml", ["data.simulate.noise.contact_mm=1.0",
+                                                   *overrides])
+        return calibration_check(pr, load_data(pr)[0])
+
+    right = check("estimation.uncertainty.method=plain")
+    assert right.holds, right.k95
+    # the estimator believes mu_c = 0.6 (the simulator pushes with 0.25): the plain bands
+    # are several times too narrow, and the check says so
+    wrong = check("estimation.friction_mu_c=0.6", "estimation.uncertainty.method=plain")
+    assert not wrong.holds and wrong.k95 > 2, wrong.k95
