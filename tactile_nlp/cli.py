@@ -145,7 +145,29 @@ def cmd_solve(args: argparse.Namespace) -> int:
         print(f)
     for w in result.warnings:
         _log(f"WARNING: {w}")
+    if getattr(args, "calibration_check", False):
+        _calibration_check(problem, log, args.out)
     return EXIT_OK if s.success else EXIT_NOT_CONVERGED
+
+
+def _calibration_check(problem: Any, log: Any, out: Path) -> None:
+    """``solve --calibration-check``: refit two overlapping parts of the log, compare their
+    outlines in units of their bands, write OUT/calibration_check.json."""
+    from tactile_nlp.calibration import calibration_check
+    from tactile_nlp.fileio import write_json_atomic
+
+    _log(f"{problem.name}: calibration check (two overlapping parts of the log) ...")
+    try:
+        c = calibration_check(problem, log)
+    except ValueError as e:
+        _log(f"calibration check not done: {e}")
+        return
+    path = Path(out) / "calibration_check.json"
+    write_json_atomic(path, c.as_dict(), indent=2)
+    verdict = "the bands hold" if c.holds else "the bands are too narrow for this log"
+    _log(f"calibration check ({c.method}): k95 = {c.k95:.2f} over {len(c.z)} points: "
+         f"{verdict}")
+    print(path)
 
 
 def cmd_keys(args: argparse.Namespace) -> int:
@@ -187,6 +209,9 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--compiled", type=Path, default=None, metavar="DIR",
                    help="solve with the compiled library exported to DIR by `tactile-nlp export`")
     p.add_argument("--no-plots", action="store_true", help="skip the figures")
+    p.add_argument("--calibration-check", action="store_true",
+                   help="also refit two overlapping parts of the log and report whether the "
+                   "bands hold for it (k95; OUT/calibration_check.json; mode PS)")
     p.set_defaults(func=cmd_solve)
 
     p = sub.add_parser("keys", help="list the problem-file keys: default, unit, range, doc",

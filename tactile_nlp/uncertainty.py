@@ -42,6 +42,7 @@ import casadi as ca
 import numpy as np
 
 from tactile_nlp import record
+from tactile_nlp import robust_posterior as RP
 from tactile_nlp.chain_linalg import Sparse, SparsePlan
 from tactile_nlp.covariance import (
     BandedCovariance,
@@ -56,10 +57,9 @@ from tactile_nlp.covariance import (
     reduced_inverse,
     tangent_space,
 )
-from tactile_nlp import robust_posterior as RP
 from tactile_nlp.formulation import TactileNLP
-from tactile_nlp.robust_covariance import long_run_factors
 from tactile_nlp.motion_noise import Noise, motion_noise
+from tactile_nlp.robust_covariance import long_run_factors
 from tactile_nlp.settings import SensorNoiseSpec
 from tactile_nlp.terms import TERMS
 
