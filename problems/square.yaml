@@ -149,12 +149,15 @@ estimation:
   # uncertainty, 2-sigma ellipses and bands in the figures; results/uncertainty.md).
   uncertainty:
     enabled: true           # compute it after the last stage (a few % of the solve time)
+    method: robust          # robust: block sandwich + the motion model's error from the
+                            # residuals (for a model that is wrong) | plain: white noise
     noise:                  # sensor noise it assumes, standard deviations >= 0; null: from
                             # the residuals of the solution (variance components)
       contact_mm: null      # contact points, mm (null: from the D residuals)
       normal_deg: null      # normal directions, degrees (null: from the G residuals)
       motion_pct: null      # per-step error of the motion model, % of each step's twist
-                            # component (null: none; the residuals cannot tell it)
+                            # component (null: robust estimates it from the residuals,
+                            # plain takes none)
 
 # The online tracker (`tactile-nlp track`): a moving window of the last knots, solved once
 # per knot from the previous solution; what left the window is summarised by an arrival

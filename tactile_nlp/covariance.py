@@ -369,6 +369,47 @@ class NullspaceCovariance:
             out.chain_blocks = ch.covariance_blocks(noise)
         return out
 
+    @classmethod
+    def mixture(cls, lin: Linearization, tangent: Tangent, JZ: np.ndarray, meat: np.ndarray,
+                parts: list[np.ndarray]) -> list[NullspaceCovariance]:
+        """One covariance per constraint-noise part (by knot, (T, 3, 3) each), sharing
+        the bread, V and the transposed chain solve: Sigma_p is linear in the noise, so
+        ``combine`` adds them with any weights (the robust posterior scales one part)."""
+        K = reduced_inverse(JZ)
+        W = K @ meat @ K
+        ch = tangent.chain
+        if ch is None or not parts:
+            return [cls(lin, tangent, K, W) for _ in parts]
+        V = lin.J.tdot(JZ)
+        X = np.hstack([V, tangent.Z])
+        r, P = V.shape[1], lin.poses
+        c = np.zeros((len(P), 3, X.shape[1]))
+        c[ch.knot, ch.comp] = X[ch.pivots]
+        u = ch.solve_transposed(c)
+        u[~ch.pivot_mask] = 0.0
+        sol = ch.solve(np.concatenate([N @ u for N in parts], axis=2))
+        out = []
+        for k, N in enumerate(parts):
+            both = np.zeros_like(X)
+            both[ch.pivots] = sol[ch.knot, ch.comp][:, k * X.shape[1]:(k + 1) * X.shape[1]]
+            out.append(cls(lin, tangent, K, W, N, V, both[:, :r], both[:, r:],
+                           ch.covariance_blocks(N)))
+        return out
+
+    def combine(self, other: NullspaceCovariance, weight: float) -> NullspaceCovariance:
+        """This covariance plus ``weight`` times the constraint-noise part of ``other`` (a
+        :meth:`mixture` sibling: same bread and meat)."""
+        if other.Y is None or weight == 0:
+            return self
+        if self.Y is None:
+            return NullspaceCovariance(self.lin, self.tangent, self.K, self.W,
+                                       weight * other.noise, other.V, weight * other.Y,
+                                       weight * other.SZ, weight * other.chain_blocks)
+        return NullspaceCovariance(self.lin, self.tangent, self.K, self.W,
+                                   self.noise + weight * other.noise, self.V,
+                                   self.Y + weight * other.Y, self.SZ + weight * other.SZ,
+                                   self.chain_blocks + weight * other.chain_blocks)
+
     def sigma_p_times(self, X: np.ndarray) -> np.ndarray:
         """Sigma_p X = A_dep^-1 Sigma_n A_dep^-T X (at the pivots; zero elsewhere)."""
         ch, P = self.tangent.chain, self.lin.poses

@@ -50,10 +50,10 @@ def row_knots(J: Sparse, pose_knot: np.ndarray, free: np.ndarray) -> np.ndarray:
 
 def knot_scores(JZ: np.ndarray, r: np.ndarray, knots: np.ndarray, T: int) -> np.ndarray:
     """(T, k) score of each knot, g_t = sum over its rows of (J Z)_i r_i."""
-    G = np.zeros((T, JZ.shape[1]))
     on = knots >= 0
-    np.add.at(G, knots[on], JZ[on] * r[on, None])
-    return G
+    X = JZ[on] * r[on, None]
+    return np.stack([np.bincount(knots[on], X[:, j], minlength=T)
+                     for j in range(JZ.shape[1])], axis=1).reshape(T, JZ.shape[1])
 
 
 def pooled_ar1(G: np.ndarray) -> float:

@@ -23,13 +23,7 @@ from typing import Any
 
 import numpy as np
 
-from tactile_nlp.covariance import (
-    Linearization,
-    NullspaceCovariance,
-    Tangent,
-    chain_noise_by_knot,
-)
-from tactile_nlp.motion_noise import Noise, motion_noise
+from tactile_nlp.covariance import Linearization, NullspaceCovariance
 from tactile_nlp.robust_covariance import block_length, block_meat, knot_scores, row_knots
 
 __all__ = ["hac_meat", "identified_axes", "model_error_pct", "white_excess"]
@@ -88,27 +82,19 @@ def _pose_rows(lin: Linearization, rk: np.ndarray) -> np.ndarray:
     return Jp
 
 
-def model_error_pct(nlp: Any, lin: Linearization, tangent: Tangent, JZ: np.ndarray,
-                    x: np.ndarray, p: np.ndarray, rk: np.ndarray) -> float:
+def model_error_pct(lin: Linearization, template: NullspaceCovariance, rk: np.ndarray
+                    ) -> float:
     """The motion model's error as process noise, % of each step's twist, from the
     residuals (module docstring): excess / (tr(J S J^T) - tr(K V^T S V)), S the poses'
-    covariance under 1 % process noise; 0 where the residuals show no excess."""
-    if tangent.chain is None:
-        return 0.0
+    covariance under the ``template``'s process noise (TEMPLATE_FRAC of each twist: its
+    constraint-noise part); 0 where the residuals show no excess."""
     excess = white_excess(lin, rk)
-    if excess <= 0:
-        return 0.0
-    rows, cov = motion_noise(nlp, x, p, Noise(0.0, 0.0, TEMPLATE_FRAC))
-    if not rows.size:
-        return 0.0
-    by_knot = chain_noise_by_knot(lin, tangent.chain, rows, cov)
-    t = NullspaceCovariance.build(lin, tangent, JZ, np.zeros((JZ.shape[1],) * 2), by_knot)
-    if t.Y is None:
+    if excess <= 0 or template.Y is None:
         return 0.0
     on = rk >= 0
     Jp = _pose_rows(lin, rk)[on]
-    raw = float(np.einsum("mi,mij,mj->", Jp, t.chain_blocks[rk[on]], Jp))
-    fitted = float(np.trace(t.K @ (t.V.T @ t.Y)))
+    raw = float(np.einsum("mi,mij,mj->", Jp, template.chain_blocks[rk[on]], Jp))
+    fitted = float(np.trace(template.K @ (template.V.T @ template.Y)))
     denom = raw - fitted
     if denom <= 1e-12 * max(raw, 1e-300):
         return 0.0

@@ -684,7 +684,8 @@ class SensorNoiseSpec:
         ge=0, le=180, legacy=None)
     motion_pct: float | None = setting(
         None, doc="per-step error of the motion model, % of each step's twist component "
-        "(null: none; the residuals cannot tell it)", unit="%", ge=0, le=100, legacy=None)
+        "(null: method robust estimates it from the residuals, plain takes none)",
+        unit="%", ge=0, le=100, legacy=None)
 
 
 @dataclass(frozen=True)

@@ -227,14 +227,14 @@ class Posterior:
 
 
 def information(nlp: TactileNLP, x: np.ndarray, p: np.ndarray, lbx: np.ndarray,
-                ubx: np.ndarray, idx: np.ndarray, noise: SensorNoiseSpec | None = None
-                ) -> tuple[np.ndarray, np.ndarray]:
+                ubx: np.ndarray, idx: np.ndarray, noise: SensorNoiseSpec | None = None,
+                method: str = "plain") -> tuple[np.ndarray, np.ndarray]:
     """The information (k, k) of the marginal posterior of the variables ``idx`` at the
     solution x, and the basis (k, j) of their directions without variance (fixed or held by
     the constraints): :meth:`Posterior.marginal_information` of :func:`posterior`. For an
     arrival cost, 0.5 (z - x[idx])^T information (z - x[idx]), with the null directions
-    kept as constraints."""
-    return posterior(nlp, x, p, lbx, ubx, noise).marginal_information(idx)
+    kept as constraints. ``method``: as :func:`posterior`."""
+    return posterior(nlp, x, p, lbx, ubx, noise, method).marginal_information(idx)
 
 
 def _group_weights(nlp: TactileNLP, p: np.ndarray) -> dict[str, float]:
@@ -344,25 +344,36 @@ def _nullspace(nlp: TactileNLP, lin: Linearization, tangent: Any, x: np.ndarray,
     if robust:
         rk = RP.knots_of_rows(lin)
         meat, block = RP.hac_meat(lin, JZ, s2, rk)
-        if spec.motion_pct is None:
-            pct = RP.model_error_pct(nlp, lin, tangent, JZ, x, p, rk)
-            motion = Noise(motion.contact_mm, motion.normal_rad, pct / 100.0)
-            motion_source = "data"
     else:
         meat = sum(s2[g] * (JZ[s].T @ JZ[s]) for g, s in lin.groups.items())
     t0 = time.perf_counter()
-    rows, cov_rows, warn = _motion_noise_or_warning(nlp, x, p, motion)
+    noises = [motion]
+    if robust and spec.motion_pct is None and tangent.chain is not None:
+        noises.append(Noise(0.0, 0.0, RP.TEMPLATE_FRAC))  # the model error's template
+    by_knot, warn = [], []
+    for nz in noises:
+        rows, cov_rows, w = _motion_noise_or_warning(nlp, x, p, nz)
+        warn += w
+        if rows.size and tangent.chain is not None:
+            by_knot.append(chain_noise_by_knot(lin, tangent.chain, rows, cov_rows))
     t1 = time.perf_counter()
-    by_knot = None
-    if rows.size and tangent.chain is not None:
-        by_knot = chain_noise_by_knot(lin, tangent.chain, rows, cov_rows)
-    cov = NullspaceCovariance.build(lin, tangent, JZ, meat, by_knot)
+    if not robust or not by_knot:
+        cov = NullspaceCovariance.build(lin, tangent, JZ, meat, by_knot[0] if by_knot else None)
+    else:
+        covs = NullspaceCovariance.mixture(lin, tangent, JZ, meat, by_knot)
+        cov = covs[0]
+        if len(covs) == len(noises) == 2:
+            pct = RP.model_error_pct(lin, covs[1], rk)
+            cov = cov.combine(covs[1], (pct / 100 / RP.TEMPLATE_FRAC) ** 2)
+            motion = Noise(motion.contact_mm, motion.normal_rad, pct / 100.0)
+            motion_source = "data"
     dim = tangent.Z.shape[1]
     post = Posterior("nullspace", cov, nlp.layout.n_points, s2, sources, weights,
                      float(lin.r @ lin.r) / max(len(lin.r) - dim, 1), motion,
                      _stationarity(JZ, lin.r, cov.K, cov.tangent_cov()))
-    post.phases = {"robust meat": t0 - t_robust, "motion noise": t1 - t0}
-    post.warnings += warn
+    post.phases = {"robust meat": t0 - t_robust, "motion noise": t1 - t0,
+                   "chain noise": time.perf_counter() - t1}
+    post.warnings += list(dict.fromkeys(warn))
     post.estimator = "sandwich" if robust else "plain"
     post.block_knots, post.motion_source = block, motion_source
     return post

@@ -134,7 +134,9 @@ def test_marginal_information(short_noisy):
     C = post.covariance(np.arange(2 * N))
     np.testing.assert_allclose(info @ C @ info, info, atol=1e-8 * np.max(np.abs(info)))
     res = short_noisy[3]
-    one_call = U.information(res.nlp, res.solve.x, res.p, res.lbx, res.ubx, q)
+    # the pipeline's posterior is the robust one (estimation.uncertainty.method's default)
+    one_call = U.information(res.nlp, res.solve.x, res.p, res.lbx, res.ubx, q,
+                             method="robust")
     np.testing.assert_allclose(one_call[0], post.marginal_information(q)[0], rtol=1e-10)
     w = post.row_weights()
     assert w.shape == post.linearization.r.shape and np.all(w > 0)
