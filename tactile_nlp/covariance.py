@@ -351,6 +351,7 @@ class NullspaceCovariance:
     SZ: np.ndarray | None = None  # (n, r) Sigma_p Z
     chain_blocks: np.ndarray | None = None  # (T, 3, 3) diagonal blocks of Sigma_p
     method: str = "nullspace"
+    low_rank: np.ndarray | None = None  # (n, k) L: a systematic error's part, L L^T added
 
     @classmethod
     def build(cls, lin: Linearization, tangent: Tangent, JZ: np.ndarray, meat: np.ndarray,
@@ -435,6 +436,8 @@ class NullspaceCovariance:
                 E = np.zeros((self.lin.n, len(idx)))
                 E[idx, np.arange(len(idx))] = 1.0
                 C = C + self.sigma_p_times(E)[idx]
+        if self.low_rank is not None:
+            C = C + self.low_rank[idx] @ self.low_rank[idx].T
         return 0.5 * (C + C.T)
 
     def tangent_cov(self) -> np.ndarray:
@@ -445,6 +448,9 @@ class NullspaceCovariance:
             ZSZ = Z.T @ self.SZ
             YZK = self.K @ (self.Y.T @ Z)
             C = C + ZSZ - YZK - YZK.T + self.K @ (self.V.T @ self.Y) @ self.K
+        if self.low_rank is not None:
+            ZL = self.tangent.Z.T @ self.low_rank
+            C = C + ZL @ ZL.T
         return 0.5 * (C + C.T)
 
     def pose_blocks(self) -> np.ndarray:
@@ -455,6 +461,9 @@ class NullspaceCovariance:
             ZKY = Zp @ self.K @ np.swapaxes(self.Y[self.lin.poses], 1, 2)
             C = (C + self.chain_blocks - ZKY - np.swapaxes(ZKY, 1, 2)
                  + congruence(Zp, self.K @ (self.V.T @ self.Y) @ self.K))
+        if self.low_rank is not None:
+            Lp = self.low_rank[self.lin.poses]  # (T, 3, k)
+            C = C + Lp @ np.swapaxes(Lp, 1, 2)
         return 0.5 * (C + np.swapaxes(C, 1, 2))
 
 

@@ -23,7 +23,7 @@ from typing import Any
 
 import numpy as np
 
-from tactile_nlp.covariance import Linearization, NullspaceCovariance
+from tactile_nlp.covariance import Linearization, NullspaceCovariance, Tangent
 from tactile_nlp.robust_covariance import block_length, block_meat, knot_scores, row_knots
 
 __all__ = ["hac_meat", "identified_axes", "model_error_pct", "white_excess"]
@@ -82,13 +82,49 @@ def _pose_rows(lin: Linearization, rk: np.ndarray) -> np.ndarray:
     return Jp
 
 
-def model_error_pct(lin: Linearization, template: NullspaceCovariance, rk: np.ndarray
-                    ) -> float:
+def systematic_error(lin: Linearization, tangent: Tangent, JZ: np.ndarray, K: np.ndarray,
+                     x: np.ndarray) -> tuple[np.ndarray, np.ndarray, float]:
+    """A systematic motion error: each interval's twist off by the same fraction delta_c
+    per component c (x, y, theta; a friction or pressure error that the model's physics
+    misses, a discretisation error). The truth's poses then leave the model's by S delta,
+    S = A_dep^-1 (D_t diag(twist_t)) along the chain; the estimate absorbs the part along
+    its tangent space and keeps the rest, L0 delta, L0 = (I - Z K V^T) S, which shows in
+    the residuals as M delta, M = (I - J Z K (J Z)^T) J S. delta is fitted to the
+    residuals (least squares), and each component's variance taken as delta_c^2 plus its
+    fit's variance: (L, the n x 3 factor L0 diag(sd) of the covariance it adds; delta;
+    the residual sum of squares it explains)."""
+    ch = tangent.chain
+    P = lin.poses
+    q = np.asarray(x, dtype=float)[P]
+    twist = np.vstack([np.zeros((1, 3)), np.diff(q, axis=0)])
+    D = np.linalg.inv(ch.Dinv)
+    rhs = D * twist[:, None, :]  # D_t diag(twist_t): column c perturbs component c
+    rhs[~ch.pivot_mask] = 0.0
+    S = np.zeros((lin.n, 3))
+    S[P] = ch.solve(rhs)
+    JS = lin.J.dot(S)
+    KVS = K @ (JZ.T @ JS)
+    M = JS - JZ @ KVS
+    MtM = M.T @ M
+    if not np.all(np.isfinite(MtM)) or np.linalg.matrix_rank(MtM) < 3:
+        return np.zeros((lin.n, 0)), np.zeros(3), 0.0
+    delta = np.linalg.solve(MtM, M.T @ lin.r)
+    fit = M @ delta
+    rest = lin.r - fit
+    s2 = float(rest @ rest) / max(len(rest) - 3, 1)
+    var = delta**2 + s2 * np.diag(np.linalg.inv(MtM))
+    L = (S - tangent.Z @ KVS) * np.sqrt(var)
+    return L, delta, float(fit @ fit)
+
+
+def model_error_pct(lin: Linearization, template: NullspaceCovariance, rk: np.ndarray,
+                    explained: float = 0.0) -> float:
     """The motion model's error as process noise, % of each step's twist, from the
     residuals (module docstring): excess / (tr(J S J^T) - tr(K V^T S V)), S the poses'
     covariance under the ``template``'s process noise (TEMPLATE_FRAC of each twist: its
-    constraint-noise part); 0 where the residuals show no excess."""
-    excess = white_excess(lin, rk)
+    constraint-noise part); ``explained``: the part of the excess a systematic error
+    explains (:func:`systematic_error`); 0 where the residuals show no excess."""
+    excess = white_excess(lin, rk) - explained
     if excess <= 0 or template.Y is None:
         return 0.0
     on = rk >= 0
