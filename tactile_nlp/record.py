@@ -147,6 +147,10 @@ class Uncertainty:
     motion_pct_source: str = doc(
         "where propagated_noise.motion_pct comes from: none | settings | data (the motion "
         "model's error estimated from the residuals)", default="none")
+    motion_drift_pct: list[float] | None = doc(
+        "a systematic error of the motion model fitted to the residuals: each twist "
+        "component (x, y, theta) off by this % over the whole log; its effect is in the "
+        "bands (robust, hard motion; null: not estimated)", default=None)
     shape_tangent_std: list[float] = doc(
         "std of each control point along the outline's tangent there (N), mm",
         default_factory=list)

@@ -1,19 +1,22 @@
 """The robust posterior of a solved NLP (the default, ``estimation.uncertainty.method:
 robust``): the block sandwich of :mod:`tactile_nlp.robust_covariance` for the shape, the
-first pose and the globals, and the hard motion model's own error as process noise, its
-size estimated from the residuals.
+first pose and the globals, and the hard motion model's own error, its size estimated from
+the residuals, in two parts: a systematic one (each twist component off by the same
+fraction over the log, :func:`systematic_error`) and a random walk (process noise of the
+twist, :func:`model_error_pct`).
 
 Why both. With hard motion every pose is the motion model integrated from the first pose:
 the sandwich widens what the data decide (shape, c, first pose), but a model whose motion
 drifts from the truth (friction, pressure distribution, discretisation) moves every later
-pose by an error the constraints hide. That error is taken as per-step process noise of
-the twist (``noise.motion_pct``), its size from the residuals: the part of the residuals'
-sum of squares that white noise does not explain (white noise's level from the first
-differences of each residual series, which a slow drift hardly changes), divided by what
-1 % of process noise adds to that sum after the fit (:func:`model_error_pct`). Assumptions:
-the model error is a random walk of the twist (it is not: a constant friction error grows
-linearly; results/uncertainty.md measures what that costs), white sensor noise is rough
-from knot to knot, and a smooth drift of the residuals is the motion's.
+pose by an error the constraints hide. Its systematic part is fitted to the residuals
+(least squares on the part of its effect the estimate cannot absorb); what remains of the
+residuals' sum of squares beyond white noise (white noise's level from the first
+differences of each residual series, which a slow drift hardly changes) is taken as
+per-step process noise of the twist (``noise.motion_pct``): that excess divided by what
+1 % of process noise adds to the sum after the fit. Assumptions: the motion error is a
+constant fraction of the twist plus a random walk; white sensor noise is rough from knot to
+knot; a smooth drift of the residuals is the motion's; the part of a systematic error that
+the shape or c can absorb is invisible in the residuals and not in the bands.
 """
 
 from __future__ import annotations

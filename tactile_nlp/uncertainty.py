@@ -166,6 +166,7 @@ class Posterior:
     estimator: str = "plain"  # plain | sandwich | long-run (tactile_nlp.robust_covariance)
     block_knots: int = 1  # knots per block of the sandwich's meat (1: none)
     motion_source: str = "none"  # where the motion noise comes from: none | settings | data
+    motion_drift: np.ndarray | None = None  # (3,) systematic twist error fitted (fraction)
 
     def covariance(self, idx: np.ndarray) -> np.ndarray:
         """Covariance (k, k) of the decision variables ``idx`` (indices into x)."""
@@ -341,6 +342,7 @@ def _nullspace(nlp: TactileNLP, lin: Linearization, tangent: Any, x: np.ndarray,
     motion = _propagated_noise(spec, s2, weights)
     t_robust = time.perf_counter()
     block, motion_source = 1, "none" if spec.motion_pct is None else "settings"
+    post_drift = None
     if robust:
         rk = RP.knots_of_rows(lin)
         meat, block = RP.hac_meat(lin, JZ, s2, rk)
@@ -369,6 +371,7 @@ def _nullspace(nlp: TactileNLP, lin: Linearization, tangent: Any, x: np.ndarray,
             cov.low_rank = low_rank if low_rank.size else None
             motion = Noise(motion.contact_mm, motion.normal_rad, pct / 100.0)
             motion_source = "data"
+            post_drift = drift
     dim = tangent.Z.shape[1]
     post = Posterior("nullspace", cov, nlp.layout.n_points, s2, sources, weights,
                      float(lin.r @ lin.r) / max(len(lin.r) - dim, 1), motion,
@@ -378,6 +381,7 @@ def _nullspace(nlp: TactileNLP, lin: Linearization, tangent: Any, x: np.ndarray,
     post.warnings += list(dict.fromkeys(warn))
     post.estimator = "sandwich" if robust else "plain"
     post.block_knots, post.motion_source = block, motion_source
+    post.motion_drift = post_drift
     return post
 
 
@@ -551,6 +555,8 @@ def summary(post: Posterior, shape: np.ndarray, globals_index: dict[str, int]
         estimator=post.estimator,
         block_knots=int(post.block_knots),
         motion_pct_source=post.motion_source,
+        motion_drift_pct=(None if post.motion_drift is None
+                          else (100 * np.asarray(post.motion_drift)).tolist()),
         shape_tangent_std=tangent_std.tolist(),
         shape_tangent_identified=[bool(v) for v in identified],
     )

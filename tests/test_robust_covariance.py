@@ -97,3 +97,40 @@ def test_self_check_flags_a_deliberately_wrong_model():
     # are several times too narrow, and the check says so
     wrong = check("estimation.friction_mu_c=0.6", "estimation.uncertainty.method=plain")
     assert not wrong.holds and wrong.k95 > 2, wrong.k95
+
+
+def test_the_pipeline_records_the_robust_covariance(square_yaml, short_overrides, tmp_path):
+    """The default covariance is the block sandwich with the motion model's error from the
+    residuals; result.json says so, per control point with the tangential identification."""
+    import json
+
+    from tactile_nlp.cli import main
+
+    out = tmp_path / "run"
+    assert main(["solve", str(square_yaml), "--out", str(out), "--no-plots",
+                 *sum((["--set", o] for o in short_overrides), [])]) == 0
+    u = json.loads((out / "result.json").read_text())["uncertainty"]
+    assert (u["method"], u["estimator"], u["motion_pct_source"]) == (
+        "nullspace", "sandwich", "data")
+    assert u["block_knots"] >= 1 and len(u["motion_drift_pct"]) == 3
+    N = len(u["shape_normal_std"])
+    assert len(u["shape_tangent_std"]) == N == len(u["shape_tangent_identified"])
+    # a point in the middle of a straight edge is held along it by the spacing prior only:
+    # its tangential std is several times its normal one; at a corner both are alike
+    shape = np.array(json.loads((out / "result.json").read_text())["shape"])
+    mid = np.min(np.abs(shape), axis=1) < 20.0  # x or y about 0: mid-edge
+    tn = np.array(u["shape_tangent_std"]) / np.array(u["shape_normal_std"])
+    assert mid.any() and np.all(tn[mid] > 2.0) and np.median(tn[mid]) > np.median(tn[~mid])
+
+
+def test_plain_keeps_the_white_noise_covariance(square_yaml, short_overrides):
+    from tactile_nlp import uncertainty as U
+    from tactile_nlp.pipeline import estimate, load_data
+    from tactile_nlp.problem import load_problem
+
+    pr = load_problem(square_yaml, short_overrides + ["estimation.uncertainty.method=plain"])
+    res = estimate(pr, *load_data(pr)[:2])
+    assert res.uncertainty.estimator == "plain" and res.uncertainty.block_knots == 1
+    robust = U.posterior(res.nlp, res.solve.x, res.p, res.lbx, res.ubx, None, "robust")
+    # on this noiseless log the model's error is all there is: the robust bands are wider
+    assert np.median(robust.pose_cov()[1:, 2, 2] / res.posterior.pose_cov()[1:, 2, 2]) > 1
