@@ -123,12 +123,12 @@ def test_the_pipeline_records_the_robust_covariance(square_yaml, short_overrides
     assert mid.any() and np.all(tn[mid] > 2.0) and np.median(tn[mid]) > np.median(tn[~mid])
 
 
-def test_plain_keeps_the_white_noise_covariance(square_yaml, short_overrides):
+def test_plain_keeps_the_white_noise_covariance(square_yaml, tiny_overrides):
     from tactile_nlp import uncertainty as U
     from tactile_nlp.pipeline import estimate, load_data
     from tactile_nlp.problem import load_problem
 
-    pr = load_problem(square_yaml, short_overrides + ["estimation.uncertainty.method=plain"])
+    pr = load_problem(square_yaml, tiny_overrides + ["estimation.uncertainty.method=plain"])
     res = estimate(pr, *load_data(pr)[:2])
     assert res.uncertainty.estimator == "plain" and res.uncertainty.block_knots == 1
     robust = U.posterior(res.nlp, res.solve.x, res.p, res.lbx, res.ubx, None, "robust")
