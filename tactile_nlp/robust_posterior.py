@@ -33,6 +33,7 @@ __all__ = ["hac_meat", "identified_axes", "model_error_pct", "white_excess"]
 
 TEMPLATE_FRAC = 0.01  # process noise of the template: 1 % of each twist component
 MAX_MODEL_ERROR_PCT = 100.0  # the settings' bound of noise.motion_pct
+SYSTEMATIC_CHI2 = 11.34  # chi-square, 3 degrees of freedom, 99 %: a systematic error shows
 
 
 def knots_of_rows(lin: Linearization) -> np.ndarray:
@@ -43,10 +44,11 @@ def knots_of_rows(lin: Linearization) -> np.ndarray:
 
 def hac_meat(lin: Linearization, JZ: np.ndarray, s2: dict[str, float], rk: np.ndarray
              ) -> tuple[np.ndarray, int]:
-    """(meat, block length): the block meat of the knots' scores plus the model-based meat
+    """(meat, block length): the block meat of the knots' scores (blocks of
+    :func:`residual_block_length` knots) plus the model-based meat
     s_g^2 (J_g Z)^T (J_g Z) of the rows that belong to no knot (priors)."""
     G = knot_scores(JZ, lin.r, rk, len(lin.poses))
-    b = block_length(G)
+    b = residual_block_length(lin, rk)
     meat = block_meat(G, b)
     for g, s in lin.groups.items():
         off = rk[s] < 0
@@ -54,6 +56,23 @@ def hac_meat(lin: Linearization, JZ: np.ndarray, s2: dict[str, float], rk: np.nd
             Jg = JZ[s][off]
             meat = meat + s2[g] * (Jg.T @ Jg)
     return meat, b
+
+
+def residual_block_length(lin: Linearization, rk: np.ndarray) -> int:
+    """The block length from the residuals' autocorrelation: the largest of
+    :func:`block_length` over the residual groups' series summed per knot (the scores'
+    own series would do where the tangent coordinates are global, but not where each pose
+    is a coordinate of its own: soft motion)."""
+    T = len(lin.poses)
+    b = 1
+    for s in lin.groups.values():
+        k = rk[s]
+        on = k >= 0
+        if np.any(on):
+            series = np.zeros(T)
+            np.add.at(series, k[on], lin.r[s][on])
+            b = max(b, block_length(series[:, None]))
+    return b
 
 
 def white_excess(lin: Linearization, rk: np.ndarray) -> float:
@@ -86,16 +105,18 @@ def _pose_rows(lin: Linearization, rk: np.ndarray) -> np.ndarray:
 
 
 def systematic_error(lin: Linearization, tangent: Tangent, JZ: np.ndarray, K: np.ndarray,
-                     x: np.ndarray) -> tuple[np.ndarray, np.ndarray, float]:
+                     x: np.ndarray, rk: np.ndarray) -> tuple[np.ndarray, np.ndarray, float]:
     """A systematic motion error: each interval's twist off by the same fraction delta_c
     per component c (x, y, theta; a friction or pressure error that the model's physics
     misses, a discretisation error). The truth's poses then leave the model's by S delta,
     S = A_dep^-1 (D_t diag(twist_t)) along the chain; the estimate absorbs the part along
     its tangent space and keeps the rest, L0 delta, L0 = (I - Z K V^T) S, which shows in
     the residuals as M delta, M = (I - J Z K (J Z)^T) J S. delta is fitted to the
-    residuals (least squares), and each component's variance taken as delta_c^2 plus its
-    fit's variance: (L, the n x 3 factor L0 diag(sd) of the covariance it adds; delta;
-    the residual sum of squares it explains)."""
+    residuals (least squares), and each component's variance taken as delta_c^2 where delta
+    differs from zero by more than its own noise (the fit's block sandwich, a chi-square
+    test at 99 %), none elsewhere: (L,
+    the n x 3 factor L0 diag(sd) of the covariance it adds; delta; the residual sum of
+    squares it explains). ``rk``: the knot of each residual row."""
     ch = tangent.chain
     P = lin.poses
     q = np.asarray(x, dtype=float)[P]
@@ -113,9 +134,16 @@ def systematic_error(lin: Linearization, tangent: Tangent, JZ: np.ndarray, K: np
         return np.zeros((lin.n, 0)), np.zeros(3), 0.0
     delta = np.linalg.solve(MtM, M.T @ lin.r)
     fit = M @ delta
-    rest = lin.r - fit
-    s2 = float(rest @ rest) / max(len(rest) - 3, 1)
-    var = delta**2 + s2 * np.diag(np.linalg.inv(MtM))
+    inv = np.linalg.inv(MtM)
+    G = knot_scores(M, lin.r - fit, rk, len(P))
+    cov = inv @ block_meat(G, block_length(G)) @ inv  # delta's own (HAC) covariance
+    try:
+        t2 = float(delta @ np.linalg.solve(cov, delta))
+    except np.linalg.LinAlgError:
+        t2 = 0.0
+    # the error's variance delta^2 where the residuals show it (a chi-square test of delta
+    # against its own noise at 99 %); none where noise explains it
+    var = delta**2 if t2 > SYSTEMATIC_CHI2 else np.zeros(3)
     L = (S - tangent.Z @ KVS) * np.sqrt(var)
     return L, delta, float(fit @ fit)
 

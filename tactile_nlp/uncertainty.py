@@ -365,7 +365,7 @@ def _nullspace(nlp: TactileNLP, lin: Linearization, tangent: Any, x: np.ndarray,
         covs = NullspaceCovariance.mixture(lin, tangent, JZ, meat, by_knot)
         cov = covs[0]
         if len(covs) == len(noises) == 2:
-            low_rank, drift, explained = RP.systematic_error(lin, tangent, JZ, cov.K, x)
+            low_rank, drift, explained = RP.systematic_error(lin, tangent, JZ, cov.K, x, rk)
             pct = RP.model_error_pct(lin, covs[1], rk, explained)
             cov = cov.combine(covs[1], (pct / 100 / RP.TEMPLATE_FRAC) ** 2)
             cov.low_rank = low_rank if low_rank.size else None
