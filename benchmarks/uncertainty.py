@@ -68,6 +68,11 @@ SCENARIOS: dict[str, tuple[list[str], dict[str, float]]] = {
                               "estimation.limit_surface=staged"], {"contact_mm": 2.0}),
 }
 QUANTITIES = ("x", "y", "theta", "edge point", "corner point", "c")
+PLAIN_NOTE = ("These are the plain covariance's (``estimation.uncertainty.method: plain``, "
+              "what ``uncertainty.posterior`` computes by default). The pipeline's default, "
+              "the robust covariance, is measured against it on the simulator, the default "
+              "job, the engine logs and the real pushes in results/uncertainty_robust.md "
+              "(``python benchmarks/uncertainty_robust.py``).")
 
 
 def z_scores(res, truth, post) -> dict[str, np.ndarray]:
@@ -270,6 +275,8 @@ def write_report(a: argparse.Namespace, by_case: dict[str, list[dict]], wall: fl
         f"Command: `python benchmarks/uncertainty.py --seeds {a.seeds} --jobs {a.jobs}` "
         f"({wall / 60:.0f} min on a shared {os.cpu_count()}-core machine, Python "
         f"{platform.python_version()}, code at {a.code}). Every number below comes from it.",
+        "",
+        PLAIN_NOTE,
         "",
         __doc__.split("\n\n", 1)[1].split("Usage:")[0].strip(),
         "",

@@ -3,8 +3,10 @@ T = 400 and T = 10,000 knots (the square of problems/square.yaml, N = 8, hard mo
 
 Each configuration runs in a fresh process: the solve (``pipeline.estimate`` with the
 covariance off; its IPOPT time over all stages, the coarse stage at T = 10,000 included),
-then the covariance as the pipeline computes it (``uncertainty.of_estimate``: posterior
-and record) once cold (its CasADi functions built on first use) and --repeats times warm,
+then the covariance as the pipeline computes it (``uncertainty.of_estimate`` with the
+default settings, ``method: robust``: the block sandwich, the systematic motion error and
+the random walk from the residuals; posterior and record) once cold (its CasADi
+functions built on first use) and --repeats times warm,
 with the time of each step. The dense alternative is timed at T = 400 only: at T = 10,000
 its n x n covariance alone would be 30,016^2 doubles, 7.2 GB.
 
@@ -67,6 +69,12 @@ print(json.dumps({
 """
 
 
+def _env() -> str:
+    """The BLAS thread setting of the run, as a command prefix (empty: the default)."""
+    v = os.environ.get("OPENBLAS_NUM_THREADS")
+    return f"OPENBLAS_NUM_THREADS={v} " if v else ""
+
+
 def main(argv: list[str] | None = None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--T", default="400,10000")
@@ -92,7 +100,7 @@ def main(argv: list[str] | None = None) -> int:
     lines = [
         "# What the posterior covariance costs",
         "",
-        f"Command: `python benchmarks/uncertainty_cost.py --T {a.T} --noise {a.noise} "
+        f"Command: `{_env()}python benchmarks/uncertainty_cost.py --T {a.T} --noise {a.noise} "
         f"--repeats {a.repeats}` (a shared {os.cpu_count()}-core machine, load average "
         f"{load:.1f} at the end, Python {platform.python_version()}, code at {git}).",
         "",

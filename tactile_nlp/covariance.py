@@ -39,6 +39,7 @@ formulas with dense matrices, for small problems and as the tests' reference.
 from __future__ import annotations
 
 from dataclasses import dataclass
+from typing import Any
 
 import numpy as np
 
@@ -352,6 +353,7 @@ class NullspaceCovariance:
     chain_blocks: np.ndarray | None = None  # (T, 3, 3) diagonal blocks of Sigma_p
     method: str = "nullspace"
     low_rank: np.ndarray | None = None  # (n, k) L: a systematic error's part, L L^T added
+    small: tuple[np.ndarray, np.ndarray] | None = None  # (Z^T Sigma_p Z, Y^T Z) without SZ
 
     @classmethod
     def build(cls, lin: Linearization, tangent: Tangent, JZ: np.ndarray, meat: np.ndarray,
@@ -386,15 +388,18 @@ class NullspaceCovariance:
         r, P = V.shape[1], lin.poses
         c = np.zeros((len(P), 3, X.shape[1]))
         c[ch.knot, ch.comp] = X[ch.pivots]
-        u = ch.solve_transposed(c)
+        u = ch.solve_transposed(c)  # A_dep^-T X at the pivots: X^T Sigma_p X = u^T N u
         u[~ch.pivot_mask] = 0.0
-        sol = ch.solve(np.concatenate([N @ u for N in parts], axis=2))
+        Nu = [N @ u for N in parts]
+        sol = ch.solve(np.concatenate([n[:, :, :r] for n in Nu], axis=2))  # Y = Sigma_p V
         out = []
         for k, N in enumerate(parts):
-            both = np.zeros_like(X)
-            both[ch.pivots] = sol[ch.knot, ch.comp][:, k * X.shape[1]:(k + 1) * X.shape[1]]
-            out.append(cls(lin, tangent, K, W, N, V, both[:, :r], both[:, r:],
-                           ch.covariance_blocks(N)))
+            Y = np.zeros_like(V)
+            Y[ch.pivots] = sol[ch.knot, ch.comp][:, k * r:(k + 1) * r]
+            small = (np.einsum("tia,tib->ab", u[:, :, r:], Nu[k][:, :, r:]),
+                     np.einsum("tia,tib->ab", Nu[k][:, :, :r], u[:, :, r:]))
+            out.append(cls(lin, tangent, K, W, N, V, Y, None, ch.covariance_blocks(N),
+                           small=small))
         return out
 
     def combine(self, other: NullspaceCovariance, weight: float) -> NullspaceCovariance:
@@ -402,14 +407,18 @@ class NullspaceCovariance:
         :meth:`mixture` sibling: same bread and meat)."""
         if other.Y is None or weight == 0:
             return self
-        if self.Y is None:
-            return NullspaceCovariance(self.lin, self.tangent, self.K, self.W,
-                                       weight * other.noise, other.V, weight * other.Y,
-                                       weight * other.SZ, weight * other.chain_blocks)
+        def add(a: Any, b: Any) -> Any:
+            return None if b is None else (weight * b if a is None else a + weight * b)
+
+        small = None
+        if other.small is not None:
+            mine = self.small or (None, None)
+            small = (add(mine[0], other.small[0]), add(mine[1], other.small[1]))
         return NullspaceCovariance(self.lin, self.tangent, self.K, self.W,
-                                   self.noise + weight * other.noise, self.V,
-                                   self.Y + weight * other.Y, self.SZ + weight * other.SZ,
-                                   self.chain_blocks + weight * other.chain_blocks)
+                                   add(self.noise, other.noise), other.V,
+                                   add(self.Y, other.Y), add(self.SZ, other.SZ),
+                                   add(self.chain_blocks, other.chain_blocks),
+                                   low_rank=self.low_rank, small=small)
 
     def sigma_p_times(self, X: np.ndarray) -> np.ndarray:
         """Sigma_p X = A_dep^-1 Sigma_n A_dep^-T X (at the pivots; zero elsewhere)."""
@@ -445,8 +454,8 @@ class NullspaceCovariance:
         C = self.W
         if self.Y is not None:
             Z = self.tangent.Z
-            ZSZ = Z.T @ self.SZ
-            YZK = self.K @ (self.Y.T @ Z)
+            ZSZ, YZ = (Z.T @ self.SZ, self.Y.T @ Z) if self.SZ is not None else self.small
+            YZK = self.K @ YZ
             C = C + ZSZ - YZK - YZK.T + self.K @ (self.V.T @ self.Y) @ self.K
         if self.low_rank is not None:
             ZL = self.tangent.Z.T @ self.low_rank

@@ -33,6 +33,7 @@ __all__ = ["hac_meat", "identified_axes", "model_error_pct", "white_excess"]
 
 TEMPLATE_FRAC = 0.01  # process noise of the template: 1 % of each twist component
 MAX_MODEL_ERROR_PCT = 100.0  # the settings' bound of noise.motion_pct
+EXCESS_SIGMA = 3.0  # the residuals' excess over white noise counts beyond this many sd
 SYSTEMATIC_CHI2 = 11.34  # chi-square, 3 degrees of freedom, 99 %: a systematic error shows
 
 
@@ -78,9 +79,12 @@ def residual_block_length(lin: Linearization, rk: np.ndarray) -> int:
 def white_excess(lin: Linearization, rk: np.ndarray) -> float:
     """Sum over the residual groups with knot rows of r_g^T r_g minus what white noise
     explains: m_g times half the mean square first difference of the group's residuals
-    summed per knot (a smooth drift hardly changes the differences)."""
+    summed per knot (a smooth drift hardly changes the differences). Zero unless it exceeds
+    EXCESS_SIGMA times its own noise under white residuals (about sqrt(3.5 T) v_g per
+    group, v_g the white variance of its series: the sum of squares and the differences'
+    estimate are both noisy)."""
     T = len(lin.poses)
-    out = 0.0
+    out, noise2 = 0.0, 0.0
     for s in lin.groups.values():
         k = rk[s]
         on = k >= 0
@@ -91,7 +95,8 @@ def white_excess(lin: Linearization, rk: np.ndarray) -> float:
         rr = lin.r[s][on]
         white = float(np.sum(np.diff(series) ** 2)) / (2 * (T - 1)) * T
         out += float(rr @ rr) - white
-    return out
+        noise2 += 3.5 * T * (white / T) ** 2
+    return out if out > EXCESS_SIGMA * np.sqrt(noise2) else 0.0
 
 
 def _pose_rows(lin: Linearization, rk: np.ndarray) -> np.ndarray:

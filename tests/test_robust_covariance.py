@@ -134,3 +134,31 @@ def test_plain_keeps_the_white_noise_covariance(square_yaml, tiny_overrides):
     robust = U.posterior(res.nlp, res.solve.x, res.p, res.lbx, res.ubx, None, "robust")
     # on this noiseless log the model's error is all there is: the robust bands are wider
     assert np.median(robust.pose_cov()[1:, 2, 2] / res.posterior.pose_cov()[1:, 2, 2]) > 1
+
+
+def test_the_mixture_of_noise_parts_equals_one_build(square_yaml, tiny_overrides):
+    """The robust posterior adds the model error's chain noise to the contact noise's by
+    linearity (one transposed chain solve for both): the same covariance as one build
+    with the summed noise."""
+    from tactile_nlp import uncertainty as U
+    from tactile_nlp.covariance import NullspaceCovariance
+    from tactile_nlp.pipeline import estimate, load_data
+    from tactile_nlp.problem import load_problem
+
+    pr = load_problem(square_yaml, tiny_overrides + ["data.simulate.noise.motion_pct=10",
+                                                     "estimation.uncertainty.enabled=false"])
+    res = estimate(pr, *load_data(pr)[:2])
+    post = U.posterior(res.nlp, res.solve.x, res.p, res.lbx, res.ubx, None, "robust")
+    cov = post.cov
+    assert post.noise.motion_frac > 0 and cov.Y is not None and cov.SZ is None
+    JZ = cov.lin.J.dot(cov.tangent.Z)
+    Kinv = np.linalg.inv(cov.K)
+    ref = NullspaceCovariance.build(cov.lin, cov.tangent, JZ, Kinv @ cov.W @ Kinv, cov.noise)
+    ref.low_rank = cov.low_rank
+    scale = np.max(np.abs(ref.pose_blocks()))
+    np.testing.assert_allclose(cov.pose_blocks(), ref.pose_blocks(), atol=1e-9 * scale)
+    np.testing.assert_allclose(cov.tangent_cov(), ref.tangent_cov(),
+                               atol=1e-9 * np.max(np.abs(ref.tangent_cov())))
+    idx = np.r_[0, 3, cov.lin.poses[5]]
+    np.testing.assert_allclose(cov.block(idx), ref.block(idx),
+                               atol=1e-9 * np.max(np.abs(ref.block(idx))))
