@@ -150,7 +150,8 @@ class Uncertainty:
     motion_drift_pct: list[float] | None = doc(
         "a systematic error of the motion model fitted to the residuals: each twist "
         "component (x, y, theta) off by this % over the whole log; its effect is in the "
-        "bands (robust, hard motion; null: not estimated)", default=None)
+        "bands (robust, hard motion; zeros: the residuals show none, a chi-square test at "
+        "99 %; null: not estimated)", default=None)
     shape_tangent_std: list[float] = doc(
         "std of each control point along the outline's tangent there (N), mm",
         default_factory=list)

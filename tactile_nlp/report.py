@@ -125,11 +125,12 @@ def write_estimate_files(
     written += list(FIGURES)
     if unc is not None:
         from tactile_nlp.uncertainty import truth_in_gauge
-        from tactile_nlp.uncertainty_plots import plot_pose_bands
+        from tactile_nlp.uncertainty_plots import band_caption, plot_pose_bands
 
         err = None if tp is None else result.poses - truth_in_gauge(tp, result.poses)
         plot_pose_bands(folder / POSE_BANDS, log.t[k], np.asarray(unc.poses_std), err,
-                        title=f"{summary['problem']}: pose errors and 2-sigma bands")
+                        title=f"{summary['problem']}: pose errors and 2-sigma bands\n"
+                        + band_caption(unc))
         written.append(POSE_BANDS)
     return written
 

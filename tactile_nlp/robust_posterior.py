@@ -120,8 +120,8 @@ def systematic_error(lin: Linearization, tangent: Tangent, JZ: np.ndarray, K: np
     residuals (least squares), and each component's variance taken as delta_c^2 where delta
     differs from zero by more than its own noise (the fit's block sandwich, a chi-square
     test at 99 %), none elsewhere: (L,
-    the n x 3 factor L0 diag(sd) of the covariance it adds; delta; the residual sum of
-    squares it explains). ``rk``: the knot of each residual row."""
+    the n x 3 factor L0 diag(sd) of the covariance it adds; delta, zero where the test
+    finds none; the residual sum of squares it explains). ``rk``: the knot of each residual row."""
     ch = tangent.chain
     P = lin.poses
     q = np.asarray(x, dtype=float)[P]
@@ -149,8 +149,9 @@ def systematic_error(lin: Linearization, tangent: Tangent, JZ: np.ndarray, K: np
     # the error's variance delta^2 where the residuals show it (a chi-square test of delta
     # against its own noise at 99 %); none where noise explains it
     var = delta**2 if t2 > SYSTEMATIC_CHI2 else np.zeros(3)
-    L = (S - tangent.Z @ KVS) * np.sqrt(var)
-    return L, delta, float(fit @ fit)
+    if not np.any(var):
+        return np.zeros((lin.n, 0)), np.zeros(3), 0.0
+    return (S - tangent.Z @ KVS) * np.sqrt(var), delta, float(fit @ fit)
 
 
 def model_error_pct(lin: Linearization, template: NullspaceCovariance, rk: np.ndarray,

@@ -14,6 +14,7 @@ Units: mm and rad.
 from __future__ import annotations
 
 from pathlib import Path
+from typing import Any
 
 import matplotlib
 
@@ -79,6 +80,23 @@ def draw_shape_uncertainty(ax: Axes, points: np.ndarray, cov: np.ndarray,
         ax.add_patch(Ellipse((float(p[0]), float(p[1])), 2 * SIGMAS * np.sqrt(lam[1]),
                              2 * SIGMAS * np.sqrt(lam[0]), angle=angle, fill=False,
                              ec=EST_COLOR, lw=0.9, zorder=5))
+
+
+def band_caption(unc: Any) -> str:
+    """What the bands of a result's ``uncertainty`` record hold, in one line: the
+    covariance, its blocks and the motion model's error taken from the data."""
+    est = getattr(unc, "estimator", "plain")
+    parts = [est if est != "sandwich" else f"block sandwich ({unc.block_knots} knots)"]
+    drift = getattr(unc, "motion_drift_pct", None)
+    if drift is not None and any(drift):
+        parts.append("systematic motion error x/y/theta "
+                     + "/".join(f"{d:+.1f}" for d in drift) + " %")
+    pct = unc.propagated_noise.get("motion_pct", 0.0)
+    if pct:
+        parts.append(f"random walk {pct:.1f} % of the twist ({unc.motion_pct_source})")
+    elif est == "plain":
+        parts.append("no motion model error")
+    return "bands: " + "; ".join(parts)
 
 
 def plot_pose_bands(path: str | Path, t: np.ndarray, poses_std: np.ndarray,
