@@ -15,9 +15,10 @@ summed over blocks of b consecutive knots, so that errors correlated within a bl
 together (HAC: heteroskedasticity and autocorrelation consistent; overlapping block sums
 are the Bartlett kernel, Newey-West 1987, and keep M positive semi-definite). Rows that
 belong to no knot (priors on the shape) keep their model-based meat. The block length
-comes from the score's own autocorrelation (:func:`block_length`: Andrews' 1991 plug-in for
-the Bartlett kernel from a pooled AR(1) fit). b = 1 and an exact model give the plain
-covariance in expectation (tests/test_robust_covariance.py checks both claims).
+comes from a series' autocorrelation (:func:`block_length`: Andrews' 1991 plug-in for the
+Bartlett kernel from a pooled AR(1) fit; the robust posterior feeds it the residuals).
+An exact model gives the plain covariance (blocks of about one knot, the same meat in
+expectation), AR(1) errors the widening theory gives (tests/test_robust_covariance.py).
 
 Where the information is banded (soft motion) and no small tangent space exists, the
 sandwich's pose blocks would need a column of H^-1 per block; :func:`long_run_factors`
