@@ -6,7 +6,7 @@ with the problem's settings and given its posterior. At the knot both parts shar
 0.5 n; the cut points are moved to multiples of the subsample), both place their outline
 in the world: each control point of one part is compared with the other part's outline
 along the outline normal, in units of the two parts' standard deviations together
-(z = d / sqrt(var_1 + var_2): their data overlap by a third of the log, so the z-scores
+(z = d / sqrt(var_1 + var_2): their data overlap by a fifth of the log, so the z-scores
 are somewhat too small, and a check that fails is all the more a failure). The k95 of
 these z-scores is the factor the bands would need for 95 % of the points inside 2 sigma;
 ``holds`` where it is at most :data:`K95_LIMIT`. Mode PS only (mode P: no shape to
