@@ -209,7 +209,7 @@ def report(a: argparse.Namespace, jobs: list, results: list, wall: float) -> lis
         lines += [f"Robust covariance time (first call in a worker included): median "
                   f"{np.median(t[:, 0]):.3f} s against a median solve of "
                   f"{np.median(t[:, 1]):.3f} s.", ""]
-    lines += ["Figures: " + ", ".join(f"`{f.relative_to(ROOT)}`" for f in figs), ""]
+    lines += ["Figures: " + ", ".join(f"`{os.path.relpath(f, ROOT)}`" for f in figs), ""]
     return lines
 
 
