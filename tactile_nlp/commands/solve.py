@@ -99,7 +99,29 @@ def cmd_solve(args: argparse.Namespace) -> int:
         print(f)
     for w in result.warnings:
         say(f"WARNING: {w}")
+    if getattr(args, "calibration_check", False):
+        _calibration_check(problem, log, args.out)
     return EXIT_OK if s.success else EXIT_NOT_CONVERGED
+
+
+def _calibration_check(problem: Any, log: Any, out: Path) -> None:
+    """``solve --calibration-check``: refit two overlapping parts of the log, compare their
+    outlines in units of their bands, write OUT/calibration_check.json."""
+    from tactile_nlp.base.fileio import write_json_atomic
+    from tactile_nlp.estimate.calibration_check import calibration_check
+
+    say(f"{problem.name}: calibration check (two overlapping parts of the log) ...")
+    try:
+        c = calibration_check(problem, log)
+    except ValueError as e:
+        say(f"calibration check not done: {e}")
+        return
+    path = Path(out) / "calibration_check.json"
+    write_json_atomic(path, c.as_dict(), indent=2)
+    verdict = "the bands hold" if c.holds else "the bands are too narrow for this log"
+    say(f"calibration check ({c.method}): k95 = {c.k95:.2f} over {len(c.z)} points: "
+        f"{verdict}")
+    print(path)
 
 
 def cmd_keys(args: argparse.Namespace) -> int:
@@ -136,6 +158,9 @@ def register(subparsers: Any) -> None:
     p.add_argument("--compiled", type=Path, default=None, metavar="DIR",
                    help="solve with the compiled library exported to DIR by `tactile-nlp export`")
     p.add_argument("--no-plots", action="store_true", help="skip the figures")
+    p.add_argument("--calibration-check", action="store_true",
+                   help="also refit two overlapping parts of the log and report whether the "
+                   "bands hold for it (k95; OUT/calibration_check.json; mode PS)")
     p.set_defaults(func=cmd_solve)
 
     p = subparsers.add_parser("keys", help="list the problem-file keys: default, unit, range, doc",

@@ -379,7 +379,8 @@ class SensorNoiseSpec:
         ge=0, le=180, legacy=None)
     motion_pct: float | None = setting(
         None, doc="per-step error of the motion model, % of each step's twist component "
-        "(null: none; the residuals cannot tell it)", unit="%", ge=0, le=100, legacy=None)
+        "(null: method robust estimates it from the residuals, plain takes none)",
+        unit="%", ge=0, le=100, legacy=None)
 
 
 @dataclass(frozen=True)
@@ -394,6 +395,10 @@ class UncertaintySpec:
         legacy=True)
     noise: SensorNoiseSpec = setting(
         default_factory=SensorNoiseSpec, doc="sensor noise assumed (null: from the data)")
+    method: Literal["robust", "plain"] = setting(
+        "robust", doc="robust: the block sandwich (HAC) with the motion model's error "
+        "estimated from the residuals, for a model that is wrong | plain: white noise of "
+        "the residuals' size, right only where the model is exact", legacy="plain")
 
 
 @dataclass(frozen=True)

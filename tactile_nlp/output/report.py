@@ -139,14 +139,14 @@ def write_estimate_files(
     )
     written += list(FIGURES)
     if unc is not None:
-        from tactile_nlp.output.uncertainty_figures import plot_pose_bands
+        from tactile_nlp.output.uncertainty_figures import band_caption, plot_pose_bands
         from tactile_nlp.posterior.uncertainty import truth_in_gauge
 
         err = None if tp is None else result.poses - truth_in_gauge(tp, result.poses)
         what = "pose errors and" if err is not None else "pose"
         plot_pose_bands(folder / POSE_BANDS, log.t[k], np.asarray(unc.poses_std), err,
-                        title=f"{summary['problem']}: {what} 2-sigma bands "
-                              f"({unc.method} posterior, {_noise_words(unc)})")
+                        title=f"{summary['problem']}: {what} 2-sigma bands\n"
+                        + band_caption(unc))
         written.append(POSE_BANDS)
     return written
 

@@ -39,6 +39,7 @@ formulas with dense matrices, for small problems and as the tests' reference.
 from __future__ import annotations
 
 from dataclasses import dataclass
+from typing import Any
 
 import numpy as np
 
@@ -351,6 +352,8 @@ class NullspaceCovariance:
     SZ: np.ndarray | None = None  # (n, r) Sigma_p Z
     chain_blocks: np.ndarray | None = None  # (T, 3, 3) diagonal blocks of Sigma_p
     method: str = "nullspace"
+    low_rank: np.ndarray | None = None  # (n, k) L: a systematic error's part, L L^T added
+    small: tuple[np.ndarray, np.ndarray] | None = None  # (Z^T Sigma_p Z, Y^T Z) without SZ
 
     @classmethod
     def build(cls, lin: Linearization, tangent: Tangent, JZ: np.ndarray, meat: np.ndarray,
@@ -368,6 +371,54 @@ class NullspaceCovariance:
             out.Y, out.SZ = both[:, :r], both[:, r:]
             out.chain_blocks = ch.covariance_blocks(noise)
         return out
+
+    @classmethod
+    def mixture(cls, lin: Linearization, tangent: Tangent, JZ: np.ndarray, meat: np.ndarray,
+                parts: list[np.ndarray]) -> list[NullspaceCovariance]:
+        """One covariance per constraint-noise part (by knot, (T, 3, 3) each), sharing
+        the bread, V and the transposed chain solve: Sigma_p is linear in the noise, so
+        ``combine`` adds them with any weights (the robust posterior scales one part)."""
+        K = reduced_inverse(JZ)
+        W = K @ meat @ K
+        ch = tangent.chain
+        if ch is None or not parts:
+            return [cls(lin, tangent, K, W) for _ in parts]
+        V = lin.J.tdot(JZ)
+        X = np.hstack([V, tangent.Z])
+        r, P = V.shape[1], lin.poses
+        c = np.zeros((len(P), 3, X.shape[1]))
+        c[ch.knot, ch.comp] = X[ch.pivots]
+        u = ch.solve_transposed(c)  # A_dep^-T X at the pivots: X^T Sigma_p X = u^T N u
+        u[~ch.pivot_mask] = 0.0
+        Nu = [N @ u for N in parts]
+        sol = ch.solve(np.concatenate([n[:, :, :r] for n in Nu], axis=2))  # Y = Sigma_p V
+        out = []
+        for k, N in enumerate(parts):
+            Y = np.zeros_like(V)
+            Y[ch.pivots] = sol[ch.knot, ch.comp][:, k * r:(k + 1) * r]
+            small = (np.einsum("tia,tib->ab", u[:, :, r:], Nu[k][:, :, r:]),
+                     np.einsum("tia,tib->ab", Nu[k][:, :, :r], u[:, :, r:]))
+            out.append(cls(lin, tangent, K, W, N, V, Y, None, ch.covariance_blocks(N),
+                           small=small))
+        return out
+
+    def combine(self, other: NullspaceCovariance, weight: float) -> NullspaceCovariance:
+        """This covariance plus ``weight`` times the constraint-noise part of ``other`` (a
+        :meth:`mixture` sibling: same bread and meat)."""
+        if other.Y is None or weight == 0:
+            return self
+        def add(a: Any, b: Any) -> Any:
+            return None if b is None else (weight * b if a is None else a + weight * b)
+
+        small = None
+        if other.small is not None:
+            mine = self.small or (None, None)
+            small = (add(mine[0], other.small[0]), add(mine[1], other.small[1]))
+        return NullspaceCovariance(self.lin, self.tangent, self.K, self.W,
+                                   add(self.noise, other.noise), other.V,
+                                   add(self.Y, other.Y), add(self.SZ, other.SZ),
+                                   add(self.chain_blocks, other.chain_blocks),
+                                   low_rank=self.low_rank, small=small)
 
     def sigma_p_times(self, X: np.ndarray) -> np.ndarray:
         """Sigma_p X = A_dep^-1 Sigma_n A_dep^-T X (at the pivots; zero elsewhere)."""
@@ -394,6 +445,8 @@ class NullspaceCovariance:
                 E = np.zeros((self.lin.n, len(idx)))
                 E[idx, np.arange(len(idx))] = 1.0
                 C = C + self.sigma_p_times(E)[idx]
+        if self.low_rank is not None:
+            C = C + self.low_rank[idx] @ self.low_rank[idx].T
         return 0.5 * (C + C.T)
 
     def tangent_cov(self) -> np.ndarray:
@@ -401,9 +454,12 @@ class NullspaceCovariance:
         C = self.W
         if self.Y is not None:
             Z = self.tangent.Z
-            ZSZ = Z.T @ self.SZ
-            YZK = self.K @ (self.Y.T @ Z)
+            ZSZ, YZ = (Z.T @ self.SZ, self.Y.T @ Z) if self.SZ is not None else self.small
+            YZK = self.K @ YZ
             C = C + ZSZ - YZK - YZK.T + self.K @ (self.V.T @ self.Y) @ self.K
+        if self.low_rank is not None:
+            ZL = self.tangent.Z.T @ self.low_rank
+            C = C + ZL @ ZL.T
         return 0.5 * (C + C.T)
 
     def pose_blocks(self) -> np.ndarray:
@@ -414,6 +470,9 @@ class NullspaceCovariance:
             ZKY = Zp @ self.K @ np.swapaxes(self.Y[self.lin.poses], 1, 2)
             C = (C + self.chain_blocks - ZKY - np.swapaxes(ZKY, 1, 2)
                  + congruence(Zp, self.K @ (self.V.T @ self.Y) @ self.K))
+        if self.low_rank is not None:
+            Lp = self.low_rank[self.lin.poses]  # (T, 3, k)
+            C = C + Lp @ np.swapaxes(Lp, 1, 2)
         return 0.5 * (C + np.swapaxes(C, 1, 2))
 
 

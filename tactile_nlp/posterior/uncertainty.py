@@ -45,6 +45,7 @@ from tactile_nlp.base import record
 from tactile_nlp.config.estimation_settings import SensorNoiseSpec
 from tactile_nlp.nlp.formulation import TactileNLP
 from tactile_nlp.nlp.terms import TERMS
+from tactile_nlp.posterior import robust_posterior as RP
 from tactile_nlp.posterior.chain_linalg import Sparse, SparsePlan
 from tactile_nlp.posterior.covariance import (
     BandedCovariance,
@@ -60,6 +61,7 @@ from tactile_nlp.posterior.covariance import (
     tangent_space,
 )
 from tactile_nlp.posterior.motion_noise import Noise, motion_noise
+from tactile_nlp.posterior.robust_covariance import long_run_factors
 
 # The sensor each residual group measures, for noise given in the settings: D's residual
 # moves 1:1 with a contact point's displacement along the normal (mm), G's with a normal's
@@ -161,6 +163,10 @@ class Posterior:
     time_s: float = 0.0
     warnings: list[str] = field(default_factory=list)
     phases: dict[str, float] = field(default_factory=dict)  # wall time of each step, s
+    estimator: str = "plain"  # plain | sandwich | long-run (posterior.robust_covariance)
+    block_knots: int = 1  # knots per block of the sandwich's meat (1: none)
+    motion_source: str = "none"  # where the motion noise comes from: none | settings | data
+    motion_drift: np.ndarray | None = None  # (3,) systematic twist error fitted (fraction)
 
     def covariance(self, idx: np.ndarray) -> np.ndarray:
         """Covariance (k, k) of the decision variables ``idx`` (indices into x)."""
@@ -222,14 +228,14 @@ class Posterior:
 
 
 def information(nlp: TactileNLP, x: np.ndarray, p: np.ndarray, lbx: np.ndarray,
-                ubx: np.ndarray, idx: np.ndarray, noise: SensorNoiseSpec | None = None
-                ) -> tuple[np.ndarray, np.ndarray]:
+                ubx: np.ndarray, idx: np.ndarray, noise: SensorNoiseSpec | None = None,
+                method: str = "plain") -> tuple[np.ndarray, np.ndarray]:
     """The information (k, k) of the marginal posterior of the variables ``idx`` at the
     solution x, and the basis (k, j) of their directions without variance (fixed or held by
     the constraints): :meth:`Posterior.marginal_information` of :func:`posterior`. For an
     arrival cost, 0.5 (z - x[idx])^T information (z - x[idx]), with the null directions
-    kept as constraints."""
-    return posterior(nlp, x, p, lbx, ubx, noise).marginal_information(idx)
+    kept as constraints. ``method``: as :func:`posterior`."""
+    return posterior(nlp, x, p, lbx, ubx, noise, method).marginal_information(idx)
 
 
 def _group_weights(nlp: TactileNLP, p: np.ndarray) -> dict[str, float]:
@@ -271,9 +277,16 @@ def _propagated_noise(spec: SensorNoiseSpec, s2: dict[str, float],
 
 
 def posterior(nlp: TactileNLP, x: np.ndarray, p: np.ndarray, lbx: np.ndarray,
-              ubx: np.ndarray, noise: SensorNoiseSpec | None = None) -> Posterior:
-    """The posterior of the estimate x (see the module docstring). Raises ValueError where
-    the information is singular or the structure is one no method handles."""
+              ubx: np.ndarray, noise: SensorNoiseSpec | None = None,
+              method: str = "plain") -> Posterior:
+    """The posterior of the estimate x (see the module docstring). ``method``: plain (white
+    noise) | robust (:mod:`tactile_nlp.posterior.robust_posterior`: the block sandwich and the
+    motion
+    model's error from the residuals). Raises ValueError where the information is singular
+    or the structure is one no method handles."""
+    if method not in ("plain", "robust"):
+        raise ValueError(f"unknown covariance method {method!r} (plain | robust)")
+    robust = method == "robust"
     t0 = time.perf_counter()
     spec = noise or SensorNoiseSpec()
     lin = linearize(nlp, x, p, lbx, ubx)
@@ -289,11 +302,11 @@ def posterior(nlp: TactileNLP, x: np.ndarray, p: np.ndarray, lbx: np.ndarray,
         tangent = None
     t2 = time.perf_counter()
     if tangent is not None:
-        post = _nullspace(nlp, lin, tangent, x, p, spec, weights, given)
+        post = _nullspace(nlp, lin, tangent, x, p, spec, weights, given, robust)
     elif not len(chain_rows(lin)[0]):
-        post = _banded(nlp, lin, spec, weights, given)
+        post = _banded(nlp, lin, spec, weights, given, robust)
     elif lin.n <= MAX_DENSE_N:
-        post = _dense(nlp, lin, x, p, spec, weights, given)
+        post = _dense(nlp, lin, x, p, spec, weights, given, robust)
     else:
         raise ValueError(f"no covariance method for this structure ({lin.n} variables, "
                          f"motion {nlp.structure.motion}, a tangent space of more than "
@@ -323,25 +336,53 @@ def _stationarity(JZ: np.ndarray, r: np.ndarray, K: np.ndarray, W: np.ndarray) -
 
 def _nullspace(nlp: TactileNLP, lin: Linearization, tangent: Any, x: np.ndarray,
                p: np.ndarray, spec: SensorNoiseSpec, weights: dict[str, float],
-               given: dict[str, float]) -> Posterior:
+               given: dict[str, float], robust: bool = False) -> Posterior:
     JZ = lin.J.dot(tangent.Z)
     K = reduced_inverse(JZ)
     s2, sources = _components(lin, JZ, K, given)
-    meat = sum(s2[g] * (JZ[s].T @ JZ[s]) for g, s in lin.groups.items())
     motion = _propagated_noise(spec, s2, weights)
+    t_robust = time.perf_counter()
+    block, motion_source = 1, "none" if spec.motion_pct is None else "settings"
+    post_drift = None
+    if robust:
+        rk = RP.knots_of_rows(lin)
+        meat, block = RP.hac_meat(lin, JZ, s2, rk)
+    else:
+        meat = sum(s2[g] * (JZ[s].T @ JZ[s]) for g, s in lin.groups.items())
     t0 = time.perf_counter()
-    rows, cov_rows, warn = _motion_noise_or_warning(nlp, x, p, motion)
+    noises = [motion]
+    if robust and spec.motion_pct is None and tangent.chain is not None:
+        noises.append(Noise(0.0, 0.0, RP.TEMPLATE_FRAC))  # the model error's template
+    by_knot, warn = [], []
+    for nz in noises:
+        rows, cov_rows, w = _motion_noise_or_warning(nlp, x, p, nz)
+        warn += w
+        if rows.size and tangent.chain is not None:
+            by_knot.append(chain_noise_by_knot(lin, tangent.chain, rows, cov_rows))
     t1 = time.perf_counter()
-    by_knot = None
-    if rows.size and tangent.chain is not None:
-        by_knot = chain_noise_by_knot(lin, tangent.chain, rows, cov_rows)
-    cov = NullspaceCovariance.build(lin, tangent, JZ, meat, by_knot)
+    if not robust or not by_knot:
+        cov = NullspaceCovariance.build(lin, tangent, JZ, meat, by_knot[0] if by_knot else None)
+    else:
+        covs = NullspaceCovariance.mixture(lin, tangent, JZ, meat, by_knot)
+        cov = covs[0]
+        if len(covs) == len(noises) == 2:
+            low_rank, drift, explained = RP.systematic_error(lin, tangent, JZ, cov.K, x, rk)
+            pct = RP.model_error_pct(lin, covs[1], rk, explained)
+            cov = cov.combine(covs[1], (pct / 100 / RP.TEMPLATE_FRAC) ** 2)
+            cov.low_rank = low_rank if low_rank.size else None
+            motion = Noise(motion.contact_mm, motion.normal_rad, pct / 100.0)
+            motion_source = "data"
+            post_drift = drift
     dim = tangent.Z.shape[1]
     post = Posterior("nullspace", cov, nlp.layout.n_points, s2, sources, weights,
                      float(lin.r @ lin.r) / max(len(lin.r) - dim, 1), motion,
                      _stationarity(JZ, lin.r, cov.K, cov.tangent_cov()))
-    post.phases = {"motion noise": t1 - t0}
-    post.warnings += warn
+    post.phases = {"robust meat": t0 - t_robust, "motion noise": t1 - t0,
+                   "chain noise": time.perf_counter() - t1}
+    post.warnings += list(dict.fromkeys(warn))
+    post.estimator = "sandwich" if robust else "plain"
+    post.block_knots, post.motion_source = block, motion_source
+    post.motion_drift = post_drift
     return post
 
 
@@ -365,7 +406,7 @@ def _row_variances(lin: Linearization, s2: dict[str, float]) -> np.ndarray:
 
 def _dense(nlp: TactileNLP, lin: Linearization, x: np.ndarray, p: np.ndarray,
            spec: SensorNoiseSpec, weights: dict[str, float],
-           given: dict[str, float]) -> Posterior:
+           given: dict[str, float], robust: bool = False) -> Posterior:
     """Any structure, dense: small problems whose constraints the other methods do not
     handle (hard motion with one of K, L weighted zero: a free theta or x, y at every knot)."""
     Z = dense_tangent(lin)
@@ -373,6 +414,9 @@ def _dense(nlp: TactileNLP, lin: Linearization, x: np.ndarray, p: np.ndarray,
     K = reduced_inverse(JZ)
     s2, sources = _components(lin, JZ, K, given)
     motion = _propagated_noise(spec, s2, weights)
+    block = 1
+    if robust:
+        s2, block = _long_run(lin, s2, given)
     cons = np.zeros((lin.A.shape[0], lin.A.shape[0]))
     rows, cov_rows, warn = _motion_noise_or_warning(nlp, x, p, motion)
     for r, c in zip(rows, cov_rows):
@@ -383,11 +427,23 @@ def _dense(nlp: TactileNLP, lin: Linearization, x: np.ndarray, p: np.ndarray,
                      float(lin.r @ lin.r) / max(len(lin.r) - Z.shape[1], 1), motion,
                      _stationarity(JZ, lin.r, K, W))
     post.warnings += warn
+    post.estimator, post.block_knots = ("long-run" if robust else "plain"), block
+    post.motion_source = "none" if spec.motion_pct is None else "settings"
     return post
 
 
+def _long_run(lin: Linearization, s2: dict[str, float], given: dict[str, float]
+              ) -> tuple[dict[str, float], int]:
+    """Each data group's variance component times its residuals' long-run variance factor
+    (:func:`tactile_nlp.posterior.robust_covariance.long_run_factors`); given ones are kept."""
+    factors, block = long_run_factors(lin.r, RP.knots_of_rows(lin), lin.groups)
+    return ({g: v * (factors.get(g, 1.0) if g not in given else 1.0) for g, v in s2.items()},
+            block)
+
+
 def _banded(nlp: TactileNLP, lin: Linearization, spec: SensorNoiseSpec,
-            weights: dict[str, float], given: dict[str, float]) -> Posterior:
+            weights: dict[str, float], given: dict[str, float],
+            robust: bool = False) -> Posterior:
     """No constraint on the poses (soft motion): the posterior with variance-component
     weights, H^-1 with
     H = J^T diag(1 / s_g^2) J on the tangent space of the gauge. Each component is the
@@ -402,10 +458,15 @@ def _banded(nlp: TactileNLP, lin: Linearization, spec: SensorNoiseSpec,
     s2.update(given)
     s2 = {g: max(v, 1e-300) for g, v in s2.items()}
     sources = {g: _source(g, given) for g in s2}
+    motion = _propagated_noise(spec, s2, weights)
+    block = 1
+    if robust:
+        s2, block = _long_run(lin, s2, given)
     cov = BandedCovariance.build(lin, 1.0 / _row_variances(lin, s2), Za)
-    return Posterior("banded", cov, nlp.layout.n_points, s2, sources, weights,
-                     float(lin.r @ lin.r) / max(m - dim, 1), _propagated_noise(spec, s2, weights),
-                     float("nan"))
+    post = Posterior("banded", cov, nlp.layout.n_points, s2, sources, weights,
+                     float(lin.r @ lin.r) / max(m - dim, 1), motion, float("nan"))
+    post.estimator, post.block_knots = ("long-run" if robust else "plain"), block
+    return post
 
 
 # ------------------------------------------------------------------------------------------
@@ -470,7 +531,7 @@ def summary(post: Posterior, shape: np.ndarray, globals_index: dict[str, int]
     """The ``uncertainty`` entry of result.json."""
     sc = post.shape_cov()
     nrm = vertex_normals(np.asarray(shape, dtype=float))
-    normal_std = np.sqrt(np.maximum(np.einsum("ni,nij,nj->n", nrm, sc, nrm), 0.0))
+    normal_std, tangent_std, identified = RP.identified_axes(sc, nrm)
     pc = post.pose_cov()
     poses_std = np.sqrt(np.maximum(np.diagonal(pc, axis1=1, axis2=2), 0.0))
     gstd = {k: float(np.sqrt(max(post.covariance([i])[0, 0], 0.0)))
@@ -492,6 +553,13 @@ def summary(post: Posterior, shape: np.ndarray, globals_index: dict[str, int]
         stationarity_sigma=(None if not np.isfinite(post.stationarity_sigma)
                             else post.stationarity_sigma),
         time_s=post.time_s,
+        estimator=post.estimator,
+        block_knots=int(post.block_knots),
+        motion_pct_source=post.motion_source,
+        motion_drift_pct=(None if post.motion_drift is None
+                          else (100 * np.asarray(post.motion_drift)).tolist()),
+        shape_tangent_std=tangent_std.tolist(),
+        shape_tangent_identified=[bool(v) for v in identified],
     )
 
 
@@ -499,7 +567,8 @@ def of_estimate(result: Any, spec: Any) -> tuple[Posterior, record.Uncertainty]:
     """The posterior of a pipeline :class:`~tactile_nlp.estimate.pipeline.Estimate` (its last
     stage) with ``estimation.uncertainty`` settings ``spec``, and its record."""
     nlp = result.nlp
-    post = posterior(nlp, result.solve.x, result.p, result.lbx, result.ubx, spec.noise)
+    post = posterior(nlp, result.solve.x, result.p, result.lbx, result.ubx, spec.noise,
+                     spec.method)
     if not result.solve.success:
         post.warnings.append(f"evaluated at IPOPT's last iterate ({result.solve.status})")
     if post.stationarity_sigma > STATIONARITY_WARN:
