@@ -9,7 +9,7 @@ from __future__ import annotations
 import logging
 import time
 from collections.abc import Callable
-from dataclasses import replace
+from dataclasses import dataclass, replace
 from typing import Any
 
 import numpy as np
@@ -42,7 +42,7 @@ from tactile_nlp.estimate.initial_guess import (
 from tactile_nlp.estimate.metrics import G_metric, evaluate
 from tactile_nlp.estimate.outcome import Estimate, PipelineError, Truth, _finite
 from tactile_nlp.estimate.partial_logs import is_partial, known_shape_guess, partial_guess
-from tactile_nlp.estimate.solver import make_solver, solve
+from tactile_nlp.estimate.solver import SolveOutput, make_solver, solve
 from tactile_nlp.estimate.stages import (  # noqa: F401 (public here: peers, benchmarks)
     with_estimation,
 )
@@ -127,7 +127,8 @@ def load_data(problem: Problem) -> tuple[ContactLog, Truth | None, SimulationInf
     return log, truth, None
 
 
-def structure_for(problem: Problem, n_points: int, data: TactileData) -> Structure:
+def structure_for(problem: Problem, n_points: int, data: TactileData,
+                  weights: dict[str, float] | None = None) -> Structure:
     """The NLP structure a problem asks for.
 
     In mode S the poses are fixed, so hard motion constraints would over-determine the
@@ -135,6 +136,7 @@ def structure_for(problem: Problem, n_points: int, data: TactileData) -> Structu
     motion model is always a soft penalty, which informs the shape through c.
     """
     est = problem.estimation
+    weights = weights_of(est.weights) if weights is None else weights
     modes = physics_modes(problem)  # a stage's problem has staged quantities resolved
     return Structure(
         n_points=n_points,
@@ -149,12 +151,12 @@ def structure_for(problem: Problem, n_points: int, data: TactileData) -> Structu
         probe_offset="free" if modes["probe_offset"] == "free" else "known",
         lift_c=est.lift_c,
         robust=est.robust,
-        **hard_constraint_flags(weights_of(est.weights)),  # a zero weight: no constraint
+        **hard_constraint_flags(weights),  # a zero weight: no constraint
         motion_intervals=data.motion_intervals,
         cut_intervals=data.cut_intervals,
         threads=est.solver.threads,
         # a zero weight: not built; the size prior only where it has a size (partial logs)
-        optional_terms=tuple(t for t in optional_terms(weights_of(est.weights))
+        optional_terms=tuple(t for t in optional_terms(weights)
                              if t != "R" or data.size_prior_mm),
         frame_fixed=holds_first_pose(problem),  # the centroid gauge is then redundant
     )
@@ -178,10 +180,12 @@ def time_line_of(problem: Problem, log: ContactLog) -> Timeline:
         raise PipelineError(f"{problem.source}: {e}") from e
 
 
-def with_free_space(problem: Problem, log: ContactLog, data: TactileData) -> TactileData:
+def with_free_space(problem: Problem, log: ContactLog, data: TactileData,
+                    weights: dict[str, float] | None = None) -> TactileData:
     """The data with the free-space term's probe samples (:mod:`tactile_nlp.nlp.free_space`)
     when its weight is positive: clearance = the believed radius minus the margin."""
-    if "F" not in optional_terms(weights_of(problem.estimation.weights)):
+    weights = weights_of(problem.estimation.weights) if weights is None else weights
+    if "F" not in optional_terms(weights):
         return data
     clearance = problem.estimator_probe_radius() - problem.estimation.free_space_margin_mm
     samples = probe_samples(log.probe, log.normal, data.knots, data.steps.shape[1],
@@ -377,67 +381,91 @@ def attach_uncertainty(result: Estimate, problem: Problem) -> None:
 
 
 
-def _solve_once(
-    problem: Problem,
-    log: ContactLog,
-    truth: Truth | None,
-    solver_factory: Callable[[TactileNLP, SolverSpec], Any] | None,
-    warm: Estimate | None,
-    timeline: Timeline | None = None,
-) -> Estimate:
-    """One IPOPT solve of the problem as configured (no stages)."""
+@dataclass
+class _Prepared:
+    """What one solve is built from: the estimator's log and data, the known outline (mode
+    P), the NLP and the initial guess, with their build times."""
+
+    log: ContactLog
+    data: TactileData
+    known: np.ndarray | None
+    nlp: TactileNLP
+    guess: GuessResult
+    build_s: float
+    guess_s: float
+
+
+def _prepare(problem: Problem, log: ContactLog, truth: Truth | None,
+             timeline: Timeline | None) -> _Prepared:
+    """The data on the time line, the NLP (built symbolically) and the initial guess."""
     est = problem.estimation
+    weights = weights_of(est.weights)
     timeline = time_line_of(problem, log) if timeline is None else timeline
     log = estimator_log(problem, log)
     data = prepare_data(log, est.subsample, est.prediction, timeline)
-    data = with_size_prior(problem, with_free_space(problem, log, data))
+    data = with_size_prior(problem, with_free_space(problem, log, data, weights))
     known = known_shape(problem, truth)
     n_points = len(known) if known is not None else est.control_points
-
     t0 = time.perf_counter()
-    nlp = build(structure_for(problem, n_points, data))
+    nlp = build(structure_for(problem, n_points, data, weights))
     t1 = time.perf_counter()
     guess = replace(make_guess(problem, data, n_points, truth), knots=data.knots)
-    t2 = time.perf_counter()
+    return _Prepared(log, data, known, nlp, guess, t1 - t0, time.perf_counter() - t1)
 
-    lay = nlp.layout
-    shape0, poses0 = guess.shape.copy(), guess.poses.copy()
+
+def _start(problem: Problem, prep: _Prepared, truth: Truth | None,
+           warm: Estimate | None) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+    """x0 (from the guess, or a warm start mapped onto these knots and points), its bounds
+    and the parameters p."""
+    est, data, lay = problem.estimation, prep.data, prep.nlp.layout
+    shape0, poses0 = prep.guess.shape.copy(), prep.guess.poses.copy()
     if warm is not None:
-        shape0 = transfer_shape(warm.shape, n_points)
+        shape0 = transfer_shape(warm.shape, len(prep.guess.shape))
         same_knots = np.array_equal(warm.knots, data.knots)
-        poses0 = (
-            warm.poses.copy()
-            if same_knots
-            else interpolate_poses(warm.knots, warm.poses, data.knots)
-        )
+        poses0 = (warm.poses.copy() if same_knots
+                  else interpolate_poses(warm.knots, warm.poses, data.knots))
     mu_c = problem.estimator_mu_c()
     ph = est.physics
     bounds = GlobalBounds(est.c_bounds_scale, mu_c, ph.mu_c_bounds, ph.probe_offset_bounds_mm)
     x0, lbx, ubx = start_point(
-        nlp, est.mode, shape0, poses0,
-        true_shape=known,
+        prep.nlp, est.mode, shape0, poses0,
+        true_shape=prep.known,
         true_poses=None if truth is None else truth.poses[data.knots],
         c_start=None if warm is None else warm.c, bounds=bounds,
         starts=None if warm is None else {k: v for k, v in warm.physics.items() if k != "c"},
     )
     hold_first_pose(problem, lay, x0, lbx, ubx)
-    shape0, poses0, _ = lay.unpack_x(x0)
-    p = pack_parameters(lay, data, est, mu_c)
-    options = est.solver
-    solver = None if solver_factory is None else solver_factory(nlp, options)
-    if solver is None and solve_progress.wanted():  # a line every second or two
-        solver = make_solver(nlp, options,
+    return x0, lbx, ubx, pack_parameters(lay, data, est, mu_c)
+
+
+def _run_solver(problem: Problem, prep: _Prepared, truth: Truth | None,
+                solver_factory: Callable[[TactileNLP, SolverSpec], Any] | None,
+                x0: np.ndarray, p: np.ndarray, lbx: np.ndarray, ubx: np.ndarray) -> SolveOutput:
+    """IPOPT from x0 (a supplied solver, else one built here, with a progress line every
+    second or two when the command line shows progress)."""
+    options = problem.estimation.solver
+    solver = None if solver_factory is None else solver_factory(prep.nlp, options)
+    if solver is None and solve_progress.wanted():
+        solver = make_solver(prep.nlp, options,
                              iteration_callback=solve_progress.progress_callback(
-                                 nlp, truth, data.knots))
-    out = solve(nlp, x0, p, lbx, ubx, options, solver=solver)
+                                 prep.nlp, truth, prep.data.knots))
+    return solve(prep.nlp, x0, p, lbx, ubx, options, solver=solver)
+
+
+def _assess(problem: Problem, prep: _Prepared, truth: Truth | None, out: SolveOutput,
+            x0: np.ndarray, p: np.ndarray, lbx: np.ndarray, ubx: np.ndarray) -> Estimate:
+    """The estimate of a solve: unpacked, evaluated against the truth when known, and
+    checked against the data."""
+    est, lay, data = problem.estimation, prep.nlp.layout, prep.data
     shape, poses, c_x = lay.unpack_x(out.x)
-    c = c_x if c_x is not None else ph.c_scale * float(limit_surface_c(shape))
-    result = Estimate(shape, poses, data.knots, c, guess, out, nlp, data, x0, p, lbx, ubx,
-                      t1 - t0, t2 - t1, probe_radius=est.probe_radius,
-                      physics={"c": c, "mu": mu_c, "probe_offset": 0.0,
+    c = c_x if c_x is not None else est.physics.c_scale * float(limit_surface_c(shape))
+    result = Estimate(shape, poses, data.knots, c, prep.guess, out, prep.nlp, data, x0, p, lbx,
+                      ubx, prep.build_s, prep.guess_s, probe_radius=est.probe_radius,
+                      physics={"c": c, "mu": problem.estimator_mu_c(), "probe_offset": 0.0,
                                **lay.global_values(out.x)})
     if truth is not None:
         true_poses = truth.poses[data.knots]
+        shape0, poses0, _ = lay.unpack_x(x0)
         result.metrics = evaluate(shape, poses, truth.vertices, true_poses)
         result.metrics["c_true_uniform_mm"] = float(limit_surface_c(truth.vertices))
         result.metrics_initial = {"G_mm": G_metric(shape0, poses0, truth.vertices, true_poses)}
@@ -446,8 +474,24 @@ def _solve_once(
             f"IPOPT did not converge: status {out.status} after {out.iterations} iterations; "
             "the result is its last iterate"
         )
-    _check_plausibility(result, est.mode, log, guess.shape)
+    _check_plausibility(result, est.mode, prep.log, prep.guess.shape)
     return result
+
+
+def _solve_once(
+    problem: Problem,
+    log: ContactLog,
+    truth: Truth | None,
+    solver_factory: Callable[[TactileNLP, SolverSpec], Any] | None,
+    warm: Estimate | None,
+    timeline: Timeline | None = None,
+) -> Estimate:
+    """One IPOPT solve of the problem as configured (no stages): prepare, start, solve,
+    assess."""
+    prep = _prepare(problem, log, truth, timeline)
+    x0, lbx, ubx, p = _start(problem, prep, truth, warm)
+    out = _run_solver(problem, prep, truth, solver_factory, x0, p, lbx, ubx)
+    return _assess(problem, prep, truth, out, x0, p, lbx, ubx)
 
 
 def _check_plausibility(result: Estimate, mode: str, log: ContactLog,
