@@ -92,8 +92,9 @@ estimation:
                               # of the initial shape
   # What the estimator knows of the physics; what it does not know it estimates: a bounded
   # decision variable with a weak prior (estimation.weights.*_prior) around the believed
-  # value. Each: auto (free for data.log, known for data.simulate) | known | free (estimated
-  # from the start) | staged (known first, then estimated, warm-started).
+  # value. Each: auto (data.log: staged, and free from the start too, the lower cost kept;
+  # data.simulate: known) | known | free (estimated from the start) | staged (known first,
+  # then estimated, warm-started). An estimate the data do not identify is held at the belief.
   physics:
     c: auto                 # limit-surface c; known: c_scale x c(uniform pressure) of the
                             # estimated shape (limit_surface free/staged frees it too)

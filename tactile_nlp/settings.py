@@ -342,16 +342,17 @@ PHYSICS_QUANTITIES = ("c", "mu_c", "probe_offset")  # PhysicsSpec keys, in this 
 def physics_modes(problem: Any) -> dict[str, str]:
     """How each physics quantity enters the estimate of ``problem``: known | staged | free.
 
-    ``auto`` is free for a recorded log (``data.log``: the physics of a real rig is unknown;
-    with its prior, an estimated c no longer runs to its bound from the paper's guess) and
-    known for a simulated one (the problem file's physics made the data);
+    ``auto`` is staged for a recorded log (``data.log``: the physics of a real rig is
+    unknown; solved with the prior physics first, so the estimate cannot end above the
+    prior's cost, :mod:`tactile_nlp.physics_choice`) and known for a simulated one (the
+    problem file's physics made the data);
     ``estimation.limit_surface: free | staged`` frees c whatever ``physics.c`` says."""
     est = problem.estimation
     log = problem.data.log is not None
     modes = {}
     for q in PHYSICS_QUANTITIES:
         m = getattr(est.physics, q)
-        modes[q] = ("free" if log else "known") if m == "auto" else m
+        modes[q] = ("staged" if log else "known") if m == "auto" else m
     if est.limit_surface != "shape":
         modes["c"] = est.limit_surface
     return modes
@@ -408,8 +409,8 @@ class PhysicsSpec:
     """What the estimator knows of the physics. A quantity not known is estimated: a bounded
     decision variable with a weak prior around the believed value (the prior's weight is
     ``estimation.weights.<quantity>_prior``), ``free`` from the start, or ``staged``: after
-    a solve with it known, warm-started. ``auto``: free for a recorded log (data.log), known
-    for a simulated one."""
+    a solve with it known, warm-started. ``auto``: for a recorded log (data.log) staged,
+    and also solved free from the start, the lower cost kept; known for a simulated one."""
 
     c: PhysicsMode = setting(
         "auto",

@@ -44,6 +44,7 @@ from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
+from tactile_nlp import physics_choice as choice
 from tactile_nlp.continuation import plan_coarse_stage
 from tactile_nlp.initial_guess import MIN_KNOTS
 from tactile_nlp.problem import Problem
@@ -72,6 +73,7 @@ class StageContext:
     # initial guess); ``final``: it has the requested problem's NLP structure, so a
     # prebuilt solver (a compiled library) may serve it
     solve: Callable[[Problem, Estimate | None, bool], Estimate]
+    main_start: Any = None  # the start the main stage solved from (None: the initial guess)
 
     def n_rows(self) -> int:
         """Rows in contact: the knots are taken from them."""
@@ -120,6 +122,15 @@ def staged_physics(problem: Problem) -> list[str]:
     """The physics quantities a later stage estimates (c, mu_c, probe_offset)."""
     modes = physics_modes(problem)
     return [q for q in PHYSICS_QUANTITIES if modes[q] == "staged"]
+
+
+def auto_physics(problem: Problem) -> list[str]:
+    """The quantities ``auto`` stages (on a recorded log): also solved free from the start."""
+    modes = physics_modes(problem)
+    est = problem.estimation
+    return [q for q in PHYSICS_QUANTITIES if modes[q] == "staged"
+            and getattr(est.physics, q) == "auto"
+            and (q != "c" or est.limit_surface == "shape")]
 
 
 def _earlier_off(problem: Problem, after: str) -> Problem:
@@ -181,6 +192,7 @@ class Main(Stage):
     def run(self, ctx: StageContext, requested: Problem, prev: Estimate | None) -> Estimate:
         # not from a coarse stage's blow-up (the caller's start is the caller's business)
         start = prev if self.given_start or prev is None or not blown_up(prev) else None
+        ctx.main_start = start
         return ctx.solve(_earlier_off(requested, "main"), start, self.final)
 
 
@@ -348,9 +360,13 @@ class Robust(Stage):
 
 class FreeC(Stage):
     """The staged physics quantities (c, mu_c, probe offset) decision variables, warm-started
-    from the solve with them known."""
+    from the solve with them known (``auto`` on a log: also solved free from the main
+    stage's start, that solve first). Never returns an estimate that costs more than the
+    one with the prior physics; a quantity the data do not identify is held at its belief
+    (:mod:`tactile_nlp.physics_choice`)."""
 
     name = "free c"
+    records_itself = True
 
     def label(self, prev: Estimate) -> str:
         staged = [q for q in PHYSICS_QUANTITIES if q in self.staged]
@@ -360,12 +376,70 @@ class FreeC(Stage):
                  "probe_offset": "probe offset 0"}
         return "physics known: " + ", ".join(known[q] for q in staged)
 
-    def __init__(self, staged: list[str] | None = None) -> None:
+    def __init__(self, staged: list[str] | None = None, from_start: bool = False) -> None:
         self.staged = staged or ["c"]
+        self.from_start = from_start  # also free from the main stage's start (auto)
 
     def run(self, ctx: StageContext, requested: Problem, prev: Estimate | None) -> Estimate:
-        problem = with_estimation(requested, **_physics_as(requested, "free"))
-        return ctx.solve(_carry_radius(problem, prev), prev, True)
+        assert prev is not None, "the physics are freed from the solve with them known"
+        free = _carry_radius(with_estimation(requested, **_physics_as(requested, "free")),
+                             prev)
+        tried: list[tuple[str, Estimate]] = []
+        if self.from_start:
+            tried.append(("physics free from the start", ctx.solve(free, ctx.main_start, True)))
+        if not tried or choice.above(tried[0][1], prev) or blown_up(tried[0][1]):
+            tried.append(("physics free from the prior physics' solve",
+                          ctx.solve(free, prev, True)))
+        best = choice.lowest([e for _, e in tried], lambda e: not blown_up(e))
+        if best is None or choice.above(best, prev):
+            why = ("none was plausible" if best is None else
+                   f"the lowest cost {choice.cost(best):.6g} is above the prior physics' "
+                   f"{choice.cost(prev):.6g}")
+            return _keep(prev, tried, f"physics: the estimated physics did not lower the "
+                         f"cost ({why}); the result is the solve with the prior physics")
+        weak, sds, why_not = choice.unidentified(best, requested, self.staged)
+        notes = [] if why_not is None else [
+            f"physics: whether the data identify the estimate was not tested ({why_not})"]
+        if weak:
+            best, notes = self._hold(ctx, requested, prev, best, tried, weak, sds)
+        out = _choose(prev, best, tried, self.label(prev))
+        out.warnings += notes
+        return out
+
+    def _hold(self, ctx: StageContext, requested: Problem, prev: Estimate, best: Estimate,
+              tried: list[tuple[str, Estimate]], weak: list[str],
+              sds: dict[str, tuple[float, float]]) -> tuple[Estimate, list[str]]:
+        """The unidentified quantities held at their belief: re-solved from ``best``; the
+        prior physics' solve where that holds every quantity and costs less."""
+        tried.append(("physics estimated, before the unidentified were held", best))
+        physics = _physics_as(requested, "free")["physics"]
+        physics = replace(physics, **{q: "known" for q in weak})
+        held = with_estimation(requested, physics=physics,
+                               limit_surface="free" if physics.c == "free" else "shape")
+        e = ctx.solve(_carry_radius(held, prev), best, False)
+        note = [choice.not_identified_warning(weak, sds, requested)]
+        # the prior physics' solve is a point of the held problem too, at its own cost
+        if blown_up(e) or choice.above(e, prev):
+            tried.append(("unidentified physics held at the belief", e))
+            return prev, note
+        return e, note
+
+
+def _keep(prev: Estimate, tried: list[tuple[str, Estimate]], warning: str) -> Estimate:
+    """``prev`` kept over the ``tried`` solves, which are recorded as its stages."""
+    prev.stages = prev.stages + [e.stage_record(label) for label, e in tried]
+    prev.warnings.append(warning)
+    return prev
+
+
+def _choose(prev: Estimate, best: Estimate, tried: list[tuple[str, Estimate]],
+            label: str) -> Estimate:
+    """``best`` (prev itself, or one of ``tried``) with the others recorded as stages."""
+    if best is prev:
+        return _keep(prev, tried, "physics: the result is the solve with the prior physics")
+    _supersede(prev, best, label)
+    best.stages += [e.stage_record(lab) for lab, e in tried if e is not best]
+    return best
 
 
 def plan(problem: Problem, n_rows: int, warm: bool = False) -> list[Stage]:
@@ -390,7 +464,7 @@ def plan(problem: Problem, n_rows: int, warm: bool = False) -> list[Stage]:
     if robust:
         stages.append(Robust(final=not free_c))
     if free_c:
-        stages.append(FreeC(staged))
+        stages.append(FreeC(staged, from_start=bool(auto_physics(problem))))
     return stages
 
 
