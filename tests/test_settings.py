@@ -172,7 +172,8 @@ def test_physics_is_known_for_a_simulation_and_estimated_for_a_log() -> None:
 
     assert physics_modes(load_problem(SQUARE)) == {
         "c": "known", "mu_c": "known", "probe_offset": "known"}
-    assert physics_modes(_log_problem()) == {"c": "free", "mu_c": "free",
+    # on a log: solved with the prior physics first, then estimated (tactile_nlp.stages)
+    assert physics_modes(_log_problem()) == {"c": "staged", "mu_c": "staged",
                                              "probe_offset": "known"}
     assert physics_modes(_log_problem("estimation.physics.c=known"))["c"] == "known"
     staged = load_problem(SQUARE, ["estimation.physics.mu_c=staged"])

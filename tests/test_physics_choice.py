@@ -1,0 +1,170 @@
+"""Estimated physics that cannot make an estimate worse: the stage that frees the physics
+never returns an estimate costlier than a candidate it had (stand-in solves), and a
+quantity the data do not identify is held at its belief (real solves on short logs)."""
+
+from __future__ import annotations
+
+import json
+from dataclasses import dataclass, field, replace
+
+import numpy as np
+import pytest
+
+from tactile_nlp import physics_choice, record, stages
+from tactile_nlp.cli import main
+from tactile_nlp.contact_log import save_csv
+from tactile_nlp.pipeline import load_data
+from tactile_nlp.plausibility import Plausibility
+from tactile_nlp.problem import load_problem
+
+
+@dataclass
+class Fake:
+    """What the stages read of an estimate, with a cost."""
+
+    name: str
+    f: float
+    ok: bool = True
+    knots: np.ndarray = field(default_factory=lambda: np.arange(0, 1200, 10))
+    shape: np.ndarray = field(default_factory=lambda: np.zeros((8, 2)))
+    stages: list = field(default_factory=list)
+    warnings: list = field(default_factory=list)
+    guess: object = None
+    metrics_initial: dict = field(default_factory=dict)
+    guess_s: float = 0.0
+    physics: dict = field(default_factory=lambda: {"mu": 0.25})
+
+    def __post_init__(self) -> None:
+        self.plausibility = Plausibility(problems=[] if self.ok else ["blew up"],
+                                         codes=[] if self.ok else ["shape"])
+        self.solve = type("S", (), {"success": self.ok, "f": self.f})()
+
+    def stage_record(self, label: str) -> record.Stage:
+        return record.Stage(label, len(self.knots), len(self.shape), "shape", "none",
+                            self.name, self.ok, 1, 0.0, 0.0, self.f, None)
+
+
+def _ctx(costs: dict[str, tuple[float, bool]], calls: list[str]) -> stages.StageContext:
+    """Solves whose cost depends on what they solve: 'known' (every physics quantity known,
+    the main stage), 'free' from the guess or 'free warm' (from the prior physics' solve),
+    'held' (some quantity held at its belief, from the free solve)."""
+
+    def solve(problem, warm, final):  # noqa: ANN001, ANN202
+        modes = stages.physics_modes(problem)
+        free = [q for q, m in modes.items() if m == "free"]
+        kind = ("known" if not free else "held" if len(free) < 2 else "free"
+                + ("" if warm is None else " warm"))
+        calls.append(kind)
+        f, ok = costs[kind]
+        return Fake(kind, f, ok)
+
+    log = type("L", (), {"__len__": lambda self: 1200, "in_contact": None})()
+    return stages.StageContext(log, None, solve)
+
+
+@pytest.fixture
+def on_a_log(square_yaml, tmp_path):
+    """The square's problem as a recorded log (physics auto: c and mu_c staged)."""
+    p = load_problem(square_yaml, ["data.simulate.steps=1200", "estimation.subsample=10"])
+    return replace(p, data=replace(p.data, simulate=None, log="x.csv"))
+
+
+def _identified(monkeypatch, weak: list[str]) -> None:
+    sds = {q: (1.0, 1.0) for q in weak}
+    monkeypatch.setattr(physics_choice, "unidentified", lambda e, p, q: (weak, sds, None))
+
+
+def test_auto_on_a_log_solves_the_prior_physics_first(on_a_log):
+    plan = stages.plan(on_a_log, 1200)
+    assert [s.name for s in plan] == ["main", "recover", "free c"]
+    assert plan[-1].from_start and plan[-1].staged == ["c", "mu_c"]
+    explicit = replace(on_a_log, estimation=replace(on_a_log.estimation, physics=replace(
+        on_a_log.estimation.physics, c="staged", mu_c="staged")))
+    assert not stages.plan(explicit, 1200)[-1].from_start
+
+
+@pytest.mark.parametrize("costs, chosen, calls", [
+    # free from the start ends above the prior physics' solve: freed from that one instead
+    ({"known": (2.0, True), "free": (3000.0, True), "free warm": (1.9, True)},
+     "free warm", ["known", "free", "free warm"]),
+    # both free solves above the prior's: the prior's solve is the result
+    ({"known": (2.0, True), "free": (3000.0, True), "free warm": (2.5, True)},
+     "known", ["known", "free", "free warm"]),
+    # free from the start is the lowest: kept, no second free solve
+    ({"known": (2.0, True), "free": (1.5, True), "free warm": (1.0, True)},
+     "free", ["known", "free"]),
+    # a lower cost that blew up is no candidate
+    ({"known": (2.0, True), "free": (0.1, False), "free warm": (1.8, True)},
+     "free warm", ["known", "free", "free warm"]),
+])
+def test_the_result_never_costs_more_than_a_candidate(on_a_log, monkeypatch, costs, chosen,
+                                                      calls):
+    _identified(monkeypatch, [])
+    seen: list[str] = []
+    out = stages.run(stages.plan(on_a_log, 1200), _ctx(costs, seen), on_a_log)
+    assert seen == calls and out.name == chosen
+    candidates = [f for k, (f, ok) in costs.items() if ok and k in seen]
+    assert out.f == min(candidates)
+    # every other solve is recorded, with its cost
+    assert sorted(s.cost for s in out.stages) == sorted(
+        costs[k][0] for k in seen if k != chosen)
+
+
+def test_unidentified_physics_are_held_and_never_cost_more(on_a_log, monkeypatch):
+    _identified(monkeypatch, ["mu_c"])
+    seen: list[str] = []
+    costs = {"known": (2.0, True), "free": (1.5, True), "held": (1.7, True)}
+    out = stages.run(stages.plan(on_a_log, 1200), _ctx(costs, seen), on_a_log)
+    assert seen == ["known", "free", "held"] and out.name == "held"
+    assert any("do not identify mu_c" in w for w in out.warnings)
+    seen.clear()  # the held solve above the prior physics' one: the prior's is the result
+    costs["held"] = (2.2, True)
+    out = stages.run(stages.plan(on_a_log, 1200), _ctx(costs, seen), on_a_log)
+    assert out.name == "known" and any("do not identify mu_c" in w for w in out.warnings)
+
+
+# --- real solves -------------------------------------------------------------------------
+
+
+@pytest.fixture(scope="module")
+def short_log(tmp_path_factory):
+    """The simulated square of 4,000 steps (1.5 revolutions) as a recorded log: the free
+    solve from the paper's guess ends at a cost about 1,000 x the prior physics' solve."""
+    folder = tmp_path_factory.mktemp("short")
+    log, _, _ = load_data(load_problem(stages_root() / "problems" / "square.yaml",
+                                       ["data.simulate.steps=4000"]))
+    save_csv(log, folder / "contacts.csv")
+    return folder
+
+
+def stages_root():  # noqa: ANN201
+    from pathlib import Path
+
+    return Path(__file__).resolve().parents[1]
+
+
+def _solve(folder, extra: str, tmp_path) -> tuple[int, dict]:  # noqa: ANN001
+    (folder / "p.yaml").write_text("probe: {radius: 5.0}\nfriction: {mu_c: 0.25}\n"
+                                   f"data: {{log: contacts.csv}}\n{extra}")
+    out = tmp_path / "out"
+    code = main(["solve", str(folder / "p.yaml"), "--out", str(out), "--no-plots"])
+    return code, json.loads((out / "result.json").read_text())
+
+
+def test_a_short_log_with_estimated_physics_is_not_worse_than_known(short_log, tmp_path):
+    code, r = _solve(short_log, "", tmp_path)
+    known = [s for s in r["stages"] if s["stage"].startswith("physics known")]
+    assert code == 0 and known and r["cost"] <= known[0]["cost"]
+    assert all(r["cost"] <= s["cost"] for s in r["stages"] if s["stage"].startswith("physics"))
+    assert r["G_mm"] < 0.1  # the free solve from the guess alone: G 2.8 mm
+    assert r["physics"]["c_estimated"] and r["physics"]["mu_c_estimated"]
+
+
+def test_physics_the_data_cannot_move_are_held_at_the_belief(short_log, tmp_path):
+    """With priors a million times stronger than the default ones the data add nothing
+    measurable to them: c and mu_c are reported at the belief, with a warning."""
+    code, r = _solve(short_log, "estimation: {weights: {c_prior: 2.5e7, mu_prior: 1.0e8}}\n",
+                     tmp_path)
+    assert not r["physics"]["c_estimated"] and not r["physics"]["mu_c_estimated"]
+    assert r["physics"]["mu_c"] == 0.25
+    assert any("the data do not identify c" in w and "mu_c" in w for w in r["warnings"])
