@@ -110,6 +110,7 @@ def check_log(log: ContactLog, probe_radius: float) -> list[Finding]:
                                  f"{far:g} mm off the probe radius ({_rows(stray)}): "
                                  "outliers? (estimation.robust: huber)"))
 
+    found += _lateral_findings(rel, log.normal, n, far)
     step = np.diff(log.probe, axis=0)
     push = np.maximum(0.0, -np.einsum("ij,ij->i", step, log.normal[:-1]))
     if n > 1 and push.sum() < MIN_PUSH_MM and _spread(log.probe) >= MIN_SPREAD_MM:
@@ -124,6 +125,28 @@ def check_log(log: ContactLog, probe_radius: float) -> list[Finding]:
                                  f"pushes {float(push.sum()):.3g} mm into the object: the data "
                                  "contradict the motion model (a fixed object?)"))
     return found
+
+
+def _lateral_findings(rel: np.ndarray, normal: np.ndarray, n: int, far: float
+                      ) -> list[Finding]:
+    """Contacts off the probe sideways (across the normal): a round probe touches where its
+    normal meets its rim, so the contact -> probe-centre vector is along the normal. The
+    along-normal test above cannot see a contact moved sideways (one 50 mm sideways of a
+    5 mm probe was solved to G 80 mm, exit 0)."""
+    side = np.abs(rel[:, 0] * normal[:, 1] - rel[:, 1] * normal[:, 0])
+    median = float(np.median(side))
+    if median > far:
+        return [Finding("error", f"the contacts sit {median:.3g} mm sideways of the probe "
+                        f"centre (across the normal, median over {n} rows), but a round probe "
+                        "touches on its normal: check the contact and probe columns (contact_x,"
+                        " contact_y must be the contact point, probe_x, probe_y the probe "
+                        "centre) and the normals")]
+    stray = np.flatnonzero(side > far)
+    if len(stray):
+        return [Finding("warning", f"{len(stray)} rows have a contact more than {far:g} mm "
+                        f"sideways of the probe centre ({_rows(stray)}): outliers? "
+                        "(estimation.robust: huber)")]
+    return []
 
 
 def enforce(findings: list[Finding], source: str) -> list[str]:

@@ -12,9 +12,12 @@ improvement and the prior solution is returned instead.
 
 A quantity is *identified* when its posterior standard deviation at the free solution
 (:mod:`tactile_nlp.uncertainty`, the prior included) is below :data:`IDENTIFIED_RATIO`
-times its prior's: the data then carry at least three times the prior's information about
-it. Otherwise its value comes from the prior and a local minimum, not from the data, and it
-is held at the believed value with a warning. Units: c and the probe offset in mm, mu_c
+times its prior's (the data then carry at least three times the prior's information about
+it) and the estimate lies at least :data:`SHIFT_SDS` posterior sd from the belief (a Wald
+test: nearer, the data agree with the belief, and the shift is what the free quantity
+absorbed of the model's other errors: on simulated triangles of 4,000-8,000 steps a c 5-7 %
+off, within 1-1.4 sd, took G from 0.08-0.2 mm to 0.23-0.48 mm). Otherwise it is held at the
+believed value with a warning. Units: c and the probe offset in mm, mu_c
 without unit.
 """
 
@@ -32,6 +35,7 @@ if TYPE_CHECKING:
     from tactile_nlp.problem import Problem
 
 IDENTIFIED_RATIO = 0.5  # posterior sd below this x the prior's: the data identify it
+SHIFT_SDS = 2.0  # and the estimate at least this many posterior sd from the belief
 COST_RTOL = 1e-9  # a cost above another by more than this (relative): above it
 GLOBAL_OF = {"c": "c", "mu_c": "mu", "probe_offset": "probe_offset"}  # layout names
 
@@ -74,10 +78,25 @@ def unidentified(e: Estimate, problem: Problem, quantities: list[str]
         post = posterior_sds(e, problem)
     except (ValueError, np.linalg.LinAlgError) as exc:
         return [], {}, str(exc)
-    sds = {q: (post[q], prior_sd(problem, q, e.shape)) for q in quantities if q in post}
-    weak = [q for q, (s, s0) in sds.items()
-            if not (np.isfinite(s) and s < IDENTIFIED_RATIO * s0)]
+    sds = {q: (post[q], prior_sd(problem, q, e.shape), shift_sds(e, problem, q, post[q]))
+           for q in quantities if q in post}
+    weak = [q for q, (s, s0, z) in sds.items()
+            if not (np.isfinite(s) and s < IDENTIFIED_RATIO * s0 and abs(z) >= SHIFT_SDS)]
     return weak, sds, None
+
+
+def belief(problem: Problem, quantity: str, shape: np.ndarray) -> float:
+    """The believed value of a physics quantity (c: c_scale x c(uniform pressure) of
+    ``shape``, mm; mu_c; the probe offset: 0 mm)."""
+    if quantity == "c":
+        return problem.estimation.physics.c_scale * float(limit_surface_c(shape))
+    return problem.estimator_mu_c() if quantity == "mu_c" else 0.0
+
+
+def shift_sds(e: Estimate, problem: Problem, quantity: str, sd: float) -> float:
+    """How far the estimate moved from its belief, in posterior standard deviations."""
+    value = e.physics[GLOBAL_OF[quantity]]
+    return (value - belief(problem, quantity, e.shape)) / sd if sd > 0 else math.inf
 
 
 def cost(e: Estimate) -> float:
@@ -97,14 +116,64 @@ def lowest(candidates: list[Estimate], usable: Any) -> Estimate | None:
     return min(ok, key=cost) if ok else None
 
 
-def not_identified_warning(weak: list[str], sds: dict[str, tuple[float, float]],
+def not_identified_warning(weak: list[str], sds: dict[str, tuple[float, float, float]],
                            problem: Problem) -> str:
-    """The warning for physics held at the prior because the data do not identify it."""
+    """The warning for physics held at the belief: the data do not identify it, or its
+    estimate is within SHIFT_SDS posterior sd of the belief."""
     believed = {"c": f"c_scale {problem.estimation.physics.c_scale:g} x c(uniform pressure)",
                 "mu_c": f"{problem.estimator_mu_c():.4g}", "probe_offset": "0 mm"}
-    parts = [f"{q} (posterior sd {sds[q][0]:.3g} against the prior's {sds[q][1]:.3g})"
-             for q in weak]
+    parts = [f"{q} (posterior sd {sds[q][0]:.3g} against the prior's {sds[q][1]:.3g}, the "
+             f"estimate {abs(sds[q][2]):.2g} posterior sd from the belief)" for q in weak]
     return ("physics: the data do not identify " + ", ".join(parts) + f" (identified: "
-            f"posterior sd below {IDENTIFIED_RATIO:g} x the prior's); "
+            f"posterior sd below {IDENTIFIED_RATIO:g} x the prior's and the estimate at least "
+            f"{SHIFT_SDS:g} posterior sd from the belief); "
             + ", ".join(f"{q} = {believed[q]}" for q in weak)
             + " (the belief) is used instead of the estimate")
+
+
+# --- two starts of a partial log ----------------------------------------------------------
+
+DECIDED_RATIO = 10.0  # one start's cost this many times below the other's: the data decide
+AGREE_MM = 0.5  # two estimates closer than this (G between them): the same answer
+
+
+def cost_without(e: Estimate, term: str) -> float:
+    """The estimate's cost less one term's share (the size prior R, which only the
+    partial-log problem has), so that solves with and without it compare."""
+    import casadi as ca
+
+    f = cost(e)
+    block = getattr(e.nlp, "residual_blocks", {}).get(term)
+    if block is None or not np.isfinite(f):
+        return f
+    r = np.asarray(ca.Function("r", [e.nlp.x, e.nlp.p], [e.nlp.residuals])(
+        e.solve.x, e.p)).ravel()
+    return f - float(np.sum(r[block] ** 2))
+
+
+def disagreement_mm(a: Estimate, b: Estimate) -> float:
+    """How far apart two estimates of the same knots are, mm: the G metric of ``a`` with
+    ``b`` taken as the truth (its outline and poses)."""
+    from tactile_nlp.metrics import G_metric
+
+    return float(G_metric(a.shape, a.poses, b.shape, b.poses))
+
+
+def decide(first: Estimate, second: Estimate, term: str = "R"
+           ) -> tuple[Estimate, str | None]:
+    """Of two plausible estimates from different starts: the one the data prefer (its cost
+    without ``term`` DECIDED_RATIO times below the other's), or the lower-cost one with a
+    reason to distrust it when they differ by more than AGREE_MM and the costs do not
+    decide (the knife edge: the log does not determine the estimate)."""
+    fa, fb = cost_without(first, term), cost_without(second, term)
+    lo, hi = (first, second) if fa <= fb else (second, first)
+    flo, fhi = min(fa, fb), max(fa, fb)
+    if fhi > DECIDED_RATIO * max(flo, 1e-12):
+        return lo, None
+    apart = disagreement_mm(first, second)
+    if apart <= AGREE_MM:
+        return lo, None
+    return lo, (f"the log does not decide the estimate: two starts (the partial-log guess "
+                f"and the paper's) end {apart:.3g} mm apart (G of one against the other) at "
+                f"costs {fa:.4g} and {fb:.4g} without the size prior (within "
+                f"{DECIDED_RATIO:g} x of each other)")

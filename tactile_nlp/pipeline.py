@@ -504,7 +504,8 @@ def _check_plausibility(result: Estimate, mode: str, log: ContactLog,
         return
     s = result.solve
     pl = plausibility.check(result.shape, result.poses, result.c, result.data, log.probe,
-                            s.constraint_violation, initial_shape, shape_known=mode == "P")
+                            s.constraint_violation, initial_shape, shape_known=mode == "P",
+                            log_rows=(log.probe, log.contact, log.normal, log.in_contact))
     result.plausibility = pl
     if mode == "PS" and pl.coverage is not None and pl.coverage < COVERAGE_WARNING:
         result.warnings.append(

@@ -15,6 +15,16 @@ object pushed by a probe cannot do what such iterates do, so an estimate is impl
   sticking twists give |v_centroid| <= 2 |v_probe|), or it turns more than
   :data:`TRAVEL_FACTOR` times probe path / (2 c) plus :data:`TURN_SLACK_RAD` (a push at any
   lever arm turns it at most |v_probe| / (2 c));
+- its centroid travels more than :data:`PUSH_FACTOR` times the probe's *push* plus
+  :data:`TRAVEL_SLACK_MM`: the push is the probe's motion into the object (along the inward
+  normal, rows in contact), the only thing that moves a quasi-static object (the simulated
+  and engine logs: centroid path 0.6-1.06 x the push over any 25 rows); the probe's path
+  alone bounds nothing on a log that slides around the object;
+- its contacts sit further from its outline than the data's noise allows: the RMS distance
+  of the knots' contacts (object frame) from the outline exceeds :data:`RESIDUAL_FACTOR`
+  times the contact noise the data show (:func:`contact_noise_mm`) plus
+  :data:`RESIDUAL_FLOOR_MM` (the model's own error on smooth data: up to 0.2 mm on the
+  engine logs and the real pushes measured);
 - its hard constraints are violated by more than :data:`CONSTRAINT_TOL` (mm, rad);
 - it is not finite.
 
@@ -30,13 +40,21 @@ from typing import Any
 
 import numpy as np
 
-from tactile_nlp.geometry import closest_boundary_point, point_set_diameter, polygon_perimeter
+from tactile_nlp.geometry import (
+    closest_boundary_point,
+    point_polygon_distance,
+    point_set_diameter,
+    polygon_perimeter,
+)
 
 SHAPE_FACTOR = 5.0
 TRAVEL_FACTOR = 4.0
 TRAVEL_SLACK_MM = 2.0
 TURN_SLACK_RAD = 0.2
 CONSTRAINT_TOL = 1e-4
+PUSH_FACTOR = 3.0
+RESIDUAL_FACTOR = 3.0
+RESIDUAL_FLOOR_MM = 0.3
 
 
 @dataclass
@@ -44,13 +62,17 @@ class Plausibility:
     """The figures of :func:`check` and the problems found (empty: plausible)."""
 
     problems: list[str] = field(default_factory=list)
-    # per problem: "nonfinite", "shape", "travel", "turn", "c" (a blow-up) or "constraints"
+    # per problem: "nonfinite", "shape", "travel", "turn", "c", "push", "residual" (a
+    # blow-up) or "constraints"
     codes: list[str] = field(default_factory=list)
     shape_extent_mm: float | None = None  # widest distance between control points
     contact_extent_mm: float | None = None  # widest distance between observed contacts, world
     centroid_path_mm: float | None = None  # the estimated centroid's path length
     turn_path_rad: float | None = None  # sum of |theta_j+1 - theta_j|
     probe_path_mm: float | None = None  # the probe's path length over the knots' rows
+    probe_push_mm: float | None = None  # its motion into the object over those rows
+    residual_mm: float | None = None  # RMS distance of the knots' contacts from the outline
+    contact_noise_mm: float | None = None  # the contact noise the data show
     motion_intervals: int = 0  # intervals with a motion term
     intervals: int = 0
     coverage: float | None = None  # fraction of the estimated outline the contacts touched
@@ -120,6 +142,73 @@ def outline_coverage(shape: np.ndarray, poses: np.ndarray, contact: np.ndarray,
     return float(bins.mean())
 
 
+def probe_push_mm(probe: np.ndarray, normal: np.ndarray, in_contact: np.ndarray | None,
+                  first: int, last: int) -> float:
+    """The probe's motion into the object from row ``first`` to ``last``, mm: the sum of
+    each step's component along the inward normal of the row it starts from, over steps
+    that start in contact."""
+    rows = slice(first, last + 1)
+    dp = np.diff(probe[rows], axis=0)
+    n = normal[rows][:-1]
+    push = np.maximum(0.0, -np.einsum("ij,ij->i", dp, n))
+    if in_contact is not None:
+        push = np.where(in_contact[rows][:-1], push, 0.0)
+    return float(np.sum(push[np.isfinite(push)]))
+
+
+def contact_noise_mm(contact: np.ndarray, normal: np.ndarray,
+                     in_contact: np.ndarray | None = None) -> float:
+    """The contact noise the data show, mm: the robust standard deviation (MAD) of the
+    second difference of three consecutive contacts along the middle one's normal, over
+    sqrt(6) (white noise of sd s gives sd s sqrt(6)); a probe sliding along a smooth
+    outline gives nearly none (0 on the simulated logs, < 1e-4 mm on the engine's)."""
+    c, n = np.asarray(contact, dtype=float), np.asarray(normal, dtype=float)
+    if len(c) < 3:
+        return 0.0
+    ok = np.ones(len(c) - 2, dtype=bool)
+    if in_contact is not None:
+        ok = in_contact[2:] & in_contact[1:-1] & in_contact[:-2]
+    a = np.einsum("ij,ij->i", c[2:] - 2 * c[1:-1] + c[:-2], n[1:-1])[ok]
+    a = a[np.isfinite(a)]
+    if not len(a):
+        return 0.0
+    return float(1.4826 * np.median(np.abs(a - np.median(a))) / np.sqrt(6.0))
+
+
+def fit_residual_mm(shape: np.ndarray, poses: np.ndarray, contact: np.ndarray) -> float:
+    """The RMS distance (mm) of the knots' contacts, in the object frame of their poses,
+    from the outline through the control points."""
+    d = np.asarray(contact, dtype=float) - poses[:, :2]
+    cs, sn = np.cos(poses[:, 2]), np.sin(poses[:, 2])
+    p = np.column_stack([cs * d[:, 0] + sn * d[:, 1], -sn * d[:, 0] + cs * d[:, 1]])
+    return float(np.sqrt(np.mean(point_polygon_distance(p, shape) ** 2)))
+
+
+def _check_data_fit(out: Plausibility, shape: np.ndarray, poses: np.ndarray, data: Any,
+                    rows: Any) -> None:
+    """The push and residual checks; ``rows``: the estimator log (probe, contact, normal and
+    in_contact of every row)."""
+    probe, contact, normal, in_contact = rows
+    k0, k1 = int(data.knots[0]), int(data.knots[-1])
+    out.probe_push_mm = probe_push_mm(probe, normal, in_contact, k0, k1)
+    limit = PUSH_FACTOR * out.probe_push_mm + TRAVEL_SLACK_MM
+    if out.centroid_path_mm is not None and out.centroid_path_mm > limit:
+        out.add("push", f"the object's centroid travels {out.centroid_path_mm:.4g} mm while "
+                f"the probe pushes {out.probe_push_mm:.4g} mm into it (limit {limit:.4g} mm:"
+                f" {PUSH_FACTOR:g} x the push + {TRAVEL_SLACK_MM:g} mm)")
+    sel = slice(k0, k1 + 1)
+    out.contact_noise_mm = contact_noise_mm(contact[sel], normal[sel],
+                                            None if in_contact is None else in_contact[sel])
+    out.residual_mm = fit_residual_mm(shape, poses, data.contact)
+    limit = RESIDUAL_FACTOR * out.contact_noise_mm + RESIDUAL_FLOOR_MM
+    if out.residual_mm > limit:
+        out.add("residual", f"the contacts sit {out.residual_mm:.3g} mm (RMS) from the "
+                f"estimated outline, while the data show {out.contact_noise_mm:.3g} mm of "
+                f"contact noise (limit {limit:.3g} mm: {RESIDUAL_FACTOR:g} x the noise + "
+                f"{RESIDUAL_FLOOR_MM:g} mm): the estimate does not fit its data (a wrong "
+                "local minimum?)")
+
+
 def check(
     shape: np.ndarray,
     poses: np.ndarray,
@@ -129,9 +218,12 @@ def check(
     constraint_violation: float,
     initial_shape: np.ndarray,
     shape_known: bool = False,
+    log_rows: Any = None,
 ) -> Plausibility:
     """The plausibility of an estimate (shape, poses at ``data.knots``, c) of the log whose
-    estimator rows have the probe centres ``probe`` (see the module docstring)."""
+    estimator rows have the probe centres ``probe`` (see the module docstring). ``log_rows``:
+    the estimator log (probe, contact, normal, in_contact), for the push, noise and residual
+    checks (None: not made)."""
     out = Plausibility(intervals=int(data.n_knots - 1),
                        motion_intervals=int(len(data.motion_intervals)))
     x = np.concatenate([np.ravel(shape), np.ravel(poses), [c]])
@@ -164,6 +256,8 @@ def check(
                     f"{turn:.4g} rad)")
     else:
         out.add("c", f"the limit-surface constant c = {c:.4g} mm is not positive")
+    if log_rows is not None:
+        _check_data_fit(out, shape, poses, data, log_rows)
     if constraint_violation > CONSTRAINT_TOL:
         out.add("constraints", f"the hard constraints are violated by "
                 f"{constraint_violation:.3g} (limit {CONSTRAINT_TOL:g} mm, rad)")

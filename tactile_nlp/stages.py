@@ -39,7 +39,7 @@ from __future__ import annotations
 import logging
 import math
 from collections.abc import Callable
-from dataclasses import dataclass, replace
+from dataclasses import dataclass, field, replace
 from typing import TYPE_CHECKING, Any
 
 import numpy as np
@@ -74,6 +74,9 @@ class StageContext:
     # prebuilt solver (a compiled library) may serve it
     solve: Callable[[Problem, Estimate | None, bool], Estimate]
     main_start: Any = None  # the start the main stage solved from (None: the initial guess)
+    # estimation changes the main stage settled on, which later stages keep (the paper's
+    # guess chosen over the partial-log one: no size prior)
+    settled: dict[str, Any] = field(default_factory=dict)
 
     def n_rows(self) -> int:
         """Rows in contact: the knots are taken from them."""
@@ -193,7 +196,48 @@ class Main(Stage):
         # not from a coarse stage's blow-up (the caller's start is the caller's business)
         start = prev if self.given_start or prev is None or not blown_up(prev) else None
         ctx.main_start = start
-        return ctx.solve(_earlier_off(requested, "main"), start, self.final)
+        problem = _earlier_off(requested, "main")
+        first = ctx.solve(problem, start, self.final)
+        if start is not None or not _partial_guess(problem, first):
+            return first
+        return self._second_start(ctx, problem, first)
+
+    def _second_start(self, ctx: StageContext, problem: Problem, first: Estimate) -> Estimate:
+        """A partial log (the normals turned less than a revolution): also solved from the
+        paper's guess (a revolution assumed, no size prior); the data decide between the two
+        by their costs without the size prior, else the result is no success
+        (:func:`tactile_nlp.physics_choice.decide`). Under a revolution the partial-log
+        guess alone ended in the wrong basin of a 2,000-step square (cost 109 with the size
+        prior's 80, G 9.8 mm; the paper's guess: cost 1.05, G 0.18 mm)."""
+        no_partial = {"initial_guess": replace(problem.estimation.initial_guess,
+                                               partial_logs=False)}
+        paper = ctx.solve(with_estimation(problem, **no_partial), None, False)
+        if blown_up(paper) or blown_up(first):
+            best = first if blown_up(paper) else paper
+            other = paper if best is first else first
+            why = None
+        else:
+            best, why = choice.decide(first, paper)
+            other = paper if best is first else first
+        label = ("from the paper's guess (a revolution assumed)" if other is paper
+                 else "from the partial-log guess")
+        best.stages.append(other.stage_record(label))
+        if best is paper:
+            ctx.settled.update(no_partial)
+            best.guess, best.metrics_initial = first.guess, first.metrics_initial
+            best.warnings.append("the paper's guess (a revolution assumed, no size prior) fits"
+                                 " the data better than the partial-log guess: its estimate "
+                                 "is the result")
+        if why is not None:
+            best.solve.success = False
+            best.warnings.append(why)
+        return best
+
+
+def _partial_guess(problem: Problem, e: Estimate) -> bool:
+    """Mode PS started from the partial-log guess (the log turned less than a revolution)."""
+    method = getattr(getattr(e, "guess", None), "method", "") or ""
+    return problem.estimation.mode == "PS" and method.startswith("partial")
 
 
 def plausible(e: Estimate) -> bool:
@@ -382,6 +426,7 @@ class FreeC(Stage):
 
     def run(self, ctx: StageContext, requested: Problem, prev: Estimate | None) -> Estimate:
         assert prev is not None, "the physics are freed from the solve with them known"
+        requested = with_estimation(requested, **ctx.settled) if ctx.settled else requested
         free = _carry_radius(with_estimation(requested, **_physics_as(requested, "free")),
                              prev)
         tried: list[tuple[str, Estimate]] = []

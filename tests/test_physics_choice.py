@@ -70,7 +70,7 @@ def on_a_log(square_yaml, tmp_path):
 
 
 def _identified(monkeypatch, weak: list[str]) -> None:
-    sds = {q: (1.0, 1.0) for q in weak}
+    sds = {q: (1.0, 1.0, 0.0) for q in weak}
     monkeypatch.setattr(physics_choice, "unidentified", lambda e, p, q: (weak, sds, None))
 
 
@@ -155,9 +155,14 @@ def test_a_short_log_with_estimated_physics_is_not_worse_than_known(short_log, t
     code, r = _solve(short_log, "", tmp_path)
     known = [s for s in r["stages"] if s["stage"].startswith("physics known")]
     assert code == 0 and known and r["cost"] <= known[0]["cost"]
-    assert all(r["cost"] <= s["cost"] for s in r["stages"] if s["stage"].startswith("physics"))
-    assert r["G_mm"] < 0.1  # the free solve from the guess alone: G 2.8 mm
-    assert r["physics"]["c_estimated"] and r["physics"]["mu_c_estimated"]
+    free = [s for s in r["stages"] if s["stage"].startswith("physics free from the start")]
+    assert free and free[0]["cost"] > 100 * r["cost"]  # G 2.8 mm, the old default's answer
+    assert r["G_mm"] < 0.1
+    if r["physics"]["c_estimated"]:  # kept: no free solve it had costs less
+        assert all(r["cost"] <= s["cost"] for s in r["stages"]
+                   if s["stage"].startswith("physics"))
+    else:  # held at the belief (within 2 sd of it): a warning says so
+        assert any("the data do not identify c" in w for w in r["warnings"])
 
 
 def test_physics_the_data_cannot_move_are_held_at_the_belief(short_log, tmp_path):

@@ -1,0 +1,138 @@
+"""Short and partial logs as a new user meets them: a simulated push cut to a number of
+steps, written as a contact log and solved as ``data.log`` with the defaults (so, on a log,
+the physics estimated), through the CLI, for its exit code.
+
+The study (benchmarks/short_logs.py, results/short_logs.md) measures G against the log's
+length in revolutions (the probe's turns around the object, from the true poses) and checks
+the targets: from 3,000 to 10,000 steps G <= :data:`G_TARGET_MM` or exit 3 with a reason;
+under one revolution G <= :data:`G_SHORT_TARGET_MM` or exit 3. Units: mm.
+"""
+
+from __future__ import annotations
+
+import contextlib
+import io
+import json
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+import yaml
+
+from tactile_nlp.contact_log import save_csv
+from tactile_nlp.exploration import revolutions
+from tactile_nlp.problem import load_problem
+
+G_TARGET_MM = 0.2  # 3,000-10,000 steps
+G_SHORT_TARGET_MM = 0.5  # under one revolution
+PHYSICS = {"estimated": [],  # the defaults on a log
+           "known": ["estimation.physics.c=known", "estimation.physics.mu_c=known"]}
+
+
+@dataclass
+class Case:
+    """One solve of a cut log."""
+
+    shape: str
+    steps: int
+    revolutions: float
+    physics: str  # estimated | known
+    exit_code: int
+    G_mm: float | None
+    cost: float | None
+    reason: str  # exit 3: the first problem found; else ""
+
+    def target_mm(self) -> float | None:
+        """The G target at this length (None: no target, outside 3,000-10,000 steps and at
+        least one revolution)."""
+        if self.revolutions < 1.0:
+            return G_SHORT_TARGET_MM
+        return G_TARGET_MM if 3000 <= self.steps <= 10000 else None
+
+    def verdict(self) -> str:
+        """met (G within target, exit 0), exit 3 (refused, with a reason), MISSED (exit 0
+        above the target) or - (no target)."""
+        t = self.target_mm()
+        if self.exit_code == 3:
+            return "exit 3"
+        if t is None:
+            return "-"
+        return "met" if self.exit_code == 0 and self.G_mm is not None and self.G_mm <= t \
+            else "MISSED"
+
+
+def write_log_problem(problem_file: Path, steps: int, folder: Path) -> tuple[Path, float]:
+    """``problem_file`` simulated for ``steps`` steps; the log written to ``folder`` as
+    contacts.csv with a problem.yaml that solves it as ``data.log`` (the file's estimator
+    settings kept); returns the YAML and the log's revolutions."""
+    from tactile_nlp.pipeline import simulate_problem
+
+    problem = load_problem(problem_file, [f"data.simulate.steps={steps}"])
+    log, _ = simulate_problem(problem)
+    folder.mkdir(parents=True, exist_ok=True)
+    save_csv(log, folder / "contacts.csv")
+    d = problem.to_dict()
+    d["data"] = {"log": "contacts.csv"}
+    d["name"] = f"{problem.name}_{steps}"
+    (folder / "problem.yaml").write_text(yaml.safe_dump(d, sort_keys=False))
+    return folder / "problem.yaml", float(revolutions(log))
+
+
+def solve_case(yaml_file: Path, out: Path, overrides: list[str]) -> tuple[int, dict[str, Any]]:
+    """``tactile-nlp solve yaml_file --out out --no-plots [--set ...]``: exit code and
+    result.json (empty where none was written). Its output is swallowed."""
+    from tactile_nlp.cli import main
+
+    argv = ["solve", str(yaml_file), "--out", str(out), "--no-plots"]
+    for s in overrides:
+        argv += ["--set", s]
+    with contextlib.redirect_stderr(io.StringIO()), contextlib.redirect_stdout(io.StringIO()):
+        code = main(argv)
+    path = out / "result.json"
+    return code, json.loads(path.read_text()) if path.exists() else {}
+
+
+def reason(result: dict[str, Any]) -> str:
+    """Why a result is no success: its first plausibility problem, else its first warning
+    that says so."""
+    pl = result.get("plausibility") or {}
+    if pl.get("problems"):
+        return str(pl["problems"][0])
+    for w in result.get("warnings", []):
+        if "implausible" in w or "not converge" in w or "ambiguous" in w:
+            return w
+    return ""
+
+
+def run_case(problem_file: Path, shape: str, steps: int, physics: str,
+             work: Path) -> Case:
+    """One case: the log written (once per shape and length), solved, summarised."""
+    folder = work / f"{shape}_{steps}"
+    yaml_file, revs = write_log_problem(problem_file, steps, folder)
+    code, r = solve_case(yaml_file, folder / physics, PHYSICS[physics])
+    return Case(shape, steps, revs, physics, code, r.get("G_mm"), r.get("cost"),
+                reason(r) if code == 3 else "")
+
+
+def markdown(cases: list[Case], command: str) -> str:
+    """The G-against-length table of ``cases`` with the command in its header."""
+    lines = ["# Short logs: G against the log's length, physics known and estimated", "",
+             f"Command: `{command}`", "",
+             "Each log: the shape's problem file simulated for the given steps, written as a "
+             "contact log (with the true poses, used only for G) and solved as `data.log` "
+             "with the file's estimator settings, through `tactile-nlp solve ... --no-plots`"
+             " (exit code shown). *estimated*: the defaults on a log (c and mu_c estimated); "
+             "*known*: `estimation.physics.c=known`, `mu_c=known`. Target: 3,000-10,000 "
+             f"steps G <= {G_TARGET_MM} mm or exit 3; under one revolution G <= "
+             f"{G_SHORT_TARGET_MM} mm or exit 3; never exit 0 above those.", "",
+             "| shape | steps | revolutions | physics | exit | G mm | cost | verdict | reason "
+             "(exit 3) |", "|---|---:|---:|---|---:|---:|---:|---|---|"]
+    for c in cases:
+        g = "-" if c.G_mm is None else f"{c.G_mm:.3g}"
+        f = "-" if c.cost is None else f"{c.cost:.4g}"
+        lines.append(f"| {c.shape} | {c.steps} | {c.revolutions:.2f} | {c.physics} | "
+                     f"{c.exit_code} | {g} | {f} | {c.verdict()} | {c.reason[:160]} |")
+    missed = [c for c in cases if c.verdict() == "MISSED"]
+    lines += ["", f"Missed (exit 0 above the target): {len(missed)} of "
+              f"{sum(c.target_mm() is not None for c in cases)} cases with a target."]
+    return "\n".join(lines) + "\n"
