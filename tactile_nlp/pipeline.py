@@ -381,6 +381,7 @@ def estimate(
     initial guess (resampled to this problem's control points, interpolated to its knots);
     a warm start replaces the coarse, radius-search and robust stages, not ``staged`` c.
     """
+    check_data_weights(problem)
     found = data_checks.check_problem_log(problem, log)
     log, glitches = estimator_rows(problem, log)
     timeline = time_line_of(problem, log)
@@ -400,6 +401,19 @@ def estimate(
     if problem.estimation.uncertainty.enabled:
         attach_uncertainty(result, problem)
     return result
+
+
+def check_data_weights(problem: Problem) -> None:
+    """Raise PipelineError where no contact enters the cost (weights D = G = 0) but the
+    shape is estimated (modes PS, S): the estimate would follow the regularisation alone
+    (G 10.6 mm, exit 0, on the square). Mode P may dead-reckon the poses from the motion
+    model alone."""
+    w = problem.estimation.weights
+    if problem.estimation.mode != "P" and w.D == 0 and w.G == 0:
+        raise PipelineError(
+            f"{problem.source}: estimation.weights.D and estimation.weights.G are both 0: no "
+            f"contact enters the cost, so nothing the data say estimates the shape (mode "
+            f"{problem.estimation.mode}); give D or G a positive weight")
 
 
 def attach_uncertainty(result: Estimate, problem: Problem) -> None:

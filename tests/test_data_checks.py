@@ -257,3 +257,24 @@ def test_a_few_directions_are_a_warning_a_full_turn_nothing(square_log):
     assert [f.level for f in found] == ["warning"] and "51 deg" in found[0].message
     log, _ = square_log(10000)  # four revolutions
     assert not [f for f in check_problem_log(problem, log) if "directions" in f.message]
+
+
+def test_contacts_sideways_of_the_probe_are_an_error_or_a_warning():
+    """The along-normal test cannot see a contact moved across the normal: the contact ->
+    probe vector's sideways part is checked too (the whole log: error; a few rows:
+    warning)."""
+    log = _square_log()
+    moved = replace(log, contact=log.contact + np.array([50.0, 0.0]))  # along the edge
+    (level, msg), = _levels(moved)
+    assert level == "error" and "50 mm sideways of the probe centre" in msg
+    few = log.contact.copy()
+    few[[7, 9]] += np.array([30.0, 0.0])
+    (level, msg), = _levels(replace(log, contact=few))
+    assert level == "warning" and "2 rows have a contact more than 10 mm sideways" in msg
+    assert "rows 8, 10" in msg
+
+
+def test_solve_refuses_contacts_sideways_of_the_probe_with_exit_2(tmp_path):
+    log = _square_log()
+    code, err, _ = _solve_log(tmp_path, replace(log, contact=log.contact + [50.0, 0.0]))
+    assert code == EXIT_BAD_INPUT and "sideways of the probe centre" in err

@@ -98,3 +98,70 @@ def test_coverage_of_one_side_and_of_a_revolution(square):
     c, s = np.cos(0.7), np.sin(0.7)
     world = data.contact @ np.array([[c, s], [-s, c]]) + q[:, :2]
     assert outline_coverage(square, q, world) == pytest.approx(0.2, abs=0.01)
+
+
+# --- the checks that read the log: the probe's push, the fit against the data's noise ----
+
+
+def _log_rows(data, probe, noise_mm: float = 0.0, seed: int = 0):
+    """The estimator log of ``_along_bottom`` (every row a knot), contacts with noise."""
+    rng = np.random.default_rng(seed)
+    n = len(probe)
+    normal = np.tile([0.0, -1.0], (n, 1))
+    contact = data.contact + noise_mm * rng.standard_normal(n)[:, None] * [0.0, 1.0]
+    return probe, contact, normal, np.ones(n, dtype=bool)
+
+
+def test_a_centroid_that_outruns_the_probes_push_is_implausible(square):
+    """The probe slides 80 mm along the bottom but pushes only 2 mm into it: 30 mm of
+    centroid travel is well inside the old limit (4 x the probe's 80 mm path) and far
+    beyond 3 x the push."""
+    from tactile_nlp.plausibility import PUSH_FACTOR, probe_push_mm
+
+    data, probe, poses = _along_bottom(square)
+    probe = probe + np.column_stack([np.zeros(len(probe)), np.linspace(0.0, 2.0, len(probe))])
+    rows = _log_rows(data, probe)
+    assert probe_push_mm(rows[0], rows[2], rows[3], 0, len(probe) - 1) == pytest.approx(2.0)
+    still = check(square, poses, 38.26, data, probe, 0.0, circle_shape(8, 30.0),
+                  log_rows=rows)
+    assert still.ok and still.probe_push_mm == pytest.approx(2.0)
+    run = poses.copy()
+    run[:, 0] = np.linspace(0.0, 30.0, len(run))
+    pl = check(square, run, 38.26, data, probe, 0.0, circle_shape(8, 30.0), log_rows=rows)
+    assert pl.codes == ["push"] and pl.blow_up
+    assert f"pushes 2 mm into it (limit {PUSH_FACTOR * 2 + TRAVEL_SLACK_MM:g} mm" in \
+        pl.problems[0]
+    # the old check alone does not see it
+    assert check(square, run, 38.26, data, probe, 0.0, circle_shape(8, 30.0)).ok
+
+
+def test_a_fit_far_above_the_data_noise_is_implausible(square):
+    """Contacts 1 mm off the estimated outline on noiseless data: flagged; the same offset on
+    data that show 1 mm of noise: within 3 x the noise + the floor."""
+    from tactile_nlp.plausibility import contact_noise_mm
+
+    data, probe, poses = _along_bottom(square, n=200)
+    rows = _log_rows(data, probe)
+    assert check(square, poses, 38.26, data, probe, 0.0, circle_shape(8, 30.0),
+                 log_rows=rows).ok
+    shrunk = square * 0.98  # the bottom edge 1 mm inside the contacts
+    pl = check(shrunk, poses, 38.26, data, probe, 0.0, circle_shape(8, 30.0), log_rows=rows)
+    assert pl.codes == ["residual"] and pl.residual_mm == pytest.approx(1.0)
+    assert "the data show 0 mm of contact noise" in pl.problems[0]
+    noisy = _log_rows(data, probe, noise_mm=1.0)
+    assert contact_noise_mm(noisy[1], noisy[2]) == pytest.approx(1.0, rel=0.25)
+    data_noisy = SimpleNamespace(**{**data.__dict__, "contact": noisy[1]})
+    assert check(shrunk, poses, 38.26, data_noisy, probe, 0.0, circle_shape(8, 30.0),
+                 log_rows=noisy).ok
+
+
+def test_zero_data_weights_exit_2_naming_the_keys(square_yaml, tmp_path, capsys):
+    from tactile_nlp.cli import EXIT_BAD_INPUT, main
+
+    argv = ["solve", str(square_yaml), "--out", str(tmp_path / "o"), "--no-plots",
+            "--set", "data.simulate.steps=600", "--set", "estimation.subsample=10",
+            "--set", "estimation.weights.D=0", "--set", "estimation.weights.G=0"]
+    assert main(argv) == EXIT_BAD_INPUT
+    err = capsys.readouterr().err
+    assert "estimation.weights.D and estimation.weights.G are both 0" in err
+    assert "Traceback" not in err and not (tmp_path / "o" / "result.json").exists()
