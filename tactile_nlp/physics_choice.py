@@ -143,7 +143,7 @@ def cost_without(e: Estimate, term: str) -> float:
     import casadi as ca
 
     f = cost(e)
-    block = getattr(e.nlp, "residual_blocks", {}).get(term)
+    block = getattr(getattr(e, "nlp", None), "residual_blocks", {}).get(term)
     if block is None or not np.isfinite(f):
         return f
     r = np.asarray(ca.Function("r", [e.nlp.x, e.nlp.p], [e.nlp.residuals])(

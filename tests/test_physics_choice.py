@@ -173,3 +173,42 @@ def test_physics_the_data_cannot_move_are_held_at_the_belief(short_log, tmp_path
     assert not r["physics"]["c_estimated"] and not r["physics"]["mu_c_estimated"]
     assert r["physics"]["mu_c"] == 0.25
     assert any("the data do not identify c" in w and "mu_c" in w for w in r["warnings"])
+
+
+# --- two starts of a partial log -----------------------------------------------------------
+
+
+def _est(f: float, shift: float = 0.0):  # noqa: ANN202
+    from types import SimpleNamespace
+
+    square = np.array([[-50.0, -50.0], [50.0, -50.0], [50.0, 50.0], [-50.0, 50.0]])
+    poses = np.zeros((5, 3))
+    poses[:, 0] = shift
+    return SimpleNamespace(shape=square, poses=poses, solve=SimpleNamespace(f=f), nlp=None)
+
+
+def test_the_data_decide_between_two_starts_or_the_result_says_they_cannot():
+    a, far_and_worse = _est(1.0), _est(100.0, shift=8.0)
+    assert physics_choice.decide(a, far_and_worse) == (a, None)  # 100 x: the data decide
+    close_costs = _est(2.0, shift=8.0)
+    best, why = physics_choice.decide(close_costs, a)
+    # G of the 8 mm shifted square against the other: its corners 8 mm off on two edges
+    assert best is a and "the log does not decide the estimate" in why and "5.66 mm apart" in why
+    same = _est(1.5, shift=0.1)  # the same answer: nothing to decide
+    assert physics_choice.decide(same, a) == (a, None)
+
+
+def test_a_log_under_a_revolution_takes_the_start_the_data_prefer(tmp_path):
+    """The square of 2,000 steps (0.75 revolutions), physics known: from the partial-log
+    guess the solve ends at G 9.8 mm; the paper's guess, solved too, fits the data 28 x
+    better (G 0.18 mm), and is the result."""
+    folder = tmp_path / "log"
+    folder.mkdir()
+    log, _, _ = load_data(load_problem(stages_root() / "problems" / "square.yaml",
+                                       ["data.simulate.steps=2000"]))
+    save_csv(log, folder / "contacts.csv")
+    code, r = _solve(folder, "estimation: {physics: {c: known, mu_c: known}, uncertainty: "
+                     "{enabled: false}}\n", tmp_path)
+    (partial,) = [s for s in r["stages"] if s["stage"] == "from the partial-log guess"]
+    assert code == 0 and r["G_mm"] < 0.5 < partial["G_mm"] and r["cost"] < partial["cost"]
+    assert any("the paper's guess (a revolution assumed" in w for w in r["warnings"])
