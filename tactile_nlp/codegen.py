@@ -309,6 +309,13 @@ def export(
     if est.solver.threads != 1:
         solver = dataclasses.replace(est.solver, threads=1)
         problem = dataclasses.replace(problem, estimation=dataclasses.replace(est, solver=solver))
+    # staged physics (auto on a log) free from the start: the stage that frees it may keep
+    # the solve with it known, whose NLP is not the one exported (the reference would not
+    # be the library's)
+    from tactile_nlp.stages import physics_free, staged_physics
+
+    if staged_physics(problem):
+        problem = physics_free(problem)
     check_simulated_knots(problem)
     log, truth, _ = load_data(problem)
     captured: dict[str, Any] = {}

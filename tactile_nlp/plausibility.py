@@ -20,11 +20,11 @@ object pushed by a probe cannot do what such iterates do, so an estimate is impl
   normal, rows in contact), the only thing that moves a quasi-static object (the simulated
   and engine logs: centroid path 0.6-1.06 x the push over any 25 rows); the probe's path
   alone bounds nothing on a log that slides around the object;
-- its contacts sit further from its outline than the data's noise allows: the RMS distance
-  of the knots' contacts (object frame) from the outline exceeds :data:`RESIDUAL_FACTOR`
-  times the contact noise the data show (:func:`contact_noise_mm`) plus
-  :data:`RESIDUAL_FLOOR_MM` (the model's own error on smooth data: up to 0.2 mm on the
-  engine logs and the real pushes measured);
+- (shape estimated) its contacts sit further from its outline than the data's noise allows:
+  the RMS distance of the knots' contacts (object frame) from the outline exceeds
+  :data:`RESIDUAL_FACTOR` times the contact noise the data show (:func:`contact_noise_mm`)
+  plus :data:`RESIDUAL_FLOOR_MM` (the model's own error on smooth data: up to 0.2 mm on the
+  engine logs measured);
 - its hard constraints are violated by more than :data:`CONSTRAINT_TOL` (mm, rad);
 - it is not finite.
 
@@ -185,9 +185,11 @@ def fit_residual_mm(shape: np.ndarray, poses: np.ndarray, contact: np.ndarray) -
 
 
 def _check_data_fit(out: Plausibility, shape: np.ndarray, poses: np.ndarray, data: Any,
-                    rows: Any) -> None:
-    """The push and residual checks; ``rows``: the estimator log (probe, contact, normal and
-    in_contact of every row)."""
+                    rows: Any, residual: bool = True) -> None:
+    """The push and (with ``residual``) residual checks; ``rows``: the estimator log (probe,
+    contact, normal and in_contact of every row). With a known outline (mode P) the
+    residuals measure the poses' error, and a held first pose measured 0.36 mm off gives
+    that much: no check there."""
     probe, contact, normal, in_contact = rows
     k0, k1 = int(data.knots[0]), int(data.knots[-1])
     out.probe_push_mm = probe_push_mm(probe, normal, in_contact, k0, k1)
@@ -201,7 +203,7 @@ def _check_data_fit(out: Plausibility, shape: np.ndarray, poses: np.ndarray, dat
                                             None if in_contact is None else in_contact[sel])
     out.residual_mm = fit_residual_mm(shape, poses, data.contact)
     limit = RESIDUAL_FACTOR * out.contact_noise_mm + RESIDUAL_FLOOR_MM
-    if out.residual_mm > limit:
+    if residual and out.residual_mm > limit:
         out.add("residual", f"the contacts sit {out.residual_mm:.3g} mm (RMS) from the "
                 f"estimated outline, while the data show {out.contact_noise_mm:.3g} mm of "
                 f"contact noise (limit {limit:.3g} mm: {RESIDUAL_FACTOR:g} x the noise + "
@@ -257,7 +259,7 @@ def check(
     else:
         out.add("c", f"the limit-surface constant c = {c:.4g} mm is not positive")
     if log_rows is not None:
-        _check_data_fit(out, shape, poses, data, log_rows)
+        _check_data_fit(out, shape, poses, data, log_rows, residual=not shape_known)
     if constraint_violation > CONSTRAINT_TOL:
         out.add("constraints", f"the hard constraints are violated by "
                 f"{constraint_violation:.3g} (limit {CONSTRAINT_TOL:g} mm, rad)")

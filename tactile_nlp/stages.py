@@ -121,6 +121,11 @@ def _physics_as(problem: Problem, staged_to: str) -> dict[str, Any]:
             "limit_surface": "free" if resolved["c"] == "free" else "shape"}
 
 
+def physics_free(problem: Problem) -> Problem:
+    """The problem with every staged physics quantity free from the start (one solve)."""
+    return with_estimation(problem, **_physics_as(problem, "free"))
+
+
 def staged_physics(problem: Problem) -> list[str]:
     """The physics quantities a later stage estimates (c, mu_c, probe_offset)."""
     modes = physics_modes(problem)

@@ -163,6 +163,8 @@ def test_a_blow_up_exits_3_with_what_went_wrong(square_yaml, tmp_path, capsys):
     assert "0 of 119 intervals have a motion term" in text and "no recovery found" in text
     pl = r.plausibility
     assert pl["centroid_path_mm"] > 4 * pl["probe_path_mm"] and pl["problems"]
+    # the log turns less than a revolution: the paper's guess was tried too (and blew up)
     assert [s.stage.split(":")[0] for s in r.stages] == [
+        "from the paper's guess (a revolution assumed)"] + [
         "recovery, coarse restart (30 knots)"] * 2 + ["recovery, robust (huber) restart"] * 2
     assert "WARNING: implausible estimate" in capsys.readouterr().err
