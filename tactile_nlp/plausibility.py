@@ -52,6 +52,7 @@ TRAVEL_FACTOR = 4.0
 TRAVEL_SLACK_MM = 2.0
 TURN_SLACK_RAD = 0.2
 CONSTRAINT_TOL = 1e-4
+NOT_BLOW_UPS = ("constraints", "residual")  # no success, but a start for later stages
 PUSH_FACTOR = 3.0
 RESIDUAL_FACTOR = 3.0
 RESIDUAL_FLOOR_MM = 0.3
@@ -62,8 +63,8 @@ class Plausibility:
     """The figures of :func:`check` and the problems found (empty: plausible)."""
 
     problems: list[str] = field(default_factory=list)
-    # per problem: "nonfinite", "shape", "travel", "turn", "c", "push", "residual" (a
-    # blow-up) or "constraints"
+    # per problem: "nonfinite", "shape", "travel", "turn", "c", "push" (a blow-up),
+    # "residual" or "constraints"
     codes: list[str] = field(default_factory=list)
     shape_extent_mm: float | None = None  # widest distance between control points
     contact_extent_mm: float | None = None  # widest distance between observed contacts, world
@@ -83,8 +84,10 @@ class Plausibility:
 
     @property
     def blow_up(self) -> bool:
-        """A problem other than violated constraints (which an unconverged iterate has)."""
-        return any(c != "constraints" for c in self.codes)
+        """A problem other than violated constraints (which an unconverged iterate has) or a
+        poor fit (which a solve with known physics on data it does not fit has: a later
+        stage that estimates the physics starts from it)."""
+        return any(c not in NOT_BLOW_UPS for c in self.codes)
 
     def add(self, code: str, text: str) -> None:
         self.codes.append(code)

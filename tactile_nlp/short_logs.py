@@ -99,7 +99,7 @@ def reason(result: dict[str, Any]) -> str:
     if pl.get("problems"):
         return str(pl["problems"][0])
     for w in result.get("warnings", []):
-        if "implausible" in w or "not converge" in w or "ambiguous" in w:
+        if "implausible" in w or "not converge" in w or "does not decide" in w:
             return w
     return ""
 
