@@ -77,6 +77,7 @@ class StageContext:
     # estimation changes the main stage settled on, which later stages keep (the paper's
     # guess chosen over the partial-log one: no size prior)
     settled: dict[str, Any] = field(default_factory=dict)
+    coarse: Any = None  # the coarse stage that ran, if any (a free-physics start reruns it)
 
     def n_rows(self) -> int:
         """Rows in contact: the knots are taken from them."""
@@ -174,6 +175,7 @@ class Coarse(Stage):
             solver=replace(est.solver, max_iter=cap))
 
     def run(self, ctx: StageContext, requested: Problem, prev: Estimate | None) -> Estimate:
+        ctx.coarse = self
         first = ctx.solve(self.problem(requested, prev), prev, False)
         if first.solve.status == "Maximum_Iterations_Exceeded":  # expected: only a start
             first.warnings = [w for w in first.warnings if "did not converge" not in w]
@@ -436,11 +438,14 @@ class FreeC(Stage):
                              prev)
         tried: list[tuple[str, Estimate]] = []
         if self.from_start:
-            tried.append(("physics free from the start", ctx.solve(free, ctx.main_start, True)))
-        if not tried or choice.above(tried[0][1], prev) or blown_up(tried[0][1]):
+            tried.append(("physics free from the start", self._from_start(ctx, free)))
+        b = tried[0][1] if tried else None
+        if b is None or choice.above(b, prev) or blown_up(b) or not b.solve.success:
             tried.append(("physics free from the prior physics' solve",
                           ctx.solve(free, prev, True)))
-        best = choice.lowest([e for _, e in tried], lambda e: not blown_up(e))
+        cands = [e for _, e in tried]
+        best = (choice.lowest(cands, lambda e: e.solve.success and plausible(e))
+                or choice.lowest(cands, lambda e: not blown_up(e)))
         if best is None or choice.above(best, prev):
             why = ("none was plausible" if best is None else
                    f"the lowest cost {choice.cost(best):.6g} is above the prior physics' "
@@ -455,6 +460,14 @@ class FreeC(Stage):
         out = _choose(prev, best, tried, self.label(prev))
         out.warnings += notes
         return out
+
+    def _from_start(self, ctx: StageContext, free: Problem) -> Estimate:
+        """The free problem solved as if the physics had been free all along: from the main
+        stage's start, or (after a coarse stage) from a coarse solve with it free too."""
+        if ctx.coarse is None or ctx.main_start is None:
+            return ctx.solve(free, ctx.main_start, True)
+        coarse = ctx.coarse.run(ctx, free, None)
+        return ctx.solve(free, None if blown_up(coarse) else coarse, True)
 
     def _hold(self, ctx: StageContext, requested: Problem, prev: Estimate, best: Estimate,
               tried: list[tuple[str, Estimate]], weak: list[str],
