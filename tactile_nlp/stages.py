@@ -467,11 +467,13 @@ class FreeC(Stage):
         if ctx.coarse is None or ctx.main_start is None:
             return ctx.solve(free, ctx.main_start, True)
         coarse = ctx.coarse.run(ctx, free, None)
-        return ctx.solve(free, None if blown_up(coarse) else coarse, True)
+        out = ctx.solve(free, None if blown_up(coarse) else coarse, True)
+        out.stages.append(coarse.stage_record("coarse, physics free"))
+        return out
 
     def _hold(self, ctx: StageContext, requested: Problem, prev: Estimate, best: Estimate,
               tried: list[tuple[str, Estimate]], weak: list[str],
-              sds: dict[str, tuple[float, float]]) -> tuple[Estimate, list[str]]:
+              sds: dict[str, tuple[float, float, float]]) -> tuple[Estimate, list[str]]:
         """The unidentified quantities held at their belief: re-solved from ``best``; the
         prior physics' solve where that holds every quantity and costs less."""
         tried.append(("physics estimated, before the unidentified were held", best))
