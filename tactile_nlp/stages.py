@@ -78,6 +78,7 @@ class StageContext:
     # guess chosen over the partial-log one: no size prior)
     settled: dict[str, Any] = field(default_factory=dict)
     coarse: Any = None  # the coarse stage that ran, if any (a free-physics start reruns it)
+    undecided: str | None = None  # why the log does not decide the estimate (no success)
 
     def n_rows(self) -> int:
         """Rows in contact: the knots are taken from them."""
@@ -222,7 +223,10 @@ class Main(Stage):
         if blown_up(paper) or blown_up(first):
             best = first if blown_up(paper) else paper
             other = paper if best is first else first
-            why = None
+            problems = other.plausibility.problems if other.plausibility else []
+            why = (f"the log does not decide the estimate: it turns less than a revolution "
+                   f"and only one of two starts gave a plausible estimate (the other: "
+                   f"{problems[0] if problems else 'implausible'}), so nothing confirms it")
         else:
             best, why = choice.decide(first, paper)
             other = paper if best is first else first
@@ -235,9 +239,7 @@ class Main(Stage):
             best.warnings.append("the paper's guess (a revolution assumed, no size prior) fits"
                                  " the data better than the partial-log guess: its estimate "
                                  "is the result")
-        if why is not None:
-            best.solve.success = False
-            best.warnings.append(why)
+        ctx.undecided = why
         return best
 
 
@@ -571,6 +573,9 @@ def run(stages: list[Stage], ctx: StageContext, requested: Problem,
             _supersede(current, nxt, stage.label(current))
         current = nxt
     assert current is not None
+    if ctx.undecided is not None:  # whatever a later stage made of it
+        current.solve.success = False
+        current.warnings.append(ctx.undecided)
     return current
 
 

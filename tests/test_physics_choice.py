@@ -212,3 +212,28 @@ def test_a_log_under_a_revolution_takes_the_start_the_data_prefer(tmp_path):
     (partial,) = [s for s in r["stages"] if s["stage"] == "from the partial-log guess"]
     assert code == 0 and r["G_mm"] < 0.5 < partial["G_mm"] and r["cost"] < partial["cost"]
     assert any("the paper's guess (a revolution assumed" in w for w in r["warnings"])
+
+
+def test_under_a_revolution_one_plausible_start_is_no_success(on_a_log, monkeypatch):
+    """The partial-log guess plausible, the paper's guess blown up: nothing confirms the
+    estimate, whatever the later stages make of it (the triangle of 1,500 steps: G 31 mm
+    from the free physics, exit 0, before)."""
+    _identified(monkeypatch, [])
+    seen: list[str] = []
+    ctx = _ctx({"known": (2.0, True), "free": (1.5, True)}, seen)
+    inner = ctx.solve
+
+    def solve(problem, warm, final):  # noqa: ANN001, ANN202
+        e = inner(problem, warm, final)
+        partial = problem.estimation.initial_guess.partial_logs
+        e.guess = type("G", (), {"method": "partial: circle" if partial else "paper"})()
+        if not partial:  # the paper's guess blows up
+            e.plausibility = Plausibility(problems=["the shape is 1e9 mm across"],
+                                          codes=["shape"])
+        return e
+
+    ctx.solve = solve
+    out = stages.run(stages.plan(on_a_log, 1200), ctx, on_a_log)
+    assert out.name == "free" and not out.solve.success
+    assert "the log does not decide the estimate" in out.warnings[-1]
+    assert "the shape is 1e9 mm across" in out.warnings[-1]
