@@ -13,12 +13,14 @@ improvement and the prior solution is returned instead.
 A quantity is *identified* when its posterior standard deviation at the free solution
 (:mod:`tactile_nlp.uncertainty`, the prior included) is below :data:`IDENTIFIED_RATIO`
 times its prior's (the data then carry at least three times the prior's information about
-it) and the estimate lies at least :data:`SHIFT_SDS` posterior sd from the belief (a Wald
-test: nearer, the data agree with the belief, and the shift is what the free quantity
-absorbed of the model's other errors: on simulated triangles of 4,000-8,000 steps a c 5-7 %
-off, within 1-1.4 sd, took G from 0.08-0.2 mm to 0.23-0.48 mm). Otherwise it is held at the
-believed value with a warning. Units: c and the probe offset in mm, mu_c
-without unit.
+it) and the estimate lies at least :data:`SHIFT_SDS` posterior sd from the belief (nearer,
+the data do not tell the two apart, and the shift is what the free quantity absorbed of the
+model's other errors: on simulated triangles of 5,000 and 8,000 steps c and mu_c 0.6-0.9 sd
+off took G from 0.08 to 0.48 and 0.23 mm). Otherwise it is held at the believed value with a
+warning. The threshold is a compromise, measured: at 2 sd the engine's ellipse and rough
+triangle (estimates 1.5 and 1.3 sd off) lost 0.14 and 0.11 mm of G; at 1 sd the simulated
+triangles of 4,000 and 6,000 steps (1.2-1.6 sd) keep G 0.30 and 0.36 mm. Units: c and the
+probe offset in mm, mu_c without unit.
 """
 
 from __future__ import annotations
@@ -35,7 +37,7 @@ if TYPE_CHECKING:
     from tactile_nlp.problem import Problem
 
 IDENTIFIED_RATIO = 0.5  # posterior sd below this x the prior's: the data identify it
-SHIFT_SDS = 2.0  # and the estimate at least this many posterior sd from the belief
+SHIFT_SDS = 1.0  # and the estimate at least this many posterior sd from the belief
 COST_RTOL = 1e-9  # a cost above another by more than this (relative): above it
 GLOBAL_OF = {"c": "c", "mu_c": "mu", "probe_offset": "probe_offset"}  # layout names
 
