@@ -93,13 +93,17 @@ def solve_case(yaml_file: Path, out: Path, overrides: list[str]) -> tuple[int, d
 
 
 def reason(result: dict[str, Any]) -> str:
-    """Why a result is no success: its first plausibility problem, else its first warning
-    that says so."""
+    """Why a result is no success: that the log does not decide it, else its first
+    plausibility problem, else its first warning that says so."""
+    warnings = result.get("warnings", [])
+    for w in warnings:
+        if "does not decide" in w:
+            return w
     pl = result.get("plausibility") or {}
     if pl.get("problems"):
         return str(pl["problems"][0])
-    for w in result.get("warnings", []):
-        if "implausible" in w or "not converge" in w or "does not decide" in w:
+    for w in warnings:
+        if "implausible" in w or "not converge" in w:
             return w
     return ""
 
