@@ -1,0 +1,30 @@
+"""The short-log study's verdicts and reasons (tactile_nlp.short_logs), without solving."""
+
+from __future__ import annotations
+
+from tactile_nlp.short_logs import Case, markdown, reason
+
+
+def _case(steps: int, revs: float, code: int, g: float | None) -> Case:
+    return Case("square", steps, revs, "estimated", code, g, 1.0, "why" if code == 3 else "")
+
+
+def test_the_targets_by_length():
+    assert _case(2000, 0.75, 0, 0.4).verdict() == "met"  # under a revolution: 0.5 mm
+    assert _case(2000, 0.75, 0, 0.6).verdict() == "MISSED"
+    assert _case(4000, 1.5, 0, 0.2).verdict() == "met"  # 3,000-10,000 steps: 0.2 mm
+    assert _case(4000, 1.5, 0, 0.21).verdict() == "MISSED"
+    assert _case(4000, 1.5, 3, 9.0).verdict() == "exit 3"  # refused: allowed
+    assert _case(2600, 1.01, 0, 5.0).verdict() == "-"  # no target there
+    text = markdown([_case(4000, 1.5, 0, 0.21), _case(4000, 1.5, 3, 2.0)], "cmd")
+    assert "Command: `cmd`" in text and "Missed (exit 0 above the target): 1 of 2" in text
+
+
+def test_the_reason_prefers_that_the_log_does_not_decide():
+    r = {"warnings": ["stage 'main': implausible estimate (x)",
+                      "the log does not decide the estimate: two starts ..."],
+         "plausibility": {"problems": ["the contacts sit 1 mm (RMS) ..."]}}
+    assert reason(r).startswith("the log does not decide")
+    r["warnings"] = r["warnings"][:1]
+    assert reason(r).startswith("the contacts sit 1 mm")
+    assert reason({"warnings": ["IPOPT did not converge: ..."]}).startswith("IPOPT")
