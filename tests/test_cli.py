@@ -229,9 +229,15 @@ def test_a_rig_log_bridges_flicker_and_estimates_its_physics(square_yaml, tmp_pa
     assert tl["counts"]["dropouts"] == 3 and tl["glitch_rows"] == [398]  # 2 absent before
     assert tl["intervals_bridged"] == 3 and tl["intervals_cut"] == tl["intervals_held"] == 0
     ph = r["physics"]
-    assert ph["c_estimated"] and ph["mu_c_estimated"] and not ph["probe_offset_estimated"]
+    assert not ph["probe_offset_estimated"]
     assert abs(ph["mu_c"] - 0.25) < 0.02 and abs(ph["c_mm"] / ph["c_uniform_mm"] - 1) < 0.02
-    assert r["G_mm"] < 0.15 and not any("physics:" in w for w in r["warnings"])
+    # estimated; held at the belief only where the data do not tell them from it (1 sd)
+    held = [q for q in ("c", "mu_c") if not ph[f"{q}_estimated"]]
+    notes = [w for w in r["warnings"] if w.startswith("physics:")]
+    assert all(any(f"do not identify {q}" in w or f", {q} (" in w for w in notes)
+               for q in held)
+    assert r["G_mm"] < 0.15 and all("do not identify" in w for w in notes)
+    assert any("physics known" in s["stage"] for s in r["stages"])  # the prior's solve first
 
 
 def test_a_log_whose_tail_slides_along_one_edge_is_flagged(square_yaml, tmp_path, capsys):
