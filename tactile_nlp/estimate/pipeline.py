@@ -334,6 +334,7 @@ def estimate(
     initial guess (resampled to this problem's control points, interpolated to its knots);
     a warm start replaces the coarse, radius-search and robust stages, not ``staged`` c.
     """
+    check_data_weights(problem)
     found = data_checks.check_problem_log(problem, log)
     log, glitches = estimator_rows(problem, log)
     timeline = time_line_of(problem, log)
@@ -363,6 +364,19 @@ def estimate(
                                "estimation.initial_guess.pose with hold_pose, or push "
                                "more than one face)")
     return result
+
+
+def check_data_weights(problem: Problem) -> None:
+    """Raise PipelineError where no contact enters the cost (weights D = G = 0) but the
+    shape is estimated (modes PS, S): the estimate would follow the regularisation alone
+    (G 10.6 mm, exit 0, on the square). Mode P may dead-reckon the poses from the motion
+    model alone."""
+    w = problem.estimation.weights
+    if problem.estimation.mode != "P" and w.D == 0 and w.G == 0:
+        raise PipelineError(
+            f"{problem.source}: estimation.weights.D and estimation.weights.G are both 0: no "
+            f"contact enters the cost, so nothing the data say estimates the shape (mode "
+            f"{problem.estimation.mode}); give D or G a positive weight")
 
 
 def attach_uncertainty(result: Estimate, problem: Problem) -> None:
@@ -504,7 +518,8 @@ def _check_plausibility(result: Estimate, mode: str, log: ContactLog,
     s = result.solve
     pl = plausibility.check(result.shape, result.poses, result.c, result.data, log.probe,
                             s.constraint_violation, initial_shape, shape_known=mode == "P",
-                            constraints=plausibility.constraint_words(result.nlp))
+                            constraints=plausibility.constraint_words(result.nlp),
+                            log_rows=(log.probe, log.contact, log.normal, log.in_contact))
     result.plausibility = pl
     if mode == "PS" and pl.coverage is not None and pl.coverage < COVERAGE_WARNING:
         result.warnings.append(

@@ -39,7 +39,7 @@ from __future__ import annotations
 import logging
 import math
 from collections.abc import Callable
-from dataclasses import dataclass, replace
+from dataclasses import dataclass, field, replace
 from typing import TYPE_CHECKING, Any
 
 import numpy as np
@@ -48,6 +48,7 @@ from tactile_nlp.config.coarse import coarse_stage_of
 from tactile_nlp.config.estimation_settings import PHYSICS_QUANTITIES, physics_modes
 from tactile_nlp.config.limits import MIN_KNOTS
 from tactile_nlp.config.problem import Problem
+from tactile_nlp.estimate import physics_choice as choice
 from tactile_nlp.estimate.radius_search import golden_section
 
 if TYPE_CHECKING:  # the pipeline imports this module; the types only, to avoid the cycle
@@ -72,6 +73,12 @@ class StageContext:
     # initial guess); ``final``: it has the requested problem's NLP structure, so a
     # prebuilt solver (a compiled library) may serve it
     solve: Callable[[Problem, Estimate | None, bool], Estimate]
+    main_start: Any = None  # the start the main stage solved from (None: the initial guess)
+    # estimation changes the main stage settled on, which later stages keep (the paper's
+    # guess chosen over the partial-log one: no size prior)
+    settled: dict[str, Any] = field(default_factory=dict)
+    coarse: Any = None  # the coarse stage that ran, if any (a free-physics start reruns it)
+    undecided: str | None = None  # why the log does not decide the estimate (no success)
 
     def n_rows(self) -> int:
         """Rows in contact: the knots are taken from them."""
@@ -116,10 +123,24 @@ def _physics_as(problem: Problem, staged_to: str) -> dict[str, Any]:
             "limit_surface": "free" if resolved["c"] == "free" else "shape"}
 
 
+def physics_free(problem: Problem) -> Problem:
+    """The problem with every staged physics quantity free from the start (one solve)."""
+    return with_estimation(problem, **_physics_as(problem, "free"))
+
+
 def staged_physics(problem: Problem) -> list[str]:
     """The physics quantities a later stage estimates (c, mu_c, probe_offset)."""
     modes = physics_modes(problem)
     return [q for q in PHYSICS_QUANTITIES if modes[q] == "staged"]
+
+
+def auto_physics(problem: Problem) -> list[str]:
+    """The quantities ``auto`` stages (on a recorded log): also solved free from the start."""
+    modes = physics_modes(problem)
+    est = problem.estimation
+    return [q for q in PHYSICS_QUANTITIES if modes[q] == "staged"
+            and getattr(est.physics, q) == "auto"
+            and (q != "c" or est.limit_surface == "shape")]
 
 
 def _earlier_off(problem: Problem, after: str) -> Problem:
@@ -155,6 +176,7 @@ class Coarse(Stage):
             solver=replace(est.solver, max_iter=cap))
 
     def run(self, ctx: StageContext, requested: Problem, prev: Estimate | None) -> Estimate:
+        ctx.coarse = self
         first = ctx.solve(self.problem(requested, prev), prev, False)
         if first.solve.status == "Maximum_Iterations_Exceeded":  # expected: only a start
             first.warnings = [w for w in first.warnings if "did not converge" not in w]
@@ -181,7 +203,50 @@ class Main(Stage):
     def run(self, ctx: StageContext, requested: Problem, prev: Estimate | None) -> Estimate:
         # not from a coarse stage's blow-up (the caller's start is the caller's business)
         start = prev if self.given_start or prev is None or not blown_up(prev) else None
-        return ctx.solve(_earlier_off(requested, "main"), start, self.final)
+        ctx.main_start = start
+        problem = _earlier_off(requested, "main")
+        first = ctx.solve(problem, start, self.final)
+        if start is not None or not _partial_guess(problem, first):
+            return first
+        return self._second_start(ctx, problem, first)
+
+    def _second_start(self, ctx: StageContext, problem: Problem, first: Estimate) -> Estimate:
+        """A partial log (the normals turned less than a revolution): also solved from the
+        paper's guess (a revolution assumed, no size prior); the data decide between the two
+        by their costs without the size prior, else the result is no success
+        (:func:`tactile_nlp.estimate.physics_choice.decide`). Under a revolution the partial-log
+        guess alone ended in the wrong basin of a 2,000-step square (cost 109 with the size
+        prior's 80, G 9.8 mm; the paper's guess: cost 1.05, G 0.18 mm)."""
+        no_partial = {"initial_guess": replace(problem.estimation.initial_guess,
+                                               partial_logs=False)}
+        paper = ctx.solve(with_estimation(problem, **no_partial), None, False)
+        if blown_up(paper) or blown_up(first):
+            best = first if blown_up(paper) else paper
+            other = paper if best is first else first
+            problems = other.plausibility.problems if other.plausibility else []
+            why = (f"the log does not decide the estimate: it turns less than a revolution "
+                   f"and only one of two starts gave a plausible estimate (the other: "
+                   f"{problems[0] if problems else 'implausible'}), so nothing confirms it")
+        else:
+            best, why = choice.decide(first, paper)
+            other = paper if best is first else first
+        label = ("from the paper's guess (a revolution assumed)" if other is paper
+                 else "from the partial-log guess")
+        best.stages.append(other.stage_record(label))
+        if best is paper:
+            ctx.settled.update(no_partial)
+            best.guess, best.metrics_initial = first.guess, first.metrics_initial
+            best.warnings.append("the paper's guess (a revolution assumed, no size prior) fits"
+                                 " the data better than the partial-log guess: its estimate "
+                                 "is the result")
+        ctx.undecided = why
+        return best
+
+
+def _partial_guess(problem: Problem, e: Estimate) -> bool:
+    """Mode PS started from the partial-log guess (the log turned less than a revolution)."""
+    method = getattr(getattr(e, "guess", None), "method", "") or ""
+    return problem.estimation.mode == "PS" and method.startswith("partial")
 
 
 def plausible(e: Estimate) -> bool:
@@ -348,9 +413,13 @@ class Robust(Stage):
 
 class FreeC(Stage):
     """The staged physics quantities (c, mu_c, probe offset) decision variables, warm-started
-    from the solve with them known."""
+    from the solve with them known (``auto`` on a log: also solved free from the main
+    stage's start, that solve first). Never returns an estimate that costs more than the
+    one with the prior physics; a quantity the data do not identify is held at its belief
+    (:mod:`tactile_nlp.estimate.physics_choice`)."""
 
     name = "free c"
+    records_itself = True
 
     def label(self, prev: Estimate) -> str:
         staged = [q for q in PHYSICS_QUANTITIES if q in self.staged]
@@ -360,12 +429,84 @@ class FreeC(Stage):
                  "probe_offset": "probe offset 0"}
         return "physics known: " + ", ".join(known[q] for q in staged)
 
-    def __init__(self, staged: list[str] | None = None) -> None:
+    def __init__(self, staged: list[str] | None = None, from_start: bool = False) -> None:
         self.staged = staged or ["c"]
+        self.from_start = from_start  # also free from the main stage's start (auto)
 
     def run(self, ctx: StageContext, requested: Problem, prev: Estimate | None) -> Estimate:
-        problem = with_estimation(requested, **_physics_as(requested, "free"))
-        return ctx.solve(_carry_radius(problem, prev), prev, True)
+        assert prev is not None, "the physics are freed from the solve with them known"
+        requested = with_estimation(requested, **ctx.settled) if ctx.settled else requested
+        free = _carry_radius(with_estimation(requested, **_physics_as(requested, "free")),
+                             prev)
+        tried: list[tuple[str, Estimate]] = []
+        if self.from_start:
+            tried.append(("physics free from the start", self._from_start(ctx, free)))
+        b = tried[0][1] if tried else None
+        if b is None or choice.above(b, prev) or blown_up(b) or not b.solve.success:
+            tried.append(("physics free from the prior physics' solve",
+                          ctx.solve(free, prev, True)))
+        cands = [e for _, e in tried]
+        best = (choice.lowest(cands, lambda e: e.solve.success and plausible(e))
+                or choice.lowest(cands, lambda e: not blown_up(e)))
+        if best is None or choice.above(best, prev):
+            why = ("none was plausible" if best is None else
+                   f"the lowest cost {choice.cost(best):.6g} is above the prior physics' "
+                   f"{choice.cost(prev):.6g}")
+            return _keep(prev, tried, f"physics: the estimated physics did not lower the "
+                         f"cost ({why}); the result is the solve with the prior physics")
+        weak, sds, why_not = choice.unidentified(best, requested, self.staged)
+        notes = [] if why_not is None else [
+            f"physics: whether the data identify the estimate was not tested ({why_not})"]
+        if weak:
+            best, notes = self._hold(ctx, requested, prev, best, tried, weak, sds)
+        out = _choose(prev, best, tried, self.label(prev))
+        out.warnings += notes
+        return out
+
+    def _from_start(self, ctx: StageContext, free: Problem) -> Estimate:
+        """The free problem solved as if the physics had been free all along: from the main
+        stage's start, or (after a coarse stage) from a coarse solve with it free too."""
+        if ctx.coarse is None or ctx.main_start is None:
+            return ctx.solve(free, ctx.main_start, True)
+        coarse = ctx.coarse.run(ctx, free, None)
+        out = ctx.solve(free, None if blown_up(coarse) else coarse, True)
+        out.stages.append(coarse.stage_record("coarse, physics free"))
+        return out
+
+    def _hold(self, ctx: StageContext, requested: Problem, prev: Estimate, best: Estimate,
+              tried: list[tuple[str, Estimate]], weak: list[str],
+              sds: dict[str, tuple[float, float, float]]) -> tuple[Estimate, list[str]]:
+        """The unidentified quantities held at their belief: re-solved from ``best``; the
+        prior physics' solve where that holds every quantity and costs less."""
+        tried.append(("physics estimated, before the unidentified were held", best))
+        physics = _physics_as(requested, "free")["physics"]
+        physics = replace(physics, **{q: "known" for q in weak})
+        held = with_estimation(requested, physics=physics,
+                               limit_surface="free" if physics.c == "free" else "shape")
+        e = ctx.solve(_carry_radius(held, prev), best, False)
+        note = [choice.not_identified_warning(weak, sds, requested)]
+        # the prior physics' solve is a point of the held problem too, at its own cost
+        if blown_up(e) or choice.above(e, prev):
+            tried.append(("unidentified physics held at the belief", e))
+            return prev, note
+        return e, note
+
+
+def _keep(prev: Estimate, tried: list[tuple[str, Estimate]], warning: str) -> Estimate:
+    """``prev`` kept over the ``tried`` solves, which are recorded as its stages."""
+    prev.stages = prev.stages + [e.stage_record(label) for label, e in tried]
+    prev.warnings.append(warning)
+    return prev
+
+
+def _choose(prev: Estimate, best: Estimate, tried: list[tuple[str, Estimate]],
+            label: str) -> Estimate:
+    """``best`` (prev itself, or one of ``tried``) with the others recorded as stages."""
+    if best is prev:
+        return _keep(prev, tried, "physics: the result is the solve with the prior physics")
+    _supersede(prev, best, label)
+    best.stages += [e.stage_record(lab) for lab, e in tried if e is not best]
+    return best
 
 
 def plan(problem: Problem, n_rows: int, warm: bool = False) -> list[Stage]:
@@ -390,7 +531,7 @@ def plan(problem: Problem, n_rows: int, warm: bool = False) -> list[Stage]:
     if robust:
         stages.append(Robust(final=not free_c))
     if free_c:
-        stages.append(FreeC(staged))
+        stages.append(FreeC(staged, from_start=bool(auto_physics(problem))))
     return stages
 
 
@@ -424,6 +565,9 @@ def run(stages: list[Stage], ctx: StageContext, requested: Problem,
             _supersede(current, nxt, stage.label(current))
         current = nxt
     assert current is not None
+    if ctx.undecided is not None:  # whatever a later stage made of it
+        current.solve.success = False
+        current.warnings.append(ctx.undecided)
     return current
 
 
