@@ -40,7 +40,7 @@ from pathlib import Path
 import numpy as np
 
 from tactile_nlp.importers.command import write_import
-from tactile_nlp.importers.mit_push import NOMINAL_MU_C, ImportedPush, import_push
+from tactile_nlp.importers.mit_push import NOMINAL_MU_C, ImportedPush, ImportOptions, import_push
 from tactile_nlp.mechanics import Twist, limit_surface_c, push_twist, step_normal, step_pose
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -64,7 +64,7 @@ def import_all(h5_dir: Path, work: Path | None) -> list[ImportedPush]:
     fewer than 2 rows in contact is left out, with a note on stderr."""
     pushes = []
     for path in sorted(h5_dir.glob("*.h5")):
-        imp = import_push(path)
+        imp = import_push(path, options=ImportOptions(contacts="vicon"))  # a study of the physics
         if imp.detection.in_contact.sum() < 2:
             print(f"{path.name}: fewer than 2 rows in contact, left out", file=sys.stderr)
             continue

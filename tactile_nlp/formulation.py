@@ -369,10 +369,12 @@ def start_point(
 
 
 def parameter_values(
-    temperature: float, mu_c: float, robust_scale: float = 1.0, c_scale: float = 1.0
+    temperature: float, mu_c: float, robust_scale: float = 1.0, c_scale: float = 1.0,
+    probe_offset: float = 0.0,
 ) -> dict[str, float]:
     """The scalar parameter fields by name (``layout.pack_p(data, weights, **values)``)."""
-    return {"tau": temperature, "mu": mu_c, "robust_scale": robust_scale, "c_scale": c_scale}
+    return {"tau": temperature, "mu": mu_c, "robust_scale": robust_scale, "c_scale": c_scale,
+            "probe_offset": probe_offset}
 
 
 def pack_parameters(layout: Layout, data: TactileData, estimation: Any, mu_c: float) -> np.ndarray:
@@ -380,6 +382,6 @@ def pack_parameters(layout: Layout, data: TactileData, estimation: Any, mu_c: fl
     registry's keys, the softmin temperature, the robust scale, the believed c scale), the
     friction mu_c the estimator believes and the data."""
     values = parameter_values(estimation.softmin.temperature_mm, mu_c, estimation.robust_scale,
-                              estimation.physics.c_scale)
+                              estimation.physics.c_scale, estimation.physics.probe_offset_mm)
     return layout.pack_p(data, weights_of(estimation.weights),
                          **{k: v for k, v in values.items() if k in layout.p_fields})

@@ -480,7 +480,7 @@ def _solve_once(
     c = c_x if c_x is not None else ph.c_scale * float(limit_surface_c(shape))
     result = Estimate(shape, poses, data.knots, c, guess, out, nlp, data, x0, p, lbx, ubx,
                       t1 - t0, t2 - t1, probe_radius=est.probe_radius,
-                      physics={"c": c, "mu": mu_c, "probe_offset": 0.0,
+                      physics={"c": c, "mu": mu_c, "probe_offset": ph.probe_offset_mm,
                                **lay.global_values(out.x)})
     if truth is not None:
         true_poses = truth.poses[data.knots]

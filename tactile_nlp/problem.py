@@ -145,13 +145,25 @@ def problem_from_dict(
         default_name = "problem" if source.startswith("<") else Path(source).stem
     if isinstance(d, dict) and "name" not in d:
         d = {"name": default_name, **d}
-    return schema.read_section(
+    problem = schema.read_section(
         Problem,
         d,
         KeyPath(source),
         base_dir=Path(base_dir) if base_dir is not None else Path("."),
         source=source,
     )
+    return _with_profile(problem, source)
+
+
+def _with_profile(problem: Problem, source: str) -> Problem:
+    """``estimation.physics.profile`` resolved (:func:`tactile_nlp.physics_profile.apply_profile`);
+    a profile that cannot be read is a problem-file error naming the key."""
+    from tactile_nlp.physics_profile import ProfileError, apply_profile
+
+    try:
+        return apply_profile(problem)
+    except ProfileError as exc:
+        raise ProblemError(source, "estimation.physics.profile", str(exc)) from None
 
 
 def render_keys(prefix: str = "") -> str:

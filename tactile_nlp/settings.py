@@ -439,6 +439,16 @@ class PhysicsSpec:
         (-3.0, 3.0), doc="bounds of an estimated probe-radius offset", unit="mm",
         shape="[lo, hi] with lo < hi", check=_lo_below_hi_any, legacy=(-3.0, 3.0),
     )
+    probe_offset_mm: float = setting(
+        0.0, doc="probe-radius offset the estimator believes: its value when known, its prior "
+        "mean when estimated", unit="mm", ge=-100, le=100, legacy=0.0,
+    )
+    profile: str | None = setting(
+        None, doc="physics profile (tactile-nlp calibrate), relative to the problem file: c "
+        "(as c_scale), mu_c and the probe offset known at its values, the limit surface the "
+        "shape's; null: none", expect="a path (string) to a physics profile YAML",
+        legacy=None,
+    )
 
 
 @dataclass(frozen=True)

@@ -34,7 +34,9 @@ from tactile_nlp.importers.mit_push import (
     MitPushError,
     import_push,
 )
+from tactile_nlp.importers.force_contacts import ForceContactSettings
 from tactile_nlp.importers.outline import OutlineError
+from tactile_nlp.physics_profile import PhysicsProfile, ProfileError, load_profile
 from tactile_nlp.problem import problem_from_dict
 
 EXIT_OK, EXIT_BAD_INPUT = 0, 2
@@ -58,11 +60,19 @@ def default_subsample(n_rows: int) -> int:
 
 
 def problem_dict(
-    imp: ImportedPush, name: str, mu_c: float, subsample: int, initial_pose: bool
+    imp: ImportedPush, name: str, mu_c: float, subsample: int, initial_pose: bool,
+    profile: PhysicsProfile | None = None,
 ) -> dict[str, Any]:
     """The problem file's content (mode P: the outline is known, the poses are estimated),
-    with the estimator settings :data:`REAL_PUSH_ESTIMATION` for real pushes."""
+    with the estimator settings :data:`REAL_PUSH_ESTIMATION` for real pushes; with a physics
+    ``profile``, c (as its c_scale) and mu_c known at its values (the probe offset is in
+    the contacts and the radius already) instead of estimated per push."""
     est: dict[str, Any] = {"mode": "P", "subsample": subsample, **REAL_PUSH_ESTIMATION}
+    if profile is not None:
+        est["limit_surface"] = "shape"
+        est["friction_mu_c"] = float(profile.mu_c)
+        est["physics"] = {"c": "known", "mu_c": "known", "probe_offset": "known",
+                          "c_scale": float(profile.c_scale)}
     if initial_pose:
         est["initial_guess"] = {"pose": first_pose(imp)}
     return {
@@ -82,13 +92,36 @@ def first_pose(imp: ImportedPush) -> list[float]:
     return [float(v) for v in imp.poses[first]]
 
 
-def _header(imp: ImportedPush) -> list[str]:
+def _contacts_lines(imp: ImportedPush, profile_path: Path | None) -> list[str]:
+    """How the contacts were made: truth-free from the force, or the study setting."""
+    o = imp.options
+    if o.contacts == "vicon":
+        return ["STUDY SETTING THAT USES THE TRUTH: contacts: vicon: each contact is the closest "
+                "outline point",
+                "  to the probe at the Vicon pose and contact is detected from that distance; a "
+                "robot has",
+                "  no Vicon while it pushes (the default, contacts: force, is truth-free)."]
+    f = o.force or ForceContactSettings(force_threshold_n=o.detection.force_threshold_n)
+    lines = ["contacts: force (truth-free): contact where |F| >= "
+             f"{f.force_threshold_n:g} N and the probe does not retreat;",
+             f"  normals by the friction-cone model (mu_c {f.mu_c:g}, cone edge at "
+             f"{f.slide_angle_deg:g} deg of probe motion off the force line);",
+             "  contact = probe - r n; the Vicon pose only as true_* and the first pose."]
+    if profile_path is not None:
+        lines.append(f"physics: the profile {profile_path} (c_scale, mu_c, probe offset).")
+    return lines
+
+
+def _header(imp: ImportedPush, profile_path: Path | None = None) -> list[str]:
     s = imp.summary()
     o = imp.options
     cx, cy = imp.outline_centroid
+    how = ("estimated" if s["probe_offset_estimated"] else
+           "from the profile" if profile_path is not None else "given")
     return [
         "Imported by `tactile-nlp import mit-push` (MIT pushing dataset) from",
         f"  {imp.source.name}",
+        *_contacts_lines(imp, profile_path),
         f"object.polygon: {imp.outline_source.name} in mm, turned by the outline yaw offset "
         f"{math.degrees(o.outline_yaw_offset):g} deg,",
         f"  counter-clockwise, simplified to {len(imp.vertices)} of {imp.n_outline_raw} vertices "
@@ -100,9 +133,10 @@ def _header(imp: ImportedPush) -> list[str]:
         + ("probe-stream sample index;" if o.time_base == "samples" else "seconds;")
         + " true_* = the Vicon pose of the centroid frame.",
         f"probe.radius: effective radius = nominal {o.detection.probe_radius_mm:g} mm "
-        f"{s['probe_offset_mm']:+.3f} mm ("
-        + ("estimated" if s["probe_offset_estimated"] else "given") + ").",
-        "estimation: soft motion, G 10, L 1000, c estimated (staged): the settings for real",
+        f"{s['probe_offset_mm']:+.3f} mm ({how}).",
+        "estimation: soft motion, G 10, L 1000, "
+        + ("c and mu_c from the profile:" if profile_path is not None
+           else "c estimated (staged): the settings for real"),
         "  pushes of results/real.md (the paper's hard motion from the schema: motion: hard).",
         "estimation.initial_guess.pose: the Vicon pose (centroid frame, mm, rad) at the first "
         "row in contact,",
@@ -122,6 +156,8 @@ def write_import(
     mu_c: float = NOMINAL_MU_C,
     subsample: int | None = None,
     initial_pose: bool = True,
+    profile: PhysicsProfile | None = None,
+    profile_path: Path | None = None,
 ) -> tuple[Path, Path]:
     """Write OUT/contacts.csv and OUT/problem.yaml (validated before writing); with
     ``initial_pose``, the first recorded pose as ``estimation.initial_guess.pose``."""
@@ -131,9 +167,10 @@ def write_import(
         raise MitPushError(f"{imp.source}: {n_contact} rows in contact: nothing to write")
     name = name or imp.source.stem
     sub = subsample or default_subsample(n_contact)
-    d = problem_dict(imp, name, mu_c, sub, initial_pose)
+    d = problem_dict(imp, name, mu_c, sub, initial_pose, profile)
     problem_from_dict(d, str(out / "problem.yaml"), base_dir=out)
-    header = _header(imp) if initial_pose else _header(imp)[:-2]
+    header = _header(imp, profile_path)
+    header = header if initial_pose else header[:-2]
     text = "".join(f"# {line}\n" for line in header)
     text += yaml.safe_dump(d, sort_keys=False, default_flow_style=None, width=100)
     with staged_outputs(out, IMPORT_FILES) as stage:
@@ -158,23 +195,46 @@ def describe(imp: ImportedPush) -> str:
     return text + "".join(f"\n  note: {n}" for n in imp.notes)
 
 
-def cmd_mit_push(args: argparse.Namespace) -> int:
-    """Import one push and write DIR/contacts.csv and DIR/problem.yaml."""
+def import_options(args: argparse.Namespace, profile: PhysicsProfile | None) -> ImportOptions:
+    """The import's options from the command line and the physics profile (if any): the
+    profile gives mu_c and the probe offset unless the command line does."""
+    offset = args.probe_offset
+    if offset is None and profile is not None and args.contacts == "force":
+        offset = profile.probe_offset_mm
     det = ContactDetection(
-        probe_radius_mm=args.probe_radius, probe_offset_mm=args.probe_offset,
+        probe_radius_mm=args.probe_radius, probe_offset_mm=offset,
         tolerance_mm=args.tolerance, force_threshold_n=args.force_threshold,
     )
-    opts = ImportOptions(
+    force = ForceContactSettings(force_threshold_n=args.force_threshold,
+                                 mu_c=mu_c_of(args, profile),
+                                 slide_angle_deg=args.slide_angle_deg)
+    return ImportOptions(
         detection=det, outline_yaw_offset=math.radians(args.outline_yaw_offset_deg),
         simplify_mm=args.simplify, normals=args.normals, time_base=args.time_base,
+        contacts=args.contacts, force=force,
     )
+
+
+def mu_c_of(args: argparse.Namespace, profile: PhysicsProfile | None) -> float:
+    """--mu-c, else the profile's, else the nominal."""
+    if args.mu_c is not None:
+        return float(args.mu_c)
+    return float(profile.mu_c) if profile is not None else NOMINAL_MU_C
+
+
+def cmd_mit_push(args: argparse.Namespace) -> int:
+    """Import one push and write DIR/contacts.csv and DIR/problem.yaml."""
     check_output_dir(args.out)  # before the import's work (an OutputError: exit 2)
     try:
+        profile = None if args.physics is None else load_profile(args.physics)
+        opts = import_options(args, profile)
         imp = import_push(args.file, args.shape_file, opts)
         _log(describe(imp))
-        files = write_import(imp, args.out, name=args.name, mu_c=args.mu_c,
-                             subsample=args.subsample, initial_pose=args.initial_pose)
-    except (MitPushError, OutlineError, MissingExtraError) as exc:
+        files = write_import(imp, args.out, name=args.name, mu_c=mu_c_of(args, profile),
+                             subsample=args.subsample, initial_pose=args.initial_pose,
+                             profile=profile,
+                             profile_path=None if profile is None else args.physics.resolve())
+    except (MitPushError, OutlineError, MissingExtraError, ProfileError) as exc:
         _log(f"error: {exc}")
         return EXIT_BAD_INPUT
     if imp.detection.in_contact.sum() < MIN_GUESS_KNOTS and not args.initial_pose:
@@ -218,16 +278,28 @@ def _add_mit_push(sub: Any) -> None:
                    help="outline (m); default: ../shapes/<shape>_ext.npy beside the file")
     p.add_argument("--out", type=Path, required=True, help="output folder")
     p.add_argument("--name", default=None, help="problem name (default: the file's stem)")
+    p.add_argument("--contacts", choices=("force", "vicon"), default="force",
+                   help="force (default, truth-free): contact from the force and the probe's "
+                   "motion, normals by the friction-cone model, contact = probe - r n; vicon: "
+                   "the closest outline point at the Vicon pose (a study setting that uses the "
+                   "truth; the only one for a frozen force stream)")
+    p.add_argument("--physics", type=Path, default=None, metavar="PROFILE.yaml",
+                   help="physics profile from `tactile-nlp calibrate`: its probe offset, mu_c "
+                   "and c instead of per-push estimates")
+    p.add_argument("--slide-angle-deg", type=_positive(float), default=10.0,
+                   help="probe motion this far off the force line puts the force on the "
+                   "friction cone's edge (contacts force)")
     p.add_argument("--normals", choices=("outline", "force"), default="outline",
-                   help="contact normals from the outline at the Vicon pose (default) or the "
-                   "force direction (refused on a frozen force stream)")
+                   help="with --contacts vicon: normals from the outline at the Vicon pose "
+                   "(default) or the force direction (refused on a frozen force stream)")
     p.add_argument("--time-base", choices=("samples", "seconds"), default="samples",
                    help="log t: probe-stream sample index (default; a dropped row is a contact "
                    "loss) or seconds (the stream's timing jitter then reads as gaps)")
     p.add_argument("--probe-radius", type=_positive(float), default=NOMINAL_PROBE_RADIUS_MM,
                    help=f"nominal probe radius, mm (default {NOMINAL_PROBE_RADIUS_MM})")
     p.add_argument("--probe-offset", type=float, default=None, metavar="MM",
-                   help="effective minus nominal radius, mm (default: estimated per push)")
+                   help="effective minus nominal radius, mm (default: the profile's, else 0 "
+                   "with --contacts force; estimated per push from the Vicon with vicon)")
     p.add_argument("--tolerance", type=_positive(float), default=ContactDetection.tolerance_mm,
                    metavar="MM", help="contact band half-width around the effective radius")
     p.add_argument("--force-threshold", type=_positive(float, zero=True),
@@ -239,8 +311,8 @@ def _add_mit_push(sub: Any) -> None:
     p.add_argument("--simplify", type=_positive(float, zero=True),
                    default=ImportOptions.simplify_mm, metavar="MM",
                    help="outline simplification tolerance, mm (0: only collinear points)")
-    p.add_argument("--mu-c", type=_positive(float, zero=True), default=NOMINAL_MU_C,
-                   help="probe-object friction")
+    p.add_argument("--mu-c", type=_positive(float, zero=True), default=None,
+                   help=f"probe-object friction (default: the profile's, else {NOMINAL_MU_C})")
     p.add_argument("--subsample", type=_positive(int), default=None,
                    help=f"estimation.subsample (default: about {KNOTS_TARGET} knots)")
     p.add_argument("--initial-pose", action=argparse.BooleanOptionalAction, default=True,

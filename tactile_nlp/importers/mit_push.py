@@ -59,6 +59,7 @@ NOMINAL_MU_C = 0.25  # probe-block friction the dataset's README suggests
 
 TimeBase = Literal["samples", "seconds"]
 NormalSource = Literal["outline", "force"]
+ContactSource = Literal["force", "vicon"]
 
 
 class MitPushError(ValueError):
@@ -407,8 +408,12 @@ class ImportOptions:
     detection: ContactDetection = field(default_factory=ContactDetection)
     outline_yaw_offset: float = OUTLINE_YAW_OFFSET  # rad, see the module docstring
     simplify_mm: float = 0.05  # outline simplification tolerance (Ramer-Douglas-Peucker), mm
-    normals: NormalSource = "outline"  # outline normals or the force direction
+    normals: NormalSource = "outline"  # contacts vicon: outline normals or the force direction
     time_base: TimeBase = "samples"  # log t: probe-stream sample index, or seconds
+    # force: contacts from the probe and the force (truth-free, the default); vicon: the
+    # closest outline point at the Vicon pose (a study setting that uses the truth)
+    contacts: ContactSource = "force"
+    force: Any = None  # ForceContactSettings of the force contacts (None: the defaults)
 
 
 @dataclass
@@ -430,6 +435,7 @@ class ImportedPush:
     force_frozen_fraction: float
     options: ImportOptions
     notes: list[str] = field(default_factory=list)
+    slip: np.ndarray | None = None  # (R,) force contacts: slip fraction (0 stick, +-1 slide)
 
     @property
     def effective_radius_mm(self) -> float:
@@ -507,7 +513,13 @@ def default_shape_file(path: str | Path) -> Path:
 def import_push(
     path: str | Path, shape_file: str | Path | None = None, options: ImportOptions | None = None
 ) -> ImportedPush:
-    """Read, resample, convert frames, compute contacts and normals, detect contact."""
+    """Read, resample, convert frames, compute contacts and normals, detect contact.
+
+    ``options.contacts == "force"`` (the default): contacts, normals and the contact flag
+    from the probe and the force alone (:mod:`tactile_nlp.importers.force_contacts`), the
+    probe radius the nominal one plus ``detection.probe_offset_mm`` (None: 0); the Vicon
+    poses only as the ``true_*`` columns and the first pose. ``"vicon"``: the closest outline
+    point at the Vicon pose (a study setting that uses the truth)."""
     opts = options or ImportOptions()
     path = Path(path)
     shape_path = Path(shape_file) if shape_file is not None else default_shape_file(path)
@@ -518,16 +530,15 @@ def import_push(
     outline = load_npy_outline(shape_path)
     vertices, centroid = centroid_frame(outline, opts.simplify_mm)
     poses = centroid_poses(streams.vicon_pose, centroid, opts.outline_yaw_offset)
-    contact, normal, dist, inside = contact_geometry(streams.probe, vertices, poses)
     frozen = force_frozen_fraction(raw.ft_wrench)
     d = opts.detection
     live = frozen <= d.frozen_limit
-    moving = outline_moving(poses, vertices, d.moving_window, d.moving_mm)
-    det = detect_contact(dist, inside, streams.force, live, moving, d, str(path))
-    if opts.normals == "force":
-        normal = normal.copy()
-        c = det.in_contact
-        normal[c] = force_normals(streams.force[c], frozen, d.frozen_limit, str(path))
+    slip = None
+    if opts.contacts == "force":
+        contact, normal, det, slip = _force_import(streams, frozen, live, opts, str(path))
+    else:
+        contact, normal, det = _vicon_import(streams, vertices, poses, frozen, live, opts,
+                                             str(path))
     fields = parse_file_name(path)
     params = {}
     for k in ("v", "i", "s", "t"):
@@ -539,5 +550,43 @@ def import_push(
         source=path, outline_source=shape_path, shape=fields.get("shape"), push_params=params,
         vertices=vertices, n_outline_raw=len(outline), outline_centroid=centroid,
         streams=streams, poses=poses, contact=contact, normal=normal, detection=det,
-        force_frozen_fraction=frozen, options=opts, notes=list(raw.notes),
+        force_frozen_fraction=frozen, options=opts, notes=list(raw.notes), slip=slip,
     )
+
+
+def _force_import(
+    streams: Streams, frozen: float, live: bool, opts: ImportOptions, source: str
+) -> tuple[np.ndarray, np.ndarray, Detection, np.ndarray]:
+    """Contacts, normals, detection and slip from the probe and the force (truth-free)."""
+    from tactile_nlp.importers.force_contacts import ForceContactSettings, force_contacts
+
+    d = opts.detection
+    if not live:
+        raise MitPushError(
+            f"{source}: ft_wrench: the force stream is frozen ({100 * frozen:.0f} % of samples "
+            f"repeat their predecessor, limit {100 * d.frozen_limit:.0f} %): the truth-free "
+            "import needs a live force for contact detection and normals; only the study "
+            "setting --contacts vicon (which uses the Vicon pose, the truth) can import it"
+        )
+    s = opts.force or ForceContactSettings(force_threshold_n=d.force_threshold_n)
+    offset = 0.0 if d.probe_offset_mm is None else float(d.probe_offset_mm)
+    fc = force_contacts(streams.probe, streams.force, d.probe_radius_mm + offset, s)
+    n = len(streams.probe)
+    det = Detection(fc.in_contact, np.full(n, np.nan), offset, False, np.zeros(n, bool), True)
+    return fc.contact, fc.normal, det, fc.slip
+
+
+def _vicon_import(
+    streams: Streams, vertices: np.ndarray, poses: np.ndarray, frozen: float, live: bool,
+    opts: ImportOptions, source: str,
+) -> tuple[np.ndarray, np.ndarray, Detection]:
+    """Contacts at the Vicon pose (the study setting that uses the truth)."""
+    d = opts.detection
+    contact, normal, dist, inside = contact_geometry(streams.probe, vertices, poses)
+    moving = outline_moving(poses, vertices, d.moving_window, d.moving_mm)
+    det = detect_contact(dist, inside, streams.force, live, moving, d, source)
+    if opts.normals == "force":
+        normal = normal.copy()
+        c = det.in_contact
+        normal[c] = force_normals(streams.force[c], frozen, d.frozen_limit, source)
+    return contact, normal, det

@@ -69,7 +69,8 @@ def test_one_push_of_every_real_shape_imports_and_loads(tmp_path):
     assert {"butter", "hex"} <= set(shapes)
     for shape, f in shapes.items():
         out = tmp_path / shape
-        assert main(["import", "mit-push", str(f), "--out", str(out)]) == 0, shape
+        contacts = ["--contacts", "vicon"] if shape == "rect1" else []  # frozen force
+        assert main(["import", "mit-push", str(f), *contacts, "--out", str(out)]) == 0, shape
         problem = load_problem(out / "problem.yaml")
         concave = len(reflex_vertices(problem.object.raw_vertices())) > 0
         assert concave == (shape == "butter"), shape

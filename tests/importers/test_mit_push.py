@@ -40,9 +40,11 @@ from tactile_nlp.importers.mit_push import (
 )
 from tactile_nlp.problem import load_problem
 
+VICON = ImportOptions(contacts="vicon")  # the study setting these tests check (uses the Vicon)
+
 
 def test_units_and_centroid_frame(push):
-    imp = import_push(push.h5)
+    imp = import_push(push.h5, options=VICON)
     assert np.allclose(imp.streams.probe, push.probe, atol=1e-9)  # m -> mm
     assert np.allclose(imp.poses, push.poses, atol=1e-9)  # Vicon frame -> centroid frame
     assert np.allclose(imp.outline_centroid, CENTROID_MM, atol=1e-9)
@@ -63,7 +65,7 @@ def test_centroid_poses_by_hand():
 
 
 def test_contact_detection_live_force(push):
-    imp = import_push(push.h5)
+    imp = import_push(push.h5, options=VICON)
     c = imp.detection.in_contact
     assert imp.detection.force_live
     assert imp.detection.offset_estimated
@@ -81,7 +83,7 @@ def test_contact_detection_live_force(push):
 
 
 def test_contact_detection_frozen_force_uses_distance_only(frozen_push):
-    imp = import_push(frozen_push.h5)
+    imp = import_push(frozen_push.h5, options=VICON)
     c = imp.detection.in_contact
     assert not imp.detection.force_live
     assert imp.force_frozen_fraction > 0.99
@@ -95,7 +97,7 @@ def test_contact_detection_frozen_force_uses_distance_only(frozen_push):
 def test_given_offset_and_tolerance(push):
     # an offset 2 mm off with a 0.5 mm band: the probe never sits there, nothing in contact
     det = ContactDetection(probe_offset_mm=OFFSET + 2.0, tolerance_mm=0.5)
-    imp = import_push(push.h5, options=ImportOptions(detection=det))
+    imp = import_push(push.h5, options=ImportOptions(contacts="vicon", detection=det))
     assert not imp.detection.offset_estimated
     assert not imp.detection.in_contact.any()
 
@@ -108,7 +110,7 @@ def test_fill_holes():
 
 
 def test_contacts_and_normals_from_the_outline(push):
-    imp = import_push(push.h5)
+    imp = import_push(push.h5, options=VICON)
     c = imp.detection.in_contact
     assert np.allclose(imp.normal[c], push.normal, atol=1e-12)  # object -> probe
     assert np.allclose(np.hypot(*(imp.streams.probe - imp.contact)[c].T), R_EFF)
@@ -120,7 +122,7 @@ def test_contacts_and_normals_from_the_outline(push):
 
 
 def test_force_normals(push):
-    imp = import_push(push.h5, options=ImportOptions(normals="force"))
+    imp = import_push(push.h5, options=ImportOptions(contacts="vicon", normals="force"))
     c = imp.detection.in_contact
     n, g = imp.normal[c], push.normal
     turn = np.degrees(np.arctan2(g[0] * n[:, 1] - g[1] * n[:, 0], n @ g))
@@ -130,11 +132,11 @@ def test_force_normals(push):
 
 def test_force_normals_refused_on_a_frozen_stream(frozen_push):
     with pytest.raises(MitPushError, match="frozen.*cannot come from the force"):
-        import_push(frozen_push.h5, options=ImportOptions(normals="force"))
+        import_push(frozen_push.h5, options=ImportOptions(contacts="vicon", normals="force"))
 
 
 def test_contact_log_has_every_row_and_the_truth(push):
-    imp = import_push(push.h5)
+    imp = import_push(push.h5, options=VICON)
     log = imp.contact_log()
     assert len(log) == len(push.probe)  # every probe sample, in contact or not
     assert np.array_equal(log.t, np.arange(len(log), dtype=float))  # sample index
@@ -146,13 +148,13 @@ def test_contact_log_has_every_row_and_the_truth(push):
     contact = log.in_contact_rows()  # what the estimator reads today
     assert np.array_equal(contact.t, rows.astype(float))
     assert np.allclose(contact.true_pose, push.poses[rows])
-    sec = import_push(push.h5, options=ImportOptions(time_base="seconds")).contact_log()
+    sec = import_push(push.h5, options=ImportOptions(contacts="vicon", time_base="seconds")).contact_log()
     assert np.allclose(np.diff(sec.t), 0.004, rtol=0, atol=1e-6)  # Unix-time resolution
 
 
 def test_cli_writes_a_log_and_a_problem_that_load(push, tmp_path, capsys):
     out = tmp_path / "imported"
-    assert main(["import", "mit-push", str(push.h5), "--out", str(out)]) == 0  # shape found
+    assert main(["import", "mit-push", str(push.h5), "--contacts", "vicon", "--out", str(out)]) == 0  # shape found
     captured = capsys.readouterr()
     assert "100 in contact" in captured.err and "probe offset +1.20 mm" in captured.err
     log = load_csv(out / "contacts.csv")
@@ -173,7 +175,7 @@ def test_cli_writes_a_log_and_a_problem_that_load(push, tmp_path, capsys):
 
 def test_cli_no_initial_pose_leaves_the_pose_out(push, tmp_path):
     out = tmp_path / "imported"
-    assert main(["import", "mit-push", str(push.h5), "--out", str(out),
+    assert main(["import", "mit-push", str(push.h5), "--contacts", "vicon", "--out", str(out),
                  "--no-initial-pose"]) == 0
     est = yaml.safe_load((out / "problem.yaml").read_text())["estimation"]
     assert "initial_guess" not in est
@@ -181,7 +183,7 @@ def test_cli_no_initial_pose_leaves_the_pose_out(push, tmp_path):
 
 def test_cli_solve_runs_on_the_import(push, tmp_path):
     out = tmp_path / "imported"
-    assert main(["import", "mit-push", str(push.h5), "--out", str(out)]) == 0
+    assert main(["import", "mit-push", str(push.h5), "--contacts", "vicon", "--out", str(out)]) == 0
     code = main(["solve", str(out / "problem.yaml"), "--out", str(tmp_path / "solved"),
                  "--no-plots"])
     assert code == 0  # mode P from the held first pose: the synthetic push is a straight one
@@ -193,7 +195,7 @@ def test_cli_solve_runs_on_the_import(push, tmp_path):
 def test_cli_errors_exit_2(tmp_path, capsys):
     folder = tmp_path / "data"
     bad = build_push(folder, datasets={"ft_wrench": None})
-    assert main(["import", "mit-push", str(bad.h5), "--out", str(tmp_path / "o")]) == 2
+    assert main(["import", "mit-push", str(bad.h5), "--contacts", "vicon", "--out", str(tmp_path / "o")]) == 2
     err = capsys.readouterr().err
     assert str(bad.h5) in err and "'ft_wrench' missing" in err
 
@@ -235,7 +237,7 @@ def test_missing_h5py_names_the_extra(push, monkeypatch):
 
 def test_wrong_outline_is_detected(push, tmp_path):
     # a quarter turn off: the probe is nowhere near the outline while the object moves
-    opts = ImportOptions(outline_yaw_offset=0.0)
+    opts = ImportOptions(contacts="vicon", outline_yaw_offset=0.0)
     with pytest.raises(MitPushError, match="outline does not fit the Vicon pose"):
         import_push(push.h5, options=opts)
 
@@ -249,7 +251,7 @@ def test_file_name_fields_and_default_shape_file(push, tmp_path):
         default_shape_file(tmp_path / "push.h5")
     push.shape.unlink()
     with pytest.raises(MitPushError, match="sq_ext.npy: outline file not found"):
-        import_push(push.h5)
+        import_push(push.h5, options=VICON)
 
 
 REAL = shared_dir() / "data" / "mit-push" / "h5"
@@ -258,7 +260,7 @@ REAL_PUSH = REAL / "motion_surface=abs_shape=hex_a=0_v=100_i=1.000_s=0.600_t=0.0
 
 @pytest.mark.skipif(not REAL_PUSH.is_file(), reason=f"shared MIT data not found: {REAL_PUSH}")
 def test_one_real_push(tmp_path):
-    imp = import_push(REAL_PUSH)
+    imp = import_push(REAL_PUSH, options=VICON)
     s = imp.summary()
     assert abs(s["probe_offset_mm"]) < 2.0  # the outline fits the Vicon pose
     assert s["in_contact"] > 100 and s["object_travel_mm"] > 40.0
@@ -270,5 +272,5 @@ def test_one_real_push(tmp_path):
     cos = np.sum(f * imp.normal[c], axis=1) / np.hypot(*f.T)
     assert np.median(np.degrees(np.arccos(np.clip(cos, -1, 1)))) < 20.0  # force ~ normal
     out = tmp_path / "real"
-    assert main(["import", "mit-push", str(REAL_PUSH), "--out", str(out)]) == 0
+    assert main(["import", "mit-push", str(REAL_PUSH), "--contacts", "vicon", "--out", str(out)]) == 0
     assert load_problem(out / "problem.yaml").estimation.mode == "P"

@@ -11,7 +11,7 @@ import numpy as np
 import pytest
 from mit_synthetic import PUSH, STEP_MM, shared_dir
 
-from tactile_nlp.importers.mit_push import import_push
+from tactile_nlp.importers.mit_push import ImportOptions, import_push
 from tactile_nlp.initial_guess import dead_reckoning_poses
 from tactile_nlp.mechanics import limit_surface_c
 
@@ -25,7 +25,7 @@ def _physics(scale, mu, offset):
 
 
 def test_centred_push_replays_exactly(push):
-    imp = import_push(push.h5)
+    imp = import_push(push.h5, options=ImportOptions(contacts="vicon"))
     phys = _physics([1.0, 0.6, 1.4], [0.25, 0.25, 0.5], [0.0, np.nan, 1.0])
     pred, meas = real_physics.replay(imp, phys)
     assert np.allclose(pred, meas[None, :], atol=1e-9)  # sticks: no error for any setting
@@ -57,7 +57,7 @@ REAL_PUSH = (shared_dir() / "data" / "mit-push" / "h5"
 
 @pytest.mark.skipif(not REAL_PUSH.is_file(), reason=f"shared MIT data not found: {REAL_PUSH}")
 def test_replay_matches_the_scalar_dead_reckoning_on_a_real_push():
-    imp = import_push(REAL_PUSH)
+    imp = import_push(REAL_PUSH, options=ImportOptions(contacts="vicon"))
     c = imp.detection.in_contact
     rows = np.flatnonzero(c)
     assert np.all(np.diff(rows) == 1)  # one contact segment: both replays see the same steps

@@ -1,0 +1,111 @@
+"""A physics profile: the calibrated physics of one surface and probe, reused for every push.
+
+A small YAML file written by ``tactile-nlp calibrate`` (:mod:`tactile_nlp.calibrate`)::
+
+    profile: tactile-nlp physics profile
+    version: 1
+    c_scale: 1.12          # limit-surface c / c(uniform pressure) of the outline
+    mu_c: 0.21             # probe-object friction
+    probe_offset_mm: 1.4   # effective minus nominal probe radius, mm
+    sd: {c_scale: 0.01, mu_c: 0.005, probe_offset_mm: 0.02}
+    logs: [...]            # the problem files it was calibrated on
+    cross_validation: {...}
+
+A problem reads it with ``estimation.physics.profile: PROFILE.yaml``: c, mu_c and the probe
+offset are then known at the profile's values (:func:`apply_profile`).
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field, replace
+from pathlib import Path
+from typing import Any
+
+import yaml
+
+PROFILE_TAG = "tactile-nlp physics profile"
+PROFILE_VERSION = 1
+QUANTITIES = ("c_scale", "mu_c", "probe_offset_mm")
+LIMITS = {"c_scale": (0.0, 3.0), "mu_c": (0.0, 10.0), "probe_offset_mm": (-100.0, 100.0)}
+
+
+class ProfileError(ValueError):
+    """A profile file that cannot be read; the message names the file and the field."""
+
+
+@dataclass
+class PhysicsProfile:
+    """Calibrated c scale, mu_c and probe offset, with their standard deviations."""
+
+    c_scale: float = 1.0
+    mu_c: float = 0.25
+    probe_offset_mm: float = 0.0
+    sd: dict[str, float] = field(default_factory=dict)
+    logs: list[str] = field(default_factory=list)
+    extra: dict[str, Any] = field(default_factory=dict)  # cross-validation, solve summary
+
+    def to_dict(self) -> dict[str, Any]:
+        d: dict[str, Any] = {"profile": PROFILE_TAG, "version": PROFILE_VERSION}
+        d.update({q: float(getattr(self, q)) for q in QUANTITIES})
+        d["sd"] = {k: float(v) for k, v in self.sd.items()}
+        d["logs"] = list(self.logs)
+        d.update(self.extra)
+        return d
+
+
+def save_profile(profile: PhysicsProfile, path: str | Path, header: str = "") -> None:
+    """Write the profile as YAML (``header``: comment lines on top)."""
+    text = "".join(f"# {line}\n" for line in header.splitlines())
+    text += yaml.safe_dump(profile.to_dict(), sort_keys=False, width=100)
+    Path(path).write_text(text, encoding="utf-8")
+
+
+def _number(d: dict, key: str, source: str) -> float:
+    v = d.get(key)
+    lo, hi = LIMITS[key]
+    if isinstance(v, bool) or not isinstance(v, (int, float)) or not math.isfinite(v) \
+            or not lo <= v <= hi:
+        raise ProfileError(f"{source}: '{key}': expected a number in [{lo}, {hi}], got {v!r}")
+    return float(v)
+
+
+def load_profile(path: str | Path) -> PhysicsProfile:
+    """Read and check a profile file (errors name the file and the field)."""
+    path = Path(path)
+    if not path.is_file():
+        raise ProfileError(f"{path}: physics profile not found")
+    try:
+        d = yaml.safe_load(path.read_text(encoding="utf-8"))
+    except yaml.YAMLError as exc:
+        raise ProfileError(f"{path}: not valid YAML: {exc}") from None
+    if not isinstance(d, dict) or d.get("profile") != PROFILE_TAG:
+        raise ProfileError(f"{path}: not a physics profile (expected 'profile: {PROFILE_TAG}')")
+    if d.get("version") != PROFILE_VERSION:
+        raise ProfileError(f"{path}: 'version': expected {PROFILE_VERSION}, "
+                           f"got {d.get('version')!r}")
+    values = {q: _number(d, q, str(path)) for q in QUANTITIES}
+    sd = d.get("sd") or {}
+    if not isinstance(sd, dict):
+        raise ProfileError(f"{path}: 'sd': expected a mapping, got {sd!r}")
+    extra = {k: v for k, v in d.items()
+             if k not in {"profile", "version", "sd", "logs", *QUANTITIES}}
+    return PhysicsProfile(**values, sd={k: float(v) for k, v in sd.items()},
+                          logs=[str(x) for x in d.get("logs") or []], extra=extra)
+
+
+def apply_profile(problem: Any) -> Any:
+    """The problem with ``estimation.physics.profile`` resolved: c, mu_c and the probe
+    offset known at the profile's values (c as c_scale x c of the outline), the limit
+    surface that of the shape. A problem without a profile is returned as is."""
+    est = problem.estimation
+    ref = est.physics.profile
+    if ref is None:
+        return problem
+    path = Path(ref).expanduser()
+    path = path if path.is_absolute() else problem.base_dir / path
+    prof = load_profile(path)
+    physics = replace(est.physics, c="known", mu_c="known", probe_offset="known",
+                      c_scale=prof.c_scale, probe_offset_mm=prof.probe_offset_mm)
+    est = replace(est, physics=physics, friction_mu_c=prof.mu_c, limit_surface="shape")
+    return replace(problem, estimation=est)
