@@ -1,0 +1,157 @@
+"""The truth-free MIT import: contacts from the probe and the force, never from the Vicon."""
+
+from __future__ import annotations
+
+import math
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from tactile_nlp.importers.force_contacts import ForceContactSettings, cone_normals
+from tactile_nlp.importers.mit_push import ImportOptions, MitPushError, import_push
+
+h5py = pytest.importorskip("h5py", reason="the push files need h5py ([mit])")
+
+MU = 0.3  # the simulated push's probe-object friction
+R = 4.745  # nominal probe radius, mm
+HALF = np.array([30.0, 40.0])  # rectangle half sizes, mm (centroid at the outline origin)
+DT = 0.004
+REAL = Path("/work/shared/data/mit-push/h5")
+
+
+def rot(a: float) -> np.ndarray:
+    return np.array([[math.cos(a), -math.sin(a)], [math.sin(a), math.cos(a)]])
+
+
+def simulated_push(folder: Path, name: str = "motion_surface=abs_shape=box_a=0_v=50.h5"):
+    """A push with a known friction cone: the probe rests clear of the side (no force), then
+    sticks (moves with the side along its normal, force along the normal), then slides along
+    the side (force on the cone edge, turned by atan(MU) away from the slip). The object
+    translates along the side's inward normal; it does not turn."""
+    theta = 0.4
+    n_w = rot(theta) @ np.array([-1.0, 0.0])  # outward normal of the side x = -30, world
+    t_w = rot(theta) @ np.array([0.0, 1.0])  # along the side
+    rest, stick, slide = 20, 60, 80
+    k = rest + stick + slide
+    push = np.r_[np.zeros(rest), 0.2 * np.arange(1, stick + slide + 1)]  # object travel, mm
+    along = np.r_[np.zeros(rest + stick), 0.3 * np.arange(1, slide + 1)]  # probe slip, mm
+    centre = np.array([300.0, 50.0])[None, :] - push[:, None] * n_w[None, :]
+    side = centre + (rot(theta) @ np.array([-HALF[0], 0.0]))[None, :]
+    gap = np.r_[np.full(rest, 2.0), np.zeros(stick + slide)]
+    probe = side + (R + gap)[:, None] * n_w[None, :] + along[:, None] * t_w[None, :]
+    f_dir = np.repeat(n_w[None, :], k, axis=0)
+    f_dir[rest + stick:] = (n_w - MU * t_w) / math.hypot(1.0, MU)  # slip along +t_w
+    mag = np.r_[0.02 + 0.01 * np.sin(np.arange(rest)), np.full(stick + slide, 4.0)]
+    t = 1.46e9 + DT * np.arange(k)
+    force = np.column_stack([t, mag[:, None] * f_dir, 1e-4 * np.cos(np.arange(k))])
+    obj_t = np.r_[t[0] - DT, t, t[-1] + DT]
+    xy = np.vstack([centre[:1], centre, centre[-1:]]) / 1000.0
+    obj = np.column_stack([obj_t, xy, np.full(k + 2, theta - math.pi / 2)])
+    tip = np.column_stack([t, probe / 1000.0, np.zeros(k)])
+    (folder / "h5").mkdir(parents=True, exist_ok=True)
+    (folder / "shapes").mkdir(parents=True, exist_ok=True)
+    h5 = folder / "h5" / name
+    with h5py.File(h5, "w") as f:
+        for key, v in (("tip_pose", tip), ("object_pose", obj), ("ft_wrench", force)):
+            f.create_dataset(key, data=v)
+    sx, sy = HALF
+    shape = folder / "shapes" / "box_ext.npy"
+    np.save(shape, np.array([[-sx, -sy], [sx, -sy], [sx, sy], [-sx, sy]]) / 1000.0)
+    phase = np.repeat([0, 1, 2], [rest, stick, slide])
+    return h5, shape, probe, n_w, phase
+
+
+def test_simulated_push_with_a_known_friction_cone(tmp_path: Path) -> None:
+    h5, shape, probe, n_w, phase = simulated_push(tmp_path)
+    opts = ImportOptions(force=ForceContactSettings(mu_c=MU))
+    imp = import_push(h5, shape, opts)
+    c = imp.detection.in_contact
+    assert not c[phase == 0].any()  # at rest, clear of the side, no force
+    assert c[phase > 0][1:].all()  # every pushing row (the first has no motion yet)
+    # the normal is the side's normal, sticking and sliding alike, but for the rows whose
+    # motion window (+-5 samples) straddles the change from sticking to sliding
+    w = ForceContactSettings().window
+    change = np.flatnonzero(np.diff(phase) != 0) + 1
+    near = np.zeros(len(phase), bool)
+    for i in change:
+        near[i - w : i + w] = True
+    pushing = c & (phase > 0) & ~near
+    assert np.allclose(imp.normal[pushing], n_w[None, :], atol=1e-9)
+    err = np.degrees(np.arccos(np.clip(imp.normal[c & near] @ n_w, -1, 1)))
+    assert err.max() <= math.degrees(math.atan(MU)) + 1e-6  # at most the cone's half-angle
+    assert np.allclose(imp.slip[(phase == 1) & ~near][w:], 0, atol=1e-9)  # sticking
+    assert np.all(imp.slip[(phase == 2) & ~near] == 1)  # sliding on the +t side: cone edge
+    # the contact point is probe - r n: on the side at the true pose
+    assert np.allclose(imp.contact[pushing], probe[pushing] - R * n_w[None, :], atol=1e-9)
+    # the force direction alone is atan(mu) off while sliding: the model matters
+    f = imp.streams.force[phase == 2]
+    f = f / np.hypot(f[:, 0], f[:, 1])[:, None]
+    off = np.degrees(np.arccos(np.clip(f @ n_w, -1, 1)))
+    assert np.allclose(off, math.degrees(math.atan(MU)))
+
+
+def test_cone_side_follows_the_probe_motion() -> None:
+    n = np.array([[0.0, 1.0]])
+    f = (n - MU * np.array([[1.0, 0.0]]))  # probe slides to +x
+    probe = np.column_stack([np.linspace(0, 5, 11), np.linspace(0, -5, 11)])  # 45 deg off
+    normal, slip = cone_normals(probe, np.repeat(f, 11, axis=0), ForceContactSettings(mu_c=MU))
+    assert np.allclose(normal[3:8], n) and np.all(slip[3:8] == 1)
+    mirrored, slip_m = cone_normals(probe * [-1, 1], np.repeat(f * [-1, 1], 11, axis=0),
+                                    ForceContactSettings(mu_c=MU))
+    assert np.allclose(mirrored[3:8], n) and np.all(slip_m[3:8] == -1)
+
+
+def _shifted_copy(src: Path, dst: Path, dxy_mm: float, dyaw_deg: float) -> Path:
+    """The push file with every Vicon pose after the first sample moved."""
+    dst.parent.mkdir(parents=True, exist_ok=True)
+    with h5py.File(src, "r") as a, h5py.File(dst, "w") as b:
+        for key in a:
+            v = a[key][()]
+            if key == "object_pose":
+                v = v.copy()
+                v[1:, 1:3] += dxy_mm / 1000.0
+                v[1:, 3] += math.radians(dyaw_deg)
+            b.create_dataset(key, data=v)
+    return dst
+
+
+def _cells(imp) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    log = imp.contact_log()
+    return np.nan_to_num(log.contact, nan=-1e9), np.nan_to_num(log.normal, nan=-1e9), \
+        log.in_contact.copy()
+
+
+def _assert_no_cell_moves(h5: Path, shape: Path, tmp_path: Path) -> None:
+    moved = _shifted_copy(h5, tmp_path / "moved" / "h5" / h5.name, 1.0, 1.0)
+    a, b = import_push(h5, shape), import_push(moved, shape)
+    for x, y in zip(_cells(a), _cells(b)):
+        assert np.array_equal(x, y)
+    assert not np.allclose(a.poses[1:], b.poses[1:])  # the truth columns did move
+    # the study setting that uses the truth does move (the test can fail)
+    va = import_push(h5, shape, ImportOptions(contacts="vicon"))
+    vb = import_push(moved, shape, ImportOptions(contacts="vicon"))
+    assert not all(np.array_equal(x, y) for x, y in zip(_cells(va), _cells(vb)))
+
+
+def test_moving_the_vicon_moves_no_input_cell_simulated(tmp_path: Path) -> None:
+    h5, shape, *_ = simulated_push(tmp_path)
+    _assert_no_cell_moves(h5, shape, tmp_path)
+
+
+@pytest.mark.skipif(not REAL.is_dir(), reason="the shared MIT pushes are not here")
+def test_moving_the_vicon_moves_no_input_cell_real_hex(tmp_path: Path) -> None:
+    h5 = sorted(REAL.glob("*shape=hex_*.h5"))[0]
+    _assert_no_cell_moves(h5, REAL.parent / "shapes" / "hex_ext.npy", tmp_path)
+
+
+def test_frozen_force_is_refused_with_the_reason(tmp_path: Path) -> None:
+    h5, shape, *_ = simulated_push(tmp_path)
+    with h5py.File(h5, "r+") as f:
+        w = f["ft_wrench"][()]
+        w[:, 1:] = w[0, 1:]
+        del f["ft_wrench"]
+        f.create_dataset("ft_wrench", data=w)
+    with pytest.raises(MitPushError, match="frozen.*truth-free.*--contacts vicon"):
+        import_push(h5, shape)
+    assert import_push(h5, shape, ImportOptions(contacts="vicon")).options.contacts == "vicon"
