@@ -27,6 +27,7 @@ EXIT_INTERRUPTED = 130  # 128 + SIGINT; SIGTERM gives 143
 _PLUGINS = (
     "tactile_nlp.sweep", "tactile_nlp.codegen", "tactile_nlp.bench",
     "tactile_nlp.importers.command", "tactile_nlp.track", "tactile_nlp.track_export",
+    "tactile_nlp.calibrate",
 )
 
 

@@ -1,0 +1,382 @@
+"""``tactile-nlp calibrate PROBLEM.yaml... --out PROFILE.yaml``: the physics of a surface and a
+probe from many pushes, in one joint NLP.
+
+Each problem (mode P: a known outline, its own log, its own first pose) gives its own NLP
+(:func:`tactile_nlp.formulation.build`) with c, mu_c and the probe offset free. The joint NLP
+stacks them and shares three globals: the pressure model as ``c_scale`` (c = c_scale x
+c(uniform pressure) of each log's outline: outlines differ, the pressure distribution of one
+surface does not), mu_c and the probe-radius offset. Per log, x_i = M_i X with a constant
+sparse M_i (its poses from X, its c = c_i(uniform) X[0], its mu = X[1], offset = X[2]), so the
+joint residuals, their Jacobian (each log's structured one times M_i) and the Gauss-Newton
+Hessian are those of the logs, stacked. The globals are bounded; their standard deviations
+come from the Gauss-Newton covariance ``s^2 (J^T J)^-1`` (s^2 the residual variance; white
+noise, so a lower bound where the model is wrong) and, honestly, from the spread of the
+leave-one-log-out estimates. The cross-validation re-solves the joint NLP without each log
+(warm) and solves that log with the profile of the others: its pose error against the
+log's ``true_*`` columns (evaluation only).
+"""
+
+from __future__ import annotations
+
+import argparse
+import math
+import sys
+import time
+from dataclasses import dataclass, replace
+from pathlib import Path
+from types import SimpleNamespace
+from typing import Any
+
+import casadi as ca
+import numpy as np
+import scipy.sparse as sp
+import scipy.sparse.linalg as spla
+
+from tactile_nlp import data_checks
+from tactile_nlp.formulation import GlobalBounds, build, pack_parameters, prepare_data, start_point
+from tactile_nlp.iterate_cache import cached_oracles
+from tactile_nlp.mechanics import limit_surface_c
+from tactile_nlp.physics_profile import PhysicsProfile, save_profile
+from tactile_nlp.pipeline import (
+    PipelineError,
+    estimate,
+    estimator_log,
+    estimator_rows,
+    hold_first_pose,
+    load_data,
+    make_guess,
+    structure_for,
+    time_line_of,
+    with_free_space,
+    with_size_prior,
+)
+from tactile_nlp.problem import Problem, load_problem
+from tactile_nlp.solver import (
+    FIXED_VARIABLES,
+    FREE_PHYSICS_STALL,
+    MUMPS_OPTIONS,
+    STALL_TERMINATION,
+)
+from tactile_nlp.stages import with_estimation
+
+GLOBALS = ("c_scale", "mu_c", "probe_offset_mm")
+C_SCALE_BOUNDS = (0.5, 2.0)
+PRINT_LEVEL = 0  # IPOPT output of the joint solve
+
+
+@dataclass
+class LogNLP:
+    """One log's NLP with c, mu_c and the offset free, its start, bounds and parameters."""
+
+    problem: Problem
+    nlp: Any
+    x0: np.ndarray
+    lbx: np.ndarray
+    ubx: np.ndarray
+    p: np.ndarray
+    c_uniform: float  # c(uniform pressure) of the log's outline, mm
+    truth: Any
+    log: Any
+
+
+def free_physics(problem: Problem) -> Problem:
+    """The problem with c, mu_c and the offset free and their per-log priors off (the joint
+    NLP shares them; a prior per log would count 67 times)."""
+    est = problem.estimation
+    ph = replace(est.physics, c="free", mu_c="free", probe_offset="free", profile=None)
+    w = replace(est.weights, c_prior=0.0, mu_prior=0.0, offset_prior=0.0)
+    return with_estimation(problem, limit_surface="free", physics=ph, weights=w)
+
+
+def log_nlp(problem: Problem, warm: bool = True) -> LogNLP:
+    """Build one log's NLP as a solve would (time line, knots, guess, first pose held)."""
+    if problem.estimation.mode != "P":
+        raise PipelineError(f"{problem.source}: estimation.mode: calibrate needs mode P (a "
+                            f"known outline), got {problem.estimation.mode}")
+    problem = free_physics(problem)
+    log, truth, _ = load_data(problem)
+    if truth is None:
+        raise PipelineError(f"{problem.source}: mode P needs the outline and a first pose")
+    found = data_checks.check_problem_log(problem, log)
+    log, _ = estimator_rows(problem, log)
+    tl = time_line_of(problem, log)
+    data_checks.enforce(found, problem.source)
+    est = problem.estimation
+    elog = estimator_log(problem, log)
+    data = prepare_data(elog, est.subsample, est.prediction, tl)
+    data = with_size_prior(problem, with_free_space(problem, elog, data))
+    n_points = len(truth.vertices)
+    nlp = build(structure_for(problem, n_points, data))
+    guess = make_guess(problem, data, n_points, truth)
+    mu_c = problem.estimator_mu_c()
+    ph = est.physics
+    bounds = GlobalBounds(C_SCALE_BOUNDS, mu_c, ph.mu_c_bounds, ph.probe_offset_bounds_mm)
+    x0, lbx, ubx = start_point(nlp, "P", guess.shape, guess.poses, true_shape=truth.vertices,
+                               bounds=bounds)
+    hold_first_pose(problem, nlp.layout, x0, lbx, ubx)
+    p = pack_parameters(nlp.layout, data, est, mu_c)
+    if warm:  # the poses of a solve with the believed physics: a start near the optimum
+        believed = {"c_scale": ph.c_scale, "mu_c": mu_c, "probe_offset_mm": ph.probe_offset_mm}
+        res = estimate(profile_problem(problem, believed), log, truth)
+        if np.array_equal(res.knots, data.knots):
+            k = nlp.layout.n_x - len(nlp.layout.globals)
+            x0[:k] = np.clip(res.solve.x[:k], lbx[:k], ubx[:k])
+    return LogNLP(problem, nlp, x0, lbx, ubx, p, float(limit_surface_c(truth.vertices)),
+                  truth, log)
+
+
+def _maps(logs: list[LogNLP]) -> tuple[list[sp.csr_matrix], int]:
+    """M_i (x_i = M_i X) for every log, and the length of X = [globals; locals...]."""
+    maps, start = [], len(GLOBALS)
+    for item in logs:
+        lay = item.nlp.layout
+        n_local = lay.n_x - len(lay.globals)
+        rows = list(range(n_local))
+        cols = list(range(start, start + n_local))
+        vals = [1.0] * n_local
+        for name, g, scale in (("c", 0, item.c_uniform), ("mu", 1, 1.0),
+                               ("probe_offset", 2, 1.0)):
+            rows.append(lay.global_index(name))
+            cols.append(g)
+            vals.append(scale)
+        maps.append((rows, cols, vals, lay.n_x))
+        start += n_local
+    return [sp.csr_matrix((v, (r, c)), shape=(n, start)) for r, c, v, n in maps], start
+
+
+def _dm(m: sp.csr_matrix) -> ca.DM:
+    csc = sp.csc_matrix(m)
+    csc.sort_indices()
+    sparsity = ca.Sparsity(m.shape[0], m.shape[1], csc.indptr.tolist(), csc.indices.tolist())
+    return ca.DM(sparsity, csc.data)  # data in CasADi's column-major order
+
+
+@dataclass
+class JointSolve:
+    """The joint solution: the globals, their sd, the solver's report."""
+
+    values: dict[str, float]
+    sd: dict[str, float]
+    x: np.ndarray
+    success: bool
+    status: str
+    iterations: int
+    solve_s: float
+    cost: float
+
+
+def joint_start(logs: list[LogNLP], maps: list[sp.csr_matrix], n: int
+                ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """X0, lbX, ubX from the logs' own starts and bounds (the globals: the first log's)."""
+    x0, lb, ub = np.zeros(n), np.full(n, -np.inf), np.full(n, np.inf)
+    lay = logs[0].nlp.layout
+    bounds = [(C_SCALE_BOUNDS, 1.0), None, None]
+    for g, name in enumerate(("c", "mu", "probe_offset")):
+        i = lay.global_index(name)
+        if g == 0:
+            (lo, hi), v = bounds[0]
+            x0[0], lb[0], ub[0] = v, lo, hi
+        else:
+            x0[g], lb[g], ub[g] = logs[0].x0[i], logs[0].lbx[i], logs[0].ubx[i]
+    for item, m in zip(logs, maps):
+        cols = m[: item.nlp.layout.n_x - len(GLOBALS)].indices
+        k = len(cols)
+        x0[cols], lb[cols], ub[cols] = item.x0[:k], item.lbx[:k], item.ubx[:k]
+    return x0, lb, ub
+
+
+def joint_solve(logs: list[LogNLP], x_start: np.ndarray | None = None,
+                max_iter: int = 300) -> JointSolve:
+    """Solve the joint NLP (IPOPT, Gauss-Newton Hessian, structured Jacobians)."""
+    maps, n = _maps(logs)
+    X = ca.MX.sym("X", n)
+    P = ca.MX.sym("p", 0)
+    rs, Js, gs, Jgs, plain = [], [], [], [], []
+    for item, m in zip(logs, maps):
+        nlp, M = item.nlp, _dm(m)
+        xi = ca.mtimes(M, X)
+        res_jac = ca.Function("rj", [nlp.x, nlp.p], [nlp.residuals, nlp.residual_jacobian])
+        r, j = res_jac(xi, item.p)
+        plain.append(nlp.residual_function()(xi, item.p))  # f alone: no Jacobian
+        g, jg = nlp.jac_g(xi, item.p)
+        rs.append(r)
+        Js.append(ca.mtimes(j, M))
+        gs.append(g)
+        Jgs.append(ca.mtimes(jg, M))
+    r, J, g, Jg = ca.vertcat(*rs), ca.vertcat(*Js), ca.densify(ca.vertcat(*gs)), \
+        ca.vertcat(*Jgs)
+    solver, keep = _joint_solver(X, P, r, J, g, Jg, ca.vertcat(*plain), max_iter)
+    x0, lb, ub = joint_start(logs, maps, n)
+    if x_start is not None:
+        x0 = np.clip(x_start, lb, ub)
+    zeros = np.zeros(g.shape[0])
+    t0 = time.perf_counter()
+    out = solver(x0=x0, lbx=lb, ubx=ub, lbg=zeros, ubg=zeros)
+    solve_s = time.perf_counter() - t0
+    x = np.asarray(out["x"]).ravel()
+    stats = solver.stats()
+    status = str(stats.get("return_status"))
+    rJ = ca.Function("rJ", [X], [r, J])
+    rv, Jv = rJ(x)
+    sd = _global_sd(np.asarray(rv).ravel(), Jv.sparse(), lb, ub, x)
+    return JointSolve(dict(zip(GLOBALS, (float(v) for v in x[:3]))), sd, x,
+                      status in ("Solve_Succeeded", "Solved_To_Acceptable_Level"), status,
+                      int(stats.get("iter_count", -1)), solve_s, float(out["f"]))
+
+
+def _joint_solver(X: ca.MX, P: ca.MX, r: ca.MX, J: ca.MX, g: ca.MX, Jg: ca.MX,
+                  r_plain: ca.MX, max_iter: int) -> tuple[ca.Function, dict[str, Any]]:
+    """IPOPT on the stacked residuals: f, its gradient, g, its Jacobian and the
+    Gauss-Newton Hessian from one evaluation per iterate (:mod:`tactile_nlp.iterate_cache`)."""
+    f = ca.sumsqr(r)
+    JT = J.T
+    gn = ca.triu(2 * ca.mtimes(JT, J))
+    grad = ca.densify(2 * ca.mtimes(JT, r))
+    lam_f, lam_g = ca.MX.sym("lam_f"), ca.MX.sym("lam_g", g.shape[0])
+    grad_f = ca.Function("gf", [X, P], [f, grad], ["x", "p"], ["f", "grad_f_x"])
+    jac_g = ca.Function("jg", [X, P], [g, Jg], ["x", "p"], ["g", "jac_g_x"])
+    hess = ca.Function("hl", [X, P, lam_f, lam_g], [lam_f * gn], ["x", "p", "lam_f", "lam_g"],
+                       ["triu_hess_gamma_x_x"])
+    joint = SimpleNamespace(
+        x=X, p=P, g=g, grad_f=grad_f, jac_g=jac_g, hess_lag=hess,
+        derivatives=ca.Function("jd", [X, P], [f, grad, g, Jg, gn], ["x", "p"],
+                                ["f", "grad_f", "g", "jac_g", "hess_gn"]))
+    joint.derivative_sources = (grad_f, jac_g, hess)
+    keep = cached_oracles(joint)
+    opts = {"print_time": False, "ipopt.print_level": PRINT_LEVEL, "ipopt.sb": "yes",
+            "ipopt.max_iter": max_iter, "ipopt.tol": 1e-8,
+            **{f"ipopt.{k}": v for k, v in {**STALL_TERMINATION, **FREE_PHYSICS_STALL,
+                                            **FIXED_VARIABLES, **MUMPS_OPTIONS}.items()},
+            **{k: v for k, v in keep.items() if k != "cache"}}
+    nlp = {"x": X, "p": P, "f": ca.sumsqr(r_plain), "g": g}  # trial points: f alone
+    solver = ca.nlpsol("calibrate", "ipopt", nlp, opts)
+    return solver, keep
+
+
+def _global_sd(r: np.ndarray, J: sp.spmatrix, lb: np.ndarray, ub: np.ndarray,
+               x: np.ndarray) -> dict[str, float]:
+    """sd of the globals: sqrt(diag(s^2 (J^T J)^-1)) on the free variables (Schur
+    complement onto the globals); s^2 = cost / (rows - free variables). A global at its
+    bound gets sd 0 and the key ``at_bound``."""
+    free = np.flatnonzero(lb < ub)
+    Jf = sp.csc_matrix(J)[:, free]
+    H = (Jf.T @ Jf).tocsc()
+    g = np.flatnonzero(free < len(GLOBALS))
+    loc = np.flatnonzero(free >= len(GLOBALS))
+    H_ll = H[loc][:, loc].tocsc() + sp.identity(len(loc)) * 1e-12
+    H_lg = H[loc][:, g].toarray()
+    schur = H[g][:, g].toarray() - H_lg.T @ spla.splu(H_ll).solve(H_lg)
+    s2 = float(r @ r) / max(1, len(r) - len(free))
+    cov = s2 * np.linalg.inv(schur)
+    sd = {name: 0.0 for name in GLOBALS}
+    for k, i in enumerate(free[g]):
+        sd[GLOBALS[i]] = float(math.sqrt(max(cov[k, k], 0.0)))
+    return sd
+
+
+def profile_problem(problem: Problem, values: dict[str, float]) -> Problem:
+    """The problem with the physics known at ``values`` (what a profile does)."""
+    est = problem.estimation
+    ph = replace(est.physics, c="known", mu_c="known", probe_offset="known", profile=None,
+                 c_scale=values["c_scale"], probe_offset_mm=values["probe_offset_mm"])
+    return with_estimation(problem, physics=ph, friction_mu_c=values["mu_c"],
+                           limit_surface="shape")
+
+
+def held_out_error(item: LogNLP, values: dict[str, float]) -> dict[str, float]:
+    """Solve the log with the physics at ``values``: pose RMSE against its true_* columns."""
+    res = estimate(profile_problem(item.problem, values), item.log, item.truth)
+    m = res.metrics or {}
+    return {"translation_rmse_mm": float(m.get("translation_rmse_mm", math.nan)),
+            "rotation_rmse_deg": float(m.get("rotation_rmse_deg", math.nan))}
+
+
+def _without(x: np.ndarray, maps: list[sp.csr_matrix], k: int) -> np.ndarray:
+    """The joint X without log k's locals (a warm start of the fold)."""
+    drop = maps[k][: maps[k].shape[0] - len(GLOBALS)].indices
+    keep = np.ones(len(x), bool)
+    keep[drop] = False
+    return x[keep]
+
+
+def cross_validate(logs: list[LogNLP], full: JointSolve) -> list[dict[str, Any]]:
+    """Leave one log out: joint solve on the others (warm), that log with their profile."""
+    maps, _ = _maps(logs)
+    rows = []
+    for k, item in enumerate(logs):
+        others = logs[:k] + logs[k + 1:]
+        fold = joint_solve(others, _without(full.x, maps, k))
+        err = held_out_error(item, fold.values)
+        rows.append({"log": str(item.problem.source), **fold.values, **err,
+                     "fold_success": fold.success})
+    return rows
+
+
+def calibrate(paths: list[Path], overrides: list[str] | None = None, cv: bool = True,
+              progress: Any = None) -> tuple[PhysicsProfile, JointSolve, list[dict[str, Any]]]:
+    """Load the problems, solve the joint NLP, cross-validate; the profile."""
+    say = progress or (lambda msg: None)
+    t0 = time.perf_counter()
+    logs = [log_nlp(load_problem(p, overrides)) for p in paths]
+    build_s = time.perf_counter() - t0
+    say(f"built {len(logs)} log NLPs in {build_s:.1f} s")
+    full = joint_solve(logs)
+    say(f"joint solve: {full.status}, {full.iterations} iterations, {full.solve_s:.1f} s: "
+        + ", ".join(f"{k} {v:.4g} (sd {full.sd[k]:.2g})" for k, v in full.values.items()))
+    folds = cross_validate(logs, full) if cv and len(logs) > 1 else []
+    extra: dict[str, Any] = {"solve": {
+        "success": full.success, "status": full.status, "iterations": full.iterations,
+        "build_s": round(build_s, 2), "solve_s": round(full.solve_s, 2),
+        "cost": full.cost, "bounds": {"c_scale": list(C_SCALE_BOUNDS)},
+        "sd_is": "Gauss-Newton s^2 (J^T J)^-1: white-noise, a lower bound under model error"}}
+    if folds:
+        spread = {k: float(np.std([f[k] for f in folds], ddof=1)) * math.sqrt(len(folds) - 1)
+                  for k in GLOBALS}  # the jackknife sd of each global
+        extra["cross_validation"] = {
+            "kind": "leave one log out", "jackknife_sd": spread,
+            "median_translation_rmse_mm": float(np.nanmedian(
+                [f["translation_rmse_mm"] for f in folds])),
+            "median_rotation_rmse_deg": float(np.nanmedian(
+                [f["rotation_rmse_deg"] for f in folds])),
+            "folds": folds}
+    prof = PhysicsProfile(**full.values, sd=full.sd, logs=[str(p) for p in paths], extra=extra)
+    return prof, full, folds
+
+
+def cmd_calibrate(args: argparse.Namespace) -> int:
+    """Calibrate and write the profile (exit 3 when the joint solve did not converge)."""
+    def say(msg: str) -> None:
+        print(msg, file=sys.stderr, flush=True)
+
+    prof, full, folds = calibrate(args.problems, args.overrides, cv=args.cv, progress=say)
+    for f in folds:
+        say(f"  held out {Path(f['log']).parent.name}: {f['translation_rmse_mm']:.2f} mm, "
+            f"{f['rotation_rmse_deg']:.2f} deg (others: c_scale {f['c_scale']:.3f}, mu_c "
+            f"{f['mu_c']:.3f}, offset {f['probe_offset_mm']:+.3f} mm)")
+    header = ("Physics profile written by `tactile-nlp calibrate` from "
+              f"{len(args.problems)} problem files.\nc_scale: c / c(uniform pressure) of each "
+              "outline; mu_c: probe-object friction;\nprobe_offset_mm: effective minus "
+              "nominal probe radius (contacts = probe - (r + offset) n).")
+    args.out.parent.mkdir(parents=True, exist_ok=True)
+    tmp = args.out.with_name(args.out.name + ".partial")
+    save_profile(prof, tmp, header)
+    tmp.replace(args.out)
+    print(args.out)
+    return 0 if full.success else 3
+
+
+def register(subparsers: Any) -> None:
+    """Add ``calibrate`` to the CLI."""
+    p = subparsers.add_parser(
+        "calibrate", help="physics profile (c scale, mu_c, probe offset) from many logs",
+        description="One joint NLP over the problems' logs (each mode P, its own poses and "
+        "first pose) sharing c (as c_scale x c of uniform pressure), mu_c and the probe-"
+        "radius offset; writes PROFILE.yaml with the standard deviations and a leave-one-"
+        "log-out cross-validation.")
+    p.add_argument("problems", nargs="+", type=Path, help="problem YAML files (mode P)")
+    p.add_argument("--out", type=Path, required=True, metavar="PROFILE.yaml")
+    p.add_argument("--set", dest="overrides", action="append", default=[],
+                   metavar="KEY.PATH=VALUE", help="override a key of every problem")
+    p.add_argument("--cv", action=argparse.BooleanOptionalAction, default=True,
+                   help="leave-one-log-out cross-validation (one joint solve per log)")
+    p.set_defaults(func=cmd_calibrate)

@@ -1,0 +1,98 @@
+"""tactile-nlp calibrate: one joint NLP over several logs sharing c_scale, mu_c, the offset."""
+
+from __future__ import annotations
+
+import math
+from pathlib import Path
+
+import pytest
+import yaml
+
+from tactile_nlp.calibrate import calibrate, log_nlp
+from tactile_nlp.cli import main
+from tactile_nlp.physics_profile import (
+    PhysicsProfile,
+    ProfileError,
+    load_profile,
+    save_profile,
+)
+from tactile_nlp.problem import load_problem, problem_from_dict
+
+C_SCALE, MU, OFFSET = 1.25, 0.4, 0.8  # the simulated physics; the estimator believes 1, 0.25, 0
+SHAPES = {
+    "square": [[-40, -40], [40, -40], [40, 40], [-40, 40]],
+    "wide": [[-55, -30], [55, -30], [55, 30], [-55, 30]],
+    "pentagon": [[0, -45], [45, -12], [28, 40], [-28, 40], [-45, -12]],
+}
+
+
+def simulated_problem(folder: Path, name: str, polygon: list, angle: float) -> Path:
+    d = {
+        "name": name,
+        "object": {"polygon": polygon, "pressure_c_scale": C_SCALE},
+        "probe": {"radius": 5.0},
+        "friction": {"mu_s": 0.25, "mu_c": MU},
+        "data": {"simulate": {"steps": 900, "step_mm": 0.25, "push_angle_deg": angle}},
+        "estimation": {
+            "mode": "P", "motion": "soft", "subsample": 30,
+            "weights": {"G": 10.0, "L": 1000.0},
+            "probe_radius": 5.0 - OFFSET, "friction_mu_c": 0.25,
+            "initial_guess": {"pose": [0.0, 0.0, 0.0]},
+        },
+    }
+    path = folder / f"{name}.yaml"
+    path.write_text(yaml.safe_dump(d), encoding="utf-8")
+    return path
+
+
+@pytest.fixture(scope="module")
+def problems(tmp_path_factory: pytest.TempPathFactory) -> list[Path]:
+    folder = tmp_path_factory.mktemp("cal")
+    return [simulated_problem(folder, n, v, a)
+            for (n, v), a in zip(SHAPES.items(), (10.0, 25.0, 40.0))]
+
+
+def test_calibrate_recovers_known_physics(problems: list[Path]) -> None:
+    prof, full, folds = calibrate(problems, cv=False)
+    assert full.success, full.status
+    assert prof.c_scale == pytest.approx(C_SCALE, rel=0.05)
+    assert prof.mu_c == pytest.approx(MU, abs=0.04)
+    assert prof.probe_offset_mm == pytest.approx(OFFSET, abs=0.1)
+    assert all(prof.sd[k] > 0 for k in ("c_scale", "mu_c", "probe_offset_mm"))
+    # one log alone: each its own start; the joint NLP has all their poses
+    n = sum(log_nlp(load_problem(p)).nlp.layout.n_x - 3 for p in problems) + 3
+    assert len(full.x) == n
+
+
+def test_profile_round_trips(tmp_path: Path) -> None:
+    prof = PhysicsProfile(1.1, 0.3, 1.4, sd={"c_scale": 0.01}, logs=["a.yaml"],
+                          extra={"cross_validation": {"kind": "leave one log out"}})
+    save_profile(prof, tmp_path / "p.yaml", "a header")
+    back = load_profile(tmp_path / "p.yaml")
+    assert back == prof
+    (tmp_path / "bad.yaml").write_text("profile: tactile-nlp physics profile\nversion: 1\n"
+                                       "c_scale: -1\nmu_c: 0.2\nprobe_offset_mm: 0\n")
+    with pytest.raises(ProfileError, match="c_scale"):
+        load_profile(tmp_path / "bad.yaml")
+
+
+def test_a_problem_reads_the_profile(tmp_path: Path, problems: list[Path]) -> None:
+    save_profile(PhysicsProfile(1.3, 0.35, 0.7), tmp_path / "prof.yaml")
+    d = yaml.safe_load(problems[0].read_text())
+    d["estimation"]["physics"] = {"profile": str(tmp_path / "prof.yaml")}
+    p = problem_from_dict(d, "x.yaml", base_dir=tmp_path)
+    ph = p.estimation.physics
+    assert (ph.c, ph.mu_c, ph.probe_offset) == ("known", "known", "known")
+    assert (ph.c_scale, ph.probe_offset_mm, p.estimation.friction_mu_c) == (1.3, 0.7, 0.35)
+    d["estimation"]["physics"] = {"profile": "missing.yaml"}
+    with pytest.raises(ValueError, match="estimation.physics.profile.*not found"):
+        problem_from_dict(d, "x.yaml", base_dir=tmp_path)
+
+
+def test_cli_calibrate_writes_a_profile(tmp_path: Path, problems: list[Path]) -> None:
+    out = tmp_path / "profile.yaml"
+    assert main(["calibrate", *map(str, problems[:2]), "--out", str(out)]) == 0
+    prof = load_profile(out)
+    cv = prof.extra["cross_validation"]
+    assert len(cv["folds"]) == 2 and cv["kind"] == "leave one log out"
+    assert math.isfinite(cv["median_translation_rmse_mm"])
