@@ -23,6 +23,7 @@ import yaml
 
 from tactile_nlp.contact_log import save_csv
 from tactile_nlp.fileio import check_output_dir, staged_outputs
+from tactile_nlp.importers.force_contacts import ForceContactSettings
 from tactile_nlp.importers.mit_push import (
     NOMINAL_MU_C,
     NOMINAL_PROBE_RADIUS_MM,
@@ -34,7 +35,6 @@ from tactile_nlp.importers.mit_push import (
     MitPushError,
     import_push,
 )
-from tactile_nlp.importers.force_contacts import ForceContactSettings
 from tactile_nlp.importers.outline import OutlineError
 from tactile_nlp.physics_profile import PhysicsProfile, ProfileError, load_profile
 from tactile_nlp.problem import problem_from_dict

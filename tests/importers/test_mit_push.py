@@ -41,6 +41,7 @@ from tactile_nlp.importers.mit_push import (
 from tactile_nlp.problem import load_problem
 
 VICON = ImportOptions(contacts="vicon")  # the study setting these tests check (uses the Vicon)
+VICON_ARGS = ("--contacts", "vicon")
 
 
 def test_units_and_centroid_frame(push):
@@ -148,13 +149,15 @@ def test_contact_log_has_every_row_and_the_truth(push):
     contact = log.in_contact_rows()  # what the estimator reads today
     assert np.array_equal(contact.t, rows.astype(float))
     assert np.allclose(contact.true_pose, push.poses[rows])
-    sec = import_push(push.h5, options=ImportOptions(contacts="vicon", time_base="seconds")).contact_log()
+    opts = ImportOptions(contacts="vicon", time_base="seconds")
+    sec = import_push(push.h5, options=opts).contact_log()
     assert np.allclose(np.diff(sec.t), 0.004, rtol=0, atol=1e-6)  # Unix-time resolution
 
 
 def test_cli_writes_a_log_and_a_problem_that_load(push, tmp_path, capsys):
     out = tmp_path / "imported"
-    assert main(["import", "mit-push", str(push.h5), "--contacts", "vicon", "--out", str(out)]) == 0  # shape found
+    # the shape file is found beside the push
+    assert main(["import", "mit-push", str(push.h5), *VICON_ARGS, "--out", str(out)]) == 0
     captured = capsys.readouterr()
     assert "100 in contact" in captured.err and "probe offset +1.20 mm" in captured.err
     log = load_csv(out / "contacts.csv")
@@ -195,7 +198,7 @@ def test_cli_solve_runs_on_the_import(push, tmp_path):
 def test_cli_errors_exit_2(tmp_path, capsys):
     folder = tmp_path / "data"
     bad = build_push(folder, datasets={"ft_wrench": None})
-    assert main(["import", "mit-push", str(bad.h5), "--contacts", "vicon", "--out", str(tmp_path / "o")]) == 2
+    assert main(["import", "mit-push", str(bad.h5), *VICON_ARGS, "--out", str(tmp_path / "o")]) == 2
     err = capsys.readouterr().err
     assert str(bad.h5) in err and "'ft_wrench' missing" in err
 
@@ -272,5 +275,5 @@ def test_one_real_push(tmp_path):
     cos = np.sum(f * imp.normal[c], axis=1) / np.hypot(*f.T)
     assert np.median(np.degrees(np.arccos(np.clip(cos, -1, 1)))) < 20.0  # force ~ normal
     out = tmp_path / "real"
-    assert main(["import", "mit-push", str(REAL_PUSH), "--contacts", "vicon", "--out", str(out)]) == 0
+    assert main(["import", "mit-push", str(REAL_PUSH), *VICON_ARGS, "--out", str(out)]) == 0
     assert load_problem(out / "problem.yaml").estimation.mode == "P"
