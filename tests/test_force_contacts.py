@@ -155,3 +155,42 @@ def test_frozen_force_is_refused_with_the_reason(tmp_path: Path) -> None:
     with pytest.raises(MitPushError, match="frozen.*truth-free.*--contacts vicon"):
         import_push(h5, shape)
     assert import_push(h5, shape, ImportOptions(contacts="vicon")).options.contacts == "vicon"
+
+
+def test_import_with_a_physics_profile(tmp_path: Path) -> None:
+    import yaml
+
+    from tactile_nlp.cli import main
+    from tactile_nlp.contact_log import load_csv
+    from tactile_nlp.physics_profile import PhysicsProfile, save_profile
+    from tactile_nlp.problem import load_problem
+
+    h5, shape, probe, n_w, phase = simulated_push(tmp_path)
+    save_profile(PhysicsProfile(c_scale=1.2, mu_c=MU, probe_offset_mm=0.9), tmp_path / "p.yaml")
+    out = tmp_path / "imp"
+    assert main(["import", "mit-push", str(h5), "--shape-file", str(shape), "--physics",
+                 str(tmp_path / "p.yaml"), "--out", str(out)]) == 0
+    d = yaml.safe_load((out / "problem.yaml").read_text())
+    assert d["probe"]["radius"] == pytest.approx(R + 0.9)
+    assert d["estimation"]["friction_mu_c"] == MU
+    assert d["estimation"]["physics"]["c_scale"] == 1.2
+    prob = load_problem(out / "problem.yaml")
+    ph = prob.estimation.physics
+    assert (ph.c, ph.mu_c, ph.probe_offset, prob.estimation.limit_surface) == (
+        "known", "known", "known", "shape")
+    log = load_csv(out / "contacts.csv")
+    rows = np.flatnonzero(log.in_contact & (phase == 2))[8:-8]  # sliding: the profile's cone
+    assert np.allclose(log.normal[rows], n_w[None, :], atol=1e-6)
+    assert np.allclose(log.contact[rows], probe[rows] - (R + 0.9) * n_w[None, :], atol=1e-5)
+    text = (out / "problem.yaml").read_text()
+    assert "physics: the profile" in text and "truth-free" in text
+
+
+def test_vicon_contacts_are_labelled_as_using_the_truth(tmp_path: Path) -> None:
+    from tactile_nlp.cli import main
+
+    h5, shape, *_ = simulated_push(tmp_path)
+    out = tmp_path / "v"
+    assert main(["import", "mit-push", str(h5), "--shape-file", str(shape), "--contacts",
+                 "vicon", "--probe-offset", "0", "--out", str(out)]) == 0
+    assert "STUDY SETTING THAT USES THE TRUTH" in (out / "problem.yaml").read_text()
