@@ -50,7 +50,9 @@ class ForceContacts:
     in_contact: np.ndarray  # (R,) bool
     normal: np.ndarray  # (R, 2) unit normals (NaN where |F| = 0)
     contact: np.ndarray  # (R, 2) contact points, world, mm
-    slip: np.ndarray  # (R,) in [-1, 1]: 0 sticking, +-1 sliding on a cone edge
+    # (R,) in [-1, 1]: 0 sticking, +-1 sliding on a cone edge; +1: the probe slides over
+    # the object along -t, t the normal turned +90 deg (the force is n turned +atan(mu))
+    slip: np.ndarray
 
 
 def _window_motion(probe: np.ndarray, window: int) -> np.ndarray:
