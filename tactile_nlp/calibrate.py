@@ -53,7 +53,6 @@ from tactile_nlp.pipeline import (
 from tactile_nlp.problem import Problem, load_problem
 from tactile_nlp.solver import (
     FIXED_VARIABLES,
-    FREE_PHYSICS_STALL,
     MUMPS_OPTIONS,
     STALL_TERMINATION,
 )
@@ -62,6 +61,11 @@ from tactile_nlp.stages import with_estimation
 GLOBALS = ("c_scale", "mu_c", "probe_offset_mm")
 C_SCALE_BOUNDS = (0.5, 2.0)
 PRINT_LEVEL = 0  # IPOPT output of the joint solve
+# The stall stop of a free-physics solve (solver.FREE_PHYSICS_STALL: 1 % for 3 iterations)
+# ends a joint solve after 3 iterations on 14 real pushes, before the shared globals move:
+# the cost is the sum over many logs, most of it pose residuals. A tighter stall test.
+JOINT_STALL: dict[str, Any] = {"acceptable_obj_change_tol": 1e-5, "acceptable_iter": 5,
+                               "acceptable_constr_viol_tol": 1e-4}
 
 
 @dataclass
@@ -88,8 +92,10 @@ def free_physics(problem: Problem) -> Problem:
     return with_estimation(problem, limit_surface="free", physics=ph, weights=w)
 
 
-def log_nlp(problem: Problem, warm: bool = True) -> LogNLP:
-    """Build one log's NLP as a solve would (time line, knots, guess, first pose held)."""
+def log_nlp(problem: Problem, warm: bool = False) -> LogNLP:
+    """Build one log's NLP as a solve would (time line, knots, guess, first pose held);
+    ``warm``: start its poses at a solve with the believed physics (on three simulated logs
+    the joint optimum is the same without it, and the build 3x faster)."""
     if problem.estimation.mode != "P":
         raise PipelineError(f"{problem.source}: estimation.mode: calibrate needs mode P (a "
                             f"known outline), got {problem.estimation.mode}")
@@ -245,7 +251,7 @@ def _joint_solver(X: ca.MX, P: ca.MX, r: ca.MX, J: ca.MX, g: ca.MX, Jg: ca.MX,
     keep = cached_oracles(joint)
     opts = {"print_time": False, "ipopt.print_level": PRINT_LEVEL, "ipopt.sb": "yes",
             "ipopt.max_iter": max_iter, "ipopt.tol": 1e-8,
-            **{f"ipopt.{k}": v for k, v in {**STALL_TERMINATION, **FREE_PHYSICS_STALL,
+            **{f"ipopt.{k}": v for k, v in {**STALL_TERMINATION, **JOINT_STALL,
                                             **FIXED_VARIABLES, **MUMPS_OPTIONS}.items()},
             **{k: v for k, v in keep.items() if k != "cache"}}
     nlp = {"x": X, "p": P, "f": ca.sumsqr(r_plain), "g": g}  # trial points: f alone
@@ -313,11 +319,11 @@ def cross_validate(logs: list[LogNLP], full: JointSolve) -> list[dict[str, Any]]
 
 
 def calibrate(paths: list[Path], overrides: list[str] | None = None, cv: bool = True,
-              progress: Any = None) -> tuple[PhysicsProfile, JointSolve, list[dict[str, Any]]]:
+              progress: Any = None, warm: bool = False) -> tuple[PhysicsProfile, JointSolve, list[dict[str, Any]]]:
     """Load the problems, solve the joint NLP, cross-validate; the profile."""
     say = progress or (lambda msg: None)
     t0 = time.perf_counter()
-    logs = [log_nlp(load_problem(p, overrides)) for p in paths]
+    logs = [log_nlp(load_problem(p, overrides), warm) for p in paths]
     build_s = time.perf_counter() - t0
     say(f"built {len(logs)} log NLPs in {build_s:.1f} s")
     full = joint_solve(logs)
@@ -348,7 +354,8 @@ def cmd_calibrate(args: argparse.Namespace) -> int:
     def say(msg: str) -> None:
         print(msg, file=sys.stderr, flush=True)
 
-    prof, full, folds = calibrate(args.problems, args.overrides, cv=args.cv, progress=say)
+    prof, full, folds = calibrate(args.problems, args.overrides, cv=args.cv, progress=say,
+                                  warm=args.warm)
     for f in folds:
         say(f"  held out {Path(f['log']).parent.name}: {f['translation_rmse_mm']:.2f} mm, "
             f"{f['rotation_rmse_deg']:.2f} deg (others: c_scale {f['c_scale']:.3f}, mu_c "
@@ -379,4 +386,6 @@ def register(subparsers: Any) -> None:
                    metavar="KEY.PATH=VALUE", help="override a key of every problem")
     p.add_argument("--cv", action=argparse.BooleanOptionalAction, default=True,
                    help="leave-one-log-out cross-validation (one joint solve per log)")
+    p.add_argument("--warm", action="store_true",
+                   help="start each log's poses at a solve with the believed physics")
     p.set_defaults(func=cmd_calibrate)
