@@ -319,7 +319,8 @@ def cross_validate(logs: list[LogNLP], full: JointSolve) -> list[dict[str, Any]]
 
 
 def calibrate(paths: list[Path], overrides: list[str] | None = None, cv: bool = True,
-              progress: Any = None, warm: bool = False) -> tuple[PhysicsProfile, JointSolve, list[dict[str, Any]]]:
+              progress: Any = None, warm: bool = False
+              ) -> tuple[PhysicsProfile, JointSolve, list[dict[str, Any]]]:
     """Load the problems, solve the joint NLP, cross-validate; the profile."""
     say = progress or (lambda msg: None)
     t0 = time.perf_counter()

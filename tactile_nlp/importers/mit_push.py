@@ -21,11 +21,15 @@ The import, one function a step:
    shapes are symmetric under a half turn, so the sign of delta is not identifiable. The
    pose written to the log is that of the outline's area-centroid frame, p = V - c:
    ``theta = yaw + delta``, ``(x, y) + R(theta) c``.
-4. Contact geometry (:func:`contact_geometry`): the closest outline point to the probe centre
-   at the measured pose (:func:`tactile_nlp.geometry.closest_boundary_point`), the outward
-   normal there (from the object into the probe); optionally the normal from the force
-   direction (:func:`force_normals`; refused on a frozen stream).
-5. Contact detection (:func:`detect_contact`, settings :class:`ContactDetection`).
+4. Contacts, truth-free (``contacts: force``, the default;
+   :mod:`tactile_nlp.importers.force_contacts`): contact from the force magnitude and the
+   probe's motion, the normal from the force through a friction-cone model, the contact
+   point ``probe - r n`` with the nominal radius plus a calibrated offset. The Vicon pose
+   gives the ``true_*`` columns and the first pose only. A frozen force stream is refused.
+5. The study setting that uses the truth (``contacts: vicon``): the closest outline point to
+   the probe centre at the Vicon pose (:func:`contact_geometry`), the outward normal there
+   or the force direction (:func:`force_normals`), contact detected by that distance
+   (:func:`detect_contact`, settings :class:`ContactDetection`).
 """
 
 from __future__ import annotations
