@@ -103,6 +103,9 @@ estimation:
                             # value or the prior mean
     mu_c_bounds: [0.05, 1.0]              # [lo, hi], 0 < lo < hi: bounds of an estimated mu_c
     probe_offset_bounds_mm: [-3.0, 3.0]   # [lo, hi], lo < hi: bounds of an estimated offset
+    probe_offset_mm: 0.0    # offset believed, mm: the known value or the prior mean
+    profile: null           # physics profile (tactile-nlp calibrate): c_scale, mu_c and the
+                            # offset known at its values (path relative to this file)
   lift_c: false             # true: c a decision variable tied to c(shape) by one constraint
                             # (40 % fewer KKT nonzeros at T = 10,000; another path from the
                             # paper guess, so Table I's r30 row ends at 17 mm, not 0.080)
