@@ -337,7 +337,7 @@ def calibrate(paths: list[Path], overrides: list[str] | None = None, cv: bool = 
         "cost": full.cost, "bounds": {"c_scale": list(C_SCALE_BOUNDS)},
         "sd_is": "Gauss-Newton s^2 (J^T J)^-1: white-noise, a lower bound under model error"}}
     if folds:
-        spread = {k: float(np.std([f[k] for f in folds], ddof=1)) * math.sqrt(len(folds) - 1)
+        spread = {k: float(np.std([f[k] for f in folds]) * math.sqrt(len(folds) - 1))
                   for k in GLOBALS}  # the jackknife sd of each global
         extra["cross_validation"] = {
             "kind": "leave one log out", "jackknife_sd": spread,
