@@ -169,7 +169,7 @@ def test_import_with_a_physics_profile(tmp_path: Path) -> None:
     save_profile(PhysicsProfile(c_scale=1.2, mu_c=MU, probe_offset_mm=0.9), tmp_path / "p.yaml")
     out = tmp_path / "imp"
     assert main(["import", "mit-push", str(h5), "--shape-file", str(shape), "--physics",
-                 str(tmp_path / "p.yaml"), "--out", str(out)]) == 0
+                 str(tmp_path / "p.yaml"), "--mu-c", str(MU), "--out", str(out)]) == 0
     d = yaml.safe_load((out / "problem.yaml").read_text())
     assert d["probe"]["radius"] == pytest.approx(R + 0.9)
     assert d["estimation"]["friction_mu_c"] == MU
@@ -179,7 +179,7 @@ def test_import_with_a_physics_profile(tmp_path: Path) -> None:
     assert (ph.c, ph.mu_c, ph.probe_offset, prob.estimation.limit_surface) == (
         "known", "known", "known", "shape")
     log = load_csv(out / "contacts.csv")
-    rows = np.flatnonzero(log.in_contact & (phase == 2))[8:-8]  # sliding: the profile's cone
+    rows = np.flatnonzero(log.in_contact & (phase == 2))[8:-8]  # sliding, the cone of --mu-c
     assert np.allclose(log.normal[rows], n_w[None, :], atol=1e-6)
     assert np.allclose(log.contact[rows], probe[rows] - (R + 0.9) * n_w[None, :], atol=1e-5)
     text = (out / "problem.yaml").read_text()

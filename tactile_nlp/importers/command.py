@@ -205,8 +205,12 @@ def import_options(args: argparse.Namespace, profile: PhysicsProfile | None) -> 
         probe_radius_mm=args.probe_radius, probe_offset_mm=offset,
         tolerance_mm=args.tolerance, force_threshold_n=args.force_threshold,
     )
-    force = ForceContactSettings(force_threshold_n=args.force_threshold,
-                                 mu_c=mu_c_of(args, profile),
+    # the cone of the normals: --mu-c, else the nominal, not the profile's mu_c: that one is
+    # the motion model's, calibrated on logs whose normals came from the nominal cone (with
+    # the profile's 0.37 the sliding normals turned 7 deg more and the held-out pose errors
+    # doubled on the MIT pushes)
+    cone_mu = NOMINAL_MU_C if args.mu_c is None else float(args.mu_c)
+    force = ForceContactSettings(force_threshold_n=args.force_threshold, mu_c=cone_mu,
                                  slide_angle_deg=args.slide_angle_deg)
     return ImportOptions(
         detection=det, outline_yaw_offset=math.radians(args.outline_yaw_offset_deg),
@@ -312,7 +316,8 @@ def _add_mit_push(sub: Any) -> None:
                    default=ImportOptions.simplify_mm, metavar="MM",
                    help="outline simplification tolerance, mm (0: only collinear points)")
     p.add_argument("--mu-c", type=_positive(float, zero=True), default=None,
-                   help=f"probe-object friction (default: the profile's, else {NOMINAL_MU_C})")
+                   help=f"probe-object friction: the normals' cone (default {NOMINAL_MU_C}) "
+                   "and the motion model's (default: the profile's, else the same)")
     p.add_argument("--subsample", type=_positive(int), default=None,
                    help=f"estimation.subsample (default: about {KNOTS_TARGET} knots)")
     p.add_argument("--initial-pose", action=argparse.BooleanOptionalAction, default=True,
