@@ -193,7 +193,8 @@ def joint_start(logs: list[LogNLP], maps: list[sp.csr_matrix], n: int
 
 def joint_solve(logs: list[LogNLP], x_start: np.ndarray | None = None,
                 max_iter: int = 300) -> JointSolve:
-    """Solve the joint NLP (IPOPT, Gauss-Newton Hessian, structured Jacobians)."""
+    """Solve the joint NLP (IPOPT, Gauss-Newton Hessian, structured Jacobians); ``x_start``:
+    a warm start of the logs' poses (the globals start at the believed values)."""
     maps, n = _maps(logs)
     X = ca.MX.sym("X", n)
     P = ca.MX.sym("p", 0)
@@ -213,8 +214,11 @@ def joint_solve(logs: list[LogNLP], x_start: np.ndarray | None = None,
         ca.vertcat(*Jgs)
     solver, keep = _joint_solver(X, P, r, J, g, Jg, ca.vertcat(*plain), max_iter)
     x0, lb, ub = joint_start(logs, maps, n)
-    if x_start is not None:
-        x0 = np.clip(x_start, lb, ub)
+    if x_start is not None:  # the locals only: warm-started globals stalled at the start
+        # (two of four folds of a leave-one-out on real pushes ended at the full solution's
+        # values to 7 digits); the globals start at the believed values
+        x0[len(GLOBALS):] = np.clip(x_start[len(GLOBALS):], lb[len(GLOBALS):],
+                                    ub[len(GLOBALS):])
     zeros = np.zeros(g.shape[0])
     t0 = time.perf_counter()
     out = solver(x0=x0, lbx=lb, ubx=ub, lbg=zeros, ubg=zeros)
