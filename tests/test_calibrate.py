@@ -96,3 +96,5 @@ def test_cli_calibrate_writes_a_profile(tmp_path: Path, problems: list[Path]) ->
     cv = prof.extra["cross_validation"]
     assert len(cv["folds"]) == 2 and cv["kind"] == "leave one log out"
     assert math.isfinite(cv["median_translation_rmse_mm"])
+    # each fold solves its own globals (a warm start must not leave them at the full ones)
+    assert all(abs(f["probe_offset_mm"] - prof.probe_offset_mm) > 1e-6 for f in cv["folds"])
