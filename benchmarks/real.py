@@ -45,7 +45,12 @@ from real_physics import Physics, replay, shared_dir, split  # noqa: E402
 from tactile_nlp import pipeline  # noqa: E402
 from tactile_nlp.data_checks import DataError  # noqa: E402
 from tactile_nlp.importers.command import write_import  # noqa: E402
-from tactile_nlp.importers.mit_push import NOMINAL_MU_C, ImportedPush, import_push  # noqa: E402
+from tactile_nlp.importers.mit_push import (  # noqa: E402
+    NOMINAL_MU_C,
+    ImportedPush,
+    ImportOptions,
+    import_push,
+)
 from tactile_nlp.problem import load_problem  # noqa: E402
 from tactile_nlp.yaml_io import ProblemError  # noqa: E402
 
@@ -425,7 +430,9 @@ def main(argv: list[str] | None = None) -> int:
     pushes: list[Push] = []
     seen: dict[str, int] = {}
     for path in sorted(h5_dir.glob("*.h5")):
-        imp = import_push(path)
+        # results/real.md: contacts from the Vicon pose (the study setting that uses the truth;
+        # the truth-free study is benchmarks/real_truthfree.py)
+        imp = import_push(path, options=ImportOptions(contacts="vicon"))
         shape = imp.shape or "?"
         if imp.detection.in_contact.sum() < 2 or (args.limit and seen.get(shape, 0) >= args.limit):
             continue
