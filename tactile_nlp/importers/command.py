@@ -207,8 +207,8 @@ def import_options(args: argparse.Namespace, profile: PhysicsProfile | None) -> 
     )
     # the cone of the normals: --mu-c, else the nominal, not the profile's mu_c: that one is
     # the motion model's, calibrated on logs whose normals came from the nominal cone (with
-    # the profile's 0.37 the sliding normals turned 7 deg more and the held-out pose errors
-    # doubled on the MIT pushes)
+    # the profile's 0.45 the sliding normals turned 10 deg more and the held-out pose errors
+    # grew 1.5-3x on the MIT pushes)
     cone_mu = NOMINAL_MU_C if args.mu_c is None else float(args.mu_c)
     force = ForceContactSettings(force_threshold_n=args.force_threshold, mu_c=cone_mu,
                                  slide_angle_deg=args.slide_angle_deg)
