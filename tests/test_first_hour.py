@@ -127,7 +127,7 @@ def test_a_missing_push_file_is_named_not_the_outline(tmp_path, capsys):
     missing = tmp_path / "motion_surface=abs_shape=hex_a=0_v=100_i=1.000_s=0.600_t=0.000.h5"
     code = main(["import", "mit-push", str(missing), "--out", str(tmp_path / "o")])
     err = capsys.readouterr().err
-    assert code == 2 and "push file not found" in err and "outline" not in err
+    assert code == 2 and "no such push file" in err and "outline" not in err
 
 
 def test_poses_csv_names_knot_sample_and_t(tmp_path):

@@ -475,7 +475,8 @@ def _assess(problem: Problem, prep: _Prepared, truth: Truth | None, out: SolveOu
     c = c_x if c_x is not None else est.physics.c_scale * float(limit_surface_c(shape))
     result = Estimate(shape, poses, data.knots, c, prep.guess, out, prep.nlp, data, x0, p, lbx,
                       ubx, prep.build_s, prep.guess_s, probe_radius=est.probe_radius,
-                      physics={"c": c, "mu": problem.estimator_mu_c(), "probe_offset": 0.0,
+                      physics={"c": c, "mu": problem.estimator_mu_c(),
+                               "probe_offset": est.physics.probe_offset_mm,
                                **lay.global_values(out.x)})
     if truth is not None:
         true_poses = truth.poses[data.knots]

@@ -1,0 +1,63 @@
+"""``tactile-nlp calibrate PROBLEM.yaml... --out PROFILE.yaml``: the physics of a surface and
+a probe (c scale, mu_c, probe-radius offset), calibrated once over many logs
+(tactile_nlp.estimate.calibrate), for every later push (``estimation.physics.profile``)."""
+
+from __future__ import annotations
+
+import argparse
+import sys
+from pathlib import Path
+from typing import Any
+
+from tactile_nlp.base.fileio import output_path
+from tactile_nlp.commands.common import EXIT_BAD_INPUT
+
+
+def cmd_calibrate(args: argparse.Namespace) -> int:
+    """Calibrate and write the profile (exit 3 when the joint solve did not converge)."""
+    def say(msg: str) -> None:
+        print(msg, file=sys.stderr, flush=True)
+
+    try:
+        from tactile_nlp.estimate.calibrate import calibrate
+    except ModuleNotFoundError as exc:  # scipy: its sparse algebra does the joint covariance
+        say(f"error: tactile-nlp calibrate needs {exc.name}: pip install {exc.name}")
+        return EXIT_BAD_INPUT
+    from tactile_nlp.config.physics_profile import save_profile
+
+    prof, full, folds = calibrate(args.problems, args.overrides, cv=args.cv, progress=say,
+                                  warm=args.warm)
+    for f in folds:
+        say(f"  held out {Path(f['log']).parent.name}: {f['translation_rmse_mm']:.2f} mm, "
+            f"{f['rotation_rmse_deg']:.2f} deg (others: c_scale {f['c_scale']:.3f}, mu_c "
+            f"{f['mu_c']:.3f}, offset {f['probe_offset_mm']:+.3f} mm)")
+    header = ("Physics profile written by `tactile-nlp calibrate` from "
+              f"{len(args.problems)} problem files.\nc_scale: c / c(uniform pressure) of each "
+              "outline; mu_c: probe-object friction;\nprobe_offset_mm: effective minus "
+              "nominal probe radius (contacts = probe - (r + offset) n).")
+    args.out.parent.mkdir(parents=True, exist_ok=True)
+    tmp = args.out.with_name(args.out.name + ".partial")
+    save_profile(prof, tmp, header)
+    tmp.replace(args.out)
+    print(args.out)
+    return 0 if full.success else 3
+
+
+def register(subparsers: Any) -> None:
+    """Add ``calibrate`` to the CLI."""
+    p = subparsers.add_parser(
+        "calibrate", help="physics profile (c scale, mu_c, probe offset) from many logs",
+        description="One joint NLP over the problems' logs (each mode P, its own poses and "
+        "first pose) sharing c (as c_scale x c of uniform pressure), mu_c and the probe-"
+        "radius offset; writes PROFILE.yaml with the standard deviations and a leave-one-"
+        "log-out cross-validation.")
+    p.add_argument("problems", nargs="+", type=Path, help="problem YAML files (mode P)")
+    p.add_argument("--out", type=output_path, required=True, metavar="PROFILE.yaml",
+                   help="the profile file written (replaced only when the solve is done)")
+    p.add_argument("--set", dest="overrides", action="append", default=[],
+                   metavar="KEY.PATH=VALUE", help="override a key of every problem")
+    p.add_argument("--cv", action=argparse.BooleanOptionalAction, default=True,
+                   help="leave-one-log-out cross-validation (one joint solve per log)")
+    p.add_argument("--warm", action="store_true",
+                   help="start each log's poses at a solve with the believed physics")
+    p.set_defaults(func=cmd_calibrate)
