@@ -41,7 +41,7 @@ import numpy as np
 
 from tactile_nlp.arrival import GaussianPrior
 from tactile_nlp.contact_log import ContactLog
-from tactile_nlp.formulation import parameter_values, prepare_data
+from tactile_nlp.formulation import parameter_values
 from tactile_nlp.initial_guess import MIN_KNOTS, circle_shape, paper_guess
 from tactile_nlp.layout import STEP_FIELDS, Structure, limit_surface_function
 from tactile_nlp.mechanics import limit_surface_c
@@ -49,8 +49,8 @@ from tactile_nlp.pipeline import Estimate, PipelineError, estimate, structure_fo
 from tactile_nlp.problem import Problem
 from tactile_nlp.settings import physics_modes
 from tactile_nlp.stages import with_estimation
+from tactile_nlp.stream import KnotInterval, KnotStream, StreamFaults
 from tactile_nlp.terms import prediction_function, weights_of
-from tactile_nlp.timeline import classify
 from tactile_nlp.window import (
     Linearization,
     Window,
@@ -103,10 +103,12 @@ class _Knots:
     """Per knot: the data the window reads and the last estimate of its pose."""
 
     t: list[float] = field(default_factory=list)
+    row: list[int] = field(default_factory=list)  # the knot's row among the samples given
     contact: list[np.ndarray] = field(default_factory=list)
     normal: list[np.ndarray] = field(default_factory=list)
     steps: list[np.ndarray] = field(default_factory=list)  # per interval (k, 6)
     active: list[bool] = field(default_factory=list)  # per interval: a motion term
+    travel: list[float] = field(default_factory=list)  # per interval: probe travel, mm
     poses: list[np.ndarray] = field(default_factory=list)  # last estimate
 
     def __len__(self) -> int:
@@ -124,9 +126,17 @@ class Tracker:
                  solver: str | None = None, max_iter: int | None = None,
                  compiled: Callable[[Window], dict[str, ca.Function]] | None = None) -> None:
         est, online = problem.estimation, problem.online
-        if est.mode != "PS":
+        if est.mode not in ("PS", "P"):
             raise TrackerError(f"{problem.source}: the tracker estimates shape and pose "
-                               f"(estimation.mode: PS), not mode {est.mode}")
+                               f"(estimation.mode: PS) or the pose of a known outline (P), "
+                               f"not mode {est.mode}")
+        if est.mode == "P" and est.initial_guess.pose is None:
+            raise TrackerError(f"{problem.source}: mode P online starts from the first pose: "
+                               "set estimation.initial_guess.pose [x mm, y mm, theta rad] (e.g. "
+                               "from vision; `import mit-push` writes the first recorded pose)")
+        self.mode = est.mode
+        # the known outline (mode P), centred on its centroid as the batch's truth is
+        self.outline = problem.object.vertices() if est.mode == "P" else None
         # the tracker estimates c at most (free or staged: free from the start); mu_c and the
         # probe offset stay at their believed values, in the window and the start-up batch
         c_mode = physics_modes(problem)["c"]
@@ -147,18 +157,24 @@ class Tracker:
         self.mu_c = problem.estimator_mu_c()
         radius = est.initial_guess.radius_mm
         self.start_radius = float(online.start_radius_mm if radius == "auto" else radius)
-        self.theta0 = 0.0 if est.initial_guess.pose is None else float(est.initial_guess.pose[2])
+        pose0 = est.initial_guess.pose
+        self.theta0 = 0.0 if pose0 is None else float(pose0[2])
+        self.hold_pose = est.mode == "P" and bool(est.initial_guess.hold_pose)
         self.compiled = compiled  # window -> its functions from a compiled library
         self.knots = _Knots()
-        self.phase = START_UP
+        self.phase = START_UP if est.mode == "PS" else TRACKING
         self.updates = 0
         self.reinit: Estimate | None = None  # the batch solve that ended the start-up
-        self._rows: list[tuple[float, np.ndarray, np.ndarray, np.ndarray]] = []
-        self._interval_start = 0  # index in _rows of the newest knot's row
-        self._rows_seen = 0
-        self._period: float | None = None  # the log's sample period (unit of t)
+        tl = est.time_line
+        self.stream = KnotStream(self.subsample, est.prediction, tl.max_dropout_samples,
+                                 tl.max_retreat_mm, tl.counting, est.probe_radius)
+        self.stream.keep_history = self.phase == START_UP  # the start-up batch reads them
+        # raw steps a window interval holds: a knot interval with dropouts has more than
+        # ``subsample``; a longer one rebuilds the windows with room for it
+        self.k_steps = 1 if est.prediction == "single" else (
+            self.subsample + 2 * tl.max_dropout_samples)
         self._turn = 0.0  # accumulated turn of the knots' contact normals, rad
-        self._windows: dict[tuple[int, ...], tuple[Window, WindowSolver]] = {}
+        self._windows: dict[tuple, tuple[Window, WindowSolver]] = {}
         self._shift_functions: dict[int, Buffered | bool] = {}
         self._c_function: Buffered | None = None
         self.build_s = 0.0  # building the window NLPs and their solvers
@@ -172,6 +188,11 @@ class Tracker:
         self.c_bounds = (0.0, np.inf)
         self._published: TrackState | None = None
 
+    @property
+    def faults(self) -> StreamFaults:
+        """The stream's faults so far (rows refused, samples missing, dropouts ...)."""
+        return self.stream.faults
+
     # --- the stream ----------------------------------------------------------------------
 
     def update(self, sample: Sample) -> TrackState:
@@ -184,60 +205,52 @@ class Tracker:
     def state(self, t: float) -> TrackState:
         """The last published estimate, at time t (no solve)."""
         if self._published is None:
-            shape = circle_shape(self.problem.estimation.control_points, self.start_radius)
+            shape = self._start_shape()
             self._published = TrackState(t, -1, np.full(3, np.nan), shape,
                                          float(limit_surface_c(shape)), self.phase)
         return replace(self._published, t=t, solved=False, iterations=0, status="",
                        success=True, latency_ms=0.0)
 
+    def _start_shape(self) -> np.ndarray:
+        if self.outline is not None:
+            return self.outline.copy()
+        return circle_shape(self.problem.estimation.control_points, self.start_radius)
+
     def add(self, sample: Sample) -> int:
-        """Buffer a sample without solving; returns the knots it completed (0 or 1)."""
-        if not sample.in_contact:
+        """Buffer a sample without solving; returns the knots it completed (0 or 1). A row
+        that cannot be a sample (a time stamp not after the last, non-finite values) is
+        dropped and counted (:attr:`faults`), never raised."""
+        iv = self.stream.push(sample.t, sample.probe, sample.contact, sample.normal,
+                              sample.in_contact)
+        if iv is None:
             return 0
-        row = (float(sample.t), np.asarray(sample.probe, float),
-               np.asarray(sample.contact, float), np.asarray(sample.normal, float))
-        if self._rows and not row[0] > self._rows[-1][0]:
-            raise TrackerError(f"sample at t = {row[0]!r} after t = {self._rows[-1][0]!r}: "
-                               "time must increase")
-        values = np.concatenate(row[1:])
-        if values.shape != (6,) or not np.isfinite(values).all():
-            raise TrackerError(f"sample at t = {row[0]!r}: probe, contact and normal must "
-                               "be finite 2-vectors")
-        if self._rows:
-            self._turn += _angle_step(self._rows[-1][3], row[3])
-        self._rows.append(row)
-        self._rows_seen += 1
-        if (self._rows_seen - 1) % self.subsample:
-            return 0
-        if len(self.knots):
-            self._add_interval()
-        self.knots.t.append(row[0])
-        self.knots.contact.append(row[2])
-        self.knots.normal.append(row[3])
-        self.knots.poses.append(np.full(3, np.nan))
-        self._interval_start = len(self._rows) - 1
-        if self.phase == TRACKING:  # the start-up keeps every row for the batch solve
-            self._rows = self._rows[-1:]
-            self._interval_start = 0
+        kn = self.knots
+        if len(kn):
+            self._turn += _angle_step(kn.normal[-1], iv.normal)
+            self._add_interval(iv)
+        kn.t.append(iv.t)
+        kn.row.append(iv.row)
+        kn.contact.append(iv.contact)
+        kn.normal.append(iv.normal)
+        kn.poses.append(np.full(3, np.nan))
         return 1
 
-    def _add_interval(self) -> None:
-        """The raw steps from the last knot to this row, as the batch prepares them."""
-        t, probe, contact, normal = (np.array(v) for v in zip(*self._rows[self._interval_start:]))
-        if self._period is None:  # the sample period, from the first interval's spacing
-            self._period = float(np.median(np.diff(t)))
-        piece = ContactLog(t=t, probe=probe, contact=contact, normal=normal)
-        # the batch's time line (tactile_nlp.timeline) on the interval's rows: missing rows
-        # of a dropout are bridged, a longer jump in t is a gap (the tracker keeps only rows
-        # in contact, so a loss, rows without contact, reads as a dropout or a gap here)
-        tl = self.problem.estimation.time_line
-        timeline = classify(piece, max_dropout_samples=tl.max_dropout_samples,
-                            max_retreat_mm=tl.max_retreat_mm, period=self._period,
-                            counting=tl.counting)
-        data = prepare_data(piece, self.subsample, self.problem.estimation.prediction,
-                            timeline)
-        self.knots.steps.append(data.steps[0])
-        self.knots.active.append(0 in data.motion_intervals)
+    def _add_interval(self, iv: KnotInterval) -> None:
+        """The raw steps from the last knot to this one (:mod:`tactile_nlp.stream`: the
+        batch's time line and preparation); a window with room for them."""
+        steps = iv.steps
+        assert steps is not None
+        if len(steps) > self.k_steps:
+            if self.compiled is not None:
+                raise TrackerError(
+                    f"knot interval ending at t = {iv.t!r} has {len(steps)} raw steps; the "
+                    f"compiled window holds {self.k_steps}: export it with more room")
+            self.k_steps = max(len(steps), int(np.ceil(1.5 * self.k_steps)))
+            self._windows.clear()
+            self._shift_functions.clear()
+        self.knots.steps.append(steps)
+        self.knots.active.append(iv.motion)
+        self.knots.travel.append(iv.travel)
 
     # --- one update --------------------------------------------------------------------
 
@@ -277,34 +290,43 @@ class Tracker:
         return len(self.knots) / g.period
 
     def _window(self, first: int) -> tuple[Window, WindowSolver]:
-        """The window NLP (built once per pattern of intervals with a motion term)."""
+        """The window NLP (built once per pattern of intervals with a motion term or cut by
+        a gap, and per room for raw steps)."""
         act = self.knots.active[first : first + self.W - 1]
         active = tuple(j for j in range(self.W - 1) if j >= len(act) or act[j])
-        if active not in self._windows:
+        cut = tuple(j for j in range(len(act)) if not act[j])
+        key = (active, cut, self.k_steps)
+        if key not in self._windows:
             est = self.problem.estimation
-            k = 1 if est.prediction == "single" else self.subsample
+            n_points = est.control_points if self.outline is None else len(self.outline)
             probe = WindowData(np.arange(self.W), np.zeros((self.W, 2)), np.zeros((self.W, 2)),
-                               np.zeros((self.W - 1, k, STEP_FIELDS)), active)
+                               np.zeros((self.W - 1, self.k_steps, STEP_FIELDS)), active,
+                               cut_intervals=cut)
             # the window has no free-space samples nor a size prior: no optional terms
-            s = replace(structure_for(self.problem, est.control_points, probe),
+            s = replace(structure_for(self.problem, n_points, probe),
                         limit_surface=self.limit_surface, threads=1, optional_terms=())
             t0 = time.perf_counter()
             w = build_window(s)
             functions = None if self.compiled is None else self.compiled(w)
-            self._windows[active] = (w, make_window_solver(w, self.solver_name, self.max_iter,
-                                                           est.solver, functions))
+            self._windows[key] = (w, make_window_solver(w, self.solver_name, self.max_iter,
+                                                        est.solver, functions))
             if functions is not None:
                 self._shift_functions[id(w)] = Buffered(functions["window_shift"])
             self.build_s += time.perf_counter() - t0
-        return self._windows[active]
+        return self._windows[key]
 
     def _start(self) -> None:
-        """The provisional start: a circle tangent to the first contact, theta_0 fixed, the
-        circle held by a weak prior."""
+        """The start. Mode PS: a provisional circle tangent to the first contact, theta_0
+        fixed, the circle held by a weak prior. Mode P: the known outline at the given first
+        pose (held there with ``initial_guess.hold_pose``), no prior."""
         est = self.problem.estimation
-        shape = circle_shape(est.control_points, self.start_radius)
-        centre = self.knots.contact[0] - self.start_radius * self.knots.normal[0]
-        pose = np.array([centre[0], centre[1], self.theta0])
+        if self.outline is not None:
+            shape = self.outline.copy()
+            pose = np.asarray(est.initial_guess.pose, dtype=float)
+        else:
+            shape = circle_shape(est.control_points, self.start_radius)
+            centre = self.knots.contact[0] - self.start_radius * self.knots.normal[0]
+            pose = np.array([centre[0], centre[1], self.theta0])
         self.knots.poses[0] = pose
         c = float(limit_surface_c(shape))
         self.c_bounds = (est.c_bounds_scale[0] * c, est.c_bounds_scale[1] * c)
@@ -313,7 +335,7 @@ class Tracker:
         self.first, self.n_valid = 0, 1
         self.prior = GaussianPrior.none(len(z_index(lay, 0)), self.x[z_index(lay, 0)])
         sigma = self.problem.online.shape_prior_mm
-        if sigma is not None:
+        if sigma is not None and self.outline is None:
             k = 2 * est.control_points
             self.prior.R[np.arange(k), np.arange(k)] = 1.0 / sigma
 
@@ -325,7 +347,13 @@ class Tracker:
         for _ in range(m):  # one knot at a time, all linearised at the same solution
             w, _ = self._window(self.first)
             p = self._parameters(w, self.first)
-            gauge = GAUGE_WEIGHT if self.first == 0 else 0.0
+            gauge = GAUGE_WEIGHT if self.first == 0 and self.mode == "PS" else 0.0
+            if self.first == 0 and self.hold_pose:  # the held first pose leaves, once:
+                # stiff rows on all three coordinates (the numpy marginalisation)
+                self.prior = leaving_prior(w.linearization, self.x, p, 1, GAUGE_WEIGHT,
+                                           axes=(0, 1, 2))
+                self._drop_first(w)
+                continue
             shift = self._shift_functions.get(id(w))
             if shift is None:
                 try:
@@ -339,11 +367,15 @@ class Tracker:
                 self.prior = GaussianPrior.from_offset(r.reshape(k, k, order="F"), offset)
             else:
                 self.prior = leaving_prior(w.linearization, self.x, p, 1, gauge or None)
-            lay = w.nlp.layout
-            shape, poses, _ = lay.unpack_x(self.x)
-            poses = np.vstack([poses[1:], poses[-1:]])
-            self.x = lay.pack_x(shape, poses, **lay.global_values(self.x))
-            self.first, self.n_valid = self.first + 1, self.n_valid - 1
+            self._drop_first(w)
+
+    def _drop_first(self, w: Window) -> None:
+        """Move the window's poses one knot on (its prior already the leaving one)."""
+        lay = w.nlp.layout
+        shape, poses, _ = lay.unpack_x(self.x)
+        poses = np.vstack([poses[1:], poses[-1:]])
+        self.x = lay.pack_x(shape, poses, **lay.global_values(self.x))
+        self.first, self.n_valid = self.first + 1, self.n_valid - 1
 
     def _solve_window(self, last: int) -> WindowSolve:
         """Solve the window ending at knot ``last`` from the shifted solution, the new
@@ -374,10 +406,18 @@ class Tracker:
 
     def bounds(self, w: Window) -> tuple[np.ndarray, np.ndarray]:
         """lbx, ubx of the window now: theta of knot 0 fixed while it is in the window (the
-        gauge), a free c inside its bounds."""
+        gauge; mode P: the known outline fixed, and the first pose where it is held), a free
+        c inside its bounds."""
         lay = w.nlp.layout
         lbx, ubx = np.full(lay.n_x, -np.inf), np.full(lay.n_x, np.inf)
-        if self.first == 0:
+        if self.outline is not None:  # mode P: the outline is known
+            sl = lay.shape_slice
+            lbx[sl] = ubx[sl] = lay.pack_x(self.outline, np.zeros((self.W, 3)),
+                                           **lay.global_values(self.x))[sl]
+            if self.first == 0 and self.hold_pose:
+                i = lay.pose_slice.start
+                lbx[i : i + 3] = ubx[i : i + 3] = self.problem.estimation.initial_guess.pose
+        elif self.first == 0:
             lbx[lay.pose_slice.start + 2] = ubx[lay.pose_slice.start + 2] = self.theta0
         if lay.free_c:
             i = lay.global_index("c")
@@ -387,8 +427,11 @@ class Tracker:
     def _reinitialise(self) -> WindowSolve:
         """End the start-up: the batch solve of the data so far, marginalised onto the
         last W knots."""
-        t, probe, contact, normal = (np.array(v) for v in zip(*self._rows))
-        log = ContactLog(t=t, probe=probe, contact=contact, normal=normal)
+        rows = [r for _, r in self.stream.history]
+        log = ContactLog(t=np.array([r.t for r in rows]), probe=np.array([r.probe for r in rows]),
+                         contact=np.array([r.contact for r in rows]),
+                         normal=np.array([r.normal for r in rows]),
+                         in_contact=np.array([r.on for r in rows]))
         t0 = time.perf_counter()
         result = estimate(self.problem, log)
         n = len(self.knots)
@@ -409,8 +452,7 @@ class Tracker:
         for j in range(n):
             self.knots.poses[j] = result.poses[j].copy()
         self.first, self.n_valid = first, n - first
-        self._rows = self._rows[-1:]
-        self._interval_start = 0
+        self.stream.history, self.stream.keep_history = [], False
         self.phase = TRACKING
         wlay = self._window(first)[0].nlp.layout
         poses = np.vstack([result.poses[first:], np.tile(result.poses[-1], (self.W - n + first,
@@ -428,12 +470,13 @@ class Tracker:
         k = w.structure.steps_per_interval
         steps = np.zeros((W - 1, k, STEP_FIELDS))
         steps[:, :, 2] = 1.0  # padding: no probe displacement, predicts no motion
-        n_steps = max(0, min(W - 1, len(kn.steps) - first))
-        if n_steps:
-            steps[:n_steps] = np.asarray(kn.steps[first : first + n_steps])
+        travel = np.zeros(W - 1)
+        for j, st in enumerate(kn.steps[first : first + W - 1]):
+            steps[j, : len(st)] = st
+            travel[j] = kn.travel[first + j]
         data = WindowData(idx, np.array([kn.contact[i] for i in idx]),
-                          np.array([kn.normal[i] for i in idx]), steps,
-                          (), knot_scale=(np.arange(first, first + W) < len(kn)).astype(float))
+                          np.array([kn.normal[i] for i in idx]), steps, (), travel=travel,
+                          knot_scale=(np.arange(first, first + W) < len(kn)).astype(float))
         est = self.problem.estimation
         values = parameter_values(est.softmin.temperature_mm, self.mu_c, est.robust_scale)
         lay = w.nlp.layout
@@ -468,8 +511,9 @@ class Tracker:
         return np.array(self.knots.poses)
 
     def knot_rows(self) -> np.ndarray:
-        """Row (among the rows in contact) of each knot."""
-        return np.arange(len(self.knots)) * self.subsample
+        """Row of each knot among the samples given to the tracker (the batch's
+        ``data.knots`` when the stream is the log)."""
+        return np.array(self.knots.row, dtype=int)
 
 
 def _angle_step(n0: np.ndarray, n1: np.ndarray) -> float:

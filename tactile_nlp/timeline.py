@@ -357,6 +357,7 @@ def classify(
     max_retreat_mm: float = DEFAULT_MAX_RETREAT_MM,
     period: float | None = None,
     counting: str = "auto",
+    periods: np.ndarray | None = None,
 ) -> Timeline:
     """The time line of ``log``: the kind of each raw interval and the spans they form.
 
@@ -364,7 +365,9 @@ def classify(
     dropout may span; ``max_retreat_mm`` (default 1.0 mm): probe motion away from the object
     during rows without contact that makes a stretch a loss however short; ``period``: the
     nominal sample period (default: from the time stamps, :func:`nominal_period`);
-    ``counting``: auto | spacing | lattice (module docstring). Raises ValueError for a log
+    ``counting``: auto | spacing | lattice (module docstring); ``periods``: the sample
+    periods of each interval counted elsewhere (the tracker's stream counting,
+    :mod:`tactile_nlp.stream`), used as given with ``period``. Raises ValueError for a log
     with fewer than 2 rows in contact or bad settings.
     """
     _check_settings(max_dropout_samples, max_retreat_mm, period)
@@ -376,9 +379,14 @@ def classify(
             f"time line: need at least 2 rows in contact, got {n_on} of {len(log)} rows"
         )
     p = nominal_period(log.t) if period is None else float(period)
-    periods, used = count_periods(log.t, p, counting)
-    k = np.concatenate([[0], np.cumsum(periods)])
-    p = float(np.polyfit(k, log.t, 1)[0])  # the mean period of the counted samples
+    if periods is None:
+        periods, used = count_periods(log.t, p, counting)
+        k = np.concatenate([[0], np.cumsum(periods)])
+        p = float(np.polyfit(k, log.t, 1)[0])  # the mean period of the counted samples
+    else:
+        periods, used = np.asarray(periods, dtype=np.int64), counting
+        if periods.shape != (len(log) - 1,) or np.any(periods < 1):
+            raise ValueError(f"periods: expected {len(log) - 1} counts >= 1")
     kinds = _classify_intervals(log, periods, int(max_dropout_samples), float(max_retreat_mm))
     rows = np.flatnonzero(on)
     return Timeline(

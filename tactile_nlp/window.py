@@ -148,7 +148,8 @@ def z_index(layout: Layout, knot: int) -> np.ndarray:
 
 
 def leaving_prior(lin: Linearization, x: np.ndarray, p: np.ndarray, m: int,
-                  gauge_weight: float | None = None) -> GaussianPrior:
+                  gauge_weight: float | None = None,
+                  axes: tuple[int, ...] = (2,)) -> GaussianPrior:
     """The arrival cost on z at knot ``m`` when knots 0..m-1 leave the NLP solved at x.
 
     The leaving rows are those whose pattern reaches a leaving pose (their observations,
@@ -156,7 +157,8 @@ def leaving_prior(lin: Linearization, x: np.ndarray, p: np.ndarray, m: int,
     kept as constraints of the marginalisation. The knots are marginalised one at a time
     (exact: the rows of knot j reach no earlier knot), so the cost is linear in m.
     ``gauge_weight``: theta of knot 0 was fixed (the batch's gauge): it leaves as a stiff
-    row ``gauge_weight (theta_0 - value)``.
+    row ``gauge_weight (theta_0 - value)`` (``axes``: the pose coordinates x 0, y 1, theta 2
+    held so; mode P holds all three of a measured first pose).
     """
     lay = lin.layout
     r, jac, _, jg = lin.at(x, p)
@@ -183,9 +185,9 @@ def leaving_prior(lin: Linearization, x: np.ndarray, p: np.ndarray, m: int,
             m_rows[:, [at[int(c)] for c in z_index(lay, j)]] = prior.R
             blocks.append((m_rows, prior.residual(x[z_index(lay, j)])))
         if gauge_weight is not None and j == 0:
-            row = np.zeros((1, len(v)))
-            row[0, 2] = gauge_weight
-            blocks.append((row, np.zeros(1)))
+            row = np.zeros((len(axes), len(v)))
+            row[np.arange(len(axes)), list(axes)] = gauge_weight
+            blocks.append((row, np.zeros(len(axes))))
         step = marginalize(np.vstack([b[0] for b in blocks]),
                            np.concatenate([b[1] for b in blocks]),
                            jg[np.ix_(crows, v)], np.arange(3, len(v)))
