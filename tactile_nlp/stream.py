@@ -114,9 +114,9 @@ class StreamCounter:
         if self.mode == "spacing":
             r = (t - t_prev) / p
             c = max(1, int(np.rint(r)))
-            if self.counting == "auto" and abs(r - c) > _CLEAR and len(self._hist) >= 2:
+            if self.counting == "auto" and abs(r - c) > _CLEAR:
                 self.mode = "lattice"
-                self._fit()
+                self._start_lattice()
             else:
                 self._hist.append((k_prev + c, t))
                 return k_prev + c
@@ -131,19 +131,20 @@ class StreamCounter:
         return k
 
     def _start_lattice(self) -> None:
+        """The batch's lattice search on the first rows (k = 0 at the stream's first row),
+        or, with fewer than 20, the period from the first row."""
         first = np.array(self._first)
         if len(first) >= 20:
-            self._lattice = _lattice_start(first, float(self.period))  # k = 0 at first[0]
+            self._lattice = _lattice_start(first, float(self.period))
         else:
             self._lattice = (float(self.period), self._hist[0][1])
 
     def _fit(self) -> None:
-        k, t = (np.array(v, dtype=float) for v in zip(*self._hist))
-        if len(k) >= 2 and np.ptp(k) > 0:
+        """Refit (P, t0) by least squares on the last rows (a slowly drifting clock)."""
+        if len(self._hist) >= 20:
+            k, t = (np.array(v, dtype=float) for v in zip(*self._hist))
             p, t0 = np.polyfit(k, t, 1)
             self._lattice = (float(p), float(t0))
-        elif self._lattice is None:
-            self._lattice = (float(self.period), float(t[0]))
         self._since_fit = 0
 
 
