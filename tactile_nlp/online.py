@@ -120,11 +120,16 @@ class TrackerError(PipelineError):
 
 
 class Tracker:
-    """The moving-horizon estimator of shape and pose (see the module docstring)."""
+    """The moving-horizon estimator of shape and pose (see the module docstring).
+
+    ``steps_per_interval``: raw steps a window interval holds (default ``subsample`` plus
+    room for two dropouts, ``subsample`` with ``compiled``: the exported C program's; grown
+    when an interval needs more, except with ``compiled``)."""
 
     def __init__(self, problem: Problem, window_knots: int | None = None,
                  solver: str | None = None, max_iter: int | None = None,
-                 compiled: Callable[[Window], dict[str, ca.Function]] | None = None) -> None:
+                 compiled: Callable[[Window], dict[str, ca.Function]] | None = None,
+                 steps_per_interval: int | None = None) -> None:
         est, online = problem.estimation, problem.online
         if est.mode not in ("PS", "P"):
             raise TrackerError(f"{problem.source}: the tracker estimates shape and pose "
@@ -171,8 +176,9 @@ class Tracker:
         self.stream.keep_history = self.phase == START_UP  # the start-up batch reads them
         # raw steps a window interval holds: a knot interval with dropouts has more than
         # ``subsample``; a longer one rebuilds the windows with room for it
-        self.k_steps = 1 if est.prediction == "single" else (
-            self.subsample + 2 * tl.max_dropout_samples)
+        room = 0 if compiled is not None else 2 * tl.max_dropout_samples  # the C intervals
+        self.k_steps = steps_per_interval or (1 if est.prediction == "single" else (
+            self.subsample + room))
         self._turn = 0.0  # accumulated turn of the knots' contact normals, rad
         self._windows: dict[tuple, tuple[Window, WindowSolver]] = {}
         self._shift_functions: dict[int, Buffered | bool] = {}

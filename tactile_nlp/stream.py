@@ -180,6 +180,10 @@ class KnotStream:
         self.keep_history = True
         self.n_knots = 0
 
+    def pending_rows(self) -> list[_Row]:
+        """The rows since the newest knot (its own row first)."""
+        return list(self._pending)
+
     def push(self, t: float, probe: np.ndarray, contact: np.ndarray, normal: np.ndarray,
              on: bool = True) -> KnotInterval | None:
         """Take one row; the knot it completes, if any."""

@@ -164,7 +164,7 @@ def _rows_csv(samples: list[Any]) -> str:
 def _max_gap(tracker: Tracker) -> float:
     """The largest step in t the C tracker takes (1.5 periods): it has no time line, so it
     stops at any missing row (the Python tracker bridges a dropout, cuts at a gap)."""
-    period = tracker._period
+    period = tracker.stream.counter.period
     return float("inf") if period is None else 1.5 * period
 
 
@@ -176,12 +176,12 @@ def write_start(folder: Path, tracker: Tracker) -> None:
     for name, v in (("x", tracker.x), ("p", tracker._parameters(w, tracker.first)),
                     ("lbx", lbx), ("ubx", ubx)):
         _vector(folder / f"{name}.txt", v)
-    rows = tracker._rows[tracker._interval_start:]
+    rows = tracker.stream.pending_rows()
     (folder / "state.txt").write_text(
         f"first {tracker.first}\nn_valid {tracker.n_valid}\nrows {len(rows)}\n"
         f"max_gap {_max_gap(tracker)!r}\n")
-    np.savetxt(folder / "rows.txt", np.array([[r[0], *r[1], *r[2], *r[3]] for r in rows]),
-               fmt="%.17g")
+    np.savetxt(folder / "rows.txt", np.array([[r.t, *r.probe, *r.contact, *r.normal]
+                                              for r in rows]), fmt="%.17g")
 
 
 def reference_rows(tracker: Tracker, samples: list[Any]) -> str:
@@ -211,7 +211,7 @@ def export_tracker(problem: Problem, folder: Path, opt: str = DEFAULT_OPT,
                            "prediction: integrated (online.solver, estimation.prediction)")
     log, _, _ = load_data(problem)
     samples = [s for s in samples_of(log) if s.in_contact]
-    tracker = Tracker(problem)
+    tracker = Tracker(problem, steps_per_interval=est.subsample)  # the C program's intervals
     i = 0
     while tracker.phase != TRACKING and i < len(samples):
         tracker.update(samples[i])

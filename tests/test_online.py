@@ -187,21 +187,23 @@ def test_masked_tail_knots_do_not_count(square_yaml, square_log):
     np.testing.assert_allclose(gl[k - 1:], 0, atol=1e-12)
 
 
-def test_bad_streams_and_settings_are_refused(square_yaml, tiny_overrides, square_log):
+def test_bad_samples_are_counted_and_bad_settings_refused(square_yaml, tiny_overrides,
+                                                            square_log):
     problem = load_problem(square_yaml, tiny_overrides)
     tracker = Tracker(problem)
     log, _ = square_log(50)
     s = samples_of(log)
     tracker.update(s[1])
-    with pytest.raises(TrackerError, match="time must increase"):
-        tracker.update(s[0])
-    with pytest.raises(TrackerError, match="finite"):
-        tracker.update(Sample(5.0, np.array([np.nan, 0.0]), np.zeros(2), np.array([1.0, 0])))
-    # a row without contact is left out, as the batch does
+    assert tracker.update(s[0]).knot == -1  # before the last sample: dropped, counted
+    tracker.update(Sample(5.0, np.array([np.nan, 0.0]), np.zeros(2), np.array([1.0, 0])))
+    assert (tracker.faults.out_of_order, tracker.faults.nan_rows) == (1, 1)
+    # a row without contact is probe motion, no knot
     assert tracker.update(Sample(6.0, np.zeros(2), np.zeros(2), np.zeros(2), False)).knot == -1
     with pytest.raises(TrackerError, match="window_knots"):
         Tracker(problem, window_knots=1)
-    with pytest.raises(TrackerError, match="estimation.mode: PS"):
+    with pytest.raises(TrackerError, match="not mode S"):
+        Tracker(load_problem(square_yaml, tiny_overrides + ["estimation.mode=S"]))
+    with pytest.raises(TrackerError, match="initial_guess.pose"):
         Tracker(load_problem(square_yaml, tiny_overrides + ["estimation.mode=P"]))
 
 
