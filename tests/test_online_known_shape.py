@@ -1,0 +1,61 @@
+"""Mode P online: the tracker with a known outline on imported pushes (the synthetic push
+of tests/importers and a real MIT push when the shared data is there): no start-up, the
+window starts at the problem's first pose and holds it; the estimates track the Vicon
+poses as closely as the batch does."""
+
+from __future__ import annotations
+
+import sys
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from tactile_nlp.cli import main
+from tactile_nlp.metrics import evaluate
+from tactile_nlp.online import Tracker
+from tactile_nlp.pipeline import estimate, load_data
+from tactile_nlp.problem import load_problem
+from tactile_nlp.replay import replay
+
+sys.path.insert(0, str(Path(__file__).resolve().parent / "importers"))
+from mit_synthetic import build_push, shared_dir  # noqa: E402
+
+REAL_PUSH = (shared_dir() / "data" / "mit-push" / "h5" /
+             "motion_surface=abs_shape=hex_a=0_v=100_i=1.000_s=0.600_t=0.000.h5")
+
+
+def tracked(h5: Path, out: Path) -> tuple:
+    """Import the push, track it in mode P and solve it in batch."""
+    assert main(["import", "mit-push", str(h5), "--out", str(out)]) == 0
+    problem = load_problem(out / "problem.yaml")
+    assert problem.estimation.mode == "P"
+    log, truth, _ = load_data(problem)
+    tracker = Tracker(problem)
+    assert tracker.phase == "tracking"  # no start-up: the first pose is given
+    rep = replay(tracker, log)
+    batch = estimate(problem, log, truth)
+    rows = tracker.knot_rows()
+    online = evaluate(tracker.state(0.0).shape, tracker.knot_poses(), truth.vertices,
+                      truth.poses[rows])
+    return problem, tracker, rep, batch, online
+
+
+def check(problem, tracker, rep, batch, online) -> None:
+    assert all(u.state.success for u in rep.updates)
+    np.testing.assert_array_equal(tracker.knot_rows(), batch.knots)  # the batch's knots
+    np.testing.assert_array_equal(tracker.knot_poses()[0], problem.estimation.initial_guess.pose)
+    np.testing.assert_allclose(tracker.state(0.0).shape, tracker.outline)  # the outline known
+    assert online["translation_rmse_mm"] <= 1.2 * batch.metrics["translation_rmse_mm"] + 0.05
+
+
+def test_mode_p_online_on_a_synthetic_push(tmp_path):
+    push = build_push(tmp_path)
+    check(*tracked(push.h5, tmp_path / "imported"))
+
+
+@pytest.mark.skipif(not REAL_PUSH.is_file(), reason=f"shared MIT data not found: {REAL_PUSH}")
+def test_mode_p_online_on_a_real_push(tmp_path):
+    problem, tracker, rep, batch, online = tracked(REAL_PUSH, tmp_path / "real")
+    check(problem, tracker, rep, batch, online)
+    assert online["translation_rmse_mm"] < 1.0  # measured 0.37 mm (the batch: 0.47 mm)
