@@ -149,6 +149,28 @@ class Latency:
 
 
 @dataclass
+class StreamFaults:
+    """What the tracker's input stream did wrong, counted (each handled, none raised)."""
+
+    duplicates: int = doc("rows with the time stamp of the last row taken (dropped)", 0)
+    out_of_order: int = doc("rows stamped before the last row taken (dropped)", 0)
+    nan_rows: int = doc("rows with a non-finite t or probe, or in contact with a non-finite "
+                        "or non-unit contact or normal (dropped: read as absent)", 0)
+    bad_lines: int = doc("lines of a followed source that do not parse (dropped)", 0)
+    truncated_lines: int = doc("a last line without its end when the stream ended (dropped)",
+                               0)
+    stalls: int = doc("waits for a new row of a followed source longer than --stall-s", 0)
+    longest_stall_s: float = doc("the longest wait for a new row of a followed source, s", 0.0)
+    absent_samples: int = doc("samples with no row at all (missing rows), by the time line", 0)
+    missing_bursts: int = doc("runs of consecutive missing samples (one missing counts)", 0)
+    longest_burst: int = doc("the longest run of missing samples, samples", 0)
+    dropouts: int = doc("stretches without contact bridged by the motion model", 0)
+    losses: int = doc("contact losses: the object held still across them", 0)
+    gaps: int = doc("knot intervals cut by a gap (only the weak gap prior)", 0)
+    rows_without_contact: int = doc("rows taken without contact after the first contact", 0)
+
+
+@dataclass
 class Online:
     """The moving-horizon tracker's run (``tactile-nlp track``): its speed and set-up."""
 
@@ -162,7 +184,10 @@ class Online:
     compute_s: float = doc("wall time inside the tracker, all updates together, s")
     duration_s: float = doc("duration of the recording, s")
     start_up_knots: int = doc("knots solved by the batch that ended the start-up (all knots "
-                              "if it never ended)")
+                              "if it never ended; 0 in mode P: no start-up)")
+    faults: StreamFaults | None = doc("the input stream's faults (None: older files)", None)
+    source: str | None = doc("where the samples came from: replay (the problem's log read "
+                             "whole) | follow FILE | follow stdin (None: older files)", None)
 
 
 @dataclass

@@ -14,7 +14,7 @@ from __future__ import annotations
 
 import time
 from collections.abc import Callable
-from dataclasses import dataclass, field
+from dataclasses import asdict, dataclass, field
 
 import numpy as np
 
@@ -105,28 +105,32 @@ def final_metrics(tracker: Tracker, truth_vertices: np.ndarray,
     return evaluate(tracker.state(0.0).shape, tracker.knot_poses(), truth_vertices, true_poses)
 
 
-def online_summary(rep: Replay, tracker: Tracker) -> record.Online:
-    """The record's ``online`` figures: updates, rate, delays (p50, p99, max), window."""
+def online_summary(rep: Replay, tracker: Tracker, source: str = "replay") -> record.Online:
+    """The record's ``online`` figures: updates, rate, delays (p50, p99, max), window, the
+    stream's faults."""
     delay = np.array([u.delay_ms for u in rep.updates]) if rep.updates else np.zeros(1)
     busy = sum(u.latency_ms for u in rep.updates) / 1e3
     knots = tracker.knots if tracker.reinit is None else tracker.reinit.knots
+    start_up = 0 if tracker.mode == "P" else len(knots)
     return record.Online(
         updates=len(rep.updates), rate_hz=len(rep.updates) / busy if busy > 0 else None,
         latency_ms=record.Latency(float(np.percentile(delay, 50)),
                                   float(np.percentile(delay, 99)), float(delay.max())),
         window_knots=tracker.W, solver=tracker.solver_name, max_iter=tracker.max_iter,
         realtime=rep.realtime, compute_s=rep.compute_s, duration_s=rep.duration_s,
-        start_up_knots=len(knots))
+        start_up_knots=start_up, faults=record.StreamFaults(**asdict(tracker.faults)),
+        source=source)
 
 
 def track_record(problem: Problem, tracker: Tracker, rep: Replay, metrics: dict[str, float],
-                 warnings: list[str], total_s: float) -> record.Result:
+                 warnings: list[str], total_s: float, source: str = "replay") -> record.Result:
     """The result.json of a replay: the usual record (final shape, each knot's last pose,
     the start-up batch as a stage) and its ``online`` figures."""
     last = rep.final
     est = problem.estimation
     re = tracker.reinit
-    guess = record.Guess(method="circle (start-up)") if re is None else record.Guess(
+    start = "first pose (mode P)" if tracker.mode == "P" else "circle (start-up)"
+    guess = record.Guess(method=start) if re is None else record.Guess(
         method=re.guess.method, n_corners=re.guess.n_corners,
         period_knots=jsonable(re.guess.period),
         dtheta_per_rev_rad=jsonable(re.guess.dtheta_per_rev),
@@ -149,4 +153,4 @@ def track_record(problem: Problem, tracker: Tracker, rep: Replay, metrics: dict[
         stages=[] if re is None else [re.stage_record(f"start-up batch: {len(re.knots)} knots")],
         shape=last.shape.tolist(), poses=tracker.knot_poses().tolist(),
         knots=tracker.knot_rows().tolist(), warnings=list(warnings),
-        settings=problem.to_dict(), online=online_summary(rep, tracker))
+        settings=problem.to_dict(), online=online_summary(rep, tracker, source))
