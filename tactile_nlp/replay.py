@@ -35,6 +35,7 @@ class UpdateRow:
     latency_ms: float  # compute time of the update
     delay_ms: float  # arrival of the knot's last sample -> publication (see the docstring)
     state: TrackState
+    wall_s: float = 0.0  # time.time() at publication (following a live source; 0: replay)
 
 
 @dataclass

@@ -3,11 +3,15 @@ stream through the moving-horizon tracker (tactile_nlp.online).
 
 Writes ``DIR/track.csv`` (one row per update: t, time_s, knot, phase, latency_ms,
 delay_ms, iterations, status, the newest knot's pose x, y, theta, c, G_mm of the estimate
-so far when the truth is known, and the shape s0_x, s0_y, ...), ``DIR/result.json`` (the
+so far when the truth is known, the shape s0_x, s0_y, ..., and wall_s: the Unix time of the
+publication when following a live source, 0 in a replay), ``DIR/result.json`` (the
 result record with its ``online`` figures; G uses each knot's pose as last estimated and
 the final shape) and ``DIR/track.png`` (G and the outline over time, the delays). Exit
 codes as ``solve``: 0 done, 2 bad input, 3 an update failed or the start-up never ended
-(the estimates are provisional), 130 interrupted (nothing is written).
+(the estimates are provisional), 130 interrupted (nothing is written). ``--follow``
+(tactile_nlp.follow) reads the log as it is written, or stdin, and ends at SIGINT / SIGTERM
+(the results are written: that is how a live run ends), after ``--idle-s`` without a new
+row, or at the end of stdin.
 """
 
 from __future__ import annotations
@@ -37,14 +41,19 @@ def knots_in(log: Any, subsample: int) -> int:
 
 
 def cmd_track(args: argparse.Namespace) -> int:
-    from tactile_nlp.metrics import G_metric
-    from tactile_nlp.online import TRACKING, Tracker, TrackerError
+    from tactile_nlp.online import Tracker, TrackerError
     from tactile_nlp.pipeline import load_data
     from tactile_nlp.problem import load_problem
-    from tactile_nlp.replay import final_metrics, replay, track_record
 
     t_start = time.perf_counter()
     problem = load_problem(args.problem, args.overrides)
+    compiled = None
+    if args.compiled is not None:
+        from tactile_nlp.track_export import compiled_functions
+
+        compiled = compiled_functions(args.compiled)
+    if args.follow:
+        return _follow(args, problem, Tracker(problem, compiled=compiled), t_start)
     log, truth, _ = load_data(problem)
     online, est = problem.online, problem.estimation
     n_knots = knots_in(log, est.subsample)
@@ -53,45 +62,106 @@ def cmd_track(args: argparse.Namespace) -> int:
             f"{problem.source}: online.window_knots: a window of {online.window_knots} knots "
             f"is longer than the log ({n_knots} knots of {est.subsample} rows): that is the "
             "batch solve, `tactile-nlp solve`")
-    compiled = None
-    if args.compiled is not None:
-        from tactile_nlp.track_export import compiled_functions
-
-        compiled = compiled_functions(args.compiled)
     tracker = Tracker(problem, compiled=compiled)
     _log(f"{problem.name}: tracking {len(log)} samples ({n_knots} knots) with a window of "
          f"{tracker.W} knots, solver {tracker.solver_name} ({tracker.max_iter} iterations), "
          f"{'in real time' if args.realtime else 'as fast as possible'} ...")
+    from tactile_nlp.replay import replay
+
     history: list[dict[str, Any]] = []
+    rep = replay(tracker, log, realtime=args.realtime,
+                 observe=_observer(tracker, truth, history, n_knots, len(log)))
+    return _finish(args, problem, tracker, rep, truth, history, t_start, "replay")
+
+
+def _observer(tracker: Any, truth: Any, history: list[dict[str, Any]], n_knots: int | None,
+              n_rows: int | None) -> Any:
+    """observe(rep, taken): G so far (with the truth) into ``history``, a progress line a
+    second."""
+    from tactile_nlp.metrics import G_metric
+
     last_line = [0.0]
     rows = tracker.knot_rows
 
     def observe(rep: Any, taken: int) -> None:
         u = rep.updates[-1]
         g = None
-        if truth is not None:
-            k = u.state.knot + 1
+        k = u.state.knot + 1
+        if truth is not None and rows()[k - 1] < len(truth.poses):
             g = G_metric(u.state.shape, tracker.knot_poses()[:k], truth.vertices,
                          truth.poses[rows()[:k]])
-        history.append({"G_mm": g, "true_pose": None if truth is None else
-                        truth.poses[rows()[u.state.knot]]})
+        history.append({"G_mm": g, "true_pose": None if truth is None or rows()[k - 1] >= len(
+            truth.poses) else truth.poses[rows()[u.state.knot]]})
         now = time.perf_counter()
-        if now - last_line[0] > 1.0 or taken == len(log):
+        if now - last_line[0] > 1.0 or taken == n_rows:
             last_line[0] = now
             delays = np.array([v.delay_ms for v in rep.updates])
             gtxt = "" if g is None else f", G so far {g:.4g} mm"
-            _log(f"track: knot {u.state.knot + 1}/{n_knots}, t {u.t:g}, {u.state.phase}, "
+            of = "" if n_knots is None else f"/{n_knots}"
+            _log(f"track: knot {k}{of}, t {u.t:g}, {u.state.phase}, "
                  f"delay p50 {np.median(delays):.1f} ms, p99 {np.percentile(delays, 99):.1f} "
                  f"ms{gtxt}")
 
-    rep = replay(tracker, log, realtime=args.realtime, observe=observe)
+    return observe
+
+
+def _follow(args: argparse.Namespace, problem: Any, tracker: Any, t_start: float) -> int:
+    """``--follow``: the source as it grows (tactile_nlp.follow); the truth from its true_*
+    columns, where every row has them."""
+    from tactile_nlp.follow import LineSource, follow
+    from tactile_nlp.online import TrackerError
+    from tactile_nlp.pipeline import Truth
+
+    src = args.source or problem.log_path()
+    if src is None:
+        raise TrackerError(f"{problem.source}: --follow needs a log to follow: data.log or "
+                           "--source FILE (- for stdin)")
+    path = None if str(src) == "-" else Path(src)
+    if path is not None and not path.is_file():
+        raise TrackerError(f"{path}: --follow: no such file")
+    _log(f"{problem.name}: following {'stdin' if path is None else path} with a window of "
+         f"{tracker.W} knots (ends at SIGINT / SIGTERM or after {args.idle_s:g} s without a "
+         "new row) ...")
+    history: list[dict[str, Any]] = []
+
+    def printed(u: Any) -> None:  # the current estimate, one line an update
+        s = u.state
+        print(f"{s.knot},{u.t!r},{s.phase},{s.pose[0]:.4f},{s.pose[1]:.4f},{s.pose[2]:.6f},"
+              f"{s.c:.4f}", flush=True)
+
+    rep, parser, err = follow(tracker, LineSource(path), args.idle_s, args.stall_s,
+                              _observer(tracker, None, history, None, None), printed)
+    if err is not None:
+        raise TrackerError(f"{'stdin' if path is None else path}: {err}")
+    truth = None
+    if parser.true_poses and len(parser.true_poses) == tracker.stream.rows_given:
+        truth = Truth(problem.object.vertices(), np.array(parser.true_poses))
+    source = f"follow {'stdin' if path is None else path}"
+    return _finish(args, problem, tracker, rep, truth, history, t_start, source)
+
+
+def _finish(args: argparse.Namespace, problem: Any, tracker: Any, rep: Any, truth: Any,
+            history: list[dict[str, Any]], t_start: float, source: str) -> int:
+    """Warnings, the record and the files of a replay or a follow; the exit code."""
+    from tactile_nlp.metrics import G_metric
+    from tactile_nlp.online import TRACKING, TrackerError
+    from tactile_nlp.replay import final_metrics, track_record
+
     if not rep.updates:
         raise TrackerError(f"{problem.source}: the log has fewer than 2 knots: nothing to track")
+    if truth is not None and all(h["G_mm"] is None for h in history):  # followed: G after
+        rows = tracker.knot_rows()
+        for u, h in zip(rep.updates, history):
+            k = u.state.knot + 1
+            h["true_pose"] = truth.poses[rows[u.state.knot]]
+            h["G_mm"] = G_metric(u.state.shape, tracker.knot_poses()[:k], truth.vertices,
+                                 truth.poses[rows[:k]])
     warnings = []
     if tracker.phase != TRACKING:
         warnings.append(f"the start-up never ended: the log covers less than "
-                        f"online.start_revolutions = {online.start_revolutions} revolutions; "
-                        "the estimates are provisional (the start circle under a prior)")
+                        f"online.start_revolutions = {problem.online.start_revolutions} "
+                        "revolutions; the estimates are provisional (the start circle under a "
+                        "prior)")
     failed = [u for u in rep.updates if not u.state.success]
     if failed:
         warnings.append(f"{len(failed)} updates failed (first at knot {failed[0].knot}: "
@@ -99,7 +169,7 @@ def cmd_track(args: argparse.Namespace) -> int:
     metrics = {} if truth is None else final_metrics(tracker, truth.vertices,
                                                      truth.poses[tracker.knot_rows()])
     result = track_record(problem, tracker, rep, metrics, warnings,
-                          time.perf_counter() - t_start)
+                          time.perf_counter() - t_start, source)
     files = write_outputs(args.out, rep, history, tracker, result, truth,
                           plots=not args.no_plots)
     o = result.online
@@ -108,8 +178,11 @@ def cmd_track(args: argparse.Namespace) -> int:
          f"({o.duration_s / max(o.compute_s, 1e-9):.1f}x real time), delay p50 "
          f"{o.latency_ms.p50:.1f} ms, p99 {o.latency_ms.p99:.1f} ms, max "
          f"{o.latency_ms.max:.0f} ms{gtxt}")
-    for f in files:
-        print(f)
+    f = o.faults
+    if f is not None and any(v for v in vars(f).values()):
+        _log("stream: " + ", ".join(f"{k} {v:g}" for k, v in vars(f).items() if v))
+    for p in files:
+        print(p)
     for w in warnings:
         _log(f"WARNING: {w}")
     return 0 if result.success else 3
@@ -137,7 +210,8 @@ def _write_track_files(out: Path, rep: Any, history: list[dict[str, Any]], track
     t0 = rep.updates[0].t if rep.updates else 0.0
     n = len(rep.final.shape)
     head = ["t", "time_s", "knot", "phase", "latency_ms", "delay_ms", "iterations", "status",
-            "x", "y", "theta", "c", "G_mm"] + [f"s{i}_{a}" for i in range(n) for a in "xy"]
+            "x", "y", "theta", "c", "G_mm"] + [f"s{i}_{a}" for i in range(n) for a in "xy"] + [
+            "wall_s"]
     text = io.StringIO()
     w = csv.writer(text, lineterminator="\n")
     w.writerow(head)
@@ -146,7 +220,7 @@ def _write_track_files(out: Path, rep: Any, history: list[dict[str, Any]], track
         g = "" if h["G_mm"] is None else repr(h["G_mm"])
         w.writerow([repr(u.t), repr((u.t - t0) * unit), s.knot, s.phase, f"{u.latency_ms:.4f}",
                     f"{u.delay_ms:.4f}", s.iterations, s.status, *map(repr, s.pose.tolist()),
-                    repr(s.c), g, *map(repr, s.shape.ravel().tolist())])
+                    repr(s.c), g, *map(repr, s.shape.ravel().tolist()), repr(u.wall_s)])
     files = [write_text_atomic(out / "track.csv", text.getvalue())]
     files.append(write_text_atomic(out / "result.json",
                                    json.dumps(result.to_dict(), indent=1) + "\n"))
@@ -180,4 +254,15 @@ def register(subparsers: Any) -> None:
                    help="the window's functions from the library `tactile-nlp "
                    "export-tracker` compiled into DIR")
     p.add_argument("--no-plots", action="store_true", help="skip the figure")
+    p.add_argument("--follow", action="store_true",
+                   help="follow the log while it is written (tail semantics; one line an "
+                   "update on stdout: knot,t,phase,x,y,theta,c); ends at SIGINT / SIGTERM "
+                   "with the results written, or after --idle-s without a new row")
+    p.add_argument("--source", default=None, metavar="FILE",
+                   help="with --follow: the file to follow (default: data.log), - for stdin")
+    p.add_argument("--idle-s", type=float, default=10.0, metavar="S",
+                   help="with --follow: end after S seconds without a new row (default 10)")
+    p.add_argument("--stall-s", type=float, default=0.5, metavar="S",
+                   help="with --follow: a wait longer than S seconds for a new row is "
+                   "counted as a stall (default 0.5)")
     p.set_defaults(func=cmd_track)

@@ -1,0 +1,122 @@
+"""``track PROBLEM --follow``: a writer process appends the log at 250 Hz (stamps = its wall
+clock, seconds) with faults in it (a repeated row, a NaN row, a line of garbage, a pause, a
+truncated last line); the follower takes it as it grows, ends after --idle-s, writes its
+results with every fault counted, and keeps up with the writer; stdin as a source, and
+SIGTERM ends a run with the results written."""
+
+from __future__ import annotations
+
+import json
+import os
+import signal
+import subprocess
+import sys
+import textwrap
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from tactile_nlp.contact_log import save_csv
+from tactile_nlp.pipeline import load_data
+from tactile_nlp.problem import load_problem
+
+ROOT = Path(__file__).resolve().parents[1]
+
+WRITER = textwrap.dedent("""
+    import sys, time
+    src, dst, pause_at = sys.argv[1], sys.argv[2], int(sys.argv[3])
+    lines = open(src).read().splitlines()
+    out = open(dst, "w")
+    out.write(lines[0] + "\\n"); out.flush()
+    start = time.time()
+    for i, line in enumerate(lines[1:]):
+        if i == pause_at:
+            time.sleep(0.4)  # a stalled writer
+            start += 0.4
+        while time.time() < start + i / 250.0:
+            time.sleep(0.0002)
+        cells = line.split(",")
+        cells[0] = repr(time.time())
+        row = ",".join(cells)
+        out.write(row + "\\n")
+        if i == 20:
+            out.write(row + "\\n")  # the same row again: a duplicate stamp
+        if i == 40:
+            out.write(repr(time.time() + 1e-5) + ",nan,nan" + "," * (len(cells) - 3) + "\\n")
+        if i == 60:
+            out.write("garbage\\n")
+        out.flush()
+    out.write(row[: len(row) // 2])  # a truncated last line
+    out.flush()
+""")
+
+
+@pytest.fixture(scope="module")
+def written(tmp_path_factory, square_yaml, tiny_overrides):
+    """The tiny square log as CSV and a problem following it (t in seconds)."""
+    d = tmp_path_factory.mktemp("follow")
+    problem = load_problem(square_yaml, tiny_overrides)
+    log, _, _ = load_data(problem)
+    save_csv(log, d / "source.csv")
+    (d / "writer.py").write_text(WRITER)
+    (d / "p.yaml").write_text(
+        "object: {polygon: [[-50, -50], [50, -50], [50, 50], [-50, 50]]}\n"
+        "probe: {radius: 5.0}\ndata: {log: live.csv}\n"
+        "estimation: {subsample: 10, control_points: 6, physics: {c: known, mu_c: known}}\n"
+        "online: {time_unit_s: 1.0}\n")
+    return d, len(log)
+
+
+def run_track(d: Path, out: str, *extra: str, stdin=None, **kw) -> subprocess.Popen:
+    env = {**os.environ, "PYTHONPATH": str(ROOT)}
+    return subprocess.Popen([sys.executable, "-m", "tactile_nlp.cli", "track", str(d / "p.yaml"),
+                             "--out", str(d / out), "--no-plots", "--follow", *extra],
+                            stdin=stdin, stdout=subprocess.PIPE, stderr=subprocess.PIPE,
+                            text=True, env=env, **kw)
+
+
+def test_follow_a_file_as_it_is_written(written):
+    d, n_rows = written
+    (d / "live.csv").write_text("")
+    track = run_track(d, "out", "--idle-s", "1.5", "--stall-s", "0.2")
+    while "following" not in track.stderr.readline():  # up (window built): start writing
+        pass
+    writer = subprocess.run([sys.executable, str(d / "writer.py"), str(d / "source.csv"),
+                             str(d / "live.csv"), "300"], timeout=60)
+    assert writer.returncode == 0
+    out, err = track.communicate(timeout=120)
+    assert track.returncode in (0, 3), err  # 3: the tiny log ends inside the start-up
+    result = json.loads((d / "out" / "result.json").read_text())
+    o = result["online"]
+    f = o["faults"]
+    assert o["source"].startswith("follow ")
+    assert (f["duplicates"], f["nan_rows"], f["bad_lines"], f["truncated_lines"]) == (1, 1, 1, 1)
+    assert f["stalls"] >= 1 and f["longest_stall_s"] >= 0.3
+    assert result["n_timesteps"] == len(range(0, n_rows, 10))  # every knot of the log
+    assert o["updates"] == result["n_timesteps"] - 1
+    assert len(out.splitlines()) >= 3  # an estimate line an update (then the file names)
+    # behind the writer: publication (wall) minus the stamp of the knot's last row
+    rows = (d / "out" / "track.csv").read_text().splitlines()
+    head = rows[0].split(",")
+    it, iw = head.index("t"), head.index("wall_s")
+    behind = np.array([float(r.split(",")[iw]) - float(r.split(",")[it]) for r in rows[1:]])
+    assert np.all(behind > 0) and np.median(behind) < 0.2  # loaded machine: lenient
+
+
+def test_follow_stdin_and_sigterm_end_with_results(written):
+    d, _ = written
+    track = run_track(d, "stdin", "--source", "-", "--idle-s", "60", stdin=subprocess.PIPE)
+    lines = (d / "source.csv").read_text().splitlines()
+    track.stdin.write("\n".join(lines[:400]) + "\n")
+    track.stdin.flush()
+    line = "-"
+    while line and not line.startswith("39,"):  # the estimate with the 40th knot is out
+        line = track.stdout.readline()
+    assert line, "the follower ended before the 40th knot"
+    track.send_signal(signal.SIGTERM)
+    out, err = track.communicate(timeout=60)
+    assert track.returncode in (0, 3), err
+    result = json.loads((d / "stdin" / "result.json").read_text())
+    assert result["online"]["source"] == "follow stdin"
+    assert result["n_timesteps"] == len(range(0, 399, 10))
