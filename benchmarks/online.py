@@ -7,8 +7,16 @@ track.csv. Then the cost growth: the square pushed 4x longer (40,000 samples, 1,
 knots), the time of an update against the knot index. Writes results/online.md and
 results/online.json (and results/online_growth.png).
 
+Real logs (``--rough``, ``--pushes``, ``--follow``): the rough engine logs
+(``problems/physics_rough_<shape>.yaml``, t in seconds) tracked with W = 20 against their batch
+solve; the real MIT pushes (``<shared>/data/mit-push/h5``, imported with ``tactile-nlp import
+mit-push``: mode P from the first recorded pose) tracked and solved, translation RMSE and
+update times; and ``track --follow`` on a file a writer process appends at 250 Hz (stamps:
+the writer's clock), the delay from writing a knot's last row to publishing its estimate.
+
 Usage: ``python benchmarks/online.py [--problems square hexagon ...] [--windows 10 20 40]
-[--solvers gn ipopt sqp] [--sqp-problems square] [--growth-steps 40000] [--out results]``
+[--solvers gn ipopt sqp] [--sqp-problems square] [--growth-steps 40000] [--rough square ...]
+[--pushes N] [--follow] [--out results]``
 """
 
 from __future__ import annotations
@@ -113,6 +121,9 @@ def growth(steps: int, tmp: Path) -> dict:
         "ms": ms.tolist()}
 
 
+from online_real import follow_study, follow_table, push_table, pushes_study, rough_table  # noqa: E402,I001
+
+
 def fmt(v: float | None, spec: str = ".3g") -> str:
     return "-" if v is None else format(v, spec)
 
@@ -158,6 +169,11 @@ def main() -> None:
     ap.add_argument("--sqp-problems", nargs="*", default=["square"])
     ap.add_argument("--growth-steps", type=int, default=40000)
     ap.add_argument("--compiled-problems", nargs="*", default=["square"])
+    ap.add_argument("--rough", nargs="*", default=["square", "triangle", "hexagon", "ellipse"],
+                    help="rough engine logs (problems/physics_rough_<shape>.yaml)")
+    ap.add_argument("--pushes", type=int, default=67, help="real pushes (every k-th of the "
+                    "sorted list, so that each shape is in)")
+    ap.add_argument("--follow", action=argparse.BooleanOptionalAction, default=True)
     ap.add_argument("--out", type=Path, default=ROOT / "results")
     a = ap.parse_args()
     tmp = Path(tempfile.mkdtemp(prefix="online_"))
@@ -190,13 +206,26 @@ def main() -> None:
                   f"{e['c_update_us']['p50']:.0f} us an update, differs by {e['max_diff']:.1e}",
                   file=sys.stderr)
     g = growth(a.growth_steps, tmp) if a.growth_steps else None
+    rough = []
+    for shape in a.rough:
+        name, ov = f"physics_rough_{shape}", ["online.time_unit_s=1.0"]
+        b = batch(name, [], tmp / f"{name}_batch")
+        t = track(name, ov, tmp / f"{name}_track")
+        t.pop("latency_by_knot")
+        rough.append({"label": name, "batch": b, "track": t})
+        print(f"{name}: batch G {b['G_mm']:.4g}, track G {t['G_mm']:.4g} (exit {t['exit']})",
+              file=sys.stderr)
+    pushes = pushes_study(a.pushes, tmp, cli) if a.pushes else None
+    followed = follow_study(tmp) if a.follow else None
     a.out.mkdir(parents=True, exist_ok=True)
     for r in rows:
         r["track"].pop("latency_by_knot")
     for e in exported:
         e["track"].pop("latency_by_knot", None)
     (a.out / "online.json").write_text(json.dumps({"rows": rows, "growth": g,
-                                                   "exported": exported}, indent=1) + "\n")
+                                                   "exported": exported, "rough": rough,
+                                                   "pushes": pushes, "follow": followed},
+                                                  indent=1) + "\n")
     lines = ["# Online tracker against the batch solve", "",
              "`python benchmarks/online.py` (" + time.strftime("%Y-%m-%d") + "): every run is "
              "`tactile-nlp track PROBLEM --no-plots --set online.window_knots=W --set "
@@ -208,6 +237,14 @@ def main() -> None:
              "the recording's duration (250 Hz samples) over all updates together; / batch "
              "time: all updates together over the batch's build + guess + solve.", ""]
     lines += table(rows)
+    lines += ["", "Command of this run: `python benchmarks/online.py " + " ".join(sys.argv[1:])
+              + "`."]
+    if rough:
+        lines += ["", *rough_table(rough)]
+    if pushes:
+        lines += ["", *push_table(pushes)]
+    if followed:
+        lines += ["", *follow_table(followed)]
     if exported:
         lines += ["", "## The tracker as C", "",
                   "`tactile-nlp export-tracker PROBLEM --out DIR --set online.window_knots=W` "

@@ -367,11 +367,11 @@ class Tracker:
                 except ValueError:  # e.g. hard motion with only K or L: the general path
                     shift = False
                 self._shift_functions[id(w)] = shift
-            if shift:
-                r, offset = shift(self.x, p, gauge)
+            r, offset = shift(self.x, p, gauge) if shift else (None, None)
+            if shift and np.isfinite(r).all() and np.isfinite(offset).all():
                 k = len(offset)
                 self.prior = GaussianPrior.from_offset(r.reshape(k, k, order="F"), offset)
-            else:
+            else:  # the general path (also if the compiled QR met a non-finite value)
                 self.prior = leaving_prior(w.linearization, self.x, p, 1, gauge or None)
             self._drop_first(w)
 

@@ -33,6 +33,7 @@ from tactile_nlp.layout import GLOBALS, Layout, ParamField, Structure
 from tactile_nlp.terms import FIRST_POSE, GLOBAL, SHAPE, TERMS, GlobalInput, Term
 
 ARRIVAL = "arrival"
+HOUSEHOLDER_TINY = 1e-250  # squared column norm below which a Householder step is skipped
 
 
 @dataclass
@@ -208,7 +209,10 @@ def householder_r(m: ca.SX, r: ca.SX) -> tuple[ca.SX, ca.SX]:
         alpha = -ca.if_else(x[0] >= 0, 1, -1) * norm
         v = ca.vertcat(x[0] - alpha, x[1:])
         vv = ca.sumsqr(v)
-        scale = ca.if_else(vv > 0, 2 / (vv + (vv == 0)), 0)
+        # a column that is zero to double precision (a softmin weight of 1e-200 on an edge
+        # far from the contact) is left as it is: 2 / vv would overflow, and inf * 0 is NaN
+        tiny = vv <= HOUSEHOLDER_TINY
+        scale = ca.if_else(tiny, 0, 2 / (vv + tiny))
         a[j:, j:] = a[j:, j:] - scale * ca.mtimes(v, ca.mtimes(v.T, a[j:, j:]))
         b[j:] = b[j:] - scale * v * ca.dot(v, b[j:])
     return ca.triu(a[:k, :]), b[:k]
