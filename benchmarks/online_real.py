@@ -29,6 +29,15 @@ def _rmse(result: dict) -> float:
     return float(result["metrics"]["translation_rmse_mm"])
 
 
+def _knots(problem_yaml: str) -> int:
+    from tactile_nlp.pipeline import load_data
+    from tactile_nlp.problem import load_problem
+    from tactile_nlp.track import knots_in
+
+    problem = load_problem(problem_yaml)
+    return knots_in(load_data(problem)[0], problem.estimation.subsample)
+
+
 def pushes_study(n: int, tmp: Path, cli: Callable[[list[str]], tuple[int, float]]) -> dict:
     """Every k-th of the sorted pushes (n of them): import, solve, track."""
     files = shared_pushes()
@@ -41,7 +50,9 @@ def pushes_study(n: int, tmp: Path, cli: Callable[[list[str]], tuple[int, float]
         cli(["import", "mit-push", str(h5), "--out", str(d)])
         pyaml = str(d / "problem.yaml")
         cli(["solve", pyaml, "--out", str(d / "batch"), "--no-plots"])
-        code, _ = cli(["track", pyaml, "--out", str(d / "track"), "--no-plots"])
+        w = min(20, _knots(pyaml))  # a push shorter than the window: the window is the log
+        code, _ = cli(["track", pyaml, "--out", str(d / "track"), "--no-plots", "--set",
+                       f"online.window_knots={w}"])
         b = json.loads((d / "batch" / "result.json").read_text())
         t = json.loads((d / "track" / "result.json").read_text())
         with open(d / "track" / "track.csv", newline="") as f:
@@ -62,7 +73,7 @@ def push_table(p: dict) -> list[str]:
            f"{len(rows)} of the 67 MIT pushes (every {p['every']}th of the sorted file list), "
            "each `tactile-nlp import mit-push` (mode P, the first recorded pose as "
            "initial_guess.pose, the importer's estimator settings), `solve` and `track` "
-           "(W = 20, gn, as fast as possible). Translation RMSE against the Vicon at the knots; "
+           "(W = 20, gn, as fast as possible; W = the knots for a push with fewer). Translation RMSE against the Vicon at the knots; "
            "update: compute time of each window update (no start-up in mode P).", "",
            "| shape | pushes | batch RMSE median (mm) | online RMSE median (mm) | online / batch "
            "(median ratio) | update p50 / p99 (ms) | tracks exit 0 |",

@@ -312,7 +312,7 @@ class Tracker:
             s = replace(structure_for(self.problem, n_points, probe),
                         limit_surface=self.limit_surface, threads=1, optional_terms=())
             t0 = time.perf_counter()
-            w = build_window(s)
+            w = build_window(s, shape_in_prior=self.outline is None)
             functions = None if self.compiled is None else self.compiled(w)
             self._windows[key] = (w, make_window_solver(w, self.solver_name, self.max_iter,
                                                         est.solver, functions))
@@ -339,7 +339,8 @@ class Tracker:
         lay = self._window(0)[0].nlp.layout
         self.x = lay.pack_x(shape, np.tile(pose, (self.W, 1)), c)
         self.first, self.n_valid = 0, 1
-        self.prior = GaussianPrior.none(len(z_index(lay, 0)), self.x[z_index(lay, 0)])
+        z = z_index(lay, 0, self.outline is None)
+        self.prior = GaussianPrior.none(len(z), self.x[z])
         sigma = self.problem.online.shape_prior_mm
         if sigma is not None and self.outline is None:
             k = 2 * est.control_points
@@ -357,7 +358,7 @@ class Tracker:
             if self.first == 0 and self.hold_pose:  # the held first pose leaves, once:
                 # stiff rows on all three coordinates (the numpy marginalisation)
                 self.prior = leaving_prior(w.linearization, self.x, p, 1, GAUGE_WEIGHT,
-                                           axes=(0, 1, 2))
+                                           axes=(0, 1, 2), shape=False)
                 self._drop_first(w)
                 continue
             shift = self._shift_functions.get(id(w))
@@ -372,7 +373,8 @@ class Tracker:
                 k = len(offset)
                 self.prior = GaussianPrior.from_offset(r.reshape(k, k, order="F"), offset)
             else:  # the general path (also if the compiled QR met a non-finite value)
-                self.prior = leaving_prior(w.linearization, self.x, p, 1, gauge or None)
+                self.prior = leaving_prior(w.linearization, self.x, p, 1, gauge or None,
+                                           shape=self.outline is None)
             self._drop_first(w)
 
     def _drop_first(self, w: Window) -> None:

@@ -71,43 +71,47 @@ def free_globals(structure: Structure) -> tuple[str, ...]:
     return tuple(g.name for g in GLOBALS if g.free(structure))
 
 
-def arrival_size(structure: Structure) -> int:
-    """Length of z: 2N shape coordinates, 3 pose coordinates, the free globals."""
-    return 2 * structure.n_points + 3 + len(free_globals(structure))
+def arrival_size(structure: Structure, shape: bool = True) -> int:
+    """Length of z: 2N shape coordinates (``shape``: the outline is estimated), 3 pose
+    coordinates, the free globals."""
+    return 2 * structure.n_points * shape + 3 + len(free_globals(structure))
 
 
 @cache
-def _arrival_function(n_points: int, n_globals: int) -> ca.Function:
-    k = 2 * n_points + 3 + n_globals
+def _arrival_function(n_points: int, n_globals: int, with_shape: bool = True) -> ca.Function:
+    k = 2 * n_points * with_shape + 3 + n_globals
     shape, q0 = ca.SX.sym("shape", n_points, 2), ca.SX.sym("q0", 3)
     g = [ca.SX.sym(f"g{i}") for i in range(n_globals)]
     r, offset = ca.SX.sym("R", k, k), ca.SX.sym("offset", k)
-    z = ca.vertcat(ca.vec(shape), q0, *g)
-    return ca.Function("arrival", [shape, q0, *g, r, offset], [ca.mtimes(r, z) - offset],
-                       ["shape", "q0", *[f"g{i}" for i in range(n_globals)], "R", "offset"],
-                       ["arrival"])
+    z = ca.vertcat(*([ca.vec(shape)] if with_shape else []), q0, *g)
+    head = [shape] if with_shape else []
+    return ca.Function("arrival", [*head, q0, *g, r, offset], [ca.mtimes(r, z) - offset],
+                       [*(["shape"] if with_shape else []), "q0",
+                        *[f"g{i}" for i in range(n_globals)], "R", "offset"], ["arrival"])
 
 
-def arrival_term(structure: Structure) -> Term:
+def arrival_term(structure: Structure, shape: bool = True) -> Term:
     """The arrival cost ``R z - offset`` (= R (z - mean)), z = (vec shape, first pose, free
     globals): the offset, not the mean, so that an R that informs only some directions
-    (a start-up prior) is exact too."""
+    (a start-up prior) is exact too. ``shape`` False (a known outline, mode P): z = (first
+    pose, free globals), the shape being constant."""
     names = free_globals(structure)
-    k = arrival_size(structure)
+    k = arrival_size(structure, shape)
+    what = "shape, first pose" if shape else "first pose"
     return Term(
-        ARRIVAL, "arrival cost: R z - R z_bar, z = (shape, first pose, free globals)", GLOBAL,
-        k, (SHAPE, FIRST_POSE, *[GlobalInput(n) for n in names],
+        ARRIVAL, f"arrival cost: R z - R z_bar, z = ({what}, free globals)", GLOBAL,
+        k, (*([SHAPE] if shape else []), FIRST_POSE, *[GlobalInput(n) for n in names],
             ParamField("arrival_R", "square-root information of the arrival cost (k x k)",
                        shape=(k, k)),
             ParamField("arrival_offset", "R times the mean of the arrival cost (k)",
                        shape=(k, 1))),
-        lambda s: _arrival_function(s.n_points, len(names)))
+        lambda s: _arrival_function(s.n_points, len(names), shape))
 
 
-def window_terms(structure: Structure) -> tuple[Term, ...]:
+def window_terms(structure: Structure, shape: bool = True) -> tuple[Term, ...]:
     """The registry's terms (knot-scope ones scaled per knot) and the arrival cost."""
     out = [scaled_term(t) if t.scope.per == "knot" else t for t in TERMS]
-    return (*out, arrival_term(structure))
+    return (*out, arrival_term(structure, shape))
 
 
 @dataclass
@@ -141,16 +145,17 @@ def _pattern(sp: ca.Sparsity) -> np.ndarray:
     return out
 
 
-def z_index(layout: Layout, knot: int) -> np.ndarray:
-    """Indices in x of z = (vec shape, pose of knot ``knot``, free globals)."""
+def z_index(layout: Layout, knot: int, shape: bool = True) -> np.ndarray:
+    """Indices in x of z = (vec shape unless not ``shape``, pose of knot ``knot``, free
+    globals)."""
     pose = layout.pose_slice.start + 3 * knot + np.arange(3)
     globs = [layout.global_index(n) for n in layout.globals]
-    return np.r_[np.arange(2 * layout.n_points), pose, globs].astype(int)
+    return np.r_[np.arange(2 * layout.n_points * shape), pose, globs].astype(int)
 
 
 def leaving_prior(lin: Linearization, x: np.ndarray, p: np.ndarray, m: int,
                   gauge_weight: float | None = None,
-                  axes: tuple[int, ...] = (2,)) -> GaussianPrior:
+                  axes: tuple[int, ...] = (2,), shape: bool = True) -> GaussianPrior:
     """The arrival cost on z at knot ``m`` when knots 0..m-1 leave the NLP solved at x.
 
     The leaving rows are those whose pattern reaches a leaving pose (their observations,
@@ -159,7 +164,8 @@ def leaving_prior(lin: Linearization, x: np.ndarray, p: np.ndarray, m: int,
     (exact: the rows of knot j reach no earlier knot), so the cost is linear in m.
     ``gauge_weight``: theta of knot 0 was fixed (the batch's gauge): it leaves as a stiff
     row ``gauge_weight (theta_0 - value)`` (``axes``: the pose coordinates x 0, y 1, theta 2
-    held so; mode P holds all three of a measured first pose).
+    held so; mode P holds all three of a measured first pose). ``shape`` False: the outline
+    is a constant (mode P): z leaves it out and its columns are ignored.
     """
     lay = lin.layout
     r, jac, _, jg = lin.at(x, p)
@@ -167,15 +173,16 @@ def leaving_prior(lin: Linearization, x: np.ndarray, p: np.ndarray, m: int,
     free_r = np.ones(len(r), dtype=bool)
     free_g = np.ones(jg.shape[0], dtype=bool)
     prior: GaussianPrior | None = None
+    constant = set() if shape else set(range(2 * lay.n_points))
     for j in range(m):
         hidden = lay.pose_slice.start + 3 * j + np.arange(3)
-        keep = z_index(lay, j + 1)
+        keep = z_index(lay, j + 1, shape)
         v = np.r_[hidden, keep]
         rows = np.flatnonzero(free_r & lin.pattern_r[:, hidden].any(axis=1))
         crows = np.flatnonzero(free_g & lin.pattern_g[:, hidden].any(axis=1))
         free_r[rows], free_g[crows] = False, False
         reach = lin.pattern_r[rows].any(axis=0) | lin.pattern_g[crows].any(axis=0)
-        beyond = sorted(set(np.flatnonzero(reach)) - set(v))
+        beyond = sorted(set(np.flatnonzero(reach)) - set(v) - constant)
         if beyond:
             raise ValueError(f"leaving rows of knot {j} reach variables {beyond} beyond "
                              "the kept ones")
@@ -183,8 +190,8 @@ def leaving_prior(lin: Linearization, x: np.ndarray, p: np.ndarray, m: int,
         if prior is not None:  # the prior so far, on z_j = (shape, q_j, globals)
             at = {int(c): i for i, c in enumerate(v)}
             m_rows = np.zeros((prior.R.shape[0], len(v)))
-            m_rows[:, [at[int(c)] for c in z_index(lay, j)]] = prior.R
-            blocks.append((m_rows, prior.residual(x[z_index(lay, j)])))
+            m_rows[:, [at[int(c)] for c in z_index(lay, j, shape)]] = prior.R
+            blocks.append((m_rows, prior.residual(x[z_index(lay, j, shape)])))
         if gauge_weight is not None and j == 0:
             row = np.zeros((len(axes), len(v)))
             row[np.arange(len(axes)), list(axes)] = gauge_weight
@@ -261,12 +268,13 @@ def shift_function(window: Window) -> ca.Function:
     nlp, lin = window.nlp, window.linearization
     lay = nlp.layout
     hidden = lay.pose_slice.start + np.arange(3)
-    keep = z_index(lay, 1)
+    keep = z_index(lay, 1, window.shape_in_prior)
+    constant = set() if window.shape_in_prior else set(range(2 * lay.n_points))
     v = np.r_[hidden, keep].tolist()
     rows = np.flatnonzero(lin.pattern_r[:, hidden].any(axis=1)).tolist()
     crows = np.flatnonzero(lin.pattern_g[:, hidden].any(axis=1)).tolist()
     reach = lin.pattern_r[rows].any(axis=0) | lin.pattern_g[crows].any(axis=0)
-    if set(np.flatnonzero(reach)) - set(v) or len(crows) not in (0, 3):
+    if set(np.flatnonzero(reach)) - set(v) - constant or len(crows) not in (0, 3):
         raise ValueError("the window's first knot is not separable as a hard (3 constraints) "
                          "or soft (none) motion knot")
     gauge = ca.MX.sym("gauge")
@@ -288,6 +296,7 @@ class Window:
 
     nlp: TactileNLP
     linearization: Linearization
+    shape_in_prior: bool = True  # z holds the shape (False: a known outline, mode P)
 
     @property
     def structure(self) -> Structure:
@@ -298,7 +307,8 @@ class Window:
         return self.nlp.structure.n_knots
 
 
-def build_window(structure: Structure) -> Window:
-    """The window NLP for a structure with ``n_knots`` = W (see the module docstring)."""
-    nlp = build(structure, window_terms(structure))
-    return Window(nlp, Linearization.of(nlp))
+def build_window(structure: Structure, shape_in_prior: bool = True) -> Window:
+    """The window NLP for a structure with ``n_knots`` = W (see the module docstring);
+    ``shape_in_prior`` False: the outline is known (mode P), the arrival cost leaves it out."""
+    nlp = build(structure, window_terms(structure, shape_in_prior))
+    return Window(nlp, Linearization.of(nlp), shape_in_prior)

@@ -113,6 +113,8 @@ def gauss_newton_functions(window: Window) -> tuple[ca.Function, ca.Function]:
     move; nu = 2 |lambda|_inf + 1, the weight of |g|_1 in the merit. ``merit(x, p) -> (f,
     |g|_1, |g|_inf)``."""
     nlp = window.nlp
+    if not window.shape_in_prior:
+        return _known_shape_functions(window)
     n, m = nlp.layout.n_x, nlp.g.shape[0]
     x, p, fixed = nlp.x, nlp.p, ca.MX.sym("fixed", n)
     free = 1 - fixed
@@ -127,6 +129,43 @@ def gauss_newton_functions(window: Window) -> tuple[ca.Function, ca.Function]:
                        [sol[:n], f, ca.norm_1(g), 2 * ca.norm_inf(sol[n:]) + 1],
                        ["x", "p", "fixed"], ["dx", "f", "g_norm1", "nu"])
     merit = ca.Function("window_merit", [x, p], [nlp.f, ca.norm_1(nlp.g), ca.norm_inf(nlp.g)],
+                        ["x", "p"], ["f", "g_norm1", "g_norm_inf"])
+    return step, merit
+
+
+def _known_shape_functions(window: Window) -> tuple[ca.Function, ca.Function]:
+    """:func:`gauss_newton_functions` for a known outline (mode P): the Jacobians only with
+    respect to the poses and free globals (the shape's 2N columns, constant, are never
+    formed: on a 99-point outline they were most of the work); dx is 0 on the shape."""
+    nlp = window.nlp
+    lay = nlp.layout
+    k = 2 * lay.n_points
+    n = lay.n_x
+    xs, xf, p = ca.MX.sym("xs", k), ca.MX.sym("xf", n - k), nlp.p
+    x = ca.MX.sym("x", n)
+    fixed = ca.MX.sym("fixed", n)
+    full = ca.vertcat(xs, xf)
+    r = nlp.residual_function()(full, p)
+    g = ca.Function("g", [nlp.x, nlp.p], [nlp.g])(full, p)
+    jr, jg = ca.jacobian(r, xf), ca.jacobian(g, xf)
+    m = g.shape[0]
+    d, e = GN_REGULARISATION
+    fr = fixed[k:]
+    free = 1 - fr
+    h = 2 * ca.mtimes(jr.T, jr)
+    grad = 2 * ca.mtimes(jr.T, r)
+    a = ca.mtimes(jg, ca.diag(free))
+    kkt = ca.blockcat([[ca.mtimes([ca.diag(free), h, ca.diag(free)]) + ca.diag(fr)
+                        + d * ca.DM.eye(n - k), a.T], [a, -e * ca.DM.eye(m)]])
+    sol = ca.solve(kkt, ca.vertcat(-free * grad, -g), "ldl")
+    inner = ca.Function("gn_inner", [xs, xf, p, fixed],
+                        [ca.vertcat(ca.DM.zeros(k), sol[: n - k]), ca.sumsqr(r), ca.norm_1(g),
+                         2 * ca.norm_inf(sol[n - k:]) + 1])
+    out = inner(x[:k], x[k:], p, fixed)
+    step = ca.Function("window_gn_step", [x, p, fixed], out, ["x", "p", "fixed"],
+                       ["dx", "f", "g_norm1", "nu"])
+    merit = ca.Function("window_merit", [nlp.x, p], [nlp.f, ca.norm_1(nlp.g),
+                                                     ca.norm_inf(nlp.g)],
                         ["x", "p"], ["f", "g_norm1", "g_norm_inf"])
     return step, merit
 
