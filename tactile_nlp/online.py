@@ -123,8 +123,8 @@ class Tracker:
     """The moving-horizon estimator of shape and pose (see the module docstring).
 
     ``steps_per_interval``: raw steps a window interval holds (default ``subsample`` plus
-    room for two dropouts, ``subsample`` with ``compiled``: the exported C program's; grown
-    when an interval needs more, except with ``compiled``)."""
+    room for two dropouts, as the exported C program's; grown when an interval needs more,
+    except with ``compiled``)."""
 
     def __init__(self, problem: Problem, window_knots: int | None = None,
                  solver: str | None = None, max_iter: int | None = None,
@@ -176,9 +176,8 @@ class Tracker:
         self.stream.keep_history = self.phase == START_UP  # the start-up batch reads them
         # raw steps a window interval holds: a knot interval with dropouts has more than
         # ``subsample``; a longer one rebuilds the windows with room for it
-        room = 0 if compiled is not None else 2 * tl.max_dropout_samples  # the C intervals
         self.k_steps = steps_per_interval or (1 if est.prediction == "single" else (
-            self.subsample + room))
+            self.subsample + 2 * tl.max_dropout_samples))
         self._turn = 0.0  # accumulated turn of the knots' contact normals, rad
         self._windows: dict[tuple, tuple[Window, WindowSolver]] = {}
         self._shift_functions: dict[int, Buffered | bool] = {}

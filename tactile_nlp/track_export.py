@@ -16,8 +16,12 @@ holds the Python tracker's updates from the same state, for comparison. The same
 serves Python: ``tactile-nlp track --compiled DIR`` loads its functions (after checking that
 the window has the exported structure, ``manifest.json``).
 
-Limits: motion terms on every interval (a contact gap would change the window's structure:
-the C program stops at one), ``prediction: integrated``, the gn solver.
+The C program reads the stream's time line as the Python tracker does (every row, with
+``in_contact``): samples counted by rounding spacings to the sample period the Python
+tracker fitted, dropouts bridged, losses held. Limits: a gap (rows missing for longer than a
+dropout) would cut an interval and change the window's structure: the C program stops at
+one; stamps jittered by more than a quarter period (the Python tracker then counts on a
+lattice) stop it too; ``prediction: integrated``, the gn solver.
 """
 
 from __future__ import annotations
@@ -113,6 +117,8 @@ def _header(window: Window, subsample: int, max_iter: int) -> str:
         f"#define TRK_N {lay.n_points} /* shape control points */",
         f"#define TRK_W {lay.n_knots} /* window knots */",
         f"#define TRK_S {subsample} /* raw rows per knot */",
+        f"#define TRK_STEPS {lay.steps_per_interval} /* raw steps a window interval holds */",
+        "#define TRK_MAX_ROWS 4096 /* rows between two knots (with and without contact) */",
         f"#define TRK_N_X {lay.n_x}", f"#define TRK_N_P {lay.n_p}", f"#define TRK_K {k}",
         f"#define TRK_POSE_OFFSET {lay.pose_slice.start}", f"#define TRK_X_C {c}",
         f"#define TRK_MAX_ITER {max_iter}", f"#define TRK_GAUGE_WEIGHT {GAUGE_WEIGHT!r}",
@@ -154,18 +160,13 @@ def _vector(path: Path, v: np.ndarray) -> None:
 
 
 def _rows_csv(samples: list[Any]) -> str:
-    lines = ["t,probe_x,probe_y,contact_x,contact_y,normal_x,normal_y"]
+    """Every row (rows without contact: nan contact and normal, in_contact 0)."""
+    lines = ["t,probe_x,probe_y,contact_x,contact_y,normal_x,normal_y,in_contact"]
     for s in samples:
-        vals = [s.t, *s.probe, *s.contact, *s.normal]
-        lines.append(",".join(repr(float(v)) for v in vals))
+        c, n = (s.contact, s.normal) if s.in_contact else ([np.nan] * 2, [np.nan] * 2)
+        vals = [s.t, *s.probe, *c, *n]
+        lines.append(",".join(repr(float(v)) for v in vals) + f",{int(bool(s.in_contact))}")
     return "\n".join(lines) + "\n"
-
-
-def _max_gap(tracker: Tracker) -> float:
-    """The largest step in t the C tracker takes (1.5 periods): it has no time line, so it
-    stops at any missing row (the Python tracker bridges a dropout, cuts at a gap)."""
-    period = tracker.stream.counter.period
-    return float("inf") if period is None else 1.5 * period
 
 
 def write_start(folder: Path, tracker: Tracker) -> None:
@@ -177,10 +178,12 @@ def write_start(folder: Path, tracker: Tracker) -> None:
                     ("lbx", lbx), ("ubx", ubx)):
         _vector(folder / f"{name}.txt", v)
     rows = tracker.stream.pending_rows()
+    tl = tracker.problem.estimation.time_line
     (folder / "state.txt").write_text(
         f"first {tracker.first}\nn_valid {tracker.n_valid}\nrows {len(rows)}\n"
-        f"max_gap {_max_gap(tracker)!r}\n")
-    np.savetxt(folder / "rows.txt", np.array([[r.t, *r.probe, *r.contact, *r.normal]
+        f"period {tracker.stream.counter.period!r}\n"
+        f"max_dropout_samples {tl.max_dropout_samples}\nmax_retreat_mm {tl.max_retreat_mm!r}\n")
+    np.savetxt(folder / "rows.txt", np.array([[r.t, *r.probe, *r.contact, *r.normal, r.on]
                                               for r in rows]), fmt="%.17g")
 
 
@@ -210,8 +213,8 @@ def export_tracker(problem: Problem, folder: Path, opt: str = DEFAULT_OPT,
         raise CodegenError(f"{problem.source}: the exported tracker is the gn solver with "
                            "prediction: integrated (online.solver, estimation.prediction)")
     log, _, _ = load_data(problem)
-    samples = [s for s in samples_of(log) if s.in_contact]
-    tracker = Tracker(problem, steps_per_interval=est.subsample)  # the C program's intervals
+    samples = samples_of(log)  # every row: the C program reads the time line too
+    tracker = Tracker(problem)
     i = 0
     while tracker.phase != TRACKING and i < len(samples):
         tracker.update(samples[i])
@@ -219,6 +222,10 @@ def export_tracker(problem: Problem, folder: Path, opt: str = DEFAULT_OPT,
     if tracker.phase != TRACKING or i >= len(samples):
         raise CodegenError(f"{problem.source}: the log ends before the tracking phase "
                            "(a revolution and a bit): nothing for the C tracker to do")
+    if tracker.stream.counter.mode != "spacing":
+        raise CodegenError(f"{problem.source}: the log's stamps jitter by more than a quarter "
+                           "period (the tracker counts samples on a lattice); the C program "
+                           "counts by spacing")
     w, _ = tracker._window(tracker.first)
     if tracker.W - 1 != len(w.structure.intervals()):
         raise CodegenError("the exported window needs a motion term on every interval")

@@ -99,3 +99,41 @@ def test_interval_steps_are_prepare_datas(square_log):
         a, b = 25 * j, 25 * (j + 1)
         steps = np.asarray(f(log.contact[a:b], log.normal[a:b + 1], log.probe[a:b + 1])).ravel()
         np.testing.assert_allclose(steps, data.steps[j].ravel(), rtol=1e-14, atol=1e-14)
+
+
+def test_the_c_tracker_reads_dropouts_and_losses_as_python(square_yaml, tmp_path: Path):
+    """A log with absent rows, rows without contact and a loss after the start-up: the C
+    program bridges and holds them as the Python tracker does (the same estimates)."""
+    if not any(shutil.which(c) for c in ("cc", "gcc", "clang")):
+        pytest.skip("no C compiler")
+    from tactile_nlp.contact_log import ContactLog, save_csv
+
+    log, _, _ = load_data(load_problem(square_yaml, SMALL))
+    n = len(log)
+    on = np.ones(n, dtype=bool)
+    on[[2105, 2106, 2300]] = False  # dropouts of rows present without contact
+    on[2200:2212] = False  # a loss: the probe backs off 3 mm
+    probe = log.probe.copy()
+    probe[2200:2212] += 3.0 * log.normal[2199]
+    contact, normal = log.contact.copy(), log.normal.copy()
+    contact[~on] = normal[~on] = np.nan
+    keep = np.ones(n, dtype=bool)
+    keep[[1950, 2010, 2011, 2012, 2400]] = False  # absent rows: single and a burst
+    doctored = ContactLog(log.t[keep], probe[keep], contact[keep], normal[keep],
+                          log.true_pose[keep], in_contact=on[keep])
+    save_csv(doctored, tmp_path / "log.csv")
+    (tmp_path / "p.yaml").write_text(
+        "object: {polygon: [[-50, -50], [50, -50], [50, 50], [-50, 50]]}\n"
+        "probe: {radius: 5.0}\ndata: {log: log.csv}\n"
+        "estimation: {subsample: 10, physics: {c: known, mu_c: known}}\n"
+        "online: {window_knots: 10}\n")
+    out = tmp_path / "export"
+    assert main(["export-tracker", str(tmp_path / "p.yaml"), "--out", str(out)]) == 0
+    manifest = json.loads((out / "manifest.json").read_text())
+    assert manifest["start"]["sample"] < 1900  # the faults come after the start-up
+    c = _table(run_driver(out, tmp_path / "out"))
+    py = _table(out / "reference" / "track.csv")
+    assert len(c) == len(py) > 50
+    np.testing.assert_array_equal(c["knot"], py["knot"])
+    cols = ["x", "y", "theta", "c"] + [f"s{i}_{a}" for i in range(8) for a in "xy"]
+    assert max(np.max(np.abs(c[k] - py[k])) for k in cols) < 1e-6  # mm, rad

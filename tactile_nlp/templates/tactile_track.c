@@ -4,17 +4,21 @@
  *   START_DIR holds the tracker's state when the tracking phase began (written by
  *   `tactile-nlp export-tracker`): x.txt (window solution), p.txt (window parameters:
  *   data, weights, arrival cost), lbx.txt, ubx.txt (bounds: the gauge, a free c),
- *   state.txt ("first", "n_valid", "rows", "max_gap" lines), rows.txt (the raw rows since
- *   the newest knot: t probe_x probe_y contact_x contact_y normal_x normal_y).
- *   SAMPLES.csv: the rest of the stream, rows in contact (t,probe_x,probe_y,contact_x,
- *   contact_y,normal_x,normal_y; a header line).
+ *   state.txt ("first", "n_valid", "rows", "period", "max_dropout_samples",
+ *   "max_retreat_mm" lines), rows.txt (the raw rows since the newest knot: t probe_x probe_y
+ *   contact_x contact_y normal_x normal_y in_contact).
+ *   SAMPLES.csv: the rest of the stream, every row (t,probe_x,probe_y,contact_x,contact_y,
+ *   normal_x,normal_y,in_contact; nan contact and normal without contact; a header line).
  *   OUT_DIR/track.csv: one row per update (knot, t, x, y, theta, c, iterations,
  *   update_us, s0_x, s0_y, ...): mm, rad.
  * Each knot: the window shifts (window_shift: the arrival cost of the leaving knot), the new
- * knot's raw steps (interval_steps) and predicted pose (predict) enter, and Gauss-Newton
+ * knot's raw steps (make_steps: the time line of tactile_nlp.timeline on the rows since the
+ * last knot: contact steps, dropouts bridged, losses held) and predicted pose (predict) enter,
+ * and Gauss-Newton
  * steps (window_gn_step, with the merit window_merit for the step length) solve it: the
  * same functions, the same loop as tactile_nlp.window_solvers.GaussNewtonSolver.
- * Exit code: 0 done, 2 bad input (a contact gap, which the window cannot take), 1 error. */
+ * Exit code: 0 done, 2 bad input (a gap, which the window cannot take; stamps jittered by
+ * more than a quarter period), 1 error. */
 #include <errno.h>
 #include <math.h>
 #include <stdio.h>
@@ -55,7 +59,6 @@ static void alloc_work(void) {
   grow(s, window_shift_work);
   grow(s, predict_work);
   grow(s, shape_c_work);
-  grow(s, interval_steps_work);
   g_arg = need(calloc((size_t)s[0] + 1, sizeof *g_arg));
   g_res = need(calloc((size_t)s[1] + 1, sizeof *g_res));
   g_iw = need(calloc((size_t)s[2] + 1, sizeof *g_iw));
@@ -115,9 +118,11 @@ static double state_value(const char *dir, const char *key) {
 /* the window */
 static double x[TRK_N_X], p[TRK_N_P], lbx[TRK_N_X], ubx[TRK_N_X], fixed_[TRK_N_X];
 static int first, n_valid;
-/* raw rows since the newest knot (the open interval), 7 values each */
-static double rows[TRK_S + 1][7];
-static int n_rows;
+/* raw rows since the newest knot (the open interval), 8 values each (in_contact last) */
+static double rows[TRK_MAX_ROWS][8];
+static int n_rows, on_rows; /* rows, and rows in contact after the first */
+static double period, max_retreat;
+static int max_dropout;
 
 static double *pose(int j) { return x + TRK_POSE_OFFSET + 3 * j; }
 
@@ -141,7 +146,8 @@ static void shift(void) {
   memmove(pose(0), pose(1), sizeof(double) * 3 * (TRK_W - 1));
   memmove(p + TRK_P_OBS, p + TRK_P_OBS + 4, sizeof(double) * 4 * (TRK_W - 1));
   memmove(p + TRK_P_KNOT_SCALE, p + TRK_P_KNOT_SCALE + 1, sizeof(double) * (TRK_W - 1));
-  memmove(p + TRK_P_STEPS, p + TRK_P_STEPS + 6 * TRK_S, sizeof(double) * 6 * TRK_S * (TRK_W - 2));
+  memmove(p + TRK_P_STEPS, p + TRK_P_STEPS + 6 * TRK_STEPS,
+          sizeof(double) * 6 * TRK_STEPS * (TRK_W - 2));
   first += 1;
   n_valid -= 1;
   if (first == 1) { /* the gauge (theta of knot 0) left with it */
@@ -150,35 +156,89 @@ static void shift(void) {
   }
 }
 
-/* A knot at the last raw row: its data, its predicted pose. */
-static void add_knot(void) {
-  double steps[6 * TRK_S], contact[2 * TRK_S], normal[2 * (TRK_S + 1)], probe[2 * (TRK_S + 1)];
-  for (int i = 0; i <= TRK_S; ++i) { /* column-major (rows x 2) inputs */
-    if (i < TRK_S) {
-      contact[i] = rows[i][3];
-      contact[TRK_S + i] = rows[i][4];
-    }
-    normal[i] = rows[i][5];
-    normal[TRK_S + 1 + i] = rows[i][6];
-    probe[i] = rows[i][1];
-    probe[TRK_S + 1 + i] = rows[i][2];
+/* The raw steps of the rows since the last knot into steps (6 TRK_STEPS, padded), as
+ * tactile_nlp.formulation.raw_steps makes them from tactile_nlp.timeline's kinds: a contact
+ * interval one step (its contact, the bisector of its normals, the probe step); a dropout
+ * (at most max_dropout samples without contact, the probe not backed away by more than
+ * max_retreat) one step a sample period, contact and normal interpolated between the two
+ * contacts, the probe's displacement split; a loss nothing. Returns the steps, or -1 if
+ * they do not fit the window. */
+static int make_steps(double *steps) {
+  static double lattice[TRK_MAX_ROWS];
+  static int periods[TRK_MAX_ROWS];
+  int m = 0;
+  lattice[0] = 0.0;
+  for (int i = 0; i + 1 < n_rows; ++i) {
+    int c = (int)rint((rows[i + 1][0] - rows[i][0]) / period);
+    periods[i] = c < 1 ? 1 : c;
+    lattice[i + 1] = lattice[i] + periods[i];
   }
-  const double *in[3] = {contact, normal, probe};
-  double *out[1] = {steps};
-  call(interval_steps, "interval_steps", 3, in, 1, out);
+  for (int a = 0, b = 1; b < n_rows; ++b) {
+    if (rows[b][7] == 0.0) continue;
+    const double *ra = rows[a], *rb = rows[b];
+    if (b == a + 1 && periods[a] == 1) { /* a contact interval */
+      if (m >= TRK_STEPS) return -1;
+      double sx = ra[5] + rb[5], sy = ra[6] + rb[6], len = sqrt(sx * sx + sy * sy);
+      double st[6] = {ra[3], ra[4], sx / len, sy / len, rb[1] - ra[1], rb[2] - ra[2]};
+      memcpy(steps + 6 * m++, st, sizeof st);
+    } else {
+      int missing = (int)(lattice[b] - lattice[a]) - 1;
+      double retreat = 0.0;
+      for (int i = a + 1; i < b; ++i) {
+        double d = (rows[i][1] - ra[1]) * ra[5] + (rows[i][2] - ra[2]) * ra[6];
+        if (d > retreat) retreat = d;
+      }
+      if (missing <= max_dropout && retreat <= max_retreat) { /* a dropout: bridged */
+        double span = lattice[b] - lattice[a];
+        for (int i = a; i < b; ++i)
+          for (int k = 0; k < periods[i]; ++k) {
+            if (m >= TRK_STEPS) return -1;
+            double u = lattice[i] + k, fc = (u - lattice[a]) / span;
+            double fn = (u + 0.5 - lattice[a]) / span;
+            double nx = ra[5] + fn * (rb[5] - ra[5]), ny = ra[6] + fn * (rb[6] - ra[6]);
+            double len = hypot(nx, ny);
+            if (len > 1e-9) {
+              nx /= len;
+              ny /= len;
+            } else {
+              nx = ra[5];
+              ny = ra[6];
+            }
+            double st[6] = {ra[3] + fc * (rb[3] - ra[3]), ra[4] + fc * (rb[4] - ra[4]), nx, ny,
+                            (rows[i + 1][1] - rows[i][1]) / periods[i],
+                            (rows[i + 1][2] - rows[i][2]) / periods[i]};
+            memcpy(steps + 6 * m++, st, sizeof st);
+          }
+      } /* else a loss: nothing pushes (a gap was refused when its row came) */
+    }
+    a = b;
+  }
+  for (int k = m; k < TRK_STEPS; ++k) { /* padding: no probe displacement, no motion */
+    double pad[6] = {0.0, 0.0, 1.0, 0.0, 0.0, 0.0};
+    memcpy(steps + 6 * k, pad, sizeof pad);
+  }
+  return m;
+}
+
+/* A knot at the last raw row: its data, its predicted pose. Returns 0, or -1 if its raw
+ * steps do not fit the window. */
+static int add_knot(void) {
+  double steps[6 * TRK_STEPS];
+  if (make_steps(steps) < 0) return -1;
   if (n_valid == TRK_W) shift();
   int j = n_valid; /* the new knot's place in the window */
-  memcpy(p + TRK_P_STEPS + 6 * TRK_S * (j - 1), steps, sizeof steps);
+  memcpy(p + TRK_P_STEPS + 6 * TRK_STEPS * (j - 1), steps, sizeof steps);
   double c = shape_c_of(), mu = p[TRK_P_MU], q[3];
   const double *pin[4] = {pose(j - 1), &c, &mu, steps};
   double *pout[1] = {q};
   call(predict, "predict", 4, pin, 1, pout);
   for (int k = j; k < TRK_W; ++k) { /* the new knot, and the padding after it */
     memcpy(pose(k), q, sizeof q);
-    memcpy(p + TRK_P_OBS + 4 * k, &rows[TRK_S][3], sizeof(double) * 4);
+    memcpy(p + TRK_P_OBS + 4 * k, &rows[n_rows - 1][3], sizeof(double) * 4);
   }
   p[TRK_P_KNOT_SCALE + j] = 1.0;
   n_valid += 1;
+  return 0;
 }
 
 static double clip(double v, double lo, double hi) { return v < lo ? lo : (v > hi ? hi : v); }
@@ -238,13 +298,20 @@ int main(int argc, char **argv) {
   first = (int)state_value(start, "first");
   n_valid = (int)state_value(start, "n_valid");
   n_rows = (int)state_value(start, "rows");
-  double max_gap = state_value(start, "max_gap");
-  if (n_rows < 1 || n_rows > TRK_S) {
-    fprintf(stderr, "tactile_track: %s/state.txt: rows %d not in 1..%d\n", start, n_rows, TRK_S);
+  period = state_value(start, "period");
+  max_dropout = (int)state_value(start, "max_dropout_samples");
+  max_retreat = state_value(start, "max_retreat_mm");
+  if (n_rows < 1 || n_rows >= TRK_MAX_ROWS || !(period > 0)) {
+    fprintf(stderr, "tactile_track: %s/state.txt: rows %d not in 1..%d or period %g\n", start,
+            n_rows, TRK_MAX_ROWS - 1, period);
     return 2;
   }
-  v = read_vector(start, "rows.txt", 7 * n_rows);
-  for (int i = 0; i < n_rows; ++i) memcpy(rows[i], v + 7 * i, sizeof rows[i]);
+  v = read_vector(start, "rows.txt", 8 * n_rows);
+  on_rows = 0;
+  for (int i = 0; i < n_rows; ++i) {
+    memcpy(rows[i], v + 8 * i, sizeof rows[i]);
+    if (i > 0 && rows[i][7] != 0.0) on_rows += 1;
+  }
 
   FILE *in = fopen(argv[2], "r");
   if (!in) {
@@ -265,23 +332,41 @@ int main(int argc, char **argv) {
   long line_no = 1;
   if (!fgets(line, sizeof line, in)) return 2; /* header */
   while (fgets(line, sizeof line, in)) {
-    double r[7];
+    double r[8];
     line_no += 1;
-    if (sscanf(line, "%lf,%lf,%lf,%lf,%lf,%lf,%lf", &r[0], &r[1], &r[2], &r[3], &r[4], &r[5],
-               &r[6]) != 7) {
-      fprintf(stderr, "tactile_track: %s, line %ld: expected 7 numbers\n", argv[2], line_no);
+    if (sscanf(line, "%lf,%lf,%lf,%lf,%lf,%lf,%lf,%lf", &r[0], &r[1], &r[2], &r[3], &r[4],
+               &r[5], &r[6], &r[7]) != 8) {
+      fprintf(stderr, "tactile_track: %s, line %ld: expected 8 numbers\n", argv[2], line_no);
       return 2;
     }
-    if (r[0] - rows[n_rows - 1][0] > max_gap) {
-      fprintf(stderr, "tactile_track: %s, line %ld: a contact gap (t %g after %g): the "
-              "exported window has a motion term on every interval; track in Python\n",
-              argv[2], line_no, r[0], rows[n_rows - 1][0]);
+    double ratio = (r[0] - rows[n_rows - 1][0]) / period;
+    int samples = (int)rint(ratio);
+    if (samples - 1 > max_dropout) {
+      fprintf(stderr, "tactile_track: %s, line %ld: a contact gap (t %g after %g, %d samples "
+              "missing): it cuts the interval, which the exported window cannot take; track in "
+              "Python\n", argv[2], line_no, r[0], rows[n_rows - 1][0], samples - 1);
+      return 2;
+    }
+    if (fabs(ratio - (samples < 1 ? 1 : samples)) > 0.25) {
+      fprintf(stderr, "tactile_track: %s, line %ld: a spacing of %.3g periods: stamps "
+              "jittered by more than a quarter period are counted on a lattice; track in "
+              "Python\n", argv[2], line_no, ratio);
+      return 2;
+    }
+    if (n_rows >= TRK_MAX_ROWS) {
+      fprintf(stderr, "tactile_track: %s, line %ld: more than %d rows between two knots\n",
+              argv[2], line_no, TRK_MAX_ROWS);
       return 2;
     }
     memcpy(rows[n_rows++], r, sizeof r);
-    if (n_rows <= TRK_S) continue;
+    if (r[7] != 0.0) on_rows += 1;
+    if (on_rows < TRK_S) continue;
     double t0 = now_us();
-    add_knot();
+    if (add_knot()) {
+      fprintf(stderr, "tactile_track: %s, line %ld: the knot interval has more raw steps than "
+              "the window's %d\n", argv[2], line_no, TRK_STEPS);
+      return 2;
+    }
     int it = solve();
     double us = now_us() - t0;
     const double *q = pose(n_valid - 1);
@@ -289,8 +374,9 @@ int main(int argc, char **argv) {
             q[1], q[2], shape_c_of(), it, us);
     for (int i = 0; i < TRK_N; ++i) fprintf(out, ",%.17g,%.17g", x[i], x[TRK_N + i]);
     fprintf(out, "\n");
-    memcpy(rows[0], rows[TRK_S], sizeof rows[0]);
+    memcpy(rows[0], rows[n_rows - 1], sizeof rows[0]);
     n_rows = 1;
+    on_rows = 0;
   }
   fclose(out);
   fclose(in);
