@@ -73,7 +73,8 @@ def push_table(p: dict) -> list[str]:
            f"{len(rows)} of the 67 MIT pushes (every {p['every']}th of the sorted file list), "
            "each `tactile-nlp import mit-push` (mode P, the first recorded pose as "
            "initial_guess.pose, the importer's estimator settings), `solve` and `track` "
-           "(W = 20, gn, as fast as possible; W = the knots for a push with fewer). Translation RMSE against the Vicon at the knots; "
+           "(W = 20, gn, as fast as possible; W = the knots for a push with fewer). "
+           "Translation RMSE against the Vicon at the knots; "
            "update: compute time of each window update (no start-up in mode P).", "",
            "| shape | pushes | batch RMSE median (mm) | online RMSE median (mm) | online / batch "
            "(median ratio) | update p50 / p99 (ms) | tracks exit 0 |",

@@ -18,7 +18,7 @@ lattice; both are fitted online (:class:`StreamCounter`): the period is the batc
 batch's when stamps jitter by less than 1/4 period: then both give the same knots and
 steps); ``lattice`` fits t = t0 + k P on the rows so far (the batch's start search) and
 refits it on the last 2,000 rows every 25 rows, each row taking the nearest free lattice
-index; ``auto`` counts by spacing until a spacing is not within 1/4 period of a whole
+index; ``auto`` counts by spacing until a spacing is further than 0.45 period from a whole
 number, then by the lattice fitted to the rows counted so far. Rows already counted are
 never recounted, so on heavily jittered logs an online count can differ from the batch's
 (which sees the whole log) by a sample here and there.
@@ -35,9 +35,16 @@ from tactile_nlp.contact_log import ContactLog
 from tactile_nlp.formulation import prepare_data
 from tactile_nlp.timeline import _lattice_start, classify, nominal_period
 
-PERIOD_ROWS = 100  # rows after which the sample period is frozen
-_CLEAR = 0.25  # auto: a spacing further than this (periods) from whole switches to the lattice
+PERIOD_ROWS = 1000  # rows after which the sample period is frozen
+LATTICE_ROWS = 300  # rows the lattice search reads (the batch's); until then it is redone
+# auto: a spacing further than this (periods) from a whole number switches to the lattice
+# (rounding is exact up to 0.5; the batch's auto looks at 0.25 over the whole log, and with
+# stamps jittered by up to +-0.2 period it keeps spacing: so does this)
+_CLEAR = 0.45
 _REFIT_EVERY, _REFIT_ROWS = 25, 2000  # the lattice: refitted every 25 rows on the last 2,000
+_MIN_FIT_ROWS = 100  # rows before the first refit
+_MAX_DRIFT = 0.01  # before the lattice settles, a refit moving its period further is not used
+_SEARCH_RANGE = 0.03  # the lattice search's range about the mean spacing (the batch's)
 NORMAL_TOL = 1e-3  # a contact row's |normal| must be within this of 1
 
 
@@ -86,6 +93,7 @@ class StreamCounter:
         self.mode = "lattice" if counting == "lattice" else "spacing"
         self._hist: deque[tuple[int, float]] = deque(maxlen=_REFIT_ROWS)
         self._lattice: tuple[float, float] | None = None  # (P, t0)
+        self._settled = False  # the lattice was searched on LATTICE_ROWS rows
         self._since_fit = 0
 
     def observe(self, t: float) -> None:
@@ -103,13 +111,21 @@ class StreamCounter:
             self.period = nominal_period(np.array(self._first))
         if not self._hist:
             self._hist.append((0, float(t[0])))
+        if self.mode == "lattice" and not self._settled:  # search again on more rows
+            self._start_lattice()
         out = np.empty(len(t) - 1, dtype=np.int64)
         for i in range(1, len(t)):
             k_prev, t_prev = self._hist[-1]
-            out[i - 1] = self._next(float(t[i]), k_prev, t_prev) - k_prev
+            k = self._next(float(t[i]), k_prev, t_prev, movable=i >= 2)
+            if self._hist[-2][0] != k_prev:  # the previous row moved down one (this piece's)
+                out[i - 2] -= 1
+                k_prev -= 1
+            out[i - 1] = k - k_prev
         return out
 
-    def _next(self, t: float, k_prev: int, t_prev: float) -> int:
+    def _next(self, t: float, k_prev: int, t_prev: float, movable: bool) -> int:
+        """The index of the row at ``t``; appends it to the history. A lattice collision
+        is resolved as the batch does (the earlier row down one, if free and ``movable``)."""
         p = float(self.period)
         if self.mode == "spacing":
             r = (t - t_prev) / p
@@ -123,7 +139,17 @@ class StreamCounter:
         if self._lattice is None:
             self._start_lattice()
         pl, t0 = self._lattice
-        k = max(int(np.rint((t - t0) / pl)), k_prev + 1)
+        u = (t - t0) / pl
+        k = int(np.rint(u))
+        if k <= k_prev:
+            u_prev = (t_prev - t0) / pl
+            free = movable and (len(self._hist) < 2 or k_prev - 1 > self._hist[-2][0])
+            down = abs(u_prev - (k_prev - 1)) + abs(u - k_prev)
+            if free and down < abs(u_prev - k_prev) + abs(u - (k_prev + 1)):
+                self._hist[-1] = (k_prev - 1, t_prev)
+                k = k_prev
+            else:
+                k = k_prev + 1
         self._hist.append((k, t))
         self._since_fit += 1
         if self._since_fit >= _REFIT_EVERY:
@@ -131,20 +157,46 @@ class StreamCounter:
         return k
 
     def _start_lattice(self) -> None:
-        """The batch's lattice search on the first rows (k = 0 at the stream's first row),
-        or, with fewer than 20, the period from the first row."""
-        first = np.array(self._first)
+        """The lattice on the first rows (k = 0 at the stream's first row): the batch's
+        search (:func:`~tactile_nlp.timeline._lattice_start`) on the first LATTICE_ROWS
+        rows; on fewer, where its refit leaves the search's range, the mean spacing at the
+        phase with the fewest irregular intervals (few rows make the refit unstable)."""
+        first = np.array(self._first[:LATTICE_ROWS])
+        self._settled = len(first) >= LATTICE_ROWS
         if len(first) >= 20:
-            self._lattice = _lattice_start(first, float(self.period))
+            # the mean spacing: jittered stamps bias the median, a few missing rows (< 3 %,
+            # inside the search's range) bias this less
+            p0 = float(first[-1] - first[0]) / (len(first) - 1)
+            p, t0 = _lattice_start(first, p0)
+            if not self._settled and abs(p / p0 - 1.0) > _SEARCH_RANGE:
+                tt = first - first[0]
+                phases = np.arange(32) / 32.0 - 0.5
+                bad = [np.sum(np.diff(np.rint(tt / p0 - ph)) != 1) for ph in phases]
+                p, t0 = p0, float(first[0]) + p0 * float(phases[int(np.argmin(bad))])
         else:
-            self._lattice = (float(self.period), self._hist[0][1])
+            p, t0 = float(self.period), self._hist[0][1]
+        self.period = p  # the lattice's period from now on (the drift guard's reference)
+        self._frozen = self._frozen or self._settled
+        # the last row counted keeps its index: the lattice moves by whole periods to it;
+        # the rows counted so far, on it, are the refits' history (a long baseline)
+        k_last, t_last = self._hist[-1]
+        t0 += p * (int(np.rint((t_last - t0) / p)) - k_last)
+        self._lattice = (p, t0)
+        seen = np.array([v for v in self._first if v < t_last])
+        k = np.rint((seen - t0) / p).astype(np.int64)
+        k = np.minimum(k, k_last - len(k) + np.arange(len(k)))  # all before k_last
+        self._hist = deque([*zip(k.tolist(), seen.tolist()), (k_last, t_last)],
+                           maxlen=_REFIT_ROWS)
+        self._since_fit = 0
 
     def _fit(self) -> None:
-        """Refit (P, t0) by least squares on the last rows (a slowly drifting clock)."""
-        if len(self._hist) >= 20:
+        """Refit (P, t0) by least squares on the last rows (a slowly drifting clock), kept
+        only while P stays within ``_MAX_DRIFT`` of the nominal period."""
+        if len(self._hist) >= _MIN_FIT_ROWS:
             k, t = (np.array(v, dtype=float) for v in zip(*self._hist))
             p, t0 = np.polyfit(k, t, 1)
-            self._lattice = (float(p), float(t0))
+            if self._settled or abs(p / float(self.period) - 1.0) <= _MAX_DRIFT:
+                self._lattice = (float(p), float(t0))
         self._since_fit = 0
 
 

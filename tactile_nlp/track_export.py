@@ -20,8 +20,8 @@ The C program reads the stream's time line as the Python tracker does (every row
 ``in_contact``): samples counted by rounding spacings to the sample period the Python
 tracker fitted, dropouts bridged, losses held. Limits: a gap (rows missing for longer than a
 dropout) would cut an interval and change the window's structure: the C program stops at
-one; stamps jittered by more than a quarter period (the Python tracker then counts on a
-lattice) stop it too; ``prediction: integrated``, the gn solver.
+one; a spacing further than 0.45 period from a whole number (the Python tracker then
+counts on a lattice) stops it too; ``prediction: integrated``, the gn solver.
 """
 
 from __future__ import annotations
@@ -223,7 +223,7 @@ def export_tracker(problem: Problem, folder: Path, opt: str = DEFAULT_OPT,
         raise CodegenError(f"{problem.source}: the log ends before the tracking phase "
                            "(a revolution and a bit): nothing for the C tracker to do")
     if tracker.stream.counter.mode != "spacing":
-        raise CodegenError(f"{problem.source}: the log's stamps jitter by more than a quarter "
+        raise CodegenError(f"{problem.source}: the log's stamps jitter by more than 0.45 "
                            "period (the tracker counts samples on a lattice); the C program "
                            "counts by spacing")
     w, _ = tracker._window(tracker.first)

@@ -112,16 +112,21 @@ def test_the_tracker_reads_the_log_as_the_batch(square_log):
 
 def test_heavier_jitter_is_counted_on_a_lattice():
     """Stamps jittered by +-0.45 period: the online lattice counts no missing sample where
-    none is missing (rounding spacings would find many)."""
+    none is missing (rounding spacings would find many; on the rough engine logs the online
+    count differs from the batch's in 0-3 of 17,000 intervals, all in the first 300)."""
     rng = np.random.default_rng(0)
     k = np.arange(3000)
     t = 0.02 * (k + rng.uniform(-0.45, 0.45, len(k)))
     c = StreamCounter("auto")
-    for v in t[:200]:
-        c.observe(v)
-    counts = np.concatenate([c.counts(t[i : i + 45]) for i in range(0, 2955, 44)])
+    counts = []
+    for i in range(0, 2955, 44):  # knot pieces of 44 intervals, as the tracker counts them
+        for v in t[i + (i > 0) : i + 45]:
+            c.observe(v)
+        counts.append(c.counts(t[i : i + 45]))
+    counts = np.concatenate(counts)
     assert c.mode == "lattice"
-    assert np.sum(counts != 1) <= 2  # the switch itself may miscount one sample
+    assert np.sum(counts[300:] != 1) == 0  # once the lattice is searched on 300 rows
+    assert np.sum(counts != 1) <= 3  # before, a few samples may be miscounted
 
 
 @pytest.mark.parametrize("fault", ["duplicate", "out_of_order", "nan", "bad_normal"])

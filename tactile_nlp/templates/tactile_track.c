@@ -17,8 +17,8 @@
  * and Gauss-Newton
  * steps (window_gn_step, with the merit window_merit for the step length) solve it: the
  * same functions, the same loop as tactile_nlp.window_solvers.GaussNewtonSolver.
- * Exit code: 0 done, 2 bad input (a gap, which the window cannot take; stamps jittered by
- * more than a quarter period), 1 error. */
+ * Exit code: 0 done, 2 bad input (a gap, which the window cannot take; a spacing further
+ * than 0.45 period from whole: the Python tracker then counts on a lattice), 1 error. */
 #include <errno.h>
 #include <math.h>
 #include <stdio.h>
@@ -347,10 +347,10 @@ int main(int argc, char **argv) {
               "Python\n", argv[2], line_no, r[0], rows[n_rows - 1][0], samples - 1);
       return 2;
     }
-    if (fabs(ratio - (samples < 1 ? 1 : samples)) > 0.25) {
+    if (fabs(ratio - (samples < 1 ? 1 : samples)) > 0.45) {
       fprintf(stderr, "tactile_track: %s, line %ld: a spacing of %.3g periods: stamps "
-              "jittered by more than a quarter period are counted on a lattice; track in "
-              "Python\n", argv[2], line_no, ratio);
+              "jittered this much are counted on a lattice; track in Python\n", argv[2],
+              line_no, ratio);
       return 2;
     }
     if (n_rows >= TRK_MAX_ROWS) {
