@@ -99,9 +99,14 @@ def test_follow_a_file_as_it_is_written(written):
     # behind the writer: publication (wall) minus the stamp of the knot's last row
     rows = (d / "out" / "track.csv").read_text().splitlines()
     head = rows[0].split(",")
-    it, iw = head.index("t"), head.index("wall_s")
-    behind = np.array([float(r.split(",")[iw]) - float(r.split(",")[it]) for r in rows[1:]])
-    assert np.all(behind > 0) and np.median(behind) < 0.2  # loaded machine: lenient
+    it, iw, il = head.index("t"), head.index("wall_s"), head.index("latency_ms")
+    cells = [r.split(",") for r in rows[1:]]
+    behind = np.array([float(c[iw]) - float(c[it]) for c in cells])
+    busy = sum(float(c[il]) for c in cells) / 1e3
+    # published after the row was written, and never further behind than the tracker's own
+    # compute time (the follower does not wait while rows are there; the time it takes
+    # depends on the machine: results/online.md measures it)
+    assert np.all(behind > 0) and behind[-1] < busy + 0.5
 
 
 def test_follow_stdin_and_sigterm_end_with_results(written):
