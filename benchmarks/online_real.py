@@ -70,7 +70,9 @@ def push_table(p: dict) -> list[str]:
     if not rows:
         return ["## Real pushes, mode P online", "", p.get("note", "")]
     out = ["## Real pushes, mode P online", "",
-           f"{len(rows)} of the 67 MIT pushes (every {p['every']}th of the sorted file list), "
+           f"{len(rows)} of the 67 MIT pushes (the first {len(rows)} of every {p['every']}"
+           f"{'nd' if p['every'] == 2 else 'th'} push of the sorted file list; shapes "
+           f"{', '.join(sorted({r['shape'] for r in rows}))}), "
            "each `tactile-nlp import mit-push` (mode P, the first recorded pose as "
            "initial_guess.pose, the importer's estimator settings), `solve` and `track` "
            "(W = 20, gn, as fast as possible; W = the knots for a push with fewer). "
