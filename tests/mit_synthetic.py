@@ -104,5 +104,5 @@ def shared_dir() -> Path:
     env = os.environ.get("TACTILE_SHARED")
     if env:
         return Path(env)
-    beside = Path(__file__).resolve().parents[2].parent / "shared"
+    beside = Path(__file__).resolve().parents[1].parent / "shared"
     return beside if beside.is_dir() else Path("/work/shared")
