@@ -30,7 +30,7 @@ from typing import Any
 
 import numpy as np
 
-from tactile_nlp.model.geometry import closest_boundary_point, point_set_diameter, polygon_perimeter
+from tactile_nlp.model.geometry import point_set_diameter, polygon_perimeter
 
 SHAPE_FACTOR = 5.0
 TRAVEL_FACTOR = 4.0
@@ -84,6 +84,39 @@ def _diameter(points: np.ndarray) -> float:
     return point_set_diameter(p) if len(p) else 0.0
 
 
+def _arc_positions(shape: np.ndarray, poses: np.ndarray, contact: np.ndarray,
+                   chunk: int = 20_000) -> np.ndarray:
+    """(T,) arc length (mm, from the first control point) of each knot's contact projected
+    on the outline in its pose's object frame: the closest boundary point (the first
+    closest edge, as :func:`closest_boundary_point`), placed on the first edge that holds
+    it. Vectorised over the knots in chunks (one Python iteration per knot took 16 s at
+    T = 100,000)."""
+    nxt = np.roll(shape, -1, axis=0)
+    e = nxt - shape
+    seg = np.hypot(e[:, 0], e[:, 1])
+    start = np.r_[0.0, np.cumsum(seg)[:-1]]
+    len2 = e[:, 0] ** 2 + e[:, 1] ** 2
+    out = np.empty(len(poses))
+    for lo in range(0, len(poses), chunk):
+        q, c = poses[lo:lo + chunk], contact[lo:lo + chunk]
+        cs, sn = np.cos(q[:, 2]), np.sin(q[:, 2])
+        d = c - q[:, :2]
+        px = (cs * d[:, 0] + sn * d[:, 1])[:, None]
+        py = (-sn * d[:, 0] + cs * d[:, 1])[:, None]
+        u = np.fmin(np.fmax(((px - shape[:, 0]) * e[:, 0] + (py - shape[:, 1]) * e[:, 1])
+                            / len2, 0.0), 1.0)
+        qx, qy = shape[:, 0] + u * e[:, 0], shape[:, 1] + u * e[:, 1]
+        dist = np.sqrt((px - qx) ** 2 + (py - qy) ** 2)
+        rows = np.arange(len(q))
+        k = np.argmin(dist, axis=1)  # the first closest edge
+        bx, by = qx[rows, k][:, None], qy[rows, k][:, None]
+        on = (np.hypot(bx - shape[:, 0], by - shape[:, 1])
+              + np.hypot(bx - nxt[:, 0], by - nxt[:, 1]) - seg)
+        i = np.argmin(on, axis=1)
+        out[lo:lo + chunk] = start[i] + np.hypot(bx[:, 0] - shape[i, 0], by[:, 0] - shape[i, 1])
+    return out
+
+
 def outline_coverage(shape: np.ndarray, poses: np.ndarray, contact: np.ndarray,
                      max_step_mm: float | None = None) -> float:
     """Fraction (0-1) of the outline's perimeter the contacts touched: each knot's contact,
@@ -95,28 +128,18 @@ def outline_coverage(shape: np.ndarray, poses: np.ndarray, contact: np.ndarray,
     perim = float(polygon_perimeter(shape))
     if not np.isfinite(perim) or perim <= 0:
         return 0.0
-    nxt = np.roll(shape, -1, axis=0)
-    seg = np.hypot(*(nxt - shape).T)
-    start = np.r_[0.0, np.cumsum(seg)[:-1]]
-    s = np.zeros(len(poses))
-    for k, (c, q) in enumerate(zip(contact, poses)):
-        cs, sn = np.cos(q[2]), np.sin(q[2])
-        d = c - q[:2]
-        p = np.array([cs * d[0] + sn * d[1], -sn * d[0] + cs * d[1]])
-        b, _, _ = closest_boundary_point(p, shape)
-        i = int(np.argmin([np.hypot(*(b - a)) + np.hypot(*(b - e)) - ln
-                           for a, e, ln in zip(shape, nxt, seg)]))
-        s[k] = start[i] + np.hypot(*(b - shape[i]))
+    s = _arc_positions(shape, np.asarray(poses, dtype=float), np.asarray(contact, dtype=float))
     step = (s[1:] - s[:-1] + perim / 2) % perim - perim / 2  # shortest signed arc
     limit = max_step_mm or max(1.0, 3.0 * float(np.median(np.abs(step)))) if len(step) else 1.0
     bins = np.zeros(720, dtype=bool)  # the perimeter in 720 arcs
-    for a, d in zip(s[:-1], step):
-        if abs(d) <= limit:
-            lo, hi = sorted((a, a + d))
-            idx = np.arange(int(np.floor(lo / perim * 720)), int(np.ceil(hi / perim * 720)) + 1)
-            bins[idx % 720] = True
-    for a in s:  # every contact touches at least its own arc
-        bins[int(a / perim * 720) % 720] = True
+    kept = np.abs(step) <= limit
+    a, d = s[:-1][kept], step[kept]
+    lo = np.floor(np.minimum(a, a + d) / perim * 720).astype(np.int64)
+    hi = np.ceil(np.maximum(a, a + d) / perim * 720).astype(np.int64)
+    span = np.minimum(hi - lo, 720)
+    for off in range(int(span.max()) + 1 if len(span) else 0):  # bins lo .. hi of each step
+        bins[(lo[span >= off] + off) % 720] = True
+    bins[(s / perim * 720).astype(np.int64) % 720] = True  # every contact: its own arc
     return float(bins.mean())
 
 

@@ -98,3 +98,30 @@ def test_coverage_of_one_side_and_of_a_revolution(square):
     c, s = np.cos(0.7), np.sin(0.7)
     world = data.contact @ np.array([[c, s], [-s, c]]) + q[:, :2]
     assert outline_coverage(square, q, world) == pytest.approx(0.2, abs=0.01)
+
+
+def test_arc_positions_match_the_closest_boundary_point_knot_by_knot():
+    """The vectorised projection of the contacts on the outline gives, knot by knot, the
+    arc position of :func:`closest_boundary_point` (placed on the first edge holding it)."""
+    from tactile_nlp.estimate.plausibility import _arc_positions
+    from tactile_nlp.model.geometry import closest_boundary_point
+
+    rng = np.random.default_rng(3)
+    ang = np.sort(rng.uniform(0, 2 * np.pi, 7))
+    shape = np.column_stack([40 * np.cos(ang), 30 * np.sin(ang)])
+    poses = np.column_stack([rng.normal(0, 5, (50, 2)), rng.normal(0, 1, 50)])
+    contact = rng.normal(0, 40, (50, 2))
+    nxt = np.roll(shape, -1, axis=0)
+    seg = np.hypot(*(nxt - shape).T)
+    start = np.r_[0.0, np.cumsum(seg)[:-1]]
+    want = []
+    for c, q in zip(contact, poses):
+        cs, sn = np.cos(q[2]), np.sin(q[2])
+        d = c - q[:2]
+        b, _, _ = closest_boundary_point(np.array([cs * d[0] + sn * d[1],
+                                                   -sn * d[0] + cs * d[1]]), shape)
+        i = int(np.argmin([np.hypot(*(b - a)) + np.hypot(*(b - e)) - ln
+                           for a, e, ln in zip(shape, nxt, seg)]))
+        want.append(start[i] + np.hypot(*(b - shape[i])))
+    got = _arc_positions(shape, poses, contact, chunk=16)  # several chunks
+    np.testing.assert_allclose(got, want, rtol=0, atol=1e-9)
