@@ -3,8 +3,8 @@
 One ``estimate()`` of the square (N = 8, hard) at T knots in this process; each phase of
 the pipeline (data, symbolic build, nlpsol, IPOPT solve, plausibility checks, posterior
 covariance) is wrapped: resident memory (VmRSS) before and after it, and the peak inside it
-(VmHWM, reset before the phase through /proc/self/clear_refs). Then the symbolic build
-again, step by step (the terms' values and placed Jacobians, J^T, its transpose, J^T J),
+(VmHWM, reset before the phase through /proc/self/clear_refs). Then, in a fresh process,
+the symbolic build step by step (the terms' values and placed Jacobians, J^T, its transpose, J^T J),
 resident memory after each step.
 
 Usage: ``python benchmarks/memory_phases.py [--T 20000] [--out results/memory.md]``
@@ -13,7 +13,9 @@ Usage: ``python benchmarks/memory_phases.py [--T 20000] [--out results/memory.md
 from __future__ import annotations
 
 import argparse
+import json
 import os
+import subprocess
 import sys
 import time
 from pathlib import Path
@@ -126,13 +128,23 @@ def markdown(T: int, rows: list[dict[str, Any]], steps: list[tuple[str, float, i
     return "\n".join(lines) + "\n"
 
 
+def _fresh(T: int, part: str) -> Any:
+    """One part in a fresh process (so that its memory is not what the other freed)."""
+    cmd = [sys.executable, str(Path(__file__).resolve()), "--T", str(T), "--part", part]
+    res = subprocess.run(cmd, capture_output=True, text=True, check=True)
+    return json.loads(res.stdout.strip().splitlines()[-1])
+
+
 def main() -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--T", type=int, default=20000)
     ap.add_argument("--out", type=Path, default=ROOT / "results" / "memory.md")
+    ap.add_argument("--part", choices=("phases", "steps"), help=argparse.SUPPRESS)
     a = ap.parse_args()
-    rows = phases(a.T)
-    steps = build_steps(a.T)
+    if a.part:  # one part in this (fresh) process, as JSON on the last line
+        print(json.dumps(phases(a.T) if a.part == "phases" else build_steps(a.T)))
+        return 0
+    rows, steps = (_fresh(a.T, part) for part in ("phases", "steps"))
     text = markdown(a.T, rows, steps, f"python benchmarks/memory_phases.py --T {a.T}")
     print(text)
     a.out.write_text(text)
