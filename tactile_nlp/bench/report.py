@@ -15,6 +15,7 @@ from typing import Any
 import numpy as np
 
 from tactile_nlp.base.fileio import write_text_atomic
+from tactile_nlp.bench.limit import limit_table
 
 G_TARGET_MM = 0.05  # the accuracy the peers race to (IPOPT hard reaches 0.039-0.040 mm)
 PEER_SOLVERS = ("trf", "gtsam", "ceres")
@@ -242,5 +243,5 @@ def write_markdown(path: Path, payload: dict[str, Any]) -> None:
              "", peer_table(recs), ""]
     body += [f"- {line}" for line in payload.get("skipped", [])]
     body += [f"- {line}" for line in payload["peer"]]
-    body += ["", profile_table(recs), "", marker]
+    body += ["", profile_table(recs), "", limit_table(recs), "", marker]
     write_text_atomic(path, "\n".join(body) + (notes if notes else "\n"))

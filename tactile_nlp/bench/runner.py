@@ -33,6 +33,7 @@ import numpy as np
 
 from tactile_nlp.base import interrupts
 from tactile_nlp.base.fileio import check_output_dir, write_text_atomic
+from tactile_nlp.bench.limit import dense_flop_rate
 from tactile_nlp.bench.report import (  # noqa: F401 (the bench's tables, public here)
     G_TARGET_MM,
     PEER_SOLVERS,
@@ -209,6 +210,10 @@ def run_ipopt(problem_path: Path, cfg: Config, log: Any, truth: Any) -> dict[str
         "iterations": est.total_iterations,
         "s_per_iter": solve_s / max(est.total_iterations, 1),
         "last_stage_solve_s": s.solve_s - paused,
+        "last_stage_iterations": s.iterations,
+        "derivative_calls": int(s.stats.get("n_call_nlp_grad_f", 0)),
+        "n_globals": len(est.nlp.layout.globals),
+        "flop_rate": dense_flop_rate(),  # this worker's (its BLAS threads), for the limit
         "stages": [
             f"{st.n_knots} knots, N {st.n_control_points}: {st.iterations} it, "
             f"{st.build_s + st.solve_s:.2f} s, G "
