@@ -1,6 +1,6 @@
 """How far a solve is from its limit: per configuration, the measured time per iteration
 beside an estimated floor (one derivative pass plus the flops of a structure-aware KKT
-factorisation at this machine's measured dense rate).
+factorisation at this machine's measured rate for small dense blocks).
 
 The floor's factorisation: the KKT matrix of the hard-motion NLP is block-banded along the
 pose chain (each knot's 3 pose variables and 3 motion multipliers, blocks of 6) with a
@@ -27,18 +27,20 @@ def kkt_floor_flops(n_knots: int, border: int) -> float:
     return float(n_knots) * (BLOCK**3 + 2 * BLOCK**2 * b + BLOCK * b * b)
 
 
-def dense_flop_rate(n: int = 400, repeats: int = 5) -> float:
-    """This machine's dense Cholesky rate (flop/s, n^3 / 3 flop, best of ``repeats``): an
-    optimistic rate for the small blocks of the floor."""
+def dense_flop_rate(n: int = 22, batch: int = 2000, repeats: int = 5) -> float:
+    """This machine's rate (flop/s) for the floor's kind of work: Cholesky factorisations of
+    ``batch`` small dense blocks of size n (a knot's block of 6 with a border of 16), n^3 / 3
+    flop each, best of ``repeats``. (A large dense factorisation runs 10-30 times faster per
+    flop and would make the floor unreachably low.)"""
     rng = np.random.default_rng(0)
-    a = rng.standard_normal((n, n))
-    spd = a @ a.T + n * np.eye(n)
+    a = rng.standard_normal((batch, n, n))
+    spd = a @ a.transpose(0, 2, 1) + n * np.eye(n)
     best = np.inf
     for _ in range(repeats):
         t0 = time.perf_counter()
         np.linalg.cholesky(spd)
         best = min(best, time.perf_counter() - t0)
-    return n**3 / 3.0 / best
+    return batch * n**3 / 3.0 / best
 
 
 def limit_row(rec: dict[str, Any]) -> dict[str, float] | None:
@@ -60,7 +62,8 @@ def limit_row(rec: dict[str, Any]) -> dict[str, float] | None:
 def limit_table(records: list[dict[str, Any]]) -> str:
     """Markdown: per IPOPT configuration, the last stage's s/iter beside the floor."""
     head = ("The limit (last IPOPT stage; floor = one derivative pass, measured, + the "
-            "structure-aware KKT factorisation's flops at the worker's dense Cholesky rate; "
+            "structure-aware KKT factorisation's flops at the worker's rate for Cholesky "
+            "factorisations of 22 x 22 blocks; "
             "tactile_nlp/bench/limit.py):\n\n"
             "| case | T | measured s/iter | derivative pass s | Gflop/s | factorisation "
             "floor s | floor s/iter | measured / floor |\n"

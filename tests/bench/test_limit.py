@@ -25,4 +25,4 @@ def test_limit_row_is_the_last_stage_per_iteration_against_the_floor():
 
 
 def test_the_dense_rate_is_a_plausible_number():
-    assert 1e7 < dense_flop_rate(n=120, repeats=2) < 1e13
+    assert 1e7 < dense_flop_rate(batch=200, repeats=2) < 1e13
