@@ -40,16 +40,11 @@ from typing import Any
 
 import numpy as np
 
-<<<<<<< HEAD
 from tactile_nlp.model.geometry import (
-    closest_boundary_point,
     point_polygon_distance,
     point_set_diameter,
     polygon_perimeter,
 )
-=======
-from tactile_nlp.model.geometry import point_set_diameter, polygon_perimeter
->>>>>>> h28
 
 SHAPE_FACTOR = 5.0
 TRAVEL_FACTOR = 4.0

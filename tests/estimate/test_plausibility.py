@@ -103,7 +103,6 @@ def test_coverage_of_one_side_and_of_a_revolution(square):
     assert outline_coverage(square, q, world) == pytest.approx(0.2, abs=0.01)
 
 
-<<<<<<< HEAD
 # --- the checks that read the log: the probe's push, the fit against the data's noise ----
 
 
@@ -174,7 +173,8 @@ def test_zero_data_weights_exit_2_naming_the_keys(square_yaml, tmp_path, capsys)
     err = capsys.readouterr().err
     assert "estimation.weights.D and estimation.weights.G are both 0" in err
     assert "Traceback" not in err and not (tmp_path / "o" / "result.json").exists()
-=======
+
+
 def test_arc_positions_match_the_closest_boundary_point_knot_by_knot():
     """The vectorised projection of the contacts on the outline gives, knot by knot, the
     arc position of :func:`closest_boundary_point` (placed on the first edge holding it)."""
@@ -200,4 +200,3 @@ def test_arc_positions_match_the_closest_boundary_point_knot_by_knot():
         want.append(start[i] + np.hypot(*(b - shape[i])))
     got = _arc_positions(shape, poses, contact, chunk=16)  # several chunks
     np.testing.assert_allclose(got, want, rtol=0, atol=1e-9)
->>>>>>> h28
