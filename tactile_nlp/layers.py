@@ -18,6 +18,7 @@ LAYERS: tuple[tuple[str, str], ...] = (
     ("posterior", "the posterior covariance of a solved NLP and its noise components"),
     ("estimate", "guesses, stages, the IPOPT solve, checks, metrics, the pipeline"),
     ("online", "the moving-horizon tracker, its window and arrival cost, replay"),
+    ("explore", "active exploration: policies that choose the probe's next action"),
     ("output", "files and figures of a solve or a track"),
     ("export", "CasADi-generated C of the batch solver and of the tracker"),
     ("bench", "the scaling benchmark and the peer solvers"),

@@ -1,0 +1,174 @@
+"""The closed loop of active exploration: action -> simulated contacts -> estimate -> action.
+
+The estimate is updated after every action by the batch estimator on the whole log so far
+(:func:`tactile_nlp.estimate.pipeline.estimate`, warm-started from the previous estimate,
+cold when the warm start fails); its posterior covariance (``estimation.uncertainty``) is
+the shape uncertainty the ``info`` policy steers by. Before the first estimate the state is
+a circle at the first pose (vision gives it) with a broad prior on every control point.
+"""
+
+from __future__ import annotations
+
+import time
+from collections.abc import Callable
+from dataclasses import dataclass, field
+from typing import Any
+
+import numpy as np
+
+from tactile_nlp.config.problem import Problem
+from tactile_nlp.data.commanded import CommandedSimulator, describe
+from tactile_nlp.data.simulator import start_probe
+from tactile_nlp.estimate.outcome import Estimate, Truth
+from tactile_nlp.estimate.pipeline import estimate
+from tactile_nlp.explore.policies import MacroPolicy, NoSafeAction
+from tactile_nlp.explore.state import ExploreState, Workspace
+from tactile_nlp.model.geometry import polygon_area, polygon_self_intersections
+from tactile_nlp.model.mechanics import limit_surface_c
+
+PRIOR_STD_MM = 20.0  # the prior's standard deviation of every control point coordinate
+
+
+@dataclass
+class Decision:
+    """One row of exploration.csv."""
+
+    decision: int
+    travel_mm: float
+    G_mm: float | None  # noqa: N815 (the paper's name)
+    shape_std_mm: float
+    action: str
+    decide_ms: float
+    estimate_s: float
+    rows: int
+    converged: bool  # False: not converged (used if finite) or an earlier estimate kept
+
+
+@dataclass
+class ExploreRun:
+    """What a closed loop produced."""
+
+    sim: CommandedSimulator
+    decisions: list[Decision] = field(default_factory=list)
+    estimate: Estimate | None = None
+    warnings: list[str] = field(default_factory=list)
+
+
+def world(problem: Problem, step_mm: float) -> CommandedSimulator:
+    """The true world of a simulated problem: its object, first pose and start contact."""
+    sim = problem.data.simulate
+    if sim is None:
+        raise ValueError(f"{problem.source}: explore needs data.simulate (the true world)")
+    v = problem.object.vertices()
+    c = problem.object.pressure_c_scale * float(limit_surface_c(v))
+    pose = np.asarray(sim.initial_pose, dtype=float)
+    start = sim.start if isinstance(sim.start, str) else tuple(sim.start)
+    probe = start_probe(v, start, problem.probe.radius, pose)
+    return CommandedSimulator(v, problem.probe.radius, problem.friction.mu_c, pose, probe,
+                              step_mm=step_mm, c=c)
+
+
+def prior_state(problem: Problem, sim: CommandedSimulator, workspace: Workspace
+                ) -> ExploreState:
+    """The state before any estimate: a circle through the first contact about the first
+    pose, each control point coordinate with standard deviation ``PRIOR_STD_MM``."""
+    N = problem.estimation.control_points
+    a = 2 * np.pi * (np.arange(N) + 0.5) / N
+    q, _, _ = sim.contact()  # the first contact, sensed: the circle passes through it
+    radius = float(np.hypot(*(q - sim.pose[:2])))
+    shape = radius * np.column_stack([np.cos(a), np.sin(a)])
+    mu = problem.estimation.friction_mu_c
+    return ExploreState(
+        shape=shape, pose=sim.pose.copy(), shape_cov=PRIOR_STD_MM**2 * np.eye(2 * N),
+        physics={"c": float(limit_surface_c(shape)),
+                 "mu_c": problem.friction.mu_c if mu is None else mu},
+        probe=sim.probe.copy(), probe_radius=problem.probe.radius, touching=sim.touching(),
+        workspace=workspace)
+
+
+def state_of(est: Estimate, prev: ExploreState, sim: CommandedSimulator) -> ExploreState:
+    """The state of a new estimate (its posterior where it has one)."""
+    N = len(est.shape)
+    cov = prev.shape_cov
+    contact_mm = prev.contact_mm
+    if est.posterior is not None:
+        cov = est.posterior.covariance(np.r_[np.arange(N), N + np.arange(N)])
+        d = (est.uncertainty.residual_std or {}).get("D") if est.uncertainty else None
+        contact_mm = max(float(d), 1e-3) if d else contact_mm
+    return ExploreState(
+        shape=np.asarray(est.shape, dtype=float), pose=np.asarray(est.poses[-1], dtype=float),
+        shape_cov=cov, physics={"c": float(est.c), "mu_c": est.physics.get("mu", prev.physics[
+            "mu_c"])},
+        probe=sim.probe.copy(), probe_radius=prev.probe_radius, log=sim.log(),
+        touching=sim.touching(), contact_mm=contact_mm, workspace=prev.workspace,
+        travel_mm=sim.travel_mm)
+
+
+def update(problem: Problem, sim: CommandedSimulator, warm: Estimate | None
+           ) -> tuple[Estimate | None, str | None]:
+    """The batch estimate of the log so far: warm-started, else cold; a solve that stopped
+    at IPOPT's iteration limit with a finite estimate is kept (partial logs often do), the
+    converged one preferred. None and why when none is usable."""
+    log = sim.log()
+    truth = Truth(sim.vertices, log.true_pose)  # evaluation only
+    why, fallback = None, None
+    for start in ([warm, None] if warm is not None else [None]):
+        try:
+            est = estimate(problem, log, truth, warm=start)
+        except (ValueError, RuntimeError) as e:  # too little data yet, a failed solve
+            why = f"{type(e).__name__}: {e}"
+            continue
+        if not usable(est.shape):
+            why = "an unusable estimate (not finite, or a self-intersecting outline)"
+            continue
+        if est.solve.success:
+            return est, None
+        why = f"IPOPT: {est.solve.status}"
+        fallback = fallback or est
+    return fallback, why
+
+
+def usable(shape: np.ndarray) -> bool:
+    """Whether an outline can be steered by: finite, counter-clockwise, not crossing itself
+    (a partial log's estimate sometimes folds the unseen side over the seen one)."""
+    s = np.asarray(shape, dtype=float)
+    return bool(np.all(np.isfinite(s)) and float(polygon_area(s)) > 0
+                and not polygon_self_intersections(s))
+
+
+def run(problem: Problem, policy: MacroPolicy, budget_mm: float, step_mm: float = 1.0,
+        workspace: Workspace | None = None,
+        progress: Callable[[Decision], Any] | None = None) -> ExploreRun:
+    """Explore until the probe has travelled ``budget_mm``."""
+    sim = world(problem, step_mm)
+    state = prior_state(problem, sim, workspace or Workspace())
+    out = ExploreRun(sim)
+    k = 0
+    while sim.travel_mm < budget_mm:
+        t0 = time.perf_counter()
+        try:
+            action = policy.next_action(state)
+        except NoSafeAction as e:
+            out.warnings.append(f"decision {k}: stopped, {e}")
+            break
+        decide_ms = 1e3 * (time.perf_counter() - t0)
+        rows = sim.run(action)
+        t1 = time.perf_counter()
+        est, why = update(problem, sim, out.estimate)
+        if why is not None:
+            out.warnings.append(f"decision {k}: {why}"
+                                + (" (estimate kept)" if est is None else " (used)"))
+        if est is not None:
+            out.estimate = est
+            state = state_of(est, state, sim)
+        else:
+            state.probe, state.touching = sim.probe.copy(), sim.touching()
+            state.log, state.travel_mm = sim.log(), sim.travel_mm
+        g = out.estimate.metrics.get("G_mm") if out.estimate is not None else None
+        d = Decision(k, sim.travel_mm, g, state.shape_std_mm(), describe(action), decide_ms,
+                     time.perf_counter() - t1, rows, est is not None and why is None)
+        out.decisions.append(d)
+        if progress is not None:
+            progress(d)
+        k += 1
+    return out

@@ -1,0 +1,283 @@
+"""Policies that choose the probe's next action from the current estimate.
+
+Every policy plans a short *macro* (a transit through free space round the estimated object,
+an approach to a point of its outline, a stretch of contour following) and hands its actions
+out one at a time (:meth:`Policy.next_action`). Before a macro is accepted it is predicted on
+the current estimate with the commanded simulator (:mod:`tactile_nlp.data.commanded`, the
+estimated shape, pose and physics): the safety rule rejects a macro whose predicted object
+leaves the workspace box or whose transit comes closer to the estimated object than the probe
+radius plus the margin (the probe never moves through the estimated object).
+
+- ``contour``: follow the contour counter-clockwise (the classic exploration).
+- ``random``: a random outline point, approached from a random direction within 30 degrees of
+  its normal, then followed in a random sense (seeded).
+- ``info``: among candidate macros (follow on from here, either sense; approach each of K
+  outline points and follow either sense), the largest expected log-det reduction of the
+  shape posterior per mm of probe travel (:mod:`tactile_nlp.explore.information`).
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Sequence
+from dataclasses import dataclass, field
+from typing import Protocol
+
+import numpy as np
+
+from tactile_nlp.data.commanded import Action, Approach, CommandedSimulator, Follow
+from tactile_nlp.explore.information import (
+    arc_fraction,
+    contact_jacobian,
+    logdet_gain,
+    outline_point,
+)
+from tactile_nlp.explore.state import ExploreState
+from tactile_nlp.model.geometry import (
+    convex_hull,
+    point_polygon_distance,
+    points_in_polygon,
+    polygon_centroid,
+    to_object,
+    to_world,
+)
+
+Macro = tuple[Action, ...]
+
+
+class NoSafeAction(RuntimeError):
+    """No candidate passes the safety rule."""
+
+
+class Policy(Protocol):
+    """Chooses the probe's next action from the state (estimate, posterior, log)."""
+
+    name: str
+
+    def next_action(self, state: ExploreState) -> Action:
+        """The next action to execute."""
+        ...
+
+
+@dataclass
+class MacroPolicy:
+    """Shared machinery: a queue of planned actions, the transit and the safety rule."""
+
+    follow_mm: float = 40.0  # contour following per macro, mm
+    standoff_mm: float = 10.0  # approach starts this far out along the normal
+    predict_step_mm: float = 2.0  # step of the safety prediction, mm
+    name: str = "macro"
+    queue: list[Action] = field(default_factory=list)
+    rejected: int = 0  # macros the safety rule turned down
+
+    def next_action(self, state: ExploreState) -> Action:
+        """The next queued action; plans a new macro when the queue is empty."""
+        if not self.queue:
+            self.queue = list(self.plan(state))
+        return self.queue.pop(0)
+
+    def plan(self, state: ExploreState) -> Macro:  # pragma: no cover - overridden
+        raise NotImplementedError
+
+    def approach_macro(self, state: ExploreState, u: float, sense: int,
+                       turn_rad: float = 0.0) -> Macro:
+        """Approach the outline point at arc fraction ``u`` along its inward normal (turned by
+        ``turn_rad``) after a safe transit, then follow ``follow_mm`` in ``sense``."""
+        pts, nrm, _, _ = outline_point(state.shape, np.array([u]))
+        th = state.pose[2]
+        c, s = math.cos(th), math.sin(th)
+        R = np.array([[c, -s], [s, c]])
+        target = to_world(pts, state.pose)[0]
+        n = R @ nrm[0]
+        ct, st = math.cos(turn_rad), math.sin(turn_rad)
+        d = -np.array([ct * n[0] - st * n[1], st * n[0] + ct * n[1]])
+        start = target - (state.probe_radius + self.standoff_mm) * d
+        via = transit(state, start)
+        return (Approach(target=tuple(target), direction=tuple(d),
+                         standoff_mm=state.probe_radius + self.standoff_mm,
+                         reach_mm=self.standoff_mm + 20.0, via=tuple(map(tuple, via))),
+                Follow(self.follow_mm, sense))
+
+    def is_safe(self, state: ExploreState, macro: Macro) -> bool:
+        """The safety rule on the macro's prediction on the current estimate."""
+        clearance = state.probe_radius + state.workspace.margin_mm - 1e-6
+        for a in macro:
+            if isinstance(a, Approach) and a.via:
+                path = np.vstack([state.probe, np.asarray(a.via)])
+                if path_clearance(state, path) < clearance:
+                    return False
+        sim = predictor(state, self.predict_step_mm)
+        hull = sim.vertices
+        for a in macro:
+            if isinstance(a, Approach):  # the transit was checked: jump to its end
+                sim.probe = np.asarray(a.target) - a.standoff_mm * np.asarray(a.direction)
+                sim.run(Approach(a.target, a.direction, a.standoff_mm, a.reach_mm))
+            elif isinstance(a, Follow) and not sim.touching():
+                return True  # the approach misses the estimate: nothing is pushed
+            else:
+                sim.run(a)
+        poses = np.array([r[3] for r in sim.rows])
+        for q in poses[:: max(1, len(poses) // 20)].tolist() + [poses[-1].tolist()]:
+            if not state.workspace.contains(to_world(hull, np.asarray(q))):
+                return False
+        return True
+
+    def first_safe(self, state: ExploreState, macros: Sequence[Macro]) -> Macro:
+        """The first macro of ``macros`` that passes the safety rule."""
+        for m in macros:
+            if self.is_safe(state, m):
+                return m
+            self.rejected += 1
+        raise NoSafeAction(f"{self.name}: none of {len(macros)} candidate actions is safe")
+
+
+@dataclass
+class ContourPolicy(MacroPolicy):
+    """Follow the contour counter-clockwise; re-approach the estimate if contact is lost."""
+
+    name: str = "contour"
+
+    def plan(self, state: ExploreState) -> Macro:
+        """Follow on if touching, else approach the nearest outline point."""
+        if state.touching:
+            return self.first_safe(state, [(Follow(self.follow_mm * f, 1),)
+                                           for f in (1.0, 0.5, 0.25)])
+        local = to_object(state.probe[None, :], state.pose)[0]
+        return self.first_safe(state, [self.approach_macro(state, arc_fraction(
+            state.shape, local), 1)])
+
+
+@dataclass
+class RandomPolicy(MacroPolicy):
+    """Random outline points and approach directions, then a follow in a random sense."""
+
+    seed: int = 0
+    name: str = "random"
+    rng: np.random.Generator | None = None
+
+    def plan(self, state: ExploreState) -> Macro:
+        """Up to 20 random draws, the first safe one."""
+        if self.rng is None:
+            self.rng = np.random.default_rng(self.seed)
+        draws = [self.approach_macro(state, float(self.rng.random()),
+                                     int(self.rng.choice([-1, 1])),
+                                     float(self.rng.uniform(-1, 1)) * math.radians(30))
+                 for _ in range(20)]
+        return self.first_safe(state, draws)
+
+
+@dataclass
+class InfoPolicy(MacroPolicy):
+    """The candidate with the largest expected log-det gain per mm of probe travel."""
+
+    n_targets: int = 12  # outline points the candidates approach
+    knot_mm: float = 5.0  # probe travel between the estimator's knots (one contact each)
+    name: str = "info"
+    last_scores: list[tuple[float, Macro]] = field(default_factory=list)
+
+    def candidates(self, state: ExploreState) -> list[tuple[float, Macro]]:
+        """(score, macro) of every candidate, best first; score = gain / travel (1/mm)."""
+        out = []
+        if state.touching:
+            local = to_object(state.log.contact[-1:], state.pose)[0] if state.log is not None \
+                else to_object(state.probe[None, :], state.pose)[0]
+            u0 = arc_fraction(state.shape, local)
+            for sense in (1, -1):
+                gain = self.follow_gain(state, u0, sense, with_first=False)
+                out.append((gain / self.follow_mm, (Follow(self.follow_mm, sense),)))
+        for k in range(self.n_targets):
+            u = (k + 0.5) / self.n_targets
+            for sense in (1, -1):
+                m = self.approach_macro(state, u, sense)
+                gain = self.follow_gain(state, u, sense, with_first=True)
+                out.append((gain / max(macro_travel(state, m), 1.0), m))
+        out.sort(key=lambda sm: -sm[0])
+        return out
+
+    def follow_gain(self, state: ExploreState, u0: float, sense: int,
+                    with_first: bool) -> float:
+        """Expected log-det gain of the contacts of a follow from arc fraction ``u0``: one
+        contact a knot (every ``knot_mm``), on the estimated outline."""
+        perim = float(np.sum(np.hypot(*(np.roll(state.shape, -1, 0) - state.shape).T)))
+        k = np.arange(0 if with_first else 1, int(self.follow_mm // self.knot_mm) + 1)
+        u = u0 + sense * k * self.knot_mm / perim
+        _, nrm, edge, lam = outline_point(state.shape, u)
+        J = contact_jacobian(state.n_points, edge, lam, nrm)
+        return logdet_gain(state.shape_cov, J, max(state.contact_mm, 0.1))
+
+    def plan(self, state: ExploreState) -> Macro:
+        """The best safe candidate."""
+        self.last_scores = self.candidates(state)
+        return self.first_safe(state, [m for _, m in self.last_scores])
+
+
+def make_policy(name: str, seed: int = 0, follow_mm: float = 40.0) -> MacroPolicy:
+    """A policy by name: contour | random | info."""
+    if name == "contour":
+        return ContourPolicy(follow_mm=follow_mm)
+    if name == "random":
+        return RandomPolicy(follow_mm=follow_mm, seed=seed)
+    if name == "info":
+        return InfoPolicy(follow_mm=follow_mm)
+    raise ValueError(f"unknown policy {name!r} (contour | random | info)")
+
+
+# -- transit and prediction ---------------------------------------------------------------
+def predictor(state: ExploreState, step_mm: float) -> CommandedSimulator:
+    """A commanded simulator of the estimate: its convex hull, pose and physics."""
+    hull = convex_hull(np.asarray(state.shape, dtype=float))
+    cx, cy = polygon_centroid(hull)
+    return CommandedSimulator(hull - [cx, cy], state.probe_radius, state.physics["mu_c"],
+                              np.asarray(state.pose, dtype=float) + [cx, cy, 0.0],
+                              np.asarray(state.probe, dtype=float), step_mm=step_mm,
+                              c=state.physics["c"])
+
+
+def transit(state: ExploreState, goal: np.ndarray) -> np.ndarray:
+    """Via points (k, 2) from the probe to ``goal`` in free space: straight if it keeps the
+    clearance, else out along the ray from the estimated centroid, round a circle that clears
+    the estimate, and in along the goal's ray (each leg's distance to a convex object only
+    grows outwards)."""
+    goal = np.asarray(goal, dtype=float)
+    clearance = state.probe_radius + state.workspace.margin_mm
+    if path_clearance(state, np.vstack([state.probe, goal])) >= clearance:
+        return goal[None, :]
+    world = state.world_shape()
+    centre = world.mean(axis=0)
+    radius = float(np.max(np.hypot(*(world - centre).T))) + clearance + 1.0
+    a0 = math.atan2(*(state.probe - centre)[::-1])
+    a1 = math.atan2(*(goal - centre)[::-1])
+    da = (a1 - a0 + math.pi) % (2 * math.pi) - math.pi
+    r0 = max(radius, float(np.hypot(*(state.probe - centre))))
+    n = max(2, int(abs(da) / math.radians(15)) + 1)
+    arc = [centre + radius * np.array([math.cos(a0 + da * t), math.sin(a0 + da * t)])
+           for t in np.linspace(0, 1, n)]
+    arc[0] = centre + r0 * np.array([math.cos(a0), math.sin(a0)])
+    return np.vstack([*arc, goal])
+
+
+def path_clearance(state: ExploreState, path: np.ndarray, step_mm: float = 1.0) -> float:
+    """The smallest distance (mm) of the polyline ``path`` from the estimated object."""
+    pts = [path[0][None, :]]
+    for a, b in zip(path[:-1], path[1:]):
+        m = max(1, int(np.ceil(np.hypot(*(b - a)) / step_mm)))
+        pts.append(a + np.linspace(0, 1, m + 1)[1:, None] * (b - a))
+    local = to_object(np.vstack(pts), state.pose)
+    hull = convex_hull(np.asarray(state.shape, dtype=float))
+    d = point_polygon_distance(local, hull)
+    d[points_in_polygon(local, hull)] = 0.0
+    return float(d.min())
+
+
+def macro_travel(state: ExploreState, macro: Macro) -> float:
+    """Probe travel (mm) of a macro: the transit, the approach to the estimate, the follow."""
+    total, at = 0.0, np.asarray(state.probe, dtype=float)
+    for a in macro:
+        if isinstance(a, Approach):
+            for p in a.via:
+                total += float(np.hypot(*(np.asarray(p) - at)))
+                at = np.asarray(p)
+            total += a.standoff_mm - state.probe_radius
+        elif isinstance(a, Follow):
+            total += a.length_mm
+    return total
