@@ -32,6 +32,7 @@ _PLUGINS = (
     "tactile_nlp.commands.solve", "tactile_nlp.commands.sweep", "tactile_nlp.commands.export",
     "tactile_nlp.commands.bench", "tactile_nlp.commands.import_data",
     "tactile_nlp.commands.track", "tactile_nlp.commands.export_tracker",
+    "tactile_nlp.commands.explore",
 )
 
 

@@ -11,7 +11,7 @@ from __future__ import annotations
 
 import time
 from collections.abc import Callable
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from typing import Any
 
 import numpy as np
@@ -21,9 +21,15 @@ from tactile_nlp.data.commanded import CommandedSimulator, describe
 from tactile_nlp.data.simulator import start_probe
 from tactile_nlp.estimate.outcome import Estimate, Truth
 from tactile_nlp.estimate.pipeline import estimate
+from tactile_nlp.explore.information import (
+    arc_fraction,
+    contact_jacobian,
+    outline_point,
+    updated_covariance,
+)
 from tactile_nlp.explore.policies import MacroPolicy, NoSafeAction
 from tactile_nlp.explore.state import ExploreState, Workspace
-from tactile_nlp.model.geometry import polygon_area, polygon_self_intersections
+from tactile_nlp.model.geometry import polygon_area, polygon_self_intersections, to_object
 from tactile_nlp.model.mechanics import limit_surface_c
 
 PRIOR_STD_MM = 20.0  # the prior's standard deviation of every control point coordinate
@@ -136,14 +142,33 @@ def usable(shape: np.ndarray) -> bool:
                 and not polygon_self_intersections(s))
 
 
+def informed(state: ExploreState, sim: CommandedSimulator, rows: int, knot_mm: float
+             ) -> ExploreState:
+    """The state with the new rows' contacts (one a ``knot_mm`` of travel) added to its
+    shape information (:func:`~tactile_nlp.explore.information.updated_covariance`), the
+    shape held: the estimate of a partial log that did not converge is not steered by."""
+    log = sim.log()
+    new = np.flatnonzero(log.in_contact[len(log) - rows:]) + len(log) - rows
+    every = max(1, int(round(knot_mm / sim.step_mm)))
+    cov = state.shape_cov
+    if len(new):
+        local = to_object(log.contact[new[::every]], state.pose)
+        u = np.array([arc_fraction(state.shape, q) for q in local])
+        _, nrm, edge, lam = outline_point(state.shape, u)
+        J = contact_jacobian(state.n_points, edge, lam, nrm)
+        cov = updated_covariance(cov, J, max(state.contact_mm, 0.1))
+    return replace(state, shape_cov=cov, probe=sim.probe.copy(), touching=sim.touching(),
+                   log=log, travel_mm=sim.travel_mm)
+
+
 def run(problem: Problem, policy: MacroPolicy, budget_mm: float, step_mm: float = 1.0,
-        workspace: Workspace | None = None,
+        workspace: Workspace | None = None, knot_mm: float = 5.0,
         progress: Callable[[Decision], Any] | None = None) -> ExploreRun:
     """Explore until the probe has travelled ``budget_mm``."""
     sim = world(problem, step_mm)
     state = prior_state(problem, sim, workspace or Workspace())
     out = ExploreRun(sim)
-    k = 0
+    k, warm = 0, None  # warm starts from the last converged estimate only
     while sim.travel_mm < budget_mm:
         t0 = time.perf_counter()
         try:
@@ -154,17 +179,17 @@ def run(problem: Problem, policy: MacroPolicy, budget_mm: float, step_mm: float 
         decide_ms = 1e3 * (time.perf_counter() - t0)
         rows = sim.run(action)
         t1 = time.perf_counter()
-        est, why = update(problem, sim, out.estimate)
+        est, why = update(problem, sim, warm)
         if why is not None:
             out.warnings.append(f"decision {k}: {why}"
                                 + (" (estimate kept)" if est is None else " (used)"))
         if est is not None:
             out.estimate = est
-            state = state_of(est, state, sim)
-        else:
-            state.probe, state.touching = sim.probe.copy(), sim.touching()
-            state.log, state.travel_mm = sim.log(), sim.travel_mm
-        g = out.estimate.metrics.get("G_mm") if out.estimate is not None else None
+        if est is not None and why is None:
+            state, warm = state_of(est, state, sim), est
+        else:  # steer by the last state, informed by the new contacts (linearised)
+            state = informed(state, sim, rows, knot_mm)
+        g = est.metrics.get("G_mm") if est is not None else None
         d = Decision(k, sim.travel_mm, g, state.shape_std_mm(), describe(action), decide_ms,
                      time.perf_counter() - t1, rows, est is not None and why is None)
         out.decisions.append(d)
