@@ -6,7 +6,8 @@ out one at a time (:meth:`Policy.next_action`). Before a macro is accepted it is
 the current estimate with the commanded simulator (:mod:`tactile_nlp.data.commanded`, the
 estimated shape, pose and physics): the safety rule rejects a macro whose predicted object
 leaves the workspace box or whose transit comes closer to the estimated object than the probe
-radius plus the margin (the probe never moves through the estimated object).
+radius (the probe never moves through the estimated object; the transit is planned with
+the workspace's margin on top).
 
 - ``contour``: follow the contour counter-clockwise (the classic exploration).
 - ``random``: a random outline point, approached from a random direction within 30 degrees of
@@ -100,7 +101,7 @@ class MacroPolicy:
 
     def is_safe(self, state: ExploreState, macro: Macro) -> bool:
         """The safety rule on the macro's prediction on the current estimate."""
-        clearance = state.probe_radius + state.workspace.margin_mm - 1e-6
+        clearance = state.probe_radius - 1e-6  # the transit leaves from a contact
         for a in macro:
             if isinstance(a, Approach) and a.via:
                 path = np.vstack([state.probe, np.asarray(a.via)])
@@ -244,12 +245,14 @@ def transit(state: ExploreState, goal: np.ndarray) -> np.ndarray:
         return goal[None, :]
     world = state.world_shape()
     centre = world.mean(axis=0)
-    radius = float(np.max(np.hypot(*(world - centre).T))) + clearance + 1.0
     a0 = math.atan2(*(state.probe - centre)[::-1])
     a1 = math.atan2(*(goal - centre)[::-1])
     da = (a1 - a0 + math.pi) % (2 * math.pi) - math.pi
+    n = max(2, int(abs(da) / math.radians(15)) + 2)
+    # the chords of the arc keep R cos(half their angle) from the centre
+    half = 0.5 * abs(da) / (n - 1)
+    radius = (float(np.max(np.hypot(*(world - centre).T))) + clearance) / math.cos(half) + 0.5
     r0 = max(radius, float(np.hypot(*(state.probe - centre))))
-    n = max(2, int(abs(da) / math.radians(15)) + 1)
     arc = [centre + radius * np.array([math.cos(a0 + da * t), math.sin(a0 + da * t)])
            for t in np.linspace(0, 1, n)]
     arc[0] = centre + r0 * np.array([math.cos(a0), math.sin(a0)])

@@ -1,0 +1,118 @@
+"""The policies: the safety rule, the info policy's choice, the contour policy."""
+
+import time
+
+import numpy as np
+import pytest
+
+from tactile_nlp.data.commanded import Approach, Follow
+from tactile_nlp.explore.policies import (
+    ContourPolicy,
+    InfoPolicy,
+    RandomPolicy,
+    macro_travel,
+    path_clearance,
+    predictor,
+)
+from tactile_nlp.explore.state import ExploreState, Workspace
+from tactile_nlp.model.geometry import to_world
+
+SQUARE = np.array([[-50.0, -50.0], [50.0, -50.0], [50.0, 50.0], [-50.0, 50.0]])
+N = 8
+
+
+def _outline():
+    """The square as 8 control points (corners and edge midpoints), counter-clockwise."""
+    pts = []
+    for a, b in zip(SQUARE, np.roll(SQUARE, -1, axis=0)):
+        pts += [a, 0.5 * (a + b)]
+    return np.array(pts)
+
+
+def state(box: Workspace | None = None, std: float = 5.0) -> ExploreState:
+    return ExploreState(shape=_outline(), pose=np.zeros(3), shape_cov=std**2 * np.eye(2 * N),
+                        physics={"c": 38.0, "mu_c": 0.25}, probe=np.array([0.0, -55.0]),
+                        probe_radius=5.0, touching=True, workspace=box or Workspace())
+
+
+def _predicted_in_box(policy, st, macro) -> bool:
+    sim = predictor(st, 2.0)
+    for a in macro:
+        if isinstance(a, Approach):
+            sim.probe = np.asarray(a.target) - a.standoff_mm * np.asarray(a.direction)
+            sim.run(Approach(a.target, a.direction, a.standoff_mm, a.reach_mm))
+        elif not sim.touching():
+            break
+        else:
+            sim.run(a)
+    return all(st.workspace.contains(to_world(sim.vertices, r[3])) for r in sim.rows)
+
+
+@pytest.mark.parametrize("make", [lambda: InfoPolicy(), lambda: RandomPolicy(seed=3)])
+def test_an_action_that_pushes_the_object_out_of_the_box_is_never_chosen(make):
+    box = Workspace(lo=(-57.0, -57.0), hi=(57.0, 57.0), margin_mm=2.0)  # 7 mm of room
+    st = state(box)
+    policy = make()
+    chosen = [policy.plan(st) for _ in range(3)]
+    assert policy.rejected > 0  # the rule was exercised: some candidates push it out
+    for m in chosen:
+        assert _predicted_in_box(policy, st, m)
+
+
+def test_the_best_candidate_in_a_roomy_box_would_leave_the_tight_one():
+    """The rule is not vacuous: without it info would take an action that leaves the box."""
+    tight = state(Workspace(lo=(-57.0, -57.0), hi=(57.0, 57.0), margin_mm=2.0))
+    roomy = InfoPolicy()
+    m = roomy.plan(state())
+    assert roomy.rejected == 0 and not _predicted_in_box(roomy, tight, m)
+    careful = InfoPolicy()
+    assert careful.plan(tight) != m
+
+
+def test_the_transit_never_goes_through_the_estimated_object():
+    st = state()
+    policy = RandomPolicy(seed=0)
+    for _ in range(10):
+        a = policy.plan(st)[0]
+        path = np.vstack([st.probe, np.asarray(a.via)])
+        assert path_clearance(st, path) >= st.probe_radius - 1e-6  # it leaves from a contact
+        if len(path) > 3:  # round the object: the legs between keep the margin too
+            assert path_clearance(st, path[1:-1]) >= st.probe_radius + st.workspace.margin_mm - 1e-6
+
+
+def test_info_takes_the_best_scoring_safe_candidate_and_scores_per_mm():
+    st = state()
+    policy = InfoPolicy()
+    m = policy.plan(st)
+    assert m == policy.last_scores[0][1]  # roomy box: the best is safe
+    score, best = policy.last_scores[0]
+    assert score == pytest.approx(max(s for s, _ in policy.last_scores))
+    # a follow from here costs no transit: its score is its gain over its own length
+    follows = [(s, x) for s, x in policy.last_scores if len(x) == 1]
+    assert len(follows) == 2 and all(isinstance(x[0], Follow) for _, x in follows)
+    assert macro_travel(st, follows[0][1]) == pytest.approx(policy.follow_mm)
+
+
+def test_info_goes_where_the_posterior_is_uncertain():
+    st = state(std=0.01)
+    i = np.array([4, 5])  # the top edge's corner and midpoint (x, y) badly known
+    for j in (*i, *(N + i)):
+        st.shape_cov[j, j] = 20.0**2
+    policy = InfoPolicy()
+    m = policy.plan(st)
+    assert isinstance(m[0], Approach) and m[0].target[1] > 0  # it goes to the top
+
+
+def test_contour_follows_on_counter_clockwise():
+    m = ContourPolicy().plan(state())
+    assert m == (Follow(40.0, 1),)
+
+
+def test_a_decision_of_info_at_n8_is_fast_enough_to_measure():
+    st, policy = state(), InfoPolicy()
+    times = []
+    for _ in range(5):
+        t0 = time.perf_counter()
+        policy.plan(st)
+        times.append(time.perf_counter() - t0)
+    assert min(times) < 1.0  # a loose bound on a shared machine; results/ has the p99
