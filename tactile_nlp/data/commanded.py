@@ -25,11 +25,12 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from tactile_nlp.data.contact_log import ContactLog
-from tactile_nlp.data.simulator import _run_steps, _step_inputs
+from tactile_nlp.data.simulator import _run_steps, _step_inputs, contour_step
 from tactile_nlp.model.geometry import closest_boundary_point, rotate, to_object, to_world
 from tactile_nlp.model.mechanics import limit_surface_c, push_twist, step_normal
 
 CONTACT_TOL_MM = 1e-6  # a probe this close to its radius from the object touches it
+SHORT_FOLLOW = 100  # steps below which a follow calls the one-step Function
 
 
 @dataclass(frozen=True)
@@ -224,8 +225,14 @@ class CommandedSimulator:
         state0 = np.concatenate([self.pose, self.probe, q, n, 1e-3 * tangent])
         inputs = _step_inputs(n_steps, self.step_mm, a.push_angle_deg, (0, 0, 80.0), 0.0,
                               np.random.default_rng(0), None)
-        states, _ = _run_steps(state0, inputs, self.vertices,
-                               np.array([self.probe_radius, self.c, self.mu_c]), 6)
+        param = np.array([self.probe_radius, self.c, self.mu_c])
+        if n_steps >= SHORT_FOLLOW:
+            states, _ = _run_steps(state0, inputs, self.vertices, param, 6)
+        else:  # a short follow: step by step (a call runs a whole chunk of steps)
+            step, states, state = contour_step(len(self.vertices), 6), [], state0
+            for row in inputs:
+                state = np.asarray(step(state, row, self.vertices, param)[0]).ravel()
+                states.append(state)
         for s in states:
             self.travel_mm += float(np.hypot(*(s[3:5] - self.probe)))
             self.pose, self.probe = s[0:3].copy(), s[3:5].copy()

@@ -78,3 +78,17 @@ def test_follow_stays_in_contact_and_goes_the_commanded_way(sense):
 def test_follow_needs_a_contact():
     with pytest.raises(ValueError, match="not in contact"):
         sim().run(Follow(length_mm=5.0))
+
+
+def test_a_short_follow_steps_as_the_chunked_simulator_does():
+    a, b = sim(), sim()
+    for s in (a, b):
+        s.run(Approach(target=(0.0, -50.0), direction=(0.0, 1.0)))
+    a.run(Follow(length_mm=60.0))  # 60 steps: one call each
+    b.step_mm = 0.5
+    b.run(Follow(length_mm=60.0))  # 120 steps: the chunked run
+    b_log = b.log()
+    la = a.log()
+    # same mechanics at two step sizes: the probe ends on the same offset curve, in contact
+    assert la.in_contact[-60:].all() and b_log.in_contact[-120:].all()
+    np.testing.assert_allclose(la.probe[-1], b_log.probe[-1], atol=1.5)
