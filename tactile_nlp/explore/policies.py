@@ -105,7 +105,9 @@ class MacroPolicy:
         for a in macro:
             if isinstance(a, Approach) and a.via:
                 path = np.vstack([state.probe, np.asarray(a.via)])
-                if path_clearance(state, path) < clearance:
+                if path_clearance(state, path[:2]) < clearance and not radial(state, path):
+                    return False  # the first leg may leave an estimate the probe is in
+                if len(path) > 2 and path_clearance(state, path[1:]) < clearance:
                     return False
         sim = predictor(state, self.predict_step_mm)
         hull = sim.vertices
@@ -257,6 +259,16 @@ def transit(state: ExploreState, goal: np.ndarray) -> np.ndarray:
            for t in np.linspace(0, 1, n)]
     arc[0] = centre + r0 * np.array([math.cos(a0), math.sin(a0)])
     return np.vstack([*arc, goal])
+
+
+def radial(state: ExploreState, path: np.ndarray) -> bool:
+    """Whether the path's first leg runs straight out from the estimated centroid (the way
+    out of an estimate that the probe, in contact with the true object, is inside of)."""
+    centre = state.world_shape().mean(axis=0)
+    a, b = path[0] - centre, path[1] - centre
+    cross = abs(a[0] * b[1] - a[1] * b[0])
+    return bool(cross <= 1e-6 * max(np.hypot(*a) * np.hypot(*b), 1e-12)
+                and np.dot(a, b) > 0 and np.hypot(*b) >= np.hypot(*a))
 
 
 def path_clearance(state: ExploreState, path: np.ndarray, step_mm: float = 1.0) -> float:

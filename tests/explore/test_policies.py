@@ -116,3 +116,16 @@ def test_a_decision_of_info_at_n8_is_fast_enough_to_measure():
         policy.plan(st)
         times.append(time.perf_counter() - t0)
     assert min(times) < 1.0  # a loose bound on a shared machine; results/ has the p99
+
+
+def test_a_probe_inside_a_wrong_estimate_leaves_it_straight_out():
+    """In contact with the true object but inside the estimate (a prior circle too big):
+    the transit's first leg runs out along the ray from the estimated centroid."""
+    st = state()
+    st.shape = 1.2 * st.shape  # the probe at (0, -55) is now inside the estimate
+    m = RandomPolicy(seed=1).plan(st)
+    via = np.asarray(m[0].via)
+    a, b = st.probe, via[0]
+    assert abs(a[0] * b[1] - a[1] * b[0]) < 1e-6 * np.hypot(*a) * np.hypot(*b)
+    assert np.hypot(*b) > np.hypot(*a)
+    assert path_clearance(st, via) >= st.probe_radius - 1e-6
