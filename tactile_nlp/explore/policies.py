@@ -72,7 +72,10 @@ class MacroPolicy:
     rejected: int = 0  # macros the safety rule turned down
 
     def next_action(self, state: ExploreState) -> Action:
-        """The next queued action; plans a new macro when the queue is empty."""
+        """The next queued action; plans a new macro when the queue is empty, or when a
+        follow is next but the approach before it missed (the estimate was wrong)."""
+        if self.queue and isinstance(self.queue[0], Follow) and not state.touching:
+            self.queue.clear()
         if not self.queue:
             self.queue = list(self.plan(state))
         return self.queue.pop(0)

@@ -129,3 +129,12 @@ def test_a_probe_inside_a_wrong_estimate_leaves_it_straight_out():
     assert abs(a[0] * b[1] - a[1] * b[0]) < 1e-6 * np.hypot(*a) * np.hypot(*b)
     assert np.hypot(*b) > np.hypot(*a)
     assert path_clearance(st, via) >= st.probe_radius - 1e-6
+
+
+def test_a_follow_after_a_missed_approach_is_replanned():
+    st = state()
+    policy = RandomPolicy(seed=2)
+    first = policy.next_action(st)
+    assert isinstance(first, Approach) and isinstance(policy.queue[0], Follow)
+    st.touching = False  # the approach met nothing: the estimate was wrong there
+    assert isinstance(policy.next_action(st), Approach)
