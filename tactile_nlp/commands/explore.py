@@ -70,7 +70,8 @@ def cmd_explore(args: argparse.Namespace) -> int:
     check_output_dir(args.out)
     box = args.box
     ws = Workspace(lo=(box[0], box[1]), hi=(box[2], box[3]))
-    policy = make_policy(args.policy, seed=args.seed, follow_mm=args.follow_mm)
+    senses = (1, -1) if args.both_senses else (1,)
+    policy = make_policy(args.policy, seed=args.seed, follow_mm=args.follow_mm, senses=senses)
     say(f"{problem.name}: exploring with policy {args.policy}, budget {args.budget_mm} mm ...")
 
     def progress(d: Any) -> None:
@@ -125,6 +126,9 @@ def register(subparsers: Any) -> None:
                    "largest expected information gain per mm (default info)")
     p.add_argument("--budget-mm", type=float, required=True, help="probe travel, mm")
     p.add_argument("--seed", type=int, default=0, help="seed of the random policy")
+    p.add_argument("--both-senses", action="store_true",
+                   help="random and info may follow clockwise too (default: "
+                   "counter-clockwise only; the batch estimator fails on clockwise logs)")
     p.add_argument("--follow-mm", type=float, default=40.0,
                    help="contour following per planned action, mm (default 40)")
     p.add_argument("--step-mm", type=float, default=1.0, help="probe step, mm (default 1)")

@@ -67,6 +67,9 @@ class MacroPolicy:
     follow_mm: float = 40.0  # contour following per macro, mm
     standoff_mm: float = 10.0  # approach starts this far out along the normal
     predict_step_mm: float = 2.0  # step of the safety prediction, mm
+    # senses of contour following the policy may choose: counter-clockwise only by default,
+    # since the batch estimator fails on clockwise logs (docs/exploration.md, *Limits*)
+    senses: tuple[int, ...] = (1,)
     name: str = "macro"
     queue: list[Action] = field(default_factory=list)
     rejected: int = 0  # macros the safety rule turned down
@@ -166,7 +169,7 @@ class RandomPolicy(MacroPolicy):
         if self.rng is None:
             self.rng = np.random.default_rng(self.seed)
         draws = [self.approach_macro(state, float(self.rng.random()),
-                                     int(self.rng.choice([-1, 1])),
+                                     int(self.rng.choice(self.senses)),
                                      float(self.rng.uniform(-1, 1)) * math.radians(30))
                  for _ in range(20)]
         return self.first_safe(state, draws)
@@ -188,12 +191,12 @@ class InfoPolicy(MacroPolicy):
             local = to_object(state.log.contact[-1:], state.pose)[0] if state.log is not None \
                 else to_object(state.probe[None, :], state.pose)[0]
             u0 = arc_fraction(state.shape, local)
-            for sense in (1, -1):
+            for sense in self.senses:
                 gain = self.follow_gain(state, u0, sense, with_first=False)
                 out.append((gain / self.follow_mm, (Follow(self.follow_mm, sense),)))
         for k in range(self.n_targets):
             u = (k + 0.5) / self.n_targets
-            for sense in (1, -1):
+            for sense in self.senses:
                 m = self.approach_macro(state, u, sense)
                 gain = self.follow_gain(state, u, sense, with_first=True)
                 out.append((gain / max(macro_travel(state, m), 1.0), m))
@@ -217,14 +220,15 @@ class InfoPolicy(MacroPolicy):
         return self.first_safe(state, [m for _, m in self.last_scores])
 
 
-def make_policy(name: str, seed: int = 0, follow_mm: float = 40.0) -> MacroPolicy:
-    """A policy by name: contour | random | info."""
+def make_policy(name: str, seed: int = 0, follow_mm: float = 40.0,
+                senses: tuple[int, ...] = (1,)) -> MacroPolicy:
+    """A policy by name: contour | random | info; ``senses`` of following they may choose."""
     if name == "contour":
         return ContourPolicy(follow_mm=follow_mm)
     if name == "random":
-        return RandomPolicy(follow_mm=follow_mm, seed=seed)
+        return RandomPolicy(follow_mm=follow_mm, seed=seed, senses=senses)
     if name == "info":
-        return InfoPolicy(follow_mm=follow_mm)
+        return InfoPolicy(follow_mm=follow_mm, senses=senses)
     raise ValueError(f"unknown policy {name!r} (contour | random | info)")
 
 

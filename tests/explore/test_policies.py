@@ -48,7 +48,8 @@ def _predicted_in_box(policy, st, macro) -> bool:
     return all(st.workspace.contains(to_world(sim.vertices, r[3])) for r in sim.rows)
 
 
-@pytest.mark.parametrize("make", [lambda: InfoPolicy(), lambda: RandomPolicy(seed=3)])
+@pytest.mark.parametrize("make", [lambda: InfoPolicy(senses=(1, -1)),
+                                  lambda: RandomPolicy(seed=3, senses=(1, -1))])
 def test_an_action_that_pushes_the_object_out_of_the_box_is_never_chosen(make):
     box = Workspace(lo=(-57.0, -57.0), hi=(57.0, 57.0), margin_mm=2.0)  # 7 mm of room
     st = state(box)
@@ -62,10 +63,10 @@ def test_an_action_that_pushes_the_object_out_of_the_box_is_never_chosen(make):
 def test_the_best_candidate_in_a_roomy_box_would_leave_the_tight_one():
     """The rule is not vacuous: without it info would take an action that leaves the box."""
     tight = state(Workspace(lo=(-57.0, -57.0), hi=(57.0, 57.0), margin_mm=2.0))
-    roomy = InfoPolicy()
+    roomy = InfoPolicy(senses=(1, -1))
     m = roomy.plan(state())
     assert roomy.rejected == 0 and not _predicted_in_box(roomy, tight, m)
-    careful = InfoPolicy()
+    careful = InfoPolicy(senses=(1, -1))
     assert careful.plan(tight) != m
 
 
@@ -89,7 +90,7 @@ def test_info_takes_the_best_scoring_safe_candidate_and_scores_per_mm():
     assert score == pytest.approx(max(s for s, _ in policy.last_scores))
     # a follow from here costs no transit: its score is its gain over its own length
     follows = [(s, x) for s, x in policy.last_scores if len(x) == 1]
-    assert len(follows) == 2 and all(isinstance(x[0], Follow) for _, x in follows)
+    assert len(follows) == 1 and all(isinstance(x[0], Follow) for _, x in follows)
     assert macro_travel(st, follows[0][1]) == pytest.approx(policy.follow_mm)
 
 
