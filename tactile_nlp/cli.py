@@ -37,6 +37,7 @@ _PLUGINS = (
     "tactile_nlp.commands.bench", "tactile_nlp.commands.import_data",
     "tactile_nlp.commands.track", "tactile_nlp.commands.export_tracker",
     "tactile_nlp.commands.calibrate",
+    "tactile_nlp.commands.explore",
 )
 
 

@@ -208,6 +208,12 @@ class Main(Stage):
         first = ctx.solve(problem, start, self.final)
         if start is not None or not _partial_guess(problem, first):
             return first
+        if len(first.knots) < MIN_KNOTS:  # too few knots for the paper's guess: one start
+            first.warnings.append(
+                f"the log turns less than a revolution and has {len(first.knots)} knots, "
+                f"fewer than the {MIN_KNOTS} a second start from the paper's guess needs: "
+                "nothing confirms the estimate from another start")
+            return first
         return self._second_start(ctx, problem, first)
 
     def _second_start(self, ctx: StageContext, problem: Problem, first: Estimate) -> Estimate:
