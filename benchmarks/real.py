@@ -40,7 +40,6 @@ from pathlib import Path
 import numpy as np
 
 from tactile_nlp.bench.real_physics import Physics, replay, shared_dir, split  # noqa: E402
-from tactile_nlp.commands.import_data import write_import  # noqa: E402
 from tactile_nlp.config.problem import load_problem  # noqa: E402
 from tactile_nlp.config.yaml_io import ProblemError  # noqa: E402
 from tactile_nlp.data.mit_push import (  # noqa: E402
@@ -51,6 +50,7 @@ from tactile_nlp.data.mit_push import (  # noqa: E402
 )
 from tactile_nlp.estimate import pipeline  # noqa: E402
 from tactile_nlp.estimate.data_checks import DataError  # noqa: E402
+from tactile_nlp.output.import_files import write_import  # noqa: E402
 
 ROOT = Path(__file__).resolve().parents[1]
 MU_GRID = (0.1, 0.25, 0.4, 0.6, 0.9)  # mu_c values tried per push; the lowest cost wins

@@ -109,8 +109,8 @@ def import_pushes(a: argparse.Namespace) -> list[Path]:
     """The first --pushes pushes of each shape, imported with the defaults into --work."""
     from real_physics import shared_dir
 
-    from tactile_nlp.commands.import_data import write_import
     from tactile_nlp.data.mit_push import import_push
+    from tactile_nlp.output.import_files import write_import
 
     h5 = sorted((shared_dir() / "data" / "mit-push" / "h5").glob("*.h5"))
     by_shape: dict[str, list[Path]] = {}

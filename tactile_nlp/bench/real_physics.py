@@ -39,9 +39,9 @@ from pathlib import Path
 
 import numpy as np
 
-from tactile_nlp.commands.import_data import write_import
 from tactile_nlp.data.mit_push import NOMINAL_MU_C, ImportedPush, ImportOptions, import_push
 from tactile_nlp.model.mechanics import Twist, limit_surface_c, push_twist, step_normal, step_pose
+from tactile_nlp.output.import_files import write_import
 
 ROOT = Path(__file__).resolve().parents[1]
 C_SCALES = np.round(np.arange(0.3, 1.6001, 0.05), 3)

@@ -18,185 +18,25 @@ import sys
 from pathlib import Path
 from typing import Any
 
-import numpy as np
-import yaml
-
-from tactile_nlp.base.fileio import check_output_dir, staged_outputs
+from tactile_nlp.base.fileio import check_output_dir
 from tactile_nlp.commands.common import add_out_arg
 from tactile_nlp.config.limits import MAX_MU
 from tactile_nlp.config.physics_profile import PhysicsProfile, ProfileError, load_profile
-from tactile_nlp.config.problem import problem_from_dict
-from tactile_nlp.data.contact_log import save_csv
 from tactile_nlp.data.force_contacts import ForceContactSettings
 from tactile_nlp.data.mit_push import (
     NOMINAL_MU_C,
     NOMINAL_PROBE_RADIUS_MM,
     OUTLINE_YAW_OFFSET,
     ContactDetection,
-    ImportedPush,
     ImportOptions,
     MissingExtraError,
     MitPushError,
     import_push,
 )
 from tactile_nlp.data.outline import OutlineError
+from tactile_nlp.output.import_files import KNOTS_TARGET, MIN_GUESS_KNOTS, describe, write_import
 
 EXIT_OK, EXIT_BAD_INPUT = 0, 2
-KNOTS_TARGET = 50  # default subsample: about this many knots
-MIN_GUESS_KNOTS = 20  # the paper's initial guess needs this many knots (initial_guess.MIN_KNOTS)
-
-
-# The estimator on real pushes (results/real.md, benchmarks/real.py: the best of the
-# configurations measured there). The model under-predicts the real rotation (by 1.4 x, with a
-# wide spread: results/real_physics.md), so hard motion constraints make the poses the
-# model's dead reckoning; as a soft cost, with the normals weighted as the measurements they
-# are (G 10, not the paper's 0.5) and the rotation gap as the model's (L 1000), the data
-# correct it; c is estimated after a first solve with c from the outline.
-REAL_PUSH_ESTIMATION: dict[str, Any] = {
-    "motion": "soft", "weights": {"G": 10.0, "L": 1000.0}, "limit_surface": "staged"}
-
-
-def default_subsample(n_rows: int) -> int:
-    """About ``KNOTS_TARGET`` knots (every row for short logs)."""
-    return max(1, n_rows // KNOTS_TARGET)
-
-
-def problem_dict(
-    imp: ImportedPush, name: str, mu_c: float, subsample: int, initial_pose: bool,
-    profile: PhysicsProfile | None = None,
-) -> dict[str, Any]:
-    """The problem file's content (mode P: the outline is known, the poses are estimated),
-    with the estimator settings :data:`REAL_PUSH_ESTIMATION` for real pushes; with a physics
-    ``profile``, c (as its c_scale) and mu_c known at its values (the probe offset is in
-    the contacts and the radius already) instead of estimated per push."""
-    est: dict[str, Any] = {"mode": "P", "subsample": subsample, **REAL_PUSH_ESTIMATION}
-    if profile is not None:
-        est["limit_surface"] = "shape"
-        est["friction_mu_c"] = float(profile.mu_c)
-        est["physics"] = {"c": "known", "mu_c": "known", "probe_offset": "known",
-                          "c_scale": float(profile.c_scale)}
-    if initial_pose:
-        est["initial_guess"] = {"pose": first_pose(imp)}
-    return {
-        "name": name,
-        "probe": {"radius": round(imp.effective_radius_mm, 4)},
-        "friction": {"mu_s": mu_c, "mu_c": mu_c},
-        "object": {"polygon": [[float(x), float(y)] for x, y in imp.vertices]},
-        "data": {"log": "contacts.csv"},
-        "estimation": est,
-    }
-
-
-def first_pose(imp: ImportedPush) -> list[float]:
-    """The object pose (centroid frame) at the log's first row in contact (the first knot
-    of the estimator, which reads the rows in contact)."""
-    first = int(np.flatnonzero(imp.detection.in_contact)[0])
-    return [float(v) for v in imp.poses[first]]
-
-
-def _contacts_lines(imp: ImportedPush, profile_path: Path | None) -> list[str]:
-    """How the contacts were made: truth-free from the force, or the study setting."""
-    o = imp.options
-    if o.contacts == "vicon":
-        return ["STUDY SETTING THAT USES THE TRUTH: contacts: vicon: each contact is the closest "
-                "outline point",
-                "  to the probe at the Vicon pose and contact is detected from that distance; a "
-                "robot has",
-                "  no Vicon while it pushes (the default, contacts: force, is truth-free)."]
-    f = o.force or ForceContactSettings(force_threshold_n=o.detection.force_threshold_n)
-    lines = ["contacts: force (truth-free): contact where |F| >= "
-             f"{f.force_threshold_n:g} N and the probe does not retreat;",
-             f"  normals by the friction-cone model (mu_c {f.mu_c:g}, cone edge at "
-             f"{f.slide_angle_deg:g} deg of probe motion off the force line);",
-             "  contact = probe - r n; the Vicon pose only as true_* and the first pose."]
-    if profile_path is not None:
-        lines.append(f"physics: the profile {profile_path} (c_scale, mu_c, probe offset).")
-    return lines
-
-
-def _header(imp: ImportedPush, profile_path: Path | None = None) -> list[str]:
-    s = imp.summary()
-    o = imp.options
-    cx, cy = imp.outline_centroid
-    how = ("estimated" if s["probe_offset_estimated"] else
-           "from the profile" if profile_path is not None else "given")
-    return [
-        "Imported by `tactile-nlp import mit-push` (MIT pushing dataset) from",
-        f"  {imp.source.name}",
-        *_contacts_lines(imp, profile_path),
-        f"object.polygon: {imp.outline_source.name} in mm, turned by the outline yaw offset "
-        f"{math.degrees(o.outline_yaw_offset):g} deg,",
-        f"  counter-clockwise, simplified to {len(imp.vertices)} of {imp.n_outline_raw} vertices "
-        f"(Ramer-Douglas-Peucker, {o.simplify_mm:g} mm),",
-        f"  about its area centroid ({cx:.4f}, {cy:.4f}) mm of the outline file's frame.",
-        f"data.log: all {s['rows']} probe samples, {s['in_contact']} in contact (in_contact "
-        "1; the others with",
-        "  empty contact and normal cells); t = "
-        + ("probe-stream sample index;" if o.time_base == "samples" else "seconds;")
-        + " true_* = the Vicon pose of the centroid frame.",
-        f"probe.radius: effective radius = nominal {o.detection.probe_radius_mm:g} mm "
-        f"{s['probe_offset_mm']:+.3f} mm ({how}).",
-        "estimation: soft motion, G 10, L 1000, "
-        + ("c and mu_c from the profile:" if profile_path is not None
-           else "c estimated (staged): the settings for real"),
-        "  pushes of results/real.md (the paper's hard motion from the schema: motion: hard).",
-        "estimation.initial_guess.pose: the Vicon pose (centroid frame, mm, rad) at the first "
-        "row in contact,",
-        "  as vision at the start would give it; mode P holds the first knot there "
-        "(initial_guess.hold_pose).",
-    ]
-
-
-IMPORT_FILES = ("contacts.csv", "problem.yaml")  # what an import writes
-
-
-def write_import(
-    imp: ImportedPush,
-    out: Path,
-    *,
-    name: str | None = None,
-    mu_c: float = NOMINAL_MU_C,
-    subsample: int | None = None,
-    initial_pose: bool = True,
-    profile: PhysicsProfile | None = None,
-    profile_path: Path | None = None,
-) -> tuple[Path, Path]:
-    """Write OUT/contacts.csv and OUT/problem.yaml (validated before writing); with
-    ``initial_pose``, the first recorded pose as ``estimation.initial_guess.pose``."""
-    log = imp.contact_log()
-    n_contact = int(log.in_contact.sum())
-    if n_contact < 2:
-        raise MitPushError(f"{imp.source}: {n_contact} rows in contact: nothing to write")
-    name = name or imp.source.stem
-    sub = subsample or default_subsample(n_contact)
-    d = problem_dict(imp, name, mu_c, sub, initial_pose, profile)
-    problem_from_dict(d, str(out / "problem.yaml"), base_dir=out)
-    header = _header(imp, profile_path)
-    header = header if initial_pose else header[:-2]
-    text = "".join(f"# {line}\n" for line in header)
-    text += yaml.safe_dump(d, sort_keys=False, default_flow_style=None, width=100)
-    with staged_outputs(out, IMPORT_FILES) as stage:
-        save_csv(log, stage / "contacts.csv")
-        (stage / "problem.yaml").write_text(text, encoding="utf-8")
-    return out / "contacts.csv", out / "problem.yaml"
-
-
-def describe(imp: ImportedPush) -> str:
-    """One paragraph for stderr: what was detected."""
-    s = imp.summary()
-    text = (f"{imp.source.name}: {s['rows']} probe samples, {s['in_contact']} in contact "
-            f"({s['contact_segments']} contact segments)")
-    if s["in_contact"]:
-        text += (f"; push {s['push_length_mm']:.1f} mm, object travel "
-                 f"{s['object_travel_mm']:.1f} mm, rotation "
-                 f"{math.degrees(s['object_rotation_rad']):+.1f} deg")
-    how = "estimated" if s["probe_offset_estimated"] else "given"
-    text += (f"; probe offset {s['probe_offset_mm']:+.2f} mm ({how}; effective radius "
-             f"{s['effective_radius_mm']:.3f} mm); force stream "
-             + ("frozen (not used)" if s["force_frozen"] else "live"))
-    return text + "".join(f"\n  note: {n}" for n in imp.notes)
-
-
 def import_options(args: argparse.Namespace, profile: PhysicsProfile | None) -> ImportOptions:
     """The import's options from the command line and the physics profile (if any): the
     profile gives mu_c and the probe offset unless the command line does."""

@@ -60,10 +60,6 @@ def _graph() -> dict[str, set[str]]:
     return {m: imports_of(p, modules) - {m} for m, p in files.items()}
 
 
-# being moved: the MIT import's file writing, out of the sub-command into output/
-_MOVING = {("bench.real_physics", "commands.import_data")}
-
-
 def test_every_subpackage_is_a_declared_layer() -> None:
     folders = {p.name for p in PACKAGE.iterdir() if (p / "__init__.py").exists()}
     assert folders == {name for name, _ in LAYERS}
@@ -72,7 +68,7 @@ def test_every_subpackage_is_a_declared_layer() -> None:
 def test_imports_point_down_the_layers() -> None:
     upward = [f"{m} ({layer_of(m)}) imports {d} ({layer_of(d)})"
               for m, deps in _graph().items() for d in deps
-              if rank(layer_of(d)) > rank(layer_of(m)) and (m, d) not in _MOVING]
+              if rank(layer_of(d)) > rank(layer_of(m))]
     assert upward == []
 
 

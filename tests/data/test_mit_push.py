@@ -23,7 +23,6 @@ from mit_synthetic import (
 )
 
 from tactile_nlp.cli import main
-from tactile_nlp.commands.import_data import default_subsample
 from tactile_nlp.config.problem import load_problem
 from tactile_nlp.data.contact_log import load_csv
 from tactile_nlp.data.mit_push import (
@@ -44,6 +43,7 @@ from tactile_nlp.model.geometry import (
     polygon_centroid,
     to_object,
 )
+from tactile_nlp.output.import_files import default_subsample
 
 VICON = ImportOptions(contacts="vicon")  # the study setting these tests check (uses the Vicon)
 VICON_ARGS = ("--contacts", "vicon")
