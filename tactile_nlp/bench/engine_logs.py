@@ -252,6 +252,89 @@ def probe_force(m, d, g_probe: int, g_prism: int) -> np.ndarray:  # noqa: ANN001
     return total
 
 
+class _EngineRun:
+    """One engine run: MuJoCo's model and data of the prism and the probe, and the probe's
+    drive (a body on two slide joints, or a mocap body)."""
+
+    def __init__(self, v: np.ndarray, r_mm: float, mu_s: float, mu_c: float,
+                 eng: Engine) -> None:
+        import mujoco
+
+        self.mj = mujoco
+        self.m = m = mujoco.MjModel.from_xml_string(model_xml(v, r_mm, mu_s, mu_c, eng))
+        self.d = mujoco.MjData(m)
+        self.g_probe = mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_GEOM, "probe")
+        self.g_prism = mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_GEOM, "prism")
+        self.qx, self.qy, self.qyaw = (self._adr(j) for j in ("x", "y", "yaw"))
+        self.driven = eng.probe == "driven"
+        if self.driven:
+            self.px, self.py = self._adr("px"), self._adr("py")
+            self.vx, self.vy = (
+                int(m.jnt_dofadr[mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_JOINT, j)])
+                for j in ("px", "py"))
+        self.z = FOOT_R + HEIGHT / 2
+
+    def _adr(self, j: str) -> int:
+        return int(self.m.jnt_qposadr[self.mj.mj_name2id(self.m, self.mj.mjtObj.mjOBJ_JOINT, j)])
+
+    def place_probe(self, p: np.ndarray, vel: np.ndarray) -> None:
+        if self.driven:
+            self.d.qpos[self.px], self.d.qpos[self.py] = p
+            self.d.qvel[self.vx], self.d.qvel[self.vy] = vel
+        else:
+            self.d.mocap_pos[0] = [*p, self.z]
+
+    def pose_mm(self) -> np.ndarray:
+        d = self.d
+        return np.array([d.qpos[self.qx], d.qpos[self.qy], d.qpos[self.qyaw]]) * np.array(
+            [1e3, 1e3, 1.0])
+
+    def sense(self) -> tuple[np.ndarray | None, float]:
+        """The contacts of the current state (the probe was just placed)."""
+        self.mj.mj_forward(self.m, self.d)
+        return sense(self.m, self.d, self.g_probe, self.g_prism)
+
+    def settle(self, probe: np.ndarray) -> tuple[np.ndarray, float, np.ndarray]:
+        """The prism settled on its feet with the probe held: the feet, the support's c and
+        its centre of pressure (mm, object frame)."""
+        for _ in range(300):
+            self.place_probe(probe, np.zeros(2))
+            self.mj.mj_step(self.m, self.d)
+        fpos, fn = support_forces(self.m, self.d)
+        rel = fpos - np.array([self.d.qpos[self.qx], self.d.qpos[self.qy]]) * 1000.0
+        return fpos, float(fn @ np.hypot(*rel.T) / fn.sum()), fn @ rel / fn.sum()
+
+    def drive(self, probe: np.ndarray, move: np.ndarray, vel: np.ndarray, j0: int, j1: int,
+              sub: int) -> np.ndarray:
+        """Engine steps j0..j1 of a control step of ``sub``: the mean force of the probe on
+        the object over them, N."""
+        f_step = np.zeros(2)
+        for j in range(j0, j1):
+            self.place_probe(probe + move * j / sub, vel)
+            self.mj.mj_step(self.m, self.d)
+            f_step += probe_force(self.m, self.d, self.g_probe, self.g_prism) / (j1 - j0)
+        return f_step
+
+
+def _row(k: int, pose: np.ndarray, contact_n: np.ndarray | None, gap_mm: float,
+         p_mm: np.ndarray, r_mm: float) -> list[float]:
+    """A log row: t, probe, the object's surface point (probe centre - (radius + gap) along
+    the normal) and the normal, the true pose; NaN contact without contact."""
+    if contact_n is None:
+        return [k, *p_mm, np.nan, np.nan, np.nan, np.nan, *pose]
+    return [k, *p_mm, *(p_mm - (r_mm + gap_mm) * contact_n), *contact_n, *pose]
+
+
+def _log_and_info(rows: list[list[float]], all_rows: bool) -> tuple[ContactLog, np.ndarray]:
+    """The rows as a ContactLog (only those in contact unless ``all_rows``) and which rows
+    were kept."""
+    arr = np.array(rows)
+    log = ContactLog(t=arr[:, 0], probe=arr[:, 1:3], contact=arr[:, 3:5], normal=arr[:, 5:7],
+                     true_pose=arr[:, 7:10], in_contact=np.isfinite(arr[:, 3]))
+    keep = log.in_contact if not all_rows else np.ones(len(log), dtype=bool)
+    return (log.in_contact_rows() if not all_rows else log), keep
+
+
 def simulate(
     problem_path: Path,
     steps: int,
@@ -268,81 +351,33 @@ def simulate(
     step (default: the YAML's), the steep pushes' cadence scaled to keep their length in mm;
     ``samples_per_step``: rows logged per control step (a sensor faster than the controller;
     t = sample index), each with its own sensing of the contact."""
-    import mujoco
-
     pb = load_problem(problem_path)
     sim = pb.data.simulate
     assert sim is not None
-    v = pb.object.vertices()
-    r_mm = pb.probe.radius
-    m = mujoco.MjModel.from_xml_string(
-        model_xml(v, r_mm, pb.friction.mu_s, pb.friction.mu_c, eng)
-    )
-    d = mujoco.MjData(m)
-    g_probe = mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_GEOM, "probe")
-    g_prism = mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_GEOM, "prism")
-
-    def adr(j: str) -> int:
-        return int(m.jnt_qposadr[mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_JOINT, j)])
-
-    qx, qy, qyaw = adr("x"), adr("y"), adr("yaw")
-    driven = eng.probe == "driven"
-    if driven:
-        px, py = adr("px"), adr("py")
-        vx_, vy_ = (
-            int(m.jnt_dofadr[mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_JOINT, j)])
-            for j in ("px", "py")
-        )
-
-    def place_probe(p: np.ndarray, vel: np.ndarray) -> None:
-        if driven:
-            d.qpos[px], d.qpos[py] = p
-            d.qvel[vx_], d.qvel[vy_] = vel
-        else:
-            d.mocap_pos[0] = [*p, z]
-
+    v, r_mm = pb.object.vertices(), pb.probe.radius
+    run = _EngineRun(v, r_mm, pb.friction.mu_s, pb.friction.mu_c, eng)
     # start: probe just outside the lower-left bounding-box corner's nearest boundary point
     start = sim.start_point(v)
     u = start / np.hypot(*start)
     probe = (start + u * (r_mm + 0.5)) / 1000.0
-    z = FOOT_R + HEIGHT / 2
-    place_probe(probe, np.zeros(2))
-    for _ in range(300):  # settle on the feet
-        place_probe(probe, np.zeros(2))
-        mujoco.mj_step(m, d)
-    fpos, fn = support_forces(m, d)
-    rel = fpos - np.array([d.qpos[qx], d.qpos[qy]]) * 1000.0
-    c_support = float(fn @ np.hypot(*rel.T) / fn.sum())
-    cop = fn @ rel / fn.sum()
+    run.place_probe(probe, np.zeros(2))
+    fpos, c_support, cop = run.settle(probe)
 
     n_last = u.copy()
-    beta = np.deg2rad(sim.push_angle_deg)
-    pp = sim.probe_pushes
+    beta, pp = np.deg2rad(sim.push_angle_deg), sim.probe_pushes
     step = (step_mm or sim.step_mm) / 1000.0
     scale = sim.step_mm / (1000.0 * step)  # steep pushes every ``pp.every`` YAML steps
     pp_every, pp_steps = int(round(pp.every * scale)), int(round(pp.steps * scale))
-    speed = eng.speed_mm_s / 1000.0
-    sub = max(1, int(round(step / speed / DT)))
+    sub = max(1, int(round(step / (eng.speed_mm_s / 1000.0) / DT)))
     rows: list[list[float]] = []
     forces: list[np.ndarray] = []  # mean force of the probe on the object during each step, N
     gaps: list[float] = []  # probe-object distance at each logged step, mm (< 0: penetration)
-    lost = 0
-    sps = samples_per_step
+    lost, sps = 0, samples_per_step
     if sps < 1 or sub % sps:
         raise ValueError(f"samples_per_step {sps}: must divide the {sub} engine steps a step")
     per = sub // sps  # engine steps per logged sample
-
-    def record(k: int, contact_n: np.ndarray | None, gap_mm: float, p_mm: np.ndarray) -> None:
-        pose = np.array([d.qpos[qx], d.qpos[qy], d.qpos[qyaw]]) * np.array([1e3, 1e3, 1.0])
-        if contact_n is None:
-            rows.append([k, *p_mm, np.nan, np.nan, np.nan, np.nan, *pose])
-        else:  # the object's surface point: probe centre - (radius + gap) along the normal
-            rows.append([k, *p_mm, *(p_mm - (r_mm + gap_mm) * contact_n), *contact_n, *pose])
-        gaps.append(gap_mm if contact_n is not None else np.nan)
-
     for k in range(steps):
-        mujoco.mj_forward(m, d)  # contacts of the current state (the probe was just placed)
-        contact_n, gap_mm = sense(m, d, g_probe, g_prism)
+        contact_n, gap_mm = run.sense()
         if contact_n is not None:
             n_last = contact_n
             tangent = np.array([-n_last[1], n_last[0]])  # CCW around the object
@@ -355,30 +390,16 @@ def simulate(
         vel = move / (sub * DT)
         for i in range(sps):  # the samples of this control step
             if i:
-                mujoco.mj_forward(m, d)
-                contact_n, gap_mm = sense(m, d, g_probe, g_prism)
-            record(k * sps + i, contact_n, gap_mm, (probe + move * i / sps) * 1000.0)
-            f_step = np.zeros(2)
-            for j in range(i * per, (i + 1) * per):
-                place_probe(probe + move * j / sub, vel)
-                mujoco.mj_step(m, d)
-                f_step += probe_force(m, d, g_probe, g_prism) / per
-            forces.append(f_step)
+                contact_n, gap_mm = run.sense()
+            rows.append(_row(k * sps + i, run.pose_mm(), contact_n, gap_mm,
+                             (probe + move * i / sps) * 1000.0, r_mm))
+            gaps.append(gap_mm if contact_n is not None else np.nan)
+            forces.append(run.drive(probe, move, vel, i * per, (i + 1) * per, sub))
         probe = probe + move
-        place_probe(probe, np.zeros(2))
-    arr = np.array(rows)
-    log = ContactLog(
-        t=arr[:, 0],
-        probe=arr[:, 1:3],
-        contact=arr[:, 3:5],
-        normal=arr[:, 5:7],
-        true_pose=arr[:, 7:10],
-        in_contact=np.isfinite(arr[:, 3]),
-    )
-    keep = log.in_contact if not all_rows else np.ones(len(log), dtype=bool)
-    log = log.in_contact_rows() if not all_rows else log
+        run.place_probe(probe, np.zeros(2))
+    log, keep = _log_and_info(rows, all_rows)
     ang = np.unwrap(np.arctan2(*(log.probe - log.true_pose[:, :2]).T[::-1]) - log.true_pose[:, 2])
-    info = {
+    return log, {
         "rows": int(keep.sum()),
         "lost_steps": lost,
         "revolutions": float(abs(ang[-1] - ang[0]) / (2 * np.pi)),
@@ -391,7 +412,6 @@ def simulate(
         "probe_force": np.array(forces)[keep],
         "gap_mm": np.array(gaps)[keep],
     }
-    return log, info
 
 
 def log_problem_text(source: Path, name: str, log: str, data_comment: str) -> str:

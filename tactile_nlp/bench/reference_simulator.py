@@ -11,6 +11,9 @@ frozen with it (numpy only); the mechanics, push_twist and limit_surface_c, is t
 
 from __future__ import annotations
 
+import functools
+from typing import Any
+
 import numpy as np
 
 from tactile_nlp.data.contact_log import ContactLog
@@ -90,6 +93,45 @@ def start_probe(vertices, start, radius, pose) -> np.ndarray:
     return to_world((q + radius * n)[None, :], pose)[0]
 
 
+def _contact_of(probe_w: np.ndarray, pose_: np.ndarray,
+                v: np.ndarray) -> tuple[np.ndarray, np.ndarray, float]:
+    """The closest outline point to the probe centre (world), the outward normal there and
+    the distance."""
+    p_obj = to_object(probe_w[None, :], pose_)[0]
+    q, n, d = closest_boundary_point(p_obj, v)
+    q_w = to_world(q[None, :], pose_)[0]
+    cth, sth = np.cos(pose_[2]), np.sin(pose_[2])
+    n_w = np.array([cth * n[0] - sth * n[1], sth * n[0] + cth * n[1]])
+    return q_w, n_w, d
+
+
+def _push_step(v: np.ndarray, probe: np.ndarray, pose: np.ndarray, contact: np.ndarray,
+               normal: np.ndarray, glide: np.ndarray, push_mm: float, c_true: float,
+               mu_c: float, probe_radius: float, factor: Any, still: bool,
+               iterations: int) -> tuple[np.ndarray, np.ndarray, Any, np.ndarray]:
+    """One step's pose and probe, the normal at the step's end found by fixed-point
+    iteration (the motion cone reads the mean of the two normals)."""
+    r = contact - pose[:2]
+    n_next = normal
+    for _ in range(iterations):
+        n_step = step_normal(normal, n_next)
+        vp = glide - push_mm * n_step
+        res = push_twist(r[0], r[1], n_step[0], n_step[1], vp[0], vp[1], c_true, mu_c)
+        tw = np.array([res.twist.vx, res.twist.vy, res.twist.omega], dtype=float) * factor
+        if still:
+            tw = np.zeros(3)
+        new_pose = pose + tw
+        p_obj = to_object((probe + vp)[None, :], new_pose)[0]
+        q, n, _ = closest_boundary_point(p_obj, v)
+        new_probe = to_world((q + probe_radius * n)[None, :], new_pose)[0]
+        _, n_new, _ = _contact_of(new_probe, new_pose, v)
+        converged = np.max(np.abs(n_new - n_next)) < 1e-14
+        n_next = n_new
+        if converged:
+            break
+    return new_pose, new_probe, res, vp
+
+
 def contour_following(
     vertices: np.ndarray,
     probe_radius: float,
@@ -114,14 +156,7 @@ def contour_following(
     pose = np.array(initial_pose, dtype=float)
     probe = start_probe(v, start, probe_radius, pose)
 
-    def contact_of(probe_w: np.ndarray, pose_: np.ndarray) -> tuple[np.ndarray, np.ndarray, float]:
-        p_obj = to_object(probe_w[None, :], pose_)[0]
-        q, n, d = closest_boundary_point(p_obj, v)
-        q_w = to_world(q[None, :], pose_)[0]
-        cth, sth = np.cos(pose_[2]), np.sin(pose_[2])
-        n_w = np.array([cth * n[0] - sth * n[1], sth * n[0] + cth * n[1]])
-        return q_w, n_w, d
-
+    contact_of = functools.partial(_contact_of, v=v)
     T = steps
     t_probe = np.zeros((T, 2))
     t_contact = np.zeros((T, 2))
@@ -145,24 +180,10 @@ def contour_following(
         gq, gn, _ = closest_boundary_point(to_object(glide_w[None, :], pose)[0], v)
         glide = to_world((gq + probe_radius * gn)[None, :], pose)[0] - probe
         factor = 1.0 + (motion_pct / 100.0) * rng.standard_normal(3) if motion_pct > 0 else 1.0
-        r = contact - pose[:2]
-        n_next = normal
-        for _ in range(fixed_point_iterations):
-            n_step = step_normal(normal, n_next)
-            vp = glide - step_mm * np.sin(b) * n_step
-            res = push_twist(r[0], r[1], n_step[0], n_step[1], vp[0], vp[1], c_true, mu_c)
-            tw = np.array([res.twist.vx, res.twist.vy, res.twist.omega], dtype=float) * factor
-            if no_push is not None and no_push[k]:
-                tw = np.zeros(3)
-            new_pose = pose + tw
-            p_obj = to_object((probe + vp)[None, :], new_pose)[0]
-            q, n, _ = closest_boundary_point(p_obj, v)
-            new_probe = to_world((q + probe_radius * n)[None, :], new_pose)[0]
-            _, n_new, _ = contact_of(new_probe, new_pose)
-            converged = np.max(np.abs(n_new - n_next)) < 1e-14
-            n_next = n_new
-            if converged:
-                break
+        still = no_push is not None and bool(no_push[k])
+        new_pose, new_probe, res, vp = _push_step(
+            v, probe, pose, contact, normal, glide, step_mm * np.sin(b), c_true, mu_c,
+            probe_radius, factor, still, fixed_point_iterations)
         sticking[k] = float(res.sticking)
         direction_prev = vp
         pose, probe = new_pose, new_probe
