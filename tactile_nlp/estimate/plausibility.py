@@ -71,7 +71,7 @@ class Plausibility:
     turn_path_rad: float | None = None  # sum of |theta_j+1 - theta_j|
     probe_path_mm: float | None = None  # the probe's path length over the knots' rows
     probe_push_mm: float | None = None  # its motion into the object over those rows
-    residual_mm: float | None = None  # RMS distance of the knots' contacts from the outline
+    residual_mm: float | None = None  # RMS distance of the closest 90 % of the knots' contacts
     contact_noise_mm: float | None = None  # the contact noise the data show
     motion_intervals: int = 0  # intervals with a motion term
     intervals: int = 0
@@ -209,13 +209,21 @@ def contact_noise_mm(contact: np.ndarray, normal: np.ndarray,
     return float(1.4826 * np.median(np.abs(a - np.median(a))) / np.sqrt(6.0))
 
 
-def fit_residual_mm(shape: np.ndarray, poses: np.ndarray, contact: np.ndarray) -> float:
+RESIDUAL_KEEP = 0.9  # the residual check reads the closest 90 % of the contacts
+
+
+def fit_residual_mm(shape: np.ndarray, poses: np.ndarray, contact: np.ndarray,
+                    keep: float = RESIDUAL_KEEP) -> float:
     """The RMS distance (mm) of the knots' contacts, in the object frame of their poses,
-    from the outline through the control points."""
+    from the outline through the control points, over the closest ``keep`` of them (a few
+    outliers, which a robust loss is there to ignore, do not make a good fit implausible;
+    a wrong fit moves most contacts off the outline)."""
     d = np.asarray(contact, dtype=float) - poses[:, :2]
     cs, sn = np.cos(poses[:, 2]), np.sin(poses[:, 2])
     p = np.column_stack([cs * d[:, 0] + sn * d[:, 1], -sn * d[:, 0] + cs * d[:, 1]])
-    return float(np.sqrt(np.mean(point_polygon_distance(p, shape) ** 2)))
+    dist = np.sort(point_polygon_distance(p, shape))
+    n = max(1, int(np.ceil(keep * len(dist))))
+    return float(np.sqrt(np.mean(dist[:n] ** 2)))
 
 
 def _check_data_fit(out: Plausibility, shape: np.ndarray, poses: np.ndarray, data: Any,
@@ -238,7 +246,8 @@ def _check_data_fit(out: Plausibility, shape: np.ndarray, poses: np.ndarray, dat
     out.residual_mm = fit_residual_mm(shape, poses, data.contact)
     limit = RESIDUAL_FACTOR * out.contact_noise_mm + RESIDUAL_FLOOR_MM
     if residual and out.residual_mm > limit:
-        out.add("residual", f"the contacts sit {out.residual_mm:.3g} mm (RMS) from the "
+        out.add("residual", f"the contacts sit {out.residual_mm:.3g} mm (RMS of the closest "
+                f"{100 * RESIDUAL_KEEP:.0f} %) from the "
                 f"estimated outline, while the data show {out.contact_noise_mm:.3g} mm of "
                 f"contact noise (limit {limit:.3g} mm: {RESIDUAL_FACTOR:g} x the noise + "
                 f"{RESIDUAL_FLOOR_MM:g} mm): the estimate does not fit its data (a wrong "

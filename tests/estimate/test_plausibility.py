@@ -200,3 +200,16 @@ def test_arc_positions_match_the_closest_boundary_point_knot_by_knot():
         want.append(start[i] + np.hypot(*(b - shape[i])))
     got = _arc_positions(shape, poses, contact, chunk=16)  # several chunks
     np.testing.assert_allclose(got, want, rtol=0, atol=1e-9)
+
+
+def test_a_few_outliers_do_not_make_a_good_fit_implausible(square):
+    """5 % of the contacts 20 mm off (what a robust loss ignores): the residual reads the
+    closest 90 %, so the good fit stays plausible; 20 % off is flagged."""
+    from tactile_nlp.estimate.plausibility import fit_residual_mm
+
+    data, probe, poses = _along_bottom(square, n=200)
+    contact = data.contact.copy()
+    contact[::20, 1] -= 20.0  # 10 of 200 contacts
+    assert fit_residual_mm(square, poses, contact) < 1e-9
+    contact[::5, 1] -= 20.0  # 40 of 200
+    assert fit_residual_mm(square, poses, contact) > 5.0
