@@ -33,7 +33,7 @@ MAX_SEED = 2**32 - 1  # a 32-bit random seed
 MAX_MU = 2.0  # a friction coefficient (rubber on rough ground is about 1-2)
 MAX_RADIUS_MM = 500.0  # a probe radius
 MAX_STEPS = 1_000_000  # simulated steps (12 s of simulation), a knot stride
-MAX_KNOTS = 100_000  # knots of a solve: a 400 s log at 250 Hz, unsubsampled (issue 16)
+MAX_KNOTS = 100_000  # knots of a solve: a 400 s log at 250 Hz, unsubsampled
 # N: the NLP's dense block is 2N wide. The square at T = 400 (the shipped problem, 2 shared
 # cores): N = 64 solves in 10 s, N = 128 in 64 s (36 iterations), N = 256 was still in its
 # main stage after 5 minutes; a long solve logs its progress every 15 s.
