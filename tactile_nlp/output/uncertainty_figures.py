@@ -127,17 +127,19 @@ def draw_shape_uncertainty(ax: Axes, points: np.ndarray, cov: np.ndarray,
 
 
 def band_caption(unc: Any) -> str:
-    """What the bands of a result's ``uncertainty`` record hold, in one line: the
-    covariance, its blocks and the motion model's error taken from the data."""
+    """What the bands of a result's ``uncertainty`` record hold, in one line a reader can
+    follow without the docs: the covariance (errors taken as correlated over blocks of knots,
+    or white), and the motion model's error the data showed (docs/uncertainty.md)."""
     est = getattr(unc, "estimator", "plain")
-    parts = [est if est != "sandwich" else f"block sandwich ({unc.block_knots} knots)"]
+    parts = [f"errors correlated over {unc.block_knots} knots" if est == "sandwich"
+             else "white-noise errors" if est == "plain" else est]
     drift = getattr(unc, "motion_drift_pct", None)
     if drift is not None and any(drift):
-        parts.append("systematic motion error x/y/theta "
-                     + "/".join(f"{d:+.1f}" for d in drift) + " %")
+        parts.append("motion model biased by " + "/".join(f"{d:+.1f}" for d in drift)
+                     + " % in x/y/theta")
     pct = unc.propagated_noise.get("motion_pct", 0.0)
     if pct:
-        parts.append(f"random walk {pct:.1f} % of the twist ({unc.motion_pct_source})")
+        parts.append(f"random motion error {pct:.1f} % of each step ({unc.motion_pct_source})")
     elif est == "plain":
         parts.append("no motion model error")
     return "bands: " + "; ".join(parts)
