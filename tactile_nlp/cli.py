@@ -170,6 +170,8 @@ def _os_error(exc: OSError, stdout: bool = False) -> int:
         devnull = os.open(os.devnull, os.O_WRONLY)
         os.dup2(devnull, sys.stdout.fileno())
         os.close(devnull)
+    if exc.errno == errno.EPIPE and exc.filename is None:  # `| head`: the reader had enough
+        return EXIT_OK
     where = (f" {exc.filename}" if exc.filename else
              " to stdout" if stdout_broken else " (stdout or an output file)")
     why = {errno.ENOSPC: "no space left on the device", errno.EPIPE: "the reader has gone",

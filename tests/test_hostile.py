@@ -404,3 +404,12 @@ def test_a_long_solve_reports_its_progress(monkeypatch, caplog):
     lines = [r.getMessage() for r in caplog.records if "IPOPT:" in r.getMessage()]
     assert len(lines) >= result.solve.iterations > 0
     assert lines[0].startswith("  IPOPT: 1 iterates in 0 s, cost ")
+
+
+def test_a_reader_that_has_had_enough_is_no_error():
+    """``tactile-nlp keys | head -1``: the pipe closes early; no message, exit 0 (as any
+    command-line tool behaves there)."""
+    run = subprocess.run(f"{sys.executable} -m tactile_nlp keys | head -1; "
+                         "exit ${PIPESTATUS[0]}", shell=True, executable="/bin/bash",
+                         capture_output=True, text=True, timeout=120)
+    assert run.returncode == 0 and run.stderr == "" and run.stdout.startswith("name")
