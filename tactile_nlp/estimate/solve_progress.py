@@ -28,23 +28,16 @@ def wanted() -> bool:
     return _progress.isEnabledFor(logging.INFO)
 
 
-class ProgressCallback(ca.Callback):
-    """The ``iteration_callback`` of an nlpsol of ``n_x`` variables and ``n_g`` equality
-    constraints (right-hand sides ``lbg``); ``G_of(x)`` (optional) gives G in mm."""
+class IterationCallback(ca.Callback):
+    """An nlpsol ``iteration_callback`` of ``n_x`` variables and ``n_g`` constraints: CasADi
+    calls :meth:`on_iteration` with the iterate's outputs (x, f, g, ...) after every IPOPT
+    iteration. The one place of CasADi's callback boilerplate (the progress line here, the
+    bench's G trace)."""
 
-    def __init__(self, n_x: int, lbg: np.ndarray, G_of: Callable[[np.ndarray], float] | None,
-                 every_s: float = EVERY_S, emit: Callable[[str], None] | None = None) -> None:
+    def __init__(self, n_x: int, n_g: int, name: str) -> None:
         ca.Callback.__init__(self)
-        self.lbg = np.asarray(lbg, dtype=float).ravel()
-        self.sizes = {"x": n_x, "lam_x": n_x, "g": self.lbg.size, "lam_g": self.lbg.size,
-                      "f": 1, "lam_p": 0}
-        self.G_of, self.every_s = G_of, float(every_s)
-        self.emit = emit or (lambda line: _progress.info("%s", line))
-        self.iteration = -1
-        self.t0 = time.perf_counter()
-        self.next_s = self.every_s
-        self.lines: list[str] = []
-        self.construct("tactile_progress", {})
+        self.sizes = {"x": n_x, "lam_x": n_x, "g": n_g, "lam_g": n_g, "f": 1, "lam_p": 0}
+        self.construct(name, {})
 
     def get_n_in(self) -> int:
         return ca.nlpsol_n_out()
@@ -63,6 +56,29 @@ class ProgressCallback(ca.Callback):
         return ca.Sparsity.dense(n, 1) if n else ca.Sparsity(0, 0)
 
     def eval(self, arg: Any) -> list:
+        self.on_iteration(arg)
+        return [0]
+
+    def on_iteration(self, arg: Any) -> None:
+        """One iteration done (``arg``: nlpsol's outputs in CasADi's order)."""
+
+
+class ProgressCallback(IterationCallback):
+    """The ``iteration_callback`` of an nlpsol of ``n_x`` variables and ``n_g`` equality
+    constraints (right-hand sides ``lbg``); ``G_of(x)`` (optional) gives G in mm."""
+
+    def __init__(self, n_x: int, lbg: np.ndarray, G_of: Callable[[np.ndarray], float] | None,
+                 every_s: float = EVERY_S, emit: Callable[[str], None] | None = None) -> None:
+        self.lbg = np.asarray(lbg, dtype=float).ravel()
+        self.G_of, self.every_s = G_of, float(every_s)
+        self.emit = emit or (lambda line: _progress.info("%s", line))
+        self.iteration = -1
+        self.t0 = time.perf_counter()
+        self.next_s = self.every_s
+        self.lines: list[str] = []
+        super().__init__(n_x, self.lbg.size, "tactile_progress")
+
+    def on_iteration(self, arg: Any) -> None:
         """One iteration done: a line when one is due (never an error: a failing progress
         line must not stop the solve)."""
         self.iteration += 1
@@ -70,13 +86,12 @@ class ProgressCallback(ca.Callback):
             self.t0 = time.perf_counter()
         now = time.perf_counter() - self.t0
         if now < self.next_s:
-            return [0]
+            return
         self.next_s = now + self.every_s
         try:
             self._line(arg, now)
         except Exception as exc:  # noqa: BLE001 - progress is best effort
             self.emit(f"  (progress line failed: {exc})")
-        return [0]
 
     def _line(self, arg: Any, now: float) -> None:
         names = [ca.nlpsol_out(i) for i in range(ca.nlpsol_n_out())]
