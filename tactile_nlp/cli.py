@@ -29,6 +29,7 @@ from tactile_nlp.commands.common import (  # noqa: F401 (the exit codes, public 
     EXIT_OK,
     HelpFormatter,
 )
+from tactile_nlp.commands.common import log as _log
 
 # Modules that add sub-commands: each has ``register(subparsers)``; a module missing from
 # this installation (an optional feature) is left out.
@@ -39,10 +40,6 @@ _PLUGINS = (
     "tactile_nlp.commands.calibrate",
     "tactile_nlp.commands.explore",
 )
-
-
-def _log(msg: str) -> None:
-    print(msg, file=sys.stderr, flush=True)
 
 
 class _StderrHandler(logging.StreamHandler):

@@ -5,19 +5,16 @@ a probe (c scale, mu_c, probe-radius offset), calibrated once over many logs
 from __future__ import annotations
 
 import argparse
-import sys
 from pathlib import Path
 from typing import Any
 
 from tactile_nlp.base.fileio import output_path
 from tactile_nlp.commands.common import EXIT_BAD_INPUT
+from tactile_nlp.commands.common import log as say
 
 
 def cmd_calibrate(args: argparse.Namespace) -> int:
     """Calibrate and write the profile (exit 3 when the joint solve did not converge)."""
-    def say(msg: str) -> None:
-        print(msg, file=sys.stderr, flush=True)
-
     try:
         from tactile_nlp.estimate.calibrate import calibrate
     except ModuleNotFoundError as exc:  # scipy: its sparse algebra does the joint covariance

@@ -14,12 +14,12 @@ from __future__ import annotations
 
 import argparse
 import math
-import sys
 from pathlib import Path
 from typing import Any
 
 from tactile_nlp.base.fileio import check_output_dir
 from tactile_nlp.commands.common import add_out_arg
+from tactile_nlp.commands.common import log as _log
 from tactile_nlp.config.limits import MAX_MU
 from tactile_nlp.config.physics_profile import PhysicsProfile, ProfileError, load_profile
 from tactile_nlp.data.force_contacts import ForceContactSettings
@@ -89,10 +89,6 @@ def cmd_mit_push(args: argparse.Namespace) -> int:
     for f in files:
         print(f)
     return EXIT_OK
-
-
-def _log(msg: str) -> None:
-    print(msg, file=sys.stderr, flush=True)
 
 
 def _positive(kind: type, zero: bool = False, most: float | None = None) -> Any:

@@ -20,7 +20,6 @@ import argparse
 import csv
 import io
 import json
-import sys
 import time
 from pathlib import Path
 from typing import Any
@@ -29,10 +28,7 @@ import numpy as np
 
 from tactile_nlp.base.fileio import check_output_dir, write_text_atomic
 from tactile_nlp.commands.common import add_out_arg, add_problem_args
-
-
-def _log(msg: str) -> None:
-    print(msg, file=sys.stderr, flush=True)
+from tactile_nlp.commands.common import log as _log
 
 
 def knots_in(log: Any, subsample: int) -> int:
