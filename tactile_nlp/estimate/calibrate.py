@@ -20,7 +20,7 @@ from __future__ import annotations
 
 import math
 import time
-from dataclasses import dataclass, replace
+from dataclasses import dataclass, field, replace
 from pathlib import Path
 from types import SimpleNamespace
 from typing import Any
@@ -169,6 +169,19 @@ class JointSolve:
     iterations: int
     solve_s: float
     cost: float
+    at_bound: list[str] = field(default_factory=list)  # globals on (within 1 % of) a bound
+
+
+AT_BOUND_FRACTION = 0.01  # a global this close to a bound (of the bounds' width) sits on it
+
+
+def globals_at_bound(x: np.ndarray, lb: np.ndarray, ub: np.ndarray) -> list[str]:
+    """The globals (the first entries of x, in GLOBALS' order) within AT_BOUND_FRACTION of
+    their bounds' width from a finite bound: the data do not determine them inside it."""
+    k = len(GLOBALS)
+    near = AT_BOUND_FRACTION * (ub[:k] - lb[:k])
+    return [g for i, g in enumerate(GLOBALS)
+            if np.isfinite(near[i]) and min(x[i] - lb[i], ub[i] - x[i]) <= near[i]]
 
 
 def joint_start(logs: list[LogNLP], maps: list[sp.csr_matrix], n: int
@@ -229,9 +242,10 @@ def joint_solve(logs: list[LogNLP], x_start: np.ndarray | None = None,
     rJ = ca.Function("rJ", [X], [r, J])
     rv, Jv = rJ(x)
     sd = _global_sd(np.asarray(rv).ravel(), Jv.sparse(), lb, ub, x)
+    at_bound = globals_at_bound(x, lb, ub)
     return JointSolve(dict(zip(GLOBALS, (float(v) for v in x[:3]))), sd, x,
                       status in ("Solve_Succeeded", "Solved_To_Acceptable_Level"), status,
-                      int(stats.get("iter_count", -1)), solve_s, float(out["f"]))
+                      int(stats.get("iter_count", -1)), solve_s, float(out["f"]), at_bound)
 
 
 def _joint_solver(X: ca.MX, P: ca.MX, r: ca.MX, J: ca.MX, g: ca.MX, Jg: ca.MX,
@@ -335,11 +349,15 @@ def calibrate(paths: list[Path], overrides: list[str] | None = None, cv: bool = 
     full = joint_solve(logs)
     say(f"joint solve: {full.status}, {full.iterations} iterations, {full.solve_s:.1f} s: "
         + ", ".join(f"{k} {v:.4g} (sd {full.sd[k]:.2g})" for k, v in full.values.items()))
+    for g in full.at_bound:
+        say(f"WARNING: {g} = {full.values[g]:.4g} sits on its bound: the logs do not determine "
+            "it within the bounds (more or more varied pushes, or a model the data fit)")
     folds = cross_validate(logs, full) if cv and len(logs) > 1 else []
     extra: dict[str, Any] = {"solve": {
         "success": full.success, "status": full.status, "iterations": full.iterations,
         "build_s": round(build_s, 2), "solve_s": round(full.solve_s, 2),
         "cost": full.cost, "bounds": {"c_scale": list(C_SCALE_BOUNDS)},
+        "at_bound": full.at_bound,
         "sd_is": "Gauss-Newton s^2 (J^T J)^-1: white-noise, a lower bound under model error"}}
     if folds:
         spread = {k: float(np.std([f[k] for f in folds]) * math.sqrt(len(folds) - 1))

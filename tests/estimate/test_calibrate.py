@@ -5,6 +5,7 @@ from __future__ import annotations
 import math
 from pathlib import Path
 
+import numpy as np
 import pytest
 import yaml
 
@@ -62,6 +63,19 @@ def test_calibrate_recovers_known_physics(problems: list[Path]) -> None:
     # one log alone: each its own start; the joint NLP has all their poses
     n = sum(log_nlp(load_problem(p)).nlp.layout.n_x - 3 for p in problems) + 3
     assert len(full.x) == n
+    assert full.at_bound == [] and prof.extra["solve"]["at_bound"] == []
+
+
+def test_a_global_on_its_bound_is_named() -> None:
+    """Within 1 % of the bounds' width from a bound counts as on it; an open side never."""
+    from tactile_nlp.estimate.calibrate import GLOBALS, globals_at_bound
+
+    assert GLOBALS == ("c_scale", "mu_c", "probe_offset_mm")
+    lb, ub = np.array([0.5, 0.05, -3.0, -np.inf]), np.array([2.0, 1.0, 3.0, np.inf])
+    assert globals_at_bound(np.array([1.2, 0.5, 0.0, 7.0]), lb, ub) == []
+    assert globals_at_bound(np.array([0.51, 0.5, 0.0, 7.0]), lb, ub) == ["c_scale"]
+    assert globals_at_bound(np.array([0.52, 0.995, 2.95, 7.0]), lb, ub) == [
+        "mu_c", "probe_offset_mm"]
 
 
 def test_profile_round_trips(tmp_path: Path) -> None:
