@@ -133,6 +133,48 @@ def not_identified_warning(weak: list[str], sds: dict[str, tuple[float, float, f
             + " (the belief) is used instead of the estimate")
 
 
+# --- what the data gain ----------------------------------------------------------------
+
+DATA_TERMS = ("D", "G", "F", "K", "L")  # the contacts, the probe's free space, the motion
+DATA_SHARE = 0.5  # freed physics: at least this share of the cost it saves is the data's
+
+
+def term_costs(e: Estimate) -> dict[str, float]:
+    """Each cost term's share of the estimate's cost (its weighted residuals squared)."""
+    import casadi as ca
+
+    nlp = getattr(e, "nlp", None)
+    blocks = getattr(nlp, "residual_blocks", None)
+    if not blocks:
+        return {}
+    r = np.asarray(ca.Function("r", [nlp.x, nlp.p], [nlp.residuals])(e.solve.x, e.p)).ravel()
+    return {k: float(np.sum(r[b] ** 2)) for k, b in blocks.items()}
+
+
+def data_cost(terms: dict[str, float]) -> float:
+    """The part of an estimate's cost (its ``terms``, :func:`term_costs`) that the data
+    terms hold (DATA_TERMS: not the spacing or size regularisation, not the priors): what
+    a better physics must lower."""
+    return sum(v for k, v in terms.items() if k in DATA_TERMS)
+
+
+def data_prefer(free: Estimate, prior: Estimate) -> tuple[bool, str]:
+    """Whether the data prefer the freed physics: at least DATA_SHARE of the cost it saves
+    against the prior physics' solve is saved in the data terms. Where the saving is in the
+    regularisation instead, the physics absorbed the shape model's error (simulated
+    triangles and hexagons with the true physics at the belief: freed, the data cost rose
+    by 1.1 to 23 while the spacing term fell, and G went from 0.1-0.2 to 0.3-0.97 mm; on
+    the engine logs the data cost falls by 10^4). Returns the verdict and its numbers."""
+    tf, tp = term_costs(free), term_costs(prior)
+    if not tf or not tp:
+        return True, "the terms' costs are not known"
+    saved, data = cost(prior) - cost(free), data_cost(tp) - data_cost(tf)
+    ok = saved <= 0 or data >= DATA_SHARE * saved
+    return ok, (f"the estimated physics lowers the cost by {saved:.4g}, the data terms' "
+                f"({'+'.join(DATA_TERMS)}) by {data:.4g} (needed: {DATA_SHARE:g} x "
+                f"{saved:.4g})")
+
+
 # --- two starts of a partial log ----------------------------------------------------------
 
 DECIDED_RATIO = 10.0  # one start's cost this many times below the other's: the data decide

@@ -49,6 +49,7 @@ from tactile_nlp.config.estimation_settings import PHYSICS_QUANTITIES, physics_m
 from tactile_nlp.config.limits import MIN_KNOTS
 from tactile_nlp.config.problem import Problem
 from tactile_nlp.estimate import physics_choice as choice
+from tactile_nlp.estimate import respacing
 from tactile_nlp.estimate.radius_search import golden_section
 
 if TYPE_CHECKING:  # the pipeline imports this module; the types only, to avoid the cycle
@@ -206,7 +207,11 @@ class Main(Stage):
         ctx.main_start = start
         problem = _earlier_off(requested, "main")
         first = ctx.solve(problem, start, self.final)
-        if start is not None or not _partial_guess(problem, first):
+        if start is not None and self.given_start:
+            return first
+        if not _partial_guess(problem, first):
+            return self._respaced(ctx, problem, first)
+        if start is not None:
             return first
         if len(first.knots) < MIN_KNOTS:  # too few knots for the paper's guess: one start
             first.warnings.append(
@@ -215,6 +220,31 @@ class Main(Stage):
                 "nothing confirms the estimate from another start")
             return first
         return self._second_start(ctx, problem, first)
+
+    def _respaced(self, ctx: StageContext, problem: Problem, first: Estimate) -> Estimate:
+        """Where the control points bunch up (the spacing term holds much of the cost), a
+        second solve from the same outline spaced evenly, the same poses
+        (:mod:`tactile_nlp.estimate.respacing`); the lower-cost plausible one is kept, the
+        other recorded."""
+        if problem.estimation.mode != "PS" or blown_up(first):
+            return first
+        gain = respacing.spacing_gain(first.shape, problem.estimation.weights.S)
+        if gain <= 0 or not respacing.worth_trying(gain, choice.cost(first)):
+            return first
+        start = replace(first, shape=respacing.evenly_spaced(first.shape))
+        second = ctx.solve(problem, start, self.final)
+        if blown_up(second) or not choice.above(first, second):
+            first.stages.append(second.stage_record("from the outline spaced evenly"))
+            return first
+        second.stages = first.stages + [first.stage_record(
+            "before the restart from the outline spaced evenly")] + second.stages
+        second.guess, second.metrics_initial = first.guess, first.metrics_initial
+        second.guess_s += first.guess_s
+        second.warnings = [w for w in second.warnings] + [
+            f"the control points bunched up (cost {choice.cost(first):.4g}); a restart from "
+            f"the outline spaced evenly reached cost {choice.cost(second):.4g}: its estimate "
+            "is the result"]
+        return second
 
     def _second_start(self, ctx: StageContext, problem: Problem, first: Estimate) -> Estimate:
         """A partial log (the normals turned less than a revolution): also solved from the
@@ -460,6 +490,12 @@ class FreeC(Stage):
                    f"{choice.cost(prev):.6g}")
             return _keep(prev, tried, f"physics: the estimated physics did not lower the "
                          f"cost ({why}); the result is the solve with the prior physics")
+        prefer, numbers = choice.data_prefer(best, prev)
+        if not prefer:
+            return _keep(prev, tried, f"physics: the data do not prefer the estimated "
+                         f"physics: {numbers}; the rest is the regularisation's, which the "
+                         f"physics should not serve; the result is the solve with the prior "
+                         f"physics")
         weak, sds, why_not = choice.unidentified(best, requested, self.staged)
         notes = [] if why_not is None else [
             f"physics: whether the data identify the estimate was not tested ({why_not})"]

@@ -238,3 +238,72 @@ def test_under_a_revolution_one_plausible_start_is_no_success(on_a_log, monkeypa
     assert out.name == "free" and not out.solve.success
     assert "the log does not decide the estimate" in out.warnings[-1]
     assert "the shape is 1e9 mm across" in out.warnings[-1]
+
+
+# --- the data must prefer the freed physics ------------------------------------------------
+
+
+def _terms(monkeypatch, by_name: dict[str, dict[str, float]]) -> None:
+    monkeypatch.setattr(physics_choice, "term_costs", lambda e: by_name.get(e.name, {}))
+
+
+def test_physics_that_only_serve_the_regularisation_are_not_kept(on_a_log, monkeypatch):
+    """The free physics lower the cost by 2 (600 to 598) while the data terms rise by 1.5:
+    the saving is the spacing term's (a simulated triangle: G 0.2 to 0.3 mm). The prior
+    physics' solve is the result, with a warning giving the numbers."""
+    _identified(monkeypatch, [])
+    _terms(monkeypatch, {"known": {"D": 9.0, "G": 3.0, "S": 588.0},
+                         "free": {"D": 10.5, "G": 3.0, "S": 584.0, "c_prior": 0.5}})
+    seen: list[str] = []
+    costs = {"known": (600.0, True), "free": (598.0, True)}
+    out = stages.run(stages.plan(on_a_log, 1200), _ctx(costs, seen), on_a_log)
+    assert seen == ["known", "free"] and out.name == "known"
+    (w,) = [w for w in out.warnings if "do not prefer" in w]
+    assert "lowers the cost by 2" in w and "by -1.5" in w
+    assert [s.cost for s in out.stages] == [598.0]  # the free solve is recorded
+
+
+def test_physics_the_data_prefer_are_kept(on_a_log, monkeypatch):
+    """An engine log: the free physics take the data terms from 20,000 to 50, the spacing
+    term barely moves: kept."""
+    _identified(monkeypatch, [])
+    _terms(monkeypatch, {"known": {"D": 15000.0, "G": 22.0, "F": 5000.0, "S": 614.0},
+                         "free": {"D": 47.0, "G": 7.5, "S": 609.0, "c_prior": 0.7}})
+    seen: list[str] = []
+    costs = {"known": (20636.0, True), "free": (664.2, True)}
+    out = stages.run(stages.plan(on_a_log, 1200), _ctx(costs, seen), on_a_log)
+    assert out.name == "free" and not any("do not prefer" in w for w in out.warnings)
+
+
+def test_the_data_share_rule():
+    from types import SimpleNamespace
+
+    prior = SimpleNamespace(name="p", solve=SimpleNamespace(f=10.0))
+    free = SimpleNamespace(name="f", solve=SimpleNamespace(f=8.0))
+    costs = {"p": {"D": 6.0, "S": 4.0}}
+    with pytest.MonkeyPatch.context() as m:
+        m.setattr(physics_choice, "term_costs", lambda e: costs.get(e.name, {}))
+        for d_free, kept in [(5.0, True), (4.99, True), (5.01, False), (7.0, False)]:
+            costs["f"] = {"D": d_free, "S": 8.0 - d_free}
+            # the cost falls by 2: the data terms must fall by at least 1
+            assert physics_choice.data_prefer(free, prior)[0] is kept, d_free
+        costs["f"] = {}  # not known (no NLP): not tested, kept
+        assert physics_choice.data_prefer(free, prior) == (True, "the terms' costs are not "
+                                                                 "known")
+
+
+def test_a_triangle_log_keeps_the_prior_physics_the_data_do_not_prefer(tmp_path):
+    """The simulated triangle of 4,000 steps (1.6 revolutions; the true physics are the
+    belief) as a log with the defaults: freed, c and mu_c lowered the cost by 2 while the
+    data terms rose (G 0.30 mm, exit 0, before); the prior physics' solve is kept."""
+    from tactile_nlp.bench.short_logs import write_log_problem
+
+    yaml_file, _ = write_log_problem(stages_root() / "problems" / "triangle.yaml", 4000,
+                                     tmp_path / "log")
+    out = tmp_path / "out"
+    code = main(["solve", str(yaml_file), "--out", str(out), "--no-plots", "--set",
+                 "estimation.uncertainty.enabled=false"])
+    r = json.loads((out / "result.json").read_text())
+    assert not r["physics"]["c_estimated"] and not r["physics"]["mu_c_estimated"]
+    assert any("do not prefer the estimated physics" in w for w in r["warnings"])
+    assert code == 0 and r["G_mm"] < 0.2

@@ -1,0 +1,49 @@
+"""A second start from the estimate's own outline, its control points spaced evenly.
+
+The spacing term S (eq. 2: each edge's length against the mean) pulls the control points
+apart; a solve can still stop where they bunch up, because moving one along the outline
+past a corner costs more data fit on the way than it gains at the end. On a 3,000-step
+simulated square (1.1 revolutions) the main solve stopped at cost 3,247, 3,160 of it the
+spacing term's (edges of 2 to 80 mm, G 0.25 mm); the same outline resampled evenly
+(:func:`tactile_nlp.estimate.initial_guess.resample_polygon`) with the same poses solves to
+cost 1.29 (G 0.016 mm). The restart is tried when the even spacing would remove at least
+:data:`TRY_SHARE` of the estimate's cost; the lower-cost solve is kept (the stages compare
+costs, :mod:`tactile_nlp.estimate.stages`). Units: mm.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from tactile_nlp.estimate.initial_guess import resample_polygon
+
+TRY_SHARE = 0.25  # the restart is tried when even spacing removes this share of the cost
+
+
+def spacing_sum_of_squares(shape: np.ndarray) -> float:
+    """Eq. (2)'s residuals (mean edge length minus each edge's), summed squared, mm^2."""
+    s = np.asarray(shape, dtype=float)
+    lengths = np.hypot(*(np.roll(s, -1, axis=0) - s).T)
+    return float(np.sum((lengths.mean() - lengths) ** 2))
+
+
+def evenly_spaced(shape: np.ndarray) -> np.ndarray:
+    """The outline through ``shape`` with as many control points spaced evenly by arc
+    length (the centroid moves by a fraction of a mm where corners are cut; the solve
+    restores the gauge)."""
+    return resample_polygon(np.asarray(shape, dtype=float), len(shape))
+
+
+def spacing_gain(shape: np.ndarray, weight_S: float) -> float:
+    """What spacing ``shape``'s points evenly would remove from the spacing term (weight
+    ``weight_S``), in cost units (0 where there is nothing to respace)."""
+    if weight_S <= 0 or len(shape) < 4 or not np.all(np.isfinite(shape)):
+        return 0.0
+    return weight_S * (spacing_sum_of_squares(shape)
+                       - spacing_sum_of_squares(evenly_spaced(shape)))
+
+
+def worth_trying(gain: float, cost: float) -> bool:
+    """Whether a restart that removes ``gain`` of the spacing term is tried on an estimate
+    of ``cost``: at least TRY_SHARE of it."""
+    return gain > 0 and np.isfinite(cost) and gain >= TRY_SHARE * cost

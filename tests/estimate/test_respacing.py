@@ -1,0 +1,110 @@
+"""The restart from the estimate's outline with its control points spaced evenly: tried
+where bunched points hold much of the cost, kept only where it costs less (stand-in
+solves), and the 3,000-step square it was made for (a real solve)."""
+
+from __future__ import annotations
+
+import json
+from dataclasses import dataclass, field
+
+import numpy as np
+import pytest
+
+from tactile_nlp.base import record
+from tactile_nlp.cli import main
+from tactile_nlp.config.problem import load_problem
+from tactile_nlp.estimate import respacing, stages
+from tactile_nlp.estimate.plausibility import Plausibility
+
+EVEN = np.array([[-50, -50], [0, -50], [50, -50], [50, 0], [50, 50], [0, 50], [-50, 50],
+                 [-50, 0]], dtype=float)  # a 100 mm square, 8 points 50 mm apart
+# the same square with its points bunched: edges of 2 to 98 mm
+BUNCHED = np.array([[-50, -50], [-48, -50], [50, -50], [50, -48], [50, 50], [48, 50],
+                    [-50, 50], [-50, 48]], dtype=float)
+
+
+def test_bunched_points_are_worth_a_restart_even_ones_are_not():
+    gain = respacing.spacing_gain(BUNCHED, 1.0)
+    assert gain == pytest.approx(respacing.spacing_sum_of_squares(BUNCHED), rel=1e-6)
+    assert gain > 9000 and respacing.worth_trying(gain, cost=gain + 100)
+    assert not respacing.worth_trying(gain, cost=5 * gain)  # the rest of the cost dominates
+    assert respacing.spacing_gain(EVEN, 1.0) == pytest.approx(0.0, abs=1e-9)
+    assert respacing.spacing_gain(BUNCHED, 0.0) == 0.0  # no spacing term: nothing to gain
+    even = respacing.evenly_spaced(BUNCHED)
+    lengths = np.hypot(*(np.roll(even, -1, axis=0) - even).T)
+    assert np.allclose(lengths, 50.0)
+
+
+@dataclass
+class Fake:
+    name: str
+    f: float
+    shape: np.ndarray
+    knots: np.ndarray = field(default_factory=lambda: np.arange(0, 1200, 10))
+    stages: list = field(default_factory=list)
+    warnings: list = field(default_factory=list)
+    guess: object = None
+    metrics_initial: dict = field(default_factory=dict)
+    guess_s: float = 0.0
+
+    def __post_init__(self) -> None:
+        self.plausibility = Plausibility()
+        self.solve = type("S", (), {"success": True, "f": self.f})()
+
+    def stage_record(self, label: str) -> record.Stage:
+        return record.Stage(label, len(self.knots), 8, "shape", "none", self.name, True, 1,
+                            0.0, 0.0, self.f, None)
+
+
+@pytest.fixture
+def known_physics(square_yaml):
+    return load_problem(square_yaml, ["data.simulate.steps=1200", "estimation.subsample=10"])
+
+
+def _run(problem, first: Fake, restart_cost: float) -> tuple[Fake, list[str]]:  # noqa: ANN001
+    calls: list[str] = []
+
+    def solve(p, warm, final):  # noqa: ANN001, ANN202
+        calls.append("guess" if warm is None else "respaced")
+        if warm is None:
+            return first
+        assert np.allclose(warm.shape, respacing.evenly_spaced(first.shape))
+        return Fake("respaced", restart_cost, warm.shape)
+
+    log = type("L", (), {"__len__": lambda self: 1200, "in_contact": None})()
+    out = stages.run([stages.Main(final=True)], stages.StageContext(log, None, solve),
+                     problem)
+    return out, calls
+
+
+def test_the_restart_is_kept_only_where_it_costs_less(known_physics):
+    out, calls = _run(known_physics, Fake("main", 3247.0, BUNCHED), 1.29)
+    assert calls == ["guess", "respaced"] and out.name == "respaced"
+    assert [s.cost for s in out.stages] == [3247.0]
+    assert any("spaced evenly reached cost 1.29" in w for w in out.warnings)
+    out, calls = _run(known_physics, Fake("main", 9000.0, BUNCHED), 9500.0)
+    assert out.name == "main" and [s.cost for s in out.stages] == [9500.0]
+
+
+def test_no_restart_where_the_points_are_spaced_evenly(known_physics):
+    out, calls = _run(known_physics, Fake("main", 2.0, EVEN), 1.0)
+    assert calls == ["guess"] and out.name == "main" and not out.stages
+
+
+def test_the_3000_step_square_leaves_its_bunched_minimum(tmp_path):
+    """The simulated square of 3,000 steps (1.1 revolutions) as a log, physics known: the
+    main solve stops at cost 3,247 with bunched points (G 0.25 mm); the restart from its
+    outline spaced evenly reaches cost 1.29 (G 0.016 mm)."""
+    from pathlib import Path
+
+    from tactile_nlp.bench.short_logs import write_log_problem
+
+    root = Path(__file__).resolve().parents[2]
+    yaml_file, _ = write_log_problem(root / "problems" / "square.yaml", 3000, tmp_path / "log")
+    out = tmp_path / "out"
+    code = main(["solve", str(yaml_file), "--out", str(out), "--no-plots", "--set",
+                 "estimation.physics.c=known", "--set", "estimation.physics.mu_c=known",
+                 "--set", "estimation.uncertainty.enabled=false"])
+    r = json.loads((out / "result.json").read_text())
+    (before,) = [s for s in r["stages"] if "before the restart" in s["stage"]]
+    assert code == 0 and r["cost"] < 0.01 * before["cost"] and r["G_mm"] < 0.05
