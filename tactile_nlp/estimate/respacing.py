@@ -47,3 +47,31 @@ def worth_trying(gain: float, cost: float) -> bool:
     """Whether a restart that removes ``gain`` of the spacing term is tried on an estimate
     of ``cost``: at least TRY_SHARE of it."""
     return gain > 0 and np.isfinite(cost) and gain >= TRY_SHARE * cost
+
+
+# --- does the spacing term, rather than the data, place the outline? ------------------------
+
+RELAX = 0.1  # the check re-solves with the spacing weight times this
+DECIDED_MM = 0.2  # the outline may move this much (plus the contact noise's share)
+NOISE_FACTOR = 3.0  # ... plus this many times the contact noise the data show
+CHECK_MAX_ITER = 50  # the re-solve starts at the result (3-11 iterations measured); an
+# unfinished one gives no verdict
+
+
+def decided_limit_mm(contact_noise_mm: float | None) -> float:
+    """How far the outline may move when the spacing weight is relaxed, mm:
+    :data:`DECIDED_MM` plus :data:`NOISE_FACTOR` times the contact noise the data show (a
+    weaker regulariser lets the outline follow the noise that far)."""
+    noise = contact_noise_mm if contact_noise_mm is not None and np.isfinite(
+        contact_noise_mm) else 0.0
+    return DECIDED_MM + NOISE_FACTOR * noise
+
+
+def undecided_warning(moved_mm: float, limit_mm: float, weight_S: float) -> str:
+    """The reason a result is no success when the spacing term places its outline."""
+    return (f"the log does not decide the outline: with the spacing weight S {RELAX:g} x "
+            f"{weight_S:g} instead of {weight_S:g}, the estimate moves {moved_mm:.3g} mm (G "
+            f"of one against the other; limit {limit_mm:.3g} mm: {DECIDED_MM:g} mm + "
+            f"{NOISE_FACTOR:g} x the contact noise the data show): the regularisation, not "
+            "the contacts, places the outline (a longer log, more turns around the object, "
+            "decides it)")

@@ -534,6 +534,54 @@ class FreeC(Stage):
         return e, note
 
 
+class SpacingCheck(Stage):
+    """Mode PS: the result re-solved with the spacing weight relaxed
+    (:data:`tactile_nlp.estimate.respacing.RELAX` x S), warm-started; where the outline
+    moves more than :func:`tactile_nlp.estimate.respacing.decided_limit_mm`, the spacing
+    term rather than the data placed it, and the result is no success (simulated hexagons of
+    3,000 and 4,000 steps: G 0.32-0.38 mm, moved 0.30-0.35 mm; at 10,000 steps G 0.086 mm,
+    moved 0.077 mm). The estimate itself is kept as it is."""
+
+    name = "spacing check"
+    records_itself = True
+
+    def run(self, ctx: StageContext, requested: Problem, prev: Estimate | None) -> Estimate:
+        assert prev is not None, "the check follows the solves"
+        if blown_up(prev) or getattr(prev, "nlp", None) is None:  # nothing to re-solve
+            return prev
+        problem = _as_solved(requested, ctx, prev)
+        est = problem.estimation
+        w = est.weights
+        cap = min(est.solver.max_iter, respacing.CHECK_MAX_ITER)
+        relaxed = with_estimation(problem, weights=replace(w, S=respacing.RELAX * w.S),
+                                  solver=replace(est.solver, max_iter=cap))
+        e = ctx.solve(relaxed, prev, False)
+        prev.stages.append(e.stage_record(f"check: spacing weight S x {respacing.RELAX:g}"))
+        if blown_up(e) or not e.solve.success:  # no verdict from an unfinished re-solve
+            return prev
+        moved = choice.disagreement_mm(prev, e)
+        noise = prev.plausibility.contact_noise_mm if prev.plausibility else None
+        limit = respacing.decided_limit_mm(noise)
+        if moved > limit:
+            prev.solve.success = False
+            prev.warnings.append(respacing.undecided_warning(moved, limit, w.S))
+        return prev
+
+
+def _as_solved(requested: Problem, ctx: StageContext, e: Estimate) -> Problem:
+    """The problem ``e`` solves: the request with what the stages settled on and each
+    physics quantity free or known as it was in ``e``'s NLP."""
+    problem = with_estimation(requested, **ctx.settled) if ctx.settled else requested
+    st = e.nlp.structure
+    free = {"c": st.limit_surface == "free", "mu_c": st.friction == "free",
+            "probe_offset": st.probe_offset == "free"}
+    physics = replace(problem.estimation.physics,
+                      **{q: "free" if f else "known" for q, f in free.items()})
+    robust = problem.estimation.robust if st.robust != "none" else "none"
+    return _carry_radius(with_estimation(problem, physics=physics, robust=robust,
+                                         limit_surface="free" if free["c"] else "shape"), e)
+
+
 def _keep(prev: Estimate, tried: list[tuple[str, Estimate]], warning: str) -> Estimate:
     """``prev`` kept over the ``tried`` solves, which are recorded as its stages."""
     prev.stages = prev.stages + [e.stage_record(label) for label, e in tried]
@@ -574,6 +622,8 @@ def plan(problem: Problem, n_rows: int, warm: bool = False) -> list[Stage]:
         stages.append(Robust(final=not free_c))
     if free_c:
         stages.append(FreeC(staged, from_start=bool(auto_physics(problem))))
+    if est.mode == "PS" and est.weights.S > 0 and not warm:
+        stages.append(SpacingCheck())
     return stages
 
 
@@ -584,6 +634,8 @@ def run(stages: list[Stage], ctx: StageContext, requested: Problem,
     current = warm
     for i, stage in enumerate(stages):
         later = not isinstance(stage, (Coarse, Main, Recover))
+        if isinstance(stage, SpacingCheck) and (current is None or blown_up(current)):
+            continue  # nothing to check
         if later and current is not None and blown_up(current):
             current.warnings.append(f"stage '{stage.name}' not run: it would start from an "
                                     "implausible estimate")

@@ -77,11 +77,11 @@ def _identified(monkeypatch, weak: list[str]) -> None:
 
 def test_auto_on_a_log_solves_the_prior_physics_first(on_a_log):
     plan = stages.plan(on_a_log, 1200)
-    assert [s.name for s in plan] == ["main", "recover", "free c"]
-    assert plan[-1].from_start and plan[-1].staged == ["c", "mu_c"]
+    assert [s.name for s in plan] == ["main", "recover", "free c", "spacing check"]
+    assert plan[-2].from_start and plan[-2].staged == ["c", "mu_c"]
     explicit = replace(on_a_log, estimation=replace(on_a_log.estimation, physics=replace(
         on_a_log.estimation.physics, c="staged", mu_c="staged")))
-    assert not stages.plan(explicit, 1200)[-1].from_start
+    assert not stages.plan(explicit, 1200)[-2].from_start
 
 
 @pytest.mark.parametrize("costs, chosen, calls", [

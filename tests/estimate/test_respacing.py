@@ -108,3 +108,78 @@ def test_the_3000_step_square_leaves_its_bunched_minimum(tmp_path):
     r = json.loads((out / "result.json").read_text())
     (before,) = [s for s in r["stages"] if "before the restart" in s["stage"]]
     assert code == 0 and r["cost"] < 0.01 * before["cost"] and r["G_mm"] < 0.05
+
+
+# --- the check: does the spacing term, rather than the data, place the outline? -----------
+
+
+def _check(problem, moved_mm: float, noise_mm: float = 0.0) -> tuple[object, list]:  # noqa: ANN001
+    """The check on a stand-in estimate whose relaxed re-solve moves its outline by
+    ``moved_mm`` (the square shifted that far)."""
+    from types import SimpleNamespace
+
+    calls: list = []
+    prev = Fake("result", 1000.0, EVEN)
+    prev.poses = np.zeros((5, 3))
+    prev.plausibility = Plausibility(contact_noise_mm=noise_mm)
+    prev.nlp = SimpleNamespace(structure=SimpleNamespace(
+        limit_surface="shape", friction="known", probe_offset="known", robust="none"))
+
+    def solve(p, warm, final):  # noqa: ANN001, ANN202
+        calls.append(p.estimation.weights.S)
+        e = Fake("relaxed", 100.0, EVEN)
+        e.poses = np.zeros((5, 3))
+        e.poses[:, 0] = moved_mm
+        return e
+
+    log = type("L", (), {"__len__": lambda self: 1200, "in_contact": None})()
+    out = stages.SpacingCheck().run(stages.StageContext(log, None, solve), problem, prev)
+    return out, calls
+
+
+def test_the_check_fires_where_the_spacing_term_places_the_outline(known_physics):
+    out, calls = _check(known_physics, moved_mm=0.3)
+    assert calls == [pytest.approx(0.1 * known_physics.estimation.weights.S)]
+    assert out.name == "result" and not out.solve.success
+    assert any("the log does not decide the outline" in w for w in out.warnings)
+    assert [s.stage for s in out.stages] == ["check: spacing weight S x 0.1"]
+
+
+def test_the_check_passes_where_the_data_place_it(known_physics):
+    out, _ = _check(known_physics, moved_mm=0.1)
+    assert out.solve.success and not out.warnings
+    # noisy contacts may move the outline further: 0.2 mm + 3 x the noise
+    out, _ = _check(known_physics, moved_mm=0.3, noise_mm=0.05)
+    assert out.solve.success and respacing.decided_limit_mm(0.05) == pytest.approx(0.35)
+
+
+def test_the_check_is_planned_in_mode_PS_only(known_physics):
+    from dataclasses import replace
+
+    assert isinstance(stages.plan(known_physics, 1200)[-1], stages.SpacingCheck)
+    est = known_physics.estimation
+    for changed in (replace(est, mode="P"), replace(est, weights=replace(est.weights, S=0.0))):
+        p = replace(known_physics, estimation=changed)
+        assert not any(isinstance(s, stages.SpacingCheck) for s in stages.plan(p, 1200))
+    assert not any(isinstance(s, stages.SpacingCheck)
+                   for s in stages.plan(known_physics, 1200, warm=True))
+
+
+def test_a_3000_step_hexagon_exits_3_the_spacing_term_places_its_outline(tmp_path):
+    """The simulated hexagon of 3,000 steps (1.2 revolutions) as a log, physics known: G
+    0.38 mm, its contacts 0.21 mm from the outline (under the residual check's 0.3 mm);
+    with the spacing weight a tenth the outline moves 0.35 mm: exit 3, with the reason."""
+    from pathlib import Path
+
+    from tactile_nlp.bench.short_logs import write_log_problem
+
+    root = Path(__file__).resolve().parents[2]
+    yaml_file, _ = write_log_problem(root / "problems" / "hexagon.yaml", 3000,
+                                     tmp_path / "log")
+    out = tmp_path / "out"
+    code = main(["solve", str(yaml_file), "--out", str(out), "--no-plots", "--set",
+                 "estimation.physics.c=known", "--set", "estimation.physics.mu_c=known",
+                 "--set", "estimation.uncertainty.enabled=false"])
+    r = json.loads((out / "result.json").read_text())
+    assert code == 3 and not r["success"]
+    assert any("the log does not decide the outline" in w for w in r["warnings"])

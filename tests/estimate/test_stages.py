@@ -84,7 +84,7 @@ def test_the_coarse_restart_comes_first(problem):
     calls = []
     ctx = _context({"main": False, "coarse": True, "main warm": True, "robust": True}, calls)
     plan = stages.plan(problem, 1200)
-    assert [s.name for s in plan] == ["main", "recover"]
+    assert [s.name for s in plan] == ["main", "recover", "spacing check"]
     out = stages.run(plan, ctx, problem)
     # from the guess: 30 knots (a quarter of 120), then the requested size from it
     assert calls == ["main", "coarse", "main warm"]
@@ -124,7 +124,7 @@ def test_then_a_robust_restart_then_it_gives_up(problem):
 def test_no_recovery_when_switched_off_or_from_a_given_start(problem):
     off = stages.plan(replace(problem, estimation=replace(problem.estimation, recover=False)),
                       1200)
-    assert [s.name for s in off] == ["main"]
+    assert [s.name for s in off] == ["main", "spacing check"]
     assert [s.name for s in stages.plan(problem, 1200, warm=True)] == ["main"]
 
 
