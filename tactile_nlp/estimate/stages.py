@@ -209,6 +209,11 @@ class Main(Stage):
         first = ctx.solve(problem, start, self.final)
         if start is not None and self.given_start:
             return first
+        if start is not None:  # from a coarse stage
+            kept = _or_direct(ctx, problem, first, self.final, "from the guess, no coarse stage")
+            if kept is not first:  # later stages start as without the coarse stage too
+                ctx.main_start = None
+            first = kept
         if not _partial_guess(problem, first):
             return self._respaced(ctx, problem, first)
         if start is not None:
@@ -277,6 +282,32 @@ class Main(Stage):
                                  "is the result")
         ctx.undecided = why
         return best
+
+
+def _or_direct(ctx: StageContext, problem: Problem, from_coarse: Estimate, final: bool,
+               label: str) -> Estimate:
+    """A solve started from a coarse stage that did not finish (unconverged) or blew up:
+    ``problem`` also solved from the initial guess, as without the coarse stage, and the
+    lower-cost of the two kept (converged and plausible first), the other recorded. The
+    coarse stage cannot make things worse than no coarse stage then: the engine's rough
+    hexagon at knot stride 40 (443 knots, so a coarse stage of 397) ended unconverged (G
+    0.39 mm, exit 3) where stride 44 (403 knots, no coarse stage) converged (G 0.37 mm)."""
+    if from_coarse.solve.success and not blown_up(from_coarse):
+        return from_coarse
+    direct = ctx.solve(problem, None, final)
+    cands = [from_coarse, direct]
+    best = (choice.lowest(cands, lambda e: e.solve.success and plausible(e))
+            or choice.lowest(cands, lambda e: e.solve.success and not blown_up(e))
+            or choice.lowest(cands, lambda e: not blown_up(e)) or from_coarse)
+    if best is from_coarse:
+        from_coarse.stages.append(direct.stage_record(label))
+        return from_coarse
+    direct.stages = from_coarse.stages + [from_coarse.stage_record(
+        "from the coarse stage (replaced: " + ("unconverged" if not from_coarse.solve.success
+                                               else "implausible") + ")")] + direct.stages
+    direct.warnings.append("the solve from the coarse stage did not finish well; the same "
+                           "problem solved from the initial guess is the result")
+    return direct
 
 
 def _partial_guess(problem: Problem, e: Estimate) -> bool:
@@ -513,7 +544,7 @@ class FreeC(Stage):
         coarse = ctx.coarse.run(ctx, free, None)
         out = ctx.solve(free, None if blown_up(coarse) else coarse, True)
         out.stages.append(coarse.stage_record("coarse, physics free"))
-        return out
+        return _or_direct(ctx, free, out, True, "physics free from the guess, no coarse stage")
 
     def _hold(self, ctx: StageContext, requested: Problem, prev: Estimate, best: Estimate,
               tried: list[tuple[str, Estimate]], weak: list[str],

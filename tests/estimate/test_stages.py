@@ -169,3 +169,35 @@ def test_a_blow_up_exits_3_with_what_went_wrong(square_yaml, tmp_path, capsys):
         "from the paper's guess (a revolution assumed)"] + [
         "recovery, coarse restart (30 knots)"] * 2 + ["recovery, robust (huber) restart"] * 2
     assert "WARNING: implausible estimate" in capsys.readouterr().err
+
+
+def _costed(name: str, f: float, converged: bool) -> FakeEstimate:
+    e = FakeEstimate(name, True)
+    e.solve = type("S", (), {"success": converged, "f": f})()
+    return e
+
+
+def test_a_coarse_start_that_does_not_finish_gives_way_to_the_direct_solve(problem):
+    """The coarse-started solve unconverged (the engine's rough hexagon at stride 40): the
+    problem is solved from the guess too, and the converged one is kept."""
+    calls = []
+
+    def solve(p, warm, final):  # noqa: ANN001, ANN202
+        calls.append(warm)
+        return _costed("direct", 1699.6, True)
+
+    ctx = stages.StageContext(None, None, solve)
+    out = stages._or_direct(ctx, problem, _costed("from coarse", 1706.5, False), True, "d")
+    assert calls == [None] and out.name == "direct"
+    assert [s.stage for s in out.stages] == ["from the coarse stage (replaced: unconverged)"]
+    # the direct solve costlier and unconverged too: the coarse-started one stays
+    calls.clear()
+    ctx.solve = lambda p, w, f: _costed("direct", 9000.0, False)
+    out = stages._or_direct(ctx, problem, _costed("from coarse", 1706.5, False), True, "d")
+    assert out.name == "from coarse" and [s.stage for s in out.stages] == ["d"]
+
+
+def test_a_coarse_start_that_finishes_is_not_doubled(problem):
+    ctx = stages.StageContext(None, None, lambda p, w, f: pytest.fail("no second solve"))
+    first = _costed("from coarse", 12.0, True)
+    assert stages._or_direct(ctx, problem, first, True, "d") is first
