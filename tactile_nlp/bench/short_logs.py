@@ -61,13 +61,15 @@ class Case:
             else "MISSED"
 
 
-def write_log_problem(problem_file: Path, steps: int, folder: Path) -> tuple[Path, float]:
-    """``problem_file`` simulated for ``steps`` steps; the log written to ``folder`` as
+def write_log_problem(problem_file: Path, steps: int, folder: Path,
+                      overrides: list[str] | None = None) -> tuple[Path, float]:
+    """``problem_file`` simulated for ``steps`` steps (``overrides``: more ``--set``
+    changes, e.g. the simulation's noise or seed); the log written to ``folder`` as
     contacts.csv with a problem.yaml that solves it as ``data.log`` (the file's estimator
     settings kept); returns the YAML and the log's revolutions."""
     from tactile_nlp.estimate.pipeline import simulate_problem
 
-    problem = load_problem(problem_file, [f"data.simulate.steps={steps}"])
+    problem = load_problem(problem_file, [f"data.simulate.steps={steps}", *(overrides or [])])
     log, _ = simulate_problem(problem)
     folder.mkdir(parents=True, exist_ok=True)
     save_csv(log, folder / "contacts.csv")
@@ -108,10 +110,12 @@ def reason(result: dict[str, Any]) -> str:
 
 
 def run_case(problem_file: Path, shape: str, steps: int, physics: str,
-             work: Path) -> Case:
-    """One case: the log written (once per shape and length), solved, summarised."""
-    folder = work / f"{shape}_{steps}"
-    yaml_file, revs = write_log_problem(problem_file, steps, folder)
+             work: Path, overrides: list[str] | None = None) -> Case:
+    """One case: the log written (once per shape and length), solved, summarised.
+    ``overrides``: ``--set`` changes of the simulation (noise, seed)."""
+    tag = "".join(f"_{o}" for o in overrides or []).replace("/", "-")
+    folder = work / f"{shape}_{steps}{tag}"
+    yaml_file, revs = write_log_problem(problem_file, steps, folder, overrides)
     code, r = solve_case(yaml_file, folder / physics, PHYSICS[physics])
     return Case(shape, steps, revs, physics, code, r.get("G_mm"), r.get("cost"),
                 reason(r) if code == 3 else "")
