@@ -28,3 +28,22 @@ def test_the_reason_prefers_that_the_log_does_not_decide():
     r["warnings"] = r["warnings"][:1]
     assert reason(r).startswith("the contacts sit 1 mm")
     assert reason({"warnings": ["IPOPT did not converge: ..."]}).startswith("IPOPT")
+
+
+def test_a_held_out_case_changes_the_simulation(tmp_path):
+    """``--set`` changes reach the simulated log (here its contact noise) and name the
+    case's folder, so held-out cases do not overwrite the study's."""
+    from pathlib import Path
+
+    import numpy as np
+
+    from tactile_nlp.bench.short_logs import write_log_problem
+    from tactile_nlp.data.contact_log import load_csv
+
+    square = Path(__file__).resolve().parents[2] / "problems" / "square.yaml"
+    clean, _ = write_log_problem(square, 600, tmp_path / "clean")
+    noisy, _ = write_log_problem(square, 600, tmp_path / "noisy",
+                                 ["data.simulate.noise.contact_mm=0.5"])
+    a, b = load_csv(clean.parent / "contacts.csv"), load_csv(noisy.parent / "contacts.csv")
+    assert np.allclose(a.probe, b.probe)
+    assert 0.2 < float(np.std(b.contact - a.contact)) < 1.0
