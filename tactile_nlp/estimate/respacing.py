@@ -18,6 +18,13 @@ import numpy as np
 from tactile_nlp.estimate.initial_guess import resample_polygon
 
 TRY_SHARE = 0.25  # the restart is tried when even spacing removes this share of the cost
+KEEP_GAIN = 1e-3  # and kept when it costs at least this share less than the first solve
+
+
+def lower_enough(restart_cost: float, cost: float) -> bool:
+    """The restart replaces the first solve only where it costs at least KEEP_GAIN less
+    (the same minimum reached again, as on the 10,000-step hexagon, keeps the first)."""
+    return bool(np.isfinite(restart_cost) and restart_cost < (1.0 - KEEP_GAIN) * cost)
 
 
 def spacing_sum_of_squares(shape: np.ndarray) -> float:

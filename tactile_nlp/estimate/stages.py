@@ -238,7 +238,8 @@ class Main(Stage):
             return first
         start = replace(first, shape=respacing.evenly_spaced(first.shape))
         second = ctx.solve(problem, start, self.final)
-        if blown_up(second) or not choice.above(first, second):
+        if blown_up(second) or not respacing.lower_enough(choice.cost(second),
+                                                          choice.cost(first)):
             first.stages.append(second.stage_record("from the outline spaced evenly"))
             return first
         second.stages = first.stages + [first.stage_record(

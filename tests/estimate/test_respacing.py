@@ -84,6 +84,9 @@ def test_the_restart_is_kept_only_where_it_costs_less(known_physics):
     assert any("spaced evenly reached cost 1.29" in w for w in out.warnings)
     out, calls = _run(known_physics, Fake("main", 9000.0, BUNCHED), 9500.0)
     assert out.name == "main" and [s.cost for s in out.stages] == [9500.0]
+    # the same minimum reached again (cost 1,206 both): the first solve stays, no warning
+    out, calls = _run(known_physics, Fake("main", 1205.70, BUNCHED), 1205.69)
+    assert out.name == "main" and not out.warnings
 
 
 def test_no_restart_where_the_points_are_spaced_evenly(known_physics):
