@@ -65,13 +65,14 @@ CHECK_MAX_ITER = 50  # the re-solve starts at the result (3-11 iterations measur
 # unfinished one gives no verdict
 
 
-def decided_limit_mm(contact_noise_mm: float | None) -> float:
+def decided_limit_mm(contact_noise_mm: float | None, knots_per_point: float = 1.0) -> float:
     """How far the outline may move when the spacing weight is relaxed, mm:
-    :data:`DECIDED_MM` plus :data:`NOISE_FACTOR` times the contact noise the data show (a
-    weaker regulariser lets the outline follow the noise that far)."""
+    :data:`DECIDED_MM` plus :data:`NOISE_FACTOR` times the contact noise the data show over
+    the square root of the knots per control point (freed from the regulariser, a stretch
+    of outline follows the mean of its own contacts' noise, no more)."""
     noise = contact_noise_mm if contact_noise_mm is not None and np.isfinite(
         contact_noise_mm) else 0.0
-    return DECIDED_MM + NOISE_FACTOR * noise
+    return DECIDED_MM + NOISE_FACTOR * noise / np.sqrt(max(knots_per_point, 1.0))
 
 
 def undecided_warning(moved_mm: float, limit_mm: float, weight_S: float) -> str:
@@ -79,6 +80,7 @@ def undecided_warning(moved_mm: float, limit_mm: float, weight_S: float) -> str:
     return (f"the log does not decide the outline: with the spacing weight S {RELAX:g} x "
             f"{weight_S:g} instead of {weight_S:g}, the estimate moves {moved_mm:.3g} mm (G "
             f"of one against the other; limit {limit_mm:.3g} mm: {DECIDED_MM:g} mm + "
-            f"{NOISE_FACTOR:g} x the contact noise the data show): the regularisation, not "
+            f"{NOISE_FACTOR:g} x the contact noise the data show / sqrt(knots per control "
+            "point)): the regularisation, not "
             "the contacts, places the outline (a longer log, more turns around the object, "
             "decides it)")

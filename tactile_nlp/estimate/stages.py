@@ -593,7 +593,7 @@ class SpacingCheck(Stage):
             return prev
         moved = choice.disagreement_mm(prev, e)
         noise = prev.plausibility.contact_noise_mm if prev.plausibility else None
-        limit = respacing.decided_limit_mm(noise)
+        limit = respacing.decided_limit_mm(noise, len(prev.knots) / max(len(prev.shape), 1))
         if moved > limit:
             prev.solve.success = False
             prev.warnings.append(respacing.undecided_warning(moved, limit, w.S))

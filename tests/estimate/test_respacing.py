@@ -151,9 +151,13 @@ def test_the_check_fires_where_the_spacing_term_places_the_outline(known_physics
 def test_the_check_passes_where_the_data_place_it(known_physics):
     out, _ = _check(known_physics, moved_mm=0.1)
     assert out.solve.success and not out.warnings
-    # noisy contacts may move the outline further: 0.2 mm + 3 x the noise
-    out, _ = _check(known_physics, moved_mm=0.3, noise_mm=0.05)
-    assert out.solve.success and respacing.decided_limit_mm(0.05) == pytest.approx(0.35)
+    # noisy contacts may move the outline further: 0.2 mm + 3 x the noise / sqrt(knots
+    # per control point) (the stand-in: 120 knots, 8 points)
+    out, _ = _check(known_physics, moved_mm=0.3, noise_mm=0.5)
+    assert out.solve.success
+    assert respacing.decided_limit_mm(0.5, 120 / 8) == pytest.approx(0.2 + 1.5 / 15 ** 0.5)
+    out, _ = _check(known_physics, moved_mm=0.4, noise_mm=0.05)  # G 0.28 > 0.239 mm: fires
+    assert not out.solve.success
 
 
 def test_the_check_is_planned_in_mode_PS_only(known_physics):
