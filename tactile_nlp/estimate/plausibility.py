@@ -76,6 +76,12 @@ class Plausibility:
     motion_intervals: int = 0  # intervals with a motion term
     intervals: int = 0
     coverage: float | None = None  # fraction of the estimated outline the contacts touched
+    # the spacing check (tactile_nlp.estimate.stages.SpacingCheck, mode PS): how far the
+    # outline moved with the spacing weight relaxed, the limit, and that re-solve's
+    # iterations, status and IPOPT time (s)
+    spacing_moved_mm: float | None = None
+    spacing_limit_mm: float | None = None
+    spacing_check: dict[str, Any] | None = None
 
     @property
     def ok(self) -> bool:

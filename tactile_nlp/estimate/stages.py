@@ -570,7 +570,8 @@ class SpacingCheck(Stage):
     """Mode PS: the result re-solved with the spacing weight relaxed
     (:data:`tactile_nlp.estimate.respacing.RELAX` x S), warm-started; where the outline
     moves more than :func:`tactile_nlp.estimate.respacing.decided_limit_mm`, the spacing
-    term rather than the data placed it, and the result is no success (simulated hexagons of
+    term rather than the data placed it, and the result is no success (the figures: under
+    ``plausibility``, spacing_moved_mm, spacing_limit_mm, spacing_check) (simulated hexagons of
     3,000 and 4,000 steps: G 0.32-0.38 mm, moved 0.30-0.35 mm; at 10,000 steps G 0.086 mm,
     moved 0.077 mm). The estimate itself is kept as it is."""
 
@@ -588,12 +589,18 @@ class SpacingCheck(Stage):
         relaxed = with_estimation(problem, weights=replace(w, S=respacing.RELAX * w.S),
                                   solver=replace(est.solver, max_iter=cap))
         e = ctx.solve(relaxed, prev, False)
-        prev.stages.append(e.stage_record(f"check: spacing weight S x {respacing.RELAX:g}"))
+        pl = prev.plausibility
+        if pl is not None:  # the check's own figures (it led to nothing: not a stage)
+            pl.spacing_check = {"weight_S": respacing.RELAX * w.S, "status": e.solve.status,
+                                "iterations": int(e.solve.iterations),
+                                "solve_s": float(e.solve.solve_s)}
         if blown_up(e) or not e.solve.success:  # no verdict from an unfinished re-solve
             return prev
         moved = choice.disagreement_mm(prev, e)
-        noise = prev.plausibility.contact_noise_mm if prev.plausibility else None
+        noise = pl.contact_noise_mm if pl is not None else None
         limit = respacing.decided_limit_mm(noise, len(prev.knots) / max(len(prev.shape), 1))
+        if pl is not None:
+            pl.spacing_moved_mm, pl.spacing_limit_mm = float(moved), float(limit)
         if moved > limit:
             prev.solve.success = False
             prev.warnings.append(respacing.undecided_warning(moved, limit, w.S))

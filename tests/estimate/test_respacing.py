@@ -49,7 +49,8 @@ class Fake:
 
     def __post_init__(self) -> None:
         self.plausibility = Plausibility()
-        self.solve = type("S", (), {"success": True, "f": self.f})()
+        self.solve = type("S", (), {"success": True, "f": self.f, "status": "Solve_Succeeded",
+                                    "iterations": 3, "solve_s": 0.1})()
 
     def stage_record(self, label: str) -> record.Stage:
         return record.Stage(label, len(self.knots), 8, "shape", "none", self.name, True, 1,
@@ -145,7 +146,9 @@ def test_the_check_fires_where_the_spacing_term_places_the_outline(known_physics
     assert calls == [pytest.approx(0.1 * known_physics.estimation.weights.S)]
     assert out.name == "result" and not out.solve.success
     assert any("the log does not decide the outline" in w for w in out.warnings)
-    assert [s.stage for s in out.stages] == ["check: spacing weight S x 0.1"]
+    assert out.stages == []  # the check led to nothing: its figures are plausibility's
+    assert out.plausibility.spacing_moved_mm > out.plausibility.spacing_limit_mm == 0.2
+    assert out.plausibility.spacing_check["weight_S"] == pytest.approx(0.1)
 
 
 def test_the_check_passes_where_the_data_place_it(known_physics):
