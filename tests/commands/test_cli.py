@@ -87,7 +87,10 @@ def test_full_rate_solve_after_a_coarse_stage_draws_its_figures(square_yaml, tmp
             "--set", "estimation.subsample=1", "--set", "estimation.continuation.max_knots=150"]
     assert main(args) == EXIT_OK
     r = json.loads((out / "result.json").read_text())
-    assert r["n_timesteps"] == 1500 and len(r["stages"]) == 1
+    # the coarse stage, and the full solve before a restart from its outline spaced evenly
+    # where its points bunched up (cost 3,351 to 19.8 there)
+    restarts = [s for s in r["stages"] if s["stage"].startswith("before the restart")]
+    assert r["n_timesteps"] == 1500 and len(r["stages"]) == 1 + len(restarts)
     assert r["stages"][0]["n_knots"] == 150 and r["guess"]["n_knots"] == 150
     assert r["G_mm"] < 0.2
     for png in ("initial_guess.png", "estimate.png", "instants.png"):
