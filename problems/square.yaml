@@ -49,6 +49,10 @@ data:
     # motion cone the contact sticks, so the data exercise the sticking and sliding branches.
     probe_pushes: {every: 40, steps: 4, angle_deg: 80.0}
   # log: contacts.csv       # instead of simulate: a contact-log CSV, relative to this file
+  # logs: [push1.csv, push2.csv]   # instead of simulate and log: several logs of one object,
+  #   one shape shared, each log its own poses (estimation.mode PS; docs/real-robots.md)
+  first_poses: recorded     # with logs, each log's first pose: recorded (its first true_* row,
+                            # held) | unknown (estimated)
 
 # The estimator (the NLP solved by IPOPT).
 estimation:

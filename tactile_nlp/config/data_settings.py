@@ -4,7 +4,7 @@ noise, outliers, steep pushes and gaps."""
 from __future__ import annotations
 
 from dataclasses import dataclass
-from typing import Any
+from typing import Any, Literal
 
 import numpy as np
 
@@ -121,10 +121,30 @@ class SimulateSpec:
         return np.array([x, y])
 
 
-@rules(Exclusive(("simulate", "log")))
+def _one_log_source(values: dict[str, Any], at: KeyPath) -> None:
+    """``log`` (one log) and ``logs`` (several logs of one object) exclude each other; a
+    list of logs names each log once."""
+    logs = values["logs"]
+    if logs is None:
+        return
+    if values["log"] is not None:
+        raise at.problem("give exactly one of 'log' (one log) / 'logs' (several logs of one "
+                         "object, one shape), not both")
+    seen: dict[str, int] = {}
+    for i, name in enumerate(logs):
+        if name in seen:
+            raise (at / "logs" / f"[{i}]").problem(
+                f"{name!r} is listed twice (also as [{seen[name]}]): each log once")
+        seen[name] = i
+
+
+FirstPoses = Literal["recorded", "unknown"]
+
+
+@rules(Exclusive(("simulate", "log")), Exclusive(("simulate", "logs")), _one_log_source)
 @dataclass(frozen=True)
 class DataSpec:
-    """Where contact data comes from: exactly one of ``simulate`` / ``log``."""
+    """Where contact data comes from: exactly one of ``simulate`` / ``log`` / ``logs``."""
 
     simulate: SimulateSpec | None = setting(
         default_factory=SimulateSpec, doc="simulate a push (the default)"
@@ -133,6 +153,19 @@ class DataSpec:
         None,
         doc="contact-log CSV, relative to the problem file",
         expect="a path (string) to a contact-log CSV",
+    )
+    logs: tuple[str, ...] | None = setting(
+        None,
+        doc="several contact-log CSVs of one object (relative to the problem file): one shape "
+        "shared, each log its own poses (estimation.mode PS)",
+        min_items=2,
+        expect="a list of >= 2 paths (strings) to contact-log CSVs",
+    )
+    first_poses: FirstPoses = setting(
+        "recorded",
+        doc="with logs: each log's first pose; recorded: its first true_x, true_y, true_theta "
+        "row (as vision at the start gives it; held), unknown: estimated (the shape alone "
+        "places the logs)",
     )
 
 

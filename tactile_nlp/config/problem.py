@@ -99,7 +99,17 @@ def polygon_fits_the_model_rule(values: dict[str, Any], at: KeyPath) -> None:
     )
 
 
-PROBLEM_RULES = (polygon_fits_the_model_rule,)
+def logs_are_mode_ps_rule(values: dict[str, Any], at: KeyPath) -> None:
+    """``data.logs`` (one shape from several logs) estimates the shape: mode PS."""
+    data, est = values["data"], values["estimation"]
+    if data.logs is None or est.mode == "PS":
+        return
+    raise (at / "estimation" / "mode").problem(
+        f"data.logs (several logs, one shared shape) needs estimation.mode PS (shape and "
+        f"poses), got {est.mode}; solve each log alone with data.log for mode {est.mode}")
+
+
+PROBLEM_RULES = (polygon_fits_the_model_rule, logs_are_mode_ps_rule)
 
 
 @rules(*PROBLEM_RULES, ipopt_accepts_rule)
@@ -132,6 +142,24 @@ class Problem:
             return None
         p = Path(self.data.log).expanduser()
         return p if p.is_absolute() else self.base_dir / p
+
+    def log_paths(self) -> list[Path]:
+        """Paths of ``data.logs`` resolved relative to ``base_dir`` ([] without them)."""
+        out = []
+        for name in self.data.logs or ():
+            p = Path(name).expanduser()
+            out.append(p if p.is_absolute() else self.base_dir / p)
+        return out
+
+    def checked_log_paths(self) -> list[Path]:
+        """:meth:`log_paths`, each an existing file; else a ProblemError naming the entry."""
+        paths = self.log_paths()
+        for i, p in enumerate(paths):
+            if not p.is_file():
+                raise ProblemError(self.source, f"data.logs[{i}]",
+                                   f"no contact log {str(p)!r} ({self.data.logs[i]!r} "
+                                   "relative to the problem file)")
+        return paths
 
     def estimator_probe_radius(self) -> float:
         """Probe radius the estimator uses (``estimation.probe_radius`` or ``probe.radius``)."""

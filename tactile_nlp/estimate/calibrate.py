@@ -22,7 +22,6 @@ import math
 import time
 from dataclasses import dataclass, field, replace
 from pathlib import Path
-from types import SimpleNamespace
 from typing import Any
 
 import casadi as ca
@@ -30,11 +29,10 @@ import numpy as np
 import scipy.sparse as sp
 import scipy.sparse.linalg as spla
 
-from tactile_nlp.config.ipopt import FIXED_VARIABLES, MUMPS_OPTIONS, STALL_TERMINATION
 from tactile_nlp.config.physics_profile import PhysicsProfile
 from tactile_nlp.config.problem import Problem, load_problem
 from tactile_nlp.estimate import data_checks
-from tactile_nlp.estimate.iterate_cache import cached_oracles
+from tactile_nlp.estimate.joint_solver import joint_solver
 from tactile_nlp.estimate.outcome import PipelineError
 from tactile_nlp.estimate.pipeline import (
     estimate,
@@ -57,15 +55,11 @@ from tactile_nlp.nlp.formulation import (
     prepare_data,
     start_point,
 )
+from tactile_nlp.nlp.joint import selection_map, stack
 
 GLOBALS = ("c_scale", "mu_c", "probe_offset_mm")
 C_SCALE_BOUNDS = (0.5, 2.0)
 PRINT_LEVEL = 0  # IPOPT output of the joint solve
-# The stall stop of a free-physics solve (solver.FREE_PHYSICS_STALL: 1 % for 3 iterations)
-# ends a joint solve after 3 iterations on 14 real pushes, before the shared globals move:
-# the cost is the sum over many logs, most of it pose residuals. A tighter stall test.
-JOINT_STALL: dict[str, Any] = {"acceptable_obj_change_tol": 1e-5, "acceptable_iter": 5,
-                               "acceptable_constr_viol_tol": 1e-4}
 
 
 @dataclass
@@ -133,28 +127,17 @@ def log_nlp(problem: Problem, warm: bool = False) -> LogNLP:
 
 def _maps(logs: list[LogNLP]) -> tuple[list[sp.csr_matrix], int]:
     """M_i (x_i = M_i X) for every log, and the length of X = [globals; locals...]."""
-    maps, start = [], len(GLOBALS)
+    pairs, start = [], len(GLOBALS)
     for item in logs:
         lay = item.nlp.layout
         n_local = lay.n_x - len(lay.globals)
-        rows = list(range(n_local))
-        cols = list(range(start, start + n_local))
-        vals = [1.0] * n_local
+        rows = [(k, start + k, 1.0) for k in range(n_local)]
         for name, g, scale in (("c", 0, item.c_uniform), ("mu", 1, 1.0),
                                ("probe_offset", 2, 1.0)):
-            rows.append(lay.global_index(name))
-            cols.append(g)
-            vals.append(scale)
-        maps.append((rows, cols, vals, lay.n_x))
+            rows.append((lay.global_index(name), g, scale))
+        pairs.append((rows, lay.n_x))
         start += n_local
-    return [sp.csr_matrix((v, (r, c)), shape=(n, start)) for r, c, v, n in maps], start
-
-
-def _dm(m: sp.csr_matrix) -> ca.DM:
-    csc = sp.csc_matrix(m)
-    csc.sort_indices()
-    sparsity = ca.Sparsity(m.shape[0], m.shape[1], csc.indptr.tolist(), csc.indices.tolist())
-    return ca.DM(sparsity, csc.data)  # data in CasADi's column-major order
+    return [selection_map(n_x, start, rows) for rows, n_x in pairs], start
 
 
 @dataclass
@@ -209,73 +192,28 @@ def joint_solve(logs: list[LogNLP], x_start: np.ndarray | None = None,
     """Solve the joint NLP (IPOPT, Gauss-Newton Hessian, structured Jacobians); ``x_start``:
     a warm start of the logs' poses (the globals start at the believed values)."""
     maps, n = _maps(logs)
-    X = ca.MX.sym("X", n)
-    P = ca.MX.sym("p", 0)
-    rs, Js, gs, Jgs, plain = [], [], [], [], []
-    for item, m in zip(logs, maps):
-        nlp, M = item.nlp, _dm(m)
-        xi = ca.mtimes(M, X)
-        res_jac = ca.Function("rj", [nlp.x, nlp.p], [nlp.residuals, nlp.residual_jacobian])
-        r, j = res_jac(xi, item.p)
-        plain.append(nlp.residual_function()(xi, item.p))  # f alone: no Jacobian
-        g, jg = nlp.jac_g(xi, item.p)
-        rs.append(r)
-        Js.append(ca.mtimes(j, M))
-        gs.append(g)
-        Jgs.append(ca.mtimes(jg, M))
-    r, J, g, Jg = ca.vertcat(*rs), ca.vertcat(*Js), ca.densify(ca.vertcat(*gs)), \
-        ca.vertcat(*Jgs)
-    solver, keep = _joint_solver(X, P, r, J, g, Jg, ca.vertcat(*plain), max_iter)
+    joint = stack([item.nlp for item in logs], [item.p for item in logs], maps)
+    solver, keep = joint_solver(joint, max_iter, PRINT_LEVEL, "calibrate")
     x0, lb, ub = joint_start(logs, maps, n)
     if x_start is not None:  # the locals only: warm-started globals stalled at the start
         # (two of four folds of a leave-one-out on real pushes ended at the full solution's
         # values to 7 digits); the globals start at the believed values
         x0[len(GLOBALS):] = np.clip(x_start[len(GLOBALS):], lb[len(GLOBALS):],
                                     ub[len(GLOBALS):])
-    zeros = np.zeros(g.shape[0])
+    zeros = np.zeros(joint.g.shape[0])
     t0 = time.perf_counter()
     out = solver(x0=x0, lbx=lb, ubx=ub, lbg=zeros, ubg=zeros)
     solve_s = time.perf_counter() - t0
     x = np.asarray(out["x"]).ravel()
     stats = solver.stats()
     status = str(stats.get("return_status"))
-    rJ = ca.Function("rJ", [X], [r, J])
+    rJ = ca.Function("rJ", [joint.X], [joint.r, joint.J])
     rv, Jv = rJ(x)
     sd = _global_sd(np.asarray(rv).ravel(), Jv.sparse(), lb, ub, x)
     at_bound = globals_at_bound(x, lb, ub)
     return JointSolve(dict(zip(GLOBALS, (float(v) for v in x[:3]))), sd, x,
                       status in ("Solve_Succeeded", "Solved_To_Acceptable_Level"), status,
                       int(stats.get("iter_count", -1)), solve_s, float(out["f"]), at_bound)
-
-
-def _joint_solver(X: ca.MX, P: ca.MX, r: ca.MX, J: ca.MX, g: ca.MX, Jg: ca.MX,
-                  r_plain: ca.MX, max_iter: int) -> tuple[ca.Function, dict[str, Any]]:
-    """IPOPT on the stacked residuals: f, its gradient, g, its Jacobian and the
-    Gauss-Newton Hessian from one evaluation per iterate
-    (:mod:`tactile_nlp.estimate.iterate_cache`)."""
-    f = ca.sumsqr(r)
-    JT = J.T
-    gn = ca.triu(2 * ca.mtimes(JT, J))
-    grad = ca.densify(2 * ca.mtimes(JT, r))
-    lam_f, lam_g = ca.MX.sym("lam_f"), ca.MX.sym("lam_g", g.shape[0])
-    grad_f = ca.Function("gf", [X, P], [f, grad], ["x", "p"], ["f", "grad_f_x"])
-    jac_g = ca.Function("jg", [X, P], [g, Jg], ["x", "p"], ["g", "jac_g_x"])
-    hess = ca.Function("hl", [X, P, lam_f, lam_g], [lam_f * gn], ["x", "p", "lam_f", "lam_g"],
-                       ["triu_hess_gamma_x_x"])
-    joint = SimpleNamespace(
-        x=X, p=P, g=g, grad_f=grad_f, jac_g=jac_g, hess_lag=hess,
-        derivatives=ca.Function("jd", [X, P], [f, grad, g, Jg, gn], ["x", "p"],
-                                ["f", "grad_f", "g", "jac_g", "hess_gn"]))
-    joint.derivative_sources = (grad_f, jac_g, hess)
-    keep = cached_oracles(joint)
-    opts = {"print_time": False, "ipopt.print_level": PRINT_LEVEL, "ipopt.sb": "yes",
-            "ipopt.max_iter": max_iter, "ipopt.tol": 1e-8,
-            **{f"ipopt.{k}": v for k, v in {**STALL_TERMINATION, **JOINT_STALL,
-                                            **FIXED_VARIABLES, **MUMPS_OPTIONS}.items()},
-            **{k: v for k, v in keep.items() if k != "cache"}}
-    nlp = {"x": X, "p": P, "f": ca.sumsqr(r_plain), "g": g}  # trial points: f alone
-    solver = ca.nlpsol("calibrate", "ipopt", nlp, opts)
-    return solver, keep
 
 
 def _global_sd(r: np.ndarray, J: sp.spmatrix, lb: np.ndarray, ub: np.ndarray,
