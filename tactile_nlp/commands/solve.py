@@ -67,6 +67,8 @@ def cmd_solve(args: argparse.Namespace) -> int:
 
     t0 = time.perf_counter()
     problem = load_problem(args.problem, args.overrides)
+    if problem.data.logs is not None:
+        return _solve_many(problem, args, t0)
     check_simulated_knots(problem)  # before the simulation
     check_output_dir(args.out)
     factory = None
@@ -102,6 +104,34 @@ def cmd_solve(args: argparse.Namespace) -> int:
     if getattr(args, "calibration_check", False):
         _calibration_check(problem, log, args.out)
     return EXIT_OK if s.success else EXIT_NOT_CONVERGED
+
+
+def _solve_many(problem: Any, args: argparse.Namespace, t0: float) -> int:
+    """``solve`` of a problem with ``data.logs``: one outline from several logs."""
+    from tactile_nlp.base.fileio import check_output_dir
+    from tactile_nlp.estimate.many_pushes import result_dict, solve_many
+    from tactile_nlp.output.pushes_figures import write_many
+
+    if args.compiled is not None:
+        say(f"{problem.source}: --compiled: a problem with data.logs is solved as one joint "
+            "NLP, which has no exported solver")
+        return EXIT_BAD_INPUT
+    check_output_dir(args.out)
+    result = solve_many(problem, say)
+    info = result_dict(result, time.perf_counter() - t0)
+    files = write_many(args.out, info, result, plots=not args.no_plots)
+    o = result.outline
+    outline = "" if o is None else (
+        f"; the outline {o['touched_rms_mm']:.3f} mm RMS from the dataset's where contacts "
+        f"touched it ({100 * o['touched_fraction']:.0f} % of it)")
+    say(f"{problem.name}: {result.status} after {result.iterations} iterations, cost "
+        f"{result.cost:.6g}; build {result.build_s:.2f} s, solve {result.solve_s:.2f} s"
+        + outline)
+    for f in files:
+        print(f)
+    for w in result.warnings:
+        say(f"WARNING: {w}")
+    return EXIT_OK if result.success else EXIT_NOT_CONVERGED
 
 
 def _calibration_check(problem: Any, log: Any, out: Path) -> None:

@@ -22,9 +22,12 @@ JOINT_STALL: dict[str, Any] = {"acceptable_obj_change_tol": 1e-5, "acceptable_it
 
 
 def joint_solver(joint: JointNLP, max_iter: int, print_level: int = 0,
-                 name: str = "joint") -> tuple[ca.Function, dict[str, Any]]:
+                 name: str = "joint", stall: dict[str, Any] | None = None
+                 ) -> tuple[ca.Function, dict[str, Any]]:
     """An IPOPT nlpsol of the joint NLP (Gauss-Newton Hessian; trial points evaluate the
-    residuals alone) and what keeps its cached oracles alive."""
+    residuals alone) and what keeps its cached oracles alive. ``stall``: the stall stop
+    over :data:`STALL_TERMINATION` (default :data:`JOINT_STALL`, for shared globals that
+    move late; a shared outline, pinned by every contact, stops as a single-log solve)."""
     X, P, r, J, g, Jg = joint.X, joint.P, joint.r, joint.J, joint.g, joint.Jg
     f = ca.sumsqr(r)
     JT = J.T
@@ -43,8 +46,9 @@ def joint_solver(joint: JointNLP, max_iter: int, print_level: int = 0,
     keep = cached_oracles(oracle)
     opts = {"print_time": False, "ipopt.print_level": print_level, "ipopt.sb": "yes",
             "ipopt.max_iter": max_iter, "ipopt.tol": 1e-8,
-            **{f"ipopt.{k}": v for k, v in {**STALL_TERMINATION, **JOINT_STALL,
-                                            **FIXED_VARIABLES, **MUMPS_OPTIONS}.items()},
+            **{f"ipopt.{k}": v for k, v in {
+                **STALL_TERMINATION, **(JOINT_STALL if stall is None else stall),
+                **FIXED_VARIABLES, **MUMPS_OPTIONS}.items()},
             **{k: v for k, v in keep.items() if k != "cache"}}
     nlp = {"x": X, "p": P, "f": ca.sumsqr(joint.r_plain), "g": g}  # trial points: f alone
     return ca.nlpsol(name, "ipopt", nlp, opts), keep

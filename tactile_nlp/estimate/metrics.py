@@ -161,3 +161,31 @@ def evaluate(
     out["shape_error_mm"] = shape_error(shape, poses, true_vertices, true_poses)
     out["hausdorff_mm"] = hausdorff(shape, poses, true_vertices, true_poses)
     return out
+
+
+def touched_outline_error(shape: np.ndarray, true_vertices: np.ndarray, contacts: np.ndarray,
+                          within_mm: float, samples: int = 2000) -> dict[str, float]:
+    """The outline where contacts touched it: the true outline sampled at ``samples`` points
+    (object frame), those within ``within_mm`` of a contact point (``contacts``, the object
+    frame) kept, and their distance to the estimated outline ``shape`` (same frame): RMS,
+    median and max (mm), and the fraction of the true outline touched. The whole outline's
+    symmetric mean distance beside it (the parts no contact saw included)."""
+    tru = resample_polygon(np.asarray(true_vertices, dtype=float), samples)
+    est = np.asarray(shape, dtype=float)
+    pts = np.asarray(contacts, dtype=float)
+    near = np.full(len(tru), np.inf)
+    for a in range(0, len(pts), 4000):  # nearest contact of every outline point, in chunks
+        d = np.hypot(tru[:, None, 0] - pts[None, a:a + 4000, 0],
+                     tru[:, None, 1] - pts[None, a:a + 4000, 1])
+        near = np.minimum(near, d.min(axis=1))
+    touched = near <= within_mm
+    d_all = point_polygon_distance(tru, est)
+    d_est = point_polygon_distance(resample_polygon(est, samples), tru)
+    d = d_all[touched]
+    return {
+        "touched_fraction": float(touched.mean()),
+        "touched_rms_mm": float(np.sqrt(np.mean(d ** 2))) if len(d) else float("nan"),
+        "touched_median_mm": float(np.median(d)) if len(d) else float("nan"),
+        "touched_max_mm": float(d.max()) if len(d) else float("nan"),
+        "whole_outline_mean_mm": float(0.5 * (d_all.mean() + d_est.mean())),
+    }

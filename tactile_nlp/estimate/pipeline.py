@@ -116,6 +116,9 @@ def simulate_problem(problem: Problem) -> tuple[ContactLog, SimulationInfo]:
 
 def load_data(problem: Problem) -> tuple[ContactLog, Truth | None, SimulationInfo | None]:
     """The problem's contact log and, where known, its ground truth."""
+    if problem.data.logs is not None:
+        raise PipelineError(f"{problem.source}: data.logs: several logs make one joint NLP "
+                            "(tactile-nlp solve); this reads one log (data.log)")
     if problem.data.simulate is not None:
         log, info = simulate_problem(problem)
         return log, Truth(problem.object.vertices(), log.true_pose), info

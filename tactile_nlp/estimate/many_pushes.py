@@ -1,0 +1,410 @@
+"""The shape of one object from several logs (``data.logs``, mode PS): one outline shared,
+each log its own poses (and its own estimated physics, or a shared profile).
+
+Each log gets the NLP a single-log solve builds (:func:`tactile_nlp.nlp.formulation.build`:
+its time line, knots, contact, motion and free-space terms); the joint NLP
+(:mod:`tactile_nlp.nlp.joint`) maps one outline into every log's shape block and keeps the
+rest (poses, any free c, mu_c, probe offset) per log. What depends on the outline alone is
+counted once: the shape terms (S, V, R) weigh in the first log only, the others get weight 0.
+
+The gauge (the object frame) has two forms, ``data.first_poses``:
+
+- ``recorded``: each log's first pose is its first ``true_*`` row (a vision system's pose
+  before the push, the only use of those columns besides evaluation), held. The frame is then
+  the recording's; no centroid constraint.
+- ``unknown``: every pose is estimated; the first log fixes the frame as a single-log PS solve
+  does (the outline's centroid at the origin, theta of its first knot); the other logs are
+  placed by the outline alone.
+
+The start: a circle (the median distance from each log's first pose to its first contact;
+with unknown poses the partial-log radius) centred on the frame's origin, and each log's
+poses dead-reckoned with its c from its first pose (unknown: the circle behind its first
+contact). One joint IPOPT solve (Gauss-Newton Hessian); no stages.
+"""
+
+from __future__ import annotations
+
+import math
+import time
+from dataclasses import dataclass, field, replace
+from pathlib import Path
+from typing import Any
+
+import casadi as ca
+import numpy as np
+import scipy.sparse as sp
+
+from tactile_nlp.config.problem import Problem
+from tactile_nlp.data.contact_log import ContactLog, load_csv
+from tactile_nlp.estimate import data_checks
+from tactile_nlp.estimate.initial_guess import circle_shape
+from tactile_nlp.estimate.joint_solver import joint_solver
+from tactile_nlp.estimate.metrics import evaluate, touched_outline_error
+from tactile_nlp.estimate.outcome import PipelineError, Truth
+from tactile_nlp.estimate.partial_logs import dead_reckoning_knots, is_partial
+from tactile_nlp.estimate.pipeline import (
+    PARTIAL_RADIUS_MM,
+    estimator_log,
+    estimator_rows,
+    structure_for,
+    time_line_of,
+    with_free_space,
+)
+from tactile_nlp.estimate.stages import with_estimation
+from tactile_nlp.model.geometry import to_world
+from tactile_nlp.model.mechanics import limit_surface_c
+from tactile_nlp.nlp.formulation import (
+    GlobalBounds,
+    TactileData,
+    TactileNLP,
+    build,
+    pack_parameters,
+    prepare_data,
+    start_point,
+)
+from tactile_nlp.nlp.joint import selection_map, stack
+from tactile_nlp.nlp.terms import SHAPE_ONLY, TERMS, optional_terms, weights_of
+
+# the cost terms that depend on the outline alone: counted once (in the first log)
+SHAPE_TERMS = tuple(t.weight.key for t in TERMS if t.weight is not None and t.scope == SHAPE_ONLY)
+TOUCHED_WITHIN_MM = 3.0  # a dataset outline point within this of a contact was touched
+PRINT_LEVEL = 0  # IPOPT output of the joint solve
+# the single-log stall stop (STALL_TERMINATION: 0.1 % for 3 iterations): at the motion
+# model's stick/slide kinks the iterates cycle near the optimum (3 simulated square pushes:
+# 500 iterations within 5e-5 of the cost, the outline 0.01 mm from the truth)
+SHARED_OUTLINE_STALL: dict[str, Any] = {}
+
+
+@dataclass
+class PushLog:
+    """One log of a multi-log problem: its sub-problem, data, NLP, start and bounds."""
+
+    path: Path
+    problem: Problem  # the multi-log problem with data.log = this log
+    log: ContactLog  # the estimator's rows (glitches out)
+    truth: Truth | None
+    data: TactileData
+    first_pose: np.ndarray | None  # held (first_poses: recorded), else None
+    nlp: TactileNLP | None = None
+    x0: np.ndarray | None = None
+    lbx: np.ndarray | None = None
+    ubx: np.ndarray | None = None
+    p: np.ndarray | None = None
+
+
+@dataclass
+class ManyPushes:
+    """The joint estimate: the outline, each log's poses and physics, the solver's report."""
+
+    problem: Problem
+    logs: list[PushLog]
+    shape: np.ndarray  # (N, 2) object frame, mm
+    guess_shape: np.ndarray
+    poses: list[np.ndarray]  # per log (T_i, 3)
+    guess_poses: list[np.ndarray]
+    physics: list[dict[str, float]]  # per log: c (mm) and any estimated mu_c, probe offset
+    success: bool
+    status: str
+    iterations: int
+    cost: float
+    constraint_violation: float
+    build_s: float
+    solve_s: float
+    metrics: list[dict[str, float]] = field(default_factory=list)  # per log, with truth
+    outline: dict[str, Any] | None = None  # the outline near the contacts vs the truth
+    warnings: list[str] = field(default_factory=list)
+    contact_rms: list[float] = field(default_factory=list)  # per log: contacts to outline, mm
+
+
+def shape_terms_off(problem: Problem) -> Problem:
+    """The problem with the outline-only cost terms' weights 0 (a log after the first)."""
+    w = replace(problem.estimation.weights, **{k: 0.0 for k in SHAPE_TERMS})
+    return with_estimation(problem, weights=w)
+
+
+def log_problem(problem: Problem, index: int, path: Path) -> Problem:
+    """The multi-log problem as a single-log problem of its log ``index``."""
+    data = replace(problem.data, log=str(path), logs=None, simulate=None)
+    return replace(problem, data=data, source=f"{problem.source}: data.logs[{index}]")
+
+
+def read_logs(problem: Problem) -> list[PushLog]:
+    """Each log of ``data.logs`` read, checked against the model and put on its time line;
+    its first recorded pose where ``data.first_poses`` is ``recorded``."""
+    est = problem.estimation
+    out = []
+    for i, path in enumerate(problem.checked_log_paths()):
+        sub = log_problem(problem, i, path)
+        raw = load_csv(path)
+        truth = None if raw.true_pose is None else Truth(problem.object.vertices(),
+                                                         raw.true_pose)
+        first = None
+        if problem.data.first_poses == "recorded":
+            if raw.true_pose is None:
+                raise PipelineError(
+                    f"{problem.source}: data.logs[{i}]: {path} has no true_x, true_y, "
+                    "true_theta columns, so no first recorded pose: record the pose before "
+                    "the push in its first row, or set data.first_poses: unknown")
+            first = np.asarray(raw.true_pose[0], dtype=float)
+        found = data_checks.check_problem_log(sub, raw)
+        log, _ = estimator_rows(sub, raw)
+        tl = time_line_of(sub, log)
+        data_checks.enforce(found, sub.source)
+        elog = estimator_log(sub, log)
+        data = prepare_data(elog, est.subsample, est.prediction, tl)
+        out.append(PushLog(path, sub, log, truth, with_free_space(sub, elog, data), first))
+    return out
+
+
+def start_radius(logs: list[PushLog]) -> float:
+    """The start circle's radius: the median distance from each log's first pose to its
+    first contact (recorded poses), else the partial-log radius (the paper's 30 mm unless
+    the contacts span more)."""
+    if all(item.first_pose is not None for item in logs):
+        return float(np.median([np.hypot(*(item.data.contact[0] - item.first_pose[:2]))
+                                for item in logs]))
+    span = max(float(np.max(np.ptp(item.data.contact, axis=0))) for item in logs)
+    return max(PARTIAL_RADIUS_MM, 0.5 * span)
+
+
+COVERAGE_BINS = 12  # directions of the outline normal, 30 deg each
+
+
+def together_partial(logs: list[PushLog]) -> bool:
+    """Whether the logs together leave part of the outline unseen (then the size prior
+    holds it): with recorded first poses, the normals turned into each log's first object
+    frame (the object's turn during a push blurs this by as much) leave a 30 deg direction
+    empty; with unknown poses (no common frame), every log alone is partial."""
+    if not all(item.first_pose is not None for item in logs):
+        return all(is_partial(item.data.normal) for item in logs)
+    hit = np.zeros(COVERAGE_BINS, bool)
+    for item in logs:
+        a = np.arctan2(item.data.normal[:, 1], item.data.normal[:, 0]) - item.first_pose[2]
+        hit[(np.floor(np.mod(a, 2 * np.pi) / (2 * np.pi) * COVERAGE_BINS)).astype(int)
+            % COVERAGE_BINS] = True
+    return not hit.all()
+
+
+def build_logs(problem: Problem, logs: list[PushLog]) -> tuple[np.ndarray, float | None]:
+    """Each log's NLP, start, bounds and parameters, in place; the start outline and the
+    size prior (the first log's, where every log alone is partial; else none)."""
+    est = problem.estimation
+    n_points = est.control_points
+    radius = start_radius(logs)
+    shape0 = circle_shape(n_points, radius)
+    c0 = float(limit_surface_c(shape0))
+    size = radius if together_partial(logs) and est.initial_guess.partial_logs else None
+    known = all(item.first_pose is not None for item in logs)
+    for i, item in enumerate(logs):
+        sub = item.problem if i == 0 else shape_terms_off(item.problem)
+        data = replace(item.data, size_prior_mm=size if i == 0 else None)
+        item.data = data
+        weights = weights_of(sub.estimation.weights)
+        structure = structure_for(sub, n_points, data, weights)
+        # the frame: held first poses fix it; else the first log's centroid and theta
+        structure = replace(structure, frame_fixed=known or i > 0,
+                            optional_terms=tuple(t for t in optional_terms(weights)
+                                                 if t != "R" or data.size_prior_mm))
+        nlp = build(structure)
+        mu_c = sub.estimator_mu_c()
+        start = (item.first_pose if item.first_pose is not None
+                 else np.r_[data.contact[0] - radius * data.normal[0], 0.0])
+        poses0 = dead_reckoning_knots(data.steps, data.motion_intervals, start,
+                                      est.physics.c_scale * c0, mu_c)
+        ph = est.physics
+        bounds = GlobalBounds(est.c_bounds_scale, mu_c, ph.mu_c_bounds,
+                              ph.probe_offset_bounds_mm)
+        x0, lbx, ubx = start_point(nlp, "PS", shape0, poses0, bounds=bounds)
+        j = nlp.layout.pose_slice.start
+        if item.first_pose is not None:  # held: the recorded pose
+            x0[j:j + 3] = lbx[j:j + 3] = ubx[j:j + 3] = item.first_pose
+        elif i > 0:  # placed by the outline: its first theta free too
+            lbx[j + 2], ubx[j + 2] = -np.inf, np.inf
+        item.problem = sub
+        item.nlp, item.x0, item.lbx, item.ubx = nlp, x0, lbx, ubx
+        item.p = pack_parameters(nlp.layout, data, sub.estimation, mu_c)
+    return shape0, size
+
+
+def joint_maps(logs: list[PushLog]) -> tuple[list[sp.csr_matrix], int]:
+    """x_i = M_i X with X = [outline (2N); log 0's poses and free globals; log 1's; ...]."""
+    n_shape = logs[0].nlp.layout.shape_slice.stop
+    pairs, start = [], n_shape
+    for item in logs:
+        lay = item.nlp.layout
+        n_local = lay.n_x - n_shape
+        rows = [(k, k, 1.0) for k in range(n_shape)]
+        rows += [(n_shape + k, start + k, 1.0) for k in range(n_local)]
+        pairs.append((rows, lay.n_x))
+        start += n_local
+    return [selection_map(n_x, start, rows) for rows, n_x in pairs], start
+
+
+def joint_start(logs: list[PushLog], maps: list[sp.csr_matrix], n: int
+                ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """X0 and its bounds from the logs' own (the outline: the first log's)."""
+    x0, lb, ub = np.zeros(n), np.full(n, -np.inf), np.full(n, np.inf)
+    for item, m in zip(logs, maps):
+        cols = m.indices  # one column per row of M_i (a selection), in row order
+        x0[cols], lb[cols], ub[cols] = item.x0, item.lbx, item.ubx
+    first = logs[0]
+    k = first.nlp.layout.shape_slice.stop
+    x0[:k], lb[:k], ub[:k] = first.x0[:k], first.lbx[:k], first.ubx[:k]
+    return x0, lb, ub
+
+
+def solve_many(problem: Problem, progress: Any = None) -> ManyPushes:
+    """Read the logs, build the joint NLP, solve it, evaluate where the logs have truth."""
+    say = progress or (lambda msg: None)
+    if problem.estimation.mode != "PS":  # the schema's rule; a programmatic problem too
+        raise PipelineError(f"{problem.source}: estimation.mode: data.logs needs mode PS")
+    t0 = time.perf_counter()
+    logs = read_logs(problem)
+    shape0, size = build_logs(problem, logs)
+    maps, n = joint_maps(logs)
+    joint = stack([item.nlp for item in logs], [item.p for item in logs], maps)
+    solver, keep = joint_solver(joint, problem.estimation.solver.max_iter, PRINT_LEVEL,
+                                 "many_pushes", stall=SHARED_OUTLINE_STALL)
+    x0, lb, ub = joint_start(logs, maps, n)
+    build_s = time.perf_counter() - t0
+    say(f"{problem.name}: {len(logs)} logs, {sum(item.data.n_knots for item in logs)} knots, "
+        f"{n} variables (built in {build_s:.1f} s); solving ...")
+    zeros = np.zeros(joint.g.shape[0])
+    t1 = time.perf_counter()
+    out = solver(x0=x0, lbx=lb, ubx=ub, lbg=zeros, ubg=zeros)
+    solve_s = time.perf_counter() - t1
+    del keep
+    x = np.asarray(out["x"]).ravel()
+    stats = solver.stats()
+    status = str(stats.get("return_status"))
+    g = np.asarray(ca.Function("g", [joint.X], [joint.g])(x)).ravel()
+    viol = float(np.max(np.abs(g))) if len(g) else 0.0
+    shapes, poses, guesses, physics, metrics = [], [], [], [], []
+    for item, m in zip(logs, maps):
+        lay = item.nlp.layout
+        s, q, c_x = lay.unpack_x(m @ x)
+        _, q0, _ = lay.unpack_x(item.x0)
+        c = c_x if c_x is not None else (item.problem.estimation.physics.c_scale
+                                         * float(limit_surface_c(s)))
+        shapes.append(s)
+        poses.append(q)
+        guesses.append(q0)
+        physics.append({"c": c, **{k: v for k, v in lay.global_values(m @ x).items()
+                                   if k != "c"}})
+        if item.truth is not None:
+            metrics.append(evaluate(s, q, item.truth.vertices, item.truth.poses[item.data.knots]))
+    result = ManyPushes(problem, logs, shapes[0], shape0, poses, guesses, physics,
+                        status in ("Solve_Succeeded", "Solved_To_Acceptable_Level"), status,
+                        int(stats.get("iter_count", -1)), float(out["f"]), viol, build_s,
+                        solve_s, metrics)
+    check_logs(result)
+    placed = [i for i, item in enumerate(logs) if item.first_pose is None and i > 0]
+    if placed and all(is_partial(item.data.normal) for item in logs):
+        result.success = False  # exit 3: the data do not decide where the logs sit
+        result.warnings.append(
+            "no recorded first poses (data.first_poses: unknown) and every log alone sees "
+            "only part of the outline: where each log touched the object is decided by the "
+            "outline alone, and a wrong outline fits the contacts as well (three simulated "
+            "partial pushes of a square: contacts 0.2-0.4 mm from the estimate, the estimate "
+            "15 mm from the square); record each log's first pose (data.first_poses: "
+            "recorded)")
+    if size is not None:
+        result.warnings.append(f"the logs together see part of the outline: the size prior "
+                               f"(R, {size:.1f} mm) holds the parts no log touched")
+    if all(item.truth is not None for item in logs):
+        result.outline = outline_against_truth(result)
+    return result
+
+
+def contact_rms(shape: np.ndarray, poses: np.ndarray, data: TactileData) -> float:
+    """RMS distance (mm) of a log's contacts at its knots to the outline at its poses (the
+    probe offset aside): how well the shared outline explains this log."""
+    from tactile_nlp.estimate.metrics import to_frames
+    from tactile_nlp.model.geometry import point_polygon_distance
+
+    local = to_frames(data.contact[:, None, :], poses)[:, 0]
+    return float(np.sqrt(np.mean(point_polygon_distance(local, shape) ** 2)))
+
+
+def check_logs(result: ManyPushes) -> None:
+    """Each log's estimate against its data (:func:`tactile_nlp.estimate.plausibility.check`,
+    as a single-log solve): an implausible log makes the joint estimate no success."""
+    from tactile_nlp.estimate import plausibility
+
+    if not result.success:
+        result.warnings.append(f"IPOPT did not converge: status {result.status} after "
+                               f"{result.iterations} iterations; the result is its last iterate")
+    for i, item in enumerate(result.logs):
+        elog = estimator_log(item.problem, item.log)
+        result.contact_rms.append(contact_rms(result.shape, result.poses[i], item.data))
+        pl = plausibility.check(result.shape, result.poses[i], result.physics[i]["c"],
+                                item.data, elog.probe, result.constraint_violation,
+                                result.guess_shape, shape_known=False,
+                                constraints=plausibility.constraint_words(item.nlp),
+                                log_rows=(elog.probe, elog.contact, elog.normal,
+                                          elog.in_contact))
+        if not pl.ok:
+            result.success = False
+            result.warnings.append(f"data.logs[{i}] ({result.problem.data.logs[i]}): "
+                                   "implausible estimate: " + "; ".join(pl.problems))
+
+
+def to_true_frame(result: ManyPushes, points: np.ndarray) -> np.ndarray:
+    """Object-frame points of the estimate in the true object frame, the two frames made
+    one at the first log's first knot (its estimated pose and its true one; identity where
+    that pose is held at the recorded one)."""
+    first = result.logs[0]
+    world = to_world(np.asarray(points, dtype=float), result.poses[0][0])
+    true0 = first.truth.poses[int(first.data.knots[0])]
+    c, s = math.cos(true0[2]), math.sin(true0[2])
+    return (world - true0[:2]) @ np.array([[c, -s], [s, c]])
+
+
+def outline_against_truth(result: ManyPushes, within_mm: float = TOUCHED_WITHIN_MM
+                          ) -> dict[str, Any]:
+    """The estimated outline against the truth's (evaluation only): the outline placed by the
+    first log's first pose as its truth gives it (held ``recorded`` poses: as estimated), the
+    contacts of every log mapped into the true object frame by their true poses, and the
+    distance of the true outline's points within ``within_mm`` of a contact to the
+    estimated outline (:func:`tactile_nlp.estimate.metrics.touched_outline_error`)."""
+    first = result.logs[0]
+    aligned = to_true_frame(result, result.shape)
+    contacts = []
+    for item in result.logs:
+        rows = np.flatnonzero(item.log.in_contact)
+        q = item.truth.poses[rows]
+        d = item.log.contact[rows] - q[:, :2]
+        cq, sq = np.cos(q[:, 2]), np.sin(q[:, 2])
+        contacts.append(np.column_stack([cq * d[:, 0] + sq * d[:, 1],
+                                         -sq * d[:, 0] + cq * d[:, 1]]))
+    return {"within_mm": within_mm, "aligned_by": "the first log's first pose (truth)",
+            **touched_outline_error(aligned, first.truth.vertices, np.concatenate(contacts),
+                                    within_mm),
+            "aligned_shape": aligned.tolist()}
+
+
+def result_dict(result: ManyPushes, total_s: float) -> dict[str, Any]:
+    """result.json of a multi-log solve."""
+    from tactile_nlp.base.fileio import jsonable
+
+    logs = []
+    for i, item in enumerate(result.logs):
+        entry: dict[str, Any] = {
+            "log": str(result.problem.data.logs[i]), "n_knots": int(item.data.n_knots),
+            "knots": item.data.knots.tolist(), "poses": result.poses[i].tolist(),
+            "first_pose_held": None if item.first_pose is None else item.first_pose.tolist(),
+            "physics": result.physics[i]}
+        if result.metrics:
+            entry["metrics"] = result.metrics[i]
+        logs.append(entry)
+    return jsonable({
+        "problem": result.problem.name, "source": result.problem.source, "mode": "PS",
+        "kind": "one shape from several logs (data.logs)",
+        "first_poses": result.problem.data.first_poses,
+        "success": result.success, "status": result.status, "iterations": result.iterations,
+        "cost": result.cost, "constraint_violation": result.constraint_violation,
+        "n_control_points": int(len(result.shape)), "shape": result.shape.tolist(),
+        "guess_shape": result.guess_shape.tolist(),
+        "outline_near_contacts": result.outline, "logs": logs,
+        "time": {"build_s": result.build_s, "solve_s": result.solve_s, "total_s": total_s},
+        "warnings": result.warnings, "settings": result.problem.to_dict()})
