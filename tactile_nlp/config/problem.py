@@ -88,6 +88,8 @@ def polygon_fits_the_model_rule(values: dict[str, Any], at: KeyPath) -> None:
     reflex = geometry.reflex_vertices(np.array(obj.polygon, dtype=float))
     if not len(reflex) or (data.log is not None and est.mode == "P"):
         return
+    if data.logs is not None:  # several recorded logs: the outline is the evaluation's only
+        return
     i = int(reflex[0])
     use = "data.simulate" if data.simulate is not None else f"estimation.mode {est.mode}"
     raise (at / "object" / "polygon").problem(
@@ -95,7 +97,8 @@ def polygon_fits_the_model_rule(values: dict[str, Any], at: KeyPath) -> None:
         + (f" (and {len(reflex) - 1} more)" if len(reflex) > 1 else "")
         + f"; {use} needs a convex object (the simulator and the estimated shape assume one: "
         "a round probe cannot follow a concavity narrower than itself); a non-convex outline "
-        "is accepted as the known shape of a recorded log (data.log with estimation.mode P)"
+        "is accepted as the known shape of a recorded log (data.log with estimation.mode P) "
+        "and as the truth that several recorded logs (data.logs) are evaluated against"
     )
 
 

@@ -1,0 +1,93 @@
+"""One outline from several partial pushes (data.logs, mode PS): simulated pushes, each under
+one revolution, recover the outline; the outline is one, shared (one log's data move it)."""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from tactile_nlp.bench.partial_pushes import simulate_pushes
+from tactile_nlp.cli import main
+from tactile_nlp.config.problem import load_problem
+from tactile_nlp.data.contact_log import load_csv, save_csv
+from tactile_nlp.estimate.many_pushes import solve_many
+from tactile_nlp.estimate.outcome import PipelineError
+from tactile_nlp.estimate.partial_logs import is_partial
+from tactile_nlp.estimate.pipeline import load_data
+
+NOISE = {"contact_mm": 0.1, "normal_deg": 0.5}
+
+
+@pytest.fixture(scope="module")
+def square(tmp_path_factory: pytest.TempPathFactory) -> tuple[Path, list[float]]:
+    return simulate_pushes(tmp_path_factory.mktemp("sq"), "square", 3, 1500, NOISE)
+
+
+def test_partial_square_pushes_recover_the_square(square: tuple[Path, list[float]],
+                                                  tmp_path: Path) -> None:
+    path, revs = square
+    assert all(r < 1.0 for r in revs), revs  # each push under one revolution
+    out = tmp_path / "out"
+    assert main(["solve", str(path), "--out", str(out)]) == 0
+    r = json.loads((out / "result.json").read_text())
+    assert r["success"] and len(r["logs"]) == 3
+    o = r["outline_near_contacts"]
+    assert o["touched_fraction"] > 0.9  # together the pushes touch the whole square
+    assert o["touched_rms_mm"] < 0.3, o
+    for log in r["logs"]:
+        assert log["metrics"]["translation_rmse_mm"] < 0.5, log["metrics"]
+        assert log["metrics"]["rotation_rmse_deg"] < 0.5, log["metrics"]
+        assert log["first_pose_held"] is not None
+    assert (out / "shape.png").stat().st_size > 0 and (out / "poses" / "log2.csv").exists()
+
+
+def test_each_push_alone_sees_part_of_the_square(square: tuple[Path, list[float]]) -> None:
+    problem = load_problem(square[0])
+    for p in problem.log_paths():
+        log = load_csv(p)
+        assert is_partial(log.normal[log.in_contact])
+
+
+def test_the_outline_is_one_shared_by_the_logs(square: tuple[Path, list[float]],
+                                               tmp_path: Path) -> None:
+    """Moving one log's contacts 1 mm outwards moves the one outline (the other logs, which
+    touch the same faces, disagree with it: that may make the estimate implausible)."""
+    path, _ = square
+    base = solve_many(load_problem(path))
+    folder = tmp_path / "moved"
+    folder.mkdir()
+    for f in path.parent.iterdir():
+        (folder / f.name).write_bytes(f.read_bytes())
+    log = load_csv(folder / "push1.csv")
+    rows = log.in_contact
+    log.contact[rows] = log.contact[rows] + 1.0 * log.normal[rows]
+    save_csv(log, folder / "push1.csv")
+    moved = solve_many(load_problem(folder / "problem.yaml"))
+    assert base.success
+    change = np.abs(moved.shape - base.shape).max()
+    assert change > 0.3, change  # one log's data changed the shared outline
+    # the other logs' poses follow the one outline
+    assert np.abs(moved.poses[0] - base.poses[0]).max() > 0.05
+
+
+def test_unknown_first_poses_of_partial_pushes_exit_3(tmp_path: Path) -> None:
+    path, _ = simulate_pushes(tmp_path, "square", 3, 1500, first_poses="unknown")
+    out = tmp_path / "out"
+    assert main(["solve", str(path), "--out", str(out)]) == 3
+    r = json.loads((out / "result.json").read_text())
+    assert not r["success"]
+    assert any("data.first_poses: recorded" in w for w in r["warnings"])
+
+
+def test_a_log_without_its_first_pose(tmp_path: Path) -> None:
+    path, _ = simulate_pushes(tmp_path, "square", 2, 600)
+    log = load_csv(tmp_path / "push1.csv")
+    log.true_pose = None
+    save_csv(log, tmp_path / "push1.csv")
+    with pytest.raises(PipelineError, match=r"data.logs\[1\].*no true_x"):
+        solve_many(load_problem(path))
+    with pytest.raises(PipelineError, match="data.logs"):
+        load_data(load_problem(path))  # a single-log reader refuses several logs
