@@ -30,7 +30,8 @@ SHAPES: dict[str, dict[str, Any]] = {
 def simulate_pushes(folder: Path, shape: str = "square", n_logs: int = 3, steps: int = 1500,
                     noise: dict[str, float] | None = None, seed: int = 0,
                     estimation: dict[str, Any] | None = None,
-                    first_poses: str = "recorded") -> tuple[Path, list[float]]:
+                    first_poses: str = "recorded", starts: tuple[Any, ...] = STARTS
+                    ) -> tuple[Path, list[float]]:
     """Write ``n_logs`` simulated pushes (CSV, with their true poses) and a problem file
     naming them in ``data.logs``; the problem file and each log's revolutions."""
     from tactile_nlp.estimate.pipeline import simulate_problem
@@ -39,7 +40,7 @@ def simulate_pushes(folder: Path, shape: str = "square", n_logs: int = 3, steps:
     obj = {k: [list(map(float, p)) for p in v] for k, v in SHAPES[shape].items()}
     names, revs = [], []
     for i in range(n_logs):
-        sim = {"steps": steps, "start": STARTS[i % len(STARTS)],
+        sim = {"steps": steps, "start": starts[i % len(starts)],
                "initial_pose": list(POSES[i % len(POSES)]), "seed": seed + i,
                "noise": noise or {}}
         log, _info = simulate_problem(problem_from_dict(

@@ -146,7 +146,9 @@ def read_logs(problem: Problem) -> list[PushLog]:
                     "true_theta columns, so no first recorded pose: record the pose before "
                     "the push in its first row, or set data.first_poses: unknown")
             first = np.asarray(raw.true_pose[0], dtype=float)
-        found = data_checks.check_problem_log(sub, raw)
+        # each log's checks as a log of a known outline: one log may touch one face only;
+        # what the logs cover together is checked by cover_check
+        found = data_checks.check_problem_log(with_estimation(sub, mode="P"), raw)
         log, _ = estimator_rows(sub, raw)
         tl = time_line_of(sub, log)
         data_checks.enforce(found, sub.source)
@@ -154,6 +156,25 @@ def read_logs(problem: Problem) -> list[PushLog]:
         data = prepare_data(elog, est.subsample, est.prediction, tl)
         out.append(PushLog(path, sub, log, truth, with_free_space(sub, elog, data), first))
     return out
+
+
+def cover_check(problem: Problem, logs: list[PushLog]) -> None:
+    """The logs together must touch more than one face: their normals, turned into each
+    log's first object frame (recorded first poses; unknown: the world frame of each), span
+    at least data_checks.MIN_NORMAL_TURN_DEG of directions; else a DataError."""
+    parts = []
+    for item in logs:
+        n = item.data.normal
+        if item.first_pose is not None:
+            c, s = math.cos(item.first_pose[2]), math.sin(item.first_pose[2])
+            n = np.column_stack([c * n[:, 0] + s * n[:, 1], -s * n[:, 0] + c * n[:, 1]])
+        parts.append(n)
+    turn = data_checks.normal_coverage_deg(np.concatenate(parts))
+    if turn < data_checks.MIN_NORMAL_TURN_DEG:
+        raise data_checks.DataError(
+            f"{problem.source}: data.logs: the normals of all {len(logs)} logs together cover "
+            f"only {turn:.1f} deg of directions: the probe touched one face only, which cannot "
+            "determine a closed outline; push other faces")
 
 
 def start_radius(logs: list[PushLog]) -> float:
@@ -260,6 +281,7 @@ def solve_many(problem: Problem, progress: Any = None) -> ManyPushes:
         raise PipelineError(f"{problem.source}: estimation.mode: data.logs needs mode PS")
     t0 = time.perf_counter()
     logs = read_logs(problem)
+    cover_check(problem, logs)
     shape0, size = build_logs(problem, logs)
     maps, n = joint_maps(logs)
     joint = stack([item.nlp for item in logs], [item.p for item in logs], maps)

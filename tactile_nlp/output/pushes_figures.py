@@ -41,10 +41,13 @@ def plot_shape_with_contacts(path: Path, shape: np.ndarray, contacts: list[np.nd
     e = _closed(shape)
     ax.plot(e[:, 0], e[:, 1], "-", color=EST_COLOR, lw=2, label="estimate")
     colours = plt.get_cmap("tab10")
+    many = len(contacts) > 6  # one legend entry for all logs' contacts
     for i, (c, name) in enumerate(zip(contacts, labels)):
         step = max(1, len(c) // 400)
+        label = (f"contacts of {len(contacts)} logs, a colour each" if i == 0 else None) \
+            if many else f"contacts: {name}"
         ax.plot(c[::step, 0], c[::step, 1], ".", ms=3, color=colours((i + 1) % 10),
-                label=f"contacts: {name}")
+                label=label)
     ax.set_aspect("equal")
     ax.set_xlabel("x (mm, object frame)")
     ax.set_ylabel("y (mm)")
@@ -83,7 +86,7 @@ def write_many(out: Path, info: dict[str, Any], result: Any, plots: bool = True)
                                         f"RMS ({100 * o['touched_fraction']:.0f} % touched)")
             plot_shape_with_contacts(
                 stage / "shape.png", shape, contacts,
-                [Path(str(n)).name for n in result.problem.data.logs], truth, guess,
+                [str(n) for n in result.problem.data.logs], truth, guess,
                 title=f"{result.problem.name}: one outline from {len(result.logs)} logs "
                       f"({result.status}){err}")
             names.insert(0, "shape.png")

@@ -91,3 +91,14 @@ def test_a_log_without_its_first_pose(tmp_path: Path) -> None:
         solve_many(load_problem(path))
     with pytest.raises(PipelineError, match="data.logs"):
         load_data(load_problem(path))  # a single-log reader refuses several logs
+
+
+def test_logs_that_together_touch_one_face_are_refused(tmp_path: Path) -> None:
+    """Each log may touch one face (a known-outline check for it alone); together they must
+    touch more, or the outline is not determined."""
+    from tactile_nlp.estimate.data_checks import DataError
+
+    # 30 mm along the middle of the same face each, from other initial poses
+    path, _ = simulate_pushes(tmp_path, "square", 2, 150, starts=([-30.0, -50.0],))
+    with pytest.raises(DataError, match=r"data.logs: the normals of all 2 logs together"):
+        solve_many(load_problem(path))
