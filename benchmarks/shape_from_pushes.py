@@ -10,11 +10,12 @@ first poses recorded. Real: every push of a shape imported with `tactile-nlp imp
 mit-push` (truth-free contacts, the default; and `--contacts vicon`, which uses the truth,
 as the upper bound), one problem over all of them: mode PS, 16 control points, the
 importer's estimation settings (soft motion, G 10, L 1000, subsample 2), c and mu_c free
-per log, each log's first pose its first Vicon row (held). The outline is measured where the
-contacts touched it: the dataset's outline sampled at 2,000 points in its frame, the points
-within 3 mm of a contact (every contact row, mapped by the Vicon pose, evaluation only)
-kept, and their distance to the estimated outline, placed by the first log's first pose
-(held at the Vicon's, so no fitting): RMS.
+per log (data.log_physics own, the default), each log's first pose its first Vicon row
+(held); then, truth-free, the physics shared and (butter) 12 and 24 control points. The
+outline is measured where the contacts touched it: the dataset's outline sampled at 2,000
+points in its frame, the points within 3 mm of a contact (every contact row, mapped by the
+Vicon pose, evaluation only) kept, and their distance to the estimated outline, placed by
+the first log's first pose (held at the Vicon's, so no fitting): RMS.
 """
 
 from __future__ import annotations
@@ -42,6 +43,9 @@ MIT_ESTIMATION = {"mode": "PS", "subsample": 2, "motion": "soft", "control_point
                   "weights": {"G": 10.0, "L": 1000.0},
                   "physics": {"c": "free", "mu_c": "free"}}
 TARGET_MM = 1.5
+VARIANTS = (("defaults", []), ("physics shared", ["data.log_physics=shared"]),
+            ("12 control points", ["estimation.control_points=12"]),
+            ("24 control points", ["estimation.control_points=24"]))
 
 
 def row(name: str, r, revs: str) -> str:
@@ -93,7 +97,7 @@ def main() -> None:
                     help="also write each case's shape.png under this folder")
     args = ap.parse_args()
     t0 = time.perf_counter()
-    sim_rows, mit_rows = [], []
+    sim_rows, mit_rows, other_rows = [], [], []
     with tempfile.TemporaryDirectory() as tmp:
         for shape in ("square", "hexagon"):
             for n in (3, 4):
@@ -107,11 +111,19 @@ def main() -> None:
             for contacts in ("force", "vicon"):
                 folder = Path(tmp) / f"{shape}_{contacts}"
                 path = mit_problem(args.mit, shape, contacts, folder)
-                r = solve_many(load_problem(path))
-                _figure(args.figures, f"mit_{shape}_{contacts}", r)
                 label = "truth-free" if contacts == "force" else "Vicon contacts (upper bound)"
-                mit_rows.append(row(f"{shape}, {label}", r, "one side, straight"))
-                print(mit_rows[-1], flush=True)
+                for variant, overrides in VARIANTS:
+                    if variant != "defaults" and (contacts != "force"
+                                                  or (shape != "butter" and "points" in variant)):
+                        continue
+                    r = solve_many(load_problem(path, overrides))
+                    _figure(args.figures, f"mit_{shape}_{contacts}_{variant}".replace(" ", "_"),
+                            r)
+                    rows = mit_rows if variant == "defaults" else other_rows
+                    rows.append(row(f"{shape}, {label}" + (f", {variant}" if variant !=
+                                                           "defaults" else ""), r,
+                                    "one side, straight"))
+                    print(rows[-1], flush=True)
     text = "\n".join([
         "# One outline from several pushes", "",
         "    python benchmarks/shape_from_pushes.py --out results/shape_from_pushes.md", "",
@@ -132,6 +144,11 @@ def main() -> None:
         "Every push of the shape in one problem; estimation: "
         + ", ".join(f"{k} {v}" for k, v in MIT_ESTIMATION.items()) + ".", "",
         HEAD, *mit_rows, "",
+        "## Other settings, truth-free", "",
+        "The same problems with one setting changed: the physics shared by the logs "
+        "(`data.log_physics=shared`, one c and mu_c for all), and for butter other numbers "
+        "of control points.", "",
+        HEAD, *other_rows, "",
         f"Total time {time.perf_counter() - t0:.0f} s on the 2-core machine.", ""])
     args.out.write_text(text, encoding="utf-8")
     print(args.out)

@@ -53,6 +53,8 @@ data:
   #   one shape shared, each log its own poses (estimation.mode PS; docs/real-robots.md)
   first_poses: recorded     # with logs, each log's first pose: recorded (its first true_* row,
                             # held) | unknown (estimated)
+  log_physics: own          # with logs, an estimated c, mu_c, probe offset: own (each log its
+                            # own) | shared (one value for all logs)
 
 # The estimator (the NLP solved by IPOPT).
 estimation:

@@ -139,6 +139,7 @@ def _one_log_source(values: dict[str, Any], at: KeyPath) -> None:
 
 
 FirstPoses = Literal["recorded", "unknown"]
+LogPhysics = Literal["shared", "own"]
 
 
 @rules(Exclusive(("simulate", "log")), Exclusive(("simulate", "logs")), _one_log_source)
@@ -166,6 +167,12 @@ class DataSpec:
         doc="with logs: each log's first pose; recorded: its first true_x, true_y, true_theta "
         "row (as vision at the start gives it; held), unknown: estimated (the shape alone "
         "places the logs)",
+    )
+    log_physics: LogPhysics = setting(
+        "own",
+        doc="with logs, an estimated c, mu_c or probe offset: own (each log its own) | shared "
+        "(one value for all logs: one surface, one probe); a calibrated profile "
+        "(estimation.physics.profile) makes them known instead",
     )
 
 

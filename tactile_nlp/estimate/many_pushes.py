@@ -67,6 +67,7 @@ from tactile_nlp.nlp.terms import SHAPE_ONLY, TERMS, optional_terms, weights_of
 
 # the cost terms that depend on the outline alone: counted once (in the first log)
 SHAPE_TERMS = tuple(t.weight.key for t in TERMS if t.weight is not None and t.scope == SHAPE_ONLY)
+PHYSICS_PRIORS = ("c_prior", "mu_prior", "offset_prior")  # the priors of estimated physics
 TOUCHED_WITHIN_MM = 3.0  # a dataset outline point within this of a contact was touched
 PRINT_LEVEL = 0  # IPOPT output of the joint solve
 # the single-log stall stop (STALL_TERMINATION: 0.1 % for 3 iterations): at the motion
@@ -117,8 +118,10 @@ class ManyPushes:
 
 
 def shape_terms_off(problem: Problem) -> Problem:
-    """The problem with the outline-only cost terms' weights 0 (a log after the first)."""
-    w = replace(problem.estimation.weights, **{k: 0.0 for k in SHAPE_TERMS})
+    """The problem with the outline-only cost terms' weights 0 (a log after the first), and
+    with shared physics the physics priors' too (the shared values' priors count once)."""
+    keys = SHAPE_TERMS + (PHYSICS_PRIORS if problem.data.log_physics == "shared" else ())
+    w = replace(problem.estimation.weights, **{k: 0.0 for k in keys})
     return with_estimation(problem, weights=w)
 
 
@@ -188,22 +191,14 @@ def start_radius(logs: list[PushLog]) -> float:
     return max(PARTIAL_RADIUS_MM, 0.5 * span)
 
 
-COVERAGE_BINS = 12  # directions of the outline normal, 30 deg each
-
-
-def together_partial(logs: list[PushLog]) -> bool:
-    """Whether the logs together leave part of the outline unseen (then the size prior
-    holds it): with recorded first poses, the normals turned into each log's first object
-    frame (the object's turn during a push blurs this by as much) leave a 30 deg direction
-    empty; with unknown poses (no common frame), every log alone is partial."""
-    if not all(item.first_pose is not None for item in logs):
-        return all(is_partial(item.data.normal) for item in logs)
-    hit = np.zeros(COVERAGE_BINS, bool)
-    for item in logs:
-        a = np.arctan2(item.data.normal[:, 1], item.data.normal[:, 0]) - item.first_pose[2]
-        hit[(np.floor(np.mod(a, 2 * np.pi) / (2 * np.pi) * COVERAGE_BINS)).astype(int)
-            % COVERAGE_BINS] = True
-    return not hit.all()
+def partial_logs(logs: list[PushLog]) -> bool:
+    """Whether the size prior holds the outline where no log touched it: where any log
+    alone is partial. Whether the logs together went around cannot be told from their
+    normals (a non-convex outline turns its normals through every direction on one side:
+    30 MIT butter pushes of one side cover all twelve 30-deg bins, and without the prior the
+    untouched outline ran 300 mm away); where the contacts cover the outline the prior
+    costs nothing measurable (3 simulated square pushes: 0.013 mm with it, 0.012 without)."""
+    return any(is_partial(item.data.normal) for item in logs)
 
 
 def build_logs(problem: Problem, logs: list[PushLog]) -> tuple[np.ndarray, float | None]:
@@ -214,7 +209,7 @@ def build_logs(problem: Problem, logs: list[PushLog]) -> tuple[np.ndarray, float
     radius = start_radius(logs)
     shape0 = circle_shape(n_points, radius)
     c0 = float(limit_surface_c(shape0))
-    size = radius if together_partial(logs) and est.initial_guess.partial_logs else None
+    size = radius if partial_logs(logs) and est.initial_guess.partial_logs else None
     known = all(item.first_pose is not None for item in logs)
     for i, item in enumerate(logs):
         sub = item.problem if i == 0 else shape_terms_off(item.problem)
@@ -247,30 +242,39 @@ def build_logs(problem: Problem, logs: list[PushLog]) -> tuple[np.ndarray, float
     return shape0, size
 
 
-def joint_maps(logs: list[PushLog]) -> tuple[list[sp.csr_matrix], int]:
-    """x_i = M_i X with X = [outline (2N); log 0's poses and free globals; log 1's; ...]."""
-    n_shape = logs[0].nlp.layout.shape_slice.stop
-    pairs, start = [], n_shape
+def joint_maps(logs: list[PushLog], shared_physics: bool
+               ) -> tuple[list[sp.csr_matrix], int]:
+    """x_i = M_i X with X = [outline (2N); the shared free globals (c, mu, probe offset:
+    with ``shared_physics``, those the logs estimate); log 0's poses (and own globals);
+    log 1's; ...]."""
+    lay0 = logs[0].nlp.layout
+    n_shape = lay0.shape_slice.stop
+    shared = {name: n_shape + k for k, name in enumerate(lay0.globals)} if shared_physics \
+        else {}
+    pairs, start = [], n_shape + len(shared)
     for item in logs:
         lay = item.nlp.layout
-        n_local = lay.n_x - n_shape
         rows = [(k, k, 1.0) for k in range(n_shape)]
-        rows += [(n_shape + k, start + k, 1.0) for k in range(n_local)]
+        n_poses = lay.pose_slice.stop - n_shape
+        rows += [(n_shape + k, start + k, 1.0) for k in range(n_poses)]
+        start += n_poses
+        for name in lay.globals:
+            if name in shared:
+                rows.append((lay.global_index(name), shared[name], 1.0))
+            else:
+                rows.append((lay.global_index(name), start, 1.0))
+                start += 1
         pairs.append((rows, lay.n_x))
-        start += n_local
     return [selection_map(n_x, start, rows) for rows, n_x in pairs], start
 
 
 def joint_start(logs: list[PushLog], maps: list[sp.csr_matrix], n: int
                 ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """X0 and its bounds from the logs' own (the outline: the first log's)."""
+    """X0 and its bounds from the logs' own (what they share: the first log's)."""
     x0, lb, ub = np.zeros(n), np.full(n, -np.inf), np.full(n, np.inf)
-    for item, m in zip(logs, maps):
-        cols = m.indices  # one column per row of M_i (a selection), in row order
+    for item, m in reversed(list(zip(logs, maps))):  # the first log's written last
+        cols = sp.csr_matrix(m).indices  # one column per row of M_i, in row order
         x0[cols], lb[cols], ub[cols] = item.x0, item.lbx, item.ubx
-    first = logs[0]
-    k = first.nlp.layout.shape_slice.stop
-    x0[:k], lb[:k], ub[:k] = first.x0[:k], first.lbx[:k], first.ubx[:k]
     return x0, lb, ub
 
 
@@ -283,7 +287,7 @@ def solve_many(problem: Problem, progress: Any = None) -> ManyPushes:
     logs = read_logs(problem)
     cover_check(problem, logs)
     shape0, size = build_logs(problem, logs)
-    maps, n = joint_maps(logs)
+    maps, n = joint_maps(logs, problem.data.log_physics == "shared")
     joint = stack([item.nlp for item in logs], [item.p for item in logs], maps)
     solver, keep = joint_solver(joint, problem.estimation.solver.max_iter, PRINT_LEVEL,
                                  "many_pushes", stall=SHARED_OUTLINE_STALL)
@@ -331,8 +335,8 @@ def solve_many(problem: Problem, progress: Any = None) -> ManyPushes:
             "15 mm from the square); record each log's first pose (data.first_poses: "
             "recorded)")
     if size is not None:
-        result.warnings.append(f"the logs together see part of the outline: the size prior "
-                               f"(R, {size:.1f} mm) holds the parts no log touched")
+        result.warnings.append(f"the logs are partial: the size prior (R, {size:.1f} mm) "
+                               "holds the parts of the outline no log touched")
     if all(item.truth is not None for item in logs):
         result.outline = outline_against_truth(result)
     return result

@@ -102,3 +102,15 @@ def test_logs_that_together_touch_one_face_are_refused(tmp_path: Path) -> None:
     path, _ = simulate_pushes(tmp_path, "square", 2, 150, starts=([-30.0, -50.0],))
     with pytest.raises(DataError, match=r"data.logs: the normals of all 2 logs together"):
         solve_many(load_problem(path))
+
+
+@pytest.mark.parametrize("log_physics", ["shared", "own"])
+def test_estimated_physics_shared_or_each_logs_own(tmp_path: Path, log_physics: str) -> None:
+    free = {"physics": {"c": "free", "mu_c": "free"}}
+    path, _ = simulate_pushes(tmp_path, "square", 2, 800, NOISE, estimation=free)
+    r = solve_many(load_problem(path, [f"data.log_physics={log_physics}"]))
+    assert r.success
+    a, b = r.physics
+    assert set(a) == {"c", "mu"}
+    same = a["c"] == b["c"] and a["mu"] == b["mu"]
+    assert same == (log_physics == "shared"), (a, b)
