@@ -139,10 +139,10 @@ def _one_log_source(values: dict[str, Any], at: KeyPath) -> None:
 
 
 FirstPoses = Literal["recorded", "unknown"]
-LogPhysics = Literal["shared", "own"]
+LogPhysics = Literal["own", "shared"]
 
 
-@rules(Exclusive(("simulate", "log")), Exclusive(("simulate", "logs")), _one_log_source)
+@rules(Exclusive(("simulate", "logs")), Exclusive(("simulate", "log")), _one_log_source)
 @dataclass(frozen=True)
 class DataSpec:
     """Where contact data comes from: exactly one of ``simulate`` / ``log`` / ``logs``."""
