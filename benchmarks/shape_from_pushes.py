@@ -11,7 +11,7 @@ mit-push` (truth-free contacts, the default; and `--contacts vicon`, which uses 
 as the upper bound), one problem over all of them: mode PS, 16 control points, the
 importer's estimation settings (soft motion, G 10, L 1000, subsample 2), c and mu_c free
 per log (data.log_physics own, the default), each log's first pose its first Vicon row
-(held); then, truth-free, the physics shared and (butter) 12 and 24 control points. The
+(held); then the physics shared and (butter, truth-free) 12 and 24 control points. The
 outline is measured where the contacts touched it: the dataset's outline sampled at 2,000
 points in its frame, the points within 3 mm of a contact (every contact row, mapped by the
 Vicon pose, evaluation only) kept, and their distance to the estimated outline, placed by
@@ -54,13 +54,15 @@ def row(name: str, r, revs: str) -> str:
     rot = np.median([m["rotation_rmse_deg"] for m in r.metrics])
     return (f"| {name} | {len(r.logs)} | {revs} | {100 * o['touched_fraction']:.0f} % | "
             f"{o['touched_rms_mm']:.2f} | {o['touched_median_mm']:.2f} | "
-            f"{o['touched_max_mm']:.2f} | {tr:.2f} / {rot:.2f} | "
+            f"{o['touched_max_mm']:.2f} | {o['start_touched_rms_mm']:.2f} | "
+            f"{tr:.2f} / {rot:.2f} | "
             f"{'yes' if r.success else 'no (exit 3)'} | {r.iterations} | {r.solve_s:.1f} |")
 
 
 HEAD = ("| case | logs | revolutions each | outline touched | RMS (mm) | median (mm) | "
-        "max (mm) | per-log median pose RMSE (mm / deg) | success | iterations | solve (s) |\n"
-        "|---|---:|---|---:|---:|---:|---:|---|---|---:|---:|")
+        "max (mm) | start circle's RMS (mm) | per-log median pose RMSE (mm / deg) | success | "
+        "iterations | solve (s) |\n"
+        "|---|---:|---|---:|---:|---:|---:|---:|---|---|---:|---:|")
 
 
 def mit_problem(mit: Path, shape: str, contacts: str, folder: Path) -> Path:
@@ -113,8 +115,7 @@ def main() -> None:
                 path = mit_problem(args.mit, shape, contacts, folder)
                 label = "truth-free" if contacts == "force" else "Vicon contacts (upper bound)"
                 for variant, overrides in VARIANTS:
-                    if variant != "defaults" and (contacts != "force"
-                                                  or (shape != "butter" and "points" in variant)):
+                    if "points" in variant and (contacts != "force" or shape != "butter"):
                         continue
                     r = solve_many(load_problem(path, overrides))
                     _figure(args.figures, f"mit_{shape}_{contacts}_{variant}".replace(" ", "_"),
@@ -133,7 +134,9 @@ def main() -> None:
         "the points within 3 mm of a contact (all contact rows, mapped into the object frame "
         "by the true poses: evaluation only) are the touched part; their distance to the "
         "estimated outline, which the held first pose of the first log places (no fitting), "
-        "is reported as RMS, median and max. The per-log pose RMSE is against the log's "
+        "is reported as RMS, median and max; beside it the same RMS of the start (a circle "
+        "about the first pose through the median first contact, before any solve). The "
+        "per-log pose RMSE is against the log's "
         f"true_* columns. Target: RMS at most {TARGET_MM} mm on the real pushes.", "",
         "## Simulated partial pushes", "",
         f"Noise: contacts {NOISE['contact_mm']} mm, normals {NOISE['normal_deg']} deg; each "
@@ -144,7 +147,7 @@ def main() -> None:
         "Every push of the shape in one problem; estimation: "
         + ", ".join(f"{k} {v}" for k, v in MIT_ESTIMATION.items()) + ".", "",
         HEAD, *mit_rows, "",
-        "## Other settings, truth-free", "",
+        "## Other settings", "",
         "The same problems with one setting changed: the physics shared by the logs "
         "(`data.log_physics=shared`, one c and mu_c for all), and for butter other numbers "
         "of control points.", "",

@@ -375,12 +375,15 @@ def check_logs(result: ManyPushes) -> None:
                                    "implausible estimate: " + "; ".join(pl.problems))
 
 
-def to_true_frame(result: ManyPushes, points: np.ndarray) -> np.ndarray:
+def to_true_frame(result: ManyPushes, points: np.ndarray,
+                  pose: np.ndarray | None = None) -> np.ndarray:
     """Object-frame points of the estimate in the true object frame, the two frames made
     one at the first log's first knot (its estimated pose and its true one; identity where
-    that pose is held at the recorded one)."""
+    that pose is held at the recorded one; ``pose``: another estimate of it, e.g. the
+    start's)."""
     first = result.logs[0]
-    world = to_world(np.asarray(points, dtype=float), result.poses[0][0])
+    world = to_world(np.asarray(points, dtype=float),
+                     result.poses[0][0] if pose is None else pose)
     true0 = first.truth.poses[int(first.data.knots[0])]
     c, s = math.cos(true0[2]), math.sin(true0[2])
     return (world - true0[:2]) @ np.array([[c, -s], [s, c]])
@@ -403,9 +406,12 @@ def outline_against_truth(result: ManyPushes, within_mm: float = TOUCHED_WITHIN_
         cq, sq = np.cos(q[:, 2]), np.sin(q[:, 2])
         contacts.append(np.column_stack([cq * d[:, 0] + sq * d[:, 1],
                                          -sq * d[:, 0] + cq * d[:, 1]]))
+    every = np.concatenate(contacts)
+    start = to_true_frame(result, result.guess_shape, result.guess_poses[0][0])
+    at_start = touched_outline_error(start, first.truth.vertices, every, within_mm)
     return {"within_mm": within_mm, "aligned_by": "the first log's first pose (truth)",
-            **touched_outline_error(aligned, first.truth.vertices, np.concatenate(contacts),
-                                    within_mm),
+            **touched_outline_error(aligned, first.truth.vertices, every, within_mm),
+            "start_touched_rms_mm": at_start["touched_rms_mm"],  # the start circle's
             "aligned_shape": aligned.tolist()}
 
 

@@ -79,7 +79,8 @@ def write_many(out: Path, info: dict[str, Any], result: Any, plots: bool = True)
                 from tactile_nlp.estimate.many_pushes import to_true_frame
 
                 truth = result.logs[0].truth.vertices
-                shape, guess = to_true_frame(result, shape), to_true_frame(result, guess)
+                shape = to_true_frame(result, shape)
+                guess = to_true_frame(result, guess, result.guess_poses[0][0])
                 contacts = [to_true_frame(result, c) for c in contacts]
             o = result.outline
             err = "" if o is None else (f"; outline near contacts {o['touched_rms_mm']:.2f} mm "
