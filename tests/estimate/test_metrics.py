@@ -90,3 +90,19 @@ def test_shape_error_and_evaluate(square, poses):
                        "shape_error_mm"}
     with pytest.raises(ValueError):
         G_metric(square, poses, square, poses[:-1])
+
+
+def test_touched_outline_error_counts_only_where_contacts_touched() -> None:
+    """A square whose right face is 1 mm out, touched on the right face only: 1 mm RMS over
+    about a quarter of the outline; touched on the left face only: 0."""
+    from tactile_nlp.estimate.metrics import touched_outline_error
+
+    true = np.array([[-50.0, -50.0], [50.0, -50.0], [50.0, 50.0], [-50.0, 50.0]])
+    est = true.copy()
+    est[1:3, 0] += 1.0
+    right = np.column_stack([np.full(50, 50.0), np.linspace(-40, 40, 50)])
+    left = right * np.array([-1.0, 1.0])
+    r = touched_outline_error(est, true, right, within_mm=3.0)
+    assert r["touched_rms_mm"] == pytest.approx(1.0, abs=0.02)
+    assert 0.2 < r["touched_fraction"] < 0.25
+    assert touched_outline_error(est, true, left, 3.0)["touched_rms_mm"] < 1e-9
