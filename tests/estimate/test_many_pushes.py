@@ -114,3 +114,30 @@ def test_estimated_physics_shared_or_each_logs_own(tmp_path: Path, log_physics: 
     assert set(a) == {"c", "mu"}
     same = a["c"] == b["c"] and a["mu"] == b["mu"]
     assert same == (log_physics == "shared"), (a, b)
+
+
+def test_partial_pieces_of_physics_engine_logs(tmp_path: Path) -> None:
+    """Logs not from this model: pieces (under one revolution each) of the MuJoCo square
+    logs, clean and rough, as three logs of one square."""
+    import dataclasses
+
+    import yaml
+
+    root = Path(__file__).resolve().parents[2] / "problems"
+    names = []
+    for i, (src, a, b) in enumerate([("physics/square.csv", 0, 1500),
+                                     ("physics_rough/square.csv", 0, 1500),
+                                     ("physics/square.csv", 4000, 5500)]):
+        log = load_csv(root / src)
+        piece = dataclasses.replace(log, **{
+            f.name: getattr(log, f.name)[a:b] for f in dataclasses.fields(log)
+            if isinstance(getattr(log, f.name), np.ndarray)})
+        save_csv(piece, tmp_path / f"e{i}.csv")
+        names.append(f"e{i}.csv")
+    d = {"object": {"polygon": [[-50, -50], [50, -50], [50, 50], [-50, 50]]},
+         "data": {"logs": names}, "estimation": {"mode": "PS"}}
+    (tmp_path / "problem.yaml").write_text(yaml.safe_dump(d))
+    r = solve_many(load_problem(tmp_path / "problem.yaml"))
+    assert r.success, r.warnings
+    assert r.outline["touched_fraction"] > 0.9
+    assert r.outline["touched_rms_mm"] < 1.0, r.outline["touched_rms_mm"]  # measured 0.42
