@@ -1,11 +1,14 @@
 """The shape of one object from several logs (``data.logs``, mode PS): one outline shared,
-each log its own poses (and its own estimated physics, or a shared profile).
+each log its own poses (estimated physics each log's own or shared, ``data.log_physics``;
+or known from a profile).
 
 Each log gets the NLP a single-log solve builds (:func:`tactile_nlp.nlp.formulation.build`:
 its time line, knots, contact, motion and free-space terms); the joint NLP
 (:mod:`tactile_nlp.nlp.joint`) maps one outline into every log's shape block and keeps the
-rest (poses, any free c, mu_c, probe offset) per log. What depends on the outline alone is
-counted once: the shape terms (S, V, R) weigh in the first log only, the others get weight 0.
+rest (poses, any free c, mu_c, probe offset) per log, or maps the free physics of every log
+to one shared value. What is shared is counted once: the shape terms (S, V, R), and with
+shared physics its priors, weigh in the first log only, the others get weight 0. Where a
+log is partial the size prior R holds the parts of the outline no contact touched.
 
 The gauge (the object frame) has two forms, ``data.first_poses``:
 
