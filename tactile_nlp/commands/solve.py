@@ -116,6 +116,10 @@ def _solve_many(problem: Any, args: argparse.Namespace, t0: float) -> int:
         say(f"{problem.source}: --compiled: a problem with data.logs is solved as one joint "
             "NLP, which has no exported solver")
         return EXIT_BAD_INPUT
+    if getattr(args, "calibration_check", False):
+        say(f"{problem.source}: --calibration-check refits parts of one log; a problem with "
+            "data.logs has several (solve each alone with data.log)")
+        return EXIT_BAD_INPUT
     check_output_dir(args.out)
     result = solve_many(problem, say)
     info = result_dict(result, time.perf_counter() - t0)
