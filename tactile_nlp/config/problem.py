@@ -88,6 +88,8 @@ def polygon_fits_the_model_rule(values: dict[str, Any], at: KeyPath) -> None:
     reflex = geometry.reflex_vertices(np.array(obj.polygon, dtype=float))
     if not len(reflex) or (data.log is not None and est.mode == "P"):
         return
+    if data.logs is not None:  # several recorded logs: the outline is the evaluation's only
+        return
     i = int(reflex[0])
     use = "data.simulate" if data.simulate is not None else f"estimation.mode {est.mode}"
     raise (at / "object" / "polygon").problem(
@@ -95,11 +97,22 @@ def polygon_fits_the_model_rule(values: dict[str, Any], at: KeyPath) -> None:
         + (f" (and {len(reflex) - 1} more)" if len(reflex) > 1 else "")
         + f"; {use} needs a convex object (the simulator and the estimated shape assume one: "
         "a round probe cannot follow a concavity narrower than itself); a non-convex outline "
-        "is accepted as the known shape of a recorded log (data.log with estimation.mode P)"
+        "is accepted as the known shape of a recorded log (data.log with estimation.mode P) "
+        "and as the truth that several recorded logs (data.logs) are evaluated against"
     )
 
 
-PROBLEM_RULES = (polygon_fits_the_model_rule,)
+def logs_are_mode_ps_rule(values: dict[str, Any], at: KeyPath) -> None:
+    """``data.logs`` (one shape from several logs) estimates the shape: mode PS."""
+    data, est = values["data"], values["estimation"]
+    if data.logs is None or est.mode == "PS":
+        return
+    raise (at / "estimation" / "mode").problem(
+        f"data.logs (several logs, one shared shape) needs estimation.mode PS (shape and "
+        f"poses), got {est.mode}; solve each log alone with data.log for mode {est.mode}")
+
+
+PROBLEM_RULES = (polygon_fits_the_model_rule, logs_are_mode_ps_rule)
 
 
 @rules(*PROBLEM_RULES, ipopt_accepts_rule)
@@ -132,6 +145,24 @@ class Problem:
             return None
         p = Path(self.data.log).expanduser()
         return p if p.is_absolute() else self.base_dir / p
+
+    def log_paths(self) -> list[Path]:
+        """Paths of ``data.logs`` resolved relative to ``base_dir`` ([] without them)."""
+        out = []
+        for name in self.data.logs or ():
+            p = Path(name).expanduser()
+            out.append(p if p.is_absolute() else self.base_dir / p)
+        return out
+
+    def checked_log_paths(self) -> list[Path]:
+        """:meth:`log_paths`, each an existing file; else a ProblemError naming the entry."""
+        paths = self.log_paths()
+        for i, p in enumerate(paths):
+            if not p.is_file():
+                raise ProblemError(self.source, f"data.logs[{i}]",
+                                   f"no contact log {str(p)!r} ({self.data.logs[i]!r} "
+                                   "relative to the problem file)")
+        return paths
 
     def estimator_probe_radius(self) -> float:
         """Probe radius the estimator uses (``estimation.probe_radius`` or ``probe.radius``)."""
