@@ -7,9 +7,14 @@ truth-free import) are sorted by file name and split into halves A (even positio
 nominal radius) and with ``--contacts vicon`` (the study setting that uses the truth: the
 upper bound). ``tactile-nlp calibrate`` runs on the truth-free imports of A (no
 cross-validation, to save CPU); each push of B is then imported truth-free with ``--physics``
-that profile and solved with the defaults (``tactile-nlp solve``); and swapped (calibrate on
-B, solve A). The Vicon-contact imports are solved as imported. Errors: the estimate's
-translation and rotation RMSE over the knots against the Vicon poses (result.json metrics).
+that profile and solved (``tactile-nlp solve``) twice: with the logged normals (``--set
+estimation.outline_normals.passes=0``: from the force through the import's cone model) and
+with ``--set estimation.outline_normals.passes=3`` (the normals re-derived from the known
+outline at the estimated pose, kept inside the friction cone around the force; three passes);
+and swapped (calibrate on B, solve A). The Vicon-contact imports are solved as imported. The
+nominal-physics column (truth-free, no profile) is optional (``--nominal``: CPU). Errors: the
+estimate's translation and rotation RMSE over the knots against the Vicon poses
+(result.json metrics). ``--jobs``: pushes solved in parallel.
 
     python benchmarks/real_truthfree.py --work /tmp/rtf --out results/real_truthfree.md
 """
@@ -21,11 +26,13 @@ import json
 import subprocess
 import sys
 import time
+from concurrent.futures import ThreadPoolExecutor
 from pathlib import Path
 
 import numpy as np
 
 H5 = Path("/work/shared/data/mit-push/h5")
+KEYS = ("tf", "tf_passes", "vc", "nom")
 CLI = [sys.executable, "-m", "tactile_nlp.cli"]
 
 
@@ -46,11 +53,21 @@ def shape_of(f: Path) -> str:
     return f.name.split("shape=")[1].split("_")[0]
 
 
-def import_and_solve(f: Path, folder: Path, extra: list[str]) -> tuple[float, float]:
+def import_and_solve(f: Path, folder: Path, extra: list[str],
+                     sets: tuple[list[str], ...] = ([],)) -> list[tuple[float, float]]:
+    """Import once, solve once per list of ``--set`` overrides: the metrics of each."""
     if run(["import", "mit-push", str(f), "--out", str(folder), *extra]) != 0:
-        return float("nan"), float("nan")
-    run(["solve", str(folder / "problem.yaml"), "--out", str(folder / "out")])
-    return metrics(folder / "out")
+        return [(float("nan"), float("nan"))] * len(sets)
+    out = []
+    for k, over in enumerate(sets):
+        dest = folder / f"out{k}"
+        run(["solve", str(folder / "problem.yaml"), "--out", str(dest), "--no-plots",
+             *sum((["--set", o] for o in over), [])])
+        out.append(metrics(dest))
+    return out
+
+
+PASSES = 3  # outline-normal passes of the other truth-free column
 
 
 def calibrate_half(files: list[Path], work: Path, name: str) -> tuple[Path, float]:
@@ -80,6 +97,8 @@ def main() -> int:
     ap.add_argument("--work", type=Path, required=True)
     ap.add_argument("--out", type=Path, required=True)
     ap.add_argument("--stride", type=int, default=1, help="every n-th live push (CPU)")
+    ap.add_argument("--jobs", type=int, default=1, help="pushes solved in parallel")
+    ap.add_argument("--nominal", action="store_true", help="also the nominal-physics column")
     args = ap.parse_args()
     live = [f for f in sorted(H5.glob("*.h5")) if shape_of(f) != "rect1"][:: args.stride]
     halves = {"A": live[0::2], "B": live[1::2]}
@@ -91,37 +110,53 @@ def main() -> int:
         notes.append(f"- calibrated on {cal} ({len(halves[cal])} pushes) in {secs:.0f} s: "
                      + "; ".join(line.strip() for line in p.splitlines()
                                  if line.split(":")[0] in ("c_scale", "mu_c", "probe_offset_mm")))
-        for f in halves[test]:
-            tf = import_and_solve(f, args.work / f"tf_{cal}" / f.stem, ["--physics", str(prof)])
-            vc = import_and_solve(f, args.work / "vicon" / f.stem, ["--contacts", "vicon"])
-            nom = import_and_solve(f, args.work / "nominal" / f.stem, [])
-            r = rows.setdefault(shape_of(f), {"tf": [], "vc": [], "nom": []})
-            r["tf"].append(tf)
-            r["vc"].append(vc)
-            r["nom"].append(nom)
-            print(f.stem, tf, vc, nom, flush=True)
+
+        def one(f: Path, cal: str = cal, prof: Path = prof) -> tuple[Path, list]:
+            tf = import_and_solve(f, args.work / f"tf_{cal}" / f.stem, ["--physics", str(prof)],
+                                  (["estimation.outline_normals.passes=0"],
+                                   [f"estimation.outline_normals.passes={PASSES}"]))
+            vc = import_and_solve(f, args.work / "vicon" / f.stem, ["--contacts", "vicon"])[0]
+            nom = (import_and_solve(f, args.work / "nominal" / f.stem, [])[0] if args.nominal
+                   else (float("nan"), float("nan")))
+            return f, [tf[0], tf[1], vc, nom]
+
+        with ThreadPoolExecutor(max_workers=max(1, args.jobs)) as pool:
+            for f, got in pool.map(one, halves[test]):
+                r = rows.setdefault(shape_of(f), {k: [] for k in KEYS})
+                for k, v in zip(KEYS, got):
+                    r[k].append(v)
+                print(f.stem, got, flush=True)
     lines = [
         "# Real pushes without the truth: calibrated on one half, solved on the other",
         "",
         f"Command: `python benchmarks/real_truthfree.py --work {args.work} --out {args.out}"
-        + (f" --stride {args.stride}`" if args.stride != 1 else "`")
+        + (f" --stride {args.stride}" if args.stride != 1 else "")
+        + (f" --jobs {args.jobs}" if args.jobs != 1 else "")
+        + (" --nominal" if args.nominal else "") + "`"
         + ". Method: the docstring of benchmarks/real_truthfree.py. Medians (quartiles) of "
         "the per-push RMSE over the knots against the Vicon poses; every push counted once, "
         "solved with the profile calibrated on the other half.",
         "",
         *notes,
         "",
-        "| shape | pushes | truth-free, profile of the other half: translation RMSE (mm) | "
-        "rotation RMSE (deg) | truth-free, nominal physics (no profile): translation | "
-        "rotation | Vicon contacts (upper bound, uses the truth): translation | rotation |",
-        "|---|---:|---|---|---|---|---|---|",
+        "| shape | pushes | truth-free, profile of the other half, normals from the force: "
+        "translation RMSE (mm) | rotation RMSE (deg) | the same, then "
+        f"{PASSES} passes of outline normals in the force's cone: translation | rotation | "
+        "Vicon contacts (upper bound, uses the truth): translation | rotation |"
+        + (" truth-free, nominal physics (no profile): translation | rotation |"
+           if args.nominal else ""),
+        "|---|---:|---|---|---|---|---|---|" + ("---|---|" if args.nominal else ""),
     ]
+
+    def row(name: str, r: dict[str, list]) -> str:
+        cells = [median_line(r[k]) for k in KEYS[:3]]
+        if args.nominal:
+            cells.append(median_line(r["nom"]))
+        return f"| {name} | {len(r['tf'])} | " + " | ".join(cells) + " |"
+
     for shape, r in sorted(rows.items()):
-        lines.append(f"| {shape} | {len(r['tf'])} | {median_line(r['tf'])} | "
-                     f"{median_line(r['nom'])} | {median_line(r['vc'])} |")
-    allr = {k: sum((r[k] for r in rows.values()), []) for k in ("tf", "nom", "vc")}
-    lines.append(f"| all | {len(allr['tf'])} | {median_line(allr['tf'])} | "
-                 f"{median_line(allr['nom'])} | {median_line(allr['vc'])} |")
+        lines.append(row(shape, r))
+    lines.append(row("all", {k: sum((r[k] for r in rows.values()), []) for k in KEYS}))
     args.out.write_text("\n".join(lines) + "\n", encoding="utf-8")
     print(args.out)
     return 0

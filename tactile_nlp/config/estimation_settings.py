@@ -342,6 +342,30 @@ class ProbeRadiusSearchSpec:
     )
 
 
+@dataclass(frozen=True)
+class OutlineNormalsSpec:
+    """Mode P, a known outline: after the solve, each contact's normal is re-derived from
+    the outline at the estimated pose (interpolated between knots), clipped into the
+    friction cone around the log's force where it has one (force_x, force_y), the contact
+    is probe centre - radius * normal, and the problem is solved again warm-started
+    (tactile_nlp.data.force_contacts.cone_outline_normals). A logged normal from the force
+    is turned by friction while the probe slides; the outline's at the pose is not."""
+
+    passes: int = setting(0, doc="re-derivations (each one more solve); 0: the log's normals",
+                          ge=0, le=10, legacy=0)
+    G: float = setting(10.0, doc="weight G of the solves with these normals", ge=0, le=1e6,
+                       legacy=10.0)
+    slide_mm: float | None = setting(
+        None, doc="slip of the probe over the object (estimated poses, +-5 rows) at which "
+        "the normal goes to the cone's edge; null: never (the normal only kept inside the "
+        "cone: the slip read from estimated poses flips sides)", unit="mm", gt=0, le=1000,
+        legacy=None)
+    agree: bool = setting(
+        False, doc="slide only where the log's normals (the import's cone model, its slip "
+        "side from the probe's motion) slip to the same side as the estimated poses",
+        legacy=False)
+
+
 def _check_ipopt(options: dict, at: KeyPath) -> dict:
     for k, v in options.items():
         if not isinstance(k, str):
@@ -456,6 +480,9 @@ class EstimationSpec:
     friction_mu_c: float | None = setting(
         None, doc="mu_c the estimator believes (null: friction.mu_c)", ge=0, le=MAX_MU
     )
+    outline_normals: OutlineNormalsSpec = setting(
+        default_factory=OutlineNormalsSpec, doc="mode P: contact normals from the known "
+        "outline at the estimated pose, measured by the force through the friction cone")
     limit_surface: LimitSurface = setting(
         "shape",
         doc="shape: c of the estimated shape (uniform pressure), unless estimation.physics.c "

@@ -40,6 +40,9 @@ _NUMBER = re.compile(r"[+-]?(?:[0-9]+\.?[0-9]*|\.[0-9]+)(?:[eE][+-]?[0-9]+)?"
 REQUIRED_COLUMNS = ("t", "probe_x", "probe_y", "contact_x", "contact_y", "normal_x", "normal_y")
 CONTACT_COLUMNS = ("contact_x", "contact_y", "normal_x", "normal_y")  # empty: no contact
 TRUTH_COLUMNS = ("true_x", "true_y", "true_theta")
+# optional: the probe force on the object side (N, world frame: it points from the object
+# into the probe), where the probe has a force sensor
+FORCE_COLUMNS = ("force_x", "force_y")
 IN_CONTACT_COLUMN = "in_contact"  # optional: 1 / 0 (or true / false, yes / no)
 _FLAG_WORDS = {"1": True, "1.0": True, "true": True, "yes": True,
                "0": False, "0.0": False, "false": False, "no": False}
@@ -52,6 +55,7 @@ _FIELD_COLUMNS: dict[str, tuple[str, ...]] = {
     "contact": ("contact_x", "contact_y"),
     "normal": ("normal_x", "normal_y"),
     "true_pose": TRUTH_COLUMNS,
+    "force": FORCE_COLUMNS,
 }
 
 
@@ -93,16 +97,18 @@ class ContactLog:
     # (T,) bool, True where a contact was detected (None: every row); contact and normal are
     # NaN in the other rows (set so here, whatever was passed)
     in_contact: np.ndarray | None = None
+    force: np.ndarray | None = None  # (T, 2) probe force, N, world (None: no force sensor)
 
     def __post_init__(self) -> None:
         self.t = np.asarray(self.t, dtype=float)
         if self.t.ndim != 1:
             raise ValueError(f"ContactLog.t: expected shape (T,), got {self.t.shape}")
         n = self.t.shape[0]
-        for name, cols in (("probe", 2), ("contact", 2), ("normal", 2), ("true_pose", 3)):
+        for name, cols in (("probe", 2), ("contact", 2), ("normal", 2), ("true_pose", 3),
+                           ("force", 2)):
             v = getattr(self, name)
             if v is None:
-                if name == "true_pose":
+                if name in ("true_pose", "force"):
                     continue
                 raise ValueError(f"ContactLog.{name}: expected an array of shape ({n}, {cols})")
             arr = np.asarray(v, dtype=float)
@@ -153,6 +159,7 @@ class ContactLog:
             normal=self.normal[idx].copy(),
             true_pose=tp,
             in_contact=self.in_contact[idx].copy(),
+            force=None if self.force is None else self.force[idx].copy(),
         )
 
     def subsample(self, every: int) -> ContactLog:
@@ -300,6 +307,9 @@ def save_csv(log: ContactLog, path: str | Path, *, decimals: int | None = None) 
     parts = [log.t[:, None], log.probe, log.contact, log.normal]
     if log.true_pose is not None:
         parts.append(log.true_pose)
+    if log.force is not None:
+        cols += list(FORCE_COLUMNS)
+        parts.append(log.force)
     table = np.hstack(parts)
     cells = [_format_column(table[:, j], decimals) for j in range(table.shape[1])]
     if not log.all_in_contact:
@@ -379,6 +389,14 @@ def _check_header(path: str | Path, header: list[str], header_line: int) -> list
             column=",".join(lacking),
         )
     wanted = list(REQUIRED_COLUMNS) + (list(TRUTH_COLUMNS) if have_truth else [])
+    have_force = [c for c in FORCE_COLUMNS if c in header]
+    if have_force and len(have_force) != len(FORCE_COLUMNS):
+        lacking = [c for c in FORCE_COLUMNS if c not in header]
+        raise ContactLogError(
+            path, f"force columns partially present: have {', '.join(have_force)}, missing "
+            f"{', '.join(lacking)} (give both of {', '.join(FORCE_COLUMNS)} or none)",
+            line=header_line, column=",".join(lacking))
+    wanted += list(FORCE_COLUMNS) if have_force else []
     return wanted + ([IN_CONTACT_COLUMN] if IN_CONTACT_COLUMN in header else [])
 
 
@@ -470,6 +488,8 @@ def load_csv(path: str | Path) -> ContactLog:
         normal=np.column_stack([col["normal_x"], col["normal_y"]]),
         true_pose=np.column_stack([col[c] for c in TRUTH_COLUMNS]) if have_truth else None,
         in_contact=on,
+        force=(np.column_stack([col[c] for c in FORCE_COLUMNS])
+               if FORCE_COLUMNS[0] in col else None),
     )
     _validate(log, path, lines)
     return log
@@ -512,6 +532,8 @@ def _load_numeric(path: str | Path, text: str) -> ContactLog | None:
         true_pose=(np.column_stack([col[c] for c in TRUTH_COLUMNS])
                    if TRUTH_COLUMNS[0] in col else None),
         in_contact=~contact.all(axis=1),
+        force=(np.column_stack([col[c] for c in FORCE_COLUMNS])
+               if FORCE_COLUMNS[0] in col else None),
     )
     try:
         _validate(log, path)
@@ -527,13 +549,15 @@ def _load_numeric(path: str | Path, text: str) -> ContactLog | None:
 
 def save_npz(log: ContactLog, path: str | Path) -> None:
     """Write ``log`` as an uncompressed .npz with arrays t, probe, contact, normal,
-    in_contact[, true_pose]."""
+    in_contact[, true_pose, force]."""
     arrays = {
         "t": log.t, "probe": log.probe, "contact": log.contact, "normal": log.normal,
         "in_contact": log.in_contact,
     }
     if log.true_pose is not None:
         arrays["true_pose"] = log.true_pose
+    if log.force is not None:
+        arrays["force"] = log.force
     with open(path, "wb") as f:  # a file object: numpy must not append ".npz" to the name
         np.savez(f, **arrays)
 
@@ -557,6 +581,7 @@ def load_npz(path: str | Path) -> ContactLog:
             normal=arrays["normal"],
             true_pose=arrays.get("true_pose"),
             in_contact=arrays.get("in_contact"),
+            force=arrays.get("force"),
         )
     except ValueError as exc:
         raise ContactLogError(path, str(exc)) from exc

@@ -27,6 +27,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from tactile_nlp.model.geometry import closest_boundary_point
+
 NOMINAL_MU_C = 0.25  # probe-block friction the dataset's README suggests
 
 
@@ -53,6 +55,9 @@ class ForceContactSettings:
     mu_c: float = NOMINAL_MU_C  # probe-object friction of the cone model
     slide_angle_deg: float = 10.0  # probe-motion angle off the force line at the cone edge
     still_mm: float = 0.02  # probe motion over the window below this: sticking (no side)
+    # outline normals at an estimated pose: the probe's slip over the object along the
+    # tangent over the window at which the force reaches the cone's edge, mm
+    slide_mm: float = 0.2
 
 
 @dataclass
@@ -120,3 +125,83 @@ def force_contacts(
     normal, slip = cone_normals(probe, force, s)
     contact = probe - radius_mm * normal
     return ForceContacts(in_contact, normal, contact, slip)
+
+
+def rows_poses(rows: np.ndarray, knots: np.ndarray, poses: np.ndarray) -> np.ndarray:
+    """Poses (R, 3) at log rows ``rows``: linear in the row index between the knots'
+    estimated poses (held before the first and after the last knot)."""
+    return np.column_stack([np.interp(rows, knots, poses[:, i]) for i in range(3)])
+
+
+def closest_outline(
+    probe: np.ndarray, vertices: np.ndarray, poses: np.ndarray
+) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Per row, for an outline (object frame) at poses (R, 3): the outline point closest
+    to the probe centre (world), the outward normal there (world, object -> probe) and
+    the probe-centre-to-outline distance (mm)."""
+    n = len(probe)
+    point, normal, dist = np.zeros((n, 2)), np.zeros((n, 2)), np.zeros(n)
+    for k in range(n):
+        c, s = math.cos(poses[k, 2]), math.sin(poses[k, 2])
+        dx, dy = probe[k, 0] - poses[k, 0], probe[k, 1] - poses[k, 1]
+        q, nrm, d = closest_boundary_point(np.array([c * dx + s * dy, -s * dx + c * dy]),
+                                           vertices)
+        point[k] = (poses[k, 0] + c * q[0] - s * q[1], poses[k, 1] + s * q[0] + c * q[1])
+        normal[k] = (c * nrm[0] - s * nrm[1], s * nrm[0] + c * nrm[1])
+        dist[k] = d
+    return point, normal, dist
+
+
+def _object_point_motion(points: np.ndarray, pa: np.ndarray, pb: np.ndarray) -> np.ndarray:
+    """Displacement (R, 2) of world points ``points`` fixed to the object from poses ``pa``
+    to poses ``pb`` (R, 3)."""
+    d = pb[:, 2] - pa[:, 2]
+    rx, ry = points[:, 0] - pa[:, 0], points[:, 1] - pa[:, 1]
+    c, s = np.cos(d), np.sin(d)
+    return np.column_stack([pb[:, 0] + c * rx - s * ry, pb[:, 1] + s * rx + c * ry]) - points
+
+
+def cone_outline_normals(
+    probe: np.ndarray, force: np.ndarray | None, vertices: np.ndarray, poses: np.ndarray,
+    mu_c: float, s: ForceContactSettings, logged: np.ndarray | None = None,
+) -> tuple[np.ndarray, np.ndarray]:
+    """Normals (R, 2) for a known outline at estimated poses (R, 3, every row of a log),
+    measured by the force through the friction cone with the slip read from the poses;
+    and the slip fractions (R,).
+
+    Per row: the outline normal ``n_m`` at the estimated pose, and the probe's slip over
+    the object along the tangent ``t`` (``n_m`` turned +90 deg) over +-``window`` rows
+    (probe motion minus the motion of the object's contact point), ``slip = clip(-that /
+    slide_mm, -1, 1)`` (the sign of :class:`ForceContacts`). With ``a = atan(mu_c)`` and
+    ``alpha_m`` the angle from the force direction to ``n_m``: sticking (slip 0) the
+    normal is ``n_m`` clipped into the cone (``|alpha| <= a``); sliding it is the force
+    turned by ``+-a`` towards the slip (the force ``f ~ n - mu t_s``); in between, the
+    angles blended by ``|slip|``. ``slide_mm`` infinite: always clipped, never sliding.
+    ``logged``: the normals of the import's cone model (:func:`cone_normals`, the slip side
+    read from the probe's own motion, with the same ``mu_c``), from which its slip
+    fraction is read back; the slip is then the smaller of the two where they agree in
+    sign and 0 where they do not (a slip that only one of them sees is not trusted).
+    Without a force (``force`` None, or |F| = 0) the normal is ``n_m``, the pose's alone."""
+    point, n_m, _ = closest_outline(probe, vertices, poses)
+    n = len(probe)
+    a_i = np.clip(np.arange(n) - s.window, 0, n - 1)
+    b_i = np.clip(np.arange(n) + s.window, 0, n - 1)
+    rel = (probe[b_i] - probe[a_i]) - _object_point_motion(point, poses[a_i], poses[b_i])
+    tangent = np.column_stack([-n_m[:, 1], n_m[:, 0]])
+    # the sign of ForceContacts.slip: +1 the probe slides along -t (the force is n turned
+    # by +atan(mu))
+    slip = np.clip(-np.sum(rel * tangent, axis=1) / s.slide_mm, -1.0, 1.0)
+    if force is None:
+        return n_m, np.zeros(n)
+    f_hat = _unit(force)
+    has_f = np.all(np.isfinite(f_hat), axis=1)
+    f0 = np.nan_to_num(f_hat)
+    a = math.atan(mu_c)
+    if logged is not None:
+        ok = np.all(np.isfinite(logged), axis=1)
+        s_log = np.clip(-_signed_angle(f0, np.nan_to_num(logged)) / a, -1.0, 1.0)
+        agree = ok & (np.sign(s_log) == np.sign(slip))
+        slip = np.where(agree, np.sign(slip) * np.minimum(np.abs(slip), np.abs(s_log)), 0.0)
+    alpha = (1 - np.abs(slip)) * np.clip(_signed_angle(f0, n_m), -a, a) - slip * a
+    out = np.where(has_f[:, None], _rotate(f0, alpha), n_m)
+    return out, np.where(has_f, slip, 0.0)

@@ -455,6 +455,7 @@ class ImportedPush:
             normal=self.normal,
             true_pose=self.poses,
             in_contact=self.detection.in_contact,
+            force=self.streams.force if self.detection.force_live else None,
         )
 
     def summary(self) -> dict[str, Any]:

@@ -7,6 +7,7 @@ number comes from the same code path.
 from __future__ import annotations
 
 import logging
+import math
 import time
 from collections.abc import Callable
 from dataclasses import dataclass, replace
@@ -18,6 +19,11 @@ from tactile_nlp.base import record
 from tactile_nlp.config.estimation_settings import SolverSpec, physics_modes
 from tactile_nlp.config.problem import Problem
 from tactile_nlp.data.contact_log import ContactLog, load_csv
+from tactile_nlp.data.force_contacts import (
+    ForceContactSettings,
+    cone_outline_normals,
+    rows_poses,
+)
 from tactile_nlp.data.simulator import SimulationInfo, add_observation_noise, contour_following
 from tactile_nlp.data.timeline import Timeline, classify, normal_glitches, without_glitches
 from tactile_nlp.estimate import data_checks, plausibility, solve_progress, stages
@@ -44,6 +50,7 @@ from tactile_nlp.estimate.outcome import Estimate, PipelineError, Truth, _finite
 from tactile_nlp.estimate.partial_logs import is_partial, known_shape_guess, partial_guess
 from tactile_nlp.estimate.solver import SolveOutput, make_solver, solve
 from tactile_nlp.estimate.stages import (  # noqa: F401 (public here: peers, benchmarks)
+    blown_up,
     with_estimation,
 )
 from tactile_nlp.model.mechanics import limit_surface_c
@@ -348,6 +355,7 @@ def estimate(
     n_rows = int(np.sum(log.in_contact))  # knots are rows in contact
     plan = stages.plan(problem, n_rows, warm=warm is not None)
     result = stages.run(plan, stages.StageContext(log, truth, solve_stage), problem, warm)
+    result = _outline_normal_passes(problem, log, truth, result, n_rows)
     result.warnings = [f"data: {w}" for w in data_warnings] + result.warnings
     result.glitch_rows = [int(i) for i in glitches]
     result.warnings += physics_warnings(problem, result)
@@ -363,6 +371,59 @@ def estimate(
                                "estimate of the trajectory (give the first pose, "
                                "estimation.initial_guess.pose with hold_pose, or push "
                                "more than one face)")
+    return result
+
+
+def outline_normal_log(problem: Problem, log: ContactLog, result: Estimate) -> ContactLog:
+    """The log with each contact's normal from the estimate's outline at its pose
+    (interpolated between knots), measured by the log's force through the friction cone
+    where it has one (:func:`tactile_nlp.data.force_contacts.cone_outline_normals`), and
+    contact = probe - radius * normal."""
+    rows = np.arange(len(log), dtype=float)
+    poses = rows_poses(rows, result.knots.astype(float), result.poses)
+    # the cone's mu_c is the nominal, as the importer's, not the motion model's (a profile's
+    # 0.45 turns the sliding normals 10 deg more than the forces on the MIT pushes show)
+    spec = problem.estimation.outline_normals
+    s = ForceContactSettings(slide_mm=math.inf if spec.slide_mm is None else spec.slide_mm)
+    normal, _ = cone_outline_normals(log.probe, log.force, result.shape, poses, s.mu_c, s,
+                                     logged=log.normal if spec.agree else None)
+    on = log.in_contact
+    r = problem.estimator_probe_radius()
+    contact, new = log.contact.copy(), log.normal.copy()
+    new[on] = normal[on]
+    contact[on] = log.probe[on] - r * normal[on]
+    return replace(log, contact=contact, normal=new)
+
+
+def _outline_normal_passes(problem: Problem, log: ContactLog, truth: Truth | None,
+                           result: Estimate, n_rows: int) -> Estimate:
+    """``estimation.outline_normals`` passes (mode P): normals from the outline at the
+    estimated poses, then a warm-started solve with G at ``outline_normals_G``."""
+    est = problem.estimation
+    spec = est.outline_normals
+    if spec.passes == 0 or est.mode != "P" or blown_up(result):
+        return result
+    refined = with_estimation(problem, outline_normals=replace(spec, passes=0),
+                              weights=replace(est.weights, G=spec.G))
+    first = log  # each pass re-derives the log's own (force) normals
+    for k in range(spec.passes):
+        log = outline_normal_log(problem, first, result)
+        timeline = time_line_of(problem, log)
+
+        def solve_stage(p: Problem, start: Estimate | None, final: bool,
+                        log: ContactLog = log, timeline: Timeline = timeline) -> Estimate:
+            return _solve_once(p, log, truth, None, start, timeline)
+
+        plan = stages.plan(refined, n_rows, warm=True)
+        prev = result
+        result = stages.run(plan, stages.StageContext(log, truth, solve_stage), refined, prev)
+        if blown_up(result):
+            prev.warnings.append(f"outline normals, pass {k + 1}: implausible estimate; "
+                                 "the estimate before it is the result")
+            return prev
+        result.stages = prev.stages + [prev.stage_record(
+            f"normals from the log ({'force' if k == 0 else 'outline'}); next: outline "
+            "normals at this estimate")] + result.stages
     return result
 
 

@@ -435,3 +435,31 @@ def test_non_finite_values_are_shown_as_numbers(tmp_path: Path) -> None:
     with pytest.raises(ContactLogError) as e:
         load_csv(tmp_path / "b.csv")
     assert "non-finite value nan" in str(e.value) and "np.float64" not in str(e.value)
+
+
+@pytest.mark.parametrize("fmt", ["csv", "npz"])
+def test_force_columns_round_trip(tmp_path: Path, fmt: str) -> None:
+    log = make_log()
+    log.force = np.random.default_rng(3).normal(0, 2, (len(log), 2))
+    log.in_contact = np.array([True, False] * 3 + [True])
+    log = ContactLog(log.t, log.probe, log.contact, log.normal, log.true_pose, log.in_contact,
+                     force=log.force)
+    path = tmp_path / f"log.{fmt}"
+    (save_csv if fmt == "csv" else save_npz)(log, path)
+    back = (load_csv if fmt == "csv" else load_npz)(path)
+    assert_logs_equal(log, back)
+    assert back.force is not None
+    np.testing.assert_array_equal(back.force, log.force)  # also in rows without contact
+    if fmt == "csv":
+        assert "force_x,force_y" in path.read_text().splitlines()[0]
+    plain = tmp_path / f"plain.{fmt}"
+    (save_csv if fmt == "csv" else save_npz)(make_log(), plain)
+    assert (load_csv if fmt == "csv" else load_npz)(plain).force is None
+
+
+def test_csv_partial_force_columns(tmp_path: Path) -> None:
+    path = tmp_path / "partial.csv"
+    path.write_text(HEADER + ",force_x\n" + ROW_OK + ",0\n1,0,0,0,0,1,0,0\n")
+    with pytest.raises(ContactLogError) as ei:
+        load_csv(path)
+    assert "force_y" in str(ei.value) and ei.value.column == "force_y"

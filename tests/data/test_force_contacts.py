@@ -8,7 +8,13 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from tactile_nlp.data.force_contacts import ForceContactSettings, cone_normals
+from tactile_nlp.data.force_contacts import (
+    ForceContactSettings,
+    closest_outline,
+    cone_normals,
+    cone_outline_normals,
+    rows_poses,
+)
 from tactile_nlp.data.mit_push import ImportOptions, MitPushError, import_push
 
 h5py = pytest.importorskip("h5py", reason="the push files need h5py ([mit])")
@@ -194,3 +200,56 @@ def test_vicon_contacts_are_labelled_as_using_the_truth(tmp_path: Path) -> None:
     assert main(["import", "mit-push", str(h5), "--shape-file", str(shape), "--contacts",
                  "vicon", "--probe-offset", "0", "--out", str(out)]) == 0
     assert "STUDY SETTING THAT USES THE TRUTH" in (out / "problem.yaml").read_text()
+
+
+def test_closest_outline_against_a_hand_computed_distance() -> None:
+    square = np.array([[-30.0, -40.0], [30.0, -40.0], [30.0, 40.0], [-30.0, 40.0]])
+    # pose: centre (100, 50), turned 90 deg: the side x = 30 faces +y in the world
+    pose = np.array([[100.0, 50.0, math.pi / 2]])
+    probe = np.array([[95.0, 50.0 + 30.0 + 7.0]])  # 7 mm beyond that side, 5 mm along it
+    point, normal, dist = closest_outline(probe, square, pose)
+    assert dist[0] == pytest.approx(7.0)
+    assert np.allclose(normal[0], [0.0, 1.0])
+    assert np.allclose(point[0], [95.0, 80.0])
+    corner = np.array([[100.0 - 40.0 - 3.0, 50.0 + 30.0 + 4.0]])  # 3-4-5 off a corner
+    _, n_c, d_c = closest_outline(corner, square, pose)
+    assert d_c[0] == pytest.approx(5.0) and np.allclose(n_c[0], [-0.6, 0.8])
+
+
+def test_rows_poses_interpolates_between_knots_and_holds_outside() -> None:
+    poses = np.array([[0.0, 0.0, 0.0], [10.0, 20.0, 1.0]])
+    out = rows_poses(np.array([0.0, 2.0, 3.0, 6.0, 9.0]), np.array([2.0, 6.0]), poses)
+    assert np.allclose(out[:, 0], [0, 0, 2.5, 10, 10]) and np.allclose(out[:, 2], [0, 0, .25, 1, 1])
+
+
+def test_cone_outline_normals_on_a_push_with_a_known_friction_cone(tmp_path: Path) -> None:
+    """At the true poses the force through the cone gives the side's normal, sticking
+    and sliding; with the poses turned by 3 deg the sliding normals still come from the
+    force (within the cone's model, the pose's error does not enter), the sticking ones
+    are the (turned) outline normal, inside the cone."""
+    h5, shape, probe, n_w, phase = simulated_push(tmp_path)
+    imp = import_push(h5, shape, ImportOptions(force=ForceContactSettings(mu_c=MU)))
+    s = ForceContactSettings(mu_c=MU)
+    w = s.window
+    keep = np.ones(len(phase), bool)
+    for i in np.flatnonzero(np.diff(phase) != 0) + 1:
+        keep[i - w : i + w] = False
+    keep[-w:] = False
+    stick, slide = keep & (phase == 1), keep & (phase == 2)
+    normal, slip = cone_outline_normals(imp.streams.probe, imp.streams.force, imp.vertices,
+                                        imp.poses, MU, s)
+    assert np.allclose(normal[stick | slide], n_w[None, :], atol=1e-9)
+    assert np.allclose(slip[stick], 0, atol=1e-9) and np.all(slip[slide] == 1)
+    turned = imp.poses.copy()
+    turned[:, 2] += math.radians(3.0)
+    normal_t, slip_t = cone_outline_normals(imp.streams.probe, imp.streams.force, imp.vertices,
+                                            turned, MU, s)
+    assert np.allclose(normal_t[slide], n_w[None, :], atol=1e-9) and np.all(slip_t[slide] == 1)
+    ang = np.degrees(np.arctan2(n_w[0] * normal_t[stick, 1] - n_w[1] * normal_t[stick, 0],
+                                normal_t[stick] @ n_w))
+    assert np.allclose(ang, 3.0, atol=1e-6)  # inside the cone: the pose's normal
+    # without a force the normal is the pose's alone
+    bare, _ = cone_outline_normals(imp.streams.probe, None, imp.vertices, turned, MU, s)
+    ang_b = np.degrees(np.arctan2(n_w[0] * bare[slide, 1] - n_w[1] * bare[slide, 0],
+                                  bare[slide] @ n_w))
+    assert np.allclose(ang_b, 3.0, atol=1e-6)
