@@ -13,7 +13,6 @@ from tactile_nlp.commands.common import EXIT_BAD_INPUT
 from tactile_nlp.commands.common import log as say
 
 CV_MAX_LOGS = 12  # more logs: no leave-one-out unless asked (its cost grows as logs^2)
-MAX_KNOTS = 40  # knots per log of the joint NLP (67 real pushes: see docs/real-robots.md)
 
 
 def cmd_calibrate(args: argparse.Namespace) -> int:
@@ -29,9 +28,8 @@ def cmd_calibrate(args: argparse.Namespace) -> int:
     if args.cv is None and not cv:
         say(f"cross-validation skipped: {len(args.problems)} logs, more than {CV_MAX_LOGS} "
             "(one joint solve per log; --cv runs it)")
-    max_knots = None if args.max_knots == 0 else args.max_knots
     prof, full, folds = calibrate(args.problems, args.overrides, cv=cv, progress=say,
-                                  warm=args.warm, max_knots=max_knots)
+                                  warm=args.warm)
     for f in folds:
         say(f"  held out {Path(f['log']).parent.name}: {f['translation_rmse_mm']:.2f} mm, "
             f"{f['rotation_rmse_deg']:.2f} deg (others: c_scale {f['c_scale']:.3f}, mu_c "
@@ -64,9 +62,6 @@ def register(subparsers: Any) -> None:
     p.add_argument("--cv", action=argparse.BooleanOptionalAction, default=None,
                    help="leave-one-log-out cross-validation (one joint solve per log; "
                    f"default: with at most {CV_MAX_LOGS} logs)")
-    p.add_argument("--max-knots", type=int, default=MAX_KNOTS, metavar="N",
-                   help="at most N knots per log (its subsample raised): the joint NLP's "
-                   f"size (default {MAX_KNOTS}; 0: each problem's own subsample)")
     p.add_argument("--warm", action="store_true",
                    help="start each log's poses at a solve with the believed physics")
     p.set_defaults(func=cmd_calibrate)

@@ -92,29 +92,15 @@ def free_physics(problem: Problem) -> Problem:
     return with_estimation(problem, limit_surface="free", physics=ph, weights=w)
 
 
-def with_max_knots(problem: Problem, log: Any, max_knots: int | None) -> Problem:
-    """The problem with its subsample raised so that the log's rows in contact give at
-    most ``max_knots`` knots (None: as it is): the joint NLP's size grows with the knots of
-    every log, the three globals do not need them all."""
-    if max_knots is None:
-        return problem
-    rows = int(np.sum(log.in_contact))
-    sub = max(problem.estimation.subsample, math.ceil(rows / max_knots))
-    return problem if sub == problem.estimation.subsample else with_estimation(
-        problem, subsample=sub)
-
-
-def log_nlp(problem: Problem, warm: bool = False, max_knots: int | None = None) -> LogNLP:
+def log_nlp(problem: Problem, warm: bool = False) -> LogNLP:
     """Build one log's NLP as a solve would (time line, knots, guess, first pose held);
     ``warm``: start its poses at a solve with the believed physics (on three simulated logs
-    the joint optimum is the same without it, and the build 3x faster); ``max_knots``: see
-    :func:`with_max_knots`."""
+    the joint optimum is the same without it, and the build 3x faster)."""
     if problem.estimation.mode != "P":
         raise PipelineError(f"{problem.source}: estimation.mode: calibrate needs mode P (a "
                             f"known outline), got {problem.estimation.mode}")
     problem = free_physics(problem)
     log, truth, _ = load_data(problem)
-    problem = with_max_knots(problem, log, max_knots)
     if truth is None:
         raise PipelineError(f"{problem.source}: mode P needs the outline and a first pose")
     found = data_checks.check_problem_log(problem, log)
@@ -352,12 +338,12 @@ def cross_validate(logs: list[LogNLP], full: JointSolve) -> list[dict[str, Any]]
 
 
 def calibrate(paths: list[Path], overrides: list[str] | None = None, cv: bool = True,
-              progress: Any = None, warm: bool = False, max_knots: int | None = None
+              progress: Any = None, warm: bool = False
               ) -> tuple[PhysicsProfile, JointSolve, list[dict[str, Any]]]:
     """Load the problems, solve the joint NLP, cross-validate; the profile."""
     say = progress or (lambda msg: None)
     t0 = time.perf_counter()
-    logs = [log_nlp(load_problem(p, overrides), warm, max_knots) for p in paths]
+    logs = [log_nlp(load_problem(p, overrides), warm) for p in paths]
     build_s = time.perf_counter() - t0
     say(f"built {len(logs)} log NLPs in {build_s:.1f} s")
     full = joint_solve(logs)
@@ -370,7 +356,6 @@ def calibrate(paths: list[Path], overrides: list[str] | None = None, cv: bool = 
     extra: dict[str, Any] = {"solve": {
         "success": full.success, "status": full.status, "iterations": full.iterations,
         "build_s": round(build_s, 2), "solve_s": round(full.solve_s, 2),
-        "max_knots": max_knots,
         "cost": full.cost, "bounds": {"c_scale": list(C_SCALE_BOUNDS)},
         "at_bound": full.at_bound,
         "sd_is": "Gauss-Newton s^2 (J^T J)^-1: white-noise, a lower bound under model error"}}

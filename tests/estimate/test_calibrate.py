@@ -114,25 +114,6 @@ def test_cli_calibrate_writes_a_profile(tmp_path: Path, problems: list[Path]) ->
     assert all(abs(f["probe_offset_mm"] - prof.probe_offset_mm) > 1e-6 for f in cv["folds"])
 
 
-def test_max_knots_raises_each_logs_subsample_and_keeps_the_physics(problems: list[Path]) -> None:
-    from tactile_nlp.estimate.calibrate import with_max_knots
-    from tactile_nlp.estimate.pipeline import load_data
-
-    p = load_problem(problems[0])
-    log, _, _ = load_data(p)
-    rows = int(np.sum(log.in_contact))
-    q = with_max_knots(p, log, 10)
-    assert q.estimation.subsample == math.ceil(rows / 10) > p.estimation.subsample
-    assert len(range(0, rows, q.estimation.subsample)) <= 10
-    assert with_max_knots(p, log, None) is p and with_max_knots(p, log, 10 * rows) is p
-    prof, full, _ = calibrate(problems, cv=False, max_knots=12)
-    assert full.success, full.status
-    assert prof.c_scale == pytest.approx(C_SCALE, rel=0.08)
-    assert prof.mu_c == pytest.approx(MU, abs=0.06)
-    assert prof.probe_offset_mm == pytest.approx(OFFSET, abs=0.15)
-    assert prof.extra["solve"]["max_knots"] == 12
-
-
 def test_cli_skips_the_cross_validation_of_many_logs_unless_asked(
         tmp_path: Path, problems: list[Path], capsys: pytest.CaptureFixture[str]) -> None:
     from tactile_nlp.commands import calibrate as cmd
@@ -140,6 +121,6 @@ def test_cli_skips_the_cross_validation_of_many_logs_unless_asked(
     many = problems * 5  # 15 logs: above the limit
     assert len(many) > cmd.CV_MAX_LOGS
     out = tmp_path / "p.yaml"
-    assert main(["calibrate", *map(str, many), "--out", str(out), "--max-knots", "8"]) == 0
+    assert main(["calibrate", *map(str, many), "--out", str(out)]) == 0
     assert "cross-validation skipped: 15 logs" in capsys.readouterr().err
     assert "cross_validation" not in load_profile(out).extra
