@@ -86,6 +86,12 @@ estimation:
   free_space_margin_mm: 0.5 # free space (weight F): the probe centre may come this much
                             # closer than the probe radius before it costs, mm >= 0
   friction_mu_c: null       # mu_c the estimator believes, >= 0 (null: friction.mu_c)
+  # mode P: after the solve, each contact's normal re-derived from the known outline at the
+  # estimated pose, kept inside the friction cone around the log's force (force_x, force_y)
+  # and solved again, `passes` times (0: the log's normals); G: the normal weight of those
+  # solves; slide_mm (null: never): the probe's slip at the estimated poses that puts the
+  # normal on the cone's edge; agree: only where the log's own slip side agrees
+  outline_normals: {passes: 0, G: 10.0, slide_mm: null, agree: false}
   limit_surface: shape      # shape: c of the estimated shape (uniform pressure) | free: c a
                             # bounded decision variable | staged: shape first, then free
   c_bounds_scale: [0.5, 1.5]  # [lo, hi] with 0 < lo < hi: bounds of a free c relative to c
