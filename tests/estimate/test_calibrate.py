@@ -112,3 +112,15 @@ def test_cli_calibrate_writes_a_profile(tmp_path: Path, problems: list[Path]) ->
     assert math.isfinite(cv["median_translation_rmse_mm"])
     # each fold solves its own globals (a warm start must not leave them at the full ones)
     assert all(abs(f["probe_offset_mm"] - prof.probe_offset_mm) > 1e-6 for f in cv["folds"])
+
+
+def test_cli_skips_the_cross_validation_of_many_logs_unless_asked(
+        tmp_path: Path, problems: list[Path], capsys: pytest.CaptureFixture[str]) -> None:
+    from tactile_nlp.commands import calibrate as cmd
+
+    many = problems * 5  # 15 logs: above the limit
+    assert len(many) > cmd.CV_MAX_LOGS
+    out = tmp_path / "p.yaml"
+    assert main(["calibrate", *map(str, many), "--out", str(out)]) == 0
+    assert "cross-validation skipped: 15 logs" in capsys.readouterr().err
+    assert "cross_validation" not in load_profile(out).extra
