@@ -102,7 +102,7 @@ def test_a_solve_reports_the_time_line_first_and_its_iterations(tmp_path, capsys
     lines = err.splitlines()
     first_stage = next(i for i, ln in enumerate(lines) if ln.startswith("stage 1 of"))
     assert any("time line:" in ln for ln in lines[:first_stage])
-    its = [ln for ln in lines if ln.strip().startswith("IPOPT iteration")]
+    its = [ln for ln in lines if ln.strip().startswith("stage 1 of 1 (main): IPOPT iteration")]
     assert len(its) >= 3
     assert re.search(r"cost [\d.e+-]+, constraint violation [\d.e+-]+ \(mm, rad\), G so far "
                      r"[\d.e+-]+ mm", its[-1])
@@ -111,6 +111,30 @@ def test_a_solve_reports_the_time_line_first_and_its_iterations(tmp_path, capsys
     assert "CasADi -" not in err
     r = json.loads((tmp_path / "o" / "result.json").read_text())
     assert r["iterations"] >= len(its) - 1
+
+
+def test_a_staged_solve_counts_its_solves_and_names_the_stage_of_each_line(
+        tmp_path, capsys, monkeypatch):
+    """Free c after the main solve: every IPOPT line says which stage it belongs to, and
+    the solves listed at the end are numbered 1..n with n the count the total is over."""
+    from tactile_nlp.estimate import solve_progress
+
+    monkeypatch.setattr(solve_progress, "EVERY_S", 0.0)
+    code = main(["solve", str(ROOT / "problems" / "square.yaml"), "--out", str(tmp_path / "o"),
+                 *SHORT, "--set", "estimation.limit_surface=staged"])
+    err = capsys.readouterr().err
+    assert code == 0
+    its = [ln.strip() for ln in err.splitlines() if "IPOPT iteration" in ln]
+    assert its and all(re.match(r"stage \d of 2 \((main|free c)\): IPOPT iteration", ln)
+                       for ln in its)
+    assert any(ln.startswith("stage 2 of 2 (free c)") for ln in its)
+    solves = re.findall(r"^solve (\d+) of (\d+)", err, flags=re.M)
+    n = int(solves[-1][1])
+    assert [int(i) for i, _ in solves] == list(range(1, n + 1)) and n >= 2
+    assert {int(m) for _, m in solves} == {n}
+    assert f"summed over the {n} solves" in err
+    r = json.loads((tmp_path / "o" / "result.json").read_text())
+    assert len(r["stages"]) == n - 1
 
 
 def test_an_outline_of_1024_vertices_is_accepted(tmp_path):

@@ -89,12 +89,14 @@ def cmd_solve(args: argparse.Namespace) -> int:
     g = info["G_mm"]
     g0 = info["G_initial_mm"]
     metric = "" if g is None else f", G = {g:.4f} mm (initial guess {g0:.2f} mm)"
-    for st in result.stages:
-        say(f"stage '{st.stage}': {st.status} after {st.iterations} iterations")
-    say(f"{s.status} after {s.iterations} iterations, cost {s.f:.6g}{metric}; "
-         f"build {result.total_build_s:.2f} s, solve {result.total_solve_s:.2f} s"
-         + (f" (summed over {len(result.stages) + 1} solves: result.json's stages and "
-            "the last)" if result.stages else ""))
+    n = len(result.stages) + 1  # IPOPT solves: a stage may take several (free c: two starts)
+    for i, st in enumerate(result.stages, 1):
+        say(f"solve {i} of {n} ('{st.stage}'): {st.status} after {st.iterations} iterations")
+    say(("" if n == 1 else f"solve {n} of {n} (the result): ")
+        + f"{s.status} after {s.iterations} iterations, cost {s.f:.6g}{metric}; "
+        f"build {result.total_build_s:.2f} s, solve {result.total_solve_s:.2f} s"
+        + (f" (summed over the {n} solves; result.json's stages lists the first {n - 1})"
+           if n > 1 else ""))
     for f in files:
         print(f)
     for w in result.warnings:

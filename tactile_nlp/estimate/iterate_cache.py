@@ -27,6 +27,7 @@ from typing import Any
 import casadi as ca
 import numpy as np
 
+from tactile_nlp.estimate.solve_progress import stage_prefix
 from tactile_nlp.nlp.formulation import TactileNLP
 
 PROGRESS_S = 15.0  # a long solve says how far it is every this many seconds
@@ -65,8 +66,9 @@ class IterateCache:
         now = time.monotonic()
         if now - self._noted >= PROGRESS_S:
             self._noted = now
-            _log.info("  IPOPT: %d iterates in %.0f s, cost %.6g ...", self.evaluations -
-                      self._first, now - self._started, float(self.out[0][0]))
+            _log.info("  %sIPOPT: %d iterates in %.0f s, cost %.6g ...", stage_prefix(),
+                      self.evaluations - self._first, now - self._started,
+                      float(self.out[0][0]))
 
     def at(self, x: memoryview | None, p: memoryview | None) -> list[np.ndarray]:
         """The outputs at (x, p), evaluated only if (x, p) differs from the last call (a

@@ -22,9 +22,9 @@ object pushed by a probe cannot do what such iterates do, so an estimate is impl
   alone bounds nothing on a log that slides around the object;
 - (shape estimated) its contacts sit further from its outline than the data's noise allows:
   the RMS distance of the knots' contacts (object frame) from the outline exceeds
-  :data:`RESIDUAL_FACTOR` times the contact noise the data show (:func:`contact_noise_mm`)
-  plus :data:`RESIDUAL_FLOOR_MM` (the model's own error on smooth data: up to 0.2 mm on the
-  engine logs measured);
+  :data:`RESIDUAL_FACTOR` times the contacts' sample-to-sample scatter (the white part of
+  the contact noise, :func:`contact_noise_mm`) plus :data:`RESIDUAL_FLOOR_MM` (the model's
+  own error on smooth data, slow along the log: up to 0.2 mm on the engine logs measured);
 - its hard constraints are violated by more than :data:`CONSTRAINT_TOL` (mm, rad);
 - it is not finite.
 
@@ -72,7 +72,7 @@ class Plausibility:
     probe_path_mm: float | None = None  # the probe's path length over the knots' rows
     probe_push_mm: float | None = None  # its motion into the object over those rows
     residual_mm: float | None = None  # RMS distance of the closest 90 % of the knots' contacts
-    contact_noise_mm: float | None = None  # the contact noise the data show
+    contact_noise_mm: float | None = None  # the contacts' sample-to-sample scatter (white)
     motion_intervals: int = 0  # intervals with a motion term
     intervals: int = 0
     coverage: float | None = None  # fraction of the estimated outline the contacts touched
@@ -192,10 +192,13 @@ def probe_push_mm(probe: np.ndarray, normal: np.ndarray, in_contact: np.ndarray 
 
 def contact_noise_mm(contact: np.ndarray, normal: np.ndarray,
                      in_contact: np.ndarray | None = None) -> float:
-    """The contact noise the data show, mm: the robust standard deviation (MAD) of the
-    second difference of three consecutive contacts along the middle one's normal, over
-    sqrt(6) (white noise of sd s gives sd s sqrt(6)); a probe sliding along a smooth
-    outline gives nearly none (0 on the simulated logs, < 1e-4 mm on the engine's)."""
+    """The contacts' sample-to-sample scatter, mm: the robust standard deviation (MAD) of
+    the second difference of three consecutive contacts along the middle one's normal, over
+    sqrt(6) (white noise of sd s gives sd s sqrt(6)). It is the white part of the contact
+    noise only: an error that varies slowly along the log (the engine logs' contact sits
+    0-1 mm off the probe circle, changing over many rows) cancels in a second difference,
+    so a probe sliding along a smooth outline gives nearly none (0 on the simulated logs,
+    < 1e-4 mm on the engine's); :data:`RESIDUAL_FLOOR_MM` stands for the slow part."""
     c, n = np.asarray(contact, dtype=float), np.asarray(normal, dtype=float)
     if len(c) < 3:
         return 0.0
@@ -248,10 +251,11 @@ def _check_data_fit(out: Plausibility, shape: np.ndarray, poses: np.ndarray, dat
     if residual and out.residual_mm > limit:
         out.add("residual", f"the contacts sit {out.residual_mm:.3g} mm (RMS of the closest "
                 f"{100 * RESIDUAL_KEEP:.0f} %) from the "
-                f"estimated outline, while the data show {out.contact_noise_mm:.3g} mm of "
-                f"contact noise (limit {limit:.3g} mm: {RESIDUAL_FACTOR:g} x the noise + "
-                f"{RESIDUAL_FLOOR_MM:g} mm): the estimate does not fit its data (a wrong "
-                "local minimum?)")
+                f"estimated outline (limit {limit:.3g} mm: {RESIDUAL_FACTOR:g} x the "
+                f"contacts' sample-to-sample scatter {out.contact_noise_mm:.3g} mm + "
+                f"{RESIDUAL_FLOOR_MM:g} mm for an error that varies slowly along the log, "
+                "which the scatter does not show): the estimate does not fit its data (a "
+                "wrong local minimum?)")
 
 
 def check(

@@ -10,9 +10,10 @@ unless they configure logging. Units: mm and rad.
 
 from __future__ import annotations
 
+import contextlib
 import logging
 import time
-from collections.abc import Callable
+from collections.abc import Callable, Iterator
 from typing import Any
 
 import casadi as ca
@@ -20,6 +21,23 @@ import numpy as np
 
 _progress = logging.getLogger("tactile_nlp.estimate.solver")
 EVERY_S = 1.5  # seconds between two progress lines
+_stage: list[str] = []  # the stage being solved (innermost last), named in each line
+
+
+@contextlib.contextmanager
+def stage(label: str) -> Iterator[None]:
+    """The solves inside belong to ``label`` (e.g. "stage 2 of 3 (free c)"): their progress
+    lines start with it, so a line says which of a job's solves it is about."""
+    _stage.append(label)
+    try:
+        yield
+    finally:
+        _stage.pop()
+
+
+def stage_prefix() -> str:
+    """The current stage's label and a colon, or "" outside :func:`stage`."""
+    return f"{_stage[-1]}: " if _stage else ""
 
 
 def wanted() -> bool:
@@ -76,6 +94,7 @@ class ProgressCallback(IterationCallback):
         self.t0 = time.perf_counter()
         self.next_s = self.every_s
         self.lines: list[str] = []
+        self.prefix = stage_prefix()  # the stage this solve belongs to
         super().__init__(n_x, self.lbg.size, "tactile_progress")
 
     def on_iteration(self, arg: Any) -> None:
@@ -98,8 +117,8 @@ class ProgressCallback(IterationCallback):
         f = float(arg[names.index("f")])
         g = np.asarray(arg[names.index("g")]).ravel()
         viol = float(np.max(np.abs(g - self.lbg))) if g.size else 0.0
-        line = (f"  IPOPT iteration {self.iteration}: cost {f:.6g}, constraint violation "
-                f"{viol:.2g} (mm, rad)")
+        line = (f"  {self.prefix}IPOPT iteration {self.iteration}: cost {f:.6g}, "
+                f"constraint violation {viol:.2g} (mm, rad)")
         if self.G_of is not None:
             line += f", G so far {self.G_of(np.asarray(arg[0]).ravel()):.4g} mm"
         line += f" ({now:.1f} s)"

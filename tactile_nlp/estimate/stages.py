@@ -25,8 +25,9 @@ then the requested problem warm-started), then a robust (Huber) restart (then th
 problem warm-started from it); the first estimate that has not blown up replaces the main
 one, else the job ends there, no success, with what went wrong in its warnings. A coarse
 stage that blew up does not start the main solve (the initial guess does), a later stage
-never starts from a blow-up, and a later stage that blows up gives way to the estimate
-before it (no success).
+never starts from a blow-up, and a later stage that blows up, or is implausible where the
+estimate before it is plausible, gives way to that estimate (no success; a free-c stage
+keeps the prior physics' solve and says so).
 
 Each stage takes the problem as configured and the estimate so far, and returns a new
 estimate; :func:`run` records the superseded one under ``Estimate.stages`` with a label that
@@ -49,6 +50,7 @@ from tactile_nlp.config.estimation_settings import PHYSICS_QUANTITIES, physics_m
 from tactile_nlp.config.limits import MIN_KNOTS
 from tactile_nlp.config.problem import Problem
 from tactile_nlp.estimate import physics_choice as choice
+from tactile_nlp.estimate import solve_progress
 from tactile_nlp.estimate.radius_search import golden_section
 
 if TYPE_CHECKING:  # the pipeline imports this module; the types only, to avoid the cycle
@@ -260,6 +262,14 @@ def plausible(e: Estimate) -> bool:
     return e.plausibility is None or e.plausibility.ok
 
 
+def worse(new: Estimate, old: Estimate) -> bool:
+    """Whether ``new`` is a worse answer than ``old`` whatever its cost: it has blown up
+    where ``old`` has not, or it is implausible where ``old`` is plausible (a later stage
+    never replaces a plausible estimate by an implausible one)."""
+    return ((blown_up(new) and not blown_up(old))
+            or (not plausible(new) and plausible(old)))
+
+
 def blown_up(e: Estimate) -> bool:
     """The estimate failed a check other than the constraints' (which an unconverged solve
     fails too: that one is no success, but no reason to restart or to distrust a start)."""
@@ -454,6 +464,10 @@ class FreeC(Stage):
         cands = [e for _, e in tried]
         best = (choice.lowest(cands, lambda e: e.solve.success and plausible(e))
                 or choice.lowest(cands, lambda e: not blown_up(e)))
+        if best is not None and worse(best, prev):
+            return _keep(prev, tried, "physics: no estimate with the physics free was "
+                         "plausible (" + "; ".join(best.plausibility.problems[:1]) + "); the "
+                         "result is the plausible solve with the prior physics")
         if best is None or choice.above(best, prev):
             why = ("none was plausible" if best is None else
                    f"the lowest cost {choice.cost(best):.6g} is above the prior physics' "
@@ -492,7 +506,7 @@ class FreeC(Stage):
         e = ctx.solve(_carry_radius(held, prev), best, False)
         note = [choice.not_identified_warning(weak, sds, requested)]
         # the prior physics' solve is a point of the held problem too, at its own cost
-        if blown_up(e) or choice.above(e, prev):
+        if worse(e, prev) or choice.above(e, prev):
             tried.append(("unidentified physics held at the belief", e))
             return prev, note
         return e, note
@@ -559,11 +573,13 @@ def run(stages: list[Stage], ctx: StageContext, requested: Problem,
         shape = (f"the known outline ({len(ctx.truth.vertices)} vertices)"
                  if est.mode == "P" and ctx.truth is not None
                  else f"{est.control_points} control points")
-        _progress.info("%s (%s): %d knots, %s ...", _which(stage, stages), stage.name,
-                       len(range(0, n_rows, est.subsample)), shape)
-        nxt = stage.run(ctx, requested, current)
+        label = f"{_which(stage, stages)} ({stage.name})"
+        _progress.info("%s: %d knots, %s ...", label, len(range(0, n_rows, est.subsample)),
+                       shape)
+        with solve_progress.stage(label):  # its IPOPT progress lines name it
+            nxt = stage.run(ctx, requested, current)
         first_from_warm = i == 0 and warm is not None  # a given start is not a stage
-        if later and current is not None and blown_up(nxt) and not blown_up(current):
+        if later and current is not None and worse(nxt, current):
             _fall_back(current, nxt, stage.name)
             continue
         if current is not None and nxt is not current and not (first_from_warm

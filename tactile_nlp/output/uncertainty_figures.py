@@ -127,22 +127,28 @@ def draw_shape_uncertainty(ax: Axes, points: np.ndarray, cov: np.ndarray,
 
 
 def band_caption(unc: Any) -> str:
-    """What the bands of a result's ``uncertainty`` record hold, in one line a reader can
-    follow without the docs: the covariance (errors taken as correlated over blocks of knots,
-    or white), and the motion model's error the data showed (docs/uncertainty.md)."""
+    """What the bands of a result's ``uncertainty`` record hold, in words a reader can follow
+    without the docs: 2 standard deviations of the posterior, how errors are counted (as
+    persisting over blocks of knots, or white), and which motion-model error the data
+    showed and the bands include (docs/uncertainty.md)."""
     est = getattr(unc, "estimator", "plain")
-    parts = [f"errors correlated over {unc.block_knots} knots" if est == "sandwich"
-             else "white-noise errors" if est == "plain" else est]
+    base = ("band: 2 standard deviations, counting errors that persist over "
+            f"{unc.block_knots} knots" if est == "sandwich"
+            else "band: 2 standard deviations for white sensor noise" if est == "plain"
+            else f"band: 2 standard deviations ({est} covariance)")
+    extra = []
     drift = getattr(unc, "motion_drift_pct", None)
     if drift is not None and any(drift):
-        parts.append("motion model biased by " + "/".join(f"{d:+.1f}" for d in drift)
-                     + " % in x/y/theta")
+        extra.append("a motion-model bias fitted to the data (x/y/theta steps off by "
+                     + "/".join(f"{d:+.1f}" for d in drift) + " %)")
     pct = unc.propagated_noise.get("motion_pct", 0.0)
     if pct:
-        parts.append(f"random motion error {pct:.1f} % of each step ({unc.motion_pct_source})")
-    elif est == "plain":
-        parts.append("no motion model error")
-    return "bands: " + "; ".join(parts)
+        where = ("estimated from the residuals" if unc.motion_pct_source == "data"
+                 else "from the settings")
+        extra.append(f"a random motion error of {pct:.1f} % a step ({where})")
+    if extra:
+        return base + "; it includes " + " and ".join(extra)
+    return base + ("; the motion model taken as exact" if est == "plain" else "")
 
 
 def plot_pose_bands(path: str | Path, t: np.ndarray, poses_std: np.ndarray,

@@ -151,12 +151,18 @@ def test_a_fit_far_above_the_data_noise_is_implausible(square):
     pl = check(shrunk, poses, 38.26, data, probe, 0.0, circle_shape(8, 30.0), log_rows=rows)
     assert pl.codes == ["residual"] and pl.residual_mm == pytest.approx(1.0)
     assert not pl.ok and not pl.blow_up  # no success, but a start for a later stage
-    assert "the data show 0 mm of contact noise" in pl.problems[0]
+    assert "sample-to-sample scatter 0 mm" in pl.problems[0]
+    assert "an error that varies slowly along the log" in pl.problems[0]
     noisy = _log_rows(data, probe, noise_mm=1.0)
     assert contact_noise_mm(noisy[1], noisy[2]) == pytest.approx(1.0, rel=0.25)
     data_noisy = SimpleNamespace(**{**data.__dict__, "contact": noisy[1]})
     assert check(shrunk, poses, 38.26, data_noisy, probe, 0.0, circle_shape(8, 30.0),
                  log_rows=noisy).ok
+    # an offset that drifts slowly (0-1 mm over the log, as the engine's contact-to-probe
+    # distance) is not in the scatter: the message says it measures the white part only
+    drift = rows[1] + 0.5 * (1 - np.cos(np.linspace(0, 2 * np.pi, len(rows[1]))))[:, None] \
+        * rows[2]
+    assert contact_noise_mm(drift, rows[2]) < 1e-3
     # a known outline (mode P): the residuals are the poses' error, not checked
     assert check(shrunk, poses, 38.26, data, probe, 0.0, shrunk, shape_known=True,
                  log_rows=rows).ok

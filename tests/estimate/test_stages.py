@@ -138,6 +138,28 @@ def test_later_stages_do_not_start_from_a_blow_up(problem):
     assert "stage 'free c' not run" in out.warnings[-1]
 
 
+def test_an_implausible_later_stage_gives_way_to_the_plausible_one_before(problem):
+    """A robust stage that ends with its constraints violated (implausible, not blown up)
+    does not replace the plausible main estimate: the main one is returned, no success."""
+    robust = replace(problem, estimation=replace(problem.estimation, robust="huber",
+                                                 recover=False))
+    calls = []
+
+    def solve(p, warm, final):  # noqa: ANN001, ANN202
+        calls.append(p.estimation.robust)
+        return FakeEstimate("main", True) if p.estimation.robust == "none" else _unconverged()
+
+    ctx = _context({}, calls)
+    out = stages.run(stages.plan(robust, 1200), type(ctx)(ctx.log, None, solve), robust)
+    assert calls == ["none", "huber"]
+    assert out.name == "main" and out.plausibility.ok and not out.solve.success
+    assert "stage 'robust' gave an implausible estimate" in out.warnings[-1]
+    assert [s.stage for s in out.stages] == ["robust (implausible)"]
+    assert stages.worse(_unconverged(), FakeEstimate("main", True))
+    assert not stages.worse(FakeEstimate("main", True), _unconverged())
+    assert not stages.worse(_unconverged(), _unconverged())
+
+
 # --- end to end: a blow-up IPOPT calls solved ------------------------------------------
 
 

@@ -120,3 +120,23 @@ def test_an_unidentified_corner_is_capped(square):
             assert np.linalg.norm(xy[1] - xy[0]) <= 20.0 + 1e-9
     finally:
         plt.close(fig)
+
+
+def test_the_band_caption_says_what_the_band_holds_in_plain_words():
+    """poses.png's caption: 2 standard deviations, how errors count, and which motion-model
+    error the bands include, each named in words (no bare "x/y/theta %" list)."""
+    from types import SimpleNamespace
+
+    from tactile_nlp.output.uncertainty_figures import band_caption
+
+    robust = SimpleNamespace(estimator="sandwich", block_knots=19,
+                             motion_drift_pct=[-7.8, -7.6, -2.6],
+                             propagated_noise={"motion_pct": 0.6}, motion_pct_source="data")
+    text = band_caption(robust)
+    assert text.startswith("band: 2 standard deviations, counting errors that persist over "
+                           "19 knots; it includes a motion-model bias fitted to the data")
+    assert "-7.8/-7.6/-2.6 %" in text and "0.6 % a step (estimated from the residuals)" in text
+    plain = SimpleNamespace(estimator="plain", block_knots=1, motion_drift_pct=None,
+                            propagated_noise={}, motion_pct_source="none")
+    assert band_caption(plain) == ("band: 2 standard deviations for white sensor noise; the "
+                                   "motion model taken as exact")
