@@ -196,6 +196,16 @@ def model_xml(
 """
 
 
+def require_mujoco(script: str) -> None:
+    """Exit with the install hint when MuJoCo (the optional extra ``physics``) is missing:
+    the engine logs' scripts need it, nothing else does."""
+    import importlib.util
+
+    if importlib.util.find_spec("mujoco") is None:
+        sys.exit(f"{script} needs MuJoCo, an optional extra: "
+                 'pip install -e ".[physics]" in the repository (or pip install mujoco)')
+
+
 def support_forces(m, d) -> tuple[np.ndarray, np.ndarray]:  # noqa: ANN001 (mujoco types)
     """World (x, y) mm and normal force N of every foot-floor contact of the current state."""
     import mujoco
@@ -448,11 +458,7 @@ def main() -> None:
     ap.add_argument("--yaml-only", action="store_true", help="rewrite the YAMLs only")
     a = ap.parse_args()
     if not a.yaml_only:
-        import importlib.util
-
-        if importlib.util.find_spec("mujoco") is None:
-            sys.exit("physics_logs.py needs MuJoCo, an optional extra: "
-                     'pip install -e ".[physics]" (or pip install mujoco)')
+        require_mujoco("physics_logs.py")
     (ROOT / "problems" / "physics").mkdir(parents=True, exist_ok=True)
     for name in a.shapes:
         src = ROOT / "problems" / f"{name}.yaml"

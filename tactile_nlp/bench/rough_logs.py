@@ -260,6 +260,7 @@ def main() -> None:
                     "the first shape (e.g. --speed-study 2,3,4,6 --samples 4000 --rate 100)")
     ap.add_argument("--rate", type=float, default=RATE_HZ, help="sensor rate of the study, Hz")
     a = ap.parse_args()
+    pl.require_mujoco("physics_rough.py")
     if a.speed_study:
         speed_study(a.shapes[0], a.samples, [float(v) for v in a.speed_study.split(",")],
                     a.rate)

@@ -94,7 +94,7 @@ def _h5py() -> Any:
     except ImportError as exc:
         raise MissingExtraError(
             "reading MIT pushing h5 files needs h5py, an optional extra: "
-            "pip install 'tactile_nlp[mit]' (or pip install h5py)"
+            'pip install -e ".[mit]" in the repository (or pip install h5py)'
         ) from exc
     return h5py
 

@@ -120,7 +120,8 @@ class DaskExecutor(Executor):
 
             raise PipelineError(
                 "--executor dask needs Dask's distributed package, an optional extra: "
-                "pip install -e \".[dask]\" (or pip install 'dask[distributed]')") from exc
+                'pip install -e ".[dask]" in the repository '
+                '(or pip install "dask[distributed]")') from exc
         try:
             self.client = Client(address, timeout=timeout_s)
         except (OSError, TimeoutError, ValueError) as exc:  # refused, unreachable, bad scheme

@@ -220,7 +220,7 @@ def missing_library(name: str) -> str | None:
     lib = PEERS[name][2]
     if importlib.util.find_spec(lib) is None:
         return (f"peer {name} needs the Python package {lib!r}, which is not installed "
-                f"(pip install 'tactile_nlp[peers]')")
+                f'(pip install -e ".[peers]" in the repository)')
     return None
 
 
