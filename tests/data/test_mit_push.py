@@ -239,7 +239,7 @@ def test_not_an_h5_file(tmp_path):
 
 def test_missing_h5py_names_the_extra(push, monkeypatch):
     monkeypatch.setitem(sys.modules, "h5py", None)  # `import h5py` now raises ImportError
-    with pytest.raises(MissingExtraError, match=r"tactile_nlp\[mit\]"):
+    with pytest.raises(MissingExtraError, match=r"pip install -e \"\.\[mit\]\""):
         read_push(push.h5)
 
 
