@@ -27,7 +27,7 @@ ROOT = Path(__file__).resolve().parents[1]
 
 READ = """
 import json, resource, sys, time
-from tactile_nlp import contact_log
+from tactile_nlp.data import contact_log
 if sys.argv[2] == "checking":
     contact_log._load_numeric = lambda path, text: None
 t0 = time.perf_counter()
