@@ -195,3 +195,34 @@ def test_a_long_simulation_reports_its_progress(tmp_path, capsys, monkeypatch):
     lines = [ln for ln in capsys.readouterr().err.splitlines() if "simulated" in ln and
              " of " in ln]
     assert lines and lines[0].strip().startswith("simulated 1 of 1,200 samples")
+
+
+def test_a_log_without_truth_gets_figures_that_do_not_pretend_one(tmp_path, monkeypatch):
+    """The user's own log (no true_* columns): estimate.png's title has no "G = n/a", and
+    poses.png's axes say the band is about the estimate, not an error against a truth."""
+    import matplotlib.figure
+
+    assert main(["simulate", str(ROOT / "problems" / "square.yaml"), "--out",
+                 str(tmp_path / "sim"), "--set", "data.simulate.steps=1500",
+                 "--set", "data.simulate.step_mm=0.4"]) == 0
+    lines = (tmp_path / "sim" / "contacts.csv").read_text().splitlines()
+    (tmp_path / "my.csv").write_text(
+        "\n".join(",".join(ln.split(",")[:7]) for ln in lines) + "\n")
+    (tmp_path / "my.yaml").write_text(
+        "name: mine\nprobe: {radius: 5.0}\nfriction: {mu_s: 0.25, mu_c: 0.25}\n"
+        "data: {log: my.csv}\nestimation: {subsample: 10, physics: {c: known, mu_c: known}}\n")
+    texts: dict[str, list[str]] = {}
+    real_save = matplotlib.figure.Figure.savefig
+
+    def save(fig, path, *a, **k):  # noqa: ANN001, ANN202
+        texts[Path(path).name] = ([fig._suptitle.get_text()] if fig._suptitle else []) + [
+            t for ax in fig.axes for t in (ax.get_title(), ax.get_ylabel())]
+        return real_save(fig, path, *a, **k)
+
+    monkeypatch.setattr(matplotlib.figure.Figure, "savefig", save)
+    code = main(["solve", str(tmp_path / "my.yaml"), "--out", str(tmp_path / "o")])
+    assert code == 0
+    est = [t for t in texts["estimate.png"] if t.startswith("Estimate")]
+    assert est and "G =" not in est[0] and "n/a" not in est[0]
+    assert "x about the estimate (mm)" in texts["poses.png"]
+    assert not any(re.search(r"error \((mm|deg)\)", t) for t in texts["poses.png"])

@@ -128,7 +128,8 @@ def write_estimate_files(
     plotting.plot_instant(
         folder / "estimate.png", t_mid, contact, probe, probe_radius, result.shape, result.poses,
         guess_shape=result.guess.shape, guess_poses=guess_poses,
-        title=f"Estimate, {at} (G = {_fmt(summary.get('G_mm'))} mm)", shape_cov=cov,
+        title=f"Estimate, {at}" + ("" if summary.get("G_mm") is None  # no truth, no G
+                                    else f" (G = {_fmt(summary['G_mm'])} mm)"), shape_cov=cov,
         **common,
     )
     vs = "estimate (solid) vs truth (dashed)" if tv is not None else "estimate"
