@@ -3,7 +3,11 @@
 Times build and solve, and reports G, cost and IPOPT iterations for the motion model as hard
 constraints or soft penalties, the integrated or the paper's single-step prediction, and the
 Gauss-Newton or exact Hessian, all on the same simulated log in one run (compare ratios:
-absolute times drift on shared machines).
+absolute times drift on shared machines). Each row is one solve of that formulation with
+the other defaults: no recovery after an implausible solve (``estimation.recover``: it
+would restart the formulation from another start and hide what it does), the posterior
+covariance off (it runs after the solve and is no part of the comparison); an implausible
+or unconverged row is marked "exit 3".
 
     python benchmarks/estimator.py [--out results/estimator.md] [--max-iter 300]
 """
@@ -43,12 +47,13 @@ def main(argv: list[str] | None = None) -> int:
         problem = load_problem(args.problem, [
             f"estimation.motion={motion}", f"estimation.prediction={prediction}",
             f"estimation.hessian={hessian}", f"estimation.solver.max_iter={args.max_iter}",
+            "estimation.uncertainty.enabled=false", "estimation.recover=false",
         ])
         r = estimate(problem, log, truth)
-        build = r.build_s + r.solve.solver_build_s
         row = dict(motion=motion, prediction=prediction, hessian=hessian,
-                   G=r.metrics["G_mm"], cost=r.solve.f, it=r.solve.iterations,
-                   build=build, solve=r.solve.solve_s, status=r.solve.status)
+                   G=r.metrics["G_mm"], cost=r.solve.f, it=r.total_iterations,
+                   solves=len(r.stages) + 1, build=r.total_build_s, solve=r.total_solve_s,
+                   status=r.solve.status + ("" if r.solve.success else " (exit 3)"))
         rows.append(row)
         print(" ".join(f"{k}={v:.4g}" if isinstance(v, float) else f"{k}={v}"
                        for k, v in row.items()), file=sys.stderr, flush=True)
@@ -60,17 +65,20 @@ def main(argv: list[str] | None = None) -> int:
         f"Machine: {platform.processor() or platform.machine()}, Python "
         f"{platform.python_version()}, CasADi {casadi.__version__}, IPOPT with MUMPS.  ",
         "Times in seconds, measured in one run on a shared 2-core machine; the last column is "
-        "build + solve relative to the first row. Paper (MATLAB lsqnonlin): G = 7.1 mm, "
-        "about 1,900 s.",
+        "build + solve relative to the first row. Each row is one solve of the formulation "
+        "with the other defaults, no recovery after an implausible solve "
+        "(`estimation.recover=false`) and the posterior covariance off; exit 3: "
+        "implausible or not converged. Paper (MATLAB lsqnonlin): G = 7.1 mm, about 1,900 s.",
         "",
-        "| motion | prediction | Hessian | G (mm) | cost | iterations | build (s) | solve (s) "
-        "| build+solve / first row | IPOPT status |",
-        "|---|---|---|---:|---:|---:|---:|---:|---:|---|",
+        "| motion | prediction | Hessian | G (mm) | cost | solves | iterations | build (s) "
+        "| solve (s) | build+solve / first row | IPOPT status |",
+        "|---|---|---|---:|---:|---:|---:|---:|---:|---:|---|",
     ]
     for r in rows:
         lines.append(
             f"| {r['motion']} | {r['prediction']} | {r['hessian']} | {r['G']:.3f} | "
-            f"{r['cost']:.4g} | {r['it']} | {r['build']:.2f} | {r['solve']:.2f} | "
+            f"{r['cost']:.4g} | {r['solves']} | {r['it']} | {r['build']:.2f} | "
+            f"{r['solve']:.2f} | "
             f"{(r['build'] + r['solve']) / ref:.2f} | {r['status']} |"
         )
     text = "\n".join(lines) + "\n"
