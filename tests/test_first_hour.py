@@ -198,8 +198,9 @@ def test_a_long_simulation_reports_its_progress(tmp_path, capsys, monkeypatch):
 
 
 def test_a_log_without_truth_gets_figures_that_do_not_pretend_one(tmp_path, monkeypatch):
-    """The user's own log (no true_* columns): estimate.png's title has no "G = n/a", and
-    poses.png's axes say the band is about the estimate, not an error against a truth."""
+    """The user's own log (no true_* columns): estimate.png's title has no "G = n/a",
+    poses.png's axes say the band is about the estimate, not an error against a truth, and
+    the physics freed after the first solve lists each solve once."""
     import matplotlib.figure
 
     assert main(["simulate", str(ROOT / "problems" / "square.yaml"), "--out",
@@ -210,7 +211,7 @@ def test_a_log_without_truth_gets_figures_that_do_not_pretend_one(tmp_path, monk
         "\n".join(",".join(ln.split(",")[:7]) for ln in lines) + "\n")
     (tmp_path / "my.yaml").write_text(
         "name: mine\nprobe: {radius: 5.0}\nfriction: {mu_s: 0.25, mu_c: 0.25}\n"
-        "data: {log: my.csv}\nestimation: {subsample: 10, physics: {c: known, mu_c: known}}\n")
+        "data: {log: my.csv}\nestimation: {subsample: 10}\n")
     texts: dict[str, list[str]] = {}
     real_save = matplotlib.figure.Figure.savefig
 
@@ -226,3 +227,8 @@ def test_a_log_without_truth_gets_figures_that_do_not_pretend_one(tmp_path, monk
     assert est and "G =" not in est[0] and "n/a" not in est[0]
     assert "x about the estimate (mm)" in texts["poses.png"]
     assert not any(re.search(r"error \((mm|deg)\)", t) for t in texts["poses.png"])
+    # the physics estimated (a recorded log's default): each IPOPT solve recorded once,
+    # so the count the time is summed over is the count of solves run
+    stages = json.loads((tmp_path / "o" / "result.json").read_text())["stages"]
+    assert len(stages) >= 1
+    assert len({(st["iterations"], st["solve_s"]) for st in stages}) == len(stages)

@@ -498,7 +498,12 @@ class FreeC(Stage):
               sds: dict[str, tuple[float, float, float]]) -> tuple[Estimate, list[str]]:
         """The unidentified quantities held at their belief: re-solved from ``best``; the
         prior physics' solve where that holds every quantity and costs less."""
-        tried.append(("physics estimated, before the unidentified were held", best))
+        held = "physics estimated, before the unidentified were held"
+        same = [k for k, (_, e) in enumerate(tried) if e is best]  # one solve, one record
+        if same:
+            tried[same[0]] = (f"{tried[same[0]][0]}; {held}", best)
+        else:
+            tried.append((held, best))
         physics = _physics_as(requested, "free")["physics"]
         physics = replace(physics, **{q: "known" for q in weak})
         held = with_estimation(requested, physics=physics,
