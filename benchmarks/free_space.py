@@ -9,12 +9,12 @@ after the best constant frame offset (the gauge of mode PS is the estimated shap
 
 - problems/physics_<shape>.yaml (MuJoCo logs, results/physics.md), c estimated
   (``limit_surface: staged``): the triangle's control point past a sharp corner (G 7.5 mm);
-  the ellipse also at N = 32;
+  the ellipse also at N = 16 (its problem file has N = 32);
 - problems/<shape>.yaml (our simulator, noise-free): what the term costs where it has
   nothing to fix.
 
 Writes ``--out`` (default results/free_space.md). Usage: ``python benchmarks/free_space.py
-[--out FILE] [--quick]`` (``--quick``: no N = 32 ellipse). Units: mm, rad (tables: degrees
+[--out FILE] [--quick]`` (``--quick``: no N = 16 ellipse). Units: mm, rad (tables: degrees
 where named).
 """
 
@@ -40,7 +40,7 @@ CASES = (
     ("physics_triangle", ["estimation.limit_surface=staged"], 3),
     ("physics_hexagon", ["estimation.limit_surface=staged"], 3),
     ("physics_ellipse", ["estimation.limit_surface=staged"], 3),
-    ("physics_ellipse", ["estimation.limit_surface=staged", "estimation.control_points=32"], 2),
+    ("physics_ellipse", ["estimation.limit_surface=staged", "estimation.control_points=16"], 2),
     ("square", [], 2),
     ("triangle", [], 2),
     ("hexagon", [], 2),
@@ -93,12 +93,12 @@ def table(rows: list[tuple[str, str, dict]]) -> list[str]:
 def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     parser.add_argument("--out", type=Path, default=ROOT / "results" / "free_space.md")
-    parser.add_argument("--quick", action="store_true", help="no N = 32 ellipse")
+    parser.add_argument("--quick", action="store_true", help="no N = 16 ellipse")
     args = parser.parse_args(argv)
     t0 = time.perf_counter()
     rows = []
     for name, overrides, n_variants in CASES:
-        if args.quick and "estimation.control_points=32" in overrides:
+        if args.quick and "estimation.control_points=16" in overrides:
             continue
         for label, extra in VARIANTS[:n_variants]:
             r = run(name, [*overrides, *extra])
