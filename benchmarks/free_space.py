@@ -8,8 +8,8 @@ interpolated as the term does, no margin), iterations, build + solve time. Pose 
 after the best constant frame offset (the gauge of mode PS is the estimated shape's).
 
 - problems/physics_<shape>.yaml (MuJoCo logs, results/physics.md), c estimated
-  (``limit_surface: staged``): the triangle's control point past a sharp corner (G 7.5 mm);
-  the ellipse also at N = 16 (its problem file has N = 32);
+  (``limit_surface: staged``): the triangle's control point past a sharp corner (G 9.6 mm
+  without F); the ellipse also at N = 16 (its problem file has N = 32);
 - problems/<shape>.yaml (our simulator, noise-free): what the term costs where it has
   nothing to fix.
 
