@@ -102,7 +102,7 @@ def test_a_solve_reports_the_time_line_first_and_its_iterations(tmp_path, capsys
     lines = err.splitlines()
     first_stage = next(i for i, ln in enumerate(lines) if ln.startswith("stage 1 of"))
     assert any("time line:" in ln for ln in lines[:first_stage])
-    its = [ln for ln in lines if ln.strip().startswith("IPOPT iteration")]
+    its = [ln for ln in lines if ln.strip().startswith("stage 1 of 1 (main): IPOPT iteration")]
     assert len(its) >= 3
     assert re.search(r"cost [\d.e+-]+, constraint violation [\d.e+-]+ \(mm, rad\), G so far "
                      r"[\d.e+-]+ mm", its[-1])
@@ -111,6 +111,30 @@ def test_a_solve_reports_the_time_line_first_and_its_iterations(tmp_path, capsys
     assert "CasADi -" not in err
     r = json.loads((tmp_path / "o" / "result.json").read_text())
     assert r["iterations"] >= len(its) - 1
+
+
+def test_a_staged_solve_counts_its_solves_and_names_the_stage_of_each_line(
+        tmp_path, capsys, monkeypatch):
+    """Free c after the main solve: every IPOPT line says which stage it belongs to, and
+    the solves listed at the end are numbered 1..n with n the count the total is over."""
+    from tactile_nlp.estimate import solve_progress
+
+    monkeypatch.setattr(solve_progress, "EVERY_S", 0.0)
+    code = main(["solve", str(ROOT / "problems" / "square.yaml"), "--out", str(tmp_path / "o"),
+                 *SHORT, "--set", "estimation.limit_surface=staged"])
+    err = capsys.readouterr().err
+    assert code == 0
+    its = [ln.strip() for ln in err.splitlines() if "IPOPT iteration" in ln]
+    assert its and all(re.match(r"stage \d of 2 \((main|free c)\): IPOPT iteration", ln)
+                       for ln in its)
+    assert any(ln.startswith("stage 2 of 2 (free c)") for ln in its)
+    solves = re.findall(r"^solve (\d+) of (\d+)", err, flags=re.M)
+    n = int(solves[-1][1])
+    assert [int(i) for i, _ in solves] == list(range(1, n + 1)) and n >= 2
+    assert {int(m) for _, m in solves} == {n}
+    assert f"summed over the {n} solves" in err
+    r = json.loads((tmp_path / "o" / "result.json").read_text())
+    assert len(r["stages"]) == n - 1
 
 
 def test_an_outline_of_1024_vertices_is_accepted(tmp_path):
@@ -171,3 +195,40 @@ def test_a_long_simulation_reports_its_progress(tmp_path, capsys, monkeypatch):
     lines = [ln for ln in capsys.readouterr().err.splitlines() if "simulated" in ln and
              " of " in ln]
     assert lines and lines[0].strip().startswith("simulated 1 of 1,200 samples")
+
+
+def test_a_log_without_truth_gets_figures_that_do_not_pretend_one(tmp_path, monkeypatch):
+    """The user's own log (no true_* columns): estimate.png's title has no "G = n/a",
+    poses.png's axes say the band is about the estimate, not an error against a truth, and
+    the physics freed after the first solve lists each solve once."""
+    import matplotlib.figure
+
+    assert main(["simulate", str(ROOT / "problems" / "square.yaml"), "--out",
+                 str(tmp_path / "sim"), "--set", "data.simulate.steps=1500",
+                 "--set", "data.simulate.step_mm=0.4"]) == 0
+    lines = (tmp_path / "sim" / "contacts.csv").read_text().splitlines()
+    (tmp_path / "my.csv").write_text(
+        "\n".join(",".join(ln.split(",")[:7]) for ln in lines) + "\n")
+    (tmp_path / "my.yaml").write_text(
+        "name: mine\nprobe: {radius: 5.0}\nfriction: {mu_s: 0.25, mu_c: 0.25}\n"
+        "data: {log: my.csv}\nestimation: {subsample: 10}\n")
+    texts: dict[str, list[str]] = {}
+    real_save = matplotlib.figure.Figure.savefig
+
+    def save(fig, path, *a, **k):  # noqa: ANN001, ANN202
+        texts[Path(path).name] = ([fig._suptitle.get_text()] if fig._suptitle else []) + [
+            t for ax in fig.axes for t in (ax.get_title(), ax.get_ylabel())]
+        return real_save(fig, path, *a, **k)
+
+    monkeypatch.setattr(matplotlib.figure.Figure, "savefig", save)
+    code = main(["solve", str(tmp_path / "my.yaml"), "--out", str(tmp_path / "o")])
+    assert code == 0
+    est = [t for t in texts["estimate.png"] if t.startswith("Estimate")]
+    assert est and "G =" not in est[0] and "n/a" not in est[0]
+    assert "x about the estimate (mm)" in texts["poses.png"]
+    assert not any(re.search(r"error \((mm|deg)\)", t) for t in texts["poses.png"])
+    # the physics estimated (a recorded log's default): each IPOPT solve recorded once,
+    # so the count the time is summed over is the count of solves run
+    stages = json.loads((tmp_path / "o" / "result.json").read_text())["stages"]
+    assert len(stages) >= 1
+    assert len({(st["iterations"], st["solve_s"]) for st in stages}) == len(stages)
