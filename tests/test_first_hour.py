@@ -102,7 +102,7 @@ def test_a_solve_reports_the_time_line_first_and_its_iterations(tmp_path, capsys
     lines = err.splitlines()
     first_stage = next(i for i, ln in enumerate(lines) if ln.startswith("stage 1 of"))
     assert any("time line:" in ln for ln in lines[:first_stage])
-    its = [ln for ln in lines if ln.strip().startswith("stage 1 of 1 (main): IPOPT iteration")]
+    its = [ln for ln in lines if re.match(r"\s*stage 1 of \d+ \(main\): IPOPT iteration", ln)]
     assert len(its) >= 3
     assert re.search(r"cost [\d.e+-]+, constraint violation [\d.e+-]+ \(mm, rad\), G so far "
                      r"[\d.e+-]+ mm", its[-1])
@@ -110,7 +110,8 @@ def test_a_solve_reports_the_time_line_first_and_its_iterations(tmp_path, capsys
     assert len(counts) == 1
     assert "CasADi -" not in err
     r = json.loads((tmp_path / "o" / "result.json").read_text())
-    assert r["iterations"] >= len(its) - 1
+    starts = sum(1 for ln in its if "IPOPT iteration 0:" in ln)  # one a solve (a restart too)
+    assert starts >= 1 and r["iterations"] >= len(its) - starts
 
 
 def test_a_staged_solve_counts_its_solves_and_names_the_stage_of_each_line(
@@ -125,9 +126,9 @@ def test_a_staged_solve_counts_its_solves_and_names_the_stage_of_each_line(
     err = capsys.readouterr().err
     assert code == 0
     its = [ln.strip() for ln in err.splitlines() if "IPOPT iteration" in ln]
-    assert its and all(re.match(r"stage \d of 2 \((main|free c)\): IPOPT iteration", ln)
+    assert its and all(re.match(r"stage \d of 3 \((main|free c|spacing check)\): IPOPT iteration", ln)
                        for ln in its)
-    assert any(ln.startswith("stage 2 of 2 (free c)") for ln in its)
+    assert any(ln.startswith("stage 2 of 3 (free c)") for ln in its)
     solves = re.findall(r"^solve (\d+) of (\d+)", err, flags=re.M)
     n = int(solves[-1][1])
     assert [int(i) for i, _ in solves] == list(range(1, n + 1)) and n >= 2
