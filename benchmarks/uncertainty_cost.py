@@ -29,7 +29,7 @@ ROOT = Path(__file__).resolve().parents[1]
 CHILD = r"""
 import json, sys, time
 import numpy as np
-from tactile_nlp import uncertainty as U
+from tactile_nlp.posterior import uncertainty as U
 from tactile_nlp.estimate.pipeline import estimate, load_data
 from tactile_nlp.config.problem import load_problem
 from tactile_nlp.config.estimation_settings import UncertaintySpec

@@ -46,6 +46,7 @@ ROOT = Path(__file__).resolve().parents[1]
 VICON_MM, VICON_RAD = 0.5, float(np.deg2rad(0.5))
 POSE_Q = ("x", "y", "theta")
 QUANTITIES = ("x", "y", "theta", "edge point", "corner point")
+SKIPPED: list[str] = []  # pushes the truth-free import refuses (their reason)
 LEVELS = np.r_[0.05, np.arange(0.1, 0.91, 0.1), 0.95, 0.99]
 
 
@@ -107,9 +108,8 @@ def jobs_of(a: argparse.Namespace) -> list[tuple[str, str, list[str]]]:
 
 def import_pushes(a: argparse.Namespace) -> list[Path]:
     """The first --pushes pushes of each shape, imported with the defaults into --work."""
-    from real_physics import shared_dir
-
-    from tactile_nlp.data.mit_push import import_push
+    from tactile_nlp.bench.real_physics import shared_dir
+    from tactile_nlp.data.mit_push import MitPushError, import_push
     from tactile_nlp.output.import_files import write_import
 
     h5 = sorted((shared_dir() / "data" / "mit-push" / "h5").glob("*.h5"))
@@ -121,7 +121,11 @@ def import_pushes(a: argparse.Namespace) -> list[Path]:
         for f in files[:a.pushes]:
             folder = a.work / f.stem
             if not (folder / "problem.yaml").exists():
-                write_import(import_push(f), folder)
+                try:
+                    write_import(import_push(f), folder)
+                except MitPushError as e:  # e.g. a frozen force stream: no truth-free import
+                    SKIPPED.append(f"{f.name}: {str(e).split(': ', 2)[-1][:90]}")
+                    continue
             out.append(folder / "problem.yaml")
     return out
 

@@ -88,6 +88,12 @@ class Linearization:
         return knot, comp
 
 
+def _inner(a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    """sum_t a_t^T b_t of (T, k, p) and (T, k, q) stacks: one matrix product (einsum's
+    "tia,tib->ab" is many times slower on long stacks)."""
+    return a.reshape(-1, a.shape[-1]).T @ b.reshape(-1, b.shape[-1])
+
+
 # ------------------------------------------------------------------------------------------
 # Chains: the constraint rows on the poses, knot by knot
 # ------------------------------------------------------------------------------------------
@@ -150,7 +156,7 @@ def chain_rows(lin: Linearization) -> tuple[np.ndarray, np.ndarray]:
     rows, pivots = rr[last], cc[last]
     order = np.argsort(pivots, kind="stable")
     rows, pivots = rows[order], pivots[order]
-    if len(np.unique(pivots)) != len(pivots):
+    if len(pivots) and np.any(np.bincount(pivots) > 1):
         raise ValueError("the constraints on the poses do not form a chain (two rows end on "
                          "the same pose variable)")
     return rows, pivots
@@ -221,9 +227,10 @@ def arrow_basis(lin: Linearization, rows: np.ndarray) -> np.ndarray:
     the constraint rows other than ``rows`` (the chain's): they must touch no free pose."""
     is_pose = lin.pose_mask()
     arrow = np.flatnonzero(lin.free & ~is_pose)
-    other = np.setdiff1d(np.arange(lin.A.shape[0]), rows)
-    is_other = np.zeros(lin.A.shape[0], dtype=bool)
-    is_other[other] = True
+    is_chain = np.zeros(lin.A.shape[0], dtype=bool)
+    is_chain[rows] = True
+    is_other = ~is_chain
+    other = np.flatnonzero(is_other)
     A = lin.A
     keep = is_other[A.row] & lin.free[A.col]
     if np.any(is_pose[A.col[keep]]):
@@ -255,7 +262,9 @@ def tangent_space(lin: Linearization, max_dim: int | None = None) -> Tangent:
     alone (the centroid gauge); the pivots follow from the chain. ``max_dim``: refuse
     (ValueError) a larger tangent space."""
     rows, pivots = chain_rows(lin)
-    coordinates = np.setdiff1d(np.flatnonzero(lin.free & lin.pose_mask()), pivots)
+    is_coordinate = lin.free & lin.pose_mask()
+    is_coordinate[pivots] = False
+    coordinates = np.flatnonzero(is_coordinate)
     Za = arrow_basis(lin, rows)
     dim = len(coordinates) + Za.shape[1]
     if max_dim is not None and dim > max_dim:
@@ -396,8 +405,7 @@ class NullspaceCovariance:
         for k, N in enumerate(parts):
             Y = np.zeros_like(V)
             Y[ch.pivots] = sol[ch.knot, ch.comp][:, k * r:(k + 1) * r]
-            small = (np.einsum("tia,tib->ab", u[:, :, r:], Nu[k][:, :, r:]),
-                     np.einsum("tia,tib->ab", Nu[k][:, :, :r], u[:, :, r:]))
+            small = (_inner(u[:, :, r:], Nu[k][:, :, r:]), _inner(Nu[k][:, :, :r], u[:, :, r:]))
             out.append(cls(lin, tangent, K, W, N, V, Y, None, ch.covariance_blocks(N),
                            small=small))
         return out
@@ -574,7 +582,7 @@ class BandedCovariance:
         Hpa[fixed] = 0.0
         Sd, solve = block_tridiagonal_inverse(diag, off)
         Wm = solve(Hpa)  # H_pp^-1 H_pa
-        arrow_cov = np.linalg.inv(Za.T @ HZa - np.einsum("tia,tib->ab", Hpa, Wm))
+        arrow_cov = np.linalg.inv(Za.T @ HZa - _inner(Hpa, Wm))
         cross = -Wm @ arrow_cov
         pose_cov = Sd + congruence(Wm, arrow_cov)
         pose_cov = np.where(fixed[:, :, None] | fixed[:, None, :], 0.0, pose_cov)

@@ -166,7 +166,7 @@ def model_error_pct(lin: Linearization, template: NullspaceCovariance, rk: np.nd
         return 0.0
     on = rk >= 0
     Jp = _pose_rows(lin, rk)[on]
-    raw = float(np.einsum("mi,mij,mj->", Jp, template.chain_blocks[rk[on]], Jp))
+    raw = float(np.sum((Jp[:, None, :] @ template.chain_blocks[rk[on]])[:, 0, :] * Jp))
     fitted = float(np.trace(template.K @ (template.V.T @ template.Y)))
     denom = raw - fitted
     if denom <= 1e-12 * max(raw, 1e-300):
