@@ -2,8 +2,11 @@
 diagrams on every kind of data the project has.
 
 Data sets (each solve once with the defaults, then two covariances of the same solution:
-``plain``, white noise of the residuals' size, and ``robust``, the default: the block
-sandwich with the motion model's error estimated from the residuals):
+``plain``, white noise of the residuals' size, and ``robust``, the default: with hard
+motion the block sandwich and the motion model's error estimated from the residuals, with
+soft motion the residuals' long-run variance; with --bootstrap B, on the default job and
+the engine logs, a third: the spread of B re-solves of a moving-block bootstrap over the
+knots, ``tactile_nlp.estimate.bootstrap``, blocks as long as the robust covariance's):
 
 - *simulated*: problems/square.yaml with contact noise 0.5, 1 and 2 mm, --seeds seeds each;
 - *default job*: problems/square.yaml as it is (noiseless: the discretised model's mismatch
@@ -12,7 +15,9 @@ sandwich with the motion model's error estimated from the residuals):
   problems/physics_rough_<shape>.yaml (MuJoCo logs; true_* columns the engine's pose);
 - *real pushes*: the shared MIT pushes imported as ``tactile-nlp import mit-push`` does
   (mode P, soft motion, the first Vicon pose held), the first --pushes of each shape
-  (CPU is scarce); the Vicon as truth. Its own error (about 0.5 mm / 0.5 deg) is folded in
+  (CPU is scarce; pushes the truth-free import refuses, a frozen force stream, are left
+  out and listed); the Vicon as truth. Also reported in two halves, alternate pushes:
+  half B was held out while the soft-motion estimator was chosen. Its own error (about 0.5 mm / 0.5 deg) is folded in
   quadrature: z = error / sqrt(std^2 + vicon^2), the error of a difference of two
   independent estimates.
 
@@ -23,7 +28,8 @@ of a data set; k95 the factor the stds would need for 95.4 %. Reliability diagra
 claimed levels 5-99 %, the observed fraction inside the two-sided Gaussian interval.
 
 Usage: ``python benchmarks/uncertainty_robust.py [--seeds 5] [--pushes 2] [--jobs 2]
-[--out results/uncertainty_robust.md] [--figures docs/figures]``.
+[--bootstrap 0] [--only SETS] [--out results/uncertainty_robust.md] [--figures
+docs/figures]``.
 """
 
 from __future__ import annotations
@@ -63,13 +69,32 @@ def _z_real(res, truth, post) -> dict[str, np.ndarray]:
     return out
 
 
-def solve_case(job: tuple[str, str, list[str]]) -> dict:
-    """One solve, its plain and robust covariance: z-scores, times."""
+class _BootstrapPosterior:
+    """The bootstrap's spread in the shape of a posterior (what z_scores reads)."""
+
+    def __init__(self, bt, lin, n_points: int) -> None:  # noqa: ANN001
+        self.var = bt.pose_var(lin.poses)
+        self.shape = bt.shape_cov(n_points)
+
+    def pose_cov(self) -> np.ndarray:
+        T = len(self.var)
+        out = np.zeros((T, 3, 3))
+        out[:, range(3), range(3)] = self.var
+        return out
+
+    def shape_cov(self) -> np.ndarray:
+        return self.shape
+
+
+def solve_case(job: tuple) -> dict:
+    """One solve, its plain and robust covariance (and a moving-block bootstrap where asked):
+    z-scores, times."""
     from tactile_nlp.config.problem import load_problem
+    from tactile_nlp.estimate.bootstrap import moving_block_bootstrap
     from tactile_nlp.estimate.pipeline import estimate, load_data
     from tactile_nlp.posterior import uncertainty as U
 
-    kind, path, overrides = job
+    kind, path, overrides, replicates = job
     problem = load_problem(path, overrides + ["estimation.uncertainty.enabled=false"])
     log, truth, _ = load_data(problem)
     t0 = time.perf_counter()
@@ -90,19 +115,36 @@ def solve_case(job: tuple[str, str, list[str]]) -> dict:
             z = {k: v[np.isfinite(v)] for k, v in z.items()}
         out[method] = {"z": z, "block": post.block_knots,
                        "motion_pct": 100 * post.noise.motion_frac, "time_s": post.time_s}
+        if method == "robust":
+            lin = post.linearization
+    if replicates and "z" in out.get("robust", {}):
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore")
+            t0 = time.perf_counter()
+            bt = moving_block_bootstrap(res, problem.estimation.solver, replicates,
+                                        block=out["robust"]["block"])
+        z = z_scores(res, truth, _BootstrapPosterior(bt, lin, res.nlp.layout.n_points))[0]
+        out["bootstrap"] = {"z": {k: v[np.isfinite(v)] for k, v in z.items()},
+                            "block": bt.block, "motion_pct": 0.0,
+                            "time_s": time.perf_counter() - t0, "failed": bt.failed,
+                            "replicates": len(bt.replicates)}
     return out
 
 
 def jobs_of(a: argparse.Namespace) -> list[tuple[str, str, list[str]]]:
     """(data set, problem file, overrides) of every solve."""
     sq = str(ROOT / "problems" / "square.yaml")
+    B = a.bootstrap
     jobs = [("simulated", sq, [f"data.simulate.noise.contact_mm={c}",
-                               f"data.simulate.seed={s}"])
+                               f"data.simulate.seed={s}"], 0)
             for c in (0.5, 1.0, 2.0) for s in range(a.seeds)]
-    jobs.append(("default job", sq, []))
+    jobs.append(("default job", sq, [], B))
     for p in sorted((ROOT / "problems").glob("physics_*.yaml")):
-        jobs.append(("engine rough" if "rough" in p.stem else "engine clean", str(p), []))
-    jobs += [("real pushes", str(p), []) for p in import_pushes(a)]
+        jobs.append(("engine rough" if "rough" in p.stem else "engine clean", str(p), [], B))
+    if a.pushes:
+        jobs += [("real pushes", str(p), [], 0) for p in import_pushes(a)]
+    if a.only:
+        jobs = [j for j in jobs if j[0] in a.only.split(",") or Path(j[1]).stem in a.only]
     return jobs
 
 
@@ -152,8 +194,9 @@ def figure(name: str, by_method: dict[str, dict[str, np.ndarray]], out: Path) ->
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
-    fig, axes = plt.subplots(1, 2, figsize=(9, 4.2), sharey=True)
-    for ax, method in zip(axes, ("plain", "robust")):
+    methods = list(by_method)
+    fig, axes = plt.subplots(1, len(methods), figsize=(4.5 * len(methods), 4.2), sharey=True)
+    for ax, method in zip(np.atleast_1d(axes), methods):
         ax.plot([0, 1], [0, 1], "k:", lw=1, label="calibrated")
         ax.axhspan(0.80, 0.98, xmin=0.9, xmax=1.0, color="g", alpha=0.15)
         for q, z in by_method[method].items():
@@ -163,8 +206,9 @@ def figure(name: str, by_method: dict[str, dict[str, np.ndarray]], out: Path) ->
         ax.set_xlim(0, 1)
         ax.set_ylim(0, 1.02)
         ax.grid(alpha=0.3)
+    axes = np.atleast_1d(axes)
     axes[0].set_ylabel("observed coverage")
-    axes[1].legend(fontsize=7, loc="upper left")
+    axes[-1].legend(fontsize=7, loc="upper left")
     fig.tight_layout()
     out.mkdir(parents=True, exist_ok=True)
     path = out / f"reliability_{name.replace(' ', '_')}.png"
@@ -180,12 +224,17 @@ def _cell(z: np.ndarray | None) -> str:
 
 
 def report(a: argparse.Namespace, jobs: list, results: list, wall: float) -> list[str]:
-    kinds = list(dict.fromkeys(k for k, _, _ in jobs))
-    by_kind = {k: [r for (kk, _, _), r in zip(jobs, results) if kk == k] for k in kinds}
+    kinds = list(dict.fromkeys(j[0] for j in jobs))
+    by_kind = {k: [r for j, r in zip(jobs, results) if j[0] == k] for k in kinds}
+    real = by_kind.get("real pushes", [])
+    if real:  # two halves (alternate pushes): the second is held out (docs/uncertainty.md)
+        by_kind["real pushes, half A"], by_kind["real pushes, half B (held out)"] = (
+            real[0::2], real[1::2])
+        kinds += ["real pushes, half A", "real pushes, half B (held out)"]
     lines = ["# Plain and robust covariance on data where the model is wrong", "",
              f"Command: `python benchmarks/uncertainty_robust.py --seeds {a.seeds} --pushes "
-             f"{a.pushes} --jobs {a.jobs}` ({wall / 60:.0f} min on a shared "
-             f"{os.cpu_count()}-core machine). Every number below comes from it.", "",
+             f"{a.pushes} --jobs {a.jobs} --bootstrap {a.bootstrap}` ({wall / 60:.0f} min on a "
+             f"shared {os.cpu_count()}-core machine). Every number below comes from it.", "",
              __doc__.split("\n\n", 1)[1].split("Usage:")[0].strip(), "",
              "Cells: **% within 2 sigma** (k95), pooled; target 80-98 %.", "",
              "| data set | solves | covariance | " + " | ".join(QUANTITIES)
@@ -194,19 +243,31 @@ def report(a: argparse.Namespace, jobs: list, results: list, wall: float) -> lis
     figs = []
     for k in kinds:
         runs = by_kind[k]
-        pm = {m: pooled(runs, m) for m in ("plain", "robust")}
-        for m in ("plain", "robust"):
+        methods = [m for m in ("plain", "robust", "bootstrap")
+                   if any("z" in r.get(m, {}) for r in runs)]
+        pm = {m: pooled(runs, m) for m in methods}
+        for m in methods:
             ok = [r[m] for r in runs if "z" in r.get(m, {})]
             blk = np.median([o["block"] for o in ok]) if ok else float("nan")
             mp = np.median([o["motion_pct"] for o in ok]) if ok else float("nan")
-            lines.append(f"| {k} | {len(runs)} | {m} | "
+            label = m if m != "bootstrap" else f"bootstrap ({ok[0]['replicates']}+)"
+            lines.append(f"| {k} | {len(ok)} | {label} | "
                          + " | ".join(_cell(pm[m].get(q)) for q in QUANTITIES)
                          + f" | {blk:.0f} | {mp:.2f} |")
-        figs.append(figure(k, pm, a.figures))
+        if not k.startswith("real pushes,"):
+            figs.append(figure(k, pm, a.figures))
     fails = sum(not r["success"] for r in results)
     errs = sum("error" in r.get("robust", {}) for r in results)
     lines += ["", f"Solves not converged (last iterate kept): {fails}; covariance not "
               f"computed: {errs}.", ""]
+    bts = [r["bootstrap"] for r in results if "bootstrap" in r]
+    if bts:
+        lines += [f"Bootstrap: {len(bts)} logs, {sum(b['replicates'] for b in bts)} converged "
+                  f"replicates, {sum(b['failed'] for b in bts)} not converged (left out); "
+                  f"median {np.median([b['time_s'] for b in bts]):.0f} s a log.", ""]
+    if SKIPPED:
+        lines += [f"Pushes the truth-free import refuses ({len(SKIPPED)}, left out):", ""]
+        lines += [f"- {s}" for s in SKIPPED] + [""]
     t = np.array([(r["robust"]["time_s"], r["solve_s"]) for r in results
                   if "z" in r.get("robust", {})])
     if len(t):
@@ -222,9 +283,12 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--seeds", type=int, default=5)
     ap.add_argument("--pushes", type=int, default=2)
     ap.add_argument("--jobs", type=int, default=2)
+    ap.add_argument("--bootstrap", type=int, default=0,
+                    help="moving-block bootstrap replicates on the default job and engine logs")
     ap.add_argument("--work", type=Path, default=ROOT / "out" / "uncertainty_robust")
     ap.add_argument("--out", type=Path, default=ROOT / "results" / "uncertainty_robust.md")
     ap.add_argument("--figures", type=Path, default=ROOT / "docs" / "figures")
+    ap.add_argument("--only", default="", help="comma-separated data sets or problem stems")
     ap.add_argument("--cache", type=Path, default=None, help="pickle of the solves")
     a = ap.parse_args(argv)
     t0 = time.perf_counter()

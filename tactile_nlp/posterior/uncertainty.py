@@ -344,7 +344,15 @@ def _nullspace(nlp: TactileNLP, lin: Linearization, tangent: Any, x: np.ndarray,
     t_robust = time.perf_counter()
     block, motion_source = 1, "none" if spec.motion_pct is None else "settings"
     post_drift = None
-    if robust:
+    long_run = robust and tangent.chain is None
+    if long_run:
+        # soft motion: every pose is a coordinate of its own, whose score sums to zero over
+        # the rows of its two knots at the solution; a block holding both has no spread, so
+        # the block meat of a local coordinate shrinks as the blocks grow (it falls below
+        # the plain one on the real pushes). The residuals' long-run variance instead.
+        lr, block = _long_run(lin, s2, given)
+        meat = sum(lr[g] * (JZ[s].T @ JZ[s]) for g, s in lin.groups.items())
+    elif robust:
         rk = RP.knots_of_rows(lin)
         meat, block = RP.hac_meat(lin, JZ, s2, rk)
     else:
@@ -380,7 +388,7 @@ def _nullspace(nlp: TactileNLP, lin: Linearization, tangent: Any, x: np.ndarray,
     post.phases = {"robust meat": t0 - t_robust, "motion noise": t1 - t0,
                    "chain noise": time.perf_counter() - t1}
     post.warnings += list(dict.fromkeys(warn))
-    post.estimator = "sandwich" if robust else "plain"
+    post.estimator = "long-run" if long_run else "sandwich" if robust else "plain"
     post.block_knots, post.motion_source = block, motion_source
     post.motion_drift = post_drift
     return post
