@@ -17,9 +17,9 @@ knots, ``tactile_nlp.estimate.bootstrap``, blocks as long as the robust covarian
   (mode P, soft motion, the first Vicon pose held), the first --pushes of each shape
   (CPU is scarce; pushes the truth-free import refuses, a frozen force stream, are left
   out and listed); the Vicon as truth. Also reported in two halves, alternate pushes:
-  half B was held out while the soft-motion estimator was chosen. Its own error (about 0.5 mm / 0.5 deg) is folded in
-  quadrature: z = error / sqrt(std^2 + vicon^2), the error of a difference of two
-  independent estimates.
+  half B was held out while the soft-motion estimator was chosen. The Vicon's own error
+  (about 0.5 mm / 0.5 deg) is folded in quadrature: z = error / sqrt(std^2 + vicon^2), the
+  error of a difference of two independent estimates.
 
 Quantities: x, y, theta at every knot whose std is not zero (a held first pose has none),
 each control point's offset along the outline normal (edge and corner points apart, as in

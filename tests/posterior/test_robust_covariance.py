@@ -163,3 +163,25 @@ def test_the_mixture_of_noise_parts_equals_one_build(square_yaml, tiny_overrides
     idx = np.r_[0, 3, cov.lin.poses[5]]
     np.testing.assert_allclose(cov.block(idx), ref.block(idx),
                                atol=1e-9 * np.max(np.abs(ref.block(idx))))
+
+
+def test_soft_motion_robust_is_the_long_run_variance_never_narrower(square_yaml,
+                                                                     tiny_overrides):
+    """With soft motion every pose is a coordinate of its own, whose score sums to zero over
+    its two knots: a block sandwich would shrink with its blocks. The robust covariance is
+    the residuals' long-run variance there, never narrower than the plain one."""
+    from tactile_nlp.config.problem import load_problem
+    from tactile_nlp.estimate.pipeline import estimate, load_data
+    from tactile_nlp.posterior import uncertainty as U
+
+    pr = load_problem(square_yaml, tiny_overrides + ["estimation.motion=soft",
+                                                     "data.simulate.noise.contact_mm=1.0",
+                                                     "estimation.uncertainty.enabled=false"])
+    res = estimate(pr, *load_data(pr)[:2])
+    plain, robust = (U.posterior(res.nlp, res.solve.x, res.p, res.lbx, res.ubx, None, m)
+                     for m in ("plain", "robust"))
+    assert robust.estimator == "long-run" and robust.block_knots >= 1
+    vp, vr = (np.diagonal(p.pose_cov(), axis1=1, axis2=2) for p in (plain, robust))
+    assert np.all(vr >= vp * (1 - 1e-9)), np.min(vr[vp > 0] / vp[vp > 0])
+    sp, sr = (np.trace(p.shape_cov(), axis1=1, axis2=2) for p in (plain, robust))
+    assert np.all(sr >= sp * (1 - 1e-9))
