@@ -293,14 +293,18 @@ def main(argv: list[str] | None = None) -> int:
     a = ap.parse_args(argv)
     t0 = time.perf_counter()
     if a.cache is not None and a.cache.exists():
-        jobs, results, wall = pickle.loads(a.cache.read_bytes())
+        jobs, results, wall, *skipped = pickle.loads(a.cache.read_bytes())
+        if skipped:
+            SKIPPED.extend(skipped[0])
+        elif a.pushes:
+            import_pushes(a)  # the refused pushes' reasons again
     else:
         jobs = jobs_of(a)
         with ProcessPoolExecutor(max_workers=a.jobs) as pool:
             results = list(pool.map(solve_case, jobs, chunksize=1))
         wall = time.perf_counter() - t0
         if a.cache is not None:
-            a.cache.write_bytes(pickle.dumps((jobs, results, wall)))
+            a.cache.write_bytes(pickle.dumps((jobs, results, wall, SKIPPED)))
     a.out.parent.mkdir(parents=True, exist_ok=True)
     a.out.write_text("\n".join(report(a, jobs, results, wall)) + "\n")
     print(a.out)
