@@ -13,7 +13,10 @@ serially correlated errors) and solves the same NLP again from the estimate:
   resampled knot's G, renormalised, in the world frame of its own pose.
 
 Blocks of ``block`` knots (default: the robust covariance's ``block_knots``) start at
-uniform knots, ceil(T / block) of them, laid end to end. The spread of the replicates'
+uniform knots, ceil(T / block) of them, laid end to end. ``kind="wild"`` keeps each knot's
+own residual and multiplies it by one standard normal factor per block (a block wild
+bootstrap): the residuals at the corners are larger than on the edges, and a resample
+moves them onto an edge. The spread of the replicates'
 estimates is the bootstrap covariance: nonlinear (the softmin's association at a corner,
 the kinks of stick and slide are solved, not linearised), but, like the block sandwich, of
 the data's errors only: the raw steps that drive the motion model are kept as logged, so a
