@@ -166,7 +166,7 @@ def import_pushes(a: argparse.Namespace) -> list[Path]:
                 try:
                     write_import(import_push(f), folder)
                 except MitPushError as e:  # e.g. a frozen force stream: no truth-free import
-                    SKIPPED.append(f"{f.name}: {str(e).split(': ', 2)[-1][:90]}")
+                    SKIPPED.append(f"{f.name}: {str(e).split(': ', 2)[-1].split(': ')[0]}")
                     continue
             out.append(folder / "problem.yaml")
     return out
@@ -250,7 +250,7 @@ def report(a: argparse.Namespace, jobs: list, results: list, wall: float) -> lis
             ok = [r[m] for r in runs if "z" in r.get(m, {})]
             blk = np.median([o["block"] for o in ok]) if ok else float("nan")
             mp = np.median([o["motion_pct"] for o in ok]) if ok else float("nan")
-            label = m if m != "bootstrap" else f"bootstrap ({ok[0]['replicates']}+)"
+            label = m
             lines.append(f"| {k} | {len(ok)} | {label} | "
                          + " | ".join(_cell(pm[m].get(q)) for q in QUANTITIES)
                          + f" | {blk:.0f} | {mp:.2f} |")
