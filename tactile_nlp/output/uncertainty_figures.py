@@ -132,7 +132,8 @@ def band_caption(unc: Any) -> str:
     or white), and the motion model's error the data showed (docs/uncertainty.md)."""
     est = getattr(unc, "estimator", "plain")
     parts = [f"errors correlated over {unc.block_knots} knots" if est == "sandwich"
-             else "white-noise errors" if est == "plain" else est]
+             else f"errors correlated over {unc.block_knots} knots (long-run variance)"
+             if est == "long-run" else "white-noise errors" if est == "plain" else est]
     drift = getattr(unc, "motion_drift_pct", None)
     if drift is not None and any(drift):
         parts.append("motion model biased by " + "/".join(f"{d:+.1f}" for d in drift)

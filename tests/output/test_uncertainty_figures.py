@@ -120,3 +120,14 @@ def test_an_unidentified_corner_is_capped(square):
             assert np.linalg.norm(xy[1] - xy[0]) <= 20.0 + 1e-9
     finally:
         plt.close(fig)
+
+
+def test_the_caption_names_the_long_run_variance():
+    """Soft motion's robust bands (the residuals' long-run variance) say so in the caption."""
+    from types import SimpleNamespace
+
+    from tactile_nlp.output.uncertainty_figures import band_caption
+
+    unc = SimpleNamespace(estimator="long-run", block_knots=7, motion_drift_pct=None,
+                          propagated_noise={"motion_pct": 0.0}, motion_pct_source="none")
+    assert band_caption(unc) == "bands: errors correlated over 7 knots (long-run variance)"
