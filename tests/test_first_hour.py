@@ -126,8 +126,8 @@ def test_a_staged_solve_counts_its_solves_and_names_the_stage_of_each_line(
     err = capsys.readouterr().err
     assert code == 0
     its = [ln.strip() for ln in err.splitlines() if "IPOPT iteration" in ln]
-    assert its and all(re.match(r"stage \d of 3 \((main|free c|spacing check)\): IPOPT iteration", ln)
-                       for ln in its)
+    line = re.compile(r"stage \d of 3 \((main|free c|spacing check)\): IPOPT iteration")
+    assert its and all(line.match(ln) for ln in its)
     assert any(ln.startswith("stage 2 of 3 (free c)") for ln in its)
     solves = re.findall(r"^solve (\d+) of (\d+)", err, flags=re.M)
     n = int(solves[-1][1])

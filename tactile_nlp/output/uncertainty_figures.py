@@ -134,6 +134,8 @@ def band_caption(unc: Any) -> str:
     est = getattr(unc, "estimator", "plain")
     base = ("band: 2 standard deviations, counting errors that persist over "
             f"{unc.block_knots} knots" if est == "sandwich"
+            else "band: 2 standard deviations, counting errors that persist over "
+            f"{unc.block_knots} knots (the residuals' long-run variance)" if est == "long-run"
             else "band: 2 standard deviations for white sensor noise" if est == "plain"
             else f"band: 2 standard deviations ({est} covariance)")
     extra = []

@@ -140,3 +140,15 @@ def test_the_band_caption_says_what_the_band_holds_in_plain_words():
                             propagated_noise={}, motion_pct_source="none")
     assert band_caption(plain) == ("band: 2 standard deviations for white sensor noise; the "
                                    "motion model taken as exact")
+
+
+def test_the_caption_names_the_long_run_variance():
+    """Soft motion's robust bands (the residuals' long-run variance) say so in the caption."""
+    from types import SimpleNamespace
+
+    from tactile_nlp.output.uncertainty_figures import band_caption
+
+    unc = SimpleNamespace(estimator="long-run", block_knots=7, motion_drift_pct=None,
+                          propagated_noise={"motion_pct": 0.0}, motion_pct_source="none")
+    assert band_caption(unc) == ("band: 2 standard deviations, counting errors that persist "
+                                 "over 7 knots (the residuals' long-run variance)")
