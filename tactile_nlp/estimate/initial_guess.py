@@ -191,8 +191,8 @@ def _signature_period(contact: np.ndarray, phi: np.ndarray) -> tuple[float, str]
     2 pi +- pi/2, is taken if it is clear; otherwise (a disk) P0 is returned.
     """
     T = len(phi)
-    total = phi[-1] - phi[0]
-    p0 = TWO_PI * (T - 1) / total if abs(total) > 1e-9 else float(T)
+    total = abs(phi[-1] - phi[0])  # either sense: a clockwise probe turns the normal back
+    p0 = TWO_PI * (T - 1) / total if total > 1e-9 else float(T)
     p0 = float(np.clip(p0, 2.0, T - 1))
     if p0 > T / 1.5:  # under 1.5 revolutions: no room for an autocorrelation
         return p0, "normals"

@@ -166,3 +166,17 @@ def test_short_input_raises():
     with pytest.raises(ValueError, match="at least"):
         paper_guess(np.zeros((10, 2)), np.tile([1.0, 0.0], (10, 1)), 8, 30.0)
 
+
+
+@pytest.mark.parametrize("revs", [1.0, 4.0])
+def test_clockwise_following_gets_the_same_period(revs):
+    """A smooth outline followed clockwise (the mirror image of a counter-clockwise log):
+    its normals turn back, and the period must not come out negative (it did, clipped to
+    2 knots, and the batch estimate of a clockwise log diverged)."""
+    probe, contact, normal, poses = synthetic_log(regular_polygon(64, 50.0), revs=revs)
+    ccw = paper_guess(contact, normal, 8, 30.0)
+    mirror = np.array([-1.0, 1.0])
+    cw = paper_guess(contact * mirror, normal * mirror, 8, 30.0)
+    assert 0.6 * 400 / revs < ccw.period < 1.1 * 400 / revs  # not clipped to 2 knots
+    assert cw.period == pytest.approx(ccw.period, rel=1e-9)
+    assert cw.dtheta_per_rev == pytest.approx(-ccw.dtheta_per_rev, abs=1e-9)
