@@ -19,7 +19,8 @@ from tactile_nlp.commands.common import (
 )
 from tactile_nlp.commands.common import log as say
 
-EXPLORE_FILES = ("contacts.csv", "exploration.csv", "exploration.png", "path.png")
+EXPLORE_FILES = ("contacts.csv", "exploration.csv", "exploration.png", "path.png",
+                 "animation.gif", "animation.mp4")
 CSV_COLUMNS = ("decision", "travel_mm", "G_mm", "shape_std_mm", "action", "decide_ms",
                "estimate_s", "rows", "converged")
 
@@ -58,7 +59,11 @@ def cmd_explore(args: argparse.Namespace) -> int:
     from tactile_nlp.explore.loop import run
     from tactile_nlp.explore.policies import make_policy
     from tactile_nlp.explore.state import Workspace
-    from tactile_nlp.output.explore_figures import path_figure, progress_figure
+    from tactile_nlp.output.explore_figures import (
+        exploration_animation,
+        path_figure,
+        progress_figure,
+    )
     from tactile_nlp.output.report import write_estimate_files
 
     t0 = time.perf_counter()
@@ -70,7 +75,7 @@ def cmd_explore(args: argparse.Namespace) -> int:
     check_output_dir(args.out)
     box = args.box
     ws = Workspace(lo=(box[0], box[1]), hi=(box[2], box[3]))
-    senses = (1, -1) if args.both_senses else (1,)
+    senses = (1,) if args.ccw_only else (1, -1)
     policy = make_policy(args.policy, seed=args.seed, follow_mm=args.follow_mm, senses=senses)
     say(f"{problem.name}: exploring with policy {args.policy}, budget {args.budget_mm} mm ...")
 
@@ -96,6 +101,10 @@ def cmd_explore(args: argparse.Namespace) -> int:
         progress_figure(out.decisions, stage / "exploration.png", title)
         path_figure(log, out.sim.vertices, result.shape, result.poses[-1],
                     stage / "path.png", title)
+        movie = None if args.no_animation else exploration_animation(
+            log, out.sim.vertices, out.decisions, stage / "animation", title)
+        if movie is None and not args.no_animation:
+            say("no animation: neither pillow nor ffmpeg is installed for matplotlib")
         write_estimate_files(stage, info, result, log, truth,
                              problem.estimator_probe_radius(), plots=False)
     ms = np.array([d.decide_ms for d in out.decisions])
@@ -106,7 +115,8 @@ def cmd_explore(args: argparse.Namespace) -> int:
     for w in out.warnings:
         say(f"WARNING: {w}")
     for name in ("result.json", "poses.csv", *EXPLORE_FILES):
-        print(args.out / name)
+        if (args.out / name).exists():
+            print(args.out / name)
     return EXIT_OK if result.solve.success else EXIT_NOT_CONVERGED
 
 
@@ -119,16 +129,18 @@ def register(subparsers: Any) -> None:
         "estimate and its posterior, until the probe has travelled --budget-mm. Writes "
         "OUT/contacts.csv (usable by solve), OUT/result.json (a batch solve of the whole "
         "log), OUT/exploration.csv (one row per decision), OUT/exploration.png and "
-        "OUT/path.png.")
+        "OUT/path.png and OUT/animation.gif (.mp4 without pillow, with ffmpeg).")
     add_problem_args(p)
     p.add_argument("--policy", choices=("contour", "random", "info"), default="info",
                    help="contour: follow the contour; random: random approaches; info: the "
                    "largest expected information gain per mm (default info)")
     p.add_argument("--budget-mm", type=float, required=True, help="probe travel, mm")
     p.add_argument("--seed", type=int, default=0, help="seed of the random policy")
-    p.add_argument("--both-senses", action="store_true",
-                   help="random and info may follow clockwise too (default: "
-                   "counter-clockwise only; the batch estimator fails on clockwise logs)")
+    p.add_argument("--ccw-only", action="store_true",
+                   help="random and info follow counter-clockwise only (default: either "
+                   "sense)")
+    p.add_argument("--no-animation", action="store_true",
+                   help="do not write OUT/animation.gif (or .mp4)")
     p.add_argument("--follow-mm", type=float, default=40.0,
                    help="contour following per planned action, mm (default 40)")
     p.add_argument("--step-mm", type=float, default=1.0, help="probe step, mm (default 1)")

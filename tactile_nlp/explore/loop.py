@@ -48,6 +48,8 @@ class Decision:
     estimate_s: float
     rows: int
     converged: bool  # False: not converged (used if finite) or an earlier estimate kept
+    shape: np.ndarray | None = None  # (N, 2) the estimate the next decision steers by
+    pose: np.ndarray | None = None  # (3,) its pose (world, mm, rad)
 
 
 @dataclass
@@ -191,7 +193,9 @@ def run(problem: Problem, policy: MacroPolicy, budget_mm: float, step_mm: float 
             state = informed(state, sim, rows, knot_mm)
         g = est.metrics.get("G_mm") if est is not None else None
         d = Decision(k, sim.travel_mm, g, state.shape_std_mm(), describe(action), decide_ms,
-                     time.perf_counter() - t1, rows, est is not None and why is None)
+                     time.perf_counter() - t1, rows, est is not None and why is None,
+                     np.asarray(state.shape, dtype=float).copy(),
+                     np.asarray(state.pose, dtype=float).copy())
         out.decisions.append(d)
         if progress is not None:
             progress(d)

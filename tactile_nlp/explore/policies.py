@@ -67,9 +67,8 @@ class MacroPolicy:
     follow_mm: float = 40.0  # contour following per macro, mm
     standoff_mm: float = 10.0  # approach starts this far out along the normal
     predict_step_mm: float = 2.0  # step of the safety prediction, mm
-    # senses of contour following the policy may choose: counter-clockwise only by default,
-    # since the batch estimator fails on clockwise logs (docs/exploration.md, *Limits*)
-    senses: tuple[int, ...] = (1,)
+    # senses of contour following the policy may choose (+1 counter-clockwise, -1 clockwise)
+    senses: tuple[int, ...] = (1, -1)
     name: str = "macro"
     queue: list[Action] = field(default_factory=list)
     rejected: int = 0  # macros the safety rule turned down
@@ -221,7 +220,7 @@ class InfoPolicy(MacroPolicy):
 
 
 def make_policy(name: str, seed: int = 0, follow_mm: float = 40.0,
-                senses: tuple[int, ...] = (1,)) -> MacroPolicy:
+                senses: tuple[int, ...] = (1, -1)) -> MacroPolicy:
     """A policy by name: contour | random | info; ``senses`` of following they may choose."""
     if name == "contour":
         return ContourPolicy(follow_mm=follow_mm)

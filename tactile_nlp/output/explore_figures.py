@@ -1,5 +1,6 @@
 """The figures of an exploration: G and the posterior shape band against probe travel,
-and the probe's path with the true and the estimated outline."""
+the probe's path with the true and the estimated outline, and an animation of the probe,
+the object and the estimate."""
 
 from __future__ import annotations
 
@@ -48,3 +49,86 @@ def path_figure(log: Any, true_vertices: np.ndarray, shape: np.ndarray | None,
     ax.set_title(title)
     ax.legend(fontsize=8, loc="upper right")
     return save_figure(fig, path)
+
+
+def animation_writer() -> tuple[Any, str] | None:
+    """The writer an animation can use: (PillowWriter, ".gif") when pillow is installed,
+    else (FFMpegWriter, ".mp4") when ffmpeg is; None when neither is."""
+    from matplotlib import animation
+
+    try:
+        import PIL  # noqa: F401
+        return animation.PillowWriter(fps=10), ".gif"
+    except ImportError:
+        pass
+    if animation.writers.is_available("ffmpeg"):
+        return animation.FFMpegWriter(fps=10), ".mp4"
+    return None
+
+
+def exploration_animation(log: Any, true_vertices: np.ndarray, decisions: list[Any],
+                          stem: Path, title: str, max_frames: int = 120) -> Path | None:
+    """An animation of the probe (its disc and its path so far), the true object at its
+    true pose and the estimate the policy steered by at that moment (at its pose), written
+    as ``stem`` + .gif (pillow) or .mp4 (ffmpeg); None when neither writer is installed."""
+    from matplotlib import animation
+
+    from tactile_nlp.model.geometry import to_world
+
+    found = animation_writer()
+    if found is None:
+        return None
+    writer, suffix = found
+    p, poses = log.probe, log.true_pose
+    ends = np.cumsum([d.rows for d in decisions])  # the row each decision's action ended on
+    frames = np.unique(np.linspace(0, len(p) - 1, min(max_frames, len(p))).astype(int))
+    tv = np.asarray(true_vertices, dtype=float)
+    pad = 20.0
+    allv = np.vstack([to_world(tv, q) for q in poses[:: max(1, len(poses) // 50)]] + [p])
+    lo, hi = allv.min(axis=0) - pad, allv.max(axis=0) + pad
+    fig, ax = plt.subplots(figsize=(5.5, 5.5))
+    ax.set_xlim(lo[0], hi[0])
+    ax.set_ylim(lo[1], hi[1])
+    ax.set_aspect("equal")
+    ax.set_xlabel("x, mm")
+    ax.set_ylabel("y, mm")
+    (true_line,) = ax.plot([], [], "-", color=TRUE_COLOR, label="true object")
+    (est_line,) = ax.plot([], [], "--", color=EST_COLOR, label="estimate")
+    (trail,) = ax.plot([], [], "-", color=PROBE_COLOR, lw=0.6, alpha=0.6, label="probe path")
+    disc = plt.Circle((p[0, 0], p[0, 1]), _probe_radius(log), color=PROBE_COLOR, alpha=0.5)
+    ax.add_patch(disc)
+    text = ax.set_title(title)
+    ax.legend(fontsize=8, loc="upper right")
+
+    def draw(i: int) -> tuple:
+        v = to_world(tv, poses[i])
+        true_line.set_data(*np.vstack([v, v[:1]]).T)
+        k = int(np.searchsorted(ends, i, side="right")) - 1  # the last decision done by row i
+        d = decisions[k] if k >= 0 else None
+        if d is not None and d.shape is not None:
+            e = to_world(np.asarray(d.shape, dtype=float), np.asarray(d.pose, dtype=float))
+            est_line.set_data(*np.vstack([e, e[:1]]).T)
+        else:
+            est_line.set_data([], [])
+        trail.set_data(p[: i + 1, 0], p[: i + 1, 1])
+        disc.center = (p[i, 0], p[i, 1])
+        g = "" if d is None or d.G_mm is None else f", G {d.G_mm:.2f} mm"
+        text.set_text(f"{title}: travel {_travel(p, i):.0f} mm{g}")
+        return true_line, est_line, trail, disc, text
+
+    anim = animation.FuncAnimation(fig, draw, frames=frames, blit=False)
+    out = Path(str(stem) + suffix)
+    anim.save(out, writer=writer)
+    plt.close(fig)
+    return out
+
+
+def _travel(probe: np.ndarray, i: int) -> float:
+    """Probe travel (mm) to row i."""
+    return float(np.sum(np.hypot(*np.diff(probe[: i + 1], axis=0).T))) if i else 0.0
+
+
+def _probe_radius(log: Any) -> float:
+    """The probe radius seen in the log: the median probe-contact distance (mm)."""
+    d = np.hypot(*(log.probe - log.contact)[log.in_contact].T)
+    return float(np.median(d)) if len(d) else 5.0

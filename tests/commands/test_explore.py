@@ -11,6 +11,7 @@ import numpy as np
 from tactile_nlp.cli import main
 from tactile_nlp.commands.common import EXIT_BAD_INPUT
 from tactile_nlp.data.contact_log import load_csv
+from tactile_nlp.output.explore_figures import animation_writer
 
 
 def test_explore_writes_the_log_the_record_and_one_row_per_decision(square_yaml, tmp_path):
@@ -22,6 +23,15 @@ def test_explore_writes_the_log_the_record_and_one_row_per_decision(square_yaml,
     for name in ("contacts.csv", "result.json", "poses.csv", "exploration.csv",
                  "exploration.png", "path.png"):
         assert (out / name).stat().st_size > 0, name
+    found = animation_writer()
+    if found is not None:  # pillow: a GIF; ffmpeg: an MP4 (neither: none, and it says so)
+        movie = out / f"animation{found[1]}"
+        assert movie.stat().st_size > 0
+        if found[1] == ".gif":
+            from PIL import Image
+
+            with Image.open(movie) as im:
+                assert im.n_frames > 10  # the probe moves through the frames
     log = load_csv(out / "contacts.csv")
     rows = list(csv.DictReader(open(out / "exploration.csv")))
     assert [r["action"] for r in rows] == ["follow 20.0 sense +1"] * 2

@@ -88,10 +88,13 @@ def test_info_takes_the_best_scoring_safe_candidate_and_scores_per_mm():
     assert m == policy.last_scores[0][1]  # roomy box: the best is safe
     score, best = policy.last_scores[0]
     assert score == pytest.approx(max(s for s, _ in policy.last_scores))
-    # a follow from here costs no transit: its score is its gain over its own length
+    # a follow from here (either sense) costs no transit: its score is its gain over its
+    # own length; on the symmetric estimate both senses score alike
     follows = [(s, x) for s, x in policy.last_scores if len(x) == 1]
-    assert len(follows) == 1 and all(isinstance(x[0], Follow) for _, x in follows)
-    assert macro_travel(st, follows[0][1]) == pytest.approx(policy.follow_mm)
+    assert sorted(x[0].sense for _, x in follows) == [-1, 1]
+    assert all(isinstance(x[0], Follow) for _, x in follows)
+    assert all(macro_travel(st, x) == pytest.approx(policy.follow_mm) for _, x in follows)
+    assert follows[0][0] == pytest.approx(follows[1][0], rel=1e-6)
 
 
 def test_info_goes_where_the_posterior_is_uncertain():
