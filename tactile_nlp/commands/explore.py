@@ -77,27 +77,39 @@ def cmd_explore(args: argparse.Namespace) -> int:
     ws = Workspace(lo=(box[0], box[1]), hi=(box[2], box[3]))
     senses = (1,) if args.ccw_only else (1, -1)
     policy = make_policy(args.policy, seed=args.seed, follow_mm=args.follow_mm, senses=senses)
-    say(f"{problem.name}: exploring with policy {args.policy}, budget {args.budget_mm} mm ...")
+    say(f"{problem.name}: exploring with policy {args.policy} in the {args.world} world, "
+        f"budget {args.budget_mm} mm ...")
 
     def progress(d: Any) -> None:
         g = "-" if d.G_mm is None else f"{d.G_mm:.3f}"
         say(f"  {d.decision:3d} travel {d.travel_mm:7.1f} mm  G {g} mm  shape std "
             f"{d.shape_std_mm:.3f} mm  decide {d.decide_ms:.0f} ms  {d.action}")
 
+    true_world = None
+    if args.world == "engine":
+        try:
+            from tactile_nlp.bench.engine_world import engine_world
+
+            true_world = engine_world(problem, args.step_mm)
+        except ImportError as e:
+            say(f"error: --world engine needs MuJoCo (pip install -e .[physics]): {e}")
+            return EXIT_BAD_INPUT
     out = run(problem, policy, args.budget_mm, step_mm=args.step_mm, workspace=ws,
-              knot_mm=args.knot_mm, progress=progress)
+              knot_mm=args.knot_mm, progress=progress, true_world=true_world)
     log = out.sim.log()
     truth = Truth(out.sim.vertices, log.true_pose)
     say(f"{problem.name}: batch solve of the whole log ({len(log)} rows) ...")
     result = estimate(problem, log, truth)
     info = summary(problem, result, time.perf_counter() - t0)
-    info["exploration"] = {"policy": args.policy, "budget_mm": args.budget_mm,
+    info["exploration"] = {"policy": args.policy, "world": args.world,
+                           "budget_mm": args.budget_mm,
                            "travel_mm": out.sim.travel_mm, "decisions": len(out.decisions),
                            "warnings": out.warnings}
     with staged_outputs(args.out, EXPLORE_FILES, last="result.json") as stage:
         save_csv(log, stage / "contacts.csv")
         write_exploration_csv(stage / "exploration.csv", out.decisions)
-        title = f"{problem.name}: policy {args.policy}"
+        where = ", engine" if args.world == "engine" else ""
+        title = f"{problem.name}: policy {args.policy}{where}"
         progress_figure(out.decisions, stage / "exploration.png", title)
         path_figure(log, out.sim.vertices, result.shape, result.poses[-1],
                     stage / "path.png", title)
@@ -136,6 +148,9 @@ def register(subparsers: Any) -> None:
                    "largest expected information gain per mm (default info)")
     p.add_argument("--budget-mm", type=float, required=True, help="probe travel, mm")
     p.add_argument("--seed", type=int, default=0, help="seed of the random policy")
+    p.add_argument("--world", choices=("own", "engine"), default="own",
+                   help="own: the commanded simulator (the estimator's pushing model); "
+                   "engine: the physics engine (MuJoCo) steps the commanded probe")
     p.add_argument("--ccw-only", action="store_true",
                    help="random and info follow counter-clockwise only (default: either "
                    "sense)")

@@ -165,9 +165,13 @@ def informed(state: ExploreState, sim: CommandedSimulator, rows: int, knot_mm: f
 
 def run(problem: Problem, policy: MacroPolicy, budget_mm: float, step_mm: float = 1.0,
         workspace: Workspace | None = None, knot_mm: float = 5.0,
-        progress: Callable[[Decision], Any] | None = None) -> ExploreRun:
-    """Explore until the probe has travelled ``budget_mm``."""
-    sim = world(problem, step_mm)
+        progress: Callable[[Decision], Any] | None = None,
+        true_world: Any = None) -> ExploreRun:
+    """Explore until the probe has travelled ``budget_mm``, in ``true_world`` (the commanded
+    simulator's API: ``run``, ``log``, ``contact``, ``touching``, ``probe``, ``pose``,
+    ``travel_mm``, ``vertices``, ``step_mm``; e.g. the physics engine's) or, by default, the
+    commanded simulator of the problem (:func:`world`)."""
+    sim = world(problem, step_mm) if true_world is None else true_world
     state = prior_state(problem, sim, workspace or Workspace())
     out = ExploreRun(sim)
     k, warm = 0, None  # warm starts from the last converged estimate only
