@@ -97,6 +97,15 @@ def logdet_gain(cov: np.ndarray, J: np.ndarray, sigma_mm: float) -> float:
     return float(val) if sign > 0 else 0.0
 
 
+def logdet_gains(cov: np.ndarray, J: np.ndarray, sigma_mm: float) -> np.ndarray:
+    """:func:`logdet_gain` of a stack of contact sets ``J`` (k, m, 2N): (k,) gains."""
+    if J.shape[1] == 0:
+        return np.zeros(len(J))
+    S = np.eye(J.shape[1])[None] + J @ cov @ J.transpose(0, 2, 1) / sigma_mm**2
+    sign, val = np.linalg.slogdet(0.5 * (S + S.transpose(0, 2, 1)))
+    return np.where(sign > 0, val, 0.0)
+
+
 def updated_covariance(cov: np.ndarray, J: np.ndarray, sigma_mm: float) -> np.ndarray:
     """Sigma' = Sigma - Sigma J^T (sigma^2 I + J Sigma J^T)^-1 J Sigma (the Kalman form of
     (Sigma^-1 + J^T J / sigma^2)^-1, valid for a singular Sigma)."""

@@ -19,10 +19,11 @@ the workspace's margin on top).
 
 from __future__ import annotations
 
+import heapq
 import math
-from collections.abc import Sequence
+from collections.abc import Iterator, Sequence
 from dataclasses import dataclass, field
-from typing import Protocol
+from typing import Any, Protocol
 
 import numpy as np
 
@@ -30,7 +31,7 @@ from tactile_nlp.data.commanded import Action, Approach, CommandedSimulator, Fol
 from tactile_nlp.explore.information import (
     arc_fraction,
     contact_jacobian,
-    logdet_gain,
+    logdet_gains,
     outline_point,
 )
 from tactile_nlp.explore.state import ExploreState
@@ -85,10 +86,10 @@ class MacroPolicy:
     def plan(self, state: ExploreState) -> Macro:  # pragma: no cover - overridden
         raise NotImplementedError
 
-    def approach_macro(self, state: ExploreState, u: float, sense: int,
-                       turn_rad: float = 0.0) -> Macro:
-        """Approach the outline point at arc fraction ``u`` along its inward normal (turned by
-        ``turn_rad``) after a safe transit, then follow ``follow_mm`` in ``sense``."""
+    def approach_geometry(self, state: ExploreState, u: float, turn_rad: float = 0.0
+                          ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """(target, direction, start) of an approach to the outline point at arc fraction
+        ``u`` along its inward normal turned by ``turn_rad`` (world, mm)."""
         pts, nrm, _, _ = outline_point(state.shape, np.array([u]))
         th = state.pose[2]
         c, s = math.cos(th), math.sin(th)
@@ -97,7 +98,13 @@ class MacroPolicy:
         n = R @ nrm[0]
         ct, st = math.cos(turn_rad), math.sin(turn_rad)
         d = -np.array([ct * n[0] - st * n[1], st * n[0] + ct * n[1]])
-        start = target - (state.probe_radius + self.standoff_mm) * d
+        return target, d, target - (state.probe_radius + self.standoff_mm) * d
+
+    def approach_macro(self, state: ExploreState, u: float, sense: int,
+                       turn_rad: float = 0.0) -> Macro:
+        """Approach the outline point at arc fraction ``u`` along its inward normal (turned by
+        ``turn_rad``) after a safe transit, then follow ``follow_mm`` in ``sense``."""
+        target, d, start = self.approach_geometry(state, u, turn_rad)
         via = transit(state, start)
         return (Approach(target=tuple(target), direction=tuple(d),
                          standoff_mm=state.probe_radius + self.standoff_mm,
@@ -185,38 +192,79 @@ class InfoPolicy(MacroPolicy):
 
     def candidates(self, state: ExploreState) -> list[tuple[float, Macro]]:
         """(score, macro) of every candidate, best first; score = gain / travel (1/mm)."""
-        out = []
+        return list(self.ranked(state, lazy=False))
+
+    def ranked(self, state: ExploreState, lazy: bool = True) -> Iterator[tuple[float, Macro]]:
+        """The candidates best first, (score, macro); score = gain / travel (1/mm).
+
+        Lazily (best-first search): an approach's gain does not depend on its transit, and its
+        travel is at least the straight distance to its start plus the approach and the
+        follow, so its score has an upper bound without planning the transit; a transit is
+        planned only when that bound could still beat the best candidate scored so far. The
+        order is the same as scoring every candidate (``lazy=False``)."""
+        heap: list[tuple[float, int, bool, Any]] = []  # (-score or -bound, tie, exact, item)
+        starts = [(u, sense) for u in (np.arange(self.n_targets) + 0.5) / self.n_targets
+                  for sense in self.senses]
+        gains = self.follow_gains(state, [u for u, _ in starts], [s for _, s in starts],
+                                  with_first=True) if starts else np.zeros(0)
         if state.touching:
             local = to_object(state.log.contact[-1:], state.pose)[0] if state.log is not None \
                 else to_object(state.probe[None, :], state.pose)[0]
             u0 = arc_fraction(state.shape, local)
-            for sense in self.senses:
-                gain = self.follow_gain(state, u0, sense, with_first=False)
-                out.append((gain / self.follow_mm, (Follow(self.follow_mm, sense),)))
-        for k in range(self.n_targets):
-            u = (k + 0.5) / self.n_targets
-            for sense in self.senses:
+            here = self.follow_gains(state, [u0] * len(self.senses), list(self.senses),
+                                     with_first=False)
+            for sense, gain in zip(self.senses, here):
+                heap.append((-float(gain) / self.follow_mm, len(heap), True,
+                             (Follow(self.follow_mm, sense),)))
+        reach: dict[float, float] = {}
+        for (u, sense), gain in zip(starts, gains):
+            if u not in reach:  # travel >= the straight way to the start, approach, follow
+                start = self.approach_geometry(state, u)[2]
+                reach[u] = float(np.hypot(*(start - state.probe))) + self.standoff_mm \
+                    + self.follow_mm
+            if lazy:
+                heap.append((-float(gain) / max(reach[u], 1.0), len(heap), False,
+                             (float(gain), u, sense)))
+            else:
                 m = self.approach_macro(state, u, sense)
-                gain = self.follow_gain(state, u, sense, with_first=True)
-                out.append((gain / max(macro_travel(state, m), 1.0), m))
-        out.sort(key=lambda sm: -sm[0])
-        return out
+                heap.append((-float(gain) / max(macro_travel(state, m), 1.0), len(heap), True,
+                             m))
+        heapq.heapify(heap)
+        while heap:
+            key, tie, exact, item = heapq.heappop(heap)
+            if exact:
+                yield -key, item
+                continue
+            gain, u, sense = item
+            m = self.approach_macro(state, u, sense)
+            heapq.heappush(heap, (-gain / max(macro_travel(state, m), 1.0), tie, True, m))
 
     def follow_gain(self, state: ExploreState, u0: float, sense: int,
                     with_first: bool) -> float:
         """Expected log-det gain of the contacts of a follow from arc fraction ``u0``: one
         contact a knot (every ``knot_mm``), on the estimated outline."""
+        return float(self.follow_gains(state, [u0], [sense], with_first)[0])
+
+    def follow_gains(self, state: ExploreState, u0: Sequence[float], senses: Sequence[int],
+                     with_first: bool) -> np.ndarray:
+        """:meth:`follow_gain` of several follows at once (one stacked log-det)."""
         perim = float(np.sum(np.hypot(*(np.roll(state.shape, -1, 0) - state.shape).T)))
         k = np.arange(0 if with_first else 1, int(self.follow_mm // self.knot_mm) + 1)
-        u = u0 + sense * k * self.knot_mm / perim
-        _, nrm, edge, lam = outline_point(state.shape, u)
-        J = contact_jacobian(state.n_points, edge, lam, nrm)
-        return logdet_gain(state.shape_cov, J, max(state.contact_mm, 0.1))
+        u = (np.asarray(u0, dtype=float)[:, None]
+             + np.asarray(senses, dtype=float)[:, None] * k[None, :] * self.knot_mm / perim)
+        _, nrm, edge, lam = outline_point(state.shape, u.ravel())
+        J = contact_jacobian(state.n_points, edge, lam, nrm).reshape(len(u), len(k), -1)
+        return logdet_gains(state.shape_cov, J, max(state.contact_mm, 0.1))
 
     def plan(self, state: ExploreState) -> Macro:
-        """The best safe candidate."""
-        self.last_scores = self.candidates(state)
-        return self.first_safe(state, [m for _, m in self.last_scores])
+        """The best safe candidate (``last_scores``: those scored, best first)."""
+        self.last_scores = []
+        for score, m in self.ranked(state):
+            self.last_scores.append((score, m))
+            if self.is_safe(state, m):
+                return m
+            self.rejected += 1
+        raise NoSafeAction(f"{self.name}: none of the candidate actions is safe")
 
 
 def make_policy(name: str, seed: int = 0, follow_mm: float = 40.0,

@@ -83,3 +83,17 @@ def test_a_second_contact_at_the_same_place_gains_less():
     apart = logdet_gain(cov, contact_jacobian(8, edge, lam, nrm), 0.3)
     assert one < two < apart
     assert two - one < 0.2 * one
+
+
+def test_the_stacked_gains_are_the_gains_one_by_one():
+    from tactile_nlp.explore.information import logdet_gains
+
+    rng = np.random.default_rng(5)
+    A = rng.standard_normal((16, 16))
+    cov = A @ A.T + np.eye(16)
+    sets = []
+    for _ in range(4):
+        _, nrm, edge, lam = outline_point(OCTAGON, rng.random(5))
+        sets.append(contact_jacobian(8, edge, lam, nrm))
+    np.testing.assert_allclose(logdet_gains(cov, np.stack(sets), 0.3),
+                               [logdet_gain(cov, J, 0.3) for J in sets], rtol=1e-12)

@@ -90,7 +90,7 @@ def test_info_takes_the_best_scoring_safe_candidate_and_scores_per_mm():
     assert score == pytest.approx(max(s for s, _ in policy.last_scores))
     # a follow from here (either sense) costs no transit: its score is its gain over its
     # own length; on the symmetric estimate both senses score alike
-    follows = [(s, x) for s, x in policy.last_scores if len(x) == 1]
+    follows = [(s, x) for s, x in policy.candidates(st) if len(x) == 1]
     assert sorted(x[0].sense for _, x in follows) == [-1, 1]
     assert all(isinstance(x[0], Follow) for _, x in follows)
     assert all(macro_travel(st, x) == pytest.approx(policy.follow_mm) for _, x in follows)
@@ -142,3 +142,23 @@ def test_a_follow_after_a_missed_approach_is_replanned():
     assert isinstance(first, Approach) and isinstance(policy.queue[0], Follow)
     st.touching = False  # the approach met nothing: the estimate was wrong there
     assert isinstance(policy.next_action(st), Approach)
+
+
+@pytest.mark.parametrize("touching", [True, False])
+def test_the_lazy_ranking_is_the_order_of_scoring_every_candidate(touching):
+    """The best-first search plans a transit only where its bound could still win: the
+    candidates it yields come in the order (and with the scores) of scoring all of them."""
+    rng = np.random.default_rng(4)
+    st = state()
+    A = rng.standard_normal((2 * N, 2 * N))
+    st.shape_cov = A @ A.T + np.eye(2 * N)  # no symmetry: no ties between candidates
+    st.touching = touching
+    policy = InfoPolicy()
+    every = policy.candidates(st)
+    lazy = []
+    for score, m in policy.ranked(st):
+        lazy.append((score, m))
+        if len(lazy) == 6:
+            break
+    assert [m for _, m in lazy] == [m for _, m in every[:6]]
+    np.testing.assert_allclose([s for s, _ in lazy], [s for s, _ in every[:6]], rtol=1e-12)
