@@ -94,22 +94,50 @@ def prior_state(problem: Problem, sim: CommandedSimulator, workspace: Workspace
         workspace=workspace)
 
 
-def state_of(est: Estimate, prev: ExploreState, sim: CommandedSimulator) -> ExploreState:
-    """The state of a new estimate (its posterior where it has one)."""
+def state_of(est: Estimate, prev: ExploreState, sim: CommandedSimulator,
+             problem: Problem | None = None) -> ExploreState:
+    """The state of a new estimate. The policy steers by the information-form ("plain")
+    posterior of the estimate, whose covariance shrinks as the linearised Fisher information
+    of the contacts says (benchmarks/explore_information_check.py: a follow's predicted
+    log-det gain within a few per cent of the plain posterior's, while the robust posterior
+    widened with more data); the band reported (``band_std_mm``) is the configured
+    posterior's (``estimation.uncertainty.method``). Without ``problem`` the configured
+    posterior is steered by."""
     N = len(est.shape)
-    cov = prev.shape_cov
-    contact_mm = prev.contact_mm
+    idx = np.r_[np.arange(N), N + np.arange(N)]
+    cov, band, contact_mm = prev.shape_cov, None, prev.contact_mm
     if est.posterior is not None:
-        cov = est.posterior.covariance(np.r_[np.arange(N), N + np.arange(N)])
+        cov = est.posterior.covariance(idx)
         d = (est.uncertainty.residual_std or {}).get("D") if est.uncertainty else None
         contact_mm = max(float(d), 1e-3) if d else contact_mm
+        if problem is not None and problem.estimation.uncertainty.method != "plain":
+            band = ExploreState(shape=np.asarray(est.shape, dtype=float), pose=np.zeros(3),
+                                shape_cov=cov, physics={}, probe=np.zeros(2),
+                                probe_radius=0.0).shape_std_mm()
+            plain = information_posterior(est, problem)
+            if plain is not None:
+                cov = plain
     return ExploreState(
         shape=np.asarray(est.shape, dtype=float), pose=np.asarray(est.poses[-1], dtype=float),
         shape_cov=cov, physics={"c": float(est.c), "mu_c": est.physics.get("mu", prev.physics[
             "mu_c"])},
         probe=sim.probe.copy(), probe_radius=prev.probe_radius, log=sim.log(),
         touching=sim.touching(), contact_mm=contact_mm, workspace=prev.workspace,
-        travel_mm=sim.travel_mm)
+        travel_mm=sim.travel_mm, band_std_mm=band)
+
+
+def information_posterior(est: Estimate, problem: Problem) -> np.ndarray | None:
+    """The shape block (2N, 2N) of the estimate's plain posterior (white noise from the
+    residuals: the inverse of the Gauss-Newton information); None where it cannot be had."""
+    from tactile_nlp.posterior import uncertainty
+
+    spec = replace(problem.estimation.uncertainty, method="plain")
+    try:
+        post, _ = uncertainty.of_estimate(est, spec)
+    except (ValueError, np.linalg.LinAlgError):
+        return None
+    N = len(est.shape)
+    return post.covariance(np.r_[np.arange(N), N + np.arange(N)])
 
 
 def update(problem: Problem, sim: CommandedSimulator, warm: Estimate | None
@@ -159,8 +187,12 @@ def informed(state: ExploreState, sim: CommandedSimulator, rows: int, knot_mm: f
         _, nrm, edge, lam = outline_point(state.shape, u)
         J = contact_jacobian(state.n_points, edge, lam, nrm)
         cov = updated_covariance(cov, J, max(state.contact_mm, 0.1))
-    return replace(state, shape_cov=cov, probe=sim.probe.copy(), touching=sim.touching(),
-                   log=log, travel_mm=sim.travel_mm)
+    out = replace(state, shape_cov=cov, probe=sim.probe.copy(), touching=sim.touching(),
+                  log=log, travel_mm=sim.travel_mm)
+    if state.band_std_mm is not None:  # the reported band shrinks as the steering one
+        out.band_std_mm = state.band_std_mm * out.shape_std_mm() / max(state.shape_std_mm(),
+                                                                       1e-12)
+    return out
 
 
 def run(problem: Problem, policy: MacroPolicy, budget_mm: float, step_mm: float = 1.0,
@@ -192,11 +224,11 @@ def run(problem: Problem, policy: MacroPolicy, budget_mm: float, step_mm: float 
         if est is not None:
             out.estimate = est
         if est is not None and why is None:
-            state, warm = state_of(est, state, sim), est
+            state, warm = state_of(est, state, sim, problem), est
         else:  # steer by the last state, informed by the new contacts (linearised)
             state = informed(state, sim, rows, knot_mm)
         g = est.metrics.get("G_mm") if est is not None else None
-        d = Decision(k, sim.travel_mm, g, state.shape_std_mm(), describe(action), decide_ms,
+        d = Decision(k, sim.travel_mm, g, state.band_mm(), describe(action), decide_ms,
                      time.perf_counter() - t1, rows, est is not None and why is None,
                      np.asarray(state.shape, dtype=float).copy(),
                      np.asarray(state.pose, dtype=float).copy())

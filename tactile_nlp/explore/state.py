@@ -32,7 +32,9 @@ class ExploreState:
     the object's current pose (the last knot's: without contact since, it held still);
     ``shape_cov`` (2N, 2N) the posterior covariance of (x_0..x_N-1, y_0..y_N-1) (a broad prior
     before the first estimate); ``physics``: c (mm) and mu_c of the estimate; ``contact_mm``
-    the contact noise the posterior found (mm); ``probe`` the probe's world position now."""
+    the contact noise the posterior found (mm); ``probe`` the probe's world position now;
+    ``band_std_mm`` the reported band (the configured posterior's RMS normal standard
+    deviation) when ``shape_cov`` is another (the information form the policy steers by)."""
 
     shape: np.ndarray
     pose: np.ndarray
@@ -45,6 +47,7 @@ class ExploreState:
     contact_mm: float = 0.3
     workspace: Workspace = field(default_factory=Workspace)
     travel_mm: float = 0.0
+    band_std_mm: float | None = None  # the reported band, when not the steering covariance's
 
     @property
     def n_points(self) -> int:
@@ -54,6 +57,10 @@ class ExploreState:
     def world_shape(self) -> np.ndarray:
         """The estimated outline placed at the current pose, world (N, 2)."""
         return to_world(np.asarray(self.shape, dtype=float), np.asarray(self.pose, dtype=float))
+
+    def band_mm(self) -> float:
+        """The shape band reported: ``band_std_mm`` if set, else :meth:`shape_std_mm`."""
+        return self.shape_std_mm() if self.band_std_mm is None else float(self.band_std_mm)
 
     def shape_std_mm(self) -> float:
         """RMS normal standard deviation of the control points (mm), from ``shape_cov``."""
