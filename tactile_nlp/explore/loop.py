@@ -2,7 +2,8 @@
 
 The estimate is updated after every action by the batch estimator on the whole log so far
 (:func:`tactile_nlp.estimate.pipeline.estimate`, warm-started from the previous estimate,
-cold when the warm start fails); its posterior covariance (``estimation.uncertainty``) is
+cold when the warm start fails; at most :data:`UPDATE_MAX_ITER` IPOPT iterations, no
+recovery restarts); its posterior covariance (``estimation.uncertainty``) is
 the shape uncertainty the ``info`` policy steers by. Before the first estimate the state is
 a circle at the first pose (vision gives it) with a broad prior on every control point.
 """
@@ -21,6 +22,7 @@ from tactile_nlp.data.commanded import CommandedSimulator, describe
 from tactile_nlp.data.simulator import start_probe
 from tactile_nlp.estimate.outcome import Estimate, Truth
 from tactile_nlp.estimate.pipeline import estimate
+from tactile_nlp.estimate.stages import with_estimation
 from tactile_nlp.explore.information import (
     arc_fraction,
     contact_jacobian,
@@ -140,11 +142,24 @@ def information_posterior(est: Estimate, problem: Problem) -> np.ndarray | None:
     return post.covariance(np.r_[np.arange(N), N + np.arange(N)])
 
 
+UPDATE_MAX_ITER = 200  # IPOPT iterations of a decision's update (a partial log rarely converges)
+
+
+def decision_problem(problem: Problem, max_iter: int = UPDATE_MAX_ITER) -> Problem:
+    """The problem a decision's update solves: at most ``max_iter`` IPOPT iterations and no
+    recovery restarts (a partial log that does not converge is steered by through
+    :func:`informed` anyway; the batch of the whole log at the end solves ``problem``)."""
+    est = problem.estimation
+    return with_estimation(problem, recover=False, solver=replace(
+        est.solver, max_iter=min(int(max_iter), int(est.solver.max_iter))))
+
+
 def update(problem: Problem, sim: CommandedSimulator, warm: Estimate | None
            ) -> tuple[Estimate | None, str | None]:
     """The batch estimate of the log so far: warm-started, else cold; a solve that stopped
     at IPOPT's iteration limit with a finite estimate is kept (partial logs often do), the
     converged one preferred. None and why when none is usable."""
+    problem = decision_problem(problem)
     log = sim.log()
     truth = Truth(sim.vertices, log.true_pose)  # evaluation only
     why, fallback = None, None
