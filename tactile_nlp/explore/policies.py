@@ -101,15 +101,16 @@ class MacroPolicy:
         return target, d, target - (state.probe_radius + self.standoff_mm) * d
 
     def approach_macro(self, state: ExploreState, u: float, sense: int,
-                       turn_rad: float = 0.0) -> Macro:
+                       turn_rad: float = 0.0, follow_mm: float | None = None) -> Macro:
         """Approach the outline point at arc fraction ``u`` along its inward normal (turned by
-        ``turn_rad``) after a safe transit, then follow ``follow_mm`` in ``sense``."""
+        ``turn_rad``) after a safe transit, then follow ``follow_mm`` (default: the policy's)
+        in ``sense``."""
         target, d, start = self.approach_geometry(state, u, turn_rad)
         via = transit(state, start)
         return (Approach(target=tuple(target), direction=tuple(d),
                          standoff_mm=state.probe_radius + self.standoff_mm,
                          reach_mm=self.standoff_mm + 20.0, via=tuple(map(tuple, via))),
-                Follow(self.follow_mm, sense))
+                Follow(self.follow_mm if follow_mm is None else follow_mm, sense))
 
     def is_safe(self, state: ExploreState, macro: Macro) -> bool:
         """The safety rule on the macro's prediction on the current estimate."""
@@ -187,6 +188,10 @@ class InfoPolicy(MacroPolicy):
 
     n_targets: int = 12  # outline points the candidates approach
     knot_mm: float = 5.0  # probe travel between the estimator's knots (one contact each)
+    # follow lengths of the candidates, in follow_mm: a follow of one follow_mm often stays
+    # on an edge already known (the polygon's information saturates there), while following
+    # on a few is the cheapest way to the next unknown one
+    lengths: tuple[float, ...] = (1.0, 2.0, 4.0)
     name: str = "info"
     last_scores: list[tuple[float, Macro]] = field(default_factory=list)
 
@@ -203,30 +208,32 @@ class InfoPolicy(MacroPolicy):
         planned only when that bound could still beat the best candidate scored so far. The
         order is the same as scoring every candidate (``lazy=False``)."""
         heap: list[tuple[float, int, bool, Any]] = []  # (-score or -bound, tie, exact, item)
-        starts = [(u, sense) for u in (np.arange(self.n_targets) + 0.5) / self.n_targets
-                  for sense in self.senses]
-        gains = self.follow_gains(state, [u for u, _ in starts], [s for _, s in starts],
-                                  with_first=True) if starts else np.zeros(0)
+        lengths = [f * self.follow_mm for f in self.lengths]
+        starts = [(u, sense, L) for u in (np.arange(self.n_targets) + 0.5) / self.n_targets
+                  for sense in self.senses for L in lengths]
+        gains = np.concatenate([self.follow_gains(
+            state, [u for u, _, L_ in starts if L_ == L], [s_ for _, s_, L_ in starts if L_ == L],
+            with_first=True, length_mm=L) for L in lengths]) if starts else np.zeros(0)
+        starts = [x for L in lengths for x in starts if x[2] == L]  # the order of ``gains``
         if state.touching:
             local = to_object(state.log.contact[-1:], state.pose)[0] if state.log is not None \
                 else to_object(state.probe[None, :], state.pose)[0]
             u0 = arc_fraction(state.shape, local)
-            here = self.follow_gains(state, [u0] * len(self.senses), list(self.senses),
-                                     with_first=False)
-            for sense, gain in zip(self.senses, here):
-                heap.append((-float(gain) / self.follow_mm, len(heap), True,
-                             (Follow(self.follow_mm, sense),)))
+            for L in lengths:
+                here = self.follow_gains(state, [u0] * len(self.senses), list(self.senses),
+                                         with_first=False, length_mm=L)
+                for sense, gain in zip(self.senses, here):
+                    heap.append((-float(gain) / L, len(heap), True, (Follow(L, sense),)))
         reach: dict[float, float] = {}
-        for (u, sense), gain in zip(starts, gains):
+        for (u, sense, L), gain in zip(starts, gains):
             if u not in reach:  # travel >= the straight way to the start, approach, follow
                 start = self.approach_geometry(state, u)[2]
-                reach[u] = float(np.hypot(*(start - state.probe))) + self.standoff_mm \
-                    + self.follow_mm
+                reach[u] = float(np.hypot(*(start - state.probe))) + self.standoff_mm
             if lazy:
-                heap.append((-float(gain) / max(reach[u], 1.0), len(heap), False,
-                             (float(gain), u, sense)))
+                heap.append((-float(gain) / max(reach[u] + L, 1.0), len(heap), False,
+                             (float(gain), u, sense, L)))
             else:
-                m = self.approach_macro(state, u, sense)
+                m = self.approach_macro(state, u, sense, follow_mm=L)
                 heap.append((-float(gain) / max(macro_travel(state, m), 1.0), len(heap), True,
                              m))
         heapq.heapify(heap)
@@ -235,21 +242,23 @@ class InfoPolicy(MacroPolicy):
             if exact:
                 yield -key, item
                 continue
-            gain, u, sense = item
-            m = self.approach_macro(state, u, sense)
+            gain, u, sense, L = item
+            m = self.approach_macro(state, u, sense, follow_mm=L)
             heapq.heappush(heap, (-gain / max(macro_travel(state, m), 1.0), tie, True, m))
 
     def follow_gain(self, state: ExploreState, u0: float, sense: int,
-                    with_first: bool) -> float:
-        """Expected log-det gain of the contacts of a follow from arc fraction ``u0``: one
-        contact a knot (every ``knot_mm``), on the estimated outline."""
-        return float(self.follow_gains(state, [u0], [sense], with_first)[0])
+                    with_first: bool, length_mm: float | None = None) -> float:
+        """Expected log-det gain of the contacts of a follow of ``length_mm`` (default
+        ``follow_mm``) from arc fraction ``u0``: one contact a knot (every ``knot_mm``), on
+        the estimated outline."""
+        return float(self.follow_gains(state, [u0], [sense], with_first, length_mm)[0])
 
     def follow_gains(self, state: ExploreState, u0: Sequence[float], senses: Sequence[int],
-                     with_first: bool) -> np.ndarray:
+                     with_first: bool, length_mm: float | None = None) -> np.ndarray:
         """:meth:`follow_gain` of several follows at once (one stacked log-det)."""
         perim = float(np.sum(np.hypot(*(np.roll(state.shape, -1, 0) - state.shape).T)))
-        k = np.arange(0 if with_first else 1, int(self.follow_mm // self.knot_mm) + 1)
+        length = self.follow_mm if length_mm is None else float(length_mm)
+        k = np.arange(0 if with_first else 1, int(length // self.knot_mm) + 1)
         u = (np.asarray(u0, dtype=float)[:, None]
              + np.asarray(senses, dtype=float)[:, None] * k[None, :] * self.knot_mm / perim)
         _, nrm, edge, lam = outline_point(state.shape, u.ravel())

@@ -91,10 +91,14 @@ def test_info_takes_the_best_scoring_safe_candidate_and_scores_per_mm():
     # a follow from here (either sense) costs no transit: its score is its gain over its
     # own length; on the symmetric estimate both senses score alike
     follows = [(s, x) for s, x in policy.candidates(st) if len(x) == 1]
-    assert sorted(x[0].sense for _, x in follows) == [-1, 1]
+    lengths = sorted(f * policy.follow_mm for f in policy.lengths)
+    assert sorted((x[0].sense, x[0].length_mm) for _, x in follows) == \
+        [(s, L) for s in (-1, 1) for L in lengths]
     assert all(isinstance(x[0], Follow) for _, x in follows)
-    assert all(macro_travel(st, x) == pytest.approx(policy.follow_mm) for _, x in follows)
-    assert follows[0][0] == pytest.approx(follows[1][0], rel=1e-6)
+    assert all(macro_travel(st, x) == pytest.approx(x[0].length_mm) for _, x in follows)
+    # on the symmetric estimate both senses score alike
+    a, b = [sc for sc, x in follows if x[0].length_mm == policy.follow_mm]
+    assert a == pytest.approx(b, rel=1e-6)
 
 
 def test_info_goes_where_the_posterior_is_uncertain():
@@ -104,7 +108,10 @@ def test_info_goes_where_the_posterior_is_uncertain():
         st.shape_cov[j, j] = 20.0**2
     policy = InfoPolicy()
     m = policy.plan(st)
-    assert isinstance(m[0], Approach) and m[0].target[1] > 0  # it goes to the top
+    # it goes to the top: an approach there, or following on far enough (150 mm from the
+    # bottom's middle, counter-clockwise, is the top right corner)
+    assert (isinstance(m[0], Approach) and m[0].target[1] > 0) or (
+        isinstance(m[0], Follow) and m[0].sense > 0 and m[0].length_mm >= 150)
 
 
 def test_contour_follows_on_counter_clockwise():
