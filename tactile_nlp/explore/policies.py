@@ -194,6 +194,14 @@ class InfoPolicy(MacroPolicy):
     lengths: tuple[float, ...] = (1.0, 2.0, 4.0)
     name: str = "info"
     last_scores: list[tuple[float, Macro]] = field(default_factory=list)
+    last_follow: Follow | None = None  # the action just handed out, if a follow
+
+    def next_action(self, state: ExploreState) -> Action:
+        """As :meth:`MacroPolicy.next_action`; remembers a follow handed out, so that a
+        follow back the other way is scored as what it is (see :meth:`ranked`)."""
+        a = super().next_action(state)
+        self.last_follow = a if isinstance(a, Follow) else None
+        return a
 
     def candidates(self, state: ExploreState) -> list[tuple[float, Macro]]:
         """(score, macro) of every candidate, best first; score = gain / travel (1/mm)."""
@@ -206,7 +214,11 @@ class InfoPolicy(MacroPolicy):
         travel is at least the straight distance to its start plus the approach and the
         follow, so its score has an upper bound without planning the transit; a transit is
         planned only when that bound could still beat the best candidate scored so far. The
-        order is the same as scoring every candidate (``lazy=False``)."""
+        order is the same as scoring every candidate (``lazy=False``).
+
+        Right after a follow, following back the other way first re-travels that stretch:
+        its gain is that of the contacts beyond, its travel both (on a wrong minimum's band
+        the policy went back and forth over the same 25 mm of the hexagon)."""
         heap: list[tuple[float, int, bool, Any]] = []  # (-score or -bound, tie, exact, item)
         lengths = [f * self.follow_mm for f in self.lengths]
         starts = [(u, sense, L) for u in (np.arange(self.n_targets) + 0.5) / self.n_targets
@@ -219,11 +231,15 @@ class InfoPolicy(MacroPolicy):
             local = to_object(state.log.contact[-1:], state.pose)[0] if state.log is not None \
                 else to_object(state.probe[None, :], state.pose)[0]
             u0 = arc_fraction(state.shape, local)
+            perim = float(np.sum(np.hypot(*(np.roll(state.shape, -1, 0) - state.shape).T)))
+            back = self.last_follow  # a follow back over it first re-travels what it saw
             for L in lengths:
-                here = self.follow_gains(state, [u0] * len(self.senses), list(self.senses),
-                                         with_first=False, length_mm=L)
-                for sense, gain in zip(self.senses, here):
-                    heap.append((-float(gain) / L, len(heap), True, (Follow(L, sense),)))
+                for sense in self.senses:
+                    again = back.length_mm if back is not None and back.sense == -sense else 0.0
+                    gain = self.follow_gains(state, [u0 + sense * again / perim], [sense],
+                                             with_first=again > 0, length_mm=L)[0]
+                    heap.append((-float(gain) / (again + L), len(heap), True,
+                                 (Follow(again + L, sense),)))
         reach: dict[float, float] = {}
         for (u, sense, L), gain in zip(starts, gains):
             if u not in reach:  # travel >= the straight way to the start, approach, follow

@@ -169,3 +169,16 @@ def test_the_lazy_ranking_is_the_order_of_scoring_every_candidate(touching):
             break
     assert [m for _, m in lazy] == [m for _, m in every[:6]]
     np.testing.assert_allclose([s for s, _ in lazy], [s for s, _ in every[:6]], rtol=1e-12)
+
+
+def test_following_back_right_after_a_follow_pays_for_the_stretch_again():
+    st = state()
+    policy = InfoPolicy()
+    policy.last_follow = Follow(policy.follow_mm, 1)  # it has just followed counter-clockwise
+    back = [(s, x[0]) for s, x in policy.candidates(st) if len(x) == 1 and x[0].sense < 0]
+    on = [(s, x[0]) for s, x in policy.candidates(st) if len(x) == 1 and x[0].sense > 0]
+    assert all(f.length_mm > policy.follow_mm for _, f in back)  # over the stretch, then on
+    assert sorted(f.length_mm for _, f in back) == sorted(f.length_mm + policy.follow_mm
+                                                          for _, f in on)
+    # on the symmetric square the same new contacts, but the longer travel: a lower score
+    assert max(s for s, _ in back) < max(s for s, _ in on)
