@@ -61,6 +61,9 @@ class Policy(Protocol):
         ...
 
 
+PREDICT_STEPS = 20  # the safety prediction steps a follow in at most this many steps
+
+
 @dataclass
 class MacroPolicy:
     """Shared machinery: a queue of planned actions, the transit and the safety rule."""
@@ -122,7 +125,9 @@ class MacroPolicy:
                     return False  # the first leg may leave an estimate the probe is in
                 if len(path) > 2 and path_clearance(state, path[1:]) < clearance:
                     return False
-        sim = predictor(state, self.predict_step_mm)
+        longest = max([a.length_mm for a in macro if isinstance(a, Follow)], default=0.0)
+        # at most PREDICT_STEPS steps a follow: the prediction is on an estimate anyway
+        sim = predictor(state, max(self.predict_step_mm, longest / PREDICT_STEPS))
         hull = sim.vertices
         for a in macro:
             if isinstance(a, Approach):  # the transit was checked: jump to its end
