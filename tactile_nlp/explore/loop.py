@@ -2,7 +2,8 @@
 
 The estimate is updated after every action by the batch estimator on the whole log so far
 (:func:`tactile_nlp.estimate.pipeline.estimate`, warm-started from the previous estimate,
-cold when the warm start fails); its posterior covariance (``estimation.uncertainty``) is
+cold when the warm start fails; at most :data:`UPDATE_MAX_ITER` IPOPT iterations, no
+recovery restarts); its posterior covariance (``estimation.uncertainty``) is
 the shape uncertainty the ``info`` policy steers by. Before the first estimate the state is
 a circle at the first pose (vision gives it) with a broad prior on every control point.
 """
@@ -21,6 +22,7 @@ from tactile_nlp.data.commanded import CommandedSimulator, describe
 from tactile_nlp.data.simulator import start_probe
 from tactile_nlp.estimate.outcome import Estimate, Truth
 from tactile_nlp.estimate.pipeline import estimate
+from tactile_nlp.estimate.stages import with_estimation
 from tactile_nlp.explore.information import (
     arc_fraction,
     contact_jacobian,
@@ -48,6 +50,8 @@ class Decision:
     estimate_s: float
     rows: int
     converged: bool  # False: not converged (used if finite) or an earlier estimate kept
+    shape: np.ndarray | None = None  # (N, 2) the estimate the next decision steers by
+    pose: np.ndarray | None = None  # (3,) its pose (world, mm, rad)
 
 
 @dataclass
@@ -92,22 +96,62 @@ def prior_state(problem: Problem, sim: CommandedSimulator, workspace: Workspace
         workspace=workspace)
 
 
-def state_of(est: Estimate, prev: ExploreState, sim: CommandedSimulator) -> ExploreState:
-    """The state of a new estimate (its posterior where it has one)."""
+def state_of(est: Estimate, prev: ExploreState, sim: CommandedSimulator,
+             problem: Problem | None = None) -> ExploreState:
+    """The state of a new estimate. The policy steers by the information-form ("plain")
+    posterior of the estimate, whose covariance shrinks as the linearised Fisher information
+    of the contacts says (benchmarks/explore_information_check.py: a follow's predicted
+    log-det gain within a few per cent of the plain posterior's, while the robust posterior
+    widened with more data); the band reported (``band_std_mm``) is the configured
+    posterior's (``estimation.uncertainty.method``). Without ``problem`` the configured
+    posterior is steered by."""
     N = len(est.shape)
-    cov = prev.shape_cov
-    contact_mm = prev.contact_mm
+    idx = np.r_[np.arange(N), N + np.arange(N)]
+    cov, band, contact_mm = prev.shape_cov, None, prev.contact_mm
     if est.posterior is not None:
-        cov = est.posterior.covariance(np.r_[np.arange(N), N + np.arange(N)])
+        cov = est.posterior.covariance(idx)
         d = (est.uncertainty.residual_std or {}).get("D") if est.uncertainty else None
         contact_mm = max(float(d), 1e-3) if d else contact_mm
+        if problem is not None and problem.estimation.uncertainty.method != "plain":
+            band = ExploreState(shape=np.asarray(est.shape, dtype=float), pose=np.zeros(3),
+                                shape_cov=cov, physics={}, probe=np.zeros(2),
+                                probe_radius=0.0).shape_std_mm()
+            plain = information_posterior(est, problem)
+            if plain is not None:
+                cov = plain
     return ExploreState(
         shape=np.asarray(est.shape, dtype=float), pose=np.asarray(est.poses[-1], dtype=float),
         shape_cov=cov, physics={"c": float(est.c), "mu_c": est.physics.get("mu", prev.physics[
             "mu_c"])},
         probe=sim.probe.copy(), probe_radius=prev.probe_radius, log=sim.log(),
         touching=sim.touching(), contact_mm=contact_mm, workspace=prev.workspace,
-        travel_mm=sim.travel_mm)
+        travel_mm=sim.travel_mm, band_std_mm=band)
+
+
+def information_posterior(est: Estimate, problem: Problem) -> np.ndarray | None:
+    """The shape block (2N, 2N) of the estimate's plain posterior (white noise from the
+    residuals: the inverse of the Gauss-Newton information); None where it cannot be had."""
+    from tactile_nlp.posterior import uncertainty
+
+    spec = replace(problem.estimation.uncertainty, method="plain")
+    try:
+        post, _ = uncertainty.of_estimate(est, spec)
+    except (ValueError, np.linalg.LinAlgError):
+        return None
+    N = len(est.shape)
+    return post.covariance(np.r_[np.arange(N), N + np.arange(N)])
+
+
+UPDATE_MAX_ITER = 200  # IPOPT iterations of a decision's update (a partial log rarely converges)
+
+
+def decision_problem(problem: Problem, max_iter: int = UPDATE_MAX_ITER) -> Problem:
+    """The problem a decision's update solves: at most ``max_iter`` IPOPT iterations and no
+    recovery restarts (a partial log that does not converge is steered by through
+    :func:`informed` anyway; the batch of the whole log at the end solves ``problem``)."""
+    est = problem.estimation
+    return with_estimation(problem, recover=False, solver=replace(
+        est.solver, max_iter=min(int(max_iter), int(est.solver.max_iter))))
 
 
 def update(problem: Problem, sim: CommandedSimulator, warm: Estimate | None
@@ -115,6 +159,7 @@ def update(problem: Problem, sim: CommandedSimulator, warm: Estimate | None
     """The batch estimate of the log so far: warm-started, else cold; a solve that stopped
     at IPOPT's iteration limit with a finite estimate is kept (partial logs often do), the
     converged one preferred. None and why when none is usable."""
+    problem = decision_problem(problem)
     log = sim.log()
     truth = Truth(sim.vertices, log.true_pose)  # evaluation only
     why, fallback = None, None
@@ -157,15 +202,23 @@ def informed(state: ExploreState, sim: CommandedSimulator, rows: int, knot_mm: f
         _, nrm, edge, lam = outline_point(state.shape, u)
         J = contact_jacobian(state.n_points, edge, lam, nrm)
         cov = updated_covariance(cov, J, max(state.contact_mm, 0.1))
-    return replace(state, shape_cov=cov, probe=sim.probe.copy(), touching=sim.touching(),
-                   log=log, travel_mm=sim.travel_mm)
+    out = replace(state, shape_cov=cov, probe=sim.probe.copy(), touching=sim.touching(),
+                  log=log, travel_mm=sim.travel_mm)
+    if state.band_std_mm is not None:  # the reported band shrinks as the steering one
+        out.band_std_mm = state.band_std_mm * out.shape_std_mm() / max(state.shape_std_mm(),
+                                                                       1e-12)
+    return out
 
 
 def run(problem: Problem, policy: MacroPolicy, budget_mm: float, step_mm: float = 1.0,
         workspace: Workspace | None = None, knot_mm: float = 5.0,
-        progress: Callable[[Decision], Any] | None = None) -> ExploreRun:
-    """Explore until the probe has travelled ``budget_mm``."""
-    sim = world(problem, step_mm)
+        progress: Callable[[Decision], Any] | None = None,
+        true_world: Any = None) -> ExploreRun:
+    """Explore until the probe has travelled ``budget_mm``, in ``true_world`` (the commanded
+    simulator's API: ``run``, ``log``, ``contact``, ``touching``, ``probe``, ``pose``,
+    ``travel_mm``, ``vertices``, ``step_mm``; e.g. the physics engine's) or, by default, the
+    commanded simulator of the problem (:func:`world`)."""
+    sim = world(problem, step_mm) if true_world is None else true_world
     state = prior_state(problem, sim, workspace or Workspace())
     out = ExploreRun(sim)
     k, warm = 0, None  # warm starts from the last converged estimate only
@@ -186,12 +239,14 @@ def run(problem: Problem, policy: MacroPolicy, budget_mm: float, step_mm: float 
         if est is not None:
             out.estimate = est
         if est is not None and why is None:
-            state, warm = state_of(est, state, sim), est
+            state, warm = state_of(est, state, sim, problem), est
         else:  # steer by the last state, informed by the new contacts (linearised)
             state = informed(state, sim, rows, knot_mm)
         g = est.metrics.get("G_mm") if est is not None else None
-        d = Decision(k, sim.travel_mm, g, state.shape_std_mm(), describe(action), decide_ms,
-                     time.perf_counter() - t1, rows, est is not None and why is None)
+        d = Decision(k, sim.travel_mm, g, state.band_mm(), describe(action), decide_ms,
+                     time.perf_counter() - t1, rows, est is not None and why is None,
+                     np.asarray(state.shape, dtype=float).copy(),
+                     np.asarray(state.pose, dtype=float).copy())
         out.decisions.append(d)
         if progress is not None:
             progress(d)

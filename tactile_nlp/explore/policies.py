@@ -19,10 +19,11 @@ the workspace's margin on top).
 
 from __future__ import annotations
 
+import heapq
 import math
-from collections.abc import Sequence
+from collections.abc import Iterator, Sequence
 from dataclasses import dataclass, field
-from typing import Protocol
+from typing import Any, Protocol
 
 import numpy as np
 
@@ -30,7 +31,7 @@ from tactile_nlp.data.commanded import Action, Approach, CommandedSimulator, Fol
 from tactile_nlp.explore.information import (
     arc_fraction,
     contact_jacobian,
-    logdet_gain,
+    logdet_gains,
     outline_point,
 )
 from tactile_nlp.explore.state import ExploreState
@@ -60,6 +61,9 @@ class Policy(Protocol):
         ...
 
 
+PREDICT_STEPS = 20  # the safety prediction steps a follow in at most this many steps
+
+
 @dataclass
 class MacroPolicy:
     """Shared machinery: a queue of planned actions, the transit and the safety rule."""
@@ -67,9 +71,8 @@ class MacroPolicy:
     follow_mm: float = 40.0  # contour following per macro, mm
     standoff_mm: float = 10.0  # approach starts this far out along the normal
     predict_step_mm: float = 2.0  # step of the safety prediction, mm
-    # senses of contour following the policy may choose: counter-clockwise only by default,
-    # since the batch estimator fails on clockwise logs (docs/exploration.md, *Limits*)
-    senses: tuple[int, ...] = (1,)
+    # senses of contour following the policy may choose (+1 counter-clockwise, -1 clockwise)
+    senses: tuple[int, ...] = (1, -1)
     name: str = "macro"
     queue: list[Action] = field(default_factory=list)
     rejected: int = 0  # macros the safety rule turned down
@@ -86,10 +89,10 @@ class MacroPolicy:
     def plan(self, state: ExploreState) -> Macro:  # pragma: no cover - overridden
         raise NotImplementedError
 
-    def approach_macro(self, state: ExploreState, u: float, sense: int,
-                       turn_rad: float = 0.0) -> Macro:
-        """Approach the outline point at arc fraction ``u`` along its inward normal (turned by
-        ``turn_rad``) after a safe transit, then follow ``follow_mm`` in ``sense``."""
+    def approach_geometry(self, state: ExploreState, u: float, turn_rad: float = 0.0
+                          ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """(target, direction, start) of an approach to the outline point at arc fraction
+        ``u`` along its inward normal turned by ``turn_rad`` (world, mm)."""
         pts, nrm, _, _ = outline_point(state.shape, np.array([u]))
         th = state.pose[2]
         c, s = math.cos(th), math.sin(th)
@@ -98,12 +101,19 @@ class MacroPolicy:
         n = R @ nrm[0]
         ct, st = math.cos(turn_rad), math.sin(turn_rad)
         d = -np.array([ct * n[0] - st * n[1], st * n[0] + ct * n[1]])
-        start = target - (state.probe_radius + self.standoff_mm) * d
+        return target, d, target - (state.probe_radius + self.standoff_mm) * d
+
+    def approach_macro(self, state: ExploreState, u: float, sense: int,
+                       turn_rad: float = 0.0, follow_mm: float | None = None) -> Macro:
+        """Approach the outline point at arc fraction ``u`` along its inward normal (turned by
+        ``turn_rad``) after a safe transit, then follow ``follow_mm`` (default: the policy's)
+        in ``sense``."""
+        target, d, start = self.approach_geometry(state, u, turn_rad)
         via = transit(state, start)
         return (Approach(target=tuple(target), direction=tuple(d),
                          standoff_mm=state.probe_radius + self.standoff_mm,
                          reach_mm=self.standoff_mm + 20.0, via=tuple(map(tuple, via))),
-                Follow(self.follow_mm, sense))
+                Follow(self.follow_mm if follow_mm is None else follow_mm, sense))
 
     def is_safe(self, state: ExploreState, macro: Macro) -> bool:
         """The safety rule on the macro's prediction on the current estimate."""
@@ -115,7 +125,9 @@ class MacroPolicy:
                     return False  # the first leg may leave an estimate the probe is in
                 if len(path) > 2 and path_clearance(state, path[1:]) < clearance:
                     return False
-        sim = predictor(state, self.predict_step_mm)
+        longest = max([a.length_mm for a in macro if isinstance(a, Follow)], default=0.0)
+        # at most PREDICT_STEPS steps a follow: the prediction is on an estimate anyway
+        sim = predictor(state, max(self.predict_step_mm, longest / PREDICT_STEPS))
         hull = sim.vertices
         for a in macro:
             if isinstance(a, Approach):  # the transit was checked: jump to its end
@@ -181,47 +193,112 @@ class InfoPolicy(MacroPolicy):
 
     n_targets: int = 12  # outline points the candidates approach
     knot_mm: float = 5.0  # probe travel between the estimator's knots (one contact each)
+    # follow lengths of the candidates, in follow_mm: a follow of one follow_mm often stays
+    # on an edge already known (the polygon's information saturates there), while following
+    # on a few is the cheapest way to the next unknown one
+    lengths: tuple[float, ...] = (1.0, 2.0, 4.0)
     name: str = "info"
     last_scores: list[tuple[float, Macro]] = field(default_factory=list)
+    last_follow: Follow | None = None  # the action just handed out, if a follow
+
+    def next_action(self, state: ExploreState) -> Action:
+        """As :meth:`MacroPolicy.next_action`; remembers a follow handed out, so that a
+        follow back the other way is scored as what it is (see :meth:`ranked`)."""
+        a = super().next_action(state)
+        self.last_follow = a if isinstance(a, Follow) else None
+        return a
 
     def candidates(self, state: ExploreState) -> list[tuple[float, Macro]]:
         """(score, macro) of every candidate, best first; score = gain / travel (1/mm)."""
-        out = []
+        return list(self.ranked(state, lazy=False))
+
+    def ranked(self, state: ExploreState, lazy: bool = True) -> Iterator[tuple[float, Macro]]:
+        """The candidates best first, (score, macro); score = gain / travel (1/mm).
+
+        Lazily (best-first search): an approach's gain does not depend on its transit, and its
+        travel is at least the straight distance to its start plus the approach and the
+        follow, so its score has an upper bound without planning the transit; a transit is
+        planned only when that bound could still beat the best candidate scored so far. The
+        order is the same as scoring every candidate (``lazy=False``).
+
+        Right after a follow, following back the other way first re-travels that stretch:
+        its gain is that of the contacts beyond, its travel both (on a wrong minimum's band
+        the policy went back and forth over the same 25 mm of the hexagon)."""
+        heap: list[tuple[float, int, bool, Any]] = []  # (-score or -bound, tie, exact, item)
+        lengths = [f * self.follow_mm for f in self.lengths]
+        starts = [(u, sense, L) for u in (np.arange(self.n_targets) + 0.5) / self.n_targets
+                  for sense in self.senses for L in lengths]
+        gains = np.concatenate([self.follow_gains(
+            state, [u for u, _, L_ in starts if L_ == L], [s_ for _, s_, L_ in starts if L_ == L],
+            with_first=True, length_mm=L) for L in lengths]) if starts else np.zeros(0)
+        starts = [x for L in lengths for x in starts if x[2] == L]  # the order of ``gains``
         if state.touching:
             local = to_object(state.log.contact[-1:], state.pose)[0] if state.log is not None \
                 else to_object(state.probe[None, :], state.pose)[0]
             u0 = arc_fraction(state.shape, local)
-            for sense in self.senses:
-                gain = self.follow_gain(state, u0, sense, with_first=False)
-                out.append((gain / self.follow_mm, (Follow(self.follow_mm, sense),)))
-        for k in range(self.n_targets):
-            u = (k + 0.5) / self.n_targets
-            for sense in self.senses:
-                m = self.approach_macro(state, u, sense)
-                gain = self.follow_gain(state, u, sense, with_first=True)
-                out.append((gain / max(macro_travel(state, m), 1.0), m))
-        out.sort(key=lambda sm: -sm[0])
-        return out
+            perim = float(np.sum(np.hypot(*(np.roll(state.shape, -1, 0) - state.shape).T)))
+            back = self.last_follow  # a follow back over it first re-travels what it saw
+            for L in lengths:
+                for sense in self.senses:
+                    again = back.length_mm if back is not None and back.sense == -sense else 0.0
+                    gain = self.follow_gains(state, [u0 + sense * again / perim], [sense],
+                                             with_first=again > 0, length_mm=L)[0]
+                    heap.append((-float(gain) / (again + L), len(heap), True,
+                                 (Follow(again + L, sense),)))
+        reach: dict[float, float] = {}
+        for (u, sense, L), gain in zip(starts, gains):
+            if u not in reach:  # travel >= the straight way to the start, approach, follow
+                start = self.approach_geometry(state, u)[2]
+                reach[u] = float(np.hypot(*(start - state.probe))) + self.standoff_mm
+            if lazy:
+                heap.append((-float(gain) / max(reach[u] + L, 1.0), len(heap), False,
+                             (float(gain), u, sense, L)))
+            else:
+                m = self.approach_macro(state, u, sense, follow_mm=L)
+                heap.append((-float(gain) / max(macro_travel(state, m), 1.0), len(heap), True,
+                             m))
+        heapq.heapify(heap)
+        while heap:
+            key, tie, exact, item = heapq.heappop(heap)
+            if exact:
+                yield -key, item
+                continue
+            gain, u, sense, L = item
+            m = self.approach_macro(state, u, sense, follow_mm=L)
+            heapq.heappush(heap, (-gain / max(macro_travel(state, m), 1.0), tie, True, m))
 
     def follow_gain(self, state: ExploreState, u0: float, sense: int,
-                    with_first: bool) -> float:
-        """Expected log-det gain of the contacts of a follow from arc fraction ``u0``: one
-        contact a knot (every ``knot_mm``), on the estimated outline."""
+                    with_first: bool, length_mm: float | None = None) -> float:
+        """Expected log-det gain of the contacts of a follow of ``length_mm`` (default
+        ``follow_mm``) from arc fraction ``u0``: one contact a knot (every ``knot_mm``), on
+        the estimated outline."""
+        return float(self.follow_gains(state, [u0], [sense], with_first, length_mm)[0])
+
+    def follow_gains(self, state: ExploreState, u0: Sequence[float], senses: Sequence[int],
+                     with_first: bool, length_mm: float | None = None) -> np.ndarray:
+        """:meth:`follow_gain` of several follows at once (one stacked log-det)."""
         perim = float(np.sum(np.hypot(*(np.roll(state.shape, -1, 0) - state.shape).T)))
-        k = np.arange(0 if with_first else 1, int(self.follow_mm // self.knot_mm) + 1)
-        u = u0 + sense * k * self.knot_mm / perim
-        _, nrm, edge, lam = outline_point(state.shape, u)
-        J = contact_jacobian(state.n_points, edge, lam, nrm)
-        return logdet_gain(state.shape_cov, J, max(state.contact_mm, 0.1))
+        length = self.follow_mm if length_mm is None else float(length_mm)
+        k = np.arange(0 if with_first else 1, int(length // self.knot_mm) + 1)
+        u = (np.asarray(u0, dtype=float)[:, None]
+             + np.asarray(senses, dtype=float)[:, None] * k[None, :] * self.knot_mm / perim)
+        _, nrm, edge, lam = outline_point(state.shape, u.ravel())
+        J = contact_jacobian(state.n_points, edge, lam, nrm).reshape(len(u), len(k), -1)
+        return logdet_gains(state.shape_cov, J, max(state.contact_mm, 0.1))
 
     def plan(self, state: ExploreState) -> Macro:
-        """The best safe candidate."""
-        self.last_scores = self.candidates(state)
-        return self.first_safe(state, [m for _, m in self.last_scores])
+        """The best safe candidate (``last_scores``: those scored, best first)."""
+        self.last_scores = []
+        for score, m in self.ranked(state):
+            self.last_scores.append((score, m))
+            if self.is_safe(state, m):
+                return m
+            self.rejected += 1
+        raise NoSafeAction(f"{self.name}: none of the candidate actions is safe")
 
 
 def make_policy(name: str, seed: int = 0, follow_mm: float = 40.0,
-                senses: tuple[int, ...] = (1,)) -> MacroPolicy:
+                senses: tuple[int, ...] = (1, -1)) -> MacroPolicy:
     """A policy by name: contour | random | info; ``senses`` of following they may choose."""
     if name == "contour":
         return ContourPolicy(follow_mm=follow_mm)

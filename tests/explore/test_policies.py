@@ -88,10 +88,17 @@ def test_info_takes_the_best_scoring_safe_candidate_and_scores_per_mm():
     assert m == policy.last_scores[0][1]  # roomy box: the best is safe
     score, best = policy.last_scores[0]
     assert score == pytest.approx(max(s for s, _ in policy.last_scores))
-    # a follow from here costs no transit: its score is its gain over its own length
-    follows = [(s, x) for s, x in policy.last_scores if len(x) == 1]
-    assert len(follows) == 1 and all(isinstance(x[0], Follow) for _, x in follows)
-    assert macro_travel(st, follows[0][1]) == pytest.approx(policy.follow_mm)
+    # a follow from here (either sense) costs no transit: its score is its gain over its
+    # own length; on the symmetric estimate both senses score alike
+    follows = [(s, x) for s, x in policy.candidates(st) if len(x) == 1]
+    lengths = sorted(f * policy.follow_mm for f in policy.lengths)
+    assert sorted((x[0].sense, x[0].length_mm) for _, x in follows) == \
+        [(s, L) for s in (-1, 1) for L in lengths]
+    assert all(isinstance(x[0], Follow) for _, x in follows)
+    assert all(macro_travel(st, x) == pytest.approx(x[0].length_mm) for _, x in follows)
+    # on the symmetric estimate both senses score alike
+    a, b = [sc for sc, x in follows if x[0].length_mm == policy.follow_mm]
+    assert a == pytest.approx(b, rel=1e-6)
 
 
 def test_info_goes_where_the_posterior_is_uncertain():
@@ -101,7 +108,10 @@ def test_info_goes_where_the_posterior_is_uncertain():
         st.shape_cov[j, j] = 20.0**2
     policy = InfoPolicy()
     m = policy.plan(st)
-    assert isinstance(m[0], Approach) and m[0].target[1] > 0  # it goes to the top
+    # it goes to the top: an approach there, or following on far enough (150 mm from the
+    # bottom's middle, counter-clockwise, is the top right corner)
+    assert (isinstance(m[0], Approach) and m[0].target[1] > 0) or (
+        isinstance(m[0], Follow) and m[0].sense > 0 and m[0].length_mm >= 150)
 
 
 def test_contour_follows_on_counter_clockwise():
@@ -139,3 +149,36 @@ def test_a_follow_after_a_missed_approach_is_replanned():
     assert isinstance(first, Approach) and isinstance(policy.queue[0], Follow)
     st.touching = False  # the approach met nothing: the estimate was wrong there
     assert isinstance(policy.next_action(st), Approach)
+
+
+@pytest.mark.parametrize("touching", [True, False])
+def test_the_lazy_ranking_is_the_order_of_scoring_every_candidate(touching):
+    """The best-first search plans a transit only where its bound could still win: the
+    candidates it yields come in the order (and with the scores) of scoring all of them."""
+    rng = np.random.default_rng(4)
+    st = state()
+    A = rng.standard_normal((2 * N, 2 * N))
+    st.shape_cov = A @ A.T + np.eye(2 * N)  # no symmetry: no ties between candidates
+    st.touching = touching
+    policy = InfoPolicy()
+    every = policy.candidates(st)
+    lazy = []
+    for score, m in policy.ranked(st):
+        lazy.append((score, m))
+        if len(lazy) == 6:
+            break
+    assert [m for _, m in lazy] == [m for _, m in every[:6]]
+    np.testing.assert_allclose([s for s, _ in lazy], [s for s, _ in every[:6]], rtol=1e-12)
+
+
+def test_following_back_right_after_a_follow_pays_for_the_stretch_again():
+    st = state()
+    policy = InfoPolicy()
+    policy.last_follow = Follow(policy.follow_mm, 1)  # it has just followed counter-clockwise
+    back = [(s, x[0]) for s, x in policy.candidates(st) if len(x) == 1 and x[0].sense < 0]
+    on = [(s, x[0]) for s, x in policy.candidates(st) if len(x) == 1 and x[0].sense > 0]
+    assert all(f.length_mm > policy.follow_mm for _, f in back)  # over the stretch, then on
+    assert sorted(f.length_mm for _, f in back) == sorted(f.length_mm + policy.follow_mm
+                                                          for _, f in on)
+    # on the symmetric square the same new contacts, but the longer travel: a lower score
+    assert max(s for s, _ in back) < max(s for s, _ in on)
