@@ -174,6 +174,8 @@ online:
   start_radius_mm: 50.0     # start circle's radius, mm > 0, when initial_guess.radius_mm is auto
   start_revolutions: 1.3    # the start-up ends once the knots cover this many revolutions (>= 1,
                             # by the paper guess's period): the batch solves the data so far
+  start_window_knots: 160   # the start-up's window grows (doubling from window_knots) to this
+                            # many knots, >= 2: the early estimate sees every contact so far
   shape_prior_mm: 20.0      # std of the start-up's prior holding the control points at the start
                             # circle, mm > 0 (null: none); dropped when the start-up ends
   time_unit_s: 0.004        # seconds per unit of the log's t, > 0 (0.004: samples at 250 Hz)

@@ -31,6 +31,10 @@ class OnlineSpec:
     start_revolutions: float = setting(
         1.3, doc="the start-up ends once the knots cover this many revolutions of the "
         "probe (by the paper guess's period): the batch solves the data so far", ge=1, le=100)
+    start_window_knots: int = setting(
+        160, doc="the start-up's window grows with the knots (doubling from window_knots) "
+        "up to this many: until the start-up ends it holds every knot so far, so the early "
+        "estimate uses all the contacts seen", ge=2, le=10_000)
     shape_prior_mm: float | None = setting(
         20.0, doc="std of the start-up's Gaussian prior holding the control points at the "
         "start circle (null: none); dropped when the start-up ends", unit="mm", gt=0,

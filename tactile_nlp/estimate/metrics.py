@@ -161,3 +161,41 @@ def evaluate(
     out["shape_error_mm"] = shape_error(shape, poses, true_vertices, true_poses)
     out["hausdorff_mm"] = hausdorff(shape, poses, true_vertices, true_poses)
     return out
+
+
+def touched_outline(true_vertices: np.ndarray, contacts_local: np.ndarray,
+                    reach_mm: float = 3.0, spacing_mm: float = 0.5) -> np.ndarray:
+    """The stretch of the true outline the contacts touched: the true outline sampled every
+    ``spacing_mm``, the samples within ``reach_mm`` of a contact point (both in the true
+    object frame; the contacts put there by the true poses, for evaluation only). (M, 2)."""
+    v = np.asarray(true_vertices, dtype=float)
+    perimeter = float(np.linalg.norm(np.roll(v, -1, axis=0) - v, axis=1).sum())
+    outline = resample_polygon(v, max(int(np.ceil(perimeter / spacing_mm)), 8))
+    c = np.asarray(contacts_local, dtype=float).reshape(-1, 2)
+    if not len(c):
+        return np.zeros((0, 2))
+    d = np.linalg.norm(outline[:, None, :] - c[None, :, :], axis=2).min(axis=1)
+    return outline[d <= reach_mm]
+
+
+def touched_error(shape: np.ndarray, pose: np.ndarray, touched_local: np.ndarray,
+                  true_pose: np.ndarray) -> float:
+    """Largest distance (mm) from the touched stretch of the true outline
+    (:func:`touched_outline`, posed at ``true_pose``) to the estimated outline (``shape``
+    posed at ``pose``): how far the published outline is from the truth where the contacts
+    have been. NaN when nothing was touched."""
+    if not len(touched_local):
+        return float("nan")
+    world = to_world(np.asarray(touched_local, dtype=float), np.asarray(true_pose, dtype=float))
+    est = to_world(np.asarray(shape, dtype=float), np.asarray(pose, dtype=float))
+    return float(point_polygon_distance(world, est).max())
+
+
+def revolutions(normals: np.ndarray, true_theta: np.ndarray) -> np.ndarray:
+    """Revolutions of the probe around the object up to each row: the turn of the contact
+    normal (world, (T, 2)) in the true object frame (``true_theta``, (T,) rad; evaluation
+    only), accumulated from the first row, over 2 pi. On a polygon it grows at the
+    corners."""
+    n = np.asarray(normals, dtype=float)
+    a = np.unwrap(np.arctan2(n[:, 1], n[:, 0]) - np.asarray(true_theta, dtype=float))
+    return np.abs(a - a[0]) / (2 * np.pi)

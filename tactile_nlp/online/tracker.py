@@ -59,6 +59,7 @@ from tactile_nlp.online.window import (
     Window,
     WindowData,
     build_window,
+    last_knot_covariance,
     leaving_prior,
     shift_function,
     z_index,
@@ -74,6 +75,13 @@ from tactile_nlp.online.window_solvers import (
 # its fixed value) in the arrival cost (1/rad): stiff next to the data (a D row moves by
 # about sqrt(10) * 50 mm per rad), and well inside double precision in the QR.
 GAUGE_WEIGHT = 1e4
+# The posterior band marginalises the whole window (about 0.25 s for the start-up's 160
+# knots, a few ms for 20): it is recomputed in the start-up once the knots have grown by
+# BAND_FRACTION since the last (every knot at first), in the tracking phase every BAND_EVERY
+# knots and at the phase change; between, the last band is published with its knot (a band
+# from fewer data is the wider: information only accumulates).
+BAND_FRACTION = 0.1
+BAND_EVERY = 10
 START_UP, TRACKING = "start-up", "tracking"
 
 
@@ -104,6 +112,13 @@ class TrackState:
     success: bool = True
     latency_ms: float = 0.0  # wall time from taking the sample to returning this state
     window_knots: int = 0  # knots in the window (grows to W)
+    # the posterior band of this estimate (the window's Gauss-Newton covariance, the
+    # weights read as inverse variances; None when not computed at this update): per
+    # control point the largest sd of its two coordinates' covariance (mm; inf: nothing
+    # informs it), and the newest pose's sd (x mm, y mm, theta rad)
+    shape_sd_mm: np.ndarray | None = None
+    pose_sd: np.ndarray | None = None
+    band_knot: int = -1  # the knot at which the band was computed (-1: none yet)
 
 
 @dataclass
@@ -164,6 +179,10 @@ class Tracker:
         self.W = int(window_knots or online.window_knots)
         if self.W < 2:
             raise TrackerError(f"{problem.source}: online.window_knots: need >= 2, got {self.W}")
+        # the tracking window; the start-up's grows from it (doubling) to start_window_knots
+        self.W_track = self.W
+        self.W_start = max(self.W, int(online.start_window_knots)) if est.mode == "PS" \
+            else self.W
         self.subsample = est.subsample
         self.solver_name = solver or online.solver
         self.max_iter = int(max_iter or online.max_iter)
@@ -200,6 +219,7 @@ class Tracker:
         self.prior: GaussianPrior | None = None  # the arrival cost on z at knot ``first``
         self.c_bounds = (0.0, np.inf)
         self._published: TrackState | None = None
+        self._band: tuple[np.ndarray | None, np.ndarray | None, int] = (None, None, -1)
 
     @property
     def faults(self) -> StreamFaults:
@@ -276,6 +296,9 @@ class Tracker:
             return self.state(self.knots.t[-1] if n else 0.0)
         if self.x is None:
             self._start()
+        was = self.phase
+        if self.phase == START_UP and self.first == 0 and n > self.W < self.W_start:
+            self._grow(n)
         if self.phase == START_UP and self._seen_revolutions() >= \
                 self.problem.online.start_revolutions:
             out = self._reinitialise()
@@ -289,9 +312,57 @@ class Tracker:
         state = self._estimate(self.knots.t[-1] if t_now is None else t_now)
         state.solved = True
         state.iterations, state.status, state.success = out.iterations, out.status, out.success
+        knot = state.knot
+        since = knot - self._band[2]
+        if since >= (max(1, int(BAND_FRACTION * (knot + 1))) if self.phase == START_UP
+                     else BAND_EVERY) or was != self.phase:
+            self._band = (*self.band(), knot)
+        state.shape_sd_mm, state.pose_sd, state.band_knot = self._band
         state.latency_ms = 1e3 * (time.perf_counter() - t_start)
         self._published = state
         return state
+
+    def band(self) -> tuple[np.ndarray | None, np.ndarray]:
+        """The posterior band of the current window solution (see :class:`TrackState`):
+        per control point the sd along its worse axis (mm; None: a known outline), and
+        the newest knot's pose sd (x mm, y mm, theta rad). The window's last knot is its
+        newest until W knots exist, else the window's own last: the marginalisation runs
+        through every pose of the window (the unobserved tail repeats the newest pose)."""
+        w = self._window(self.first)[0]
+        p = self._parameters(w, self.first)
+        if self.first == 0 and self.hold_pose:
+            gauge, axes = GAUGE_WEIGHT, (0, 1, 2)
+        elif self.first == 0 and self.mode == "PS":
+            gauge, axes = GAUGE_WEIGHT, (2,)
+        else:
+            gauge, axes = None, (2,)
+        shape_in = self.outline is None
+        cov = last_knot_covariance(w.linearization, self.x, p, gauge, axes, shape_in)
+        k = 2 * w.nlp.layout.n_points * shape_in
+        pose_sd = np.sqrt(np.diag(cov)[k : k + 3])
+        if not shape_in:
+            return None, pose_sd
+        n = w.nlp.layout.n_points
+        sd = np.empty(n)
+        for i in range(n):
+            block = cov[np.ix_([i, n + i], [i, n + i])]
+            sd[i] = np.inf if not np.isfinite(block).all() else \
+                float(np.sqrt(max(np.linalg.eigvalsh(block).max(), 0.0)))
+        return sd, pose_sd
+
+    def _grow(self, n: int) -> None:
+        """The start-up window grows (doubling, at most ``W_start``) to hold the n knots so
+        far: the same solution in the larger layout, the new tail repeating the last pose
+        (the arrival cost, on the first knot, is unchanged)."""
+        lay = self._window(0)[0].nlp.layout
+        shape, poses, _ = lay.unpack_x(self.x)
+        glob = lay.global_values(self.x)
+        W = self.W
+        while W < n and W < self.W_start:
+            W = min(2 * W, self.W_start)
+        self.W = W
+        poses = np.vstack([poses, np.tile(poses[-1], (W - len(poses), 1))])
+        self.x = self._window(0)[0].nlp.layout.pack_x(shape, poses, **glob)
 
     def _seen_revolutions(self) -> float:
         """Revolutions of the probe around the object so far: the knots over the period
@@ -308,7 +379,7 @@ class Tracker:
         act = self.knots.active[first : first + self.W - 1]
         active = tuple(j for j in range(self.W - 1) if j >= len(act) or act[j])
         cut = tuple(j for j in range(len(act)) if not act[j])
-        key = (active, cut, self.k_steps)
+        key = (self.W, active, cut, self.k_steps)
         if key not in self._windows:
             est = self.problem.estimation
             n_points = est.control_points if self.outline is None else len(self.outline)
@@ -453,6 +524,7 @@ class Tracker:
         if len(result.knots) != n:
             raise TrackerError(f"the batch solve has {len(result.knots)} knots, the tracker {n}")
         self.reinit = result
+        self.W = self.W_track  # the tracking window from here on
         x, lay = result.solve.x, result.nlp.layout
         self.theta0 = float(result.poses[0, 2])
         if lay.free_c:

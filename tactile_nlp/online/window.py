@@ -30,7 +30,7 @@ import numpy as np
 from tactile_nlp.nlp.formulation import TactileData, TactileNLP, build
 from tactile_nlp.nlp.layout import GLOBALS, Layout, ParamField, Structure
 from tactile_nlp.nlp.terms import FIRST_POSE, GLOBAL, SHAPE, TERMS, GlobalInput, Term
-from tactile_nlp.online.arrival import GaussianPrior, marginalize
+from tactile_nlp.online.arrival import GaussianPrior, marginalize, null_space
 
 ARRIVAL = "arrival"
 HOUSEHOLDER_TINY = 1e-250  # squared column norm below which a Householder step is skipped
@@ -167,6 +167,14 @@ def leaving_prior(lin: Linearization, x: np.ndarray, p: np.ndarray, m: int,
     held so; mode P holds all three of a measured first pose). ``shape`` False: the outline
     is a constant (mode P): z leaves it out and its columns are ignored.
     """
+    return _leave(lin, x, p, m, gauge_weight, axes, shape)[0]
+
+
+def _leave(lin: Linearization, x: np.ndarray, p: np.ndarray, m: int,
+           gauge_weight: float | None, axes: tuple[int, ...], shape: bool
+           ) -> tuple[GaussianPrior, np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+    """:func:`leaving_prior`, and what is left: the rows and constraints not marginalised
+    (bool masks), the residual and constraint Jacobians at x."""
     lay = lin.layout
     r, jac, _, jg = lin.at(x, p)
     r = r.ravel()
@@ -201,7 +209,39 @@ def leaving_prior(lin: Linearization, x: np.ndarray, p: np.ndarray, m: int,
                            jg[np.ix_(crows, v)], np.arange(3, len(v)))
         prior = GaussianPrior(step.R, x[keep] + step.mean)
     assert prior is not None, "nothing leaves"
-    return prior
+    return prior, free_r, free_g, jac, jg
+
+
+def last_knot_covariance(lin: Linearization, x: np.ndarray, p: np.ndarray,
+                         gauge_weight: float | None = None, axes: tuple[int, ...] = (2,),
+                         shape: bool = True) -> np.ndarray:
+    """The Gauss-Newton posterior covariance of z = (vec shape unless not ``shape``, the
+    window's last pose, free globals) at the window solution x: every other pose
+    marginalised (:func:`leaving_prior` through the whole window), the rows left (the last
+    knot's observations, the shape prior S) added, on the manifold of the constraints
+    left (the centroid gauge). The weights are read as inverse variances (a D weight of 10:
+    a contact sd of 0.32 mm); a direction nothing informs gets an infinite variance."""
+    lay = lin.layout
+    n = lay.n_knots
+    prior, free_r, free_g, jac, jg = _leave(lin, x, p, n - 1, gauge_weight, axes, shape)
+    keep = z_index(lay, n - 1, shape)
+    constant = set() if shape else set(range(2 * lay.n_points))
+    rows = np.flatnonzero(free_r & lin.pattern_r.any(axis=1))
+    crows = np.flatnonzero(free_g & lin.pattern_g.any(axis=1))
+    reach = lin.pattern_r[rows].any(axis=0) | lin.pattern_g[crows].any(axis=0)
+    beyond = sorted(set(np.flatnonzero(reach)) - set(keep.tolist()) - constant)
+    if beyond:
+        raise ValueError(f"rows left reach variables {beyond} beyond the last knot's")
+    j = jac[np.ix_(rows, keep)]
+    info = prior.information + j.T @ j
+    z = null_space(jg[np.ix_(crows, keep)])
+    reduced = z.T @ info @ z
+    w, v = np.linalg.eigh(0.5 * (reduced + reduced.T))
+    informed = w > 1e-12 * max(float(w.max()) if w.size else 0.0, 1.0)
+    out = z @ ((v[:, informed] / w[informed]) @ v[:, informed].T) @ z.T
+    unknown = np.flatnonzero((np.abs(z @ v[:, ~informed]) > 1e-9).any(axis=1))
+    out[unknown, unknown] = np.inf  # along a direction nothing informs
+    return out
 
 
 def householder_r(m: ca.SX, r: ca.SX) -> tuple[ca.SX, ca.SX]:
