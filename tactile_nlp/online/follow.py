@@ -14,6 +14,9 @@ order, non-finite values, missing samples).
 
 A knot's delay is the wall time from reading the line that completed it to publishing its
 estimate; the reader polls the source every ``poll_s`` (1 ms), which adds at most that.
+Every line read is taken before a solve (a tracker that fell behind solves all pending
+knots in one update, from the newest data), and the posterior band is computed after the
+estimate is published, only when less than a knot's rows are waiting.
 """
 
 from __future__ import annotations
@@ -151,9 +154,12 @@ def _loop(tracker: Tracker, source: LineSource, idle_s: float, stall_s: float,
     rep = Replay(realtime=True)
     start = last_row = time.perf_counter()
     taken, t_first, t_last = 0, None, None
+    waiting: list[str] = []  # lines read ahead (while deciding on the band), read at ``since``
+    since = 0.0
     while stop.signum is None:
-        lines = source.lines()
-        now = time.perf_counter()
+        lines = waiting + source.lines()
+        now = since if waiting else time.perf_counter()
+        waiting = []
         if not lines:
             if now - last_row > idle_s or source.closed:
                 break
@@ -194,6 +200,14 @@ def _loop(tracker: Tracker, source: LineSource, idle_s: float, stall_s: float,
                         observe(rep, taken)
                 if on_update is not None:
                     on_update(rep.updates[-1])
+            # the band of this estimate, unless the next knot's rows are already there: it
+            # never keeps a knot waiting that could be solved
+            since = time.perf_counter()
+            waiting = source.lines()
+            if len(waiting) < tracker.subsample:
+                t_band = time.perf_counter()
+                tracker.refresh_band()
+                rep.compute_s += time.perf_counter() - t_band
     if source.leftover():
         faults.truncated_lines += 1
     source.close()

@@ -92,6 +92,7 @@ def replay(tracker: Tracker, log: ContactLog, realtime: bool = False,
                 for a in pending:
                     out.updates.append(UpdateRow(state.t, state.knot, state.latency_ms,
                                                  1e3 * (now - a), state))
+                tracker.refresh_band()  # after publication: never in a knot's delay
         out.compute_s += time.perf_counter() - t0
         if published and observe is not None:
             observe(out, i)

@@ -68,6 +68,7 @@ from tactile_nlp.online.window_solvers import (
     Buffered,
     WindowSolve,
     WindowSolver,
+    band_function,
     make_window_solver,
 )
 
@@ -75,13 +76,21 @@ from tactile_nlp.online.window_solvers import (
 # its fixed value) in the arrival cost (1/rad): stiff next to the data (a D row moves by
 # about sqrt(10) * 50 mm per rad), and well inside double precision in the QR.
 GAUGE_WEIGHT = 1e4
-# The posterior band marginalises the whole window (about 0.25 s for the start-up's 160
-# knots, a few ms for 20): it is recomputed in the start-up once the knots have grown by
+# The posterior band (the window's Gauss-Newton covariance) costs about a Gauss-Newton
+# step at W = 20 and 0.25 s for the start-up's 160 knots: it is recomputed after the
+# estimate is published (never in its delay), in the start-up once the knots have grown by
 # BAND_FRACTION since the last (every knot at first), in the tracking phase every BAND_EVERY
 # knots and at the phase change; between, the last band is published with its knot (a band
 # from fewer data is the wider: information only accumulates).
 BAND_FRACTION = 0.1
 BAND_EVERY = 10
+# a variance above this (mm^2, rad^2) is the KKT regularisation's, not the data's: nothing
+# informs that direction, its sd is published as inf
+UNINFORMED_VARIANCE = 1e6
+# up to this many window knots the band is one sparse QR solve of the window's KKT system
+# (6 ms on a 99-vertex outline, W = 20); beyond, the QR grows faster than the numpy
+# marginalisation (0.25 s at 160 knots, against 2 s)
+BAND_KKT_KNOTS = 40
 START_UP, TRACKING = "start-up", "tracking"
 
 
@@ -220,6 +229,8 @@ class Tracker:
         self.c_bounds = (0.0, np.inf)
         self._published: TrackState | None = None
         self._band: tuple[np.ndarray | None, np.ndarray | None, int] = (None, None, -1)
+        self._band_due = False
+        self._band_functions: dict[int, Buffered] = {}
 
     @property
     def faults(self) -> StreamFaults:
@@ -233,7 +244,9 @@ class Tracker:
         t0 = time.perf_counter()
         if not self.add(sample):
             return self.state(sample.t)
-        return self.solve(t0, sample.t)
+        state = self.solve(t0, sample.t)
+        self.refresh_band()  # after latency_ms: the band follows the estimate
+        return state
 
     def state(self, t: float) -> TrackState:
         """The last published estimate, at time t (no solve)."""
@@ -312,42 +325,65 @@ class Tracker:
         state = self._estimate(self.knots.t[-1] if t_now is None else t_now)
         state.solved = True
         state.iterations, state.status, state.success = out.iterations, out.status, out.success
-        knot = state.knot
-        since = knot - self._band[2]
-        if since >= (max(1, int(BAND_FRACTION * (knot + 1))) if self.phase == START_UP
-                     else BAND_EVERY) or was != self.phase:
-            self._band = (*self.band(), knot)
+        since = state.knot - self._band[2]
+        self._band_due = self._band_due or was != self.phase or since >= (
+            max(1, int(BAND_FRACTION * (state.knot + 1))) if self.phase == START_UP
+            else BAND_EVERY)
         state.shape_sd_mm, state.pose_sd, state.band_knot = self._band
         state.latency_ms = 1e3 * (time.perf_counter() - t_start)
         self._published = state
         return state
 
+    def refresh_band(self) -> bool:
+        """Compute the posterior band of the last published estimate if it is due (see
+        BAND_FRACTION) and attach it to that state; True if computed. Called after the
+        estimate is published (replay, ``--follow``, :meth:`update`), so that it never
+        delays an estimate."""
+        if not self._band_due or self._published is None or self.x is None:
+            return False
+        self._band_due = False
+        s = self._published
+        self._band = (*self.band(), s.knot)
+        s.shape_sd_mm, s.pose_sd, s.band_knot = self._band
+        return True
+
     def band(self) -> tuple[np.ndarray | None, np.ndarray]:
         """The posterior band of the current window solution (see :class:`TrackState`):
         per control point the sd along its worse axis (mm; None: a known outline), and
-        the newest knot's pose sd (x mm, y mm, theta rad). The window's last knot is its
-        newest until W knots exist, else the window's own last: the marginalisation runs
-        through every pose of the window (the unobserved tail repeats the newest pose)."""
+        the newest knot's pose sd (x mm, y mm, theta rad); inf where nothing informs it.
+        :func:`tactile_nlp.online.window_solvers.band_function` at the window's solution,
+        its fixed variables (the gauge, a held pose, a known outline) without variance."""
         w = self._window(self.first)[0]
         p = self._parameters(w, self.first)
-        if self.first == 0 and self.hold_pose:
-            gauge, axes = GAUGE_WEIGHT, (0, 1, 2)
-        elif self.first == 0 and self.mode == "PS":
-            gauge, axes = GAUGE_WEIGHT, (2,)
-        else:
-            gauge, axes = None, (2,)
-        shape_in = self.outline is None
-        cov = last_knot_covariance(w.linearization, self.x, p, gauge, axes, shape_in)
-        k = 2 * w.nlp.layout.n_points * shape_in
-        pose_sd = np.sqrt(np.diag(cov)[k : k + 3])
-        if not shape_in:
+        if self.W <= BAND_KKT_KNOTS:
+            f = self._band_functions.get(id(w))
+            if f is None:
+                t0 = time.perf_counter()
+                f = self._band_functions[id(w)] = Buffered(band_function(w))
+                self.build_s += time.perf_counter() - t0
+            lbx, ubx = self.bounds(w)
+            k = len(z_index(w.nlp.layout, 0, self.outline is None))
+            cov = f(self.x, p, (lbx == ubx).astype(float))[0].reshape(k, k, order="F")
+        else:  # the start-up's long window: marginalised one knot at a time (numpy)
+            if self.first == 0 and self.hold_pose:
+                gauge, axes = GAUGE_WEIGHT, (0, 1, 2)
+            elif self.first == 0 and self.mode == "PS":
+                gauge, axes = GAUGE_WEIGHT, (2,)
+            else:
+                gauge, axes = None, (2,)
+            cov = last_knot_covariance(w.linearization, self.x, p, gauge, axes,
+                                       self.outline is None)
+        var = np.diag(cov).copy()
+        var[var > UNINFORMED_VARIANCE] = np.inf
+        n = w.nlp.layout.n_points if self.outline is None else 0
+        pose_sd = np.sqrt(np.maximum(var[2 * n : 2 * n + 3], 0.0))
+        if self.outline is not None:
             return None, pose_sd
-        n = w.nlp.layout.n_points
         sd = np.empty(n)
         for i in range(n):
             block = cov[np.ix_([i, n + i], [i, n + i])]
-            sd[i] = np.inf if not np.isfinite(block).all() else \
-                float(np.sqrt(max(np.linalg.eigvalsh(block).max(), 0.0)))
+            sd[i] = np.inf if not np.isfinite(var[[i, n + i]]).all() else \
+                float(np.sqrt(max(np.linalg.eigvalsh(0.5 * (block + block.T)).max(), 0.0)))
         return sd, pose_sd
 
     def _grow(self, n: int) -> None:

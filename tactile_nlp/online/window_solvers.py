@@ -24,7 +24,7 @@ import numpy as np
 from tactile_nlp.config.estimation_settings import SolverSpec
 from tactile_nlp.config.ipopt import ipopt_options
 from tactile_nlp.estimate.solver import SUCCESS_STATUSES
-from tactile_nlp.online.window import Window
+from tactile_nlp.online.window import Window, z_index
 
 SOLVERS = ("gn", "ipopt", "sqp")
 # the Gauss-Newton KKT system [H + d I, A^T; A, -e I] is quasi-definite for d, e > 0, so
@@ -145,10 +145,7 @@ def _known_shape_functions(window: Window) -> tuple[ca.Function, ca.Function]:
     xs, xf, p = ca.MX.sym("xs", k), ca.MX.sym("xf", n - k), nlp.p
     x = ca.MX.sym("x", n)
     fixed = ca.MX.sym("fixed", n)
-    full = ca.vertcat(xs, xf)
-    r = nlp.residual_function()(full, p)
-    g = ca.Function("g", [nlp.x, nlp.p], [nlp.g])(full, p)
-    jr, jg = ca.jacobian(r, xf), ca.jacobian(g, xf)
+    r, jr, g, jg = _known_shape_jacobians(window)(xs, xf, p)
     m = g.shape[0]
     d, e = GN_REGULARISATION
     fr = fixed[k:]
@@ -169,6 +166,63 @@ def _known_shape_functions(window: Window) -> tuple[ca.Function, ca.Function]:
                                                      ca.norm_inf(nlp.g)],
                         ["x", "p"], ["f", "g_norm1", "g_norm_inf"])
     return step, merit
+
+
+def _known_shape_jacobians(window: Window) -> ca.Function:
+    """(shape, poses and globals, p) -> (r, dr/dx_f, g, dg/dx_f) of a known-outline window,
+    expanded to SX: the derivatives only in the free columns, in one flat SX graph (the MX
+    graph's Jacobian through the mapped terms took about four times as long an update on
+    a 99-vertex outline)."""
+    nlp = window.nlp
+    lay = nlp.layout
+    k, n = 2 * lay.n_points, lay.n_x
+    rf = nlp.residual_function().expand()
+    gf = ca.Function("g", [nlp.x, nlp.p], [nlp.g]).expand()
+    xs, xf, p = ca.SX.sym("xs", k), ca.SX.sym("xf", n - k), ca.SX.sym("p", lay.n_p)
+    full = ca.vertcat(xs, xf)
+    r, g = rf(full, p), gf(full, p)
+    return ca.Function("known_shape_jacobians", [xs, xf, p],
+                       [r, ca.jacobian(r, xf), g, ca.jacobian(g, xf)])
+
+
+def band_function(window: Window) -> ca.Function:
+    """``band(x, p, fixed) -> cov``: the Gauss-Newton posterior covariance of z = (vec shape
+    unless the outline is known, the window's last pose, free globals) at x, as one
+    Function: the top-left block of the inverse of the Gauss-Newton KKT matrix (that of
+    :func:`gauss_newton_functions`) is Z (Z^T J^T J Z)^-1 Z^T, the covariance on the
+    manifold of the constraints, read on z's columns by one sparse LDL solve. Fixed
+    variables (``fixed`` = 1) have none. The weights are read as inverse variances;
+    a direction nothing informs has a variance of about 1 / GN_REGULARISATION[0]
+    (:func:`tactile_nlp.online.window.last_knot_covariance` is the same by
+    marginalisation, one knot at a time)."""
+    nlp = window.nlp
+    lay = nlp.layout
+    n, m = lay.n_x, nlp.g.shape[0]
+    z = z_index(lay, lay.n_knots - 1, window.shape_in_prior).tolist()
+    x, p, fixed = nlp.x, nlp.p, ca.MX.sym("fixed", n)
+    d, e = GN_REGULARISATION
+    if window.shape_in_prior:
+        jr = nlp.residual_jacobian
+        jg = nlp.jac_g(x, p)[1]
+        info = ca.mtimes(jr.T, jr)
+        cols, k = list(range(n)), 0
+    else:  # a known outline: only the free columns, as the step's
+        k = 2 * lay.n_points
+        _, jr, _, jg = _known_shape_jacobians(window)(x[:k], x[k:], p)
+        info = ca.mtimes(jr.T, jr)
+        cols = list(range(k, n))
+    nf = len(cols)
+    fr = fixed[cols]
+    free = 1 - fr
+    a = ca.mtimes(jg, ca.diag(free))
+    kkt = ca.blockcat([[ca.mtimes([ca.diag(free), info, ca.diag(free)]) + ca.diag(fr)
+                        + d * ca.DM.eye(nf), a.T], [a, -e * ca.DM.eye(m)]])
+    pick = np.zeros((nf + m, len(z)))
+    pick[[cols.index(i) for i in z], np.arange(len(z))] = 1.0
+    rhs = ca.mtimes(ca.diag(ca.vertcat(free, ca.DM.ones(m))), ca.DM(pick))
+    sol = ca.solve(kkt, rhs, "qr")  # (the LDL without pivoting lost digits here)
+    cov = ca.mtimes(ca.DM(pick[:nf].T), ca.mtimes(ca.diag(free), sol[:nf, :]))
+    return ca.Function("window_band", [x, p, fixed], [cov], ["x", "p", "fixed"], ["cov"])
 
 
 class Buffered:

@@ -23,6 +23,7 @@ from tactile_nlp.online.arrival import null_space
 from tactile_nlp.online.replay import replay
 from tactile_nlp.online.tracker import GAUGE_WEIGHT, Tracker
 from tactile_nlp.online.window import last_knot_covariance, z_index
+from tactile_nlp.online.window_solvers import band_function
 
 # about 1.5 revolutions in 125 knots (83 knots a revolution): the start-up ends at about 112
 ONE_AND_A_HALF = ["data.simulate.steps=1500", "data.simulate.step_mm=0.5",
@@ -123,3 +124,15 @@ def test_the_band_is_the_dense_gauss_newton_covariance(square_yaml, tiny_overrid
     # the stiff gauge row (1e4 / rad) against the exact fix: 1e-7 of the largest entry
     ref = dense[np.ix_(idx, idx)]
     np.testing.assert_allclose(cov, ref, rtol=0, atol=1e-6 * np.abs(ref).max())
+    # the tracker's band: the same covariance from one solve of the Gauss-Newton KKT system
+    lbx, ubx = tracker.bounds(w)
+    kkt = np.asarray(band_function(w)(tracker.x, p, (lbx == ubx).astype(float)))
+    # (its regularisation, 1e-9 on the Gauss-Newton Hessian and 1e-12 on the constraints,
+    # moves it by about 1e-6 of the largest entry)
+    np.testing.assert_allclose(kkt, ref, rtol=0, atol=1e-5 * np.abs(ref).max())
+    sd, pose_sd = tracker.band()
+    n = lay.n_points
+    assert np.allclose(pose_sd, np.sqrt(np.diag(ref)[2 * n: 2 * n + 3]), rtol=1e-5)
+    for i in range(n):
+        block = ref[np.ix_([i, n + i], [i, n + i])]
+        assert sd[i] == pytest.approx(np.sqrt(np.linalg.eigvalsh(block).max()), rel=1e-5)
