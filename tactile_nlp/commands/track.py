@@ -159,8 +159,8 @@ def _finish(args: argparse.Namespace, problem: Any, tracker: Any, rep: Any, trut
     if tracker.phase != TRACKING:
         warnings.append(f"the start-up never ended: the log covers less than "
                         f"online.start_revolutions = {problem.online.start_revolutions} "
-                        "revolutions; the estimates are provisional (the start circle under a "
-                        "prior)")
+                        "revolutions; the estimates are the start-up window's (the start circle's "
+                        "prior still in them: read their band)")
     failed = [u for u in rep.updates if not u.state.success]
     if failed:
         warnings.append(f"{len(failed)} updates failed (first at knot {failed[0].knot}: "
@@ -228,7 +228,7 @@ def _write_track_files(out: Path, rep: Any, history: list[dict[str, Any]], track
         from tactile_nlp.output.track_figures import Instant, plot_track
 
         instants = [Instant((u.t - t0) * unit, u.delay_ms, u.state.phase, u.state.shape,
-                            u.state.pose, h["G_mm"], h["true_pose"])
+                            u.state.pose, h["G_mm"], h["true_pose"], u.state.shape_sd_mm)
                     for u, h in zip(rep.updates, history)]
         plot_track(out / "track.png", instants, None if truth is None else truth.vertices)
     return [Path(f).name for f in files] + (["track.png"] if plots else [])

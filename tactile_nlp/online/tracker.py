@@ -16,16 +16,22 @@ constraints that reach the leaving knots' poses, linearised at the last solution
 marginalised onto (shape, first kept pose, free globals).
 
 The start. Before the probe has gone once around the object the problem is ill-posed (the
-batch itself diverges on the square's first 3/4 revolution): the tracker runs the same
-window from a circle tangent to the first contact (radius ``estimation.initial_guess.
-radius_mm``, or ``online.start_radius_mm`` when that is auto) held by a weak prior
-(``online.shape_prior_mm``), theta of the first knot fixed (the batch's gauge); its
-estimates are provisional (``TrackState.phase == "start-up"``). Once the contact normal has
+batch itself diverges on the square's first 3/4 revolution): the tracker runs the window
+from a circle tangent to the first contact (radius ``estimation.initial_guess.radius_mm``,
+or ``online.start_radius_mm`` when that is auto) held by a weak prior
+(``online.shape_prior_mm``), theta of the first knot fixed (the batch's gauge)
+(``TrackState.phase == "start-up"``). The start-up window grows with the data (doubling from
+W to ``online.start_window_knots``), so until it is full it holds every knot so far: the
+early estimate is the Gauss-Newton solution of all the contacts seen, not of the last W
+(on the square: within 0.3 mm of the truth where touched after half a revolution, G 0.02
+mm after one). Each estimate carries its posterior band (:meth:`Tracker.band`): the
+window's Gauss-Newton covariance, wide (the prior's 20 mm) where nothing has touched the
+outline, so the band, not the phase, says how much is known. Once the contact normal has
 turned by ``online.start_revolutions`` revolutions, the batch estimator
-(:func:`tactile_nlp.estimate.pipeline.estimate`: the paper's guess, IPOPT, its stages) solves the
-data so far, once; its solution is the estimate of every knot so far and, marginalised
-onto the last W knots, starts the tracking phase (the provisional prior is dropped). A
-window longer than the log is therefore the batch solve (tests/test_online.py).
+(:func:`tactile_nlp.estimate.pipeline.estimate`: the paper's guess, IPOPT, its stages)
+solves the data so far, once; its solution is the estimate of every knot so far and,
+marginalised onto the last W knots, starts the tracking phase (the start-up prior is
+dropped). A window longer than the log is therefore the batch solve (tests/test_online.py).
 
 Units: mm and rad; ``t`` in the log's unit (``online.time_unit_s`` seconds each).
 """
@@ -114,7 +120,7 @@ class TrackState:
     pose: np.ndarray  # (3,) its estimated pose (x mm, y mm, theta rad)
     shape: np.ndarray  # (N, 2) current shape estimate, object frame, mm
     c: float  # limit-surface constant of the estimate, mm
-    phase: str  # "start-up" (provisional, before a revolution) | "tracking"
+    phase: str  # "start-up" (the growing window, before the batch) | "tracking"
     solved: bool = False
     iterations: int = 0
     status: str = ""
@@ -218,6 +224,9 @@ class Tracker:
         self._windows: dict[tuple, tuple[Window, WindowSolver]] = {}
         self._shift_functions: dict[int, Buffered | bool] = {}
         self._c_function: Buffered | None = None
+        self._band: tuple[np.ndarray | None, np.ndarray | None, int] = (None, None, -1)
+        self._band_due = False
+        self._band_functions: dict[int, Buffered] = {}
         self.build_s = 0.0  # building the window NLPs and their solvers
         self.cost = float("nan")  # of the last window solve
         self.constraint_violation = float("nan")
@@ -228,9 +237,6 @@ class Tracker:
         self.prior: GaussianPrior | None = None  # the arrival cost on z at knot ``first``
         self.c_bounds = (0.0, np.inf)
         self._published: TrackState | None = None
-        self._band: tuple[np.ndarray | None, np.ndarray | None, int] = (None, None, -1)
-        self._band_due = False
-        self._band_functions: dict[int, Buffered] = {}
 
     @property
     def faults(self) -> StreamFaults:
@@ -294,6 +300,7 @@ class Tracker:
             self.k_steps = max(len(steps), int(np.ceil(1.5 * self.k_steps)))
             self._windows.clear()
             self._shift_functions.clear()
+            self._band_functions.clear()
         self.knots.steps.append(steps)
         self.knots.active.append(iv.motion)
         self.knots.travel.append(iv.travel)
@@ -432,6 +439,8 @@ class Tracker:
                                                         est.solver, functions))
             if functions is not None:
                 self._shift_functions[id(w)] = Buffered(functions["window_shift"])
+            if self.W <= BAND_KKT_KNOTS:  # built with the window, not at its first band
+                self._band_functions[id(w)] = Buffered(band_function(w))
             self.build_s += time.perf_counter() - t0
         return self._windows[key]
 

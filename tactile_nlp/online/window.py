@@ -337,6 +337,8 @@ class Window:
     nlp: TactileNLP
     linearization: Linearization
     shape_in_prior: bool = True  # z holds the shape (False: a known outline, mode P)
+    # functions built from this window once, by name (tactile_nlp.online.window_solvers)
+    functions: dict[str, ca.Function] = dataclasses.field(default_factory=dict)
 
     @property
     def structure(self) -> Structure:

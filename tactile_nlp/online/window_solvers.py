@@ -173,6 +173,8 @@ def _known_shape_jacobians(window: Window) -> ca.Function:
     expanded to SX: the derivatives only in the free columns, in one flat SX graph (the MX
     graph's Jacobian through the mapped terms took about four times as long an update on
     a 99-vertex outline)."""
+    if "known_shape_jacobians" in window.functions:
+        return window.functions["known_shape_jacobians"]
     nlp = window.nlp
     lay = nlp.layout
     k, n = 2 * lay.n_points, lay.n_x
@@ -181,8 +183,9 @@ def _known_shape_jacobians(window: Window) -> ca.Function:
     xs, xf, p = ca.SX.sym("xs", k), ca.SX.sym("xf", n - k), ca.SX.sym("p", lay.n_p)
     full = ca.vertcat(xs, xf)
     r, g = rf(full, p), gf(full, p)
-    return ca.Function("known_shape_jacobians", [xs, xf, p],
-                       [r, ca.jacobian(r, xf), g, ca.jacobian(g, xf)])
+    f = window.functions["known_shape_jacobians"] = ca.Function(
+        "known_shape_jacobians", [xs, xf, p], [r, ca.jacobian(r, xf), g, ca.jacobian(g, xf)])
+    return f
 
 
 def band_function(window: Window) -> ca.Function:

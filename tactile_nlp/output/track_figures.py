@@ -1,5 +1,6 @@
-"""The tracker's figure: the shape estimate converging over time (G, and the estimated
-outline at a few instants against the truth) and the latency of every update.
+"""The tracker's figure: the shape estimate converging over time (G and the published
+band, and the estimated outline with its band at a few instants against the truth) and
+the delay of every update against the delay target.
 
 One PNG a call, returned as a ``Path``; mm, rad and seconds. Imported only when figures
 are asked for (matplotlib is not loaded by a run without them).
@@ -21,7 +22,7 @@ import numpy as np  # noqa: E402
 from tactile_nlp.model.geometry import to_world  # noqa: E402
 
 DPI = 120
-TARGET_MS = 100.0  # a knot's estimate within 100 ms of its last sample (the issue's target)
+TARGET_MS = 20.0  # the delay target: a knot's estimate within 20 ms of its last sample (p99)
 
 
 @dataclass
@@ -35,6 +36,7 @@ class Instant:
     pose: np.ndarray  # (3,) of the newest knot
     G_mm: float | None = None  # of the estimate so far (None: no truth)
     true_pose: np.ndarray | None = None  # (3,) of the newest knot
+    band_mm: np.ndarray | None = None  # (N,) published sd of each control point (None: none)
 
 
 def _closed(p: np.ndarray) -> np.ndarray:
@@ -54,20 +56,27 @@ def plot_track(path: str | Path, instants: Sequence[Instant],
     ax_g = fig.add_subplot(grid[0, : n_shapes // 2])
     ax_l = fig.add_subplot(grid[0, n_shapes // 2 :])
     g = np.array([np.nan if i.G_mm is None else i.G_mm for i in instants])
+    band = np.array([np.nan if i.band_mm is None or not len(i.band_mm) else
+                     float(np.median(i.band_mm)) for i in instants])
     if np.isfinite(g).any():
         ax_g.semilogy(t[~tracking], g[~tracking], ".", ms=3, color="tab:orange",
-                      label="start-up (provisional)")
-        ax_g.semilogy(t[tracking], g[tracking], "-", color="tab:blue", label="tracking")
+                      label="G, start-up (growing window)")
+        ax_g.semilogy(t[tracking], g[tracking], "-", color="tab:blue", label="G, tracking")
         if batch_G_mm is not None:
             ax_g.axhline(batch_G_mm, color="black", ls="--", lw=1, label="batch, whole log")
+    if np.isfinite(band).any():
+        ax_g.semilogy(t, band, "-", lw=1, color="tab:green",
+                      label="published band (median sd)")
+    if np.isfinite(g).any() or np.isfinite(band).any():
         ax_g.legend(fontsize=8)
-    ax_g.set(xlabel="time (s)", ylabel="G so far (mm)",
-             title="G: the shape now, each knot's pose\nas last estimated")
+    ax_g.set(xlabel="time (s)", ylabel="mm",
+             title="G (the shape now, each knot's pose as last\nestimated) and the band")
     ax_l.plot(t, delay, ".", ms=3, color="tab:blue")
     if len(delay):
         ax_l.axhline(np.percentile(delay, 99), color="tab:red", lw=1,
                      label=f"p99 {np.percentile(delay, 99):.1f} ms")
-    ax_l.axhline(TARGET_MS, color="black", ls="--", lw=1, label=f"{TARGET_MS:g} ms target")
+    ax_l.axhline(TARGET_MS, color="black", ls="--", lw=1,
+                 label=f"target: p99 at most {TARGET_MS:g} ms")
     ax_l.set_yscale("log")
     ax_l.set(xlabel="time (s)", ylabel="delay (ms)",
              title="last sample of a knot -> its estimate")
@@ -77,8 +86,14 @@ def plot_track(path: str | Path, instants: Sequence[Instant],
     for k, idx in enumerate(_instants(tracking, n_shapes)):
         ax = fig.add_subplot(grid[1, k])
         it = instants[idx]
-        est = _closed(to_world(it.shape, it.pose))
+        world = to_world(it.shape, it.pose)
+        est = _closed(world)
         ax.plot(est[:, 0], est[:, 1], "-o", ms=3, color="tab:blue", label="estimate")
+        if it.band_mm is not None:  # 2 sd about each control point
+            for (x, y), sd in zip(world, it.band_mm):
+                if np.isfinite(sd):
+                    ax.add_patch(plt.Circle((x, y), 2 * sd, color="tab:green", alpha=0.18,
+                                            lw=0, label="2 sd" if x == world[0, 0] else None))
         if true_vertices is not None and it.true_pose is not None:
             tru = _closed(to_world(np.asarray(true_vertices, float), it.true_pose))
             ax.plot(tru[:, 0], tru[:, 1], "--", color="black", lw=1.2, label="truth")
