@@ -121,6 +121,7 @@ def growth(steps: int, tmp: Path) -> dict:
         "ms": ms.tolist()}
 
 
+from online_early import early_study, early_table  # noqa: E402,I001
 from online_real import follow_study, follow_table, push_table, pushes_study, rough_table  # noqa: E402,I001
 
 
@@ -174,6 +175,8 @@ def main() -> None:
     ap.add_argument("--pushes", type=int, default=67, help="real pushes (every k-th of the "
                     "sorted list, so that each shape is in)")
     ap.add_argument("--follow", action=argparse.BooleanOptionalAction, default=True)
+    ap.add_argument("--early", action=argparse.BooleanOptionalAction, default=True,
+                    help="the early estimate on the square (and with contact noise)")
     ap.add_argument("--out", type=Path, default=ROOT / "results")
     a = ap.parse_args()
     tmp = Path(tempfile.mkdtemp(prefix="online_"))
@@ -215,6 +218,7 @@ def main() -> None:
         rough.append({"label": name, "batch": b, "track": t})
         print(f"{name}: batch G {b['G_mm']:.4g}, track G {t['G_mm']:.4g} (exit {t['exit']})",
               file=sys.stderr)
+    early = early_study([("square", [], "square"), NOISY], tmp, cli) if a.early else None
     pushes = pushes_study(a.pushes, tmp, cli) if a.pushes else None
     followed = follow_study(tmp) if a.follow else None
     a.out.mkdir(parents=True, exist_ok=True)
@@ -224,7 +228,8 @@ def main() -> None:
         e["track"].pop("latency_by_knot", None)
     (a.out / "online.json").write_text(json.dumps({"rows": rows, "growth": g,
                                                    "exported": exported, "rough": rough,
-                                                   "pushes": pushes, "follow": followed},
+                                                   "pushes": pushes, "follow": followed,
+                                                   "early": early},
                                                   indent=1) + "\n")
     lines = ["# Online tracker against the batch solve", "",
              "`python benchmarks/online.py` (" + time.strftime("%Y-%m-%d") + "): every run is "
@@ -239,6 +244,8 @@ def main() -> None:
     lines += table(rows)
     lines += ["", "Command of this run: `python benchmarks/online.py " + " ".join(sys.argv[1:])
               + "`."]
+    if early:
+        lines += ["", *early_table(early)]
     if rough:
         lines += ["", *rough_table(rough)]
     if pushes:

@@ -43,7 +43,7 @@ def pushes_study(n: int, tmp: Path, cli: Callable[[list[str]], tuple[int, float]
     files = shared_pushes()
     if not files:
         return {"rows": [], "note": "shared MIT data not found"}
-    step = max(1, len(files) // n)
+    step = max(1, int(round(len(files) / n)))
     rows = []
     for h5 in files[::step][:n]:
         d = tmp / "push" / h5.stem[:80]
@@ -62,7 +62,7 @@ def pushes_study(n: int, tmp: Path, cli: Callable[[list[str]], tuple[int, float]
                      "batch_rmse_mm": _rmse(b), "track_rmse_mm": _rmse(t), "exit": code,
                      "update_ms": lat, "track_success": t["success"]})
         print(f"{h5.name}: batch {_rmse(b):.3f} mm, track {_rmse(t):.3f} mm", file=sys.stderr)
-    return {"rows": rows, "every": step}
+    return {"rows": rows, "every": step, "load": os.getloadavg()}
 
 
 def push_table(p: dict) -> list[str]:
@@ -93,7 +93,8 @@ def push_table(p: dict) -> list[str]:
     tb = np.median([r["batch_rmse_mm"] for r in rows])
     tt = np.median([r["track_rmse_mm"] for r in rows])
     out += ["", f"Median translation RMSE online / batch over all pushes: {tt / tb:.2f} "
-            "(target at most 1.2)."]
+            "(target at most 1.2). The machine's load average (1, 5, 15 minutes, 2 cores) at "
+            "the end of this study: " + ", ".join(f"{v:.1f}" for v in p.get("load", ())) + "."]
     return out
 
 
@@ -167,6 +168,7 @@ def follow_study(tmp: Path) -> dict:
         with open(d / f"out_{mode}" / "track.csv", newline="") as f:
             rows = list(csv.DictReader(f))
         behind = np.array([1e3 * (float(r["wall_s"]) - float(r["t"])) for r in rows])
+        update = np.array([float(r["latency_ms"]) for r in rows])
         tracking = np.array([r["phase"] == "tracking" for r in rows])
         if mode == "PS" and tracking.any():  # from the batch solve that ends the start-up on
             after = np.flatnonzero(tracking)[0]
@@ -178,6 +180,8 @@ def follow_study(tmp: Path) -> dict:
         r = json.loads((d / f"out_{mode}" / "result.json").read_text())
         out[mode] = {"updates": len(rows), "rows": len(log), "G_mm": r["G_mm"],
                      "behind_ms": _pct(behind), "settled_ms": _pct(settled),
+                     "update_ms": _pct(update),
+                     "load": os.getloadavg(),
                      "settled_updates": int(len(settled)), "faults": r["online"]["faults"]}
         print(f"follow {mode}: behind p99 {out[mode]['behind_ms']['p99']:.1f} ms, settled "
               f"p99 {out[mode]['settled_ms']['p99']:.1f} ms", file=sys.stderr)
@@ -200,13 +204,17 @@ def follow_table(f: dict) -> list[str]:
            "estimate minus the stamp of its last row (wall clock, ms; includes the 1 ms poll). "
            "Mode P: the known square from the first pose (no start-up). Mode PS: the start-up "
            "batch solve holds the tracker for a while; 'settled' counts the updates after it "
-           "has caught up (the first update less than 50 ms behind after the start-up ended).",
+           "has caught up (the first update less than 50 ms behind after the start-up ended). "
+           "Update: the compute time of each update (track.csv latency_ms). Load: the "
+           "machine's 1-minute load average when the run ended (2 cores).",
            "", "| mode | updates | behind p50 / p99 / max (ms) | settled: updates, p50 / p99 / "
-           "max (ms) | G (mm) | stalls |", "|---|---:|---|---|---:|---:|"]
+           "max (ms) | update p50 / p99 / max (ms) | G (mm) | stalls | load |",
+           "|---|---:|---|---|---|---:|---:|---:|"]
     for mode, r in f.items():
-        b, s = r["behind_ms"], r["settled_ms"]
+        b, s, u = r["behind_ms"], r["settled_ms"], r["update_ms"]
         g = "-" if r["G_mm"] is None else f"{r['G_mm']:.3g}"
         out.append(f"| {mode} | {r['updates']} | {b['p50']:.1f} / {b['p99']:.1f} / "
                    f"{b['max']:.0f} | {r['settled_updates']}, {s['p50']:.1f} / {s['p99']:.1f} "
-                   f"/ {s['max']:.0f} | {g} | {r['faults']['stalls']} |")
+                   f"/ {s['max']:.0f} | {u['p50']:.1f} / {u['p99']:.1f} / {u['max']:.0f} | {g} "
+                   f"| {r['faults']['stalls']} | {r['load'][0]:.1f} |")
     return out

@@ -191,11 +191,11 @@ def touched_error(shape: np.ndarray, pose: np.ndarray, touched_local: np.ndarray
     return float(point_polygon_distance(world, est).max())
 
 
-def revolutions(normals: np.ndarray, true_theta: np.ndarray) -> np.ndarray:
-    """Revolutions of the probe around the object up to each row: the turn of the contact
-    normal (world, (T, 2)) in the true object frame (``true_theta``, (T,) rad; evaluation
-    only), accumulated from the first row, over 2 pi. On a polygon it grows at the
-    corners."""
-    n = np.asarray(normals, dtype=float)
-    a = np.unwrap(np.arctan2(n[:, 1], n[:, 0]) - np.asarray(true_theta, dtype=float))
+def revolutions(contacts_local: np.ndarray) -> np.ndarray:
+    """Revolutions of the probe around the object up to each row: the angle of the contact
+    point about the object frame's origin (the centroid), unwrapped from the first row, over
+    2 pi. ``contacts_local``: (T, 2) contact points in the true object frame (put there by
+    the true poses: evaluation only)."""
+    c = np.asarray(contacts_local, dtype=float)
+    a = np.unwrap(np.arctan2(c[:, 1], c[:, 0]))
     return np.abs(a - a[0]) / (2 * np.pi)

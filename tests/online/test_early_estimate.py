@@ -50,7 +50,7 @@ def early_run(square_yaml):
         pts = to_frames(world_points(s.shape, s.pose[None]), poses[-1:])[0]
         rows.append(dict(
             knot=s.knot, phase=s.phase, band=s.shape_sd_mm.copy(), band_knot=s.band_knot,
-            rev=float(revolutions(log.normal[knots], poses[:, 2])[-1]),
+            rev=float(revolutions(local)[-1]),
             G=G_metric(s.shape, tracker.knot_poses()[: s.knot + 1], truth.vertices, poses),
             touched=touched_error(s.shape, s.pose, touched_outline(truth.vertices, local),
                                   poses[-1]),
