@@ -159,8 +159,8 @@ def _finish(args: argparse.Namespace, problem: Any, tracker: Any, rep: Any, trut
     if tracker.phase != TRACKING:
         warnings.append(f"the start-up never ended: the log covers less than "
                         f"online.start_revolutions = {problem.online.start_revolutions} "
-                        "revolutions; the estimates are the start-up window's (the start circle's "
-                        "prior still in them: read their band)")
+                        "revolutions; the estimates are provisional: the start-up window's, the "
+                        "start circle's prior still in them (their band says how much)")
     failed = [u for u in rep.updates if not u.state.success]
     if failed:
         warnings.append(f"{len(failed)} updates failed (first at knot {failed[0].knot}: "

@@ -434,7 +434,10 @@ class Tracker:
                         limit_surface=self.limit_surface, threads=1, optional_terms=())
             t0 = time.perf_counter()
             w = build_window(s, shape_in_prior=self.outline is None)
-            functions = None if self.compiled is None else self.compiled(w)
+            # the compiled library holds the tracking window (W); the start-up's larger
+            # growing windows are built here
+            functions = None if self.compiled is None or self.W != self.W_track else \
+                self.compiled(w)
             self._windows[key] = (w, make_window_solver(w, self.solver_name, self.max_iter,
                                                         est.solver, functions))
             if functions is not None:
