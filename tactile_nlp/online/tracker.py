@@ -227,6 +227,7 @@ class Tracker:
         self._band: tuple[np.ndarray | None, np.ndarray | None, int] = (None, None, -1)
         self._band_due = False
         self._band_functions: dict[int, Buffered] = {}
+        self._residual_functions: dict[int, Buffered] = {}
         self.build_s = 0.0  # building the window NLPs and their solvers
         self.cost = float("nan")  # of the last window solve
         self.constraint_violation = float("nan")
@@ -301,6 +302,7 @@ class Tracker:
             self._windows.clear()
             self._shift_functions.clear()
             self._band_functions.clear()
+            self._residual_functions.clear()
         self.knots.steps.append(steps)
         self.knots.active.append(iv.motion)
         self.knots.travel.append(iv.travel)
@@ -380,6 +382,7 @@ class Tracker:
                 gauge, axes = None, (2,)
             cov = last_knot_covariance(w.linearization, self.x, p, gauge, axes,
                                        self.outline is None)
+        cov = cov * self._fit_scale(w, p)
         var = np.diag(cov).copy()
         var[var > UNINFORMED_VARIANCE] = np.inf
         n = w.nlp.layout.n_points if self.outline is None else 0
@@ -392,6 +395,22 @@ class Tracker:
             sd[i] = np.inf if not np.isfinite(var[[i, n + i]]).all() else \
                 float(np.sqrt(max(np.linalg.eigvalsh(0.5 * (block + block.T)).max(), 0.0)))
         return sd, pose_sd
+
+    def _fit_scale(self, w: Window, p: np.ndarray) -> float:
+        """max(1, s^2): the window's residuals over their degrees of freedom (the rows at
+        observed knots and the priors', less the free variables the constraints leave).
+        The weights as inverse variances claim s^2 = 1; a fit that misses its data by more
+        (noise larger than the weights say, or a solution caught in a wrong minimum)
+        widens the band by the factor its residuals show; a fit better than its weights
+        never narrows it."""
+        f = self._residual_functions.get(id(w))
+        if f is None:
+            f = self._residual_functions[id(w)] = Buffered(w.nlp.residual_function())
+        r = f(self.x, p)[0]
+        rows = int(np.count_nonzero(np.abs(r) > 0.0))
+        lbx, ubx = self.bounds(w)
+        dof = rows - (int(np.count_nonzero(lbx < ubx)) - len(w.nlp.lbg))
+        return max(1.0, float(r @ r) / max(dof, 1))
 
     def _grow(self, n: int) -> None:
         """The start-up window grows (doubling, at most ``W_start``) to hold the n knots so
