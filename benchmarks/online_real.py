@@ -44,10 +44,16 @@ def pushes_study(n: int, tmp: Path, cli: Callable[[list[str]], tuple[int, float]
     if not files:
         return {"rows": [], "note": "shared MIT data not found"}
     step = max(1, int(round(len(files) / n)))
-    rows = []
+    rows: list[dict] = []
+    skipped: list[dict] = []
     for h5 in files[::step][:n]:
         d = tmp / "push" / h5.stem[:80]
-        cli(["import", "mit-push", str(h5), "--out", str(d)])
+        try:
+            cli(["import", "mit-push", str(h5), "--out", str(d)])
+        except RuntimeError as e:  # e.g. rect1's frozen force stream: exit 2, said why
+            skipped.append({"push": h5.name, "why": str(e).splitlines()[-1][-300:]})
+            print(f"{h5.name}: not imported", file=sys.stderr)
+            continue
         pyaml = str(d / "problem.yaml")
         cli(["solve", pyaml, "--out", str(d / "batch"), "--no-plots"])
         w = min(20, _knots(pyaml))  # a push shorter than the window: the window is the log
@@ -62,7 +68,7 @@ def pushes_study(n: int, tmp: Path, cli: Callable[[list[str]], tuple[int, float]
                      "batch_rmse_mm": _rmse(b), "track_rmse_mm": _rmse(t), "exit": code,
                      "update_ms": lat, "track_success": t["success"]})
         print(f"{h5.name}: batch {_rmse(b):.3f} mm, track {_rmse(t):.3f} mm", file=sys.stderr)
-    return {"rows": rows, "every": step, "load": os.getloadavg()}
+    return {"rows": rows, "every": step, "load": os.getloadavg(), "skipped": skipped}
 
 
 def push_table(p: dict) -> list[str]:
@@ -93,7 +99,9 @@ def push_table(p: dict) -> list[str]:
     tb = np.median([r["batch_rmse_mm"] for r in rows])
     tt = np.median([r["track_rmse_mm"] for r in rows])
     out += ["", f"Median translation RMSE online / batch over all pushes: {tt / tb:.2f} "
-            "(target at most 1.2). The machine's load average (1, 5, 15 minutes, 2 cores) at "
+            "(target at most 1.2)." + "".join(
+                f" Not imported: {k['push']} ({k['why']})." for k in p.get("skipped", ())) +
+            " The machine's load average (1, 5, 15 minutes, 2 cores) at "
             "the end of this study: " + ", ".join(f"{v:.1f}" for v in p.get("load", ())) + "."]
     return out
 
