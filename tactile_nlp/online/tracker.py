@@ -463,6 +463,7 @@ class Tracker:
                 self._shift_functions[id(w)] = Buffered(functions["window_shift"])
             if self.W <= BAND_KKT_KNOTS:  # built with the window, not at its first band
                 self._band_functions[id(w)] = Buffered(band_function(w))
+                self._residual_functions[id(w)] = Buffered(w.nlp.residual_function())
             self.build_s += time.perf_counter() - t0
         return self._windows[key]
 
