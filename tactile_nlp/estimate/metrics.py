@@ -163,6 +163,29 @@ def evaluate(
     return out
 
 
+def touched_outline(true_vertices: np.ndarray, contacts_local: np.ndarray,
+                    reach_mm: float = 3.0, spacing_mm: float = 0.5) -> np.ndarray:
+    """The stretch of the true outline the contacts touched: the true outline sampled every
+    ``spacing_mm``, the samples within ``reach_mm`` of a contact point (both in the true
+    object frame; the contacts put there by the true poses, for evaluation only). (M, 2)."""
+    v = np.asarray(true_vertices, dtype=float)
+    perimeter = float(np.linalg.norm(np.roll(v, -1, axis=0) - v, axis=1).sum())
+    outline = resample_polygon(v, max(int(np.ceil(perimeter / spacing_mm)), 8))
+    return outline[_nearest_contact(outline, contacts_local) <= reach_mm]
+
+
+def _nearest_contact(points: np.ndarray, contacts: np.ndarray) -> np.ndarray:
+    """Distance from each of ``points`` (M, 2) to its nearest contact point, in chunks of
+    contacts so that a long log does not need an M x T matrix."""
+    c = np.asarray(contacts, dtype=float).reshape(-1, 2)
+    near = np.full(len(points), np.inf)
+    for a in range(0, len(c), 4000):
+        d = np.hypot(points[:, None, 0] - c[None, a:a + 4000, 0],
+                     points[:, None, 1] - c[None, a:a + 4000, 1])
+        near = np.minimum(near, d.min(axis=1))
+    return near
+
+
 def touched_outline_error(shape: np.ndarray, true_vertices: np.ndarray, contacts: np.ndarray,
                           within_mm: float, samples: int = 2000) -> dict[str, float]:
     """The outline where contacts touched it: the true outline sampled at ``samples`` points
@@ -172,13 +195,7 @@ def touched_outline_error(shape: np.ndarray, true_vertices: np.ndarray, contacts
     symmetric mean distance beside it (the parts no contact saw included)."""
     tru = resample_polygon(np.asarray(true_vertices, dtype=float), samples)
     est = np.asarray(shape, dtype=float)
-    pts = np.asarray(contacts, dtype=float)
-    near = np.full(len(tru), np.inf)
-    for a in range(0, len(pts), 4000):  # nearest contact of every outline point, in chunks
-        d = np.hypot(tru[:, None, 0] - pts[None, a:a + 4000, 0],
-                     tru[:, None, 1] - pts[None, a:a + 4000, 1])
-        near = np.minimum(near, d.min(axis=1))
-    touched = near <= within_mm
+    touched = _nearest_contact(tru, contacts) <= within_mm
     d_all = point_polygon_distance(tru, est)
     d_est = point_polygon_distance(resample_polygon(est, samples), tru)
     d = d_all[touched]
@@ -189,3 +206,26 @@ def touched_outline_error(shape: np.ndarray, true_vertices: np.ndarray, contacts
         "touched_max_mm": float(d.max()) if len(d) else float("nan"),
         "whole_outline_mean_mm": float(0.5 * (d_all.mean() + d_est.mean())),
     }
+
+
+def touched_error(shape: np.ndarray, pose: np.ndarray, touched_local: np.ndarray,
+                  true_pose: np.ndarray) -> float:
+    """Largest distance (mm) from the touched stretch of the true outline
+    (:func:`touched_outline`, posed at ``true_pose``) to the estimated outline (``shape``
+    posed at ``pose``): how far the published outline is from the truth where the contacts
+    have been. NaN when nothing was touched."""
+    if not len(touched_local):
+        return float("nan")
+    world = to_world(np.asarray(touched_local, dtype=float), np.asarray(true_pose, dtype=float))
+    est = to_world(np.asarray(shape, dtype=float), np.asarray(pose, dtype=float))
+    return float(point_polygon_distance(world, est).max())
+
+
+def revolutions(contacts_local: np.ndarray) -> np.ndarray:
+    """Revolutions of the probe around the object up to each row: the angle of the contact
+    point about the object frame's origin (the centroid), unwrapped from the first row, over
+    2 pi. ``contacts_local``: (T, 2) contact points in the true object frame (put there by
+    the true poses: evaluation only)."""
+    c = np.asarray(contacts_local, dtype=float)
+    a = np.unwrap(np.arctan2(c[:, 1], c[:, 0]))
+    return np.abs(a - a[0]) / (2 * np.pi)

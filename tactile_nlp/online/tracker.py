@@ -16,16 +16,22 @@ constraints that reach the leaving knots' poses, linearised at the last solution
 marginalised onto (shape, first kept pose, free globals).
 
 The start. Before the probe has gone once around the object the problem is ill-posed (the
-batch itself diverges on the square's first 3/4 revolution): the tracker runs the same
-window from a circle tangent to the first contact (radius ``estimation.initial_guess.
-radius_mm``, or ``online.start_radius_mm`` when that is auto) held by a weak prior
-(``online.shape_prior_mm``), theta of the first knot fixed (the batch's gauge); its
-estimates are provisional (``TrackState.phase == "start-up"``). Once the contact normal has
+batch itself diverges on the square's first 3/4 revolution): the tracker runs the window
+from a circle tangent to the first contact (radius ``estimation.initial_guess.radius_mm``,
+or ``online.start_radius_mm`` when that is auto) held by a weak prior
+(``online.shape_prior_mm``), theta of the first knot fixed (the batch's gauge)
+(``TrackState.phase == "start-up"``). The start-up window grows with the data (doubling from
+W to ``online.start_window_knots``), so until it is full it holds every knot so far: the
+early estimate is the Gauss-Newton solution of all the contacts seen, not of the last W
+(on the square: within 0.3 mm of the truth where touched after half a revolution, G 0.02
+mm after one). Each estimate carries its posterior band (:meth:`Tracker.band`): the
+window's Gauss-Newton covariance, wide (the prior's 20 mm) where nothing has touched the
+outline, so the band, not the phase, says how much is known. Once the contact normal has
 turned by ``online.start_revolutions`` revolutions, the batch estimator
-(:func:`tactile_nlp.estimate.pipeline.estimate`: the paper's guess, IPOPT, its stages) solves the
-data so far, once; its solution is the estimate of every knot so far and, marginalised
-onto the last W knots, starts the tracking phase (the provisional prior is dropped). A
-window longer than the log is therefore the batch solve (tests/test_online.py).
+(:func:`tactile_nlp.estimate.pipeline.estimate`: the paper's guess, IPOPT, its stages)
+solves the data so far, once; its solution is the estimate of every knot so far and,
+marginalised onto the last W knots, starts the tracking phase (the start-up prior is
+dropped). A window longer than the log is therefore the batch solve (tests/test_online.py).
 
 Units: mm and rad; ``t`` in the log's unit (``online.time_unit_s`` seconds each).
 """
@@ -59,6 +65,7 @@ from tactile_nlp.online.window import (
     Window,
     WindowData,
     build_window,
+    last_knot_covariance,
     leaving_prior,
     shift_function,
     z_index,
@@ -67,6 +74,7 @@ from tactile_nlp.online.window_solvers import (
     Buffered,
     WindowSolve,
     WindowSolver,
+    band_function,
     make_window_solver,
 )
 
@@ -74,6 +82,21 @@ from tactile_nlp.online.window_solvers import (
 # its fixed value) in the arrival cost (1/rad): stiff next to the data (a D row moves by
 # about sqrt(10) * 50 mm per rad), and well inside double precision in the QR.
 GAUGE_WEIGHT = 1e4
+# The posterior band (the window's Gauss-Newton covariance) costs about a Gauss-Newton
+# step at W = 20 and 0.25 s for the start-up's 160 knots: it is recomputed after the
+# estimate is published (never in its delay), in the start-up once the knots have grown by
+# BAND_FRACTION since the last (every knot at first), in the tracking phase every BAND_EVERY
+# knots and at the phase change; between, the last band is published with its knot (a band
+# from fewer data is the wider: information only accumulates).
+BAND_FRACTION = 0.1
+BAND_EVERY = 10
+# a variance above this (mm^2, rad^2) is the KKT regularisation's, not the data's: nothing
+# informs that direction, its sd is published as inf
+UNINFORMED_VARIANCE = 1e6
+# up to this many window knots the band is one sparse QR solve of the window's KKT system
+# (6 ms on a 99-vertex outline, W = 20); beyond, the QR grows faster than the numpy
+# marginalisation (0.25 s at 160 knots, against 2 s)
+BAND_KKT_KNOTS = 40
 START_UP, TRACKING = "start-up", "tracking"
 
 
@@ -97,13 +120,20 @@ class TrackState:
     pose: np.ndarray  # (3,) its estimated pose (x mm, y mm, theta rad)
     shape: np.ndarray  # (N, 2) current shape estimate, object frame, mm
     c: float  # limit-surface constant of the estimate, mm
-    phase: str  # "start-up" (provisional, before a revolution) | "tracking"
+    phase: str  # "start-up" (the growing window, before the batch) | "tracking"
     solved: bool = False
     iterations: int = 0
     status: str = ""
     success: bool = True
     latency_ms: float = 0.0  # wall time from taking the sample to returning this state
     window_knots: int = 0  # knots in the window (grows to W)
+    # the posterior band of this estimate (the window's Gauss-Newton covariance, the
+    # weights read as inverse variances; None when not computed at this update): per
+    # control point the largest sd of its two coordinates' covariance (mm; inf: nothing
+    # informs it), and the newest pose's sd (x mm, y mm, theta rad)
+    shape_sd_mm: np.ndarray | None = None
+    pose_sd: np.ndarray | None = None
+    band_knot: int = -1  # the knot at which the band was computed (-1: none yet)
 
 
 @dataclass
@@ -164,6 +194,10 @@ class Tracker:
         self.W = int(window_knots or online.window_knots)
         if self.W < 2:
             raise TrackerError(f"{problem.source}: online.window_knots: need >= 2, got {self.W}")
+        # the tracking window; the start-up's grows from it (doubling) to start_window_knots
+        self.W_track = self.W
+        self.W_start = max(self.W, int(online.start_window_knots)) if est.mode == "PS" \
+            else self.W
         self.subsample = est.subsample
         self.solver_name = solver or online.solver
         self.max_iter = int(max_iter or online.max_iter)
@@ -190,6 +224,10 @@ class Tracker:
         self._windows: dict[tuple, tuple[Window, WindowSolver]] = {}
         self._shift_functions: dict[int, Buffered | bool] = {}
         self._c_function: Buffered | None = None
+        self._band: tuple[np.ndarray | None, np.ndarray | None, int] = (None, None, -1)
+        self._band_due = False
+        self._band_functions: dict[int, Buffered] = {}
+        self._residual_functions: dict[int, Buffered] = {}
         self.build_s = 0.0  # building the window NLPs and their solvers
         self.cost = float("nan")  # of the last window solve
         self.constraint_violation = float("nan")
@@ -213,7 +251,9 @@ class Tracker:
         t0 = time.perf_counter()
         if not self.add(sample):
             return self.state(sample.t)
-        return self.solve(t0, sample.t)
+        state = self.solve(t0, sample.t)
+        self.refresh_band()  # after latency_ms: the band follows the estimate
+        return state
 
     def state(self, t: float) -> TrackState:
         """The last published estimate, at time t (no solve)."""
@@ -261,6 +301,8 @@ class Tracker:
             self.k_steps = max(len(steps), int(np.ceil(1.5 * self.k_steps)))
             self._windows.clear()
             self._shift_functions.clear()
+            self._band_functions.clear()
+            self._residual_functions.clear()
         self.knots.steps.append(steps)
         self.knots.active.append(iv.motion)
         self.knots.travel.append(iv.travel)
@@ -276,6 +318,9 @@ class Tracker:
             return self.state(self.knots.t[-1] if n else 0.0)
         if self.x is None:
             self._start()
+        was = self.phase
+        if self.phase == START_UP and self.first == 0 and n > self.W < self.W_start:
+            self._grow(n)
         if self.phase == START_UP and self._seen_revolutions() >= \
                 self.problem.online.start_revolutions:
             out = self._reinitialise()
@@ -289,9 +334,97 @@ class Tracker:
         state = self._estimate(self.knots.t[-1] if t_now is None else t_now)
         state.solved = True
         state.iterations, state.status, state.success = out.iterations, out.status, out.success
+        since = state.knot - self._band[2]
+        self._band_due = self._band_due or was != self.phase or since >= (
+            max(1, int(BAND_FRACTION * (state.knot + 1))) if self.phase == START_UP
+            else BAND_EVERY)
+        state.shape_sd_mm, state.pose_sd, state.band_knot = self._band
         state.latency_ms = 1e3 * (time.perf_counter() - t_start)
         self._published = state
         return state
+
+    def refresh_band(self) -> bool:
+        """Compute the posterior band of the last published estimate if it is due (see
+        BAND_FRACTION) and attach it to that state; True if computed. Called after the
+        estimate is published (replay, ``--follow``, :meth:`update`), so that it never
+        delays an estimate."""
+        if not self._band_due or self._published is None or self.x is None:
+            return False
+        self._band_due = False
+        s = self._published
+        self._band = (*self.band(), s.knot)
+        s.shape_sd_mm, s.pose_sd, s.band_knot = self._band
+        return True
+
+    def band(self) -> tuple[np.ndarray | None, np.ndarray]:
+        """The posterior band of the current window solution (see :class:`TrackState`):
+        per control point the sd along its worse axis (mm; None: a known outline), and
+        the newest knot's pose sd (x mm, y mm, theta rad); inf where nothing informs it.
+        :func:`tactile_nlp.online.window_solvers.band_function` at the window's solution,
+        its fixed variables (the gauge, a held pose, a known outline) without variance."""
+        w = self._window(self.first)[0]
+        p = self._parameters(w, self.first)
+        if self.W <= BAND_KKT_KNOTS:
+            f = self._band_functions.get(id(w))
+            if f is None:
+                t0 = time.perf_counter()
+                f = self._band_functions[id(w)] = Buffered(band_function(w))
+                self.build_s += time.perf_counter() - t0
+            lbx, ubx = self.bounds(w)
+            k = len(z_index(w.nlp.layout, 0, self.outline is None))
+            cov = f(self.x, p, (lbx == ubx).astype(float))[0].reshape(k, k, order="F")
+        else:  # the start-up's long window: marginalised one knot at a time (numpy)
+            if self.first == 0 and self.hold_pose:
+                gauge, axes = GAUGE_WEIGHT, (0, 1, 2)
+            elif self.first == 0 and self.mode == "PS":
+                gauge, axes = GAUGE_WEIGHT, (2,)
+            else:
+                gauge, axes = None, (2,)
+            cov = last_knot_covariance(w.linearization, self.x, p, gauge, axes,
+                                       self.outline is None)
+        cov = cov * self._fit_scale(w, p)
+        var = np.diag(cov).copy()
+        var[var > UNINFORMED_VARIANCE] = np.inf
+        n = w.nlp.layout.n_points if self.outline is None else 0
+        pose_sd = np.sqrt(np.maximum(var[2 * n : 2 * n + 3], 0.0))
+        if self.outline is not None:
+            return None, pose_sd
+        sd = np.empty(n)
+        for i in range(n):
+            block = cov[np.ix_([i, n + i], [i, n + i])]
+            sd[i] = np.inf if not np.isfinite(var[[i, n + i]]).all() else \
+                float(np.sqrt(max(np.linalg.eigvalsh(0.5 * (block + block.T)).max(), 0.0)))
+        return sd, pose_sd
+
+    def _fit_scale(self, w: Window, p: np.ndarray) -> float:
+        """max(1, s^2): the window's residuals over their degrees of freedom (the rows at
+        observed knots and the priors', less the free variables the constraints leave).
+        The weights as inverse variances claim s^2 = 1; a fit that misses its data by more
+        (noise larger than the weights say, or a solution caught in a wrong minimum)
+        widens the band by the factor its residuals show; a fit better than its weights
+        never narrows it."""
+        f = self._residual_functions.get(id(w))
+        if f is None:
+            f = self._residual_functions[id(w)] = Buffered(w.nlp.residual_function())
+        r = f(self.x, p)[0]
+        rows = int(np.count_nonzero(np.abs(r) > 0.0))
+        lbx, ubx = self.bounds(w)
+        dof = rows - (int(np.count_nonzero(lbx < ubx)) - len(w.nlp.lbg))
+        return max(1.0, float(r @ r) / max(dof, 1))
+
+    def _grow(self, n: int) -> None:
+        """The start-up window grows (doubling, at most ``W_start``) to hold the n knots so
+        far: the same solution in the larger layout, the new tail repeating the last pose
+        (the arrival cost, on the first knot, is unchanged)."""
+        lay = self._window(0)[0].nlp.layout
+        shape, poses, _ = lay.unpack_x(self.x)
+        glob = lay.global_values(self.x)
+        W = self.W
+        while W < n and W < self.W_start:
+            W = min(2 * W, self.W_start)
+        self.W = W
+        poses = np.vstack([poses, np.tile(poses[-1], (W - len(poses), 1))])
+        self.x = self._window(0)[0].nlp.layout.pack_x(shape, poses, **glob)
 
     def _seen_revolutions(self) -> float:
         """Revolutions of the probe around the object so far: the knots over the period
@@ -308,7 +441,7 @@ class Tracker:
         act = self.knots.active[first : first + self.W - 1]
         active = tuple(j for j in range(self.W - 1) if j >= len(act) or act[j])
         cut = tuple(j for j in range(len(act)) if not act[j])
-        key = (active, cut, self.k_steps)
+        key = (self.W, active, cut, self.k_steps)
         if key not in self._windows:
             est = self.problem.estimation
             n_points = est.control_points if self.outline is None else len(self.outline)
@@ -320,11 +453,17 @@ class Tracker:
                         limit_surface=self.limit_surface, threads=1, optional_terms=())
             t0 = time.perf_counter()
             w = build_window(s, shape_in_prior=self.outline is None)
-            functions = None if self.compiled is None else self.compiled(w)
+            # the compiled library holds the tracking window (W); the start-up's larger
+            # growing windows are built here
+            functions = None if self.compiled is None or self.W != self.W_track else \
+                self.compiled(w)
             self._windows[key] = (w, make_window_solver(w, self.solver_name, self.max_iter,
                                                         est.solver, functions))
             if functions is not None:
                 self._shift_functions[id(w)] = Buffered(functions["window_shift"])
+            if self.W <= BAND_KKT_KNOTS:  # built with the window, not at its first band
+                self._band_functions[id(w)] = Buffered(band_function(w))
+                self._residual_functions[id(w)] = Buffered(w.nlp.residual_function())
             self.build_s += time.perf_counter() - t0
         return self._windows[key]
 
@@ -453,6 +592,7 @@ class Tracker:
         if len(result.knots) != n:
             raise TrackerError(f"the batch solve has {len(result.knots)} knots, the tracker {n}")
         self.reinit = result
+        self.W = self.W_track  # the tracking window from here on
         x, lay = result.solve.x, result.nlp.layout
         self.theta0 = float(result.poses[0, 2])
         if lay.free_c:
