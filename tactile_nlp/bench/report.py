@@ -18,7 +18,7 @@ from tactile_nlp.base.fileio import write_text_atomic
 from tactile_nlp.bench.limit import limit_table
 
 G_TARGET_MM = 0.05  # the accuracy the peers race to (IPOPT hard reaches 0.039-0.040 mm)
-PEER_SOLVERS = ("trf", "gtsam", "ceres")
+PEER_SOLVERS = ("trf", "gtsam", "ceres", "symforce")
 PROFILED = ("nlp_f", "nlp_g", "nlp_grad_f", "nlp_jac_g", "nlp_hess_l")
 TARGETS = {"10000/400": 4.0, "100000/10000": 15.0, "simulate/400": 2.0, "memory_mb": 3072.0}
 

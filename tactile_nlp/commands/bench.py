@@ -75,8 +75,9 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("--soft-max-T", type=int, default=10000, help="largest T for soft")
     p.add_argument("--peer", nargs="?", const=",".join(PEER_SOLVERS), default=None,
                    type=_peer_list,
-                   help="also run these peers (comma-separated, of trf, gtsam, ceres; alone: "
-                   "all); one whose library is not installed is reported and left out")
+                   help="also run these peers (comma-separated, of trf, gtsam, ceres, "
+                   "symforce; alone: all); one whose library is not installed is reported "
+                   "and left out")
     p.add_argument("--simulate", action="store_true",
                    help="also time the simulation of the problem's log in a fresh process")
     p.add_argument("--peer-T", type=ints, default=None,

@@ -210,6 +210,7 @@ PEERS: dict[str, tuple[str, str, str]] = {
     "trf": ("tactile_nlp.bench.peers.trf", "TrustRegionReflective", "scipy"),
     "gtsam": ("tactile_nlp.bench.peers.gtsam_lm", "GtsamLevenbergMarquardt", "gtsam"),
     "ceres": ("tactile_nlp.bench.peers.ceres_lm", "CeresLevenbergMarquardt", "pyceres"),
+    "symforce": ("tactile_nlp.bench.peers.symforce_lm", "SymforceLevenbergMarquardt", "symforce"),
 }
 
 

@@ -53,6 +53,7 @@ class _Kind:
     x_template: np.ndarray  # (items, n_x small): the start's values (the fixed entries)
     params: np.ndarray  # (items, n_p small)
     n_cols: int
+    function: Any = None  # (x_small, p_small) -> r, the expanded SX function (symforce peer)
 
 
 class FactorModel:
@@ -137,7 +138,7 @@ class FactorModel:
             big = np.stack([blocks[_big_key(b, kn)] for kn in knots_of])
             template[:, idx] = x0[big]
         return _Kind(r_expr.shape[0], bufs[0][1], bufs[1][1], x, pp, r_out, rj_out, template,
-                     params, j_expr.shape[1])
+                     params, j_expr.shape[1], f_r)
 
     def _factor(self, kind: str, k: int, knots: tuple[int, int], local: list,
                 small_blocks: dict, var_of_block: dict, is_free: np.ndarray,
