@@ -10,6 +10,10 @@ from dataclasses import dataclass
 
 import numpy as np
 
+# the index type of the sparse patterns and plans: half the memory of int64 (a posterior at
+# T = 100,000 holds some 100 M indices), and every pattern here has far fewer than 2^31 entries
+INDEX = np.int32
+
 
 @dataclass
 class SparsePlan:
@@ -30,17 +34,19 @@ class SparsePlan:
         heavy = np.flatnonzero(count > max(shape[0] // 4, 8))
         is_heavy = np.zeros(shape[1], dtype=bool)
         is_heavy[heavy] = True
-        h = np.flatnonzero(is_heavy[col])
-        light = np.flatnonzero(~is_heavy[col])
+        h = np.flatnonzero(is_heavy[col]).astype(INDEX)
+        light = np.flatnonzero(~is_heavy[col]).astype(INDEX)
 
         def sorted_by(key: np.ndarray, other: np.ndarray, presorted: bool) -> tuple:
             nz = light if presorted else light[np.argsort(key[light], kind="stable")]
-            k = key[nz]
-            starts = np.flatnonzero(np.r_[True, k[1:] != k[:-1]]) if len(k) else k
-            return nz, k, other[nz], starts
+            k = key[nz].astype(INDEX, copy=False)
+            starts = (np.flatnonzero(np.r_[True, k[1:] != k[:-1]]).astype(INDEX) if len(k)
+                      else k)
+            return nz, k, other[nz].astype(INDEX, copy=False), starts
 
         by_col_sorted = bool(np.all(np.diff(col) >= 0))  # CasADi's column-major order
-        return cls(heavy, h, (row[h], np.searchsorted(heavy, col[h])),
+        return cls(heavy, h, (row[h].astype(INDEX, copy=False),
+                              np.searchsorted(heavy, col[h]).astype(INDEX)),
                    sorted_by(row, col, False), sorted_by(col, row, by_col_sorted))
 
 
@@ -59,8 +65,8 @@ class Sparse:
     @classmethod
     def from_csc(cls, shape: tuple[int, int], colind: np.ndarray, row: np.ndarray,
                  val: np.ndarray) -> Sparse:
-        col = np.repeat(np.arange(shape[1]), np.diff(np.asarray(colind)))
-        return cls(shape, np.asarray(row, dtype=int), col, np.asarray(val, dtype=float))
+        col = np.repeat(np.arange(shape[1], dtype=INDEX), np.diff(np.asarray(colind)))
+        return cls(shape, np.asarray(row, dtype=INDEX), col, np.asarray(val, dtype=float))
 
     @classmethod
     def from_dense(cls, M: np.ndarray) -> Sparse:

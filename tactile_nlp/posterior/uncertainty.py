@@ -94,17 +94,19 @@ class _Evaluator:
             self.patterns.append((M.shape, M.row, M.col, SparsePlan.of(M.shape, M.row, M.col)))
         f = ca.Function("uncertainty_lin", [nlp.x, nlp.p], [nlp.residuals, J.nz[:], A.nz[:]])
         self.x, self.p = np.zeros(nlp.layout.n_x), np.zeros(nlp.layout.n_p)
-        self.out = [np.zeros(f.numel_out(i)) for i in range(3)]
+        self.sizes = [f.numel_out(i) for i in range(3)]
         self.buf, self.run = f.buffer()
         self.buf.set_arg(0, memoryview(self.x))
         self.buf.set_arg(1, memoryview(self.p))
-        for i, o in enumerate(self.out):
-            self.buf.set_res(i, memoryview(o))
 
     def __call__(self, x: np.ndarray, p: np.ndarray) -> tuple[np.ndarray, Sparse, Sparse]:
         self.x[:], self.p[:] = x, p
+        # fresh outputs each call, handed over as they are: a reused buffer would keep a
+        # second copy of J's and A's values alive for as long as the NLP (the cache's life)
+        r, jnz, anz = (np.zeros(n) for n in self.sizes)
+        for i, o in enumerate((r, jnz, anz)):
+            self.buf.set_res(i, memoryview(o))
         self.run()
-        r, jnz, anz = (o.copy() for o in self.out)
         J, A = (Sparse(shape, row, col, v, plan)
                 for (shape, row, col, plan), v in zip(self.patterns, (jnz, anz)))
         return r, J, A
