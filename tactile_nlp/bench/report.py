@@ -20,7 +20,7 @@ from tactile_nlp.bench.limit import limit_table
 G_TARGET_MM = 0.05  # the accuracy the peers race to (IPOPT hard reaches 0.039-0.040 mm)
 PEER_SOLVERS = ("trf", "gtsam", "ceres", "symforce")
 PROFILED = ("nlp_f", "nlp_g", "nlp_grad_f", "nlp_jac_g", "nlp_hess_l")
-TARGETS = {"10000/400": 4.0, "100000/10000": 15.0, "simulate/400": 2.0, "memory_mb": 3072.0}
+TARGETS = {"10000/400": 2.0, "100000/10000": 12.0, "simulate/400": 2.0, "memory_mb": 1024.0}
 
 
 def fit_exponent(ts: list[float], seconds: list[float]) -> float:
@@ -201,6 +201,32 @@ def peer_summary(records: list[dict[str, Any]]) -> list[str]:
     return lines
 
 
+PEER_TARGETS = {400: 1.0, 10000: 3.0}  # IPOPT hard's lead in time to G: ahead, 3x
+
+
+def race_lines(records: list[dict[str, Any]]) -> list[str]:
+    """Per peer T: IPOPT hard's time to G <= G_TARGET_MM against the fastest peer row's
+    (any peer, any stiffness) that reaches it, with the target lead of PEER_TARGETS."""
+    lines = []
+    for t in sorted({r["config"]["T"] for r in records
+                     if r["config"]["solver"] in PEER_SOLVERS}):
+        hard = _find(records, solver="ipopt", motion="hard", T=t, N=8, threads=1, stiff=1.0)
+        peers = [r for r in records if r["config"]["solver"] in PEER_SOLVERS
+                 and r["config"]["T"] == t and r.get("time_to_G_s") is not None]
+        if hard is None or hard.get("time_to_G_s") is None or not peers:
+            continue
+        best = min(peers, key=lambda r: r["time_to_G_s"])
+        lead = best["time_to_G_s"] / hard["time_to_G_s"]
+        want = PEER_TARGETS.get(t)
+        verdict = "" if want is None else (
+            f" (target {'ahead' if want == 1.0 else f'>= {want:g}x'}: "
+            f"{'met' if lead >= want and (want > 1.0 or lead > 1.0) else 'not met'})")
+        lines.append(f"T={t:,}: IPOPT hard reaches G <= {G_TARGET_MM} mm after "
+                     f"{hard['time_to_G_s']:.2f} s, the fastest peer ({best['label']}) after "
+                     f"{best['time_to_G_s']:.2f} s: IPOPT **{lead:.2f}x** faster{verdict}")
+    return lines
+
+
 def write_markdown(path: Path, payload: dict[str, Any]) -> None:
     """results/benchmarks.md: command, machine and load, tables, ratios, exponents, peers,
     profile (the notes section below the marker line is kept across runs)."""
@@ -243,5 +269,6 @@ def write_markdown(path: Path, payload: dict[str, Any]) -> None:
              "", peer_table(recs), ""]
     body += [f"- {line}" for line in payload.get("skipped", [])]
     body += [f"- {line}" for line in payload["peer"]]
+    body += [f"- {line}" for line in race_lines(recs)]
     body += ["", profile_table(recs), "", limit_table(recs), "", marker]
     write_text_atomic(path, "\n".join(body) + (notes if notes else "\n"))

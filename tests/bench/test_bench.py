@@ -131,12 +131,12 @@ def test_ratio_lines_and_peer_table() -> None:
 
     sim = {"config": Config(10000, 0, "-", "simulate").__dict__, "label": "simulate",
            "simulate_s": 0.1, "rows": 10000}
-    lines = ratio_lines([sim, hard(400, 0.25, 80), hard(10000, 1.0, 300),
+    lines = ratio_lines([sim, hard(400, 0.5, 80), hard(10000, 1.0, 300),
                          hard(100000, 20.0, 3500)])
-    assert "**4.0x** (target <= 4x: met)" in lines[0]
-    assert "**20.0x** (target <= 15x: not met)" in lines[1]
-    assert "3,500 MB** (target < 3,072 MB: not met)" in lines[2]
-    assert "**0.40x** the T=400 build+solve (target <= 2x: met)" in lines[3]
+    assert "**2.0x** (target <= 2x: met)" in lines[0]
+    assert "**20.0x** (target <= 12x: not met)" in lines[1]
+    assert "3,500 MB** (target < 1,024 MB: not met)" in lines[2]
+    assert "**0.20x** the T=400 build+solve (target <= 2x: met)" in lines[3]
     peer = {"config": Config(400, 8, "soft", "gtsam", stiff=1e5).__dict__, "label": "gtsam",
             "knots": 400, "build_solve_s": 3.0, "solve_s": 2.5, "callbacks_s": 1.5,
             "model_s": 0.5, "time_to_G_s": 0.8, "best_G": (2.0, 0.007), "G_mm": 0.0071,
@@ -201,3 +201,20 @@ def test_iteration_trace_time_to_G() -> None:  # noqa: N802
     trace.points = [(0.1, 3.0), (0.2, 0.06), (0.3, 0.049), (0.4, 0.03)]
     assert trace.time_to_G(1.5, 0.05) == pytest.approx(1.8)
     assert trace.time_to_G(1.5, 0.01) is None
+
+
+def test_race_lines_name_the_fastest_peer() -> None:
+    from tactile_nlp.bench.report import race_lines
+
+    def rec(t, solver, reach, motion="soft", stiff=1e5):
+        return {"config": Config(t, 8, motion, solver, stiff=stiff).__dict__,
+                "label": f"{solver} T={t}", "time_to_G_s": reach, "build_solve_s": 1.0}
+
+    recs = [rec(400, "ipopt", 0.2, "hard", 1.0), rec(400, "ceres", 0.3),
+            rec(400, "symforce", None), rec(10000, "ipopt", 2.0, "hard", 1.0),
+            rec(10000, "ceres", 5.0), rec(10000, "gtsam", 4.0)]
+    lines = race_lines(recs)
+    assert "fastest peer (ceres T=400) after 0.30 s: IPOPT **1.50x** faster (target ahead: met)" \
+        in lines[0]
+    assert "(gtsam T=10000) after 4.00 s: IPOPT **2.00x** faster (target >= 3x: not met)" \
+        in lines[1]
