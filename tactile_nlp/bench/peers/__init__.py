@@ -13,7 +13,7 @@ constraints as residuals weighted by sqrt(centroid_weight).
 
 The peers: ``trf`` (scipy ``least_squares``, trust-region-reflective: the paper's MATLAB
 ``lsqnonlin``), ``gtsam`` (Levenberg-Marquardt on a GTSAM factor graph) and ``ceres``
-(Levenberg-Marquardt in Ceres through pyceres); the last two are optional extras
-(``pip install tactile_nlp[peers]``) and share the factor view of the residuals in
-:mod:`tactile_nlp.bench.peers.factors`.
+(Levenberg-Marquardt in Ceres through pyceres) and ``symforce`` (SymForce's C++
+Levenberg-Marquardt); the last three are optional extras (``pip install tactile_nlp[peers]``)
+and share the factor view of the residuals in :mod:`tactile_nlp.bench.peers.factors`.
 """
