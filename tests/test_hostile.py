@@ -11,6 +11,7 @@ from __future__ import annotations
 
 import errno
 import os
+import re
 import subprocess
 import sys
 import time
@@ -403,7 +404,7 @@ def test_a_long_solve_reports_its_progress(monkeypatch, caplog):
         result = estimate(problem, log, truth)
     lines = [r.getMessage() for r in caplog.records if "IPOPT:" in r.getMessage()]
     assert len(lines) >= result.solve.iterations > 0
-    assert lines[0].startswith("  IPOPT: 1 iterates in 0 s, cost ")
+    assert re.match(r"  stage 1 of \d+ \(main\): IPOPT: 1 iterates in 0 s, cost ", lines[0])
 
 
 def test_a_reader_that_has_had_enough_is_no_error():

@@ -11,6 +11,7 @@ import numpy as np
 from tactile_nlp.config.limits import (
     MAX_ANGLE_RAD,
     MAX_COORD_MM,
+    MAX_LOGS,
     MAX_POSITION_MM,
     MAX_SEED,
     MAX_STEPS,
@@ -138,6 +139,13 @@ def _one_log_source(values: dict[str, Any], at: KeyPath) -> None:
         seen[name] = i
 
 
+def _check_logs(value: Any, at: KeyPath) -> Any:
+    """At most MAX_LOGS logs: each is a file to read and an NLP block to build."""
+    if value is not None and len(value) > MAX_LOGS:
+        raise at.problem(f"{len(value)} logs: at most {MAX_LOGS}")
+    return value
+
+
 FirstPoses = Literal["recorded", "unknown"]
 LogPhysics = Literal["own", "shared"]
 
@@ -160,7 +168,8 @@ class DataSpec:
         doc="several contact-log CSVs of one object (relative to the problem file): one shape "
         "shared, each log its own poses (estimation.mode PS)",
         min_items=2,
-        expect="a list of >= 2 paths (strings) to contact-log CSVs",
+        check=_check_logs,
+        expect=f"a list of 2 to {MAX_LOGS} paths (strings) to contact-log CSVs",
     )
     first_poses: FirstPoses = setting(
         "recorded",

@@ -38,6 +38,7 @@ MAX_KNOTS = 100_000  # knots of a solve: a 400 s log at 250 Hz, unsubsampled
 # cores): N = 64 solves in 10 s, N = 128 in 64 s (36 iterations), N = 256 was still in its
 # main stage after 5 minutes; a long solve logs its progress every 15 s.
 MAX_CONTROL_POINTS = 128
+MAX_LOGS = 1000  # logs of one multi-log problem (data.logs)
 MAX_ITERATIONS = 100_000  # IPOPT iterations
 MAX_WEIGHT = 1.0e9  # a cost weight (the stiff-penalty studies use 1e6)
 MIN_KNOTS = 20  # knots the initial guess needs (it finds the period of the contact normals)

@@ -163,7 +163,7 @@ def test_ctrl_c_in_the_coarse_stage_stops_the_solve(cli_run, tmp_path):
     run = cli_run(["solve", "problems/square.yaml", "--out", out, "--no-plots",
                    "--set", "data.simulate.steps=40000", "--set", "estimation.subsample=4",
                    "--set", "estimation.continuation.max_knots=5000"])
-    run.wait_for("stage 1 of 2 (coarse)")
+    run.wait_for("stage 1 of 3 (coarse)")
     time.sleep(0.7)
     run.signal(signal.SIGINT)
     code, err = run.finish()

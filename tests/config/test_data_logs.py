@@ -36,7 +36,12 @@ def test_simulate_and_logs_together() -> None:
 
 
 def test_one_log_is_not_several() -> None:
-    assert "data.logs: expected a list of >= 2 paths" in _error({"data": {"logs": ["a.csv"]}})
+    assert "data.logs: expected a list of 2 to 1000 paths" in _error({"data": {"logs": ["a.csv"]}})
+
+
+def test_too_many_logs_are_refused() -> None:
+    msg = _error({"data": {"logs": [f"{i}.csv" for i in range(1001)]}})
+    assert "data.logs" in msg and "1001 logs: at most 1000" in msg
 
 
 def test_a_log_listed_twice_is_named() -> None:
