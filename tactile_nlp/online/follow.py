@@ -16,11 +16,15 @@ A knot's delay is the wall time from reading the line that completed it to publi
 estimate; the reader polls the source every ``poll_s`` (1 ms), which adds at most that.
 Every line read is taken before a solve (a tracker that fell behind solves all pending
 knots in one update, from the newest data), and the posterior band is computed after the
-estimate is published, only when less than a knot's rows are waiting.
+estimate is published, only when less than a knot's rows are waiting. The objects alive
+when following starts (the imports, the tracker's functions, built and evaluated before the
+first row: :meth:`~tactile_nlp.online.tracker.Tracker.warm_up`) are frozen out of the
+garbage collector's full collections (``gc.freeze``) while following.
 """
 
 from __future__ import annotations
 
+import gc
 import math
 import os
 import select
@@ -139,9 +143,14 @@ def follow(tracker: Tracker, source: LineSource, idle_s: float, stall_s: float,
     stop = Stop()
     old = {s: signal.signal(s, lambda n, f: setattr(stop, "signum", n))
            for s in (signal.SIGINT, signal.SIGTERM)}
+    # the objects alive now (the imports, the tracker's functions) out of the collector's
+    # reach: a full collection over them paused an update by 10-16 ms
+    gc.collect()
+    gc.freeze()
     try:
         return _loop(tracker, source, idle_s, stall_s, observe, on_update, poll_s, stop)
     finally:
+        gc.unfreeze()
         for s, h in old.items():
             signal.signal(s, h)
 

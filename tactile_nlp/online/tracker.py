@@ -49,6 +49,7 @@ from tactile_nlp.config.estimation_settings import physics_modes
 from tactile_nlp.config.limits import MIN_KNOTS
 from tactile_nlp.config.problem import Problem
 from tactile_nlp.data.contact_log import ContactLog
+from tactile_nlp.data.timeline import nominal_period
 from tactile_nlp.estimate.initial_guess import circle_shape, paper_guess
 from tactile_nlp.estimate.outcome import Estimate, PipelineError
 from tactile_nlp.estimate.pipeline import estimate, structure_for
@@ -232,12 +233,41 @@ class Tracker:
         self.cost = float("nan")  # of the last window solve
         self.constraint_violation = float("nan")
         self._window(0)  # built before the stream starts (every interval with a motion term)
+        self.warm_up()
         self.first = 0  # global index of the window's first knot
         self.n_valid = 0  # knots of the window with data: first..first + n_valid - 1
         self.x: np.ndarray | None = None  # the last window solution (W-knot layout)
         self.prior: GaussianPrior | None = None  # the arrival cost on z at knot ``first``
         self.c_bounds = (0.0, np.inf)
         self._published: TrackState | None = None
+
+    def warm_up(self) -> None:
+        """Build and evaluate once, before the first row, what the first updates would
+        otherwise build or touch for the first time on the critical path: the stream's
+        period (its first np.median imports numpy.ma: 13 ms), the motion prediction of a
+        full knot interval (8 ms to build) and each function of the first window (the
+        solver's step and merit, the shift, the band and its residuals, the linearization
+        where the first pose is held; a first evaluation is the slowest). Evaluated at
+        zeros: nothing is kept (the estimates do not change), only the functions and their
+        work memory."""
+        t0 = time.perf_counter()
+        nominal_period(np.arange(8.0))
+        prediction_function(1 if self.problem.estimation.prediction == "single"
+                            else self.subsample)
+        w, solver = self._window(0)
+        fs = [self._shift_functions.get(id(w)), self._band_functions.get(id(w)),
+              self._residual_functions.get(id(w)), getattr(solver, "step", None),
+              getattr(solver, "merit", None)]
+        if self.hold_pose:  # the held first pose's leaving prior reads the linearization
+            lin = w.linearization.function
+            lin(np.zeros(lin.nnz_in(0)), np.zeros(lin.nnz_in(1)))
+        for f in fs:
+            if isinstance(f, Buffered):
+                try:
+                    f(*(np.zeros_like(a) for a in f.inputs))
+                except RuntimeError:  # a failed evaluation at zeros still warmed it
+                    pass
+        self.build_s += time.perf_counter() - t0
 
     @property
     def faults(self) -> StreamFaults:
@@ -461,6 +491,11 @@ class Tracker:
                                                         est.solver, functions))
             if functions is not None:
                 self._shift_functions[id(w)] = Buffered(functions["window_shift"])
+            else:  # built with the window, not at its first shift (7 ms in an update)
+                try:
+                    self._shift_functions[id(w)] = Buffered(shift_function(w))
+                except ValueError:  # e.g. hard motion with only K or L: the general path
+                    self._shift_functions[id(w)] = False
             if self.W <= BAND_KKT_KNOTS:  # built with the window, not at its first band
                 self._band_functions[id(w)] = Buffered(band_function(w))
                 self._residual_functions[id(w)] = Buffered(w.nlp.residual_function())

@@ -244,3 +244,34 @@ def test_a_glitch_read_as_without_contact_becomes_a_one_sample_dropout() -> None
     tl = classify(without_glitches(log, normal_glitches(log)))
     drop = [s for s in tl.spans if s.kind == K.DROPOUT]
     assert len(drop) == 1 and (drop[0].first_row, drop[0].last_row) == (69, 71)
+
+
+def _lattice_search_per_phase(t: np.ndarray, period: float) -> tuple[float, float]:
+    """The lattice search as first written (each phase divides again): the reference."""
+    m = min(300, len(t))
+    tt = t[:m] - t[0]
+    cand = period * (1.0 + np.linspace(-0.03, 0.03, 601))
+    best = (np.inf, period, 0.0)
+    for phase in np.arange(32) / 32.0 - 0.5:
+        k = np.rint(tt[None, :] / cand[:, None] - phase)
+        bad = np.sum(np.diff(k, axis=1) != 1, axis=1)
+        j = int(np.argmin(bad))
+        if bad[j] < best[0]:
+            best = (float(bad[j]), float(cand[j]), float(phase))
+    p, t0 = best[1], float(t[0]) + best[1] * best[2]
+    for _ in range(3):
+        k0 = np.rint((t[:m] - t0) / p)
+        p, t0 = (float(v) for v in np.polyfit(k0, t[:m], 1))
+    return p, t0
+
+
+@pytest.mark.parametrize("rows", [25, 120, 300, 700])
+def test_the_lattice_search_is_the_per_phase_search(rows):
+    # the divisions hoisted out of the phase loop: the same lattice, to the bit, on
+    # jittered wall-clock stamps with missing rows
+    from tactile_nlp.data.timeline import _lattice_start
+
+    rng = np.random.default_rng(rows)
+    t = 1.7665e9 + 0.004 * np.arange(rows) + rng.uniform(-0.0019, 0.0019, rows)
+    t = np.delete(t, rng.choice(np.arange(1, rows), 3, replace=False))
+    assert _lattice_start(t, 0.004) == _lattice_search_per_phase(t, 0.004)

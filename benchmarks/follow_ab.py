@@ -1,0 +1,91 @@
+"""``track --follow`` in mode P behind a 250 Hz writer (the follow study of
+benchmarks/online_real.py, mode P only) for two or more checkouts of the code, alternating
+in one run (same load): behind-the-writer p50 / p99 / max, update p99 and the slowest
+updates' knots, for each.
+
+    python benchmarks/follow_ab.py --roots /path/before /path/after --rounds 2
+"""
+
+from __future__ import annotations
+
+import argparse
+import csv
+import os
+import subprocess
+import sys
+import tempfile
+from pathlib import Path
+
+import numpy as np
+
+ROOT = Path(__file__).resolve().parents[1]
+sys.path.insert(0, str(ROOT))
+
+from benchmarks.online_real import WRITER  # noqa: E402
+
+
+def run_once(root: Path, d: Path) -> dict:
+    """One follow of the square's log (mode P) with the code at ``root``."""
+    (d / "live.csv").write_text("")
+    out = d / "out"
+    env = {**os.environ, "PYTHONPATH": str(root)}
+    track = subprocess.Popen(
+        [sys.executable, "-m", "tactile_nlp.cli", "track", str(d / "P.yaml"), "--out", str(out),
+         "--no-plots", "--follow", "--idle-s", "2"],
+        stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True, env=env)
+    while "following" not in track.stderr.readline():
+        pass
+    subprocess.run([sys.executable, str(d / "writer.py"), str(d / "source.csv"),
+                    str(d / "live.csv")], check=True)
+    track.communicate(timeout=600)
+    with open(out / "track.csv", newline="") as f:
+        rows = list(csv.DictReader(f))
+    behind = np.array([1e3 * (float(r["wall_s"]) - float(r["t"])) for r in rows])
+    update = np.array([float(r["latency_ms"]) for r in rows])
+    knots = np.array([int(r["knot"]) for r in rows])
+    worst = np.argsort(-behind)[:6]
+    return {"updates": len(rows), "behind": behind, "update": update,
+            "worst": [(int(knots[i]), round(float(behind[i]), 1)) for i in worst]}
+
+
+def main(argv: list[str] | None = None) -> int:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--roots", nargs="+", type=Path, required=True)
+    ap.add_argument("--rounds", type=int, default=2)
+    args = ap.parse_args(argv)
+    from tactile_nlp.config.problem import load_problem
+    from tactile_nlp.data.contact_log import save_csv
+    from tactile_nlp.estimate.pipeline import load_data
+
+    d = Path(tempfile.mkdtemp(prefix="follow_ab_"))
+    problem = load_problem(ROOT / "problems" / "square.yaml", ["data.simulate.steps=5000"])
+    log, _, _ = load_data(problem)
+    save_csv(log, d / "source.csv")
+    (d / "writer.py").write_text(WRITER)
+    pose = [float(v) for v in log.true_pose[0]]
+    (d / "P.yaml").write_text(
+        "object: {polygon: [[-50, -50], [50, -50], [50, 50], [-50, 50]]}\n"
+        "probe: {radius: 5.0}\ndata: {log: live.csv}\n"
+        f"estimation: {{mode: P, initial_guess: {{pose: {pose}}}, subsample: 25, "
+        "physics: {c: known, mu_c: known}}\nonline: {time_unit_s: 1.0}\n")
+    runs: dict[Path, list[dict]] = {r: [] for r in args.roots}
+    for k in range(args.rounds):
+        for root in args.roots:
+            r = run_once(root, d)
+            runs[root].append(r)
+            b = r["behind"]
+            print(f"round {k} {root}: behind p50 / p99 / max {np.percentile(b, 50):.1f} / "
+                  f"{np.percentile(b, 99):.1f} / {b.max():.0f} ms, update p99 "
+                  f"{np.percentile(r['update'], 99):.1f} ms, slowest (knot, ms) {r['worst']}; "
+                  f"load {', '.join(f'{v:.1f}' for v in os.getloadavg())}", flush=True)
+    for root, rs in runs.items():
+        b = np.concatenate([r["behind"] for r in rs])
+        u = np.concatenate([r["update"] for r in rs])
+        print(f"all {root}: {len(b)} updates, behind p50 / p99 / max {np.percentile(b, 50):.1f}"
+              f" / {np.percentile(b, 99):.1f} / {b.max():.0f} ms, update p50 / p99 "
+              f"{np.percentile(u, 50):.1f} / {np.percentile(u, 99):.1f} ms")
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())
