@@ -1,9 +1,10 @@
-"""``track --follow`` in mode P behind a 250 Hz writer (the follow study of
-benchmarks/online_real.py, mode P only) for two or more checkouts of the code, alternating
-in one run (same load): behind-the-writer p50 / p99 / max, update p99 and the slowest
-updates' knots, for each.
+"""``track --follow`` behind a 250 Hz writer for two or more checkouts of the code,
+alternating in one run (same load): behind-the-writer p50 / p99 / max, update p99 and the
+slowest updates' knots, for each. The log: the square of the follow study of
+benchmarks/online_real.py in mode P (default), or ``--problem YAML``'s log (e.g. an imported
+MIT push, mode P), its stamps replaced by the writer's clock (s).
 
-    python benchmarks/follow_ab.py --roots /path/before /path/after --rounds 2
+    python benchmarks/follow_ab.py --roots /path/before /path/after --rounds 2 [--problem P]
 """
 
 from __future__ import annotations
@@ -14,6 +15,7 @@ import os
 import subprocess
 import sys
 import tempfile
+import time
 from pathlib import Path
 
 import numpy as np
@@ -24,14 +26,15 @@ sys.path.insert(0, str(ROOT))
 from benchmarks.online_real import WRITER  # noqa: E402
 
 
-def run_once(root: Path, d: Path) -> dict:
-    """One follow of the square's log (mode P) with the code at ``root``."""
+def run_once(root: Path, d: Path, problem: Path) -> dict:
+    """One follow of ``problem``'s log with the code at ``root``."""
     (d / "live.csv").write_text("")
     out = d / "out"
     env = {**os.environ, "PYTHONPATH": str(root)}
     track = subprocess.Popen(
-        [sys.executable, "-m", "tactile_nlp.cli", "track", str(d / "P.yaml"), "--out", str(out),
-         "--no-plots", "--follow", "--idle-s", "2"],
+        [sys.executable, "-m", "tactile_nlp.cli", "track", str(problem), "--out", str(out),
+         "--no-plots", "--follow", "--idle-s", "2", "--source", str(d / "live.csv"),
+         "--set", "online.time_unit_s=1.0"],
         stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True, env=env)
     while "following" not in track.stderr.readline():
         pass
@@ -48,42 +51,78 @@ def run_once(root: Path, d: Path) -> dict:
             "worst": [(int(knots[i]), round(float(behind[i]), 1)) for i in worst]}
 
 
-def main(argv: list[str] | None = None) -> int:
-    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    ap.add_argument("--roots", nargs="+", type=Path, required=True)
-    ap.add_argument("--rounds", type=int, default=2)
-    args = ap.parse_args(argv)
+def square(d: Path) -> Path:
+    """The follow study's square (5,000 samples, knots every 25) in mode P from its first
+    pose, following d/live.csv; its log written to d/source.csv."""
     from tactile_nlp.config.problem import load_problem
     from tactile_nlp.data.contact_log import save_csv
     from tactile_nlp.estimate.pipeline import load_data
 
-    d = Path(tempfile.mkdtemp(prefix="follow_ab_"))
     problem = load_problem(ROOT / "problems" / "square.yaml", ["data.simulate.steps=5000"])
     log, _, _ = load_data(problem)
     save_csv(log, d / "source.csv")
-    (d / "writer.py").write_text(WRITER)
     pose = [float(v) for v in log.true_pose[0]]
     (d / "P.yaml").write_text(
         "object: {polygon: [[-50, -50], [50, -50], [50, 50], [-50, 50]]}\n"
         "probe: {radius: 5.0}\ndata: {log: live.csv}\n"
         f"estimation: {{mode: P, initial_guess: {{pose: {pose}}}, subsample: 25, "
         "physics: {c: known, mu_c: known}}\nonline: {time_unit_s: 1.0}\n")
+    return d / "P.yaml"
+
+
+def _load() -> str:
+    return ", ".join(f"{v:.1f}" for v in os.getloadavg())
+
+
+def main(argv: list[str] | None = None) -> int:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--roots", nargs="+", type=Path, required=True)
+    ap.add_argument("--rounds", type=int, default=2)
+    ap.add_argument("--problem", type=Path, default=None,
+                    help="a problem whose log is followed (default: the square, mode P)")
+    ap.add_argument("--out", type=Path, default=None, help="also write this markdown file")
+    args = ap.parse_args(argv)
+    from tactile_nlp.config.problem import load_problem
+    from tactile_nlp.data.contact_log import save_csv
+    from tactile_nlp.estimate.pipeline import load_data
+
+    d = Path(tempfile.mkdtemp(prefix="follow_ab_"))
+    (d / "writer.py").write_text(WRITER)
+    if args.problem is not None:
+        save_csv(load_data(load_problem(args.problem))[0], d / "source.csv")
+        followed = args.problem.resolve()
+    else:
+        followed = square(d)
+    lines = [f"`python benchmarks/follow_ab.py {' '.join(sys.argv[1:] if argv is None else argv)}`"
+             f" ({time.strftime('%Y-%m-%d %H:%M')}): `track --follow` of "
+             f"{args.problem or 'the square (5,000 samples, knots every 25, mode P)'} behind a "
+             "writer appending it at 250 Hz (stamps: its clock), each checkout in turn. "
+             "Behind: publication minus the stamp of the knot's last row (ms). Load: the "
+             "1, 5, 15-minute load averages (2 cores).", "",
+             f"Load at the start: {_load()}.", ""]
     runs: dict[Path, list[dict]] = {r: [] for r in args.roots}
     for k in range(args.rounds):
         for root in args.roots:
-            r = run_once(root, d)
+            r = run_once(root, d, followed)
             runs[root].append(r)
             b = r["behind"]
-            print(f"round {k} {root}: behind p50 / p99 / max {np.percentile(b, 50):.1f} / "
-                  f"{np.percentile(b, 99):.1f} / {b.max():.0f} ms, update p99 "
-                  f"{np.percentile(r['update'], 99):.1f} ms, slowest (knot, ms) {r['worst']}; "
-                  f"load {', '.join(f'{v:.1f}' for v in os.getloadavg())}", flush=True)
+            lines.append(f"- round {k}, {root}: behind p50 / p99 / max "
+                         f"{np.percentile(b, 50):.1f} / {np.percentile(b, 99):.1f} / "
+                         f"{b.max():.0f} ms, update p99 {np.percentile(r['update'], 99):.1f} "
+                         f"ms, slowest (knot, ms) {r['worst']}; load {_load()}")
+            print(lines[-1], flush=True)
+    lines += ["", "| code | updates | behind p50 / p99 / max (ms) | update p50 / p99 (ms) |",
+              "|---|---:|---|---|"]
     for root, rs in runs.items():
         b = np.concatenate([r["behind"] for r in rs])
         u = np.concatenate([r["update"] for r in rs])
-        print(f"all {root}: {len(b)} updates, behind p50 / p99 / max {np.percentile(b, 50):.1f}"
-              f" / {np.percentile(b, 99):.1f} / {b.max():.0f} ms, update p50 / p99 "
-              f"{np.percentile(u, 50):.1f} / {np.percentile(u, 99):.1f} ms")
+        lines.append(f"| {root} | {len(b)} | {np.percentile(b, 50):.1f} / "
+                     f"{np.percentile(b, 99):.1f} / {b.max():.0f} | {np.percentile(u, 50):.1f} "
+                     f"/ {np.percentile(u, 99):.1f} |")
+        print(lines[-1], flush=True)
+    lines += ["", f"Load at the end: {_load()}."]
+    if args.out is not None:
+        args.out.write_text("\n".join(lines) + "\n")
     return 0
 
 
