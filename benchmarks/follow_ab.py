@@ -26,10 +26,10 @@ sys.path.insert(0, str(ROOT))
 from benchmarks.online_real import WRITER  # noqa: E402
 
 
-def run_once(root: Path, d: Path, problem: Path) -> dict:
-    """One follow of ``problem``'s log with the code at ``root``."""
+def run_once(root: Path, d: Path, problem: Path, tag: str) -> dict:
+    """One follow of ``problem``'s log with the code at ``root`` (results in d/out_TAG)."""
     (d / "live.csv").write_text("")
-    out = d / "out"
+    out = d / f"out_{tag}"
     env = {**os.environ, "PYTHONPATH": str(root)}
     track = subprocess.Popen(
         [sys.executable, "-m", "tactile_nlp.cli", "track", str(problem), "--out", str(out),
@@ -40,7 +40,9 @@ def run_once(root: Path, d: Path, problem: Path) -> dict:
         pass
     subprocess.run([sys.executable, str(d / "writer.py"), str(d / "source.csv"),
                     str(d / "live.csv")], check=True)
-    track.communicate(timeout=600)
+    _, err = track.communicate(timeout=600)
+    if track.returncode not in (0, 3) or not (out / "track.csv").is_file():
+        raise RuntimeError(f"{root}: track --follow exit {track.returncode}: {err[-2000:]}")
     with open(out / "track.csv", newline="") as f:
         rows = list(csv.DictReader(f))
     behind = np.array([1e3 * (float(r["wall_s"]) - float(r["t"])) for r in rows])
@@ -103,7 +105,7 @@ def main(argv: list[str] | None = None) -> int:
     runs: dict[Path, list[dict]] = {r: [] for r in args.roots}
     for k in range(args.rounds):
         for root in args.roots:
-            r = run_once(root, d, followed)
+            r = run_once(root, d, followed, f"{k}_{args.roots.index(root)}")
             runs[root].append(r)
             b = r["behind"]
             lines.append(f"- round {k}, {root}: behind p50 / p99 / max "
