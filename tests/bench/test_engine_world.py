@@ -8,10 +8,12 @@ import csv
 import numpy as np
 import pytest
 
-from tactile_nlp.bench.engine_world import engine_world
-from tactile_nlp.cli import main
-from tactile_nlp.config.problem import load_problem
-from tactile_nlp.data.commanded import Approach, Follow, Push
+pytest.importorskip("mujoco", reason="the physics extra (pip install -e \".[physics]\")")
+
+from tactile_nlp.bench.engine_world import engine_world  # noqa: E402
+from tactile_nlp.cli import main  # noqa: E402
+from tactile_nlp.config.problem import load_problem  # noqa: E402
+from tactile_nlp.data.commanded import Approach, Follow, Push  # noqa: E402
 
 
 @pytest.fixture(scope="module")
