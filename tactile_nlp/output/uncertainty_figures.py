@@ -165,8 +165,8 @@ def plot_pose_bands(path: str | Path, t: np.ndarray, poses_std: np.ndarray,
     fig, axes = plt.subplots(3, 1, figsize=(7.5, 6.5), sharex=True, layout="constrained")
     scale = (1.0, 1.0, 180.0 / np.pi)
     names = (("x error (mm)", "y error (mm)", "theta error (deg)") if errors is not None
-             else ("x about the estimate (mm)", "y about the estimate (mm)",
-                   "theta about the estimate (deg)"))  # no truth: the band alone
+             else ("x about the\nestimate (mm)", "y about the\nestimate (mm)",
+                   "theta about the\nestimate (deg)"))  # no truth: the band about the estimate
     for k, ax in enumerate(axes):
         band = SIGMAS * std[:, k] * scale[k]
         ax.fill_between(t, -band, band, color=EST_COLOR, alpha=BAND_ALPHA, lw=0,
