@@ -75,6 +75,13 @@ def check_log(log: ContactLog, probe_radius: float) -> list[Finding]:
                              f"{log.probe[0, 1]:.6g}) mm, so nothing is pushed"))
 
     facing = np.einsum("ij,ij->i", log.normal, rel)
+    span = _spread(log.contact)
+    if MIN_SPREAD_MM <= span < probe_radius and abs(float(np.median(facing))) < probe_radius / 10:
+        found.append(Finding("error", f"the contacts span {span:.3g} mm and sit "
+                             f"{float(np.median(facing)):.3g} mm from the probe centre, while "
+                             f"the probe radius is {probe_radius:g} mm: are the positions in "
+                             "metres? The log's positions (probe_x, probe_y, contact_x, "
+                             "contact_y) must be in millimetres"))
     away = np.flatnonzero(facing < 0)
     if len(away) > FLIPPED_FRACTION * n:
         found.append(Finding("error", f"the normals point from the probe into the object at "

@@ -57,6 +57,17 @@ def test_contacts_far_from_the_probe_are_an_error():
     assert level == "error" and "49.9 mm from the probe centre" in msg and "radius is 5 mm" in msg
 
 
+def test_a_log_in_metres_is_an_error_that_says_so():
+    log = _square_log()
+    wide = np.array([3.0, 1.0])  # 240 mm of lower edge: 0.24 "mm" in metres
+    log = replace(log, contact=log.contact * wide, probe=log.probe + log.contact * (wide - 1))
+    metres = replace(log, probe=log.probe / 1000.0, contact=log.contact / 1000.0)
+    found = _levels(metres)
+    assert found[0][0] == "error" and "in metres?" in found[0][1]
+    assert "span 0.24 mm" in found[0][1] and "radius is 5 mm" in found[0][1]
+    assert not any("in metres?" in m for _, m in _levels(log))  # the same log in mm: fine
+
+
 def test_a_calibration_offset_is_a_warning_with_its_size():
     (level, msg), = _levels(_square_log(radius=6.6), radius=5.0)
     assert level == "warning" and "+1.55 mm" in msg  # 1.6 less half the push
