@@ -6,10 +6,11 @@ as absent rows and as rows without contact, jittered stamps, a rim-heavy support
 12-17 % above uniform pressure's; see benchmarks/physics_rough.py). For every log and
 formulation this runs ``tactile-nlp solve <yaml> --out DIR --no-plots [--set ...]`` one after
 the other (one heavy process at a time), reads DIR/result.json and prints markdown tables:
-status, G, pose errors (aligned), shape error, Hausdorff distance, the estimated c beside the
-engine's (uniform pressure's c of the true shape x the log's measured scale), the estimated
-mu_c (the engine's is 0.25) and the time (build + guess + IPOPT, all stages) beside the
-same shape's noiseless simulated solve (problems/<shape>.yaml, same control points), solved
+status, exit code (0, or 3 when the solve is no success), G, pose errors (aligned), shape
+error, Hausdorff distance, the estimated c beside the engine's (uniform pressure's c of the
+true shape x the log's measured scale), the estimated mu_c (the engine's is 0.25) and the
+time (build + guess + IPOPT, all stages) beside the same shape's noiseless simulated solve
+(problems/<shape>.yaml, same control points), solved
 in the same run. A case whose result.json exists is not solved again (``--force`` redoes it).
 
 Formulations:
@@ -134,11 +135,18 @@ def simulated_physics(out: Path, force: bool) -> None:
               f"{ph['c_mm'] / ph['c_uniform_mm']:.4f} | {ph['mu_c']:.4f} |", flush=True)
 
 
+def exit_code(r: dict) -> int:
+    """The solve's exit code: 0 on success, 3 when not (IPOPT's status may still read
+    Solved: a check such as the spacing check can refuse the estimate)."""
+    return 0 if r["success"] else 3
+
+
 def row(shape: str, log: str, name: str, r: dict, c_engine: float, sim_s: float) -> str:
     m, ph = r["metrics"], r.get("physics") or {}
     flagged = "; flagged" if any(w.startswith("physics:") for w in r["warnings"]) else ""
     mu = f"{ph['mu_c']:.3f}" if ph.get("mu_c_estimated") else "0.25 (known)"
-    return (f"| {shape} | {log} | {name} | {r['status']}{flagged} | {r['G_mm']:.3g} | "
+    return (f"| {shape} | {log} | {name} | {r['status']}{flagged} | {exit_code(r)} | "
+            f"{r['G_mm']:.3g} | "
             f"{m['aligned_translation_rmse_mm']:.3g} | {m['aligned_rotation_rmse_deg']:.3g} | "
             f"{m['shape_error_mm']:.3g} | {m['hausdorff_mm']:.3g} | "
             f"{r['c_mm']:.1f} / {c_engine:.1f} | {mu} | {time_s(r):.1f} | "
@@ -212,9 +220,9 @@ def thinned_problem(shape: str, n: int, out: Path, seed: int = 0) -> Path:
 def thinned_table(shapes: list[str], out: Path, force: bool) -> None:
     """What one missing row did before the time line was read, and what it does now."""
     print("\nMissing rows: the clean logs with single rows taken out (thinned_problem):\n")
-    print("| shape | rows out | formulation | status | G mm | rot RMSE deg | intervals cut "
+    print("| shape | rows out | formulation | status | exit | G mm | rot RMSE deg | intervals cut "
           "| bridged |")
-    print("|---|---:|---|---|---:|---:|---:|---:|")
+    print("|---|---:|---|---|---:|---:|---:|---:|---:|")
     for s in shapes:
         if s not in THINNED:
             continue
@@ -223,7 +231,8 @@ def thinned_table(shapes: list[str], out: Path, force: bool) -> None:
             tag = name.split(":")[0].replace(", ", "_").replace(" ", "_")
             r = solve(path, ov, out / f"thinned_{s}_{tag}", force)
             tl = r["time_line"]
-            print(f"| {s} | {THINNED[s]} | {name} | {r['status']} | {r['G_mm']:.3g} | "
+            print(f"| {s} | {THINNED[s]} | {name} | {r['status']} | {exit_code(r)} | "
+                  f"{r['G_mm']:.3g} | "
                   f"{r['metrics']['aligned_rotation_rmse_deg']:.3g} | {tl['intervals_cut']} | "
                   f"{tl['intervals_bridged']} |", flush=True)
 
@@ -295,10 +304,10 @@ def main(argv: list[str] | None = None) -> None:
     if "square" in a.shapes:
         simulated_physics(a.out, a.force)
     print("\nEstimates (tactile-nlp solve; aligned pose errors; c and time: all stages):\n")
-    print("| shape | log | formulation | status | G mm | pos RMSE mm | rot RMSE deg "
+    print("| shape | log | formulation | status | exit | G mm | pos RMSE mm | rot RMSE deg "
           "| shape err mm | Hausdorff mm | c est / c engine mm | mu_c est | time s "
           "| x simulated |")
-    print("|---|---|---|---|---:|---:|---:|---:|---:|---|---|---:|---:|")
+    print("|---|---|---|---|---:|---:|---:|---:|---:|---:|---|---|---:|---:|")
     for s in a.shapes:
         for log, stem, names in (("clean", f"physics_{s}", CLEAN_FORMULATIONS),
                                  ("rough", f"physics_rough_{s}", ROUGH_FORMULATIONS)):
