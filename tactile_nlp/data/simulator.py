@@ -27,6 +27,7 @@ from typing import TYPE_CHECKING
 import casadi as ca
 import numpy as np
 
+from tactile_nlp.base import interrupts
 from tactile_nlp.data.contact_log import ContactLog
 from tactile_nlp.model.geometry import (
     closest_boundary_point,
@@ -208,7 +209,10 @@ def _run_steps(
     state = state0
     t0 = time.perf_counter()
     due = t0 + PROGRESS_EVERY_S
+    earlier = interrupts.received()
     for a in range(0, n, _CHUNK):
+        if earlier is None and interrupts.received() is not None:
+            interrupts.check()  # a signal whose exception a CasADi call swallowed: stop here
         if time.perf_counter() >= due:  # a long simulation says how far it is
             due = time.perf_counter() + PROGRESS_EVERY_S
             _progress.info("  simulated %s of %s samples (%.1f s)", f"{a + 1:,}",
