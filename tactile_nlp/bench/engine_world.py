@@ -28,7 +28,7 @@ import numpy as np
 
 from tactile_nlp.bench.engine_logs import DT, Engine, _EngineRun
 from tactile_nlp.config.problem import Problem
-from tactile_nlp.data.commanded import Action, Approach, Follow, Push
+from tactile_nlp.data.commanded import Action, Approach, Follow, Push, log_of_rows
 from tactile_nlp.data.contact_log import ContactLog
 from tactile_nlp.model.geometry import closest_boundary_point, to_object
 
@@ -105,15 +105,7 @@ class EngineWorld:
 
     def log(self) -> ContactLog:
         """Every row so far (rows without contact have NaN contact and normal)."""
-        nan = np.full(2, np.nan)
-        return ContactLog(
-            t=np.arange(len(self.rows), dtype=float),
-            probe=np.array([r[0] for r in self.rows]),
-            contact=np.array([nan if r[1] is None else r[1] for r in self.rows]),
-            normal=np.array([nan if r[2] is None else r[2] for r in self.rows]),
-            true_pose=np.array([r[3] for r in self.rows]),
-            in_contact=np.array([r[1] is not None for r in self.rows]),
-        )
+        return log_of_rows(self.rows)
 
     # -- actions ---------------------------------------------------------------------------
     def run(self, action: Action) -> int:

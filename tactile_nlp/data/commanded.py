@@ -125,15 +125,7 @@ class CommandedSimulator:
 
     def log(self) -> ContactLog:
         """Every row so far (rows without contact have NaN contact and normal)."""
-        nan = np.full(2, np.nan)
-        return ContactLog(
-            t=np.arange(len(self.rows), dtype=float),
-            probe=np.array([r[0] for r in self.rows]),
-            contact=np.array([nan if r[1] is None else r[1] for r in self.rows]),
-            normal=np.array([nan if r[2] is None else r[2] for r in self.rows]),
-            true_pose=np.array([r[3] for r in self.rows]),
-            in_contact=np.array([r[1] is not None for r in self.rows]),
-        )
+        return log_of_rows(self.rows)
 
     # -- actions ---------------------------------------------------------------------------
     def run(self, action: Action) -> int:
@@ -245,3 +237,17 @@ def _unit(v: tuple[float, float] | np.ndarray) -> np.ndarray:
     if norm <= 0:
         raise ValueError("a direction must not be zero")
     return a / norm
+
+
+def log_of_rows(rows: list) -> ContactLog:
+    """A commanded world's rows (probe, contact or None, normal or None, true pose) as a
+    contact log, one row a step: rows without contact have NaN contact and normal."""
+    nan = np.full(2, np.nan)
+    return ContactLog(
+        t=np.arange(len(rows), dtype=float),
+        probe=np.array([r[0] for r in rows]),
+        contact=np.array([nan if r[1] is None else r[1] for r in rows]),
+        normal=np.array([nan if r[2] is None else r[2] for r in rows]),
+        true_pose=np.array([r[3] for r in rows]),
+        in_contact=np.array([r[1] is not None for r in rows]),
+    )
