@@ -148,7 +148,8 @@ def contour_following(
     no_push: np.ndarray | None = None,
     fixed_point_iterations: int = 6,
 ) -> tuple[ContactLog, SimulationInfo]:
-    """The old simulator: same arguments and results as exploration.contour_following."""
+    """The old simulator: same arguments and results as
+    :func:`tactile_nlp.data.simulator.contour_following`."""
     v = np.asarray(vertices, dtype=float)
     c_true = float(limit_surface_c(v)) if c is None else float(c)
     rng = rng if rng is not None else np.random.default_rng(0)
