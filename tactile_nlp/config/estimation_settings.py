@@ -480,6 +480,17 @@ class EstimationSpec:
     friction_mu_c: float | None = setting(
         None, doc="mu_c the estimator believes (null: friction.mu_c)", ge=0, le=MAX_MU
     )
+    contacts: Literal["fixed", "probe"] = setting(
+        "fixed", doc="fixed: the log's contact points and normals are the measurements (D, "
+        "G) and the motion model's inputs | probe (mode P): the contact point and normal are "
+        "functions of the pose, the outline point closest to the probe centre and the "
+        "outline's normal there; measured: the probe centre at the probe radius from the "
+        "outline (D), the force direction inside the friction cone around the normal "
+        "(weight cone); the motion model pushes at that point along that normal",
+        legacy="fixed")
+    cone_mu_c: float | None = setting(
+        None, doc="contacts probe: mu_c of the friction cone the force direction must lie in "
+        "(null: the mu_c the motion model believes)", ge=0, le=MAX_MU, legacy=None)
     outline_normals: OutlineNormalsSpec = setting(
         default_factory=OutlineNormalsSpec, doc="mode P: contact normals from the known "
         "outline at the estimated pose, measured by the force through the friction cone")

@@ -112,7 +112,23 @@ def logs_are_mode_ps_rule(values: dict[str, Any], at: KeyPath) -> None:
         f"poses), got {est.mode}; solve each log alone with data.log for mode {est.mode}")
 
 
-PROBLEM_RULES = (polygon_fits_the_model_rule, logs_are_mode_ps_rule)
+def probe_contacts_are_mode_p_rule(values: dict[str, Any], at: KeyPath) -> None:
+    """``estimation.contacts: probe`` makes the contacts functions of the pose of a known
+    outline: mode P."""
+    est = values["estimation"]
+    if est.contacts == "probe" and est.outline_normals.passes > 0:
+        raise (at / "estimation" / "outline_normals" / "passes").problem(
+            "contacts probe has no fixed normals to re-derive: the normal is the outline's at "
+            "the pose inside the NLP; give passes 0 (or contacts fixed)")
+    if est.contacts != "probe" or est.mode == "P":
+        return
+    raise (at / "estimation" / "contacts").problem(
+        f"probe (the contacts from the probe centre and a known outline at the pose) needs "
+        f"estimation.mode P, got {est.mode}")
+
+
+PROBLEM_RULES = (polygon_fits_the_model_rule, logs_are_mode_ps_rule,
+                 probe_contacts_are_mode_p_rule)
 
 
 @rules(*PROBLEM_RULES, ipopt_accepts_rule)

@@ -41,6 +41,7 @@ from tactile_nlp.estimate.pipeline import (
     hold_first_pose,
     load_data,
     make_guess,
+    nlp_data,
     structure_for,
     time_line_of,
     with_free_space,
@@ -114,7 +115,8 @@ def log_nlp(problem: Problem, warm: bool = False) -> LogNLP:
     x0, lbx, ubx = start_point(nlp, "P", guess.shape, guess.poses, true_shape=truth.vertices,
                                bounds=bounds)
     hold_first_pose(problem, nlp.layout, x0, lbx, ubx)
-    p = pack_parameters(nlp.layout, data, est, mu_c)
+    p = pack_parameters(nlp.layout, nlp_data(problem, elog, data, tl), est, mu_c,
+                        problem.estimator_probe_radius())
     if warm:  # the poses of a solve with the believed physics: a start near the optimum
         believed = {"c_scale": ph.c_scale, "mu_c": mu_c, "probe_offset_mm": ph.probe_offset_mm}
         res = estimate(profile_problem(problem, believed), log, truth)

@@ -135,7 +135,9 @@ def not_identified_warning(weak: list[str], sds: dict[str, tuple[float, float, f
 
 # --- what the data gain ----------------------------------------------------------------
 
-DATA_TERMS = ("D", "G", "F", "K", "L")  # the contacts, the probe's free space, the motion
+# the contacts, the probe's free space, the motion (and their forms with contacts from the
+# probe)
+DATA_TERMS = ("D", "G", "F", "K", "L", "D_probe", "cone", "K_probe", "L_probe")
 DATA_SHARE = 0.5  # freed physics: at least this share of the cost it saves is the data's
 
 

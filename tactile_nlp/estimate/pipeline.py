@@ -53,6 +53,7 @@ from tactile_nlp.estimate.stages import (  # noqa: F401 (public here: peers, ben
     blown_up,
     with_estimation,
 )
+from tactile_nlp.model.geometry import rotate, softmin_probe_contact, to_object_xy, to_world_xy
 from tactile_nlp.model.mechanics import limit_surface_c
 from tactile_nlp.nlp.formulation import (
     GlobalBounds,
@@ -61,6 +62,7 @@ from tactile_nlp.nlp.formulation import (
     build,
     pack_parameters,
     prepare_data,
+    probe_data,
     start_point,
 )
 from tactile_nlp.nlp.free_space import probe_samples
@@ -169,6 +171,7 @@ def structure_for(problem: Problem, n_points: int, data: TactileData,
         optional_terms=tuple(t for t in optional_terms(weights)
                              if t != "R" or data.size_prior_mm),
         frame_fixed=holds_first_pose(problem),  # the centroid gauge is then redundant
+        probe_contacts=est.contacts == "probe",
     )
 
 
@@ -201,6 +204,31 @@ def with_free_space(problem: Problem, log: ContactLog, data: TactileData,
     samples = probe_samples(log.probe, log.normal, data.knots, data.steps.shape[1],
                             data.motion_intervals, clearance)
     return replace(data, free_space=samples)
+
+
+def nlp_data(problem: Problem, log: ContactLog, data: TactileData,
+             timeline: Timeline | None) -> TactileData:
+    """The data the NLP's parameters are packed from: ``data`` itself, or with
+    ``estimation.contacts: probe`` the probe centres and force directions on the same knots
+    (:func:`tactile_nlp.nlp.formulation.probe_data`; the free-space samples and the size
+    prior of ``data`` kept)."""
+    est = problem.estimation
+    if est.contacts != "probe":
+        return data
+    pd = probe_data(log, est.subsample, est.prediction, timeline)
+    return replace(pd, free_space=data.free_space, size_prior_mm=data.size_prior_mm)
+
+
+def probe_contact_rows(shape: np.ndarray, poses: np.ndarray, probe: np.ndarray,
+                       temperature: float) -> tuple[np.ndarray, np.ndarray]:
+    """The contact points and normals (world, (m, 2) each) that contacts from the probe
+    imply at poses (m, 3): the outline point closest to each probe centre (the NLP's softmin
+    association) and the outline's normal there."""
+    ox, oy = to_object_xy(probe[:, 0], probe[:, 1], (poses[:, 0], poses[:, 1], poses[:, 2]))
+    _, qx, qy, nx, ny = softmin_probe_contact(ox, oy, shape, temperature)
+    cx, cy = to_world_xy(qx, qy, (poses[:, 0], poses[:, 1], poses[:, 2]))
+    wx, wy = rotate(nx, ny, poses[:, 2])
+    return np.column_stack([cx, cy]), np.column_stack([wx, wy])
 
 
 def estimator_log(problem: Problem, log: ContactLog) -> ContactLog:
@@ -471,6 +499,7 @@ class _Prepared:
     guess: GuessResult
     build_s: float
     guess_s: float
+    packed: TactileData | None = None  # the data p is packed from (None: ``data``)
 
 
 def _prepare(problem: Problem, log: ContactLog, truth: Truth | None,
@@ -488,7 +517,8 @@ def _prepare(problem: Problem, log: ContactLog, truth: Truth | None,
     nlp = build(structure_for(problem, n_points, data, weights))
     t1 = time.perf_counter()
     guess = replace(make_guess(problem, data, n_points, truth), knots=data.knots)
-    return _Prepared(log, data, known, nlp, guess, t1 - t0, time.perf_counter() - t1)
+    return _Prepared(log, data, known, nlp, guess, t1 - t0, time.perf_counter() - t1,
+                     nlp_data(problem, log, data, timeline))
 
 
 def _start(problem: Problem, prep: _Prepared, truth: Truth | None,
@@ -513,7 +543,9 @@ def _start(problem: Problem, prep: _Prepared, truth: Truth | None,
         starts=None if warm is None else {k: v for k, v in warm.physics.items() if k != "c"},
     )
     hold_first_pose(problem, lay, x0, lbx, ubx)
-    return x0, lbx, ubx, pack_parameters(lay, data, est, mu_c)
+    packed = data if prep.packed is None else prep.packed
+    return x0, lbx, ubx, pack_parameters(lay, packed, est, mu_c,
+                                         problem.estimator_probe_radius())
 
 
 def _run_solver(problem: Problem, prep: _Prepared, truth: Truth | None,
@@ -537,6 +569,10 @@ def _assess(problem: Problem, prep: _Prepared, truth: Truth | None, out: SolveOu
     est, lay, data = problem.estimation, prep.nlp.layout, prep.data
     shape, poses, c_x = lay.unpack_x(out.x)
     c = c_x if c_x is not None else est.physics.c_scale * float(limit_surface_c(shape))
+    if est.contacts == "probe":  # the checks read the contacts the estimate implies
+        contact, normal = probe_contact_rows(shape, poses, prep.log.probe[data.knots],
+                                             est.softmin.temperature_mm)
+        data = replace(data, contact=contact, normal=normal)
     result = Estimate(shape, poses, data.knots, c, prep.guess, out, prep.nlp, data, x0, p, lbx,
                       ubx, prep.build_s, prep.guess_s, probe_radius=est.probe_radius,
                       physics={"c": c, "mu": problem.estimator_mu_c(),

@@ -331,6 +331,45 @@ def softmin_closest_point(
     return dist, (w * nx).sum(axis=-1), (w * ny).sum(axis=-1)
 
 
+def softmin_probe_contact(
+    px: Array, py: Array, vertices: Array, temperature: Array
+) -> tuple[Array, Array, Array, Array, Array]:
+    """Where a round probe centred at p touches a polygon, smoothly: (signed distance, contact
+    qx, qy, normal nx, ny), object frame.
+
+    With ``w = softmax(-d_i / temperature)`` over the point-to-segment distances d_i (the
+    association of :func:`softmin_closest_point`), the contact is the ``w``-weighted closest
+    point of the segments, the distance the ``w``-weighted signed distance, and the normal
+    the unit vector from the contact to p (flipped where p is inside): on an edge its
+    normal, at a vertex the probe rolls around the direction from the vertex to the probe
+    centre, as the simulator's contact (:func:`closest_boundary_point_xy`). CasADi scalars
+    (px, py) or numpy arrays of points (results one per point)."""
+    x, y = _xy(vertices)
+    xn, yn = _next(x), _next(y)
+    if is_symbolic(px, py, vertices, temperature):
+        d, u, s = point_segment_distance(px, py, x, y, xn, yn)
+        z = -d / temperature
+        w = ca.exp(z - ca.logsumexp(z))
+        dist = ca.dot(w, s)
+        qx, qy = ca.dot(w, x + u * (xn - x)), ca.dot(w, y + u * (yn - y))
+        floor2 = DISTANCE_FLOOR_MM**2
+    else:
+        px = np.asarray(px, dtype=float)
+        py = np.asarray(py, dtype=float)
+        d, u, s = point_segment_distance(px[..., None], py[..., None], x, y, xn, yn)
+        z = -d / temperature
+        e = np.exp(z - z.max(axis=-1, keepdims=True))
+        w = e / e.sum(axis=-1, keepdims=True)
+        dist = (w * s).sum(axis=-1)
+        qx = (w * (x + u * (xn - x))).sum(axis=-1)
+        qy = (w * (y + u * (yn - y))).sum(axis=-1)
+        floor2 = 0.0
+    dx, dy = px - qx, py - qy
+    length = sqrt(dx**2 + dy**2 + floor2)
+    side = where(dist < 0, -1.0, 1.0)
+    return dist, qx, qy, side * dx / length, side * dy / length
+
+
 def rotate(x: Array, y: Array, theta: Array) -> tuple[Array, Array]:
     """Rotate (x, y) by theta (rad) counter-clockwise."""
     c, s = cos(theta), sin(theta)

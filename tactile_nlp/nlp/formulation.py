@@ -25,7 +25,7 @@ poses instead); every knot interval keeps a relation to its neighbours.
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from typing import Any
 
 import casadi as ca
@@ -39,7 +39,8 @@ from tactile_nlp.nlp.layout import STEP_FIELDS, Layout, Structure
 from tactile_nlp.nlp.terms import TERMS, Term, parameter_fields, weight_keys, weights_of
 
 __all__ = ["GlobalBounds", "Layout", "Structure", "TactileData", "TactileNLP", "build",
-           "pack_parameters", "parameter_values", "prepare_data", "raw_steps", "start_point"]
+           "force_directions", "pack_parameters", "parameter_values", "prepare_data",
+           "probe_data", "raw_steps", "start_point"]
 
 
 @dataclass
@@ -199,6 +200,31 @@ def prepare_data(
         held_intervals=_intervals_with(IntervalKind.LOSS, tl, knots),
         timeline=tl,
     )
+
+
+def force_directions(log: ContactLog) -> np.ndarray:
+    """(R, 2) the unit force direction per row (object -> probe) where the log has a force,
+    else (no force column, or |F| = 0 at the row) the log's normal: what measures the
+    normal through the friction cone with contacts from the probe."""
+    normal = np.nan_to_num(np.asarray(log.normal, dtype=float))
+    if log.force is None:
+        return normal
+    f = np.asarray(log.force, dtype=float)
+    mag = np.hypot(f[:, 0], f[:, 1])
+    ok = np.isfinite(mag) & (mag > 0)
+    out = normal.copy()
+    out[ok] = f[ok] / mag[ok, None]
+    return out
+
+
+def probe_data(log: ContactLog, subsample: int, prediction: str = "integrated",
+               timeline: Timeline | None = None) -> TactileData:
+    """The data of an NLP with contacts from the probe (``Structure.probe_contacts``): as
+    :func:`prepare_data`, with the probe centre in place of the contact (OBS and the raw
+    steps' first two fields) and the force direction (:func:`force_directions`) in place of
+    the normal. No contact point or normal of the log enters."""
+    return prepare_data(replace(log, contact=np.asarray(log.probe, dtype=float).copy(),
+                                normal=force_directions(log)), subsample, prediction, timeline)
 
 
 @dataclass
@@ -370,18 +396,22 @@ def start_point(
 
 def parameter_values(
     temperature: float, mu_c: float, robust_scale: float = 1.0, c_scale: float = 1.0,
-    probe_offset: float = 0.0,
+    probe_offset: float = 0.0, probe_radius: float = 0.0, cone_mu: float = 0.25,
 ) -> dict[str, float]:
     """The scalar parameter fields by name (``layout.pack_p(data, weights, **values)``)."""
     return {"tau": temperature, "mu": mu_c, "robust_scale": robust_scale, "c_scale": c_scale,
-            "probe_offset": probe_offset}
+            "probe_offset": probe_offset, "probe_r": probe_radius, "cone_mu": cone_mu}
 
 
-def pack_parameters(layout: Layout, data: TactileData, estimation: Any, mu_c: float) -> np.ndarray:
+def pack_parameters(layout: Layout, data: TactileData, estimation: Any, mu_c: float,
+                    probe_radius: float = 0.0) -> np.ndarray:
     """p from the estimation settings (``problem.EstimationSpec``: the weights by the
-    registry's keys, the softmin temperature, the robust scale, the believed c scale), the
-    friction mu_c the estimator believes and the data."""
+    registry's keys, the softmin temperature, the robust scale, the believed c scale, the
+    friction cone of contacts from the probe), the friction mu_c the estimator believes,
+    the probe radius it believes (contacts from the probe) and the data."""
+    cone = getattr(estimation, "cone_mu_c", None)
     values = parameter_values(estimation.softmin.temperature_mm, mu_c, estimation.robust_scale,
-                              estimation.physics.c_scale, estimation.physics.probe_offset_mm)
+                              estimation.physics.c_scale, estimation.physics.probe_offset_mm,
+                              probe_radius, mu_c if cone is None else cone)
     return layout.pack_p(data, weights_of(estimation.weights),
                          **{k: v for k, v in values.items() if k in layout.p_fields})

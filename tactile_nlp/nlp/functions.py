@@ -12,7 +12,12 @@ from functools import cache
 
 import casadi as ca
 
-from tactile_nlp.model.geometry import polygon_centroid, rotate, softmin_closest_point
+from tactile_nlp.model.geometry import (
+    polygon_centroid,
+    rotate,
+    softmin_closest_point,
+    softmin_probe_contact,
+)
 from tactile_nlp.model.mechanics import limit_surface_c, push_twist, step_pose
 from tactile_nlp.nlp.layout import STEP_FIELDS
 
@@ -185,6 +190,91 @@ def motion_gap_jacobian(steps_per_interval: int, wrt: tuple[int, ...]) -> ca.Fun
         blocks[2 + g] = -jac[:, 3 + k]
     return ca.Function("motion_gap_jac", args,
                        [gap[0:2], gap[2], ca.horzcat(*[blocks[i] for i in wrt])])
+
+
+# --- contacts from the probe (``estimation.contacts: probe``) ------------------------
+# The contact point and normal are functions of the pose: the outline point closest to
+# the measured probe centre p at the pose (tactile_nlp.model.geometry.softmin_probe_contact)
+# and the outline's normal there. The measurement of the contact is "the probe centre
+# lies at the probe radius from the outline" (no normal needed); the force direction
+# measures the normal only through the friction cone.
+
+
+def probe_contact_world(q: ca.SX, px: ca.SX, py: ca.SX, shape: ca.SX,
+                        tau: ca.SX) -> tuple[ca.SX, ...]:
+    """(signed distance of p to the outline at pose q, contact point minus the pose's
+    origin (the motion model's lever arm), the outward normal there), the vectors in the
+    world frame."""
+    ox, oy = rotate(px - q[0], py - q[1], -q[2])
+    dist, cx, cy, nx, ny = softmin_probe_contact(ox, oy, shape, tau)
+    rx, ry = rotate(cx, cy, q[2])
+    wx, wy = rotate(nx, ny, q[2])
+    return dist, rx, ry, wx, wy
+
+
+def cone_excess(nx: ca.SX, ny: ca.SX, fx: ca.SX, fy: ca.SX, mu: ca.SX) -> ca.SX:
+    """The angle (rad) by which the force direction f lies outside the friction cone of
+    half-angle atan(mu) around the normal n: 0 inside (sticking anywhere in the cone,
+    sliding on its edge), the excess beyond it; 0 for f = 0 (no force measured)."""
+    ang = ca.atan2(nx * fy - ny * fx, nx * fx + ny * fy)
+    return ca.fmax(0.0, ca.fabs(ang) - ca.atan(mu))
+
+
+@cache
+def probe_observation_function(n_points: int, robust: str = "none") -> ca.Function:
+    """Per-knot SX function (pose, shape, probe centre and force direction, temperature,
+    robust scale, probe offset, probe radius, cone mu) -> (D, cone).
+
+    D: the softmin signed distance from the probe centre to the outline at the pose minus
+    the probe's radius (r + delta); cone: :func:`cone_excess` of the force direction
+    around the outline's normal at the contact."""
+    q = ca.SX.sym("q", 3)
+    shape = ca.SX.sym("shape", n_points, 2)
+    z = ca.SX.sym("z", 4)
+    tau, scale, off = ca.SX.sym("tau"), ca.SX.sym("scale"), ca.SX.sym("offset")
+    radius, mu = ca.SX.sym("probe_r"), ca.SX.sym("cone_mu")
+    dist, _, _, nx, ny = probe_contact_world(q, z[0], z[1], shape, tau)
+    d = robust_residual(dist - radius - off, robust, scale)
+    return ca.Function(
+        "probe_observation", [q, shape, z, tau, scale, off, radius, mu],
+        [d, cone_excess(nx, ny, z[2], z[3], mu)],
+        ["q", "shape", "z", "tau", "scale", "offset", "probe_r", "cone_mu"], ["D", "cone"],
+        SX_OPTIONS)
+
+
+@cache
+def probe_step_function(n_points: int) -> ca.Function:
+    """SX function (pose, c, mu, shape, temperature, one raw step: probe x, y, (unused x2),
+    probe dx, dy) -> the pose after it: the push of the probe at the outline point closest
+    to it at the pose, along the outline's normal there (the simulator's step)."""
+    q = ca.SX.sym("q", 3)
+    c, mu, tau = ca.SX.sym("c"), ca.SX.sym("mu"), ca.SX.sym("tau")
+    shape = ca.SX.sym("shape", n_points, 2)
+    step = ca.SX.sym("step", STEP_FIELDS)
+    _, rx, ry, nx, ny = probe_contact_world(q, step[0], step[1], shape, tau)
+    res = push_twist(rx, ry, nx, ny, step[4], step[5], c, mu)
+    q_next = ca.vertcat(*step_pose(q[0], q[1], q[2], res.twist))
+    return ca.Function("probe_step", [q, c, mu, shape, tau, step], [q_next],
+                       ["q", "c", "mu", "shape", "tau", "step"], ["q_next"], SX_OPTIONS)
+
+
+@cache
+def probe_motion_gap_function(n_points: int, steps_per_interval: int) -> ca.Function:
+    """Per-interval SX function (q_j, q_j+1, c, mu, shape, temperature, raw steps) -> (K,
+    L): the gap between q_j+1 and the prediction from q_j through the interval's steps,
+    each step's contact and normal from the predicted pose before it."""
+    q, q_next = ca.SX.sym("q", 3), ca.SX.sym("q_next", 3)
+    c, mu, tau = ca.SX.sym("c"), ca.SX.sym("mu"), ca.SX.sym("tau")
+    shape = ca.SX.sym("shape", n_points, 2)
+    data = ca.SX.sym("steps", STEP_FIELDS * steps_per_interval)
+    step = probe_step_function(n_points)
+    pred = q
+    for s in range(steps_per_interval):
+        pred = step(pred, c, mu, shape, tau, data[STEP_FIELDS * s : STEP_FIELDS * (s + 1)])
+    gap = q_next - pred
+    return ca.Function("probe_motion_gap", [q, q_next, c, mu, shape, tau, data],
+                       [gap[0:2], gap[2]],
+                       ["q", "q_next", "c", "mu", "shape", "tau", "steps"], ["K", "L"])
 
 
 def spacing_residuals(shape: ca.MX | ca.SX) -> ca.MX | ca.SX:

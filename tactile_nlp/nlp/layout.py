@@ -58,6 +58,9 @@ class Structure:
     threads: int = 1  # CasADi thread map of the per-knot / per-interval functions (1: serial)
     optional_terms: tuple[str, ...] = ()  # the optional terms (terms.Term.optional) included
     frame_fixed: bool = False  # a known shape and a held first pose: no gauge constraint
+    # contacts from the probe (``estimation.contacts: probe``): the contact point and normal
+    # functions of the pose (terms D_probe, cone, K_probe, L_probe instead of D, G, K, L)
+    probe_contacts: bool = False
 
     def intervals(self) -> list[int]:
         if self.motion_intervals is None:

@@ -48,6 +48,8 @@ from tactile_nlp.nlp.functions import (
     motion_gap_function,
     motion_gap_jacobian,
     observation_function,
+    probe_motion_gap_function,
+    probe_observation_function,
     size_function,
     spacing_function,
 )
@@ -223,6 +225,13 @@ SIZE = ParamField(
 )
 
 
+PROBE_R = ParamField("probe_r", "contacts from the probe: the probe radius the estimator "
+                     "believes (mm; the distance term's target is it plus the probe offset)",
+                     default=0.0)
+CONE_MU = ParamField("cone_mu", "contacts from the probe: mu_c of the friction cone around the "
+                     "outline's normal that the force direction must lie in", default=0.25)
+
+
 def _observation(s: Structure) -> ca.Function:
     return observation_function(s.n_points, s.softmin, s.robust)
 
@@ -237,21 +246,60 @@ C, MU, OFFSET = GlobalInput("c"), GlobalInput("mu"), GlobalInput("probe_offset")
 _OBSERVATION_INPUTS = (POSE, SHAPE, OBS, TAU, ROBUST_SCALE, OFFSET)
 _MOTION_INPUTS = (POSE, NEXT_POSE, C, MU, OFFSET, STEPS)
 _LIMIT_SURFACE_INPUTS = (C, SHAPE, C_SCALE)
+# contacts from the probe: OBS holds the probe centre and the force direction per knot,
+# STEPS the probe's position and displacement per raw step (formulation.probe_data)
+_PROBE_INPUTS = (POSE, SHAPE, OBS, TAU, ROBUST_SCALE, OFFSET, PROBE_R, CONE_MU)
+_PROBE_MOTION_INPUTS = (POSE, NEXT_POSE, C, MU, SHAPE, TAU, STEPS)
+
+
+def _probe_observation(s: Structure) -> ca.Function:
+    return probe_observation_function(s.n_points, s.robust)
+
+
+def _probe_motion(s: Structure) -> ca.Function:
+    return probe_motion_gap_function(s.n_points, s.steps_per_interval)
+
+
+def _probe(s: Structure) -> bool:
+    return s.probe_contacts
 
 TERMS: tuple[Term, ...] = (
     Term("D", "softmin distance from the observed contact to the polygon, object frame",
          KNOTS, 1, _OBSERVATION_INPUTS, _observation, output=0, robust=True,
+         unless="probe_contacts",
          weight=Weight("D", 10.0, "contact point on the boundary (distance)")),
     Term("G", "observed minus soft-associated edge normal (x, y)",
          KNOTS, 2, _OBSERVATION_INPUTS, _observation, output=1, robust=True,
+         unless="probe_contacts",
          weight=Weight("G", 0.5, "normal agreement")),
     Term("K", "q_j+1 minus the motion model's prediction from q_j: x, y (mm)",
          MOTION_INTERVALS, 2, _MOTION_INPUTS, lambda s: motion_gap_function(s.steps_per_interval),
          output=0, hard="hard_linear", jacobian=_motion_jacobian, cse=False,
+         unless="probe_contacts",
          weight=Weight("K", 1.0, "linear motion gap (pose j+1 vs the prediction from pose j)")),
     Term("L", "q_j+1 minus the motion model's prediction from q_j: theta (rad)",
          MOTION_INTERVALS, 1, _MOTION_INPUTS, lambda s: motion_gap_function(s.steps_per_interval),
          output=1, hard="hard_angular", jacobian=_motion_jacobian, cse=False,
+         unless="probe_contacts",
+         weight=Weight("L", 10.0, "angular motion gap")),
+    Term("D_probe", "contacts from the probe: softmin signed distance from the probe centre "
+         "to the outline at the pose minus the probe radius (r + offset)",
+         KNOTS, 1, _PROBE_INPUTS, _probe_observation, output=0, robust=True, active=_probe,
+         weight=Weight("D", 10.0, "contact point on the boundary (distance)")),
+    Term("cone", "contacts from the probe: angle (rad) by which the force direction lies "
+         "outside the friction cone around the outline's normal at the contact (0 inside)",
+         KNOTS, 1, _PROBE_INPUTS, _probe_observation, output=1, active=_probe,
+         weight=Weight("cone", 100.0, "force direction inside the friction cone around the "
+                       "outline's normal (contacts from the probe; rad^-2)", legacy=100.0),
+         prior=True),
+    Term("K_probe", "contacts from the probe: q_j+1 minus the prediction from q_j, each step "
+         "pushing at the outline point closest to the probe at the predicted pose: x, y (mm)",
+         MOTION_INTERVALS, 2, _PROBE_MOTION_INPUTS, _probe_motion, output=0,
+         hard="hard_linear", cse=False, active=_probe,
+         weight=Weight("K", 1.0, "linear motion gap (pose j+1 vs the prediction from pose j)")),
+    Term("L_probe", "contacts from the probe: the same, theta (rad)",
+         MOTION_INTERVALS, 1, _PROBE_MOTION_INPUTS, _probe_motion, output=1,
+         hard="hard_angular", cse=False, active=_probe,
          weight=Weight("L", 10.0, "angular motion gap")),
     Term("S", "mean edge length minus each edge length (eq. 2)",
          SHAPE_ONLY, "N", (SHAPE,), lambda s: spacing_function(s.n_points),

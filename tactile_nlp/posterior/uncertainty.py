@@ -67,7 +67,7 @@ from tactile_nlp.posterior.robust_covariance import long_run_factors
 # moves 1:1 with a contact point's displacement along the normal (mm), G's with a normal's
 # rotation (rad). Other groups (the spacing prior S, terms added later) take their variance
 # component from their residuals.
-SENSOR_OF_GROUP = {"D": "contact", "G": "normal"}
+SENSOR_OF_GROUP = {"D": "contact", "G": "normal", "D_probe": "contact"}
 PRIOR_GROUPS = frozenset(t.name for t in TERMS if t.prior)  # weights are informations
 
 STATIONARITY_WARN = 0.5  # warn when the Gauss-Newton step left exceeds this many sigma
