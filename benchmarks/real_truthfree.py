@@ -8,9 +8,12 @@ nominal radius) and with ``--contacts vicon`` (the study setting that uses the t
 upper bound). ``tactile-nlp calibrate`` runs on the truth-free imports of A (no
 cross-validation, to save CPU); each push of B is then imported truth-free with ``--physics``
 that profile and solved (``tactile-nlp solve``) twice: with the logged normals (``--set
-estimation.outline_normals.passes=0``: from the force through the import's cone model) and
-with ``--set estimation.outline_normals.passes=3`` (the normals re-derived from the known
-outline at the estimated pose, kept inside the friction cone around the force; three passes);
+estimation.outline_normals.passes=0``: from the force through the import's cone model) with
+``--set estimation.outline_normals.passes=3`` (the normals re-derived from the known
+outline at the estimated pose, kept inside the friction cone around the force; three
+passes); and with ``--set estimation.contacts=probe`` (the contact point and normal
+functions of the pose inside the NLP: the probe centre at the radius from the outline, the
+force inside the friction cone around the outline's normal, the motion model pushing there);
 and swapped (calibrate on B, solve A). The Vicon-contact imports are solved as imported. The
 nominal-physics column (truth-free, no profile) is optional (``--nominal``: CPU). Errors: the
 estimate's translation and rotation RMSE over the knots against the Vicon poses
@@ -32,7 +35,7 @@ from pathlib import Path
 import numpy as np
 
 H5 = Path("/work/shared/data/mit-push/h5")
-KEYS = ("tf", "tf_passes", "vc", "nom")
+KEYS = ("tf", "tf_passes", "tf_probe", "vc", "nom")
 CLI = [sys.executable, "-m", "tactile_nlp.cli"]
 
 
@@ -113,12 +116,16 @@ def main() -> int:
 
         def one(f: Path, cal: str = cal, prof: Path = prof) -> tuple[Path, list]:
             tf = import_and_solve(f, args.work / f"tf_{cal}" / f.stem, ["--physics", str(prof)],
-                                  (["estimation.outline_normals.passes=0"],
-                                   [f"estimation.outline_normals.passes={PASSES}"]))
+                                  (["estimation.outline_normals.passes=0",
+                                    "estimation.contacts=fixed"],
+                                   [f"estimation.outline_normals.passes={PASSES}",
+                                    "estimation.contacts=fixed"],
+                                   ["estimation.outline_normals.passes=0",
+                                    "estimation.contacts=probe"]))
             vc = import_and_solve(f, args.work / "vicon" / f.stem, ["--contacts", "vicon"])[0]
             nom = (import_and_solve(f, args.work / "nominal" / f.stem, [])[0] if args.nominal
                    else (float("nan"), float("nan")))
-            return f, [tf[0], tf[1], vc, nom]
+            return f, [tf[0], tf[1], tf[2], vc, nom]
 
         with ThreadPoolExecutor(max_workers=max(1, args.jobs)) as pool:
             for f, got in pool.map(one, halves[test]):
@@ -142,14 +149,16 @@ def main() -> int:
         "| shape | pushes | truth-free, profile of the other half, normals from the force: "
         "translation RMSE (mm) | rotation RMSE (deg) | the same, then "
         f"{PASSES} passes of outline normals in the force's cone: translation | rotation | "
+        "the same profile, contacts from the probe (contact and normal functions of the pose "
+        "in the NLP): translation | rotation | "
         "Vicon contacts (upper bound, uses the truth): translation | rotation |"
         + (" truth-free, nominal physics (no profile): translation | rotation |"
            if args.nominal else ""),
-        "|---|---:|---|---|---|---|---|---|" + ("---|---|" if args.nominal else ""),
+        "|---|---:|---|---|---|---|---|---|---|---|" + ("---|---|" if args.nominal else ""),
     ]
 
     def row(name: str, r: dict[str, list]) -> str:
-        cells = [median_line(r[k]) for k in KEYS[:3]]
+        cells = [median_line(r[k]) for k in KEYS[:4]]
         if args.nominal:
             cells.append(median_line(r["nom"]))
         return f"| {name} | {len(r['tf'])} | " + " | ".join(cells) + " |"

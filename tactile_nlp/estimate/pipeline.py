@@ -384,8 +384,16 @@ def estimate(
         return _solve_once(p, log, truth, solver_factory if final else None, start, timeline)
 
     n_rows = int(np.sum(log.in_contact))  # knots are rows in contact
+    first = None
+    if problem.estimation.contacts == "probe" and warm is None:
+        first = _fixed_contacts_start(problem, log, truth, timeline, n_rows)
+        warm = first
     plan = stages.plan(problem, n_rows, warm=warm is not None)
     result = stages.run(plan, stages.StageContext(log, truth, solve_stage), problem, warm)
+    if first is not None:
+        result.stages = first.stages + [first.stage_record(
+            "contacts fixed (the log's); next: contacts from the probe, from this estimate")
+            ] + result.stages
     result = _outline_normal_passes(problem, log, truth, result, n_rows)
     result.warnings = [f"data: {w}" for w in data_warnings] + result.warnings
     result.glitch_rows = [int(i) for i in glitches]
@@ -403,6 +411,23 @@ def estimate(
                                "estimation.initial_guess.pose with hold_pose, or push "
                                "more than one face)")
     return result
+
+
+def _fixed_contacts_start(problem: Problem, log: ContactLog, truth: Truth | None,
+                          timeline: Timeline, n_rows: int) -> Estimate | None:
+    """``estimation.contacts: probe``: the start is the estimate with the log's own (fixed)
+    contacts, solved as configured otherwise; None where that is implausible (the probe
+    NLP then starts from its initial guess). From the guess alone the probe NLP can land in
+    another minimum (the simulated square with its force turned by 6 deg: 13.6 mm from the
+    guess, 0.2 mm from the fixed-contact estimate)."""
+    fixed = with_estimation(problem, contacts="fixed")
+
+    def solve_stage(p: Problem, start: Estimate | None, final: bool) -> Estimate:
+        return _solve_once(p, log, truth, None, start, timeline)
+
+    first = stages.run(stages.plan(fixed, n_rows), stages.StageContext(log, truth, solve_stage),
+                       fixed, None)
+    return None if blown_up(first) else first
 
 
 def outline_normal_log(problem: Problem, log: ContactLog, result: Estimate) -> ContactLog:
@@ -517,8 +542,8 @@ def _prepare(problem: Problem, log: ContactLog, truth: Truth | None,
     nlp = build(structure_for(problem, n_points, data, weights))
     t1 = time.perf_counter()
     guess = replace(make_guess(problem, data, n_points, truth), knots=data.knots)
-    return _Prepared(log, data, known, nlp, guess, t1 - t0, time.perf_counter() - t1,
-                     nlp_data(problem, log, data, timeline))
+    packed = nlp_data(problem, log, data, timeline)
+    return _Prepared(log, data, known, nlp, guess, t1 - t0, time.perf_counter() - t1, packed)
 
 
 def _start(problem: Problem, prep: _Prepared, truth: Truth | None,

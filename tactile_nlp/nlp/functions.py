@@ -259,11 +259,11 @@ def probe_step_function(n_points: int) -> ca.Function:
 
 
 @cache
-def probe_motion_gap_function(n_points: int, steps_per_interval: int) -> ca.Function:
-    """Per-interval SX function (q_j, q_j+1, c, mu, shape, temperature, raw steps) -> (K,
-    L): the gap between q_j+1 and the prediction from q_j through the interval's steps,
-    each step's contact and normal from the predicted pose before it."""
-    q, q_next = ca.SX.sym("q", 3), ca.SX.sym("q_next", 3)
+def probe_prediction_function(n_points: int, steps_per_interval: int) -> ca.Function:
+    """Per-interval SX function (q_j, c, mu, shape, temperature, raw steps) -> the pose
+    predicted at the interval's end, each step's contact and normal from the predicted
+    pose before it (:func:`probe_step_function` chained, inlined)."""
+    q = ca.SX.sym("q", 3)
     c, mu, tau = ca.SX.sym("c"), ca.SX.sym("mu"), ca.SX.sym("tau")
     shape = ca.SX.sym("shape", n_points, 2)
     data = ca.SX.sym("steps", STEP_FIELDS * steps_per_interval)
@@ -271,6 +271,19 @@ def probe_motion_gap_function(n_points: int, steps_per_interval: int) -> ca.Func
     pred = q
     for s in range(steps_per_interval):
         pred = step(pred, c, mu, shape, tau, data[STEP_FIELDS * s : STEP_FIELDS * (s + 1)])
+    return ca.Function("probe_prediction", [q, c, mu, shape, tau, data], [pred],
+                       ["q", "c", "mu", "shape", "tau", "steps"], ["q_next"])
+
+
+@cache
+def probe_motion_gap_function(n_points: int, steps_per_interval: int) -> ca.Function:
+    """Per-interval SX function (q_j, q_j+1, c, mu, shape, temperature, raw steps) -> (K,
+    L): the gap between q_j+1 and :func:`probe_prediction_function` from q_j."""
+    q, q_next = ca.SX.sym("q", 3), ca.SX.sym("q_next", 3)
+    c, mu, tau = ca.SX.sym("c"), ca.SX.sym("mu"), ca.SX.sym("tau")
+    shape = ca.SX.sym("shape", n_points, 2)
+    data = ca.SX.sym("steps", STEP_FIELDS * steps_per_interval)
+    pred = probe_prediction_function(n_points, steps_per_interval)(q, c, mu, shape, tau, data)
     gap = q_next - pred
     return ca.Function("probe_motion_gap", [q, q_next, c, mu, shape, tau, data],
                        [gap[0:2], gap[2]],

@@ -1,0 +1,147 @@
+"""Contacts from the probe (estimation.contacts: probe): the contact point and normal are
+functions of the pose inside the NLP (tactile_nlp.nlp.functions, tactile_nlp.estimate.pipeline)."""
+
+from __future__ import annotations
+
+import math
+from dataclasses import replace
+from pathlib import Path
+
+import casadi as ca
+import numpy as np
+import pytest
+from mit_synthetic import shared_dir
+
+from tactile_nlp.config.problem import load_problem
+from tactile_nlp.config.yaml_io import ProblemError
+from tactile_nlp.estimate.pipeline import _prepare, _start, estimate, load_data
+from tactile_nlp.model.geometry import softmin_probe_contact
+from tactile_nlp.model.mechanics import push_twist, step_pose
+from tactile_nlp.nlp.functions import (
+    probe_motion_gap_function,
+    probe_observation_function,
+    probe_step_function,
+)
+
+SQUARE = np.array([[-50.0, -50.0], [50.0, -50.0], [50.0, 50.0], [-50.0, 50.0]])
+OVERRIDES = ["data.simulate.steps=1000", "estimation.mode=P", "estimation.subsample=25",
+             "estimation.motion=soft", "estimation.initial_guess.hold_pose=true",
+             "estimation.initial_guess.pose=[0,0,0]", "estimation.uncertainty.enabled=false"]
+
+
+def _turn(v: np.ndarray, deg: float) -> np.ndarray:
+    a = math.radians(deg)
+    return np.column_stack([math.cos(a) * v[:, 0] - math.sin(a) * v[:, 1],
+                            math.sin(a) * v[:, 0] + math.cos(a) * v[:, 1]])
+
+
+def test_the_probe_contact_on_an_edge_and_at_a_corner_by_hand():
+    """On an edge: the foot of the perpendicular, the edge's normal, the distance; off a
+    corner the probe rolls around: the vertex, the direction from it to the probe centre."""
+    d, qx, qy, nx, ny = softmin_probe_contact(np.array([60.0, 54.0]), np.array([10.0, 53.0]),
+                                              SQUARE, 0.05)
+    np.testing.assert_allclose([d[0], qx[0], qy[0], nx[0], ny[0]], [10, 50, 10, 1, 0],
+                               atol=1e-9)
+    np.testing.assert_allclose([d[1], qx[1], qy[1]], [5.0, 50.0, 50.0], atol=1e-9)
+    np.testing.assert_allclose([nx[1], ny[1]], [0.8, 0.6], atol=1e-9)
+    # the symbolic form gives the same numbers
+    px, py = ca.SX.sym("px"), ca.SX.sym("py")
+    f = ca.Function("f", [px, py], list(softmin_probe_contact(px, py, ca.DM(SQUARE), 0.05)))
+    np.testing.assert_allclose([float(v) for v in f(54.0, 53.0)], [5, 50, 50, 0.8, 0.6],
+                               atol=1e-6)
+
+
+def test_the_probe_observation_rows_by_hand():
+    """The square turned by 90 deg and moved to (10, -5); the probe centre 7 mm outside the
+    face whose outward normal is now +y (world): D = 7 - (r + offset); a force 20 deg off
+    that normal lies 20 - atan(0.25) deg outside the cone, one 10 deg off lies inside (0)."""
+    f = probe_observation_function(4)
+    q = [10.0, -5.0, math.pi / 2]
+    probe = [10.0 + 12.0, -5.0 + 57.0]  # 7 mm beyond the face y = 45 + ... (+y side)
+    for deg, cone in ((20.0, math.radians(20.0) - math.atan(0.25)), (-10.0, 0.0)):
+        a = math.radians(deg)
+        z = [*probe, -math.sin(a), math.cos(a)]  # +y turned by deg
+        d, c = f(q, SQUARE, z, 0.05, 1.0, 0.5, 4.5, 0.25)
+        assert float(d) == pytest.approx(7.0 - 4.5 - 0.5, abs=1e-6)
+        assert float(c) == pytest.approx(cone, abs=1e-9)
+    # no force measured (a zero direction): no cone information
+    assert float(f(q, SQUARE, [*probe, 0.0, 0.0], 0.05, 1.0, 0.0, 4.5, 0.25)[1]) == 0.0
+
+
+def test_the_probe_step_pushes_at_the_outline_point_along_its_normal():
+    """One raw step: the push of the probe at the contact and normal computed by hand (the
+    face x = 50 of the square at pose (3, 4, 0.1), the probe 5 mm out, 20 mm up the face)
+    equals mechanics.push_twist there; a chain of two steps is the step applied twice."""
+    q = np.array([3.0, 4.0, 0.1])
+    c, s = math.cos(q[2]), math.sin(q[2])
+    local = np.array([55.0, 20.0])
+    probe = q[:2] + [c * local[0] - s * local[1], s * local[0] + c * local[1]]
+    r = [c * 50.0 - s * 20.0, s * 50.0 + c * 20.0]  # contact minus the pose's origin
+    n = [c, s]
+    v = [-0.3 * c + 0.1 * s, -0.3 * s - 0.1 * c]  # into the face and a little along it
+    tw = push_twist(r[0], r[1], n[0], n[1], v[0], v[1], 40.0, 0.25).twist
+    expect = step_pose(q[0], q[1], q[2], tw)
+    step = [probe[0], probe[1], 0.0, 0.0, v[0], v[1]]
+    got = np.asarray(probe_step_function(4)(q, 40.0, 0.25, SQUARE, 0.05, step)).ravel()
+    np.testing.assert_allclose(got, expect, atol=1e-7)
+    second = np.asarray(probe_step_function(4)(got, 40.0, 0.25, SQUARE, 0.05, step)).ravel()
+    k, lo = probe_motion_gap_function(4, 2)(q, second, 40.0, 0.25, SQUARE, 0.05, step + step)
+    np.testing.assert_allclose(np.r_[np.ravel(k), float(lo)], 0.0, atol=1e-9)
+
+
+def test_probe_contacts_recover_the_pose_under_a_biased_force(square_yaml: Path) -> None:
+    """The square's simulated log (mu_c 0.25: a cone of 14 deg) with the force and the
+    logged normals turned by 6 deg (as friction turns a sliding probe's force): the log's
+    normals put the poses several mm and degrees off; with the contacts from the probe the
+    force only bounds the normal and the poses come back within a fifth of that."""
+    base = load_problem(square_yaml, OVERRIDES)
+    log, truth, _ = load_data(base)
+    bias = _turn(log.normal, 6.0)
+    biased = replace(log, normal=bias, contact=log.probe - base.probe.radius * bias,
+                     force=3.0 * bias)
+    plain = estimate(base, biased, truth)
+    probe = estimate(load_problem(square_yaml, OVERRIDES + ["estimation.contacts=probe"]),
+                     biased, truth)
+    assert probe.solve.success
+    assert set(probe.nlp.residual_blocks) >= {"D_probe", "K_probe", "L_probe", "cone"}
+    assert not {"D", "G", "K", "L"} & set(probe.nlp.residual_blocks)
+    for key in ("translation_rmse_mm", "rotation_rmse_deg"):
+        assert plain.metrics[key] > 2.0, key
+        assert probe.metrics[key] < 0.2 * plain.metrics[key], key
+    assert probe.metrics["translation_rmse_mm"] < 0.5
+    assert probe.metrics["rotation_rmse_deg"] < 0.5
+
+
+def test_probe_contacts_need_mode_p_and_no_outline_normal_passes(square_yaml: Path) -> None:
+    with pytest.raises(ProblemError, match="needs estimation.mode P"):
+        load_problem(square_yaml, ["estimation.contacts=probe"])
+    with pytest.raises(ProblemError, match="no fixed normals"):
+        load_problem(square_yaml, OVERRIDES + ["estimation.contacts=probe",
+                                               "estimation.outline_normals.passes=2"])
+
+
+MIT = shared_dir() / "data" / "mit-push"
+
+
+@pytest.mark.skipif(not (MIT / "h5").is_dir(), reason=f"{MIT} (the shared MIT data) is absent")
+def test_moving_the_vicon_poses_after_the_first_sample_changes_no_input(tmp_path):
+    """A real hex push imported truth-free and solved with contacts from the probe: the
+    Vicon poses after the first sample moved by 1 mm and 1 deg change neither the NLP's
+    parameters nor its start and bounds (the Vicon's first pose is the held start)."""
+    from tactile_nlp.cli import main
+
+    f = next(iter(sorted((MIT / "h5").glob("*shape=hex*.h5"))))
+    assert main(["import", "mit-push", str(f), "--out", str(tmp_path / "imp")]) == 0
+    problem = load_problem(tmp_path / "imp" / "problem.yaml", ["estimation.contacts=probe"])
+    log, truth, _ = load_data(problem)
+    moved = truth.poses.copy()
+    moved[1:] += [1.0, -1.0, math.radians(1.0)]
+    inputs = []
+    for poses in (truth.poses, moved):
+        t = replace(truth, poses=poses)
+        lg = replace(log, true_pose=poses)
+        prep = _prepare(problem, lg, t, None)
+        assert prep.nlp.structure.probe_contacts
+        inputs.append(_start(problem, prep, t, None))
+    for a, b in zip(*inputs):
+        np.testing.assert_array_equal(a, b)
