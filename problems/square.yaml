@@ -77,6 +77,7 @@ estimation:
     mu_prior: 100.0         # from c_scale x c(uniform pressure); mu_c's from the believed one;
     offset_prior: 1.0       # the probe offset (mm^-2)
     gap: 1.0                # across a gap, pose change beyond the probe's travel (mm^-2)
+    cone: 100.0             # contacts probe: force direction inside the friction cone (rad^-2)
   softmin:
     kind: weighted          # weighted: never below the true distance | logsumexp: biased low
                             # at ties
@@ -92,6 +93,13 @@ estimation:
   free_space_margin_mm: 0.5 # free space (weight F): the probe centre may come this much
                             # closer than the probe radius before it costs, mm >= 0
   friction_mu_c: null       # mu_c the estimator believes, >= 0 (null: friction.mu_c)
+  # fixed: the log's contact points and normals are the measurements | probe (mode P): the
+  # contact point and normal are functions of the pose (the outline point closest to the
+  # probe centre, the outline's normal there); the probe centre at the radius from the
+  # outline (D), the force inside the friction cone of mu_c cone_mu_c (null: the motion
+  # model's) around the normal (weight cone)
+  contacts: fixed
+  cone_mu_c: null
   # mode P: after the solve, each contact's normal re-derived from the known outline at the
   # estimated pose, kept inside the friction cone around the log's force (force_x, force_y)
   # and solved again, `passes` times (0: the log's normals); G: the normal weight of those

@@ -410,9 +410,10 @@ def parameter_fields(terms: tuple[Term, ...] = TERMS) -> tuple[ParamField, ...]:
 def _role_text(t: Term) -> str:
     if t.constraint:
         return "constraint" + (f"; none when `{t.unless}`" if t.unless else "")
+    unless = f"; none when `{t.unless}`" if t.unless else ""
     if t.hard is not None:
-        return "cost; constraint with `motion: hard`"
-    return "cost; in the NLP only with a positive weight" if t.optional else "cost"
+        return "cost; constraint with `motion: hard`" + unless
+    return ("cost; in the NLP only with a positive weight" if t.optional else "cost") + unless
 
 
 def terms_table() -> str:

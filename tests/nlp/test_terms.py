@@ -110,7 +110,9 @@ def test_registry_weights_agree_with_weights_spec():
     # and the size prior of partial logs
     assert {k: v for k, v in WEIGHTS_DICT.items() if k not in paper} == {
         "F": 10.0, "V": 0.0, "R": 1.0,
-        "c_prior": 25.0, "mu_prior": 100.0, "offset_prior": 1.0, "gap": 1.0}
+        "c_prior": 25.0, "mu_prior": 100.0, "offset_prior": 1.0, "gap": 1.0,
+        # contacts from the probe: the force inside the friction cone (rad^-2)
+        "cone": 100.0}
     fields = dataclasses.fields(WeightsSpec)
     assert tuple(f.name for f in fields) == WEIGHT_KEYS
     assert {f.name: f.default for f in fields} == WEIGHTS_DICT
@@ -136,8 +138,15 @@ def test_roles_in_hard_and_soft_motion():
     assert {t.name: t.role(hard) for t in TERMS} == {
         "D": "cost", "G": "cost", "K": "constraint", "L": None, "S": "cost", "F": None,
         "V": None, "R": None, "centroid": "constraint", "limit_surface": None, "c_prior": None,
-        "mu_prior": None, "offset_prior": None, "gap": "cost"}
+        "mu_prior": None, "offset_prior": None, "gap": "cost", "D_probe": None, "cone": None,
+        "K_probe": None, "L_probe": None}
     assert {t.name: t.role(soft) for t in TERMS}["L"] == "cost"
+    # contacts from the probe: D, G, K, L give way to their forms with the symbolic contact
+    probe = Structure(8, 5, 1, motion="hard", hard_angular=False, probe_contacts=True)
+    assert {n: term(n).role(probe) for n in ("D", "G", "K", "L", "D_probe", "cone",
+                                             "K_probe", "L_probe")} == {
+        "D": None, "G": None, "K": None, "L": None, "D_probe": "cost", "cone": "cost",
+        "K_probe": "constraint", "L_probe": None}
     listed = Structure(8, 5, 1, optional_terms=("F",))
     assert {t.name: t.role(listed) for t in TERMS if t.optional} == {
         "F": "cost", "V": None, "R": None}
@@ -177,7 +186,7 @@ def _variants(t: Term) -> list[dict]:
         out += [{"motion": "soft", "probe_offset": "free"},
                 {"motion": "hard", "probe_offset": "free", "friction": "free"}]
     if t.active is not None:  # the structures where the term is part of the NLP
-        out = [kw for kw in out if t.active(Structure(8, 5, 1, **kw))] or [
+        out = [kw for kw in out if t.active(Structure(8, 5, 1, probe_contacts=True, **kw))] or [
             {"motion": "soft", "limit_surface": "free", "friction": "free",
              "probe_offset": "free"}] + ([{"motion": "soft"}] if t.active(Structure(8, 5, 1))
                                          else [])
@@ -186,6 +195,9 @@ def _variants(t: Term) -> list[dict]:
     if t.scope.per == "interval":
         out.append({"motion": "soft", "motion_intervals": (0, 1, 2, 4, 5, 7),
                     "cut_intervals": (3, 6)})
+    if t.active is not None and t.active(Structure(8, 5, 1, probe_contacts=True)) and not \
+            t.active(Structure(8, 5, 1)):  # contacts from the probe: every variant has them
+        out = [{**kw, "probe_contacts": True} for kw in out]
     if t.scope.name == "cut":  # items only where intervals are cut
         out = [{**kw, "motion_intervals": (0, 1, 2, 4, 5, 7), "cut_intervals": (3, 6)}
                for kw in out]
@@ -222,7 +234,8 @@ def test_robust_terms_take_the_robust_loss(short_log, t):
     data = prepare_data(log, 25)
     rows = {}
     for kind in ("none", "huber"):
-        nlp = build(_structure(data, motion="soft", robust=kind), terms=(t,))
+        probe = {"probe_contacts": True} if t.name.endswith("_probe") else {}
+        nlp = build(_structure(data, motion="soft", robust=kind, **probe), terms=(t,))
         x, p = _point(nlp, log, data, c, shape8, seed=3, values={"robust_scale": 0.1})
         x[nlp.layout.pose_slice] += 2.0  # far off
         rows[kind] = np.asarray(nlp.residual_function()(x, p)).ravel()
