@@ -93,13 +93,12 @@ estimation:
   free_space_margin_mm: 0.5 # free space (weight F): the probe centre may come this much
                             # closer than the probe radius before it costs, mm >= 0
   friction_mu_c: null       # mu_c the estimator believes, >= 0 (null: friction.mu_c)
-  # fixed: the log's contact points and normals are the measurements | probe (mode P): the
-  # contact point and normal are functions of the pose (the outline point closest to the
-  # probe centre, the outline's normal there); the probe centre at the radius from the
-  # outline (D), the force inside the friction cone of mu_c cone_mu_c (null: the motion
-  # model's) around the normal (weight cone)
-  contacts: fixed
-  cone_mu_c: null
+  contacts: fixed           # fixed: the log's contacts and normals are the measurements |
+                            # probe (mode P): contact point and normal functions of the pose
+                            # (the outline point closest to the probe centre); measured: the
+                            # probe centre at the radius from the outline (D), the force in
+                            # the friction cone around the normal (weight cone)
+  cone_mu_c: null           # contacts probe: mu_c of that cone (null: the motion model's)
   # mode P: after the solve, each contact's normal re-derived from the known outline at the
   # estimated pose, kept inside the friction cone around the log's force (force_x, force_y)
   # and solved again, `passes` times (0: the log's normals); G: the normal weight of those

@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+from dataclasses import replace
+
 import casadi as ca
 import numpy as np
 import pytest
@@ -381,8 +383,15 @@ def test_pack_parameters_reads_the_estimation_settings(short_log):
     np.testing.assert_array_equal(p[pf["weights"]], [weights[k] for k in WEIGHT_KEYS])
     assert (p[pf["tau"]][0], p[pf["mu"]][0], p[pf["robust_scale"]][0]) == (0.7, 0.4, 2.5)
     assert p[pf["c_scale"]][0] == 1.0
+    # contacts from the probe: the cone's mu_c is the motion model's unless given, the
+    # radius the one passed
+    assert (p[pf["cone_mu"]][0], p[pf["probe_r"]][0]) == (0.4, 0.0)
     np.testing.assert_array_equal(p, nlp.layout.pack_p(data, weights, tau=0.7, mu=0.4,
-                                                       robust_scale=2.5, c_scale=1.0))
+                                                       robust_scale=2.5, c_scale=1.0,
+                                                       cone_mu=0.4))
+    q = pack_parameters(nlp.layout, data, replace(est, cone_mu_c=0.3), mu_c=0.4,
+                        probe_radius=4.5)
+    assert (q[pf["cone_mu"]][0], q[pf["probe_r"]][0]) == (0.3, 4.5)
 
 
 # --- the time line in the data: dropouts bridged, losses held, gaps cut -----------------
