@@ -56,16 +56,21 @@ def shape_of(f: Path) -> str:
     return f.name.split("shape=")[1].split("_")[0]
 
 
+REUSE = False  # --reuse: keep the imports, profiles and solves a run left in --work
+
+
 def import_and_solve(f: Path, folder: Path, extra: list[str],
                      sets: tuple[list[str], ...] = ([],)) -> list[tuple[float, float]]:
     """Import once, solve once per list of ``--set`` overrides: the metrics of each."""
-    if run(["import", "mit-push", str(f), "--out", str(folder), *extra]) != 0:
+    if not (REUSE and (folder / "problem.yaml").is_file()) and run(
+            ["import", "mit-push", str(f), "--out", str(folder), *extra]) != 0:
         return [(float("nan"), float("nan"))] * len(sets)
     out = []
     for k, over in enumerate(sets):
         dest = folder / f"out{k}"
-        run(["solve", str(folder / "problem.yaml"), "--out", str(dest), "--no-plots",
-             *sum((["--set", o] for o in over), [])])
+        if not (REUSE and (dest / "result.json").is_file()):
+            run(["solve", str(folder / "problem.yaml"), "--out", str(dest), "--no-plots",
+                 *sum((["--set", o] for o in over), [])])
         out.append(metrics(dest))
     return out
 
@@ -75,11 +80,13 @@ PASSES = 3  # outline-normal passes of the other truth-free column
 
 def calibrate_half(files: list[Path], work: Path, name: str) -> tuple[Path, float]:
     probs = []
+    prof = work / f"profile_{name}.yaml"
+    if REUSE and prof.is_file():
+        return prof, float("nan")
     for f in files:
         d = work / "cal" / f.stem
         if run(["import", "mit-push", str(f), "--out", str(d)]) == 0:
             probs.append(str(d / "problem.yaml"))
-    prof = work / f"profile_{name}.yaml"
     t0 = time.perf_counter()
     run(["calibrate", *probs, "--out", str(prof), "--no-cv"])
     return prof, time.perf_counter() - t0
@@ -102,7 +109,14 @@ def main() -> int:
     ap.add_argument("--stride", type=int, default=1, help="every n-th live push (CPU)")
     ap.add_argument("--jobs", type=int, default=1, help="pushes solved in parallel")
     ap.add_argument("--nominal", action="store_true", help="also the nominal-physics column")
+    ap.add_argument("--probe-set", action="append", default=[], metavar="KEY=VALUE",
+                    help="extra --set of the contacts-from-the-probe column (repeatable)")
+    ap.add_argument("--reuse", action="store_true",
+                    help="keep the imports, profiles and solves already in --work (delete a "
+                    "column's out<k> folders to redo it)")
     args = ap.parse_args()
+    global REUSE
+    REUSE = args.reuse
     live = [f for f in sorted(H5.glob("*.h5")) if shape_of(f) != "rect1"][:: args.stride]
     halves = {"A": live[0::2], "B": live[1::2]}
     rows: dict[str, dict[str, list]] = {}
@@ -110,7 +124,8 @@ def main() -> int:
     for cal, test in (("A", "B"), ("B", "A")):
         prof, secs = calibrate_half(halves[cal], args.work, cal)
         p = prof.read_text() if prof.is_file() else ""
-        notes.append(f"- calibrated on {cal} ({len(halves[cal])} pushes) in {secs:.0f} s: "
+        took = "an earlier run's profile" if secs != secs else f"in {secs:.0f} s"
+        notes.append(f"- calibrated on {cal} ({len(halves[cal])} pushes) {took}: "
                      + "; ".join(line.strip() for line in p.splitlines()
                                  if line.split(":")[0] in ("c_scale", "mu_c", "probe_offset_mm")))
 
@@ -121,7 +136,7 @@ def main() -> int:
                                    [f"estimation.outline_normals.passes={PASSES}",
                                     "estimation.contacts=fixed"],
                                    ["estimation.outline_normals.passes=0",
-                                    "estimation.contacts=probe"]))
+                                    "estimation.contacts=probe", *args.probe_set]))
             vc = import_and_solve(f, args.work / "vicon" / f.stem, ["--contacts", "vicon"])[0]
             nom = (import_and_solve(f, args.work / "nominal" / f.stem, [])[0] if args.nominal
                    else (float("nan"), float("nan")))
@@ -139,7 +154,9 @@ def main() -> int:
         f"Command: `python benchmarks/real_truthfree.py --work {args.work} --out {args.out}"
         + (f" --stride {args.stride}" if args.stride != 1 else "")
         + (f" --jobs {args.jobs}" if args.jobs != 1 else "")
-        + (" --nominal" if args.nominal else "") + "`"
+        + (" --nominal" if args.nominal else "")
+        + "".join(f" --probe-set {o}" for o in args.probe_set)
+        + (" --reuse" if args.reuse else "") + "`"
         + ". Method: the docstring of benchmarks/real_truthfree.py. Medians (quartiles) of "
         "the per-push RMSE over the knots against the Vicon poses; every push counted once, "
         "solved with the profile calibrated on the other half.",
@@ -150,7 +167,7 @@ def main() -> int:
         "translation RMSE (mm) | rotation RMSE (deg) | the same, then "
         f"{PASSES} passes of outline normals in the force's cone: translation | rotation | "
         "the same profile, contacts from the probe (contact and normal functions of the pose "
-        "in the NLP): translation | rotation | "
+        "in the NLP" + "".join(f"; {o}" for o in args.probe_set) + "): translation | rotation | "
         "Vicon contacts (upper bound, uses the truth): translation | rotation |"
         + (" truth-free, nominal physics (no profile): translation | rotation |"
            if args.nominal else ""),
