@@ -57,6 +57,11 @@ def _centroid_path(vertices: np.ndarray, poses: np.ndarray) -> np.ndarray:
     return np.vstack([to_world(c, p)[0] for p in np.asarray(poses, dtype=float)])
 
 
+# the legend's name of what an instant figure draws as its subject (the same names in
+# initial_guess.png, estimate.png and instants.png)
+SUBJECT_LABELS = {"estimate": "estimate", "guess": "initial guess"}
+
+
 def _draw_shape(
     ax: Axes,
     vertices: np.ndarray,
@@ -65,16 +70,18 @@ def _draw_shape(
     label: str | None,
     knots: bool = False,
 ) -> None:
-    """Draw one polygon at ``pose``: 'estimate' (solid, knots), 'guess' (dotted), 'truth'."""
+    """Draw one polygon at ``pose``: 'estimate' (solid), 'guess' (dotted), 'truth' (dashed);
+    ``knots``: its control points as circles (estimate, guess)."""
     poly = _world_polygon(vertices, pose)
-    if style == "estimate":
-        ax.plot(poly[:, 0], poly[:, 1], "-", color=EST_COLOR, lw=1.8, label=label, zorder=4)
+    if style in ("estimate", "guess"):
+        colour = EST_COLOR if style == "estimate" else GUESS_COLOR
+        line = "-" if style == "estimate" else ":"
+        ax.plot(poly[:, 0], poly[:, 1], line, color=colour, lw=1.8 if style == "estimate"
+                else 1.6, label=label, zorder=4 if style == "estimate" else 3)
         if knots:
             ax.plot(
-                poly[:-1, 0], poly[:-1, 1], "o", ms=5, mfc="white", mec=EST_COLOR, mew=1.2, zorder=5
+                poly[:-1, 0], poly[:-1, 1], "o", ms=5, mfc="white", mec=colour, mew=1.2, zorder=5
             )
-    elif style == "guess":
-        ax.plot(poly[:, 0], poly[:, 1], ":", color=GUESS_COLOR, lw=1.6, label=label, zorder=3)
     else:
         ax.plot(poly[:, 0], poly[:, 1], "--", color=TRUE_COLOR, lw=1.3, label=label, zorder=3)
 
@@ -181,6 +188,9 @@ class _Scene:
     # knot -> (N, 2, 2) covariance of the control points in the world at that knot: the
     # 2-sigma band and ellipses (tactile_nlp.output.uncertainty_figures)
     shape_cov: dict[int, np.ndarray] | None = None
+    # what estimate_shape / estimate_poses are: "estimate", or "guess" (the initial guess
+    # drawn alone, in the style and under the name it has in the estimate's figures)
+    subject: str = "estimate"
 
     def __post_init__(self) -> None:
         """Every per-knot array must be on the same knots (one row a knot)."""
@@ -215,14 +225,14 @@ def _instant_panel(
         )
     if sc.true_vertices is not None and sc.true_poses is not None:
         _draw_shape(
-            ax, sc.true_vertices, np.asarray(sc.true_poses)[t], "truth", lab("ground truth")
+            ax, sc.true_vertices, np.asarray(sc.true_poses)[t], "truth", lab("truth")
         )
     _draw_shape(
         ax,
         sc.estimate_shape,
         np.asarray(sc.estimate_poses)[t],
-        "estimate",
-        lab("estimate"),
+        sc.subject,
+        lab(SUBJECT_LABELS[sc.subject]),
         knots=True,
     )
     if sc.shape_cov is not None and t in sc.shape_cov:
@@ -301,13 +311,18 @@ def plot_instant(
     guess_poses: np.ndarray | None = None,
     title: str = "",
     shape_cov: dict[int, np.ndarray] | None = None,
+    subject: str = "estimate",
 ) -> Path:
     """One instant as in Fig. 2c/2d: estimate (solid, knots), guess (dotted), truth (dashed);
     with ``shape_cov`` (knot -> (N, 2, 2) world covariance of the control points) the
-    estimate's 2-sigma band and ellipses."""
+    estimate's 2-sigma band and ellipses. ``subject="guess"``: ``estimate_shape`` and
+    ``estimate_poses`` are the initial guess, drawn and named as such (initial_guess.png)."""
+    if subject not in SUBJECT_LABELS:
+        raise ValueError(f"instant figure: subject must be one of {sorted(SUBJECT_LABELS)}, "
+                         f"got {subject!r}")
     sc = _Scene(
         contact, probe, probe_radius, estimate_shape, estimate_poses,
-        true_vertices, true_poses, guess_shape, guess_poses, shape_cov,
+        true_vertices, true_poses, guess_shape, guess_poses, shape_cov, subject,
     )  # fmt: skip
     t = int(t_index)
     fig = plt.figure(figsize=(6.5, 6.5))

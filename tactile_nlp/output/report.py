@@ -123,7 +123,8 @@ def write_estimate_files(
     at = _knot_label(log, k, t_mid)
     plotting.plot_instant(
         folder / "initial_guess.png", t_mid, contact, probe, probe_radius,
-        result.guess.shape, guess_poses, title=f"Initial guess, {at}", **common,
+        result.guess.shape, guess_poses, title=f"Initial guess, {at}", subject="guess",
+        **common,
     )
     plotting.plot_instant(
         folder / "estimate.png", t_mid, contact, probe, probe_radius, result.shape, result.poses,

@@ -209,3 +209,39 @@ def test_a_collapsed_estimate_is_drawn_about_its_points(tmp_path: Path, scene: d
         out = plotting.plot_instant(tmp_path / "flat.png", 0, scene["contact"], None, PROBE_R,
                                     flat, scene["est_poses"], None, None)
     _check(out)
+
+
+def _legend_labels(monkeypatch: pytest.MonkeyPatch) -> list[list[str]]:
+    """The legend texts of every figure the plotting module saves (recorded on save)."""
+    seen: list[list[str]] = []
+    save = plotting.save_figure
+
+    def record(fig: plt.Figure, path: Path) -> Path:
+        legends = [lg for ax in fig.axes if (lg := ax.get_legend()) is not None] + fig.legends
+        seen.append([t.get_text() for lg in legends for t in lg.get_texts()])
+        return save(fig, path)
+
+    monkeypatch.setattr(plotting, "save_figure", record)
+    return seen
+
+
+def test_the_initial_guess_figure_names_the_guess_as_the_estimate_figure_does(
+        tmp_path: Path, scene: dict, monkeypatch: pytest.MonkeyPatch) -> None:
+    """initial_guess.png draws the guess under the name (and in the style) estimate.png gives
+    it, "initial guess", not as an "estimate"; both call the truth "truth", as instants.png's
+    title and track.png do."""
+    seen = _legend_labels(monkeypatch)
+    args = (10, scene["contact"], scene["probe"], PROBE_R)
+    truth = dict(true_vertices=scene["sq"], true_poses=scene["poses"])
+    plotting.plot_instant(tmp_path / "g.png", *args, scene["guess_shape"], scene["guess_poses"],
+                          subject="guess", **truth)
+    plotting.plot_instant(tmp_path / "e.png", *args, scene["est_shape"], scene["est_poses"],
+                          guess_shape=scene["guess_shape"], guess_poses=scene["guess_poses"],
+                          **truth)
+    guess, estimate = seen
+    assert "initial guess" in guess and "estimate" not in guess
+    assert {"initial guess", "estimate", "truth"} <= set(estimate)
+    assert "truth" in guess and not any("ground" in s for s in guess + estimate)
+    with pytest.raises(ValueError, match="subject must be one of"):
+        plotting.plot_instant(tmp_path / "x.png", *args, scene["est_shape"], scene["est_poses"],
+                              subject="guesss", **truth)
