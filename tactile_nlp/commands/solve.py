@@ -165,9 +165,9 @@ def cmd_keys(args: argparse.Namespace) -> int:
 
     try:
         text = render_keys(args.prefix)
-    except KeyError:
-        say(f"error: no problem-file key is {args.prefix!r} or below it "
-             "(`tactile-nlp keys` lists them all)")
+    except KeyError as e:
+        say(f"error: no problem-file key is {args.prefix!r} or below it; {e.args[0]}"
+            "`tactile-nlp keys` lists them all")
         return EXIT_BAD_INPUT
     print(text)
     return EXIT_OK

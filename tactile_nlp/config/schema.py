@@ -24,6 +24,7 @@ path and what was expected.
 from __future__ import annotations
 
 import copy
+import difflib
 import json
 import math
 import types
@@ -251,6 +252,14 @@ def _default(f: Field) -> Any:
     return f.default
 
 
+def did_you_mean(key: str, names: list[str]) -> str:
+    """"did you mean 'x'? " for the valid key nearest to a misspelt one (difflib's ratio at
+    least 0.6, case ignored), else "": a typo is named with its fix, not only refused."""
+    lower = {n.lower(): n for n in names}
+    near = difflib.get_close_matches(str(key).lower(), list(lower), n=1, cutoff=0.6)
+    return f"did you mean {lower[near[0]]!r}? " if near else ""
+
+
 def read_section(cls: type, d: Any, at: KeyPath, **extra: Any) -> Any:
     """Validate the mapping ``d`` as the section ``cls`` at ``at`` and build it; missing keys
     take their defaults. ``extra``: fields that are not keys (e.g. a problem's ``source``)."""
@@ -263,7 +272,8 @@ def read_section(cls: type, d: Any, at: KeyPath, **extra: Any) -> Any:
     for k in d:
         if k not in names:
             raise (at / str(k)).problem(
-                f"unknown key {str(k)!r}; allowed keys: {', '.join(names)}"
+                f"unknown key {str(k)!r}; {did_you_mean(str(k), names)}"
+                f"allowed keys: {', '.join(names)}"
             )
     inactive: set[str] = set()
     exclusive = {k for ex in _exclusives(cls) for k in ex.keys}
@@ -410,7 +420,7 @@ def _check_override_path(
     parent: type | None = root
     for i, k in enumerate(parts):
         if cls is None:  # below a value
-            allowed = "none (a value)"
+            allowed = "allowed: none (a value)"
         else:
             by_name = {f.name: tp for f, tp, _ in keys_of(cls)}
             if k in by_name:
@@ -420,12 +430,12 @@ def _check_override_path(
                     return parent if i == len(parts) - 1 else None
                 cls = _section_of(tp)
                 continue
-            allowed = ", ".join(by_name)
+            allowed = did_you_mean(k, list(by_name)) + "allowed: " + ", ".join(by_name)
         where = ".".join(parts[:i]) or "top level"
         raise ProblemError(
             source,
             ".".join(parts[: i + 1]),
-            f"override {text!r}: unknown key {k!r} under {where}; allowed: {allowed}",
+            f"override {text!r}: unknown key {k!r} under {where}; {allowed}",
         )
     return parent
 
@@ -531,7 +541,7 @@ def render_keys(root: type, prefix: str = "") -> str:
         head = f"{k.path}: required" if k.default == "(required)" else f"{k.path} = {k.default}"
         lines += [head, f"    {k.doc}  [{k.type}{unit}{alt}]"]
     if not lines:
-        raise KeyError(prefix)
+        raise KeyError(did_you_mean(p, [k.path for k in key_docs(root)]))
     return "\n".join(lines)
 
 

@@ -44,7 +44,11 @@ def test_keys_lists_the_schema(capsys):
     assert out.startswith("estimation.solver: section") and "estimation.mode" not in out
     assert "estimation.solver.print_level = 0" in out and "[an integer >= 0 and <= 12]" in out
     assert main(["keys", "estimation.solvr"]) == EXIT_BAD_INPUT
-    assert "no problem-file key is 'estimation.solvr'" in capsys.readouterr().err
+    err = capsys.readouterr().err
+    assert "no problem-file key is 'estimation.solvr'" in err
+    assert "did you mean 'estimation.solver'?" in err
+    assert main(["keys", "zzzz"]) == EXIT_BAD_INPUT
+    assert "did you mean" not in capsys.readouterr().err  # nothing near: no guess
 
 
 def test_simulate_writes_contacts_and_figure(square_yaml, tmp_path, capsys):

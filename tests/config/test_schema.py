@@ -166,6 +166,23 @@ def test_unknown_keys_at_every_level() -> None:
     assert read({"extra": {"anything": 1}}).extra == {"anything": 1}  # a free mapping
 
 
+def test_a_misspelt_key_is_named_with_the_nearest_valid_one() -> None:
+    """A typo says which key was meant (difflib's nearest, case ignored), in the file and in
+    an override; a key near nothing gets no guess."""
+    assert ("t.yaml: raito: unknown key 'raito'; did you mean 'ratio'? allowed keys: ratio, n,"
+            in error({"raito": 0.2}))
+    assert "inner.Size_MM: unknown key 'Size_MM'; did you mean 'size_mm'?" in error(
+        {"inner": {"Size_MM": 1}})
+    assert "did you mean" not in error({"bogus": 1})
+    with pytest.raises(ProblemError) as ei:
+        apply_overrides(Toy, {}, ["inner.cuont=2"], "t.yaml")
+    assert ("override 'inner.cuont=2': unknown key 'cuont' under inner; did you mean 'count'? "
+            "allowed: size_mm, count, level") in str(ei.value)
+    with pytest.raises(KeyError) as ki:
+        render_keys(Toy, "inner.levl")
+    assert ki.value.args[0] == "did you mean 'inner.level'? "
+
+
 def test_exclusive_keys() -> None:
     t = read({"right": "r.csv"})
     assert t.left is None and t.right == "r.csv"
