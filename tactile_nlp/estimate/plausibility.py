@@ -25,7 +25,17 @@ object pushed by a probe cannot do what such iterates do, so an estimate is impl
   :data:`RESIDUAL_FACTOR` times the contacts' sample-to-sample scatter (the white part of
   the contact noise, :func:`contact_noise_mm`) plus :data:`RESIDUAL_FLOOR_MM` (the model's
   own error on smooth data, slow along the log: up to 0.2 mm on the engine logs measured);
-- its hard constraints are violated by more than :data:`CONSTRAINT_TOL` (mm, rad);
+- (soft motion) it turns by a factor of more than :data:`MOTION_RATIO` more or less than
+  the pushing model predicts for it, beyond :data:`MOTION_SLACK_RAD`: the largest
+  accumulated gap between the estimate's rotation and the model's prediction from the same
+  poses and the logged contacts (:func:`motion_drift`) exceeds (MOTION_RATIO - 1) x the
+  smaller of the two rotations plus the slack. Soft motion trades the motion model against
+  the contacts; where the two disagree by that much it settled between them, and neither
+  is the answer (a simulated square with 0.2 mm of probe noise: the estimate's rotation
+  jittered by up to 2 rad a knot, 3.1 rad from the model's 0.81, G 11 mm; a real hexagon
+  push with truth-free contacts: 0.57 rad where the model gives 0.14 and the Vicon 0.15,
+  G 7.2 mm). The real pushes turn 1.0-1.6 x what the model with the believed physics
+  predicts (quartiles), the limit allows 3 x either way;
 - it is not finite.
 
 :func:`check` returns the problems found, each as one sentence with the numbers, plus the
@@ -51,10 +61,13 @@ TRAVEL_FACTOR = 4.0
 TRAVEL_SLACK_MM = 2.0
 TURN_SLACK_RAD = 0.2
 CONSTRAINT_TOL = 1e-4
-NOT_BLOW_UPS = ("constraints", "residual")  # no success, but a start for later stages
+# no success, but a start for later stages (and no reason for a restart)
+NOT_BLOW_UPS = ("constraints", "residual", "motion")
 PUSH_FACTOR = 3.0
 RESIDUAL_FACTOR = 3.0
 RESIDUAL_FLOOR_MM = 0.3
+MOTION_RATIO = 3.0
+MOTION_SLACK_RAD = 0.1
 
 
 @dataclass
@@ -63,7 +76,7 @@ class Plausibility:
 
     problems: list[str] = field(default_factory=list)
     # per problem: "nonfinite", "shape", "travel", "turn", "c", "push" (a blow-up),
-    # "residual" or "constraints"
+    # "residual", "motion" or "constraints"
     codes: list[str] = field(default_factory=list)
     shape_extent_mm: float | None = None  # widest distance between control points
     contact_extent_mm: float | None = None  # widest distance between observed contacts, world
@@ -82,6 +95,14 @@ class Plausibility:
     spacing_moved_mm: float | None = None
     spacing_limit_mm: float | None = None
     spacing_check: dict[str, Any] | None = None
+    # soft motion: the largest accumulated departure of the estimate from the motion model
+    # over the motion intervals (rotation, rad; translation, mm) and the largest accumulated
+    # motion the model predicts from the same poses (:func:`motion_drift`)
+    motion_drift_rad: float | None = None
+    model_turn_rad: float | None = None
+    estimate_turn_rad: float | None = None  # the estimate's largest accumulated rotation
+    motion_drift_mm: float | None = None
+    model_travel_mm: float | None = None
 
     @property
     def ok(self) -> bool:
@@ -264,6 +285,63 @@ def _check_data_fit(out: Plausibility, shape: np.ndarray, poses: np.ndarray, dat
                 "wrong local minimum?)")
 
 
+def motion_gaps(nlp: Any, x: np.ndarray, p: np.ndarray) -> np.ndarray | None:
+    """(M, 3) the motion model's gap on each motion interval at the solution x: pose j+1
+    minus the prediction from pose j (x, y mm; theta rad), the soft motion terms K and L
+    unweighted; None where they are not costs (hard motion: they are constraints) or a
+    weight is 0 (the gap is then not in the residuals)."""
+    import casadi as ca
+
+    blocks = getattr(nlp, "residual_blocks", {})
+    if "K" not in blocks or "L" not in blocks:
+        return None
+    w = dict(zip(nlp.layout.weight_keys, np.asarray(p)[nlp.layout.p_fields["weights"]]))
+    keys = {t.name: t.weight.key for t in nlp.terms if t.weight is not None}
+    wk, wl = float(w[keys["K"]]), float(w[keys["L"]])
+    if not (wk > 0 and wl > 0):
+        return None
+    f = ca.Function("motion_rows", [nlp.x, nlp.p],
+                    [nlp.residuals[blocks["K"]], nlp.residuals[blocks["L"]]])
+    k, l_ = (np.asarray(v, dtype=float).ravel() for v in f(x, p))
+    return np.column_stack([k.reshape(-1, 2) / np.sqrt(wk), l_ / np.sqrt(wl)])
+
+
+def motion_drift(poses: np.ndarray, intervals: Any, gaps: np.ndarray
+                 ) -> tuple[float, float, float, float, float]:
+    """(drift rad, model turn rad, estimate turn rad, drift mm, model travel mm) over the
+    motion intervals (``intervals``: interval j from knot j to j+1; ``gaps`` (M, 3):
+    :func:`motion_gaps`): the largest accumulated gap |sum_j<k gap_j| (how far the
+    estimate's own rotation and translation, summed over the intervals, run from what the
+    motion model predicts from the same poses and the logged contacts), the largest
+    accumulated prediction (the motion the model gives) and the estimate's own largest
+    accumulated rotation. The gaps telescope: a pose that jitters about a correct path adds
+    its jitter, not a random walk."""
+    j = np.asarray(list(intervals), dtype=int)
+    dq = poses[j + 1] - poses[j]
+    pred = dq - gaps
+    d, m, e = np.cumsum(gaps, axis=0), np.cumsum(pred, axis=0), np.cumsum(dq[:, 2])
+    return (float(np.max(np.abs(d[:, 2]))), float(np.max(np.abs(m[:, 2]))),
+            float(np.max(np.abs(e))), float(np.max(np.hypot(d[:, 0], d[:, 1]))),
+            float(np.max(np.hypot(m[:, 0], m[:, 1]))))
+
+
+def _check_motion(out: Plausibility, poses: np.ndarray, data: Any, gaps: np.ndarray) -> None:
+    """The soft-motion check (see the module docstring): the estimate's rotation against
+    the pushing model's prediction for it, a factor MOTION_RATIO either way."""
+    (out.motion_drift_rad, out.model_turn_rad, out.estimate_turn_rad, out.motion_drift_mm,
+     out.model_travel_mm) = motion_drift(poses, data.motion_intervals, gaps)
+    smaller = min(out.model_turn_rad, out.estimate_turn_rad)
+    limit = (MOTION_RATIO - 1.0) * smaller + MOTION_SLACK_RAD
+    if out.motion_drift_rad > limit:
+        out.add("motion", f"the estimate turns up to {out.estimate_turn_rad:.3g} rad where the "
+                f"pushing model, from the same poses and the logged contacts, turns it "
+                f"{out.model_turn_rad:.3g} rad, and the two part by up to "
+                f"{out.motion_drift_rad:.3g} rad (limit {limit:.3g} rad: {MOTION_RATIO:g} x "
+                f"either way + {MOTION_SLACK_RAD:g} rad): the soft motion settled between "
+                "contacts and a motion model that disagree (a wrong local minimum, or "
+                "contacts or physics the model does not fit)")
+
+
 def check(
     shape: np.ndarray,
     poses: np.ndarray,
@@ -275,12 +353,14 @@ def check(
     shape_known: bool = False,
     constraints: str = "hard constraints",
     log_rows: Any = None,
+    motion_gap: np.ndarray | None = None,
 ) -> Plausibility:
     """The plausibility of an estimate (shape, poses at ``data.knots``, c) of the log whose
     estimator rows have the probe centres ``probe`` (see the module docstring);
     ``constraints`` names the NLP's equality constraints in the message. ``log_rows``: the
     estimator log (probe, contact, normal, in_contact), for the push, noise and residual
-    checks (None: not made)."""
+    checks (None: not made). ``motion_gap``: the soft motion terms' gaps
+    (:func:`motion_gaps`; None: hard motion, no motion check)."""
     out = Plausibility(intervals=int(data.n_knots - 1),
                        motion_intervals=int(len(data.motion_intervals)))
     x = np.concatenate([np.ravel(shape), np.ravel(poses), [c]])
@@ -313,6 +393,8 @@ def check(
                     f"{turn:.4g} rad)")
     else:
         out.add("c", f"the limit-surface constant c = {c:.4g} mm is not positive")
+    if motion_gap is not None and len(motion_gap):
+        _check_motion(out, poses, data, motion_gap)
     if log_rows is not None:
         _check_data_fit(out, shape, poses, data, log_rows, residual=not shape_known)
     if constraint_violation > CONSTRAINT_TOL:

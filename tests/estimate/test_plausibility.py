@@ -11,10 +11,13 @@ import pytest
 
 from tactile_nlp.estimate.initial_guess import circle_shape
 from tactile_nlp.estimate.plausibility import (
+    MOTION_RATIO,
+    MOTION_SLACK_RAD,
     SHAPE_FACTOR,
     TRAVEL_FACTOR,
     TRAVEL_SLACK_MM,
     check,
+    motion_drift,
     outline_coverage,
 )
 
@@ -219,3 +222,51 @@ def test_a_few_outliers_do_not_make_a_good_fit_implausible(square):
     assert fit_residual_mm(square, poses, contact) < 1e-9
     contact[::5, 1] -= 20.0  # 40 of 200
     assert fit_residual_mm(square, poses, contact) > 5.0
+
+
+def _turning(square: np.ndarray, est_turn: float, model_turn: float, jitter: float = 0.0,
+             n: int = 41):
+    """The bottom-edge push of :func:`_along_bottom` with the estimate turning steadily by
+    ``est_turn`` rad in all (plus an alternating ``jitter`` a knot) and motion gaps such
+    that the pushing model predicts ``model_turn`` rad for the same poses."""
+    data, probe, poses = _along_bottom(square, n)
+    poses = poses.copy()
+    poses[:, 2] = np.linspace(0.0, est_turn, n) + jitter * (np.arange(n) % 2)
+    gaps = np.zeros((n - 1, 3))
+    gaps[:, 2] = np.diff(poses[:, 2]) - model_turn / (n - 1)
+    return data, probe, poses, gaps
+
+
+@pytest.mark.parametrize(("est", "model", "jitter", "flagged"), [
+    (0.57, 0.136, 0.0, True),    # the real hexagon push's numbers: 4.2 x the model
+    (0.136, 0.136, 0.0, False),  # the model's rotation
+    (0.40, 0.136, 0.0, False),   # 2.9 x: within the factor (real pushes: 1.0-1.6 x)
+    (1.4, 16.3, 0.0, True),      # a twelfth of the model's (a soft square at mu_c 0.94)
+    (6.0, 16.3, 0.0, False),     # a third of it
+    (0.05, 0.0, 0.0, False),     # a push the model does not turn: the slack
+    (0.0, 0.0, 0.9, True),       # a rotation that jitters by 0.9 rad a knot (probe noise)
+    (0.0, 0.0, 0.05, False),     # ... by 0.05 rad
+])
+def test_a_soft_estimate_that_turns_unlike_its_model_is_implausible(square, est, model,
+                                                                    jitter, flagged):
+    """Soft motion: the estimate's rotation within MOTION_RATIO either way (+ the slack) of
+    the pushing model's prediction for it, else exit 3 naming both; hard motion (no gaps)
+    is not checked."""
+    data, probe, poses, gaps = _turning(square, est, model, jitter)
+    pl = check(square, poses, 38.26, data, probe, 0.0, square, shape_known=True,
+               motion_gap=gaps)
+    drift, m, e, _, _ = motion_drift(poses, data.motion_intervals, gaps)
+    assert m == pytest.approx(model, abs=1e-9)
+    assert e == pytest.approx(np.max(np.abs(poses[:, 2] - poses[0, 2])), abs=1e-9)
+    assert pl.motion_drift_rad == drift and pl.model_turn_rad == m
+    limit = (MOTION_RATIO - 1) * min(m, e) + MOTION_SLACK_RAD
+    assert (drift > limit) == flagged
+    assert ("motion" in pl.codes) == flagged  # (the turn check may see a big turn too)
+    if flagged:
+        text = pl.problems[pl.codes.index("motion")]
+        assert text.startswith(f"the estimate turns up to {e:.3g} rad where the pushing model")
+        assert f"(limit {limit:.3g} rad: {MOTION_RATIO:g} x either way" in text
+    if pl.codes == ["motion"]:
+        assert not pl.blow_up  # a poor fit: no restart from the guess
+    hard = check(square, poses, 38.26, data, probe, 0.0, square, shape_known=True)
+    assert "motion" not in hard.codes and hard.motion_drift_rad is None
