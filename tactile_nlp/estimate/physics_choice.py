@@ -120,15 +120,24 @@ def lowest(candidates: list[Estimate], usable: Any) -> Estimate | None:
 
 def not_identified_warning(weak: list[str], sds: dict[str, tuple[float, float, float]],
                            problem: Problem) -> str:
-    """The warning for physics held at the belief: the data do not identify it, or its
-    estimate is within SHIFT_SDS posterior sd of the belief."""
+    """The warning for physics held at the belief, saying for each quantity which test it
+    failed: the data do not identify it (posterior sd not below IDENTIFIED_RATIO x the
+    prior's), or they do, and the estimate agrees with the belief (within SHIFT_SDS
+    posterior sd of it): then the data confirm the belief rather than fail to tell."""
     believed = {"c": f"c_scale {problem.estimation.physics.c_scale:g} x c(uniform pressure)",
                 "mu_c": f"{problem.estimator_mu_c():.4g}", "probe_offset": "0 mm"}
-    parts = [f"{q} (posterior sd {sds[q][0]:.3g} against the prior's {sds[q][1]:.3g}, the "
-             f"estimate {abs(sds[q][2]):.2g} posterior sd from the belief)" for q in weak]
-    return ("physics: the data do not identify " + ", ".join(parts) + f" (identified: "
-            f"posterior sd below {IDENTIFIED_RATIO:g} x the prior's and the estimate at least "
-            f"{SHIFT_SDS:g} posterior sd from the belief); "
+    parts = []
+    for q in weak:
+        s, s0, z = sds[q]
+        if np.isfinite(s) and s < IDENTIFIED_RATIO * s0:
+            parts.append(f"the data determine {q} (posterior sd {s:.3g} against the prior's "
+                         f"{s0:.3g}) and agree with the belief: the estimate is {abs(z):.2g} "
+                         f"posterior sd from it (an estimate is kept from {SHIFT_SDS:g} sd)")
+        else:
+            parts.append(f"the data do not identify {q} (posterior sd {s:.3g} against the "
+                         f"prior's {s0:.3g}, not below {IDENTIFIED_RATIO:g} x it; the estimate "
+                         f"{abs(z):.2g} posterior sd from the belief)")
+    return ("physics: " + "; ".join(parts) + "; "
             + ", ".join(f"{q} = {believed[q]}" for q in weak)
             + " (the belief) is used instead of the estimate")
 

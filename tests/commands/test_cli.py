@@ -243,9 +243,9 @@ def test_a_rig_log_bridges_flicker_and_estimates_its_physics(square_yaml, tmp_pa
     # estimated; held at the belief only where the data do not tell them from it (1 sd)
     held = [q for q in ("c", "mu_c") if not ph[f"{q}_estimated"]]
     notes = [w for w in r["warnings"] if w.startswith("physics:")]
-    assert all(any(f"do not identify {q}" in w or f", {q} (" in w for w in notes)
+    assert all(any(f"do not identify {q} (" in w or f"determine {q} (" in w for w in notes)
                for q in held)
-    assert r["G_mm"] < 0.15 and all("do not identify" in w for w in notes)
+    assert r["G_mm"] < 0.15 and all("(the belief) is used" in w for w in notes)
     assert any("physics known" in s["stage"] for s in r["stages"])  # the prior's solve first
 
 

@@ -124,6 +124,21 @@ def test_unidentified_physics_are_held_and_never_cost_more(on_a_log, monkeypatch
     assert out.name == "known" and any("do not identify mu_c" in w for w in out.warnings)
 
 
+def test_the_held_physics_warning_says_which_test_each_quantity_failed(on_a_log):
+    """A quantity the data pin down (posterior sd a fifth of the prior's) whose estimate
+    agrees with the belief is not called unidentified: the warning says the data determine
+    it and agree with the belief; one whose posterior sd stays near the prior's is not
+    identified."""
+    sds = {"c": (4.08, 6.54, 0.3), "mu_c": (0.02, 0.1, -0.64)}
+    w = physics_choice.not_identified_warning(["c", "mu_c"], sds, on_a_log)
+    assert w.startswith("physics: the data do not identify c (posterior sd 4.08 against the "
+                        "prior's 6.54, not below 0.5 x it; the estimate 0.3 posterior sd")
+    assert ("the data determine mu_c (posterior sd 0.02 against the prior's 0.1) and agree "
+            "with the belief: the estimate is 0.64 posterior sd from it") in w
+    assert "do not identify mu_c" not in w
+    assert w.endswith("mu_c = 0.25 (the belief) is used instead of the estimate")
+
+
 # --- real solves -------------------------------------------------------------------------
 
 
@@ -163,7 +178,8 @@ def test_a_short_log_with_estimated_physics_is_not_worse_than_known(short_log, t
         assert all(r["cost"] <= s["cost"] for s in r["stages"]
                    if s["stage"].startswith("physics"))
     else:  # held at the belief (within 2 sd of it): a warning says so
-        assert any("the data do not identify c" in w for w in r["warnings"])
+        assert any("the data do not identify c" in w or "the data determine c" in w
+                   for w in r["warnings"])
 
 
 def test_physics_the_data_cannot_move_are_held_at_the_belief(short_log, tmp_path):
