@@ -233,3 +233,56 @@ def test_a_log_without_truth_gets_figures_that_do_not_pretend_one(tmp_path, monk
     stages = json.loads((tmp_path / "o" / "result.json").read_text())["stages"]
     assert len(stages) >= 1
     assert len({(st["iterations"], st["solve_s"]) for st in stages}) == len(stages)
+
+
+README_MAX_BYTES = 15_500  # "at most about 15 KB": a guide, not a results log
+
+# what the development leaves behind and a user has no use for: issue numbers, branch
+# names, commit ids, load averages (the machine's while a number was measured)
+DEV_TRACES = {
+    "an issue number": r"\bissues? ?#?\d+\b|(?<![\w&])#\d{2,}\b",
+    "a commit id": r"\b(?=[0-9a-f]*[a-f])(?=[0-9a-f]*\d)[0-9a-f]{7,40}\b",
+    "a branch": r"\bbranch(es)?\b|\bmerged?\b",
+    "a load average": r"\bload(?: average)?s? (?:of |about |at )?\d+(?:\.\d+)?(?:[-\u2013]\d)?\b",
+}
+
+
+def user_docs() -> list[Path]:
+    return [README, *sorted((ROOT / "docs").glob("*.md"))]
+
+
+def test_the_readme_is_a_guide_of_about_15_kb():
+    size = len(README.read_bytes())
+    assert size <= README_MAX_BYTES, f"README.md: {size} bytes (at most {README_MAX_BYTES})"
+    text = README.read_text(encoding="utf-8")
+    for part in ("Exit codes", "| `t` |", "probe_x", "base:", "cases:", "import tactile_nlp",
+                 "LICENSE"):
+        assert part in text, part
+
+
+@pytest.mark.parametrize("doc", user_docs(), ids=lambda p: p.name)
+def test_user_docs_hold_no_development_traces(doc):
+    text = doc.read_text(encoding="utf-8")
+    for what, pattern in DEV_TRACES.items():
+        hits = [m.group(0) for m in re.finditer(pattern, text, flags=re.I)]
+        assert not hits, f"{doc.name}: {what}: {hits[:5]}"
+
+
+def test_the_trace_patterns_find_what_they_look_for():
+    samples = {"an issue number": "fixed in issue 25", "a commit id": "since 1f8eedd",
+               "a branch": "on the branch h24b", "a load average": "at load 4.5"}
+    for what, text in samples.items():
+        assert re.search(DEV_TRACES[what], text, flags=re.I), what
+    clean = "1000000 steps, 4294967295, problems/table1.yaml, 'G' 0.0398 mm, the t column"
+    assert not any(re.search(p, clean, flags=re.I) for p in DEV_TRACES.values())
+
+
+def test_version_and_licence(capsys):
+    from tactile_nlp import __version__
+
+    with pytest.raises(SystemExit) as ei:
+        main(["--version"])
+    assert ei.value.code == 0 and capsys.readouterr().out.strip() == f"tactile-nlp {__version__}"
+    meta = (ROOT / "pyproject.toml").read_text()  # (tomllib needs Python 3.11)
+    assert f'\nversion = "{__version__}"\n' in meta and '\nlicense = { text = "MIT" }' in meta
+    assert (ROOT / "LICENSE").read_text().startswith("MIT License")
