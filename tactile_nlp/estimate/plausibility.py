@@ -25,17 +25,19 @@ object pushed by a probe cannot do what such iterates do, so an estimate is impl
   :data:`RESIDUAL_FACTOR` times the contacts' sample-to-sample scatter (the white part of
   the contact noise, :func:`contact_noise_mm`) plus :data:`RESIDUAL_FLOOR_MM` (the model's
   own error on smooth data, slow along the log: up to 0.2 mm on the engine logs measured);
-- (soft motion) it turns by a factor of more than :data:`MOTION_RATIO` more or less than
-  the pushing model predicts for it, beyond :data:`MOTION_SLACK_RAD`: the largest
-  accumulated gap between the estimate's rotation and the model's prediction from the same
-  poses and the logged contacts (:func:`motion_drift`) exceeds (MOTION_RATIO - 1) x the
-  smaller of the two rotations plus the slack. Soft motion trades the motion model against
-  the contacts; where the two disagree by that much it settled between them, and neither
-  is the answer (a simulated square with 0.2 mm of probe noise: the estimate's rotation
-  jittered by up to 2 rad a knot, 3.1 rad from the model's 0.81, G 11 mm; a real hexagon
-  push with truth-free contacts: 0.57 rad where the model gives 0.14 and the Vicon 0.15,
-  G 7.2 mm). The real pushes turn 1.0-1.6 x what the model with the believed physics
-  predicts (quartiles), the limit allows 3 x either way;
+- (soft motion) by some knot it has turned by a factor of more than :data:`MOTION_RATIO`
+  more or less than the pushing model predicts for it, beyond :data:`MOTION_SLACK_RAD`:
+  accumulated from the first knot, the gap D between the estimate's rotation E and the
+  model's prediction M from the same poses and the logged contacts (:func:`motion_drift`)
+  exceeds (MOTION_RATIO - 1) x the smaller of |E| and |M| there plus the slack. Soft motion
+  trades the motion model against the contacts; where the two disagree by that much it
+  settled between them, and neither is the answer (a simulated square with 0.2 mm of
+  probe noise: rotations that jitter by up to 2 rad a knot, G 11 mm; a real hexagon push
+  with truth-free contacts: 0.57 rad where the model gives 0.14 and the Vicon 0.15, G 7.2
+  mm; the simulated square's soft solves of G 7-9 mm: the model turns it 2.9 rad, the
+  estimate 0.25). The real pushes turn 1.1-2 x what the model predicts for them (at the
+  Vicon poses, with the force-sensor contacts); the limit allows 3 x either way;
+- its hard constraints are violated by more than :data:`CONSTRAINT_TOL` (mm, rad);
 - it is not finite.
 
 :func:`check` returns the problems found, each as one sentence with the numbers, plus the
@@ -101,6 +103,9 @@ class Plausibility:
     motion_drift_rad: float | None = None
     model_turn_rad: float | None = None
     estimate_turn_rad: float | None = None  # the estimate's largest accumulated rotation
+    # the largest excess of |D| over (MOTION_RATIO - 1) x the smaller accumulated rotation
+    # at the same knot (rad; flagged above MOTION_SLACK_RAD)
+    motion_excess_rad: float | None = None
     motion_drift_mm: float | None = None
     model_travel_mm: float | None = None
 
@@ -307,39 +312,41 @@ def motion_gaps(nlp: Any, x: np.ndarray, p: np.ndarray) -> np.ndarray | None:
 
 
 def motion_drift(poses: np.ndarray, intervals: Any, gaps: np.ndarray
-                 ) -> tuple[float, float, float, float, float]:
-    """(drift rad, model turn rad, estimate turn rad, drift mm, model travel mm) over the
-    motion intervals (``intervals``: interval j from knot j to j+1; ``gaps`` (M, 3):
-    :func:`motion_gaps`): the largest accumulated gap |sum_j<k gap_j| (how far the
-    estimate's own rotation and translation, summed over the intervals, run from what the
-    motion model predicts from the same poses and the logged contacts), the largest
-    accumulated prediction (the motion the model gives) and the estimate's own largest
-    accumulated rotation. The gaps telescope: a pose that jitters about a correct path adds
-    its jitter, not a random walk."""
+                 ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """(D, E, M), each (M, 3) at the end of every motion interval (``intervals``: interval
+    j from knot j to j+1; ``gaps`` (M, 3): :func:`motion_gaps`), accumulated from the first:
+    D the gaps (how far the estimate's rotation and translation have run from what the
+    motion model predicts from the same poses and the logged contacts), E the estimate's
+    own motion, M the model's (E = M + D). The gaps telescope: a pose that jitters about a
+    correct path adds its jitter, not a random walk."""
     j = np.asarray(list(intervals), dtype=int)
     dq = poses[j + 1] - poses[j]
-    pred = dq - gaps
-    d, m, e = np.cumsum(gaps, axis=0), np.cumsum(pred, axis=0), np.cumsum(dq[:, 2])
-    return (float(np.max(np.abs(d[:, 2]))), float(np.max(np.abs(m[:, 2]))),
-            float(np.max(np.abs(e))), float(np.max(np.hypot(d[:, 0], d[:, 1]))),
-            float(np.max(np.hypot(m[:, 0], m[:, 1]))))
+    d, e = np.cumsum(gaps, axis=0), np.cumsum(dq, axis=0)
+    return d, e, e - d
 
 
 def _check_motion(out: Plausibility, poses: np.ndarray, data: Any, gaps: np.ndarray) -> None:
-    """The soft-motion check (see the module docstring): the estimate's rotation against
-    the pushing model's prediction for it, a factor MOTION_RATIO either way."""
-    (out.motion_drift_rad, out.model_turn_rad, out.estimate_turn_rad, out.motion_drift_mm,
-     out.model_travel_mm) = motion_drift(poses, data.motion_intervals, gaps)
-    smaller = min(out.model_turn_rad, out.estimate_turn_rad)
-    limit = (MOTION_RATIO - 1.0) * smaller + MOTION_SLACK_RAD
-    if out.motion_drift_rad > limit:
-        out.add("motion", f"the estimate turns up to {out.estimate_turn_rad:.3g} rad where the "
-                f"pushing model, from the same poses and the logged contacts, turns it "
-                f"{out.model_turn_rad:.3g} rad, and the two part by up to "
-                f"{out.motion_drift_rad:.3g} rad (limit {limit:.3g} rad: {MOTION_RATIO:g} x "
-                f"either way + {MOTION_SLACK_RAD:g} rad): the soft motion settled between "
-                "contacts and a motion model that disagree (a wrong local minimum, or "
-                "contacts or physics the model does not fit)")
+    """The soft-motion check (see the module docstring): the estimate's accumulated rotation
+    against the pushing model's for it, knot by knot, a factor MOTION_RATIO either way."""
+    d, e, m = motion_drift(poses, data.motion_intervals, gaps)
+    out.motion_drift_rad = float(np.max(np.abs(d[:, 2])))
+    out.model_turn_rad = float(np.max(np.abs(m[:, 2])))
+    out.estimate_turn_rad = float(np.max(np.abs(e[:, 2])))
+    out.motion_drift_mm = float(np.max(np.hypot(d[:, 0], d[:, 1])))
+    out.model_travel_mm = float(np.max(np.hypot(m[:, 0], m[:, 1])))
+    excess = np.abs(d[:, 2]) - (MOTION_RATIO - 1.0) * np.minimum(np.abs(m[:, 2]),
+                                                                 np.abs(e[:, 2]))
+    i = int(np.argmax(excess))
+    out.motion_excess_rad = float(excess[i])
+    knot = int(list(data.motion_intervals)[i]) + 1
+    if out.motion_excess_rad > MOTION_SLACK_RAD:
+        limit = abs(d[i, 2]) - out.motion_excess_rad + MOTION_SLACK_RAD
+        out.add("motion", f"by knot {knot} the estimate has turned {e[i, 2]:.3g} rad where "
+                f"the pushing model, from the same poses and the logged contacts, turns it "
+                f"{m[i, 2]:.3g} rad: the two part by {abs(d[i, 2]):.3g} rad (limit "
+                f"{limit:.3g} rad: {MOTION_RATIO:g} x either way + {MOTION_SLACK_RAD:g} rad); "
+                "the soft motion settled between contacts and a motion model that disagree "
+                "(a wrong local minimum, or contacts or physics the model does not fit)")
 
 
 def check(

@@ -241,8 +241,8 @@ def _turning(square: np.ndarray, est_turn: float, model_turn: float, jitter: flo
     (0.57, 0.136, 0.0, True),    # the real hexagon push's numbers: 4.2 x the model
     (0.136, 0.136, 0.0, False),  # the model's rotation
     (0.40, 0.136, 0.0, False),   # 2.9 x: within the factor (real pushes: 1.0-1.6 x)
-    (1.4, 16.3, 0.0, True),      # a twelfth of the model's (a soft square at mu_c 0.94)
-    (6.0, 16.3, 0.0, False),     # a third of it
+    (0.25, 2.9, 0.0, True),      # a twelfth of the model's (the soft square, G 8 mm)
+    (1.0, 2.9, 0.0, False),      # a third of it
     (0.05, 0.0, 0.0, False),     # a push the model does not turn: the slack
     (0.0, 0.0, 0.9, True),       # a rotation that jitters by 0.9 rad a knot (probe noise)
     (0.0, 0.0, 0.05, False),     # ... by 0.05 rad
@@ -255,16 +255,20 @@ def test_a_soft_estimate_that_turns_unlike_its_model_is_implausible(square, est,
     data, probe, poses, gaps = _turning(square, est, model, jitter)
     pl = check(square, poses, 38.26, data, probe, 0.0, square, shape_known=True,
                motion_gap=gaps)
-    drift, m, e, _, _ = motion_drift(poses, data.motion_intervals, gaps)
-    assert m == pytest.approx(model, abs=1e-9)
-    assert e == pytest.approx(np.max(np.abs(poses[:, 2] - poses[0, 2])), abs=1e-9)
-    assert pl.motion_drift_rad == drift and pl.model_turn_rad == m
-    limit = (MOTION_RATIO - 1) * min(m, e) + MOTION_SLACK_RAD
-    assert (drift > limit) == flagged
+    d, e, m = motion_drift(poses, data.motion_intervals, gaps)
+    assert m[-1, 2] == pytest.approx(model, abs=1e-9) and np.allclose(e, m + d)
+    assert e[-1, 2] == pytest.approx(poses[-1, 2] - poses[0, 2], abs=1e-12)
+    assert pl.model_turn_rad == pytest.approx(np.max(np.abs(m[:, 2])))
+    excess = np.abs(d[:, 2]) - (MOTION_RATIO - 1) * np.minimum(np.abs(m[:, 2]), np.abs(e[:, 2]))
+    assert pl.motion_excess_rad == pytest.approx(excess.max())
+    assert (excess.max() > MOTION_SLACK_RAD) == flagged
     assert ("motion" in pl.codes) == flagged  # (the turn check may see a big turn too)
     if flagged:
         text = pl.problems[pl.codes.index("motion")]
-        assert text.startswith(f"the estimate turns up to {e:.3g} rad where the pushing model")
+        i = int(np.argmax(excess))
+        assert text.startswith(f"by knot {i + 1} the estimate has turned {e[i, 2]:.3g} rad "
+                               f"where the pushing model")
+        limit = abs(d[i, 2]) - excess[i] + MOTION_SLACK_RAD
         assert f"(limit {limit:.3g} rad: {MOTION_RATIO:g} x either way" in text
     if pl.codes == ["motion"]:
         assert not pl.blow_up  # a poor fit: no restart from the guess
