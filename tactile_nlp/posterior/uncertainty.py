@@ -579,8 +579,12 @@ def of_estimate(result: Any, spec: Any) -> tuple[Posterior, record.Uncertainty]:
     nlp = result.nlp
     post = posterior(nlp, result.solve.x, result.p, result.lbx, result.ubx, spec.noise,
                      spec.method)
-    if not result.solve.success:
-        post.warnings.append(f"evaluated at IPOPT's last iterate ({result.solve.status})")
+    if not result.solve.success:  # IPOPT stopped short, or its answer failed a check
+        converged = result.solve.status in ("Solve_Succeeded", "Solved_To_Acceptable_Level")
+        post.warnings.append(
+            f"evaluated at an estimate that failed the plausibility checks (IPOPT: "
+            f"{result.solve.status})" if converged
+            else f"evaluated at IPOPT's last iterate ({result.solve.status})")
     if post.stationarity_sigma > STATIONARITY_WARN:
         post.warnings.append(
             f"the solution is not stationary: a Gauss-Newton step of "

@@ -282,3 +282,35 @@ def test_one_real_push(tmp_path):
     out = tmp_path / "real"
     assert main(["import", "mit-push", str(REAL_PUSH), *VICON_ARGS, "--out", str(out)]) == 0
     assert load_problem(out / "problem.yaml").estimation.mode == "P"
+
+
+@pytest.mark.skipif(not REAL_PUSH.is_file(), reason=f"shared MIT data not found: {REAL_PUSH}")
+def test_the_real_hexagon_push_names_what_its_truth_free_estimate_gets_wrong(tmp_path):
+    """docs/data.md's example push. With contacts from the probe and its force sensor (the
+    import's default) the soft estimate turns about 4 x what the pushing model gives its own
+    poses (G 7.2 mm against the Vicon from a 1.7 mm start): exit 3, with that reason. With
+    the Vicon's contacts (the study setting that uses the truth) estimate and model agree:
+    exit 0."""
+    import json
+
+    from tactile_nlp.estimate.plausibility import MOTION_SLACK_RAD
+
+    results = {}
+    for name, extra in (("force", ()), ("vicon", VICON_ARGS)):
+        out = tmp_path / name
+        assert main(["import", "mit-push", str(REAL_PUSH), *extra, "--out", str(out)]) == 0
+        code = main(["solve", str(out / "problem.yaml"), "--out", str(out / "s"), "--no-plots"])
+        results[name] = code, json.loads((out / "s" / "result.json").read_text())
+    code, r = results["force"]
+    pl = r["plausibility"]
+    assert code == 3 and not r["success"] and "motion" in pl["codes"]
+    assert pl["motion_excess_rad"] > MOTION_SLACK_RAD
+    assert any("the pushing model, from the same poses and the logged contacts" in w
+               for w in r["warnings"])
+    assert r["G_mm"] > 5.0  # evaluation only: the Vicon says it is wrong
+    if r["status"] == "Solved_To_Acceptable_Level":  # converged, but failed a check
+        assert "uncertainty: evaluated at an estimate that failed the plausibility checks " \
+               "(IPOPT: Solved_To_Acceptable_Level)" in r["warnings"]
+    code, r = results["vicon"]
+    assert code == 0 and r["plausibility"]["motion_excess_rad"] < MOTION_SLACK_RAD
+    assert r["G_mm"] < 2.0

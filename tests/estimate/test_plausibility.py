@@ -18,6 +18,7 @@ from tactile_nlp.estimate.plausibility import (
     TRAVEL_SLACK_MM,
     check,
     motion_drift,
+    motion_gaps,
     outline_coverage,
 )
 
@@ -274,3 +275,44 @@ def test_a_soft_estimate_that_turns_unlike_its_model_is_implausible(square, est,
         assert not pl.blow_up  # a poor fit: no restart from the guess
     hard = check(square, poses, 38.26, data, probe, 0.0, square, shape_known=True)
     assert "motion" not in hard.codes and hard.motion_drift_rad is None
+
+
+@pytest.fixture(scope="module")
+def soft_nlp(square_yaml):
+    """The built NLP of a short simulated square with soft motion (K 4, L 9), its start x0
+    and parameters p."""
+    from tactile_nlp.config.problem import load_problem
+    from tactile_nlp.estimate import pipeline
+
+    def build(*extra: str):  # noqa: ANN202
+        problem = load_problem(square_yaml, ["data.simulate.steps=600",
+                                             "estimation.subsample=10", *extra])
+        log, truth, _ = pipeline.load_data(problem)
+        prep = pipeline._prepare(problem, log, truth, None)
+        x0, _, _, p = pipeline._start(problem, prep, truth, None)
+        return prep, x0, p
+
+    return build
+
+
+def test_motion_gaps_are_the_soft_motion_terms_unweighted(soft_nlp):
+    """motion_gaps reads the K and L residuals of the built NLP and undoes their weights: a
+    pose moved by (dx, dy, dtheta) moves the gap of the interval it ends by exactly that;
+    hard motion (constraints, not costs) and a zero weight give None."""
+    prep, x0, p = soft_nlp("estimation.motion=soft", "estimation.weights.K=4",
+                           "estimation.weights.L=9")
+    lay = prep.nlp.layout
+    g0 = motion_gaps(prep.nlp, x0, p)
+    assert g0.shape == (len(prep.data.motion_intervals), 3) and np.all(np.isfinite(g0))
+    j = 7  # move knot j + 1: the gap of interval j (pose j+1 minus the prediction from j)
+    x = x0.copy()
+    x[lay.pose_slice.start + 3 * (j + 1): lay.pose_slice.start + 3 * (j + 2)] += [0.3, -0.2,
+                                                                                   0.01]
+    g1 = motion_gaps(prep.nlp, x, p)
+    assert np.allclose(g1[j] - g0[j], [0.3, -0.2, 0.01], atol=1e-9)
+    others = np.delete(np.arange(len(g0)), [j, j + 1])
+    assert np.array_equal(g1[others], g0[others])  # interval j+1 starts there: it changes
+    prep, x0, p = soft_nlp("estimation.motion=hard")
+    assert motion_gaps(prep.nlp, x0, p) is None
+    prep, x0, p = soft_nlp("estimation.motion=soft", "estimation.weights.L=0")
+    assert motion_gaps(prep.nlp, x0, p) is None
