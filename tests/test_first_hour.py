@@ -286,3 +286,20 @@ def test_version_and_licence(capsys):
     meta = (ROOT / "pyproject.toml").read_text()  # (tomllib needs Python 3.11)
     assert f'\nversion = "{__version__}"\n' in meta and '\nlicense = { text = "MIT" }' in meta
     assert (ROOT / "LICENSE").read_text().startswith("MIT License")
+
+
+def test_a_solve_prints_no_library_line_by_default(tmp_path):
+    """The command as a user runs it (a subprocess: CasADi and IPOPT write from C too): no
+    IPOPT banner, iteration table or EXIT line and no CasADi line on stderr or stdout;
+    --verbose is the way to see them."""
+    env = {**os.environ, "PYTHONPATH": str(ROOT)}
+    done = subprocess.run(
+        [sys.executable, "-m", "tactile_nlp", "solve", str(ROOT / "problems" / "square.yaml"),
+         "--out", str(tmp_path / "o"), *SHORT], env=env, capture_output=True, text=True,
+        timeout=600)
+    assert done.returncode == 0, done.stderr[-2000:]
+    library = re.compile(r"Ipopt|^EXIT:|^iter\s+objective|^CasADi - |^\*{5,}|ipopt_nlp\.cpp",
+                         flags=re.M)
+    assert not library.search(done.stderr), library.findall(done.stderr)[:3]
+    assert not library.search(done.stdout), library.findall(done.stdout)[:3]
+    assert "IPOPT iteration" not in done.stdout  # progress goes to stderr, files to stdout
