@@ -35,8 +35,12 @@ object pushed by a probe cannot do what such iterates do, so an estimate is impl
   probe noise: rotations that jitter by up to 2 rad a knot, G 11 mm; a real hexagon push
   with truth-free contacts: 0.57 rad where the model gives 0.14 and the Vicon 0.15, G 7.2
   mm; the simulated square's soft solves of G 7-9 mm: the model turns it 2.9 rad, the
-  estimate 0.25). The real pushes turn 1.1-2 x what the model predicts for them (at the
-  Vicon poses, with the force-sensor contacts); the limit allows 3 x either way;
+  estimate 0.25). On real pushes (results/motion_check.md, benchmarks/motion_check.py)
+  none of 14 solves with the Vicon's contacts is flagged (largest excess 0.05 rad), 4 of 12
+  with the force sensor's are (G 2.8-15.7 mm; the 8 others 0.9-7.4 mm), and the Vicon
+  poses themselves stay within 0.04 rad of the limit's factor; on the hexagon push of
+  docs/data.md the Vicon poses are 0.13 rad over it: there contacts and model disagree
+  whatever the poses;
 - its hard constraints are violated by more than :data:`CONSTRAINT_TOL` (mm, rad);
 - it is not finite.
 
