@@ -38,9 +38,8 @@ object pushed by a probe cannot do what such iterates do, so an estimate is impl
   estimate 0.25). On real pushes (results/motion_check.md, benchmarks/motion_check.py)
   none of 14 solves with the Vicon's contacts is flagged (largest excess 0.05 rad), 4 of 12
   with the force sensor's are (G 2.8-15.7 mm; the 8 others 0.9-7.4 mm), and the Vicon
-  poses themselves stay within 0.04 rad of the limit's factor; on the hexagon push of
-  docs/data.md the Vicon poses are 0.13 rad over it: there contacts and model disagree
-  whatever the poses;
+  poses' own excess is at most 0.04 rad (limit 0.1); on the hexagon push of docs/data.md
+  it is 0.13 rad: there contacts and model disagree whatever the poses;
 - its hard constraints are violated by more than :data:`CONSTRAINT_TOL` (mm, rad);
 - it is not finite.
 
