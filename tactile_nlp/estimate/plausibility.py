@@ -25,6 +25,21 @@ object pushed by a probe cannot do what such iterates do, so an estimate is impl
   :data:`RESIDUAL_FACTOR` times the contacts' sample-to-sample scatter (the white part of
   the contact noise, :func:`contact_noise_mm`) plus :data:`RESIDUAL_FLOOR_MM` (the model's
   own error on smooth data, slow along the log: up to 0.2 mm on the engine logs measured);
+- (soft motion) by some knot it has turned by a factor of more than :data:`MOTION_RATIO`
+  more or less than the pushing model predicts for it, beyond :data:`MOTION_SLACK_RAD`:
+  accumulated from the first knot, the gap D between the estimate's rotation E and the
+  model's prediction M from the same poses and the logged contacts (:func:`motion_drift`)
+  exceeds (MOTION_RATIO - 1) x the smaller of |E| and |M| there plus the slack. Soft motion
+  trades the motion model against the contacts; where the two disagree by that much it
+  settled between them, and neither is the answer (a simulated square with 0.2 mm of
+  probe noise: rotations that jitter by up to 2 rad a knot, G 11 mm; a real hexagon push
+  with truth-free contacts: 0.57 rad where the model gives 0.14 and the Vicon 0.15, G 7.2
+  mm; the simulated square's soft solves of G 7-9 mm: the model turns it 2.9 rad, the
+  estimate 0.25). On real pushes (results/motion_check.md, benchmarks/motion_check.py)
+  none of 14 solves with the Vicon's contacts is flagged (largest excess 0.05 rad), 4 of 12
+  with the force sensor's are (G 2.8-15.7 mm; the 8 others 0.9-7.4 mm), and the Vicon
+  poses' own excess is at most 0.04 rad (limit 0.1); on the hexagon push of docs/data.md
+  it is 0.13 rad: there contacts and model disagree whatever the poses;
 - its hard constraints are violated by more than :data:`CONSTRAINT_TOL` (mm, rad);
 - it is not finite.
 
@@ -51,10 +66,13 @@ TRAVEL_FACTOR = 4.0
 TRAVEL_SLACK_MM = 2.0
 TURN_SLACK_RAD = 0.2
 CONSTRAINT_TOL = 1e-4
-NOT_BLOW_UPS = ("constraints", "residual")  # no success, but a start for later stages
+# no success, but a start for later stages (and no reason for a restart)
+NOT_BLOW_UPS = ("constraints", "residual", "motion")
 PUSH_FACTOR = 3.0
 RESIDUAL_FACTOR = 3.0
 RESIDUAL_FLOOR_MM = 0.3
+MOTION_RATIO = 3.0
+MOTION_SLACK_RAD = 0.1
 
 
 @dataclass
@@ -63,7 +81,7 @@ class Plausibility:
 
     problems: list[str] = field(default_factory=list)
     # per problem: "nonfinite", "shape", "travel", "turn", "c", "push" (a blow-up),
-    # "residual" or "constraints"
+    # "residual", "motion" or "constraints"
     codes: list[str] = field(default_factory=list)
     shape_extent_mm: float | None = None  # widest distance between control points
     contact_extent_mm: float | None = None  # widest distance between observed contacts, world
@@ -82,6 +100,17 @@ class Plausibility:
     spacing_moved_mm: float | None = None
     spacing_limit_mm: float | None = None
     spacing_check: dict[str, Any] | None = None
+    # soft motion: the largest accumulated departure of the estimate from the motion model
+    # over the motion intervals (rotation, rad; translation, mm) and the largest accumulated
+    # motion the model predicts from the same poses (:func:`motion_drift`)
+    motion_drift_rad: float | None = None
+    model_turn_rad: float | None = None
+    estimate_turn_rad: float | None = None  # the estimate's largest accumulated rotation
+    # the largest excess of |D| over (MOTION_RATIO - 1) x the smaller accumulated rotation
+    # at the same knot (rad; flagged above MOTION_SLACK_RAD)
+    motion_excess_rad: float | None = None
+    motion_drift_mm: float | None = None
+    model_travel_mm: float | None = None
 
     @property
     def ok(self) -> bool:
@@ -264,6 +293,65 @@ def _check_data_fit(out: Plausibility, shape: np.ndarray, poses: np.ndarray, dat
                 "wrong local minimum?)")
 
 
+def motion_gaps(nlp: Any, x: np.ndarray, p: np.ndarray) -> np.ndarray | None:
+    """(M, 3) the motion model's gap on each motion interval at the solution x: pose j+1
+    minus the prediction from pose j (x, y mm; theta rad), the soft motion terms K and L
+    unweighted; None where they are not costs (hard motion: they are constraints) or a
+    weight is 0 (the gap is then not in the residuals)."""
+    import casadi as ca
+
+    blocks = getattr(nlp, "residual_blocks", {})
+    if "K" not in blocks or "L" not in blocks:
+        return None
+    w = dict(zip(nlp.layout.weight_keys, np.asarray(p)[nlp.layout.p_fields["weights"]]))
+    keys = {t.name: t.weight.key for t in nlp.terms if t.weight is not None}
+    wk, wl = float(w[keys["K"]]), float(w[keys["L"]])
+    if not (wk > 0 and wl > 0):
+        return None
+    f = ca.Function("motion_rows", [nlp.x, nlp.p],
+                    [nlp.residuals[blocks["K"]], nlp.residuals[blocks["L"]]])
+    k, l_ = (np.asarray(v, dtype=float).ravel() for v in f(x, p))
+    return np.column_stack([k.reshape(-1, 2) / np.sqrt(wk), l_ / np.sqrt(wl)])
+
+
+def motion_drift(poses: np.ndarray, intervals: Any, gaps: np.ndarray
+                 ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """(D, E, M), each (M, 3) at the end of every motion interval (``intervals``: interval
+    j from knot j to j+1; ``gaps`` (M, 3): :func:`motion_gaps`), accumulated from the first:
+    D the gaps (how far the estimate's rotation and translation have run from what the
+    motion model predicts from the same poses and the logged contacts), E the estimate's
+    own motion, M the model's (E = M + D). The gaps telescope: a pose that jitters about a
+    correct path adds its jitter, not a random walk."""
+    j = np.asarray(list(intervals), dtype=int)
+    dq = poses[j + 1] - poses[j]
+    d, e = np.cumsum(gaps, axis=0), np.cumsum(dq, axis=0)
+    return d, e, e - d
+
+
+def _check_motion(out: Plausibility, poses: np.ndarray, data: Any, gaps: np.ndarray) -> None:
+    """The soft-motion check (see the module docstring): the estimate's accumulated rotation
+    against the pushing model's for it, knot by knot, a factor MOTION_RATIO either way."""
+    d, e, m = motion_drift(poses, data.motion_intervals, gaps)
+    out.motion_drift_rad = float(np.max(np.abs(d[:, 2])))
+    out.model_turn_rad = float(np.max(np.abs(m[:, 2])))
+    out.estimate_turn_rad = float(np.max(np.abs(e[:, 2])))
+    out.motion_drift_mm = float(np.max(np.hypot(d[:, 0], d[:, 1])))
+    out.model_travel_mm = float(np.max(np.hypot(m[:, 0], m[:, 1])))
+    excess = np.abs(d[:, 2]) - (MOTION_RATIO - 1.0) * np.minimum(np.abs(m[:, 2]),
+                                                                 np.abs(e[:, 2]))
+    i = int(np.argmax(excess))
+    out.motion_excess_rad = float(excess[i])
+    knot = int(list(data.motion_intervals)[i]) + 1
+    if out.motion_excess_rad > MOTION_SLACK_RAD:
+        limit = abs(d[i, 2]) - out.motion_excess_rad + MOTION_SLACK_RAD
+        out.add("motion", f"by knot {knot} the estimate has turned {e[i, 2]:.3g} rad where "
+                f"the pushing model, from the same poses and the logged contacts, turns it "
+                f"{m[i, 2]:.3g} rad: the two part by {abs(d[i, 2]):.3g} rad (limit "
+                f"{limit:.3g} rad: {MOTION_RATIO:g} x either way + {MOTION_SLACK_RAD:g} rad); "
+                "the soft motion settled between contacts and a motion model that disagree "
+                "(a wrong local minimum, or contacts or physics the model does not fit)")
+
+
 def check(
     shape: np.ndarray,
     poses: np.ndarray,
@@ -275,12 +363,14 @@ def check(
     shape_known: bool = False,
     constraints: str = "hard constraints",
     log_rows: Any = None,
+    motion_gap: np.ndarray | None = None,
 ) -> Plausibility:
     """The plausibility of an estimate (shape, poses at ``data.knots``, c) of the log whose
     estimator rows have the probe centres ``probe`` (see the module docstring);
     ``constraints`` names the NLP's equality constraints in the message. ``log_rows``: the
     estimator log (probe, contact, normal, in_contact), for the push, noise and residual
-    checks (None: not made)."""
+    checks (None: not made). ``motion_gap``: the soft motion terms' gaps
+    (:func:`motion_gaps`; None: hard motion, no motion check)."""
     out = Plausibility(intervals=int(data.n_knots - 1),
                        motion_intervals=int(len(data.motion_intervals)))
     x = np.concatenate([np.ravel(shape), np.ravel(poses), [c]])
@@ -313,6 +403,8 @@ def check(
                     f"{turn:.4g} rad)")
     else:
         out.add("c", f"the limit-surface constant c = {c:.4g} mm is not positive")
+    if motion_gap is not None and len(motion_gap):
+        _check_motion(out, poses, data, motion_gap)
     if log_rows is not None:
         _check_data_fit(out, shape, poses, data, log_rows, residual=not shape_known)
     if constraint_violation > CONSTRAINT_TOL:
