@@ -197,6 +197,10 @@ class InfoPolicy(MacroPolicy):
     # on an edge already known (the polygon's information saturates there), while following
     # on a few is the cheapest way to the next unknown one
     lengths: tuple[float, ...] = (1.0, 2.0, 4.0)
+    # the contact noise (mm) the prediction assumes is the posterior's, at least this: on
+    # noise-free data the residuals (0.02 mm on the square) are the model's error, not a
+    # sensor's; 0 predicts with the posterior's own noise (the check against its re-solve)
+    contact_floor_mm: float = 0.1
     name: str = "info"
     last_scores: list[tuple[float, Macro]] = field(default_factory=list)
     last_follow: Follow | None = None  # the action just handed out, if a follow
@@ -284,7 +288,7 @@ class InfoPolicy(MacroPolicy):
              + np.asarray(senses, dtype=float)[:, None] * k[None, :] * self.knot_mm / perim)
         _, nrm, edge, lam = outline_point(state.shape, u.ravel())
         J = contact_jacobian(state.n_points, edge, lam, nrm).reshape(len(u), len(k), -1)
-        return logdet_gains(state.shape_cov, J, max(state.contact_mm, 0.1))
+        return logdet_gains(state.shape_cov, J, max(state.contact_mm, self.contact_floor_mm))
 
     def plan(self, state: ExploreState) -> Macro:
         """The best safe candidate (``last_scores``: those scored, best first)."""

@@ -280,12 +280,16 @@ def _propagated_noise(spec: SensorNoiseSpec, s2: dict[str, float],
 
 def posterior(nlp: TactileNLP, x: np.ndarray, p: np.ndarray, lbx: np.ndarray,
               ubx: np.ndarray, noise: SensorNoiseSpec | None = None,
-              method: str = "plain") -> Posterior:
+              method: str = "plain", components: dict[str, float] | None = None
+              ) -> Posterior:
     """The posterior of the estimate x (see the module docstring). ``method``: plain (white
     noise) | robust (:mod:`tactile_nlp.posterior.robust_posterior`: the block sandwich and the
     motion
-    model's error from the residuals). Raises ValueError where the information is singular
-    or the structure is one no method handles."""
+    model's error from the residuals). ``components``: variance components held at these
+    values (weighted units, e.g. another solve's :attr:`Posterior.components`) instead of
+    estimated from the residuals, so that two posteriors of one noise model differ by their
+    data only (the data re-estimate them at every solve). Raises ValueError where the
+    information is singular or the structure is one no method handles."""
     if method not in ("plain", "robust"):
         raise ValueError(f"unknown covariance method {method!r} (plain | robust)")
     robust = method == "robust"
@@ -297,7 +301,8 @@ def posterior(nlp: TactileNLP, x: np.ndarray, p: np.ndarray, lbx: np.ndarray,
     if np.any(active_bounds(lin, lbx, ubx)):
         warnings.append("a variable sits on its bound: it is held fixed (no variance)")
     weights = _group_weights(nlp, p)
-    given = _settings_components(spec, weights)
+    given = _settings_components(spec, weights) | {
+        g: float(v) for g, v in (components or {}).items() if g in weights}
     try:
         tangent = tangent_space(lin, max_dim=MAX_TANGENT_DIM)
     except ValueError:
@@ -573,12 +578,14 @@ def summary(post: Posterior, shape: np.ndarray, globals_index: dict[str, int]
     )
 
 
-def of_estimate(result: Any, spec: Any) -> tuple[Posterior, record.Uncertainty]:
+def of_estimate(result: Any, spec: Any, components: dict[str, float] | None = None
+                ) -> tuple[Posterior, record.Uncertainty]:
     """The posterior of a pipeline :class:`~tactile_nlp.estimate.pipeline.Estimate` (its last
-    stage) with ``estimation.uncertainty`` settings ``spec``, and its record."""
+    stage) with ``estimation.uncertainty`` settings ``spec``, and its record; ``components``
+    as :func:`posterior`'s."""
     nlp = result.nlp
     post = posterior(nlp, result.solve.x, result.p, result.lbx, result.ubx, spec.noise,
-                     spec.method)
+                     spec.method, components)
     if not result.solve.success:
         post.warnings.append(f"evaluated at IPOPT's last iterate ({result.solve.status})")
     if post.stationarity_sigma > STATIONARITY_WARN:

@@ -1,6 +1,8 @@
 """The closed loop's state: the information the policy predicts for a follow against the
 batch posterior after the follow was simulated and the log solved again."""
 
+from dataclasses import replace
+
 import numpy as np
 import pytest
 
@@ -12,6 +14,7 @@ from tactile_nlp.explore import loop
 from tactile_nlp.explore.information import arc_fraction
 from tactile_nlp.explore.policies import InfoPolicy
 from tactile_nlp.model.geometry import to_object
+from tactile_nlp.posterior import uncertainty
 
 
 def _logdet(cov: np.ndarray) -> float:
@@ -37,21 +40,45 @@ def two_solves(square_yaml):
     return st0, st1, local, before, after
 
 
-@pytest.mark.xfail(strict=True, reason=(
-    "known disagreement, measured: with the evenly spaced restart the 440 mm estimate's control "
-    "points no longer bunch; a 40 mm follow over edges already known is predicted to gain 0.26 "
-    "in log-det, while the re-solved plain posterior widens (-2.2: its bands about 7 % wider as "
-    "the estimate moves). The agreement (4.19 against 4.26) was measured on the bunched "
-    "estimate. Strict: this fails loudly once prediction and posterior agree again."))
-def test_the_predicted_gain_of_a_follow_is_the_posterior_gain_after_it(two_solves):
-    st0, st1, local, before, after = two_solves
+def _plain(est, prob, components=None):
+    """The shape block of the estimate's plain posterior, and its variance components."""
+    spec = replace(prob.estimation.uncertainty, method="plain")
+    post, _ = uncertainty.of_estimate(est, spec, components)
+    N = len(est.shape)
+    return post.covariance(np.r_[np.arange(N), N + np.arange(N)]), post.components
+
+
+def test_the_predicted_gain_of_a_follow_is_the_posterior_gain_after_it(two_solves, square_yaml):
+    """The Fisher information of the predicted contacts (with the posterior's contact noise)
+    against the re-solved posterior of the same noise model: its variance components held at
+    the first solve's. Measured: predicted 2.24, the posterior 2.55 in log-det."""
+    st0, _, local, before, after = two_solves
+    prob = load_problem(square_yaml, ["estimation.subsample=5"])
     assert before.solve.success and after.solve.success
-    predicted = InfoPolicy(follow_mm=40.0).follow_gain(st0, arc_fraction(st0.shape, local), 1,
-                                                        with_first=False)
-    actual = _logdet(st0.shape_cov) - _logdet(st1.shape_cov)
+    cov0, comp = _plain(before, prob)
+    cov1, _ = _plain(after, prob, comp)
+    st = replace(st0, shape_cov=cov0)
+    predicted = InfoPolicy(follow_mm=40.0, contact_floor_mm=0.0).follow_gain(
+        st, arc_fraction(st.shape, local), 1, with_first=False)
+    actual = _logdet(cov0) - _logdet(cov1)
     assert actual > 1.0  # 40 mm more contact: the posterior did shrink
     assert predicted == pytest.approx(actual, rel=0.25)
-    assert st1.shape_std_mm() < st0.shape_std_mm()
+    assert replace(st0, shape_cov=cov1).shape_std_mm() < st.shape_std_mm()
+
+
+def test_the_data_driven_posterior_also_reestimates_the_noise(two_solves, square_yaml):
+    """Why the posterior the policy steers by does not shrink as predicted over a follow:
+    each solve estimates the contact noise from its residuals again (0.022 mm before, 0.027
+    after the 40 mm on the square), and the posterior scales with it; with the components
+    held it shrinks (the test above)."""
+    _, _, _, before, after = two_solves
+    prob = load_problem(square_yaml, ["estimation.subsample=5"])
+    cov0, comp0 = _plain(before, prob)
+    cov1, comp1 = _plain(after, prob)
+    held, _ = _plain(after, prob, comp0)
+    assert comp1["D"] > comp0["D"]  # the new contacts' residuals are larger than the mean
+    assert _logdet(cov1) > _logdet(held)  # the re-estimated noise widens the posterior
+    assert _logdet(held) < _logdet(cov0)
 
 
 def test_the_reported_band_is_the_configured_posterior(two_solves):
