@@ -81,6 +81,40 @@ def touch_all_sides_bound(shape: str, step_mm: float = 0.1) -> float | None:
     return best
 
 
+def log_geometry(folder: Path, shape: str) -> tuple[float | None, float]:
+    """From a run's contacts.csv (its true poses, evaluation only): the probe travel (mm) by
+    which its contacts had touched every side of the true polygon (within 0.5 mm of it; a
+    vertex contact counts for both sides; None for a smooth outline or never), and the most
+    the probe's path in the object frame ran ahead of its travel in the world (mm): the bound
+    above assumes the object held still, a push that turns the object towards the probe
+    could beat it by that much."""
+    a = np.genfromtxt(folder / "contacts.csv", delimiter=",", names=True)
+    p = np.column_stack([a["probe_x"], a["probe_y"]])
+    t, th = np.column_stack([a["true_x"], a["true_y"]]), a["true_theta"]
+
+    def local(q: np.ndarray) -> np.ndarray:
+        d, c, s_ = q - t, np.cos(th), np.sin(th)
+        return np.column_stack([c * d[:, 0] + s_ * d[:, 1], -s_ * d[:, 0] + c * d[:, 1]])
+
+    world = np.concatenate([[0.0], np.cumsum(np.hypot(*np.diff(p, axis=0).T))])
+    rel = np.concatenate([[0.0], np.cumsum(np.hypot(*np.diff(local(p), axis=0).T))])
+    ahead = float(np.max(rel - world))
+    v = load_problem(Path("problems") / f"{shape}.yaml").object.vertices()
+    if len(v) > MAX_SIDES:
+        return None, ahead
+    ok = np.isfinite(a["contact_x"])
+    q = local(np.column_stack([a["contact_x"], a["contact_y"]]))
+    e = np.roll(v, -1, axis=0) - v
+    seen: set[int] = set()
+    for k in np.flatnonzero(ok):
+        w = q[k] - v
+        lam = np.clip(np.einsum("ij,ij->i", w, e) / np.einsum("ij,ij->i", e, e), 0.0, 1.0)
+        seen |= set(np.flatnonzero(np.hypot(*(w - lam[:, None] * e).T) <= 0.5).tolist())
+        if len(seen) == len(v):
+            return float(world[k]), ahead
+    return None, ahead
+
+
 def row(folder: Path) -> dict:
     """The numbers of one run."""
     parts = folder.name.split("-")
@@ -92,7 +126,9 @@ def row(folder: Path) -> dict:
     ms = np.array([float(r["decide_ms"]) for r in rows])
     hit = np.flatnonzero(g <= TARGET_MM)
     rec = json.loads((folder / "result.json").read_text())
+    touched, ahead = log_geometry(folder, shape)
     return {
+        "touched": touched, "ahead": ahead,
         "run": folder.name, "world": world, "shape": shape, "policy": policy,
         "to_target": float(travel[hit[0]]) if len(hit) else None,
         "stays": bool(len(hit) and np.all(g[hit[0]:] <= TARGET_MM)),
@@ -114,15 +150,17 @@ def main(folders: list[str]) -> None:
     rows = [row(Path(f)) for f in folders]
     print("| run | world | travel to G <= 0.5 mm (mm) | stays <= 0.5 | G at the end (mm) | "
           "travel (mm) | batch solve of the log: G (mm), status "
-          "| decision p99 (ms) | decisions |")
-    print("|---|---|---|---|---|---|---|---|---|")
+          "| decision p99 (ms) | decisions | every side touched at (mm) | object-frame path "
+          "ahead of the travel, at most (mm) |")
+    print("|---|---|---|---|---|---|---|---|---|---|---|")
     for r in rows:
         batch = "-" if r["batch_G"] is None else f"{r['batch_G']:.3f}"
         stop = " (stopped: no safe action)" if r["stopped"] else ""
+        touched = fmt(r["touched"], 1, "-" if r["shape"] == "ellipse" else "never")
         print(f"| {r['shape']}-{r['policy']} | {r['world']} | {fmt(r['to_target'])} | "
               f"{'yes' if r['stays'] else 'no'} | {fmt(r['G_last'], 3)} | "
               f"{r['travel']:.0f}{stop} | {batch}, {r['batch_status']} | {r['p99']:.0f} | "
-              f"{r['decisions']} |")
+              f"{r['decisions']} | {touched} | {r['ahead']:.1f} |")
     print()
     print("| shape | world | contour: travel to G <= 0.5 (mm) | info / contour | "
           "random / contour | touching every side, any policy: at least (mm) | that / "

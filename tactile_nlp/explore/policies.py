@@ -201,16 +201,36 @@ class InfoPolicy(MacroPolicy):
     # noise-free data the residuals (0.02 mm on the square) are the model's error, not a
     # sensor's; 0 predicts with the posterior's own noise (the check against its re-solve)
     contact_floor_mm: float = 0.1
+    receding: bool = True  # execute only follow_mm of a chosen follow (:meth:`executed`)
     name: str = "info"
     last_scores: list[tuple[float, Macro]] = field(default_factory=list)
     last_follow: Follow | None = None  # the action just handed out, if a follow
 
     def next_action(self, state: ExploreState) -> Action:
-        """As :meth:`MacroPolicy.next_action`; remembers a follow handed out, so that a
+        """As :meth:`MacroPolicy.next_action`, the planned macro cut to what is executed
+        before the next decision (:meth:`executed`); remembers a follow handed out, so that a
         follow back the other way is scored as what it is (see :meth:`ranked`)."""
-        a = super().next_action(state)
+        if self.queue and isinstance(self.queue[0], Follow) and not state.touching:
+            self.queue.clear()
+        if not self.queue:
+            self.queue = list(self.executed(self.plan(state)))
+        a = self.queue.pop(0)
         self.last_follow = a if isinstance(a, Follow) else None
         return a
+
+    def executed(self, macro: Macro) -> Macro:
+        """The part of a chosen macro run before the next decision: with ``receding``, its
+        follow is cut to ``follow_mm`` (after the stretch a follow back re-travels): the
+        longer follows are a lookahead that scores the way on to an unknown side, and
+        deciding again after each ``follow_mm`` steers by an estimate updated as often as
+        contour following's (receding horizon)."""
+        f = macro[-1]
+        if not self.receding or not isinstance(f, Follow):
+            return macro
+        back = self.last_follow
+        again = (back.length_mm if len(macro) == 1 and back is not None
+                 and back.sense == -f.sense else 0.0)
+        return (*macro[:-1], Follow(min(f.length_mm, again + self.follow_mm), f.sense))
 
     def candidates(self, state: ExploreState) -> list[tuple[float, Macro]]:
         """(score, macro) of every candidate, best first; score = gain / travel (1/mm)."""

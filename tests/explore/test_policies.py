@@ -182,3 +182,24 @@ def test_following_back_right_after_a_follow_pays_for_the_stretch_again():
                                                           for _, f in on)
     # on the symmetric square the same new contacts, but the longer travel: a lower score
     assert max(s for s, _ in back) < max(s for s, _ in on)
+
+
+def test_info_executes_only_follow_mm_of_a_longer_follow_it_chose():
+    """The longer follows are a lookahead: the policy decides again after follow_mm."""
+    st = state(std=0.01)
+    i = np.array([4, 5])  # the top badly known: following on far scores best
+    for j in (*i, *(N + i)):
+        st.shape_cov[j, j] = 20.0**2
+    policy = InfoPolicy()
+    planned = policy.plan(st)
+    a = InfoPolicy().next_action(st)
+    if isinstance(planned[-1], Follow) and len(planned) == 1:
+        assert planned[0].length_mm > policy.follow_mm  # the lookahead chose a long one
+        assert a == Follow(policy.follow_mm, planned[0].sense)
+    else:
+        assert isinstance(a, Approach) and policy.executed(planned)[-1].length_mm == \
+            policy.follow_mm
+    assert InfoPolicy(receding=False).executed(planned) == planned
+    policy.last_follow = Follow(policy.follow_mm, -1)  # a follow back re-travels, then on
+    assert policy.executed((Follow(policy.follow_mm + 4 * policy.follow_mm, 1),)) == (
+        Follow(2 * policy.follow_mm, 1),)
