@@ -1,0 +1,187 @@
+"""The terms' rows and Jacobian blocks item by item, as numbers, without the NLP's graph.
+
+A structure-exploiting solver (:mod:`tactile_nlp.estimate.structured_solver`) needs, per
+item of every term (a knot, an interval, the shape), the weighted rows and the dense
+Jacobian with respect to the item's own variables: the shape (directly, and through c
+when c is a function of the shape), its poses and the free global scalars. These are
+exactly the placed Jacobian functions of :mod:`tactile_nlp.nlp.assembly` (the SX functions
+the NLP's structured Jacobians come from), here ``map``ped over the items and called with
+numbers: the functions are small and independent of T, nothing is built in proportion to
+the knots but the argument arrays.
+
+What a solver gets (:class:`TermBlocks`): per term its role, its rows (items x rows) and
+its Jacobian (items x rows x local columns), and for each local column where it sits in
+x (items x local columns).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import casadi as ca
+import numpy as np
+
+from tactile_nlp.nlp.assembly import (
+    dense_jacobian_function,
+    group_terms,
+    placed_jacobian_function,
+)
+from tactile_nlp.nlp.functions import SX_OPTIONS
+from tactile_nlp.nlp.layout import Layout, ParamField, Structure, global_scalar
+from tactile_nlp.nlp.terms import TERMS, GlobalInput, PoseInput, ShapeInput, Term, parameter_fields
+from tactile_nlp.nlp.terms import weight_keys as _weight_keys
+
+
+@dataclass
+class TermBlocks:
+    """One term at one x: ``rows`` (n, m) weighted rows (cost) or constraint values,
+    ``jac`` (n, m, c) d rows / d local variables, ``cols`` (n, c) their indices in x."""
+
+    name: str
+    role: str  # "cost" | "constraint"
+    rows: np.ndarray
+    jac: np.ndarray
+    cols: np.ndarray
+
+
+@dataclass
+class _Group:
+    terms: list[tuple[Term, str]]
+    inputs: tuple
+    sources: tuple[str, ...]
+    items: np.ndarray
+    function: ca.Function  # mapped (or single) dense placed Jacobian
+    values: ca.Function  # mapped (or single) plain function (the rows only)
+    n_rows: list[int]  # rows per item of each term
+    n_local: int
+    cols: np.ndarray  # (items, local) x indices
+
+
+class ItemBlocks:
+    """Numeric evaluation of every active term, item by item (see the module docstring)."""
+
+    def __init__(self, structure: Structure, terms: tuple[Term, ...] = TERMS) -> None:
+        self.structure = structure
+        self.layout = Layout.for_structure(structure, parameter_fields(terms),
+                                           _weight_keys(terms))
+        self.groups = [self._group(g) for g in group_terms(structure, terms)]
+
+    def _source(self, inp: object) -> str:
+        if isinstance(inp, PoseInput):
+            return "pose"
+        if isinstance(inp, ShapeInput):
+            return "shape"
+        if isinstance(inp, GlobalInput):
+            return {"free": "free", "shape": "derived", "parameter": "fixed"}[
+                global_scalar(inp.name).source(self.structure)]
+        return "fixed"
+
+    def _group(self, group: object) -> _Group:
+        lay, s = self.layout, self.structure
+        t0 = group.first
+        sources = tuple(self._source(inp) for inp in t0.inputs)
+        wrt = tuple(i for i, src in enumerate(sources) if src != "fixed")
+        jac = t0.jacobian(s, wrt) if t0.jacobian is not None else None
+        free = [i for i, src in enumerate(sources) if src == "free"]
+        free_order = tuple(sorted(free, key=lambda i: lay.global_index(t0.inputs[i].name)))
+        outputs = tuple(t.output for t, _ in group.terms)
+        placed = placed_jacobian_function(group.function, jac, outputs, sources, free_order,
+                                          lay.n_points, t0.cse)
+        # one dense output: per term its rows, then its J_item^T column-major
+        args = [ca.SX.sym(placed.name_in(i), placed.sparsity_in(i))
+                for i in range(placed.n_in())]
+        res = placed.call(args)
+        dense = ca.vertcat(*[ca.vec(ca.densify(r)) for r in res])
+        f = ca.Function(f"{placed.name()}_items", args, [dense], SX_OPTIONS)
+        items = np.asarray(group.items, dtype=int)
+        plain = group.function
+        if t0.scope.per is not None:
+            f, plain = (g.map(len(items), "thread", s.threads) if (
+                s.threads > 1 and len(items) >= 2 * s.threads) else g.map(len(items))
+                for g in (f, plain))
+        n_rows = [placed.size1_out(2 * k) for k in range(len(group.terms))]
+        n_local = placed.size1_out(1)
+        cols = [np.broadcast_to(np.arange(2 * lay.n_points), (len(items), 2 * lay.n_points))
+                ] if ("shape" in sources or "derived" in sources) else []
+        for inp, src in zip(t0.inputs, sources):
+            if src == "pose":
+                knots = inp.knot(items)
+                cols.append(lay.pose_slice.start + 3 * knots[:, None] + np.arange(3)[None, :])
+        cols += [np.full((len(items), 1), lay.global_index(t0.inputs[i].name))
+                 for i in free_order]
+        cols = np.hstack(cols) if cols else np.zeros((len(items), 0), dtype=int)
+        if cols.shape[1] != n_local:
+            raise ValueError(f"term {t0.name}: {cols.shape[1]} local columns, the placed "
+                             f"Jacobian has {n_local}")
+        return _Group(list(group.terms), t0.inputs, sources, items, f, plain, n_rows, n_local,
+                      cols)
+
+    # --- numbers ---------------------------------------------------------------------
+
+    def _field(self, f: ParamField, p: np.ndarray, items: np.ndarray) -> np.ndarray:
+        v = p[self.layout.p_fields[f.name]]
+        rows, cols = f.entry_shape(self.structure)
+        if f.per is None:
+            return v.reshape(cols, rows).T
+        return v.reshape(f.count(self.structure), rows * cols).T[:, items]
+
+    def _scale_of(self, g: object, p: np.ndarray) -> float:
+        scale = getattr(g, "scale", None)
+        if scale is None or scale.name not in self.layout.p_fields:
+            return 1.0
+        return float(p[self.layout.p_fields[scale.name]][0])
+
+    def evaluate(self, x: np.ndarray, p: np.ndarray, jacobians: bool = True
+                 ) -> list[TermBlocks]:
+        """Every active term's rows and Jacobian blocks at x (see :class:`TermBlocks`);
+        ``jacobians=False``: the rows only, from the plain functions (``jac`` is then an
+        empty (n, m, 0) array)."""
+        lay = self.layout
+        x, p = np.asarray(x, float).ravel(), np.asarray(p, float).ravel()
+        shape = x[lay.shape_slice].reshape(2, lay.n_points).T
+        poses = x[lay.pose_slice].reshape(lay.n_knots, 3).T
+        w = p[lay.p_fields["weights"]]
+        sqrt_w = {k: float(np.sqrt(w[i])) for i, k in enumerate(lay.weight_keys)}
+        out: list[TermBlocks] = []
+        for g in self.groups:
+            args: list[np.ndarray | float] = []
+            grads: list[np.ndarray] = []
+            for inp, src in zip(g.inputs, g.sources):
+                if isinstance(inp, PoseInput):
+                    args.append(poses[:, inp.knot(g.items)])
+                elif isinstance(inp, ShapeInput):
+                    args.append(shape)
+                elif isinstance(inp, GlobalInput):
+                    gs = global_scalar(inp.name)
+                    if src == "free":
+                        args.append(float(x[lay.global_index(inp.name)]))
+                    elif src == "derived":
+                        fs = gs.of_shape(lay.n_points)
+                        sc = self._scale_of(gs, p)
+                        args.append(sc * float(fs(shape)))
+                        grads.append(sc * np.asarray(
+                            dense_jacobian_function(fs, (0,), (0,))(shape)[1]).ravel())
+                    else:
+                        args.append(self._field(gs.parameter, p, np.zeros(1, int)))
+                else:
+                    args.append(self._field(inp, p, g.items))
+            scales = [sqrt_w[t.weight.key] if role == "cost" and t.weight is not None else 1.0
+                      for t, role in g.terms]
+            n = len(g.items)
+            if not jacobians:
+                vals = g.values(*args)
+                vals = vals if isinstance(vals, (list, tuple)) else [vals]
+                for (t, role), sc, m in zip(g.terms, scales, g.n_rows):
+                    v = np.asarray(vals[t.output]).reshape(-1, order="F").reshape(n, m) * sc
+                    out.append(TermBlocks(t.name, role, v, np.zeros((n, m, 0)), g.cols))
+                continue
+            # mapped: (values, items) -> items x values (one column per item)
+            res = np.asarray(g.function(*args, *scales, *grads)).T
+            start = 0
+            for (t, role), m in zip(g.terms, g.n_rows):
+                rows = res[:, start:start + m]
+                start += m
+                jt = res[:, start:start + m * g.n_local].reshape(n, m, g.n_local)
+                start += m * g.n_local
+                out.append(TermBlocks(t.name, role, rows, jt, g.cols))
+        return out
