@@ -155,6 +155,7 @@ estimation:
   # (>= 1) caps the coarse solve: it only has to land near the right minimum.
   continuation: {enabled: true, max_knots: 400, max_points: 8, max_iter: 50}
   solver:
+    method: ipopt           # ipopt | structured (Gauss-Newton, KKT along the pose chain; docs/speed.md)
     max_iter: 500           # maximum IPOPT iterations, >= 1
     tol: 1.0e-8             # IPOPT convergence tolerance, > 0
     linear_solver: mumps    # mumps | spral | ma27 | ma57 | ma86 | ma97 (HSL: set ipopt.hsllib)

@@ -137,22 +137,38 @@ def _find(records: list[dict[str, Any]], **want: Any) -> dict[str, Any] | None:
 
 
 def ratio_lines(records: list[dict[str, Any]]) -> list[str]:
-    """The scale targets as ratios of rows of this run (IPOPT hard, N = 8)."""
-    hard = {c: _find(records, solver="ipopt", motion="hard", N=8, T=c, threads=1, stiff=1.0)
-            for c in (400, 10000, 100000)}
+    """The scale targets as ratios of rows of this run (hard motion, N = 8), for IPOPT and,
+    where the run has them, the structured solver; and the structured solver against IPOPT
+    at each T."""
     lines = []
-    for big, small, key in ((10000, 400, "10000/400"), (100000, 10000, "100000/10000")):
-        a, b = hard[big], hard[small]
+    rows = {}
+    for solver, name in (("ipopt", "IPOPT"), ("structured", "structured")):
+        hard = {c: _find(records, solver=solver, motion="hard", N=8, T=c, threads=1,
+                         stiff=1.0) for c in (400, 10000, 100000)}
+        rows[solver] = hard
+        for big, small, key in ((10000, 400, "10000/400"), (100000, 10000, "100000/10000")):
+            a, b = hard[big], hard[small]
+            if a and b:
+                ratio = a["build_solve_s"] / b["build_solve_s"]
+                lines.append(
+                    f"T={big:,} / T={small:,} build+solve ({name} hard, N = 8): "
+                    f"{a['build_solve_s']:.2f} / {b['build_solve_s']:.2f} s = **{ratio:.1f}x** "
+                    f"(target <= {TARGETS[key]:g}x: "
+                    f"{'met' if ratio <= TARGETS[key] else 'not met'})")
+        if hard[100000] and "maxrss_mb" in hard[100000]:
+            mb, cap = hard[100000]["maxrss_mb"], TARGETS["memory_mb"]
+            lines.append(f"T=100,000 peak memory ({name} hard): **{mb:,.0f} MB** (target < "
+                         f"{cap:,.0f} MB: {'met' if mb < cap else 'not met'})")
+    for t in (400, 10000, 100000):
+        a, b = rows["structured"][t], rows["ipopt"][t]
         if a and b:
-            ratio = a["build_solve_s"] / b["build_solve_s"]
             lines.append(
-                f"T={big:,} / T={small:,} build+solve (IPOPT hard, N = 8): "
-                f"{a['build_solve_s']:.2f} / {b['build_solve_s']:.2f} s = **{ratio:.1f}x** "
-                f"(target <= {TARGETS[key]:g}x: {'met' if ratio <= TARGETS[key] else 'not met'})")
-    if hard[100000] and "maxrss_mb" in hard[100000]:
-        mb, cap = hard[100000]["maxrss_mb"], TARGETS["memory_mb"]
-        lines.append(f"T=100,000 peak memory: **{mb:,.0f} MB** (target < {cap:,.0f} MB: "
-                     f"{'met' if mb < cap else 'not met'})")
+                f"T={t:,} structured against IPOPT (hard, N = 8): build+solve "
+                f"{a['build_solve_s']:.2f} / {b['build_solve_s']:.2f} s = "
+                f"**{a['build_solve_s'] / b['build_solve_s']:.2f}x**, G "
+                f"{_fmt_g(a.get('G_mm'))} / {_fmt_g(b.get('G_mm'))} mm, cost "
+                f"{a.get('cost', float('nan')):.6g} / {b.get('cost', float('nan')):.6g}")
+    hard = rows["ipopt"]
     sim = next((r for r in records if r["config"]["solver"] == "simulate"
                 and "simulate_s" in r), None)
     if sim and hard[400]:
@@ -163,6 +179,10 @@ def ratio_lines(records: list[dict[str, Any]]) -> list[str]:
             f"build+solve (target <= {TARGETS['simulate/400']:g}x: "
             f"{'met' if ratio <= TARGETS['simulate/400'] else 'not met'})")
     return lines
+
+
+def _fmt_g(v: float | None) -> str:
+    return "-" if v is None else f"{v:.4f}"
 
 
 def peer_summary(records: list[dict[str, Any]]) -> list[str]:
@@ -178,6 +198,8 @@ def peer_summary(records: list[dict[str, Any]]) -> list[str]:
                      threads=c.get("threads", 1), stiff=1.0)
         same = _find(records, solver="ipopt", motion="soft", T=c["T"], N=c["N"],
                      threads=c.get("threads", 1), stiff=c.get("stiff", 1.0))
+        structured = _find(records, solver="structured", motion="hard", T=c["T"], N=c["N"],
+                           threads=c.get("threads", 1), stiff=1.0)
         reach = r.get("time_to_G_s")
         if reach is not None:
             got = f"G <= {G_TARGET_MM} mm after {reach:.2f} s"
@@ -185,7 +207,7 @@ def peer_summary(records: list[dict[str, Any]]) -> list[str]:
             best = r.get("best_G")
             got = (f"never G <= {G_TARGET_MM} mm (best {best[1]:.4f} mm at {best[0]:.2f} s)"
                    if best else "no G trace")
-        for o in (hard, same):
+        for o in (hard, same, structured):
             if o is None:
                 continue
             both = o is hard and reach is not None and o.get("time_to_G_s") is not None
@@ -197,7 +219,8 @@ def peer_summary(records: list[dict[str, Any]]) -> list[str]:
                 f"{r['G_mm']:.4f} mm vs {o['label']}: "
                 + (f"G <= {G_TARGET_MM} mm after {o['time_to_G_s']:.2f} s, " if both else "")
                 + f"whole run {o['build_solve_s']:.2f} s, G {o['G_mm']:.4f} mm: "
-                f"IPOPT {mine / theirs:.1f}x faster ({what})")
+                f"{'structured' if o is structured else 'IPOPT'} {mine / theirs:.1f}x faster "
+                f"({what})")
     return lines
 
 

@@ -60,7 +60,9 @@ class Config:
     T: int  # nominal knot count (the log's rows / subsample)
     N: int  # control points
     motion: str  # hard | soft
-    solver: str = "ipopt"  # ipopt | trf | gtsam | ceres (peers: soft cost only) | simulate
+    # ipopt | structured (the pipeline with estimation.solver.method: structured) | trf |
+    # gtsam | ceres | symforce (peers: soft cost only) | simulate
+    solver: str = "ipopt"
     overrides: list[str] = field(default_factory=list)  # extra problem overrides
     threads: int = 1  # estimation.solver.threads
     stiff: float = 1.0  # the motion weights K and L multiplied by this (soft only)
@@ -188,9 +190,13 @@ def run_ipopt(problem_path: Path, cfg: Config, log: Any, truth: Any) -> dict[str
     """One IPOPT solve through the pipeline, as ``tactile-nlp solve`` does it."""
     from tactile_nlp.estimate.pipeline import estimate
 
-    problem = cfg.load(problem_path)
+    structured = cfg.solver == "structured"
+    problem = cfg.load(problem_path, ["estimation.solver.method=structured"] if structured
+                       else None)
     rss0 = _maxrss_mb()
-    trace = IterationTrace(truth, np.arange(0, len(log), cfg.subsample)) if truth else None
+    # the G trace rides on IPOPT's iteration callback: none for the structured solver
+    trace = (IterationTrace(truth, np.arange(0, len(log), cfg.subsample))
+             if truth and not structured else None)
     t0 = time.perf_counter()
     est = estimate(problem, log, truth, solver_factory=None if trace is None else trace.solver)
     total = time.perf_counter() - t0
@@ -228,6 +234,9 @@ def run_ipopt(problem_path: Path, cfg: Config, log: Any, truth: Any) -> dict[str
         "constraint_violation": s.constraint_violation,
         "rss_before_mb": rss0,
         "timing": {k[7:]: v for k, v in s.stats.items() if k.startswith("t_wall_")},
+        "structured": {k: v for k, v in s.stats.items() if k in (
+            "t_eval_s", "t_kkt_s", "jacobian_evaluations", "value_evaluations",
+            "structured_status")} or None,
         "time_to_G_s": None if trace is None else trace.time_to_G(
             build + est.total_solve_s - s.solve_s, G_TARGET_MM),
         "G_trace_s": paused,
@@ -307,7 +316,7 @@ def worker(cfg_json: str, log_pickle: Path, problem_path: Path) -> dict[str, Any
         return rec
     with open(log_pickle, "rb") as fh:
         log, truth = pickle.load(fh)
-    run = run_ipopt if cfg.solver == "ipopt" else run_peer
+    run = run_ipopt if cfg.solver in ("ipopt", "structured") else run_peer
     rec = run(problem_path, cfg, log, truth)
     rec["maxrss_mb"] = _maxrss_mb()
     return rec
@@ -355,16 +364,17 @@ def run_config(cfg: Config, log_pickle: Path, problem_path: Path, timeout: float
 
 
 def default_configs(ts: list[int], ns: list[int], motions: list[str],
-                    soft_max_t: int) -> list[Config]:
-    """T sweep at N = 8 and N sweep at the smallest T, for each motion model."""
+                    soft_max_t: int, solvers: tuple[str, ...] = ("ipopt",)) -> list[Config]:
+    """T sweep at N = 8 and N sweep at the smallest T, for each motion model and solver
+    (``ipopt``, ``structured``), the solvers alternating within each T."""
     cfgs: list[Config] = []
     for motion in motions:
         for t in ts:
             if motion == "soft" and t > soft_max_t:
                 continue
-            cfgs.append(Config(t, ns[0], motion))
+            cfgs += [Config(t, ns[0], motion, solver) for solver in solvers]
         for n in ns[1:]:
-            cfgs.append(Config(ts[0], n, motion))
+            cfgs += [Config(ts[0], n, motion, solver) for solver in solvers]
     return cfgs
 
 
@@ -428,7 +438,8 @@ def run(args: argparse.Namespace) -> int:
     ts = [int(v) for v in args.T.split(",")]
     ns = [int(v) for v in args.N.split(",")]
     motions = args.motion.split(",")
-    cfgs = default_configs(ts, ns, motions, args.soft_max_T)
+    solvers = tuple(getattr(args, "solver", "ipopt").split(","))
+    cfgs = default_configs(ts, ns, motions, args.soft_max_T, solvers)
     extra = [f"estimation.solver.ipopt.max_wall_time={args.max_wall}"]
     skipped: list[str] = []
     if args.peer:
@@ -462,7 +473,8 @@ def run(args: argparse.Namespace) -> int:
             print(f"simulated the {rows:,}-row log once in {sim_s[rows]:.1f} s (not counted)",
                   file=sys.stderr)
         for cfg in cfgs:
-            run_cfg = replace(cfg, overrides=extra if cfg.solver == "ipopt" else [])
+            run_cfg = replace(cfg, overrides=extra if cfg.solver in ("ipopt", "structured")
+                              else [])
             rec = run_config(run_cfg, pickles.get(cfg.rows, Path(tmp) / "none"), args.problem,
                              args.timeout, env=blas_env(args.blas_threads))
             rec["config"] = asdict(cfg)

@@ -13,6 +13,15 @@ from tactile_nlp.bench.runner import DEFAULT_PROBLEM, run, worker
 from tactile_nlp.commands.common import add_out_arg
 
 
+def _solver_list(text: str) -> str:
+    names = [v for v in text.split(",") if v]
+    bad = [v for v in names if v not in ("ipopt", "structured")]
+    if bad or not names:
+        raise argparse.ArgumentTypeError(
+            f"--solver: {', '.join(bad) or 'none given'}: choose from ipopt, structured")
+    return ",".join(names)
+
+
 def register(subparsers: Any) -> None:
     """Add ``bench`` to the CLI."""
     p = subparsers.add_parser(
@@ -73,6 +82,9 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
                    help="control points (first: the T sweep's)")
     p.add_argument("--motion", default="hard,soft", help="motion models")
     p.add_argument("--soft-max-T", type=int, default=10000, help="largest T for soft")
+    p.add_argument("--solver", default="ipopt", type=_solver_list,
+                   help="our solvers of the T and N sweeps (comma-separated, of ipopt, "
+                   "structured: estimation.solver.method), alternating at each T")
     p.add_argument("--peer", nargs="?", const=",".join(PEER_SOLVERS), default=None,
                    type=_peer_list,
                    help="also run these peers (comma-separated, of trf, gtsam, ceres, "

@@ -53,6 +53,7 @@ from tactile_nlp.estimate.stages import (  # noqa: F401 (public here: peers, ben
     blown_up,
     with_estimation,
 )
+from tactile_nlp.estimate.structured_solver import structured_solve
 from tactile_nlp.model.mechanics import limit_surface_c
 from tactile_nlp.nlp.formulation import (
     GlobalBounds,
@@ -522,6 +523,14 @@ def _run_solver(problem: Problem, prep: _Prepared, truth: Truth | None,
     """IPOPT from x0 (a supplied solver, else one built here, with a progress line every
     second or two when the command line shows progress)."""
     options = problem.estimation.solver
+    if options.method == "structured" and solver_factory is None:
+        out = structured_solve(prep.nlp, x0, p, lbx, ubx, options)
+        if out.success:
+            return out
+        fallback = solve(prep.nlp, x0, p, lbx, ubx, options)
+        fallback.stats["structured_status"] = out.status
+        fallback.solve_s += out.solve_s  # the failed attempt's time counts
+        return fallback
     solver = None if solver_factory is None else solver_factory(prep.nlp, options)
     if solver is None and solve_progress.wanted():
         solver = make_solver(prep.nlp, options,

@@ -37,7 +37,9 @@ from scipy.linalg import LinAlgError, lu_factor, lu_solve
 from scipy.linalg.lapack import dgbtrf, dgbtrs
 
 from tactile_nlp.base import interrupts
+from tactile_nlp.config.ipopt import ipopt_options
 from tactile_nlp.estimate.solver import SolveOutput
+from tactile_nlp.nlp.formulation import TactileNLP
 from tactile_nlp.nlp.item_blocks import ItemBlocks, TermBlocks
 
 CONVERGED = "Solve_Succeeded"  # a converged solve (IPOPT's words)
@@ -62,6 +64,26 @@ class StructuredOptions:
     acceptable_obj_change_tol: float = 1e-3
     acceptable_iter: int = 3
     acceptable_constr_viol_tol: float = 1e-6
+
+
+@dataclass
+class _BlockMap:
+    border_local: np.ndarray  # local columns that are border variables
+    border_pos: np.ndarray  # their border positions
+    triples: list[tuple[np.ndarray, np.ndarray]]  # (3 local columns, (n,) chain positions)
+    keep: np.ndarray | None  # (n, 1, c) 0 where the variable is held, else None
+    # per triple: (first position, stride) when the positions are evenly spaced, else None
+    strides: list[tuple[int, int] | None]
+
+
+def _stride(pos: np.ndarray) -> tuple[int, int] | None:
+    if len(pos) == 1:
+        return int(pos[0]), 1
+    d = np.diff(pos)
+    return (int(pos[0]), int(d[0])) if d[0] > 0 and np.all(d == d[0]) else None
+
+
+_AR3 = np.arange(3)
 
 
 class _Indexing:
@@ -94,6 +116,7 @@ class _Indexing:
         self.off = np.concatenate([[0], np.cumsum(3 + per_knot)[:-1]])  # pose k's position
         self.n_chain = int(3 * self.T + per_knot.sum())
         self.half_band = int(5 + per_knot.max()) if self.T > 1 else 2
+        self.pad = int(3 + per_knot.max())
         # constraint rows' positions: after their first knot's pose, in term/item order
         fill = np.zeros(self.T, dtype=int)
         self.chain_pos: dict[int, np.ndarray] = {}
@@ -115,6 +138,34 @@ class _Indexing:
         self.x_border = np.full(self.n_x, -1)
         self.x_border[:n_shape] = np.arange(n_shape)
         self.x_border[self.p1:] = n_shape + np.arange(self.n_glob)
+        self.maps = [self._block_map(b) for b in first]
+        primal = np.arange(self.n_x)
+        self.primal_chain = self.x_chain[primal[self.x_chain >= 0]]
+        self.primal_border = self.x_border[primal[self.x_border >= 0]]
+        self.fixed_chain = self.x_chain[np.flatnonzero(fixed & (self.x_chain >= 0))]
+        self.fixed_border = self.x_border[np.flatnonzero(fixed & (self.x_border >= 0))]
+
+    def _block_map(self, b: TermBlocks) -> _BlockMap:
+        """A term's local columns: the border ones (the same x for every item) and the pose
+        triples (their chain positions per item)."""
+        first = b.cols[0]
+        border_local = np.flatnonzero(self.x_border[first] >= 0)
+        if not np.all(b.cols[:, border_local] == first[border_local]):
+            raise NotStructured(f"term {b.name}: a border column differs between items")
+        pose_local = np.flatnonzero(self.x_chain[first] >= 0)
+        triples = []
+        for j in range(0, len(pose_local), 3):
+            c3 = pose_local[j:j + 3]
+            if len(c3) != 3 or np.any(np.diff(c3) != 1):
+                raise NotStructured(f"term {b.name}: a pose input is not three columns")
+            pos = self.x_chain[b.cols[:, c3[0]]]  # (n,) the pose's first chain position
+            if len(np.unique(pos)) != len(pos):
+                raise NotStructured(f"term {b.name}: two items read the same pose input")
+            triples.append((c3, pos))
+        mask = self.fixed[b.cols]
+        return _BlockMap(border_local, self.x_border[first[border_local]], triples,
+                         (~mask).astype(float)[:, None, :] if mask.any() else None,
+                         [_stride(pos) for _, pos in triples])
 
     def _knots(self, b: TermBlocks) -> np.ndarray | None:
         pose_cols = (b.cols >= self.p0) & (b.cols < self.p1)
@@ -132,16 +183,32 @@ class _System:
     def __init__(self, ix: _Indexing) -> None:
         self.ix = ix
         w = 2 * ix.half_band + 1
-        self.band = np.zeros((w, ix.n_chain))  # A[i, j] at band[h + i - j, j]
-        self.cb = np.zeros((ix.n_chain, ix.n_border))
+        n = ix.n_chain + ix.pad  # padded: strided views of the last item stay in bounds
+        self.band = np.zeros((w, n))  # A[i, j] at band[h + i - j, j]
+        self.cb = np.zeros((n, ix.n_border))
         self.bb = np.zeros((ix.n_border, ix.n_border))
-        self.rc = np.zeros(ix.n_chain)
+        self.rc = np.zeros(n)
         self.rb = np.zeros(ix.n_border)
 
     def add_chain(self, rows: np.ndarray, cols: np.ndarray, vals: np.ndarray) -> None:
         """A[rows, cols] += vals (arrays of one shape; no (row, col) pair twice)."""
         h = self.ix.half_band
         np.add.at(self.band, (h + rows.ravel() - cols.ravel(), cols.ravel()), vals.ravel())
+
+
+def _merged(blocks: list[TermBlocks]) -> list[TermBlocks]:
+    """Consecutive terms of one group (the same columns) and role as one block: one
+    assembly pass for D and G, one for K and L."""
+    out: list[TermBlocks] = []
+    for b in blocks:
+        last = out[-1] if out else None
+        if last is not None and last.cols is b.cols and last.role == b.role:
+            out[-1] = TermBlocks(f"{last.name}+{b.name}", b.role,
+                                 np.concatenate([last.rows, b.rows], axis=1),
+                                 np.concatenate([last.jac, b.jac], axis=1), b.cols)
+        else:
+            out.append(b)
+    return out
 
 
 def _cost_and_constraints(blocks: list[TermBlocks]) -> tuple[float, np.ndarray]:
@@ -151,69 +218,81 @@ def _cost_and_constraints(blocks: list[TermBlocks]) -> tuple[float, np.ndarray]:
 
 
 def _assemble(ix: _Indexing, blocks: list[TermBlocks], mu: float) -> tuple[_System, np.ndarray]:
-    """The damped KKT system at an iterate; also the cost gradient J^T r (n_x)."""
+    """The damped KKT system at an iterate; also the cost gradient J^T r (n_x).
+
+    Each statement adds one pose input's (or pair's) entries for all items at once: the
+    items of a term read distinct poses, so no two of its entries land on one place."""
     sysm = _System(ix)
-    grad = np.zeros(ix.n_x)
-    diag = np.zeros(ix.n_x)
-    for i, b in enumerate(blocks):
-        jac = np.where(ix.fixed[b.cols][:, None, :], 0.0, b.jac)
-        chain = ix.x_chain[b.cols]  # (n, c)
-        border = ix.x_border[b.cols]
-        is_c, is_b = chain >= 0, border >= 0
-        if b.role == "cost":
-            H = np.einsum("nmc,nmd->ncd", jac, jac)
-            g = np.einsum("nmc,nm->nc", jac, b.rows)
-            np.add.at(grad, b.cols, g)
-            np.add.at(diag, b.cols, np.einsum("ncc->nc", H))
-            cc = is_c[:, :, None] & is_c[:, None, :]
-            if cc.any():
-                ri = np.broadcast_to(chain[:, :, None], H.shape)[cc]
-                ci = np.broadcast_to(chain[:, None, :], H.shape)[cc]
-                sysm.add_chain(ri, ci, H[cc])
-            cbm = is_c[:, :, None] & is_b[:, None, :]
-            if cbm.any():
-                ri = np.broadcast_to(chain[:, :, None], H.shape)[cbm]
-                ci = np.broadcast_to(border[:, None, :], H.shape)[cbm]
-                np.add.at(sysm.cb, (ri, ci), H[cbm])
-            bbm = is_b[:, :, None] & is_b[:, None, :]
-            if bbm.any():
-                ri = np.broadcast_to(border[:, :, None], H.shape)[bbm]
-                ci = np.broadcast_to(border[:, None, :], H.shape)[bbm]
-                np.add.at(sysm.bb, (ri, ci), H[bbm])
-        else:
-            if i in ix.chain_pos:
-                pos = ix.chain_pos[i]  # (n, m)
-                sysm.rc[pos.ravel()] = -b.rows.ravel()
-                n, m, c = jac.shape
-                rows = np.broadcast_to(pos[:, :, None], jac.shape)
-                m_c = np.broadcast_to(is_c[:, None, :], jac.shape)
-                cols = np.broadcast_to(chain[:, None, :], jac.shape)
-                sysm.add_chain(rows[m_c], cols[m_c], jac[m_c])
-                sysm.add_chain(cols[m_c], rows[m_c], jac[m_c])
-                m_b = np.broadcast_to(is_b[:, None, :], jac.shape)
-                bcols = np.broadcast_to(border[:, None, :], jac.shape)
-                np.add.at(sysm.cb, (rows[m_b], bcols[m_b]), jac[m_b])
-            else:
-                pos = ix.n_border_x + ix.border_rows[i]
-                sysm.rb[pos.ravel()] = -b.rows.ravel()
-                if is_c.any():
-                    raise NotStructured(f"constraint {b.name}: border row reads a pose")
-                rows = np.broadcast_to(pos[:, :, None], jac.shape)
-                bcols = np.broadcast_to(border[:, None, :], jac.shape)
-                np.add.at(sysm.bb, (rows.ravel(), bcols.ravel()), jac.ravel())
-                np.add.at(sysm.bb, (bcols.ravel(), rows.ravel()), jac.ravel())
-    # damping (held variables: identity, zero step)
-    scale = max(float(diag.max()), 1.0)
-    d = mu * np.maximum(diag, 1e-8 * scale) + 1e-12 * scale
-    d[ix.fixed] = 1.0
-    xc = ix.x_chain >= 0
     h = ix.half_band
-    sysm.band[h, ix.x_chain[xc]] += d[xc]
-    xb = ix.x_border >= 0
-    sysm.bb[ix.x_border[xb], ix.x_border[xb]] += d[xb]
-    g = np.where(ix.fixed, 0.0, grad)
-    sysm.rc[ix.x_chain[xc]] = -g[xc]
-    sysm.rb[ix.x_border[xb]] = -g[xb]
+    band, cb, bb, rc, rb = sysm.band, sysm.cb, sysm.bb, sysm.rc, sysm.rb
+    for i, (b, bm) in enumerate(zip(blocks, ix.maps)):
+        jac = b.jac if bm.keep is None else b.jac * bm.keep
+        bl, bp = bm.border_local, bm.border_pos
+        if b.role == "cost":
+            H = np.matmul(jac.transpose(0, 2, 1), jac)  # (n, c, c)
+            g = np.einsum("nmc,nm->nc", jac, b.rows)
+            n = len(b.rows)
+            for (ca_, pa), sa in zip(bm.triples, bm.strides):
+                rows = pa[:, None] + _AR3[None, :]  # (n, 3)
+                hb = np.einsum("nmc,nmd->ncd", jac[:, :, ca_], jac[:, :, bl]) if len(bl) \
+                    else None
+                if sa is not None:  # evenly spaced: strided views, no index arrays
+                    s0, st = sa
+                    view = slice(s0, s0 + st * n)
+                    rc[view].reshape(n, st)[:, :3] -= g[:, ca_]
+                    if hb is not None:
+                        cb[view].reshape(n, st, -1)[:, :3, bp] += hb
+                else:
+                    rc[rows] -= g[:, ca_]
+                    if hb is not None:
+                        cb[rows[:, :, None], bp[None, None, :]] += hb
+                for (cb_, pb), sb in zip(bm.triples, bm.strides):
+                    hab = H[:, ca_][:, :, cb_]
+                    d = pa - pb
+                    if sb is not None and np.all(d == d[0]):
+                        s0, st = sb
+                        for a in range(3):
+                            for c_ in range(3):
+                                band[h + int(d[0]) + a - c_,
+                                     s0 + c_ : s0 + c_ + st * n : st] += hab[:, a, c_]
+                        continue
+                    cols = pb[:, None] + _AR3[None, :]
+                    r3, c3 = rows[:, :, None], cols[:, None, :]
+                    band[h + r3 - c3, np.broadcast_to(c3, (n, 3, 3))] += hab
+            if len(bl):
+                bb[np.ix_(bp, bp)] += H[:, bl][:, :, bl].sum(axis=0)
+                rb[bp] -= g[:, bl].sum(axis=0)
+        elif i in ix.chain_pos:
+            pos = ix.chain_pos[i]  # (n, m)
+            rc[pos] = -b.rows
+            for ca_, pa in bm.triples:
+                cols = (pa[:, None] + _AR3[None, :])[:, None, :]  # (n, 1, 3)
+                r = np.broadcast_to(pos[:, :, None], jac.shape[:2] + (3,))
+                c = np.broadcast_to(cols, r.shape)
+                v = jac[:, :, ca_]
+                band[h + r - c, c] += v
+                band[h + c - r, r] += v
+            if len(bl):
+                cb[pos[:, :, None], bp[None, None, :]] += jac[:, :, bl]
+        else:
+            pos = (ix.n_border_x + ix.border_rows[i]).ravel()
+            rb[pos] = -b.rows.ravel()
+            if bm.triples:
+                raise NotStructured(f"constraint {b.name}: a border row reads a pose")
+            v = jac[:, :, bl].reshape(-1, len(bl))
+            bb[np.ix_(pos, bp)] += v
+            bb[np.ix_(bp, pos)] += v.T
+    # the gradient, and the damping on the primal diagonal (held variables: identity)
+    grad = np.zeros(ix.n_x)
+    xc, xb = ix.x_chain >= 0, ix.x_border >= 0
+    grad[xc], grad[xb] = -rc[ix.x_chain[xc]], -rb[ix.x_border[xb]]
+    band[:, ix.n_chain:] = 0.0  # the padding
+    dc, db = band[h, ix.primal_chain], bb[ix.primal_border, ix.primal_border]
+    scale = max(float(dc.max(initial=0.0)), float(db.max(initial=0.0)), 1.0)
+    band[h, ix.primal_chain] += mu * np.maximum(dc, 1e-8 * scale) + 1e-12 * scale
+    bb[ix.primal_border, ix.primal_border] += mu * np.maximum(db, 1e-8 * scale) + 1e-12 * scale
+    band[h, ix.fixed_chain] = 1.0
+    bb[ix.fixed_border, ix.fixed_border] = 1.0
     return sysm, grad
 
 
@@ -224,14 +303,18 @@ class _Factored:
     def __init__(self, sysm: _System) -> None:
         ix = sysm.ix
         h = self.h = ix.half_band
-        ab = np.zeros((3 * h + 1, ix.n_chain))
-        ab[h:] = sysm.band
+        n = ix.n_chain
+        ab = np.zeros((3 * h + 1, n))
+        ab[h:] = sysm.band[:, :n]
         self.lu, self.piv, info = dgbtrf(ab, h, h, overwrite_ab=1)
         if info != 0:
             raise LinAlgError(f"the chain's band is singular (gbtrf info {info})")
-        self.cb = sysm.cb
-        self.xc = self._band_solve(sysm.cb)
-        self.s_lu = lu_factor(sysm.bb - sysm.cb.T @ self.xc, check_finite=False)
+        self.cb = sysm.cb[:n]
+        self.xc = self._band_solve(self.cb)
+        # einsum, not BLAS: these thin products are memory-bound, and a threaded BLAS on a
+        # shared machine made them 100x slower than the whole factorisation
+        self.s_lu = lu_factor(sysm.bb - np.einsum("ij,ik->jk", self.cb, self.xc),
+                              check_finite=False)
 
     def _band_solve(self, b: np.ndarray) -> np.ndarray:
         x, info = dgbtrs(self.lu, self.h, self.h, b, self.piv)
@@ -241,9 +324,9 @@ class _Factored:
 
     def solve(self, rc: np.ndarray, rb: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """(chain unknowns, border unknowns) for the right-hand side (rc, rb)."""
-        xr = self._band_solve(rc)
-        z = lu_solve(self.s_lu, rb - self.cb.T @ xr, check_finite=False)
-        return xr - self.xc @ z, z
+        xr = self._band_solve(rc[:self.cb.shape[0]])
+        z = lu_solve(self.s_lu, rb - np.einsum("ij,i->j", self.cb, xr), check_finite=False)
+        return xr - np.einsum("ij,j->i", self.xc, z), z
 
 
 def _unpack(ix: _Indexing, y: np.ndarray, z: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
@@ -268,9 +351,15 @@ def _max_step(x: np.ndarray, dx: np.ndarray, lbx: np.ndarray, ubx: np.ndarray,
     return max(alpha, 0.0)
 
 
+def _merit(F: float, c: np.ndarray, rho: float) -> float:
+    """The l1 merit (inf where not finite)."""
+    m = F + rho * float(np.abs(c).sum())
+    return m if np.isfinite(m) else np.inf
+
+
 def _constraint_rhs(ix: _Indexing, blocks: list[TermBlocks]) -> tuple[np.ndarray, np.ndarray]:
     """The right-hand side (0; -c) of a correction step for the constraint values c."""
-    rc, rb = np.zeros(ix.n_chain), np.zeros(ix.n_border)
+    rc, rb = np.zeros(ix.n_chain + ix.pad), np.zeros(ix.n_border)
     for i, b in enumerate(blocks):
         if b.role != "constraint":
             continue
@@ -296,7 +385,7 @@ def solve_structured(ib: ItemBlocks, x0: np.ndarray, p: np.ndarray, lbx: np.ndar
 
     def evaluate(xv: np.ndarray, jac: bool) -> list[TermBlocks]:
         te = time.perf_counter()
-        out = ib.evaluate(xv, p, jacobians=jac)
+        out = _merged(ib.evaluate(xv, p, jacobians=jac))
         clock["eval"] += time.perf_counter() - te
         evals[0 if jac else 1] += 1
         return out
@@ -323,7 +412,7 @@ def solve_structured(ib: ItemBlocks, x0: np.ndarray, p: np.ndarray, lbx: np.ndar
                 status = "KKT factorisation failed: a non-finite step"
                 break
             c_max = float(np.abs(c).max()) if c.size else 0.0
-            gd = float(grad @ dx)
+            gd = float(np.dot(grad, dx))
             if c_max <= opt.tol_c and -gd <= opt.tol * (1.0 + F):
                 status = CONVERGED
                 break
@@ -333,23 +422,29 @@ def solve_structured(ib: ItemBlocks, x0: np.ndarray, p: np.ndarray, lbx: np.ndar
             merit = F + rho * theta
             pred = max(-gd + rho * theta, 0.0)
             alpha = _max_step(x, dx, lbx, ubx, bounded)
-            accepted, xt = False, x
-            if alpha == 1.0 and c.size:  # the full step with a second-order correction
+            accepted, trial = False, None
+            if alpha == 1.0:
+                # the full step with a second-order correction of the constraints (their
+                # curvature, which the Gauss-Newton model leaves out), with its Jacobian
+                # (kept if accepted)
                 xt = x + dx
-                tk = time.perf_counter()
-                ct = evaluate(xt, False)
-                soc, _ = _unpack(ix, *fac.solve(*_constraint_rhs(ix, ct)))
-                clock["kkt"] += time.perf_counter() - tk
-                if np.all(np.isfinite(soc)) and _max_step(xt, soc, lbx, ubx, bounded) == 1.0:
-                    xt = xt + soc
-                    Ft, ctv = _cost_and_constraints(evaluate(xt, False))
-                    mt = Ft + rho * float(np.abs(ctv).sum())
-                    accepted = bool(np.isfinite(mt) and mt <= merit - 1e-4 * pred)
+                if c.size:
+                    ct = evaluate(xt, False)
+                    tk = time.perf_counter()
+                    soc, _ = _unpack(ix, *fac.solve(*_constraint_rhs(ix, ct)))
+                    clock["kkt"] += time.perf_counter() - tk
+                    if np.all(np.isfinite(soc)) and _max_step(xt, soc, lbx, ubx,
+                                                               bounded) == 1.0:
+                        xt = xt + soc
+                trial = evaluate(xt, True)
+                Ft, ctv = _cost_and_constraints(trial)
+                accepted = _merit(Ft, ctv, rho) <= merit - 1e-4 * pred
+                if not accepted:
+                    trial, alpha = None, 0.5
             while not accepted and alpha > 1e-10:
                 xt = x + alpha * dx
                 Ft, ctv = _cost_and_constraints(evaluate(xt, False))
-                mt = Ft + rho * float(np.abs(ctv).sum())
-                if np.isfinite(mt) and mt <= merit - 1e-4 * alpha * pred:
+                if _merit(Ft, ctv, rho) <= merit - 1e-4 * alpha * pred:
                     accepted = True
                     break
                 alpha *= 0.5
@@ -365,7 +460,7 @@ def solve_structured(ib: ItemBlocks, x0: np.ndarray, p: np.ndarray, lbx: np.ndar
                 continue
             F_old = F
             x = xt
-            blocks = evaluate(x, True)
+            blocks = trial if trial is not None else evaluate(x, True)
             F, c = _cost_and_constraints(blocks)
             mu = max(mu / 10.0, 1e-12) if alpha == 1.0 else min(mu * 10.0, 1e8)
             c_max = float(np.abs(c).max()) if c.size else 0.0
@@ -389,3 +484,31 @@ def solve_structured(ib: ItemBlocks, x0: np.ndarray, p: np.ndarray, lbx: np.ndar
                "value_evaluations": evals[1], "t_eval_s": clock["eval"],
                "t_kkt_s": clock["kkt"], "return_status": status,
                "half_band": ix.half_band, "border": ix.n_border})
+
+
+def structured_options(nlp: object, spec: object) -> StructuredOptions:
+    """The stopping rule of IPOPT's options for this NLP (``config.ipopt.ipopt_options``:
+    the stall stop, the user's ``estimation.solver.ipopt`` over it) and the iteration
+    limit."""
+    opts = ipopt_options(nlp, spec)
+    return StructuredOptions(
+        max_iter=int(opts["ipopt.max_iter"]),
+        acceptable_obj_change_tol=float(opts.get("ipopt.acceptable_obj_change_tol", 1e-3)),
+        acceptable_iter=int(opts.get("ipopt.acceptable_iter", 3)),
+        acceptable_constr_viol_tol=float(opts.get("ipopt.acceptable_constr_viol_tol", 1e-6)))
+
+
+def structured_solve(nlp: TactileNLP, x0: np.ndarray, p: np.ndarray, lbx: np.ndarray,
+                     ubx: np.ndarray, spec: object) -> SolveOutput:
+    """:func:`solve_structured` on a built NLP's structure and terms with the stopping rule
+    of ``spec`` (``estimation.solver``); an NLP without the chain structure comes back as
+    a failed solve whose status says why (the caller then runs IPOPT)."""
+    t0 = time.perf_counter()
+    try:
+        ib = ItemBlocks(nlp.structure, nlp.terms)
+        out = solve_structured(ib, x0, p, lbx, ubx, structured_options(nlp, spec))
+    except NotStructured as e:
+        return SolveOutput(np.asarray(x0, float), float("nan"), f"not structured: {e}", False,
+                           0, 0.0, 0.0, float("nan"), {"solver": "structured"})
+    out.solver_build_s = time.perf_counter() - t0 - out.solve_s
+    return out

@@ -17,6 +17,7 @@ x (items x local columns).
 from __future__ import annotations
 
 from dataclasses import dataclass
+from functools import cache
 
 import casadi as ca
 import numpy as np
@@ -57,6 +58,43 @@ class _Group:
     cols: np.ndarray  # (items, local) x indices
 
 
+@cache
+def _dense_items(placed: ca.Function) -> ca.Function:
+    """The placed Jacobian function with one dense output: per term its rows, then its
+    J_item^T column-major."""
+    args = [ca.SX.sym(placed.name_in(i), placed.sparsity_in(i)) for i in range(placed.n_in())]
+    dense = ca.vertcat(*[ca.vec(ca.densify(r)) for r in placed.call(args)])
+    return ca.Function(f"{placed.name()}_items", args, [dense], SX_OPTIONS)
+
+
+@cache
+def _mapped(f: ca.Function, n: int, shared: tuple[int, ...], threads: int) -> ca.Function:
+    """f over n items, the inputs ``shared`` given once for all (serial, or on threads)."""
+    if threads > 1:
+        return f.map(f"map{n}_{f.name()}", "thread", n, list(shared), [],
+                     {"max_num_threads": threads})
+    return f.map(f"map{n}_{f.name()}", "serial", n, list(shared), [])
+
+
+def _call(f: ca.Function, args: list[np.ndarray | float]) -> list[np.ndarray]:
+    """f on numbers through CasADi's buffer interface: no conversion to and from DM; each
+    output as a flat column-major array of its nonzeros."""
+    buf, trigger = f.buffer()
+    keep = []
+    for i, a in enumerate(args):
+        v = np.ascontiguousarray(np.asarray(a, dtype=float).ravel(order="F"))
+        if v.size != f.nnz_in(i):
+            raise ValueError(f"{f.name()}: input {f.name_in(i)} has {v.size} values, "
+                             f"expects {f.nnz_in(i)}")
+        keep.append(v)
+        buf.set_arg(i, memoryview(v))
+    outs = [np.empty(f.nnz_out(j)) for j in range(f.n_out())]
+    for j, o in enumerate(outs):
+        buf.set_res(j, memoryview(o))
+    trigger()
+    return outs
+
+
 class ItemBlocks:
     """Numeric evaluation of every active term, item by item (see the module docstring)."""
 
@@ -87,18 +125,20 @@ class ItemBlocks:
         outputs = tuple(t.output for t, _ in group.terms)
         placed = placed_jacobian_function(group.function, jac, outputs, sources, free_order,
                                           lay.n_points, t0.cse)
-        # one dense output: per term its rows, then its J_item^T column-major
-        args = [ca.SX.sym(placed.name_in(i), placed.sparsity_in(i))
-                for i in range(placed.n_in())]
-        res = placed.call(args)
-        dense = ca.vertcat(*[ca.vec(ca.densify(r)) for r in res])
-        f = ca.Function(f"{placed.name()}_items", args, [dense], SX_OPTIONS)
+        f = _dense_items(placed)
         items = np.asarray(group.items, dtype=int)
         plain = group.function
+        # per-item inputs are mapped, the rest (shape, globals, shared fields, the scales
+        # and d global / d shape that come after f's inputs) shared by all items
+        per_item = tuple(isinstance(inp, PoseInput) or (isinstance(inp, ParamField)
+                                                        and inp.per is not None)
+                         for inp in t0.inputs)
         if t0.scope.per is not None:
-            f, plain = (g.map(len(items), "thread", s.threads) if (
-                s.threads > 1 and len(items) >= 2 * s.threads) else g.map(len(items))
-                for g in (f, plain))
+            n, th = len(items), s.threads if len(items) >= 2 * s.threads else 1
+            f = _mapped(f, n, tuple(i for i in range(f.n_in())
+                                    if i >= len(per_item) or not per_item[i]), th)
+            plain = _mapped(plain, n, tuple(i for i in range(plain.n_in())
+                                            if not per_item[i]), th)
         n_rows = [placed.size1_out(2 * k) for k in range(len(group.terms))]
         n_local = placed.size1_out(1)
         cols = [np.broadcast_to(np.arange(2 * lay.n_points), (len(items), 2 * lay.n_points))
@@ -169,14 +209,13 @@ class ItemBlocks:
                       for t, role in g.terms]
             n = len(g.items)
             if not jacobians:
-                vals = g.values(*args)
-                vals = vals if isinstance(vals, (list, tuple)) else [vals]
+                vals = _call(g.values, args)
                 for (t, role), sc, m in zip(g.terms, scales, g.n_rows):
-                    v = np.asarray(vals[t.output]).reshape(-1, order="F").reshape(n, m) * sc
+                    v = vals[t.output].reshape(n, m) * sc
                     out.append(TermBlocks(t.name, role, v, np.zeros((n, m, 0)), g.cols))
                 continue
-            # mapped: (values, items) -> items x values (one column per item)
-            res = np.asarray(g.function(*args, *scales, *grads)).T
+            # mapped: (values, items) column-major -> items x values
+            res = _call(g.function, args + scales + grads)[0].reshape(n, -1)
             start = 0
             for (t, role), m in zip(g.terms, g.n_rows):
                 rows = res[:, start:start + m]
