@@ -78,9 +78,9 @@ class _BlockMap:
 
 def _stride(pos: np.ndarray) -> tuple[int, int] | None:
     if len(pos) == 1:
-        return int(pos[0]), 1
+        return int(pos[0]), 3
     d = np.diff(pos)
-    return (int(pos[0]), int(d[0])) if d[0] > 0 and np.all(d == d[0]) else None
+    return (int(pos[0]), int(d[0])) if d[0] >= 3 and np.all(d == d[0]) else None
 
 
 _AR3 = np.arange(3)

@@ -1,0 +1,142 @@
+"""The structured Gauss-Newton solver (``estimation.solver.method: structured``): its KKT
+solve against a dense one, its solution against IPOPT/MUMPS's on the square and on a log
+with a gap, and its fallback to IPOPT.
+
+Both solvers stop by the same rule (the cost's relative change below 1e-3 for three
+iterations with the constraints met: IPOPT's stall stop, config.ipopt). IPOPT stops there
+0.2-1.4 % above the lowest cost either finds, and cannot be run tighter on these NLPs
+(with 1e-5 instead of 1e-3 it ends at a higher cost after 62 and 424 iterations; with
+1e-8 it cycles across the contact kinks to its iteration limit): its cost is not defined
+to better than that. So "the same solution" is asserted as: the same poses and shape to
+a small fraction of the estimate's error, a cost no higher than IPOPT's (to the rule's
+1e-3), and IPOPT started from the structured solution finding nothing better than 1e-3.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from tactile_nlp.config.problem import load_problem
+from tactile_nlp.estimate import pipeline
+from tactile_nlp.estimate import structured_solver as ss
+from tactile_nlp.estimate.pipeline import estimate, load_data
+from tactile_nlp.estimate.solver import SolveOutput, solve
+from tactile_nlp.nlp.item_blocks import ItemBlocks
+
+NO_COVARIANCE = ["estimation.uncertainty.enabled=false"]
+GAP = ["data.simulate.gaps=[[1000,1150]]"]  # 150 steps (60 mm of probe travel) lost
+
+
+def _both(square_yaml, overrides):
+    problem = {m: load_problem(square_yaml, overrides + NO_COVARIANCE
+                               + [f"estimation.solver.method={m}"])
+               for m in ("ipopt", "structured")}
+    log, truth, _ = load_data(problem["ipopt"])
+    return {m: estimate(p, log, truth) for m, p in problem.items()}
+
+
+def _dense_kkt(sysm: ss._System) -> tuple[np.ndarray, np.ndarray]:
+    """The assembled system as one dense matrix and right-hand side."""
+    ix = sysm.ix
+    n, h = ix.n_chain, ix.half_band
+    A = np.zeros((n, n))
+    for d in range(-h, h + 1):  # band[h + i - j, j] = A[i, j]
+        j = np.arange(max(0, -d), min(n, n - d))
+        A[j + d, j] = sysm.band[h + d, j]
+    K = np.block([[A, sysm.cb[:n]], [sysm.cb[:n].T, sysm.bb]])
+    return K, np.concatenate([sysm.rc[:n], sysm.rb])
+
+
+@pytest.mark.parametrize("motion", ["hard", "soft"])
+def test_the_chain_and_border_factorisation_solves_the_kkt_system(square_yaml, short_overrides,
+                                                                   motion):
+    est = estimate(load_problem(square_yaml, short_overrides + NO_COVARIANCE + [
+        f"estimation.motion={motion}", "estimation.solver.max_iter=2"]), *load_data(
+        load_problem(square_yaml, short_overrides))[:2])
+    ib = ItemBlocks(est.nlp.structure, est.nlp.terms)
+    blocks = ss._merged(ib.evaluate(est.x0, est.p))
+    ix = ss._Indexing(ib, blocks, est.lbx == est.ubx)
+    sysm, _ = ss._assemble(ix, blocks, 1e-6)
+    K, rhs = _dense_kkt(sysm)
+    assert np.allclose(K, K.T, rtol=0, atol=1e-9 * np.abs(K).max())  # assembled symmetric
+    y, z = ss._Factored(sysm).solve(sysm.rc, sysm.rb)
+    ref = np.linalg.solve(K, rhs)
+    assert np.abs(np.concatenate([y, z]) - ref).max() <= 1e-8 * max(1.0, np.abs(ref).max())
+
+
+@pytest.mark.parametrize("extra", [[], GAP], ids=["square", "gap"])
+def test_structured_reaches_ipopts_solution(square_yaml, short_overrides, extra):
+    runs = _both(square_yaml, short_overrides + extra)
+    ip, st = runs["ipopt"], runs["structured"]
+    assert st.solve.success and st.solve.stats.get("solver") == "structured"
+    assert "structured_status" not in st.solve.stats  # no fallback to IPOPT
+    if extra:
+        assert st.data.cut_intervals  # the gap cuts the chain
+    # the same point, to the stopping rule's tolerance (1e-3 relative in the cost)
+    assert st.solve.f <= ip.solve.f * (1 + 1e-3)
+    assert st.solve.constraint_violation <= 1e-6
+    assert np.abs(st.poses[:, :2] - ip.poses[:, :2]).max() <= 0.05  # mm
+    assert np.abs(st.poses[:, 2] - ip.poses[:, 2]).max() <= 1e-3  # rad
+    assert np.abs(st.shape - ip.shape).max() <= 0.1  # mm
+    assert abs(st.metrics["G_mm"] - ip.metrics["G_mm"]) <= 0.005
+    # IPOPT from the structured solution finds no point better than the tolerance
+    again = solve(st.nlp, st.solve.x, st.p, st.lbx, st.ubx)
+    assert again.f >= st.solve.f * (1 - 1e-3)
+
+
+def test_an_nlp_without_the_chain_structure_is_refused(square_yaml, short_overrides):
+    est = estimate(load_problem(square_yaml, short_overrides + NO_COVARIANCE + [
+        "estimation.solver.max_iter=1"]), *load_data(load_problem(square_yaml,
+                                                                  short_overrides))[:2])
+    ib = ItemBlocks(est.nlp.structure, est.nlp.terms)
+    blocks = ib.evaluate(est.x0, est.p)
+    b = blocks[0]  # D reads knot k: make one item read knot k + 2 as well
+    b.cols = b.cols.copy()
+    b.cols[1, -3:] = b.cols[3, -3:]
+    with pytest.raises(ss.NotStructured):
+        ss._Indexing(ib, [b] + blocks[1:], est.lbx == est.ubx)
+
+
+def test_a_failed_structured_solve_falls_back_to_ipopt(square_yaml, short_overrides,
+                                                       monkeypatch):
+    problem = load_problem(square_yaml, short_overrides + NO_COVARIANCE
+                           + ["estimation.solver.method=structured"])
+    log, truth, _ = load_data(problem)
+
+    def failing(nlp, x0, p, lbx, ubx, spec):
+        return SolveOutput(np.asarray(x0), np.nan, "line search failed (test)", False, 7,
+                           0.0, 0.5, np.nan, {"solver": "structured"})
+
+    monkeypatch.setattr(pipeline, "structured_solve", failing)
+    est = estimate(problem, log, truth)
+    assert est.solve.success  # IPOPT's
+    assert est.solve.stats["structured_status"] == "line search failed (test)"
+    assert "solver" not in est.solve.stats  # IPOPT's own stats
+
+
+def test_structured_and_ipopt_both_failing_is_no_success(square_yaml, short_overrides,
+                                                        monkeypatch):
+    """A solve neither can finish ends as IPOPT's failure (exit 3 on the command line)."""
+    problem = load_problem(square_yaml, short_overrides + NO_COVARIANCE + [
+        "estimation.solver.method=structured", "estimation.solver.max_iter=2"])
+    log, truth, _ = load_data(problem)
+    est = estimate(problem, log, truth)
+    assert not est.solve.success
+    assert est.solve.stats["structured_status"] == "Maximum_Iterations_Exceeded"
+
+
+def test_a_bounded_variable_at_its_bound_is_no_success(square_yaml, short_overrides):
+    """An estimated c held at its bound by the step rule is reported, not trusted."""
+    problem = load_problem(square_yaml, short_overrides + NO_COVARIANCE + [
+        "estimation.limit_surface=free", "estimation.solver.max_iter=1"])
+    log, truth, _ = load_data(problem)
+    est = estimate(problem, log, truth)
+    i = est.nlp.layout.global_index("c")
+    lbx, ubx = est.lbx.copy(), est.ubx.copy()
+    x0 = est.solve.x.copy()
+    ubx[i] = lbx[i] + 1e-3 * (ubx[i] - lbx[i])  # a box the solution cannot be inside
+    x0[i] = lbx[i]
+    ib = ItemBlocks(est.nlp.structure, est.nlp.terms)
+    out = ss.solve_structured(ib, x0, est.p, lbx, ubx, ss.StructuredOptions(max_iter=30))
+    assert not out.success
