@@ -229,7 +229,7 @@ def _assemble(ix: _Indexing, blocks: list[TermBlocks], mu: float) -> tuple[_Syst
         jac = b.jac if bm.keep is None else b.jac * bm.keep
         bl, bp = bm.border_local, bm.border_pos
         if b.role == "cost":
-            H = np.matmul(jac.transpose(0, 2, 1), jac)  # (n, c, c)
+            # only the blocks the system needs: pose-pose pairs, pose-border, border-border
             g = np.einsum("nmc,nm->nc", jac, b.rows)
             n = len(b.rows)
             for (ca_, pa), sa in zip(bm.triples, bm.strides):
@@ -247,7 +247,7 @@ def _assemble(ix: _Indexing, blocks: list[TermBlocks], mu: float) -> tuple[_Syst
                     if hb is not None:
                         cb[rows[:, :, None], bp[None, None, :]] += hb
                 for (cb_, pb), sb in zip(bm.triples, bm.strides):
-                    hab = H[:, ca_][:, :, cb_]
+                    hab = np.einsum("nmc,nmd->ncd", jac[:, :, ca_], jac[:, :, cb_])
                     d = pa - pb
                     if sb is not None and np.all(d == d[0]):
                         s0, st = sb
@@ -260,7 +260,8 @@ def _assemble(ix: _Indexing, blocks: list[TermBlocks], mu: float) -> tuple[_Syst
                     r3, c3 = rows[:, :, None], cols[:, None, :]
                     band[h + r3 - c3, np.broadcast_to(c3, (n, 3, 3))] += hab
             if len(bl):
-                bb[np.ix_(bp, bp)] += H[:, bl][:, :, bl].sum(axis=0)
+                jb = jac[:, :, bl].reshape(-1, len(bl))
+                bb[np.ix_(bp, bp)] += _tdot(jb, jb)
                 rb[bp] -= g[:, bl].sum(axis=0)
         elif i in ix.chain_pos:
             pos = ix.chain_pos[i]  # (n, m)
@@ -296,6 +297,17 @@ def _assemble(ix: _Indexing, blocks: list[TermBlocks], mu: float) -> tuple[_Syst
     return sysm, grad
 
 
+_BLAS_FROM = 200_000  # entries: below, numpy's own loops (a threaded BLAS on a shared
+# machine spent 100x the whole factorisation on a 2,400 x 18 product); above, BLAS
+
+
+def _tdot(a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    """a^T b of a tall a."""
+    if a.size > _BLAS_FROM:
+        return a.T @ b
+    return np.einsum("ij,i...->j...", a, b)
+
+
 class _Factored:
     """The assembled system factorised: the band (LAPACK gbtrf), its solves with the
     border columns, the border's Schur complement (dense LU); solves any right-hand side."""
@@ -313,7 +325,7 @@ class _Factored:
         self.xc = self._band_solve(self.cb)
         # einsum, not BLAS: these thin products are memory-bound, and a threaded BLAS on a
         # shared machine made them 100x slower than the whole factorisation
-        self.s_lu = lu_factor(sysm.bb - np.einsum("ij,ik->jk", self.cb, self.xc),
+        self.s_lu = lu_factor(sysm.bb - _tdot(self.cb, self.xc),
                               check_finite=False)
 
     def _band_solve(self, b: np.ndarray) -> np.ndarray:
@@ -325,8 +337,9 @@ class _Factored:
     def solve(self, rc: np.ndarray, rb: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """(chain unknowns, border unknowns) for the right-hand side (rc, rb)."""
         xr = self._band_solve(rc[:self.cb.shape[0]])
-        z = lu_solve(self.s_lu, rb - np.einsum("ij,i->j", self.cb, xr), check_finite=False)
-        return xr - np.einsum("ij,j->i", self.xc, z), z
+        z = lu_solve(self.s_lu, rb - _tdot(self.cb, xr), check_finite=False)
+        return xr - (self.xc @ z if len(z) * len(xr) > _BLAS_FROM else
+                     np.einsum("ij,j->i", self.xc, z)), z
 
 
 def _unpack(ix: _Indexing, y: np.ndarray, z: np.ndarray) -> tuple[np.ndarray, np.ndarray]:

@@ -93,3 +93,33 @@ def test_generated_linearization_is_the_casadi_one(model: FactorModel) -> None:
         if k == 2:  # SymForce fills the Hessian's lower triangle only
             g, r = np.tril(g), np.tril(r)
         np.testing.assert_allclose(g, r, rtol=1e-9, atol=1e-9 * max(1.0, np.abs(r).max()))
+
+
+_TINY_OPTIMIZE = """
+import numpy as np
+from symforce.opt.numeric_factor import NumericFactor
+from symforce.opt.optimizer import Optimizer
+from symforce.values import Values
+{silence}
+def lin(x):
+    r, J = np.array([x - 2.0]), np.array([[1.0]])
+    return r, J, J.T @ J, J.T @ r
+f = NumericFactor(keys=["x"], optimized_keys=["x"], linearization_function=lin)
+print("x =", Optimizer(factors=[f], optimized_keys=["x"]).optimize(Values(x=0.0))
+      .optimized_values["x"])
+"""
+
+
+@pytest.mark.parametrize("silenced", [False, True])
+def test_symforces_timer_table_is_kept_off_stdout(silenced: bool) -> None:
+    """SymForce prints its timer table when the process ends; the peer silences it (the
+    unsilenced run shows that the table would be there)."""
+    import subprocess
+    import sys
+
+    silence = ("from tactile_nlp.bench.peers.symforce_lm import _silence_timing_table_at_exit\n"
+               "_silence_timing_table_at_exit()") if silenced else ""
+    out = subprocess.run([sys.executable, "-c", _TINY_OPTIMIZE.format(silence=silence)],
+                         capture_output=True, text=True, timeout=120, check=True).stdout
+    assert "x = 2.0" in out
+    assert ("TicToc" in out) is not silenced

@@ -40,6 +40,34 @@ from tactile_nlp.bench.peers.base import (
 )
 from tactile_nlp.bench.peers.factors import FactorModel
 
+_SILENCED = False
+
+
+def _silence_timing_table_at_exit() -> None:
+    """SymForce's C++ library prints its timer table ("SymForce TicToc Results") to stdout
+    when its static objects are destroyed, after the interpreter has finished; no log level
+    or option turns it off. An exit handler (run before that) points the process's stdout
+    at /dev/null once Python's own output is flushed, so the table does not end up in a
+    benchmark's or the test suite's output."""
+    global _SILENCED
+    if _SILENCED:
+        return
+    import atexit
+    import os
+    import sys
+
+    def quiet() -> None:
+        try:
+            sys.stdout.flush()
+        except (OSError, ValueError):
+            pass
+        null = os.open(os.devnull, os.O_WRONLY)
+        os.dup2(null, 1)
+        os.close(null)
+
+    atexit.register(quiet)
+    _SILENCED = True
+
 
 class SymforceLevenbergMarquardt(StagedPeer):
     """The peer: ``symforce.opt.optimizer.Optimizer`` on generated factors."""
@@ -58,6 +86,8 @@ class SymforceLevenbergMarquardt(StagedPeer):
         from symforce.opt.numeric_factor import NumericFactor
         from symforce.opt.optimizer import Optimizer
         from symforce.values import Values
+
+        _silence_timing_table_at_exit()
 
         s = stage_setup(problem, log, truth, warm)
         t1 = time.perf_counter()
