@@ -218,3 +218,28 @@ def test_race_lines_name_the_fastest_peer() -> None:
         in lines[0]
     assert "(gtsam T=10000) after 4.00 s: IPOPT **2.00x** faster (target >= 3x: not met)" \
         in lines[1]
+
+
+def test_structured_rows_alternate_with_ipopts_and_are_compared() -> None:
+    from tactile_nlp.bench.report import ratio_lines
+    from tactile_nlp.commands.bench import _solver_list
+
+    cfgs = default_configs([400, 10000], [8], ["hard"], 400, ("ipopt", "structured"))
+    assert [c.label for c in cfgs] == ["ipopt hard T=400 N=8", "structured hard T=400 N=8",
+                                       "ipopt hard T=10000 N=8",
+                                       "structured hard T=10000 N=8"]
+
+    def row(solver, t, s):
+        return {"config": Config(t, 8, "hard", solver).__dict__, "label": solver,
+                "knots": t, "build_solve_s": s, "G_mm": 0.04, "cost": 7.5}
+
+    lines = ratio_lines([row("ipopt", 400, 1.0), row("ipopt", 10000, 6.0),
+                         row("structured", 400, 2.0), row("structured", 10000, 4.0)])
+    assert any("(structured hard, N = 8): 4.00 / 2.00 s = **2.0x** (target <= 2x: met)" in x
+               for x in lines)
+    assert any("T=10,000 structured against IPOPT" in x and "**0.67x**" in x for x in lines)
+    import argparse
+
+    assert _solver_list("ipopt,structured") == "ipopt,structured"
+    with pytest.raises(argparse.ArgumentTypeError):
+        _solver_list("mumps")
