@@ -181,6 +181,27 @@ def ratio_lines(records: list[dict[str, Any]]) -> list[str]:
     return lines
 
 
+def structured_table(records: list[dict[str, Any]]) -> str:
+    """Where the structured solver's time goes in its last stage: the evaluations of the
+    terms (with Jacobians, and values only for the line search and the second-order
+    correction) and the KKT work (assembly, band factorisation, border)."""
+    lines = ["Structured solver, last stage (`eval`: the terms' evaluations, `KKT`: assembly, "
+             "band factorisation and border; s):", "",
+             "| case | iterations | Jacobian evaluations | value evaluations | eval s | KKT s "
+             "| solve s | fell back to IPOPT |", "|---|---:|---:|---:|---:|---:|---:|---|"]
+    for r in records:
+        st = r.get("structured")
+        if r["config"]["solver"] != "structured" or not st:
+            continue
+        lines.append(
+            f"| {r['label']} | {r.get('last_stage_iterations', '-')} | "
+            f"{st.get('jacobian_evaluations', '-')} | {st.get('value_evaluations', '-')} | "
+            f"{_fmt(st.get('t_eval_s'), '.2f')} | {_fmt(st.get('t_kkt_s'), '.2f')} | "
+            f"{_fmt(r.get('last_stage_solve_s'), '.2f')} | "
+            f"{st.get('structured_status') or 'no'} |")
+    return "\n".join(lines)
+
+
 def _fmt_g(v: float | None) -> str:
     return "-" if v is None else f"{v:.4f}"
 
@@ -293,5 +314,6 @@ def write_markdown(path: Path, payload: dict[str, Any]) -> None:
     body += [f"- {line}" for line in payload.get("skipped", [])]
     body += [f"- {line}" for line in payload["peer"]]
     body += [f"- {line}" for line in race_lines(recs)]
-    body += ["", profile_table(recs), "", limit_table(recs), "", marker]
+    body += ["", profile_table(recs), "", structured_table(recs), "", limit_table(recs), "",
+             marker]
     write_text_atomic(path, "\n".join(body) + (notes if notes else "\n"))
