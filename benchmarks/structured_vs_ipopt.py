@@ -28,39 +28,48 @@ def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--problem", default="problems/square.yaml")
     ap.add_argument("--out", type=Path, default=None)
+    ap.add_argument("--engine", nargs="*", default=[],
+                    help="also these problem files as they are (e.g. the physics-engine logs), "
+                    "the default stall rule only")
     args = ap.parse_args()
     lines = ["# The structured solver against IPOPT/MUMPS (the same NLP)", "",
              "Command: `python benchmarks/structured_vs_ipopt.py"
-             + (f" --out {args.out}`" if args.out else "`"), "",
+             + (f" --out {args.out}" if args.out else "")
+             + (" --engine " + " ".join(args.engine) if args.engine else "") + "`", "",
              "The short square (2,500 steps of 0.4 mm, T = 250, hard motion), noiseless; "
              "stall rule: the relative change of the cost below which 3 iterations stop the "
              "solve (both solvers). CPU s: the whole estimate (one process, one after the "
-             "other). Differences: structured minus IPOPT.", "",
+             "other). Differences: structured minus IPOPT. Rows named by a problem file: "
+             "that problem as it is (its own log, physics estimated where it says so).", "",
              "| case | stall rule | solver | status | iterations | cost | G mm | CPU s "
              "| max pose diff mm | max shape diff mm | cost diff % |",
              "|---|---|---|---|---:|---:|---:|---:|---:|---:|---:|"]
-    for case, extra in CASES.items():
-        for rule, more in RULES.items():
-            runs = {}
-            for method in ("ipopt", "structured"):
-                problem = load_problem(args.problem, SHORT + extra + more
-                                       + [f"estimation.solver.method={method}"])
-                log, truth, _ = load_data(problem)
-                c0 = time.process_time()
-                runs[method] = (estimate(problem, log, truth), time.process_time() - c0)
-            ip = runs["ipopt"][0]
-            for method, (e, cpu) in runs.items():
-                diff = ["-", "-", "-"]
-                if method == "structured":
-                    diff = [f"{np.abs(e.poses[:, :2] - ip.poses[:, :2]).max():.4f}",
-                            f"{np.abs(e.shape - ip.shape).max():.4f}",
-                            f"{100 * (e.solve.f - ip.solve.f) / ip.solve.f:+.2f}"]
-                fell = e.solve.stats.get("structured_status")
-                status = e.solve.status + (f" (IPOPT after: {fell})" if fell else "")
-                lines.append(f"| {case} | {rule} | {method} | {status} | {e.total_iterations} "
-                             f"| {e.solve.f:.5f} | {e.metrics['G_mm']:.4f} | {cpu:.2f} | "
-                             + " | ".join(diff) + " |")
-                print(lines[-1], flush=True)
+    cases = [(args.problem, case, SHORT + extra, rule, more) for case, extra in CASES.items()
+             for rule, more in RULES.items()]
+    cases += [(path, path, ["estimation.uncertainty.enabled=false"], "1e-3 (default)", [])
+              for path in args.engine]
+    for path, case, extra, rule, more in cases:
+        runs = {}
+        for method in ("ipopt", "structured"):
+            problem = load_problem(path, extra + more
+                                   + [f"estimation.solver.method={method}"])
+            log, truth, _ = load_data(problem)
+            c0 = time.process_time()
+            runs[method] = (estimate(problem, log, truth), time.process_time() - c0)
+        ip = runs["ipopt"][0]
+        for method, (e, cpu) in runs.items():
+            diff = ["-", "-", "-"]
+            if method == "structured":
+                diff = [f"{np.abs(e.poses[:, :2] - ip.poses[:, :2]).max():.4f}",
+                        f"{np.abs(e.shape - ip.shape).max():.4f}",
+                        f"{100 * (e.solve.f - ip.solve.f) / ip.solve.f:+.2f}"]
+            fell = e.solve.stats.get("structured_status")
+            status = e.solve.status + (f" (IPOPT after: {fell})" if fell else "")
+            lines.append(f"| {case} | {rule} | {method} | {status} | {e.total_iterations} "
+                         f"| {e.solve.f:.5f} | {e.metrics.get('G_mm', float('nan')):.4f} "
+                         f"| {cpu:.2f} | "
+                         + " | ".join(diff) + " |")
+            print(lines[-1], flush=True)
     text = "\n".join(lines) + "\n"
     if args.out:
         write_text_atomic(args.out, text)
