@@ -28,7 +28,6 @@ to IPOPT.
 
 from __future__ import annotations
 
-import os
 import time
 from dataclasses import dataclass
 
@@ -44,7 +43,6 @@ from tactile_nlp.nlp.item_blocks import ItemBlocks, TermBlocks
 
 CONVERGED = "Solve_Succeeded"  # a converged solve (IPOPT's words)
 ACCEPTABLE = "Solved_To_Acceptable_Level"  # stopped where the cost stalled (IPOPT's rule)
-_DEBUG = bool(os.environ.get("TACTILE_NLP_STRUCTURED_DEBUG"))
 
 
 class NotStructured(ValueError):
@@ -462,9 +460,6 @@ def solve_structured(ib: ItemBlocks, x0: np.ndarray, p: np.ndarray, lbx: np.ndar
                     break
                 alpha *= 0.5
             it += 1
-            if _DEBUG:
-                print(f"it {it} F {F:.10g} c {c_max:.2e} -gd {-gd:.3e} alpha {alpha:.3g} "
-                      f"mu {mu:.1e} rho {rho:.3g} ok {accepted}")
             if not accepted:
                 if mu >= 1e8:
                     status = "line search failed (no decrease of the merit)"
