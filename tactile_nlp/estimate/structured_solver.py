@@ -1,0 +1,522 @@
+"""A Gauss-Newton SQP that factorises the KKT system along the pose chain, with the shape
+and the global scalars as a border (``estimation.solver.method: structured``).
+
+The NLP is min 1/2 |r(x)|^2 s.t. c(x) = 0 (the same cost and constraints IPOPT solves:
+IPOPT's f is |r|^2). Every term's item reads at most two consecutive knots, the shape and
+the free globals (:mod:`tactile_nlp.nlp.item_blocks` gives the rows and the dense item
+Jacobians as numbers). One iteration:
+
+1. one evaluation of every item's rows and Jacobian at x;
+2. the Gauss-Newton KKT system [J^T J + D, Jc^T; Jc, 0] [dx; lambda] = -[J^T r; c], D a
+   Levenberg-Marquardt damping (mu diag(J^T J), mu adapted), its unknowns ordered knot by
+   knot (pose k, then the multipliers of the constraints whose first knot is k: a band of
+   half-width 5 + rows) and the border last (2N shape values, the free globals, the
+   multipliers of the shape-only constraints, e.g. the centroid gauge);
+3. the band is factorised once (LAPACK gbsv) for the border columns and the right-hand
+   side together; the border's Schur complement (about 20 x 20) is solved densely and the
+   poses are recovered by back substitution: O(T) work and memory, no general sparse
+   factorisation and no copy of a KKT matrix;
+4. a backtracking line search on the l1 merit 1/2 |r|^2 + rho |c|_1.
+
+It stops when the constraints hold to ``tol_c`` and the step's predicted decrease is
+below ``tol`` relative to the cost (the point is then a KKT point of the NLP: the same
+point IPOPT converges to, to the tolerances). Variables with lbx = ubx are held; a bounded
+free global that ends at its bound is reported as a failure (this solver keeps the bound
+by shortening the step, it does not estimate a bound multiplier): the caller falls back
+to IPOPT.
+"""
+
+from __future__ import annotations
+
+import time
+from dataclasses import dataclass
+
+import numpy as np
+from scipy.linalg import LinAlgError, lu_factor, lu_solve
+from scipy.linalg.lapack import dgbtrf, dgbtrs
+
+from tactile_nlp.base import interrupts
+from tactile_nlp.config.ipopt import ipopt_options
+from tactile_nlp.estimate.solver import SolveOutput
+from tactile_nlp.nlp.formulation import TactileNLP
+from tactile_nlp.nlp.item_blocks import ItemBlocks, TermBlocks
+
+CONVERGED = "Solve_Succeeded"  # a converged solve (IPOPT's words)
+ACCEPTABLE = "Solved_To_Acceptable_Level"  # stopped where the cost stalled (IPOPT's rule)
+
+
+class NotStructured(ValueError):
+    """The NLP does not have the chain-plus-border structure this solver needs."""
+
+
+@dataclass
+class StructuredOptions:
+    """Stopping rule and damping of :func:`solve_structured`."""
+
+    max_iter: int = 100
+    tol: float = 1e-10  # predicted decrease / (1 + cost) at the stop
+    tol_c: float = 1e-8  # max |c| at the stop
+    mu0: float = 1e-6  # initial Levenberg-Marquardt damping (relative to diag J^T J)
+    # IPOPT's stall stop (config.ipopt.STALL_TERMINATION): the cost's relative change
+    # below this for ``acceptable_iter`` iterations with the constraints met
+    acceptable_obj_change_tol: float = 1e-3
+    acceptable_iter: int = 3
+    acceptable_constr_viol_tol: float = 1e-6
+
+
+@dataclass
+class _BlockMap:
+    border_local: np.ndarray  # local columns that are border variables
+    border_pos: np.ndarray  # their border positions
+    triples: list[tuple[np.ndarray, np.ndarray]]  # (3 local columns, (n,) chain positions)
+    keep: np.ndarray | None  # (n, 1, c) 0 where the variable is held, else None
+    # per triple: (first position, stride) when the positions are evenly spaced, else None
+    strides: list[tuple[int, int] | None]
+
+
+def _stride(pos: np.ndarray) -> tuple[int, int] | None:
+    if len(pos) == 1:
+        return int(pos[0]), 3
+    d = np.diff(pos)
+    return (int(pos[0]), int(d[0])) if d[0] >= 3 and np.all(d == d[0]) else None
+
+
+_AR3 = np.arange(3)
+
+
+class _Indexing:
+    """Where each x entry and each constraint row sits among the KKT unknowns."""
+
+    def __init__(self, ib: ItemBlocks, first: list[TermBlocks], fixed: np.ndarray) -> None:
+        lay = ib.layout
+        self.T, self.n_x = lay.n_knots, lay.n_x
+        self.p0, self.p1 = lay.pose_slice.start, lay.pose_slice.stop
+        n_shape = 2 * lay.n_points
+        self.n_glob = lay.n_x - self.p1
+        self.fixed = fixed
+        # constraint rows: chain (they read a pose: first knot) or border
+        per_knot = np.zeros(self.T, dtype=int)
+        self.chain_rows: dict[int, np.ndarray] = {}  # term index -> (n, m) first knots
+        n_border_c = 0
+        self.border_rows: dict[int, np.ndarray] = {}
+        for i, b in enumerate(first):
+            knots = self._knots(b)
+            if b.role != "constraint":
+                continue
+            n, m = b.rows.shape
+            if knots is None:
+                self.border_rows[i] = n_border_c + np.arange(n * m).reshape(n, m)
+                n_border_c += n * m
+            else:
+                k0 = knots.min(axis=1)
+                self.chain_rows[i] = np.repeat(k0[:, None], m, axis=1)
+                np.add.at(per_knot, k0, m)
+        self.off = np.concatenate([[0], np.cumsum(3 + per_knot)[:-1]])  # pose k's position
+        self.n_chain = int(3 * self.T + per_knot.sum())
+        self.half_band = int(5 + per_knot.max()) if self.T > 1 else 2
+        self.pad = int(3 + per_knot.max())
+        # constraint rows' positions: after their first knot's pose, in term/item order
+        fill = np.zeros(self.T, dtype=int)
+        self.chain_pos: dict[int, np.ndarray] = {}
+        for i, k0 in self.chain_rows.items():
+            pos = np.empty(k0.shape, dtype=int)
+            for r in range(k0.shape[1]):  # items of one term have distinct first knots
+                col = k0[:, r]
+                pos[:, r] = self.off[col] + 3 + fill[col]
+                fill[col] += 1
+            self.chain_pos[i] = pos
+        # the border: shape, globals, border multipliers
+        self.n_border_x = n_shape + self.n_glob
+        self.n_border = self.n_border_x + n_border_c
+        # x index -> (chain position or -1, border position or -1)
+        self.x_chain = np.full(self.n_x, -1)
+        pose = np.arange(self.p0, self.p1)
+        k, comp = (pose - self.p0) // 3, (pose - self.p0) % 3
+        self.x_chain[pose] = self.off[k] + comp
+        self.x_border = np.full(self.n_x, -1)
+        self.x_border[:n_shape] = np.arange(n_shape)
+        self.x_border[self.p1:] = n_shape + np.arange(self.n_glob)
+        self.maps = [self._block_map(b) for b in first]
+        primal = np.arange(self.n_x)
+        self.primal_chain = self.x_chain[primal[self.x_chain >= 0]]
+        self.primal_border = self.x_border[primal[self.x_border >= 0]]
+        self.fixed_chain = self.x_chain[np.flatnonzero(fixed & (self.x_chain >= 0))]
+        self.fixed_border = self.x_border[np.flatnonzero(fixed & (self.x_border >= 0))]
+
+    def _block_map(self, b: TermBlocks) -> _BlockMap:
+        """A term's local columns: the border ones (the same x for every item) and the pose
+        triples (their chain positions per item)."""
+        first = b.cols[0]
+        border_local = np.flatnonzero(self.x_border[first] >= 0)
+        if not np.all(b.cols[:, border_local] == first[border_local]):
+            raise NotStructured(f"term {b.name}: a border column differs between items")
+        pose_local = np.flatnonzero(self.x_chain[first] >= 0)
+        triples = []
+        for j in range(0, len(pose_local), 3):
+            c3 = pose_local[j:j + 3]
+            if len(c3) != 3 or np.any(np.diff(c3) != 1):
+                raise NotStructured(f"term {b.name}: a pose input is not three columns")
+            pos = self.x_chain[b.cols[:, c3[0]]]  # (n,) the pose's first chain position
+            if len(np.unique(pos)) != len(pos):
+                raise NotStructured(f"term {b.name}: two items read the same pose input")
+            triples.append((c3, pos))
+        mask = self.fixed[b.cols]
+        return _BlockMap(border_local, self.x_border[first[border_local]], triples,
+                         (~mask).astype(float)[:, None, :] if mask.any() else None,
+                         [_stride(pos) for _, pos in triples])
+
+    def _knots(self, b: TermBlocks) -> np.ndarray | None:
+        pose_cols = (b.cols >= self.p0) & (b.cols < self.p1)
+        if not pose_cols.any():
+            return None
+        knots = (b.cols[pose_cols].reshape(b.cols.shape[0], -1) - self.p0) // 3
+        if np.any(knots.max(axis=1) - knots.min(axis=1) > 1):
+            raise NotStructured(f"term {b.name} reads knots further apart than one interval")
+        return knots
+
+
+class _System:
+    """The KKT system of one iterate: the chain band, its border columns, the border."""
+
+    def __init__(self, ix: _Indexing) -> None:
+        self.ix = ix
+        w = 2 * ix.half_band + 1
+        n = ix.n_chain + ix.pad  # padded: strided views of the last item stay in bounds
+        self.band = np.zeros((w, n))  # A[i, j] at band[h + i - j, j]
+        self.cb = np.zeros((n, ix.n_border))
+        self.bb = np.zeros((ix.n_border, ix.n_border))
+        self.rc = np.zeros(n)
+        self.rb = np.zeros(ix.n_border)
+
+    def add_chain(self, rows: np.ndarray, cols: np.ndarray, vals: np.ndarray) -> None:
+        """A[rows, cols] += vals (arrays of one shape; no (row, col) pair twice)."""
+        h = self.ix.half_band
+        np.add.at(self.band, (h + rows.ravel() - cols.ravel(), cols.ravel()), vals.ravel())
+
+
+def _merged(blocks: list[TermBlocks]) -> list[TermBlocks]:
+    """Consecutive terms of one group (the same columns) and role as one block: one
+    assembly pass for D and G, one for K and L."""
+    out: list[TermBlocks] = []
+    for b in blocks:
+        last = out[-1] if out else None
+        if last is not None and last.cols is b.cols and last.role == b.role:
+            out[-1] = TermBlocks(f"{last.name}+{b.name}", b.role,
+                                 np.concatenate([last.rows, b.rows], axis=1),
+                                 np.concatenate([last.jac, b.jac], axis=1), b.cols)
+        else:
+            out.append(b)
+    return out
+
+
+def _cost_and_constraints(blocks: list[TermBlocks]) -> tuple[float, np.ndarray]:
+    r2 = sum(float(np.sum(b.rows ** 2)) for b in blocks if b.role == "cost")
+    c = [b.rows.ravel() for b in blocks if b.role == "constraint"]
+    return 0.5 * r2, (np.concatenate(c) if c else np.zeros(0))
+
+
+def _assemble(ix: _Indexing, blocks: list[TermBlocks], mu: float) -> tuple[_System, np.ndarray]:
+    """The damped KKT system at an iterate; also the cost gradient J^T r (n_x).
+
+    Each statement adds one pose input's (or pair's) entries for all items at once: the
+    items of a term read distinct poses, so no two of its entries land on one place."""
+    sysm = _System(ix)
+    h = ix.half_band
+    band, cb, bb, rc, rb = sysm.band, sysm.cb, sysm.bb, sysm.rc, sysm.rb
+    for i, (b, bm) in enumerate(zip(blocks, ix.maps)):
+        jac = b.jac if bm.keep is None else b.jac * bm.keep
+        bl, bp = bm.border_local, bm.border_pos
+        if b.role == "cost":
+            # only the blocks the system needs: pose-pose pairs, pose-border, border-border
+            g = np.einsum("nmc,nm->nc", jac, b.rows)
+            n = len(b.rows)
+            for (ca_, pa), sa in zip(bm.triples, bm.strides):
+                rows = pa[:, None] + _AR3[None, :]  # (n, 3)
+                hb = np.einsum("nmc,nmd->ncd", jac[:, :, ca_], jac[:, :, bl]) if len(bl) \
+                    else None
+                if sa is not None:  # evenly spaced: strided views, no index arrays
+                    s0, st = sa
+                    view = slice(s0, s0 + st * n)
+                    rc[view].reshape(n, st)[:, :3] -= g[:, ca_]
+                    if hb is not None:
+                        cb[view].reshape(n, st, -1)[:, :3, bp] += hb
+                else:
+                    rc[rows] -= g[:, ca_]
+                    if hb is not None:
+                        cb[rows[:, :, None], bp[None, None, :]] += hb
+                for (cb_, pb), sb in zip(bm.triples, bm.strides):
+                    hab = np.einsum("nmc,nmd->ncd", jac[:, :, ca_], jac[:, :, cb_])
+                    d = pa - pb
+                    if sb is not None and np.all(d == d[0]):
+                        s0, st = sb
+                        for a in range(3):
+                            for c_ in range(3):
+                                band[h + int(d[0]) + a - c_,
+                                     s0 + c_ : s0 + c_ + st * n : st] += hab[:, a, c_]
+                        continue
+                    cols = pb[:, None] + _AR3[None, :]
+                    r3, c3 = rows[:, :, None], cols[:, None, :]
+                    band[h + r3 - c3, np.broadcast_to(c3, (n, 3, 3))] += hab
+            if len(bl):
+                jb = jac[:, :, bl].reshape(-1, len(bl))
+                bb[np.ix_(bp, bp)] += _tdot(jb, jb)
+                rb[bp] -= g[:, bl].sum(axis=0)
+        elif i in ix.chain_pos:
+            pos = ix.chain_pos[i]  # (n, m)
+            rc[pos] = -b.rows
+            for ca_, pa in bm.triples:
+                cols = (pa[:, None] + _AR3[None, :])[:, None, :]  # (n, 1, 3)
+                r = np.broadcast_to(pos[:, :, None], jac.shape[:2] + (3,))
+                c = np.broadcast_to(cols, r.shape)
+                v = jac[:, :, ca_]
+                band[h + r - c, c] += v
+                band[h + c - r, r] += v
+            if len(bl):
+                cb[pos[:, :, None], bp[None, None, :]] += jac[:, :, bl]
+        else:
+            pos = (ix.n_border_x + ix.border_rows[i]).ravel()
+            rb[pos] = -b.rows.ravel()
+            if bm.triples:
+                raise NotStructured(f"constraint {b.name}: a border row reads a pose")
+            v = jac[:, :, bl].reshape(-1, len(bl))
+            bb[np.ix_(pos, bp)] += v
+            bb[np.ix_(bp, pos)] += v.T
+    # the gradient, and the damping on the primal diagonal (held variables: identity)
+    grad = np.zeros(ix.n_x)
+    xc, xb = ix.x_chain >= 0, ix.x_border >= 0
+    grad[xc], grad[xb] = -rc[ix.x_chain[xc]], -rb[ix.x_border[xb]]
+    band[:, ix.n_chain:] = 0.0  # the padding
+    dc, db = band[h, ix.primal_chain], bb[ix.primal_border, ix.primal_border]
+    scale = max(float(dc.max(initial=0.0)), float(db.max(initial=0.0)), 1.0)
+    band[h, ix.primal_chain] += mu * np.maximum(dc, 1e-8 * scale) + 1e-12 * scale
+    bb[ix.primal_border, ix.primal_border] += mu * np.maximum(db, 1e-8 * scale) + 1e-12 * scale
+    band[h, ix.fixed_chain] = 1.0
+    bb[ix.fixed_border, ix.fixed_border] = 1.0
+    return sysm, grad
+
+
+_BLAS_FROM = 200_000  # entries: below, numpy's own loops (a threaded BLAS on a shared
+# machine spent 100x the whole factorisation on a 2,400 x 18 product); above, BLAS
+
+
+def _tdot(a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    """a^T b of a tall a."""
+    if a.size > _BLAS_FROM:
+        return a.T @ b
+    return np.einsum("ij,i...->j...", a, b)
+
+
+class _Factored:
+    """The assembled system factorised: the band (LAPACK gbtrf), its solves with the
+    border columns, the border's Schur complement (dense LU); solves any right-hand side."""
+
+    def __init__(self, sysm: _System) -> None:
+        ix = sysm.ix
+        h = self.h = ix.half_band
+        n = ix.n_chain
+        ab = np.zeros((3 * h + 1, n))
+        ab[h:] = sysm.band[:, :n]
+        self.lu, self.piv, info = dgbtrf(ab, h, h, overwrite_ab=1)
+        if info != 0:
+            raise LinAlgError(f"the chain's band is singular (gbtrf info {info})")
+        self.cb = sysm.cb[:n]
+        self.xc = self._band_solve(self.cb)
+        # einsum, not BLAS: these thin products are memory-bound, and a threaded BLAS on a
+        # shared machine made them 100x slower than the whole factorisation
+        self.s_lu = lu_factor(sysm.bb - _tdot(self.cb, self.xc),
+                              check_finite=False)
+
+    def _band_solve(self, b: np.ndarray) -> np.ndarray:
+        x, info = dgbtrs(self.lu, self.h, self.h, b, self.piv)
+        if info != 0:
+            raise LinAlgError(f"gbtrs info {info}")
+        return x
+
+    def solve(self, rc: np.ndarray, rb: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """(chain unknowns, border unknowns) for the right-hand side (rc, rb)."""
+        xr = self._band_solve(rc[:self.cb.shape[0]])
+        z = lu_solve(self.s_lu, rb - _tdot(self.cb, xr), check_finite=False)
+        return xr - (self.xc @ z if len(z) * len(xr) > _BLAS_FROM else
+                     np.einsum("ij,j->i", self.xc, z)), z
+
+
+def _unpack(ix: _Indexing, y: np.ndarray, z: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """dx (n_x) and all constraint multipliers."""
+    dx = np.zeros(ix.n_x)
+    xc, xb = ix.x_chain >= 0, ix.x_border >= 0
+    dx[xc] = y[ix.x_chain[xc]]
+    dx[xb] = z[ix.x_border[xb]]
+    lam = [y[p.ravel()] for p in ix.chain_pos.values()] + [z[ix.n_border_x:]]
+    return dx, np.concatenate(lam)
+
+
+def _max_step(x: np.ndarray, dx: np.ndarray, lbx: np.ndarray, ubx: np.ndarray,
+              free: np.ndarray) -> float:
+    """The largest alpha <= 1 keeping the bounded free variables inside (99.5 % of the way
+    to a bound)."""
+    alpha = 1.0
+    for bound, sign in ((ubx, 1.0), (lbx, -1.0)):
+        m = free & np.isfinite(bound) & (sign * dx > 0)
+        if m.any():
+            alpha = min(alpha, float(np.min(0.995 * (bound[m] - x[m]) / dx[m])))
+    return max(alpha, 0.0)
+
+
+def _merit(F: float, c: np.ndarray, rho: float) -> float:
+    """The l1 merit (inf where not finite)."""
+    m = F + rho * float(np.abs(c).sum())
+    return m if np.isfinite(m) else np.inf
+
+
+def _constraint_rhs(ix: _Indexing, blocks: list[TermBlocks]) -> tuple[np.ndarray, np.ndarray]:
+    """The right-hand side (0; -c) of a correction step for the constraint values c."""
+    rc, rb = np.zeros(ix.n_chain + ix.pad), np.zeros(ix.n_border)
+    for i, b in enumerate(blocks):
+        if b.role != "constraint":
+            continue
+        if i in ix.chain_pos:
+            rc[ix.chain_pos[i].ravel()] = -b.rows.ravel()
+        else:
+            rb[ix.n_border_x + ix.border_rows[i].ravel()] = -b.rows.ravel()
+    return rc, rb
+
+
+def solve_structured(ib: ItemBlocks, x0: np.ndarray, p: np.ndarray, lbx: np.ndarray,
+                     ubx: np.ndarray, options: StructuredOptions | None = None) -> SolveOutput:
+    """Solve the NLP of ``ib`` from x0 (see the module docstring); never raises on
+    non-convergence (``success``), raises :class:`NotStructured` if the NLP does not fit."""
+    opt = options or StructuredOptions()
+    t0 = time.perf_counter()
+    lbx, ubx = np.asarray(lbx, float), np.asarray(ubx, float)
+    fixed = lbx == ubx
+    x = np.clip(np.where(fixed, lbx, np.asarray(x0, float)), lbx, ubx)
+    bounded = ~fixed & (np.isfinite(lbx) | np.isfinite(ubx))
+    clock = {"eval": 0.0, "kkt": 0.0}
+    evals = [0, 0]
+
+    def evaluate(xv: np.ndarray, jac: bool) -> list[TermBlocks]:
+        te = time.perf_counter()
+        out = _merged(ib.evaluate(xv, p, jacobians=jac))
+        clock["eval"] += time.perf_counter() - te
+        evals[0 if jac else 1] += 1
+        return out
+
+    blocks = evaluate(x, True)
+    ix = _Indexing(ib, blocks, fixed)
+    F, c = _cost_and_constraints(blocks)
+    mu, rho = opt.mu0, 0.0
+    status, it, calm = "Maximum_Iterations_Exceeded", 0, 0
+    with interrupts.handling():
+        while it < opt.max_iter:
+            interrupts.check()
+            tk = time.perf_counter()
+            try:
+                sysm, grad = _assemble(ix, blocks, mu)
+                fac = _Factored(sysm)
+                rc, rb = sysm.rc.copy(), sysm.rb.copy()
+                dx, lam = _unpack(ix, *fac.solve(rc, rb))
+            except (LinAlgError, ValueError) as e:
+                status = f"KKT factorisation failed: {e}"
+                break
+            clock["kkt"] += time.perf_counter() - tk
+            if not np.all(np.isfinite(dx)):
+                status = "KKT factorisation failed: a non-finite step"
+                break
+            c_max = float(np.abs(c).max()) if c.size else 0.0
+            gd = float(np.dot(grad, dx))
+            if c_max <= opt.tol_c and -gd <= opt.tol * (1.0 + F):
+                status = CONVERGED
+                break
+            if c.size:
+                rho = max(rho, 1.1 * float(np.abs(lam).max()) + 1e-6)
+            theta = float(np.abs(c).sum())
+            merit = F + rho * theta
+            pred = max(-gd + rho * theta, 0.0)
+            alpha = _max_step(x, dx, lbx, ubx, bounded)
+            accepted, trial = False, None
+            if alpha == 1.0:
+                # the full step with a second-order correction of the constraints (their
+                # curvature, which the Gauss-Newton model leaves out), with its Jacobian
+                # (kept if accepted)
+                xt = x + dx
+                if c.size:
+                    ct = evaluate(xt, False)
+                    tk = time.perf_counter()
+                    soc, _ = _unpack(ix, *fac.solve(*_constraint_rhs(ix, ct)))
+                    clock["kkt"] += time.perf_counter() - tk
+                    if np.all(np.isfinite(soc)) and _max_step(xt, soc, lbx, ubx,
+                                                               bounded) == 1.0:
+                        xt = xt + soc
+                trial = evaluate(xt, True)
+                Ft, ctv = _cost_and_constraints(trial)
+                accepted = _merit(Ft, ctv, rho) <= merit - 1e-4 * pred
+                if not accepted:
+                    trial, alpha = None, 0.5
+            while not accepted and alpha > 1e-10:
+                xt = x + alpha * dx
+                Ft, ctv = _cost_and_constraints(evaluate(xt, False))
+                if _merit(Ft, ctv, rho) <= merit - 1e-4 * alpha * pred:
+                    accepted = True
+                    break
+                alpha *= 0.5
+            it += 1
+            if not accepted:
+                if mu >= 1e8:
+                    status = "line search failed (no decrease of the merit)"
+                    break
+                mu *= 100.0
+                continue
+            F_old = F
+            x = xt
+            blocks = trial if trial is not None else evaluate(x, True)
+            F, c = _cost_and_constraints(blocks)
+            mu = max(mu / 10.0, 1e-12) if alpha == 1.0 else min(mu * 10.0, 1e8)
+            c_max = float(np.abs(c).max()) if c.size else 0.0
+            change = abs(F - F_old) / max(1.0, abs(F))
+            calm = calm + 1 if (change <= opt.acceptable_obj_change_tol
+                                and c_max <= opt.acceptable_constr_viol_tol) else 0
+            if calm >= opt.acceptable_iter:
+                status = ACCEPTABLE
+                break
+    success = status in (CONVERGED, ACCEPTABLE)
+    at_bound = bounded & ((np.abs(x - lbx) <= 1e-6 * (1 + np.abs(lbx)))
+                          | (np.abs(x - ubx) <= 1e-6 * (1 + np.abs(ubx))))
+    if success and at_bound.any():
+        success, status = False, "a bounded variable ends at its bound"
+    t1 = time.perf_counter()
+    viol = float(np.abs(c).max()) if c.size else 0.0
+    return SolveOutput(
+        x=x, f=2.0 * F, status=status, success=success, iterations=it,
+        solver_build_s=0.0, solve_s=t1 - t0, constraint_violation=viol,
+        stats={"solver": "structured", "iter_count": it, "jacobian_evaluations": evals[0],
+               "value_evaluations": evals[1], "t_eval_s": clock["eval"],
+               "t_kkt_s": clock["kkt"], "return_status": status,
+               "half_band": ix.half_band, "border": ix.n_border})
+
+
+def structured_options(nlp: object, spec: object) -> StructuredOptions:
+    """The stopping rule of IPOPT's options for this NLP (``config.ipopt.ipopt_options``:
+    the stall stop, the user's ``estimation.solver.ipopt`` over it) and the iteration
+    limit."""
+    opts = ipopt_options(nlp, spec)
+    return StructuredOptions(
+        max_iter=int(opts["ipopt.max_iter"]),
+        acceptable_obj_change_tol=float(opts.get("ipopt.acceptable_obj_change_tol", 1e-3)),
+        acceptable_iter=int(opts.get("ipopt.acceptable_iter", 3)),
+        acceptable_constr_viol_tol=float(opts.get("ipopt.acceptable_constr_viol_tol", 1e-6)))
+
+
+def structured_solve(nlp: TactileNLP, x0: np.ndarray, p: np.ndarray, lbx: np.ndarray,
+                     ubx: np.ndarray, spec: object) -> SolveOutput:
+    """:func:`solve_structured` on a built NLP's structure and terms with the stopping rule
+    of ``spec`` (``estimation.solver``); an NLP without the chain structure comes back as
+    a failed solve whose status says why (the caller then runs IPOPT)."""
+    t0 = time.perf_counter()
+    try:
+        ib = ItemBlocks(nlp.structure, nlp.terms)
+        out = solve_structured(ib, x0, p, lbx, ubx, structured_options(nlp, spec))
+    except NotStructured as e:
+        return SolveOutput(np.asarray(x0, float), float("nan"), f"not structured: {e}", False,
+                           0, 0.0, 0.0, float("nan"), {"solver": "structured"})
+    out.solver_build_s = time.perf_counter() - t0 - out.solve_s
+    return out
