@@ -317,16 +317,27 @@ def shift_function(window: Window) -> ca.Function:
     if set(np.flatnonzero(reach)) - set(v) - constant or len(crows) not in (0, 3):
         raise ValueError("the window's first knot is not separable as a hard (3 constraints) "
                          "or soft (none) motion knot")
-    gauge = ca.MX.sym("gauge")
-    jg = nlp.jac_g(nlp.x, nlp.p)[1]
     e = np.zeros((1, len(v)))
     e[0, 2] = 1.0
-    m = ca.vertcat(nlp.residual_jacobian[rows, v], gauge * ca.DM(e))
-    r = ca.vertcat(nlp.residuals[rows], 0)
-    rr, b = _eliminate(len(rows) + 1, len(crows), len(keep))(m, r, jg[crows, v])
+    if window.shape_in_prior:
+        x, p, gauge = nlp.x, nlp.p, ca.MX.sym("gauge")
+        jr, res = nlp.residual_jacobian[rows, v], nlp.residuals[rows]
+        jg = nlp.jac_g(nlp.x, nlp.p)[1][crows, v]
+    else:  # a known outline: only the leaving rows, differentiated in the kept columns, as
+        # one flat SX graph (the MX Jacobian formed every row and the outline's columns:
+        # 4-11 ms an update on a 99-vertex outline, most of the update)
+        x, p = ca.SX.sym("x", lay.n_x), ca.SX.sym("p", lay.n_p)
+        gauge = ca.SX.sym("gauge")
+        res = nlp.residual_function().expand()(x, p)[rows]
+        jr = ca.jacobian(res, x[v])
+        g = ca.Function("g", [nlp.x, nlp.p], [nlp.g]).expand()(x, p)
+        jg = ca.jacobian(g[crows], x[v]) if crows else ca.SX(0, len(v))
+    m = ca.vertcat(jr, gauge * ca.DM(e))
+    r = ca.vertcat(res, 0)
+    rr, b = _eliminate(len(rows) + 1, len(crows), len(keep))(m, r, jg)
     rr = ca.densify(rr)
-    return ca.Function("window_shift", [nlp.x, nlp.p, gauge],
-                       [rr, ca.mtimes(rr, nlp.x[keep.tolist()]) - b],
+    return ca.Function("window_shift", [x, p, gauge],
+                       [rr, ca.mtimes(rr, x[keep.tolist()]) - b],
                        ["x", "p", "gauge"], ["R", "offset"])
 
 

@@ -58,3 +58,24 @@ def test_mode_p_online_on_a_real_push(tmp_path):
     problem, tracker, rep, batch, online = tracked(REAL_PUSH, tmp_path / "real", "vicon")
     check(problem, tracker, rep, batch, online)
     assert online["translation_rmse_mm"] < 1.0  # measured 0.37 mm (the batch: 0.47 mm)
+
+
+def test_the_known_outline_shift_equals_the_numpy_marginalisation(tmp_path):
+    """Mode P: the shift's flat SX graph (only the leaving rows, in the kept columns) gives
+    the arrival cost of the general numpy path (every row, the outline's columns ignored)."""
+    from tactile_nlp.online.window import leaving_prior, shift_function
+
+    push = build_push(tmp_path)
+    problem, tracker, _, _, _ = tracked(push.h5, tmp_path / "imported")
+    w = tracker._window(tracker.first)[0]
+    assert not w.shape_in_prior
+    p = tracker._parameters(w, tracker.first)
+    shift = shift_function(w)
+    for gauge in (0.0, 1e3):
+        ref = leaving_prior(w.linearization, tracker.x, p, 1, gauge or None, shape=False)
+        r, offset = (np.asarray(v) for v in shift(tracker.x, p, gauge))
+        info = ref.R.T @ ref.R
+        tol = 1e-9 * np.abs(info).max()
+        np.testing.assert_allclose(r.T @ r, info, rtol=1e-9, atol=tol)
+        np.testing.assert_allclose(r.T @ offset.ravel(), info @ ref.mean, rtol=1e-8,
+                                   atol=tol * np.abs(ref.mean).max())
