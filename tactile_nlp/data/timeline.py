@@ -213,27 +213,73 @@ def nominal_period(t: np.ndarray) -> float:
     return p
 
 
+_PHASES = np.arange(32) / 32.0 - 0.5  # the lattice search's phases (periods)
+_PERIOD_STEPS = np.linspace(-0.03, 0.03, 601)  # and its periods, relative to the nominal
+
+
+class LatticeSearch:
+    """The lattice search of :func:`_lattice_start`, fed the rows in order: the irregular
+    intervals of every candidate (period, phase) are counted on the new rows only and added
+    to the counts so far (each interval adds 0 or 1), so :meth:`result` on the first m rows
+    is the one-shot search's on them, to the bit, and a stream that searches again at every
+    knot of its first rows (:mod:`tactile_nlp.online.stream`) pays for each row once.
+
+    ``t0``: the first row's stamp (k = 0 there); ``period``: the centre of the candidate
+    periods (+-3 %, steps of 1e-4)."""
+
+    def __init__(self, t0: float, period: float) -> None:
+        self.t0, self.period = float(t0), float(period)
+        self.cand = self.period * (1.0 + _PERIOD_STEPS)
+        self.bad = np.zeros((len(_PHASES), len(self.cand)), dtype=np.int64)
+        self._k_last: np.ndarray | None = None  # (phases, candidates): the last row's k
+        self._t: list[np.ndarray] = []
+        self.rows = 0
+
+    def add(self, t: np.ndarray) -> None:
+        """Take the next rows' stamps (after those taken so far)."""
+        t = np.asarray(t, dtype=float)
+        if t.size == 0:
+            return
+        q = (t - self.t0)[None, :] / self.cand[:, None]  # once, not per phase
+        k = np.empty((len(self.cand), t.size + 1))
+        for i, phase in enumerate(_PHASES):
+            np.rint(np.subtract(q, phase, out=k[:, 1:]), out=k[:, 1:])
+            if self._k_last is None:
+                seg = k[:, 1:]
+            else:
+                k[:, 0] = self._k_last[i]
+                seg = k
+            self.bad[i] += np.count_nonzero(seg[:, 1:] - seg[:, :-1] != 1, axis=1)
+            if self._k_last is None:
+                self._k_last = np.empty((len(_PHASES), len(self.cand)))
+            self._k_last[i] = k[:, -1]
+        self._t.append(t)
+        self.rows += t.size
+
+    def result(self) -> tuple[float, float]:
+        """(P, t0) of the lattice with the fewest irregular intervals on the rows so far
+        (the first phase, then the first period, among equals), refined by least squares."""
+        best = (np.inf, self.period, 0.0)
+        for i, phase in enumerate(_PHASES):
+            j = int(np.argmin(self.bad[i]))
+            if self.bad[i, j] < best[0]:
+                best = (float(self.bad[i, j]), float(self.cand[j]), float(phase))
+        t = np.concatenate(self._t) if len(self._t) > 1 else self._t[0]
+        self._t = [t]
+        p, t0 = best[1], self.t0 + best[1] * best[2]
+        for _ in range(3):
+            k0 = np.rint((t - t0) / p)
+            p, t0 = (float(v) for v in np.polyfit(k0, t, 1))
+        return p, t0
+
+
 def _lattice_start(t: np.ndarray, period: float) -> tuple[float, float]:
     """(P, t0) of the sample lattice t = t0 + k P on the first rows: a coarse search over P
     (+-3 %, steps of 1e-4) and the phase (1/32 period) keeps the lattice with the fewest
-    irregular intervals, refined by least squares."""
-    m = min(_LATTICE_FIRST_ROWS, len(t))
-    tt = t[:m] - t[0]
-    cand = period * (1.0 + np.linspace(-0.03, 0.03, 601))
-    q = tt[None, :] / cand[:, None]  # once, not per phase (the online start redoes this
-    k = np.empty_like(q)  # search at every knot of its first 300 rows: a third less time)
-    best = (np.inf, period, 0.0)
-    for phase in np.arange(32) / 32.0 - 0.5:
-        np.rint(np.subtract(q, phase, out=k), out=k)
-        bad = np.count_nonzero(k[:, 1:] - k[:, :-1] != 1, axis=1)
-        j = int(np.argmin(bad))
-        if bad[j] < best[0]:
-            best = (float(bad[j]), float(cand[j]), float(phase))
-    p, t0 = best[1], float(t[0]) + best[1] * best[2]
-    for _ in range(3):
-        k0 = np.rint((t[:m] - t0) / p)
-        p, t0 = (float(v) for v in np.polyfit(k0, t[:m], 1))
-    return p, t0
+    irregular intervals, refined by least squares (:class:`LatticeSearch` in one go)."""
+    search = LatticeSearch(float(t[0]), period)
+    search.add(t[:min(_LATTICE_FIRST_ROWS, len(t))])
+    return search.result()
 
 
 def _lattice_indices(t: np.ndarray, period: float) -> np.ndarray:

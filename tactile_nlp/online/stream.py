@@ -32,7 +32,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from tactile_nlp.data.contact_log import ContactLog
-from tactile_nlp.data.timeline import _lattice_start, classify, nominal_period
+from tactile_nlp.data.timeline import LatticeSearch, classify, nominal_period
 from tactile_nlp.nlp.formulation import prepare_data
 
 PERIOD_ROWS = 1000  # rows after which the sample period is frozen
@@ -45,6 +45,9 @@ _REFIT_EVERY, _REFIT_ROWS = 25, 2000  # the lattice: refitted every 25 rows on t
 _MIN_FIT_ROWS = 100  # rows before the first refit
 _MAX_DRIFT = 0.01  # before the lattice settles, a refit moving its period further is not used
 _SEARCH_RANGE = 0.03  # the lattice search's range about the mean spacing (the batch's)
+# the search's candidate periods stay centred where it began (its counts grow with the new
+# rows) until the mean spacing has moved further than this from that centre
+_REANCHOR = 0.005
 NORMAL_TOL = 1e-3  # a contact row's |normal| must be within this of 1
 
 
@@ -94,6 +97,7 @@ class StreamCounter:
         self._hist: deque[tuple[int, float]] = deque(maxlen=_REFIT_ROWS)
         self._lattice: tuple[float, float] | None = None  # (P, t0)
         self._settled = False  # the lattice was searched on LATTICE_ROWS rows
+        self._search: LatticeSearch | None = None  # its counts so far (grown, not redone)
         self._since_fit = 0
 
     def observe(self, t: float) -> None:
@@ -167,7 +171,11 @@ class StreamCounter:
             # the mean spacing: jittered stamps bias the median, a few missing rows (< 3 %,
             # inside the search's range) bias this less
             p0 = float(first[-1] - first[0]) / (len(first) - 1)
-            p, t0 = _lattice_start(first, p0)
+            search = self._search
+            if search is None or abs(p0 / search.period - 1.0) > _REANCHOR:
+                search = self._search = LatticeSearch(float(first[0]), p0)
+            search.add(first[search.rows:])  # the rows since the last search only
+            p, t0 = search.result()
             if not self._settled and abs(p / p0 - 1.0) > _SEARCH_RANGE:
                 tt = first - first[0]
                 phases = np.arange(32) / 32.0 - 0.5

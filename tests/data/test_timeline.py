@@ -275,3 +275,23 @@ def test_the_lattice_search_is_the_per_phase_search(rows):
     t = 1.7665e9 + 0.004 * np.arange(rows) + rng.uniform(-0.0019, 0.0019, rows)
     t = np.delete(t, rng.choice(np.arange(1, rows), 3, replace=False))
     assert _lattice_start(t, 0.004) == _lattice_search_per_phase(t, 0.004)
+
+
+@pytest.mark.parametrize("seed", [0, 1, 2])
+def test_the_lattice_search_fed_in_pieces_is_the_one_shot_search(seed):
+    # the online start feeds the search a knot's rows at a time: its counts grow with the
+    # new rows only, and its result on the rows so far is the one-shot search's, to the bit
+    from tactile_nlp.data.timeline import LatticeSearch, _lattice_start
+
+    rng = np.random.default_rng(seed)
+    t = 1.7665e9 + 0.004 * np.arange(330) + rng.uniform(-0.0019, 0.0019, 330)
+    t = np.delete(t, rng.choice(np.arange(1, 330), 4, replace=False))
+    search, done = LatticeSearch(float(t[0]), 0.004), 0
+    for cut in [*np.sort(rng.choice(np.arange(20, 300), 8, replace=False)), 300]:
+        search.add(t[done:cut])
+        done = int(cut)
+        one_shot = LatticeSearch(float(t[0]), 0.004)
+        one_shot.add(t[:done])
+        np.testing.assert_array_equal(search.bad, one_shot.bad)  # every candidate's count
+        assert search.result() == _lattice_start(t[:done], 0.004)
+    assert search.rows == 300
