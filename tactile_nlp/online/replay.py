@@ -8,10 +8,14 @@ tracker fell behind (then the samples that arrived meanwhile are taken together 
 pending knots solved in one update, :meth:`Tracker.solve`). Every update is recorded
 (:class:`UpdateRow`); :func:`online_summary` gives the record's ``online`` figures, and
 :func:`final_metrics` G with each knot's pose as last estimated and the final shape.
+As ``--follow`` does (:mod:`tactile_nlp.online.follow`), the objects alive when the replay
+starts (the imports, the tracker's built functions) are frozen out of the garbage
+collector's full collections (``gc.freeze``) while it runs.
 """
 
 from __future__ import annotations
 
+import gc
 import time
 from collections.abc import Callable
 from dataclasses import asdict, dataclass, field
@@ -64,6 +68,16 @@ def replay(tracker: Tracker, log: ContactLog, realtime: bool = False,
            observe: Callable[[Replay, int], None] | None = None) -> Replay:
     """Feed the log to the tracker as a stream; ``observe(replay, samples_taken)`` is called
     after each update, outside the timed part (progress lines, G over time)."""
+    gc.collect()  # what is alive now out of the full collections' reach (module docstring)
+    gc.freeze()
+    try:
+        return _replay(tracker, log, realtime, observe)
+    finally:
+        gc.unfreeze()
+
+
+def _replay(tracker: Tracker, log: ContactLog, realtime: bool,
+            observe: Callable[[Replay, int], None] | None) -> Replay:
     unit = tracker.problem.online.time_unit_s
     samples = samples_of(log)
     out = Replay(duration_s=float(log.t[-1] - log.t[0]) * unit, realtime=realtime)

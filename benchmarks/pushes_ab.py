@@ -1,0 +1,98 @@
+"""The real MIT pushes tracked in mode P by two or more checkouts of the code, alternating
+push by push in one run (same load): each checkout's per-update compute time p50 / p99 /
+max over all updates (none left out) and the median translation RMSE of its tracks. The
+pushes are those of benchmarks/online.py ``--pushes N`` (every k-th of the sorted list),
+imported once with the first checkout.
+
+    python benchmarks/pushes_ab.py --roots /path/before /path/after --pushes 12 [--rounds 1]
+"""
+
+from __future__ import annotations
+
+import argparse
+import csv
+import json
+import os
+import subprocess
+import sys
+import tempfile
+import time
+from pathlib import Path
+
+import numpy as np
+
+ROOT = Path(__file__).resolve().parents[1]
+sys.path.insert(0, str(ROOT))
+
+from benchmarks.online_real import shared_pushes  # noqa: E402
+
+
+def _load() -> str:
+    return ", ".join(f"{v:.1f}" for v in os.getloadavg())
+
+
+def run(root: Path, args: list[str]) -> subprocess.CompletedProcess:
+    env = {**os.environ, "PYTHONPATH": str(root)}
+    return subprocess.run([sys.executable, "-m", "tactile_nlp.cli", *args], env=env,
+                          capture_output=True, text=True)
+
+
+def main(argv: list[str] | None = None) -> int:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--roots", nargs="+", type=Path, required=True)
+    ap.add_argument("--pushes", type=int, default=12)
+    ap.add_argument("--rounds", type=int, default=1)
+    ap.add_argument("--out", type=Path, default=None, help="also write this markdown file")
+    a = ap.parse_args(argv)
+    files = shared_pushes()
+    if not files:
+        print("shared MIT data not found", file=sys.stderr)
+        return 2
+    step = max(1, int(round(len(files) / a.pushes)))
+    tmp = Path(tempfile.mkdtemp(prefix="pushes_ab_"))
+    lines = [f"`python benchmarks/pushes_ab.py {' '.join(sys.argv[1:] if argv is None else argv)}`"
+             f" ({time.strftime('%Y-%m-%d %H:%M')}): `tactile-nlp track` (mode P, W = 20, gn, "
+             f"as fast as possible) of every {step}th MIT push (the first {a.pushes}), each "
+             "checkout in turn on each push. Update: track.csv latency_ms, every update. "
+             "Load: the 1, 5, 15-minute load averages (2 cores).", "",
+             f"Load at the start: {_load()}.", ""]
+    lat: dict[Path, list[float]] = {r: [] for r in a.roots}
+    rmse: dict[Path, list[float]] = {r: [] for r in a.roots}
+    for h5 in files[::step][: a.pushes]:
+        d = tmp / h5.stem[:60]
+        imp = run(a.roots[0], ["import", "mit-push", str(h5), "--out", str(d)])
+        if imp.returncode != 0:
+            lines.append(f"- {h5.name}: not imported (exit {imp.returncode})")
+            continue
+        for k in range(a.rounds):
+            for i, root in enumerate(a.roots):
+                out = d / f"track_{k}_{i}"
+                r = run(root, ["track", str(d / "problem.yaml"), "--out", str(out),
+                               "--no-plots", "--set", "online.window_knots=20"])
+                if r.returncode not in (0, 3):
+                    raise RuntimeError(f"{root}: track exit {r.returncode}: {r.stderr[-2000:]}")
+                with open(out / "track.csv", newline="") as f:
+                    v = [float(row["latency_ms"]) for row in csv.DictReader(f)]
+                lat[root] += v
+                res = json.loads((out / "result.json").read_text())
+                rmse[root].append(float(res["metrics"]["translation_rmse_mm"]))
+                lines.append(f"- {h5.name[22:]}, {root}: {len(v)} updates, p50 / p99 / max "
+                             f"{np.percentile(v, 50):.1f} / {np.percentile(v, 99):.1f} / "
+                             f"{max(v):.1f} ms, RMSE {rmse[root][-1]:.3f} mm; load {_load()}")
+                print(lines[-1], flush=True)
+    lines += ["", "| code | updates | update p50 / p99 / max (ms) | median RMSE (mm) |",
+              "|---|---:|---|---:|"]
+    for root in a.roots:
+        v = np.array(lat[root])
+        lines.append(f"| {root} | {len(v)} | {np.percentile(v, 50):.1f} / "
+                     f"{np.percentile(v, 99):.1f} / {v.max():.1f} | "
+                     f"{np.median(rmse[root]):.3f} |")
+        print(lines[-1], flush=True)
+    lines += ["", f"Load at the end: {_load()}."]
+    if a.out is not None:
+        a.out.write_text("\n".join(lines) + "\n")
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())
