@@ -40,6 +40,8 @@ def _knots(problem_yaml: str) -> int:
 
 def pushes_study(n: int, tmp: Path, cli: Callable[[list[str]], tuple[int, float]]) -> dict:
     """Every k-th of the sorted pushes (n of them): import, solve, track."""
+    from tactile_nlp.config.problem import load_problem
+
     files = shared_pushes()
     if not files:
         return {"rows": [], "note": "shared MIT data not found"}
@@ -56,7 +58,8 @@ def pushes_study(n: int, tmp: Path, cli: Callable[[list[str]], tuple[int, float]
             continue
         pyaml = str(d / "problem.yaml")
         cli(["solve", pyaml, "--out", str(d / "batch"), "--no-plots"])
-        w = min(20, _knots(pyaml))  # a push shorter than the window: the window is the log
+        # the import's window (10 knots); a push shorter than it: the window is the log
+        w = min(load_problem(pyaml).online.window_knots, _knots(pyaml))
         code, _ = cli(["track", pyaml, "--out", str(d / "track"), "--no-plots", "--set",
                        f"online.window_knots={w}"])
         b = json.loads((d / "batch" / "result.json").read_text())
@@ -81,7 +84,8 @@ def push_table(p: dict) -> list[str]:
            f"{', '.join(sorted({r['shape'] for r in rows}))}), "
            "each `tactile-nlp import mit-push` (mode P, the first recorded pose as "
            "initial_guess.pose, the importer's estimator settings), `solve` and `track` "
-           "(W = 20, gn, as fast as possible; W = the knots for a push with fewer). "
+           "(the import's window, W = 10, gn, as fast as possible; W = the knots for a push "
+           "with fewer). "
            "Translation RMSE against the Vicon at the knots; "
            "update: compute time of each window update (no start-up in mode P).", "",
            "| shape | pushes | batch RMSE median (mm) | online RMSE median (mm) | online / batch "

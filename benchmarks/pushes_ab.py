@@ -2,7 +2,8 @@
 push by push in one run (same load): each checkout's per-update compute time p50 / p99 /
 max over all updates (none left out) and the median translation RMSE of its tracks. The
 pushes are those of benchmarks/online.py ``--pushes N`` (every k-th of the sorted list),
-imported once with the first checkout.
+each imported by each checkout (its importer's settings, the tracker's window among them;
+a push shorter than the window: the window is the log).
 
     python benchmarks/pushes_ab.py --roots /path/before /path/after --pushes 12 [--rounds 1]
 """
@@ -37,6 +38,19 @@ def run(root: Path, args: list[str]) -> subprocess.CompletedProcess:
                           capture_output=True, text=True)
 
 
+def _window(root: Path, problem: Path) -> int:
+    """The problem's online.window_knots, at most its knots (as benchmarks/online.py)."""
+    code = ("import sys; from tactile_nlp.config.problem import load_problem; "
+            "from tactile_nlp.estimate.pipeline import load_data; "
+            "from tactile_nlp.commands.track import knots_in; p = load_problem(sys.argv[1]); "
+            "print(min(p.online.window_knots, knots_in(load_data(p)[0], "
+            "p.estimation.subsample)))")
+    env = {**os.environ, "PYTHONPATH": str(root)}
+    out = subprocess.run([sys.executable, "-c", code, str(problem)], env=env,
+                         capture_output=True, text=True, check=True)
+    return int(out.stdout.strip())
+
+
 def main(argv: list[str] | None = None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--roots", nargs="+", type=Path, required=True)
@@ -51,24 +65,31 @@ def main(argv: list[str] | None = None) -> int:
     step = max(1, int(round(len(files) / a.pushes)))
     tmp = Path(tempfile.mkdtemp(prefix="pushes_ab_"))
     lines = [f"`python benchmarks/pushes_ab.py {' '.join(sys.argv[1:] if argv is None else argv)}`"
-             f" ({time.strftime('%Y-%m-%d %H:%M')}): `tactile-nlp track` (mode P, W = 20, gn, "
-             f"as fast as possible) of every {step}th MIT push (the first {a.pushes}), each "
-             "checkout in turn on each push. Update: track.csv latency_ms, every update. "
+             f" ({time.strftime('%Y-%m-%d %H:%M')}): `tactile-nlp track` (mode P, gn, the "
+             f"import's window W, as fast as possible) of every {step}th MIT push (the "
+             f"first {a.pushes}), each checkout in turn on each push. Update: track.csv "
+             "latency_ms, every update. "
              "Load: the 1, 5, 15-minute load averages (2 cores).", "",
              f"Load at the start: {_load()}.", ""]
     lat: dict[Path, list[float]] = {r: [] for r in a.roots}
     rmse: dict[Path, list[float]] = {r: [] for r in a.roots}
     for h5 in files[::step][: a.pushes]:
         d = tmp / h5.stem[:60]
-        imp = run(a.roots[0], ["import", "mit-push", str(h5), "--out", str(d)])
-        if imp.returncode != 0:
+        windows = []
+        for i, root in enumerate(a.roots):
+            imp = run(root, ["import", "mit-push", str(h5), "--out", str(d / f"imp_{i}")])
+            if imp.returncode != 0:
+                break
+            windows.append(_window(root, d / f"imp_{i}" / "problem.yaml"))
+        if len(windows) < len(a.roots):
             lines.append(f"- {h5.name}: not imported (exit {imp.returncode})")
             continue
         for k in range(a.rounds):
             for i, root in enumerate(a.roots):
                 out = d / f"track_{k}_{i}"
-                r = run(root, ["track", str(d / "problem.yaml"), "--out", str(out),
-                               "--no-plots", "--set", "online.window_knots=20"])
+                r = run(root, ["track", str(d / f"imp_{i}" / "problem.yaml"), "--out",
+                               str(out), "--no-plots", "--set",
+                               f"online.window_knots={windows[i]}"])
                 if r.returncode not in (0, 3):
                     raise RuntimeError(f"{root}: track exit {r.returncode}: {r.stderr[-2000:]}")
                 with open(out / "track.csv", newline="") as f:
@@ -76,7 +97,8 @@ def main(argv: list[str] | None = None) -> int:
                 lat[root] += v
                 res = json.loads((out / "result.json").read_text())
                 rmse[root].append(float(res["metrics"]["translation_rmse_mm"]))
-                lines.append(f"- {h5.name[22:]}, {root}: {len(v)} updates, p50 / p99 / max "
+                lines.append(f"- {h5.name[22:]}, {root}: W {windows[i]}, {len(v)} updates, "
+                             "p50 / p99 / max "
                              f"{np.percentile(v, 50):.1f} / {np.percentile(v, 99):.1f} / "
                              f"{max(v):.1f} ms, RMSE {rmse[root][-1]:.3f} mm; load {_load()}")
                 print(lines[-1], flush=True)

@@ -30,6 +30,10 @@ MIN_GUESS_KNOTS = 20  # the paper's initial guess needs this many knots (initial
 # correct it; c is estimated after a first solve with c from the outline.
 REAL_PUSH_ESTIMATION: dict[str, Any] = {
     "motion": "soft", "weights": {"G": 10.0, "L": 1000.0}, "limit_surface": "staged"}
+# the tracker's window for a real push (mode P: only poses in it): 10 knots. On 7 MIT pushes
+# outside benchmarks/online.py's set, the translation RMSE of W = 10 was that of W = 20
+# within -8 % .. +2 % (median -6 %), at half the time an update (docs/online.md)
+REAL_PUSH_ONLINE: dict[str, Any] = {"window_knots": 10}
 
 
 def default_subsample(n_rows: int) -> int:
@@ -60,6 +64,7 @@ def problem_dict(
         "object": {"polygon": [[float(x), float(y)] for x, y in imp.vertices]},
         "data": {"log": "contacts.csv"},
         "estimation": est,
+        "online": dict(REAL_PUSH_ONLINE),
     }
 
 
