@@ -26,16 +26,27 @@ sys.path.insert(0, str(ROOT))
 from benchmarks.online_real import WRITER  # noqa: E402
 
 
+def check_root(root: Path) -> None:
+    """Fail unless a subprocess run as the runs are imports tactile_nlp from ``root``."""
+    env = {**os.environ, "PYTHONPATH": str(root)}
+    got = subprocess.run([sys.executable, "-c", "import tactile_nlp; print(tactile_nlp.__file__)"],
+                         env=env, cwd=root, capture_output=True, text=True, check=True).stdout
+    if not Path(got.strip()).resolve().is_relative_to(root.resolve()):
+        raise SystemExit(f"{root}: the runs would import tactile_nlp from {got.strip()}")
+
+
 def run_once(root: Path, d: Path, problem: Path, tag: str) -> dict:
     """One follow of ``problem``'s log with the code at ``root`` (results in d/out_TAG)."""
     (d / "live.csv").write_text("")
     out = d / f"out_{tag}"
     env = {**os.environ, "PYTHONPATH": str(root)}
+    # run in the checkout: `python -m` puts the working directory first on sys.path, ahead
+    # of PYTHONPATH (run elsewhere, every root would run the working directory's code)
     track = subprocess.Popen(
         [sys.executable, "-m", "tactile_nlp.cli", "track", str(problem), "--out", str(out),
          "--no-plots", "--follow", "--idle-s", "2", "--source", str(d / "live.csv"),
          "--set", "online.time_unit_s=1.0"],
-        stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True, env=env)
+        stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True, env=env, cwd=root)
     while "following" not in track.stderr.readline():
         pass
     subprocess.run([sys.executable, str(d / "writer.py"), str(d / "source.csv"),
@@ -84,6 +95,8 @@ def main(argv: list[str] | None = None) -> int:
                     help="a problem whose log is followed (default: the square, mode P)")
     ap.add_argument("--out", type=Path, default=None, help="also write this markdown file")
     args = ap.parse_args(argv)
+    for root in args.roots:
+        check_root(root)
     from tactile_nlp.config.problem import load_problem
     from tactile_nlp.data.contact_log import save_csv
     from tactile_nlp.estimate.pipeline import load_data
@@ -105,7 +118,7 @@ def main(argv: list[str] | None = None) -> int:
     runs: dict[Path, list[dict]] = {r: [] for r in args.roots}
     for k in range(args.rounds):
         for root in args.roots:
-            r = run_once(root, d, followed, f"{k}_{args.roots.index(root)}")
+            r = run_once(root.resolve(), d, followed, f"{k}_{args.roots.index(root)}")
             runs[root].append(r)
             b = r["behind"]
             lines.append(f"- round {k}, {root}: behind p50 / p99 / max "

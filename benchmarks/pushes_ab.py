@@ -28,14 +28,24 @@ sys.path.insert(0, str(ROOT))
 from benchmarks.online_real import shared_pushes  # noqa: E402
 
 
+def check_root(root: Path) -> None:
+    """Fail unless a subprocess run as the runs are imports tactile_nlp from ``root``."""
+    env = {**os.environ, "PYTHONPATH": str(root)}
+    got = subprocess.run([sys.executable, "-c", "import tactile_nlp; print(tactile_nlp.__file__)"],
+                         env=env, cwd=root, capture_output=True, text=True, check=True).stdout
+    if not Path(got.strip()).resolve().is_relative_to(root.resolve()):
+        raise SystemExit(f"{root}: the runs would import tactile_nlp from {got.strip()}")
+
+
 def _load() -> str:
     return ", ".join(f"{v:.1f}" for v in os.getloadavg())
 
 
 def run(root: Path, args: list[str]) -> subprocess.CompletedProcess:
     env = {**os.environ, "PYTHONPATH": str(root)}
+    # in the checkout: `python -m` puts the working directory first on sys.path
     return subprocess.run([sys.executable, "-m", "tactile_nlp.cli", *args], env=env,
-                          capture_output=True, text=True)
+                          capture_output=True, text=True, cwd=root)
 
 
 def _window(root: Path, problem: Path) -> int:
@@ -47,7 +57,7 @@ def _window(root: Path, problem: Path) -> int:
             "p.estimation.subsample)))")
     env = {**os.environ, "PYTHONPATH": str(root)}
     out = subprocess.run([sys.executable, "-c", code, str(problem)], env=env,
-                         capture_output=True, text=True, check=True)
+                         capture_output=True, text=True, check=True, cwd=root)
     return int(out.stdout.strip())
 
 
@@ -58,6 +68,9 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--rounds", type=int, default=1)
     ap.add_argument("--out", type=Path, default=None, help="also write this markdown file")
     a = ap.parse_args(argv)
+    a.roots = [r.resolve() for r in a.roots]
+    for root in a.roots:
+        check_root(root)
     files = shared_pushes()
     if not files:
         print("shared MIT data not found", file=sys.stderr)
