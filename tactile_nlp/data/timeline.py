@@ -204,13 +204,30 @@ def nominal_period(t: np.ndarray) -> float:
     dt = np.diff(np.asarray(t, dtype=float))
     if dt.size == 0:
         raise ValueError("nominal_period: need at least 2 time stamps")
-    p = float(np.median(dt))
+    if not np.isfinite(dt).all():
+        p = float(np.median(dt))
+        for _ in range(3):
+            band = dt[(dt > 0.5 * p) & (dt < 1.5 * p)]
+            if band.size == 0:
+                break
+            p = float(np.median(band))
+        return p
+    # sorted once: each band is a slice and its median the middle (the stream computes
+    # this at every knot of its first 1,000 rows; the same value as np.median, to the bit)
+    s = np.sort(dt)
+    p = _sorted_median(s)
     for _ in range(3):
-        band = dt[(dt > 0.5 * p) & (dt < 1.5 * p)]
-        if band.size == 0:
+        lo, hi = np.searchsorted(s, 0.5 * p, "right"), np.searchsorted(s, 1.5 * p, "left")
+        if hi <= lo:
             break
-        p = float(np.median(band))
+        p = _sorted_median(s[lo:hi])
     return p
+
+
+def _sorted_median(s: np.ndarray) -> float:
+    """np.median of a sorted, non-empty array."""
+    m = len(s) // 2
+    return float(s[m]) if len(s) % 2 else float((s[m - 1] + s[m]) / 2.0)
 
 
 _PHASES = np.arange(32) / 32.0 - 0.5  # the lattice search's phases (periods)

@@ -295,3 +295,29 @@ def test_the_lattice_search_fed_in_pieces_is_the_one_shot_search(seed):
         np.testing.assert_array_equal(search.bad, one_shot.bad)  # every candidate's count
         assert search.result() == _lattice_start(t[:done], 0.004)
     assert search.rows == 300
+
+
+def _nominal_period_by_masks(t: np.ndarray) -> float:
+    """nominal_period as first written (a mask and np.median each pass): the reference."""
+    dt = np.diff(t)
+    p = float(np.median(dt))
+    for _ in range(3):
+        band = dt[(dt > 0.5 * p) & (dt < 1.5 * p)]
+        if band.size == 0:
+            break
+        p = float(np.median(band))
+    return p
+
+
+@pytest.mark.parametrize("seed", range(6))
+def test_the_nominal_period_is_the_masked_medians(seed):
+    # sorted once, each band a slice: the same period, to the bit, odd and even counts,
+    # missing rows, outliers, jitter, a repeated spacing
+    rng = np.random.default_rng(seed)
+    n = int(rng.integers(2, 400))
+    t = np.cumsum(rng.choice([0.004, 0.008, 0.0041, 0.05], n, p=[0.85, 0.08, 0.05, 0.02])
+                  + rng.uniform(-0.0018, 0.0018, n) * (seed % 2))
+    assert nominal_period(t) == _nominal_period_by_masks(t)
+    assert nominal_period(t[:2]) == _nominal_period_by_masks(t[:2])
+    assert nominal_period(np.array([0.0, 1.0, 1.5, 4.0])) == _nominal_period_by_masks(
+        np.array([0.0, 1.0, 1.5, 4.0]))
