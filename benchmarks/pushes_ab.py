@@ -66,6 +66,9 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--roots", nargs="+", type=Path, required=True)
     ap.add_argument("--pushes", type=int, default=12)
     ap.add_argument("--rounds", type=int, default=1)
+    ap.add_argument("--realtime", action="store_true", help="replay each push at its "
+                    "recorded rate (track --realtime: the samples as a sensor delivers them) "
+                    "instead of as fast as possible")
     ap.add_argument("--out", type=Path, default=None, help="also write this markdown file")
     a = ap.parse_args(argv)
     a.roots = [r.resolve() for r in a.roots]
@@ -77,9 +80,11 @@ def main(argv: list[str] | None = None) -> int:
         return 2
     step = max(1, int(round(len(files) / a.pushes)))
     tmp = Path(tempfile.mkdtemp(prefix="pushes_ab_"))
+    rate = "at the recorded rate" if a.realtime else "as fast as possible"
     lines = [f"`python benchmarks/pushes_ab.py {' '.join(sys.argv[1:] if argv is None else argv)}`"
              f" ({time.strftime('%Y-%m-%d %H:%M')}): `tactile-nlp track` (mode P, gn, the "
-             f"import's window W, as fast as possible) of every {step}th MIT push (the "
+             f"import's window W, {rate}) "
+             f"of every {step}th MIT push (the "
              f"first {a.pushes}), each checkout in turn on each push. Update: track.csv "
              "latency_ms, every update. "
              "Load: the 1, 5, 15-minute load averages (2 cores).", "",
@@ -102,7 +107,8 @@ def main(argv: list[str] | None = None) -> int:
                 out = d / f"track_{k}_{i}"
                 r = run(root, ["track", str(d / f"imp_{i}" / "problem.yaml"), "--out",
                                str(out), "--no-plots", "--set",
-                               f"online.window_knots={windows[i]}"])
+                               f"online.window_knots={windows[i]}",
+                               *(["--realtime"] if a.realtime else [])])
                 if r.returncode not in (0, 3):
                     raise RuntimeError(f"{root}: track exit {r.returncode}: {r.stderr[-2000:]}")
                 with open(out / "track.csv", newline="") as f:
