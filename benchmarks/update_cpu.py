@@ -1,0 +1,92 @@
+"""The tracker's CPU time an update (thread time: what the update computed, not the time it
+waited for a core), for one or more checkouts of the code in turn: on a shared machine the
+wall-clock update time is this stretched by the other processes, so this is the figure
+that says what the code costs. For each problem file (e.g. imported MIT pushes) and root:
+CPU p50 / p99 / max and wall p50 / p99 of every update of a replay as fast as possible.
+
+    python benchmarks/update_cpu.py --roots BEFORE AFTER --problems IMP1/problem.yaml ...
+"""
+
+from __future__ import annotations
+
+import argparse
+import gc
+import json
+import os
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+
+
+def measure(problem_yaml: str, window: int | None) -> dict:
+    """One replay in this process: the CPU and wall time of each update (ms)."""
+    from tactile_nlp.config.problem import load_problem
+    from tactile_nlp.estimate.pipeline import load_data
+    from tactile_nlp.online.replay import samples_of
+    from tactile_nlp.online.tracker import Tracker
+
+    problem = load_problem(problem_yaml, [] if window is None else
+                           [f"online.window_knots={window}"])
+    log, _, _ = load_data(problem)
+    tracker = Tracker(problem)
+    cpu, wall = [], []
+    gc.collect()
+    gc.freeze()  # as replay does
+    for s in samples_of(log):
+        c0, w0 = time.thread_time(), time.perf_counter()
+        if tracker.add(s):
+            tracker.solve(w0, s.t)
+            cpu.append(1e3 * (time.thread_time() - c0))
+            wall.append(1e3 * (time.perf_counter() - w0))
+            tracker.refresh_band()  # after the update, as replay does
+    gc.unfreeze()
+    import tactile_nlp
+
+    return {"W": tracker.W, "cpu": cpu, "wall": wall, "code": tactile_nlp.__file__}
+
+
+def main(argv: list[str] | None = None) -> int:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--roots", nargs="+", type=Path, required=True)
+    ap.add_argument("--problems", nargs="+", required=True)
+    ap.add_argument("--window", type=int, default=None,
+                    help="online.window_knots for every run (default: each problem's)")
+    ap.add_argument("--one", help=argparse.SUPPRESS)  # internal: one measurement, JSON out
+    a = ap.parse_args(argv)
+    if a.one:
+        print(json.dumps(measure(a.one, a.window)))
+        return 0
+    print(f"load at the start: {', '.join(f'{v:.1f}' for v in os.getloadavg())}")
+    acc = {r: {"cpu": [], "wall": []} for r in a.roots}
+    for problem in a.problems:
+        for root in a.roots:
+            env = {**os.environ, "PYTHONPATH": str(root.resolve())}
+            cmd = [sys.executable, str(Path(__file__).resolve()), "--roots", str(root),
+                   "--problems", problem, "--one", str(Path(problem).resolve())]
+            if a.window is not None:
+                cmd += ["--window", str(a.window)]
+            out = subprocess.run(cmd, env=env, cwd=root.resolve(), capture_output=True,
+                                 text=True, check=True)
+            r = json.loads(out.stdout.strip().splitlines()[-1])
+            if not Path(r["code"]).resolve().is_relative_to(root.resolve()):
+                raise SystemExit(f"{root}: the run imported tactile_nlp from {r['code']}")
+            c, w = np.array(r["cpu"]), np.array(r["wall"])
+            acc[root]["cpu"] += r["cpu"]
+            acc[root]["wall"] += r["wall"]
+            print(f"{problem}, {root}: W {r['W']}, {len(c)} updates, CPU p50 / p99 / max "
+                  f"{np.median(c):.2f} / {np.percentile(c, 99):.2f} / {c.max():.2f} ms, wall "
+                  f"p50 / p99 {np.median(w):.2f} / {np.percentile(w, 99):.2f} ms", flush=True)
+    for root, v in acc.items():
+        c, w = np.array(v["cpu"]), np.array(v["wall"])
+        print(f"all, {root}: {len(c)} updates, CPU p50 / p99 / max {np.median(c):.2f} / "
+              f"{np.percentile(c, 99):.2f} / {c.max():.2f} ms, wall p50 / p99 "
+              f"{np.median(w):.2f} / {np.percentile(w, 99):.2f} ms")
+    print(f"load at the end: {', '.join(f'{v:.1f}' for v in os.getloadavg())}")
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())
