@@ -244,7 +244,7 @@ class Tracker:
     def warm_up(self) -> None:
         """Build and evaluate once, before the first row, what the first updates would
         otherwise build or touch for the first time on the critical path: the stream's
-        period (its first np.median imports numpy.ma: 13 ms), the motion prediction of a
+        period and the first np.median (it imports numpy.ma: 13 ms), the motion prediction of a
         full knot interval (8 ms to build) and each function of the first window (the
         solver's step and merit, the shift, the band and its residuals, the linearization
         where the first pose is held; a first evaluation is the slowest). Evaluated at
@@ -252,6 +252,7 @@ class Tracker:
         work memory."""
         t0 = time.perf_counter()
         nominal_period(np.arange(8.0))
+        np.median(np.arange(8.0))  # the knot interval's probe speed (prepare_data)
         prediction_function(1 if self.problem.estimation.prediction == "single"
                             else self.subsample)
         w, solver = self._window(0)
