@@ -16,8 +16,11 @@ lattice; both are fitted online (:class:`StreamCounter`): the period is the batc
 :func:`~tactile_nlp.data.timeline.nominal_period` of the rows so far, frozen after
 ``PERIOD_ROWS`` rows; ``spacing`` counting rounds each spacing to whole periods (the
 batch's when stamps jitter by less than 1/4 period: then both give the same knots and
-steps); ``lattice`` fits t = t0 + k P on the rows so far (the batch's start search) and
-refits it on the last 2,000 rows every 25 rows, each row taking the nearest free lattice
+steps); ``lattice`` fits t = t0 + k P on the rows so far (the batch's start search, searched again
+at every knot of the first 300 rows: :class:`~tactile_nlp.data.timeline.LatticeSearch`,
+whose counts grow by each knot's rows, the candidate periods centred on the mean spacing
+where the search began until that moves by 0.5 %) and refits it on the last 2,000 rows
+every 25 rows, each row taking the nearest free lattice
 index; ``auto`` counts by spacing until a spacing is further than 0.45 period from a whole
 number, then by the lattice fitted to the rows counted so far. Rows already counted are
 never recounted, so on heavily jittered logs an online count can differ from the batch's
@@ -36,7 +39,7 @@ from tactile_nlp.data.timeline import LatticeSearch, classify, nominal_period
 from tactile_nlp.nlp.formulation import prepare_data
 
 PERIOD_ROWS = 1000  # rows after which the sample period is frozen
-LATTICE_ROWS = 300  # rows the lattice search reads (the batch's); until then it is redone
+LATTICE_ROWS = 300  # rows the lattice search reads (the batch's); until then searched again
 # auto: a spacing further than this (periods) from a whole number switches to the lattice
 # (rounding is exact up to 0.5; the batch's auto looks at 0.25 over the whole log, and with
 # stamps jittered by up to +-0.2 period it keeps spacing: so does this)
@@ -162,9 +165,10 @@ class StreamCounter:
 
     def _start_lattice(self) -> None:
         """The lattice on the first rows (k = 0 at the stream's first row): the batch's
-        search (:func:`~tactile_nlp.data.timeline._lattice_start`) on the first LATTICE_ROWS
-        rows; on fewer, where its refit leaves the search's range, the mean spacing at the
-        phase with the fewest irregular intervals (few rows make the refit unstable)."""
+        search (:class:`~tactile_nlp.data.timeline.LatticeSearch`, fed the rows since the
+        last search) on the first LATTICE_ROWS rows; on fewer, where its refit leaves the
+        search's range, the mean spacing at the phase with the fewest irregular intervals
+        (few rows make the refit unstable)."""
         first = np.array(self._first[:LATTICE_ROWS])
         self._settled = len(first) >= LATTICE_ROWS
         if len(first) >= 20:
