@@ -5,6 +5,7 @@ that says what the code costs. For each problem file (e.g. imported MIT pushes) 
 CPU p50 / p99 / max and wall p50 / p99 of every update of a replay as fast as possible.
 
     python benchmarks/update_cpu.py --roots BEFORE AFTER --problems IMP1/problem.yaml ...
+    python benchmarks/update_cpu.py --lattice   # the lattice search: 25 new rows vs 300 rows
 """
 
 from __future__ import annotations
@@ -48,14 +49,41 @@ def measure(problem_yaml: str, window: int | None) -> dict:
     return {"W": tracker.W, "cpu": cpu, "wall": wall, "code": tactile_nlp.__file__}
 
 
+def lattice() -> str:
+    """CPU time (thread time, median of 20) of the lattice search grown by 25 rows after
+    275 against the one-shot search on the 300 rows (stamps at 250 Hz, +-0.475 period)."""
+    from tactile_nlp.data.timeline import LatticeSearch, _lattice_start
+
+    rng = np.random.default_rng(0)
+    t = 1.7665e9 + 0.004 * np.arange(300) + rng.uniform(-0.0019, 0.0019, 300)
+    grown, whole = [], []
+    for _ in range(20):
+        s = LatticeSearch(float(t[0]), 0.004)
+        s.add(t[:275])
+        c = time.thread_time()
+        s.add(t[275:])
+        s.result()
+        grown.append(time.thread_time() - c)
+        c = time.thread_time()
+        _lattice_start(t, 0.004)
+        whole.append(time.thread_time() - c)
+    return (f"lattice search: 25 new rows {1e3 * np.median(grown):.2f} ms, all 300 rows "
+            f"{1e3 * np.median(whole):.2f} ms of CPU time (load "
+            f"{', '.join(f'{v:.1f}' for v in os.getloadavg())})")
+
+
 def main(argv: list[str] | None = None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    ap.add_argument("--roots", nargs="+", type=Path, required=True)
-    ap.add_argument("--problems", nargs="+", required=True)
+    ap.add_argument("--roots", nargs="+", type=Path, default=[])
+    ap.add_argument("--problems", nargs="+", default=[])
+    ap.add_argument("--lattice", action="store_true", help="time the lattice search only")
     ap.add_argument("--window", type=int, default=None,
                     help="online.window_knots for every run (default: each problem's)")
     ap.add_argument("--one", help=argparse.SUPPRESS)  # internal: one measurement, JSON out
     a = ap.parse_args(argv)
+    if a.lattice:
+        print(lattice())
+        return 0
     if a.one:
         print(json.dumps(measure(a.one, a.window)))
         return 0
