@@ -157,3 +157,24 @@ def test_stream_faults_are_dropped_and_counted(square_log, fault):
     assert getattr(f, field) == 1
     assert f.duplicates + f.out_of_order + f.nan_rows == 1
     assert replace(f, **{field: 0}).absent_samples == f.absent_samples
+
+
+def test_with_heavier_jitter_the_stream_makes_the_batch_knots(square_yaml, tiny_overrides):
+    """Stamps jittered by up to +-0.45 period (both count on a lattice): the batch's knot
+    rows; the raw steps of a few intervals may differ by a sample (the online count cannot
+    see the rows after it, the batch's lattice is fitted on the whole log)."""
+    problem = load_problem(square_yaml, tiny_overrides)
+    log, _, _ = load_data(problem)
+    log = doctored(log, jitter=0.45, seed=1)
+    tl = time_line_of(problem, log)
+    assert tl.counting == "lattice"
+    est = problem.estimation
+    data = prepare_data(log, est.subsample, est.prediction, tl)
+    knots, stream = stream_knots(problem, log)
+    assert stream.counter.mode == "lattice"
+    assert [k.row for k in knots] == data.knots.tolist()
+    differ = [j for j in range(len(knots) - 1)
+              if trimmed(knots[j + 1].steps).shape != trimmed(data.steps[j]).shape
+              or not np.allclose(trimmed(knots[j + 1].steps), trimmed(data.steps[j]),
+                                 atol=1e-12)]
+    assert len(differ) <= 0.1 * (len(knots) - 1), differ
