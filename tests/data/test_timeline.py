@@ -275,3 +275,49 @@ def test_the_lattice_search_is_the_per_phase_search(rows):
     t = 1.7665e9 + 0.004 * np.arange(rows) + rng.uniform(-0.0019, 0.0019, rows)
     t = np.delete(t, rng.choice(np.arange(1, rows), 3, replace=False))
     assert _lattice_start(t, 0.004) == _lattice_search_per_phase(t, 0.004)
+
+
+@pytest.mark.parametrize("seed", [0, 1, 2])
+def test_the_lattice_search_fed_in_pieces_is_the_one_shot_search(seed):
+    # the online start feeds the search a knot's rows at a time: its counts grow with the
+    # new rows only, and its result on the rows so far is the one-shot search's, to the bit
+    from tactile_nlp.data.timeline import LatticeSearch, _lattice_start
+
+    rng = np.random.default_rng(seed)
+    t = 1.7665e9 + 0.004 * np.arange(330) + rng.uniform(-0.0019, 0.0019, 330)
+    t = np.delete(t, rng.choice(np.arange(1, 330), 4, replace=False))
+    search, done = LatticeSearch(float(t[0]), 0.004), 0
+    for cut in [*np.sort(rng.choice(np.arange(20, 300), 8, replace=False)), 300]:
+        search.add(t[done:cut])
+        done = int(cut)
+        one_shot = LatticeSearch(float(t[0]), 0.004)
+        one_shot.add(t[:done])
+        np.testing.assert_array_equal(search.bad, one_shot.bad)  # every candidate's count
+        assert search.result() == _lattice_start(t[:done], 0.004)
+    assert search.rows == 300
+
+
+def _nominal_period_by_masks(t: np.ndarray) -> float:
+    """nominal_period as first written (a mask and np.median each pass): the reference."""
+    dt = np.diff(t)
+    p = float(np.median(dt))
+    for _ in range(3):
+        band = dt[(dt > 0.5 * p) & (dt < 1.5 * p)]
+        if band.size == 0:
+            break
+        p = float(np.median(band))
+    return p
+
+
+@pytest.mark.parametrize("seed", range(6))
+def test_the_nominal_period_is_the_masked_medians(seed):
+    # sorted once, each band a slice: the same period, to the bit, odd and even counts,
+    # missing rows, outliers, jitter, a repeated spacing
+    rng = np.random.default_rng(seed)
+    n = int(rng.integers(2, 400))
+    t = np.cumsum(rng.choice([0.004, 0.008, 0.0041, 0.05], n, p=[0.85, 0.08, 0.05, 0.02])
+                  + rng.uniform(-0.0018, 0.0018, n) * (seed % 2))
+    assert nominal_period(t) == _nominal_period_by_masks(t)
+    assert nominal_period(t[:2]) == _nominal_period_by_masks(t[:2])
+    assert nominal_period(np.array([0.0, 1.0, 1.5, 4.0])) == _nominal_period_by_masks(
+        np.array([0.0, 1.0, 1.5, 4.0]))
