@@ -52,6 +52,7 @@ from tactile_nlp.config.problem import Problem
 from tactile_nlp.estimate import physics_choice as choice
 from tactile_nlp.estimate import respacing, solve_progress
 from tactile_nlp.estimate.radius_search import golden_section
+from tactile_nlp.estimate.solver import SUCCESS_STATUSES
 
 if TYPE_CHECKING:  # the pipeline imports this module; the types only, to avoid the cycle
     from tactile_nlp.data.contact_log import ContactLog
@@ -290,22 +291,27 @@ def _or_direct(ctx: StageContext, problem: Problem, from_coarse: Estimate, final
                label: str) -> Estimate:
     """A solve started from a coarse stage that did not finish (unconverged) or blew up:
     ``problem`` also solved from the initial guess, as without the coarse stage, and the
-    lower-cost of the two kept (converged and plausible first), the other recorded. The
+    lower-cost of the two kept (converged and plausible first), the other recorded.
+    Converged is IPOPT's status, not ``solve.success`` (which a poor fit clears too): the
+    engine's clean ellipse with known physics converged from the coarse stage (G 2.09 mm,
+    contacts 0.31 mm off: a poor fit, no blow-up), was replaced by the solve from the guess,
+    whose last iterate after 500 iterations cost less only by violating the hard constraints
+    by 0.6 (G 11.3 mm), and the staged physics started from that (0.56 mm before). The
     coarse stage cannot make things worse than no coarse stage then: the engine's rough
     hexagon at knot stride 40 (443 knots, so a coarse stage of 397) ended unconverged (G
     0.39 mm, exit 3) where stride 44 (403 knots, no coarse stage) converged (G 0.37 mm)."""
-    if from_coarse.solve.success and not blown_up(from_coarse):
+    if converged(from_coarse) and not blown_up(from_coarse):
         return from_coarse
     direct = ctx.solve(problem, None, final)
     cands = [from_coarse, direct]
-    best = (choice.lowest(cands, lambda e: e.solve.success and plausible(e))
-            or choice.lowest(cands, lambda e: e.solve.success and not blown_up(e))
+    best = (choice.lowest(cands, lambda e: converged(e) and plausible(e))
+            or choice.lowest(cands, lambda e: converged(e) and not blown_up(e))
             or choice.lowest(cands, lambda e: not blown_up(e)) or from_coarse)
     if best is from_coarse:
         from_coarse.stages.append(direct.stage_record(label))
         return from_coarse
     direct.stages = from_coarse.stages + [from_coarse.stage_record(
-        "from the coarse stage (replaced: " + ("unconverged" if not from_coarse.solve.success
+        "from the coarse stage (replaced: " + ("unconverged" if not converged(from_coarse)
                                                else "implausible") + ")")] + direct.stages
     direct.warnings.append("the solve from the coarse stage did not finish well; the same "
                            "problem solved from the initial guess is the result")
@@ -316,6 +322,11 @@ def _partial_guess(problem: Problem, e: Estimate) -> bool:
     """Mode PS started from the partial-log guess (the log turned less than a revolution)."""
     method = getattr(getattr(e, "guess", None), "method", "") or ""
     return problem.estimation.mode == "PS" and method.startswith("partial")
+
+
+def converged(e: Estimate) -> bool:
+    """IPOPT ended at a converged status (whatever the checks against the data said)."""
+    return e.solve.status in SUCCESS_STATUSES
 
 
 def plausible(e: Estimate) -> bool:
@@ -427,7 +438,15 @@ def _recovered(prev: Estimate, failed: list[tuple[str, Estimate]], solves: list[
 
 class RadiusSearch(Stage):
     """The lowest-cost solve over believed probe radii (golden section); the solves at the
-    other radii are recorded as stages. All have the same size and structure."""
+    other radii are recorded as stages. All have the same size and structure.
+
+    Where a later stage estimates the physics (staged c, mu_c: the default on a log), the
+    radii are judged by solves with that physics free, as the result will be: the prior
+    physics' cost prefers whatever radius best hides the model's own error (the engine's
+    clean square, true radius 5 mm: the prior-physics cost fell from 29,308 at 5.0 mm to
+    20,242 at the search's lower end, 4.03 mm, G 1.39 mm; searched with c and mu_c free it
+    ended at 4.63-4.67 mm before the prior physics came first). The radius found is then
+    solved once with the prior physics, the start the physics stage frees from."""
 
     name = "radius search"
     records_itself = True
@@ -441,31 +460,54 @@ class RadiusSearch(Stage):
         spec = requested.estimation.probe_radius_search
         r0 = requested.estimator_probe_radius()
         off = replace(spec, enabled=False)
-        runs = [(r0, prev)]
-        best = prev
+        judged = base
+        if staged_physics(requested):  # judged as the physics stage will leave them
+            free = with_estimation(requested, **ctx.settled) if ctx.settled else requested
+            judged = with_estimation(_earlier_off(free, "free c"),
+                                     **_physics_as(free, "free"))
+        runs: list[tuple[float, Estimate]] = []
+        best = prev  # the warm start of each solve: the lowest-cost one so far
+        best_f = float(prev.solve.f) if judged is base else math.inf
+        best_r = r0
 
         def cost(r: float) -> float:
-            nonlocal best
-            e = ctx.solve(with_estimation(base, probe_radius=r, probe_radius_search=off),
-                          best, self.final)
+            nonlocal best, best_f, best_r
+            e = ctx.solve(with_estimation(judged, probe_radius=r, probe_radius_search=off),
+                          best, self.final and judged is base)
             runs.append((r, e))
-            if e.solve.f < best.solve.f:
-                best = e
+            if e.solve.f < best_f:
+                best, best_f, best_r = e, float(e.solve.f), r
             return e.solve.f
 
         lo = max(r0 - spec.half_width_mm, 1e-3)
         golden_section(cost, lo, max(r0 + spec.half_width_mm, lo + 2 * spec.tol_mm),
                        spec.tol_mm)
+        if judged is base:
+            return self._recorded(prev, best, r0, [(f"radius {r:.3f} mm", e) for r, e in runs])
+        tried = [(f"radius {r:.3f} mm, physics free", e) for r, e in runs]
+        if best is not prev:  # the radius found, with the prior physics (the next start)
+            best = ctx.solve(with_estimation(base, probe_radius=best_r,
+                                             probe_radius_search=off), best, self.final)
+            if blown_up(best) and not blown_up(prev):
+                tried.append((f"radius {best_r:.3f} mm, the prior physics (blew up)", best))
+                best = prev
+        return self._recorded(prev, best, r0, tried)
+
+    @staticmethod
+    def _recorded(prev: Estimate, best: Estimate, r0: float,
+                  tried: list[tuple[str, Estimate]]) -> Estimate:
+        """``best`` with the main solve (``prev``, at radius ``r0``) and the other ``tried``
+        solves recorded as its stages."""
         if best is prev:
             earlier = list(prev.stages)
         else:
             earlier = prev.stages + [prev.stage_record(f"radius {r0:.3f} mm")]
-        for r, e in runs[1:]:
+        for label, e in tried:
             if e is not best:
-                earlier.append(e.stage_record(f"radius {r:.3f} mm"))
+                earlier.append(e.stage_record(label))
         best.stages = earlier
         best.guess, best.metrics_initial = prev.guess, prev.metrics_initial
-        best.guess_s = sum(e.guess_s for _, e in runs)
+        best.guess_s = prev.guess_s + sum(e.guess_s for _, e in tried if e is not prev)
         if best is not prev:  # the main solve's warnings stay with the main solve's record
             best.warnings = [w for w in prev.warnings if w.startswith("stage ")] + [
                 w for w in best.warnings if not w.startswith("stage ")]

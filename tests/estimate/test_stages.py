@@ -195,7 +195,8 @@ def test_a_blow_up_exits_3_with_what_went_wrong(square_yaml, tmp_path, capsys):
 
 def _costed(name: str, f: float, converged: bool) -> FakeEstimate:
     e = FakeEstimate(name, True)
-    e.solve = type("S", (), {"success": converged, "f": f})()
+    status = "Solved_To_Acceptable_Level" if converged else "Maximum_Iterations_Exceeded"
+    e.solve = type("S", (), {"success": converged, "f": f, "status": status})()
     return e
 
 
@@ -217,6 +218,28 @@ def test_a_coarse_start_that_does_not_finish_gives_way_to_the_direct_solve(probl
     ctx.solve = lambda p, w, f: _costed("direct", 9000.0, False)
     out = stages._or_direct(ctx, problem, _costed("from coarse", 1706.5, False), True, "d")
     assert out.name == "from coarse" and [s.stage for s in out.stages] == ["d"]
+
+
+def test_a_converged_poor_fit_from_the_coarse_stage_is_not_replaced_by_a_cheaper_unconverged_iterate(
+        problem):
+    """The engine's clean ellipse with known physics: the solve from the coarse stage
+    converged (IPOPT) but fits the contacts poorly (a residual problem clears
+    ``solve.success``, no blow-up); it is kept, and the solve from the guess is not run.
+    Where it is run (the coarse-started solve unconverged), a converged one wins over an
+    unconverged iterate of lower cost (that cost is bought by violated constraints)."""
+    ctx = stages.StageContext(None, None, lambda p, w, f: pytest.fail("no second solve"))
+    poor = _costed("from coarse", 25688.0, True)
+    poor.solve.success = False  # the residual check's verdict
+    poor.plausibility = Plausibility(problems=["the contacts sit 0.31 mm"], codes=["residual"])
+    assert stages._or_direct(ctx, problem, poor, True, "d") is poor
+    unconverged = _costed("from coarse", 1076.0, False)
+    unconverged.plausibility = Plausibility(problems=["violated"], codes=["constraints"])
+    direct = _costed("direct", 25688.0, True)
+    direct.solve.success = False
+    direct.plausibility = Plausibility(problems=["the contacts sit 0.31 mm"],
+                                       codes=["residual"])
+    ctx.solve = lambda p, w, f: direct
+    assert stages._or_direct(ctx, problem, unconverged, True, "d") is direct
 
 
 def test_a_coarse_start_that_finishes_is_not_doubled(problem):
