@@ -13,6 +13,8 @@ costs, :mod:`tactile_nlp.estimate.stages`). Units: mm.
 
 from __future__ import annotations
 
+from typing import Any
+
 import numpy as np
 
 from tactile_nlp.estimate.initial_guess import resample_polygon
@@ -73,6 +75,51 @@ def decided_limit_mm(contact_noise_mm: float | None, knots_per_point: float = 1.
     noise = contact_noise_mm if contact_noise_mm is not None and np.isfinite(
         contact_noise_mm) else 0.0
     return DECIDED_MM + NOISE_FACTOR * noise / np.sqrt(max(knots_per_point, 1.0))
+
+
+ADOPT_SHARE = 0.5  # the relaxed estimate is the result where the outline moved more than
+# this share of DECIDED_MM (plus the noise allowance) and the data fit it better
+
+
+def adopt_limit_mm(contact_noise_mm: float | None, knots_per_point: float = 1.0) -> float:
+    """How far the outline must move, with the spacing weight relaxed, for the relaxed
+    estimate to replace the result (where the data fit it better), mm: ADOPT_SHARE x
+    DECIDED_MM plus the same noise allowance as :func:`decided_limit_mm`. Below it the
+    regulariser's pull is a small share of the error the limit allows, and the result is
+    kept as it is (the shipped 10,000-step triangle and hexagon: 0.035 and 0.077 mm)."""
+    return decided_limit_mm(contact_noise_mm, knots_per_point) - (1.0 - ADOPT_SHARE) * DECIDED_MM
+
+
+def data_prefer_relaxed(result: Any, relaxed: Any) -> tuple[bool, str]:
+    """Whether the contacts prefer the estimate with the spacing weight relaxed: it
+    converged, is plausible, and both its data terms (D+G+F+K+L: the contacts, the free
+    space, the motion) and its contacts' RMS distance from the outline are below the
+    result's. Returns the verdict and its numbers."""
+    from tactile_nlp.estimate import physics_choice as choice
+    from tactile_nlp.estimate.solver import SUCCESS_STATUSES
+
+    pr, pe = result.plausibility, relaxed.plausibility
+    if relaxed.solve.status not in SUCCESS_STATUSES or (pe is not None and not pe.ok):
+        return False, "the relaxed solve did not converge to a plausible estimate"
+    tr, te = choice.term_costs(result), choice.term_costs(relaxed)
+    if not tr or not te:
+        return False, "the terms' costs are not known"
+    dr, de = choice.data_cost(tr), choice.data_cost(te)
+    rr = None if pr is None else pr.residual_mm
+    re = None if pe is None else pe.residual_mm
+    closer = rr is None or re is None or re <= rr
+    text = (f"data terms {dr:.4g} -> {de:.4g}" + ("" if rr is None or re is None else
+                                                   f", contacts {rr:.3g} -> {re:.3g} mm RMS "
+                                                   "from the outline")
+            + f", spacing term {tr.get('S', 0.0):.4g} of the cost {result.solve.f:.4g}")
+    return bool(de < dr and closer), text
+
+
+def adopted_warning(moved_mm: float, weight_S: float, why: str) -> str:
+    """The note on a result whose spacing weight was relaxed."""
+    return (f"the spacing term pulled the outline off its contacts: with the spacing weight S "
+            f"{RELAX:g} x {weight_S:g} the estimate moves {moved_mm:.3g} mm and fits the data "
+            f"better ({why}); that estimate (S {RELAX * weight_S:g}) is the result")
 
 
 def undecided_warning(moved_mm: float, limit_mm: float, weight_S: float) -> str:

@@ -628,12 +628,20 @@ class FreeC(Stage):
 
 class SpacingCheck(Stage):
     """Mode PS: the result re-solved with the spacing weight relaxed
-    (:data:`tactile_nlp.estimate.respacing.RELAX` x S), warm-started; where the outline
-    moves more than :func:`tactile_nlp.estimate.respacing.decided_limit_mm`, the spacing
-    term rather than the data placed it, and the result is no success (the figures: under
-    ``plausibility``, spacing_moved_mm, spacing_limit_mm, spacing_check) (simulated hexagons of
-    3,000 and 4,000 steps: G 0.32-0.38 mm, moved 0.30-0.35 mm; at 10,000 steps G 0.086 mm,
-    moved 0.077 mm). The estimate itself is kept as it is."""
+    (:data:`tactile_nlp.estimate.respacing.RELAX` x S), warm-started, and what the outline
+    did (the figures: under ``plausibility``, spacing_moved_mm, spacing_limit_mm,
+    spacing_check):
+
+    - where it moves more than :func:`tactile_nlp.estimate.respacing.adopt_limit_mm` and the
+      relaxed estimate fits the contacts better (converged, plausible, lower data terms and
+      residual: :func:`tactile_nlp.estimate.respacing.data_prefer_relaxed`), the spacing
+      term was pulling a well-observed outline off its contacts, and the relaxed estimate
+      is the result, checked in turn by relaxing S once more (simulated logs: the triangle of
+      4,000 steps with 0.05 mm contact noise, the spacing term 582 of the cost 598, G 0.205 to
+      0.047 mm; hexagons of 3,500 and 7,000 steps, G 0.33 and 0.12 to 0.03 and 0.02 mm);
+    - where it still moves more than :func:`tactile_nlp.estimate.respacing.decided_limit_mm`
+      (or the relaxed estimate does not fit better), the spacing term rather than the data
+      placed it, and the result is no success."""
 
     name = "spacing check"
     records_itself = True
@@ -643,28 +651,62 @@ class SpacingCheck(Stage):
         if blown_up(prev) or getattr(prev, "nlp", None) is None:  # nothing to re-solve
             return prev
         problem = _as_solved(requested, ctx, prev)
+        w = problem.estimation.weights
+        e, moved, limit = self._relaxed(ctx, problem, prev, respacing.RELAX)
+        if e is None:
+            return prev
+        kpp = len(prev.knots) / max(len(prev.shape), 1)
+        noise = prev.plausibility.contact_noise_mm if prev.plausibility is not None else None
+        prefer, why = respacing.data_prefer_relaxed(prev, e)
+        if moved > respacing.adopt_limit_mm(noise, kpp) and prefer:
+            return self._adopt(ctx, problem, prev, e, moved, why)
+        if moved > limit:
+            prev.solve.success = False
+            prev.warnings.append(respacing.undecided_warning(moved, limit, w.S))
+        return prev
+
+    @staticmethod
+    def _relaxed(ctx: StageContext, problem: Problem, prev: Estimate, relax: float
+                 ) -> tuple[Estimate | None, float, float]:
+        """``problem`` re-solved from ``prev`` with S times ``relax`` (capped iterations):
+        the re-solve (None: unfinished, no verdict), how far the outline moved and the
+        limit; the figures go to ``prev.plausibility``."""
         est = problem.estimation
         w = est.weights
         cap = min(est.solver.max_iter, respacing.CHECK_MAX_ITER)
-        relaxed = with_estimation(problem, weights=replace(w, S=respacing.RELAX * w.S),
+        relaxed = with_estimation(problem, weights=replace(w, S=relax * w.S),
                                   solver=replace(est.solver, max_iter=cap))
         e = ctx.solve(relaxed, prev, False)
         pl = prev.plausibility
         if pl is not None:  # the check's own figures (it led to nothing: not a stage)
-            pl.spacing_check = {"weight_S": respacing.RELAX * w.S, "status": e.solve.status,
+            pl.spacing_check = {"weight_S": relax * w.S, "status": e.solve.status,
                                 "iterations": int(e.solve.iterations),
                                 "solve_s": float(e.solve.solve_s)}
         if blown_up(e) or not e.solve.success:  # no verdict from an unfinished re-solve
-            return prev
+            return None, 0.0, 0.0
         moved = choice.disagreement_mm(prev, e)
         noise = pl.contact_noise_mm if pl is not None else None
         limit = respacing.decided_limit_mm(noise, len(prev.knots) / max(len(prev.shape), 1))
         if pl is not None:
             pl.spacing_moved_mm, pl.spacing_limit_mm = float(moved), float(limit)
-        if moved > limit:
-            prev.solve.success = False
-            prev.warnings.append(respacing.undecided_warning(moved, limit, w.S))
-        return prev
+        return e, float(moved), float(limit)
+
+    def _adopt(self, ctx: StageContext, problem: Problem, prev: Estimate, e: Estimate,
+               moved: float, why: str) -> Estimate:
+        """The relaxed estimate ``e`` as the result, ``prev`` recorded; checked by relaxing
+        its spacing weight once more (no success where its outline moves beyond the
+        limit)."""
+        w = problem.estimation.weights
+        _supersede(prev, e, f"spacing weight S {w.S:g} (with S x {respacing.RELAX:g} the "
+                   f"outline moved {moved:.3g} mm)")
+        e.warnings.append(respacing.adopted_warning(moved, w.S, why))
+        relaxed = with_estimation(problem, weights=replace(w, S=respacing.RELAX * w.S))
+        again, moved2, limit2 = self._relaxed(ctx, relaxed, e, respacing.RELAX)
+        if again is not None and moved2 > limit2:
+            e.solve.success = False
+            e.warnings.append(respacing.undecided_warning(moved2, limit2,
+                                                          respacing.RELAX * w.S))
+        return e
 
 
 def _as_solved(requested: Problem, ctx: StageContext, e: Estimate) -> Problem:

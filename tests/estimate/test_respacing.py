@@ -175,10 +175,14 @@ def test_the_check_is_planned_in_mode_PS_only(known_physics):
                    for s in stages.plan(known_physics, 1200, warm=True))
 
 
-def test_a_3000_step_hexagon_exits_3_the_spacing_term_places_its_outline(tmp_path):
-    """The simulated hexagon of 3,000 steps (1.2 revolutions) as a log, physics known: G
-    0.38 mm, its contacts 0.21 mm from the outline (under the residual check's 0.3 mm);
-    with the spacing weight a tenth the outline moves 0.35 mm: exit 3, with the reason."""
+def test_a_3000_step_hexagon_takes_the_estimate_its_contacts_prefer_to_the_spacing_term(
+        tmp_path):
+    """The simulated hexagon of 3,000 steps (1.2 revolutions) as a log, physics known: the
+    solve with S = 1 ends at G 0.38 mm, its contacts 0.21 mm from the outline (under the
+    residual check's 0.3 mm), the spacing term most of its cost; with the spacing weight a
+    tenth the outline moves 0.35 mm and fits the contacts better (data terms and residual
+    lower): that estimate is the result (G under 0.1 mm, exit 0), with the reason, and its
+    own check (S relaxed again) passes."""
     from pathlib import Path
 
     from tactile_nlp.bench.short_logs import write_log_problem
@@ -191,5 +195,10 @@ def test_a_3000_step_hexagon_exits_3_the_spacing_term_places_its_outline(tmp_pat
                  "estimation.physics.c=known", "--set", "estimation.physics.mu_c=known",
                  "--set", "estimation.uncertainty.enabled=false"])
     r = json.loads((out / "result.json").read_text())
-    assert code == 3 and not r["success"]
-    assert any("the log does not decide the outline" in w for w in r["warnings"])
+    (before,) = [s for s in r["stages"] if s["stage"].startswith("spacing weight S 1 ")]
+    assert before["G_mm"] > 0.3 and r["G_mm"] < 0.1 and code == 0 and r["success"]
+    assert any("the spacing term pulled the outline off its contacts" in w
+               for w in r["warnings"])
+    pl = r["plausibility"]
+    assert pl["spacing_moved_mm"] < pl["spacing_limit_mm"]
+    assert pl["spacing_check"]["weight_S"] == pytest.approx(0.01)

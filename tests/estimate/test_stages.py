@@ -220,7 +220,7 @@ def test_a_coarse_start_that_does_not_finish_gives_way_to_the_direct_solve(probl
     assert out.name == "from coarse" and [s.stage for s in out.stages] == ["d"]
 
 
-def test_a_converged_poor_fit_from_the_coarse_stage_is_not_replaced_by_a_cheaper_unconverged_iterate(
+def test_a_converged_poor_fit_from_the_coarse_stage_is_kept_over_a_cheaper_unconverged_one(
         problem):
     """The engine's clean ellipse with known physics: the solve from the coarse stage
     converged (IPOPT) but fits the contacts poorly (a residual problem clears
@@ -246,3 +246,37 @@ def test_a_coarse_start_that_finishes_is_not_doubled(problem):
     ctx = stages.StageContext(None, None, lambda p, w, f: pytest.fail("no second solve"))
     first = _costed("from coarse", 12.0, True)
     assert stages._or_direct(ctx, problem, first, True, "d") is first
+
+
+def test_the_radius_search_judges_radii_with_the_staged_physics_free(square_yaml):
+    """On a log (c and mu_c staged) each radius is judged by a solve with them free, as the
+    physics stage will leave them: a cost that only the prior physics' solve prefers at
+    the bracket's end (the engine's square: 4.03 mm, G 1.39 mm) does not pick the radius.
+    The radius found is then solved once with the prior physics (the physics stage's
+    start)."""
+    p = load_problem(square_yaml, ["data.simulate.steps=1200", "estimation.subsample=10",
+                                   "estimation.probe_radius_search.enabled=true",
+                                   "estimation.physics.c=staged",
+                                   "estimation.physics.mu_c=staged"])
+    calls = []
+
+    def solve(problem, warm, final):  # noqa: ANN001, ANN202
+        ph = problem.estimation.physics
+        r = problem.estimator_probe_radius()
+        free = ph.c == "free"
+        calls.append((round(r, 3), free))
+        # the prior physics' cost falls toward small radii, the free physics' is least at 4.8
+        f = (r - 4.8) ** 2 if free else 100.0 * r
+        e = _costed(f"r {r:.3f} {'free' if free else 'prior'}", f, True)
+        e.probe_radius = r
+        return e
+
+    ctx = stages.StageContext(None, None, solve)
+    main_solve = _costed("main", 500.0, True)
+    out = stages.RadiusSearch(final=False).run(ctx, p, main_solve)
+    searched = [c for c in calls[:-1]]
+    assert all(free for _, free in searched) and len(searched) >= 8
+    assert calls[-1][1] is False  # the prior physics at the radius found
+    assert calls[-1][0] == pytest.approx(4.8, abs=0.1)
+    assert out.name.endswith("prior") and out.probe_radius == pytest.approx(4.8, abs=0.1)
+    assert "radius 5.000 mm" in [s.stage for s in out.stages]
