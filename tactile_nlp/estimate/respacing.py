@@ -90,29 +90,44 @@ def adopt_limit_mm(contact_noise_mm: float | None, knots_per_point: float = 1.0)
     return decided_limit_mm(contact_noise_mm, knots_per_point) - (1.0 - ADOPT_SHARE) * DECIDED_MM
 
 
+MISFIT_SHARE = 0.5  # the relaxed estimate must remove at least this share of the misfit
+
+
+def excess_misfit_mm(residual_mm: float, noise_mm: float | None) -> float:
+    """The contacts' RMS distance from the outline beyond what their own noise explains
+    (the sample-to-sample scatter), mm: sqrt(max(residual^2 - noise^2, 0))."""
+    n = noise_mm if noise_mm is not None and np.isfinite(noise_mm) else 0.0
+    return float(np.sqrt(max(residual_mm ** 2 - n ** 2, 0.0)))
+
+
 def data_prefer_relaxed(result: Any, relaxed: Any) -> tuple[bool, str]:
     """Whether the contacts prefer the estimate with the spacing weight relaxed: it
-    converged, is plausible, and both its data terms (D+G+F+K+L: the contacts, the free
-    space, the motion) and its contacts' RMS distance from the outline are below the
-    result's. Returns the verdict and its numbers."""
+    converged, is plausible, its data terms (D+G+F+K+L) are lower, and it removes at least
+    MISFIT_SHARE of the result's misfit beyond the contact noise
+    (:func:`excess_misfit_mm`). Where the spacing term pulls the outline off its contacts,
+    relaxing it removes most of that misfit (simulated triangles and hexagons: 71-100 %);
+    where the misfit is the motion model's (the engine's rough triangle: contacts 0.082 to
+    0.081 mm, 2 %), the freed outline only bends to absorb it (G 0.34 to 0.50 mm). Returns
+    the verdict and its numbers."""
     from tactile_nlp.estimate import physics_choice as choice
     from tactile_nlp.estimate.solver import SUCCESS_STATUSES
 
     pr, pe = result.plausibility, relaxed.plausibility
     if relaxed.solve.status not in SUCCESS_STATUSES or (pe is not None and not pe.ok):
         return False, "the relaxed solve did not converge to a plausible estimate"
+    if pr is None or pe is None or pr.residual_mm is None or pe.residual_mm is None:
+        return False, "the contacts' distances from the outline are not known"
     tr, te = choice.term_costs(result), choice.term_costs(relaxed)
     if not tr or not te:
         return False, "the terms' costs are not known"
     dr, de = choice.data_cost(tr), choice.data_cost(te)
-    rr = None if pr is None else pr.residual_mm
-    re = None if pe is None else pe.residual_mm
-    closer = rr is None or re is None or re <= rr
-    text = (f"data terms {dr:.4g} -> {de:.4g}" + ("" if rr is None or re is None else
-                                                   f", contacts {rr:.3g} -> {re:.3g} mm RMS "
-                                                   "from the outline")
-            + f", spacing term {tr.get('S', 0.0):.4g} of the cost {result.solve.f:.4g}")
-    return bool(de < dr and closer), text
+    noise = pr.contact_noise_mm
+    xr, xe = excess_misfit_mm(pr.residual_mm, noise), excess_misfit_mm(pe.residual_mm, noise)
+    text = (f"data terms {dr:.4g} -> {de:.4g}, contacts {pr.residual_mm:.3g} -> "
+            f"{pe.residual_mm:.3g} mm RMS from the outline, {xr:.3g} -> {xe:.3g} mm beyond "
+            f"their noise; the spacing term {tr.get('S', 0.0):.4g} of the cost "
+            f"{result.solve.f:.4g}")
+    return bool(de < dr and xr > 0 and xe <= (1.0 - MISFIT_SHARE) * xr), text
 
 
 def adopted_warning(moved_mm: float, weight_S: float, why: str) -> str:

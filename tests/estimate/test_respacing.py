@@ -202,3 +202,32 @@ def test_a_3000_step_hexagon_takes_the_estimate_its_contacts_prefer_to_the_spaci
     pl = r["plausibility"]
     assert pl["spacing_moved_mm"] < pl["spacing_limit_mm"]
     assert pl["spacing_check"]["weight_S"] == pytest.approx(0.01)
+
+
+def test_the_relaxed_estimate_is_preferred_only_where_it_removes_the_misfit_beyond_noise():
+    """The noisy simulated triangle: contacts 0.058 -> 0.041 mm from the outline with 0.052
+    mm of scatter (all the misfit beyond the noise removed): preferred. The engine's rough
+    triangle: 0.0823 -> 0.0806 mm without scatter (2 % of the misfit, the model's):
+    not preferred, although its data terms fall too."""
+    from types import SimpleNamespace
+
+    from tactile_nlp.estimate import physics_choice
+
+    def est(residual: float, noise: float, data: float) -> SimpleNamespace:
+        return SimpleNamespace(
+            plausibility=Plausibility(residual_mm=residual, contact_noise_mm=noise),
+            solve=SimpleNamespace(status="Solved_To_Acceptable_Level", f=data + 500.0),
+            terms={"D": data, "S": 500.0})
+
+    orig = physics_choice.term_costs
+    physics_choice.term_costs = lambda e: e.terms
+    try:
+        ok, why = respacing.data_prefer_relaxed(est(0.058, 0.0517, 16.1),
+                                                est(0.0406, 0.0517, 7.7))
+        assert ok and "beyond their noise" in why
+        ok, _ = respacing.data_prefer_relaxed(est(0.0823, 0.0, 54.3), est(0.0806, 0.0, 49.2))
+        assert not ok
+        ok, _ = respacing.data_prefer_relaxed(est(0.2, 0.0, 97.7), est(0.02, 0.0, 98.0))
+        assert not ok  # the data terms rose: not preferred
+    finally:
+        physics_choice.term_costs = orig
