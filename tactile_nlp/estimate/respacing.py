@@ -8,7 +8,13 @@ spacing term's (edges of 2 to 80 mm, G 0.25 mm); the same outline resampled even
 (:func:`tactile_nlp.estimate.initial_guess.resample_polygon`) with the same poses solves to
 cost 1.29 (G 0.016 mm). The restart is tried when the even spacing would remove at least
 :data:`TRY_SHARE` of the estimate's cost; the lower-cost solve is kept (the stages compare
-costs, :mod:`tactile_nlp.estimate.stages`). Units: mm.
+costs, :mod:`tactile_nlp.estimate.stages`).
+
+The spacing check (below; :class:`tactile_nlp.estimate.stages.SpacingCheck`) asks the
+converse: does the spacing term, rather than the contacts, place the outline? With S
+relaxed the outline moves; where the relaxed estimate fits the contacts better
+(:func:`data_prefer_relaxed`) it is the result, where it does not and the move is large the
+log does not decide the outline. Units: mm.
 """
 
 from __future__ import annotations
