@@ -565,7 +565,10 @@ class FreeC(Stage):
             tried.append(("physics free from the prior physics' solve",
                           ctx.solve(free, prev, True)))
         cands = [e for _, e in tried]
+        # converged before unconverged (the engine's clean triangle: a converged free solve
+        # of cost 1,626 lost to a 500-iteration iterate of cost 1,392, both fitting poorly)
         best = (choice.lowest(cands, lambda e: e.solve.success and plausible(e))
+                or choice.lowest(cands, lambda e: converged(e) and not blown_up(e))
                 or choice.lowest(cands, lambda e: not blown_up(e)))
         if best is not None and worse(best, prev):
             return _keep(prev, tried, "physics: no estimate with the physics free was "

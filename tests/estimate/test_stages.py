@@ -280,3 +280,29 @@ def test_the_radius_search_judges_radii_with_the_staged_physics_free(square_yaml
     assert calls[-1][0] == pytest.approx(4.8, abs=0.1)
     assert out.name.endswith("prior") and out.probe_radius == pytest.approx(4.8, abs=0.1)
     assert "radius 5.000 mm" in [s.stage for s in out.stages]
+
+
+def test_the_physics_stage_prefers_a_converged_free_solve_to_a_cheaper_unconverged_one(
+        square_yaml, monkeypatch):
+    """The engine's clean triangle: neither free solve fits within the residual limit; the
+    one from the start converged (cost 1,626), the one from the prior physics' solve ran to
+    the iteration cap at a lower cost (1,392). The converged one is the result."""
+    from tactile_nlp.estimate import physics_choice
+
+    p = load_problem(square_yaml, ["data.simulate.steps=1200", "estimation.subsample=10",
+                                   "estimation.physics.c=staged",
+                                   "estimation.physics.mu_c=staged"])
+
+    def poor(name: str, f: float, conv: bool) -> FakeEstimate:
+        e = _costed(name, f, conv)
+        e.solve.success = False
+        e.plausibility = Plausibility(problems=["the contacts sit 0.34 mm"], codes=["residual"])
+        e.physics = {"mu": 0.25}
+        return e
+
+    prior = poor("prior", 59075.0, True)
+    ctx = stages.StageContext(None, None, lambda pr, warm, final: (
+        poor("capped", 1392.0, False) if warm is prior else poor("from start", 1626.0, True)))
+    monkeypatch.setattr(physics_choice, "unidentified", lambda e, pr, q: ([], {}, None))
+    out = stages.FreeC(["c", "mu_c"], from_start=True).run(ctx, p, prior)
+    assert out.name == "from start"
