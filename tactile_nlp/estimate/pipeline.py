@@ -584,7 +584,8 @@ def _check_plausibility(result: Estimate, mode: str, log: ContactLog,
     pl = plausibility.check(result.shape, result.poses, result.c, result.data, log.probe,
                             s.constraint_violation, initial_shape, shape_known=mode == "P",
                             constraints=plausibility.constraint_words(result.nlp),
-                            log_rows=(log.probe, log.contact, log.normal, log.in_contact))
+                            log_rows=(log.probe, log.contact, log.normal, log.in_contact),
+                            probe_offset_mm=float(result.physics.get("probe_offset") or 0.0))
     result.plausibility = pl
     if mode == "PS" and pl.coverage is not None and pl.coverage < COVERAGE_WARNING:
         result.warnings.append(

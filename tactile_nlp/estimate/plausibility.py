@@ -236,11 +236,14 @@ def fit_residual_mm(shape: np.ndarray, poses: np.ndarray, contact: np.ndarray,
 
 
 def _check_data_fit(out: Plausibility, shape: np.ndarray, poses: np.ndarray, data: Any,
-                    rows: Any, residual: bool = True) -> None:
+                    rows: Any, residual: bool = True, probe_offset_mm: float = 0.0) -> None:
     """The push and (with ``residual``) residual checks; ``rows``: the estimator log (probe,
     contact, normal and in_contact of every row). With a known outline (mode P) the
     residuals measure the poses' error, and a held first pose measured 0.36 mm off gives
-    that much: no check there."""
+    that much: no check there. The contacts are read as the model reads them: moved by the
+    probe offset along their normals (an estimated offset; the engine's square believing a
+    5.5 mm probe: offset -0.46 mm, G 0.33 mm, and its contacts as logged 0.44 mm from the
+    outline, over the limit)."""
     probe, contact, normal, in_contact = rows
     k0, k1 = int(data.knots[0]), int(data.knots[-1])
     out.probe_push_mm = probe_push_mm(probe, normal, in_contact, k0, k1)
@@ -252,7 +255,10 @@ def _check_data_fit(out: Plausibility, shape: np.ndarray, poses: np.ndarray, dat
     sel = slice(k0, k1 + 1)
     out.contact_noise_mm = contact_noise_mm(contact[sel], normal[sel],
                                             None if in_contact is None else in_contact[sel])
-    out.residual_mm = fit_residual_mm(shape, poses, data.contact)
+    contacts = np.asarray(data.contact, dtype=float)
+    if probe_offset_mm:
+        contacts = contacts - probe_offset_mm * np.asarray(data.normal, dtype=float)
+    out.residual_mm = fit_residual_mm(shape, poses, contacts)
     limit = RESIDUAL_FACTOR * out.contact_noise_mm + RESIDUAL_FLOOR_MM
     if residual and out.residual_mm > limit:
         out.add("residual", f"the contacts sit {out.residual_mm:.3g} mm (RMS of the closest "
@@ -275,12 +281,14 @@ def check(
     shape_known: bool = False,
     constraints: str = "hard constraints",
     log_rows: Any = None,
+    probe_offset_mm: float = 0.0,
 ) -> Plausibility:
     """The plausibility of an estimate (shape, poses at ``data.knots``, c) of the log whose
     estimator rows have the probe centres ``probe`` (see the module docstring);
     ``constraints`` names the NLP's equality constraints in the message. ``log_rows``: the
     estimator log (probe, contact, normal, in_contact), for the push, noise and residual
-    checks (None: not made)."""
+    checks (None: not made); ``probe_offset_mm``: the probe offset the estimate uses (contacts
+    = probe - (r + offset) n)."""
     out = Plausibility(intervals=int(data.n_knots - 1),
                        motion_intervals=int(len(data.motion_intervals)))
     x = np.concatenate([np.ravel(shape), np.ravel(poses), [c]])
@@ -314,7 +322,8 @@ def check(
     else:
         out.add("c", f"the limit-surface constant c = {c:.4g} mm is not positive")
     if log_rows is not None:
-        _check_data_fit(out, shape, poses, data, log_rows, residual=not shape_known)
+        _check_data_fit(out, shape, poses, data, log_rows, residual=not shape_known,
+                        probe_offset_mm=probe_offset_mm)
     if constraint_violation > CONSTRAINT_TOL:
         out.add("constraints", f"the {constraints} are violated by "
                 f"{constraint_violation:.3g} (limit {CONSTRAINT_TOL:g} mm, rad)")

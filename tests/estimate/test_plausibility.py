@@ -219,3 +219,20 @@ def test_a_few_outliers_do_not_make_a_good_fit_implausible(square):
     assert fit_residual_mm(square, poses, contact) < 1e-9
     contact[::5, 1] -= 20.0  # 40 of 200
     assert fit_residual_mm(square, poses, contact) > 5.0
+
+
+def test_the_fit_is_read_with_the_estimated_probe_offset(square):
+    """The outline 1 mm inside the logged contacts, an estimate whose probe offset is +1 mm
+    (contacts = probe - (r + 1) n: 1 mm further along the inward normal): the contacts as
+    the model reads them sit on the outline, so the fit passes; the same contacts read
+    without the offset sit 1 mm off (the engine's square believing a 5.5 mm probe: offset
+    -0.46 mm, G 0.33 mm, exit 3 from contacts 0.44 mm off as logged)."""
+    data, probe, poses = _along_bottom(square, n=200)
+    rows = _log_rows(data, probe)
+    data = SimpleNamespace(**{**data.__dict__, "normal": rows[2]})
+    shrunk = square * 0.98  # the bottom edge 1 mm inside the contacts
+    off = check(shrunk, poses, 38.26, data, probe, 0.0, circle_shape(8, 30.0),
+                log_rows=rows, probe_offset_mm=1.0)
+    assert off.ok and off.residual_mm == pytest.approx(0.0, abs=1e-9)
+    pl = check(shrunk, poses, 38.26, data, probe, 0.0, circle_shape(8, 30.0), log_rows=rows)
+    assert pl.codes == ["residual"]
