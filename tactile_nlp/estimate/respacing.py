@@ -136,6 +136,26 @@ def data_prefer_relaxed(result: Any, relaxed: Any) -> tuple[bool, str]:
     return bool(de < dr and xr > 0 and xe <= (1.0 - MISFIT_SHARE) * xr), text
 
 
+SEEN_SHARE = 0.9  # the relaxed estimate only where the contacts covered this share of the
+# outline (the coverage warning's): elsewhere the spacing term fills in what no contact saw
+
+
+def well_seen(coverage: float | None) -> bool:
+    """Whether the contacts covered the estimated outline (at least SEEN_SHARE of it)."""
+    return coverage is None or coverage >= SEEN_SHARE
+
+
+def unconfirmed_warning(moved_mm: float, weight_S: float, moved_again_mm: float | None,
+                        limit_mm: float) -> str:
+    """The note where the relaxed estimate fitted better but its own check did not confirm
+    it (the result stays, judged by its own move)."""
+    again = ("gave no verdict (the re-solve did not finish)" if moved_again_mm is None else
+             f"moved it {moved_again_mm:.3g} mm, over the limit {limit_mm:.3g} mm")
+    return (f"the spacing check: with the spacing weight S {RELAX:g} x {weight_S:g} the "
+            f"outline moves {moved_mm:.3g} mm and fits the contacts better, but relaxing S "
+            f"once more {again}: that estimate is not confirmed and is not the result")
+
+
 def adopted_warning(moved_mm: float, weight_S: float, why: str) -> str:
     """The note on a result whose spacing weight was relaxed."""
     return (f"the spacing term pulled the outline off its contacts: with the spacing weight S "

@@ -639,7 +639,9 @@ class SpacingCheck(Stage):
       relaxed estimate fits the contacts better (converged, plausible, lower data terms and
       residual: :func:`tactile_nlp.estimate.respacing.data_prefer_relaxed`), the spacing
       term was pulling a well-observed outline off its contacts, and the relaxed estimate
-      is the result, checked in turn by relaxing S once more (simulated logs: the triangle of
+      is the result where its contacts covered the outline
+      (:func:`tactile_nlp.estimate.respacing.well_seen`) and its own check confirms it
+      (S relaxed once more, the outline moves within the limit) (simulated logs: the triangle of
       4,000 steps with 0.05 mm contact noise, the spacing term 582 of the cost 598, G 0.205 to
       0.047 mm; hexagons of 3,500 and 7,000 steps, G 0.33 and 0.12 to 0.03 and 0.02 mm);
     - where it still moves more than :func:`tactile_nlp.estimate.respacing.decided_limit_mm`
@@ -661,8 +663,11 @@ class SpacingCheck(Stage):
         kpp = len(prev.knots) / max(len(prev.shape), 1)
         noise = prev.plausibility.contact_noise_mm if prev.plausibility is not None else None
         prefer, why = respacing.data_prefer_relaxed(prev, e)
-        if moved > respacing.adopt_limit_mm(noise, kpp) and prefer:
-            return self._adopt(ctx, problem, prev, e, moved, why)
+        seen = prev.plausibility is None or respacing.well_seen(prev.plausibility.coverage)
+        if moved > respacing.adopt_limit_mm(noise, kpp) and prefer and seen:
+            adopted = self._adopt(ctx, problem, prev, e, moved, why)
+            if adopted is not None:
+                return adopted
         if moved > limit:
             prev.solve.success = False
             prev.warnings.append(respacing.undecided_warning(moved, limit, w.S))
@@ -695,20 +700,22 @@ class SpacingCheck(Stage):
         return e, float(moved), float(limit)
 
     def _adopt(self, ctx: StageContext, problem: Problem, prev: Estimate, e: Estimate,
-               moved: float, why: str) -> Estimate:
-        """The relaxed estimate ``e`` as the result, ``prev`` recorded; checked by relaxing
-        its spacing weight once more (no success where its outline moves beyond the
-        limit)."""
+               moved: float, why: str) -> Estimate | None:
+        """The relaxed estimate ``e`` as the result, ``prev`` recorded, where its own check
+        confirms it (its spacing weight relaxed once more, the outline moves within the
+        limit); None where it does not (no verdict, or it moves further): ``prev`` stays
+        and is judged by its own move (a 2,000-step hexagon with 0.05 mm noise, 0.8
+        revolutions: G 7.1 mm, the relaxed estimate 7.7 mm, whose check ran to its cap)."""
         w = problem.estimation.weights
+        relaxed = with_estimation(problem, weights=replace(w, S=respacing.RELAX * w.S))
+        again, moved2, limit2 = self._relaxed(ctx, relaxed, e, respacing.RELAX)
+        if again is None or moved2 > limit2:
+            prev.warnings.append(respacing.unconfirmed_warning(
+                moved, w.S, None if again is None else moved2, limit2))
+            return None
         _supersede(prev, e, f"spacing weight S {w.S:g} (with S x {respacing.RELAX:g} the "
                    f"outline moved {moved:.3g} mm)")
         e.warnings.append(respacing.adopted_warning(moved, w.S, why))
-        relaxed = with_estimation(problem, weights=replace(w, S=respacing.RELAX * w.S))
-        again, moved2, limit2 = self._relaxed(ctx, relaxed, e, respacing.RELAX)
-        if again is not None and moved2 > limit2:
-            e.solve.success = False
-            e.warnings.append(respacing.undecided_warning(moved2, limit2,
-                                                          respacing.RELAX * w.S))
         return e
 
 
