@@ -440,13 +440,17 @@ class RadiusSearch(Stage):
     """The lowest-cost solve over believed probe radii (golden section); the solves at the
     other radii are recorded as stages. All have the same size and structure.
 
-    Where a later stage estimates the physics (staged c, mu_c: the default on a log), the
-    radii are judged by solves with that physics free, as the result will be: the prior
+    Where the physics are estimated by default (``auto`` on a log: solved with the prior
+    values first, then freed), the radii are judged by solves with the staged physics free,
+    as the result will be, and as they were judged when ``auto`` meant free from the start:
+    the prior
     physics' cost prefers whatever radius best hides the model's own error (the engine's
     clean square, true radius 5 mm: the prior-physics cost fell from 29,308 at 5.0 mm to
     20,242 at the search's lower end, 4.03 mm, G 1.39 mm; searched with c and mu_c free it
     ended at 4.63-4.67 mm before the prior physics came first). The radius found is then
-    solved once with the prior physics, the start the physics stage frees from."""
+    solved once with the prior physics, the start the physics stage frees from. Physics
+    staged explicitly only (``physics.c: staged``, no ``auto``) keep the search with the
+    prior physics, as they had it."""
 
     name = "radius search"
     records_itself = True
@@ -461,7 +465,7 @@ class RadiusSearch(Stage):
         r0 = requested.estimator_probe_radius()
         off = replace(spec, enabled=False)
         judged = base
-        if staged_physics(requested):  # judged as the physics stage will leave them
+        if auto_physics(requested):  # judged as the physics stage will leave them
             free = with_estimation(requested, **ctx.settled) if ctx.settled else requested
             judged = with_estimation(_earlier_off(free, "free c"),
                                      **_physics_as(free, "free"))

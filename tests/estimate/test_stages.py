@@ -248,7 +248,8 @@ def test_a_coarse_start_that_finishes_is_not_doubled(problem):
     assert stages._or_direct(ctx, problem, first, True, "d") is first
 
 
-def test_the_radius_search_judges_radii_with_the_staged_physics_free(square_yaml):
+def test_the_radius_search_judges_radii_with_the_staged_physics_free(square_yaml,
+                                                                     monkeypatch):
     """On a log (c and mu_c staged) each radius is judged by a solve with them free, as the
     physics stage will leave them: a cost that only the prior physics' solve prefers at
     the bracket's end (the engine's square: 4.03 mm, G 1.39 mm) does not pick the radius.
@@ -273,6 +274,12 @@ def test_the_radius_search_judges_radii_with_the_staged_physics_free(square_yaml
 
     ctx = stages.StageContext(None, None, solve)
     main_solve = _costed("main", 500.0, True)
+    # physics staged explicitly (an MIT import): judged with the prior physics, as before
+    out = stages.RadiusSearch(final=False).run(ctx, p, main_solve)
+    assert not any(free for _, free in calls) and out.probe_radius < 4.1
+    calls.clear()
+    # the physics estimated by default (auto on a log: staged, freed after the prior's solve)
+    monkeypatch.setattr(stages, "auto_physics", lambda problem: ["c", "mu_c"])
     out = stages.RadiusSearch(final=False).run(ctx, p, main_solve)
     searched = [c for c in calls[:-1]]
     assert all(free for _, free in searched) and len(searched) >= 8
