@@ -231,3 +231,56 @@ def test_the_relaxed_estimate_is_preferred_only_where_it_removes_the_misfit_beyo
         assert not ok  # the data terms rose: not preferred
     finally:
         physics_choice.term_costs = orig
+
+
+def _adopting(problem, monkeypatch, coverage: float, second: str):  # noqa: ANN001, ANN202
+    """The check on a stand-in whose relaxed re-solve moves the outline 0.3 mm and fits the
+    contacts better; ``second``: what relaxing S once more does ('stays', 'moves' 0.3 mm
+    further, 'unfinished')."""
+    from types import SimpleNamespace
+
+    monkeypatch.setattr(respacing, "data_prefer_relaxed", lambda a, b: (True, "better"))
+    prev = Fake("result", 1000.0, EVEN)
+    prev.poses = np.zeros((5, 3))
+    prev.plausibility = Plausibility(contact_noise_mm=0.0, coverage=coverage)
+    structure = SimpleNamespace(limit_surface="shape", friction="known", probe_offset="known",
+                                robust="none")
+    prev.nlp = SimpleNamespace(structure=structure)
+    calls: list = []
+
+    def solve(p, warm, final):  # noqa: ANN001, ANN202
+        calls.append(p.estimation.weights.S)
+        e = Fake(f"relaxed {len(calls)}", 100.0, EVEN)
+        e.nlp = SimpleNamespace(structure=structure)
+        e.poses = np.zeros((5, 3))
+        e.poses[:, 0] = 0.3 if len(calls) == 1 or second == "stays" else 0.6
+        if len(calls) == 2 and second == "unfinished":
+            e.solve.success, e.solve.status = False, "Maximum_Iterations_Exceeded"
+        return e
+
+    log = type("L", (), {"__len__": lambda self: 1200, "in_contact": None})()
+    out = stages.SpacingCheck().run(stages.StageContext(log, None, solve), problem, prev)
+    return out, calls
+
+
+def test_the_relaxed_estimate_is_the_result_where_the_contacts_saw_it_and_it_is_confirmed(
+        known_physics, monkeypatch):
+    S = known_physics.estimation.weights.S
+    out, calls = _adopting(known_physics, monkeypatch, coverage=1.0, second="stays")
+    assert out.name == "relaxed 1" and out.solve.success
+    assert calls == [pytest.approx(0.1 * S), pytest.approx(0.01 * S)]
+    assert any("the spacing term pulled the outline off its contacts" in w
+               for w in out.warnings)
+    (before,) = out.stages
+    assert before.stage.startswith("spacing weight S 1 (with S x 0.1 the outline moved 0.2")
+
+
+def test_the_relaxed_estimate_is_not_the_result_unseen_or_unconfirmed(known_physics,
+                                                                     monkeypatch):
+    """Contacts on 76 % of the outline (the 2,000-step hexagon with 0.05 mm noise, G 7.1
+    mm), or a check of the relaxed estimate that does not finish or moves it further: the
+    result stays and exits 3 by its own move (0.3 mm over 0.2)."""
+    for coverage, second in ((0.76, "stays"), (1.0, "unfinished"), (1.0, "moves")):
+        out, _ = _adopting(known_physics, monkeypatch, coverage=coverage, second=second)
+        assert out.name == "result" and not out.solve.success, (coverage, second)
+        assert any("the log does not decide the outline" in w for w in out.warnings)
