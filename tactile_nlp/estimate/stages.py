@@ -449,8 +449,10 @@ class RadiusSearch(Stage):
     20,242 at the search's lower end, 4.03 mm, G 1.39 mm; searched with c and mu_c free it
     ended at 4.63-4.67 mm before the prior physics came first). The radius found is then
     solved once with the prior physics, the start the physics stage frees from. Physics
-    staged explicitly only (``physics.c: staged``, no ``auto``) keep the search with the
-    prior physics, as they had it."""
+    staged explicitly (``physics.c: staged``, ``limit_surface: staged``) keep the search with
+    the prior physics, as they had it, also beside an ``auto`` one (the MIT imports:
+    ``limit_surface: staged``, mu_c auto; three real pushes searched with the physics free
+    ended 0.5-1 % further from the Vicon)."""
 
     name = "radius search"
     records_itself = True
@@ -465,7 +467,8 @@ class RadiusSearch(Stage):
         r0 = requested.estimator_probe_radius()
         off = replace(spec, enabled=False)
         judged = base
-        if auto_physics(requested):  # judged as the physics stage will leave them
+        staged = staged_physics(requested)
+        if staged and set(auto_physics(requested)) == set(staged):  # the default physics
             free = with_estimation(requested, **ctx.settled) if ctx.settled else requested
             judged = with_estimation(_earlier_off(free, "free c"),
                                      **_physics_as(free, "free"))
@@ -650,7 +653,12 @@ class SpacingCheck(Stage):
       0.047 mm; hexagons of 3,500 and 7,000 steps, G 0.33 and 0.12 to 0.03 and 0.02 mm);
     - where it still moves more than :func:`tactile_nlp.estimate.respacing.decided_limit_mm`
       (or the relaxed estimate does not fit better), the spacing term rather than the data
-      placed it, and the result is no success."""
+      placed it, and the result is no success;
+    - where the re-solve does not finish, no verdict, except on a log that turns less than
+      a revolution (the partial-log guess): there nothing else confirms the outline, and the
+      result is no success (a 1,500-step square with 0.08 mm contact noise, 0.57
+      revolutions, 56 % of the outline touched: G 0.59 mm, its check at the cap of 50
+      iterations)."""
 
     name = "spacing check"
     records_itself = True
@@ -663,6 +671,9 @@ class SpacingCheck(Stage):
         w = problem.estimation.weights
         e, moved, limit = self._relaxed(ctx, problem, prev, respacing.RELAX)
         if e is None:
+            if _partial_guess(problem, prev):  # nothing else confirms a partial log's outline
+                prev.solve.success = False
+                prev.warnings.append(respacing.unfinished_partial_warning())
             return prev
         kpp = len(prev.knots) / max(len(prev.shape), 1)
         noise = prev.plausibility.contact_noise_mm if prev.plausibility is not None else None

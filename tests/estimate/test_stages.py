@@ -279,6 +279,10 @@ def test_the_radius_search_judges_radii_with_the_staged_physics_free(square_yaml
     assert not any(free for _, free in calls) and out.probe_radius < 4.1
     calls.clear()
     # the physics estimated by default (auto on a log: staged, freed after the prior's solve)
+    monkeypatch.setattr(stages, "auto_physics", lambda problem: ["mu_c"])  # c explicit
+    stages.RadiusSearch(final=False).run(ctx, p, main_solve)
+    assert not any(free for _, free in calls)
+    calls.clear()
     monkeypatch.setattr(stages, "auto_physics", lambda problem: ["c", "mu_c"])
     out = stages.RadiusSearch(final=False).run(ctx, p, main_solve)
     searched = [c for c in calls[:-1]]
