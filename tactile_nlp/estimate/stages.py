@@ -443,16 +443,15 @@ class RadiusSearch(Stage):
     Where the physics are estimated by default (``auto`` on a log: solved with the prior
     values first, then freed), the radii are judged by solves with the staged physics free,
     as the result will be, and as they were judged when ``auto`` meant free from the start:
-    the prior
-    physics' cost prefers whatever radius best hides the model's own error (the engine's
+    the prior physics' cost prefers whatever radius best hides the model's own error (the engine's
     clean square, true radius 5 mm: the prior-physics cost fell from 29,308 at 5.0 mm to
     20,242 at the search's lower end, 4.03 mm, G 1.39 mm; searched with c and mu_c free it
     ended at 4.63-4.67 mm before the prior physics came first). The radius found is then
     solved once with the prior physics, the start the physics stage frees from. Physics
     staged explicitly (``physics.c: staged``, ``limit_surface: staged``) keep the search with
     the prior physics, as they had it, also beside an ``auto`` one (the MIT imports:
-    ``limit_surface: staged``, mu_c auto; three real pushes searched with the physics free
-    ended 0.5-1 % further from the Vicon)."""
+    ``limit_surface: staged``, mu_c auto; searched with the physics free, two of three real
+    pushes ended 0.4-1.2 % further from the Vicon)."""
 
     name = "radius search"
     records_itself = True
