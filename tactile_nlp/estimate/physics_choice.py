@@ -221,3 +221,20 @@ def decide(first: Estimate, second: Estimate, term: str = "R"
                 f"and the paper's) end {apart:.3g} mm apart (G of one against the other) at "
                 f"costs {fa:.4g} and {fb:.4g} without the size prior (within "
                 f"{DECIDED_RATIO:g} x of each other)")
+
+
+def unconverged_start(first: Estimate, second: Estimate) -> str | None:
+    """Why two starts of a partial log do not decide the estimate when one of them did not
+    converge: an unfinished iterate's cost is no minimum to compare, so the lower cost
+    decides nothing where the two end more than AGREE_MM apart (None: they agree). A
+    1,500-step square with 0.08 mm contact noise (0.57 revolutions): the partial-log start
+    stopped at the iteration cap at cost 1,389 (G 24.6 mm), the paper's at 5.55 (G 0.59
+    mm), exit 0; a hexagon of the same log length: G 21 mm, exit 0."""
+    apart = disagreement_mm(first, second)
+    if apart <= AGREE_MM:
+        return None
+    statuses = f"{first.solve.status} and {second.solve.status}"
+    return (f"the log does not decide the estimate: it turns less than a revolution, and of "
+            f"two starts (the partial-log guess and the paper's), ending {apart:.3g} mm apart "
+            f"(G of one against the other), not both converged ({statuses}): an unfinished "
+            "solve's cost does not decide between them")

@@ -156,15 +156,6 @@ def unconfirmed_warning(moved_mm: float, weight_S: float, moved_again_mm: float 
             f"once more {again}: that estimate is not confirmed and is not the result")
 
 
-def unfinished_partial_warning() -> str:
-    """The reason a partial log's result is no success when the spacing check's re-solve
-    did not finish."""
-    return (f"the log does not decide the outline: it turns less than a revolution, and the "
-            f"spacing check (S {RELAX:g} x, at most {CHECK_MAX_ITER} iterations) did not "
-            "finish, so nothing confirms that the contacts rather than the regularisation "
-            "place the outline (a longer log, more turns around the object, decides it)")
-
-
 def adopted_warning(moved_mm: float, weight_S: float, why: str) -> str:
     """The note on a result whose spacing weight was relaxed."""
     return (f"the spacing term pulled the outline off its contacts: with the spacing weight S "

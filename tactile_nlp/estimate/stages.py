@@ -274,6 +274,8 @@ class Main(Stage):
         else:
             best, why = choice.decide(first, paper)
             other = paper if best is first else first
+            if why is None and not (converged(first) and converged(paper)):
+                why = choice.unconverged_start(first, paper)
         label = ("from the paper's guess (a revolution assumed)" if other is paper
                  else "from the partial-log guess")
         best.stages.append(other.stage_record(label))
@@ -652,12 +654,7 @@ class SpacingCheck(Stage):
       0.047 mm; hexagons of 3,500 and 7,000 steps, G 0.33 and 0.12 to 0.03 and 0.02 mm);
     - where it still moves more than :func:`tactile_nlp.estimate.respacing.decided_limit_mm`
       (or the relaxed estimate does not fit better), the spacing term rather than the data
-      placed it, and the result is no success;
-    - where the re-solve does not finish, no verdict, except on a log that turns less than
-      a revolution (the partial-log guess): there nothing else confirms the outline, and the
-      result is no success (a 1,500-step square with 0.08 mm contact noise, 0.57
-      revolutions, 56 % of the outline touched: G 0.59 mm, its check at the cap of 50
-      iterations)."""
+      placed it, and the result is no success."""
 
     name = "spacing check"
     records_itself = True
@@ -670,9 +667,6 @@ class SpacingCheck(Stage):
         w = problem.estimation.weights
         e, moved, limit = self._relaxed(ctx, problem, prev, respacing.RELAX)
         if e is None:
-            if _partial_guess(problem, prev):  # nothing else confirms a partial log's outline
-                prev.solve.success = False
-                prev.warnings.append(respacing.unfinished_partial_warning())
             return prev
         kpp = len(prev.knots) / max(len(prev.shape), 1)
         noise = prev.plausibility.contact_noise_mm if prev.plausibility is not None else None

@@ -284,29 +284,3 @@ def test_the_relaxed_estimate_is_not_the_result_unseen_or_unconfirmed(known_phys
         out, _ = _adopting(known_physics, monkeypatch, coverage=coverage, second=second)
         assert out.name == "result" and not out.solve.success, (coverage, second)
         assert any("the log does not decide the outline" in w for w in out.warnings)
-
-
-def test_an_unfinished_check_fails_a_partial_log_only(known_physics):
-    """The check's re-solve at its iteration cap: no verdict on a log that goes around
-    (the engine logs), no success on one that turns less than a revolution (the
-    partial-log guess: nothing else confirms its outline; a 1,500-step square with 0.08 mm
-    noise, G 0.59 mm, exited 0)."""
-    from types import SimpleNamespace
-
-    for method, ok in (("paper", True), ("partial (circle behind the contacts)", False)):
-        prev = Fake("result", 1000.0, EVEN)
-        prev.poses = np.zeros((5, 3))
-        prev.guess = SimpleNamespace(method=method)
-        prev.nlp = SimpleNamespace(structure=SimpleNamespace(
-            limit_surface="shape", friction="known", probe_offset="known", robust="none"))
-
-        def solve(p, warm, final):  # noqa: ANN001, ANN202
-            e = Fake("relaxed", 900.0, EVEN)
-            e.solve.success, e.solve.status = False, "Maximum_Iterations_Exceeded"
-            return e
-
-        log = type("L", (), {"__len__": lambda self: 1200, "in_contact": None})()
-        out = stages.SpacingCheck().run(stages.StageContext(log, None, solve), known_physics,
-                                        prev)
-        assert out.solve.success is ok, method
-        assert any("did not finish" in w for w in out.warnings) is not ok

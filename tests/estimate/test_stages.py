@@ -317,3 +317,25 @@ def test_the_physics_stage_prefers_a_converged_free_solve_to_a_cheaper_unconverg
     monkeypatch.setattr(physics_choice, "unidentified", lambda e, pr, q: ([], {}, None))
     out = stages.FreeC(["c", "mu_c"], from_start=True).run(ctx, p, prior)
     assert out.name == "from start"
+
+
+def test_two_starts_of_a_partial_log_decide_only_where_both_converged(problem):
+    """A 1,500-step square with 0.08 mm noise (0.57 revolutions): the partial-log start at
+    the iteration cap (cost 1,389, G 24.6 mm), the paper's at cost 5.55 (G 0.59 mm): the
+    cost ratio decides nothing, the two disagree, no success. Both converged at the same
+    costs: the data decide (the 2,000-step square: 109.9 against 2.19, G 0.083 mm)."""
+    for conv, ok in ((False, False), (True, True)):
+        first = _costed("partial", 1389.0, conv)
+        first.poses = np.zeros((len(first.knots), 3))
+        paper = _costed("paper", 5.55, True)
+        paper.poses = np.zeros((len(paper.knots), 3))
+        paper.poses[:, 0] = 20.0  # 20 mm apart
+        square = np.array([[-50, -50], [0, -50], [50, -50], [50, 0], [50, 50], [0, 50],
+                           [-50, 50], [-50, 0]], dtype=float)
+        first.shape, paper.shape = square, square.copy()
+        ctx = stages.StageContext(None, None, lambda p, w, f, paper=paper: paper)
+        best = stages.Main(final=True)._second_start(ctx, problem, first)
+        assert best is paper
+        assert (ctx.undecided is None) is ok, conv
+        if not ok:
+            assert "not both converged" in ctx.undecided
