@@ -8,9 +8,12 @@ nominal radius) and with ``--contacts vicon`` (the study setting that uses the t
 upper bound). ``tactile-nlp calibrate`` runs on the truth-free imports of A (no
 cross-validation, to save CPU); each push of B is then imported truth-free with ``--physics``
 that profile and solved (``tactile-nlp solve``) twice: with the logged normals (``--set
-estimation.outline_normals.passes=0``: from the force through the import's cone model) and
-with ``--set estimation.outline_normals.passes=3`` (the normals re-derived from the known
-outline at the estimated pose, kept inside the friction cone around the force; three passes);
+estimation.outline_normals.passes=0``: from the force through the import's cone model) with
+``--set estimation.outline_normals.passes=3`` (the normals re-derived from the known
+outline at the estimated pose, kept inside the friction cone around the force; three
+passes); and with ``--set estimation.contacts=probe`` (the contact point and normal
+functions of the pose inside the NLP: the probe centre at the radius from the outline, the
+force inside the friction cone around the outline's normal, the motion model pushing there);
 and swapped (calibrate on B, solve A). The Vicon-contact imports are solved as imported. The
 nominal-physics column (truth-free, no profile) is optional (``--nominal``: CPU). Errors: the
 estimate's translation and rotation RMSE over the knots against the Vicon poses
@@ -32,7 +35,7 @@ from pathlib import Path
 import numpy as np
 
 H5 = Path("/work/shared/data/mit-push/h5")
-KEYS = ("tf", "tf_passes", "vc", "nom")
+KEYS = ("tf", "tf_passes", "tf_probe", "vc", "nom")
 CLI = [sys.executable, "-m", "tactile_nlp.cli"]
 
 
@@ -53,16 +56,21 @@ def shape_of(f: Path) -> str:
     return f.name.split("shape=")[1].split("_")[0]
 
 
+REUSE = False  # --reuse: keep the imports, profiles and solves a run left in --work
+
+
 def import_and_solve(f: Path, folder: Path, extra: list[str],
                      sets: tuple[list[str], ...] = ([],)) -> list[tuple[float, float]]:
     """Import once, solve once per list of ``--set`` overrides: the metrics of each."""
-    if run(["import", "mit-push", str(f), "--out", str(folder), *extra]) != 0:
+    if not (REUSE and (folder / "problem.yaml").is_file()) and run(
+            ["import", "mit-push", str(f), "--out", str(folder), *extra]) != 0:
         return [(float("nan"), float("nan"))] * len(sets)
     out = []
     for k, over in enumerate(sets):
         dest = folder / f"out{k}"
-        run(["solve", str(folder / "problem.yaml"), "--out", str(dest), "--no-plots",
-             *sum((["--set", o] for o in over), [])])
+        if not (REUSE and (dest / "result.json").is_file()):
+            run(["solve", str(folder / "problem.yaml"), "--out", str(dest), "--no-plots",
+                 *sum((["--set", o] for o in over), [])])
         out.append(metrics(dest))
     return out
 
@@ -72,11 +80,13 @@ PASSES = 3  # outline-normal passes of the other truth-free column
 
 def calibrate_half(files: list[Path], work: Path, name: str) -> tuple[Path, float]:
     probs = []
+    prof = work / f"profile_{name}.yaml"
+    if REUSE and prof.is_file():
+        return prof, float("nan")
     for f in files:
         d = work / "cal" / f.stem
         if run(["import", "mit-push", str(f), "--out", str(d)]) == 0:
             probs.append(str(d / "problem.yaml"))
-    prof = work / f"profile_{name}.yaml"
     t0 = time.perf_counter()
     run(["calibrate", *probs, "--out", str(prof), "--no-cv"])
     return prof, time.perf_counter() - t0
@@ -99,7 +109,14 @@ def main() -> int:
     ap.add_argument("--stride", type=int, default=1, help="every n-th live push (CPU)")
     ap.add_argument("--jobs", type=int, default=1, help="pushes solved in parallel")
     ap.add_argument("--nominal", action="store_true", help="also the nominal-physics column")
+    ap.add_argument("--probe-set", action="append", default=[], metavar="KEY=VALUE",
+                    help="extra --set of the contacts-from-the-probe column (repeatable)")
+    ap.add_argument("--reuse", action="store_true",
+                    help="keep the imports, profiles and solves already in --work (delete a "
+                    "column's out<k> folders to redo it)")
     args = ap.parse_args()
+    global REUSE
+    REUSE = args.reuse
     live = [f for f in sorted(H5.glob("*.h5")) if shape_of(f) != "rect1"][:: args.stride]
     halves = {"A": live[0::2], "B": live[1::2]}
     rows: dict[str, dict[str, list]] = {}
@@ -107,18 +124,23 @@ def main() -> int:
     for cal, test in (("A", "B"), ("B", "A")):
         prof, secs = calibrate_half(halves[cal], args.work, cal)
         p = prof.read_text() if prof.is_file() else ""
-        notes.append(f"- calibrated on {cal} ({len(halves[cal])} pushes) in {secs:.0f} s: "
+        took = "an earlier run's profile" if secs != secs else f"in {secs:.0f} s"
+        notes.append(f"- calibrated on {cal} ({len(halves[cal])} pushes) {took}: "
                      + "; ".join(line.strip() for line in p.splitlines()
                                  if line.split(":")[0] in ("c_scale", "mu_c", "probe_offset_mm")))
 
         def one(f: Path, cal: str = cal, prof: Path = prof) -> tuple[Path, list]:
             tf = import_and_solve(f, args.work / f"tf_{cal}" / f.stem, ["--physics", str(prof)],
-                                  (["estimation.outline_normals.passes=0"],
-                                   [f"estimation.outline_normals.passes={PASSES}"]))
+                                  (["estimation.outline_normals.passes=0",
+                                    "estimation.contacts=fixed"],
+                                   [f"estimation.outline_normals.passes={PASSES}",
+                                    "estimation.contacts=fixed"],
+                                   ["estimation.outline_normals.passes=0",
+                                    "estimation.contacts=probe", *args.probe_set]))
             vc = import_and_solve(f, args.work / "vicon" / f.stem, ["--contacts", "vicon"])[0]
             nom = (import_and_solve(f, args.work / "nominal" / f.stem, [])[0] if args.nominal
                    else (float("nan"), float("nan")))
-            return f, [tf[0], tf[1], vc, nom]
+            return f, [tf[0], tf[1], tf[2], vc, nom]
 
         with ThreadPoolExecutor(max_workers=max(1, args.jobs)) as pool:
             for f, got in pool.map(one, halves[test]):
@@ -132,7 +154,9 @@ def main() -> int:
         f"Command: `python benchmarks/real_truthfree.py --work {args.work} --out {args.out}"
         + (f" --stride {args.stride}" if args.stride != 1 else "")
         + (f" --jobs {args.jobs}" if args.jobs != 1 else "")
-        + (" --nominal" if args.nominal else "") + "`"
+        + (" --nominal" if args.nominal else "")
+        + "".join(f" --probe-set {o}" for o in args.probe_set)
+        + (" --reuse" if args.reuse else "") + "`"
         + ". Method: the docstring of benchmarks/real_truthfree.py. Medians (quartiles) of "
         "the per-push RMSE over the knots against the Vicon poses; every push counted once, "
         "solved with the profile calibrated on the other half.",
@@ -142,14 +166,16 @@ def main() -> int:
         "| shape | pushes | truth-free, profile of the other half, normals from the force: "
         "translation RMSE (mm) | rotation RMSE (deg) | the same, then "
         f"{PASSES} passes of outline normals in the force's cone: translation | rotation | "
+        "the same profile, contacts from the probe (contact and normal functions of the pose "
+        "in the NLP" + "".join(f"; {o}" for o in args.probe_set) + "): translation | rotation | "
         "Vicon contacts (upper bound, uses the truth): translation | rotation |"
         + (" truth-free, nominal physics (no profile): translation | rotation |"
            if args.nominal else ""),
-        "|---|---:|---|---|---|---|---|---|" + ("---|---|" if args.nominal else ""),
+        "|---|---:|---|---|---|---|---|---|---|---|" + ("---|---|" if args.nominal else ""),
     ]
 
     def row(name: str, r: dict[str, list]) -> str:
-        cells = [median_line(r[k]) for k in KEYS[:3]]
+        cells = [median_line(r[k]) for k in KEYS[:4]]
         if args.nominal:
             cells.append(median_line(r["nom"]))
         return f"| {name} | {len(r['tf'])} | " + " | ".join(cells) + " |"

@@ -77,6 +77,7 @@ estimation:
     mu_prior: 100.0         # from c_scale x c(uniform pressure); mu_c's from the believed one;
     offset_prior: 1.0       # the probe offset (mm^-2)
     gap: 1.0                # across a gap, pose change beyond the probe's travel (mm^-2)
+    cone: 100.0             # contacts probe: force direction inside the friction cone (rad^-2)
   softmin:
     kind: weighted          # weighted: never below the true distance | logsumexp: biased low
                             # at ties
@@ -92,6 +93,12 @@ estimation:
   free_space_margin_mm: 0.5 # free space (weight F): the probe centre may come this much
                             # closer than the probe radius before it costs, mm >= 0
   friction_mu_c: null       # mu_c the estimator believes, >= 0 (null: friction.mu_c)
+  contacts: fixed           # fixed: the log's contacts and normals are the measurements |
+                            # probe (mode P): contact point and normal functions of the pose
+                            # (the outline point closest to the probe centre); measured: the
+                            # probe centre at the radius from the outline (D), the force in
+                            # the friction cone around the normal (weight cone)
+  cone_mu_c: null           # contacts probe: mu_c of that cone (null: the motion model's)
   # mode P: after the solve, each contact's normal re-derived from the known outline at the
   # estimated pose, kept inside the friction cone around the log's force (force_x, force_y)
   # and solved again, `passes` times (0: the log's normals); G: the normal weight of those
@@ -155,6 +162,7 @@ estimation:
   # (>= 1) caps the coarse solve: it only has to land near the right minimum.
   continuation: {enabled: true, max_knots: 400, max_points: 8, max_iter: 50}
   solver:
+    method: ipopt           # ipopt | structured (Gauss-Newton, KKT along the pose chain; docs/speed.md)
     max_iter: 500           # maximum IPOPT iterations, >= 1
     tol: 1.0e-8             # IPOPT convergence tolerance, > 0
     linear_solver: mumps    # mumps | spral | ma27 | ma57 | ma86 | ma97 (HSL: set ipopt.hsllib)

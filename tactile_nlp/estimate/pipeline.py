@@ -53,6 +53,8 @@ from tactile_nlp.estimate.stages import (  # noqa: F401 (public here: peers, ben
     blown_up,
     with_estimation,
 )
+from tactile_nlp.estimate.structured_solver import structured_solve
+from tactile_nlp.model.geometry import rotate, softmin_probe_contact, to_object_xy, to_world_xy
 from tactile_nlp.model.mechanics import limit_surface_c
 from tactile_nlp.nlp.formulation import (
     GlobalBounds,
@@ -61,6 +63,7 @@ from tactile_nlp.nlp.formulation import (
     build,
     pack_parameters,
     prepare_data,
+    probe_data,
     start_point,
 )
 from tactile_nlp.nlp.free_space import probe_samples
@@ -169,6 +172,7 @@ def structure_for(problem: Problem, n_points: int, data: TactileData,
         optional_terms=tuple(t for t in optional_terms(weights)
                              if t != "R" or data.size_prior_mm),
         frame_fixed=holds_first_pose(problem),  # the centroid gauge is then redundant
+        probe_contacts=est.contacts == "probe",
     )
 
 
@@ -201,6 +205,31 @@ def with_free_space(problem: Problem, log: ContactLog, data: TactileData,
     samples = probe_samples(log.probe, log.normal, data.knots, data.steps.shape[1],
                             data.motion_intervals, clearance)
     return replace(data, free_space=samples)
+
+
+def nlp_data(problem: Problem, log: ContactLog, data: TactileData,
+             timeline: Timeline | None) -> TactileData:
+    """The data the NLP's parameters are packed from: ``data`` itself, or with
+    ``estimation.contacts: probe`` the probe centres and force directions on the same knots
+    (:func:`tactile_nlp.nlp.formulation.probe_data`; the free-space samples and the size
+    prior of ``data`` kept)."""
+    est = problem.estimation
+    if est.contacts != "probe":
+        return data
+    pd = probe_data(log, est.subsample, est.prediction, timeline)
+    return replace(pd, free_space=data.free_space, size_prior_mm=data.size_prior_mm)
+
+
+def probe_contact_rows(shape: np.ndarray, poses: np.ndarray, probe: np.ndarray,
+                       temperature: float) -> tuple[np.ndarray, np.ndarray]:
+    """The contact points and normals (world, (m, 2) each) that contacts from the probe
+    imply at poses (m, 3): the outline point closest to each probe centre (the NLP's softmin
+    association) and the outline's normal there."""
+    ox, oy = to_object_xy(probe[:, 0], probe[:, 1], (poses[:, 0], poses[:, 1], poses[:, 2]))
+    _, qx, qy, nx, ny = softmin_probe_contact(ox, oy, shape, temperature)
+    cx, cy = to_world_xy(qx, qy, (poses[:, 0], poses[:, 1], poses[:, 2]))
+    wx, wy = rotate(nx, ny, poses[:, 2])
+    return np.column_stack([cx, cy]), np.column_stack([wx, wy])
 
 
 def estimator_log(problem: Problem, log: ContactLog) -> ContactLog:
@@ -356,8 +385,16 @@ def estimate(
         return _solve_once(p, log, truth, solver_factory if final else None, start, timeline)
 
     n_rows = int(np.sum(log.in_contact))  # knots are rows in contact
+    first = None
+    if problem.estimation.contacts == "probe" and warm is None:
+        first = _fixed_contacts_start(problem, log, truth, timeline, n_rows)
+        warm = first
     plan = stages.plan(problem, n_rows, warm=warm is not None)
     result = stages.run(plan, stages.StageContext(log, truth, solve_stage), problem, warm)
+    if first is not None:
+        result.stages = first.stages + [first.stage_record(
+            "contacts fixed (the log's); next: contacts from the probe, from this estimate")
+            ] + result.stages
     result = _outline_normal_passes(problem, log, truth, result, n_rows)
     result.warnings = [f"data: {w}" for w in data_warnings] + result.warnings
     result.glitch_rows = [int(i) for i in glitches]
@@ -375,6 +412,23 @@ def estimate(
                                "estimation.initial_guess.pose with hold_pose, or push "
                                "more than one face)")
     return result
+
+
+def _fixed_contacts_start(problem: Problem, log: ContactLog, truth: Truth | None,
+                          timeline: Timeline, n_rows: int) -> Estimate | None:
+    """``estimation.contacts: probe``: the start is the estimate with the log's own (fixed)
+    contacts, solved as configured otherwise; None where that is implausible (the probe
+    NLP then starts from its initial guess). From the guess alone the probe NLP can land in
+    another minimum (the simulated square with its force turned by 6 deg: 13.6 mm from the
+    guess, 0.2 mm from the fixed-contact estimate)."""
+    fixed = with_estimation(problem, contacts="fixed")
+
+    def solve_stage(p: Problem, start: Estimate | None, final: bool) -> Estimate:
+        return _solve_once(p, log, truth, None, start, timeline)
+
+    first = stages.run(stages.plan(fixed, n_rows), stages.StageContext(log, truth, solve_stage),
+                       fixed, None)
+    return None if blown_up(first) else first
 
 
 def outline_normal_log(problem: Problem, log: ContactLog, result: Estimate) -> ContactLog:
@@ -471,6 +525,7 @@ class _Prepared:
     guess: GuessResult
     build_s: float
     guess_s: float
+    packed: TactileData | None = None  # the data p is packed from (None: ``data``)
 
 
 def _prepare(problem: Problem, log: ContactLog, truth: Truth | None,
@@ -488,7 +543,8 @@ def _prepare(problem: Problem, log: ContactLog, truth: Truth | None,
     nlp = build(structure_for(problem, n_points, data, weights))
     t1 = time.perf_counter()
     guess = replace(make_guess(problem, data, n_points, truth), knots=data.knots)
-    return _Prepared(log, data, known, nlp, guess, t1 - t0, time.perf_counter() - t1)
+    packed = nlp_data(problem, log, data, timeline)
+    return _Prepared(log, data, known, nlp, guess, t1 - t0, time.perf_counter() - t1, packed)
 
 
 def _start(problem: Problem, prep: _Prepared, truth: Truth | None,
@@ -513,7 +569,9 @@ def _start(problem: Problem, prep: _Prepared, truth: Truth | None,
         starts=None if warm is None else {k: v for k, v in warm.physics.items() if k != "c"},
     )
     hold_first_pose(problem, lay, x0, lbx, ubx)
-    return x0, lbx, ubx, pack_parameters(lay, data, est, mu_c)
+    packed = data if prep.packed is None else prep.packed
+    return x0, lbx, ubx, pack_parameters(lay, packed, est, mu_c,
+                                         problem.estimator_probe_radius())
 
 
 def _run_solver(problem: Problem, prep: _Prepared, truth: Truth | None,
@@ -522,6 +580,14 @@ def _run_solver(problem: Problem, prep: _Prepared, truth: Truth | None,
     """IPOPT from x0 (a supplied solver, else one built here, with a progress line every
     second or two when the command line shows progress)."""
     options = problem.estimation.solver
+    if options.method == "structured" and solver_factory is None:
+        out = structured_solve(prep.nlp, x0, p, lbx, ubx, options)
+        if out.success:
+            return out
+        fallback = solve(prep.nlp, x0, p, lbx, ubx, options)
+        fallback.stats["structured_status"] = out.status
+        fallback.solve_s += out.solve_s  # the failed attempt's time counts
+        return fallback
     solver = None if solver_factory is None else solver_factory(prep.nlp, options)
     if solver is None and solve_progress.wanted():
         solver = make_solver(prep.nlp, options,
@@ -537,6 +603,10 @@ def _assess(problem: Problem, prep: _Prepared, truth: Truth | None, out: SolveOu
     est, lay, data = problem.estimation, prep.nlp.layout, prep.data
     shape, poses, c_x = lay.unpack_x(out.x)
     c = c_x if c_x is not None else est.physics.c_scale * float(limit_surface_c(shape))
+    if est.contacts == "probe":  # the checks read the contacts the estimate implies
+        contact, normal = probe_contact_rows(shape, poses, prep.log.probe[data.knots],
+                                             est.softmin.temperature_mm)
+        data = replace(data, contact=contact, normal=normal)
     result = Estimate(shape, poses, data.knots, c, prep.guess, out, prep.nlp, data, x0, p, lbx,
                       ubx, prep.build_s, prep.guess_s, probe_radius=est.probe_radius,
                       physics={"c": c, "mu": problem.estimator_mu_c(),
@@ -585,7 +655,8 @@ def _check_plausibility(result: Estimate, mode: str, log: ContactLog,
                             s.constraint_violation, initial_shape, shape_known=mode == "P",
                             constraints=plausibility.constraint_words(result.nlp),
                             log_rows=(log.probe, log.contact, log.normal, log.in_contact),
-                            probe_offset_mm=float(result.physics.get("probe_offset") or 0.0))
+                            probe_offset_mm=float(result.physics.get("probe_offset") or 0.0),
+                            motion_gap=plausibility.motion_gaps(result.nlp, s.x, result.p))
     result.plausibility = pl
     if mode == "PS" and pl.coverage is not None and pl.coverage < COVERAGE_WARNING:
         result.warnings.append(

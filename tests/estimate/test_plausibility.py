@@ -11,10 +11,14 @@ import pytest
 
 from tactile_nlp.estimate.initial_guess import circle_shape
 from tactile_nlp.estimate.plausibility import (
+    MOTION_RATIO,
+    MOTION_SLACK_RAD,
     SHAPE_FACTOR,
     TRAVEL_FACTOR,
     TRAVEL_SLACK_MM,
     check,
+    motion_drift,
+    motion_gaps,
     outline_coverage,
 )
 
@@ -236,3 +240,96 @@ def test_the_fit_is_read_with_the_estimated_probe_offset(square):
     assert off.ok and off.residual_mm == pytest.approx(0.0, abs=1e-9)
     pl = check(shrunk, poses, 38.26, data, probe, 0.0, circle_shape(8, 30.0), log_rows=rows)
     assert pl.codes == ["residual"]
+
+
+def _turning(square: np.ndarray, est_turn: float, model_turn: float, jitter: float = 0.0,
+             n: int = 41):
+    """The bottom-edge push of :func:`_along_bottom` with the estimate turning steadily by
+    ``est_turn`` rad in all (plus an alternating ``jitter`` a knot) and motion gaps such
+    that the pushing model predicts ``model_turn`` rad for the same poses."""
+    data, probe, poses = _along_bottom(square, n)
+    poses = poses.copy()
+    poses[:, 2] = np.linspace(0.0, est_turn, n) + jitter * (np.arange(n) % 2)
+    gaps = np.zeros((n - 1, 3))
+    gaps[:, 2] = np.diff(poses[:, 2]) - model_turn / (n - 1)
+    return data, probe, poses, gaps
+
+
+@pytest.mark.parametrize(("est", "model", "jitter", "flagged"), [
+    (0.57, 0.136, 0.0, True),    # the real hexagon push's numbers: 4.2 x the model
+    (0.136, 0.136, 0.0, False),  # the model's rotation
+    (0.40, 0.136, 0.0, False),   # 2.9 x: within the factor (real pushes: 1.0-1.6 x)
+    (0.25, 2.9, 0.0, True),      # a twelfth of the model's (the soft square, G 8 mm)
+    (1.0, 2.9, 0.0, False),      # a third of it
+    (0.05, 0.0, 0.0, False),     # a push the model does not turn: the slack
+    (0.0, 0.0, 0.9, True),       # a rotation that jitters by 0.9 rad a knot (probe noise)
+    (0.0, 0.0, 0.05, False),     # ... by 0.05 rad
+])
+def test_a_soft_estimate_that_turns_unlike_its_model_is_implausible(square, est, model,
+                                                                    jitter, flagged):
+    """Soft motion: the estimate's rotation within MOTION_RATIO either way (+ the slack) of
+    the pushing model's prediction for it, else exit 3 naming both; hard motion (no gaps)
+    is not checked."""
+    data, probe, poses, gaps = _turning(square, est, model, jitter)
+    pl = check(square, poses, 38.26, data, probe, 0.0, square, shape_known=True,
+               motion_gap=gaps)
+    d, e, m = motion_drift(poses, data.motion_intervals, gaps)
+    assert m[-1, 2] == pytest.approx(model, abs=1e-9) and np.allclose(e, m + d)
+    assert e[-1, 2] == pytest.approx(poses[-1, 2] - poses[0, 2], abs=1e-12)
+    assert pl.model_turn_rad == pytest.approx(np.max(np.abs(m[:, 2])))
+    excess = np.abs(d[:, 2]) - (MOTION_RATIO - 1) * np.minimum(np.abs(m[:, 2]), np.abs(e[:, 2]))
+    assert pl.motion_excess_rad == pytest.approx(excess.max())
+    assert (excess.max() > MOTION_SLACK_RAD) == flagged
+    assert ("motion" in pl.codes) == flagged  # (the turn check may see a big turn too)
+    if flagged:
+        text = pl.problems[pl.codes.index("motion")]
+        i = int(np.argmax(excess))
+        assert text.startswith(f"by knot {i + 1} the estimate has turned {e[i, 2]:.3g} rad "
+                               f"where the pushing model")
+        limit = abs(d[i, 2]) - excess[i] + MOTION_SLACK_RAD
+        assert f"(limit {limit:.3g} rad: {MOTION_RATIO:g} x either way" in text
+    if pl.codes == ["motion"]:
+        assert not pl.blow_up  # a poor fit: no restart from the guess
+    hard = check(square, poses, 38.26, data, probe, 0.0, square, shape_known=True)
+    assert "motion" not in hard.codes and hard.motion_drift_rad is None
+
+
+@pytest.fixture(scope="module")
+def soft_nlp(square_yaml):
+    """The built NLP of a short simulated square with soft motion (K 4, L 9), its start x0
+    and parameters p."""
+    from tactile_nlp.config.problem import load_problem
+    from tactile_nlp.estimate import pipeline
+
+    def build(*extra: str):  # noqa: ANN202
+        problem = load_problem(square_yaml, ["data.simulate.steps=600",
+                                             "estimation.subsample=10", *extra])
+        log, truth, _ = pipeline.load_data(problem)
+        prep = pipeline._prepare(problem, log, truth, None)
+        x0, _, _, p = pipeline._start(problem, prep, truth, None)
+        return prep, x0, p
+
+    return build
+
+
+def test_motion_gaps_are_the_soft_motion_terms_unweighted(soft_nlp):
+    """motion_gaps reads the K and L residuals of the built NLP and undoes their weights: a
+    pose moved by (dx, dy, dtheta) moves the gap of the interval it ends by exactly that;
+    hard motion (constraints, not costs) and a zero weight give None."""
+    prep, x0, p = soft_nlp("estimation.motion=soft", "estimation.weights.K=4",
+                           "estimation.weights.L=9")
+    lay = prep.nlp.layout
+    g0 = motion_gaps(prep.nlp, x0, p)
+    assert g0.shape == (len(prep.data.motion_intervals), 3) and np.all(np.isfinite(g0))
+    j = 7  # move knot j + 1: the gap of interval j (pose j+1 minus the prediction from j)
+    x = x0.copy()
+    x[lay.pose_slice.start + 3 * (j + 1): lay.pose_slice.start + 3 * (j + 2)] += [0.3, -0.2,
+                                                                                   0.01]
+    g1 = motion_gaps(prep.nlp, x, p)
+    assert np.allclose(g1[j] - g0[j], [0.3, -0.2, 0.01], atol=1e-9)
+    others = np.delete(np.arange(len(g0)), [j, j + 1])
+    assert np.array_equal(g1[others], g0[others])  # interval j+1 starts there: it changes
+    prep, x0, p = soft_nlp("estimation.motion=hard")
+    assert motion_gaps(prep.nlp, x0, p) is None
+    prep, x0, p = soft_nlp("estimation.motion=soft", "estimation.weights.L=0")
+    assert motion_gaps(prep.nlp, x0, p) is None
