@@ -655,6 +655,7 @@ def _check_plausibility(result: Estimate, mode: str, log: ContactLog,
                             s.constraint_violation, initial_shape, shape_known=mode == "P",
                             constraints=plausibility.constraint_words(result.nlp),
                             log_rows=(log.probe, log.contact, log.normal, log.in_contact),
+                            probe_offset_mm=float(result.physics.get("probe_offset") or 0.0),
                             motion_gap=plausibility.motion_gaps(result.nlp, s.x, result.p))
     result.plausibility = pl
     if mode == "PS" and pl.coverage is not None and pl.coverage < COVERAGE_WARNING:

@@ -265,11 +265,14 @@ def fit_residual_mm(shape: np.ndarray, poses: np.ndarray, contact: np.ndarray,
 
 
 def _check_data_fit(out: Plausibility, shape: np.ndarray, poses: np.ndarray, data: Any,
-                    rows: Any, residual: bool = True) -> None:
+                    rows: Any, residual: bool = True, probe_offset_mm: float = 0.0) -> None:
     """The push and (with ``residual``) residual checks; ``rows``: the estimator log (probe,
     contact, normal and in_contact of every row). With a known outline (mode P) the
     residuals measure the poses' error, and a held first pose measured 0.36 mm off gives
-    that much: no check there."""
+    that much: no check there. The contacts are read as the model reads them: moved by the
+    probe offset along their normals (an estimated offset; the engine's square believing a
+    5.5 mm probe: offset -0.46 mm, G 0.33 mm, and its contacts as logged 0.44 mm from the
+    outline, over the limit)."""
     probe, contact, normal, in_contact = rows
     k0, k1 = int(data.knots[0]), int(data.knots[-1])
     out.probe_push_mm = probe_push_mm(probe, normal, in_contact, k0, k1)
@@ -281,7 +284,10 @@ def _check_data_fit(out: Plausibility, shape: np.ndarray, poses: np.ndarray, dat
     sel = slice(k0, k1 + 1)
     out.contact_noise_mm = contact_noise_mm(contact[sel], normal[sel],
                                             None if in_contact is None else in_contact[sel])
-    out.residual_mm = fit_residual_mm(shape, poses, data.contact)
+    contacts = np.asarray(data.contact, dtype=float)
+    if probe_offset_mm:
+        contacts = contacts - probe_offset_mm * np.asarray(data.normal, dtype=float)
+    out.residual_mm = fit_residual_mm(shape, poses, contacts)
     limit = RESIDUAL_FACTOR * out.contact_noise_mm + RESIDUAL_FLOOR_MM
     if residual and out.residual_mm > limit:
         out.add("residual", f"the contacts sit {out.residual_mm:.3g} mm (RMS of the closest "
@@ -363,13 +369,15 @@ def check(
     shape_known: bool = False,
     constraints: str = "hard constraints",
     log_rows: Any = None,
+    probe_offset_mm: float = 0.0,
     motion_gap: np.ndarray | None = None,
 ) -> Plausibility:
     """The plausibility of an estimate (shape, poses at ``data.knots``, c) of the log whose
     estimator rows have the probe centres ``probe`` (see the module docstring);
     ``constraints`` names the NLP's equality constraints in the message. ``log_rows``: the
     estimator log (probe, contact, normal, in_contact), for the push, noise and residual
-    checks (None: not made). ``motion_gap``: the soft motion terms' gaps
+    checks (None: not made); ``probe_offset_mm``: the probe offset the estimate uses (contacts
+    = probe - (r + offset) n); ``motion_gap``: the soft motion terms' gaps
     (:func:`motion_gaps`; None: hard motion, no motion check)."""
     out = Plausibility(intervals=int(data.n_knots - 1),
                        motion_intervals=int(len(data.motion_intervals)))
@@ -406,7 +414,8 @@ def check(
     if motion_gap is not None and len(motion_gap):
         _check_motion(out, poses, data, motion_gap)
     if log_rows is not None:
-        _check_data_fit(out, shape, poses, data, log_rows, residual=not shape_known)
+        _check_data_fit(out, shape, poses, data, log_rows, residual=not shape_known,
+                        probe_offset_mm=probe_offset_mm)
     if constraint_violation > CONSTRAINT_TOL:
         out.add("constraints", f"the {constraints} are violated by "
                 f"{constraint_violation:.3g} (limit {CONSTRAINT_TOL:g} mm, rad)")

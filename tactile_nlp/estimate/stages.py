@@ -52,6 +52,7 @@ from tactile_nlp.config.problem import Problem
 from tactile_nlp.estimate import physics_choice as choice
 from tactile_nlp.estimate import respacing, solve_progress
 from tactile_nlp.estimate.radius_search import golden_section
+from tactile_nlp.estimate.solver import SUCCESS_STATUSES
 
 if TYPE_CHECKING:  # the pipeline imports this module; the types only, to avoid the cycle
     from tactile_nlp.data.contact_log import ContactLog
@@ -273,6 +274,8 @@ class Main(Stage):
         else:
             best, why = choice.decide(first, paper)
             other = paper if best is first else first
+            if why is None and not (converged(first) and converged(paper)):
+                why = choice.unconverged_start(first, paper)
         label = ("from the paper's guess (a revolution assumed)" if other is paper
                  else "from the partial-log guess")
         best.stages.append(other.stage_record(label))
@@ -290,22 +293,27 @@ def _or_direct(ctx: StageContext, problem: Problem, from_coarse: Estimate, final
                label: str) -> Estimate:
     """A solve started from a coarse stage that did not finish (unconverged) or blew up:
     ``problem`` also solved from the initial guess, as without the coarse stage, and the
-    lower-cost of the two kept (converged and plausible first), the other recorded. The
+    lower-cost of the two kept (converged and plausible first), the other recorded.
+    Converged is IPOPT's status, not ``solve.success`` (which a poor fit clears too): the
+    engine's clean ellipse with known physics converged from the coarse stage (G 2.09 mm,
+    contacts 0.31 mm off: a poor fit, no blow-up), was replaced by the solve from the guess,
+    whose last iterate after 500 iterations cost less only by violating the hard constraints
+    by 0.6 (G 11.3 mm), and the staged physics started from that (0.56 mm before). The
     coarse stage cannot make things worse than no coarse stage then: the engine's rough
     hexagon at knot stride 40 (443 knots, so a coarse stage of 397) ended unconverged (G
     0.39 mm, exit 3) where stride 44 (403 knots, no coarse stage) converged (G 0.37 mm)."""
-    if from_coarse.solve.success and not blown_up(from_coarse):
+    if converged(from_coarse) and not blown_up(from_coarse):
         return from_coarse
     direct = ctx.solve(problem, None, final)
     cands = [from_coarse, direct]
-    best = (choice.lowest(cands, lambda e: e.solve.success and plausible(e))
-            or choice.lowest(cands, lambda e: e.solve.success and not blown_up(e))
+    best = (choice.lowest(cands, lambda e: converged(e) and plausible(e))
+            or choice.lowest(cands, lambda e: converged(e) and not blown_up(e))
             or choice.lowest(cands, lambda e: not blown_up(e)) or from_coarse)
     if best is from_coarse:
         from_coarse.stages.append(direct.stage_record(label))
         return from_coarse
     direct.stages = from_coarse.stages + [from_coarse.stage_record(
-        "from the coarse stage (replaced: " + ("unconverged" if not from_coarse.solve.success
+        "from the coarse stage (replaced: " + ("unconverged" if not converged(from_coarse)
                                                else "implausible") + ")")] + direct.stages
     direct.warnings.append("the solve from the coarse stage did not finish well; the same "
                            "problem solved from the initial guess is the result")
@@ -316,6 +324,11 @@ def _partial_guess(problem: Problem, e: Estimate) -> bool:
     """Mode PS started from the partial-log guess (the log turned less than a revolution)."""
     method = getattr(getattr(e, "guess", None), "method", "") or ""
     return problem.estimation.mode == "PS" and method.startswith("partial")
+
+
+def converged(e: Estimate) -> bool:
+    """IPOPT ended at a converged status (whatever the checks against the data said)."""
+    return e.solve.status in SUCCESS_STATUSES
 
 
 def plausible(e: Estimate) -> bool:
@@ -427,7 +440,20 @@ def _recovered(prev: Estimate, failed: list[tuple[str, Estimate]], solves: list[
 
 class RadiusSearch(Stage):
     """The lowest-cost solve over believed probe radii (golden section); the solves at the
-    other radii are recorded as stages. All have the same size and structure."""
+    other radii are recorded as stages. All have the same size and structure.
+
+    Where the physics are estimated by default (``auto`` on a log: solved with the prior
+    values first, then freed), the radii are judged by solves with the staged physics free,
+    as the result will be, and as they were judged when ``auto`` meant free from the start:
+    the prior physics' cost prefers whatever radius best hides the model's own error (the engine's
+    clean square, true radius 5 mm: the prior-physics cost fell from 29,308 at 5.0 mm to
+    20,242 at the search's lower end, 4.03 mm, G 1.39 mm; searched with c and mu_c free it
+    ended at 4.63-4.67 mm before the prior physics came first). The radius found is then
+    solved once with the prior physics, the start the physics stage frees from. Physics
+    staged explicitly (``physics.c: staged``, ``limit_surface: staged``) keep the search with
+    the prior physics, as they had it, also beside an ``auto`` one (the MIT imports:
+    ``limit_surface: staged``, mu_c auto; searched with the physics free, two of three real
+    pushes ended 0.4-1.2 % further from the Vicon)."""
 
     name = "radius search"
     records_itself = True
@@ -441,31 +467,55 @@ class RadiusSearch(Stage):
         spec = requested.estimation.probe_radius_search
         r0 = requested.estimator_probe_radius()
         off = replace(spec, enabled=False)
-        runs = [(r0, prev)]
-        best = prev
+        judged = base
+        staged = staged_physics(requested)
+        if staged and set(auto_physics(requested)) == set(staged):  # the default physics
+            free = with_estimation(requested, **ctx.settled) if ctx.settled else requested
+            judged = with_estimation(_earlier_off(free, "free c"),
+                                     **_physics_as(free, "free"))
+        runs: list[tuple[float, Estimate]] = []
+        best = prev  # the warm start of each solve: the lowest-cost one so far
+        best_f = float(prev.solve.f) if judged is base else math.inf
+        best_r = r0
 
         def cost(r: float) -> float:
-            nonlocal best
-            e = ctx.solve(with_estimation(base, probe_radius=r, probe_radius_search=off),
-                          best, self.final)
+            nonlocal best, best_f, best_r
+            e = ctx.solve(with_estimation(judged, probe_radius=r, probe_radius_search=off),
+                          best, self.final and judged is base)
             runs.append((r, e))
-            if e.solve.f < best.solve.f:
-                best = e
+            if e.solve.f < best_f:
+                best, best_f, best_r = e, float(e.solve.f), r
             return e.solve.f
 
         lo = max(r0 - spec.half_width_mm, 1e-3)
         golden_section(cost, lo, max(r0 + spec.half_width_mm, lo + 2 * spec.tol_mm),
                        spec.tol_mm)
+        if judged is base:
+            return self._recorded(prev, best, r0, [(f"radius {r:.3f} mm", e) for r, e in runs])
+        tried = [(f"radius {r:.3f} mm, physics free", e) for r, e in runs]
+        if best is not prev:  # the radius found, with the prior physics (the next start)
+            best = ctx.solve(with_estimation(base, probe_radius=best_r,
+                                             probe_radius_search=off), best, self.final)
+            if blown_up(best) and not blown_up(prev):
+                tried.append((f"radius {best_r:.3f} mm, the prior physics (blew up)", best))
+                best = prev
+        return self._recorded(prev, best, r0, tried)
+
+    @staticmethod
+    def _recorded(prev: Estimate, best: Estimate, r0: float,
+                  tried: list[tuple[str, Estimate]]) -> Estimate:
+        """``best`` with the main solve (``prev``, at radius ``r0``) and the other ``tried``
+        solves recorded as its stages."""
         if best is prev:
             earlier = list(prev.stages)
         else:
             earlier = prev.stages + [prev.stage_record(f"radius {r0:.3f} mm")]
-        for r, e in runs[1:]:
+        for label, e in tried:
             if e is not best:
-                earlier.append(e.stage_record(f"radius {r:.3f} mm"))
+                earlier.append(e.stage_record(label))
         best.stages = earlier
         best.guess, best.metrics_initial = prev.guess, prev.metrics_initial
-        best.guess_s = sum(e.guess_s for _, e in runs)
+        best.guess_s = prev.guess_s + sum(e.guess_s for _, e in tried if e is not prev)
         if best is not prev:  # the main solve's warnings stay with the main solve's record
             best.warnings = [w for w in prev.warnings if w.startswith("stage ")] + [
                 w for w in best.warnings if not w.startswith("stage ")]
@@ -523,7 +573,10 @@ class FreeC(Stage):
             tried.append(("physics free from the prior physics' solve",
                           ctx.solve(free, prev, True)))
         cands = [e for _, e in tried]
+        # converged before unconverged (the engine's clean triangle: a converged free solve
+        # of cost 1,626 lost to a 500-iteration iterate of cost 1,392, both fitting poorly)
         best = (choice.lowest(cands, lambda e: e.solve.success and plausible(e))
+                or choice.lowest(cands, lambda e: converged(e) and not blown_up(e))
                 or choice.lowest(cands, lambda e: not blown_up(e)))
         if best is not None and worse(best, prev):
             return _keep(prev, tried, "physics: no estimate with the physics free was "
@@ -586,12 +639,22 @@ class FreeC(Stage):
 
 class SpacingCheck(Stage):
     """Mode PS: the result re-solved with the spacing weight relaxed
-    (:data:`tactile_nlp.estimate.respacing.RELAX` x S), warm-started; where the outline
-    moves more than :func:`tactile_nlp.estimate.respacing.decided_limit_mm`, the spacing
-    term rather than the data placed it, and the result is no success (the figures: under
-    ``plausibility``, spacing_moved_mm, spacing_limit_mm, spacing_check) (simulated hexagons of
-    3,000 and 4,000 steps: G 0.32-0.38 mm, moved 0.30-0.35 mm; at 10,000 steps G 0.086 mm,
-    moved 0.077 mm). The estimate itself is kept as it is."""
+    (:data:`tactile_nlp.estimate.respacing.RELAX` x S), warm-started, and what the outline
+    did (the figures: under ``plausibility``, spacing_moved_mm, spacing_limit_mm,
+    spacing_check):
+
+    - where it moves more than :func:`tactile_nlp.estimate.respacing.adopt_limit_mm` and the
+      relaxed estimate fits the contacts better (converged, plausible, lower data terms and
+      residual: :func:`tactile_nlp.estimate.respacing.data_prefer_relaxed`), the spacing
+      term was pulling a well-observed outline off its contacts, and the relaxed estimate
+      is the result where its contacts covered the outline
+      (:func:`tactile_nlp.estimate.respacing.well_seen`) and its own check confirms it
+      (S relaxed once more, the outline moves within the limit) (simulated logs: the triangle of
+      4,000 steps with 0.05 mm contact noise, the spacing term 582 of the cost 598, G 0.205 to
+      0.047 mm; hexagons of 3,500 and 7,000 steps, G 0.33 and 0.12 to 0.03 and 0.02 mm);
+    - where it still moves more than :func:`tactile_nlp.estimate.respacing.decided_limit_mm`
+      (or the relaxed estimate does not fit better), the spacing term rather than the data
+      placed it, and the result is no success."""
 
     name = "spacing check"
     records_itself = True
@@ -601,28 +664,67 @@ class SpacingCheck(Stage):
         if blown_up(prev) or getattr(prev, "nlp", None) is None:  # nothing to re-solve
             return prev
         problem = _as_solved(requested, ctx, prev)
+        w = problem.estimation.weights
+        e, moved, limit = self._relaxed(ctx, problem, prev, respacing.RELAX)
+        if e is None:
+            return prev
+        kpp = len(prev.knots) / max(len(prev.shape), 1)
+        noise = prev.plausibility.contact_noise_mm if prev.plausibility is not None else None
+        prefer, why = respacing.data_prefer_relaxed(prev, e)
+        seen = prev.plausibility is None or respacing.well_seen(prev.plausibility.coverage)
+        if moved > respacing.adopt_limit_mm(noise, kpp) and prefer and seen:
+            adopted = self._adopt(ctx, problem, prev, e, moved, why)
+            if adopted is not None:
+                return adopted
+        if moved > limit:
+            prev.solve.success = False
+            prev.warnings.append(respacing.undecided_warning(moved, limit, w.S))
+        return prev
+
+    @staticmethod
+    def _relaxed(ctx: StageContext, problem: Problem, prev: Estimate, relax: float
+                 ) -> tuple[Estimate | None, float, float]:
+        """``problem`` re-solved from ``prev`` with S times ``relax`` (capped iterations):
+        the re-solve (None: unfinished, no verdict), how far the outline moved and the
+        limit; the figures go to ``prev.plausibility``."""
         est = problem.estimation
         w = est.weights
         cap = min(est.solver.max_iter, respacing.CHECK_MAX_ITER)
-        relaxed = with_estimation(problem, weights=replace(w, S=respacing.RELAX * w.S),
+        relaxed = with_estimation(problem, weights=replace(w, S=relax * w.S),
                                   solver=replace(est.solver, max_iter=cap))
         e = ctx.solve(relaxed, prev, False)
         pl = prev.plausibility
         if pl is not None:  # the check's own figures (it led to nothing: not a stage)
-            pl.spacing_check = {"weight_S": respacing.RELAX * w.S, "status": e.solve.status,
+            pl.spacing_check = {"weight_S": relax * w.S, "status": e.solve.status,
                                 "iterations": int(e.solve.iterations),
                                 "solve_s": float(e.solve.solve_s)}
         if blown_up(e) or not e.solve.success:  # no verdict from an unfinished re-solve
-            return prev
+            return None, 0.0, 0.0
         moved = choice.disagreement_mm(prev, e)
         noise = pl.contact_noise_mm if pl is not None else None
         limit = respacing.decided_limit_mm(noise, len(prev.knots) / max(len(prev.shape), 1))
         if pl is not None:
             pl.spacing_moved_mm, pl.spacing_limit_mm = float(moved), float(limit)
-        if moved > limit:
-            prev.solve.success = False
-            prev.warnings.append(respacing.undecided_warning(moved, limit, w.S))
-        return prev
+        return e, float(moved), float(limit)
+
+    def _adopt(self, ctx: StageContext, problem: Problem, prev: Estimate, e: Estimate,
+               moved: float, why: str) -> Estimate | None:
+        """The relaxed estimate ``e`` as the result, ``prev`` recorded, where its own check
+        confirms it (its spacing weight relaxed once more, the outline moves within the
+        limit); None where it does not (no verdict, or it moves further): ``prev`` stays
+        and is judged by its own move (a 2,000-step hexagon with 0.05 mm noise, 0.8
+        revolutions: G 7.1 mm, the relaxed estimate 7.7 mm, whose check ran to its cap)."""
+        w = problem.estimation.weights
+        relaxed = with_estimation(problem, weights=replace(w, S=respacing.RELAX * w.S))
+        again, moved2, limit2 = self._relaxed(ctx, relaxed, e, respacing.RELAX)
+        if again is None or moved2 > limit2:
+            prev.warnings.append(respacing.unconfirmed_warning(
+                moved, w.S, None if again is None else moved2, limit2))
+            return None
+        _supersede(prev, e, f"spacing weight S {w.S:g} (with S x {respacing.RELAX:g} the "
+                   f"outline moved {moved:.3g} mm)")
+        e.warnings.append(respacing.adopted_warning(moved, w.S, why))
+        return e
 
 
 def _as_solved(requested: Problem, ctx: StageContext, e: Estimate) -> Problem:

@@ -175,10 +175,14 @@ def test_the_check_is_planned_in_mode_PS_only(known_physics):
                    for s in stages.plan(known_physics, 1200, warm=True))
 
 
-def test_a_3000_step_hexagon_exits_3_the_spacing_term_places_its_outline(tmp_path):
-    """The simulated hexagon of 3,000 steps (1.2 revolutions) as a log, physics known: G
-    0.38 mm, its contacts 0.21 mm from the outline (under the residual check's 0.3 mm);
-    with the spacing weight a tenth the outline moves 0.35 mm: exit 3, with the reason."""
+def test_a_3000_step_hexagon_takes_the_estimate_its_contacts_prefer_to_the_spacing_term(
+        tmp_path):
+    """The simulated hexagon of 3,000 steps (1.2 revolutions) as a log, physics known: the
+    solve with S = 1 ends at G 0.38 mm, its contacts 0.21 mm from the outline (under the
+    residual check's 0.3 mm), the spacing term most of its cost; with the spacing weight a
+    tenth the outline moves 0.35 mm and fits the contacts better (data terms and residual
+    lower): that estimate is the result (G under 0.1 mm, exit 0), with the reason, and its
+    own check (S relaxed again) passes."""
     from pathlib import Path
 
     from tactile_nlp.bench.short_logs import write_log_problem
@@ -191,5 +195,92 @@ def test_a_3000_step_hexagon_exits_3_the_spacing_term_places_its_outline(tmp_pat
                  "estimation.physics.c=known", "--set", "estimation.physics.mu_c=known",
                  "--set", "estimation.uncertainty.enabled=false"])
     r = json.loads((out / "result.json").read_text())
-    assert code == 3 and not r["success"]
-    assert any("the log does not decide the outline" in w for w in r["warnings"])
+    (before,) = [s for s in r["stages"] if s["stage"].startswith("spacing weight S 1 ")]
+    assert before["G_mm"] > 0.3 and r["G_mm"] < 0.1 and code == 0 and r["success"]
+    assert any("the spacing term pulled the outline off its contacts" in w
+               for w in r["warnings"])
+    pl = r["plausibility"]
+    assert pl["spacing_moved_mm"] < pl["spacing_limit_mm"]
+    assert pl["spacing_check"]["weight_S"] == pytest.approx(0.01)
+
+
+def test_the_relaxed_estimate_is_preferred_only_where_it_removes_the_misfit_beyond_noise():
+    """The noisy simulated triangle: contacts 0.058 -> 0.041 mm from the outline with 0.052
+    mm of scatter (all the misfit beyond the noise removed): preferred. The engine's rough
+    triangle: 0.0823 -> 0.0806 mm without scatter (2 % of the misfit, the model's):
+    not preferred, although its data terms fall too."""
+    from types import SimpleNamespace
+
+    from tactile_nlp.estimate import physics_choice
+
+    def est(residual: float, noise: float, data: float) -> SimpleNamespace:
+        return SimpleNamespace(
+            plausibility=Plausibility(residual_mm=residual, contact_noise_mm=noise),
+            solve=SimpleNamespace(status="Solved_To_Acceptable_Level", f=data + 500.0),
+            terms={"D": data, "S": 500.0})
+
+    orig = physics_choice.term_costs
+    physics_choice.term_costs = lambda e: e.terms
+    try:
+        ok, why = respacing.data_prefer_relaxed(est(0.058, 0.0517, 16.1),
+                                                est(0.0406, 0.0517, 7.7))
+        assert ok and "beyond their noise" in why
+        ok, _ = respacing.data_prefer_relaxed(est(0.0823, 0.0, 54.3), est(0.0806, 0.0, 49.2))
+        assert not ok
+        ok, _ = respacing.data_prefer_relaxed(est(0.2, 0.0, 97.7), est(0.02, 0.0, 98.0))
+        assert not ok  # the data terms rose: not preferred
+    finally:
+        physics_choice.term_costs = orig
+
+
+def _adopting(problem, monkeypatch, coverage: float, second: str):  # noqa: ANN001, ANN202
+    """The check on a stand-in whose relaxed re-solve moves the outline 0.3 mm and fits the
+    contacts better; ``second``: what relaxing S once more does ('stays', 'moves' 0.3 mm
+    further, 'unfinished')."""
+    from types import SimpleNamespace
+
+    monkeypatch.setattr(respacing, "data_prefer_relaxed", lambda a, b: (True, "better"))
+    prev = Fake("result", 1000.0, EVEN)
+    prev.poses = np.zeros((5, 3))
+    prev.plausibility = Plausibility(contact_noise_mm=0.0, coverage=coverage)
+    structure = SimpleNamespace(limit_surface="shape", friction="known", probe_offset="known",
+                                robust="none")
+    prev.nlp = SimpleNamespace(structure=structure)
+    calls: list = []
+
+    def solve(p, warm, final):  # noqa: ANN001, ANN202
+        calls.append(p.estimation.weights.S)
+        e = Fake(f"relaxed {len(calls)}", 100.0, EVEN)
+        e.nlp = SimpleNamespace(structure=structure)
+        e.poses = np.zeros((5, 3))
+        e.poses[:, 0] = 0.3 if len(calls) == 1 or second == "stays" else 0.6
+        if len(calls) == 2 and second == "unfinished":
+            e.solve.success, e.solve.status = False, "Maximum_Iterations_Exceeded"
+        return e
+
+    log = type("L", (), {"__len__": lambda self: 1200, "in_contact": None})()
+    out = stages.SpacingCheck().run(stages.StageContext(log, None, solve), problem, prev)
+    return out, calls
+
+
+def test_the_relaxed_estimate_is_the_result_where_the_contacts_saw_it_and_it_is_confirmed(
+        known_physics, monkeypatch):
+    S = known_physics.estimation.weights.S
+    out, calls = _adopting(known_physics, monkeypatch, coverage=1.0, second="stays")
+    assert out.name == "relaxed 1" and out.solve.success
+    assert calls == [pytest.approx(0.1 * S), pytest.approx(0.01 * S)]
+    assert any("the spacing term pulled the outline off its contacts" in w
+               for w in out.warnings)
+    (before,) = out.stages
+    assert before.stage.startswith("spacing weight S 1 (with S x 0.1 the outline moved 0.2")
+
+
+def test_the_relaxed_estimate_is_not_the_result_unseen_or_unconfirmed(known_physics,
+                                                                     monkeypatch):
+    """Contacts on 76 % of the outline (the 2,000-step hexagon with 0.05 mm noise, G 7.1
+    mm), or a check of the relaxed estimate that does not finish or moves it further: the
+    result stays and exits 3 by its own move (0.3 mm over 0.2)."""
+    for coverage, second in ((0.76, "stays"), (1.0, "unfinished"), (1.0, "moves")):
+        out, _ = _adopting(known_physics, monkeypatch, coverage=coverage, second=second)
+        assert out.name == "result" and not out.solve.success, (coverage, second)
+        assert any("the log does not decide the outline" in w for w in out.warnings)

@@ -195,7 +195,8 @@ def test_a_blow_up_exits_3_with_what_went_wrong(square_yaml, tmp_path, capsys):
 
 def _costed(name: str, f: float, converged: bool) -> FakeEstimate:
     e = FakeEstimate(name, True)
-    e.solve = type("S", (), {"success": converged, "f": f})()
+    status = "Solved_To_Acceptable_Level" if converged else "Maximum_Iterations_Exceeded"
+    e.solve = type("S", (), {"success": converged, "f": f, "status": status})()
     return e
 
 
@@ -219,7 +220,122 @@ def test_a_coarse_start_that_does_not_finish_gives_way_to_the_direct_solve(probl
     assert out.name == "from coarse" and [s.stage for s in out.stages] == ["d"]
 
 
+def test_a_converged_poor_fit_from_the_coarse_stage_is_kept_over_a_cheaper_unconverged_one(
+        problem):
+    """The engine's clean ellipse with known physics: the solve from the coarse stage
+    converged (IPOPT) but fits the contacts poorly (a residual problem clears
+    ``solve.success``, no blow-up); it is kept, and the solve from the guess is not run.
+    Where it is run (the coarse-started solve unconverged), a converged one wins over an
+    unconverged iterate of lower cost (that cost is bought by violated constraints)."""
+    ctx = stages.StageContext(None, None, lambda p, w, f: pytest.fail("no second solve"))
+    poor = _costed("from coarse", 25688.0, True)
+    poor.solve.success = False  # the residual check's verdict
+    poor.plausibility = Plausibility(problems=["the contacts sit 0.31 mm"], codes=["residual"])
+    assert stages._or_direct(ctx, problem, poor, True, "d") is poor
+    unconverged = _costed("from coarse", 1076.0, False)
+    unconverged.plausibility = Plausibility(problems=["violated"], codes=["constraints"])
+    direct = _costed("direct", 25688.0, True)
+    direct.solve.success = False
+    direct.plausibility = Plausibility(problems=["the contacts sit 0.31 mm"],
+                                       codes=["residual"])
+    ctx.solve = lambda p, w, f: direct
+    assert stages._or_direct(ctx, problem, unconverged, True, "d") is direct
+
+
 def test_a_coarse_start_that_finishes_is_not_doubled(problem):
     ctx = stages.StageContext(None, None, lambda p, w, f: pytest.fail("no second solve"))
     first = _costed("from coarse", 12.0, True)
     assert stages._or_direct(ctx, problem, first, True, "d") is first
+
+
+def test_the_radius_search_judges_radii_with_the_staged_physics_free(square_yaml,
+                                                                     monkeypatch):
+    """On a log (c and mu_c staged) each radius is judged by a solve with them free, as the
+    physics stage will leave them: a cost that only the prior physics' solve prefers at
+    the bracket's end (the engine's square: 4.03 mm, G 1.39 mm) does not pick the radius.
+    The radius found is then solved once with the prior physics (the physics stage's
+    start)."""
+    p = load_problem(square_yaml, ["data.simulate.steps=1200", "estimation.subsample=10",
+                                   "estimation.probe_radius_search.enabled=true",
+                                   "estimation.physics.c=staged",
+                                   "estimation.physics.mu_c=staged"])
+    calls = []
+
+    def solve(problem, warm, final):  # noqa: ANN001, ANN202
+        ph = problem.estimation.physics
+        r = problem.estimator_probe_radius()
+        free = ph.c == "free"
+        calls.append((round(r, 3), free))
+        # the prior physics' cost falls toward small radii, the free physics' is least at 4.8
+        f = (r - 4.8) ** 2 if free else 100.0 * r
+        e = _costed(f"r {r:.3f} {'free' if free else 'prior'}", f, True)
+        e.probe_radius = r
+        return e
+
+    ctx = stages.StageContext(None, None, solve)
+    main_solve = _costed("main", 500.0, True)
+    # physics staged explicitly (an MIT import): judged with the prior physics, as before
+    out = stages.RadiusSearch(final=False).run(ctx, p, main_solve)
+    assert not any(free for _, free in calls) and out.probe_radius < 4.1
+    calls.clear()
+    # the physics estimated by default (auto on a log: staged, freed after the prior's solve)
+    monkeypatch.setattr(stages, "auto_physics", lambda problem: ["mu_c"])  # c explicit
+    stages.RadiusSearch(final=False).run(ctx, p, main_solve)
+    assert not any(free for _, free in calls)
+    calls.clear()
+    monkeypatch.setattr(stages, "auto_physics", lambda problem: ["c", "mu_c"])
+    out = stages.RadiusSearch(final=False).run(ctx, p, main_solve)
+    searched = [c for c in calls[:-1]]
+    assert all(free for _, free in searched) and len(searched) >= 8
+    assert calls[-1][1] is False  # the prior physics at the radius found
+    assert calls[-1][0] == pytest.approx(4.8, abs=0.1)
+    assert out.name.endswith("prior") and out.probe_radius == pytest.approx(4.8, abs=0.1)
+    assert "radius 5.000 mm" in [s.stage for s in out.stages]
+
+
+def test_the_physics_stage_prefers_a_converged_free_solve_to_a_cheaper_unconverged_one(
+        square_yaml, monkeypatch):
+    """The engine's clean triangle: neither free solve fits within the residual limit; the
+    one from the start converged (cost 1,626), the one from the prior physics' solve ran to
+    the iteration cap at a lower cost (1,392). The converged one is the result."""
+    from tactile_nlp.estimate import physics_choice
+
+    p = load_problem(square_yaml, ["data.simulate.steps=1200", "estimation.subsample=10",
+                                   "estimation.physics.c=staged",
+                                   "estimation.physics.mu_c=staged"])
+
+    def poor(name: str, f: float, conv: bool) -> FakeEstimate:
+        e = _costed(name, f, conv)
+        e.solve.success = False
+        e.plausibility = Plausibility(problems=["the contacts sit 0.34 mm"], codes=["residual"])
+        e.physics = {"mu": 0.25}
+        return e
+
+    prior = poor("prior", 59075.0, True)
+    ctx = stages.StageContext(None, None, lambda pr, warm, final: (
+        poor("capped", 1392.0, False) if warm is prior else poor("from start", 1626.0, True)))
+    monkeypatch.setattr(physics_choice, "unidentified", lambda e, pr, q: ([], {}, None))
+    out = stages.FreeC(["c", "mu_c"], from_start=True).run(ctx, p, prior)
+    assert out.name == "from start"
+
+
+def test_two_starts_of_a_partial_log_decide_only_where_both_converged(problem):
+    """A 1,500-step square with 0.08 mm noise (0.57 revolutions): the partial-log start at
+    the iteration cap (cost 1,389, G 24.6 mm), the paper's at cost 5.55 (G 0.59 mm): the
+    cost ratio decides nothing, the two disagree, no success. Both converged at the same
+    costs: the data decide (the 2,000-step square: 109.9 against 2.19, G 0.083 mm)."""
+    for conv, ok in ((False, False), (True, True)):
+        first = _costed("partial", 1389.0, conv)
+        first.poses = np.zeros((len(first.knots), 3))
+        paper = _costed("paper", 5.55, True)
+        paper.poses = np.zeros((len(paper.knots), 3))
+        paper.poses[:, 0] = 20.0  # 20 mm apart
+        square = np.array([[-50, -50], [0, -50], [50, -50], [50, 0], [50, 50], [0, 50],
+                           [-50, 50], [-50, 0]], dtype=float)
+        first.shape, paper.shape = square, square.copy()
+        ctx = stages.StageContext(None, None, lambda p, w, f, paper=paper: paper)
+        best = stages.Main(final=True)._second_start(ctx, problem, first)
+        assert best is paper
+        assert (ctx.undecided is None) is ok, conv
+        if not ok:
+            assert "not both converged" in ctx.undecided
