@@ -86,6 +86,49 @@ class _BootstrapPosterior:
         return self.shape
 
 
+PHASE_BINS = 36  # the outline's stretches: 10-degree bins of the contact's body-frame angle
+
+
+def revisit_parts(res, log, err: np.ndarray) -> np.ndarray:
+    """(T, 3) the part of each knot's pose error that repeats at every visit of the same
+    outline stretch: the mean error over the knots whose contact lies in the same
+    PHASE_BINS bin of its body-frame angle (from the estimate: truth-free stretches; the
+    error itself is the truth's). err minus it is what varies from visit to visit."""
+    k = np.asarray(res.knots)
+    q = res.poses
+    d = log.contact[k] - q[:, :2]
+    c, s = np.cos(q[:, 2]), np.sin(q[:, 2])
+    ang = np.arctan2(-s * d[:, 0] + c * d[:, 1], c * d[:, 0] + s * d[:, 1])
+    b = np.floor((ang + np.pi) / (2 * np.pi) * PHASE_BINS).astype(int) % PHASE_BINS
+    ok = np.all(np.isfinite(d), axis=1)
+    out = np.zeros_like(err)
+    for i in np.unique(b[ok]):
+        m = ok & (b == i)
+        out[m] = err[m].mean(axis=0)
+    return out
+
+
+def _z_revisit(res, log, truth, post, real: bool) -> dict[str, np.ndarray]:
+    """|error - its repeated part| / std of x, y, theta: the bands against what varies
+    between visits (:func:`revisit_parts`); the repeated part's rms in units of the rms std
+    under "<q> repeated/std"."""
+    from tactile_nlp.posterior import uncertainty as U
+
+    tp = truth.poses[res.knots]
+    if not real:
+        tp = U.truth_in_gauge(tp, res.poses)
+    err = res.poses - tp
+    rep = revisit_parts(res, log, err)
+    var = np.diagonal(post.pose_cov(), axis1=1, axis2=2)
+    out = {}
+    for i, q in enumerate(POSE_Q):
+        keep = var[:, i] > 0
+        v = var[keep, i] + (((VICON_RAD if i == 2 else VICON_MM) ** 2) if real else 0.0)
+        out[q] = np.abs(err[keep, i] - rep[keep, i]) / np.sqrt(v)
+        out[q + " repeated/std"] = np.array([np.sqrt(np.mean(rep[keep, i] ** 2) / np.mean(v))])
+    return out
+
+
 def solve_case(job: tuple) -> dict:
     """One solve, its plain and robust covariance (and a moving-block bootstrap where asked):
     z-scores, times."""
@@ -113,6 +156,7 @@ def solve_case(job: tuple) -> dict:
         else:
             z = z_scores(res, truth, post)[0]
             z = {k: v[np.isfinite(v)] for k, v in z.items()}
+        out[method + " revisit"] = _z_revisit(res, log, truth, post, kind == "real pushes")
         out[method] = {"z": z, "block": post.block_knots,
                        "motion_pct": 100 * post.noise.motion_frac, "time_s": post.time_s}
         if method == "robust":
@@ -256,6 +300,25 @@ def report(a: argparse.Namespace, jobs: list, results: list, wall: float) -> lis
                          + f" | {blk:.0f} | {mp:.2f} |")
         if not k.startswith("real pushes,"):
             figs.append(figure(k, pm, a.figures))
+    lines += ["", "What repeats at every visit of an outline stretch and what varies between "
+              "visits (the pose error split by the contact's body-frame angle in "
+              f"{PHASE_BINS} bins, from the estimate: `revisit_parts`): "
+              "**% of the varying part within 2 sigma** (k95) and the repeated part's rms in "
+              "units of the rms std (the bands' coverage of what a "
+              "consistency check between visits could see, and the size of what it cannot).",
+              "", "| data set | covariance | x varying | y varying | theta varying "
+              "| x repeated / std | y repeated / std | theta repeated / std |",
+              "|---|---|---:|---:|---:|---:|---:|---:|"]
+    for k in kinds:
+        runs = by_kind[k]
+        for m in ("plain", "robust"):
+            zs = [r.get(m + " revisit") for r in runs if r.get(m + " revisit")]
+            if not zs:
+                continue
+            cat = {q: np.concatenate([z[q] for z in zs]) for q in zs[0]}
+            rep = [f"{np.median(cat[q + ' repeated/std']):.1f}" for q in POSE_Q]
+            lines.append(f"| {k} | {m} | " + " | ".join(_cell(cat[q]) for q in POSE_Q)
+                         + " | " + " | ".join(rep) + " |")
     fails = sum(not r["success"] for r in results)
     errs = sum("error" in r.get("robust", {}) for r in results)
     lines += ["", f"Solves not converged (last iterate kept): {fails}; covariance not "
