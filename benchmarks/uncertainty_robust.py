@@ -28,7 +28,7 @@ of a data set; k95 the factor the stds would need for 95.4 %. Reliability diagra
 claimed levels 5-99 %, the observed fraction inside the two-sided Gaussian interval.
 
 Usage: ``python benchmarks/uncertainty_robust.py [--seeds 5] [--pushes 2] [--jobs 2]
-[--bootstrap 0] [--only SETS] [--out results/uncertainty_robust.md] [--figures
+[--bootstrap 0] [--check] [--only SETS] [--out results/uncertainty_robust.md] [--figures
 docs/figures]``.
 """
 
@@ -137,7 +137,7 @@ def solve_case(job: tuple) -> dict:
     from tactile_nlp.estimate.pipeline import estimate, load_data
     from tactile_nlp.posterior import uncertainty as U
 
-    kind, path, overrides, replicates = job
+    kind, path, overrides, replicates, check = (*job, False)[:5]
     problem = load_problem(path, overrides + ["estimation.uncertainty.enabled=false"])
     log, truth, _ = load_data(problem)
     t0 = time.perf_counter()
@@ -161,6 +161,18 @@ def solve_case(job: tuple) -> dict:
                        "motion_pct": 100 * post.noise.motion_frac, "time_s": post.time_s}
         if method == "robust":
             lin = post.linearization
+    if check and "z" in out.get("robust", {}):
+        from tactile_nlp.estimate.calibration_check import calibration_check
+
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore")
+            t0 = time.perf_counter()
+            try:
+                cc = calibration_check(load_problem(path, overrides), log)
+                out["check"] = {"k95": cc.k95, "n": len(cc.z),
+                                "time_s": time.perf_counter() - t0}
+            except ValueError as e:
+                out["check"] = {"error": str(e)}
     if replicates and "z" in out.get("robust", {}):
         with warnings.catch_warnings():
             warnings.simplefilter("ignore")
@@ -182,9 +194,10 @@ def jobs_of(a: argparse.Namespace) -> list[tuple[str, str, list[str]]]:
     jobs = [("simulated", sq, [f"data.simulate.noise.contact_mm={c}",
                                f"data.simulate.seed={s}"], 0)
             for c in (0.5, 1.0, 2.0) for s in range(a.seeds)]
-    jobs.append(("default job", sq, [], B))
+    jobs.append(("default job", sq, [], B, a.check))
     for p in sorted((ROOT / "problems").glob("physics_*.yaml")):
-        jobs.append(("engine rough" if "rough" in p.stem else "engine clean", str(p), [], B))
+        jobs.append(("engine rough" if "rough" in p.stem else "engine clean", str(p), [], B,
+                     a.check))
     if a.pushes:
         jobs += [("real pushes", str(p), [], 0) for p in import_pushes(a)]
     if a.only:
@@ -277,7 +290,8 @@ def report(a: argparse.Namespace, jobs: list, results: list, wall: float) -> lis
         kinds += ["real pushes, half A", "real pushes, half B (held out)"]
     lines = ["# Plain and robust covariance on data where the model is wrong", "",
              f"Command: `python benchmarks/uncertainty_robust.py --seeds {a.seeds} --pushes "
-             f"{a.pushes} --jobs {a.jobs} --bootstrap {a.bootstrap}` ({wall / 60:.0f} min on a "
+             f"{a.pushes} --jobs {a.jobs} --bootstrap {a.bootstrap}"
+             f"{' --check' if a.check else ''}` ({wall / 60:.0f} min on a "
              f"shared {os.cpu_count()}-core machine). Every number below comes from it.", "",
              __doc__.split("\n\n", 1)[1].split("Usage:")[0].strip(), "",
              "Cells: **% within 2 sigma** (k95), pooled; target 80-98 %.", "",
@@ -319,6 +333,23 @@ def report(a: argparse.Namespace, jobs: list, results: list, wall: float) -> lis
             rep = [f"{np.median(cat[q + ' repeated/std']):.1f}" for q in POSE_Q]
             lines.append(f"| {k} | {m} | " + " | ".join(_cell(cat[q]) for q in POSE_Q)
                          + " | " + " | ".join(rep) + " |")
+    checked = [(j, r) for j, r in zip(jobs, results) if "k95" in r.get("check", {})]
+    if checked:
+        lines += ["", "The truth-free self-check (`solve --calibration-check`: two overlapping "
+                  "parts of the log solved apart, their outlines compared in units of their "
+                  "robust bands) against the truth, per log: the check's k95 and the "
+                  "truth's k95 of the robust bands (x, y, theta pooled; the shape's points "
+                  "along the normal), the factors the bands would need.", "",
+                  "| log | self-check k95 (points) | truth k95 poses | truth k95 shape | "
+                  "check s |", "|---|---:|---:|---:|---:|"]
+        for j, r in checked:
+            z = r["robust"]["z"]
+            zp = np.concatenate([z[q] for q in POSE_Q if q in z])
+            zs = np.concatenate([z.get("edge point", []), z.get("corner point", [])])
+            ks = f"{np.quantile(zs, 0.9545) / 2:.2f}" if len(zs) else "-"
+            lines.append(f"| {Path(j[1]).stem} | {r['check']['k95']:.2f} ({r['check']['n']}) "
+                         f"| {np.quantile(zp, 0.9545) / 2:.2f} | {ks} "
+                         f"| {r['check']['time_s']:.0f} |")
     fails = sum(not r["success"] for r in results)
     errs = sum("error" in r.get("robust", {}) for r in results)
     lines += ["", f"Solves not converged (last iterate kept): {fails}; covariance not "
@@ -348,6 +379,9 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--jobs", type=int, default=2)
     ap.add_argument("--bootstrap", type=int, default=0,
                     help="moving-block bootstrap replicates on the default job and engine logs")
+    ap.add_argument("--check", action="store_true",
+                    help="the truth-free self-check (--calibration-check) on the default job "
+                         "and the engine logs, against the truth's k95")
     ap.add_argument("--work", type=Path, default=ROOT / "out" / "uncertainty_robust")
     ap.add_argument("--out", type=Path, default=ROOT / "results" / "uncertainty_robust.md")
     ap.add_argument("--figures", type=Path, default=ROOT / "docs" / "figures")
