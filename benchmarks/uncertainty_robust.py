@@ -86,26 +86,17 @@ class _BootstrapPosterior:
         return self.shape
 
 
-PHASE_BINS = 36  # the outline's stretches: 10-degree bins of the contact's body-frame angle
+PHASE_BINS = 36  # the outline's stretches: 10-degree bins of the contact's object-frame angle
 
 
 def revisit_parts(res, log, err: np.ndarray) -> np.ndarray:
     """(T, 3) the part of each knot's pose error that repeats at every visit of the same
-    outline stretch: the mean error over the knots whose contact lies in the same
-    PHASE_BINS bin of its body-frame angle (from the estimate: truth-free stretches; the
-    error itself is the truth's). err minus it is what varies from visit to visit."""
-    k = np.asarray(res.knots)
-    q = res.poses
-    d = log.contact[k] - q[:, :2]
-    c, s = np.cos(q[:, 2]), np.sin(q[:, 2])
-    ang = np.arctan2(-s * d[:, 0] + c * d[:, 1], c * d[:, 0] + s * d[:, 1])
-    b = np.floor((ang + np.pi) / (2 * np.pi) * PHASE_BINS).astype(int) % PHASE_BINS
-    ok = np.all(np.isfinite(d), axis=1)
-    out = np.zeros_like(err)
-    for i in np.unique(b[ok]):
-        m = ok & (b == i)
-        out[m] = err[m].mean(axis=0)
-    return out
+    outline stretch (:func:`tactile_nlp.bench.revisits.repeated_part`; the stretches from
+    the estimate, truth-free; the error itself is the truth's)."""
+    from tactile_nlp.bench.revisits import contact_angles, repeated_part
+
+    ang = contact_angles(log.contact[np.asarray(res.knots)], res.poses)
+    return repeated_part(ang, err, PHASE_BINS)
 
 
 def _z_revisit(res, log, truth, post, real: bool) -> dict[str, np.ndarray]:
