@@ -53,6 +53,7 @@ VICON_MM, VICON_RAD = 0.5, float(np.deg2rad(0.5))
 POSE_Q = ("x", "y", "theta")
 QUANTITIES = ("x", "y", "theta", "edge point", "corner point")
 SKIPPED: list[str] = []  # pushes the truth-free import refuses (their reason)
+DEFAULT_OUT = ROOT / "results" / "uncertainty_robust.md"
 LEVELS = np.r_[0.05, np.arange(0.1, 0.91, 0.1), 0.95, 0.99]
 
 
@@ -282,7 +283,10 @@ def report(a: argparse.Namespace, jobs: list, results: list, wall: float) -> lis
     lines = ["# Plain and robust covariance on data where the model is wrong", "",
              f"Command: `python benchmarks/uncertainty_robust.py --seeds {a.seeds} --pushes "
              f"{a.pushes} --jobs {a.jobs} --bootstrap {a.bootstrap}"
-             f"{' --check' if a.check else ''}` ({wall / 60:.0f} min on a "
+             f"{' --check' if a.check else ''}"
+             f"{f' --only {chr(34)}{a.only}{chr(34)}' if a.only else ''}"
+             f"{f' --out {os.path.relpath(a.out, ROOT)}' if a.out != DEFAULT_OUT else ''}"
+             f"` ({wall / 60:.0f} min on a "
              f"shared {os.cpu_count()}-core machine). Every number below comes from it.", "",
              __doc__.split("\n\n", 1)[1].split("Usage:")[0].strip(), "",
              "Cells: **% within 2 sigma** (k95), pooled; target 80-98 %.", "",
@@ -374,7 +378,7 @@ def main(argv: list[str] | None = None) -> int:
                     help="the truth-free self-check (--calibration-check) on the default job "
                          "and the engine logs, against the truth's k95")
     ap.add_argument("--work", type=Path, default=ROOT / "out" / "uncertainty_robust")
-    ap.add_argument("--out", type=Path, default=ROOT / "results" / "uncertainty_robust.md")
+    ap.add_argument("--out", type=Path, default=DEFAULT_OUT)
     ap.add_argument("--figures", type=Path, default=ROOT / "docs" / "figures")
     ap.add_argument("--only", default="", help="comma-separated data sets or problem stems")
     ap.add_argument("--cache", type=Path, default=None, help="pickle of the solves")
