@@ -328,6 +328,19 @@ def report(a: argparse.Namespace, jobs: list, results: list, wall: float) -> lis
             rep = [f"{np.median(cat[q + ' repeated/std']):.1f}" for q in POSE_Q]
             lines.append(f"| {k} | {m} | " + " | ".join(_cell(cat[q]) for q in POSE_Q)
                          + " | " + " | ".join(rep) + " |")
+    per_log = [(j, r["robust revisit"]) for j, r in zip(jobs, results)
+               if j[0] not in ("simulated", "real pushes") and r.get("robust revisit")]
+    if per_log:
+        lines += ["", "Per log (robust): % of the whole error / of the varying part within 2 "
+                  "sigma, and the repeated part's rms / rms std.", "",
+                  "| log | x whole / varying | y whole / varying | theta whole / varying "
+                  "| x, y, theta repeated / std |", "|---|---:|---:|---:|---:|"]
+        for j, z in per_log:
+            whole = next(r for jj, r in zip(jobs, results) if jj is j)["robust"]["z"]
+            cells = [f"{100 * np.mean(whole[q] < 2):.0f} / {100 * np.mean(z[q] < 2):.0f}"
+                     for q in POSE_Q]
+            rep = ", ".join(f"{float(z[q + ' repeated/std'][0]):.1f}" for q in POSE_Q)
+            lines.append(f"| {Path(j[1]).stem} | " + " | ".join(cells) + f" | {rep} |")
     checked = [(j, r) for j, r in zip(jobs, results) if "k95" in r.get("check", {})]
     if checked:
         lines += ["", "The truth-free self-check (`solve --calibration-check`: two overlapping "
