@@ -28,7 +28,7 @@ of a data set; k95 the factor the stds would need for 95.4 %. Reliability diagra
 claimed levels 5-99 %, the observed fraction inside the two-sided Gaussian interval.
 
 Usage: ``python benchmarks/uncertainty_robust.py [--seeds 5] [--pushes 2] [--jobs 2]
-[--bootstrap 0] [--only SETS] [--out results/uncertainty_robust.md] [--figures
+[--bootstrap 0] [--check] [--only SETS] [--out results/uncertainty_robust.md] [--figures
 docs/figures]``.
 """
 
@@ -53,6 +53,7 @@ VICON_MM, VICON_RAD = 0.5, float(np.deg2rad(0.5))
 POSE_Q = ("x", "y", "theta")
 QUANTITIES = ("x", "y", "theta", "edge point", "corner point")
 SKIPPED: list[str] = []  # pushes the truth-free import refuses (their reason)
+DEFAULT_OUT = ROOT / "results" / "uncertainty_robust.md"
 LEVELS = np.r_[0.05, np.arange(0.1, 0.91, 0.1), 0.95, 0.99]
 
 
@@ -86,6 +87,40 @@ class _BootstrapPosterior:
         return self.shape
 
 
+PHASE_BINS = 36  # the outline's stretches: 10-degree bins of the contact's object-frame angle
+
+
+def revisit_parts(res, log, err: np.ndarray) -> np.ndarray:
+    """(T, 3) the part of each knot's pose error that repeats at every visit of the same
+    outline stretch (:func:`tactile_nlp.bench.revisits.repeated_part`; the stretches from
+    the estimate, truth-free; the error itself is the truth's)."""
+    from tactile_nlp.bench.revisits import contact_angles, repeated_part
+
+    ang = contact_angles(log.contact[np.asarray(res.knots)], res.poses)
+    return repeated_part(ang, err, PHASE_BINS)
+
+
+def _z_revisit(res, log, truth, post, real: bool) -> dict[str, np.ndarray]:
+    """|error - its repeated part| / std of x, y, theta: the bands against what varies
+    between visits (:func:`revisit_parts`); the repeated part's rms in units of the rms std
+    under "<q> repeated/std"."""
+    from tactile_nlp.posterior import uncertainty as U
+
+    tp = truth.poses[res.knots]
+    if not real:
+        tp = U.truth_in_gauge(tp, res.poses)
+    err = res.poses - tp
+    rep = revisit_parts(res, log, err)
+    var = np.diagonal(post.pose_cov(), axis1=1, axis2=2)
+    out = {}
+    for i, q in enumerate(POSE_Q):
+        keep = var[:, i] > 0
+        v = var[keep, i] + (((VICON_RAD if i == 2 else VICON_MM) ** 2) if real else 0.0)
+        out[q] = np.abs(err[keep, i] - rep[keep, i]) / np.sqrt(v)
+        out[q + " repeated/std"] = np.array([np.sqrt(np.mean(rep[keep, i] ** 2) / np.mean(v))])
+    return out
+
+
 def solve_case(job: tuple) -> dict:
     """One solve, its plain and robust covariance (and a moving-block bootstrap where asked):
     z-scores, times."""
@@ -94,7 +129,7 @@ def solve_case(job: tuple) -> dict:
     from tactile_nlp.estimate.pipeline import estimate, load_data
     from tactile_nlp.posterior import uncertainty as U
 
-    kind, path, overrides, replicates = job
+    kind, path, overrides, replicates, check = (*job, False)[:5]
     problem = load_problem(path, overrides + ["estimation.uncertainty.enabled=false"])
     log, truth, _ = load_data(problem)
     t0 = time.perf_counter()
@@ -113,10 +148,23 @@ def solve_case(job: tuple) -> dict:
         else:
             z = z_scores(res, truth, post)[0]
             z = {k: v[np.isfinite(v)] for k, v in z.items()}
+        out[method + " revisit"] = _z_revisit(res, log, truth, post, kind == "real pushes")
         out[method] = {"z": z, "block": post.block_knots,
                        "motion_pct": 100 * post.noise.motion_frac, "time_s": post.time_s}
         if method == "robust":
             lin = post.linearization
+    if check and "z" in out.get("robust", {}):
+        from tactile_nlp.estimate.calibration_check import calibration_check
+
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore")
+            t0 = time.perf_counter()
+            try:
+                cc = calibration_check(load_problem(path, overrides), log)
+                out["check"] = {"k95": cc.k95, "n": len(cc.z),
+                                "time_s": time.perf_counter() - t0}
+            except ValueError as e:
+                out["check"] = {"error": str(e)}
     if replicates and "z" in out.get("robust", {}):
         with warnings.catch_warnings():
             warnings.simplefilter("ignore")
@@ -138,9 +186,10 @@ def jobs_of(a: argparse.Namespace) -> list[tuple[str, str, list[str]]]:
     jobs = [("simulated", sq, [f"data.simulate.noise.contact_mm={c}",
                                f"data.simulate.seed={s}"], 0)
             for c in (0.5, 1.0, 2.0) for s in range(a.seeds)]
-    jobs.append(("default job", sq, [], B))
+    jobs.append(("default job", sq, [], B, a.check))
     for p in sorted((ROOT / "problems").glob("physics_*.yaml")):
-        jobs.append(("engine rough" if "rough" in p.stem else "engine clean", str(p), [], B))
+        jobs.append(("engine rough" if "rough" in p.stem else "engine clean", str(p), [], B,
+                     a.check))
     if a.pushes:
         jobs += [("real pushes", str(p), [], 0) for p in import_pushes(a)]
     if a.only:
@@ -233,7 +282,11 @@ def report(a: argparse.Namespace, jobs: list, results: list, wall: float) -> lis
         kinds += ["real pushes, half A", "real pushes, half B (held out)"]
     lines = ["# Plain and robust covariance on data where the model is wrong", "",
              f"Command: `python benchmarks/uncertainty_robust.py --seeds {a.seeds} --pushes "
-             f"{a.pushes} --jobs {a.jobs} --bootstrap {a.bootstrap}` ({wall / 60:.0f} min on a "
+             f"{a.pushes} --jobs {a.jobs} --bootstrap {a.bootstrap}"
+             f"{' --check' if a.check else ''}"
+             f"{f' --only {chr(34)}{a.only}{chr(34)}' if a.only else ''}"
+             f"{f' --out {os.path.relpath(a.out, ROOT)}' if a.out != DEFAULT_OUT else ''}"
+             f"` ({wall / 60:.0f} min on a "
              f"shared {os.cpu_count()}-core machine). Every number below comes from it.", "",
              __doc__.split("\n\n", 1)[1].split("Usage:")[0].strip(), "",
              "Cells: **% within 2 sigma** (k95), pooled; target 80-98 %.", "",
@@ -256,6 +309,55 @@ def report(a: argparse.Namespace, jobs: list, results: list, wall: float) -> lis
                          + f" | {blk:.0f} | {mp:.2f} |")
         if not k.startswith("real pushes,"):
             figs.append(figure(k, pm, a.figures))
+    lines += ["", "What repeats at every visit of an outline stretch and what varies between "
+              "visits (the pose error split by the contact's body-frame angle in "
+              f"{PHASE_BINS} bins, from the estimate: `revisit_parts`): "
+              "**% of the varying part within 2 sigma** (k95) and the repeated part's rms in "
+              "units of the rms std (the bands' coverage of what a "
+              "consistency check between visits could see, and the size of what it cannot).",
+              "", "| data set | covariance | x varying | y varying | theta varying "
+              "| x repeated / std | y repeated / std | theta repeated / std |",
+              "|---|---|---:|---:|---:|---:|---:|---:|"]
+    for k in kinds:
+        runs = by_kind[k]
+        for m in ("plain", "robust"):
+            zs = [r.get(m + " revisit") for r in runs if r.get(m + " revisit")]
+            if not zs:
+                continue
+            cat = {q: np.concatenate([z[q] for z in zs]) for q in zs[0]}
+            rep = [f"{np.median(cat[q + ' repeated/std']):.1f}" for q in POSE_Q]
+            lines.append(f"| {k} | {m} | " + " | ".join(_cell(cat[q]) for q in POSE_Q)
+                         + " | " + " | ".join(rep) + " |")
+    per_log = [(j, r["robust revisit"]) for j, r in zip(jobs, results)
+               if j[0] not in ("simulated", "real pushes") and r.get("robust revisit")]
+    if per_log:
+        lines += ["", "Per log (robust): % of the whole error / of the varying part within 2 "
+                  "sigma, and the repeated part's rms / rms std.", "",
+                  "| log | x whole / varying | y whole / varying | theta whole / varying "
+                  "| x, y, theta repeated / std |", "|---|---:|---:|---:|---:|"]
+        for j, z in per_log:
+            whole = next(r for jj, r in zip(jobs, results) if jj is j)["robust"]["z"]
+            cells = [f"{100 * np.mean(whole[q] < 2):.0f} / {100 * np.mean(z[q] < 2):.0f}"
+                     for q in POSE_Q]
+            rep = ", ".join(f"{float(z[q + ' repeated/std'][0]):.1f}" for q in POSE_Q)
+            lines.append(f"| {Path(j[1]).stem} | " + " | ".join(cells) + f" | {rep} |")
+    checked = [(j, r) for j, r in zip(jobs, results) if "k95" in r.get("check", {})]
+    if checked:
+        lines += ["", "The truth-free self-check (`solve --calibration-check`: two overlapping "
+                  "parts of the log solved apart, their outlines compared in units of their "
+                  "robust bands) against the truth, per log: the check's k95 and the "
+                  "truth's k95 of the robust bands (x, y, theta pooled; the shape's points "
+                  "along the normal), the factors the bands would need.", "",
+                  "| log | self-check k95 (points) | truth k95 poses | truth k95 shape | "
+                  "check s |", "|---|---:|---:|---:|---:|"]
+        for j, r in checked:
+            z = r["robust"]["z"]
+            zp = np.concatenate([z[q] for q in POSE_Q if q in z])
+            zs = np.concatenate([z.get("edge point", []), z.get("corner point", [])])
+            ks = f"{np.quantile(zs, 0.9545) / 2:.2f}" if len(zs) else "-"
+            lines.append(f"| {Path(j[1]).stem} | {r['check']['k95']:.2f} ({r['check']['n']}) "
+                         f"| {np.quantile(zp, 0.9545) / 2:.2f} | {ks} "
+                         f"| {r['check']['time_s']:.0f} |")
     fails = sum(not r["success"] for r in results)
     errs = sum("error" in r.get("robust", {}) for r in results)
     lines += ["", f"Solves not converged (last iterate kept): {fails}; covariance not "
@@ -285,8 +387,11 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--jobs", type=int, default=2)
     ap.add_argument("--bootstrap", type=int, default=0,
                     help="moving-block bootstrap replicates on the default job and engine logs")
+    ap.add_argument("--check", action="store_true",
+                    help="the truth-free self-check (--calibration-check) on the default job "
+                         "and the engine logs, against the truth's k95")
     ap.add_argument("--work", type=Path, default=ROOT / "out" / "uncertainty_robust")
-    ap.add_argument("--out", type=Path, default=ROOT / "results" / "uncertainty_robust.md")
+    ap.add_argument("--out", type=Path, default=DEFAULT_OUT)
     ap.add_argument("--figures", type=Path, default=ROOT / "docs" / "figures")
     ap.add_argument("--only", default="", help="comma-separated data sets or problem stems")
     ap.add_argument("--cache", type=Path, default=None, help="pickle of the solves")

@@ -44,7 +44,7 @@ from tactile_nlp.config.problem import load_problem
 from tactile_nlp.data.contact_log import ContactLog, save_csv
 from tactile_nlp.model.mechanics import limit_surface_c
 
-ROOT = Path(__file__).resolve().parents[1]
+ROOT = Path(__file__).resolve().parents[2]
 HEIGHT = 0.02  # prism height, m
 MASS = 0.2  # object mass, kg
 FOOT_R = 0.002  # radius of the support feet, m

@@ -43,7 +43,7 @@ from tactile_nlp.data.mit_push import NOMINAL_MU_C, ImportedPush, ImportOptions,
 from tactile_nlp.model.mechanics import Twist, limit_surface_c, push_twist, step_normal, step_pose
 from tactile_nlp.output.import_files import write_import
 
-ROOT = Path(__file__).resolve().parents[1]
+ROOT = Path(__file__).resolve().parents[2]
 C_SCALES = np.round(np.arange(0.3, 1.6001, 0.05), 3)
 MUS = np.round(np.arange(0.0, 1.0001, 0.05), 3)
 RADIUS_OFFSETS = (-1.0, -0.5, 0.0, 0.5, 1.0, 1.5, 2.0, 2.5, 3.0)  # mm beyond nominal

@@ -48,7 +48,7 @@ from tactile_nlp.bench import engine_logs as pl
 from tactile_nlp.config.problem import load_problem
 from tactile_nlp.data.contact_log import ContactLog, save_csv
 
-ROOT = Path(__file__).resolve().parents[1]
+ROOT = Path(__file__).resolve().parents[2]
 RATE_HZ = 50.0  # sensor rate: one row per sample
 SAMPLES = 18000  # 720 mm of probe travel, about 1.5 revolutions
 SPEED_MM_S = 2.0  # probe speed: the clean logs'
