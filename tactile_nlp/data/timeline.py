@@ -259,16 +259,17 @@ class LatticeSearch:
             return
         q = (t - self.t0)[None, :] / self.cand[:, None]  # once, not per phase
         k = np.empty((len(self.cand), t.size + 1))
+        first = self._k_last is None  # no earlier row: the first interval is inside t
+        if first:
+            self._k_last = np.empty((len(_PHASES), len(self.cand)))
         for i, phase in enumerate(_PHASES):
             np.rint(np.subtract(q, phase, out=k[:, 1:]), out=k[:, 1:])
-            if self._k_last is None:
+            if first:
                 seg = k[:, 1:]
             else:
                 k[:, 0] = self._k_last[i]
                 seg = k
             self.bad[i] += np.count_nonzero(seg[:, 1:] - seg[:, :-1] != 1, axis=1)
-            if self._k_last is None:
-                self._k_last = np.empty((len(_PHASES), len(self.cand)))
             self._k_last[i] = k[:, -1]
         self._t.append(t)
         self.rows += t.size

@@ -297,6 +297,22 @@ def test_the_lattice_search_fed_in_pieces_is_the_one_shot_search(seed):
     assert search.rows == 300
 
 
+def test_the_lattice_search_counts_every_phase_from_its_first_row():
+    # each (phase, period) count is the number of irregular intervals among the rows given,
+    # computed here directly; the first batch of rows has no earlier row to join (an
+    # uninitialised "previous row" once added a spurious interval to every phase but the first)
+    from tactile_nlp.data.timeline import _PHASES, LatticeSearch
+
+    rng = np.random.default_rng(5)
+    t = 1.7665e9 + 0.004 * np.arange(200) + rng.uniform(-0.0019, 0.0019, 200)
+    search = LatticeSearch(float(t[0]), 0.004)
+    search.add(t)
+    for i, phase in enumerate(_PHASES):
+        k = np.rint((t - t[0])[None, :] / search.cand[:, None] - phase)
+        np.testing.assert_array_equal(search.bad[i], np.count_nonzero(np.diff(k, axis=1) != 1,
+                                                                      axis=1))
+
+
 def _nominal_period_by_masks(t: np.ndarray) -> float:
     """nominal_period as first written (a mask and np.median each pass): the reference."""
     dt = np.diff(t)
