@@ -152,6 +152,19 @@ def hausdorff(
     return float(max(d_est.max(), d_tru.max()))
 
 
+def truth_in_degrees_warning(theta: np.ndarray, true_theta: np.ndarray) -> str | None:
+    """A warning when the truth's rotation over the log is many times the estimate's and
+    more than a turn, as a ``true_theta`` column in degrees gives (about 57 x): the
+    evaluation would be meaningless. None otherwise. Both in radians as read."""
+    turn_true = float(np.ptp(np.unwrap(np.asarray(true_theta, dtype=float))))
+    turn_est = float(np.ptp(np.unwrap(np.asarray(theta, dtype=float))))
+    if turn_true > 2.0 * np.pi and turn_true > 20.0 * max(turn_est, 0.05):
+        return (f"evaluation: the truth turns {turn_true:.3g} rad over the log, the estimate "
+                f"{turn_est:.3g} rad: is true_theta in degrees? (every true_* column is in mm "
+                "or radians; the errors against the truth are not meaningful as they are)")
+    return None
+
+
 def evaluate(
     shape: np.ndarray, poses: np.ndarray, true_vertices: np.ndarray, true_poses: np.ndarray
 ) -> dict[str, float]:

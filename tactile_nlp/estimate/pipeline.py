@@ -45,7 +45,7 @@ from tactile_nlp.estimate.initial_guess import (
     resample_polygon,
     truth_guess,
 )
-from tactile_nlp.estimate.metrics import G_metric, evaluate
+from tactile_nlp.estimate.metrics import G_metric, evaluate, truth_in_degrees_warning
 from tactile_nlp.estimate.outcome import Estimate, PipelineError, Truth, _finite
 from tactile_nlp.estimate.partial_logs import is_partial, known_shape_guess, partial_guess
 from tactile_nlp.estimate.solver import SolveOutput, make_solver, solve
@@ -618,6 +618,9 @@ def _assess(problem: Problem, prep: _Prepared, truth: Truth | None, out: SolveOu
         result.metrics = evaluate(shape, poses, truth.vertices, true_poses)
         result.metrics["c_true_uniform_mm"] = float(limit_surface_c(truth.vertices))
         result.metrics_initial = {"G_mm": G_metric(shape0, poses0, truth.vertices, true_poses)}
+        degrees = truth_in_degrees_warning(poses[:, 2], true_poses[:, 2])
+        if degrees:
+            result.warnings.append(degrees)
     if not out.success:
         result.warnings.append(
             f"IPOPT did not converge: status {out.status} after {out.iterations} iterations; "

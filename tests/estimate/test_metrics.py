@@ -106,3 +106,14 @@ def test_touched_outline_error_counts_only_where_contacts_touched() -> None:
     assert r["touched_rms_mm"] == pytest.approx(1.0, abs=0.02)
     assert 0.2 < r["touched_fraction"] < 0.25
     assert touched_outline_error(est, true, left, 3.0)["touched_rms_mm"] < 1e-9
+
+
+def test_a_truth_in_degrees_is_named():
+    from tactile_nlp.estimate.metrics import truth_in_degrees_warning
+
+    est = np.linspace(0.0, 2.9, 400)  # the square's push turns the object about 2.9 rad
+    assert truth_in_degrees_warning(est, est + 0.01) is None  # radians: no warning
+    warning = truth_in_degrees_warning(est, np.rad2deg(est))
+    assert warning is not None and "degrees" in warning and "166" in warning
+    still = np.zeros(400)  # an object that hardly turns, with a truth that does not either
+    assert truth_in_degrees_warning(still, still + 1e-3) is None
