@@ -850,4 +850,6 @@ def _supersede(first: Estimate, second: Estimate, label: str) -> None:
     second.stages = first.stages + [first.stage_record(label)] + second.stages
     second.guess, second.metrics_initial = first.guess, first.metrics_initial
     second.guess_s += first.guess_s
-    second.warnings = [f"stage '{label}': {w}" for w in first.warnings] + second.warnings
+    later = set(second.warnings)  # a warning the later stage repeats is said once, by it
+    second.warnings = [f"stage '{label}': {w}" for w in first.warnings
+                       if w not in later and w.split(": ", 1)[-1] not in later] + second.warnings
