@@ -374,7 +374,9 @@ def _check_header(path: str | Path, header: list[str], header_line: int) -> list
     if missing:
         raise ContactLogError(
             path,
-            f"missing required column(s): {', '.join(missing)}",
+            f"missing required column(s): {', '.join(missing)} (the header has: "
+            f"{', '.join(header[:20])}{', ...' if len(header) > 20 else ''}; the columns are "
+            f"named, in any order: {', '.join(REQUIRED_COLUMNS)})",
             line=header_line,
             column=",".join(missing),
         )

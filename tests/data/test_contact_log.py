@@ -158,6 +158,18 @@ def test_csv_missing_columns_listed(tmp_path: Path) -> None:
     assert "probe_x" not in ei.value.column  # type: ignore[operator]
 
 
+def test_csv_missing_columns_name_the_columns_found(tmp_path: Path) -> None:
+    # a log with its own column names: the message shows what the header has beside
+    # what it needs, so a renaming is one look away
+    path = tmp_path / "renamed.csv"
+    path.write_text("t,px,py,cx,cy,nx,ny\n0,0,0,0,0,0,1\n1,0,0,0,0,0,1\n")
+    with pytest.raises(ContactLogError) as ei:
+        load_csv(path)
+    msg = str(ei.value)
+    assert "the header has: t, px, py, cx, cy, nx, ny" in msg
+    assert "probe_x, probe_y, contact_x, contact_y, normal_x, normal_y" in msg
+
+
 def test_csv_partial_truth_columns(tmp_path: Path) -> None:
     path = tmp_path / "partial.csv"
     path.write_text(HEADER + ",true_x,true_theta\n" + ROW_OK + ",0,0\n1,0,0,0,0,1,0,0,0\n")
