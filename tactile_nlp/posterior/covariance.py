@@ -91,7 +91,9 @@ class Linearization:
 def _inner(a: np.ndarray, b: np.ndarray) -> np.ndarray:
     """sum_t a_t^T b_t of (T, k, p) and (T, k, q) stacks: one matrix product (einsum's
     "tia,tib->ab" is many times slower on long stacks)."""
-    return a.reshape(-1, a.shape[-1]).T @ b.reshape(-1, b.shape[-1])
+    rows = int(np.prod(a.shape[:-1]))  # not -1: a stack with no columns (no shape, no
+    # free global: mode P with the physics held) has nothing to infer it from
+    return a.reshape(rows, a.shape[-1]).T @ b.reshape(rows, b.shape[-1])
 
 
 # ------------------------------------------------------------------------------------------

@@ -230,3 +230,14 @@ def test_block_tridiagonal_inverse_and_banded_covariance_against_dense() -> None
     np.testing.assert_allclose(banded.block(idx), ref[np.ix_(idx, idx)], atol=1e-10)
     with pytest.raises(NotImplementedError):
         banded.block(np.r_[poses[1], poses[2]])
+
+
+def test_the_stacked_inner_product_with_and_without_columns():
+    # sum_t a_t^T b_t against einsum; a stack with no columns (mode P with the physics held:
+    # nothing but poses) is an empty product, not a reshape error
+    from tactile_nlp.posterior.covariance import _inner
+
+    rng = np.random.default_rng(0)
+    a, b = rng.normal(size=(6, 3, 2)), rng.normal(size=(6, 3, 4))
+    np.testing.assert_allclose(_inner(a, b), np.einsum("tia,tib->ab", a, b))
+    assert _inner(np.zeros((6, 3, 0)), np.zeros((6, 3, 0))).shape == (0, 0)
