@@ -59,6 +59,24 @@ def _spread(points: np.ndarray) -> float:
     return float(np.hypot(*(points.max(axis=0) - points.min(axis=0))))
 
 
+def radius_doubt_mm(probe_radius: float) -> float:
+    """How far (mm) the contacts' median distance from the probe centre may sit off the
+    probe radius before it is worth a word: a calibration offset is smaller."""
+    return max(0.5, 0.1 * probe_radius)
+
+
+def radius_offset_mm(log: ContactLog, probe_radius: float) -> float | None:
+    """Median over the rows in contact of (probe centre - contact) along the normal, minus
+    ``probe_radius`` (mm): about 0 where the contacts and the radius agree; None without
+    contacts."""
+    if log.in_contact is not None and not log.in_contact.all():
+        log = log.in_contact_rows()
+    if len(log) == 0:
+        return None
+    facing = np.einsum("ij,ij->i", log.normal, log.probe - log.contact)
+    return float(np.median(facing) - probe_radius)
+
+
 def check_log(log: ContactLog, probe_radius: float) -> list[Finding]:
     """Every contradiction between ``log`` and the model of a probe of ``probe_radius`` mm."""
     found: list[Finding] = []
@@ -106,7 +124,7 @@ def check_log(log: ContactLog, probe_radius: float) -> list[Finding]:
                              "contact_y must be the contact point, probe_x, probe_y the "
                              "probe centre)"))
     else:
-        if abs(offset) > max(0.5, 0.1 * probe_radius):
+        if abs(offset) > radius_doubt_mm(probe_radius):
             found.append(Finding("warning", f"the contacts sit {offset:+.2f} mm (median) off "
                                  f"the probe radius {probe_radius:g} mm: a calibration offset "
                                  "or a wrong probe.radius (estimation.probe_radius_search "

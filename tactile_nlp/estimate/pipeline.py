@@ -626,7 +626,8 @@ def _assess(problem: Problem, prep: _Prepared, truth: Truth | None, out: SolveOu
             f"IPOPT did not converge: status {out.status} after {out.iterations} iterations; "
             "the result is its last iterate"
         )
-    _check_plausibility(result, est.mode, prep.log, prep.guess.shape)
+    _check_plausibility(result, est.mode, prep.log, prep.guess.shape,
+                        problem.estimator_probe_radius())
     return result
 
 
@@ -647,7 +648,7 @@ def _solve_once(
 
 
 def _check_plausibility(result: Estimate, mode: str, log: ContactLog,
-                        initial_shape: np.ndarray) -> None:
+                        initial_shape: np.ndarray, probe_radius: float | None = None) -> None:
     """Check the estimate against the data (:mod:`tactile_nlp.estimate.plausibility`); an
     implausible
     one is no success, whatever IPOPT's status, and its warning says what is wrong."""
@@ -668,8 +669,15 @@ def _check_plausibility(result: Estimate, mode: str, log: ContactLog,
             "prior R, the probe's free space F), not from contacts")
     if not pl.ok:
         s.success = False
+        hint = ""
+        facing = None if probe_radius is None else data_checks.radius_offset_mm(log, 0.0)
+        if facing is not None:
+            r = probe_radius + float(result.physics.get("probe_offset") or 0.0)
+            if abs(facing - r) > data_checks.radius_doubt_mm(probe_radius):
+                hint = (f" (check probe.radius first: the contacts sit {facing:.3g} mm from the "
+                        f"probe centre along the normal, the model's radius is {r:.3g} mm)")
         result.warnings.append(f"implausible estimate (IPOPT: {s.status}): "
-                               + "; ".join(pl.problems))
+                               + "; ".join(pl.problems) + hint)
 
 
 def result_record(problem: Problem, result: Estimate, total_s: float) -> record.Result:

@@ -290,3 +290,15 @@ def test_solve_refuses_contacts_sideways_of_the_probe_with_exit_2(tmp_path):
     log = _square_log()
     code, err, _ = _solve_log(tmp_path, replace(log, contact=log.contact + [50.0, 0.0]))
     assert code == EXIT_BAD_INPUT and "sideways of the probe centre" in err
+
+
+def test_the_radius_offset_is_the_median_distance_along_the_normal_minus_the_radius():
+    from tactile_nlp.estimate.data_checks import radius_doubt_mm, radius_offset_mm
+
+    log = _square_log(radius=5.0)  # 5 mm from the probe centre, less 0-0.1 mm of push
+    assert radius_offset_mm(log, 5.0) == pytest.approx(-0.05)  # the median push: 0.05 mm
+    assert radius_offset_mm(log, 10.0) == pytest.approx(-5.05)  # a diameter given as radius
+    assert radius_offset_mm(log, 0.0) == pytest.approx(4.95)
+    assert radius_doubt_mm(10.0) == 1.0 and radius_doubt_mm(2.0) == 0.5
+    lost = replace(log, in_contact=np.zeros(len(log), dtype=bool))
+    assert radius_offset_mm(lost, 5.0) is None
