@@ -23,16 +23,7 @@ import numpy as np
 ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
 
-from benchmarks.online_real import WRITER  # noqa: E402
-
-
-def check_root(root: Path) -> None:
-    """Fail unless a subprocess run as the runs are imports tactile_nlp from ``root``."""
-    env = {**os.environ, "PYTHONPATH": str(root)}
-    got = subprocess.run([sys.executable, "-c", "import tactile_nlp; print(tactile_nlp.__file__)"],
-                         env=env, cwd=root, capture_output=True, text=True, check=True).stdout
-    if not Path(got.strip()).resolve().is_relative_to(root.resolve()):
-        raise SystemExit(f"{root}: the runs would import tactile_nlp from {got.strip()}")
+from benchmarks.online_real import WRITER, check_root  # noqa: E402
 
 
 def run_once(root: Path, d: Path, problem: Path, tag: str) -> dict:

@@ -18,6 +18,15 @@ ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
 
 
+def check_root(root: Path) -> None:
+    """Fail unless a subprocess run as the runs are imports tactile_nlp from ``root``."""
+    env = {**os.environ, "PYTHONPATH": str(root)}
+    got = subprocess.run([sys.executable, "-c", "import tactile_nlp; print(tactile_nlp.__file__)"],
+                         env=env, cwd=root, capture_output=True, text=True, check=True).stdout
+    if not Path(got.strip()).resolve().is_relative_to(root.resolve()):
+        raise SystemExit(f"{root}: the runs would import tactile_nlp from {got.strip()}")
+
+
 def shared_pushes() -> list[Path]:
     env = os.environ.get("TACTILE_SHARED")
     base = Path(env) if env else (ROOT.parent / "shared" if (ROOT.parent / "shared").is_dir()

@@ -90,6 +90,19 @@ def group_terms(structure: Structure, terms: tuple[Term, ...]) -> list[Group]:
     return list(groups.values())
 
 
+
+def input_source(inp: object, structure: Structure) -> str:
+    """How a term's input enters the Jacobian: 'pose', 'shape', 'free' (a global variable),
+    'derived' (a global function of the shape) or 'fixed' (parameters)."""
+    if isinstance(inp, PoseInput):
+        return "pose"
+    if isinstance(inp, ShapeInput):
+        return "shape"
+    if isinstance(inp, GlobalInput):
+        return {"free": "free", "shape": "derived", "parameter": "fixed"}[
+            global_scalar(inp.name).source(structure)]
+    return "fixed"
+
 class Symbols:
     """The MX views of x and p that the terms read, built once per NLP."""
 
@@ -104,16 +117,8 @@ class Symbols:
         self._gradients: dict[str, ca.MX] = {}
 
     def source(self, inp: object) -> str:
-        """How an input enters the Jacobian: 'pose', 'shape', 'free' (a global variable),
-        'derived' (a global function of the shape) or 'fixed' (parameters)."""
-        if isinstance(inp, PoseInput):
-            return "pose"
-        if isinstance(inp, ShapeInput):
-            return "shape"
-        if isinstance(inp, GlobalInput):
-            return {"free": "free", "shape": "derived", "parameter": "fixed"}[
-                global_scalar(inp.name).source(self.structure)]
-        return "fixed"
+        """How an input enters the Jacobian (:func:`input_source`)."""
+        return input_source(inp, self.structure)
 
     def field(self, f: ParamField, items: np.ndarray) -> ca.MX:
         v = self.p[self.layout.p_fields[f.name]]

@@ -25,6 +25,7 @@ import numpy as np
 from tactile_nlp.nlp.assembly import (
     dense_jacobian_function,
     group_terms,
+    input_source,
     placed_jacobian_function,
 )
 from tactile_nlp.nlp.functions import SX_OPTIONS
@@ -104,20 +105,10 @@ class ItemBlocks:
                                            _weight_keys(terms))
         self.groups = [self._group(g) for g in group_terms(structure, terms)]
 
-    def _source(self, inp: object) -> str:
-        if isinstance(inp, PoseInput):
-            return "pose"
-        if isinstance(inp, ShapeInput):
-            return "shape"
-        if isinstance(inp, GlobalInput):
-            return {"free": "free", "shape": "derived", "parameter": "fixed"}[
-                global_scalar(inp.name).source(self.structure)]
-        return "fixed"
-
     def _group(self, group: object) -> _Group:
         lay, s = self.layout, self.structure
         t0 = group.first
-        sources = tuple(self._source(inp) for inp in t0.inputs)
+        sources = tuple(input_source(inp, self.structure) for inp in t0.inputs)
         wrt = tuple(i for i, src in enumerate(sources) if src != "fixed")
         jac = t0.jacobian(s, wrt) if t0.jacobian is not None else None
         free = [i for i, src in enumerate(sources) if src == "free"]
