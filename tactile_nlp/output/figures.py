@@ -60,6 +60,10 @@ def _centroid_path(vertices: np.ndarray, poses: np.ndarray) -> np.ndarray:
 # the legend's name of what an instant figure draws as its subject (the same names in
 # initial_guess.png, estimate.png and instants.png)
 SUBJECT_LABELS = {"estimate": "estimate", "guess": "initial guess"}
+# the legend of the 2-sigma band: an estimated outline's, or a known outline's (mode P: the
+# band is the poses' uncertainty carried to the outline, not an uncertain shape)
+BAND_LABELS = {"shape": "estimate ±2σ, identified directions",
+               "pose": "outline ±2σ from the pose's uncertainty"}
 
 
 def _draw_shape(
@@ -191,6 +195,7 @@ class _Scene:
     # what estimate_shape / estimate_poses are: "estimate", or "guess" (the initial guess
     # drawn alone, in the style and under the name it has in the estimate's figures)
     subject: str = "estimate"
+    band: str = "shape"  # which of BAND_LABELS names the band
 
     def __post_init__(self) -> None:
         """Every per-knot array must be on the same knots (one row a knot)."""
@@ -240,7 +245,7 @@ def _instant_panel(
 
         cov = sc.shape_cov[t]
         pts = to_world(sc.estimate_shape, np.asarray(sc.estimate_poses)[t])
-        draw_shape_uncertainty(ax, pts, cov, lab("estimate ±2σ, identified directions"),
+        draw_shape_uncertainty(ax, pts, cov, lab(BAND_LABELS[sc.band]),
                                display_scale(pts, cov, half_width),
                                max_extent=MAX_BAND_FRACTION * half_width)
     if sc.probe is not None:
@@ -312,17 +317,19 @@ def plot_instant(
     title: str = "",
     shape_cov: dict[int, np.ndarray] | None = None,
     subject: str = "estimate",
+    band: str = "shape",
 ) -> Path:
     """One instant as in Fig. 2c/2d: estimate (solid, knots), guess (dotted), truth (dashed);
     with ``shape_cov`` (knot -> (N, 2, 2) world covariance of the control points) the
-    estimate's 2-sigma band and ellipses. ``subject="guess"``: ``estimate_shape`` and
+    estimate's 2-sigma band and ellipses (``band="pose"``: a known outline's, named as the
+    poses' uncertainty carried to it). ``subject="guess"``: ``estimate_shape`` and
     ``estimate_poses`` are the initial guess, drawn and named as such (initial_guess.png)."""
     if subject not in SUBJECT_LABELS:
         raise ValueError(f"instant figure: subject must be one of {sorted(SUBJECT_LABELS)}, "
                          f"got {subject!r}")
     sc = _Scene(
         contact, probe, probe_radius, estimate_shape, estimate_poses,
-        true_vertices, true_poses, guess_shape, guess_poses, shape_cov, subject,
+        true_vertices, true_poses, guess_shape, guess_poses, shape_cov, subject, band,
     )  # fmt: skip
     t = int(t_index)
     fig = plt.figure(figsize=(6.5, 6.5))
@@ -351,12 +358,13 @@ def plot_instants(
     ncols: int = 4,
     shape_cov: dict[int, np.ndarray] | None = None,
     panel_titles: Sequence[str] | None = None,
+    band: str = "shape",
 ) -> Path:
     """A grid of instants as in Fig. 7, each panel centred on the (true) centroid; panel
     ``k`` titled ``panel_titles[k]`` (default: its knot number)."""
     sc = _Scene(
         contact, probe, probe_radius, estimate_shape, estimate_poses,
-        true_vertices, true_poses, guess_shape, guess_poses, shape_cov,
+        true_vertices, true_poses, guess_shape, guess_poses, shape_cov, band=band,
     )  # fmt: skip
     idx = [int(i) for i in indices]
     n = max(1, len(idx))

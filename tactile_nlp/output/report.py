@@ -121,6 +121,7 @@ def write_estimate_files(
         cov = {t: result.posterior.world_shape_cov(t, result.shape, result.poses[t])
                for t in {t_mid, *idx}}
     at = _knot_label(log, k, t_mid)
+    band = "pose" if summary.get("mode") == "P" else "shape"  # mode P: the outline is known
     plotting.plot_instant(
         folder / "initial_guess.png", t_mid, contact, probe, probe_radius,
         result.guess.shape, guess_poses, title=f"Initial guess, {at}", subject="guess",
@@ -131,13 +132,13 @@ def write_estimate_files(
         guess_shape=result.guess.shape, guess_poses=guess_poses,
         title=f"Estimate, {at}" + ("" if summary.get("G_mm") is None  # no truth, no G
                                     else f" (G = {_fmt(summary['G_mm'])} mm)"), shape_cov=cov,
-        **common,
+        band=band, **common,
     )
     vs = "estimate (solid) vs truth (dashed)" if tv is not None else "estimate"
     plotting.plot_instants(
         folder / "instants.png", idx, contact, probe, probe_radius, result.shape, result.poses,
         title=f"{summary['problem']}: {vs}", shape_cov=cov,
-        panel_titles=[_knot_label(log, k, i) for i in idx], **common,
+        panel_titles=[_knot_label(log, k, i) for i in idx], band=band, **common,
     )
     written += list(FIGURES)
     if unc is not None:

@@ -245,3 +245,20 @@ def test_the_initial_guess_figure_names_the_guess_as_the_estimate_figure_does(
     with pytest.raises(ValueError, match="subject must be one of"):
         plotting.plot_instant(tmp_path / "x.png", *args, scene["est_shape"], scene["est_poses"],
                               subject="guesss", **truth)
+
+
+def test_the_band_is_named_as_a_shapes_or_as_a_poses_uncertainty(
+        tmp_path: Path, scene: dict, monkeypatch: pytest.MonkeyPatch) -> None:
+    """An estimated outline's band names the shape; a known outline's (mode P) names the
+    poses' uncertainty carried to it, not an uncertain shape."""
+    seen = _legend_labels(monkeypatch)
+    args = (10, scene["contact"], scene["probe"], PROBE_R, scene["est_shape"], scene["est_poses"],
+            scene["sq"], scene["poses"])
+    n = len(scene["est_shape"])
+    cov = {10: np.tile(np.diag([0.04, 0.01]), (n, 1, 1))}  # 0.2 / 0.1 mm standard deviations
+    plotting.plot_instant(tmp_path / "s.png", *args, shape_cov=cov)
+    plotting.plot_instant(tmp_path / "p.png", *args, shape_cov=cov, band="pose")
+    shape, pose = seen
+    assert any(s.startswith("estimate ±2σ, identified directions") for s in shape)
+    assert any(s.startswith("outline ±2σ from the pose's uncertainty") for s in pose)
+    assert not any("identified directions" in s for s in pose)
