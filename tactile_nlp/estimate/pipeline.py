@@ -670,12 +670,12 @@ def _check_plausibility(result: Estimate, mode: str, log: ContactLog,
     if not pl.ok:
         s.success = False
         hint = ""
-        facing = None if probe_radius is None else data_checks.radius_offset_mm(log, 0.0)
-        if facing is not None:
-            r = probe_radius + float(result.physics.get("probe_offset") or 0.0)
-            if abs(facing - r) > data_checks.radius_doubt_mm(probe_radius):
-                hint = (f" (check probe.radius first: the contacts sit {facing:.3g} mm from the "
-                        f"probe centre along the normal, the model's radius is {r:.3g} mm)")
+        r = None if probe_radius is None else (
+            probe_radius + float(result.physics.get("probe_offset") or 0.0))
+        offset = None if r is None else data_checks.radius_offset_mm(log, r)
+        if offset is not None and abs(offset) > data_checks.radius_doubt_mm(probe_radius):
+            hint = (f" (check probe.radius first: the contacts sit {r + offset:.3g} mm from the "
+                    f"probe centre along the normal, the model's radius is {r:.3g} mm)")
         result.warnings.append(f"implausible estimate (IPOPT: {s.status}): "
                                + "; ".join(pl.problems) + hint)
 
