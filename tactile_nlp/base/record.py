@@ -248,6 +248,8 @@ class Result:
     settings: dict[str, Any] = doc("the problem's full settings (every default filled in)")
     sweep: dict[str, Any] | None = doc("the sweep case this result belongs to (sweeps only)",
                                        None)
+    notes: list[str] = doc("what a reader may like to know about this result, nothing to "
+                           "act on (the data confirm a belief)", default_factory=list)
     physics: Physics | None = doc("the physics used: values, which were estimated", None)
     time_line: TimeLine | None = doc("how the log's time line was read", None)
     plausibility: dict[str, Any] | None = doc(

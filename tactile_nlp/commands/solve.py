@@ -101,6 +101,8 @@ def cmd_solve(args: argparse.Namespace) -> int:
            if n > 1 else ""))
     for f in files:
         print(f)
+    for n in result.notes:
+        say(f"note: {n}")
     for w in result.warnings:
         say(f"WARNING: {w}")
     if getattr(args, "calibration_check", False):

@@ -51,6 +51,7 @@ class Estimate:
     metrics: dict[str, float] = field(default_factory=dict)  # empty without truth
     metrics_initial: dict[str, float] = field(default_factory=dict)
     warnings: list[str] = field(default_factory=list)
+    notes: list[str] = field(default_factory=list)  # information: nothing to act on
     # earlier solves that led to this one (coarse-to-fine, robust, staged c, radius search)
     stages: list[record.Stage] = field(default_factory=list)
     probe_radius: float | None = None  # radius the contacts were re-derived with (None: logged)

@@ -118,28 +118,37 @@ def lowest(candidates: list[Estimate], usable: Any) -> Estimate | None:
     return min(ok, key=cost) if ok else None
 
 
-def not_identified_warning(weak: list[str], sds: dict[str, tuple[float, float, float]],
-                           problem: Problem) -> str:
-    """The warning for physics held at the belief, saying for each quantity which test it
-    failed: the data do not identify it (posterior sd not below IDENTIFIED_RATIO x the
-    prior's), or they do, and the estimate agrees with the belief (within SHIFT_SDS
-    posterior sd of it): then the data confirm the belief rather than fail to tell."""
+def held_physics_lines(weak: list[str], sds: dict[str, tuple[float, float, float]],
+                       problem: Problem) -> tuple[str | None, str | None]:
+    """The (warning, note) for physics held at the belief, each quantity by the test it
+    failed. The warning: those the data do not identify (posterior sd not below
+    IDENTIFIED_RATIO x the prior's): the value used is the user's belief, not a measurement.
+    The note (information, nothing to act on): those the data do determine and whose
+    estimate agrees with the belief (within SHIFT_SDS posterior sd of it): the data confirm
+    the belief. None where no quantity is of that kind."""
     believed = {"c": f"c_scale {problem.estimation.physics.c_scale:g} x c(uniform pressure)",
                 "mu_c": f"{problem.estimator_mu_c():.4g}", "probe_offset": "0 mm"}
-    parts = []
+    agree, unknown = [], []
     for q in weak:
         s, s0, z = sds[q]
         if np.isfinite(s) and s < IDENTIFIED_RATIO * s0:
-            parts.append(f"the data determine {q} (posterior sd {s:.3g} against the prior's "
-                         f"{s0:.3g}) and agree with the belief: the estimate is {abs(z):.2g} "
-                         f"posterior sd from it (an estimate is kept from {SHIFT_SDS:g} sd)")
+            agree.append((q, f"the data determine {q} (posterior sd {s:.3g} against the "
+                          f"prior's {s0:.3g}) and agree with the belief: the estimate is "
+                          f"{abs(z):.2g} posterior sd from it (an estimate is kept from "
+                          f"{SHIFT_SDS:g} sd)"))
         else:
-            parts.append(f"the data do not identify {q} (posterior sd {s:.3g} against the "
-                         f"prior's {s0:.3g}, not below {IDENTIFIED_RATIO:g} x it; the estimate "
-                         f"{abs(z):.2g} posterior sd from the belief)")
-    return ("physics: " + "; ".join(parts) + "; "
-            + ", ".join(f"{q} = {believed[q]}" for q in weak)
-            + " (the belief) is used instead of the estimate")
+            unknown.append((q, f"the data do not identify {q} (posterior sd {s:.3g} against "
+                            f"the prior's {s0:.3g}, not below {IDENTIFIED_RATIO:g} x it; the "
+                            f"estimate {abs(z):.2g} posterior sd from the belief)"))
+
+    def line(parts: list[tuple[str, str]]) -> str | None:
+        if not parts:
+            return None
+        return ("physics: " + "; ".join(t for _, t in parts) + "; "
+                + ", ".join(f"{q} = {believed[q]}" for q, _ in parts)
+                + " (the belief) is used instead of the estimate")
+
+    return line(unknown), line(agree)
 
 
 # --- what the data gain ----------------------------------------------------------------

@@ -725,6 +725,7 @@ def result_record(problem: Problem, result: Estimate, total_s: float) -> record.
         poses=result.poses.tolist(),
         knots=result.knots.tolist(),
         warnings=list(result.warnings),
+        notes=list(result.notes),
         settings=problem.to_dict(),
         physics=physics_record(result),
         time_line=time_line_record(result),

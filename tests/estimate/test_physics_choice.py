@@ -126,17 +126,21 @@ def test_unidentified_physics_are_held_and_never_cost_more(on_a_log, monkeypatch
 
 def test_the_held_physics_warning_says_which_test_each_quantity_failed(on_a_log):
     """A quantity the data pin down (posterior sd a fifth of the prior's) whose estimate
-    agrees with the belief is not called unidentified: the warning says the data determine
-    it and agree with the belief; one whose posterior sd stays near the prior's is not
-    identified."""
+    agrees with the belief is not called unidentified, and not warned about: an
+    information line says the data determine it and agree with the belief; one whose
+    posterior sd stays near the prior's is not identified: the warning."""
     sds = {"c": (4.08, 6.54, 0.3), "mu_c": (0.02, 0.1, -0.64)}
-    w = physics_choice.not_identified_warning(["c", "mu_c"], sds, on_a_log)
+    w, note = physics_choice.held_physics_lines(["c", "mu_c"], sds, on_a_log)
     assert w.startswith("physics: the data do not identify c (posterior sd 4.08 against the "
                         "prior's 6.54, not below 0.5 x it; the estimate 0.3 posterior sd")
-    assert ("the data determine mu_c (posterior sd 0.02 against the prior's 0.1) and agree "
-            "with the belief: the estimate is 0.64 posterior sd from it") in w
-    assert "do not identify mu_c" not in w
-    assert w.endswith("mu_c = 0.25 (the belief) is used instead of the estimate")
+    assert "mu_c" not in w and w.endswith("(the belief) is used instead of the estimate")
+    assert note.startswith("physics: the data determine mu_c (posterior sd 0.02 against the "
+                           "prior's 0.1) and agree with the belief: the estimate is 0.64 "
+                           "posterior sd from it")
+    assert "identify" not in note and " c = " not in note
+    assert note.endswith("mu_c = 0.25 (the belief) is used instead of the estimate")
+    only_agree = physics_choice.held_physics_lines(["mu_c"], sds, on_a_log)
+    assert only_agree[0] is None and only_agree[1].startswith("physics: the data determine")
 
 
 # --- real solves -------------------------------------------------------------------------
@@ -177,9 +181,10 @@ def test_a_short_log_with_estimated_physics_is_not_worse_than_known(short_log, t
     if r["physics"]["c_estimated"]:  # kept: no free solve it had costs less
         assert all(r["cost"] <= s["cost"] for s in r["stages"]
                    if s["stage"].startswith("physics"))
-    else:  # held at the belief (within 2 sd of it): a warning says so
-        assert any("the data do not identify c" in w or "the data determine c" in w
-                   for w in r["warnings"])
+    else:  # held at the belief: a warning (not identified) or a note (it agrees) says so
+        assert (any("the data do not identify c" in w for w in r["warnings"])
+                or any("the data determine c" in n for n in r["notes"]))
+        assert not any("the data determine" in w for w in r["warnings"])
 
 
 def test_physics_the_data_cannot_move_are_held_at_the_belief(short_log, tmp_path):
