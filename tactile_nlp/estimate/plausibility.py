@@ -111,6 +111,10 @@ class Plausibility:
     motion_excess_rad: float | None = None
     motion_drift_mm: float | None = None
     model_travel_mm: float | None = None
+    # soft motion, mode PS: the hard-motion re-solve from the estimate
+    # (tactile_nlp.estimate.stages.HardCheck): its status, iterations, IPOPT time (s),
+    # whether it passed every check, its largest pose differences (rad, mm) and residual (mm)
+    hard_check: dict[str, Any] | None = None
 
     @property
     def ok(self) -> bool:

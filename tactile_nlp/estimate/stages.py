@@ -557,6 +557,7 @@ class FreeC(Stage):
         return "physics known: " + ", ".join(known[q] for q in staged)
 
     def __init__(self, staged: list[str] | None = None, from_start: bool = False) -> None:
+        self.info: str | None = None  # the held physics' note (the data confirm the belief)
         self.staged = staged or ["c"]
         self.from_start = from_start  # also free from the main stage's start (auto)
 
@@ -601,6 +602,8 @@ class FreeC(Stage):
             best, notes = self._hold(ctx, requested, prev, best, tried, weak, sds)
         out = _choose(prev, best, tried, self.label(prev))
         out.warnings += notes
+        if weak and self.info is not None:
+            out.notes = list(getattr(out, "notes", [])) + [self.info]
         return out
 
     def _from_start(self, ctx: StageContext, free: Problem) -> Estimate:
@@ -629,7 +632,9 @@ class FreeC(Stage):
         held = with_estimation(requested, physics=physics,
                                limit_surface="free" if physics.c == "free" else "shape")
         e = ctx.solve(_carry_radius(held, prev), best, False)
-        note = [choice.not_identified_warning(weak, sds, requested)]
+        warning, info = choice.held_physics_lines(weak, sds, requested)
+        note = [] if warning is None else [warning]
+        self.info = info
         # the prior physics' solve is a point of the held problem too, at its own cost
         if worse(e, prev) or choice.above(e, prev):
             tried.append(("unidentified physics held at the belief", e))
@@ -727,6 +732,70 @@ class SpacingCheck(Stage):
         return e
 
 
+# the hard re-solve starts at the soft result; its last iterate is judged by the checks
+# (the simulated ellipse: within the constraint tolerance and G 0.64 mm by iteration 10)
+HARD_CHECK_MAX_ITER = 50
+HARD_CHECK_RAD = 0.1  # the soft estimate may turn this much differently from a hard fit
+HARD_CHECK_MM = 2.0  # ... and move its centroid this much differently
+
+
+class HardCheck(Stage):
+    """Soft motion, mode PS: the result re-solved with the motion model hard, warm-started
+    from it (at most :data:`HARD_CHECK_MAX_ITER` iterations). Where that solve's last
+    iterate passes every check against the data (the hard constraints met within their
+    tolerance, its contacts on its outline within the residual limit: IPOPT's own
+    convergence is not needed, only that such poses exist), the contacts are explained by
+    poses that follow the pushing model. A soft estimate that turns more than
+    :data:`HARD_CHECK_RAD` differently at some knot (or whose centroid is more than
+    :data:`HARD_CHECK_MM` elsewhere) then departed from the model without the data asking
+    for it, and the contacts do not decide between the two: no success (the simulated
+    ellipse, 16 control points: the soft poses bend by up to 0.48 rad from the truth so that
+    the polygon fits the curve better, G 2.36 mm; the hard iterate G 0.64 mm). A hard
+    iterate that fails a check (violated constraints, contacts missed) gives no verdict:
+    the model may not explain the data, which is what soft motion is for. The figures:
+    ``plausibility.hard_check``."""
+
+    name = "hard-motion check"
+    records_itself = True
+
+    def run(self, ctx: StageContext, requested: Problem, prev: Estimate | None) -> Estimate:
+        assert prev is not None, "the check follows the solves"
+        if (getattr(prev, "nlp", None) is None or not prev.solve.success
+                or not plausible(prev)):  # exit 3 already: nothing to cross-check
+            return prev
+        problem = _as_solved(requested, ctx, prev)
+        est = problem.estimation
+        hard = with_estimation(problem, motion="hard", solver=replace(
+            est.solver, max_iter=min(est.solver.max_iter, HARD_CHECK_MAX_ITER)))
+        e = ctx.solve(hard, prev, False)
+        dq = e.poses - prev.poses
+        turn = float(np.max(np.abs(np.angle(np.exp(1j * dq[:, 2])))))
+        move = float(np.max(np.hypot(dq[:, 0], dq[:, 1])))
+        fits = e.plausibility is not None and plausible(e)
+        figures = {"status": e.solve.status, "iterations": int(e.solve.iterations),
+                   "constraint_violation": float(e.solve.constraint_violation),
+                   "solve_s": float(e.solve.solve_s), "plausible": bool(fits),
+                   "rotation_gap_rad": turn, "centroid_gap_mm": move,
+                   "residual_mm": None if e.plausibility is None
+                   else e.plausibility.residual_mm}
+        if prev.plausibility is not None:
+            prev.plausibility.hard_check = figures
+        if fits and (turn > HARD_CHECK_RAD or move > HARD_CHECK_MM):
+            prev.solve.success = False
+            res = e.plausibility.residual_mm if e.plausibility is not None else None
+            fit = "" if res is None else f" (its contacts {res:.3g} mm RMS from its outline)"
+            prev.warnings.append(
+                f"hard-motion check: poses that follow the pushing model (a hard-motion solve "
+                f"started from this estimate, {e.solve.iterations} iterations) fit the "
+                f"contacts too{fit} and pass every check, yet they "
+                f"differ from the soft ones by up to {turn:.3g} rad and {move:.3g} mm "
+                f"(limit {HARD_CHECK_RAD:g} rad, {HARD_CHECK_MM:g} mm): the contacts do not "
+                "ask for the soft motion's departure from the pushing model, and they do not "
+                "decide between the two (the soft poses may bend to fit the outline's "
+                "polygon); solve with estimation.motion: hard, or log more of the object")
+        return prev
+
+
 def _as_solved(requested: Problem, ctx: StageContext, e: Estimate) -> Problem:
     """The problem ``e`` solves: the request with what the stages settled on and each
     physics quantity free or known as it was in ``e``'s NLP."""
@@ -783,6 +852,8 @@ def plan(problem: Problem, n_rows: int, warm: bool = False) -> list[Stage]:
         stages.append(FreeC(staged, from_start=bool(auto_physics(problem))))
     if est.mode == "PS" and est.weights.S > 0 and not warm:
         stages.append(SpacingCheck())
+    if est.mode == "PS" and est.motion == "soft" and not warm:
+        stages.append(HardCheck())
     return stages
 
 
@@ -793,7 +864,8 @@ def run(stages: list[Stage], ctx: StageContext, requested: Problem,
     current = warm
     for i, stage in enumerate(stages):
         later = not isinstance(stage, (Coarse, Main, Recover))
-        if isinstance(stage, SpacingCheck) and (current is None or blown_up(current)):
+        if isinstance(stage, (SpacingCheck, HardCheck)) and (current is None
+                                                              or blown_up(current)):
             continue  # nothing to check
         if later and current is not None and blown_up(current):
             current.warnings.append(f"stage '{stage.name}' not run: it would start from an "
@@ -850,6 +922,8 @@ def _supersede(first: Estimate, second: Estimate, label: str) -> None:
     second.stages = first.stages + [first.stage_record(label)] + second.stages
     second.guess, second.metrics_initial = first.guess, first.metrics_initial
     second.guess_s += first.guess_s
+    notes = list(getattr(second, "notes", []))  # (a stand-in estimate of the tests has none)
+    second.notes = [n for n in getattr(first, "notes", []) if n not in notes] + notes
     later = set(second.warnings)  # a warning the later stage repeats is said once, by it
     second.warnings = [f"stage '{label}': {w}" for w in first.warnings
                        if w not in later and w.split(": ", 1)[-1] not in later] + second.warnings

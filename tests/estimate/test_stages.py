@@ -339,3 +339,72 @@ def test_two_starts_of_a_partial_log_decide_only_where_both_converged(problem):
         assert (ctx.undecided is None) is ok, conv
         if not ok:
             assert "not both converged" in ctx.undecided
+
+
+# --- soft motion: the hard-motion check ----------------------------------------------------
+
+
+def _hard_check(problem, turn_rad: float, move_mm: float, hard_ok: bool  # noqa: ANN001
+                ) -> tuple[object, list]:
+    """The check on a stand-in soft estimate whose hard-motion re-solve ends ``turn_rad``
+    and ``move_mm`` away at the last knot, plausible (``hard_ok``) or not."""
+    from types import SimpleNamespace
+
+    calls: list = []
+    prev = FakeEstimate("soft", True)
+    prev.poses = np.zeros((len(prev.knots), 3))
+    prev.solve = SimpleNamespace(success=True, iterations=40, status="Solve_Succeeded",
+                                 constraint_violation=1e-9, solve_s=1.0)
+    prev.nlp = SimpleNamespace(structure=SimpleNamespace(
+        limit_surface="shape", friction="known", probe_offset="known", robust="none"))
+
+    def solve(p, warm, final):  # noqa: ANN001, ANN202
+        calls.append((p.estimation.motion, p.estimation.solver.max_iter, warm is prev))
+        e = FakeEstimate("hard", hard_ok)
+        e.poses = np.zeros_like(prev.poses)
+        e.poses[-1] = [move_mm, 0.0, turn_rad]
+        e.plausibility.residual_mm = 0.25
+        e.solve = SimpleNamespace(success=hard_ok, iterations=12, status="Solve_Succeeded",
+                                  constraint_violation=1e-6, solve_s=1.0)
+        return e
+
+    log = type("L", (), {"__len__": lambda self: 1200, "in_contact": None})()
+    out = stages.HardCheck().run(stages.StageContext(log, None, solve), problem, prev)
+    return out, calls
+
+
+@pytest.fixture
+def soft(square_yaml):
+    return load_problem(square_yaml, ["data.simulate.steps=1200", "estimation.subsample=10",
+                                      "estimation.motion=soft"])
+
+
+def test_a_soft_estimate_a_plausible_hard_fit_turns_differently_from_is_no_success(soft):
+    """The simulated ellipse's soft solve exited 0 at G 2.36 mm, turned up to 0.47 rad off
+    the truth, where poses that follow the motion model fit the contacts too (G 0.64 mm):
+    the hard re-solve from it passes every check and turns 0.47 rad differently."""
+    out, calls = _hard_check(soft, turn_rad=0.47, move_mm=0.5, hard_ok=True)
+    assert calls == [("hard", stages.HARD_CHECK_MAX_ITER, True)]
+    assert not out.solve.success and out.name == "soft"
+    (w,) = [w for w in out.warnings if w.startswith("hard-motion check")]
+    assert "0.47 rad" in w and "limit 0.1 rad" in w and "estimation.motion: hard" in w
+    assert out.plausibility.hard_check["rotation_gap_rad"] == pytest.approx(0.47)
+    out, _ = _hard_check(soft, turn_rad=0.0, move_mm=3.0, hard_ok=True)  # the centroid
+    assert not out.solve.success
+
+
+def test_a_soft_estimate_that_agrees_with_a_hard_fit_or_that_no_hard_fit_explains_stays(soft):
+    """Within the limits the two agree: kept. A hard iterate that fails a check (the motion
+    model does not explain the contacts: what soft motion is for) gives no verdict."""
+    for turn, move, ok in ((0.05, 1.0, True), (0.9, 20.0, False)):
+        out, _ = _hard_check(soft, turn_rad=turn, move_mm=move, hard_ok=ok)
+        assert out.solve.success and not any("hard-motion" in w for w in out.warnings)
+        assert out.plausibility.hard_check["plausible"] is ok
+
+
+def test_the_hard_check_is_planned_for_soft_motion_in_mode_PS_only(soft, problem):
+    assert isinstance(stages.plan(soft, 1200)[-1], stages.HardCheck)
+    assert not any(isinstance(s, stages.HardCheck) for s in stages.plan(problem, 1200))
+    known = replace(soft, estimation=replace(soft.estimation, mode="P"))
+    assert not any(isinstance(s, stages.HardCheck) for s in stages.plan(known, 1200))
+    assert not any(isinstance(s, stages.HardCheck) for s in stages.plan(soft, 1200, warm=True))
