@@ -28,7 +28,7 @@ import numpy as np
 
 from tactile_nlp.bench.engine_logs import DT, Engine, _EngineRun
 from tactile_nlp.config.problem import Problem
-from tactile_nlp.data.commanded import Action, Approach, Follow, Push, log_of_rows
+from tactile_nlp.data.commanded import CommandedWorld, Follow, log_of_rows
 from tactile_nlp.data.contact_log import ContactLog
 from tactile_nlp.model.geometry import closest_boundary_point, to_object
 
@@ -37,9 +37,11 @@ FAR_ENGINE_STEPS = 5
 
 
 @dataclass
-class EngineWorld:
+class EngineWorld(CommandedWorld):
     """The true world in the engine, stepped by actions (the commanded simulator's API:
-    ``run``, ``log``, ``contact``, ``touching``, ``probe``, ``pose``, ``travel_mm``)."""
+    ``run``, ``log``, ``contact``, ``touching``, ``probe``, ``pose``, ``travel_mm``; the
+    stepping loop is :class:`~tactile_nlp.data.commanded.CommandedWorld`'s, around this
+    world's :meth:`_step` and :meth:`_follow`)."""
 
     vertices: np.ndarray
     probe_radius: float
@@ -107,29 +109,11 @@ class EngineWorld:
         """Every row so far (rows without contact have NaN contact and normal)."""
         return log_of_rows(self.rows)
 
-    # -- actions ---------------------------------------------------------------------------
-    def run(self, action: Action) -> int:
-        """Execute one action in the engine; returns the number of rows it logged."""
-        before = len(self.rows)
-        if isinstance(action, Approach):
-            d = _unit(action.direction)
-            start = np.asarray(action.target, dtype=float) - action.standoff_mm * d
-            for point in [*action.via, start]:
-                self._move(np.asarray(point, dtype=float), stop_at_contact=False)
-            if not self.touching():
-                self._move(self.probe + (action.standoff_mm + action.reach_mm) * d,
-                           stop_at_contact=True)
-        elif isinstance(action, Push):
-            self._move(self.probe + action.distance_mm * _unit(action.direction), False)
-        elif isinstance(action, Follow):
-            self._follow(action)
-        else:
-            raise TypeError(f"not an action: {action!r}")
-        return len(self.rows) - before
-
-    def _step(self, move: np.ndarray) -> bool:
+    # -- the hooks of the stepping loop ----------------------------------------------------
+    def _step(self, move: np.ndarray, stop_at_contact: bool = False) -> bool:
         """One control step by ``move`` (mm): the engine drives the probe there (slowly
-        near the object), a row is logged; returns whether it senses the object after."""
+        near the object), a row is logged; returns whether it senses the object after (an
+        approach stops at the first step that senses it: the step is not cut)."""
         dist = float(np.hypot(*move))
         far = self._true_nearest()[2] - self.probe_radius > dist + FAR_MM
         sub = FAR_ENGINE_STEPS if far else max(1, int(round(
@@ -140,19 +124,6 @@ class EngineWorld:
         self.probe = self.probe + move
         self.travel_mm += dist
         return self._record()
-
-    def _move(self, goal: np.ndarray, stop_at_contact: bool) -> None:
-        """Straight steps of at most ``step_mm`` to ``goal``; pushes whatever it meets."""
-        while True:
-            delta = goal - self.probe
-            dist = float(np.hypot(*delta))
-            if dist < 1e-9:
-                return
-            move = delta if dist <= self.step_mm else delta / dist * self.step_mm
-            was = self.touching()
-            hit = self._step(move)
-            if stop_at_contact and hit and not was:
-                return
 
     def _follow(self, a: Follow) -> None:
         if not self.touching():
@@ -185,10 +156,3 @@ def engine_world(problem: Problem, step_mm: float, engine: Engine | None = None)
     return EngineWorld(v, problem.probe.radius, problem.friction.mu_s, problem.friction.mu_c,
                        pose, probe, step_mm=step_mm, engine=engine or Engine())
 
-
-def _unit(v: tuple[float, float] | np.ndarray) -> np.ndarray:
-    a = np.asarray(v, dtype=float)
-    norm = float(np.hypot(*a))
-    if norm <= 0:
-        raise ValueError("a direction must not be zero")
-    return a / norm

@@ -80,8 +80,69 @@ def describe(action: Action) -> str:
     return f"follow {action.length_mm:.1f} sense {action.sense:+d}"
 
 
+class CommandedWorld:
+    """The actions' one stepping loop, for every world that takes them (this module's
+    simulator, :class:`tactile_nlp.bench.engine_world.EngineWorld`): :meth:`run` dispatches
+    an action, an approach and a push move the probe in straight steps of at most
+    ``step_mm`` (:meth:`_move`). A world supplies the hooks: ``probe`` (world, mm),
+    ``step_mm``, ``rows``, :meth:`touching`, :meth:`_step` (one probe step by a move, its
+    row logged) and :meth:`_follow` (contour following, its own controller)."""
+
+    probe: np.ndarray
+    step_mm: float
+    rows: list[tuple]
+
+    def touching(self) -> bool:
+        """Whether the probe touches (senses) the object now."""
+        raise NotImplementedError
+
+    def _step(self, move: np.ndarray, stop_at_contact: bool = False) -> bool:
+        """One probe step by ``move`` (mm; a world may cut it at a first contact when
+        ``stop_at_contact``), its row logged; returns whether it touches after the step."""
+        raise NotImplementedError
+
+    def _follow(self, a: Follow) -> None:
+        raise NotImplementedError
+
+    def run(self, action: Action) -> int:
+        """Execute one action; returns the number of rows it logged."""
+        before = len(self.rows)
+        if isinstance(action, Approach):
+            self._approach(action)
+        elif isinstance(action, Push):
+            self._move(self.probe + action.distance_mm * _unit(action.direction),
+                       stop_at_contact=False)
+        elif isinstance(action, Follow):
+            self._follow(action)
+        else:
+            raise TypeError(f"not an action: {action!r}")
+        return len(self.rows) - before
+
+    def _approach(self, a: Approach) -> None:
+        d = _unit(a.direction)
+        start = np.asarray(a.target, dtype=float) - a.standoff_mm * d
+        for point in [*a.via, start]:
+            self._move(np.asarray(point, dtype=float), stop_at_contact=False)
+        if not self.touching():
+            self._move(self.probe + (a.standoff_mm + a.reach_mm) * d, stop_at_contact=True)
+
+    def _move(self, goal: np.ndarray, stop_at_contact: bool) -> None:
+        """Straight steps of at most ``step_mm`` to ``goal``; pushes whatever it touches
+        (with ``stop_at_contact``: until the step that first touches)."""
+        while True:
+            delta = goal - self.probe
+            dist = float(np.hypot(*delta))
+            if dist < 1e-9:
+                return
+            move = delta if dist <= self.step_mm else delta / dist * self.step_mm
+            was_touching = self.touching()
+            hit = self._step(move, stop_at_contact)
+            if stop_at_contact and hit and not was_touching:
+                return
+
+
 @dataclass
-class CommandedSimulator:
+class CommandedSimulator(CommandedWorld):
     """The true world (a convex polygon, its pose, the probe) stepped by actions.
 
     ``vertices`` about the centroid, counter-clockwise, mm; the probe starts at ``probe``
@@ -127,46 +188,16 @@ class CommandedSimulator:
         """Every row so far (rows without contact have NaN contact and normal)."""
         return log_of_rows(self.rows)
 
-    # -- actions ---------------------------------------------------------------------------
-    def run(self, action: Action) -> int:
-        """Execute one action; returns the number of rows it logged."""
-        before = len(self.rows)
-        if isinstance(action, Approach):
-            self._approach(action)
-        elif isinstance(action, Push):
-            d = _unit(action.direction)
-            self._move(self.probe + action.distance_mm * d, stop_at_contact=False)
-        elif isinstance(action, Follow):
-            self._follow(action)
-        else:
-            raise TypeError(f"not an action: {action!r}")
-        return len(self.rows) - before
-
-    def _approach(self, a: Approach) -> None:
-        d = _unit(a.direction)
-        start = np.asarray(a.target, dtype=float) - a.standoff_mm * d
-        for point in [*a.via, start]:
-            self._move(np.asarray(point, dtype=float), stop_at_contact=False)
-        if not self.touching():
-            self._move(self.probe + (a.standoff_mm + a.reach_mm) * d, stop_at_contact=True)
-
-    def _move(self, goal: np.ndarray, stop_at_contact: bool) -> None:
-        """Straight steps of at most ``step_mm`` to ``goal``; pushes whatever it touches."""
-        while True:
-            delta = goal - self.probe
-            dist = float(np.hypot(*delta))
-            if dist < 1e-9:
-                return
-            vp = delta if dist <= self.step_mm else delta / dist * self.step_mm
-            was_touching = self.touching()
-            hit = self._step(vp, stop_at_contact)
-            self._record()
-            if stop_at_contact and hit and not was_touching:
-                return
-
+    # -- the hooks of the stepping loop ----------------------------------------------------
     def _step(self, vp: np.ndarray, stop_at_contact: bool = False) -> bool:
-        """One probe step by ``vp`` (cut at a first contact when ``stop_at_contact``);
-        returns whether it touches after the step."""
+        """One probe step by ``vp`` (cut at a first contact when ``stop_at_contact``), its
+        row logged; returns whether it touches after the step."""
+        hit = self._push_step(vp, stop_at_contact)
+        self._record()
+        return hit
+
+    def _push_step(self, vp: np.ndarray, stop_at_contact: bool) -> bool:
+        """The step's mechanics (quasi-static push, the normal at mid-step)."""
         q, n, d = self.contact()
         r = self.probe_radius
         if d > r + CONTACT_TOL_MM:  # free space: cut the step at the first contact

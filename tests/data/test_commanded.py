@@ -92,3 +92,39 @@ def test_a_short_follow_steps_as_the_chunked_simulator_does():
     # same mechanics at two step sizes: the probe ends on the same offset curve, in contact
     assert la.in_contact[-60:].all() and b_log.in_contact[-120:].all()
     np.testing.assert_allclose(la.probe[-1], b_log.probe[-1], atol=1.5)
+
+
+def test_one_stepping_loop_serves_every_world_through_its_step_hook():
+    """An approach and a push step through CommandedWorld's loop: straight steps of at
+    most step_mm to the goal, one hook call (and row) each, an approach ending at the step
+    that first touches; a world supplies only the hooks (the engine world is one)."""
+    from tactile_nlp.data.commanded import CommandedWorld
+
+    class Wall(CommandedWorld):  # a wall at y = 0: touching from y >= -1
+        def __init__(self) -> None:
+            self.probe, self.step_mm, self.rows, self.moves = np.array([0.0, -10.0]), 2.0, [], []
+
+        def touching(self) -> bool:
+            return self.probe[1] >= -1.0
+
+        def _step(self, move, stop_at_contact=False):  # noqa: ANN001, ANN202
+            self.moves.append(np.asarray(move).copy())
+            self.probe = self.probe + move
+            self.rows.append(self.probe.copy())
+            return self.touching()
+
+    w = Wall()
+    assert w.run(Approach(target=(0.0, 0.0), direction=(0.0, 1.0), standoff_mm=5.0)) == 5
+    np.testing.assert_allclose(w.probe, [0.0, -1.0])  # to the standoff 2 + 2 + 1, then 2 + 2
+    assert max(np.hypot(*m) for m in w.moves) <= 2.0 + 1e-12
+    assert w.run(Push(direction=(1.0, 0.0), distance_mm=3.0)) == 2  # 2 + 1 mm
+    np.testing.assert_allclose(w.probe, [3.0, -1.0])
+    assert issubclass(CommandedSimulator, CommandedWorld)
+    assert "_move" not in vars(CommandedSimulator) and "run" not in vars(CommandedSimulator)
+    import importlib.util
+
+    if importlib.util.find_spec("mujoco") is not None:  # the engine world: the hooks only
+        from tactile_nlp.bench.engine_world import EngineWorld
+
+        assert issubclass(EngineWorld, CommandedWorld)
+        assert not {"_move", "run", "_approach"} & set(vars(EngineWorld))
