@@ -200,7 +200,7 @@ def test_a_long_simulation_reports_its_progress(tmp_path, capsys, monkeypatch):
 
 def test_a_log_without_truth_gets_figures_that_do_not_pretend_one(tmp_path, monkeypatch):
     """The user's own log (no true_* columns): estimate.png's title has no "G = n/a",
-    poses.png's axes say the band is about the estimate, not an error against a truth, and
+    poses.png's axes show the estimated trajectory, not an error against a truth, and
     the physics freed after the first solve lists each solve once."""
     import matplotlib.figure
 
@@ -226,7 +226,7 @@ def test_a_log_without_truth_gets_figures_that_do_not_pretend_one(tmp_path, monk
     assert code == 0
     est = [t for t in texts["estimate.png"] if t.startswith("Estimate")]
     assert est and "G =" not in est[0] and "n/a" not in est[0]
-    assert "x about the\nestimate (mm)" in texts["poses.png"]
+    assert "estimated x (mm)" in texts["poses.png"]
     assert not any(re.search(r"error \((mm|deg)\)", t) for t in texts["poses.png"])
     # the physics estimated (a recorded log's default): each IPOPT solve recorded once,
     # so the count the time is summed over is the count of solves run

@@ -196,6 +196,7 @@ class _Scene:
     # drawn alone, in the style and under the name it has in the estimate's figures)
     subject: str = "estimate"
     band: str = "shape"  # which of BAND_LABELS names the band
+    drawn: tuple[int, ...] = ()  # the knots the figure draws (its legend's widest band)
 
     def __post_init__(self) -> None:
         """Every per-knot array must be on the same knots (one row a knot)."""
@@ -241,13 +242,19 @@ def _instant_panel(
         knots=True,
     )
     if sc.shape_cov is not None and t in sc.shape_cov:
-        from tactile_nlp.output.uncertainty_figures import display_scale, draw_shape_uncertainty
+        from tactile_nlp.output.uncertainty_figures import (
+            band_widest_mm,
+            draw_shape_uncertainty,
+        )
 
         cov = sc.shape_cov[t]
         pts = to_world(sc.estimate_shape, np.asarray(sc.estimate_poses)[t])
+        widest = max((band_widest_mm(to_world(sc.estimate_shape,
+                                              np.asarray(sc.estimate_poses)[k]),
+                                     sc.shape_cov[k])
+                      for k in sc.drawn if k in sc.shape_cov), default=None) if labels else None
         draw_shape_uncertainty(ax, pts, cov, lab(BAND_LABELS[sc.band]),
-                               display_scale(pts, cov, half_width),
-                               max_extent=MAX_BAND_FRACTION * half_width)
+                               max_extent=MAX_BAND_FRACTION * half_width, widest_mm=widest)
     if sc.probe is not None:
         _draw_probe(ax, np.asarray(sc.probe, dtype=float)[t], sc.probe_radius, lab("probe"))
     contact = np.asarray(sc.contact, dtype=float)
@@ -330,6 +337,7 @@ def plot_instant(
     sc = _Scene(
         contact, probe, probe_radius, estimate_shape, estimate_poses,
         true_vertices, true_poses, guess_shape, guess_poses, shape_cov, subject, band,
+        drawn=(int(t_index),),
     )  # fmt: skip
     t = int(t_index)
     fig = plt.figure(figsize=(6.5, 6.5))
@@ -365,6 +373,7 @@ def plot_instants(
     sc = _Scene(
         contact, probe, probe_radius, estimate_shape, estimate_poses,
         true_vertices, true_poses, guess_shape, guess_poses, shape_cov, band=band,
+        drawn=tuple(int(i) for i in indices),
     )  # fmt: skip
     idx = [int(i) for i in indices]
     n = max(1, len(idx))

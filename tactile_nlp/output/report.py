@@ -25,7 +25,7 @@ from tactile_nlp.estimate.outcome import Estimate, Truth
 
 SIMULATION_FILES = ("contacts.csv", "contacts.png")  # what `simulate` writes
 FIGURES = ("initial_guess.png", "estimate.png", "instants.png")  # a solve's figures
-POSE_BANDS = "poses.png"  # pose errors and 2-sigma bands (a result with its uncertainty)
+POSE_BANDS = "poses.png"  # the poses with 2-sigma bands (and their errors, with a truth)
 ESTIMATE_FILES = ("result.json", "poses.csv", *FIGURES, POSE_BANDS)  # what `solve` writes
 
 
@@ -96,8 +96,8 @@ def write_estimate_files(
 ) -> list[str]:
     """Write a solve's files into ``folder`` as they come (result.json too with
     ``with_result``); returns their names. The figures carry the 2-sigma ellipses and
-    bands, and poses.png (pose errors, 2-sigma bands) is drawn, where the result has its
-    uncertainty."""
+    bands, and poses.png (the poses with their 2-sigma bands; with a truth, their errors
+    too) is drawn, where the result has its uncertainty."""
     written = ["poses.csv"]
     if with_result:
         write_json_atomic(folder / "result.json", summary)
@@ -145,10 +145,11 @@ def write_estimate_files(
         from tactile_nlp.output.uncertainty_figures import band_caption, plot_pose_bands
         from tactile_nlp.posterior.uncertainty import truth_in_gauge
 
-        err = None if tp is None else result.poses - truth_in_gauge(tp, result.poses)
-        what = "pose errors and" if err is not None else "pose"
-        plot_pose_bands(folder / POSE_BANDS, log.t[k], np.asarray(unc.poses_std), err,
-                        title=f"{summary['problem']}: {what} 2-sigma bands\n"
+        true = None if tp is None else truth_in_gauge(tp, result.poses)
+        err = None if true is None else result.poses - true
+        what = "poses, their errors and" if err is not None else "estimated poses and their"
+        plot_pose_bands(folder / POSE_BANDS, log.t[k], result.poses, np.asarray(unc.poses_std),
+                        err, true, title=f"{summary['problem']}: {what} 2-sigma bands\n"
                         + band_caption(unc))
         written.append(POSE_BANDS)
     return written

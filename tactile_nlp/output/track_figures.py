@@ -89,11 +89,17 @@ def plot_track(path: str | Path, instants: Sequence[Instant],
         world = to_world(it.shape, it.pose)
         est = _closed(world)
         ax.plot(est[:, 0], est[:, 1], "-o", ms=3, color="tab:blue", label="estimate")
-        if it.band_mm is not None:  # 2 sd about each control point
+        if it.band_mm is not None:  # BAND_SIGMAS sd about each control point
+            from tactile_nlp.output.style import BAND_SCALE, BAND_SIGMAS, band_note
+
+            sds = np.asarray(it.band_mm, dtype=float)
+            ok = np.isfinite(sds)
+            note = band_note(BAND_SIGMAS * float(np.max(sds[ok])) if ok.any() else None)
             for (x, y), sd in zip(world, it.band_mm):
                 if np.isfinite(sd):
-                    ax.add_patch(plt.Circle((x, y), 2 * sd, color="tab:green", alpha=0.18,
-                                            lw=0, label="2 sd" if x == world[0, 0] else None))
+                    ax.add_patch(plt.Circle(
+                        (x, y), BAND_SIGMAS * BAND_SCALE * sd, color="tab:green", alpha=0.18,
+                        lw=0, label=f"±{BAND_SIGMAS:g}σ ({note})" if x == world[0, 0] else None))
         if true_vertices is not None and it.true_pose is not None:
             tru = _closed(to_world(np.asarray(true_vertices, float), it.true_pose))
             ax.plot(tru[:, 0], tru[:, 1], "--", color="black", lw=1.2, label="truth")

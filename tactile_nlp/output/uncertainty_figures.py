@@ -8,8 +8,11 @@ offset, interpolated linearly between its two control points (each point's 2 x 2
 projected on the edge normal): where the probe never touched the outline the band is wide.
 The instants draw the control points' covariance in the world at that knot (shape and pose
 together: the object frame's own uncertainty, its centroid, cancels for what was seen).
-Where the band would be thinner than a line it is drawn magnified, and the legend says so.
-Units: mm and rad.
+Every figure draws its bands at one factor, :data:`tactile_nlp.output.style.BAND_SCALE`
+(true size), and the legend says it with the widest half-width: a band thinner than a line
+is that thin. poses.png draws the estimated trajectory (x, y, theta against t) with its
+band and, where the truth is known, the truth beside it and the estimate's error with the
+band about zero. Units: mm and rad.
 """
 
 from __future__ import annotations
@@ -26,10 +29,17 @@ import numpy as np  # noqa: E402
 from matplotlib.axes import Axes  # noqa: E402
 from matplotlib.patches import Ellipse, Polygon  # noqa: E402
 
-from tactile_nlp.output.style import DPI, EST_COLOR  # noqa: E402
+from tactile_nlp.output.style import (  # noqa: E402
+    BAND_SCALE,
+    BAND_SIGMAS,
+    DPI,
+    EST_COLOR,
+    TRUE_COLOR,
+    band_note,
+)
 
 BAND_ALPHA = 0.25
-SIGMAS = 2.0
+SIGMAS = BAND_SIGMAS
 SAMPLES_PER_EDGE = 12
 CORNER_RAD = np.radians(20.0)  # a smaller turn: a point on a straight edge
 
@@ -51,17 +61,10 @@ def outline_band(points: np.ndarray, cov: np.ndarray, sigmas: float = SIGMAS,
     return (pts + half * n[:, None, :]).reshape(-1, 2), (pts - half * n[:, None, :]).reshape(-1, 2)
 
 
-def display_scale(points: np.ndarray, cov: np.ndarray, half_width: float,
-                  fraction: float = 0.02) -> float:
-    """1, or the factor (1, 2, 5 x 10^k) that makes the band's widest half-width about
-    ``fraction`` of the view's half-width where it would be too thin to see."""
-    outer, inner = outline_band(points, cov)
-    extent = 0.5 * float(np.max(np.linalg.norm(outer - inner, axis=1), initial=0.0))
-    if extent <= 0 or extent >= fraction * half_width:
-        return 1.0
-    want = fraction * half_width / extent
-    k = 10.0 ** np.floor(np.log10(want))
-    return float(max(m * k for m in (1, 2, 5) if m * k <= want))
+def band_widest_mm(points: np.ndarray, cov: np.ndarray) -> float:
+    """The widest half-width (mm) of the 2-sigma band along an outline, at true size."""
+    outer, inner = outline_band(np.asarray(points, dtype=float), np.asarray(cov, dtype=float))
+    return 0.5 * float(np.max(np.linalg.norm(outer - inner, axis=1), initial=0.0))
 
 
 def corner_turns(points: np.ndarray) -> np.ndarray:
@@ -105,22 +108,28 @@ def _draw_marks(ax: Axes, points: np.ndarray, cov: np.ndarray, max_extent: float
 
 
 def draw_shape_uncertainty(ax: Axes, points: np.ndarray, cov: np.ndarray,
-                           label: str | None = None, scale: float = 1.0,
-                           max_extent: float | None = None) -> None:
+                           label: str | None = None, scale: float = BAND_SCALE,
+                           max_extent: float | None = None,
+                           widest_mm: float | None = None) -> None:
     """The 2-sigma band along the outline and, at each control point, what the data
     identify: a 2-sigma ellipse at a corner, a 2-sigma bar along the normal on a straight
     edge. ``points`` (N, 2) and ``cov`` (N, 2, 2) in the axes' frame (the world at one
-    knot), standard deviations drawn ``scale`` times (said in the label); no half-width
+    knot), standard deviations drawn ``scale`` times (the figures' one
+    :data:`~tactile_nlp.output.style.BAND_SCALE`; the label says it with the widest
+    half-width, mm, at true size: this band's, or ``widest_mm``, a figure's over all its
+    panels, which share one legend); no half-width
     drawn exceeds ``max_extent`` (mm; default: the outline's size), so an unidentified
     direction never draws across the view."""
     points = np.asarray(points, dtype=float)
+    widest = band_widest_mm(points, cov) if widest_mm is None else widest_mm
     cov = np.asarray(cov, dtype=float) * scale**2
     if max_extent is None:
         max_extent = 0.5 * float(np.ptp(points, axis=0).max(initial=0.0)) or 1.0
     outer, inner = outline_band(points, cov, max_half=max_extent)
     ring = np.vstack([outer, outer[:1], inner[:1], inner[::-1]])
-    if label is not None and scale != 1.0:
-        label = f"{label} (drawn x{scale:g})"
+    if label is not None:
+        size = "true size" if scale == 1.0 else f"drawn x{scale:g}"
+        label = f"{label} ({size}, widest ±{widest:.2g} mm)"
     ax.add_patch(Polygon(ring, closed=True, fc=EST_COLOR, ec="none", alpha=BAND_ALPHA,
                          zorder=2, label=label))
     _draw_marks(ax, points, cov, max_extent)
@@ -153,36 +162,59 @@ def band_caption(unc: Any) -> str:
     return base + ("; the motion model taken as exact" if est == "plain" else "")
 
 
-def plot_pose_bands(path: str | Path, t: np.ndarray, poses_std: np.ndarray,
-                    errors: np.ndarray | None = None, title: str = "",
+POSE_NAMES = ("x (mm)", "y (mm)", "theta (deg)")
+
+
+def plot_pose_bands(path: str | Path, t: np.ndarray, poses: np.ndarray,
+                    poses_std: np.ndarray, errors: np.ndarray | None = None,
+                    true_poses: np.ndarray | None = None, title: str = "",
                     xlabel: str = "t (the log's time column)",
-                    band_label: str = "±2 sigma (posterior)") -> Path:
-    """x, y (mm) and theta (deg) against ``t``: the 2-sigma band about zero and, where the
-    truth is known, the estimate's error (estimate minus truth in the estimate's gauge);
-    ``band_label`` says which covariance the band is."""
+                    band_label: str = "±2σ posterior") -> Path:
+    """x, y (mm) and theta (deg) against ``t``: the estimated trajectory ``poses`` with its
+    2-sigma band (:data:`~tactile_nlp.output.style.BAND_SCALE` times, as every figure's)
+    and, where the truth is known, the truth (``true_poses``, in the estimate's gauge)
+    beside it and a second column: the estimate's error (``errors``, estimate minus truth)
+    against the band about zero, which a trajectory's scale would hide. ``band_label`` says
+    which covariance the band is."""
     t = np.asarray(t, dtype=float)
+    q = np.asarray(poses, dtype=float)
     std = np.asarray(poses_std, dtype=float)
-    fig, axes = plt.subplots(3, 1, figsize=(7.5, 6.5), sharex=True, layout="constrained")
-    scale = (1.0, 1.0, 180.0 / np.pi)
-    names = (("x error (mm)", "y error (mm)", "theta error (deg)") if errors is not None
-             else ("x about the\nestimate (mm)", "y about the\nestimate (mm)",
-                   "theta about the\nestimate (deg)"))  # no truth: the band about the estimate
-    for k, ax in enumerate(axes):
-        band = SIGMAS * std[:, k] * scale[k]
-        ax.fill_between(t, -band, band, color=EST_COLOR, alpha=BAND_ALPHA, lw=0,
-                        label=band_label)
-        if errors is not None:
-            ax.plot(t, np.asarray(errors)[:, k] * scale[k], "-", color="black", lw=0.9,
-                    label="estimate - truth")
-        ax.axhline(0.0, color="0.5", lw=0.6)
-        ax.set_ylabel(names[k])
+    ncol = 1 if errors is None else 2
+    fig, axes = plt.subplots(3, ncol, figsize=(7.5 if ncol == 1 else 12.0, 6.5),
+                             sharex=True, layout="constrained", squeeze=False)
+    unit = (1.0, 1.0, 180.0 / np.pi)
+    label = f"{band_label} ({band_note()})"
+    for k in range(3):
+        ax = axes[k, 0]
+        mid = q[:, k] * unit[k]
+        band = SIGMAS * BAND_SCALE * std[:, k] * unit[k]
+        ax.fill_between(t, mid - band, mid + band, color=EST_COLOR, alpha=BAND_ALPHA, lw=0,
+                        label=f"estimate {label}")
+        ax.plot(t, mid, "-", color=EST_COLOR, lw=1.0, label="estimate")
+        if true_poses is not None:
+            ax.plot(t, np.asarray(true_poses)[:, k] * unit[k], "--", color=TRUE_COLOR,
+                    lw=0.9, label="truth")
+        ax.set_ylabel(f"estimated {POSE_NAMES[k]}" if true_poses is None else POSE_NAMES[k])
         ax.grid(True, lw=0.4, alpha=0.4)
-    axes[0].legend(loc="upper left", fontsize=8)
-    axes[-1].set_xlabel(xlabel)
+        if errors is not None:
+            ax = axes[k, 1]
+            ax.fill_between(t, -band, band, color=EST_COLOR, alpha=BAND_ALPHA, lw=0,
+                            label=label)
+            ax.plot(t, np.asarray(errors)[:, k] * unit[k], "-", color="black", lw=0.9,
+                    label="estimate - truth")
+            ax.axhline(0.0, color="0.5", lw=0.6)
+            ax.set_ylabel(POSE_NAMES[k].replace(" (", " error ("))
+            ax.grid(True, lw=0.4, alpha=0.4)
+    for col in range(ncol):
+        axes[0, col].legend(loc="upper left", fontsize=8)
+        axes[-1, col].set_xlabel(xlabel)
+    if ncol == 2:
+        axes[0, 0].set_title("trajectory", fontsize=10)
+        axes[0, 1].set_title("error, against the band about zero", fontsize=10)
     if title:
         from tactile_nlp.output.style import wrap_title
 
-        fig.suptitle(wrap_title(title, 90))
+        fig.suptitle(wrap_title(title, 90 if ncol == 1 else 140))
     out = Path(path)
     out.parent.mkdir(parents=True, exist_ok=True)
     try:

@@ -1,5 +1,5 @@
-"""tactile_nlp.output.uncertainty_figures: the band's geometry, its display scale, the figures; the
-solve's figures with the uncertainty (CLI end to end)."""
+"""tactile_nlp.output.uncertainty_figures: the band's geometry, its one display scale, the
+figures; the solve's figures with the uncertainty (CLI end to end)."""
 
 from __future__ import annotations
 
@@ -28,18 +28,77 @@ def test_band_is_two_sigma_of_the_normal_offset(square):
                                                           endpoint=False)))
 
 
-def test_display_scale_magnifies_thin_bands_only(square):
-    thin = np.tile(np.eye(2) * 0.01**2, (4, 1, 1))  # 2 sigma = 0.02 mm
-    s = P.display_scale(np.asarray(square), thin, half_width=100.0)
-    assert s in (50.0, 100.0) and s * 0.02 <= 0.02 * 100.0
-    assert P.display_scale(np.asarray(square), np.tile(np.eye(2), (4, 1, 1)), 100.0) == 1.0
+def _legend_texts(monkeypatch) -> dict:  # noqa: ANN001
+    """Every saved figure's legend entries and axis labels, by file name."""
+    from pathlib import Path
+
+    import matplotlib.figure
+
+    texts: dict = {}
+    real = matplotlib.figure.Figure.savefig
+
+    def save(fig, path, *a, **k):  # noqa: ANN001, ANN202
+        leg = [t.get_text() for ax in fig.axes if ax.get_legend() is not None
+               for t in ax.get_legend().get_texts()]
+        leg += [t.get_text() for lg in fig.legends for t in lg.get_texts()]
+        texts[Path(path).name] = {"legend": leg, "ylabel": [ax.get_ylabel() for ax in fig.axes],
+                                  "lines": [ln.get_ydata() for ax in fig.axes
+                                            for ln in ax.get_lines()]}
+        return real(fig, path, *a, **k)
+
+    monkeypatch.setattr(matplotlib.figure.Figure, "savefig", save)
+    return texts
 
 
-def test_pose_bands_figure(tmp_path):
+def test_every_figure_draws_its_bands_at_the_one_declared_scale(square, tmp_path,
+                                                                monkeypatch):
+    """A thin band (2 sigma 0.02 mm) and a wide one (2 mm) in an instants figure, and a pose
+    band: all drawn at style.BAND_SCALE (it used to be chosen panel by panel: x50 for the
+    thin, x1 for the wide, under one legend; poses.png x1), each legend saying so with its
+    widest half-width."""
+    from tactile_nlp.output import figures, style
+
+    texts = _legend_texts(monkeypatch)
+    assert style.BAND_SCALE == 1.0 and style.band_note() == "true size"
+    poses = np.zeros((2, 3))
+    cov = {0: np.tile(np.eye(2) * 0.01**2, (4, 1, 1)), 1: np.tile(np.eye(2), (4, 1, 1))}
+    contact = np.array([[-50.0, 0.0], [-50.0, 0.0]])
+    for i, name in enumerate(("thin.png", "wide.png")):
+        figures.plot_instant(tmp_path / name, i, contact, None, 5.0, np.asarray(square),
+                             poses, None, None, shape_cov=cov)
+    (thin,) = [t for t in texts["thin.png"]["legend"] if "±2σ" in t]
+    (wide,) = [t for t in texts["wide.png"]["legend"] if "±2σ" in t]
+    assert thin.endswith("(true size, widest ±0.02 mm)"), thin
+    assert wide.endswith("(true size, widest ±2 mm)"), wide
+    std = np.full((2, 3), 0.1)
+    P.plot_pose_bands(tmp_path / "p.png", np.arange(2.0), poses, std)
+    assert any(t.endswith("(true size)") for t in texts["p.png"]["legend"])
+
+
+def test_pose_bands_without_truth_draw_the_estimated_trajectory(tmp_path, monkeypatch):
+    """No truth: x, y and theta of the estimate against t with the band about them (it
+    used to draw the band about zero alone); with the truth: the trajectory beside the
+    truth, and the errors against the band about zero in a second column."""
+    texts = _legend_texts(monkeypatch)
     t = np.arange(50.0)
+    poses = np.column_stack([t, 2 * t, np.linspace(0, 1, 50)])
     std = np.column_stack([np.full(50, 0.1), np.full(50, 0.2), np.linspace(0, 0.01, 50)])
-    out = P.plot_pose_bands(tmp_path / "p.png", t, std, errors=0.5 * std, title="x")
+    out = P.plot_pose_bands(tmp_path / "p.png", t, poses, std, title="x")
     assert out.stat().st_size > 5000
+    got = texts["p.png"]
+    assert got["ylabel"] == ["estimated x (mm)", "estimated y (mm)", "estimated theta (deg)"]
+    lines = got["lines"]
+    for k, unit in enumerate((1.0, 1.0, 180 / np.pi)):
+        assert any(np.allclose(y, poses[:, k] * unit) for y in lines)
+    assert "estimate - truth" not in got["legend"]
+    truth = poses + 0.05
+    P.plot_pose_bands(tmp_path / "q.png", t, poses, std, errors=poses - truth,
+                      true_poses=truth)
+    got = texts["q.png"]
+    assert got["ylabel"] == ["x (mm)", "x error (mm)", "y (mm)", "y error (mm)",
+                             "theta (deg)", "theta error (deg)"]
+    assert "truth" in got["legend"] and "estimate - truth" in got["legend"]
+    assert any(np.allclose(y, -0.05) for y in got["lines"])
 
 
 def test_solve_writes_the_uncertainty_and_its_figures(square_yaml, short_overrides, tmp_path):
@@ -72,7 +131,8 @@ def test_draw_shape_uncertainty_labels_its_magnification(square, scale):
         P.draw_shape_uncertainty(ax, np.asarray(square), np.tile(np.eye(2), (4, 1, 1)),
                                  label="estimate ±2σ", scale=scale)
         labels = [p.get_label() for p in ax.patches]
-        assert labels[0] == ("estimate ±2σ" if scale == 1 else "estimate ±2σ (drawn x20)")
+        assert labels[0] == ("estimate ±2σ (true size, widest ±2 mm)" if scale == 1
+                             else "estimate ±2σ (drawn x20, widest ±2 mm)")
         assert len(ax.patches) == 1 + 4  # the band and one ellipse a point
         w = ax.patches[1].width
         assert w == pytest.approx(4.0 * scale)  # 2 sigma each way, 1 mm std
