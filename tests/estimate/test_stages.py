@@ -408,3 +408,25 @@ def test_the_hard_check_is_planned_for_soft_motion_in_mode_PS_only(soft, problem
     known = replace(soft, estimation=replace(soft.estimation, mode="P"))
     assert not any(isinstance(s, stages.HardCheck) for s in stages.plan(known, 1200))
     assert not any(isinstance(s, stages.HardCheck) for s in stages.plan(soft, 1200, warm=True))
+
+
+def test_the_simulated_ellipse_solved_soft_exits_3_from_the_hard_motion_check(problems_dir,
+                                                                              tmp_path):
+    """The ellipse of 4,000 steps solved with soft motion converges, passes every other
+    check (its contacts on its 16-point outline) and is wrong: G 2.1 mm, poses bent up to
+    0.37 rad from the truth so the polygon fits the curve. It exited 0; the hard re-solve
+    from it fits the contacts too and turns that much differently: exit 3, with why."""
+    import json
+
+    out = tmp_path / "ell"
+    code = main(["solve", str(problems_dir / "ellipse.yaml"), "--out", str(out), "--no-plots",
+                 "--set", "estimation.motion=soft", "--set", "data.simulate.steps=4000",
+                 "--set", "estimation.uncertainty.enabled=false"])
+    r = json.loads((out / "result.json").read_text())
+    assert code == 3 and not r["success"] and r["status"] in ("Solve_Succeeded",
+                                                              "Solved_To_Acceptable_Level")
+    assert r["plausibility"]["problems"] == []  # no other check objects
+    hc = r["plausibility"]["hard_check"]
+    assert hc["plausible"] and hc["rotation_gap_rad"] > stages.HARD_CHECK_RAD
+    assert r["metrics"]["rotation_rmse_deg"] > 3.0 and r["G_mm"] > 1.0  # it was wrong
+    assert any(w.startswith("hard-motion check:") for w in r["warnings"])
