@@ -15,7 +15,11 @@ Some settings need more than one solve; :func:`plan` lists them in the order the
 - ``free c`` (``estimation.limit_surface: staged``, or any ``estimation.physics`` quantity
   staged: by default c and mu_c on a recorded log): the staged physics quantities
   estimated, warm-started from the solve with them known (a free c from the paper guess
-  runs to its bound).
+  runs to its bound);
+- ``spacing check`` (mode PS): :class:`SpacingCheck`;
+- ``hard-motion check`` (mode PS, soft motion): :class:`HardCheck`, the result re-solved
+  with hard motion from it; a soft estimate that such poses explain as well and that
+  differs from them is no success.
 
 Every solve is checked against the data (:mod:`tactile_nlp.estimate.plausibility`); an implausible
 estimate is no success. When the main solve's has blown up (a check failed other than the
