@@ -776,12 +776,15 @@ class HardCheck(Stage):
         turn = float(np.max(np.abs(np.angle(np.exp(1j * dq[:, 2])))))
         move = float(np.max(np.hypot(dq[:, 0], dq[:, 1])))
         fits = e.plausibility is not None and plausible(e)
+        def number(v: Any) -> float | None:  # result.json holds no NaN
+            return float(v) if v is not None and np.isfinite(v) else None
+
         figures = {"status": e.solve.status, "iterations": int(e.solve.iterations),
-                   "constraint_violation": float(e.solve.constraint_violation),
-                   "solve_s": float(e.solve.solve_s), "plausible": bool(fits),
-                   "rotation_gap_rad": turn, "centroid_gap_mm": move,
+                   "constraint_violation": number(e.solve.constraint_violation),
+                   "solve_s": number(e.solve.solve_s), "plausible": bool(fits),
+                   "rotation_gap_rad": number(turn), "centroid_gap_mm": number(move),
                    "residual_mm": None if e.plausibility is None
-                   else e.plausibility.residual_mm}
+                   else number(e.plausibility.residual_mm)}
         if prev.plausibility is not None:
             prev.plausibility.hard_check = figures
         if fits and (turn > HARD_CHECK_RAD or move > HARD_CHECK_MM):
