@@ -776,6 +776,7 @@ class HardCheck(Stage):
         turn = float(np.max(np.abs(np.angle(np.exp(1j * dq[:, 2])))))
         move = float(np.max(np.hypot(dq[:, 0], dq[:, 1])))
         fits = e.plausibility is not None and plausible(e)
+
         def number(v: Any) -> float | None:  # result.json holds no NaN
             return float(v) if v is not None and np.isfinite(v) else None
 
