@@ -55,6 +55,9 @@ QUANTITIES = ("x", "y", "theta", "edge point", "corner point")
 SKIPPED: list[str] = []  # pushes the truth-free import refuses (their reason)
 DEFAULT_OUT = ROOT / "results" / "uncertainty_robust.md"
 LEVELS = np.r_[0.05, np.arange(0.1, 0.91, 0.1), 0.95, 0.99]
+# the covariances compared on each solution: plain, robust (the block sandwich and the
+# motion model's error) and outline (robust with the error by outline stretch)
+METHODS = ("plain", "robust", "outline")
 
 
 def _z_real(res, truth, post) -> dict[str, np.ndarray]:
@@ -135,11 +138,13 @@ def solve_case(job: tuple) -> dict:
     t0 = time.perf_counter()
     res = estimate(problem, log, truth)
     out = {"solve_s": time.perf_counter() - t0, "success": bool(res.solve.success)}
-    for method in ("plain", "robust"):
+    for method in METHODS:
         with warnings.catch_warnings():
             warnings.simplefilter("ignore")
             try:
-                post = U.posterior(res.nlp, res.solve.x, res.p, res.lbx, res.ubx, None, method)
+                post = U.posterior(res.nlp, res.solve.x, res.p, res.lbx, res.ubx, None,
+                                   "plain" if method == "plain" else "robust",
+                                   outline=method == "outline")
             except ValueError as e:
                 out[method] = {"error": str(e)}
                 continue
@@ -149,8 +154,10 @@ def solve_case(job: tuple) -> dict:
             z = z_scores(res, truth, post)[0]
             z = {k: v[np.isfinite(v)] for k, v in z.items()}
         out[method + " revisit"] = _z_revisit(res, log, truth, post, kind == "real pushes")
+        oe = post.outline_error
         out[method] = {"z": z, "block": post.block_knots,
-                       "motion_pct": 100 * post.noise.motion_frac, "time_s": post.time_s}
+                       "motion_pct": 100 * post.noise.motion_frac, "time_s": post.time_s,
+                       "outline_pct": None if oe is None else (100 * oe).tolist()}
         if method == "robust":
             lin = post.linearization
     if check and "z" in out.get("robust", {}):
@@ -291,22 +298,24 @@ def report(a: argparse.Namespace, jobs: list, results: list, wall: float) -> lis
              __doc__.split("\n\n", 1)[1].split("Usage:")[0].strip(), "",
              "Cells: **% within 2 sigma** (k95), pooled; target 80-98 %.", "",
              "| data set | solves | covariance | " + " | ".join(QUANTITIES)
-             + " | block knots (median) | motion model error % (median) |",
-             "|---|---:|---|" + "---:|" * (len(QUANTITIES) + 2)]
+             + " | block knots (median) | motion model error % (median) "
+             "| outline error % x, y, theta (median) |",
+             "|---|---:|---|" + "---:|" * (len(QUANTITIES) + 3)]
     figs = []
     for k in kinds:
         runs = by_kind[k]
-        methods = [m for m in ("plain", "robust", "bootstrap")
+        methods = [m for m in (*METHODS, "bootstrap")
                    if any("z" in r.get(m, {}) for r in runs)]
         pm = {m: pooled(runs, m) for m in methods}
         for m in methods:
             ok = [r[m] for r in runs if "z" in r.get(m, {})]
             blk = np.median([o["block"] for o in ok]) if ok else float("nan")
             mp = np.median([o["motion_pct"] for o in ok]) if ok else float("nan")
-            label = m
-            lines.append(f"| {k} | {len(ok)} | {label} | "
+            oe = [o["outline_pct"] for o in ok if o.get("outline_pct") is not None]
+            oc = ", ".join(f"{v:.2f}" for v in np.median(oe, axis=0)) if oe else "-"
+            lines.append(f"| {k} | {len(ok)} | {m} | "
                          + " | ".join(_cell(pm[m].get(q)) for q in QUANTITIES)
-                         + f" | {blk:.0f} | {mp:.2f} |")
+                         + f" | {blk:.0f} | {mp:.2f} | {oc} |")
         if not k.startswith("real pushes,"):
             figs.append(figure(k, pm, a.figures))
     lines += ["", "What repeats at every visit of an outline stretch and what varies between "
@@ -320,7 +329,7 @@ def report(a: argparse.Namespace, jobs: list, results: list, wall: float) -> lis
               "|---|---|---:|---:|---:|---:|---:|---:|"]
     for k in kinds:
         runs = by_kind[k]
-        for m in ("plain", "robust"):
+        for m in METHODS[1:]:
             zs = [r.get(m + " revisit") for r in runs if r.get(m + " revisit")]
             if not zs:
                 continue

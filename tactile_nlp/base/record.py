@@ -159,6 +159,20 @@ class Uncertainty:
         "per control point: the data identify its position along the outline (its tangent "
         "std at most 10 times the normal std; a point on a straight edge can slide)",
         default_factory=list)
+    outline_error_pct: list[float] | None = doc(
+        "the motion model's error by position on the outline (estimation.uncertainty."
+        "outline_error): its std, % of each twist component (x, y, theta), the same at every "
+        "visit of an outline stretch; its effect is in the bands (zeros: the contacts' "
+        "residuals show none, a chi-square test at 99 %; null: not estimated)", default=None)
+    shape_axes: list[list[list[float]]] = doc(
+        "per control point, the principal directions of its covariance (N x 2 x 2: two unit "
+        "vectors, object frame; the first the best identified)", default_factory=list)
+    shape_axes_std: list[list[float]] = doc(
+        "per control point, the std along each of shape_axes (N x 2), mm",
+        default_factory=list)
+    shape_axes_identified: list[list[bool]] = doc(
+        "per control point and principal direction: the data identify it (its std at most 10 "
+        "times the best identified direction's; N x 2)", default_factory=list)
 
 
 @dataclass

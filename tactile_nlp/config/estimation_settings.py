@@ -438,6 +438,10 @@ class UncertaintySpec:
         "robust", doc="robust: the block sandwich (HAC) with the motion model's error "
         "estimated from the residuals, for a model that is wrong | plain: white noise of "
         "the residuals' size, right only where the model is exact", legacy="plain")
+    outline_error: bool = setting(
+        False, doc="method robust, hard motion: add a motion-model error indexed by the "
+        "position on the outline (the same at every visit of a stretch), its size from the "
+        "contacts' residuals (docs/uncertainty.md)", legacy=False)
 
 
 @dataclass(frozen=True)

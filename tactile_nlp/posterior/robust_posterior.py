@@ -29,12 +29,17 @@ import numpy as np
 from tactile_nlp.posterior.covariance import Linearization, NullspaceCovariance, Tangent
 from tactile_nlp.posterior.robust_covariance import block_length, block_meat, knot_scores, row_knots
 
-__all__ = ["hac_meat", "identified_axes", "model_error_pct", "white_excess"]
+__all__ = ["bin_correlation", "hac_meat", "identified_axes", "model_error_pct", "outline_bins",
+           "outline_error", "principal_axes", "repeated_variance", "white_excess"]
 
 TEMPLATE_FRAC = 0.01  # process noise of the template: 1 % of each twist component
 MAX_MODEL_ERROR_PCT = 100.0  # the settings' bound of noise.motion_pct
 EXCESS_SIGMA = 3.0  # the residuals' excess over white noise counts beyond this many sd
 SYSTEMATIC_CHI2 = 11.34  # chi-square, 3 degrees of freedom, 99 %: a systematic error shows
+OUTLINE_BINS = 36  # the outline's stretches: 10-degree bins of the contact's object-frame angle
+OUTLINE_CORR_BINS = 1.0  # the outline error's correlation length between bins (Gaussian), bins
+OUTLINE_LEVEL = 0.99  # the chi-square test's level for the outline error of one component
+OUTLINE_GROUPS = ("D",)  # the residual groups the outline error is fitted to
 
 
 def knots_of_rows(lin: Linearization) -> np.ndarray:
@@ -121,7 +126,8 @@ def systematic_error(lin: Linearization, tangent: Tangent, JZ: np.ndarray, K: np
     differs from zero by more than its own noise (the fit's block sandwich, a chi-square
     test at 99 %), none elsewhere: (L,
     the n x 3 factor L0 diag(sd) of the covariance it adds; delta, zero where the test
-    finds none; the residual sum of squares it explains). ``rk``: the knot of each residual row."""
+    finds none; its fit to the residuals, M delta, zero there). ``rk``: the knot of each
+    residual row."""
     ch = tangent.chain
     P = lin.poses
     q = np.asarray(x, dtype=float)[P]
@@ -136,7 +142,7 @@ def systematic_error(lin: Linearization, tangent: Tangent, JZ: np.ndarray, K: np
     M = JS - JZ @ KVS
     MtM = M.T @ M
     if not np.all(np.isfinite(MtM)) or np.linalg.matrix_rank(MtM) < 3:
-        return np.zeros((lin.n, 0)), np.zeros(3), 0.0
+        return np.zeros((lin.n, 0)), np.zeros(3), np.zeros_like(lin.r)
     delta = np.linalg.solve(MtM, M.T @ lin.r)
     fit = M @ delta
     inv = np.linalg.inv(MtM)
@@ -150,8 +156,120 @@ def systematic_error(lin: Linearization, tangent: Tangent, JZ: np.ndarray, K: np
     # against its own noise at 99 %); none where noise explains it
     var = delta**2 if t2 > SYSTEMATIC_CHI2 else np.zeros(3)
     if not np.any(var):
+        return np.zeros((lin.n, 0)), np.zeros(3), np.zeros_like(lin.r)
+    return (S - tangent.Z @ KVS) * np.sqrt(var), delta, fit
+
+
+def outline_bins(contacts: np.ndarray, poses: np.ndarray, bins: int = OUTLINE_BINS
+                 ) -> np.ndarray:
+    """(T,) the outline stretch of each knot: the bin (of ``bins`` equal ones) of its
+    contact's angle about the object's origin in the object frame of its pose (T, 3), -1
+    where the contact (T, 2, world) is not finite. From the estimate, no truth."""
+    d = np.asarray(contacts, dtype=float) - poses[:, :2]
+    c, s = np.cos(poses[:, 2]), np.sin(poses[:, 2])
+    ang = np.arctan2(-s * d[:, 0] + c * d[:, 1], c * d[:, 0] + s * d[:, 1])
+    out = np.full(len(ang), -1, dtype=int)
+    ok = np.isfinite(ang)
+    out[ok] = np.floor((ang[ok] + np.pi) / (2 * np.pi) * bins).astype(int) % bins
+    return out
+
+
+def bin_correlation(used: np.ndarray, bins: int, length: float = OUTLINE_CORR_BINS
+                    ) -> np.ndarray:
+    """(k, k) the correlation of the outline error between the bins ``used`` (indices of a
+    circle of ``bins``): exp(-d^2 / 2 length^2), d the circular distance in bins (the
+    identity for length 0): the error is smooth along the outline."""
+    u = np.asarray(used, dtype=int)
+    if length <= 0:
+        return np.eye(len(u))
+    d = np.abs(u[:, None] - u[None, :])
+    d = np.minimum(d, bins - d)
+    return np.exp(-0.5 * (d / length) ** 2)
+
+
+def repeated_variance(a: np.ndarray, noise: np.ndarray, corr: np.ndarray,
+                      level: float = OUTLINE_LEVEL) -> tuple[float, float, int]:
+    """The variance s2 of a repeated error a_true ~ N(0, s2 C) from its estimate
+    a ~ N(0, s2 C + N) (``noise`` N, ``corr`` C): the moment equation of the statistic
+    t = a^T N^-1 a, E t = k + s2 tr(N^-1 C), so s2 = (t - k) / tr(N^-1 C); zero unless
+    t exceeds the chi-square quantile of k degrees of freedom at ``level`` (noise alone
+    explains it). Returns (s2, t, k)."""
+    from scipy.stats import chi2
+
+    k = len(a)
+    if k == 0:
+        return 0.0, 0.0, 0
+    Ni = np.linalg.pinv(0.5 * (noise + noise.T))
+    t = float(a @ Ni @ a)
+    dof = int(np.linalg.matrix_rank(Ni))
+    den = float(np.trace(Ni @ corr))
+    if dof == 0 or den <= 0 or t <= chi2.ppf(level, dof):
+        return 0.0, t, dof
+    return (t - dof) / den, t, dof
+
+
+def outline_error(lin: Linearization, tangent: Tangent, JZ: np.ndarray, K: np.ndarray,
+                  x: np.ndarray, rk: np.ndarray, bins: np.ndarray, residual: np.ndarray,
+                  n_bins: int = OUTLINE_BINS, groups: tuple[str, ...] = OUTLINE_GROUPS
+                  ) -> tuple[np.ndarray, np.ndarray, float]:
+    """A motion-model error indexed by the position on the outline: each twist component
+    off by a fraction a_bc while the contact lies in outline stretch b (``bins``, from
+    :func:`outline_bins`), the same at every visit of that stretch (an engine's contact or
+    a pressure distribution that slides the object the same way along the same edge),
+    smooth between neighbouring stretches (:func:`bin_correlation`). As
+    :func:`systematic_error` with one column per stretch and component: S_bc along the
+    chain, the residuals' part M_bc, the poses' part the estimate keeps L_bc; a_bc fitted
+    to ``residual`` (the residuals less the systematic error's fit) in the rows of
+    ``groups`` (the contacts' distances D), its noise the fit's
+    block sandwich; the variance s_c^2 of each component from
+    :func:`repeated_variance` (zero where noise explains the fit). Returns (L, the
+    n x k factor of the covariance it adds; s_c, (3,), fractions of the twist; the sum
+    of squares it puts into the residuals, sum_c s_c^2 tr(M_c C M_c^T), which the random
+    walk of :func:`model_error_pct` must not count again)."""
+    ch = tangent.chain
+    P = lin.poses
+    T = len(P)
+    q = np.asarray(x, dtype=float)[P]
+    twist = np.vstack([np.zeros((1, 3)), np.diff(q, axis=0)])
+    rhs0 = np.linalg.inv(ch.Dinv) * twist[:, None, :]
+    rhs0[~ch.pivot_mask] = 0.0
+    used = np.unique(bins[bins >= 0])
+    if not len(used) or not any(g in lin.groups for g in groups):
         return np.zeros((lin.n, 0)), np.zeros(3), 0.0
-    return (S - tangent.Z @ KVS) * np.sqrt(var), delta, float(fit @ fit)
+    mask = (bins[:, None] == used[None, :]).astype(float)  # (T, k)
+    rhs = (rhs0[:, :, None, :] * mask[:, None, :, None]).reshape(T, 3, 3 * len(used))
+    S = np.zeros((lin.n, rhs.shape[2]))
+    S[P] = ch.solve(rhs)  # column 3 j + c: bin used[j], component c
+    JS = lin.J.dot(S)
+    KVS = K @ (JZ.T @ JS)
+    # the contacts' distances only: the normals' residuals at the corners are the contact
+    # model's misfit (a rolling probe), which repeats at every visit as well
+    keep = np.zeros(len(residual), dtype=bool)
+    for g in groups:
+        if g in lin.groups:
+            keep[lin.groups[g]] = True
+    M = JS[keep] - JZ[keep] @ KVS
+    residual = np.asarray(residual, dtype=float)[keep]
+    rk = rk[keep]
+    MtM = M.T @ M
+    inv = np.linalg.pinv(MtM, rcond=1e-10)
+    a = inv @ (M.T @ residual)
+    G = knot_scores(M, residual - M @ a, rk, T)
+    noise = inv @ block_meat(G, block_length(G)) @ inv
+    C = bin_correlation(used, n_bins)
+    sd, explained = np.zeros(3), 0.0
+    for c in range(3):
+        k = np.arange(c, 3 * len(used), 3)
+        s2, _, _ = repeated_variance(a[k], noise[np.ix_(k, k)], C)
+        sd[c] = np.sqrt(s2)
+        explained += s2 * float(np.trace(MtM[np.ix_(k, k)] @ C))
+    if not np.any(sd):
+        return np.zeros((lin.n, 0)), sd, 0.0
+    w, U = np.linalg.eigh(C)
+    root = U * np.sqrt(np.maximum(w, 0.0))  # C = root root^T
+    L0 = (S - tangent.Z @ KVS).reshape(lin.n, len(used), 3)
+    L = np.einsum("nbc,bk,c->nkc", L0, root, sd).reshape(lin.n, -1)
+    return L[:, np.tile(sd > 0, len(used))], sd, explained
 
 
 def model_error_pct(lin: Linearization, template: NullspaceCovariance, rk: np.ndarray,
@@ -183,6 +301,19 @@ def identified_axes(shape_cov: np.ndarray, normals: np.ndarray, ratio: float = 1
     sn = np.sqrt(np.maximum(np.einsum("ni,nij,nj->n", normals, shape_cov, normals), 0.0))
     st = np.sqrt(np.maximum(np.einsum("ni,nij,nj->n", t, shape_cov, t), 0.0))
     return sn, st, st <= ratio * np.maximum(sn, 1e-12)
+
+
+def principal_axes(shape_cov: np.ndarray, ratio: float = 10.0
+                   ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Per control point (shape_cov N x 2 x 2): the principal directions of its covariance
+    (N x 2 x 2, row j the j-th unit vector, the smallest std first), the std along each
+    (N x 2, mm) and whether the data identify it (its std at most ``ratio`` times the
+    smallest): the directions the data fix and those the priors hold."""
+    C = 0.5 * (np.asarray(shape_cov, dtype=float) + np.swapaxes(shape_cov, 1, 2))
+    w, U = np.linalg.eigh(C)  # ascending
+    sd = np.sqrt(np.maximum(w, 0.0))
+    ok = sd <= ratio * np.maximum(sd[:, :1], 1e-12)
+    return np.swapaxes(U, 1, 2), sd, ok
 
 
 def timed(f: Any, *args: Any) -> tuple[Any, float]:

@@ -169,6 +169,7 @@ class Posterior:
     block_knots: int = 1  # knots per block of the sandwich's meat (1: none)
     motion_source: str = "none"  # where the motion noise comes from: none | settings | data
     motion_drift: np.ndarray | None = None  # (3,) systematic twist error fitted (fraction)
+    outline_error: np.ndarray | None = None  # (3,) sd of the twist error by outline stretch
 
     def covariance(self, idx: np.ndarray) -> np.ndarray:
         """Covariance (k, k) of the decision variables ``idx`` (indices into x)."""
@@ -280,8 +281,8 @@ def _propagated_noise(spec: SensorNoiseSpec, s2: dict[str, float],
 
 def posterior(nlp: TactileNLP, x: np.ndarray, p: np.ndarray, lbx: np.ndarray,
               ubx: np.ndarray, noise: SensorNoiseSpec | None = None,
-              method: str = "plain", components: dict[str, float] | None = None
-              ) -> Posterior:
+              method: str = "plain", components: dict[str, float] | None = None,
+              outline: bool = False) -> Posterior:
     """The posterior of the estimate x (see the module docstring). ``method``: plain (white
     noise) | robust (:mod:`tactile_nlp.posterior.robust_posterior`: the block sandwich and the
     motion
@@ -309,7 +310,7 @@ def posterior(nlp: TactileNLP, x: np.ndarray, p: np.ndarray, lbx: np.ndarray,
         tangent = None
     t2 = time.perf_counter()
     if tangent is not None:
-        post = _nullspace(nlp, lin, tangent, x, p, spec, weights, given, robust)
+        post = _nullspace(nlp, lin, tangent, x, p, spec, weights, given, robust, outline)
     elif not len(chain_rows(lin)[0]):
         post = _banded(nlp, lin, spec, weights, given, robust)
     elif lin.n <= MAX_DENSE_N:
@@ -343,14 +344,15 @@ def _stationarity(JZ: np.ndarray, r: np.ndarray, K: np.ndarray, W: np.ndarray) -
 
 def _nullspace(nlp: TactileNLP, lin: Linearization, tangent: Any, x: np.ndarray,
                p: np.ndarray, spec: SensorNoiseSpec, weights: dict[str, float],
-               given: dict[str, float], robust: bool = False) -> Posterior:
+               given: dict[str, float], robust: bool = False, outline: bool = False
+               ) -> Posterior:
     JZ = lin.J.dot(tangent.Z)
     K = reduced_inverse(JZ)
     s2, sources = _components(lin, JZ, K, given)
     motion = _propagated_noise(spec, s2, weights)
     t_robust = time.perf_counter()
     block, motion_source = 1, "none" if spec.motion_pct is None else "settings"
-    post_drift = None
+    post_drift = post_outline = None
     long_run = robust and tangent.chain is None
     if long_run:
         # soft motion: every pose is a coordinate of its own, whose score sums to zero over
@@ -381,7 +383,16 @@ def _nullspace(nlp: TactileNLP, lin: Linearization, tangent: Any, x: np.ndarray,
         covs = NullspaceCovariance.mixture(lin, tangent, JZ, meat, by_knot)
         cov = covs[0]
         if len(covs) == len(noises) == 2:
-            low_rank, drift, explained = RP.systematic_error(lin, tangent, JZ, cov.K, x, rk)
+            low_rank, drift, fit = RP.systematic_error(lin, tangent, JZ, cov.K, x, rk)
+            explained = float(fit @ fit)
+            if outline and "obs" in nlp.layout.p_fields:
+                obs = np.asarray(p, dtype=float)[nlp.layout.p_fields["obs"]]
+                bins = RP.outline_bins(obs.reshape(len(lin.poses), -1)[:, :2],
+                                       np.asarray(x, dtype=float)[lin.poses])
+                extra, post_outline, more = RP.outline_error(
+                    lin, tangent, JZ, cov.K, x, rk, bins, lin.r - fit)
+                low_rank = np.hstack([low_rank, extra])
+                explained += more
             pct = RP.model_error_pct(lin, covs[1], rk, explained)
             cov = cov.combine(covs[1], (pct / 100 / RP.TEMPLATE_FRAC) ** 2)
             cov.low_rank = low_rank if low_rank.size else None
@@ -398,6 +409,7 @@ def _nullspace(nlp: TactileNLP, lin: Linearization, tangent: Any, x: np.ndarray,
     post.estimator = "long-run" if long_run else "sandwich" if robust else "plain"
     post.block_knots, post.motion_source = block, motion_source
     post.motion_drift = post_drift
+    post.outline_error = post_outline
     return post
 
 
@@ -575,7 +587,18 @@ def summary(post: Posterior, shape: np.ndarray, globals_index: dict[str, int]
                           else (100 * np.asarray(post.motion_drift)).tolist()),
         shape_tangent_std=tangent_std.tolist(),
         shape_tangent_identified=[bool(v) for v in identified],
+        outline_error_pct=(None if post.outline_error is None
+                           else (100 * np.asarray(post.outline_error)).tolist()),
+        **_axes_fields(sc),
     )
+
+
+def _axes_fields(shape_cov: np.ndarray) -> dict[str, Any]:
+    """result.json's principal axes of each control point's covariance
+    (:func:`~tactile_nlp.posterior.robust_posterior.principal_axes`)."""
+    d, sd, ok = RP.principal_axes(shape_cov)
+    return {"shape_axes": d.tolist(), "shape_axes_std": sd.tolist(),
+            "shape_axes_identified": ok.tolist()}
 
 
 def of_estimate(result: Any, spec: Any, components: dict[str, float] | None = None
@@ -585,7 +608,7 @@ def of_estimate(result: Any, spec: Any, components: dict[str, float] | None = No
     as :func:`posterior`'s."""
     nlp = result.nlp
     post = posterior(nlp, result.solve.x, result.p, result.lbx, result.ubx, spec.noise,
-                     spec.method, components)
+                     spec.method, components, outline=spec.outline_error)
     if not result.solve.success:  # IPOPT stopped short, or its answer failed a check
         converged = result.solve.status in ("Solve_Succeeded", "Solved_To_Acceptable_Level")
         post.warnings.append(
