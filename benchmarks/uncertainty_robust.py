@@ -385,6 +385,13 @@ def report(a: argparse.Namespace, jobs: list, results: list, wall: float) -> lis
         lines += [f"Robust covariance time (first call in a worker included): median "
                   f"{np.median(t[:, 0]):.3f} s against a median solve of "
                   f"{np.median(t[:, 1]):.3f} s.", ""]
+    t = np.array([(r["outline"]["time_s"], r["solve_s"]) for r in results
+                  if "z" in r.get("outline", {}) and r["outline"]["outline_pct"] is not None])
+    if len(t):
+        lines += [f"Outline covariance time (hard motion, where it is estimated): median "
+                  f"{np.median(t[:, 0]):.3f} s against a median solve of "
+                  f"{np.median(t[:, 1]):.3f} s ({100 * np.median(t[:, 0] / t[:, 1]):.0f} % "
+                  "of the solve, median of the ratios).", ""]
     lines += ["Figures: " + ", ".join(f"`{os.path.relpath(f, ROOT)}`" for f in figs), ""]
     return lines
 

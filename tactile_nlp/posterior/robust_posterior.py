@@ -30,7 +30,8 @@ from tactile_nlp.posterior.covariance import Linearization, NullspaceCovariance,
 from tactile_nlp.posterior.robust_covariance import block_length, block_meat, knot_scores, row_knots
 
 __all__ = ["bin_correlation", "hac_meat", "identified_axes", "model_error_pct", "outline_bins",
-           "outline_error", "principal_axes", "repeated_variance", "white_excess"]
+           "outline_error", "principal_axes", "split_half_variance", "visit_parity",
+           "white_excess"]
 
 TEMPLATE_FRAC = 0.01  # process noise of the template: 1 % of each twist component
 MAX_MODEL_ERROR_PCT = 100.0  # the settings' bound of noise.motion_pct
@@ -187,25 +188,46 @@ def bin_correlation(used: np.ndarray, bins: int, length: float = OUTLINE_CORR_BI
     return np.exp(-0.5 * (d / length) ** 2)
 
 
-def repeated_variance(a: np.ndarray, noise: np.ndarray, corr: np.ndarray,
-                      level: float = OUTLINE_LEVEL) -> tuple[float, float, int]:
-    """The variance s2 of a repeated error a_true ~ N(0, s2 C) from its estimate
-    a ~ N(0, s2 C + N) (``noise`` N, ``corr`` C): the moment equation of the statistic
-    t = a^T N^-1 a, E t = k + s2 tr(N^-1 C), so s2 = (t - k) / tr(N^-1 C); zero unless
-    t exceeds the chi-square quantile of k degrees of freedom at ``level`` (noise alone
-    explains it). Returns (s2, t, k)."""
-    from scipy.stats import chi2
+def visit_parity(bins: np.ndarray) -> np.ndarray:
+    """(T,) the parity (0, 1) of the visit of its stretch each knot belongs to, -1 where it
+    has no stretch: a visit is a run of consecutive knots in one stretch, counted per
+    stretch in time order. Alternate visits of a stretch are a revolution or more apart."""
+    b = np.asarray(bins, dtype=int)
+    out = np.full(len(b), -1, dtype=int)
+    count: dict[int, int] = {}
+    prev = -2
+    for t, v in enumerate(b):
+        if v < 0:
+            prev = -2
+            continue
+        if v != prev:
+            count[v] = count.get(v, -1) + 1
+        out[t] = count[v] % 2
+        prev = v
+    return out
 
-    k = len(a)
-    if k == 0:
-        return 0.0, 0.0, 0
-    Ni = np.linalg.pinv(0.5 * (noise + noise.T))
-    t = float(a @ Ni @ a)
-    dof = int(np.linalg.matrix_rank(Ni))
-    den = float(np.trace(Ni @ corr))
-    if dof == 0 or den <= 0 or t <= chi2.ppf(level, dof):
-        return 0.0, t, dof
-    return (t - dof) / den, t, dof
+
+def split_half_variance(a_odd: np.ndarray, a_even: np.ndarray, cross: np.ndarray,
+                        weights: np.ndarray, level: float = OUTLINE_LEVEL
+                        ) -> tuple[float, float]:
+    """The variance s2 of an error the same at every visit of a stretch, from its estimates
+    on the odd and on the even visits of each stretch (k stretches): their noises are
+    independent (a revolution apart), so E[a_odd a_even] = s2 whatever the noise's level
+    (``cross``: the fit's own covariance of the two, subtracted). s2 the weighted mean of
+    the products, zero unless it exceeds its standard error times the one-sided normal
+    quantile at ``level`` (noise explains it). Returns (s2, its z)."""
+    from statistics import NormalDist  # scipy.stats costs seconds to import
+
+    p = np.asarray(a_odd) * np.asarray(a_even) - np.asarray(cross)
+    w = np.asarray(weights, dtype=float)
+    ok = np.isfinite(p) & np.isfinite(w) & (w > 0)
+    p, w = p[ok], w[ok]
+    if len(p) < 3:
+        return 0.0, 0.0
+    m = float(w @ p / w.sum())
+    se = float(np.sqrt(np.sum(w**2 * (p - m) ** 2)) / w.sum())
+    z = m / se if se > 0 else 0.0
+    return (m if z > NormalDist().inv_cdf(level) else 0.0), z
 
 
 def outline_error(lin: Linearization, tangent: Tangent, JZ: np.ndarray, K: np.ndarray,
@@ -217,59 +239,69 @@ def outline_error(lin: Linearization, tangent: Tangent, JZ: np.ndarray, K: np.nd
     :func:`outline_bins`), the same at every visit of that stretch (an engine's contact or
     a pressure distribution that slides the object the same way along the same edge),
     smooth between neighbouring stretches (:func:`bin_correlation`). As
-    :func:`systematic_error` with one column per stretch and component: S_bc along the
-    chain, the residuals' part M_bc, the poses' part the estimate keeps L_bc; a_bc fitted
-    to ``residual`` (the residuals less the systematic error's fit) in the rows of
-    ``groups`` (the contacts' distances D), its noise the fit's
-    block sandwich; the variance s_c^2 of each component from
-    :func:`repeated_variance` (zero where noise explains the fit). Returns (L, the
-    n x k factor of the covariance it adds; s_c, (3,), fractions of the twist; the sum
-    of squares it puts into the residuals, sum_c s_c^2 tr(M_c C M_c^T), which the random
-    walk of :func:`model_error_pct` must not count again)."""
+    :func:`systematic_error` with columns per stretch, visit parity
+    (:func:`visit_parity`) and component: S along the chain, the residuals' part M, the
+    poses' part the estimate keeps L; fitted to ``residual`` (the residuals less the
+    systematic error's fit) in the rows of ``groups`` (the contacts' distances: the
+    normals' residuals at the corners are the contact model's misfit, which repeats at
+    every visit as well), the fit's noise its block sandwich; the variance s_c^2 of each
+    component from the odd and the even visits' estimates, :func:`split_half_variance`
+    (what repeats is in both, the noise in one). Returns (L, the n x k factor of the
+    covariance it adds, the stretch's columns' L C^1/2 s_c; s_c, (3,), fractions of the
+    twist; the sum of squares it puts into the residuals, sum_c s_c^2 tr(M_c C M_c^T),
+    which the random walk of :func:`model_error_pct` must not count again)."""
     ch = tangent.chain
     P = lin.poses
     T = len(P)
+    none = np.zeros((lin.n, 0)), np.zeros(3), 0.0
     q = np.asarray(x, dtype=float)[P]
     twist = np.vstack([np.zeros((1, 3)), np.diff(q, axis=0)])
     rhs0 = np.linalg.inv(ch.Dinv) * twist[:, None, :]
     rhs0[~ch.pivot_mask] = 0.0
+    bins = np.asarray(bins, dtype=int)
     used = np.unique(bins[bins >= 0])
     if not len(used) or not any(g in lin.groups for g in groups):
-        return np.zeros((lin.n, 0)), np.zeros(3), 0.0
-    mask = (bins[:, None] == used[None, :]).astype(float)  # (T, k)
-    rhs = (rhs0[:, :, None, :] * mask[:, None, :, None]).reshape(T, 3, 3 * len(used))
-    S = np.zeros((lin.n, rhs.shape[2]))
-    S[P] = ch.solve(rhs)  # column 3 j + c: bin used[j], component c
-    JS = lin.J.dot(S)
+        return none
+    k = len(used)
+    par = visit_parity(bins)
+    mask = ((bins[:, None, None] == used[None, :, None])
+            & (par[:, None, None] == np.arange(2)[None, None, :])).astype(float)  # (T,k,2)
+    rhs = (rhs0[:, :, None, None, :] * mask[:, None, :, :, None]).reshape(T, 3, 6 * k)
+    S = np.zeros((lin.n, 6 * k))
+    S[P] = ch.solve(rhs)  # column (2 j + h) 3 + c: stretch used[j], parity h, component c
+    JS = lin.J.dot(S, support=lin.pose_mask())  # S is zero off the poses
     KVS = K @ (JZ.T @ JS)
-    # the contacts' distances only: the normals' residuals at the corners are the contact
-    # model's misfit (a rolling probe), which repeats at every visit as well
     keep = np.zeros(len(residual), dtype=bool)
     for g in groups:
         if g in lin.groups:
             keep[lin.groups[g]] = True
     M = JS[keep] - JZ[keep] @ KVS
-    residual = np.asarray(residual, dtype=float)[keep]
-    rk = rk[keep]
+    res = np.asarray(residual, dtype=float)[keep]
     MtM = M.T @ M
     inv = np.linalg.pinv(MtM, rcond=1e-10)
-    a = inv @ (M.T @ residual)
-    G = knot_scores(M, residual - M @ a, rk, T)
+    a = inv @ (M.T @ res)
+    G = knot_scores(M, res - M @ a, rk[keep], T)
     noise = inv @ block_meat(G, block_length(G)) @ inv
-    C = bin_correlation(used, n_bins)
+    both = mask.any(axis=0).all(axis=1)  # stretches visited at both parities
     sd, explained = np.zeros(3), 0.0
+    Mb = M.reshape(len(res), k, 2, 3).sum(axis=2)  # (rows, k, 3): a stretch's columns
+    C = bin_correlation(used, n_bins)
     for c in range(3):
-        k = np.arange(c, 3 * len(used), 3)
-        s2, _, _ = repeated_variance(a[k], noise[np.ix_(k, k)], C)
+        o = (np.arange(k) * 2) * 3 + c
+        e = o + 3
+        o, e = o[both], e[both]
+        nd = np.diag(noise)
+        w = 1.0 / np.sqrt(np.maximum(nd[o] * nd[e], 1e-300))
+        s2, _ = split_half_variance(a[o], a[e], noise[o, e], w)
         sd[c] = np.sqrt(s2)
-        explained += s2 * float(np.trace(MtM[np.ix_(k, k)] @ C))
+        explained += s2 * float(np.trace(Mb[:, :, c].T @ Mb[:, :, c] @ C))
     if not np.any(sd):
-        return np.zeros((lin.n, 0)), sd, 0.0
-    w, U = np.linalg.eigh(C)
-    root = U * np.sqrt(np.maximum(w, 0.0))  # C = root root^T
-    L0 = (S - tangent.Z @ KVS).reshape(lin.n, len(used), 3)
+        return none
+    wc, U = np.linalg.eigh(C)
+    root = U * np.sqrt(np.maximum(wc, 0.0))  # C = root root^T
+    L0 = (S - tangent.Z @ KVS).reshape(lin.n, k, 2, 3).sum(axis=2)
     L = np.einsum("nbc,bk,c->nkc", L0, root, sd).reshape(lin.n, -1)
-    return L[:, np.tile(sd > 0, len(used))], sd, explained
+    return L[:, np.tile(sd > 0, k)], sd, explained
 
 
 def model_error_pct(lin: Linearization, template: NullspaceCovariance, rk: np.ndarray,

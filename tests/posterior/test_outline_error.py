@@ -11,7 +11,8 @@ from tactile_nlp.posterior.robust_posterior import (
     bin_correlation,
     outline_bins,
     principal_axes,
-    repeated_variance,
+    split_half_variance,
+    visit_parity,
 )
 
 
@@ -34,42 +35,52 @@ def test_bin_correlation_is_smooth_and_circular():
     assert np.array_equal(bin_correlation(np.array([2, 3]), 36, length=0.0), np.eye(2))
 
 
-def _visits(rng: np.random.Generator, bins: int, visits: int, s: float, e: float,
-            corr: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """One log of the toy: a perturbation a_b ~ N(0, s^2 C) of each stretch, the same at
-    each of ``visits`` visits, every visit observed with white noise of sd ``e``; the
-    stretch's estimate is the mean of its visits, its noise covariance e^2 / visits I."""
-    a = np.linalg.cholesky(corr + 1e-12 * np.eye(bins)) @ rng.standard_normal(bins) * s
+def test_visit_parity_counts_the_visits_of_each_stretch():
+    # stretches 3, 3, 5, 5, 3, (none), 3, 5, 7: stretch 3 is visited at knots 0-1, 4 and 6
+    # (a knot without a stretch ends a visit), stretch 5 at 2-3 and 7, stretch 7 once
+    bins = np.array([3, 3, 5, 5, 3, -1, 3, 5, 7])
+    assert visit_parity(bins).tolist() == [0, 0, 0, 0, 1, -1, 0, 1, 0]
+
+
+def _halves(rng: np.random.Generator, bins: int, visits: int, s: float, e: float
+            ) -> tuple[np.ndarray, np.ndarray]:
+    """One log of the toy: a perturbation a_b ~ N(0, s^2) of each stretch, the same at each
+    of ``visits`` visits, every visit observed with white noise of sd ``e``; the estimates
+    of a_b from the odd and from the even visits (the mean of each half)."""
+    a = s * rng.standard_normal(bins)
     seen = a[:, None] + e * rng.standard_normal((bins, visits))
-    return seen.mean(axis=1), np.eye(bins) * e**2 / visits
+    return seen[:, 0::2].mean(axis=1), seen[:, 1::2].mean(axis=1)
 
 
-def test_repeated_variance_recovers_a_known_repeated_perturbation():
+def test_split_half_variance_recovers_a_known_repeated_perturbation():
     rng = np.random.default_rng(3)
-    bins, visits, e = 36, 4, 0.2
-    for corr in (np.eye(bins), bin_correlation(np.arange(bins), bins)):
-        for s in (0.15, 0.3):  # the noise of a stretch's mean: 0.1
-            est = [repeated_variance(*_visits(rng, bins, visits, s, e, corr), corr)[0]
-                   for _ in range(300)]
-            # noise alone gives a statistic of mean k: the excess over it is s^2 tr(N^-1 C)
-            assert abs(np.mean(est) / s**2 - 1) < 0.15, (s, np.mean(est))
-        # a perturbation well below the noise mostly fails the test: it is under-reported
-        weak = [repeated_variance(*_visits(rng, bins, visits, 0.03, e, corr), corr)[0]
-                for _ in range(300)]
-        assert np.mean(weak) < 0.03**2
+    bins, visits, e = 36, 4, 0.2  # each half's mean has noise 0.2 / sqrt(2) = 0.14
+    zero, w = np.zeros(bins), np.ones(bins)
+    for s in (0.15, 0.3):
+        est = [split_half_variance(*_halves(rng, bins, visits, s, e), zero, w)[0]
+               for _ in range(400)]
+        # the product of the halves has mean s^2: the noise is in one half only
+        assert abs(np.mean(est) / s**2 - 1) < 0.15, (s, np.mean(est))
+    # the noise level is not an input: the same s from noisier and more visits
+    noisy = [split_half_variance(*_halves(rng, bins, 16, 0.3, 0.6), zero, w)[0]
+             for _ in range(400)]
+    assert abs(np.mean(noisy) / 0.09 - 1) < 0.15, np.mean(noisy)
 
 
-def test_repeated_variance_finds_none_where_noise_explains_the_fit():
+def test_split_half_variance_finds_none_where_nothing_repeats():
     rng = np.random.default_rng(4)
-    bins, e = 36, 0.2
-    C = bin_correlation(np.arange(bins), bins)
-    s2 = [repeated_variance(*_visits(rng, bins, 4, 0.0, e, C), C)[0] for _ in range(500)]
-    assert np.mean(np.array(s2) > 0) < 0.03  # the chi-square test at 99 %
-    # with a different noise level per stretch (few visits of some), still none
-    N = np.diag(np.linspace(0.005, 0.05, bins))
-    a = np.sqrt(np.diag(N)) * rng.standard_normal((500, bins))
-    s2 = [repeated_variance(ai, N, C)[0] for ai in a]
-    assert np.mean(np.array(s2) > 0) < 0.03
+    bins, zero, w = 36, np.zeros(36), np.ones(36)
+    s2 = [split_half_variance(*_halves(rng, bins, 4, 0.0, 0.2), zero, w)[0]
+          for _ in range(500)]
+    assert np.mean(np.array(s2) > 0) < 0.03  # a one-sided test at 99 %
+    # a known covariance of the two halves (a joint fit's) is taken out: halves that share
+    # a noise of variance 0.01 and repeat nothing give no variance either
+    shared = 0.1 * rng.standard_normal((500, bins))
+    s2 = [split_half_variance(c + 0.05 * rng.standard_normal(bins),
+                              c + 0.05 * rng.standard_normal(bins), np.full(bins, 0.01), w)[0]
+          for c in shared]
+    assert np.mean(np.array(s2) > 0) < 0.05
+    assert split_half_variance(np.ones(2), np.ones(2), np.zeros(2), np.ones(2)) == (0.0, 0.0)
 
 
 def test_principal_axes_by_hand():
