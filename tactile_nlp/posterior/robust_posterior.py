@@ -3,7 +3,9 @@ robust``): the block sandwich of :mod:`tactile_nlp.posterior.robust_covariance` 
 first pose and the globals, and the hard motion model's own error, its size estimated from
 the residuals, in two parts: a systematic one (each twist component off by the same
 fraction over the log, :func:`systematic_error`) and a random walk (process noise of the
-twist, :func:`model_error_pct`).
+twist, :func:`model_error_pct`); optionally (``estimation.uncertainty.outline_error``, off
+by default: measured too wide where it fires, docs/uncertainty.md) a third, an error by
+position on the outline, the same at every visit of a stretch (:func:`outline_error`).
 
 Why both. With hard motion every pose is the motion model integrated from the first pose:
 the sandwich widens what the data decide (shape, c, first pose), but a model whose motion
