@@ -175,6 +175,9 @@ estimation:
     enabled: true           # compute it after the last stage (a few % of the solve time)
     method: robust          # robust: block sandwich + the motion model's error from the
                             # residuals (for a model that is wrong) | plain: white noise
+    outline_error: false    # robust, hard motion: add a motion error by position on the
+                            # outline, the same at every visit (docs/uncertainty.md: off,
+                            # too wide where it fires)
     noise:                  # sensor noise it assumes, standard deviations >= 0; null: from
                             # the residuals of the solution (variance components)
       contact_mm: null      # contact points, mm (null: from the D residuals)
