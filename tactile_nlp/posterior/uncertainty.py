@@ -405,6 +405,12 @@ def _nullspace(nlp: TactileNLP, lin: Linearization, tangent: Any, x: np.ndarray,
                      _stationarity(JZ, lin.r, cov.K, cov.tangent_cov()))
     post.phases = {"robust meat": t0 - t_robust, "motion noise": t1 - t0,
                    "chain noise": time.perf_counter() - t1}
+    if post_outline is not None and np.any(post_outline > 0):
+        warn.append("the contacts' residuals show a motion error that repeats at every visit "
+                    "of an outline stretch (x, y, theta: "
+                    + ", ".join(f"{100 * v:.1f}" for v in post_outline)
+                    + " % of the twist); its size from one log is uncertain: on the engine "
+                    "logs the bands it adds were too wide (docs/uncertainty.md)")
     post.warnings += list(dict.fromkeys(warn))
     post.estimator = "long-run" if long_run else "sandwich" if robust else "plain"
     post.block_knots, post.motion_source = block, motion_source

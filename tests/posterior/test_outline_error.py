@@ -123,3 +123,23 @@ def test_the_pipeline_records_the_outline_error_and_the_axes(square_yaml, short_
     assert np.all(sd[:, 1] >= np.array(u.shape_tangent_std) * (1 - 1e-9))
     off = load_problem(square_yaml, short_overrides + ["data.simulate.noise.contact_mm=1.0"])
     assert estimate(off, *load_data(off)[:2]).uncertainty.outline_error_pct is None
+
+
+def test_the_outline_error_fires_on_an_engine_log_whose_error_repeats(problems_dir):
+    """The clean engine square (problems/physics_square.yaml: its x and y errors repeat at
+    every visit, results/uncertainty_revisits.md): the split-half test finds the error by
+    outline stretch, widens the bands and says so; off, nothing changes."""
+    from tactile_nlp.config.problem import load_problem
+    from tactile_nlp.estimate.pipeline import estimate, load_data
+    from tactile_nlp.posterior import uncertainty as U
+
+    pr = load_problem(problems_dir / "physics_square.yaml",
+                      ["estimation.uncertainty.outline_error=true"])
+    res = estimate(pr, *load_data(pr)[:2])
+    assert max(res.uncertainty.outline_error_pct) > 0
+    assert any("repeats at every visit" in w for w in res.warnings)
+    off = U.posterior(res.nlp, res.solve.x, res.p, res.lbx, res.ubx, None, "robust")
+    assert off.outline_error is None
+    wide = np.diagonal(res.posterior.pose_cov(), axis1=1, axis2=2)
+    narrow = np.diagonal(off.pose_cov(), axis1=1, axis2=2)
+    assert np.median(wide[1:, :2] / narrow[1:, :2]) > 2
