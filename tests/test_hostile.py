@@ -353,7 +353,7 @@ def test_mode_p_without_truth_needs_the_outline(tmp_path, capsys):
     assert "estimation.mode: P holds the object's outline fixed: give it as object.polygon" in err
     problem_file.write_text("data: {log: contacts.csv}\nestimation: {mode: S, subsample: 10}\n")
     assert main(["solve", str(problem_file), "--out", str(tmp_path / "out")]) == 2
-    assert "mode: S fixes the true poses, but the log has no ground truth" in (
+    assert "mode: S fixes the true poses and evaluates the outline against the true one" in (
         capsys.readouterr().err)
 
 

@@ -62,7 +62,7 @@ def cmd_solve(args: argparse.Namespace) -> int:
     from tactile_nlp.config.problem import load_problem
     from tactile_nlp.estimate.data_checks import check_simulated_knots
     from tactile_nlp.estimate.diagnostics import knot_intervals_text
-    from tactile_nlp.estimate.pipeline import estimate, load_data, summary
+    from tactile_nlp.estimate.pipeline import estimate, load_data, no_truth_note, summary
     from tactile_nlp.output.report import write_estimate
 
     t0 = time.perf_counter()
@@ -78,6 +78,9 @@ def cmd_solve(args: argparse.Namespace) -> int:
         factory = compiled_solver_factory(args.compiled)
     say(f"{problem.name}: loading data ({describe_input(problem)}) ...")
     log, truth, _ = load_data(problem)
+    note = no_truth_note(problem, log)
+    if note:
+        say(note)
     est = problem.estimation
     say(f"{problem.name}: {len(log)} samples (loaded in {time.perf_counter() - t0:.1f} s); "
          f"solving mode {est.mode}, motion {est.motion}, prediction {est.prediction}, "

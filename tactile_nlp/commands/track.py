@@ -41,7 +41,7 @@ def knots_in(log: Any, subsample: int) -> int:
 
 def cmd_track(args: argparse.Namespace) -> int:
     from tactile_nlp.config.problem import load_problem
-    from tactile_nlp.estimate.pipeline import load_data
+    from tactile_nlp.estimate.pipeline import load_data, no_truth_note
     from tactile_nlp.online.replay import replay
     from tactile_nlp.online.tracker import Tracker, TrackerError
 
@@ -56,6 +56,9 @@ def cmd_track(args: argparse.Namespace) -> int:
     if args.follow:
         return _follow(args, problem, Tracker(problem, compiled=compiled), t_start)
     log, truth, _ = load_data(problem)
+    note = no_truth_note(problem, log)
+    if note:
+        _log(note)
     online, est = problem.online, problem.estimation
     n_knots = knots_in(log, est.subsample)
     if online.window_knots > n_knots:
@@ -133,7 +136,8 @@ def _follow(args: argparse.Namespace, problem: Any, tracker: Any, t_start: float
     if err is not None:
         raise TrackerError(f"{'stdin' if path is None else path}: {err}")
     truth = None
-    if parser.true_poses and len(parser.true_poses) == tracker.stream.rows_given:
+    if (parser.true_poses and len(parser.true_poses) == tracker.stream.rows_given
+            and problem.object_given):  # the default square is not the logged outline
         truth = Truth(problem.object.vertices(), np.array(parser.true_poses))
     source = f"follow {'stdin' if path is None else path}"
     return _finish(args, problem, tracker, rep, truth, history, t_start, source)

@@ -51,6 +51,7 @@ from tactile_nlp.estimate.pipeline import (
     estimator_rows,
     structure_for,
     time_line_of,
+    truth_of_log,
     with_free_space,
 )
 from tactile_nlp.estimate.stages import with_estimation
@@ -142,8 +143,7 @@ def read_logs(problem: Problem) -> list[PushLog]:
     for i, path in enumerate(problem.checked_log_paths()):
         sub = log_problem(problem, i, path)
         raw = load_csv(path)
-        truth = None if raw.true_pose is None else Truth(problem.object.vertices(),
-                                                         raw.true_pose)
+        truth = truth_of_log(problem, raw.true_pose)  # None without a given outline
         first = None
         if problem.data.first_poses == "recorded":
             if raw.true_pose is None:

@@ -134,10 +134,27 @@ def load_data(problem: Problem) -> tuple[ContactLog, Truth | None, SimulationInf
         return log, Truth(problem.object.vertices(), log.true_pose), info
     path = problem.log_path()
     log = load_csv(path)  # all rows: the time line reads the rows without contact too
-    truth = None
-    if log.true_pose is not None:
-        truth = Truth(problem.object.vertices(), log.true_pose)
-    return log, truth, None
+    return log, truth_of_log(problem, log.true_pose), None
+
+
+def truth_of_log(problem: Problem, true_pose: np.ndarray | None) -> Truth | None:
+    """The ground truth of a read log: its true poses with the outline the problem gives.
+    None without true poses, and None when the problem gives no ``object`` (the default
+    square is not the logged object's outline: an evaluation against it would be wrong;
+    :func:`no_truth_note` says so)."""
+    if true_pose is None or not problem.object_given:
+        return None
+    return Truth(problem.object.vertices(), true_pose)
+
+
+def no_truth_note(problem: Problem, log: ContactLog) -> str | None:
+    """A note when the log has true poses but the problem gives no outline to evaluate the
+    estimate against (no G, no errors against the truth); None otherwise."""
+    if log.true_pose is None or problem.object_given or problem.data.simulate is not None:
+        return None
+    return ("note: the log has true poses (true_x, true_y, true_theta) but the problem file "
+            "gives no object outline, so the estimate is not evaluated (no G): give the "
+            "true outline as object.polygon (or object.ellipse) to evaluate it")
 
 
 def structure_for(problem: Problem, n_points: int, data: TactileData,
@@ -254,7 +271,8 @@ def make_guess(
     if truth is None:
         raise PipelineError(
             f"{problem.source}: estimation.initial_guess.kind: {ig.kind!r} needs the ground "
-            "truth, which this log does not have"
+            "truth: the log's true_x, true_y, true_theta and the object's outline "
+            "(object.polygon or object.ellipse)"
         )
     shape = resample_polygon(truth.vertices, n_points)
     poses = truth.poses[data.knots]
@@ -301,8 +319,10 @@ def known_shape(problem: Problem, truth: Truth | None) -> np.ndarray | None:
     (the poses fixed) needs the log's true poses."""
     est = problem.estimation
     if est.mode == "S" and truth is None:
-        raise PipelineError(f"{problem.source}: estimation.mode: S fixes the true poses, but "
-                            "the log has no ground truth (true_x, true_y, true_theta)")
+        raise PipelineError(f"{problem.source}: estimation.mode: S fixes the true poses and "
+                            "evaluates the outline against the true one: it needs the log's "
+                            "true_x, true_y, true_theta and the object's outline "
+                            "(object.polygon or object.ellipse)")
     if est.mode != "P":
         return None
     if truth is None and not problem.object_given:
