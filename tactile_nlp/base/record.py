@@ -246,6 +246,8 @@ class Result:
     knots: list[int] = doc("row index in the log of each knot")
     warnings: list[str] = doc("what the user must know about this result")
     settings: dict[str, Any] = doc("the problem's full settings (every default filled in)")
+    failure: str | None = doc("why the job is no success (exit 3): the reasons found, in "
+                              "order (each also a warning); left out on success", None)
     sweep: dict[str, Any] | None = doc("the sweep case this result belongs to (sweeps only)",
                                        None)
     physics: Physics | None = doc("the physics used: values, which were estimated", None)

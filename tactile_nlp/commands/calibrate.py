@@ -9,7 +9,7 @@ from pathlib import Path
 from typing import Any
 
 from tactile_nlp.base.fileio import output_path
-from tactile_nlp.commands.common import EXIT_BAD_INPUT
+from tactile_nlp.commands.common import EXIT_BAD_INPUT, say_failure
 from tactile_nlp.commands.common import log as say
 
 CV_MAX_LOGS = 12  # more logs: no leave-one-out unless asked (its cost grows as logs^2)
@@ -43,7 +43,10 @@ def cmd_calibrate(args: argparse.Namespace) -> int:
     save_profile(prof, tmp, header)
     tmp.replace(args.out)
     print(args.out)
-    return 0 if full.success else 3
+    if not full.success:
+        say_failure(f"the joint solve: IPOPT {full.status}")
+        return 3
+    return 0
 
 
 def register(subparsers: Any) -> None:

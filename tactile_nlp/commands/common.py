@@ -17,7 +17,10 @@ EXIT_CODES_HELP = """exit codes:
   0    done (a solve: converged, and the estimate is plausible)
   1    unexpected error (a bug: please report it with the command)
   2    bad input or command line: the message names the file, key or row
-  3    the solver did not converge, or its estimate is implausible or unpinned
+  3    no success, the reason on stderr's last line and in result.json's failure:
+       the solver did not converge; its estimate is implausible; the log does not
+       decide the outline (the spacing check) or the estimate (two starts disagree);
+       no pose is pinned down; a tracker update failed or its start-up never ended
        (the results of its last iterate are still written, with a warning)
   130  interrupted (SIGINT, Ctrl-C); nothing in --out is replaced
   143  terminated (SIGTERM); nothing in --out is replaced"""
@@ -60,6 +63,12 @@ def add_out_arg(p: argparse.ArgumentParser, required: bool = True,
     p.add_argument("--out", type=output_path, required=required, default=default,
                    help="output folder (its files are replaced only when a run completes)"
                    + (f" (default {default})" if default else ""))
+
+
+def say_failure(reason: str | None) -> None:
+    """The last stderr line of an exit 3: why the job is no success (result.json's
+    ``failure``)."""
+    log(f"exit 3: {reason or 'no success'}")
 
 
 def log(msg: str) -> None:

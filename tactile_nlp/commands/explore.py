@@ -16,6 +16,7 @@ from tactile_nlp.commands.common import (
     EXIT_OK,
     add_out_arg,
     add_problem_args,
+    say_failure,
 )
 from tactile_nlp.commands.common import log as say
 
@@ -126,10 +127,15 @@ def cmd_explore(args: argparse.Namespace) -> int:
         + ("" if g is None else f", G = {g:.4f} mm"))
     for w in out.warnings:
         say(f"WARNING: {w}")
+    for w in result.warnings:  # the batch solve's, after the decisions'
+        say(f"WARNING: batch solve: {w}")
     for name in ("result.json", "poses.csv", *EXPLORE_FILES):
         if (args.out / name).exists():
             print(args.out / name)
-    return EXIT_OK if result.solve.success else EXIT_NOT_CONVERGED
+    if not result.solve.success:
+        say_failure(f"batch solve: {result.failure}")
+        return EXIT_NOT_CONVERGED
+    return EXIT_OK
 
 
 def register(subparsers: Any) -> None:

@@ -14,6 +14,7 @@ from tactile_nlp.commands.common import (
     EXIT_OK,
     add_out_arg,
     add_problem_args,
+    say_failure,
 )
 from tactile_nlp.commands.common import log as say
 
@@ -108,7 +109,10 @@ def cmd_solve(args: argparse.Namespace) -> int:
         say(f"WARNING: {w}")
     if getattr(args, "calibration_check", False):
         _calibration_check(problem, log, args.out)
-    return EXIT_OK if s.success else EXIT_NOT_CONVERGED
+    if not s.success:
+        say_failure(result.failure)
+        return EXIT_NOT_CONVERGED
+    return EXIT_OK
 
 
 def _solve_many(problem: Any, args: argparse.Namespace, t0: float) -> int:
@@ -140,7 +144,10 @@ def _solve_many(problem: Any, args: argparse.Namespace, t0: float) -> int:
         print(f)
     for w in result.warnings:
         say(f"WARNING: {w}")
-    return EXIT_OK if result.success else EXIT_NOT_CONVERGED
+    if not result.success:
+        say_failure(info.get("failure"))
+        return EXIT_NOT_CONVERGED
+    return EXIT_OK
 
 
 def _calibration_check(problem: Any, log: Any, out: Path) -> None:

@@ -29,7 +29,7 @@ from typing import Any
 import numpy as np
 
 from tactile_nlp.base.fileio import check_output_dir, write_text_atomic
-from tactile_nlp.commands.common import add_out_arg, add_problem_args
+from tactile_nlp.commands.common import add_out_arg, add_problem_args, say_failure
 from tactile_nlp.commands.common import log as _log
 
 
@@ -159,7 +159,7 @@ def _finish(args: argparse.Namespace, problem: Any, tracker: Any, rep: Any, trut
             h["true_pose"] = truth.poses[rows[u.state.knot]]
             h["G_mm"] = G_metric(u.state.shape, tracker.knot_poses()[:k], truth.vertices,
                                  truth.poses[rows[:k]])
-    warnings = []
+    warnings = []  # the first two, where they apply, are why the run is no success
     if tracker.phase != TRACKING:
         warnings.append(f"the start-up never ended: the log covers less than "
                         f"online.start_revolutions = {problem.online.start_revolutions} "
@@ -171,8 +171,11 @@ def _finish(args: argparse.Namespace, problem: Any, tracker: Any, rep: Any, trut
                         f"status {failed[0].state.status})")
     metrics = {} if truth is None else final_metrics(tracker, truth.vertices,
                                                      truth.poses[tracker.knot_rows()])
+    reasons = list(warnings)
     result = track_record(problem, tracker, rep, metrics, warnings,
                           time.perf_counter() - t_start, source)
+    if not result.success:
+        result.failure = "; ".join(reasons) or "no success"
     files = write_outputs(args.out, rep, history, tracker, result, truth,
                           plots=not args.no_plots)
     o = result.online
@@ -188,7 +191,10 @@ def _finish(args: argparse.Namespace, problem: Any, tracker: Any, rep: Any, trut
         print(p)
     for w in warnings:
         _log(f"WARNING: {w}")
-    return 0 if result.success else 3
+    if not result.success:
+        say_failure(result.failure)
+        return 3
+    return 0
 
 
 def write_outputs(out: Path, rep: Any, history: list[dict[str, Any]], tracker: Any,

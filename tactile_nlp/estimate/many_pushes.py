@@ -119,6 +119,20 @@ class ManyPushes:
     outline: dict[str, Any] | None = None  # the outline near the contacts vs the truth
     warnings: list[str] = field(default_factory=list)
     contact_rms: list[float] = field(default_factory=list)  # per log: contacts to outline, mm
+    failures: list[str] = field(default_factory=list)  # why no success (each also a warning)
+
+    def fail(self, reason: str) -> None:
+        """No success for ``reason`` (a warning, and the failure result.json reports)."""
+        self.success = False
+        self.failures.append(reason)
+        self.warnings.append(reason)
+
+    @property
+    def failure(self) -> str | None:
+        """Why the joint solve is no success; None on success."""
+        if self.success:
+            return None
+        return "; ".join(self.failures) or f"IPOPT: {self.status}"
 
 
 def shape_terms_off(problem: Problem) -> Problem:
@@ -329,8 +343,7 @@ def solve_many(problem: Problem, progress: Any = None) -> ManyPushes:
     check_logs(result)
     placed = [i for i, item in enumerate(logs) if item.first_pose is None and i > 0]
     if placed and all(is_partial(item.data.normal) for item in logs):
-        result.success = False  # exit 3: the data do not decide where the logs sit
-        result.warnings.append(
+        result.fail(  # exit 3: the data do not decide where the logs sit
             "no recorded first poses (data.first_poses: unknown) and every log alone sees "
             "only part of the outline: where each log touched the object is decided by the "
             "outline alone, and a wrong outline fits the contacts as well (three simulated "
@@ -361,8 +374,8 @@ def check_logs(result: ManyPushes) -> None:
     from tactile_nlp.estimate import plausibility
 
     if not result.success:
-        result.warnings.append(f"IPOPT did not converge: status {result.status} after "
-                               f"{result.iterations} iterations; the result is its last iterate")
+        result.fail(f"IPOPT did not converge: status {result.status} after "
+                    f"{result.iterations} iterations; the result is its last iterate")
     for i, item in enumerate(result.logs):
         elog = estimator_log(item.problem, item.log)
         result.contact_rms.append(contact_rms(result.shape, result.poses[i], item.data))
@@ -373,9 +386,8 @@ def check_logs(result: ManyPushes) -> None:
                                 log_rows=(elog.probe, elog.contact, elog.normal,
                                           elog.in_contact))
         if not pl.ok:
-            result.success = False
-            result.warnings.append(f"data.logs[{i}] ({result.problem.data.logs[i]}): "
-                                   "implausible estimate: " + "; ".join(pl.problems))
+            result.fail(f"data.logs[{i}] ({result.problem.data.logs[i]}): implausible "
+                        "estimate: " + "; ".join(pl.problems))
 
 
 def to_true_frame(result: ManyPushes, points: np.ndarray,
@@ -442,4 +454,5 @@ def result_dict(result: ManyPushes, total_s: float) -> dict[str, Any]:
         "guess_shape": result.guess_shape.tolist(),
         "outline_near_contacts": result.outline, "logs": logs,
         "time": {"build_s": result.build_s, "solve_s": result.solve_s, "total_s": total_s},
-        "warnings": result.warnings, "settings": result.problem.to_dict()})
+        "warnings": result.warnings, "settings": result.problem.to_dict(),
+        **({} if result.success else {"failure": result.failure})})

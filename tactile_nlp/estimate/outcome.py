@@ -62,6 +62,23 @@ class Estimate:
     # the posterior covariance of the last stage (estimation.uncertainty) and its record
     posterior: Any = None  # tactile_nlp.posterior.uncertainty.Posterior
     uncertainty: record.Uncertainty | None = None
+    # why the job is no success (exit 3), in the order found; each is also a warning
+    failures: list[str] = field(default_factory=list)
+
+    def fail(self, reason: str) -> None:
+        """Make this estimate no success for ``reason`` (said as a warning and kept as the
+        failure the command line and result.json report)."""
+        self.solve.success = False
+        self.failures.append(reason)
+        self.warnings.append(reason)
+
+    @property
+    def failure(self) -> str | None:
+        """Why the job is no success: the reasons found, or IPOPT's status when no check
+        named one; None on success."""
+        if self.solve.success:
+            return None
+        return "; ".join(self.failures) or f"IPOPT: {self.solve.status}"
 
     @property
     def total_build_s(self) -> float:

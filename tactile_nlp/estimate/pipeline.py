@@ -426,11 +426,9 @@ def estimate(
     if problem.estimation.uncertainty.enabled:
         attach_uncertainty(result, problem)
     if sum(b - a + 1 for a, b, _ in result.unpinned) >= len(result.knots):
-        result.solve.success = False  # exit 3: no pose of this result is an estimate
-        result.warnings.append("no pose is pinned down by the data: the result is not an "
-                               "estimate of the trajectory (give the first pose, "
-                               "estimation.initial_guess.pose with hold_pose, or push "
-                               "more than one face)")
+        result.fail("no pose is pinned down by the data: the result is not an estimate of "
+                    "the trajectory (give the first pose, estimation.initial_guess.pose with "
+                    "hold_pose, or push more than one face)")  # exit 3
     return result
 
 
@@ -642,7 +640,7 @@ def _assess(problem: Problem, prep: _Prepared, truth: Truth | None, out: SolveOu
         if degrees:
             result.warnings.append(degrees)
     if not out.success:
-        result.warnings.append(
+        result.fail(
             f"IPOPT did not converge: status {out.status} after {out.iterations} iterations; "
             "the result is its last iterate"
         )
@@ -688,7 +686,6 @@ def _check_plausibility(result: Estimate, mode: str, log: ContactLog,
             "is unobserved: its shape there comes from the priors (even spacing S, the size "
             "prior R, the probe's free space F), not from contacts")
     if not pl.ok:
-        s.success = False
         hint = ""
         r = None if probe_radius is None else (
             probe_radius + float(result.physics.get("probe_offset") or 0.0))
@@ -696,8 +693,8 @@ def _check_plausibility(result: Estimate, mode: str, log: ContactLog,
         if offset is not None and abs(offset) > data_checks.radius_doubt_mm(probe_radius):
             hint = (f" (check probe.radius first: the contacts sit {r + offset:.3g} mm from the "
                     f"probe centre along the normal, the model's radius is {r:.3g} mm)")
-        result.warnings.append(f"implausible estimate (IPOPT: {s.status}): "
-                               + "; ".join(pl.problems) + hint)
+        result.fail(f"implausible estimate (IPOPT: {s.status}): " + "; ".join(pl.problems)
+                    + hint)
 
 
 def result_record(problem: Problem, result: Estimate, total_s: float) -> record.Result:
@@ -746,6 +743,7 @@ def result_record(problem: Problem, result: Estimate, total_s: float) -> record.
         knots=result.knots.tolist(),
         warnings=list(result.warnings),
         settings=problem.to_dict(),
+        failure=result.failure,
         physics=physics_record(result),
         time_line=time_line_record(result),
         plausibility=None if result.plausibility is None else {

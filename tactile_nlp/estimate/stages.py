@@ -188,6 +188,7 @@ class Coarse(Stage):
                 pl.drop("constraints")
                 first.warnings = [w for w in first.warnings
                                   if not w.startswith("implausible estimate")]
+            first.failures = [w for w in first.failures if w in first.warnings]
         return first
 
 
@@ -677,8 +678,7 @@ class SpacingCheck(Stage):
             if adopted is not None:
                 return adopted
         if moved > limit:
-            prev.solve.success = False
-            prev.warnings.append(respacing.undecided_warning(moved, limit, w.S))
+            prev.fail(respacing.undecided_warning(moved, limit, w.S))
         return prev
 
     @staticmethod
@@ -821,8 +821,7 @@ def run(stages: list[Stage], ctx: StageContext, requested: Problem,
         current = nxt
     assert current is not None
     if ctx.undecided is not None:  # whatever a later stage made of it
-        current.solve.success = False
-        current.warnings.append(ctx.undecided)
+        current.fail(ctx.undecided)
     return current
 
 
@@ -839,10 +838,9 @@ def _fall_back(kept: Estimate, failed: Estimate, name: str) -> None:
     """A later stage's implausible estimate gives way to the one before it: recorded, and
     the job is no success (it did not do what was asked)."""
     kept.stages = kept.stages + failed.stages + [failed.stage_record(f"{name} (implausible)")]
-    kept.solve.success = False
     problems = "; ".join(failed.plausibility.problems) if failed.plausibility else ""
-    kept.warnings.append(f"stage '{name}' gave an implausible estimate ({problems}); the "
-                         "result is the estimate before it")
+    kept.fail(f"stage '{name}' gave an implausible estimate ({problems}); the result is the "
+              "estimate before it")
 
 
 def _supersede(first: Estimate, second: Estimate, label: str) -> None:

@@ -130,7 +130,21 @@ def test_non_convergence_is_reported_and_results_kept(square_yaml, tmp_path, cap
     assert code == EXIT_NOT_CONVERGED
     r = json.loads((out / "result.json").read_text())
     assert not r["success"] and r["status"] == "Maximum_Iterations_Exceeded"
-    assert r["warnings"] and "did not converge" in capsys.readouterr().err
+    err = capsys.readouterr().err
+    assert r["warnings"] and "did not converge" in err
+    # the reason is the last line on stderr and result.json's one failure field
+    last = err.strip().splitlines()[-1]
+    assert last.startswith("exit 3: ") and "did not converge" in last, last
+    assert "did not converge" in r["failure"]
+
+
+def test_a_success_has_no_failure_field(square_yaml, tmp_path, capsys):
+    out = tmp_path / "ok"
+    code = main(["solve", str(square_yaml), "--out", str(out), *SMALL, "--no-plots"])
+    r = json.loads((out / "result.json").read_text())
+    assert (code == EXIT_OK) == r["success"]
+    assert ("failure" in r) == (not r["success"])
+    assert ("exit 3:" in capsys.readouterr().err) == (not r["success"])
 
 
 def test_malformed_yaml_exits_with_file_and_key(square_yaml, tmp_path, capsys):
