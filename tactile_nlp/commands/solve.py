@@ -71,6 +71,13 @@ def cmd_solve(args: argparse.Namespace) -> int:
     if problem.data.logs is not None:
         return _solve_many(problem, args, t0)
     check_simulated_knots(problem)  # before the simulation
+    if getattr(args, "calibration_check", False):  # refused before a solve, not after it
+        from tactile_nlp.estimate.calibration_check import not_applicable
+
+        why = not_applicable(problem)
+        if why is not None:
+            say(f"{problem.source}: --calibration-check: {why}")
+            return EXIT_BAD_INPUT
     check_output_dir(args.out)
     factory = None
     if args.compiled is not None:  # a broken export is found before the data are read
@@ -164,9 +171,8 @@ def _calibration_check(problem: Any, log: Any, out: Path) -> None:
         return
     path = Path(out) / "calibration_check.json"
     write_json_atomic(path, c.as_dict(), indent=2)
-    verdict = "the bands hold" if c.holds else "the bands are too narrow for this log"
     say(f"calibration check ({c.method}): k95 = {c.k95:.2f} over {len(c.z)} points: "
-        f"{verdict}")
+        f"{c.verdict}")
     print(path)
 
 

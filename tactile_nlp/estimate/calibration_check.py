@@ -9,8 +9,11 @@ along the outline normal, in units of the two parts' standard deviations togethe
 (z = d / sqrt(var_1 + var_2): their data overlap by a fifth of the log, so the z-scores
 are somewhat too small, and a check that fails is all the more a failure). The k95 of
 these z-scores is the factor the bands would need for 95 % of the points inside 2 sigma;
-``holds`` where it is at most :data:`K95_LIMIT`. Mode PS only (mode P: no shape to
-compare). Units: mm.
+``holds`` where it is at most :data:`K95_LIMIT`. ``conservative`` where it is below what
+bands of the right width give on this many points in all but 1 % of logs
+(:func:`conservative_limit`, from the check's own sampling spread): the bands are then too
+wide. Mode PS with the posterior on only (mode P: no shape to compare; :func:`not_applicable`
+says so before a solve). Units: mm.
 """
 
 from __future__ import annotations
@@ -22,9 +25,14 @@ import numpy as np
 
 from tactile_nlp.model.geometry import closest_boundary_point
 
-__all__ = ["CalibrationCheck", "calibration_check"]
+__all__ = ["CalibrationCheck", "calibration_check", "conservative_limit", "not_applicable",
+           "of_scores"]
 
 K95_LIMIT = 1.5  # bands too narrow by more than this factor: the check fails
+CONSERVATIVE_PROBABILITY = 0.01  # right bands read as too wide in this fraction of logs
+# the two parts share a third of their rows: their outlines' errors correlate by about
+# 1/3, so with right bands d has var (1 - 1/3)(var_1 + var_2), and z is that much smaller
+OVERLAP_SCALE = float(np.sqrt(2.0 / 3.0))
 
 
 @dataclass
@@ -33,15 +41,59 @@ class CalibrationCheck:
 
     k95: float  # the factor the stds would need (95.4 % within 2 sigma)
     holds: bool  # k95 <= K95_LIMIT
+    conservative: bool = False  # k95 < conservative_limit(len(z)): the bands are too wide
     z: list[float] = field(default_factory=list)  # |d| / sd of each compared point
     parts: list[tuple[int, int]] = field(default_factory=list)  # row ranges solved
     shared_row: int = 0  # the log row both parts compare at
     method: str = ""  # the covariance method checked (estimation.uncertainty.method)
 
     def as_dict(self) -> dict[str, Any]:
-        return {"k95": self.k95, "holds": self.holds, "z": self.z,
-                "parts": [list(p) for p in self.parts], "shared_row": self.shared_row,
-                "method": self.method, "k95_limit": K95_LIMIT}
+        return {"k95": self.k95, "holds": self.holds, "conservative": self.conservative,
+                "z": self.z, "parts": [list(p) for p in self.parts],
+                "shared_row": self.shared_row, "method": self.method, "k95_limit": K95_LIMIT,
+                "k95_conservative_below": conservative_limit(len(self.z))}
+
+    @property
+    def verdict(self) -> str:
+        """The check's finding in words."""
+        if not self.holds:
+            return "the bands are too narrow for this log"
+        if self.conservative:
+            return (f"the bands look conservative (too wide: right bands give k95 above "
+                    f"{conservative_limit(len(self.z)):.2f} on {len(self.z)} points in 99 % "
+                    "of logs)")
+        return "the bands hold"
+
+
+def conservative_limit(n_points: int) -> float:
+    """The k95 below which the bands are too wide: the 1 % quantile of the k95 that bands of
+    the right width give on ``n_points`` z-scores (each pair of outlines is compared both
+    ways, so half as many independent points; the parts' overlap shrinks z by
+    :data:`OVERLAP_SCALE`). From 20,000 simulated checks, a fixed seed (the same limit on
+    every run)."""
+    m = max(int(n_points) // 2, 1)
+    z = np.abs(np.random.default_rng(0).standard_normal((20000, m))) * OVERLAP_SCALE
+    k95 = np.quantile(z, 0.9545, axis=1) / 2
+    return float(np.quantile(k95, CONSERVATIVE_PROBABILITY))
+
+
+def of_scores(z: list[float], **kw: Any) -> CalibrationCheck:
+    """The check's verdict on its z-scores (|d| / sd of each compared point)."""
+    k95 = float(np.quantile(z, 0.9545) / 2)
+    return CalibrationCheck(k95, k95 <= K95_LIMIT, k95 < conservative_limit(len(z)),
+                            list(z), **kw)
+
+
+def not_applicable(problem: Any) -> str | None:
+    """Why the check does not apply to ``problem`` (None: it does), known before a solve."""
+    est = problem.estimation
+    if est.mode != "PS":
+        return (f"the calibration check compares two parts' estimated outlines: mode PS "
+                f"only (estimation.mode is {est.mode})")
+    if not est.uncertainty.enabled:
+        return ("the calibration check compares the bands: estimation.uncertainty.enabled "
+                "is off")
+    return None
 
 
 def _world(res: Any, row: int) -> tuple[np.ndarray, np.ndarray]:
@@ -68,8 +120,9 @@ def calibration_check(problem: Any, log: Any) -> CalibrationCheck:
     without a posterior)."""
     from tactile_nlp.estimate.pipeline import estimate
 
-    if problem.estimation.mode != "PS":
-        raise ValueError("the calibration check compares outlines: mode PS only")
+    why = not_applicable(problem)
+    if why is not None:
+        raise ValueError(why)
     n, step = len(log), problem.estimation.subsample
     b, shared, e = _cuts(n, step)
     parts = [(0, e), (b, n)]
@@ -88,6 +141,5 @@ def calibration_check(problem: Any, log: Any) -> CalibrationCheck:
             k = int(np.argmin(np.linalg.norm(other - q, axis=1)))
             var = float(nrm @ C @ nrm + nrm @ ocov[k] @ nrm)
             z.append(abs(float(np.dot(p - q, nrm))) / np.sqrt(max(var, 1e-300)))
-    k95 = float(np.quantile(z, 0.9545) / 2)
-    return CalibrationCheck(k95, k95 <= K95_LIMIT, z, parts, shared,
-                            problem.estimation.uncertainty.method)
+    return of_scores(z, parts=parts, shared_row=shared,
+                     method=problem.estimation.uncertainty.method)

@@ -286,3 +286,13 @@ def test_a_log_whose_tail_slides_along_one_edge_is_flagged(square_yaml, tmp_path
     assert last == r["n_timesteps"] - 1 and first >= r["n_timesteps"] - 4
     assert any("do not pin down the pose of knots" in w for w in r["warnings"])
     assert "are cut by a gap" in capsys.readouterr().err
+
+
+def test_calibration_check_in_mode_p_is_refused_before_the_solve(square_yaml, tmp_path, capsys):
+    out = tmp_path / "cc"
+    code = main(["solve", str(square_yaml), "--out", str(out), *SMALL, "--no-plots",
+                 "--calibration-check", "--set", "estimation.mode=P"])
+    err = capsys.readouterr().err
+    assert code == EXIT_BAD_INPUT
+    assert "--calibration-check" in err and "mode PS only" in err
+    assert "solving mode" not in err and not (out / "result.json").exists()

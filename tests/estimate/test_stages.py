@@ -14,6 +14,7 @@ from tactile_nlp.cli import main
 from tactile_nlp.config.problem import load_problem
 from tactile_nlp.data.contact_log import save_csv
 from tactile_nlp.estimate import stages
+from tactile_nlp.estimate.outcome import Estimate
 from tactile_nlp.estimate.pipeline import load_data
 from tactile_nlp.estimate.plausibility import Plausibility
 
@@ -33,6 +34,8 @@ class FakeEstimate:
     guess_s: float = 0.0
     solve: object = None
     plausibility: Plausibility | None = None
+    failures: list = field(default_factory=list)
+    fail = Estimate.fail  # no success, for a reason said as a warning
 
     def __post_init__(self) -> None:
         self.plausibility = Plausibility(problems=[] if self.ok else [f"{self.name} blew up"],

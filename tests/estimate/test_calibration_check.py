@@ -1,0 +1,57 @@
+"""The calibration check's verdict on its z-scores: too narrow, right, or too wide
+(conservative), the last from the check's own sampling spread; and where it applies."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import numpy as np
+
+from tactile_nlp.config.problem import load_problem
+from tactile_nlp.estimate.calibration_check import (
+    OVERLAP_SCALE,
+    conservative_limit,
+    not_applicable,
+    of_scores,
+)
+
+ROOT = Path(__file__).resolve().parents[2]
+
+
+def _scores(scale: float, n: int, seed: int) -> list[float]:
+    """|z| of n points whose bands are ``scale`` times too narrow (1: right)."""
+    z = np.abs(np.random.default_rng(seed).standard_normal(n)) * OVERLAP_SCALE * scale
+    return z.tolist()
+
+
+def test_bands_three_times_too_wide_read_as_conservative():
+    flagged = [of_scores(_scores(1 / 3, 20, s)).conservative for s in range(50)]
+    assert np.mean(flagged) > 0.5  # 20 points: the user's case (k95 0.33)
+    c = of_scores(_scores(1 / 3, 40, 0))
+    assert c.holds and c.conservative and "conservative" in c.verdict
+
+
+def test_right_bands_are_rarely_called_conservative_or_narrow():
+    checks = [of_scores(_scores(1.0, 20, s)) for s in range(200)]
+    assert np.mean([c.conservative for c in checks]) < 0.05
+    assert np.mean([not c.holds for c in checks]) < 0.05
+    assert all(c.verdict == "the bands hold" for c in checks if c.holds and not c.conservative)
+
+
+def test_narrow_bands_fail_the_check():
+    c = of_scores(_scores(3.0, 40, 0))
+    assert not c.holds and "too narrow" in c.verdict
+
+
+def test_the_conservative_limit_rises_with_the_points():
+    limits = [conservative_limit(n) for n in (10, 20, 40, 100)]
+    assert limits == sorted(limits) and limits[-1] < 1.0
+    assert conservative_limit(20) == conservative_limit(20)  # fixed seed
+
+
+def test_the_check_applies_to_mode_ps_with_the_posterior_only():
+    square = ROOT / "problems" / "square.yaml"
+    assert not_applicable(load_problem(square)) is None
+    assert "mode PS only" in not_applicable(load_problem(square, ["estimation.mode=P"]))
+    assert "uncertainty" in not_applicable(
+        load_problem(square, ["estimation.uncertainty.enabled=false"]))
