@@ -26,6 +26,14 @@ from typing import Any, Union
 
 RECORD_VERSION = 1  # bumped when a field changes meaning (adding one does not)
 SCHEMA_PATH = Path(__file__).with_name("result.schema.json")
+# a warning that starts so is an earlier stage's, whose estimate a later one replaced: what
+# went wrong there, not a warning of the result (the command line prints it as a note)
+SUPERSEDED = "superseded stage"
+
+
+def superseded(label: str, warning: str) -> str:
+    """An earlier stage's ``warning`` as the result carries it."""
+    return f"{SUPERSEDED} '{label}': {warning}"
 
 
 def doc(text: str, default: Any = dataclasses.MISSING, **kw: Any) -> Any:

@@ -94,8 +94,11 @@ def solve_case(yaml_file: Path, out: Path, overrides: list[str]) -> tuple[int, d
 
 
 def reason(result: dict[str, Any]) -> str:
-    """Why a result is no success: that the log does not decide it, else its first
-    plausibility problem, else its first warning that says so."""
+    """Why a result is no success: its ``failure`` (the reason the solve found), else (an
+    older file) that the log does not decide it, else its first plausibility problem, else
+    its first warning that says so."""
+    if result.get("failure"):
+        return str(result["failure"])
     warnings = result.get("warnings", [])
     for w in warnings:
         if "does not decide" in w:

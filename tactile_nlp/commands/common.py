@@ -9,6 +9,7 @@ import sys
 from pathlib import Path
 
 from tactile_nlp.base.fileio import output_path
+from tactile_nlp.base.record import SUPERSEDED
 
 EXIT_OK, EXIT_ERROR, EXIT_BAD_INPUT, EXIT_NOT_CONVERGED = 0, 1, 2, 3
 EXIT_INTERRUPTED = 130  # 128 + SIGINT; SIGTERM gives 143
@@ -63,6 +64,14 @@ def add_out_arg(p: argparse.ArgumentParser, required: bool = True,
     p.add_argument("--out", type=output_path, required=required, default=default,
                    help="output folder (its files are replaced only when a run completes)"
                    + (f" (default {default})" if default else ""))
+
+
+def say_warnings(warnings: list[str], prefix: str = "") -> None:
+    """A result's warnings on stderr; an earlier, superseded stage's as a note (what went
+    wrong there is not a warning of the result)."""
+    for w in warnings:
+        kind = "note" if w.startswith(SUPERSEDED) else "WARNING"
+        log(f"{kind}: {prefix}{w}")
 
 
 def say_failure(reason: str | None) -> None:

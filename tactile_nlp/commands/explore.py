@@ -17,6 +17,7 @@ from tactile_nlp.commands.common import (
     add_out_arg,
     add_problem_args,
     say_failure,
+    say_warnings,
 )
 from tactile_nlp.commands.common import log as say
 
@@ -127,8 +128,8 @@ def cmd_explore(args: argparse.Namespace) -> int:
         + ("" if g is None else f", G = {g:.4f} mm"))
     for w in out.warnings:
         say(f"WARNING: {w}")
-    for w in result.warnings:  # the batch solve's, after the decisions'
-        say(f"WARNING: batch solve: {w}")
+    say_warnings(result.warnings, "batch solve: ")  # after the decisions'
+
     for name in ("result.json", "poses.csv", *EXPLORE_FILES):
         if (args.out / name).exists():
             print(args.out / name)

@@ -15,6 +15,7 @@ from tactile_nlp.commands.common import (
     add_out_arg,
     add_problem_args,
     say_failure,
+    say_warnings,
 )
 from tactile_nlp.commands.common import log as say
 
@@ -102,18 +103,19 @@ def cmd_solve(args: argparse.Namespace) -> int:
     g = info["G_mm"]
     g0 = info["G_initial_mm"]
     metric = "" if g is None else f", G = {g:.4f} mm (initial guess {g0:.2f} mm)"
-    n = len(result.stages) + 1  # IPOPT solves: a stage may take several (free c: two starts)
-    for i, st in enumerate(result.stages, 1):
-        say(f"solve {i} of {n} ('{st.stage}'): {st.status} after {st.iterations} iterations")
-    say(("" if n == 1 else f"solve {n} of {n} (the result): ")
+    # IPOPT solves, not the stages above: a stage may take several (free c: two starts) or
+    # none of its own; result.json's stages lists the earlier ones
+    n = len(result.stages) + 1
+    for st in result.stages:
+        say(f"earlier solve ('{st.stage}'): {st.status} after {st.iterations} iterations")
+    say(("" if n == 1 else "the result: ")
         + f"{s.status} after {s.iterations} iterations, cost {s.f:.6g}{metric}; "
         f"build {result.total_build_s:.2f} s, solve {result.total_solve_s:.2f} s"
-        + (f" (summed over the {n} solves; result.json's stages lists the first {n - 1})"
+        + (f" (summed over {n} IPOPT solves: the result and the {n - 1} earlier ones)"
            if n > 1 else ""))
     for f in files:
         print(f)
-    for w in result.warnings:
-        say(f"WARNING: {w}")
+    say_warnings(result.warnings)
     if getattr(args, "calibration_check", False):
         _calibration_check(problem, log, args.out)
     if not s.success:

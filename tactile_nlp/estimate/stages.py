@@ -45,6 +45,7 @@ from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
+from tactile_nlp.base import record
 from tactile_nlp.config.coarse import coarse_stage_of
 from tactile_nlp.config.estimation_settings import PHYSICS_QUANTITIES, physics_modes
 from tactile_nlp.config.limits import MIN_KNOTS
@@ -433,7 +434,7 @@ def _recovered(prev: Estimate, failed: list[tuple[str, Estimate]], solves: list[
     best.stages = earlier + best.stages
     best.guess, best.metrics_initial = prev.guess, prev.metrics_initial
     best.guess_s += prev.guess_s + sum(e.guess_s for e in solves[:-1])
-    best.warnings = ([f"stage 'main': {w}" for w in prev.warnings]
+    best.warnings = ([record.superseded("main", w) for w in prev.warnings]
                      + [f"recovered by a {label}: the main solve was implausible"]
                      + best.warnings)
     return best
@@ -518,8 +519,9 @@ class RadiusSearch(Stage):
         best.guess, best.metrics_initial = prev.guess, prev.metrics_initial
         best.guess_s = prev.guess_s + sum(e.guess_s for _, e in tried if e is not prev)
         if best is not prev:  # the main solve's warnings stay with the main solve's record
-            best.warnings = [w for w in prev.warnings if w.startswith("stage ")] + [
-                w for w in best.warnings if not w.startswith("stage ")]
+            of_stages = ("stage ", record.SUPERSEDED)
+            best.warnings = [w for w in prev.warnings if w.startswith(of_stages)] + [
+                w for w in best.warnings if not w.startswith(of_stages)]
         return best
 
 
@@ -849,5 +851,5 @@ def _supersede(first: Estimate, second: Estimate, label: str) -> None:
     second.guess, second.metrics_initial = first.guess, first.metrics_initial
     second.guess_s += first.guess_s
     later = set(second.warnings)  # a warning the later stage repeats is said once, by it
-    second.warnings = [f"stage '{label}': {w}" for w in first.warnings
+    second.warnings = [record.superseded(label, w) for w in first.warnings
                        if w not in later and w.split(": ", 1)[-1] not in later] + second.warnings

@@ -70,7 +70,9 @@ from tactile_nlp.posterior.robust_covariance import long_run_factors
 SENSOR_OF_GROUP = {"D": "contact", "G": "normal", "D_probe": "contact"}
 PRIOR_GROUPS = frozenset(t.name for t in TERMS if t.prior)  # weights are informations
 
-STATIONARITY_WARN = 0.5  # warn when the Gauss-Newton step left exceeds this many sigma
+# warn when the Gauss-Newton step left exceeds this many sigma: under one, the local
+# model's minimum sits well inside the 2-sigma bands (result.json keeps the figure)
+STATIONARITY_WARN = 1.0
 MAX_TANGENT_DIM = 400  # null-space method up to this many coordinates (Z is n x r, dense)
 MAX_DENSE_N = 2000  # dense fallback up to this many variables (n^3 work)
 
@@ -334,6 +336,18 @@ def _components(lin: Linearization, JZ: np.ndarray, K: np.ndarray,
     return s2, {g: _source(g, given) for g in s2}
 
 
+def stationarity_warning(sigma: float) -> str | None:
+    """The warning for a Gauss-Newton step of ``sigma`` standard deviations left at the
+    solution; None at most :data:`STATIONARITY_WARN` (or not finite: not computed)."""
+    if not np.isfinite(sigma) or sigma <= STATIONARITY_WARN:
+        return None
+    return (f"the solution is not stationary: a Gauss-Newton step of {sigma:.2g} standard "
+            "deviations is left (IPOPT stops where the cost stalls; the contact switches make "
+            "the cost kinked, so the step does not vanish there): the bands are centred on "
+            "the estimate, which may sit that far from the local model's minimum "
+            "(docs/method.md, stationarity)")
+
+
 def _stationarity(JZ: np.ndarray, r: np.ndarray, K: np.ndarray, W: np.ndarray) -> float:
     """The Gauss-Newton step that remains at x, du = -K (JZ)^T r, as a Mahalanobis length
     in the posterior ``W`` of the tangent coordinates (0: a stationary point)."""
@@ -588,17 +602,15 @@ def of_estimate(result: Any, spec: Any, components: dict[str, float] | None = No
                      spec.method, components)
     if not result.solve.success:  # IPOPT stopped short, or its answer failed a check
         converged = result.solve.status in ("Solve_Succeeded", "Solved_To_Acceptable_Level")
+        implausible = result.plausibility is not None and not result.plausibility.ok
         post.warnings.append(
-            f"evaluated at an estimate that failed the plausibility checks (IPOPT: "
-            f"{result.solve.status})" if converged
-            else f"evaluated at IPOPT's last iterate ({result.solve.status})")
-    if post.stationarity_sigma > STATIONARITY_WARN:
-        post.warnings.append(
-            f"the solution is not stationary: a Gauss-Newton step of "
-            f"{post.stationarity_sigma:.2g} standard deviations is left (IPOPT stops where "
-            "the cost stalls; the contact switches make the cost kinked, so the step does "
-            "not vanish there): the bands are centred on the estimate, which may sit that "
-            "far from the local model's minimum (docs/method.md, stationarity)")
+            f"evaluated at IPOPT's last iterate ({result.solve.status})" if not converged
+            else f"evaluated at an estimate that failed the plausibility checks (IPOPT: "
+            f"{result.solve.status})" if implausible
+            else "evaluated at an estimate that is no success (see its failure)")
+    stationary = stationarity_warning(post.stationarity_sigma)
+    if stationary:
+        post.warnings.append(stationary)
     lay = nlp.layout
     t0 = time.perf_counter()
     rec = summary(post, result.shape, {g: lay.global_index(g) for g in lay.globals})

@@ -28,6 +28,8 @@ def test_the_reason_prefers_that_the_log_does_not_decide():
     r["warnings"] = r["warnings"][:1]
     assert reason(r).startswith("the contacts sit 1 mm")
     assert reason({"warnings": ["IPOPT did not converge: ..."]}).startswith("IPOPT")
+    r["failure"] = "no pose is pinned down by the data"  # the solve's own reason first
+    assert reason(r) == r["failure"]
 
 
 def test_a_held_out_case_changes_the_simulation(tmp_path):

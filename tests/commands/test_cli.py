@@ -144,7 +144,21 @@ def test_a_success_has_no_failure_field(square_yaml, tmp_path, capsys):
     r = json.loads((out / "result.json").read_text())
     assert (code == EXIT_OK) == r["success"]
     assert ("failure" in r) == (not r["success"])
-    assert ("exit 3:" in capsys.readouterr().err) == (not r["success"])
+    err = capsys.readouterr().err
+    assert ("exit 3:" in err) == (not r["success"])
+    # one counter only (the progress lines' stages); the earlier IPOPT solves are named
+    assert "solve 1 of" not in err
+    assert err.count("earlier solve ('") == len(r["stages"])
+
+
+def test_a_superseded_stage_warning_is_a_note(capsys):
+    from tactile_nlp.base.record import superseded
+    from tactile_nlp.commands.common import say_warnings
+
+    say_warnings([superseded("physics known", "implausible estimate (x)"), "the result's"])
+    err = capsys.readouterr().err.splitlines()
+    assert err == ["note: superseded stage 'physics known': implausible estimate (x)",
+                   "WARNING: the result's"]
 
 
 def test_malformed_yaml_exits_with_file_and_key(square_yaml, tmp_path, capsys):

@@ -342,3 +342,12 @@ def test_two_starts_of_a_partial_log_decide_only_where_both_converged(problem):
         assert (ctx.undecided is None) is ok, conv
         if not ok:
             assert "not both converged" in ctx.undecided
+
+
+def test_a_superseded_stage_warning_says_so():
+    first, second = FakeEstimate("coarse", False), FakeEstimate("main", True)
+    first.warnings = ["implausible estimate (x)"]
+    second.warnings = ["the result's own"]
+    stages._supersede(first, second, "coarse")
+    assert second.warnings == ["superseded stage 'coarse': implausible estimate (x)",
+                               "the result's own"]

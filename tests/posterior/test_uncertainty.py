@@ -228,3 +228,10 @@ def test_known_shape_or_poses_have_no_variance(square_yaml, short_overrides, mod
         assert np.all(shape_std == 0) and np.all(poses_std > 0)
     else:
         assert np.all(poses_std == 0) and np.all(shape_std > 0)
+
+
+def test_a_step_under_one_standard_deviation_is_no_warning():
+    """The default job leaves about 0.8 sd: information (result.json), not a warning."""
+    assert U.stationarity_warning(0.78) is None
+    assert U.stationarity_warning(float("nan")) is None
+    assert "not stationary: a Gauss-Newton step of 2.2 standard" in U.stationarity_warning(2.2)
