@@ -77,6 +77,26 @@ def radius_offset_mm(log: ContactLog, probe_radius: float) -> float | None:
     return float(np.median(facing) - probe_radius)
 
 
+def metres_hint(radius: float, measured: float) -> str | None:
+    """"is probe.radius in metres?" where the contacts sit about 1000 times the radius from
+    the probe centre (within 20 %); None otherwise."""
+    if radius > 0 and measured > 0 and abs(measured / (1000.0 * radius) - 1.0) < 0.2:
+        return (f"is probe.radius in metres? It is read in mm, and the contacts sit "
+                f"{measured:.3g} mm from the probe centre: probe.radius: {1000 * radius:g}")
+    return None
+
+
+def turns_hint(problem: Problem) -> Finding | None:
+    """A warning where ``estimation.initial_guess.pose``'s theta is more than a turn: most
+    likely degrees (theta is in radians)."""
+    pose = problem.estimation.initial_guess.pose
+    if pose is None or abs(pose[2]) <= 2.0 * np.pi:
+        return None
+    return Finding("warning", f"estimation.initial_guess.pose: theta = {pose[2]:g} rad is "
+                   f"more than a turn: is it in degrees? theta is in radians ({pose[2]:g} deg "
+                   f"= {np.deg2rad(pose[2]):.4g} rad)")
+
+
 def check_log(log: ContactLog, probe_radius: float) -> list[Finding]:
     """Every contradiction between ``log`` and the model of a probe of ``probe_radius`` mm."""
     found: list[Finding] = []
@@ -119,16 +139,20 @@ def check_log(log: ContactLog, probe_radius: float) -> list[Finding]:
     if abs(offset) > far or inside:
         found.append(Finding("error", f"the contacts sit {np.median(dist):.3g} mm from the "
                              f"probe centre along the normal (median over {n} rows), but the "
-                             f"probe radius is {probe_radius:g} mm: check probe.radius (and "
+                             f"probe radius is {probe_radius:g} mm: "
+                             + (f"{hint}; " if (hint := metres_hint(
+                                 probe_radius, float(np.median(dist)))) else "")
+                             + "check probe.radius (and "
                              "estimation.probe_radius) and the contact columns (contact_x, "
                              "contact_y must be the contact point, probe_x, probe_y the "
                              "probe centre)"))
     else:
         if abs(offset) > radius_doubt_mm(probe_radius):
             found.append(Finding("warning", f"the contacts sit {offset:+.2f} mm (median) off "
-                                 f"the probe radius {probe_radius:g} mm: a calibration offset "
-                                 "or a wrong probe.radius (estimation.probe_radius_search "
-                                 "can estimate it)"))
+                                 f"the probe radius {probe_radius:g} mm: "
+                                 + (metres_hint(probe_radius, probe_radius + offset)
+                                    or "a calibration offset or a wrong probe.radius "
+                                    "(estimation.probe_radius_search can estimate it)")))
         stray = np.flatnonzero(np.abs(dist - probe_radius) > far)
         if len(stray):
             found.append(Finding("warning", f"{len(stray)} rows have a contact more than "
@@ -226,6 +250,9 @@ def check_problem_log(problem: Problem, log: ContactLog) -> list[Finding]:
     if log.in_contact is not None and not log.in_contact.all():
         log = log.in_contact_rows()  # the checks read contacts: rows without them say nothing
     found = check_log(log, problem.estimator_probe_radius())
+    turns = turns_hint(problem)
+    if turns is not None:
+        found.append(turns)
     est = problem.estimation
     from tactile_nlp.estimate.partial_logs import needs_period
 

@@ -328,7 +328,7 @@ def known_shape(problem: Problem, truth: Truth | None) -> np.ndarray | None:
     if truth is None and not problem.object_given:
         raise PipelineError(
             f"{problem.source}: estimation.mode: P holds the object's outline fixed: give it "
-            "as object.polygon (or object.ellipse); the log has no ground truth either")
+            "as object.polygon (or object.ellipse)")
     return problem.object.vertices() if truth is None else truth.vertices
 
 

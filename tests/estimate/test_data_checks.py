@@ -139,7 +139,10 @@ def _solve_log(tmp_path: Path, log: ContactLog, mode: str = "PS", subsample: int
     import io
 
     save_csv(log, tmp_path / "log.csv")
-    (tmp_path / "p.yaml").write_text(f"probe: {{radius: {radius}}}\ndata: {{log: log.csv}}\n"
+    # mode P holds the outline the file gives (the 100 mm square the logs here touch)
+    known = "object: {polygon: [[-50, -50], [50, -50], [50, 50], [-50, 50]]}\n"
+    (tmp_path / "p.yaml").write_text((known if mode == "P" else "")
+                                     + f"probe: {{radius: {radius}}}\ndata: {{log: log.csv}}\n"
                                      f"estimation: {{mode: {mode}, subsample: {subsample}, "
                                      f"solver: {{max_iter: 40}}{guess}}}\n")
     out = tmp_path / "out"
@@ -302,3 +305,26 @@ def test_the_radius_offset_is_the_median_distance_along_the_normal_minus_the_rad
     assert radius_doubt_mm(10.0) == 1.0 and radius_doubt_mm(2.0) == 0.5
     lost = replace(log, in_contact=np.zeros(len(log), dtype=bool))
     assert radius_offset_mm(lost, 5.0) is None
+
+
+def test_a_probe_radius_in_metres_gets_a_hint():
+    """probe.radius 0.005 (metres) for a 5 mm probe: the contacts sit about 1000 radii out."""
+    found = _levels(_square_log(), radius=0.005)
+    assert any("is probe.radius in metres?" in m and "probe.radius: 5" in m for _, m in found)
+    big = _levels(_square_log(radius=20.0), radius=0.02)  # 20 mm probe: an error, with the hint
+    assert any(lv == "error" and "is probe.radius in metres?" in m for lv, m in big)
+    plain = _levels(_square_log(), radius=4.0)  # a calibration offset: no such hint
+    assert plain and not any("metres" in m for _, m in plain)
+
+
+def test_a_first_pose_angle_in_degrees_gets_a_hint():
+    from tactile_nlp.config.problem import load_problem
+    from tactile_nlp.estimate.data_checks import check_problem_log
+
+    square = ROOT / "problems" / "square.yaml"
+    problem = load_problem(square, ["estimation.initial_guess.pose=[379.85,-24.44,160.34]"])
+    found = check_problem_log(problem, _square_log())
+    hint = [f.message for f in found if "initial_guess.pose" in f.message]
+    assert hint and "is it in degrees?" in hint[0] and "2.798 rad" in hint[0]
+    ok = load_problem(square, ["estimation.initial_guess.pose=[379.85,-24.44,2.8]"])
+    assert not any("degrees" in f.message for f in check_problem_log(ok, _square_log()))
