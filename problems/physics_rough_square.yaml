@@ -7,7 +7,7 @@
 # Every key, with the default it has when left out (this file = the defaults); a commented
 # key line is the alternative to the key above it. Units: mm and radians everywhere; keys
 # ending _deg are degrees, _pct percent. `tactile-nlp keys [PREFIX]` prints each key's
-# default, unit, range and doc (from tactile_nlp/settings.py, the schema).
+# default, unit, range and doc (from tactile_nlp/config/*_settings.py, the schema).
 # Override any key from the command line with --set key.path=value, e.g.
 # tactile-nlp solve problems/square.yaml --out out --set estimation.motion=soft
 name: physics_rough_square

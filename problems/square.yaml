@@ -3,7 +3,7 @@
 # Every key, with the default it has when left out (this file = the defaults); a commented
 # key line is the alternative to the key above it. Units: mm and radians everywhere; keys
 # ending _deg are degrees, _pct percent. `tactile-nlp keys [PREFIX]` prints each key's
-# default, unit, range and doc (from tactile_nlp/settings.py, the schema).
+# default, unit, range and doc (from tactile_nlp/config/*_settings.py, the schema).
 # Override any key from the command line with --set key.path=value, e.g.
 # tactile-nlp solve problems/square.yaml --out out --set estimation.motion=soft
 name: square                # problem name (default: the file's stem)
@@ -169,7 +169,7 @@ estimation:
     print_level: 0          # IPOPT verbosity 0..12
     threads: 1              # threads evaluating the model functions, 1..64 (CasADi thread map)
     ipopt: {}               # extra IPOPT options, passed through verbatim
-  # Posterior covariance at the solution (tactile_nlp/uncertainty.py; result.json:
+  # Posterior covariance at the solution (tactile_nlp/posterior/uncertainty.py; result.json:
   # uncertainty, 2-sigma ellipses and bands in the figures; results/uncertainty.md).
   uncertainty:
     enabled: true           # compute it after the last stage (a few % of the solve time)
