@@ -176,9 +176,24 @@ class Problem:
         for i, p in enumerate(paths):
             if not p.is_file():
                 raise ProblemError(self.source, f"data.logs[{i}]",
-                                   f"no contact log {str(p)!r} ({self.data.logs[i]!r} "
-                                   "relative to the problem file)")
+                                   self._no_log(p, self.data.logs[i]))
         return paths
+
+    def checked_log_path(self) -> Path | None:
+        """:meth:`log_path`, an existing file (None when simulating); else a ProblemError
+        naming data.log and the path it was looked for at."""
+        p = self.log_path()
+        if p is not None and not p.is_file():
+            raise ProblemError(self.source, "data.log", self._no_log(p, self.data.log))
+        return p
+
+    def _no_log(self, path: Path, given: str | None) -> str:
+        """What a missing log's error says: the path resolved, and from where."""
+        where = ("" if Path(str(given)).expanduser().is_absolute() else
+                 f" ({given!r} relative to the problem file's folder "
+                 f"{str(self.base_dir.resolve())!r})")
+        what = "is a folder, not a contact log" if path.is_dir() else "does not exist"
+        return f"{str(path.resolve())!r} {what}{where}"
 
     def estimator_probe_radius(self) -> float:
         """Probe radius the estimator uses (``estimation.probe_radius`` or ``probe.radius``)."""

@@ -372,11 +372,16 @@ def _check_header(path: str | Path, header: list[str], header_line: int) -> list
         )
     missing = [c for c in REQUIRED_COLUMNS if c not in header]
     if missing:
+        joined = "".join(header)
+        other = next((d for d in (";", "\t", "|") if d in joined), None)
+        hint = "" if other is None else (
+            f": the header is split by {'a tab' if other == chr(9) else repr(other)}, not by "
+            "commas; the log must be comma-separated (a decimal point, not a comma)")
         raise ContactLogError(
             path,
             f"missing required column(s): {', '.join(missing)} (the header has: "
             f"{', '.join(header[:20])}{', ...' if len(header) > 20 else ''}; the columns are "
-            f"named, in any order: {', '.join(REQUIRED_COLUMNS)})",
+            f"named, in any order: {', '.join(REQUIRED_COLUMNS)}){hint}",
             line=header_line,
             column=",".join(missing),
         )

@@ -132,7 +132,7 @@ def load_data(problem: Problem) -> tuple[ContactLog, Truth | None, SimulationInf
     if problem.data.simulate is not None:
         log, info = simulate_problem(problem)
         return log, Truth(problem.object.vertices(), log.true_pose), info
-    path = problem.log_path()
+    path = problem.checked_log_path()
     log = load_csv(path)  # all rows: the time line reads the rows without contact too
     return log, truth_of_log(problem, log.true_pose), None
 

@@ -11,6 +11,9 @@ import pytest
 from tactile_nlp.cli import main
 from tactile_nlp.commands.common import EXIT_BAD_INPUT, EXIT_NOT_CONVERGED, EXIT_OK
 
+# the outline a log of the simulated square is evaluated against (a problem file says it)
+KNOWN_SQUARE = "object: {polygon: [[-50, -50], [50, -50], [50, 50], [-50, 50]]}\n"
+
 # ~1 revolution, T = 150 knots: a full solve in about a second
 SMALL = [
     "--set", "data.simulate.steps=1500",
@@ -226,7 +229,8 @@ def test_log_with_rows_without_contact_solves_on_its_contact_rows(square_yaml, t
              tmp_path / "rig.csv")
     assert ",in_contact" in (tmp_path / "rig.csv").read_text().splitlines()[0]
     problem = tmp_path / "rig.yaml"
-    problem.write_text("name: rig\ndata:\n  log: rig.csv\nestimation:\n  subsample: 10\n")
+    problem.write_text("name: rig\n" + KNOWN_SQUARE
+                       + "data:\n  log: rig.csv\nestimation:\n  subsample: 10\n")
     assert main(["solve", str(problem), "--out", str(tmp_path / "o"), "--no-plots"]) == EXIT_OK
     r = json.loads((tmp_path / "o" / "result.json").read_text())
     assert len(r["poses"]) == -(-(len(log) - 4) // 10)  # knots over the rows in contact
@@ -257,8 +261,8 @@ def test_a_rig_log_bridges_flicker_and_estimates_its_physics(square_yaml, tmp_pa
                      log.true_pose[keep], on[keep])
     save_csv(rig, tmp_path / "rig.csv")
     problem = tmp_path / "rig.yaml"
-    problem.write_text("name: rig\ndata:\n  log: rig.csv\nestimation:\n  subsample: 10\n"
-                       "  initial_guess: {kind: truth+noise}\n")
+    problem.write_text("name: rig\n" + KNOWN_SQUARE + "data:\n  log: rig.csv\n"
+                       "estimation:\n  subsample: 10\n  initial_guess: {kind: truth+noise}\n")
     code = main(["solve", str(problem), "--out", str(tmp_path / "o"), "--no-plots"])
     assert code == EXIT_OK
     r = json.loads((tmp_path / "o" / "result.json").read_text())

@@ -263,3 +263,22 @@ def test_initial_radius_auto_or_number(square_yaml, tmp_path):
     with pytest.raises(ProblemError,
                        match=r"radius_mm: expected a number > 0 and <= 10000 or 'auto'"):
         load_problem(square_yaml, ["estimation.initial_guess.radius_mm=big"])
+
+
+def test_a_missing_log_is_named_as_resolved_from_the_problem_file(tmp_path, monkeypatch):
+    from tactile_nlp.config.problem import load_problem
+    from tactile_nlp.config.yaml_io import ProblemError
+
+    sub = tmp_path / "runs"
+    sub.mkdir()
+    (sub / "p.yaml").write_text("data: {log: nosuchfile.csv}\n")
+    monkeypatch.chdir(sub)  # run from the problem's folder: the path given is relative
+    problem = load_problem("p.yaml")
+    with pytest.raises(ProblemError) as ei:
+        problem.checked_log_path()
+    msg = str(ei.value)
+    assert "data.log" in msg and str((sub / "nosuchfile.csv").resolve()) in msg, msg
+    assert "relative to the problem file's folder" in msg and str(sub.resolve()) in msg
+    (sub / "nosuchfile.csv").mkdir()
+    with pytest.raises(ProblemError, match="is a folder, not a contact log"):
+        problem.checked_log_path()

@@ -170,6 +170,21 @@ def test_csv_missing_columns_name_the_columns_found(tmp_path: Path) -> None:
     assert "probe_x, probe_y, contact_x, contact_y, normal_x, normal_y" in msg
 
 
+def test_a_semicolon_or_tab_separated_log_is_told_to_use_commas(tmp_path: Path) -> None:
+    cols = ["t", "probe_x", "probe_y", "contact_x", "contact_y", "normal_x", "normal_y"]
+    for sep, said in ((";", "';'"), ("\t", "a tab")):
+        path = tmp_path / "semi.csv"
+        path.write_text(sep.join(cols) + "\n" + sep.join(["0"] * 6 + ["1"]) + "\n")
+        with pytest.raises(ContactLogError) as ei:
+            load_csv(path)
+        msg = str(ei.value)
+        assert f"split by {said}, not by commas" in msg and "comma-separated" in msg, msg
+    path.write_text("t,px,py,cx,cy,nx,ny\n0,0,0,0,0,0,1\n")  # renamed, comma-separated
+    with pytest.raises(ContactLogError) as ei:
+        load_csv(path)
+    assert "not by commas" not in str(ei.value)
+
+
 def test_csv_partial_truth_columns(tmp_path: Path) -> None:
     path = tmp_path / "partial.csv"
     path.write_text(HEADER + ",true_x,true_theta\n" + ROW_OK + ",0,0\n1,0,0,0,0,1,0,0,0\n")

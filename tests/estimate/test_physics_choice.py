@@ -18,6 +18,9 @@ from tactile_nlp.estimate import physics_choice, stages
 from tactile_nlp.estimate.pipeline import load_data
 from tactile_nlp.estimate.plausibility import Plausibility
 
+# the outline a log of the simulated square is evaluated against (a problem file says it)
+KNOWN_SQUARE = "object: {polygon: [[-50, -50], [50, -50], [50, 50], [-50, 50]]}\n"
+
 
 @dataclass
 class Fake:
@@ -160,7 +163,7 @@ def stages_root():  # noqa: ANN201
 
 
 def _solve(folder, extra: str, tmp_path) -> tuple[int, dict]:  # noqa: ANN001
-    (folder / "p.yaml").write_text("probe: {radius: 5.0}\nfriction: {mu_c: 0.25}\n"
+    (folder / "p.yaml").write_text(KNOWN_SQUARE + "probe: {radius: 5.0}\nfriction: {mu_c: 0.25}\n"
                                    f"data: {{log: contacts.csv}}\n{extra}")
     out = tmp_path / "out"
     code = main(["solve", str(folder / "p.yaml"), "--out", str(out), "--no-plots"])
