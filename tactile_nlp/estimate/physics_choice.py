@@ -133,6 +133,11 @@ def not_identified_warning(weak: list[str], sds: dict[str, tuple[float, float, f
             parts.append(f"the data determine {q} (posterior sd {s:.3g} against the prior's "
                          f"{s0:.3g}) and agree with the belief: the estimate is {abs(z):.2g} "
                          f"posterior sd from it (an estimate is kept from {SHIFT_SDS:g} sd)")
+        elif np.isfinite(z) and abs(z) >= SHIFT_SDS:  # moved, but not pinned down
+            parts.append(f"the data pull {q} {abs(z):.2g} posterior sd from the belief but do "
+                         f"not pin it down (posterior sd {s:.3g} against the prior's {s0:.3g}, "
+                         f"not below {IDENTIFIED_RATIO:g} x it): an estimate that far and that "
+                         "loose is not kept")
         else:
             parts.append(f"the data do not identify {q} (posterior sd {s:.3g} against the "
                          f"prior's {s0:.3g}, not below {IDENTIFIED_RATIO:g} x it; the estimate "

@@ -142,6 +142,16 @@ def test_the_held_physics_warning_says_which_test_each_quantity_failed(on_a_log)
     assert w.endswith("mu_c = 0.25 (the belief) is used instead of the estimate")
 
 
+def test_a_quantity_pulled_far_but_loosely_is_not_called_unidentified(on_a_log):
+    """mu_c 11 posterior sd from the belief with a posterior sd near the prior's: the data
+    moved it, they did not fail to (the short square's case); the warning says so."""
+    sds = {"mu_c": (0.0693, 0.1, 11.0)}
+    w = physics_choice.not_identified_warning(["mu_c"], sds, on_a_log)
+    assert "do not identify mu_c" not in w
+    assert ("the data pull mu_c 11 posterior sd from the belief but do not pin it down "
+            "(posterior sd 0.0693 against the prior's 0.1, not below 0.5 x it)") in w
+
+
 # --- real solves -------------------------------------------------------------------------
 
 
