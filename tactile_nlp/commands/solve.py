@@ -64,6 +64,7 @@ def cmd_solve(args: argparse.Namespace) -> int:
     from tactile_nlp.config.problem import load_problem
     from tactile_nlp.estimate.data_checks import check_simulated_knots
     from tactile_nlp.estimate.diagnostics import knot_intervals_text
+    from tactile_nlp.estimate.metrics import guess_closer_note
     from tactile_nlp.estimate.pipeline import estimate, load_data, no_truth_note, summary
     from tactile_nlp.output.report import write_estimate
 
@@ -115,6 +116,9 @@ def cmd_solve(args: argparse.Namespace) -> int:
            if n > 1 else ""))
     for f in files:
         print(f)
+    closer = guess_closer_note(g, g0)
+    if closer:
+        say(closer)
     say_warnings(result.warnings)
     if getattr(args, "calibration_check", False):
         _calibration_check(problem, log, args.out)

@@ -117,3 +117,14 @@ def test_a_truth_in_degrees_is_named():
     assert warning is not None and "degrees" in warning and "166" in warning
     still = np.zeros(400)  # an object that hardly turns, with a truth that does not either
     assert truth_in_degrees_warning(still, still + 1e-3) is None
+
+
+def test_a_solve_that_ends_further_from_the_truth_than_its_guess_gets_a_note():
+    from tactile_nlp.estimate.metrics import guess_closer_note
+
+    note = guess_closer_note(0.7187, 0.47)  # a real hexagon push in mode P
+    assert note and "further from the truth than its initial guess" in note and "0.47" in note
+    assert guess_closer_note(0.04, 11.6) is None  # the usual: the solve gets closer
+    assert guess_closer_note(0.5, 0.47) is None  # within 10 %: no word
+    assert guess_closer_note(0.09, 0.05) is None  # within 0.05 mm: no word
+    assert guess_closer_note(None, 0.47) is None
