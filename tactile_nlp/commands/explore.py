@@ -116,7 +116,8 @@ def cmd_explore(args: argparse.Namespace) -> int:
         path_figure(log, out.sim.vertices, result.shape, result.poses[-1],
                     stage / "path.png", title)
         movie = None if args.no_animation else exploration_animation(
-            log, out.sim.vertices, out.decisions, stage / "animation", title)
+            log, out.sim.vertices, out.decisions, stage / "animation", title,
+            final=(result.shape, result.poses[-1], info["G_mm"]))
         if movie is None and not args.no_animation:
             say("no animation: neither pillow nor ffmpeg is installed for matplotlib")
         write_estimate_files(stage, info, result, log, truth,

@@ -179,6 +179,14 @@ def update(problem: Problem, sim: CommandedSimulator, warm: Estimate | None
     return fallback, why
 
 
+def update_warning(k: int, why: str, reported: bool) -> str:
+    """The warning of decision ``k``'s update that did not converge (``why``): its estimate
+    is ``reported`` (G, result) but the policy does not steer by it; without one the last
+    estimate stays."""
+    return f"decision {k}: {why}" + (" (reported, not steered by)" if reported
+                                     else " (no usable estimate: the last one stays)")
+
+
 def usable(shape: np.ndarray) -> bool:
     """Whether an outline can be steered by: finite, counter-clockwise, not crossing itself
     (a partial log's estimate sometimes folds the unseen side over the seen one)."""
@@ -234,8 +242,7 @@ def run(problem: Problem, policy: MacroPolicy, budget_mm: float, step_mm: float 
         t1 = time.perf_counter()
         est, why = update(problem, sim, warm)
         if why is not None:
-            out.warnings.append(f"decision {k}: {why}"
-                                + (" (estimate kept)" if est is None else " (used)"))
+            out.warnings.append(update_warning(k, why, est is not None))
         if est is not None:
             out.estimate = est
         if est is not None and why is None:

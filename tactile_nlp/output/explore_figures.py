@@ -67,10 +67,14 @@ def animation_writer() -> tuple[Any, str] | None:
 
 
 def exploration_animation(log: Any, true_vertices: np.ndarray, decisions: list[Any],
-                          stem: Path, title: str, max_frames: int = 120) -> Path | None:
+                          stem: Path, title: str, max_frames: int = 120,
+                          final: tuple[np.ndarray, np.ndarray, float | None] | None = None
+                          ) -> Path | None:
     """An animation of the probe (its disc and its path so far), the true object at its
     true pose and the estimate the policy steered by at that moment (at its pose), written
-    as ``stem`` + .gif (pillow) or .mp4 (ffmpeg); None when neither writer is installed."""
+    as ``stem`` + .gif (pillow) or .mp4 (ffmpeg); None when neither writer is installed.
+    ``final`` (shape, pose, G or None): a last frame with the batch estimate of the whole
+    log (what result.json holds), which the steering one before it may not be."""
     from matplotlib import animation
 
     from tactile_nlp.model.geometry import to_world
@@ -82,6 +86,7 @@ def exploration_animation(log: Any, true_vertices: np.ndarray, decisions: list[A
     p, poses = log.probe, log.true_pose
     ends = np.cumsum([d.rows for d in decisions])  # the row each decision's action ended on
     frames = np.unique(np.linspace(0, len(p) - 1, min(max_frames, len(p))).astype(int))
+    frames = [int(i) for i in frames] + ([-1] if final is not None else [])  # -1: the batch
     tv = np.asarray(true_vertices, dtype=float)
     pad = 20.0
     allv = np.vstack([to_world(tv, q) for q in poses[:: max(1, len(poses) // 50)]] + [p])
@@ -101,10 +106,20 @@ def exploration_animation(log: Any, true_vertices: np.ndarray, decisions: list[A
     ax.legend(fontsize=8, loc="upper right")
 
     def draw(i: int) -> tuple:
+        batch = i < 0
+        i = len(p) - 1 if batch else i
         v = to_world(tv, poses[i])
         true_line.set_data(*np.vstack([v, v[:1]]).T)
         k = int(np.searchsorted(ends, i, side="right")) - 1  # the last decision done by row i
         d = decisions[k] if k >= 0 else None
+        if batch and final is not None:
+            e = to_world(np.asarray(final[0], dtype=float), np.asarray(final[1], dtype=float))
+            est_line.set_data(*np.vstack([e, e[:1]]).T)
+            trail.set_data(p[:, 0], p[:, 1])
+            disc.center = (p[i, 0], p[i, 1])
+            g = "" if final[2] is None else f", G {final[2]:.2f} mm"
+            text.set_text(f"{title}: batch estimate{g}")
+            return true_line, est_line, trail, disc, text
         if d is not None and d.shape is not None:
             e = to_world(np.asarray(d.shape, dtype=float), np.asarray(d.pose, dtype=float))
             est_line.set_data(*np.vstack([e, e[:1]]).T)

@@ -89,3 +89,12 @@ def test_the_reported_band_is_the_configured_posterior(two_solves):
         shape=st0.shape, pose=np.zeros(3), shape_cov=robust, physics={}, probe=np.zeros(2),
         probe_radius=0.0).shape_std_mm())
     assert st0.band_mm() == st0.band_std_mm != st0.shape_std_mm()
+
+
+def test_an_unconverged_update_is_said_to_be_reported_not_steered_by():
+    """The docs: such an update is reported (converged 0, its G) but not steered by; the
+    warning had said '(used)'."""
+    w = loop.update_warning(1, "IPOPT: Maximum_Iterations_Exceeded", reported=True)
+    assert w == "decision 1: IPOPT: Maximum_Iterations_Exceeded (reported, not steered by)"
+    assert "used" not in w
+    assert "the last one stays" in loop.update_warning(2, "IPOPT: x", reported=False)
