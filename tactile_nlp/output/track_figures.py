@@ -11,6 +11,7 @@ from __future__ import annotations
 from collections.abc import Sequence
 from dataclasses import dataclass
 from pathlib import Path
+from typing import Any
 
 import matplotlib
 
@@ -94,14 +95,20 @@ def plot_track(path: str | Path, instants: Sequence[Instant],
                 if np.isfinite(sd):
                     ax.add_patch(plt.Circle((x, y), 2 * sd, color="tab:green", alpha=0.18,
                                             lw=0, label="2 sd" if x == world[0, 0] else None))
+        shown = [world]
         if true_vertices is not None and it.true_pose is not None:
             tru = _closed(to_world(np.asarray(true_vertices, float), it.true_pose))
             ax.plot(tru[:, 0], tru[:, 1], "--", color="black", lw=1.2, label="truth")
+            shown.append(tru)
         label = "" if it.G_mm is None else f", G {it.G_mm:.3g} mm"
+        half = _view(ax, np.vstack(shown))
+        sd = np.asarray(it.band_mm if it.band_mm is not None else [], dtype=float)
+        sd = sd[np.isfinite(sd)]
+        if len(sd) and 2 * sd.max() > half:  # a band wider than the view: said, not drawn
+            label += f", 2 sd up to {2 * sd.max():.3g} mm"
         from tactile_nlp.output.style import wrap_title
 
         ax.set_title(wrap_title(f"{it.time_s:.1f} s, {it.phase}{label}", 30), fontsize=8)
-        ax.set_aspect("equal", adjustable="datalim")
         ax.set_xlabel("x (mm)")
         ax.grid(True, lw=0.4, alpha=0.4)
         if k == 0:
@@ -110,6 +117,18 @@ def plot_track(path: str | Path, instants: Sequence[Instant],
     from tactile_nlp.output.style import save_figure
 
     return save_figure(fig, path)
+
+
+def _view(ax: Any, points: np.ndarray) -> float:
+    """A square view of the outlines ``points`` (estimate and truth, not the bands: a
+    start-up band can be hundreds of mm wide) with a margin; returns its half width (mm)."""
+    lo, hi = points.min(axis=0), points.max(axis=0)
+    half = 0.5 * float(np.max(hi - lo)) + max(10.0, 0.15 * float(np.max(hi - lo)))
+    mid = 0.5 * (lo + hi)
+    ax.set_xlim(mid[0] - half, mid[0] + half)
+    ax.set_ylim(mid[1] - half, mid[1] + half)
+    ax.set_aspect("equal", adjustable="box")
+    return half
 
 
 def _instants(tracking: np.ndarray, n: int) -> list[int]:

@@ -1,0 +1,45 @@
+"""track.png's outline panels are framed on the outlines, not on a start-up band that can
+be hundreds of mm wide (which the panel's title then states)."""
+
+from __future__ import annotations
+
+import matplotlib
+
+matplotlib.use("Agg")
+
+import matplotlib.pyplot as plt  # noqa: E402
+import numpy as np  # noqa: E402
+
+from tactile_nlp.output import track_figures  # noqa: E402
+from tactile_nlp.output.track_figures import Instant, plot_track  # noqa: E402
+
+SQUARE = np.array([[-50.0, -50.0], [50.0, -50.0], [50.0, 50.0], [-50.0, 50.0]])
+
+
+def test_the_view_frames_the_outlines_with_a_margin():
+    fig, ax = plt.subplots()
+    half = track_figures._view(ax, SQUARE)
+    plt.close(fig)
+    assert 50 < half < 80
+    assert ax.get_xlim() == (-half, half) and ax.get_ylim() == (-half, half)
+
+
+def test_a_band_wider_than_the_view_is_said_in_the_title(tmp_path, monkeypatch):
+    titles: list[list[str]] = []
+
+    def keep(fig, path):  # noqa: ANN001, ANN202
+        titles.append([a.get_title() for a in fig.axes])
+        lims = [a.get_xlim() for a in fig.axes[2:]]
+        assert all(hi - lo < 300 for lo, hi in lims), lims  # not +-1500 mm
+        plt.close(fig)
+        return path
+
+    monkeypatch.setattr("tactile_nlp.output.style.save_figure", keep)
+    wide = [Instant(0.1 * i, 5.0, "start-up", SQUARE, np.zeros(3), 78.0, np.zeros(3),
+                    np.full(4, 300.0)) for i in range(9)]
+    narrow = [Instant(1 + 0.1 * i, 5.0, "tracking", SQUARE, np.zeros(3), 0.2, np.zeros(3),
+                      np.full(4, 0.5)) for i in range(9)]
+    plot_track(tmp_path / "track.png", wide + narrow, SQUARE, n_shapes=4)
+    panels = [t.replace("\n", " ") for t in titles[0][2:]]
+    assert len(panels) == 4 and "start-up" in panels[0] and "tracking" in panels[-1], panels
+    assert "2 sd up to 600 mm" in panels[0] and "2 sd up to" not in panels[-1]
