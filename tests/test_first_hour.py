@@ -117,7 +117,8 @@ def test_a_solve_reports_the_time_line_first_and_its_iterations(tmp_path, capsys
 def test_a_staged_solve_counts_its_solves_and_names_the_stage_of_each_line(
         tmp_path, capsys, monkeypatch):
     """Free c after the main solve: every IPOPT line says which stage it belongs to, and
-    the solves listed at the end are numbered 1..n with n the count the total is over."""
+    the solves listed at the end are named (earlier ones, then the result), not numbered
+    against a second count beside the stages'; the total says how many it is over."""
     from tactile_nlp.estimate import solve_progress
 
     monkeypatch.setattr(solve_progress, "EVERY_S", 0.0)
@@ -129,13 +130,13 @@ def test_a_staged_solve_counts_its_solves_and_names_the_stage_of_each_line(
     line = re.compile(r"stage \d of 3 \((main|free c|spacing check)\): IPOPT iteration")
     assert its and all(line.match(ln) for ln in its)
     assert any(ln.startswith("stage 2 of 3 (free c)") for ln in its)
-    solves = re.findall(r"^solve (\d+) of (\d+)", err, flags=re.M)
-    n = int(solves[-1][1])
-    assert [int(i) for i, _ in solves] == list(range(1, n + 1)) and n >= 2
-    assert {int(m) for _, m in solves} == {n}
-    assert f"summed over the {n} solves" in err
+    assert not re.search(r"^solve \d+ of \d+", err, flags=re.M)  # one counter: the stages'
+    earlier = re.findall(r"^earlier solve \('([^']+)'\)", err, flags=re.M)
+    n = len(earlier) + 1
+    assert n >= 2 and re.search(r"^the result: ", err, flags=re.M)
+    assert f"summed over {n} IPOPT solves: the result and the {n - 1} earlier ones" in err
     r = json.loads((tmp_path / "o" / "result.json").read_text())
-    assert len(r["stages"]) == n - 1
+    assert [s["stage"] for s in r["stages"]] == earlier
 
 
 def test_an_outline_of_1024_vertices_is_accepted(tmp_path):

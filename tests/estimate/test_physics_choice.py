@@ -15,6 +15,7 @@ from tactile_nlp.cli import main
 from tactile_nlp.config.problem import load_problem
 from tactile_nlp.data.contact_log import save_csv
 from tactile_nlp.estimate import physics_choice, stages
+from tactile_nlp.estimate.outcome import Estimate
 from tactile_nlp.estimate.pipeline import load_data
 from tactile_nlp.estimate.plausibility import Plausibility
 
@@ -37,6 +38,8 @@ class Fake:
     metrics_initial: dict = field(default_factory=dict)
     guess_s: float = 0.0
     physics: dict = field(default_factory=lambda: {"mu": 0.25})
+    failures: list = field(default_factory=list)
+    fail = Estimate.fail  # no success, for a reason said as a warning
 
     def __post_init__(self) -> None:
         self.plausibility = Plausibility(problems=[] if self.ok else ["blew up"],

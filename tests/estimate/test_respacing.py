@@ -14,6 +14,7 @@ from tactile_nlp.base import record
 from tactile_nlp.cli import main
 from tactile_nlp.config.problem import load_problem
 from tactile_nlp.estimate import respacing, stages
+from tactile_nlp.estimate.outcome import Estimate
 from tactile_nlp.estimate.plausibility import Plausibility
 
 EVEN = np.array([[-50, -50], [0, -50], [50, -50], [50, 0], [50, 50], [0, 50], [-50, 50],
@@ -46,6 +47,8 @@ class Fake:
     guess: object = None
     metrics_initial: dict = field(default_factory=dict)
     guess_s: float = 0.0
+    failures: list = field(default_factory=list)
+    fail = Estimate.fail  # no success, for a reason said as a warning
 
     def __post_init__(self) -> None:
         self.plausibility = Plausibility()
