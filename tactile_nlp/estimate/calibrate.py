@@ -97,7 +97,9 @@ def log_nlp(problem: Problem, warm: bool = False) -> LogNLP:
     problem = free_physics(problem)
     log, truth, _ = load_data(problem)
     if truth is None:
-        raise PipelineError(f"{problem.source}: mode P needs the outline and a first pose")
+        raise PipelineError(f"{problem.source}: calibrate (mode P) needs the object's outline "
+                            "(object.polygon or object.ellipse) and the log's true poses "
+                            "(true_x, true_y, true_theta)")
     found = data_checks.check_problem_log(problem, log)
     log, _ = estimator_rows(problem, log)
     tl = time_line_of(problem, log)
