@@ -174,7 +174,7 @@ class Problem:
         """:meth:`log_paths`, each an existing file; else a ProblemError naming the entry."""
         paths = self.log_paths()
         for i, p in enumerate(paths):
-            if not p.is_file():
+            if not p.exists() or p.is_dir():  # a device or a pipe: the reader says
                 raise ProblemError(self.source, f"data.logs[{i}]",
                                    self._no_log(p, self.data.logs[i]))
         return paths
@@ -183,7 +183,7 @@ class Problem:
         """:meth:`log_path`, an existing file (None when simulating); else a ProblemError
         naming data.log and the path it was looked for at."""
         p = self.log_path()
-        if p is not None and not p.is_file():
+        if p is not None and (not p.exists() or p.is_dir()):  # a device: the reader says
             raise ProblemError(self.source, "data.log", self._no_log(p, self.data.log))
         return p
 
