@@ -26,6 +26,14 @@ from typing import Any, Union
 
 RECORD_VERSION = 1  # bumped when a field changes meaning (adding one does not)
 SCHEMA_PATH = Path(__file__).with_name("result.schema.json")
+# a warning that starts so is an earlier stage's, whose estimate a later one replaced: what
+# went wrong there, not a warning of the result (the command line prints it as a note)
+SUPERSEDED = "superseded stage"
+
+
+def superseded(label: str, warning: str) -> str:
+    """An earlier stage's ``warning`` as the result carries it."""
+    return f"{SUPERSEDED} '{label}': {warning}"
 
 
 def doc(text: str, default: Any = dataclasses.MISSING, **kw: Any) -> Any:
@@ -260,6 +268,8 @@ class Result:
     knots: list[int] = doc("row index in the log of each knot")
     warnings: list[str] = doc("what the user must know about this result")
     settings: dict[str, Any] = doc("the problem's full settings (every default filled in)")
+    failure: str | None = doc("why the job is no success (exit 3): the reasons found, in "
+                              "order (each also a warning); left out on success", None)
     sweep: dict[str, Any] | None = doc("the sweep case this result belongs to (sweeps only)",
                                        None)
     notes: list[str] = doc("what a reader may like to know about this result, nothing to "

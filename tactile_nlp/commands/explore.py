@@ -16,6 +16,8 @@ from tactile_nlp.commands.common import (
     EXIT_OK,
     add_out_arg,
     add_problem_args,
+    say_failure,
+    say_warnings,
 )
 from tactile_nlp.commands.common import log as say
 
@@ -114,7 +116,8 @@ def cmd_explore(args: argparse.Namespace) -> int:
         path_figure(log, out.sim.vertices, result.shape, result.poses[-1],
                     stage / "path.png", title)
         movie = None if args.no_animation else exploration_animation(
-            log, out.sim.vertices, out.decisions, stage / "animation", title)
+            log, out.sim.vertices, out.decisions, stage / "animation", title,
+            final=(result.shape, result.poses[-1], info["G_mm"]))
         if movie is None and not args.no_animation:
             say("no animation: neither pillow nor ffmpeg is installed for matplotlib")
         write_estimate_files(stage, info, result, log, truth,
@@ -126,10 +129,15 @@ def cmd_explore(args: argparse.Namespace) -> int:
         + ("" if g is None else f", G = {g:.4f} mm"))
     for w in out.warnings:
         say(f"WARNING: {w}")
+    say_warnings(result.warnings, "batch solve: ")  # after the decisions'
+
     for name in ("result.json", "poses.csv", *EXPLORE_FILES):
         if (args.out / name).exists():
             print(args.out / name)
-    return EXIT_OK if result.solve.success else EXIT_NOT_CONVERGED
+    if not result.solve.success:
+        say_failure(f"batch solve: {result.failure}")
+        return EXIT_NOT_CONVERGED
+    return EXIT_OK
 
 
 def register(subparsers: Any) -> None:

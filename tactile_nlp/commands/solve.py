@@ -14,6 +14,8 @@ from tactile_nlp.commands.common import (
     EXIT_OK,
     add_out_arg,
     add_problem_args,
+    say_failure,
+    say_warnings,
 )
 from tactile_nlp.commands.common import log as say
 
@@ -62,7 +64,8 @@ def cmd_solve(args: argparse.Namespace) -> int:
     from tactile_nlp.config.problem import load_problem
     from tactile_nlp.estimate.data_checks import check_simulated_knots
     from tactile_nlp.estimate.diagnostics import knot_intervals_text
-    from tactile_nlp.estimate.pipeline import estimate, load_data, summary
+    from tactile_nlp.estimate.metrics import guess_closer_note
+    from tactile_nlp.estimate.pipeline import estimate, load_data, no_truth_note, summary
     from tactile_nlp.output.report import write_estimate
 
     t0 = time.perf_counter()
@@ -70,6 +73,13 @@ def cmd_solve(args: argparse.Namespace) -> int:
     if problem.data.logs is not None:
         return _solve_many(problem, args, t0)
     check_simulated_knots(problem)  # before the simulation
+    if getattr(args, "calibration_check", False):  # refused before a solve, not after it
+        from tactile_nlp.estimate.calibration_check import not_applicable
+
+        why = not_applicable(problem)
+        if why is not None:
+            say(f"{problem.source}: --calibration-check: {why}")
+            return EXIT_BAD_INPUT
     check_output_dir(args.out)
     factory = None
     if args.compiled is not None:  # a broken export is found before the data are read
@@ -78,6 +88,9 @@ def cmd_solve(args: argparse.Namespace) -> int:
         factory = compiled_solver_factory(args.compiled)
     say(f"{problem.name}: loading data ({describe_input(problem)}) ...")
     log, truth, _ = load_data(problem)
+    note = no_truth_note(problem, log)
+    if note:
+        say(note)
     est = problem.estimation
     say(f"{problem.name}: {len(log)} samples (loaded in {time.perf_counter() - t0:.1f} s); "
          f"solving mode {est.mode}, motion {est.motion}, prediction {est.prediction}, "
@@ -91,23 +104,30 @@ def cmd_solve(args: argparse.Namespace) -> int:
     g = info["G_mm"]
     g0 = info["G_initial_mm"]
     metric = "" if g is None else f", G = {g:.4f} mm (initial guess {g0:.2f} mm)"
-    n = len(result.stages) + 1  # IPOPT solves: a stage may take several (free c: two starts)
-    for i, st in enumerate(result.stages, 1):
-        say(f"solve {i} of {n} ('{st.stage}'): {st.status} after {st.iterations} iterations")
-    say(("" if n == 1 else f"solve {n} of {n} (the result): ")
+    # IPOPT solves, not the stages above: a stage may take several (free c: two starts) or
+    # none of its own; result.json's stages lists the earlier ones
+    n = len(result.stages) + 1
+    for st in result.stages:
+        say(f"earlier solve ('{st.stage}'): {st.status} after {st.iterations} iterations")
+    say(("" if n == 1 else "the result: ")
         + f"{s.status} after {s.iterations} iterations, cost {s.f:.6g}{metric}; "
         f"build {result.total_build_s:.2f} s, solve {result.total_solve_s:.2f} s"
-        + (f" (summed over the {n} solves; result.json's stages lists the first {n - 1})"
+        + (f" (summed over {n} IPOPT solves: the result and the {n - 1} earlier ones)"
            if n > 1 else ""))
     for f in files:
         print(f)
     for n in result.notes:
         say(f"note: {n}")
-    for w in result.warnings:
-        say(f"WARNING: {w}")
+    closer = guess_closer_note(g, g0)
+    if closer:
+        say(closer)
+    say_warnings(result.warnings)
     if getattr(args, "calibration_check", False):
         _calibration_check(problem, log, args.out)
-    return EXIT_OK if s.success else EXIT_NOT_CONVERGED
+    if not s.success:
+        say_failure(result.failure)
+        return EXIT_NOT_CONVERGED
+    return EXIT_OK
 
 
 def _solve_many(problem: Any, args: argparse.Namespace, t0: float) -> int:
@@ -139,7 +159,10 @@ def _solve_many(problem: Any, args: argparse.Namespace, t0: float) -> int:
         print(f)
     for w in result.warnings:
         say(f"WARNING: {w}")
-    return EXIT_OK if result.success else EXIT_NOT_CONVERGED
+    if not result.success:
+        say_failure(info.get("failure"))
+        return EXIT_NOT_CONVERGED
+    return EXIT_OK
 
 
 def _calibration_check(problem: Any, log: Any, out: Path) -> None:
@@ -156,9 +179,8 @@ def _calibration_check(problem: Any, log: Any, out: Path) -> None:
         return
     path = Path(out) / "calibration_check.json"
     write_json_atomic(path, c.as_dict(), indent=2)
-    verdict = "the bands hold" if c.holds else "the bands are too narrow for this log"
     say(f"calibration check ({c.method}): k95 = {c.k95:.2f} over {len(c.z)} points: "
-        f"{verdict}")
+        f"{c.verdict}")
     print(path)
 
 

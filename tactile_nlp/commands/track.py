@@ -29,7 +29,7 @@ from typing import Any
 import numpy as np
 
 from tactile_nlp.base.fileio import check_output_dir, write_text_atomic
-from tactile_nlp.commands.common import add_out_arg, add_problem_args
+from tactile_nlp.commands.common import add_out_arg, add_problem_args, say_failure
 from tactile_nlp.commands.common import log as _log
 
 
@@ -41,7 +41,7 @@ def knots_in(log: Any, subsample: int) -> int:
 
 def cmd_track(args: argparse.Namespace) -> int:
     from tactile_nlp.config.problem import load_problem
-    from tactile_nlp.estimate.pipeline import load_data
+    from tactile_nlp.estimate.pipeline import load_data, no_truth_note
     from tactile_nlp.online.replay import replay
     from tactile_nlp.online.tracker import Tracker, TrackerError
 
@@ -56,6 +56,9 @@ def cmd_track(args: argparse.Namespace) -> int:
     if args.follow:
         return _follow(args, problem, Tracker(problem, compiled=compiled), t_start)
     log, truth, _ = load_data(problem)
+    note = no_truth_note(problem, log)
+    if note:
+        _log(note)
     online, est = problem.online, problem.estimation
     n_knots = knots_in(log, est.subsample)
     if online.window_knots > n_knots:
@@ -133,7 +136,8 @@ def _follow(args: argparse.Namespace, problem: Any, tracker: Any, t_start: float
     if err is not None:
         raise TrackerError(f"{'stdin' if path is None else path}: {err}")
     truth = None
-    if parser.true_poses and len(parser.true_poses) == tracker.stream.rows_given:
+    if (parser.true_poses and len(parser.true_poses) == tracker.stream.rows_given
+            and problem.object_given):  # the default square is not the logged outline
         truth = Truth(problem.object.vertices(), np.array(parser.true_poses))
     source = f"follow {'stdin' if path is None else path}"
     return _finish(args, problem, tracker, rep, truth, history, t_start, source)
@@ -155,7 +159,7 @@ def _finish(args: argparse.Namespace, problem: Any, tracker: Any, rep: Any, trut
             h["true_pose"] = truth.poses[rows[u.state.knot]]
             h["G_mm"] = G_metric(u.state.shape, tracker.knot_poses()[:k], truth.vertices,
                                  truth.poses[rows[:k]])
-    warnings = []
+    warnings = []  # the first two, where they apply, are why the run is no success
     if tracker.phase != TRACKING:
         warnings.append(f"the start-up never ended: the log covers less than "
                         f"online.start_revolutions = {problem.online.start_revolutions} "
@@ -167,8 +171,11 @@ def _finish(args: argparse.Namespace, problem: Any, tracker: Any, rep: Any, trut
                         f"status {failed[0].state.status})")
     metrics = {} if truth is None else final_metrics(tracker, truth.vertices,
                                                      truth.poses[tracker.knot_rows()])
+    reasons = list(warnings)
     result = track_record(problem, tracker, rep, metrics, warnings,
                           time.perf_counter() - t_start, source)
+    if not result.success:
+        result.failure = "; ".join(reasons) or "no success"
     files = write_outputs(args.out, rep, history, tracker, result, truth,
                           plots=not args.no_plots)
     o = result.online
@@ -184,7 +191,10 @@ def _finish(args: argparse.Namespace, problem: Any, tracker: Any, rep: Any, trut
         print(p)
     for w in warnings:
         _log(f"WARNING: {w}")
-    return 0 if result.success else 3
+    if not result.success:
+        say_failure(result.failure)
+        return 3
+    return 0
 
 
 def write_outputs(out: Path, rep: Any, history: list[dict[str, Any]], tracker: Any,

@@ -136,6 +136,11 @@ def held_physics_lines(weak: list[str], sds: dict[str, tuple[float, float, float
                           f"prior's {s0:.3g}) and agree with the belief: the estimate is "
                           f"{abs(z):.2g} posterior sd from it (an estimate is kept from "
                           f"{SHIFT_SDS:g} sd)"))
+        elif np.isfinite(z) and abs(z) >= SHIFT_SDS:  # moved, but not pinned down
+            unknown.append((q, f"the data pull {q} {abs(z):.2g} posterior sd from the belief "
+                            f"but do not pin it down (posterior sd {s:.3g} against the prior's "
+                            f"{s0:.3g}, not below {IDENTIFIED_RATIO:g} x it): an estimate that "
+                            "far and that loose is not kept"))
         else:
             unknown.append((q, f"the data do not identify {q} (posterior sd {s:.3g} against "
                             f"the prior's {s0:.3g}, not below {IDENTIFIED_RATIO:g} x it; the "

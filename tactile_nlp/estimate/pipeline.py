@@ -132,12 +132,29 @@ def load_data(problem: Problem) -> tuple[ContactLog, Truth | None, SimulationInf
     if problem.data.simulate is not None:
         log, info = simulate_problem(problem)
         return log, Truth(problem.object.vertices(), log.true_pose), info
-    path = problem.log_path()
+    path = problem.checked_log_path()
     log = load_csv(path)  # all rows: the time line reads the rows without contact too
-    truth = None
-    if log.true_pose is not None:
-        truth = Truth(problem.object.vertices(), log.true_pose)
-    return log, truth, None
+    return log, truth_of_log(problem, log.true_pose), None
+
+
+def truth_of_log(problem: Problem, true_pose: np.ndarray | None) -> Truth | None:
+    """The ground truth of a read log: its true poses with the outline the problem gives.
+    None without true poses, and None when the problem gives no ``object`` (the default
+    square is not the logged object's outline: an evaluation against it would be wrong;
+    :func:`no_truth_note` says so)."""
+    if true_pose is None or not problem.object_given:
+        return None
+    return Truth(problem.object.vertices(), true_pose)
+
+
+def no_truth_note(problem: Problem, log: ContactLog) -> str | None:
+    """A note when the log has true poses but the problem gives no outline to evaluate the
+    estimate against (no G, no errors against the truth); None otherwise."""
+    if log.true_pose is None or problem.object_given or problem.data.simulate is not None:
+        return None
+    return ("note: the log has true poses (true_x, true_y, true_theta) but the problem file "
+            "gives no object outline, so the estimate is not evaluated (no G): give the "
+            "true outline as object.polygon (or object.ellipse) to evaluate it")
 
 
 def structure_for(problem: Problem, n_points: int, data: TactileData,
@@ -254,7 +271,8 @@ def make_guess(
     if truth is None:
         raise PipelineError(
             f"{problem.source}: estimation.initial_guess.kind: {ig.kind!r} needs the ground "
-            "truth, which this log does not have"
+            "truth: the log's true_x, true_y, true_theta and the object's outline "
+            "(object.polygon or object.ellipse)"
         )
     shape = resample_polygon(truth.vertices, n_points)
     poses = truth.poses[data.knots]
@@ -301,14 +319,16 @@ def known_shape(problem: Problem, truth: Truth | None) -> np.ndarray | None:
     (the poses fixed) needs the log's true poses."""
     est = problem.estimation
     if est.mode == "S" and truth is None:
-        raise PipelineError(f"{problem.source}: estimation.mode: S fixes the true poses, but "
-                            "the log has no ground truth (true_x, true_y, true_theta)")
+        raise PipelineError(f"{problem.source}: estimation.mode: S fixes the true poses and "
+                            "evaluates the outline against the true one: it needs the log's "
+                            "true_x, true_y, true_theta and the object's outline "
+                            "(object.polygon or object.ellipse)")
     if est.mode != "P":
         return None
     if truth is None and not problem.object_given:
         raise PipelineError(
             f"{problem.source}: estimation.mode: P holds the object's outline fixed: give it "
-            "as object.polygon (or object.ellipse); the log has no ground truth either")
+            "as object.polygon (or object.ellipse)")
     return problem.object.vertices() if truth is None else truth.vertices
 
 
@@ -406,11 +426,9 @@ def estimate(
     if problem.estimation.uncertainty.enabled:
         attach_uncertainty(result, problem)
     if sum(b - a + 1 for a, b, _ in result.unpinned) >= len(result.knots):
-        result.solve.success = False  # exit 3: no pose of this result is an estimate
-        result.warnings.append("no pose is pinned down by the data: the result is not an "
-                               "estimate of the trajectory (give the first pose, "
-                               "estimation.initial_guess.pose with hold_pose, or push "
-                               "more than one face)")
+        result.fail("no pose is pinned down by the data: the result is not an estimate of "
+                    "the trajectory (give the first pose, estimation.initial_guess.pose with "
+                    "hold_pose, or push more than one face)")  # exit 3
     return result
 
 
@@ -622,7 +640,7 @@ def _assess(problem: Problem, prep: _Prepared, truth: Truth | None, out: SolveOu
         if degrees:
             result.warnings.append(degrees)
     if not out.success:
-        result.warnings.append(
+        result.fail(
             f"IPOPT did not converge: status {out.status} after {out.iterations} iterations; "
             "the result is its last iterate"
         )
@@ -668,7 +686,6 @@ def _check_plausibility(result: Estimate, mode: str, log: ContactLog,
             "is unobserved: its shape there comes from the priors (even spacing S, the size "
             "prior R, the probe's free space F), not from contacts")
     if not pl.ok:
-        s.success = False
         hint = ""
         r = None if probe_radius is None else (
             probe_radius + float(result.physics.get("probe_offset") or 0.0))
@@ -676,8 +693,8 @@ def _check_plausibility(result: Estimate, mode: str, log: ContactLog,
         if offset is not None and abs(offset) > data_checks.radius_doubt_mm(probe_radius):
             hint = (f" (check probe.radius first: the contacts sit {r + offset:.3g} mm from the "
                     f"probe centre along the normal, the model's radius is {r:.3g} mm)")
-        result.warnings.append(f"implausible estimate (IPOPT: {s.status}): "
-                               + "; ".join(pl.problems) + hint)
+        result.fail(f"implausible estimate (IPOPT: {s.status}): " + "; ".join(pl.problems)
+                    + hint)
 
 
 def result_record(problem: Problem, result: Estimate, total_s: float) -> record.Result:
@@ -727,6 +744,7 @@ def result_record(problem: Problem, result: Estimate, total_s: float) -> record.
         warnings=list(result.warnings),
         notes=list(result.notes),
         settings=problem.to_dict(),
+        failure=result.failure,
         physics=physics_record(result),
         time_line=time_line_record(result),
         plausibility=None if result.plausibility is None else {

@@ -49,6 +49,7 @@ from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
+from tactile_nlp.base import record
 from tactile_nlp.config.coarse import coarse_stage_of
 from tactile_nlp.config.estimation_settings import PHYSICS_QUANTITIES, physics_modes
 from tactile_nlp.config.limits import MIN_KNOTS
@@ -192,6 +193,7 @@ class Coarse(Stage):
                 pl.drop("constraints")
                 first.warnings = [w for w in first.warnings
                                   if not w.startswith("implausible estimate")]
+            first.failures = [w for w in first.failures if w in first.warnings]
         return first
 
 
@@ -436,7 +438,7 @@ def _recovered(prev: Estimate, failed: list[tuple[str, Estimate]], solves: list[
     best.stages = earlier + best.stages
     best.guess, best.metrics_initial = prev.guess, prev.metrics_initial
     best.guess_s += prev.guess_s + sum(e.guess_s for e in solves[:-1])
-    best.warnings = ([f"stage 'main': {w}" for w in prev.warnings]
+    best.warnings = ([record.superseded("main", w) for w in prev.warnings]
                      + [f"recovered by a {label}: the main solve was implausible"]
                      + best.warnings)
     return best
@@ -521,8 +523,9 @@ class RadiusSearch(Stage):
         best.guess, best.metrics_initial = prev.guess, prev.metrics_initial
         best.guess_s = prev.guess_s + sum(e.guess_s for _, e in tried if e is not prev)
         if best is not prev:  # the main solve's warnings stay with the main solve's record
-            best.warnings = [w for w in prev.warnings if w.startswith("stage ")] + [
-                w for w in best.warnings if not w.startswith("stage ")]
+            of_stages = ("stage ", record.SUPERSEDED)
+            best.warnings = [w for w in prev.warnings if w.startswith(of_stages)] + [
+                w for w in best.warnings if not w.startswith(of_stages)]
         return best
 
 
@@ -686,8 +689,7 @@ class SpacingCheck(Stage):
             if adopted is not None:
                 return adopted
         if moved > limit:
-            prev.solve.success = False
-            prev.warnings.append(respacing.undecided_warning(moved, limit, w.S))
+            prev.fail(respacing.undecided_warning(moved, limit, w.S))
         return prev
 
     @staticmethod
@@ -789,10 +791,9 @@ class HardCheck(Stage):
         if prev.plausibility is not None:
             prev.plausibility.hard_check = figures
         if fits and (turn > HARD_CHECK_RAD or move > HARD_CHECK_MM):
-            prev.solve.success = False
             res = e.plausibility.residual_mm if e.plausibility is not None else None
             fit = "" if res is None else f" (its contacts {res:.3g} mm RMS from its outline)"
-            prev.warnings.append(
+            prev.fail(
                 f"hard-motion check: poses that follow the pushing model (a hard-motion solve "
                 f"started from this estimate, {e.solve.iterations} iterations) fit the "
                 f"contacts too{fit} and pass every check, yet they "
@@ -901,8 +902,7 @@ def run(stages: list[Stage], ctx: StageContext, requested: Problem,
         current = nxt
     assert current is not None
     if ctx.undecided is not None:  # whatever a later stage made of it
-        current.solve.success = False
-        current.warnings.append(ctx.undecided)
+        current.fail(ctx.undecided)
     return current
 
 
@@ -919,10 +919,9 @@ def _fall_back(kept: Estimate, failed: Estimate, name: str) -> None:
     """A later stage's implausible estimate gives way to the one before it: recorded, and
     the job is no success (it did not do what was asked)."""
     kept.stages = kept.stages + failed.stages + [failed.stage_record(f"{name} (implausible)")]
-    kept.solve.success = False
     problems = "; ".join(failed.plausibility.problems) if failed.plausibility else ""
-    kept.warnings.append(f"stage '{name}' gave an implausible estimate ({problems}); the "
-                         "result is the estimate before it")
+    kept.fail(f"stage '{name}' gave an implausible estimate ({problems}); the result is the "
+              "estimate before it")
 
 
 def _supersede(first: Estimate, second: Estimate, label: str) -> None:
@@ -933,5 +932,5 @@ def _supersede(first: Estimate, second: Estimate, label: str) -> None:
     notes = list(getattr(second, "notes", []))  # (a stand-in estimate of the tests has none)
     second.notes = [n for n in getattr(first, "notes", []) if n not in notes] + notes
     later = set(second.warnings)  # a warning the later stage repeats is said once, by it
-    second.warnings = [f"stage '{label}': {w}" for w in first.warnings
+    second.warnings = [record.superseded(label, w) for w in first.warnings
                        if w not in later and w.split(": ", 1)[-1] not in later] + second.warnings

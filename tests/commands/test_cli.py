@@ -11,6 +11,9 @@ import pytest
 from tactile_nlp.cli import main
 from tactile_nlp.commands.common import EXIT_BAD_INPUT, EXIT_NOT_CONVERGED, EXIT_OK
 
+# the outline a log of the simulated square is evaluated against (a problem file says it)
+KNOWN_SQUARE = "object: {polygon: [[-50, -50], [50, -50], [50, 50], [-50, 50]]}\n"
+
 # ~1 revolution, T = 150 knots: a full solve in about a second
 SMALL = [
     "--set", "data.simulate.steps=1500",
@@ -130,7 +133,35 @@ def test_non_convergence_is_reported_and_results_kept(square_yaml, tmp_path, cap
     assert code == EXIT_NOT_CONVERGED
     r = json.loads((out / "result.json").read_text())
     assert not r["success"] and r["status"] == "Maximum_Iterations_Exceeded"
-    assert r["warnings"] and "did not converge" in capsys.readouterr().err
+    err = capsys.readouterr().err
+    assert r["warnings"] and "did not converge" in err
+    # the reason is the last line on stderr and result.json's one failure field
+    last = err.strip().splitlines()[-1]
+    assert last.startswith("exit 3: ") and "did not converge" in last, last
+    assert "did not converge" in r["failure"]
+
+
+def test_a_success_has_no_failure_field(square_yaml, tmp_path, capsys):
+    out = tmp_path / "ok"
+    code = main(["solve", str(square_yaml), "--out", str(out), *SMALL, "--no-plots"])
+    r = json.loads((out / "result.json").read_text())
+    assert (code == EXIT_OK) == r["success"]
+    assert ("failure" in r) == (not r["success"])
+    err = capsys.readouterr().err
+    assert ("exit 3:" in err) == (not r["success"])
+    # one counter only (the progress lines' stages); the earlier IPOPT solves are named
+    assert "solve 1 of" not in err
+    assert err.count("earlier solve ('") == len(r["stages"])
+
+
+def test_a_superseded_stage_warning_is_a_note(capsys):
+    from tactile_nlp.base.record import superseded
+    from tactile_nlp.commands.common import say_warnings
+
+    say_warnings([superseded("physics known", "implausible estimate (x)"), "the result's"])
+    err = capsys.readouterr().err.splitlines()
+    assert err == ["note: superseded stage 'physics known': implausible estimate (x)",
+                   "WARNING: the result's"]
 
 
 def test_malformed_yaml_exits_with_file_and_key(square_yaml, tmp_path, capsys):
@@ -198,7 +229,8 @@ def test_log_with_rows_without_contact_solves_on_its_contact_rows(square_yaml, t
              tmp_path / "rig.csv")
     assert ",in_contact" in (tmp_path / "rig.csv").read_text().splitlines()[0]
     problem = tmp_path / "rig.yaml"
-    problem.write_text("name: rig\ndata:\n  log: rig.csv\nestimation:\n  subsample: 10\n")
+    problem.write_text("name: rig\n" + KNOWN_SQUARE
+                       + "data:\n  log: rig.csv\nestimation:\n  subsample: 10\n")
     assert main(["solve", str(problem), "--out", str(tmp_path / "o"), "--no-plots"]) == EXIT_OK
     r = json.loads((tmp_path / "o" / "result.json").read_text())
     assert len(r["poses"]) == -(-(len(log) - 4) // 10)  # knots over the rows in contact
@@ -229,8 +261,8 @@ def test_a_rig_log_bridges_flicker_and_estimates_its_physics(square_yaml, tmp_pa
                      log.true_pose[keep], on[keep])
     save_csv(rig, tmp_path / "rig.csv")
     problem = tmp_path / "rig.yaml"
-    problem.write_text("name: rig\ndata:\n  log: rig.csv\nestimation:\n  subsample: 10\n"
-                       "  initial_guess: {kind: truth+noise}\n")
+    problem.write_text("name: rig\n" + KNOWN_SQUARE + "data:\n  log: rig.csv\n"
+                       "estimation:\n  subsample: 10\n  initial_guess: {kind: truth+noise}\n")
     code = main(["solve", str(problem), "--out", str(tmp_path / "o"), "--no-plots"])
     assert code == EXIT_OK
     r = json.loads((tmp_path / "o" / "result.json").read_text())
@@ -242,9 +274,9 @@ def test_a_rig_log_bridges_flicker_and_estimates_its_physics(square_yaml, tmp_pa
     assert abs(ph["mu_c"] - 0.25) < 0.02 and abs(ph["c_mm"] / ph["c_uniform_mm"] - 1) < 0.02
     # estimated; held at the belief only where the data do not tell them from it (1 sd)
     held = [q for q in ("c", "mu_c") if not ph[f"{q}_estimated"]]
-    notes = [w for w in r["warnings"] if w.startswith("physics:")]
-    assert all(any(f"do not identify {q} (" in w or f"determine {q} (" in w for w in notes)
-               for q in held)
+    notes = [w for w in r["warnings"] + r["notes"] if w.startswith("physics:")]
+    assert all(any(f"do not identify {q} (" in w or f"determine {q} (" in w
+                   or f"pull {q} " in w for w in notes) for q in held)
     assert r["G_mm"] < 0.15 and all("(the belief) is used" in w for w in notes)
     assert any("physics known" in s["stage"] for s in r["stages"])  # the prior's solve first
 
@@ -272,3 +304,13 @@ def test_a_log_whose_tail_slides_along_one_edge_is_flagged(square_yaml, tmp_path
     assert last == r["n_timesteps"] - 1 and first >= r["n_timesteps"] - 4
     assert any("do not pin down the pose of knots" in w for w in r["warnings"])
     assert "are cut by a gap" in capsys.readouterr().err
+
+
+def test_calibration_check_in_mode_p_is_refused_before_the_solve(square_yaml, tmp_path, capsys):
+    out = tmp_path / "cc"
+    code = main(["solve", str(square_yaml), "--out", str(out), *SMALL, "--no-plots",
+                 "--calibration-check", "--set", "estimation.mode=P"])
+    err = capsys.readouterr().err
+    assert code == EXIT_BAD_INPUT
+    assert "--calibration-check" in err and "mode PS only" in err
+    assert "solving mode" not in err and not (out / "result.json").exists()

@@ -15,8 +15,12 @@ from tactile_nlp.cli import main
 from tactile_nlp.config.problem import load_problem
 from tactile_nlp.data.contact_log import save_csv
 from tactile_nlp.estimate import physics_choice, stages
+from tactile_nlp.estimate.outcome import Estimate
 from tactile_nlp.estimate.pipeline import load_data
 from tactile_nlp.estimate.plausibility import Plausibility
+
+# the outline a log of the simulated square is evaluated against (a problem file says it)
+KNOWN_SQUARE = "object: {polygon: [[-50, -50], [50, -50], [50, 50], [-50, 50]]}\n"
 
 
 @dataclass
@@ -34,6 +38,8 @@ class Fake:
     metrics_initial: dict = field(default_factory=dict)
     guess_s: float = 0.0
     physics: dict = field(default_factory=lambda: {"mu": 0.25})
+    failures: list = field(default_factory=list)
+    fail = Estimate.fail  # no success, for a reason said as a warning
 
     def __post_init__(self) -> None:
         self.plausibility = Plausibility(problems=[] if self.ok else ["blew up"],
@@ -143,6 +149,16 @@ def test_the_held_physics_warning_says_which_test_each_quantity_failed(on_a_log)
     assert only_agree[0] is None and only_agree[1].startswith("physics: the data determine")
 
 
+def test_a_quantity_pulled_far_but_loosely_is_not_called_unidentified(on_a_log):
+    """mu_c 11 posterior sd from the belief with a posterior sd near the prior's: the data
+    moved it, they did not fail to (the short square's case); the warning says so."""
+    sds = {"mu_c": (0.0693, 0.1, 11.0)}
+    w, note = physics_choice.held_physics_lines(["mu_c"], sds, on_a_log)
+    assert note is None and "do not identify mu_c" not in w
+    assert ("the data pull mu_c 11 posterior sd from the belief but do not pin it down "
+            "(posterior sd 0.0693 against the prior's 0.1, not below 0.5 x it)") in w
+
+
 # --- real solves -------------------------------------------------------------------------
 
 
@@ -164,7 +180,7 @@ def stages_root():  # noqa: ANN201
 
 
 def _solve(folder, extra: str, tmp_path) -> tuple[int, dict]:  # noqa: ANN001
-    (folder / "p.yaml").write_text("probe: {radius: 5.0}\nfriction: {mu_c: 0.25}\n"
+    (folder / "p.yaml").write_text(KNOWN_SQUARE + "probe: {radius: 5.0}\nfriction: {mu_c: 0.25}\n"
                                    f"data: {{log: contacts.csv}}\n{extra}")
     out = tmp_path / "out"
     code = main(["solve", str(folder / "p.yaml"), "--out", str(out), "--no-plots"])

@@ -14,6 +14,7 @@ from tactile_nlp.cli import main
 from tactile_nlp.config.problem import load_problem
 from tactile_nlp.data.contact_log import save_csv
 from tactile_nlp.estimate import stages
+from tactile_nlp.estimate.outcome import Estimate
 from tactile_nlp.estimate.pipeline import load_data
 from tactile_nlp.estimate.plausibility import Plausibility
 
@@ -33,6 +34,8 @@ class FakeEstimate:
     guess_s: float = 0.0
     solve: object = None
     plausibility: Plausibility | None = None
+    failures: list = field(default_factory=list)
+    fail = Estimate.fail  # no success, for a reason said as a warning
 
     def __post_init__(self) -> None:
         self.plausibility = Plausibility(problems=[] if self.ok else [f"{self.name} blew up"],
@@ -430,3 +433,12 @@ def test_the_simulated_ellipse_solved_soft_exits_3_from_the_hard_motion_check(pr
     assert hc["plausible"] and hc["rotation_gap_rad"] > stages.HARD_CHECK_RAD
     assert r["metrics"]["rotation_rmse_deg"] > 3.0 and r["G_mm"] > 1.0  # it was wrong
     assert any(w.startswith("hard-motion check:") for w in r["warnings"])
+
+
+def test_a_superseded_stage_warning_says_so():
+    first, second = FakeEstimate("coarse", False), FakeEstimate("main", True)
+    first.warnings = ["implausible estimate (x)"]
+    second.warnings = ["the result's own"]
+    stages._supersede(first, second, "coarse")
+    assert second.warnings == ["superseded stage 'coarse': implausible estimate (x)",
+                               "the result's own"]
