@@ -203,7 +203,7 @@ def informed(state: ExploreState, sim: CommandedSimulator, rows: int, knot_mm: f
         J = contact_jacobian(state.n_points, edge, lam, nrm)
         cov = updated_covariance(cov, J, max(state.contact_mm, 0.1))
     out = replace(state, shape_cov=cov, probe=sim.probe.copy(), touching=sim.touching(),
-                  log=log, travel_mm=sim.travel_mm)
+                  log=log, travel_mm=sim.travel_mm, held=True)
     if state.band_std_mm is not None:  # the reported band shrinks as the steering one
         out.band_std_mm = state.band_std_mm * out.shape_std_mm() / max(state.shape_std_mm(),
                                                                        1e-12)

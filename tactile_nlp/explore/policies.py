@@ -263,11 +263,11 @@ class InfoPolicy(MacroPolicy):
             perim = float(np.sum(np.hypot(*(np.roll(state.shape, -1, 0) - state.shape).T)))
             back = self.last_follow  # a follow back over it first re-travels what it saw
             for L in lengths:
-                for sense in self.senses:
+                for sense in self.follow_senses(state):
                     again = back.length_mm if back is not None and back.sense == -sense else 0.0
                     gain = self.follow_gains(state, [u0 + sense * again / perim], [sense],
                                              with_first=again > 0, length_mm=L)[0]
-                    heap.append((-float(gain) / (again + L), len(heap), True,
+                    heap.append((_key(float(gain) / (again + L)), len(heap), True,
                                  (Follow(again + L, sense),)))
         reach: dict[float, float] = {}
         for (u, sense, L), gain in zip(starts, gains):
@@ -275,12 +275,12 @@ class InfoPolicy(MacroPolicy):
                 start = self.approach_geometry(state, u)[2]
                 reach[u] = float(np.hypot(*(start - state.probe))) + self.standoff_mm
             if lazy:
-                heap.append((-float(gain) / max(reach[u] + L, 1.0), len(heap), False,
+                heap.append((_key(float(gain) / max(reach[u] + L, 1.0)), len(heap), False,
                              (float(gain), u, sense, L)))
             else:
                 m = self.approach_macro(state, u, sense, follow_mm=L)
-                heap.append((-float(gain) / max(macro_travel(state, m), 1.0), len(heap), True,
-                             m))
+                heap.append((_key(float(gain) / max(macro_travel(state, m), 1.0)), len(heap),
+                             True, m))
         heapq.heapify(heap)
         while heap:
             key, tie, exact, item = heapq.heappop(heap)
@@ -289,7 +289,19 @@ class InfoPolicy(MacroPolicy):
                 continue
             gain, u, sense, L = item
             m = self.approach_macro(state, u, sense, follow_mm=L)
-            heapq.heappush(heap, (-gain / max(macro_travel(state, m), 1.0), tie, True, m))
+            heapq.heappush(heap, (_key(gain / max(macro_travel(state, m), 1.0)), tie, True, m))
+
+    def follow_senses(self, state: ExploreState) -> list[int]:
+        """The senses a follow on from here may take, in the order ties are broken: the last
+        follow's sense first, else counter-clockwise. On a held state (the last update did
+        not converge) only the last follow's sense: a reversal re-travels the last stretch,
+        and the held outline and pose cannot justify it (the object moved under the pushes
+        since; on the hexagon, steering by one, info went 50 mm back, 75 on, 100 back)."""
+        last = self.last_follow.sense if self.last_follow is not None else None
+        senses = sorted(self.senses, key=lambda s_: s_ != last)
+        if state.held and last in senses:
+            return [last]
+        return senses
 
     def follow_gain(self, state: ExploreState, u0: float, sense: int,
                     with_first: bool, length_mm: float | None = None) -> float:
@@ -331,6 +343,14 @@ def make_policy(name: str, seed: int = 0, follow_mm: float = 40.0,
     if name == "info":
         return InfoPolicy(follow_mm=follow_mm, senses=senses)
     raise ValueError(f"unknown policy {name!r} (contour | random | info)")
+
+
+def _key(score: float) -> float:
+    """The heap key of a score: its negative to 9 significant digits, so that scores equal
+    but for rounding (the two senses on a symmetric estimate, e.g. the prior circle) tie and
+    the order of the candidates breaks the tie (:meth:`InfoPolicy.follow_senses`), not the
+    rounding."""
+    return -float(f"{score:.9g}")
 
 
 # -- transit and prediction ---------------------------------------------------------------

@@ -34,7 +34,10 @@ class ExploreState:
     before the first estimate); ``physics``: c (mm) and mu_c of the estimate; ``contact_mm``
     the contact noise the posterior found (mm); ``probe`` the probe's world position now;
     ``band_std_mm`` the reported band (the configured posterior's RMS normal standard
-    deviation) when ``shape_cov`` is another (the information form the policy steers by)."""
+    deviation) when ``shape_cov`` is another (the information form the policy steers by);
+    ``held``: the last update did not converge, and this is an earlier state (or the prior)
+    held, with the new contacts' linearised information added: its outline and pose are
+    stale (the object has moved under the pushes since), so a policy does not reverse on it."""
 
     shape: np.ndarray
     pose: np.ndarray
@@ -48,6 +51,7 @@ class ExploreState:
     workspace: Workspace = field(default_factory=Workspace)
     travel_mm: float = 0.0
     band_std_mm: float | None = None  # the reported band, when not the steering covariance's
+    held: bool = False  # an earlier state held: the last update did not converge
 
     @property
     def n_points(self) -> int:

@@ -89,3 +89,16 @@ def test_the_reported_band_is_the_configured_posterior(two_solves):
         shape=st0.shape, pose=np.zeros(3), shape_cov=robust, physics={}, probe=np.zeros(2),
         probe_radius=0.0).shape_std_mm())
     assert st0.band_mm() == st0.band_std_mm != st0.shape_std_mm()
+
+
+def test_a_state_held_after_an_unconverged_update_is_marked_held(two_solves, square_yaml):
+    """The state of a converged estimate is not held; carried past an update that did not
+    converge (the new contacts' information added) it is: a policy does not reverse on it."""
+    st0, _, _, _, _ = two_solves
+    assert not st0.held
+    prob = load_problem(square_yaml, ["estimation.subsample=5"])
+    sim = loop.world(prob, 1.0)
+    rows = sim.run(Follow(30.0, 1))
+    held = loop.informed(st0, sim, rows, 5.0)
+    assert held.held and held.shape_std_mm() < st0.shape_std_mm()
+    np.testing.assert_array_equal(held.shape, st0.shape)

@@ -203,3 +203,36 @@ def test_info_executes_only_follow_mm_of_a_longer_follow_it_chose():
     policy.last_follow = Follow(policy.follow_mm, -1)  # a follow back re-travels, then on
     assert policy.executed((Follow(policy.follow_mm + 4 * policy.follow_mm, 1),)) == (
         Follow(2 * policy.follow_mm, 1),)
+
+
+def test_a_tie_between_the_senses_goes_counter_clockwise():
+    """On the symmetric square both senses score alike but for rounding: the tie goes
+    counter-clockwise (contour following's sense), whatever the rounding."""
+    st = state()
+    scores = {x[0].sense: s for s, x in InfoPolicy().candidates(st)
+              if len(x) == 1 and x[0].length_mm == 40.0}
+    assert scores[1] == pytest.approx(scores[-1], rel=1e-9)
+    for eps in (0.0, 1e-12, 1e-11):  # clockwise ahead by rounding's size: still ccw
+        s2 = state()
+        for j in (0, 7, N, N + 7):  # the corner and the side clockwise of the probe
+            s2.shape_cov[j, j] *= 1 + eps
+        m = InfoPolicy().plan(s2)
+        assert isinstance(m[0], Follow) and m[0].sense == 1
+
+
+def test_a_held_state_never_reverses_the_follow():
+    """Behind the probe badly known: on a converged state info goes back; on a held one
+    (the last update did not converge: a stale outline and pose) it does not."""
+    st = state(std=0.01)
+    for j in (0, 7):  # the lower-left corner and the left side's middle, behind a ccw follow
+        for k in (j, N + j):
+            st.shape_cov[k, k] = 20.0**2
+    policy = InfoPolicy()
+    policy.last_follow = Follow(policy.follow_mm, 1)  # it has just followed counter-clockwise
+    m = policy.plan(st)
+    assert isinstance(m[0], Follow) and m[0].sense == -1  # back, where it is uncertain
+    st.held = True
+    for _ in range(2):
+        m = policy.plan(st)
+        assert not (len(m) == 1 and m[0].sense == -1)
+        assert all(len(x) > 1 or x[0].sense == 1 for _, x in policy.last_scores)
