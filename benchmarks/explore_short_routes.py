@@ -1,7 +1,7 @@
 """Can any route of a given travel reach G <= 0.5 mm? The batch G of designed short logs.
 
-Usage: python benchmarks/explore_short_routes.py SHAPE BUDGET [STEP]   (problems/SHAPE.yaml,
-the own world; BUDGET mm of probe travel; the routes' split every STEP mm, default 25).
+Usage: python benchmarks/explore_short_routes.py SHAPE BUDGET [X ...]   (problems/SHAPE.yaml,
+the own world; BUDGET mm of probe travel; X the first legs, mm, default every 25 mm).
 Every route follows the contour from the start x mm one way, back over it, and on the other
 way to the end of the budget (x from 0 to BUDGET / 2, either sense first: the shortest
 routes to the arcs of the outline that a route of that travel can touch, by the projection
@@ -40,14 +40,14 @@ def route_log(problem, first: int, x: float, budget: float):  # noqa: ANN001, AN
     return sim
 
 
-def main(shape: str, budget: float, step: float = 25.0) -> None:
+def main(shape: str, budget: float, legs: list[float] | None = None) -> None:
     problem = problem_of(shape)
     print(f"| route ({shape}, {budget:.0f} mm) | travel (mm) | every side touched at (mm) | "
           "batch G (mm) | status | time (s) |")
     print("|---|---|---|---|---|---|")
     best = None
     for first in (1, -1):
-        for x in np.arange(0.0, 0.5 * budget + 1e-9, step):
+        for x in legs if legs else np.arange(0.0, 0.5 * budget + 1e-9, 25.0):
             sim = route_log(problem, first, float(x), budget)
             log = sim.log()
             touched, _ = log_geometry(log, sim.vertices)
@@ -71,4 +71,4 @@ def main(shape: str, budget: float, step: float = 25.0) -> None:
 
 
 if __name__ == "__main__":
-    main(sys.argv[1], float(sys.argv[2]), *(float(a) for a in sys.argv[3:4]))
+    main(sys.argv[1], float(sys.argv[2]), [float(a) for a in sys.argv[3:]])
