@@ -1,7 +1,7 @@
 """The batch estimator on contour following in either sense, from the same start.
 
-Usage: python benchmarks/explore_clockwise.py [LENGTH_MM]   (default 400)
-Follows the square of problems/square.yaml for LENGTH_MM counter-clockwise, then clockwise,
+Usage: python benchmarks/explore_clockwise.py [LENGTH_MM] [SHAPE]   (default 400, square)
+Follows problems/SHAPE.yaml's object for LENGTH_MM counter-clockwise, then clockwise,
 with the commanded simulator (1 mm steps, a knot every 5 mm, the first pose known) and
 prints the batch solve's status and G for each.
 """
@@ -19,9 +19,9 @@ from tactile_nlp.estimate.pipeline import estimate
 from tactile_nlp.explore import loop
 
 
-def main(length_mm: float) -> None:
-    prob = load_problem("problems/square.yaml", ["estimation.subsample=5",
-                                                 "estimation.initial_guess.pose=[0, 0, 0]"])
+def main(length_mm: float, shape: str = "square") -> None:
+    prob = load_problem(f"problems/{shape}.yaml", ["estimation.subsample=5",
+                                                   "estimation.initial_guess.pose=[0, 0, 0]"])
     print("| sense | status | G (mm) | object turned (deg) |")
     print("|---|---|---|---|")
     for sense, name in ((1, "counter-clockwise"), (-1, "clockwise")):
@@ -34,4 +34,5 @@ def main(length_mm: float) -> None:
 
 
 if __name__ == "__main__":
-    main(float(sys.argv[1]) if len(sys.argv) > 1 else 400.0)
+    main(float(sys.argv[1]) if len(sys.argv) > 1 else 400.0,
+         sys.argv[2] if len(sys.argv) > 2 else "square")

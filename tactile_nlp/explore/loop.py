@@ -93,7 +93,7 @@ def prior_state(problem: Problem, sim: CommandedSimulator, workspace: Workspace
         physics={"c": float(limit_surface_c(shape)),
                  "mu_c": problem.friction.mu_c if mu is None else mu},
         probe=sim.probe.copy(), probe_radius=problem.probe.radius, touching=sim.touching(),
-        workspace=workspace)
+        workspace=workspace, prior=True)
 
 
 def state_of(est: Estimate, prev: ExploreState, sim: CommandedSimulator,

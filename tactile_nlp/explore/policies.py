@@ -296,11 +296,17 @@ class InfoPolicy(MacroPolicy):
         follow's sense first, else counter-clockwise. On a held state (the last update did
         not converge) only the last follow's sense: a reversal re-travels the last stretch,
         and the held outline and pose cannot justify it (the object moved under the pushes
-        since; on the hexagon, steering by one, info went 50 mm back, 75 on, 100 back)."""
+        since; on the hexagon, steering by one, info went 50 mm back, 75 on, 100 back). On the
+        prior circle (no estimate yet) only the first of them: the two senses' scores differ
+        there only by where the circle's control points happen to sit about the first contact
+        (on the triangle and the ellipse that chose clockwise, whose log the estimator solved
+        less well than its mirror image)."""
         last = self.last_follow.sense if self.last_follow is not None else None
         senses = sorted(self.senses, key=lambda s_: s_ != last)
         if state.held and last in senses:
             return [last]
+        if state.prior:  # a circle: the senses differ only by where its points sit
+            return senses[:1]
         return senses
 
     def follow_gain(self, state: ExploreState, u0: float, sense: int,

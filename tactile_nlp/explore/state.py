@@ -37,7 +37,8 @@ class ExploreState:
     deviation) when ``shape_cov`` is another (the information form the policy steers by);
     ``held``: the last update did not converge, and this is an earlier state (or the prior)
     held, with the new contacts' linearised information added: its outline and pose are
-    stale (the object has moved under the pushes since), so a policy does not reverse on it."""
+    stale (the object has moved under the pushes since), so a policy does not reverse on it;
+    ``prior``: no estimate has converged yet, the outline is the prior circle."""
 
     shape: np.ndarray
     pose: np.ndarray
@@ -52,6 +53,7 @@ class ExploreState:
     travel_mm: float = 0.0
     band_std_mm: float | None = None  # the reported band, when not the steering covariance's
     held: bool = False  # an earlier state held: the last update did not converge
+    prior: bool = False  # the prior circle (no estimate has converged yet)
 
     @property
     def n_points(self) -> int:

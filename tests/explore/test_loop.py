@@ -95,10 +95,13 @@ def test_a_state_held_after_an_unconverged_update_is_marked_held(two_solves, squ
     """The state of a converged estimate is not held; carried past an update that did not
     converge (the new contacts' information added) it is: a policy does not reverse on it."""
     st0, _, _, _, _ = two_solves
-    assert not st0.held
+    assert not st0.held and not st0.prior
     prob = load_problem(square_yaml, ["estimation.subsample=5"])
     sim = loop.world(prob, 1.0)
     rows = sim.run(Follow(30.0, 1))
+    prior = loop.prior_state(prob, sim, loop.Workspace())
+    assert prior.prior and not prior.held
+    assert loop.informed(prior, sim, rows, 5.0).prior  # still the circle, held
     held = loop.informed(st0, sim, rows, 5.0)
     assert held.held and held.shape_std_mm() < st0.shape_std_mm()
     np.testing.assert_array_equal(held.shape, st0.shape)

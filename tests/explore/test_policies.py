@@ -236,3 +236,18 @@ def test_a_held_state_never_reverses_the_follow():
         m = policy.plan(st)
         assert not (len(m) == 1 and m[0].sense == -1)
         assert all(len(x) > 1 or x[0].sense == 1 for _, x in policy.last_scores)
+
+
+def test_on_the_prior_circle_info_follows_on_counter_clockwise():
+    """Before any estimate the senses' scores differ only by where the circle's control
+    points sit: on a prior state the follow on is counter-clockwise even where clockwise
+    scores more (here: the corner clockwise of the probe badly known)."""
+    st = state(std=0.01)
+    for j in (0, 7):
+        for k in (j, N + j):
+            st.shape_cov[k, k] = 20.0**2
+    m = InfoPolicy().plan(st)
+    assert isinstance(m[0], Follow) and m[0].sense == -1  # an estimate: clockwise scores
+    st.prior = True
+    m = InfoPolicy().plan(st)
+    assert not (len(m) == 1 and m[0].sense == -1)
