@@ -2,7 +2,7 @@
 
 Usage: python benchmarks/exploration_table.py DIR [DIR ...]   (each DIR an --out folder,
 named SHAPE-POLICY, or engine-SHAPE-POLICY for a run with --world engine; SHAPE is the
-problems/SHAPE.yaml the run explored; POLICY info_ccw: info with --ccw-only).
+problems/SHAPE.yaml the run explored).
 Prints Markdown: probe travel to the first decision
 with G <= 0.5 mm, whether G stayed there, the batch solve of the whole log, and the
 decision times; then, per shape and world, the ratio of info's and random's travel to
@@ -84,10 +84,10 @@ def main(folders: list[str]) -> None:
               f"{r['travel']:.0f}{stop} | {batch}, {r['batch_status']} | {r['p99']:.0f} | "
               f"{r['decisions']} | {touched} | {r['ahead']:.1f} |")
     print()
-    print("| shape | world | contour: travel to G <= 0.5 (mm) | info / contour | info, "
-          "counter-clockwise only / contour | random / contour | touching every side, any "
-          "policy: at least (mm) | that / contour | target: info / contour <= 0.5 |")
-    print("|---|---|---|---|---|---|---|---|---|")
+    print("| shape | world | contour: travel to G <= 0.5 (mm) | info / contour | random / "
+          "contour | touching every side, any policy: at least (mm) | that / contour | "
+          "target: info / contour <= 0.5 |")
+    print("|---|---|---|---|---|---|---|---|")
     seen = sorted({(r["shape"], r["world"]) for r in rows}, key=lambda k: (k[1], k[0]))
     for shape, world in seen:
         by = {r["policy"]: r for r in rows if r["shape"] == shape and r["world"] == world}
@@ -106,8 +106,7 @@ def main(folders: list[str]) -> None:
             "yes" if info is not None and info <= 0.5 * base else "no")
         bound = bounds.setdefault(shape, problem_bound(Path("problems") / f"{shape}.yaml"))
         frac = "-" if bound is None or base is None else f"{bound / base:.2f}"
-        print(f"| {shape} | {world} | {fmt(base)} | {ratio('info')} | {ratio('info_ccw')} | "
-              f"{ratio('random')} | "
+        print(f"| {shape} | {world} | {fmt(base)} | {ratio('info')} | {ratio('random')} | "
               f"{fmt(bound, 0, '-')} | {frac} | {met} |")
     print()
     bound_table(rows, bounds)
