@@ -84,9 +84,24 @@ MUMPS_OPTIONS: dict[str, Any] = {"mumps_pivot_order": 6}
 
 
 def ipopt_options(nlp: Any, options: Any) -> dict[str, Any]:
-    """The nlpsol option dict: silence, tolerances, STALL_TERMINATION, FIXED_VARIABLES and
-    (with MUMPS) MUMPS_OPTIONS, then the user's ``ipopt`` options over them; the
-    Gauss-Newton Hessian and the structured ``jac_g`` and ``grad_f`` when the NLP has them."""
+    """The nlpsol option dict: :func:`ipopt_settings`; the Gauss-Newton Hessian and the
+    structured ``jac_g`` and ``grad_f`` when the NLP has them."""
+    opts = ipopt_settings(getattr(nlp, "structure", None), options)
+    if nlp.hess_lag is not None:
+        opts["hess_lag"] = nlp.hess_lag
+    # Structured derivatives (per-knot/per-interval SX Jacobians mapped over time): several
+    # times cheaper than CasADi's MX Jacobian of the mapped graph (results/benchmarks.md).
+    if getattr(nlp, "jac_g", None) is not None:
+        opts["jac_g"] = nlp.jac_g
+    if getattr(nlp, "grad_f", None) is not None:
+        opts["grad_f"] = nlp.grad_f
+    return opts
+
+
+def ipopt_settings(structure: Any, options: Any) -> dict[str, Any]:
+    """IPOPT's settings for an NLP of ``structure`` (None: unknown): silence, tolerances,
+    STALL_TERMINATION, FIXED_VARIABLES and (with MUMPS) MUMPS_OPTIONS, then the user's
+    ``ipopt`` options over them (also the structured solver's stopping rule)."""
     opts: dict[str, Any] = {
         "print_time": False,
         "ipopt.print_level": options.print_level,
@@ -96,21 +111,12 @@ def ipopt_options(nlp: Any, options: Any) -> dict[str, Any]:
         "ipopt.linear_solver": options.linear_solver,
     }
     defaults = {**STALL_TERMINATION, **FIXED_VARIABLES}
-    structure = getattr(nlp, "structure", None)
     if structure is not None and "free" in (structure.friction, structure.probe_offset):
         defaults.update(FREE_PHYSICS_STALL)
     if options.linear_solver == "mumps":
         defaults.update(MUMPS_OPTIONS)
     for key, value in {**defaults, **options.ipopt}.items():
         opts[f"ipopt.{key}"] = value
-    if nlp.hess_lag is not None:
-        opts["hess_lag"] = nlp.hess_lag
-    # Structured derivatives (per-knot/per-interval SX Jacobians mapped over time): several
-    # times cheaper than CasADi's MX Jacobian of the mapped graph (results/benchmarks.md).
-    if getattr(nlp, "jac_g", None) is not None:
-        opts["jac_g"] = nlp.jac_g
-    if getattr(nlp, "grad_f", None) is not None:
-        opts["grad_f"] = nlp.grad_f
     return opts
 
 

@@ -152,13 +152,18 @@ DATA_SHARE = 0.5  # freed physics: at least this share of the cost it saves is t
 
 def term_costs(e: Estimate) -> dict[str, float]:
     """Each cost term's share of the estimate's cost (its weighted residuals squared)."""
-    import casadi as ca
-
     nlp = getattr(e, "nlp", None)
     blocks = getattr(nlp, "residual_blocks", None)
     if not blocks:
         return {}
-    r = np.asarray(ca.Function("r", [nlp.x, nlp.p], [nlp.residuals])(e.solve.x, e.p)).ravel()
+    values = getattr(nlp, "residual_values", None)
+    if values is not None:
+        r = values(e.solve.x, e.p)
+    else:
+        import casadi as ca
+
+        r = np.asarray(ca.Function("r", [nlp.x, nlp.p], [nlp.residuals])(e.solve.x, e.p)
+                       ).ravel()
     return {k: float(np.sum(r[b] ** 2)) for k, b in blocks.items()}
 
 

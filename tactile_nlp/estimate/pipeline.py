@@ -58,6 +58,7 @@ from tactile_nlp.model.geometry import rotate, softmin_probe_contact, to_object_
 from tactile_nlp.model.mechanics import limit_surface_c
 from tactile_nlp.nlp.formulation import (
     GlobalBounds,
+    LazyNLP,
     TactileData,
     TactileNLP,
     build,
@@ -540,7 +541,10 @@ def _prepare(problem: Problem, log: ContactLog, truth: Truth | None,
     known = known_shape(problem, truth)
     n_points = len(known) if known is not None else est.control_points
     t0 = time.perf_counter()
-    nlp = build(structure_for(problem, n_points, data, weights))
+    structure = structure_for(problem, n_points, data, weights)
+    # the structured solver needs no symbolic graph: built only if IPOPT (the fallback) or a
+    # later step asks for it
+    nlp = LazyNLP(structure) if est.solver.method == "structured" else build(structure)
     t1 = time.perf_counter()
     guess = replace(make_guess(problem, data, n_points, truth), knots=data.knots)
     packed = nlp_data(problem, log, data, timeline)

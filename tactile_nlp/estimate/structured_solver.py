@@ -36,8 +36,9 @@ from scipy.linalg import LinAlgError, lu_factor, lu_solve
 from scipy.linalg.lapack import dgbtrf, dgbtrs
 
 from tactile_nlp.base import interrupts
-from tactile_nlp.config.ipopt import ipopt_options
+from tactile_nlp.config.ipopt import ipopt_settings
 from tactile_nlp.estimate.solver import SolveOutput
+from tactile_nlp.nlp.compiled import compile_wanted
 from tactile_nlp.nlp.formulation import TactileNLP
 from tactile_nlp.nlp.item_blocks import ItemBlocks, TermBlocks
 
@@ -495,10 +496,10 @@ def solve_structured(ib: ItemBlocks, x0: np.ndarray, p: np.ndarray, lbx: np.ndar
 
 
 def structured_options(nlp: object, spec: object) -> StructuredOptions:
-    """The stopping rule of IPOPT's options for this NLP (``config.ipopt.ipopt_options``:
+    """The stopping rule of IPOPT's options for this NLP (``config.ipopt.ipopt_settings``:
     the stall stop, the user's ``estimation.solver.ipopt`` over it) and the iteration
     limit."""
-    opts = ipopt_options(nlp, spec)
+    opts = ipopt_settings(getattr(nlp, "structure", None), spec)
     return StructuredOptions(
         max_iter=int(opts["ipopt.max_iter"]),
         acceptable_obj_change_tol=float(opts.get("ipopt.acceptable_obj_change_tol", 1e-3)),
@@ -513,7 +514,9 @@ def structured_solve(nlp: TactileNLP, x0: np.ndarray, p: np.ndarray, lbx: np.nda
     a failed solve whose status says why (the caller then runs IPOPT)."""
     t0 = time.perf_counter()
     try:
-        ib = ItemBlocks(nlp.structure, nlp.terms)
+        compile_c = compile_wanted()
+        ib = (nlp.item_blocks(compile_c) if hasattr(nlp, "item_blocks")
+              else ItemBlocks(nlp.structure, nlp.terms, compile_c=compile_c))
         out = solve_structured(ib, x0, p, lbx, ubx, structured_options(nlp, spec))
     except NotStructured as e:
         return SolveOutput(np.asarray(x0, float), float("nan"), f"not structured: {e}", False,

@@ -28,7 +28,6 @@ import dataclasses
 import hashlib
 import json
 import os
-import shutil
 import struct
 import subprocess
 import sys
@@ -40,6 +39,7 @@ from typing import Any
 import casadi as ca
 import numpy as np
 
+from tactile_nlp.base.compiler import NoCompiler, compiler_path
 from tactile_nlp.base.fileio import jsonable, staged_outputs, write_text_atomic
 from tactile_nlp.config.estimation_settings import SolverSpec
 from tactile_nlp.config.ipopt import ipopt_options
@@ -76,24 +76,10 @@ def casadi_dir() -> Path:
 def find_compiler() -> str:
     """The C compiler: $CC when set (an error if it is not an executable program), else cc,
     gcc or clang on PATH; a clear error when there is none."""
-    cc = os.environ.get("CC", "").strip()
-    if cc:
-        path = shutil.which(cc)
-        if path is None:
-            raise CodegenError(
-                f"CC={cc}: not found or not executable (CC must name one compiler program, "
-                "on PATH or by its path); fix it, or unset CC to use cc, gcc or clang"
-            )
-        return path
-    names = ["cc", "gcc", "clang"]
-    for name in names:
-        path = shutil.which(name)
-        if path:
-            return path
-    raise CodegenError(
-        f"no C compiler found (looked for {', '.join(dict.fromkeys(names))} on PATH): "
-        "install one, e.g. `apt-get install gcc`, or set CC to its path"
-    )
+    try:
+        return compiler_path()
+    except NoCompiler as e:
+        raise CodegenError(str(e)) from None
 
 
 def structure_dict(structure: Any) -> dict[str, Any]:

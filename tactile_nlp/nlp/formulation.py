@@ -35,6 +35,7 @@ from tactile_nlp.data.contact_log import ContactLog
 from tactile_nlp.data.timeline import IntervalKind, Timeline, classify
 from tactile_nlp.model.mechanics import limit_surface_c, step_normal
 from tactile_nlp.nlp.assembly import Symbols, evaluate, group_terms, jacobian_blocks
+from tactile_nlp.nlp.item_blocks import ItemBlocks
 from tactile_nlp.nlp.layout import STEP_FIELDS, Layout, Structure
 from tactile_nlp.nlp.terms import TERMS, Term, parameter_fields, weight_keys, weights_of
 
@@ -261,6 +262,10 @@ class TactileNLP:
     def residual_function(self) -> ca.Function:
         return ca.Function("residuals", [self.x, self.p], [self.residuals], ["x", "p"], ["r"])
 
+    def residual_values(self, x: np.ndarray, p: np.ndarray) -> np.ndarray:
+        """The weighted residuals r(x, p) as numbers (cost = |r|^2)."""
+        return np.asarray(self.residual_function()(x, p), dtype=float).ravel()
+
 
 def _stack(blocks: list[tuple[str, ca.MX]]) -> tuple[ca.MX, dict[str, slice]]:
     """The blocks one under the other, and where each sits."""
@@ -271,14 +276,15 @@ def _stack(blocks: list[tuple[str, ca.MX]]) -> tuple[ca.MX, dict[str, slice]]:
     return (ca.vertcat(*[b for _, b in blocks]) if blocks else ca.MX(0, 1)), offsets
 
 
-def build(structure: Structure, terms: tuple[Term, ...] = TERMS) -> TactileNLP:
+def build(structure: Structure, terms: tuple[Term, ...] = TERMS,
+          symbols: tuple[ca.MX, ca.MX] | None = None) -> TactileNLP:
     """Build the symbolic NLP for a structure; fill in p with ``layout.pack_p`` or
-    :func:`pack_parameters`."""
+    :func:`pack_parameters`. ``symbols``: the (x, p) symbols to build on (default: new)."""
     if structure.n_knots < 2:
         raise ValueError("the NLP needs at least 2 knots")
     layout = Layout.for_structure(structure, parameter_fields(terms), weight_keys(terms))
-    x = ca.MX.sym("x", layout.n_x)
-    p = ca.MX.sym("p", layout.n_p)
+    x, p = symbols if symbols is not None else (ca.MX.sym("x", layout.n_x),
+                                                 ca.MX.sym("p", layout.n_p))
     sym = Symbols(structure, layout, x, p)
     groups = group_terms(structure, terms)
     roles = {t.name: role for g in groups for t, role in g.terms}
@@ -323,6 +329,128 @@ def build(structure: Structure, terms: tuple[Term, ...] = TERMS) -> TactileNLP:
     return TactileNLP(structure, layout, x, p, f, g, zeros, zeros.copy(), residuals, offsets,
                       hess_lag, sym.global_value("c"), J, jac_g, grad_f, derivatives,
                       (grad_f, jac_g, hess_lag), g_offsets, terms)
+
+
+def term_blocks(structure: Structure, terms: tuple[Term, ...] = TERMS
+                ) -> tuple[dict[str, slice], dict[str, slice]]:
+    """Where each cost term sits in the residuals and each constraint term in g (the
+    ``residual_blocks`` and ``constraint_blocks`` of :func:`build`), from the term
+    functions' sizes alone: registry order, item-major."""
+    groups = group_terms(structure, terms)
+    rows: dict[str, tuple[str, int]] = {}
+    for g in groups:
+        n = len(g.items)
+        for t, role in g.terms:
+            rows[t.name] = (role, n * g.function.numel_out(t.output))
+    out: tuple[dict[str, slice], dict[str, slice]] = ({}, {})
+    starts = [0, 0]
+    for t in terms:
+        if t.name in rows:
+            role, m = rows[t.name]
+            k = 0 if role == "cost" else 1
+            out[k][t.name] = slice(starts[k], starts[k] + m)
+            starts[k] += m
+    return out
+
+
+class LazyNLP:
+    """A :class:`TactileNLP` whose symbolic graph is built on first use.
+
+    The structured solver and what follows it (the plausibility checks, the posterior
+    covariance through :mod:`tactile_nlp.nlp.item_blocks`) need only the structure, the
+    layout, the terms and where each term's rows sit; at T = 100,000 the graph takes about
+    0.8 GB and 13 s to build. Any other attribute (``f``, ``g``, ``jac_g``...: IPOPT as the
+    fallback, a caller that wants the expressions) builds the NLP then, on the same x and p
+    symbols, and is served from it; ``is_built`` says whether that happened."""
+
+    def __init__(self, structure: Structure, terms: tuple[Term, ...] = TERMS) -> None:
+        if structure.n_knots < 2:
+            raise ValueError("the NLP needs at least 2 knots")
+        self.structure, self.terms = structure, terms
+        self.layout = Layout.for_structure(structure, parameter_fields(terms),
+                                           weight_keys(terms))
+        self.x = ca.MX.sym("x", self.layout.n_x)
+        self.p = ca.MX.sym("p", self.layout.n_p)
+        self.residual_blocks, self.constraint_blocks = term_blocks(structure, terms)
+        n_g = sum(b.stop - b.start for b in self.constraint_blocks.values())
+        self.lbg, self.ubg = np.zeros(n_g), np.zeros(n_g)
+        self._built: TactileNLP | None = None
+        self._items: dict[bool, ItemBlocks] = {}
+
+    @property
+    def is_built(self) -> bool:
+        return self._built is not None
+
+    def built(self) -> TactileNLP:
+        """The full symbolic NLP (built now if it was not)."""
+        if self._built is None:
+            self._built = build(self.structure, self.terms, (self.x, self.p))
+        return self._built
+
+    def __getattr__(self, name: str) -> Any:
+        if name.startswith("__") or name in ("_built", "_items"):
+            raise AttributeError(name)
+        return getattr(self.built(), name)
+
+    def item_blocks(self, compile_c: bool = False) -> ItemBlocks:
+        """The terms' per-item numeric evaluation (one per choice of ``compile_c``)."""
+        key = bool(compile_c)
+        if key not in self._items:
+            self._items[key] = ItemBlocks(self.structure, self.terms, compile_c=key)
+        return self._items[key]
+
+    def _evaluated(self, x: np.ndarray, p: np.ndarray, jacobians: bool) -> dict[str, Any]:
+        ib = self._items.get(True) or self.item_blocks(False)
+        return {b.name: b for b in ib.evaluate(x, p, jacobians=jacobians)}
+
+    def residual_values(self, x: np.ndarray, p: np.ndarray) -> np.ndarray:
+        """The weighted residuals r(x, p), from the item blocks (the graph is not built)."""
+        if self._built is not None:
+            return self._built.residual_values(x, p)
+        blocks = self._evaluated(x, p, False)
+        return _stacked_rows(blocks, self.residual_blocks)
+
+    def linearization(self, x: np.ndarray, p: np.ndarray
+                      ) -> tuple[np.ndarray, tuple, tuple]:
+        """r(x, p), and the residual Jacobian J and constraint Jacobian A as (shape, rows,
+        cols, values) triplets in the rows of ``residual_blocks`` / ``constraint_blocks``,
+        from the item blocks (the structural nonzeros of each item's block)."""
+        blocks = self._evaluated(x, p, True)
+        r = _stacked_rows(blocks, self.residual_blocks)
+        return (r, _triplets(blocks, self.residual_blocks, self.layout.n_x),
+                _triplets(blocks, self.constraint_blocks, self.layout.n_x))
+
+    def nlp_dict(self) -> dict[str, ca.MX]:
+        return self.built().nlp_dict()
+
+    def residual_function(self) -> ca.Function:
+        return self.built().residual_function()
+
+
+def _stacked_rows(blocks: dict[str, Any], where: dict[str, slice]) -> np.ndarray:
+    """The terms' rows (item-major) placed as ``where`` says."""
+    n = max((b.stop for b in where.values()), default=0)
+    out = np.zeros(n)
+    for name, sl in where.items():
+        out[sl] = blocks[name].rows.ravel()
+    return out
+
+
+def _triplets(blocks: dict[str, Any], where: dict[str, slice], n_x: int) -> tuple:
+    """(shape, rows, cols, values) of the terms' item Jacobians placed as ``where`` says."""
+    n = max((b.stop for b in where.values()), default=0)
+    rows, cols, vals = [], [], []
+    for name, sl in where.items():
+        b = blocks[name]
+        items, m, c = b.jac.shape
+        keep = np.ones((m, c), bool) if b.mask is None else b.mask
+        r = sl.start + np.arange(items * m).reshape(items, m)
+        rows.append(np.broadcast_to(r[:, :, None], (items, m, c))[:, keep].ravel())
+        cols.append(np.broadcast_to(b.cols[:, None, :], (items, m, c))[:, keep].ravel())
+        vals.append(b.jac[:, keep].ravel())
+    if not rows:
+        return (n, n_x), np.zeros(0, int), np.zeros(0, int), np.zeros(0)
+    return (n, n_x), np.concatenate(rows), np.concatenate(cols), np.concatenate(vals)
 
 
 def _hstack(n_rows: int, blocks: list[ca.MX]) -> ca.MX:

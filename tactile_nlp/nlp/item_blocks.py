@@ -28,6 +28,7 @@ from tactile_nlp.nlp.assembly import (
     input_source,
     placed_jacobian_function,
 )
+from tactile_nlp.nlp.compiled import compiled
 from tactile_nlp.nlp.functions import SX_OPTIONS
 from tactile_nlp.nlp.layout import Layout, ParamField, Structure, global_scalar
 from tactile_nlp.nlp.terms import TERMS, GlobalInput, PoseInput, ShapeInput, Term, parameter_fields
@@ -44,6 +45,7 @@ class TermBlocks:
     rows: np.ndarray
     jac: np.ndarray
     cols: np.ndarray
+    mask: np.ndarray | None = None  # (m, c): the entries of jac that are structural nonzeros
 
 
 @dataclass
@@ -57,6 +59,7 @@ class _Group:
     n_rows: list[int]  # rows per item of each term
     n_local: int
     cols: np.ndarray  # (items, local) x indices
+    masks: list[np.ndarray]  # per term (rows, local): the structural nonzeros of an item's J
 
 
 @cache
@@ -99,8 +102,13 @@ def _call(f: ca.Function, args: list[np.ndarray | float]) -> list[np.ndarray]:
 class ItemBlocks:
     """Numeric evaluation of every active term, item by item (see the module docstring)."""
 
-    def __init__(self, structure: Structure, terms: tuple[Term, ...] = TERMS) -> None:
+    def __init__(self, structure: Structure, terms: tuple[Term, ...] = TERMS,
+                 compile_c: bool = False) -> None:
+        """``compile_c``: evaluate the item functions as compiled C
+        (:func:`tactile_nlp.nlp.compiled.compiled`, cached on disk) where a compiler is
+        available, else CasADi's interpreter (the same numbers)."""
         self.structure = structure
+        self.compile_c = compile_c
         self.layout = Layout.for_structure(structure, parameter_fields(terms),
                                            _weight_keys(terms))
         self.groups = [self._group(g) for g in group_terms(structure, terms)]
@@ -119,6 +127,8 @@ class ItemBlocks:
         f = _dense_items(placed)
         items = np.asarray(group.items, dtype=int)
         plain = group.function
+        if self.compile_c:
+            f, plain = compiled(f) or f, compiled(plain) or plain
         # per-item inputs are mapped, the rest (shape, globals, shared fields, the scales
         # and d global / d shape that come after f's inputs) shared by all items
         per_item = tuple(isinstance(inp, PoseInput) or (isinstance(inp, ParamField)
@@ -144,8 +154,10 @@ class ItemBlocks:
         if cols.shape[1] != n_local:
             raise ValueError(f"term {t0.name}: {cols.shape[1]} local columns, the placed "
                              f"Jacobian has {n_local}")
+        masks = [np.asarray(ca.DM(placed.sparsity_out(2 * k + 1), 1)).T != 0
+                 for k in range(len(group.terms))]
         return _Group(list(group.terms), t0.inputs, sources, items, f, plain, n_rows, n_local,
-                      cols)
+                      cols, masks)
 
     # --- numbers ---------------------------------------------------------------------
 
@@ -208,10 +220,10 @@ class ItemBlocks:
             # mapped: (values, items) column-major -> items x values
             res = _call(g.function, args + scales + grads)[0].reshape(n, -1)
             start = 0
-            for (t, role), m in zip(g.terms, g.n_rows):
+            for (t, role), m, mask in zip(g.terms, g.n_rows, g.masks):
                 rows = res[:, start:start + m]
                 start += m
                 jt = res[:, start:start + m * g.n_local].reshape(n, m, g.n_local)
                 start += m * g.n_local
-                out.append(TermBlocks(t.name, role, rows, jt, g.cols))
+                out.append(TermBlocks(t.name, role, rows, jt, g.cols, mask))
         return out

@@ -46,7 +46,7 @@ from tactile_nlp.config.estimation_settings import SensorNoiseSpec
 from tactile_nlp.nlp.formulation import TactileNLP
 from tactile_nlp.nlp.terms import TERMS
 from tactile_nlp.posterior import robust_posterior as RP
-from tactile_nlp.posterior.chain_linalg import Sparse, SparsePlan
+from tactile_nlp.posterior.chain_linalg import INDEX, Sparse, SparsePlan
 from tactile_nlp.posterior.covariance import (
     BandedCovariance,
     DenseCovariance,
@@ -112,12 +112,38 @@ class _Evaluator:
         return r, J, A
 
 
-_EVALUATORS: dict[int, _Evaluator] = {}
+class _ItemEvaluator:
+    """r, J and A of an NLP whose graph is not built (:class:`tactile_nlp.nlp.formulation.
+    LazyNLP`), from its item blocks: the same values and pattern (each item's structural
+    nonzeros)."""
+
+    def __init__(self, nlp: Any) -> None:
+        self.nlp = nlp
+        # per matrix: column-major order of the triplets, the sorted rows and columns, plan
+        self.patterns: list[tuple | None] = [None, None]
+
+    def __call__(self, x: np.ndarray, p: np.ndarray) -> tuple[np.ndarray, Sparse, Sparse]:
+        r, *mats = self.nlp.linearization(np.asarray(x, float), np.asarray(p, float))
+        out = []
+        for k, (shape, row, col, val) in enumerate(mats):
+            if self.patterns[k] is None:  # CasADi's layout: column-major
+                order = np.lexsort((row, col))
+                rs, cs = row[order].astype(INDEX), col[order].astype(INDEX)
+                self.patterns[k] = (order, rs, cs, SparsePlan.of(shape, rs, cs))
+            order, rs, cs, plan = self.patterns[k]
+            out.append(Sparse(shape, rs, cs, val[order], plan))
+        return r, out[0], out[1]
+
+
+_EVALUATORS: dict[int, _Evaluator | _ItemEvaluator] = {}
 
 
 def _evaluator(nlp: TactileNLP) -> _Evaluator:
     """One evaluator per built NLP (dropped with it)."""
     key = id(nlp)
+    if key not in _EVALUATORS and hasattr(nlp, "linearization") and not nlp.is_built:
+        _EVALUATORS[key] = _ItemEvaluator(nlp)
+        weakref.finalize(nlp, _EVALUATORS.pop, key, None)
     if key not in _EVALUATORS:
         if nlp.residual_jacobian is None or nlp.jac_g is None:
             raise ValueError("the NLP has no structured Jacobians")

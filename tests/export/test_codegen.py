@@ -99,7 +99,7 @@ def test_missing_compiler_is_a_clear_error(
     square_yaml: Path, monkeypatch: pytest.MonkeyPatch, tmp_path: Path
 ) -> None:
     monkeypatch.delenv("CC", raising=False)
-    monkeypatch.setattr(codegen.shutil, "which", lambda name: None)
+    monkeypatch.setattr("shutil.which", lambda name: None)
     with pytest.raises(codegen.CodegenError, match="no C compiler found .*cc, gcc, clang"):
         codegen.find_compiler()
     # the CLI reports it as bad input (exit 2) before any solving

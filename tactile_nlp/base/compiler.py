@@ -1,0 +1,35 @@
+"""Which C compiler to use: ``$CC`` when set, else cc, gcc or clang on PATH.
+
+One lookup for the exported solver (:mod:`tactile_nlp.export.codegen`) and the structured
+solver's compiled item functions (:mod:`tactile_nlp.nlp.compiled`)."""
+
+from __future__ import annotations
+
+import os
+import shutil
+
+COMPILER_NAMES = ("cc", "gcc", "clang")
+
+
+class NoCompiler(LookupError):
+    """No usable C compiler; the message says what was looked for."""
+
+
+def compiler_path() -> str:
+    """The compiler's path: $CC when set (it must name an executable program), else the first
+    of cc, gcc, clang on PATH; :class:`NoCompiler` with a clear message otherwise."""
+    cc = os.environ.get("CC", "").strip()
+    if cc:
+        path = shutil.which(cc)
+        if path is None:
+            raise NoCompiler(
+                f"CC={cc}: not found or not executable (CC must name one compiler program, "
+                "on PATH or by its path); fix it, or unset CC to use cc, gcc or clang")
+        return path
+    for name in COMPILER_NAMES:
+        path = shutil.which(name)
+        if path:
+            return path
+    raise NoCompiler(
+        f"no C compiler found (looked for {', '.join(COMPILER_NAMES)} on PATH): install one, "
+        "e.g. `apt-get install gcc`, or set CC to its path")

@@ -1,0 +1,95 @@
+"""Small CasADi functions compiled to C once and kept on disk, for numeric evaluation.
+
+The structured solver (:mod:`tactile_nlp.nlp.item_blocks`) evaluates a few per-item
+functions (a knot's observation rows and Jacobian, an interval's motion rows...) over all
+items at every iterate. CasADi's SX virtual machine interprets them; the same function as
+generated C runs 2-7x faster (results/structured_vs_ipopt.md). The functions depend on the
+problem's structure (control points, raw steps per interval, the active terms), not on the
+number of knots, so a library compiled once serves every T: it is kept under
+:func:`cache_dir` named by the SHA-256 of its C source (and the compiler flags), and a
+later process loads it without compiling.
+
+Where no C compiler is found, or compiling fails, :func:`compiled` returns None and the
+caller keeps the interpreted function (the same numbers; tests/nlp/test_lazy_nlp.py).
+``TACTILE_NLP_INTERPRET=1`` turns compiling off, ``TACTILE_NLP_CACHE`` moves the cache.
+"""
+
+from __future__ import annotations
+
+import hashlib
+import os
+import subprocess
+import tempfile
+import time
+from pathlib import Path
+
+import casadi as ca
+
+from tactile_nlp.base.compiler import NoCompiler, compiler_path
+
+OPT = "-O1"  # about half -O2's compile time; the item functions run as fast
+CACHE_ENV = "TACTILE_NLP_CACHE"
+OFF_ENV = "TACTILE_NLP_INTERPRET"  # set to 1: never compile (CasADi's interpreter)
+
+# seconds spent compiling in this process (the bench and the solver's stats report it)
+compile_seconds = [0.0]
+
+
+def cache_dir() -> Path:
+    """Where compiled item functions are kept: $TACTILE_NLP_CACHE, else
+    $XDG_CACHE_HOME/tactile_nlp (default ~/.cache/tactile_nlp), subfolder ``functions``."""
+    root = os.environ.get(CACHE_ENV) or os.path.join(
+        os.environ.get("XDG_CACHE_HOME") or os.path.join(Path.home(), ".cache"), "tactile_nlp")
+    return Path(root) / "functions"
+
+
+def compile_wanted() -> bool:
+    """Whether the structured solver compiles its item functions: unless
+    $TACTILE_NLP_INTERPRET is 1 (a compiler is still needed: else the interpreter)."""
+    return os.environ.get(OFF_ENV, "").strip() not in ("1", "true", "yes")
+
+
+def _source(f: ca.Function, folder: Path) -> Path:
+    cg = ca.CodeGenerator(f"{f.name()}.c", {"with_header": False})
+    cg.add(f)
+    return Path(cg.generate(str(folder) + os.sep))
+
+
+_loaded: dict[str, ca.Function] = {}
+
+
+def compiled(f: ca.Function) -> ca.Function | None:
+    """``f`` as a function backed by compiled C (``ca.external``), from the disk cache or
+    compiled now; None where no compiler is available or compiling fails."""
+    try:
+        cc = compiler_path()
+    except NoCompiler:
+        return None
+    with tempfile.TemporaryDirectory(prefix="tactile_fn_") as tmp:
+        src = _source(f, Path(tmp))
+        text = src.read_bytes()
+        key = hashlib.sha256(text + f"\0{OPT}\0{f.name()}".encode()).hexdigest()[:24]
+        if key in _loaded:
+            return _loaded[key]
+        folder = cache_dir()
+        lib = folder / f"{f.name()}_{key}.so"
+        if not lib.is_file():
+            t0 = time.perf_counter()
+            try:
+                folder.mkdir(parents=True, exist_ok=True)
+                part = folder / f".{lib.name}.{os.getpid()}.part"
+                subprocess.run([cc, *OPT.split(), "-fPIC", "-shared", "-w", str(src), "-o",
+                                str(part), "-lm"], check=True, capture_output=True)
+                os.replace(part, lib)  # atomic: a reader never sees half a library
+            except (OSError, subprocess.CalledProcessError):
+                if "part" in locals():
+                    part.unlink(missing_ok=True)
+                return None
+            finally:
+                compile_seconds[0] += time.perf_counter() - t0
+    try:
+        out = ca.external(f.name(), str(lib))
+    except RuntimeError:
+        return None
+    _loaded[key] = out
+    return out
