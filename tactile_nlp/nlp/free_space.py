@@ -46,15 +46,31 @@ def probe_samples(
     knots = np.asarray(knots, dtype=int)
     m = free_space_samples(steps_per_interval)
     push = pushing(probe, np.asarray(normal, dtype=float))
-    out = np.zeros((len(knots) - 1, m, FREE_SPACE_FIELDS))
-    active = set(int(j) for j in motion_intervals)
-    for j, (a, b) in enumerate(zip(knots[:-1], knots[1:])):
-        rows = a + (np.arange(m) * (b - a)) // m
-        out[j, :, 0:2] = probe[rows]
-        cum = np.r_[0.0, np.cumsum(push[a:b])]
-        total = cum[-1]
-        out[j, :, 2] = cum[rows - a] / total if total > 1e-12 else (rows - a) / (b - a)
-        first = np.r_[True, np.diff(rows) > 0]  # each row once (an interval shorter than m)
-        out[j, :, 3] = first if j in active else (np.arange(m) == 0)
-        out[j, :, 4] = clearance_mm
+    a, b = knots[:-1], knots[1:]
+    out = np.zeros((len(a), m, FREE_SPACE_FIELDS))
+    if len(a) == 0:
+        return out
+    span = b - a
+    rows = a[:, None] + (np.arange(m)[None, :] * span[:, None]) // m  # (T-1, m)
+    out[:, :, 0:2] = probe[rows]
+    # each interval's running push from its first row: a cumulative sum per interval, in
+    # groups of intervals of one length (the same additions, in the same order, as one
+    # cumsum per interval)
+    at = np.zeros_like(rows, dtype=float)  # push before each sample row
+    total = np.zeros(len(a))
+    for length in np.unique(span):
+        js = np.flatnonzero(span == length)
+        seg = push[a[js, None] + np.arange(length)[None, :]]  # (n, length)
+        cum = np.concatenate([np.zeros((len(js), 1)), np.cumsum(seg, axis=1)], axis=1)
+        at[js] = np.take_along_axis(cum, rows[js] - a[js, None], axis=1)
+        total[js] = cum[:, -1]
+    moved = total > 1e-12
+    out[:, :, 2] = np.where(moved[:, None], at / np.where(moved, total, 1.0)[:, None],
+                            (rows - a[:, None]) / span[:, None])
+    first = np.concatenate([np.ones((len(a), 1), bool), np.diff(rows, axis=1) > 0], axis=1)
+    active = np.zeros(len(a), bool)
+    idx = np.asarray(list(motion_intervals), dtype=int)
+    active[idx[(idx >= 0) & (idx < len(a))]] = True
+    out[:, :, 3] = np.where(active[:, None], first, np.arange(m)[None, :] == 0)
+    out[:, :, 4] = clearance_mm
     return out

@@ -36,6 +36,44 @@ def test_samples_by_hand():
     assert f[1] < 0.25 < f[3]
 
 
+def _samples_one_interval_at_a_time(probe, normal, knots, steps_per_interval,
+                                    motion_intervals, clearance_mm):
+    """The samples interval by interval, as the term was first written (the reference)."""
+    from tactile_nlp.nlp.free_space import pushing
+    from tactile_nlp.nlp.functions import FREE_SPACE_FIELDS, free_space_samples
+
+    m = free_space_samples(steps_per_interval)
+    push = pushing(probe, normal)
+    out = np.zeros((len(knots) - 1, m, FREE_SPACE_FIELDS))
+    for j, (a, b) in enumerate(zip(knots[:-1], knots[1:])):
+        rows = a + (np.arange(m) * (b - a)) // m
+        out[j, :, 0:2] = probe[rows]
+        cum = np.r_[0.0, np.cumsum(push[a:b])]
+        total = cum[-1]
+        out[j, :, 2] = cum[rows - a] / total if total > 1e-12 else (rows - a) / (b - a)
+        first = np.r_[True, np.diff(rows) > 0]
+        out[j, :, 3] = first if j in set(motion_intervals) else (np.arange(m) == 0)
+        out[j, :, 4] = clearance_mm
+    return out
+
+
+def test_all_intervals_at_once_give_the_interval_by_interval_samples():
+    rng = np.random.default_rng(3)
+    R = 700
+    probe = np.cumsum(rng.normal(0, 0.3, (R, 2)), axis=0)
+    ang = np.cumsum(rng.normal(0, 0.05, R))
+    normal = np.column_stack([np.cos(ang), np.sin(ang)])
+    normal[200:230] = np.nan  # rows without contact push nothing
+    # uneven knots: intervals of 1 to 40 rows, one long (a gap), and some without motion
+    steps = np.cumsum(rng.integers(1, 40, 30))
+    knots = np.unique(np.r_[0, steps[steps < 450], 500, 699])
+    motion = [j for j in range(len(knots) - 1) if j % 4 != 2]
+    for spi in (1, 3, 10):
+        got = probe_samples(probe, normal, knots, spi, motion, 4.2)
+        want = _samples_one_interval_at_a_time(probe, normal, knots, spi, motion, 4.2)
+        np.testing.assert_array_equal(got, want)  # the same additions: the same bits
+
+
 def test_the_term_follows_its_weight(square_yaml, tiny_overrides):
     off = load_problem(square_yaml, tiny_overrides + ["estimation.weights.F=0"])
     on = load_problem(square_yaml, tiny_overrides + ["estimation.weights.F=10",
