@@ -70,9 +70,39 @@ class _BlockMap:
     border_local: np.ndarray  # local columns that are border variables
     border_pos: np.ndarray  # their border positions
     triples: list[tuple[np.ndarray, np.ndarray]]  # (3 local columns, (n,) chain positions)
-    keep: np.ndarray | None  # (n, 1, c) 0 where the variable is held, else None
     # per triple: (first position, stride) when the positions are evenly spaced, else None
     strides: list[tuple[int, int] | None]
+    bl: slice | np.ndarray = None  # type: ignore[assignment]  # border_local, a slice if a run
+    bp: slice | np.ndarray = None  # type: ignore[assignment]  # border_pos, likewise
+    tri: list[slice | np.ndarray] | None = None  # the triples' local columns, likewise
+    rows_stride: tuple[int, int] | None = None  # a chain constraint's rows (_row_stride)
+    held: tuple[np.ndarray, np.ndarray] | None = None  # (items, local columns) held fixed
+
+
+def _as_slice(idx: np.ndarray) -> slice | np.ndarray:
+    """A run of consecutive indices as a slice (views, not copies, when indexing); else the
+    indices."""
+    idx = np.asarray(idx)
+    if len(idx) and np.all(np.diff(idx) == 1):
+        return slice(int(idx[0]), int(idx[-1]) + 1)
+    return idx
+
+
+def _pair(a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    """(n, c, d) = a^T b per item for (n, m, c) and (n, m, d): batched products (on
+    contiguous operands: numpy's batched matmul of a transposed view is 30x slower)."""
+    return np.matmul(np.ascontiguousarray(a.transpose(0, 2, 1)), np.ascontiguousarray(b))
+
+
+def _row_stride(pos: np.ndarray) -> tuple[int, int] | None:
+    """(first, stride) when a constraint term's (n, m) row positions are item-evenly spaced
+    and consecutive within an item; else None."""
+    first = _stride(pos[:, 0])
+    if first is None or first[1] < pos.shape[1]:
+        return None
+    if not np.array_equal(pos, pos[:, :1] + np.arange(pos.shape[1])[None, :]):
+        return None
+    return first
 
 
 def _stride(pos: np.ndarray) -> tuple[int, int] | None:
@@ -138,6 +168,8 @@ class _Indexing:
         self.x_border[:n_shape] = np.arange(n_shape)
         self.x_border[self.p1:] = n_shape + np.arange(self.n_glob)
         self.maps = [self._block_map(b) for b in first]
+        for i, pos in self.chain_pos.items():
+            self.maps[i].rows_stride = _row_stride(pos)
         primal = np.arange(self.n_x)
         self.primal_chain = self.x_chain[primal[self.x_chain >= 0]]
         self.primal_border = self.x_border[primal[self.x_border >= 0]]
@@ -162,9 +194,11 @@ class _Indexing:
                 raise NotStructured(f"term {b.name}: two items read the same pose input")
             triples.append((c3, pos))
         mask = self.fixed[b.cols]
-        return _BlockMap(border_local, self.x_border[first[border_local]], triples,
-                         (~mask).astype(float)[:, None, :] if mask.any() else None,
-                         [_stride(pos) for _, pos in triples])
+        border_pos = self.x_border[first[border_local]]
+        return _BlockMap(border_local, border_pos, triples,
+                         [_stride(pos) for _, pos in triples], _as_slice(border_local),
+                         _as_slice(border_pos), [_as_slice(c3) for c3, _ in triples],
+                         held=np.nonzero(mask) if mask.any() else None)
 
     def _knots(self, b: TermBlocks) -> np.ndarray | None:
         pose_cols = (b.cols >= self.p0) & (b.cols < self.p1)
@@ -216,25 +250,37 @@ def _cost_and_constraints(blocks: list[TermBlocks]) -> tuple[float, np.ndarray]:
     return 0.5 * r2, (np.concatenate(c) if c else np.zeros(0))
 
 
-def _assemble(ix: _Indexing, blocks: list[TermBlocks], mu: float) -> tuple[_System, np.ndarray]:
+def _assemble(ix: _Indexing, blocks: list[TermBlocks], mu: float,
+              sysm: _System | None = None) -> tuple[_System, np.ndarray]:
     """The damped KKT system at an iterate; also the cost gradient J^T r (n_x).
 
     Each statement adds one pose input's (or pair's) entries for all items at once: the
     items of a term read distinct poses, so no two of its entries land on one place."""
-    sysm = _System(ix)
+    if sysm is None:
+        sysm = _System(ix)
+    else:  # the last iterate's arrays, zeroed: no fresh pages to fault in
+        for a in (sysm.band, sysm.cb, sysm.bb, sysm.rc, sysm.rb):
+            a.fill(0.0)
     h = ix.half_band
     band, cb, bb, rc, rb = sysm.band, sysm.cb, sysm.bb, sysm.rc, sysm.rb
     for i, (b, bm) in enumerate(zip(blocks, ix.maps)):
-        jac = b.jac if bm.keep is None else b.jac * bm.keep
-        bl, bp = bm.border_local, bm.border_pos
+        jac = b.jac
+        if bm.held is not None:  # held variables' columns zeroed (in place: a fresh array)
+            jac[bm.held[0], :, bm.held[1]] = 0.0
+        bl, bp = bm.bl, bm.bp  # slices where they are runs: views, not copies
+        nb = len(bm.border_local)
+        tri = bm.tri or [c3 for c3, _ in bm.triples]
         if b.role == "cost":
-            # only the blocks the system needs: pose-pose pairs, pose-border, border-border
+            # the pose rows of every item's Gram matrix J_item^T J_item in one batched
+            # product: the pose-pose and pose-border blocks; border-border below
+            pose_local = np.concatenate([c3 for c3, _ in bm.triples]) if bm.triples else None
+            gram = _pair(jac[:, :, pose_local], jac) if pose_local is not None else None
             g = np.einsum("nmc,nm->nc", jac, b.rows)
             n = len(b.rows)
-            for (ca_, pa), sa in zip(bm.triples, bm.strides):
+            for t, ((_, pa), sa, ca_) in enumerate(zip(bm.triples, bm.strides, tri)):
                 rows = pa[:, None] + _AR3[None, :]  # (n, 3)
-                hb = np.einsum("nmc,nmd->ncd", jac[:, :, ca_], jac[:, :, bl]) if len(bl) \
-                    else None
+                ga = gram[:, 3 * t:3 * t + 3]
+                hb = ga[:, :, bl] if nb else None
                 if sa is not None:  # evenly spaced: strided views, no index arrays
                     s0, st = sa
                     view = slice(s0, s0 + st * n)
@@ -244,9 +290,9 @@ def _assemble(ix: _Indexing, blocks: list[TermBlocks], mu: float) -> tuple[_Syst
                 else:
                     rc[rows] -= g[:, ca_]
                     if hb is not None:
-                        cb[rows[:, :, None], bp[None, None, :]] += hb
-                for (cb_, pb), sb in zip(bm.triples, bm.strides):
-                    hab = np.einsum("nmc,nmd->ncd", jac[:, :, ca_], jac[:, :, cb_])
+                        cb[rows[:, :, None], bm.border_pos[None, None, :]] += hb
+                for ((_, pb), sb, cb_) in zip(bm.triples, bm.strides, tri):
+                    hab = ga[:, :, cb_]
                     d = pa - pb
                     if sb is not None and np.all(d == d[0]):
                         s0, st = sb
@@ -258,30 +304,49 @@ def _assemble(ix: _Indexing, blocks: list[TermBlocks], mu: float) -> tuple[_Syst
                     cols = pb[:, None] + _AR3[None, :]
                     r3, c3 = rows[:, :, None], cols[:, None, :]
                     band[h + r3 - c3, np.broadcast_to(c3, (n, 3, 3))] += hab
-            if len(bl):
-                jb = jac[:, :, bl].reshape(-1, len(bl))
-                bb[np.ix_(bp, bp)] += _tdot(jb, jb)
+            if nb:
+                jb = jac[:, :, bl].reshape(-1, nb)
+                gb = _tdot(jb, jb)
+                if isinstance(bp, slice):
+                    bb[bp, bp] += gb
+                else:
+                    bb[np.ix_(bp, bp)] += gb
                 rb[bp] -= g[:, bl].sum(axis=0)
         elif i in ix.chain_pos:
             pos = ix.chain_pos[i]  # (n, m)
+            n, m = pos.shape
             rc[pos] = -b.rows
-            for ca_, pa in bm.triples:
+            rs = bm.rows_stride
+            for (_, pa), sa, ca_ in zip(bm.triples, bm.strides, tri):
+                v = jac[:, :, ca_]  # (n, m, 3)
+                if rs is not None and sa is not None and rs[1] == sa[1]:
+                    # rows and pose columns evenly spaced alike: one strided view a diagonal
+                    (r0, st), (c0, _) = rs, sa
+                    for r_ in range(m):
+                        for c_ in range(3):
+                            d = r0 + r_ - (c0 + c_)
+                            band[h + d, c0 + c_ : c0 + c_ + st * n : st] += v[:, r_, c_]
+                            band[h - d, r0 + r_ : r0 + r_ + st * n : st] += v[:, r_, c_]
+                    continue
                 cols = (pa[:, None] + _AR3[None, :])[:, None, :]  # (n, 1, 3)
                 r = np.broadcast_to(pos[:, :, None], jac.shape[:2] + (3,))
                 c = np.broadcast_to(cols, r.shape)
-                v = jac[:, :, ca_]
                 band[h + r - c, c] += v
                 band[h + c - r, r] += v
-            if len(bl):
-                cb[pos[:, :, None], bp[None, None, :]] += jac[:, :, bl]
+            if nb:
+                if rs is not None and isinstance(bp, slice):
+                    r0, st = rs
+                    cb[r0 : r0 + st * n].reshape(n, st, -1)[:, :m, bp] += jac[:, :, bl]
+                else:
+                    cb[pos[:, :, None], bm.border_pos[None, None, :]] += jac[:, :, bl]
         else:
             pos = (ix.n_border_x + ix.border_rows[i]).ravel()
             rb[pos] = -b.rows.ravel()
             if bm.triples:
                 raise NotStructured(f"constraint {b.name}: a border row reads a pose")
-            v = jac[:, :, bl].reshape(-1, len(bl))
-            bb[np.ix_(pos, bp)] += v
-            bb[np.ix_(bp, pos)] += v.T
+            v = jac[:, :, bm.border_local].reshape(-1, nb)
+            bb[np.ix_(pos, bm.border_pos)] += v
+            bb[np.ix_(bm.border_pos, pos)] += v.T
     # the gradient, and the damping on the primal diagonal (held variables: identity)
     grad = np.zeros(ix.n_x)
     xc, xb = ix.x_chain >= 0, ix.x_border >= 0
@@ -406,13 +471,14 @@ def solve_structured(ib: ItemBlocks, x0: np.ndarray, p: np.ndarray, lbx: np.ndar
     ix = _Indexing(ib, blocks, fixed)
     F, c = _cost_and_constraints(blocks)
     mu, rho = opt.mu0, 0.0
+    sysm = None  # the KKT arrays, reused from iterate to iterate
     status, it, calm = "Maximum_Iterations_Exceeded", 0, 0
     with interrupts.handling():
         while it < opt.max_iter:
             interrupts.check()
             tk = time.perf_counter()
             try:
-                sysm, grad = _assemble(ix, blocks, mu)
+                sysm, grad = _assemble(ix, blocks, mu, sysm)
                 fac = _Factored(sysm)
                 rc, rb = sysm.rc.copy(), sysm.rb.copy()
                 dx, lam = _unpack(ix, *fac.solve(rc, rb))

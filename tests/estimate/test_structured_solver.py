@@ -65,6 +65,54 @@ def test_the_chain_and_border_factorisation_solves_the_kkt_system(square_yaml, s
     assert np.abs(np.concatenate([y, z]) - ref).max() <= 1e-8 * max(1.0, np.abs(ref).max())
 
 
+def _dense_reference(ix: ss._Indexing, blocks, mu: float) -> np.ndarray:
+    """The damped KKT matrix written directly from the item blocks (dense J and A, J^T J,
+    the chain-and-border order), without the band assembly's views and strides."""
+    n_k = ix.n_chain + ix.n_border
+    perm = np.where(ix.x_chain >= 0, ix.x_chain, ix.n_chain + ix.x_border)  # x -> unknown
+    K = np.zeros((n_k, n_k))
+    for i, b in enumerate(blocks):
+        n, m, _ = b.jac.shape
+        jac = np.where(ix.fixed[b.cols][:, None, :], 0.0, b.jac)
+        D = np.zeros((n * m, ix.n_x))
+        rows = np.repeat(np.arange(n * m), b.cols.shape[1])
+        D[rows, np.repeat(b.cols, m, axis=0).ravel()] = jac.reshape(n * m, -1).ravel()
+        if b.role == "cost":
+            K[np.ix_(perm, perm)] += D.T @ D
+        else:
+            pos = (ix.chain_pos[i].ravel() if i in ix.chain_pos
+                   else ix.n_chain + ix.n_border_x + ix.border_rows[i].ravel())
+            K[np.ix_(pos, perm)] += D
+            K[np.ix_(perm, pos)] += D.T
+    d = np.diag(K)[perm].copy()
+    free = ~ix.fixed
+    scale = max(d[free].max(initial=0.0), 1.0)
+    K[perm[free], perm[free]] += mu * np.maximum(d[free], 1e-8 * scale) + 1e-12 * scale
+    K[perm[ix.fixed], perm[ix.fixed]] = 1.0
+    return K
+
+
+@pytest.mark.parametrize("extra", [["estimation.motion=hard"], ["estimation.motion=soft"],
+                                   GAP], ids=["hard", "soft", "gap"])
+def test_the_vectorised_assembly_gives_the_kkt_matrix_of_the_item_blocks(
+        square_yaml, short_overrides, extra):
+    problem = load_problem(square_yaml, short_overrides + NO_COVARIANCE + extra
+                           + ["estimation.solver.max_iter=1"])
+    est = estimate(problem, *load_data(problem)[:2])
+    ib = ItemBlocks(est.nlp.structure, est.nlp.terms)
+    x = est.x0 + 0.01 * np.random.default_rng(1).standard_normal(len(est.x0)) * (
+        est.lbx < est.ubx)
+    blocks = ss._merged(ib.evaluate(x, est.p))
+    ix = ss._Indexing(ib, blocks, est.lbx == est.ubx)
+    if "hard" in extra[0]:  # the strided paths are the ones taken on an even chain
+        assert all(bm.rows_stride is not None for i, bm in enumerate(ix.maps)
+                   if i in ix.chain_pos)
+    sysm, _ = ss._assemble(ix, blocks, 1e-3)
+    K, _ = _dense_kkt(sysm)
+    ref = _dense_reference(ix, blocks, 1e-3)
+    assert np.abs(K - ref).max() <= 1e-10 * np.abs(ref).max()
+
+
 @pytest.mark.parametrize("extra", [[], GAP], ids=["square", "gap"])
 def test_structured_reaches_ipopts_solution(square_yaml, short_overrides, extra):
     runs = _both(square_yaml, short_overrides + extra)
