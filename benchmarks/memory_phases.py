@@ -41,7 +41,7 @@ def _reset_peak() -> None:
         fh.write("5")
 
 
-def phases(T: int) -> list[dict[str, Any]]:
+def phases(T: int, solver: str = "ipopt") -> list[dict[str, Any]]:
     """Each wrapped phase of one estimate: (name, rss before, rss after, peak, seconds)."""
     import tactile_nlp.estimate.pipeline as P
     from tactile_nlp.bench.runner import Config
@@ -60,10 +60,10 @@ def phases(T: int) -> list[dict[str, Any]]:
             return out
         setattr(P, name, g)
 
-    for name in ("prepare_data", "build", "solve", "_check_plausibility",
-                 "attach_uncertainty"):
+    for name in ("prepare_data", "build", "solve", "structured_solve",
+                 "_check_plausibility", "attach_uncertainty"):
         wrap(name)
-    problem = Config(T, 8, "hard").load(PROBLEM)
+    problem = Config(T, 8, "hard").load(PROBLEM, [f"estimation.solver.method={solver}"])
     log, truth, _ = P.load_data(problem)
     P.estimate(problem, log, truth)
     return rows
@@ -121,6 +121,8 @@ def markdown(T: int, rows: list[dict[str, Any]], steps: list[tuple[str, float, i
     for r in rows:
         lines.append(f"| {r['phase']} | {r['before']:.0f} | {r['after']:.0f} | "
                      f"{r['peak']:.0f} | {r['s']:.2f} |")
+    if not steps:
+        return "\n".join(lines) + "\n"
     lines += ["", "The symbolic build step by step (resident MB above the start; nonzeros of "
               "the step's sparse matrix):", "", "| step | MB | nonzeros |", "|---|---:|---:|"]
     for name, mb, nnz in steps:
@@ -128,9 +130,10 @@ def markdown(T: int, rows: list[dict[str, Any]], steps: list[tuple[str, float, i
     return "\n".join(lines) + "\n"
 
 
-def _fresh(T: int, part: str) -> Any:
+def _fresh(T: int, part: str, solver: str = "ipopt") -> Any:
     """One part in a fresh process (so that its memory is not what the other freed)."""
-    cmd = [sys.executable, str(Path(__file__).resolve()), "--T", str(T), "--part", part]
+    cmd = [sys.executable, str(Path(__file__).resolve()), "--T", str(T), "--part", part,
+           "--solver", solver]
     res = subprocess.run(cmd, capture_output=True, text=True, check=True)
     return json.loads(res.stdout.strip().splitlines()[-1])
 
@@ -139,13 +142,19 @@ def main() -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--T", type=int, default=20000)
     ap.add_argument("--out", type=Path, default=ROOT / "results" / "memory.md")
+    ap.add_argument("--solver", choices=("ipopt", "structured"), default="ipopt",
+                    help="estimation.solver.method (structured: no symbolic build, so no "
+                    "build steps either)")
     ap.add_argument("--part", choices=("phases", "steps"), help=argparse.SUPPRESS)
     a = ap.parse_args()
     if a.part:  # one part in this (fresh) process, as JSON on the last line
-        print(json.dumps(phases(a.T) if a.part == "phases" else build_steps(a.T)))
+        print(json.dumps(phases(a.T, a.solver) if a.part == "phases" else build_steps(a.T)))
         return 0
-    rows, steps = (_fresh(a.T, part) for part in ("phases", "steps"))
-    text = markdown(a.T, rows, steps, f"python benchmarks/memory_phases.py --T {a.T}")
+    rows = _fresh(a.T, "phases", a.solver)
+    steps = _fresh(a.T, "steps") if a.solver == "ipopt" else []
+    extra = f" --solver {a.solver}" if a.solver != "ipopt" else ""
+    text = markdown(a.T, rows, steps,
+                    f"python benchmarks/memory_phases.py --T {a.T}{extra}")
     print(text)
     a.out.write_text(text)
     return 0

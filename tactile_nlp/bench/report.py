@@ -301,7 +301,10 @@ def write_markdown(path: Path, payload: dict[str, Any]) -> None:
         "sampled 10 times as often (100,000 steps of a tenth of the length, the probe pushes "
         "scaled alike: the 400 s log at 250 Hz instead of 25 Hz), every sample a knot. Each "
         "row is a fresh subprocess; build = symbolic + nlpsol; peak MB = the peak resident "
-        "memory of that subprocess (VmHWM; includes the interpreter and the loaded log).",
+        "memory of that subprocess (VmHWM; includes the interpreter and the loaded log)."
+        + (" Times are each worker's CPU seconds (`--clock cpu`: the build, the solves, "
+           "the peers' callbacks and their time to G alike), not wall seconds."
+           if payload.get("clock") == "cpu" else ""),
         "",
         table(recs),
         "",

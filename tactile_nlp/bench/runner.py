@@ -31,7 +31,7 @@ from typing import Any
 
 import numpy as np
 
-from tactile_nlp.base import interrupts
+from tactile_nlp.base import clock, interrupts
 from tactile_nlp.base.fileio import check_output_dir, write_text_atomic
 from tactile_nlp.bench.limit import dense_flop_rate
 from tactile_nlp.bench.report import (  # noqa: F401 (the bench's tables, public here)
@@ -197,9 +197,9 @@ def run_ipopt(problem_path: Path, cfg: Config, log: Any, truth: Any) -> dict[str
     # the G trace rides on IPOPT's iteration callback: none for the structured solver
     trace = (IterationTrace(truth, np.arange(0, len(log), cfg.subsample))
              if truth and not structured else None)
-    t0 = time.perf_counter()
+    t0 = clock.now()
     est = estimate(problem, log, truth, solver_factory=None if trace is None else trace.solver)
-    total = time.perf_counter() - t0
+    total = clock.now() - t0
     s = est.solve
     build = est.total_build_s  # every stage (coarse-to-fine continuation included)
     # the G trace's own evaluations (inside IPOPT's iteration callback) are not IPOPT's time
@@ -302,9 +302,9 @@ def run_simulate(problem_path: Path, cfg: Config) -> dict[str, Any]:
     from tactile_nlp.estimate.pipeline import simulate_problem
 
     problem = load_problem(problem_path, log_overrides(problem_path, cfg.rows))
-    t0 = time.perf_counter()
+    t0 = clock.now()
     log, _ = simulate_problem(problem)
-    return {"simulate_s": time.perf_counter() - t0, "rows": len(log)}
+    return {"simulate_s": clock.now() - t0, "rows": len(log)}
 
 
 def worker(cfg_json: str, log_pickle: Path, problem_path: Path) -> dict[str, Any]:
@@ -476,7 +476,8 @@ def run(args: argparse.Namespace) -> int:
             run_cfg = replace(cfg, overrides=extra if cfg.solver in ("ipopt", "structured")
                               else [])
             rec = run_config(run_cfg, pickles.get(cfg.rows, Path(tmp) / "none"), args.problem,
-                             args.timeout, env=blas_env(args.blas_threads))
+                             args.timeout, env={**blas_env(args.blas_threads),
+                                                clock.CLOCK_ENV: getattr(args, "clock", "wall")})
             rec["config"] = asdict(cfg)
             rec["label"] = cfg.label
             records.append(rec)
@@ -499,6 +500,7 @@ def run(args: argparse.Namespace) -> int:
     cmd = "tactile-nlp bench " + " ".join(getattr(args, "argv_echo", sys.argv[2:]))
     info["blas_threads"] = args.blas_threads
     payload = {"command": cmd, "machine": info, "load": load, "simulate_s": sim_s,
+               "clock": getattr(args, "clock", "wall"),
                "records": records, "exponents": exps, "peer": peer, "skipped": skipped}
     text_json = json.dumps(payload, indent=2, default=str) + "\n"
     out_dir.mkdir(parents=True, exist_ok=True)

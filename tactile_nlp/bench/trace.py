@@ -5,10 +5,11 @@ the G evaluations left out."""
 
 from __future__ import annotations
 
-import time
 from typing import Any
 
 import numpy as np
+
+from tactile_nlp.base import clock
 
 
 class IterationTrace:
@@ -35,15 +36,15 @@ class IterationTrace:
 
         class Callback(IterationCallback):
             def on_iteration(self, arg: Any) -> None:
-                t = time.perf_counter()
+                t = clock.now()
                 shape, poses, _ = lay.unpack_x(np.asarray(arg[0]).ravel())
                 g = float(G_metric(shape, poses, trace.truth.vertices, true_poses))
                 trace.points.append((t - trace.t0 - trace.paused_s, g))
-                trace.paused_s += time.perf_counter() - t
+                trace.paused_s += clock.now() - t
 
         self._keep = Callback(lay.n_x, nlp.g.shape[0], "G_trace")
         solver = make_solver(nlp, options, iteration_callback=self._keep)
-        self.t0 = time.perf_counter()  # the pipeline calls the solver next
+        self.t0 = clock.now()  # the pipeline calls the solver next
         return solver
 
     def time_to_G(self, before_s: float, threshold_mm: float) -> float | None:  # noqa: N802

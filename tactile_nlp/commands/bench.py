@@ -106,6 +106,10 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
                    help="BLAS and OpenMP threads of each worker (OPENBLAS_NUM_THREADS, "
                    "OMP_NUM_THREADS, MKL_NUM_THREADS), the same for every solver")
     p.add_argument("--timeout", type=float, default=900.0, help="per-configuration limit, s")
+    p.add_argument("--clock", choices=("wall", "cpu"), default="wall",
+                   help="the workers' build and solve times (the peers' too): wall seconds, "
+                   "or each worker's CPU seconds (less distorted by other work on a shared "
+                   "machine)")
     add_out_arg(p, required=False, default="results")
     p.add_argument("--markdown", action="store_true", help="also write OUT/benchmarks.md")
 

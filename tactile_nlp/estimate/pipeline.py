@@ -8,14 +8,13 @@ from __future__ import annotations
 
 import logging
 import math
-import time
 from collections.abc import Callable
 from dataclasses import dataclass, replace
 from typing import Any
 
 import numpy as np
 
-from tactile_nlp.base import record
+from tactile_nlp.base import clock, record
 from tactile_nlp.config.estimation_settings import SolverSpec, physics_modes
 from tactile_nlp.config.problem import Problem
 from tactile_nlp.data.contact_log import ContactLog, load_csv
@@ -540,15 +539,15 @@ def _prepare(problem: Problem, log: ContactLog, truth: Truth | None,
     data = with_size_prior(problem, with_free_space(problem, log, data, weights))
     known = known_shape(problem, truth)
     n_points = len(known) if known is not None else est.control_points
-    t0 = time.perf_counter()
+    t0 = clock.now()
     structure = structure_for(problem, n_points, data, weights)
     # the structured solver needs no symbolic graph: built only if IPOPT (the fallback) or a
     # later step asks for it
     nlp = LazyNLP(structure) if est.solver.method == "structured" else build(structure)
-    t1 = time.perf_counter()
+    t1 = clock.now()
     guess = replace(make_guess(problem, data, n_points, truth), knots=data.knots)
     packed = nlp_data(problem, log, data, timeline)
-    return _Prepared(log, data, known, nlp, guess, t1 - t0, time.perf_counter() - t1, packed)
+    return _Prepared(log, data, known, nlp, guess, t1 - t0, clock.now() - t1, packed)
 
 
 def _start(problem: Problem, prep: _Prepared, truth: Truth | None,

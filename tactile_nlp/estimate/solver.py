@@ -2,14 +2,13 @@
 
 from __future__ import annotations
 
-import time
 from dataclasses import dataclass
 from typing import Any
 
 import casadi as ca
 import numpy as np
 
-from tactile_nlp.base import interrupts
+from tactile_nlp.base import clock, interrupts
 from tactile_nlp.config.estimation_settings import SolverSpec
 from tactile_nlp.config.ipopt import ipopt_options
 from tactile_nlp.estimate.iterate_cache import cached_oracles, can_cache
@@ -71,10 +70,10 @@ def solve(
     :class:`~tactile_nlp.base.interrupts.Interrupted` instead of returning the iterate CasADi
     hands back (status ``NonIpopt_Exception_Thrown``), also when it came during the build."""
     options = options or SolverSpec()
-    t0 = time.perf_counter()
+    t0 = clock.now()
     if solver is None:
         solver = make_solver(nlp, options)
-    t1 = time.perf_counter()
+    t1 = clock.now()
     keep = getattr(solver, "_tactile_oracles", None)
     if keep is not None:  # progress of this solve, from now
         keep["cache"].start_clock()
@@ -83,7 +82,7 @@ def solve(
             res = solver(x0=x0, p=p, lbx=lbx, ubx=ubx, lbg=nlp.lbg, ubg=nlp.ubg)
         finally:
             interrupts.check()  # CasADi returns normally (or raises) after a signal
-    t2 = time.perf_counter()
+    t2 = clock.now()
     stats = solver.stats()
     status = str(stats.get("return_status", "unknown"))
     g = np.asarray(res["g"]).ravel()

@@ -28,14 +28,13 @@ to IPOPT.
 
 from __future__ import annotations
 
-import time
 from dataclasses import dataclass
 
 import numpy as np
 from scipy.linalg import LinAlgError, lu_factor, lu_solve
 from scipy.linalg.lapack import dgbtrf, dgbtrs
 
-from tactile_nlp.base import interrupts
+from tactile_nlp.base import clock, interrupts
 from tactile_nlp.config.ipopt import ipopt_settings
 from tactile_nlp.estimate.solver import SolveOutput
 from tactile_nlp.nlp.compiled import compile_wanted
@@ -452,18 +451,18 @@ def solve_structured(ib: ItemBlocks, x0: np.ndarray, p: np.ndarray, lbx: np.ndar
     """Solve the NLP of ``ib`` from x0 (see the module docstring); never raises on
     non-convergence (``success``), raises :class:`NotStructured` if the NLP does not fit."""
     opt = options or StructuredOptions()
-    t0 = time.perf_counter()
+    t0 = clock.now()
     lbx, ubx = np.asarray(lbx, float), np.asarray(ubx, float)
     fixed = lbx == ubx
     x = np.clip(np.where(fixed, lbx, np.asarray(x0, float)), lbx, ubx)
     bounded = ~fixed & (np.isfinite(lbx) | np.isfinite(ubx))
-    clock = {"eval": 0.0, "kkt": 0.0}
+    spent = {"eval": 0.0, "kkt": 0.0}
     evals = [0, 0]
 
     def evaluate(xv: np.ndarray, jac: bool) -> list[TermBlocks]:
-        te = time.perf_counter()
+        te = clock.now()
         out = _merged(ib.evaluate(xv, p, jacobians=jac))
-        clock["eval"] += time.perf_counter() - te
+        spent["eval"] += clock.now() - te
         evals[0 if jac else 1] += 1
         return out
 
@@ -476,7 +475,7 @@ def solve_structured(ib: ItemBlocks, x0: np.ndarray, p: np.ndarray, lbx: np.ndar
     with interrupts.handling():
         while it < opt.max_iter:
             interrupts.check()
-            tk = time.perf_counter()
+            tk = clock.now()
             try:
                 sysm, grad = _assemble(ix, blocks, mu, sysm)
                 fac = _Factored(sysm)
@@ -485,7 +484,7 @@ def solve_structured(ib: ItemBlocks, x0: np.ndarray, p: np.ndarray, lbx: np.ndar
             except (LinAlgError, ValueError) as e:
                 status = f"KKT factorisation failed: {e}"
                 break
-            clock["kkt"] += time.perf_counter() - tk
+            spent["kkt"] += clock.now() - tk
             if not np.all(np.isfinite(dx)):
                 status = "KKT factorisation failed: a non-finite step"
                 break
@@ -508,9 +507,9 @@ def solve_structured(ib: ItemBlocks, x0: np.ndarray, p: np.ndarray, lbx: np.ndar
                 xt = x + dx
                 if c.size:
                     ct = evaluate(xt, False)
-                    tk = time.perf_counter()
+                    tk = clock.now()
                     soc, _ = _unpack(ix, *fac.solve(*_constraint_rhs(ix, ct)))
-                    clock["kkt"] += time.perf_counter() - tk
+                    spent["kkt"] += clock.now() - tk
                     if np.all(np.isfinite(soc)) and _max_step(xt, soc, lbx, ubx,
                                                                bounded) == 1.0:
                         xt = xt + soc
@@ -550,14 +549,14 @@ def solve_structured(ib: ItemBlocks, x0: np.ndarray, p: np.ndarray, lbx: np.ndar
                           | (np.abs(x - ubx) <= 1e-6 * (1 + np.abs(ubx))))
     if success and at_bound.any():
         success, status = False, "a bounded variable ends at its bound"
-    t1 = time.perf_counter()
+    t1 = clock.now()
     viol = float(np.abs(c).max()) if c.size else 0.0
     return SolveOutput(
         x=x, f=2.0 * F, status=status, success=success, iterations=it,
         solver_build_s=0.0, solve_s=t1 - t0, constraint_violation=viol,
         stats={"solver": "structured", "iter_count": it, "jacobian_evaluations": evals[0],
-               "value_evaluations": evals[1], "t_eval_s": clock["eval"],
-               "t_kkt_s": clock["kkt"], "return_status": status,
+               "value_evaluations": evals[1], "t_eval_s": spent["eval"],
+               "t_kkt_s": spent["kkt"], "return_status": status,
                "half_band": ix.half_band, "border": ix.n_border})
 
 
@@ -578,7 +577,7 @@ def structured_solve(nlp: TactileNLP, x0: np.ndarray, p: np.ndarray, lbx: np.nda
     """:func:`solve_structured` on a built NLP's structure and terms with the stopping rule
     of ``spec`` (``estimation.solver``); an NLP without the chain structure comes back as
     a failed solve whose status says why (the caller then runs IPOPT)."""
-    t0 = time.perf_counter()
+    t0 = clock.now()
     try:
         compile_c = compile_wanted()
         ib = (nlp.item_blocks(compile_c) if hasattr(nlp, "item_blocks")
@@ -587,5 +586,5 @@ def structured_solve(nlp: TactileNLP, x0: np.ndarray, p: np.ndarray, lbx: np.nda
     except NotStructured as e:
         return SolveOutput(np.asarray(x0, float), float("nan"), f"not structured: {e}", False,
                            0, 0.0, 0.0, float("nan"), {"solver": "structured"})
-    out.solver_build_s = time.perf_counter() - t0 - out.solve_s
+    out.solver_build_s = clock.now() - t0 - out.solve_s
     return out

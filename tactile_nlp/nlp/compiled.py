@@ -30,6 +30,10 @@ from tactile_nlp.base.compiler import NoCompiler, compiler_path
 OPT = "-O1"  # about half -O2's compile time; the item functions run as fast
 CACHE_ENV = "TACTILE_NLP_CACHE"
 OFF_ENV = "TACTILE_NLP_INTERPRET"  # set to 1: never compile (CasADi's interpreter)
+# Functions above this many SX instructions stay interpreted: the compile time grows faster
+# than the code (an interval of 25 raw steps, 7,500 instructions: 7 s at -O1; of 250 raw
+# steps, 75,000: about 400 s), and such an interval is read once for many raw steps.
+MAX_INSTRUCTIONS = 10_000
 
 # seconds spent compiling in this process (the bench and the solver's stats report it)
 compile_seconds = [0.0]
@@ -60,7 +64,13 @@ _loaded: dict[str, ca.Function] = {}
 
 def compiled(f: ca.Function) -> ca.Function | None:
     """``f`` as a function backed by compiled C (``ca.external``), from the disk cache or
-    compiled now; None where no compiler is available or compiling fails."""
+    compiled now; None where no compiler is available, compiling fails or ``f`` is larger
+    than MAX_INSTRUCTIONS."""
+    try:
+        if f.n_instructions() > MAX_INSTRUCTIONS:
+            return None
+    except RuntimeError:  # not an SX function
+        return None
     try:
         cc = compiler_path()
     except NoCompiler:

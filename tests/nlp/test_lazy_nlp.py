@@ -111,3 +111,10 @@ def test_lazy_nlp_builds_on_first_symbolic_use(square_yaml, short_overrides):
     ref = build(prep.nlp.structure, prep.nlp.terms)
     np.testing.assert_allclose(lazy.residual_values(x, p), ref.residual_values(x, p),
                                rtol=1e-12)
+
+
+def test_large_functions_stay_interpreted(monkeypatch):
+    x = ca.SX.sym("x", 3)
+    f = ca.Function("small", [x], [ca.sin(x) * ca.cos(x)])
+    monkeypatch.setattr(compiled_mod, "MAX_INSTRUCTIONS", f.n_instructions() - 1)
+    assert compiled_mod.compiled(f) is None  # too large to be worth its compile time

@@ -5,12 +5,13 @@ from __future__ import annotations
 
 import importlib
 import importlib.util
-import time
 from collections.abc import Callable
 from dataclasses import dataclass, field, replace
 from typing import Any, Protocol
 
 import numpy as np
+
+from tactile_nlp.base import clock
 
 
 @dataclass
@@ -88,22 +89,22 @@ class GTrace:
         self.G_of_x = G_of_x
         self.points: list[tuple[float, float]] = []
         self.paused_s = 0.0
-        self.t0 = time.perf_counter()
+        self.t0 = clock.now()
 
     def start(self) -> None:
-        self.t0 = time.perf_counter()
+        self.t0 = clock.now()
         self.paused_s = 0.0
 
     def record(self, x: np.ndarray) -> None:
         if self.G_of_x is None:
             return
-        t = time.perf_counter()
+        t = clock.now()
         self.points.append((t - self.t0 - self.paused_s, float(self.G_of_x(x))))
-        self.paused_s += time.perf_counter() - t
+        self.paused_s += clock.now() - t
 
     def elapsed(self) -> float:
         """Optimiser seconds since ``start`` (G evaluations left out)."""
-        return time.perf_counter() - self.t0 - self.paused_s
+        return clock.now() - self.t0 - self.paused_s
 
 
 @dataclass
@@ -172,7 +173,7 @@ class StagedPeer:
         from tactile_nlp.estimate.stages import with_estimation
 
         coarse = None if start is not None else coarse_stage_of(problem, len(log))
-        t0 = time.perf_counter()
+        t0 = clock.now()
         stages = []
         warm = start
         if coarse is not None:
@@ -183,7 +184,7 @@ class StagedPeer:
             warm = replace(est, shape=first.shape, poses=first.poses)
         last, _ = self.solve_stage(problem, log, truth, warm)
         stages.append(last)
-        return PeerResult(stages, time.perf_counter() - t0)
+        return PeerResult(stages, clock.now() - t0)
 
     def solve_stage(self, problem: Any, log: Any, truth: Any, warm: Any) -> tuple[PeerStage, Any]:
         """One solve; returns the stage and the pipeline's estimate it started from."""

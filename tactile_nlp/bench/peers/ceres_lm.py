@@ -18,10 +18,10 @@ time is left out of the solve time.
 
 from __future__ import annotations
 
-import time
 from functools import cache
 from typing import Any
 
+from tactile_nlp.base import clock
 from tactile_nlp.bench.peers.base import (
     GTrace,
     PeerStage,
@@ -65,7 +65,7 @@ class CeresLevenbergMarquardt(StagedPeer):
         import pyceres
 
         s = stage_setup(problem, log, truth, warm)
-        t1 = time.perf_counter()
+        t1 = clock.now()
         model = FactorModel(s.nlp, s.x0, s.p, s.free, self.centroid_weight)
         blocks = model.values_of(s.x0)  # Ceres updates these arrays in place
         timer = {"callback_s": 0.0}
@@ -74,7 +74,7 @@ class CeresLevenbergMarquardt(StagedPeer):
         ceres_problem = pyceres.Problem()
         for f, cost in zip(model.factors, costs):
             ceres_problem.add_residual_block(cost, None, [blocks[v] for v in f.variables])
-        t_build = time.perf_counter() - t1
+        t_build = clock.now() - t1
 
         trace = GTrace(s.G_of_x)
         options = self.options()
@@ -111,7 +111,7 @@ def _cost_class() -> type:
             self.set_parameter_block_sizes(sizes)
 
         def Evaluate(self, parameters: Any, residuals: Any, jacobians: Any) -> bool:  # noqa: N802
-            t0 = time.perf_counter()
+            t0 = clock.now()
             want = jacobians is not None
             r, J = self.model.evaluate(self.factor, list(parameters), want)
             residuals[:] = r
@@ -119,7 +119,7 @@ def _cost_class() -> type:
                 for out, block in zip(jacobians, J):
                     if out is not None:
                         out[:] = block.ravel()  # row-major, as Ceres stores it
-            self.timer["callback_s"] += time.perf_counter() - t0
+            self.timer["callback_s"] += clock.now() - t0
             return True
 
     return Cost

@@ -22,12 +22,13 @@ pipeline's residual vector (tests/peers/test_factors.py). Units: mm and rad.
 
 from __future__ import annotations
 
-import time
 from dataclasses import dataclass, replace
 from typing import Any
 
 import casadi as ca
 import numpy as np
+
+from tactile_nlp.base import clock
 
 
 @dataclass
@@ -163,14 +164,14 @@ class FactorModel:
         for pos, v in zip(f.positions, values):
             kd.x[pos] = v
         kd.p[:] = kd.params[f.item]
-        t0 = time.perf_counter()
+        t0 = clock.now()
         if jacobian:
             kd.rj()
             self.calls["rj"] += 1
         else:
             kd.r()
             self.calls["r"] += 1
-        self.model_s += time.perf_counter() - t0
+        self.model_s += clock.now() - t0
         if not jacobian:
             return kd.r_out.copy(), None
         J = kd.rj_out[1].reshape(kd.n_cols, kd.rows).T

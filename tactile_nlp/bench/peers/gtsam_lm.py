@@ -35,11 +35,11 @@ its own in-place multifrontal solver) takes slightly different lambdas, to the s
 
 from __future__ import annotations
 
-import time
 from typing import Any
 
 import numpy as np
 
+from tactile_nlp.base import clock
 from tactile_nlp.bench.peers.base import (
     GTrace,
     PeerStage,
@@ -83,7 +83,7 @@ class GtsamLevenbergMarquardt(StagedPeer):
         import gtsam
 
         s = stage_setup(problem, log, truth, warm)
-        t1 = time.perf_counter()
+        t1 = clock.now()
         model = FactorModel(s.nlp, s.x0, s.p, s.free, self.centroid_weight)
         timer = {"callback_s": 0.0}
         diagonal = [np.zeros(len(v)) for v in model.variables]  # diag(J^T J), per variable
@@ -95,7 +95,7 @@ class GtsamLevenbergMarquardt(StagedPeer):
         values = gtsam.Values()
         for v, x in enumerate(model.values_of(s.x0)):
             values.insert(v, x)
-        t_build = time.perf_counter() - t1
+        t_build = clock.now() - t1
 
         def x_of(vals: Any) -> np.ndarray:
             return model.x_of(s.x0, [vals.atVector(v) for v in range(len(model.variables))])
@@ -139,13 +139,13 @@ def _error(model: FactorModel, f: Any, timer: dict[str, float],
     keys = list(f.variables)
 
     def error(_: Any, values: Any, H: Any) -> np.ndarray:  # noqa: N803 (GTSAM's name)
-        t0 = time.perf_counter()
+        t0 = clock.now()
         r, J = model.evaluate(f, [values.atVector(k) for k in keys], H is not None)
         if H is not None:
             for i, block in enumerate(J):
                 H[i] = block
                 diagonal[keys[i]] += np.einsum("ij,ij->j", block, block)
-        timer["callback_s"] += time.perf_counter() - t0
+        timer["callback_s"] += clock.now() - t0
         return r
 
     return error

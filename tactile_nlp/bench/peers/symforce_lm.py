@@ -26,11 +26,11 @@ of each iterate.
 
 from __future__ import annotations
 
-import time
 from typing import Any
 
 import numpy as np
 
+from tactile_nlp.base import clock
 from tactile_nlp.bench.peers.base import (
     GTrace,
     PeerStage,
@@ -90,7 +90,7 @@ class SymforceLevenbergMarquardt(StagedPeer):
         _silence_timing_table_at_exit()
 
         s = stage_setup(problem, log, truth, warm)
-        t1 = time.perf_counter()
+        t1 = clock.now()
         model = FactorModel(s.nlp, s.x0, s.p, s.free, self.centroid_weight)
         calls = {"s": 0.0, "first": []}
         # SymForce's C++ Values hold vectors of at most 9 entries: a longer variable (the
@@ -116,7 +116,7 @@ class SymforceLevenbergMarquardt(StagedPeer):
                                   initial_lambda=self.initial_lambda,
                                   lambda_update_type=_dynamic(), debug_stats=s.G_of_x is not None)
         optimizer = Optimizer(factors=factors, optimized_keys=optimized, params=params)
-        t_build = time.perf_counter() - t1
+        t_build = clock.now() - t1
 
         def x_of(vals: Any) -> np.ndarray:
             return model.x_of(s.x0, [np.concatenate([np.asarray(vals[k], dtype=float).ravel()
@@ -200,11 +200,11 @@ def _timed(fn: Any, calls: dict, first: bool) -> Any:
     """``fn`` with its wall time added to ``calls['s']`` (and, for the first factor, the start
     of each call recorded: one a linearization)."""
     def call(*args: Any) -> Any:
-        t0 = time.perf_counter()
+        t0 = clock.now()
         if first:
             calls["first"].append(t0)
         out = fn(*args)
-        calls["s"] += time.perf_counter() - t0
+        calls["s"] += clock.now() - t0
         return out
 
     return call

@@ -17,11 +17,11 @@ fills in its data. Units: mm and rad.
 
 from __future__ import annotations
 
-import time
 from typing import Any
 
 import numpy as np
 
+from tactile_nlp.base import clock
 from tactile_nlp.bench.peers.base import (
     GTrace,
     PeerStage,
@@ -90,24 +90,24 @@ class BufferedResiduals:
         return self.xfull
 
     def fun(self, z: np.ndarray) -> np.ndarray:
-        t0 = time.perf_counter()
+        t0 = clock.now()
         self.full(z)
-        t1 = time.perf_counter()
+        t1 = clock.now()
         self._r_eval()
-        self.model_s += time.perf_counter() - t1
+        self.model_s += clock.now() - t1
         out = self.r_out.copy()
-        self.callback_s += time.perf_counter() - t0
+        self.callback_s += clock.now() - t0
         return out
 
     def jac(self, z: np.ndarray) -> Any:
-        t0 = time.perf_counter()
+        t0 = clock.now()
         self.full(z)
-        t1 = time.perf_counter()
+        t1 = clock.now()
         self._j_eval()
-        self.model_s += time.perf_counter() - t1
+        self.model_s += clock.now() - t1
         out = self._csc((self.j_out[self.keep], self.rows_free, self.indptr),
                             shape=(self.n_r, len(self.free)))
-        self.callback_s += time.perf_counter() - t0
+        self.callback_s += clock.now() - t0
         return out
 
 
@@ -126,9 +126,9 @@ class TrustRegionReflective(StagedPeer):
         from scipy.optimize import least_squares
 
         s = stage_setup(problem, log, truth, warm)
-        t1 = time.perf_counter()
+        t1 = clock.now()
         r = BufferedResiduals(s.nlp, s.x0, s.p, s.free, self.centroid_weight)
-        t_build = time.perf_counter() - t1
+        t_build = clock.now() - t1
         trace = GTrace(s.G_of_x)
 
         def each_iteration(intermediate_result: Any) -> None:
