@@ -214,9 +214,12 @@ class _System:
 
     def __init__(self, ix: _Indexing) -> None:
         self.ix = ix
-        w = 2 * ix.half_band + 1
+        h = ix.half_band
         n = ix.n_chain + ix.pad  # padded: strided views of the last item stay in bounds
-        self.band = np.zeros((w, n))  # A[i, j] at band[h + i - j, j]
+        # LAPACK's band storage, column-major, factorised in place (gbtrf's fill-in rows
+        # on top); the band A[i, j] at band[h + i - j, j]
+        self.ab = np.zeros((3 * h + 1, n), order="F")
+        self.band = self.ab[h:]
         self.cb = np.zeros((n, ix.n_border))
         self.bb = np.zeros((ix.n_border, ix.n_border))
         self.rc = np.zeros(n)
@@ -258,7 +261,7 @@ def _assemble(ix: _Indexing, blocks: list[TermBlocks], mu: float,
     if sysm is None:
         sysm = _System(ix)
     else:  # the last iterate's arrays, zeroed: no fresh pages to fault in
-        for a in (sysm.band, sysm.cb, sysm.bb, sysm.rc, sysm.rb):
+        for a in (sysm.ab, sysm.cb, sysm.bb, sysm.rc, sysm.rb):
             a.fill(0.0)
     h = ix.half_band
     band, cb, bb, rc, rb = sysm.band, sysm.cb, sysm.bb, sysm.rc, sysm.rb
@@ -350,7 +353,8 @@ def _assemble(ix: _Indexing, blocks: list[TermBlocks], mu: float,
     grad = np.zeros(ix.n_x)
     xc, xb = ix.x_chain >= 0, ix.x_border >= 0
     grad[xc], grad[xb] = -rc[ix.x_chain[xc]], -rb[ix.x_border[xb]]
-    band[:, ix.n_chain:] = 0.0  # the padding
+    band[:, ix.n_chain:] = 0.0  # the padding: identity rows, zero right-hand side
+    band[h, ix.n_chain:] = 1.0
     dc, db = band[h, ix.primal_chain], bb[ix.primal_border, ix.primal_border]
     scale = max(float(dc.max(initial=0.0)), float(db.max(initial=0.0)), 1.0)
     band[h, ix.primal_chain] += mu * np.maximum(dc, 1e-8 * scale) + 1e-12 * scale
@@ -376,15 +380,14 @@ class _Factored:
     border columns, the border's Schur complement (dense LU); solves any right-hand side."""
 
     def __init__(self, sysm: _System) -> None:
+        """Factorises ``sysm``'s band in place (its band is then the factor)."""
         ix = sysm.ix
         h = self.h = ix.half_band
-        n = ix.n_chain
-        ab = np.zeros((3 * h + 1, n))
-        ab[h:] = sysm.band[:, :n]
-        self.lu, self.piv, info = dgbtrf(ab, h, h, overwrite_ab=1)
+        self.n = ix.n_chain
+        self.lu, self.piv, info = dgbtrf(sysm.ab, h, h, overwrite_ab=1)
         if info != 0:
             raise LinAlgError(f"the chain's band is singular (gbtrf info {info})")
-        self.cb = sysm.cb[:n]
+        self.cb = sysm.cb  # padded rows: zero
         self.xc = self._band_solve(self.cb)
         # einsum, not BLAS: these thin products are memory-bound, and a threaded BLAS on a
         # shared machine made them 100x slower than the whole factorisation
@@ -399,10 +402,13 @@ class _Factored:
 
     def solve(self, rc: np.ndarray, rb: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """(chain unknowns, border unknowns) for the right-hand side (rc, rb)."""
-        xr = self._band_solve(rc[:self.cb.shape[0]])
+        r = np.zeros(self.cb.shape[0])
+        r[:min(len(rc), self.n)] = rc[:self.n]  # the padding's right-hand side: zero
+        xr = self._band_solve(r)
         z = lu_solve(self.s_lu, rb - _tdot(self.cb, xr), check_finite=False)
-        return xr - (self.xc @ z if len(z) * len(xr) > _BLAS_FROM else
-                     np.einsum("ij,j->i", self.xc, z)), z
+        y = xr - (self.xc @ z if len(z) * len(xr) > _BLAS_FROM else
+                  np.einsum("ij,j->i", self.xc, z))
+        return y[:self.n], z
 
 
 def _unpack(ix: _Indexing, y: np.ndarray, z: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
@@ -477,6 +483,7 @@ def solve_structured(ib: ItemBlocks, x0: np.ndarray, p: np.ndarray, lbx: np.ndar
             interrupts.check()
             tk = clock.now()
             try:
+                fac = None  # the last factor's arrays go before the next one's come
                 sysm, grad = _assemble(ix, blocks, mu, sysm)
                 fac = _Factored(sysm)
                 rc, rb = sysm.rc.copy(), sysm.rb.copy()
