@@ -80,10 +80,16 @@ def _mapped(f: ca.Function, n: int, shared: tuple[int, ...], threads: int) -> ca
     return f.map(f"map{n}_{f.name()}", "serial", n, list(shared), [])
 
 
+_BUFFERS: dict[int, tuple] = {}
+
+
 def _call(f: ca.Function, args: list[np.ndarray | float]) -> list[np.ndarray]:
     """f on numbers through CasADi's buffer interface: no conversion to and from DM; each
     output as a flat column-major array of its nonzeros."""
-    buf, trigger = f.buffer()
+    key = id(f)
+    if key not in _BUFFERS or _BUFFERS[key][0] is not f:
+        _BUFFERS[key] = (f, *f.buffer())  # one buffer a function (it takes 0.6 ms to make)
+    _, buf, trigger = _BUFFERS[key]
     keep = []
     for i, a in enumerate(args):
         v = np.ascontiguousarray(np.asarray(a, dtype=float).ravel(order="F"))
