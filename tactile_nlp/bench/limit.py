@@ -13,10 +13,11 @@ derivative function (``nlp_grad_f``, which fills every derivative of an iterate)
 
 from __future__ import annotations
 
-import time
 from typing import Any
 
 import numpy as np
+
+from tactile_nlp.base import clock
 
 BLOCK = 6  # pose (3) + its motion multipliers (3)
 
@@ -37,9 +38,9 @@ def dense_flop_rate(n: int = 22, batch: int = 2000, repeats: int = 5) -> float:
     spd = a @ a.transpose(0, 2, 1) + n * np.eye(n)
     best = np.inf
     for _ in range(repeats):
-        t0 = time.perf_counter()
+        t0 = clock.now()  # the bench's clock (wall or CPU), as the rest of a record
         np.linalg.cholesky(spd)
-        best = min(best, time.perf_counter() - t0)
+        best = min(best, clock.now() - t0)
     return batch * n**3 / 3.0 / best
 
 

@@ -233,7 +233,9 @@ def run_ipopt(problem_path: Path, cfg: Config, log: Any, truth: Any) -> dict[str
         "cost": s.f,
         "constraint_violation": s.constraint_violation,
         "rss_before_mb": rss0,
-        "timing": {k[7:]: v for k, v in s.stats.items() if k.startswith("t_wall_")},
+        # CasADi's own timers on the bench's clock: t_proc_ (CPU) or t_wall_ (both 7 long)
+        "timing": {k[7:]: v for k, v in s.stats.items()
+                   if k.startswith("t_proc_" if clock.kind() == "cpu" else "t_wall_")},
         "structured": {k: v for k, v in s.stats.items() if k in (
             "t_eval_s", "t_kkt_s", "jacobian_evaluations", "value_evaluations",
             "structured_status")} or None,
