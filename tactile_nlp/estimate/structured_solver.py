@@ -28,16 +28,16 @@ to IPOPT.
 
 from __future__ import annotations
 
-import time
 from dataclasses import dataclass
 
 import numpy as np
 from scipy.linalg import LinAlgError, lu_factor, lu_solve
 from scipy.linalg.lapack import dgbtrf, dgbtrs
 
-from tactile_nlp.base import interrupts
-from tactile_nlp.config.ipopt import ipopt_options
+from tactile_nlp.base import clock, interrupts
+from tactile_nlp.config.ipopt import ipopt_settings
 from tactile_nlp.estimate.solver import SolveOutput
+from tactile_nlp.nlp.compiled import compile_wanted
 from tactile_nlp.nlp.formulation import TactileNLP
 from tactile_nlp.nlp.item_blocks import ItemBlocks, TermBlocks
 
@@ -69,9 +69,39 @@ class _BlockMap:
     border_local: np.ndarray  # local columns that are border variables
     border_pos: np.ndarray  # their border positions
     triples: list[tuple[np.ndarray, np.ndarray]]  # (3 local columns, (n,) chain positions)
-    keep: np.ndarray | None  # (n, 1, c) 0 where the variable is held, else None
     # per triple: (first position, stride) when the positions are evenly spaced, else None
     strides: list[tuple[int, int] | None]
+    bl: slice | np.ndarray = None  # type: ignore[assignment]  # border_local, a slice if a run
+    bp: slice | np.ndarray = None  # type: ignore[assignment]  # border_pos, likewise
+    tri: list[slice | np.ndarray] | None = None  # the triples' local columns, likewise
+    rows_stride: tuple[int, int] | None = None  # a chain constraint's rows (_row_stride)
+    held: tuple[np.ndarray, np.ndarray] | None = None  # (items, local columns) held fixed
+
+
+def _as_slice(idx: np.ndarray) -> slice | np.ndarray:
+    """A run of consecutive indices as a slice (views, not copies, when indexing); else the
+    indices."""
+    idx = np.asarray(idx)
+    if len(idx) and np.all(np.diff(idx) == 1):
+        return slice(int(idx[0]), int(idx[-1]) + 1)
+    return idx
+
+
+def _pair(a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    """(n, c, d) = a^T b per item for (n, m, c) and (n, m, d): batched products (on
+    contiguous operands: numpy's batched matmul of a transposed view is 30x slower)."""
+    return np.matmul(np.ascontiguousarray(a.transpose(0, 2, 1)), np.ascontiguousarray(b))
+
+
+def _row_stride(pos: np.ndarray) -> tuple[int, int] | None:
+    """(first, stride) when a constraint term's (n, m) row positions are item-evenly spaced
+    and consecutive within an item; else None."""
+    first = _stride(pos[:, 0])
+    if first is None or first[1] < pos.shape[1]:
+        return None
+    if not np.array_equal(pos, pos[:, :1] + np.arange(pos.shape[1])[None, :]):
+        return None
+    return first
 
 
 def _stride(pos: np.ndarray) -> tuple[int, int] | None:
@@ -137,6 +167,8 @@ class _Indexing:
         self.x_border[:n_shape] = np.arange(n_shape)
         self.x_border[self.p1:] = n_shape + np.arange(self.n_glob)
         self.maps = [self._block_map(b) for b in first]
+        for i, pos in self.chain_pos.items():
+            self.maps[i].rows_stride = _row_stride(pos)
         primal = np.arange(self.n_x)
         self.primal_chain = self.x_chain[primal[self.x_chain >= 0]]
         self.primal_border = self.x_border[primal[self.x_border >= 0]]
@@ -161,9 +193,11 @@ class _Indexing:
                 raise NotStructured(f"term {b.name}: two items read the same pose input")
             triples.append((c3, pos))
         mask = self.fixed[b.cols]
-        return _BlockMap(border_local, self.x_border[first[border_local]], triples,
-                         (~mask).astype(float)[:, None, :] if mask.any() else None,
-                         [_stride(pos) for _, pos in triples])
+        border_pos = self.x_border[first[border_local]]
+        return _BlockMap(border_local, border_pos, triples,
+                         [_stride(pos) for _, pos in triples], _as_slice(border_local),
+                         _as_slice(border_pos), [_as_slice(c3) for c3, _ in triples],
+                         held=np.nonzero(mask) if mask.any() else None)
 
     def _knots(self, b: TermBlocks) -> np.ndarray | None:
         pose_cols = (b.cols >= self.p0) & (b.cols < self.p1)
@@ -180,9 +214,12 @@ class _System:
 
     def __init__(self, ix: _Indexing) -> None:
         self.ix = ix
-        w = 2 * ix.half_band + 1
+        h = ix.half_band
         n = ix.n_chain + ix.pad  # padded: strided views of the last item stay in bounds
-        self.band = np.zeros((w, n))  # A[i, j] at band[h + i - j, j]
+        # LAPACK's band storage, column-major, factorised in place (gbtrf's fill-in rows
+        # on top); the band A[i, j] at band[h + i - j, j]
+        self.ab = np.zeros((3 * h + 1, n), order="F")
+        self.band = self.ab[h:]
         self.cb = np.zeros((n, ix.n_border))
         self.bb = np.zeros((ix.n_border, ix.n_border))
         self.rc = np.zeros(n)
@@ -215,25 +252,37 @@ def _cost_and_constraints(blocks: list[TermBlocks]) -> tuple[float, np.ndarray]:
     return 0.5 * r2, (np.concatenate(c) if c else np.zeros(0))
 
 
-def _assemble(ix: _Indexing, blocks: list[TermBlocks], mu: float) -> tuple[_System, np.ndarray]:
+def _assemble(ix: _Indexing, blocks: list[TermBlocks], mu: float,
+              sysm: _System | None = None) -> tuple[_System, np.ndarray]:
     """The damped KKT system at an iterate; also the cost gradient J^T r (n_x).
 
     Each statement adds one pose input's (or pair's) entries for all items at once: the
     items of a term read distinct poses, so no two of its entries land on one place."""
-    sysm = _System(ix)
+    if sysm is None:
+        sysm = _System(ix)
+    else:  # the last iterate's arrays, zeroed: no fresh pages to fault in
+        for a in (sysm.ab, sysm.cb, sysm.bb, sysm.rc, sysm.rb):
+            a.fill(0.0)
     h = ix.half_band
     band, cb, bb, rc, rb = sysm.band, sysm.cb, sysm.bb, sysm.rc, sysm.rb
     for i, (b, bm) in enumerate(zip(blocks, ix.maps)):
-        jac = b.jac if bm.keep is None else b.jac * bm.keep
-        bl, bp = bm.border_local, bm.border_pos
+        jac = b.jac
+        if bm.held is not None:  # held variables' columns zeroed (in place: a fresh array)
+            jac[bm.held[0], :, bm.held[1]] = 0.0
+        bl, bp = bm.bl, bm.bp  # slices where they are runs: views, not copies
+        nb = len(bm.border_local)
+        tri = bm.tri or [c3 for c3, _ in bm.triples]
         if b.role == "cost":
-            # only the blocks the system needs: pose-pose pairs, pose-border, border-border
+            # the pose rows of every item's Gram matrix J_item^T J_item in one batched
+            # product: the pose-pose and pose-border blocks; border-border below
+            pose_local = np.concatenate([c3 for c3, _ in bm.triples]) if bm.triples else None
+            gram = _pair(jac[:, :, pose_local], jac) if pose_local is not None else None
             g = np.einsum("nmc,nm->nc", jac, b.rows)
             n = len(b.rows)
-            for (ca_, pa), sa in zip(bm.triples, bm.strides):
+            for t, ((_, pa), sa, ca_) in enumerate(zip(bm.triples, bm.strides, tri)):
                 rows = pa[:, None] + _AR3[None, :]  # (n, 3)
-                hb = np.einsum("nmc,nmd->ncd", jac[:, :, ca_], jac[:, :, bl]) if len(bl) \
-                    else None
+                ga = gram[:, 3 * t:3 * t + 3]
+                hb = ga[:, :, bl] if nb else None
                 if sa is not None:  # evenly spaced: strided views, no index arrays
                     s0, st = sa
                     view = slice(s0, s0 + st * n)
@@ -243,9 +292,9 @@ def _assemble(ix: _Indexing, blocks: list[TermBlocks], mu: float) -> tuple[_Syst
                 else:
                     rc[rows] -= g[:, ca_]
                     if hb is not None:
-                        cb[rows[:, :, None], bp[None, None, :]] += hb
-                for (cb_, pb), sb in zip(bm.triples, bm.strides):
-                    hab = np.einsum("nmc,nmd->ncd", jac[:, :, ca_], jac[:, :, cb_])
+                        cb[rows[:, :, None], bm.border_pos[None, None, :]] += hb
+                for ((_, pb), sb, cb_) in zip(bm.triples, bm.strides, tri):
+                    hab = ga[:, :, cb_]
                     d = pa - pb
                     if sb is not None and np.all(d == d[0]):
                         s0, st = sb
@@ -257,35 +306,55 @@ def _assemble(ix: _Indexing, blocks: list[TermBlocks], mu: float) -> tuple[_Syst
                     cols = pb[:, None] + _AR3[None, :]
                     r3, c3 = rows[:, :, None], cols[:, None, :]
                     band[h + r3 - c3, np.broadcast_to(c3, (n, 3, 3))] += hab
-            if len(bl):
-                jb = jac[:, :, bl].reshape(-1, len(bl))
-                bb[np.ix_(bp, bp)] += _tdot(jb, jb)
+            if nb:
+                jb = jac[:, :, bl].reshape(-1, nb)
+                gb = _tdot(jb, jb)
+                if isinstance(bp, slice):
+                    bb[bp, bp] += gb
+                else:
+                    bb[np.ix_(bp, bp)] += gb
                 rb[bp] -= g[:, bl].sum(axis=0)
         elif i in ix.chain_pos:
             pos = ix.chain_pos[i]  # (n, m)
+            n, m = pos.shape
             rc[pos] = -b.rows
-            for ca_, pa in bm.triples:
+            rs = bm.rows_stride
+            for (_, pa), sa, ca_ in zip(bm.triples, bm.strides, tri):
+                v = jac[:, :, ca_]  # (n, m, 3)
+                if rs is not None and sa is not None and rs[1] == sa[1]:
+                    # rows and pose columns evenly spaced alike: one strided view a diagonal
+                    (r0, st), (c0, _) = rs, sa
+                    for r_ in range(m):
+                        for c_ in range(3):
+                            d = r0 + r_ - (c0 + c_)
+                            band[h + d, c0 + c_ : c0 + c_ + st * n : st] += v[:, r_, c_]
+                            band[h - d, r0 + r_ : r0 + r_ + st * n : st] += v[:, r_, c_]
+                    continue
                 cols = (pa[:, None] + _AR3[None, :])[:, None, :]  # (n, 1, 3)
                 r = np.broadcast_to(pos[:, :, None], jac.shape[:2] + (3,))
                 c = np.broadcast_to(cols, r.shape)
-                v = jac[:, :, ca_]
                 band[h + r - c, c] += v
                 band[h + c - r, r] += v
-            if len(bl):
-                cb[pos[:, :, None], bp[None, None, :]] += jac[:, :, bl]
+            if nb:
+                if rs is not None and isinstance(bp, slice):
+                    r0, st = rs
+                    cb[r0 : r0 + st * n].reshape(n, st, -1)[:, :m, bp] += jac[:, :, bl]
+                else:
+                    cb[pos[:, :, None], bm.border_pos[None, None, :]] += jac[:, :, bl]
         else:
             pos = (ix.n_border_x + ix.border_rows[i]).ravel()
             rb[pos] = -b.rows.ravel()
             if bm.triples:
                 raise NotStructured(f"constraint {b.name}: a border row reads a pose")
-            v = jac[:, :, bl].reshape(-1, len(bl))
-            bb[np.ix_(pos, bp)] += v
-            bb[np.ix_(bp, pos)] += v.T
+            v = jac[:, :, bm.border_local].reshape(-1, nb)
+            bb[np.ix_(pos, bm.border_pos)] += v
+            bb[np.ix_(bm.border_pos, pos)] += v.T
     # the gradient, and the damping on the primal diagonal (held variables: identity)
     grad = np.zeros(ix.n_x)
     xc, xb = ix.x_chain >= 0, ix.x_border >= 0
     grad[xc], grad[xb] = -rc[ix.x_chain[xc]], -rb[ix.x_border[xb]]
-    band[:, ix.n_chain:] = 0.0  # the padding
+    band[:, ix.n_chain:] = 0.0  # the padding: identity rows, zero right-hand side
+    band[h, ix.n_chain:] = 1.0
     dc, db = band[h, ix.primal_chain], bb[ix.primal_border, ix.primal_border]
     scale = max(float(dc.max(initial=0.0)), float(db.max(initial=0.0)), 1.0)
     band[h, ix.primal_chain] += mu * np.maximum(dc, 1e-8 * scale) + 1e-12 * scale
@@ -311,15 +380,14 @@ class _Factored:
     border columns, the border's Schur complement (dense LU); solves any right-hand side."""
 
     def __init__(self, sysm: _System) -> None:
+        """Factorises ``sysm``'s band in place (its band is then the factor)."""
         ix = sysm.ix
         h = self.h = ix.half_band
-        n = ix.n_chain
-        ab = np.zeros((3 * h + 1, n))
-        ab[h:] = sysm.band[:, :n]
-        self.lu, self.piv, info = dgbtrf(ab, h, h, overwrite_ab=1)
+        self.n = ix.n_chain
+        self.lu, self.piv, info = dgbtrf(sysm.ab, h, h, overwrite_ab=1)
         if info != 0:
             raise LinAlgError(f"the chain's band is singular (gbtrf info {info})")
-        self.cb = sysm.cb[:n]
+        self.cb = sysm.cb  # padded rows: zero
         self.xc = self._band_solve(self.cb)
         # einsum, not BLAS: these thin products are memory-bound, and a threaded BLAS on a
         # shared machine made them 100x slower than the whole factorisation
@@ -334,10 +402,13 @@ class _Factored:
 
     def solve(self, rc: np.ndarray, rb: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """(chain unknowns, border unknowns) for the right-hand side (rc, rb)."""
-        xr = self._band_solve(rc[:self.cb.shape[0]])
+        r = np.zeros(self.cb.shape[0])
+        r[:min(len(rc), self.n)] = rc[:self.n]  # the padding's right-hand side: zero
+        xr = self._band_solve(r)
         z = lu_solve(self.s_lu, rb - _tdot(self.cb, xr), check_finite=False)
-        return xr - (self.xc @ z if len(z) * len(xr) > _BLAS_FROM else
-                     np.einsum("ij,j->i", self.xc, z)), z
+        y = xr - (self.xc @ z if len(z) * len(xr) > _BLAS_FROM else
+                  np.einsum("ij,j->i", self.xc, z))
+        return y[:self.n], z
 
 
 def _unpack(ix: _Indexing, y: np.ndarray, z: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
@@ -386,18 +457,18 @@ def solve_structured(ib: ItemBlocks, x0: np.ndarray, p: np.ndarray, lbx: np.ndar
     """Solve the NLP of ``ib`` from x0 (see the module docstring); never raises on
     non-convergence (``success``), raises :class:`NotStructured` if the NLP does not fit."""
     opt = options or StructuredOptions()
-    t0 = time.perf_counter()
+    t0 = clock.now()
     lbx, ubx = np.asarray(lbx, float), np.asarray(ubx, float)
     fixed = lbx == ubx
     x = np.clip(np.where(fixed, lbx, np.asarray(x0, float)), lbx, ubx)
     bounded = ~fixed & (np.isfinite(lbx) | np.isfinite(ubx))
-    clock = {"eval": 0.0, "kkt": 0.0}
+    spent = {"eval": 0.0, "kkt": 0.0}
     evals = [0, 0]
 
     def evaluate(xv: np.ndarray, jac: bool) -> list[TermBlocks]:
-        te = time.perf_counter()
+        te = clock.now()
         out = _merged(ib.evaluate(xv, p, jacobians=jac))
-        clock["eval"] += time.perf_counter() - te
+        spent["eval"] += clock.now() - te
         evals[0 if jac else 1] += 1
         return out
 
@@ -405,20 +476,22 @@ def solve_structured(ib: ItemBlocks, x0: np.ndarray, p: np.ndarray, lbx: np.ndar
     ix = _Indexing(ib, blocks, fixed)
     F, c = _cost_and_constraints(blocks)
     mu, rho = opt.mu0, 0.0
+    sysm = None  # the KKT arrays, reused from iterate to iterate
     status, it, calm = "Maximum_Iterations_Exceeded", 0, 0
     with interrupts.handling():
         while it < opt.max_iter:
             interrupts.check()
-            tk = time.perf_counter()
+            tk = clock.now()
             try:
-                sysm, grad = _assemble(ix, blocks, mu)
+                fac = None  # the last factor's arrays go before the next one's come
+                sysm, grad = _assemble(ix, blocks, mu, sysm)
                 fac = _Factored(sysm)
                 rc, rb = sysm.rc.copy(), sysm.rb.copy()
                 dx, lam = _unpack(ix, *fac.solve(rc, rb))
             except (LinAlgError, ValueError) as e:
                 status = f"KKT factorisation failed: {e}"
                 break
-            clock["kkt"] += time.perf_counter() - tk
+            spent["kkt"] += clock.now() - tk
             if not np.all(np.isfinite(dx)):
                 status = "KKT factorisation failed: a non-finite step"
                 break
@@ -441,9 +514,9 @@ def solve_structured(ib: ItemBlocks, x0: np.ndarray, p: np.ndarray, lbx: np.ndar
                 xt = x + dx
                 if c.size:
                     ct = evaluate(xt, False)
-                    tk = time.perf_counter()
+                    tk = clock.now()
                     soc, _ = _unpack(ix, *fac.solve(*_constraint_rhs(ix, ct)))
-                    clock["kkt"] += time.perf_counter() - tk
+                    spent["kkt"] += clock.now() - tk
                     if np.all(np.isfinite(soc)) and _max_step(xt, soc, lbx, ubx,
                                                                bounded) == 1.0:
                         xt = xt + soc
@@ -483,22 +556,22 @@ def solve_structured(ib: ItemBlocks, x0: np.ndarray, p: np.ndarray, lbx: np.ndar
                           | (np.abs(x - ubx) <= 1e-6 * (1 + np.abs(ubx))))
     if success and at_bound.any():
         success, status = False, "a bounded variable ends at its bound"
-    t1 = time.perf_counter()
+    t1 = clock.now()
     viol = float(np.abs(c).max()) if c.size else 0.0
     return SolveOutput(
         x=x, f=2.0 * F, status=status, success=success, iterations=it,
         solver_build_s=0.0, solve_s=t1 - t0, constraint_violation=viol,
         stats={"solver": "structured", "iter_count": it, "jacobian_evaluations": evals[0],
-               "value_evaluations": evals[1], "t_eval_s": clock["eval"],
-               "t_kkt_s": clock["kkt"], "return_status": status,
+               "value_evaluations": evals[1], "t_eval_s": spent["eval"],
+               "t_kkt_s": spent["kkt"], "return_status": status,
                "half_band": ix.half_band, "border": ix.n_border})
 
 
 def structured_options(nlp: object, spec: object) -> StructuredOptions:
-    """The stopping rule of IPOPT's options for this NLP (``config.ipopt.ipopt_options``:
+    """The stopping rule of IPOPT's options for this NLP (``config.ipopt.ipopt_settings``:
     the stall stop, the user's ``estimation.solver.ipopt`` over it) and the iteration
     limit."""
-    opts = ipopt_options(nlp, spec)
+    opts = ipopt_settings(getattr(nlp, "structure", None), spec)
     return StructuredOptions(
         max_iter=int(opts["ipopt.max_iter"]),
         acceptable_obj_change_tol=float(opts.get("ipopt.acceptable_obj_change_tol", 1e-3)),
@@ -511,12 +584,14 @@ def structured_solve(nlp: TactileNLP, x0: np.ndarray, p: np.ndarray, lbx: np.nda
     """:func:`solve_structured` on a built NLP's structure and terms with the stopping rule
     of ``spec`` (``estimation.solver``); an NLP without the chain structure comes back as
     a failed solve whose status says why (the caller then runs IPOPT)."""
-    t0 = time.perf_counter()
+    t0 = clock.now()
     try:
-        ib = ItemBlocks(nlp.structure, nlp.terms)
+        compile_c = compile_wanted()
+        ib = (nlp.item_blocks(compile_c) if hasattr(nlp, "item_blocks")
+              else ItemBlocks(nlp.structure, nlp.terms, compile_c=compile_c))
         out = solve_structured(ib, x0, p, lbx, ubx, structured_options(nlp, spec))
     except NotStructured as e:
         return SolveOutput(np.asarray(x0, float), float("nan"), f"not structured: {e}", False,
                            0, 0.0, 0.0, float("nan"), {"solver": "structured"})
-    out.solver_build_s = time.perf_counter() - t0 - out.solve_s
+    out.solver_build_s = clock.now() - t0 - out.solve_s
     return out
