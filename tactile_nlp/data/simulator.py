@@ -203,13 +203,16 @@ def _run_steps(
     """The states after each of the steps ``inputs`` (n, 6) and their sticking flags, in
     calls of :func:`contour_step` accumulated over ``_CHUNK`` steps (the last call padded
     with idle steps, so that one Function serves every log length)."""
+    # before the build: CasADi swallows the exception of a signal that arrives while it
+    # builds the mapaccum (a SIGINT in a simulation's first moments was lost, and the
+    # simulation ran to its end and wrote its files)
+    earlier = interrupts.received()
     run = _steps_function(len(vertices), fixed_point_iterations)
     n = len(inputs)
     states, sticking = np.empty((n, 11)), np.empty(n)
     state = state0
     t0 = time.perf_counter()
     due = t0 + PROGRESS_EVERY_S
-    earlier = interrupts.received()
     for a in range(0, n, _CHUNK):
         if earlier is None and interrupts.received() is not None:
             interrupts.check()  # a signal whose exception a CasADi call swallowed: stop here

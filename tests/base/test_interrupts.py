@@ -194,8 +194,11 @@ def test_interrupted_export_keeps_the_earlier_export_and_stops_the_compiler(
         cli_run, tmp_path, process_alive):
     out = tmp_path / "export"
     before = _earlier(out, "manifest.json", "libtactile_nlp.so", "tactile_solve", "README.md")
+    # mode P from the given first pose: a one-second solve before the code is generated (the
+    # 600 steps push one face: mode PS went through 500-iteration recovery solves first)
     run = cli_run(["export", "problems/square.yaml", "--out", out,
-                   "--set", "data.simulate.steps=600", "--set", "estimation.subsample=10"])
+                   "--set", "data.simulate.steps=600", "--set", "estimation.subsample=10",
+                   "--set", "estimation.mode=P", "--set", "estimation.initial_guess.pose=[0,0,0]"])
     run.wait_for("compiling libtactile_nlp.so")
     run.wait_until(lambda: bool(run.children()), "a compiler process")
     compilers = run.children()

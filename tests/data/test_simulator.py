@@ -145,3 +145,27 @@ def test_full_logs_are_the_same(shape, perturbed):
     """The committed problems' full 10,000 steps (slow: the old loop takes 10-20 s each)."""
     over = [p.replace("[300, 310]", "[3000, 3100]") for p in PERTURBED] if perturbed else []
     _assert_same(*_both(load_problem(ROOT / "problems" / f"{shape}.yaml", over)))
+
+
+def test_a_signal_while_the_step_function_is_built_stops_the_simulation(square, monkeypatch):
+    """CasADi swallows the exception of a signal that arrives while it builds the steps'
+    mapaccum; the signal is still recorded, and the simulation stops at its first chunk
+    (it ran to its end: a SIGINT in the first moments of `simulate` was lost)."""
+    from tactile_nlp.base import interrupts
+
+    built = exploration._steps_function
+
+    def swallowed(*args):  # noqa: ANN002, ANN202
+        try:
+            interrupts.raise_interrupt(2)  # as the handler does, inside the CasADi call
+        except interrupts.Interrupted:
+            pass  # ... and CasADi drops it
+        return built(*args)
+
+    monkeypatch.setattr(exploration, "_steps_function", swallowed)
+    interrupts.reset()
+    try:
+        with pytest.raises(interrupts.Interrupted):
+            exploration.contour_following(square, 5.0, 0.25, 2000, 0.2, 10.0)
+    finally:
+        interrupts.reset()
