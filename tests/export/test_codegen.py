@@ -32,7 +32,9 @@ def exported(square_yaml, tiny_overrides, tmp_path_factory: pytest.TempPathFacto
     out = tmp_path_factory.mktemp("export")
     if not any(shutil.which(c) for c in ("cc", "gcc", "clang")):
         pytest.skip("no C compiler")
-    args = ["export", str(square_yaml), "--out", str(out)]
+    # -O0: the same C code compiled in a third of the time of the default -O1 (no fast-math
+    # at either: the same arithmetic)
+    args = ["export", str(square_yaml), "--out", str(out), "--opt=-O0"]
     for s in tiny_overrides:
         args += ["--set", s]
     assert main(args) == 0
@@ -45,7 +47,7 @@ def test_export_writes_documented_folder(exported: Path) -> None:
     for name in ("tactile_nlp_nlp.c", "tactile_nlp_nlp.h", "tactile_nlp.h", "Makefile",
                  "README.md", codegen.LIBRARY, codegen.DRIVER, "p.txt", "x0.txt"):
         assert (exported / name).is_file(), name
-    assert m["structure"]["n_points"] == 6
+    assert m["structure"]["n_points"] == 6 and m["opt"] == "-O0"
     assert m["sizes"]["n_p"] == len(np.loadtxt(exported / "p.txt"))
     readme = (exported / "README.md").read_text()
     for field in m["p_fields"]:

@@ -34,7 +34,9 @@ def exported(square_yaml, tmp_path_factory) -> Path:
     if not any(shutil.which(c) for c in ("cc", "gcc", "clang")):
         pytest.skip("no C compiler")
     out = tmp_path_factory.mktemp("tracker")
-    args = ["export-tracker", str(square_yaml), "--out", str(out)]
+    # -O0: the same C code compiled in a third of the time of the default -O1 (no fast-math
+    # at either: the same arithmetic)
+    args = ["export-tracker", str(square_yaml), "--out", str(out), "--opt=-O0"]
     for s in SMALL:
         args += ["--set", s]
     assert main(args) == 0
@@ -44,6 +46,7 @@ def exported(square_yaml, tmp_path_factory) -> Path:
 def test_the_c_tracker_gives_the_python_trackers_estimates(exported: Path, tmp_path: Path):
     manifest = json.loads((exported / "manifest.json").read_text())
     assert manifest["kind"] == "tracker" and manifest["structure"]["n_knots"] == 10
+    assert manifest["opt"] == "-O0"
     c = _table(run_driver(exported, tmp_path / "out"))
     py = _table(exported / "reference" / "track.csv")
     assert len(c) == len(py) == manifest["start"]["samples_after"] // 10 > 50
@@ -148,12 +151,14 @@ def test_an_interrupted_export_tracker_leaves_the_earlier_export(exported: Path,
     assert _snapshot(out) == before and not list(out.glob(".partial-*"))
 
 
-def test_the_c_tracker_reads_dropouts_and_losses_as_python(square_yaml, tmp_path: Path):
+def test_the_c_tracker_reads_dropouts_and_losses_as_python(exported: Path, square_yaml,
+                                                          tmp_path: Path):
     """A log with absent rows, rows without contact and a loss after the start-up: the C
-    program bridges and holds them as the Python tracker does (the same estimates)."""
-    if not any(shutil.which(c) for c in ("cc", "gcc", "clang")):
-        pytest.skip("no C compiler")
+    program bridges and holds them as the Python tracker does (the same estimates). The
+    log's export generates the same C sources as the module's export (the same structure),
+    so the module's compiled library and program are that export's."""
     from tactile_nlp.data.contact_log import ContactLog, save_csv
+    from tactile_nlp.export.tracker import DRIVER, GENERATED, LIBRARY
 
     log, _, _ = load_data(load_problem(square_yaml, SMALL))
     n = len(log)
@@ -175,7 +180,12 @@ def test_the_c_tracker_reads_dropouts_and_losses_as_python(square_yaml, tmp_path
         "estimation: {subsample: 10, physics: {c: known, mu_c: known}}\n"
         "online: {window_knots: 10}\n")
     out = tmp_path / "export"
-    assert main(["export-tracker", str(tmp_path / "p.yaml"), "--out", str(out)]) == 0
+    assert main(["export-tracker", str(tmp_path / "p.yaml"), "--out", str(out),
+                 "--inputs-only"]) == 0
+    for name in (f"{GENERATED}.c", f"{GENERATED}.h", "tactile_track.h", f"{DRIVER}.c"):
+        assert (out / name).read_bytes() == (exported / name).read_bytes(), name
+    for name in (LIBRARY, DRIVER):
+        shutil.copy2(exported / name, out / name)
     manifest = json.loads((out / "manifest.json").read_text())
     assert manifest["start"]["sample"] < 1900  # the faults come after the start-up
     c = _table(run_driver(out, tmp_path / "out"))

@@ -148,9 +148,11 @@ def test_soft_motion_banded_equals_dense(square_yaml, short_overrides):
     weights, H = Z^T J^T diag(1 / s_g^2) J Z; against that inverse computed densely."""
     from tactile_nlp.posterior.covariance import dense_tangent
 
+    # an iterate, not the minimum: the identity holds at any linearisation point (the solve
+    # from the truth stalls near its minimum: 400 iterations for the last 0.5 % of the cost)
     res = _solve(square_yaml, short_overrides + NOISY + [
         "estimation.motion=soft", "estimation.initial_guess.kind=truth",
-        "estimation.uncertainty.enabled=false"])[3]
+        "estimation.uncertainty.enabled=false", "estimation.solver.max_iter=50"])[3]
     post = U.posterior(res.nlp, res.solve.x, res.p, res.lbx, res.ubx)
     assert post.method == "banded"
     lin = U.linearize(res.nlp, res.solve.x, res.p, res.lbx, res.ubx)
@@ -185,13 +187,15 @@ def test_partial_log_unseen_side_has_larger_normal_variance(square_yaml):
 def test_pipeline_switch_and_unidentified_estimate(square_yaml, tiny_overrides):
     # without the motion model (soft, K = L = 0) a contact pins a pose only along its normal:
     # each pose may slide along its edge, so the estimate is not identified
-    no_motion = ["estimation.motion=soft", "estimation.weights.K=0", "estimation.weights.L=0"]
+    # (singular at every iterate: 20 iterations a solve, not the recovery's 6 x 500)
+    no_motion = ["estimation.motion=soft", "estimation.weights.K=0", "estimation.weights.L=0",
+                 "estimation.solver.max_iter=20"]
     problem, log, truth, res = _solve(square_yaml, tiny_overrides + NOISY + no_motion)
     assert res.uncertainty is None
     assert any(w.startswith("uncertainty not computed: the information is singular")
                for w in res.warnings)
     problem, log, truth, res = _solve(square_yaml, tiny_overrides + NOISY + [
-        "estimation.uncertainty.enabled=false"])
+        "estimation.uncertainty.enabled=false", "estimation.solver.max_iter=20"])
     assert res.uncertainty is None and "uncertainty" not in summary(problem, res, 1.0)
     assert not any("uncertainty" in w for w in res.warnings)
 
