@@ -25,8 +25,11 @@ def test_the_api_names_are_exported_and_typed() -> None:
 
 
 def test_load_simulate_solve_on_a_short_push() -> None:
+    # 1500 steps of 0.4 mm: 1.4 revolutions, a converging solve (of 0.2 mm, under a
+    # revolution: two starts and exit 3, four times the time)
     problem = tn.load_problem(ROOT / "problems" / "square.yaml",
-                              ["data.simulate.steps=1500", "estimation.uncertainty.enabled=false"])
+                              ["data.simulate.steps=1500", "data.simulate.step_mm=0.4",
+                               "estimation.uncertainty.enabled=false"])
     log, truth = tn.simulate(problem)
     assert len(log) == 1500 and truth.poses.shape == (1500, 3)
     result = tn.solve(problem, log, truth)

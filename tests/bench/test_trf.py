@@ -100,7 +100,7 @@ def test_a_coarse_stage_first_unless_given_a_start(tiny, square_yaml, tiny_overr
     assert run.stages[1].G_initial_mm == pytest.approx(run.stages[0].G_mm, rel=0.02)
     assert run.stages[1].G_initial_mm != pytest.approx(run.stages[0].G_initial_mm, rel=0.02)
     assert run.total("evaluations") == run.stages[0].evaluations + run.stages[1].evaluations
-    start = estimate(coarse, log, truth)
+    start = _start(coarse, log, truth)  # any estimate at the final knots
     warm = peer.solve(coarse, log, truth, start=start)
     assert [s.n_knots for s in warm.stages] == [60]
 
