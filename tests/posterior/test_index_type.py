@@ -15,8 +15,11 @@ from tactile_nlp.posterior import chain_linalg, uncertainty
 @pytest.fixture(scope="module", params=["square", "gap"])
 def solved(request, square_yaml, tiny_overrides):  # noqa: ANN001, ANN201
     extra = ["data.simulate.gaps=[[250,300]]"] if request.param == "gap" else []
+    # an iterate (20 IPOPT iterations a solve), not the minimum: the index type changes
+    # nothing at any (the staged solve to the minimum took 250 iterations)
     problem = load_problem(square_yaml, [*tiny_overrides, *extra,
-                                         "estimation.uncertainty.enabled=false"])
+                                         "estimation.uncertainty.enabled=false",
+                                         "estimation.solver.max_iter=20"])
     log, truth, _ = load_data(problem)
     return problem, estimate(problem, log, truth)
 
