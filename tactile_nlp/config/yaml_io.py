@@ -10,6 +10,8 @@ what was expected.
 
 from __future__ import annotations
 
+import copy
+import functools
 import re
 from pathlib import Path
 from typing import Any
@@ -99,11 +101,23 @@ def _expanded_size(node: yaml.Node, memo: dict[int, int]) -> int:
     return memo[key]
 
 
+MEMO_YAML_BYTES = 64 << 10  # texts up to this size are parsed once per process
+
+
+@functools.lru_cache(maxsize=32)
+def _parsed(text: str) -> Any:
+    return yaml.load(text, Loader=_Bounded)  # noqa: S506 - _Bounded is a SafeLoader
+
+
 def yaml_load(text: str) -> Any:
     """Parse YAML text with the strict loader (raises yaml.YAMLError; a document nested
-    too deeply for the parser is one too)."""
+    too deeply for the parser is one too). A small text parsed before is not parsed again
+    (the pure-Python scanner takes about 40 ms for the commented problems/square.yaml, which
+    a sweep or a session loads many times); each call gets its own copy of the values."""
     try:
-        return yaml.load(text, Loader=_Bounded)  # noqa: S506 - _Bounded is a SafeLoader
+        if len(text) > MEMO_YAML_BYTES:
+            return yaml.load(text, Loader=_Bounded)  # noqa: S506 - _Bounded is a SafeLoader
+        return copy.deepcopy(_parsed(text))
     except RecursionError:
         raise yaml.YAMLError("nested too deeply") from None
 

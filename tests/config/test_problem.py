@@ -263,3 +263,20 @@ def test_initial_radius_auto_or_number(square_yaml, tmp_path):
     with pytest.raises(ProblemError,
                        match=r"radius_mm: expected a number > 0 and <= 10000 or 'auto'"):
         load_problem(square_yaml, ["estimation.initial_guess.radius_mm=big"])
+
+
+def test_a_text_parsed_before_gives_each_caller_its_own_values(square_yaml):
+    """yaml_load parses a small text once per process: a caller that changes what it got
+    changes nothing of what the next one gets (nor the next load of the problem)."""
+    from tactile_nlp.config.yaml_io import yaml_load
+
+    text = "a: {b: [1, 2]}\nc: &x [3]\nd: *x\n"
+    first = yaml_load(text)
+    first["a"]["b"].append(99)
+    first["c"].append(4)
+    again = yaml_load(text)
+    assert again == {"a": {"b": [1, 2]}, "c": [3], "d": [3]}
+    assert again["c"] is again["d"]  # an alias is the same value, as in a fresh parse
+    p1 = load_problem(square_yaml, ["estimation.control_points=5"])
+    p2 = load_problem(square_yaml)
+    assert (p1.estimation.control_points, p2.estimation.control_points) == (5, 8)
