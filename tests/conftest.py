@@ -148,14 +148,14 @@ class CliRun:
     code. ``stdout``/``stderr``: a file descriptor to use instead (e.g. a full pipe)."""
 
     def __init__(self, args: list[str], tmp: Path, stdout: int | None = None,
-                 stderr: int | None = None) -> None:
+                 stderr: int | None = None, env: dict[str, str] | None = None) -> None:
         import os
         import subprocess
         import sys
 
         self.err_path = tmp / f"stderr-{len(list(tmp.glob('stderr-*')))}.txt"
         self._err = open(self.err_path, "w")  # noqa: SIM115 - closed in finish()
-        env = {**os.environ, "PYTHONUNBUFFERED": "1"}
+        env = {**os.environ, "PYTHONUNBUFFERED": "1", **(env or {})}
         self.proc = subprocess.Popen(
             [sys.executable, "-m", "tactile_nlp.cli", *args], cwd=ROOT, env=env,
             stdout=subprocess.DEVNULL if stdout is None else stdout,
@@ -242,11 +242,12 @@ def process_alive() -> Callable[[int], bool]:
 
 @pytest.fixture
 def cli_run(tmp_path: Path) -> Callable[..., CliRun]:
-    """``cli_run(args, stdout=None, stderr=None)``: start a :class:`CliRun`; whatever is left
-    of it is killed at the end of the test."""
+    """``cli_run(args, stdout=None, stderr=None, env=None)``: start a :class:`CliRun` (``env``:
+    variables added to this process's); whatever is left of it is killed at the end of the
+    test."""
     runs: list[CliRun] = []
 
-    def start(args: list[str], **kw: int | None) -> CliRun:
+    def start(args: list[str], **kw: object) -> CliRun:
         run = CliRun([str(a) for a in args], tmp_path, **kw)
         runs.append(run)
         return run

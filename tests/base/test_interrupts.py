@@ -196,18 +196,37 @@ def test_interrupted_export_keeps_the_earlier_export_and_stops_the_compiler(
     before = _earlier(out, "manifest.json", "libtactile_nlp.so", "tactile_solve", "README.md")
     # mode P from the given first pose: a one-second solve before the code is generated (the
     # 600 steps push one face: mode PS went through 500-iteration recovery solves first)
+    temp = tmp_path / "temp"  # the compiler's temporary folder
+    temp.mkdir()
     run = cli_run(["export", "problems/square.yaml", "--out", out,
                    "--set", "data.simulate.steps=600", "--set", "estimation.subsample=10",
-                   "--set", "estimation.mode=P", "--set", "estimation.initial_guess.pose=[0,0,0]"])
+                   "--set", "estimation.mode=P", "--set", "estimation.initial_guess.pose=[0,0,0]"],
+                  env={"TMPDIR": str(temp)})
     run.wait_for("compiling libtactile_nlp.so")
     run.wait_until(lambda: bool(run.children()), "a compiler process")
     compilers = run.children()
+    run.wait_until(lambda: bool(_children(compilers)), "the compiler's own process (cc1)")
+    compilers += _children(compilers)
     run.signal(signal.SIGTERM)
     code, err = run.finish()
     assert code == 143, err
     assert "Traceback" not in err
     assert _snapshot(out) == before
+    time.sleep(0.2)
     assert not any(process_alive(pid) for pid in compilers)
+    assert not list(temp.iterdir())  # the compiler's temporary files removed
+
+
+def _children(pids: list[int]) -> list[int]:
+    """The child processes of ``pids`` (Linux /proc)."""
+    kids: list[int] = []
+    for pid in pids:
+        for task in Path(f"/proc/{pid}/task").glob("*"):
+            try:
+                kids += [int(k) for k in (task / "children").read_text().split()]
+            except OSError:
+                pass
+    return kids
 
 
 def test_interrupted_bench_writes_nothing_and_stops_its_configuration(
