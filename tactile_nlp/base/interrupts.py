@@ -25,6 +25,7 @@ from types import FrameType
 
 CLI_SIGNALS = (signal.SIGINT, signal.SIGTERM)  # what the command line turns into an exit
 _received: int | None = None  # the first signal that arrived while a handler was installed
+_spent = False  # _received has left the block that installed the handler, as an exception
 
 
 class Interrupted(KeyboardInterrupt):
@@ -55,8 +56,8 @@ def received() -> int | None:
 
 def reset() -> None:
     """Forget an earlier interrupt (tests; a program that handled it and goes on)."""
-    global _received
-    _received = None
+    global _received, _spent
+    _received, _spent = None, False
 
 
 def check() -> None:
@@ -78,16 +79,28 @@ def cause(exc: BaseException) -> Interrupted | None:
 def handling(signals: tuple[int, ...] = (signal.SIGINT,)) -> Iterator[None]:
     """Within the block, ``signals`` raise :class:`Interrupted` and are remembered for
     :func:`check`. Outside the main thread (where Python delivers no signals) and where a
-    handler of this module is installed already, it does nothing."""
+    handler of this module is installed already, it does nothing.
+
+    A block that installs the handler starts a new job: an interrupt that already left
+    such a block as its exception is forgotten (the caller had it; after one Ctrl-C in a
+    Python session every later solve raised at once). One that has not (its exception
+    swallowed on the way) still stops the new block at its :func:`check`."""
+    global _spent
     if threading.current_thread() is not threading.main_thread():
         yield
         return
     previous = {s: signal.getsignal(s) for s in signals}
     mine = [s for s, h in previous.items() if h is not _handler]
+    if mine and _spent:
+        reset()
     for s in mine:
         signal.signal(s, _handler)
     try:
         yield
+    except BaseException:
+        if mine and _received is not None:
+            _spent = True
+        raise
     finally:
         for s in mine:
             signal.signal(s, previous[s])

@@ -92,6 +92,40 @@ def test_sigint_inside_ipopt_raises_instead_of_returning_the_junk_iterate():
     assert signal.getsignal(signal.SIGINT) is signal.default_int_handler  # restored
 
 
+def test_a_solve_after_an_interrupted_one_runs():
+    """The interrupt left the solve as its exception: the next block is a new job (after
+    one Ctrl-C in a Python session, every later solve raised at once; in-process tests
+    after an interrupted `main` too). A signal whose exception was swallowed on the way
+    still stops the next block."""
+    interrupts.reset()
+    try:
+        with pytest.raises(interrupts.Interrupted):
+            with interrupts.handling():
+                interrupts.raise_interrupt(signal.SIGINT)
+        with interrupts.handling():
+            try:
+                interrupts.check()  # nothing pending
+            except interrupts.Interrupted:  # (a KeyboardInterrupt would end the test run)
+                pytest.fail("the interrupt that stopped the last job stopped a new one")
+        assert interrupts.received() is None
+        try:
+            interrupts.raise_interrupt(signal.SIGTERM)
+        except interrupts.Interrupted:
+            pass  # swallowed (as a CasADi call can), outside any block
+        with pytest.raises(interrupts.Interrupted, match="SIGTERM"):
+            with interrupts.handling():
+                interrupts.check()
+        with pytest.raises(interrupts.Interrupted):  # an outer block's: not forgotten inside
+            with interrupts.handling(interrupts.CLI_SIGNALS):
+                with pytest.raises(interrupts.Interrupted):
+                    with interrupts.handling():
+                        interrupts.raise_interrupt(signal.SIGINT)
+                with interrupts.handling():
+                    interrupts.check()  # raises: the outer job's interrupt
+    finally:
+        interrupts.reset()
+
+
 def test_check_is_silent_without_a_signal_and_handling_nests():
     interrupts.reset()
     interrupts.check()
