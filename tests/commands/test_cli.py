@@ -115,8 +115,10 @@ def test_modes_with_known_pose_or_shape(square_yaml, tmp_path, mode, limit):
 
 def test_soft_formulation_runs(square_yaml, tmp_path):
     out = tmp_path / "soft"
+    # 60 iterations: the soft solve of this log stalls (exit 3 after 300 iterations either
+    # way); the formulation runs end to end and lowers G long before
     code = main(["solve", str(square_yaml), "--out", str(out), *SMALL, "--no-plots",
-                 "--set", "estimation.motion=soft"])
+                 "--set", "estimation.motion=soft", "--set", "estimation.solver.max_iter=60"])
     r = json.loads((out / "result.json").read_text())
     assert r["motion"] == "soft"
     assert code in (EXIT_OK, EXIT_NOT_CONVERGED) and (code == EXIT_OK) == r["success"]
