@@ -92,6 +92,40 @@ def test_sigint_inside_ipopt_raises_instead_of_returning_the_junk_iterate():
     assert signal.getsignal(signal.SIGINT) is signal.default_int_handler  # restored
 
 
+def test_a_solve_after_an_interrupted_one_runs():
+    """The interrupt left the solve as its exception: the next block is a new job (after
+    one Ctrl-C in a Python session, every later solve raised at once; in-process tests
+    after an interrupted `main` too). A signal whose exception was swallowed on the way
+    still stops the next block."""
+    interrupts.reset()
+    try:
+        with pytest.raises(interrupts.Interrupted):
+            with interrupts.handling():
+                interrupts.raise_interrupt(signal.SIGINT)
+        with interrupts.handling():
+            try:
+                interrupts.check()  # nothing pending
+            except interrupts.Interrupted:  # (a KeyboardInterrupt would end the test run)
+                pytest.fail("the interrupt that stopped the last job stopped a new one")
+        assert interrupts.received() is None
+        try:
+            interrupts.raise_interrupt(signal.SIGTERM)
+        except interrupts.Interrupted:
+            pass  # swallowed (as a CasADi call can), outside any block
+        with pytest.raises(interrupts.Interrupted, match="SIGTERM"):
+            with interrupts.handling():
+                interrupts.check()
+        with pytest.raises(interrupts.Interrupted):  # an outer block's: not forgotten inside
+            with interrupts.handling(interrupts.CLI_SIGNALS):
+                with pytest.raises(interrupts.Interrupted):
+                    with interrupts.handling():
+                        interrupts.raise_interrupt(signal.SIGINT)
+                with interrupts.handling():
+                    interrupts.check()  # raises: the outer job's interrupt
+    finally:
+        interrupts.reset()
+
+
 def test_check_is_silent_without_a_signal_and_handling_nests():
     interrupts.reset()
     interrupts.check()
@@ -194,17 +228,39 @@ def test_interrupted_export_keeps_the_earlier_export_and_stops_the_compiler(
         cli_run, tmp_path, process_alive):
     out = tmp_path / "export"
     before = _earlier(out, "manifest.json", "libtactile_nlp.so", "tactile_solve", "README.md")
+    # mode P from the given first pose: a one-second solve before the code is generated (the
+    # 600 steps push one face: mode PS went through 500-iteration recovery solves first)
+    temp = tmp_path / "temp"  # the compiler's temporary folder
+    temp.mkdir()
     run = cli_run(["export", "problems/square.yaml", "--out", out,
-                   "--set", "data.simulate.steps=600", "--set", "estimation.subsample=10"])
+                   "--set", "data.simulate.steps=600", "--set", "estimation.subsample=10",
+                   "--set", "estimation.mode=P", "--set", "estimation.initial_guess.pose=[0,0,0]"],
+                  env={"TMPDIR": str(temp)})
     run.wait_for("compiling libtactile_nlp.so")
     run.wait_until(lambda: bool(run.children()), "a compiler process")
     compilers = run.children()
+    run.wait_until(lambda: bool(_children(compilers)), "the compiler's own process (cc1)")
+    compilers += _children(compilers)
     run.signal(signal.SIGTERM)
     code, err = run.finish()
     assert code == 143, err
     assert "Traceback" not in err
     assert _snapshot(out) == before
+    time.sleep(0.2)
     assert not any(process_alive(pid) for pid in compilers)
+    assert not list(temp.iterdir())  # the compiler's temporary files removed
+
+
+def _children(pids: list[int]) -> list[int]:
+    """The child processes of ``pids`` (Linux /proc)."""
+    kids: list[int] = []
+    for pid in pids:
+        for task in Path(f"/proc/{pid}/task").glob("*"):
+            try:
+                kids += [int(k) for k in (task / "children").read_text().split()]
+            except OSError:
+                pass
+    return kids
 
 
 def test_interrupted_bench_writes_nothing_and_stops_its_configuration(

@@ -282,3 +282,20 @@ def test_a_missing_log_is_named_as_resolved_from_the_problem_file(tmp_path, monk
     (sub / "nosuchfile.csv").mkdir()
     with pytest.raises(ProblemError, match="is a folder, not a contact log"):
         problem.checked_log_path()
+
+
+def test_a_text_parsed_before_gives_each_caller_its_own_values(square_yaml):
+    """yaml_load parses a small text once per process: a caller that changes what it got
+    changes nothing of what the next one gets (nor the next load of the problem)."""
+    from tactile_nlp.config.yaml_io import yaml_load
+
+    text = "a: {b: [1, 2]}\nc: &x [3]\nd: *x\n"
+    first = yaml_load(text)
+    first["a"]["b"].append(99)
+    first["c"].append(4)
+    again = yaml_load(text)
+    assert again == {"a": {"b": [1, 2]}, "c": [3], "d": [3]}
+    assert again["c"] is again["d"]  # an alias is the same value, as in a fresh parse
+    p1 = load_problem(square_yaml, ["estimation.control_points=5"])
+    p2 = load_problem(square_yaml)
+    assert (p1.estimation.control_points, p2.estimation.control_points) == (5, 8)
