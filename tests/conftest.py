@@ -25,6 +25,24 @@ TINY = ["data.simulate.steps=600", "estimation.subsample=10", "estimation.contro
 SHORT = ["data.simulate.steps=2500", "data.simulate.step_mm=0.4", "estimation.subsample=10"]
 
 
+@pytest.fixture(scope="session", autouse=True)
+def _compiled_function_cache(tmp_path_factory: pytest.TempPathFactory):
+    """The structured solver's compiled item functions go to a session folder, not the
+    user's cache (~/.cache/tactile_nlp): a test run leaves nothing outside its temp files.
+    Set before any test, so the CLI's subprocesses inherit it."""
+    import os
+
+    from tactile_nlp.nlp.compiled import CACHE_ENV
+
+    old = os.environ.get(CACHE_ENV)
+    os.environ[CACHE_ENV] = str(tmp_path_factory.mktemp("function_cache"))
+    yield
+    if old is None:
+        os.environ.pop(CACHE_ENV, None)
+    else:
+        os.environ[CACHE_ENV] = old
+
+
 def _read_only(vertices: tuple) -> np.ndarray:
     a = np.array(vertices, dtype=float)
     a.setflags(write=False)
