@@ -220,7 +220,8 @@ def good_log(tmp_path_factory: pytest.TempPathFactory) -> Path:
 
 def _problem_for(folder: Path, log_name: str, mode: str = "P", subsample: int = 10) -> Path:
     path = folder / "p.yaml"
-    path.write_text(f"data: {{log: {log_name}}}\nestimation: {{mode: {mode}, subsample: "
+    path.write_text("object: {polygon: [[-50, -50], [50, -50], [50, 50], [-50, 50]]}\n"
+                    f"data: {{log: {log_name}}}\nestimation: {{mode: {mode}, subsample: "
                     f"{subsample}, solver: {{max_iter: 30}}}}\n")
     return path
 

@@ -254,6 +254,9 @@ def check_problem_log(problem: Problem, log: ContactLog) -> list[Finding]:
     if turns is not None:
         found.append(turns)
     est = problem.estimation
+    if est.mode == "P" and not problem.object_given and problem.data.simulate is None:
+        found.append(Finding("error", "estimation.mode: P holds the object's outline fixed: "
+                             "give it as object.polygon (or object.ellipse)"))
     from tactile_nlp.estimate.partial_logs import needs_period
 
     knots = log.normal[:: est.subsample]

@@ -328,3 +328,21 @@ def test_a_first_pose_angle_in_degrees_gets_a_hint():
     assert hint and "is it in degrees?" in hint[0] and "2.798 rad" in hint[0]
     ok = load_problem(square, ["estimation.initial_guess.pose=[379.85,-24.44,2.8]"])
     assert not any("degrees" in f.message for f in check_problem_log(ok, _square_log()))
+
+
+def test_mode_p_without_an_outline_is_refused_before_any_solve(tmp_path, capsys):
+    """A log in mode P without object.polygon is refused by the data checks (exit 2), before
+    the first stage starts (it had been refused only when the first solve was built)."""
+    from tactile_nlp.cli import main
+    from tactile_nlp.config.problem import load_problem
+    from tactile_nlp.data.contact_log import save_csv
+    from tactile_nlp.estimate.pipeline import load_data
+
+    from tests.conftest import ROOT, TINY
+
+    log, _, _ = load_data(load_problem(ROOT / "problems" / "square.yaml", TINY))
+    save_csv(log, tmp_path / "c.csv")
+    (tmp_path / "p.yaml").write_text("data: {log: c.csv}\nestimation: {mode: P}\n")
+    assert main(["solve", str(tmp_path / "p.yaml"), "--out", str(tmp_path / "o")]) == 2
+    err = capsys.readouterr().err
+    assert "P holds the object's outline fixed" in err and "stage 1" not in err
