@@ -337,7 +337,6 @@ def test_mode_p_without_an_outline_is_refused_before_any_solve(tmp_path, capsys)
     from tactile_nlp.config.problem import load_problem
     from tactile_nlp.data.contact_log import save_csv
     from tactile_nlp.estimate.pipeline import load_data
-
     from tests.conftest import ROOT, TINY
 
     log, _, _ = load_data(load_problem(ROOT / "problems" / "square.yaml", TINY))
