@@ -35,7 +35,8 @@ from pathlib import Path
 import numpy as np
 
 H5 = Path("/work/shared/data/mit-push/h5")
-KEYS = ("tf", "tf_passes", "tf_probe", "vc", "nom")
+KEYS = ("tf", "tf_passes", "tf_probe0", "tf_probe", "vc", "nom")
+FIXED = "estimation.physics.probe_offset=known"  # the profile's offset, as before
 CLI = [sys.executable, "-m", "tactile_nlp.cli"]
 
 
@@ -120,6 +121,7 @@ def main() -> int:
     live = [f for f in sorted(H5.glob("*.h5")) if shape_of(f) != "rect1"][:: args.stride]
     halves = {"A": live[0::2], "B": live[1::2]}
     rows: dict[str, dict[str, list]] = {}
+    per_push: dict[str, list] = {}
     notes = []
     for cal, test in (("A", "B"), ("B", "A")):
         prof, secs = calibrate_half(halves[cal], args.work, cal)
@@ -127,26 +129,31 @@ def main() -> int:
         took = "an earlier run's profile" if secs != secs else f"in {secs:.0f} s"
         notes.append(f"- calibrated on {cal} ({len(halves[cal])} pushes) {took}: "
                      + "; ".join(line.strip() for line in p.splitlines()
-                                 if line.split(":")[0] in ("c_scale", "mu_c", "probe_offset_mm")))
+                                 if line.split(":")[0] in ("c_scale", "mu_c", "probe_offset_mm")
+                                 or line.strip().split(":")[0] in ("probe_offset_sd_mm",
+                                                                   "cone_scale_deg")))
 
         def one(f: Path, cal: str = cal, prof: Path = prof) -> tuple[Path, list]:
             tf = import_and_solve(f, args.work / f"tf_{cal}" / f.stem, ["--physics", str(prof)],
                                   (["estimation.outline_normals.passes=0",
-                                    "estimation.contacts=fixed"],
+                                    "estimation.contacts=fixed", FIXED],
                                    [f"estimation.outline_normals.passes={PASSES}",
-                                    "estimation.contacts=fixed"],
+                                    "estimation.contacts=fixed", FIXED],
                                    ["estimation.outline_normals.passes=0",
-                                    "estimation.contacts=probe", *args.probe_set]))
+                                    "estimation.contacts=probe", FIXED,
+                                    "estimation.cone_robust=none"],
+                                   list(args.probe_set)))
             vc = import_and_solve(f, args.work / "vicon" / f.stem, ["--contacts", "vicon"])[0]
             nom = (import_and_solve(f, args.work / "nominal" / f.stem, [])[0] if args.nominal
                    else (float("nan"), float("nan")))
-            return f, [tf[0], tf[1], tf[2], vc, nom]
+            return f, [tf[0], tf[1], tf[2], tf[3], vc, nom]
 
         with ThreadPoolExecutor(max_workers=max(1, args.jobs)) as pool:
             for f, got in pool.map(one, halves[test]):
                 r = rows.setdefault(shape_of(f), {k: [] for k in KEYS})
                 for k, v in zip(KEYS, got):
                     r[k].append(v)
+                per_push[f.stem] = got
                 print(f.stem, got, flush=True)
     lines = [
         "# Real pushes without the truth: calibrated on one half, solved on the other",
@@ -163,26 +170,45 @@ def main() -> int:
         "",
         *notes,
         "",
-        "| shape | pushes | truth-free, profile of the other half, normals from the force: "
-        "translation RMSE (mm) | rotation RMSE (deg) | the same, then "
-        f"{PASSES} passes of outline normals in the force's cone: translation | rotation | "
-        "the same profile, contacts from the probe (contact and normal functions of the pose "
-        "in the NLP" + "".join(f"; {o}" for o in args.probe_set) + "): translation | rotation | "
-        "Vicon contacts (upper bound, uses the truth): translation | rotation |"
+        "Columns, all truth-free but the last: (1) the profile of the other half, fixed "
+        "contacts with the normals from the force; (2) the same, then "
+        f"{PASSES} passes of outline normals in the force's cone; (3) contacts from the probe "
+        "(contact and normal functions of the pose in the NLP), the profile's offset, a "
+        "quadratic cone term; (4) the import's defaults: contacts from the probe, each push's "
+        "own offset around the profile's (prior sd: the profile's spread between pushes), the "
+        "cone term through a Cauchy loss at the profile's scale"
+        + "".join(f"; {o}" for o in args.probe_set)
+        + "; (5) Vicon contacts (the upper bound: uses the truth).",
+        "",
+        "| shape | pushes | (1) normals from the force: translation RMSE (mm) | rotation RMSE "
+        "(deg) | (2) outline passes: translation | rotation | (3) probe contacts, offset "
+        "known: translation | rotation | (4) **the default**: probe contacts, own offset, "
+        "Cauchy cone: translation | rotation | (5) Vicon contacts: translation | rotation |"
         + (" truth-free, nominal physics (no profile): translation | rotation |"
            if args.nominal else ""),
-        "|---|---:|---|---|---|---|---|---|---|---|" + ("---|---|" if args.nominal else ""),
+        "|---|---:|---|---|---|---|---|---|---|---|---|---|" + ("---|---|" if args.nominal else ""),
     ]
+    shown = [k for k in KEYS if k != "nom" or args.nominal]
 
     def row(name: str, r: dict[str, list]) -> str:
-        cells = [median_line(r[k]) for k in KEYS[:4]]
-        if args.nominal:
-            cells.append(median_line(r["nom"]))
+        cells = [median_line(r[k]) for k in shown]
         return f"| {name} | {len(r['tf'])} | " + " | ".join(cells) + " |"
 
     for shape, r in sorted(rows.items()):
         lines.append(row(shape, r))
-    lines.append(row("all", {k: sum((r[k] for r in rows.values()), []) for k in KEYS}))
+    everything = {k: sum((r[k] for r in rows.values()), []) for k in KEYS}
+    lines.append(row("all", everything))
+    worst = []
+    for k in shown:
+        a = np.array(everything[k], dtype=float)
+        worst.append(f"{np.nanmax(a[:, 0]):.2f} | {np.nanmax(a[:, 1]):.2f}" if len(a) else "- | -")
+    lines.append("| worst push | | " + " | ".join(worst) + " |")
+    lines += ["", "Per push (translation / rotation RMSE, mm / deg), columns as above:", "",
+              "| push | " + " | ".join(f"({i + 1})" for i in range(len(shown))) + " |",
+              "|---|" + "---|" * len(shown)]
+    for stem, got in sorted(per_push.items()):
+        lines.append(f"| {stem.replace('motion_surface=abs_shape=', '')} | " + " | ".join(
+            f"{got[KEYS.index(k)][0]:.2f} / {got[KEYS.index(k)][1]:.2f}" for k in shown) + " |")
     args.out.write_text("\n".join(lines) + "\n", encoding="utf-8")
     print(args.out)
     return 0

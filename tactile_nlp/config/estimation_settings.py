@@ -495,6 +495,14 @@ class EstimationSpec:
     cone_mu_c: float | None = setting(
         None, doc="contacts probe: mu_c of the friction cone the force direction must lie in "
         "(null: the mu_c the motion model believes)", ge=0, le=MAX_MU, legacy=None)
+    cone_robust: Literal["none", "huber", "cauchy"] = setting(
+        "none", doc="contacts probe: robust loss on the cone term (the angle outside the "
+        "friction cone), so that rows far outside it (a force that is not the contact's) do "
+        "not drag the pose: none | huber (linear beyond the scale) | cauchy (logarithmic)",
+        legacy="none")
+    cone_scale_deg: float = setting(
+        5.0, doc="contacts probe: scale of cone_robust, the angle outside the cone up to which "
+        "the cone term stays quadratic", unit="deg", gt=0, le=90, legacy=5.0)
     outline_normals: OutlineNormalsSpec = setting(
         default_factory=OutlineNormalsSpec, doc="mode P: contact normals from the known "
         "outline at the estimated pose, measured by the force through the friction cone")

@@ -47,6 +47,7 @@ from tactile_nlp.estimate.pipeline import (
     with_free_space,
     with_size_prior,
 )
+from tactile_nlp.estimate.probe_fit import cone_scale_rad, probe_fit
 from tactile_nlp.estimate.stages import with_estimation
 from tactile_nlp.model.mechanics import limit_surface_c
 from tactile_nlp.nlp.formulation import (
@@ -76,6 +77,8 @@ class LogNLP:
     c_uniform: float  # c(uniform pressure) of the log's outline, mm
     truth: Any
     log: Any
+    knots: np.ndarray | None = None  # the rows of the knots (the estimator's log)
+    elog: Any = None  # the estimator's log (probe centres, forces)
 
 
 def free_physics(problem: Problem) -> Problem:
@@ -124,7 +127,7 @@ def log_nlp(problem: Problem, warm: bool = False) -> LogNLP:
             k = nlp.layout.n_x - len(nlp.layout.globals)
             x0[:k] = np.clip(res.solve.x[:k], lbx[:k], ubx[:k])
     return LogNLP(problem, nlp, x0, lbx, ubx, p, float(limit_surface_c(truth.vertices)),
-                  truth, log)
+                  truth, log, np.asarray(data.knots), elog)
 
 
 def _maps(logs: list[LogNLP]) -> tuple[list[sp.csr_matrix], int]:
@@ -277,6 +280,35 @@ def cross_validate(logs: list[LogNLP], full: JointSolve) -> list[dict[str, Any]]
     return rows
 
 
+def between_pushes(logs: list[LogNLP], full: JointSolve) -> dict[str, Any]:
+    """The scale of the cone term's robust loss for contacts from the probe
+    (:func:`cone_scale_rad` over all rows of all logs at the joint solution: the median angle
+    of the rows outside the cone of the calibrated mu_c)."""
+    maps, _ = _maps(logs)
+    excess = []
+    for item, m in zip(logs, maps):
+        _, poses, _ = item.nlp.layout.unpack_x(m @ full.x)
+        k = item.knots
+        force = (np.asarray(item.elog.force, dtype=float)[k] if item.elog.force is not None
+                 else np.full((len(k), 2), np.nan))
+        fit = probe_fit(item.truth.vertices, poses, np.asarray(item.elog.probe, float)[k], force,
+                        item.problem.estimator_probe_radius(), full.values["mu_c"],
+                        item.problem.estimation.softmin.temperature_mm)
+        excess.append(fit.cone_excess_rad)
+    return {"cone_scale_deg": math.degrees(cone_scale_rad(np.concatenate(excess)))}
+
+
+def offset_spread(folds: list[dict[str, Any]]) -> float:
+    """The probe offset's sd between pushes from the leave-one-log-out folds: the jackknife
+    sd of the shared offset times sqrt(n) (for a mean of n pushes' offsets, the spread of
+    the pushes). The joint solution alone cannot give it: with fixed contacts each log's
+    poses absorb its own offset (on 8 real pushes its rows' median offsets agreed within
+    0.04 mm, while the two halves' profiles differ by 1.5 mm)."""
+    o = np.array([f["probe_offset_mm"] for f in folds], dtype=float)
+    n = len(o)
+    return float(np.std(o) * math.sqrt(n - 1) * math.sqrt(n)) if n > 2 else math.nan
+
+
 def calibrate(paths: list[Path], overrides: list[str] | None = None, cv: bool = True,
               progress: Any = None, warm: bool = False
               ) -> tuple[PhysicsProfile, JointSolve, list[dict[str, Any]]]:
@@ -292,13 +324,20 @@ def calibrate(paths: list[Path], overrides: list[str] | None = None, cv: bool = 
     for g in full.at_bound:
         say(f"WARNING: {g} = {full.values[g]:.4g} sits on its bound: the logs do not determine "
             "it within the bounds (more or more varied pushes, or a model the data fit)")
+    spread = between_pushes(logs, full)
     folds = cross_validate(logs, full) if cv and len(logs) > 1 else []
+    if len(folds) > 2:
+        spread["probe_offset_sd_mm"] = offset_spread(folds)
+    say("between pushes: cone scale " + f"{spread['cone_scale_deg']:.3g} deg"
+        + (f", offset sd {spread['probe_offset_sd_mm']:.3g} mm"
+           if "probe_offset_sd_mm" in spread else ""))
     extra: dict[str, Any] = {"solve": {
         "success": full.success, "status": full.status, "iterations": full.iterations,
         "build_s": round(build_s, 2), "solve_s": round(full.solve_s, 2),
         "cost": full.cost, "bounds": {"c_scale": list(C_SCALE_BOUNDS)},
         "at_bound": full.at_bound,
-        "sd_is": "Gauss-Newton s^2 (J^T J)^-1: white-noise, a lower bound under model error"}}
+        "sd_is": "Gauss-Newton s^2 (J^T J)^-1: white-noise, a lower bound under model error"},
+        "between_pushes": spread}
     if folds:
         spread = {k: float(np.std([f[k] for f in folds]) * math.sqrt(len(folds) - 1))
                   for k in GLOBALS}  # the jackknife sd of each global

@@ -173,6 +173,7 @@ def structure_for(problem: Problem, n_points: int, data: TactileData,
                              if t != "R" or data.size_prior_mm),
         frame_fixed=holds_first_pose(problem),  # the centroid gauge is then redundant
         probe_contacts=est.contacts == "probe",
+        cone_robust=est.cone_robust if est.contacts == "probe" else "none",
     )
 
 

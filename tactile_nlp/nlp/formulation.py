@@ -25,6 +25,7 @@ poses instead); every knot interval keeps a relation to its neighbours.
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass, replace
 from typing import Any
 
@@ -397,10 +398,12 @@ def start_point(
 def parameter_values(
     temperature: float, mu_c: float, robust_scale: float = 1.0, c_scale: float = 1.0,
     probe_offset: float = 0.0, probe_radius: float = 0.0, cone_mu: float = 0.25,
+    cone_scale: float = 0.1,
 ) -> dict[str, float]:
     """The scalar parameter fields by name (``layout.pack_p(data, weights, **values)``)."""
     return {"tau": temperature, "mu": mu_c, "robust_scale": robust_scale, "c_scale": c_scale,
-            "probe_offset": probe_offset, "probe_r": probe_radius, "cone_mu": cone_mu}
+            "probe_offset": probe_offset, "probe_r": probe_radius, "cone_mu": cone_mu,
+            "cone_scale": cone_scale}
 
 
 def pack_parameters(layout: Layout, data: TactileData, estimation: Any, mu_c: float,
@@ -412,6 +415,7 @@ def pack_parameters(layout: Layout, data: TactileData, estimation: Any, mu_c: fl
     cone = getattr(estimation, "cone_mu_c", None)
     values = parameter_values(estimation.softmin.temperature_mm, mu_c, estimation.robust_scale,
                               estimation.physics.c_scale, estimation.physics.probe_offset_mm,
-                              probe_radius, mu_c if cone is None else cone)
+                              probe_radius, mu_c if cone is None else cone,
+                              math.radians(getattr(estimation, "cone_scale_deg", 5.0)))
     return layout.pack_p(data, weights_of(estimation.weights),
                          **{k: v for k, v in values.items() if k in layout.p_fields})

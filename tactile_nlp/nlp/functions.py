@@ -43,12 +43,15 @@ def free_space_samples(steps_per_interval: int) -> int:
 
 
 def robust_residual(r: ca.SX, kind: str, scale: ca.SX) -> ca.SX:
-    """Residual whose square is the robust loss: 2 rho(r) (Huber / soft-L1), sign kept."""
+    """Residual whose square is the robust loss: 2 rho(r) (Huber / Cauchy / soft-L1), sign
+    kept."""
     if kind == "none":
         return r
     a = ca.fabs(r) / scale
     if kind == "huber":  # rho = a^2/2 (a <= 1), a - 1/2 (a > 1)
         return ca.if_else(a <= 1, r, scale * ca.sign(r) * ca.sqrt(2 * a - 1))
+    if kind == "cauchy":  # rho = log(1 + a^2) / 2: a row far out weighs ~ log, not a^2
+        return ca.if_else(a <= 1e-8, r, scale * ca.sign(r) * ca.sqrt(ca.log1p(a**2)))
     if kind == "soft_l1":
         # rho = sqrt(1 + a^2) - 1 = a^2 / (1 + sqrt(1 + a^2)): written without the
         # cancellation, whose derivative blew up (1e142 at |r| = 1e-8) at near-exact starts
@@ -221,25 +224,31 @@ def cone_excess(nx: ca.SX, ny: ca.SX, fx: ca.SX, fy: ca.SX, mu: ca.SX) -> ca.SX:
 
 
 @cache
-def probe_observation_function(n_points: int, robust: str = "none") -> ca.Function:
+def probe_observation_function(n_points: int, robust: str = "none",
+                               cone_robust: str = "none") -> ca.Function:
     """Per-knot SX function (pose, shape, probe centre and force direction, temperature,
-    robust scale, probe offset, probe radius, cone mu) -> (D, cone).
+    robust scale, probe offset, probe radius, cone mu, cone loss scale) -> (D, cone).
 
     D: the softmin signed distance from the probe centre to the outline at the pose minus
     the probe's radius (r + delta); cone: :func:`cone_excess` of the force direction
-    around the outline's normal at the contact."""
+    around the outline's normal at the contact, through the robust loss ``cone_robust``
+    at the scale ``cone_scale`` (rad): rows far outside the cone (a force that is not the
+    contact's: a second contact, a snag, a sensor transient) then pull with a bounded
+    (Huber) or vanishing (Cauchy) gradient instead of dragging the pose."""
     q = ca.SX.sym("q", 3)
     shape = ca.SX.sym("shape", n_points, 2)
     z = ca.SX.sym("z", 4)
     tau, scale, off = ca.SX.sym("tau"), ca.SX.sym("scale"), ca.SX.sym("offset")
     radius, mu = ca.SX.sym("probe_r"), ca.SX.sym("cone_mu")
+    cone_scale = ca.SX.sym("cone_scale")
     dist, _, _, nx, ny = probe_contact_world(q, z[0], z[1], shape, tau)
     d = robust_residual(dist - radius - off, robust, scale)
+    cone = robust_residual(cone_excess(nx, ny, z[2], z[3], mu), cone_robust, cone_scale)
     return ca.Function(
-        "probe_observation", [q, shape, z, tau, scale, off, radius, mu],
-        [d, cone_excess(nx, ny, z[2], z[3], mu)],
-        ["q", "shape", "z", "tau", "scale", "offset", "probe_r", "cone_mu"], ["D", "cone"],
-        SX_OPTIONS)
+        "probe_observation", [q, shape, z, tau, scale, off, radius, mu, cone_scale],
+        [d, cone],
+        ["q", "shape", "z", "tau", "scale", "offset", "probe_r", "cone_mu", "cone_scale"],
+        ["D", "cone"], SX_OPTIONS)
 
 
 @cache

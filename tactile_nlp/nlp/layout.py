@@ -61,6 +61,7 @@ class Structure:
     # contacts from the probe (``estimation.contacts: probe``): the contact point and normal
     # functions of the pose (terms D_probe, cone, K_probe, L_probe instead of D, G, K, L)
     probe_contacts: bool = False
+    cone_robust: str = "none"  # none | huber | cauchy: the loss on the cone term (probe contacts)
 
     def intervals(self) -> list[int]:
         if self.motion_intervals is None:

@@ -230,6 +230,8 @@ PROBE_R = ParamField("probe_r", "contacts from the probe: the probe radius the e
                      default=0.0)
 CONE_MU = ParamField("cone_mu", "contacts from the probe: mu_c of the friction cone around the "
                      "outline's normal that the force direction must lie in", default=0.25)
+CONE_SCALE = ParamField("cone_scale", "contacts from the probe: scale (rad) of the robust loss "
+                        "on the cone term (unused without one)", default=0.1)
 
 
 def _observation(s: Structure) -> ca.Function:
@@ -248,12 +250,13 @@ _MOTION_INPUTS = (POSE, NEXT_POSE, C, MU, OFFSET, STEPS)
 _LIMIT_SURFACE_INPUTS = (C, SHAPE, C_SCALE)
 # contacts from the probe: OBS holds the probe centre and the force direction per knot,
 # STEPS the probe's position and displacement per raw step (formulation.probe_data)
-_PROBE_INPUTS = (POSE, SHAPE, OBS, TAU, ROBUST_SCALE, OFFSET, PROBE_R, CONE_MU)
+_PROBE_INPUTS = (POSE, SHAPE, OBS, TAU, ROBUST_SCALE, OFFSET, PROBE_R, CONE_MU,
+                 CONE_SCALE)
 _PROBE_MOTION_INPUTS = (POSE, NEXT_POSE, C, MU, SHAPE, TAU, STEPS)
 
 
 def _probe_observation(s: Structure) -> ca.Function:
-    return probe_observation_function(s.n_points, s.robust)
+    return probe_observation_function(s.n_points, s.robust, s.cone_robust)
 
 
 def _probe_motion(s: Structure) -> ca.Function:

@@ -55,6 +55,8 @@ def problem_dict(
         est["friction_mu_c"] = float(profile.mu_c)
         est["physics"] = {"c": "known", "mu_c": "known", "probe_offset": "known",
                           "c_scale": float(profile.c_scale)}
+        if imp.options.contacts != "vicon":
+            _probe_contacts(est, profile)
     if initial_pose:
         est["initial_guess"] = {"pose": first_pose(imp)}
     return {
@@ -66,6 +68,30 @@ def problem_dict(
         "estimation": est,
         "online": dict(REAL_PUSH_ONLINE),
     }
+
+
+OFFSET_BOUND_SDS = 3.0  # a push's own offset: within this many sd of the profile's
+# the probe offset's sd between pushes where the profile does not give it (calibrate gives
+# it with its cross-validation): the MIT pushes' offsets span about 2.6 mm (the dataset's notes)
+OFFSET_PRIOR_SD_MM = 1.0
+
+
+def _probe_contacts(est: dict[str, Any], profile: PhysicsProfile) -> None:
+    """Contacts from the probe (the contact and normal functions of the pose in the NLP),
+    with the profile: each push's own
+    offset a bounded variable around the profile's (already in the radius) with the
+    between-push sd as its prior (``OFFSET_PRIOR_SD_MM`` where the profile has none), and
+    the friction-cone term through a Cauchy loss at the profile's scale (5 deg where it has
+    none) (results/real_truthfree.md: better on held-out pushes by median and
+    worst case than the force's normals)."""
+    sd = profile.offset_spread_mm() or OFFSET_PRIOR_SD_MM
+    est["contacts"] = "probe"
+    est["cone_robust"] = "cauchy"
+    est["cone_scale_deg"] = round(profile.cone_scale_deg() or 5.0, 3)
+    bound = round(OFFSET_BOUND_SDS * sd, 3)
+    est["physics"].update({"probe_offset": "free", "probe_offset_mm": 0.0,
+                           "probe_offset_bounds_mm": [-bound, bound]})
+    est["weights"] = {**est.get("weights", {}), "offset_prior": round(1.0 / sd**2, 4)}
 
 
 def first_pose(imp: ImportedPush) -> list[float]:
@@ -154,6 +180,16 @@ def write_import(
     problem_from_dict(d, str(out / "problem.yaml"), base_dir=out)
     header = _header(imp, profile_path)
     header = header if initial_pose else header[:-2]
+    e = d["estimation"]
+    if e.get("contacts") == "probe":
+        lo, hi = e["physics"]["probe_offset_bounds_mm"]
+        header += [
+            "estimation.contacts: probe: the contact and normal are functions of the pose in "
+            "the NLP; this push's",
+            f"  own probe offset is estimated within [{lo:g}, {hi:g}] mm of the profile's "
+            f"(prior weight {e['weights']['offset_prior']:g} mm^-2:",
+            "  the profile's spread between pushes); the force inside the friction cone, "
+            f"Cauchy loss at {e['cone_scale_deg']:g} deg."]
     text = "".join(f"# {line}\n" for line in header)
     text += yaml.safe_dump(d, sort_keys=False, default_flow_style=None, width=100)
     with staged_outputs(out, IMPORT_FILES) as stage:

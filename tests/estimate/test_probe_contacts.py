@@ -61,11 +61,11 @@ def test_the_probe_observation_rows_by_hand():
     for deg, cone in ((20.0, math.radians(20.0) - math.atan(0.25)), (-10.0, 0.0)):
         a = math.radians(deg)
         z = [*probe, -math.sin(a), math.cos(a)]  # +y turned by deg
-        d, c = f(q, SQUARE, z, 0.05, 1.0, 0.5, 4.5, 0.25)
+        d, c = f(q, SQUARE, z, 0.05, 1.0, 0.5, 4.5, 0.25, 0.1)
         assert float(d) == pytest.approx(7.0 - 4.5 - 0.5, abs=1e-6)
         assert float(c) == pytest.approx(cone, abs=1e-9)
     # no force measured (a zero direction): no cone information
-    assert float(f(q, SQUARE, [*probe, 0.0, 0.0], 0.05, 1.0, 0.0, 4.5, 0.25)[1]) == 0.0
+    assert float(f(q, SQUARE, [*probe, 0.0, 0.0], 0.05, 1.0, 0.0, 4.5, 0.25, 0.1)[1]) == 0.0
 
 
 def test_the_probe_step_pushes_at_the_outline_point_along_its_normal():
