@@ -99,6 +99,9 @@ estimation:
                             # probe centre at the radius from the outline (D), the force in
                             # the friction cone around the normal (weight cone)
   cone_mu_c: null           # contacts probe: mu_c of that cone (null: the motion model's)
+  cone_robust: none         # contacts probe: robust loss on the cone term (none | huber |
+                            # cauchy): rows far outside the cone do not drag the pose
+  cone_scale_deg: 5.0       # contacts probe: its scale (deg outside the cone)
   # mode P: after the solve, each contact's normal re-derived from the known outline at the
   # estimated pose, kept inside the friction cone around the log's force (force_x, force_y)
   # and solved again, `passes` times (0: the log's normals); G: the normal weight of those

@@ -290,7 +290,8 @@ TERMS: tuple[Term, ...] = (
          KNOTS, 1, _PROBE_INPUTS, _probe_observation, output=0, robust=True, active=_probe,
          weight=Weight("D", 10.0, "contact point on the boundary (distance)")),
     Term("cone", "contacts from the probe: angle (rad) by which the force direction lies "
-         "outside the friction cone around the outline's normal at the contact (0 inside)",
+         "outside the friction cone around the outline's normal at the contact (0 inside; "
+         "through estimation.cone_robust's loss)",
          KNOTS, 1, _PROBE_INPUTS, _probe_observation, output=1, active=_probe,
          weight=Weight("cone", 100.0, "force direction inside the friction cone around the "
                        "outline's normal (contacts from the probe; rad^-2)", legacy=100.0),

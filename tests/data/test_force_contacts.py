@@ -183,13 +183,34 @@ def test_import_with_a_physics_profile(tmp_path: Path) -> None:
     prob = load_problem(out / "problem.yaml")
     ph = prob.estimation.physics
     assert (ph.c, ph.mu_c, ph.probe_offset, prob.estimation.limit_surface) == (
-        "known", "known", "known", "shape")
+        "known", "known", "free", "shape")
+    # contacts from the probe, the push's own offset about the profile's (in the radius):
+    # a profile without a spread between pushes gives the 1 mm prior, the 5 deg cone scale
+    est = prob.estimation
+    assert (est.contacts, est.cone_robust, est.cone_scale_deg) == ("probe", "cauchy", 5.0)
+    assert (ph.probe_offset_mm, ph.probe_offset_bounds_mm) == (0.0, (-3.0, 3.0))
+    assert est.weights.offset_prior == 1.0
     log = load_csv(out / "contacts.csv")
     rows = np.flatnonzero(log.in_contact & (phase == 2))[8:-8]  # sliding, the cone of --mu-c
     assert np.allclose(log.normal[rows], n_w[None, :], atol=1e-6)
     assert np.allclose(log.contact[rows], probe[rows] - (R + 0.9) * n_w[None, :], atol=1e-5)
     text = (out / "problem.yaml").read_text()
     assert "physics: the profile" in text and "truth-free" in text
+    assert "estimation.contacts: probe" in text
+    # a profile with calibrate's spread between pushes and cone scale: they set the prior
+    save_profile(PhysicsProfile(c_scale=1.2, mu_c=MU, probe_offset_mm=0.9, extra={
+        "between_pushes": {"probe_offset_sd_mm": 0.5, "cone_scale_deg": 2.5}}),
+        tmp_path / "p2.yaml")
+    assert main(["import", "mit-push", str(h5), "--shape-file", str(shape), "--physics",
+                 str(tmp_path / "p2.yaml"), "--mu-c", str(MU), "--out", str(tmp_path / "i2")]) == 0
+    est = load_problem(tmp_path / "i2" / "problem.yaml").estimation
+    assert est.cone_scale_deg == 2.5 and est.weights.offset_prior == pytest.approx(4.0)
+    assert est.physics.probe_offset_bounds_mm == (-1.5, 1.5)
+    # the Vicon contacts (a study setting) keep the fixed contacts
+    assert main(["import", "mit-push", str(h5), "--shape-file", str(shape), "--physics",
+                 str(tmp_path / "p2.yaml"), "--contacts", "vicon", "--out",
+                 str(tmp_path / "i3")]) == 0
+    assert load_problem(tmp_path / "i3" / "problem.yaml").estimation.contacts == "fixed"
 
 
 def test_vicon_contacts_are_labelled_as_using_the_truth(tmp_path: Path) -> None:

@@ -64,6 +64,21 @@ def test_calibrate_recovers_known_physics(problems: list[Path]) -> None:
     n = sum(log_nlp(load_problem(p)).nlp.layout.n_x - 3 for p in problems) + 3
     assert len(full.x) == n
     assert full.at_bound == [] and prof.extra["solve"]["at_bound"] == []
+    # the cone scale for contacts from the probe (no force logged here: the 1 deg floor);
+    # no spread between pushes without the cross-validation
+    assert prof.cone_scale_deg() == pytest.approx(1.0)
+    assert prof.offset_spread_mm() is None
+
+
+def test_the_offset_spread_between_pushes_from_the_folds() -> None:
+    """For a shared offset that is the mean of the pushes' own, the leave-one-out folds'
+    jackknife sd times sqrt(n) is the pushes' sample sd."""
+    from tactile_nlp.estimate.calibrate import offset_spread
+
+    own = np.array([0.1, 1.6, -0.4, 0.9, 0.3])
+    folds = [{"probe_offset_mm": float(np.delete(own, k).mean())} for k in range(len(own))]
+    assert offset_spread(folds) == pytest.approx(float(np.std(own, ddof=1)), rel=1e-12)
+    assert math.isnan(offset_spread(folds[:2]))
 
 
 def test_a_global_on_its_bound_is_named() -> None:

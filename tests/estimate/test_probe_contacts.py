@@ -124,15 +124,30 @@ MIT = shared_dir() / "data" / "mit-push"
 
 
 @pytest.mark.skipif(not (MIT / "h5").is_dir(), reason=f"{MIT} (the shared MIT data) is absent")
-def test_moving_the_vicon_poses_after_the_first_sample_changes_no_input(tmp_path):
-    """A real hex push imported truth-free and solved with contacts from the probe: the
-    Vicon poses after the first sample moved by 1 mm and 1 deg change neither the NLP's
-    parameters nor its start and bounds (the Vicon's first pose is the held start)."""
+@pytest.mark.parametrize("profile", [False, True])
+def test_moving_the_vicon_poses_after_the_first_sample_changes_no_input(tmp_path, profile):
+    """A real hex push imported truth-free and solved with contacts from the probe (set
+    by hand; with a profile the import's default, with the push's own offset and the
+    Cauchy cone): the Vicon poses after the first sample moved by 1 mm and 1 deg change
+    neither the NLP's parameters nor its start and bounds (the Vicon's first pose is the
+    held start)."""
     from tactile_nlp.cli import main
+    from tactile_nlp.config.physics_profile import PhysicsProfile, save_profile
 
     f = next(iter(sorted((MIT / "h5").glob("*shape=hex*.h5"))))
-    assert main(["import", "mit-push", str(f), "--out", str(tmp_path / "imp")]) == 0
-    problem = load_problem(tmp_path / "imp" / "problem.yaml", ["estimation.contacts=probe"])
+    extra: list[str] = []
+    if profile:
+        save_profile(PhysicsProfile(c_scale=1.05, mu_c=0.45, probe_offset_mm=0.8, extra={
+            "between_pushes": {"probe_offset_sd_mm": 0.7, "cone_scale_deg": 2.8}}),
+            tmp_path / "p.yaml")
+        extra = ["--physics", str(tmp_path / "p.yaml")]
+    assert main(["import", "mit-push", str(f), "--out", str(tmp_path / "imp"), *extra]) == 0
+    problem = load_problem(tmp_path / "imp" / "problem.yaml",
+                           [] if profile else ["estimation.contacts=probe"])
+    assert problem.estimation.contacts == "probe"
+    if profile:
+        assert problem.estimation.cone_robust == "cauchy"
+        assert problem.estimation.physics.probe_offset == "free"
     log, truth, _ = load_data(problem)
     moved = truth.poses.copy()
     moved[1:] += [1.0, -1.0, math.radians(1.0)]
@@ -145,3 +160,57 @@ def test_moving_the_vicon_poses_after_the_first_sample_changes_no_input(tmp_path
         inputs.append(_start(problem, prep, t, None))
     for a, b in zip(*inputs):
         np.testing.assert_array_equal(a, b)
+
+
+def test_the_cone_row_through_a_robust_loss_by_hand():
+    """A force 30 deg off the normal (mu_c 0.25): the excess e = 30 deg - atan(0.25); Huber
+    at scale s keeps e below s and gives s sqrt(2 e / s - 1) beyond; Cauchy s sqrt(log(1 +
+    (e / s)^2)); a force inside the cone is 0 under every loss."""
+    q = [10.0, -5.0, math.pi / 2]
+    probe = [22.0, 52.0]
+    s = math.radians(5.0)
+    e = math.radians(30.0) - math.atan(0.25)
+    for kind, want in (("none", e), ("huber", s * math.sqrt(2 * e / s - 1)),
+                       ("cauchy", s * math.sqrt(math.log1p((e / s) ** 2)))):
+        f = probe_observation_function(4, "none", kind)
+        for deg, cone in ((30.0, want), (10.0, 0.0)):
+            a = math.radians(deg)
+            z = [*probe, -math.sin(a), math.cos(a)]
+            assert float(f(q, SQUARE, z, 0.05, 1.0, 0.0, 4.5, 0.25, s)[1]) == pytest.approx(
+                cone, abs=1e-9), (kind, deg)
+
+
+def test_a_known_offset_and_forces_outside_the_cone_are_recovered(square_yaml: Path) -> None:
+    """The square's simulated log with the probe centres 1.2 mm further out than the radius
+    the estimator believes (a probe-radius offset) and the force at every tenth knot turned
+    50 deg (far outside the 14 deg cone: a force that is not the contact's), solved with the
+    real pushes' rotation weight (L 1000). Alone, the offset is recovered within 0.15 mm and
+    the poses within 0.5 mm / 0.5 deg. With the outliers, the quadratic cone term and the
+    offset known (0) are 9 mm off; each push's own offset (free, prior sd 1 mm) with the
+    cone through a Cauchy loss recovers the offset within 0.15 mm and the poses within 1 mm
+    / 1.5 deg, an eighth of that."""
+    base = load_problem(square_yaml, OVERRIDES)
+    log, truth, _ = load_data(base)
+    on = log.in_contact.astype(bool)
+    probe = log.probe.copy()
+    probe[on] += 1.2 * log.normal[on]
+    common = OVERRIDES + ["estimation.contacts=probe", "estimation.weights.L=1000"]
+    free = ["estimation.physics.probe_offset=free", "estimation.weights.offset_prior=1"]
+    offset_only = estimate(load_problem(square_yaml, common + free),
+                           replace(log, probe=probe), truth)
+    assert offset_only.physics["probe_offset"] == pytest.approx(1.2, abs=0.15)
+    assert offset_only.metrics["translation_rmse_mm"] < 0.5
+    assert offset_only.metrics["rotation_rmse_deg"] < 0.5
+    force = 3.0 * np.nan_to_num(log.normal)
+    rows = offset_only.knots[::10]
+    force[rows] = 3.0 * _turn(log.normal[rows], 50.0)
+    moved = replace(log, probe=probe, force=force)
+    plain = estimate(load_problem(square_yaml, common), moved, truth)
+    robust = estimate(load_problem(square_yaml, common + free + [
+        "estimation.cone_robust=cauchy", "estimation.cone_scale_deg=3"]), moved, truth)
+    assert robust.solve.success
+    assert robust.physics["probe_offset"] == pytest.approx(1.2, abs=0.15)
+    assert robust.metrics["translation_rmse_mm"] < 1.0
+    assert robust.metrics["rotation_rmse_deg"] < 1.5
+    for key in ("translation_rmse_mm", "rotation_rmse_deg"):
+        assert plain.metrics[key] > 8 * robust.metrics[key], key
