@@ -89,6 +89,13 @@ def one(folder: str) -> dict:
             "oracle_offset": rmse(oracle_offset), "nearest": rmse(nearest)}
 
 
+DATA, MOTION = ("D_probe", "cone", "D", "G"), ("K_probe", "L_probe", "K", "L")
+
+
+def part(terms: dict[str, float], names: tuple[str, ...]) -> float:
+    return sum(v for k, v in terms.items() if k in names)
+
+
 def net(v: float, floor: float) -> float:
     return math.sqrt(max(0.0, v * v - floor * floor))
 
@@ -117,8 +124,9 @@ def main() -> int:
         "| push | default: translation / rotation RMSE (mm / deg) | offset: estimated / the "
         "truth's median (mm) | offset's quartile spread in the push at the truth (mm) | rows "
         "outside the cone at the truth | their 90th pct / max (deg) | cost at the estimate / "
-        "at the Vicon poses | oracle offset: RMSE | nearest optimum to the truth: RMSE |",
-        "|---|---|---|---:|---:|---|---|---|---|",
+        "at the Vicon poses | of which the data (D, cone) | of which the motion model (K, L) "
+        "| oracle offset: RMSE | nearest optimum to the truth: RMSE |",
+        "|---|---|---|---:|---:|---|---|---|---|---|---|",
     ]
     for r in rows:
         lines.append(
@@ -126,6 +134,8 @@ def main() -> int:
             f"{r['offset_est']:+.2f} / {r['offset_true']:+.2f} | {r['offset_iqr']:.2f} | "
             f"{100 * r['cone_out']:.0f} % | {r['cone_p90']:.1f} / {r['cone_max']:.1f} | "
             f"{r['cost_est']:.1f} / {r['cost_true']:.1f} | "
+            f"{part(r['terms_est'], DATA):.1f} / {part(r['terms_true'], DATA):.1f} | "
+            f"{part(r['terms_est'], MOTION):.1f} / {part(r['terms_true'], MOTION):.1f} | "
             f"{r['oracle_offset'][0]:.2f} / {r['oracle_offset'][1]:.2f} | "
             f"{r['nearest'][0]:.2f} / {r['nearest'][1]:.2f} |")
 
@@ -136,6 +146,8 @@ def main() -> int:
         return float(np.max([r[key][j] for r in rows]))
 
     lower = sum(r["cost_est"] < r["cost_true"] for r in rows)
+    motion_up = sum(part(r["terms_true"], MOTION) > part(r["terms_est"], MOTION) for r in rows)
+    data_up = sum(part(r["terms_true"], DATA) > part(r["terms_est"], DATA) for r in rows)
     lines += [
         "",
         "| over the pushes | default | oracle offset | nearest optimum to the truth |",
@@ -149,7 +161,8 @@ def main() -> int:
                      for k in ("default", "oracle_offset", "nearest")) + " |",
         "",
         f"- The cost is lower at the estimate than at the Vicon poses on {lower} of "
-        f"{len(rows)} pushes (the minimum is not at the truth there).",
+        f"{len(rows)} pushes (the minimum is not at the truth there); the motion model's "
+        f"part is higher at the Vicon poses on {motion_up}, the data's on {data_up}.",
         f"- Pushes within 1.5 mm and 1.5 deg: default "
         f"{sum(r['default'][0] <= 1.5 and r['default'][1] <= 1.5 for r in rows)}, oracle offset "
         f"{sum(r['oracle_offset'][0] <= 1.5 and r['oracle_offset'][1] <= 1.5 for r in rows)}, "
