@@ -186,10 +186,13 @@ class Tracker:
         c_mode = physics_modes(problem)["c"]
         self.limit_surface = "shape" if c_mode == "known" else "free"
         # and it reads every row in contact as a contact (no normal-glitch test: the batch
-        # would drop a row the tracker keeps, and their knots would differ)
+        # would drop a row the tracker keeps, and their knots would differ); its stream
+        # carries the logged contacts and normals, so contacts from the probe (a batch
+        # setting, the import's default with a profile) become the logged ones here
         problem = with_estimation(problem, limit_surface="shape", physics=replace(
             est.physics, c="known" if c_mode == "known" else "free", mu_c="known",
-            probe_offset="known"), time_line=replace(est.time_line, max_normal_jump_deg=180.0))
+            probe_offset="known"), time_line=replace(est.time_line, max_normal_jump_deg=180.0),
+            contacts="fixed", cone_robust="none")
         est = problem.estimation
         self.problem = problem
         self.W = int(window_knots or online.window_knots)

@@ -79,3 +79,21 @@ def test_the_known_outline_shift_equals_the_numpy_marginalisation(tmp_path):
         np.testing.assert_allclose(r.T @ r, info, rtol=1e-9, atol=tol)
         np.testing.assert_allclose(r.T @ offset.ravel(), info @ ref.mean, rtol=1e-8,
                                    atol=tol * np.abs(ref.mean).max())
+
+
+def test_contacts_from_the_probe_are_tracked_as_the_logged_contacts(tmp_path):
+    """The tracker's stream carries the logged contacts and normals: a problem with contacts
+    from the probe (the import's default with a profile) is tracked as with fixed contacts,
+    the offset at the profile's (in the radius), to the last digit."""
+    push = build_push(tmp_path)
+    assert main(["import", "mit-push", str(push.h5), "--out", str(tmp_path / "i")]) == 0
+    poses = []
+    for sets in (["estimation.contacts=probe", "estimation.cone_robust=cauchy",
+                  "estimation.physics.probe_offset=free"], []):
+        problem = load_problem(tmp_path / "i" / "problem.yaml", sets)
+        log, _, _ = load_data(problem)
+        tracker = Tracker(problem)
+        assert tracker.problem.estimation.contacts == "fixed"
+        replay(tracker, log)
+        poses.append(tracker.knot_poses())
+    np.testing.assert_array_equal(poses[0], poses[1])
