@@ -26,6 +26,7 @@ good as the Vicon would score about that, so the "net" columns take it off in qu
 from __future__ import annotations
 
 import argparse
+import json
 import math
 import sys
 from concurrent.futures import ProcessPoolExecutor
@@ -42,8 +43,18 @@ def _costs(res, x: np.ndarray) -> dict[str, float]:
     return {k: float(np.sum(r[b] ** 2)) for k, b in res.nlp.residual_blocks.items()}
 
 
-def one(folder: str) -> dict:
-    """All the measurements of one push (a worker process)."""
+def one(folder: str, reuse: bool = False) -> dict:
+    """All the measurements of one push (a worker process), kept in the push's folder as
+    oracle.json (``reuse``: read from there when present)."""
+    keep = Path(folder) / "oracle.json"
+    if reuse and keep.is_file():
+        return json.loads(keep.read_text())
+    row = _measure(folder)
+    keep.write_text(json.dumps(row), encoding="utf-8")
+    return row
+
+
+def _measure(folder: str) -> dict:
     from tactile_nlp.config.problem import load_problem
     from tactile_nlp.estimate.pipeline import estimate, load_data
     from tactile_nlp.estimate.probe_fit import probe_fit
@@ -105,18 +116,22 @@ def main() -> int:
     ap.add_argument("--work", type=Path, required=True, help="real_truthfree.py's --work")
     ap.add_argument("--out", type=Path, required=True)
     ap.add_argument("--jobs", type=int, default=1)
+    ap.add_argument("--reuse", action="store_true",
+                    help="read a push's measurements from its oracle.json where a run left one")
+    ap.add_argument("--halves", nargs="+", default=["A", "B"], help="tf_<half> folders")
     args = ap.parse_args()
-    folders = sorted(str(d) for h in ("tf_A", "tf_B") for d in (args.work / h).iterdir()
+    folders = sorted(str(d) for h in args.halves for d in (args.work / f"tf_{h}").iterdir()
                      if (d / "problem.yaml").is_file())
     with ProcessPoolExecutor(max_workers=max(1, args.jobs)) as pool:
-        rows = list(pool.map(one, folders))
+        rows = list(pool.map(one, folders, [args.reuse] * len(folders)))
     for r in rows:
         print(r["push"], r["default"], r["oracle_offset"], r["nearest"], flush=True)
     lines = [
         "# What the real pushes allow: the truth-free cost at the Vicon poses, oracle solves",
         "",
         f"Command: `python benchmarks/real_oracle.py --work {args.work} --out {args.out}"
-        + (f" --jobs {args.jobs}" if args.jobs != 1 else "") + "` (after "
+        + (f" --jobs {args.jobs}" if args.jobs != 1 else "")
+        + (" --reuse" if args.reuse else "") + "` (after "
         "benchmarks/real_truthfree.py with that --work). Method: the docstring of "
         "benchmarks/real_oracle.py. A study: the oracle columns use the truth; nothing here "
         "is an input of the estimator.",

@@ -29,6 +29,7 @@ Tests: its residual on a hand-computed case, and its structured derivatives agai
 
 from __future__ import annotations
 
+import math
 from collections.abc import Callable, Mapping
 from dataclasses import dataclass
 from typing import Any
@@ -231,7 +232,7 @@ PROBE_R = ParamField("probe_r", "contacts from the probe: the probe radius the e
 CONE_MU = ParamField("cone_mu", "contacts from the probe: mu_c of the friction cone around the "
                      "outline's normal that the force direction must lie in", default=0.25)
 CONE_SCALE = ParamField("cone_scale", "contacts from the probe: scale (rad) of the robust loss "
-                        "on the cone term (unused without one)", default=0.1)
+                        "on the cone term (unused without one)", default=math.radians(5.0))
 
 
 def _observation(s: Structure) -> ca.Function:

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import math
 from dataclasses import replace
 
 import casadi as ca
@@ -392,6 +393,10 @@ def test_pack_parameters_reads_the_estimation_settings(short_log):
     q = pack_parameters(nlp.layout, data, replace(est, cone_mu_c=0.3), mu_c=0.4,
                         probe_radius=4.5)
     assert (q[pf["cone_mu"]][0], q[pf["probe_r"]][0]) == (0.3, 4.5)
+    # the cone term's robust scale, in radians from cone_scale_deg
+    assert p[pf["cone_scale"]][0] == pytest.approx(math.radians(5.0))
+    r = pack_parameters(nlp.layout, data, replace(est, cone_scale_deg=2.0), mu_c=0.4)
+    assert r[pf["cone_scale"]][0] == pytest.approx(math.radians(2.0))
 
 
 # --- the time line in the data: dropouts bridged, losses held, gaps cut -----------------
