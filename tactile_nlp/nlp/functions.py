@@ -360,30 +360,29 @@ def gap_function() -> ca.Function:
 
 @cache
 def free_space_function(n_points: int, samples: int, softmin: str) -> ca.Function:
-    """Per-interval SX function (q_j, q_j+1, shape, probe samples, temperature, probe
-    offset) -> the free-space rows: w * max(0, clearance + offset - d) per probe sample,
-    with d the softmin signed distance (negative inside) of the probe centre to the
-    polygon, in the object frame of the pose interpolated linearly between the two knots
-    at the sample's fraction.
+    """Per-interval SX function (q_j, q_j+1, shape, probe samples, temperature) -> the
+    free-space rows: w * max(0, clearance - d) per probe sample, with d the softmin signed
+    distance (negative inside) of the probe centre to the polygon, in the object frame of
+    the pose interpolated linearly between the two knots at the sample's fraction.
 
     The probe disc never overlaps the object: its centre stays at least the probe radius
-    (the believed one plus the probe offset, as in the contacts) from the outline at every
-    sample, not only where the contact is logged; a control point that no contact pins (a
-    spike past a corner the probe rounded) is pushed back out of the probe's path.
+    from the outline at every sample, not only where the contact is logged; a control point
+    that no contact pins (a spike past a corner the probe rounded) is pushed back out of
+    the probe's path.
     """
     q, q_next = ca.SX.sym("q", 3), ca.SX.sym("q_next", 3)
     shape = ca.SX.sym("shape", n_points, 2)
     z = ca.SX.sym("free", FREE_SPACE_FIELDS * samples)
-    tau, off = ca.SX.sym("tau"), ca.SX.sym("offset")
+    tau = ca.SX.sym("tau")
     rows = []
     for i in range(samples):
         px, py, lam, w, clearance = (z[FREE_SPACE_FIELDS * i + j] for j in range(5))
         qi = q + lam * (q_next - q)
         ox, oy = rotate(px - qi[0], py - qi[1], -qi[2])
         dist, _, _ = softmin_closest_point(ox, oy, shape, tau, kind=softmin)
-        rows.append(w * ca.fmax(0.0, clearance + off - dist))
-    return ca.Function("free_space", [q, q_next, shape, z, tau, off], [ca.vertcat(*rows)],
-                       ["q", "q_next", "shape", "free", "tau", "offset"], ["F"], SX_OPTIONS)
+        rows.append(w * ca.fmax(0.0, clearance - dist))
+    return ca.Function("free_space", [q, q_next, shape, z, tau], [ca.vertcat(*rows)],
+                       ["q", "q_next", "shape", "free", "tau"], ["F"], SX_OPTIONS)
 
 
 def turn_angles(shape: ca.SX | ca.MX) -> ca.SX | ca.MX:

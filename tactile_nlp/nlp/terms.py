@@ -309,9 +309,8 @@ TERMS: tuple[Term, ...] = (
     Term("S", "mean edge length minus each edge length (eq. 2)",
          SHAPE_ONLY, "N", (SHAPE,), lambda s: spacing_function(s.n_points),
          weight=Weight("S", 1.0, "shape regularisation")),
-    Term("F", "probe centre inside the polygon or closer than the probe radius (r + offset; "
-         "free space)",
-         ALL_INTERVALS, "min(k, 5)", (POSE, NEXT_POSE, SHAPE, FREE, TAU, OFFSET),
+    Term("F", "probe centre inside the polygon or closer than the probe radius (free space)",
+         ALL_INTERVALS, "min(k, 5)", (POSE, NEXT_POSE, SHAPE, FREE, TAU),
          lambda s: free_space_function(s.n_points, free_space_samples(s.steps_per_interval),
                                        s.softmin),
          optional=True,

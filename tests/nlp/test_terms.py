@@ -434,16 +434,13 @@ def test_free_space_rows_by_hand(square):
         [-53.0, -53.0, 0.0, 1.0, 4.5],  # off the corner, 3 sqrt 2 mm: 4.5 - 4.243
         [0.0, -40.0, 0.0, 0.0, 4.5],  # unused (weight 0)
     ])
-    rows = np.asarray(f(q, q_next, square, samples.ravel(), 0.3, 0.0)).ravel()
+    rows = np.asarray(f(q, q_next, square, samples.ravel(), 0.3)).ravel()
     np.testing.assert_allclose(rows, [2.5, 1.5, 14.5, 4.5 - 3 * np.sqrt(2), 0.0], atol=1e-9)
-    # a probe offset of -1 mm (the probe 1 mm smaller than believed): 1 mm more room
-    less = np.asarray(f(q, q_next, square, samples.ravel(), 0.3, -1.0)).ravel()
-    np.testing.assert_allclose(less, [1.5, 0.5, 13.5, 0.0, 0.0], atol=1e-9)  # the corner clear
     clear = samples.copy()
     clear[:, 1] -= 20.0  # every probe 20 mm further down: outside the clearance
-    assert np.all(np.asarray(f(q, q_next, square, clear.ravel(), 0.3, 0.0)) == 0.0)
+    assert np.all(np.asarray(f(q, q_next, square, clear.ravel(), 0.3)) == 0.0)
     turned = np.asarray(f(np.array([0.0, 0.0, np.pi / 2]), np.array([0.0, 0.0, np.pi / 2]),
-                          square, samples[:1].ravel().tolist() * 5, 0.3, 0.0)).ravel()
+                          square, samples[:1].ravel().tolist() * 5, 0.3)).ravel()
     np.testing.assert_allclose(turned, 2.5, atol=1e-9)  # a quarter turn: another edge
 
 
