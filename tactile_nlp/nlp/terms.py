@@ -29,6 +29,7 @@ Tests: its residual on a hand-computed case, and its structured derivatives agai
 
 from __future__ import annotations
 
+import math
 from collections.abc import Callable, Mapping
 from dataclasses import dataclass
 from typing import Any
@@ -230,6 +231,8 @@ PROBE_R = ParamField("probe_r", "contacts from the probe: the probe radius the e
                      default=0.0)
 CONE_MU = ParamField("cone_mu", "contacts from the probe: mu_c of the friction cone around the "
                      "outline's normal that the force direction must lie in", default=0.25)
+CONE_SCALE = ParamField("cone_scale", "contacts from the probe: scale (rad) of the robust loss "
+                        "on the cone term (unused without one)", default=math.radians(5.0))
 
 
 def _observation(s: Structure) -> ca.Function:
@@ -248,12 +251,13 @@ _MOTION_INPUTS = (POSE, NEXT_POSE, C, MU, OFFSET, STEPS)
 _LIMIT_SURFACE_INPUTS = (C, SHAPE, C_SCALE)
 # contacts from the probe: OBS holds the probe centre and the force direction per knot,
 # STEPS the probe's position and displacement per raw step (formulation.probe_data)
-_PROBE_INPUTS = (POSE, SHAPE, OBS, TAU, ROBUST_SCALE, OFFSET, PROBE_R, CONE_MU)
+_PROBE_INPUTS = (POSE, SHAPE, OBS, TAU, ROBUST_SCALE, OFFSET, PROBE_R, CONE_MU,
+                 CONE_SCALE)
 _PROBE_MOTION_INPUTS = (POSE, NEXT_POSE, C, MU, SHAPE, TAU, STEPS)
 
 
 def _probe_observation(s: Structure) -> ca.Function:
-    return probe_observation_function(s.n_points, s.robust)
+    return probe_observation_function(s.n_points, s.robust, s.cone_robust)
 
 
 def _probe_motion(s: Structure) -> ca.Function:
@@ -287,7 +291,8 @@ TERMS: tuple[Term, ...] = (
          KNOTS, 1, _PROBE_INPUTS, _probe_observation, output=0, robust=True, active=_probe,
          weight=Weight("D", 10.0, "contact point on the boundary (distance)")),
     Term("cone", "contacts from the probe: angle (rad) by which the force direction lies "
-         "outside the friction cone around the outline's normal at the contact (0 inside)",
+         "outside the friction cone around the outline's normal at the contact (0 inside; "
+         "through estimation.cone_robust's loss)",
          KNOTS, 1, _PROBE_INPUTS, _probe_observation, output=1, active=_probe,
          weight=Weight("cone", 100.0, "force direction inside the friction cone around the "
                        "outline's normal (contacts from the probe; rad^-2)", legacy=100.0),
