@@ -86,7 +86,7 @@ def test_the_probe_step_pushes_at_the_outline_point_along_its_normal():
     np.testing.assert_allclose(got, expect, atol=1e-7)
     second = np.asarray(probe_step_function(4)(got, 40.0, 0.25, SQUARE, 0.05, step)).ravel()
     k, lo = probe_motion_gap_function(4, 2)(q, second, 40.0, 0.25, SQUARE, 0.05, step + step)
-    np.testing.assert_allclose(np.r_[np.ravel(k), float(lo)], 0.0, atol=1e-9)
+    np.testing.assert_allclose(np.r_[np.asarray(k).ravel(), float(lo)], 0.0, atol=1e-9)
 
 
 def test_probe_contacts_recover_the_pose_under_a_biased_force(square_yaml: Path) -> None:
