@@ -243,6 +243,12 @@ def knot_count_problem(n_rows: int, subsample: int, paper_guess: bool) -> str | 
     return None
 
 
+# mode P without the outline it holds fixed (said by these checks, and by the pipeline for a
+# caller that skips them)
+MODE_P_NEEDS_OUTLINE = ("estimation.mode: P holds the object's outline fixed: give it as "
+                        "object.polygon (or object.ellipse)")
+
+
 def check_problem_log(problem: Problem, log: ContactLog) -> list[Finding]:
     """:func:`check_log` with the probe radius the estimator believes, then the checks that
     depend on the settings: the knot count, and (modes PS and S, where the shape is
@@ -255,8 +261,7 @@ def check_problem_log(problem: Problem, log: ContactLog) -> list[Finding]:
         found.append(turns)
     est = problem.estimation
     if est.mode == "P" and not problem.object_given and problem.data.simulate is None:
-        found.append(Finding("error", "estimation.mode: P holds the object's outline fixed: "
-                             "give it as object.polygon (or object.ellipse)"))
+        found.append(Finding("error", MODE_P_NEEDS_OUTLINE))
     from tactile_nlp.estimate.partial_logs import needs_period
 
     knots = log.normal[:: est.subsample]

@@ -327,9 +327,7 @@ def known_shape(problem: Problem, truth: Truth | None) -> np.ndarray | None:
     if est.mode != "P":
         return None
     if truth is None and not problem.object_given:
-        raise PipelineError(
-            f"{problem.source}: estimation.mode: P holds the object's outline fixed: give it "
-            "as object.polygon (or object.ellipse)")
+        raise PipelineError(f"{problem.source}: {data_checks.MODE_P_NEEDS_OUTLINE}")
     return problem.object.vertices() if truth is None else truth.vertices
 
 
