@@ -116,8 +116,8 @@ def cmd_solve(args: argparse.Namespace) -> int:
            if n > 1 else ""))
     for f in files:
         print(f)
-    for n in result.notes:
-        say(f"note: {n}")
+    for line in result.notes:
+        say(f"note: {line}")
     closer = guess_closer_note(g, g0)
     if closer:
         say(closer)

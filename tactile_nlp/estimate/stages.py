@@ -56,6 +56,7 @@ from tactile_nlp.config.limits import MIN_KNOTS
 from tactile_nlp.config.problem import Problem
 from tactile_nlp.estimate import physics_choice as choice
 from tactile_nlp.estimate import respacing, solve_progress
+from tactile_nlp.estimate.outcome import _finite
 from tactile_nlp.estimate.radius_search import golden_section
 from tactile_nlp.estimate.solver import SUCCESS_STATUSES
 
@@ -779,15 +780,12 @@ class HardCheck(Stage):
         move = float(np.max(np.hypot(dq[:, 0], dq[:, 1])))
         fits = e.plausibility is not None and plausible(e)
 
-        def number(v: Any) -> float | None:  # result.json holds no NaN
-            return float(v) if v is not None and np.isfinite(v) else None
-
         figures = {"status": e.solve.status, "iterations": int(e.solve.iterations),
-                   "constraint_violation": number(e.solve.constraint_violation),
-                   "solve_s": number(e.solve.solve_s), "plausible": bool(fits),
-                   "rotation_gap_rad": number(turn), "centroid_gap_mm": number(move),
+                   "constraint_violation": _finite(e.solve.constraint_violation),
+                   "solve_s": _finite(e.solve.solve_s), "plausible": bool(fits),
+                   "rotation_gap_rad": _finite(turn), "centroid_gap_mm": _finite(move),
                    "residual_mm": None if e.plausibility is None
-                   else number(e.plausibility.residual_mm)}
+                   else _finite(e.plausibility.residual_mm)}
         if prev.plausibility is not None:
             prev.plausibility.hard_check = figures
         if fits and (turn > HARD_CHECK_RAD or move > HARD_CHECK_MM):
