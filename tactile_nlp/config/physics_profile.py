@@ -45,21 +45,23 @@ class PhysicsProfile:
     logs: list[str] = field(default_factory=list)
     extra: dict[str, Any] = field(default_factory=dict)  # cross-validation, solve summary
 
+    def _between_pushes(self, key: str, upper: float = math.inf) -> float | None:
+        """calibrate's ``between_pushes[key]`` when it is a number in (0, upper], else None
+        (an older profile, or one without the cross-validation)."""
+        v = (self.extra.get("between_pushes") or {}).get(key)
+        ok = isinstance(v, (int, float)) and not isinstance(v, bool) and math.isfinite(v) \
+            and 0 < v <= upper
+        return float(v) if ok else None
+
     def offset_spread_mm(self) -> float | None:
         """The sd of the probe offset between pushes (calibrate's ``between_pushes``), or
         None where the profile does not give it (an older profile)."""
-        v = (self.extra.get("between_pushes") or {}).get("probe_offset_sd_mm")
-        ok = isinstance(v, (int, float)) and not isinstance(v, bool) and math.isfinite(v) \
-            and v > 0
-        return float(v) if ok else None
+        return self._between_pushes("probe_offset_sd_mm")
 
     def cone_scale_deg(self) -> float | None:
         """The scale of the cone term's robust loss (calibrate's ``between_pushes``), or
         None where the profile does not give it."""
-        v = (self.extra.get("between_pushes") or {}).get("cone_scale_deg")
-        ok = isinstance(v, (int, float)) and not isinstance(v, bool) and math.isfinite(v) \
-            and 0 < v <= 90
-        return float(v) if ok else None
+        return self._between_pushes("cone_scale_deg", 90.0)
 
     def to_dict(self) -> dict[str, Any]:
         d: dict[str, Any] = {"profile": PROFILE_TAG, "version": PROFILE_VERSION}
