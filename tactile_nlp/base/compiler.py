@@ -1,12 +1,17 @@
-"""Which C compiler to use: ``$CC`` when set, else cc, gcc or clang on PATH.
+"""Which C compiler to use (``$CC`` when set, else cc, gcc or clang on PATH), and how to
+run it so that an interrupt stops all of it.
 
 One lookup for the exported solver (:mod:`tactile_nlp.export.codegen`) and the structured
 solver's compiled item functions (:mod:`tactile_nlp.nlp.compiled`)."""
 
 from __future__ import annotations
 
+import contextlib
 import os
 import shutil
+import signal
+import subprocess
+from pathlib import Path
 
 COMPILER_NAMES = ("cc", "gcc", "clang")
 
@@ -33,3 +38,25 @@ def compiler_path() -> str:
     raise NoCompiler(
         f"no C compiler found (looked for {', '.join(COMPILER_NAMES)} on PATH): install one, "
         "e.g. `apt-get install gcc`, or set CC to its path")
+
+
+def run_compiler(cmd: list[str], folder: Path) -> tuple[int, str]:
+    """Run a compiler call in a process group of its own (exit code, stderr). Interrupted,
+    the whole group gets SIGTERM: the driver removes its temporary files and its cc1 stops
+    (``subprocess.run`` SIGKILLed the driver alone: its cc1 compiled on, orphaned, and left
+    its file in the temporary folder)."""
+    proc = subprocess.Popen(cmd, cwd=folder, stdout=subprocess.PIPE, stderr=subprocess.PIPE,
+                            text=True, start_new_session=True)
+    try:
+        _, stderr = proc.communicate()
+    except BaseException:
+        with contextlib.suppress(ProcessLookupError):
+            os.killpg(proc.pid, signal.SIGTERM)
+        try:
+            proc.wait(timeout=10)
+        except subprocess.TimeoutExpired:
+            with contextlib.suppress(ProcessLookupError):
+                os.killpg(proc.pid, signal.SIGKILL)
+            proc.wait()
+        raise
+    return proc.returncode, stderr

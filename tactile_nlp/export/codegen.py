@@ -24,12 +24,10 @@ time and reports the status.
 
 from __future__ import annotations
 
-import contextlib
 import dataclasses
 import hashlib
 import json
 import os
-import signal
 import struct
 import subprocess
 import sys
@@ -41,7 +39,7 @@ from typing import Any
 import casadi as ca
 import numpy as np
 
-from tactile_nlp.base.compiler import NoCompiler, compiler_path
+from tactile_nlp.base.compiler import NoCompiler, compiler_path, run_compiler
 from tactile_nlp.base.fileio import jsonable, staged_outputs, write_text_atomic
 from tactile_nlp.config.estimation_settings import SolverSpec
 from tactile_nlp.config.ipopt import ipopt_options
@@ -155,35 +153,13 @@ def compile_folder(folder: Path, opt: str = DEFAULT_OPT,
         labelled = commands(folder, cc, opt)
     for label, cmd in labelled:
         t0 = time.perf_counter()
-        code, stderr = _run_compiler(cmd, folder)
+        code, stderr = run_compiler(cmd, folder)
         times[label] = time.perf_counter() - t0
         if code != 0:
             raise CodegenError(
                 f"compiling in {folder} failed ({' '.join(cmd)}):\n{stderr[-4000:]}"
             )
     return times
-
-
-def _run_compiler(cmd: list[str], folder: Path) -> tuple[int, str]:
-    """Run a compiler call in a process group of its own (exit code, stderr). Interrupted,
-    the whole group gets SIGTERM: the driver removes its temporary files and its cc1 stops
-    (``subprocess.run`` SIGKILLed the driver alone: its cc1 compiled on, orphaned, and left
-    its file in the temporary folder)."""
-    proc = subprocess.Popen(cmd, cwd=folder, stdout=subprocess.PIPE, stderr=subprocess.PIPE,
-                            text=True, start_new_session=True)
-    try:
-        _, stderr = proc.communicate()
-    except BaseException:
-        with contextlib.suppress(ProcessLookupError):
-            os.killpg(proc.pid, signal.SIGTERM)
-        try:
-            proc.wait(timeout=10)
-        except subprocess.TimeoutExpired:
-            with contextlib.suppress(ProcessLookupError):
-                os.killpg(proc.pid, signal.SIGKILL)
-            proc.wait()
-        raise
-    return proc.returncode, stderr
 
 
 def _layout_header(nlp: Any) -> str:

@@ -18,14 +18,13 @@ from __future__ import annotations
 
 import hashlib
 import os
-import subprocess
 import tempfile
 import time
 from pathlib import Path
 
 import casadi as ca
 
-from tactile_nlp.base.compiler import NoCompiler, compiler_path
+from tactile_nlp.base.compiler import NoCompiler, compiler_path, run_compiler
 
 OPT = "-O1"  # about half -O2's compile time; the item functions run as fast
 CACHE_ENV = "TACTILE_NLP_CACHE"
@@ -85,16 +84,21 @@ def compiled(f: ca.Function) -> ca.Function | None:
         lib = folder / f"{f.name()}_{key}.so"
         if not lib.is_file():
             t0 = time.perf_counter()
+            part = folder / f".{lib.name}.{os.getpid()}.part"
             try:
                 folder.mkdir(parents=True, exist_ok=True)
-                part = folder / f".{lib.name}.{os.getpid()}.part"
-                subprocess.run([cc, *OPT.split(), "-fPIC", "-shared", "-w", str(src), "-o",
-                                str(part), "-lm"], check=True, capture_output=True)
-                os.replace(part, lib)  # atomic: a reader never sees half a library
-            except (OSError, subprocess.CalledProcessError):
-                if "part" in locals():
+                code, _ = run_compiler([cc, *OPT.split(), "-fPIC", "-shared", "-w", str(src),
+                                        "-o", str(part), "-lm"], Path(tmp))
+                if code != 0:
                     part.unlink(missing_ok=True)
+                    return None
+                os.replace(part, lib)  # atomic: a reader never sees half a library
+            except OSError:
+                part.unlink(missing_ok=True)
                 return None
+            except BaseException:  # an interrupt: the compiler stopped, no part file kept
+                part.unlink(missing_ok=True)
+                raise
             finally:
                 compile_seconds[0] += time.perf_counter() - t0
     try:
