@@ -18,6 +18,7 @@ says so before a solve). Units: mm.
 
 from __future__ import annotations
 
+import functools
 from dataclasses import dataclass, field
 from typing import Any
 
@@ -65,6 +66,7 @@ class CalibrationCheck:
         return "the bands hold"
 
 
+@functools.lru_cache(maxsize=64)
 def conservative_limit(n_points: int) -> float:
     """The k95 below which the bands are too wide: the 1 % quantile of the k95 that bands of
     the right width give on ``n_points`` z-scores (each pair of outlines is compared both
