@@ -174,3 +174,37 @@ def test_elf_check_by_hand(tmp_path: Path) -> None:
     assert "a loadable segment ends at byte 200 of 130" in codegen.elf_problem(f)
     f.write_bytes(bytes(head))  # the program header itself is missing
     assert "headers end beyond" in codegen.elf_problem(f)
+
+
+@needs_cc
+@pytest.mark.parametrize("n_x", [1, 2])
+def test_c_driver_reads_dense_patterns(tmp_path: Path, n_x: int) -> None:
+    """An NLP without constraints (mode P with soft motion: the Jacobian has no rows) and one
+    with a 1 x 1 Hessian: CasADi writes these dense patterns in its compact form {nrow, ncol,
+    1}, which the driver read as compressed columns (CreateIpoptProblem failed: exit 1)."""
+    import casadi as ca
+
+    x = ca.MX.sym("x", n_x)
+    p = ca.MX.sym("p", 1)
+    target = ca.DM([3.0, -2.0][:n_x])
+    solver = ca.nlpsol("toy", "ipopt", {"x": x, "p": p, "f": ca.sumsqr(x - p * target),
+                                        "g": ca.MX(0, 1)},
+                       {"ipopt.print_level": 0, "print_time": False})
+    assert solver.get_function("nlp_jac_g").sparsity_out(1).shape == (0, n_x)
+    d = tmp_path / "toy"
+    d.mkdir()
+    codegen.generate_source(solver, d)
+    (d / "tactile_nlp.h").write_text(
+        f'#include "{codegen.GENERATED}.h"\n#define TACTILE_N_POINTS {n_x // 2}\n'
+        f"#define TACTILE_N_KNOTS 0\n#define TACTILE_POSE_OFFSET 0\n#define TACTILE_N_X {n_x}\n"
+        "#define TACTILE_N_G 0\n#define TACTILE_N_P 1\n")
+    (d / f"{codegen.DRIVER}.c").write_text(codegen._template(f"{codegen.DRIVER}.c"))
+    for name, v in (("x0", [0.0] * n_x), ("lbx", [-10.0] * n_x), ("ubx", [10.0] * n_x),
+                    ("lbg", []), ("ubg", []), ("p", [1.0]), ("knots", [])):
+        (d / f"{name}.txt").write_text("".join(f"{a}\n" for a in v))
+    (d / "ipopt_options.txt").write_text("print_level int 0\n")
+    codegen.compile_folder(d, "-O0")
+    status = codegen.run_driver(d, tmp_path / "out")
+    assert status["status"] == "Solve_Succeeded"
+    assert np.allclose(np.loadtxt(tmp_path / "out" / "x.txt", ndmin=1), target.full().ravel(),
+                       atol=1e-6)

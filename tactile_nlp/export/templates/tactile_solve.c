@@ -86,9 +86,26 @@ static bool eval_g(ipindex n, ipnumber *x, bool new_x, ipindex m, ipnumber *g, U
 
 /* CasADi compressed-column pattern -> IPOPT triplets, entries in CasADi's order. The Hessian
  * pattern is CasADi's upper triangle, passed as is, as CasADi's own IPOPT interface does (IPOPT
- * accepts either triangle; the same order keeps the iterates bit-identical to Python's). */
+ * accepts either triangle; the same order keeps the iterates bit-identical to Python's).
+ * Generated code writes a dense pattern in CasADi's compact form {nrow, ncol, 1} (a 1 where
+ * colind[0], always 0 otherwise, would be): a Jacobian with no rows (mode P, soft motion: no
+ * constraints) or a 1 x 1 Hessian. */
+static int is_dense(const casadi_int *sp) { return sp[2] == 1; }
+
+static casadi_int pattern_nnz(const casadi_int *sp) {
+  return is_dense(sp) ? sp[0] * sp[1] : sp[2 + sp[1]];
+}
+
 static void triplets(const casadi_int *sp, ipindex *irow, ipindex *jcol) {
-  casadi_int ncol = sp[1];
+  casadi_int nrow = sp[0], ncol = sp[1];
+  if (is_dense(sp)) { /* column-major, as CasADi stores a dense matrix's nonzeros */
+    for (casadi_int c = 0; c < ncol; ++c)
+      for (casadi_int r = 0; r < nrow; ++r) {
+        irow[c * nrow + r] = (ipindex)r;
+        jcol[c * nrow + r] = (ipindex)c;
+      }
+    return;
+  }
   const casadi_int *colind = sp + 2, *row = sp + 2 + ncol + 1;
   for (casadi_int c = 0; c < ncol; ++c)
     for (casadi_int k = colind[c]; k < colind[c + 1]; ++k) {
@@ -220,7 +237,7 @@ int main(int argc, char **argv) {
   alloc_work();
 
   const casadi_int *jac = nlp_jac_g_sparsity_out(1), *hes = nlp_hess_l_sparsity_out(0);
-  ipindex nnz_jac = (ipindex)jac[2 + jac[1]], nnz_hes = (ipindex)hes[2 + hes[1]];
+  ipindex nnz_jac = (ipindex)pattern_nnz(jac), nnz_hes = (ipindex)pattern_nnz(hes);
   IpoptProblem nlp = CreateIpoptProblem((ipindex)nx, lbx, ubx, (ipindex)ng, lbg, ubg, nnz_jac,
                                         nnz_hes, 0, eval_f, eval_g, eval_grad_f, eval_jac_g,
                                         eval_h);
