@@ -21,7 +21,7 @@ The C program reads the stream's time line as the Python tracker does (every row
 tracker fitted, dropouts bridged, losses held. Limits: a gap (rows missing for longer than a
 dropout) would cut an interval and change the window's structure: the C program stops at
 one; a spacing further than 0.45 period from a whole number (the Python tracker then
-counts on a lattice) stops it too; ``prediction: integrated``, the gn solver.
+counts on a lattice) stops it too; ``prediction: integrated``, the gn solver, mode PS.
 """
 
 from __future__ import annotations
@@ -211,6 +211,13 @@ def export_tracker(problem: Problem, folder: Path, opt: str = DEFAULT_OPT,
     if online.solver != "gn" or est.prediction != "integrated":
         raise CodegenError(f"{problem.source}: the exported tracker is the gn solver with "
                            "prediction: integrated (online.solver, estimation.prediction)")
+    if est.mode != "PS":
+        # the C program's arrival cost and bounds are the start-up's hand-over in mode PS:
+        # the shape in the arrival state, only theta of knot 0 fixed (the gauge); mode P
+        # holds the outline and the first pose instead, and has no start-up to hand over
+        raise CodegenError(f"{problem.source}: the exported tracker runs mode PS only "
+                           f"(estimation.mode is {est.mode}); `tactile-nlp track` tracks "
+                           "mode P in Python")
     log, _, _ = load_data(problem)
     samples = samples_of(log)  # every row: the C program reads the time line too
     tracker = Tracker(problem)

@@ -194,3 +194,19 @@ def test_the_c_tracker_reads_dropouts_and_losses_as_python(exported: Path, squar
     np.testing.assert_array_equal(c["knot"], py["knot"])
     cols = ["x", "y", "theta", "c"] + [f"s{i}_{a}" for i in range(8) for a in "xy"]
     assert max(np.max(np.abs(c[k] - py[k])) for k in cols) < 1e-6  # mm, rad
+
+
+def test_mode_p_is_refused_with_its_reason(square_yaml, tmp_path: Path) -> None:
+    """Mode P (a real push's import) has no start-up to hand over and holds the outline and
+    the first pose, which the C program's arrival cost and bounds do not: exit 2 with the
+    reason (it raised an IndexError: exit 1)."""
+    args = ["export-tracker", str(square_yaml), "--out", str(tmp_path / "x"), "--opt=-O0",
+            "--set", "estimation.mode=P", "--set", "estimation.initial_guess.pose=[0, 0, 0]"]
+    for s in SMALL:
+        args += ["--set", s]
+    assert main(args) == 2
+    problem = load_problem(square_yaml, [*SMALL, "estimation.mode=P"])
+    with pytest.raises(CodegenError, match="mode PS only .*mode is P.*track"):
+        from tactile_nlp.export.tracker import export_tracker
+
+        export_tracker(problem, tmp_path / "y")
