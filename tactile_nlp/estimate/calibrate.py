@@ -214,9 +214,9 @@ def joint_solve(logs: list[LogNLP], x_start: np.ndarray | None = None,
     x = np.asarray(out["x"]).ravel()
     stats = solver.stats()
     status = str(stats.get("return_status"))
-    rJ = ca.Function("rJ", [joint.X], [joint.r, joint.J])
-    rv, Jv = rJ(x)
-    sd = _global_sd(np.asarray(rv).ravel(), Jv.sparse(), lb, ub, x)
+    rJ = ca.Function("rJ", [joint.X], [joint.r, joint.J, joint.Jg])
+    rv, Jv, Jgv = rJ(x)
+    sd = _global_sd(np.asarray(rv).ravel(), Jv.sparse(), lb, ub, x, Jgv.sparse())
     at_bound = globals_at_bound(x, lb, ub)
     return JointSolve(dict(zip(GLOBALS, (float(v) for v in x[:3]))), sd, x,
                       status in ("Solve_Succeeded", "Solved_To_Acceptable_Level"), status,
@@ -224,20 +224,32 @@ def joint_solve(logs: list[LogNLP], x_start: np.ndarray | None = None,
 
 
 def _global_sd(r: np.ndarray, J: sp.spmatrix, lb: np.ndarray, ub: np.ndarray,
-               x: np.ndarray) -> dict[str, float]:
+               x: np.ndarray, Jg: sp.spmatrix | None = None) -> dict[str, float]:
     """sd of the globals: sqrt(diag(s^2 (J^T J)^-1)) on the free variables (Schur
-    complement onto the globals); s^2 = cost / (rows - free variables). A global at its
-    bound gets sd 0 and the key ``at_bound``."""
+    complement onto the globals); s^2 = cost / (rows - free variables + constraints). With
+    equality constraints ``Jg`` (hard motion), the globals' block of the inverse of the KKT
+    matrix [[J^T J, A^T], [A, 0]] instead: with the motion hard, c and mu_c enter only the
+    constraints, and J^T J alone is singular in them. A global at its bound gets sd 0 and
+    the key ``at_bound``."""
     free = np.flatnonzero(lb < ub)
     Jf = sp.csc_matrix(J)[:, free]
     H = (Jf.T @ Jf).tocsc()
     g = np.flatnonzero(free < len(GLOBALS))
     loc = np.flatnonzero(free >= len(GLOBALS))
-    H_ll = H[loc][:, loc].tocsc() + sp.identity(len(loc)) * 1e-12
-    H_lg = H[loc][:, g].toarray()
-    schur = H[g][:, g].toarray() - H_lg.T @ spla.splu(H_ll).solve(H_lg)
-    s2 = float(r @ r) / max(1, len(r) - len(free))
-    cov = s2 * np.linalg.inv(schur)
+    m = 0 if Jg is None else Jg.shape[0]
+    s2 = float(r @ r) / max(1, len(r) - len(free) + m)
+    if m == 0:
+        H_ll = H[loc][:, loc].tocsc() + sp.identity(len(loc)) * 1e-12
+        H_lg = H[loc][:, g].toarray()
+        schur = H[g][:, g].toarray() - H_lg.T @ spla.splu(H_ll).solve(H_lg)
+        cov = s2 * np.linalg.inv(schur)
+    else:
+        A = sp.csc_matrix(Jg)[:, free]
+        reg = sp.diags(np.where(free >= len(GLOBALS), 1e-12, 0.0))
+        K = sp.bmat([[H + reg, A.T], [A, None]], format="csc")
+        E = np.zeros((K.shape[0], len(g)))
+        E[g, np.arange(len(g))] = 1.0
+        cov = s2 * spla.splu(K).solve(E)[g]
     sd = {name: 0.0 for name in GLOBALS}
     for k, i in enumerate(free[g]):
         sd[GLOBALS[i]] = float(math.sqrt(max(cov[k, k], 0.0)))

@@ -139,3 +139,31 @@ def test_cli_skips_the_cross_validation_of_many_logs_unless_asked(
     assert main(["calibrate", *map(str, many), "--out", str(out)]) == 0
     assert "cross-validation skipped: 15 logs" in capsys.readouterr().err
     assert "cross_validation" not in load_profile(out).extra
+
+
+def test_the_globals_sd_with_equality_constraints_by_hand() -> None:
+    """With the motion hard, c and mu_c enter only the constraints: J^T J alone is singular
+    in them (calibrate raised numpy's LinAlgError, exit 1, on the engine's logs). The sd is
+    the constrained least squares' covariance, s^2 Z (Z^T J^T J Z)^-1 Z^T with Z a basis of
+    the constraints' null space, computed here independently."""
+    import scipy.linalg
+    import scipy.sparse as sp
+
+    from tactile_nlp.estimate.calibrate import _global_sd
+
+    rng = np.random.default_rng(3)
+    n = 7  # 3 globals (c_scale, mu_c, offset) and 4 locals
+    J = rng.normal(size=(20, n))
+    J[:, :2] = 0.0  # c_scale and mu_c: in no residual
+    A = np.zeros((2, n))
+    A[0, [0, 3]] = [1.0, -1.0]  # local 3 follows c_scale
+    A[1, [1, 4, 5]] = [2.0, -1.0, 0.5]  # locals 4, 5 follow mu_c
+    r = rng.normal(size=20)
+    lb, ub = np.full(n, -np.inf), np.full(n, np.inf)
+    sd = _global_sd(r, sp.csr_matrix(J), lb, ub, np.zeros(n), sp.csr_matrix(A))
+    Z = scipy.linalg.null_space(A)
+    s2 = float(r @ r) / (20 - n + 2)
+    cov = s2 * Z @ np.linalg.inv(Z.T @ J.T @ J @ Z) @ Z.T
+    for k, name in enumerate(("c_scale", "mu_c", "probe_offset_mm")):
+        assert sd[name] == pytest.approx(math.sqrt(cov[k, k]), rel=1e-6), name
+
