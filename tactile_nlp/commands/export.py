@@ -8,7 +8,12 @@ import sys
 from typing import Any
 
 from tactile_nlp.base.fileio import check_output_dir
-from tactile_nlp.commands.common import add_out_arg, add_problem_args
+from tactile_nlp.commands.common import (
+    EXIT_NOT_CONVERGED,
+    add_out_arg,
+    add_problem_args,
+    say_failure,
+)
 from tactile_nlp.export.codegen import DEFAULT_OPT, DRIVER, LIBRARY, export, find_compiler
 
 
@@ -30,6 +35,12 @@ def cmd_export(args: argparse.Namespace) -> int:
     for name in ("manifest.json", "Makefile", "README.md", LIBRARY, DRIVER):
         if (args.out / name).exists():
             print(args.out / name)
+    ref = m["reference"]
+    if not ref["success"]:  # as `solve` of the same problem: exit 3, and why
+        say_failure(f"the reference solve in Python: {ref['failure']} (the export is "
+                    f"written; its C program reproduces that solve, and its exit code "
+                    "says only whether IPOPT converged)")
+        return EXIT_NOT_CONVERGED
     return 0
 
 

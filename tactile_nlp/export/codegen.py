@@ -212,6 +212,15 @@ def _terms_rows(nlp: Any) -> str:
     return "\n".join(lines)
 
 
+def _reference_verdict(manifest: dict[str, Any]) -> str:
+    ref = manifest["reference"]
+    if ref.get("success", True):
+        return "The Python solve of these inputs (`reference/`) passed them."
+    return (f"The Python solve of these inputs (`reference/`) is no success: "
+            f"{ref.get('failure')}. The C program reproduces that solve (its exit code says "
+            "only whether IPOPT converged): do not take its result as an estimate.")
+
+
 def _readme(problem: Problem, nlp: Any, manifest: dict[str, Any]) -> str:
     lay = nlp.layout
     rows = "\n".join(
@@ -258,6 +267,9 @@ the rpath points there. libcasadi is not needed by the C program.
 
     ./tactile_solve . out     # reads the inputs here, writes out/shape.csv, out/poses.csv,
                               # out/x.txt, out/status.txt; exit 0 converged, 3 not converged
+
+The C program judges IPOPT's convergence only; the checks of the estimate against the data
+(`tactile-nlp solve`'s plausibility checks) are Python's. {_reference_verdict(manifest)}
 
 `tactile_solve` reads `p` fully precomputed: the contact log is turned into `p` by Python
 (`tactile-nlp export` with another log gives another `p.txt`; `--inputs-only` skips the
@@ -362,7 +374,9 @@ def _write_export(
         "opt": opt,
         "reference": {"status": result.solve.status, "iterations": result.solve.iterations,
                       "cost": result.solve.f, "solve_s": result.solve.solve_s,
-                      "G_mm": result.metrics.get("G_mm")},
+                      "G_mm": result.metrics.get("G_mm"),
+                      # the job's verdict (converged and plausible) and why not, as solve's
+                      "success": bool(result.solve.success), "failure": result.failure},
     }
     if compile_code:
         print(f"compiling {LIBRARY} and {DRIVER} ({opt}) ...", file=sys.stderr, flush=True)

@@ -208,3 +208,20 @@ def test_c_driver_reads_dense_patterns(tmp_path: Path, n_x: int) -> None:
     assert status["status"] == "Solve_Succeeded"
     assert np.allclose(np.loadtxt(tmp_path / "out" / "x.txt", ndmin=1), target.full().ravel(),
                        atol=1e-6)
+
+
+def test_an_export_whose_reference_solve_fails_exits_3(square_yaml, tiny_overrides,
+                                                        tmp_path: Path, capsys) -> None:
+    """As `solve` of the same problem: exit 3 and why (it exited 0; on a real push the batch
+    exits 3 as implausible while the export and its C program said 0). The export is still
+    written, its manifest and README say so."""
+    out = tmp_path / "x"
+    args = ["export", str(square_yaml), "--out", str(out), "--inputs-only"]
+    for s in [*tiny_overrides, "estimation.solver.max_iter=2"]:
+        args += ["--set", s]
+    assert main(args) == 3
+    last = capsys.readouterr().err.strip().splitlines()[-1]
+    assert last.startswith("exit 3: the reference solve in Python: ") and "IPOPT" in last
+    ref = json.loads((out / "manifest.json").read_text())["reference"]
+    assert ref["success"] is False and ref["failure"]
+    assert "is no success" in (out / "README.md").read_text()
