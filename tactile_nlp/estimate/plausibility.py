@@ -311,15 +311,19 @@ def motion_gaps(nlp: Any, x: np.ndarray, p: np.ndarray) -> np.ndarray | None:
     import casadi as ca
 
     blocks = getattr(nlp, "residual_blocks", {})
-    if "K" not in blocks or "L" not in blocks:
+    # the logged contacts' motion terms, or (contacts from the probe) the probe's: the same
+    # gap, the same weights (a problem with contacts from the probe had no motion check)
+    names = next((kl for kl in (("K", "L"), ("K_probe", "L_probe"))
+                  if kl[0] in blocks and kl[1] in blocks), None)
+    if names is None:
         return None
     w = dict(zip(nlp.layout.weight_keys, np.asarray(p)[nlp.layout.p_fields["weights"]]))
     keys = {t.name: t.weight.key for t in nlp.terms if t.weight is not None}
-    wk, wl = float(w[keys["K"]]), float(w[keys["L"]])
+    wk, wl = float(w[keys[names[0]]]), float(w[keys[names[1]]])
     if not (wk > 0 and wl > 0):
         return None
     f = ca.Function("motion_rows", [nlp.x, nlp.p],
-                    [nlp.residuals[blocks["K"]], nlp.residuals[blocks["L"]]])
+                    [nlp.residuals[blocks[names[0]]], nlp.residuals[blocks[names[1]]]])
     k, l_ = (np.asarray(v, dtype=float).ravel() for v in f(x, p))
     return np.column_stack([k.reshape(-1, 2) / np.sqrt(wk), l_ / np.sqrt(wl)])
 

@@ -4,6 +4,7 @@ of contacts along one side."""
 
 from __future__ import annotations
 
+from pathlib import Path
 from types import SimpleNamespace
 
 import numpy as np
@@ -333,3 +334,50 @@ def test_motion_gaps_are_the_soft_motion_terms_unweighted(soft_nlp):
     assert motion_gaps(prep.nlp, x0, p) is None
     prep, x0, p = soft_nlp("estimation.motion=soft", "estimation.weights.L=0")
     assert motion_gaps(prep.nlp, x0, p) is None
+
+
+@pytest.mark.parametrize("names", [("K", "L"), ("K_probe", "L_probe")])
+def test_motion_gaps_read_either_motion_terms(names: tuple[str, str]) -> None:
+    """The logged contacts' motion terms K, L or the probe's K_probe, L_probe (contacts from
+    the probe): the same gaps, unweighted (the probe's were not read: no motion check)."""
+    import casadi as ca
+
+    from tactile_nlp.estimate.plausibility import motion_gaps
+
+    x = ca.SX.sym("x", 3)
+    p = ca.SX.sym("p", 2)  # the weights K, L
+    residuals = ca.vertcat(ca.sqrt(p[0]) * x[0], ca.sqrt(p[0]) * x[1], ca.sqrt(p[1]) * x[2])
+    terms = [SimpleNamespace(name=n, weight=SimpleNamespace(key=k))
+             for n, k in zip(names, ("K", "L"))]
+    nlp = SimpleNamespace(x=x, p=p, residuals=residuals, terms=terms,
+                          residual_blocks={names[0]: slice(0, 2), names[1]: slice(2, 3)},
+                          layout=SimpleNamespace(weight_keys=["K", "L"],
+                                                 p_fields={"weights": slice(0, 2)}))
+    gaps = motion_gaps(nlp, np.array([1.0, -2.0, 0.5]), np.array([4.0, 9.0]))
+    np.testing.assert_allclose(gaps, [[1.0, -2.0, 0.5]])
+
+
+@pytest.mark.slow
+def test_the_motion_check_runs_with_contacts_from_the_probe(tmp_path: Path) -> None:
+    """Contacts from the probe (the import's default with a profile) name their motion
+    terms K_probe and L_probe: the soft-motion check found no K and L and did not run (a
+    real butter push exited 0 at 10.5 mm and 13.8 deg RMSE; with the check, exit 3). Its
+    gaps are those of the fixed contacts' terms where both see the same contacts."""
+    from mit_synthetic import build_push
+
+    from tactile_nlp.cli import main
+    from tactile_nlp.config.problem import load_problem
+    from tactile_nlp.estimate.pipeline import estimate, load_data
+    from tactile_nlp.estimate.plausibility import motion_gaps
+
+    push = build_push(tmp_path)
+    assert main(["import", "mit-push", str(push.h5), "--out", str(tmp_path / "i")]) == 0
+    problem = load_problem(tmp_path / "i" / "problem.yaml", ["estimation.contacts=probe"])
+    log, truth, _ = load_data(problem)
+    result = estimate(problem, log, truth)
+    assert "K_probe" in result.nlp.residual_blocks and "K" not in result.nlp.residual_blocks
+    gaps = motion_gaps(result.nlp, result.solve.x, result.p)
+    assert gaps is not None and gaps.shape == (len(result.knots) - 1, 3)
+    assert result.plausibility.motion_drift_rad is not None
+    assert result.plausibility.motion_drift_rad == pytest.approx(
+        float(np.max(np.abs(np.cumsum(gaps[:, 2])))))
