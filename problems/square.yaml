@@ -181,6 +181,9 @@ estimation:
     outline_error: false    # robust, hard motion: add a motion error by position on the
                             # outline, the same at every visit (docs/uncertainty.md: off,
                             # too wide where it fires)
+    model_error: profile    # profile: widen the pose bands by the model-error level of
+                            # estimation.physics.profile, if it has one (calibrate
+                            # --model-error, sized on reference poses of the rig) | none
     noise:                  # sensor noise it assumes, standard deviations >= 0; null: from
                             # the residuals of the solution (variance components)
       contact_mm: null      # contact points, mm (null: from the D residuals)

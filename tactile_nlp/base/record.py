@@ -148,7 +148,8 @@ class Uncertainty:
     estimator: str = doc(
         "plain (white noise of the residuals' size) | sandwich (the block sandwich: score "
         "contributions summed over blocks of consecutive knots, robust to a wrong model) | "
-        "long-run (each group's variance times its residuals' long-run variance factor)",
+        "long-run (each group's variance times its residuals' long-run variance factor); "
+        "'+ rig model error': the pose bands widened by a calibrated level (model_error)",
         default="plain")
     block_knots: int = doc("knots per block of the sandwich's meat, from the residuals' "
                            "autocorrelation (1: no blocks)", default=1)
@@ -181,6 +182,16 @@ class Uncertainty:
     shape_axes_identified: list[list[bool]] = doc(
         "per control point and principal direction: the data identify it (its std at most 10 "
         "times the best identified direction's; N x 2)", default_factory=list)
+    not_covered: list[str] = doc(
+        "what the bands do not hold, with its size where it can be told from the estimate "
+        "(a bias: the corners' outward offset under contact noise and the rotation bias it "
+        "carries; an error repeated at every visit)", default_factory=list)
+    model_error: dict[str, Any] | None = doc(
+        "the rig's model-error level that widened poses_std (estimation.uncertainty."
+        "model_error: profile; sized by tactile-nlp calibrate --model-error against the "
+        "reference poses of other logs of the rig, never this log's): per component x, y, "
+        "theta the robust band's scale and a floor (mm, rad), the profile it came from; "
+        "null: the bands are this log's alone", default=None)
 
 
 @dataclass

@@ -5,6 +5,7 @@ a probe (c scale, mu_c, probe-radius offset), calibrated once over many logs
 from __future__ import annotations
 
 import argparse
+import math
 from pathlib import Path
 from typing import Any
 
@@ -22,31 +23,89 @@ def cmd_calibrate(args: argparse.Namespace) -> int:
     except ModuleNotFoundError as exc:  # scipy: its sparse algebra does the joint covariance
         say(f"error: tactile-nlp calibrate needs {exc.name}: pip install {exc.name}")
         return EXIT_BAD_INPUT
-    from tactile_nlp.config.physics_profile import save_profile
+    from tactile_nlp.config.physics_profile import PhysicsProfile, save_profile
 
-    cv = args.cv if args.cv is not None else len(args.problems) <= CV_MAX_LOGS
-    if args.cv is None and not cv:
-        say(f"cross-validation skipped: {len(args.problems)} logs, more than {CV_MAX_LOGS} "
-            "(one joint solve per log; --cv runs it)")
-    prof, full, folds = calibrate(args.problems, args.overrides, cv=cv, progress=say,
-                                  warm=args.warm)
-    for f in folds:
-        say(f"  held out {Path(f['log']).parent.name}: {f['translation_rmse_mm']:.2f} mm, "
-            f"{f['rotation_rmse_deg']:.2f} deg (others: c_scale {f['c_scale']:.3f}, mu_c "
-            f"{f['mu_c']:.3f}, offset {f['probe_offset_mm']:+.3f} mm)")
-    header = ("Physics profile written by `tactile-nlp calibrate` from "
-              f"{len(args.problems)} problem files.\nc_scale: c / c(uniform pressure) of each "
-              "outline; mu_c: probe-object friction;\nprobe_offset_mm: effective minus "
-              "nominal probe radius (contacts = probe - (r + offset) n).")
+    if args.model_error_only:
+        prof, full = PhysicsProfile(physics=False, logs=[str(p) for p in args.problems]), None
+        header = (f"Model-error level written by `tactile-nlp calibrate --model-error-only` "
+                  f"from {len(args.problems)} problem files (the physics is not calibrated).")
+    else:
+        cv = args.cv if args.cv is not None else len(args.problems) <= CV_MAX_LOGS
+        if args.cv is None and not cv:
+            say(f"cross-validation skipped: {len(args.problems)} logs, more than "
+                f"{CV_MAX_LOGS} (one joint solve per log; --cv runs it)")
+        prof, full, folds = calibrate(args.problems, args.overrides, cv=cv, progress=say,
+                                      warm=args.warm)
+        for f in folds:
+            say(f"  held out {Path(f['log']).parent.name}: {f['translation_rmse_mm']:.2f} mm, "
+                f"{f['rotation_rmse_deg']:.2f} deg (others: c_scale {f['c_scale']:.3f}, mu_c "
+                f"{f['mu_c']:.3f}, offset {f['probe_offset_mm']:+.3f} mm)")
+        header = ("Physics profile written by `tactile-nlp calibrate` from "
+                  f"{len(args.problems)} problem files.\nc_scale: c / c(uniform pressure) of "
+                  "each outline; mu_c: probe-object friction;\nprobe_offset_mm: effective "
+                  "minus nominal probe radius (contacts = probe - (r + offset) n).")
+    if args.model_error or args.model_error_only:
+        if full is not None and not full.success:
+            say_failure(f"the joint solve: IPOPT {full.status} (no model-error level sized)")
+            return 3
+        code = _model_error(args, prof)
+        if code:
+            return code
+        header += ("\nmodel_error: the rig's model-error level, sized against the "
+                   "calibration logs' reference poses (true_*);\na solve with this profile "
+                   "widens its pose bands by it and never reads its own truth.")
     args.out.parent.mkdir(parents=True, exist_ok=True)
     tmp = args.out.with_name(args.out.name + ".partial")
     save_profile(prof, tmp, header)
     tmp.replace(args.out)
     print(args.out)
-    if not full.success:
+    if full is not None and not full.success:
         say_failure(f"the joint solve: IPOPT {full.status}")
         return 3
     return 0
+
+
+def _model_error(args: argparse.Namespace, prof: Any) -> int:
+    """Size the model-error level into ``prof`` (0), or say why not (exit 2)."""
+    from tactile_nlp.config.physics_profile import ModelErrorError
+    from tactile_nlp.estimate.outcome import PipelineError
+    from tactile_nlp.estimate.rig_calibration import calibrate_model_error
+
+    physics = None
+    if prof.physics:
+        from tactile_nlp.estimate.calibrate import profile_problem
+
+        values = {q: getattr(prof, q) for q in ("c_scale", "mu_c", "probe_offset_mm")}
+
+        def physics(problem: Any) -> Any:
+            return profile_problem(problem, values)
+    mm, deg = args.reference_std
+    say("model error: solving each log, then comparing it with its reference poses "
+        "(true_*): a rig calibration")
+    try:
+        level, _ = calibrate_model_error(args.problems, args.overrides,
+                                         (mm, mm, math.radians(deg)), physics, say)
+    except (PipelineError, ModelErrorError) as e:
+        say(f"error: {e}")
+        return EXIT_BAD_INPUT
+    cov = level.extra["calibration_coverage_2sd"]
+    say("model error: scale x {:.3g}, y {:.3g}, theta {:.3g}; floor {:.3g} mm, {:.3g} mm, "
+        "{:.3g} deg; within 2 sd on the calibration logs {:.0f} / {:.0f} / {:.0f} %".format(
+            *level.scale, level.floor[0], level.floor[1], math.degrees(level.floor[2]),
+            *(100 * cov[q] for q in ("x", "y", "theta"))))
+    prof.model_error = level
+    return 0
+
+
+def _reference_std(text: str) -> tuple[float, float]:
+    try:
+        mm, deg = (float(v) for v in text.split(","))
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"expected MM,DEG (two numbers), got {text!r}") \
+            from None
+    if not (mm >= 0 and deg >= 0 and math.isfinite(mm) and math.isfinite(deg)):
+        raise argparse.ArgumentTypeError(f"expected two numbers >= 0, got {text!r}")
+    return mm, deg
 
 
 def register(subparsers: Any) -> None:
@@ -67,4 +126,15 @@ def register(subparsers: Any) -> None:
                    f"default: with at most {CV_MAX_LOGS} logs)")
     p.add_argument("--warm", action="store_true",
                    help="start each log's poses at a solve with the believed physics")
+    p.add_argument("--model-error", action="store_true",
+                   help="also size the rig's model-error level against the logs' reference "
+                   "poses (true_*): each log solved with the calibrated physics, its error "
+                   "against the reference compared with its robust bands; a solve with the "
+                   "profile widens its pose bands by it (docs/uncertainty.md)")
+    p.add_argument("--model-error-only", action="store_true",
+                   help="size the model-error level only (no physics: e.g. mode PS logs); "
+                   "the profile then leaves every problem's physics as it is")
+    p.add_argument("--reference-std", type=_reference_std, default=(0.0, 0.0),
+                   metavar="MM,DEG", help="the reference poses' own error (e.g. 0.5,0.5 for "
+                   "a motion capture), added in quadrature; default 0,0")
     p.set_defaults(func=cmd_calibrate)

@@ -85,6 +85,20 @@ def _no_simulated_gap(problem: Any) -> bool:
     return sim is not None and not sim.gaps
 
 
+def _no_level(problem: Any) -> bool:
+    """legacy_when of uncertainty.model_error: no physics profile, or one without a
+    model-error level (every profile an older version wrote): profile acts as none."""
+    from tactile_nlp.config.physics_profile import ProfileError, load_profile, profile_path
+
+    path = profile_path(problem)
+    if path is None:
+        return True
+    try:
+        return load_profile(path).model_error is None
+    except ProfileError:
+        return False
+
+
 def _gaps_all_long(problem: Any) -> bool:
     """legacy_when of the time line: a simulated log whose gaps are all longer than a
     dropout, which an older version cut as the time line does (a log file: unknown)."""
@@ -442,6 +456,11 @@ class UncertaintySpec:
         False, doc="method robust, hard motion: add a motion-model error indexed by the "
         "position on the outline (the same at every visit of a stretch), its size from the "
         "contacts' residuals (docs/uncertainty.md)", legacy=False)
+    model_error: Literal["profile", "none"] = setting(
+        "profile", doc="profile: where estimation.physics.profile holds a model-error level "
+        "(tactile-nlp calibrate --model-error: sized against reference poses of other logs "
+        "of the same rig), the pose bands are widened by it (docs/uncertainty.md) | none: "
+        "the covariance of this log alone", legacy="none", legacy_when=_no_level)
 
 
 @dataclass(frozen=True)

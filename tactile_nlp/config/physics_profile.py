@@ -13,6 +13,12 @@ A small YAML file written by ``tactile-nlp calibrate`` (:mod:`tactile_nlp.estima
 
 A problem reads it with ``estimation.physics.profile: PROFILE.yaml``: c, mu_c and the probe
 offset are then known at the profile's values (:func:`apply_profile`).
+
+``tactile-nlp calibrate --model-error`` adds ``model_error`` (:class:`ModelErrorLevel`): the
+rig's model-error level, sized against the calibration logs' reference poses
+(:mod:`tactile_nlp.posterior.model_error`); a solve with the profile widens its pose bands
+by it (``estimation.uncertainty.model_error``). A profile of ``physics: not calibrated``
+holds the level only (logs whose physics is not calibrated, e.g. mode PS).
 """
 
 from __future__ import annotations
@@ -25,6 +31,7 @@ from typing import Any
 import yaml
 
 PROFILE_TAG = "tactile-nlp physics profile"
+COMPONENTS = ("x", "y", "theta")  # a model-error level's pose components: mm, mm, rad
 PROFILE_VERSION = 1
 QUANTITIES = ("c_scale", "mu_c", "probe_offset_mm")
 LIMITS = {"c_scale": (0.0, 3.0), "mu_c": (0.0, 10.0), "probe_offset_mm": (-100.0, 100.0)}
@@ -32,6 +39,80 @@ LIMITS = {"c_scale": (0.0, 3.0), "mu_c": (0.0, 10.0), "probe_offset_mm": (-100.0
 
 class ProfileError(ValueError):
     """A profile file that cannot be read; the message names the file and the field."""
+
+
+class ModelErrorError(ProfileError):
+    """Reference data that cannot size a level; the message says which."""
+
+
+@dataclass
+class ModelErrorLevel:
+    """Per pose component (x, y, theta): the robust band's scale k (at least 1), a floor s
+    and a growth g (mm, mm, rad): error ~ N(0, k^2 v(t) + s^2 + g^2 f(t)), f(t) the
+    knot's fraction of the log (0 at the first knot, 1 at the last: a random walk over the
+    log); the standardised errors' correlation length and how many independent errors the
+    level rests on."""
+
+    scale: tuple[float, float, float] = (1.0, 1.0, 1.0)
+    floor: tuple[float, float, float] = (0.0, 0.0, 0.0)
+    growth: tuple[float, float, float] = (0.0, 0.0, 0.0)  # sd at the log's end (var ~ t)
+    correlation_knots: tuple[float, float, float] = (1.0, 1.0, 1.0)
+    effective_errors: tuple[float, float, float] = (0.0, 0.0, 0.0)
+    level_sd_pct: tuple[float, float, float] = (0.0, 0.0, 0.0)  # sd of the band width, %
+    logs: int = 0
+    extra: dict[str, Any] = field(default_factory=dict)
+
+    def to_dict(self) -> dict[str, Any]:
+        """The profile's ``model_error`` mapping (floor of theta in rad and in deg)."""
+        d = {"model": "error_q(t) ~ N(0, scale_q^2 robust_var_q(t) + floor_q^2 + growth_q^2 "
+                      "f(t)), f(t) the knot's fraction of the log",
+             "scale": dict(zip(COMPONENTS, map(float, self.scale))),
+             "floor": {"x_mm": float(self.floor[0]), "y_mm": float(self.floor[1]),
+                       "theta_rad": float(self.floor[2])},
+             "growth": {"x_mm": float(self.growth[0]), "y_mm": float(self.growth[1]),
+                        "theta_rad": float(self.growth[2])},
+             "correlation_knots": dict(zip(COMPONENTS, map(float, self.correlation_knots))),
+             "effective_errors": dict(zip(COMPONENTS, map(float, self.effective_errors))),
+             "level_sd_pct": dict(zip(COMPONENTS, map(float, self.level_sd_pct))),
+             "logs": int(self.logs)}
+        d.update(self.extra)
+        return d
+
+    @classmethod
+    def from_dict(cls, d: Any, source: str) -> ModelErrorLevel:
+        """Read a profile's ``model_error`` (errors name ``source`` and the field)."""
+        if not isinstance(d, dict):
+            raise ModelErrorError(f"{source}: 'model_error': expected a mapping, got {d!r}")
+
+        def triple(key: str, names: tuple[str, ...], lo: float) -> tuple[float, ...]:
+            m = d.get(key)
+            if not isinstance(m, dict):
+                raise ModelErrorError(f"{source}: 'model_error.{key}': expected a mapping "
+                                      f"with {', '.join(names)}, got {m!r}")
+            out = []
+            for n in names:
+                v = m.get(n)
+                if isinstance(v, bool) or not isinstance(v, (int, float)) \
+                        or not math.isfinite(v) or v < lo:
+                    raise ModelErrorError(f"{source}: 'model_error.{key}.{n}': expected a "
+                                          f"number >= {lo}, got {v!r}")
+                out.append(float(v))
+            return tuple(out)
+
+        scale = triple("scale", COMPONENTS, 0.0)
+        floor = triple("floor", ("x_mm", "y_mm", "theta_rad"), 0.0)
+        growth = triple("growth", ("x_mm", "y_mm", "theta_rad"), 0.0)
+        known = {"model", "scale", "floor", "growth", "correlation_knots", "effective_errors",
+                 "level_sd_pct", "logs"}
+        corr = d.get("correlation_knots") or {}
+        neff = d.get("effective_errors") or {}
+        lsd = d.get("level_sd_pct") or {}
+        return cls(scale=scale, floor=floor, growth=growth,
+                   correlation_knots=tuple(float(corr.get(q, 1.0)) for q in COMPONENTS),
+                   effective_errors=tuple(float(neff.get(q, 0.0)) for q in COMPONENTS),
+                   level_sd_pct=tuple(float(lsd.get(q, 0.0)) for q in COMPONENTS),
+                   logs=int(d.get("logs") or 0),
+                   extra={k: v for k, v in d.items() if k not in known})
 
 
 @dataclass
@@ -44,6 +125,8 @@ class PhysicsProfile:
     sd: dict[str, float] = field(default_factory=dict)
     logs: list[str] = field(default_factory=list)
     extra: dict[str, Any] = field(default_factory=dict)  # cross-validation, solve summary
+    physics: bool = True  # c_scale, mu_c, probe_offset_mm calibrated (False: a level only)
+    model_error: ModelErrorLevel | None = None  # the rig's model-error level, if sized
 
     def _between_pushes(self, key: str, upper: float = math.inf) -> float | None:
         """calibrate's ``between_pushes[key]`` when it is a number in (0, upper], else None
@@ -65,8 +148,13 @@ class PhysicsProfile:
 
     def to_dict(self) -> dict[str, Any]:
         d: dict[str, Any] = {"profile": PROFILE_TAG, "version": PROFILE_VERSION}
-        d.update({q: float(getattr(self, q)) for q in QUANTITIES})
+        if self.physics:
+            d.update({q: float(getattr(self, q)) for q in QUANTITIES})
+        else:
+            d["physics"] = "not calibrated"
         d["sd"] = {k: float(v) for k, v in self.sd.items()}
+        if self.model_error is not None:
+            d["model_error"] = self.model_error.to_dict()
         d["logs"] = list(self.logs)
         d.update(self.extra)
         return d
@@ -102,27 +190,45 @@ def load_profile(path: str | Path) -> PhysicsProfile:
     if d.get("version") != PROFILE_VERSION:
         raise ProfileError(f"{path}: 'version': expected {PROFILE_VERSION}, "
                            f"got {d.get('version')!r}")
-    values = {q: _number(d, q, str(path)) for q in QUANTITIES}
+    level = None if d.get("model_error") is None else \
+        ModelErrorLevel.from_dict(d["model_error"], str(path))
+    physics = d.get("physics") != "not calibrated"
+    if not physics and level is None:
+        raise ProfileError(f"{path}: 'physics: not calibrated' and no 'model_error': the "
+                           "profile holds nothing")
+    values = {q: _number(d, q, str(path)) for q in QUANTITIES} if physics else {}
     sd = d.get("sd") or {}
     if not isinstance(sd, dict):
         raise ProfileError(f"{path}: 'sd': expected a mapping, got {sd!r}")
     extra = {k: v for k, v in d.items()
-             if k not in {"profile", "version", "sd", "logs", *QUANTITIES}}
+             if k not in {"profile", "version", "sd", "logs", "physics", "model_error",
+                          *QUANTITIES}}
     return PhysicsProfile(**values, sd={k: float(v) for k, v in sd.items()},
-                          logs=[str(x) for x in d.get("logs") or []], extra=extra)
+                          logs=[str(x) for x in d.get("logs") or []], extra=extra,
+                          physics=physics, model_error=level)
+
+
+def profile_path(problem: Any) -> Path | None:
+    """The file of ``estimation.physics.profile`` (relative to the problem file), or None."""
+    ref = problem.estimation.physics.profile
+    if ref is None:
+        return None
+    path = Path(ref).expanduser()
+    return path if path.is_absolute() else problem.base_dir / path
 
 
 def apply_profile(problem: Any) -> Any:
     """The problem with ``estimation.physics.profile`` resolved: c, mu_c and the probe
     offset known at the profile's values (c as c_scale x c of the outline), the limit
-    surface that of the shape. A problem without a profile is returned as is."""
+    surface that of the shape. A problem without a profile, or whose profile calibrated no
+    physics (a model-error level only), is returned as is."""
     est = problem.estimation
-    ref = est.physics.profile
-    if ref is None:
+    path = profile_path(problem)
+    if path is None:
         return problem
-    path = Path(ref).expanduser()
-    path = path if path.is_absolute() else problem.base_dir / path
     prof = load_profile(path)
+    if not prof.physics:
+        return problem
     physics = replace(est.physics, c="known", mu_c="known", probe_offset="known",
                       c_scale=prof.c_scale, probe_offset_mm=prof.probe_offset_mm)
     est = replace(est, physics=physics, friction_mu_c=prof.mu_c, limit_surface="shape")

@@ -514,15 +514,30 @@ def check_data_weights(problem: Problem) -> None:
             f"{problem.estimation.mode}); give D or G a positive weight")
 
 
+def rig_model_error(problem: Problem) -> tuple[Any, str]:
+    """The model-error level of the problem's physics profile and the profile's path, where
+    ``estimation.uncertainty.model_error`` is ``profile`` and the profile holds one; else
+    (None, ""). A level calibrated on other logs of the rig: it reads nothing of this log."""
+    from tactile_nlp.config.physics_profile import load_profile, profile_path
+
+    path = profile_path(problem)
+    if path is None or problem.estimation.uncertainty.model_error != "profile":
+        return None, ""
+    level = load_profile(path).model_error
+    return (level, str(path)) if level is not None else (None, "")
+
+
 def attach_uncertainty(result: Estimate, problem: Problem) -> None:
     """The posterior covariance at the last stage's solution (``estimation.uncertainty``),
     into ``result.posterior`` and ``result.uncertainty``; where it cannot be computed (the
     data leave the estimate unidentified) a warning says why."""
     from tactile_nlp.posterior import uncertainty
 
+    level, source = rig_model_error(problem)
     try:
         result.posterior, result.uncertainty = uncertainty.of_estimate(
-            result, problem.estimation.uncertainty)
+            result, problem.estimation.uncertainty, model_error=level,
+            model_error_source=source)
     except ValueError as e:
         result.warnings.append(f"uncertainty not computed: {e}")
         return

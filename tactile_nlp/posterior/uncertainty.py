@@ -198,14 +198,20 @@ class Posterior:
     motion_source: str = "none"  # where the motion noise comes from: none | settings | data
     motion_drift: np.ndarray | None = None  # (3,) systematic twist error fitted (fraction)
     outline_error: np.ndarray | None = None  # (3,) sd of the twist error by outline stretch
+    model_error: Any = None  # a rig's ModelErrorLevel widening pose_cov (None: this log alone)
 
     def covariance(self, idx: np.ndarray) -> np.ndarray:
         """Covariance (k, k) of the decision variables ``idx`` (indices into x)."""
         return self.cov.block(np.asarray(idx, dtype=int))
 
     def pose_cov(self) -> np.ndarray:
-        """(T, 3, 3): x mm, y mm, theta rad of each knot."""
-        return self.cov.pose_blocks()
+        """(T, 3, 3): x mm, y mm, theta rad of each knot (widened by a rig's model-error
+        level where one is carried: :mod:`tactile_nlp.posterior.model_error`)."""
+        if self.model_error is None:
+            return self.cov.pose_blocks()
+        from tactile_nlp.posterior.model_error import inflate_pose_cov
+
+        return inflate_pose_cov(self.cov.pose_blocks(), self.model_error)
 
     def shape_cov(self) -> np.ndarray:
         """(N, 2, 2) covariance of each control point, object frame, mm^2."""
@@ -639,6 +645,44 @@ def summary(post: Posterior, shape: np.ndarray, globals_index: dict[str, int]
     )
 
 
+# the corners' outward offset per unit of contact noise std, measured on the simulator
+# (results/uncertainty_bias.md: 0.16-0.23 at 0.5-2 mm on the square; a bias, not a spread)
+CORNER_BIAS_PER_NOISE = 0.2
+
+
+def not_covered(rec: record.Uncertainty, shape: np.ndarray, poses: np.ndarray,
+                rig_level: bool) -> list[str]:
+    """What the bands do not hold, and about how much (docs/uncertainty.md): the corners'
+    outward bias under contact noise and the rotation bias it carries through c of the
+    shape (an estimated polygon with contact noise), and, without a rig's model-error
+    level, an error that repeats at every visit (absorbed by the shape: no residual shows
+    it). Sizes from the contacts' residual std and the estimate only."""
+    out = []
+    s = np.asarray(shape, dtype=float)
+    sd_d = rec.residual_std.get("D")
+    shape_free = len(rec.shape_normal_std) > 0 and max(rec.shape_normal_std) > 0
+    if shape_free and sd_d and len(s) >= 3 and not rig_level:
+        x, y = s[:, 0], s[:, 1]
+        area = 0.5 * abs(float(x @ np.roll(y, -1) - y @ np.roll(x, -1)))
+        perim = float(np.sum(np.linalg.norm(s - np.roll(s, -1, axis=0), axis=1)))
+        b = CORNER_BIAS_PER_NOISE * float(sd_d)
+        rel = (b / np.sqrt(2)) * perim / (2 * area) if area > 0 else 0.0
+        turn = abs(float(poses[-1, 2] - poses[0, 2])) if len(poses) else 0.0
+        out.append(
+            f"a bias, not in the bands: corner points lie about {b:.2g} mm outside the "
+            f"outline ({CORNER_BIAS_PER_NOISE} x the contacts' noise std "
+            f"{float(sd_d):.2g} mm, the point-to-outline distance of noisy contacts at a "
+            f"vertex); the larger shape makes c larger and the rotation about "
+            f"{100 * rel:.2g} % smaller than the truth ({np.rad2deg(rel * turn):.2g} deg by "
+            f"the last knot)")
+    if shape_free and not rig_level:
+        out.append("an error the same at every visit of an outline stretch (a model the "
+                   "engine or rig does not follow) is absorbed by the shape and shows in no "
+                   "residual: not in the bands; a rig's model-error level "
+                   "(calibrate --model-error) carries it")
+    return out
+
+
 def _axes_fields(shape_cov: np.ndarray) -> dict[str, Any]:
     """result.json's principal axes of each control point's covariance
     (:func:`~tactile_nlp.posterior.robust_posterior.principal_axes`)."""
@@ -647,14 +691,19 @@ def _axes_fields(shape_cov: np.ndarray) -> dict[str, Any]:
             "shape_axes_identified": ok.tolist()}
 
 
-def of_estimate(result: Any, spec: Any, components: dict[str, float] | None = None
+def of_estimate(result: Any, spec: Any, components: dict[str, float] | None = None,
+                model_error: Any = None, model_error_source: str = ""
                 ) -> tuple[Posterior, record.Uncertainty]:
     """The posterior of a pipeline :class:`~tactile_nlp.estimate.pipeline.Estimate` (its last
     stage) with ``estimation.uncertainty`` settings ``spec``, and its record; ``components``
-    as :func:`posterior`'s."""
+    as :func:`posterior`'s. ``model_error``: a rig's calibrated
+    :class:`~tactile_nlp.config.physics_profile.ModelErrorLevel` (from
+    ``model_error_source``, a profile) that widens the pose bands; it reads nothing of this
+    log's truth."""
     nlp = result.nlp
     post = posterior(nlp, result.solve.x, result.p, result.lbx, result.ubx, spec.noise,
                      spec.method, components, outline=spec.outline_error)
+    post.model_error = model_error
     if not result.solve.success:  # IPOPT stopped short, or its answer failed a check
         converged = result.solve.status in ("Solve_Succeeded", "Solved_To_Acceptable_Level")
         implausible = result.plausibility is not None and not result.plausibility.ok
@@ -669,6 +718,10 @@ def of_estimate(result: Any, spec: Any, components: dict[str, float] | None = No
     lay = nlp.layout
     t0 = time.perf_counter()
     rec = summary(post, result.shape, {g: lay.global_index(g) for g in lay.globals})
+    if model_error is not None:
+        rec.estimator = f"{rec.estimator} + rig model error"
+        rec.model_error = {"source": model_error_source, **model_error.to_dict()}
+    rec.not_covered = not_covered(rec, result.shape, result.poses, model_error is not None)
     post.phases["record"] = time.perf_counter() - t0
     post.time_s = rec.time_s = post.time_s + post.phases["record"]
     return post, rec

@@ -1,0 +1,199 @@
+"""A model-error level calibrated on logs with reference poses, checked on held-out logs.
+
+The level (``tactile-nlp calibrate --model-error``; :mod:`tactile_nlp.posterior.model_error`):
+per pose component the robust band's scale k and a floor s, error ~ N(0, k^2 v + s^2),
+sized by maximum likelihood against the calibration logs' reference poses. Here it is
+sized with the same function the command calls
+(:func:`tactile_nlp.estimate.rig_calibration.size_model_error`) on the solves that
+``benchmarks/uncertainty_collect.py`` cached (each log solved once with the defaults, its
+robust covariance; the level changes the bands only, never the estimate, so a held-out
+log's solve is the same with or without it), and every log is checked with a level sized
+on other logs only:
+
+- *engine logs*: leave one log out over the eight clean and rough engine logs
+  (problems/physics*.yaml): each log's bands with the level of the other seven;
+- *real pushes*: the pushes in two halves (alternate pushes, as in
+  benchmarks/uncertainty_robust.py); half B with the level of half A and half A with that
+  of half B. The Vicon's own error (0.5 mm, 0.5 deg) is folded in quadrature, in the
+  calibration as the reference's error and in the check as in the robust study;
+- *simulated*: the 30 simulated solves in two halves by seed (seeds 0-4, 5-9), each with
+  the level of the other (where the model is right the level should stay near 1);
+- *default job*: with the level of all 30 simulated solves (the same simulator, other logs).
+
+Cells: pooled % of knots within 2 sd (k95: the factor the bands would still need), target
+80-98 %. Reliability diagrams: observed coverage against the claimed level, robust and
+calibrated (held out), per data set.
+
+Usage: ``python benchmarks/uncertainty_calibrated.py [--cache out/ucal] [--out
+results/uncertainty_calibrated.md] [--figures docs/figures]``.
+"""
+
+from __future__ import annotations
+
+import argparse
+import math
+import os
+import sys
+from pathlib import Path
+
+import numpy as np
+
+sys.path.insert(0, str(Path(__file__).resolve().parent))
+from uncertainty_collect import load  # noqa: E402
+from uncertainty_robust import LEVELS, reliability  # noqa: E402
+
+ROOT = Path(__file__).resolve().parents[1]
+VICON = (0.5, 0.5, math.radians(0.5))
+Q = ("x", "y", "theta")
+
+
+def item(r: dict):  # noqa: ANN201
+    from tactile_nlp.estimate.rig_calibration import ReferenceErrors
+
+    return ReferenceErrors(r["name"], r["err"], r["robust"]["var"], r["success"])
+
+
+def zs(r: dict, level, ref: tuple) -> dict[str, np.ndarray]:  # noqa: ANN001
+    """|error| / sqrt(var + ref^2) per component, the level applied (None: robust)."""
+    from tactile_nlp.posterior.model_error import inflate_pose_cov
+
+    v = r["robust"]["var"]
+    if level is not None:
+        c = np.zeros((len(v), 3, 3))
+        c[:, range(3), range(3)] = v
+        v = np.diagonal(inflate_pose_cov(c, level), axis1=1, axis2=2)
+    out = {}
+    for i, q in enumerate(Q):
+        keep = v[:, i] > 0
+        out[q] = np.abs(r["err"][keep, i]) / np.sqrt(v[keep, i] + ref[i] ** 2)
+    return out
+
+
+def cell(z: np.ndarray) -> str:
+    return f"**{100 * np.mean(z < 2):.1f}** ({np.quantile(z, 0.9545) / 2:.2f})"
+
+
+def level_text(lev) -> str:  # noqa: ANN001
+    k = ", ".join(f"{v:.2f}" for v in lev.scale)
+    return (f"k {k}; s {lev.floor[0]:.3f} mm, {lev.floor[1]:.3f} mm, "
+            f"{math.degrees(lev.floor[2]):.3f} deg; g {lev.growth[0]:.3f} mm, "
+            f"{lev.growth[1]:.3f} mm, {math.degrees(lev.growth[2]):.3f} deg; correlation "
+            + ", ".join(f"{v:.0f}" for v in lev.correlation_knots) + " knots")
+
+
+def figure(name: str, rows: dict[str, dict[str, np.ndarray]], out: Path) -> Path:
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    fig, axes = plt.subplots(1, len(rows), figsize=(4.5 * len(rows), 4.2), sharey=True)
+    for ax, (method, by_q) in zip(np.atleast_1d(axes), rows.items()):
+        ax.plot([0, 1], [0, 1], "k:", lw=1, label="calibrated")
+        ax.axhspan(0.80, 0.98, xmin=0.9, xmax=1.0, color="g", alpha=0.15)
+        for q, z in by_q.items():
+            ax.plot(LEVELS, reliability(z), "o-", ms=3, label=f"{q} ({len(z)})")
+        ax.set_title(f"{name}: {method}", fontsize=9)
+        ax.set_xlabel("claimed level")
+        ax.set_xlim(0, 1)
+        ax.set_ylim(0, 1.02)
+        ax.grid(alpha=0.3)
+    axes = np.atleast_1d(axes)
+    axes[0].set_ylabel("observed coverage")
+    axes[-1].legend(fontsize=7, loc="lower right")
+    fig.tight_layout()
+    out.mkdir(parents=True, exist_ok=True)
+    path = out / f"reliability_rig_{name.replace(' ', '_')}.png"
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+    return path
+
+
+def main(argv: list[str] | None = None) -> int:
+    from tactile_nlp.estimate.rig_calibration import size_model_error
+
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--cache", type=Path, default=ROOT / "out" / "ucal")
+    ap.add_argument("--out", type=Path, default=ROOT / "results" / "uncertainty_calibrated.md")
+    ap.add_argument("--figures", type=Path, default=ROOT / "docs" / "figures")
+    a = ap.parse_args(argv)
+    allr = [r for r in load(a.cache) if "var" in r.get("robust", {})]
+    sets: dict[str, list[tuple[dict, object, tuple]]] = {}  # name -> (solve, level, ref)
+    levels: list[str] = []
+    zero = (0.0, 0.0, 0.0)
+
+    eng = [r for r in allr if r["kind"].startswith("engine")]
+    for r in eng:
+        lev = size_model_error([item(o) for o in eng if o is not r])
+        sets.setdefault("engine clean" if r["kind"] == "engine clean" else "engine rough",
+                        []).append((r, lev, zero))
+        levels.append(f"| engine, without {r['name']} | 7 | {level_text(lev)} |")
+    real = [r for r in allr if r["kind"] == "real pushes"]
+    if len(real) >= 2:
+        halves = {"A": real[0::2], "B": real[1::2]}
+        for held, cal in (("B", "A"), ("A", "B")):
+            lev = size_model_error([item(o) for o in halves[cal]], VICON)
+            sets.setdefault(f"real pushes, half {held}", []).extend(
+                (r, lev, VICON) for r in halves[held])
+            sets.setdefault("real pushes", []).extend((r, lev, VICON) for r in halves[held])
+            levels.append(f"| real pushes, half {cal} | {len(halves[cal])} | "
+                          f"{level_text(lev)} |")
+    sim = [r for r in allr if r["kind"] == "simulated"]
+    if sim:
+        seed = {r["name"]: int(r["name"].rsplit("_", 1)[1]) for r in sim}
+        halves = {"0-4": [r for r in sim if seed[r["name"]] < 5],
+                  "5-9": [r for r in sim if seed[r["name"]] >= 5]}
+        for held, cal in (("5-9", "0-4"), ("0-4", "5-9")):
+            lev = size_model_error([item(o) for o in halves[cal]])
+            sets.setdefault("simulated", []).extend((r, lev, zero) for r in halves[held])
+            levels.append(f"| simulated, seeds {cal} | {len(halves[cal])} | "
+                          f"{level_text(lev)} |")
+        dj = [r for r in allr if r["kind"] == "default job"]
+        if dj:
+            lev = size_model_error([item(o) for o in sim])
+            sets["default job"] = [(dj[0], lev, zero)]
+            levels.append(f"| simulated, all seeds | {len(sim)} | {level_text(lev)} |")
+
+    order = ["simulated", "default job", "engine clean", "engine rough", "real pushes",
+             "real pushes, half A", "real pushes, half B"]
+    lines = ["# A model-error level calibrated on reference poses, checked on held-out logs",
+             "", "Command: `python benchmarks/uncertainty_calibrated.py` (after `python "
+             "benchmarks/uncertainty_collect.py --seeds 10 --pushes 100 --jobs 2`). Every "
+             "number below comes from it.", "",
+             __doc__.split("\n\n", 1)[1].split("Usage:")[0].strip(), "",
+             "| data set | solves | bands | x | y | theta |", "|---|---:|---|---:|---:|---:|"]
+    figs = []
+    for name in order:
+        if name not in sets:
+            continue
+        rows = sets[name]
+        pooled = {}
+        for label, use in (("robust", False), ("calibrated, held out", True)):
+            z = {q: np.concatenate([zs(r, lev if use else None, ref)[q]
+                                    for r, lev, ref in rows]) for q in Q}
+            pooled[label] = z
+            lines.append(f"| {name} | {len(rows)} | {label} | "
+                         + " | ".join(cell(z[q]) for q in Q) + " |")
+        if not name.startswith("real pushes,"):
+            figs.append(figure(name, pooled, a.figures))
+    lines += ["", "Per held-out log (engine): % within 2 sd, robust -> calibrated.", "",
+              "| log | x | y | theta |", "|---|---:|---:|---:|"]
+    for name in ("engine clean", "engine rough"):
+        for r, lev, ref in sets.get(name, []):
+            z0, z1 = zs(r, None, ref), zs(r, lev, ref)
+            lines.append(f"| {r['name']} | " + " | ".join(
+                f"{100 * np.mean(z0[q] < 2):.0f} -> {100 * np.mean(z1[q] < 2):.0f}"
+                for q in Q) + " |")
+    lines += ["", "The levels (k: the robust band's scale x, y, theta; s: the floor; g: the growth, "
+              "its sd at the log's end; the standardised errors' correlation length, median "
+              "over the calibration logs):", "",
+              "| calibrated on | logs | level |", "|---|---:|---|", *levels, "",
+              "Figures: " + ", ".join(f"`{os.path.relpath(f, ROOT)}`" for f in figs), ""]
+    a.out.parent.mkdir(parents=True, exist_ok=True)
+    a.out.write_text("\n".join(lines) + "\n")
+    print("\n".join(lines[lines.index("| data set | solves | bands | x | y | theta |"):]))
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,131 @@
+"""Solve every data set of the uncertainty studies once and keep each solve's signed pose
+errors and robust pose variances (one pickle per solve, resumable): the input of
+benchmarks/uncertainty_bias.py (where the simulator's theta misses) and
+benchmarks/uncertainty_calibrated.py (a model-error level calibrated on logs with reference
+poses, checked on held-out logs).
+
+Data sets as in benchmarks/uncertainty_robust.py: ``simulated`` (problems/square.yaml,
+contact noise 0.5, 1, 2 mm, --seeds seeds each), ``default job``, ``engine clean`` /
+``engine rough`` (problems/physics*.yaml), ``real pushes`` (the first --pushes pushes of each
+shape of the shared MIT subset, imported truth-free as ``tactile-nlp import mit-push`` does).
+Each solve with the defaults and ``estimation.uncertainty.enabled=false``; then the plain and
+the robust (default) covariance of the same solution. The truth is read for evaluation only.
+
+Usage: ``python benchmarks/uncertainty_collect.py [--seeds 10] [--pushes 100] [--jobs 2]
+[--only SETS] [--cache out/ucal]``.
+"""
+
+from __future__ import annotations
+
+import argparse
+import pickle
+import sys
+import time
+import warnings
+from concurrent.futures import ProcessPoolExecutor
+from pathlib import Path
+
+import numpy as np
+
+sys.path.insert(0, str(Path(__file__).resolve().parent))
+from uncertainty_robust import import_pushes  # noqa: E402
+
+ROOT = Path(__file__).resolve().parents[1]
+
+
+def jobs_of(a: argparse.Namespace) -> list[tuple[str, str, str, list[str]]]:
+    """(data set, name, problem file, overrides) of every solve."""
+    sq = str(ROOT / "problems" / "square.yaml")
+    jobs = [("simulated", f"sim_{c}_{s}", sq, [f"data.simulate.noise.contact_mm={c}",
+                                               f"data.simulate.seed={s}"])
+            for s in range(a.seeds) for c in (0.5, 1.0, 2.0)]
+    jobs.append(("default job", "default_job", sq, []))
+    for p in sorted((ROOT / "problems").glob("physics_*.yaml")):
+        jobs.append(("engine rough" if "rough" in p.stem else "engine clean", p.stem, str(p),
+                     []))
+    if a.pushes:
+        jobs += [("real pushes", p.parent.name, str(p), []) for p in import_pushes(a)]
+    if a.only:
+        jobs = [j for j in jobs if j[0] in a.only.split(",") or j[1] in a.only.split(",")]
+    return jobs
+
+
+def solve_case(job: tuple) -> dict:
+    """One solve; per knot the signed pose error (truth in the estimate's gauge) and the
+    plain and robust pose variances; per control point the signed normal offset, its plain
+    and robust variance along the normal and whether it is a corner point."""
+    from tactile_nlp.config.problem import load_problem
+    from tactile_nlp.estimate.pipeline import estimate, load_data
+    from tactile_nlp.posterior import uncertainty as U
+
+    kind, name, path, overrides = job
+    problem = load_problem(path, overrides + ["estimation.uncertainty.enabled=false"])
+    log, truth, _ = load_data(problem)
+    t0 = time.perf_counter()
+    res = estimate(problem, log, truth)
+    out = {"kind": kind, "name": name, "path": path, "overrides": overrides,
+           "solve_s": time.perf_counter() - t0, "success": bool(res.solve.success),
+           "knots": np.asarray(res.knots), "real": kind == "real pushes"}
+    tp = truth.poses[res.knots]
+    if kind != "real pushes":
+        tp = U.truth_in_gauge(tp, res.poses)
+    out["err"] = res.poses - tp
+    for method in ("plain", "robust"):
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore")
+            try:
+                post = U.posterior(res.nlp, res.solve.x, res.p, res.lbx, res.ubx, None,
+                                   method)
+            except ValueError as e:
+                out[method] = {"error": str(e)}
+                continue
+        rec = {"var": np.diagonal(post.pose_cov(), axis1=1, axis2=2).copy(),
+               "block": post.block_knots, "estimator": post.estimator,
+               "drift": None if post.motion_drift is None else np.array(post.motion_drift),
+               "motion_pct": 100 * post.noise.motion_frac}
+        if kind != "real pushes" and truth.vertices is not None:
+            outline = U.shape_in_gauge(truth.vertices, truth.poses[res.knots], res.poses)
+            ne, nrm = U.normal_errors(res.shape, outline)
+            rec["point_var"] = np.einsum("ni,nij,nj->n", nrm, post.shape_cov(), nrm)
+            out["point_err"] = ne
+            out["corner"] = np.min(np.linalg.norm(res.shape[:, None] - outline[None], axis=2),
+                                   axis=1) < 3.0
+        out[method] = rec
+    return out
+
+
+def run(job: tuple, cache: Path) -> str:
+    f = cache / f"{job[1]}.pkl"
+    if not f.exists():
+        r = solve_case(job)
+        tmp = f.with_suffix(".partial")
+        tmp.write_bytes(pickle.dumps(r))
+        tmp.replace(f)
+    return job[1]
+
+
+def load(cache: Path, kind: str | None = None) -> list[dict]:
+    """The cached solves (of one data set)."""
+    out = [pickle.loads(f.read_bytes()) for f in sorted(cache.glob("*.pkl"))]
+    return [r for r in out if kind is None or r["kind"] == kind]
+
+
+def main(argv: list[str] | None = None) -> int:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--seeds", type=int, default=10)
+    ap.add_argument("--pushes", type=int, default=100)
+    ap.add_argument("--jobs", type=int, default=2)
+    ap.add_argument("--only", default="")
+    ap.add_argument("--work", type=Path, default=ROOT / "out" / "uncertainty_robust")
+    ap.add_argument("--cache", type=Path, default=ROOT / "out" / "ucal")
+    a = ap.parse_args(argv)
+    a.cache.mkdir(parents=True, exist_ok=True)
+    jobs = jobs_of(a)
+    with ProcessPoolExecutor(max_workers=a.jobs) as pool:
+        for name in pool.map(run, jobs, [a.cache] * len(jobs), chunksize=1):
+            print(name, flush=True)
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,130 @@
+"""A rig calibration of the model error: solve logs that carry reference poses, compare each
+estimate with its reference and size the model-error level every later log of the rig
+carries (:mod:`tactile_nlp.posterior.model_error`; ``tactile-nlp calibrate --model-error``).
+
+The reference poses (the logs' ``true_*`` columns: a motion capture's, an engine's) are used
+on purpose, as a metrologist calibrates an instrument against a reference: only on the
+calibration logs, only after their solves (the estimate and its robust covariance are the
+user's solve of that log, truth-free), and only to size the level. A log solved later with
+the profile never reads its own truth: its bands are its robust covariance widened by the
+level (:func:`tactile_nlp.estimate.pipeline.rig_model_error`).
+"""
+
+from __future__ import annotations
+
+import math
+import warnings
+from dataclasses import dataclass, replace
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from tactile_nlp.config.physics_profile import ModelErrorLevel
+from tactile_nlp.config.problem import Problem, load_problem
+from tactile_nlp.estimate.outcome import PipelineError
+from tactile_nlp.estimate.pipeline import estimate, load_data
+
+
+@dataclass
+class ReferenceErrors:
+    """One calibration log's solve against its reference poses."""
+
+    log: str  # the problem file
+    errors: np.ndarray  # (T, 3) estimate minus reference at the knots: x mm, y mm, theta rad
+    variances: np.ndarray  # (T, 3) the robust pose variances of the same solve
+    success: bool
+
+
+def _without_level(problem: Problem) -> Problem:
+    """The problem whose bands are the log's own (no model-error level): the calibration
+    compares the robust covariance itself with the reference."""
+    unc = replace(problem.estimation.uncertainty, model_error="none", enabled=False)
+    return replace(problem, estimation=replace(problem.estimation, uncertainty=unc))
+
+
+def reference_errors(problem: Problem) -> ReferenceErrors:
+    """Solve the problem's log as a solve does (its covariance as
+    ``estimation.uncertainty`` says, truth-free), then compare with its reference poses.
+    Raises PipelineError where the log has none."""
+    from tactile_nlp.posterior import uncertainty as U
+
+    problem = _without_level(problem)
+    log, truth, _ = load_data(problem)
+    if truth is None:
+        raise PipelineError(f"{problem.source}: no reference poses (true_* columns, and the "
+                            "object's outline in the problem): a model-error calibration "
+                            "needs logs with a reference")
+    res = estimate(problem, log, truth)
+    spec = problem.estimation.uncertainty
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        post = U.posterior(res.nlp, res.solve.x, res.p, res.lbx, res.ubx, spec.noise,
+                           spec.method, outline=spec.outline_error)
+    ref = U.truth_in_gauge(truth.poses[res.knots], res.poses)
+    return ReferenceErrors(str(problem.source), res.poses - ref,
+                           np.diagonal(post.pose_cov(), axis1=1, axis2=2).copy(),
+                           bool(res.solve.success))
+
+
+def size_model_error(items: list[ReferenceErrors],
+                     reference_sd: tuple[float, float, float] = (0.0, 0.0, 0.0)
+                     ) -> ModelErrorLevel:
+    """The level from the calibration logs' errors (see :func:`posterior.model_error.
+    fit_level`), with the reference's own error ``reference_sd`` (mm, mm, rad)."""
+    from tactile_nlp.posterior.model_error import fit_level
+
+    level = fit_level([i.errors for i in items], [i.variances for i in items], reference_sd)
+    level.extra = {
+        "reference": "the calibration logs' true_* poses (a rig calibration); a log solved "
+                     "with this profile does not read its own",
+        "reference_sd": {"x_mm": float(reference_sd[0]), "y_mm": float(reference_sd[1]),
+                         "theta_deg": math.degrees(reference_sd[2])},
+        "calibration_logs": [i.log for i in items],
+        "calibration_coverage_2sd": coverage(items, level, reference_sd)}
+    return level
+
+
+def coverage(items: list[ReferenceErrors], level: ModelErrorLevel | None,
+             reference_sd: tuple[float, float, float] = (0.0, 0.0, 0.0)) -> dict[str, float]:
+    """Pooled fraction of knots whose error lies within 2 sd (the level's bands, the
+    reference's error in quadrature), per component."""
+    from tactile_nlp.posterior.model_error import inflate_pose_cov
+
+    out = {}
+    for q, name in enumerate(("x", "y", "theta")):
+        z = []
+        for i in items:
+            v = i.variances
+            if level is not None:
+                c = np.zeros((len(v), 3, 3))
+                c[:, range(3), range(3)] = v
+                v = np.diagonal(inflate_pose_cov(c, level), axis1=1, axis2=2)
+            keep = v[:, q] > 0
+            z.append(np.abs(i.errors[keep, q]) / np.sqrt(v[keep, q] + reference_sd[q] ** 2))
+        z = np.concatenate(z)
+        out[name] = float(np.mean(z < 2)) if len(z) else math.nan
+    return out
+
+
+def calibrate_model_error(paths: list[Path], overrides: list[str] | None = None,
+                          reference_sd: tuple[float, float, float] = (0.0, 0.0, 0.0),
+                          physics: Any = None, progress: Any = None
+                          ) -> tuple[ModelErrorLevel, list[ReferenceErrors]]:
+    """Solve each calibration log (with ``physics``, a function problem -> problem, e.g. the
+    physics just calibrated; None: as the file says) and size the level."""
+    say = progress or (lambda msg: None)
+    items = []
+    for p in paths:
+        problem = load_problem(p, list(overrides or []))
+        if physics is not None:
+            problem = physics(problem)
+        item = reference_errors(problem)
+        say(f"  reference {Path(p).parent.name}/{Path(p).name}: {len(item.errors)} knots"
+            + ("" if item.success else " (solve not converged: its last iterate)"))
+        items.append(item)
+    return size_model_error(items, reference_sd), items
+
+
+__all__ = ["ReferenceErrors", "calibrate_model_error", "coverage", "reference_errors",
+           "size_model_error"]

@@ -1,0 +1,110 @@
+"""A rig calibration of the model error (tactile-nlp calibrate --model-error): the level is
+sized against the calibration logs' reference poses; a held-out log solved with the profile
+never reads its own truth."""
+
+from __future__ import annotations
+
+import math
+from dataclasses import replace
+from pathlib import Path
+
+import numpy as np
+import pytest
+import yaml
+
+from tactile_nlp.config.physics_profile import ModelErrorLevel, PhysicsProfile, save_profile
+from tactile_nlp.config.problem import load_problem
+from tactile_nlp.data.contact_log import load_csv, save_csv
+from tactile_nlp.estimate.pipeline import attach_uncertainty, estimate, load_data
+
+SQUARE = [[-40, -40], [40, -40], [40, 40], [-40, 40]]
+
+
+def _sim(folder: Path, name: str, angle: float, steps: int = 600) -> dict:
+    return {
+        "name": name, "object": {"polygon": SQUARE, "pressure_c_scale": 1.25},
+        "probe": {"radius": 5.0}, "friction": {"mu_s": 0.25, "mu_c": 0.4},
+        "data": {"simulate": {"steps": steps, "step_mm": 0.25, "push_angle_deg": angle}},
+        "estimation": {"mode": "P", "motion": "soft", "subsample": 30,
+                       "weights": {"G": 10.0, "L": 1000.0},
+                       "initial_guess": {"pose": [0.0, 0.0, 0.0]}},
+    }
+
+
+def logged_problem(folder: Path, name: str, angle: float, profile: str | None = None
+                   ) -> Path:
+    """A simulated push written as a CSV log (with its true_* columns) and a problem that
+    reads it (the outline given, so the log has a reference)."""
+    d = _sim(folder, name, angle)
+    sim = folder / f"{name}_sim.yaml"
+    sim.write_text(yaml.safe_dump(d), encoding="utf-8")
+    log, _, _ = load_data(load_problem(sim))
+    save_csv(log, folder / f"{name}.csv")
+    d["data"] = {"log": f"{name}.csv"}
+    if profile:
+        d["estimation"]["physics"] = {"profile": profile}
+    path = folder / f"{name}.yaml"
+    path.write_text(yaml.safe_dump(d), encoding="utf-8")
+    return path
+
+
+def _solve(path: Path):  # noqa: ANN202
+    problem = load_problem(path)
+    log, truth, _ = load_data(problem)
+    res = estimate(problem, log, truth)
+    attach_uncertainty(res, problem)
+    return res
+
+
+def test_a_held_out_log_never_reads_its_own_truth(tmp_path: Path) -> None:
+    """Moving the held-out log's reference poses changes none of its inputs and none of its
+    bands (only its evaluation); the level widens the bands as the profile says."""
+    level = ModelErrorLevel(scale=(2.0, 3.0, 4.0), floor=(0.2, 0.1, math.radians(0.2)), logs=3)
+    save_profile(PhysicsProfile(physics=False, model_error=level), tmp_path / "rig.yaml")
+    path = logged_problem(tmp_path, "held", 20.0, profile="rig.yaml")
+    a = _solve(path)
+    csv = tmp_path / "held.csv"
+    log = load_csv(csv)
+    moved = log.true_pose + np.r_[7.0, -4.0, 0.3]
+    save_csv(replace(log, true_pose=moved), csv)
+    b = _solve(path)
+    assert np.array_equal(a.poses, b.poses) and np.array_equal(a.shape, b.shape)
+    assert np.array_equal(np.asarray(a.uncertainty.poses_std), np.asarray(b.uncertainty.poses_std))
+    assert a.metrics["translation_rmse_mm"] != b.metrics["translation_rmse_mm"]  # truth read
+    assert a.uncertainty.estimator.endswith("+ rig model error")
+    assert a.uncertainty.model_error["scale"] == {"x": 2.0, "y": 3.0, "theta": 4.0}
+    # the same log without the level: its own robust bands, narrower by the level's form
+    own = load_problem(path, ["estimation.uncertainty.model_error=none"])
+    lg, truth, _ = load_data(own)
+    c = estimate(own, lg, truth)
+    attach_uncertainty(c, own)
+    sa, sc = np.asarray(a.uncertainty.poses_std), np.asarray(c.uncertainty.poses_std)
+    keep = sc > 0
+    want = np.sqrt((np.array(level.scale) * sc) ** 2 + np.array(level.floor) ** 2)
+    assert sa[keep] == pytest.approx(want[keep], rel=1e-9)
+    assert np.all(sa[~keep] == 0) and c.uncertainty.model_error is None
+
+
+@pytest.mark.slow
+def test_calibrate_model_error_only_writes_a_level_a_solve_uses(tmp_path: Path) -> None:
+    """The command end to end on simulated logs: the level in the profile, the reference's
+    use said in it, its calibration coverage near the bands' own on a correct model."""
+    from tactile_nlp.cli import main
+    from tactile_nlp.config.physics_profile import load_profile
+
+    paths = [logged_problem(tmp_path, f"cal{i}", a) for i, a in enumerate((5.0, 15.0, 30.0))]
+    out = tmp_path / "rig.yaml"
+    assert main(["calibrate", *map(str, paths), "--model-error-only", "--out", str(out)]) == 0
+    prof = load_profile(out)
+    assert not prof.physics and prof.model_error is not None
+    assert "true_*" in prof.model_error.extra["reference"]
+    assert prof.model_error.logs == 3
+    cov = prof.model_error.extra["calibration_coverage_2sd"]
+    assert all(0.8 <= cov[q] <= 1.0 for q in ("x", "y", "theta"))
+    # a log without a reference cannot calibrate
+    nolog = tmp_path / "no_ref.yaml"
+    d = yaml.safe_load(paths[0].read_text())
+    del d["object"]
+    nolog.write_text(yaml.safe_dump(d))
+    assert main(["calibrate", str(nolog), "--model-error-only", "--out",
+                 str(tmp_path / "x.yaml")]) == 2

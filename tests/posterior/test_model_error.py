@@ -1,0 +1,101 @@
+"""A rig's model-error level: its fit recovers a known level, its inflation by hand, the
+profile's field."""
+
+from __future__ import annotations
+
+import math
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from tactile_nlp.config.physics_profile import (
+    ModelErrorLevel,
+    PhysicsProfile,
+    ProfileError,
+    load_profile,
+    save_profile,
+)
+from tactile_nlp.posterior.model_error import fit_level, inflate_pose_cov, integrated_time
+
+
+def _logs(k: np.ndarray, s: np.ndarray, n_logs: int = 12, T: int = 300, seed: int = 0,
+          g: np.ndarray | None = None) -> tuple[list[np.ndarray], list[np.ndarray]]:
+    """Logs whose errors are N(0, k^2 v + s^2 + g^2 f) with v growing along each log (a
+    chain), f the knot's fraction of the log."""
+    rng = np.random.default_rng(seed)
+    g = np.zeros(3) if g is None else g
+    errs, vars_ = [], []
+    f = np.linspace(0.0, 1.0, T)[:, None]
+    for i in range(n_logs):
+        v = np.outer(np.linspace(0.0, 1.0, T) ** 2 * (0.5 + i / n_logs), [1.0, 2.0, 1e-4])
+        sd = np.sqrt(k ** 2 * v + np.where(v > 0, s ** 2 + g ** 2 * f, 0.0))
+        errs.append(rng.standard_normal((T, 3)) * sd)
+        vars_.append(v)
+    return errs, vars_
+
+
+def test_the_fit_recovers_a_known_scale_floor_and_growth() -> None:
+    k, s = np.array([3.0, 1.5, 6.0]), np.array([0.8, 0.0, 0.02])
+    lev = fit_level(*_logs(k, s))
+    assert lev.scale == pytest.approx(k, rel=0.1)
+    assert lev.floor[0] == pytest.approx(0.8, rel=0.25)
+    assert lev.floor[2] == pytest.approx(0.02, rel=0.25)
+    assert lev.floor[1] < 0.3 and max(lev.growth) < 0.3  # none given: at most small ones
+    assert lev.logs == 12 and all(t < 1.5 for t in lev.correlation_knots)  # white errors
+    grow = fit_level(*_logs(np.ones(3), np.zeros(3), seed=4, g=np.array([2.0, 0.0, 0.05])))
+    assert grow.growth[0] == pytest.approx(2.0, rel=0.2)
+    assert grow.growth[2] == pytest.approx(0.05, rel=0.2)
+    assert grow.scale[:2] == pytest.approx(np.ones(2), rel=0.1)  # theta's v is too small
+    # beside g^2 f to tell k apart
+
+
+def test_the_fit_of_right_bands_is_about_one_and_the_reference_is_taken_out() -> None:
+    lev = fit_level(*_logs(np.ones(3), np.zeros(3), seed=1))
+    assert lev.scale == pytest.approx(np.ones(3), rel=0.08)
+    # a reference error of 0.3 mm in x: with it folded in, the band needs no floor for it
+    errs, vars_ = _logs(np.ones(3), np.zeros(3), seed=2)
+    errs = [e + np.r_[0.3, 0, 0] * np.random.default_rng(i).standard_normal((len(e), 1))
+            for i, e in enumerate(errs)]
+    with_ref = fit_level(errs, vars_, (0.3, 0.0, 0.0))
+    without = fit_level(errs, vars_)
+    assert without.floor[0] == pytest.approx(0.3, rel=0.25)
+    assert with_ref.floor[0] < 0.1
+
+
+def test_inflation_by_hand_keeps_a_held_pose_exact() -> None:
+    cov = np.zeros((2, 3, 3))
+    cov[1] = [[4.0, 1.0, 0.0], [1.0, 9.0, 0.0], [0.0, 0.0, 1e-4]]
+    lev = ModelErrorLevel(scale=(2.0, 1.0, 3.0), floor=(1.0, 0.0, 0.01))
+    out = inflate_pose_cov(cov, lev)
+    assert np.all(out[0] == 0)  # the held first pose
+    assert out[1] == pytest.approx(np.array([[17.0, 2.0, 0.0], [2.0, 9.0, 0.0],
+                                             [0.0, 0.0, 9e-4 + 1e-4]]))
+
+
+def test_the_integrated_time_of_an_ar1() -> None:
+    rng = np.random.default_rng(3)
+    phi, z = 0.8, np.zeros(20000)
+    e = rng.standard_normal(len(z))
+    for t in range(1, len(z)):
+        z[t] = phi * z[t - 1] + e[t]
+    assert integrated_time(z) == pytest.approx((1 + phi) / (1 - phi), rel=0.15)
+    assert integrated_time(rng.standard_normal(5000)) == pytest.approx(1.0, abs=0.1)
+
+
+def test_a_level_only_profile_round_trips_and_leaves_the_physics(tmp_path: Path) -> None:
+    lev = ModelErrorLevel(scale=(2.0, 1.5, 3.0), floor=(0.1, 0.2, math.radians(0.3)), logs=4)
+    save_profile(PhysicsProfile(physics=False, model_error=lev), tmp_path / "p.yaml")
+    back = load_profile(tmp_path / "p.yaml")
+    assert not back.physics and back.model_error is not None
+    assert back.model_error.scale == pytest.approx(lev.scale)
+    assert back.model_error.floor == pytest.approx(lev.floor)
+    text = (tmp_path / "p.yaml").read_text()
+    assert "c_scale" not in text
+    (tmp_path / "bad.yaml").write_text(text.replace("theta: 3.0", "theta: -1"))
+    with pytest.raises(ProfileError, match=r"bad.yaml: 'model_error.scale.theta'"):
+        load_profile(tmp_path / "bad.yaml")
+    (tmp_path / "empty.yaml").write_text(
+        "profile: tactile-nlp physics profile\nversion: 1\nphysics: not calibrated\n")
+    with pytest.raises(ProfileError, match="holds nothing"):
+        load_profile(tmp_path / "empty.yaml")
