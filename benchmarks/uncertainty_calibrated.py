@@ -127,6 +127,7 @@ def main(argv: list[str] | None = None) -> int:
         lev = size_model_error([item(o) for o in eng if o is not r])
         sets.setdefault("engine clean" if r["kind"] == "engine clean" else "engine rough",
                         []).append((r, lev, zero))
+        sets.setdefault("engine, all", []).append((r, lev, zero))
         levels.append(f"| engine, without {r['name']} | 7 | {level_text(lev)} |")
     real = [r for r in allr if r["kind"] == "real pushes"]
     if len(real) >= 2:
@@ -154,7 +155,8 @@ def main(argv: list[str] | None = None) -> int:
             sets["default job"] = [(dj[0], lev, zero)]
             levels.append(f"| simulated, all seeds | {len(sim)} | {level_text(lev)} |")
 
-    order = ["simulated", "default job", "engine clean", "engine rough", "real pushes",
+    order = ["simulated", "default job", "engine clean", "engine rough", "engine, all",
+             "real pushes",
              "real pushes, half A", "real pushes, half B"]
     lines = ["# A model-error level calibrated on reference poses, checked on held-out logs",
              "", "Command: `python benchmarks/uncertainty_calibrated.py` (after `python "
@@ -174,7 +176,7 @@ def main(argv: list[str] | None = None) -> int:
             pooled[label] = z
             lines.append(f"| {name} | {len(rows)} | {label} | "
                          + " | ".join(cell(z[q]) for q in Q) + " |")
-        if not name.startswith("real pushes,"):
+        if not name.startswith("real pushes,") and name != "engine, all":
             figs.append(figure(name, pooled, a.figures))
     lines += ["", "Per held-out log (engine): % within 2 sd, robust -> calibrated.", "",
               "| log | x | y | theta |", "|---|---:|---:|---:|"]
@@ -184,9 +186,9 @@ def main(argv: list[str] | None = None) -> int:
             lines.append(f"| {r['name']} | " + " | ".join(
                 f"{100 * np.mean(z0[q] < 2):.0f} -> {100 * np.mean(z1[q] < 2):.0f}"
                 for q in Q) + " |")
-    lines += ["", "The levels (k: the robust band's scale x, y, theta; s: the floor; g: the growth, "
-              "its sd at the log's end; the standardised errors' correlation length, median "
-              "over the calibration logs):", "",
+    lines += ["", "The levels (k: the robust band's scale x, y, theta; s: the floor; g: the "
+              "growth, its sd at the log's end; the standardised errors' correlation "
+              "length, median over the calibration logs):", "",
               "| calibrated on | logs | level |", "|---|---:|---|", *levels, "",
               "Figures: " + ", ".join(f"`{os.path.relpath(f, ROOT)}`" for f in figs), ""]
     a.out.parent.mkdir(parents=True, exist_ok=True)

@@ -41,7 +41,7 @@ def import_options(args: argparse.Namespace, profile: PhysicsProfile | None) -> 
     """The import's options from the command line and the physics profile (if any): the
     profile gives mu_c and the probe offset unless the command line does."""
     offset = args.probe_offset
-    if offset is None and profile is not None and args.contacts == "force":
+    if offset is None and profile is not None and profile.physics and args.contacts == "force":
         offset = profile.probe_offset_mm
     det = ContactDetection(
         probe_radius_mm=args.probe_radius, probe_offset_mm=offset,
@@ -65,7 +65,7 @@ def mu_c_of(args: argparse.Namespace, profile: PhysicsProfile | None) -> float:
     """--mu-c, else the profile's, else the nominal."""
     if args.mu_c is not None:
         return float(args.mu_c)
-    return float(profile.mu_c) if profile is not None else NOMINAL_MU_C
+    return float(profile.mu_c) if profile is not None and profile.physics else NOMINAL_MU_C
 
 
 def cmd_mit_push(args: argparse.Namespace) -> int:

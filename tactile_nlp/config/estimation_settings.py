@@ -88,9 +88,9 @@ def _no_simulated_gap(problem: Any) -> bool:
 def _no_level(problem: Any) -> bool:
     """legacy_when of uncertainty.model_error: no physics profile, or one without a
     model-error level (every profile an older version wrote): profile acts as none."""
-    from tactile_nlp.config.physics_profile import ProfileError, load_profile, profile_path
+    from tactile_nlp.config.physics_profile import ProfileError, level_path, load_profile
 
-    path = profile_path(problem)
+    path = level_path(problem)
     if path is None:
         return True
     try:
@@ -456,11 +456,14 @@ class UncertaintySpec:
         False, doc="method robust, hard motion: add a motion-model error indexed by the "
         "position on the outline (the same at every visit of a stretch), its size from the "
         "contacts' residuals (docs/uncertainty.md)", legacy=False)
-    model_error: Literal["profile", "none"] = setting(
+    model_error: str = setting(
         "profile", doc="profile: where estimation.physics.profile holds a model-error level "
         "(tactile-nlp calibrate --model-error: sized against reference poses of other logs "
-        "of the same rig), the pose bands are widened by it (docs/uncertainty.md) | none: "
-        "the covariance of this log alone", legacy="none", legacy_when=_no_level)
+        "of the same rig), the pose bands are widened by it (docs/uncertainty.md) | a path "
+        "(relative to the problem file) to a profile whose level is used, its physics not | "
+        "none: the covariance of this log alone",
+        expect="profile, none, or a path (string) to a physics profile YAML",
+        legacy="none", legacy_when=_no_level)
 
 
 @dataclass(frozen=True)

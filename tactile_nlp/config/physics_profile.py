@@ -208,6 +208,19 @@ def load_profile(path: str | Path) -> PhysicsProfile:
                           physics=physics, model_error=level)
 
 
+def level_path(problem: Any) -> Path | None:
+    """The profile whose model-error level ``estimation.uncertainty.model_error`` names:
+    ``profile`` the physics profile's, ``none`` none, else that path (relative to the
+    problem file)."""
+    ref = problem.estimation.uncertainty.model_error
+    if ref == "none":
+        return None
+    if ref == "profile":
+        return profile_path(problem)
+    path = Path(ref).expanduser()
+    return path if path.is_absolute() else problem.base_dir / path
+
+
 def profile_path(problem: Any) -> Path | None:
     """The file of ``estimation.physics.profile`` (relative to the problem file), or None."""
     ref = problem.estimation.physics.profile

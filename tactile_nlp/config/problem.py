@@ -263,9 +263,21 @@ def _with_profile(problem: Problem, source: str) -> Problem:
     from tactile_nlp.config.physics_profile import ProfileError, apply_profile
 
     try:
-        return apply_profile(problem)
+        out = apply_profile(problem)
     except ProfileError as exc:
         raise ProblemError(source, "estimation.physics.profile", str(exc)) from None
+    if problem.estimation.uncertainty.model_error not in ("profile", "none"):
+        from tactile_nlp.config.physics_profile import level_path, load_profile
+
+        key = "estimation.uncertainty.model_error"
+        try:
+            prof = load_profile(level_path(problem))
+        except ProfileError as exc:
+            raise ProblemError(source, key, str(exc)) from None
+        if prof.model_error is None:
+            raise ProblemError(source, key, f"{level_path(problem)}: the profile holds no "
+                               "model_error (tactile-nlp calibrate --model-error writes one)")
+    return out
 
 
 def render_keys(prefix: str = "") -> str:

@@ -515,13 +515,13 @@ def check_data_weights(problem: Problem) -> None:
 
 
 def rig_model_error(problem: Problem) -> tuple[Any, str]:
-    """The model-error level of the problem's physics profile and the profile's path, where
-    ``estimation.uncertainty.model_error`` is ``profile`` and the profile holds one; else
+    """The model-error level ``estimation.uncertainty.model_error`` names (the physics
+    profile's, or another profile's) and that profile's path, where it holds one; else
     (None, ""). A level calibrated on other logs of the rig: it reads nothing of this log."""
-    from tactile_nlp.config.physics_profile import load_profile, profile_path
+    from tactile_nlp.config.physics_profile import level_path, load_profile
 
-    path = profile_path(problem)
-    if path is None or problem.estimation.uncertainty.model_error != "profile":
+    path = level_path(problem)
+    if path is None:
         return None, ""
     level = load_profile(path).model_error
     return (level, str(path)) if level is not None else (None, "")

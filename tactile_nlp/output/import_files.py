@@ -43,14 +43,17 @@ def default_subsample(n_rows: int) -> int:
 
 def problem_dict(
     imp: ImportedPush, name: str, mu_c: float, subsample: int, initial_pose: bool,
-    profile: PhysicsProfile | None = None,
+    profile: PhysicsProfile | None = None, profile_path: Path | None = None,
 ) -> dict[str, Any]:
     """The problem file's content (mode P: the outline is known, the poses are estimated),
     with the estimator settings :data:`REAL_PUSH_ESTIMATION` for real pushes; with a physics
     ``profile``, c (as its c_scale) and mu_c known at its values (the probe offset is in
-    the contacts and the radius already) instead of estimated per push."""
+    the contacts and the radius already) instead of estimated per push; a profile with a
+    model-error level (``profile_path``) widens the pose bands by it."""
     est: dict[str, Any] = {"mode": "P", "subsample": subsample, **REAL_PUSH_ESTIMATION}
-    if profile is not None:
+    if profile is not None and profile.model_error is not None and profile_path is not None:
+        est["uncertainty"] = {"model_error": str(profile_path)}  # the rig's level
+    if profile is not None and profile.physics:
         est["limit_surface"] = "shape"
         est["friction_mu_c"] = float(profile.mu_c)
         est["physics"] = {"c": "known", "mu_c": "known", "probe_offset": "known",
@@ -117,7 +120,8 @@ def _contacts_lines(imp: ImportedPush, profile_path: Path | None) -> list[str]:
              f"{f.slide_angle_deg:g} deg of probe motion off the force line);",
              "  contact = probe - r n; the Vicon pose only as true_* and the first pose."]
     if profile_path is not None:
-        lines.append(f"physics: the profile {profile_path} (c_scale, mu_c, probe offset).")
+        lines.append(f"physics: the profile {profile_path} (c_scale, mu_c, probe offset, "
+                     "where it calibrated them; its model-error level, where it has one).")
     return lines
 
 
@@ -176,7 +180,7 @@ def write_import(
         raise MitPushError(f"{imp.source}: {n_contact} rows in contact: nothing to write")
     name = name or imp.source.stem
     sub = subsample or default_subsample(n_contact)
-    d = problem_dict(imp, name, mu_c, sub, initial_pose, profile)
+    d = problem_dict(imp, name, mu_c, sub, initial_pose, profile, profile_path)
     problem_from_dict(d, str(out / "problem.yaml"), base_dir=out)
     header = _header(imp, profile_path)
     header = header if initial_pose else header[:-2]

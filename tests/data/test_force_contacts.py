@@ -274,3 +274,39 @@ def test_cone_outline_normals_on_a_push_with_a_known_friction_cone(tmp_path: Pat
     ang_b = np.degrees(np.arctan2(n_w[0] * bare[slide, 1] - n_w[1] * bare[slide, 0],
                                   bare[slide] @ n_w))
     assert np.allclose(ang_b, 3.0, atol=1e-6)
+
+
+def test_import_with_a_profile_that_carries_a_model_error_level(tmp_path: Path) -> None:
+    """The import's problem names the profile's level (its pose bands widened by it); a
+    level-only profile leaves the physics as an import without a profile has it."""
+    import yaml
+
+    from tactile_nlp.cli import main
+    from tactile_nlp.config.physics_profile import ModelErrorLevel, PhysicsProfile, save_profile
+    from tactile_nlp.config.problem import load_problem
+    from tactile_nlp.estimate.pipeline import rig_model_error
+
+    h5, shape, *_ = simulated_push(tmp_path)
+    level = ModelErrorLevel(scale=(1.5, 2.0, 2.5), floor=(0.3, 0.3, 0.01), logs=5)
+    save_profile(PhysicsProfile(physics=False, model_error=level), tmp_path / "lvl.yaml")
+    plain, lvl = tmp_path / "plain", tmp_path / "lvl"
+    assert main(["import", "mit-push", str(h5), "--shape-file", str(shape), "--out",
+                 str(plain)]) == 0
+    assert main(["import", "mit-push", str(h5), "--shape-file", str(shape), "--physics",
+                 str(tmp_path / "lvl.yaml"), "--out", str(lvl)]) == 0
+    a = yaml.safe_load((plain / "problem.yaml").read_text())
+    b = yaml.safe_load((lvl / "problem.yaml").read_text())
+    assert b["estimation"].pop("uncertainty") == {"model_error": str(tmp_path / "lvl.yaml")}
+    assert b["estimation"] == a["estimation"] and b["probe"] == a["probe"]
+    got, src = rig_model_error(load_problem(lvl / "problem.yaml"))
+    assert got.scale == level.scale and src == str(tmp_path / "lvl.yaml")
+    assert rig_model_error(load_problem(plain / "problem.yaml")) == (None, "")
+    # with the physics too: both, the physics as before
+    save_profile(PhysicsProfile(c_scale=1.2, mu_c=MU, probe_offset_mm=0.9, model_error=level),
+                 tmp_path / "both.yaml")
+    assert main(["import", "mit-push", str(h5), "--shape-file", str(shape), "--physics",
+                 str(tmp_path / "both.yaml"), "--mu-c", str(MU), "--out",
+                 str(tmp_path / "both")]) == 0
+    prob = load_problem(tmp_path / "both" / "problem.yaml")
+    assert prob.estimation.physics.c == "known" and prob.estimation.physics.c_scale == 1.2
+    assert rig_model_error(prob)[0].floor == level.floor

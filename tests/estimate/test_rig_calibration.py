@@ -108,3 +108,18 @@ def test_calibrate_model_error_only_writes_a_level_a_solve_uses(tmp_path: Path) 
     nolog.write_text(yaml.safe_dump(d))
     assert main(["calibrate", str(nolog), "--model-error-only", "--out",
                  str(tmp_path / "x.yaml")]) == 2
+
+
+def test_a_level_path_without_a_level_is_a_problem_error(tmp_path: Path) -> None:
+    from tactile_nlp.config.problem import ProblemError
+
+    save_profile(PhysicsProfile(c_scale=1.1, mu_c=0.3), tmp_path / "phys.yaml")
+    d = _sim(tmp_path, "x", 10.0)
+    d["estimation"]["uncertainty"] = {"model_error": "phys.yaml"}
+    (tmp_path / "x.yaml").write_text(yaml.safe_dump(d))
+    with pytest.raises(ProblemError, match=r"estimation.uncertainty.model_error.*no model_error"):
+        load_problem(tmp_path / "x.yaml")
+    d["estimation"]["uncertainty"] = {"model_error": "missing.yaml"}
+    (tmp_path / "x.yaml").write_text(yaml.safe_dump(d))
+    with pytest.raises(ProblemError, match=r"estimation.uncertainty.model_error.*not found"):
+        load_problem(tmp_path / "x.yaml")
