@@ -68,6 +68,7 @@ def test_a_held_out_log_never_reads_its_own_truth(tmp_path: Path) -> None:
     moved = log.true_pose + np.r_[7.0, -4.0, 0.3]
     save_csv(replace(log, true_pose=moved), csv)
     b = _solve(path)
+    assert np.array_equal(a.p, b.p)  # the NLP's data: the same inputs
     assert np.array_equal(a.poses, b.poses) and np.array_equal(a.shape, b.shape)
     assert np.array_equal(np.asarray(a.uncertainty.poses_std), np.asarray(b.uncertainty.poses_std))
     assert a.metrics["translation_rmse_mm"] != b.metrics["translation_rmse_mm"]  # truth read
