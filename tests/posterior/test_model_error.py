@@ -99,3 +99,25 @@ def test_a_level_only_profile_round_trips_and_leaves_the_physics(tmp_path: Path)
         "profile: tactile-nlp physics profile\nversion: 1\nphysics: not calibrated\n")
     with pytest.raises(ProfileError, match="holds nothing"):
         load_profile(tmp_path / "empty.yaml")
+
+
+def test_what_the_bands_do_not_cover_by_hand() -> None:
+    """The corners' bias (0.2 x the contacts' noise std) and the rotation bias it carries
+    through c: a 100 mm square, 1 mm noise, a turn of 2 rad."""
+    from tactile_nlp.base.record import Uncertainty
+    from tactile_nlp.posterior.uncertainty import not_covered
+
+    sq = np.array([[-50.0, -50.0], [50.0, -50.0], [50.0, 50.0], [-50.0, 50.0]])
+    rec = Uncertainty(method="nullspace", variance_factor=1.0, residual_std={"D": 1.0},
+                      residual_std_source={}, propagated_noise={}, shape_cov=[],
+                      shape_normal_std=[0.1] * 4, poses_std=[], globals_std={},
+                      stationarity_sigma=None, time_s=0.0)
+    poses = np.array([[0.0, 0.0, 0.0], [0.0, 0.0, 2.0]])
+    text = not_covered(rec, sq, poses, rig_level=False)
+    rel = 0.2 / np.sqrt(2) * 400 / (2 * 100 ** 2)  # sqrt(2) d / side, d = 0.2 mm
+    assert len(text) == 2 and "0.2 mm outside" in text[0]
+    assert f"{100 * rel:.2g} % smaller" in text[0]
+    assert f"{np.rad2deg(rel * 2.0):.2g} deg" in text[0]
+    assert not_covered(rec, sq, poses, rig_level=True) == []  # a rig's level carries both
+    rec.shape_normal_std = [0.0] * 4  # a known outline (mode P): neither applies
+    assert not_covered(rec, sq, poses, rig_level=False) == []
