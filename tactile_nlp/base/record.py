@@ -128,7 +128,8 @@ class TimeLine:
 class Uncertainty:
     """Posterior covariance at the solution (``tactile_nlp.posterior.uncertainty``): mm and rad."""
 
-    method: str = doc("nullspace | banded | dense: how it was computed")
+    method: str = doc("nullspace | banded | dense: how it was computed ('+ rig model "
+                      "error': the pose bands widened by a calibrated level, model_error)")
     variance_factor: float = doc("r^T r / (m - dim) of the weighted residuals (one scalar)")
     residual_std: dict[str, float | None] = doc(
         "noise std of each residual group's rows, unweighted (D mm, G unit-normal, S mm)")

@@ -719,6 +719,7 @@ def of_estimate(result: Any, spec: Any, components: dict[str, float] | None = No
     t0 = time.perf_counter()
     rec = summary(post, result.shape, {g: lay.global_index(g) for g in lay.globals})
     if model_error is not None:
+        rec.method = f"{rec.method} + rig model error"
         rec.estimator = f"{rec.estimator} + rig model error"
         rec.model_error = {"source": model_error_source, **model_error.to_dict()}
     rec.not_covered = not_covered(rec, result.shape, result.poses, model_error is not None)

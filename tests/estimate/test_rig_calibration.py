@@ -73,6 +73,7 @@ def test_a_held_out_log_never_reads_its_own_truth(tmp_path: Path) -> None:
     assert np.array_equal(np.asarray(a.uncertainty.poses_std), np.asarray(b.uncertainty.poses_std))
     assert a.metrics["translation_rmse_mm"] != b.metrics["translation_rmse_mm"]  # truth read
     assert a.uncertainty.estimator.endswith("+ rig model error")
+    assert a.uncertainty.method.endswith("+ rig model error")
     assert a.uncertainty.model_error["scale"] == {"x": 2.0, "y": 3.0, "theta": 4.0}
     # the same log without the level: its own robust bands, narrower by the level's form
     own = load_problem(path, ["estimation.uncertainty.model_error=none"])
