@@ -125,3 +125,33 @@ def test_a_level_path_without_a_level_is_a_problem_error(tmp_path: Path) -> None
     (tmp_path / "x.yaml").write_text(yaml.safe_dump(d))
     with pytest.raises(ProblemError, match=r"estimation.uncertainty.model_error.*not found"):
         load_problem(tmp_path / "x.yaml")
+
+
+@pytest.mark.slow
+def test_calibrate_with_the_physics_and_the_level(tmp_path: Path) -> None:
+    """--model-error beside the physics: the logs solved with the physics just calibrated,
+    both in the profile; a problem with the profile gets the physics and the level."""
+    from tactile_nlp.cli import main
+    from tactile_nlp.config.physics_profile import load_profile
+
+    paths = []
+    for i, a in enumerate((10.0, 25.0, 40.0)):
+        d = _sim(tmp_path, f"p{i}", a, steps=900)
+        d["estimation"]["probe_radius"] = 4.2
+        d["estimation"]["friction_mu_c"] = 0.25
+        (tmp_path / f"p{i}.yaml").write_text(yaml.safe_dump(d))
+        paths.append(tmp_path / f"p{i}.yaml")
+    out = tmp_path / "rig.yaml"
+    assert main(["calibrate", *map(str, paths), "--model-error", "--no-cv",
+                 "--reference-std", "0.1,0.1", "--out", str(out)]) == 0
+    prof = load_profile(out)
+    assert prof.physics and prof.model_error is not None
+    assert prof.c_scale == pytest.approx(1.25, rel=0.05)
+    assert prof.model_error.extra["reference_sd"]["x_mm"] == 0.1
+    d = _sim(tmp_path, "held", 30.0)
+    d["estimation"]["physics"] = {"profile": "rig.yaml"}
+    (tmp_path / "held.yaml").write_text(yaml.safe_dump(d))
+    from tactile_nlp.estimate.pipeline import rig_model_error
+
+    prob = load_problem(tmp_path / "held.yaml")
+    assert prob.estimation.physics.c == "known" and rig_model_error(prob)[0] is not None
