@@ -178,6 +178,18 @@ def main(argv: list[str] | None = None) -> int:
                          + " | ".join(cell(z[q]) for q in Q) + " |")
         if not name.startswith("real pushes,") and name != "engine, all":
             figs.append(figure(name, pooled, a.figures))
+    if eng and real:  # another rig's level: the assumption the level rests on, tested
+        lines += ["", "Another rig's level (not a valid use; the assumption it breaks: the "
+                  "later logs are of the calibration logs' rig): the real pushes with the "
+                  "level of all eight engine logs, the engine logs with that of all 57 "
+                  "pushes.", "", "| data set | level from | x | y | theta |",
+                  "|---|---|---:|---:|---:|"]
+        for rows, src, ref_rows, ref in ((real, eng, VICON, zero), (eng, real, zero, VICON)):
+            lev = size_model_error([item(o) for o in src], ref)
+            z = {q: np.concatenate([zs(r, lev, ref_rows)[q] for r in rows]) for q in Q}
+            lines.append(f"| {'real pushes' if rows is real else 'engine, all'} | "
+                         f"{'engine' if src is eng else 'real pushes'} | "
+                         + " | ".join(cell(z[q]) for q in Q) + " |")
     lines += ["", "Per held-out log (engine): % within 2 sd, robust -> calibrated.", "",
               "| log | x | y | theta |", "|---|---:|---:|---:|"]
     for name in ("engine clean", "engine rough"):
