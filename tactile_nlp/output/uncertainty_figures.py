@@ -139,8 +139,9 @@ def band_caption(unc: Any) -> str:
     """What the bands of a result's ``uncertainty`` record hold, in words a reader can follow
     without the docs: 2 standard deviations of the posterior, how errors are counted (as
     persisting over blocks of knots, or white), and which motion-model error the data
-    showed and the bands include (docs/uncertainty.md)."""
-    est = getattr(unc, "estimator", "plain")
+    showed and the bands include, a rig's calibrated model-error level, and a bias they do
+    not hold (docs/uncertainty.md)."""
+    est = getattr(unc, "estimator", "plain").split(" + ")[0]
     base = ("band: 2 standard deviations, counting errors that persist over "
             f"{unc.block_knots} knots" if est == "sandwich"
             else "band: 2 standard deviations, counting errors that persist over "
@@ -157,9 +158,15 @@ def band_caption(unc: Any) -> str:
         where = ("estimated from the residuals" if unc.motion_pct_source == "data"
                  else "from the settings")
         extra.append(f"a random motion error of {pct:.1f} % a step ({where})")
-    if extra:
-        return base + "; it includes " + " and ".join(extra)
-    return base + ("; the motion model taken as exact" if est == "plain" else "")
+    if getattr(unc, "model_error", None):
+        extra.append("a model-error level calibrated against reference poses of other logs "
+                     "of the rig")
+    text = (base + "; it includes " + " and ".join(extra) if extra
+            else base + ("; the motion model taken as exact" if est == "plain" else ""))
+    if any(n.startswith("a bias") for n in getattr(unc, "not_covered", None) or []):
+        text += ("\nnot in the band: the corners' bias under contact noise and the rotation "
+                 "bias it carries (result.json: uncertainty.not_covered)")
+    return text
 
 
 POSE_NAMES = ("x (mm)", "y (mm)", "theta (deg)")

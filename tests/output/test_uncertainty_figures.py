@@ -202,6 +202,23 @@ def test_the_band_caption_says_what_the_band_holds_in_plain_words():
                                    "motion model taken as exact")
 
 
+def test_the_caption_names_a_rig_level_and_the_bias_not_held():
+    from types import SimpleNamespace
+
+    from tactile_nlp.output.uncertainty_figures import band_caption
+
+    unc = SimpleNamespace(estimator="long-run + rig model error", block_knots=7,
+                          motion_drift_pct=None, propagated_noise={"motion_pct": 0.0},
+                          motion_pct_source="none", model_error={"scale": {"x": 2.0}},
+                          not_covered=["a bias, not in the bands: corner points ..."])
+    text = band_caption(unc)
+    assert text.startswith("band: 2 standard deviations, counting errors that persist over "
+                           "7 knots (the residuals' long-run variance); it includes a "
+                           "model-error level calibrated against reference poses")
+    assert text.endswith("\nnot in the band: the corners' bias under contact noise and the "
+                         "rotation bias it carries (result.json: uncertainty.not_covered)")
+
+
 def test_the_caption_names_the_long_run_variance():
     """Soft motion's robust bands (the residuals' long-run variance) say so in the caption."""
     from types import SimpleNamespace
