@@ -26,14 +26,6 @@ from typing import Any, Union
 
 RECORD_VERSION = 1  # bumped when a field changes meaning (adding one does not)
 SCHEMA_PATH = Path(__file__).with_name("result.schema.json")
-# a warning that starts so is an earlier stage's, whose estimate a later one replaced: what
-# went wrong there, not a warning of the result (the command line prints it as a note)
-SUPERSEDED = "superseded stage"
-
-
-def superseded(label: str, warning: str) -> str:
-    """An earlier stage's ``warning`` as the result carries it."""
-    return f"{SUPERSEDED} '{label}': {warning}"
 
 
 def doc(text: str, default: Any = dataclasses.MISSING, **kw: Any) -> Any:
@@ -273,7 +265,9 @@ class Result:
     sweep: dict[str, Any] | None = doc("the sweep case this result belongs to (sweeps only)",
                                        None)
     notes: list[str] = doc("what a reader may like to know about this result, nothing to "
-                           "act on (the data confirm a belief)", default_factory=list)
+                           "act on (the data confirm a belief; 'superseded stage ...': what "
+                           "went wrong in an earlier solve a later stage replaced)",
+                           default_factory=list)
     physics: Physics | None = doc("the physics used: values, which were estimated", None)
     time_line: TimeLine | None = doc("how the log's time line was read", None)
     plausibility: dict[str, Any] | None = doc(

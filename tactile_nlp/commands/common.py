@@ -9,7 +9,6 @@ import sys
 from pathlib import Path
 
 from tactile_nlp.base.fileio import output_path
-from tactile_nlp.base.record import SUPERSEDED
 
 EXIT_OK, EXIT_ERROR, EXIT_BAD_INPUT, EXIT_NOT_CONVERGED = 0, 1, 2, 3
 EXIT_INTERRUPTED = 130  # 128 + SIGINT; SIGTERM gives 143
@@ -66,12 +65,14 @@ def add_out_arg(p: argparse.ArgumentParser, required: bool = True,
                    + (f" (default {default})" if default else ""))
 
 
-def say_warnings(warnings: list[str], prefix: str = "") -> None:
-    """A result's warnings on stderr; an earlier, superseded stage's as a note (what went
-    wrong there is not a warning of the result)."""
+def say_outcome(notes: list[str], warnings: list[str], prefix: str = "") -> None:
+    """A result's notes (``note:``, information only) then its warnings (``WARNING:``) on
+    stderr, each line after ``prefix`` (what the result is of, e.g. "batch solve: "); every
+    command that solves says them so."""
+    for n in notes:
+        log(f"note: {prefix}{n}")
     for w in warnings:
-        kind = "note" if w.startswith(SUPERSEDED) else "WARNING"
-        log(f"{kind}: {prefix}{w}")
+        log(f"WARNING: {prefix}{w}")
 
 
 def say_failure(reason: str | None) -> None:

@@ -17,7 +17,7 @@ from tactile_nlp.commands.common import (
     add_out_arg,
     add_problem_args,
     say_failure,
-    say_warnings,
+    say_outcome,
 )
 from tactile_nlp.commands.common import log as say
 
@@ -127,9 +127,8 @@ def cmd_explore(args: argparse.Namespace) -> int:
     say(f"{problem.name}: {len(out.decisions)} decisions, travel {out.sim.travel_mm:.1f} mm, "
         f"decision p99 {np.percentile(ms, 99):.0f} ms; batch solve {result.solve.status}"
         + ("" if g is None else f", G = {g:.4f} mm"))
-    for w in out.warnings:
-        say(f"WARNING: {w}")
-    say_warnings(result.warnings, "batch solve: ")  # after the decisions'
+    say_outcome([], out.warnings)
+    say_outcome(result.notes, result.warnings, "batch solve: ")  # after the decisions'
 
     for name in ("result.json", "poses.csv", *EXPLORE_FILES):
         if (args.out / name).exists():

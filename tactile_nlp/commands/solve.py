@@ -15,7 +15,7 @@ from tactile_nlp.commands.common import (
     add_out_arg,
     add_problem_args,
     say_failure,
-    say_warnings,
+    say_outcome,
 )
 from tactile_nlp.commands.common import log as say
 
@@ -64,7 +64,6 @@ def cmd_solve(args: argparse.Namespace) -> int:
     from tactile_nlp.config.problem import load_problem
     from tactile_nlp.estimate.data_checks import check_simulated_knots
     from tactile_nlp.estimate.diagnostics import knot_intervals_text
-    from tactile_nlp.estimate.metrics import guess_closer_note
     from tactile_nlp.estimate.pipeline import estimate, load_data, no_truth_note, summary
     from tactile_nlp.output.report import write_estimate
 
@@ -116,12 +115,7 @@ def cmd_solve(args: argparse.Namespace) -> int:
            if n > 1 else ""))
     for f in files:
         print(f)
-    for line in result.notes:
-        say(f"note: {line}")
-    closer = guess_closer_note(g, g0)
-    if closer:
-        say(closer)
-    say_warnings(result.warnings)
+    say_outcome(result.notes, result.warnings)
     if getattr(args, "calibration_check", False):
         _calibration_check(problem, log, args.out)
     if not s.success:
@@ -157,8 +151,7 @@ def _solve_many(problem: Any, args: argparse.Namespace, t0: float) -> int:
         + outline)
     for f in files:
         print(f)
-    for w in result.warnings:
-        say(f"WARNING: {w}")
+    say_outcome([], result.warnings)
     if not result.success:
         say_failure(info.get("failure"))
         return EXIT_NOT_CONVERGED

@@ -29,7 +29,12 @@ from typing import Any
 import numpy as np
 
 from tactile_nlp.base.fileio import check_output_dir, write_text_atomic
-from tactile_nlp.commands.common import add_out_arg, add_problem_args, say_failure
+from tactile_nlp.commands.common import (
+    add_out_arg,
+    add_problem_args,
+    say_failure,
+    say_outcome,
+)
 from tactile_nlp.commands.common import log as _log
 
 
@@ -189,8 +194,7 @@ def _finish(args: argparse.Namespace, problem: Any, tracker: Any, rep: Any, trut
         _log("stream: " + ", ".join(f"{k} {v:g}" for k, v in vars(f).items() if v))
     for p in files:
         print(p)
-    for w in warnings:
-        _log(f"WARNING: {w}")
+    say_outcome([], warnings)
     if not result.success:
         say_failure(result.failure)
         return 3

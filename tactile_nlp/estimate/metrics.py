@@ -166,13 +166,14 @@ def truth_in_degrees_warning(theta: np.ndarray, true_theta: np.ndarray) -> str |
 
 
 def guess_closer_note(g_mm: float | None, g_initial_mm: float | None) -> str | None:
-    """A note (evaluation only) where the solve ended further from the truth than its
-    initial guess: G above the guess's by more than 10 % and 0.05 mm. None otherwise."""
+    """A note of the result (evaluation only) where the solve ended further from the truth
+    than its initial guess: G above the guess's by more than 10 % and 0.05 mm. None
+    otherwise."""
     if g_mm is None or g_initial_mm is None:
         return None
     if g_mm <= 1.1 * g_initial_mm or g_mm - g_initial_mm <= 0.05:
         return None
-    return (f"note: the estimate is further from the truth than its initial guess (G "
+    return (f"the estimate is further from the truth than its initial guess (G "
             f"{g_mm:.3g} mm against {g_initial_mm:.3g} mm): the cost's minimum is not the "
             "truth here (the data's noise or physics the model lacks; the truth is used only "
             "for this evaluation)")

@@ -44,7 +44,12 @@ from tactile_nlp.estimate.initial_guess import (
     resample_polygon,
     truth_guess,
 )
-from tactile_nlp.estimate.metrics import G_metric, evaluate, truth_in_degrees_warning
+from tactile_nlp.estimate.metrics import (
+    G_metric,
+    evaluate,
+    guess_closer_note,
+    truth_in_degrees_warning,
+)
 from tactile_nlp.estimate.outcome import Estimate, PipelineError, Truth, _finite
 from tactile_nlp.estimate.partial_logs import is_partial, known_shape_guess, partial_guess
 from tactile_nlp.estimate.solver import SolveOutput, make_solver, solve
@@ -428,6 +433,9 @@ def estimate(
         result.fail("no pose is pinned down by the data: the result is not an estimate of "
                     "the trajectory (give the first pose, estimation.initial_guess.pose with "
                     "hold_pose, or push more than one face)")  # exit 3
+    closer = guess_closer_note(result.metrics.get("G_mm"), result.metrics_initial.get("G_mm"))
+    if closer:
+        result.notes.append(closer)
     return result
 
 

@@ -49,7 +49,6 @@ from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
-from tactile_nlp.base import record
 from tactile_nlp.config.coarse import coarse_stage_of
 from tactile_nlp.config.estimation_settings import PHYSICS_QUANTITIES, physics_modes
 from tactile_nlp.config.limits import MIN_KNOTS
@@ -439,9 +438,9 @@ def _recovered(prev: Estimate, failed: list[tuple[str, Estimate]], solves: list[
     best.stages = earlier + best.stages
     best.guess, best.metrics_initial = prev.guess, prev.metrics_initial
     best.guess_s += prev.guess_s + sum(e.guess_s for e in solves[:-1])
-    best.warnings = ([record.superseded("main", w) for w in prev.warnings]
-                     + [f"recovered by a {label}: the main solve was implausible"]
-                     + best.warnings)
+    best.notes = _merged(prev.notes, [superseded("main", w) for w in prev.warnings],
+                         best.notes)
+    best.warnings = [f"recovered by a {label}: the main solve was implausible"] + best.warnings
     return best
 
 
@@ -524,9 +523,9 @@ class RadiusSearch(Stage):
         best.guess, best.metrics_initial = prev.guess, prev.metrics_initial
         best.guess_s = prev.guess_s + sum(e.guess_s for _, e in tried if e is not prev)
         if best is not prev:  # the main solve's warnings stay with the main solve's record
-            of_stages = ("stage ", record.SUPERSEDED)
-            best.warnings = [w for w in prev.warnings if w.startswith(of_stages)] + [
-                w for w in best.warnings if not w.startswith(of_stages)]
+            best.warnings = [w for w in prev.warnings if w.startswith("stage ")] + [
+                w for w in best.warnings if not w.startswith("stage ")]
+            best.notes = _merged(prev.notes, best.notes)
         return best
 
 
@@ -611,7 +610,7 @@ class FreeC(Stage):
         out = _choose(prev, best, tried, self.label(prev))
         out.warnings += notes
         if weak and self.info is not None:
-            out.notes = list(getattr(out, "notes", [])) + [self.info]
+            out.notes = out.notes + [self.info]
         return out
 
     def _from_start(self, ctx: StageContext, free: Problem) -> Estimate:
@@ -927,8 +926,18 @@ def _supersede(first: Estimate, second: Estimate, label: str) -> None:
     second.stages = first.stages + [first.stage_record(label)] + second.stages
     second.guess, second.metrics_initial = first.guess, first.metrics_initial
     second.guess_s += first.guess_s
-    notes = list(getattr(second, "notes", []))  # (a stand-in estimate of the tests has none)
-    second.notes = [n for n in getattr(first, "notes", []) if n not in notes] + notes
     later = set(second.warnings)  # a warning the later stage repeats is said once, by it
-    second.warnings = [record.superseded(label, w) for w in first.warnings
-                       if w not in later and w.split(": ", 1)[-1] not in later] + second.warnings
+    second.notes = _merged(first.notes, [superseded(label, w) for w in first.warnings if w
+                                         not in later and w.split(": ", 1)[-1] not in later],
+                           second.notes)
+
+
+def superseded(label: str, warning: str) -> str:
+    """An earlier stage's ``warning`` as the result's note: what went wrong in the solve a
+    later stage replaced, not a warning of the result."""
+    return f"superseded stage '{label}': {warning}"
+
+
+def _merged(*notes: list[str]) -> list[str]:
+    """The ``notes`` lists one after the other, each line once."""
+    return list(dict.fromkeys(n for part in notes for n in part))

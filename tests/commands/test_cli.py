@@ -156,14 +156,14 @@ def test_a_success_has_no_failure_field(square_yaml, tmp_path, capsys):
     assert err.count("earlier solve ('") == len(r["stages"])
 
 
-def test_a_superseded_stage_warning_is_a_note(capsys):
-    from tactile_nlp.base.record import superseded
-    from tactile_nlp.commands.common import say_warnings
+def test_a_results_notes_are_said_as_notes_before_its_warnings(capsys):
+    from tactile_nlp.commands.common import say_outcome
 
-    say_warnings([superseded("physics known", "implausible estimate (x)"), "the result's"])
+    say_outcome(["superseded stage 'physics known': implausible estimate (x)"],
+                ["the result's"], "batch solve: ")
     err = capsys.readouterr().err.splitlines()
-    assert err == ["note: superseded stage 'physics known': implausible estimate (x)",
-                   "WARNING: the result's"]
+    assert err == ["note: batch solve: superseded stage 'physics known': implausible "
+                   "estimate (x)", "WARNING: batch solve: the result's"]
 
 
 def test_malformed_yaml_exits_with_file_and_key(square_yaml, tmp_path, capsys):

@@ -14,7 +14,18 @@ from tactile_nlp.data.contact_log import load_csv
 from tactile_nlp.output.explore_figures import animation_writer
 
 
-def test_explore_writes_the_log_the_record_and_one_row_per_decision(square_yaml, tmp_path):
+def test_explore_writes_the_log_the_record_and_one_row_per_decision(square_yaml, tmp_path,
+                                                                     monkeypatch, capsys):
+    from tactile_nlp.estimate import pipeline
+
+    solve = pipeline.estimate
+
+    def noted(*args, **kw):  # noqa: ANN002, ANN003, ANN202 (the batch solve, with a note)
+        result = solve(*args, **kw)
+        result.notes.append("the batch solve's note")
+        return result
+
+    monkeypatch.setattr(pipeline, "estimate", noted)
     out = tmp_path / "explore"
     code = main(["explore", str(square_yaml), "--policy", "contour", "--budget-mm", "35",
                  "--follow-mm", "20", "--out", str(out),
@@ -40,6 +51,9 @@ def test_explore_writes_the_log_the_record_and_one_row_per_decision(square_yaml,
     assert log.true_pose is not None and log.in_contact.all()
     rec = json.loads((out / "result.json").read_text())
     assert rec["exploration"]["policy"] == "contour" and rec["exploration"]["decisions"] == 2
+    # the batch solve's notes are said as solve says them, and kept in result.json
+    assert "note: batch solve: the batch solve's note" in capsys.readouterr().err.splitlines()
+    assert rec["notes"][-1] == "the batch solve's note"
     # the probe really followed: it travelled about its budget around the object
     assert np.sum(np.hypot(*np.diff(log.probe, axis=0).T)) > 35
 

@@ -34,6 +34,7 @@ class Fake:
     shape: np.ndarray = field(default_factory=lambda: np.zeros((8, 2)))
     stages: list = field(default_factory=list)
     warnings: list = field(default_factory=list)
+    notes: list = field(default_factory=list)
     guess: object = None
     metrics_initial: dict = field(default_factory=dict)
     guess_s: float = 0.0
@@ -342,5 +343,6 @@ def test_a_triangle_log_keeps_the_prior_physics_the_data_do_not_prefer(tmp_path)
                  "estimation.uncertainty.enabled=false"])
     r = json.loads((out / "result.json").read_text())
     assert not r["physics"]["c_estimated"] and not r["physics"]["mu_c_estimated"]
-    assert any("do not prefer the estimated physics" in w for w in r["warnings"])
+    # said by the physics stage, whose estimate the spacing check then replaced: a note
+    assert any("do not prefer the estimated physics" in w for w in r["warnings"] + r["notes"])
     assert code == 0 and r["G_mm"] < 0.2

@@ -44,6 +44,7 @@ class Fake:
     knots: np.ndarray = field(default_factory=lambda: np.arange(0, 1200, 10))
     stages: list = field(default_factory=list)
     warnings: list = field(default_factory=list)
+    notes: list = field(default_factory=list)
     guess: object = None
     metrics_initial: dict = field(default_factory=dict)
     guess_s: float = 0.0

@@ -29,6 +29,7 @@ class FakeEstimate:
     shape: np.ndarray = field(default_factory=lambda: np.zeros((8, 2)))
     stages: list = field(default_factory=list)
     warnings: list = field(default_factory=list)
+    notes: list = field(default_factory=list)
     guess: object = None
     metrics_initial: dict = field(default_factory=dict)
     guess_s: float = 0.0
@@ -435,10 +436,35 @@ def test_the_simulated_ellipse_solved_soft_exits_3_from_the_hard_motion_check(pr
     assert any(w.startswith("hard-motion check:") for w in r["warnings"])
 
 
-def test_a_superseded_stage_warning_says_so():
+def test_a_superseded_stage_warning_is_a_note_of_the_result():
+    """What went wrong in a replaced solve is a note of the result (result.json: notes),
+    not one of its warnings; the earlier stage's own notes come first, each line once."""
     first, second = FakeEstimate("coarse", False), FakeEstimate("main", True)
-    first.warnings = ["implausible estimate (x)"]
+    first.warnings = ["implausible estimate (x)", "the result's own"]
+    first.notes = ["superseded stage 'before': y", "a note"]
     second.warnings = ["the result's own"]
+    second.notes = ["a note", "the second's note"]
     stages._supersede(first, second, "coarse")
-    assert second.warnings == ["superseded stage 'coarse': implausible estimate (x)",
-                               "the result's own"]
+    assert second.warnings == ["the result's own"]
+    assert second.notes == ["superseded stage 'before': y", "a note",
+                            "superseded stage 'coarse': implausible estimate (x)",
+                            "the second's note"]
+
+
+def test_a_recovery_and_a_radius_search_carry_the_replaced_solve_as_notes():
+    """The implausible main solve's warnings become the recovered result's notes (with the
+    main solve's own notes); a radius search keeps the main solve's notes and its stage
+    warnings ('stage ... not run'), not its other warnings."""
+    prev, best = FakeEstimate("main", False), FakeEstimate("main warm", True)
+    prev.warnings, prev.notes = ["implausible estimate (x)"], ["superseded stage 'c': y"]
+    best.warnings, best.notes = ["its own"], ["its note"]
+    out = stages._recovered(prev, [], [best], "coarse restart")
+    assert out.notes == ["superseded stage 'c': y",
+                         "superseded stage 'main': implausible estimate (x)", "its note"]
+    assert out.warnings == ["recovered by a coarse restart: the main solve was implausible",
+                            "its own"]
+    prev, best = FakeEstimate("main", True), FakeEstimate("r 4.8", True)
+    prev.warnings = ["stage 'x' not run: it would start from an implausible estimate", "old"]
+    prev.notes, best.warnings, best.notes = ["a note"], ["new"], ["b"]
+    out = stages.RadiusSearch._recorded(prev, best, 5.0, [])
+    assert out.warnings == [prev.warnings[0], "new"] and out.notes == ["a note", "b"]
