@@ -35,7 +35,7 @@ import numpy as np
 from tactile_nlp.data.contact_log import ContactLog
 from tactile_nlp.data.timeline import IntervalKind, Timeline, classify
 from tactile_nlp.model.mechanics import limit_surface_c, step_normal
-from tactile_nlp.nlp.assembly import Symbols, evaluate, group_terms, jacobian_blocks
+from tactile_nlp.nlp.assembly import Group, Symbols, evaluate, group_terms, jacobian_blocks
 from tactile_nlp.nlp.item_blocks import ItemBlocks
 from tactile_nlp.nlp.layout import STEP_FIELDS, Layout, Structure
 from tactile_nlp.nlp.terms import TERMS, Term, parameter_fields, weight_keys, weights_of
@@ -268,13 +268,14 @@ class TactileNLP:
         return np.asarray(self.residual_function()(x, p), dtype=float).ravel()
 
 
-def _stack(blocks: list[tuple[str, ca.MX]]) -> tuple[ca.MX, dict[str, slice]]:
-    """The blocks one under the other, and where each sits."""
-    offsets, start = {}, 0
-    for name, b in blocks:
-        offsets[name] = slice(start, start + b.shape[0])
-        start += b.shape[0]
-    return (ca.vertcat(*[b for _, b in blocks]) if blocks else ca.MX(0, 1)), offsets
+def _stack(rows: dict[str, slice], parts: dict[str, ca.MX]) -> ca.MX:
+    """Each term's ``parts`` block one under the other, where ``rows`` places it (a block
+    of another height is a bug of the term's function or of :func:`term_blocks`)."""
+    for name, at in rows.items():
+        if parts[name].shape[0] != at.stop - at.start:
+            raise AssertionError(f"term {name}: {parts[name].shape[0]} rows, "
+                                 f"{at.stop - at.start} placed")
+    return ca.vertcat(*[parts[n] for n in rows]) if rows else ca.MX(0, 1)
 
 
 def build(structure: Structure, terms: tuple[Term, ...] = TERMS,
@@ -288,24 +289,22 @@ def build(structure: Structure, terms: tuple[Term, ...] = TERMS,
                                                  ca.MX.sym("p", layout.n_p))
     sym = Symbols(structure, layout, x, p)
     groups = group_terms(structure, terms)
-    roles = {t.name: role for g in groups for t, role in g.terms}
-    order = [t.name for t in terms if t.name in roles]  # registry order
+    offsets, g_offsets = _blocks(groups, terms)  # the rows' one layout (the lazy NLP's too)
     plain: dict[str, ca.MX] = {}
     placed: dict[str, tuple[ca.MX, ca.MX]] = {}
     for group in groups:
         plain.update(evaluate(sym, group))
         placed.update(jacobian_blocks(sym, group))
-    cost = [n for n in order if roles[n] == "cost"]
-    cons = [n for n in order if roles[n] == "constraint"]
-    residuals, offsets = _stack([(n, plain[n]) for n in cost])
-    g, g_offsets = _stack([(n, plain[n]) for n in cons])
-    g = ca.densify(g)  # IPOPT reads g into a dense array (see grad below)
+    cost, cons = list(offsets), list(g_offsets)
+    residuals = _stack(offsets, plain)
+    g = ca.densify(_stack(g_offsets, plain))  # IPOPT reads g into a dense array (see grad)
     f = ca.sumsqr(residuals)
 
     # the derivative functions take the values from their own Jacobian evaluations (same
     # numbers: the SX functions are the same), not from a second evaluation of the model
-    r_j = _stack([(n, placed[n][0]) for n in cost])[0]
-    g_j = ca.densify(_stack([(n, placed[n][0]) for n in cons])[0])
+    values = {n: v for n, (v, _) in placed.items()}
+    r_j = _stack(offsets, values)
+    g_j = ca.densify(_stack(g_offsets, values))
     JT = _hstack(layout.n_x, [placed[n][1] for n in cost])
     JgT = _hstack(layout.n_x, [placed[n][1] for n in cons])
     J, Jg = JT.T, JgT.T
@@ -337,7 +336,12 @@ def term_blocks(structure: Structure, terms: tuple[Term, ...] = TERMS
     """Where each cost term sits in the residuals and each constraint term in g (the
     ``residual_blocks`` and ``constraint_blocks`` of :func:`build`), from the term
     functions' sizes alone: registry order, item-major."""
-    groups = group_terms(structure, terms)
+    return _blocks(group_terms(structure, terms), terms)
+
+
+def _blocks(groups: list[Group], terms: tuple[Term, ...]
+            ) -> tuple[dict[str, slice], dict[str, slice]]:
+    """:func:`term_blocks` of the ``groups`` (:func:`tactile_nlp.nlp.assembly.group_terms`)."""
     rows: dict[str, tuple[str, int]] = {}
     for g in groups:
         n = len(g.items)

@@ -45,6 +45,14 @@ def test_lazy_nlp_rows_and_jacobians_match_the_built_nlp(square_yaml, short_over
     assert lazy.constraint_blocks == built.constraint_blocks
     assert len(lazy.lbg) == built.g.shape[0]
     r_built = built.residual_values(x, p)
+    # one layout (term_blocks) places both: its blocks tile the built rows, registry order
+    for blocks, n in ((lazy.residual_blocks, len(r_built)), (lazy.constraint_blocks,
+                                                             built.g.shape[0])):
+        order = [t.name for t in built.terms if t.name in blocks]
+        assert list(blocks) == order
+        assert [b.start for b in blocks.values()] == [0] + [b.stop for b in
+                                                             blocks.values()][:-1]
+        assert list(blocks.values())[-1].stop == n
     np.testing.assert_allclose(lazy.residual_values(x, p), r_built, rtol=1e-12, atol=1e-12)
     r, (shape_j, rj, cj, vj), (shape_a, ra, ca_, va) = lazy.linearization(x, p)
     np.testing.assert_allclose(r, r_built, rtol=1e-12, atol=1e-12)
@@ -118,3 +126,12 @@ def test_large_functions_stay_interpreted(monkeypatch):
     f = ca.Function("small", [x], [ca.sin(x) * ca.cos(x)])
     monkeypatch.setattr(compiled_mod, "MAX_INSTRUCTIONS", f.n_instructions() - 1)
     assert compiled_mod.compiled(f) is None  # too large to be worth its compile time
+
+
+def test_the_build_refuses_a_term_block_of_another_height_than_its_place():
+    from tactile_nlp.nlp.formulation import _stack
+
+    blocks = {"a": slice(0, 2), "b": slice(2, 5)}
+    assert _stack(blocks, {"a": ca.MX.sym("a", 2), "b": ca.MX.sym("b", 3)}).shape == (5, 1)
+    with pytest.raises(AssertionError, match="term b: 2 rows, 3 placed"):
+        _stack(blocks, {"a": ca.MX.sym("a", 2), "b": ca.MX.sym("b", 2)})
