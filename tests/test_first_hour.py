@@ -304,3 +304,17 @@ def test_a_solve_prints_no_library_line_by_default(tmp_path):
     assert not library.search(done.stderr), library.findall(done.stderr)[:3]
     assert not library.search(done.stdout), library.findall(done.stdout)[:3]
     assert "IPOPT iteration" not in done.stdout  # progress goes to stderr, files to stdout
+
+
+def test_an_editable_install_puts_the_clone_on_the_path():
+    """`pip install -e .` with the clone's folder on the path (setuptools does so where
+    package-dir is {"": "."}), not a finder that runs after the path: from the folder that
+    holds the clone, whose name is the package's, `import tactile_nlp` found the clone's
+    folder first and made it a namespace package without the API. The folder on the path
+    adds no other importable name: nothing at its top level is a module or a package."""
+    meta = (ROOT / "pyproject.toml").read_text()  # (tomllib needs Python 3.11)
+    assert re.search(r'^\[tool\.setuptools\]\n(?:#.*\n)*package-dir = \{"" = "\."\}$', meta,
+                     re.M)
+    top = [p.name for p in ROOT.iterdir() if not p.name.startswith(".") and (
+        p.suffix == ".py" or (p / "__init__.py").exists())]
+    assert top == ["tactile_nlp"]
