@@ -20,8 +20,15 @@ ROOT = Path(__file__).resolve().parents[1]
 _SQUARE = ((-50.0, -50.0), (50.0, -50.0), (50.0, 50.0), (-50.0, 50.0))
 _PENTAGON = ((3.0, -2.0), (71.0, 5.0), (88.0, 47.0), (40.0, 80.0), (-6.0, 31.0))
 
-# problems/square.yaml made small with these overrides (key.path=value)
-TINY = ["data.simulate.steps=600", "estimation.subsample=10", "estimation.control_points=6"]
+# problems/square.yaml made small with these overrides (key.path=value); TINY's 600 steps
+# of 1 mm go about twice round (of 0.2 mm, under half a revolution, the batch solve was
+# exit 3 after a 250-iteration second start; now it converges in 6 iterations, G 0.06 mm)
+TINY = ["data.simulate.steps=600", "estimation.subsample=10", "estimation.control_points=6",
+        "data.simulate.step_mm=1.0"]
+# TINY's log in steps of 0.2 mm: under half a revolution, one face and a half (the tracker
+# stays in its start-up; the peers' soft-cost tests and the bootstrap's fitted data were
+# measured on it; the batch solve of it is no success)
+HALF_TURN = [*TINY, "data.simulate.step_mm=0.2"]
 SHORT = ["data.simulate.steps=2500", "data.simulate.step_mm=0.4", "estimation.subsample=10"]
 
 
@@ -90,9 +97,17 @@ def square_yaml(problems_dir: Path) -> Path:
 
 @pytest.fixture(scope="session")
 def tiny_overrides() -> list[str]:
-    """The square made tiny: 600 steps, T = 60 knots, 6 control points (a solve in well
-    under a second). Shared: add to it (``tiny_overrides + [...]``), do not change it."""
+    """The square made tiny: 600 steps of 1 mm (about two revolutions), T = 60 knots, 6
+    control points (a solve in well under a second). Shared: add to it
+    (``tiny_overrides + [...]``), do not change it."""
     return TINY
+
+
+@pytest.fixture(scope="session")
+def half_turn_overrides() -> list[str]:
+    """The tiny square's 600 steps of 0.2 mm: under half a revolution, T = 60 knots, 6
+    control points. Shared: add to it, do not change it."""
+    return HALF_TURN
 
 
 @pytest.fixture(scope="session")

@@ -17,10 +17,10 @@ pytest.importorskip("scipy")
 
 
 @pytest.fixture(scope="module", params=["PS", "P"])
-def setup(request, square_yaml, tiny_overrides):  # noqa: ANN001, ANN201
+def setup(request, square_yaml, half_turn_overrides):  # noqa: ANN001, ANN201
     """The tiny square, soft, shape and poses (PS: theta of knot 0 fixed) or poses only (P:
     the shape fixed), its NLP and start."""
-    problem = load_problem(square_yaml, [*tiny_overrides, "estimation.motion=soft",
+    problem = load_problem(square_yaml, [*half_turn_overrides, "estimation.motion=soft",
                                          f"estimation.mode={request.param}"])
     log, truth, _ = load_data(problem)
     return stage_setup(problem, log, truth, None)
@@ -77,11 +77,11 @@ def test_factors_reproduce_the_residuals(setup) -> None:
     np.testing.assert_array_equal(model.x_of(s.x0, model.values_of(x)), x)
 
 
-def test_factors_need_the_soft_cost(square_yaml, tiny_overrides) -> None:
+def test_factors_need_the_soft_cost(square_yaml, half_turn_overrides) -> None:
     from tactile_nlp.estimate.pipeline import estimate
     from tactile_nlp.estimate.stages import with_estimation
 
-    problem = load_problem(square_yaml, tiny_overrides)
+    problem = load_problem(square_yaml, half_turn_overrides)
     log, truth, _ = load_data(problem)
     from dataclasses import replace
 
@@ -115,12 +115,12 @@ def _nlp_cost_and_gradient(s, x: np.ndarray, centroid_weight: float  # noqa: ANN
 @pytest.mark.parametrize("gaps", ["[]", "[[200, 260], [400, 430]]"], ids=["no gap", "gaps"])
 @pytest.mark.parametrize("mode", ["P", "PS"])
 def test_factors_give_the_soft_cost_and_gradient_with_free_space(
-        square_yaml, tiny_overrides, mode, gaps) -> None:  # noqa: ANN001
+        square_yaml, half_turn_overrides, mode, gaps) -> None:  # noqa: ANN001
     """F on (its default weight), from the paper's guess, where the probe's path crosses the
     guessed square: the factors' 0.5 sum ||r_f||^2 and sum J_f^T r_f are the NLP's soft cost
     and gradient, also on a log with gaps (F on every interval, the cut ones too, and the gap
     prior on the cut ones, where no motion term is)."""
-    problem = load_problem(square_yaml, [*tiny_overrides, "estimation.motion=soft",
+    problem = load_problem(square_yaml, [*half_turn_overrides, "estimation.motion=soft",
                                          f"estimation.mode={mode}", f"data.simulate.gaps={gaps}",
                                          "estimation.initial_guess.partial_logs=false"])
     log, truth, _ = load_data(problem)

@@ -14,11 +14,11 @@ pytest.importorskip("gtsam", reason="the GTSAM peer needs gtsam (pip install tac
 
 
 @pytest.fixture(scope="module")
-def tiny(square_yaml, tiny_overrides):  # noqa: ANN001, ANN201
+def tiny(square_yaml, half_turn_overrides):  # noqa: ANN001, ANN201
     # the tiny log goes a third of the way around: the paper's guess, as in test_trf.py
     # F = 0: with F on, LM (the factors' cost and gradient are the NLP's: test_factors.py)
     # goes to another local minimum from this guess, of lower cost and G 29 of 39 mm
-    problem = load_problem(square_yaml, [*tiny_overrides, "estimation.motion=soft",
+    problem = load_problem(square_yaml, [*half_turn_overrides, "estimation.motion=soft",
                                          "estimation.mode=P",
                                          "estimation.initial_guess.partial_logs=false",
                                          "estimation.weights.F=0"])

@@ -16,16 +16,16 @@ pytest.importorskip("symforce", reason="the symforce peer needs symforce (pip in
                     "tactile_nlp[peers])")
 
 
-def _problem(square_yaml, tiny_overrides, *extra):  # noqa: ANN001, ANN202
-    problem = load_problem(square_yaml, [*tiny_overrides, "estimation.motion=soft",
+def _problem(square_yaml, half_turn_overrides, *extra):  # noqa: ANN001, ANN202
+    problem = load_problem(square_yaml, [*half_turn_overrides, "estimation.motion=soft",
                                          "estimation.initial_guess.partial_logs=false",
                                          "estimation.weights.F=0", *extra])
     log, truth, _ = load_data(problem)
     return problem, log, truth
 
 
-def test_poses_only_lowers_cost_and_G(square_yaml, tiny_overrides) -> None:  # noqa: N802
-    problem, log, truth = _problem(square_yaml, tiny_overrides, "estimation.mode=P")
+def test_poses_only_lowers_cost_and_G(square_yaml, half_turn_overrides) -> None:  # noqa: N802
+    problem, log, truth = _problem(square_yaml, half_turn_overrides, "estimation.mode=P")
     assert missing_library("symforce") is None
     st = get_peer("symforce", max_iterations=30).solve(problem, log, truth).last
     assert st.G_mm < 0.5 * st.G_initial_mm
@@ -36,8 +36,8 @@ def test_poses_only_lowers_cost_and_G(square_yaml, tiny_overrides) -> None:  # n
     assert st.cost < 0.5 * nlp_cost(s.nlp, s.x0, s.p)
 
 
-def test_shape_and_poses_keep_the_gauge(square_yaml, tiny_overrides) -> None:
-    problem, log, truth = _problem(square_yaml, tiny_overrides,
+def test_shape_and_poses_keep_the_gauge(square_yaml, half_turn_overrides) -> None:
+    problem, log, truth = _problem(square_yaml, half_turn_overrides,
                                    "estimation.initial_guess.kind=truth+noise")
     st = get_peer("symforce", max_iterations=20).solve(problem, log, truth).last
     s = stage_setup(problem, log, truth, None)
@@ -48,8 +48,8 @@ def test_shape_and_poses_keep_the_gauge(square_yaml, tiny_overrides) -> None:
 
 
 @pytest.fixture(scope="module")
-def model(square_yaml, tiny_overrides) -> FactorModel:  # noqa: ANN001
-    problem, log, truth = _problem(square_yaml, tiny_overrides)
+def model(square_yaml, half_turn_overrides) -> FactorModel:  # noqa: ANN001
+    problem, log, truth = _problem(square_yaml, half_turn_overrides)
     s = stage_setup(problem, log, truth, None)
     return FactorModel(s.nlp, s.x0, s.p, s.free, centroid_weight=1e6)
 

@@ -23,10 +23,10 @@ PAPER_GUESS = "estimation.initial_guess.partial_logs=false"
 
 
 @pytest.fixture(scope="module")
-def tiny(square_yaml, tiny_overrides):  # noqa: ANN001, ANN201
+def tiny(square_yaml, half_turn_overrides):  # noqa: ANN001, ANN201
     """The tiny square, soft (the peer's cost), poses only (trf converges in about 100
     evaluations), its log and truth."""
-    problem = load_problem(square_yaml, [*tiny_overrides, "estimation.motion=soft",
+    problem = load_problem(square_yaml, [*half_turn_overrides, "estimation.motion=soft",
                                          "estimation.mode=P", PAPER_GUESS])
     log, truth, _ = load_data(problem)
     return problem, log, truth
@@ -87,11 +87,11 @@ def test_solve_lowers_the_cost_and_reports_its_record(tiny) -> None:
     assert run.total("build_s") >= st.symbolic_s > 0.0
 
 
-def test_a_coarse_stage_first_unless_given_a_start(tiny, square_yaml, tiny_overrides) -> None:
+def test_a_coarse_stage_first_unless_given_a_start(tiny, square_yaml, half_turn_overrides) -> None:
     """As the pipeline: above ``continuation.max_knots`` a coarse solve first, whose answer
     starts the final one; a given start skips it."""
     _, log, truth = tiny
-    coarse = load_problem(square_yaml, [*tiny_overrides, "estimation.motion=soft",
+    coarse = load_problem(square_yaml, [*half_turn_overrides, "estimation.motion=soft",
                                         "estimation.continuation.max_knots=30", PAPER_GUESS])
     peer = TrustRegionReflective(max_nfev=20)  # the stages, not their convergence
     run = peer.solve(coarse, log, truth)

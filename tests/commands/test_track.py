@@ -73,12 +73,13 @@ def test_track_writes_csv_record_and_figure(tracked, square_yaml, capsys):
     assert float(last["G_mm"]) == pytest.approx(res.G_mm, rel=1e-12)
 
 
-def test_a_log_shorter_than_the_start_up_is_provisional(square_yaml, tiny_overrides, tmp_path,
-                                                        capsys):
-    """600 steps: no revolution. Replayed in real time (1 ms a sample): the samples come at
-    their recorded rate, the estimates stay provisional, exit 3 with a warning."""
+def test_a_log_shorter_than_the_start_up_is_provisional(square_yaml, half_turn_overrides,
+                                                        tmp_path, capsys):
+    """600 steps of 0.2 mm: no revolution. Replayed in real time (1 ms a sample): the
+    samples come at their recorded rate, the estimates stay provisional, exit 3 with a
+    warning."""
     out = tmp_path / "out"
-    overrides = tiny_overrides + ["online.window_knots=10", "online.time_unit_s=0.001"]
+    overrides = half_turn_overrides + ["online.window_knots=10", "online.time_unit_s=0.001"]
     t0 = time.perf_counter()
     code = main(["track", str(square_yaml), "--out", str(out), "--realtime", "--no-plots",
                  *_sets(overrides)])

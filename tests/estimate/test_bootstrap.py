@@ -29,11 +29,11 @@ def test_block_multipliers_are_constant_within_a_block():
 
 
 @pytest.fixture(scope="module")
-def noisy(square_yaml, tiny_overrides):
+def noisy(square_yaml, half_turn_overrides):
     from tactile_nlp.config.problem import load_problem
     from tactile_nlp.estimate.pipeline import estimate, load_data
 
-    pr = load_problem(square_yaml, tiny_overrides + ["data.simulate.noise.contact_mm=1.0",
+    pr = load_problem(square_yaml, half_turn_overrides + ["data.simulate.noise.contact_mm=1.0",
                                                      "estimation.uncertainty.method=plain"])
     return pr, estimate(pr, *load_data(pr)[:2])
 

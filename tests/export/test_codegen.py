@@ -86,7 +86,7 @@ def test_c_driver_matches_python(exported: Path, tmp_path: Path) -> None:
 
 @needs_cc
 def test_compiled_refuses_other_structure(square_yaml, tiny_overrides, exported: Path) -> None:
-    problem = load_problem(square_yaml, [*tiny_overrides[:2], "estimation.control_points=7"])
+    problem = load_problem(square_yaml, [*tiny_overrides, "estimation.control_points=7"])
     log, truth, _ = load_data(problem)
     with pytest.raises(codegen.CodegenError, match="n_points: problem 7, library 6"):
         codegen.estimate_compiled(problem, log, truth, exported)

@@ -146,7 +146,9 @@ def test_the_mixture_of_noise_parts_equals_one_build(square_yaml, tiny_overrides
     from tactile_nlp.posterior import uncertainty as U
     from tactile_nlp.posterior.covariance import NullspaceCovariance
 
-    pr = load_problem(square_yaml, tiny_overrides + ["data.simulate.noise.motion_pct=10",
+    # 30 %: the motion error the robust posterior finds in the residuals (7 %) is not zero
+    # (of 10 % it finds none on this log), so the mixture has two parts
+    pr = load_problem(square_yaml, tiny_overrides + ["data.simulate.noise.motion_pct=30",
                                                      "estimation.uncertainty.enabled=false"])
     res = estimate(pr, *load_data(pr)[:2])
     post = U.posterior(res.nlp, res.solve.x, res.p, res.lbx, res.ubx, None, "robust")
@@ -169,18 +171,34 @@ def test_soft_motion_robust_is_the_long_run_variance_never_narrower(square_yaml,
                                                                      tiny_overrides):
     """With soft motion every pose is a coordinate of its own, whose score sums to zero over
     its two knots: a block sandwich would shrink with its blocks. The robust covariance is
-    the residuals' long-run variance there, never narrower than the plain one."""
+    the plain one with each data group's variance times its residuals' long-run variance
+    factor (``long_run_factors``), the same covariance as the plain one built with those
+    components, and never narrower. At an iterate (20 IPOPT iterations; the identity holds at
+    any): there the residuals are correlated (factors up to 3.6), so the plain covariance in
+    the robust one's place, or factors left out, fail it (the earlier check, never narrower
+    alone, passed with the plain covariance in its place)."""
     from tactile_nlp.config.problem import load_problem
     from tactile_nlp.estimate.pipeline import estimate, load_data
+    from tactile_nlp.posterior import robust_posterior as RP
     from tactile_nlp.posterior import uncertainty as U
+    from tactile_nlp.posterior.robust_covariance import long_run_factors
 
     pr = load_problem(square_yaml, tiny_overrides + ["estimation.motion=soft",
                                                      "data.simulate.noise.contact_mm=1.0",
-                                                     "estimation.uncertainty.enabled=false"])
+                                                     "estimation.uncertainty.enabled=false",
+                                                     "estimation.solver.max_iter=20"])
     res = estimate(pr, *load_data(pr)[:2])
-    plain, robust = (U.posterior(res.nlp, res.solve.x, res.p, res.lbx, res.ubx, None, m)
-                     for m in ("plain", "robust"))
-    assert robust.estimator == "long-run" and robust.block_knots >= 1
+    at = (res.nlp, res.solve.x, res.p, res.lbx, res.ubx)
+    plain, robust = (U.posterior(*at, None, m) for m in ("plain", "robust"))
+    lin = U.linearize(*at)
+    factors, block = long_run_factors(lin.r, RP.knots_of_rows(lin), lin.groups)
+    assert robust.estimator == "long-run" and robust.block_knots == block > 1
+    assert max(factors.values()) > 2  # correlated residuals: a robust band is wider here
+    scaled = {g: v * factors.get(g, 1.0) if plain.sources[g] == "data" else v
+              for g, v in plain.components.items()}
+    same = U.posterior(*at, None, "plain", components=scaled)
+    for a, b in ((robust.pose_cov(), same.pose_cov()), (robust.shape_cov(), same.shape_cov())):
+        np.testing.assert_allclose(a, b, rtol=1e-9, atol=1e-12 * np.max(np.abs(b)))
     vp, vr = (np.diagonal(p.pose_cov(), axis1=1, axis2=2) for p in (plain, robust))
     assert np.all(vr >= vp * (1 - 1e-9)), np.min(vr[vp > 0] / vp[vp > 0])
     sp, sr = (np.trace(p.shape_cov(), axis1=1, axis2=2) for p in (plain, robust))
