@@ -26,14 +26,6 @@ from typing import Any, Union
 
 RECORD_VERSION = 1  # bumped when a field changes meaning (adding one does not)
 SCHEMA_PATH = Path(__file__).with_name("result.schema.json")
-# a warning that starts so is an earlier stage's, whose estimate a later one replaced: what
-# went wrong there, not a warning of the result (the command line prints it as a note)
-SUPERSEDED = "superseded stage"
-
-
-def superseded(label: str, warning: str) -> str:
-    """An earlier stage's ``warning`` as the result carries it."""
-    return f"{SUPERSEDED} '{label}': {warning}"
 
 
 def doc(text: str, default: Any = dataclasses.MISSING, **kw: Any) -> Any:
@@ -128,7 +120,8 @@ class TimeLine:
 class Uncertainty:
     """Posterior covariance at the solution (``tactile_nlp.posterior.uncertainty``): mm and rad."""
 
-    method: str = doc("nullspace | banded | dense: how it was computed")
+    method: str = doc("nullspace | banded | dense: how it was computed ('+ rig model "
+                      "error': the pose bands widened by a calibrated level, model_error)")
     variance_factor: float = doc("r^T r / (m - dim) of the weighted residuals (one scalar)")
     residual_std: dict[str, float | None] = doc(
         "noise std of each residual group's rows, unweighted (D mm, G unit-normal, S mm)")
@@ -148,7 +141,8 @@ class Uncertainty:
     estimator: str = doc(
         "plain (white noise of the residuals' size) | sandwich (the block sandwich: score "
         "contributions summed over blocks of consecutive knots, robust to a wrong model) | "
-        "long-run (each group's variance times its residuals' long-run variance factor)",
+        "long-run (each group's variance times its residuals' long-run variance factor); "
+        "'+ rig model error': the pose bands widened by a calibrated level (model_error)",
         default="plain")
     block_knots: int = doc("knots per block of the sandwich's meat, from the residuals' "
                            "autocorrelation (1: no blocks)", default=1)
@@ -181,6 +175,16 @@ class Uncertainty:
     shape_axes_identified: list[list[bool]] = doc(
         "per control point and principal direction: the data identify it (its std at most 10 "
         "times the best identified direction's; N x 2)", default_factory=list)
+    not_covered: list[str] = doc(
+        "what the bands do not hold, with its size where it can be told from the estimate "
+        "(a bias: the corners' outward offset under contact noise and the rotation bias it "
+        "carries; an error repeated at every visit)", default_factory=list)
+    model_error: dict[str, Any] | None = doc(
+        "the rig's model-error level that widened poses_std (estimation.uncertainty."
+        "model_error: profile; sized by tactile-nlp calibrate --model-error against the "
+        "reference poses of other logs of the rig, never this log's): per component x, y, "
+        "theta the robust band's scale and a floor (mm, rad), the profile it came from; "
+        "null: the bands are this log's alone", default=None)
 
 
 @dataclass
@@ -273,7 +277,9 @@ class Result:
     sweep: dict[str, Any] | None = doc("the sweep case this result belongs to (sweeps only)",
                                        None)
     notes: list[str] = doc("what a reader may like to know about this result, nothing to "
-                           "act on (the data confirm a belief)", default_factory=list)
+                           "act on (the data confirm a belief; 'superseded stage ...': what "
+                           "went wrong in an earlier solve a later stage replaced)",
+                           default_factory=list)
     physics: Physics | None = doc("the physics used: values, which were estimated", None)
     time_line: TimeLine | None = doc("how the log's time line was read", None)
     plausibility: dict[str, Any] | None = doc(

@@ -44,7 +44,12 @@ from tactile_nlp.estimate.initial_guess import (
     resample_polygon,
     truth_guess,
 )
-from tactile_nlp.estimate.metrics import G_metric, evaluate, truth_in_degrees_warning
+from tactile_nlp.estimate.metrics import (
+    G_metric,
+    evaluate,
+    guess_closer_note,
+    truth_in_degrees_warning,
+)
 from tactile_nlp.estimate.outcome import Estimate, PipelineError, Truth, _finite
 from tactile_nlp.estimate.partial_logs import is_partial, known_shape_guess, partial_guess
 from tactile_nlp.estimate.solver import SolveOutput, make_solver, solve
@@ -428,6 +433,9 @@ def estimate(
         result.fail("no pose is pinned down by the data: the result is not an estimate of "
                     "the trajectory (give the first pose, estimation.initial_guess.pose with "
                     "hold_pose, or push more than one face)")  # exit 3
+    closer = guess_closer_note(result.metrics.get("G_mm"), result.metrics_initial.get("G_mm"))
+    if closer:
+        result.notes.append(closer)
     return result
 
 
@@ -514,15 +522,30 @@ def check_data_weights(problem: Problem) -> None:
             f"{problem.estimation.mode}); give D or G a positive weight")
 
 
+def rig_model_error(problem: Problem) -> tuple[Any, str]:
+    """The model-error level ``estimation.uncertainty.model_error`` names (the physics
+    profile's, or another profile's) and that profile's path, where it holds one; else
+    (None, ""). A level calibrated on other logs of the rig: it reads nothing of this log."""
+    from tactile_nlp.config.physics_profile import level_path, load_profile
+
+    path = level_path(problem)
+    if path is None:
+        return None, ""
+    level = load_profile(path).model_error
+    return (level, str(path)) if level is not None else (None, "")
+
+
 def attach_uncertainty(result: Estimate, problem: Problem) -> None:
     """The posterior covariance at the last stage's solution (``estimation.uncertainty``),
     into ``result.posterior`` and ``result.uncertainty``; where it cannot be computed (the
     data leave the estimate unidentified) a warning says why."""
     from tactile_nlp.posterior import uncertainty
 
+    level, source = rig_model_error(problem)
     try:
         result.posterior, result.uncertainty = uncertainty.of_estimate(
-            result, problem.estimation.uncertainty)
+            result, problem.estimation.uncertainty, model_error=level,
+            model_error_source=source)
     except ValueError as e:
         result.warnings.append(f"uncertainty not computed: {e}")
         return
