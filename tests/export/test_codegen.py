@@ -37,10 +37,7 @@ def exported(square_yaml, tiny_overrides, tmp_path_factory: pytest.TempPathFacto
     args = ["export", str(square_yaml), "--out", str(out), "--opt=-O0"]
     for s in tiny_overrides:
         args += ["--set", s]
-    # the tiny square turns less than once around: its solve is no success (exit 3, as
-    # `solve` of it); the export is written all the same, and says so (the manifest's
-    # reference.failure, the README)
-    assert main(args) == 3
+    assert main(args) == 0  # its reference solve converges, and is plausible
     return out
 
 
@@ -51,7 +48,8 @@ def test_export_writes_documented_folder(exported: Path) -> None:
                  "README.md", codegen.LIBRARY, codegen.DRIVER, "p.txt", "x0.txt"):
         assert (exported / name).is_file(), name
     assert m["structure"]["n_points"] == 6 and m["opt"] == "-O0"
-    assert m["reference"]["success"] is False and "revolution" in m["reference"]["failure"]
+    assert m["reference"]["success"] is True and m["reference"]["failure"] is None
+    assert "passed them" in (exported / "README.md").read_text()
     assert m["sizes"]["n_p"] == len(np.loadtxt(exported / "p.txt"))
     readme = (exported / "README.md").read_text()
     for field in m["p_fields"]:
