@@ -404,6 +404,11 @@ class LazyNLP:
         ib = self._items.get(True) or self.item_blocks(False)
         return {b.name: b for b in ib.evaluate(x, p, jacobians=jacobians)}
 
+    def evaluated_blocks(self, x: np.ndarray, p: np.ndarray) -> dict[str, Any]:
+        """Every term's rows and item Jacobians at (x, p) (:class:`~tactile_nlp.nlp.
+        item_blocks.TermBlocks` by term name), from the item blocks."""
+        return self._evaluated(x, p, True)
+
     def residual_values(self, x: np.ndarray, p: np.ndarray) -> np.ndarray:
         """The weighted residuals r(x, p), from the item blocks (the graph is not built)."""
         if self._built is not None:

@@ -104,6 +104,17 @@ class Sparse:
         out[plan.heavy] += block.T @ X
         return out
 
+    def select(self, cols: np.ndarray | None = None, rows: np.ndarray | None = None
+               ) -> Sparse:
+        """The nonzeros in the columns ``cols`` and the rows ``rows`` ((n,) and (m,) bool;
+        None: all), as a matrix of the same shape (column-major order kept)."""
+        keep = np.ones(len(self.val), dtype=bool)
+        if cols is not None:
+            keep &= np.asarray(cols)[self.col]
+        if rows is not None:
+            keep &= np.asarray(rows)[self.row]
+        return Sparse(self.shape, self.row[keep], self.col[keep], self.val[keep])
+
 
 def _reduce(val: np.ndarray, nz: np.ndarray, out_idx: np.ndarray, in_idx: np.ndarray,
             starts: np.ndarray, X: np.ndarray, n_out: int) -> np.ndarray:
@@ -112,6 +123,153 @@ def _reduce(val: np.ndarray, nz: np.ndarray, out_idx: np.ndarray, in_idx: np.nda
     if len(nz):
         out[out_idx[starts]] = np.add.reduceat(val[nz, None] * X[in_idx], starts, axis=0)
     return out
+
+
+@dataclass
+class ItemBlock:
+    """One term's part of a :class:`BlockSparse`: its item i's rows are start + m i + k
+    (k < m), with the values ``jac`` (items, m, c) at the columns ``cols`` (items, c) of x;
+    ``mask`` (m, c): the structural nonzeros (None: all)."""
+
+    start: int
+    jac: np.ndarray
+    cols: np.ndarray
+    mask: np.ndarray | None = None
+
+
+@dataclass
+class _Part:
+    """An :class:`ItemBlock` split into its shared columns ``js`` (items m, s) at the x
+    columns ``sh`` (s,) and its per-item ones ``jp`` (p, items, m) at ``cp`` (p, items)."""
+
+    start: int
+    n: int
+    m: int
+    js: np.ndarray
+    sh: np.ndarray
+    jp: np.ndarray
+    cp: np.ndarray
+    unique: list[bool]  # per-item column j: its items all sit in different x columns
+    mask_s: np.ndarray  # (m, s) structural nonzeros
+    mask_p: np.ndarray  # (m, p)
+
+
+class BlockSparse:
+    """A sparse matrix kept as the terms' item blocks (:class:`ItemBlock`), as a structured
+    solver evaluates them: the products by dense blocks work on the blocks, the columns
+    every item shares (the shape, the free globals) as one dense product, the few others
+    (the poses) one gathered column at a time. Nothing per nonzero is stored but its value
+    (a triplet form with its sort orders takes some 60 bytes a nonzero); :meth:`select`
+    gives a part as triplets (the poses' columns, a few rows)."""
+
+    def __init__(self, shape: tuple[int, int], blocks: list[ItemBlock]) -> None:
+        self.shape = (int(shape[0]), int(shape[1]))
+        self.parts: list[_Part] = []
+        for b in blocks:
+            n, m, c = b.jac.shape
+            cols = np.asarray(b.cols)
+            shared = (np.all(cols == cols[:1], axis=0) if n else np.ones(c, dtype=bool))
+            mask = np.ones((m, c), dtype=bool) if b.mask is None else np.asarray(b.mask, bool)
+            sh, per = np.flatnonzero(shared), np.flatnonzero(~shared)
+            js = np.where(mask[:, sh], b.jac[:, :, sh], 0.0).reshape(n * m, len(sh))
+            jp = np.ascontiguousarray(np.moveaxis(np.where(mask[:, per], b.jac[:, :, per],
+                                                           0.0), 2, 0))
+            cp = np.ascontiguousarray(cols[:, per].T).astype(INDEX)
+            self.parts.append(_Part(int(b.start), n, m, js,
+                                    (cols[0, sh] if n else sh).astype(np.int64), jp, cp,
+                                    [len(np.unique(cp[j])) == n for j in range(len(per))],
+                                    mask[:, sh], mask[:, per]))
+        self._triplets: Sparse | None = None
+
+    @property
+    def nnz(self) -> int:
+        return sum(p.n * int(p.mask_s.sum() + p.mask_p.sum()) for p in self.parts)
+
+    def dot(self, X: np.ndarray, support: np.ndarray | None = None) -> np.ndarray:
+        """M X for X (n, k); ``support`` (n,) bool: the rows of X that may be nonzero (the
+        blocks' columns outside it are skipped)."""
+        X = np.asarray(X, dtype=float)
+        k = X.shape[1]
+        out = np.zeros((self.shape[0], k))
+        for p in self.parts:
+            y = out[p.start:p.start + p.n * p.m]
+            if len(p.sh) and (support is None or support[p.sh].any()):
+                y += p.js @ X[p.sh]
+            y3 = y.reshape(p.n, p.m, k)
+            for j in range(len(p.cp)):
+                if support is None or support[p.cp[j]].any():
+                    y3 += p.jp[j][:, :, None] * X[p.cp[j]][:, None, :]
+        return out
+
+    def tdot(self, Y: np.ndarray) -> np.ndarray:
+        """M^T Y for Y (m, k)."""
+        Y = np.asarray(Y, dtype=float)
+        k = Y.shape[1]
+        out = np.zeros((self.shape[1], k))
+        for p in self.parts:
+            y = Y[p.start:p.start + p.n * p.m]
+            if len(p.sh):
+                out[p.sh] += p.js.T @ y
+            y3 = y.reshape(p.n, p.m, k)
+            for j in range(len(p.cp)):
+                v = np.matmul(p.jp[j][:, None, :], y3)[:, 0]  # (items, k)
+                if p.unique[j]:
+                    out[p.cp[j]] += v
+                else:
+                    np.add.at(out, p.cp[j], v)
+        return out
+
+    def select(self, cols: np.ndarray | None = None, rows: np.ndarray | None = None
+               ) -> Sparse:
+        """The structural nonzeros in the columns ``cols`` and the rows ``rows`` ((n,) and
+        (m,) bool; None: all) as triplets, in column-major order."""
+        rr, cc, vv = [], [], []
+        for p in self.parts:
+            n, m = p.n, p.m
+            rk = (np.ones((n, m), dtype=bool) if rows is None
+                  else np.asarray(rows)[p.start:p.start + n * m].reshape(n, m))
+            keep = rk[:, :, None] & p.mask_s[None]
+            if cols is not None:
+                keep &= np.asarray(cols)[p.sh][None, None, :]
+            i, k, j = np.nonzero(keep)
+            rr.append(p.start + m * i + k)
+            cc.append(p.sh[j])
+            vv.append(p.js.reshape(n, m, -1)[i, k, j])
+            keep = rk[None] & p.mask_p.T[:, None, :]
+            if cols is not None:
+                keep &= np.asarray(cols)[p.cp][:, :, None]
+            j, i, k = np.nonzero(keep)
+            rr.append(p.start + m * i + k)
+            cc.append(p.cp[j, i])
+            vv.append(p.jp[j, i, k])
+        if not rr:
+            z = np.zeros(0, dtype=INDEX)
+            return Sparse(self.shape, z, z, np.zeros(0))
+        r, c = np.concatenate(rr).astype(INDEX), np.concatenate(cc).astype(INDEX)
+        v = np.concatenate(vv)
+        order = np.lexsort((r, c))
+        return Sparse(self.shape, r[order], c[order], v[order])
+
+    def triplets(self) -> Sparse:
+        """Every structural nonzero as triplets (kept: for small matrices and tests)."""
+        if self._triplets is None:
+            self._triplets = self.select()
+        return self._triplets
+
+    @property
+    def row(self) -> np.ndarray:
+        return self.triplets().row
+
+    @property
+    def col(self) -> np.ndarray:
+        return self.triplets().col
+
+    @property
+    def val(self) -> np.ndarray:
+        return self.triplets().val
+
+    def dense(self) -> np.ndarray:
+        return self.triplets().dense()
 
 
 def null_space(M: np.ndarray, rtol: float = 1e-10) -> np.ndarray:
@@ -124,32 +282,43 @@ def null_space(M: np.ndarray, rtol: float = 1e-10) -> np.ndarray:
 
 
 
-def scan_passes(F: np.ndarray, reverse: bool = False) -> list[np.ndarray]:
-    """The transition products of each pass of :func:`affine_scan` over ``F`` (T, b, b): they
-    do not depend on the right-hand sides, so a chain solved many times computes them once."""
-    F = F[::-1].copy() if reverse else F.copy()
-    out, s = [], 1
-    while s < len(F):
-        out.append(F.copy())
-        F[s:] = F[s:] @ F[:-s]
-        s *= 2
-    return out
-
-
-def affine_scan(F: np.ndarray | list[np.ndarray], g: np.ndarray, apply: Callable,
+def affine_scan(F: np.ndarray, g: np.ndarray, apply: Callable,
                 reverse: bool = False) -> np.ndarray:
     """All x_t of x_t = apply(F_t, x_t-1) + g_t from x_-1 = 0 (``reverse``: from the last
     t down, x_t = apply(F_t, x_t+1) + g_t), ``apply`` linear in x and composable as
-    apply(F_b, apply(F_a, x)) = apply(F_b F_a, x): a Hillis-Steele prefix scan, log2 T
-    passes over all knots at once instead of T small steps. ``F``: the transitions (T, b, b)
-    or their :func:`scan_passes` (same ``reverse``)."""
-    passes = scan_passes(F, reverse) if isinstance(F, np.ndarray) else F
-    g = g[::-1].copy() if reverse else g.copy()
-    s = 1
-    for Fp in passes:
-        g[s:] = apply(Fp[s:], g[:-s]) + g[s:]
-        s *= 2
-    return g[::-1] if reverse else g
+    apply(F_b, apply(F_a, x)) = apply(F_b F_a, x). In chunks of about sqrt(T) knots: the
+    recursion runs inside all chunks at once from zero (with each chunk's transition
+    products), then across the chunks' ends, then each chunk's start state is carried in:
+    about 2 sqrt(T) vectorised steps, O(T) work, and no more memory than F and g (a
+    prefix scan over all knots does O(T log T) work and holds log2 T copies of F)."""
+    T = len(F)
+    if T == 0:
+        return g.copy()
+    if reverse:
+        return affine_scan(F[::-1], g[::-1], apply)[::-1].copy()
+    L = max(1, int(np.ceil(np.sqrt(T))))
+    C = -(-T // L)
+    pad = C * L - T
+    b = F.shape[-1]
+    if pad:
+        F = np.concatenate([F, np.broadcast_to(np.eye(b), (pad, b, b))])
+        g = np.concatenate([g, np.zeros((pad,) + g.shape[1:])])
+    Fc = F.reshape((C, L) + F.shape[1:])
+    gc = g.reshape((C, L) + g.shape[1:])
+    local = np.empty_like(gc)  # each chunk's states from a zero start
+    phi = np.empty_like(Fc)  # each chunk's transition products F_j ... F_0
+    x = np.zeros((C,) + g.shape[1:])
+    P = np.broadcast_to(np.eye(b), (C, b, b))
+    for j in range(L):
+        x = apply(Fc[:, j], x) + gc[:, j]
+        local[:, j] = x
+        P = Fc[:, j] @ P
+        phi[:, j] = P
+    start = np.zeros_like(x)  # the true state before each chunk
+    for c in range(1, C):
+        start[c] = apply(phi[c - 1, L - 1], start[c - 1]) + local[c - 1, L - 1]
+    out = apply(phi, start[:, None]) + local
+    return out.reshape(g.shape)[:T]
 
 
 def times(F: np.ndarray, x: np.ndarray) -> np.ndarray:

@@ -38,7 +38,7 @@ formulas with dense matrices, for small problems and as the tests' reference.
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from typing import Any
 
 import numpy as np
@@ -50,7 +50,6 @@ from tactile_nlp.posterior.chain_linalg import (
     congruence,
     null_space,
     same_row_pairs,
-    scan_passes,
     times,
 )
 
@@ -69,6 +68,7 @@ class Linearization:
     free: np.ndarray  # (n,) bool: the variables that vary (not fixed)
     groups: dict[str, slice]  # the rows of each residual group in r
     poses: np.ndarray  # (T, 3) x index of each knot's pose components
+    _pose_parts: dict[str, Sparse] = field(default_factory=dict, repr=False)
 
     @property
     def n(self) -> int:
@@ -78,6 +78,14 @@ class Linearization:
         m = np.zeros(self.n, dtype=bool)
         m[self.poses.ravel()] = True
         return m
+
+    def pose_part(self, which: str) -> Sparse:
+        """The nonzeros of J ("J") or A ("A") in the free poses' columns, as triplets
+        (kept: the chain, the knots of the rows and the banded information read them)."""
+        if which not in self._pose_parts:
+            M = self.J if which == "J" else self.A
+            self._pose_parts[which] = M.select(cols=self.free & self.pose_mask())
+        return self._pose_parts[which]
 
     def knot_of(self) -> tuple[np.ndarray, np.ndarray]:
         """(knot, component) of every variable; -1 for the non-pose ones."""
@@ -126,8 +134,8 @@ class Chain:
         DinvT = np.swapaxes(self.Dinv, 1, 2)
         Bnext = np.zeros_like(self.B)
         Bnext[:-1] = np.swapaxes(self.B[1:], 1, 2)
-        self._forward = scan_passes(-self.Dinv @ self.B)
-        self._backward = scan_passes(-DinvT @ Bnext, reverse=True)
+        self._forward = -self.Dinv @ self.B
+        self._backward = -DinvT @ Bnext
 
     def solve(self, b: np.ndarray) -> np.ndarray:
         """x (T, 3, k) of D_t x_t + B_t x_t-1 = b_t."""
@@ -149,9 +157,8 @@ class Chain:
 def chain_rows(lin: Linearization) -> tuple[np.ndarray, np.ndarray]:
     """(rows, pivots): each constraint row with a free pose column and its last one, in
     pivot order. Raises if two rows share a pivot (no chain to substitute along)."""
-    A = lin.A
-    on_pose = lin.free[A.col] & lin.pose_mask()[A.col]
-    rr, cc = A.row[on_pose], A.col[on_pose]
+    A = lin.pose_part("A")
+    rr, cc = A.row, A.col
     order = np.lexsort((cc, rr))  # by row, then column: a row's last entry is its pivot
     rr, cc = rr[order], cc[order]
     last = np.r_[rr[1:] != rr[:-1], True] if len(rr) else np.zeros(0, dtype=bool)
@@ -172,8 +179,8 @@ def make_chain(lin: Linearization, rows: np.ndarray, pivots: np.ndarray) -> Chai
     row_knot = np.full(lin.A.shape[0], -1)
     row_comp = np.full(lin.A.shape[0], -1)
     row_knot[rows], row_comp[rows] = knot[pivots], comp[pivots]
-    A = lin.A
-    sel = (row_knot[A.row] >= 0) & (knot[A.col] >= 0) & lin.free[A.col]
+    A = lin.pose_part("A")
+    sel = row_knot[A.row] >= 0
     rr, cc, vv = A.row[sel], A.col[sel], A.val[sel]
     dk = knot[cc] - row_knot[rr]
     if np.any((dk != 0) & (dk != -1)):
@@ -233,8 +240,8 @@ def arrow_basis(lin: Linearization, rows: np.ndarray) -> np.ndarray:
     is_chain[rows] = True
     is_other = ~is_chain
     other = np.flatnonzero(is_other)
-    A = lin.A
-    keep = is_other[A.row] & lin.free[A.col]
+    A = lin.A.select(cols=lin.free, rows=is_other)
+    keep = np.ones(len(A.val), dtype=bool)
     if np.any(is_pose[A.col[keep]]):
         raise ValueError("a constraint on the poses that is no chain row")
     M = np.zeros((len(other), len(arrow)))
@@ -563,8 +570,8 @@ class BandedCovariance:
         T = len(lin.poses)
         knot, comp = lin.knot_of()
         J = lin.J
-        on_pose = (knot[J.col] >= 0) & lin.free[J.col]
-        r, c, v = J.row[on_pose], J.col[on_pose], J.val[on_pose]
+        Jp = lin.pose_part("J")
+        r, c, v = Jp.row, Jp.col, Jp.val
         # pose-pose blocks: per row, the outer product of its pose entries
         a, b = np.nonzero(r[:, None] == r[None, :]) if len(r) < 2000 else same_row_pairs(r)
         dk = knot[c[b]] - knot[c[a]]

@@ -48,7 +48,7 @@ OUTLINE_GROUPS = ("D",)  # the residual groups the outline error is fitted to
 def knots_of_rows(lin: Linearization) -> np.ndarray:
     """(m,) the knot of each residual row (-1: none), :func:`row_knots`."""
     knot, _ = lin.knot_of()
-    return row_knots(lin.J, knot, lin.free)
+    return row_knots(lin.pose_part("J"), knot, lin.free)
 
 
 def hac_meat(lin: Linearization, JZ: np.ndarray, s2: dict[str, float], rk: np.ndarray
@@ -110,8 +110,8 @@ def white_excess(lin: Linearization, rk: np.ndarray) -> float:
 def _pose_rows(lin: Linearization, rk: np.ndarray) -> np.ndarray:
     """(m, 3) each knot row's Jacobian with respect to its own knot's pose."""
     knot, comp = lin.knot_of()
-    J = lin.J
-    sel = (knot[J.col] >= 0) & lin.free[J.col] & (rk[J.row] == knot[J.col])
+    J = lin.pose_part("J")
+    sel = rk[J.row] == knot[J.col]
     Jp = np.zeros((J.shape[0], 3))
     np.add.at(Jp, (J.row[sel], comp[J.col[sel]]), J.val[sel])
     return Jp

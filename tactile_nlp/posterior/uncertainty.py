@@ -43,10 +43,11 @@ import numpy as np
 
 from tactile_nlp.base import record
 from tactile_nlp.config.estimation_settings import SensorNoiseSpec
-from tactile_nlp.nlp.formulation import TactileNLP
+from tactile_nlp.nlp.formulation import TactileNLP, term_blocks
+from tactile_nlp.nlp.item_blocks import ItemBlocks
 from tactile_nlp.nlp.terms import TERMS
 from tactile_nlp.posterior import robust_posterior as RP
-from tactile_nlp.posterior.chain_linalg import INDEX, Sparse, SparsePlan
+from tactile_nlp.posterior.chain_linalg import BlockSparse, ItemBlock, Sparse, SparsePlan
 from tactile_nlp.posterior.covariance import (
     BandedCovariance,
     DenseCovariance,
@@ -115,41 +116,68 @@ class _Evaluator:
 
 
 class _ItemEvaluator:
-    """r, J and A of an NLP whose graph is not built (:class:`tactile_nlp.nlp.formulation.
-    LazyNLP`), from its item blocks: the same values and pattern (each item's structural
-    nonzeros)."""
+    """r, J and A from the NLP's item blocks (:mod:`tactile_nlp.nlp.item_blocks`), J and A
+    kept as blocks (:class:`~tactile_nlp.posterior.chain_linalg.BlockSparse`): the same
+    values and structural nonzeros as the graph's, without a triplet form (at T = 100,000
+    that and its sort orders took about 1 GB). The lazy NLP's own item blocks (compiled
+    where the structured solver made them); for a built NLP, item blocks made from its
+    structure and terms (the same functions its graph was assembled from)."""
 
     def __init__(self, nlp: Any) -> None:
         self.nlp = nlp
-        # per matrix: column-major order of the triplets, the sorted rows and columns, plan
-        self.patterns: list[tuple | None] = [None, None]
+        self.items = None if hasattr(nlp, "linearization") else ItemBlocks(nlp.structure,
+                                                                             nlp.terms)
 
-    def __call__(self, x: np.ndarray, p: np.ndarray) -> tuple[np.ndarray, Sparse, Sparse]:
-        r, *mats = self.nlp.linearization(np.asarray(x, float), np.asarray(p, float))
+    def __call__(self, x: np.ndarray, p: np.ndarray) -> tuple[np.ndarray, Any, Any]:
+        x, p = np.asarray(x, float), np.asarray(p, float)
+        if self.items is None:
+            blocks = self.nlp.evaluated_blocks(x, p)
+        else:
+            blocks = {b.name: b for b in self.items.evaluate(x, p, jacobians=True)}
+        n_x = self.nlp.layout.n_x
         out = []
-        for k, (shape, row, col, val) in enumerate(mats):
-            if self.patterns[k] is None:  # CasADi's layout: column-major
-                order = np.lexsort((row, col))
-                rs, cs = row[order].astype(INDEX), col[order].astype(INDEX)
-                self.patterns[k] = (order, rs, cs, SparsePlan.of(shape, rs, cs))
-            order, rs, cs, plan = self.patterns[k]
-            out.append(Sparse(shape, rs, cs, val[order], plan))
+        for where in (self.nlp.residual_blocks, self.nlp.constraint_blocks or {}):
+            m = max((sl.stop for sl in where.values()), default=0)
+            out.append(BlockSparse((m, n_x), [
+                ItemBlock(sl.start, blocks[name].jac, blocks[name].cols, blocks[name].mask)
+                for name, sl in where.items()]))
+        where = self.nlp.residual_blocks
+        r = np.zeros(out[0].shape[0])
+        for name, sl in where.items():
+            r[sl] = blocks[name].rows.ravel()
         return r, out[0], out[1]
 
 
-_EVALUATORS: dict[int, _Evaluator | _ItemEvaluator] = {}
+# Where the linearisation comes from: "items" (the terms' item blocks, any NLP built by
+# nlp.formulation from its registry) or "graph" (a built NLP's CasADi Jacobians; the
+# reference the items are tested against)
+LINEARIZATION = "items"
+_EVALUATORS: dict[tuple[int, str], _Evaluator | _ItemEvaluator] = {}
 
 
-def _evaluator(nlp: TactileNLP) -> _Evaluator:
-    """One evaluator per built NLP (dropped with it)."""
-    key = id(nlp)
-    if key not in _EVALUATORS and hasattr(nlp, "linearization") and not nlp.is_built:
-        _EVALUATORS[key] = _ItemEvaluator(nlp)
-        weakref.finalize(nlp, _EVALUATORS.pop, key, None)
+def _items_fit(nlp: Any) -> bool:
+    """Whether the NLP's rows are its terms' item blocks in registry order."""
+    if hasattr(nlp, "linearization") and not nlp.is_built:
+        return True
+    terms = getattr(nlp, "terms", ())
+    return bool(terms) and (dict(nlp.residual_blocks), dict(nlp.constraint_blocks or {})
+                            ) == term_blocks(nlp.structure, terms)
+
+
+def _evaluator(nlp: TactileNLP) -> _Evaluator | _ItemEvaluator:
+    """One evaluator per NLP and source (dropped with the NLP): the item blocks where they
+    fit (:data:`LINEARIZATION`), else the graph's structured Jacobians."""
+    source = LINEARIZATION if LINEARIZATION == "graph" or _items_fit(nlp) else "graph"
+    if hasattr(nlp, "linearization") and not nlp.is_built:
+        source = "items"  # no graph to read
+    key = (id(nlp), source)
     if key not in _EVALUATORS:
-        if nlp.residual_jacobian is None or nlp.jac_g is None:
-            raise ValueError("the NLP has no structured Jacobians")
-        _EVALUATORS[key] = _Evaluator(nlp)
+        if source == "items":
+            _EVALUATORS[key] = _ItemEvaluator(nlp)
+        else:
+            if nlp.residual_jacobian is None or nlp.jac_g is None:
+                raise ValueError("the NLP has no structured Jacobians")
+            _EVALUATORS[key] = _Evaluator(nlp)
         weakref.finalize(nlp, _EVALUATORS.pop, key, None)
     return _EVALUATORS[key]
 

@@ -55,3 +55,44 @@ def test_same_row_pairs_lists_every_pair_within_a_row() -> None:
     got = sorted(zip(a.tolist(), b.tolist()))
     ref = sorted((i, j) for i in range(6) for j in range(6) if r[i] == r[j])
     assert got == ref
+
+
+def test_block_sparse_equals_its_triplets_and_dense() -> None:
+    """Item blocks (shared shape columns, per-item pose columns, a mask, a column two items
+    share) multiply as the dense matrix they place; select keeps exactly the chosen
+    structural nonzeros."""
+    from tactile_nlp.posterior.chain_linalg import BlockSparse, ItemBlock
+
+    rng = np.random.default_rng(3)
+    n_x, items, m = 40, 7, 2
+    cols = np.hstack([np.tile(np.arange(4), (items, 1)),  # shared by all items
+                      10 + 3 * np.arange(items)[:, None] + np.arange(3),  # own columns
+                      np.full((items, 1), 39)])  # a shared global
+    cols[3, 5] = cols[4, 5]  # two items on one column: accumulated, not assigned
+    jac = rng.standard_normal((items, m, cols.shape[1]))
+    mask = rng.random((m, cols.shape[1])) < 0.7
+    second = ItemBlock(items * m, rng.standard_normal((3, 1, 2)),
+                       np.array([[0, 25], [1, 26], [2, 27]]))
+    M = BlockSparse((items * m + 3, n_x), [ItemBlock(0, jac, cols, mask), second])
+    ref = np.zeros(M.shape)
+    for i in range(items):
+        for k in range(m):
+            for j in range(cols.shape[1]):
+                if mask[k, j]:
+                    ref[k + m * i, cols[i, j]] += jac[i, k, j]
+    for i in range(3):
+        ref[items * m + i, second.cols[i]] += second.jac[i, 0]
+    X, Y = rng.standard_normal((n_x, 5)), rng.standard_normal((M.shape[0], 5))
+    np.testing.assert_allclose(M.dot(X), ref @ X, atol=1e-12)
+    np.testing.assert_allclose(M.tdot(Y), ref.T @ Y, atol=1e-12)
+    np.testing.assert_allclose(M.dense(), ref, atol=0)
+    assert M.nnz == int(mask.sum()) * items + 6
+    support = np.zeros(n_x, dtype=bool)
+    support[10:28] = True
+    Xs = np.where(support[:, None], X, 0.0)
+    np.testing.assert_allclose(M.dot(Xs, support=support), ref @ Xs, atol=1e-12)
+    rows = np.zeros(M.shape[0], dtype=bool)
+    rows[[1, 4, 15]] = True
+    part = M.select(cols=support, rows=rows)
+    np.testing.assert_allclose(part.dense(), np.where(rows[:, None] & support[None], ref, 0))
+    assert np.all(np.diff(part.col) >= 0)  # column-major

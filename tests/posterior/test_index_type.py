@@ -1,5 +1,6 @@
 """The posterior with 32-bit sparse indices (chain_linalg.INDEX, the memory-saving default) is
-the posterior with 64-bit ones, to 1e-9 relative, on the square and on a log with a contact
+the posterior with 64-bit ones, to 1e-9 relative (the graph's triplets, whose patterns
+hold most indices), on the square and on a log with a contact
 gap, for the plain and the robust covariance."""
 
 from __future__ import annotations
@@ -26,6 +27,7 @@ def solved(request, square_yaml, tiny_overrides):  # noqa: ANN001, ANN201
 
 def _posterior(est, spec, index, monkeypatch, method):  # noqa: ANN001, ANN202
     monkeypatch.setattr(chain_linalg, "INDEX", index)
+    monkeypatch.setattr(uncertainty, "LINEARIZATION", "graph")  # the triplet patterns
     monkeypatch.setattr(uncertainty, "_EVALUATORS", {})  # patterns made with this index type
     post = uncertainty.posterior(est.nlp, est.solve.x, est.p, est.lbx, est.ubx, spec.noise,
                                  method)
