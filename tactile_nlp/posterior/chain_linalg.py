@@ -154,6 +154,11 @@ class _Part:
     mask_p: np.ndarray  # (m, p)
 
 
+def _distinct(v: np.ndarray) -> bool:
+    """Whether the integers v are all different."""
+    return len(v) < 2 or int(np.bincount(v - v.min()).max()) <= 1
+
+
 class BlockSparse:
     """A sparse matrix kept as the terms' item blocks (:class:`ItemBlock`), as a structured
     solver evaluates them: the products by dense blocks work on the blocks, the columns
@@ -171,13 +176,14 @@ class BlockSparse:
             shared = (np.all(cols == cols[:1], axis=0) if n else np.ones(c, dtype=bool))
             mask = np.ones((m, c), dtype=bool) if b.mask is None else np.asarray(b.mask, bool)
             sh, per = np.flatnonzero(shared), np.flatnonzero(~shared)
-            js = np.where(mask[:, sh], b.jac[:, :, sh], 0.0).reshape(n * m, len(sh))
-            jp = np.ascontiguousarray(np.moveaxis(np.where(mask[:, per], b.jac[:, :, per],
-                                                           0.0), 2, 0))
+            js = b.jac[:, :, sh]  # copies, in which the non-structural entries are zeroed
+            js[:, ~mask[:, sh]] = 0.0
+            jp = np.moveaxis(b.jac, 2, 0)[per]
+            np.copyto(jp, 0.0, where=~mask[:, per].T[:, None, :])
             cp = np.ascontiguousarray(cols[:, per].T).astype(INDEX)
-            self.parts.append(_Part(int(b.start), n, m, js,
+            self.parts.append(_Part(int(b.start), n, m, js.reshape(n * m, len(sh)),
                                     (cols[0, sh] if n else sh).astype(np.int64), jp, cp,
-                                    [len(np.unique(cp[j])) == n for j in range(len(per))],
+                                    [_distinct(cp[j]) for j in range(len(per))],
                                     mask[:, sh], mask[:, per]))
         self._triplets: Sparse | None = None
 
@@ -283,42 +289,45 @@ def null_space(M: np.ndarray, rtol: float = 1e-10) -> np.ndarray:
 
 
 def affine_scan(F: np.ndarray, g: np.ndarray, apply: Callable,
-                reverse: bool = False) -> np.ndarray:
+                reverse: bool = False, overwrite: bool = False) -> np.ndarray:
     """All x_t of x_t = apply(F_t, x_t-1) + g_t from x_-1 = 0 (``reverse``: from the last
     t down, x_t = apply(F_t, x_t+1) + g_t), ``apply`` linear in x and composable as
-    apply(F_b, apply(F_a, x)) = apply(F_b F_a, x). In chunks of about sqrt(T) knots: the
-    recursion runs inside all chunks at once from zero (with each chunk's transition
-    products), then across the chunks' ends, then each chunk's start state is carried in:
-    about 2 sqrt(T) vectorised steps, O(T) work, and no more memory than F and g (a
-    prefix scan over all knots does O(T log T) work and holds log2 T copies of F)."""
-    T = len(F)
-    if T == 0:
-        return g.copy()
+    apply(F_b, apply(F_a, x)) = apply(F_b F_a, x); ``overwrite``: into g itself.
+
+    In chunks of L ~ sqrt(T) knots: the recursion runs inside all chunks at once from zero
+    (keeping each chunk's transition products), then across the chunks' ends, then each
+    chunk's true start state is carried in; the last T mod L knots follow one by one. About
+    3 sqrt(T) vectorised steps and O(T) work; its memory is the output and the transition
+    products (T, b, b) (a prefix scan over all knots does O(T log T) work and holds
+    log2 T copies of F and g)."""
+    out = g if overwrite else g.copy()
     if reverse:
-        return affine_scan(F[::-1], g[::-1], apply)[::-1].copy()
-    L = max(1, int(np.ceil(np.sqrt(T))))
-    C = -(-T // L)
-    pad = C * L - T
-    b = F.shape[-1]
-    if pad:
-        F = np.concatenate([F, np.broadcast_to(np.eye(b), (pad, b, b))])
-        g = np.concatenate([g, np.zeros((pad,) + g.shape[1:])])
-    Fc = F.reshape((C, L) + F.shape[1:])
-    gc = g.reshape((C, L) + g.shape[1:])
-    local = np.empty_like(gc)  # each chunk's states from a zero start
-    phi = np.empty_like(Fc)  # each chunk's transition products F_j ... F_0
-    x = np.zeros((C,) + g.shape[1:])
-    P = np.broadcast_to(np.eye(b), (C, b, b))
-    for j in range(L):
-        x = apply(Fc[:, j], x) + gc[:, j]
-        local[:, j] = x
-        P = Fc[:, j] @ P
-        phi[:, j] = P
-    start = np.zeros_like(x)  # the true state before each chunk
-    for c in range(1, C):
-        start[c] = apply(phi[c - 1, L - 1], start[c - 1]) + local[c - 1, L - 1]
-    out = apply(phi, start[:, None]) + local
-    return out.reshape(g.shape)[:T]
+        affine_scan(F[::-1], out[::-1], apply, overwrite=True)
+        return out
+    T = len(F)
+    L = max(1, int(np.sqrt(T)))
+    C = T // L
+    T0 = C * L
+    if C:
+        b = F.shape[-1]
+        Fc = F[:T0].reshape((C, L, b, b))
+        oc = out[:T0].reshape((C, L) + g.shape[1:])  # a view: the chunks are written in out
+        phi = np.empty_like(Fc)  # each chunk's transition products F_j ... F_0
+        x = np.zeros((C,) + g.shape[1:])
+        P = np.broadcast_to(np.eye(b), (C, b, b))
+        for j in range(L):  # inside every chunk at once, from a zero start
+            x = apply(Fc[:, j], x) + oc[:, j]
+            oc[:, j] = x
+            P = Fc[:, j] @ P
+            phi[:, j] = P
+        start = np.zeros_like(x)  # the true state before each chunk
+        for c in range(1, C):
+            start[c] = apply(phi[c - 1, L - 1], start[c - 1]) + oc[c - 1, L - 1]
+        for j in range(L):  # carried in
+            oc[:, j] += apply(phi[:, j], start)
+    for t in range(max(T0, 1), T):
+        out[t] += apply(F[t], out[t - 1])
+    return out
 
 
 def times(F: np.ndarray, x: np.ndarray) -> np.ndarray:

@@ -139,19 +139,20 @@ class Chain:
 
     def solve(self, b: np.ndarray) -> np.ndarray:
         """x (T, 3, k) of D_t x_t + B_t x_t-1 = b_t."""
-        return affine_scan(self._forward, self.Dinv @ b, times)
+        return affine_scan(self._forward, self.Dinv @ b, times, overwrite=True)
 
     def solve_transposed(self, c: np.ndarray) -> np.ndarray:
         """y (T, 3, k) of the transposed system, D_t^T y_t + B_t+1^T y_t+1 = c_t; at the
         pivots it is A[rows, pivots]^-T applied to c at the pivots (c zero elsewhere)."""
         return affine_scan(self._backward, np.swapaxes(self.Dinv, 1, 2) @ c, times,
-                           reverse=True)
+                           reverse=True, overwrite=True)
 
     def covariance_blocks(self, noise: np.ndarray) -> np.ndarray:
         """Diagonal knot blocks (T, 3, 3) of Cov x_p, x_p = -A_dep^-1 n, for constraint noise
         of covariance ``noise`` (T, 3, 3) by pivot knot and component: the recursion
         S_t = F_t S_t-1 F_t^T + D_t^-1 N_t D_t^-T, F_t = -D_t^-1 B_t."""
-        return affine_scan(self._forward, congruence(self.Dinv, noise), congruence)
+        return affine_scan(self._forward, congruence(self.Dinv, noise), congruence,
+                           overwrite=True)
 
 
 def chain_rows(lin: Linearization) -> tuple[np.ndarray, np.ndarray]:
@@ -259,7 +260,7 @@ def orthonormalize(Z: np.ndarray) -> np.ndarray:
     slower on a busy multi-threaded BLAS)."""
     for _ in range(2):
         L = np.linalg.cholesky(Z.T @ Z)
-        Z = np.linalg.solve(L, Z.T).T  # Z L^-T
+        Z = Z @ np.linalg.inv(L).T  # Z L^-T (r x r inverse: one n x r product, no copies)
     return Z
 
 
@@ -284,10 +285,12 @@ def tangent_space(lin: Linearization, max_dim: int | None = None) -> Tangent:
     chain = None
     if len(rows):
         chain = make_chain(lin, rows, pivots)
-        rhs = Z[lin.poses].copy()  # the coordinates' values; at the pivots: -A Z (arrow)
-        arrow = ~lin.pose_mask()  # the poses enter through D and B
-        arrow_part = np.where(arrow[:, None], Z, 0.0)
-        rhs[chain.knot, chain.comp] = -lin.A.dot(arrow_part, support=arrow)[rows]
+        rhs = Z[lin.poses]  # the coordinates' values; at the pivots: -A Z (arrow)
+        arrow = ~lin.pose_mask()  # the poses enter through D and B; Za is zero on them
+        k = len(coordinates)
+        rhs[chain.knot, chain.comp, :k] = 0.0
+        rhs[chain.knot, chain.comp, k:] = -lin.A.dot(Za, support=arrow)[rows]
+        del Za
         Z[lin.poses] = chain.solve(rhs)
     return Tangent(orthonormalize(Z), chain)
 
@@ -378,17 +381,10 @@ class NullspaceCovariance:
               noise: np.ndarray | None = None) -> NullspaceCovariance:
         """From J Z (m, r), the meat Z^T J^T Sigma_eps J Z (r, r) and the constraint noise
         by knot (None or zero: none)."""
+        if noise is not None and tangent.chain is not None and np.any(noise):
+            return cls.mixture(lin, tangent, JZ, meat, [noise])[0]
         K = reduced_inverse(JZ)
-        out = cls(lin, tangent, K, K @ meat @ K)
-        ch = tangent.chain
-        if noise is not None and ch is not None and np.any(noise):
-            out.noise = noise
-            out.V = lin.J.tdot(JZ)
-            r = out.V.shape[1]
-            both = out.sigma_p_times(np.hstack([out.V, tangent.Z]))  # one pair of scans
-            out.Y, out.SZ = both[:, :r], both[:, r:]
-            out.chain_blocks = ch.covariance_blocks(noise)
-        return out
+        return cls(lin, tangent, K, K @ meat @ K)
 
     @classmethod
     def mixture(cls, lin: Linearization, tangent: Tangent, JZ: np.ndarray, meat: np.ndarray,
@@ -402,21 +398,34 @@ class NullspaceCovariance:
         if ch is None or not parts:
             return [cls(lin, tangent, K, W) for _ in parts]
         V = lin.J.tdot(JZ)
-        X = np.hstack([V, tangent.Z])
         r, P = V.shape[1], lin.poses
-        c = np.zeros((len(P), 3, X.shape[1]))
-        c[ch.knot, ch.comp] = X[ch.pivots]
-        u = ch.solve_transposed(c)  # A_dep^-T X at the pivots: X^T Sigma_p X = u^T N u
-        u[~ch.pivot_mask] = 0.0
-        Nu = [N @ u for N in parts]
-        sol = ch.solve(np.concatenate([n[:, :, :r] for n in Nu], axis=2))  # Y = Sigma_p V
+
+        def at_pivots(X: np.ndarray) -> np.ndarray:  # A_dep^-T X at the pivots
+            c = np.zeros((len(P), 3, X.shape[1]))
+            c[ch.knot, ch.comp] = X[ch.pivots]
+            u = ch.solve_transposed(c)
+            u[~ch.pivot_mask] = 0.0
+            return u
+
+        # X^T Sigma_p X = u^T N u, u = A_dep^-T X, for X = V and Z (two solves: no (n, 2r)
+        # stack, and contiguous halves for the products)
+        uV = at_pivots(V)
+        rhs = np.empty(uV.shape[:2] + (r * len(parts),))  # N u_V of every part
+        for k, N in enumerate(parts):
+            np.matmul(N, uV, out=rhs[:, :, k * r:(k + 1) * r])
+        del uV
+        uZ = at_pivots(tangent.Z)
+        smalls = [(_inner(uZ, N @ uZ), _inner(rhs[:, :, k * r:(k + 1) * r], uZ))
+                  for k, N in enumerate(parts)]
+        del uZ
+        sol = ch.solve(rhs)  # Y = Sigma_p V of every part
+        del rhs
         out = []
         for k, N in enumerate(parts):
             Y = np.zeros_like(V)
-            Y[ch.pivots] = sol[ch.knot, ch.comp][:, k * r:(k + 1) * r]
-            small = (_inner(u[:, :, r:], Nu[k][:, :, r:]), _inner(Nu[k][:, :, :r], u[:, :, r:]))
+            Y[ch.pivots] = sol[ch.knot, ch.comp, k * r:(k + 1) * r]
             out.append(cls(lin, tangent, K, W, N, V, Y, None, ch.covariance_blocks(N),
-                           small=small))
+                           small=smalls[k]))
         return out
 
     def combine(self, other: NullspaceCovariance, weight: float) -> NullspaceCovariance:

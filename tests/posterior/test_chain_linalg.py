@@ -96,3 +96,23 @@ def test_block_sparse_equals_its_triplets_and_dense() -> None:
     part = M.select(cols=support, rows=rows)
     np.testing.assert_allclose(part.dense(), np.where(rows[:, None] & support[None], ref, 0))
     assert np.all(np.diff(part.col) >= 0)  # column-major
+
+
+def test_affine_scan_at_every_chunking() -> None:
+    """Lengths around the chunk sizes (a square, one more, one less, 1, 2): the sequential
+    recursion, forward and reverse."""
+    rng = np.random.default_rng(5)
+    for T in (1, 2, 3, 15, 16, 17, 50):
+        F = np.eye(3) + 0.3 * rng.standard_normal((T, 3, 3))
+        g = rng.standard_normal((T, 3, 2))
+        x, ref = np.zeros((3, 2)), []
+        for t in range(T):
+            x = F[t] @ x + g[t]
+            ref.append(x)
+        np.testing.assert_allclose(affine_scan(F, g, lambda a, b: a @ b), ref, rtol=1e-10)
+        y, back = np.zeros((3, 2)), [None] * T
+        for t in range(T - 1, -1, -1):
+            y = F[t] @ y + g[t]
+            back[t] = y
+        np.testing.assert_allclose(affine_scan(F, g, lambda a, b: a @ b, reverse=True),
+                                   back, rtol=1e-10)
