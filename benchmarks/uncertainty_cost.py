@@ -11,7 +11,7 @@ with the time of each step. The dense alternative is timed at T = 400 only: at T
 its n x n covariance alone would be 30,016^2 doubles, 7.2 GB.
 
 Usage: ``python benchmarks/uncertainty_cost.py [--T 400,10000] [--noise 0,1] [--repeats 5]
-[--out results/uncertainty_cost.md]``.
+[--out results/uncertainty_cost.md] [--clock cpu]``.
 """
 
 from __future__ import annotations
@@ -27,8 +27,9 @@ from pathlib import Path
 ROOT = Path(__file__).resolve().parents[1]
 
 CHILD = r"""
-import json, sys, time
+import json, sys
 import numpy as np
+from tactile_nlp.base import clock
 from tactile_nlp.posterior import uncertainty as U
 from tactile_nlp.estimate.pipeline import estimate, load_data
 from tactile_nlp.config.problem import load_problem
@@ -40,25 +41,25 @@ problem = load_problem(sys.argv[4], [f"estimation.subsample={sub}",
                        f"data.simulate.noise.contact_mm={noise}",
                        "estimation.uncertainty.enabled=false"])
 log, truth, _ = load_data(problem)
-t0 = time.perf_counter()
+t0 = clock.now()
 res = estimate(problem, log, truth)
-job = time.perf_counter() - t0
+job = clock.now() - t0
 spec = UncertaintySpec()
-t0 = time.perf_counter()
+t0 = clock.now()
 post, rec = U.of_estimate(res, spec)
-cold = time.perf_counter() - t0
+cold = clock.now() - t0
 warm, phases = [], []
 for _ in range(repeats):
-    t0 = time.perf_counter()
+    t0 = clock.now()
     post, rec = U.of_estimate(res, spec)
-    warm.append(time.perf_counter() - t0)
+    warm.append(clock.now() - t0)
     phases.append(post.phases)
 dense = None
 if res.nlp.layout.n_x <= 3000:
     U.MAX_TANGENT_DIM = 0
-    t0 = time.perf_counter()
+    t0 = clock.now()
     U.of_estimate(res, spec)
-    dense = time.perf_counter() - t0
+    dense = clock.now() - t0
 print(json.dumps({
     "T": len(res.knots), "n_x": res.nlp.layout.n_x, "noise": noise,
     "iterations": res.total_iterations, "solve_s": res.total_solve_s, "job_s": job,
@@ -81,14 +82,18 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--noise", default="0,1", help="contact noise levels, mm")
     ap.add_argument("--repeats", type=int, default=5)
     ap.add_argument("--out", type=Path, default=ROOT / "results" / "uncertainty_cost.md")
+    ap.add_argument("--clock", choices=("wall", "cpu"), default="wall",
+                    help="the seconds every time is read in: wall, or each process's CPU "
+                    "seconds (on a shared machine a wall time grows with everyone's load)")
     a = ap.parse_args(argv)
+    env = {**os.environ, "TACTILE_NLP_CLOCK": a.clock}
     rows = []
     for T in [int(t) for t in a.T.split(",")]:
         for noise in [float(v) for v in a.noise.split(",")]:
             proc = subprocess.run(
                 [sys.executable, "-c", CHILD, str(T), str(noise), str(a.repeats),
                  str(ROOT / "problems" / "square.yaml")],
-                capture_output=True, text=True, cwd=ROOT)
+                capture_output=True, text=True, cwd=ROOT, env=env)
             if proc.returncode != 0:
                 print(proc.stderr[-3000:], file=sys.stderr)
                 return 1
@@ -101,7 +106,9 @@ def main(argv: list[str] | None = None) -> int:
         "# What the posterior covariance costs",
         "",
         f"Command: `{_env()}python benchmarks/uncertainty_cost.py --T {a.T} --noise {a.noise} "
-        f"--repeats {a.repeats}` (a shared {os.cpu_count()}-core machine, load average "
+        f"--repeats {a.repeats}{' --clock cpu' if a.clock == 'cpu' else ''}` (times in "
+        f"{'CPU' if a.clock == 'cpu' else 'wall'} seconds; a shared {os.cpu_count()}-core "
+        f"machine, load average "
         f"{load:.1f} at the end, Python {platform.python_version()}, code at {git}).",
         "",
         __doc__.split("\n\n")[1].strip(),

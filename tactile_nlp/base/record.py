@@ -144,7 +144,7 @@ class Uncertainty:
     globals_std: dict[str, float] = doc("std of each free global scalar (c: mm)")
     stationarity_sigma: float | None = doc(
         "the Gauss-Newton step left at the solution, in posterior standard deviations")
-    time_s: float = doc("wall time of the covariance, s")
+    time_s: float = doc("time of the covariance, s (wall; CPU seconds under TACTILE_NLP_CLOCK=cpu)")
     estimator: str = doc(
         "plain (white noise of the residuals' size) | sandwich (the block sandwich: score "
         "contributions summed over blocks of consecutive knots, robust to a wrong model) | "

@@ -87,6 +87,10 @@ class Linearization:
             self._pose_parts[which] = M.select(cols=self.free & self.pose_mask())
         return self._pose_parts[which]
 
+    def release(self) -> None:
+        """Drop the kept :meth:`pose_part` triplets (made again if asked for)."""
+        self._pose_parts.clear()
+
     def knot_of(self) -> tuple[np.ndarray, np.ndarray]:
         """(knot, component) of every variable; -1 for the non-pose ones."""
         T = len(self.poses)
@@ -398,7 +402,7 @@ class NullspaceCovariance:
         if ch is None or not parts:
             return [cls(lin, tangent, K, W) for _ in parts]
         V = lin.J.tdot(JZ)
-        r, P = V.shape[1], lin.poses
+        P = lin.poses
 
         def at_pivots(X: np.ndarray) -> np.ndarray:  # A_dep^-T X at the pivots
             c = np.zeros((len(P), 3, X.shape[1]))
@@ -410,20 +414,18 @@ class NullspaceCovariance:
         # X^T Sigma_p X = u^T N u, u = A_dep^-T X, for X = V and Z (two solves: no (n, 2r)
         # stack, and contiguous halves for the products)
         uV = at_pivots(V)
-        rhs = np.empty(uV.shape[:2] + (r * len(parts),))  # N u_V of every part
-        for k, N in enumerate(parts):
-            np.matmul(N, uV, out=rhs[:, :, k * r:(k + 1) * r])
+        rhs: list[Any] = [N @ uV for N in parts]  # N u_V of every part
         del uV
         uZ = at_pivots(tangent.Z)
-        smalls = [(_inner(uZ, N @ uZ), _inner(rhs[:, :, k * r:(k + 1) * r], uZ))
-                  for k, N in enumerate(parts)]
+        smalls = [(_inner(uZ, N @ uZ), _inner(rhs[k], uZ)) for k, N in enumerate(parts)]
         del uZ
-        sol = ch.solve(rhs)  # Y = Sigma_p V of every part
-        del rhs
         out = []
         for k, N in enumerate(parts):
             Y = np.zeros_like(V)
-            Y[ch.pivots] = sol[ch.knot, ch.comp, k * r:(k + 1) * r]
+            sol = ch.solve(rhs[k])  # Sigma_p V
+            rhs[k] = None
+            Y[ch.pivots] = sol[ch.knot, ch.comp]
+            del sol
             out.append(cls(lin, tangent, K, W, N, V, Y, None, ch.covariance_blocks(N),
                            small=smalls[k]))
         return out

@@ -33,7 +33,6 @@ one call); :func:`of_estimate` for the pipeline.
 
 from __future__ import annotations
 
-import time
 import weakref
 from dataclasses import dataclass, field
 from typing import Any
@@ -41,7 +40,7 @@ from typing import Any
 import casadi as ca
 import numpy as np
 
-from tactile_nlp.base import record
+from tactile_nlp.base import clock, record
 from tactile_nlp.config.estimation_settings import SensorNoiseSpec
 from tactile_nlp.nlp.formulation import TactileNLP, term_blocks
 from tactile_nlp.nlp.item_blocks import ItemBlocks
@@ -220,7 +219,7 @@ class Posterior:
     stationarity_sigma: float  # the remaining Gauss-Newton step, in standard deviations
     time_s: float = 0.0
     warnings: list[str] = field(default_factory=list)
-    phases: dict[str, float] = field(default_factory=dict)  # wall time of each step, s
+    phases: dict[str, float] = field(default_factory=dict)  # each step, s (base.clock)
     estimator: str = "plain"  # plain | sandwich | long-run (posterior.robust_covariance)
     block_knots: int = 1  # knots per block of the sandwich's meat (1: none)
     motion_source: str = "none"  # where the motion noise comes from: none | settings | data
@@ -350,10 +349,10 @@ def posterior(nlp: TactileNLP, x: np.ndarray, p: np.ndarray, lbx: np.ndarray,
     if method not in ("plain", "robust"):
         raise ValueError(f"unknown covariance method {method!r} (plain | robust)")
     robust = method == "robust"
-    t0 = time.perf_counter()
+    t0 = clock.now()
     spec = noise or SensorNoiseSpec()
     lin = linearize(nlp, x, p, lbx, ubx)
-    t1 = time.perf_counter()
+    t1 = clock.now()
     warnings = []
     if np.any(active_bounds(lin, lbx, ubx)):
         warnings.append("a variable sits on its bound: it is held fixed (no variance)")
@@ -364,7 +363,7 @@ def posterior(nlp: TactileNLP, x: np.ndarray, p: np.ndarray, lbx: np.ndarray,
         tangent = tangent_space(lin, max_dim=MAX_TANGENT_DIM)
     except ValueError:
         tangent = None
-    t2 = time.perf_counter()
+    t2 = clock.now()
     if tangent is not None:
         post = _nullspace(nlp, lin, tangent, x, p, spec, weights, given, robust, outline)
     elif not len(chain_rows(lin)[0]):
@@ -376,7 +375,8 @@ def posterior(nlp: TactileNLP, x: np.ndarray, p: np.ndarray, lbx: np.ndarray,
                          f"motion {nlp.structure.motion}, a tangent space of more than "
                          f"{MAX_TANGENT_DIM} dimensions)")
     post.warnings = warnings + post.warnings
-    post.time_s = time.perf_counter() - t0
+    lin.release()  # its triplet parts: the covariance is built
+    post.time_s = clock.now() - t0
     post.phases = {"linearize": t1 - t0, "tangent space": t2 - t1,
                    **post.phases, "total": post.time_s}
     return post
@@ -418,7 +418,7 @@ def _nullspace(nlp: TactileNLP, lin: Linearization, tangent: Any, x: np.ndarray,
     K = reduced_inverse(JZ)
     s2, sources = _components(lin, JZ, K, given)
     motion = _propagated_noise(spec, s2, weights)
-    t_robust = time.perf_counter()
+    t_robust = clock.now()
     block, motion_source = 1, "none" if spec.motion_pct is None else "settings"
     post_drift = post_outline = None
     long_run = robust and tangent.chain is None
@@ -434,7 +434,7 @@ def _nullspace(nlp: TactileNLP, lin: Linearization, tangent: Any, x: np.ndarray,
         meat, block = RP.hac_meat(lin, JZ, s2, rk)
     else:
         meat = sum(s2[g] * (JZ[s].T @ JZ[s]) for g, s in lin.groups.items())
-    t0 = time.perf_counter()
+    t0 = clock.now()
     noises = [motion]
     if robust and spec.motion_pct is None and tangent.chain is not None:
         noises.append(Noise(0.0, 0.0, RP.TEMPLATE_FRAC))  # the model error's template
@@ -444,7 +444,7 @@ def _nullspace(nlp: TactileNLP, lin: Linearization, tangent: Any, x: np.ndarray,
         warn += w
         if rows.size and tangent.chain is not None:
             by_knot.append(chain_noise_by_knot(lin, tangent.chain, rows, cov_rows))
-    t1 = time.perf_counter()
+    t1 = clock.now()
     if not robust or not by_knot:
         cov = NullspaceCovariance.build(lin, tangent, JZ, meat, by_knot[0] if by_knot else None)
     else:
@@ -472,7 +472,7 @@ def _nullspace(nlp: TactileNLP, lin: Linearization, tangent: Any, x: np.ndarray,
                      float(lin.r @ lin.r) / max(len(lin.r) - dim, 1), motion,
                      _stationarity(JZ, lin.r, cov.K, cov.tangent_cov()))
     post.phases = {"robust meat": t0 - t_robust, "motion noise": t1 - t0,
-                   "chain noise": time.perf_counter() - t1}
+                   "chain noise": clock.now() - t1}
     if post_outline is not None and np.any(post_outline > 0):
         warn.append("the contacts' residuals show a motion error that repeats at every visit "
                     "of an outline stretch (x, y, theta: "
@@ -695,9 +695,9 @@ def of_estimate(result: Any, spec: Any, components: dict[str, float] | None = No
     if stationary:
         post.warnings.append(stationary)
     lay = nlp.layout
-    t0 = time.perf_counter()
+    t0 = clock.now()
     rec = summary(post, result.shape, {g: lay.global_index(g) for g in lay.globals})
-    post.phases["record"] = time.perf_counter() - t0
+    post.phases["record"] = clock.now() - t0
     post.time_s = rec.time_s = post.time_s + post.phases["record"]
     return post, rec
 
