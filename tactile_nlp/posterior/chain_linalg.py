@@ -1,6 +1,7 @@
 """Numerical building blocks of :mod:`tactile_nlp.posterior.covariance` (numpy only): sparse
-matrices in CasADi's column-major layout with products by dense blocks, the parallel prefix
-scan of an affine recursion along the knots, and the block-tridiagonal selected inverse.
+matrices, as triplets in CasADi's column-major layout (:class:`Sparse`) or as the terms'
+item blocks (:class:`BlockSparse`), with products by dense blocks; an affine recursion
+along the knots solved in chunks of sqrt(T) knots; the block-tridiagonal selected inverse.
 """
 
 from __future__ import annotations

@@ -27,13 +27,14 @@ second part does not depend on which particular solution is taken.
 chain row) is solved for its last pose variable (its pivot), the other rows (the centroid
 gauge) touch the shape only and get a dense null space. The chain rows that pivot on knot t
 touch knots t and t-1 only (:class:`Chain`: blocks D_t, B_t), so solving them is the
-recursion x_t = D_t^-1 (b_t - B_t x_t-1), run as a parallel prefix scan over the knots
-(log2 T vectorised passes). With hard motion every pose after the first is a pivot and Z
-has 2N + (free globals) columns whatever T. ``banded`` (:class:`BandedCovariance`): without
-chain rows (soft motion) every pose is a coordinate, and the block-tridiagonal information
-with the shape as an arrow is inverted by a Schur complement onto the arrow and a
-block-tridiagonal selected inverse. ``dense`` (:class:`DenseCovariance`): the same
-formulas with dense matrices, for small problems and as the tests' reference.
+recursion x_t = D_t^-1 (b_t - B_t x_t-1), run in chunks of sqrt(T) knots at once
+(:func:`~tactile_nlp.posterior.chain_linalg.affine_scan`). With hard motion every pose after
+the first is a pivot and Z has 2N + (free globals) columns whatever T. ``banded``
+(:class:`BandedCovariance`): without chain rows (soft motion) every pose is a coordinate,
+and the block-tridiagonal information with the shape as an arrow is inverted by a Schur
+complement onto the arrow and a block-tridiagonal selected inverse. ``dense``
+(:class:`DenseCovariance`): the same formulas with dense matrices, for small problems and as
+the tests' reference.
 """
 
 from __future__ import annotations
