@@ -82,29 +82,75 @@ def motion_noise_function(steps_per_interval: int, normals: bool = False) -> ca.
     return ca.Function("motion_noise", [q, q_next, c, mu, off, data, var], [ca.densify(S)])
 
 
+@cache
+def step_noise_parts_function(normals: bool) -> ca.Function:
+    """SX (q, c, mu, probe offset, one raw step) -> (q after the step, d q_next / d q, and
+    the three parts of :func:`step_noise_function`'s added covariance at unit variances:
+    contact, normal (zero without ``normals``), motion)."""
+    q, c, mu, off = ca.SX.sym("q", 3), ca.SX.sym("c"), ca.SX.sym("mu"), ca.SX.sym("offset")
+    st = ca.SX.sym("step", STEP_FIELDS)
+    q_next, jac = step_function()(q, c, mu, off, st)
+    A = jac[:, 0:3]
+    G_contact = ca.vertcat(ca.SX.eye(2), ca.SX(1, 2)) - A[:, 0:2]
+    twist = q_next - q
+    normal = ca.SX(3, 3)
+    if normals:
+        G_normal = ca.mtimes(ca.jacobian(q_next, st[2:4]), ca.vertcat(-st[3], st[2]))
+        normal = 0.5 * ca.mtimes(G_normal, G_normal.T)
+    return ca.Function("step_noise_parts", [q, c, mu, off, st],
+                       [q_next, A, ca.mtimes(G_contact, G_contact.T), normal,
+                        ca.diag(twist**2)], {"cse": True})
+
+
+@cache
+def motion_noise_parts_function(steps_per_interval: int, normals: bool = False
+                                ) -> ca.Function:
+    """SX (q_j, q_j+1, c, mu, probe offset, raw steps) -> 3 x 9: the covariance of the motion
+    gap of :func:`motion_noise_function` at unit variances of the contact, the normal and
+    the motion, side by side. The covariance is linear in the variances (the propagation
+    S <- A_s S A_s^T + added_s is), so one evaluation serves any of them: sum_i var_i S_i."""
+    q, q_next, c, mu = ca.SX.sym("q", 3), ca.SX.sym("q_next", 3), ca.SX.sym("c"), ca.SX.sym("mu")
+    off = ca.SX.sym("offset")
+    data = ca.SX.sym("steps", STEP_FIELDS * steps_per_interval)
+    f = step_noise_parts_function(normals)
+    S, qs = [ca.SX(3, 3)] * 3, q
+    for s in range(steps_per_interval):
+        qs, A, *added = f(qs, c, mu, off, data[STEP_FIELDS * s: STEP_FIELDS * (s + 1)])
+        S = [ca.mtimes([A, Si, A.T]) + ai for Si, ai in zip(S, added)]
+    return ca.Function("motion_noise_parts", [q, q_next, c, mu, off, data],
+                       [ca.densify(ca.horzcat(*S))])
+
+
 class _Evaluator:
-    """The mapped noise function of one NLP at (x, p, variances), its result through
-    CasADi's buffer interface (no DM conversion)."""
+    """The mapped noise parts of one NLP at (x, p) (:func:`motion_noise_parts_function`),
+    through CasADi's buffer interface (no DM conversion); the last (x, p)'s parts are kept,
+    so that the covariances of several variances at one solution take one evaluation."""
 
     def __init__(self, nlp: TactileNLP, group: Group, normals: bool) -> None:
         sym = Symbols(nlp.structure, nlp.layout, nlp.x, nlp.p)
-        fun = motion_noise_function(nlp.structure.steps_per_interval, normals)
-        var = ca.MX.sym("var", 3)
+        fun = motion_noise_parts_function(nlp.structure.steps_per_interval, normals)
         args = [sym.argument(inp, group.items) for inp in group.first.inputs]
-        out = map_items(fun, len(group.items), 1).call(args + [var])[0]
-        f = ca.Function("motion_noise", [nlp.x, nlp.p, var], [out])
-        self.args = (np.zeros(nlp.layout.n_x), np.zeros(nlp.layout.n_p), np.zeros(3))
+        out = map_items(fun, len(group.items), 1).call(args)[0]
+        f = ca.Function("motion_noise_parts", [nlp.x, nlp.p], [out])
+        self.args = (np.zeros(nlp.layout.n_x), np.zeros(nlp.layout.n_p))
         self.res = np.zeros(f.numel_out(0))
         self.buf, self.run = f.buffer()
         for i, a in enumerate(self.args):
             self.buf.set_arg(i, memoryview(a))
         self.buf.set_res(0, memoryview(self.res))
+        self.at: tuple[np.ndarray, np.ndarray] | None = None
 
     def __call__(self, x: np.ndarray, p: np.ndarray, var: np.ndarray) -> np.ndarray:
-        for a, v in zip(self.args, (x, p, var)):
-            a[:] = v
-        self.run()
-        return self.res.copy()
+        """The covariances (3 x 3n, column-major as the mapped function gives them) at the
+        variances ``var`` (contact^2, normal^2, motion^2)."""
+        x, p = np.asarray(x, dtype=float), np.asarray(p, dtype=float)
+        if self.at is None or not (np.array_equal(self.at[0], x)
+                                   and np.array_equal(self.at[1], p)):
+            self.args[0][:], self.args[1][:] = x, p
+            self.run()
+            self.at = (x.copy(), p.copy())
+        parts = self.res.reshape(-1, 3, 3, 3)  # item, part, column, row
+        return np.tensordot(np.asarray(var, dtype=float), parts, axes=([0], [1])).ravel()
 
 
 _EVALUATORS: dict[tuple[int, bool], _Evaluator] = {}

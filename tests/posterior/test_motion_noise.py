@@ -77,3 +77,20 @@ def test_motion_process_noise_matches_a_monte_carlo(short_noisy):
     emp = np.cov(Q.T)
     got = np.asarray(motion_noise_function(k)(q, qn, c, mu, off, steps, [0, 0, 0.05**2]).full())
     np.testing.assert_allclose(np.sqrt(np.diag(emp)), np.sqrt(np.diag(got)), rtol=0.08)
+
+
+@pytest.mark.parametrize("normals", [False, True])
+def test_noise_parts_sum_to_the_propagated_covariance(short_noisy, normals):
+    """One evaluation of the unit-variance parts serves every variance: sum_i var_i S_i is the
+    step-by-step propagation at those variances."""
+    from tactile_nlp.posterior.motion_noise import motion_noise_parts_function
+
+    q, qn, c, mu, off, steps = _interval(short_noisy)
+    k = short_noisy.nlp.structure.steps_per_interval
+    parts = np.asarray(motion_noise_parts_function(k, normals)(q, qn, c, mu, off,
+                                                                 steps).full())
+    var = np.array([0.7**2, np.deg2rad(3.0) ** 2, 0.05**2])
+    ref = np.asarray(motion_noise_function(k, normals)(q, qn, c, mu, off, steps, var).full())
+    got = sum(v * parts[:, 3 * i:3 * i + 3] for i, v in enumerate(var))
+    np.testing.assert_allclose(got, ref, rtol=1e-10, atol=1e-14 * np.max(np.abs(ref)))
+    assert np.max(np.abs(parts[:, 3:6])) > 0 if normals else not np.any(parts[:, 3:6])
