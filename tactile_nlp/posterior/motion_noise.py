@@ -165,6 +165,13 @@ def _evaluator(nlp: TactileNLP, group: Group, normals: bool) -> _Evaluator:
     return _EVALUATORS[key]
 
 
+def forget_solutions() -> None:
+    """Drop the kept parts of every evaluator: a new posterior evaluates them anew (one
+    posterior's noises share one evaluation; two posteriors do not share theirs)."""
+    for ev in _EVALUATORS.values():
+        ev.at = None
+
+
 def _motion_group(nlp: TactileNLP) -> Group | None:
     """The group of terms that reads the raw steps (K, L), if the NLP has one."""
     for g in group_terms(nlp.structure, nlp.terms):

@@ -60,7 +60,7 @@ from tactile_nlp.posterior.covariance import (
     reduced_inverse,
     tangent_space,
 )
-from tactile_nlp.posterior.motion_noise import Noise, motion_noise
+from tactile_nlp.posterior.motion_noise import Noise, forget_solutions, motion_noise
 from tactile_nlp.posterior.robust_covariance import long_run_factors
 
 # The sensor each residual group measures, for noise given in the settings: D's residual
@@ -356,6 +356,7 @@ def posterior(nlp: TactileNLP, x: np.ndarray, p: np.ndarray, lbx: np.ndarray,
         raise ValueError(f"unknown covariance method {method!r} (plain | robust)")
     robust = method == "robust"
     t0 = clock.now()
+    forget_solutions()  # this posterior's motion noise is evaluated in it
     spec = noise or SensorNoiseSpec()
     lin = linearize(nlp, x, p, lbx, ubx)
     t1 = clock.now()
