@@ -33,7 +33,6 @@ one call); :func:`of_estimate` for the pipeline.
 
 from __future__ import annotations
 
-import time
 import weakref
 from dataclasses import dataclass, field
 from typing import Any
@@ -41,12 +40,13 @@ from typing import Any
 import casadi as ca
 import numpy as np
 
-from tactile_nlp.base import record
+from tactile_nlp.base import clock, record
 from tactile_nlp.config.estimation_settings import SensorNoiseSpec
-from tactile_nlp.nlp.formulation import TactileNLP
+from tactile_nlp.nlp.formulation import TactileNLP, term_blocks
+from tactile_nlp.nlp.item_blocks import ItemBlocks
 from tactile_nlp.nlp.terms import TERMS
 from tactile_nlp.posterior import robust_posterior as RP
-from tactile_nlp.posterior.chain_linalg import INDEX, Sparse, SparsePlan
+from tactile_nlp.posterior.chain_linalg import BlockSparse, ItemBlock, Sparse, SparsePlan
 from tactile_nlp.posterior.covariance import (
     BandedCovariance,
     DenseCovariance,
@@ -60,7 +60,7 @@ from tactile_nlp.posterior.covariance import (
     reduced_inverse,
     tangent_space,
 )
-from tactile_nlp.posterior.motion_noise import Noise, motion_noise
+from tactile_nlp.posterior.motion_noise import Noise, forget_solutions, motion_noise
 from tactile_nlp.posterior.robust_covariance import long_run_factors
 
 # The sensor each residual group measures, for noise given in the settings: D's residual
@@ -115,41 +115,68 @@ class _Evaluator:
 
 
 class _ItemEvaluator:
-    """r, J and A of an NLP whose graph is not built (:class:`tactile_nlp.nlp.formulation.
-    LazyNLP`), from its item blocks: the same values and pattern (each item's structural
-    nonzeros)."""
+    """r, J and A from the NLP's item blocks (:mod:`tactile_nlp.nlp.item_blocks`), J and A
+    kept as blocks (:class:`~tactile_nlp.posterior.chain_linalg.BlockSparse`): the same
+    values and structural nonzeros as the graph's, without a triplet form (at T = 100,000
+    that and its sort orders took about 1 GB). The lazy NLP's own item blocks (compiled
+    where the structured solver made them); for a built NLP, item blocks made from its
+    structure and terms (the same functions its graph was assembled from)."""
 
     def __init__(self, nlp: Any) -> None:
         self.nlp = nlp
-        # per matrix: column-major order of the triplets, the sorted rows and columns, plan
-        self.patterns: list[tuple | None] = [None, None]
+        self.items = None if hasattr(nlp, "linearization") else ItemBlocks(nlp.structure,
+                                                                             nlp.terms)
 
-    def __call__(self, x: np.ndarray, p: np.ndarray) -> tuple[np.ndarray, Sparse, Sparse]:
-        r, *mats = self.nlp.linearization(np.asarray(x, float), np.asarray(p, float))
+    def __call__(self, x: np.ndarray, p: np.ndarray) -> tuple[np.ndarray, Any, Any]:
+        x, p = np.asarray(x, float), np.asarray(p, float)
+        if self.items is None:
+            blocks = self.nlp.evaluated_blocks(x, p)
+        else:
+            blocks = {b.name: b for b in self.items.evaluate(x, p, jacobians=True)}
+        n_x = self.nlp.layout.n_x
         out = []
-        for k, (shape, row, col, val) in enumerate(mats):
-            if self.patterns[k] is None:  # CasADi's layout: column-major
-                order = np.lexsort((row, col))
-                rs, cs = row[order].astype(INDEX), col[order].astype(INDEX)
-                self.patterns[k] = (order, rs, cs, SparsePlan.of(shape, rs, cs))
-            order, rs, cs, plan = self.patterns[k]
-            out.append(Sparse(shape, rs, cs, val[order], plan))
+        for where in (self.nlp.residual_blocks, self.nlp.constraint_blocks or {}):
+            m = max((sl.stop for sl in where.values()), default=0)
+            out.append(BlockSparse((m, n_x), [
+                ItemBlock(sl.start, blocks[name].jac, blocks[name].cols, blocks[name].mask)
+                for name, sl in where.items()]))
+        where = self.nlp.residual_blocks
+        r = np.zeros(out[0].shape[0])
+        for name, sl in where.items():
+            r[sl] = blocks[name].rows.ravel()
         return r, out[0], out[1]
 
 
-_EVALUATORS: dict[int, _Evaluator | _ItemEvaluator] = {}
+# Where the linearisation comes from: "items" (the terms' item blocks, any NLP built by
+# nlp.formulation from its registry) or "graph" (a built NLP's CasADi Jacobians; the
+# reference the items are tested against)
+LINEARIZATION = "items"
+_EVALUATORS: dict[tuple[int, str], _Evaluator | _ItemEvaluator] = {}
 
 
-def _evaluator(nlp: TactileNLP) -> _Evaluator:
-    """One evaluator per built NLP (dropped with it)."""
-    key = id(nlp)
-    if key not in _EVALUATORS and hasattr(nlp, "linearization") and not nlp.is_built:
-        _EVALUATORS[key] = _ItemEvaluator(nlp)
-        weakref.finalize(nlp, _EVALUATORS.pop, key, None)
+def _items_fit(nlp: Any) -> bool:
+    """Whether the NLP's rows are its terms' item blocks in registry order."""
+    if hasattr(nlp, "linearization") and not nlp.is_built:
+        return True
+    terms = getattr(nlp, "terms", ())
+    return bool(terms) and (dict(nlp.residual_blocks), dict(nlp.constraint_blocks or {})
+                            ) == term_blocks(nlp.structure, terms)
+
+
+def _evaluator(nlp: TactileNLP) -> _Evaluator | _ItemEvaluator:
+    """One evaluator per NLP and source (dropped with the NLP): the item blocks where they
+    fit (:data:`LINEARIZATION`), else the graph's structured Jacobians."""
+    source = LINEARIZATION if LINEARIZATION == "graph" or _items_fit(nlp) else "graph"
+    if hasattr(nlp, "linearization") and not nlp.is_built:
+        source = "items"  # no graph to read
+    key = (id(nlp), source)
     if key not in _EVALUATORS:
-        if nlp.residual_jacobian is None or nlp.jac_g is None:
-            raise ValueError("the NLP has no structured Jacobians")
-        _EVALUATORS[key] = _Evaluator(nlp)
+        if source == "items":
+            _EVALUATORS[key] = _ItemEvaluator(nlp)
+        else:
+            if nlp.residual_jacobian is None or nlp.jac_g is None:
+                raise ValueError("the NLP has no structured Jacobians")
+            _EVALUATORS[key] = _Evaluator(nlp)
         weakref.finalize(nlp, _EVALUATORS.pop, key, None)
     return _EVALUATORS[key]
 
@@ -192,7 +219,7 @@ class Posterior:
     stationarity_sigma: float  # the remaining Gauss-Newton step, in standard deviations
     time_s: float = 0.0
     warnings: list[str] = field(default_factory=list)
-    phases: dict[str, float] = field(default_factory=dict)  # wall time of each step, s
+    phases: dict[str, float] = field(default_factory=dict)  # each step, s (base.clock)
     estimator: str = "plain"  # plain | sandwich | long-run (posterior.robust_covariance)
     block_knots: int = 1  # knots per block of the sandwich's meat (1: none)
     motion_source: str = "none"  # where the motion noise comes from: none | settings | data
@@ -328,10 +355,11 @@ def posterior(nlp: TactileNLP, x: np.ndarray, p: np.ndarray, lbx: np.ndarray,
     if method not in ("plain", "robust"):
         raise ValueError(f"unknown covariance method {method!r} (plain | robust)")
     robust = method == "robust"
-    t0 = time.perf_counter()
+    t0 = clock.now()
+    forget_solutions()  # this posterior's motion noise is evaluated in it
     spec = noise or SensorNoiseSpec()
     lin = linearize(nlp, x, p, lbx, ubx)
-    t1 = time.perf_counter()
+    t1 = clock.now()
     warnings = []
     if np.any(active_bounds(lin, lbx, ubx)):
         warnings.append("a variable sits on its bound: it is held fixed (no variance)")
@@ -342,7 +370,7 @@ def posterior(nlp: TactileNLP, x: np.ndarray, p: np.ndarray, lbx: np.ndarray,
         tangent = tangent_space(lin, max_dim=MAX_TANGENT_DIM)
     except ValueError:
         tangent = None
-    t2 = time.perf_counter()
+    t2 = clock.now()
     if tangent is not None:
         post = _nullspace(nlp, lin, tangent, x, p, spec, weights, given, robust, outline)
     elif not len(chain_rows(lin)[0]):
@@ -354,7 +382,8 @@ def posterior(nlp: TactileNLP, x: np.ndarray, p: np.ndarray, lbx: np.ndarray,
                          f"motion {nlp.structure.motion}, a tangent space of more than "
                          f"{MAX_TANGENT_DIM} dimensions)")
     post.warnings = warnings + post.warnings
-    post.time_s = time.perf_counter() - t0
+    lin.release()  # its triplet parts: the covariance is built
+    post.time_s = clock.now() - t0
     post.phases = {"linearize": t1 - t0, "tangent space": t2 - t1,
                    **post.phases, "total": post.time_s}
     return post
@@ -396,7 +425,7 @@ def _nullspace(nlp: TactileNLP, lin: Linearization, tangent: Any, x: np.ndarray,
     K = reduced_inverse(JZ)
     s2, sources = _components(lin, JZ, K, given)
     motion = _propagated_noise(spec, s2, weights)
-    t_robust = time.perf_counter()
+    t_robust = clock.now()
     block, motion_source = 1, "none" if spec.motion_pct is None else "settings"
     post_drift = post_outline = None
     long_run = robust and tangent.chain is None
@@ -412,7 +441,7 @@ def _nullspace(nlp: TactileNLP, lin: Linearization, tangent: Any, x: np.ndarray,
         meat, block = RP.hac_meat(lin, JZ, s2, rk)
     else:
         meat = sum(s2[g] * (JZ[s].T @ JZ[s]) for g, s in lin.groups.items())
-    t0 = time.perf_counter()
+    t0 = clock.now()
     noises = [motion]
     if robust and spec.motion_pct is None and tangent.chain is not None:
         noises.append(Noise(0.0, 0.0, RP.TEMPLATE_FRAC))  # the model error's template
@@ -422,7 +451,7 @@ def _nullspace(nlp: TactileNLP, lin: Linearization, tangent: Any, x: np.ndarray,
         warn += w
         if rows.size and tangent.chain is not None:
             by_knot.append(chain_noise_by_knot(lin, tangent.chain, rows, cov_rows))
-    t1 = time.perf_counter()
+    t1 = clock.now()
     if not robust or not by_knot:
         cov = NullspaceCovariance.build(lin, tangent, JZ, meat, by_knot[0] if by_knot else None)
     else:
@@ -450,7 +479,7 @@ def _nullspace(nlp: TactileNLP, lin: Linearization, tangent: Any, x: np.ndarray,
                      float(lin.r @ lin.r) / max(len(lin.r) - dim, 1), motion,
                      _stationarity(JZ, lin.r, cov.K, cov.tangent_cov()))
     post.phases = {"robust meat": t0 - t_robust, "motion noise": t1 - t0,
-                   "chain noise": time.perf_counter() - t1}
+                   "chain noise": clock.now() - t1}
     if post_outline is not None and np.any(post_outline > 0):
         warn.append("the contacts' residuals show a motion error that repeats at every visit "
                     "of an outline stretch (x, y, theta: "
@@ -716,14 +745,14 @@ def of_estimate(result: Any, spec: Any, components: dict[str, float] | None = No
     if stationary:
         post.warnings.append(stationary)
     lay = nlp.layout
-    t0 = time.perf_counter()
+    t0 = clock.now()
     rec = summary(post, result.shape, {g: lay.global_index(g) for g in lay.globals})
     if model_error is not None:
         rec.method = f"{rec.method} + rig model error"
         rec.estimator = f"{rec.estimator} + rig model error"
         rec.model_error = {"source": model_error_source, **model_error.to_dict()}
     rec.not_covered = not_covered(rec, result.shape, result.poses, model_error is not None)
-    post.phases["record"] = time.perf_counter() - t0
+    post.phases["record"] = clock.now() - t0
     post.time_s = rec.time_s = post.time_s + post.phases["record"]
     return post, rec
 
