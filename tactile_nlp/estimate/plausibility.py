@@ -40,6 +40,13 @@ object pushed by a probe cannot do what such iterates do, so an estimate is impl
   with the force sensor's are (G 2.8-15.7 mm; the 8 others 0.9-7.4 mm), and the Vicon
   poses' own excess is at most 0.04 rad (limit 0.1); on the hexagon push of docs/data.md
   it is 0.13 rad: there contacts and model disagree whatever the poses;
+- across an interval cut by a gap in the log (the motion chain has no term there, only the
+  weak gap prior), its pose jumps further than the probe could move it: c |dtheta| or
+  |dx, dy| exceeds the gap prior's own bound, the probe's travel s over the interval
+  (docs/data.md: c |dtheta| <= s, twice what a push over s can turn it), by more than
+  :data:`GAP_SLACK_MM` (a hexagon log with a 20-row gap at subsample 4: the estimate turned
+  52 deg across it, c |dtheta| = 22 mm against s = 12 mm, and stayed 55 deg off, G 3.8 mm;
+  the right minimum turns 1.2 deg there, c |dtheta| = 0.7 mm);
 - its hard constraints are violated by more than :data:`CONSTRAINT_TOL` (mm, rad);
 - it is not finite.
 
@@ -73,6 +80,7 @@ RESIDUAL_FACTOR = 3.0
 RESIDUAL_FLOOR_MM = 0.3
 MOTION_RATIO = 3.0
 MOTION_SLACK_RAD = 0.1
+GAP_SLACK_MM = 2.0  # the gap prior is a soft hinge: a turn or travel this far past its bound
 
 
 @dataclass
@@ -80,7 +88,7 @@ class Plausibility:
     """The figures of :func:`check` and the problems found (empty: plausible)."""
 
     problems: list[str] = field(default_factory=list)
-    # per problem: "nonfinite", "shape", "travel", "turn", "c", "push" (a blow-up),
+    # per problem: "nonfinite", "shape", "travel", "turn", "c", "push", "gap" (a blow-up),
     # "residual", "motion" or "constraints"
     codes: list[str] = field(default_factory=list)
     shape_extent_mm: float | None = None  # widest distance between control points
@@ -115,6 +123,10 @@ class Plausibility:
     # (tactile_nlp.estimate.stages.HardCheck): its status, iterations, IPOPT time (s),
     # whether it passed every check, its largest pose differences (rad, mm) and residual (mm)
     hard_check: dict[str, Any] | None = None
+    # the intervals cut by a gap: the largest excess of c |dtheta| or |dx, dy| over the
+    # probe's travel across one (mm; flagged above GAP_SLACK_MM), and that interval's figures
+    gap_excess_mm: float | None = None
+    gap_worst: dict[str, Any] | None = None
 
     @property
     def ok(self) -> bool:
@@ -362,6 +374,38 @@ def _check_motion(out: Plausibility, poses: np.ndarray, data: Any, gaps: np.ndar
                 "(a wrong local minimum, or contacts or physics the model does not fit)")
 
 
+def _check_gaps(out: Plausibility, poses: np.ndarray, c: float, data: Any) -> None:
+    """The cut intervals' check (see the module docstring): each pose change across a gap
+    against the gap prior's bound, the probe's travel s over the interval."""
+    cuts = [int(j) for j in getattr(data, "cut_intervals", ()) or ()]
+    travel = getattr(data, "travel", None)
+    if not cuts or travel is None or not c > 0:
+        return
+    j = np.asarray(cuts)
+    dq = poses[j + 1] - poses[j]
+    s = np.asarray(travel, dtype=float)[j]
+    turn, move = c * np.abs(dq[:, 2]), np.hypot(dq[:, 0], dq[:, 1])
+    excess = np.maximum(turn, move) - s
+    i = int(np.argmax(excess))
+    knots = np.asarray(data.knots)
+    rows = (int(knots[j[i]]), int(knots[j[i] + 1]))
+    out.gap_excess_mm = float(excess[i])
+    out.gap_worst = {"interval": int(j[i]), "rows": list(rows), "travel_mm": float(s[i]),
+                     "turn_rad": float(dq[i, 2]), "move_mm": float(move[i])}
+    if out.gap_excess_mm <= GAP_SLACK_MM:
+        return
+    what = (f"turns {np.degrees(dq[i, 2]):.3g} deg (c |dtheta| = {turn[i]:.3g} mm at c = "
+            f"{c:.3g} mm) where a push over the probe's travel there turns it at most "
+            f"{np.degrees(s[i] / c):.3g} deg (the gap prior's bound c |dtheta| <= s, "
+            f"s = {s[i]:.3g} mm)" if turn[i] >= move[i] else
+            f"moves {move[i]:.3g} mm where the probe travels {s[i]:.3g} mm (the gap prior's "
+            "bound |dx, dy| <= s)")
+    out.add("gap", f"across the gap between log rows {rows[0]} and {rows[1]} (knots {j[i]} "
+            f"and {j[i] + 1}, an interval the motion model does not cover) the estimate "
+            f"{what}, {out.gap_excess_mm:.3g} mm past it (limit {GAP_SLACK_MM:g} mm): its "
+            "poses jump across the gap, a wrong local minimum")
+
+
 def check(
     shape: np.ndarray,
     poses: np.ndarray,
@@ -415,6 +459,7 @@ def check(
                     f"{turn:.4g} rad)")
     else:
         out.add("c", f"the limit-surface constant c = {c:.4g} mm is not positive")
+    _check_gaps(out, poses, c, data)
     if motion_gap is not None and len(motion_gap):
         _check_motion(out, poses, data, motion_gap)
     if log_rows is not None:

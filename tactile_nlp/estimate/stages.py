@@ -23,15 +23,16 @@ Some settings need more than one solve; :func:`plan` lists them in the order the
 
 Every solve is checked against the data (:mod:`tactile_nlp.estimate.plausibility`); an implausible
 estimate is no success. When the main solve's has blown up (a check failed other than the
-constraints', which an unconverged solve fails too), ``recover`` runs next: a coarse restart
-from the initial guess (a quarter of the knots, at most 100, and at most 8 control points,
-then the requested problem warm-started), then a robust (Huber) restart (then the requested
-problem warm-started from it); the first estimate that has not blown up replaces the main
-one, else the job ends there, no success, with what went wrong in its warnings. A coarse
-stage that blew up does not start the main solve (the initial guess does), a later stage
-never starts from a blow-up, and a later stage that blows up, or is implausible where the
-estimate before it is plausible, gives way to that estimate (no success; a free-c stage
-keeps the prior physics' solve and says so).
+constraints', which an unconverged solve fails too), ``recover`` runs next (where its poses
+jump across a gap, with the gap prior stiffer, each try then re-solved as requested): a
+coarse restart from the initial guess (a quarter of the knots, at most 100, and at most 8
+control points, then the requested problem warm-started), then a robust (Huber) restart
+(then the requested problem warm-started from it); the first estimate that has not blown
+up replaces the main one, else the job ends there, no success, with what went wrong in its
+warnings. A coarse stage that blew up does not start the main solve (the initial guess
+does), a later stage never starts from a blow-up, and a later stage that blows up, or is
+implausible where the estimate before it is plausible, gives way to that estimate (no
+success; a free-c stage keeps the prior physics' solve and says so).
 
 Each stage takes the problem as configured and the estimate so far, and returns a new
 estimate; :func:`run` records the superseded one under ``Estimate.stages`` with a label that
@@ -358,11 +359,17 @@ def blown_up(e: Estimate) -> bool:
 
 
 RESTART_KNOTS = 100  # recovery: the coarse restart has at most this many knots
+# recovery after a pose jump across a gap: the gap prior's weight this many times higher for
+# the restart from the initial guess (a hexagon log with a 20-row gap: every other restart
+# turned 52 deg across it again, G 1.6 mm; with the stiff prior G 0.11 mm)
+GAP_STIFFEN = 100.0
 
 
 class Recover(Stage):
     """After an implausible main estimate: a coarse restart from the initial guess, then a
-    robust restart; the first plausible estimate replaces it (see the module docstring)."""
+    robust restart (after a pose jump across a gap: both with the gap prior
+    :data:`GAP_STIFFEN` x stiffer, each then re-solved with the requested weight); the first
+    plausible estimate replaces it (see the module docstring)."""
 
     name = "recover"
     records_itself = True
@@ -379,6 +386,20 @@ class Recover(Stage):
         knots = max(MIN_KNOTS, min(RESTART_KNOTS, len(prev.knots) // 4))
         sub = max(est.subsample, math.ceil(n_rows / knots))
         out = []
+        # a pose jump across a gap: every try with the gap prior stiffer, then the requested
+        # weight from where that settled
+        gap = (prev.plausibility is not None and "gap" in prev.plausibility.codes
+               and est.weights.gap > 0)
+        plain, stiff = base, (with_estimation(base, weights=replace(
+            est.weights, gap=GAP_STIFFEN * est.weights.gap)) if gap else base)
+        base = stiff
+
+        def finish(solves: list[Estimate]) -> list[Estimate]:
+            if gap and not blown_up(solves[-1]):
+                solves.append(ctx.solve(plain, solves[-1], self.final))
+            return solves
+
+        stiffer = f", the gap prior {GAP_STIFFEN:g} x stiffer" if gap else ""
         if len(range(0, n_rows, sub)) >= MIN_KNOTS and sub > est.subsample:
             coarse = with_estimation(
                 base, subsample=sub, control_points=min(est.control_points, 8),
@@ -388,10 +409,11 @@ class Recover(Stage):
 
             def restart(_: Estimate | None) -> list[Estimate]:
                 first = ctx.solve(coarse, None, False)
-                return [first, ctx.solve(base, None if blown_up(first) else first,
-                                         self.final)]
+                return finish([first, ctx.solve(base, None if blown_up(first) else first,
+                                                self.final)])
 
-            out.append((f"coarse restart ({len(range(0, n_rows, sub))} knots)", restart))
+            out.append((f"coarse restart ({len(range(0, n_rows, sub))} knots{stiffer})",
+                        restart))
         if est.robust == "none":
             robust = with_estimation(base, robust="huber")
 
@@ -399,10 +421,10 @@ class Recover(Stage):
                 start = last if last is not None and not blown_up(last) else None
                 first = ctx.solve(robust, start, False)  # not the requested structure
                 # then the requested (plain) cost from it: the result solves what was asked
-                return [first, ctx.solve(base, None if blown_up(first) else first,
-                                         self.final)]
+                return finish([first, ctx.solve(base, None if blown_up(first) else first,
+                                                self.final)])
 
-            out.append(("robust (huber) restart", robust_restart))
+            out.append((f"robust (huber) restart{stiffer}", robust_restart))
         return out
 
     def run(self, ctx: StageContext, requested: Problem, prev: Estimate | None) -> Estimate:
@@ -435,7 +457,8 @@ def _recovered(prev: Estimate, failed: list[tuple[str, Estimate]], solves: list[
     best = solves[-1]
     earlier = prev.stages + [prev.stage_record("implausible (replaced by the recovery)")]
     earlier += [e.stage_record(f"recovery, {lab}") for lab, e in failed]
-    earlier += [e.stage_record(f"recovery, {label}: first") for e in solves[:-1]]
+    earlier += [e.stage_record(f"recovery, {label}: " + ("first" if i == 0 else f"step {i + 1}"))
+                for i, e in enumerate(solves[:-1])]
     best.stages = earlier + best.stages
     best.guess, best.metrics_initial = prev.guess, prev.metrics_initial
     best.guess_s += prev.guess_s + sum(e.guess_s for e in solves[:-1])

@@ -11,6 +11,7 @@ import pytest
 
 from tactile_nlp.estimate.initial_guess import circle_shape
 from tactile_nlp.estimate.plausibility import (
+    GAP_SLACK_MM,
     MOTION_RATIO,
     MOTION_SLACK_RAD,
     SHAPE_FACTOR,
@@ -70,6 +71,36 @@ def test_poses_that_outrun_the_probe_are_implausible(square):
     spin[:, 2] = np.linspace(0.0, 20.0, len(spin))  # 20 rad for 80 mm of probe at c 38 mm
     pl = check(square, spin, 38.26, data, probe, 0.0, circle_shape(8, 30.0))
     assert any("turns 20 rad" in p for p in pl.problems)
+
+
+def test_a_pose_jump_across_a_gap_is_implausible(square):
+    """An interval cut by a gap has no motion term, only the gap prior c |dtheta| <= s: an
+    estimate that turns past it there (the hexagon log with a 20-row gap: 52 deg, c |dtheta|
+    = 22 mm against s = 12 mm) is flagged, naming the gap's rows; a small turn is not."""
+    data, probe, poses = _along_bottom(square)
+    n = len(poses)
+    travel = np.full(n - 1, 4.0)
+    data = SimpleNamespace(**{**data.__dict__, "travel": travel,
+                              "cut_intervals": (10,),
+                              "motion_intervals": tuple(j for j in range(n - 1) if j != 10)})
+    c = 38.26
+    jump = poses.copy()
+    jump[11:, 2] = -(4.0 + 1.1 * GAP_SLACK_MM) / c  # past the bound by 1.1 x the slack
+    pl = check(square, jump, c, data, probe, 0.0, circle_shape(8, 30.0))
+    assert pl.codes == ["gap"] and pl.blow_up
+    assert "between log rows 10 and 11 (knots 10 and 11" in pl.problems[0]
+    assert "c |dtheta| <= s, s = 4 mm" in pl.problems[0]
+    assert pl.gap_excess_mm == pytest.approx(1.1 * GAP_SLACK_MM)
+    within = poses.copy()
+    within[11:, 2] = -(4.0 + 0.9 * GAP_SLACK_MM) / c
+    assert check(square, within, c, data, probe, 0.0, circle_shape(8, 30.0)).ok
+    # the same turn on an interval the motion model covers is the other checks' business
+    covered = SimpleNamespace(**{**data.__dict__, "cut_intervals": ()})
+    assert check(square, jump, c, covered, probe, 0.0, circle_shape(8, 30.0)).ok
+    slide = poses.copy()
+    slide[11:, 0] = 4.0 + 1.1 * GAP_SLACK_MM  # a translation past the probe's travel
+    pl = check(square, slide, c, data, probe, 0.0, circle_shape(8, 30.0))
+    assert pl.codes == ["gap"] and "moves 6.2 mm where the probe travels 4 mm" in pl.problems[0]
 
 
 def test_violated_constraints_and_nan_are_implausible(square):

@@ -442,3 +442,34 @@ def test_a_superseded_stage_warning_says_so():
     stages._supersede(first, second, "coarse")
     assert second.warnings == ["superseded stage 'coarse': implausible estimate (x)",
                                "the result's own"]
+
+
+def test_a_pose_jump_across_a_gap_is_restarted_with_the_gap_prior_stiffer(problem):
+    """The recovery of a main estimate whose poses jump across a gap (the hexagon log with a
+    20-row gap: only the stiff prior's restart left the wrong minimum) solves its tries with
+    the gap prior GAP_STIFFEN x stiffer, then the requested weight from where they settled."""
+    calls = []
+
+    def solve(p, warm, final):  # noqa: ANN001, ANN202
+        est = p.estimation
+        kind = "coarse" if est.subsample > 10 else "main"
+        kind += " stiff" if est.weights.gap > problem.estimation.weights.gap else ""
+        kind += "" if warm is None else " warm"
+        calls.append(kind)
+        e = FakeEstimate(kind, kind != "main")
+        if kind == "main":
+            e.plausibility = Plausibility(problems=["across the gap ..."], codes=["gap"])
+        return e
+
+    log = type("L", (), {"__len__": lambda self: 1200, "in_contact": None})()
+    ctx = stages.StageContext(log, None, solve)
+    out = stages.run(stages.plan(problem, 1200), ctx, problem)
+    assert stages.GAP_STIFFEN > 1
+    assert calls[:4] == ["main", "coarse stiff", "main stiff warm", "main warm"]
+    assert out.name == "main warm" and out.ok
+    assert [s.stage for s in out.stages] == [
+        "implausible (replaced by the recovery)",
+        f"recovery, coarse restart (30 knots, the gap prior {stages.GAP_STIFFEN:g} x stiffer)"
+        ": first",
+        f"recovery, coarse restart (30 knots, the gap prior {stages.GAP_STIFFEN:g} x stiffer)"
+        ": step 2"]
