@@ -34,9 +34,17 @@ from tactile_nlp.data.mit_push import (
     import_push,
 )
 from tactile_nlp.data.outline import OutlineError
-from tactile_nlp.output.import_files import KNOTS_TARGET, MIN_GUESS_KNOTS, describe, write_import
+from tactile_nlp.output.import_files import (
+    KNOTS_TARGET,
+    MIN_GUESS_KNOTS,
+    describe,
+    import_notes,
+    write_import,
+)
 
 EXIT_OK, EXIT_BAD_INPUT = 0, 2
+
+
 def import_options(args: argparse.Namespace, profile: PhysicsProfile | None) -> ImportOptions:
     """The import's options from the command line and the physics profile (if any): the
     profile gives mu_c and the probe offset unless the command line does."""
@@ -83,6 +91,8 @@ def cmd_mit_push(args: argparse.Namespace) -> int:
     except (MitPushError, OutlineError, MissingExtraError, ProfileError) as exc:
         _log(f"error: {exc}")
         return EXIT_BAD_INPUT
+    for note in import_notes(profile) if imp.options.contacts != "vicon" else []:
+        _log(f"WARNING: {note}")
     if imp.detection.in_contact.sum() < MIN_GUESS_KNOTS and not args.initial_pose:
         _log(f"WARNING: fewer than {MIN_GUESS_KNOTS} rows in contact: without a first pose "
              "the guess needs that many knots, so `tactile-nlp solve` will refuse this log")

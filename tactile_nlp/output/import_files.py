@@ -71,6 +71,11 @@ def problem_dict(
 
 
 OFFSET_BOUND_SDS = 3.0  # a push's own offset: within this many sd of the profile's
+# ... and never further than this from it, mm: the estimator's own offset bounds
+# (estimation.physics.probe_offset_bounds_mm, -3..3) and the MIT pushes' offsets span about
+# 2.6 mm; a calibration whose folds scattered (an offset sd of 6.4 mm between pushes) wrote
+# bounds of +-19 mm around a 4.5 mm radius, a probe allowed to turn inside out
+OFFSET_BOUND_MAX_MM = 3.0
 # the probe offset's sd between pushes where the profile does not give it (calibrate gives
 # it with its cross-validation): the MIT pushes' offsets span about 2.6 mm (the dataset's notes)
 OFFSET_PRIOR_SD_MM = 1.0
@@ -88,10 +93,37 @@ def _probe_contacts(est: dict[str, Any], profile: PhysicsProfile) -> None:
     est["contacts"] = "probe"
     est["cone_robust"] = "cauchy"
     est["cone_scale_deg"] = round(profile.cone_scale_deg() or 5.0, 3)
-    bound = round(OFFSET_BOUND_SDS * sd, 3)
+    bound = round(min(OFFSET_BOUND_SDS * sd, OFFSET_BOUND_MAX_MM), 3)
+    sd = min(sd, bound)  # a prior wider than the bounds says nothing the bounds do not
     est["physics"].update({"probe_offset": "free", "probe_offset_mm": 0.0,
                            "probe_offset_bounds_mm": [-bound, bound]})
     est["weights"] = {**est.get("weights", {}), "offset_prior": round(1.0 / sd**2, 4)}
+
+
+# the cone scale calibrate measured on real pushes (docs/real-robots.md: 3.7 and 6.8 deg on
+# two halves of the live-force pushes); a profile's scale above this is said at the import
+CONE_SCALE_DOUBT_DEG = 15.0
+
+
+def import_notes(profile: PhysicsProfile | None) -> list[str]:
+    """What the import made of a profile's between-push numbers that are out of the range
+    real pushes give (the offset bounds clipped; a cone scale said): in the problem file
+    and on stderr."""
+    sd = None if profile is None else profile.offset_spread_mm()
+    cone = None if profile is None else profile.cone_scale_deg()
+    out = []
+    if sd is not None and OFFSET_BOUND_SDS * sd > OFFSET_BOUND_MAX_MM:
+        out.append(
+            f"the profile's probe offset spread between pushes, {sd:.3g} mm, would bound this "
+            f"push's offset at +-{OFFSET_BOUND_SDS * sd:.3g} mm ({OFFSET_BOUND_SDS:g} sd); "
+            f"clipped to +-{OFFSET_BOUND_MAX_MM:g} mm (the estimator's offset bounds; real "
+            "offsets span about 2.6 mm): a spread that wide is not one of pushes but of "
+            "calibration folds that disagree (check the profile's cross_validation)")
+    if cone is not None and cone > CONE_SCALE_DOUBT_DEG:
+        out.append(f"the profile's cone scale {cone:.3g} deg is far above the 3.7-6.8 deg "
+                   "calibrated on real pushes (docs/real-robots.md): its joint solution "
+                   "leaves many rows far outside the friction cone (check the profile)")
+    return out
 
 
 def first_pose(imp: ImportedPush) -> list[float]:
@@ -144,9 +176,10 @@ def _header(imp: ImportedPush, profile_path: Path | None = None) -> list[str]:
         f"probe.radius: effective radius = nominal {o.detection.probe_radius_mm:g} mm "
         f"{s['probe_offset_mm']:+.3f} mm ({how}).",
         "estimation: soft motion, G 10, L 1000, "
-        + ("c and mu_c from the profile:" if profile_path is not None
-           else "c estimated (staged): the settings for real"),
-        "  pushes of results/real.md (the paper's hard motion from the schema: motion: hard).",
+        + ("c and mu_c known at the profile's values;" if profile_path is not None
+           else "c estimated (staged):"),
+        "  the settings for real pushes of results/real.md (the paper's hard motion from the "
+        "schema: motion: hard).",
         "estimation.initial_guess.pose: the Vicon pose (centroid frame, mm, rad) at the first "
         "row in contact,",
         "  as vision at the start would give it; mode P holds the first knot there "
@@ -190,6 +223,7 @@ def write_import(
             f"(prior weight {e['weights']['offset_prior']:g} mm^-2:",
             "  the profile's spread between pushes); the force inside the friction cone, "
             f"Cauchy loss at {e['cone_scale_deg']:g} deg."]
+        header += ["note: " + n for n in import_notes(profile)]
     text = "".join(f"# {line}\n" for line in header)
     text += yaml.safe_dump(d, sort_keys=False, default_flow_style=None, width=100)
     with staged_outputs(out, IMPORT_FILES) as stage:

@@ -163,7 +163,7 @@ def test_frozen_force_is_refused_with_the_reason(tmp_path: Path) -> None:
     assert import_push(h5, shape, ImportOptions(contacts="vicon")).options.contacts == "vicon"
 
 
-def test_import_with_a_physics_profile(tmp_path: Path) -> None:
+def test_import_with_a_physics_profile(tmp_path: Path, capsys: pytest.CaptureFixture) -> None:
     import yaml
 
     from tactile_nlp.cli import main
@@ -206,6 +206,21 @@ def test_import_with_a_physics_profile(tmp_path: Path) -> None:
     est = load_problem(tmp_path / "i2" / "problem.yaml").estimation
     assert est.cone_scale_deg == 2.5 and est.weights.offset_prior == pytest.approx(4.0)
     assert est.physics.probe_offset_bounds_mm == (-1.5, 1.5)
+    # a profile whose folds scattered (offset sd 6.44 mm, cone scale 29.8 deg, as seven real
+    # pushes gave): the bounds are clipped to +-3 mm, not +-19 mm, and both are said
+    save_profile(PhysicsProfile(c_scale=1.0, mu_c=MU, probe_offset_mm=-0.28, extra={
+        "between_pushes": {"probe_offset_sd_mm": 6.44, "cone_scale_deg": 29.8}}),
+        tmp_path / "p4.yaml")
+    capsys.readouterr()
+    assert main(["import", "mit-push", str(h5), "--shape-file", str(shape), "--physics",
+                 str(tmp_path / "p4.yaml"), "--mu-c", str(MU), "--out", str(tmp_path / "i4")]) == 0
+    est = load_problem(tmp_path / "i4" / "problem.yaml").estimation
+    assert est.physics.probe_offset_bounds_mm == (-3.0, 3.0)
+    assert est.weights.offset_prior == pytest.approx(1 / 9, abs=1e-4)
+    err = capsys.readouterr().err
+    assert "6.44 mm, would bound this push's offset at +-19.3 mm" in err
+    assert "clipped to +-3 mm" in err and "cone scale 29.8 deg" in err
+    assert "clipped to +-3 mm" in (tmp_path / "i4" / "problem.yaml").read_text()
     # the Vicon contacts (a study setting) keep the fixed contacts
     assert main(["import", "mit-push", str(h5), "--shape-file", str(shape), "--physics",
                  str(tmp_path / "p2.yaml"), "--contacts", "vicon", "--out",
