@@ -16,7 +16,8 @@ CV_MAX_LOGS = 12  # more logs: no leave-one-out unless asked (its cost grows as 
 
 
 def cmd_calibrate(args: argparse.Namespace) -> int:
-    """Calibrate and write the profile (exit 3 when the joint solve did not converge)."""
+    """Calibrate and write the profile (exit 3 when the joint solve did not converge, or
+    the logs do not decide the globals: :mod:`tactile_nlp.estimate.calibrate_checks`)."""
     try:
         from tactile_nlp.estimate.calibrate import calibrate
     except ModuleNotFoundError as exc:  # scipy: its sparse algebra does the joint covariance
@@ -43,8 +44,14 @@ def cmd_calibrate(args: argparse.Namespace) -> int:
     save_profile(prof, tmp, header)
     tmp.replace(args.out)
     print(args.out)
+    found = prof.extra.get("checks") or {}
+    for w in found.get("warnings", []):
+        say(f"WARNING: {w}")
     if not full.success:
         say_failure(f"the joint solve: IPOPT {full.status}")
+        return 3
+    if found.get("undecided"):  # the profile is written, its checks say why it is no success
+        say_failure("; ".join(found["undecided"]))
         return 3
     return 0
 

@@ -33,6 +33,10 @@ LIMITS = {"c_scale": (0.0, 3.0), "mu_c": (0.0, 10.0), "probe_offset_mm": (-100.0
 class ProfileError(ValueError):
     """A profile file that cannot be read; the message names the file and the field."""
 
+# the cone scale calibrate measured on real pushes (docs/real-robots.md: 3.7 and 6.8 deg on
+# two halves of the live-force pushes); a profile's scale above this is said (calibrate,
+# import)
+CONE_SCALE_DOUBT_DEG = 15.0
 
 @dataclass
 class PhysicsProfile:

@@ -31,7 +31,7 @@ import scipy.sparse.linalg as spla
 
 from tactile_nlp.config.physics_profile import PhysicsProfile
 from tactile_nlp.config.problem import Problem, load_problem
-from tactile_nlp.estimate import data_checks
+from tactile_nlp.estimate import calibrate_checks, data_checks
 from tactile_nlp.estimate.joint_solver import joint_solver
 from tactile_nlp.estimate.outcome import PipelineError
 from tactile_nlp.estimate.pipeline import (
@@ -350,5 +350,10 @@ def calibrate(paths: list[Path], overrides: list[str] | None = None, cv: bool = 
             "median_rotation_rmse_deg": float(np.nanmedian(
                 [f["rotation_rmse_deg"] for f in folds])),
             "folds": folds}
+    maps, n = _maps(logs)  # the globals' start, for the checks
+    start = dict(zip(GLOBALS, (float(v) for v in joint_start(logs, maps, n)[0][:3])))
+    extra["checks"] = calibrate_checks.checks(
+        full.values, start, full.sd, full.iterations, folds, extra["between_pushes"],
+        logs[0].problem.estimation.physics.probe_offset_bounds_mm, cv)
     prof = PhysicsProfile(**full.values, sd=full.sd, logs=[str(p) for p in paths], extra=extra)
     return prof, full, folds

@@ -12,7 +12,7 @@ import numpy as np
 import yaml
 
 from tactile_nlp.base.fileio import staged_outputs
-from tactile_nlp.config.physics_profile import PhysicsProfile
+from tactile_nlp.config.physics_profile import CONE_SCALE_DOUBT_DEG, PhysicsProfile
 from tactile_nlp.config.problem import problem_from_dict
 from tactile_nlp.data.contact_log import save_csv
 from tactile_nlp.data.force_contacts import NOMINAL_MU_C, ForceContactSettings
@@ -98,11 +98,6 @@ def _probe_contacts(est: dict[str, Any], profile: PhysicsProfile) -> None:
     est["physics"].update({"probe_offset": "free", "probe_offset_mm": 0.0,
                            "probe_offset_bounds_mm": [-bound, bound]})
     est["weights"] = {**est.get("weights", {}), "offset_prior": round(1.0 / sd**2, 4)}
-
-
-# the cone scale calibrate measured on real pushes (docs/real-robots.md: 3.7 and 6.8 deg on
-# two halves of the live-force pushes); a profile's scale above this is said at the import
-CONE_SCALE_DOUBT_DEG = 15.0
 
 
 def import_notes(profile: PhysicsProfile | None) -> list[str]:

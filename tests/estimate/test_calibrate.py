@@ -139,3 +139,47 @@ def test_cli_skips_the_cross_validation_of_many_logs_unless_asked(
     assert main(["calibrate", *map(str, many), "--out", str(out)]) == 0
     assert "cross-validation skipped: 15 logs" in capsys.readouterr().err
     assert "cross_validation" not in load_profile(out).extra
+
+
+# seven real pushes (3 hex, 2 ellip3, 2 butter) calibrated truth-free: the default start, its
+# leave-one-out folds, and --warm (which ended at the believed start after 5 iterations)
+REAL_FULL = {"c_scale": 1.015, "mu_c": 0.4818, "probe_offset_mm": -0.2794}
+REAL_FOLDS = [{"c_scale": c, "mu_c": m, "probe_offset_mm": o} for c, m, o in (
+    (0.727, 0.280, 0.002), (0.756, 0.340, 1.044), (0.653, 0.323, 0.065), (0.672, 0.310, 0.022),
+    (0.533, 0.343, 2.703), (0.534, 0.292, 1.723), (0.661, 0.332, 0.029))]
+BELIEF = {"c_scale": 1.0, "mu_c": 0.25, "probe_offset_mm": 0.0}
+SD = {"c_scale": 0.39, "mu_c": 0.26, "probe_offset_mm": 0.075}
+
+
+def test_folds_that_all_disagree_with_the_joint_solution_make_it_undecided() -> None:
+    from tactile_nlp.estimate.calibrate_checks import checks
+
+    found = checks(REAL_FULL, BELIEF, SD, 21, REAL_FOLDS,
+                   {"cone_scale_deg": 29.8, "probe_offset_sd_mm": 6.44}, (-3.0, 3.0), True)
+    assert len(found["undecided"]) == 1
+    text = found["undecided"][0]
+    assert "c_scale 1.015 lies outside all 7 folds' 0.533 .. 0.756" in text
+    assert "mu_c 0.4818 lies outside all 7 folds' 0.28 .. 0.343" in text
+    assert "probe_offset" not in text.split(" (dropping")[0]  # -0.28 vs 0 .. 2.7: a spread
+    warnings = " ".join(found["warnings"])
+    assert "spread between pushes, 6.44 mm" in warnings and "[-3, 3] mm" in warnings
+    assert "cone scale 29.8 deg" in warnings
+    # folds about the full solution (a mean of the logs' own values) support it
+    own = np.array([0.9, 1.1, 1.0, 1.2, 0.8, 1.05, 0.95])
+    folds = [{"c_scale": float(np.delete(own, k).mean()), "mu_c": 0.3,
+              "probe_offset_mm": 0.0} for k in range(7)]
+    full = {"c_scale": float(own.mean()), "mu_c": 0.3, "probe_offset_mm": 0.0}
+    ok = checks(full, BELIEF, SD, 21, folds, {"cone_scale_deg": 5.0}, (-3.0, 3.0), True)
+    assert ok == {"undecided": [], "warnings": []}
+
+
+def test_a_joint_solve_that_ends_at_its_start_is_undecided() -> None:
+    from tactile_nlp.estimate.calibrate_checks import checks
+
+    warm = {"c_scale": 0.9999999969, "mu_c": 0.2500000018, "probe_offset_mm": 1.095e-08}
+    found = checks(warm, BELIEF, {"c_scale": 0.4, "mu_c": 0.18, "probe_offset_mm": 0.18}, 5,
+                   [], {"cone_scale_deg": 5.0}, (-3.0, 3.0), False)
+    assert "the joint solve ended at its start: after 5 iterations" in found["undecided"][0]
+    assert "no cross-check of the start: 0 leave-one-log-out folds" in found["warnings"][0]
+    moved = checks(REAL_FULL, BELIEF, SD, 21, [], {}, (-3.0, 3.0), False)
+    assert moved["undecided"] == []
