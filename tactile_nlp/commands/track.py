@@ -6,7 +6,9 @@ delay_ms, iterations, status, the newest knot's pose x, y, theta, c, G_mm of the
 so far when the truth is known, the shape s0_x, s0_y, ..., and wall_s: the Unix time of the
 publication when following a live source, 0 in a replay; then the posterior band:
 band_knot, the knot it was computed at, x_sd, y_sd, theta_sd of the newest pose and
-s0_sd, ... of each control point), ``DIR/result.json`` (the
+s0_sd, ... of each control point; knots_solved, how many knots the update solved: more
+than one where the tracker fell behind and took the pending knots together),
+``DIR/result.json`` (the
 result record with its ``online`` figures; G uses each knot's pose as last estimated and
 the final shape) and ``DIR/track.png`` (G and the outline over time, the delays). Exit
 codes as ``solve``: 0 done, 2 bad input, 3 an update failed or the start-up never ended
@@ -220,7 +222,8 @@ def _write_track_files(out: Path, rep: Any, history: list[dict[str, Any]], track
     n = len(rep.final.shape)
     head = ["t", "time_s", "knot", "phase", "latency_ms", "delay_ms", "iterations", "status",
             "x", "y", "theta", "c", "G_mm"] + [f"s{i}_{a}" for i in range(n) for a in "xy"] + [
-            "wall_s", "band_knot", "x_sd", "y_sd", "theta_sd"] + [f"s{i}_sd" for i in range(n)]
+            "wall_s", "band_knot", "x_sd", "y_sd", "theta_sd"] + [f"s{i}_sd" for i in range(n)] + [
+            "knots_solved"]
     text = io.StringIO()
     w = csv.writer(text, lineterminator="\n")
     w.writerow(head)
@@ -230,7 +233,8 @@ def _write_track_files(out: Path, rep: Any, history: list[dict[str, Any]], track
         w.writerow([repr(u.t), repr((u.t - t0) * unit), s.knot, s.phase, f"{u.latency_ms:.4f}",
                     f"{u.delay_ms:.4f}", s.iterations, s.status, *map(repr, s.pose.tolist()),
                     repr(s.c), g, *map(repr, s.shape.ravel().tolist()), repr(u.wall_s),
-                    s.band_knot, *_cells(s.pose_sd, 3), *_cells(s.shape_sd_mm, n)])
+                    s.band_knot, *_cells(s.pose_sd, 3), *_cells(s.shape_sd_mm, n),
+                    u.knots_solved])
     files = [write_text_atomic(out / "track.csv", text.getvalue())]
     files.append(write_text_atomic(out / "result.json",
                                    json.dumps(result.to_dict(), indent=1) + "\n"))

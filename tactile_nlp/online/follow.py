@@ -200,13 +200,12 @@ def _loop(tracker: Tracker, source: LineSource, idle_s: float, stall_s: float,
             state = tracker.solve(now, t_last)
             done = time.perf_counter()
             rep.compute_s += done - now
-            if state.solved:  # one row a knot solved (the first knot has no update)
-                for _ in range(min(pending, len(tracker.knots) - 1)):
-                    u = UpdateRow(state.t, state.knot, state.latency_ms, 1e3 * (done - now),
-                                  state, time.time())
-                    rep.updates.append(u)
-                    if observe is not None:
-                        observe(rep, taken)
+            if state.solved:  # one row an update (the first knot has none)
+                rep.updates.append(UpdateRow(
+                    state.t, state.knot, state.latency_ms, 1e3 * (done - now), state,
+                    time.time(), knots_solved=min(pending, len(tracker.knots) - 1)))
+                if observe is not None:
+                    observe(rep, taken)
                 if on_update is not None:
                     on_update(rep.updates[-1])
             # the band of this estimate, unless the next knot's rows are already there: it

@@ -6,7 +6,8 @@ the tracker takes them. A knot's *delay* is the wall time from the arrival of it
 sample to the publication of its estimate; it is the update's compute time unless the
 tracker fell behind (then the samples that arrived meanwhile are taken together and the
 pending knots solved in one update, :meth:`Tracker.solve`). Every update is recorded
-(:class:`UpdateRow`); :func:`online_summary` gives the record's ``online`` figures, and
+once (:class:`UpdateRow`: how many knots it solved, the oldest one's delay);
+:func:`online_summary` gives the record's ``online`` figures, and
 :func:`final_metrics` G with each knot's pose as last estimated and the final shape.
 As ``--follow`` does (:mod:`tactile_nlp.online.follow`), the objects alive when the replay
 starts (the imports, the tracker's built functions) are frozen out of the garbage
@@ -37,9 +38,14 @@ class UpdateRow:
     t: float  # log time of the sample that completed the newest knot
     knot: int
     latency_ms: float  # compute time of the update
-    delay_ms: float  # arrival of the knot's last sample -> publication (see the docstring)
+    # arrival of the knot's last sample -> publication (see the docstring); of the oldest
+    # knot where the update solved several
+    delay_ms: float
     state: TrackState
     wall_s: float = 0.0  # time.time() at publication (following a live source; 0: replay)
+    # the knots this update solved: more than one where the tracker fell behind and took the
+    # pending knots together (one row an update: a row per knot repeated the same estimate)
+    knots_solved: int = 1
 
 
 @dataclass
@@ -102,10 +108,10 @@ def _replay(tracker: Tracker, log: ContactLog, realtime: bool,
             state = tracker.solve(t0, samples[i - 1].t)
             now = time.perf_counter()
             published = state.solved
-            if published:
-                for a in pending:
-                    out.updates.append(UpdateRow(state.t, state.knot, state.latency_ms,
-                                                 1e3 * (now - a), state))
+            if published:  # one row an update, its delay the oldest pending knot's
+                out.updates.append(UpdateRow(state.t, state.knot, state.latency_ms,
+                                             1e3 * (now - min(pending)), state,
+                                             knots_solved=len(pending)))
                 tracker.refresh_band()  # after publication: never in a knot's delay
         out.compute_s += time.perf_counter() - t0
         if published and observe is not None:

@@ -94,7 +94,14 @@ def test_follow_a_file_as_it_is_written(written):
     assert (f["duplicates"], f["nan_rows"], f["bad_lines"], f["truncated_lines"]) == (1, 1, 1, 1)
     assert f["stalls"] >= 1 and f["longest_stall_s"] >= 0.3
     assert result["n_timesteps"] == len(range(0, n_rows, 10))  # every knot of the log
-    assert o["updates"] == result["n_timesteps"] - 1
+    # one row an update, each knot solved once (a follower behind takes several together)
+    table = (d / "out" / "track.csv").read_text().splitlines()
+    col = table[0].split(",")
+    ks, kn = col.index("knots_solved"), col.index("knot")
+    cells = [r.split(",") for r in table[1:]]
+    assert o["updates"] == len(cells)
+    assert sum(int(c[ks]) for c in cells) == result["n_timesteps"] - 1
+    assert all(int(a[kn]) < int(b[kn]) for a, b in zip(cells, cells[1:]))
     assert len(out.splitlines()) >= 3  # an estimate line an update (then the file names)
     # behind the writer: publication (wall) minus the stamp of the knot's last row
     rows = (d / "out" / "track.csv").read_text().splitlines()
