@@ -29,6 +29,13 @@ def cmd_export_tracker(args: argparse.Namespace) -> int:
     print(f"{GENERATED}.c: {m['source_bytes']} bytes, generated in {t['generate']:.2f} s"
           f"{compiled}; start at knot {m['start']['knot']}, {m['start']['samples_after']} "
           "samples to track", file=sys.stderr)
+    stops = m.get("c_stops_at")
+    if stops is not None:
+        print(f"WARNING: the C program stops at samples.csv line {stops['line']} (t "
+              f"{stops['t']:g} after {stops['after']:g}: {stops['why']}), which the exported "
+              "window cannot take: it tracks the samples before it only (exit 2 there); "
+              "reference/track.csv, from the Python tracker, goes on through it",
+              file=sys.stderr)
     for name in ("manifest.json", "README.md", LIBRARY, DRIVER):
         if (args.out / name).exists():
             print(args.out / name)

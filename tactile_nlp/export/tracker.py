@@ -168,6 +168,27 @@ def _rows_csv(samples: list[Any]) -> str:
     return "\n".join(lines) + "\n"
 
 
+def c_refusal(samples: list[Any], t_last: float, period: float,
+              max_dropout: int) -> dict[str, Any] | None:
+    """Where the C program stops on ``samples`` (the rows after the start state, whose last
+    row is stamped ``t_last``), with its own tests: a gap of more than ``max_dropout``
+    missing samples (it cuts the interval, which the exported window cannot take) or a
+    spacing further than 0.45 period from whole. None: it tracks them all. The line is
+    samples.csv's (1: the header)."""
+    prev = t_last
+    for k, smp in enumerate(samples):
+        ratio = (float(smp.t) - prev) / period
+        n = int(np.rint(ratio))
+        if n - 1 > max_dropout:
+            return {"line": k + 2, "t": float(smp.t), "after": prev,
+                    "why": f"a contact gap ({n - 1} samples missing)"}
+        if abs(ratio - max(n, 1)) > 0.45:
+            return {"line": k + 2, "t": float(smp.t), "after": prev,
+                    "why": f"a spacing of {ratio:.3g} periods"}
+        prev = float(smp.t)
+    return None
+
+
 def write_start(folder: Path, tracker: Tracker) -> None:
     """The tracker's state (window solution, parameters, bounds, the open interval's rows)."""
     folder.mkdir(parents=True, exist_ok=True)
@@ -256,6 +277,9 @@ def _write_tracker(problem: Problem, folder: Path, tracker: Tracker, w: Window,
                                                      gen=GENERATED))
     start = {"knot": tracker.first + tracker.n_valid - 1, "sample": i,
              "samples_after": len(samples) - i}
+    stops = c_refusal(samples[i:], float(tracker.stream.pending_rows()[-1].t),
+                      float(tracker.stream.counter.period),
+                      int(problem.estimation.time_line.max_dropout_samples))
     t0 = time.perf_counter()
     ref = reference_rows(tracker, samples[i:])
     (folder / "reference").mkdir(exist_ok=True)
@@ -267,7 +291,7 @@ def _write_tracker(problem: Problem, folder: Path, tracker: Tracker, w: Window,
                   "n_g": int(w.nlp.g.shape[0])},
         "subsample": tracker.subsample, "max_iter": tracker.max_iter,
         "functions": list(FUNCTIONS), "library": LIBRARY,
-        "start": start,
+        "start": start, "c_stops_at": stops,
         "time_s": {"generate": generate_s, "reference": time.perf_counter() - t0},
         "source_bytes": (folder / f"{GENERATED}.c").stat().st_size, "opt": opt,
     }

@@ -92,6 +92,32 @@ def test_the_c_tracker_stops_at_a_contact_gap(exported: Path, tmp_path: Path):
                            str(tmp_path / "samples.csv"), str(tmp_path / "out")],
                           capture_output=True, text=True)
     assert proc.returncode == 2 and "contact gap" in proc.stderr and "line 32" in proc.stderr
+    # no partial result: the updates before the gap are not left as out/track.csv, and an
+    # earlier run's track.csv stays as it was
+    assert sorted(p.name for p in (tmp_path / "out").iterdir()) == []
+    (tmp_path / "out" / "track.csv").write_text("earlier\n")
+    subprocess.run([str(exported / "tactile_track"), str(exported / "start"),
+                    str(tmp_path / "samples.csv"), str(tmp_path / "out")], capture_output=True)
+    assert (tmp_path / "out" / "track.csv").read_text() == "earlier\n"
+    assert not (tmp_path / "out" / "track.csv.partial").exists()
+
+
+def test_the_export_says_where_the_c_tracker_will_stop(exported: Path):
+    """The export's own samples: where the C program refuses one (a gap), the manifest and
+    the export's warning say so (the new user's hexagon log: line 65, 20 samples missing);
+    the square's samples have none."""
+    from types import SimpleNamespace
+
+    from tactile_nlp.export.tracker import c_refusal
+
+    assert json.loads((exported / "manifest.json").read_text())["c_stops_at"] is None
+    rows = [SimpleNamespace(t=0.004 * k) for k in range(1, 100) if not 60 <= k < 80]
+    stop = c_refusal(rows, 0.0, 0.004, 5)
+    assert stop["line"] == 61 and "20 samples missing" in stop["why"]
+    assert stop["t"] == pytest.approx(0.32) and stop["after"] == pytest.approx(0.236)
+    assert c_refusal(rows[:59], 0.0, 0.004, 5) is None
+    jitter = [SimpleNamespace(t=t) for t in (1.0, 2.0, 3.5, 4.5)]
+    assert "a spacing of 1.5 periods" in c_refusal(jitter, 0.0, 1.0, 5)["why"]
 
 
 def test_interval_steps_are_prepare_datas(square_log):

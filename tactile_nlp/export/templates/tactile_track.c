@@ -10,7 +10,9 @@
  *   SAMPLES.csv: the rest of the stream, every row (t,probe_x,probe_y,contact_x,contact_y,
  *   normal_x,normal_y,in_contact; nan contact and normal without contact; a header line).
  *   OUT_DIR/track.csv: one row per update (knot, t, x, y, theta, c, iterations,
- *   update_us, s0_x, s0_y, ...): mm, rad.
+ *   update_us, s0_x, s0_y, ...): mm, rad; written as track.csv.partial and renamed when
+ *   every sample is tracked (a run that stops leaves no partial result, and an earlier
+ *   track.csv in place).
  * Each knot: the window shifts (window_shift: the arrival cost of the leaving knot), the new
  * knot's raw steps (make_steps: the time line of tactile_nlp.timeline on the rows since the
  * last knot: contact steps, dropouts bridged, losses held) and predicted pose (predict) enter,
@@ -28,6 +30,8 @@
 #include <time.h>
 
 #include "tactile_track.h"
+
+static int stop(int code); /* a failed run's exit code, its partial track.csv removed */
 
 typedef int (*eval_fn)(const casadi_real **, casadi_real **, casadi_int *, casadi_real *, int);
 typedef int (*work_fn)(casadi_int *, casadi_int *, casadi_int *, casadi_int *);
@@ -47,7 +51,7 @@ static void grow(casadi_int *s, work_fn work) {
 static void *need(void *p) {
   if (!p) {
     fprintf(stderr, "tactile_track: out of memory\n");
-    exit(1);
+    exit(stop(1));
   }
   return p;
 }
@@ -72,7 +76,7 @@ static void call(eval_fn f, const char *name, int n_in, const double **in, int n
   for (int i = 0; i < n_out; ++i) g_res[i] = out[i];
   if (f(g_arg, g_res, g_iw, g_w, 0)) {
     fprintf(stderr, "tactile_track: evaluation of %s failed\n", name);
-    exit(1);
+    exit(stop(1));
   }
 }
 
@@ -280,6 +284,19 @@ static double now_us(void) {
   return 1e6 * (double)ts.tv_sec + 1e-3 * (double)ts.tv_nsec;
 }
 
+static FILE *out_file = NULL;  /* the partial track.csv, removed where the run fails */
+static char out_partial[4096];
+
+/* The exit code ``code`` of a run that stops: its partial output removed. */
+static int stop(int code) {
+  if (out_file) {
+    fclose(out_file);
+    out_file = NULL;
+    remove(out_partial);
+  }
+  return code;
+}
+
 int main(int argc, char **argv) {
   if (argc != 4) {
     fprintf(stderr, "usage: %s START_DIR SAMPLES.csv OUT_DIR\n", argv[0]);
@@ -321,23 +338,25 @@ int main(int argc, char **argv) {
   mkdir(argv[3], 0777);
   char path[4096], line[4096];
   snprintf(path, sizeof path, "%s/track.csv", argv[3]);
-  FILE *out = fopen(path, "w");
+  snprintf(out_partial, sizeof out_partial, "%s/track.csv.partial", argv[3]);
+  FILE *out = fopen(out_partial, "w");
   if (!out) {
-    fprintf(stderr, "tactile_track: %s: %s\n", path, strerror(errno));
+    fprintf(stderr, "tactile_track: %s: %s\n", out_partial, strerror(errno));
     return 1;
   }
+  out_file = out;
   fprintf(out, "knot,t,x,y,theta,c,iterations,update_us");
   for (int i = 0; i < TRK_N; ++i) fprintf(out, ",s%d_x,s%d_y", i, i);
   fprintf(out, "\n");
   long line_no = 1;
-  if (!fgets(line, sizeof line, in)) return 2; /* header */
+  if (!fgets(line, sizeof line, in)) return stop(2); /* header */
   while (fgets(line, sizeof line, in)) {
     double r[8];
     line_no += 1;
     if (sscanf(line, "%lf,%lf,%lf,%lf,%lf,%lf,%lf,%lf", &r[0], &r[1], &r[2], &r[3], &r[4],
                &r[5], &r[6], &r[7]) != 8) {
       fprintf(stderr, "tactile_track: %s, line %ld: expected 8 numbers\n", argv[2], line_no);
-      return 2;
+      return stop(2);
     }
     double ratio = (r[0] - rows[n_rows - 1][0]) / period;
     int samples = (int)rint(ratio);
@@ -345,18 +364,18 @@ int main(int argc, char **argv) {
       fprintf(stderr, "tactile_track: %s, line %ld: a contact gap (t %g after %g, %d samples "
               "missing): it cuts the interval, which the exported window cannot take; track in "
               "Python\n", argv[2], line_no, r[0], rows[n_rows - 1][0], samples - 1);
-      return 2;
+      return stop(2);
     }
     if (fabs(ratio - (samples < 1 ? 1 : samples)) > 0.45) {
       fprintf(stderr, "tactile_track: %s, line %ld: a spacing of %.3g periods: stamps "
               "jittered this much are counted on a lattice; track in Python\n", argv[2],
               line_no, ratio);
-      return 2;
+      return stop(2);
     }
     if (n_rows >= TRK_MAX_ROWS) {
       fprintf(stderr, "tactile_track: %s, line %ld: more than %d rows between two knots\n",
               argv[2], line_no, TRK_MAX_ROWS);
-      return 2;
+      return stop(2);
     }
     memcpy(rows[n_rows++], r, sizeof r);
     if (r[7] != 0.0) on_rows += 1;
@@ -365,7 +384,7 @@ int main(int argc, char **argv) {
     if (add_knot()) {
       fprintf(stderr, "tactile_track: %s, line %ld: the knot interval has more raw steps than "
               "the window's %d\n", argv[2], line_no, TRK_STEPS);
-      return 2;
+      return stop(2);
     }
     int it = solve();
     double us = now_us() - t0;
@@ -378,7 +397,12 @@ int main(int argc, char **argv) {
     n_rows = 1;
     on_rows = 0;
   }
-  fclose(out);
+  out_file = NULL;
+  if (fclose(out) != 0 || rename(out_partial, path) != 0) {
+    fprintf(stderr, "tactile_track: %s: %s\n", path, strerror(errno));
+    remove(out_partial);
+    return 1;
+  }
   fclose(in);
   return 0;
 }
