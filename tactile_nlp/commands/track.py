@@ -239,12 +239,14 @@ def _write_track_files(out: Path, rep: Any, history: list[dict[str, Any]], track
     files.append(write_text_atomic(out / "result.json",
                                    json.dumps(result.to_dict(), indent=1) + "\n"))
     if plots:
+        from tactile_nlp.output.style import failure_mark
         from tactile_nlp.output.track_figures import Instant, plot_track
 
         instants = [Instant((u.t - t0) * unit, u.delay_ms, u.state.phase, u.state.shape,
                             u.state.pose, h["G_mm"], h["true_pose"], u.state.shape_sd_mm)
                     for u, h in zip(rep.updates, history)]
-        plot_track(out / "track.png", instants, None if truth is None else truth.vertices)
+        with failure_mark(result.failure):  # a failed run's figure says so
+            plot_track(out / "track.png", instants, None if truth is None else truth.vertices)
     return [Path(f).name for f in files] + (["track.png"] if plots else [])
 
 

@@ -105,7 +105,18 @@ def write_estimate_files(
     write_poses_csv(folder / "poses.csv", result, log)
     if not plots:
         return written
+    from tactile_nlp.output.style import failure_mark
+
+    with failure_mark(summary.get("failure")):  # a failed solve's figures say so
+        return written + _write_figures(folder, summary, result, log, truth, probe_radius)
+
+
+def _write_figures(folder: Path, summary: dict[str, Any], result: Estimate, log: ContactLog,
+                   truth: Truth | None, probe_radius: float) -> list[str]:
+    """The solve's figures (see :func:`write_estimate_files`); returns their names."""
     from tactile_nlp.output import figures as plotting
+
+    written: list[str] = []
 
     k = result.knots
     contact, probe = log.contact[k], log.probe[k]

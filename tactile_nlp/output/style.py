@@ -6,8 +6,10 @@ sweep's); it selects matplotlib's file-only backend (Agg) before pyplot is impor
 
 from __future__ import annotations
 
+from collections.abc import Iterator
+from contextlib import contextmanager
 from pathlib import Path
-from textwrap import fill
+from textwrap import fill, shorten
 
 import matplotlib
 
@@ -35,11 +37,42 @@ PROBE_COLOR = "tab:red"
 CONTACT_COLOR = "tab:green"
 
 
+FAILURE_COLOR = "red"
+FAILURE_CHARS = 240  # a failure reason longer than this is shortened on the figure
+_failures: list[str] = []  # the reasons of the failure marks in force (innermost last)
+
+
+@contextmanager
+def failure_mark(reason: str | None) -> Iterator[None]:
+    """Every figure saved inside carries a red top line 'NO SUCCESS (exit 3): reason' (a
+    reader who opens only the PNGs of a failed solve sees that it failed; None: no mark)."""
+    if not reason:
+        yield
+        return
+    _failures.append(str(reason))
+    try:
+        yield
+    finally:
+        _failures.pop()
+
+
+def _mark_failure(fig: plt.Figure) -> None:
+    """The failure mark in force, above everything else on the figure."""
+    if not _failures:
+        return
+    text = "NO SUCCESS (exit 3): " + shorten(_failures[-1], FAILURE_CHARS, placeholder=" ...")
+    width = max(TITLE_CHARS, int(TITLE_CHARS * fig.get_figwidth() / 6.4))
+    fig.text(0.5, 1.0, wrap_title(text, width), color=FAILURE_COLOR, ha="center", va="bottom",
+             fontsize="medium", fontweight="bold", transform=fig.transFigure)
+
+
 def save_figure(fig: plt.Figure, path: str | Path) -> Path:
-    """Write ``fig`` to ``path`` (parents created) and close it."""
+    """Write ``fig`` to ``path`` (parents created) and close it; marked as a failure inside
+    :func:`failure_mark`."""
     out = Path(path)
     out.parent.mkdir(parents=True, exist_ok=True)
     try:
+        _mark_failure(fig)
         fig.savefig(out, dpi=DPI, bbox_inches="tight")
     finally:
         plt.close(fig)

@@ -32,7 +32,6 @@ from matplotlib.patches import Ellipse, Polygon  # noqa: E402
 from tactile_nlp.output.style import (  # noqa: E402
     BAND_SCALE,
     BAND_SIGMAS,
-    DPI,
     EST_COLOR,
     TRUE_COLOR,
     band_note,
@@ -211,14 +210,8 @@ def plot_pose_bands(path: str | Path, t: np.ndarray, poses: np.ndarray,
     if ncol == 2:
         axes[0, 0].set_title("trajectory", fontsize=10)
         axes[0, 1].set_title("error, against the band about zero", fontsize=10)
-    if title:
-        from tactile_nlp.output.style import wrap_title
+    from tactile_nlp.output.style import save_figure, wrap_title
 
+    if title:
         fig.suptitle(wrap_title(title, 90 if ncol == 1 else 140))
-    out = Path(path)
-    out.parent.mkdir(parents=True, exist_ok=True)
-    try:
-        fig.savefig(out, dpi=DPI)
-    finally:
-        plt.close(fig)
-    return out
+    return save_figure(fig, path)  # (a failed solve's mark on top)

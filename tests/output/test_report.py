@@ -104,3 +104,36 @@ def test_a_run_without_figures_removes_the_earlier_figures(tmp_path):
     files = write_estimate(out, info, result, log, truth, 5.0, plots=False)
     assert [f.name for f in files] == ["result.json", "poses.csv"]
     assert sorted(_files(out)) == ["notes.txt", "poses.csv", "result.json"]
+
+
+def test_the_figures_of_a_failed_solve_say_so(tmp_path, monkeypatch):
+    """A failed solve's (exit 3) figures carry a red top line with the reason; a successful
+    solve's none (someone who opens only the PNGs of a failed solve would trust them)."""
+    import matplotlib.pyplot as plt
+
+    from tactile_nlp.output import style
+    from tactile_nlp.output.report import write_estimate
+
+    marked = {}
+    save = style.save_figure
+
+    def spy(fig, path):  # noqa: ANN001, ANN202
+        out = save(fig, path)
+        marked[out.name] = [t.get_text() for t in fig.texts if t.get_color() == "red"]
+        return out
+
+    monkeypatch.setattr(style, "save_figure", spy)
+    for mod in ("figures", "uncertainty_figures"):
+        monkeypatch.setattr(f"tactile_nlp.output.{mod}.save_figure", spy, raising=False)
+    info, result, log, truth = _tiny_estimate()
+    write_estimate(tmp_path / "ok", {**info, "failure": None}, result, log, truth, 5.0,
+                   plots=True)
+    assert sorted(marked) == ["estimate.png", "initial_guess.png", "instants.png", "poses.png"]
+    assert all(v == [] for v in marked.values()), marked
+    marked.clear()
+    failed = {**info, "failure": "implausible estimate: by knot 21 the estimate has turned"}
+    write_estimate(tmp_path / "bad", failed, result, log, truth, 5.0, plots=True)
+    assert len(marked) == 4 and all(
+        len(v) == 1 and v[0].startswith("NO SUCCESS (exit 3): implausible estimate")
+        for v in marked.values())
+    assert not plt.get_fignums()
