@@ -136,9 +136,14 @@ def _add_mit_push(sub: Any) -> None:
         "mit-push", help="one push of the MIT pushing dataset (h5; needs the [mit] extra)",
         description="Read one push (tip_pose, object_pose, ft_wrench), resample it onto the "
         "probe stream, convert m -> mm and the Vicon pose to the outline's centroid frame, "
-        "detect contact (probe-to-outline distance within --tolerance of the effective radius, "
-        "and |F| >= --force-threshold where the force stream is live), and write "
-        "OUT/contacts.csv and OUT/problem.yaml (mode P).")
+        "make the contacts and write OUT/contacts.csv and OUT/problem.yaml (mode P). By "
+        "default (--contacts force) truth-free: contact where |F| >= --force-threshold and "
+        "the probe does not retreat, normals by the friction-cone model, contact = probe - r "
+        "n; the Vicon pose only as the log's true_* columns and the first pose. With "
+        "--contacts vicon (a study setting that uses the truth): contact where the "
+        "probe-to-outline distance at the Vicon pose is within --tolerance of the effective "
+        "radius (and |F| >= --force-threshold where the force stream is live), the contact "
+        "the closest outline point.")
     p.add_argument("file", type=Path, help="push file, motion_surface=..._shape=<shape>_....h5")
     p.add_argument("--shape-file", type=Path, default=None, metavar="SHAPE_ext.npy",
                    help="outline (m); default: ../shapes/<shape>_ext.npy beside the file")
@@ -167,7 +172,8 @@ def _add_mit_push(sub: Any) -> None:
                    help="effective minus nominal radius, mm (default: the profile's, else 0 "
                    "with --contacts force; estimated per push from the Vicon with vicon)")
     p.add_argument("--tolerance", type=_positive(float), default=ContactDetection.tolerance_mm,
-                   metavar="MM", help="contact band half-width around the effective radius")
+                   metavar="MM", help="contact band half-width around the effective radius "
+                   "(--contacts vicon)")
     p.add_argument("--force-threshold", type=_positive(float, zero=True),
                    default=ContactDetection.force_threshold_n, metavar="N",
                    help="minimum force of a contact where the stream is live")

@@ -41,6 +41,29 @@ def knots_in(log: Any, subsample: int) -> int:
     return len(range(0, rows, subsample))
 
 
+# a sample period outside this range (s) is most likely online.time_unit_s misread
+PLAUSIBLE_PERIOD_S = (1e-4, 10.0)
+
+
+def time_unit_warning(t: Any, unit_s: float) -> str | None:
+    """A warning where the log's median t spacing times ``online.time_unit_s`` gives a
+    sample period no sensor has (a log stamped in seconds read with the default 0.004 s:
+    16 us a sample, a 62.5 kHz log); None where it is plausible or unknown."""
+    dt = np.diff(np.asarray(t, dtype=float))
+    dt = dt[np.isfinite(dt) & (dt > 0)]
+    if not len(dt):
+        return None
+    step = float(np.median(dt))
+    period = step * unit_s
+    lo, hi = PLAUSIBLE_PERIOD_S
+    if lo <= period <= hi:
+        return None
+    return (f"online.time_unit_s: the log's t advances {step:g} a sample, times time_unit_s "
+            f"{unit_s:g} s = {period:.3g} s a sample (a {1 / period:.3g} Hz log?); "
+            "time_unit_s is the length of one unit of t in seconds: 1 for t in seconds, the "
+            "sample period for t in samples (the delays and --realtime read it)")
+
+
 def cmd_track(args: argparse.Namespace) -> int:
     from tactile_nlp.config.problem import load_problem
     from tactile_nlp.estimate.pipeline import load_data, no_truth_note
@@ -61,6 +84,9 @@ def cmd_track(args: argparse.Namespace) -> int:
     note = no_truth_note(problem, log)
     if note:
         _log(note)
+    unit_warning = time_unit_warning(log.t, problem.online.time_unit_s)
+    if unit_warning:
+        _log(f"WARNING: {unit_warning}")
     online, est = problem.online, problem.estimation
     n_knots = knots_in(log, est.subsample)
     if online.window_knots > n_knots:

@@ -392,8 +392,10 @@ def write_solution(
     shape, poses, _ = result.nlp.layout.unpack_x(x)
     np.savetxt(folder / "shape.csv", np.column_stack([np.arange(len(shape)), shape]),
                delimiter=",", header="point,x,y", comments="", fmt="%.17g")
-    np.savetxt(folder / "poses.csv", np.column_stack([result.knots, poses]),
-               delimiter=",", header="knot,x,y,theta", comments="", fmt="%.17g")
+    # knot 0..K-1 and the log row last (``sample``), as solve's poses.csv numbers them
+    np.savetxt(folder / "poses.csv", np.column_stack([np.arange(len(result.knots)), poses,
+                                                      result.knots]),
+               delimiter=",", header="knot,x,y,theta,sample", comments="", fmt="%.17g")
     (folder / "status.txt").write_text(
         f"status {status}\niterations {iterations}\ncost {cost!r}\n"
     )

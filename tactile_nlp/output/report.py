@@ -18,7 +18,7 @@ from typing import Any
 
 import numpy as np
 
-from tactile_nlp.base.fileio import staged_outputs, write_json_atomic
+from tactile_nlp.base.fileio import staged_outputs, write_json_atomic, write_text_atomic
 from tactile_nlp.data.contact_log import ContactLog, save_csv
 from tactile_nlp.estimate.continuation import interpolate_poses
 from tactile_nlp.estimate.outcome import Estimate, Truth
@@ -45,8 +45,18 @@ def write_poses_csv(path: Path, result: Estimate, log: ContactLog) -> None:
     log row (``sample``), appended last so that scripts reading x, y, theta by position
     keep working."""
     knots = np.asarray(result.knots)
-    rows = np.column_stack([np.arange(len(knots)), log.t[knots], result.poses, knots])
-    np.savetxt(path, rows, delimiter=",", header=POSES_HEADER, comments="", fmt="%.17g")
+    t = np.asarray(log.t, dtype=float)[knots]
+    lines = [POSES_HEADER] + [
+        f"{k},{_shortest(t[k])},{','.join(_shortest(v) for v in result.poses[k])},"
+        f"{int(knots[k])}" for k in range(len(knots))]
+    write_text_atomic(path, "\n".join(lines) + "\n")
+
+
+def _shortest(v: float) -> str:
+    """The shortest text that reads back as ``v`` (0.04, not 0.040000000000000001; 3 for
+    a whole number)."""
+    s = repr(float(v))
+    return s[:-2] if s.endswith(".0") else s
 
 
 def write_simulation(out: Path, log: ContactLog, truth: Truth | None) -> list[Path]:

@@ -145,3 +145,19 @@ def test_an_interrupted_track_exits_130_and_keeps_the_earlier_result(tmp_path, t
     assert "Traceback" not in text
     assert json.loads((out / "result.json").read_text()) == earlier
     assert sorted(p.name for p in out.iterdir()) == ["result.json"]
+
+
+def test_a_time_unit_that_makes_an_absurd_sample_rate_is_warned():
+    """A log stamped in seconds (0.004 s a sample) read with time_unit_s 0.004: 16 us a
+    sample; the same log with 1, or sample numbers with 0.004, are fine."""
+    import numpy as np
+
+    from tactile_nlp.commands.track import time_unit_warning
+
+    seconds = 0.004 * np.arange(100)
+    text = time_unit_warning(seconds, 0.004)
+    assert "0.004 a sample, times time_unit_s 0.004 s = 1.6e-05 s a sample" in text
+    assert "6.25e+04 Hz" in text
+    assert time_unit_warning(seconds, 1.0) is None
+    assert time_unit_warning(np.arange(100.0), 0.004) is None
+    assert "3.6e+03 s a sample" in time_unit_warning(np.arange(100.0), 3600.0)

@@ -66,7 +66,11 @@ def test_compiled_solve_matches_plain(square_yaml, tiny_overrides, exported: Pat
     est = codegen.estimate_compiled(problem, log, truth, exported)
     ref = json.loads((exported / "manifest.json").read_text())["reference"]
     assert _rel(est.shape, _csv(exported / "reference" / "shape.csv")[:, 1:]) < 1e-6
-    assert _rel(est.poses, _csv(exported / "reference" / "poses.csv")[:, 1:]) < 1e-6
+    poses = _csv(exported / "reference" / "poses.csv")
+    assert _rel(est.poses, poses[:, 1:4]) < 1e-6
+    # numbered as solve's poses.csv: knot 0..K-1, the log row last (sample)
+    assert np.array_equal(poses[:, 0], np.arange(len(est.knots)))
+    assert np.array_equal(poses[:, 4], est.knots)
     assert est.solve.status == ref["status"]
     assert round(est.metrics["G_mm"], 3) == round(ref["G_mm"], 3)
 

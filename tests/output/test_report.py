@@ -137,3 +137,24 @@ def test_the_figures_of_a_failed_solve_say_so(tmp_path, monkeypatch):
         len(v) == 1 and v[0].startswith("NO SUCCESS (exit 3): implausible estimate")
         for v in marked.values())
     assert not plt.get_fignums()
+
+
+def test_poses_csv_numbers_read_back_in_their_shortest_form(tmp_path):
+    """t stamped 0.004 s a sample reads 0.04, not 0.040000000000000001; every number reads
+    back exactly; knot 0..K-1, the log row last."""
+    from types import SimpleNamespace
+
+    import numpy as np
+
+    from tactile_nlp.output.report import write_poses_csv
+
+    t = 0.004 * np.arange(20)
+    poses = np.column_stack([np.linspace(0, 1, 4) / 3, np.ones(4), [0.0, 0.1, -0.2, 1e-20]])
+    result = SimpleNamespace(knots=np.array([0, 5, 10, 15]), poses=poses)
+    write_poses_csv(tmp_path / "poses.csv", result, SimpleNamespace(t=t))
+    lines = (tmp_path / "poses.csv").read_text().splitlines()
+    assert lines[0] == "knot,t,x,y,theta,sample"
+    assert lines[2].startswith("1,0.02,0.1111111111111111,1,0.1,5")
+    back = np.loadtxt(tmp_path / "poses.csv", delimiter=",", skiprows=1)
+    assert np.array_equal(back[:, 1], t[result.knots]) and np.array_equal(back[:, 2:5], poses)
+    assert np.array_equal(back[:, 0], np.arange(4)) and np.array_equal(back[:, 5], result.knots)

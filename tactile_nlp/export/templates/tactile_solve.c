@@ -4,8 +4,8 @@
  *   INPUT_DIR holds x0.txt lbx.txt ubx.txt lbg.txt ubg.txt p.txt knots.txt (one number per
  *   line; p is precomputed by `tactile-nlp export` from the contact log) and
  *   ipopt_options.txt (lines "name int|num|str value").
- *   OUT_DIR receives shape.csv (point,x,y; mm, object frame), poses.csv (knot,x,y,theta;
- *   mm, rad), x.txt (the raw solution vector) and status.txt.
+ *   OUT_DIR receives shape.csv (point,x,y; mm, object frame), poses.csv (knot 0..K-1,
+ *   x,y,theta, sample: the knot's log row; mm, rad, as solve's poses.csv), x.txt (the raw solution vector) and status.txt.
  * The NLP functions f, grad f, g, jac g and the Hessian of the Lagrangian are the CasADi
  * generated ones in libtactile_nlp.so (the same library `tactile-nlp solve --compiled` loads);
  * IPOPT is driven through its C interface (libipopt.so from the casadi wheel).
@@ -244,10 +244,10 @@ int main(int argc, char **argv) {
     fprintf(f, "%d,%.17g,%.17g\n", i, x[i], x[TACTILE_N_POINTS + i]);
   fclose(f);
   f = open_in(out, "poses.csv", "w");
-  fprintf(f, "knot,x,y,theta\n");
+  fprintf(f, "knot,x,y,theta,sample\n");
   for (int t = 0; t < TACTILE_N_KNOTS; ++t) {
     const double *q = x + TACTILE_POSE_OFFSET + 3 * t;
-    fprintf(f, "%.0f,%.17g,%.17g,%.17g\n", knots[t], q[0], q[1], q[2]);
+    fprintf(f, "%d,%.17g,%.17g,%.17g,%.0f\n", t, q[0], q[1], q[2], knots[t]);
   }
   fclose(f);
   f = open_in(out, "x.txt", "w");
