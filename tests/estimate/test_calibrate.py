@@ -127,6 +127,9 @@ def test_cli_calibrate_writes_a_profile(tmp_path: Path, problems: list[Path]) ->
     assert math.isfinite(cv["median_translation_rmse_mm"])
     # each fold solves its own globals (a warm start must not leave them at the full ones)
     assert all(abs(f["probe_offset_mm"] - prof.probe_offset_mm) > 1e-6 for f in cv["folds"])
+    # two folds cannot test the start: said, not a failure
+    assert prof.extra["checks"]["undecided"] == []
+    assert "no cross-check of the start: 2" in prof.extra["checks"]["warnings"][0]
 
 
 def test_cli_skips_the_cross_validation_of_many_logs_unless_asked(
@@ -183,3 +186,24 @@ def test_a_joint_solve_that_ends_at_its_start_is_undecided() -> None:
     assert "no cross-check of the start: 0 leave-one-log-out folds" in found["warnings"][0]
     moved = checks(REAL_FULL, BELIEF, SD, 21, [], {}, (-3.0, 3.0), False)
     assert moved["undecided"] == []
+
+
+def test_cli_calibrate_exits_3_where_the_logs_do_not_decide_the_globals(
+        tmp_path: Path, monkeypatch: pytest.MonkeyPatch,
+        capsys: pytest.CaptureFixture[str]) -> None:
+    """The profile is written (its checks say why), the exit is 3, the warnings on stderr."""
+    from types import SimpleNamespace
+
+    import tactile_nlp.estimate.calibrate as cal
+
+    checks = {"undecided": ["the joint solve ended at its start: ..."],
+              "warnings": ["the cone scale 29.8 deg is far above ..."]}
+    prof = PhysicsProfile(1.0, 0.25, 0.0, extra={"checks": checks})
+    monkeypatch.setattr(cal, "calibrate", lambda *a, **k: (
+        prof, SimpleNamespace(success=True, status="Solved_To_Acceptable_Level"), []))
+    out = tmp_path / "p.yaml"
+    assert main(["calibrate", str(tmp_path / "a.yaml"), "--out", str(out), "--no-cv"]) == 3
+    err = capsys.readouterr().err
+    assert "WARNING: the cone scale 29.8 deg" in err
+    assert "exit 3: the joint solve ended at its start" in err
+    assert load_profile(out).extra["checks"] == checks
