@@ -44,9 +44,9 @@ object pushed by a probe cannot do what such iterates do, so an estimate is impl
   weak gap prior), its pose jumps further than the probe could move it: c |dtheta| or
   |dx, dy| exceeds the gap prior's own bound, the probe's travel s over the interval
   (docs/data.md: c |dtheta| <= s, twice what a push over s can turn it), by more than
-  :data:`GAP_SLACK_MM` (a hexagon log with a 20-row gap at subsample 4: the estimate turned
-  52 deg across it, c |dtheta| = 22 mm against s = 12 mm, and stayed 55 deg off, G 3.8 mm;
-  the right minimum turns 1.2 deg there, c |dtheta| = 0.7 mm);
+  :data:`GAP_SLACK_MM` (a noisy hexagon log with a 20-row gap, docs/data.md: the estimate
+  turned 52 deg across it, c |dtheta| = 22-32 mm against s = 12 mm, and stayed 55 deg off,
+  G 1.5-3.8 mm, exit 0; the right minimum turns 1.2 deg there, c |dtheta| = 0.7 mm);
 - its hard constraints are violated by more than :data:`CONSTRAINT_TOL` (mm, rad);
 - it is not finite.
 

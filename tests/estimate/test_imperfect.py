@@ -84,3 +84,22 @@ def test_wrong_probe_radius_degrades_gracefully(solve):
     assert right.metrics["G_mm"] < 0.3
     assert wrong.metrics["G_mm"] < 1.5
     assert 0.2 < wrong.metrics["shape_error_mm"] < 1.0
+
+
+@pytest.mark.slow
+def test_a_hexagon_that_turns_across_a_gap_is_restarted_to_the_right_minimum(problems_dir):
+    """A 1.6-revolution noisy hexagon with a 20-step gap (seed 9, subsample 5): the main
+    solve turns about 52 deg across the cut interval and stays off (the code before the gap
+    check: exit 0, no warning, rotation RMSE 23 deg, G 1.5 mm); the gap check flags it and
+    the recovery with the gap prior stiffer reaches the right minimum (G 0.12 mm)."""
+    problem = load_problem(problems_dir / "hexagon.yaml", [
+        "data.simulate.steps=1500", "data.simulate.step_mm=0.5",
+        "data.simulate.noise.contact_mm=0.05", "data.simulate.noise.normal_deg=1.0",
+        "data.simulate.gaps=[[1200,1220]]", "data.simulate.seed=9",
+        "estimation.control_points=8", "estimation.subsample=5"])
+    log, truth, _ = load_data(problem)
+    result = estimate(problem, log, truth)
+    assert result.solve.success
+    assert result.metrics["rotation_rmse_deg"] < 1.0 and result.metrics["G_mm"] < 0.3
+    assert any("across the gap between log rows" in w for w in result.warnings)
+    assert any("the gap prior 100 x stiffer" in w for w in result.warnings)
