@@ -9,8 +9,9 @@ It ends at SIGINT or SIGTERM (the estimates so far are then written, exit 0), wh
 source has given no new row for ``idle_s`` seconds, or at the end of stdin. Faults are
 counted, never raised (:class:`tactile_nlp.online.stream.StreamFaults`): a line that does not parse,
 a last line without its newline when the stream ends, a wait for a new row longer than
-``stall_s`` (a stalled writer); the tracker counts the rest (stamps repeated or out of
-order, non-finite values, missing samples).
+``stall_s`` (a stalled writer; the time the tracker itself was busy is not waiting); the
+tracker counts the rest (stamps repeated or out of order, non-finite values, missing
+samples).
 
 A knot's delay is the wall time from reading the line that completed it to publishing its
 estimate; the reader polls the source every ``poll_s`` (1 ms), which adds at most that.
@@ -165,6 +166,7 @@ def _loop(tracker: Tracker, source: LineSource, idle_s: float, stall_s: float,
     taken, t_first, t_last = 0, None, None
     waiting: list[str] = []  # lines read ahead (while deciding on the band), read at ``since``
     since = 0.0
+    busy_until = 0.0  # when the last solve (and band) ended
     while stop.signum is None:
         lines = waiting + source.lines()
         now = since if waiting else time.perf_counter()
@@ -174,7 +176,9 @@ def _loop(tracker: Tracker, source: LineSource, idle_s: float, stall_s: float,
                 break
             time.sleep(poll_s)
             continue
-        if now - last_row > stall_s and taken:
+        # a stall: the source gave nothing for stall_s while the tracker waited for it (its
+        # own busy time is none: rows written meanwhile are read as soon as it is free)
+        if now - max(last_row, busy_until) > stall_s and taken:
             faults.stalls += 1
             faults.longest_stall_s = max(faults.longest_stall_s, now - last_row)
         last_row = now
@@ -216,6 +220,7 @@ def _loop(tracker: Tracker, source: LineSource, idle_s: float, stall_s: float,
                 t_band = time.perf_counter()
                 tracker.refresh_band()
                 rep.compute_s += time.perf_counter() - t_band
+            busy_until = time.perf_counter()
     if source.leftover():
         faults.truncated_lines += 1
     source.close()
