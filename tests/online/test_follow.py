@@ -132,3 +132,68 @@ def test_follow_stdin_and_sigterm_end_with_results(written):
     result = json.loads((d / "stdin" / "result.json").read_text())
     assert result["online"]["source"] == "follow stdin"
     assert result["n_timesteps"] == len(range(0, 399, 10))
+
+
+def test_the_trackers_own_busy_time_is_no_stall():
+    """A steady writer and a tracker that takes 0.3 s a solve (stall time 0.1 s): the rows
+    written meanwhile are read as soon as it is free, so no stall is counted; one update
+    per solve, however many knots it took together. A writer's own pause of 0.3 s is one."""
+    import time
+    from types import SimpleNamespace
+
+    from tactile_nlp.online.follow import Stop, _loop
+    from tactile_nlp.online.stream import StreamFaults
+
+    class Source:  # lines written at 1 kHz from the start, nothing from ``pause`` to +0.3 s
+        def __init__(self, pause=None):
+            self.start, self.given, self.closed, self.pause = time.perf_counter(), 0, False, pause
+            self.header = True
+
+        def lines(self):
+            now = time.perf_counter() - self.start
+            if self.pause is not None and self.pause <= now < self.pause + 0.3:
+                now = self.pause
+            n = min(int(1000 * now), 900)
+            out = [f"{k},0,0,0,0,0,1,1" for k in range(self.given, n)]
+            if self.header:
+                out.insert(0, "t,probe_x,probe_y,contact_x,contact_y,normal_x,normal_y,in_contact")
+                self.header = False
+            self.given = n
+            self.closed = n >= 900
+            return out
+
+        def leftover(self):
+            return False
+
+        def close(self):
+            pass
+
+    class Busy:  # a knot every 100 rows, 0.3 s a solve
+        def __init__(self, solve_s):
+            self.faults, self.knots, self.subsample = StreamFaults(), [0], 100
+            self.problem = SimpleNamespace(online=SimpleNamespace(time_unit_s=0.001))
+            self.rows, self.solve_s = 0, solve_s
+
+        def add(self, s):
+            self.rows += 1
+            if self.rows % 100:
+                return 0
+            self.knots.append(self.rows)
+            return 1
+
+        def solve(self, now, t):
+            time.sleep(self.solve_s)
+            return SimpleNamespace(solved=True, t=t, knot=len(self.knots) - 1, latency_ms=1.0)
+
+        def refresh_band(self):
+            pass
+
+    busy = Busy(0.3)
+    rep, _, err = _loop(busy, Source(), 2.0, 0.1, None, None, 0.001, Stop())
+    assert err is None and busy.faults.stalls == 0 and busy.faults.bad_lines == 0
+    assert len(rep.updates) < len(busy.knots) - 1 == 9  # behind: knots taken together
+    assert sum(u.knots_solved for u in rep.updates) == 9
+    assert all(a.knot < b.knot for a, b in zip(rep.updates, rep.updates[1:]))
+    steady = Busy(0.0)
+    _loop(steady, Source(pause=0.4), 2.0, 0.1, None, None, 0.001, Stop())
+    assert steady.faults.stalls == 1 and steady.faults.longest_stall_s >= 0.25
