@@ -5,6 +5,7 @@ from), written together into the output folder."""
 from __future__ import annotations
 
 import math
+import textwrap
 from pathlib import Path
 from typing import Any
 
@@ -218,7 +219,8 @@ def write_import(
             f"(prior weight {e['weights']['offset_prior']:g} mm^-2:",
             "  the profile's spread between pushes); the force inside the friction cone, "
             f"Cauchy loss at {e['cone_scale_deg']:g} deg."]
-        header += ["note: " + n for n in import_notes(profile)]
+        for n in import_notes(profile):
+            header += textwrap.wrap("note: " + n, 100, subsequent_indent="  ")
     text = "".join(f"# {line}\n" for line in header)
     text += yaml.safe_dump(d, sort_keys=False, default_flow_style=None, width=100)
     with staged_outputs(out, IMPORT_FILES) as stage:
