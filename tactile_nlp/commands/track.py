@@ -167,6 +167,11 @@ def _follow(args: argparse.Namespace, problem: Any, tracker: Any, t_start: float
     if (parser.true_poses and len(parser.true_poses) == tracker.stream.rows_given
             and problem.object_given):  # the default square is not the logged outline
         truth = Truth(problem.object.vertices(), np.array(parser.true_poses))
+    n, unit = tracker.stream.rows_given, problem.online.time_unit_s
+    if n > 1 and rep.duration_s > 0:  # the mean spacing of the rows taken
+        warning = time_unit_warning(np.linspace(0.0, rep.duration_s / unit, n), unit)
+        if warning:
+            _log(f"WARNING: {warning}")
     source = f"follow {'stdin' if path is None else path}"
     return _finish(args, problem, tracker, rep, truth, history, t_start, source)
 
