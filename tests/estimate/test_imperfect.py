@@ -101,5 +101,7 @@ def test_a_hexagon_that_turns_across_a_gap_is_restarted_to_the_right_minimum(pro
     result = estimate(problem, log, truth)
     assert result.solve.success
     assert result.metrics["rotation_rmse_deg"] < 1.0 and result.metrics["G_mm"] < 0.3
-    assert any("across the gap between log rows" in w for w in result.warnings)
-    assert any("the gap prior 100 x stiffer" in w for w in result.warnings)
+    said = result.warnings + result.notes  # the replaced solves' words: notes
+    assert any("across the gap between log rows" in w for w in said)
+    assert any("recovered by a coarse restart" in w and "the gap prior 100 x stiffer" in w
+               for w in said)
