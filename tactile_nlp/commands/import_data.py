@@ -34,9 +34,17 @@ from tactile_nlp.data.mit_push import (
     import_push,
 )
 from tactile_nlp.data.outline import OutlineError
-from tactile_nlp.output.import_files import KNOTS_TARGET, MIN_GUESS_KNOTS, describe, write_import
+from tactile_nlp.output.import_files import (
+    KNOTS_TARGET,
+    MIN_GUESS_KNOTS,
+    describe,
+    import_notes,
+    write_import,
+)
 
 EXIT_OK, EXIT_BAD_INPUT = 0, 2
+
+
 def import_options(args: argparse.Namespace, profile: PhysicsProfile | None) -> ImportOptions:
     """The import's options from the command line and the physics profile (if any): the
     profile gives mu_c and the probe offset unless the command line does."""
@@ -83,6 +91,8 @@ def cmd_mit_push(args: argparse.Namespace) -> int:
     except (MitPushError, OutlineError, MissingExtraError, ProfileError) as exc:
         _log(f"error: {exc}")
         return EXIT_BAD_INPUT
+    for note in import_notes(profile) if imp.options.contacts != "vicon" else []:
+        _log(f"WARNING: {note}")
     if imp.detection.in_contact.sum() < MIN_GUESS_KNOTS and not args.initial_pose:
         _log(f"WARNING: fewer than {MIN_GUESS_KNOTS} rows in contact: without a first pose "
              "the guess needs that many knots, so `tactile-nlp solve` will refuse this log")
@@ -126,9 +136,14 @@ def _add_mit_push(sub: Any) -> None:
         "mit-push", help="one push of the MIT pushing dataset (h5; needs the [mit] extra)",
         description="Read one push (tip_pose, object_pose, ft_wrench), resample it onto the "
         "probe stream, convert m -> mm and the Vicon pose to the outline's centroid frame, "
-        "detect contact (probe-to-outline distance within --tolerance of the effective radius, "
-        "and |F| >= --force-threshold where the force stream is live), and write "
-        "OUT/contacts.csv and OUT/problem.yaml (mode P).")
+        "make the contacts and write OUT/contacts.csv and OUT/problem.yaml (mode P). By "
+        "default (--contacts force) truth-free: contact where |F| >= --force-threshold and "
+        "the probe does not retreat, normals by the friction-cone model, contact = probe - r "
+        "n; the Vicon pose only as the log's true_* columns and the first pose. With "
+        "--contacts vicon (a study setting that uses the truth): contact where the "
+        "probe-to-outline distance at the Vicon pose is within --tolerance of the effective "
+        "radius (and |F| >= --force-threshold where the force stream is live), the contact "
+        "the closest outline point.")
     p.add_argument("file", type=Path, help="push file, motion_surface=..._shape=<shape>_....h5")
     p.add_argument("--shape-file", type=Path, default=None, metavar="SHAPE_ext.npy",
                    help="outline (m); default: ../shapes/<shape>_ext.npy beside the file")
@@ -157,7 +172,8 @@ def _add_mit_push(sub: Any) -> None:
                    help="effective minus nominal radius, mm (default: the profile's, else 0 "
                    "with --contacts force; estimated per push from the Vicon with vicon)")
     p.add_argument("--tolerance", type=_positive(float), default=ContactDetection.tolerance_mm,
-                   metavar="MM", help="contact band half-width around the effective radius")
+                   metavar="MM", help="contact band half-width around the effective radius "
+                   "(--contacts vicon)")
     p.add_argument("--force-threshold", type=_positive(float, zero=True),
                    default=ContactDetection.force_threshold_n, metavar="N",
                    help="minimum force of a contact where the stream is live")

@@ -6,7 +6,9 @@ delay_ms, iterations, status, the newest knot's pose x, y, theta, c, G_mm of the
 so far when the truth is known, the shape s0_x, s0_y, ..., and wall_s: the Unix time of the
 publication when following a live source, 0 in a replay; then the posterior band:
 band_knot, the knot it was computed at, x_sd, y_sd, theta_sd of the newest pose and
-s0_sd, ... of each control point), ``DIR/result.json`` (the
+s0_sd, ... of each control point; knots_solved, how many knots the update solved: more
+than one where the tracker fell behind and took the pending knots together),
+``DIR/result.json`` (the
 result record with its ``online`` figures; G uses each knot's pose as last estimated and
 the final shape) and ``DIR/track.png`` (G and the outline over time, the delays). Exit
 codes as ``solve``: 0 done, 2 bad input, 3 an update failed or the start-up never ended
@@ -44,6 +46,29 @@ def knots_in(log: Any, subsample: int) -> int:
     return len(range(0, rows, subsample))
 
 
+# a sample period outside this range (s) is most likely online.time_unit_s misread
+PLAUSIBLE_PERIOD_S = (1e-4, 10.0)
+
+
+def time_unit_warning(t: Any, unit_s: float) -> str | None:
+    """A warning where the log's median t spacing times ``online.time_unit_s`` gives a
+    sample period no sensor has (a log stamped in seconds read with the default 0.004 s:
+    16 us a sample, a 62.5 kHz log); None where it is plausible or unknown."""
+    dt = np.diff(np.asarray(t, dtype=float))
+    dt = dt[np.isfinite(dt) & (dt > 0)]
+    if not len(dt):
+        return None
+    step = float(np.median(dt))
+    period = step * unit_s
+    lo, hi = PLAUSIBLE_PERIOD_S
+    if lo <= period <= hi:
+        return None
+    return (f"online.time_unit_s: the log's t advances {step:g} a sample, times time_unit_s "
+            f"{unit_s:g} s = {period:.3g} s a sample (a {1 / period:.3g} Hz log?); "
+            "time_unit_s is the length of one unit of t in seconds: 1 for t in seconds, the "
+            "sample period for t in samples (the delays and --realtime read it)")
+
+
 def cmd_track(args: argparse.Namespace) -> int:
     from tactile_nlp.config.problem import load_problem
     from tactile_nlp.estimate.pipeline import load_data, no_truth_note
@@ -64,6 +89,9 @@ def cmd_track(args: argparse.Namespace) -> int:
     note = no_truth_note(problem, log)
     if note:
         _log(note)
+    unit_warning = time_unit_warning(log.t, problem.online.time_unit_s)
+    if unit_warning:
+        _log(f"WARNING: {unit_warning}")
     online, est = problem.online, problem.estimation
     n_knots = knots_in(log, est.subsample)
     if online.window_knots > n_knots:
@@ -144,6 +172,11 @@ def _follow(args: argparse.Namespace, problem: Any, tracker: Any, t_start: float
     if (parser.true_poses and len(parser.true_poses) == tracker.stream.rows_given
             and problem.object_given):  # the default square is not the logged outline
         truth = Truth(problem.object.vertices(), np.array(parser.true_poses))
+    n, unit = tracker.stream.rows_given, problem.online.time_unit_s
+    if n > 1 and rep.duration_s > 0:  # the mean spacing of the rows taken
+        warning = time_unit_warning(np.linspace(0.0, rep.duration_s / unit, n), unit)
+        if warning:
+            _log(f"WARNING: {warning}")
     source = f"follow {'stdin' if path is None else path}"
     return _finish(args, problem, tracker, rep, truth, history, t_start, source)
 
@@ -224,7 +257,8 @@ def _write_track_files(out: Path, rep: Any, history: list[dict[str, Any]], track
     n = len(rep.final.shape)
     head = ["t", "time_s", "knot", "phase", "latency_ms", "delay_ms", "iterations", "status",
             "x", "y", "theta", "c", "G_mm"] + [f"s{i}_{a}" for i in range(n) for a in "xy"] + [
-            "wall_s", "band_knot", "x_sd", "y_sd", "theta_sd"] + [f"s{i}_sd" for i in range(n)]
+            "wall_s", "band_knot", "x_sd", "y_sd", "theta_sd"] + [f"s{i}_sd" for i in range(n)] + [
+            "knots_solved"]
     text = io.StringIO()
     w = csv.writer(text, lineterminator="\n")
     w.writerow(head)
@@ -234,17 +268,20 @@ def _write_track_files(out: Path, rep: Any, history: list[dict[str, Any]], track
         w.writerow([repr(u.t), repr((u.t - t0) * unit), s.knot, s.phase, f"{u.latency_ms:.4f}",
                     f"{u.delay_ms:.4f}", s.iterations, s.status, *map(repr, s.pose.tolist()),
                     repr(s.c), g, *map(repr, s.shape.ravel().tolist()), repr(u.wall_s),
-                    s.band_knot, *_cells(s.pose_sd, 3), *_cells(s.shape_sd_mm, n)])
+                    s.band_knot, *_cells(s.pose_sd, 3), *_cells(s.shape_sd_mm, n),
+                    u.knots_solved])
     files = [write_text_atomic(out / "track.csv", text.getvalue())]
     files.append(write_text_atomic(out / "result.json",
                                    json.dumps(result.to_dict(), indent=1) + "\n"))
     if plots:
+        from tactile_nlp.output.style import failure_mark
         from tactile_nlp.output.track_figures import Instant, plot_track
 
         instants = [Instant((u.t - t0) * unit, u.delay_ms, u.state.phase, u.state.shape,
                             u.state.pose, h["G_mm"], h["true_pose"], u.state.shape_sd_mm)
                     for u, h in zip(rep.updates, history)]
-        plot_track(out / "track.png", instants, None if truth is None else truth.vertices)
+        with failure_mark(result.failure):  # a failed run's figure says so
+            plot_track(out / "track.png", instants, None if truth is None else truth.vertices)
     return [Path(f).name for f in files] + (["track.png"] if plots else [])
 
 
