@@ -54,10 +54,12 @@ def import_options(args: argparse.Namespace, profile: PhysicsProfile | None) -> 
     cone_mu = NOMINAL_MU_C if args.mu_c is None else float(args.mu_c)
     force = ForceContactSettings(force_threshold_n=args.force_threshold, mu_c=cone_mu,
                                  slide_angle_deg=args.slide_angle_deg)
+    shift = args.probe_shift if getattr(args, "probe_shift", None) is not None else (
+        profile.probe_shift_mm() if profile is not None else (0.0, 0.0))
     return ImportOptions(
         detection=det, outline_yaw_offset=math.radians(args.outline_yaw_offset_deg),
         simplify_mm=args.simplify, normals=args.normals, time_base=args.time_base,
-        contacts=args.contacts, force=force,
+        contacts=args.contacts, force=force, probe_shift_mm=(float(shift[0]), float(shift[1])),
     )
 
 
@@ -142,6 +144,9 @@ def _add_mit_push(sub: Any) -> None:
     p.add_argument("--physics", type=Path, default=None, metavar="PROFILE.yaml",
                    help="physics profile from `tactile-nlp calibrate`: its probe offset, mu_c "
                    "and c instead of per-push estimates")
+    p.add_argument("--probe-shift", type=_finite, nargs=2, default=None, metavar=("X", "Y"),
+                   help="added to every probe position, mm: the probe frame's offset from the "
+                   "first pose's frame (default: the profile's rig.probe_shift_mm, else 0 0)")
     p.add_argument("--slide-angle-deg", type=_positive(float), default=10.0,
                    help="probe motion this far off the force line puts the force on the "
                    "friction cone's edge (contacts force)")

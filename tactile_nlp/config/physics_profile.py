@@ -10,6 +10,11 @@ A small YAML file written by ``tactile-nlp calibrate`` (:mod:`tactile_nlp.estima
     sd: {c_scale: 0.01, mu_c: 0.005, probe_offset_mm: 0.02}
     logs: [...]            # the problem files it was calibrated on
     cross_validation: {...}
+    rig:                   # optional: rig constants (an extrinsic calibration)
+      probe_shift_mm: [0.95, 0.05]   # added to every logged probe position, mm
+
+The rig's probe shift is used by the import (``tactile-nlp import mit-push --physics``):
+it moves the probe stream into the frame of the first pose before the contacts are made.
 
 A problem reads it with ``estimation.physics.profile: PROFILE.yaml``: c, mu_c and the probe
 offset are then known at the profile's values (:func:`apply_profile`).
@@ -28,6 +33,7 @@ PROFILE_TAG = "tactile-nlp physics profile"
 PROFILE_VERSION = 1
 QUANTITIES = ("c_scale", "mu_c", "probe_offset_mm")
 LIMITS = {"c_scale": (0.0, 3.0), "mu_c": (0.0, 10.0), "probe_offset_mm": (-100.0, 100.0)}
+SHIFT_LIMIT_MM = 50.0  # |each component| of rig.probe_shift_mm a profile may carry
 
 
 class ProfileError(ValueError):
@@ -63,6 +69,12 @@ class PhysicsProfile:
         None where the profile does not give it."""
         return self._between_pushes("cone_scale_deg", 90.0)
 
+    def probe_shift_mm(self) -> tuple[float, float]:
+        """The rig's probe shift (``rig.probe_shift_mm``: added to every logged probe
+        position, mm; checked by :func:`load_profile`), (0, 0) where the profile has none."""
+        v = (self.extra.get("rig") or {}).get("probe_shift_mm")
+        return (0.0, 0.0) if v is None else (float(v[0]), float(v[1]))
+
     def to_dict(self) -> dict[str, Any]:
         d: dict[str, Any] = {"profile": PROFILE_TAG, "version": PROFILE_VERSION}
         d.update({q: float(getattr(self, q)) for q in QUANTITIES})
@@ -88,6 +100,24 @@ def _number(d: dict, key: str, source: str) -> float:
     return float(v)
 
 
+def _check_rig(rig: Any, source: str) -> None:
+    """A profile's ``rig`` section: absent, or a mapping whose ``probe_shift_mm`` (if any)
+    is two finite numbers within +-SHIFT_LIMIT_MM."""
+    if rig is None:
+        return
+    if not isinstance(rig, dict):
+        raise ProfileError(f"{source}: 'rig': expected a mapping, got {rig!r}")
+    v = rig.get("probe_shift_mm")
+    if v is None:
+        return
+    ok = isinstance(v, list) and len(v) == 2 and all(
+        isinstance(x, (int, float)) and not isinstance(x, bool) and math.isfinite(x)
+        and abs(x) <= SHIFT_LIMIT_MM for x in v)
+    if not ok:
+        raise ProfileError(f"{source}: 'rig.probe_shift_mm': expected two numbers (x, y mm) "
+                           f"within +-{SHIFT_LIMIT_MM:g}, got {v!r}")
+
+
 def load_profile(path: str | Path) -> PhysicsProfile:
     """Read and check a profile file (errors name the file and the field)."""
     path = Path(path)
@@ -106,6 +136,7 @@ def load_profile(path: str | Path) -> PhysicsProfile:
     sd = d.get("sd") or {}
     if not isinstance(sd, dict):
         raise ProfileError(f"{path}: 'sd': expected a mapping, got {sd!r}")
+    _check_rig(d.get("rig"), str(path))
     extra = {k: v for k, v in d.items()
              if k not in {"profile", "version", "sd", "logs", *QUANTITIES}}
     return PhysicsProfile(**values, sd={k: float(v) for k, v in sd.items()},

@@ -35,7 +35,7 @@ The import, one function a step:
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from pathlib import Path
 from typing import Any, Literal
 
@@ -190,6 +190,22 @@ def resample(raw: RawPush) -> Streams:
     ])
     force = np.column_stack([np.interp(tk, ft[:, 0], ft[:, 1]), np.interp(tk, ft[:, 0], ft[:, 2])])
     return Streams(tk - tk[0], rows, 1000.0 * tip[rows, 1:3], pose, force)
+
+
+def shift_probe(streams: Streams, shift_mm: tuple[float, float]) -> Streams:
+    """The streams with ``shift_mm`` added to every probe sample.
+
+    The probe's positions come from the robot's kinematics, the first pose (and, in a
+    study, the reference poses) from a tracker or vision: two frames that a rig's
+    extrinsic calibration aligns. On the MIT pushes the probe centre sits about 1 mm off
+    along the world x axis against the Vicon (the probe's distance to the outline at the
+    Vicon pose runs with the push direction: results/real_contact.md). One constant for a
+    rig, so it comes from a profile (``tactile-nlp calibrate``), never from the push's own
+    poses."""
+    s = np.asarray(shift_mm, dtype=float)
+    if not np.any(s):
+        return streams
+    return replace(streams, probe=streams.probe + s[None, :])
 
 
 def force_frozen_fraction(ft_wrench: np.ndarray) -> float:
@@ -410,6 +426,9 @@ class ImportOptions:
     # closest outline point at the Vicon pose (a study setting that uses the truth)
     contacts: ContactSource = "force"
     force: Any = None  # ForceContactSettings of the force contacts (None: the defaults)
+    # added to every probe sample, mm: the probe frame's offset from the pose reference's
+    # world frame (a rig constant of a physics profile; see :func:`shift_probe`)
+    probe_shift_mm: tuple[float, float] = (0.0, 0.0)
 
 
 @dataclass
@@ -548,7 +567,7 @@ def import_push(
             raise MitPushError(f"{shape_path}: no such outline file (--shape-file)")
         check_shape_matches(path, shape_path)
     raw = read_push(path)
-    streams = resample(raw)
+    streams = shift_probe(resample(raw), opts.probe_shift_mm)
     outline = load_npy_outline(shape_path)
     vertices, centroid = centroid_frame(outline, opts.simplify_mm)
     poses = centroid_poses(streams.vicon_pose, centroid, opts.outline_yaw_offset)

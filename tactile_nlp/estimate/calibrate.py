@@ -48,6 +48,7 @@ from tactile_nlp.estimate.pipeline import (
     with_size_prior,
 )
 from tactile_nlp.estimate.probe_fit import cone_scale_rad, probe_fit
+from tactile_nlp.estimate.rig_shift import LogRows, calibrate_shift, reference_rows, shifted
 from tactile_nlp.estimate.stages import with_estimation
 from tactile_nlp.model.mechanics import limit_surface_c
 from tactile_nlp.nlp.formulation import (
@@ -90,15 +91,19 @@ def free_physics(problem: Problem) -> Problem:
     return with_estimation(problem, limit_surface="free", physics=ph, weights=w)
 
 
-def log_nlp(problem: Problem, warm: bool = False) -> LogNLP:
+def log_nlp(problem: Problem, warm: bool = False,
+            probe_shift_mm: tuple[float, float] | None = None) -> LogNLP:
     """Build one log's NLP as a solve would (time line, knots, guess, first pose held);
     ``warm``: start its poses at a solve with the believed physics (on three simulated logs
-    the joint optimum is the same without it, and the build 3x faster)."""
+    the joint optimum is the same without it, and the build 3x faster); ``probe_shift_mm``:
+    the rig's probe shift added to the log's probe centres and contacts first."""
     if problem.estimation.mode != "P":
         raise PipelineError(f"{problem.source}: estimation.mode: calibrate needs mode P (a "
                             f"known outline), got {problem.estimation.mode}")
     problem = free_physics(problem)
     log, truth, _ = load_data(problem)
+    if probe_shift_mm is not None:
+        log = shifted(log, probe_shift_mm)
     if truth is None:
         raise PipelineError(f"{problem.source}: calibrate (mode P) needs the object's outline "
                             "(object.polygon or object.ellipse) and the log's true poses "
@@ -170,8 +175,9 @@ def globals_at_bound(x: np.ndarray, lb: np.ndarray, ub: np.ndarray) -> list[str]
     their bounds' width from a finite bound: the data do not determine them inside it."""
     k = len(GLOBALS)
     near = AT_BOUND_FRACTION * (ub[:k] - lb[:k])
-    return [g for i, g in enumerate(GLOBALS)
-            if np.isfinite(near[i]) and min(x[i] - lb[i], ub[i] - x[i]) <= near[i]]
+    return [g for i, g in enumerate(GLOBALS)  # a fixed global (lb = ub) is not "on" a bound
+            if np.isfinite(near[i]) and ub[i] > lb[i]
+            and min(x[i] - lb[i], ub[i] - x[i]) <= near[i]]
 
 
 def joint_start(logs: list[LogNLP], maps: list[sp.csr_matrix], n: int
@@ -195,13 +201,17 @@ def joint_start(logs: list[LogNLP], maps: list[sp.csr_matrix], n: int
 
 
 def joint_solve(logs: list[LogNLP], x_start: np.ndarray | None = None,
-                max_iter: int = 300) -> JointSolve:
+                max_iter: int = 300, fixed: dict[str, float] | None = None) -> JointSolve:
     """Solve the joint NLP (IPOPT, Gauss-Newton Hessian, structured Jacobians); ``x_start``:
-    a warm start of the logs' poses (the globals start at the believed values)."""
+    a warm start of the logs' poses (the globals start at the believed values); ``fixed``:
+    globals held at the given values (sd 0)."""
     maps, n = _maps(logs)
     joint = stack([item.nlp for item in logs], [item.p for item in logs], maps)
     solver, keep = joint_solver(joint, max_iter, PRINT_LEVEL, "calibrate")
     x0, lb, ub = joint_start(logs, maps, n)
+    for name, v in (fixed or {}).items():
+        i = GLOBALS.index(name)
+        x0[i] = lb[i] = ub[i] = float(v)
     if x_start is not None:  # the locals only: warm-started globals stalled at the start
         # (two of four folds of a leave-one-out on real pushes ended at the full solution's
         # values to 7 digits); the globals start at the believed values
@@ -269,13 +279,16 @@ def _without(x: np.ndarray, maps: list[sp.csr_matrix], k: int) -> np.ndarray:
     return x[keep]
 
 
-def cross_validate(logs: list[LogNLP], full: JointSolve) -> list[dict[str, Any]]:
-    """Leave one log out: joint solve on the others (warm), that log with their profile."""
+def cross_validate(logs: list[LogNLP], full: JointSolve,
+                   fixed: list[dict[str, float]] | None = None) -> list[dict[str, Any]]:
+    """Leave one log out: joint solve on the others (warm), that log with their profile;
+    ``fixed``: per fold, the globals held (sized without that log elsewhere)."""
     maps, _ = _maps(logs)
     rows = []
     for k, item in enumerate(logs):
         others = logs[:k] + logs[k + 1:]
-        fold = joint_solve(others, _without(full.x, maps, k))
+        fold = joint_solve(others, _without(full.x, maps, k),
+                           fixed=None if fixed is None else fixed[k])
         err = held_out_error(item, fold.values)
         rows.append({"log": str(item.problem.source), **fold.values, **err,
                      "fold_success": fold.success})
@@ -311,24 +324,62 @@ def offset_spread(folds: list[dict[str, Any]]) -> float:
     return float(np.std(o) * math.sqrt(n - 1) * math.sqrt(n)) if n > 2 else math.nan
 
 
+def rig_of(problems: list[Problem]) -> dict[str, Any]:
+    """The rig's probe shift (:func:`calibrate_shift`) from the problems' logs at their
+    reference poses (an extrinsic calibration: it reads their true_* columns)."""
+    rows = []
+    for pr in problems:
+        log, truth, _ = load_data(pr)
+        if truth is None:  # log_nlp refuses it with the reason; a row-less fold keeps order
+            rows.append(LogRows(str(pr.source), np.zeros(0), np.zeros((0, 2))))
+            continue
+        inc = np.ones(len(log.t), bool) if log.in_contact is None else log.in_contact
+        rows.append(reference_rows(str(pr.source), truth.vertices, truth.poses, log.probe, inc,
+                                   pr.estimator_probe_radius(),
+                                   pr.estimation.softmin.temperature_mm))
+    return calibrate_shift(rows)
+
+
 def calibrate(paths: list[Path], overrides: list[str] | None = None, cv: bool = True,
-              progress: Any = None, warm: bool = False
+              progress: Any = None, warm: bool = False, probe_shift: bool = True
               ) -> tuple[PhysicsProfile, JointSolve, list[dict[str, Any]]]:
-    """Load the problems, solve the joint NLP, cross-validate; the profile."""
+    """Load the problems, size the rig's probe shift (``probe_shift``: from the logs'
+    reference poses), solve the joint NLP on the shifted logs, cross-validate; the profile."""
     say = progress or (lambda msg: None)
     t0 = time.perf_counter()
-    logs = [log_nlp(load_problem(p, overrides), warm) for p in paths]
+    problems = [load_problem(p, overrides) for p in paths]
+    rig = rig_of(problems) if probe_shift else None
+    shift = None
+    if rig is not None and "probe_shift_mm" in rig:
+        shift = tuple(rig["probe_shift_mm"])
+        sd = rig["probe_shift_sd_mm"]
+        cvr = rig["cross_validation"]
+        say(f"rig probe shift ({shift[0]:+.3f}, {shift[1]:+.3f}) mm (sd {sd[0]:.2g}, "
+            f"{sd[1]:.2g}; from the logs' reference poses): held-out logs' median offsets "
+            f"missed by {cvr['rms_miss_with_shift_mm']:.3g} mm RMS with it, "
+            f"{cvr['rms_miss_without_shift_mm']:.3g} without")
+    elif rig is not None:
+        say(f"no rig probe shift: {rig['reason']}")
+    logs = [log_nlp(pr, warm, shift) for pr in problems]
     build_s = time.perf_counter() - t0
     say(f"built {len(logs)} log NLPs in {build_s:.1f} s")
-    full = joint_solve(logs)
+    # with the shift, the probe offset is sized in the same fit at the reference poses: the
+    # joint NLP cannot (each log's poses absorb it: 1.46 mm there against 0.02 mm at the
+    # reference on 8 real pushes); c_scale and mu_c are then solved with it held
+    fixed = None if shift is None else {"probe_offset_mm": rig["offset_at_reference_mm"]}
+    full = joint_solve(logs, fixed=fixed)
     say(f"joint solve: {full.status}, {full.iterations} iterations, {full.solve_s:.1f} s: "
         + ", ".join(f"{k} {v:.4g} (sd {full.sd[k]:.2g})" for k, v in full.values.items()))
     for g in full.at_bound:
         say(f"WARNING: {g} = {full.values[g]:.4g} sits on its bound: the logs do not determine "
             "it within the bounds (more or more varied pushes, or a model the data fit)")
     spread = between_pushes(logs, full)
-    folds = cross_validate(logs, full) if cv and len(logs) > 1 else []
-    if len(folds) > 2:
+    fold_fixed = None if shift is None else [
+        {"probe_offset_mm": f["offset_at_reference_mm"]} for f in rig["cross_validation"]["folds"]]
+    folds = cross_validate(logs, full, fold_fixed) if cv and len(logs) > 1 else []
+    if shift is not None:  # the spread of the pushes' offsets left by the shift's fit
+        spread["probe_offset_sd_mm"] = rig["pushes_median_offset_sd_mm"]
+    elif len(folds) > 2:
         spread["probe_offset_sd_mm"] = offset_spread(folds)
     say("between pushes: cone scale " + f"{spread['cone_scale_deg']:.3g} deg"
         + (f", offset sd {spread['probe_offset_sd_mm']:.3g} mm"
@@ -340,6 +391,8 @@ def calibrate(paths: list[Path], overrides: list[str] | None = None, cv: bool = 
         "at_bound": full.at_bound,
         "sd_is": "Gauss-Newton s^2 (J^T J)^-1: white-noise, a lower bound under model error"},
         "between_pushes": spread}
+    if rig is not None:
+        extra["rig"] = rig
     if folds:
         spread = {k: float(np.std([f[k] for f in folds]) * math.sqrt(len(folds) - 1))
                   for k in GLOBALS}  # the jackknife sd of each global
@@ -350,5 +403,8 @@ def calibrate(paths: list[Path], overrides: list[str] | None = None, cv: bool = 
             "median_rotation_rmse_deg": float(np.nanmedian(
                 [f["rotation_rmse_deg"] for f in folds])),
             "folds": folds}
-    prof = PhysicsProfile(**full.values, sd=full.sd, logs=[str(p) for p in paths], extra=extra)
+    sd = dict(full.sd)
+    if shift is not None:  # the offset was sized with the shift: its jackknife sd there
+        sd["probe_offset_mm"] = rig["offset_at_reference_sd_mm"]
+    prof = PhysicsProfile(**full.values, sd=sd, logs=[str(p) for p in paths], extra=extra)
     return prof, full, folds

@@ -26,6 +26,7 @@ class ProbeFit:
 
     offset_mm: np.ndarray
     cone_excess_rad: np.ndarray
+    normal: np.ndarray | None = None  # (m, 2) the outline's unit normal at the contact, world
 
     def median_offset_mm(self) -> float:
         """The push's offset: the median of the rows' (robust to a few off rows)."""
@@ -46,7 +47,8 @@ def probe_fit(shape: np.ndarray, poses: np.ndarray, probe: np.ndarray, force: np
     ang = np.abs(np.arctan2(wx * f[:, 1] - wy * f[:, 0], wx * f[:, 0] + wy * f[:, 1]))
     excess = np.maximum(0.0, ang - math.atan(mu_c))
     excess[~(np.hypot(f[:, 0], f[:, 1]) > 0)] = np.nan
-    return ProbeFit(np.asarray(d, dtype=float) - radius_mm, excess)
+    return ProbeFit(np.asarray(d, dtype=float) - radius_mm, excess,
+                    np.column_stack([np.asarray(wx, float), np.asarray(wy, float)]))
 
 
 def cone_scale_rad(excess: np.ndarray, floor_deg: float = 1.0) -> float:

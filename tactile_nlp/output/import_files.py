@@ -143,6 +143,11 @@ def _header(imp: ImportedPush, profile_path: Path | None = None) -> list[str]:
         + " true_* = the Vicon pose of the centroid frame.",
         f"probe.radius: effective radius = nominal {o.detection.probe_radius_mm:g} mm "
         f"{s['probe_offset_mm']:+.3f} mm ({how}).",
+        *([f"data.log probe_x, probe_y: the logged probe positions + ({o.probe_shift_mm[0]:+.3f}, "
+           f"{o.probe_shift_mm[1]:+.3f}) mm,", "  the rig's probe shift (the probe frame's offset "
+           "from the first pose's frame" + (", from the profile)." if profile_path is not None
+                                            else ", --probe-shift).")]
+          if any(o.probe_shift_mm) else []),
         "estimation: soft motion, G 10, L 1000, "
         + ("c and mu_c from the profile:" if profile_path is not None
            else "c estimated (staged): the settings for real"),

@@ -134,6 +134,14 @@ def _assert_no_cell_moves(h5: Path, shape: Path, tmp_path: Path) -> None:
     for x, y in zip(_cells(a), _cells(b)):
         assert np.array_equal(x, y)
     assert not np.allclose(a.poses[1:], b.poses[1:])  # the truth columns did move
+    # with a rig probe shift (a profile's): no cell moves either, and the probe column is
+    # the logged one plus the shift
+    rig = ImportOptions(probe_shift_mm=(0.9, -0.3))
+    sa, sb = import_push(h5, shape, rig), import_push(moved, shape, rig)
+    for x, y in zip(_cells(sa), _cells(sb)):
+        assert np.array_equal(x, y)
+    assert np.array_equal(sa.contact_log().probe, sb.contact_log().probe)
+    assert np.allclose(sa.contact_log().probe, a.contact_log().probe + [0.9, -0.3])
     # the study setting that uses the truth does move (the test can fail)
     va = import_push(h5, shape, ImportOptions(contacts="vicon"))
     vb = import_push(moved, shape, ImportOptions(contacts="vicon"))
@@ -206,6 +214,15 @@ def test_import_with_a_physics_profile(tmp_path: Path) -> None:
     est = load_problem(tmp_path / "i2" / "problem.yaml").estimation
     assert est.cone_scale_deg == 2.5 and est.weights.offset_prior == pytest.approx(4.0)
     assert est.physics.probe_offset_bounds_mm == (-1.5, 1.5)
+    # a profile with the rig's probe shift: the log's probe centres and contacts move by it
+    save_profile(PhysicsProfile(c_scale=1.2, mu_c=MU, probe_offset_mm=0.9, extra={
+        "rig": {"probe_shift_mm": [0.7, -0.4]}}), tmp_path / "p4.yaml")
+    assert main(["import", "mit-push", str(h5), "--shape-file", str(shape), "--physics",
+                 str(tmp_path / "p4.yaml"), "--mu-c", str(MU), "--out", str(tmp_path / "i4")]) == 0
+    shifted = load_csv(tmp_path / "i4" / "contacts.csv")
+    assert np.allclose(shifted.probe, log.probe + [0.7, -0.4], atol=1e-6)
+    assert np.allclose(shifted.contact[rows], log.contact[rows] + [0.7, -0.4], atol=1e-5)
+    assert "rig's probe shift" in (tmp_path / "i4" / "problem.yaml").read_text()
     # the Vicon contacts (a study setting) keep the fixed contacts
     assert main(["import", "mit-push", str(h5), "--shape-file", str(shape), "--physics",
                  str(tmp_path / "p2.yaml"), "--contacts", "vicon", "--out",

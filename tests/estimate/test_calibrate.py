@@ -65,9 +65,15 @@ def test_calibrate_recovers_known_physics(problems: list[Path]) -> None:
     assert len(full.x) == n
     assert full.at_bound == [] and prof.extra["solve"]["at_bound"] == []
     # the cone scale for contacts from the probe (no force logged here: the 1 deg floor);
-    # no spread between pushes without the cross-validation
+    # the spread between pushes: what the shift's fit at the reference poses leaves (none
+    # simulated; without the shift it needs the cross-validation)
     assert prof.cone_scale_deg() == pytest.approx(1.0)
-    assert prof.offset_spread_mm() is None
+    assert prof.offset_spread_mm() < 0.05
+    # the rig's probe shift, sized at the logs' reference poses: none was simulated (three
+    # logs, three push directions: just enough to size it)
+    rig = prof.extra["rig"]
+    assert "extrinsic" in rig["source"]
+    assert np.allclose(rig.get("probe_shift_mm", [np.nan] * 2), 0.0, atol=0.1), rig
 
 
 def test_the_offset_spread_between_pushes_from_the_folds() -> None:
@@ -103,6 +109,17 @@ def test_profile_round_trips(tmp_path: Path) -> None:
                                        "c_scale: -1\nmu_c: 0.2\nprobe_offset_mm: 0\n")
     with pytest.raises(ProfileError, match="c_scale"):
         load_profile(tmp_path / "bad.yaml")
+    # the rig's probe shift round-trips; a malformed one is refused naming the field
+    rig = PhysicsProfile(1.1, 0.3, 1.4, extra={"rig": {"probe_shift_mm": [0.9, -0.1]}})
+    save_profile(rig, tmp_path / "r.yaml")
+    assert load_profile(tmp_path / "r.yaml").probe_shift_mm() == (0.9, -0.1)
+    assert back.probe_shift_mm() == (0.0, 0.0)
+    for bad in ("[1.0]", "[1.0, .nan]", "[1.0, 99.0]", "[true, 0.0]"):
+        (tmp_path / "b2.yaml").write_text("profile: tactile-nlp physics profile\nversion: 1\n"
+                                          "c_scale: 1\nmu_c: 0.2\nprobe_offset_mm: 0\n"
+                                          f"rig: {{probe_shift_mm: {bad}}}\n")
+        with pytest.raises(ProfileError, match="rig.probe_shift_mm"):
+            load_profile(tmp_path / "b2.yaml")
 
 
 def test_a_problem_reads_the_profile(tmp_path: Path, problems: list[Path]) -> None:
