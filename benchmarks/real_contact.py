@@ -19,7 +19,8 @@ and judged by the leave-one-push-out miss of a push's median offset:
 - the force sensor's frame turned (the force's signed angle off the normal at the Vicon pose,
   sliding to either side and sticking: a turned sensor moves all three alike).
 
-    python benchmarks/real_contact.py --out results/real_contact.md --figure results/real_contact.png
+    python benchmarks/real_contact.py --out results/real_contact.md \
+        --figure results/real_contact.png
 """
 
 from __future__ import annotations

@@ -3,9 +3,10 @@
 Method. The live-force pushes of the shared MIT subset (rect1's force streams are frozen: no
 truth-free import) are sorted by file name and split into halves A (even positions) and B
 (odd), optionally every ``--stride``-th push only (CPU). ``tactile-nlp calibrate`` (no
-cross-validation, to save CPU) runs on the truth-free imports of A (``tactile-nlp import
-mit-push``, the nominal radius); each push of B is then imported truth-free with
-``--physics`` that profile and solved (``tactile-nlp solve``) four times: (1) fixed contacts
+cross-validation, to save CPU; the rig's probe shift and the probe offset sized at the
+calibration logs' reference poses, an extrinsic calibration: its default) runs on the
+truth-free imports of A (``tactile-nlp import mit-push``, the nominal radius); each push
+of B is then imported truth-free with ``--physics`` that profile and solved (``tactile-nlp solve``) four times: (1) fixed contacts
 with the logged normals (``--set estimation.contacts=fixed``,
 ``estimation.outline_normals.passes=0``, ``estimation.physics.probe_offset=known``: from
 the force through the import's cone model, the profile's offset); (2) the same with
@@ -97,6 +98,23 @@ def calibrate_half(files: list[Path], work: Path, name: str) -> tuple[Path, floa
     return prof, time.perf_counter() - t0
 
 
+def rig_note(profile_text: str) -> str:
+    """The profile's rig probe shift, if any (sized at the calibration logs' reference
+    poses: an extrinsic calibration)."""
+    import yaml
+
+    rig = (yaml.safe_load(profile_text) or {}).get("rig") or {} if profile_text else {}
+    if "probe_shift_mm" not in rig:
+        return "; no rig probe shift" + (f" ({rig['reason']})" if "reason" in rig else "")
+    s, sd = rig["probe_shift_mm"], rig["probe_shift_sd_mm"]
+    cv = rig["cross_validation"]
+    return (f"; rig probe shift ({s[0]:+.3f}, {s[1]:+.3f}) mm, sd ({sd[0]:.2f}, {sd[1]:.2f}), "
+            f"sized at the calibration logs' reference poses (extrinsic), with the offset "
+            f"{rig['offset_at_reference_mm']:+.3f} mm; a held-out log's median offset missed "
+            f"by {cv['rms_miss_with_shift_mm']:.2f} mm RMS with it, "
+            f"{cv['rms_miss_without_shift_mm']:.2f} without")
+
+
 def median_line(rows: list[tuple[float, float]]) -> str:
     a = np.array(rows, dtype=float)
     ok = np.isfinite(a[:, 0])
@@ -135,7 +153,8 @@ def main() -> int:
                      + "; ".join(line.strip() for line in p.splitlines()
                                  if line.split(":")[0] in ("c_scale", "mu_c", "probe_offset_mm")
                                  or line.strip().split(":")[0] in ("probe_offset_sd_mm",
-                                                                   "cone_scale_deg")))
+                                                                   "cone_scale_deg"))
+                     + rig_note(p))
 
         def one(f: Path, cal: str = cal, prof: Path = prof) -> tuple[Path, list]:
             tf = import_and_solve(f, args.work / f"tf_{cal}" / f.stem, ["--physics", str(prof)],
