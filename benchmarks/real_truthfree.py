@@ -7,8 +7,8 @@ cross-validation, to save CPU; the rig's probe shift and the probe offset sized 
 calibration logs' reference poses, an extrinsic calibration: its default) runs on the
 truth-free imports of A (``tactile-nlp import mit-push``, the nominal radius); each push
 of B is then imported truth-free with ``--physics`` that profile and solved (``tactile-nlp
-solve``) four times: (1) fixed contacts with the logged normals (``--set estimation.contacts=fixed``,
-``estimation.outline_normals.passes=0``, ``estimation.physics.probe_offset=known``: from
+solve``) four times: (1) fixed contacts with the logged normals (``--set
+estimation.contacts=fixed``, ``estimation.outline_normals.passes=0``, ``estimation.physics.probe_offset=known``: from
 the force through the import's cone model, the profile's offset); (2) the same with
 ``estimation.outline_normals.passes=3`` (the normals re-derived from the known outline at
 the estimated pose, kept inside the friction cone around the force; three passes); (3)
