@@ -5,24 +5,24 @@ truth-free import) are sorted by file name and split into halves A (even positio
 (odd), optionally every ``--stride``-th push only (CPU). ``tactile-nlp calibrate`` (no
 cross-validation, to save CPU; the rig's probe shift and the probe offset sized at the
 calibration logs' reference poses, an extrinsic calibration: its default) runs on the
-truth-free imports of A (``tactile-nlp import mit-push``, the nominal radius); each push
-of B is then imported truth-free with ``--physics`` that profile and solved (``tactile-nlp
+truth-free imports of A (``tactile-nlp import mit-push``, the nominal radius); each push of
+B is then imported truth-free with ``--physics`` that profile and solved (``tactile-nlp
 solve``) four times: (1) fixed contacts with the logged normals (``--set
-estimation.contacts=fixed``, ``estimation.outline_normals.passes=0``, ``estimation.physics.probe_offset=known``: from
-the force through the import's cone model, the profile's offset); (2) the same with
-``estimation.outline_normals.passes=3`` (the normals re-derived from the known outline at
-the estimated pose, kept inside the friction cone around the force; three passes); (3)
-contacts from the probe (``estimation.contacts=probe``: the contact point and normal
-functions of the pose inside the NLP) with the profile's offset and a quadratic cone term
+estimation.contacts=fixed``, ``estimation.outline_normals.passes=0``,
+``estimation.physics.probe_offset=known``: from the force through the import's cone model,
+the profile's offset); (2) the same with ``estimation.outline_normals.passes=3`` (the
+normals re-derived from the known outline at the estimated pose, kept inside the friction
+cone around the force; three passes); (3) contacts from the probe
+(``estimation.contacts=probe``: the contact point and normal functions of the pose inside
+the NLP) with the profile's offset and a quadratic cone term
 (``estimation.cone_robust=none``); (4) as imported (the import's defaults with a profile:
 contacts from the probe, the push's own offset free around the profile's, the cone term
 through a Cauchy loss at the profile's scale; plus any ``--probe-set``); and swapped
 (calibrate on B, solve A). Each push is also imported with ``--contacts vicon`` (the study
 setting that uses the truth: the upper bound) and solved as imported. The nominal-physics
 column (truth-free, no profile) is optional (``--nominal``: CPU). Errors: the estimate's
-translation and rotation RMSE over the knots against the Vicon poses (result.json
-metrics). ``--jobs``: pushes solved in parallel. ``--reuse`` keeps what a run left in
-``--work``.
+translation and rotation RMSE over the knots against the Vicon poses (result.json metrics).
+``--jobs``: pushes solved in parallel. ``--reuse`` keeps what a run left in ``--work``.
 
     python benchmarks/real_truthfree.py --work /tmp/rtf --out results/real_truthfree.md
 """
