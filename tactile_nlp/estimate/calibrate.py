@@ -175,9 +175,8 @@ def globals_at_bound(x: np.ndarray, lb: np.ndarray, ub: np.ndarray) -> list[str]
     their bounds' width from a finite bound: the data do not determine them inside it."""
     k = len(GLOBALS)
     near = AT_BOUND_FRACTION * (ub[:k] - lb[:k])
-    return [g for i, g in enumerate(GLOBALS)  # a fixed global (lb = ub) is not "on" a bound
-            if np.isfinite(near[i]) and ub[i] > lb[i]
-            and min(x[i] - lb[i], ub[i] - x[i]) <= near[i]]
+    return [g for i, g in enumerate(GLOBALS)
+            if np.isfinite(near[i]) and min(x[i] - lb[i], ub[i] - x[i]) <= near[i]]
 
 
 def joint_start(logs: list[LogNLP], maps: list[sp.csr_matrix], n: int
@@ -201,17 +200,13 @@ def joint_start(logs: list[LogNLP], maps: list[sp.csr_matrix], n: int
 
 
 def joint_solve(logs: list[LogNLP], x_start: np.ndarray | None = None,
-                max_iter: int = 300, fixed: dict[str, float] | None = None) -> JointSolve:
+                max_iter: int = 300) -> JointSolve:
     """Solve the joint NLP (IPOPT, Gauss-Newton Hessian, structured Jacobians); ``x_start``:
-    a warm start of the logs' poses (the globals start at the believed values); ``fixed``:
-    globals held at the given values (sd 0)."""
+    a warm start of the logs' poses (the globals start at the believed values)."""
     maps, n = _maps(logs)
     joint = stack([item.nlp for item in logs], [item.p for item in logs], maps)
     solver, keep = joint_solver(joint, max_iter, PRINT_LEVEL, "calibrate")
     x0, lb, ub = joint_start(logs, maps, n)
-    for name, v in (fixed or {}).items():
-        i = GLOBALS.index(name)
-        x0[i] = lb[i] = ub[i] = float(v)
     if x_start is not None:  # the locals only: warm-started globals stalled at the start
         # (two of four folds of a leave-one-out on real pushes ended at the full solution's
         # values to 7 digits); the globals start at the believed values
@@ -280,15 +275,17 @@ def _without(x: np.ndarray, maps: list[sp.csr_matrix], k: int) -> np.ndarray:
 
 
 def cross_validate(logs: list[LogNLP], full: JointSolve,
-                   fixed: list[dict[str, float]] | None = None) -> list[dict[str, Any]]:
+                   offsets: list[float] | None = None) -> list[dict[str, Any]]:
     """Leave one log out: joint solve on the others (warm), that log with their profile;
-    ``fixed``: per fold, the globals held (sized without that log elsewhere)."""
+    ``offsets``: per fold, the probe offset sized without that log at the reference poses
+    (with the rig's shift), in place of the fold's NLP's."""
     maps, _ = _maps(logs)
     rows = []
     for k, item in enumerate(logs):
         others = logs[:k] + logs[k + 1:]
-        fold = joint_solve(others, _without(full.x, maps, k),
-                           fixed=None if fixed is None else fixed[k])
+        fold = joint_solve(others, _without(full.x, maps, k))
+        if offsets is not None:
+            fold.values["probe_offset_mm"] = offsets[k]
         err = held_out_error(item, fold.values)
         rows.append({"log": str(item.problem.source), **fold.values, **err,
                      "fold_success": fold.success})
@@ -363,23 +360,27 @@ def calibrate(paths: list[Path], overrides: list[str] | None = None, cv: bool = 
     logs = [log_nlp(pr, warm, shift) for pr in problems]
     build_s = time.perf_counter() - t0
     say(f"built {len(logs)} log NLPs in {build_s:.1f} s")
-    # with the shift, the probe offset is sized in the same fit at the reference poses: the
-    # joint NLP cannot (each log's poses absorb it: 1.46 mm there against 0.02 mm at the
-    # reference on 8 real pushes); c_scale and mu_c are then solved with it held
-    fixed = None if shift is None else {"probe_offset_mm": rig["offset_at_reference_mm"]}
-    full = joint_solve(logs, fixed=fixed)
+    full = joint_solve(logs)
+    nlp_offset = full.values["probe_offset_mm"]
+    if shift is not None:
+        # with the shift, the probe's offset is sized in the same fit at the reference poses:
+        # the joint NLP cannot size it (each log's poses absorb it), so there it stays free
+        # as a nuisance that c_scale and mu_c are solved with (held at the reference's, the
+        # NLP's c_scale fell from 0.89 to 0.67 on 8 real pushes and a held-out butterfly
+        # push went from 2.0 to 5.9 mm)
+        full.values["probe_offset_mm"] = rig["offset_at_reference_mm"]
+        say(f"probe offset {rig['offset_at_reference_mm']:+.3f} mm, sized with the shift "
+            f"(the joint NLP's nuisance offset: {nlp_offset:+.3f} mm)")
     say(f"joint solve: {full.status}, {full.iterations} iterations, {full.solve_s:.1f} s: "
         + ", ".join(f"{k} {v:.4g} (sd {full.sd[k]:.2g})" for k, v in full.values.items()))
     for g in full.at_bound:
         say(f"WARNING: {g} = {full.values[g]:.4g} sits on its bound: the logs do not determine "
             "it within the bounds (more or more varied pushes, or a model the data fit)")
     spread = between_pushes(logs, full)
-    fold_fixed = None if shift is None else [
-        {"probe_offset_mm": f["offset_at_reference_mm"]} for f in rig["cross_validation"]["folds"]]
-    folds = cross_validate(logs, full, fold_fixed) if cv and len(logs) > 1 else []
-    if shift is not None:  # the spread of the pushes' offsets left by the shift's fit
-        spread["probe_offset_sd_mm"] = rig["pushes_median_offset_sd_mm"]
-    elif len(folds) > 2:
+    fold_offsets = None if shift is None else [
+        f["offset_at_reference_mm"] for f in rig["cross_validation"]["folds"]]
+    folds = cross_validate(logs, full, fold_offsets) if cv and len(logs) > 1 else []
+    if len(folds) > 2:
         spread["probe_offset_sd_mm"] = offset_spread(folds)
     say("between pushes: cone scale " + f"{spread['cone_scale_deg']:.3g} deg"
         + (f", offset sd {spread['probe_offset_sd_mm']:.3g} mm"
@@ -388,7 +389,7 @@ def calibrate(paths: list[Path], overrides: list[str] | None = None, cv: bool = 
         "success": full.success, "status": full.status, "iterations": full.iterations,
         "build_s": round(build_s, 2), "solve_s": round(full.solve_s, 2),
         "cost": full.cost, "bounds": {"c_scale": list(C_SCALE_BOUNDS)},
-        "at_bound": full.at_bound,
+        "at_bound": full.at_bound, "probe_offset_nlp_mm": nlp_offset,
         "sd_is": "Gauss-Newton s^2 (J^T J)^-1: white-noise, a lower bound under model error"},
         "between_pushes": spread}
     if rig is not None:

@@ -65,15 +65,17 @@ def test_calibrate_recovers_known_physics(problems: list[Path]) -> None:
     assert len(full.x) == n
     assert full.at_bound == [] and prof.extra["solve"]["at_bound"] == []
     # the cone scale for contacts from the probe (no force logged here: the 1 deg floor);
-    # the spread between pushes: what the shift's fit at the reference poses leaves (none
-    # simulated; without the shift it needs the cross-validation)
+    # no spread between pushes without the cross-validation
     assert prof.cone_scale_deg() == pytest.approx(1.0)
-    assert prof.offset_spread_mm() < 0.05
+    assert prof.offset_spread_mm() is None
     # the rig's probe shift, sized at the logs' reference poses: none was simulated (three
     # logs, three push directions: just enough to size it)
     rig = prof.extra["rig"]
     assert "extrinsic" in rig["source"]
     assert np.allclose(rig.get("probe_shift_mm", [np.nan] * 2), 0.0, atol=0.1), rig
+    # the offset is the one sized with the shift at the reference poses
+    assert prof.probe_offset_mm == rig["offset_at_reference_mm"]
+    assert math.isfinite(prof.extra["solve"]["probe_offset_nlp_mm"])
 
 
 def test_the_offset_spread_between_pushes_from_the_folds() -> None:
