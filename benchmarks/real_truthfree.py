@@ -62,6 +62,7 @@ def shape_of(f: Path) -> str:
     return f.name.split("shape=")[1].split("_")[0]
 
 
+CALIBRATE_ARGS: list[str] = []  # --calibrate-arg: extra options of tactile-nlp calibrate
 REUSE = False  # --reuse: keep the imports, profiles and solves a run left in --work
 
 
@@ -94,7 +95,7 @@ def calibrate_half(files: list[Path], work: Path, name: str) -> tuple[Path, floa
         if run(["import", "mit-push", str(f), "--out", str(d)]) == 0:
             probs.append(str(d / "problem.yaml"))
     t0 = time.perf_counter()
-    run(["calibrate", *probs, "--out", str(prof), "--no-cv"])
+    run(["calibrate", *probs, "--out", str(prof), "--no-cv", *CALIBRATE_ARGS])
     return prof, time.perf_counter() - t0
 
 
@@ -134,12 +135,15 @@ def main() -> int:
     ap.add_argument("--nominal", action="store_true", help="also the nominal-physics column")
     ap.add_argument("--probe-set", action="append", default=[], metavar="KEY=VALUE",
                     help="extra --set of the contacts-from-the-probe column (repeatable)")
+    ap.add_argument("--calibrate-arg", action="append", default=[], metavar="OPTION",
+                    help="an extra option of tactile-nlp calibrate (e.g. --no-shift-logs)")
     ap.add_argument("--reuse", action="store_true",
                     help="keep the imports, profiles and solves already in --work (delete a "
                     "column's out<k> folders to redo it)")
     args = ap.parse_args()
     global REUSE
     REUSE = args.reuse
+    CALIBRATE_ARGS.extend(args.calibrate_arg)
     live = [f for f in sorted(H5.glob("*.h5")) if shape_of(f) != "rect1"][:: args.stride]
     halves = {"A": live[0::2], "B": live[1::2]}
     rows: dict[str, dict[str, list]] = {}

@@ -29,7 +29,8 @@ def cmd_calibrate(args: argparse.Namespace) -> int:
         say(f"cross-validation skipped: {len(args.problems)} logs, more than {CV_MAX_LOGS} "
             "(one joint solve per log; --cv runs it)")
     prof, full, folds = calibrate(args.problems, args.overrides, cv=cv, progress=say,
-                                  warm=args.warm, probe_shift=args.probe_shift)
+                                  warm=args.warm, probe_shift=args.probe_shift,
+                                  shift_logs=args.shift_logs)
     for f in folds:
         say(f"  held out {Path(f['log']).parent.name}: {f['translation_rmse_mm']:.2f} mm, "
             f"{f['rotation_rmse_deg']:.2f} deg (others: c_scale {f['c_scale']:.3f}, mu_c "
@@ -69,6 +70,9 @@ def register(subparsers: Any) -> None:
                    help="size the rig's probe shift (the probe frame's offset from the pose "
                    "reference's) against the logs' reference poses, an extrinsic calibration, "
                    "and calibrate the physics on the shifted logs (default: on)")
+    p.add_argument("--shift-logs", action=argparse.BooleanOptionalAction, default=True,
+                   help="solve the joint NLP (c_scale, mu_c) on the logs with the probe shift "
+                   "applied (default); --no-shift-logs: on the logs as imported")
     p.add_argument("--warm", action="store_true",
                    help="start each log's poses at a solve with the believed physics")
     p.set_defaults(func=cmd_calibrate)

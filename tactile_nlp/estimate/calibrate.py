@@ -338,10 +338,12 @@ def rig_of(problems: list[Problem]) -> dict[str, Any]:
 
 
 def calibrate(paths: list[Path], overrides: list[str] | None = None, cv: bool = True,
-              progress: Any = None, warm: bool = False, probe_shift: bool = True
+              progress: Any = None, warm: bool = False, probe_shift: bool = True,
+              shift_logs: bool = True
               ) -> tuple[PhysicsProfile, JointSolve, list[dict[str, Any]]]:
     """Load the problems, size the rig's probe shift (``probe_shift``: from the logs'
-    reference poses), solve the joint NLP on the shifted logs, cross-validate; the profile."""
+    reference poses), solve the joint NLP (on the shifted logs unless not ``shift_logs``),
+    cross-validate; the profile."""
     say = progress or (lambda msg: None)
     t0 = time.perf_counter()
     problems = [load_problem(p, overrides) for p in paths]
@@ -357,7 +359,7 @@ def calibrate(paths: list[Path], overrides: list[str] | None = None, cv: bool = 
             f"{cvr['rms_miss_without_shift_mm']:.3g} without")
     elif rig is not None:
         say(f"no rig probe shift: {rig['reason']}")
-    logs = [log_nlp(pr, warm, shift) for pr in problems]
+    logs = [log_nlp(pr, warm, shift if shift_logs else None) for pr in problems]
     build_s = time.perf_counter() - t0
     say(f"built {len(logs)} log NLPs in {build_s:.1f} s")
     full = joint_solve(logs)
@@ -385,6 +387,8 @@ def calibrate(paths: list[Path], overrides: list[str] | None = None, cv: bool = 
     say("between pushes: cone scale " + f"{spread['cone_scale_deg']:.3g} deg"
         + (f", offset sd {spread['probe_offset_sd_mm']:.3g} mm"
            if "probe_offset_sd_mm" in spread else ""))
+    if rig is not None:
+        rig["physics_on_shifted_logs"] = bool(shift_logs and shift is not None)
     extra: dict[str, Any] = {"solve": {
         "success": full.success, "status": full.status, "iterations": full.iterations,
         "build_s": round(build_s, 2), "solve_s": round(full.solve_s, 2),
