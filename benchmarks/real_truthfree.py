@@ -3,8 +3,8 @@
 Method. The live-force pushes of the shared MIT subset (rect1's force streams are frozen: no
 truth-free import) are sorted by file name and split into halves A (even positions) and B
 (odd), optionally every ``--stride``-th push only (CPU). ``tactile-nlp calibrate`` (no
-cross-validation, to save CPU; the rig's probe shift and the probe offset sized at the
-calibration logs' reference poses, an extrinsic calibration: its default) runs on the
+cross-validation, to save CPU; plus any ``--calibrate-arg``, e.g. ``--probe-shift``: the
+rig's probe shift sized at the calibration logs' reference poses) runs on the
 truth-free imports of A (``tactile-nlp import mit-push``, the nominal radius); each push of
 B is then imported truth-free with ``--physics`` that profile and solved (``tactile-nlp
 solve``) four times: (1) fixed contacts with the logged normals (``--set
@@ -190,6 +190,7 @@ def main() -> int:
         + (f" --jobs {args.jobs}" if args.jobs != 1 else "")
         + (" --nominal" if args.nominal else "")
         + "".join(f" --probe-set {o}" for o in args.probe_set)
+        + "".join(f" --calibrate-arg={o}" for o in args.calibrate_arg)
         + (" --reuse" if args.reuse else "") + "`"
         + ". Method: the docstring of benchmarks/real_truthfree.py. Medians (quartiles) of "
         "the per-push RMSE over the knots against the Vicon poses; every push counted once, "

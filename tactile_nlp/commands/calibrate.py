@@ -66,13 +66,15 @@ def register(subparsers: Any) -> None:
     p.add_argument("--cv", action=argparse.BooleanOptionalAction, default=None,
                    help="leave-one-log-out cross-validation (one joint solve per log; "
                    f"default: with at most {CV_MAX_LOGS} logs)")
-    p.add_argument("--probe-shift", action=argparse.BooleanOptionalAction, default=True,
+    p.add_argument("--probe-shift", action=argparse.BooleanOptionalAction, default=False,
                    help="size the rig's probe shift (the probe frame's offset from the pose "
-                   "reference's) against the logs' reference poses, an extrinsic calibration, "
-                   "and calibrate the physics on the shifted logs (default: on)")
-    p.add_argument("--shift-logs", action=argparse.BooleanOptionalAction, default=True,
+                   "reference's) and the probe offset against the logs' reference poses (an "
+                   "extrinsic calibration: it reads their true_* columns); the import with "
+                   "--physics then shifts the probe (default: off)")
+    p.add_argument("--shift-logs", action=argparse.BooleanOptionalAction, default=False,
                    help="solve the joint NLP (c_scale, mu_c) on the logs with the probe shift "
-                   "applied (default); --no-shift-logs: on the logs as imported")
+                   "applied (default: on the logs as imported; the shift is written for the "
+                   "import either way)")
     p.add_argument("--warm", action="store_true",
                    help="start each log's poses at a solve with the believed physics")
     p.set_defaults(func=cmd_calibrate)

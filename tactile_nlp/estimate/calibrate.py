@@ -338,12 +338,18 @@ def rig_of(problems: list[Problem]) -> dict[str, Any]:
 
 
 def calibrate(paths: list[Path], overrides: list[str] | None = None, cv: bool = True,
-              progress: Any = None, warm: bool = False, probe_shift: bool = True,
-              shift_logs: bool = True
+              progress: Any = None, warm: bool = False, probe_shift: bool = False,
+              shift_logs: bool = False
               ) -> tuple[PhysicsProfile, JointSolve, list[dict[str, Any]]]:
     """Load the problems, size the rig's probe shift (``probe_shift``: from the logs'
-    reference poses), solve the joint NLP (on the shifted logs unless not ``shift_logs``),
-    cross-validate; the profile."""
+    reference poses), solve the joint NLP (on the logs as imported; ``shift_logs``: with the
+    shift applied), cross-validate; the profile.
+
+    The joint NLP's physics on the logs as imported held out better on the MIT pushes than on
+    the shifted logs (results/real_truthfree_probe_shift.md against
+    real_truthfree_shifted_logs.md); the shift then serves the import's contacts. The shift
+    is off by default: on the held-out MIT pushes it did not improve the median translation
+    nor the worst push (docs/real-robots.md)."""
     say = progress or (lambda msg: None)
     t0 = time.perf_counter()
     problems = [load_problem(p, overrides) for p in paths]

@@ -54,7 +54,7 @@ def problems(tmp_path_factory: pytest.TempPathFactory) -> list[Path]:
 
 
 def test_calibrate_recovers_known_physics(problems: list[Path]) -> None:
-    prof, full, folds = calibrate(problems, cv=False)
+    prof, full, folds = calibrate(problems, cv=False, probe_shift=True)
     assert full.success, full.status
     assert prof.c_scale == pytest.approx(C_SCALE, rel=0.05)
     assert prof.mu_c == pytest.approx(MU, abs=0.04)
