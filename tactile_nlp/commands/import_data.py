@@ -143,7 +143,7 @@ def _add_mit_push(sub: Any) -> None:
                    "truth; the only one for a frozen force stream)")
     p.add_argument("--physics", type=Path, default=None, metavar="PROFILE.yaml",
                    help="physics profile from `tactile-nlp calibrate`: its probe offset, mu_c "
-                   "and c instead of per-push estimates")
+                   "and c instead of per-push estimates, and its rig probe shift if any")
     p.add_argument("--probe-shift", type=_finite, nargs=2, default=None, metavar=("X", "Y"),
                    help="added to every probe position, mm: the probe frame's offset from the "
                    "first pose's frame (default: the profile's rig.probe_shift_mm, else 0 0)")

@@ -139,8 +139,10 @@ def test_a_problem_reads_the_profile(tmp_path: Path, problems: list[Path]) -> No
 
 def test_cli_calibrate_writes_a_profile(tmp_path: Path, problems: list[Path]) -> None:
     out = tmp_path / "profile.yaml"
-    assert main(["calibrate", *map(str, problems[:2]), "--out", str(out)]) == 0
+    assert main(["calibrate", *map(str, problems[:2]), "--out", str(out), "--probe-shift"]) == 0
     prof = load_profile(out)
+    # two logs cannot size the rig's probe shift: the profile says why and carries none
+    assert "needs 3" in prof.extra["rig"]["reason"] and prof.probe_shift_mm() == (0.0, 0.0)
     cv = prof.extra["cross_validation"]
     assert len(cv["folds"]) == 2 and cv["kind"] == "leave one log out"
     assert math.isfinite(cv["median_translation_rmse_mm"])
