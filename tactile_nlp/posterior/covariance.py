@@ -27,18 +27,19 @@ second part does not depend on which particular solution is taken.
 chain row) is solved for its last pose variable (its pivot), the other rows (the centroid
 gauge) touch the shape only and get a dense null space. The chain rows that pivot on knot t
 touch knots t and t-1 only (:class:`Chain`: blocks D_t, B_t), so solving them is the
-recursion x_t = D_t^-1 (b_t - B_t x_t-1), run as a parallel prefix scan over the knots
-(log2 T vectorised passes). With hard motion every pose after the first is a pivot and Z
-has 2N + (free globals) columns whatever T. ``banded`` (:class:`BandedCovariance`): without
-chain rows (soft motion) every pose is a coordinate, and the block-tridiagonal information
-with the shape as an arrow is inverted by a Schur complement onto the arrow and a
-block-tridiagonal selected inverse. ``dense`` (:class:`DenseCovariance`): the same
-formulas with dense matrices, for small problems and as the tests' reference.
+recursion x_t = D_t^-1 (b_t - B_t x_t-1), run in chunks of sqrt(T) knots at once
+(:func:`~tactile_nlp.posterior.chain_linalg.affine_scan`). With hard motion every pose after
+the first is a pivot and Z has 2N + (free globals) columns whatever T. ``banded``
+(:class:`BandedCovariance`): without chain rows (soft motion) every pose is a coordinate,
+and the block-tridiagonal information with the shape as an arrow is inverted by a Schur
+complement onto the arrow and a block-tridiagonal selected inverse. ``dense``
+(:class:`DenseCovariance`): the same formulas with dense matrices, for small problems and as
+the tests' reference.
 """
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from typing import Any
 
 import numpy as np
@@ -50,7 +51,6 @@ from tactile_nlp.posterior.chain_linalg import (
     congruence,
     null_space,
     same_row_pairs,
-    scan_passes,
     times,
 )
 
@@ -69,6 +69,7 @@ class Linearization:
     free: np.ndarray  # (n,) bool: the variables that vary (not fixed)
     groups: dict[str, slice]  # the rows of each residual group in r
     poses: np.ndarray  # (T, 3) x index of each knot's pose components
+    _pose_parts: dict[str, Sparse] = field(default_factory=dict, repr=False)
 
     @property
     def n(self) -> int:
@@ -78,6 +79,18 @@ class Linearization:
         m = np.zeros(self.n, dtype=bool)
         m[self.poses.ravel()] = True
         return m
+
+    def pose_part(self, which: str) -> Sparse:
+        """The nonzeros of J ("J") or A ("A") in the free poses' columns, as triplets
+        (kept: the chain, the knots of the rows and the banded information read them)."""
+        if which not in self._pose_parts:
+            M = self.J if which == "J" else self.A
+            self._pose_parts[which] = M.select(cols=self.free & self.pose_mask())
+        return self._pose_parts[which]
+
+    def release(self) -> None:
+        """Drop the kept :meth:`pose_part` triplets (made again if asked for)."""
+        self._pose_parts.clear()
 
     def knot_of(self) -> tuple[np.ndarray, np.ndarray]:
         """(knot, component) of every variable; -1 for the non-pose ones."""
@@ -126,32 +139,32 @@ class Chain:
         DinvT = np.swapaxes(self.Dinv, 1, 2)
         Bnext = np.zeros_like(self.B)
         Bnext[:-1] = np.swapaxes(self.B[1:], 1, 2)
-        self._forward = scan_passes(-self.Dinv @ self.B)
-        self._backward = scan_passes(-DinvT @ Bnext, reverse=True)
+        self._forward = -self.Dinv @ self.B
+        self._backward = -DinvT @ Bnext
 
     def solve(self, b: np.ndarray) -> np.ndarray:
         """x (T, 3, k) of D_t x_t + B_t x_t-1 = b_t."""
-        return affine_scan(self._forward, self.Dinv @ b, times)
+        return affine_scan(self._forward, self.Dinv @ b, times, overwrite=True)
 
     def solve_transposed(self, c: np.ndarray) -> np.ndarray:
         """y (T, 3, k) of the transposed system, D_t^T y_t + B_t+1^T y_t+1 = c_t; at the
         pivots it is A[rows, pivots]^-T applied to c at the pivots (c zero elsewhere)."""
         return affine_scan(self._backward, np.swapaxes(self.Dinv, 1, 2) @ c, times,
-                           reverse=True)
+                           reverse=True, overwrite=True)
 
     def covariance_blocks(self, noise: np.ndarray) -> np.ndarray:
         """Diagonal knot blocks (T, 3, 3) of Cov x_p, x_p = -A_dep^-1 n, for constraint noise
         of covariance ``noise`` (T, 3, 3) by pivot knot and component: the recursion
         S_t = F_t S_t-1 F_t^T + D_t^-1 N_t D_t^-T, F_t = -D_t^-1 B_t."""
-        return affine_scan(self._forward, congruence(self.Dinv, noise), congruence)
+        return affine_scan(self._forward, congruence(self.Dinv, noise), congruence,
+                           overwrite=True)
 
 
 def chain_rows(lin: Linearization) -> tuple[np.ndarray, np.ndarray]:
     """(rows, pivots): each constraint row with a free pose column and its last one, in
     pivot order. Raises if two rows share a pivot (no chain to substitute along)."""
-    A = lin.A
-    on_pose = lin.free[A.col] & lin.pose_mask()[A.col]
-    rr, cc = A.row[on_pose], A.col[on_pose]
+    A = lin.pose_part("A")
+    rr, cc = A.row, A.col
     order = np.lexsort((cc, rr))  # by row, then column: a row's last entry is its pivot
     rr, cc = rr[order], cc[order]
     last = np.r_[rr[1:] != rr[:-1], True] if len(rr) else np.zeros(0, dtype=bool)
@@ -172,8 +185,8 @@ def make_chain(lin: Linearization, rows: np.ndarray, pivots: np.ndarray) -> Chai
     row_knot = np.full(lin.A.shape[0], -1)
     row_comp = np.full(lin.A.shape[0], -1)
     row_knot[rows], row_comp[rows] = knot[pivots], comp[pivots]
-    A = lin.A
-    sel = (row_knot[A.row] >= 0) & (knot[A.col] >= 0) & lin.free[A.col]
+    A = lin.pose_part("A")
+    sel = row_knot[A.row] >= 0
     rr, cc, vv = A.row[sel], A.col[sel], A.val[sel]
     dk = knot[cc] - row_knot[rr]
     if np.any((dk != 0) & (dk != -1)):
@@ -233,8 +246,8 @@ def arrow_basis(lin: Linearization, rows: np.ndarray) -> np.ndarray:
     is_chain[rows] = True
     is_other = ~is_chain
     other = np.flatnonzero(is_other)
-    A = lin.A
-    keep = is_other[A.row] & lin.free[A.col]
+    A = lin.A.select(cols=lin.free, rows=is_other)
+    keep = np.ones(len(A.val), dtype=bool)
     if np.any(is_pose[A.col[keep]]):
         raise ValueError("a constraint on the poses that is no chain row")
     M = np.zeros((len(other), len(arrow)))
@@ -252,7 +265,7 @@ def orthonormalize(Z: np.ndarray) -> np.ndarray:
     slower on a busy multi-threaded BLAS)."""
     for _ in range(2):
         L = np.linalg.cholesky(Z.T @ Z)
-        Z = np.linalg.solve(L, Z.T).T  # Z L^-T
+        Z = Z @ np.linalg.inv(L).T  # Z L^-T (r x r inverse: one n x r product, no copies)
     return Z
 
 
@@ -277,10 +290,12 @@ def tangent_space(lin: Linearization, max_dim: int | None = None) -> Tangent:
     chain = None
     if len(rows):
         chain = make_chain(lin, rows, pivots)
-        rhs = Z[lin.poses].copy()  # the coordinates' values; at the pivots: -A Z (arrow)
-        arrow = ~lin.pose_mask()  # the poses enter through D and B
-        arrow_part = np.where(arrow[:, None], Z, 0.0)
-        rhs[chain.knot, chain.comp] = -lin.A.dot(arrow_part, support=arrow)[rows]
+        rhs = Z[lin.poses]  # the coordinates' values; at the pivots: -A Z (arrow)
+        arrow = ~lin.pose_mask()  # the poses enter through D and B; Za is zero on them
+        k = len(coordinates)
+        rhs[chain.knot, chain.comp, :k] = 0.0
+        rhs[chain.knot, chain.comp, k:] = -lin.A.dot(Za, support=arrow)[rows]
+        del Za
         Z[lin.poses] = chain.solve(rhs)
     return Tangent(orthonormalize(Z), chain)
 
@@ -371,17 +386,10 @@ class NullspaceCovariance:
               noise: np.ndarray | None = None) -> NullspaceCovariance:
         """From J Z (m, r), the meat Z^T J^T Sigma_eps J Z (r, r) and the constraint noise
         by knot (None or zero: none)."""
+        if noise is not None and tangent.chain is not None and np.any(noise):
+            return cls.mixture(lin, tangent, JZ, meat, [noise])[0]
         K = reduced_inverse(JZ)
-        out = cls(lin, tangent, K, K @ meat @ K)
-        ch = tangent.chain
-        if noise is not None and ch is not None and np.any(noise):
-            out.noise = noise
-            out.V = lin.J.tdot(JZ)
-            r = out.V.shape[1]
-            both = out.sigma_p_times(np.hstack([out.V, tangent.Z]))  # one pair of scans
-            out.Y, out.SZ = both[:, :r], both[:, r:]
-            out.chain_blocks = ch.covariance_blocks(noise)
-        return out
+        return cls(lin, tangent, K, K @ meat @ K)
 
     @classmethod
     def mixture(cls, lin: Linearization, tangent: Tangent, JZ: np.ndarray, meat: np.ndarray,
@@ -395,21 +403,32 @@ class NullspaceCovariance:
         if ch is None or not parts:
             return [cls(lin, tangent, K, W) for _ in parts]
         V = lin.J.tdot(JZ)
-        X = np.hstack([V, tangent.Z])
-        r, P = V.shape[1], lin.poses
-        c = np.zeros((len(P), 3, X.shape[1]))
-        c[ch.knot, ch.comp] = X[ch.pivots]
-        u = ch.solve_transposed(c)  # A_dep^-T X at the pivots: X^T Sigma_p X = u^T N u
-        u[~ch.pivot_mask] = 0.0
-        Nu = [N @ u for N in parts]
-        sol = ch.solve(np.concatenate([n[:, :, :r] for n in Nu], axis=2))  # Y = Sigma_p V
+        P = lin.poses
+
+        def at_pivots(X: np.ndarray) -> np.ndarray:  # A_dep^-T X at the pivots
+            c = np.zeros((len(P), 3, X.shape[1]))
+            c[ch.knot, ch.comp] = X[ch.pivots]
+            u = ch.solve_transposed(c)
+            u[~ch.pivot_mask] = 0.0
+            return u
+
+        # X^T Sigma_p X = u^T N u, u = A_dep^-T X, for X = V and Z (two solves: no (n, 2r)
+        # stack, and contiguous halves for the products)
+        uV = at_pivots(V)
+        rhs: list[Any] = [N @ uV for N in parts]  # N u_V of every part
+        del uV
+        uZ = at_pivots(tangent.Z)
+        smalls = [(_inner(uZ, N @ uZ), _inner(rhs[k], uZ)) for k, N in enumerate(parts)]
+        del uZ
         out = []
         for k, N in enumerate(parts):
             Y = np.zeros_like(V)
-            Y[ch.pivots] = sol[ch.knot, ch.comp][:, k * r:(k + 1) * r]
-            small = (_inner(u[:, :, r:], Nu[k][:, :, r:]), _inner(Nu[k][:, :, :r], u[:, :, r:]))
+            sol = ch.solve(rhs[k])  # Sigma_p V
+            rhs[k] = None
+            Y[ch.pivots] = sol[ch.knot, ch.comp]
+            del sol
             out.append(cls(lin, tangent, K, W, N, V, Y, None, ch.covariance_blocks(N),
-                           small=small))
+                           small=smalls[k]))
         return out
 
     def combine(self, other: NullspaceCovariance, weight: float) -> NullspaceCovariance:
@@ -563,8 +582,8 @@ class BandedCovariance:
         T = len(lin.poses)
         knot, comp = lin.knot_of()
         J = lin.J
-        on_pose = (knot[J.col] >= 0) & lin.free[J.col]
-        r, c, v = J.row[on_pose], J.col[on_pose], J.val[on_pose]
+        Jp = lin.pose_part("J")
+        r, c, v = Jp.row, Jp.col, Jp.val
         # pose-pose blocks: per row, the outer product of its pose entries
         a, b = np.nonzero(r[:, None] == r[None, :]) if len(r) < 2000 else same_row_pairs(r)
         dk = knot[c[b]] - knot[c[a]]

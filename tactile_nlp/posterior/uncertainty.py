@@ -33,7 +33,6 @@ one call); :func:`of_estimate` for the pipeline.
 
 from __future__ import annotations
 
-import time
 import weakref
 from dataclasses import dataclass, field
 from typing import Any
@@ -41,12 +40,13 @@ from typing import Any
 import casadi as ca
 import numpy as np
 
-from tactile_nlp.base import record
+from tactile_nlp.base import clock, record
 from tactile_nlp.config.estimation_settings import SensorNoiseSpec
-from tactile_nlp.nlp.formulation import TactileNLP
+from tactile_nlp.nlp.formulation import TactileNLP, term_blocks
+from tactile_nlp.nlp.item_blocks import ItemBlocks
 from tactile_nlp.nlp.terms import TERMS
 from tactile_nlp.posterior import robust_posterior as RP
-from tactile_nlp.posterior.chain_linalg import INDEX, Sparse, SparsePlan
+from tactile_nlp.posterior.chain_linalg import BlockSparse, ItemBlock, Sparse, SparsePlan
 from tactile_nlp.posterior.covariance import (
     BandedCovariance,
     DenseCovariance,
@@ -60,7 +60,7 @@ from tactile_nlp.posterior.covariance import (
     reduced_inverse,
     tangent_space,
 )
-from tactile_nlp.posterior.motion_noise import Noise, motion_noise
+from tactile_nlp.posterior.motion_noise import Noise, forget_solutions, motion_noise
 from tactile_nlp.posterior.robust_covariance import long_run_factors
 
 # The sensor each residual group measures, for noise given in the settings: D's residual
@@ -115,41 +115,68 @@ class _Evaluator:
 
 
 class _ItemEvaluator:
-    """r, J and A of an NLP whose graph is not built (:class:`tactile_nlp.nlp.formulation.
-    LazyNLP`), from its item blocks: the same values and pattern (each item's structural
-    nonzeros)."""
+    """r, J and A from the NLP's item blocks (:mod:`tactile_nlp.nlp.item_blocks`), J and A
+    kept as blocks (:class:`~tactile_nlp.posterior.chain_linalg.BlockSparse`): the same
+    values and structural nonzeros as the graph's, without a triplet form (at T = 100,000
+    that and its sort orders took about 1 GB). The lazy NLP's own item blocks (compiled
+    where the structured solver made them); for a built NLP, item blocks made from its
+    structure and terms (the same functions its graph was assembled from)."""
 
     def __init__(self, nlp: Any) -> None:
         self.nlp = nlp
-        # per matrix: column-major order of the triplets, the sorted rows and columns, plan
-        self.patterns: list[tuple | None] = [None, None]
+        self.items = None if hasattr(nlp, "linearization") else ItemBlocks(nlp.structure,
+                                                                             nlp.terms)
 
-    def __call__(self, x: np.ndarray, p: np.ndarray) -> tuple[np.ndarray, Sparse, Sparse]:
-        r, *mats = self.nlp.linearization(np.asarray(x, float), np.asarray(p, float))
+    def __call__(self, x: np.ndarray, p: np.ndarray) -> tuple[np.ndarray, Any, Any]:
+        x, p = np.asarray(x, float), np.asarray(p, float)
+        if self.items is None:
+            blocks = self.nlp.evaluated_blocks(x, p)
+        else:
+            blocks = {b.name: b for b in self.items.evaluate(x, p, jacobians=True)}
+        n_x = self.nlp.layout.n_x
         out = []
-        for k, (shape, row, col, val) in enumerate(mats):
-            if self.patterns[k] is None:  # CasADi's layout: column-major
-                order = np.lexsort((row, col))
-                rs, cs = row[order].astype(INDEX), col[order].astype(INDEX)
-                self.patterns[k] = (order, rs, cs, SparsePlan.of(shape, rs, cs))
-            order, rs, cs, plan = self.patterns[k]
-            out.append(Sparse(shape, rs, cs, val[order], plan))
+        for where in (self.nlp.residual_blocks, self.nlp.constraint_blocks or {}):
+            m = max((sl.stop for sl in where.values()), default=0)
+            out.append(BlockSparse((m, n_x), [
+                ItemBlock(sl.start, blocks[name].jac, blocks[name].cols, blocks[name].mask)
+                for name, sl in where.items()]))
+        where = self.nlp.residual_blocks
+        r = np.zeros(out[0].shape[0])
+        for name, sl in where.items():
+            r[sl] = blocks[name].rows.ravel()
         return r, out[0], out[1]
 
 
-_EVALUATORS: dict[int, _Evaluator | _ItemEvaluator] = {}
+# Where the linearisation comes from: "items" (the terms' item blocks, any NLP built by
+# nlp.formulation from its registry) or "graph" (a built NLP's CasADi Jacobians; the
+# reference the items are tested against)
+LINEARIZATION = "items"
+_EVALUATORS: dict[tuple[int, str], _Evaluator | _ItemEvaluator] = {}
 
 
-def _evaluator(nlp: TactileNLP) -> _Evaluator:
-    """One evaluator per built NLP (dropped with it)."""
-    key = id(nlp)
-    if key not in _EVALUATORS and hasattr(nlp, "linearization") and not nlp.is_built:
-        _EVALUATORS[key] = _ItemEvaluator(nlp)
-        weakref.finalize(nlp, _EVALUATORS.pop, key, None)
+def _items_fit(nlp: Any) -> bool:
+    """Whether the NLP's rows are its terms' item blocks in registry order."""
+    if hasattr(nlp, "linearization") and not nlp.is_built:
+        return True
+    terms = getattr(nlp, "terms", ())
+    return bool(terms) and (dict(nlp.residual_blocks), dict(nlp.constraint_blocks or {})
+                            ) == term_blocks(nlp.structure, terms)
+
+
+def _evaluator(nlp: TactileNLP) -> _Evaluator | _ItemEvaluator:
+    """One evaluator per NLP and source (dropped with the NLP): the item blocks where they
+    fit (:data:`LINEARIZATION`), else the graph's structured Jacobians."""
+    source = LINEARIZATION if LINEARIZATION == "graph" or _items_fit(nlp) else "graph"
+    if hasattr(nlp, "linearization") and not nlp.is_built:
+        source = "items"  # no graph to read
+    key = (id(nlp), source)
     if key not in _EVALUATORS:
-        if nlp.residual_jacobian is None or nlp.jac_g is None:
-            raise ValueError("the NLP has no structured Jacobians")
-        _EVALUATORS[key] = _Evaluator(nlp)
+        if source == "items":
+            _EVALUATORS[key] = _ItemEvaluator(nlp)
+        else:
+            if nlp.residual_jacobian is None or nlp.jac_g is None:
+                raise ValueError("the NLP has no structured Jacobians")
+            _EVALUATORS[key] = _Evaluator(nlp)
         weakref.finalize(nlp, _EVALUATORS.pop, key, None)
     return _EVALUATORS[key]
 
@@ -192,20 +219,26 @@ class Posterior:
     stationarity_sigma: float  # the remaining Gauss-Newton step, in standard deviations
     time_s: float = 0.0
     warnings: list[str] = field(default_factory=list)
-    phases: dict[str, float] = field(default_factory=dict)  # wall time of each step, s
+    phases: dict[str, float] = field(default_factory=dict)  # each step, s (base.clock)
     estimator: str = "plain"  # plain | sandwich | long-run (posterior.robust_covariance)
     block_knots: int = 1  # knots per block of the sandwich's meat (1: none)
     motion_source: str = "none"  # where the motion noise comes from: none | settings | data
     motion_drift: np.ndarray | None = None  # (3,) systematic twist error fitted (fraction)
     outline_error: np.ndarray | None = None  # (3,) sd of the twist error by outline stretch
+    model_error: Any = None  # a rig's ModelErrorLevel widening pose_cov (None: this log alone)
 
     def covariance(self, idx: np.ndarray) -> np.ndarray:
         """Covariance (k, k) of the decision variables ``idx`` (indices into x)."""
         return self.cov.block(np.asarray(idx, dtype=int))
 
     def pose_cov(self) -> np.ndarray:
-        """(T, 3, 3): x mm, y mm, theta rad of each knot."""
-        return self.cov.pose_blocks()
+        """(T, 3, 3): x mm, y mm, theta rad of each knot (widened by a rig's model-error
+        level where one is carried: :mod:`tactile_nlp.posterior.model_error`)."""
+        if self.model_error is None:
+            return self.cov.pose_blocks()
+        from tactile_nlp.posterior.model_error import inflate_pose_cov
+
+        return inflate_pose_cov(self.cov.pose_blocks(), self.model_error)
 
     def shape_cov(self) -> np.ndarray:
         """(N, 2, 2) covariance of each control point, object frame, mm^2."""
@@ -322,10 +355,11 @@ def posterior(nlp: TactileNLP, x: np.ndarray, p: np.ndarray, lbx: np.ndarray,
     if method not in ("plain", "robust"):
         raise ValueError(f"unknown covariance method {method!r} (plain | robust)")
     robust = method == "robust"
-    t0 = time.perf_counter()
+    t0 = clock.now()
+    forget_solutions()  # this posterior's motion noise is evaluated in it
     spec = noise or SensorNoiseSpec()
     lin = linearize(nlp, x, p, lbx, ubx)
-    t1 = time.perf_counter()
+    t1 = clock.now()
     warnings = []
     if np.any(active_bounds(lin, lbx, ubx)):
         warnings.append("a variable sits on its bound: it is held fixed (no variance)")
@@ -336,7 +370,7 @@ def posterior(nlp: TactileNLP, x: np.ndarray, p: np.ndarray, lbx: np.ndarray,
         tangent = tangent_space(lin, max_dim=MAX_TANGENT_DIM)
     except ValueError:
         tangent = None
-    t2 = time.perf_counter()
+    t2 = clock.now()
     if tangent is not None:
         post = _nullspace(nlp, lin, tangent, x, p, spec, weights, given, robust, outline)
     elif not len(chain_rows(lin)[0]):
@@ -348,7 +382,8 @@ def posterior(nlp: TactileNLP, x: np.ndarray, p: np.ndarray, lbx: np.ndarray,
                          f"motion {nlp.structure.motion}, a tangent space of more than "
                          f"{MAX_TANGENT_DIM} dimensions)")
     post.warnings = warnings + post.warnings
-    post.time_s = time.perf_counter() - t0
+    lin.release()  # its triplet parts: the covariance is built
+    post.time_s = clock.now() - t0
     post.phases = {"linearize": t1 - t0, "tangent space": t2 - t1,
                    **post.phases, "total": post.time_s}
     return post
@@ -390,7 +425,7 @@ def _nullspace(nlp: TactileNLP, lin: Linearization, tangent: Any, x: np.ndarray,
     K = reduced_inverse(JZ)
     s2, sources = _components(lin, JZ, K, given)
     motion = _propagated_noise(spec, s2, weights)
-    t_robust = time.perf_counter()
+    t_robust = clock.now()
     block, motion_source = 1, "none" if spec.motion_pct is None else "settings"
     post_drift = post_outline = None
     long_run = robust and tangent.chain is None
@@ -406,7 +441,7 @@ def _nullspace(nlp: TactileNLP, lin: Linearization, tangent: Any, x: np.ndarray,
         meat, block = RP.hac_meat(lin, JZ, s2, rk)
     else:
         meat = sum(s2[g] * (JZ[s].T @ JZ[s]) for g, s in lin.groups.items())
-    t0 = time.perf_counter()
+    t0 = clock.now()
     noises = [motion]
     if robust and spec.motion_pct is None and tangent.chain is not None:
         noises.append(Noise(0.0, 0.0, RP.TEMPLATE_FRAC))  # the model error's template
@@ -416,7 +451,7 @@ def _nullspace(nlp: TactileNLP, lin: Linearization, tangent: Any, x: np.ndarray,
         warn += w
         if rows.size and tangent.chain is not None:
             by_knot.append(chain_noise_by_knot(lin, tangent.chain, rows, cov_rows))
-    t1 = time.perf_counter()
+    t1 = clock.now()
     if not robust or not by_knot:
         cov = NullspaceCovariance.build(lin, tangent, JZ, meat, by_knot[0] if by_knot else None)
     else:
@@ -444,7 +479,7 @@ def _nullspace(nlp: TactileNLP, lin: Linearization, tangent: Any, x: np.ndarray,
                      float(lin.r @ lin.r) / max(len(lin.r) - dim, 1), motion,
                      _stationarity(JZ, lin.r, cov.K, cov.tangent_cov()))
     post.phases = {"robust meat": t0 - t_robust, "motion noise": t1 - t0,
-                   "chain noise": time.perf_counter() - t1}
+                   "chain noise": clock.now() - t1}
     if post_outline is not None and np.any(post_outline > 0):
         warn.append("the contacts' residuals show a motion error that repeats at every visit "
                     "of an outline stretch (x, y, theta: "
@@ -639,6 +674,44 @@ def summary(post: Posterior, shape: np.ndarray, globals_index: dict[str, int]
     )
 
 
+# the corners' outward offset per unit of contact noise std, measured on the simulator
+# (results/uncertainty_bias.md: 0.16-0.23 at 0.5-2 mm on the square; a bias, not a spread)
+CORNER_BIAS_PER_NOISE = 0.2
+
+
+def not_covered(rec: record.Uncertainty, shape: np.ndarray, poses: np.ndarray,
+                rig_level: bool) -> list[str]:
+    """What the bands do not hold, and about how much (docs/uncertainty.md): the corners'
+    outward bias under contact noise and the rotation bias it carries through c of the
+    shape (an estimated polygon with contact noise), and, without a rig's model-error
+    level, an error that repeats at every visit (absorbed by the shape: no residual shows
+    it). Sizes from the contacts' residual std and the estimate only."""
+    out = []
+    s = np.asarray(shape, dtype=float)
+    sd_d = rec.residual_std.get("D")
+    shape_free = len(rec.shape_normal_std) > 0 and max(rec.shape_normal_std) > 0
+    if shape_free and sd_d and len(s) >= 3 and not rig_level:
+        x, y = s[:, 0], s[:, 1]
+        area = 0.5 * abs(float(x @ np.roll(y, -1) - y @ np.roll(x, -1)))
+        perim = float(np.sum(np.linalg.norm(s - np.roll(s, -1, axis=0), axis=1)))
+        b = CORNER_BIAS_PER_NOISE * float(sd_d)
+        rel = (b / np.sqrt(2)) * perim / (2 * area) if area > 0 else 0.0
+        turn = abs(float(poses[-1, 2] - poses[0, 2])) if len(poses) else 0.0
+        out.append(
+            f"a bias, not in the bands: corner points lie about {b:.2g} mm outside the "
+            f"outline ({CORNER_BIAS_PER_NOISE} x the contacts' noise std "
+            f"{float(sd_d):.2g} mm, the point-to-outline distance of noisy contacts at a "
+            f"vertex); the larger shape makes c larger and the rotation about "
+            f"{100 * rel:.2g} % smaller than the truth ({np.rad2deg(rel * turn):.2g} deg by "
+            f"the last knot)")
+    if shape_free and not rig_level:
+        out.append("an error the same at every visit of an outline stretch (a model the "
+                   "engine or rig does not follow) is absorbed by the shape and shows in no "
+                   "residual: not in the bands; a rig's model-error level "
+                   "(calibrate --model-error) carries it")
+    return out
+
+
 def _axes_fields(shape_cov: np.ndarray) -> dict[str, Any]:
     """result.json's principal axes of each control point's covariance
     (:func:`~tactile_nlp.posterior.robust_posterior.principal_axes`)."""
@@ -647,14 +720,19 @@ def _axes_fields(shape_cov: np.ndarray) -> dict[str, Any]:
             "shape_axes_identified": ok.tolist()}
 
 
-def of_estimate(result: Any, spec: Any, components: dict[str, float] | None = None
+def of_estimate(result: Any, spec: Any, components: dict[str, float] | None = None,
+                model_error: Any = None, model_error_source: str = ""
                 ) -> tuple[Posterior, record.Uncertainty]:
     """The posterior of a pipeline :class:`~tactile_nlp.estimate.pipeline.Estimate` (its last
     stage) with ``estimation.uncertainty`` settings ``spec``, and its record; ``components``
-    as :func:`posterior`'s."""
+    as :func:`posterior`'s. ``model_error``: a rig's calibrated
+    :class:`~tactile_nlp.config.physics_profile.ModelErrorLevel` (from
+    ``model_error_source``, a profile) that widens the pose bands; it reads nothing of this
+    log's truth."""
     nlp = result.nlp
     post = posterior(nlp, result.solve.x, result.p, result.lbx, result.ubx, spec.noise,
                      spec.method, components, outline=spec.outline_error)
+    post.model_error = model_error
     if not result.solve.success:  # IPOPT stopped short, or its answer failed a check
         converged = result.solve.status in ("Solve_Succeeded", "Solved_To_Acceptable_Level")
         implausible = result.plausibility is not None and not result.plausibility.ok
@@ -667,9 +745,14 @@ def of_estimate(result: Any, spec: Any, components: dict[str, float] | None = No
     if stationary:
         post.warnings.append(stationary)
     lay = nlp.layout
-    t0 = time.perf_counter()
+    t0 = clock.now()
     rec = summary(post, result.shape, {g: lay.global_index(g) for g in lay.globals})
-    post.phases["record"] = time.perf_counter() - t0
+    if model_error is not None:
+        rec.method = f"{rec.method} + rig model error"
+        rec.estimator = f"{rec.estimator} + rig model error"
+        rec.model_error = {"source": model_error_source, **model_error.to_dict()}
+    rec.not_covered = not_covered(rec, result.shape, result.poses, model_error is not None)
+    post.phases["record"] = clock.now() - t0
     post.time_s = rec.time_s = post.time_s + post.phases["record"]
     return post, rec
 

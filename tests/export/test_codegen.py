@@ -37,7 +37,7 @@ def exported(square_yaml, tiny_overrides, tmp_path_factory: pytest.TempPathFacto
     args = ["export", str(square_yaml), "--out", str(out), "--opt=-O0"]
     for s in tiny_overrides:
         args += ["--set", s]
-    assert main(args) == 0
+    assert main(args) == 0  # its reference solve converges, and is plausible
     return out
 
 
@@ -48,6 +48,8 @@ def test_export_writes_documented_folder(exported: Path) -> None:
                  "README.md", codegen.LIBRARY, codegen.DRIVER, "p.txt", "x0.txt"):
         assert (exported / name).is_file(), name
     assert m["structure"]["n_points"] == 6 and m["opt"] == "-O0"
+    assert m["reference"]["success"] is True and m["reference"]["failure"] is None
+    assert "passed them" in (exported / "README.md").read_text()
     assert m["sizes"]["n_p"] == len(np.loadtxt(exported / "p.txt"))
     readme = (exported / "README.md").read_text()
     for field in m["p_fields"]:
@@ -86,7 +88,7 @@ def test_c_driver_matches_python(exported: Path, tmp_path: Path) -> None:
 
 @needs_cc
 def test_compiled_refuses_other_structure(square_yaml, tiny_overrides, exported: Path) -> None:
-    problem = load_problem(square_yaml, [*tiny_overrides[:2], "estimation.control_points=7"])
+    problem = load_problem(square_yaml, [*tiny_overrides, "estimation.control_points=7"])
     log, truth, _ = load_data(problem)
     with pytest.raises(codegen.CodegenError, match="n_points: problem 7, library 6"):
         codegen.estimate_compiled(problem, log, truth, exported)
@@ -174,3 +176,54 @@ def test_elf_check_by_hand(tmp_path: Path) -> None:
     assert "a loadable segment ends at byte 200 of 130" in codegen.elf_problem(f)
     f.write_bytes(bytes(head))  # the program header itself is missing
     assert "headers end beyond" in codegen.elf_problem(f)
+
+
+@needs_cc
+@pytest.mark.parametrize("n_x", [1, 2])
+def test_c_driver_reads_dense_patterns(tmp_path: Path, n_x: int) -> None:
+    """An NLP without constraints (mode P with soft motion: the Jacobian has no rows) and one
+    with a 1 x 1 Hessian: CasADi writes these dense patterns in its compact form {nrow, ncol,
+    1}, which the driver read as compressed columns (CreateIpoptProblem failed: exit 1)."""
+    import casadi as ca
+
+    x = ca.MX.sym("x", n_x)
+    p = ca.MX.sym("p", 1)
+    target = ca.DM([3.0, -2.0][:n_x])
+    solver = ca.nlpsol("toy", "ipopt", {"x": x, "p": p, "f": ca.sumsqr(x - p * target),
+                                        "g": ca.MX(0, 1)},
+                       {"ipopt.print_level": 0, "print_time": False})
+    assert solver.get_function("nlp_jac_g").sparsity_out(1).shape == (0, n_x)
+    d = tmp_path / "toy"
+    d.mkdir()
+    codegen.generate_source(solver, d)
+    (d / "tactile_nlp.h").write_text(
+        f'#include "{codegen.GENERATED}.h"\n#define TACTILE_N_POINTS {n_x // 2}\n'
+        f"#define TACTILE_N_KNOTS 0\n#define TACTILE_POSE_OFFSET 0\n#define TACTILE_N_X {n_x}\n"
+        "#define TACTILE_N_G 0\n#define TACTILE_N_P 1\n")
+    (d / f"{codegen.DRIVER}.c").write_text(codegen._template(f"{codegen.DRIVER}.c"))
+    for name, v in (("x0", [0.0] * n_x), ("lbx", [-10.0] * n_x), ("ubx", [10.0] * n_x),
+                    ("lbg", []), ("ubg", []), ("p", [1.0]), ("knots", [])):
+        (d / f"{name}.txt").write_text("".join(f"{a}\n" for a in v))
+    (d / "ipopt_options.txt").write_text("print_level int 0\n")
+    codegen.compile_folder(d, "-O0")
+    status = codegen.run_driver(d, tmp_path / "out")
+    assert status["status"] == "Solve_Succeeded"
+    assert np.allclose(np.loadtxt(tmp_path / "out" / "x.txt", ndmin=1), target.full().ravel(),
+                       atol=1e-6)
+
+
+def test_an_export_whose_reference_solve_fails_exits_3(square_yaml, tiny_overrides,
+                                                        tmp_path: Path, capsys) -> None:
+    """As `solve` of the same problem: exit 3 and why (it exited 0; on a real push the batch
+    exits 3 as implausible while the export and its C program said 0). The export is still
+    written, its manifest and README say so."""
+    out = tmp_path / "x"
+    args = ["export", str(square_yaml), "--out", str(out), "--inputs-only"]
+    for s in [*tiny_overrides, "estimation.solver.max_iter=2"]:
+        args += ["--set", s]
+    assert main(args) == 3
+    last = capsys.readouterr().err.strip().splitlines()[-1]
+    assert last.startswith("exit 3: the reference solve in Python: ") and "IPOPT" in last
+    ref = json.loads((out / "manifest.json").read_text())["reference"]
+    assert ref["success"] is False and ref["failure"]
+    assert "is no success" in (out / "README.md").read_text()
