@@ -3,25 +3,26 @@
 Method. The live-force pushes of the shared MIT subset (rect1's force streams are frozen: no
 truth-free import) are sorted by file name and split into halves A (even positions) and B
 (odd), optionally every ``--stride``-th push only (CPU). ``tactile-nlp calibrate`` (no
-cross-validation, to save CPU) runs on the truth-free imports of A (``tactile-nlp import
-mit-push``, the nominal radius); each push of B is then imported truth-free with
-``--physics`` that profile and solved (``tactile-nlp solve``) four times: (1) fixed contacts
-with the logged normals (``--set estimation.contacts=fixed``,
-``estimation.outline_normals.passes=0``, ``estimation.physics.probe_offset=known``: from
-the force through the import's cone model, the profile's offset); (2) the same with
-``estimation.outline_normals.passes=3`` (the normals re-derived from the known outline at
-the estimated pose, kept inside the friction cone around the force; three passes); (3)
-contacts from the probe (``estimation.contacts=probe``: the contact point and normal
-functions of the pose inside the NLP) with the profile's offset and a quadratic cone term
+cross-validation, to save CPU; plus any ``--calibrate-arg``, e.g. ``--probe-shift``: the
+rig's probe shift sized at the calibration logs' reference poses) runs on the
+truth-free imports of A (``tactile-nlp import mit-push``, the nominal radius); each push of
+B is then imported truth-free with ``--physics`` that profile and solved (``tactile-nlp
+solve``) four times: (1) fixed contacts with the logged normals (``--set
+estimation.contacts=fixed``, ``estimation.outline_normals.passes=0``,
+``estimation.physics.probe_offset=known``: from the force through the import's cone model,
+the profile's offset); (2) the same with ``estimation.outline_normals.passes=3`` (the
+normals re-derived from the known outline at the estimated pose, kept inside the friction
+cone around the force; three passes); (3) contacts from the probe
+(``estimation.contacts=probe``: the contact point and normal functions of the pose inside
+the NLP) with the profile's offset and a quadratic cone term
 (``estimation.cone_robust=none``); (4) as imported (the import's defaults with a profile:
 contacts from the probe, the push's own offset free around the profile's, the cone term
 through a Cauchy loss at the profile's scale; plus any ``--probe-set``); and swapped
 (calibrate on B, solve A). Each push is also imported with ``--contacts vicon`` (the study
 setting that uses the truth: the upper bound) and solved as imported. The nominal-physics
 column (truth-free, no profile) is optional (``--nominal``: CPU). Errors: the estimate's
-translation and rotation RMSE over the knots against the Vicon poses (result.json
-metrics). ``--jobs``: pushes solved in parallel. ``--reuse`` keeps what a run left in
-``--work``.
+translation and rotation RMSE over the knots against the Vicon poses (result.json metrics).
+``--jobs``: pushes solved in parallel. ``--reuse`` keeps what a run left in ``--work``.
 
     python benchmarks/real_truthfree.py --work /tmp/rtf --out results/real_truthfree.md
 """
@@ -61,6 +62,7 @@ def shape_of(f: Path) -> str:
     return f.name.split("shape=")[1].split("_")[0]
 
 
+CALIBRATE_ARGS: list[str] = []  # --calibrate-arg: extra options of tactile-nlp calibrate
 REUSE = False  # --reuse: keep the imports, profiles and solves a run left in --work
 
 
@@ -93,8 +95,25 @@ def calibrate_half(files: list[Path], work: Path, name: str) -> tuple[Path, floa
         if run(["import", "mit-push", str(f), "--out", str(d)]) == 0:
             probs.append(str(d / "problem.yaml"))
     t0 = time.perf_counter()
-    run(["calibrate", *probs, "--out", str(prof), "--no-cv"])
+    run(["calibrate", *probs, "--out", str(prof), "--no-cv", *CALIBRATE_ARGS])
     return prof, time.perf_counter() - t0
+
+
+def rig_note(profile_text: str) -> str:
+    """The profile's rig probe shift, if any (sized at the calibration logs' reference
+    poses: an extrinsic calibration)."""
+    import yaml
+
+    rig = (yaml.safe_load(profile_text) or {}).get("rig") or {} if profile_text else {}
+    if "probe_shift_mm" not in rig:
+        return "; no rig probe shift" + (f" ({rig['reason']})" if "reason" in rig else "")
+    s, sd = rig["probe_shift_mm"], rig["probe_shift_sd_mm"]
+    cv = rig["cross_validation"]
+    return (f"; rig probe shift ({s[0]:+.3f}, {s[1]:+.3f}) mm, sd ({sd[0]:.2f}, {sd[1]:.2f}), "
+            f"sized at the calibration logs' reference poses (extrinsic), with the offset "
+            f"{rig['offset_at_reference_mm']:+.3f} mm; a held-out log's median offset missed "
+            f"by {cv['rms_miss_with_shift_mm']:.2f} mm RMS with it, "
+            f"{cv['rms_miss_without_shift_mm']:.2f} without")
 
 
 def median_line(rows: list[tuple[float, float]]) -> str:
@@ -116,12 +135,15 @@ def main() -> int:
     ap.add_argument("--nominal", action="store_true", help="also the nominal-physics column")
     ap.add_argument("--probe-set", action="append", default=[], metavar="KEY=VALUE",
                     help="extra --set of the contacts-from-the-probe column (repeatable)")
+    ap.add_argument("--calibrate-arg", action="append", default=[], metavar="OPTION",
+                    help="an extra option of tactile-nlp calibrate (e.g. --no-shift-logs)")
     ap.add_argument("--reuse", action="store_true",
                     help="keep the imports, profiles and solves already in --work (delete a "
                     "column's out<k> folders to redo it)")
     args = ap.parse_args()
     global REUSE
     REUSE = args.reuse
+    CALIBRATE_ARGS.extend(args.calibrate_arg)
     live = [f for f in sorted(H5.glob("*.h5")) if shape_of(f) != "rect1"][:: args.stride]
     halves = {"A": live[0::2], "B": live[1::2]}
     rows: dict[str, dict[str, list]] = {}
@@ -135,7 +157,8 @@ def main() -> int:
                      + "; ".join(line.strip() for line in p.splitlines()
                                  if line.split(":")[0] in ("c_scale", "mu_c", "probe_offset_mm")
                                  or line.strip().split(":")[0] in ("probe_offset_sd_mm",
-                                                                   "cone_scale_deg")))
+                                                                   "cone_scale_deg"))
+                     + rig_note(p))
 
         def one(f: Path, cal: str = cal, prof: Path = prof) -> tuple[Path, list]:
             tf = import_and_solve(f, args.work / f"tf_{cal}" / f.stem, ["--physics", str(prof)],
@@ -167,6 +190,7 @@ def main() -> int:
         + (f" --jobs {args.jobs}" if args.jobs != 1 else "")
         + (" --nominal" if args.nominal else "")
         + "".join(f" --probe-set {o}" for o in args.probe_set)
+        + "".join(f" --calibrate-arg={o}" for o in args.calibrate_arg)
         + (" --reuse" if args.reuse else "") + "`"
         + ". Method: the docstring of benchmarks/real_truthfree.py. Medians (quartiles) of "
         "the per-push RMSE over the knots against the Vicon poses; every push counted once, "

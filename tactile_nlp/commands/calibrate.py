@@ -36,7 +36,8 @@ def cmd_calibrate(args: argparse.Namespace) -> int:
             say(f"cross-validation skipped: {len(args.problems)} logs, more than "
                 f"{CV_MAX_LOGS} (one joint solve per log; --cv runs it)")
         prof, full, folds = calibrate(args.problems, args.overrides, cv=cv, progress=say,
-                                      warm=args.warm)
+                                      warm=args.warm, probe_shift=args.probe_shift,
+                                      shift_logs=args.shift_logs)
         for f in folds:
             say(f"  held out {Path(f['log']).parent.name}: {f['translation_rmse_mm']:.2f} mm, "
                 f"{f['rotation_rmse_deg']:.2f} deg (others: c_scale {f['c_scale']:.3f}, mu_c "
@@ -45,6 +46,10 @@ def cmd_calibrate(args: argparse.Namespace) -> int:
                   f"{len(args.problems)} problem files.\nc_scale: c / c(uniform pressure) of "
                   "each outline; mu_c: probe-object friction;\nprobe_offset_mm: effective "
                   "minus nominal probe radius (contacts = probe - (r + offset) n).")
+        if "probe_shift_mm" in prof.extra.get("rig", {}):
+            header += ("\nrig.probe_shift_mm: added to every logged probe position by the "
+                       "import (--physics);\nan EXTRINSIC calibration: sized against the "
+                       "calibration logs' reference poses (the Vicon), with probe_offset_mm.")
     if args.model_error or args.model_error_only:
         if full is not None and not full.success:
             say_failure(f"the joint solve: IPOPT {full.status} (no model-error level sized)")
@@ -131,6 +136,15 @@ def register(subparsers: Any) -> None:
     p.add_argument("--cv", action=argparse.BooleanOptionalAction, default=None,
                    help="leave-one-log-out cross-validation (one joint solve per log; "
                    f"default: with at most {CV_MAX_LOGS} logs)")
+    p.add_argument("--probe-shift", action=argparse.BooleanOptionalAction, default=False,
+                   help="size the rig's probe shift (the probe frame's offset from the pose "
+                   "reference's) and the probe offset against the logs' reference poses (an "
+                   "extrinsic calibration: it reads their true_* columns); the import with "
+                   "--physics then shifts the probe (default: off)")
+    p.add_argument("--shift-logs", action=argparse.BooleanOptionalAction, default=False,
+                   help="solve the joint NLP (c_scale, mu_c) on the logs with the probe shift "
+                   "applied (default: on the logs as imported; the shift is written for the "
+                   "import either way)")
     p.add_argument("--warm", action="store_true",
                    help="start each log's poses at a solve with the believed physics")
     p.add_argument("--model-error", action="store_true",

@@ -54,7 +54,7 @@ def problems(tmp_path_factory: pytest.TempPathFactory) -> list[Path]:
 
 
 def test_calibrate_recovers_known_physics(problems: list[Path]) -> None:
-    prof, full, folds = calibrate(problems, cv=False)
+    prof, full, folds = calibrate(problems, cv=False, probe_shift=True)
     assert full.success, full.status
     assert prof.c_scale == pytest.approx(C_SCALE, rel=0.05)
     assert prof.mu_c == pytest.approx(MU, abs=0.04)
@@ -68,6 +68,14 @@ def test_calibrate_recovers_known_physics(problems: list[Path]) -> None:
     # no spread between pushes without the cross-validation
     assert prof.cone_scale_deg() == pytest.approx(1.0)
     assert prof.offset_spread_mm() is None
+    # the rig's probe shift, sized at the logs' reference poses: none was simulated (three
+    # logs, three push directions: just enough to size it)
+    rig = prof.extra["rig"]
+    assert "extrinsic" in rig["source"]
+    assert np.allclose(rig.get("probe_shift_mm", [np.nan] * 2), 0.0, atol=0.1), rig
+    # the offset is the one sized with the shift at the reference poses
+    assert prof.probe_offset_mm == rig["offset_at_reference_mm"]
+    assert math.isfinite(prof.extra["solve"]["probe_offset_nlp_mm"])
 
 
 def test_the_offset_spread_between_pushes_from_the_folds() -> None:
@@ -103,6 +111,17 @@ def test_profile_round_trips(tmp_path: Path) -> None:
                                        "c_scale: -1\nmu_c: 0.2\nprobe_offset_mm: 0\n")
     with pytest.raises(ProfileError, match="c_scale"):
         load_profile(tmp_path / "bad.yaml")
+    # the rig's probe shift round-trips; a malformed one is refused naming the field
+    rig = PhysicsProfile(1.1, 0.3, 1.4, extra={"rig": {"probe_shift_mm": [0.9, -0.1]}})
+    save_profile(rig, tmp_path / "r.yaml")
+    assert load_profile(tmp_path / "r.yaml").probe_shift_mm() == (0.9, -0.1)
+    assert back.probe_shift_mm() == (0.0, 0.0)
+    for bad in ("[1.0]", "[1.0, .nan]", "[1.0, 99.0]", "[true, 0.0]"):
+        (tmp_path / "b2.yaml").write_text("profile: tactile-nlp physics profile\nversion: 1\n"
+                                          "c_scale: 1\nmu_c: 0.2\nprobe_offset_mm: 0\n"
+                                          f"rig: {{probe_shift_mm: {bad}}}\n")
+        with pytest.raises(ProfileError, match="rig.probe_shift_mm"):
+            load_profile(tmp_path / "b2.yaml")
 
 
 def test_a_problem_reads_the_profile(tmp_path: Path, problems: list[Path]) -> None:
@@ -120,8 +139,10 @@ def test_a_problem_reads_the_profile(tmp_path: Path, problems: list[Path]) -> No
 
 def test_cli_calibrate_writes_a_profile(tmp_path: Path, problems: list[Path]) -> None:
     out = tmp_path / "profile.yaml"
-    assert main(["calibrate", *map(str, problems[:2]), "--out", str(out)]) == 0
+    assert main(["calibrate", *map(str, problems[:2]), "--out", str(out), "--probe-shift"]) == 0
     prof = load_profile(out)
+    # two logs cannot size the rig's probe shift: the profile says why and carries none
+    assert "needs 3" in prof.extra["rig"]["reason"] and prof.probe_shift_mm() == (0.0, 0.0)
     cv = prof.extra["cross_validation"]
     assert len(cv["folds"]) == 2 and cv["kind"] == "leave one log out"
     assert math.isfinite(cv["median_translation_rmse_mm"])
