@@ -322,6 +322,12 @@ class ContinuationSpec:
         50, doc="coarse stage: IPOPT iteration cap (it only makes the start)", ge=1,
         le=MAX_ITERATIONS,
     )
+    fine_stall_iter: int | None = setting(
+        None, doc="the stage after a coarse stage stops once the cost has stalled for this "
+        "many iterations (null: the solver's own stall rule, estimation.solver.ipopt's "
+        "acceptable_iter, 3 by default)", ge=1, le=MAX_ITERATIONS, legacy=None,
+        legacy_equivalent=_no_coarse_stage,
+    )
 
 
 @dataclass(frozen=True)

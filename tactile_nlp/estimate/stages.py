@@ -167,6 +167,17 @@ def _earlier_off(problem: Problem, after: str) -> Problem:
     return with_estimation(problem, **changes) if changes else problem
 
 
+def _fine_stall(problem: Problem) -> Problem:
+    """``problem`` with the stall rule of a stage started from a coarse stage
+    (``estimation.continuation.fine_stall_iter``; unchanged where that is null)."""
+    est = problem.estimation
+    k = est.continuation.fine_stall_iter
+    if k is None:
+        return problem
+    return with_estimation(problem, solver=replace(
+        est.solver, ipopt={**est.solver.ipopt, "acceptable_iter": int(k)}))
+
+
 @dataclass
 class Coarse(Stage):
     """A smaller problem first: at most ``max_knots`` knots, ``max_points`` points."""
@@ -215,7 +226,8 @@ class Main(Stage):
         start = prev if self.given_start or prev is None or not blown_up(prev) else None
         ctx.main_start = start
         problem = _earlier_off(requested, "main")
-        first = ctx.solve(problem, start, self.final)
+        from_coarse = start is not None and not self.given_start
+        first = ctx.solve(_fine_stall(problem) if from_coarse else problem, start, self.final)
         if start is not None and self.given_start:
             return first
         if start is not None:  # from a coarse stage

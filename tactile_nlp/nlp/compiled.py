@@ -6,7 +6,7 @@ items at every iterate. CasADi's SX virtual machine interprets them; the same fu
 generated C runs 2-7x faster (results/structured_vs_ipopt.md). The functions depend on the
 problem's structure (control points, raw steps per interval, the active terms), not on the
 number of knots, so a library compiled once serves every T: it is kept under
-:func:`cache_dir` named by the SHA-256 of its C source (and the compiler flags), and a
+:func:`cache_dir` named by the SHA-256 of its serialised form (:func:`_key`), and a
 later process loads it without compiling.
 
 Where no C compiler is found, or compiling fails, :func:`compiled` returns None and the
@@ -58,7 +58,17 @@ def _source(f: ca.Function, folder: Path) -> Path:
     return Path(cg.generate(str(folder) + os.sep))
 
 
-_loaded: dict[str, ca.Function] = {}
+def _key(f: ca.Function) -> str:
+    """The cache name of ``f``'s library: the SHA-256 of its serialised form (what the code
+    generator reads), the CasADi version (its code generator) and the compiler flags.
+    Serialising takes about half the time of generating the C, and needs no files: a
+    library already on disk is found without generating its source."""
+    text = f"{f.serialize()}\0{ca.__version__}\0{OPT}\0{f.name()}"
+    return hashlib.sha256(text.encode()).hexdigest()[:24]
+
+
+_loaded: dict[str, ca.Function] = {}  # this process's libraries by key: a later stage of
+# the same structure (the fine stage's observation terms are the coarse stage's) reuses them
 
 
 def compiled(f: ca.Function) -> ca.Function | None:
@@ -74,15 +84,14 @@ def compiled(f: ca.Function) -> ca.Function | None:
         cc = compiler_path()
     except NoCompiler:
         return None
-    with tempfile.TemporaryDirectory(prefix="tactile_fn_") as tmp:
-        src = _source(f, Path(tmp))
-        text = src.read_bytes()
-        key = hashlib.sha256(text + f"\0{OPT}\0{f.name()}".encode()).hexdigest()[:24]
-        if key in _loaded:
-            return _loaded[key]
-        folder = cache_dir()
-        lib = folder / f"{f.name()}_{key}.so"
-        if not lib.is_file():
+    key = _key(f)
+    if key in _loaded:
+        return _loaded[key]
+    folder = cache_dir()
+    lib = folder / f"{f.name()}_{key}.so"
+    if not lib.is_file():
+        with tempfile.TemporaryDirectory(prefix="tactile_fn_") as tmp:
+            src = _source(f, Path(tmp))
             t0 = time.perf_counter()
             part = folder / f".{lib.name}.{os.getpid()}.part"
             try:
