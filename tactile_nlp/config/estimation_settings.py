@@ -322,6 +322,11 @@ class ContinuationSpec:
         50, doc="coarse stage: IPOPT iteration cap (it only makes the start)", ge=1,
         le=MAX_ITERATIONS,
     )
+    max_substeps: int | None = setting(
+        25, doc="coarse stage: at most this many sub-steps of the motion an interval "
+        "(estimation.max_substeps; a log sampled finely has many raw steps a coarse interval); "
+        "null: every raw step", ge=1, le=MAX_STEPS, legacy=None, legacy_when=_no_coarse_stage,
+    )
     fine_stall_iter: int | None = setting(
         None, doc="the stage after a coarse stage stops once the cost has stalled for this "
         "many iterations (null: the solver's own stall rule, estimation.solver.ipopt's "
@@ -461,6 +466,11 @@ class EstimationSpec:
     )
     subsample: int = setting(
         25, doc="keep every n-th contact-log row (a knot)", ge=1, le=MAX_STEPS
+    )
+    max_substeps: int | None = setting(
+        None, doc="integrated prediction: at most this many sub-steps of the motion an "
+        "interval, consecutive raw steps merged (their probe displacements summed, the middle "
+        "one's contact and normal); null: every raw step", ge=1, le=MAX_STEPS, legacy=None,
     )
     control_points: int = setting(
         8, doc="number of shape control points N", ge=3, le=MAX_CONTROL_POINTS

@@ -61,6 +61,7 @@ from tactile_nlp.nlp.formulation import (
     TactileData,
     TactileNLP,
     build,
+    merge_substeps,
     pack_parameters,
     prepare_data,
     probe_data,
@@ -234,7 +235,8 @@ def nlp_data(problem: Problem, log: ContactLog, data: TactileData,
     est = problem.estimation
     if est.contacts != "probe":
         return data
-    pd = probe_data(log, est.subsample, est.prediction, timeline)
+    pd = merge_substeps(probe_data(log, est.subsample, est.prediction, timeline),
+                        est.max_substeps)
     return replace(pd, free_space=data.free_space, size_prior_mm=data.size_prior_mm)
 
 
@@ -552,7 +554,8 @@ def _prepare(problem: Problem, log: ContactLog, truth: Truth | None,
     weights = weights_of(est.weights)
     timeline = time_line_of(problem, log) if timeline is None else timeline
     log = estimator_log(problem, log)
-    data = prepare_data(log, est.subsample, est.prediction, timeline)
+    data = merge_substeps(prepare_data(log, est.subsample, est.prediction, timeline),
+                          est.max_substeps)
     data = with_size_prior(problem, with_free_space(problem, log, data, weights))
     known = known_shape(problem, truth)
     n_points = len(known) if known is not None else est.control_points

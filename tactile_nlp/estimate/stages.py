@@ -189,9 +189,10 @@ class Coarse(Stage):
     def problem(self, requested: Problem, prev: Estimate | None) -> Problem:
         est = requested.estimation
         cap = min(est.solver.max_iter, est.continuation.max_iter)
+        merged = [m for m in (est.max_substeps, est.continuation.max_substeps) if m is not None]
         return with_estimation(
             _earlier_off(requested, "coarse"), subsample=self.subsample,
-            control_points=self.n_points,
+            control_points=self.n_points, max_substeps=min(merged) if merged else None,
             continuation=replace(est.continuation, enabled=False),
             solver=replace(est.solver, max_iter=cap))
 

@@ -204,6 +204,38 @@ def prepare_data(
     )
 
 
+def merge_substeps(data: TactileData, max_substeps: int | None) -> TactileData:
+    """``data`` with each interval's integrated motion over at most ``max_substeps``
+    sub-steps: runs of ceil(k / max_substeps) consecutive raw steps merged into one, their
+    probe displacements summed, at the contact and normal of the run's middle moving step
+    (a midpoint rule; a run without a moving step stays padding). Unchanged where the
+    intervals have no more raw steps than that, or ``max_substeps`` is None.
+
+    What for: a coarse stage of a finely sampled log (100,000 rows on 400 knots: 250 raw
+    steps an interval) costs as much per iteration as the whole log; merged to 25 sub-steps
+    it costs what the 10,000-row log's coarse stage costs, with sub-steps as long as that
+    log's raw steps."""
+    steps = data.steps
+    n, k, f = steps.shape
+    if max_substeps is None or k <= max_substeps:
+        return data
+    g = -(-k // max_substeps)  # raw steps a sub-step
+    k2 = -(-k // g)
+    pad = np.zeros((n, k2 * g - k, f))
+    pad[:, :, 2] = 1.0  # the padding of prepare_data: zero displacement, any normal
+    runs = np.concatenate([steps, pad], axis=1).reshape(n, k2, g, f)
+    moving = np.hypot(runs[..., 4], runs[..., 5]) > 0  # (n, k2, g)
+    count = moving.sum(axis=2)
+    rank = np.cumsum(moving, axis=2)  # 1-based rank of each moving step in its run
+    mid = np.argmax(moving & (rank == ((count - 1) // 2 + 1)[..., None]), axis=2)
+    out = np.take_along_axis(runs, mid[..., None, None], axis=2)[:, :, 0].copy()
+    out[..., 4:6] = runs[..., 4:6].sum(axis=2)
+    idle = count == 0
+    out[idle] = 0.0
+    out[idle, 2] = 1.0
+    return replace(data, steps=out)
+
+
 def force_directions(log: ContactLog) -> np.ndarray:
     """(R, 2) the unit force direction per row (object -> probe) where the log has a force,
     else (no force column, or |F| = 0 at the row) the log's normal: what measures the

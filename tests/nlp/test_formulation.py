@@ -481,3 +481,31 @@ def test_a_gap_cuts_its_interval_into_segments(short_log):
     (j,) = data.cut_intervals
     assert data.segments() == [(0, j), (j + 1, data.n_knots - 1)]
     assert np.all(data.steps[j, :, 4:] == 0)  # no motion term there: no steps either
+
+
+def test_merged_substeps_keep_the_displacement_and_the_motion(short_log):
+    """Runs of raw steps merged into sub-steps: each interval's probe displacement is kept,
+    each sub-step sits at its run's middle raw step, and the integrated motion over an
+    interval stays near the raw steps' (much nearer than the one-step prediction's)."""
+    from tactile_nlp.nlp.formulation import merge_substeps
+
+    log, c = short_log
+    data = prepare_data(log, 100)  # 100 raw steps an interval
+    assert merge_substeps(data, 100) is data and merge_substeps(data, None) is data
+    merged = merge_substeps(data, 10)
+    assert merged.steps.shape == (data.steps.shape[0], 10, 6)
+    np.testing.assert_allclose(merged.steps[:, :, 4:].sum(axis=1),
+                               data.steps[:, :, 4:].sum(axis=1), atol=1e-12)
+    runs = data.steps.reshape(data.steps.shape[0], 10, 10, 6)
+    np.testing.assert_array_equal(merged.steps[:, :, :4], runs[:, :, 4, :4])  # middle of 10
+    raw, sub, one = prediction_function(100), prediction_function(10), prediction_function(1)
+    single = prepare_data(log, 100, "single")
+    err_sub, err_one = [], []
+    for j in range(len(data.knots) - 1):
+        q = log.true_pose[data.knots[j]]
+        ref = np.asarray(raw(q, c, 0.25, 0.0, data.steps[j].ravel())).ravel()
+        qs = np.asarray(sub(q, c, 0.25, 0.0, merged.steps[j].ravel())).ravel()
+        q1 = np.asarray(one(q, c, 0.25, 0.0, single.steps[j].ravel())).ravel()
+        err_sub.append(np.hypot(*(qs - ref)[:2]))
+        err_one.append(np.hypot(*(q1 - ref)[:2]))
+    assert max(err_sub) < 0.2 * max(err_one), (max(err_sub), max(err_one))
