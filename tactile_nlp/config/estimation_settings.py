@@ -328,10 +328,10 @@ class ContinuationSpec:
         "null: every raw step", ge=1, le=MAX_STEPS, legacy=None, legacy_when=_no_coarse_stage,
     )
     fine_stall_iter: int | None = setting(
-        None, doc="the stage after a coarse stage stops once the cost has stalled for this "
+        1, doc="the stage after a coarse stage stops once the cost has stalled for this "
         "many iterations (null: the solver's own stall rule, estimation.solver.ipopt's "
-        "acceptable_iter, 3 by default)", ge=1, le=MAX_ITERATIONS, legacy=None,
-        legacy_equivalent=_no_coarse_stage,
+        "acceptable_iter, 3 by default): its start is already a converged coarse solve",
+        ge=1, le=MAX_ITERATIONS, legacy=None, legacy_when=_no_coarse_stage,
     )
 
 
