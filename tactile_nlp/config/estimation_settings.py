@@ -323,8 +323,8 @@ class ContinuationSpec:
         le=MAX_ITERATIONS,
     )
     max_substeps: int | None = setting(
-        25, doc="coarse stage: at most this many sub-steps of the motion an interval "
-        "(estimation.max_substeps; a log sampled finely has many raw steps a coarse interval); "
+        25, doc="coarse stage: estimation.max_substeps (a log sampled finely has many raw "
+        "steps a coarse interval: 250 at 100,000 rows on 400 knots, merged to 25); "
         "null: every raw step", ge=1, le=MAX_STEPS, legacy=None, legacy_when=_no_coarse_stage,
     )
     fine_stall_iter: int | None = setting(
@@ -468,9 +468,10 @@ class EstimationSpec:
         25, doc="keep every n-th contact-log row (a knot)", ge=1, le=MAX_STEPS
     )
     max_substeps: int | None = setting(
-        None, doc="integrated prediction: at most this many sub-steps of the motion an "
-        "interval, consecutive raw steps merged (their probe displacements summed, the middle "
-        "one's contact and normal); null: every raw step", ge=1, le=MAX_STEPS, legacy=None,
+        None, doc="integrated prediction: with k raw steps an interval, runs of "
+        "k // max_substeps consecutive raw steps merged into one sub-step (their probe "
+        "displacements summed, the middle one's contact and normal): fewer than 2 x "
+        "max_substeps sub-steps; null: every raw step", ge=1, le=MAX_STEPS, legacy=None,
     )
     control_points: int = setting(
         8, doc="number of shape control points N", ge=3, le=MAX_CONTROL_POINTS

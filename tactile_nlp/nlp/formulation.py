@@ -205,11 +205,12 @@ def prepare_data(
 
 
 def merge_substeps(data: TactileData, max_substeps: int | None) -> TactileData:
-    """``data`` with each interval's integrated motion over at most ``max_substeps``
-    sub-steps: runs of ceil(k / max_substeps) consecutive raw steps merged into one, their
-    probe displacements summed, at the contact and normal of the run's middle moving step
-    (a midpoint rule; a run without a moving step stays padding). Unchanged where the
-    intervals have no more raw steps than that, or ``max_substeps`` is None.
+    """``data`` with each interval's integrated motion over fewer sub-steps: runs of
+    k // max_substeps consecutive raw steps (k: the most raw steps an interval has) merged
+    into one, their probe displacements summed, at the contact and normal of the run's
+    middle moving step (a midpoint rule; a run without a moving step stays padding), so an
+    interval keeps fewer than 2 x max_substeps sub-steps. Unchanged where k is below
+    2 x max_substeps (a run would be one raw step), or ``max_substeps`` is None.
 
     What for: a coarse stage of a finely sampled log (100,000 rows on 400 knots: 250 raw
     steps an interval) costs as much per iteration as the whole log; merged to 25 sub-steps
@@ -217,9 +218,9 @@ def merge_substeps(data: TactileData, max_substeps: int | None) -> TactileData:
     log's raw steps."""
     steps = data.steps
     n, k, f = steps.shape
-    if max_substeps is None or k <= max_substeps:
-        return data
-    g = -(-k // max_substeps)  # raw steps a sub-step
+    g = 1 if max_substeps is None else k // max_substeps  # raw steps a sub-step
+    if g < 2:  # not halving the resolution for a few raw steps over (the engine's triangle
+        return data  # at 26 raw steps an interval, merged in pairs: its coarse stage failed)
     k2 = -(-k // g)
     pad = np.zeros((n, k2 * g - k, f))
     pad[:, :, 2] = 1.0  # the padding of prepare_data: zero displacement, any normal

@@ -491,7 +491,8 @@ def test_merged_substeps_keep_the_displacement_and_the_motion(short_log):
 
     log, c = short_log
     data = prepare_data(log, 100)  # 100 raw steps an interval
-    assert merge_substeps(data, 100) is data and merge_substeps(data, None) is data
+    assert merge_substeps(data, 51) is data and merge_substeps(data, None) is data
+    assert merge_substeps(data, 50).steps.shape[1] == 50  # runs of 2
     merged = merge_substeps(data, 10)
     assert merged.steps.shape == (data.steps.shape[0], 10, 6)
     np.testing.assert_allclose(merged.steps[:, :, 4:].sum(axis=1),
