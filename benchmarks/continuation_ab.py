@@ -64,8 +64,8 @@ def main() -> int:
         "# Coarse-to-fine: the old settings (A) against the new defaults (B)", "",
         f"Command: `{cmd}`", "",
         "A: `" + " ".join(OLD) + "` (every raw step in the coarse stage; after it, the "
-        "solver's stall rule, 3 stalled iterations). B: the defaults (at most 25 sub-steps a "
-        "coarse interval; the stage after the coarse one stops at its first stalled "
+        "solver's stall rule, 3 stalled iterations). B: the defaults (a coarse interval of k raw "
+        "steps in runs of k // 25; the stage after the coarse one stops at its first stalled "
         "iteration). CPU s: the whole estimate (covariance off), one process, A and B in "
         "turn. Stages: knots: iterations of each stage before the last.", "",
         "| case | solver | settings | knots | G mm | cost | success | iterations | CPU s "
