@@ -324,7 +324,7 @@ class ContinuationSpec:
     )
     max_substeps: int | None = setting(
         25, doc="coarse stage: estimation.max_substeps (a log sampled finely has many raw "
-        "steps a coarse interval: 250 at 100,000 rows on 400 knots, merged to 25); "
+        "steps a coarse interval: 250 at 100,000 rows on 400 knots, joined into 25); "
         "null: every raw step", ge=1, le=MAX_STEPS, legacy=None, legacy_when=_no_coarse_stage,
     )
     fine_stall_iter: int | None = setting(
@@ -469,7 +469,7 @@ class EstimationSpec:
     )
     max_substeps: int | None = setting(
         None, doc="integrated prediction: with k raw steps an interval, runs of "
-        "k // max_substeps consecutive raw steps merged into one sub-step (their probe "
+        "k // max_substeps consecutive raw steps joined into one sub-step (their probe "
         "displacements summed, the middle one's contact and normal): fewer than 2 x "
         "max_substeps sub-steps; null: every raw step", ge=1, le=MAX_STEPS, legacy=None,
     )
