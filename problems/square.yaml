@@ -63,6 +63,8 @@ estimation:
   motion: hard              # hard: motion model as constraints | soft: as a cost
   prediction: integrated    # integrated: motion integrated between samples | single: one step
   subsample: 25             # keep every 25th contact (>= 1): 10000 steps -> T = 400 knots
+  max_substeps: null        # integrated: k raw steps an interval in runs of k // this (null:
+                            # every raw step; the coarse stage sets it, see continuation)
   control_points: 8         # N shape control points, >= 3
   weights:                  # cost weights >= 0
     D: 10.0                 # the paper's: distance,
@@ -162,8 +164,12 @@ estimation:
   # Coarse-to-fine start (mode PS, paper guess): with more knots than max_knots (>= 20) or
   # more control points than max_points (>= 3), a problem with at most that many is solved
   # first and its solution (interpolated, resampled) starts the requested one. max_iter
-  # (>= 1) caps the coarse solve: it only has to land near the right minimum.
-  continuation: {enabled: true, max_knots: 400, max_points: 8, max_iter: 50}
+  # (>= 1) caps the coarse solve: it only has to land near the right minimum. max_substeps
+  # (null or >= 1): the coarse stage's estimation.max_substeps. fine_stall_iter (null or
+  # >= 1): the stage after the coarse one stops once the cost has stalled this many
+  # iterations (null: the solver's own rule, 3).
+  continuation: {enabled: true, max_knots: 400, max_points: 8, max_iter: 50, max_substeps: 25,
+                 fine_stall_iter: 1}
   solver:
     method: ipopt           # ipopt | structured (Gauss-Newton, KKT along the pose chain; docs/speed.md)
     max_iter: 500           # maximum IPOPT iterations, >= 1
