@@ -336,6 +336,17 @@ class ContinuationSpec:
         50, doc="coarse stage: IPOPT iteration cap (it only makes the start)", ge=1,
         le=MAX_ITERATIONS,
     )
+    max_substeps: int | None = setting(
+        25, doc="coarse stage: estimation.max_substeps (a log sampled finely has many raw "
+        "steps a coarse interval: 250 at 100,000 rows on 400 knots, joined into 25); "
+        "null: every raw step", ge=1, le=MAX_STEPS, legacy=None, legacy_when=_no_coarse_stage,
+    )
+    fine_stall_iter: int | None = setting(
+        1, doc="the stage after a coarse stage stops once the cost has stalled for this "
+        "many iterations (null: the solver's own stall rule, estimation.solver.ipopt's "
+        "acceptable_iter, 3 by default): its start is already a converged coarse solve",
+        ge=1, le=MAX_ITERATIONS, legacy=None, legacy_when=_no_coarse_stage,
+    )
 
 
 @dataclass(frozen=True)
@@ -477,6 +488,12 @@ class EstimationSpec:
     )
     subsample: int = setting(
         25, doc="keep every n-th contact-log row (a knot)", ge=1, le=MAX_STEPS
+    )
+    max_substeps: int | None = setting(
+        None, doc="integrated prediction: with k raw steps an interval, runs of "
+        "k // max_substeps consecutive raw steps joined into one sub-step (their probe "
+        "displacements summed, the middle one's contact and normal): fewer than 2 x "
+        "max_substeps sub-steps; null: every raw step", ge=1, le=MAX_STEPS, legacy=None,
     )
     control_points: int = setting(
         8, doc="number of shape control points N", ge=3, le=MAX_CONTROL_POINTS

@@ -167,6 +167,17 @@ def _earlier_off(problem: Problem, after: str) -> Problem:
     return with_estimation(problem, **changes) if changes else problem
 
 
+def _fine_stall(problem: Problem) -> Problem:
+    """``problem`` with the stall rule of a stage started from a coarse stage
+    (``estimation.continuation.fine_stall_iter``; unchanged where that is null)."""
+    est = problem.estimation
+    k = est.continuation.fine_stall_iter
+    if k is None:
+        return problem
+    return with_estimation(problem, solver=replace(
+        est.solver, ipopt={**est.solver.ipopt, "acceptable_iter": int(k)}))
+
+
 @dataclass
 class Coarse(Stage):
     """A smaller problem first: at most ``max_knots`` knots, ``max_points`` points."""
@@ -178,9 +189,10 @@ class Coarse(Stage):
     def problem(self, requested: Problem, prev: Estimate | None) -> Problem:
         est = requested.estimation
         cap = min(est.solver.max_iter, est.continuation.max_iter)
+        merged = [m for m in (est.max_substeps, est.continuation.max_substeps) if m is not None]
         return with_estimation(
             _earlier_off(requested, "coarse"), subsample=self.subsample,
-            control_points=self.n_points,
+            control_points=self.n_points, max_substeps=min(merged) if merged else None,
             continuation=replace(est.continuation, enabled=False),
             solver=replace(est.solver, max_iter=cap))
 
@@ -215,7 +227,8 @@ class Main(Stage):
         start = prev if self.given_start or prev is None or not blown_up(prev) else None
         ctx.main_start = start
         problem = _earlier_off(requested, "main")
-        first = ctx.solve(problem, start, self.final)
+        from_coarse = start is not None and not self.given_start
+        first = ctx.solve(_fine_stall(problem) if from_coarse else problem, start, self.final)
         if start is not None and self.given_start:
             return first
         if start is not None:  # from a coarse stage
