@@ -192,9 +192,13 @@ def run_export(d: Data, folder: Path, opt: str) -> Run:
     if dcode not in (0, 3) or not (c_out / "poses.csv").is_file():
         r.note = f"tactile_solve exit {dcode}: {derr.strip().splitlines()[-1:]}"
         return r
-    poses = np.loadtxt(c_out / "poses.csv", delimiter=",", skiprows=1, ndmin=2)
+    table = np.genfromtxt(c_out / "poses.csv", delimiter=",", names=True, ndmin=1)
     shape = np.loadtxt(c_out / "shape.csv", delimiter=",", skiprows=1, ndmin=2)[:, 1:]
-    ref = np.loadtxt(out / "reference" / "poses.csv", delimiter=",", skiprows=1, ndmin=2)
+    reference = np.genfromtxt(out / "reference" / "poses.csv", delimiter=",", names=True,
+                              ndmin=1)
+    # columns by name: knot (0..K-1), x, y, theta, sample (the log row, where the truth is)
+    poses = np.column_stack([table[k] for k in ("sample", "x", "y", "theta")])
+    ref = np.column_stack([reference[k] for k in ("sample", "x", "y", "theta")])
     _metrics(r, score_poses(d.problem, shape, poses[:, 1:], poses[:, 0].astype(int)))
     status = dict(line.split(" ", 1) for line in (c_out / "status.txt").read_text()
                   .splitlines())
