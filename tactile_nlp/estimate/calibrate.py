@@ -431,8 +431,11 @@ def calibrate(paths: list[Path], overrides: list[str] | None = None, cv: bool = 
         sd["probe_offset_mm"] = rig["offset_at_reference_sd_mm"]
     maps, n = _maps(logs)  # the globals' start, for the checks
     start = dict(zip(GLOBALS, (float(v) for v in joint_start(logs, maps, n)[0][:3])))
+    # the checks read the joint NLP's own solution: with the shift, the profile's offset is
+    # the reference fit's, which never equals the start, so a stalled NLP would pass as moved
     extra["checks"] = calibrate_checks.checks(
-        full.values, start, sd, full.iterations, folds, extra["between_pushes"],
+        {**full.values, "probe_offset_mm": nlp_offset}, start, full.sd, full.iterations,
+        folds, extra["between_pushes"],
         logs[0].problem.estimation.physics.probe_offset_bounds_mm, cv)
     prof = PhysicsProfile(**full.values, sd=sd, logs=[str(p) for p in paths], extra=extra)
     return prof, full, folds

@@ -255,3 +255,22 @@ def test_cli_calibrate_exits_3_where_the_logs_do_not_decide_the_globals(
     assert "WARNING: the cone scale 29.8 deg" in err
     assert "exit 3: the joint solve ended at its start" in err
     assert load_profile(out).extra["checks"] == checks
+
+
+def test_a_stalled_joint_solve_is_undecided_with_the_probe_shift_too(
+        problems: list[Path], monkeypatch: pytest.MonkeyPatch) -> None:
+    """With --probe-shift the profile's offset is the reference fit's (never the start): the
+    stall check reads the joint NLP's own values, so a solve that did not move still fails."""
+    import tactile_nlp.estimate.calibrate as cal
+
+    def stalled(logs: list, x_start: np.ndarray | None = None, max_iter: int = 300):
+        maps, n = cal._maps(logs)
+        x0 = cal.joint_start(logs, maps, n)[0]
+        return cal.JointSolve(dict(zip(cal.GLOBALS, (float(v) for v in x0[:3]))),
+                              {"c_scale": 0.1, "mu_c": 0.1, "probe_offset_mm": 0.1}, x0,
+                              True, "Solve_Succeeded", 3, 0.0, 0.0)
+
+    monkeypatch.setattr(cal, "joint_solve", stalled)
+    prof, _, _ = calibrate(problems, cv=False, probe_shift=True)
+    assert prof.probe_offset_mm == prof.extra["rig"]["offset_at_reference_mm"] != 0.0
+    assert any("ended at its start" in u for u in prof.extra["checks"]["undecided"])
