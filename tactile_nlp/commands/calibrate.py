@@ -95,8 +95,10 @@ def _model_error(args: argparse.Namespace, prof: Any) -> int:
     say("model error: solving each log, then comparing it with its reference poses "
         "(true_*): a rig calibration")
     try:
+        # the logs shifted as a later push's import shifts them: the offset is sized for them
+        shift = prof.probe_shift_mm() if prof.physics and any(prof.probe_shift_mm()) else None
         level, _ = calibrate_model_error(args.problems, args.overrides,
-                                         (mm, mm, math.radians(deg)), physics, say)
+                                         (mm, mm, math.radians(deg)), physics, say, shift)
     except (PipelineError, ModelErrorError) as e:
         say(f"error: {e}")
         return EXIT_BAD_INPUT

@@ -24,6 +24,7 @@ from tactile_nlp.config.physics_profile import ModelErrorLevel
 from tactile_nlp.config.problem import Problem, load_problem
 from tactile_nlp.estimate.outcome import PipelineError
 from tactile_nlp.estimate.pipeline import estimate, load_data
+from tactile_nlp.estimate.rig_shift import shifted
 
 
 @dataclass
@@ -43,14 +44,19 @@ def _without_level(problem: Problem) -> Problem:
     return replace(problem, estimation=replace(problem.estimation, uncertainty=unc))
 
 
-def reference_errors(problem: Problem) -> ReferenceErrors:
+def reference_errors(problem: Problem,
+                     probe_shift_mm: tuple[float, float] | None = None) -> ReferenceErrors:
     """Solve the problem's log as a solve does (its covariance as
-    ``estimation.uncertainty`` says, truth-free), then compare with its reference poses.
+    ``estimation.uncertainty`` says, truth-free), then compare with its reference poses;
+    ``probe_shift_mm``: the rig's probe shift added to the log first, as the import of a
+    later push with the profile adds it (the profile's offset is sized for shifted logs).
     Raises PipelineError where the log has none."""
     from tactile_nlp.posterior import uncertainty as U
 
     problem = _without_level(problem)
     log, truth, _ = load_data(problem)
+    if probe_shift_mm is not None:
+        log = shifted(log, probe_shift_mm)
     if truth is None:
         raise PipelineError(f"{problem.source}: no reference poses (true_* columns, and the "
                             "object's outline in the problem): a model-error calibration "
@@ -109,17 +115,19 @@ def coverage(items: list[ReferenceErrors], level: ModelErrorLevel | None,
 
 def calibrate_model_error(paths: list[Path], overrides: list[str] | None = None,
                           reference_sd: tuple[float, float, float] = (0.0, 0.0, 0.0),
-                          physics: Any = None, progress: Any = None
+                          physics: Any = None, progress: Any = None,
+                          probe_shift_mm: tuple[float, float] | None = None
                           ) -> tuple[ModelErrorLevel, list[ReferenceErrors]]:
     """Solve each calibration log (with ``physics``, a function problem -> problem, e.g. the
-    physics just calibrated; None: as the file says) and size the level."""
+    physics just calibrated; None: as the file says; ``probe_shift_mm``: the rig's probe
+    shift that physics was sized with, added to each log) and size the level."""
     say = progress or (lambda msg: None)
     items = []
     for p in paths:
         problem = load_problem(p, list(overrides or []))
         if physics is not None:
             problem = physics(problem)
-        item = reference_errors(problem)
+        item = reference_errors(problem, probe_shift_mm)
         say(f"  reference {Path(p).parent.name}/{Path(p).name}: {len(item.errors)} knots"
             + ("" if item.success else " (solve not converged: its last iterate)"))
         items.append(item)

@@ -155,3 +155,40 @@ def test_calibrate_with_the_physics_and_the_level(tmp_path: Path) -> None:
 
     prob = load_problem(tmp_path / "held.yaml")
     assert prob.estimation.physics.c == "known" and rig_model_error(prob)[0] is not None
+
+
+def test_the_model_error_is_sized_on_logs_shifted_as_the_profile_says(
+        tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> None:
+    """calibrate --model-error --probe-shift: the offset written is sized for shifted logs,
+    so the level's solves shift each log as a later push's import does (not the raw log)."""
+    from types import SimpleNamespace
+
+    import tactile_nlp.estimate.calibrate as cal
+    import tactile_nlp.estimate.rig_calibration as rc
+    from tactile_nlp.cli import main
+
+    path = logged_problem(tmp_path, "ref", 20.0)
+    raw = load_data(load_problem(path))[0]
+    seen = []
+
+    def stop(problem, log, truth):  # noqa: ANN001, ANN202
+        seen.append((log, problem.estimation.physics.probe_offset_mm))
+        raise rc.PipelineError("stop here")
+
+    monkeypatch.setattr(rc, "estimate", stop)
+    with pytest.raises(rc.PipelineError):
+        rc.reference_errors(load_problem(path), (0.9, -0.2))
+    assert np.allclose(seen[-1][0].probe - raw.probe, [0.9, -0.2])
+    assert np.allclose(seen[-1][0].contact - raw.contact, [0.9, -0.2])
+    # through the CLI: the profile's shift reaches the level's solves, with its offset
+    prof = PhysicsProfile(1.1, 0.3, 0.7, extra={"rig": {"probe_shift_mm": [0.9, -0.2]}})
+    monkeypatch.setattr(cal, "calibrate", lambda *a, **k: (
+        prof, SimpleNamespace(success=True, status="Solve_Succeeded"), []))
+    out = tmp_path / "p.yaml"
+    assert main(["calibrate", str(path), "--out", str(out), "--no-cv", "--probe-shift",
+                 "--model-error"]) == 2  # the stand-in solve's error
+    log, offset = seen[-1]
+    assert np.allclose(log.probe - raw.probe, [0.9, -0.2]) and offset == 0.7
+    # --model-error-only: no physics, no shift (the logs as they are)
+    assert main(["calibrate", str(path), "--out", str(out), "--model-error-only"]) == 2
+    assert np.array_equal(seen[-1][0].probe, raw.probe)
