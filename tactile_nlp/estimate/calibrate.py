@@ -270,9 +270,12 @@ def profile_problem(problem: Problem, values: dict[str, float]) -> Problem:
                            limit_surface="shape")
 
 
-def held_out_error(item: LogNLP, values: dict[str, float]) -> dict[str, float]:
-    """Solve the log with the physics at ``values``: pose RMSE against its true_* columns."""
-    res = estimate(profile_problem(item.problem, values), item.log, item.truth)
+def held_out_error(item: LogNLP, values: dict[str, float], log: Any = None
+                   ) -> dict[str, float]:
+    """Solve the log (``log``: in place of the item's) with the physics at ``values``: pose
+    RMSE against its true_* columns."""
+    res = estimate(profile_problem(item.problem, values),
+                   item.log if log is None else log, item.truth)
     m = res.metrics or {}
     return {"translation_rmse_mm": float(m.get("translation_rmse_mm", math.nan)),
             "rotation_rmse_deg": float(m.get("rotation_rmse_deg", math.nan))}
@@ -287,10 +290,13 @@ def _without(x: np.ndarray, maps: list[sp.csr_matrix], k: int) -> np.ndarray:
 
 
 def cross_validate(logs: list[LogNLP], full: JointSolve,
-                   offsets: list[float] | None = None) -> list[dict[str, Any]]:
+                   offsets: list[float] | None = None,
+                   shifts: list[Any] | None = None) -> list[dict[str, Any]]:
     """Leave one log out: joint solve on the others (warm), that log with their profile;
     ``offsets``: per fold, the probe offset sized without that log at the reference poses
-    (with the rig's shift), in place of the fold's NLP's."""
+    (with the rig's shift), in place of the fold's NLP's; ``shifts``: per fold, what to add
+    to the held-out log's probe (the fold's rig shift less any the log already carries), as
+    the import of a push with the fold's profile would."""
     maps, _ = _maps(logs)
     rows = []
     for k, item in enumerate(logs):
@@ -298,7 +304,8 @@ def cross_validate(logs: list[LogNLP], full: JointSolve,
         fold = joint_solve(others, _without(full.x, maps, k))
         if offsets is not None:
             fold.values["probe_offset_mm"] = offsets[k]
-        err = held_out_error(item, fold.values)
+        err = held_out_error(item, fold.values,
+                             None if shifts is None else shifted(item.log, shifts[k]))
         rows.append({"log": str(item.problem.source), **fold.values, **err,
                      "fold_success": fold.success})
     return rows
@@ -397,9 +404,14 @@ def calibrate(paths: list[Path], overrides: list[str] | None = None, cv: bool = 
         say(f"WARNING: {g} = {full.values[g]:.4g} sits on its bound: the logs do not determine "
             "it within the bounds (more or more varied pushes, or a model the data fit)")
     spread = between_pushes(logs, full)
-    fold_offsets = None if shift is None else [
-        f["offset_at_reference_mm"] for f in rig["cross_validation"]["folds"]]
-    folds = cross_validate(logs, full, fold_offsets) if cv and len(logs) > 1 else []
+    fold_offsets = fold_shifts = None
+    if shift is not None:  # each held-out log as the import with its fold's profile makes it
+        rig_folds = rig["cross_validation"]["folds"]
+        fold_offsets = [f["offset_at_reference_mm"] for f in rig_folds]
+        fold_shifts = [np.subtract(f["probe_shift_mm"], shift if shift_logs else 0.0)
+                       for f in rig_folds]
+    folds = (cross_validate(logs, full, fold_offsets, fold_shifts) if cv and len(logs) > 1
+             else [])
     if len(folds) > 2:
         spread["probe_offset_sd_mm"] = offset_spread(folds)
     say("between pushes: cone scale " + f"{spread['cone_scale_deg']:.3g} deg"

@@ -274,3 +274,20 @@ def test_a_stalled_joint_solve_is_undecided_with_the_probe_shift_too(
     prof, _, _ = calibrate(problems, cv=False, probe_shift=True)
     assert prof.probe_offset_mm == prof.extra["rig"]["offset_at_reference_mm"] != 0.0
     assert any("ended at its start" in u for u in prof.extra["checks"]["undecided"])
+
+
+def test_the_folds_hold_out_each_log_shifted_by_their_own_probe_shift(
+        problems: list[Path], monkeypatch: pytest.MonkeyPatch) -> None:
+    """With --probe-shift each fold's offset is sized for shifted logs: its held-out log is
+    solved shifted by that fold's shift (as an import with the fold's profile makes it)."""
+    import tactile_nlp.estimate.calibrate as cal
+
+    seen = []
+    monkeypatch.setattr(cal, "held_out_error", lambda item, values, log=None: seen.append(
+        (item, values, log)) or {"translation_rmse_mm": 1.0, "rotation_rmse_deg": 1.0})
+    prof, _, folds = calibrate(problems, cv=True, probe_shift=True)
+    rig = prof.extra["rig"]["cross_validation"]["folds"]
+    assert len(seen) == len(folds) == 3
+    for (item, values, log), f in zip(seen, rig):
+        assert values["probe_offset_mm"] == f["offset_at_reference_mm"]
+        assert log is not None and np.allclose(log.probe - item.log.probe, f["probe_shift_mm"])
