@@ -26,6 +26,10 @@ def cmd_calibrate(args: argparse.Namespace) -> int:
         return EXIT_BAD_INPUT
     from tactile_nlp.config.physics_profile import PhysicsProfile, save_profile
 
+    unused = _unused_options(args)
+    if unused:
+        say(f"error: {unused}")
+        return EXIT_BAD_INPUT
     if args.model_error_only:
         prof, full = PhysicsProfile(physics=False, logs=[str(p) for p in args.problems]), None
         header = (f"Model-error level written by `tactile-nlp calibrate --model-error-only` "
@@ -75,6 +79,19 @@ def cmd_calibrate(args: argparse.Namespace) -> int:
         say_failure("; ".join(found["undecided"]))
         return 3
     return 0
+
+
+def _unused_options(args: argparse.Namespace) -> str | None:
+    """Why options given together do nothing (None: they compose)."""
+    if args.model_error_only:
+        given = [o for o, v in (("--probe-shift", args.probe_shift), ("--shift-logs",
+                 args.shift_logs), ("--warm", args.warm), ("--cv", args.cv)) if v]
+        if given:
+            return (f"{', '.join(given)}: --model-error-only calibrates no physics (no joint "
+                    "solve, no rig shift); drop them, or use --model-error for both")
+    if args.shift_logs and not args.probe_shift:
+        return "--shift-logs applies the rig's probe shift: it needs --probe-shift"
+    return None
 
 
 def _model_error(args: argparse.Namespace, prof: Any) -> int:

@@ -291,3 +291,17 @@ def test_the_folds_hold_out_each_log_shifted_by_their_own_probe_shift(
     for (item, values, log), f in zip(seen, rig):
         assert values["probe_offset_mm"] == f["offset_at_reference_mm"]
         assert log is not None and np.allclose(log.probe - item.log.probe, f["probe_shift_mm"])
+
+
+def test_cli_calibrate_refuses_options_that_would_do_nothing(
+        tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
+    """--model-error-only sizes no physics: a rig shift or a cross-validation asked with it
+    is an error, not silently dropped; so is --shift-logs without the shift."""
+    out, a = tmp_path / "p.yaml", str(tmp_path / "a.yaml")
+    assert main(["calibrate", a, "--out", str(out), "--model-error-only", "--probe-shift",
+                 "--cv"]) == 2
+    assert "--probe-shift, --cv: --model-error-only calibrates no physics" in \
+        capsys.readouterr().err
+    assert main(["calibrate", a, "--out", str(out), "--shift-logs"]) == 2
+    assert "it needs --probe-shift" in capsys.readouterr().err
+    assert not out.exists()
