@@ -40,7 +40,7 @@ import numpy as np
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 from uncertainty_collect import load  # noqa: E402
-from uncertainty_robust import LEVELS, reliability  # noqa: E402
+from uncertainty_robust import figure as robust_figure  # noqa: E402
 
 ROOT = Path(__file__).resolve().parents[1]
 VICON = (0.5, 0.5, math.radians(0.5))
@@ -82,31 +82,9 @@ def level_text(lev) -> str:  # noqa: ANN001
 
 
 def figure(name: str, rows: dict[str, dict[str, np.ndarray]], out: Path) -> Path:
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
-
-    fig, axes = plt.subplots(1, len(rows), figsize=(4.5 * len(rows), 4.2), sharey=True)
-    for ax, (method, by_q) in zip(np.atleast_1d(axes), rows.items()):
-        ax.plot([0, 1], [0, 1], "k:", lw=1, label="calibrated")
-        ax.axhspan(0.80, 0.98, xmin=0.9, xmax=1.0, color="g", alpha=0.15)
-        for q, z in by_q.items():
-            ax.plot(LEVELS, reliability(z), "o-", ms=3, label=f"{q} ({len(z)})")
-        ax.set_title(f"{name}: {method}", fontsize=9)
-        ax.set_xlabel("claimed level")
-        ax.set_xlim(0, 1)
-        ax.set_ylim(0, 1.02)
-        ax.grid(alpha=0.3)
-    axes = np.atleast_1d(axes)
-    axes[0].set_ylabel("observed coverage")
-    axes[-1].legend(fontsize=7, loc="lower right")
-    fig.tight_layout()
-    out.mkdir(parents=True, exist_ok=True)
-    path = out / f"reliability_rig_{name.replace(' ', '_')}.png"
-    fig.savefig(path, dpi=110)
-    plt.close(fig)
-    return path
+    """Reliability diagrams of one data set: the robust bands and the calibrated ones."""
+    return robust_figure(name, rows, out, stem="reliability_rig", legend="lower right",
+                         title_size=9)
 
 
 def main(argv: list[str] | None = None) -> int:

@@ -243,8 +243,11 @@ def reliability(z: np.ndarray) -> np.ndarray:
     return np.array([np.mean(z < norm.ppf(0.5 + p / 2)) for p in LEVELS])
 
 
-def figure(name: str, by_method: dict[str, dict[str, np.ndarray]], out: Path) -> Path:
-    """Reliability diagram of one data set: claimed level against observed coverage."""
+def figure(name: str, by_method: dict[str, dict[str, np.ndarray]], out: Path,
+           stem: str = "reliability", legend: str = "upper left",
+           title_size: float | None = None) -> Path:
+    """Reliability diagram of one data set: claimed level against observed coverage, one
+    panel a method (``out/STEM_NAME.png``; benchmarks/uncertainty_calibrated.py too)."""
     import matplotlib
 
     matplotlib.use("Agg")
@@ -257,17 +260,18 @@ def figure(name: str, by_method: dict[str, dict[str, np.ndarray]], out: Path) ->
         ax.axhspan(0.80, 0.98, xmin=0.9, xmax=1.0, color="g", alpha=0.15)
         for q, z in by_method[method].items():
             ax.plot(LEVELS, reliability(z), "o-", ms=3, label=f"{q} ({len(z)})")
-        ax.set_title(f"{name}: {method}")
+        ax.set_title(f"{name}: {method}", **({} if title_size is None else
+                                               {"fontsize": title_size}))
         ax.set_xlabel("claimed level")
         ax.set_xlim(0, 1)
         ax.set_ylim(0, 1.02)
         ax.grid(alpha=0.3)
     axes = np.atleast_1d(axes)
     axes[0].set_ylabel("observed coverage")
-    axes[-1].legend(fontsize=7, loc="upper left")
+    axes[-1].legend(fontsize=7, loc=legend)
     fig.tight_layout()
     out.mkdir(parents=True, exist_ok=True)
-    path = out / f"reliability_{name.replace(' ', '_')}.png"
+    path = out / f"{stem}_{name.replace(' ', '_')}.png"
     fig.savefig(path, dpi=110)
     plt.close(fig)
     return path
