@@ -56,11 +56,28 @@ def failure_mark(reason: str | None) -> Iterator[None]:
         _failures.pop()
 
 
+ADVICE_CHARS = 100  # a long reason's last clause (its advice) kept if at most this long
+
+
+def failure_text(reason: str) -> str:
+    """``reason`` for a figure: one longer than FAILURE_CHARS keeps its head (within that),
+    its last clause (where a reason says what to do; at most ADVICE_CHARS) and says where
+    the whole reason is."""
+    reason = " ".join(str(reason).split())
+    if len(reason) <= FAILURE_CHARS:
+        return reason
+    tail = reason.rsplit("; ", 1)[-1] if "; " in reason else ""
+    tail = tail if len(tail) <= ADVICE_CHARS else ""
+    where = " (the whole reason: result.json, failure)"
+    head = shorten(reason, FAILURE_CHARS - len(where), placeholder=" ...")
+    return head + (f" {tail}" if tail else "") + where
+
+
 def _mark_failure(fig: plt.Figure) -> None:
     """The failure mark in force, above everything else on the figure."""
     if not _failures:
         return
-    text = "NO SUCCESS (exit 3): " + shorten(_failures[-1], FAILURE_CHARS, placeholder=" ...")
+    text = "NO SUCCESS (exit 3): " + failure_text(_failures[-1])
     width = max(TITLE_CHARS, int(TITLE_CHARS * fig.get_figwidth() / 6.4))
     fig.text(0.5, 1.0, wrap_title(text, width), color=FAILURE_COLOR, ha="center", va="bottom",
              fontsize="medium", fontweight="bold", transform=fig.transFigure)

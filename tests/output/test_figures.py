@@ -262,3 +262,18 @@ def test_the_band_is_named_as_a_shapes_or_as_a_poses_uncertainty(
     assert any(s.startswith("estimate ±2σ, identified directions") for s in shape)
     assert any(s.startswith("outline ±2σ from the pose's uncertainty") for s in pose)
     assert not any("identified directions" in s for s in pose)
+
+
+def test_a_long_failure_reason_keeps_its_advice_on_the_figure() -> None:
+    """The figure's red line: a long reason keeps its head and its last clause (what to do)
+    and points to the whole reason; a short one stands as it is."""
+    from tactile_nlp.output.style import ADVICE_CHARS, FAILURE_CHARS, failure_text
+
+    assert failure_text("implausible estimate: it turned") == "implausible estimate: it turned"
+    long = ("hard-motion check: poses that follow the pushing model " + "fit the contacts " * 20
+            + "; solve with estimation.motion: hard, or log more of the object")
+    text = failure_text(long)
+    assert text.startswith("hard-motion check: poses that follow") and " ... " in text
+    assert "solve with estimation.motion: hard, or log more of the object" in text
+    assert text.endswith("(the whole reason: result.json, failure)")
+    assert len(text) <= FAILURE_CHARS + ADVICE_CHARS + 1
