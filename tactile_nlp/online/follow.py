@@ -178,9 +178,10 @@ def _loop(tracker: Tracker, source: LineSource, idle_s: float, stall_s: float,
             continue
         # a stall: the source gave nothing for stall_s while the tracker waited for it (its
         # own busy time is none: rows written meanwhile are read as soon as it is free)
-        if now - max(last_row, busy_until) > stall_s and taken:
+        waited = now - max(last_row, busy_until)
+        if waited > stall_s and taken:
             faults.stalls += 1
-            faults.longest_stall_s = max(faults.longest_stall_s, now - last_row)
+            faults.longest_stall_s = max(faults.longest_stall_s, waited)
         last_row = now
         pending = 0
         for line in lines:

@@ -144,14 +144,14 @@ def test_the_trackers_own_busy_time_is_no_stall():
     from tactile_nlp.online.follow import Stop, _loop
     from tactile_nlp.online.stream import StreamFaults
 
-    class Source:  # lines written at 1 kHz from the start, nothing from ``pause`` to +0.3 s
-        def __init__(self, pause=None):
+    class Source:  # lines written at 1 kHz from the start, nothing from ``pause`` to +``hold``
+        def __init__(self, pause=None, hold=0.3):
             self.start, self.given, self.closed, self.pause = time.perf_counter(), 0, False, pause
-            self.header = True
+            self.header, self.hold = True, hold
 
         def lines(self):
             now = time.perf_counter() - self.start
-            if self.pause is not None and self.pause <= now < self.pause + 0.3:
+            if self.pause is not None and self.pause <= now < self.pause + self.hold:
                 now = self.pause
             n = min(int(1000 * now), 900)
             out = [f"{k},0,0,0,0,0,1,1" for k in range(self.given, n)]
@@ -197,3 +197,8 @@ def test_the_trackers_own_busy_time_is_no_stall():
     steady = Busy(0.0)
     _loop(steady, Source(pause=0.4), 2.0, 0.1, None, None, 0.001, Stop())
     assert steady.faults.stalls == 1 and steady.faults.longest_stall_s >= 0.25
+    # a pause that outlasts a solve: the stall is the wait after the solve, not the solve
+    # (a knot's rows to 0.1 s, a 0.5 s solve, the next rows at 0.9 s: about 0.3 s waited)
+    slow = Busy(0.5)
+    _loop(slow, Source(pause=0.1, hold=0.8), 2.0, 0.1, None, None, 0.001, Stop())
+    assert slow.faults.stalls == 1 and 0.15 < slow.faults.longest_stall_s < 0.6
