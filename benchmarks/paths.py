@@ -155,21 +155,12 @@ def score_poses(problem: Path, shape: np.ndarray, poses: np.ndarray,
 # ------------------------------------------------------------------------- the readers
 
 
-def run_solve(d: Data, folder: Path) -> Run:
-    code, wall, cpu, err = cli(["solve", str(d.problem), "--out", str(folder / "solve"),
+def run_command(d: Data, folder: Path, command: str) -> Run:
+    """``tactile-nlp solve`` or ``track`` of the data set, its metrics from result.json."""
+    code, wall, cpu, err = cli([command, str(d.problem), "--out", str(folder / command),
                                 "--no-plots"])
-    r = Run(d.name, "solve", code, wall, cpu, note=reason(code, err))
-    res = folder / "solve" / "result.json"
-    if code in (0, 3) and res.is_file():
-        _metrics(r, json.loads(res.read_text()).get("metrics"))
-    return r
-
-
-def run_track(d: Data, folder: Path) -> Run:
-    code, wall, cpu, err = cli(["track", str(d.problem), "--out", str(folder / "track"),
-                                "--no-plots"])
-    r = Run(d.name, "track", code, wall, cpu, note=reason(code, err))
-    res = folder / "track" / "result.json"
+    r = Run(d.name, command, code, wall, cpu, note=reason(code, err))
+    res = folder / command / "result.json"
     if code in (0, 3) and res.is_file():
         _metrics(r, json.loads(res.read_text()).get("metrics"))
     return r
@@ -282,10 +273,8 @@ def run_data(d: Data, work: Path, only: list[str], opt: str, budget: float) -> D
     for path in only:
         if path == "calibrate" and d.first_pose is None:
             continue  # the real pushes: one calibrate over all of them (calibrate_real)
-        if path == "solve":
-            r = run_solve(d, folder)
-        elif path == "track":
-            r = run_track(d, folder)
+        if path in ("solve", "track"):
+            r = run_command(d, folder, path)
         elif path == "export":
             r = run_export(d, folder, opt)
         elif path == "ctrack":
