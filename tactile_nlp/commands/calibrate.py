@@ -54,10 +54,10 @@ def cmd_calibrate(args: argparse.Namespace) -> int:
             header += ("\nrig.probe_shift_mm: added to every logged probe position by the "
                        "import (--physics);\nan EXTRINSIC calibration: sized against the "
                        "calibration logs' reference poses (the Vicon), with probe_offset_mm.")
-    if args.model_error or args.model_error_only:
-        if full is not None and not full.success:
-            say_failure(f"the joint solve: IPOPT {full.status} (no model-error level sized)")
-            return 3
+    if (args.model_error or args.model_error_only) and full is not None and not full.success:
+        # the profile is written as without --model-error (exit 3 below), with no level
+        say(f"WARNING: no model-error level sized: the joint solve ended {full.status}")
+    elif args.model_error or args.model_error_only:
         code = _model_error(args, prof)
         if code:
             return code

@@ -305,3 +305,24 @@ def test_cli_calibrate_refuses_options_that_would_do_nothing(
     assert main(["calibrate", a, "--out", str(out), "--shift-logs"]) == 2
     assert "it needs --probe-shift" in capsys.readouterr().err
     assert not out.exists()
+
+
+def test_cli_calibrate_model_error_after_a_failed_joint_solve_writes_the_profile(
+        tmp_path: Path, monkeypatch: pytest.MonkeyPatch,
+        capsys: pytest.CaptureFixture[str]) -> None:
+    """--model-error changes no exit and no file of a failed joint solve: the profile is
+    written (no level: none is sized on physics that did not converge), the exit is 3."""
+    from types import SimpleNamespace
+
+    import tactile_nlp.estimate.calibrate as cal
+
+    prof = PhysicsProfile(1.0, 0.25, 0.0, extra={"checks": {"undecided": [], "warnings": []}})
+    monkeypatch.setattr(cal, "calibrate", lambda *a, **k: (
+        prof, SimpleNamespace(success=False, status="Maximum_Iterations_Exceeded"), []))
+    out = tmp_path / "p.yaml"
+    assert main(["calibrate", str(tmp_path / "a.yaml"), "--out", str(out), "--no-cv",
+                 "--model-error"]) == 3
+    err = capsys.readouterr().err
+    assert "no model-error level sized: the joint solve ended Maximum_Iterations" in err
+    assert "exit 3: the joint solve: IPOPT Maximum_Iterations_Exceeded" in err
+    assert load_profile(out).model_error is None
