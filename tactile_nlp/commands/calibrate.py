@@ -26,6 +26,10 @@ def cmd_calibrate(args: argparse.Namespace) -> int:
         return EXIT_BAD_INPUT
     from tactile_nlp.config.physics_profile import PhysicsProfile, save_profile
 
+    unused = _unused_options(args)
+    if unused:
+        say(f"error: {unused}")
+        return EXIT_BAD_INPUT
     if args.model_error_only:
         prof, full = PhysicsProfile(physics=False, logs=[str(p) for p in args.problems]), None
         header = (f"Model-error level written by `tactile-nlp calibrate --model-error-only` "
@@ -50,10 +54,10 @@ def cmd_calibrate(args: argparse.Namespace) -> int:
             header += ("\nrig.probe_shift_mm: added to every logged probe position by the "
                        "import (--physics);\nan EXTRINSIC calibration: sized against the "
                        "calibration logs' reference poses (the Vicon), with probe_offset_mm.")
-    if args.model_error or args.model_error_only:
-        if full is not None and not full.success:
-            say_failure(f"the joint solve: IPOPT {full.status} (no model-error level sized)")
-            return 3
+    if (args.model_error or args.model_error_only) and full is not None and not full.success:
+        # the profile is written as without --model-error (exit 3 below), with no level
+        say(f"WARNING: no model-error level sized: the joint solve ended {full.status}")
+    elif args.model_error or args.model_error_only:
         code = _model_error(args, prof)
         if code:
             return code
@@ -77,6 +81,19 @@ def cmd_calibrate(args: argparse.Namespace) -> int:
     return 0
 
 
+def _unused_options(args: argparse.Namespace) -> str | None:
+    """Why options given together do nothing (None: they compose)."""
+    if args.model_error_only:
+        given = [o for o, v in (("--probe-shift", args.probe_shift), ("--shift-logs",
+                 args.shift_logs), ("--warm", args.warm), ("--cv", args.cv)) if v]
+        if given:
+            return (f"{', '.join(given)}: --model-error-only calibrates no physics (no joint "
+                    "solve, no rig shift); drop them, or use --model-error for both")
+    if args.shift_logs and not args.probe_shift:
+        return "--shift-logs applies the rig's probe shift: it needs --probe-shift"
+    return None
+
+
 def _model_error(args: argparse.Namespace, prof: Any) -> int:
     """Size the model-error level into ``prof`` (0), or say why not (exit 2)."""
     from tactile_nlp.config.physics_profile import ModelErrorError
@@ -95,8 +112,10 @@ def _model_error(args: argparse.Namespace, prof: Any) -> int:
     say("model error: solving each log, then comparing it with its reference poses "
         "(true_*): a rig calibration")
     try:
+        # the logs shifted as a later push's import shifts them: the offset is sized for them
+        shift = prof.probe_shift_mm() if prof.physics and any(prof.probe_shift_mm()) else None
         level, _ = calibrate_model_error(args.problems, args.overrides,
-                                         (mm, mm, math.radians(deg)), physics, say)
+                                         (mm, mm, math.radians(deg)), physics, say, shift)
     except (PipelineError, ModelErrorError) as e:
         say(f"error: {e}")
         return EXIT_BAD_INPUT

@@ -255,3 +255,74 @@ def test_cli_calibrate_exits_3_where_the_logs_do_not_decide_the_globals(
     assert "WARNING: the cone scale 29.8 deg" in err
     assert "exit 3: the joint solve ended at its start" in err
     assert load_profile(out).extra["checks"] == checks
+
+
+def test_a_stalled_joint_solve_is_undecided_with_the_probe_shift_too(
+        problems: list[Path], monkeypatch: pytest.MonkeyPatch) -> None:
+    """With --probe-shift the profile's offset is the reference fit's (never the start): the
+    stall check reads the joint NLP's own values, so a solve that did not move still fails."""
+    import tactile_nlp.estimate.calibrate as cal
+
+    def stalled(logs: list, x_start: np.ndarray | None = None, max_iter: int = 300):
+        maps, n = cal._maps(logs)
+        x0 = cal.joint_start(logs, maps, n)[0]
+        return cal.JointSolve(dict(zip(cal.GLOBALS, (float(v) for v in x0[:3]))),
+                              {"c_scale": 0.1, "mu_c": 0.1, "probe_offset_mm": 0.1}, x0,
+                              True, "Solve_Succeeded", 3, 0.0, 0.0)
+
+    monkeypatch.setattr(cal, "joint_solve", stalled)
+    prof, _, _ = calibrate(problems, cv=False, probe_shift=True)
+    assert prof.probe_offset_mm == prof.extra["rig"]["offset_at_reference_mm"] != 0.0
+    assert any("ended at its start" in u for u in prof.extra["checks"]["undecided"])
+
+
+def test_the_folds_hold_out_each_log_shifted_by_their_own_probe_shift(
+        problems: list[Path], monkeypatch: pytest.MonkeyPatch) -> None:
+    """With --probe-shift each fold's offset is sized for shifted logs: its held-out log is
+    solved shifted by that fold's shift (as an import with the fold's profile makes it)."""
+    import tactile_nlp.estimate.calibrate as cal
+
+    seen = []
+    monkeypatch.setattr(cal, "held_out_error", lambda item, values, log=None: seen.append(
+        (item, values, log)) or {"translation_rmse_mm": 1.0, "rotation_rmse_deg": 1.0})
+    prof, _, folds = calibrate(problems, cv=True, probe_shift=True)
+    rig = prof.extra["rig"]["cross_validation"]["folds"]
+    assert len(seen) == len(folds) == 3
+    for (item, values, log), f in zip(seen, rig):
+        assert values["probe_offset_mm"] == f["offset_at_reference_mm"]
+        assert log is not None and np.allclose(log.probe - item.log.probe, f["probe_shift_mm"])
+
+
+def test_cli_calibrate_refuses_options_that_would_do_nothing(
+        tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
+    """--model-error-only sizes no physics: a rig shift or a cross-validation asked with it
+    is an error, not silently dropped; so is --shift-logs without the shift."""
+    out, a = tmp_path / "p.yaml", str(tmp_path / "a.yaml")
+    assert main(["calibrate", a, "--out", str(out), "--model-error-only", "--probe-shift",
+                 "--cv"]) == 2
+    assert "--probe-shift, --cv: --model-error-only calibrates no physics" in \
+        capsys.readouterr().err
+    assert main(["calibrate", a, "--out", str(out), "--shift-logs"]) == 2
+    assert "it needs --probe-shift" in capsys.readouterr().err
+    assert not out.exists()
+
+
+def test_cli_calibrate_model_error_after_a_failed_joint_solve_writes_the_profile(
+        tmp_path: Path, monkeypatch: pytest.MonkeyPatch,
+        capsys: pytest.CaptureFixture[str]) -> None:
+    """--model-error changes no exit and no file of a failed joint solve: the profile is
+    written (no level: none is sized on physics that did not converge), the exit is 3."""
+    from types import SimpleNamespace
+
+    import tactile_nlp.estimate.calibrate as cal
+
+    prof = PhysicsProfile(1.0, 0.25, 0.0, extra={"checks": {"undecided": [], "warnings": []}})
+    monkeypatch.setattr(cal, "calibrate", lambda *a, **k: (
+        prof, SimpleNamespace(success=False, status="Maximum_Iterations_Exceeded"), []))
+    out = tmp_path / "p.yaml"
+    assert main(["calibrate", str(tmp_path / "a.yaml"), "--out", str(out), "--no-cv",
+                 "--model-error"]) == 3
+    err = capsys.readouterr().err
+    assert "no model-error level sized: the joint solve ended Maximum_Iterations" in err
+    assert "exit 3: the joint solve: IPOPT Maximum_Iterations_Exceeded" in err
+    assert load_profile(out).model_error is None
