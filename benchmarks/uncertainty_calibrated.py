@@ -11,7 +11,9 @@ log's solve is the same with or without it), and every log is checked with a lev
 on other logs only:
 
 - *engine logs*: leave one log out over the eight clean and rough engine logs
-  (problems/physics*.yaml): each log's bands with the level of the other seven;
+  (problems/physics*.yaml): each log's bands with the level of the other seven; and, a
+  level per kind (a second table), each log's bands with the level of the other three
+  logs of its own kind (clean or rough);
 - *real pushes*: the pushes in two halves (alternate pushes, as in
   benchmarks/uncertainty_robust.py); half B with the level of half A and half A with that
   of half B. The Vicon's own error (0.5 mm, 0.5 deg) is folded in quadrature, in the
@@ -87,6 +89,62 @@ def figure(name: str, rows: dict[str, dict[str, np.ndarray]], out: Path) -> Path
                          title_size=9)
 
 
+def lsd_range(levs: list) -> str:  # noqa: ANN001
+    """The levels' own sd (level_sd_pct, first order), min-max over levels, x / y / theta."""
+    return " / ".join(f"{min(lv.level_sd_pct[i] for lv in levs):.0f}-"
+                      f"{max(lv.level_sd_pct[i] for lv in levs):.0f}" for i in range(3))
+
+
+def kind_table(kind_sets: dict, pooled_level: dict, figures: Path, figs: list) -> list[str]:
+    """A level per kind of engine log, held out: each log with the level of the other logs
+    of its kind, beside the level of the other seven (one level for the whole engine)."""
+    zero = (0.0, 0.0, 0.0)
+    lines = ["", "A level per kind (engine logs): each log held out and checked with the "
+             "level sized on the other logs of its kind only (a clean log with the other "
+             "three clean ones, a rough log with the other three rough ones), beside the "
+             "level of the other seven. Level sd: the level's own sd (`level_sd_pct`, "
+             "first order, from the calibration logs' effective number of independent "
+             "errors), min-max over the held-out levels, x / y / theta %.", "",
+             "| data set | solves | level from | x | y | theta | level sd % |",
+             "|---|---:|---|---:|---:|---:|---|"]
+    every: dict[str, list] = {"one": [], "kind": []}
+    for kind in ("engine clean", "engine rough"):
+        rows = kind_sets.get(kind, [])
+        if not rows:
+            continue
+        one = [pooled_level[r["name"]] for r, _ in rows]
+        z = {"robust": {q: np.concatenate([zs(r, None, zero)[q] for r, _ in rows])
+                        for q in Q},
+             "the other seven": {q: np.concatenate([zs(r, pooled_level[r["name"]], zero)[q]
+                                                    for r, _ in rows]) for q in Q},
+             f"the other {len(rows) - 1} of its kind": {
+                 q: np.concatenate([zs(r, lev, zero)[q] for r, lev in rows]) for q in Q}}
+        for label, levs in (("the other seven", one),
+                            (f"the other {len(rows) - 1} of its kind",
+                             [lev for _, lev in rows])):
+            lines.append(f"| {kind} | {len(rows)} | {label} | "
+                         + " | ".join(cell(z[label][q]) for q in Q)
+                         + f" | {lsd_range(levs)} |")
+        every["one"] += [(r, pooled_level[r["name"]]) for r, _ in rows]
+        every["kind"] += rows
+        figs.append(robust_figure(kind, z, figures, stem="reliability_kind",
+                                  legend="lower right", title_size=9))
+    for label, key in (("the other seven", "one"), ("the other logs of its kind", "kind")):
+        z = {q: np.concatenate([zs(r, lev, zero)[q] for r, lev in every[key]]) for q in Q}
+        lines.append(f"| engine, all | {len(every[key])} | {label} | "
+                     + " | ".join(cell(z[q]) for q in Q)
+                     + f" | {lsd_range([lev for _, lev in every[key]])} |")
+    lines += ["", "Per held-out log (engine), a level per kind: % within 2 sd, robust -> "
+              "the other seven's level -> its kind's.", "", "| log | x | y | theta |",
+              "|---|---:|---:|---:|"]
+    for r, lev in every["kind"]:
+        z0, z1, z2 = zs(r, None, zero), zs(r, pooled_level[r["name"]], zero), zs(r, lev, zero)
+        lines.append(f"| {r['name']} | " + " | ".join(
+            " -> ".join(f"{100 * np.mean(z[q] < 2):.0f}" for z in (z0, z1, z2))
+            for q in Q) + " |")
+    return lines
+
+
 def main(argv: list[str] | None = None) -> int:
     from tactile_nlp.estimate.rig_calibration import size_model_error
 
@@ -101,12 +159,23 @@ def main(argv: list[str] | None = None) -> int:
     zero = (0.0, 0.0, 0.0)
 
     eng = [r for r in allr if r["kind"].startswith("engine")]
+    pooled_level: dict[str, object] = {}  # log -> the level of the other seven
     for r in eng:
         lev = size_model_error([item(o) for o in eng if o is not r])
+        pooled_level[r["name"]] = lev
         sets.setdefault("engine clean" if r["kind"] == "engine clean" else "engine rough",
                         []).append((r, lev, zero))
         sets.setdefault("engine, all", []).append((r, lev, zero))
         levels.append(f"| engine, without {r['name']} | 7 | {level_text(lev)} |")
+    kind_sets: dict[str, list[tuple[dict, object]]] = {}  # kind -> (solve, level of its kind)
+    for r in eng:  # a level per kind: each log with the level of the other logs of its kind
+        same = [o for o in eng if o["kind"] == r["kind"] and o is not r]
+        if not same:
+            continue
+        lev = size_model_error([item(o) for o in same])
+        kind_sets.setdefault(r["kind"], []).append((r, lev))
+        levels.append(f"| {r['kind']}, without {r['name']} | {len(same)} | "
+                      f"{level_text(lev)} |")
     real = [r for r in allr if r["kind"] == "real pushes"]
     if len(real) >= 2:
         halves = {"A": real[0::2], "B": real[1::2]}
@@ -168,6 +237,8 @@ def main(argv: list[str] | None = None) -> int:
             lines.append(f"| {'real pushes' if rows is real else 'engine, all'} | "
                          f"{'engine' if src is eng else 'real pushes'} | "
                          + " | ".join(cell(z[q]) for q in Q) + " |")
+    if kind_sets:
+        lines += kind_table(kind_sets, pooled_level, a.figures, figs)
     lines += ["", "Per held-out log (engine): % within 2 sd, robust -> calibrated.", "",
               "| log | x | y | theta |", "|---|---:|---:|---:|"]
     for name in ("engine clean", "engine rough"):
