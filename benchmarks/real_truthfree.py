@@ -22,6 +22,11 @@ through a Cauchy loss at the profile's scale; plus any ``--probe-set``); and swa
 setting that uses the truth: the upper bound) and solved as imported. The nominal-physics
 column (truth-free, no profile) is optional (``--nominal``: CPU). Errors: the estimate's
 translation and rotation RMSE over the knots against the Vicon poses (result.json metrics).
+Exit codes: each solve's (0 done; 3 where the solver or a check says the data cannot decide,
+e.g. the soft-motion check on contacts from the probe; the estimate is still written and
+scored) and each calibrate's (3 where its logs do not decide the globals; the profile is
+still written). Per shape and column: how many pushes exit 0, and the median RMSE of the
+exit-0 pushes, of the others, and of all, side by side: whether an exit 3 picks the bad pushes.
 ``--jobs``: pushes solved in parallel. ``--reuse`` keeps what a run left in ``--work``.
 
     python benchmarks/real_truthfree.py --work /tmp/rtf --out results/real_truthfree.md
@@ -34,6 +39,7 @@ import json
 import subprocess
 import sys
 import time
+from collections.abc import Callable
 from concurrent.futures import ThreadPoolExecutor
 from pathlib import Path
 
@@ -50,12 +56,45 @@ def run(args: list[str]) -> int:
                           check=False).returncode
 
 
-def metrics(out: Path) -> tuple[float, float]:
+NAN = float("nan")
+
+
+def why(failure: object) -> str:
+    """A short name of the check behind a solve's exit 3 (result.json ``failure``)."""
+    text = str(failure or "")
+    for words, name in (("has turned", "turn"), ("centroid travels", "travel")):
+        if words in text:
+            return name
+    return text.split(":")[0].split("(")[0].strip()[:40]
+
+
+def metrics(out: Path, code: int | None) -> tuple[float, float, int | None, str]:
+    """The estimate's (translation RMSE mm, rotation RMSE deg, solve exit code, the check
+    that refused it: 'turn' the soft-motion rotation check, 'travel' the centroid's travel
+    against the probe's push, '' none)."""
     try:
-        m = json.loads((out / "result.json").read_text())["metrics"]
-        return float(m["translation_rmse_mm"]), float(m["rotation_rmse_deg"])
+        d = json.loads((out / "result.json").read_text())
+        m = d["metrics"]
+        return (float(m["translation_rmse_mm"]), float(m["rotation_rmse_deg"]), code,
+                why(d.get("failure")) if code else "")
     except (OSError, KeyError, ValueError):
-        return float("nan"), float("nan")
+        return NAN, NAN, code, ""
+
+
+def solve_code(dest: Path, over: list[str]) -> int | None:
+    """Solve into ``dest`` (or, with --reuse, keep what is there): the exit code, kept in
+    ``dest/exit_code`` so that a reused solve still reports it (None: unknown)."""
+    keep = dest / "exit_code"
+    if REUSE and (dest / "result.json").is_file():
+        try:
+            return int(keep.read_text())
+        except (OSError, ValueError):
+            return None
+    code = run(["solve", str(dest.parent / "problem.yaml"), "--out", str(dest), "--no-plots",
+                *sum((["--set", o] for o in over), [])])
+    dest.mkdir(parents=True, exist_ok=True)
+    keep.write_text(f"{code}\n")
+    return code
 
 
 def shape_of(f: Path) -> str:
@@ -67,36 +106,35 @@ REUSE = False  # --reuse: keep the imports, profiles and solves a run left in --
 
 
 def import_and_solve(f: Path, folder: Path, extra: list[str],
-                     sets: tuple[list[str], ...] = ([],)) -> list[tuple[float, float]]:
-    """Import once, solve once per list of ``--set`` overrides: the metrics of each."""
-    if not (REUSE and (folder / "problem.yaml").is_file()) and run(
-            ["import", "mit-push", str(f), "--out", str(folder), *extra]) != 0:
-        return [(float("nan"), float("nan"))] * len(sets)
-    out = []
-    for k, over in enumerate(sets):
-        dest = folder / f"out{k}"
-        if not (REUSE and (dest / "result.json").is_file()):
-            run(["solve", str(folder / "problem.yaml"), "--out", str(dest), "--no-plots",
-                 *sum((["--set", o] for o in over), [])])
-        out.append(metrics(dest))
-    return out
+                     sets: tuple[list[str], ...] = ([],)
+                     ) -> list[tuple[float, float, int | None, str]]:
+    """Import once, solve once per list of ``--set`` overrides: the metrics and exit code of
+    each (a failed import: NaN metrics, its exit code negated)."""
+    if not (REUSE and (folder / "problem.yaml").is_file()):
+        code = run(["import", "mit-push", str(f), "--out", str(folder), *extra])
+        if code != 0:
+            return [(NAN, NAN, -code, "import")] * len(sets)
+    return [metrics(folder / f"out{k}", solve_code(folder / f"out{k}", over))
+            for k, over in enumerate(sets)]
 
 
 PASSES = 3  # outline-normal passes of the other truth-free column
 
 
-def calibrate_half(files: list[Path], work: Path, name: str) -> tuple[Path, float]:
+def calibrate_half(files: list[Path], work: Path, name: str
+                   ) -> tuple[Path, float, int | None]:
+    """Calibrate on ``files``: the profile, the seconds it took and calibrate's exit code."""
     probs = []
     prof = work / f"profile_{name}.yaml"
     if REUSE and prof.is_file():
-        return prof, float("nan")
+        return prof, NAN, None
     for f in files:
         d = work / "cal" / f.stem
         if run(["import", "mit-push", str(f), "--out", str(d)]) == 0:
             probs.append(str(d / "problem.yaml"))
     t0 = time.perf_counter()
-    run(["calibrate", *probs, "--out", str(prof), "--no-cv", *CALIBRATE_ARGS])
-    return prof, time.perf_counter() - t0
+    code = run(["calibrate", *probs, "--out", str(prof), "--no-cv", *CALIBRATE_ARGS])
+    return prof, time.perf_counter() - t0, code
 
 
 def rig_note(profile_text: str) -> str:
@@ -116,14 +154,45 @@ def rig_note(profile_text: str) -> str:
             f"{cv['rms_miss_without_shift_mm']:.2f} without")
 
 
-def median_line(rows: list[tuple[float, float]]) -> str:
-    a = np.array(rows, dtype=float)
+def median_line(rows: list[tuple]) -> str:
+    a = np.array([r[:2] for r in rows], dtype=float).reshape(-1, 2)
     ok = np.isfinite(a[:, 0])
     if not ok.any():
         return "- | -"
     t, r = a[ok, 0], a[ok, 1]
     return (f"{np.median(t):.2f} ({np.percentile(t, 25):.2f}-{np.percentile(t, 75):.2f}) | "
             f"{np.median(r):.2f} ({np.percentile(r, 25):.2f}-{np.percentile(r, 75):.2f})")
+
+
+def pair(rows: list[tuple]) -> str:
+    """The median translation / rotation RMSE of ``rows`` ('-' if none is finite)."""
+    a = np.array([r[:2] for r in rows], dtype=float).reshape(-1, 2)
+    a = a[np.isfinite(a[:, 0])]
+    return f"{np.median(a[:, 0]):.2f} / {np.median(a[:, 1]):.2f}" if len(a) else "-"
+
+
+def worst_pair(rows: list[tuple]) -> str:
+    """The largest translation / rotation RMSE of ``rows`` ('-' if none is finite)."""
+    a = np.array([r[:2] for r in rows], dtype=float).reshape(-1, 2)
+    a = a[np.isfinite(a[:, 0])]
+    return f"{a[:, 0].max():.2f} / {a[:, 1].max():.2f}" if len(a) else "-"
+
+
+def exit_cells(rows: list[tuple], stat: Callable[[list[tuple]], str] | None = None) -> str:
+    """``n exit 0 / n`` and ``stat`` (default the medians) of the exit-0 pushes, the others
+    (their codes, if not all 3) and all, for one column of one shape."""
+    zero = [r for r in rows if r[2] == 0]
+    rest = [r for r in rows if r[2] != 0]
+    codes = sorted({r[2] for r in rest}, key=str)
+    tag = "" if codes in ([], [3]) else " (exit " + ", ".join(map(str, codes)) + ")"
+    f = stat or pair
+    return f"{len(zero)} / {len(rows)} | {f(zero)} | {f(rest)}{tag} | {f(rows)}"
+
+
+def cell(v: tuple) -> str:
+    """One push's RMSE pair, with the exit code (and the check) where it is not 0."""
+    return f"{v[0]:.2f} / {v[1]:.2f}" + ("" if v[2] == 0 else
+                                         f" (exit {v[2]}" + (f": {v[3]}" if v[3] else "") + ")")
 
 
 def main() -> int:
@@ -150,9 +219,10 @@ def main() -> int:
     per_push: dict[str, list] = {}
     notes = []
     for cal, test in (("A", "B"), ("B", "A")):
-        prof, secs = calibrate_half(halves[cal], args.work, cal)
+        prof, secs, ccode = calibrate_half(halves[cal], args.work, cal)
         p = prof.read_text() if prof.is_file() else ""
-        took = "an earlier run's profile" if secs != secs else f"in {secs:.0f} s"
+        took = ("an earlier run's profile" if secs != secs
+                else f"in {secs:.0f} s, calibrate exit {ccode}")
         notes.append(f"- calibrated on {cal} ({len(halves[cal])} pushes) {took}: "
                      + "; ".join(line.strip() for line in p.splitlines()
                                  if line.split(":")[0] in ("c_scale", "mu_c", "probe_offset_mm")
@@ -172,7 +242,7 @@ def main() -> int:
                                    list(args.probe_set)))
             vc = import_and_solve(f, args.work / "vicon" / f.stem, ["--contacts", "vicon"])[0]
             nom = (import_and_solve(f, args.work / "nominal" / f.stem, [])[0] if args.nominal
-                   else (float("nan"), float("nan")))
+                   else (NAN, NAN, None, ""))
             return f, [tf[0], tf[1], tf[2], tf[3], vc, nom]
 
         with ThreadPoolExecutor(max_workers=max(1, args.jobs)) as pool:
@@ -228,15 +298,31 @@ def main() -> int:
     lines.append(row("all", everything))
     worst = []
     for k in shown:
-        a = np.array(everything[k], dtype=float)
+        a = np.array([v[:2] for v in everything[k]], dtype=float)
         worst.append(f"{np.nanmax(a[:, 0]):.2f} | {np.nanmax(a[:, 1]):.2f}" if len(a) else "- | -")
     lines.append("| worst push | | " + " | ".join(worst) + " |")
-    lines += ["", "Per push (translation / rotation RMSE, mm / deg), columns as above:", "",
+    names = {"tf": "(1)", "tf_passes": "(2)", "tf_probe0": "(3)", "tf_probe": "(4) default",
+             "vc": "(5) Vicon", "nom": "nominal"}
+    lines += ["", "Exit codes of the solves: per column, the pushes that exit 0 out of all, and "
+              "the median translation / rotation RMSE (mm / deg) of the exit-0 pushes, of the "
+              "others (exit 3 unless the cell says otherwise), and of all:", "",
+              "| shape | " + " | ".join(f"{names[k]}: exit 0 | exit 0 | others | all"
+                                       for k in shown) + " |",
+              "|---|" + "---:|---|---|---|" * len(shown)]
+    for shape, r in [*sorted(rows.items()), ("all", everything)]:
+        lines.append(f"| {shape} | " + " | ".join(exit_cells(r[k]) for k in shown) + " |")
+    lines.append("| worst push | " + " | ".join(exit_cells(everything[k], worst_pair)
+                                              for k in shown) + " |")
+    lines += ["", "Per push (translation / rotation RMSE, mm / deg; where the solve's exit code "
+              "is not 0, the code and the check that refused the estimate: 'turn', the "
+              "estimate turns the object more than the pushing model does from the same poses; "
+              "'travel', its centroid travels more than the probe pushes into it; the "
+              "estimate is scored all the same), columns as above:", "",
               "| push | " + " | ".join(f"({i + 1})" for i in range(len(shown))) + " |",
               "|---|" + "---|" * len(shown)]
     for stem, got in sorted(per_push.items()):
         lines.append(f"| {stem.replace('motion_surface=abs_shape=', '')} | " + " | ".join(
-            f"{got[KEYS.index(k)][0]:.2f} / {got[KEYS.index(k)][1]:.2f}" for k in shown) + " |")
+            cell(got[KEYS.index(k)]) for k in shown) + " |")
     args.out.write_text("\n".join(lines) + "\n", encoding="utf-8")
     print(args.out)
     return 0
