@@ -165,6 +165,7 @@ class JointSolve:
     solve_s: float
     cost: float
     at_bound: list[str] = field(default_factory=list)  # globals on (within 1 % of) a bound
+    start: dict[str, float] = field(default_factory=dict)  # the globals' start (the belief)
 
 
 AT_BOUND_FRACTION = 0.01  # a global this close to a bound (of the bounds' width) sits on it
@@ -225,7 +226,8 @@ def joint_solve(logs: list[LogNLP], x_start: np.ndarray | None = None,
     at_bound = globals_at_bound(x, lb, ub)
     return JointSolve(dict(zip(GLOBALS, (float(v) for v in x[:3]))), sd, x,
                       status in ("Solve_Succeeded", "Solved_To_Acceptable_Level"), status,
-                      int(stats.get("iter_count", -1)), solve_s, float(out["f"]), at_bound)
+                      int(stats.get("iter_count", -1)), solve_s, float(out["f"]), at_bound,
+                      dict(zip(GLOBALS, (float(v) for v in x0[:3]))))
 
 
 def _global_sd(r: np.ndarray, J: sp.spmatrix, lb: np.ndarray, ub: np.ndarray,
@@ -441,12 +443,10 @@ def calibrate(paths: list[Path], overrides: list[str] | None = None, cv: bool = 
     sd = dict(full.sd)
     if shift is not None:  # the offset was sized with the shift: its jackknife sd there
         sd["probe_offset_mm"] = rig["offset_at_reference_sd_mm"]
-    maps, n = _maps(logs)  # the globals' start, for the checks
-    start = dict(zip(GLOBALS, (float(v) for v in joint_start(logs, maps, n)[0][:3])))
     # the checks read the joint NLP's own solution: with the shift, the profile's offset is
     # the reference fit's, which never equals the start, so a stalled NLP would pass as moved
     extra["checks"] = calibrate_checks.checks(
-        {**full.values, "probe_offset_mm": nlp_offset}, start, full.sd, full.iterations,
+        {**full.values, "probe_offset_mm": nlp_offset}, full.start, full.sd, full.iterations,
         folds, extra["between_pushes"],
         logs[0].problem.estimation.physics.probe_offset_bounds_mm, cv)
     prof = PhysicsProfile(**full.values, sd=sd, logs=[str(p) for p in paths], extra=extra)

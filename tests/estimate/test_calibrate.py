@@ -268,7 +268,8 @@ def test_a_stalled_joint_solve_is_undecided_with_the_probe_shift_too(
         x0 = cal.joint_start(logs, maps, n)[0]
         return cal.JointSolve(dict(zip(cal.GLOBALS, (float(v) for v in x0[:3]))),
                               {"c_scale": 0.1, "mu_c": 0.1, "probe_offset_mm": 0.1}, x0,
-                              True, "Solve_Succeeded", 3, 0.0, 0.0)
+                              True, "Solve_Succeeded", 3, 0.0, 0.0,
+                              start=dict(zip(cal.GLOBALS, (float(v) for v in x0[:3]))))
 
     monkeypatch.setattr(cal, "joint_solve", stalled)
     prof, _, _ = calibrate(problems, cv=False, probe_shift=True)
