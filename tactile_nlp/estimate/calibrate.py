@@ -102,8 +102,7 @@ def log_nlp(problem: Problem, warm: bool = False,
                             f"known outline), got {problem.estimation.mode}")
     problem = free_physics(problem)
     log, truth, _ = load_data(problem)
-    if probe_shift_mm is not None:
-        log = shifted(log, probe_shift_mm)
+    log = shifted(log, probe_shift_mm)
     if truth is None:
         raise PipelineError(f"{problem.source}: calibrate (mode P) needs the object's outline "
                             "(object.polygon or object.ellipse) and the log's true poses "

@@ -55,8 +55,7 @@ def reference_errors(problem: Problem,
 
     problem = _without_level(problem)
     log, truth, _ = load_data(problem)
-    if probe_shift_mm is not None:
-        log = shifted(log, probe_shift_mm)
+    log = shifted(log, probe_shift_mm)
     if truth is None:
         raise PipelineError(f"{problem.source}: no reference poses (true_* columns, and the "
                             "object's outline in the problem): a model-error calibration "

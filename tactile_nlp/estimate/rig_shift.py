@@ -133,7 +133,9 @@ def calibrate_shift(rows: list[LogRows]) -> dict[str, Any]:
 
 def shifted(log: Any, shift_mm: Any) -> Any:
     """A contact log with ``shift_mm`` added to its probe centres and contact points (the
-    contacts were made as probe - r n, so they move with the probe)."""
+    contacts were made as probe - r n, so they move with the probe); ``None``: no shift."""
+    if shift_mm is None:
+        return log
     s = np.asarray(shift_mm, dtype=float)
     if not np.any(s):
         return log
