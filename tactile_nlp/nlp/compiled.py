@@ -80,13 +80,29 @@ def compiled(f: ca.Function) -> ca.Function | None:
             return None
     except RuntimeError:  # not an SX function
         return None
+    key = _key(f)
+    if key in _loaded:
+        return _loaded[key]
+    lib = library(f)
+    if lib is None:
+        return None
+    try:
+        out = ca.external(f.name(), str(lib))
+    except RuntimeError:
+        return None
+    _loaded[key] = out
+    return out
+
+
+def library(f: ca.Function) -> Path | None:
+    """The shared library of ``f``'s generated C (the symbol ``f.name()``), from the disk
+    cache or compiled now, whatever its size; None where no compiler is available or
+    compiling fails. (The benchmarks' native peers call it from C++.)"""
     try:
         cc = compiler_path()
     except NoCompiler:
         return None
     key = _key(f)
-    if key in _loaded:
-        return _loaded[key]
     folder = cache_dir()
     lib = folder / f"{f.name()}_{key}.so"
     if not lib.is_file():
@@ -110,9 +126,4 @@ def compiled(f: ca.Function) -> ca.Function | None:
                 raise
             finally:
                 compile_seconds[0] += time.perf_counter() - t0
-    try:
-        out = ca.external(f.name(), str(lib))
-    except RuntimeError:
-        return None
-    _loaded[key] = out
-    return out
+    return lib

@@ -119,19 +119,41 @@ class StageSetup:
     G_of_x: Callable[[np.ndarray], float] | None  # G of a whole variable vector
 
 
-def stage_setup(problem: Any, log: Any, truth: Any, warm: Any) -> StageSetup:
+class _NoSolve:
+    """A stand-in for IPOPT that returns its start (the lazy set-up solves nothing)."""
+
+    def __init__(self, n_g: int) -> None:
+        self.n_g = n_g
+
+    def __call__(self, **kw: Any) -> dict[str, Any]:
+        return {"x": kw["x0"], "f": 0.0, "g": np.zeros(self.n_g)}
+
+    def stats(self) -> dict[str, Any]:
+        return {"return_status": "Solve_Succeeded", "iter_count": 0}
+
+
+def stage_setup(problem: Any, log: Any, truth: Any, warm: Any,
+                lazy: bool = False) -> StageSetup:
     """The pipeline's soft NLP and start for one stage (from ``warm`` if given, else the
-    problem's guess): one IPOPT iteration, unused, and no stages of its own."""
+    problem's guess): one IPOPT iteration, unused, and no stages of its own.
+
+    ``lazy``: the NLP's symbolic graph is not built (the pipeline's lazy NLP, which knows the
+    layout, terms and row blocks) and nothing is solved: for a peer that evaluates the terms
+    itself, so that its build is not charged with IPOPT's (``est.build_s`` is then only the
+    lazy NLP's set-up)."""
     from tactile_nlp.estimate.metrics import G_metric
     from tactile_nlp.estimate.pipeline import estimate
     from tactile_nlp.estimate.stages import with_estimation
 
     e = problem.estimation
+    solver = replace(e.solver, max_iter=1, method="structured") if lazy else replace(
+        e.solver, max_iter=1)
     setup = with_estimation(problem, motion="soft", recover=False,
                             uncertainty=replace(e.uncertainty, enabled=False),
                             continuation=replace(e.continuation, enabled=False),
-                            solver=replace(e.solver, max_iter=1))
-    est = estimate(setup, log, truth, warm=warm)
+                            solver=solver)
+    factory = (lambda nlp, _: _NoSolve(len(nlp.lbg))) if lazy else None
+    est = estimate(setup, log, truth, warm=warm, solver_factory=factory)
     free = np.flatnonzero(est.lbx != est.ubx)
     G_of_x = None  # noqa: N806
     if truth is not None:
@@ -211,8 +233,13 @@ PEERS: dict[str, tuple[str, str, str]] = {
     "trf": ("tactile_nlp.bench.peers.trf", "TrustRegionReflective", "scipy"),
     "gtsam": ("tactile_nlp.bench.peers.gtsam_lm", "GtsamLevenbergMarquardt", "gtsam"),
     "ceres": ("tactile_nlp.bench.peers.ceres_lm", "CeresLevenbergMarquardt", "pyceres"),
+    "ceres_c": ("tactile_nlp.bench.peers.ceres_native", "CeresNative", "casadi"),
     "symforce": ("tactile_nlp.bench.peers.symforce_lm", "SymforceLevenbergMarquardt", "symforce"),
 }
+
+
+# a native peer: the function of its module that says why its C++ driver cannot be built
+NATIVE: dict[str, str] = {"ceres_c": "unavailable"}
 
 
 def missing_library(name: str) -> str | None:
@@ -223,6 +250,9 @@ def missing_library(name: str) -> str | None:
     if importlib.util.find_spec(lib) is None:
         return (f"peer {name} needs the Python package {lib!r}, which is not installed "
                 f'(pip install -e ".[peers]" in the repository)')
+    native = NATIVE.get(name)
+    if native is not None:
+        return getattr(importlib.import_module(PEERS[name][0]), native)()
     return None
 
 

@@ -55,6 +55,7 @@ class _Kind:
     params: np.ndarray  # (items, n_p small)
     n_cols: int
     function: Any = None  # (x_small, p_small) -> r, the expanded SX function (symforce peer)
+    jac_function: Any = None  # (x_small, p_small) -> (r, J), expanded SX (native Ceres peer)
 
 
 class FactorModel:
@@ -96,24 +97,35 @@ class FactorModel:
         self.var_names = list(var_of_block)
         self.variables_block = blocks
         self.kinds: dict[str, _Kind] = {}
-        self.factors: list[Factor] = []
+        self.tables: list[KindTable] = []
+        self._factors: list[Factor] | None = None
         small_blocks = _blocks(self.small.layout)  # the same layout in every small NLP
+        var_of_x = np.full(lay.n_x, -1, dtype=np.int64)  # each entry's block's variable
+        for v, key in enumerate(self.var_names):
+            var_of_x[blocks[key]] = v
         for kind, names, items in _kind_groups(nlp):
             small = _small_with(smalls, [t for t in nlp.terms if t.name in names])
             r_expr, j_expr, local = _kind_rows(small, names, centroid_weight)
             cols = np.concatenate([small_blocks[b] for b in local])
+            knots = np.array(_knots_of(kind, items, lay.n_knots), dtype=np.int64).reshape(-1, 2)
+            big = {b: _big_index(b, knots, lay) for b in small_blocks}
             self.kinds[kind] = self._make_kind(small, kind, r_expr, j_expr[:, cols.tolist()],
-                                               items, lay, p, x0, small_blocks, blocks)
-            col_pos = {int(c): i for i, c in enumerate(cols)}
-            for k, knots in enumerate(_knots_of(kind, items, lay.n_knots)):
-                f = self._factor(kind, k, knots, local, small_blocks, var_of_block, is_free,
-                                 col_pos)
-                if f.variables:  # a factor of fixed variables only is a constant: left out
-                    self.factors.append(f)
+                                               items, knots, lay, p, x0, small_blocks, big)
+            col_of = np.full(self.small.layout.n_x, -1, dtype=np.int64)
+            col_of[cols] = np.arange(len(cols))
+            self.tables.append(_table(kind, local, small_blocks, big, is_free, var_of_x,
+                                      col_of))
+
+    @property
+    def factors(self) -> list[Factor]:
+        """The factors one by one (made from :attr:`tables` on first use)."""
+        if self._factors is None:
+            self._factors = [f for t in self.tables for f in t.factors()]
+        return self._factors
 
     def _make_kind(self, small: Any, kind: str, r_expr: ca.MX, j_expr: ca.MX,
-                   items: np.ndarray, lay: Any, p: np.ndarray, x0: np.ndarray,
-                   small_blocks: dict, blocks: dict) -> _Kind:
+                   items: np.ndarray, knots: np.ndarray, lay: Any, p: np.ndarray,
+                   x0: np.ndarray, small_blocks: dict, big: dict) -> _Kind:
         xs, ps = small.x, small.p
         f_r = ca.Function(f"{kind}_r", [xs, ps], [r_expr]).expand()
         f_rj = ca.Function(f"{kind}_rj", [xs, ps], [r_expr, ca.densify(j_expr)]).expand()
@@ -130,30 +142,13 @@ class FactorModel:
                 buf.set_res(i, memoryview(o))
             bufs.append((buf, ev))
         self._keep = getattr(self, "_keep", []) + [b for b, _ in bufs]
-        knots_of = _knots_of(kind, items, lay.n_knots)
-        interval_of = _interval_of(kind, items, lay.n_knots)
-        params = np.stack([_small_p(small.layout, lay, p, kn, iv)
-                           for kn, iv in zip(knots_of, interval_of)])
+        interval = np.asarray(_interval_of(kind, items, lay.n_knots), dtype=np.int64)
+        params = _small_params(small.layout, lay, p, knots, interval)
         template = np.zeros((len(items), small.layout.n_x))
         for b, idx in small_blocks.items():
-            big = np.stack([blocks[_big_key(b, kn)] for kn in knots_of])
-            template[:, idx] = x0[big]
+            template[:, idx] = x0[big[b]]
         return _Kind(r_expr.shape[0], bufs[0][1], bufs[1][1], x, pp, r_out, rj_out, template,
-                     params, j_expr.shape[1], f_r)
-
-    def _factor(self, kind: str, k: int, knots: tuple[int, int], local: list,
-                small_blocks: dict, var_of_block: dict, is_free: np.ndarray,
-                col_pos: dict[int, int]) -> Factor:
-        variables, positions, jcols = [], [], []
-        for b in local:
-            key = _big_key(b, knots)
-            if key not in var_of_block:
-                continue  # wholly fixed: a constant of the factor
-            mask = is_free[self.variables_block[key]]
-            variables.append(var_of_block[key])
-            positions.append(small_blocks[b][mask])
-            jcols.append(np.array([col_pos[int(c)] for c in small_blocks[b][mask]]))
-        return Factor(kind, k, variables, positions, jcols)
+                     params, j_expr.shape[1], f_r, f_rj)
 
     def evaluate(self, f: Factor, values: list[np.ndarray], jacobian: bool
                  ) -> tuple[np.ndarray, list[np.ndarray] | None]:
@@ -189,6 +184,96 @@ class FactorModel:
         return x
 
 
+@dataclass
+class KindTable:
+    """The factors of one kind as arrays: row k of the kind's tables is factor ``rows[k]``'s
+    item; per local block of the kind (in block order), each factor's variable id (-1:
+    the block is wholly fixed there), which of the block's entries are free, their places
+    in the small x and their columns of the kind's Jacobian."""
+
+    kind: str
+    rows: np.ndarray  # (n,) the kept items' rows (a factor with a free variable)
+    var: np.ndarray  # (n, blocks) variable id, -1 for none
+    mask: list[np.ndarray]  # per block (n, size): free entries
+    positions: list[np.ndarray]  # per block (size,): places in the small x
+    columns: list[np.ndarray]  # per block (size,): columns of the kind's Jacobian
+
+    def factors(self) -> list[Factor]:
+        out = []
+        for k, item in enumerate(self.rows.tolist()):
+            variables, positions, cols = [], [], []
+            for b in range(self.var.shape[1]):
+                if self.var[k, b] >= 0:
+                    m = self.mask[b][k]
+                    variables.append(int(self.var[k, b]))
+                    positions.append(self.positions[b][m])
+                    cols.append(self.columns[b][m])
+            out.append(Factor(self.kind, item, variables, positions, cols))
+        return out
+
+    def pairs(self) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+        """Flat, factor by factor and block by block: the number of variables of each
+        factor, each (factor, variable) pair's variable id, and the pairs' entries' places
+        in the small x and Jacobian columns, entry by entry."""
+        has = self.var >= 0
+        width = max((len(p) for p in self.positions), default=0)
+        n, nb = self.var.shape
+        pos = np.full((n, nb, width), -1, dtype=np.int64)
+        col = np.full((n, nb, width), -1, dtype=np.int64)
+        keep = np.zeros((n, nb, width), dtype=bool)
+        for b in range(nb):
+            size = len(self.positions[b])
+            pos[:, b, :size] = self.positions[b]
+            col[:, b, :size] = self.columns[b]
+            keep[:, b, :size] = self.mask[b] & has[:, b:b + 1]
+        return has.sum(axis=1), self.var[has], pos[keep], col[keep]
+
+
+def _table(kind: str, local: list, small_blocks: dict, big: dict, is_free: np.ndarray,
+           var_of_x: np.ndarray, col_of: np.ndarray) -> KindTable:
+    """The kind's factors as a :class:`KindTable` (vectorised over its items)."""
+    masks = [is_free[big[b]] for b in local]
+    # every entry of a block maps to the block's variable (-1: the block has none)
+    var = np.stack([np.where(m.any(axis=1), var_of_x[big[b][:, 0]], -1)
+                    for b, m in zip(local, masks)], axis=1)
+    rows = np.flatnonzero((var >= 0).any(axis=1))
+    return KindTable(kind, rows, var[rows], [m[rows] for m in masks],
+                     [small_blocks[b] for b in local], [col_of[small_blocks[b]] for b in local])
+
+
+def _big_index(b: tuple, knots: np.ndarray, lay: Any) -> np.ndarray:
+    """(items, size) indices in the big x of small block ``b`` at each factor's ``knots``."""
+    n = len(knots)
+    if b[0] == "pose":
+        return lay.pose_slice.start + 3 * knots[:, b[1]][:, None] + np.arange(3)[None, :]
+    if b[0] == "shape":
+        return np.broadcast_to(np.arange(lay.shape_slice.start, lay.shape_slice.stop),
+                               (n, lay.shape_slice.stop - lay.shape_slice.start))
+    return np.full((n, 1), lay.global_index(b[1]))
+
+
+def _small_params(small: Any, lay: Any, p: np.ndarray, knots: np.ndarray,
+                  interval: np.ndarray) -> np.ndarray:
+    """Each factor's small p (rows): shared fields copied, its knots' and its interval's
+    entries of the per-knot and per-interval fields ."""
+    from tactile_nlp.nlp.layout import Structure
+
+    out = np.zeros((len(knots), small.n_p))
+    st = Structure(lay.n_points, lay.n_knots, lay.steps_per_interval)
+    for f in small.fields:
+        big, sm = p[lay.p_fields[f.name]], small.p_fields[f.name]
+        rows, cols = f.entry_shape(st)
+        size = rows * cols
+        if f.per is None:
+            out[:, sm] = big
+        elif f.per == "knot":
+            table = big.reshape(-1, size)
+            out[:, sm] = np.hstack([table[knots[:, 0]], table[knots[:, 1]]])
+        else:
+            out[:, sm] = big.reshape(-1, size)[interval]
+    return out
+
+
 def _blocks(lay: Any) -> dict[tuple, np.ndarray]:
     """The variable blocks of a layout: ('shape',), ('pose', t), ('global', name)."""
     out: dict[tuple, np.ndarray] = {("shape",): np.arange(lay.shape_slice.start,
@@ -198,11 +283,6 @@ def _blocks(lay: Any) -> dict[tuple, np.ndarray]:
     for g in lay.globals:
         out[("global", g)] = np.array([lay.global_index(g)])
     return out
-
-
-def _big_key(b: tuple, knots: tuple[int, int]) -> tuple:
-    """The big NLP's block for small block ``b`` of a factor at ``knots``."""
-    return ("pose", knots[b[1]]) if b[0] == "pose" else b
 
 
 def _knots_of(kind: str, items: np.ndarray, n_knots: int) -> list[tuple[int, int]]:
@@ -219,27 +299,6 @@ def _interval_of(kind: str, items: np.ndarray, n_knots: int) -> list[int]:
     if kind == "shape":
         return [0] * len(items)
     return [int(min(j, last)) for j in items]
-
-
-def _small_p(small: Any, lay: Any, p: np.ndarray, knots: tuple[int, int],
-             interval: int) -> np.ndarray:
-    """The small NLP's p for a factor: shared fields copied, its knots' and its interval's
-    entries of the per-knot and per-interval fields."""
-    from tactile_nlp.nlp.layout import Structure
-
-    out = np.zeros(small.n_p)
-    st = Structure(lay.n_points, lay.n_knots, lay.steps_per_interval)
-    for f in small.fields:
-        big, sm = p[lay.p_fields[f.name]], small.p_fields[f.name]
-        rows, cols = f.entry_shape(st)
-        size = rows * cols
-        if f.per is None:
-            out[sm] = big
-        elif f.per == "knot":
-            out[sm] = np.concatenate([big[size * k: size * (k + 1)] for k in knots])
-        else:
-            out[sm] = big[size * interval: size * (interval + 1)]
-    return out
 
 
 def _kind_groups(nlp: Any) -> list[tuple[str, set[str], np.ndarray]]:
