@@ -18,7 +18,7 @@ from tactile_nlp.base.fileio import write_text_atomic
 from tactile_nlp.bench.limit import limit_table
 
 G_TARGET_MM = 0.05  # the accuracy the peers race to (IPOPT hard reaches 0.039-0.040 mm)
-PEER_SOLVERS = ("trf", "gtsam", "ceres", "symforce")
+PEER_SOLVERS = ("trf", "gtsam", "ceres", "symforce", "ceres_c", "gtsam_c")
 PROFILED = ("nlp_f", "nlp_g", "nlp_grad_f", "nlp_jac_g", "nlp_hess_l")
 TARGETS = {"10000/400": 2.0, "100000/10000": 12.0, "simulate/400": 2.0, "memory_mb": 1024.0}
 
@@ -268,6 +268,13 @@ def race_lines(records: list[dict[str, Any]]) -> list[str]:
         lines.append(f"T={t:,}: IPOPT hard reaches G <= {G_TARGET_MM} mm after "
                      f"{hard['time_to_G_s']:.2f} s, the fastest peer ({best['label']}) after "
                      f"{best['time_to_G_s']:.2f} s: IPOPT **{lead:.2f}x** faster{verdict}")
+        structured = _find(records, solver="structured", motion="hard", T=t, N=8, threads=1,
+                           stiff=1.0)
+        if structured is not None and structured.get("time_to_G_s") is not None:
+            lines.append(f"T={t:,}: the structured solver reaches G <= {G_TARGET_MM} mm after "
+                         f"{structured['time_to_G_s']:.2f} s: "
+                         f"{best['time_to_G_s'] / structured['time_to_G_s']:.2f}x the fastest "
+                         "peer's speed")
     return lines
 
 

@@ -61,7 +61,7 @@ class Config:
     N: int  # control points
     motion: str  # hard | soft
     # ipopt | structured (the pipeline with estimation.solver.method: structured) | trf |
-    # gtsam | ceres | symforce (peers: soft cost only) | simulate
+    # gtsam | ceres | symforce | ceres_c | gtsam_c (peers: soft cost only) | simulate
     solver: str = "ipopt"
     overrides: list[str] = field(default_factory=list)  # extra problem overrides
     threads: int = 1  # estimation.solver.threads
@@ -259,7 +259,8 @@ def run_peer(problem_path: Path, cfg: Config, log: Any, truth: Any) -> dict[str,
     # evaluations, about two an iteration
     cap = problem.estimation.solver.max_iter
     limit = {"max_nfev": 2 * cap} if cfg.solver == "trf" else {"max_iterations": cap}
-    run = get_peer(cfg.solver, **limit).solve(problem, log, truth)
+    peer = get_peer(cfg.solver, **limit)
+    run = peer.solve(problem, log, truth)
     last = run.last
     build, solve_s = run.total("build_s"), run.total("solve_s")
     before = sum(s.build_s + s.solve_s for s in run.stages[:-1]) + last.build_s
@@ -295,6 +296,11 @@ def run_peer(problem_path: Path, cfg: Config, log: Any, truth: Any) -> dict[str,
         "rss_before_mb": rss0,
         "timing": {"njev": run.total("jacobian_evaluations"),
                    "callbacks_s": run.total("callback_s")},
+        # the last stage's peer-specific figures (the native Ceres peer: Ceres's own times)
+        "peer_extra": dict(getattr(peer, "extra", {}) or {}),
+        "last_stage": {"build_s": last.build_s, "solve_s": last.solve_s,
+                       "iterations": last.iterations, "callback_s": last.callback_s,
+                       "trace": last.trace},
     }
 
 

@@ -234,6 +234,7 @@ PEERS: dict[str, tuple[str, str, str]] = {
     "gtsam": ("tactile_nlp.bench.peers.gtsam_lm", "GtsamLevenbergMarquardt", "gtsam"),
     "ceres": ("tactile_nlp.bench.peers.ceres_lm", "CeresLevenbergMarquardt", "pyceres"),
     "ceres_c": ("tactile_nlp.bench.peers.ceres_native", "CeresNative", "casadi"),
+    "gtsam_c": ("tactile_nlp.bench.peers.gtsam_batched", "GtsamBatched", "gtsam"),
     "symforce": ("tactile_nlp.bench.peers.symforce_lm", "SymforceLevenbergMarquardt", "symforce"),
 }
 
