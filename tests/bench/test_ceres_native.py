@@ -30,7 +30,8 @@ def _problem(square_yaml, half_turn_overrides, *extra):  # noqa: ANN001, ANN202
 def test_native_takes_the_python_peers_steps(square_yaml, half_turn_overrides) -> None:
     _native_or_skip()
     pytest.importorskip("pyceres")
-    problem, log, truth = _problem(square_yaml, half_turn_overrides, "estimation.mode=P")
+    problem, log, truth = _problem(square_yaml, half_turn_overrides,
+                                   "estimation.initial_guess.kind=truth+noise")
     native = get_peer("ceres_c", max_iterations=30).solve(problem, log, truth).last
     python = get_peer("ceres", max_iterations=30).solve(problem, log, truth).last
     assert native.iterations == python.iterations
@@ -38,7 +39,8 @@ def test_native_takes_the_python_peers_steps(square_yaml, half_turn_overrides) -
     assert native.cost == pytest.approx(python.cost, rel=1e-9)
     np.testing.assert_allclose(native.poses, python.poses, atol=1e-7)
     assert native.G_mm == pytest.approx(python.G_mm, rel=1e-7)
-    assert native.G_mm < 0.5 * native.G_initial_mm
+    gauge = native.poses[0, 2]  # mode PS: theta of knot 0 stays at its start
+    assert gauge == python.poses[0, 2]
     # the traces: the python peer records the start too (iteration 0)
     np.testing.assert_allclose([g for _, g in native.trace], [g for _, g in python.trace[1:]],
                                rtol=1e-7)
@@ -48,15 +50,14 @@ def test_native_takes_the_python_peers_steps(square_yaml, half_turn_overrides) -
 
 def test_tables_are_the_factors(square_yaml, half_turn_overrides) -> None:
     """The flat tables the C++ driver reads list each factor's variables, entries and
-    Jacobian columns as the factor objects do (shape and poses, the gauge's fixed theta,
-    and a log with a gap: the gap prior's kind)."""
-    _native_or_skip()
+    Jacobian columns as the factor objects do (a log with a gap: the gap prior's kind; mode P
+    keeps the set-up cheap, mode PS with its gauge is the slow test's)."""
     from tactile_nlp.bench.peers.base import stage_setup
     from tactile_nlp.bench.peers.ceres_native import FactorTables
     from tactile_nlp.bench.peers.factors import FactorModel
 
     problem, log, truth = _problem(square_yaml, half_turn_overrides,
-                                   "data.simulate.gaps=[[200, 260]]")
+                                   "data.simulate.gaps=[[200, 260]]", "estimation.mode=P")
     s = stage_setup(problem, log, truth, None, lazy=True)
     assert s.est.build_s < 0.5  # the lazy set-up: no symbolic graph in the build's time
     model = FactorModel(s.nlp, s.x0, s.p, s.free, 1e6)

@@ -76,7 +76,8 @@ def _kind_addresses(rf: Any, rjf: Any) -> tuple[int, int, int, int]:
 
 
 class FactorTables:
-    """A :class:`FactorModel` flattened into the arrays the C++ driver reads."""
+    """A :class:`FactorModel` flattened into the arrays the C++ driver reads (all but the
+    kinds' function addresses)."""
 
     def __init__(self, model: FactorModel) -> None:
         names = list(model.kinds)
@@ -88,9 +89,6 @@ class FactorTables:
         self.params = [np.ascontiguousarray(kd.params, dtype=float) for kd in self.kinds]
         self.tables = np.array([a.ctypes.data for pair in zip(self.templates, self.params)
                                 for a in pair], dtype=np.uint64)
-        self.fns = np.array([a for kd in self.kinds
-                             for a in _kind_addresses(kd.function, kd.jac_function)],
-                            dtype=np.uint64)
         kind_of, item, counts, var, pos, col = [], [], [], [], [], []
         for t in model.tables:  # factor by factor, as FactorModel.factors lists them
             n_vars, v, ps, cs = t.pairs()
@@ -138,14 +136,16 @@ class CeresNative(StagedPeer):
         lib = _driver()
         t1 = clock.now()
         model = FactorModel(s.nlp, s.x0, s.p, s.free, self.centroid_weight)
+        tab = FactorTables(model)
         compile_before, t_fn = compiled.compile_seconds[0], clock.now()
-        for kd in model.kinds.values():  # compiled once per structure, then loaded
-            _kind_addresses(kd.function, kd.jac_function)
+        # the kinds' functions: compiled once per structure, then loaded
+        fns = np.array([a for kd in tab.kinds
+                        for a in _kind_addresses(kd.function, kd.jac_function)],
+                       dtype=np.uint64)
         compile_s = compiled.compile_seconds[0] - compile_before
         # a first run of a structure compiles: that time is left out (as for the
         # structured solver's item functions), loading the libraries is counted
         skip = clock.now() - t_fn if compile_s > 0 else 0.0
-        tab = FactorTables(model)
         values = np.concatenate(model.values_of(s.x0)).astype(float)
         total = values.size
         cap = self.max_iterations + 2
@@ -159,7 +159,7 @@ class CeresNative(StagedPeer):
         t_build = clock.now() - t1 - skip
         i32, f64, u64 = ctypes.c_int, ctypes.c_double, ctypes.c_uint64
         lib.tactile_ceres_solve(
-            len(tab.kinds), pointer(tab.kind_sizes, i32), pointer(tab.fns, u64),
+            len(tab.kinds), pointer(tab.kind_sizes, i32), pointer(fns, u64),
             pointer(tab.tables, u64), tab.n_factors, pointer(tab.factor_kind, i32),
             pointer(tab.factor_item, i32), pointer(tab.pair_start, i32),
             pointer(tab.pair_var, i32), pointer(tab.pair_offset, i32),
