@@ -88,7 +88,9 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("--peer", nargs="?", const=",".join(PEER_SOLVERS), default=None,
                    type=_peer_list,
                    help="also run these peers (comma-separated, of trf, gtsam, ceres, "
-                   "symforce; alone: all); one whose library is not installed is reported "
+                   "symforce, ceres_c (Ceres's C++ library on compiled residuals: needs "
+                   "Ceres's headers, e.g. libceres-dev), gtsam_c (GTSAM on batched compiled "
+                   "residuals); alone: all); one whose library is not installed is reported "
                    "and left out")
     p.add_argument("--simulate", action="store_true",
                    help="also time the simulation of the problem's log in a fresh process")
