@@ -19,7 +19,7 @@ sys.path.insert(0, str(ROOT))
 
 def main() -> int:
     from tactile_nlp.base.fileio import write_text_atomic
-    from tactile_nlp.bench.race import leads, table
+    from tactile_nlp.bench.race import ceres_lines, leads, table
 
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("json", type=Path, help="a bench run's benchmarks.json")
@@ -38,7 +38,7 @@ def main() -> int:
         "",
         table(records),
         "",
-        *[f"- {line}" for line in leads(records)],
+        *[f"- {line}" for line in leads(records) + ceres_lines(records)],
         "",
     ])
     if args.out:

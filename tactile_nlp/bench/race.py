@@ -90,3 +90,22 @@ def leads(records: list[dict[str, Any]]) -> list[str]:
                          f"peer, {best['label']} (time to G {best['time_to_G_s']:.2f} s): "
                          f"{best['time_to_G_s'] / mine:.2f}x as fast")
     return lines
+
+
+def ceres_lines(records: list[dict[str, Any]]) -> list[str]:
+    """The native Ceres peer's own account of its last stage (Ceres's summary: wall
+    seconds) beside the bench's (its clock)."""
+    lines = []
+    for r in records:
+        x = r.get("peer_extra") or {}
+        if r["config"]["solver"] != "ceres_c" or "ceres_linear_solver_s" not in x:
+            continue
+        last = r["last_stage"]
+        lines.append(
+            f"{r['label']}, last stage: {last['iterations']} iterations, solve "
+            f"{last['solve_s']:.2f} s, of it {last['callback_s']:.2f} s in the compiled "
+            f"residual blocks' evaluation passes (bench clock); Ceres's summary (wall): "
+            f"residuals {x['ceres_residual_s']:.2f} s, Jacobians {x['ceres_jacobian_s']:.2f} s, "
+            f"linear solver {x['ceres_linear_solver_s']:.2f} s, minimizer "
+            f"{x['ceres_minimizer_s']:.2f} s")
+    return lines
