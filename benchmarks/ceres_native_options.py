@@ -3,6 +3,10 @@
 Cholesky back ends and CGNR, in this process, on the CPU clock.
 
     python benchmarks/ceres_native_options.py --T 10000 [--solvers suitesparse eigen cgnr]
+        [--tolerances 1e-8 1e-3]
+
+``--tolerances``: Ceres's function and parameter tolerance (the bench's peers use 1e-8);
+each linear solver runs with each.
 """
 
 from __future__ import annotations
@@ -31,6 +35,7 @@ def main() -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--T", type=int, default=10000)
     ap.add_argument("--solvers", nargs="+", default=["suitesparse", "eigen", "cgnr"])
+    ap.add_argument("--tolerances", nargs="+", type=float, default=[1e-8])
     args = ap.parse_args()
     problem_path = ROOT / "problems" / "square.yaml"
     with tempfile.TemporaryDirectory() as tmp:
@@ -39,15 +44,15 @@ def main() -> int:
         log, truth = pickle.loads(pk.read_bytes())
     cfg = Config(args.T, 8, "soft", "ceres_c", stiff=1e5)
     problem = cfg.load(problem_path, ["estimation.motion=soft"])
-    print(f"| linear solver | time to G <= {G_TARGET_MM} mm s | build+solve s | iterations "
-          "| last stage s/iteration | in the evaluation passes s | final G mm |")
-    print("|---|---:|---:|---:|---:|---:|---:|")
-    for name in args.solvers:
-        run = get_peer("ceres_c", max_iterations=500, linear_solver=name).solve(
-            problem, log, truth)
+    print(f"| linear solver | tolerance | time to G <= {G_TARGET_MM} mm s | build+solve s "
+          "| iterations | last stage s/iteration | in the evaluation passes s | final G mm |")
+    print("|---|---:|---:|---:|---:|---:|---:|---:|")
+    for name, tol in [(n, t) for n in args.solvers for t in args.tolerances]:
+        run = get_peer("ceres_c", max_iterations=500, linear_solver=name,
+                       tolerance=tol).solve(problem, log, truth)
         last = run.last
         t = run.time_to_G(G_TARGET_MM)
-        print(f"| {name} | {'-' if t is None else f'{t:.2f}'} | "
+        print(f"| {name} | {tol:g} | {'-' if t is None else f'{t:.2f}'} | "
               f"{run.total('build_s') + run.total('solve_s'):.2f} | {run.total('iterations')} "
               f"| {last.solve_s / max(last.iterations, 1):.4f} | {run.total('callback_s'):.2f} "
               f"| {last.G_mm:.4f} |", flush=True)
