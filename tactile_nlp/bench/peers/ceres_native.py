@@ -59,10 +59,15 @@ def _driver() -> ctypes.CDLL:
 
 
 def unavailable() -> str | None:
-    """Why the native Ceres peer cannot run here (its driver does not compile: no C++
-    compiler, or Ceres's headers missing), or None."""
+    """Why the native Ceres peer cannot run here (no C compiler for the residual blocks, or
+    its driver does not compile: no C++ compiler, or Ceres's headers missing), or None."""
+    from tactile_nlp.base.compiler import NoCompiler, compiler_path
+
     try:
+        compiler_path()  # the residual blocks' generated C
         _driver()
+    except NoCompiler as e:
+        return f"peer ceres_c: {e}"
     except NativeUnavailable as e:
         return f"peer ceres_c: {e} (Debian/Ubuntu: apt-get install libceres-dev)"
     except OSError as e:  # the library does not load
