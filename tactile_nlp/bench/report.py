@@ -268,13 +268,6 @@ def race_lines(records: list[dict[str, Any]]) -> list[str]:
         lines.append(f"T={t:,}: IPOPT hard reaches G <= {G_TARGET_MM} mm after "
                      f"{hard['time_to_G_s']:.2f} s, the fastest peer ({best['label']}) after "
                      f"{best['time_to_G_s']:.2f} s: IPOPT **{lead:.2f}x** faster{verdict}")
-        structured = _find(records, solver="structured", motion="hard", T=t, N=8, threads=1,
-                           stiff=1.0)
-        if structured is not None and structured.get("time_to_G_s") is not None:
-            lines.append(f"T={t:,}: the structured solver reaches G <= {G_TARGET_MM} mm after "
-                         f"{structured['time_to_G_s']:.2f} s: "
-                         f"{best['time_to_G_s'] / structured['time_to_G_s']:.2f}x the fastest "
-                         "peer's speed")
     return lines
 
 

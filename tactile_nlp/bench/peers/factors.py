@@ -62,10 +62,11 @@ class FactorModel:
     """The factors of ``nlp``'s soft cost at parameters ``p``, with ``x0`` for the fixed
     entries and ``free`` the indices of the free variables of x.
 
-    ``variables``: per variable id, the indices in x of its free entries; ``factors``: the
-    factors, shape factor first (a factor whose variables are all fixed, as the shape's in
-    mode P, is a constant of the cost and left out). ``evaluate`` counts its wall time in
-    ``model_s``."""
+    ``variables``: per variable id, the indices in x of its free entries; ``tables``: per
+    kind its factors as arrays (:class:`KindTable`, built without a loop over the factors);
+    ``factors``: the factors one by one, shape factor first (a factor whose variables are
+    all fixed, as the shape's in mode P, is a constant of the cost and left out).
+    ``evaluate`` counts its wall time in ``model_s``."""
 
     def __init__(self, nlp: Any, x0: np.ndarray, p: np.ndarray, free: np.ndarray,
                  centroid_weight: float) -> None:
