@@ -18,7 +18,7 @@ from tactile_nlp.base.fileio import write_text_atomic
 from tactile_nlp.bench.limit import limit_table
 
 G_TARGET_MM = 0.05  # the accuracy the peers race to (IPOPT hard reaches 0.039-0.040 mm)
-PEER_SOLVERS = ("trf", "gtsam", "ceres", "symforce")
+PEER_SOLVERS = ("trf", "gtsam", "ceres", "symforce", "ceres_c", "gtsam_c")
 PROFILED = ("nlp_f", "nlp_g", "nlp_grad_f", "nlp_jac_g", "nlp_hess_l")
 TARGETS = {"10000/400": 2.0, "100000/10000": 12.0, "simulate/400": 2.0, "memory_mb": 1024.0}
 
