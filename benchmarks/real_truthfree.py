@@ -62,7 +62,8 @@ NAN = float("nan")
 def why(failure: object) -> str:
     """A short name of the check behind a solve's exit 3 (result.json ``failure``)."""
     text = str(failure or "")
-    for words, name in (("has turned", "turn"), ("centroid travels", "travel")):
+    for words, name in (("has turned", "turn"), ("centroid travels", "travel"),
+                        ("off the measured force", "force")):
         if words in text:
             return name
     return text.split(":")[0].split("(")[0].strip()[:40]
@@ -316,8 +317,9 @@ def main() -> int:
     lines += ["", "Per push (translation / rotation RMSE, mm / deg; where the solve's exit code "
               "is not 0, the code and the check that refused the estimate: 'turn', the "
               "estimate turns the object more than the pushing model does from the same poses; "
-              "'travel', its centroid travels more than the probe pushes into it; the "
-              "estimate is scored all the same), columns as above:", "",
+              "'travel', its centroid travels more than the probe pushes into it; 'force', its "
+              "centroid moves off the measured force; the estimate is scored all the same), "
+              "columns as above:", "",
               "| push | " + " | ".join(f"({i + 1})" for i in range(len(shown))) + " |",
               "|---|" + "---|" * len(shown)]
     for stem, got in sorted(per_push.items()):

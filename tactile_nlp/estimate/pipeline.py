@@ -706,7 +706,8 @@ def _check_plausibility(result: Estimate, mode: str, log: ContactLog,
                             constraints=plausibility.constraint_words(result.nlp),
                             log_rows=(log.probe, log.contact, log.normal, log.in_contact),
                             probe_offset_mm=float(result.physics.get("probe_offset") or 0.0),
-                            motion_gap=plausibility.motion_gaps(result.nlp, s.x, result.p))
+                            motion_gap=plausibility.motion_gaps(result.nlp, s.x, result.p),
+                            force=log.force)
     result.plausibility = pl
     if mode == "PS" and pl.coverage is not None and pl.coverage < COVERAGE_WARNING:
         result.warnings.append(

@@ -47,6 +47,21 @@ object pushed by a probe cannot do what such iterates do, so an estimate is impl
   :data:`GAP_SLACK_MM` (a noisy hexagon log with a 20-row gap, docs/data.md: the estimate
   turned 52 deg across it, c |dtheta| = 22-32 mm against s = 12 mm, and stayed 55 deg off,
   G 1.5-3.8 mm, exit 0; the right minimum turns 1.2 deg there, c |dtheta| = 0.7 mm);
+- (a force stream) its centroid does not move along the force the probe pushes it with:
+  the pushing model's limit surface (an ellipsoid about the pose's origin, the centroid)
+  moves the centroid parallel to the contact force, whatever the contact sticks or slides,
+  so the angle between the measured force on the object and the estimate's centroid
+  displacement over each motion interval (intervals moving at least
+  :data:`FORCE_STEP_MM`, weighted by their displacement) should be the force sensor's
+  scatter (its direction's quartiles within about 4 deg while the probe sticks,
+  results/real_contact.md). A mean beyond :data:`FORCE_ANGLE_DEG` over at least
+  :data:`FORCE_INTERVALS` intervals says the model's physics do not hold for this push
+  (the real object does not move along its force) or the estimate does not: either way
+  the model carries the poses where the contacts leave them free, and the answer is
+  not to be trusted. On the 15 held-out real pushes of results/real_truthfree.md (truth-free
+  contacts) the Vicon poses themselves lie 1-4 deg off on the pushes the estimator gets
+  within 1.5 mm, and 11-40 deg on those it gets 1.7-6.7 mm wrong
+  (results/real_force_motion.md); logs without a force stream are not checked;
 - its hard constraints are violated by more than :data:`CONSTRAINT_TOL` (mm, rad);
 - it is not finite.
 
@@ -74,12 +89,15 @@ TRAVEL_SLACK_MM = 2.0
 TURN_SLACK_RAD = 0.2
 CONSTRAINT_TOL = 1e-4
 # no success, but a start for later stages (and no reason for a restart)
-NOT_BLOW_UPS = ("constraints", "residual", "motion")
+NOT_BLOW_UPS = ("constraints", "residual", "motion", "force")
 PUSH_FACTOR = 3.0
 RESIDUAL_FACTOR = 3.0
 RESIDUAL_FLOOR_MM = 0.3
 MOTION_RATIO = 3.0
 MOTION_SLACK_RAD = 0.1
+FORCE_ANGLE_DEG = 15.0  # the force check's limit on the mean angle of the centroid's motion
+FORCE_STEP_MM = 0.3  # ... over the motion intervals that move the centroid at least this
+FORCE_INTERVALS = 5  # ... where there are at least this many (else no check)
 GAP_SLACK_MM = 2.0  # the gap prior is a soft hinge: a turn or travel this far past its bound
 
 
@@ -89,7 +107,7 @@ class Plausibility:
 
     problems: list[str] = field(default_factory=list)
     # per problem: "nonfinite", "shape", "travel", "turn", "c", "push", "gap" (a blow-up),
-    # "residual", "motion" or "constraints"
+    # "residual", "motion", "force" or "constraints"
     codes: list[str] = field(default_factory=list)
     shape_extent_mm: float | None = None  # widest distance between control points
     contact_extent_mm: float | None = None  # widest distance between observed contacts, world
@@ -127,6 +145,11 @@ class Plausibility:
     # probe's travel across one (mm; flagged above GAP_SLACK_MM), and that interval's figures
     gap_excess_mm: float | None = None
     gap_worst: dict[str, Any] | None = None
+    # a force stream: the displacement-weighted mean angle (deg) between the measured force
+    # on the object and the estimate's centroid displacement over the motion intervals that
+    # move it at least FORCE_STEP_MM, and how many such intervals there were
+    force_motion_deg: float | None = None
+    force_intervals: int | None = None
 
     @property
     def ok(self) -> bool:
@@ -410,6 +433,40 @@ def _check_gaps(out: Plausibility, poses: np.ndarray, c: float, data: Any) -> No
             "poses jump across the gap, a wrong local minimum")
 
 
+def force_motion_angles(poses: np.ndarray, intervals: Any, force: np.ndarray
+                        ) -> tuple[np.ndarray, np.ndarray]:
+    """(angles in rad, displacements in mm) of the motion intervals (``intervals``: interval
+    j from knot j to j+1) between the measured force on the object (minus the logged probe
+    force ``force`` (K, 2) at the knots, averaged over the interval's two ends) and the
+    centroid's displacement; intervals without a finite, non-zero force are left out."""
+    j = np.asarray(list(intervals), dtype=int)
+    if not len(j):
+        return np.zeros(0), np.zeros(0)
+    d = poses[j + 1, :2] - poses[j, :2]
+    f = -0.5 * (np.asarray(force[j], dtype=float) + np.asarray(force[j + 1], dtype=float))
+    ok = np.all(np.isfinite(f), axis=1) & (np.hypot(f[:, 0], f[:, 1]) > 0)
+    d, f = d[ok], f[ok]
+    ang = np.arctan2(d[:, 0] * f[:, 1] - d[:, 1] * f[:, 0], d[:, 0] * f[:, 0] + d[:, 1] * f[:, 1])
+    return np.abs(ang), np.hypot(d[:, 0], d[:, 1])
+
+
+def _check_force(out: Plausibility, poses: np.ndarray, data: Any, force: np.ndarray) -> None:
+    """The force check (see the module docstring): the estimate's centroid moves along the
+    measured force on the object, within FORCE_ANGLE_DEG on the displacement-weighted mean."""
+    ang, step = force_motion_angles(poses, data.motion_intervals, force)
+    keep = step >= FORCE_STEP_MM
+    out.force_intervals = int(np.sum(keep))
+    if out.force_intervals < FORCE_INTERVALS:
+        return
+    out.force_motion_deg = float(np.degrees(np.sum(ang[keep] * step[keep]) / np.sum(step[keep])))
+    if out.force_motion_deg > FORCE_ANGLE_DEG:
+        out.add("force", f"the estimated centroid moves {out.force_motion_deg:.3g} deg off the "
+                f"measured force on the object (mean over {out.force_intervals} intervals "
+                f"weighted by their motion; limit {FORCE_ANGLE_DEG:g} deg): the pushing "
+                "model moves it along the force, so its physics do not hold for this push "
+                "or the estimate does not follow the data")
+
+
 def check(
     shape: np.ndarray,
     poses: np.ndarray,
@@ -423,6 +480,7 @@ def check(
     log_rows: Any = None,
     probe_offset_mm: float = 0.0,
     motion_gap: np.ndarray | None = None,
+    force: np.ndarray | None = None,
 ) -> Plausibility:
     """The plausibility of an estimate (shape, poses at ``data.knots``, c) of the log whose
     estimator rows have the probe centres ``probe`` (see the module docstring);
@@ -430,7 +488,8 @@ def check(
     estimator log (probe, contact, normal, in_contact), for the push, noise and residual
     checks (None: not made); ``probe_offset_mm``: the probe offset the estimate uses (contacts
     = probe - (r + offset) n); ``motion_gap``: the soft motion terms' gaps
-    (:func:`motion_gaps`; None: hard motion, no motion check)."""
+    (:func:`motion_gaps`; None: hard motion, no motion check); ``force``: the logged probe
+    force (N, world) at every row of the estimator log (None: no force sensor, no check)."""
     out = Plausibility(intervals=int(data.n_knots - 1),
                        motion_intervals=int(len(data.motion_intervals)))
     x = np.concatenate([np.ravel(shape), np.ravel(poses), [c]])
@@ -466,6 +525,8 @@ def check(
     _check_gaps(out, poses, c, data)
     if motion_gap is not None and len(motion_gap):
         _check_motion(out, poses, data, motion_gap)
+    if force is not None and len(data.knots) > 1:
+        _check_force(out, poses, data, np.asarray(force, dtype=float)[np.asarray(data.knots)])
     if log_rows is not None:
         _check_data_fit(out, shape, poses, data, log_rows, residual=not shape_known,
                         probe_offset_mm=probe_offset_mm)

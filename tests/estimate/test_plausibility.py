@@ -12,6 +12,8 @@ import pytest
 
 from tactile_nlp.estimate.initial_guess import circle_shape
 from tactile_nlp.estimate.plausibility import (
+    FORCE_ANGLE_DEG,
+    FORCE_INTERVALS,
     GAP_SLACK_MM,
     MOTION_RATIO,
     MOTION_SLACK_RAD,
@@ -412,3 +414,47 @@ def test_the_motion_check_runs_with_contacts_from_the_probe(tmp_path: Path) -> N
     assert result.plausibility.motion_drift_rad is not None
     assert result.plausibility.motion_drift_rad == pytest.approx(
         float(np.max(np.abs(np.cumsum(gaps[:, 2])))))
+
+
+def _pushed_up(n: int = 21, step_mm: float = 1.0):
+    """The square pushed straight up at the middle of its bottom edge, ``step_mm`` a knot:
+    the probe (5 mm below the contact) and the object move together (every knot a row)."""
+    y = step_mm * np.arange(n)
+    poses = np.column_stack([np.zeros(n), y, np.zeros(n)])
+    contact = np.column_stack([np.zeros(n), y - 50.0])
+    data = SimpleNamespace(contact=contact, knots=np.arange(n), n_knots=n,
+                           motion_intervals=tuple(range(n - 1)))
+    return data, contact + np.array([0.0, -5.0]), poses
+
+
+@pytest.mark.parametrize("turn_deg, flagged", [(0.0, False), (0.8 * FORCE_ANGLE_DEG, False),
+                                               (1.5 * FORCE_ANGLE_DEG, True)])
+def test_a_centroid_that_moves_off_the_force_is_implausible(square, turn_deg, flagged):
+    """The logged probe force points from the object into the probe (here down): the
+    object's centroid should move along its opposite, the force on the object."""
+    data, probe, poses = _pushed_up()
+    a = np.radians(turn_deg)
+    force = np.tile([2.0 * np.sin(a), -2.0 * np.cos(a)], (len(poses), 1))
+    pl = check(square, poses, 38.26, data, probe, 1e-9, square, shape_known=True, force=force)
+    assert pl.force_intervals == len(poses) - 1
+    assert pl.force_motion_deg == pytest.approx(turn_deg, abs=1e-9)
+    assert ("force" in pl.codes) == flagged and not pl.blow_up
+    flipped = check(square, poses, 38.26, data, probe, 1e-9, square, shape_known=True,
+                    force=-force)  # the probe pulling it: 180 deg off
+    assert flipped.codes == ["force"] and flipped.force_motion_deg == pytest.approx(
+        180.0 - turn_deg)
+
+
+def test_the_force_check_needs_a_force_and_motion(square):
+    data, probe, poses = _pushed_up()
+    force = np.tile([2.0, 0.0], (len(poses), 1))  # 90 deg off: flagged where checked
+    assert check(square, poses, 38.26, data, probe, 1e-9, square, shape_known=True).ok
+    still = poses.copy()
+    still[FORCE_INTERVALS:, 1] = still[FORCE_INTERVALS - 1, 1] + 1e-3 * np.arange(
+        len(poses) - FORCE_INTERVALS)  # only the first intervals move more than jitter
+    pl = check(square, still, 38.26, data, probe, 1e-9, square, shape_known=True, force=force)
+    assert pl.ok and pl.force_intervals == FORCE_INTERVALS - 1 and pl.force_motion_deg is None
+    nan = force.copy()
+    nan[::2] = np.nan  # every interval has a row without a reading: none is checked
+    pl = check(square, poses, 38.26, data, probe, 1e-9, square, shape_known=True, force=nan)
+    assert pl.ok and pl.force_intervals == 0
