@@ -304,6 +304,12 @@ class InitialGuessSpec:
     )
 
 
+def _simulated(problem: Any) -> bool:
+    """The problem simulates its log (the simulator logs no force: no force check runs, so
+    estimation.force_check_deg acts as its legacy null)."""
+    return problem.data.log is None
+
+
 def _no_coarse_stage(problem: Any) -> bool:
     """No coarse stage would run for this problem (its default then does what a version
     without ``estimation.continuation`` did)."""
@@ -543,6 +549,12 @@ class EstimationSpec:
         "friction cone), so that rows far outside it (a force that is not the contact's) do "
         "not drag the pose: none | huber (linear beyond the scale) | cauchy (logarithmic)",
         legacy="none")
+    force_check_deg: float | None = setting(
+        15.0, doc="a log with a force stream: the estimate is refused (exit 3) where its "
+        "centroid moves further than this off the measured force on the object (the "
+        "displacement-weighted mean angle over the knot intervals; the pushing model moves "
+        "it along the force); null: no such check", unit="deg", gt=0, le=180, legacy=None,
+        legacy_when=_simulated)
     cone_scale_deg: float = setting(
         5.0, doc="contacts probe: scale of cone_robust, the angle outside the cone up to which "
         "the cone term stays quadratic", unit="deg", gt=0, le=90, legacy=5.0)

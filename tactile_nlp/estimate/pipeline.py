@@ -673,7 +673,7 @@ def _assess(problem: Problem, prep: _Prepared, truth: Truth | None, out: SolveOu
             "the result is its last iterate"
         )
     _check_plausibility(result, est.mode, prep.log, prep.guess.shape,
-                        problem.estimator_probe_radius())
+                        problem.estimator_probe_radius(), est.force_check_deg)
     return result
 
 
@@ -694,7 +694,8 @@ def _solve_once(
 
 
 def _check_plausibility(result: Estimate, mode: str, log: ContactLog,
-                        initial_shape: np.ndarray, probe_radius: float | None = None) -> None:
+                        initial_shape: np.ndarray, probe_radius: float | None = None,
+                        force_limit_deg: float | None = None) -> None:
     """Check the estimate against the data (:mod:`tactile_nlp.estimate.plausibility`); an
     implausible
     one is no success, whatever IPOPT's status, and its warning says what is wrong."""
@@ -707,7 +708,7 @@ def _check_plausibility(result: Estimate, mode: str, log: ContactLog,
                             log_rows=(log.probe, log.contact, log.normal, log.in_contact),
                             probe_offset_mm=float(result.physics.get("probe_offset") or 0.0),
                             motion_gap=plausibility.motion_gaps(result.nlp, s.x, result.p),
-                            force=log.force)
+                            force=log.force, force_limit_deg=force_limit_deg)
     result.plausibility = pl
     if mode == "PS" and pl.coverage is not None and pl.coverage < COVERAGE_WARNING:
         result.warnings.append(

@@ -54,7 +54,8 @@ object pushed by a probe cannot do what such iterates do, so an estimate is impl
   displacement over each motion interval (intervals moving at least
   :data:`FORCE_STEP_MM`, weighted by their displacement) should be the force sensor's
   scatter (its direction's quartiles within about 4 deg while the probe sticks,
-  results/real_contact.md). A mean beyond :data:`FORCE_ANGLE_DEG` over at least
+  results/real_contact.md). A mean beyond ``estimation.force_check_deg`` (default
+  :data:`FORCE_ANGLE_DEG`) over at least
   :data:`FORCE_INTERVALS` intervals says the model's physics do not hold for this push
   (the real object does not move along its force) or the estimate does not: either way
   the model carries the poses where the contacts leave them free, and the answer is
@@ -450,19 +451,21 @@ def force_motion_angles(poses: np.ndarray, intervals: Any, force: np.ndarray
     return np.abs(ang), np.hypot(d[:, 0], d[:, 1])
 
 
-def _check_force(out: Plausibility, poses: np.ndarray, data: Any, force: np.ndarray) -> None:
+def _check_force(out: Plausibility, poses: np.ndarray, data: Any, force: np.ndarray,
+                 limit_deg: float = FORCE_ANGLE_DEG) -> None:
     """The force check (see the module docstring): the estimate's centroid moves along the
-    measured force on the object, within FORCE_ANGLE_DEG on the displacement-weighted mean."""
+    measured force on the object, within ``limit_deg`` on the displacement-weighted mean."""
     ang, step = force_motion_angles(poses, data.motion_intervals, force)
     keep = step >= FORCE_STEP_MM
     out.force_intervals = int(np.sum(keep))
     if out.force_intervals < FORCE_INTERVALS:
         return
     out.force_motion_deg = float(np.degrees(np.sum(ang[keep] * step[keep]) / np.sum(step[keep])))
-    if out.force_motion_deg > FORCE_ANGLE_DEG:
+    if out.force_motion_deg > limit_deg:
         out.add("force", f"the estimated centroid moves {out.force_motion_deg:.3g} deg off the "
                 f"measured force on the object (mean over {out.force_intervals} intervals "
-                f"weighted by their motion; limit {FORCE_ANGLE_DEG:g} deg): the pushing "
+                f"weighted by their motion; limit {limit_deg:g} deg, estimation.force_check_deg): "
+                "the pushing "
                 "model moves it along the force, so its physics do not hold for this push "
                 "or the estimate does not follow the data")
 
@@ -481,6 +484,7 @@ def check(
     probe_offset_mm: float = 0.0,
     motion_gap: np.ndarray | None = None,
     force: np.ndarray | None = None,
+    force_limit_deg: float | None = FORCE_ANGLE_DEG,
 ) -> Plausibility:
     """The plausibility of an estimate (shape, poses at ``data.knots``, c) of the log whose
     estimator rows have the probe centres ``probe`` (see the module docstring);
@@ -489,7 +493,8 @@ def check(
     checks (None: not made); ``probe_offset_mm``: the probe offset the estimate uses (contacts
     = probe - (r + offset) n); ``motion_gap``: the soft motion terms' gaps
     (:func:`motion_gaps`; None: hard motion, no motion check); ``force``: the logged probe
-    force (N, world) at every row of the estimator log (None: no force sensor, no check)."""
+    force (N, world) at every row of the estimator log (None: no force sensor, no check);
+    ``force_limit_deg``: the force check's limit (None: no force check)."""
     out = Plausibility(intervals=int(data.n_knots - 1),
                        motion_intervals=int(len(data.motion_intervals)))
     x = np.concatenate([np.ravel(shape), np.ravel(poses), [c]])
@@ -525,8 +530,9 @@ def check(
     _check_gaps(out, poses, c, data)
     if motion_gap is not None and len(motion_gap):
         _check_motion(out, poses, data, motion_gap)
-    if force is not None and len(data.knots) > 1:
-        _check_force(out, poses, data, np.asarray(force, dtype=float)[np.asarray(data.knots)])
+    if force is not None and force_limit_deg is not None and len(data.knots) > 1:
+        _check_force(out, poses, data, np.asarray(force, dtype=float)[np.asarray(data.knots)],
+                     force_limit_deg)
     if log_rows is not None:
         _check_data_fit(out, shape, poses, data, log_rows, residual=not shape_known,
                         probe_offset_mm=probe_offset_mm)

@@ -27,6 +27,11 @@ SQUARE = np.array([[-50.0, -50.0], [50.0, -50.0], [50.0, 50.0], [-50.0, 50.0]])
 OVERRIDES = ["data.simulate.steps=1000", "estimation.mode=P", "estimation.subsample=25",
              "estimation.motion=soft", "estimation.initial_guess.hold_pose=true",
              "estimation.initial_guess.pose=[0,0,0]", "estimation.uncertainty.enabled=false"]
+# The tests below give the simulated log a force along its (turned) normals, not the contact
+# force the simulated square moves along (on the cone's edge while it slides): the force
+# check reads it as the contact's, which the truth itself moves 11-17 deg off (the test of
+# the check below), so it is off there.
+NO_FORCE_CHECK = ["estimation.force_check_deg=null"]
 
 
 def _turn(v: np.ndarray, deg: float) -> np.ndarray:
@@ -100,8 +105,8 @@ def test_probe_contacts_recover_the_pose_under_a_biased_force(square_yaml: Path)
     biased = replace(log, normal=bias, contact=log.probe - base.probe.radius * bias,
                      force=3.0 * bias)
     plain = estimate(base, biased, truth)
-    probe = estimate(load_problem(square_yaml, OVERRIDES + ["estimation.contacts=probe"]),
-                     biased, truth)
+    probe = estimate(load_problem(square_yaml, OVERRIDES + ["estimation.contacts=probe"]
+                                  + NO_FORCE_CHECK), biased, truth)
     assert probe.solve.success
     assert set(probe.nlp.residual_blocks) >= {"D_probe", "K_probe", "L_probe", "cone"}
     assert not {"D", "G", "K", "L"} & set(probe.nlp.residual_blocks)
@@ -194,7 +199,8 @@ def test_a_known_offset_and_forces_outside_the_cone_are_recovered(square_yaml: P
     on = log.in_contact.astype(bool)
     probe = log.probe.copy()
     probe[on] += 1.2 * log.normal[on]
-    common = OVERRIDES + ["estimation.contacts=probe", "estimation.weights.L=1000"]
+    common = OVERRIDES + ["estimation.contacts=probe", "estimation.weights.L=1000",
+                          *NO_FORCE_CHECK]
     free = ["estimation.physics.probe_offset=free", "estimation.weights.offset_prior=1"]
     offset_only = estimate(load_problem(square_yaml, common + free),
                            replace(log, probe=probe), truth)
@@ -214,3 +220,28 @@ def test_a_known_offset_and_forces_outside_the_cone_are_recovered(square_yaml: P
     assert robust.metrics["rotation_rmse_deg"] < 1.5
     for key in ("translation_rmse_mm", "rotation_rmse_deg"):
         assert plain.metrics[key] > 8 * robust.metrics[key], key
+
+
+def test_the_force_check_refuses_a_force_the_object_does_not_move_along(square_yaml):
+    """The simulated square slides on its probe (mu_c 0.25): its centroid moves along the
+    contact force, on the cone's edge, 11 deg (displacement-weighted mean) off the normal.
+    A force logged along the normal turned 6 deg further is 16.5 deg off the true motion,
+    past the check's limit: the check reads the force as the contact's, as a force
+    sensor gives it (the tests above turn it off for that reason)."""
+    from tactile_nlp.estimate.plausibility import (
+        FORCE_ANGLE_DEG,
+        FORCE_STEP_MM,
+        force_motion_angles,
+    )
+
+    base = load_problem(square_yaml, OVERRIDES)
+    log, truth, _ = load_data(base)
+    k = np.arange(0, len(log.probe), 25)
+
+    def mean_deg(force: np.ndarray) -> float:
+        ang, step = force_motion_angles(truth.poses[k], range(len(k) - 1), force[k])
+        keep = step >= FORCE_STEP_MM
+        return float(np.degrees(np.sum(ang[keep] * step[keep]) / np.sum(step[keep])))
+
+    assert mean_deg(3.0 * log.normal) == pytest.approx(11.1, abs=0.5)
+    assert mean_deg(3.0 * _turn(log.normal, 6.0)) > FORCE_ANGLE_DEG
