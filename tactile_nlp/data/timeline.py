@@ -46,7 +46,7 @@ Units: ``t`` in any unit (the period is in it too), positions in mm.
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from enum import IntEnum
 
 import numpy as np
@@ -189,13 +189,14 @@ def normal_glitches(log: ContactLog, max_jump_deg: float = DEFAULT_MAX_NORMAL_JU
 
 
 def without_glitches(log: ContactLog, rows: np.ndarray) -> ContactLog:
-    """The log with ``rows`` made rows without contact (a copy; the log itself if none)."""
+    """The log with ``rows`` made rows without contact (a copy; the log itself if none), its
+    other columns kept (the force stream too: the cone term and the force check read it)."""
     if len(rows) == 0:
         return log
     assert log.in_contact is not None
     on = log.in_contact.copy()
     on[rows] = False
-    return ContactLog(log.t, log.probe, log.contact, log.normal, log.true_pose, in_contact=on)
+    return replace(log, in_contact=on)
 
 
 def nominal_period(t: np.ndarray) -> float:

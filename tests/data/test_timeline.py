@@ -246,6 +246,21 @@ def test_a_glitch_read_as_without_contact_becomes_a_one_sample_dropout() -> None
     assert len(drop) == 1 and (drop[0].first_row, drop[0].last_row) == (69, 71)
 
 
+def test_a_glitch_row_keeps_the_logs_force_stream() -> None:
+    """Reading a glitch as a row without contact dropped the force stream once: the cone
+    term and the force check then saw no force on that log."""
+    from dataclasses import replace
+
+    log = push_log()
+    force = -3.0 * np.nan_to_num(log.normal)
+    log = replace(log, force=force)
+    log.normal[70] = -log.normal[70]
+    out = without_glitches(log, normal_glitches(log))
+    assert out.in_contact is not None and not out.in_contact[70] and log.in_contact[70]
+    assert out.force is not None and np.array_equal(out.force, force)
+    assert np.array_equal(out.true_pose, log.true_pose) and np.array_equal(out.t, log.t)
+
+
 def _lattice_search_per_phase(t: np.ndarray, period: float) -> tuple[float, float]:
     """The lattice search as first written (each phase divides again): the reference."""
     m = min(300, len(t))
