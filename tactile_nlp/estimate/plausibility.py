@@ -61,10 +61,10 @@ object pushed by a probe cannot do what such iterates do, so an estimate is impl
   the model carries the poses where the contacts leave them free, and the answer is
   not to be trusted. On the 15 held-out real pushes of results/real_truthfree.md (truth-free
   contacts, results/real_force_motion.md) the three default estimates within 1.5 mm and
-  1.5 deg move 2.4-11.4 deg off the force; the five over the limit are 1.7-6.7 mm and
-  2.3-8.1 deg off the Vicon, and the other checks passed all five; the Vicon poses
-  themselves lie 20-37 deg off on three butterfly pushes, so there the model's physics
-  do not hold. The limit was chosen on those pushes (a check of the same premise on
+  1.5 deg move 2.4-11.4 deg off the force; the five over the limit are 4.2-6.7 mm and
+  2.4-8.1 deg off the Vicon, and the other checks passed all five; the Vicon poses
+  themselves lie 19.7-37.2 deg off on three butterfly pushes, so there the model's
+  physics do not hold. The limit was chosen on those pushes (a check of the same premise on
   other pushes is still to be made); logs without a force stream are not checked;
 - its hard constraints are violated by more than :data:`CONSTRAINT_TOL` (mm, rad);
 - it is not finite.
