@@ -104,6 +104,8 @@ estimation:
   cone_robust: none         # contacts probe: robust loss on the cone term (none | huber |
                             # cauchy): rows far outside the cone do not drag the pose
   cone_scale_deg: 5.0       # contacts probe: its scale (deg outside the cone)
+  force_check_deg: 15.0     # a log with a force stream: exit 3 where the estimated centroid
+                            # moves further than this off the measured force (null: no check)
   # mode P: after the solve, each contact's normal re-derived from the known outline at the
   # estimated pose, kept inside the friction cone around the log's force (force_x, force_y)
   # and solved again, `passes` times (0: the log's normals); G: the normal weight of those
