@@ -49,7 +49,7 @@ object pushed by a probe cannot do what such iterates do, so an estimate is impl
   G 1.5-3.8 mm, exit 0; the right minimum turns 1.2 deg there, c |dtheta| = 0.7 mm);
 - (a force stream) its centroid does not move along the force the probe pushes it with:
   the pushing model's limit surface (an ellipsoid about the pose's origin, the centroid)
-  moves the centroid parallel to the contact force, whatever the contact sticks or slides,
+  moves the centroid parallel to the contact force, whether the contact sticks or slides,
   so the angle between the measured force on the object and the estimate's centroid
   displacement over each motion interval (intervals moving at least
   :data:`FORCE_STEP_MM`, weighted by their displacement) should be the force sensor's
@@ -64,8 +64,10 @@ object pushed by a probe cannot do what such iterates do, so an estimate is impl
   1.5 deg move 2.4-11.4 deg off the force; the five over the limit are 4.2-6.7 mm and
   2.4-8.1 deg off the Vicon, and the other checks passed all five; the Vicon poses
   themselves lie 19.7-37.2 deg off on three butterfly pushes, so there the model's
-  physics do not hold. The limit was chosen on those pushes (a check of the same premise on
-  other pushes is still to be made); logs without a force stream are not checked;
+  physics do not hold. The limit was chosen on those pushes; on 7 others it refuses only the
+  worst of the 7 defaults that miss 1.5 mm / 1.5 deg, and passes estimates 4.2-7.1 mm off
+  at 11-14 deg (results/real_force_check_holdout.md): a weak line, not a guarantee. Logs
+  without a force stream are not checked;
 - its hard constraints are violated by more than :data:`CONSTRAINT_TOL` (mm, rad);
 - it is not finite.
 
