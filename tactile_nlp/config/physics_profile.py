@@ -50,6 +50,13 @@ class ProfileError(ValueError):
 # two halves of the live-force pushes); a profile's scale above this is said (calibrate,
 # import)
 CONE_SCALE_DOUBT_DEG = 15.0
+OFFSET_BOUND_SDS = 3.0  # an imported push's own offset: within this many sd of the profile's
+# ... and never further than this from it, mm: the estimator's own offset bounds
+# (estimation.physics.probe_offset_bounds_mm, -3..3) and the MIT pushes' offsets span about
+# 2.6 mm; a calibration whose folds scattered (an offset sd of 6.4 mm between pushes) wrote
+# bounds of +-19 mm around a 4.5 mm radius, a probe allowed to turn inside out. A spread
+# whose OFFSET_BOUND_SDS sd pass this is said by calibrate and by the import (which clips it)
+OFFSET_BOUND_MAX_MM = 3.0
 
 class ModelErrorError(ProfileError):
     """Reference data that cannot size a level; the message says which."""

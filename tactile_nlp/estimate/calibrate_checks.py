@@ -9,7 +9,8 @@ end in another minimum than the full solve: seven real pushes gave c_scale 1.015
 moves a global by about 1/n of its spread between logs, so the full solution sits among its
 folds (for a mean exactly at their mean); outside all of them by more than their own range,
 the solves did not find the same optimum and the logs do not decide the globals from these
-starts: no success (exit 3). The profile is still written, with the reasons under
+starts: no success (exit 3). So is a physics global whose own sd exceeds its value. The
+profile is still written, with the reasons under
 ``checks``. Units: mm, deg.
 """
 
@@ -19,7 +20,11 @@ from typing import Any
 
 import numpy as np
 
-from tactile_nlp.config.physics_profile import CONE_SCALE_DOUBT_DEG
+from tactile_nlp.config.physics_profile import (
+    CONE_SCALE_DOUBT_DEG,
+    OFFSET_BOUND_MAX_MM,
+    OFFSET_BOUND_SDS,
+)
 
 STALL_SDS = 1e-3  # every global closer than this many sd to its start: the solve stalled
 FOLD_OUTSIDE = 0.5  # the full value outside the folds' range by this much of the range ...
@@ -27,6 +32,15 @@ FOLD_SLACK = 0.02  # ... plus this fraction of the value (simulated logs: folds 
 MIN_FOLDS = 3  # fewer folds have no range to speak of
 # the folds' offsets are checked for a spread between pushes, the rest for agreement
 FOLD_GLOBALS = ("c_scale", "mu_c")
+# the physics globals (positive) whose Gauss-Newton sd, a lower bound under model error, may
+# not exceed this fraction of the value: past it the 1-sd interval holds zero and the logs
+# do not decide the global (one one-sided push gave mu_c 0.26, sd 0.34)
+LOOSE_GLOBALS = ("c_scale", "mu_c")
+LOOSE_FRACTION = 1.0
+# a held-out log missing its reference poses by more than this many times the other folds'
+# median (and by more than the floors) is said: the others' physics does not carry to it
+HELD_OUT_RATIO = 3.0
+HELD_OUT_FLOOR = (2.0, 2.0)  # mm, deg
 
 
 def _fmt(values: dict[str, float]) -> str:
@@ -67,17 +81,55 @@ def fold_disagreement(values: dict[str, float], folds: list[dict[str, Any]]) -> 
             "cross_validation)")
 
 
+def loose(values: dict[str, float], sd: dict[str, float]) -> str | None:
+    """Why the logs do not decide a physics global: its sd above LOOSE_FRACTION of its value
+    (None: every one is decided that far)."""
+    out = [f"{k} {values[k]:.3g} (sd {sd[k]:.3g})" for k in LOOSE_GLOBALS
+           if k in values and np.isfinite(sd.get(k, np.nan))
+           and sd[k] > LOOSE_FRACTION * abs(values[k])]
+    if not out:
+        return None
+    return ("the logs do not decide " + ", ".join(out) + ": a standard deviation larger "
+            "than the value (and a lower bound: the white-noise one) leaves zero inside one "
+            "sd; calibrate on more, and more varied, pushes (pushes from several sides and "
+            "angles)")
+
+
+def held_out_warnings(folds: list[dict[str, Any]]) -> list[str]:
+    """A held-out log whose pose error is HELD_OUT_RATIO times the other folds' median (and
+    past HELD_OUT_FLOOR): the others' profile does not carry to it."""
+    out = []
+    keys = ("translation_rmse_mm", "rotation_rmse_deg")
+    if len(folds) < MIN_FOLDS or not all(k in f for f in folds for k in keys):
+        return out
+    err = np.array([[f[k] for k in keys] for f in folds], dtype=float)
+    for i, f in enumerate(folds):
+        med = np.nanmedian(np.delete(err, i, axis=0), axis=0)
+        far = (err[i] > HELD_OUT_RATIO * med) & (err[i] > HELD_OUT_FLOOR)
+        if np.any(far):
+            out.append(f"held out {f.get('log', i)}: {err[i, 0]:.3g} mm, {err[i, 1]:.3g} deg, "
+                       f"over {HELD_OUT_RATIO:g} x the other folds' median ({med[0]:.3g} mm, "
+                       f"{med[1]:.3g} deg): the other pushes' physics (c_scale "
+                       f"{f['c_scale']:.3g}, mu_c {f['mu_c']:.3g}) does not carry to this "
+                       "push, so the profile is unlikely to carry to pushes like it (check "
+                       "that log, or calibrate on more pushes like it)")
+    return out
+
+
 def between_push_warnings(spread: dict[str, Any],
                           offset_bounds: tuple[float, float]) -> list[str]:
-    """The between-push numbers out of what real pushes give."""
+    """The between-push numbers out of what real pushes give (the offset's by the import's
+    own rule: OFFSET_BOUND_SDS sd past OFFSET_BOUND_MAX_MM)."""
     out = []
     sd = spread.get("probe_offset_sd_mm")
-    half = 0.5 * (offset_bounds[1] - offset_bounds[0])
-    if sd is not None and np.isfinite(sd) and sd > half:
+    if sd is not None and np.isfinite(sd) and OFFSET_BOUND_SDS * sd > OFFSET_BOUND_MAX_MM:
         out.append(f"the probe offset's spread between pushes, {sd:.3g} mm (the folds' "
-                   f"jackknife), is wider than the offset bounds [{offset_bounds[0]:g}, "
-                   f"{offset_bounds[1]:g}] mm: the folds' offsets scatter as their minima do, "
-                   "not as pushes do (an import clips its bounds)")
+                   f"jackknife): {OFFSET_BOUND_SDS:g} sd ({OFFSET_BOUND_SDS * sd:.3g} mm) "
+                   f"pass the +-{OFFSET_BOUND_MAX_MM:g} mm an import allows a push's own "
+                   f"offset (offset bounds [{offset_bounds[0]:g}, {offset_bounds[1]:g}] mm; "
+                   "real offsets span about 2.6 mm): the folds' offsets scatter as their "
+                   "minima do, not as pushes do, so the calibration folds disagree; an "
+                   "import clips the bounds (compare the folds in cross_validation)")
     cone = spread.get("cone_scale_deg")
     if cone is not None and np.isfinite(cone) and cone > CONE_SCALE_DOUBT_DEG:
         out.append(f"the cone scale {cone:.3g} deg is far above the 3.7-6.8 deg calibrated on "
@@ -90,9 +142,9 @@ def checks(values: dict[str, float], start: dict[str, float], sd: dict[str, floa
            iterations: int, folds: list[dict[str, Any]], spread: dict[str, Any],
            offset_bounds: tuple[float, float], cv: bool) -> dict[str, list[str]]:
     """``undecided`` (reasons for exit 3) and ``warnings`` of a calibration."""
-    undecided = [r for r in (stalled(values, start, sd, iterations),
+    undecided = [r for r in (stalled(values, start, sd, iterations), loose(values, sd),
                              fold_disagreement(values, folds)) if r is not None]
-    warnings = between_push_warnings(spread, offset_bounds)
+    warnings = between_push_warnings(spread, offset_bounds) + held_out_warnings(folds)
     if not cv or len(folds) < MIN_FOLDS:
         warnings.append(f"no cross-check of the start: {len(folds)} leave-one-log-out folds "
                         f"(at least {MIN_FOLDS} test whether the globals depend on where the "

@@ -13,7 +13,12 @@ import numpy as np
 import yaml
 
 from tactile_nlp.base.fileio import staged_outputs
-from tactile_nlp.config.physics_profile import CONE_SCALE_DOUBT_DEG, PhysicsProfile
+from tactile_nlp.config.physics_profile import (
+    CONE_SCALE_DOUBT_DEG,
+    OFFSET_BOUND_MAX_MM,
+    OFFSET_BOUND_SDS,
+    PhysicsProfile,
+)
 from tactile_nlp.config.problem import problem_from_dict
 from tactile_nlp.data.contact_log import save_csv
 from tactile_nlp.data.force_contacts import NOMINAL_MU_C, ForceContactSettings
@@ -74,12 +79,6 @@ def problem_dict(
     }
 
 
-OFFSET_BOUND_SDS = 3.0  # a push's own offset: within this many sd of the profile's
-# ... and never further than this from it, mm: the estimator's own offset bounds
-# (estimation.physics.probe_offset_bounds_mm, -3..3) and the MIT pushes' offsets span about
-# 2.6 mm; a calibration whose folds scattered (an offset sd of 6.4 mm between pushes) wrote
-# bounds of +-19 mm around a 4.5 mm radius, a probe allowed to turn inside out
-OFFSET_BOUND_MAX_MM = 3.0
 # the probe offset's sd between pushes where the profile does not give it (calibrate gives
 # it with its cross-validation): the MIT pushes' offsets span about 2.6 mm (the dataset's notes)
 OFFSET_PRIOR_SD_MM = 1.0

@@ -39,6 +39,8 @@ TEMPLATE_FRAC = 0.01  # process noise of the template: 1 % of each twist compone
 MAX_MODEL_ERROR_PCT = 100.0  # the settings' bound of noise.motion_pct
 EXCESS_SIGMA = 3.0  # the residuals' excess over white noise counts beyond this many sd
 SYSTEMATIC_CHI2 = 11.34  # chi-square, 3 degrees of freedom, 99 %: a systematic error shows
+SYSTEMATIC_HINT_CHI2 = 6.25  # ... 90 %: below the test, a hint that is said where it matters
+MISSED_WIDER = 2.0  # ... where the bands it would add pass the bands' own sd this many times
 OUTLINE_BINS = 36  # the outline's stretches: 10-degree bins of the contact's object-frame angle
 OUTLINE_CORR_BINS = 1.0  # the outline error's correlation length between bins (Gaussian), bins
 OUTLINE_LEVEL = 0.99  # the chi-square test's level for the outline error of one component
@@ -117,20 +119,11 @@ def _pose_rows(lin: Linearization, rk: np.ndarray) -> np.ndarray:
     return Jp
 
 
-def systematic_error(lin: Linearization, tangent: Tangent, JZ: np.ndarray, K: np.ndarray,
-                     x: np.ndarray, rk: np.ndarray) -> tuple[np.ndarray, np.ndarray, float]:
-    """A systematic motion error: each interval's twist off by the same fraction delta_c
-    per component c (x, y, theta; a friction or pressure error that the model's physics
-    misses, a discretisation error). The truth's poses then leave the model's by S delta,
-    S = A_dep^-1 (D_t diag(twist_t)) along the chain; the estimate absorbs the part along
-    its tangent space and keeps the rest, L0 delta, L0 = (I - Z K V^T) S, which shows in
-    the residuals as M delta, M = (I - J Z K (J Z)^T) J S. delta is fitted to the
-    residuals (least squares), and each component's variance taken as delta_c^2 where delta
-    differs from zero by more than its own noise (the fit's block sandwich, a chi-square
-    test at 99 %), none elsewhere: (L,
-    the n x 3 factor L0 diag(sd) of the covariance it adds; delta, zero where the test
-    finds none; its fit to the residuals, M delta, zero there). ``rk``: the knot of each
-    residual row."""
+def _systematic(lin: Linearization, tangent: Tangent, JZ: np.ndarray, K: np.ndarray,
+                x: np.ndarray, rk: np.ndarray
+                ) -> tuple[np.ndarray, np.ndarray, np.ndarray, float] | None:
+    """(L0, delta, M delta, t2) of :func:`systematic_error`'s fit, t2 delta's chi-square
+    against its own (HAC) covariance; None where M has not full rank."""
     ch = tangent.chain
     P = lin.poses
     q = np.asarray(x, dtype=float)[P]
@@ -145,7 +138,7 @@ def systematic_error(lin: Linearization, tangent: Tangent, JZ: np.ndarray, K: np
     M = JS - JZ @ KVS
     MtM = M.T @ M
     if not np.all(np.isfinite(MtM)) or np.linalg.matrix_rank(MtM) < 3:
-        return np.zeros((lin.n, 0)), np.zeros(3), np.zeros_like(lin.r)
+        return None
     delta = np.linalg.solve(MtM, M.T @ lin.r)
     fit = M @ delta
     inv = np.linalg.inv(MtM)
@@ -155,12 +148,45 @@ def systematic_error(lin: Linearization, tangent: Tangent, JZ: np.ndarray, K: np
         t2 = float(delta @ np.linalg.solve(cov, delta))
     except np.linalg.LinAlgError:
         t2 = 0.0
+    return S - tangent.Z @ KVS, delta, fit, t2
+
+
+def systematic_error(lin: Linearization, tangent: Tangent, JZ: np.ndarray, K: np.ndarray,
+                     x: np.ndarray, rk: np.ndarray) -> tuple[np.ndarray, np.ndarray, float]:
+    """A systematic motion error: each interval's twist off by the same fraction delta_c
+    per component c (x, y, theta; a friction or pressure error that the model's physics
+    misses, a discretisation error). The truth's poses then leave the model's by S delta,
+    S = A_dep^-1 (D_t diag(twist_t)) along the chain; the estimate absorbs the part along
+    its tangent space and keeps the rest, L0 delta, L0 = (I - Z K V^T) S, which shows in
+    the residuals as M delta, M = (I - J Z K (J Z)^T) J S. delta is fitted to the
+    residuals (least squares), and each component's variance taken as delta_c^2 where delta
+    differs from zero by more than its own noise (the fit's block sandwich, a chi-square
+    test at 99 %), none elsewhere: (L,
+    the n x 3 factor L0 diag(sd) of the covariance it adds; delta, zero where the test
+    finds none; its fit to the residuals, M delta, zero there). ``rk``: the knot of each
+    residual row."""
+    found = _systematic(lin, tangent, JZ, K, x, rk)
+    if found is None or found[3] <= SYSTEMATIC_CHI2:
+        return np.zeros((lin.n, 0)), np.zeros(3), np.zeros_like(lin.r)
+    L0, delta, fit, _ = found
     # the error's variance delta^2 where the residuals show it (a chi-square test of delta
     # against its own noise at 99 %); none where noise explains it
-    var = delta**2 if t2 > SYSTEMATIC_CHI2 else np.zeros(3)
-    if not np.any(var):
-        return np.zeros((lin.n, 0)), np.zeros(3), np.zeros_like(lin.r)
-    return (S - tangent.Z @ KVS) * np.sqrt(var), delta, fit
+    return L0 * np.abs(delta), delta, fit
+
+
+def systematic_missed(lin: Linearization, tangent: Tangent, JZ: np.ndarray, K: np.ndarray,
+                      x: np.ndarray, rk: np.ndarray
+                      ) -> tuple[np.ndarray, np.ndarray, float] | None:
+    """A systematic motion error the 99 % test leaves out of the bands although the
+    residuals hint at it (t2 past SYSTEMATIC_HINT_CHI2, 90 %): (L, the n x 3 factor it
+    would add, L0 diag(|delta|); delta; t2). None where there is no such hint. The test is
+    all or nothing: one log edited by a few rows moved t2 from 24 to 8.2 and its pose bands
+    15 times narrower, with the same estimate and error."""
+    found = _systematic(lin, tangent, JZ, K, x, rk)
+    if found is None or not SYSTEMATIC_HINT_CHI2 < found[3] <= SYSTEMATIC_CHI2:
+        return None
+    L0, delta, _, t2 = found
+    return L0 * np.abs(delta), delta, t2
 
 
 def outline_bins(contacts: np.ndarray, poses: np.ndarray, bins: int = OUTLINE_BINS

@@ -427,7 +427,7 @@ def _nullspace(nlp: TactileNLP, lin: Linearization, tangent: Any, x: np.ndarray,
     motion = _propagated_noise(spec, s2, weights)
     t_robust = clock.now()
     block, motion_source = 1, "none" if spec.motion_pct is None else "settings"
-    post_drift = post_outline = None
+    post_drift = post_outline = missed = None
     long_run = robust and tangent.chain is None
     if long_run:
         # soft motion: every pose is a coordinate of its own, whose score sums to zero over
@@ -460,6 +460,8 @@ def _nullspace(nlp: TactileNLP, lin: Linearization, tangent: Any, x: np.ndarray,
         if len(covs) == len(noises) == 2:
             low_rank, drift, fit = RP.systematic_error(lin, tangent, JZ, cov.K, x, rk)
             explained = float(fit @ fit)
+            if not np.any(drift):
+                missed = RP.systematic_missed(lin, tangent, JZ, cov.K, x, rk)
             if outline and "obs" in nlp.layout.p_fields:
                 obs = np.asarray(p, dtype=float)[nlp.layout.p_fields["obs"]]
                 bins = RP.outline_bins(obs.reshape(len(lin.poses), -1)[:, :2],
@@ -486,12 +488,41 @@ def _nullspace(nlp: TactileNLP, lin: Linearization, tangent: Any, x: np.ndarray,
                     + ", ".join(f"{100 * v:.1f}" for v in post_outline)
                     + " % of the twist); its size from one log is uncertain: on the engine "
                     "logs the bands it adds were too wide (docs/uncertainty.md)")
+    if missed is not None:
+        hint = _missed_warning(cov, lin, *missed)
+        if hint:
+            warn.append(hint)
     post.warnings += list(dict.fromkeys(warn))
     post.estimator = "long-run" if long_run else "sandwich" if robust else "plain"
     post.block_knots, post.motion_source = block, motion_source
     post.motion_drift = post_drift
     post.outline_error = post_outline
     return post
+
+
+def _missed_warning(cov: NullspaceCovariance, lin: Linearization, L: np.ndarray,
+                    delta: np.ndarray, t2: float) -> str | None:
+    """The warning for a systematic motion error the bands leave out
+    (:func:`~tactile_nlp.posterior.robust_posterior.systematic_missed`) where the pose band it
+    would add passes the bands' own by RP.MISSED_WIDER (median over the knots, x, y or
+    theta); None where it would not matter that much."""
+    have = np.sqrt(np.maximum(np.diagonal(cov.pose_blocks(), axis1=1, axis2=2), 0.0))
+    add = np.sqrt(np.sum(L[np.asarray(lin.poses)] ** 2, axis=-1))  # (T, 3)
+    ratio = np.median(add, axis=0) / np.maximum(np.median(have, axis=0), 1e-12)
+    if not np.any(ratio > RP.MISSED_WIDER):
+        return None
+    with_it, now = np.median(np.hypot(have, add), axis=0), np.median(have, axis=0)
+
+    def sds(v: np.ndarray) -> str:
+        return f"{v[0]:.2g} mm, {v[1]:.2g} mm, {np.degrees(v[2]):.2g} deg"
+
+    return ("the pose bands may be too narrow: the residuals hint at a systematic motion "
+            "error (x, y, theta: " + ", ".join(f"{100 * d:.1f}" for d in delta)
+            + f" % of the twist; chi-square {t2:.3g}, between the "
+            f"{RP.SYSTEMATIC_HINT_CHI2:g} of 90 % and the {RP.SYSTEMATIC_CHI2:g} of 99 % the "
+            "bands take it at), which the bands leave out; with it the median pose sd would "
+            f"be {sds(with_it)} instead of {sds(now)} (a few rows more or less can move the "
+            "test either way: docs/uncertainty.md)")
 
 
 def _motion_noise_or_warning(nlp: TactileNLP, x: np.ndarray, p: np.ndarray, noise: Noise

@@ -327,3 +327,54 @@ def test_cli_calibrate_model_error_after_a_failed_joint_solve_writes_the_profile
     assert "no model-error level sized: the joint solve ended Maximum_Iterations" in err
     assert "exit 3: the joint solve: IPOPT Maximum_Iterations_Exceeded" in err
     assert load_profile(out).model_error is None
+
+
+# a user's calibration on one real butter push (mit-push, imported truth-free): the sd of
+# mu_c exceeds its value
+ONE_PUSH = {"c_scale": 0.8473, "mu_c": 0.2598, "probe_offset_mm": 1.434}
+ONE_PUSH_SD = {"c_scale": 0.2843, "mu_c": 0.3376, "probe_offset_mm": 0.9493}
+# a user's calibration on five real pushes (butter, ellip1, ellip3, hex, hex): the joint
+# solution, its sd, and the leave-one-log-out folds with their held-out pose errors
+FIVE = {"c_scale": 1.1056, "mu_c": 0.3554, "probe_offset_mm": 1.516}
+FIVE_SD = {"c_scale": 0.249, "mu_c": 0.1213, "probe_offset_mm": 0.1177}
+FIVE_FOLDS = [{"log": f"mit/{n}/problem.yaml", "c_scale": c, "mu_c": m, "probe_offset_mm": o,
+               "translation_rmse_mm": t, "rotation_rmse_deg": r}
+              for n, c, m, o, t, r in (("p1", 1.243, 0.4107, 1.418, 2.689, 2.786),
+                                       ("p4", 0.8383, 0.2553, 0.509, 8.036, 17.226),
+                                       ("p6", 1.1399, 0.3722, 1.643, 2.510, 0.864),
+                                       ("p8", 1.1281, 0.3537, 1.922, 1.732, 3.612),
+                                       ("p9", 1.1976, 0.3853, 1.830, 2.110, 2.325))]
+
+
+def test_one_push_that_does_not_decide_mu_c_is_undecided() -> None:
+    from tactile_nlp.estimate.calibrate_checks import checks
+
+    found = checks(ONE_PUSH, BELIEF, ONE_PUSH_SD, 21, [], {"cone_scale_deg": 3.39},
+                   (-3.0, 3.0), True)
+    assert len(found["undecided"]) == 1
+    assert "the logs do not decide mu_c 0.26 (sd 0.338)" in found["undecided"][0]
+    assert "c_scale" not in found["undecided"][0]  # sd 0.28 of 0.85: decided that far
+    # five pushes decide them (sd 0.25 of 1.1, 0.12 of 0.36)
+    assert checks(FIVE, BELIEF, FIVE_SD, 44, FIVE_FOLDS, {"cone_scale_deg": 3.0},
+                  (-3.0, 3.0), True)["undecided"] == []
+
+
+def test_calibrate_says_what_the_import_says_of_its_folds() -> None:
+    """The offset spread the import clips (3 sd past 3 mm) and a held-out push far off the
+    others are said by calibrate itself."""
+    from tactile_nlp.config.physics_profile import PhysicsProfile
+    from tactile_nlp.estimate.calibrate_checks import checks
+    from tactile_nlp.output.import_files import import_notes
+
+    spread = {"cone_scale_deg": 2.99, "probe_offset_sd_mm": 2.271}
+    found = checks(FIVE, BELIEF, FIVE_SD, 44, FIVE_FOLDS, spread, (-3.0, 3.0), True)
+    text = " | ".join(found["warnings"])
+    assert "spread between pushes, 2.27 mm" in text and "folds disagree" in text
+    prof = PhysicsProfile(**FIVE, extra={"between_pushes": spread})
+    assert import_notes(prof)  # the import says it too, by the same rule
+    held = [w for w in found["warnings"] if w.startswith("held out")]
+    assert len(held) == 1 and "held out mit/p4/problem.yaml: 8.04 mm, 17.2 deg" in held[0]
+    # a spread the import keeps whole is not said
+    calm = checks(FIVE, BELIEF, FIVE_SD, 44, FIVE_FOLDS[:1] + FIVE_FOLDS[2:],
+                  {"cone_scale_deg": 3.0, "probe_offset_sd_mm": 0.9}, (-3.0, 3.0), True)
+    assert calm["warnings"] == []

@@ -203,3 +203,42 @@ def test_soft_motion_robust_is_the_long_run_variance_never_narrower(square_yaml,
     assert np.all(vr >= vp * (1 - 1e-9)), np.min(vr[vp > 0] / vp[vp > 0])
     sp, sr = (np.trace(p.shape_cov(), axis1=1, axis2=2) for p in (plain, robust))
     assert np.all(sr >= sp * (1 - 1e-9))
+
+
+def test_a_systematic_error_just_under_the_test_is_said(square_yaml, tiny_overrides,
+                                                        monkeypatch):
+    """The systematic motion error enters the bands all or nothing (a chi-square test at
+    99 %); one just under it leaves bands many times narrower than with it: said, with the
+    bands it would give, not silently dropped."""
+    from tactile_nlp.config.problem import load_problem
+    from tactile_nlp.estimate.pipeline import estimate, load_data
+    from tactile_nlp.posterior import robust_posterior as RP
+    from tactile_nlp.posterior import uncertainty as U
+
+    # the log pushed with mu_c 0.4, the estimator believing 0.25: a systematic twist error
+    pr = load_problem(square_yaml, tiny_overrides + ["estimation.uncertainty.enabled=false",
+                                                     "friction.mu_c=0.4"])
+    res = estimate(pr, *load_data(pr)[:2])
+    taken = U.posterior(res.nlp, res.solve.x, res.p, res.lbx, res.ubx, None, "robust")
+    assert np.any(taken.motion_drift)  # this log's drift passes the test: in the bands
+    assert not any("may be too narrow" in w for w in taken.warnings)
+    seen = {}
+    real = RP._systematic
+
+    def spy(*a):
+        out = real(*a)
+        seen["t2"] = out[3]
+        return out
+
+    monkeypatch.setattr(RP, "_systematic", spy)
+    U.posterior(res.nlp, res.solve.x, res.p, res.lbx, res.ubx, None, "robust")
+    # the same drift, the test's level just above its chi-square: left out, and said
+    monkeypatch.setattr(RP, "SYSTEMATIC_CHI2", 1.01 * seen["t2"])
+    monkeypatch.setattr(RP, "SYSTEMATIC_HINT_CHI2", 0.5 * seen["t2"])
+    missed = U.posterior(res.nlp, res.solve.x, res.p, res.lbx, res.ubx, None, "robust")
+    assert not np.any(missed.motion_drift)
+    said = [w for w in missed.warnings if "may be too narrow" in w]
+    assert len(said) == 1 and "with it the median pose sd would be" in said[0], missed.warnings
+    narrow = np.median(np.sqrt(missed.pose_cov()[1:, 2, 2]))
+    wide = np.median(np.sqrt(taken.pose_cov()[1:, 2, 2]))
+    assert wide > RP.MISSED_WIDER * narrow  # the bands it names are the ones it dropped
