@@ -76,6 +76,9 @@ def cmd_track(args: argparse.Namespace) -> int:
     from tactile_nlp.online.tracker import Tracker, TrackerError
 
     t_start = time.perf_counter()
+    if args.source is not None and not args.follow:
+        raise TrackerError(f"--source {args.source}: --source names the log to follow: it "
+                           "needs --follow (a replay reads data.log)")
     problem = load_problem(args.problem, args.overrides)
     check_output_dir(args.out)  # before the replay (an OutputError: exit 2)
     compiled = None

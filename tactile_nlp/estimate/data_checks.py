@@ -87,14 +87,15 @@ def metres_hint(radius: float, measured: float) -> str | None:
 
 
 def turns_hint(problem: Problem) -> Finding | None:
-    """A warning where ``estimation.initial_guess.pose``'s theta is more than a turn: most
-    likely degrees (theta is in radians)."""
+    """An error where ``estimation.initial_guess.pose``'s theta is more than a turn: most
+    likely degrees (theta is in radians); a first pose past a turn is the same pose within
+    one, so nothing needs it (a solve from 90 rad ran to exit 3 without naming the slip)."""
     pose = problem.estimation.initial_guess.pose
     if pose is None or abs(pose[2]) <= 2.0 * np.pi:
         return None
-    return Finding("warning", f"estimation.initial_guess.pose: theta = {pose[2]:g} rad is "
+    return Finding("error", f"estimation.initial_guess.pose: theta = {pose[2]:g} rad is "
                    f"more than a turn: is it in degrees? theta is in radians ({pose[2]:g} deg "
-                   f"= {np.deg2rad(pose[2]):.4g} rad)")
+                   f"= {np.deg2rad(pose[2]):.4g} rad; give an angle within one turn)")
 
 
 def check_log(log: ContactLog, probe_radius: float) -> list[Finding]:
@@ -147,12 +148,15 @@ def check_log(log: ContactLog, probe_radius: float) -> list[Finding]:
                              "contact_y must be the contact point, probe_x, probe_y the "
                              "probe centre)"))
     else:
-        if abs(offset) > radius_doubt_mm(probe_radius):
+        metres = metres_hint(probe_radius, probe_radius + offset)
+        if metres:  # a unit slip, not an offset: the solve would fit a 1000-fold radius
+            found.append(Finding("error", f"the contacts sit {offset:+.2f} mm (median) off "
+                                 f"the probe radius {probe_radius:g} mm: {metres}"))
+        elif abs(offset) > radius_doubt_mm(probe_radius):
             found.append(Finding("warning", f"the contacts sit {offset:+.2f} mm (median) off "
-                                 f"the probe radius {probe_radius:g} mm: "
-                                 + (metres_hint(probe_radius, probe_radius + offset)
-                                    or "a calibration offset or a wrong probe.radius "
-                                    "(estimation.probe_radius_search can estimate it)")))
+                                 f"the probe radius {probe_radius:g} mm: a calibration offset "
+                                 "or a wrong probe.radius (estimation.probe_radius_search can "
+                                 "estimate it)"))
         stray = np.flatnonzero(np.abs(dist - probe_radius) > far)
         if len(stray):
             found.append(Finding("warning", f"{len(stray)} rows have a contact more than "

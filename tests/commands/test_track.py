@@ -162,3 +162,15 @@ def test_a_time_unit_that_makes_an_absurd_sample_rate_is_warned():
     assert time_unit_warning(seconds, 1.0) is None
     assert time_unit_warning(np.arange(100.0), 0.004) is None
     assert "3.6e+03 s a sample" in time_unit_warning(np.arange(100.0), 3600.0)
+
+
+def test_source_without_follow_is_an_error(square_yaml: Path, tmp_path: Path,
+                                           capsys: pytest.CaptureFixture[str]) -> None:
+    """--source names the log to follow: without --follow it would be ignored (a replay of
+    data.log, exit 0), so it is refused before anything runs."""
+    out = tmp_path / "o"
+    code = main(["track", str(square_yaml), "--out", str(out), "--source", "nope.csv"])
+    assert code == EXIT_BAD_INPUT
+    err = capsys.readouterr().err
+    assert "--source nope.csv" in err and "needs --follow" in err
+    assert not out.exists()

@@ -310,7 +310,9 @@ def test_the_radius_offset_is_the_median_distance_along_the_normal_minus_the_rad
 def test_a_probe_radius_in_metres_gets_a_hint():
     """probe.radius 0.005 (metres) for a 5 mm probe: the contacts sit about 1000 radii out."""
     found = _levels(_square_log(), radius=0.005)
-    assert any("is probe.radius in metres?" in m and "probe.radius: 5" in m for _, m in found)
+    # an error (exit 2): the solve would run on a radius 1000 times too small
+    assert any(lv == "error" and "is probe.radius in metres?" in m and "probe.radius: 5" in m
+               for lv, m in found)
     big = _levels(_square_log(radius=20.0), radius=0.02)  # 20 mm probe: an error, with the hint
     assert any(lv == "error" and "is probe.radius in metres?" in m for lv, m in big)
     plain = _levels(_square_log(), radius=4.0)  # a calibration offset: no such hint
@@ -324,8 +326,9 @@ def test_a_first_pose_angle_in_degrees_gets_a_hint():
     square = ROOT / "problems" / "square.yaml"
     problem = load_problem(square, ["estimation.initial_guess.pose=[379.85,-24.44,160.34]"])
     found = check_problem_log(problem, _square_log())
-    hint = [f.message for f in found if "initial_guess.pose" in f.message]
-    assert hint and "is it in degrees?" in hint[0] and "2.798 rad" in hint[0]
+    hint = [f for f in found if "initial_guess.pose" in f.message]
+    assert hint and "is it in degrees?" in hint[0].message and "2.798 rad" in hint[0].message
+    assert hint[0].level == "error"  # exit 2: a solve from 160 rad would run to exit 3
     ok = load_problem(square, ["estimation.initial_guess.pose=[379.85,-24.44,2.8]"])
     assert not any("degrees" in f.message for f in check_problem_log(ok, _square_log()))
 
