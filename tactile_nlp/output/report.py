@@ -166,7 +166,10 @@ def _write_figures(folder: Path, summary: dict[str, Any], result: Estimate, log:
         from tactile_nlp.output.uncertainty_figures import band_caption, plot_pose_bands
         from tactile_nlp.posterior.uncertainty import truth_in_gauge
 
-        true = None if tp is None else truth_in_gauge(tp, result.poses)
+        # the pose errors need the true poses only: a log's true_* columns serve without an
+        # outline (no G then, but the errors against the bands are the figure's point)
+        tq = tp if tp is not None or log.true_pose is None else np.asarray(log.true_pose)[k]
+        true = None if tq is None else truth_in_gauge(tq, result.poses)
         err = None if true is None else result.poses - true
         what = "poses, their errors and" if err is not None else "estimated poses and their"
         plot_pose_bands(folder / POSE_BANDS, log.t[k], result.poses, np.asarray(unc.poses_std),

@@ -158,3 +158,28 @@ def test_poses_csv_numbers_read_back_in_their_shortest_form(tmp_path):
     back = np.loadtxt(tmp_path / "poses.csv", delimiter=",", skiprows=1)
     assert np.array_equal(back[:, 1], t[result.knots]) and np.array_equal(back[:, 2:5], poses)
     assert np.array_equal(back[:, 0], np.arange(4)) and np.array_equal(back[:, 5], result.knots)
+
+
+def test_poses_png_draws_the_log_truth_without_an_outline(tmp_path, monkeypatch):
+    """A log with true_* columns and a problem without the outline: no G, but the pose
+    errors against the bands need the true poses only, so poses.png draws them."""
+    import numpy as np
+
+    from tactile_nlp.output import uncertainty_figures as UF
+    from tactile_nlp.output.report import write_estimate
+
+    seen = {}
+    real = UF.plot_pose_bands
+
+    def spy(path, t, poses, std, errors=None, true_poses=None, **kw):  # noqa: ANN001, ANN202
+        seen.update(errors=errors, true=true_poses, title=kw.get("title", ""))
+        return real(path, t, poses, std, errors, true_poses, **kw)
+
+    monkeypatch.setattr(UF, "plot_pose_bands", spy)
+    info, result, log, truth = _tiny_estimate()
+    assert log.true_pose is not None
+    write_estimate(tmp_path / "o", {**info, "failure": None}, result, log, None, 5.0,
+                   plots=True)
+    assert seen["errors"] is not None and "their errors" in seen["title"]
+    np.testing.assert_allclose(seen["errors"], result.poses - seen["true"])
+    assert np.max(np.abs(seen["errors"][:, :2])) < 5.0  # the truth, in the estimate's gauge
