@@ -70,8 +70,11 @@ def plot_track(path: str | Path, instants: Sequence[Instant],
                       label="published band (median sd)")
     if np.isfinite(g).any() or np.isfinite(band).any():
         ax_g.legend(fontsize=8)
-    ax_g.set(xlabel="time (s)", ylabel="mm",
-             title="G (the shape now, each knot's pose as last\nestimated) and the band")
+    clock = "time (s, the replay's clock: online.time_unit_s per unit of t)"
+    ax_g.set(xlabel=clock, ylabel="mm",
+             title="G (the shape now, each knot's pose as last\nestimated) and the band"
+             if np.isfinite(g).any() else "the published band (median sd of the control\n"
+             "points; no G: the problem gives no true outline)")
     ax_l.plot(t, delay, ".", ms=3, color="tab:blue")
     if len(delay):
         ax_l.axhline(np.percentile(delay, 99), color="tab:red", lw=1,
@@ -79,7 +82,7 @@ def plot_track(path: str | Path, instants: Sequence[Instant],
     ax_l.axhline(TARGET_MS, color="black", ls="--", lw=1,
                  label=f"target: p99 at most {TARGET_MS:g} ms")
     ax_l.set_yscale("log")
-    ax_l.set(xlabel="time (s)", ylabel="delay (ms)",
+    ax_l.set(xlabel=clock, ylabel="delay (ms)",
              title="last sample of a knot -> its estimate")
     ax_l.legend(fontsize=8)
     for ax in (ax_g, ax_l):

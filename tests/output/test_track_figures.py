@@ -43,3 +43,26 @@ def test_a_band_wider_than_the_view_is_said_in_the_title(tmp_path, monkeypatch):
     panels = [t.replace("\n", " ") for t in titles[0][2:]]
     assert len(panels) == 4 and "start-up" in panels[0] and "tracking" in panels[-1], panels
     assert "2 sd up to 600 mm" in panels[0] and "2 sd up to" not in panels[-1]
+
+
+def test_the_top_panel_is_titled_by_what_it_draws(tmp_path, monkeypatch):
+    """Without a true outline there is no G: the panel draws the band only and says so,
+    not "G ... and the band"; with one it keeps the G title. The time axis names its clock."""
+    seen: list[tuple[str, str]] = []
+
+    def keep(fig, path):  # noqa: ANN001, ANN202
+        seen.append((fig.axes[0].get_title().replace("\n", " "), fig.axes[0].get_xlabel()))
+        plt.close(fig)
+        return path
+
+    monkeypatch.setattr("tactile_nlp.output.style.save_figure", keep)
+    run = [Instant(0.1 * i, 5.0, "tracking", SQUARE, np.zeros(3), None, None,
+                   np.full(4, 0.5)) for i in range(9)]
+    plot_track(tmp_path / "a.png", run, None, n_shapes=4)
+    with_g = [Instant(0.1 * i, 5.0, "tracking", SQUARE, np.zeros(3), 0.3, np.zeros(3),
+                      np.full(4, 0.5)) for i in range(9)]
+    plot_track(tmp_path / "b.png", with_g, SQUARE, n_shapes=4)
+    (none_title, clock), (g_title, _) = seen
+    assert not none_title.startswith("G") and "no G" in none_title, none_title
+    assert g_title.startswith("G (the shape now")
+    assert "replay's clock" in clock and "online.time_unit_s" in clock
