@@ -1,4 +1,5 @@
-"""Every module path the user docs and the problem files name exists (a user opens it)."""
+"""Every module, test and benchmark path the user docs and the problem files name exists (a
+user opens it)."""
 
 from __future__ import annotations
 
@@ -6,7 +7,7 @@ import re
 from pathlib import Path
 
 ROOT = Path(__file__).resolve().parents[2]
-PATH = re.compile(r"tactile_nlp/[A-Za-z0-9_/*]+\.py")
+PATH = re.compile(r"(?<![A-Za-z0-9_/])(?:tactile_nlp|tests|benchmarks)/[A-Za-z0-9_/*]+\.py")
 
 
 def test_the_module_paths_the_docs_name_exist():
