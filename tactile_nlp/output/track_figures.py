@@ -93,6 +93,12 @@ def plot_track(path: str | Path, instants: Sequence[Instant],
         world = to_world(it.shape, it.pose)
         est = _closed(world)
         ax.plot(est[:, 0], est[:, 1], "-o", ms=3, color="tab:blue", label="estimate")
+        shown = [world]
+        if true_vertices is not None and it.true_pose is not None:
+            tru = _closed(to_world(np.asarray(true_vertices, float), it.true_pose))
+            ax.plot(tru[:, 0], tru[:, 1], "--", color="black", lw=1.2, label="truth")
+            shown.append(tru)
+        half = _view(ax, np.vstack(shown))
         if it.band_mm is not None:  # BAND_SIGMAS sd about each control point
             from tactile_nlp.output.style import BAND_SCALE, BAND_SIGMAS, band_note
 
@@ -100,17 +106,12 @@ def plot_track(path: str | Path, instants: Sequence[Instant],
             ok = np.isfinite(sds)
             note = band_note(BAND_SIGMAS * float(np.max(sds[ok])) if ok.any() else None)
             for (x, y), sd in zip(world, it.band_mm):
-                if np.isfinite(sd):
+                # a circle wider than the view would paint the panel over: the title says it
+                if np.isfinite(sd) and BAND_SIGMAS * BAND_SCALE * sd <= half:
                     ax.add_patch(plt.Circle(
                         (x, y), BAND_SIGMAS * BAND_SCALE * sd, color="tab:green", alpha=0.18,
                         lw=0, label=f"±{BAND_SIGMAS:g}σ ({note})" if x == world[0, 0] else None))
-        shown = [world]
-        if true_vertices is not None and it.true_pose is not None:
-            tru = _closed(to_world(np.asarray(true_vertices, float), it.true_pose))
-            ax.plot(tru[:, 0], tru[:, 1], "--", color="black", lw=1.2, label="truth")
-            shown.append(tru)
         label = "" if it.G_mm is None else f", G {it.G_mm:.3g} mm"
-        half = _view(ax, np.vstack(shown))
         sd = np.asarray(it.band_mm if it.band_mm is not None else [], dtype=float)
         sd = sd[np.isfinite(sd)]
         if len(sd) and 2 * sd.max() > half:  # a band wider than the view: said, not drawn

@@ -26,9 +26,11 @@ def test_the_view_frames_the_outlines_with_a_margin():
 
 def test_a_band_wider_than_the_view_is_said_in_the_title(tmp_path, monkeypatch):
     titles: list[list[str]] = []
+    circles: list[list[int]] = []
 
     def keep(fig, path):  # noqa: ANN001, ANN202
         titles.append([a.get_title() for a in fig.axes])
+        circles.append([len(a.patches) for a in fig.axes[2:]])
         lims = [a.get_xlim() for a in fig.axes[2:]]
         assert all(hi - lo < 300 for lo, hi in lims), lims  # not +-1500 mm
         plt.close(fig)
@@ -43,6 +45,8 @@ def test_a_band_wider_than_the_view_is_said_in_the_title(tmp_path, monkeypatch):
     panels = [t.replace("\n", " ") for t in titles[0][2:]]
     assert len(panels) == 4 and "start-up" in panels[0] and "tracking" in panels[-1], panels
     assert "2 sd up to 600 mm" in panels[0] and "2 sd up to" not in panels[-1]
+    # said, not drawn: circles wider than the view would paint the panel over
+    assert circles[0][0] == 0 and circles[0][-1] == 4, circles
 
 
 def test_the_top_panel_is_titled_by_what_it_draws(tmp_path, monkeypatch):
