@@ -86,16 +86,22 @@ def metres_hint(radius: float, measured: float) -> str | None:
     return None
 
 
+DEGREES_ERROR_RAD = 4.0 * np.pi  # a first-pose theta past this is an error, past a turn a warning
+
+
 def turns_hint(problem: Problem) -> Finding | None:
-    """An error where ``estimation.initial_guess.pose``'s theta is more than a turn: most
-    likely degrees (theta is in radians); a first pose past a turn is the same pose within
-    one, so nothing needs it (a solve from 90 rad ran to exit 3 without naming the slip)."""
+    """Where ``estimation.initial_guess.pose``'s theta is more than a turn: most likely degrees
+    (theta is in radians). An error past two turns (a solve from 90 rad ran to exit 3 without
+    naming the slip); a warning between one and two (an imported first pose is the Vicon's
+    unwrapped yaw plus the frame's offset, which can pass one turn)."""
     pose = problem.estimation.initial_guess.pose
     if pose is None or abs(pose[2]) <= 2.0 * np.pi:
         return None
-    return Finding("error", f"estimation.initial_guess.pose: theta = {pose[2]:g} rad is "
-                   f"more than a turn: is it in degrees? theta is in radians ({pose[2]:g} deg "
-                   f"= {np.deg2rad(pose[2]):.4g} rad; give an angle within one turn)")
+    level = "error" if abs(pose[2]) > DEGREES_ERROR_RAD else "warning"
+    return Finding(level, f"estimation.initial_guess.pose: theta = {pose[2]:g} rad is "
+                   f"more than {'two turns' if level == 'error' else 'a turn'}: is it in "
+                   f"degrees? theta is in radians ({pose[2]:g} deg = "
+                   f"{np.deg2rad(pose[2]):.4g} rad)")
 
 
 def check_log(log: ContactLog, probe_radius: float) -> list[Finding]:

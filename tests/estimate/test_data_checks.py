@@ -329,6 +329,10 @@ def test_a_first_pose_angle_in_degrees_gets_a_hint():
     hint = [f for f in found if "initial_guess.pose" in f.message]
     assert hint and "is it in degrees?" in hint[0].message and "2.798 rad" in hint[0].message
     assert hint[0].level == "error"  # exit 2: a solve from 160 rad would run to exit 3
+    # between one and two turns (an imported Vicon yaw plus its frame's offset can be): said
+    turn = load_problem(square, ["estimation.initial_guess.pose=[379.85,-24.44,7.0]"])
+    said = [f for f in check_problem_log(turn, _square_log()) if "initial_guess" in f.message]
+    assert said and said[0].level == "warning" and "is it in degrees?" in said[0].message
     ok = load_problem(square, ["estimation.initial_guess.pose=[379.85,-24.44,2.8]"])
     assert not any("degrees" in f.message for f in check_problem_log(ok, _square_log()))
 
