@@ -221,7 +221,8 @@ def load_profile(path: str | Path) -> PhysicsProfile:
     """Read and check a profile file (errors name the file and the field)."""
     path = Path(path)
     if not path.is_file():
-        raise ProfileError(f"{path}: physics profile not found")
+        what = "is a folder, not a profile" if path.is_dir() else "does not exist"
+        raise ProfileError(f"{path}: physics profile not found: {str(path.resolve())!r} {what}")
     try:
         d = yaml.safe_load(path.read_text(encoding="utf-8"))
     except yaml.YAMLError as exc:
