@@ -517,9 +517,18 @@ def parse_file_name(path: str | Path) -> dict[str, str]:
     return fields
 
 
+def _is_hdf5(path: Path) -> bool:
+    """Whether the file starts with HDF5's signature."""
+    with path.open("rb") as fh:
+        return fh.read(8) == b"\x89HDF\r\n\x1a\n"
+
+
 def default_shape_file(path: str | Path) -> Path:
     """``<file's folder>/../shapes/<shape>_ext.npy`` from the file name's ``shape=`` field."""
     shape = parse_file_name(path).get("shape")
+    if not shape and Path(path).is_file() and not _is_hdf5(Path(path)):
+        raise MitPushError(f"{path}: not an MIT push file (an HDF5 .h5 file of the dataset); "
+                           "a contact log in CSV is solved as data.log of a problem file")
     if not shape:
         raise MitPushError(f"{path}: no 'shape=<name>' field in the file name; give the outline "
                            "file (--shape-file SHAPE_ext.npy)")

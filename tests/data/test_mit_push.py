@@ -257,6 +257,10 @@ def test_file_name_fields_and_default_shape_file(push, tmp_path):
     assert default_shape_file(push.h5) == push.shape.resolve()
     with pytest.raises(MitPushError, match="no 'shape=<name>' field"):
         default_shape_file(tmp_path / "push.h5")
+    log = tmp_path / "my_log.csv"  # a contact log, not a push: said so, not asked for a shape
+    log.write_text("t,probe_x,probe_y\n0,0,0\n", encoding="utf-8")
+    with pytest.raises(MitPushError, match="my_log.csv: not an MIT push file"):
+        default_shape_file(log)
     push.shape.unlink()
     with pytest.raises(MitPushError, match="sq_ext.npy: outline file not found"):
         import_push(push.h5, options=VICON)
