@@ -368,6 +368,38 @@ def _retreat(log: ContactLog, ref: int, rows: np.ndarray) -> float:
     return max(0.0, float(np.max(d)))
 
 
+PUSHED_LOSS_MM = 0.5  # probe motion into a held object that is said, mm
+
+
+def pushed_losses(log: ContactLog, timeline: Timeline) -> list[str]:
+    """Warnings for the losses (held: the object still) over which the probe moved into the
+    object, along the last contact's normal, by more than PUSHED_LOSS_MM: a sensor that
+    dropped samples while the probe kept pushing, which the hold models as no push (a
+    still object cannot let the probe that far in)."""
+    on = log.in_contact
+    if on is None:
+        return []
+    contact_rows = np.flatnonzero(on)
+    out = []
+    for sp in timeline.spans:
+        if sp.kind != IntervalKind.LOSS:
+            continue
+        j = int(np.searchsorted(contact_rows, sp.first_row, side="right")) - 1
+        rows = np.arange(sp.first_row + 1, sp.last_row + 1)
+        if j < 0 or rows.size == 0:
+            continue
+        ref = int(contact_rows[j])
+        into = -float(np.min((log.probe[rows] - log.probe[ref]) @ log.normal[ref]))
+        if into > PUSHED_LOSS_MM:
+            out.append(f"a contact loss at rows {sp.first_row}-{sp.last_row} (t {sp.t_start:g} "
+                       f"to {sp.t_end:g}, {sp.rows_without_contact} rows without contact) is "
+                       f"held (the object still) while the probe moves {into:.3g} mm into the "
+                       "object along the last contact's normal: a sensor that dropped samples "
+                       "while the probe kept pushing? The hold models no push there "
+                       "(estimation.time_line.max_dropout_samples bridges a longer dropout)")
+    return out
+
+
 def _classify_intervals(
     log: ContactLog, periods: np.ndarray, max_dropout: int, max_retreat: float
 ) -> np.ndarray:

@@ -24,7 +24,13 @@ from tactile_nlp.data.force_contacts import (
     rows_poses,
 )
 from tactile_nlp.data.simulator import SimulationInfo, add_observation_noise, contour_following
-from tactile_nlp.data.timeline import Timeline, classify, normal_glitches, without_glitches
+from tactile_nlp.data.timeline import (
+    Timeline,
+    classify,
+    normal_glitches,
+    pushed_losses,
+    without_glitches,
+)
 from tactile_nlp.estimate import data_checks, plausibility, solve_progress, stages
 from tactile_nlp.estimate.continuation import interpolate_poses, transfer_shape
 from tactile_nlp.estimate.diagnostics import (  # noqa: F401 (public here: the pipeline's findings)
@@ -404,6 +410,7 @@ def estimate(
     log, glitches = estimator_rows(problem, log)
     timeline = time_line_of(problem, log)
     data_warnings = data_checks.enforce(found, problem.source)  # DataError: nothing to solve
+    data_warnings += pushed_losses(log, timeline)
     glitched = f"; {len(glitches)} rows with a glitching normal read as without contact"
     _progress.info("%s: %s%s", problem.name, timeline.summary(), glitched if len(glitches) else "")
 

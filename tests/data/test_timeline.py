@@ -337,3 +337,20 @@ def test_the_nominal_period_is_the_masked_medians(seed):
     assert nominal_period(t[:2]) == _nominal_period_by_masks(t[:2])
     assert nominal_period(np.array([0.0, 1.0, 1.5, 4.0])) == _nominal_period_by_masks(
         np.array([0.0, 1.0, 1.5, 4.0]))
+
+
+def test_a_loss_while_the_probe_pushes_into_the_object_is_said() -> None:
+    """A loss holds the object still; where the probe moves into the object over it (a
+    sensor that dropped samples while pushing) that is said; a loss where it lifts off not."""
+    from tactile_nlp.data.timeline import pushed_losses
+
+    log = push_log(off=list(range(80, 88)))  # 8 rows: a loss
+    log.probe[80:88, 1] -= np.linspace(0.2, 1.6, 8)  # 1.6 mm into the object (normal +y)
+    tl = classify(log)
+    assert kinds_of(tl) == [K.CONTACT, K.LOSS, K.CONTACT]
+    said = pushed_losses(log, tl)
+    assert len(said) == 1 and "rows 79-88" in said[0] and "moves 1.6 mm into the object" in said[0]
+    lifted = push_log(off=list(range(80, 88)))
+    lifted.probe[80:88, 1] += 3.0  # away: an ordinary loss
+    assert pushed_losses(lifted, classify(lifted)) == []
+    assert pushed_losses(push_log(), classify(push_log())) == []
