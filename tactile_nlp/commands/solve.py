@@ -87,7 +87,7 @@ def cmd_solve(args: argparse.Namespace) -> int:
         factory = compiled_solver_factory(args.compiled)
     say(f"{problem.name}: loading data ({describe_input(problem)}) ...")
     log, truth, _ = load_data(problem)
-    note = no_truth_note(problem, log)
+    note = no_truth_note(problem, log, poses_evaluated=True)
     if note:
         say(note)
     est = problem.estimation

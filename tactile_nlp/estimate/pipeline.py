@@ -54,6 +54,7 @@ from tactile_nlp.estimate.metrics import (
     G_metric,
     evaluate,
     guess_closer_note,
+    pose_errors,
     truth_in_degrees_warning,
 )
 from tactile_nlp.estimate.outcome import Estimate, PipelineError, Truth, _finite
@@ -159,14 +160,18 @@ def truth_of_log(problem: Problem, true_pose: np.ndarray | None) -> Truth | None
     return Truth(problem.object.vertices(), true_pose)
 
 
-def no_truth_note(problem: Problem, log: ContactLog) -> str | None:
+def no_truth_note(problem: Problem, log: ContactLog, poses_evaluated: bool = False
+                  ) -> str | None:
     """A note when the log has true poses but the problem gives no outline to evaluate the
-    estimate against (no G, no errors against the truth); None otherwise."""
+    estimate against (no G; ``poses_evaluated``: the pose errors are, as solve's are);
+    None otherwise."""
     if log.true_pose is None or problem.object_given or problem.data.simulate is not None:
         return None
+    what = ("only its poses are evaluated (result.json metrics, poses.png), not its shape "
+            "(no G)" if poses_evaluated else "the estimate is not evaluated (no G)")
     return ("note: the log has true poses (true_x, true_y, true_theta) but the problem file "
-            "gives no object outline, so the estimate is not evaluated (no G): give the "
-            "true outline as object.polygon (or object.ellipse) to evaluate it")
+            f"gives no object outline, so {what}: give the true outline as object.polygon "
+            "(or object.ellipse) to evaluate it")
 
 
 def structure_for(problem: Problem, n_points: int, data: TactileData,
@@ -674,6 +679,9 @@ def _assess(problem: Problem, prep: _Prepared, truth: Truth | None, out: SolveOu
         degrees = truth_in_degrees_warning(poses[:, 2], true_poses[:, 2])
         if degrees:
             result.warnings.append(degrees)
+    elif prep.log.true_pose is not None:  # the log's true poses without an outline: no G,
+        # but the pose errors need the poses only (evaluation, never an input)
+        result.metrics = pose_errors(poses, np.asarray(prep.log.true_pose)[data.knots])
     if not out.success:
         result.fail(
             f"IPOPT did not converge: status {out.status} after {out.iterations} iterations; "

@@ -66,3 +66,8 @@ def test_solve_without_object_reports_no_G_and_says_how_to_get_it(tmp_path, caps
     r = json.loads((out / "result.json").read_text())
     assert r["G_mm"] is None
     assert "c_true_uniform_mm" not in r["metrics"]
+    # the pose errors need no outline: result.json has them, against the log's true poses
+    m = r["metrics"]
+    assert "G_mm" not in m and "shape_error_mm" not in m
+    assert np.isfinite(m["translation_rmse_mm"]) and np.isfinite(m["rotation_rmse_deg"])
+    assert "only its poses are evaluated" in err
