@@ -32,6 +32,12 @@ MAX_ROWS_SHOWN = 5  # rows named in a message
 FLIPPED_FRACTION = 0.5  # normals facing away from the probe at more rows than this: an error
 MIN_SPREAD_MM = 0.1  # contacts (or the probe) within this of each other everywhere: no data
 MIN_PUSH_MM = 0.05  # total probe travel into the object below this: nothing is pushed
+# the probe positions' sample-to-sample noise, as a fraction of the median probe step, past
+# which it is said: the motion model takes the probe's displacement as exact, and its
+# response to the push is one-sided, so the noise drives a drift. A simulated ellipse (1.5
+# revolutions, 0.18 mm steps, mode P, the outline known): G 0.062 mm without probe noise,
+# 2.2 mm with 0.05 mm of it (0.26 of a step); 9 real MIT pushes: 0.002-0.019
+PROBE_JITTER_FRACTION = 0.1
 MIN_NORMAL_TURN_DEG = 30.0  # normals spanning fewer directions than this: one face only
 PARTIAL_TURN_DEG = 300.0  # normals spanning fewer: part of the outline is never touched
 
@@ -104,6 +110,22 @@ def turns_hint(problem: Problem) -> Finding | None:
                    f"{np.deg2rad(pose[2]):.4g} rad)")
 
 
+def probe_jitter(probe: np.ndarray) -> tuple[float, float] | None:
+    """(noise, step), mm: the probe positions' white-noise sd from their second differences
+    (robust: the median absolute deviation; a smooth path's second differences are about 0,
+    white noise's have sd sqrt(6) times its own), and the median step; None for fewer
+    than 10 rows or a probe that does not move."""
+    p = np.asarray(probe, dtype=float)
+    if len(p) < 10:
+        return None
+    step = float(np.median(np.hypot(*np.diff(p, axis=0).T)))
+    if step <= 0:
+        return None
+    d2 = p[2:] - 2 * p[1:-1] + p[:-2]
+    mad = 1.4826 * np.median(np.abs(d2 - np.median(d2, axis=0)), axis=0)
+    return float(np.sqrt(np.mean(mad**2)) / np.sqrt(6.0)), step
+
+
 def check_log(log: ContactLog, probe_radius: float) -> list[Finding]:
     """Every contradiction between ``log`` and the model of a probe of ``probe_radius`` mm."""
     found: list[Finding] = []
@@ -170,6 +192,16 @@ def check_log(log: ContactLog, probe_radius: float) -> list[Finding]:
                                  "outliers? (estimation.robust: huber)"))
 
     found += _lateral_findings(rel, log.normal, n, far)
+    jitter = probe_jitter(log.probe)
+    if jitter is not None and jitter[0] > PROBE_JITTER_FRACTION * jitter[1]:
+        found.append(Finding("warning", f"the probe positions are noisy: about "
+                             f"{jitter[0]:.2g} mm from sample to sample against a median step "
+                             f"of {jitter[1]:.2g} mm ({jitter[0] / jitter[1]:.2f} of a step): "
+                             "the motion model takes the probe's displacement as exact, so the "
+                             "noise drives the object (on a simulated log 0.26 of a step made "
+                             "the poses 2 mm and 5 deg off with the outline known, against 0.08 "
+                             "mm without it); filter probe_x, probe_y before solving, or log "
+                             "them at a lower rate"))
     step = np.diff(log.probe, axis=0)
     push = np.maximum(0.0, -np.einsum("ij,ij->i", step, log.normal[:-1]))
     if n > 1 and push.sum() < MIN_PUSH_MM and _spread(log.probe) >= MIN_SPREAD_MM:

@@ -352,3 +352,21 @@ def test_mode_p_without_an_outline_is_refused_before_any_solve(tmp_path, capsys)
     assert main(["solve", str(tmp_path / "p.yaml"), "--out", str(tmp_path / "o")]) == 2
     err = capsys.readouterr().err
     assert "P holds the object's outline fixed" in err and "stage 1" not in err
+
+
+def test_noisy_probe_positions_are_said():
+    """Probe noise a sizeable fraction of a step drives the motion model (it takes the
+    displacement as exact): said with the noise and the step; a smooth probe not."""
+    from tactile_nlp.estimate.data_checks import probe_jitter
+
+    log = _square_log(400)  # 0.2 mm steps
+    rng = np.random.default_rng(3)
+    noisy = replace(log, probe=log.probe + rng.normal(0.0, 0.05, log.probe.shape))
+    noise, step = probe_jitter(noisy.probe)
+    assert noise == pytest.approx(0.05, rel=0.2) and step > 0.1
+    said = [m for lv, m in _levels(noisy) if "probe positions are noisy" in m]
+    assert len(said) == 1 and "about 0.05" in said[0] and "from sample to sample" in said[0]
+    assert probe_jitter(log.probe)[0] < 1e-6
+    assert not any("noisy" in m for _, m in _levels(log))
+    quiet = replace(log, probe=log.probe + rng.normal(0.0, 0.005, log.probe.shape))
+    assert not any("noisy" in m for _, m in _levels(quiet))  # 0.03 of a step
