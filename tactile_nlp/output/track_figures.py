@@ -70,8 +70,11 @@ def plot_track(path: str | Path, instants: Sequence[Instant],
                       label="published band (median sd)")
     if np.isfinite(g).any() or np.isfinite(band).any():
         ax_g.legend(fontsize=8)
-    ax_g.set(xlabel="time (s)", ylabel="mm",
-             title="G (the shape now, each knot's pose as last\nestimated) and the band")
+    clock = "time (s, the replay's clock: online.time_unit_s per unit of t)"
+    ax_g.set(xlabel=clock, ylabel="mm",
+             title="G (the shape now, each knot's pose as last\nestimated) and the band"
+             if np.isfinite(g).any() else "the published band (median sd of the control\n"
+             "points; no G: the problem gives no true outline)")
     ax_l.plot(t, delay, ".", ms=3, color="tab:blue")
     if len(delay):
         ax_l.axhline(np.percentile(delay, 99), color="tab:red", lw=1,
@@ -79,7 +82,7 @@ def plot_track(path: str | Path, instants: Sequence[Instant],
     ax_l.axhline(TARGET_MS, color="black", ls="--", lw=1,
                  label=f"target: p99 at most {TARGET_MS:g} ms")
     ax_l.set_yscale("log")
-    ax_l.set(xlabel="time (s)", ylabel="delay (ms)",
+    ax_l.set(xlabel=clock, ylabel="delay (ms)",
              title="last sample of a knot -> its estimate")
     ax_l.legend(fontsize=8)
     for ax in (ax_g, ax_l):
@@ -90,6 +93,12 @@ def plot_track(path: str | Path, instants: Sequence[Instant],
         world = to_world(it.shape, it.pose)
         est = _closed(world)
         ax.plot(est[:, 0], est[:, 1], "-o", ms=3, color="tab:blue", label="estimate")
+        shown = [world]
+        if true_vertices is not None and it.true_pose is not None:
+            tru = _closed(to_world(np.asarray(true_vertices, float), it.true_pose))
+            ax.plot(tru[:, 0], tru[:, 1], "--", color="black", lw=1.2, label="truth")
+            shown.append(tru)
+        half = _view(ax, np.vstack(shown))
         if it.band_mm is not None:  # BAND_SIGMAS sd about each control point
             from tactile_nlp.output.style import BAND_SCALE, BAND_SIGMAS, band_note
 
@@ -97,17 +106,12 @@ def plot_track(path: str | Path, instants: Sequence[Instant],
             ok = np.isfinite(sds)
             note = band_note(BAND_SIGMAS * float(np.max(sds[ok])) if ok.any() else None)
             for (x, y), sd in zip(world, it.band_mm):
-                if np.isfinite(sd):
+                # a circle wider than the view would paint the panel over: the title says it
+                if np.isfinite(sd) and BAND_SIGMAS * BAND_SCALE * sd <= half:
                     ax.add_patch(plt.Circle(
                         (x, y), BAND_SIGMAS * BAND_SCALE * sd, color="tab:green", alpha=0.18,
                         lw=0, label=f"±{BAND_SIGMAS:g}σ ({note})" if x == world[0, 0] else None))
-        shown = [world]
-        if true_vertices is not None and it.true_pose is not None:
-            tru = _closed(to_world(np.asarray(true_vertices, float), it.true_pose))
-            ax.plot(tru[:, 0], tru[:, 1], "--", color="black", lw=1.2, label="truth")
-            shown.append(tru)
         label = "" if it.G_mm is None else f", G {it.G_mm:.3g} mm"
-        half = _view(ax, np.vstack(shown))
         sd = np.asarray(it.band_mm if it.band_mm is not None else [], dtype=float)
         sd = sd[np.isfinite(sd)]
         if len(sd) and 2 * sd.max() > half:  # a band wider than the view: said, not drawn

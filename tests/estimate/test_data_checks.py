@@ -310,7 +310,9 @@ def test_the_radius_offset_is_the_median_distance_along_the_normal_minus_the_rad
 def test_a_probe_radius_in_metres_gets_a_hint():
     """probe.radius 0.005 (metres) for a 5 mm probe: the contacts sit about 1000 radii out."""
     found = _levels(_square_log(), radius=0.005)
-    assert any("is probe.radius in metres?" in m and "probe.radius: 5" in m for _, m in found)
+    # an error (exit 2): the solve would run on a radius 1000 times too small
+    assert any(lv == "error" and "is probe.radius in metres?" in m and "probe.radius: 5" in m
+               for lv, m in found)
     big = _levels(_square_log(radius=20.0), radius=0.02)  # 20 mm probe: an error, with the hint
     assert any(lv == "error" and "is probe.radius in metres?" in m for lv, m in big)
     plain = _levels(_square_log(), radius=4.0)  # a calibration offset: no such hint
@@ -324,8 +326,13 @@ def test_a_first_pose_angle_in_degrees_gets_a_hint():
     square = ROOT / "problems" / "square.yaml"
     problem = load_problem(square, ["estimation.initial_guess.pose=[379.85,-24.44,160.34]"])
     found = check_problem_log(problem, _square_log())
-    hint = [f.message for f in found if "initial_guess.pose" in f.message]
-    assert hint and "is it in degrees?" in hint[0] and "2.798 rad" in hint[0]
+    hint = [f for f in found if "initial_guess.pose" in f.message]
+    assert hint and "is it in degrees?" in hint[0].message and "2.798 rad" in hint[0].message
+    assert hint[0].level == "error"  # exit 2: a solve from 160 rad would run to exit 3
+    # between one and two turns (an imported Vicon yaw plus its frame's offset can be): said
+    turn = load_problem(square, ["estimation.initial_guess.pose=[379.85,-24.44,7.0]"])
+    said = [f for f in check_problem_log(turn, _square_log()) if "initial_guess" in f.message]
+    assert said and said[0].level == "warning" and "is it in degrees?" in said[0].message
     ok = load_problem(square, ["estimation.initial_guess.pose=[379.85,-24.44,2.8]"])
     assert not any("degrees" in f.message for f in check_problem_log(ok, _square_log()))
 
@@ -345,3 +352,21 @@ def test_mode_p_without_an_outline_is_refused_before_any_solve(tmp_path, capsys)
     assert main(["solve", str(tmp_path / "p.yaml"), "--out", str(tmp_path / "o")]) == 2
     err = capsys.readouterr().err
     assert "P holds the object's outline fixed" in err and "stage 1" not in err
+
+
+def test_noisy_probe_positions_are_said():
+    """Probe noise a sizeable fraction of a step drives the motion model (it takes the
+    displacement as exact): said with the noise and the step; a smooth probe not."""
+    from tactile_nlp.estimate.data_checks import probe_jitter
+
+    log = _square_log(400)  # 0.2 mm steps
+    rng = np.random.default_rng(3)
+    noisy = replace(log, probe=log.probe + rng.normal(0.0, 0.05, log.probe.shape))
+    noise, step = probe_jitter(noisy.probe)
+    assert noise == pytest.approx(0.05, rel=0.2) and step > 0.1
+    said = [m for lv, m in _levels(noisy) if "probe positions are noisy" in m]
+    assert len(said) == 1 and "about 0.05" in said[0] and "from sample to sample" in said[0]
+    assert probe_jitter(log.probe)[0] < 1e-6
+    assert not any("noisy" in m for _, m in _levels(log))
+    quiet = replace(log, probe=log.probe + rng.normal(0.0, 0.005, log.probe.shape))
+    assert not any("noisy" in m for _, m in _levels(quiet))  # 0.03 of a step
