@@ -17,7 +17,7 @@ x (items x local columns).
 from __future__ import annotations
 
 from dataclasses import dataclass
-from functools import cache
+from functools import cache, lru_cache
 
 import casadi as ca
 import numpy as np
@@ -54,8 +54,8 @@ class _Group:
     inputs: tuple
     sources: tuple[str, ...]
     items: np.ndarray
-    function: ca.Function  # mapped (or single) dense placed Jacobian
-    values: ca.Function  # mapped (or single) plain function (the rows only)
+    function: ca.Function | _Items  # the dense placed Jacobian (over the items)
+    values: ca.Function | _Items  # the plain function (the rows only)
     n_rows: list[int]  # rows per item of each term
     n_local: int
     cols: np.ndarray  # (items, local) x indices
@@ -71,7 +71,13 @@ def _dense_items(placed: ca.Function) -> ca.Function:
     return ca.Function(f"{placed.name()}_items", args, [dense], SX_OPTIONS)
 
 
-@cache
+CHUNK = 1024  # items per call of a mapped function. A CasADi map over n items holds its
+# dense input and output patterns (8 bytes an entry) and its buffer as much again: over the
+# 100,000 knots of a long log some 0.6 GB for the item functions, kept as long as the map
+# lives; a map over a fixed chunk of items is the same for every T and a few MB.
+
+
+@lru_cache(maxsize=64)
 def _mapped(f: ca.Function, n: int, shared: tuple[int, ...], threads: int) -> ca.Function:
     """f over n items, the inputs ``shared`` given once for all (serial, or on threads)."""
     if threads > 1:
@@ -80,12 +86,57 @@ def _mapped(f: ca.Function, n: int, shared: tuple[int, ...], threads: int) -> ca
     return f.map(f"map{n}_{f.name()}", "serial", n, list(shared), [])
 
 
+@dataclass(frozen=True)
+class _Items:
+    """A single-item function over n items, called in chunks of :data:`CHUNK` items (the
+    inputs ``shared`` given once for all); its outputs are those of one map over the n
+    items."""
+
+    f: ca.Function
+    n: int
+    shared: tuple[int, ...]
+    threads: int
+
+    def name(self) -> str:
+        return f"items{self.n}_{self.f.name()}"
+
+    def __call__(self, args: list[np.ndarray | float]) -> list[np.ndarray]:
+        f, n = self.f, self.n
+        size = min(n, CHUNK)
+        fm = _mapped(f, size, self.shared, self.threads if size >= 2 * self.threads else 1)
+        flat = [np.ascontiguousarray(np.asarray(a, dtype=float).ravel(order="F"))
+                for a in args]
+        k_in = [0 if i in self.shared else f.nnz_in(i) for i in range(len(flat))]
+        for v, k, i in zip(flat, k_in, range(len(flat))):
+            if v.size != (k * n if k else f.nnz_in(i)):
+                raise ValueError(f"{self.name()}: input {f.name_in(i)} has {v.size} values")
+        k_out = [f.nnz_out(j) for j in range(f.n_out())]
+        outs = [np.empty(k * n) for k in k_out]
+        for a in range(0, n, size):
+            b = min(n, a + size)
+            part = [v if k == 0 else v[a * k:b * k] for v, k in zip(flat, k_in)]
+            if b - a == size:
+                _call(fm, part, [o[a * k:b * k] for o, k in zip(outs, k_out)])
+                continue
+            # the last, shorter chunk: padded with copies of its last item
+            pad = size - (b - a)
+            part = [v if k == 0 else np.concatenate([v, np.tile(v[-k:], pad)])
+                    for v, k in zip(part, k_in)]
+            for o, r, k in zip(outs, _call(fm, part), k_out):
+                o[a * k:b * k] = r[:(b - a) * k]
+        return outs
+
+
 _BUFFERS: dict[int, tuple] = {}
 
 
-def _call(f: ca.Function, args: list[np.ndarray | float]) -> list[np.ndarray]:
+def _call(f: ca.Function | _Items, args: list[np.ndarray | float],
+          outs: list[np.ndarray] | None = None) -> list[np.ndarray]:
     """f on numbers through CasADi's buffer interface: no conversion to and from DM; each
-    output as a flat column-major array of its nonzeros."""
+    output as a flat column-major array of its nonzeros (``outs``: into these contiguous
+    arrays)."""
+    if isinstance(f, _Items):
+        return f(args)
     key = id(f)
     if key not in _BUFFERS or _BUFFERS[key][0] is not f:
         _BUFFERS[key] = (f, *f.buffer())  # one buffer a function (it takes 0.6 ms to make)
@@ -98,7 +149,8 @@ def _call(f: ca.Function, args: list[np.ndarray | float]) -> list[np.ndarray]:
                              f"expects {f.nnz_in(i)}")
         keep.append(v)
         buf.set_arg(i, memoryview(v))
-    outs = [np.empty(f.nnz_out(j)) for j in range(f.n_out())]
+    if outs is None:
+        outs = [np.empty(f.nnz_out(j)) for j in range(f.n_out())]
     for j, o in enumerate(outs):
         buf.set_res(j, memoryview(o))
     trigger()
@@ -141,11 +193,11 @@ class ItemBlocks:
                                                         and inp.per is not None)
                          for inp in t0.inputs)
         if t0.scope.per is not None:
-            n, th = len(items), s.threads if len(items) >= 2 * s.threads else 1
-            f = _mapped(f, n, tuple(i for i in range(f.n_in())
-                                    if i >= len(per_item) or not per_item[i]), th)
-            plain = _mapped(plain, n, tuple(i for i in range(plain.n_in())
-                                            if not per_item[i]), th)
+            n = len(items)
+            f = _Items(f, n, tuple(i for i in range(f.n_in())
+                                   if i >= len(per_item) or not per_item[i]), s.threads)
+            plain = _Items(plain, n, tuple(i for i in range(plain.n_in())
+                                           if not per_item[i]), s.threads)
         n_rows = [placed.size1_out(2 * k) for k in range(len(group.terms))]
         n_local = placed.size1_out(1)
         cols = [np.broadcast_to(np.arange(2 * lay.n_points), (len(items), 2 * lay.n_points))

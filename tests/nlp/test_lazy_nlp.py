@@ -135,3 +135,23 @@ def test_the_build_refuses_a_term_block_of_another_height_than_its_place():
     assert _stack(blocks, {"a": ca.MX.sym("a", 2), "b": ca.MX.sym("b", 3)}).shape == (5, 1)
     with pytest.raises(AssertionError, match="term b: 2 rows, 3 placed"):
         _stack(blocks, {"a": ca.MX.sym("a", 2), "b": ca.MX.sym("b", 2)})
+
+
+def test_item_functions_called_in_chunks_give_one_maps_numbers(square_yaml, short_overrides,
+                                                               monkeypatch):
+    """The item functions run over the items in fixed chunks (a map over every knot holds
+    its patterns and buffer in proportion to T): chunks of 7 items, the last one padded,
+    give what one call over all items gives."""
+    from tactile_nlp.nlp import item_blocks
+
+    prep, x, p = _prepared(square_yaml, short_overrides)
+    whole = ItemBlocks(prep.nlp.structure, prep.nlp.terms).evaluate(x, p)
+    assert max(len(b.rows) for b in whole) > 7 and len(whole[0].rows) % 7  # a short last
+    monkeypatch.setattr(item_blocks, "CHUNK", 7)
+    for jacobians in (True, False):
+        parts = ItemBlocks(prep.nlp.structure, prep.nlp.terms).evaluate(x, p, jacobians)
+        for a, b in zip(whole, parts):
+            assert a.name == b.name
+            assert np.array_equal(a.rows, b.rows)
+            if jacobians:
+                assert np.array_equal(a.jac, b.jac)
