@@ -375,9 +375,16 @@ def _tdot(a: np.ndarray, b: np.ndarray) -> np.ndarray:
     return np.einsum("ij,i...->j...", a, b)
 
 
+_SCHUR_COLS = 4  # border columns solved with the band at a time (n x 4 doubles, not n x 20)
+
+
 class _Factored:
-    """The assembled system factorised: the band (LAPACK gbtrf), its solves with the
-    border columns, the border's Schur complement (dense LU); solves any right-hand side."""
+    """The assembled system factorised: the band (LAPACK gbtrf), the border's Schur
+    complement (dense LU); solves any right-hand side.
+
+    The band's solves with the border columns are made a few columns at a time for the
+    Schur complement and not kept (at T = 100,000 they were a second n x 20 array of
+    some 100 MB): a solve then takes two band solves, each O(n h)."""
 
     def __init__(self, sysm: _System) -> None:
         """Factorises ``sysm``'s band in place (its band is then the factor)."""
@@ -388,11 +395,14 @@ class _Factored:
         if info != 0:
             raise LinAlgError(f"the chain's band is singular (gbtrf info {info})")
         self.cb = sysm.cb  # padded rows: zero
-        self.xc = self._band_solve(self.cb)
-        # einsum, not BLAS: these thin products are memory-bound, and a threaded BLAS on a
-        # shared machine made them 100x slower than the whole factorisation
-        self.s_lu = lu_factor(sysm.bb - _tdot(self.cb, self.xc),
-                              check_finite=False)
+        schur = sysm.bb.copy()
+        for j in range(0, self.cb.shape[1], _SCHUR_COLS):
+            cols = slice(j, j + _SCHUR_COLS)
+            # einsum, not BLAS, for small ones: these thin products are memory-bound, and
+            # a threaded BLAS on a shared machine made them 100x slower than the whole
+            # factorisation
+            schur[:, cols] -= _tdot(self.cb, self._band_solve(self.cb[:, cols]))
+        self.s_lu = lu_factor(schur, check_finite=False)
 
     def _band_solve(self, b: np.ndarray) -> np.ndarray:
         x, info = dgbtrs(self.lu, self.h, self.h, b, self.piv)
@@ -401,14 +411,15 @@ class _Factored:
         return x
 
     def solve(self, rc: np.ndarray, rb: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-        """(chain unknowns, border unknowns) for the right-hand side (rc, rb)."""
+        """(chain unknowns, border unknowns) for the right-hand side (rc, rb): the border
+        from the Schur complement, then the chain from its band with the border's columns
+        moved to the right-hand side."""
         r = np.zeros(self.cb.shape[0])
         r[:min(len(rc), self.n)] = rc[:self.n]  # the padding's right-hand side: zero
-        xr = self._band_solve(r)
-        z = lu_solve(self.s_lu, rb - _tdot(self.cb, xr), check_finite=False)
-        y = xr - (self.xc @ z if len(z) * len(xr) > _BLAS_FROM else
-                  np.einsum("ij,j->i", self.xc, z))
-        return y[:self.n], z
+        z = lu_solve(self.s_lu, rb - _tdot(self.cb, self._band_solve(r)), check_finite=False)
+        r -= (self.cb @ z if z.size * r.size > _BLAS_FROM else
+              np.einsum("ij,j->i", self.cb, z))
+        return self._band_solve(r)[:self.n], z
 
 
 def _unpack(ix: _Indexing, y: np.ndarray, z: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
@@ -481,6 +492,8 @@ def solve_structured(ib: ItemBlocks, x0: np.ndarray, p: np.ndarray, lbx: np.ndar
     with interrupts.handling():
         while it < opt.max_iter:
             interrupts.check()
+            if blocks is None:  # a rejected step's: re-evaluated at x
+                blocks = evaluate(x, True)
             tk = clock.now()
             try:
                 fac = None  # the last factor's arrays go before the next one's come
@@ -507,6 +520,10 @@ def solve_structured(ib: ItemBlocks, x0: np.ndarray, p: np.ndarray, lbx: np.ndar
             pred = max(-gd + rho * theta, 0.0)
             alpha = _max_step(x, dx, lbx, ubx, bounded)
             accepted, trial = False, None
+            # the iterate's Jacobians are not needed for the trial points: released before
+            # they are evaluated (one set of item blocks alive, not two: some 0.1 GB at
+            # T = 100,000), evaluated again only if no step is accepted
+            blocks = None
             if alpha == 1.0:
                 # the full step with a second-order correction of the constraints (their
                 # curvature, which the Gauss-Newton model leaves out), with its Jacobian

@@ -208,7 +208,9 @@ class ItemBlocks:
                 cols.append(lay.pose_slice.start + 3 * knots[:, None] + np.arange(3)[None, :])
         cols += [np.full((len(items), 1), lay.global_index(t0.inputs[i].name))
                  for i in free_order]
-        cols = np.hstack(cols) if cols else np.zeros((len(items), 0), dtype=int)
+        # int32: half the memory of int64 (about 50 MB at T = 100,000); x has far fewer
+        # than 2^31 entries
+        cols = (np.hstack(cols) if cols else np.zeros((len(items), 0))).astype(np.int32)
         if cols.shape[1] != n_local:
             raise ValueError(f"term {t0.name}: {cols.shape[1]} local columns, the placed "
                              f"Jacobian has {n_local}")
