@@ -157,7 +157,79 @@ def _call(f: ca.Function | _Items, args: list[np.ndarray | float],
     return outs
 
 
-class ItemBlocks:
+class ItemArguments:
+    """The numeric arguments of the terms' item functions at (x, p), and any one-item
+    function of a group's inputs evaluated over its items (what the posterior's motion
+    noise needs: no function over all items is built)."""
+
+    def __init__(self, structure: Structure, terms: tuple[Term, ...] = TERMS) -> None:
+        self.structure = structure
+        self.layout = Layout.for_structure(structure, parameter_fields(terms),
+                                           _weight_keys(terms))
+
+    def _field(self, f: ParamField, p: np.ndarray, items: np.ndarray) -> np.ndarray:
+        v = p[self.layout.p_fields[f.name]]
+        rows, cols = f.entry_shape(self.structure)
+        if f.per is None:
+            return v.reshape(cols, rows).T
+        return v.reshape(f.count(self.structure), rows * cols).T[:, items]
+
+    def _scale_of(self, g: object, p: np.ndarray) -> float:
+        scale = getattr(g, "scale", None)
+        if scale is None or scale.name not in self.layout.p_fields:
+            return 1.0
+        return float(p[self.layout.p_fields[scale.name]][0])
+
+    def arguments(self, inputs: tuple, sources: tuple[str, ...], items: np.ndarray,
+                  x: np.ndarray, p: np.ndarray
+                  ) -> tuple[list[np.ndarray | float], list[np.ndarray]]:
+        """The numeric arguments of a group's item function at (x, p) (per-item ones over
+        ``items``), and d value / d shape of each global that is a function of the shape."""
+        lay = self.layout
+        shape = x[lay.shape_slice].reshape(2, lay.n_points).T
+        args: list[np.ndarray | float] = []
+        grads: list[np.ndarray] = []
+        for inp, src in zip(inputs, sources):
+            if isinstance(inp, PoseInput):
+                args.append(x[lay.pose_slice].reshape(lay.n_knots, 3).T[:, inp.knot(items)])
+            elif isinstance(inp, ShapeInput):
+                args.append(shape)
+            elif isinstance(inp, GlobalInput):
+                gs = global_scalar(inp.name)
+                if src == "free":
+                    args.append(float(x[lay.global_index(inp.name)]))
+                elif src == "derived":
+                    fs = gs.of_shape(lay.n_points)
+                    sc = self._scale_of(gs, p)
+                    args.append(sc * float(fs(shape)))
+                    grads.append(sc * np.asarray(
+                        dense_jacobian_function(fs, (0,), (0,))(shape)[1]).ravel())
+                else:
+                    args.append(self._field(gs.parameter, p, np.zeros(1, int)))
+            else:
+                args.append(self._field(inp, p, items))
+        return args, grads
+
+    def call_items(self, f: ca.Function, group: object, x: np.ndarray, p: np.ndarray
+                   ) -> list[np.ndarray]:
+        """``f``, a one-item function of the inputs of ``group`` (a
+        :func:`tactile_nlp.nlp.assembly.group_terms` group of this structure), at (x, p)
+        over the group's items, in chunks (:data:`CHUNK`): each output item after item,
+        as one map over the items gives it."""
+        x, p = np.asarray(x, float).ravel(), np.asarray(p, float).ravel()
+        inputs = group.first.inputs
+        sources = tuple(input_source(inp, self.structure) for inp in inputs)
+        items = np.asarray(group.items, dtype=int)
+        args, _ = self.arguments(inputs, sources, items, x, p)
+        if group.first.scope.per is None:
+            return _call(f, args)
+        shared = tuple(i for i, inp in enumerate(inputs)
+                       if not (isinstance(inp, PoseInput)
+                               or (isinstance(inp, ParamField) and inp.per is not None)))
+        return _call(_Items(f, len(items), shared, self.structure.threads), args)
+
+
+class ItemBlocks(ItemArguments):
     """Numeric evaluation of every active term, item by item (see the module docstring)."""
 
     def __init__(self, structure: Structure, terms: tuple[Term, ...] = TERMS,
@@ -165,10 +237,8 @@ class ItemBlocks:
         """``compile_c``: evaluate the item functions as compiled C
         (:func:`tactile_nlp.nlp.compiled.compiled`, cached on disk) where a compiler is
         available, else CasADi's interpreter (the same numbers)."""
-        self.structure = structure
+        super().__init__(structure, terms)
         self.compile_c = compile_c
-        self.layout = Layout.for_structure(structure, parameter_fields(terms),
-                                           _weight_keys(terms))
         self.groups = [self._group(g) for g in group_terms(structure, terms)]
 
     def _group(self, group: object) -> _Group:
@@ -219,21 +289,6 @@ class ItemBlocks:
         return _Group(list(group.terms), t0.inputs, sources, items, f, plain, n_rows, n_local,
                       cols, masks)
 
-    # --- numbers ---------------------------------------------------------------------
-
-    def _field(self, f: ParamField, p: np.ndarray, items: np.ndarray) -> np.ndarray:
-        v = p[self.layout.p_fields[f.name]]
-        rows, cols = f.entry_shape(self.structure)
-        if f.per is None:
-            return v.reshape(cols, rows).T
-        return v.reshape(f.count(self.structure), rows * cols).T[:, items]
-
-    def _scale_of(self, g: object, p: np.ndarray) -> float:
-        scale = getattr(g, "scale", None)
-        if scale is None or scale.name not in self.layout.p_fields:
-            return 1.0
-        return float(p[self.layout.p_fields[scale.name]][0])
-
     def evaluate(self, x: np.ndarray, p: np.ndarray, jacobians: bool = True
                  ) -> list[TermBlocks]:
         """Every active term's rows and Jacobian blocks at x (see :class:`TermBlocks`);
@@ -241,33 +296,11 @@ class ItemBlocks:
         empty (n, m, 0) array)."""
         lay = self.layout
         x, p = np.asarray(x, float).ravel(), np.asarray(p, float).ravel()
-        shape = x[lay.shape_slice].reshape(2, lay.n_points).T
-        poses = x[lay.pose_slice].reshape(lay.n_knots, 3).T
         w = p[lay.p_fields["weights"]]
         sqrt_w = {k: float(np.sqrt(w[i])) for i, k in enumerate(lay.weight_keys)}
         out: list[TermBlocks] = []
         for g in self.groups:
-            args: list[np.ndarray | float] = []
-            grads: list[np.ndarray] = []
-            for inp, src in zip(g.inputs, g.sources):
-                if isinstance(inp, PoseInput):
-                    args.append(poses[:, inp.knot(g.items)])
-                elif isinstance(inp, ShapeInput):
-                    args.append(shape)
-                elif isinstance(inp, GlobalInput):
-                    gs = global_scalar(inp.name)
-                    if src == "free":
-                        args.append(float(x[lay.global_index(inp.name)]))
-                    elif src == "derived":
-                        fs = gs.of_shape(lay.n_points)
-                        sc = self._scale_of(gs, p)
-                        args.append(sc * float(fs(shape)))
-                        grads.append(sc * np.asarray(
-                            dense_jacobian_function(fs, (0,), (0,))(shape)[1]).ravel())
-                    else:
-                        args.append(self._field(gs.parameter, p, np.zeros(1, int)))
-                else:
-                    args.append(self._field(inp, p, g.items))
+            args, grads = self.arguments(g.inputs, g.sources, g.items, x, p)
             scales = [sqrt_w[t.weight.key] if role == "cost" and t.weight is not None else 1.0
                       for t, role in g.terms]
             n = len(g.items)

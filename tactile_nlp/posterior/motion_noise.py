@@ -16,9 +16,10 @@ from functools import cache
 import casadi as ca
 import numpy as np
 
-from tactile_nlp.nlp.assembly import Group, Symbols, group_terms, map_items
+from tactile_nlp.nlp.assembly import Group, group_terms
 from tactile_nlp.nlp.formulation import TactileNLP
 from tactile_nlp.nlp.functions import step_function
+from tactile_nlp.nlp.item_blocks import ItemArguments
 from tactile_nlp.nlp.layout import STEP_FIELDS
 from tactile_nlp.nlp.terms import STEPS
 
@@ -122,22 +123,17 @@ def motion_noise_parts_function(steps_per_interval: int, normals: bool = False
 
 
 class _Evaluator:
-    """The mapped noise parts of one NLP at (x, p) (:func:`motion_noise_parts_function`),
-    through CasADi's buffer interface (no DM conversion); the last (x, p)'s parts are kept,
-    so that the covariances of several variances at one solution take one evaluation."""
+    """The noise parts of one NLP at (x, p) (:func:`motion_noise_parts_function`), on
+    numbers over the intervals in chunks (:meth:`tactile_nlp.nlp.item_blocks.ItemArguments.
+    call_items`: a CasADi map over every interval would hold its patterns and buffer in
+    proportion to T, some 0.1 GB at T = 100,000); the last (x, p)'s parts are kept, so
+    that the covariances of several variances at one solution take one evaluation."""
 
     def __init__(self, nlp: TactileNLP, group: Group, normals: bool) -> None:
-        sym = Symbols(nlp.structure, nlp.layout, nlp.x, nlp.p)
-        fun = motion_noise_parts_function(nlp.structure.steps_per_interval, normals)
-        args = [sym.argument(inp, group.items) for inp in group.first.inputs]
-        out = map_items(fun, len(group.items), 1).call(args)[0]
-        f = ca.Function("motion_noise_parts", [nlp.x, nlp.p], [out])
-        self.args = (np.zeros(nlp.layout.n_x), np.zeros(nlp.layout.n_p))
-        self.res = np.zeros(f.numel_out(0))
-        self.buf, self.run = f.buffer()
-        for i, a in enumerate(self.args):
-            self.buf.set_arg(i, memoryview(a))
-        self.buf.set_res(0, memoryview(self.res))
+        self.items = ItemArguments(nlp.structure, nlp.terms)
+        self.group = group
+        self.fun = motion_noise_parts_function(nlp.structure.steps_per_interval, normals)
+        self.res = np.zeros(0)
         self.at: tuple[np.ndarray, np.ndarray] | None = None
 
     def __call__(self, x: np.ndarray, p: np.ndarray, var: np.ndarray) -> np.ndarray:
@@ -146,8 +142,7 @@ class _Evaluator:
         x, p = np.asarray(x, dtype=float), np.asarray(p, dtype=float)
         if self.at is None or not (np.array_equal(self.at[0], x)
                                    and np.array_equal(self.at[1], p)):
-            self.args[0][:], self.args[1][:] = x, p
-            self.run()
+            self.res = self.items.call_items(self.fun, self.group, x, p)[0]
             self.at = (x.copy(), p.copy())
         parts = self.res.reshape(-1, 3, 3, 3)  # item, part, column, row
         return np.tensordot(np.asarray(var, dtype=float), parts, axes=([0], [1])).ravel()
