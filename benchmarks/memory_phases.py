@@ -44,12 +44,13 @@ def _reset_peak() -> None:
 def phases(T: int, solver: str = "ipopt") -> list[dict[str, Any]]:
     """Each wrapped phase of one estimate: (name, rss before, rss after, peak, seconds)."""
     import tactile_nlp.estimate.pipeline as P
+    import tactile_nlp.estimate.solver as S
     from tactile_nlp.bench.runner import Config
 
     rows: list[dict[str, Any]] = []
 
-    def wrap(name: str) -> None:
-        f = getattr(P, name)
+    def wrap(name: str, module: Any = P) -> None:
+        f = getattr(module, name)
 
         def g(*a: Any, **k: Any) -> Any:
             _reset_peak()
@@ -58,11 +59,12 @@ def phases(T: int, solver: str = "ipopt") -> list[dict[str, Any]]:
             rows.append({"phase": name, "before": r0, "after": _status("VmRSS"),
                          "peak": _status("VmHWM"), "s": time.perf_counter() - t0})
             return out
-        setattr(P, name, g)
+        setattr(module, name, g)
 
     for name in ("prepare_data", "build", "solve", "structured_solve",
                  "_check_plausibility", "attach_uncertainty"):
         wrap(name)
+    wrap("make_solver", S)  # nlpsol's set-up, inside IPOPT's ``solve`` (its row comes first)
     problem = Config(T, 8, "hard").load(PROBLEM, [f"estimation.solver.method={solver}"])
     log, truth, _ = P.load_data(problem)
     P.estimate(problem, log, truth)
@@ -116,7 +118,8 @@ def markdown(T: int, rows: list[dict[str, Any]], steps: list[tuple[str, float, i
              f"Square, N = 8, hard, T = {T:,} knots (the push sampled as in `tactile-nlp "
              "bench`), one process. Resident MB (VmRSS) before and after each phase of "
              "`estimate()` and the peak inside it (VmHWM reset before the phase); the coarse "
-             "stage's phases come first.", "",
+             "stage's phases come first. `make_solver` (nlpsol's set-up) runs inside IPOPT's "
+             "`solve`: its row comes before that solve's, whose numbers include it.", "",
              "| phase | before MB | after MB | peak inside MB | s |", "|---|---:|---:|---:|---:|"]
     for r in rows:
         lines.append(f"| {r['phase']} | {r['before']:.0f} | {r['after']:.0f} | "
