@@ -32,8 +32,12 @@ import numpy as np
 from tactile_nlp.config.problem import load_problem
 from tactile_nlp.estimate import pipeline
 from tactile_nlp.estimate.plausibility import (
+    FORCE_ANGLE_DEG,
+    FORCE_INTERVALS,
+    FORCE_STEP_MM,
     MOTION_RATIO,
     MOTION_SLACK_RAD,
+    force_motion_angles,
     motion_drift,
     motion_gaps,
 )
@@ -55,9 +59,10 @@ def run(args: list[str]) -> int:
                           check=False).returncode
 
 
-def truth_excess(problem_yaml: Path) -> float:
-    """The check's excess (rad) at the Vicon poses: the import's NLP with the true poses at
-    its knots (the outline known, the believed physics)."""
+def truth_excess(problem_yaml: Path) -> tuple[float, float]:
+    """The motion check's excess (rad) and the force check's mean angle (deg) at the Vicon
+    poses: the import's NLP with the true poses at its knots (the outline known, the
+    believed physics); nan where the check does not apply."""
     problem = load_problem(problem_yaml)
     log, truth, _ = pipeline.load_data(problem)
     prep = pipeline._prepare(problem, log, truth, None)
@@ -65,12 +70,19 @@ def truth_excess(problem_yaml: Path) -> float:
     lay = prep.nlp.layout
     poses = truth.poses[prep.data.knots]
     x[lay.pose_slice] = poses.ravel()
+    force_deg = float("nan")
+    if log.force is not None:
+        ang, step = force_motion_angles(poses, prep.data.motion_intervals,
+                                        np.asarray(log.force, dtype=float)[prep.data.knots])
+        keep = step >= FORCE_STEP_MM
+        if np.sum(keep) >= FORCE_INTERVALS:
+            force_deg = float(np.degrees(np.sum(ang[keep] * step[keep]) / np.sum(step[keep])))
     gaps = motion_gaps(prep.nlp, x, p)
     if gaps is None:
-        return float("nan")
+        return float("nan"), force_deg
     d, e, m = motion_drift(poses, prep.data.motion_intervals, gaps)
     excess = np.abs(d[:, 2]) - (MOTION_RATIO - 1) * np.minimum(np.abs(m[:, 2]), np.abs(e[:, 2]))
-    return float(excess.max())
+    return float(excess.max()), force_deg
 
 
 def one(f: Path, folder: Path, extra: list[str]) -> dict | None:
@@ -81,9 +93,14 @@ def one(f: Path, folder: Path, extra: list[str]) -> dict | None:
                 "--no-plots"])
     r = json.loads((folder / "solve" / "result.json").read_text())
     pl = r["plausibility"] or {}
+    truth, truth_force = truth_excess(folder / "problem.yaml")
     return {"exit": code, "G": r["G_mm"], "rot": r["metrics"]["rotation_rmse_deg"],
             "excess": pl.get("motion_excess_rad"), "codes": pl.get("codes", []),
-            "truth": truth_excess(folder / "problem.yaml")}
+            "force": pl.get("force_motion_deg"), "truth": truth, "truth_force": truth_force}
+
+
+def _g(v: float | None) -> str:
+    return "-" if v is None or not np.isfinite(v) else f"{v:.3g}"
 
 
 def shape_of(f: Path) -> str:
@@ -113,7 +130,11 @@ def main() -> int:
         "# The soft-motion check on real pushes", "",
         f"Command: `{cmd}`. Method: the docstring of benchmarks/motion_check.py. A solve is "
         f"flagged (exit 3, `motion`) where its excess is above {MOTION_SLACK_RAD:g} rad "
-        f"({MOTION_RATIO:g} x either way); 'truth': the same figure at the Vicon poses.", ""]
+        f"({MOTION_RATIO:g} x either way); 'truth': the same figure at the Vicon poses. "
+        f"force: the force check's mean angle (deg) between the centroid's motion and the "
+        f"measured force (exit 3, `force`, above estimation.force_check_deg, default "
+        f"{FORCE_ANGLE_DEG:g}), at the estimate and at the Vicon poses; codes: every check "
+        f"that fired.", ""]
     for kind, title in (("vicon", "Vicon contacts (the truth's contacts: the good solves)"),
                         ("force", "truth-free contacts (probe and force sensor)")):
         sel = [r for r in rows if r["contacts"] == kind]
@@ -122,6 +143,9 @@ def main() -> int:
         flagged = [r for r in sel if "motion" in r["codes"]]
         ok = [r for r in sel if "motion" not in r["codes"]]
         truth_over = [r for r in sel if r["truth"] > MOTION_SLACK_RAD]
+        force_flag = [r for r in sel if "force" in r["codes"]]
+        truth_force_over = [r for r in sel if r["truth_force"] > FORCE_ANGLE_DEG]
+        refused = [r for r in sel if r["exit"] != 0]
 
         def med(rs: list[dict], k: str) -> str:
             return f"{np.median([r[k] for r in rs]):.3g}" if rs else "-"
@@ -130,13 +154,21 @@ def main() -> int:
                   f"{len(sel)} pushes: {len(flagged)} flagged (median G {med(flagged, 'G')} mm, "
                   f"rotation RMSE {med(flagged, 'rot')} deg), {len(ok)} not (median G "
                   f"{med(ok, 'G')} mm, {med(ok, 'rot')} deg); the truth is over the limit on "
-                  f"{len(truth_over)}.", "",
+                  f"{len(truth_over)}. The force check flags {len(force_flag)} (median G "
+                  f"{med(force_flag, 'G')} mm, rotation RMSE {med(force_flag, 'rot')} deg); "
+                  f"the Vicon poses are over its limit on {len(truth_force_over)}. Exit "
+                  f"non-zero on {len(refused)} (median G {med(refused, 'G')} mm), exit 0 on "
+                  f"{len(sel) - len(refused)} (median G "
+                  f"{med([r for r in sel if r['exit'] == 0], 'G')} mm).", "",
                   "| push | exit | G (mm) | rotation RMSE (deg) | excess (rad) | truth's excess "
-                  "(rad) | flagged |", "|---|---:|---:|---:|---:|---:|---|"]
+                  "(rad) | flagged | force (deg) | truth's force (deg) | codes |",
+                  "|---|---:|---:|---:|---:|---:|---|---:|---:|---|"]
         for r in sorted(sel, key=lambda r: -(r["excess"] or 0)):
             lines.append(f"| {r['push']} | {r['exit']} | {r['G']:.3g} | {r['rot']:.3g} | "
                          f"{r['excess']:.3g} | {r['truth']:.3g} | "
-                         f"{'yes' if 'motion' in r['codes'] else 'no'} |")
+                         f"{'yes' if 'motion' in r['codes'] else 'no'} | "
+                         f"{_g(r['force'])} | {_g(r['truth_force'])} | "
+                         f"{' '.join(r['codes']) or '-'} |")
         lines.append("")
     args.out.write_text("\n".join(lines))
     print(args.out)
