@@ -32,8 +32,8 @@ WRITER = textwrap.dedent("""
     start = time.time()
     for i, line in enumerate(lines[1:]):
         if i == pause_at:
-            time.sleep(0.4)  # a stalled writer
-            start += 0.4
+            time.sleep(1.2)  # a stalled writer, longer than a solve under load
+            start += 1.2
         while time.time() < start + i / 250.0:
             time.sleep(0.0002)
         cells = line.split(",")
@@ -79,7 +79,7 @@ def run_track(d: Path, out: str, *extra: str, stdin=None, **kw) -> subprocess.Po
 def test_follow_a_file_as_it_is_written(written):
     d, n_rows = written
     (d / "live.csv").write_text("")
-    track = run_track(d, "out", "--idle-s", "1.5", "--stall-s", "0.2")
+    track = run_track(d, "out", "--idle-s", "2.5", "--stall-s", "0.2")
     while "following" not in track.stderr.readline():  # up (window built): start writing
         pass
     writer = subprocess.run([sys.executable, str(d / "writer.py"), str(d / "source.csv"),
