@@ -11,11 +11,12 @@ than one where the tracker fell behind and took the pending knots together),
 ``DIR/result.json`` (the
 result record with its ``online`` figures; G uses each knot's pose as last estimated and
 the final shape) and ``DIR/track.png`` (G and the outline over time, the delays). Exit
-codes as ``solve``: 0 done, 2 bad input, 3 an update failed or the start-up never ended
-(the estimates are provisional), 130 interrupted (nothing is written). ``--follow``
-(tactile_nlp.online.follow) reads the log as it is written, or stdin, and ends at SIGINT / SIGTERM
-(the results are written: that is how a live run ends), after ``--idle-s`` without a new
-row, or at the end of stdin.
+codes as ``solve``: 0 done, 2 bad input, 3 an update failed, the start-up never ended
+(the estimates are provisional) or the track is implausible (the batch's blow-up checks on
+the final estimate, tactile_nlp.online.track_check: its reason is the failure), 130
+interrupted (nothing is written). ``--follow`` (tactile_nlp.online.follow) reads the log as
+it is written, or stdin, and ends at SIGINT / SIGTERM (the results are written: that is how
+a live run ends), after ``--idle-s`` without a new row, or at the end of stdin.
 """
 
 from __future__ import annotations
@@ -186,6 +187,7 @@ def _finish(args: argparse.Namespace, problem: Any, tracker: Any, rep: Any, trut
     """Warnings, the record and the files of a replay or a follow; the exit code."""
     from tactile_nlp.estimate.metrics import G_metric
     from tactile_nlp.online.replay import final_metrics, track_record
+    from tactile_nlp.online.track_check import track_plausibility
     from tactile_nlp.online.tracker import TRACKING, TrackerError
 
     if not rep.updates:
@@ -197,7 +199,7 @@ def _finish(args: argparse.Namespace, problem: Any, tracker: Any, rep: Any, trut
             h["true_pose"] = truth.poses[rows[u.state.knot]]
             h["G_mm"] = G_metric(u.state.shape, tracker.knot_poses()[:k], truth.vertices,
                                  truth.poses[rows[:k]])
-    warnings = []  # the first two, where they apply, are why the run is no success
+    warnings = []  # these, where they apply, are why the run is no success
     if tracker.phase != TRACKING:
         warnings.append(f"the start-up never ended: the log covers less than "
                         f"online.start_revolutions = {problem.online.start_revolutions} "
@@ -207,11 +209,15 @@ def _finish(args: argparse.Namespace, problem: Any, tracker: Any, rep: Any, trut
     if failed:
         warnings.append(f"{len(failed)} updates failed (first at knot {failed[0].knot}: "
                         f"status {failed[0].state.status})")
+    pl = track_plausibility(tracker)
+    implausible = [] if pl is None or pl.ok else [
+        "implausible track: " + "; ".join(pl.problems)]
     metrics = {} if truth is None else final_metrics(tracker, truth.vertices,
                                                      truth.poses[tracker.knot_rows()])
+    warnings = implausible + warnings  # said as a warning and kept as the failure
     reasons = list(warnings)
     result = track_record(problem, tracker, rep, metrics, warnings,
-                          time.perf_counter() - t_start, source)
+                          time.perf_counter() - t_start, source, plausibility=pl)
     if not result.success:
         result.failure = "; ".join(reasons) or "no success"
     files = write_outputs(args.out, rep, history, tracker, result, truth,
@@ -297,8 +303,9 @@ def register(subparsers: Any) -> None:
         description="Replay the problem's contact log (data.log, or data.simulate's) as a "
         "stream through the moving-horizon tracker (settings: the online section) and write "
         "OUT/track.csv (one row per update), OUT/result.json (with online: updates, rate, "
-        "delays, window) and OUT/track.png. Exit code 3 if an update failed or the start-up "
-        "never ended.")
+        "delays, window) and OUT/track.png. Exit code 3 if an update failed, the start-up "
+        "never ended or the track is implausible (it blew up, outran the probe or turned "
+        "across a gap further than the probe could turn it).")
     add_problem_args(p)
     add_out_arg(p)
     p.add_argument("--realtime", action="store_true",

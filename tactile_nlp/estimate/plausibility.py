@@ -83,6 +83,11 @@ MOTION_SLACK_RAD = 0.1
 GAP_SLACK_MM = 2.0  # the gap prior is a soft hinge: a turn or travel this far past its bound
 
 
+_FEW_MOTION_NOTE = ("only {} of {} intervals have a motion term (t jumps of more than 1.5 x "
+                    "the median spacing read as contact losses), so the poses are hardly "
+                    "constrained")
+
+
 @dataclass
 class Plausibility:
     """The figures of :func:`check` and the problems found (empty: plausible)."""
@@ -280,6 +285,17 @@ def fit_residual_mm(shape: np.ndarray, poses: np.ndarray, contact: np.ndarray,
     return float(np.sqrt(np.mean(dist[:n] ** 2)))
 
 
+def _check_push(out: Plausibility, push_mm: float) -> None:
+    """The push check (see the module docstring): the centroid's path against
+    :data:`PUSH_FACTOR` times the probe's push into the object (``push_mm``)."""
+    out.probe_push_mm = push_mm
+    limit = PUSH_FACTOR * push_mm + TRAVEL_SLACK_MM
+    if out.centroid_path_mm is not None and out.centroid_path_mm > limit:
+        out.add("push", f"the object's centroid travels {out.centroid_path_mm:.4g} mm while "
+                f"the probe pushes {push_mm:.4g} mm into it (limit {limit:.4g} mm:"
+                f" {PUSH_FACTOR:g} x the push + {TRAVEL_SLACK_MM:g} mm)")
+
+
 def _check_data_fit(out: Plausibility, shape: np.ndarray, poses: np.ndarray, data: Any,
                     rows: Any, residual: bool = True, probe_offset_mm: float = 0.0) -> None:
     """The push and (with ``residual``) residual checks; ``rows``: the estimator log (probe,
@@ -291,12 +307,7 @@ def _check_data_fit(out: Plausibility, shape: np.ndarray, poses: np.ndarray, dat
     outline, over the limit)."""
     probe, contact, normal, in_contact = rows
     k0, k1 = int(data.knots[0]), int(data.knots[-1])
-    out.probe_push_mm = probe_push_mm(probe, normal, in_contact, k0, k1)
-    limit = PUSH_FACTOR * out.probe_push_mm + TRAVEL_SLACK_MM
-    if out.centroid_path_mm is not None and out.centroid_path_mm > limit:
-        out.add("push", f"the object's centroid travels {out.centroid_path_mm:.4g} mm while "
-                f"the probe pushes {out.probe_push_mm:.4g} mm into it (limit {limit:.4g} mm:"
-                f" {PUSH_FACTOR:g} x the push + {TRAVEL_SLACK_MM:g} mm)")
+    _check_push(out, probe_push_mm(probe, normal, in_contact, k0, k1))
     sel = slice(k0, k1 + 1)
     out.contact_noise_mm = contact_noise_mm(contact[sel], normal[sel],
                                             None if in_contact is None else in_contact[sel])
@@ -410,27 +421,11 @@ def _check_gaps(out: Plausibility, poses: np.ndarray, c: float, data: Any) -> No
             "poses jump across the gap, a wrong local minimum")
 
 
-def check(
-    shape: np.ndarray,
-    poses: np.ndarray,
-    c: float,
-    data: Any,
-    probe: np.ndarray,
-    constraint_violation: float,
-    initial_shape: np.ndarray,
-    shape_known: bool = False,
-    constraints: str = "hard constraints",
-    log_rows: Any = None,
-    probe_offset_mm: float = 0.0,
-    motion_gap: np.ndarray | None = None,
-) -> Plausibility:
-    """The plausibility of an estimate (shape, poses at ``data.knots``, c) of the log whose
-    estimator rows have the probe centres ``probe`` (see the module docstring);
-    ``constraints`` names the NLP's equality constraints in the message. ``log_rows``: the
-    estimator log (probe, contact, normal, in_contact), for the push, noise and residual
-    checks (None: not made); ``probe_offset_mm``: the probe offset the estimate uses (contacts
-    = probe - (r + offset) n); ``motion_gap``: the soft motion terms' gaps
-    (:func:`motion_gaps`; None: hard motion, no motion check)."""
+def _check_poses(shape: np.ndarray, poses: np.ndarray, c: float, data: Any,
+                 probe_path_mm: float, initial_shape: np.ndarray,
+                 shape_known: bool) -> Plausibility:
+    """The checks that read the estimate and the probe's path only (not finite, shape,
+    travel, turn, c, gap; see the module docstring): the batch's and the tracker's."""
     out = Plausibility(intervals=int(data.n_knots - 1),
                        motion_intervals=int(len(data.motion_intervals)))
     x = np.concatenate([np.ravel(shape), np.ravel(poses), [c]])
@@ -439,8 +434,7 @@ def check(
         return out
     out.contact_extent_mm = _diameter(data.contact)
     out.shape_extent_mm = _diameter(shape)
-    rows = np.arange(int(data.knots[0]), int(data.knots[-1]) + 1)
-    out.probe_path_mm = float(np.sum(np.hypot(*np.diff(probe[rows], axis=0).T)))
+    out.probe_path_mm = probe_path_mm
     dq = np.diff(poses, axis=0)
     out.centroid_path_mm = float(np.sum(np.hypot(dq[:, 0], dq[:, 1])))
     out.turn_path_rad = float(np.sum(np.abs(dq[:, 2])))
@@ -464,6 +458,53 @@ def check(
     else:
         out.add("c", f"the limit-surface constant c = {c:.4g} mm is not positive")
     _check_gaps(out, poses, c, data)
+    return out
+
+
+def check_track(shape: np.ndarray, poses: np.ndarray, c: float, data: Any,
+                probe_path_mm: float, probe_push_mm: float, initial_shape: np.ndarray,
+                shape_known: bool = False) -> Plausibility:
+    """The plausibility of a track (the online tracker's final shape and each knot's pose
+    as last estimated): the batch's blow-up checks (not finite, shape, travel, turn, c, gap,
+    push) with the probe's path and push summed over the knot intervals, as the tracker
+    keeps them. No residual, soft-motion or constraint check: the knots that left the
+    window were fitted to an earlier shape, and a window's constraints are its own."""
+    out = _check_poses(shape, poses, c, data, probe_path_mm, initial_shape, shape_known)
+    if "nonfinite" in out.codes:
+        return out
+    _check_push(out, probe_push_mm)
+    if out.blow_up and out.motion_intervals < 0.5 * out.intervals:
+        out.add("note", _FEW_MOTION_NOTE.format(out.motion_intervals, out.intervals))
+    out.coverage = outline_coverage(shape, poses, data.contact)
+    return out
+
+
+def check(
+    shape: np.ndarray,
+    poses: np.ndarray,
+    c: float,
+    data: Any,
+    probe: np.ndarray,
+    constraint_violation: float,
+    initial_shape: np.ndarray,
+    shape_known: bool = False,
+    constraints: str = "hard constraints",
+    log_rows: Any = None,
+    probe_offset_mm: float = 0.0,
+    motion_gap: np.ndarray | None = None,
+) -> Plausibility:
+    """The plausibility of an estimate (shape, poses at ``data.knots``, c) of the log whose
+    estimator rows have the probe centres ``probe`` (see the module docstring);
+    ``constraints`` names the NLP's equality constraints in the message. ``log_rows``: the
+    estimator log (probe, contact, normal, in_contact), for the push, noise and residual
+    checks (None: not made); ``probe_offset_mm``: the probe offset the estimate uses (contacts
+    = probe - (r + offset) n); ``motion_gap``: the soft motion terms' gaps
+    (:func:`motion_gaps`; None: hard motion, no motion check)."""
+    rows = np.arange(int(data.knots[0]), int(data.knots[-1]) + 1)
+    probe_path = float(np.sum(np.hypot(*np.diff(probe[rows], axis=0).T)))
+    out = _check_poses(shape, poses, c, data, probe_path, initial_shape, shape_known)
+    if "nonfinite" in out.codes:
+        return out
     if motion_gap is not None and len(motion_gap):
         _check_motion(out, poses, data, motion_gap)
     if log_rows is not None:
@@ -473,9 +514,6 @@ def check(
         out.add("constraints", f"the {constraints} are violated by "
                 f"{constraint_violation:.3g} (limit {CONSTRAINT_TOL:g} mm, rad)")
     if out.blow_up and out.motion_intervals < 0.5 * out.intervals:
-        out.add("note",
-            f"only {out.motion_intervals} of {out.intervals} intervals have a motion term (t "
-            "jumps of more than 1.5 x the median spacing read as contact losses), so the "
-            "poses are hardly constrained")
+        out.add("note", _FEW_MOTION_NOTE.format(out.motion_intervals, out.intervals))
     out.coverage = outline_coverage(shape, poses, data.contact)
     return out

@@ -28,6 +28,7 @@ from tactile_nlp.base.fileio import jsonable
 from tactile_nlp.config.problem import Problem
 from tactile_nlp.data.contact_log import ContactLog
 from tactile_nlp.estimate.metrics import evaluate
+from tactile_nlp.estimate.plausibility import Plausibility
 from tactile_nlp.online.tracker import TRACKING, Sample, Tracker, TrackState
 
 
@@ -145,9 +146,11 @@ def online_summary(rep: Replay, tracker: Tracker, source: str = "replay") -> rec
 
 
 def track_record(problem: Problem, tracker: Tracker, rep: Replay, metrics: dict[str, float],
-                 warnings: list[str], total_s: float, source: str = "replay") -> record.Result:
+                 warnings: list[str], total_s: float, source: str = "replay",
+                 plausibility: Plausibility | None = None) -> record.Result:
     """The result.json of a replay: the usual record (final shape, each knot's last pose,
-    the start-up batch as a stage) and its ``online`` figures."""
+    the start-up batch as a stage), its ``online`` figures and the track's plausibility
+    (:mod:`tactile_nlp.online.track_check`; an implausible track is no success)."""
     last = rep.final
     est = problem.estimation
     re = tracker.reinit
@@ -162,7 +165,8 @@ def track_record(problem: Problem, tracker: Tracker, rep: Replay, metrics: dict[
         problem=problem.name, source=problem.source, mode=est.mode,
         motion=tracker.structure.motion, motion_requested=est.motion,
         prediction=est.prediction, hessian=est.hessian,
-        success=all(u.state.success for u in rep.updates) and tracker.phase == TRACKING,
+        success=all(u.state.success for u in rep.updates) and tracker.phase == TRACKING
+        and (plausibility is None or plausibility.ok),
         status=last.status, iterations=int(sum(u.state.iterations for u in rep.updates)),
         iterations_last_stage=last.iterations, G_mm=metrics.get("G_mm"), G_initial_mm=None,
         metrics={k: jsonable(v) for k, v in metrics.items()}, cost=jsonable(tracker.cost),
@@ -175,4 +179,6 @@ def track_record(problem: Problem, tracker: Tracker, rep: Replay, metrics: dict[
         stages=[] if re is None else [re.stage_record(f"start-up batch: {len(re.knots)} knots")],
         shape=last.shape.tolist(), poses=tracker.knot_poses().tolist(),
         knots=tracker.knot_rows().tolist(), warnings=list(warnings),
-        settings=problem.to_dict(), online=online_summary(rep, tracker, source))
+        settings=problem.to_dict(), online=online_summary(rep, tracker, source),
+        plausibility=None if plausibility is None else {
+            k: jsonable(v) for k, v in plausibility.to_dict().items()})

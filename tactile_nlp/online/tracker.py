@@ -292,13 +292,14 @@ class Tracker:
     def state(self, t: float) -> TrackState:
         """The last published estimate, at time t (no solve)."""
         if self._published is None:
-            shape = self._start_shape()
+            shape = self.start_shape()
             self._published = TrackState(t, -1, np.full(3, np.nan), shape,
                                          float(limit_surface_c(shape)), self.phase)
         return replace(self._published, t=t, solved=False, iterations=0, status="",
                        success=True, latency_ms=0.0)
 
-    def _start_shape(self) -> np.ndarray:
+    def start_shape(self) -> np.ndarray:
+        """The outline the tracker starts from: the known one (mode P) or the start circle."""
         if self.outline is not None:
             return self.outline.copy()
         return circle_shape(self.problem.estimation.control_points, self.start_radius)

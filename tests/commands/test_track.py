@@ -162,3 +162,46 @@ def test_a_time_unit_that_makes_an_absurd_sample_rate_is_warned():
     assert time_unit_warning(seconds, 1.0) is None
     assert time_unit_warning(np.arange(100.0), 0.004) is None
     assert "3.6e+03 s a sample" in time_unit_warning(np.arange(100.0), 3600.0)
+
+
+# the tiny square (TINY's steps of 1 mm, 6 control points) longer, with a 20-row gap after
+# the start-up: the start-up ends at knot 68, the gap cuts interval 69 (rows 690-700)
+GAP_LOG = ["data.simulate.steps=900", "estimation.subsample=10",
+           "estimation.control_points=6", "data.simulate.step_mm=1.0",
+           "data.simulate.gaps=[[700,720]]", "online.window_knots=10"]
+
+
+def test_a_track_that_turns_across_a_gap_exits_3_with_the_reason(square_yaml, tmp_path,
+                                                                   monkeypatch, capsys):
+    """The batch's gap check on the track: the log's own track is plausible (exit 0, no
+    false alarm); the same track with its poses after the gap turned a quarter turn (c
+    |dtheta| about 60 mm where the probe travels 30 mm across the gap) exits 3 naming the
+    gap's rows, the failure in result.json, no success. Before, the track said nothing
+    (exit 0)."""
+    from tactile_nlp.online.tracker import Tracker
+
+    out = tmp_path / "good"
+    assert main(["track", str(square_yaml), "--out", str(out), "--no-plots",
+                 *_sets(GAP_LOG)]) == EXIT_OK
+    good = json.loads((out / "result.json").read_text())
+    assert good["success"] and good["plausibility"]["problems"] == []
+    assert good["plausibility"]["gap_worst"]["rows"] == [690, 700]
+    capsys.readouterr()
+    real = Tracker.knot_poses
+
+    def turned(self):  # the poses after the gap turned by a quarter turn
+        q = real(self)
+        q[70:, 2] += np.pi / 2
+        return q
+
+    monkeypatch.setattr(Tracker, "knot_poses", turned)
+    out = tmp_path / "turned"
+    code = main(["track", str(square_yaml), "--out", str(out), "--no-plots", *_sets(GAP_LOG)])
+    err = capsys.readouterr().err
+    assert code == EXIT_NOT_CONVERGED
+    last = err.strip().splitlines()[-1]
+    assert last.startswith("exit 3: implausible track: across the gap between log rows 690 "
+                           "and 700 (knots 69 and 70")
+    res = json.loads((out / "result.json").read_text())
+    assert not res["success"] and res["failure"].startswith("implausible track: across the gap")
+    assert res["plausibility"]["codes"] == ["gap"]

@@ -1,0 +1,152 @@
+"""The tracker's plausibility check (tactile_nlp.online.track_check) on data we did not make:
+`tactile-nlp track` on every physics-engine log (problems/physics*.yaml and
+problems/physics_rough*.yaml), the clean square's and triangle's engine logs cut to one and
+two revolutions and the rough square's to one, real MIT pushes imported truth-free, and the
+simulated hexagon with a 20-row gap of docs/data.md. A good track must pass (no false
+alarm); each row gives the exit code, the reason of an exit 3, the error against the truth
+(evaluation only) and how close each check came to its limit.
+
+    nice -n 10 python benchmarks/track_check.py [--work DIR] [--out results/track_check.md]
+        [--pushes 4] [--no-engine] [--no-real]
+
+Each run is `python -m tactile_nlp track PROBLEM --no-plots` in a fresh process (this
+checkout's package). The margins are read from result.json's plausibility figures: the
+centroid's path over its travel limit (4 x the probe's path + 2 mm), the turn over its limit
+(4 x probe path / (2 c) + 0.2 rad), the centroid's path over its push limit (3 x the probe's
+push + 2 mm), the largest excess of a pose change across a gap over the probe's travel there
+(flagged above 2 mm) and the shape's extent over its limit (5 x the contacts' extent). A
+ratio above 1 is flagged. Units: mm, degrees in the rotation errors.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import platform
+import sys
+from pathlib import Path
+
+ROOT = Path(__file__).resolve().parents[1]
+sys.path.insert(0, str(ROOT / "benchmarks"))
+sys.path.insert(0, str(ROOT))
+
+from paths import _shape, cli, cut_log, pick_pushes, reason  # noqa: E402
+
+from tactile_nlp.estimate.plausibility import (  # noqa: E402
+    PUSH_FACTOR,
+    SHAPE_FACTOR,
+    TRAVEL_FACTOR,
+    TRAVEL_SLACK_MM,
+    TURN_SLACK_RAD,
+)
+
+HEX_GAP = ["data.simulate.steps=1500", "data.simulate.step_mm=0.5",
+           "data.simulate.noise.contact_mm=0.05", "data.simulate.noise.normal_deg=1.0",
+           "data.simulate.gaps=[[1200,1220]]", "data.simulate.seed=9",
+           "estimation.control_points=8", "estimation.subsample=5"]
+
+
+def data_sets(work: Path, engine: bool, pushes: int) -> list[tuple[str, Path, list[str]]]:
+    """(name, problem file, --set overrides) of every data set."""
+    out: list[tuple[str, Path, list[str]]] = []
+    if engine:
+        for p in sorted((ROOT / "problems").glob("physics*.yaml")):
+            kind = "rough engine" if p.stem.startswith("physics_rough") else "clean engine"
+            out.append((f"{kind} {p.stem.split('_')[-1]}", p, []))
+        for label, shape, revs in (("clean", "square", (1, 2)), ("clean", "triangle", (1, 2)),
+                                   ("rough", "square", (1,))):
+            stem = "physics" if label == "clean" else "physics_rough"
+            full = ROOT / "problems" / f"{stem}_{shape}.yaml"
+            for rev in revs:
+                p, turned, n = cut_log(full, rev, work / "logs" / f"{label}_{shape}_{rev}rev")
+                if turned >= rev:
+                    out.append((f"{label} engine {shape}, {turned:.2f} rev ({n} rows)", p, []))
+        out.append(("simulated hexagon, 20-row gap (docs/data.md)",
+                    ROOT / "problems" / "hexagon.yaml", HEX_GAP))
+    for h5 in pick_pushes(pushes):
+        folder = work / "real" / h5.stem[:80]
+        code, _, _, err = cli(["import", "mit-push", str(h5), "--out", str(folder)])
+        name = f"real {_shape(h5)} ({h5.stem.split('_i=')[1]})"
+        if code != 0:
+            print(f"{name}: import exit {code}: {reason(code, err)}", file=sys.stderr)
+            continue
+        out.append((name, folder / "problem.yaml", []))
+    return out
+
+
+def margins(res: dict) -> dict[str, float | None]:
+    """Each check's figure over its limit (above 1: flagged), from result.json."""
+    p, c = res.get("plausibility") or {}, res.get("c_mm")
+    path, push = p.get("probe_path_mm"), p.get("probe_push_mm")
+    cen, turn = p.get("centroid_path_mm"), p.get("turn_path_rad")
+    out: dict[str, float | None] = {"travel": None, "turn": None, "push": None,
+                                    "gap_mm": p.get("gap_excess_mm"), "shape": None}
+    if path is not None and cen is not None:
+        out["travel"] = cen / (TRAVEL_FACTOR * path + TRAVEL_SLACK_MM)
+        if push is not None:
+            out["push"] = cen / (PUSH_FACTOR * push + TRAVEL_SLACK_MM)
+    if path is not None and turn is not None and c:
+        out["turn"] = turn / (TRAVEL_FACTOR * path / (2 * c) + TURN_SLACK_RAD)
+    if p.get("shape_extent_mm") is not None and p.get("contact_extent_mm"):
+        out["shape"] = p["shape_extent_mm"] / (SHAPE_FACTOR * p["contact_extent_mm"])
+    return out
+
+
+def _f(v: float | None, fmt: str = ".3g") -> str:
+    return "-" if v is None else format(v, fmt)
+
+
+def main() -> int:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--work", type=Path, default=Path("track_check_work"))
+    ap.add_argument("--out", type=Path, default=ROOT / "results" / "track_check.md")
+    ap.add_argument("--pushes", type=int, default=4, help="real pushes (at most 4)")
+    ap.add_argument("--no-engine", action="store_true")
+    ap.add_argument("--no-real", action="store_true")
+    args = ap.parse_args()
+    args.work.mkdir(parents=True, exist_ok=True)
+    rows = []
+    for name, problem, sets in data_sets(args.work, not args.no_engine,
+                                         0 if args.no_real else args.pushes):
+        folder = args.work / "track" / name.replace(" ", "_").replace(",", "")
+        code, wall, cpu, err = cli(["track", str(problem), "--out", str(folder), "--no-plots",
+                                    *[a for s in sets for a in ("--set", s)]])
+        res_path = folder / "result.json"
+        res = json.loads(res_path.read_text()) if res_path.is_file() else {}
+        m = res.get("metrics") or {}
+        rows.append((name, code, res, margins(res), m, cpu, reason(code, err)))
+        print(f"{name}: exit {code}, {cpu:.0f} s CPU; {reason(code, err)[:200]}",
+              file=sys.stderr, flush=True)
+    command = " ".join(["python benchmarks/track_check.py", *sys.argv[1:]])
+    lines = [
+        "# The tracker's plausibility check on engine logs, short logs and real pushes", "",
+        f"`{command}` (Python {platform.python_version()}).", "",
+        "Each row is `tactile-nlp track PROBLEM --no-plots`. G: the paper's metric, mm (the "
+        "engine and simulated rows); RMSE: translation mm / rotation deg against the Vicon "
+        "(the real pushes, mode P; evaluation only). The check's margins: travel, turn, "
+        "push and shape are the figure over its limit (flagged above 1); gap is the largest "
+        "excess of c |dtheta| or |dx, dy| across a gap over the probe's travel there, mm "
+        "(flagged above 2 mm; negative: inside the bound; - : no gap). The exit-3 reason of "
+        "a start-up that never ended is the tracker's own rule (1.3 revolutions), not this "
+        "check.", "",
+        "| data set | exit | G (mm) | RMSE (mm / deg) | travel | turn | push | gap (mm) | "
+        "shape | CPU s | reason of an exit 3 |",
+        "|---|---:|---:|---|---:|---:|---:|---:|---:|---:|---|"]
+    for name, code, res, mg, m, cpu, why in rows:
+        rmse = ("-" if m.get("translation_rmse_mm") is None else
+                f"{m['translation_rmse_mm']:.3g} / {m.get('rotation_rmse_deg', 0):.3g}")
+        g = res.get("G_mm") if res.get("mode") != "P" else None
+        lines.append(f"| {name} | {code} | {_f(g, '.4g')} | {rmse} | {_f(mg['travel'])} | "
+                     f"{_f(mg['turn'])} | {_f(mg['push'])} | {_f(mg['gap_mm'])} | "
+                     f"{_f(mg['shape'])} | {cpu:.0f} | {why.replace('|', '/')} |")
+    flagged = [r for r in rows if (r[2].get("plausibility") or {}).get("problems")]
+    lines += ["", f"Flagged by the check: {len(flagged)} of {len(rows)} tracks"
+              + (": " + ", ".join(r[0] for r in flagged) if flagged else "") + "."]
+    args.out.parent.mkdir(parents=True, exist_ok=True)
+    args.out.write_text("\n".join(lines) + "\n")
+    print(args.out)
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
