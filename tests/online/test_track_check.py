@@ -1,0 +1,70 @@
+"""The tracker's plausibility check (tactile_nlp.online.track_check) on hand-made tracks: the
+batch's checks read from what the tracker keeps per knot."""
+
+from __future__ import annotations
+
+from types import SimpleNamespace
+
+import numpy as np
+
+from tactile_nlp.estimate.initial_guess import circle_shape
+from tactile_nlp.online.track_check import steps_push_mm, track_plausibility
+
+
+def _tracker(square: np.ndarray, poses: np.ndarray, cut: int | None = None,
+             shape: np.ndarray | None = None) -> SimpleNamespace:
+    """A tracker's per-knot record: the probe sliding along the square's bottom edge, 4 mm
+    an interval, pushing 1 mm into it (one raw step an interval), the object at ``poses``."""
+    n = len(poses)
+    contact = np.column_stack([np.linspace(-40.0, 40.0, n), np.full(n, -50.0)])
+    normal = np.tile([0.0, -1.0], (n, 1))  # outward: the probe pushes along +y
+    steps = [np.array([[*contact[j], *normal[j], 4.0, 1.0]]) for j in range(n - 1)]
+    knots = SimpleNamespace(row=list(range(0, 10 * n, 10)), contact=list(contact),
+                            normal=list(normal), travel=[4.0] * (n - 1), steps=steps,
+                            active=[j != cut for j in range(n - 1)])
+    state = SimpleNamespace(shape=square if shape is None else shape, c=38.26)
+    return SimpleNamespace(knots=_Sized(knots, n), state=lambda t: state,
+                           knot_poses=lambda: poses, start_shape=lambda: circle_shape(8, 30.0),
+                           outline=None)
+
+
+class _Sized(SimpleNamespace):
+    def __init__(self, ns: SimpleNamespace, n: int) -> None:
+        super().__init__(**ns.__dict__)
+        self._n = n
+
+    def __len__(self) -> int:
+        return self._n
+
+
+def test_the_push_is_the_probe_motion_into_the_object():
+    steps = [np.array([[0, 0, 0.0, -1.0, 3.0, 2.0], [0, 0, 0.0, -1.0, 0.0, -5.0]])]
+    assert steps_push_mm(steps) == 2.0  # the second step leaves the object: no push
+    assert steps_push_mm([]) == 0.0
+
+
+def test_a_still_track_passes_and_a_turn_across_a_gap_is_named(square):
+    n = 21
+    still = np.zeros((n, 3))
+    pl = track_plausibility(_tracker(square, still, cut=10))
+    assert pl.ok and pl.probe_path_mm == 80.0 and pl.probe_push_mm == 20.0
+    turned = still.copy()
+    turned[11:, 2] = 0.5  # c |dtheta| = 19 mm where the probe travels 4 mm
+    pl = track_plausibility(_tracker(square, turned, cut=10))
+    assert pl.codes == ["gap"]
+    assert "between log rows 100 and 110 (knots 10 and 11" in pl.problems[0]
+    # the same turn where the motion model covers the interval is not a gap's
+    assert track_plausibility(_tracker(square, turned)).ok
+
+
+def test_a_blown_up_or_run_away_track_is_implausible(square):
+    n = 21
+    still = np.zeros((n, 3))
+    assert track_plausibility(_tracker(square, still, shape=1e3 * square)).codes == ["shape"]
+    run = still.copy()
+    run[:, 0] = np.linspace(0.0, 100.0, n)  # 100 mm for a push of 20 mm
+    assert track_plausibility(_tracker(square, run)).codes == ["push"]
+    nan = still.copy()
+    nan[5, 1] = np.nan
+    assert track_plausibility(_tracker(square, nan)).codes == ["nonfinite"]
+    assert track_plausibility(_tracker(square, still[:1])) is None
