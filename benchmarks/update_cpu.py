@@ -6,6 +6,10 @@ CPU p50 / p99 / max and wall p50 / p99 of every update of a replay as fast as po
 
     python benchmarks/update_cpu.py --roots BEFORE AFTER --problems IMP1/problem.yaml ...
     python benchmarks/update_cpu.py --lattice   # the lattice search: 25 new rows vs 300 rows
+
+The output names each checkout by its folder's name and commit (``main@58f5ff0``) and each
+problem by its path relative to the working folder (or its last two parts), never by a path
+that exists only on the machine that ran it.
 """
 
 from __future__ import annotations
@@ -49,6 +53,22 @@ def measure(problem_yaml: str, window: int | None) -> dict:
     return {"W": tracker.W, "cpu": cpu, "wall": wall, "code": tactile_nlp.__file__}
 
 
+def root_label(root: Path) -> str:
+    """A checkout as a reader can name it: its folder's name and its commit."""
+    out = subprocess.run(["git", "-C", str(root), "rev-parse", "--short", "HEAD"],
+                         capture_output=True, text=True)
+    commit = out.stdout.strip() if out.returncode == 0 else ""
+    return f"{root.resolve().name}@{commit}" if commit else root.resolve().name
+
+
+def problem_label(problem: str) -> str:
+    """A problem file relative to the working folder, else its folder and name."""
+    path = Path(problem).resolve()
+    if path.is_relative_to(Path.cwd()):
+        return str(path.relative_to(Path.cwd()))
+    return str(Path(*path.parts[-2:]))
+
+
 def lattice() -> str:
     """CPU time (thread time, median of 20) of the lattice search grown by 25 rows after
     275 against the one-shot search on the 300 rows (stamps at 250 Hz, +-0.475 period)."""
@@ -89,6 +109,7 @@ def main(argv: list[str] | None = None) -> int:
         return 0
     print(f"load at the start: {', '.join(f'{v:.1f}' for v in os.getloadavg())}")
     acc = {r: {"cpu": [], "wall": []} for r in a.roots}
+    names = {r: root_label(r) for r in a.roots}
     for problem in a.problems:
         for root in a.roots:
             env = {**os.environ, "PYTHONPATH": str(root.resolve())}
@@ -104,12 +125,13 @@ def main(argv: list[str] | None = None) -> int:
             c, w = np.array(r["cpu"]), np.array(r["wall"])
             acc[root]["cpu"] += r["cpu"]
             acc[root]["wall"] += r["wall"]
-            print(f"{problem}, {root}: W {r['W']}, {len(c)} updates, CPU p50 / p99 / max "
+            print(f"{problem_label(problem)}, {names[root]}: W {r['W']}, {len(c)} updates, "
+                  f"CPU p50 / p99 / max "
                   f"{np.median(c):.2f} / {np.percentile(c, 99):.2f} / {c.max():.2f} ms, wall "
                   f"p50 / p99 {np.median(w):.2f} / {np.percentile(w, 99):.2f} ms", flush=True)
     for root, v in acc.items():
         c, w = np.array(v["cpu"]), np.array(v["wall"])
-        print(f"all, {root}: {len(c)} updates, CPU p50 / p99 / max {np.median(c):.2f} / "
+        print(f"all, {names[root]}: {len(c)} updates, CPU p50 / p99 / max {np.median(c):.2f} / "
               f"{np.percentile(c, 99):.2f} / {c.max():.2f} ms, wall p50 / p99 "
               f"{np.median(w):.2f} / {np.percentile(w, 99):.2f} ms")
     print(f"load at the end: {', '.join(f'{v:.1f}' for v in os.getloadavg())}")
