@@ -48,7 +48,13 @@ from tactile_nlp.estimate.pipeline import (
     with_size_prior,
 )
 from tactile_nlp.estimate.probe_fit import cone_scale_rad, probe_fit
-from tactile_nlp.estimate.rig_shift import LogRows, calibrate_shift, reference_rows, shifted
+from tactile_nlp.estimate.rig_shift import (
+    LogRows,
+    calibrate_shift,
+    reference_log,
+    reference_rows,
+    shifted,
+)
 from tactile_nlp.estimate.stages import with_estimation
 from tactile_nlp.model.mechanics import limit_surface_c
 from tactile_nlp.nlp.formulation import (
@@ -101,12 +107,7 @@ def log_nlp(problem: Problem, warm: bool = False,
         raise PipelineError(f"{problem.source}: estimation.mode: calibrate needs mode P (a "
                             f"known outline), got {problem.estimation.mode}")
     problem = free_physics(problem)
-    log, truth, _ = load_data(problem)
-    log = shifted(log, probe_shift_mm)
-    if truth is None:
-        raise PipelineError(f"{problem.source}: calibrate (mode P) needs the object's outline "
-                            "(object.polygon or object.ellipse) and the log's true poses "
-                            "(true_x, true_y, true_theta)")
+    log, truth = reference_log(problem, probe_shift_mm, "calibrate (mode P)")
     found = data_checks.check_problem_log(problem, log)
     log, _ = estimator_rows(problem, log)
     tl = time_line_of(problem, log)

@@ -22,9 +22,8 @@ import numpy as np
 
 from tactile_nlp.config.physics_profile import ModelErrorLevel
 from tactile_nlp.config.problem import Problem, load_problem
-from tactile_nlp.estimate.outcome import PipelineError
-from tactile_nlp.estimate.pipeline import estimate, load_data
-from tactile_nlp.estimate.rig_shift import shifted
+from tactile_nlp.estimate.pipeline import estimate
+from tactile_nlp.estimate.rig_shift import reference_log
 
 
 @dataclass
@@ -54,12 +53,8 @@ def reference_errors(problem: Problem,
     from tactile_nlp.posterior import uncertainty as U
 
     problem = _without_level(problem)
-    log, truth, _ = load_data(problem)
-    log = shifted(log, probe_shift_mm)
-    if truth is None:
-        raise PipelineError(f"{problem.source}: no reference poses (true_* columns, and the "
-                            "object's outline in the problem): a model-error calibration "
-                            "needs logs with a reference")
+    log, truth = reference_log(problem, probe_shift_mm,
+                               "a model-error calibration (calibrate --model-error)")
     res = estimate(problem, log, truth)
     spec = problem.estimation.uncertainty
     with warnings.catch_warnings():

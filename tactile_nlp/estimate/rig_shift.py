@@ -131,6 +131,22 @@ def calibrate_shift(rows: list[LogRows]) -> dict[str, Any]:
     return out
 
 
+def reference_log(problem: Any, shift_mm: Any, purpose: str) -> tuple[Any, Any]:
+    """A calibration log and its reference: the problem's log with the rig's probe shift
+    ``shift_mm`` added (:func:`shifted`: as the import of a later push with the profile
+    adds it), and its truth (outline and reference poses). Raises PipelineError naming the
+    problem file where it has no reference; ``purpose`` says what needs one."""
+    from tactile_nlp.estimate.outcome import PipelineError
+    from tactile_nlp.estimate.pipeline import load_data
+
+    log, truth, _ = load_data(problem)
+    if truth is None:
+        raise PipelineError(f"{problem.source}: {purpose} needs logs with a reference: the "
+                            "object's outline (object.polygon or object.ellipse) and the "
+                            "log's true poses (true_x, true_y, true_theta)")
+    return shifted(log, shift_mm), truth
+
+
 def shifted(log: Any, shift_mm: Any) -> Any:
     """A contact log with ``shift_mm`` added to its probe centres and contact points (the
     contacts were made as probe - r n, so they move with the probe); ``None``: no shift."""

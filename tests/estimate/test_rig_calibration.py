@@ -192,3 +192,32 @@ def test_the_model_error_is_sized_on_logs_shifted_as_the_profile_says(
     # --model-error-only: no physics, no shift (the logs as they are)
     assert main(["calibrate", str(path), "--out", str(out), "--model-error-only"]) == 2
     assert np.array_equal(seen[-1][0].probe, raw.probe)
+
+
+def test_both_calibrations_refuse_a_log_without_a_reference_alike(tmp_path: Path) -> None:
+    """calibrate and calibrate --model-error load their logs with one loader: a log without
+    true_* columns is refused by both with the same sentence, naming the problem file."""
+    from dataclasses import replace as dc_replace
+
+    from tactile_nlp.estimate.calibrate import log_nlp
+    from tactile_nlp.estimate.outcome import PipelineError
+    from tactile_nlp.estimate.rig_calibration import reference_errors
+
+    d = _sim(tmp_path, "bare", 0.0, steps=60)
+    sim = tmp_path / "bare_sim.yaml"
+    sim.write_text(yaml.safe_dump(d), encoding="utf-8")
+    log, _, _ = load_data(load_problem(sim))
+    save_csv(dc_replace(log, true_pose=None), tmp_path / "bare.csv")
+    d["data"] = {"log": "bare.csv"}
+    path = tmp_path / "bare.yaml"
+    path.write_text(yaml.safe_dump(d), encoding="utf-8")
+    problem = load_problem(path)
+    said = []
+    for call, what in ((log_nlp, "calibrate (mode P)"),
+                       (reference_errors, "a model-error calibration")):
+        with pytest.raises(PipelineError) as e:
+            call(problem)
+        text = str(e.value)
+        assert text.startswith(f"{path}: {what}")
+        said.append(text.split(" needs ")[1])
+    assert said[0] == said[1] and "true_x, true_y, true_theta" in said[0]
