@@ -197,12 +197,11 @@ def figure(pushes: list[dict], s: np.ndarray, o: float, path: Path) -> None:
     for sh, col in colours.items():
         ax[1].plot([], [], "o", color=col, label=sh)
     ax[1].legend()
-    # every row shown: linear within +-0.5 mm, where most rows are, logarithmic beyond
-    # (a linear axis clipped at +-2 mm hid the start-of-contact excursions)
-    ax[2].set_yscale("symlog", linthresh=0.5, linscale=2.0)
-    ax[2].axhspan(-0.5, 0.5, color="0.93", zorder=0, lw=0)
-    ax[2].set(xlabel="time in contact (s)",
-              ylabel="row offset - push median (mm; log beyond +-0.5)",
+    # every row inside the axis (a fixed +-2 mm clipped the start-of-contact excursions)
+    spread = max(float(np.max(np.abs(p["offset"] + p["n"] @ s
+                                     - np.median(p["offset"] + p["n"] @ s)))) for p in pushes)
+    ax[2].set(xlabel="time in contact (s)", ylabel="row offset - push median (mm)",
+              ylim=(-1.05 * spread, 1.05 * spread),
               title="within a push (shifted): every row")
     fig.tight_layout()
     fig.savefig(path, dpi=80)
