@@ -351,8 +351,11 @@ def solve_many(problem: Problem, progress: Any = None) -> ManyPushes:
             "15 mm from the square); record each log's first pose (data.first_poses: "
             "recorded)")
     if size is not None:
-        result.warnings.append(f"the logs are partial: the size prior (R, {size:.1f} mm) "
-                               "holds the parts of the outline no log touched")
+        alone = sum(is_partial(item.data.normal) for item in logs)
+        result.warnings.append(  # each log alone, not the logs together (they may cover it)
+            f"{alone} of {len(logs)} logs alone see only part of the outline, so the size "
+            f"prior (R, {size:.1f} mm) is on: it holds whatever part of the outline no log "
+            "touched")
     if all(item.truth is not None for item in logs):
         result.outline = outline_against_truth(result)
     return result

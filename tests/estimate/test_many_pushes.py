@@ -36,6 +36,11 @@ def test_partial_square_pushes_recover_the_square(square: tuple[Path, list[float
     assert r["success"] and len(r["logs"]) == 3
     o = r["outline_near_contacts"]
     assert o["touched_fraction"] > 0.9  # together the pushes touch the whole square
+    # so the size prior's warning speaks of each log alone, not of "the logs" (it said "the
+    # logs are partial" right after the outline's line said they touched all of it)
+    assert any(w.startswith("3 of 3 logs alone see only part of the outline, so the size "
+                            "prior (R,") for w in r["warnings"]), r["warnings"]
+    assert not any("the logs are partial" in w for w in r["warnings"])
     assert o["touched_rms_mm"] < 0.3, o
     for log in r["logs"]:
         assert log["metrics"]["translation_rmse_mm"] < 0.5, log["metrics"]
