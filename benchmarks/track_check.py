@@ -7,7 +7,7 @@ alarm); each row gives the exit code, the reason of an exit 3, the error against
 (evaluation only) and how close each check came to its limit.
 
     nice -n 10 python benchmarks/track_check.py [--work DIR] [--out results/track_check.md]
-        [--pushes 4] [--no-engine] [--no-real]
+        [--pushes 4] [--no-engine] [--no-real] [--jobs 1]
 
 Each run is `python -m tactile_nlp track PROBLEM --no-plots` in a fresh process (this
 checkout's package). The margins are read from result.json's plausibility figures: the
@@ -24,6 +24,7 @@ import argparse
 import json
 import platform
 import sys
+from concurrent.futures import ThreadPoolExecutor
 from pathlib import Path
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -92,6 +93,19 @@ def margins(res: dict) -> dict[str, float | None]:
     return out
 
 
+def run(d: tuple[str, Path, list[str]], work: Path) -> tuple:
+    """`track` of one data set: (name, exit, result.json, margins, metrics, CPU s, reason)."""
+    name, problem, sets = d
+    folder = work / "track" / name.replace(" ", "_").replace(",", "")
+    code, wall, cpu, err = cli(["track", str(problem), "--out", str(folder), "--no-plots",
+                                *[a for s in sets for a in ("--set", s)]])
+    res_path = folder / "result.json"
+    res = json.loads(res_path.read_text()) if res_path.is_file() else {}
+    print(f"{name}: exit {code}, {cpu:.0f} s CPU; {reason(code, err)[:200]}", file=sys.stderr,
+          flush=True)
+    return name, code, res, margins(res), res.get("metrics") or {}, cpu, reason(code, err)
+
+
 def _f(v: float | None, fmt: str = ".3g") -> str:
     return "-" if v is None else format(v, fmt)
 
@@ -103,20 +117,12 @@ def main() -> int:
     ap.add_argument("--pushes", type=int, default=4, help="real pushes (at most 4)")
     ap.add_argument("--no-engine", action="store_true")
     ap.add_argument("--no-real", action="store_true")
+    ap.add_argument("--jobs", type=int, default=1, help="tracks run at once")
     args = ap.parse_args()
     args.work.mkdir(parents=True, exist_ok=True)
-    rows = []
-    for name, problem, sets in data_sets(args.work, not args.no_engine,
-                                         0 if args.no_real else args.pushes):
-        folder = args.work / "track" / name.replace(" ", "_").replace(",", "")
-        code, wall, cpu, err = cli(["track", str(problem), "--out", str(folder), "--no-plots",
-                                    *[a for s in sets for a in ("--set", s)]])
-        res_path = folder / "result.json"
-        res = json.loads(res_path.read_text()) if res_path.is_file() else {}
-        m = res.get("metrics") or {}
-        rows.append((name, code, res, margins(res), m, cpu, reason(code, err)))
-        print(f"{name}: exit {code}, {cpu:.0f} s CPU; {reason(code, err)[:200]}",
-              file=sys.stderr, flush=True)
+    sets_ = data_sets(args.work, not args.no_engine, 0 if args.no_real else args.pushes)
+    with ThreadPoolExecutor(args.jobs) as pool:  # each run is its own process
+        rows = list(pool.map(lambda d: run(d, args.work), sets_))
     command = " ".join(["python benchmarks/track_check.py", *sys.argv[1:]])
     lines = [
         "# The tracker's plausibility check on engine logs, short logs and real pushes", "",
