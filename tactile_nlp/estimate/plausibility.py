@@ -52,7 +52,10 @@ object pushed by a probe cannot do what such iterates do, so an estimate is impl
 
 :func:`check` returns the problems found, each as one sentence with the numbers, plus the
 figures a reader needs to see why (the share of intervals with a motion term; how much of
-the outline the contacts covered: :func:`outline_coverage`). Units: mm and rad.
+the outline the contacts covered: :func:`outline_coverage`). :func:`check_track` makes the
+blow-up checks alone (not finite, shape, travel, turn, c, gap, push) on the online
+tracker's estimate (:mod:`tactile_nlp.online.track_check`), with the same limits and
+messages. Units: mm and rad.
 """
 
 from __future__ import annotations
