@@ -24,7 +24,7 @@ import argparse
 import json
 import platform
 import sys
-from concurrent.futures import ThreadPoolExecutor
+from concurrent.futures import ThreadPoolExecutor, as_completed
 from pathlib import Path
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -121,9 +121,19 @@ def main() -> int:
     args = ap.parse_args()
     args.work.mkdir(parents=True, exist_ok=True)
     sets_ = data_sets(args.work, not args.no_engine, 0 if args.no_real else args.pushes)
-    with ThreadPoolExecutor(args.jobs) as pool:  # each run is its own process
-        rows = list(pool.map(lambda d: run(d, args.work), sets_))
     command = " ".join(["python benchmarks/track_check.py", *sys.argv[1:]])
+    done: dict[int, tuple] = {}
+    with ThreadPoolExecutor(args.jobs) as pool:  # each run is its own process
+        futures = {pool.submit(run, d, args.work): k for k, d in enumerate(sets_)}
+        for f in as_completed(futures):  # the file so far after each run
+            done[futures[f]] = f.result()
+            write(args.out, command, [done[k] for k in sorted(done)], len(sets_))
+    print(args.out)
+    return 0
+
+
+def write(out: Path, command: str, rows: list[tuple], total: int) -> None:
+    """The results file of the runs so far (``total``: how many the command makes)."""
     lines = [
         "# The tracker's plausibility check on engine logs, short logs and real pushes", "",
         f"`{command}` (Python {platform.python_version()}).", "",
@@ -148,10 +158,11 @@ def main() -> int:
     flagged = [r for r in rows if (r[2].get("plausibility") or {}).get("problems")]
     lines += ["", f"Flagged by the check: {len(flagged)} of {len(rows)} tracks"
               + (": " + ", ".join(r[0] for r in flagged) if flagged else "") + "."]
-    args.out.parent.mkdir(parents=True, exist_ok=True)
-    args.out.write_text("\n".join(lines) + "\n")
-    print(args.out)
-    return 0
+    if len(rows) < total:
+        lines += ["", f"(The run had made {len(rows)} of its {total} tracks when this was "
+                  "written.)"]
+    out.parent.mkdir(parents=True, exist_ok=True)
+    out.write_text("\n".join(lines) + "\n")
 
 
 if __name__ == "__main__":
