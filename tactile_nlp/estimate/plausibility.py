@@ -135,6 +135,9 @@ class Plausibility:
     # probe's travel across one (mm; flagged above GAP_SLACK_MM), and that interval's figures
     gap_excess_mm: float | None = None
     gap_worst: dict[str, Any] | None = None
+    # the centroid's path and the turn are summed over every this-many-th knot (1: every
+    # knot; a track: its window, see check_track)
+    path_stride_knots: int = 1
 
     @property
     def ok(self) -> bool:
@@ -288,13 +291,20 @@ def fit_residual_mm(shape: np.ndarray, poses: np.ndarray, contact: np.ndarray,
     return float(np.sqrt(np.mean(dist[:n] ** 2)))
 
 
+def _every(out: Plausibility) -> str:
+    """How a path was summed, for a message ("" where knot by knot)."""
+    k = out.path_stride_knots
+    return "" if k <= 1 else f" (every {k}th knot)"
+
+
 def _check_push(out: Plausibility, push_mm: float) -> None:
     """The push check (see the module docstring): the centroid's path against
     :data:`PUSH_FACTOR` times the probe's push into the object (``push_mm``)."""
     out.probe_push_mm = push_mm
     limit = PUSH_FACTOR * push_mm + TRAVEL_SLACK_MM
     if out.centroid_path_mm is not None and out.centroid_path_mm > limit:
-        out.add("push", f"the object's centroid travels {out.centroid_path_mm:.4g} mm while "
+        out.add("push", f"the object's centroid travels {out.centroid_path_mm:.4g} mm"
+                f"{_every(out)} while "
                 f"the probe pushes {push_mm:.4g} mm into it (limit {limit:.4g} mm:"
                 f" {PUSH_FACTOR:g} x the push + {TRAVEL_SLACK_MM:g} mm)")
 
@@ -426,9 +436,10 @@ def _check_gaps(out: Plausibility, poses: np.ndarray, c: float, data: Any) -> No
 
 def _check_poses(shape: np.ndarray, poses: np.ndarray, c: float, data: Any,
                  probe_path_mm: float, initial_shape: np.ndarray,
-                 shape_known: bool) -> Plausibility:
+                 shape_known: bool, stride: int = 1) -> Plausibility:
     """The checks that read the estimate and the probe's path only (not finite, shape,
-    travel, turn, c, gap; see the module docstring): the batch's and the tracker's."""
+    travel, turn, c, gap; see the module docstring): the batch's and the tracker's. The
+    centroid's path and the turn are summed over every ``stride``-th knot (and the last)."""
     out = Plausibility(intervals=int(data.n_knots - 1),
                        motion_intervals=int(len(data.motion_intervals)))
     x = np.concatenate([np.ravel(shape), np.ravel(poses), [c]])
@@ -438,7 +449,9 @@ def _check_poses(shape: np.ndarray, poses: np.ndarray, c: float, data: Any,
     out.contact_extent_mm = _diameter(data.contact)
     out.shape_extent_mm = _diameter(shape)
     out.probe_path_mm = probe_path_mm
-    dq = np.diff(poses, axis=0)
+    idx = np.unique(np.r_[np.arange(0, len(poses), max(1, stride)), len(poses) - 1])
+    out.path_stride_knots = max(1, stride)
+    dq = np.diff(np.asarray(poses)[idx], axis=0)
     out.centroid_path_mm = float(np.sum(np.hypot(dq[:, 0], dq[:, 1])))
     out.turn_path_rad = float(np.sum(np.abs(dq[:, 2])))
     if not shape_known:
@@ -450,12 +463,14 @@ def _check_poses(shape: np.ndarray, poses: np.ndarray, c: float, data: Any,
                 f"{scale:.4g} mm, the larger of that and the initial shape)")
     limit = TRAVEL_FACTOR * out.probe_path_mm + TRAVEL_SLACK_MM
     if out.centroid_path_mm > limit:
-        out.add("travel", f"the object's centroid travels {out.centroid_path_mm:.4g} mm "
+        out.add("travel", f"the object's centroid travels {out.centroid_path_mm:.4g} mm"
+                f"{_every(out)} "
                 f"while the probe travels {out.probe_path_mm:.4g} mm (limit {limit:.4g} mm)")
     if c > 0:
         turn = TRAVEL_FACTOR * out.probe_path_mm / (2 * c) + TURN_SLACK_RAD
         if out.turn_path_rad > turn:
-            out.add("turn", f"the object turns {out.turn_path_rad:.4g} rad in all while the "
+            out.add("turn", f"the object turns {out.turn_path_rad:.4g} rad in all"
+                    f"{_every(out)} while the "
                     f"probe travels {out.probe_path_mm:.4g} mm at c = {c:.4g} mm (limit "
                     f"{turn:.4g} rad)")
     else:
@@ -466,13 +481,19 @@ def _check_poses(shape: np.ndarray, poses: np.ndarray, c: float, data: Any,
 
 def check_track(shape: np.ndarray, poses: np.ndarray, c: float, data: Any,
                 probe_path_mm: float, probe_push_mm: float, initial_shape: np.ndarray,
-                shape_known: bool = False) -> Plausibility:
+                shape_known: bool = False, window_knots: int = 1) -> Plausibility:
     """The plausibility of a track (the online tracker's final shape and each knot's pose
     as last estimated): the batch's blow-up checks (not finite, shape, travel, turn, c, gap,
     push) with the probe's path and push summed over the knot intervals, as the tracker
-    keeps them. No residual, soft-motion or constraint check: the knots that left the
-    window were fitted to an earlier shape, and a window's constraints are its own."""
-    out = _check_poses(shape, poses, c, data, probe_path_mm, initial_shape, shape_known)
+    keeps them. The centroid's path and the turn are summed over every ``window_knots``-th
+    knot: each knot's pose is the window's estimate as the knot left it, a filtered, not a
+    smoothed, path whose knot-to-knot jitter is no motion but adds up knot by knot (a real
+    hexagon push, W = 10: 12.7 mm knot by knot, 3.1 mm every 10th, the Vicon's 3.1 mm, for
+    a push of 3.4 mm; a run-away or a blow-up is as long at any stride). No residual,
+    soft-motion or constraint check: the knots that left the window were fitted to an
+    earlier shape, and a window's constraints are its own."""
+    out = _check_poses(shape, poses, c, data, probe_path_mm, initial_shape, shape_known,
+                       stride=window_knots)
     if "nonfinite" in out.codes:
         return out
     _check_push(out, probe_push_mm)

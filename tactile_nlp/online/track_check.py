@@ -7,7 +7,10 @@ the batch's own (:func:`tactile_nlp.estimate.plausibility.check_track`: not fini
 travel, turn, c, gap, push), read from what the tracker keeps per knot: the knots' rows,
 contacts and last pose estimates, per interval whether it has a motion term, the probe's
 travel and the raw steps (the probe's displacement and normal: its push into the object).
-They read no truth. Units: mm and rad.
+The centroid's path and the turn are summed over every W-th knot (the tracking window):
+a knot's pose is the window's estimate as it left, and its knot-to-knot jitter is no motion
+(:func:`~tactile_nlp.estimate.plausibility.check_track`). They read no truth. Units: mm and
+rad.
 """
 
 from __future__ import annotations
@@ -47,4 +50,5 @@ def track_plausibility(tracker: Tracker) -> Plausibility | None:
     state = tracker.state(0.0)
     return check_track(state.shape, tracker.knot_poses(), float(state.c), data,
                        float(np.sum(kn.travel)), steps_push_mm(kn.steps),
-                       tracker.start_shape(), shape_known=tracker.outline is not None)
+                       tracker.start_shape(), shape_known=tracker.outline is not None,
+                       window_knots=tracker.W)

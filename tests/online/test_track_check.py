@@ -12,7 +12,7 @@ from tactile_nlp.online.track_check import steps_push_mm, track_plausibility
 
 
 def _tracker(square: np.ndarray, poses: np.ndarray, cut: int | None = None,
-             shape: np.ndarray | None = None) -> SimpleNamespace:
+             shape: np.ndarray | None = None, window: int = 5) -> SimpleNamespace:
     """A tracker's per-knot record: the probe sliding along the square's bottom edge, 4 mm
     an interval, pushing 1 mm into it (one raw step an interval), the object at ``poses``."""
     n = len(poses)
@@ -25,7 +25,7 @@ def _tracker(square: np.ndarray, poses: np.ndarray, cut: int | None = None,
     state = SimpleNamespace(shape=square if shape is None else shape, c=38.26)
     return SimpleNamespace(knots=_Sized(knots, n), state=lambda t: state,
                            knot_poses=lambda: poses, start_shape=lambda: circle_shape(8, 30.0),
-                           outline=None)
+                           outline=None, W=window)
 
 
 class _Sized(SimpleNamespace):
@@ -68,3 +68,19 @@ def test_a_blown_up_or_run_away_track_is_implausible(square):
     nan[5, 1] = np.nan
     assert track_plausibility(_tracker(square, nan)).codes == ["nonfinite"]
     assert track_plausibility(_tracker(square, still[:1])) is None
+
+
+def test_a_jittery_track_is_read_at_its_window_not_knot_by_knot(square):
+    """Each knot's pose is the window's estimate as it left: +-2 mm of jitter knot to knot
+    adds 80 mm of path over 20 intervals (over the push limit, 3 x 20 + 2 mm) but is no
+    motion; read every W-th knot it is 16 mm, and a run-away is as long at any stride."""
+    n = 21
+    jitter = np.zeros((n, 3))
+    jitter[:, 1] = 2.0 * (-1.0) ** np.arange(n)
+    assert track_plausibility(_tracker(square, jitter, window=1)).codes == ["push"]
+    pl = track_plausibility(_tracker(square, jitter, window=5))
+    assert pl.ok and pl.centroid_path_mm == 16.0 and pl.path_stride_knots == 5
+    run = np.zeros((n, 3))
+    run[:, 0] = np.linspace(0.0, 100.0, n)
+    pl = track_plausibility(_tracker(square, run, window=5))
+    assert pl.codes == ["push"] and "travels 100 mm (every 5th knot)" in pl.problems[0]
