@@ -7,7 +7,7 @@ alarm); each row gives the exit code, the reason of an exit 3, the error against
 (evaluation only) and how close each check came to its limit.
 
     nice -n 10 python benchmarks/track_check.py [--work DIR] [--out results/track_check.md]
-        [--pushes 4] [--no-engine] [--no-real] [--jobs 1]
+        [--pushes 4] [--no-engine] [--no-real] [--jobs 1] [--reuse]
 
 Each run is `python -m tactile_nlp track PROBLEM --no-plots` in a fresh process (this
 checkout's package). The margins are read from result.json's plausibility figures: the
@@ -88,22 +88,29 @@ def margins(res: dict) -> dict[str, float | None]:
             out["push"] = cen / (PUSH_FACTOR * push + TRAVEL_SLACK_MM)
     if path is not None and turn is not None and c:
         out["turn"] = turn / (TRAVEL_FACTOR * path / (2 * c) + TURN_SLACK_RAD)
-    if p.get("shape_extent_mm") is not None and p.get("contact_extent_mm"):
+    if (p.get("shape_extent_mm") is not None and p.get("contact_extent_mm")
+            and res.get("mode") != "P"):  # mode P: the outline is given, not checked
         out["shape"] = p["shape_extent_mm"] / (SHAPE_FACTOR * p["contact_extent_mm"])
     return out
 
 
-def run(d: tuple[str, Path, list[str]], work: Path) -> tuple:
-    """`track` of one data set: (name, exit, result.json, margins, metrics, CPU s, reason)."""
+def run(d: tuple[str, Path, list[str]], work: Path, reuse: bool = False) -> tuple:
+    """`track` of one data set: (name, exit, result.json, margins, metrics, CPU s, reason);
+    ``reuse``: an earlier run's, where this work folder has one."""
     name, problem, sets = d
     folder = work / "track" / name.replace(" ", "_").replace(",", "")
-    code, wall, cpu, err = cli(["track", str(problem), "--out", str(folder), "--no-plots",
-                                *[a for s in sets for a in ("--set", s)]])
+    run_path = folder.with_name(folder.name + ".run.json")  # exit, CPU, reason (--reuse)
+    if reuse and run_path.is_file():
+        code, cpu, why = json.loads(run_path.read_text())
+    else:
+        code, _, cpu, err = cli(["track", str(problem), "--out", str(folder), "--no-plots",
+                                 *[a for s in sets for a in ("--set", s)]])
+        why = reason(code, err)
+        run_path.write_text(json.dumps([code, cpu, why]))
     res_path = folder / "result.json"
     res = json.loads(res_path.read_text()) if res_path.is_file() else {}
-    print(f"{name}: exit {code}, {cpu:.0f} s CPU; {reason(code, err)[:200]}", file=sys.stderr,
-          flush=True)
-    return name, code, res, margins(res), res.get("metrics") or {}, cpu, reason(code, err)
+    print(f"{name}: exit {code}, {cpu:.0f} s CPU; {why[:200]}", file=sys.stderr, flush=True)
+    return name, code, res, margins(res), res.get("metrics") or {}, cpu, why
 
 
 def _f(v: float | None, fmt: str = ".3g") -> str:
@@ -118,13 +125,15 @@ def main() -> int:
     ap.add_argument("--no-engine", action="store_true")
     ap.add_argument("--no-real", action="store_true")
     ap.add_argument("--jobs", type=int, default=1, help="tracks run at once")
+    ap.add_argument("--reuse", action="store_true",
+                    help="take each track an earlier run in this --work made (the file again)")
     args = ap.parse_args()
     args.work.mkdir(parents=True, exist_ok=True)
     sets_ = data_sets(args.work, not args.no_engine, 0 if args.no_real else args.pushes)
     command = " ".join(["python benchmarks/track_check.py", *sys.argv[1:]])
     done: dict[int, tuple] = {}
     with ThreadPoolExecutor(args.jobs) as pool:  # each run is its own process
-        futures = {pool.submit(run, d, args.work): k for k, d in enumerate(sets_)}
+        futures = {pool.submit(run, d, args.work, args.reuse): k for k, d in enumerate(sets_)}
         for f in as_completed(futures):  # the file so far after each run
             done[futures[f]] = f.result()
             write(args.out, command, [done[k] for k in sorted(done)], len(sets_))
@@ -142,7 +151,9 @@ def write(out: Path, command: str, rows: list[tuple], total: int) -> None:
         "(the real pushes, mode P; evaluation only). The check's margins: travel, turn, "
         "push and shape are the figure over its limit (flagged above 1); gap is the largest "
         "excess of c |dtheta| or |dx, dy| across a gap over the probe's travel there, mm "
-        "(flagged above 2 mm; negative: inside the bound; - : no gap). The exit-3 reason of "
+        "(flagged above 2 mm; negative: inside the bound; - : no gap); shape is not checked "
+        "where the outline is given (mode P: the real pushes). The centroid's path and the "
+        "turn are summed over every W-th knot (the window). The exit-3 reason of "
         "a start-up that never ended is the tracker's own rule (1.3 revolutions), not this "
         "check.", "",
         "| data set | exit | G (mm) | RMSE (mm / deg) | travel | turn | push | gap (mm) | "
