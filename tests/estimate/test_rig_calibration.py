@@ -166,6 +166,7 @@ def test_the_model_error_is_sized_on_logs_shifted_as_the_profile_says(
     import tactile_nlp.estimate.calibrate as cal
     import tactile_nlp.estimate.rig_calibration as rc
     from tactile_nlp.cli import main
+    from tactile_nlp.estimate.outcome import PipelineError
 
     path = logged_problem(tmp_path, "ref", 20.0)
     raw = load_data(load_problem(path))[0]
@@ -173,10 +174,10 @@ def test_the_model_error_is_sized_on_logs_shifted_as_the_profile_says(
 
     def stop(problem, log, truth):  # noqa: ANN001, ANN202
         seen.append((log, problem.estimation.physics.probe_offset_mm))
-        raise rc.PipelineError("stop here")
+        raise PipelineError("stop here")
 
     monkeypatch.setattr(rc, "estimate", stop)
-    with pytest.raises(rc.PipelineError):
+    with pytest.raises(PipelineError):
         rc.reference_errors(load_problem(path), (0.9, -0.2))
     assert np.allclose(seen[-1][0].probe - raw.probe, [0.9, -0.2])
     assert np.allclose(seen[-1][0].contact - raw.contact, [0.9, -0.2])
