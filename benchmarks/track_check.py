@@ -130,7 +130,9 @@ def main() -> int:
     args = ap.parse_args()
     args.work.mkdir(parents=True, exist_ok=True)
     sets_ = data_sets(args.work, not args.no_engine, 0 if args.no_real else args.pushes)
-    command = " ".join(["python benchmarks/track_check.py", *sys.argv[1:]])
+    # the scratch folder as DIR, --reuse left out: the command that makes the file afresh
+    argv = ["DIR" if a == str(args.work) else a for a in sys.argv[1:] if a != "--reuse"]
+    command = " ".join(["python benchmarks/track_check.py", *argv])
     done: dict[int, tuple] = {}
     with ThreadPoolExecutor(args.jobs) as pool:  # each run is its own process
         futures = {pool.submit(run, d, args.work, args.reuse): k for k, d in enumerate(sets_)}
