@@ -73,7 +73,10 @@ object pushed by a probe cannot do what such iterates do, so an estimate is impl
 
 :func:`check` returns the problems found, each as one sentence with the numbers, plus the
 figures a reader needs to see why (the share of intervals with a motion term; how much of
-the outline the contacts covered: :func:`outline_coverage`). Units: mm and rad.
+the outline the contacts covered: :func:`outline_coverage`). :func:`check_track` makes the
+blow-up checks alone (not finite, shape, travel, turn, c, gap, push) on the online
+tracker's estimate (:mod:`tactile_nlp.online.track_check`), with the same limits and
+messages. Units: mm and rad.
 """
 
 from __future__ import annotations
@@ -105,6 +108,11 @@ FORCE_ANGLE_DEG = 15.0  # the force check's limit on the mean angle of the centr
 FORCE_STEP_MM = 0.3  # ... over the motion intervals that move the centroid at least this
 FORCE_INTERVALS = 5  # ... where there are at least this many (else no check)
 GAP_SLACK_MM = 2.0  # the gap prior is a soft hinge: a turn or travel this far past its bound
+
+
+_FEW_MOTION_NOTE = ("only {} of {} intervals have a motion term (t jumps of more than 1.5 x "
+                    "the median spacing read as contact losses), so the poses are hardly "
+                    "constrained")
 
 
 @dataclass
@@ -156,6 +164,9 @@ class Plausibility:
     # move it at least FORCE_STEP_MM, and how many such intervals there were
     force_motion_deg: float | None = None
     force_intervals: int | None = None
+    # the centroid's path and the turn are summed over every this-many-th knot (1: every
+    # knot; a track: its window, see check_track)
+    path_stride_knots: int = 1
 
     @property
     def ok(self) -> bool:
@@ -309,6 +320,24 @@ def fit_residual_mm(shape: np.ndarray, poses: np.ndarray, contact: np.ndarray,
     return float(np.sqrt(np.mean(dist[:n] ** 2)))
 
 
+def _every(out: Plausibility) -> str:
+    """How a path was summed, for a message ("" where knot by knot)."""
+    k = out.path_stride_knots
+    return "" if k <= 1 else f" (every {k}th knot)"
+
+
+def _check_push(out: Plausibility, push_mm: float) -> None:
+    """The push check (see the module docstring): the centroid's path against
+    :data:`PUSH_FACTOR` times the probe's push into the object (``push_mm``)."""
+    out.probe_push_mm = push_mm
+    limit = PUSH_FACTOR * push_mm + TRAVEL_SLACK_MM
+    if out.centroid_path_mm is not None and out.centroid_path_mm > limit:
+        out.add("push", f"the object's centroid travels {out.centroid_path_mm:.4g} mm"
+                f"{_every(out)} while "
+                f"the probe pushes {push_mm:.4g} mm into it (limit {limit:.4g} mm:"
+                f" {PUSH_FACTOR:g} x the push + {TRAVEL_SLACK_MM:g} mm)")
+
+
 def _check_data_fit(out: Plausibility, shape: np.ndarray, poses: np.ndarray, data: Any,
                     rows: Any, residual: bool = True, probe_offset_mm: float = 0.0) -> None:
     """The push and (with ``residual``) residual checks; ``rows``: the estimator log (probe,
@@ -320,12 +349,7 @@ def _check_data_fit(out: Plausibility, shape: np.ndarray, poses: np.ndarray, dat
     outline, over the limit)."""
     probe, contact, normal, in_contact = rows
     k0, k1 = int(data.knots[0]), int(data.knots[-1])
-    out.probe_push_mm = probe_push_mm(probe, normal, in_contact, k0, k1)
-    limit = PUSH_FACTOR * out.probe_push_mm + TRAVEL_SLACK_MM
-    if out.centroid_path_mm is not None and out.centroid_path_mm > limit:
-        out.add("push", f"the object's centroid travels {out.centroid_path_mm:.4g} mm while "
-                f"the probe pushes {out.probe_push_mm:.4g} mm into it (limit {limit:.4g} mm:"
-                f" {PUSH_FACTOR:g} x the push + {TRAVEL_SLACK_MM:g} mm)")
+    _check_push(out, probe_push_mm(probe, normal, in_contact, k0, k1))
     sel = slice(k0, k1 + 1)
     out.contact_noise_mm = contact_noise_mm(contact[sel], normal[sel],
                                             None if in_contact is None else in_contact[sel])
@@ -473,6 +497,73 @@ def _check_force(out: Plausibility, poses: np.ndarray, data: Any, force: np.ndar
                 "the pushing "
                 "model moves it along the force, so its physics do not hold for this push "
                 "or the estimate does not follow the data")
+def _check_poses(shape: np.ndarray, poses: np.ndarray, c: float, data: Any,
+                 probe_path_mm: float, initial_shape: np.ndarray,
+                 shape_known: bool, stride: int = 1) -> Plausibility:
+    """The checks that read the estimate and the probe's path only (not finite, shape,
+    travel, turn, c, gap; see the module docstring): the batch's and the tracker's. The
+    centroid's path and the turn are summed over every ``stride``-th knot (and the last)."""
+    out = Plausibility(intervals=int(data.n_knots - 1),
+                       motion_intervals=int(len(data.motion_intervals)))
+    x = np.concatenate([np.ravel(shape), np.ravel(poses), [c]])
+    if not np.all(np.isfinite(x)):
+        out.add("nonfinite", "the estimate is not finite (NaN or infinite values)")
+        return out
+    out.contact_extent_mm = _diameter(data.contact)
+    out.shape_extent_mm = _diameter(shape)
+    out.probe_path_mm = probe_path_mm
+    idx = np.unique(np.r_[np.arange(0, len(poses), max(1, stride)), len(poses) - 1])
+    out.path_stride_knots = max(1, stride)
+    dq = np.diff(np.asarray(poses)[idx], axis=0)
+    out.centroid_path_mm = float(np.sum(np.hypot(dq[:, 0], dq[:, 1])))
+    out.turn_path_rad = float(np.sum(np.abs(dq[:, 2])))
+    if not shape_known:
+        scale = max(out.contact_extent_mm, _diameter(initial_shape))
+        if out.shape_extent_mm > SHAPE_FACTOR * scale:
+            out.add("shape",
+                f"the shape is {out.shape_extent_mm:.4g} mm across, the contacts span "
+                f"{out.contact_extent_mm:.4g} mm (limit {SHAPE_FACTOR:g} x "
+                f"{scale:.4g} mm, the larger of that and the initial shape)")
+    limit = TRAVEL_FACTOR * out.probe_path_mm + TRAVEL_SLACK_MM
+    if out.centroid_path_mm > limit:
+        out.add("travel", f"the object's centroid travels {out.centroid_path_mm:.4g} mm"
+                f"{_every(out)} "
+                f"while the probe travels {out.probe_path_mm:.4g} mm (limit {limit:.4g} mm)")
+    if c > 0:
+        turn = TRAVEL_FACTOR * out.probe_path_mm / (2 * c) + TURN_SLACK_RAD
+        if out.turn_path_rad > turn:
+            out.add("turn", f"the object turns {out.turn_path_rad:.4g} rad in all"
+                    f"{_every(out)} while the "
+                    f"probe travels {out.probe_path_mm:.4g} mm at c = {c:.4g} mm (limit "
+                    f"{turn:.4g} rad)")
+    else:
+        out.add("c", f"the limit-surface constant c = {c:.4g} mm is not positive")
+    _check_gaps(out, poses, c, data)
+    return out
+
+
+def check_track(shape: np.ndarray, poses: np.ndarray, c: float, data: Any,
+                probe_path_mm: float, probe_push_mm: float, initial_shape: np.ndarray,
+                shape_known: bool = False, window_knots: int = 1) -> Plausibility:
+    """The plausibility of a track (the online tracker's final shape and each knot's pose
+    as last estimated): the batch's blow-up checks (not finite, shape, travel, turn, c, gap,
+    push) with the probe's path and push summed over the knot intervals, as the tracker
+    keeps them. The centroid's path and the turn are summed over every ``window_knots``-th
+    knot: each knot's pose is the window's estimate as the knot left it, a filtered, not a
+    smoothed, path whose knot-to-knot jitter is no motion but adds up knot by knot (a real
+    hexagon push, W = 10: 12.7 mm knot by knot, 3.1 mm every 10th, the Vicon's 3.1 mm, for
+    a push of 3.4 mm; a run-away or a blow-up is as long at any stride). No residual,
+    soft-motion or constraint check: the knots that left the window were fitted to an
+    earlier shape, and a window's constraints are its own."""
+    out = _check_poses(shape, poses, c, data, probe_path_mm, initial_shape, shape_known,
+                       stride=window_knots)
+    if "nonfinite" in out.codes:
+        return out
+    _check_push(out, probe_push_mm)
+    if out.blow_up and out.motion_intervals < 0.5 * out.intervals:
+        out.add("note", _FEW_MOTION_NOTE.format(out.motion_intervals, out.intervals))
+    out.coverage = outline_coverage(shape, poses, data.contact)
+    return out
 
 
 def check(
@@ -500,39 +591,11 @@ def check(
     (:func:`motion_gaps`; None: hard motion, no motion check); ``force``: the logged probe
     force (N, world) at every row of the estimator log (None: no force sensor, no check);
     ``force_limit_deg``: the force check's limit (None: no force check)."""
-    out = Plausibility(intervals=int(data.n_knots - 1),
-                       motion_intervals=int(len(data.motion_intervals)))
-    x = np.concatenate([np.ravel(shape), np.ravel(poses), [c]])
-    if not np.all(np.isfinite(x)):
-        out.add("nonfinite", "the estimate is not finite (NaN or infinite values)")
-        return out
-    out.contact_extent_mm = _diameter(data.contact)
-    out.shape_extent_mm = _diameter(shape)
     rows = np.arange(int(data.knots[0]), int(data.knots[-1]) + 1)
-    out.probe_path_mm = float(np.sum(np.hypot(*np.diff(probe[rows], axis=0).T)))
-    dq = np.diff(poses, axis=0)
-    out.centroid_path_mm = float(np.sum(np.hypot(dq[:, 0], dq[:, 1])))
-    out.turn_path_rad = float(np.sum(np.abs(dq[:, 2])))
-    if not shape_known:
-        scale = max(out.contact_extent_mm, _diameter(initial_shape))
-        if out.shape_extent_mm > SHAPE_FACTOR * scale:
-            out.add("shape",
-                f"the shape is {out.shape_extent_mm:.4g} mm across, the contacts span "
-                f"{out.contact_extent_mm:.4g} mm (limit {SHAPE_FACTOR:g} x "
-                f"{scale:.4g} mm, the larger of that and the initial shape)")
-    limit = TRAVEL_FACTOR * out.probe_path_mm + TRAVEL_SLACK_MM
-    if out.centroid_path_mm > limit:
-        out.add("travel", f"the object's centroid travels {out.centroid_path_mm:.4g} mm "
-                f"while the probe travels {out.probe_path_mm:.4g} mm (limit {limit:.4g} mm)")
-    if c > 0:
-        turn = TRAVEL_FACTOR * out.probe_path_mm / (2 * c) + TURN_SLACK_RAD
-        if out.turn_path_rad > turn:
-            out.add("turn", f"the object turns {out.turn_path_rad:.4g} rad in all while the "
-                    f"probe travels {out.probe_path_mm:.4g} mm at c = {c:.4g} mm (limit "
-                    f"{turn:.4g} rad)")
-    else:
-        out.add("c", f"the limit-surface constant c = {c:.4g} mm is not positive")
-    _check_gaps(out, poses, c, data)
+    probe_path = float(np.sum(np.hypot(*np.diff(probe[rows], axis=0).T)))
+    out = _check_poses(shape, poses, c, data, probe_path, initial_shape, shape_known)
+    if "nonfinite" in out.codes:
+        return out
     if motion_gap is not None and len(motion_gap):
         _check_motion(out, poses, data, motion_gap)
     if force is not None and force_limit_deg is not None and len(data.knots) > 1:
@@ -545,9 +608,6 @@ def check(
         out.add("constraints", f"the {constraints} are violated by "
                 f"{constraint_violation:.3g} (limit {CONSTRAINT_TOL:g} mm, rad)")
     if out.blow_up and out.motion_intervals < 0.5 * out.intervals:
-        out.add("note",
-            f"only {out.motion_intervals} of {out.intervals} intervals have a motion term (t "
-            "jumps of more than 1.5 x the median spacing read as contact losses), so the "
-            "poses are hardly constrained")
+        out.add("note", _FEW_MOTION_NOTE.format(out.motion_intervals, out.intervals))
     out.coverage = outline_coverage(shape, poses, data.contact)
     return out
