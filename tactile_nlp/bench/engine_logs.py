@@ -433,8 +433,9 @@ def log_problem_text(source: Path, name: str, log: str, data_comment: str) -> st
     return re.sub(r"(?m)^# Where the contact data comes from:.*\n#.*\n", data_comment, text)
 
 
-def write_problem(name: str, source: Path) -> Path:
-    """problems/physics_<name>.yaml: the source problem with ``data: {log: ...}``."""
+def write_problem(name: str, source: Path, problems: Path | None = None) -> Path:
+    """<problems>/physics_<name>.yaml (default problems/): the source problem with
+    ``data: {log: physics/<name>.csv}``."""
     text = log_problem_text(
         source, f"physics_{name}", f"physics/{name}.csv",
         "# The contact data: a contact-log CSV relative to this file (the engine's; steps without\n"
@@ -445,9 +446,52 @@ def write_problem(name: str, source: Path) -> Path:
         "(benchmarks/physics_logs.py),\n# not from tactile_nlp's model; true_* columns are "
         "the engine's centroid pose.\n"
     )
-    out = ROOT / "problems" / f"physics_{name}.yaml"
+    out = (problems or ROOT / "problems") / f"physics_{name}.yaml"
     out.write_text(header + text)
     return out
+
+
+CORNERS = {"lower-left": "ll", "lower-right": "lr", "upper-left": "ul", "upper-right": "ur"}
+
+
+def variant_source(name: str, start: str | None, push_angle_deg: float | None,
+                   problems: Path) -> tuple[str, Path]:
+    """(log name, source YAML) of problems/<name>.yaml's object pushed from the bounding-box
+    corner ``start`` and/or at ``push_angle_deg`` instead of the YAML's: more engine logs of
+    one object with another contact sequence. The source goes to <problems>/sources/, the
+    log is named <name>_<corner initials><angle> (e.g. square_ur15)."""
+    text = (ROOT / "problems" / f"{name}.yaml").read_text()
+    tag = name + "_"
+    for key, value, label in (("start", start, CORNERS.get(start or "", "")),
+                              ("push_angle_deg", push_angle_deg, f"{push_angle_deg or 0:g}")):
+        if value is None:
+            continue
+        text, n = re.subn(rf"(?m)^(    {key}: )\S+", rf"\g<1>{value}", text)
+        if n != 1:
+            raise SystemExit(f"problems/{name}.yaml: no single data.simulate.{key} line")
+        tag += label
+    src = problems / "sources" / f"{tag}.yaml"
+    src.parent.mkdir(parents=True, exist_ok=True)
+    src.write_text(text)
+    return tag, src
+
+
+def add_variant_args(ap: argparse.ArgumentParser) -> None:
+    """--start, --push-angle and --problems-dir of the engine logs' scripts."""
+    ap.add_argument("--start", default=None, choices=sorted(CORNERS),
+                    help="push from this bounding-box corner instead of the YAML's")
+    ap.add_argument("--push-angle", type=float, default=None,
+                    help="commanded push angle from the tangent, deg (default: the YAML's); "
+                    "with --start, the log is named <shape>_<corner initials><angle>")
+    ap.add_argument("--problems-dir", type=Path, default=ROOT / "problems",
+                    help="where the YAMLs and the logs go (default: problems/)")
+
+
+def source_of(name: str, a: argparse.Namespace) -> tuple[str, Path]:
+    """(log name, source YAML) of a shape under the variant arguments (add_variant_args)."""
+    if a.start is None and a.push_angle is None:
+        return name, ROOT / "problems" / f"{name}.yaml"
+    return variant_source(name, a.start, a.push_angle, a.problems_dir)
 
 
 def main() -> None:
@@ -456,22 +500,23 @@ def main() -> None:
     ap.add_argument("shapes", nargs="*", default=["square", "triangle"])
     ap.add_argument("--steps", type=int, default=None, help="control steps (default: YAML's)")
     ap.add_argument("--yaml-only", action="store_true", help="rewrite the YAMLs only")
+    add_variant_args(ap)
     a = ap.parse_args()
     if not a.yaml_only:
         require_mujoco("physics_logs.py")
-    (ROOT / "problems" / "physics").mkdir(parents=True, exist_ok=True)
+    (a.problems_dir / "physics").mkdir(parents=True, exist_ok=True)
     for name in a.shapes:
-        src = ROOT / "problems" / f"{name}.yaml"
+        tag, src = source_of(name, a)
         if a.yaml_only:
-            print(write_problem(name, src))
+            print(write_problem(tag, src, a.problems_dir))
             continue
         steps = a.steps or load_problem(src).data.simulate.steps
         t0 = time.perf_counter()
         log, info = simulate(src, steps)
-        save_csv(log, ROOT / "problems" / "physics" / f"{name}.csv")
-        yml = write_problem(name, src)
+        save_csv(log, a.problems_dir / "physics" / f"{tag}.csv")
+        yml = write_problem(tag, src, a.problems_dir)
         info = {k: v for k, v in info.items() if not isinstance(v, np.ndarray)}
-        print(f"{name}: {time.perf_counter() - t0:.1f} s, {info} -> {yml.relative_to(ROOT)}")
+        print(f"{tag}: {time.perf_counter() - t0:.1f} s, {info} -> {yml}", flush=True)
 
 
 if __name__ == "__main__":

@@ -36,6 +36,7 @@ from __future__ import annotations
 
 import argparse
 import json
+import os
 import re
 import time
 import zlib
@@ -152,9 +153,11 @@ def write_meta(path: Path, meta: dict) -> None:
     path.write_text(f'{text},\n "flicker_events": [\n  {events}\n ]\n}}\n')
 
 
-def write_rough_problem(name: str, source: Path, rows: int, c_scale: float, note: str) -> Path:
-    """problems/physics_rough_<name>.yaml: the source problem with the rough log, the engine's
-    c scale, subsample = rows / 400 and the shape's control points."""
+def write_rough_problem(name: str, source: Path, rows: int, c_scale: float, note: str,
+                        problems: Path | None = None, shape: str | None = None) -> Path:
+    """<problems>/physics_rough_<name>.yaml (default problems/): the source problem with the
+    rough log, the engine's c scale, subsample = rows / 400 and the shape's control points
+    (``shape``: the object's name where the log's is a variant's, default ``name``)."""
     text = pl.log_problem_text(
         source, f"physics_rough_{name}", f"physics_rough/{name}.csv",
         "# The contact data: a contact-log CSV relative to this file (the engine's, roughened:\n"
@@ -168,22 +171,28 @@ def write_rough_problem(name: str, source: Path, rows: int, c_scale: float, note
     sub = max(1, int(round(rows / 400)))
     text = re.sub(r"(?m)^  subsample: .*$",
                   f"  subsample: {sub}             # {rows} rows -> about 400 knots", text)
-    if name in CONTROL_POINTS:
+    if (shape or name) in CONTROL_POINTS:
         text = re.sub(r"(?m)^  control_points: .*$",
-                      f"  control_points: {CONTROL_POINTS[name]}        # N shape control points",
+                      f"  control_points: {CONTROL_POINTS[shape or name]}        "
+                      "# N shape control points",
                       text)
     header = (
         f"# A rough contact log of {source.name}'s object from the MuJoCo engine "
         "(benchmarks/physics_rough.py):\n" + "".join(f"# {line}\n" for line in note.splitlines())
     )
-    out = ROOT / "problems" / f"physics_rough_{name}.yaml"
+    out = (problems or ROOT / "problems") / f"physics_rough_{name}.yaml"
     out.write_text(header + text)
     return out
 
 
-def make(name: str, samples: int, speed_mm_s: float, seed: int) -> dict:
-    """Simulate, roughen and write one shape's log, JSON and YAML; returns the JSON."""
-    src = ROOT / "problems" / f"{name}.yaml"
+def make(name: str, samples: int, speed_mm_s: float, seed: int, src: Path | None = None,
+         shape: str | None = None, problems: Path | None = None) -> dict:
+    """Simulate, roughen and write one log, JSON and YAML (into ``problems``, default
+    problems/); returns the JSON. ``src``: the source YAML (default problems/<name>.yaml;
+    another start or push angle of object ``shape``, pl.variant_source)."""
+    problems = problems or ROOT / "problems"
+    src = src or ROOT / "problems" / f"{name}.yaml"
+    shape = shape or name
     pb = load_problem(src)
     sim = pb.data.simulate
     assert sim is not None
@@ -197,11 +206,11 @@ def make(name: str, samples: int, speed_mm_s: float, seed: int) -> dict:
     qs = quasi_static(log, info, pb.friction.mu_c, pb.friction.mu_s, step_mm,
                       sim.push_angle_deg, speed_mm_s)
     c_scale = info["c_support_mm"] / info["c_uniform_mm"]
-    out_dir = ROOT / "problems" / "physics_rough"
+    out_dir = problems / "physics_rough"
     out_dir.mkdir(parents=True, exist_ok=True)
     save_csv(rough, out_dir / f"{name}.csv", decimals=DECIMALS)
     meta = {
-        "source": f"problems/{name}.yaml",
+        "source": os.path.relpath(src, ROOT),
         "engine": {"speed_mm_s": speed_mm_s, "rate_hz": RATE_HZ, "step_mm": step_mm,
                    "rim_power": RIM_POWER, "seed": seed, "engine_s": round(engine_s, 1)},
         "support": {k: info[k] for k in ("feet", "c_support_mm", "c_uniform_mm",
@@ -221,7 +230,7 @@ def make(name: str, samples: int, speed_mm_s: float, seed: int) -> dict:
         f"rim-heavy support: the engine's c = {info['c_support_mm']:.2f} mm = {c_scale:.3f} x "
         "uniform pressure's. Details: physics_rough/" + name + ".json."
     )
-    write_rough_problem(name, src, stats["rows"], c_scale, note)
+    write_rough_problem(name, src, stats["rows"], c_scale, note, problems, shape)
     return meta
 
 
@@ -259,6 +268,7 @@ def main() -> None:
                     help="comma-separated speeds (mm/s): print the step figures of each on "
                     "the first shape (e.g. --speed-study 2,3,4,6 --samples 4000 --rate 100)")
     ap.add_argument("--rate", type=float, default=RATE_HZ, help="sensor rate of the study, Hz")
+    pl.add_variant_args(ap)
     a = ap.parse_args()
     pl.require_mujoco("physics_rough.py")
     if a.speed_study:
@@ -267,9 +277,10 @@ def main() -> None:
         return
     for name in a.shapes:
         t0 = time.perf_counter()
-        meta = make(name, a.samples, a.speed, a.seed)
-        size = (ROOT / "problems" / "physics_rough" / f"{name}.csv").stat().st_size
-        print(f"{name}: {time.perf_counter() - t0:.0f} s, {size / 1e6:.2f} MB, "
+        tag, src = pl.source_of(name, a)
+        meta = make(tag, a.samples, a.speed, a.seed, src, name, a.problems_dir)
+        size = (a.problems_dir / "physics_rough" / f"{tag}.csv").stat().st_size
+        print(f"{tag}: {time.perf_counter() - t0:.0f} s, {size / 1e6:.2f} MB, "
               f"log {meta['log']}, c x{meta['support']['c_scale']:.3f}, "
               f"quasi-static {meta['quasi_static']}", flush=True)
 

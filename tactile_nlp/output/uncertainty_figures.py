@@ -162,7 +162,8 @@ def band_caption(unc: Any) -> str:
                      "of the rig")
     text = (base + "; it includes " + " and ".join(extra) if extra
             else base + ("; the motion model taken as exact" if est == "plain" else ""))
-    if any(n.startswith("a bias") for n in getattr(unc, "not_covered", None) or []):
+    if any(n.startswith("a bias, not in the bands")
+           for n in getattr(unc, "not_covered", None) or []):
         text += ("\nnot in the band: the corners' bias under contact noise and the rotation "
                  "bias it carries (result.json: uncertainty.not_covered)")
     return text

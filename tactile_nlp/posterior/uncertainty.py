@@ -33,6 +33,7 @@ one call); :func:`of_estimate` for the pipeline.
 
 from __future__ import annotations
 
+import math
 import weakref
 from dataclasses import dataclass, field
 from typing import Any
@@ -677,31 +678,55 @@ def summary(post: Posterior, shape: np.ndarray, globals_index: dict[str, int]
 # the corners' outward offset per unit of contact noise std, measured on the simulator
 # (results/uncertainty_bias.md: 0.16-0.23 at 0.5-2 mm on the square; a bias, not a spread)
 CORNER_BIAS_PER_NOISE = 0.2
+# a control point is a corner where the outline turns by at least this much there (the
+# square's 90, the triangle's 120, the hexagon's 60 deg; a smooth outline's 16 control
+# points turn by at most about 35 deg): the bias is that of noisy contacts at a vertex
+CORNER_TURN_DEG = 45.0
+# the corners' bias is named in the figure's caption where it is at least this many of the
+# corners' band sd (the simulator's: about 1 sd at 0.5-2 mm; the noiseless main job's 0.2)
+CORNER_BIAS_MATERIAL_SD = 0.5
+
+
+def corner_turns(shape: np.ndarray) -> np.ndarray:
+    """(N,) the outline's turn at each vertex of a closed polygon, degrees in [0, 180]."""
+    s = np.asarray(shape, dtype=float)
+    e = np.roll(s, -1, axis=0) - s
+    a = np.arctan2(e[:, 1], e[:, 0])
+    return np.degrees(np.abs((a - np.roll(a, 1) + np.pi) % (2 * np.pi) - np.pi))
 
 
 def not_covered(rec: record.Uncertainty, shape: np.ndarray, poses: np.ndarray,
                 rig_level: bool) -> list[str]:
     """What the bands do not hold, and about how much (docs/uncertainty.md): the corners'
     outward bias under contact noise and the rotation bias it carries through c of the
-    shape (an estimated polygon with contact noise), and, without a rig's model-error
-    level, an error that repeats at every visit (absorbed by the shape: no residual shows
-    it). Sizes from the contacts' residual std and the estimate only."""
+    shape (an estimated polygon with corners, CORNER_TURN_DEG, and contact noise), and,
+    without a rig's model-error level, an error that repeats at every visit (absorbed by
+    the shape: no residual shows it). Sizes from the contacts' residual std and the
+    estimate only. The corners' entry starts "a bias, not in the bands" where the bias is
+    at least CORNER_BIAS_MATERIAL_SD of the corners' median band sd, else "a bias, small
+    beside the bands"; a shape without corners (an ellipse's) gets none."""
     out = []
     s = np.asarray(shape, dtype=float)
     sd_d = rec.residual_std.get("D")
     shape_free = len(rec.shape_normal_std) > 0 and max(rec.shape_normal_std) > 0
-    if shape_free and sd_d and len(s) >= 3 and not rig_level:
+    corner = corner_turns(s) >= CORNER_TURN_DEG if len(s) >= 3 else np.zeros(0, bool)
+    if shape_free and sd_d and corner.any() and not rig_level:
         x, y = s[:, 0], s[:, 1]
         area = 0.5 * abs(float(x @ np.roll(y, -1) - y @ np.roll(x, -1)))
         perim = float(np.sum(np.linalg.norm(s - np.roll(s, -1, axis=0), axis=1)))
         b = CORNER_BIAS_PER_NOISE * float(sd_d)
         rel = (b / np.sqrt(2)) * perim / (2 * area) if area > 0 else 0.0
         turn = abs(float(poses[-1, 2] - poses[0, 2])) if len(poses) else 0.0
+        sd_c = float(np.median(np.asarray(rec.shape_normal_std, dtype=float)[corner]))
+        ratio = b / sd_c if sd_c > 0 else math.inf
+        head = ("a bias, not in the bands" if ratio >= CORNER_BIAS_MATERIAL_SD
+                else "a bias, small beside the bands")
         out.append(
-            f"a bias, not in the bands: corner points lie about {b:.2g} mm outside the "
+            f"{head}: corner points lie about {b:.2g} mm outside the "
             f"outline ({CORNER_BIAS_PER_NOISE} x the contacts' noise std "
             f"{float(sd_d):.2g} mm, the point-to-outline distance of noisy contacts at a "
-            f"vertex); the larger shape makes c larger and the rotation about "
+            f"vertex; {ratio:.2g} x the corners' band sd); the larger shape makes c larger "
+            f"and the rotation about "
             f"{100 * rel:.2g} % smaller than the truth ({np.rad2deg(rel * turn):.2g} deg by "
             f"the last knot)")
     if shape_free and not rig_level:

@@ -217,6 +217,10 @@ def test_the_caption_names_a_rig_level_and_the_bias_not_held():
                            "model-error level calibrated against reference poses")
     assert text.endswith("\nnot in the band: the corners' bias under contact noise and the "
                          "rotation bias it carries (result.json: uncertainty.not_covered)")
+    unc.not_covered = ["a bias, small beside the bands: corner points ..."]  # noiseless job
+    assert "not in the band" not in band_caption(unc)
+    unc.not_covered = ["an error the same at every visit ..."]  # no corners (an ellipse)
+    assert "not in the band" not in band_caption(unc)
 
 
 def test_the_caption_names_the_long_run_variance():

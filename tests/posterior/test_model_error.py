@@ -121,3 +121,29 @@ def test_what_the_bands_do_not_cover_by_hand() -> None:
     assert not_covered(rec, sq, poses, rig_level=True) == []  # a rig's level carries both
     rec.shape_normal_std = [0.0] * 4  # a known outline (mode P): neither applies
     assert not_covered(rec, sq, poses, rig_level=False) == []
+
+
+def test_the_corner_bias_needs_corners_and_is_material_only_beside_a_narrow_band() -> None:
+    """No corner entry for a smooth outline (an ellipse's 16 control points turn by at most
+    about 35 deg); on the square it is "not in the bands" at 2 or more of the corners'
+    band sd, "small beside the bands" at a fifth of it (the noiseless main job's case)."""
+    from tactile_nlp.base.record import Uncertainty
+    from tactile_nlp.posterior.uncertainty import corner_turns, not_covered
+
+    sq = np.array([[-50.0, -50.0], [50.0, -50.0], [50.0, 50.0], [-50.0, 50.0]])
+    ang = np.linspace(0, 2 * np.pi, 16, endpoint=False)
+    ell = np.column_stack([60 * np.cos(ang), 40 * np.sin(ang)])
+    assert np.allclose(corner_turns(sq), 90.0) and corner_turns(ell).max() < 40.0
+
+    def rec(sd: float, n: int) -> Uncertainty:
+        return Uncertainty(method="nullspace", variance_factor=1.0, residual_std={"D": 1.0},
+                           residual_std_source={}, propagated_noise={}, shape_cov=[],
+                           shape_normal_std=[sd] * n, poses_std=[], globals_std={},
+                           stationarity_sigma=None, time_s=0.0)
+
+    poses = np.array([[0.0, 0.0, 0.0], [0.0, 0.0, 2.0]])
+    ell_text = not_covered(rec(0.1, 16), ell, poses, rig_level=False)
+    assert len(ell_text) == 1 and not any(t.startswith("a bias") for t in ell_text)
+    assert not_covered(rec(0.1, 4), sq, poses, False)[0].startswith("a bias, not in the bands")
+    small = not_covered(rec(1.0, 4), sq, poses, False)[0]  # bias 0.2 mm, band sd 1 mm
+    assert small.startswith("a bias, small beside the bands") and "0.2 x the corners'" in small
