@@ -41,6 +41,80 @@ def cov2(z: np.ndarray) -> float:
     return float(100 * np.mean(np.abs(z) < 2))
 
 
+def corrected(r: dict, factor: float) -> tuple[np.ndarray, np.ndarray]:
+    """(theta error, corner points' normal offset) of one solve with the bias removed, from
+    the estimate alone: the corners (the estimated outline's turns of 45 deg or more) moved
+    in by b = factor x the contacts' residual std, and the rotation over the log raised by
+    the fraction that b's larger c took from it (sqrt(2)/2 b x perimeter / area, as
+    ``posterior.uncertainty.not_covered`` sizes it)."""
+    from tactile_nlp.posterior.uncertainty import CORNER_TURN_DEG, corner_turns
+
+    s = r["est_shape"]
+    b = factor * r["robust"]["residual_D_mm"]
+    x, y = s[:, 0], s[:, 1]
+    area = 0.5 * abs(float(x @ np.roll(y, -1) - y @ np.roll(x, -1)))
+    perim = float(np.sum(np.linalg.norm(s - np.roll(s, -1, axis=0), axis=1)))
+    rel = (b / np.sqrt(2)) * perim / (2 * area)
+    th = r["est_poses"][:, 2]
+    theta = r["err"][:, 2] + rel * (th - th[0])
+    moved = corner_turns(s) >= CORNER_TURN_DEG
+    return theta, r["point_err"] - np.where(moved, b, 0.0)
+
+
+def correction(sims: list[dict], m: str) -> list[str]:
+    """The bias removed from each solve by its expectation (:func:`corrected`), the corners'
+    factor sized on the other half of the seeds (seeds 0-4 for 5-9 and back): coverage of
+    theta and of the corner points by the same bands, before and after."""
+    runs = [r for r in sims if "residual_D_mm" in r.get(m, {}) and "est_shape" in r]
+    if not runs:
+        return ["", "(The bias correction needs solves collected with the residual std and "
+                "the estimate: rerun benchmarks/uncertainty_collect.py.)"]
+    seed = {r["name"]: int(r["name"].rsplit("_", 1)[1]) for r in runs}
+    half = {r["name"]: seed[r["name"]] < 5 for r in runs}
+    factor = {}
+    for h in (True, False):  # the corners' offset per unit residual std, from the other half
+        cal = [r for r in runs if half[r["name"]] != h]
+        off = np.concatenate([r["point_err"][r["corner"]] for r in cal])
+        sd = np.concatenate([np.full(int(r["corner"].sum()), r[m]["residual_D_mm"])
+                             for r in cal])
+        factor[h] = float(off.mean() / sd.mean())
+    lines = ["", "The bias removed by its expectation, held out: each solve's corners moved "
+             "in by b = f x its contacts' residual std, along their normals, and its rotation "
+             "over the log raised by the fraction b's larger c takes (sqrt(2)/2 b x perimeter "
+             "/ area), from the estimate alone (`corrected`); f sized on the other half of "
+             "the seeds (the corners' mean offset over the mean residual std: "
+             f"{factor[False]:.3f} from seeds 5-9, {factor[True]:.3f} from seeds 0-4; the "
+             "library's CORNER_BIAS_PER_NOISE is 0.2). The bands unchanged.", "",
+             "| noise mm | theta in 2 sd %: as solved -> corrected | corner points in 2 sd %: "
+             "as solved -> corrected | mean corner offset mm: as solved -> corrected |",
+             "|---:|---:|---:|---:|"]
+    levels = sorted({float(r["overrides"][0].split("=")[1]) for r in runs})
+    pool: dict[str, list] = {k: [] for k in ("t0", "t1", "c0", "c1")}
+    for c in levels:
+        rs = [r for r in runs if float(r["overrides"][0].split("=")[1]) == c]
+        t0, t1, c0, c1, o0, o1 = [], [], [], [], [], []
+        for r in rs:
+            th, pe = corrected(r, factor[half[r["name"]]])
+            v = r[m]["var"][:, 2]
+            keep = v > 0
+            t0.append(r["err"][keep, 2] / np.sqrt(v[keep]))
+            t1.append(th[keep] / np.sqrt(v[keep]))
+            sd = np.sqrt(r[m]["point_var"][r["corner"]])
+            c0.append(r["point_err"][r["corner"]] / sd)
+            c1.append(pe[r["corner"]] / sd)
+            o0.append(r["point_err"][r["corner"]])
+            o1.append(pe[r["corner"]])
+        for k, v in (("t0", t0), ("t1", t1), ("c0", c0), ("c1", c1)):
+            pool[k] += v
+        lines.append(f"| {c:g} | {cov2(np.concatenate(t0)):.1f} -> {cov2(np.concatenate(t1)):.1f}"
+                     f" | {cov2(np.concatenate(c0)):.1f} -> {cov2(np.concatenate(c1)):.1f} | "
+                     f"{np.concatenate(o0).mean():+.3f} -> {np.concatenate(o1).mean():+.3f} |")
+    lines.append(f"| pooled | {cov2(np.concatenate(pool['t0'])):.1f} -> "
+                 f"{cov2(np.concatenate(pool['t1'])):.1f} | {cov2(np.concatenate(pool['c0'])):.1f}"
+                 f" -> {cov2(np.concatenate(pool['c1'])):.1f} | |")
+    return lines
+
+
 def main(argv: list[str] | None = None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--cache", type=Path, default=ROOT / "out" / "ucal")
@@ -134,6 +208,7 @@ def main(argv: list[str] | None = None) -> int:
     for c, mu, th, sdl in offs:
         pred = -np.sqrt(2) * mu / side * rot
         lines.append(f"| {c:g} | {mu:+.3f} | {pred:+.4f} | {th - d0:+.4f} | {sdl:.4f} |")
+    lines += correction(sims, m)
     a.out.parent.mkdir(parents=True, exist_ok=True)
     a.out.write_text("\n".join(lines) + "\n")
     print("\n".join(lines[7:]))

@@ -10,10 +10,12 @@ robust covariance; the level changes the bands only, never the estimate, so a he
 log's solve is the same with or without it), and every log is checked with a level sized
 on other logs only:
 
-- *engine logs*: leave one log out over the eight clean and rough engine logs
-  (problems/physics*.yaml): each log's bands with the level of the other seven; and, a
-  level per kind (a second table), each log's bands with the level of the other three
-  logs of its own kind (clean or rough);
+- *engine logs*: leave one log out over the clean and rough engine logs
+  (problems/physics*.yaml, and those that benchmarks/uncertainty_collect.py --engine-dir
+  added): each log's bands with the level of all the other engine logs; and (a second
+  table) a level per kind, each log's bands with the level of the other logs of its own
+  kind (clean or rough), and a relative level of all the other engine logs, whose floor
+  and growth are in units of each log's own typical band (told no kind);
 - *real pushes*: the pushes in two halves (alternate pushes, as in
   benchmarks/uncertainty_robust.py); half B with the level of half A and half A with that
   of half B. The Vicon's own error (0.5 mm, 0.5 deg) is folded in quadrature, in the
@@ -95,53 +97,131 @@ def lsd_range(levs: list) -> str:  # noqa: ANN001
                       f"{max(lv.level_sd_pct[i] for lv in levs):.0f}" for i in range(3))
 
 
-def kind_table(kind_sets: dict, pooled_level: dict, figures: Path, figs: list) -> list[str]:
-    """A level per kind of engine log, held out: each log with the level of the other logs
-    of its kind, beside the level of the other seven (one level for the whole engine)."""
+def typical_sd(r: dict) -> np.ndarray:
+    """(3,) the log's own typical band: the median robust sd per component (truth-free, from
+    the log's residuals through its robust covariance)."""
+    v = r["robust"]["var"]
+    return np.array([float(np.median(np.sqrt(v[v[:, i] > 0, i]))) if (v[:, i] > 0).any()
+                     else 1.0 for i in range(3)])
+
+
+def relative_level(rows: list[dict]):  # noqa: ANN201
+    """A level whose floor and growth are in units of each log's own typical band
+    (:func:`typical_sd`): every calibration log's errors and variances divided by it, then
+    sized as the rig's level is. Applied to a later log in that log's own units, so one
+    level follows each log's residual statistics (a rough log's wider band, a clean log's
+    narrower one) without being told its kind."""
+    from tactile_nlp.estimate.rig_calibration import ReferenceErrors
+
+    items = []
+    for r in rows:
+        m = typical_sd(r)
+        items.append(ReferenceErrors(r["name"], r["err"] / m, r["robust"]["var"] / m ** 2,
+                                     r["success"]))
+    from tactile_nlp.estimate.rig_calibration import size_model_error
+    return size_model_error(items)
+
+
+def zs_relative(r: dict, level) -> dict[str, np.ndarray]:  # noqa: ANN001
+    """|error| / sd with a relative level (:func:`relative_level`) in the log's own units."""
+    m = typical_sd(r)
+    u = dict(r, err=r["err"] / m, robust=dict(r["robust"], var=r["robust"]["var"] / m ** 2))
+    return zs(u, level, (0.0, 0.0, 0.0))
+
+
+def level_text_relative(lev) -> str:  # noqa: ANN001
+    return ("k " + ", ".join(f"{v:.2f}" for v in lev.scale) + "; s "
+            + ", ".join(f"{v:.2f}" for v in lev.floor) + " typical sd; g "
+            + ", ".join(f"{v:.2f}" for v in lev.growth) + " typical sd")
+
+
+def kind_table(eng: list[dict], levels: dict[str, dict], figures: Path,
+               figs: list) -> list[str]:
+    """The engine logs, each held out, with every kind of level (``levels``: label -> log
+    name -> (the level sized without that log, how to apply it)), pooled per kind of log
+    and over all; and per held-out log."""
     zero = (0.0, 0.0, 0.0)
-    lines = ["", "A level per kind (engine logs): each log held out and checked with the "
-             "level sized on the other logs of its kind only (a clean log with the other "
-             "three clean ones, a rough log with the other three rough ones), beside the "
-             "level of the other seven. Level sd: the level's own sd (`level_sd_pct`, "
-             "first order, from the calibration logs' effective number of independent "
-             "errors), min-max over the held-out levels, x / y / theta %.", "",
-             "| data set | solves | level from | x | y | theta | level sd % |",
+
+    def z_of(r: dict, label: str) -> dict[str, np.ndarray]:
+        if label == "robust":
+            return zs(r, None, zero)
+        lev, how = levels[label][r["name"]]
+        return zs_relative(r, lev) if how == "relative" else zs(r, lev, zero)
+
+    labels = ["robust", *levels]
+    lines = ["", "Every level, each engine log held out (its level sized without it): one level "
+             "of the other engine logs (both kinds); a level per kind, sized on the other "
+             "logs of its own kind only (clean on clean, rough on rough); and one relative "
+             "level of the other engine logs (both kinds, told no kind), whose floor and "
+             "growth are in units of each log's own typical band (its median robust sd: "
+             "truth-free, from its residuals), so that it follows each log's residual "
+             "statistics. Level sd: the level's own sd (`level_sd_pct`, first order, from "
+             "the calibration logs' effective number of independent errors), min-max over "
+             "the held-out levels, x / y / theta %.", "",
+             "| data set | solves | level | x | y | theta | level sd % |",
              "|---|---:|---|---:|---:|---:|---|"]
-    every: dict[str, list] = {"one": [], "kind": []}
-    for kind in ("engine clean", "engine rough"):
-        rows = kind_sets.get(kind, [])
+    groups = [("engine clean", [r for r in eng if r["kind"] == "engine clean"]),
+              ("engine rough", [r for r in eng if r["kind"] == "engine rough"]),
+              ("engine, all", eng)]
+    new = [r for r in eng if Path(r["path"]).parent.name != "problems"]
+    if new:
+        groups += [("engine clean, new logs", [r for r in new if r["kind"] == "engine clean"]),
+                   ("engine rough, new logs", [r for r in new if r["kind"] == "engine rough"])]
+    for kind, rows in groups:
         if not rows:
             continue
-        one = [pooled_level[r["name"]] for r, _ in rows]
-        z = {"robust": {q: np.concatenate([zs(r, None, zero)[q] for r, _ in rows])
-                        for q in Q},
-             "the other seven": {q: np.concatenate([zs(r, pooled_level[r["name"]], zero)[q]
-                                                    for r, _ in rows]) for q in Q},
-             f"the other {len(rows) - 1} of its kind": {
-                 q: np.concatenate([zs(r, lev, zero)[q] for r, lev in rows]) for q in Q}}
-        for label, levs in (("the other seven", one),
-                            (f"the other {len(rows) - 1} of its kind",
-                             [lev for _, lev in rows])):
+        z = {label: {q: np.concatenate([z_of(r, label)[q] for r in rows]) for q in Q}
+             for label in labels}
+        for label in labels:
+            sd = ("" if label == "robust"
+                  else lsd_range([levels[label][r["name"]][0] for r in rows]))
             lines.append(f"| {kind} | {len(rows)} | {label} | "
-                         + " | ".join(cell(z[label][q]) for q in Q)
-                         + f" | {lsd_range(levs)} |")
-        every["one"] += [(r, pooled_level[r["name"]]) for r, _ in rows]
-        every["kind"] += rows
-        figs.append(robust_figure(kind, z, figures, stem="reliability_kind",
-                                  legend="lower right", title_size=9))
-    for label, key in (("the other seven", "one"), ("the other logs of its kind", "kind")):
-        z = {q: np.concatenate([zs(r, lev, zero)[q] for r, lev in every[key]]) for q in Q}
-        lines.append(f"| engine, all | {len(every[key])} | {label} | "
-                     + " | ".join(cell(z[q]) for q in Q)
-                     + f" | {lsd_range([lev for _, lev in every[key]])} |")
-    lines += ["", "Per held-out log (engine), a level per kind: % within 2 sd, robust -> "
-              "the other seven's level -> its kind's.", "", "| log | x | y | theta |",
-              "|---|---:|---:|---:|"]
-    for r, lev in every["kind"]:
-        z0, z1, z2 = zs(r, None, zero), zs(r, pooled_level[r["name"]], zero), zs(r, lev, zero)
+                         + " | ".join(cell(z[label][q]) for q in Q) + f" | {sd} |")
+        if kind in ("engine clean", "engine rough"):
+            figs.append(robust_figure(kind, z, figures, stem="reliability_kind",
+                                      legend="lower right", title_size=9))
+    lines += ["", "Per held-out log (engine): % within 2 sd, " + " -> ".join(labels) + ".",
+              "", "| log | x | y | theta |", "|---|---:|---:|---:|"]
+    for r in eng:
+        zz = [z_of(r, label) for label in labels]
         lines.append(f"| {r['name']} | " + " | ".join(
-            " -> ".join(f"{100 * np.mean(z[q] < 2):.0f}" for z in (z0, z1, z2))
-            for q in Q) + " |")
+            " -> ".join(f"{100 * np.mean(z[q] < 2):.0f}" for z in zz) for q in Q) + " |")
+    return lines
+
+
+def real_physics_rows(work: Path, plain: list) -> list[str]:
+    """The real pushes imported with the other half's physics profile and solved
+    (benchmarks/uncertainty_real_physics.py), their bands with that profile's level."""
+    from tactile_nlp.config.physics_profile import load_profile
+
+    rows = load(work / "cache") if (work / "cache").is_dir() else []
+    if not rows:
+        return []
+    lev = {h: load_profile(work / f"profile_{h}.yaml").model_error for h in ("A", "B")}
+    got = {r["name"].split("__", 1)[1] for r in rows}
+    same = [(r, lv, ref) for r, lv, ref in plain if r["name"] in got]
+    z = {label: {q: np.concatenate([zs(r, lev[r["name"].split("__")[0]] if use else None,
+                                       VICON)[q] for r in rows]) for q in Q}
+         for label, use in (("robust", False), ("calibrated, held out", True))}
+    z0 = {label: {q: np.concatenate([zs(r, lv if use else None, ref)[q]
+                                     for r, lv, ref in same]) for q in Q}
+          for label, use in (("robust", False), ("calibrated, held out", True))}
+    lines = ["", "The real pushes with a rig's physics profile and its level "
+             "(`benchmarks/uncertainty_real_physics.py`: `tactile-nlp calibrate "
+             "--model-error --reference-std 0.5,0.5` on one half, then each push of the "
+             "other half imported with `--physics` that profile and solved; the level of the "
+             "profile on its bands), beside the same pushes imported without a profile (the "
+             "table above's level).", "",
+             "| data set | solves | import | bands | x | y | theta |",
+             "|---|---:|---|---|---:|---:|---:|"]
+    for label in ("robust", "calibrated, held out"):
+        lines.append(f"| real pushes | {len(same)} | default | {label} | "
+                     + " | ".join(cell(z0[label][q]) for q in Q) + " |")
+    for label in ("robust", "calibrated, held out"):
+        lines.append(f"| real pushes | {len(rows)} | `--physics` of the other half | "
+                     f"{label} | " + " | ".join(cell(z[label][q]) for q in Q) + " |")
+    lines += ["", "Their levels: " + "; ".join(f"half {h}: {level_text(lv)}"
+                                                for h, lv in lev.items())]
     return lines
 
 
@@ -152,6 +232,9 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--cache", type=Path, default=ROOT / "out" / "ucal")
     ap.add_argument("--out", type=Path, default=ROOT / "results" / "uncertainty_calibrated.md")
     ap.add_argument("--figures", type=Path, default=ROOT / "docs" / "figures")
+    ap.add_argument("--real-physics", type=Path, default=ROOT / "out" / "ucal_physics",
+                    help="the work folder of benchmarks/uncertainty_real_physics.py (the "
+                    "real pushes with a physics profile and its level); absent: no such rows")
     a = ap.parse_args(argv)
     allr = [r for r in load(a.cache) if "var" in r.get("robust", {})]
     sets: dict[str, list[tuple[dict, object, tuple]]] = {}  # name -> (solve, level, ref)
@@ -159,23 +242,33 @@ def main(argv: list[str] | None = None) -> int:
     zero = (0.0, 0.0, 0.0)
 
     eng = [r for r in allr if r["kind"].startswith("engine")]
-    pooled_level: dict[str, object] = {}  # log -> the level of the other seven
+    n_eng = len(eng)
+    other = f"the other {n_eng - 1}"
+    kind_levels: dict[str, dict] = {other: {}, "its kind": {}, f"{other}, relative": {}}
     for r in eng:
         lev = size_model_error([item(o) for o in eng if o is not r])
-        pooled_level[r["name"]] = lev
+        kind_levels[other][r["name"]] = (lev, "absolute")
         sets.setdefault("engine clean" if r["kind"] == "engine clean" else "engine rough",
                         []).append((r, lev, zero))
         sets.setdefault("engine, all", []).append((r, lev, zero))
-        levels.append(f"| engine, without {r['name']} | 7 | {level_text(lev)} |")
-    kind_sets: dict[str, list[tuple[dict, object]]] = {}  # kind -> (solve, level of its kind)
+        levels.append(f"| engine, without {r['name']} | {n_eng - 1} | {level_text(lev)} |")
     for r in eng:  # a level per kind: each log with the level of the other logs of its kind
         same = [o for o in eng if o["kind"] == r["kind"] and o is not r]
         if not same:
             continue
         lev = size_model_error([item(o) for o in same])
-        kind_sets.setdefault(r["kind"], []).append((r, lev))
+        kind_levels["its kind"][r["name"]] = (lev, "absolute")
         levels.append(f"| {r['kind']}, without {r['name']} | {len(same)} | "
                       f"{level_text(lev)} |")
+    for r in eng:  # one relative level, told no kind
+        lev = relative_level([o for o in eng if o is not r])
+        kind_levels[f"{other}, relative"][r["name"]] = (lev, "relative")
+        levels.append(f"| engine, relative, without {r['name']} | {n_eng - 1} | "
+                      f"{level_text_relative(lev)} |")
+    n_kind = {k: sum(r["kind"] == k for r in eng) for k in ("engine clean", "engine rough")}
+    kind_levels[f"the other {'/'.join(str(n - 1) for n in n_kind.values())} of its kind"] = (
+        kind_levels.pop("its kind"))
+    kind_levels[f"{other}, relative"] = kind_levels.pop(f"{other}, relative")
     real = [r for r in allr if r["kind"] == "real pushes"]
     if len(real) >= 2:
         halves = {"A": real[0::2], "B": real[1::2]}
@@ -228,8 +321,8 @@ def main(argv: list[str] | None = None) -> int:
     if eng and real:  # another rig's level: the assumption the level rests on, tested
         lines += ["", "Another rig's level (not a valid use; the assumption it breaks: the "
                   "later logs are of the calibration logs' rig): the real pushes with the "
-                  "level of all eight engine logs, the engine logs with that of all 57 "
-                  "pushes.", "", "| data set | level from | x | y | theta |",
+                  f"level of all {len(eng)} engine logs, the engine logs with that of all "
+                  f"{len(real)} pushes.", "", "| data set | level from | x | y | theta |",
                   "|---|---|---:|---:|---:|"]
         for rows, src, ref_rows, ref in ((real, eng, VICON, zero), (eng, real, zero, VICON)):
             lev = size_model_error([item(o) for o in src], ref)
@@ -237,16 +330,9 @@ def main(argv: list[str] | None = None) -> int:
             lines.append(f"| {'real pushes' if rows is real else 'engine, all'} | "
                          f"{'engine' if src is eng else 'real pushes'} | "
                          + " | ".join(cell(z[q]) for q in Q) + " |")
-    if kind_sets:
-        lines += kind_table(kind_sets, pooled_level, a.figures, figs)
-    lines += ["", "Per held-out log (engine): % within 2 sd, robust -> calibrated.", "",
-              "| log | x | y | theta |", "|---|---:|---:|---:|"]
-    for name in ("engine clean", "engine rough"):
-        for r, lev, ref in sets.get(name, []):
-            z0, z1 = zs(r, None, ref), zs(r, lev, ref)
-            lines.append(f"| {r['name']} | " + " | ".join(
-                f"{100 * np.mean(z0[q] < 2):.0f} -> {100 * np.mean(z1[q] < 2):.0f}"
-                for q in Q) + " |")
+    lines += real_physics_rows(a.real_physics, sets.get("real pushes", []))
+    if eng and all(kind_levels.values()):
+        lines += kind_table(eng, kind_levels, a.figures, figs)
     lines += ["", "The levels (k: the robust band's scale x, y, theta; s: the floor; g: the "
               "growth, its sd at the log's end; the standardised errors' correlation "
               "length, median over the calibration logs):", "",

@@ -6,13 +6,14 @@ poses, checked on held-out logs).
 
 Data sets as in benchmarks/uncertainty_robust.py: ``simulated`` (problems/square.yaml,
 contact noise 0.5, 1, 2 mm, --seeds seeds each), ``default job``, ``engine clean`` /
-``engine rough`` (problems/physics*.yaml), ``real pushes`` (the first --pushes pushes of each
+``engine rough`` (problems/physics*.yaml, and with --engine-dir DIR those in DIR),
+``real pushes`` (the first --pushes pushes of each
 shape of the shared MIT subset, imported truth-free as ``tactile-nlp import mit-push`` does).
 Each solve with the defaults and ``estimation.uncertainty.enabled=false``; then the plain and
 the robust (default) covariance of the same solution. The truth is read for evaluation only.
 
 Usage: ``python benchmarks/uncertainty_collect.py [--seeds 10] [--pushes 100] [--jobs 2]
-[--only SETS] [--cache out/ucal]``.
+[--only SETS] [--engine-dir DIR] [--cache out/ucal]``.
 """
 
 from __future__ import annotations
@@ -40,7 +41,10 @@ def jobs_of(a: argparse.Namespace) -> list[tuple[str, str, str, list[str]]]:
                                                f"data.simulate.seed={s}"])
             for s in range(a.seeds) for c in (0.5, 1.0, 2.0)]
     jobs.append(("default job", "default_job", sq, []))
-    for p in sorted((ROOT / "problems").glob("physics_*.yaml")):
+    engine = sorted((ROOT / "problems").glob("physics_*.yaml"))
+    if a.engine_dir:  # more engine logs (benchmarks/physics_logs.py --problems-dir DIR ...)
+        engine += sorted(Path(a.engine_dir).glob("physics_*.yaml"))
+    for p in engine:
         jobs.append(("engine rough" if "rough" in p.stem else "engine clean", p.stem, str(p),
                      []))
     if a.pushes:
@@ -65,11 +69,12 @@ def solve_case(job: tuple) -> dict:
     res = estimate(problem, log, truth)
     out = {"kind": kind, "name": name, "path": path, "overrides": overrides,
            "solve_s": time.perf_counter() - t0, "success": bool(res.solve.success),
-           "knots": np.asarray(res.knots), "real": kind == "real pushes"}
+           "knots": np.asarray(res.knots), "real": kind.startswith("real pushes")}
     tp = truth.poses[res.knots]
-    if kind != "real pushes":
+    if not out["real"]:  # a real push's first pose is held: no gauge
         tp = U.truth_in_gauge(tp, res.poses)
     out["err"] = res.poses - tp
+    out["est_poses"], out["est_shape"] = np.array(res.poses), np.array(res.shape)
     for method in ("plain", "robust"):
         with warnings.catch_warnings():
             warnings.simplefilter("ignore")
@@ -82,8 +87,10 @@ def solve_case(job: tuple) -> dict:
         rec = {"var": np.diagonal(post.pose_cov(), axis1=1, axis2=2).copy(),
                "block": post.block_knots, "estimator": post.estimator,
                "drift": None if post.motion_drift is None else np.array(post.motion_drift),
-               "motion_pct": 100 * post.noise.motion_frac}
-        if kind != "real pushes" and truth.vertices is not None:
+               "motion_pct": 100 * post.noise.motion_frac,
+               "residual_D_mm": (float(np.sqrt(post.components["D"] / post.weights["D"]))
+                                 if post.weights.get("D", 0) > 0 else None)}
+        if not out["real"] and truth.vertices is not None:
             outline = U.shape_in_gauge(truth.vertices, truth.poses[res.knots], res.poses)
             ne, nrm = U.normal_errors(res.shape, outline)
             rec["point_var"] = np.einsum("ni,nij,nj->n", nrm, post.shape_cov(), nrm)
@@ -116,6 +123,9 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--pushes", type=int, default=100)
     ap.add_argument("--jobs", type=int, default=2)
     ap.add_argument("--only", default="")
+    ap.add_argument("--engine-dir", default="",
+                    help="also the engine logs physics_*.yaml in this folder (made by "
+                    "benchmarks/physics_logs.py and physics_rough.py with --problems-dir)")
     ap.add_argument("--work", type=Path, default=ROOT / "out" / "uncertainty_robust")
     ap.add_argument("--cache", type=Path, default=ROOT / "out" / "ucal")
     a = ap.parse_args(argv)

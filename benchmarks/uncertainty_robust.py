@@ -257,7 +257,8 @@ def figure(name: str, by_method: dict[str, dict[str, np.ndarray]], out: Path,
     fig, axes = plt.subplots(1, len(methods), figsize=(4.5 * len(methods), 4.2), sharey=True)
     for ax, method in zip(np.atleast_1d(axes), methods):
         ax.plot([0, 1], [0, 1], "k:", lw=1, label="calibrated")
-        ax.axhspan(0.80, 0.98, xmin=0.9, xmax=1.0, color="g", alpha=0.15)
+        ax.axhspan(0.80, 0.98, xmin=0.9, xmax=1.0, color="g", alpha=0.15,
+                   label="target at 2 sd: 80-98 %")
         for q, z in by_method[method].items():
             ax.plot(LEVELS, reliability(z), "o-", ms=3, label=f"{q} ({len(z)})")
         ax.set_title(f"{name}: {method}", **({} if title_size is None else
