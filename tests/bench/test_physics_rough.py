@@ -114,3 +114,16 @@ def test_engine_logs_every_sample_with_rim_feet() -> None:
     assert len(info["probe_force"]) == len(info["gap_mm"]) == 60
     assert 1.10 < info["c_support_mm"] / info["c_uniform_mm"] < 1.20
     assert np.all(np.isfinite(log.probe)) and log.true_pose is not None
+
+
+def test_a_variant_source_changes_only_the_start_and_the_push_angle(tmp_path: Path) -> None:
+    """More engine logs of one object (--start, --push-angle): the variant's source YAML
+    differs from the shape's in those two keys only, and is named after them."""
+    name, src = physics_logs.variant_source("hexagon", "upper-right", 15.0, tmp_path)
+    assert name == "hexagon_ur15" and src == tmp_path / "sources" / "hexagon_ur15.yaml"
+    base = load_problem(ROOT / "problems" / "hexagon.yaml")
+    var = load_problem(src)
+    assert var.data.simulate.start == "upper-right" and var.data.simulate.push_angle_deg == 15
+    assert np.allclose(var.object.vertices(), base.object.vertices())
+    assert var.data.simulate.steps == base.data.simulate.steps
+    assert physics_logs.variant_source("square", None, 12.5, tmp_path)[0] == "square_12.5"
