@@ -197,7 +197,12 @@ def real_physics_rows(work: Path, plain: list) -> list[str]:
     rows = load(work / "cache") if (work / "cache").is_dir() else []
     if not rows:
         return []
-    lev = {h: load_profile(work / f"profile_{h}.yaml").model_error for h in ("A", "B")}
+    lev = {h: load_profile(work / f"profile_{h}.yaml").model_error for h in ("A", "B")
+           if (work / f"profile_{h}.yaml").is_file()}
+    rows = [r for r in rows if r["name"].split("__")[0] in lev]
+    if not rows:
+        return []
+    n_of = {h: sum(r["name"].startswith(h + "__") for r in rows) for h in ("A", "B")}
     got = {r["name"].split("__", 1)[1] for r in rows}
     same = [(r, lv, ref) for r, lv, ref in plain if r["name"] in got]
     z = {label: {q: np.concatenate([zs(r, lev[r["name"].split("__")[0]] if use else None,
@@ -211,7 +216,8 @@ def real_physics_rows(work: Path, plain: list) -> list[str]:
              "--model-error --reference-std 0.5,0.5` on one half, then each push of the "
              "other half imported with `--physics` that profile and solved; the level of the "
              "profile on its bands), beside the same pushes imported without a profile (the "
-             "table above's level).", "",
+             f"table above's level). Half A's profile checked on {n_of['A']} pushes of half "
+             f"B, half B's on {n_of['B']} of half A.", "",
              "| data set | solves | import | bands | x | y | theta |",
              "|---|---:|---|---|---:|---:|---:|"]
     for label in ("robust", "calibrated, held out"):
@@ -300,8 +306,14 @@ def main(argv: list[str] | None = None) -> int:
              "real pushes, half A", "real pushes, half B"]
     lines = ["# A model-error level calibrated on reference poses, checked on held-out logs",
              "", "Command: `python benchmarks/uncertainty_calibrated.py` (after `python "
-             "benchmarks/uncertainty_collect.py --seeds 10 --pushes 100 --jobs 2`). Every "
-             "number below comes from it.", "",
+             "benchmarks/uncertainty_collect.py --seeds 10 --pushes 100 --jobs 2 --engine-dir "
+             "out/more`, the more engine logs in out/more made by `python "
+             "benchmarks/physics_logs.py square triangle --start upper-right --push-angle 15 "
+             "--steps 3000 --problems-dir out/more` and `python benchmarks/physics_rough.py "
+             "square triangle hexagon --start upper-right --push-angle 15 --samples 12000 "
+             "--problems-dir out/more`; and `python benchmarks/uncertainty_real_physics.py`"
+             " for the real pushes with a physics profile). Every number below comes from it.",
+             "",
              __doc__.split("\n\n", 1)[1].split("Usage:")[0].strip(), "",
              "| data set | solves | bands | x | y | theta |", "|---|---:|---|---:|---:|---:|"]
     figs = []
