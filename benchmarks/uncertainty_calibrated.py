@@ -163,6 +163,12 @@ def kind_table(eng: list[dict], levels: dict[str, dict], figures: Path,
     groups = [("engine clean", [r for r in eng if r["kind"] == "engine clean"]),
               ("engine rough", [r for r in eng if r["kind"] == "engine rough"]),
               ("engine, all", eng)]
+    ok = [r for r in eng if r["success"]]
+    if len(ok) < len(eng):  # a solve that failed (exit 3) makes no claim a user would keep
+        groups += [("engine clean, solves that succeeded",
+                    [r for r in ok if r["kind"] == "engine clean"]),
+                   ("engine rough, solves that succeeded",
+                    [r for r in ok if r["kind"] == "engine rough"])]
     new = [r for r in eng if Path(r["path"]).parent.name != "problems"]
     if new:
         groups += [("engine clean, new logs", [r for r in new if r["kind"] == "engine clean"]),
@@ -180,11 +186,12 @@ def kind_table(eng: list[dict], levels: dict[str, dict], figures: Path,
         if kind in ("engine clean", "engine rough"):
             figs.append(robust_figure(kind, z, figures, stem="reliability_kind",
                                       legend="lower right", title_size=9))
-    lines += ["", "Per held-out log (engine): % within 2 sd, " + " -> ".join(labels) + ".",
+    lines += ["", "Per held-out log (engine): % within 2 sd, " + " -> ".join(labels)
+              + " (a failed solve, exit 3, marked).",
               "", "| log | x | y | theta |", "|---|---:|---:|---:|"]
     for r in eng:
         zz = [z_of(r, label) for label in labels]
-        lines.append(f"| {r['name']} | " + " | ".join(
+        lines.append(f"| {r['name']}{'' if r['success'] else ' (failed)'} | " + " | ".join(
             " -> ".join(f"{100 * np.mean(z[q] < 2):.0f}" for z in zz) for q in Q) + " |")
     return lines
 
