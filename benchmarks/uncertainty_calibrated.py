@@ -315,8 +315,9 @@ def main(argv: list[str] | None = None) -> int:
              "", "Command: `python benchmarks/uncertainty_calibrated.py` (after `python "
              "benchmarks/uncertainty_collect.py --seeds 10 --pushes 100 --jobs 2 --engine-dir "
              "out/more`, the more engine logs in out/more made by `python "
-             "benchmarks/physics_logs.py square triangle --start upper-right --push-angle 15 "
-             "--steps 3000 --problems-dir out/more` and `python benchmarks/physics_rough.py "
+             "benchmarks/physics_logs.py square triangle hexagon --start upper-right "
+             "--push-angle 15 --steps 3000 --problems-dir out/more` and `python "
+             "benchmarks/physics_rough.py "
              "square triangle hexagon --start upper-right --push-angle 15 --samples 12000 "
              "--problems-dir out/more`; and `python benchmarks/uncertainty_real_physics.py`"
              " for the real pushes with a physics profile). Every number below comes from it.",
