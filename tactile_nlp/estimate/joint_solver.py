@@ -22,16 +22,22 @@ JOINT_STALL: dict[str, Any] = {"acceptable_obj_change_tol": 1e-5, "acceptable_it
 
 
 def joint_solver(joint: JointNLP, max_iter: int, print_level: int = 0,
-                 name: str = "joint", stall: dict[str, Any] | None = None
-                 ) -> tuple[ca.Function, dict[str, Any]]:
+                 name: str = "joint", stall: dict[str, Any] | None = None,
+                 damping: float = 0.0) -> tuple[ca.Function, dict[str, Any]]:
     """An IPOPT nlpsol of the joint NLP (Gauss-Newton Hessian; trial points evaluate the
     residuals alone) and what keeps its cached oracles alive. ``stall``: the stall stop
     over :data:`STALL_TERMINATION` (default :data:`JOINT_STALL`, for shared globals that
-    move late; a shared outline, pinned by every contact, stops as a single-log solve)."""
+    move late; a shared outline, pinned by every contact, stops as a single-log solve).
+    ``damping``: a Levenberg-Marquardt term added to the Gauss-Newton Hessian's diagonal
+    (cost units per unit of each variable squared): it changes the steps, not the optimum,
+    and keeps them finite where J'J is singular."""
     X, P, r, J, g, Jg = joint.X, joint.P, joint.r, joint.J, joint.g, joint.Jg
     f = ca.sumsqr(r)
     JT = J.T
-    gn = ca.triu(2 * ca.mtimes(JT, J))
+    gn = 2 * ca.mtimes(JT, J)
+    if damping:
+        gn = gn + damping * ca.DM.eye(X.shape[0])
+    gn = ca.triu(gn)
     grad = ca.densify(2 * ca.mtimes(JT, r))
     lam_f, lam_g = ca.MX.sym("lam_f"), ca.MX.sym("lam_g", g.shape[0])
     grad_f = ca.Function("gf", [X, P], [f, grad], ["x", "p"], ["f", "grad_f_x"])

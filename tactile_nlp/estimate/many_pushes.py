@@ -22,7 +22,8 @@ The gauge (the object frame) has two forms, ``data.first_poses``:
 The start: a circle (the median distance from each log's first pose to its first contact;
 with unknown poses the partial-log radius) centred on the frame's origin, and each log's
 poses dead-reckoned with its c from its first pose (unknown: the circle behind its first
-contact). One joint IPOPT solve (Gauss-Newton Hessian); no stages.
+contact). One joint IPOPT solve (Gauss-Newton Hessian, Levenberg-Marquardt damped:
+:data:`DAMPING`); no stages.
 """
 
 from __future__ import annotations
@@ -78,6 +79,13 @@ PRINT_LEVEL = 0  # IPOPT output of the joint solve
 # model's stick/slide kinks the iterates cycle near the optimum (3 simulated square pushes:
 # 500 iterations within 5e-5 of the cost, the outline 0.01 mm from the truth)
 SHARED_OUTLINE_STALL: dict[str, Any] = {}
+# Levenberg-Marquardt damping of the joint solve's Gauss-Newton Hessian. Without it the
+# Hessian of many partial logs is singular (directions no log's residual sees) and the
+# steps run away: 10 real hexagon pushes took steps of 1e6-6e7 with line-search steps of
+# 1e-9 from the second iteration on and stopped at 4 iterations with the outline at its
+# start, cost 33,049; damped, the same solve goes on to cost 929-4,431. It moves the
+# steps only, not the optimum.
+DAMPING = 0.1
 
 
 @dataclass
@@ -307,7 +315,8 @@ def solve_many(problem: Problem, progress: Any = None) -> ManyPushes:
     maps, n = joint_maps(logs, problem.data.log_physics == "shared")
     joint = stack([item.nlp for item in logs], [item.p for item in logs], maps)
     solver, keep = joint_solver(joint, problem.estimation.solver.max_iter, PRINT_LEVEL,
-                                 "many_pushes", stall=SHARED_OUTLINE_STALL)
+                                 "many_pushes", stall=SHARED_OUTLINE_STALL,
+                                 damping=DAMPING)
     x0, lb, ub = joint_start(logs, maps, n)
     build_s = time.perf_counter() - t0
     say(f"{problem.name}: {len(logs)} logs, {sum(item.data.n_knots for item in logs)} knots, "
