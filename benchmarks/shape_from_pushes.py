@@ -2,16 +2,19 @@
 real MIT pushes of butter, hex and ellip1.
 
     python benchmarks/shape_from_pushes.py [--mit ../shared/data/mit-push]
-        [--out results/shape_from_pushes.md]
+        [--out results/shape_from_pushes.md] [--figure results/shape_from_pushes.png]
+        [--shapes butter,hex,ellip1]
 
 Simulated: 3 and 4 pushes of the square and the hexagon, each 1,500 steps (under one
 revolution), from other corners and initial poses, contact noise 0.1 mm, normals 0.5 deg,
 first poses recorded. Real: every push of a shape imported with `tactile-nlp import
 mit-push` (truth-free contacts, the default; and `--contacts vicon`, which uses the truth,
-as the upper bound), one problem over all of them: mode PS, 16 control points, the
-importer's estimation settings (soft motion, G 10, L 1000, subsample 2), c and mu_c free
-per log (data.log_physics own, the default), each log's first pose its first Vicon row
-(held); then the physics shared and (butter, truth-free) 12 and 24 control points. The
+as the upper bound), one problem over all of them: mode PS, 16 control points, hard
+motion (the pushing model as a constraint: each log's poses follow from its first pose,
+its contacts and its physics; at most 150 iterations), the importer's weights (G 10,
+L 1000, subsample 2), c and mu_c free per log (data.log_physics own, the default), each
+log's first pose its first Vicon row (held); then (truth-free) the importer's soft
+motion. The
 outline is measured where the contacts touched it: the dataset's outline sampled at 2,000
 points in its frame, the points within 3 mm of a contact (every contact row, mapped by the
 Vicon pose, evaluation only) kept, and their distance to the estimated outline, placed by
@@ -35,17 +38,41 @@ sys.path.insert(0, str(ROOT))
 
 from tactile_nlp.bench.partial_pushes import simulate_pushes  # noqa: E402
 from tactile_nlp.config.problem import load_problem  # noqa: E402
-from tactile_nlp.estimate.many_pushes import solve_many  # noqa: E402
+from tactile_nlp.estimate.many_pushes import TOUCHED_WITHIN_MM, solve_many  # noqa: E402
 
 NOISE = {"contact_mm": 0.1, "normal_deg": 0.5}
 MIT_SHAPES = ("butter", "hex", "ellip1")
-MIT_ESTIMATION = {"mode": "PS", "subsample": 2, "motion": "soft", "control_points": 16,
+# the hard-motion joint solves cycle at the stick/slide kinks after a few dozen iterations
+# (10 hexagon pushes: cost 4,268 at iteration 19, 4,016-4,683 from there to 500)
+MAX_ITER = 150
+MIT_ESTIMATION = {"mode": "PS", "subsample": 2, "motion": "hard", "control_points": 16,
                   "weights": {"G": 10.0, "L": 1000.0},
-                  "physics": {"c": "free", "mu_c": "free"}}
+                  "physics": {"c": "free", "mu_c": "free"}, "solver": {"max_iter": MAX_ITER}}
 TARGET_MM = 1.5
-VARIANTS = (("defaults", []), ("physics shared", ["data.log_physics=shared"]),
-            ("12 control points", ["estimation.control_points=12"]),
-            ("24 control points", ["estimation.control_points=24"]))
+VARIANTS = (("defaults", []), ("soft motion", ["estimation.motion=soft"]))
+
+
+def exit3_checks(r) -> str:
+    """Which checks made the joint solve exit 3: the solver's status, and per plausibility
+    check the number of logs it flagged (fit: contacts off the outline; travel: the
+    centroid travels far more than the probe pushes; motion: the poses part from the
+    pushing model's)."""
+    if r.success:
+        return "-"
+    counts: dict[str, int] = {}
+    for f in r.failures:
+        if f.startswith("IPOPT"):
+            counts[f"IPOPT {r.status}"] = 0
+            continue
+        if "implausible estimate: " not in f:
+            counts["not decided"] = 0
+            continue
+        for problem in f.split("implausible estimate: ", 1)[1].split("; "):
+            key = next((name for words, name in (
+                ("contacts sit", "fit"), ("centroid travels", "travel"),
+                ("has turned", "motion")) if words in problem), problem.split(" (")[0][:40])
+            counts[key] = counts.get(key, 0) + 1
+    return ", ".join(f"{k} {v}" if v else k for k, v in counts.items())
 
 
 def row(name: str, r, revs: str) -> str:
@@ -56,13 +83,14 @@ def row(name: str, r, revs: str) -> str:
             f"{o['touched_rms_mm']:.2f} | {o['touched_median_mm']:.2f} | "
             f"{o['touched_max_mm']:.2f} | {o['start_touched_rms_mm']:.2f} | "
             f"{tr:.2f} / {rot:.2f} | "
-            f"{'yes' if r.success else 'no (exit 3)'} | {r.iterations} | {r.solve_s:.1f} |")
+            f"{'yes' if r.success else 'no (exit 3)'} | {exit3_checks(r)} | {r.iterations} | "
+            f"{r.solve_s:.1f} |")
 
 
 HEAD = ("| case | logs | revolutions each | outline touched | RMS (mm) | median (mm) | "
         "max (mm) | start circle's RMS (mm) | per-log median pose RMSE (mm / deg) | success | "
-        "iterations | solve (s) |\n"
-        "|---|---:|---|---:|---:|---:|---:|---:|---|---|---:|---:|")
+        "exit 3 from (logs flagged) | iterations | solve (s) |\n"
+        "|---|---:|---|---:|---:|---:|---:|---:|---|---|---|---:|---:|")
 
 
 def mit_problem(mit: Path, shape: str, contacts: str, folder: Path) -> Path:
@@ -95,9 +123,15 @@ def main() -> None:
         (p / "shared" / "data" / "mit-push" for p in ROOT.parents
          if (p / "shared" / "data" / "mit-push").is_dir()), None))
     ap.add_argument("--out", type=Path, default=ROOT / "results" / "shape_from_pushes.md")
+    ap.add_argument("--figure", type=Path, default=ROOT / "results" / "shape_from_pushes.png",
+                    help="the estimated outlines against the dataset's, one panel a shape")
     ap.add_argument("--figures", type=Path, default=None,
                     help="also write each case's shape.png under this folder")
+    ap.add_argument("--shapes", default=",".join(MIT_SHAPES),
+                    help="the MIT shapes solved (comma-separated)")
     args = ap.parse_args()
+    shapes = [s for s in args.shapes.split(",") if s]
+    panels: dict[str, dict[str, object]] = {}
     t0 = time.perf_counter()
     sim_rows, mit_rows, other_rows = [], [], []
     with tempfile.TemporaryDirectory() as tmp:
@@ -109,15 +143,17 @@ def main() -> None:
                 sim_rows.append(row(f"{shape}, simulated", r,
                                     ", ".join(f"{v:.2f}" for v in revs)))
                 print(sim_rows[-1], flush=True)
-        for shape in MIT_SHAPES:
+        for shape in shapes:
             for contacts in ("force", "vicon"):
                 folder = Path(tmp) / f"{shape}_{contacts}"
                 path = mit_problem(args.mit, shape, contacts, folder)
                 label = "truth-free" if contacts == "force" else "Vicon contacts (upper bound)"
                 for variant, overrides in VARIANTS:
-                    if "points" in variant and (contacts != "force" or shape != "butter"):
+                    if variant != "defaults" and contacts != "force":
                         continue
                     r = solve_many(load_problem(path, overrides))
+                    if variant == "defaults":
+                        panels.setdefault(shape, {})[contacts] = r
                     _figure(args.figures, f"mit_{shape}_{contacts}_{variant}".replace(" ", "_"),
                             r)
                     rows = mit_rows if variant == "defaults" else other_rows
@@ -127,7 +163,8 @@ def main() -> None:
                     print(rows[-1], flush=True)
     text = "\n".join([
         "# One outline from several pushes", "",
-        "    python benchmarks/shape_from_pushes.py --out results/shape_from_pushes.md", "",
+        "    nice -n 10 python benchmarks/shape_from_pushes.py --out results/shape_from_pushes.md",
+        "", "(figure: results/shape_from_pushes.png)", "",
         "Mode PS over several logs of one object (`data.logs`): one outline shared, each log "
         "its own poses, each log's first pose its first recorded pose (held). How the "
         "outline is measured: the dataset's (or simulated) outline sampled at 2,000 points, "
@@ -148,13 +185,73 @@ def main() -> None:
         + ", ".join(f"{k} {v}" for k, v in MIT_ESTIMATION.items()) + ".", "",
         HEAD, *mit_rows, "",
         "## Other settings", "",
-        "The same problems with one setting changed: the physics shared by the logs "
-        "(`data.log_physics=shared`, one c and mu_c for all), and for butter other numbers "
-        "of control points.", "",
+        "The truth-free problems with the importer's soft motion (the "
+        "pushing model as a cost, L 1000; this table's default until the joint solve was "
+        "damped).", "",
         HEAD, *other_rows, "",
-        f"Total time {time.perf_counter() - t0:.0f} s on the 2-core machine.", ""])
+        f"Total time {time.perf_counter() - t0:.0f} s on the 2-core machine, shared with "
+        "other jobs (solve times are not comparable across rows).", ""])
     args.out.write_text(text, encoding="utf-8")
     print(args.out)
+    if panels and args.figure is not None:
+        outline_figure(args.figure, panels)
+        print(args.figure)
+
+
+def touched_points(r) -> np.ndarray:
+    """The dataset's outline points within TOUCHED_WITHIN_MM of a contact (every contact row
+    mapped into the object frame by its Vicon pose: evaluation only), as the RMS counts."""
+    from tactile_nlp.estimate.initial_guess import resample_polygon
+
+    tru = resample_polygon(np.asarray(r.logs[0].truth.vertices, dtype=float), 2000)
+    local = []
+    for item in r.logs:
+        rows = np.flatnonzero(item.log.in_contact)
+        q = item.truth.poses[rows]
+        d = item.log.contact[rows] - q[:, :2]
+        c, s = np.cos(q[:, 2]), np.sin(q[:, 2])
+        local.append(np.column_stack([c * d[:, 0] + s * d[:, 1], -s * d[:, 0] + c * d[:, 1]]))
+    pts = np.concatenate(local)
+    near = np.array([np.min(np.hypot(*(pts - p).T)) for p in tru])
+    return tru[near <= TOUCHED_WITHIN_MM]
+
+
+def outline_figure(path: Path, panels: dict[str, dict[str, object]]) -> None:
+    """Per shape: the dataset's outline, the truth-free estimate and the estimate from the
+    Vicon's contacts (each placed by the first log's held first pose, no fitting), the
+    touched part of the dataset's outline marked."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    fig, axes = plt.subplots(1, len(panels), figsize=(5.2 * len(panels), 5.4), squeeze=False)
+    for ax, (shape, runs) in zip(axes[0], panels.items()):
+        first = next(iter(runs.values()))
+        truth = np.asarray(first.logs[0].truth.vertices)
+        closed = np.vstack([truth, truth[:1]])
+        ax.plot(closed[:, 0], closed[:, 1], "k-", lw=1.2, label="dataset's outline")
+        touched = touched_points(first)
+        ax.plot(touched[:, 0], touched[:, 1], ".", color="0.6", ms=3,
+                label=f"touched (within {TOUCHED_WITHIN_MM:g} mm of a contact)")
+        for key, style, name in (("force", "r-", "truth-free"),
+                                 ("vicon", "b--", "Vicon contacts (uses the truth)")):
+            if key not in runs:
+                continue
+            r = runs[key]
+            est = np.asarray(r.outline["aligned_shape"])
+            est = np.vstack([est, est[:1]])
+            ax.plot(est[:, 0], est[:, 1], style, lw=1.2,
+                    label=f"{name}: {r.outline['touched_rms_mm']:.2f} mm RMS where touched"
+                    + ("" if r.success else " (exit 3)"))
+        ax.set_title(f"{shape}: {len(first.logs)} pushes, one outline")
+        ax.set_aspect("equal")
+        ax.set_xlabel("x (mm, the dataset's object frame)")
+        ax.set_ylabel("y (mm)")
+        ax.legend(fontsize=7, loc="lower left")
+    fig.tight_layout()
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
 
 
 def _figure(folder: Path | None, name: str, r) -> None:
