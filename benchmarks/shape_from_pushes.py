@@ -11,7 +11,7 @@ first poses recorded. Real: every push of a shape imported with `tactile-nlp imp
 mit-push` (truth-free contacts, the default; and `--contacts vicon`, which uses the truth,
 as the upper bound), one problem over all of them: mode PS, 16 control points, hard
 motion (the pushing model as a constraint: each log's poses follow from its first pose,
-its contacts and its physics; at most 150 iterations), the importer's weights (G 10,
+its contacts and its physics; at most 500 iterations), the importer's weights (G 10,
 L 1000, subsample 2), c and mu_c free per log (data.log_physics own, the default), each
 log's first pose its first Vicon row (held); then (truth-free) the importer's soft
 motion. The
@@ -43,8 +43,10 @@ from tactile_nlp.estimate.many_pushes import TOUCHED_WITHIN_MM, solve_many  # no
 NOISE = {"contact_mm": 0.1, "normal_deg": 0.5}
 MIT_SHAPES = ("butter", "hex", "ellip1")
 # the hard-motion joint solves cycle at the stick/slide kinks after a few dozen iterations
-# (10 hexagon pushes: cost 4,268 at iteration 19, 4,016-4,683 from there to 500)
-MAX_ITER = 150
+# (10 hexagon pushes: cost 4,268 at iteration 19, 4,016-4,683 from there to 500), and
+# where they stop matters (30 butter pushes: 3.36 mm RMS after 150 iterations, 1.47 after
+# 500): the schema's limit
+MAX_ITER = 500
 MIT_ESTIMATION = {"mode": "PS", "subsample": 2, "motion": "hard", "control_points": 16,
                   "weights": {"G": 10.0, "L": 1000.0},
                   "physics": {"c": "free", "mu_c": "free"}, "solver": {"max_iter": MAX_ITER}}
@@ -70,7 +72,8 @@ def exit3_checks(r) -> str:
         for problem in f.split("implausible estimate: ", 1)[1].split("; "):
             key = next((name for words, name in (
                 ("contacts sit", "fit"), ("centroid travels", "travel"),
-                ("has turned", "motion")) if words in problem), problem.split(" (")[0][:40])
+                ("has turned", "motion"), ("hard constraints are violated", "constraints"))
+                if words in problem), problem.split(" (")[0][:40])
             counts[key] = counts.get(key, 0) + 1
     return ", ".join(f"{k} {v}" if v else k for k, v in counts.items())
 
