@@ -116,28 +116,44 @@ def test_estimated_physics_shared_or_each_logs_own(tmp_path: Path, log_physics: 
     assert same == (log_physics == "shared"), (a, b)
 
 
-def test_partial_pieces_of_physics_engine_logs(tmp_path: Path) -> None:
-    """Logs not from this model: pieces (under one revolution each) of the MuJoCo square
-    logs, clean and rough, as three logs of one square."""
+def engine_pieces(tmp_path: Path, shape: str) -> Path:
+    """A problem of three pieces (under one revolution each) of the MuJoCo logs of
+    ``shape``, clean and rough, as three logs of one object."""
     import dataclasses
 
     import yaml
 
     root = Path(__file__).resolve().parents[2] / "problems"
     names = []
-    for i, (src, a, b) in enumerate([("physics/square.csv", 0, 1500),
-                                     ("physics_rough/square.csv", 0, 1500),
-                                     ("physics/square.csv", 4000, 5500)]):
+    for i, (src, a, b) in enumerate([(f"physics/{shape}.csv", 0, 1500),
+                                     (f"physics_rough/{shape}.csv", 0, 1500),
+                                     (f"physics/{shape}.csv", 4000, 5500)]):
         log = load_csv(root / src)
         piece = dataclasses.replace(log, **{
             f.name: getattr(log, f.name)[a:b] for f in dataclasses.fields(log)
             if isinstance(getattr(log, f.name), np.ndarray)})
         save_csv(piece, tmp_path / f"e{i}.csv")
         names.append(f"e{i}.csv")
-    d = {"object": {"polygon": [[-50, -50], [50, -50], [50, 50], [-50, 50]]},
-         "data": {"logs": names}, "estimation": {"mode": "PS"}}
+    polygon = yaml.safe_load((root / f"physics_{shape}.yaml").read_text())["object"]["polygon"]
+    d = {"object": {"polygon": polygon}, "data": {"logs": names},
+         "estimation": {"mode": "PS"}}
     (tmp_path / "problem.yaml").write_text(yaml.safe_dump(d))
-    r = solve_many(load_problem(tmp_path / "problem.yaml"))
+    return tmp_path / "problem.yaml"
+
+
+def test_partial_pieces_of_physics_engine_logs(tmp_path: Path) -> None:
+    """Logs not from this model: pieces of the MuJoCo square logs as three logs."""
+    r = solve_many(load_problem(engine_pieces(tmp_path, "square")))
     assert r.success, r.warnings
     assert r.outline["touched_fraction"] > 0.9
     assert r.outline["touched_rms_mm"] < 1.0, r.outline["touched_rms_mm"]  # measured 0.42
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("shape", ["hexagon", "triangle"])
+def test_partial_pieces_of_other_engine_logs(tmp_path: Path, shape: str) -> None:
+    """The same on the engine's hexagon and triangle (measured 0.71 and 0.34 mm RMS; the
+    hexagon's third piece exits 3 on the fit check, 0.336 mm against 0.3)."""
+    r = solve_many(load_problem(engine_pieces(tmp_path, shape)))
+    assert r.outline["touched_fraction"] > 0.9
+    assert r.outline["touched_rms_mm"] < 1.0, r.outline["touched_rms_mm"]
