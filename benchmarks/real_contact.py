@@ -197,8 +197,12 @@ def figure(pushes: list[dict], s: np.ndarray, o: float, path: Path) -> None:
     for sh, col in colours.items():
         ax[1].plot([], [], "o", color=col, label=sh)
     ax[1].legend()
+    # every row inside the axis (a fixed +-2 mm clipped the start-of-contact excursions)
+    spread = max(float(np.max(np.abs(p["offset"] + p["n"] @ s
+                                     - np.median(p["offset"] + p["n"] @ s)))) for p in pushes)
     ax[2].set(xlabel="time in contact (s)", ylabel="row offset - push median (mm)",
-              title="within a push (shifted)", ylim=(-2, 2))
+              ylim=(-1.05 * spread, 1.05 * spread),
+              title="within a push (shifted): every row")
     fig.tight_layout()
     fig.savefig(path, dpi=80)
 
