@@ -245,3 +245,19 @@ def test_the_force_check_refuses_a_force_the_object_does_not_move_along(square_y
 
     assert mean_deg(3.0 * log.normal) == pytest.approx(11.1, abs=0.5)
     assert mean_deg(3.0 * _turn(log.normal, 6.0)) > FORCE_ANGLE_DEG
+
+
+def test_the_solve_runs_the_force_check_on_a_logs_force_stream(square_yaml):
+    """The pipeline hands the log's force stream and estimation.force_check_deg to the
+    check: a force along the normals (11 deg off the square's motion) passes, one turned
+    40 deg refuses the estimate (code "force", no success), and null turns the check off."""
+    base = load_problem(square_yaml, OVERRIDES)
+    log, truth, _ = load_data(base)
+    along = estimate(base, replace(log, force=3.0 * log.normal), truth)
+    assert along.plausibility.force_motion_deg == pytest.approx(11.1, abs=3.0)
+    assert "force" not in along.plausibility.codes
+    turned = replace(log, force=3.0 * _turn(log.normal, 40.0))
+    refused = estimate(base, turned, truth)
+    assert "force" in refused.plausibility.codes and not refused.solve.success
+    off = estimate(load_problem(square_yaml, OVERRIDES + NO_FORCE_CHECK), turned, truth)
+    assert off.plausibility.force_motion_deg is None and "force" not in off.plausibility.codes
