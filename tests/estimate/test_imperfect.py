@@ -105,3 +105,17 @@ def test_a_hexagon_that_turns_across_a_gap_is_restarted_to_the_right_minimum(pro
     assert any("across the gap between log rows" in w for w in said)
     assert any("recovered by a coarse restart" in w and "the gap prior 100 x stiffer" in w
                for w in said)
+
+
+def test_a_dropout_while_the_probe_pushes_is_said_in_the_result(square_yaml, tiny_overrides):
+    """Ten rows read as without contact while the probe keeps pushing (a sensor dropout)
+    are a loss the time line holds still: the solve's result says so, naming the rows."""
+    problem = load_problem(square_yaml, tiny_overrides
+                           + ["estimation.uncertainty.enabled=false"])
+    log, truth, _ = load_data(problem)
+    on = log.in_contact.copy()
+    on[300:310] = False
+    said = [w for w in estimate(problem, replace(log, in_contact=on), truth).warnings
+            if "a contact loss at rows 299-310" in w]
+    assert len(said) == 1 and "into the object" in said[0]
+    assert not any("a contact loss" in w for w in estimate(problem, log, truth).warnings)
