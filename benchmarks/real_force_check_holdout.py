@@ -73,7 +73,9 @@ def main() -> int:
              f"--profile {args.profile} --out {args.out}"
              + (f" --offset {args.offset}" if args.offset != 2 else "")
              + (f" --step {args.step}" if args.step != 8 else "")
-             + (" --reuse" if args.reuse else "") + "`. Method: the docstring of "
+             + (" --reuse" if args.reuse else "") + "` (the profile: the one "
+             "benchmarks/real_truthfree.py writes into its --work, calibrated on its half A). "
+             "Method: the docstring of "
              "benchmarks/real_force_check_holdout.py.", "",
              "| push | exit code | checks that refused it | force-motion angle (deg; - : "
              "fewer than 5 moving intervals) | translation / rotation RMSE (mm / deg) |",
