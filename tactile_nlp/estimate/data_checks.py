@@ -30,6 +30,14 @@ if TYPE_CHECKING:
 
 MAX_ROWS_SHOWN = 5  # rows named in a message
 FLIPPED_FRACTION = 0.5  # normals facing away from the probe at more rows than this: an error
+# a logged force against the normal (into the object) at more of the contact rows with a force
+# than this: an error. The force columns are the object's force on the probe (pointing from the
+# object into the probe); one logged as the force on the object has every solve refused by the
+# force check (a simulated square solved to 0.04 mm read 169 deg off its force, exit 3). Noise
+# on a force near zero points either way (about half the rows); the 57 live-force MIT pushes
+# have no contact row against the normal
+FORCE_FLIPPED_FRACTION = 0.8
+MIN_FORCE_ROWS = 10  # ... over at least this many rows
 MIN_SPREAD_MM = 0.1  # contacts (or the probe) within this of each other everywhere: no data
 MIN_PUSH_MM = 0.05  # total probe travel into the object below this: nothing is pushed
 # the probe positions' sample-to-sample noise, as a fraction of the median probe step, past
@@ -126,6 +134,25 @@ def probe_jitter(probe: np.ndarray) -> tuple[float, float] | None:
     return float(np.sqrt(np.mean(mad**2)) / np.sqrt(6.0)), step
 
 
+def flipped_force(log: ContactLog) -> str | None:
+    """Why the log's force columns have the wrong sign: the force points against the normal
+    (into the object) at more than FORCE_FLIPPED_FRACTION of the rows with a finite,
+    non-zero force and a normal (at least MIN_FORCE_ROWS); None otherwise or without a
+    force stream."""
+    if log.force is None:
+        return None
+    f = np.asarray(log.force, dtype=float)
+    along = np.einsum("ij,ij->i", f, np.asarray(log.normal, dtype=float))
+    ok = np.isfinite(along) & (np.hypot(f[:, 0], f[:, 1]) > 0)
+    against = np.flatnonzero(ok & (along < 0))
+    if ok.sum() < MIN_FORCE_ROWS or len(against) <= FORCE_FLIPPED_FRACTION * ok.sum():
+        return None
+    return (f"the force (force_x, force_y) points into the object, against the normal, at "
+            f"{len(against)} of {int(ok.sum())} rows with a force ({_rows(against)}): it must "
+            "be the object's force on the probe, pointing from the object into the probe "
+            "(the force on the object is its negative: flip its sign?)")
+
+
 def check_log(log: ContactLog, probe_radius: float) -> list[Finding]:
     """Every contradiction between ``log`` and the model of a probe of ``probe_radius`` mm."""
     found: list[Finding] = []
@@ -158,6 +185,9 @@ def check_log(log: ContactLog, probe_radius: float) -> list[Finding]:
         found.append(Finding("warning", f"the normal points away from the probe at "
                              f"{len(away)} of {n} rows ({_rows(away)}): noisy contacts, or "
                              "normals of the wrong sign there"))
+    flipped = flipped_force(log)
+    if flipped is not None:
+        found.append(Finding("error", flipped))
 
     # the probe centre's distance from the contact along the normal: one radius (contact
     # noise is symmetric along it, unlike the Euclidean distance, which noise biases up)

@@ -370,3 +370,22 @@ def test_noisy_probe_positions_are_said():
     assert not any("noisy" in m for _, m in _levels(log))
     quiet = replace(log, probe=log.probe + rng.normal(0.0, 0.005, log.probe.shape))
     assert not any("noisy" in m for _, m in _levels(quiet))  # 0.03 of a step
+
+
+def test_a_force_logged_with_the_other_sign_is_an_error():
+    """force_x, force_y are the object's force on the probe (from the object into the
+    probe); one logged as the force on the object is refused before the solve, naming the
+    columns (the force check would refuse every estimate of it, a right one too, at about
+    170 deg, without naming the sign). Noise on a force near zero is not."""
+    log = _square_log()
+    push = 2.0 * log.normal  # the object pushes back on the probe, along its normal
+    assert _levels(replace(log, force=push)) == []
+    found = [m for lv, m in _levels(replace(log, force=-push)) if lv == "error"]
+    assert len(found) == 1 and "force_x, force_y" in found[0] and "flip its sign" in found[0]
+    with pytest.raises(DataError, match="points into the object"):
+        enforce(check_log(replace(log, force=-push), 5.0), "src.csv")
+    noise = np.random.default_rng(1).normal(0.0, 0.01, push.shape)  # no push: either way
+    assert not any("force" in m for _, m in _levels(replace(log, force=noise)))
+    few = np.full_like(push, np.nan)
+    few[:5] = -push[:5]  # too few rows with a force to say
+    assert not any("force" in m for _, m in _levels(replace(log, force=few)))
