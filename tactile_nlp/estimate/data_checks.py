@@ -42,9 +42,12 @@ MIN_SPREAD_MM = 0.1  # contacts (or the probe) within this of each other everywh
 MIN_PUSH_MM = 0.05  # total probe travel into the object below this: nothing is pushed
 # the probe positions' sample-to-sample noise, as a fraction of the median probe step, past
 # which it is said: the motion model takes the probe's displacement as exact, and its
-# response to the push is one-sided, so the noise drives a drift. A simulated ellipse (1.5
-# revolutions, 0.18 mm steps, mode P, the outline known): G 0.062 mm without probe noise,
-# 2.2 mm with 0.05 mm of it (0.26 of a step); 9 real MIT pushes: 0.002-0.019
+# response to the push is one-sided, so the noise drives a drift. A simulated ellipse (about
+# 1.5 revolutions of 0.18 mm steps, mode P, the outline known: `tactile-nlp solve
+# problems/ellipse.yaml --set data.simulate.steps=3000 --set estimation.mode=P --set
+# data.simulate.noise.probe_mm=0.05`): poses 4.6 mm and 5.7 deg off (RMSE), G 3.6 mm, with
+# 0.05 mm of probe noise (the check reads 0.27 of a step); 0.01 mm, 0.01 deg without (probe_mm=0). The 56
+# MIT pushes with contacts: 0.0038 (median) to 0.044 over their contact rows
 PROBE_JITTER_FRACTION = 0.1
 MIN_NORMAL_TURN_DEG = 30.0  # normals spanning fewer directions than this: one face only
 PARTIAL_TURN_DEG = 300.0  # normals spanning fewer: part of the outline is never touched
@@ -228,9 +231,9 @@ def check_log(log: ContactLog, probe_radius: float) -> list[Finding]:
                              f"{jitter[0]:.2g} mm from sample to sample against a median step "
                              f"of {jitter[1]:.2g} mm ({jitter[0] / jitter[1]:.2f} of a step): "
                              "the motion model takes the probe's displacement as exact, so the "
-                             "noise drives the object (on a simulated log 0.26 of a step made "
-                             "the poses 2 mm and 5 deg off with the outline known, against 0.08 "
-                             "mm without it); filter probe_x, probe_y before solving, or log "
+                             "noise drives the object (on a simulated log 0.27 of a step made "
+                             "the poses 4.6 mm and 5.7 deg off with the outline known, against "
+                             "0.01 mm without it); filter probe_x, probe_y before solving, or log "
                              "them at a lower rate"))
     step = np.diff(log.probe, axis=0)
     push = np.maximum(0.0, -np.einsum("ij,ij->i", step, log.normal[:-1]))
