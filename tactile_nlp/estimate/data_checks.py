@@ -46,8 +46,9 @@ MIN_PUSH_MM = 0.05  # total probe travel into the object below this: nothing is 
 # 1.5 revolutions of 0.18 mm steps, mode P, the outline known: `tactile-nlp solve
 # problems/ellipse.yaml --set data.simulate.steps=3000 --set estimation.mode=P --set
 # data.simulate.noise.probe_mm=0.05`): poses 4.6 mm and 5.7 deg off (RMSE), G 3.6 mm, with
-# 0.05 mm of probe noise (the check reads 0.27 of a step); 0.01 mm, 0.01 deg without (probe_mm=0). The 56
-# MIT pushes with contacts: 0.0038 (median) to 0.044 over their contact rows
+# 0.05 mm of probe noise (the check reads 0.27 of a step); 0.01 mm, 0.01 deg without
+# (probe_mm=0). The 56 MIT pushes with contacts: 0.0038 (median) to 0.044 over their
+# contact rows
 PROBE_JITTER_FRACTION = 0.1
 MIN_NORMAL_TURN_DEG = 30.0  # normals spanning fewer directions than this: one face only
 PARTIAL_TURN_DEG = 300.0  # normals spanning fewer: part of the outline is never touched
