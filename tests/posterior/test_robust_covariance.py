@@ -242,3 +242,7 @@ def test_a_systematic_error_just_under_the_test_is_said(square_yaml, tiny_overri
     narrow = np.median(np.sqrt(missed.pose_cov()[1:, 2, 2]))
     wide = np.median(np.sqrt(taken.pose_cov()[1:, 2, 2]))
     assert wide > RP.MISSED_WIDER * narrow  # the bands it names are the ones it dropped
+    # where the bands it would add are not MISSED_WIDER times the bands' own: not said
+    monkeypatch.setattr(RP, "MISSED_WIDER", 1e6)
+    quiet = U.posterior(res.nlp, res.solve.x, res.p, res.lbx, res.ubx, None, "robust")
+    assert not any("may be too narrow" in w for w in quiet.warnings), quiet.warnings
