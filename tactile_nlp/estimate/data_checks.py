@@ -24,6 +24,7 @@ from typing import TYPE_CHECKING, Literal
 import numpy as np
 
 from tactile_nlp.data.contact_log import ContactLog
+from tactile_nlp.data.timeline import nominal_period
 
 if TYPE_CHECKING:
     from tactile_nlp.config.problem import Problem
@@ -122,18 +123,30 @@ def turns_hint(problem: Problem) -> Finding | None:
                    f"{np.deg2rad(pose[2]):.4g} rad)")
 
 
-def probe_jitter(probe: np.ndarray) -> tuple[float, float] | None:
+def probe_jitter(probe: np.ndarray, t: np.ndarray | None = None,
+                 period: float | None = None) -> tuple[float, float] | None:
     """(noise, step), mm: the probe positions' white-noise sd from their second differences
     (robust: the median absolute deviation; a smooth path's second differences are about 0,
     white noise's have sd sqrt(6) times its own), and the median step; None for fewer
-    than 10 rows or a probe that does not move."""
+    than 10 such differences or a probe that does not move. ``t``: the rows' times; only
+    consecutive rows (at most 1.5 ``period`` apart; None: the median spacing of ``t``) are
+    differenced, so rows left out between them (the rows in contact of a log whose contact
+    flickers) are no noise."""
     p = np.asarray(probe, dtype=float)
-    if len(p) < 10:
+    if len(p) < 3:
         return None
-    step = float(np.median(np.hypot(*np.diff(p, axis=0).T)))
+    near = np.ones(len(p) - 1, dtype=bool)
+    if t is not None and len(t) == len(p):
+        dt = np.diff(np.asarray(t, dtype=float))
+        near = dt <= 1.5 * (float(np.median(dt)) if period is None else period)
+    steps = np.hypot(*np.diff(p, axis=0).T)[near]
+    triple = near[1:] & near[:-1]
+    if int(np.sum(triple)) < 8 or not len(steps):
+        return None
+    step = float(np.median(steps))
     if step <= 0:
         return None
-    d2 = p[2:] - 2 * p[1:-1] + p[:-2]
+    d2 = (p[2:] - 2 * p[1:-1] + p[:-2])[triple]
     mad = 1.4826 * np.median(np.abs(d2 - np.median(d2, axis=0)), axis=0)
     return float(np.sqrt(np.mean(mad**2)) / np.sqrt(6.0)), step
 
@@ -157,8 +170,10 @@ def flipped_force(log: ContactLog) -> str | None:
             "(the force on the object is its negative: flip its sign?)")
 
 
-def check_log(log: ContactLog, probe_radius: float) -> list[Finding]:
-    """Every contradiction between ``log`` and the model of a probe of ``probe_radius`` mm."""
+def check_log(log: ContactLog, probe_radius: float,
+              period: float | None = None) -> list[Finding]:
+    """Every contradiction between ``log`` and the model of a probe of ``probe_radius`` mm;
+    ``period``: the sample period of the log its rows were taken from (None: their own)."""
     found: list[Finding] = []
     n = len(log)
     rel = log.probe - log.contact  # contact -> probe centre
@@ -226,7 +241,7 @@ def check_log(log: ContactLog, probe_radius: float) -> list[Finding]:
                                  "outliers? (estimation.robust: huber)"))
 
     found += _lateral_findings(rel, log.normal, n, far)
-    jitter = probe_jitter(log.probe)
+    jitter = probe_jitter(log.probe, log.t, period)
     if jitter is not None and jitter[0] > PROBE_JITTER_FRACTION * jitter[1]:
         found.append(Finding("warning", f"the probe positions are noisy: about "
                              f"{jitter[0]:.2g} mm from sample to sample against a median step "
@@ -329,9 +344,10 @@ def check_problem_log(problem: Problem, log: ContactLog) -> list[Finding]:
     """:func:`check_log` with the probe radius the estimator believes, then the checks that
     depend on the settings: the knot count, and (modes PS and S, where the shape is
     estimated) the range of directions the normals cover."""
+    period = nominal_period(log.t) if len(log) > 1 else None  # of every row
     if log.in_contact is not None and not log.in_contact.all():
         log = log.in_contact_rows()  # the checks read contacts: rows without them say nothing
-    found = check_log(log, problem.estimator_probe_radius())
+    found = check_log(log, problem.estimator_probe_radius(), period)
     turns = turns_hint(problem)
     if turns is not None:
         found.append(turns)

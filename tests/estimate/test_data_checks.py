@@ -389,3 +389,26 @@ def test_a_force_logged_with_the_other_sign_is_an_error():
     few = np.full_like(push, np.nan)
     few[:5] = -push[:5]  # too few rows with a force to say
     assert not any("force" in m for _, m in _levels(replace(log, force=few)))
+
+
+def test_a_flickering_contact_is_no_probe_noise(square_yaml):
+    """The probe noise check reads consecutive rows only: a contact flag that drops half
+    the rows at random leaves rows in contact whose steps are one, two or more samples
+    long, which are no noise (an exact probe was said to be 0.16 mm noisy); noise on
+    the probe is still said through the flicker."""
+    from tactile_nlp.config.problem import load_problem
+    from tactile_nlp.estimate.data_checks import check_problem_log, probe_jitter
+    from tactile_nlp.estimate.pipeline import load_data
+
+    problem = load_problem(square_yaml, ["data.simulate.steps=2500",
+                                         "data.simulate.step_mm=0.4"])
+    log, _, _ = load_data(problem)
+    on = log.in_contact.copy()
+    on[np.random.default_rng(0).random(len(on)) < 0.5] = False
+    flicker = replace(log, in_contact=on)
+    assert not any("noisy" in f.message for f in check_problem_log(problem, flicker))
+    noisy = replace(flicker, probe=flicker.probe + np.random.default_rng(1).normal(
+        0.0, 0.1, flicker.probe.shape))
+    said = [f.message for f in check_problem_log(problem, noisy) if "noisy" in f.message]
+    assert len(said) == 1 and "noisy: about 0.1" in said[0]
+    assert probe_jitter(log.probe[[0, 2, 4, 6]], log.t[[0, 2, 4, 6]], 1.0) is None
