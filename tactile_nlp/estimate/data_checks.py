@@ -24,19 +24,32 @@ from typing import TYPE_CHECKING, Literal
 import numpy as np
 
 from tactile_nlp.data.contact_log import ContactLog
+from tactile_nlp.data.timeline import nominal_period
 
 if TYPE_CHECKING:
     from tactile_nlp.config.problem import Problem
 
 MAX_ROWS_SHOWN = 5  # rows named in a message
 FLIPPED_FRACTION = 0.5  # normals facing away from the probe at more rows than this: an error
+# a logged force against the normal (into the object) at more of the contact rows with a force
+# than this: an error. The force columns are the object's force on the probe (pointing from the
+# object into the probe); one logged as the force on the object has every solve refused by the
+# force check (a simulated square solved to 0.04 mm read 169 deg off its force, exit 3). Noise
+# on a force near zero points either way (about half the rows); the 57 live-force MIT pushes
+# have no contact row against the normal
+FORCE_FLIPPED_FRACTION = 0.8
+MIN_FORCE_ROWS = 10  # ... over at least this many rows
 MIN_SPREAD_MM = 0.1  # contacts (or the probe) within this of each other everywhere: no data
 MIN_PUSH_MM = 0.05  # total probe travel into the object below this: nothing is pushed
 # the probe positions' sample-to-sample noise, as a fraction of the median probe step, past
 # which it is said: the motion model takes the probe's displacement as exact, and its
-# response to the push is one-sided, so the noise drives a drift. A simulated ellipse (1.5
-# revolutions, 0.18 mm steps, mode P, the outline known): G 0.062 mm without probe noise,
-# 2.2 mm with 0.05 mm of it (0.26 of a step); 9 real MIT pushes: 0.002-0.019
+# response to the push is one-sided, so the noise drives a drift. A simulated ellipse (about
+# 1.5 revolutions of 0.18 mm steps, mode P, the outline known: `tactile-nlp solve
+# problems/ellipse.yaml --set data.simulate.steps=3000 --set estimation.mode=P --set
+# data.simulate.noise.probe_mm=0.05`): poses 4.6 mm and 5.7 deg off (RMSE), G 3.6 mm, with
+# 0.05 mm of probe noise (the check reads 0.27 of a step); 0.01 mm, 0.01 deg without
+# (probe_mm=0). The 56 MIT pushes with contacts: 0.0038 (median) to 0.044 over their
+# contact rows
 PROBE_JITTER_FRACTION = 0.1
 MIN_NORMAL_TURN_DEG = 30.0  # normals spanning fewer directions than this: one face only
 PARTIAL_TURN_DEG = 300.0  # normals spanning fewer: part of the outline is never touched
@@ -110,24 +123,57 @@ def turns_hint(problem: Problem) -> Finding | None:
                    f"{np.deg2rad(pose[2]):.4g} rad)")
 
 
-def probe_jitter(probe: np.ndarray) -> tuple[float, float] | None:
+def probe_jitter(probe: np.ndarray, t: np.ndarray | None = None,
+                 period: float | None = None) -> tuple[float, float] | None:
     """(noise, step), mm: the probe positions' white-noise sd from their second differences
     (robust: the median absolute deviation; a smooth path's second differences are about 0,
     white noise's have sd sqrt(6) times its own), and the median step; None for fewer
-    than 10 rows or a probe that does not move."""
+    than 10 such differences or a probe that does not move. ``t``: the rows' times; only
+    consecutive rows (at most 1.5 ``period`` apart; None: the median spacing of ``t``) are
+    differenced, so rows left out between them (the rows in contact of a log whose contact
+    flickers) are no noise."""
     p = np.asarray(probe, dtype=float)
-    if len(p) < 10:
+    if len(p) < 3:
         return None
-    step = float(np.median(np.hypot(*np.diff(p, axis=0).T)))
+    near = np.ones(len(p) - 1, dtype=bool)
+    if t is not None and len(t) == len(p):
+        dt = np.diff(np.asarray(t, dtype=float))
+        near = dt <= 1.5 * (float(np.median(dt)) if period is None else period)
+    steps = np.hypot(*np.diff(p, axis=0).T)[near]
+    triple = near[1:] & near[:-1]
+    if int(np.sum(triple)) < 8 or not len(steps):
+        return None
+    step = float(np.median(steps))
     if step <= 0:
         return None
-    d2 = p[2:] - 2 * p[1:-1] + p[:-2]
+    d2 = (p[2:] - 2 * p[1:-1] + p[:-2])[triple]
     mad = 1.4826 * np.median(np.abs(d2 - np.median(d2, axis=0)), axis=0)
     return float(np.sqrt(np.mean(mad**2)) / np.sqrt(6.0)), step
 
 
-def check_log(log: ContactLog, probe_radius: float) -> list[Finding]:
-    """Every contradiction between ``log`` and the model of a probe of ``probe_radius`` mm."""
+def flipped_force(log: ContactLog) -> str | None:
+    """Why the log's force columns have the wrong sign: the force points against the normal
+    (into the object) at more than FORCE_FLIPPED_FRACTION of the rows with a finite,
+    non-zero force and a normal (at least MIN_FORCE_ROWS); None otherwise or without a
+    force stream."""
+    if log.force is None:
+        return None
+    f = np.asarray(log.force, dtype=float)
+    along = np.einsum("ij,ij->i", f, np.asarray(log.normal, dtype=float))
+    ok = np.isfinite(along) & (np.hypot(f[:, 0], f[:, 1]) > 0)
+    against = np.flatnonzero(ok & (along < 0))
+    if ok.sum() < MIN_FORCE_ROWS or len(against) <= FORCE_FLIPPED_FRACTION * ok.sum():
+        return None
+    return (f"the force (force_x, force_y) points into the object, against the normal, at "
+            f"{len(against)} of {int(ok.sum())} rows with a force ({_rows(against)}): it must "
+            "be the object's force on the probe, pointing from the object into the probe "
+            "(the force on the object is its negative: flip its sign?)")
+
+
+def check_log(log: ContactLog, probe_radius: float,
+              period: float | None = None) -> list[Finding]:
+    """Every contradiction between ``log`` and the model of a probe of ``probe_radius`` mm;
+    ``period``: the sample period of the log its rows were taken from (None: their own)."""
     found: list[Finding] = []
     n = len(log)
     rel = log.probe - log.contact  # contact -> probe centre
@@ -158,6 +204,9 @@ def check_log(log: ContactLog, probe_radius: float) -> list[Finding]:
         found.append(Finding("warning", f"the normal points away from the probe at "
                              f"{len(away)} of {n} rows ({_rows(away)}): noisy contacts, or "
                              "normals of the wrong sign there"))
+    flipped = flipped_force(log)
+    if flipped is not None:
+        found.append(Finding("error", flipped))
 
     # the probe centre's distance from the contact along the normal: one radius (contact
     # noise is symmetric along it, unlike the Euclidean distance, which noise biases up)
@@ -192,15 +241,15 @@ def check_log(log: ContactLog, probe_radius: float) -> list[Finding]:
                                  "outliers? (estimation.robust: huber)"))
 
     found += _lateral_findings(rel, log.normal, n, far)
-    jitter = probe_jitter(log.probe)
+    jitter = probe_jitter(log.probe, log.t, period)
     if jitter is not None and jitter[0] > PROBE_JITTER_FRACTION * jitter[1]:
         found.append(Finding("warning", f"the probe positions are noisy: about "
                              f"{jitter[0]:.2g} mm from sample to sample against a median step "
                              f"of {jitter[1]:.2g} mm ({jitter[0] / jitter[1]:.2f} of a step): "
                              "the motion model takes the probe's displacement as exact, so the "
-                             "noise drives the object (on a simulated log 0.26 of a step made "
-                             "the poses 2 mm and 5 deg off with the outline known, against 0.08 "
-                             "mm without it); filter probe_x, probe_y before solving, or log "
+                             "noise drives the object (on a simulated log 0.27 of a step made "
+                             "the poses 4.6 mm and 5.7 deg off with the outline known, against "
+                             "0.01 mm without it); filter probe_x, probe_y before solving, or log "
                              "them at a lower rate"))
     step = np.diff(log.probe, axis=0)
     push = np.maximum(0.0, -np.einsum("ij,ij->i", step, log.normal[:-1]))
@@ -295,9 +344,10 @@ def check_problem_log(problem: Problem, log: ContactLog) -> list[Finding]:
     """:func:`check_log` with the probe radius the estimator believes, then the checks that
     depend on the settings: the knot count, and (modes PS and S, where the shape is
     estimated) the range of directions the normals cover."""
+    period = nominal_period(log.t) if len(log) > 1 else None  # of every row
     if log.in_contact is not None and not log.in_contact.all():
         log = log.in_contact_rows()  # the checks read contacts: rows without them say nothing
-    found = check_log(log, problem.estimator_probe_radius())
+    found = check_log(log, problem.estimator_probe_radius(), period)
     turns = turns_hint(problem)
     if turns is not None:
         found.append(turns)
