@@ -373,6 +373,29 @@ def pick_pushes(n: int) -> list[Path]:
     return out[:n]
 
 
+def cross_validation(r: Run, profile: Path) -> None:
+    """The held-out figures of calibrate's cross-validation (the profile's
+    ``cross_validation`` folds) into ``r``: the median translation / rotation RMSE and each
+    fold's in the note, after the reason of an exit 3 (calibrate writes the profile and its
+    folds all the same; the figures say how far off the refused profile is)."""
+    if not profile.is_file():
+        return
+    import yaml
+
+    cv = (yaml.safe_load(profile.read_text()) or {}).get("cross_validation") or {}
+    folds = [f for f in cv.get("folds") or []
+             if f.get("translation_rmse_mm") is not None and f.get("rotation_rmse_deg") is not None]
+    if not folds:
+        return
+    trans = [float(f["translation_rmse_mm"]) for f in folds]
+    rot = [float(f["rotation_rmse_deg"]) for f in folds]
+    r.trans_mm, r.rot_deg = float(np.median(trans)), float(np.median(rot))
+    figures = ("cross-validation, median of the held-out pushes (each solved with the "
+               "others' profile): " + "; ".join(
+                   f"{t:.2f} mm / {o:.2f} deg" for t, o in zip(trans, rot)))
+    r.note = f"{r.note}; {figures}" if r.note else figures
+
+
 def real_data(n: int, work: Path) -> tuple[list[Data], list[Run]]:
     """The pushes imported truth-free, and again with a profile calibrated on the other
     pushes (calibrate's cross-validation does the same held out); plus that calibrate's
@@ -399,14 +422,7 @@ def real_data(n: int, work: Path) -> tuple[list[Data], list[Run]]:
                                     "--out", str(folder / "profile.yaml")])
         r = Run(f"real, {len(plain)} pushes", "calibrate", code, wall, cpu,
                 note=reason(code, err))
-        folds = [line for line in err.splitlines() if "held out" in line]
-        if code == 0:
-            trans = [float(f.split(": ")[1].split(" mm")[0]) for f in folds]
-            rot = [float(f.split("mm, ")[1].split(" deg")[0]) for f in folds]
-            r.trans_mm, r.rot_deg = float(np.median(trans)), float(np.median(rot))
-            r.note = ("cross-validation, median of the held-out pushes (each solved with the "
-                      "others' profile): " + "; ".join(
-                          f"{t:.2f} mm / {o:.2f} deg" for t, o in zip(trans, rot)))
+        cross_validation(r, folder / "profile.yaml")
         runs.append(r)
         for k, d in enumerate(plain):
             h5 = pushes[k]
