@@ -162,6 +162,9 @@ def held_physics_lines(weak: list[str], sds: dict[str, tuple[float, float, float
 # probe)
 DATA_TERMS = ("D", "G", "F", "K", "L", "D_probe", "cone", "K_probe", "L_probe")
 DATA_SHARE = 0.5  # freed physics: at least this share of the cost it saves is the data's
+# ... or it removes at least this share of the prior physics' own data cost (the data fit
+# much better, whatever the regularisation saves besides)
+DATA_FIT_SHARE = 0.5
 
 
 def term_costs(e: Estimate) -> dict[str, float]:
@@ -190,19 +193,25 @@ def data_cost(terms: dict[str, float]) -> float:
 
 def data_prefer(free: Estimate, prior: Estimate) -> tuple[bool, str]:
     """Whether the data prefer the freed physics: at least DATA_SHARE of the cost it saves
-    against the prior physics' solve is saved in the data terms. Where the saving is in the
-    regularisation instead, the physics absorbed the shape model's error (simulated
-    triangles and hexagons with the true physics at the belief: freed, the data cost rose
-    by 1.1 to 23 while the spacing term fell, and G went from 0.1-0.2 to 0.3-0.97 mm; on
-    the engine logs the data cost falls by 10^4). Returns the verdict and its numbers."""
+    against the prior physics' solve is saved in the data terms, or the data terms fall by
+    at least DATA_FIT_SHARE of their own cost in the prior's solve. Where the saving is in
+    the regularisation and the data do not fit better, the physics absorbed the shape
+    model's error (simulated triangles and hexagons with the true physics at the belief:
+    freed, the data cost rose by 1.1 to 23 while the spacing term fell, and G went from
+    0.1-0.2 to 0.3-0.97 mm; on the engine logs the data cost falls by 10^4). Where the prior
+    physics is wrong, its solve pays in both: the contacts pull the outline's control points
+    uneven (a rough engine square pushed from its upper-right corner: D 112 and S 124 with
+    the prior physics, 6.8 and 0.03 freed, G 3.95 to 0.47 mm; 47 % of the saving in the
+    data, 91 % of the data cost removed). Returns the verdict and its numbers."""
     tf, tp = term_costs(free), term_costs(prior)
     if not tf or not tp:
         return True, "the terms' costs are not known"
     saved, data = cost(prior) - cost(free), data_cost(tp) - data_cost(tf)
-    ok = saved <= 0 or data >= DATA_SHARE * saved
+    own = data_cost(tp)
+    ok = saved <= 0 or data >= DATA_SHARE * saved or (data > 0 and data >= DATA_FIT_SHARE * own)
     return ok, (f"the estimated physics lowers the cost by {saved:.4g}, the data terms' "
-                f"({'+'.join(DATA_TERMS)}) by {data:.4g} (needed: {DATA_SHARE:g} x "
-                f"{saved:.4g})")
+                f"({'+'.join(DATA_TERMS)}) by {data:.4g} of their {own:.4g} (needed: "
+                f"{DATA_SHARE:g} x {saved:.4g}, or {DATA_FIT_SHARE:g} x {own:.4g})")
 
 
 # --- two starts of a partial log ----------------------------------------------------------

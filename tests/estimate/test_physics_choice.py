@@ -313,6 +313,44 @@ def test_physics_the_data_prefer_are_kept(on_a_log, monkeypatch):
     assert out.name == "free" and not any("do not prefer" in w for w in out.warnings)
 
 
+def test_physics_that_fit_the_data_much_better_are_kept(on_a_log, monkeypatch):
+    """A rough engine square pushed from its upper-right corner (the term costs measured):
+    the prior physics' solve pays in the data (D 112) and in the spacing term (S 124, the
+    contacts pull its control points uneven: it turns 18 deg too far, G 3.95 mm); freed, the
+    data terms fall to 10 (91 % of them) and S to 0.03 (G 0.47 mm). Only 47 % of the saving
+    is the data's, under DATA_SHARE, but the data fit much better: kept."""
+    _identified(monkeypatch, [])
+    _terms(monkeypatch, {"known": {"D": 111.85, "G": 4.464, "S": 123.812, "F": 0.502},
+                         "free": {"D": 6.76, "G": 3.354, "S": 0.029, "c_prior": 0.281,
+                                  "mu_prior": 1.224}})
+    seen: list[str] = []
+    costs = {"known": (240.628, True), "free": (11.648, True)}
+    out = stages.run(stages.plan(on_a_log, 1200), _ctx(costs, seen), on_a_log)
+    assert out.name == "free" and not any("do not prefer" in w for w in out.warnings)
+
+
+def test_the_data_fit_rule():
+    """The second way the data prefer the freed physics: their own cost halved. Where the
+    data terms rise, no saving elsewhere keeps it."""
+    from types import SimpleNamespace
+
+    prior = SimpleNamespace(name="p", solve=SimpleNamespace(f=100.0))
+    free = SimpleNamespace(name="f", solve=SimpleNamespace(f=10.0))
+    costs = {"p": {"D": 20.0, "S": 80.0}}
+    with pytest.MonkeyPatch.context() as m:
+        m.setattr(physics_choice, "term_costs", lambda e: costs.get(e.name, {}))
+        # the cost falls by 90, the data by 20 - d_free: under 45 always, so only the
+        # data's own halving (d_free <= 10) keeps it
+        for d_free, kept in [(5.0, True), (10.0, True), (10.01, False), (21.0, False)]:
+            costs["f"] = {"D": d_free, "S": 10.0 - d_free if d_free < 10 else 0.0}
+            ok, text = physics_choice.data_prefer(free, prior)
+            assert ok is kept, d_free
+            assert "of their 20" in text
+        costs["p"] = {"D": 0.0, "S": 100.0}  # nothing to fit better: the share rule alone
+        costs["f"] = {"D": 0.0, "S": 10.0}
+        assert physics_choice.data_prefer(free, prior)[0] is False
+
+
 def test_the_data_share_rule():
     from types import SimpleNamespace
 
