@@ -66,7 +66,8 @@ def max_turn_error_deg(problem: Path, r: dict) -> float:
     if not log or not r.get("poses"):
         return float("nan")
     with open(problem.parent / log) as fh:
-        true = np.array([float(x["true_theta"]) for x in csv.DictReader(fh)])
+        rows = csv.DictReader(line for line in fh if not line.startswith("#"))
+        true = np.array([float(x["true_theta"]) for x in rows])
     theta = np.array(r["poses"], dtype=float)[:, 2]
     knots = np.asarray(r["knots"], dtype=int)
     return float(np.degrees(np.max(np.abs(theta - true[knots]))))
