@@ -128,6 +128,7 @@ class ManyPushes:
     warnings: list[str] = field(default_factory=list)
     contact_rms: list[float] = field(default_factory=list)  # per log: contacts to outline, mm
     failures: list[str] = field(default_factory=list)  # why no success (each also a warning)
+    xs: list[np.ndarray] = field(default_factory=list)  # per log: its NLP's variables
 
     def fail(self, reason: str) -> None:
         """No success for ``reason`` (a warning, and the failure result.json reports)."""
@@ -348,7 +349,7 @@ def solve_many(problem: Problem, progress: Any = None) -> ManyPushes:
     result = ManyPushes(problem, logs, shapes[0], shape0, poses, guesses, physics,
                         status in ("Solve_Succeeded", "Solved_To_Acceptable_Level"), status,
                         int(stats.get("iter_count", -1)), float(out["f"]), viol, build_s,
-                        solve_s, metrics)
+                        solve_s, metrics, xs=[m @ x for m in maps])
     check_logs(result)
     placed = [i for i, item in enumerate(logs) if item.first_pose is None and i > 0]
     if placed and all(is_partial(item.data.normal) for item in logs):
@@ -382,7 +383,9 @@ def contact_rms(shape: np.ndarray, poses: np.ndarray, data: TactileData) -> floa
 
 def check_logs(result: ManyPushes) -> None:
     """Each log's estimate against its data (:func:`tactile_nlp.estimate.plausibility.check`,
-    as a single-log solve): an implausible log makes the joint estimate no success."""
+    as a single-log solve: its fit, its soft motion terms' drift, the measured force where
+    the log has a force stream, ``estimation.force_check_deg``): an implausible log makes
+    the joint estimate no success."""
     from tactile_nlp.estimate import plausibility
 
     if not result.success:
@@ -396,7 +399,15 @@ def check_logs(result: ManyPushes) -> None:
                                 result.guess_shape, shape_known=False,
                                 constraints=plausibility.constraint_words(item.nlp),
                                 log_rows=(elog.probe, elog.contact, elog.normal,
-                                          elog.in_contact))
+                                          elog.in_contact),
+                                probe_offset_mm=float(
+                                    result.physics[i].get("probe_offset", item.problem.estimation
+                                                          .physics.probe_offset_mm) or 0.0),
+                                motion_gap=(plausibility.motion_gaps(item.nlp, result.xs[i],
+                                                                     item.p)
+                                            if result.xs else None),
+                                force=elog.force,
+                                force_limit_deg=item.problem.estimation.force_check_deg)
         if not pl.ok:
             result.fail(f"data.logs[{i}] ({result.problem.data.logs[i]}): implausible "
                         "estimate: " + "; ".join(pl.problems))

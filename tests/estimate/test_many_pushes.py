@@ -162,3 +162,35 @@ def test_partial_pieces_of_other_engine_logs(tmp_path: Path, shape: str) -> None
     r = solve_many(load_problem(engine_pieces(tmp_path, shape)))
     assert r.outline["touched_fraction"] > 0.9
     assert r.outline["touched_rms_mm"] < 1.0, r.outline["touched_rms_mm"]
+
+
+def _with_force(folder: Path, source: Path, turn_deg: dict[int, float]) -> Path:
+    """The square's logs copied to ``folder`` with a force stream: the force on the object
+    along each row's true centroid motion (the pushing model's), the logged probe force its
+    opposite, log i's turned by ``turn_deg[i]`` (a sensor that disagrees with the motion)."""
+    folder.mkdir()
+    for f in source.parent.iterdir():
+        (folder / f.name).write_bytes(f.read_bytes())
+    for i, p in enumerate(load_problem(folder / "problem.yaml").log_paths()):
+        log = load_csv(p)
+        d = np.gradient(log.true_pose[:, :2], axis=0)
+        d /= np.maximum(np.hypot(*d.T), 1e-12)[:, None]
+        a = np.radians(turn_deg.get(i, 0.0))
+        on_object = np.column_stack([np.cos(a) * d[:, 0] - np.sin(a) * d[:, 1],
+                                     np.sin(a) * d[:, 0] + np.cos(a) * d[:, 1]])
+        log.force = -2.0 * on_object
+        save_csv(log, p)
+    return folder / "problem.yaml"
+
+
+def test_each_log_is_checked_against_its_force_stream(square: tuple[Path, list[float]],
+                                                      tmp_path: Path) -> None:
+    """The force check (estimation.force_check_deg) runs per log: a log whose force stream
+    points 60 deg off the motion makes the joint solve exit 3, naming that log; the same
+    logs with streams along the motion pass it."""
+    along = solve_many(load_problem(_with_force(tmp_path / "along", square[0], {})))
+    assert along.success, along.failures
+    off = solve_many(load_problem(_with_force(tmp_path / "off", square[0], {1: 60.0})))
+    assert not off.success
+    flagged = [f for f in off.failures if "off the measured force" in f]
+    assert len(flagged) == 1 and flagged[0].startswith("data.logs[1]"), off.failures
