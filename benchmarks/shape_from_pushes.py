@@ -42,10 +42,7 @@ from tactile_nlp.estimate.many_pushes import TOUCHED_WITHIN_MM, solve_many  # no
 
 NOISE = {"contact_mm": 0.1, "normal_deg": 0.5}
 MIT_SHAPES = ("butter", "hex", "ellip1")
-# the hard-motion joint solves cycle at the stick/slide kinks after a few dozen iterations
-# (10 hexagon pushes: cost 4,268 at iteration 19, 4,016-4,683 from there to 500), and
-# where they stop matters (30 butter pushes: 3.36 mm RMS after 150 iterations, 1.47 after
-# 500): the schema's limit
+# the schema's limit (the hard-motion joint solves, damped, converge in well under it)
 MAX_ITER = 500
 MIT_ESTIMATION = {"mode": "PS", "subsample": 2, "motion": "hard", "control_points": 16,
                   "weights": {"G": 10.0, "L": 1000.0},
@@ -228,7 +225,7 @@ def outline_figure(path: Path, panels: dict[str, dict[str, object]]) -> None:
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
-    fig, axes = plt.subplots(1, len(panels), figsize=(5.2 * len(panels), 5.4), squeeze=False)
+    fig, axes = plt.subplots(1, len(panels), figsize=(5.2 * len(panels), 6.4), squeeze=False)
     for ax, (shape, runs) in zip(axes[0], panels.items()):
         first = next(iter(runs.values()))
         truth = np.asarray(first.logs[0].truth.vertices)
@@ -251,7 +248,8 @@ def outline_figure(path: Path, panels: dict[str, dict[str, object]]) -> None:
         ax.set_aspect("equal")
         ax.set_xlabel("x (mm, the dataset's object frame)")
         ax.set_ylabel("y (mm)")
-        ax.legend(fontsize=7, loc="lower left")
+        # below the axes: inside them it covered the touched outline
+        ax.legend(fontsize=7, loc="upper center", bbox_to_anchor=(0.5, -0.14), frameon=False)
     fig.tight_layout()
     fig.savefig(path, dpi=110)
     plt.close(fig)

@@ -83,9 +83,15 @@ SHARED_OUTLINE_STALL: dict[str, Any] = {}
 # Hessian of many partial logs is singular (directions no log's residual sees) and the
 # steps run away: 10 real hexagon pushes took steps of 1e6-6e7 with line-search steps of
 # 1e-9 from the second iteration on and stopped at 4 iterations with the outline at its
-# start, cost 33,049; damped, the same solve goes on to cost 929-4,431. It moves the
-# steps only, not the optimum.
-DAMPING = 0.1
+# start, cost 33,049. At 0.1 the steps stayed 15-25 long (mm, rad) to the end: the hard
+# motion solves of the real pushes cycled (cost 4,000-4,800 on the hexagon) to the
+# 500-iteration limit with the constraints violated by 1e-5 to 1e-2, the same with the
+# stick/slide kinks of the motion model smoothed (tanh, 0.05 wide: still cycling after 300),
+# so the kinks were not the cause. At 10 the steps are 0.3-0.5 and the same solve converges
+# (72 iterations, violation 3e-7, results/shape_from_pushes.md); the simulated partial
+# pushes take 0-1 more iterations to the same outline. It moves the steps only, not the
+# optimum (the cost's scale: thousands on the real pushes).
+DAMPING = 10.0
 
 
 @dataclass
