@@ -306,8 +306,9 @@ class InitialGuessSpec:
 
 def _simulated(problem: Any) -> bool:
     """The problem simulates its log (the simulator logs no force: no force check runs, so
-    estimation.force_check_deg acts as its legacy null)."""
-    return problem.data.log is None
+    estimation.force_check_deg acts as its legacy null); not several logs (data.logs), whose
+    files may have a force stream, checked per log."""
+    return problem.data.log is None and not problem.data.logs
 
 
 def _no_coarse_stage(problem: Any) -> bool:
