@@ -55,7 +55,8 @@ def exit3_checks(r) -> str:
     """Which checks made the joint solve exit 3: the solver's status, and per plausibility
     check the number of logs it flagged (fit: contacts off the outline; travel: the
     centroid travels far more than the probe pushes; motion: the poses part from the
-    pushing model's)."""
+    pushing model's; force: it moves off the measured force; turn: the object turns far
+    more than the probe pushes)."""
     if r.success:
         return "-"
     counts: dict[str, int] = {}
@@ -66,12 +67,18 @@ def exit3_checks(r) -> str:
         if "implausible estimate: " not in f:
             counts["not decided"] = 0
             continue
+        previous = None
         for problem in f.split("implausible estimate: ", 1)[1].split("; "):
             key = next((name for words, name in (
                 ("contacts sit", "fit"), ("centroid travels", "travel"),
-                ("has turned", "motion"), ("hard constraints are violated", "constraints"))
-                if words in problem), problem.split(" (")[0][:40])
+                ("has turned", "motion"), ("hard constraints are violated", "constraints"),
+                ("off the measured force", "force"), ("the object turns", "turn"))
+                if words in problem), None)
+            if key is None and previous is not None:
+                continue  # a message's own "; ": the rest of the previous one
+            key = key or problem.split(" (")[0][:40]
             counts[key] = counts.get(key, 0) + 1
+            previous = key
     return ", ".join(f"{k} {v}" if v else k for k, v in counts.items())
 
 
