@@ -258,7 +258,7 @@ def outline_figure(path: Path, panels: dict[str, dict[str, object]]) -> None:
         # below the axes: inside them it covered the touched outline
         ax.legend(fontsize=7, loc="upper center", bbox_to_anchor=(0.5, -0.14), frameon=False)
     fig.tight_layout()
-    fig.savefig(path, dpi=110)
+    fig.savefig(path, dpi=110, bbox_inches="tight")  # the legends below the axes too
     plt.close(fig)
 
 
