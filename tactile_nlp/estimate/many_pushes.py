@@ -89,8 +89,10 @@ SHARED_OUTLINE_STALL: dict[str, Any] = {}
 # stick/slide kinks of the motion model smoothed (tanh, 0.05 wide: still cycling after 300),
 # so the kinks were not the cause. At 10 the steps are 0.3-0.5 and the same solve converges
 # (72 iterations, violation 3e-7, results/shape_from_pushes.md); the simulated partial
-# pushes take 0-1 more iterations to the same outline. It moves the steps only, not the
-# optimum (the cost's scale: thousands on the real pushes).
+# pushes take 0-1 more iterations to the same outline. Not enough for every log set: the
+# 30 butter and 10 ellip1 pushes still stop at 500 iterations at 10, and ellip1 at 100 too
+# (violation 9e-6, the cost still moving). It moves the steps only, not the optimum (the
+# cost's scale: thousands on the real pushes).
 DAMPING = 10.0
 
 
