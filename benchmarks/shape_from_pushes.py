@@ -42,10 +42,7 @@ from tactile_nlp.estimate.many_pushes import TOUCHED_WITHIN_MM, solve_many  # no
 
 NOISE = {"contact_mm": 0.1, "normal_deg": 0.5}
 MIT_SHAPES = ("butter", "hex", "ellip1")
-# the hard-motion joint solves cycle at the stick/slide kinks after a few dozen iterations
-# (10 hexagon pushes: cost 4,268 at iteration 19, 4,016-4,683 from there to 500), and
-# where they stop matters (30 butter pushes: 3.36 mm RMS after 150 iterations, 1.47 after
-# 500): the schema's limit
+# the schema's limit (the hard-motion joint solves, damped, converge in well under it)
 MAX_ITER = 500
 MIT_ESTIMATION = {"mode": "PS", "subsample": 2, "motion": "hard", "control_points": 16,
                   "weights": {"G": 10.0, "L": 1000.0},
@@ -58,7 +55,8 @@ def exit3_checks(r) -> str:
     """Which checks made the joint solve exit 3: the solver's status, and per plausibility
     check the number of logs it flagged (fit: contacts off the outline; travel: the
     centroid travels far more than the probe pushes; motion: the poses part from the
-    pushing model's)."""
+    pushing model's; force: it moves off the measured force; turn: the object turns far
+    more than the probe pushes)."""
     if r.success:
         return "-"
     counts: dict[str, int] = {}
@@ -69,12 +67,18 @@ def exit3_checks(r) -> str:
         if "implausible estimate: " not in f:
             counts["not decided"] = 0
             continue
+        previous = None
         for problem in f.split("implausible estimate: ", 1)[1].split("; "):
             key = next((name for words, name in (
                 ("contacts sit", "fit"), ("centroid travels", "travel"),
-                ("has turned", "motion"), ("hard constraints are violated", "constraints"))
-                if words in problem), problem.split(" (")[0][:40])
+                ("has turned", "motion"), ("hard constraints are violated", "constraints"),
+                ("off the measured force", "force"), ("the object turns", "turn"))
+                if words in problem), None)
+            if key is None and previous is not None:
+                continue  # a message's own "; ": the rest of the previous one
+            key = key or problem.split(" (")[0][:40]
             counts[key] = counts.get(key, 0) + 1
+            previous = key
     return ", ".join(f"{k} {v}" if v else k for k, v in counts.items())
 
 
@@ -228,7 +232,7 @@ def outline_figure(path: Path, panels: dict[str, dict[str, object]]) -> None:
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
-    fig, axes = plt.subplots(1, len(panels), figsize=(5.2 * len(panels), 5.4), squeeze=False)
+    fig, axes = plt.subplots(1, len(panels), figsize=(5.2 * len(panels), 6.4), squeeze=False)
     for ax, (shape, runs) in zip(axes[0], panels.items()):
         first = next(iter(runs.values()))
         truth = np.asarray(first.logs[0].truth.vertices)
@@ -251,9 +255,10 @@ def outline_figure(path: Path, panels: dict[str, dict[str, object]]) -> None:
         ax.set_aspect("equal")
         ax.set_xlabel("x (mm, the dataset's object frame)")
         ax.set_ylabel("y (mm)")
-        ax.legend(fontsize=7, loc="lower left")
+        # below the axes: inside them it covered the touched outline
+        ax.legend(fontsize=7, loc="upper center", bbox_to_anchor=(0.5, -0.14), frameon=False)
     fig.tight_layout()
-    fig.savefig(path, dpi=110)
+    fig.savefig(path, dpi=110, bbox_inches="tight")  # the legends below the axes too
     plt.close(fig)
 
 
