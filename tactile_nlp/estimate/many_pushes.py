@@ -83,9 +83,17 @@ SHARED_OUTLINE_STALL: dict[str, Any] = {}
 # Hessian of many partial logs is singular (directions no log's residual sees) and the
 # steps run away: 10 real hexagon pushes took steps of 1e6-6e7 with line-search steps of
 # 1e-9 from the second iteration on and stopped at 4 iterations with the outline at its
-# start, cost 33,049; damped, the same solve goes on to cost 929-4,431. It moves the
-# steps only, not the optimum.
-DAMPING = 0.1
+# start, cost 33,049. At 0.1 the steps stayed 15-25 long (mm, rad) to the end: the hard
+# motion solves of the real pushes cycled (cost 4,000-4,800 on the hexagon) to the
+# 500-iteration limit with the constraints violated by 1e-5 to 1e-2, the same with the
+# stick/slide kinks of the motion model smoothed (tanh, 0.05 wide: still cycling after 300),
+# so the kinks were not the cause. At 10 the steps are 0.3-0.5 and the same solve converges
+# (72 iterations, violation 3e-7, results/shape_from_pushes.md); the simulated partial
+# pushes take 0-1 more iterations to the same outline. Not enough for every log set: the
+# 30 butter and 10 ellip1 pushes still stop at 500 iterations at 10, and ellip1 at 100 too
+# (violation 9e-6, the cost still moving). It moves the steps only, not the optimum (the
+# cost's scale: thousands on the real pushes).
+DAMPING = 10.0
 
 
 @dataclass
@@ -128,6 +136,7 @@ class ManyPushes:
     warnings: list[str] = field(default_factory=list)
     contact_rms: list[float] = field(default_factory=list)  # per log: contacts to outline, mm
     failures: list[str] = field(default_factory=list)  # why no success (each also a warning)
+    xs: list[np.ndarray] = field(default_factory=list)  # per log: its NLP's variables
 
     def fail(self, reason: str) -> None:
         """No success for ``reason`` (a warning, and the failure result.json reports)."""
@@ -348,7 +357,7 @@ def solve_many(problem: Problem, progress: Any = None) -> ManyPushes:
     result = ManyPushes(problem, logs, shapes[0], shape0, poses, guesses, physics,
                         status in ("Solve_Succeeded", "Solved_To_Acceptable_Level"), status,
                         int(stats.get("iter_count", -1)), float(out["f"]), viol, build_s,
-                        solve_s, metrics)
+                        solve_s, metrics, xs=[m @ x for m in maps])
     check_logs(result)
     placed = [i for i, item in enumerate(logs) if item.first_pose is None and i > 0]
     if placed and all(is_partial(item.data.normal) for item in logs):
@@ -382,7 +391,9 @@ def contact_rms(shape: np.ndarray, poses: np.ndarray, data: TactileData) -> floa
 
 def check_logs(result: ManyPushes) -> None:
     """Each log's estimate against its data (:func:`tactile_nlp.estimate.plausibility.check`,
-    as a single-log solve): an implausible log makes the joint estimate no success."""
+    as a single-log solve: its fit, its soft motion terms' drift, the measured force where
+    the log has a force stream, ``estimation.force_check_deg``): an implausible log makes
+    the joint estimate no success."""
     from tactile_nlp.estimate import plausibility
 
     if not result.success:
@@ -396,7 +407,15 @@ def check_logs(result: ManyPushes) -> None:
                                 result.guess_shape, shape_known=False,
                                 constraints=plausibility.constraint_words(item.nlp),
                                 log_rows=(elog.probe, elog.contact, elog.normal,
-                                          elog.in_contact))
+                                          elog.in_contact),
+                                probe_offset_mm=float(
+                                    result.physics[i].get("probe_offset", item.problem.estimation
+                                                          .physics.probe_offset_mm) or 0.0),
+                                motion_gap=(plausibility.motion_gaps(item.nlp, result.xs[i],
+                                                                     item.p)
+                                            if result.xs else None),
+                                force=elog.force,
+                                force_limit_deg=item.problem.estimation.force_check_deg)
         if not pl.ok:
             result.fail(f"data.logs[{i}] ({result.problem.data.logs[i]}): implausible "
                         "estimate: " + "; ".join(pl.problems))
