@@ -28,11 +28,9 @@ ROOT = Path(__file__).resolve().parents[1]
 
 
 def _status(key: str) -> float:
-    with open("/proc/self/status") as fh:
-        for line in fh:
-            if line.startswith(key):
-                return int(line.split()[1]) / 1024.0
-    return float("nan")
+    from tactile_nlp.bench.runner import process_memory_mb
+
+    return process_memory_mb(key)
 
 
 def measure(T: int, chunk: int) -> dict[str, Any]:

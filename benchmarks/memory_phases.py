@@ -29,11 +29,9 @@ PROBLEM = ROOT / "problems" / "square.yaml"
 
 
 def _status(key: str) -> float:
-    with open("/proc/self/status") as fh:
-        for line in fh:
-            if line.startswith(key):
-                return int(line.split()[1]) / 1024.0
-    return float("nan")
+    from tactile_nlp.bench.runner import process_memory_mb
+
+    return process_memory_mb(key)
 
 
 def _reset_peak() -> None:

@@ -167,17 +167,26 @@ def machine_info() -> dict[str, Any]:
     }
 
 
+def process_memory_mb(key: str) -> float:
+    """One memory line of this process's /proc/self/status in MB (``key``: e.g. "VmRSS",
+    the resident size now, or "VmHWM", its high-water mark); NaN where there is none."""
+    try:
+        with open("/proc/self/status") as fh:
+            for line in fh:
+                if line.startswith(key + ":"):
+                    return int(line.split()[1]) / 1024.0  # kB
+    except OSError:
+        pass
+    return float("nan")
+
+
 def _maxrss_mb() -> float:
     """This process's peak resident memory, MB: VmHWM of /proc/self/status, the high-water
     mark of this program image. (``ru_maxrss`` keeps the parent's resident size at the fork
     as a floor across exec: the driver's, once it holds the 100,000-row log.)"""
-    try:
-        with open("/proc/self/status") as fh:
-            for line in fh:
-                if line.startswith("VmHWM:"):
-                    return int(line.split()[1]) / 1024.0  # kB
-    except OSError:
-        pass
+    peak = process_memory_mb("VmHWM")
+    if peak == peak:
+        return peak
     return resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024.0  # Linux: KiB
 
 
