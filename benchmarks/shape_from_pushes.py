@@ -209,16 +209,10 @@ def touched_points(r) -> np.ndarray:
     """The dataset's outline points within TOUCHED_WITHIN_MM of a contact (every contact row
     mapped into the object frame by its Vicon pose: evaluation only), as the RMS counts."""
     from tactile_nlp.estimate.initial_guess import resample_polygon
+    from tactile_nlp.estimate.many_pushes import contacts_in_true_frame
 
     tru = resample_polygon(np.asarray(r.logs[0].truth.vertices, dtype=float), 2000)
-    local = []
-    for item in r.logs:
-        rows = np.flatnonzero(item.log.in_contact)
-        q = item.truth.poses[rows]
-        d = item.log.contact[rows] - q[:, :2]
-        c, s = np.cos(q[:, 2]), np.sin(q[:, 2])
-        local.append(np.column_stack([c * d[:, 0] + s * d[:, 1], -s * d[:, 0] + c * d[:, 1]]))
-    pts = np.concatenate(local)
+    pts = contacts_in_true_frame(r)
     near = np.array([np.min(np.hypot(*(pts - p).T)) for p in tru])
     return tru[near <= TOUCHED_WITHIN_MM]
 

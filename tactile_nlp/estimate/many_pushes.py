@@ -435,6 +435,20 @@ def to_true_frame(result: ManyPushes, points: np.ndarray,
     return (world - true0[:2]) @ np.array([[c, -s], [s, c]])
 
 
+def contacts_in_true_frame(result: ManyPushes) -> np.ndarray:
+    """Every log's contact rows mapped into the object frame by that log's true poses
+    (evaluation only), one (M, 2) array in mm."""
+    contacts = []
+    for item in result.logs:
+        rows = np.flatnonzero(item.log.in_contact)
+        q = item.truth.poses[rows]
+        d = item.log.contact[rows] - q[:, :2]
+        cq, sq = np.cos(q[:, 2]), np.sin(q[:, 2])
+        contacts.append(np.column_stack([cq * d[:, 0] + sq * d[:, 1],
+                                         -sq * d[:, 0] + cq * d[:, 1]]))
+    return np.concatenate(contacts)
+
+
 def outline_against_truth(result: ManyPushes, within_mm: float = TOUCHED_WITHIN_MM
                           ) -> dict[str, Any]:
     """The estimated outline against the truth's (evaluation only): the outline placed by the
@@ -444,15 +458,7 @@ def outline_against_truth(result: ManyPushes, within_mm: float = TOUCHED_WITHIN_
     estimated outline (:func:`tactile_nlp.estimate.metrics.touched_outline_error`)."""
     first = result.logs[0]
     aligned = to_true_frame(result, result.shape)
-    contacts = []
-    for item in result.logs:
-        rows = np.flatnonzero(item.log.in_contact)
-        q = item.truth.poses[rows]
-        d = item.log.contact[rows] - q[:, :2]
-        cq, sq = np.cos(q[:, 2]), np.sin(q[:, 2])
-        contacts.append(np.column_stack([cq * d[:, 0] + sq * d[:, 1],
-                                         -sq * d[:, 0] + cq * d[:, 1]]))
-    every = np.concatenate(contacts)
+    every = contacts_in_true_frame(result)
     start = to_true_frame(result, result.guess_shape, result.guess_poses[0][0])
     at_start = touched_outline_error(start, first.truth.vertices, every, within_mm)
     return {"within_mm": within_mm, "aligned_by": "the first log's first pose (truth)",
