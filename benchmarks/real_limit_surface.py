@@ -495,7 +495,9 @@ def write(rows: list[dict], args: argparse.Namespace) -> None:
     lines = [
         "# Which extension of the limit surface explains how the real objects move?",
         "",
-        f"Command: `python benchmarks/real_limit_surface.py --work {args.work} --out {args.out}`."
+        f"Command: `python benchmarks/real_limit_surface.py --work {args.work} --out {args.out}"
+        + (" --reuse" if args.reuse else "") + (f" --stride {args.stride}" if args.stride > 1
+                                                else "") + "`."
         " Method: the docstring of benchmarks/real_limit_surface.py. A study that uses the truth"
         " (Vicon poses and Vicon contacts) to choose a model; no estimate reads it.",
         "",
