@@ -440,20 +440,28 @@ def write(rows: list[dict], args: argparse.Namespace) -> None:
                      f"{med([a['r'] for a in ins])} | {med([a['t'] for a in pr])} / "
                      f"{med([a['r'] for a in pr])} |")
     lines += ["", "## Per push (held-out pushes marked *)", "",
-              "Angle (deg) today / (0) / (a) / (b) / (c) / (d); one-step (mm / deg) today, (0), "
-              "(a), (c); the fitted COF offset of (a) (mm); beta of (d) (deg).", "",
-              "| push | angle: today | (0) | (a) | (b) | (c) | (d) | one-step: today | (0) | (a) "
-              "| (c) | (a) o (mm) | (d) beta |",
-              "|---|---:|---:|---:|---:|---:|---:|---|---|---|---|---|---:|"]
+              "Angle (deg) today / (0) / (a) / (b) / (c) / (d) / (d') / (h) / (i); one-step (mm / "
+              "deg) today, (0), (a), (c); the fitted COF offset of (a) (mm); beta of (d) (deg); "
+              "the force lag of (d') (samples); the mass of (i) (kg).", "",
+              "| push | speed (mm/s) | angle: today | (0) | (a) | (b) | (c) | (d) | (d') | (h) "
+              "| (i) | one-step: today | (0) | (a) | (c) | (a) o (mm) | (d) beta | (d') lag "
+              "| (i) mass |",
+              "|---|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|---|---|---|---|---|---:|"
+              "---:|---:|"]
     for r in rows:
         F = r["fits"]
-        a = [F[m] for m in names]
         o = F["(a) COF offset"]["p"]
+        ang = ("today (c from the profiles)", "(0) c only", "(a) COF offset", "(b) anisotropy",
+               "(c) COF + anisotropy", "(d) force rotation", DLAG, "(h) force bias",
+               "(i) inertia")
+        one = ("today (c from the profiles)", "(0) c only", "(a) COF offset",
+               "(c) COF + anisotropy")
         lines.append(
-            f"| {r['name']}{' *' if r['held'] else ''} | "
-            + " | ".join(f"{a[i]['angle']:.1f}" for i in (0, 1, 2, 3, 4, 5)) + " | "
-            + " | ".join(f"{a[i]['t']:.2f} / {a[i]['r']:.2f}" for i in (0, 1, 2, 4))
-            + f" | ({o[1]:.1f}, {o[2]:.1f}) | {np.degrees(F['(d) force rotation']['p'][5]):.1f} |")
+            f"| {r['name']}{' *' if r['held'] else ''} | {r['v']:g} | "
+            + " | ".join(f"{F[m]['angle']:.1f}" for m in ang) + " | "
+            + " | ".join(f"{F[m]['t']:.2f} / {F[m]['r']:.2f}" for m in one)
+            + f" | ({o[1]:.1f}, {o[2]:.1f}) | {np.degrees(F['(d) force rotation']['p'][5]):.1f} "
+            f"| {F[DLAG]['lag']} | {F['(i) inertia']['p'][9]:.2f} |")
     args.out.parent.mkdir(parents=True, exist_ok=True)
     args.out.write_text("\n".join(lines) + "\n", encoding="utf-8")
 
