@@ -553,6 +553,7 @@ def attach_uncertainty(result: Estimate, problem: Problem) -> None:
     """The posterior covariance at the last stage's solution (``estimation.uncertainty``),
     into ``result.posterior`` and ``result.uncertainty``; where it cannot be computed (the
     data leave the estimate unidentified) a warning says why."""
+    from tactile_nlp.config.level_configuration import mismatch
     from tactile_nlp.posterior import uncertainty
 
     level, source = rig_model_error(problem)
@@ -564,6 +565,14 @@ def attach_uncertainty(result: Estimate, problem: Problem) -> None:
         result.warnings.append(f"uncertainty not computed: {e}")
         return
     result.warnings += [f"uncertainty: {w}" for w in result.posterior.warnings]
+    differ = [] if level is None else mismatch(level.extra.get("sized_with"), problem)
+    if differ:
+        result.uncertainty.model_error["configuration_differs"] = differ
+        result.warnings.append(
+            f"uncertainty: the model-error level of {source} was sized on solves made "
+            f"otherwise ({'; '.join(differ)}): a level holds only for solves made as its "
+            "calibration's were, and its bands need not hold here (size one on logs solved "
+            "as this one: docs/uncertainty.md, *A level for solves with a physics profile*)")
 
 
 

@@ -20,6 +20,7 @@ from typing import Any
 
 import numpy as np
 
+from tactile_nlp.config.level_configuration import common, configuration
 from tactile_nlp.config.physics_profile import ModelErrorLevel
 from tactile_nlp.config.problem import Problem, load_problem
 from tactile_nlp.estimate.pipeline import estimate
@@ -34,6 +35,8 @@ class ReferenceErrors:
     errors: np.ndarray  # (T, 3) estimate minus reference at the knots: x mm, y mm, theta rad
     variances: np.ndarray  # (T, 3) the robust pose variances of the same solve
     success: bool
+    # the solve's settings a level depends on (config.level_configuration); None: unknown
+    configuration: dict[str, str] | None = None
 
 
 def _without_level(problem: Problem) -> Problem:
@@ -64,14 +67,16 @@ def reference_errors(problem: Problem,
     ref = U.truth_in_gauge(truth.poses[res.knots], res.poses)
     return ReferenceErrors(str(problem.source), res.poses - ref,
                            np.diagonal(post.pose_cov(), axis1=1, axis2=2).copy(),
-                           bool(res.solve.success))
+                           bool(res.solve.success), configuration(problem))
 
 
 def size_model_error(items: list[ReferenceErrors],
                      reference_sd: tuple[float, float, float] = (0.0, 0.0, 0.0)
                      ) -> ModelErrorLevel:
     """The level from the calibration logs' errors (see :func:`posterior.model_error.
-    fit_level`), with the reference's own error ``reference_sd`` (mm, mm, rad)."""
+    fit_level`), with the reference's own error ``reference_sd`` (mm, mm, rad); the level
+    records the settings of the solves it was sized on (``sized_with``: a later solve made
+    otherwise is warned, :func:`config.level_configuration.mismatch`)."""
     from tactile_nlp.posterior.model_error import fit_level
 
     level = fit_level([i.errors for i in items], [i.variances for i in items], reference_sd)
@@ -82,6 +87,9 @@ def size_model_error(items: list[ReferenceErrors],
                          "theta_deg": math.degrees(reference_sd[2])},
         "calibration_logs": [i.log for i in items],
         "calibration_coverage_2sd": coverage(items, level, reference_sd)}
+    configs = [i.configuration for i in items if i.configuration is not None]
+    if configs:
+        level.extra["sized_with"] = common(configs)
     return level
 
 

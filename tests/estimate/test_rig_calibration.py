@@ -222,3 +222,37 @@ def test_both_calibrations_refuse_a_log_without_a_reference_alike(tmp_path: Path
         assert text.startswith(f"{path}: {what}")
         said.append(text.split(" needs ")[1])
     assert said[0] == said[1] and "true_x, true_y, true_theta" in said[0]
+
+
+def test_a_level_applied_to_a_solve_made_otherwise_is_said(tmp_path: Path) -> None:
+    """A level records the settings of the solves it was sized on; a solve made otherwise
+    (here hard motion for a level sized on soft) gets a warning naming the setting and the
+    record in result.json; the same level on a solve made alike says nothing."""
+    from tactile_nlp.config.level_configuration import common, configuration
+    from tactile_nlp.estimate.rig_calibration import ReferenceErrors, size_model_error
+
+    path = logged_problem(tmp_path, "held", 20.0)
+    problem = load_problem(path)
+    rng = np.random.default_rng(0)
+    items = [ReferenceErrors(f"log{i}", rng.normal(0, 0.3, (40, 3)), np.full((40, 3), 0.01),
+                             True, configuration(problem)) for i in range(3)]
+    level = size_model_error(items)
+    assert level.extra["sized_with"] == common([configuration(problem)])
+    assert level.extra["sized_with"]["motion"] == "soft"
+    hard = dict(level.extra["sized_with"], motion="hard")
+    save_profile(PhysicsProfile(physics=False, model_error=level), tmp_path / "same.yaml")
+    save_profile(PhysicsProfile(physics=False, model_error=replace(
+        level, extra=dict(level.extra, sized_with=hard))), tmp_path / "other.yaml")
+    log, truth, _ = load_data(problem)
+    res = estimate(problem, log, truth)
+    warned = []
+    for name in ("same", "other"):
+        p = load_problem(path, [f"estimation.uncertainty.model_error={name}.yaml"])
+        r = replace(res, warnings=list(res.warnings))
+        attach_uncertainty(r, p)
+        warned.append([w for w in r.warnings if "sized on solves made otherwise" in w])
+        assert r.uncertainty.model_error is not None
+    assert warned[0] == [] and len(warned[1]) == 1
+    assert "estimation.motion: soft (the level: hard)" in warned[1][0]
+    assert r.uncertainty.model_error["configuration_differs"] == [
+        "estimation.motion: soft (the level: hard)"]
