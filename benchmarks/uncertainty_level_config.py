@@ -70,6 +70,17 @@ def imported(h5: Path, profile: Path, dest: Path) -> Path | None:
     return dest / "problem.yaml"
 
 
+def configured(r: dict):  # noqa: ANN201
+    """The solve's ReferenceErrors with the settings it was solved with."""
+    from dataclasses import replace
+
+    from tactile_nlp.config.level_configuration import configuration
+    from tactile_nlp.config.problem import load_problem
+
+    return replace(item(r), configuration=configuration(load_problem(r["path"],
+                                                                     r["overrides"])))
+
+
 def summary(rows: list[dict]) -> str:
     """Median over pushes of the RMS error and of the median robust sd, x / y mm, theta deg."""
     rms = np.array([np.sqrt(np.mean(r["err"] ** 2, axis=0)) for r in rows])
@@ -83,6 +94,7 @@ def summary(rows: list[dict]) -> str:
 def main(argv: list[str] | None = None) -> int:
     from uncertainty_collect import load
 
+    from tactile_nlp.config.physics_profile import PhysicsProfile, save_profile
     from tactile_nlp.estimate.rig_calibration import size_model_error
 
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
@@ -142,8 +154,13 @@ def main(argv: list[str] | None = None) -> int:
                            (f"import{cal}", "as the import with the profile")):
             if by.get(tag):
                 lines.append(f"| {cal} | {label} | {len(by[tag])} | {summary(by[tag])} |")
-                levels.setdefault(cal, {})[label] = size_model_error(
-                    [item(r) for r in by[tag]], VICON)
+                lev = size_model_error([configured(r) for r in by[tag]], VICON)
+                levels.setdefault(cal, {})[label] = lev
+                # the level alone, for `solve --set estimation.uncertainty.model_error=FILE`
+                save_profile(PhysicsProfile(physics=False, model_error=lev),
+                             a.work / f"level_{cal}_{tag[:-1]}.yaml",
+                             f"Model-error level of benchmarks/uncertainty_level_config.py: "
+                             f"half {cal}'s pushes solved {label}.")
     lines += ["", "Held out: the other half's pushes imported with `--physics profile_H.yaml`; "
               "pooled % of knots within 2 sd (k95), target 80-98 %.", "",
               "| profile of | held-out pushes | bands | x | y | theta |",

@@ -63,7 +63,9 @@ def cmd_calibrate(args: argparse.Namespace) -> int:
             return code
         header += ("\nmodel_error: the rig's model-error level, sized against the "
                    "calibration logs' reference poses (true_*);\na solve with this profile "
-                   "widens its pose bands by it and never reads its own truth.")
+                   "widens its pose bands by it and never reads its own truth;\nit holds for "
+                   "solves made as its calibration's were (model_error.sized_with): a solve "
+                   "made otherwise is warned.")
     args.out.parent.mkdir(parents=True, exist_ok=True)
     tmp = args.out.with_name(args.out.name + ".partial")
     save_profile(prof, tmp, header)
@@ -124,6 +126,13 @@ def _model_error(args: argparse.Namespace, prof: Any) -> int:
         "{:.3g} deg; within 2 sd on the calibration logs {:.0f} / {:.0f} / {:.0f} %".format(
             *level.scale, level.floor[0], level.floor[1], math.degrees(level.floor[2]),
             *(100 * cov[q] for q in ("x", "y", "theta"))))
+    sized = level.extra.get("sized_with", {})
+    say("model error: the level holds for solves made as these were ("
+        + ", ".join(f"{k} {v}" for k, v in sized.items() if k in (
+            "contacts", "physics.probe_offset", "cone_robust")) + "); a later solve made "
+        "otherwise is warned (model_error.sized_with). A push imported with `import mit-push "
+        "--physics` is solved with contacts from the probe: size its level with "
+        "--model-error-only on the calibration pushes imported so (docs/uncertainty.md)")
     prof.model_error = level
     return 0
 
