@@ -86,17 +86,19 @@ def main(argv: list[str] | None = None) -> int:
              __doc__.split("\n\n", 1)[1].split("Usage:")[0].strip(), "",
              "| kind | log | rows | force | clock cv | dropouts /1000 rows | jitter | "
              "the rule says |", "|---|---|---:|---|---:|---:|---:|---|"]
-    right = wrong = 0
+    right = vague = wrong = 0
     for kind, name, path, over in cases:
         f = features(path, over)
         said = kind_of(f)
-        ok = kind in said
-        right, wrong = right + ok, wrong + (not ok)
+        right += said == kind
+        vague += said != kind and kind in said
+        wrong += kind not in said
         lines.append(f"| {kind} | {name} | {f['rows']} | {'yes' if f['force'] else 'no'} | "
                      f"{f['clock_cv']:.3f} | {f['dropouts']:.1f} | {f['jitter']:.3f} | "
                      f"{said} |")
         print(lines[-1], flush=True)
-    lines += ["", f"The rule's kind contains the log's on {right} of {right + wrong} logs."]
+    lines += ["", f"Of {right + vague + wrong} logs the rule names the kind of {right}, leaves "
+              f"{vague} between two kinds (one of them the log's) and is wrong on {wrong}."]
     a.out.parent.mkdir(parents=True, exist_ok=True)
     a.out.write_text("\n".join(lines) + "\n")
     return 0
