@@ -248,7 +248,13 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--real-physics", type=Path, default=ROOT / "out" / "ucal_physics",
                     help="the work folder of benchmarks/uncertainty_real_physics.py (the "
                     "real pushes with a physics profile and its level); absent: no such rows")
+    ap.add_argument("--collect-args", default="--seeds 10 --pushes 100 --jobs 2 --engine-dir "
+                    "out/more", help="the arguments benchmarks/uncertainty_collect.py filled "
+                    "--cache with (named in the output's first lines)")
     a = ap.parse_args(argv)
+    own = "".join(f" --{k} {os.path.relpath(v, ROOT)}" for k, v, d in (
+        ("cache", a.cache, ROOT / "out" / "ucal"),
+        ("out", a.out, ROOT / "results" / "uncertainty_calibrated.md")) if v.resolve() != d)
     allr = [r for r in load(a.cache) if "var" in r.get("robust", {})]
     sets: dict[str, list[tuple[dict, object, tuple]]] = {}  # name -> (solve, level, ref)
     levels: list[str] = []
@@ -312,9 +318,9 @@ def main(argv: list[str] | None = None) -> int:
              "real pushes",
              "real pushes, half A", "real pushes, half B"]
     lines = ["# A model-error level calibrated on reference poses, checked on held-out logs",
-             "", "Command: `python benchmarks/uncertainty_calibrated.py` (after `python "
-             "benchmarks/uncertainty_collect.py --seeds 10 --pushes 100 --jobs 2 --engine-dir "
-             "out/more`, the more engine logs in out/more made by `python "
+             "", f"Command: `python benchmarks/uncertainty_calibrated.py{own}` (after `python "
+             f"benchmarks/uncertainty_collect.py {a.collect_args}`, the more engine logs in "
+             "out/more made by `python "
              "benchmarks/physics_logs.py square triangle hexagon --start upper-right "
              "--push-angle 15 --steps 3000 --problems-dir out/more` and `python "
              "benchmarks/physics_rough.py "
