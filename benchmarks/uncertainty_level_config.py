@@ -19,7 +19,10 @@ of each half (the CPU). For each half H and the other half O:
 4. two levels (``estimate.rig_calibration.size_model_error``, the Vicon's 0.5 mm / 0.5 deg
    as the reference's error): from 2 and from 3;
 5. the pushes of O imported with ``--physics profile_H.yaml`` and solved: their robust
-   bands, with each level, against the Vicon (its error in quadrature).
+   bands, with each level, against the Vicon (its error in quadrature); and a third level,
+   cross-fitted: sized on the solves of 5 for the other profile (H's pushes imported with
+   O's profile: solved as a later push, with physics not fitted on them), which reads H's
+   Vicon poses only.
 
 Every solve as benchmarks/uncertainty_collect.py solves (its cache; the estimate is the
 same with or without a level). The truth is read for the calibration's reference (H's
@@ -161,6 +164,10 @@ def main(argv: list[str] | None = None) -> int:
                              a.work / f"level_{cal}_{tag[:-1]}.yaml",
                              f"Model-error level of benchmarks/uncertainty_level_config.py: "
                              f"half {cal}'s pushes solved {label}.")
+    for cal, other in (("A", "B"), ("B", "A")):  # cross-fitted: out-of-sample physics
+        if by.get(f"held{other}"):
+            levels.setdefault(cal, {})["on the other half's held-out solves"] = \
+                size_model_error([configured(r) for r in by[f"held{other}"]], VICON)
     lines += ["", "Held out: the other half's pushes imported with `--physics profile_H.yaml`; "
               "pooled % of knots within 2 sd (k95), target 80-98 %.", "",
               "| profile of | held-out pushes | bands | x | y | theta |",
