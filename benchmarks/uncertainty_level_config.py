@@ -30,7 +30,7 @@ Vicon poses, on purpose, as calibrate does) and for evaluation only.
 
 Usage: ``python benchmarks/uncertainty_level_config.py [--work out/ucal_config]
 [--pushes out/uncertainty_robust] [--stride 2] [--jobs 1] [--out
-results/uncertainty_level_config.md]``.
+results/uncertainty_level_config.md] [--figures docs/figures]``.
 """
 
 from __future__ import annotations
@@ -47,6 +47,7 @@ sys.path.insert(0, str(Path(__file__).resolve().parent))
 from uncertainty_calibrated import VICON, Q, cell, item, level_text, zs  # noqa: E402
 from uncertainty_collect import run  # noqa: E402
 from uncertainty_real_physics import h5_of, halves, tool  # noqa: E402
+from uncertainty_robust import figure as robust_figure  # noqa: E402
 
 ROOT = Path(__file__).resolve().parents[1]
 
@@ -107,6 +108,7 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--jobs", type=int, default=1)
     ap.add_argument("--out", type=Path,
                     default=ROOT / "results" / "uncertainty_level_config.md")
+    ap.add_argument("--figures", type=Path, default=ROOT / "docs" / "figures")
     a = ap.parse_args(argv)
     h = {k: v[::a.stride] for k, v in halves(a.pushes).items()}
     if not h["A"] or not h["B"]:
@@ -189,6 +191,15 @@ def main(argv: list[str] | None = None) -> int:
     for label, z in pooled.items():
         lines.append(f"| both | {n} | {label} | "
                      + " | ".join(cell(np.concatenate(z[q])) for q in Q) + " |")
+    if pooled:  # the reliability diagram of both halves pooled, one panel a level
+        short = {"robust": "robust", "+ level sized as calibrate solves them":
+                 "calibrate's level", "+ level sized as the import with the profile":
+                 "level of the import's solves", "+ level sized on the other half's "
+                 "held-out solves": "cross-fitted level"}
+        fig = robust_figure("real pushes with a profile", {
+            short.get(k, k): {q: np.concatenate(v[q]) for q in Q} for k, v in pooled.items()},
+            a.figures, stem="reliability_level_config", legend="lower right", title_size=9)
+        lines += ["", f"Figure: `{fig.relative_to(ROOT)}` (both halves pooled)."]
     lines += ["", "The levels:", "", "| half | sized on solves | level |", "|---|---|---|"]
     for cal, levs in levels.items():
         for label, lev in levs.items():
