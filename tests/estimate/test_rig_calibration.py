@@ -155,6 +155,13 @@ def test_calibrate_with_the_physics_and_the_level(tmp_path: Path) -> None:
 
     prob = load_problem(tmp_path / "held.yaml")
     assert prob.estimation.physics.c == "known" and rig_model_error(prob)[0] is not None
+    # the level records the solves it was sized on: the physics known, as a later solve
+    # with the profile makes it, so that solve is not told it differs
+    from tactile_nlp.config.level_configuration import mismatch
+
+    sized = prof.model_error.extra["sized_with"]
+    assert sized["physics.c"] == "known" and sized["physics.probe_offset"] == "known"
+    assert mismatch(sized, prob) == []
 
 
 def test_the_model_error_is_sized_on_logs_shifted_as_the_profile_says(
