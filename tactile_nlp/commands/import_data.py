@@ -95,12 +95,31 @@ def cmd_mit_push(args: argparse.Namespace) -> int:
         return EXIT_BAD_INPUT
     for note in import_notes(profile) if imp.options.contacts != "vicon" else []:
         _log(f"WARNING: {note}")
+    differ = _level_differs(profile, args.out)
+    if differ:
+        _log(f"WARNING: the profile's model-error level was sized on solves made otherwise "
+             f"than this push's ({'; '.join(differ)}): its bands need not hold here; size "
+             "a level on the calibration pushes imported with this profile "
+             "(docs/uncertainty.md, *A level for solves with a physics profile*)")
     if imp.detection.in_contact.sum() < MIN_GUESS_KNOTS and not args.initial_pose:
         _log(f"WARNING: fewer than {MIN_GUESS_KNOTS} rows in contact: without a first pose "
              "the guess needs that many knots, so `tactile-nlp solve` will refuse this log")
     for f in files:
         print(f)
     return EXIT_OK
+
+
+def _level_differs(profile: PhysicsProfile | None, out: Path) -> list[str]:
+    """Where the imported problem's solve differs from the solves the profile's level was
+    sized on (:func:`tactile_nlp.config.level_configuration.mismatch`; none: no level, or
+    one that records nothing)."""
+    if profile is None or profile.model_error is None:
+        return []
+    from tactile_nlp.config.level_configuration import mismatch
+    from tactile_nlp.config.problem import load_problem
+
+    return mismatch(profile.model_error.extra.get("sized_with"),
+                    load_problem(out / "problem.yaml"))
 
 
 def _positive(kind: type, zero: bool = False, most: float | None = None) -> Any:

@@ -342,3 +342,39 @@ def test_import_with_a_profile_that_carries_a_model_error_level(tmp_path: Path) 
     prob = load_problem(tmp_path / "both" / "problem.yaml")
     assert prob.estimation.physics.c == "known" and prob.estimation.physics.c_scale == 1.2
     assert rig_model_error(prob)[0].floor == level.floor
+
+
+def test_import_says_where_the_profiles_level_was_sized_otherwise(
+        tmp_path: Path, capsys: pytest.CaptureFixture) -> None:
+    """A profile whose model-error level was sized on solves with fixed contacts and the
+    offset known (as calibrate --model-error solves a plain import): the import with it,
+    whose push is solved with contacts from the probe and its own offset, says so; a level
+    sized on solves made as the import makes them, or recording nothing, says nothing."""
+    from tactile_nlp.cli import main
+    from tactile_nlp.config.level_configuration import configuration
+    from tactile_nlp.config.physics_profile import ModelErrorLevel, PhysicsProfile, save_profile
+    from tactile_nlp.config.problem import load_problem
+
+    h5, shape, *_ = simulated_push(tmp_path)
+    base = dict(c_scale=1.2, mu_c=MU, probe_offset_mm=0.9)
+    save_profile(PhysicsProfile(**base), tmp_path / "plain.yaml")
+    imp = tmp_path / "imp"
+    assert main(["import", "mit-push", str(h5), "--shape-file", str(shape), "--physics",
+                 str(tmp_path / "plain.yaml"), "--mu-c", str(MU), "--out", str(imp)]) == 0
+    as_imported = configuration(load_problem(imp / "problem.yaml"))
+    as_calibrate = dict(as_imported, contacts="fixed", cone_robust="none")
+    as_calibrate["physics.probe_offset"] = "known"
+    said = []
+    for name, sized in (("calib", as_calibrate), ("same", as_imported), ("old", None)):
+        lev = ModelErrorLevel(scale=(1.5, 1.5, 1.5), logs=3,
+                              extra={} if sized is None else {"sized_with": sized})
+        save_profile(PhysicsProfile(**base, model_error=lev), tmp_path / f"{name}.yaml")
+        capsys.readouterr()
+        assert main(["import", "mit-push", str(h5), "--shape-file", str(shape), "--physics",
+                     str(tmp_path / f"{name}.yaml"), "--mu-c", str(MU), "--out",
+                     str(tmp_path / name)]) == 0
+        said.append([w for w in capsys.readouterr().err.splitlines()
+                     if "sized on solves made otherwise" in w])
+    assert len(said[0]) == 1 and said[1] == [] and said[2] == []
+    assert "estimation.contacts: probe (the level: fixed)" in said[0][0]
+    assert "estimation.physics.probe_offset: free (the level: known)" in said[0][0]
