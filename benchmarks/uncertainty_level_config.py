@@ -4,7 +4,8 @@ them, against one sized on solves made as a later push is solved, both checked o
 half's pushes imported with the profile.
 
 The pushes are the imports of benchmarks/uncertainty_collect.py (``--pushes``: the folder
-benchmarks/uncertainty_robust.py imports into), sorted by name, in the two halves of
+benchmarks/uncertainty_robust.py imports into; made here where it holds none), sorted by
+name, in the two halves of
 benchmarks/uncertainty_calibrated.py (alternate pushes); ``--stride S`` keeps every S-th push
 of each half (the CPU). For each half H and the other half O:
 
@@ -110,10 +111,13 @@ def main(argv: list[str] | None = None) -> int:
                     default=ROOT / "results" / "uncertainty_level_config.md")
     ap.add_argument("--figures", type=Path, default=ROOT / "docs" / "figures")
     a = ap.parse_args(argv)
+    if not any(a.pushes.glob("*/problem.yaml")):  # the imports of uncertainty_collect.py
+        from uncertainty_robust import import_pushes
+
+        import_pushes(argparse.Namespace(work=a.pushes, pushes=100))
     h = {k: v[::a.stride] for k, v in halves(a.pushes).items()}
     if not h["A"] or not h["B"]:
-        raise SystemExit(f"{a.pushes}: no imported pushes (run benchmarks/"
-                         "uncertainty_collect.py first)")
+        raise SystemExit(f"{a.pushes}: no imported pushes")
     cache = a.work / "cache"
     cache.mkdir(parents=True, exist_ok=True)
     jobs = []
@@ -145,8 +149,8 @@ def main(argv: list[str] | None = None) -> int:
     lines = ["# A model-error level sized as calibrate sizes it, against one sized as a later "
              "push is solved", "",
              f"Command: `python benchmarks/uncertainty_level_config.py --stride {a.stride}` "
-             "(after `python benchmarks/uncertainty_collect.py --only \"real pushes\"`, which "
-             "imports the pushes). Every number below comes from it.", "",
+             "(it imports the pushes first where --pushes holds none, as "
+             "benchmarks/uncertainty_collect.py does). Every number below comes from it.", "",
              __doc__.split("\n\n", 1)[1].split("Usage:")[0].strip(), "",
              "The calibration pushes, solved both ways (medians over the pushes): the RMS "
              "error against the Vicon, the median robust sd, and their ratio, x / y mm, "
