@@ -81,8 +81,9 @@ def main(argv: list[str] | None = None) -> int:
     lines = ["# Which kind of rig a log comes from, from the log alone", "",
              "Command: `python benchmarks/level_kind.py"
              + (f" --engine-dir {a.engine_dir}" if a.engine_dir else "")
-             + f" --stride {a.stride}` (the real pushes imported by `python "
-             "benchmarks/uncertainty_collect.py --only \"real pushes\"`).", "",
+             + f" --stride {a.stride}` (the real pushes: the imports that "
+             "benchmarks/uncertainty_collect.py and uncertainty_level_config.py make into "
+             "out/uncertainty_robust).", "",
              __doc__.split("\n\n", 1)[1].split("Usage:")[0].strip(), "",
              "| kind | log | rows | force | clock cv | dropouts /1000 rows | jitter | "
              "the rule says |", "|---|---|---:|---|---:|---:|---:|---|"]
