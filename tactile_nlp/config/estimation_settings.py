@@ -556,6 +556,13 @@ class EstimationSpec:
         "displacement-weighted mean angle over the knot intervals; the pushing model moves "
         "it along the force); null: no such check", unit="deg", gt=0, le=180, legacy=None,
         legacy_when=_simulated)
+    motion_accel_scale: float | None = setting(
+        None, doc="contacts probe: the motion term's noise grows where the probe speeds up or "
+        "slows down (the quasi-static pushing model ignores the object's inertia): its "
+        "variance times 1 + (r / this)^2 on a knot interval, r the probe's speed change to "
+        "the neighbouring intervals over its median speed, less 0.05 (steady; from the probe "
+        "track alone); "
+        "null: every interval weighted alike", gt=0, le=100, legacy=None)
     cone_scale_deg: float = setting(
         5.0, doc="contacts probe: scale of cone_robust, the angle outside the cone up to which "
         "the cone term stays quadratic", unit="deg", gt=0, le=90, legacy=5.0)

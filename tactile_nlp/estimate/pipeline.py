@@ -253,7 +253,8 @@ def nlp_data(problem: Problem, log: ContactLog, data: TactileData,
         return data
     pd = merge_substeps(probe_data(log, est.subsample, est.prediction, timeline),
                         est.max_substeps)
-    return replace(pd, free_space=data.free_space, size_prior_mm=data.size_prior_mm)
+    return replace(pd, free_space=data.free_space, size_prior_mm=data.size_prior_mm,
+                   motion_accel_scale=est.motion_accel_scale)
 
 
 def probe_contact_rows(shape: np.ndarray, poses: np.ndarray, probe: np.ndarray,

@@ -62,6 +62,9 @@ class TactileData:
     # (T-1, m, 5) probe samples of the free-space term (terms.FREE), or None: unused
     free_space: np.ndarray | None = None
     size_prior_mm: float | None = None  # the size term's prior (terms.SIZE): partial logs
+    # the scale of the motion rows' down-weighting where the probe's speed changes
+    # (terms.MOTION_SCALE, nlp.motion_weight; None: every interval weighted alike)
+    motion_accel_scale: float | None = None
 
     def __post_init__(self) -> None:
         if self.travel is None:

@@ -299,6 +299,25 @@ def probe_motion_gap_function(n_points: int, steps_per_interval: int) -> ca.Func
                        ["q", "q_next", "c", "mu", "shape", "tau", "steps"], ["K", "L"])
 
 
+@cache
+def scaled_probe_motion_gap_function(n_points: int, steps_per_interval: int) -> ca.Function:
+    """:func:`probe_motion_gap_function` with each interval's (K, L) times a scale: the
+    square root of the interval's relative motion weight (terms.MOTION_SCALE; 1 where the
+    probe's speed is steady), so an interval where the quasi-static model is less trusted
+    counts less."""
+    q, q_next = ca.SX.sym("q", 3), ca.SX.sym("q_next", 3)
+    c, mu, tau = ca.SX.sym("c"), ca.SX.sym("mu"), ca.SX.sym("tau")
+    shape = ca.SX.sym("shape", n_points, 2)
+    data = ca.SX.sym("steps", STEP_FIELDS * steps_per_interval)
+    w = ca.SX.sym("motion_scale")
+    k, lo = probe_motion_gap_function(n_points, steps_per_interval)(q, q_next, c, mu, shape,
+                                                                    tau, data)
+    return ca.Function("scaled_probe_motion_gap", [q, q_next, c, mu, shape, tau, data, w],
+                       [w * k, w * lo],
+                       ["q", "q_next", "c", "mu", "shape", "tau", "steps", "motion_scale"],
+                       ["K", "L"])
+
+
 def spacing_residuals(shape: ca.MX | ca.SX) -> ca.MX | ca.SX:
     """Eq. (2): mean edge length minus each edge length."""
     nxt = ca.vertcat(shape[1:, :], shape[0, :])

@@ -49,8 +49,8 @@ from tactile_nlp.nlp.functions import (
     motion_gap_function,
     motion_gap_jacobian,
     observation_function,
-    probe_motion_gap_function,
     probe_observation_function,
+    scaled_probe_motion_gap_function,
     size_function,
     spacing_function,
 )
@@ -63,6 +63,7 @@ from tactile_nlp.nlp.layout import (
     Structure,
     global_scalar,
 )
+from tactile_nlp.nlp.motion_weight import motion_scales
 
 # --- what a term is made of ----------------------------------------------------------
 
@@ -225,6 +226,12 @@ SIZE = ParamField(
     from_data=lambda d: getattr(d, "size_prior_mm", None) or 0.0,
 )
 
+MOTION_SCALE = ParamField(
+    "motion_scale", "contacts from the probe: per interval, the factor on the motion rows "
+    "(1 / sqrt(1 + (r / s)^2), r the probe's relative speed change beyond 0.05, s "
+    "estimation.motion_accel_scale; 1 without it) (T-1 values)", per="interval",
+    from_data=lambda d: motion_scales(d.steps, getattr(d, "motion_accel_scale", None)),
+)
 
 PROBE_R = ParamField("probe_r", "contacts from the probe: the probe radius the estimator "
                      "believes (mm; the distance term's target is it plus the probe offset)",
@@ -253,7 +260,7 @@ _LIMIT_SURFACE_INPUTS = (C, SHAPE, C_SCALE)
 # STEPS the probe's position and displacement per raw step (formulation.probe_data)
 _PROBE_INPUTS = (POSE, SHAPE, OBS, TAU, ROBUST_SCALE, OFFSET, PROBE_R, CONE_MU,
                  CONE_SCALE)
-_PROBE_MOTION_INPUTS = (POSE, NEXT_POSE, C, MU, SHAPE, TAU, STEPS)
+_PROBE_MOTION_INPUTS = (POSE, NEXT_POSE, C, MU, SHAPE, TAU, STEPS, MOTION_SCALE)
 
 
 def _probe_observation(s: Structure) -> ca.Function:
@@ -261,7 +268,7 @@ def _probe_observation(s: Structure) -> ca.Function:
 
 
 def _probe_motion(s: Structure) -> ca.Function:
-    return probe_motion_gap_function(s.n_points, s.steps_per_interval)
+    return scaled_probe_motion_gap_function(s.n_points, s.steps_per_interval)
 
 
 def _probe(s: Structure) -> bool:

@@ -64,7 +64,8 @@ def test_p_fields_sizes_and_packing():
     assert sizes == {"weights": len(WEIGHT_KEYS), "tau": 1, "robust_scale": 1, "mu": 1,
                      "probe_offset": 1, "c_scale": 1, "obs": 4 * T, "steps": 6 * k * (T - 1),
                      "travel": T - 1, "free": 5 * min(k, 5) * (T - 1), "size": 1,
-                     "probe_r": 1, "cone_mu": 1, "cone_scale": 1}  # the last three: probe contacts
+                     "probe_r": 1, "cone_mu": 1, "cone_scale": 1,
+                     "motion_scale": T - 1}  # the last four: probe contacts
     assert lay.n_p == sum(sizes.values())
     d = _data()
     w = {k: float(i + 1) for i, k in enumerate(WEIGHT_KEYS)}

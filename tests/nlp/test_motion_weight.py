@@ -1,0 +1,96 @@
+"""The motion term's weight from the probe's speed change (tactile_nlp.nlp.motion_weight,
+estimation.motion_accel_scale): the formula by hand, the scaled motion rows, and a push at
+constant probe speed left as it was."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from tactile_nlp.config.problem import load_problem
+from tactile_nlp.estimate.pipeline import estimate, load_data
+from tactile_nlp.nlp.functions import (
+    probe_motion_gap_function,
+    scaled_probe_motion_gap_function,
+)
+from tactile_nlp.nlp.motion_weight import (
+    interval_speeds,
+    motion_scales,
+    relative_speed_change,
+)
+from tactile_nlp.nlp.terms import MOTION_SCALE
+
+SQUARE = np.array([[-50.0, -50.0], [50.0, -50.0], [50.0, 50.0], [-50.0, 50.0]])
+
+
+def _steps(lengths: list[list[float]]) -> np.ndarray:
+    """Raw steps (T-1, k, 6) whose probe moves ``lengths`` mm per step along x+y/2 (unit)."""
+    a = np.asarray(lengths, dtype=float)
+    s = np.zeros((*a.shape, 6))
+    s[:, :, 2] = 1.0
+    s[:, :, 4] = 0.8 * a
+    s[:, :, 5] = 0.6 * a
+    return s
+
+
+def test_the_weighting_formula_by_hand() -> None:
+    """Speeds 1, 1, 2, 2 mm a step (a padded zero step does not count; a still interval is
+    0): the median moving speed 1.5; the change at intervals 1 and 2 is 1, so r = 2/3, less
+    the steady 0.05; with s = (2/3 - 0.05) 3/4 the factor is 1 / sqrt(1 + (4/3)^2) = 0.6;
+    intervals 0 and 3 stay 1."""
+    s = _steps([[1.0, 1.0], [1.0, 0.0], [2.0, 2.0], [2.0, 2.0]])
+    np.testing.assert_allclose(interval_speeds(s), [1, 1, 2, 2])
+    np.testing.assert_allclose(relative_speed_change(interval_speeds(s)), [0, 2 / 3, 2 / 3, 0])
+    np.testing.assert_allclose(motion_scales(s, (2 / 3 - 0.05) * 0.75), [1.0, 0.6, 0.6, 1.0])
+    np.testing.assert_allclose(motion_scales(s, None), np.ones(4))
+    # a still interval between moving ones: change 1 (of the median 1) on both sides of it
+    still = _steps([[1.0, 1.0], [0.0, 0.0], [1.0, 1.0]])
+    np.testing.assert_allclose(relative_speed_change(interval_speeds(still)), [1, 1, 1])
+    np.testing.assert_allclose(motion_scales(still, 0.95), np.full(3, 1 / np.sqrt(2)))
+    # constant speed, and changes within the steady 5 %: exactly 1 at any scale
+    np.testing.assert_array_equal(motion_scales(_steps([[0.7, 0.7]] * 5), 0.01), np.ones(5))
+    np.testing.assert_array_equal(motion_scales(_steps([[1.0], [1.04], [1.0]]), 0.01),
+                                  np.ones(3))
+
+
+def test_the_parameter_field_reads_the_scale_from_the_data() -> None:
+    """The packed field is the formula with the data's scale, ones without one."""
+
+    class Data:
+        steps = _steps([[1.0, 1.0], [1.0, 1.0], [2.0, 2.0], [2.0, 2.0]])
+        motion_accel_scale: float | None = (2 / 3 - 0.05) * 0.75
+
+    np.testing.assert_allclose(MOTION_SCALE.from_data(Data()), [1.0, 0.6, 0.6, 1.0])
+    Data.motion_accel_scale = None
+    np.testing.assert_array_equal(MOTION_SCALE.from_data(Data()), np.ones(4))
+
+
+def test_the_scaled_motion_rows_are_the_gap_times_the_factor() -> None:
+    q, q_next = [3.0, 4.0, 0.1], [3.5, 4.2, 0.12]
+    step = [58.0, 10.0, 0.0, 0.0, -0.3, 0.05]
+    data = step + step
+    k, lo = probe_motion_gap_function(4, 2)(q, q_next, 40.0, 0.25, SQUARE, 0.05, data)
+    ks, los = scaled_probe_motion_gap_function(4, 2)(q, q_next, 40.0, 0.25, SQUARE, 0.05,
+                                                     data, 0.6)
+    assert float(lo) != 0.0
+    np.testing.assert_allclose(np.asarray(ks).ravel(), 0.6 * np.asarray(k).ravel(), rtol=1e-12)
+    assert float(los) == pytest.approx(0.6 * float(lo), rel=1e-12)
+
+
+def test_a_simulated_push_at_constant_speed_is_unchanged(square_yaml: Path,
+                                                          tiny_overrides: list[str]) -> None:
+    """The simulated square's probe keeps its speed (its raw steps differ by under 1 %, in
+    the steady band): with the key on at 0.05 the estimate is the same to the digit."""
+    over = tiny_overrides + ["estimation.mode=P", "estimation.contacts=probe",
+                             "estimation.motion=soft", "estimation.initial_guess.hold_pose=true",
+                             "estimation.initial_guess.pose=[0,0,0]",
+                             "estimation.uncertainty.enabled=false"]
+    base = load_problem(square_yaml, over)
+    log, truth, _ = load_data(base)
+    plain = estimate(base, log, truth)
+    scaled = estimate(load_problem(square_yaml, over + ["estimation.motion_accel_scale=0.05"]),
+                      log, truth)
+    assert plain.solve.success and scaled.solve.success
+    np.testing.assert_array_equal(scaled.poses, plain.poses)
