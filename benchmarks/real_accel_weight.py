@@ -23,8 +23,8 @@ across a gap, so the first column may differ slightly from the solve's own figur
 beside it). Whether any exit code would change: a push the check refused that falls under
 its limit, or one it passed that rises over.
 
-    python benchmarks/real_accel_weight.py --study /tmp/minima/study/rtf --work /tmp/accel \
-        --out results/real_accel_weight.md --scale 0.02 --scale 0.1
+    python benchmarks/real_accel_weight.py --study /tmp/rtf --work /tmp/accel \
+        --out results/real_accel_weight.md --scale 0.02 --scale 0.1 --jobs 2
 """
 
 from __future__ import annotations
@@ -34,6 +34,7 @@ import json
 import shutil
 import subprocess
 import sys
+from concurrent.futures import ThreadPoolExecutor
 from pathlib import Path
 
 import numpy as np
@@ -103,8 +104,18 @@ def force_angles(out: Path) -> dict[str, float | int | None]:
         w = w * keep
         return float(np.degrees(np.sum(ang * w) / np.sum(w))) if np.sum(w) > 0 else None
 
+    vicon = np.asarray(log.true_pose, dtype=float)[t]  # evaluation only
+    vang, vstep = force_motion_angles(vicon, j, force)
+    vkeep = (vstep >= FORCE_STEP_MM).astype(float)
+
+    def vmean(w: np.ndarray) -> float | None:
+        w = w * vkeep
+        return float(np.degrees(np.sum(vang * w) / np.sum(w))) if np.sum(w) > 0 else None
+
     pl = res.get("plausibility") or {}
-    return {"solve": pl.get("force_motion_deg"), "all": mean(step),
+    return {"vicon": vmean(vstep), "vicon steady": vmean(vstep * (r == 0)),
+            "vicon accelerating": vmean(vstep * (r > 0)),
+            "solve": pl.get("force_motion_deg"), "all": mean(step),
             "steady": mean(step * (r == 0)),
             "s0.02": mean(step * motion_scales(steps, 0.02)[ok] ** 2),
             "s0.1": mean(step * motion_scales(steps, 0.1)[ok] ** 2),
@@ -123,9 +134,12 @@ def main() -> int:
     ap.add_argument("--scale", type=float, action="append", default=[])
     ap.add_argument("--push", action="append", default=[],
                     help="a push to re-solve (name without the prefix; default: all)")
+    ap.add_argument("--skip-legacy", action="store_true",
+                    help="do not re-solve with the key null (the study's column stands in)")
     ap.add_argument("--reuse", action="store_true")
+    ap.add_argument("--jobs", type=int, default=1, help="pushes solved in parallel")
     args = ap.parse_args()
-    folders = sorted(p.parent for p in args.study.glob("tf_[AB]/*/out3/result.json"))
+    folders = sorted(p.parent.parent for p in args.study.glob("tf_[AB]/*/out3/result.json"))
     chosen = [f for f in folders
               if not args.push or f.name.replace(PREFIX, "") in args.push]
     lines = ["# Down-weighting the motion term where the probe accelerates: held-out real "
@@ -134,27 +148,37 @@ def main() -> int:
              + f" --work {args.work} --out {args.out}"
              + "".join(f" --scale {s:g}" for s in args.scale)
              + "".join(f" --push {p}" for p in args.push)
+             + (" --skip-legacy" if args.skip_legacy else "")
+             + (f" --jobs {args.jobs}" if args.jobs != 1 else "")
              + (" --reuse" if args.reuse else "")
              + "`. Method: the docstring of benchmarks/real_accel_weight.py.", "",
              "## Re-solved with estimation.motion_accel_scale", "",
              "Translation / rotation RMSE (mm / deg) against the Vicon poses, exit code and "
              "the checks that refused the estimate; 'study': the real_truthfree run's column "
              "(4); 'legacy': re-solved here with the key null (must equal it).", "",
-             "| push | study | legacy | " + " | ".join(f"s = {s:g}" for s in args.scale)
-             + " |", "|---|---|---|" + "---|" * len(args.scale)]
+             "| push | study | " + ("" if args.skip_legacy else "legacy | ")
+             + " | ".join(f"s = {s:g}" for s in args.scale) + " |",
+             "|---|---|" + ("" if args.skip_legacy else "---|") + "---|" * len(args.scale)]
     table: dict[str, list] = {}
-    for f in chosen:
+
+    def one(f: Path) -> tuple[Path, list]:
         dest = args.work / f.parent.name / f.name
         dest.mkdir(parents=True, exist_ok=True)
         for name in ("problem.yaml", "contacts.csv"):
             shutil.copy2(f / name, dest / name)
-        cells = [study_metrics(f / "out3"), solve(dest / "problem.yaml", dest / "legacy", [],
-                                                  args.reuse)]
+        cells = [study_metrics(f / "out3")]
+        if not args.skip_legacy:
+            cells.append(solve(dest / "problem.yaml", dest / "legacy", [], args.reuse))
         for s in args.scale:
             cells.append(solve(dest / "problem.yaml", dest / f"accel_{s:g}",
                                [f"estimation.motion_accel_scale={s:g}"], args.reuse))
-        table[f.name] = cells
         print(f.name, cells, flush=True)
+        return f, cells
+
+    with ThreadPoolExecutor(max_workers=max(1, args.jobs)) as pool:
+        done = list(pool.map(one, chosen))
+    for f, cells in done:
+        table[f.name] = cells
         lines.append(f"| {f.name.replace(PREFIX, '')} | " + " | ".join(
             f"{c[0]:.2f} / {c[1]:.2f} (exit {c[2]}" + (f": {c[3]}" if c[3] else "") + ")"
             for c in cells) + " |")
@@ -170,14 +194,18 @@ def main() -> int:
               "as the solve reported it, recomputed on every interval, steady intervals only, "
               "and with the motion term's factor squared at s = 0.02 and 0.1; the intervals "
               "checked (moving 0.3 mm or more) and how many of them accelerate; the checks "
-              "that refused the estimate.", "",
-              "| push | solve | all | steady only | s = 0.02 | s = 0.1 | intervals | "
-              "accelerating | checks |", "|---|---:|---:|---:|---:|---:|---:|---:|---|"]
+              "that refused the estimate. First, the same angle at the Vicon poses (the truth, "
+              "a study column: does the quasi-static premise hold on the steady intervals?): "
+              "all intervals, steady, accelerating.", "",
+              "| push | Vicon: all | steady | accelerating | estimate: solve | all | steady "
+              "only | s = 0.02 | s = 0.1 | intervals | accelerating | checks |",
+              "|---|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|---|"]
     for f in folders:
         a = force_angles(f / "out3")
         codes = study_metrics(f / "out3")[3]
         lines.append(f"| {f.name.replace(PREFIX, '')} | " + " | ".join(
-            fmt(a[k]) for k in ("solve", "all", "steady", "s0.02", "s0.1"))
+            fmt(a[k]) for k in ("vicon", "vicon steady", "vicon accelerating", "solve", "all",
+                                "steady", "s0.02", "s0.1"))
             + f" | {a['intervals']} | {a['accelerating']} | {codes or '-'} |")
     args.out.write_text("\n".join(lines) + "\n", encoding="utf-8")
     print(args.out)

@@ -561,7 +561,7 @@ class EstimationSpec:
         "slows down (the quasi-static pushing model ignores the object's inertia): its "
         "variance times 1 + (r / this)^2 on a knot interval, r the probe's speed change to "
         "the neighbouring intervals over its median speed, less 0.05 (steady; from the probe "
-        "track alone); "
+        "track alone); on the held-out real pushes it does not help (docs/real-robots.md); "
         "null: every interval weighted alike", gt=0, le=100, legacy=None)
     cone_scale_deg: float = setting(
         5.0, doc="contacts probe: scale of cone_robust, the angle outside the cone up to which "
