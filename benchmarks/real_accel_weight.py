@@ -183,10 +183,20 @@ def main() -> int:
             f"{c[0]:.2f} / {c[1]:.2f} (exit {c[2]}" + (f": {c[3]}" if c[3] else "") + ")"
             for c in cells) + " |")
     if table:
-        arr = np.array([[c[:2] for c in cells] for cells in table.values()])
-        med = np.median(arr, axis=0)
-        lines.append("| median | " + " | ".join(f"{m[0]:.2f} / {m[1]:.2f}" for m in med)
-                     + " |")
+        lines += ["", "Per shape: the median translation / rotation RMSE, and the pushes that "
+                  "exit 0, per column:", "",
+                  lines[-len(table) - 2].replace("| push |", "| shape |", 1),
+                  lines[-len(table) - 1]]
+        shapes = sorted({n.replace(PREFIX, "").split("_")[0] for n in table})
+        for shape in [*shapes, "all"]:
+            rows = [cells for n, cells in table.items()
+                    if shape == "all" or n.replace(PREFIX, "").split("_")[0] == shape]
+            arr = np.array([[c[:2] for c in cells] for cells in rows])
+            med = np.median(arr, axis=0)
+            zero = [sum(cells[k][2] == 0 for cells in rows) for k in range(arr.shape[1])]
+            lines.append(f"| {shape} ({len(rows)}) | " + " | ".join(
+                f"{m[0]:.2f} / {m[1]:.2f}, exit 0: {z} / {len(rows)}"
+                for m, z in zip(med, zero)) + " |")
     lines += ["", "## The force check with the accelerating intervals left out or "
               "down-weighted", "",
               "At each column-(4) estimate of the study (no solve). Mean angle (deg) between "
@@ -194,7 +204,8 @@ def main() -> int:
               "as the solve reported it, recomputed on every interval, steady intervals only, "
               "and with the motion term's factor squared at s = 0.02 and 0.1; the intervals "
               "checked (moving 0.3 mm or more) and how many of them accelerate; the checks "
-              "that refused the estimate. First, the same angle at the Vicon poses (the truth, "
+              "that refused the estimate ('-' in 'solve': fewer than 5 intervals move, the "
+              "check does not run; at the Vicon poses: none moves 0.3 mm). First, the same angle at the Vicon poses (the truth, "
               "a study column: does the quasi-static premise hold on the steady intervals?): "
               "all intervals, steady, accelerating.", "",
               "| push | Vicon: all | steady | accelerating | estimate: solve | all | steady "
