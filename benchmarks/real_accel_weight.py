@@ -205,7 +205,8 @@ def main() -> int:
               "and with the motion term's factor squared at s = 0.02 and 0.1; the intervals "
               "checked (moving 0.3 mm or more) and how many of them accelerate; the checks "
               "that refused the estimate ('-' in 'solve': fewer than 5 intervals move, the "
-              "check does not run; at the Vicon poses: none moves 0.3 mm). First, the same angle at the Vicon poses (the truth, "
+              "check does not run; at the Vicon poses: none moves 0.3 mm). First, the same "
+              "angle at the Vicon poses (the truth, "
               "a study column: does the quasi-static premise hold on the steady intervals?): "
               "all intervals, steady, accelerating.", "",
               "| push | Vicon: all | steady | accelerating | estimate: solve | all | steady "
