@@ -94,3 +94,42 @@ def test_a_simulated_push_at_constant_speed_is_unchanged(square_yaml: Path,
                       log, truth)
     assert plain.solve.success and scaled.solve.success
     np.testing.assert_array_equal(scaled.poses, plain.poses)
+
+
+@pytest.mark.parametrize("name", ["physics_square.yaml", "physics_rough_square.yaml"])
+def test_the_engine_logs_probe_is_steady(problems_dir: Path, name: str) -> None:
+    """The physics-engine logs' probe keeps its speed within the steady band: the factor is
+    exactly 1 on every interval even at a small scale, so their solves do not change."""
+    from tactile_nlp.nlp.formulation import prepare_data
+
+    problem = load_problem(problems_dir / name)
+    log, _, _ = load_data(problem)
+    data = prepare_data(log, problem.estimation.subsample, problem.estimation.prediction)
+    np.testing.assert_array_equal(motion_scales(data.steps, 0.02), np.ones(len(data.steps)))
+
+
+def test_the_nlp_scales_the_probe_motion_rows_by_the_field(square_yaml: Path,
+                                                           tiny_overrides: list[str]) -> None:
+    """The field reaches the NLP: halving motion_scale in p halves the K_probe and L_probe
+    rows at the same x, and leaves the other rows as they were."""
+    from tactile_nlp.estimate.pipeline import _prepare, _start
+
+    problem = load_problem(square_yaml, tiny_overrides + [
+        "estimation.mode=P", "estimation.contacts=probe", "estimation.motion=soft",
+        "estimation.initial_guess.hold_pose=true", "estimation.initial_guess.pose=[0,0,0]",
+        "estimation.solver.method=ipopt"])
+    log, truth, _ = load_data(problem)
+    prep = _prepare(problem, log, truth, None)
+    x0, _, _, p = _start(problem, prep, truth, None)
+    x0 = x0 + 0.01 * np.sin(np.arange(len(x0)))  # off the simulated motion: gaps not 0
+    half = p.copy()
+    half[prep.nlp.layout.p_fields["motion_scale"]] *= 0.5
+    r, r_half = prep.nlp.residual_values(x0, p), prep.nlp.residual_values(x0, half)
+    blocks = prep.nlp.residual_blocks
+    for name in ("K_probe", "L_probe"):
+        assert np.abs(r[blocks[name]]).max() > 1e-6
+        np.testing.assert_allclose(r_half[blocks[name]], 0.5 * r[blocks[name]], rtol=1e-12)
+    others = np.ones(len(r), dtype=bool)
+    for name in ("K_probe", "L_probe"):
+        others[blocks[name]] = False
+    np.testing.assert_array_equal(r_half[others], r[others])
