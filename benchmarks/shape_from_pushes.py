@@ -82,22 +82,54 @@ def exit3_checks(r) -> str:
     return ", ".join(f"{k} {v}" if v else k for k, v in counts.items())
 
 
+def fit_at_truth(r) -> tuple[int, list[float]]:
+    """The plausibility fit check read at the truth (evaluation only): per log, its
+    contacts at its knots against the dataset's outline at the Vicon poses, the RMS of the
+    closest 90 % (:func:`fit_residual_mm`) and the check's limit for that log (3 x the
+    contacts' sample-to-sample scatter + 0.3 mm); the number of logs over it, and the
+    distances."""
+    from tactile_nlp.estimate.pipeline import estimator_log
+    from tactile_nlp.estimate.plausibility import (
+        RESIDUAL_FACTOR,
+        RESIDUAL_FLOOR_MM,
+        contact_noise_mm,
+        fit_residual_mm,
+    )
+
+    over, dists = 0, []
+    for i, item in enumerate(r.logs):
+        d = item.data
+        off = float(r.physics[i].get("probe_offset", 0.0) or 0.0)
+        dist = fit_residual_mm(np.asarray(item.truth.vertices, dtype=float),
+                               item.truth.poses[d.knots], d.contact - off * d.normal)
+        elog = estimator_log(item.problem, item.log)
+        sel = slice(int(d.knots[0]), int(d.knots[-1]) + 1)
+        noise = contact_noise_mm(elog.contact[sel], elog.normal[sel],
+                                 None if elog.in_contact is None else elog.in_contact[sel])
+        over += dist > RESIDUAL_FACTOR * noise + RESIDUAL_FLOOR_MM
+        dists.append(dist)
+    return over, dists
+
+
 def row(name: str, r, revs: str) -> str:
     o = r.outline
+    over, dists = fit_at_truth(r)
     tr = np.median([m["translation_rmse_mm"] for m in r.metrics])
     rot = np.median([m["rotation_rmse_deg"] for m in r.metrics])
     return (f"| {name} | {len(r.logs)} | {revs} | {100 * o['touched_fraction']:.0f} % | "
             f"{o['touched_rms_mm']:.2f} | {o['touched_median_mm']:.2f} | "
             f"{o['touched_max_mm']:.2f} | {o['start_touched_rms_mm']:.2f} | "
             f"{tr:.2f} / {rot:.2f} | "
-            f"{'yes' if r.success else 'no (exit 3)'} | {exit3_checks(r)} | {r.iterations} | "
+            f"{'yes' if r.success else 'no (exit 3)'} | {exit3_checks(r)} | "
+            f"{over} ({min(dists):.2f}-{max(dists):.2f}) | {r.iterations} | "
             f"{r.solve_s:.1f} |")
 
 
 HEAD = ("| case | logs | revolutions each | outline touched | RMS (mm) | median (mm) | "
         "max (mm) | start circle's RMS (mm) | per-log median pose RMSE (mm / deg) | success | "
-        "exit 3 from (logs flagged) | iterations | solve (s) |\n"
-        "|---|---:|---|---:|---:|---:|---:|---:|---|---|---|---:|---:|")
+        "exit 3 from (logs flagged) | fit check at the truth: logs over (mm) | iterations | "
+        "solve (s) |\n"
+        "|---|---:|---|---:|---:|---:|---:|---:|---|---|---|---|---:|---:|")
 
 
 def mit_problem(mit: Path, shape: str, contacts: str, folder: Path) -> Path:
