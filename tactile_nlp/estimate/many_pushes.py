@@ -98,14 +98,18 @@ SHARED_OUTLINE_STALL: dict[str, Any] = {}
 # - joint_solver.AdaptiveDamping (the damping from each step's gain ratio on the l1 merit,
 #   Nielsen's update, from 1e-3 of the largest diagonal entry of 2 J'J): hex 200
 #   iterations unfinished, cost 3,645 (10: 4,043 at the stall stop), outline 1.41 mm, the
-#   steps 3e-3 long yet the violation 1e-3 after them: first order in the step, so a kink
-#   of the constraints, not a poor Hessian; ellip1 500 iterations with steps of 5-70 and
+#   last steps 3e-3 long with the violation after them alternating between 1e-3 and 1e-7
+#   (so it never meets the stall stop's 1e-6 three times running); ellip1 500 iterations
+#   with steps of 5-70 and
 #   the violation 0.16 (the ratio measures the merit's model, and the feasibility part of
 #   IPOPT's steps does not go through the damping). With Marquardt's diagonal scaling:
 #   hex 149 iterations (stall stop, 3,895, 1.50 mm), ellip1 steps of 60-390. With a floor
 #   of 10: hex 77 (3,964, 1.59 mm), ellip1 500 (violation 0.30, 1.06 mm).
 # - the constraints' curvature in the Hessian (GN + lam' d2g, damping 10): hex 386
-#   iterations (3,943, 1.66 mm), still cycling.
+#   iterations (3,943, 1.66 mm), still cycling; the stick/slide switch smoothed (a tanh
+#   blend of the sticking and each edge's sliding twist, 0.02 wide in the sine of the
+#   angle past the edge) at 10: hex 125 (3,975, 1.53 mm). So neither the Hessian's
+#   missing curvature nor the switch's kinks alone make the cycling.
 # - hex at 10 without the stall stop: 496 iterations, the cost 3,950-3,980 throughout,
 #   the outline 1.60 mm against 1.56 at the stall stop (72): the stall stop ends a cycle
 #   among iterates whose outlines differ by a few hundredths of a mm, not a descent.
