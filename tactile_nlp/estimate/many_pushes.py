@@ -108,8 +108,10 @@ SHARED_OUTLINE_STALL: dict[str, Any] = {}
 # - the constraints' curvature in the Hessian (GN + lam' d2g, damping 10): hex 386
 #   iterations (3,943, 1.66 mm), still cycling; the stick/slide switch smoothed (a tanh
 #   blend of the sticking and each edge's sliding twist, 0.02 wide in the sine of the
-#   angle past the edge) at 10: hex 125 (3,975, 1.53 mm). So neither the Hessian's
-#   missing curvature nor the switch's kinks alone make the cycling.
+#   angle past the edge) at 10: hex 125 (3,975, 1.53 mm); a smoother association
+#   (estimation.softmin.temperature_mm 3 instead of 0.3) at 10: hex 103 (4,604, 1.87 mm).
+#   So neither the Hessian's missing curvature, the switch's kinks nor the association's
+#   sharpness alone make the cycling.
 # - hex at 10 without the stall stop: 496 iterations, the cost 3,950-3,980 throughout,
 #   the outline 1.60 mm against 1.56 at the stall stop (72): the stall stop ends a cycle
 #   among iterates whose outlines differ by a few hundredths of a mm, not a descent.
