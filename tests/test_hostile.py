@@ -241,7 +241,7 @@ def _csv(tmp_path: Path, px: list[str], name: str = "log.csv") -> Path:
 @pytest.mark.parametrize("cell", ["1_000", "0x10", "١٢", "1e5_0", "12.5.1", "--1", "1e"])
 def test_csv_numbers_are_parsed_strictly(cell, tmp_path):
     f = _csv(tmp_path, ["1.0", cell, "3.0"])
-    with pytest.raises(ContactLogError, match=rf"data row 2 \(line 3\), column probe_x: cannot "
+    with pytest.raises(ContactLogError, match=rf"data row 1 \(line 3\), column probe_x: cannot "
                        rf"parse {cell!r} as a number"):
         load_csv(f)
 
@@ -280,7 +280,7 @@ def test_csv_coordinates_are_bounded_like_the_yaml(column, reader, tmp_path):
         text += ",1\n" if reader == "checking" else "\n"
     f = tmp_path / "far.csv"
     f.write_text(text)
-    with pytest.raises(ContactLogError, match=rf"data row 3.*column {column}: .* mm is beyond "
+    with pytest.raises(ContactLogError, match=rf"data row 2 .*column {column}: .* mm is beyond "
                        r"the bound of a coordinate, \|x\|, \|y\| <= 10000 mm"):
         load_csv(f)
     cols[column][2] = 9999.0  # within the bound: read

@@ -72,7 +72,7 @@ class ContactLogError(ValueError):
         column: str | None = None,
     ) -> None:
         self.path = str(path)  # file the error is in
-        self.row = row  # 1-based data row (None: not row-specific)
+        self.row = row  # data row counted from 0, the sample (None: not row-specific)
         self.line = line  # 1-based line number in the file (None: not applicable)
         self.column = column  # offending column name(s), comma-separated (None: none)
         where = [self.path]
@@ -209,7 +209,7 @@ def _validate(log: ContactLog, path: str | Path, lines: list[int] | None = None)
                 path,
                 f"non-finite value {float(a2[i, j])!r}"
                 + (" in a row in contact" if name in ("contact", "normal") else ""),
-                row=i + 1,
+                row=i,
                 line=line(i),
                 column=cols[j],
             )
@@ -221,7 +221,7 @@ def _validate(log: ContactLog, path: str | Path, lines: list[int] | None = None)
         raise ContactLogError(
             path,
             f"normal has length {norms[i]:.6g}, expected a unit vector (1 ± {NORMAL_TOL:g})",
-            row=i + 1,
+            row=i,
             line=line(i),
             column="normal_x,normal_y",
         )
@@ -232,7 +232,7 @@ def _validate(log: ContactLog, path: str | Path, lines: list[int] | None = None)
             path,
             f"t must be strictly increasing: t={float(log.t[i])!r} after "
             f"t={float(log.t[i - 1])!r}",
-            row=i + 1,
+            row=i,
             line=line(i),
             column="t",
         )
@@ -261,7 +261,7 @@ def _check_coordinates(log: ContactLog, path: str | Path, line: Any) -> None:
             raise ContactLogError(
                 path, f"{float(arr[i, j])!r} mm is beyond the bound of a coordinate, "
                 f"|x|, |y| <= {MAX_COORD_MM:g} mm (10 m): are the units mm?",
-                row=i + 1, line=line(i), column=_FIELD_COLUMNS[name][j])
+                row=i, line=line(i), column=_FIELD_COLUMNS[name][j])
 
 
 def _number(s: str) -> float:
@@ -353,7 +353,7 @@ def _split_lines(
             raise ContactLogError(
                 path,
                 f"expected {len(header)} fields (as in the header), got {len(fields)}",
-                row=len(rows) + 1,
+                row=len(rows),
                 line=lineno,
             )
         rows.append(fields)
@@ -424,7 +424,7 @@ def _parse_rows(
             if word not in _FLAG_WORDS:
                 raise ContactLogError(
                     path, f"cannot read {fields[flag_col]!r} as 0/1 or true/false",
-                    row=r + 1, line=lines[r], column=IN_CONTACT_COLUMN,
+                    row=r, line=lines[r], column=IN_CONTACT_COLUMN,
                 )
             flag = _FLAG_WORDS[word]
         empty = []
@@ -439,7 +439,7 @@ def _parse_rows(
             except ValueError:
                 raise ContactLogError(
                     path, f"cannot parse {s!r} as a number (decimal digits with an optional "
-                    "point and exponent, e.g. -12.5 or 1e-3)", row=r + 1, line=lines[r],
+                    "point and exponent, e.g. -12.5 or 1e-3)", row=r, line=lines[r],
                     column=c) from None
         on[r] = _row_in_contact(path, flag, empty, r, lines[r])
     return data, on
@@ -457,7 +457,7 @@ def _row_in_contact(
             path,
             f"{IN_CONTACT_COLUMN} is 1 but {', '.join(empty)} empty: a row in contact needs "
             f"all of {', '.join(CONTACT_COLUMNS)}",
-            row=r + 1, line=line, column=",".join(empty),
+            row=r, line=line, column=",".join(empty),
         )
     if empty and len(empty) < len(CONTACT_COLUMNS):
         given = [c for c in CONTACT_COLUMNS if c not in empty]
@@ -465,7 +465,7 @@ def _row_in_contact(
             path,
             f"{', '.join(empty)} empty but {', '.join(given)} given: a row without contact "
             f"leaves all of {', '.join(CONTACT_COLUMNS)} empty (or nan)",
-            row=r + 1, line=line, column=",".join(empty),
+            row=r, line=line, column=",".join(empty),
         )
     return not empty
 

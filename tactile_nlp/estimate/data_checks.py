@@ -12,7 +12,9 @@ solve) or a warning kept with the result, and names the rows. :func:`check_probl
 the checks that depend on the settings: enough knots (and not too many) at the subsample,
 and, where the shape is estimated, normals that turn enough to outline a shape.
 
-Rows are 1-based data rows, as :class:`~tactile_nlp.data.contact_log.ContactLogError` counts them.
+Rows are the log's data rows counted from 0 (its samples, as docs/data.md numbers them and
+``result.json`` lists them), as :class:`~tactile_nlp.data.contact_log.ContactLogError` counts them;
+a check run on the rows in contact maps its indices back to the log's rows.
 """
 
 from __future__ import annotations
@@ -67,8 +69,12 @@ class Finding:
     message: str  # what is wrong, with numbers and the first rows
 
 
-def _rows(idx: np.ndarray) -> str:
-    shown = ", ".join(str(int(i) + 1) for i in idx[:MAX_ROWS_SHOWN])
+def _rows(idx: np.ndarray, rows: np.ndarray | None = None) -> str:
+    """"rows 3, 8": the log rows (0-based) of ``idx``, indices into a log whose rows are the
+    log rows ``rows`` (None: the log itself)."""
+    if rows is not None:
+        idx = np.asarray(rows)[idx]
+    shown = ", ".join(str(int(i)) for i in idx[:MAX_ROWS_SHOWN])
     more = f" and {len(idx) - MAX_ROWS_SHOWN} more" if len(idx) > MAX_ROWS_SHOWN else ""
     return f"row{'s' if len(idx) > 1 else ''} {shown}{more}"
 
@@ -151,11 +157,11 @@ def probe_jitter(probe: np.ndarray, t: np.ndarray | None = None,
     return float(np.sqrt(np.mean(mad**2)) / np.sqrt(6.0)), step
 
 
-def flipped_force(log: ContactLog) -> str | None:
+def flipped_force(log: ContactLog, rows: np.ndarray | None = None) -> str | None:
     """Why the log's force columns have the wrong sign: the force points against the normal
     (into the object) at more than FORCE_FLIPPED_FRACTION of the rows with a finite,
     non-zero force and a normal (at least MIN_FORCE_ROWS); None otherwise or without a
-    force stream."""
+    force stream. ``rows``: the log row of each of ``log``'s rows (None: its own)."""
     if log.force is None:
         return None
     f = np.asarray(log.force, dtype=float)
@@ -165,15 +171,16 @@ def flipped_force(log: ContactLog) -> str | None:
     if ok.sum() < MIN_FORCE_ROWS or len(against) <= FORCE_FLIPPED_FRACTION * ok.sum():
         return None
     return (f"the force (force_x, force_y) points into the object, against the normal, at "
-            f"{len(against)} of {int(ok.sum())} rows with a force ({_rows(against)}): it must "
-            "be the object's force on the probe, pointing from the object into the probe "
+            f"{len(against)} of {int(ok.sum())} rows with a force ({_rows(against, rows)}): "
+            "it must be the object's force on the probe, pointing from the object into the probe "
             "(the force on the object is its negative: flip its sign?)")
 
 
-def check_log(log: ContactLog, probe_radius: float,
-              period: float | None = None) -> list[Finding]:
+def check_log(log: ContactLog, probe_radius: float, period: float | None = None,
+              rows: np.ndarray | None = None) -> list[Finding]:
     """Every contradiction between ``log`` and the model of a probe of ``probe_radius`` mm;
-    ``period``: the sample period of the log its rows were taken from (None: their own)."""
+    ``period``: the sample period of the log its rows were taken from (None: their own);
+    ``rows``: the row of that log each of ``log``'s rows is, for the messages (None: its own)."""
     found: list[Finding] = []
     n = len(log)
     rel = log.probe - log.contact  # contact -> probe centre
@@ -198,13 +205,13 @@ def check_log(log: ContactLog, probe_radius: float,
     away = np.flatnonzero(facing < 0)
     if len(away) > FLIPPED_FRACTION * n:
         found.append(Finding("error", f"the normals point from the probe into the object at "
-                             f"{len(away)} of {n} rows ({_rows(away)}); normal_x, normal_y "
+                             f"{len(away)} of {n} rows ({_rows(away, rows)}); normal_x, normal_y "
                              "must point from the object into the probe (flip their sign?)"))
     elif len(away):
         found.append(Finding("warning", f"the normal points away from the probe at "
-                             f"{len(away)} of {n} rows ({_rows(away)}): noisy contacts, or "
+                             f"{len(away)} of {n} rows ({_rows(away, rows)}): noisy contacts, or "
                              "normals of the wrong sign there"))
-    flipped = flipped_force(log)
+    flipped = flipped_force(log, rows)
     if flipped is not None:
         found.append(Finding("error", flipped))
 
@@ -237,10 +244,10 @@ def check_log(log: ContactLog, probe_radius: float,
         stray = np.flatnonzero(np.abs(dist - probe_radius) > far)
         if len(stray):
             found.append(Finding("warning", f"{len(stray)} rows have a contact more than "
-                                 f"{far:g} mm off the probe radius ({_rows(stray)}): "
+                                 f"{far:g} mm off the probe radius ({_rows(stray, rows)}): "
                                  "outliers? (estimation.robust: huber)"))
 
-    found += _lateral_findings(rel, log.normal, n, far)
+    found += _lateral_findings(rel, log.normal, n, far, rows)
     jitter = probe_jitter(log.probe, log.t, period)
     if jitter is not None and jitter[0] > PROBE_JITTER_FRACTION * jitter[1]:
         found.append(Finding("warning", f"the probe positions are noisy: about "
@@ -267,8 +274,8 @@ def check_log(log: ContactLog, probe_radius: float,
     return found
 
 
-def _lateral_findings(rel: np.ndarray, normal: np.ndarray, n: int, far: float
-                      ) -> list[Finding]:
+def _lateral_findings(rel: np.ndarray, normal: np.ndarray, n: int, far: float,
+                      rows: np.ndarray | None = None) -> list[Finding]:
     """Contacts off the probe sideways (across the normal): a round probe touches where its
     normal meets its rim, so the contact -> probe-centre vector is along the normal. The
     along-normal test above cannot see a contact moved sideways (one 50 mm sideways of a
@@ -284,7 +291,7 @@ def _lateral_findings(rel: np.ndarray, normal: np.ndarray, n: int, far: float
     stray = np.flatnonzero(side > far)
     if len(stray):
         return [Finding("warning", f"{len(stray)} rows have a contact more than {far:g} mm "
-                        f"sideways of the probe centre ({_rows(stray)}): outliers? "
+                        f"sideways of the probe centre ({_rows(stray, rows)}): outliers? "
                         "(estimation.robust: huber)")]
     return []
 
@@ -345,9 +352,11 @@ def check_problem_log(problem: Problem, log: ContactLog) -> list[Finding]:
     depend on the settings: the knot count, and (modes PS and S, where the shape is
     estimated) the range of directions the normals cover."""
     period = nominal_period(log.t) if len(log) > 1 else None  # of every row
+    rows = None
     if log.in_contact is not None and not log.in_contact.all():
+        rows = np.flatnonzero(log.in_contact)  # messages name the log's rows, not these
         log = log.in_contact_rows()  # the checks read contacts: rows without them say nothing
-    found = check_log(log, problem.estimator_probe_radius(), period)
+    found = check_log(log, problem.estimator_probe_radius(), period, rows)
     turns = turns_hint(problem)
     if turns is not None:
         found.append(turns)

@@ -118,12 +118,12 @@ ROW_OK = "0,0,0,0,0,1,0"
 @pytest.mark.parametrize(
     ("lines", "row", "line", "column", "fragment"),
     [
-        ([HEADER, ROW_OK, "1,0,0,0,abc,1,0"], 2, 4, "contact_y", "cannot parse 'abc'"),
-        ([HEADER, ROW_OK, "1,0,nan,0,0,1,0"], 2, 4, "probe_y", "non-finite"),
-        ([HEADER, ROW_OK, "1,0,0,0,0,1,inf"], 2, 4, "normal_y", "non-finite"),
-        ([HEADER, ROW_OK, "1,0,0,0,0,0.9,0"], 2, 4, "normal_x,normal_y", "unit vector"),
-        ([HEADER, ROW_OK, "1,0,0,0,0,1,0", "1,0,0,0,0,1,0"], 3, 5, "t", "strictly increasing"),
-        ([HEADER, ROW_OK, "1,0,0,0,0,1"], 2, 4, None, "expected 7 fields"),
+        ([HEADER, ROW_OK, "1,0,0,0,abc,1,0"], 1, 4, "contact_y", "cannot parse 'abc'"),
+        ([HEADER, ROW_OK, "1,0,nan,0,0,1,0"], 1, 4, "probe_y", "non-finite"),
+        ([HEADER, ROW_OK, "1,0,0,0,0,1,inf"], 1, 4, "normal_y", "non-finite"),
+        ([HEADER, ROW_OK, "1,0,0,0,0,0.9,0"], 1, 4, "normal_x,normal_y", "unit vector"),
+        ([HEADER, ROW_OK, "1,0,0,0,0,1,0", "1,0,0,0,0,1,0"], 2, 5, "t", "strictly increasing"),
+        ([HEADER, ROW_OK, "1,0,0,0,0,1"], 1, 4, None, "expected 7 fields"),
     ],
 )
 def test_csv_row_errors_name_file_row_line_column(
@@ -216,7 +216,7 @@ def test_npz_validation(tmp_path: Path) -> None:
     save_npz(log, path)
     with pytest.raises(ContactLogError) as ei:
         load_npz(path)
-    assert "bad.npz" in str(ei.value) and ei.value.row == 4
+    assert "bad.npz" in str(ei.value) and ei.value.row == 3
     np.savez(tmp_path / "partial.npz", t=log.t)
     with pytest.raises(ContactLogError, match="probe, contact, normal"):
         load_npz(tmp_path / "partial.npz")
@@ -378,7 +378,7 @@ def test_rows_without_contact_stay_strict(
     with pytest.raises(ContactLogError) as ei:
         load_csv(path)
     msg = str(ei.value)
-    assert "strict.csv" in msg and fragment in msg and "data row 2 (line 3)" in msg
+    assert "strict.csv" in msg and fragment in msg and "data row 1 (line 3)" in msg
     assert ei.value.column == column
 
 
@@ -446,7 +446,7 @@ def test_errors_in_a_numeric_log_still_name_the_line(tmp_path: Path) -> None:
     (tmp_path / "b.csv").write_text("# comment\n" + "\n".join(lines) + "\n")
     with pytest.raises(ContactLogError) as e:
         load_csv(tmp_path / "b.csv")
-    assert (e.value.row, e.value.line) == (20, 22) and "unit vector" in str(e.value)
+    assert (e.value.row, e.value.line) == (19, 22) and "unit vector" in str(e.value)
     lines[30] += " # inline"  # a comment after data: refused, as always
     (tmp_path / "c.csv").write_text("\n".join(lines) + "\n")
     with pytest.raises(ContactLogError, match="cannot parse"):

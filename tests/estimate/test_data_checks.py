@@ -38,7 +38,7 @@ def test_a_consistent_log_has_no_findings():
 def test_flipped_normals_are_an_error_naming_rows():
     log = _square_log()
     found = _levels(replace(log, normal=-log.normal))
-    assert found[0][0] == "error" and "rows 1, 2, 3, 4, 5 and 195 more" in found[0][1]
+    assert found[0][0] == "error" and "rows 0, 1, 2, 3, 4 and 195 more" in found[0][1]
     with pytest.raises(DataError, match=r"src\.csv: the normals point from the probe"):
         enforce(check_log(replace(log, normal=-log.normal), 5.0), "src.csv")
 
@@ -48,7 +48,7 @@ def test_a_few_flipped_normals_are_a_warning():
     normal = log.normal.copy()
     normal[[10, 20]] *= -1
     (level, msg), = _levels(replace(log, normal=normal))
-    assert level == "warning" and "2 of 200 rows (rows 11, 21)" in msg
+    assert level == "warning" and "2 of 200 rows (rows 10, 20)" in msg
 
 
 def test_contacts_far_from_the_probe_are_an_error():
@@ -286,7 +286,7 @@ def test_contacts_sideways_of_the_probe_are_an_error_or_a_warning():
     few[[7, 9]] += np.array([30.0, 0.0])
     (level, msg), = _levels(replace(log, contact=few))
     assert level == "warning" and "2 rows have a contact more than 10 mm sideways" in msg
-    assert "rows 8, 10" in msg
+    assert "rows 7, 9" in msg
 
 
 def test_solve_refuses_contacts_sideways_of_the_probe_with_exit_2(tmp_path):
@@ -412,3 +412,27 @@ def test_a_flickering_contact_is_no_probe_noise(square_yaml):
     said = [f.message for f in check_problem_log(problem, noisy) if "noisy" in f.message]
     assert len(said) == 1 and "noisy: about 0.1" in said[0]
     assert probe_jitter(log.probe[[0, 2, 4, 6]], log.t[[0, 2, 4, 6]], 1.0) is None
+
+
+def test_warnings_name_the_logs_rows_counted_from_0_past_rows_without_contact(tmp_path):
+    """A warning names the log's data row (the sample, 0-based: the index result.json's
+    time_line and docs/data.md use), not its index among the rows in contact, nor a count
+    from 1. A log with rows 3-5 without contact and a flipped normal at data row 20 says
+    "row 20" (it said "row 18": its index among the rows in contact, counted from 1)."""
+    from tactile_nlp.config.problem import load_problem
+    from tactile_nlp.data.contact_log import load_csv
+    from tactile_nlp.estimate.data_checks import check_problem_log
+
+    log = _square_log()
+    normal = log.normal.copy()
+    normal[20] *= -1
+    on = np.ones(len(log), dtype=bool)
+    on[3:6] = False
+    save_csv(replace(log, normal=normal, in_contact=on), tmp_path / "log.csv")
+    (tmp_path / "p.yaml").write_text(
+        "object: {polygon: [[-50, -50], [50, -50], [50, 50], [-50, 50]]}\n"
+        "probe: {radius: 5.0}\ndata: {log: log.csv}\nestimation: {mode: P}\n")
+    read = load_csv(tmp_path / "log.csv")
+    msgs = [f.message for f in check_problem_log(load_problem(tmp_path / "p.yaml"), read)]
+    flipped = [m for m in msgs if "normal points away" in m]
+    assert len(flipped) == 1 and "(row 20)" in flipped[0], msgs
