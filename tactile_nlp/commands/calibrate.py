@@ -46,6 +46,11 @@ def cmd_calibrate(args: argparse.Namespace) -> int:
             say(f"  held out {Path(f['log']).parent.name}: {f['translation_rmse_mm']:.2f} mm, "
                 f"{f['rotation_rmse_deg']:.2f} deg (others: c_scale {f['c_scale']:.3f}, mu_c "
                 f"{f['mu_c']:.3f}, offset {f['probe_offset_mm']:+.3f} mm)")
+        cvr = prof.extra.get("cross_validation")
+        if cvr:
+            say(f"leave-one-out over {len(folds)} logs: median held-out error "
+                f"{cvr['median_translation_rmse_mm']:.2f} mm, "
+                f"{cvr['median_rotation_rmse_deg']:.2f} deg (the profile's cross_validation)")
         header = ("Physics profile written by `tactile-nlp calibrate` from "
                   f"{len(args.problems)} problem files.\nc_scale: c / c(uniform pressure) of "
                   "each outline; mu_c: probe-object friction;\nprobe_offset_mm: effective "

@@ -180,6 +180,16 @@ def globals_at_bound(x: np.ndarray, lb: np.ndarray, ub: np.ndarray) -> list[str]
             if np.isfinite(near[i]) and min(x[i] - lb[i], ub[i] - x[i]) <= near[i]]
 
 
+def global_bounds(logs: list[LogNLP]) -> dict[str, tuple[float, float]]:
+    """Each global's bounds in the joint NLP (those :func:`joint_start` sets)."""
+    lay = logs[0].nlp.layout
+    out = {"c_scale": C_SCALE_BOUNDS}
+    for g, name in zip(GLOBALS[1:], ("mu", "probe_offset")):
+        i = lay.global_index(name)
+        out[g] = (float(logs[0].lbx[i]), float(logs[0].ubx[i]))
+    return out
+
+
 def joint_start(logs: list[LogNLP], maps: list[sp.csr_matrix], n: int
                 ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """X0, lbX, ubX from the logs' own starts and bounds (the globals: the first log's)."""
@@ -293,16 +303,23 @@ def _without(x: np.ndarray, maps: list[sp.csr_matrix], k: int) -> np.ndarray:
 
 def cross_validate(logs: list[LogNLP], full: JointSolve,
                    offsets: list[float] | None = None,
-                   shifts: list[Any] | None = None) -> list[dict[str, Any]]:
-    """Leave one log out: joint solve on the others (warm), that log with their profile;
+                   shifts: list[Any] | None = None, progress: Any = None
+                   ) -> list[dict[str, Any]]:
+    """Leave one log out: joint solve on the others (warm), that log with their profile
+    (``progress``: told which fold is going, since each one's solves print their own lines);
     ``offsets``: per fold, the probe offset sized without that log at the reference poses
     (with the rig's shift), in place of the fold's NLP's; ``shifts``: per fold, what to add
     to the held-out log's probe (the fold's rig shift less any the log already carries), as
     the import of a push with the fold's profile would."""
+    say = progress or (lambda msg: None)
     maps, _ = _maps(logs)
     rows = []
     for k, item in enumerate(logs):
         others = logs[:k] + logs[k + 1:]
+        src = Path(str(item.problem.source))
+        say(f"leave-one-out {k + 1} of {len(logs)}: the joint solve without "
+            f"{src.parent.name if src.stem == 'problem' else src.stem}, then that log with "
+            "its physics")
         fold = joint_solve(others, _without(full.x, maps, k))
         if offsets is not None:
             fold.values["probe_offset_mm"] = offsets[k]
@@ -402,9 +419,6 @@ def calibrate(paths: list[Path], overrides: list[str] | None = None, cv: bool = 
             f"(the joint NLP's nuisance offset: {nlp_offset:+.3f} mm)")
     say(f"joint solve: {full.status}, {full.iterations} iterations, {full.solve_s:.1f} s: "
         + ", ".join(f"{k} {v:.4g} (sd {full.sd[k]:.2g})" for k, v in full.values.items()))
-    for g in full.at_bound:
-        say(f"WARNING: {g} = {full.values[g]:.4g} sits on its bound: the logs do not determine "
-            "it within the bounds (more or more varied pushes, or a model the data fit)")
     spread = between_pushes(logs, full)
     fold_offsets = fold_shifts = None
     if shift is not None:  # each held-out log as the import with its fold's profile makes it
@@ -412,8 +426,8 @@ def calibrate(paths: list[Path], overrides: list[str] | None = None, cv: bool = 
         fold_offsets = [f["offset_at_reference_mm"] for f in rig_folds]
         fold_shifts = [np.subtract(f["probe_shift_mm"], shift if shift_logs else 0.0)
                        for f in rig_folds]
-    folds = (cross_validate(logs, full, fold_offsets, fold_shifts) if cv and len(logs) > 1
-             else [])
+    folds = (cross_validate(logs, full, fold_offsets, fold_shifts, say)
+             if cv and len(logs) > 1 else [])
     if len(folds) > 2:
         spread["probe_offset_sd_mm"] = offset_spread(folds)
     say("between pushes: cone scale " + f"{spread['cone_scale_deg']:.3g} deg"
@@ -448,6 +462,7 @@ def calibrate(paths: list[Path], overrides: list[str] | None = None, cv: bool = 
     extra["checks"] = calibrate_checks.checks(
         {**full.values, "probe_offset_mm": nlp_offset}, full.start, full.sd, full.iterations,
         folds, extra["between_pushes"],
-        logs[0].problem.estimation.physics.probe_offset_bounds_mm, cv)
+        logs[0].problem.estimation.physics.probe_offset_bounds_mm, cv,
+        at_bound=full.at_bound, bounds=global_bounds(logs))
     prof = PhysicsProfile(**full.values, sd=sd, logs=[str(p) for p in paths], extra=extra)
     return prof, full, folds

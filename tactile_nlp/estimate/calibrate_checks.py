@@ -9,13 +9,17 @@ end in another minimum than the full solve: seven real pushes gave c_scale 1.015
 moves a global by about 1/n of its spread between logs, so the full solution sits among its
 folds (for a mean exactly at their mean); outside all of them by more than their own range,
 the solves did not find the same optimum and the logs do not decide the globals from these
-starts: no success (exit 3). So is a physics global whose own sd exceeds its value. The
+starts: no success (exit 3). So is a physics global whose own sd exceeds its value, and one
+that ends on its bound: the logs push it past the range the model allows, so its value is
+the bound's, not theirs (seven hex pushes put c_scale on 0.5003 of [0.5, 2], the folds on
+0.501-0.512, and a held-out push 6.6 mm off; that profile exited 0 with a warning). The
 profile is still written, with the reasons under
 ``checks``. Units: mm, deg.
 """
 
 from __future__ import annotations
 
+import math
 from typing import Any
 
 import numpy as np
@@ -95,6 +99,24 @@ def loose(values: dict[str, float], sd: dict[str, float]) -> str | None:
             "angles)")
 
 
+def on_bound(values: dict[str, float], at_bound: list[str],
+             bounds: dict[str, tuple[float, float]]) -> str | None:
+    """Why a global on (within 1 % of the width of) its bound is not decided by the logs
+    (None: none is on its bound)."""
+    if not at_bound:
+        return None
+    out = []
+    for k in at_bound:
+        lo, hi = bounds.get(k, (math.nan, math.nan))
+        side = lo if abs(values[k] - lo) <= abs(values[k] - hi) else hi
+        out.append(f"{k} {values[k]:.4g} on its bound {side:g} (of [{lo:g}, {hi:g}])")
+    return ("the logs do not determine " + ", ".join(out) + ": the joint solve pushed it "
+            "to the edge of what the model allows, so the profile's value is the bound's, not "
+            "the logs' (its sd and the folds' agreement say nothing there); calibrate on more, "
+            "and more varied, pushes (several shapes, sides and angles), and see "
+            "solve.at_bound in the profile")
+
+
 def held_out_warnings(folds: list[dict[str, Any]]) -> list[str]:
     """A held-out log whose pose error is HELD_OUT_RATIO times the other folds' median (and
     past HELD_OUT_FLOOR): the others' profile does not carry to it."""
@@ -140,9 +162,12 @@ def between_push_warnings(spread: dict[str, Any],
 
 def checks(values: dict[str, float], start: dict[str, float], sd: dict[str, float],
            iterations: int, folds: list[dict[str, Any]], spread: dict[str, Any],
-           offset_bounds: tuple[float, float], cv: bool) -> dict[str, list[str]]:
-    """``undecided`` (reasons for exit 3) and ``warnings`` of a calibration."""
+           offset_bounds: tuple[float, float], cv: bool, at_bound: list[str] | None = None,
+           bounds: dict[str, tuple[float, float]] | None = None) -> dict[str, list[str]]:
+    """``undecided`` (reasons for exit 3) and ``warnings`` of a calibration (``at_bound``:
+    the globals on their ``bounds``)."""
     undecided = [r for r in (stalled(values, start, sd, iterations), loose(values, sd),
+                             on_bound(values, at_bound or [], bounds or {}),
                              fold_disagreement(values, folds)) if r is not None]
     warnings = between_push_warnings(spread, offset_bounds) + held_out_warnings(folds)
     if not cv or len(folds) < MIN_FOLDS:

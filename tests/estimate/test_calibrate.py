@@ -137,9 +137,15 @@ def test_a_problem_reads_the_profile(tmp_path: Path, problems: list[Path]) -> No
         problem_from_dict(d, "x.yaml", base_dir=tmp_path)
 
 
-def test_cli_calibrate_writes_a_profile(tmp_path: Path, problems: list[Path]) -> None:
+def test_cli_calibrate_writes_a_profile(tmp_path: Path, problems: list[Path],
+                                       capsys: pytest.CaptureFixture[str]) -> None:
     out = tmp_path / "profile.yaml"
     assert main(["calibrate", *map(str, problems[:2]), "--out", str(out), "--probe-shift"]) == 0
+    err = capsys.readouterr().err
+    # each leave-one-out run says which it is (its solves print their own stage lines)
+    for k, p in enumerate(problems[:2]):
+        assert f"leave-one-out {k + 1} of 2: the joint solve without {p.stem}," in err
+    assert "leave-one-out over 2 logs: median held-out error" in err
     prof = load_profile(out)
     # two logs cannot size the rig's probe shift: the profile says why and carries none
     assert "needs 3" in prof.extra["rig"]["reason"] and prof.probe_shift_mm() == (0.0, 0.0)
@@ -378,3 +384,24 @@ def test_calibrate_says_what_the_import_says_of_its_folds() -> None:
     calm = checks(FIVE, BELIEF, FIVE_SD, 44, FIVE_FOLDS[:1] + FIVE_FOLDS[2:],
                   {"cone_scale_deg": 3.0, "probe_offset_sd_mm": 0.9}, (-3.0, 3.0), True)
     assert calm["warnings"] == []
+
+
+def test_a_global_on_its_bound_makes_the_calibration_undecided() -> None:
+    """Seven hex pushes put c_scale on 0.5003 of its [0.5, 2] and exited 0 with a warning:
+    a value on its bound is the bound's, not the logs', so it is a reason for exit 3 that
+    names the global and the bound (its small sd and the folds on the same bound agree)."""
+    from tactile_nlp.estimate.calibrate_checks import checks
+
+    full = {"c_scale": 0.5003, "mu_c": 0.2984, "probe_offset_mm": 0.6502}
+    sd = {"c_scale": 0.18, "mu_c": 0.14, "probe_offset_mm": 0.086}
+    folds = [{"c_scale": c, "mu_c": m, "probe_offset_mm": 0.6} for c, m in (
+        (0.501, 0.301), (0.502, 0.293), (0.502, 0.295), (0.502, 0.300), (0.501, 0.298),
+        (0.503, 0.275), (0.512, 0.834))]
+    bounds = {"c_scale": (0.5, 2.0), "mu_c": (0.05, 1.0), "probe_offset_mm": (-3.0, 3.0)}
+    free = checks(full, BELIEF, sd, 27, folds, {"cone_scale_deg": 2.3}, (-3.0, 3.0), True)
+    assert free["undecided"] == []  # the other checks pass: only the bound tells
+    found = checks(full, BELIEF, sd, 27, folds, {"cone_scale_deg": 2.3}, (-3.0, 3.0), True,
+                   at_bound=["c_scale"], bounds=bounds)
+    (text,) = found["undecided"]
+    assert "c_scale 0.5003 on its bound 0.5 (of [0.5, 2])" in text
+    assert "mu_c" not in text.split(":")[0]
