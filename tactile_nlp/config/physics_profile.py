@@ -40,6 +40,8 @@ COMPONENTS = ("x", "y", "theta")  # a model-error level's pose components: mm, m
 PROFILE_VERSION = 1
 QUANTITIES = ("c_scale", "mu_c", "probe_offset_mm")
 LIMITS = {"c_scale": (0.0, 3.0), "mu_c": (0.0, 10.0), "probe_offset_mm": (-100.0, 100.0)}
+# the estimation settings a profile was calibrated under (a problem using it gets them)
+CALIBRATED_WITH = "calibrated_with"
 SHIFT_LIMIT_MM = 50.0  # |each component| of rig.probe_shift_mm a profile may carry
 
 
@@ -145,6 +147,15 @@ class PhysicsProfile:
     physics: bool = True  # c_scale, mu_c, probe_offset_mm calibrated (False: a level only)
     model_error: ModelErrorLevel | None = None  # the rig's model-error level, if sized
 
+    def calibrated_with(self) -> dict[str, Any]:
+        """The estimation settings the physics was calibrated under (``calibrated_with``:
+        dotted problem-file key -> value; {} for a profile an older version wrote): a problem
+        that uses the profile gets them unless it sets its own (its physics was fitted under
+        that cost and motion model: a hand-written real-push problem at the schema's weights
+        with a profile fitted under the import's went 7.8 mm and 30 deg off, exit 3, and
+        1.5 mm and 6.5 deg, exit 0, with them)."""
+        return dict(self.extra.get(CALIBRATED_WITH) or {})
+
     def _between_pushes(self, key: str, upper: float = math.inf) -> float | None:
         """calibrate's ``between_pushes[key]`` when it is a number in (0, upper], else None
         (an older profile, or one without the cross-validation)."""
@@ -217,6 +228,24 @@ def _check_rig(rig: Any, source: str) -> None:
                            f"within +-{SHIFT_LIMIT_MM:g}, got {v!r}")
 
 
+def _check_calibrated_with(settings: Any, source: str) -> None:
+    """A profile's ``calibrated_with``: absent, or a mapping of problem-file keys under
+    ``estimation.`` to plain values (numbers, strings, booleans)."""
+    if settings is None:
+        return
+    if not isinstance(settings, dict):
+        raise ProfileError(f"{source}: '{CALIBRATED_WITH}': expected a mapping of "
+                           f"estimation keys to values, got {settings!r}")
+    for k, v in settings.items():
+        if not isinstance(k, str) or not k.startswith("estimation."):
+            raise ProfileError(f"{source}: '{CALIBRATED_WITH}': expected keys under "
+                               f"'estimation.' (e.g. estimation.weights.G), got {k!r}")
+        if not isinstance(v, (bool, int, float, str)) or (
+                isinstance(v, float) and not math.isfinite(v)):
+            raise ProfileError(f"{source}: '{CALIBRATED_WITH}.{k}': expected a number, a "
+                               f"string or a boolean, got {v!r}")
+
+
 def load_profile(path: str | Path) -> PhysicsProfile:
     """Read and check a profile file (errors name the file and the field)."""
     path = Path(path)
@@ -243,6 +272,7 @@ def load_profile(path: str | Path) -> PhysicsProfile:
     if not isinstance(sd, dict):
         raise ProfileError(f"{path}: 'sd': expected a mapping, got {sd!r}")
     _check_rig(d.get("rig"), str(path))
+    _check_calibrated_with(d.get(CALIBRATED_WITH), str(path))
     extra = {k: v for k, v in d.items()
              if k not in {"profile", "version", "sd", "logs", "physics", "model_error",
                           *QUANTITIES}}

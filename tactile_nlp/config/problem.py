@@ -14,7 +14,8 @@ wrong types (``True`` is not a number), out-of-range values and malformed YAML a
 
 from __future__ import annotations
 
-from dataclasses import dataclass, field
+import json
+from dataclasses import dataclass, field, replace
 from pathlib import Path
 from typing import Any
 
@@ -154,6 +155,10 @@ class Problem:
     # without truth must not take for the user's outline)
     object_given: bool = field(default=True, compare=False)
     source: str = field(default="<dict>", compare=False)  # file name used in error messages
+    # said with the result: the estimation settings a physics profile gave the problem, and
+    # where the problem's own differ from those the profile was calibrated with
+    notes: tuple[str, ...] = field(default=(), compare=False)
+    warnings: tuple[str, ...] = field(default=(), compare=False)
 
     def log_path(self) -> Path | None:
         """Path of ``data.log`` resolved relative to ``base_dir``; None when simulating."""
@@ -245,15 +250,76 @@ def problem_from_dict(
         default_name = "problem" if source.startswith("<") else Path(source).stem
     if isinstance(d, dict) and "name" not in d:
         d = {"name": default_name, **d}
-    problem = schema.read_section(
-        Problem,
-        d,
-        KeyPath(source),
-        base_dir=Path(base_dir) if base_dir is not None else Path("."),
-        source=source,
-        object_given=not isinstance(d, dict) or d.get("object") is not None,
-    )
-    return _with_profile(problem, source)
+    def read(d: Any) -> Problem:
+        return schema.read_section(
+            Problem,
+            d,
+            KeyPath(source),
+            base_dir=Path(base_dir) if base_dir is not None else Path("."),
+            source=source,
+            object_given=not isinstance(d, dict) or d.get("object") is not None,
+        )
+
+    problem = read(d)
+    settings = _profile_settings(problem, source)
+    notes, warnings = [], []
+    if settings:
+        given = {k: _given(d, k) for k in settings}
+        unset = [k for k, v in given.items() if v is _UNSET]
+        if unset:
+            try:
+                d = apply_overrides(d, [f"{k}={json.dumps(settings[k])}" for k in unset],
+                                    source)
+                problem = read(d)
+            except ProblemError as exc:  # a profile's key this version does not have
+                raise ProblemError(source, "estimation.physics.profile",
+                                   f"{problem.estimation.physics.profile}: calibrated_with: "
+                                   f"{exc}") from None
+            notes.append(
+                f"{', '.join(f'{k} {settings[k]}' for k in unset)} from the physics "
+                f"profile ({problem.estimation.physics.profile}): its physics was fitted under "
+                "these settings, not the schema's defaults (set a key in the problem file to "
+                "use your own)")
+        differ = [k for k, v in given.items() if v is not _UNSET and v != settings[k]]
+        if differ:
+            warnings.append(
+                "the physics profile was calibrated with "
+                + ", ".join(f"{k} {settings[k]}" for k in differ) + "; this problem sets "
+                + ", ".join(f"{k} {given[k]}" for k in differ) + ": the profile's physics "
+                "(c_scale, mu_c, probe offset) was fitted under the profile's cost and motion "
+                "model, not these, and may not hold (remove the key to use the profile's)")
+    out = _with_profile(problem, source)
+    if notes or warnings:
+        out = replace(out, notes=tuple(notes), warnings=tuple(warnings))
+    return out
+
+
+_UNSET = object()
+
+
+def _given(d: Any, key: str) -> Any:
+    """The value the problem dict gives at dotted ``key`` (_UNSET: not given)."""
+    node = d
+    for part in key.split("."):
+        if not isinstance(node, dict) or part not in node:
+            return _UNSET
+        node = node[part]
+    return node
+
+
+def _profile_settings(problem: Problem, source: str) -> dict[str, Any]:
+    """The estimation settings the problem's physics profile was calibrated with
+    (``calibrated_with``: dotted key -> value; {} without a profile or for an older one)."""
+    from tactile_nlp.config.physics_profile import ProfileError, load_profile, profile_path
+
+    path = profile_path(problem)
+    if path is None:
+        return {}
+    try:
+        prof = load_profile(path)
+    except ProfileError as exc:
+        raise ProblemError(source, "estimation.physics.profile", str(exc)) from None
+    return dict(prof.calibrated_with()) if prof.physics else {}
 
 
 def _with_profile(problem: Problem, source: str) -> Problem:

@@ -29,7 +29,7 @@ import numpy as np
 import scipy.sparse as sp
 import scipy.sparse.linalg as spla
 
-from tactile_nlp.config.physics_profile import PhysicsProfile
+from tactile_nlp.config.physics_profile import CALIBRATED_WITH, PhysicsProfile
 from tactile_nlp.config.problem import Problem, load_problem
 from tactile_nlp.estimate import calibrate_checks, data_checks
 from tactile_nlp.estimate.joint_solver import joint_solver
@@ -375,6 +375,41 @@ def rig_of(problems: list[Problem]) -> dict[str, Any]:
     return calibrate_shift(rows)
 
 
+# the physics priors' weights do not act where the profile holds the physics known
+PRIOR_WEIGHTS = ("c_prior", "mu_prior", "offset_prior")
+
+
+def calibrated_with(problems: list[Problem]) -> tuple[dict[str, Any], list[str]]:
+    """The estimation settings the joint NLP's cost and motion model used, as problem-file
+    keys: the motion model, and each cost weight off the schema's default (the priors on
+    the physics aside), where every log's problem agrees (the profile's
+    ``calibrated_with``); and the keys on which they disagree (not recorded)."""
+    from dataclasses import fields
+
+    from tactile_nlp.config.estimation_settings import WeightsSpec
+
+    def keys(pr: Problem) -> dict[str, Any]:
+        est = pr.estimation
+        out: dict[str, Any] = {"estimation.motion": est.motion}
+        for f in fields(WeightsSpec):
+            v = getattr(est.weights, f.name)
+            if f.name not in PRIOR_WEIGHTS and v != f.default:
+                out[f"estimation.weights.{f.name}"] = float(v)
+        return out
+
+    each = [keys(pr) for pr in problems]
+    names = sorted({k for e in each for k in e})
+    defaults = {f"estimation.weights.{f.name}": float(f.default) for f in fields(WeightsSpec)}
+    agreed, disagree = {}, []
+    for k in names:
+        vals = [e.get(k, defaults.get(k)) for e in each]
+        if all(v == vals[0] for v in vals):
+            agreed[k] = vals[0]
+        else:
+            disagree.append(k)
+    return agreed, disagree
+
+
 def calibrate(paths: list[Path], overrides: list[str] | None = None, cv: bool = True,
               progress: Any = None, warm: bool = False, probe_shift: bool = False,
               shift_logs: bool = False
@@ -464,5 +499,12 @@ def calibrate(paths: list[Path], overrides: list[str] | None = None, cv: bool = 
         folds, extra["between_pushes"],
         logs[0].problem.estimation.physics.probe_offset_bounds_mm, cv,
         at_bound=full.at_bound, bounds=global_bounds(logs))
+    settings, disagree = calibrated_with(problems)
+    extra[CALIBRATED_WITH] = settings
+    if disagree:
+        extra["checks"]["warnings"].append(
+            f"the logs' problems differ in {', '.join(disagree)}: the profile records the "
+            "settings they share only, so a problem that uses it gets none of these (set "
+            "them as the calibration logs had them)")
     prof = PhysicsProfile(**full.values, sd=sd, logs=[str(p) for p in paths], extra=extra)
     return prof, full, folds

@@ -434,7 +434,9 @@ def estimate(
             "contacts fixed (the log's); next: contacts from the probe, from this estimate")
             ] + result.stages
     result = _outline_normal_passes(problem, log, truth, result, n_rows)
-    result.warnings = [f"data: {w}" for w in data_warnings] + result.warnings
+    result.warnings = ([f"data: {w}" for w in data_warnings] + list(problem.warnings)
+                       + result.warnings)
+    result.notes = list(problem.notes) + result.notes
     result.glitch_rows = [int(i) for i in glitches]
     result.warnings += physics_warnings(problem, result)
     result.unpinned = unpinned_knots(result.data, result.poses)
@@ -688,7 +690,8 @@ def _assess(problem: Problem, prep: _Prepared, truth: Truth | None, out: SolveOu
             "the result is its last iterate"
         )
     _check_plausibility(result, est.mode, prep.log, prep.guess.shape,
-                        problem.estimator_probe_radius(), est.force_check_deg)
+                        problem.estimator_probe_radius(), est.force_check_deg,
+                        bool(problem.warnings))
     return result
 
 
@@ -710,10 +713,14 @@ def _solve_once(
 
 def _check_plausibility(result: Estimate, mode: str, log: ContactLog,
                         initial_shape: np.ndarray, probe_radius: float | None = None,
-                        force_limit_deg: float | None = None) -> None:
+                        force_limit_deg: float | None = None,
+                        profile_differs: bool = False) -> None:
     """Check the estimate against the data (:mod:`tactile_nlp.estimate.plausibility`); an
     implausible
-    one is no success, whatever IPOPT's status, and its warning says what is wrong."""
+    one is no success, whatever IPOPT's status, and its warning says what is wrong.
+    ``profile_differs``: the problem sets estimation settings other than those its physics
+    profile was calibrated with (said first: a real push solved so went 30 deg off, with them
+    6.5 deg)."""
     if mode == "S":  # the poses are the truth's; the shape alone is checked by G and S
         return
     s = result.solve
@@ -731,15 +738,40 @@ def _check_plausibility(result: Estimate, mode: str, log: ContactLog,
             "is unobserved: its shape there comes from the priors (even spacing S, the size "
             "prior R, the probe's free space F), not from contacts")
     if not pl.ok:
-        hint = ""
-        r = None if probe_radius is None else (
-            probe_radius + float(result.physics.get("probe_offset") or 0.0))
-        offset = None if r is None else data_checks.radius_offset_mm(log, r)
-        if offset is not None and abs(offset) > data_checks.radius_doubt_mm(probe_radius):
-            hint = (f" (check probe.radius first: the contacts sit {r + offset:.3g} mm from the "
-                    f"probe centre along the normal, the model's radius is {r:.3g} mm)")
+        hint = implausible_hint(log, probe_radius,
+                                float(result.physics.get("probe_offset") or 0.0),
+                                profile_differs)
         result.fail(f"implausible estimate (IPOPT: {s.status}): " + "; ".join(pl.problems)
                     + hint)
+
+
+def implausible_hint(log: ContactLog, probe_radius: float | None, offset_mm: float,
+                     profile_differs: bool = False) -> str:
+    """What to look at first when an estimate is implausible (" (...)", or ""): estimation
+    settings other than its physics profile's; contacts off the model's radius (probe.radius
+    plus the probe offset ``offset_mm``), where it is the offset, not probe.radius, that moves
+    the model off contacts that fit probe.radius (the message blamed probe.radius there,
+    though the same contacts solved to 1.5 mm with the profile's settings)."""
+    hint = ""
+    r = None if probe_radius is None else probe_radius + offset_mm
+    off = None if r is None else data_checks.radius_offset_mm(log, r)
+    if probe_radius is not None and off is not None and \
+            abs(off) > data_checks.radius_doubt_mm(probe_radius):
+        nominal = data_checks.radius_offset_mm(log, probe_radius)
+        if offset_mm and nominal is not None and \
+                abs(nominal) <= data_checks.radius_doubt_mm(probe_radius):
+            hint = (f" (the contacts sit {probe_radius + nominal:.3g} mm from the probe "
+                    f"centre along the normal, as probe.radius {probe_radius:g} mm says; "
+                    f"the probe offset {offset_mm:+.3g} mm makes the model's radius "
+                    f"{r:.3g} mm: contacts made at the nominal radius, where an import "
+                    "with the profile makes them at the model's)")
+        else:
+            hint = (f" (check probe.radius first: the contacts sit {r + off:.3g} mm from "
+                    f"the probe centre along the normal, the model's radius is {r:.3g} mm)")
+    if profile_differs:
+        hint = (" (first: this problem sets estimation settings other than those its "
+                "physics profile was calibrated with; see the warning)" + hint)
+    return hint
 
 
 def result_record(problem: Problem, result: Estimate, total_s: float) -> record.Result:

@@ -147,6 +147,9 @@ def test_cli_calibrate_writes_a_profile(tmp_path: Path, problems: list[Path],
         assert f"leave-one-out {k + 1} of 2: the joint solve without {p.stem}," in err
     assert "leave-one-out over 2 logs: median held-out error" in err
     prof = load_profile(out)
+    # the settings the physics was fitted under: a problem using the profile gets them
+    assert prof.calibrated_with() == {"estimation.motion": "soft", "estimation.weights.G": 10.0,
+                                      "estimation.weights.L": 1000.0}
     # two logs cannot size the rig's probe shift: the profile says why and carries none
     assert "needs 3" in prof.extra["rig"]["reason"] and prof.probe_shift_mm() == (0.0, 0.0)
     cv = prof.extra["cross_validation"]

@@ -458,3 +458,29 @@ def test_the_force_check_needs_a_force_and_motion(square):
     nan[::2] = np.nan  # every interval has a row without a reading: none is checked
     pl = check(square, poses, 38.26, data, probe, 1e-9, square, shape_known=True, force=nan)
     assert pl.ok and pl.force_intervals == 0
+
+
+def test_the_implausible_hint_blames_probe_radius_only_where_it_is_off() -> None:
+    """Contacts that fit probe.radius, with the model's radius moved by a profile's probe
+    offset: the hint says it is the offset (it said "check probe.radius first", though the
+    same contacts solved to 1.5 mm with the profile's settings); contacts off probe.radius
+    itself still get it; a problem off its profile's settings is said first."""
+    from tactile_nlp.data.contact_log import ContactLog
+    from tactile_nlp.estimate.pipeline import implausible_hint
+
+    n = 20
+    normal = np.tile([0.0, -1.0], (n, 1))
+    contact = np.column_stack([np.linspace(-40, 40, n), np.full(n, -50.0)])
+
+    def log(at: float) -> ContactLog:
+        return ContactLog(t=np.arange(n, dtype=float), probe=contact + at * normal,
+                          contact=contact, normal=normal)
+
+    hint = implausible_hint(log(4.745), 4.745, 0.65)
+    assert "as probe.radius 4.745 mm says; the probe offset +0.65 mm" in hint
+    assert "check probe.radius" not in hint
+    assert "check probe.radius first: the contacts sit 7" in implausible_hint(log(7.0), 4.745,
+                                                                           0.0)
+    assert implausible_hint(log(4.745), 4.745, 0.0) == ""
+    first = implausible_hint(log(4.745), 4.745, 0.0, profile_differs=True)
+    assert first.startswith(" (first: this problem sets estimation settings other than")
