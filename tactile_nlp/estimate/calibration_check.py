@@ -90,8 +90,14 @@ def not_applicable(problem: Any) -> str | None:
     """Why the check does not apply to ``problem`` (None: it does), known before a solve."""
     est = problem.estimation
     if est.mode != "PS":
-        return (f"the calibration check compares two parts' estimated outlines: mode PS "
-                f"only (estimation.mode is {est.mode})")
+        return (f"the calibration check compares the outlines two parts of the log estimate "
+                f"on their own: mode PS only (estimation.mode is {est.mode}: the outline is "
+                "given, and a later part has no first pose of its own). For the pose bands of "
+                "a push with a known outline, size the rig's model-error level once on pushes "
+                "with reference poses (tactile-nlp calibrate CAL1.yaml CAL2.yaml ... "
+                "--model-error --reference-std SD_MM,SD_DEG --out profile.yaml) and solve "
+                "with that profile (estimation.physics.profile): its bands carry the level "
+                "(docs/uncertainty.md, A rig's model-error level)")
     if not est.uncertainty.enabled:
         return ("the calibration check compares the bands: estimation.uncertainty.enabled "
                 "is off")

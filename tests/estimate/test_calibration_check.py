@@ -52,6 +52,8 @@ def test_the_conservative_limit_rises_with_the_points():
 def test_the_check_applies_to_mode_ps_with_the_posterior_only():
     square = ROOT / "problems" / "square.yaml"
     assert not_applicable(load_problem(square)) is None
-    assert "mode PS only" in not_applicable(load_problem(square, ["estimation.mode=P"]))
+    why = not_applicable(load_problem(square, ["estimation.mode=P"]))
+    assert "mode PS only" in why  # and what to do instead for the pose bands (every import)
+    assert "--model-error --reference-std" in why and "estimation.physics.profile" in why
     assert "uncertainty" in not_applicable(
         load_problem(square, ["estimation.uncertainty.enabled=false"]))
