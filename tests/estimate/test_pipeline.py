@@ -64,3 +64,24 @@ def test_estimated_physics_far_from_its_prior_or_on_a_bound_is_flagged(square, s
     assert "mu_c = 1 is on its bound" in bound
     known = Structure(4, 3, 1)  # nothing estimated: nothing to flag
     assert physics_warnings(problem, _result(square, 2.0 * c0, 0.9, known)) == []
+
+
+def test_a_recorded_log_without_a_model_error_level_says_its_bands_are_too_narrow(tmp_path):
+    """On real pushes the robust bands held 77-81 % of knots within 2 sd (a 5 mm exit-0
+    push left them for half its length) with no word: a recorded log's solve says what its
+    bands leave out unless a level widens them or is switched off; a simulated one does
+    not (the model is the simulator's)."""
+    from pathlib import Path
+
+    from tactile_nlp.estimate.pipeline import narrow_bands_note
+
+    square = Path(__file__).resolve().parents[2] / "problems" / "square.yaml"
+    assert narrow_bands_note(load_problem(square), None) is None  # simulated
+    (tmp_path / "log.csv").write_text("t\n")  # not read: the note reads the settings only
+    logged = load_problem(square, [f"data.log={tmp_path / 'log.csv'}"])
+    note = narrow_bands_note(logged, None)
+    assert note is not None and "--model-error" in note and "77-81 %" in note
+    assert narrow_bands_note(logged, object()) is None  # a level in use
+    off = load_problem(square, [f"data.log={tmp_path / 'log.csv'}",
+                                "estimation.uncertainty.model_error=none"])
+    assert narrow_bands_note(off, None) is None
