@@ -114,7 +114,7 @@ def _check_stream(path: Path, name: str, a: Any) -> tuple[np.ndarray, str | None
     if bad.size:
         i, j = int(bad[0, 0]), int(bad[0, 1])
         raise MitPushError(
-            f"{path}: dataset '{name}': row {i + 1} of {len(arr)}, column {j} "
+            f"{path}: dataset '{name}': row {i} of {len(arr)} (from 0), column {j} "
             f"({COLUMNS[name][j]}): non-finite value {float(arr[i, j])!r}"
         )
     order = np.argsort(arr[:, 0], kind="stable")

@@ -226,7 +226,8 @@ def test_non_finite_value_names_row_and_column(tmp_path):
 
     with h5py.File(p.h5, "r+") as f:
         f["ft_wrench"][7, 2] = np.nan
-    with pytest.raises(MitPushError, match=r"ft_wrench'.*row 8 of \d+, column 2 \(fy N\)"):
+    with pytest.raises(MitPushError,
+                       match=r"ft_wrench'.*row 7 of \d+ \(from 0\), column 2 \(fy N\)"):
         read_push(p.h5)
 
 
