@@ -194,7 +194,9 @@ def test_log_with_a_bad_row_exits_with_file_row_and_column(square_yaml, tmp_path
     problem.write_text(text[:start] + "data:\n  log: bad.csv\n" + text[end:])
     assert main(["solve", str(problem), "--out", str(tmp_path / "o")]) == EXIT_BAD_INPUT
     err = capsys.readouterr().err
-    assert "bad.csv" in err and "normal_x" in err and "row 5" in err
+    # the data row counted from 0 (the sample), the file's line from 1
+    assert "bad.csv" in err and "normal_x" in err
+    assert f"data row 4 (line {header_at + 6})" in err
 
 
 def test_foreign_log_without_truth_omits_metrics(square_yaml, tmp_path):
