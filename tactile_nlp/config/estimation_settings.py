@@ -169,7 +169,9 @@ class PhysicsSpec:
     profile: str | None = setting(
         None, doc="physics profile (tactile-nlp calibrate), relative to the problem file: c "
         "(as c_scale), mu_c and the probe offset known at its values, the limit surface the "
-        "shape's; null: none", expect="a path (string) to a physics profile YAML",
+        "shape's, and the estimation settings it was calibrated with (its calibrated_with: "
+        "motion, cost weights) where the problem sets none of its own; null: none",
+        expect="a path (string) to a physics profile YAML",
         legacy=None,
     )
 
