@@ -236,7 +236,8 @@ def _finish(args: argparse.Namespace, problem: Any, tracker: Any, rep: Any, trut
         _log("stream: " + ", ".join(f"{k} {v:g}" for k, v in vars(f).items() if v))
     for p in files:
         print(p)
-    say_outcome([], warnings)
+    # the settings a physics profile gave the problem (or that differ from its own)
+    say_outcome(list(problem.notes), list(problem.warnings) + warnings)
     if not result.success:
         say_failure(result.failure)
         return 3

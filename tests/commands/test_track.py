@@ -217,3 +217,20 @@ def test_a_track_that_turns_across_a_gap_exits_3_with_the_reason(square_yaml, tm
     res = json.loads((out / "result.json").read_text())
     assert not res["success"] and res["failure"].startswith("implausible track: across the gap")
     assert res["plausibility"]["codes"] == ["gap"]
+
+
+def test_track_says_the_settings_a_physics_profile_gave_or_that_differ(
+        square_yaml, tiny_overrides, tmp_path, capsys):
+    """The tracker reads the problem as solve does: a profile's calibrated_with that the
+    problem file overrides (problems/square.yaml gives every key) is said, as solve says it."""
+    from tactile_nlp.config.physics_profile import PhysicsProfile, save_profile
+
+    prof = tmp_path / "prof.yaml"
+    save_profile(PhysicsProfile(1.0, 0.25, 0.0, extra={"calibrated_with": {
+        "estimation.weights.G": 10.0}}), prof)
+    main(["track", str(square_yaml), "--out", str(tmp_path / "t"), "--no-plots",
+          *_sets(tiny_overrides + ["online.window_knots=10",
+                                   f"estimation.physics.profile={prof}"])])
+    err = capsys.readouterr().err
+    assert "WARNING: the physics profile was calibrated with estimation.weights.G 10.0; this " \
+           "problem sets estimation.weights.G 0.5" in err
