@@ -29,7 +29,7 @@ import numpy as np
 import scipy.sparse as sp
 import scipy.sparse.linalg as spla
 
-from tactile_nlp.config.physics_profile import PhysicsProfile
+from tactile_nlp.config.physics_profile import CALIBRATED_WITH, PhysicsProfile
 from tactile_nlp.config.problem import Problem, load_problem
 from tactile_nlp.estimate import calibrate_checks, data_checks
 from tactile_nlp.estimate.joint_solver import joint_solver
@@ -180,6 +180,16 @@ def globals_at_bound(x: np.ndarray, lb: np.ndarray, ub: np.ndarray) -> list[str]
             if np.isfinite(near[i]) and min(x[i] - lb[i], ub[i] - x[i]) <= near[i]]
 
 
+def global_bounds(logs: list[LogNLP]) -> dict[str, tuple[float, float]]:
+    """Each global's bounds in the joint NLP (those :func:`joint_start` sets)."""
+    lay = logs[0].nlp.layout
+    out = {"c_scale": C_SCALE_BOUNDS}
+    for g, name in zip(GLOBALS[1:], ("mu", "probe_offset")):
+        i = lay.global_index(name)
+        out[g] = (float(logs[0].lbx[i]), float(logs[0].ubx[i]))
+    return out
+
+
 def joint_start(logs: list[LogNLP], maps: list[sp.csr_matrix], n: int
                 ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """X0, lbX, ubX from the logs' own starts and bounds (the globals: the first log's)."""
@@ -293,16 +303,23 @@ def _without(x: np.ndarray, maps: list[sp.csr_matrix], k: int) -> np.ndarray:
 
 def cross_validate(logs: list[LogNLP], full: JointSolve,
                    offsets: list[float] | None = None,
-                   shifts: list[Any] | None = None) -> list[dict[str, Any]]:
-    """Leave one log out: joint solve on the others (warm), that log with their profile;
+                   shifts: list[Any] | None = None, progress: Any = None
+                   ) -> list[dict[str, Any]]:
+    """Leave one log out: joint solve on the others (warm), that log with their profile
+    (``progress``: told which fold is going, since each one's solves print their own lines);
     ``offsets``: per fold, the probe offset sized without that log at the reference poses
     (with the rig's shift), in place of the fold's NLP's; ``shifts``: per fold, what to add
     to the held-out log's probe (the fold's rig shift less any the log already carries), as
     the import of a push with the fold's profile would."""
+    say = progress or (lambda msg: None)
     maps, _ = _maps(logs)
     rows = []
     for k, item in enumerate(logs):
         others = logs[:k] + logs[k + 1:]
+        src = Path(str(item.problem.source))
+        say(f"leave-one-out {k + 1} of {len(logs)}: the joint solve without "
+            f"{src.parent.name if src.stem == 'problem' else src.stem}, then that log with "
+            "its physics")
         fold = joint_solve(others, _without(full.x, maps, k))
         if offsets is not None:
             fold.values["probe_offset_mm"] = offsets[k]
@@ -358,6 +375,41 @@ def rig_of(problems: list[Problem]) -> dict[str, Any]:
     return calibrate_shift(rows)
 
 
+# the physics priors' weights do not act where the profile holds the physics known
+PRIOR_WEIGHTS = ("c_prior", "mu_prior", "offset_prior")
+
+
+def calibrated_with(problems: list[Problem]) -> tuple[dict[str, Any], list[str]]:
+    """The estimation settings the joint NLP's cost and motion model used, as problem-file
+    keys: the motion model, and each cost weight off the schema's default (the priors on
+    the physics aside), where every log's problem agrees (the profile's
+    ``calibrated_with``); and the keys on which they disagree (not recorded)."""
+    from dataclasses import fields
+
+    from tactile_nlp.config.estimation_settings import WeightsSpec
+
+    def keys(pr: Problem) -> dict[str, Any]:
+        est = pr.estimation
+        out: dict[str, Any] = {"estimation.motion": est.motion}
+        for f in fields(WeightsSpec):
+            v = getattr(est.weights, f.name)
+            if f.name not in PRIOR_WEIGHTS and v != f.default:
+                out[f"estimation.weights.{f.name}"] = float(v)
+        return out
+
+    each = [keys(pr) for pr in problems]
+    names = sorted({k for e in each for k in e})
+    defaults = {f"estimation.weights.{f.name}": float(f.default) for f in fields(WeightsSpec)}
+    agreed, disagree = {}, []
+    for k in names:
+        vals = [e.get(k, defaults.get(k)) for e in each]
+        if all(v == vals[0] for v in vals):
+            agreed[k] = vals[0]
+        else:
+            disagree.append(k)
+    return agreed, disagree
+
+
 def calibrate(paths: list[Path], overrides: list[str] | None = None, cv: bool = True,
               progress: Any = None, warm: bool = False, probe_shift: bool = False,
               shift_logs: bool = False
@@ -402,9 +454,6 @@ def calibrate(paths: list[Path], overrides: list[str] | None = None, cv: bool = 
             f"(the joint NLP's nuisance offset: {nlp_offset:+.3f} mm)")
     say(f"joint solve: {full.status}, {full.iterations} iterations, {full.solve_s:.1f} s: "
         + ", ".join(f"{k} {v:.4g} (sd {full.sd[k]:.2g})" for k, v in full.values.items()))
-    for g in full.at_bound:
-        say(f"WARNING: {g} = {full.values[g]:.4g} sits on its bound: the logs do not determine "
-            "it within the bounds (more or more varied pushes, or a model the data fit)")
     spread = between_pushes(logs, full)
     fold_offsets = fold_shifts = None
     if shift is not None:  # each held-out log as the import with its fold's profile makes it
@@ -412,8 +461,8 @@ def calibrate(paths: list[Path], overrides: list[str] | None = None, cv: bool = 
         fold_offsets = [f["offset_at_reference_mm"] for f in rig_folds]
         fold_shifts = [np.subtract(f["probe_shift_mm"], shift if shift_logs else 0.0)
                        for f in rig_folds]
-    folds = (cross_validate(logs, full, fold_offsets, fold_shifts) if cv and len(logs) > 1
-             else [])
+    folds = (cross_validate(logs, full, fold_offsets, fold_shifts, say)
+             if cv and len(logs) > 1 else [])
     if len(folds) > 2:
         spread["probe_offset_sd_mm"] = offset_spread(folds)
     say("between pushes: cone scale " + f"{spread['cone_scale_deg']:.3g} deg"
@@ -448,6 +497,14 @@ def calibrate(paths: list[Path], overrides: list[str] | None = None, cv: bool = 
     extra["checks"] = calibrate_checks.checks(
         {**full.values, "probe_offset_mm": nlp_offset}, full.start, full.sd, full.iterations,
         folds, extra["between_pushes"],
-        logs[0].problem.estimation.physics.probe_offset_bounds_mm, cv)
+        logs[0].problem.estimation.physics.probe_offset_bounds_mm, cv,
+        at_bound=full.at_bound, bounds=global_bounds(logs))
+    settings, disagree = calibrated_with(problems)
+    extra[CALIBRATED_WITH] = settings
+    if disagree:
+        extra["checks"]["warnings"].append(
+            f"the logs' problems differ in {', '.join(disagree)}: the profile records the "
+            "settings they share only, so a problem that uses it gets none of these (set "
+            "them as the calibration logs had them)")
     prof = PhysicsProfile(**full.values, sd=sd, logs=[str(p) for p in paths], extra=extra)
     return prof, full, folds
