@@ -104,6 +104,8 @@ estimation:
   cone_robust: none         # contacts probe: robust loss on the cone term (none | huber |
                             # cauchy): rows far outside the cone do not drag the pose
   cone_scale_deg: 5.0       # contacts probe: its scale (deg outside the cone)
+  motion_accel_scale: null  # contacts probe: the motion term's noise grows where the probe
+                            # speeds up or slows down (null: every interval alike)
   force_check_deg: 15.0     # a log with a force stream: exit 3 where the estimated centroid
                             # moves further than this off the measured force (null: no check)
   # mode P: after the solve, each contact's normal re-derived from the known outline at the
