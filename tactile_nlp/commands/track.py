@@ -110,7 +110,8 @@ def cmd_track(args: argparse.Namespace) -> int:
     history: list[dict[str, Any]] = []
     rep = replay(tracker, log, realtime=args.realtime,
                  observe=_observer(tracker, truth, history, n_knots, len(log)))
-    return _finish(args, problem, tracker, rep, truth, history, t_start, "replay")
+    return _finish(args, problem, tracker, rep, truth, history, t_start, "replay",
+                   force=log.force)
 
 
 def _observer(tracker: Any, truth: Any, history: list[dict[str, Any]], n_knots: int | None,
@@ -186,7 +187,8 @@ def _follow(args: argparse.Namespace, problem: Any, tracker: Any, t_start: float
 
 
 def _finish(args: argparse.Namespace, problem: Any, tracker: Any, rep: Any, truth: Any,
-            history: list[dict[str, Any]], t_start: float, source: str) -> int:
+            history: list[dict[str, Any]], t_start: float, source: str,
+            force: Any = None) -> int:
     """Warnings, the record and the files of a replay or a follow; the exit code."""
     from tactile_nlp.estimate.metrics import G_metric
     from tactile_nlp.online.replay import final_metrics, track_record
@@ -212,7 +214,7 @@ def _finish(args: argparse.Namespace, problem: Any, tracker: Any, rep: Any, trut
     if failed:
         warnings.append(f"{len(failed)} updates failed (first at knot {failed[0].knot}: "
                         f"status {failed[0].state.status})")
-    pl = track_plausibility(tracker)
+    pl = track_plausibility(tracker, force)
     implausible = [] if pl is None or pl.ok else [
         "implausible track: " + "; ".join(pl.problems)]
     metrics = {} if truth is None else final_metrics(tracker, truth.vertices,

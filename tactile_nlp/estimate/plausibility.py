@@ -82,6 +82,7 @@ messages. Units: mm and rad.
 from __future__ import annotations
 
 from dataclasses import dataclass, field
+from types import SimpleNamespace
 from typing import Any
 
 import numpy as np
@@ -542,9 +543,31 @@ def _check_poses(shape: np.ndarray, poses: np.ndarray, c: float, data: Any,
     return out
 
 
+def strided_force_intervals(poses: np.ndarray, force: np.ndarray, motion_intervals: Any,
+                            stride: int) -> tuple[np.ndarray, np.ndarray, tuple[int, ...]]:
+    """The poses at every ``stride``-th knot (and the last), the force at each (the mean
+    of the finite knot forces from it to the next: :func:`force_motion_angles` averages an
+    interval's two ends), and the strided intervals whose knot intervals all have a motion
+    term (a gap cuts one out)."""
+    n = len(poses)
+    idx = np.unique(np.r_[np.arange(0, n, max(1, stride)), n - 1])
+    moving = np.zeros(max(n - 1, 0), dtype=bool)
+    moving[np.asarray(list(motion_intervals), dtype=int)] = True
+    f = np.full((len(idx), 2), np.nan)
+    for i, k in enumerate(idx):
+        seg = force[k : idx[i + 1] if i + 1 < len(idx) else k + 1]
+        ok = np.all(np.isfinite(seg), axis=1)
+        if ok.any():
+            f[i] = seg[ok].mean(axis=0)
+    motion = tuple(i for i in range(len(idx) - 1) if moving[idx[i] : idx[i + 1]].all())
+    return np.asarray(poses)[idx], f, motion
+
+
 def check_track(shape: np.ndarray, poses: np.ndarray, c: float, data: Any,
                 probe_path_mm: float, probe_push_mm: float, initial_shape: np.ndarray,
-                shape_known: bool = False, window_knots: int = 1) -> Plausibility:
+                shape_known: bool = False, window_knots: int = 1,
+                force: np.ndarray | None = None,
+                force_limit_deg: float | None = FORCE_ANGLE_DEG) -> Plausibility:
     """The plausibility of a track (the online tracker's final shape and each knot's pose
     as last estimated): the batch's blow-up checks (not finite, shape, travel, turn, c, gap,
     push) with the probe's path and push summed over the knot intervals, as the tracker
@@ -554,12 +577,19 @@ def check_track(shape: np.ndarray, poses: np.ndarray, c: float, data: Any,
     hexagon push, W = 10: 12.7 mm knot by knot, 3.1 mm every 10th, the Vicon's 3.1 mm, for
     a push of 3.4 mm; a run-away or a blow-up is as long at any stride). No residual,
     soft-motion or constraint check: the knots that left the window were fitted to an
-    earlier shape, and a window's constraints are its own."""
+    earlier shape, and a window's constraints are its own. ``force``: the logged probe
+    force (K, 2) at the knots (None: no force stream, no check): the batch's force check
+    (``force_limit_deg``, estimation.force_check_deg) over every ``window_knots``-th knot
+    (:func:`strided_force_intervals`), for the same reason as the path."""
     out = _check_poses(shape, poses, c, data, probe_path_mm, initial_shape, shape_known,
                        stride=window_knots)
     if "nonfinite" in out.codes:
         return out
     _check_push(out, probe_push_mm)
+    if force is not None and force_limit_deg is not None and len(poses) > 1:
+        q, f, motion = strided_force_intervals(poses, np.asarray(force, dtype=float),
+                                               data.motion_intervals, window_knots)
+        _check_force(out, q, SimpleNamespace(motion_intervals=motion), f, force_limit_deg)
     if out.blow_up and out.motion_intervals < 0.5 * out.intervals:
         out.add("note", _FEW_MOTION_NOTE.format(out.motion_intervals, out.intervals))
     out.coverage = outline_coverage(shape, poses, data.contact)

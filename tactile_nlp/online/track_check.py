@@ -9,8 +9,9 @@ contacts and last pose estimates, per interval whether it has a motion term, the
 travel and the raw steps (the probe's displacement and normal: its push into the object).
 The centroid's path and the turn are summed over every W-th knot (the tracking window):
 a knot's pose is the window's estimate as it left, and its knot-to-knot jitter is no motion
-(:func:`~tactile_nlp.estimate.plausibility.check_track`). They read no truth. Units: mm and
-rad.
+(:func:`~tactile_nlp.estimate.plausibility.check_track`). Where the log has a force stream,
+the batch's force check too (the centroid moves along the measured force), over the same
+stride. They read no truth. Units: mm and rad.
 """
 
 from __future__ import annotations
@@ -35,8 +36,11 @@ def steps_push_mm(steps: list[np.ndarray]) -> float:
     return float(np.sum(push[np.isfinite(push)]))
 
 
-def track_plausibility(tracker: Tracker) -> Plausibility | None:
-    """The plausibility of the tracker's estimate so far (None: fewer than 2 knots)."""
+def track_plausibility(tracker: Tracker, force: np.ndarray | None = None
+                       ) -> Plausibility | None:
+    """The plausibility of the tracker's estimate so far (None: fewer than 2 knots).
+    ``force``: the log's probe force (rows, 2; N, world) where it has a force stream, for the
+    force check (``estimation.force_check_deg``; None: not made)."""
     kn = tracker.knots
     n = len(kn)
     if n < 2:
@@ -51,4 +55,7 @@ def track_plausibility(tracker: Tracker) -> Plausibility | None:
     return check_track(state.shape, tracker.knot_poses(), float(state.c), data,
                        float(np.sum(kn.travel)), steps_push_mm(kn.steps),
                        tracker.start_shape(), shape_known=tracker.outline is not None,
-                       window_knots=tracker.W)
+                       window_knots=tracker.W,
+                       force=None if force is None else np.asarray(force)[data.knots],
+                       force_limit_deg=None if force is None else
+                       tracker.problem.estimation.force_check_deg)

@@ -25,7 +25,9 @@ def _tracker(square: np.ndarray, poses: np.ndarray, cut: int | None = None,
     state = SimpleNamespace(shape=square if shape is None else shape, c=38.26)
     return SimpleNamespace(knots=_Sized(knots, n), state=lambda t: state,
                            knot_poses=lambda: poses, start_shape=lambda: circle_shape(8, 30.0),
-                           outline=None, W=window)
+                           outline=None, W=window,
+                           problem=SimpleNamespace(estimation=SimpleNamespace(
+                               force_check_deg=15.0)))
 
 
 class _Sized(SimpleNamespace):
@@ -84,3 +86,23 @@ def test_a_jittery_track_is_read_at_its_window_not_knot_by_knot(square):
     run[:, 0] = np.linspace(0.0, 100.0, n)
     pl = track_plausibility(_tracker(square, run, window=5))
     assert pl.codes == ["push"] and "travels 100 mm (every 5th knot)" in pl.problems[0]
+
+
+def test_a_track_off_the_measured_force_is_implausible(square):
+    """Where the log has a force stream, the batch's force check on the track (every W-th
+    knot): a centroid that moves along the force passes, one that moves 30 deg off it
+    (the knots' poses turned off the push) is refused; no force stream, no check."""
+    n = 31
+    along = np.zeros((n, 3))
+    along[:, 1] = np.linspace(0.0, 15.0, n)  # +y, 0.5 mm an interval
+    rows = 10 * (n - 1) + 1
+    force = np.tile([0.0, -2.0], (rows, 1))  # on the probe: the object pushes back (-y)
+    pl = track_plausibility(_tracker(square, along), force)
+    assert pl.ok and pl.force_motion_deg < 1e-6 and pl.force_intervals == 6
+    off = along.copy()
+    off[:, 0] = np.tan(np.radians(30.0)) * off[:, 1]
+    pl = track_plausibility(_tracker(square, off), force)
+    assert pl.codes == ["force"] and abs(pl.force_motion_deg - 30.0) < 1e-6
+    assert track_plausibility(_tracker(square, off)).ok  # no force stream
+    force[::7] = np.nan  # missing force rows are left out, not a crash
+    assert track_plausibility(_tracker(square, off), force).codes == ["force"]
