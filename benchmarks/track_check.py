@@ -27,6 +27,8 @@ import sys
 from concurrent.futures import ThreadPoolExecutor, as_completed
 from pathlib import Path
 
+import numpy as np
+
 ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT / "benchmarks"))
 sys.path.insert(0, str(ROOT))
@@ -47,6 +49,78 @@ HEX_GAP = ["data.simulate.steps=1500", "data.simulate.step_mm=0.5",
            "estimation.control_points=8", "estimation.subsample=5"]
 
 
+# a new user's log: a simulated ellipse pushed across its long side with a noisy probe
+# (0.05 mm on 0.18 mm steps), a 40-row gap, then 4 dropouts (5 rows deleted) and a contact
+# loss (8 rows flagged out of contact) made by hand; written as a log (data.log), so its
+# physics are a recorded log's (auto: staged), with the outline for evaluation only
+USER_ELLIPSE = {
+    "name": "user_ellipse", "object": {"ellipse": {"a": 45.0, "b": 25.0, "n_vertices": 48}},
+    "probe": {"radius": 5.0}, "friction": {"mu_s": 0.25, "mu_c": 0.25},
+    "data": {"simulate": {"steps": 2600, "step_mm": 0.18, "seed": 3, "gaps": [[1400, 1440]],
+                          "noise": {"contact_mm": 0.2, "normal_deg": 1.0, "probe_mm": 0.05}}},
+    "estimation": {"subsample": 8, "control_points": 10}}
+USER_DROPPED = (300, 700, 701, 1100, 1900)  # data rows deleted (dropouts)
+USER_LOSS = range(597, 605)  # data rows flagged out of contact (a loss)
+# rows deleted from the clean engine square cut at 2 revolutions: 3 dropouts and a 60-row
+# absence (every reader must take missing rows)
+ENGINE_DROPPED = (500, 1500, 1501, 2500, *range(3500, 3560))
+
+
+def edited_log(problem: Path, folder: Path, name: str, drop: tuple[int, ...],
+               loss: range = range(0), changes: dict | None = None) -> Path:
+    """The problem's log with data rows ``drop`` deleted and rows ``loss`` flagged out of
+    contact, written with a copy of the problem that reads it (``changes``: top-level keys
+    replaced); returns the problem file."""
+    import yaml
+
+    from tactile_nlp.config.problem import load_problem
+
+    src = load_problem(problem)
+    log_path = (problem.parent / src.data.log).resolve()
+    lines = log_path.read_text().splitlines()
+    head = [i for i, line in enumerate(lines) if line and not line.startswith("#")][0]
+    cols = lines[head].split(",")
+    rows = lines[head + 1:]
+    if loss and "in_contact" not in cols:  # every row in contact, but the loss's
+        lines[head] += ",in_contact"
+        cols.append("in_contact")
+        rows = [row + ",1" for row in rows]
+    flag = cols.index("in_contact") if "in_contact" in cols else None
+    for r in loss:
+        cells = rows[r].split(",")
+        cells[flag] = "0"
+        rows[r] = ",".join(cells)
+    dropped = set(drop)
+    kept = [row for i, row in enumerate(rows) if i not in dropped]
+    folder.mkdir(parents=True, exist_ok=True)
+    (folder / "contacts.csv").write_text("\n".join(lines[: head + 1] + kept) + "\n")
+    d = yaml.safe_load(problem.read_text())
+    d.update(changes or {})
+    d["name"] = name
+    d["data"] = {"log": "contacts.csv"}
+    d.setdefault("estimation", {})["subsample"] = src.estimation.subsample
+    (folder / "problem.yaml").write_text(yaml.safe_dump(d, sort_keys=False))
+    return folder / "problem.yaml"
+
+
+def user_ellipse(work: Path) -> Path:
+    """The new user's ellipse log (:data:`USER_ELLIPSE`): simulated, then edited."""
+    import yaml
+
+    folder = work / "logs" / "user_ellipse_sim"
+    folder.mkdir(parents=True, exist_ok=True)
+    sim = folder / "problem.yaml"
+    sim.write_text(yaml.safe_dump(USER_ELLIPSE, sort_keys=False))
+    if not (folder / "sim" / "contacts.csv").is_file():
+        code, _, _, err = cli(["simulate", str(sim), "--out", str(folder / "sim")])
+        if code != 0:
+            raise SystemExit(f"simulate {sim}: exit {code}: {reason(code, err)}")
+    d = {**USER_ELLIPSE, "data": {"log": "sim/contacts.csv"}}
+    sim.write_text(yaml.safe_dump(d, sort_keys=False))
+    return edited_log(sim, work / "logs" / "user_ellipse", "user_ellipse", USER_DROPPED,
+                      USER_LOSS)
+
+
 def data_sets(work: Path, engine: bool, pushes: int) -> list[tuple[str, Path, list[str]]]:
     """(name, problem file, --set overrides) of every data set."""
     out: list[tuple[str, Path, list[str]]] = []
@@ -64,6 +138,13 @@ def data_sets(work: Path, engine: bool, pushes: int) -> list[tuple[str, Path, li
                     out.append((f"{label} engine {shape}, {turned:.2f} rev ({n} rows)", p, []))
         out.append(("simulated hexagon, 20-row gap (docs/data.md)",
                     ROOT / "problems" / "hexagon.yaml", HEX_GAP))
+        p2, turned, n = cut_log(ROOT / "problems" / "physics_square.yaml", 2,
+                                work / "logs" / "clean_square_2rev")
+        out.append((f"clean engine square, {turned:.2f} rev, 64 rows deleted",
+                    edited_log(p2, work / "logs" / "clean_square_2rev_dropped",
+                               "physics_square_2rev_dropped", ENGINE_DROPPED), []))
+        out.append(("a user's noisy ellipse log (dropouts, a loss, a gap)", user_ellipse(work),
+                    []))
     for h5 in pick_pushes(pushes):
         folder = work / "real" / h5.stem[:80]
         code, _, _, err = cli(["import", "mit-push", str(h5), "--out", str(folder)])
@@ -81,7 +162,11 @@ def margins(res: dict) -> dict[str, float | None]:
     path, push = p.get("probe_path_mm"), p.get("probe_push_mm")
     cen, turn = p.get("centroid_path_mm"), p.get("turn_path_rad")
     out: dict[str, float | None] = {"travel": None, "turn": None, "push": None,
-                                    "gap_mm": p.get("gap_excess_mm"), "shape": None}
+                                    "gap_mm": p.get("gap_excess_mm"), "shape": None,
+                                    "force": None}
+    limit = ((res.get("settings") or {}).get("estimation") or {}).get("force_check_deg")
+    if p.get("force_motion_deg") is not None and limit:
+        out["force"] = p["force_motion_deg"] / limit
     if path is not None and cen is not None:
         out["travel"] = cen / (TRAVEL_FACTOR * path + TRAVEL_SLACK_MM)
         if push is not None:
@@ -92,6 +177,24 @@ def margins(res: dict) -> dict[str, float | None]:
             and res.get("mode") != "P"):  # mode P: the outline is given, not checked
         out["shape"] = p["shape_extent_mm"] / (SHAPE_FACTOR * p["contact_extent_mm"])
     return out
+
+
+def rotation_error_deg(problem: Path, res: dict) -> tuple[float | None, float | None]:
+    """(the worst, the last) |theta - true theta| over the track's knots, deg, where the
+    log has true poses (evaluation only; each knot's pose as last estimated)."""
+    from tactile_nlp.config.problem import load_problem
+    from tactile_nlp.data.contact_log import load_csv
+
+    if not res.get("poses") or not res.get("knots"):
+        return None, None
+    src = load_problem(problem)
+    log = load_csv((problem.parent / src.data.log).resolve())
+    if log.true_pose is None:
+        return None, None
+    rows = np.asarray(res["knots"], dtype=int)
+    th = np.asarray(res["poses"], dtype=float)[:, 2]
+    d = np.degrees(np.abs(np.unwrap(th) - np.unwrap(log.true_pose[rows, 2])))
+    return float(d.max()), float(d[-1])
 
 
 def run(d: tuple[str, Path, list[str]], work: Path, reuse: bool = False) -> tuple:
@@ -110,7 +213,10 @@ def run(d: tuple[str, Path, list[str]], work: Path, reuse: bool = False) -> tupl
     res_path = folder / "result.json"
     res = json.loads(res_path.read_text()) if res_path.is_file() else {}
     print(f"{name}: exit {code}, {cpu:.0f} s CPU; {why[:200]}", file=sys.stderr, flush=True)
-    return name, code, res, margins(res), res.get("metrics") or {}, cpu, why
+    m = dict(res.get("metrics") or {})
+    m["rot_worst_deg"], m["rot_last_deg"] = rotation_error_deg(problem, res) if not sets \
+        else (None, None)  # a simulated problem with overrides: its log is not on disk
+    return name, code, res, margins(res), m, cpu, why
 
 
 def _f(v: float | None, fmt: str = ".3g") -> str:
@@ -155,19 +261,27 @@ def write(out: Path, command: str, rows: list[tuple], total: int) -> None:
         "excess of c |dtheta| or |dx, dy| across a gap over the probe's travel there, mm "
         "(flagged above 2 mm; negative: inside the bound; - : no gap); shape is not checked "
         "where the outline is given (mode P: the real pushes). The centroid's path and the "
-        "turn are summed over every W-th knot (the window). The exit-3 reason of "
+        "turn are summed over every W-th knot (the window); force is the centroid's mean "
+        "angle off the measured force over its limit (estimation.force_check_deg; - : no "
+        "force stream or fewer than 5 moving intervals at that stride); theta worst / last: "
+        "|theta - true theta| over the track's knots, each as last estimated, and at the last "
+        "knot, deg (evaluation only; - : the log is simulated in the run, or has no true "
+        "poses). The exit-3 reason of "
         "a start-up that never ended is the tracker's own rule (1.3 revolutions), not this "
         "check.", "",
-        "| data set | exit | G (mm) | RMSE (mm / deg) | travel | turn | push | gap (mm) | "
-        "shape | CPU s | reason of an exit 3 |",
-        "|---|---:|---:|---|---:|---:|---:|---:|---:|---:|---|"]
+        "| data set | exit | G (mm) | RMSE (mm / deg) | theta worst / last (deg) | travel | "
+        "turn | push | gap (mm) | shape | force | CPU s | reason of an exit 3 |",
+        "|---|---:|---:|---|---|---:|---:|---:|---:|---:|---:|---:|---|"]
     for name, code, res, mg, m, cpu, why in rows:
         rmse = ("-" if m.get("translation_rmse_mm") is None else
                 f"{m['translation_rmse_mm']:.3g} / {m.get('rotation_rmse_deg', 0):.3g}")
         g = res.get("G_mm") if res.get("mode") != "P" else None
-        lines.append(f"| {name} | {code} | {_f(g, '.4g')} | {rmse} | {_f(mg['travel'])} | "
-                     f"{_f(mg['turn'])} | {_f(mg['push'])} | {_f(mg['gap_mm'])} | "
-                     f"{_f(mg['shape'])} | {cpu:.0f} | {why.replace('|', '/')} |")
+        rot = ("-" if m.get("rot_worst_deg") is None else
+               f"{m['rot_worst_deg']:.3g} / {m['rot_last_deg']:.3g}")
+        lines.append(f"| {name} | {code} | {_f(g, '.4g')} | {rmse} | {rot} | "
+                     f"{_f(mg['travel'])} | {_f(mg['turn'])} | {_f(mg['push'])} | "
+                     f"{_f(mg['gap_mm'])} | {_f(mg['shape'])} | {_f(mg.get('force'))} | "
+                     f"{cpu:.0f} | {why.replace('|', '/')} |")
     flagged = [r for r in rows if (r[2].get("plausibility") or {}).get("problems")]
     lines += ["", f"Flagged by the check: {len(flagged)} of {len(rows)} tracks"
               + (": " + ", ".join(r[0] for r in flagged) if flagged else "") + "."]
