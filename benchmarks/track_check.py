@@ -7,7 +7,7 @@ alarm); each row gives the exit code, the reason of an exit 3, the error against
 (evaluation only) and how close each check came to its limit.
 
     nice -n 10 python benchmarks/track_check.py [--work DIR] [--out results/track_check.md]
-        [--pushes 4] [--no-engine] [--no-real] [--jobs 1] [--reuse]
+        [--pushes 4] [--no-engine] [--no-real] [--only TEXT ...] [--jobs 1] [--reuse]
 
 Each run is `python -m tactile_nlp track PROBLEM --no-plots` in a fresh process (this
 checkout's package). The margins are read from result.json's plausibility figures: the
@@ -231,11 +231,15 @@ def main() -> int:
     ap.add_argument("--no-engine", action="store_true")
     ap.add_argument("--no-real", action="store_true")
     ap.add_argument("--jobs", type=int, default=1, help="tracks run at once")
+    ap.add_argument("--only", nargs="+", default=None, metavar="TEXT",
+                    help="only the data sets whose name contains one of these")
     ap.add_argument("--reuse", action="store_true",
                     help="take each track an earlier run in this --work made (the file again)")
     args = ap.parse_args()
     args.work.mkdir(parents=True, exist_ok=True)
     sets_ = data_sets(args.work, not args.no_engine, 0 if args.no_real else args.pushes)
+    if args.only:
+        sets_ = [d for d in sets_ if any(t in d[0] for t in args.only)]
     # the scratch folder as DIR, --reuse left out: the command that makes the file afresh
     argv = ["DIR" if a == str(args.work) else a for a in sys.argv[1:] if a != "--reuse"]
     command = " ".join(["python benchmarks/track_check.py", *argv])

@@ -283,3 +283,41 @@ def test_a_prior_is_carried_onto_the_window_globals():
     assert np.allclose(d, d[0])  # the same quadratic up to a constant
     held = prior_on_globals(GaussianPrior(R[:4, :4], rng.normal(size=4)), 4, (), ("c",), {})
     assert held.R.shape == (5, 5) and not np.any(held.R[:, 4])
+
+
+@pytest.mark.slow
+def test_a_noisy_probe_log_is_tracked_with_the_batch_physics(tmp_path):
+    """A new user's log: a simulated ellipse pushed across its long side with a noisy probe
+    (0.05 mm on 0.18 mm steps) and a 40-row gap, saved as a log (physics auto: staged),
+    then 5 rows deleted (dropouts) and 8 flagged out of contact (a loss). With c freed
+    without the batch's gate the tracker took c 18.9 mm (the truth's 23.8) and its 41
+    tracking knots drifted to 7.8 deg off the truth at the last (evaluation only; the
+    user's own hand-edited log: 11.5 deg); with the batch's physics they end at 1.0 deg,
+    none past 3.7 deg."""
+    import yaml
+
+    from tactile_nlp.data.contact_log import save_csv
+
+    sim = {"name": "ellipse", "object": {"ellipse": {"a": 45.0, "b": 25.0, "n_vertices": 48}},
+           "probe": {"radius": 5.0}, "friction": {"mu_s": 0.25, "mu_c": 0.25},
+           "data": {"simulate": {"steps": 2600, "step_mm": 0.18, "seed": 3,
+                                 "gaps": [[1400, 1440]], "noise": {
+                                     "contact_mm": 0.2, "normal_deg": 1.0, "probe_mm": 0.05}}},
+           "estimation": {"subsample": 8, "control_points": 10}}
+    (tmp_path / "sim.yaml").write_text(yaml.safe_dump(sim))
+    log, _, _ = load_data(load_problem(tmp_path / "sim.yaml"))
+    flags = np.ones(len(log), bool)
+    flags[597:605] = False  # the loss
+    keep = np.setdiff1d(np.arange(len(log)), [300, 700, 701, 1100, 1900])  # the dropouts
+    log = replace(log, in_contact=flags)._take(keep)
+    save_csv(log, tmp_path / "log.csv")
+    (tmp_path / "p.yaml").write_text(yaml.safe_dump({**sim, "data": {"log": "log.csv"}}))
+    problem = load_problem(tmp_path / "p.yaml")
+    log, truth, _ = load_data(problem)
+    tracker = Tracker(problem)
+    replay(tracker, log)
+    assert tracker.phase == "tracking" and tracker.faults.dropouts and tracker.faults.losses
+    rows = tracker.knot_rows()
+    n0 = len(tracker.reinit.knots)
+    err = np.degrees(np.abs(tracker.knot_poses()[n0:, 2] - truth.poses[rows[n0:], 2]))
+    assert len(err) > 30 and err[-1] < 2.0 and err.max() < 6.0
