@@ -210,6 +210,9 @@ def _finish(args: argparse.Namespace, problem: Any, tracker: Any, rep: Any, trut
                         f"online.start_revolutions = {problem.online.start_revolutions} "
                         "revolutions; the estimates are provisional: the start-up window's, the "
                         "start circle's prior still in them (their band says how much)")
+    if tracker.start_up_failure:
+        warnings.append(f"the start-up batch ({len(tracker.reinit.knots)} knots) is no success: "
+                        f"{tracker.start_up_failure}")
     failed = [u for u in rep.updates if not u.state.success]
     if failed:
         warnings.append(f"{len(failed)} updates failed (first at knot {failed[0].knot}: "
@@ -223,7 +226,6 @@ def _finish(args: argparse.Namespace, problem: Any, tracker: Any, rep: Any, trut
     reasons = list(warnings)
     result = track_record(problem, tracker, rep, metrics, warnings,
                           time.perf_counter() - t_start, source, plausibility=pl)
-    result.notes = [*result.notes, *tracker.notes]
     if not result.success:
         result.failure = "; ".join(reasons) or "no success"
     files = write_outputs(args.out, rep, history, tracker, result, truth,
@@ -239,7 +241,7 @@ def _finish(args: argparse.Namespace, problem: Any, tracker: Any, rep: Any, trut
         _log("stream: " + ", ".join(f"{k} {v:g}" for k, v in vars(f).items() if v))
     for p in files:
         print(p)
-    say_outcome(list(tracker.notes), warnings)
+    say_outcome([], warnings)
     if not result.success:
         say_failure(result.failure)
         return 3

@@ -201,19 +201,12 @@ class Tracker:
         # setting, the import's default with a profile) become the logged ones here
         tracker_variant = {"limit_surface": "shape", "contacts": "fixed", "cone_robust": "none",
                            "time_line": replace(est.time_line, max_normal_jump_deg=180.0)}
-        # a start-up batch with the staged physics that fails (a check refuses it) is solved
-        # again with c free from the start and mu_c at its belief, the one solve this
-        # tracker made before it staged them (the rough engine square's first 222 knots:
-        # staged, the spacing check refuses an outline 13 mm off; free from the start G
-        # 0.73 mm over the track)
-        self._fallback = None if not staged else with_estimation(
-            problem, physics=replace(est.physics, c="free", mu_c="known",
-                                     probe_offset="known"), **tracker_variant)
         problem = with_estimation(problem, physics=replace(
             est.physics, c="known" if c_mode == "known" else "staged" if "c" in staged
             else "free", mu_c="staged" if "mu_c" in staged else "known",
             probe_offset="known"), **tracker_variant)
-        self.notes: list[str] = []  # what the tracker chose that a user should know
+        # why the start-up batch is no success (None: it is, or it has not run)
+        self.start_up_failure: str | None = None
         est = problem.estimation
         self.problem = problem
         self.W = int(window_knots or online.window_knots)
@@ -649,14 +642,8 @@ class Tracker:
                          in_contact=np.array([r.on for r in rows]))
         t0 = time.perf_counter()
         result = estimate(self.problem, log)
-        if not result.solve.success and self._fallback is not None:
-            alt = estimate(self._fallback, log)
-            if alt.solve.success:
-                self.notes.append(
-                    f"the start-up batch ({len(result.knots)} knots) with the batch's physics "
-                    f"stages failed ({result.failure}); it was solved again with c free from "
-                    f"the start and mu_c at its belief ({alt.physics['mu']:g}), which passed")
-                result = alt
+        if not result.solve.success:
+            self.start_up_failure = result.failure
         n = len(self.knots)
         if len(result.knots) != n:
             raise TrackerError(f"the batch solve has {len(result.knots)} knots, the tracker {n}")
