@@ -201,6 +201,14 @@ class Tracker:
         # setting, the import's default with a profile) become the logged ones here
         tracker_variant = {"limit_surface": "shape", "contacts": "fixed", "cone_robust": "none",
                            "time_line": replace(est.time_line, max_normal_jump_deg=180.0)}
+        # a staged start-up batch that a check refuses is solved again with the prior
+        # physics (c of the outline, mu_c at its belief: the batch's first physics stage),
+        # never with c free without the gate (on a noisy ellipse that passed and drifted to
+        # 7.8 deg, exit 0)
+        self._fallback = None if not staged else with_estimation(
+            problem, physics=replace(est.physics, c="known", mu_c="known",
+                                     probe_offset="known"), **tracker_variant)
+        self.notes: list[str] = []  # what the tracker chose that a user should know
         problem = with_estimation(problem, physics=replace(
             est.physics, c="known" if c_mode == "known" else "staged" if "c" in staged
             else "free", mu_c="staged" if "mu_c" in staged else "known",
@@ -642,6 +650,14 @@ class Tracker:
                          in_contact=np.array([r.on for r in rows]))
         t0 = time.perf_counter()
         result = estimate(self.problem, log)
+        if not result.solve.success and self._fallback is not None:
+            alt = estimate(self._fallback, log)
+            if alt.solve.success:
+                self.notes.append(
+                    f"the start-up batch ({len(result.knots)} knots) with the physics staged "
+                    f"was refused ({result.failure}); solved with the prior physics (c of the "
+                    f"outline, {alt.c:.4g} mm, held; mu_c {alt.physics['mu']:g}), it passed")
+                result = alt
         if not result.solve.success:
             self.start_up_failure = result.failure
         n = len(self.knots)
