@@ -183,38 +183,16 @@ class Tracker:
         self.outline = problem.object.vertices() if est.mode == "P" else None
         # the tracker estimates c at most (free or staged: free from the start); mu_c and the
         # probe offset stay at their believed values, in the window and the start-up batch
-        modes = physics_modes(problem)
-        c_mode = modes["c"]
+        c_mode = physics_modes(problem)["c"]
         self.limit_surface = "shape" if c_mode == "known" else "free"
-        # staged c and mu_c (``auto`` on a recorded log), mode PS: the start-up batch stages
-        # them as the batch does, with its gate (:mod:`tactile_nlp.estimate.physics_choice`),
-        # and the tracking window takes the physics it kept (:meth:`_reinitialise`): c free
-        # where the gate kept the estimated c, else held at the batch's; mu_c held at the
-        # batch's. Freed without the gate (mu_c held at its belief), c went where the probe's
-        # noise drives it and the hard motion model turned the object too far at every push
-        # (a simulated ellipse: c 18.9 mm against the gate's 23.1 mm and the truth's 23.8
-        # mm, 11.5 deg off in its 41 tracking knots)
-        staged = {q for q in ("c", "mu_c") if modes[q] == "staged" and est.mode == "PS"}
         # and it reads every row in contact as a contact (no normal-glitch test: the batch
         # would drop a row the tracker keeps, and their knots would differ); its stream
         # carries the logged contacts and normals, so contacts from the probe (a batch
         # setting, the import's default with a profile) become the logged ones here
-        tracker_variant = {"limit_surface": "shape", "contacts": "fixed", "cone_robust": "none",
-                           "time_line": replace(est.time_line, max_normal_jump_deg=180.0)}
-        # a staged start-up batch that a check refuses is solved again with the prior
-        # physics (c of the outline, mu_c at its belief: the batch's first physics stage),
-        # never with c free without the gate (on a noisy ellipse that passed and drifted to
-        # 7.8 deg, exit 0)
-        self._fallback = None if not staged else with_estimation(
-            problem, physics=replace(est.physics, c="known", mu_c="known",
-                                     probe_offset="known"), **tracker_variant)
-        self.notes: list[str] = []  # what the tracker chose that a user should know
-        problem = with_estimation(problem, physics=replace(
-            est.physics, c="known" if c_mode == "known" else "staged" if "c" in staged
-            else "free", mu_c="staged" if "mu_c" in staged else "known",
-            probe_offset="known"), **tracker_variant)
-        # why the start-up batch is no success (None: it is, or it has not run)
-        self.start_up_failure: str | None = None
+        problem = with_estimation(problem, limit_surface="shape", physics=replace(
+            est.physics, c="known" if c_mode == "known" else "free", mu_c="known",
+            probe_offset="known"), time_line=replace(est.time_line, max_normal_jump_deg=180.0),
+            contacts="fixed", cone_robust="none")
         est = problem.estimation
         self.problem = problem
         self.W = int(window_knots or online.window_knots)
@@ -238,6 +216,8 @@ class Tracker:
         self.phase = START_UP if est.mode == "PS" else TRACKING
         self.updates = 0
         self.reinit: Estimate | None = None  # the batch solve that ended the start-up
+        # why that batch solve is no success (None: it is, or it has not run)
+        self.start_up_failure: str | None = None
         tl = est.time_line
         self.stream = KnotStream(self.subsample, est.prediction, tl.max_dropout_samples,
                                  tl.max_retreat_mm, tl.counting, est.probe_radius)
@@ -650,14 +630,6 @@ class Tracker:
                          in_contact=np.array([r.on for r in rows]))
         t0 = time.perf_counter()
         result = estimate(self.problem, log)
-        if not result.solve.success and self._fallback is not None:
-            alt = estimate(self._fallback, log)
-            if alt.solve.success:
-                self.notes.append(
-                    f"the start-up batch ({len(result.knots)} knots) with the physics staged "
-                    f"was refused ({result.failure}); solved with the prior physics (c of the "
-                    f"outline, {alt.c:.4g} mm, held; mu_c {alt.physics['mu']:g}), it passed")
-                result = alt
         if not result.solve.success:
             self.start_up_failure = result.failure
         n = len(self.knots)
@@ -667,33 +639,24 @@ class Tracker:
         self.W = self.W_track  # the tracking window from here on
         x, lay = result.solve.x, result.nlp.layout
         self.theta0 = float(result.poses[0, 2])
-        wlay = self._window(max(0, n - self.W))[0].nlp.layout
-        held_c = wlay.free_c and not lay.free_c  # the batch kept the prior physics' c
         if lay.free_c:
             i = lay.global_index("c")
             self.c_bounds = (float(result.lbx[i]), float(result.ubx[i]))
-        elif held_c:
-            self.c_bounds = (float(result.c), float(result.c))
         first = max(0, n - self.W)
         if first:
             lin = Linearization.of(result.nlp)
-            prior = leaving_prior(lin, x, result.p, first, GAUGE_WEIGHT)
-            # on the window's z: a global the window holds (mu_c) at the batch's value, a
-            # c the batch held (the prior physics) a constant (its bounds hold it)
-            self.prior = prior_on_globals(prior, 2 * lay.n_points + 3, tuple(lay.globals),
-                                          tuple(wlay.globals), result.physics)
+            self.prior = leaving_prior(lin, x, result.p, first, GAUGE_WEIGHT)
         else:
-            self.prior = GaussianPrior.none(len(z_index(wlay, 0)))
-        self.mu_c = float(result.physics.get("mu", self.mu_c))  # the batch's, held
+            self.prior = GaussianPrior.none(len(z_index(lay, 0)), x[z_index(lay, 0)])
         for j in range(n):
             self.knots.poses[j] = result.poses[j].copy()
         self.first, self.n_valid = first, n - first
         self.stream.history, self.stream.keep_history = [], False
         self.phase = TRACKING
+        wlay = self._window(first)[0].nlp.layout
         poses = np.vstack([result.poses[first:], np.tile(result.poses[-1], (self.W - n + first,
                                                                                1))])
-        glob = {"c": float(result.c)} if wlay.free_c else {}
-        self.x = wlay.pack_x(result.shape, poses, **glob)
+        self.x = wlay.pack_x(result.shape, poses, **lay.global_values(x))
         s = result.solve
         self.cost, self.constraint_violation = s.f, s.constraint_violation
         return WindowSolve(self.x, s.f, s.status, s.success, result.total_iterations,
@@ -750,28 +713,6 @@ class Tracker:
         """Row of each knot among the samples given to the tracker (the batch's
         ``data.knots`` when the stream is the log)."""
         return np.array(self.knots.row, dtype=int)
-
-
-def prior_on_globals(prior: GaussianPrior, n_base: int, globals_in: tuple[str, ...],
-                     globals_out: tuple[str, ...], values: dict[str, float]) -> GaussianPrior:
-    """The prior on (base, ``globals_in``) (``n_base`` base coordinates: shape, pose) as one
-    on (base, ``globals_out``): a global not kept is conditioned on its value in
-    ``values`` (held there from now on), a new one gets no information (a constant, held by
-    its bounds). Re-triangularised by a QR of [R | R mean]."""
-    if globals_in == globals_out:
-        return prior
-    R, b = prior.R, prior.offset.copy()
-    col = {g: n_base + i for i, g in enumerate(globals_in)}
-    for g in globals_in:
-        if g not in globals_out:
-            b = b - R[:, col[g]] * float(values[g])
-    a = np.column_stack([R[:, :n_base]] + [R[:, col[g]] if g in col else np.zeros(len(R))
-                                           for g in globals_out])
-    k = a.shape[1]
-    r = np.linalg.qr(np.column_stack([a, b]), mode="r")
-    rk = np.zeros((k, k + 1))
-    rk[: min(k, len(r))] = r[:k]
-    return GaussianPrior.from_offset(np.triu(rk[:, :k]), rk[:, k])
 
 
 def _angle_step(n0: np.ndarray, n1: np.ndarray) -> float:

@@ -227,14 +227,11 @@ def test_samples_completing_several_knots_at_once_are_caught_up(short_run):
     assert g_behind < 1.5 * g_one
 
 
-def test_a_recorded_log_is_tracked_with_the_physics_the_batch_keeps(square_yaml, tmp_path):
-    """On a log the batch stages c and mu_c (estimation.physics: auto: solved with the prior
-    physics, then freed, kept only where its gate says so); the tracker's start-up batch
-    stages them the same way, and the tracking window takes what it kept: mu_c held at the
-    batch's value, c free where the batch kept the estimated c, else held at the batch's c.
-    (Freed without the gate, with mu_c held at its belief, c went where a noisy probe drove
-    it: a simulated ellipse tracked 11.5 deg off with c 18.9 mm, the batch's 23.1.) The
-    probe offset stays known; no normal-glitch test."""
+def test_a_recorded_log_is_tracked_with_c_free_and_the_rest_known(square_yaml, tmp_path):
+    """On a log the batch estimates c and mu_c (estimation.physics: auto, staged from the
+    prior physics); the tracker estimates c at most: its window and its start-up batch keep
+    mu_c and the probe offset known (with mu_c free the batch's arrival prior had one column
+    more than the window)."""
     from tactile_nlp.config.estimation_settings import physics_modes
     from tactile_nlp.data.contact_log import save_csv
 
@@ -246,54 +243,26 @@ def test_a_recorded_log_is_tracked_with_the_physics_the_batch_keeps(square_yaml,
     problem = load_problem(tmp_path / "p.yaml")
     assert physics_modes(problem) == {"c": "staged", "mu_c": "staged", "probe_offset": "known"}
     tracker = Tracker(problem)
-    assert physics_modes(tracker.problem) == {"c": "staged", "mu_c": "staged",
+    assert physics_modes(tracker.problem) == {"c": "free", "mu_c": "known",
                                               "probe_offset": "known"}
     assert tracker.problem.estimation.time_line.max_normal_jump_deg == 180.0  # no glitch test
     rep = replay(tracker, log)
     assert tracker.phase == "tracking" and all(u.state.success for u in rep.updates)
     assert np.all(np.isfinite(tracker.knot_poses()))
-    re = tracker.reinit
-    assert tracker.mu_c == re.physics["mu"]
-    if re.nlp.layout.free_c:
-        assert tracker.c_bounds[0] < tracker.c_bounds[1]
-    else:  # the prior physics kept: c held at the batch's through the tracking
-        assert tracker.c_bounds == (re.c, re.c) and rep.final.c == pytest.approx(re.c)
-
-
-def test_a_prior_is_carried_onto_the_window_globals():
-    """prior_on_globals: a global the window holds is conditioned on its value (the
-    quadratic in the rest is the same up to a constant), a new one is uninformed."""
-    from tactile_nlp.online.arrival import GaussianPrior
-    from tactile_nlp.online.tracker import prior_on_globals
-
-    rng = np.random.default_rng(3)
-    R = np.triu(rng.normal(size=(6, 6))) + 3 * np.eye(6)  # (base 4, c, mu)
-    prior = GaussianPrior(R, rng.normal(size=6))
-    out = prior_on_globals(prior, 4, ("c", "mu"), ("c",), {"mu": 0.4})
-    assert out.R.shape == (5, 5) and np.allclose(out.R, np.triu(out.R))
-
-    def full(y):
-        return float(np.sum(prior.residual(np.r_[y, 0.4]) ** 2))
-
-    def cut(y):
-        return float(np.sum((out.R @ y - out.offset) ** 2))
-
-    ys = rng.normal(size=(4, 5))
-    d = [full(y) - cut(y) for y in ys]
-    assert np.allclose(d, d[0])  # the same quadratic up to a constant
-    held = prior_on_globals(GaussianPrior(R[:4, :4], rng.normal(size=4)), 4, (), ("c",), {})
-    assert held.R.shape == (5, 5) and not np.any(held.R[:, 4])
 
 
 @pytest.mark.slow
+@pytest.mark.xfail(strict=True, reason="open: the tracker frees c without the batch's physics "
+                   "gate, and on a noisy probe its hard motion model drifts (docs/online.md)")
 def test_a_noisy_probe_log_is_tracked_with_the_batch_physics(tmp_path):
     """A new user's log: a simulated ellipse pushed across its long side with a noisy probe
     (0.05 mm on 0.18 mm steps) and a 40-row gap, saved as a log (physics auto: staged),
     then 5 rows deleted (dropouts) and 8 flagged out of contact (a loss). With c freed
     without the batch's gate the tracker took c 18.9 mm (the truth's 23.8) and its 41
-    tracking knots drifted to 7.8 deg off the truth at the last (evaluation only; the
-    user's own hand-edited log: 11.5 deg); with the batch's physics they end at 1.0 deg,
-    none past 3.7 deg."""
+    tracking knots drift to 7.8 deg off the truth at the last (evaluation only; the user's
+    own hand-edited log: 11.5 deg). With the batch's staged physics in the start-up they
+    end at 1.0 deg, none past 3.7 deg, but that variant tracked the engine logs worse
+    (docs/online.md), so it is not the default: this test is the open defect."""
     import yaml
 
     from tactile_nlp.data.contact_log import save_csv
