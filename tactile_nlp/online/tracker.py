@@ -216,6 +216,8 @@ class Tracker:
         self.phase = START_UP if est.mode == "PS" else TRACKING
         self.updates = 0
         self.reinit: Estimate | None = None  # the batch solve that ended the start-up
+        # why that batch solve is no success (None: it is, or it has not run)
+        self.start_up_failure: str | None = None
         tl = est.time_line
         self.stream = KnotStream(self.subsample, est.prediction, tl.max_dropout_samples,
                                  tl.max_retreat_mm, tl.counting, est.probe_radius)
@@ -628,6 +630,8 @@ class Tracker:
                          in_contact=np.array([r.on for r in rows]))
         t0 = time.perf_counter()
         result = estimate(self.problem, log)
+        if not result.solve.success:
+            self.start_up_failure = result.failure
         n = len(self.knots)
         if len(result.knots) != n:
             raise TrackerError(f"the batch solve has {len(result.knots)} knots, the tracker {n}")
