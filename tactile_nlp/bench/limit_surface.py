@@ -125,7 +125,7 @@ def fit(iv: dict, free: tuple, lag: int = 0) -> np.ndarray:
             s = P0.copy()
             s[1], s[2] = o[0] * iv["c0"], o[1] * iv["c0"]
             starts.append(s[idx])
-    if 9 in free:
+    if 9 in free:  # the mass's starts replace the others (no model frees it with o or a)
         starts = []
         for mass in (0.3, 1.0, 2.5):
             s = P0.copy()
@@ -152,13 +152,11 @@ def push_twist_h(H: np.ndarray, r: np.ndarray, n: np.ndarray, vp: np.ndarray,
     J = np.array([[1.0, 0.0, -r[1]], [0.0, 1.0, r[0]]])
     if vp @ n >= 0:
         return np.zeros(3)
-    ca, sa = 1 / np.sqrt(1 + mu**2), mu / np.sqrt(1 + mu**2)
     edges = []
     for sgn in (1.0, -1.0):  # right, left
         f = rot(-sgn * np.arctan(mu)) @ (-n)
         V = H @ J.T @ f
         edges.append((V, J @ V))
-    del ca, sa
     (Vr, vr), (Vl, vl) = edges
     cross_r = vr[0] * vp[1] - vr[1] * vp[0]
     cross_l = vp[0] * vl[1] - vp[1] * vl[0]
