@@ -87,13 +87,15 @@ def configured(r: dict):  # noqa: ANN201
 
 
 def summary(rows: list[dict]) -> str:
-    """Median over pushes of the RMS error and of the median robust sd, x / y mm, theta deg."""
+    """Median over pushes of the RMS error and of the median robust sd, x / y mm, theta deg;
+    their ratio; how many of the solves converged (the solver's success)."""
     rms = np.array([np.sqrt(np.mean(r["err"] ** 2, axis=0)) for r in rows])
     sd = np.array([np.sqrt(np.median(r["robust"]["var"][1:], axis=0)) for r in rows])
     f = np.array([1.0, 1.0, 180 / math.pi])
     a, b = np.median(rms, axis=0) * f, np.median(sd, axis=0) * f
     return (f"{a[0]:.2f} / {a[1]:.2f} / {a[2]:.2f} | {b[0]:.3f} / {b[1]:.3f} / {b[2]:.3f} | "
-            + " / ".join(f"{x / y:.1f}" for x, y in zip(a, b)))
+            + " / ".join(f"{x / y:.1f}" for x, y in zip(a, b))
+            + f" | {sum(bool(r['success']) for r in rows)} of {len(rows)}")
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -154,9 +156,9 @@ def main(argv: list[str] | None = None) -> int:
              __doc__.split("\n\n", 1)[1].split("Usage:")[0].strip(), "",
              "The calibration pushes, solved both ways (medians over the pushes): the RMS "
              "error against the Vicon, the median robust sd, and their ratio, x / y mm, "
-             "theta deg.", "",
-             "| half | solves | pushes | RMS error | robust sd | ratio |",
-             "|---|---|---:|---|---|---|"]
+             "theta deg; converged: the solves whose solver succeeded.", "",
+             "| half | solves | pushes | RMS error | robust sd | ratio | converged |",
+             "|---|---|---:|---|---|---|---:|"]
     levels: dict[str, dict[str, object]] = {}
     for cal in ("A", "B"):
         for tag, label in ((f"calib{cal}", "as calibrate solves them"),
@@ -203,7 +205,7 @@ def main(argv: list[str] | None = None) -> int:
         fig = robust_figure("real pushes with a profile", {
             short.get(k, k): {q: np.concatenate(v[q]) for q in Q} for k, v in pooled.items()},
             a.figures, stem="reliability_level_config", legend="lower right", title_size=9)
-        lines += ["", f"Figure: `{fig.relative_to(ROOT)}` (both halves pooled)."]
+        lines += ["", f"Figure: `{fig.resolve().relative_to(ROOT)}` (both halves pooled)."]
     lines += ["", "The levels:", "", "| half | sized on solves | level |", "|---|---|---|"]
     for cal, levs in levels.items():
         for label, lev in levs.items():
