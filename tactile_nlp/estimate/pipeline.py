@@ -585,15 +585,16 @@ def narrow_bands_note(problem: Problem, level: Any) -> str | None:
     """What the pose bands of a recorded log leave out where no model-error level widens
     them (None: a simulated log, where the model is the simulator's, or a level in use, or
     one switched off on purpose with ``model_error: none``). The robust bands count the
-    data's noise; on recorded logs the model is wrong too (results/uncertainty_calibrated.md:
-    2-sigma coverage 77-81 % on 57 real pushes, 59-85 % on 14 physics-engine logs, target
-    80-98 %; one real push's error stayed outside its band for half the push, exit 0)."""
+    data's noise; on recorded logs the model is wrong too (2-sigma coverage 77-81 % on 57
+    real pushes, results/uncertainty_calibrated.md; 67-87 % on 14 physics-engine logs,
+    results/uncertainty_calibrated_engine.md, whose rerun replaces that file's engine rows;
+    target 80-98 %; one real push's error stayed outside its band for half the push, exit 0)."""
     if level is not None or problem.data.simulate is not None \
             or problem.estimation.uncertainty.model_error == "none":
         return None
     return ("the pose bands count the data's noise, not the model's error: on recorded logs "
             "they are too narrow (77-81 % of knots within 2 sd of the reference over 57 real "
-            "pushes, 59-85 % on 14 physics-engine logs, against 95 %); a rig's model-error "
+            "pushes, 67-87 % on 14 physics-engine logs, against 95 %); a rig's model-error "
             "level sized once on logs with reference poses widens them (tactile-nlp "
             "calibrate ... --model-error, then estimation.physics.profile; "
             "docs/uncertainty.md)")
