@@ -11,8 +11,7 @@ folds (for a mean exactly at their mean); outside all of them by more than their
 the solves did not find the same optimum and the logs do not decide the globals from these
 starts: no success (exit 3). So is a physics global whose own sd exceeds its value, and one
 that ends on its bound: the logs push it past the range the model allows, so its value is
-the bound's, not theirs (seven hex pushes put c_scale on 0.5003 of [0.5, 2], the folds on
-0.501-0.512, and a held-out push 6.6 mm off; that profile exited 0 with a warning). The
+the bound's, not theirs (before this check such a profile exited 0 with a warning). The
 profile is still written, with the reasons under
 ``checks``. Units: mm, deg.
 """
