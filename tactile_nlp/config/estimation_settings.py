@@ -563,8 +563,10 @@ class EstimationSpec:
         "slows down (the quasi-static pushing model ignores the object's inertia): its "
         "variance times 1 + (r / this)^2 on a knot interval, r the probe's speed change to "
         "the neighbouring intervals over its median speed, less 0.05 (steady; from the probe "
-        "track alone); on the held-out real pushes it does not help (docs/real-robots.md); "
-        "null: every interval weighted alike", gt=0, le=100, legacy=None)
+        "track alone); soft motion only (with hard motion the rows are constraints, which a "
+        "factor does not change); on the held-out real pushes it does not help "
+        "(docs/real-robots.md); null: every interval weighted alike", gt=0, le=100,
+        legacy=None)
     cone_scale_deg: float = setting(
         5.0, doc="contacts probe: scale of cone_robust, the angle outside the cone up to which "
         "the cone term stays quadratic", unit="deg", gt=0, le=90, legacy=5.0)
