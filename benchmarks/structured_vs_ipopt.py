@@ -30,7 +30,7 @@ def main() -> None:
     ap.add_argument("--out", type=Path, default=None)
     ap.add_argument("--engine", nargs="*", default=[],
                     help="also these problem files as they are (e.g. the physics-engine logs), "
-                    "the default stall rule only")
+                    "the default stall rule only; PATH:key=value,key=value with overrides")
     args = ap.parse_args()
     lines = ["# The structured solver against IPOPT/MUMPS (the same NLP)", "",
              "Command: `python benchmarks/structured_vs_ipopt.py"
@@ -46,8 +46,12 @@ def main() -> None:
              "|---|---|---|---|---:|---:|---:|---:|---:|---:|---:|"]
     cases = [(args.problem, case, SHORT + extra, rule, more) for case, extra in CASES.items()
              for rule, more in RULES.items()]
-    cases += [(path, path, ["estimation.uncertainty.enabled=false"], "1e-3 (default)", [])
-              for path in args.engine]
+    for spec in args.engine:  # PATH or PATH:key=value,key=value
+        path, _, sets = spec.partition(":")
+        cases.append((path, spec.replace(":", " ").replace(",", " "),
+                      ["estimation.uncertainty.enabled=false"] + [s for s in sets.split(",")
+                                                                   if s],
+                      "1e-3 (default)", []))
     for path, case, extra, rule, more in cases:
         runs = {}
         for method in ("ipopt", "structured"):

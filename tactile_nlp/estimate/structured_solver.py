@@ -16,7 +16,14 @@ Jacobians as numbers). One iteration:
    side together; the border's Schur complement (about 20 x 20) is solved densely and the
    poses are recovered by back substitution: O(T) work and memory, no general sparse
    factorisation and no copy of a KKT matrix;
-4. a backtracking line search on the l1 merit 1/2 |r|^2 + rho |c|_1.
+4. a backtracking line search with IPOPT's filter (Waechter and Biegler 2006): a trial
+   point is taken where it lowers the cost (Armijo) while the constraints are nearly met,
+   else where it lowers the constraint violation |c|_1 or the cost against the current
+   point, and never where an earlier point's (violation, cost) pair dominates it.
+   (The l1 merit 1/2 |r|^2 + rho |c|_1, the earlier rule, is ``globalisation="merit"``:
+   on the engine square it refused the Gauss-Newton steps that lower the cost by 0.3 %
+   for a violation of 1e-4, whose weight rho ~ 4e3 made them a rise of the merit, and
+   stopped there.)
 
 It stops when the constraints hold to ``tol_c`` and the step's predicted decrease is
 below ``tol`` relative to the cost (the point is then a KKT point of the NLP: the same
@@ -62,6 +69,56 @@ class StructuredOptions:
     acceptable_obj_change_tol: float = 1e-3
     acceptable_iter: int = 3
     acceptable_constr_viol_tol: float = 1e-6
+    globalisation: str = "filter"  # "filter" (IPOPT's) or "merit" (the l1 merit)
+    # the damping's fall after a full step (it rises 10x after a shortened one): slower than
+    # its rise, so that a 2-cycle of full and halved steps across a kink of the constraints
+    # raises it until the steps stop crossing (with 10, the earlier value, on the engine
+    # square a 2-cycle held the damping at 1e-9/1e-8 for 95 iterations)
+    mu_down: float = 3.0
+    trace: list | None = None  # if a list: one dict per iteration appended (diagnostics)
+
+
+# IPOPT's filter constants (its options theta_max_fact, theta_min_fact, s_phi, s_theta,
+# delta, gamma_theta, gamma_phi, eta_phi)
+_THETA_MAX, _THETA_MIN = 1e4, 1e-4
+_S_PHI, _S_THETA, _DELTA = 2.3, 1.1, 1.0
+_GAMMA_THETA, _GAMMA_PHI, _ETA = 1e-5, 1e-8, 1e-4
+
+
+class _Filter:
+    """The filter line search's acceptance test at one iterate (cost F, violation theta,
+    directional derivative gd of the cost along the step)."""
+
+    def __init__(self, theta0: float) -> None:
+        self.theta_max = _THETA_MAX * max(1.0, theta0)
+        self.theta_min = _THETA_MIN * max(1.0, theta0)
+        self.entries: list[tuple[float, float]] = []
+
+    def at(self, F: float, theta: float, gd: float) -> None:
+        self.F, self.theta, self.gd = F, theta, gd
+
+    def f_type(self, alpha: float) -> bool:
+        """The switching condition: the step is a descent of the cost large against the
+        violation, and the violation is small: judged by the cost alone."""
+        return (self.gd < 0 and alpha * (-self.gd) ** _S_PHI > _DELTA * self.theta ** _S_THETA
+                and self.theta <= self.theta_min)
+
+    def accepts(self, Ft: float, theta_t: float, alpha: float) -> bool:
+        if not (np.isfinite(Ft) and np.isfinite(theta_t)) or theta_t > self.theta_max:
+            return False
+        if any(theta_t >= tj and Ft >= Fj for tj, Fj in self.entries):
+            return False
+        if self.f_type(alpha):
+            return Ft <= self.F + _ETA * alpha * self.gd
+        return (theta_t <= (1.0 - _GAMMA_THETA) * self.theta
+                or Ft <= self.F - _GAMMA_PHI * self.theta)
+
+    def record(self, alpha: float) -> None:
+        """After an accepted step: a step taken for the violation (not by the cost alone)
+        adds the current point, with its margins, to the filter."""
+        if not self.f_type(alpha):
+            self.entries.append(((1.0 - _GAMMA_THETA) * self.theta,
+                                 self.F - _GAMMA_PHI * self.theta))
 
 
 @dataclass
@@ -487,6 +544,7 @@ def solve_structured(ib: ItemBlocks, x0: np.ndarray, p: np.ndarray, lbx: np.ndar
     ix = _Indexing(ib, blocks, fixed)
     F, c = _cost_and_constraints(blocks)
     mu, rho = opt.mu0, 0.0
+    filt = _Filter(float(np.abs(c).sum())) if opt.globalisation == "filter" else None
     sysm = None  # the KKT arrays, reused from iterate to iterate
     status, it, calm = "Maximum_Iterations_Exceeded", 0, 0
     with interrupts.handling():
@@ -518,6 +576,14 @@ def solve_structured(ib: ItemBlocks, x0: np.ndarray, p: np.ndarray, lbx: np.ndar
             theta = float(np.abs(c).sum())
             merit = F + rho * theta
             pred = max(-gd + rho * theta, 0.0)
+            if filt is not None:
+                filt.at(F, theta, gd)
+
+            def accepts(Ft: float, ctv: np.ndarray, a: float, merit: float = merit,
+                        pred: float = pred, rho: float = rho) -> bool:
+                if filt is not None:
+                    return filt.accepts(Ft, float(np.abs(ctv).sum()), a)
+                return _merit(Ft, ctv, rho) <= merit - 1e-4 * a * pred
             alpha = _max_step(x, dx, lbx, ubx, bounded)
             accepted, trial = False, None
             # the iterate's Jacobians are not needed for the trial points: released before
@@ -539,28 +605,34 @@ def solve_structured(ib: ItemBlocks, x0: np.ndarray, p: np.ndarray, lbx: np.ndar
                         xt = xt + soc
                 trial = evaluate(xt, True)
                 Ft, ctv = _cost_and_constraints(trial)
-                accepted = _merit(Ft, ctv, rho) <= merit - 1e-4 * pred
+                accepted = accepts(Ft, ctv, 1.0)
                 if not accepted:
                     trial, alpha = None, 0.5
             while not accepted and alpha > 1e-10:
                 xt = x + alpha * dx
                 Ft, ctv = _cost_and_constraints(evaluate(xt, False))
-                if _merit(Ft, ctv, rho) <= merit - 1e-4 * alpha * pred:
+                if accepts(Ft, ctv, alpha):
                     accepted = True
                     break
                 alpha *= 0.5
             it += 1
+            if opt.trace is not None:
+                opt.trace.append({"it": it, "F": F, "theta": theta, "mu": mu,
+                                  "alpha": alpha if accepted else 0.0, "gd": gd,
+                                  "full": trial is not None})
             if not accepted:
                 if mu >= 1e8:
                     status = "line search failed (no decrease of the merit)"
                     break
                 mu *= 100.0
                 continue
+            if filt is not None:
+                filt.record(alpha)
             F_old = F
             x = xt
             blocks = trial if trial is not None else evaluate(x, True)
             F, c = _cost_and_constraints(blocks)
-            mu = max(mu / 10.0, 1e-12) if alpha == 1.0 else min(mu * 10.0, 1e8)
+            mu = max(mu / opt.mu_down, 1e-12) if alpha == 1.0 else min(mu * 10.0, 1e8)
             c_max = float(np.abs(c).max()) if c.size else 0.0
             change = abs(F - F_old) / max(1.0, abs(F))
             calm = calm + 1 if (change <= opt.acceptable_obj_change_tol

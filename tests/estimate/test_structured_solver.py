@@ -188,3 +188,42 @@ def test_a_bounded_variable_at_its_bound_is_no_success(square_yaml, short_overri
     ib = ItemBlocks(est.nlp.structure, est.nlp.terms)
     out = ss.solve_structured(ib, x0, est.p, lbx, ubx, ss.StructuredOptions(max_iter=30))
     assert not out.success
+
+
+def test_the_filter_takes_a_cost_descent_the_l1_merit_refuses():
+    """The state where the l1 merit stopped on the engine square (F 30.96, |c|_1 1.3e-4,
+    gd -0.1, rho 3.7e3): the full step lowers the cost to 30.88 at |c|_1 3e-4. The merit
+    rises (0.08 of cost for 0.6 of rho |c|_1); the filter takes it (the violation is below
+    theta_min: judged by the cost), and refuses what an earlier point dominates."""
+    F, theta, gd, rho = 30.96, 1.3e-4, -0.1, 3.7e3
+    assert ss._merit(30.88, np.array([3e-4]), rho) > F + rho * theta  # refused before
+    filt = ss._Filter(theta0=250.0)
+    filt.at(F, theta, gd)
+    assert filt.f_type(1.0) and filt.accepts(30.88, 3e-4, 1.0)
+    assert not filt.accepts(30.97, 3e-4, 1.0)  # no Armijo decrease of the cost
+    filt.entries.append((2e-4, 30.90))
+    assert not filt.accepts(30.95, 3e-4, 1.0)  # dominated by the entry
+    assert filt.accepts(30.88, 3e-4, 1.0)  # lower cost than the entry's
+    far = ss._Filter(theta0=1.0)  # violation above theta_min: h-type, either measure
+    far.at(F, 1.0, gd)
+    assert not far.f_type(1.0)
+    assert far.accepts(31.5, 0.5, 1.0) and not far.accepts(31.5, 1.0, 1.0)
+
+
+@pytest.mark.slow
+def test_structured_reaches_ipopts_optimum_on_the_engine_square(problems_dir):
+    """The clean engine square at 2,000 knots, physics estimated (c, mu_c free in the last
+    stage): with the l1 merit the structured solver stopped 0.3 % above IPOPT's cost (61.94
+    against 61.73, G 0.3886 against 0.3799 mm). About 30 CPU s."""
+    problem = {m: load_problem(problems_dir / "physics_square.yaml", NO_COVARIANCE + [
+        "estimation.subsample=5", f"estimation.solver.method={m}"])
+        for m in ("ipopt", "structured")}
+    log, truth, _ = load_data(problem["ipopt"])
+    ip, st = (estimate(problem[m], log, truth) for m in ("ipopt", "structured"))
+    assert len(st.knots) == 2000 and st.solve.success
+    assert "structured_status" not in st.solve.stats  # its own solve, no fallback
+    assert st.solve.f <= ip.solve.f * (1 + 1e-4)
+    assert st.solve.constraint_violation <= 1e-4  # the free-physics stall rule's
+    assert abs(st.metrics["G_mm"] - ip.metrics["G_mm"]) <= 0.005
+    assert np.abs(st.poses[:, :2] - ip.poses[:, :2]).max() <= 0.05
+    assert np.abs(st.shape - ip.shape).max() <= 0.2
