@@ -409,7 +409,36 @@ def estimate(
     warnings of the result. ``warm``: start from that estimate's shape and poses instead of the
     initial guess (resampled to this problem's control points, interpolated to its knots);
     a warm start replaces the coarse, radius-search and robust stages, not ``staged`` c.
+
+    Within one call, solves of one NLP structure share its NLP (built once: the spacing
+    check's re-solve, a second start, the free-c stage from the same knots).
     """
+    _NLP_CACHE.append({})
+    try:
+        return _estimate(problem, log, truth, solver_factory, warm)
+    finally:
+        _NLP_CACHE.pop()
+
+
+# one dict per estimate() call in progress: the NLPs built in it, by structure (weights and
+# data are parameters: the graph of one structure serves every solve of it). At T = 10,000
+# the IPOPT path's spacing check rebuilt the fine stage's NLP: 0.35 s of graph, the same.
+_NLP_CACHE: list[dict[tuple[str, bool], Any]] = []
+
+
+def _nlp_for(structure: Structure, lazy: bool) -> TactileNLP:
+    """The NLP of ``structure`` (lazy: a :class:`LazyNLP`), from this estimate's cache."""
+    key = (repr(structure), lazy)
+    cache = _NLP_CACHE[-1] if _NLP_CACHE else {}
+    if key not in cache:
+        cache.clear()  # only the last structure kept: the coarse stage's graph goes
+        cache[key] = LazyNLP(structure) if lazy else build(structure)
+    return cache[key]
+
+
+def _estimate(problem: Problem, log: ContactLog, truth: Truth | None,
+              solver_factory: Callable[[TactileNLP, SolverSpec], Any] | None,
+              warm: Estimate | None) -> Estimate:
     check_data_weights(problem)
     found = data_checks.check_problem_log(problem, log)
     log, glitches = estimator_rows(problem, log)
@@ -598,7 +627,7 @@ def _prepare(problem: Problem, log: ContactLog, truth: Truth | None,
     structure = structure_for(problem, n_points, data, weights)
     # the structured solver needs no symbolic graph: built only if IPOPT (the fallback) or a
     # later step asks for it
-    nlp = LazyNLP(structure) if est.solver.method == "structured" else build(structure)
+    nlp = _nlp_for(structure, est.solver.method == "structured")
     t1 = clock.now()
     guess = replace(make_guess(problem, data, n_points, truth), knots=data.knots)
     packed = nlp_data(problem, log, data, timeline)

@@ -75,6 +75,13 @@ class StructuredOptions:
     # raises it until the steps stop crossing (with 10, the earlier value, on the engine
     # square a 2-cycle held the damping at 1e-9/1e-8 for 95 iterations)
     mu_down: float = 3.0
+    # the second-order correction of a full step: "always" (before the step is tried:
+    # one values pass more an iteration), "rejected" (IPOPT's: only where the full step is
+    # refused), "auto" (always while the constraints are far from met, |c|_1 above
+    # 1e-4 max(1, |c_0|_1), the filter's theta_min; else where refused). On the square at
+    # T = 10,000: "rejected" took 13 coarse iterations where "always" took 10; "auto" the
+    # 10, and the fine stage's iterations without their values passes.
+    soc: str = "auto"
     trace: list | None = None  # if a list: one dict per iteration appended (diagnostics)
 
 
@@ -545,8 +552,21 @@ def solve_structured(ib: ItemBlocks, x0: np.ndarray, p: np.ndarray, lbx: np.ndar
     F, c = _cost_and_constraints(blocks)
     mu, rho = opt.mu0, 0.0
     filt = _Filter(float(np.abs(c).sum())) if opt.globalisation == "filter" else None
+    theta_small = _THETA_MIN * max(1.0, float(np.abs(c).sum()))
     sysm = None  # the KKT arrays, reused from iterate to iterate
     status, it, calm = "Maximum_Iterations_Exceeded", 0, 0
+
+    def _corrected(xt: np.ndarray, at_xt: list[TermBlocks]) -> np.ndarray:
+        """xt moved by the second-order correction for the constraint values at xt (the
+        last factorisation's solve), where it keeps the bounds; else xt itself."""
+        tk = clock.now()
+        soc, _ = _unpack(ix, *fac.solve(*_constraint_rhs(ix, at_xt)))
+        spent["kkt"] += clock.now() - tk
+        if np.all(np.isfinite(soc)) and _max_step(xt, soc, lbx, ubx, bounded) == 1.0:
+            return xt + soc
+        return xt
+
+    fac = None
     with interrupts.handling():
         while it < opt.max_iter:
             interrupts.check()
@@ -591,21 +611,25 @@ def solve_structured(ib: ItemBlocks, x0: np.ndarray, p: np.ndarray, lbx: np.ndar
             # T = 100,000), evaluated again only if no step is accepted
             blocks = None
             if alpha == 1.0:
-                # the full step with a second-order correction of the constraints (their
-                # curvature, which the Gauss-Newton model leaves out), with its Jacobian
-                # (kept if accepted)
+                # the full step, with its Jacobian (kept if accepted); where it is refused,
+                # once more with a second-order correction of the constraints (their
+                # curvature, which the Gauss-Newton model leaves out) from the trial's
+                # values (``soc="always"``: the correction first, an extra values pass)
                 xt = x + dx
-                if c.size:
-                    ct = evaluate(xt, False)
-                    tk = clock.now()
-                    soc, _ = _unpack(ix, *fac.solve(*_constraint_rhs(ix, ct)))
-                    spent["kkt"] += clock.now() - tk
-                    if np.all(np.isfinite(soc)) and _max_step(xt, soc, lbx, ubx,
-                                                               bounded) == 1.0:
-                        xt = xt + soc
+                early = opt.soc == "always" or (opt.soc == "auto" and theta > theta_small)
+                if c.size and early:
+                    xt = _corrected(xt, evaluate(xt, False))
                 trial = evaluate(xt, True)
                 Ft, ctv = _cost_and_constraints(trial)
                 accepted = accepts(Ft, ctv, 1.0)
+                if not accepted and c.size and not early:
+                    xs = _corrected(xt, trial)
+                    trial = None
+                    if xs is not xt:
+                        trial = evaluate(xs, True)
+                        Ft, ctv = _cost_and_constraints(trial)
+                        accepted = accepts(Ft, ctv, 1.0)
+                        xt = xs
                 if not accepted:
                     trial, alpha = None, 0.5
             while not accepted and alpha > 1e-10:
