@@ -80,10 +80,13 @@ class StructuredOptions:
     # refused), "auto" (always while the constraints are far from met, |c|_1 above
     # 1e-4 max(1, |c_0|_1), the filter's theta_min; else where refused). On the square at
     # T = 10,000: "rejected" took 13 coarse iterations where "always" took 10; "auto" the
-    # 10, and the fine stage's iterations without their values passes.
-    soc: str = "auto"
+    # 10 and saved the fine stage's values passes, but its uncorrected full steps realised
+    # less of their decrease (T = 100,000: cost 1143.7 against 1121.1): "always"
+    soc: str = "always"
     trace: list | None = None  # if a list: one dict per iteration appended (diagnostics)
 
+
+_PROMISE = 10.0  # see the stall count in solve_structured
 
 # IPOPT's filter constants (its options theta_max_fact, theta_min_fact, s_phi, s_theta,
 # delta, gamma_theta, gamma_phi, eta_phi)
@@ -659,7 +662,12 @@ def solve_structured(ib: ItemBlocks, x0: np.ndarray, p: np.ndarray, lbx: np.ndar
             mu = max(mu / opt.mu_down, 1e-12) if alpha == 1.0 else min(mu * 10.0, 1e8)
             c_max = float(np.abs(c).max()) if c.size else 0.0
             change = abs(F - F_old) / max(1.0, abs(F))
-            calm = calm + 1 if (change <= opt.acceptable_obj_change_tol
+            # a step whose model predicted a decrease of more than 10x the rule's tolerance
+            # does not show that the cost has stopped falling, only that this step realised
+            # little of it (T = 100,000: the fine stage's second step predicted 7 % and
+            # realised 0.09 %, the next three 2 %); it does not count as stalled
+            promised = -gd / max(1.0, abs(F_old)) > _PROMISE * opt.acceptable_obj_change_tol
+            calm = calm + 1 if (change <= opt.acceptable_obj_change_tol and not promised
                                 and c_max <= opt.acceptable_constr_viol_tol) else 0
             if calm >= opt.acceptable_iter:
                 status = ACCEPTABLE
