@@ -92,7 +92,9 @@ class Physics:
     probe_offset_mm: float = doc("probe-radius offset delta: contacts = probe - (r + delta) n")
     probe_offset_estimated: bool = doc("the offset was a free decision variable (else 0)")
     at_bound: list[str] = doc("estimated quantities that ended on a bound (c, mu_c, "
-                              "probe_offset): the bound, not the data, decided them",
+                              "probe_offset; the offset also at minus the free-space "
+                              "margin, where the free-space term stops it): the bound, not "
+                              "the data, decided them",
                               default_factory=list)
 
 

@@ -18,13 +18,19 @@ if TYPE_CHECKING:
 
 
 PRIOR_SDS = 2.0  # an estimate further than this many prior sd from its belief is flagged
+# a probe offset within this of minus the free-space margin is pinned there: the free-space
+# term keeps the probe centre the believed radius minus the margin from the outline, so an
+# offset that wants to go lower stops at about -margin (real pushes: -0.49 to -0.56 mm)
+MARGIN_PIN_MM = 0.1
 
 
 def physics_warnings(problem: Problem, result: Estimate) -> list[str]:
     """Estimated physics that ended on a bound or more than PRIOR_SDS prior sd from the
     belief: the data pulled it there, so the model may not fit them (a wrong start, or
     physics the model lacks, absorbed by c or mu_c)."""
-    rec = physics_record(result)
+    margin = problem.estimation.free_space_margin_mm
+    rec = physics_record(result, margin)
+    box = _at_box_bound(result)
     w = problem.estimation.weights
     belief_c = problem.estimation.physics.c_scale * rec.c_uniform_mm
     checks = [
@@ -40,9 +46,17 @@ def physics_warnings(problem: Problem, result: Estimate) -> list[str]:
         if not estimated:
             continue
         z = (value - belief) / sd
+        shown = f"{value:.4g}{(' ' + unit) if unit else ''}"
+        if name == "probe_offset" and name not in box and _at_margin(result, margin):
+            out.append(f"physics: the estimated probe_offset = {shown} is on its bound, the "
+                       f"free-space margin (-{margin:g} mm, estimation.free_space_margin_mm): "
+                       "the free-space term keeps the probe centre the believed radius minus "
+                       "the margin from the outline, so the offset stops there whatever the "
+                       "data say; the probe may be smaller than believed by more than the "
+                       "margin: check the probe radius (or the profile's probe_offset_mm)")
+            continue
         if name in rec.at_bound or abs(z) > PRIOR_SDS:
             where = "on its bound" if name in rec.at_bound else f"{abs(z):.1f} prior sd off"
-            shown = f"{value:.4g}{(' ' + unit) if unit else ''}"
             out.append(f"physics: the estimated {name} = {shown} is {where} (belief: {what}, "
                        f"{belief:.4g}): the data pulled it there; the motion model may not "
                        "fit them (a wrong start, or physics the model lacks): check the shape "
@@ -83,27 +97,51 @@ def unpinned_warning(result: Estimate, a: int, b: int, u: np.ndarray) -> str:
             "have slid that way unseen; treat these poses as unknown")
 
 
-def physics_record(result: Estimate) -> record.Physics:
-    """What the motion model used, and which quantities were estimated."""
-    s = result.nlp.structure
+def physics_record(result: Estimate, free_space_margin_mm: float | None = None
+                   ) -> record.Physics:
+    """What the motion model used, and which quantities were estimated. An estimated probe
+    offset within MARGIN_PIN_MM of minus ``free_space_margin_mm`` is on a bound too where the
+    free-space term is on (its samples in ``result.data``): that term, not the data, stopped
+    it."""
+    free = _free(result)
     ph = result.physics
-    lay = result.nlp.layout
-    free = {"c": s.limit_surface == "free", "mu": s.friction == "free",
-            "probe_offset": s.probe_offset == "free"}
-    names = {"c": "c", "mu": "mu_c", "probe_offset": "probe_offset"}
-    at_bound = []
-    for g, is_free in free.items():
-        if is_free:
-            i = lay.global_index(g)
-            lo, hi = result.lbx[i], result.ubx[i]
-            if min(ph[g] - lo, hi - ph[g]) <= 1e-6 * max(1.0, abs(hi - lo)):
-                at_bound.append(names[g])
+    at_bound = _at_box_bound(result)
+    if "probe_offset" not in at_bound and _at_margin(result, free_space_margin_mm):
+        at_bound.append("probe_offset")
     return record.Physics(
         c_mm=float(ph["c"]), c_estimated=free["c"],
         c_uniform_mm=float(limit_surface_c(result.shape)),
         mu_c=float(ph["mu"]), mu_c_estimated=free["mu"],
         probe_offset_mm=float(ph["probe_offset"]), probe_offset_estimated=free["probe_offset"],
         at_bound=at_bound)
+
+
+def _free(result: Estimate) -> dict[str, bool]:
+    """Which physics globals were decision variables."""
+    s = result.nlp.structure
+    return {"c": s.limit_surface == "free", "mu": s.friction == "free",
+            "probe_offset": s.probe_offset == "free"}
+
+
+def _at_box_bound(result: Estimate) -> list[str]:
+    """The estimated globals on (within 1e-6 of the range of) their variable bounds."""
+    names = {"c": "c", "mu": "mu_c", "probe_offset": "probe_offset"}
+    lay, out = result.nlp.layout, []
+    for g, is_free in _free(result).items():
+        if is_free:
+            i = lay.global_index(g)
+            lo, hi = result.lbx[i], result.ubx[i]
+            if min(result.physics[g] - lo, hi - result.physics[g]) <= 1e-6 * max(1.0, abs(hi - lo)):
+                out.append(names[g])
+    return out
+
+
+def _at_margin(result: Estimate, margin_mm: float | None) -> bool:
+    """An estimated probe offset stopped by the free-space term: within MARGIN_PIN_MM of minus
+    the margin, with the term on (its samples in the data)."""
+    return (margin_mm is not None and _free(result)["probe_offset"]
+            and getattr(result.data, "free_space", None) is not None
+            and abs(result.physics["probe_offset"] + margin_mm) <= MARGIN_PIN_MM)
 
 
 def time_line_record(result: Estimate) -> record.TimeLine | None:

@@ -790,7 +790,7 @@ def result_record(problem: Problem, result: Estimate, total_s: float) -> record.
         notes=list(result.notes),
         settings=problem.to_dict(),
         failure=result.failure,
-        physics=physics_record(result),
+        physics=physics_record(result, problem.estimation.free_space_margin_mm),
         time_line=time_line_record(result),
         plausibility=None if result.plausibility is None else {
             k: (_finite(v) if isinstance(v, float) else v)

@@ -38,15 +38,17 @@ def test_a_run_of_contacts_on_one_edge_is_not_pinned_down():
     assert [(a, b) for a, b, _ in one] == [(0, 9), (10, 10)]
 
 
-def _result(square, c: float, mu: float, structure: Structure):
+def _result(square, c: float, mu: float, structure: Structure, offset: float = 0.0,
+            free_space: bool = False):
     nlp = build(structure)
     lay = nlp.layout
     lbx, ubx = np.full(lay.n_x, -np.inf), np.full(lay.n_x, np.inf)
     box = {"c": (0.5 * 38.26, 2.0 * 38.26), "mu": (0.05, 1.0), "probe_offset": (-3.0, 3.0)}
     for name in lay.globals:
         lbx[lay.global_index(name)], ubx[lay.global_index(name)] = box[name]
-    return SimpleNamespace(nlp=nlp, shape=square, lbx=lbx, ubx=ubx,
-                           physics={"c": c, "mu": mu, "probe_offset": 0.0})
+    data = SimpleNamespace(free_space=np.zeros((3, 8)) if free_space else None)
+    return SimpleNamespace(nlp=nlp, shape=square, lbx=lbx, ubx=ubx, data=data,
+                           physics={"c": c, "mu": mu, "probe_offset": offset})
 
 
 def test_estimated_physics_far_from_its_prior_or_on_a_bound_is_flagged(square, square_yaml):
@@ -64,3 +66,30 @@ def test_estimated_physics_far_from_its_prior_or_on_a_bound_is_flagged(square, s
     assert "mu_c = 1 is on its bound" in bound
     known = Structure(4, 3, 1)  # nothing estimated: nothing to flag
     assert physics_warnings(problem, _result(square, 2.0 * c0, 0.9, known)) == []
+
+
+def test_a_probe_offset_stopped_at_the_free_space_margin_is_on_a_bound(square, square_yaml):
+    """The free-space term keeps the probe centre the believed radius minus the margin (0.5 mm)
+    from the outline, so a push's own offset that wants to go lower stops at about -0.5 mm
+    (real pushes: -0.49 to -0.56 mm): the term, not the data, decided it; said as a bound."""
+    problem = load_problem(square_yaml)
+    assert problem.estimation.free_space_margin_mm == 0.5
+    c0 = float(limit_surface_c(square))
+    free = Structure(4, 3, 1, probe_offset="free")
+    pinned = _result(square, c0, 0.25, free, offset=-0.52, free_space=True)
+    assert physics_record(pinned, 0.5).at_bound == ["probe_offset"]
+    (warning,) = physics_warnings(problem, pinned)
+    assert "probe_offset = -0.52 mm is on its bound, the free-space margin (-0.5 mm" in warning
+    assert "estimation.free_space_margin_mm" in warning
+    # not pinned: away from the margin, without the free-space term, or the margin not given
+    assert physics_warnings(problem, _result(square, c0, 0.25, free, -0.3, True)) == []
+    assert physics_warnings(problem, _result(square, c0, 0.25, free, -0.52, False)) == []
+    assert physics_record(pinned).at_bound == []
+    # a wider margin moves the pin with it
+    wide = load_problem(square_yaml, ["estimation.free_space_margin_mm=1.0"])
+    assert physics_warnings(wide, pinned) == []
+    (w,) = physics_warnings(wide, _result(square, c0, 0.25, free, -0.97, True))
+    assert "free-space margin (-1 mm" in w
+    # on the variable's own bound (-3 mm): the bound's message, not the margin's
+    (box,) = physics_warnings(problem, _result(square, c0, 0.25, free, -3.0, True))
+    assert "probe_offset = -3 mm is on its bound (belief" in box
