@@ -3,7 +3,8 @@ exported C solver, the exported C tracker, the exploration loop and calibrate, e
 through the command line on the simulated square (the reference), a clean and a rough
 physics-engine log, the clean log cut to one and two revolutions and the rough one to one
 (it goes 1.4 times around), and real MIT pushes
-imported truth-free (with and without a physics profile calibrated on the other pushes).
+imported truth-free (with and without a physics profile calibrated on the other pushes;
+where that calibrate exits 3 the push is not imported with its profile, and the row says why).
 
     nice -n 10 python benchmarks/paths.py [--work DIR] [--out results/paths.md]
         [--pushes 3] [--shape square] [--opt=-O0] [--explore-budget-mm 200]
@@ -427,18 +428,36 @@ def real_data(n: int, work: Path) -> tuple[list[Data], list[Run]]:
         for k, d in enumerate(plain):
             h5 = pushes[k]
             folder = work / "real" / h5.stem[:80]
-            others = [str(o.problem) for o in plain if o is not d]
-            prof = folder / "others_profile.yaml"
-            cli(["calibrate", *others, "--no-cv", "--out", str(prof)])
+            name = d.name + " + profile"
+            prof, refused = others_profile(d, plain, folder, name)
+            if refused is not None:  # a user would not import with a refused profile
+                runs.append(refused)
+                continue
             code, wall, cpu, err = cli(["import", "mit-push", str(h5), "--out",
                                         str(folder / "import_profile"), "--physics", str(prof)])
-            name = d.name + " + profile"
             if code != 0:
                 runs.append(Run(name, "import", code, wall, cpu, note=reason(code, err)))
                 continue
             with_profile.append(Data(name, "real+profile",
                                      folder / "import_profile" / "problem.yaml"))
     return plain + with_profile, runs
+
+
+def others_profile(d: Data, plain: list[Data], folder: Path, name: str
+                   ) -> tuple[Path, Run | None]:
+    """``calibrate`` of the pushes other than ``d`` (no cross-validation): the profile, and
+    None, or where calibrate exits non-zero (3: the joint solve failed or the logs do not
+    decide a global; it writes the profile all the same) the run that says so, named
+    ``name``, in place of the push's rows with that profile."""
+    prof = folder / "others_profile.yaml"
+    others = [str(o.problem) for o in plain if o is not d]
+    code, wall, cpu, err = cli(["calibrate", *others, "--no-cv", "--out", str(prof)])
+    if code == 0:
+        return prof, None
+    note = reason(code, err)
+    note = (f"calibrate of the {len(others)} other pushes: {note}; the push is not imported "
+            "with that profile")
+    return prof, Run(name, "calibrate", code, wall, cpu, note=note)
 
 
 # --------------------------------------------------------------------------- the report
