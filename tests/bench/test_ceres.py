@@ -6,27 +6,13 @@ from __future__ import annotations
 import pytest
 
 from tactile_nlp.bench.peers.base import get_peer, missing_library, nlp_cost, stage_setup
-from tactile_nlp.config.problem import load_problem
-from tactile_nlp.estimate.pipeline import load_data
 
 pytest.importorskip("pyceres", reason="the Ceres peer needs pyceres (pip install "
                     "tactile_nlp[peers])")
 
 
-def _problem(square_yaml, half_turn_overrides, *extra):  # noqa: ANN001, ANN202
-    # the tiny log goes a third of the way around: the paper's guess, as in test_trf.py
-    # F = 0: with F on, LM (the factors' cost and gradient are the NLP's: test_factors.py)
-    # goes to another local minimum from this guess, of lower cost and G 29 of 39 mm
-    problem = load_problem(square_yaml, [*half_turn_overrides, "estimation.motion=soft",
-                                         "estimation.initial_guess.partial_logs=false",
-                                         "estimation.weights.F=0",
-                                         *extra])
-    log, truth, _ = load_data(problem)
-    return problem, log, truth
-
-
-def test_poses_only_lowers_cost_and_G(square_yaml, half_turn_overrides) -> None:  # noqa: N802
-    problem, log, truth = _problem(square_yaml, half_turn_overrides, "estimation.mode=P")
+def test_poses_only_lowers_cost_and_G(soft_peer_problem) -> None:  # noqa: N802
+    problem, log, truth = soft_peer_problem("estimation.mode=P")
     assert missing_library("ceres") is None
     run = get_peer("ceres", max_iterations=60).solve(problem, log, truth)
     st = run.last
@@ -39,11 +25,10 @@ def test_poses_only_lowers_cost_and_G(square_yaml, half_turn_overrides) -> None:
     assert st.cost < 0.5 * nlp_cost(s.nlp, s.x0, s.p)
 
 
-def test_shape_and_poses_keep_the_gauge(square_yaml, half_turn_overrides) -> None:
+def test_shape_and_poses_keep_the_gauge(soft_peer_problem) -> None:
     # the tiny log (600 steps) is less than a revolution, so G is not the test here (from
     # any start, every peer's G grows while the cost falls): the cost and the gauge are
-    problem, log, truth = _problem(square_yaml, half_turn_overrides,
-                                   "estimation.initial_guess.kind=truth+noise")
+    problem, log, truth = soft_peer_problem("estimation.initial_guess.kind=truth+noise")
     run = get_peer("ceres", max_iterations=40).solve(problem, log, truth)
     st = run.last
     s = stage_setup(problem, log, truth, None)

@@ -8,8 +8,6 @@ import numpy as np
 import pytest
 
 from tactile_nlp.bench.peers.base import get_peer, missing_library
-from tactile_nlp.config.problem import load_problem
-from tactile_nlp.estimate.pipeline import load_data
 
 
 def _native_or_skip() -> None:
@@ -18,20 +16,11 @@ def _native_or_skip() -> None:
         pytest.skip(why)
 
 
-def _problem(square_yaml, half_turn_overrides, *extra):  # noqa: ANN001, ANN202
-    problem = load_problem(square_yaml, [*half_turn_overrides, "estimation.motion=soft",
-                                         "estimation.initial_guess.partial_logs=false",
-                                         "estimation.weights.F=0", *extra])
-    log, truth, _ = load_data(problem)
-    return problem, log, truth
-
-
 @pytest.mark.slow  # two peer solves: about 7 CPU s
-def test_native_takes_the_python_peers_steps(square_yaml, half_turn_overrides) -> None:
+def test_native_takes_the_python_peers_steps(soft_peer_problem) -> None:
     _native_or_skip()
     pytest.importorskip("pyceres")
-    problem, log, truth = _problem(square_yaml, half_turn_overrides,
-                                   "estimation.initial_guess.kind=truth+noise")
+    problem, log, truth = soft_peer_problem("estimation.initial_guess.kind=truth+noise")
     native = get_peer("ceres_c", max_iterations=30).solve(problem, log, truth).last
     python = get_peer("ceres", max_iterations=30).solve(problem, log, truth).last
     assert native.iterations == python.iterations
@@ -48,7 +37,7 @@ def test_native_takes_the_python_peers_steps(square_yaml, half_turn_overrides) -
     assert native.status.startswith("ceres-c ")
 
 
-def test_tables_are_the_factors(square_yaml, half_turn_overrides) -> None:
+def test_tables_are_the_factors(soft_peer_problem) -> None:
     """The flat tables the C++ driver reads list each factor's variables, entries and
     Jacobian columns as the factor objects do (a log with a gap: the gap prior's kind; mode P
     keeps the set-up cheap, mode PS with its gauge is the slow test's)."""
@@ -56,8 +45,7 @@ def test_tables_are_the_factors(square_yaml, half_turn_overrides) -> None:
     from tactile_nlp.bench.peers.ceres_native import FactorTables
     from tactile_nlp.bench.peers.factors import FactorModel
 
-    problem, log, truth = _problem(square_yaml, half_turn_overrides,
-                                   "data.simulate.gaps=[[200, 260]]", "estimation.mode=P")
+    problem, log, truth = soft_peer_problem("data.simulate.gaps=[[200, 260]]", "estimation.mode=P")
     s = stage_setup(problem, log, truth, None, lazy=True)
     assert s.est.build_s < 0.5  # the lazy set-up: no symbolic graph in the build's time
     model = FactorModel(s.nlp, s.x0, s.p, s.free, 1e6)

@@ -7,23 +7,13 @@ import numpy as np
 import pytest
 
 from tactile_nlp.bench.peers.base import PeerResult, get_peer, missing_library
-from tactile_nlp.config.problem import load_problem
-from tactile_nlp.estimate.pipeline import load_data
 
 pytest.importorskip("gtsam", reason="the GTSAM peer needs gtsam (pip install tactile_nlp[peers])")
 
 
 @pytest.fixture(scope="module")
-def tiny(square_yaml, half_turn_overrides):  # noqa: ANN001, ANN201
-    # the tiny log goes a third of the way around: the paper's guess, as in test_trf.py
-    # F = 0: with F on, LM (the factors' cost and gradient are the NLP's: test_factors.py)
-    # goes to another local minimum from this guess, of lower cost and G 29 of 39 mm
-    problem = load_problem(square_yaml, [*half_turn_overrides, "estimation.motion=soft",
-                                         "estimation.mode=P",
-                                         "estimation.initial_guess.partial_logs=false",
-                                         "estimation.weights.F=0"])
-    log, truth, _ = load_data(problem)
-    return problem, log, truth
+def tiny(soft_peer_problem):  # noqa: ANN001, ANN201
+    return soft_peer_problem("estimation.mode=P")
 
 
 def test_solve_lowers_cost_and_G_and_traces_G(tiny) -> None:  # noqa: N802

@@ -8,19 +8,14 @@ import numpy as np
 import pytest
 
 from tactile_nlp.bench.peers.base import get_peer
-from tactile_nlp.config.problem import load_problem
-from tactile_nlp.estimate.pipeline import load_data
 
 pytest.importorskip("gtsam", reason="the GTSAM peers need gtsam (pip install "
                     "tactile_nlp[peers])")
 
 
 @pytest.mark.slow  # two peer solves: about 4 CPU s
-def test_batched_takes_the_python_peers_steps(square_yaml, half_turn_overrides) -> None:
-    problem = load_problem(square_yaml, [*half_turn_overrides, "estimation.motion=soft",
-                                         "estimation.initial_guess.partial_logs=false",
-                                         "estimation.weights.F=0", "estimation.mode=P"])
-    log, truth, _ = load_data(problem)
+def test_batched_takes_the_python_peers_steps(soft_peer_problem) -> None:
+    problem, log, truth = soft_peer_problem("estimation.mode=P")
     batched = get_peer("gtsam_c", max_iterations=8).solve(problem, log, truth).last
     python = get_peer("gtsam", max_iterations=8).solve(problem, log, truth).last
     assert batched.iterations == python.iterations == 8

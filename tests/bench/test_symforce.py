@@ -9,23 +9,13 @@ import pytest
 
 from tactile_nlp.bench.peers.base import get_peer, missing_library, nlp_cost, stage_setup
 from tactile_nlp.bench.peers.factors import FactorModel
-from tactile_nlp.config.problem import load_problem
-from tactile_nlp.estimate.pipeline import load_data
 
 pytest.importorskip("symforce", reason="the symforce peer needs symforce (pip install "
                     "tactile_nlp[peers])")
 
 
-def _problem(square_yaml, half_turn_overrides, *extra):  # noqa: ANN001, ANN202
-    problem = load_problem(square_yaml, [*half_turn_overrides, "estimation.motion=soft",
-                                         "estimation.initial_guess.partial_logs=false",
-                                         "estimation.weights.F=0", *extra])
-    log, truth, _ = load_data(problem)
-    return problem, log, truth
-
-
-def test_poses_only_lowers_cost_and_G(square_yaml, half_turn_overrides) -> None:  # noqa: N802
-    problem, log, truth = _problem(square_yaml, half_turn_overrides, "estimation.mode=P")
+def test_poses_only_lowers_cost_and_G(soft_peer_problem) -> None:  # noqa: N802
+    problem, log, truth = soft_peer_problem("estimation.mode=P")
     assert missing_library("symforce") is None
     st = get_peer("symforce", max_iterations=30).solve(problem, log, truth).last
     assert st.G_mm < 0.5 * st.G_initial_mm
@@ -36,9 +26,8 @@ def test_poses_only_lowers_cost_and_G(square_yaml, half_turn_overrides) -> None:
     assert st.cost < 0.5 * nlp_cost(s.nlp, s.x0, s.p)
 
 
-def test_shape_and_poses_keep_the_gauge(square_yaml, half_turn_overrides) -> None:
-    problem, log, truth = _problem(square_yaml, half_turn_overrides,
-                                   "estimation.initial_guess.kind=truth+noise")
+def test_shape_and_poses_keep_the_gauge(soft_peer_problem) -> None:
+    problem, log, truth = soft_peer_problem("estimation.initial_guess.kind=truth+noise")
     st = get_peer("symforce", max_iterations=20).solve(problem, log, truth).last
     s = stage_setup(problem, log, truth, None)
     assert st.cost < 0.5 * nlp_cost(s.nlp, s.x0, s.p)
@@ -48,8 +37,8 @@ def test_shape_and_poses_keep_the_gauge(square_yaml, half_turn_overrides) -> Non
 
 
 @pytest.fixture(scope="module")
-def model(square_yaml, half_turn_overrides) -> FactorModel:  # noqa: ANN001
-    problem, log, truth = _problem(square_yaml, half_turn_overrides)
+def model(soft_peer_problem) -> FactorModel:  # noqa: ANN001
+    problem, log, truth = soft_peer_problem()
     s = stage_setup(problem, log, truth, None)
     return FactorModel(s.nlp, s.x0, s.p, s.free, centroid_weight=1e6)
 
