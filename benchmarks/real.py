@@ -23,9 +23,10 @@ TACTILE_SHARED, else ``<repo>/../shared``, else ``/work/shared``):
    ``--rough``, also the rough physics-engine logs (problems/physics_rough_*.yaml).
 
 Writes ``--out`` (default results/real.md). Usage: ``python benchmarks/real.py [--shared
-DIR] [--work DIR] [--out FILE] [--rough] [--limit N]`` (``--limit``: the first N pushes of
-each shape, for a quick look; the committed file uses all). Units: mm, rad (tables: degrees
-where named).
+DIR] [--work DIR] [--out FILE] [--rough] [--limit N] [--stride N]`` (``--limit``: the first N
+pushes of each shape, for a quick look; ``--stride N``: every N-th push with contacts of the
+sorted list, for a shared machine; the committed file says which it used). Units: mm, rad
+(tables: degrees where named).
 """
 
 from __future__ import annotations
@@ -331,9 +332,18 @@ def report(pushes: list[Push], rough: list[str] | None, command: str, seconds: f
     text = [
         "# Real pushes: the estimator on the MIT pushes, mode P from the first recorded pose",
         "",
+        "**These figures use contacts from the Vicon pose** (the import's study setting "
+        "`--contacts vicon`, which uses the truth). The truth-free import (contacts from the "
+        "force and the probe, the default) with a calibrated physics profile is in "
+        "results/real_truthfree.md and results/real_truthfree_probe_shift.md; what the data "
+        "allow at all, in results/real_oracle.md; the probe-contact data at the Vicon poses, in "
+        "results/real_contact.md; what the force stream gives, in results/force_stream.md.",
+        "",
         f"Command: `{command}` ({seconds / 60:.0f} min). Data: {len(pushes)} pushes of the shared "
         "MIT subset imported with the defaults of `tactile-nlp import mit-push` (README, "
-        "*Importing MIT pushes*). Method: the docstring of benchmarks/real.py. Errors: the "
+        "*Importing MIT pushes*) but `--contacts vicon`. Exit: 3 where the solve failed or a "
+        "plausibility check refused it (the force check, `estimation.force_check_deg`, "
+        "included). Method: the docstring of benchmarks/real.py. Errors: the "
         "estimated poses at the knots against the Vicon poses, RMSE over the knots, no "
         "alignment; medians (quartiles) over pushes. Target: translation RMSE <= "
         f"{TARGET_MM} mm and rotation RMSE <= {TARGET_DEG} deg on every shape's median push.",
@@ -419,6 +429,8 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--out", type=Path, default=ROOT / "results" / "real.md")
     parser.add_argument("--rough", action="store_true", help="also the rough engine logs")
     parser.add_argument("--limit", type=int, default=None, help="first N pushes per shape")
+    parser.add_argument("--stride", type=int, default=1,
+                        help="every n-th push of the sorted list with contacts (CPU)")
     args = parser.parse_args(argv)
     h5_dir = (args.shared or shared_dir()) / "data" / "mit-push" / "h5"
     if not h5_dir.is_dir():
@@ -428,12 +440,16 @@ def main(argv: list[str] | None = None) -> int:
     t0 = time.perf_counter()
     pushes: list[Push] = []
     seen: dict[str, int] = {}
+    kept = 0  # pushes with contacts so far (the stride counts these)
     for path in sorted(h5_dir.glob("*.h5")):
         # results/real.md: contacts from the Vicon pose (the study setting that uses the truth;
         # the truth-free study is benchmarks/real_truthfree.py)
         imp = import_push(path, options=ImportOptions(contacts="vicon"))
         shape = imp.shape or "?"
         if imp.detection.in_contact.sum() < 2 or (args.limit and seen.get(shape, 0) >= args.limit):
+            continue
+        kept += 1
+        if (kept - 1) % max(args.stride, 1):
             continue
         seen[shape] = seen.get(shape, 0) + 1
         folder = args.work / path.stem
