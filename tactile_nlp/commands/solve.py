@@ -102,7 +102,8 @@ def cmd_solve(args: argparse.Namespace) -> int:
     s = result.solve
     g = info["G_mm"]
     g0 = info["G_initial_mm"]
-    metric = "" if g is None else f", G = {g:.4f} mm (initial guess {g0:.2f} mm)"
+    metric = ("" if g is None else f", G = {g:.4f} mm (initial guess {g0:.2f} mm)") + (
+        pose_errors_text(result.metrics))
     # IPOPT solves, not the stages above: a stage may take several (free c: two starts) or
     # none of its own; result.json's stages lists the earlier ones
     n = len(result.stages) + 1
@@ -223,3 +224,15 @@ def register(subparsers: Any) -> None:
     p.add_argument("prefix", nargs="?", default="", metavar="PREFIX",
                    help="a key path, e.g. estimation.solver (default: all keys)")
     p.set_defaults(func=cmd_keys)
+
+
+def pose_errors_text(metrics: dict | None) -> str:
+    """The result line's pose errors against the log's true poses, where it has them (the
+    figures real-push studies quote; G alone says nothing of the poses in mode P): empty
+    without them."""
+    m = metrics or {}
+    t, r = m.get("translation_rmse_mm"), m.get("rotation_rmse_deg")
+    if t is None or r is None:
+        return ""
+    return (f", pose RMSE {t:.2f} mm / {r:.2f} deg against the log's true poses "
+            "(result.json: metrics)")

@@ -105,7 +105,7 @@ def test_full_rate_solve_after_a_coarse_stage_draws_its_figures(square_yaml, tmp
 
 
 @pytest.mark.parametrize("mode, limit", [("P", 1.0), ("S", 0.5)])
-def test_modes_with_known_pose_or_shape(square_yaml, tmp_path, mode, limit):
+def test_modes_with_known_pose_or_shape(square_yaml, tmp_path, capsys, mode, limit):
     out = tmp_path / mode
     args = ["solve", str(square_yaml), "--out", str(out), *SMALL, "--no-plots",
             "--set", f"estimation.mode={mode}"]
@@ -114,6 +114,11 @@ def test_modes_with_known_pose_or_shape(square_yaml, tmp_path, mode, limit):
     assert r["mode"] == mode and r["G_mm"] < limit
     if mode == "P":
         assert r["n_control_points"] == 4  # the true polygon itself
+        # the result line gives the pose errors the real-push studies quote, not G alone
+        m = r["metrics"]
+        line = (f"pose RMSE {m['translation_rmse_mm']:.2f} mm / {m['rotation_rmse_deg']:.2f} "
+                "deg against the log's true poses")
+        assert line in capsys.readouterr().err
 
 
 def test_soft_formulation_runs(square_yaml, tmp_path):
