@@ -78,6 +78,20 @@ def _spread(points: np.ndarray) -> float:
     return float(np.hypot(*(points.max(axis=0) - points.min(axis=0))))
 
 
+def _in_metres_hint(log: ContactLog, probe_radius: float) -> str:
+    """The hint for a log whose positions are in metres: they move (a push logged in metres
+    spans a thousandth of its millimetres, under MIN_SPREAD_MM for a push shorter than 100
+    mm) and the contacts sit much less than the probe radius from the probe centre; empty
+    otherwise (rows that are truly identical get no hint)."""
+    moves = max(_spread(log.contact), _spread(log.probe)) > 0
+    gap = float(np.median(np.hypot(*(log.probe - log.contact).T)))
+    if not moves or not gap < probe_radius / 100:
+        return ""
+    return (f" (the contacts sit {gap:.3g} mm from the probe centre, the probe radius is "
+            f"{probe_radius:g} mm: are the positions in metres? The log's positions "
+            "(probe_x, probe_y, contact_x, contact_y) must be in millimetres)")
+
+
 def radius_doubt_mm(probe_radius: float) -> float:
     """How far (mm) the contacts' median distance from the probe centre may sit off the
     probe radius before it is worth a word: a calibration offset is smaller."""
@@ -178,14 +192,16 @@ def check_log(log: ContactLog, probe_radius: float,
     n = len(log)
     rel = log.probe - log.contact  # contact -> probe centre
 
+    metres = _in_metres_hint(log, probe_radius)
     if _spread(log.contact) < MIN_SPREAD_MM:
         found.append(Finding("error", f"the contacts do not vary: all {n} rows lie within "
                              f"{MIN_SPREAD_MM} mm of ({log.contact[0, 0]:.6g}, "
-                             f"{log.contact[0, 1]:.6g}) mm, so they say nothing of a shape"))
+                             f"{log.contact[0, 1]:.6g}) mm, so they say nothing of a shape"
+                             + metres))
     if _spread(log.probe) < MIN_SPREAD_MM:
         found.append(Finding("error", f"the probe does not move: all {n} rows lie within "
                              f"{MIN_SPREAD_MM} mm of ({log.probe[0, 0]:.6g}, "
-                             f"{log.probe[0, 1]:.6g}) mm, so nothing is pushed"))
+                             f"{log.probe[0, 1]:.6g}) mm, so nothing is pushed" + metres))
 
     facing = np.einsum("ij,ij->i", log.normal, rel)
     span = _spread(log.contact)

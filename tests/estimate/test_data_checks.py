@@ -68,6 +68,22 @@ def test_a_log_in_metres_is_an_error_that_says_so():
     assert not any("in metres?" in m for _, m in _levels(log))  # the same log in mm: fine
 
 
+def test_a_short_push_in_metres_that_does_not_vary_says_metres():
+    """A push of under 100 mm logged in metres spans under 0.1 "mm": the contacts do not
+    vary and the probe does not move, and both errors ask whether it is in metres."""
+    log = _square_log()  # 80 mm of edge: 0.08 "mm" in metres
+    metres = replace(log, probe=log.probe / 1000.0, contact=log.contact / 1000.0)
+    found = _levels(metres)
+    assert [lv for lv, _ in found[:2]] == ["error", "error"]
+    assert "contacts do not vary" in found[0][1] and "probe does not move" in found[1][1]
+    assert all("are the positions in metres?" in m for _, m in found[:2])
+    assert "probe radius is 5 mm" in found[0][1]
+    # rows truly identical (no motion at all): no metres hint
+    same = replace(log, contact=np.tile(log.contact[0], (200, 1)),
+                   probe=np.tile(log.probe[0], (200, 1)))
+    assert not any("metres" in m for _, m in _levels(same))
+
+
 def test_a_calibration_offset_is_a_warning_with_its_size():
     (level, msg), = _levels(_square_log(radius=6.6), radius=5.0)
     assert level == "warning" and "+1.55 mm" in msg  # 1.6 less half the push
