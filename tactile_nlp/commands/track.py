@@ -47,6 +47,29 @@ def knots_in(log: Any, subsample: int) -> int:
     return len(range(0, rows, subsample))
 
 
+def replay_data_warnings(problem: Any, log: Any) -> list[str]:
+    """The batch's data checks' warnings on a replayed log (``data: ...``, as ``solve`` says
+    them), and the rows whose normal glitches, which the batch reads as without contact and
+    the tracker keeps: a user sees what the tracker was fed. Their errors are the batch's to
+    refuse; the tracker does not refuse on them."""
+    from tactile_nlp.data.timeline import normal_glitches
+    from tactile_nlp.estimate.data_checks import check_problem_log
+
+    out = [f"data: {f.message}" for f in check_problem_log(problem, log)
+           if f.level == "warning"]
+    if log.in_contact is not None:
+        jump = problem.estimation.time_line.max_normal_jump_deg
+        rows = normal_glitches(log, jump)
+        if len(rows):
+            shown = ", ".join(str(int(r)) for r in rows[:5]) + (
+                f" and {len(rows) - 5} more" if len(rows) > 5 else "")
+            out.append(f"data: {len(rows)} rows with a glitching normal (a one-row spike of "
+                       f"more than {jump:g} deg; samples {shown}, counted from 0 as poses.csv's "
+                       "sample): `solve` reads them as without contact, the tracker keeps them "
+                       "as contacts")
+    return out
+
+
 # a sample period outside this range (s) is most likely online.time_unit_s misread
 PLAUSIBLE_PERIOD_S = (1e-4, 10.0)
 
@@ -96,6 +119,7 @@ def cmd_track(args: argparse.Namespace) -> int:
     unit_warning = time_unit_warning(log.t, problem.online.time_unit_s)
     if unit_warning:
         _log(f"WARNING: {unit_warning}")
+    data_warnings = replay_data_warnings(problem, log)
     online, est = problem.online, problem.estimation
     n_knots = knots_in(log, est.subsample)
     if online.window_knots > n_knots:
@@ -110,7 +134,8 @@ def cmd_track(args: argparse.Namespace) -> int:
     history: list[dict[str, Any]] = []
     rep = replay(tracker, log, realtime=args.realtime,
                  observe=_observer(tracker, truth, history, n_knots, len(log)))
-    return _finish(args, problem, tracker, rep, truth, history, t_start, "replay")
+    return _finish(args, problem, tracker, rep, truth, history, t_start, "replay",
+                   data_warnings)
 
 
 def _observer(tracker: Any, truth: Any, history: list[dict[str, Any]], n_knots: int | None,
@@ -186,8 +211,10 @@ def _follow(args: argparse.Namespace, problem: Any, tracker: Any, t_start: float
 
 
 def _finish(args: argparse.Namespace, problem: Any, tracker: Any, rep: Any, truth: Any,
-            history: list[dict[str, Any]], t_start: float, source: str) -> int:
-    """Warnings, the record and the files of a replay or a follow; the exit code."""
+            history: list[dict[str, Any]], t_start: float, source: str,
+            data_warnings: list[str] | None = None) -> int:
+    """Warnings, the record and the files of a replay or a follow; the exit code.
+    ``data_warnings``: what the data checks said of a replayed log (no failure)."""
     from tactile_nlp.estimate.metrics import G_metric
     from tactile_nlp.online.replay import final_metrics, track_record
     from tactile_nlp.online.track_check import track_plausibility
@@ -219,6 +246,7 @@ def _finish(args: argparse.Namespace, problem: Any, tracker: Any, rep: Any, trut
                                                      truth.poses[tracker.knot_rows()])
     warnings = implausible + warnings  # said as a warning and kept as the failure
     reasons = list(warnings)
+    warnings = [*(data_warnings or []), *warnings]  # the data's first, as solve says them
     result = track_record(problem, tracker, rep, metrics, warnings,
                           time.perf_counter() - t_start, source, plausibility=pl)
     if not result.success:

@@ -217,3 +217,23 @@ def test_a_track_that_turns_across_a_gap_exits_3_with_the_reason(square_yaml, tm
     res = json.loads((out / "result.json").read_text())
     assert not res["success"] and res["failure"].startswith("implausible track: across the gap")
     assert res["plausibility"]["codes"] == ["gap"]
+
+
+def test_a_replay_says_the_data_checks_warnings_and_the_glitch_rows_it_keeps(
+        square_yaml, tiny_overrides) -> None:
+    """The batch's data warnings on the replayed log, and the glitching rows the batch reads
+    as without contact but the tracker keeps (a user sees what the tracker was fed)."""
+    from dataclasses import replace
+
+    from tactile_nlp.commands.track import replay_data_warnings
+
+    problem = load_problem(square_yaml, tiny_overrides)
+    log, _, _ = load_data(problem)
+    assert replay_data_warnings(problem, log) == []  # the simulated log: nothing to say
+    normal = log.normal.copy()
+    normal[146] *= -1  # one row's normal flipped: a one-row spike
+    said = replay_data_warnings(problem, replace(log, normal=normal))
+    assert any(w.startswith("data: the normal points away from the probe") for w in said), said
+    (glitch,) = [w for w in said if "glitching normal" in w]
+    assert "1 rows" in glitch and "samples 146, counted from 0" in glitch
+    assert "the tracker keeps them" in glitch
