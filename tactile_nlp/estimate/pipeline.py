@@ -428,7 +428,9 @@ def estimate(
         first = _fixed_contacts_start(problem, log, truth, timeline, n_rows)
         warm = first
     plan = stages.plan(problem, n_rows, warm=warm is not None)
-    result = stages.run(plan, stages.StageContext(log, truth, solve_stage), problem, warm)
+    prefix = "contacts from the probe: " if first is not None else ""
+    result = stages.run(plan, stages.StageContext(log, truth, solve_stage, label_prefix=prefix),
+                        problem, warm)
     if first is not None:
         result.stages = first.stages + [first.stage_record(
             "contacts fixed (the log's); next: contacts from the probe, from this estimate")
@@ -465,7 +467,9 @@ def _fixed_contacts_start(problem: Problem, log: ContactLog, truth: Truth | None
     def solve_stage(p: Problem, start: Estimate | None, final: bool) -> Estimate:
         return _solve_once(p, log, truth, None, start, timeline)
 
-    first = stages.run(stages.plan(fixed, n_rows), stages.StageContext(log, truth, solve_stage),
+    first = stages.run(stages.plan(fixed, n_rows),
+                       stages.StageContext(log, truth, solve_stage,
+                                           label_prefix="the start, contacts fixed: "),
                        fixed, None)
     return None if blown_up(first) else first
 

@@ -88,6 +88,9 @@ class StageContext:
     settled: dict[str, Any] = field(default_factory=dict)
     coarse: Any = None  # the coarse stage that ran, if any (a free-physics start reruns it)
     undecided: str | None = None  # why the log does not decide the estimate (no success)
+    # said before each stage's "stage k of n" (a pipeline that runs the stages twice, as
+    # contacts from the probe after the fixed contacts' start, tells the runs apart)
+    label_prefix: str = ""
 
     def n_rows(self) -> int:
         """Rows in contact: the knots are taken from them."""
@@ -920,7 +923,7 @@ def run(stages: list[Stage], ctx: StageContext, requested: Problem,
         shape = (f"the known outline ({len(ctx.truth.vertices)} vertices)"
                  if est.mode == "P" and ctx.truth is not None
                  else f"{est.control_points} control points")
-        label = f"{_which(stage, stages)} ({stage.name})"
+        label = f"{ctx.label_prefix}{_which(stage, stages)} ({stage.name})"
         _progress.info("%s: %d knots, %s ...", label, len(range(0, n_rows, est.subsample)),
                        shape)
         with solve_progress.stage(label):  # its IPOPT progress lines name it
