@@ -66,11 +66,16 @@ class Estimate:
     # why the job is no success (exit 3), in the order found; each is also a warning
     failures: list[str] = field(default_factory=list)
 
-    def fail(self, reason: str) -> None:
+    def fail(self, reason: str, first: bool = False) -> None:
         """Make this estimate no success for ``reason`` (said as a warning and kept as the
-        failure the command line and result.json report)."""
+        failure the command line and result.json report). ``first``: the reason leads the
+        failure (what the data cannot decide, with what to do, before a solver status that
+        is its symptom)."""
         self.solve.success = False
-        self.failures.append(reason)
+        if first:
+            self.failures.insert(0, reason)
+        else:
+            self.failures.append(reason)
         self.warnings.append(reason)
 
     @property

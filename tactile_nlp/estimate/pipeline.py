@@ -448,7 +448,8 @@ def estimate(
     if sum(b - a + 1 for a, b, _ in result.unpinned) >= len(result.knots):
         result.fail("no pose is pinned down by the data: the result is not an estimate of "
                     "the trajectory (give the first pose, estimation.initial_guess.pose with "
-                    "hold_pose, or push more than one face)")  # exit 3
+                    "hold_pose, or push more than one face)", first=True)  # exit 3: the
+        # reason and what to do lead the failure (IPOPT's status, if any, is its symptom)
     closer = guess_closer_note(result.metrics.get("G_mm"), result.metrics_initial.get("G_mm"))
     if closer:
         result.notes.append(closer)

@@ -321,3 +321,21 @@ def test_calibration_check_in_mode_p_is_refused_before_the_solve(square_yaml, tm
     assert code == EXIT_BAD_INPUT
     assert "--calibration-check" in err and "mode PS only" in err
     assert "solving mode" not in err and not (out / "result.json").exists()
+
+
+def test_no_pose_pinned_leads_the_exit_3_line_before_ipopts_status(square_yaml, tmp_path,
+                                                                    capsys):
+    """600 steps push one face in mode P without the first pose: no pose is pinned down.
+    With IPOPT stopped early too, the exit 3 line leads with the data's reason and what to
+    do (IPOPT's status is its symptom), in result.json's failure as well."""
+    out = tmp_path / "pin"
+    code = main(["solve", str(square_yaml), "--out", str(out), "--no-plots",
+                 "--set", "data.simulate.steps=600", "--set", "estimation.subsample=10",
+                 "--set", "estimation.control_points=6", "--set", "estimation.mode=P",
+                 "--set", "estimation.solver.max_iter=3"])
+    assert code == EXIT_NOT_CONVERGED
+    last = capsys.readouterr().err.strip().splitlines()[-1]
+    assert last.startswith("exit 3: no pose is pinned down by the data"), last
+    assert "give the first pose" in last and "IPOPT did not converge" in last
+    r = json.loads((out / "result.json").read_text())
+    assert r["failure"].startswith("no pose is pinned down")
