@@ -229,6 +229,7 @@ def test_a_log_without_truth_gets_figures_that_do_not_pretend_one(tmp_path, monk
     assert est and "G =" not in est[0] and "n/a" not in est[0]
     assert "estimated x (mm)" in texts["poses.png"]
     assert not any(re.search(r"error \((mm|deg)\)", t) for t in texts["poses.png"])
+    assert not any("pose RMSE" in t for t in texts["poses.png"])  # no truth, no figures
     # the physics estimated (a recorded log's default): each IPOPT solve recorded once,
     # so the count the time is summed over is the count of solves run
     stages = json.loads((tmp_path / "o" / "result.json").read_text())["stages"]

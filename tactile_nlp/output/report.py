@@ -172,8 +172,13 @@ def _write_figures(folder: Path, summary: dict[str, Any], result: Estimate, log:
         true = None if tq is None else truth_in_gauge(tq, result.poses)
         err = None if true is None else result.poses - true
         what = "poses, their errors and" if err is not None else "estimated poses and their"
+        m = summary.get("metrics") or {}
+        rmse = ("" if err is None or m.get("translation_rmse_mm") is None
+                or m.get("rotation_rmse_deg") is None else
+                f" (pose RMSE {m['translation_rmse_mm']:.2f} mm / "
+                f"{m['rotation_rmse_deg']:.2f} deg)")
         plot_pose_bands(folder / POSE_BANDS, log.t[k], result.poses, np.asarray(unc.poses_std),
-                        err, true, title=f"{summary['problem']}: {what} 2-sigma bands\n"
+                        err, true, title=f"{summary['problem']}: {what} 2-sigma bands{rmse}\n"
                         + band_caption(unc))
         written.append(POSE_BANDS)
     return written

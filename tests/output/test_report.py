@@ -181,5 +181,9 @@ def test_poses_png_draws_the_log_truth_without_an_outline(tmp_path, monkeypatch)
     write_estimate(tmp_path / "o", {**info, "failure": None}, result, log, None, 5.0,
                    plots=True)
     assert seen["errors"] is not None and "their errors" in seen["title"]
+    # the title gives the figures a reader judges the push by (result.json's metrics)
+    m = info["metrics"]
+    assert (f"(pose RMSE {m['translation_rmse_mm']:.2f} mm / {m['rotation_rmse_deg']:.2f} deg)"
+            in seen["title"])
     np.testing.assert_allclose(seen["errors"], result.poses - seen["true"])
     assert np.max(np.abs(seen["errors"][:, :2])) < 5.0  # the truth, in the estimate's gauge
