@@ -114,6 +114,8 @@ def cmd_solve(args: argparse.Namespace) -> int:
         f"build {result.total_build_s:.2f} s, solve {result.total_solve_s:.2f} s"
         + (f" (summed over {n} IPOPT solves: the result and the {n - 1} earlier ones)"
            if n > 1 else ""))
+    if log.force is not None:
+        say(force_check_text(result.plausibility, est.force_check_deg))
     for f in files:
         print(f)
     say_outcome(result.notes, result.warnings)
@@ -236,3 +238,21 @@ def pose_errors_text(metrics: dict | None) -> str:
         return ""
     return (f", pose RMSE {t:.2f} mm / {r:.2f} deg against the log's true poses "
             "(result.json: metrics)")
+
+
+def force_check_text(plausibility: Any, limit_deg: float | None) -> str:
+    """One line on what the force check made of a log with a force stream (its figure is
+    otherwise only in result.json: plausibility.force_motion_deg)."""
+    from tactile_nlp.estimate.plausibility import FORCE_INTERVALS
+
+    if limit_deg is None:
+        return "force check: off (estimation.force_check_deg: null)"
+    if plausibility is None:
+        return "force check: not run (the estimate was not checked)"
+    deg, n = plausibility.force_motion_deg, plausibility.force_intervals
+    if deg is None:
+        return (f"force check: not run: {n or 0} intervals move the centroid enough, of the "
+                f"{FORCE_INTERVALS} it needs")
+    verdict = "passed" if deg <= limit_deg else "failed"
+    return (f"force check: {verdict}, the estimated centroid moves {deg:.3g} deg off the "
+            f"measured force (mean over {n} intervals; limit {limit_deg:g} deg)")

@@ -339,3 +339,22 @@ def test_no_pose_pinned_leads_the_exit_3_line_before_ipopts_status(square_yaml, 
     assert "give the first pose" in last and "IPOPT did not converge" in last
     r = json.loads((out / "result.json").read_text())
     assert r["failure"].startswith("no pose is pinned down")
+
+
+def test_the_force_checks_verdict_is_one_line():
+    """What the force check made of a log with a force stream, said on stderr (its figure
+    was only in result.json)."""
+    from types import SimpleNamespace
+
+    from tactile_nlp.commands.solve import force_check_text
+
+    passed = SimpleNamespace(force_motion_deg=1.304, force_intervals=24)
+    assert force_check_text(passed, 15.0) == (
+        "force check: passed, the estimated centroid moves 1.3 deg off the measured force "
+        "(mean over 24 intervals; limit 15 deg)")
+    failed = SimpleNamespace(force_motion_deg=37.8, force_intervals=30)
+    assert force_check_text(failed, 15.0).startswith("force check: failed, ")
+    few = SimpleNamespace(force_motion_deg=None, force_intervals=2)
+    assert force_check_text(few, 15.0) == ("force check: not run: 2 intervals move the "
+                                           "centroid enough, of the 5 it needs")
+    assert force_check_text(passed, None).startswith("force check: off")
