@@ -47,6 +47,13 @@ def knots_in(log: Any, subsample: int) -> int:
     return len(range(0, rows, subsample))
 
 
+def _target_text(p99_ms: float) -> str:
+    """Said after the delays where their p99 misses the delay target (track.png draws it)."""
+    from tactile_nlp.output.track_figures import TARGET_MS
+
+    return f" (above the {TARGET_MS:g} ms target)" if p99_ms > TARGET_MS else ""
+
+
 def replay_data_warnings(problem: Any, log: Any) -> list[str]:
     """The batch's data checks' warnings on a replayed log (``data: ...``, as ``solve`` says
     them), and the rows whose normal glitches, which the batch reads as without contact and
@@ -257,8 +264,8 @@ def _finish(args: argparse.Namespace, problem: Any, tracker: Any, rep: Any, trut
     gtxt = "" if result.G_mm is None else f", G = {result.G_mm:.4f} mm"
     _log(f"{o.updates} updates in {o.compute_s:.2f} s for {o.duration_s:.1f} s of recording "
          f"({o.duration_s / max(o.compute_s, 1e-9):.1f}x real time), delay p50 "
-         f"{o.latency_ms.p50:.1f} ms, p99 {o.latency_ms.p99:.1f} ms, max "
-         f"{o.latency_ms.max:.0f} ms{gtxt}")
+         f"{o.latency_ms.p50:.1f} ms, p99 {o.latency_ms.p99:.1f} ms"
+         f"{_target_text(o.latency_ms.p99)}, max {o.latency_ms.max:.0f} ms{gtxt}")
     f = o.faults
     if f is not None and any(v for v in vars(f).values()):
         _log("stream: " + ", ".join(f"{k} {v:g}" for k, v in vars(f).items() if v))

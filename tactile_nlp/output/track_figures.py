@@ -72,15 +72,17 @@ def plot_track(path: str | Path, instants: Sequence[Instant],
         ax_g.legend(fontsize=8)
     clock = "time (s, the replay's clock: online.time_unit_s per unit of t)"
     ax_g.set(xlabel=clock, ylabel="mm",
-             title="G (the shape now, each knot's pose as last\nestimated) and the band"
+             title="G (the shape now, each knot's pose as last\nestimated)"
+             + (" and the band" if np.isfinite(band).any() else "")
              if np.isfinite(g).any() else "the published band (median sd of the control\n"
              "points; no G: the problem gives no true outline)")
     ax_l.plot(t, delay, ".", ms=3, color="tab:blue")
     if len(delay):
         ax_l.axhline(np.percentile(delay, 99), color="tab:red", lw=1,
                      label=f"p99 {np.percentile(delay, 99):.1f} ms")
+    missed = len(delay) and np.percentile(delay, 99) > TARGET_MS
     ax_l.axhline(TARGET_MS, color="black", ls="--", lw=1,
-                 label=f"target: p99 at most {TARGET_MS:g} ms")
+                 label=f"target: p99 at most {TARGET_MS:g} ms" + (" (missed)" if missed else ""))
     ax_l.set_yscale("log")
     ax_l.set(xlabel=clock, ylabel="delay (ms)",
              title="last sample of a knot -> its estimate")

@@ -237,3 +237,10 @@ def test_a_replay_says_the_data_checks_warnings_and_the_glitch_rows_it_keeps(
     (glitch,) = [w for w in said if "glitching normal" in w]
     assert "1 rows" in glitch and "samples 146, counted from 0" in glitch
     assert "the tracker keeps them" in glitch
+
+
+def test_a_missed_delay_target_is_said() -> None:
+    from tactile_nlp.commands.track import _target_text
+
+    assert _target_text(29.7) == " (above the 20 ms target)"
+    assert _target_text(8.1) == ""

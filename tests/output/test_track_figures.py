@@ -68,5 +68,10 @@ def test_the_top_panel_is_titled_by_what_it_draws(tmp_path, monkeypatch):
     plot_track(tmp_path / "b.png", with_g, SQUARE, n_shapes=4)
     (none_title, clock), (g_title, _) = seen
     assert not none_title.startswith("G") and "no G" in none_title, none_title
-    assert g_title.startswith("G (the shape now")
+    assert g_title.startswith("G (the shape now") and g_title.endswith("and the band")
     assert "replay's clock" in clock and "online.time_unit_s" in clock
+    # G without a band (mode P: no shape band): the title names no band
+    no_band = [Instant(0.1 * i, 5.0, "tracking", SQUARE, np.zeros(3), 0.3, np.zeros(3),
+                       None) for i in range(9)]
+    plot_track(tmp_path / "c.png", no_band, SQUARE, n_shapes=4)
+    assert seen[-1][0].startswith("G (the shape now") and "band" not in seen[-1][0]
