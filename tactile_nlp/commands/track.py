@@ -47,6 +47,15 @@ def knots_in(log: Any, subsample: int) -> int:
     return len(range(0, rows, subsample))
 
 
+def contacts_note(problem: Any) -> str | None:
+    """A note where the problem asks for contacts from the probe (the import's default with a
+    profile): the tracker reads the log's contacts, fixed (tactile_nlp.online.tracker)."""
+    if problem.estimation.contacts != "probe":
+        return None
+    return ("note: estimation.contacts is probe (the batch's setting): the tracker reads the "
+            "log's contacts and normals as measured (fixed contacts)")
+
+
 def _target_text(p99_ms: float) -> str:
     """Said after the delays where their p99 misses the delay target (track.png draws it)."""
     from tactile_nlp.output.track_figures import TARGET_MS
@@ -127,6 +136,9 @@ def cmd_track(args: argparse.Namespace) -> int:
     if unit_warning:
         _log(f"WARNING: {unit_warning}")
     data_warnings = replay_data_warnings(problem, log)
+    contacts = contacts_note(problem)
+    if contacts:
+        _log(contacts)
     online, est = problem.online, problem.estimation
     n_knots = knots_in(log, est.subsample)
     if online.window_knots > n_knots:

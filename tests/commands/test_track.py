@@ -244,3 +244,11 @@ def test_a_missed_delay_target_is_said() -> None:
 
     assert _target_text(29.7) == " (above the 20 ms target)"
     assert _target_text(8.1) == ""
+
+
+def test_contacts_from_the_probe_are_said_to_be_read_as_logged(square_yaml) -> None:
+    from tactile_nlp.commands.track import contacts_note
+
+    assert contacts_note(load_problem(square_yaml)) is None
+    probe = load_problem(square_yaml, ["estimation.mode=P", "estimation.contacts=probe"])
+    assert "the tracker reads the log's contacts" in contacts_note(probe)
