@@ -265,7 +265,7 @@ def _finish(args: argparse.Namespace, problem: Any, tracker: Any, rep: Any, trut
                                                      truth.poses[tracker.knot_rows()])
     warnings = implausible + warnings  # said as a warning and kept as the failure
     reasons = list(warnings)
-    warnings = [*(data_warnings or []), *warnings]  # the data's first, as solve says them
+    warnings = [*warnings, *(data_warnings or [])]  # the reasons first, then the data's
     result = track_record(problem, tracker, rep, metrics, warnings,
                           time.perf_counter() - t_start, source, plausibility=pl)
     if not result.success:
