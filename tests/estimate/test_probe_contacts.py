@@ -95,8 +95,18 @@ def test_the_probe_step_pushes_at_the_outline_point_along_its_normal():
     np.testing.assert_allclose(np.r_[np.asarray(k).ravel(), float(lo)], 0.0, atol=1e-9)
 
 
-def test_probe_contacts_recover_the_pose_under_a_biased_force(square_yaml: Path,
-                                                              caplog) -> None:
+class _Said(logging.Handler):
+    """The messages of one logger (on it directly: the CLI's set-up may stop propagation)."""
+
+    def __init__(self) -> None:
+        super().__init__(logging.INFO)
+        self.said: list[str] = []
+
+    def emit(self, record: logging.LogRecord) -> None:
+        self.said.append(record.getMessage())
+
+
+def test_probe_contacts_recover_the_pose_under_a_biased_force(square_yaml: Path) -> None:
     """The square's simulated log (mu_c 0.25: a cone of 14 deg) with the force and the
     logged normals turned by 6 deg (as friction turns a sliding probe's force): the log's
     normals put the poses several mm and degrees off; with the contacts from the probe the
@@ -107,12 +117,19 @@ def test_probe_contacts_recover_the_pose_under_a_biased_force(square_yaml: Path,
     biased = replace(log, normal=bias, contact=log.probe - base.probe.radius * bias,
                      force=3.0 * bias)
     plain = estimate(base, biased, truth)
-    with caplog.at_level(logging.INFO, logger="tactile_nlp.estimate.stages"):
+    logger, handler = logging.getLogger("tactile_nlp.estimate.stages"), _Said()
+    level = logger.level
+    logger.addHandler(handler)
+    logger.setLevel(logging.INFO)
+    try:
         probe = estimate(load_problem(square_yaml, OVERRIDES + ["estimation.contacts=probe"]
                                       + NO_FORCE_CHECK), biased, truth)
+    finally:
+        logger.removeHandler(handler)
+        logger.setLevel(level)
     assert probe.solve.success
     # the two runs of the stages say which is which (not "stage 1 of 1" twice)
-    said = [r.getMessage() for r in caplog.records if " knots, " in r.getMessage()]
+    said = [m for m in handler.said if " knots, " in m]
     assert said[0].startswith("the start, contacts fixed: stage 1 of ")
     assert said[-1].startswith("contacts from the probe: stage ")
     assert set(probe.nlp.residual_blocks) >= {"D_probe", "K_probe", "L_probe", "cone"}
