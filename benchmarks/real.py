@@ -323,7 +323,8 @@ def rough_table() -> list[str]:
 # --------------------------------------------------------------------------------------------
 
 
-def report(pushes: list[Push], rough: list[str] | None, command: str, seconds: float) -> str:
+def report(pushes: list[Push], rough: list[str] | None, command: str, seconds: float,
+           stride: int = 1) -> str:
     train, test = split_pushes(pushes)
     phys = identified(pushes, train)
     targets = [line for line in error_table(pushes)[2:]
@@ -339,7 +340,9 @@ def report(pushes: list[Push], rough: list[str] | None, command: str, seconds: f
         "allow at all, in results/real_oracle.md; the probe-contact data at the Vicon poses, in "
         "results/real_contact.md; what the force stream gives, in results/force_stream.md.",
         "",
-        f"Command: `{command}` ({seconds / 60:.0f} min). Data: {len(pushes)} pushes of the shared "
+        f"Command: `{command}` ({seconds / 60:.0f} min). Data: {len(pushes)} pushes"
+        + (f" (every {stride}-th of those with contacts, `--stride {stride}`: the CPU a shared "
+           "machine leaves)" if stride > 1 else "") + " of the shared "
         "MIT subset imported with the defaults of `tactile-nlp import mit-push` (README, "
         "*Importing MIT pushes*) but `--contacts vicon`. Exit: 3 where the solve failed or a "
         "plausibility check refused it (the force check, `estimation.force_check_deg`, "
@@ -471,7 +474,7 @@ def main(argv: list[str] | None = None) -> int:
               f"{r.rotation_deg:.2f} deg", file=sys.stderr, flush=True)
     rough = rough_table() if args.rough else None
     command = "python benchmarks/real.py" + "".join(f" {a}" for a in (argv or []))
-    text = report(pushes, rough, command, time.perf_counter() - t0)
+    text = report(pushes, rough, command, time.perf_counter() - t0, args.stride)
     if refused:
         text += ("\n## Pushes the estimator refused (exit 2 in the CLI)\n\n"
                  + "\n".join(refused) + "\n")
