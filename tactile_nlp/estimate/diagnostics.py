@@ -51,8 +51,8 @@ def physics_warnings(problem: Problem, result: Estimate) -> list[str]:
             out.append(f"physics: the estimated probe_offset = {shown} is on its bound, the "
                        f"free-space margin (-{margin:g} mm, estimation.free_space_margin_mm): "
                        "the free-space term keeps the probe centre the believed radius minus "
-                       "the margin from the outline, so the offset stops there whatever the "
-                       "data say; the probe may be smaller than believed by more than the "
+                       "the margin from the outline, so the offset cannot go below it whatever "
+                       "the data say; the probe may be smaller than believed by more than the "
                        "margin: check the probe radius (or the profile's probe_offset_mm)")
             continue
         if name in rec.at_bound or abs(z) > PRIOR_SDS:
@@ -97,12 +97,12 @@ def unpinned_warning(result: Estimate, a: int, b: int, u: np.ndarray) -> str:
             "have slid that way unseen; treat these poses as unknown")
 
 
-def physics_record(result: Estimate, free_space_margin_mm: float | None = None
-                   ) -> record.Physics:
+def physics_record(result: Estimate, free_space_margin_mm: float | None) -> record.Physics:
     """What the motion model used, and which quantities were estimated. An estimated probe
-    offset within MARGIN_PIN_MM of minus ``free_space_margin_mm`` is on a bound too where the
-    free-space term is on (its samples in ``result.data``): that term, not the data, stopped
-    it."""
+    offset within MARGIN_PIN_MM of minus ``free_space_margin_mm`` (the problem's
+    ``estimation.free_space_margin_mm``; None: no such test) is on a bound too where the
+    free-space term is on (its samples in ``result.data``): that term keeps it from going
+    lower."""
     free = _free(result)
     ph = result.physics
     at_bound = _at_box_bound(result)

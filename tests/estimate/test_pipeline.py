@@ -59,7 +59,7 @@ def test_estimated_physics_far_from_its_prior_or_on_a_bound_is_flagged(square, s
     far = physics_warnings(problem, _result(square, 1.6 * c0, 0.61, free))
     assert len(far) == 2 and "c = 61.22 mm is 3.0 prior sd off" in far[0]
     assert "mu_c = 0.61 is 3.6 prior sd off (belief: the believed mu_c, 0.25)" in far[1]
-    rec = physics_record(_result(square, 1.2 * c0, 1.0, free))
+    rec = physics_record(_result(square, 1.2 * c0, 1.0, free), 0.5)
     assert rec.at_bound == ["mu_c"] and rec.c_estimated and rec.mu_c_estimated
     assert not rec.probe_offset_estimated and rec.c_uniform_mm == c0
     (bound,) = physics_warnings(problem, _result(square, 1.2 * c0, 1.0, free))
@@ -84,7 +84,7 @@ def test_a_probe_offset_stopped_at_the_free_space_margin_is_on_a_bound(square, s
     # not pinned: away from the margin, without the free-space term, or the margin not given
     assert physics_warnings(problem, _result(square, c0, 0.25, free, -0.3, True)) == []
     assert physics_warnings(problem, _result(square, c0, 0.25, free, -0.52, False)) == []
-    assert physics_record(pinned).at_bound == []
+    assert physics_record(pinned, None).at_bound == []
     # a wider margin moves the pin with it
     wide = load_problem(square_yaml, ["estimation.free_space_margin_mm=1.0"])
     assert physics_warnings(wide, pinned) == []
