@@ -47,6 +47,45 @@ def knots_in(log: Any, subsample: int) -> int:
     return len(range(0, rows, subsample))
 
 
+def contacts_note(problem: Any) -> str | None:
+    """A note where the problem asks for contacts from the probe (the import's default with a
+    profile): the tracker reads the log's contacts, fixed (tactile_nlp.online.tracker)."""
+    if problem.estimation.contacts != "probe":
+        return None
+    return ("note: estimation.contacts is probe (the batch's setting): the tracker reads the "
+            "log's contacts and normals as measured (fixed contacts)")
+
+
+def _target_text(p99_ms: float) -> str:
+    """Said after the delays where their p99 misses the delay target (track.png draws it)."""
+    from tactile_nlp.output.track_figures import TARGET_MS
+
+    return f" (above the {TARGET_MS:g} ms target)" if p99_ms > TARGET_MS else ""
+
+
+def replay_data_warnings(problem: Any, log: Any) -> list[str]:
+    """The batch's data checks' warnings on a replayed log (``data: ...``, as ``solve`` says
+    them), and the rows whose normal glitches, which the batch reads as without contact and
+    the tracker keeps: a user sees what the tracker was fed. Their errors are the batch's to
+    refuse; the tracker does not refuse on them."""
+    from tactile_nlp.data.timeline import normal_glitches
+    from tactile_nlp.estimate.data_checks import check_problem_log
+
+    out = [f"data: {f.message}" for f in check_problem_log(problem, log)
+           if f.level == "warning"]
+    if log.in_contact is not None:
+        jump = problem.estimation.time_line.max_normal_jump_deg
+        rows = normal_glitches(log, jump)
+        if len(rows):
+            shown = ", ".join(str(int(r)) for r in rows[:5]) + (
+                f" and {len(rows) - 5} more" if len(rows) > 5 else "")
+            out.append(f"data: {len(rows)} rows with a glitching normal (a one-row spike of "
+                       f"more than {jump:g} deg; samples {shown}, counted from 0 as poses.csv's "
+                       "sample): `solve` reads them as without contact, the tracker keeps them "
+                       "as contacts")
+    return out
+
+
 # a sample period outside this range (s) is most likely online.time_unit_s misread
 PLAUSIBLE_PERIOD_S = (1e-4, 10.0)
 
@@ -96,6 +135,10 @@ def cmd_track(args: argparse.Namespace) -> int:
     unit_warning = time_unit_warning(log.t, problem.online.time_unit_s)
     if unit_warning:
         _log(f"WARNING: {unit_warning}")
+    data_warnings = replay_data_warnings(problem, log)
+    contacts = contacts_note(problem)
+    if contacts:
+        _log(contacts)
     online, est = problem.online, problem.estimation
     n_knots = knots_in(log, est.subsample)
     if online.window_knots > n_knots:
@@ -111,7 +154,7 @@ def cmd_track(args: argparse.Namespace) -> int:
     rep = replay(tracker, log, realtime=args.realtime,
                  observe=_observer(tracker, truth, history, n_knots, len(log)))
     return _finish(args, problem, tracker, rep, truth, history, t_start, "replay",
-                   force=log.force)
+                   data_warnings, force=log.force)
 
 
 def _observer(tracker: Any, truth: Any, history: list[dict[str, Any]], n_knots: int | None,
@@ -188,8 +231,10 @@ def _follow(args: argparse.Namespace, problem: Any, tracker: Any, t_start: float
 
 def _finish(args: argparse.Namespace, problem: Any, tracker: Any, rep: Any, truth: Any,
             history: list[dict[str, Any]], t_start: float, source: str,
-            force: Any = None) -> int:
-    """Warnings, the record and the files of a replay or a follow; the exit code."""
+            data_warnings: list[str] | None = None, force: Any = None) -> int:
+    """Warnings, the record and the files of a replay or a follow; the exit code.
+    ``data_warnings``: what the data checks said of a replayed log (no failure);
+    ``force``: the log's force stream, for the force check on the track."""
     from tactile_nlp.estimate.metrics import G_metric
     from tactile_nlp.online.replay import final_metrics, track_record
     from tactile_nlp.online.track_check import track_plausibility
@@ -224,6 +269,7 @@ def _finish(args: argparse.Namespace, problem: Any, tracker: Any, rep: Any, trut
                                                      truth.poses[tracker.knot_rows()])
     warnings = implausible + warnings  # said as a warning and kept as the failure
     reasons = list(warnings)
+    warnings = [*warnings, *(data_warnings or [])]  # the reasons first, then the data's
     result = track_record(problem, tracker, rep, metrics, warnings,
                           time.perf_counter() - t_start, source, plausibility=pl)
     if not result.success:
@@ -234,8 +280,8 @@ def _finish(args: argparse.Namespace, problem: Any, tracker: Any, rep: Any, trut
     gtxt = "" if result.G_mm is None else f", G = {result.G_mm:.4f} mm"
     _log(f"{o.updates} updates in {o.compute_s:.2f} s for {o.duration_s:.1f} s of recording "
          f"({o.duration_s / max(o.compute_s, 1e-9):.1f}x real time), delay p50 "
-         f"{o.latency_ms.p50:.1f} ms, p99 {o.latency_ms.p99:.1f} ms, max "
-         f"{o.latency_ms.max:.0f} ms{gtxt}")
+         f"{o.latency_ms.p50:.1f} ms, p99 {o.latency_ms.p99:.1f} ms"
+         f"{_target_text(o.latency_ms.p99)}, max {o.latency_ms.max:.0f} ms{gtxt}")
     f = o.faults
     if f is not None and any(v for v in vars(f).values()):
         _log("stream: " + ", ".join(f"{k} {v:g}" for k, v in vars(f).items() if v))

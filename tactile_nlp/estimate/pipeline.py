@@ -458,7 +458,9 @@ def _estimate(problem: Problem, log: ContactLog, truth: Truth | None,
         first = _fixed_contacts_start(problem, log, truth, timeline, n_rows)
         warm = first
     plan = stages.plan(problem, n_rows, warm=warm is not None)
-    result = stages.run(plan, stages.StageContext(log, truth, solve_stage), problem, warm)
+    prefix = "contacts from the probe: " if first is not None else ""
+    result = stages.run(plan, stages.StageContext(log, truth, solve_stage, label_prefix=prefix),
+                        problem, warm)
     if first is not None:
         result.stages = first.stages + [first.stage_record(
             "contacts fixed (the log's); next: contacts from the probe, from this estimate")
@@ -478,7 +480,8 @@ def _estimate(problem: Problem, log: ContactLog, truth: Truth | None,
     if sum(b - a + 1 for a, b, _ in result.unpinned) >= len(result.knots):
         result.fail("no pose is pinned down by the data: the result is not an estimate of "
                     "the trajectory (give the first pose, estimation.initial_guess.pose with "
-                    "hold_pose, or push more than one face)")  # exit 3
+                    "hold_pose, or push more than one face)", first=True)  # exit 3: the
+        # reason and what to do lead the failure (IPOPT's status, if any, is its symptom)
     closer = guess_closer_note(result.metrics.get("G_mm"), result.metrics_initial.get("G_mm"))
     if closer:
         result.notes.append(closer)
@@ -497,7 +500,9 @@ def _fixed_contacts_start(problem: Problem, log: ContactLog, truth: Truth | None
     def solve_stage(p: Problem, start: Estimate | None, final: bool) -> Estimate:
         return _solve_once(p, log, truth, None, start, timeline)
 
-    first = stages.run(stages.plan(fixed, n_rows), stages.StageContext(log, truth, solve_stage),
+    first = stages.run(stages.plan(fixed, n_rows),
+                       stages.StageContext(log, truth, solve_stage,
+                                           label_prefix="the start, contacts fixed: "),
                        fixed, None)
     return None if blown_up(first) else first
 
@@ -883,7 +888,7 @@ def result_record(problem: Problem, result: Estimate, total_s: float) -> record.
         notes=list(result.notes),
         settings=problem.to_dict(),
         failure=result.failure,
-        physics=physics_record(result),
+        physics=physics_record(result, problem.estimation.free_space_margin_mm),
         time_line=time_line_record(result),
         plausibility=None if result.plausibility is None else {
             k: (_finite(v) if isinstance(v, float) else v)

@@ -105,7 +105,7 @@ def test_full_rate_solve_after_a_coarse_stage_draws_its_figures(square_yaml, tmp
 
 
 @pytest.mark.parametrize("mode, limit", [("P", 1.0), ("S", 0.5)])
-def test_modes_with_known_pose_or_shape(square_yaml, tmp_path, mode, limit):
+def test_modes_with_known_pose_or_shape(square_yaml, tmp_path, capsys, mode, limit):
     out = tmp_path / mode
     args = ["solve", str(square_yaml), "--out", str(out), *SMALL, "--no-plots",
             "--set", f"estimation.mode={mode}"]
@@ -114,6 +114,11 @@ def test_modes_with_known_pose_or_shape(square_yaml, tmp_path, mode, limit):
     assert r["mode"] == mode and r["G_mm"] < limit
     if mode == "P":
         assert r["n_control_points"] == 4  # the true polygon itself
+        # the result line gives the pose errors the real-push studies quote, not G alone
+        m = r["metrics"]
+        line = (f"pose RMSE {m['translation_rmse_mm']:.2f} mm / {m['rotation_rmse_deg']:.2f} "
+                "deg against the log's true poses")
+        assert line in capsys.readouterr().err
 
 
 def test_soft_formulation_runs(square_yaml, tmp_path):
@@ -318,3 +323,40 @@ def test_calibration_check_in_mode_p_is_refused_before_the_solve(square_yaml, tm
     assert code == EXIT_BAD_INPUT
     assert "--calibration-check" in err and "mode PS only" in err
     assert "solving mode" not in err and not (out / "result.json").exists()
+
+
+def test_no_pose_pinned_leads_the_exit_3_line_before_ipopts_status(square_yaml, tmp_path,
+                                                                    capsys):
+    """600 steps push one face in mode P without the first pose: no pose is pinned down.
+    With IPOPT stopped early too, the exit 3 line leads with the data's reason and what to
+    do (IPOPT's status is its symptom), in result.json's failure as well."""
+    out = tmp_path / "pin"
+    code = main(["solve", str(square_yaml), "--out", str(out), "--no-plots",
+                 "--set", "data.simulate.steps=600", "--set", "estimation.subsample=10",
+                 "--set", "estimation.control_points=6", "--set", "estimation.mode=P",
+                 "--set", "estimation.solver.max_iter=3"])
+    assert code == EXIT_NOT_CONVERGED
+    last = capsys.readouterr().err.strip().splitlines()[-1]
+    assert last.startswith("exit 3: no pose is pinned down by the data"), last
+    assert "give the first pose" in last and "IPOPT did not converge" in last
+    r = json.loads((out / "result.json").read_text())
+    assert r["failure"].startswith("no pose is pinned down")
+
+
+def test_the_force_checks_verdict_is_one_line():
+    """What the force check made of a log with a force stream, said on stderr (its figure
+    was only in result.json)."""
+    from types import SimpleNamespace
+
+    from tactile_nlp.commands.solve import force_check_text
+
+    passed = SimpleNamespace(force_motion_deg=1.304, force_intervals=24)
+    assert force_check_text(passed, 15.0) == (
+        "force check: passed, the estimated centroid moves 1.3 deg off the measured force "
+        "(mean over 24 intervals; limit 15 deg)")
+    failed = SimpleNamespace(force_motion_deg=37.8, force_intervals=30)
+    assert force_check_text(failed, 15.0).startswith("force check: failed, ")
+    few = SimpleNamespace(force_motion_deg=None, force_intervals=2)
+    assert force_check_text(few, 15.0) == ("force check: not run: 2 intervals move the "
+                                           "centroid enough, of the 5 it needs")
+    assert force_check_text(passed, None).startswith("force check: off")

@@ -234,3 +234,38 @@ def test_track_says_the_settings_a_physics_profile_gave_or_that_differ(
     err = capsys.readouterr().err
     assert "WARNING: the physics profile was calibrated with estimation.weights.G 10.0; this " \
            "problem sets estimation.weights.G 0.5" in err
+
+
+def test_a_replay_says_the_data_checks_warnings_and_the_glitch_rows_it_keeps(
+        square_yaml, tiny_overrides) -> None:
+    """The batch's data warnings on the replayed log, and the glitching rows the batch reads
+    as without contact but the tracker keeps (a user sees what the tracker was fed)."""
+    from dataclasses import replace
+
+    from tactile_nlp.commands.track import replay_data_warnings
+
+    problem = load_problem(square_yaml, tiny_overrides)
+    log, _, _ = load_data(problem)
+    assert replay_data_warnings(problem, log) == []  # the simulated log: nothing to say
+    normal = log.normal.copy()
+    normal[146] *= -1  # one row's normal flipped: a one-row spike
+    said = replay_data_warnings(problem, replace(log, normal=normal))
+    assert any(w.startswith("data: the normal points away from the probe") for w in said), said
+    (glitch,) = [w for w in said if "glitching normal" in w]
+    assert "1 rows" in glitch and "samples 146, counted from 0" in glitch
+    assert "the tracker keeps them" in glitch
+
+
+def test_a_missed_delay_target_is_said() -> None:
+    from tactile_nlp.commands.track import _target_text
+
+    assert _target_text(29.7) == " (above the 20 ms target)"
+    assert _target_text(8.1) == ""
+
+
+def test_contacts_from_the_probe_are_said_to_be_read_as_logged(square_yaml) -> None:
+    from tactile_nlp.commands.track import contacts_note
+
+    assert contacts_note(load_problem(square_yaml)) is None
+    probe = load_problem(square_yaml, ["estimation.mode=P", "estimation.contacts=probe"])
+    assert "the tracker reads the log's contacts" in contacts_note(probe)
