@@ -418,7 +418,9 @@ class SolverSpec:
     method: Literal["ipopt", "structured"] = setting(
         "ipopt", doc="ipopt: IPOPT with MUMPS | structured: a Gauss-Newton SQP that "
         "factorises the KKT system along the pose chain with the shape as a border (the "
-        "same NLP and stopping rule; IPOPT takes over where it fails)", legacy="ipopt")
+        "same NLP and IPOPT's stall rule, except that a step whose model promised over 10x the "
+        "stall tolerance does not count as stalled; IPOPT takes over where it fails)",
+        legacy="ipopt")
     max_iter: int = setting(500, doc="maximum IPOPT iterations", ge=1, le=MAX_ITERATIONS)
     tol: float = setting(1.0e-8, doc="IPOPT convergence tolerance", gt=0, le=1)
     linear_solver: LinearSolver = setting(
