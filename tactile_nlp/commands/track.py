@@ -288,7 +288,7 @@ def _finish(args: argparse.Namespace, problem: Any, tracker: Any, rep: Any, trut
     for p in files:
         print(p)
     # the settings a physics profile gave the problem (or that differ from its own)
-    say_outcome(list(problem.notes), list(problem.warnings) + warnings)
+    say_outcome(list(problem.profile_notes), list(problem.profile_warnings) + warnings)
     if not result.success:
         say_failure(result.failure)
         return 3

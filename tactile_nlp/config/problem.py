@@ -157,8 +157,8 @@ class Problem:
     source: str = field(default="<dict>", compare=False)  # file name used in error messages
     # said with the result: the estimation settings a physics profile gave the problem, and
     # where the problem's own differ from those the profile was calibrated with
-    notes: tuple[str, ...] = field(default=(), compare=False)
-    warnings: tuple[str, ...] = field(default=(), compare=False)
+    profile_notes: tuple[str, ...] = field(default=(), compare=False)
+    profile_warnings: tuple[str, ...] = field(default=(), compare=False)
 
     def log_path(self) -> Path | None:
         """Path of ``data.log`` resolved relative to ``base_dir``; None when simulating."""
@@ -290,7 +290,7 @@ def problem_from_dict(
                 "model, not these, and may not hold (remove the key to use the profile's)")
     out = _with_profile(problem, source)
     if notes or warnings:
-        out = replace(out, notes=tuple(notes), warnings=tuple(warnings))
+        out = replace(out, profile_notes=tuple(notes), profile_warnings=tuple(warnings))
     return out
 
 

@@ -466,9 +466,9 @@ def _estimate(problem: Problem, log: ContactLog, truth: Truth | None,
             "contacts fixed (the log's); next: contacts from the probe, from this estimate")
             ] + result.stages
     result = _outline_normal_passes(problem, log, truth, result, n_rows)
-    result.warnings = ([f"data: {w}" for w in data_warnings] + list(problem.warnings)
+    result.warnings = ([f"data: {w}" for w in data_warnings] + list(problem.profile_warnings)
                        + result.warnings)
-    result.notes = list(problem.notes) + result.notes
+    result.notes = list(problem.profile_notes) + result.notes
     result.glitch_rows = [int(i) for i in glitches]
     result.warnings += physics_warnings(problem, result)
     result.unpinned = unpinned_knots(result.data, result.poses)
@@ -757,7 +757,7 @@ def _assess(problem: Problem, prep: _Prepared, truth: Truth | None, out: SolveOu
         )
     _check_plausibility(result, est.mode, prep.log, prep.guess.shape,
                         problem.estimator_probe_radius(), est.force_check_deg,
-                        bool(problem.warnings))
+                        bool(problem.profile_warnings))
     return result
 
 

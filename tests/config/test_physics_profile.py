@@ -48,24 +48,26 @@ def test_a_problem_gets_the_settings_its_profile_was_calibrated_with(tmp_path: P
     est = p.estimation
     assert (est.motion, est.weights.G, est.weights.L) == ("soft", 10.0, 1000.0)
     assert est.physics.c_scale == 0.8 and est.physics.c == "known"
-    (note,) = p.notes
+    (note,) = p.profile_notes
     assert "estimation.weights.G 10.0" in note and "estimation.weights.L 1000.0" in note
-    assert p.warnings == ()
+    assert p.profile_warnings == ()
     own = load_problem(problem, [*use, "estimation.weights.G=0.5"])
     assert (own.estimation.weights.G, own.estimation.weights.L) == (0.5, 1000.0)
-    (warning,) = own.warnings
+    (warning,) = own.profile_warnings
     assert "calibrated with estimation.weights.G 10.0" in warning
     assert "this problem sets estimation.weights.G 0.5" in warning
     same = load_problem(problem, [*use, "estimation.weights.G=10"])
-    assert same.warnings == () and "weights.G" not in " ".join(same.notes)
+    assert same.profile_warnings == () and "weights.G" not in " ".join(same.profile_notes)
     every = load_problem(SQUARE, [f"estimation.physics.profile={tmp_path / 'prof.yaml'}",
                                   "estimation.mode=P"])  # every key given: its own, said
-    assert every.estimation.weights.G == 0.5 and every.notes == ()
-    assert "estimation.motion soft" in every.warnings[0] and "motion hard" in every.warnings[0]
+    assert every.estimation.weights.G == 0.5 and every.profile_notes == ()
+    (said,) = every.profile_warnings
+    assert "estimation.motion soft" in said and "motion hard" in said
     # an older profile (no calibrated_with) leaves the problem's settings as they were
     _profile(tmp_path, None)
     old = load_problem(problem, use)
-    assert old.estimation.weights.G == 0.5 and old.notes == () and old.warnings == ()
+    assert old.estimation.weights.G == 0.5
+    assert old.profile_notes == () and old.profile_warnings == ()
 
 
 @pytest.mark.parametrize(("bad", "fragment"), [
