@@ -47,7 +47,7 @@ import numpy as np
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 from uncertainty_calibrated import VICON, Q, cell, item, level_text, zs  # noqa: E402
 from uncertainty_collect import run  # noqa: E402
-from uncertainty_real_physics import h5_of, halves, tool  # noqa: E402
+from uncertainty_real_physics import h5_of, half_profile, halves, tool  # noqa: E402
 from uncertainty_robust import figure as robust_figure  # noqa: E402
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -124,11 +124,7 @@ def main(argv: list[str] | None = None) -> int:
     cache.mkdir(parents=True, exist_ok=True)
     jobs = []
     for cal, held in (("A", "B"), ("B", "A")):
-        prof = a.work / f"profile_{cal}.yaml"
-        if not prof.exists():
-            tool("calibrate", *[str(f / "problem.yaml") for f in h[cal]], "--reference-std",
-                 "0.5,0.5", "--no-cv", "--out", str(prof), stop=False)
-            print(f"profile {cal}: {len(h[cal])} pushes -> {prof}", flush=True)
+        prof = half_profile(a.work, cal, h[cal], stop=False)
         over = calibrate_overrides(prof)
         for f in h[cal]:
             jobs.append(("real pushes", f"calib{cal}__{f.name}", str(f / "problem.yaml"), over))

@@ -63,6 +63,19 @@ def tool(*args: str, stop: bool = True) -> bool:
     return done.returncode == 0
 
 
+def half_profile(work: Path, cal: str, pushes: list[Path], *options: str,
+                 stop: bool = True) -> Path:
+    """``work/profile_CAL.yaml``: ``tactile-nlp calibrate`` over one half's pushes with the
+    Vicon's 0.5 mm / 0.5 deg as the reference's error, no cross-validation and ``options``
+    (made once: an existing profile is reused)."""
+    prof = work / f"profile_{cal}.yaml"
+    if not prof.exists():
+        tool("calibrate", *[str(f / "problem.yaml") for f in pushes], *options,
+             "--reference-std", "0.5,0.5", "--no-cv", "--out", str(prof), stop=stop)
+        print(f"profile {cal}: {len(pushes)} pushes -> {prof}", flush=True)
+    return prof
+
+
 def main(argv: list[str] | None = None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--work", type=Path, default=ROOT / "out" / "ucal_physics")
@@ -77,11 +90,7 @@ def main(argv: list[str] | None = None) -> int:
     cache.mkdir(parents=True, exist_ok=True)
     jobs = []
     for cal, held in (("A", "B"), ("B", "A")):
-        prof = a.work / f"profile_{cal}.yaml"
-        if not prof.exists():
-            tool("calibrate", *[str(f / "problem.yaml") for f in h[cal]], "--model-error",
-                 "--reference-std", "0.5,0.5", "--no-cv", "--out", str(prof))
-            print(f"profile {cal}: {len(h[cal])} pushes -> {prof}", flush=True)
+        prof = half_profile(a.work, cal, h[cal], "--model-error")
         for f in h[held]:
             dest = a.work / f"with_{cal}" / f.name
             if not (dest / "problem.yaml").exists() and not tool(
