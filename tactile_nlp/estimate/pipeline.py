@@ -9,6 +9,7 @@ from __future__ import annotations
 import logging
 import math
 from collections.abc import Callable
+from contextvars import ContextVar
 from dataclasses import dataclass, replace
 from typing import Any
 
@@ -414,23 +415,26 @@ def estimate(
     Within one call, solves of one NLP structure share its NLP (built once: the spacing
     check's re-solve, a second start, the free-c stage from the same knots).
     """
-    _NLP_CACHE.append({})
+    token = _NLP_CACHE.set({})
     try:
         return _estimate(problem, log, truth, solver_factory, warm)
     finally:
-        _NLP_CACHE.pop()
+        _NLP_CACHE.reset(token)
 
 
-# one dict per estimate() call in progress: the NLPs built in it, by structure (weights and
-# data are parameters: the graph of one structure serves every solve of it). At T = 10,000
-# the IPOPT path's spacing check rebuilt the fine stage's NLP: 0.35 s of graph, the same.
-_NLP_CACHE: list[dict[tuple[str, bool], Any]] = []
+# the estimate() call in progress (its context: a nested call or another thread has its
+# own): the NLPs built in it, by structure (weights and data are parameters: the graph of
+# one structure serves every solve of it). At T = 10,000 the IPOPT path's spacing check
+# rebuilt the fine stage's NLP: 0.35 s of graph, the same.
+_NLP_CACHE: ContextVar[dict[tuple[str, bool], Any] | None] = ContextVar("nlps", default=None)
 
 
 def _nlp_for(structure: Structure, lazy: bool) -> TactileNLP:
     """The NLP of ``structure`` (lazy: a :class:`LazyNLP`), from this estimate's cache."""
     key = (repr(structure), lazy)
-    cache = _NLP_CACHE[-1] if _NLP_CACHE else {}
+    cache = _NLP_CACHE.get()
+    if cache is None:  # outside estimate(): nothing shared
+        cache = {}
     if key not in cache:
         cache.clear()  # only the last structure kept: the coarse stage's graph goes
         cache[key] = LazyNLP(structure) if lazy else build(structure)
