@@ -149,6 +149,8 @@ def main(argv: list[str] | None = None) -> int:
             return EXIT_BAD_INPUT
         if isinstance(exc, OSError):
             return _os_error(exc)
+        _log(f"error: an unexpected {type(exc).__name__} (a bug, exit 1): please report it "
+             "with the command line and the traceback below")
         raise
 
 

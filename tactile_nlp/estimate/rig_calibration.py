@@ -115,6 +115,13 @@ def coverage(items: list[ReferenceErrors], level: ModelErrorLevel | None,
     return out
 
 
+def _short_name(path: Path | str) -> str:
+    """``folder/file`` for a path in a folder, ``file`` in the working directory (an
+    imported push's problem files are all called problem.yaml: the folder names it)."""
+    p = Path(path)
+    return f"{p.parent.name}/{p.name}" if p.parent.name else p.name
+
+
 def calibrate_model_error(paths: list[Path], overrides: list[str] | None = None,
                           reference_sd: tuple[float, float, float] = (0.0, 0.0, 0.0),
                           physics: Any = None, progress: Any = None,
@@ -130,7 +137,7 @@ def calibrate_model_error(paths: list[Path], overrides: list[str] | None = None,
         if physics is not None:
             problem = physics(problem)
         item = reference_errors(problem, probe_shift_mm)
-        say(f"  reference {Path(p).parent.name}/{Path(p).name}: {len(item.errors)} knots"
+        say(f"  reference {_short_name(p)}: {len(item.errors)} knots"
             + ("" if item.success else " (solve not converged: its last iterate)"))
         items.append(item)
     return size_model_error(items, reference_sd), items

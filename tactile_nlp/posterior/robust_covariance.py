@@ -53,6 +53,8 @@ def knot_scores(JZ: np.ndarray, r: np.ndarray, knots: np.ndarray, T: int) -> np.
     """(T, k) score of each knot, g_t = sum over its rows of (J Z)_i r_i."""
     on = knots >= 0
     X = JZ[on] * r[on, None]
+    if JZ.shape[1] == 0:  # no free direction (hard motion from a known first pose)
+        return np.zeros((T, 0))
     return np.stack([np.bincount(knots[on], X[:, j], minlength=T)
                      for j in range(JZ.shape[1])], axis=1).reshape(T, JZ.shape[1])
 

@@ -360,3 +360,18 @@ def test_the_force_checks_verdict_is_one_line():
     assert force_check_text(few, 15.0) == ("force check: not run: 2 intervals move the "
                                            "centroid enough, of the 5 it needs")
     assert force_check_text(passed, None).startswith("force check: off")
+
+
+def test_an_unexpected_error_asks_for_a_report(monkeypatch, capsys):
+    """A bug is not dressed as bad input: its traceback goes up (exit 1) after one line that
+    says it is a bug and what to report."""
+    import tactile_nlp.cli as cli
+
+    def boom() -> None:
+        raise RuntimeError("a bug")
+
+    monkeypatch.setattr(cli, "_show_progress", boom)
+    with pytest.raises(RuntimeError, match="a bug"):
+        main(["keys"])
+    err = capsys.readouterr().err
+    assert "unexpected RuntimeError (a bug, exit 1): please report it" in err

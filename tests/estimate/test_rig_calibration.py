@@ -263,3 +263,16 @@ def test_a_level_applied_to_a_solve_made_otherwise_is_said(tmp_path: Path) -> No
     assert "estimation.motion: soft (the level: hard)" in warned[1][0]
     assert r.uncertainty.model_error["configuration_differs"] == [
         "estimation.motion: soft (the level: hard)"]
+
+
+def test_a_log_whose_poses_the_motion_fixes_is_sized(tmp_path: Path) -> None:
+    """Mode P with hard motion from a known first pose leaves no free direction: the
+    covariance is the propagated motion noise alone (it crashed on an empty score matrix)."""
+    from tactile_nlp.estimate.rig_calibration import reference_errors
+
+    path = logged_problem(tmp_path, "fixed", 10.0)
+    problem = load_problem(path, ["estimation.motion=hard", "estimation.physics.c=known",
+                                   "estimation.physics.mu_c=known"])
+    item = reference_errors(problem)
+    assert item.errors.shape == item.variances.shape and len(item.errors) > 5
+    assert np.all(np.isfinite(item.variances)) and np.all(item.variances >= 0.0)

@@ -246,3 +246,9 @@ def test_a_systematic_error_just_under_the_test_is_said(square_yaml, tiny_overri
     monkeypatch.setattr(RP, "MISSED_WIDER", 1e6)
     quiet = U.posterior(res.nlp, res.solve.x, res.p, res.lbx, res.ubx, None, "robust")
     assert not any("may be too narrow" in w for w in quiet.warnings), quiet.warnings
+
+
+def test_knot_scores_without_a_free_direction() -> None:
+    knot = np.array([0, 0, 1, 2, -1])
+    G = knot_scores(np.zeros((5, 0)), np.ones(5), knot, 3)
+    assert G.shape == (3, 0)
