@@ -184,9 +184,13 @@ def _add_mit_push(sub: Any) -> None:
     p.add_argument("--slide-angle-deg", type=_positive(float), default=10.0,
                    help="probe motion this far off the force line puts the force on the "
                    "friction cone's edge (contacts force)")
-    p.add_argument("--normals", choices=("outline", "force"), default="outline",
+    p.add_argument("--normals", choices=("outline", "force", "force_torque"),
+                   default="outline",
                    help="with --contacts vicon: normals from the outline at the Vicon pose "
-                   "(default) or the force direction (refused on a frozen force stream)")
+                   "(default) or the force direction (refused on a frozen force stream); "
+                   "with --contacts force: force_torque takes the friction angle from the "
+                   "sensor's torque about the probe axis (tz = -r |F| sin a) instead of the "
+                   "friction-cone model's slip side (the others: the cone model)")
     p.add_argument("--time-base", choices=("samples", "seconds"), default="samples",
                    help="log t: probe-stream sample index (default; a dropped row is a contact "
                    "loss) or seconds (the stream's timing jitter then reads as gaps)")

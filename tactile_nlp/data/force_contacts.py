@@ -16,6 +16,13 @@ No object pose enters here. Per probe sample:
   rows; see docs/real-robots.md). The cone edge is reached gradually: the fraction
   ``clip(angle(-f, v) / slide_angle, -1, 1)`` of ``atan(mu)``, so that a probe moving along
   the force line (sticking, or a push through the centre) keeps the force direction.
+- **Normal from the torque** (:func:`torque_normals`, the import's ``normals:
+  force_torque``): a round probe whose axis is the sensor's z axis measures
+  ``tz = (c - p) x F = -r |F| sin(a)``, a the signed angle from the normal to the force, so
+  the torque gives the friction angle directly, sticking or sliding, with no slip side
+  read from the probe's motion. The force and torque are averaged over a short window, the
+  sensor's torque zero is tared from the rows without force, and the angle is kept inside
+  the friction cone (the force cannot leave it).
 - **Contact point**: ``probe - r n`` for a round probe of radius ``r`` (the nominal radius
   plus a calibrated offset, never one fitted to the object's pose).
 """
@@ -58,6 +65,12 @@ class ForceContactSettings:
     # outline normals at an estimated pose: the probe's slip over the object along the
     # tangent over the window at which the force reaches the cone's edge, mm
     slide_mm: float = 0.2
+    # normals from the torque: moving mean of force and torque over +-torque_window rows;
+    # the torque's zero is the median torque of the rows with |F| below torque_zero_n (0 if
+    # fewer than torque_zero_rows of them)
+    torque_window: int = 5
+    torque_zero_n: float = 0.2
+    torque_zero_rows: int = 10
 
 
 @dataclass
@@ -117,12 +130,54 @@ def cone_normals(
     return _rotate(f_hat, -math.atan(s.mu_c) * slip), slip
 
 
+def _moving_mean(x: np.ndarray, w: int) -> np.ndarray:
+    """Mean over +-w rows (fewer at the ends), per column."""
+    x2 = x.reshape(len(x), -1)
+    c = np.vstack([np.zeros((1, x2.shape[1])), np.cumsum(x2, axis=0)])
+    i = np.arange(len(x))
+    a, b = np.clip(i - w, 0, len(x)), np.clip(i + w + 1, 0, len(x))
+    return ((c[b] - c[a]) / (b - a)[:, None]).reshape(x.shape)
+
+
+def torque_zero(force: np.ndarray, torque_nmm: np.ndarray, s: ForceContactSettings) -> float:
+    """The sensor's torque zero, N mm: the median torque of the rows without force (0 when
+    fewer than ``torque_zero_rows`` rows have |F| below ``torque_zero_n``)."""
+    quiet = np.hypot(force[:, 0], force[:, 1]) < s.torque_zero_n
+    return float(np.median(torque_nmm[quiet])) if quiet.sum() >= s.torque_zero_rows else 0.0
+
+
+def torque_normals(
+    force: np.ndarray, torque_nmm: np.ndarray, lever_mm: float, s: ForceContactSettings
+) -> tuple[np.ndarray, np.ndarray]:
+    """Unit normals (R, 2) and slip fractions (R,) from the force and the torque about the
+    probe axis (N mm): ``a = -asin((tz - zero) / (r |F|))`` with force and torque averaged
+    over +-``torque_window`` rows, clipped to the cone ``|a| <= atan(mu_c)``; the normal is
+    the force turned by ``-a``, the slip fraction ``a / atan(mu_c)`` (the sign of
+    :class:`ForceContacts`). ``lever_mm``: the probe's radius (the torque's lever)."""
+    w = max(0, int(s.torque_window))
+    fm = _moving_mean(np.asarray(force, dtype=float), w)
+    tm = _moving_mean(np.asarray(torque_nmm, dtype=float) - torque_zero(force, torque_nmm, s), w)
+    mag = np.hypot(fm[:, 0], fm[:, 1])
+    with np.errstate(invalid="ignore", divide="ignore"):
+        a = -np.arcsin(np.clip(tm / (lever_mm * mag), -1.0, 1.0))
+    cap = math.atan(s.mu_c)
+    a = np.clip(np.nan_to_num(a), -cap, cap)
+    normal = _rotate(_unit(fm), -a)
+    return normal, (a / cap if cap > 0 else np.zeros(len(a)))
+
+
 def force_contacts(
-    probe: np.ndarray, force: np.ndarray, radius_mm: float, s: ForceContactSettings
+    probe: np.ndarray, force: np.ndarray, radius_mm: float, s: ForceContactSettings,
+    torque: tuple[np.ndarray, float] | None = None,
 ) -> ForceContacts:
-    """Contact flag, normal, contact point ``probe - r n`` and slip per row."""
+    """Contact flag, normal, contact point ``probe - r n`` and slip per row. ``torque``:
+    (the torque about the probe axis per row, N mm; the probe's radius, its lever, mm): the
+    normals from the torque (:func:`torque_normals`) instead of the cone model."""
     in_contact = force_contact(probe, force, s)
-    normal, slip = cone_normals(probe, force, s)
+    if torque is None:
+        normal, slip = cone_normals(probe, force, s)
+    else:
+        normal, slip = torque_normals(force, torque[0], torque[1], s)
     contact = probe - radius_mm * normal
     return ForceContacts(in_contact, normal, contact, slip)
 

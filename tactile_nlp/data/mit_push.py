@@ -65,7 +65,7 @@ NOMINAL_PROBE_RADIUS_MM = 4.745  # the dataset's probe database
 OUTLINE_YAW_OFFSET = math.pi / 2  # outline frame = Vicon frame turned by this (see docstring)
 
 TimeBase = Literal["samples", "seconds"]
-NormalSource = Literal["outline", "force"]
+NormalSource = Literal["outline", "force", "force_torque"]
 ContactSource = Literal["force", "vicon"]
 
 
@@ -167,6 +167,7 @@ class Streams:
     probe: np.ndarray  # (R, 2) probe centre, mm
     vicon_pose: np.ndarray  # (R, 3) the block's Vicon frame [x mm, y mm, yaw rad], yaw unwrapped
     force: np.ndarray  # (R, 2) probe force [fx, fy], N
+    torque: np.ndarray | None = None  # (R,) torque about the sensor's z axis, N mm
 
 
 def resample(raw: RawPush) -> Streams:
@@ -189,7 +190,8 @@ def resample(raw: RawPush) -> Streams:
         np.interp(tk, obj[:, 0], yaw),
     ])
     force = np.column_stack([np.interp(tk, ft[:, 0], ft[:, 1]), np.interp(tk, ft[:, 0], ft[:, 2])])
-    return Streams(tk - tk[0], rows, 1000.0 * tip[rows, 1:3], pose, force)
+    torque = 1000.0 * np.interp(tk, ft[:, 0], ft[:, 3])
+    return Streams(tk - tk[0], rows, 1000.0 * tip[rows, 1:3], pose, force, torque)
 
 
 def shift_probe(streams: Streams, shift_mm: tuple[float, float]) -> Streams:
@@ -420,7 +422,9 @@ class ImportOptions:
     detection: ContactDetection = field(default_factory=ContactDetection)
     outline_yaw_offset: float = OUTLINE_YAW_OFFSET  # rad, see the module docstring
     simplify_mm: float = 0.05  # outline simplification tolerance (Ramer-Douglas-Peucker), mm
-    normals: NormalSource = "outline"  # contacts vicon: outline normals or the force direction
+    # contacts vicon: outline normals or the force direction; contacts force: the
+    # friction-cone model unless force_torque (the friction angle from the sensor's torque)
+    normals: NormalSource = "outline"
     time_base: TimeBase = "samples"  # log t: probe-stream sample index, or seconds
     # force: contacts from the probe and the force (truth-free, the default); vicon: the
     # closest outline point at the Vicon pose (a study setting that uses the truth)
@@ -620,7 +624,10 @@ def _force_import(
         )
     s = opts.force or ForceContactSettings(force_threshold_n=d.force_threshold_n)
     offset = 0.0 if d.probe_offset_mm is None else float(d.probe_offset_mm)
-    fc = force_contacts(streams.probe, streams.force, d.probe_radius_mm + offset, s)
+    # the torque's lever is the probe's own radius (the nominal), not the effective one
+    torque = ((streams.torque, d.probe_radius_mm) if opts.normals == "force_torque"
+              and streams.torque is not None else None)
+    fc = force_contacts(streams.probe, streams.force, d.probe_radius_mm + offset, s, torque)
     n = len(streams.probe)
     det = Detection(fc.in_contact, np.full(n, np.nan), offset, False, np.zeros(n, bool), True)
     return fc.contact, fc.normal, det, fc.slip
@@ -632,6 +639,9 @@ def _vicon_import(
 ) -> tuple[np.ndarray, np.ndarray, Detection]:
     """Contacts at the Vicon pose (the study setting that uses the truth)."""
     d = opts.detection
+    if opts.normals == "force_torque":
+        raise MitPushError(f"{source}: normals force_torque are the truth-free import's "
+                           "(--contacts force); with --contacts vicon use outline or force")
     contact, normal, dist, inside = contact_geometry(streams.probe, vertices, poses)
     moving = outline_moving(poses, vertices, d.moving_window, d.moving_mm)
     det = detect_contact(dist, inside, streams.force, live, moving, d, source)

@@ -141,10 +141,13 @@ def _contacts_lines(imp: ImportedPush, profile_path: Path | None) -> list[str]:
                 "robot has",
                 "  no Vicon while it pushes (the default, contacts: force, is truth-free)."]
     f = o.force or ForceContactSettings(force_threshold_n=o.detection.force_threshold_n)
+    how = (f"  normals from the sensor's torque (the friction angle asin(tz / r|F|), "
+           f"+-{f.torque_window} rows, tared, inside the cone of mu_c {f.mu_c:g});"
+           if o.normals == "force_torque" else
+           f"  normals by the friction-cone model (mu_c {f.mu_c:g}, cone edge at "
+           f"{f.slide_angle_deg:g} deg of probe motion off the force line);")
     lines = ["contacts: force (truth-free): contact where |F| >= "
-             f"{f.force_threshold_n:g} N and the probe does not retreat;",
-             f"  normals by the friction-cone model (mu_c {f.mu_c:g}, cone edge at "
-             f"{f.slide_angle_deg:g} deg of probe motion off the force line);",
+             f"{f.force_threshold_n:g} N and the probe does not retreat;", how,
              "  contact = probe - r n; the Vicon pose only as true_* and the first pose."]
     if profile_path is not None:
         lines.append(f"physics: the profile {profile_path} (c_scale, mu_c, probe offset, "
