@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import math
+from dataclasses import replace
 from pathlib import Path
 
 import numpy as np
@@ -97,6 +98,61 @@ def test_simulated_push_with_a_known_friction_cone(tmp_path: Path) -> None:
     assert np.allclose(off, math.degrees(math.atan(MU)))
 
 
+def _with_torque(h5: Path, bias_nmm: float) -> np.ndarray:
+    """Write the torque a round probe of radius R on the sensor's axis measures, tz = (c -
+    p) x F with c = p - R n (n the side's outward normal at the Vicon pose, the force from
+    the file, its magnitude rippled by 2 % as a live sensor's), plus a constant bias, into
+    the file's ft_wrench (N m); the tz in N mm."""
+    with h5py.File(h5, "r+") as f:
+        w = f["ft_wrench"][()]
+        w[:, 1:3] *= (1.0 + 0.02 * np.sin(np.arange(len(w))))[:, None]
+        obj = f["object_pose"][()]
+        n_w = rot(obj[1, 3] + math.pi / 2) @ np.array([-1.0, 0.0])
+        tz = -R * (n_w[0] * w[:, 2] - n_w[1] * w[:, 1]) + bias_nmm
+        w[:, 3] = tz / 1000.0
+        del f["ft_wrench"]
+        f.create_dataset("ft_wrench", data=w)
+    return tz
+
+
+def test_torque_normals_recover_the_side_sticking_and_sliding(tmp_path: Path) -> None:
+    """With the torque a round probe measures (a bias of 0.4 N mm tared on the rows
+    without force), --normals force_torque gives the side's normal on every pushing row but
+    those whose +-5-row mean straddles a change of phase, with no slip side from the probe's
+    motion; a cone narrower than the friction's clips the angle (the test can fail)."""
+    h5, shape, probe, n_w, phase = simulated_push(tmp_path)
+    _with_torque(h5, 0.4)
+    opts = ImportOptions(force=ForceContactSettings(mu_c=MU), normals="force_torque")
+    imp = import_push(h5, shape, opts)
+    c = imp.detection.in_contact
+    w = ForceContactSettings().torque_window
+    near = np.zeros(len(phase), bool)
+    for i in np.flatnonzero(np.diff(phase) != 0) + 1:
+        near[i - w - 1 : i + w + 1] = True
+    pushing = c & (phase > 0) & ~near
+    assert pushing.sum() > 100
+    assert np.allclose(imp.normal[pushing], n_w[None, :], atol=1e-9)
+    assert np.allclose(imp.contact[pushing], probe[pushing] - R * n_w[None, :], atol=1e-8)
+    assert np.allclose(imp.slip[pushing & (phase == 1)], 0, atol=1e-9)
+    assert np.allclose(imp.slip[pushing & (phase == 2)], 1, atol=1e-9)  # on the cone's edge
+    # no tare (a push without rows free of force): the bias turns the normal
+    untared = import_push(h5, shape, ImportOptions(
+        force=ForceContactSettings(mu_c=MU, torque_zero_rows=10_000), normals="force_torque"))
+    off = np.degrees(np.arccos(np.clip(untared.normal[pushing] @ n_w, -1, 1)))
+    assert np.all(off > 0.5)
+    # a cone of mu 0.1: the sliding rows' normal is the force turned by atan(0.1) only
+    narrow = import_push(h5, shape, ImportOptions(force=ForceContactSettings(mu_c=0.1),
+                                                  normals="force_torque"))
+    off = np.degrees(np.arccos(np.clip(narrow.normal[pushing & (phase == 2)] @ n_w, -1, 1)))
+    assert np.allclose(off, math.degrees(math.atan(MU) - math.atan(0.1)), atol=1e-6)
+
+
+def test_torque_normals_are_refused_with_the_vicon_contacts(tmp_path: Path) -> None:
+    h5, shape, *_ = simulated_push(tmp_path)
+    with pytest.raises(MitPushError, match="force_torque.*--contacts force"):
+        import_push(h5, shape, ImportOptions(contacts="vicon", normals="force_torque"))
+
+
 def test_cone_side_follows_the_probe_motion() -> None:
     n = np.array([[0.0, 1.0]])
     f = (n - MU * np.array([[1.0, 0.0]]))  # probe slides to +x
@@ -128,15 +184,17 @@ def _cells(imp) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         log.in_contact.copy()
 
 
-def _assert_no_cell_moves(h5: Path, shape: Path, tmp_path: Path) -> None:
+def _assert_no_cell_moves(h5: Path, shape: Path, tmp_path: Path,
+                          base: ImportOptions | None = None) -> None:
+    base = base or ImportOptions()
     moved = _shifted_copy(h5, tmp_path / "moved" / "h5" / h5.name, 1.0, 1.0)
-    a, b = import_push(h5, shape), import_push(moved, shape)
+    a, b = import_push(h5, shape, base), import_push(moved, shape, base)
     for x, y in zip(_cells(a), _cells(b)):
         assert np.array_equal(x, y)
     assert not np.allclose(a.poses[1:], b.poses[1:])  # the truth columns did move
     # with a rig probe shift (a profile's): no cell moves either, and the probe column is
     # the logged one plus the shift
-    rig = ImportOptions(probe_shift_mm=(0.9, -0.3))
+    rig = replace(base, probe_shift_mm=(0.9, -0.3))
     sa, sb = import_push(h5, shape, rig), import_push(moved, shape, rig)
     for x, y in zip(_cells(sa), _cells(sb)):
         assert np.array_equal(x, y)
@@ -148,15 +206,20 @@ def _assert_no_cell_moves(h5: Path, shape: Path, tmp_path: Path) -> None:
     assert not all(np.array_equal(x, y) for x, y in zip(_cells(va), _cells(vb)))
 
 
-def test_moving_the_vicon_moves_no_input_cell_simulated(tmp_path: Path) -> None:
+@pytest.mark.parametrize("normals", ["outline", "force_torque"])
+def test_moving_the_vicon_moves_no_input_cell_simulated(tmp_path: Path, normals: str) -> None:
     h5, shape, *_ = simulated_push(tmp_path)
-    _assert_no_cell_moves(h5, shape, tmp_path)
+    if normals == "force_torque":
+        _with_torque(h5, 0.4)
+    _assert_no_cell_moves(h5, shape, tmp_path, ImportOptions(normals=normals))
 
 
 @pytest.mark.skipif(not REAL.is_dir(), reason="the shared MIT pushes are not here")
-def test_moving_the_vicon_moves_no_input_cell_real_hex(tmp_path: Path) -> None:
+@pytest.mark.parametrize("normals", ["outline", "force_torque"])
+def test_moving_the_vicon_moves_no_input_cell_real_hex(tmp_path: Path, normals: str) -> None:
     h5 = sorted(REAL.glob("*shape=hex_*.h5"))[0]
-    _assert_no_cell_moves(h5, REAL.parent / "shapes" / "hex_ext.npy", tmp_path)
+    _assert_no_cell_moves(h5, REAL.parent / "shapes" / "hex_ext.npy", tmp_path,
+                          ImportOptions(normals=normals))
 
 
 def test_frozen_force_is_refused_with_the_reason(tmp_path: Path) -> None:
