@@ -549,6 +549,12 @@ class EstimationSpec:
     cone_mu_c: float | None = setting(
         None, doc="contacts probe: mu_c of the friction cone the force direction must lie in "
         "(null: the mu_c the motion model believes)", ge=0, le=MAX_MU, legacy=None)
+    cone_direction: Literal["force", "normal"] = setting(
+        "force", doc="contacts probe: what the cone term measures against the outline's "
+        "normal at the pose: force (the force direction, inside the friction cone of "
+        "cone_mu_c) | normal (the log's normals, e.g. an import's normals from the sensor's "
+        "torque, which carry the friction angle already: with cone_mu_c 0 the term is a "
+        "normal measurement)", legacy="force")
     cone_robust: Literal["none", "huber", "cauchy"] = setting(
         "none", doc="contacts probe: robust loss on the cone term (the angle outside the "
         "friction cone), so that rows far outside it (a force that is not the contact's) do "

@@ -252,8 +252,8 @@ def nlp_data(problem: Problem, log: ContactLog, data: TactileData,
     est = problem.estimation
     if est.contacts != "probe":
         return data
-    pd = merge_substeps(probe_data(log, est.subsample, est.prediction, timeline),
-                        est.max_substeps)
+    pd = merge_substeps(probe_data(log, est.subsample, est.prediction, timeline,
+                                   direction=est.cone_direction), est.max_substeps)
     return replace(pd, free_space=data.free_space, size_prior_mm=data.size_prior_mm,
                    motion_accel_scale=est.motion_accel_scale)
 

@@ -256,13 +256,19 @@ def force_directions(log: ContactLog) -> np.ndarray:
 
 
 def probe_data(log: ContactLog, subsample: int, prediction: str = "integrated",
-               timeline: Timeline | None = None) -> TactileData:
+               timeline: Timeline | None = None, direction: str = "force") -> TactileData:
     """The data of an NLP with contacts from the probe (``Structure.probe_contacts``): as
     :func:`prepare_data`, with the probe centre in place of the contact (OBS and the raw
     steps' first two fields) and the force direction (:func:`force_directions`) in place of
-    the normal. No contact point or normal of the log enters."""
+    the normal. No contact point of the log enters; its normal only with ``direction``
+    "normal" (``estimation.cone_direction``: the cone term measures the log's normals,
+    e.g. from the sensor's torque, instead of the force direction)."""
+    if direction not in ("force", "normal"):
+        raise ValueError(f"direction: expected force or normal, got {direction!r}")
+    measured = (force_directions(log) if direction == "force"
+                else np.nan_to_num(np.asarray(log.normal, dtype=float)))
     return prepare_data(replace(log, contact=np.asarray(log.probe, dtype=float).copy(),
-                                normal=force_directions(log)), subsample, prediction, timeline)
+                                normal=measured), subsample, prediction, timeline)
 
 
 @dataclass

@@ -285,3 +285,24 @@ def test_the_solve_runs_the_force_check_on_a_logs_force_stream(square_yaml):
     assert "force" in refused.plausibility.codes and not refused.solve.success
     off = estimate(load_problem(square_yaml, OVERRIDES + NO_FORCE_CHECK), turned, truth)
     assert off.plausibility.force_motion_deg is None and "force" not in off.plausibility.codes
+
+
+def test_the_cone_term_measures_the_logs_normals_with_cone_direction_normal(square_yaml):
+    """estimation.cone_direction: the probe NLP's measured direction at the knots is the
+    force's (force, the default) or the log's normal (normal: e.g. an import's normals from
+    the sensor's torque); the contact point never comes from the log."""
+    from tactile_nlp.nlp.formulation import probe_data
+
+    base = load_problem(square_yaml, OVERRIDES)
+    log, _, _ = load_data(base)
+    turned = replace(log, force=3.0 * _turn(log.normal, 20.0))
+    by_force = probe_data(turned, 25)
+    by_normal = probe_data(turned, 25, direction="normal")
+    np.testing.assert_allclose(by_force.normal, _turn(by_normal.normal, 20.0), atol=1e-9)
+    np.testing.assert_allclose(by_normal.normal, log.normal[by_normal.knots], atol=1e-12)
+    np.testing.assert_array_equal(by_normal.contact, log.probe[by_normal.knots])
+    with pytest.raises(ValueError, match="force or normal"):
+        probe_data(turned, 25, direction="torque")
+    problem = load_problem(square_yaml, OVERRIDES + ["estimation.contacts=probe",
+                                                     "estimation.cone_direction=normal"])
+    assert problem.estimation.cone_direction == "normal"
