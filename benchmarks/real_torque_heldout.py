@@ -13,10 +13,11 @@ calibrated here into ``--work`` when ``--study`` has none) and ``--normals force
 cone), then solved (T1) with fixed contacts and the logged normals (real_truthfree.py's
 column 1: ``estimation.contacts=fixed``, no outline passes, the profile's offset) and (T4)
 as imported (its column 4, the default: contacts from the probe, where the logged normals
-do not enter the NLP). Beside them the study's own solves of the same pushes (column 1,
-the cone model's normals, and column 4) and the Vicon contacts (the upper bound, uses the
-truth). Errors: the estimate's translation and rotation RMSE over the knots against the
-Vicon poses.
+only give the start), and (T5) as (T4) with ``estimation.cone_direction=normal`` and
+``estimation.cone_mu_c=0`` (the cone term measures the torque normals). Beside them the
+study's own solves of the same pushes (column 1, the cone model's normals, and column 4)
+and the Vicon contacts (the upper bound, uses the truth). Errors: the estimate's
+translation and rotation RMSE over the knots against the Vicon poses.
 """
 
 from __future__ import annotations
@@ -31,12 +32,18 @@ import numpy as np
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 import real_truthfree as rt  # noqa: E402
 
-COLS = ("cone_fixed", "torque_fixed", "default", "torque_default", "vicon")
+COLS = ("cone_fixed", "torque_fixed", "default", "torque_default", "torque_probe", "vicon")
 LABEL = {"cone_fixed": "(1) fixed contacts, cone normals (today)",
          "torque_fixed": "(T1) fixed contacts, torque normals",
          "default": "(4) the default: probe contacts (today)",
          "torque_default": "(T4) the default, torque import",
+         "torque_probe": "(T5) probe contacts, the cone term on the torque normals",
          "vicon": "Vicon contacts (uses the truth)"}
+
+
+# (T5): the default's probe contacts, own offset and Cauchy loss, with the cone term
+# measuring the logged (torque) normals, a cone of zero width
+TORQUE_PROBE = ["estimation.cone_direction=normal", "estimation.cone_mu_c=0"]
 
 
 def cached(out: Path) -> tuple:
@@ -74,12 +81,12 @@ def main() -> int:
                 f, args.work / f"tf_{cal}" / f.stem,
                 ["--physics", str(prof), "--normals", "force_torque"],
                 (["estimation.outline_normals.passes=0", "estimation.contacts=fixed",
-                  rt.FIXED], []))
+                  rt.FIXED], [], TORQUE_PROBE))
             sd = args.study / f"tf_{cal}" / f.stem
             old = {k: cached(sd / f"out{i}") for k, i in (("cone_fixed", 0), ("default", 3))}
             vc = cached(args.study / "vicon" / f.stem / "out0")
             return f, {"shape": rt.shape_of(f), "torque_fixed": got[0],
-                       "torque_default": got[1], "vicon": vc, **old}
+                       "torque_default": got[1], "torque_probe": got[2], "vicon": vc, **old}
 
         with ThreadPoolExecutor(max_workers=max(1, args.jobs)) as pool:
             for f, got in pool.map(one, halves[test]):
