@@ -14,7 +14,9 @@ cone), then solved (T1) with fixed contacts and the logged normals (real_truthfr
 column 1: ``estimation.contacts=fixed``, no outline passes, the profile's offset) and (T4)
 as imported (its column 4, the default: contacts from the probe, where the logged normals
 only give the start), and (T5) as (T4) with ``estimation.cone_direction=normal`` and
-``estimation.cone_mu_c=0`` (the cone term measures the torque normals). Beside them the
+``estimation.cone_mu_c=0`` (the cone term measures the torque normals), (T6) the same with
+``estimation.cone_mu_c=0.07`` (a free band of 4 deg, the torque normals' median error
+against the Vicon normal in results/real_torque.md). Beside them the
 study's own solves of the same pushes (column 1, the cone model's normals, and column 4)
 and the Vicon contacts (the upper bound, uses the truth). Errors: the estimate's
 translation and rotation RMSE over the knots against the Vicon poses.
@@ -32,18 +34,23 @@ import numpy as np
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 import real_truthfree as rt  # noqa: E402
 
-COLS = ("cone_fixed", "torque_fixed", "default", "torque_default", "torque_probe", "vicon")
+COLS = ("cone_fixed", "torque_fixed", "default", "torque_default", "torque_probe",
+        "torque_band", "vicon")
 LABEL = {"cone_fixed": "(1) fixed contacts, cone normals (today)",
          "torque_fixed": "(T1) fixed contacts, torque normals",
          "default": "(4) the default: probe contacts (today)",
          "torque_default": "(T4) the default, torque import",
          "torque_probe": "(T5) probe contacts, the cone term on the torque normals",
+         "torque_band": "(T6) as T5, a 4 deg band (cone_mu_c 0.07)",
          "vicon": "Vicon contacts (uses the truth)"}
 
 
 # (T5): the default's probe contacts, own offset and Cauchy loss, with the cone term
 # measuring the logged (torque) normals, a cone of zero width
 TORQUE_PROBE = ["estimation.cone_direction=normal", "estimation.cone_mu_c=0"]
+# (T6): the same with a band of tan(4 deg), the torque normals' median error against the
+# Vicon normal (results/real_torque.md), free of cost
+TORQUE_BAND = ["estimation.cone_direction=normal", "estimation.cone_mu_c=0.07"]
 
 
 def cached(out: Path) -> tuple:
@@ -81,12 +88,13 @@ def main() -> int:
                 f, args.work / f"tf_{cal}" / f.stem,
                 ["--physics", str(prof), "--normals", "force_torque"],
                 (["estimation.outline_normals.passes=0", "estimation.contacts=fixed",
-                  rt.FIXED], [], TORQUE_PROBE))
+                  rt.FIXED], [], TORQUE_PROBE, TORQUE_BAND))
             sd = args.study / f"tf_{cal}" / f.stem
             old = {k: cached(sd / f"out{i}") for k, i in (("cone_fixed", 0), ("default", 3))}
             vc = cached(args.study / "vicon" / f.stem / "out0")
             return f, {"shape": rt.shape_of(f), "torque_fixed": got[0],
-                       "torque_default": got[1], "torque_probe": got[2], "vicon": vc, **old}
+                       "torque_default": got[1], "torque_probe": got[2],
+                       "torque_band": got[3], "vicon": vc, **old}
 
         with ThreadPoolExecutor(max_workers=max(1, args.jobs)) as pool:
             for f, got in pool.map(one, halves[test]):
