@@ -441,3 +441,20 @@ def test_import_says_where_the_profiles_level_was_sized_otherwise(
     assert len(said[0]) == 1 and said[1] == [] and said[2] == []
     assert "estimation.contacts: probe (the level: fixed)" in said[0][0]
     assert "estimation.physics.probe_offset: free (the level: known)" in said[0][0]
+
+
+def test_the_cli_imports_torque_normals_and_says_so(tmp_path: Path) -> None:
+    from tactile_nlp.cli import main
+    from tactile_nlp.data.contact_log import load_csv
+
+    h5, shape, probe, n_w, phase = simulated_push(tmp_path)
+    _with_torque(h5, 0.0)
+    out = tmp_path / "imp"
+    assert main(["import", "mit-push", str(h5), "--shape-file", str(shape), "--mu-c", str(MU),
+                 "--normals", "force_torque", "--out", str(out)]) == 0
+    assert "normals from the sensor's torque" in (out / "problem.yaml").read_text()
+    log = load_csv(out / "contacts.csv")
+    rows = np.flatnonzero(log.in_contact & (phase == 2))[8:-8]
+    assert np.allclose(log.normal[rows], n_w[None, :], atol=1e-6)
+    assert main(["import", "mit-push", str(h5), "--shape-file", str(shape), "--contacts",
+                 "vicon", "--normals", "force_torque", "--out", str(tmp_path / "v")]) == 2
