@@ -95,6 +95,7 @@ def load(f: Path) -> dict:
     return {"name": f.stem, "shape": imp.shape, "v": imp.push_params.get("v", math.nan),
             "rows": c, "F": s.force, "tz": tz, "probe": s.probe, "nv": imp.normal,
             "cv": imp.contact, "cone": cone, "quiet_tz": tz[quiet],
+            "gap": imp.detection.gap_mm,
             "tip_yaw_range_deg": math.degrees(float(np.ptp(raw.tip_pose[:, 3])))}
 
 
@@ -195,6 +196,13 @@ def main() -> int:
                         "quiet_med": float(np.median(p["quiet_tz"])) if len(p["quiet_tz"]) > 5
                         else math.nan,
                         "res_sd": float(np.std(res)),
+                        # the contact point's error of the torque normal: tangential (the
+                        # normal's angle at the probe radius) and radial (the probe's gap to
+                        # the outline at the Vicon pose, beyond the nominal radius)
+                        "tangential_mm": float(np.median(NOMINAL_PROBE_RADIUS_MM * np.abs(
+                            np.sin(np.radians(e["torque_cone"]))))),
+                        "gap_median_mm": float(np.median(p["gap"][p["rows"]])),
+                        "gap_sd_mm": float(np.std(p["gap"][p["rows"]])),
                         "rF": float(np.median(NOMINAL_PROBE_RADIUS_MM
                                               * np.hypot(*p["F"][p["rows"]].T)))})
     lines = write(per, keys, rig, pushes, args)
@@ -260,6 +268,18 @@ def write(per: list[dict], keys: tuple, rig: dict, pushes: list[dict],
               "- the probe's yaw over a push (tip_pose): at most "
               f"{max(p['tip_yaw_range_deg'] for p in pushes):.2f} deg (the sensor does not "
               "turn: a sensor-frame offset is a world-frame constant)", ""]
+    lines += ["What is left of the contact point's error with the torque normals: the "
+              "tangential part (r |sin| of the normal's angle, per push the median over its "
+              "rows) against the radial part, the probe's gap to the outline at the Vicon pose "
+              "beyond the nominal radius (a profile's single offset takes out one constant; "
+              "its spread within a push and between pushes stays):", "",
+              f"- tangential: median {np.median([q['tangential_mm'] for q in per]):.2f} mm "
+              f"(worst push {np.max([q['tangential_mm'] for q in per]):.2f})",
+              f"- radial: the push's median gap {np.median([q['gap_median_mm'] for q in per]):+.2f}"
+              f" mm (between pushes: sd {np.std([q['gap_median_mm'] for q in per]):.2f}, range "
+              f"{np.min([q['gap_median_mm'] for q in per]):+.2f} to "
+              f"{np.max([q['gap_median_mm'] for q in per]):+.2f}); within a push: sd median "
+              f"{np.median([q['gap_sd_mm'] for q in per]):.2f} mm", ""]
     lines += ["Reference point, pooled per shape: tz = k (c_v - p) x F + b + e x F:", "",
               "| shape | k | b (N mm) | e_x (mm) | e_y (mm) |", "|---|---|---|---|---|"]
     for s in shapes:
