@@ -153,13 +153,14 @@ MIT = shared_dir() / "data" / "mit-push"
 
 
 @pytest.mark.skipif(not (MIT / "h5").is_dir(), reason=f"{MIT} (the shared MIT data) is absent")
-@pytest.mark.parametrize("profile", [False, True])
-def test_moving_the_vicon_poses_after_the_first_sample_changes_no_input(tmp_path, profile):
+@pytest.mark.parametrize("profile,torque", [(False, False), (True, False), (True, True)])
+def test_moving_the_vicon_poses_after_the_first_sample_changes_no_input(tmp_path, profile,
+                                                                        torque):
     """A real hex push imported truth-free and solved with contacts from the probe (set
     by hand; with a profile the import's default, with the push's own offset and the
-    Cauchy cone): the Vicon poses after the first sample moved by 1 mm and 1 deg change
-    neither the NLP's parameters nor its start and bounds (the Vicon's first pose is the
-    held start)."""
+    Cauchy cone; and with the normals from the sensor's torque, the cone term on them):
+    the Vicon poses after the first sample moved by 1 mm and 1 deg change neither the
+    NLP's parameters nor its start and bounds (the Vicon's first pose is the held start)."""
     from tactile_nlp.cli import main
     from tactile_nlp.config.physics_profile import PhysicsProfile, save_profile
 
@@ -170,10 +171,14 @@ def test_moving_the_vicon_poses_after_the_first_sample_changes_no_input(tmp_path
             "between_pushes": {"probe_offset_sd_mm": 0.7, "cone_scale_deg": 2.8}}),
             tmp_path / "p.yaml")
         extra = ["--physics", str(tmp_path / "p.yaml")]
+    over = [] if profile else ["estimation.contacts=probe"]
+    if torque:
+        extra += ["--normals", "force_torque"]
+        over += ["estimation.cone_direction=normal", "estimation.cone_mu_c=0.07"]
     assert main(["import", "mit-push", str(f), "--out", str(tmp_path / "imp"), *extra]) == 0
-    problem = load_problem(tmp_path / "imp" / "problem.yaml",
-                           [] if profile else ["estimation.contacts=probe"])
+    problem = load_problem(tmp_path / "imp" / "problem.yaml", over)
     assert problem.estimation.contacts == "probe"
+    assert problem.estimation.cone_direction == ("normal" if torque else "force")
     if profile:
         assert problem.estimation.cone_robust == "cauchy"
         assert problem.estimation.physics.probe_offset == "free"
