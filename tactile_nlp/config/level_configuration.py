@@ -17,7 +17,7 @@ from typing import Any
 
 # the settings that change how an estimate's error relates to its robust band (the
 # estimator's structure, not its tolerances)
-KEYS = ("mode", "motion", "contacts", "cone_robust", "limit_surface", "robust",
+KEYS = ("mode", "motion", "contacts", "cone_direction", "cone_robust", "limit_surface", "robust",
         "physics.c", "physics.mu_c", "physics.probe_offset", "uncertainty.method")
 
 
