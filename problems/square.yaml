@@ -101,6 +101,8 @@ estimation:
                             # probe centre at the radius from the outline (D), the force in
                             # the friction cone around the normal (weight cone)
   cone_mu_c: null           # contacts probe: mu_c of that cone (null: the motion model's)
+  cone_direction: force     # contacts probe: what the cone term measures: force | normal
+                            # (the log's normals, e.g. an import's from the sensor's torque)
   cone_robust: none         # contacts probe: robust loss on the cone term (none | huber |
                             # cauchy): rows far outside the cone do not drag the pose
   cone_scale_deg: 5.0       # contacts probe: its scale (deg outside the cone)
