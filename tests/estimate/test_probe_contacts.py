@@ -153,13 +153,14 @@ MIT = shared_dir() / "data" / "mit-push"
 
 
 @pytest.mark.skipif(not (MIT / "h5").is_dir(), reason=f"{MIT} (the shared MIT data) is absent")
-@pytest.mark.parametrize("profile", [False, True])
-def test_moving_the_vicon_poses_after_the_first_sample_changes_no_input(tmp_path, profile):
+@pytest.mark.parametrize("profile,torque", [(False, False), (True, False), (True, True)])
+def test_moving_the_vicon_poses_after_the_first_sample_changes_no_input(tmp_path, profile,
+                                                                        torque):
     """A real hex push imported truth-free and solved with contacts from the probe (set
     by hand; with a profile the import's default, with the push's own offset and the
-    Cauchy cone): the Vicon poses after the first sample moved by 1 mm and 1 deg change
-    neither the NLP's parameters nor its start and bounds (the Vicon's first pose is the
-    held start)."""
+    Cauchy cone; and with the normals from the sensor's torque, the cone term on them):
+    the Vicon poses after the first sample moved by 1 mm and 1 deg change neither the
+    NLP's parameters nor its start and bounds (the Vicon's first pose is the held start)."""
     from tactile_nlp.cli import main
     from tactile_nlp.config.physics_profile import PhysicsProfile, save_profile
 
@@ -170,10 +171,14 @@ def test_moving_the_vicon_poses_after_the_first_sample_changes_no_input(tmp_path
             "between_pushes": {"probe_offset_sd_mm": 0.7, "cone_scale_deg": 2.8}}),
             tmp_path / "p.yaml")
         extra = ["--physics", str(tmp_path / "p.yaml")]
+    over = [] if profile else ["estimation.contacts=probe"]
+    if torque:
+        extra += ["--normals", "force_torque"]
+        over += ["estimation.cone_direction=normal", "estimation.cone_mu_c=0.07"]
     assert main(["import", "mit-push", str(f), "--out", str(tmp_path / "imp"), *extra]) == 0
-    problem = load_problem(tmp_path / "imp" / "problem.yaml",
-                           [] if profile else ["estimation.contacts=probe"])
+    problem = load_problem(tmp_path / "imp" / "problem.yaml", over)
     assert problem.estimation.contacts == "probe"
+    assert problem.estimation.cone_direction == ("normal" if torque else "force")
     if profile:
         assert problem.estimation.cone_robust == "cauchy"
         assert problem.estimation.physics.probe_offset == "free"
@@ -285,3 +290,24 @@ def test_the_solve_runs_the_force_check_on_a_logs_force_stream(square_yaml):
     assert "force" in refused.plausibility.codes and not refused.solve.success
     off = estimate(load_problem(square_yaml, OVERRIDES + NO_FORCE_CHECK), turned, truth)
     assert off.plausibility.force_motion_deg is None and "force" not in off.plausibility.codes
+
+
+def test_the_cone_term_measures_the_logs_normals_with_cone_direction_normal(square_yaml):
+    """estimation.cone_direction: the probe NLP's measured direction at the knots is the
+    force's (force, the default) or the log's normal (normal: e.g. an import's normals from
+    the sensor's torque); the contact point never comes from the log."""
+    from tactile_nlp.nlp.formulation import probe_data
+
+    base = load_problem(square_yaml, OVERRIDES)
+    log, _, _ = load_data(base)
+    turned = replace(log, force=3.0 * _turn(log.normal, 20.0))
+    by_force = probe_data(turned, 25)
+    by_normal = probe_data(turned, 25, direction="normal")
+    np.testing.assert_allclose(by_force.normal, _turn(by_normal.normal, 20.0), atol=1e-9)
+    np.testing.assert_allclose(by_normal.normal, log.normal[by_normal.knots], atol=1e-12)
+    np.testing.assert_array_equal(by_normal.contact, log.probe[by_normal.knots])
+    with pytest.raises(ValueError, match="force or normal"):
+        probe_data(turned, 25, direction="torque")
+    problem = load_problem(square_yaml, OVERRIDES + ["estimation.contacts=probe",
+                                                     "estimation.cone_direction=normal"])
+    assert problem.estimation.cone_direction == "normal"
