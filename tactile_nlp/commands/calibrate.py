@@ -98,6 +98,9 @@ def _unused_options(args: argparse.Namespace) -> str | None:
                     "solve, no rig shift); drop them, or use --model-error for both")
     if args.shift_logs and not args.probe_shift:
         return "--shift-logs applies the rig's probe shift: it needs --probe-shift"
+    if args.level_as_import and not args.model_error:
+        return ("--level-as-import imports each push again with the physics just calibrated: "
+                "it needs --model-error (not --model-error-only)")
     return None
 
 
@@ -119,10 +122,15 @@ def _model_error(args: argparse.Namespace, prof: Any) -> int:
     say("model error: solving each log, then comparing it with its reference poses "
         "(true_*): a rig calibration")
     try:
-        # the logs shifted as a later push's import shifts them: the offset is sized for them
-        shift = prof.probe_shift_mm() if prof.physics and any(prof.probe_shift_mm()) else None
-        level, _ = calibrate_model_error(args.problems, args.overrides,
-                                         (mm, mm, math.radians(deg)), physics, say, shift)
+        if args.level_as_import:
+            level = _level_as_import(args, prof, (mm, mm, math.radians(deg)))
+        else:
+            # the logs shifted as a later push's import shifts them: the offset is sized for
+            # them
+            shift = (prof.probe_shift_mm() if prof.physics and any(prof.probe_shift_mm())
+                     else None)
+            level, _ = calibrate_model_error(args.problems, args.overrides,
+                                             (mm, mm, math.radians(deg)), physics, say, shift)
     except (PipelineError, ModelErrorError) as e:
         say(f"error: {e}")
         return EXIT_BAD_INPUT
@@ -135,11 +143,44 @@ def _model_error(args: argparse.Namespace, prof: Any) -> int:
     say("model error: the level holds for solves made as these were ("
         + ", ".join(f"{k} {v}" for k, v in sized.items() if k in (
             "contacts", "physics.probe_offset", "cone_robust")) + "); a later solve made "
-        "otherwise is warned (model_error.sized_with). A push imported with `import mit-push "
-        "--physics` is solved with contacts from the probe: size its level with "
-        "--model-error-only on the calibration pushes imported so (docs/uncertainty.md)")
+        "otherwise is warned (model_error.sized_with)" + ("" if args.level_as_import else
+        ". A push imported with `import mit-push --physics` is solved with contacts from the "
+        "probe: size its level with --level-as-import (docs/uncertainty.md)"))
     prof.model_error = level
     return 0
+
+
+def _level_as_import(args: argparse.Namespace, prof: Any,
+                     reference_sd: tuple[float, float, float]) -> Any:
+    """The level sized on the calibration pushes imported again with the physics just
+    calibrated, each as ``import mit-push --physics`` imports a later push of the rig (the
+    importer's own code path, :func:`tactile_nlp.commands.import_data.reimport`), and solved
+    so. Raises PipelineError where a push cannot be imported again."""
+    import tempfile
+
+    from tactile_nlp.commands.import_data import ReimportError, reimport
+    from tactile_nlp.config.physics_profile import ProfileError, save_profile
+    from tactile_nlp.data.mit_push import MissingExtraError, MitPushError
+    from tactile_nlp.data.outline import OutlineError
+    from tactile_nlp.estimate.outcome import PipelineError
+    from tactile_nlp.estimate.rig_calibration import calibrate_model_error
+
+    with tempfile.TemporaryDirectory(prefix="tactile-level-") as tmp:
+        physics = Path(tmp) / "physics.yaml"  # the profile so far: its physics, no level
+        save_profile(prof, physics, "the physics just calibrated (calibrate --level-as-import)")
+        again = []
+        for i, p in enumerate(args.problems):
+            try:
+                again.append(reimport(Path(p), physics, Path(tmp) / f"push{i:03d}"))
+            except (ReimportError, MitPushError, OutlineError, MissingExtraError,
+                    ProfileError) as exc:
+                raise PipelineError(f"--level-as-import: {exc}") from None
+            say(f"  imported again with the profile: {Path(p).parent.name}")
+        level, _ = calibrate_model_error(again, args.overrides, reference_sd, None, say, None)
+    level.extra["calibration_logs"] = [str(p) for p in args.problems]
+    level.extra["solved_as"] = ("each push imported again with this profile, as `import "
+                                "mit-push --physics` imports a later push")
+    return level
 
 
 def _reference_std(text: str) -> tuple[float, float]:
@@ -188,6 +229,11 @@ def register(subparsers: Any) -> None:
     p.add_argument("--model-error-only", action="store_true",
                    help="size the model-error level only (no physics: e.g. mode PS logs); "
                    "the profile then leaves every problem's physics as it is")
+    p.add_argument("--level-as-import", action="store_true",
+                   help="with --model-error: size the level on the calibration pushes "
+                   "imported again with the physics just calibrated, as `import mit-push "
+                   "--physics` imports a later push (each problem must be an import's, its "
+                   "import.json beside it), instead of on the problems as they are")
     p.add_argument("--reference-std", type=_reference_std, default=(0.0, 0.0),
                    metavar="MM,DEG", help="the reference poses' own error (e.g. 0.5,0.5 for "
                    "a motion capture), added in quadrature; default 0,0")

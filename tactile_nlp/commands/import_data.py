@@ -13,6 +13,7 @@ file, or a new log beside an old problem file, in place of a finished import.
 from __future__ import annotations
 
 import argparse
+import json
 import math
 from pathlib import Path
 from typing import Any
@@ -35,6 +36,7 @@ from tactile_nlp.data.mit_push import (
 )
 from tactile_nlp.data.outline import OutlineError
 from tactile_nlp.output.import_files import (
+    IMPORT_RECORD,
     KNOTS_TARGET,
     MIN_GUESS_KNOTS,
     describe,
@@ -78,18 +80,73 @@ def mu_c_of(args: argparse.Namespace, profile: PhysicsProfile | None) -> float:
     return float(profile.mu_c) if profile is not None and profile.physics else NOMINAL_MU_C
 
 
+def _import(args: argparse.Namespace) -> tuple[PhysicsProfile | None, Any, tuple[Path, Path]]:
+    """The import itself (the profile, the imported push, the files written); raises
+    MitPushError, OutlineError, MissingExtraError or ProfileError."""
+    profile = None if args.physics is None else load_profile(args.physics)
+    opts = import_options(args, profile)
+    imp = import_push(args.file, args.shape_file, opts)
+    _log(describe(imp))
+    files = write_import(imp, args.out, name=args.name, mu_c=mu_c_of(args, profile),
+                         subsample=args.subsample, initial_pose=args.initial_pose,
+                         profile=profile,
+                         profile_path=None if profile is None else args.physics.resolve(),
+                         record=import_record(args))
+    return profile, imp, files
+
+
+# not the import's own options: what a re-import (reimport) gives anew or leaves out
+_NOT_RECORDED = ("func", "out", "physics", "command", "format")
+
+
+def import_record(args: argparse.Namespace) -> dict[str, Any]:
+    """OUT/import.json's content: the push file (absolute) and every option this import was
+    given but --physics and --out, so that the same import can be made again with a
+    profile (:func:`reimport`)."""
+    out: dict[str, Any] = {}
+    for k, v in sorted(vars(args).items()):
+        if k in _NOT_RECORDED:
+            continue
+        if isinstance(v, Path):
+            v = str(v.resolve())
+        elif isinstance(v, (list, tuple)):
+            v = [float(x) for x in v]
+        out[k] = v
+    return {"command": "import mit-push", "arguments": out}
+
+
+class ReimportError(ValueError):
+    """A problem file that cannot be imported again (no import record beside it)."""
+
+
+def reimport(problem: Path, profile: Path, out: Path) -> Path:
+    """Import the push behind ``problem`` (the problem file of an ``import mit-push``, its
+    import.json beside it) again into ``out`` with ``--physics profile``: the importer's own
+    code path with the options that import was given, as a later push of the rig is imported.
+    Returns the new problem file. Raises ReimportError (no record), MitPushError,
+    OutlineError, MissingExtraError or ProfileError."""
+    rec_path = Path(problem).parent / IMPORT_RECORD
+    try:
+        rec = json.loads(rec_path.read_text(encoding="utf-8"))
+        given = dict(rec["arguments"])
+    except (OSError, ValueError, KeyError, TypeError) as exc:
+        raise ReimportError(
+            f"{problem}: no readable {IMPORT_RECORD} beside it ({exc.__class__.__name__}): "
+            "only a push imported by `tactile-nlp import mit-push` (this version, which "
+            "writes it) can be imported again with the profile") from None
+    args = argparse.Namespace(**given, physics=Path(profile), out=Path(out))
+    args.file = Path(args.file)
+    args.shape_file = None if args.shape_file is None else Path(args.shape_file)
+    if args.probe_shift is not None:
+        args.probe_shift = tuple(args.probe_shift)
+    return _import(args)[2][1]
+
+
 def cmd_mit_push(args: argparse.Namespace) -> int:
-    """Import one push and write DIR/contacts.csv and DIR/problem.yaml."""
+    """Import one push and write DIR/contacts.csv, DIR/problem.yaml and DIR/import.json."""
     check_output_dir(args.out)  # before the import's work (an OutputError: exit 2)
     try:
-        profile = None if args.physics is None else load_profile(args.physics)
-        opts = import_options(args, profile)
-        imp = import_push(args.file, args.shape_file, opts)
-        _log(describe(imp))
-        files = write_import(imp, args.out, name=args.name, mu_c=mu_c_of(args, profile),
-                             subsample=args.subsample, initial_pose=args.initial_pose,
-                             profile=profile,
-                             profile_path=None if profile is None else args.physics.resolve())
+        profile, imp, files = _import(args)
     except (MitPushError, OutlineError, MissingExtraError, ProfileError) as exc:
         _log(f"error: {exc}")
         return EXIT_BAD_INPUT

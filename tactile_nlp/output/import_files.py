@@ -4,6 +4,7 @@ from), written together into the output folder."""
 
 from __future__ import annotations
 
+import json
 import math
 import textwrap
 from pathlib import Path
@@ -191,7 +192,8 @@ def _header(imp: ImportedPush, profile_path: Path | None = None) -> list[str]:
     ]
 
 
-IMPORT_FILES = ("contacts.csv", "problem.yaml")  # what an import writes
+IMPORT_RECORD = "import.json"  # the push file and the import's options (an import again)
+IMPORT_FILES = ("contacts.csv", "problem.yaml", IMPORT_RECORD)  # what an import writes
 
 
 def write_import(
@@ -204,9 +206,12 @@ def write_import(
     initial_pose: bool = True,
     profile: PhysicsProfile | None = None,
     profile_path: Path | None = None,
+    record: dict[str, Any] | None = None,
 ) -> tuple[Path, Path]:
     """Write OUT/contacts.csv and OUT/problem.yaml (validated before writing); with
-    ``initial_pose``, the first recorded pose as ``estimation.initial_guess.pose``."""
+    ``initial_pose``, the first recorded pose as ``estimation.initial_guess.pose``; with
+    ``record`` (the push file and the import's options), OUT/import.json, so that the same
+    import can be made again with a profile (``calibrate --level-as-import``)."""
     log = imp.contact_log()
     n_contact = int(log.in_contact.sum())
     if n_contact < 2:
@@ -234,6 +239,9 @@ def write_import(
     with staged_outputs(out, IMPORT_FILES) as stage:
         save_csv(log, stage / "contacts.csv")
         (stage / "problem.yaml").write_text(text, encoding="utf-8")
+        if record is not None:
+            (stage / IMPORT_RECORD).write_text(json.dumps(record, indent=1) + "\n",
+                                               encoding="utf-8")
     return out / "contacts.csv", out / "problem.yaml"
 
 

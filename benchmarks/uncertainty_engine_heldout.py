@@ -1,0 +1,301 @@
+"""The per-kind model-error levels on engine logs no level was sized on: out of sample.
+
+Command: ``nice -n 10 python benchmarks/uncertainty_engine_heldout.py`` (after ``python
+benchmarks/uncertainty_collect.py --seeds 0 --pushes 0 --jobs 1 --only "engine clean,engine
+rough" --engine-dir out/more --cache out/ucal_engine``, the 14 engine logs the levels and the
+kind rule were read off; out/more made as results/uncertainty_calibrated_engine.md says).
+
+What is checked. results/uncertainty_calibrated_engine.md sized a model-error level per kind
+of engine log (clean, rough) and results/level_kind.md read the kind off each log (a force
+stream: real; an irregular clock, sd / median of the time steps above 0.05, or more than 1
+contact on/off change per 1,000 rows: rough engine; else clean), both on the same 14 logs:
+in sample. Here the rule (``benchmarks/level_kind.py``'s ``kind_of``) and the levels sized on
+all 14 (``tactile_nlp.estimate.rig_calibration.size_model_error``: the clean level on the 7
+clean logs, the rough level on the 7 rough ones, as ``calibrate --model-error-only`` would
+size them) are applied, unchanged, to fresh engine logs made here
+(``tactile_nlp.bench.engine_logs`` and ``rough_logs``, the generators of the committed logs):
+other starts and push angles, two shapes no engine log had (a pentagon, a 120 x 70 mm
+rectangle), other lengths (most of them 1-2 revolutions of the probe around the object),
+and for the rough logs other flicker / jitter seeds. Also, apart, the rough logs' physics
+(rim-heavy support) recorded cleanly (every control step a row, a regular clock, no
+flicker): another rig the rule cannot tell from a clean one. Each log is solved once with
+the defaults (``benchmarks/uncertainty_collect.solve_case``: robust covariance; the truth for
+evaluation only) and its knots' errors checked against its robust bands widened by the level
+of the kind the rule read off it.
+
+Cells: pooled % of knots within 2 sd (k95: the factor the bands would still need); target
+80-98 %.
+
+Usage: ``python benchmarks/uncertainty_engine_heldout.py [--work out/engine_heldout]
+[--insample out/ucal_engine] [--jobs 1] [--only NAMES] [--out
+results/uncertainty_engine_heldout.md] [--figures docs/figures]``.
+"""
+
+from __future__ import annotations
+
+import argparse
+import math
+import os
+import pickle
+import re
+import sys
+import time
+from concurrent.futures import ProcessPoolExecutor
+from pathlib import Path
+
+import numpy as np
+
+sys.path.insert(0, str(Path(__file__).resolve().parent))
+from level_kind import features, kind_of  # noqa: E402
+from uncertainty_calibrated import cell, item, level_text, zs  # noqa: E402
+from uncertainty_collect import load, solve_case  # noqa: E402
+from uncertainty_robust import figure as robust_figure  # noqa: E402
+
+ROOT = Path(__file__).resolve().parents[1]
+Q = ("x", "y", "theta")
+ZERO = (0.0, 0.0, 0.0)
+# new objects: (source shape whose YAML is edited, polygon)
+NEW_SHAPES = {
+    "pentagon": ("square", [[round(55 * math.cos(math.pi / 2 + 2 * math.pi * i / 5), 3),
+                             round(55 * math.sin(math.pi / 2 + 2 * math.pi * i / 5), 3)]
+                            for i in range(5)]),
+    "rectangle": ("square", [[-60, -35], [60, -35], [60, 35], [-60, 35]]),
+}
+# (made as, shape, start corner, push angle deg, length, seed): clean length in control steps
+# of 0.2 mm, rough in 50 Hz samples of 0.04 mm; "rim clean": the rough logs' physics,
+# recorded as the clean logs are (length in 50 Hz samples)
+LOGS = [
+    ("clean", "square", "lower-right", 5.0, 2500, 0),
+    ("clean", "triangle", "upper-left", 20.0, 2500, 0),
+    ("clean", "hexagon", "lower-right", 12.0, 3000, 0),
+    ("clean", "pentagon", "lower-left", 10.0, 3000, 0),
+    ("clean", "rectangle", "upper-right", 15.0, 2500, 0),
+    ("rough", "square", "upper-left", 20.0, 9000, 7),
+    ("rough", "triangle", "lower-right", 5.0, 10000, 11),
+    ("rough", "hexagon", "upper-left", 12.0, 10000, 5),
+    ("rough", "pentagon", "upper-right", 15.0, 10000, 3),
+    ("rough", "rectangle", "lower-left", 8.0, 10000, 9),
+    ("rim clean", "square", "lower-right", 10.0, 10000, 0),
+]
+CORNER = {"lower-left": "ll", "lower-right": "lr", "upper-left": "ul", "upper-right": "ur"}
+
+
+def tag_of(made: str, shape: str, start: str, angle: float, length: int, seed: int) -> str:
+    """The log's name, e.g. ho_square_lr5_n2500 (ho: held out)."""
+    s = f"_s{seed}" if made == "rough" else ""
+    return f"ho_{shape}_{CORNER[start]}{angle:g}_n{length}{s}"
+
+
+def source_yaml(shape: str, start: str, angle: float, work: Path) -> Path:
+    """The shape's problem YAML (a new shape: the square's with its polygon) with the start
+    corner and push angle set: the engine generators' source."""
+    base, poly = NEW_SHAPES.get(shape, (shape, None))
+    text = (ROOT / "problems" / f"{base}.yaml").read_text()
+    for key, value in (("start", start), ("push_angle_deg", f"{angle:g}")):
+        text, n = re.subn(rf"(?m)^(    {key}: )\S+", rf"\g<1>{value}", text)
+        if n != 1:
+            raise SystemExit(f"problems/{base}.yaml: no single data.simulate.{key} line")
+    if poly is not None:
+        text, n = re.subn(r"(?m)^(  polygon: ).*$", rf"\g<1>{poly}", text)
+        if n != 1:
+            raise SystemExit(f"problems/{base}.yaml: no single object.polygon line")
+        text = re.sub(r"(?m)^name: .*$", f"name: {shape}", text)
+    src = work / "sources" / f"{shape}_{CORNER[start]}{angle:g}.yaml"
+    src.parent.mkdir(parents=True, exist_ok=True)
+    src.write_text(text)
+    return src
+
+
+def make_log(spec: tuple, work: Path) -> Path:
+    """Generate one log and its problem YAML in ``work`` (kept if there)."""
+    from dataclasses import replace
+
+    from tactile_nlp.bench import engine_logs as pl
+    from tactile_nlp.bench import rough_logs as rl
+    from tactile_nlp.data.contact_log import save_csv
+
+    made, shape, start, angle, length, seed = spec
+    tag = tag_of(*spec)
+    yml = work / (f"physics_rough_{tag}.yaml" if made == "rough" else f"physics_{tag}.yaml")
+    if yml.exists():
+        return yml
+    src = source_yaml(shape, start, angle, work)
+    t0 = time.perf_counter()
+    (work / "physics").mkdir(parents=True, exist_ok=True)
+    if made == "clean":
+        log, info = pl.simulate(src, length)
+        save_csv(log, work / "physics" / f"{tag}.csv")
+        pl.write_problem(tag, src, work)
+    elif made == "rough":
+        meta = rl.make(tag, length, rl.SPEED_MM_S, seed, src=src, shape=shape, problems=work)
+        info = meta["motion"]
+    else:  # the rough logs' engine (rim-heavy support, 50 Hz), recorded as a clean log
+        eng = replace(pl.Engine(), speed_mm_s=rl.SPEED_MM_S, rim_power=rl.RIM_POWER)
+        log, info = pl.simulate(src, length, eng, step_mm=rl.SPEED_MM_S / rl.RATE_HZ)
+        save_csv(log, work / "physics" / f"{tag}.csv")
+        out = pl.write_problem(tag, src, work)
+        sub = max(1, int(round(len(log) / 400)))  # about 400 knots, as the rough logs
+        out.write_text(re.sub(r"(?m)^  subsample: .*$", f"  subsample: {sub}", out.read_text()))
+    rev = info.get("revolutions", float("nan"))
+    (work / f"{tag}.info").write_text(f"{rev:.3f}\n")
+    print(f"{tag}: made in {time.perf_counter() - t0:.0f} s, {rev:.2f} revolutions",
+          flush=True)
+    return yml
+
+
+def solve(job: tuple) -> str:
+    """Make the log if needed, solve it once (cached pickle)."""
+    spec, work = job
+    tag = tag_of(*spec)
+    f = work / "cache" / f"{tag}.pkl"
+    if f.exists():
+        return tag
+    yml = make_log(spec, work)
+    t0 = time.perf_counter()
+    r = solve_case((spec[0], tag, str(yml), []))
+    r["made"] = spec[0]
+    r["features"] = features(yml, [])
+    r["revolutions"] = float((work / f"{tag}.info").read_text())
+    f.parent.mkdir(parents=True, exist_ok=True)
+    tmp = f.with_suffix(".partial")
+    tmp.write_bytes(pickle.dumps(r))
+    tmp.replace(f)
+    print(f"{tag}: solved in {time.perf_counter() - t0:.0f} s, success {r['success']}",
+          flush=True)
+    return tag
+
+
+LEVEL_OF = {"clean engine or simulator": "clean", "rough engine": "rough"}
+
+
+def pooled(rows: list[dict], how) -> dict[str, np.ndarray]:  # noqa: ANN001
+    """z per component pooled over ``rows``, each with the level ``how(r)`` (None: robust)."""
+    return {q: np.concatenate([zs(r, how(r), ZERO)[q] for r in rows]) for q in Q}
+
+
+def pct(z: np.ndarray) -> str:
+    return f"{100 * np.mean(z < 2):.0f}"
+
+
+def main(argv: list[str] | None = None) -> int:
+    from tactile_nlp.estimate.rig_calibration import size_model_error
+
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--work", type=Path, default=ROOT / "out" / "engine_heldout")
+    ap.add_argument("--insample", type=Path, default=ROOT / "out" / "ucal_engine",
+                    help="the 14 engine solves the levels are sized on "
+                    "(benchmarks/uncertainty_collect.py --cache)")
+    ap.add_argument("--jobs", type=int, default=1)
+    ap.add_argument("--only", default="", help="comma-separated log names (ho_...) to make "
+                    "and solve; the report uses every cached one")
+    ap.add_argument("--no-report", action="store_true")
+    ap.add_argument("--out", type=Path,
+                    default=ROOT / "results" / "uncertainty_engine_heldout.md")
+    ap.add_argument("--figures", type=Path, default=ROOT / "docs" / "figures")
+    a = ap.parse_args(argv)
+    a.work.mkdir(parents=True, exist_ok=True)
+    specs = [s for s in LOGS if not a.only or tag_of(*s) in a.only.split(",")]
+    jobs = [(s, a.work) for s in specs]
+    if a.jobs > 1:
+        with ProcessPoolExecutor(max_workers=a.jobs) as pool:
+            list(pool.map(solve, jobs, chunksize=1))
+    else:
+        for j in jobs:
+            solve(j)
+    if a.no_report:
+        return 0
+
+    ins = [r for r in load(a.insample) if r["kind"].startswith("engine")
+           and "var" in r.get("robust", {})]
+    by = {k: [r for r in ins if r["kind"] == f"engine {k}"] for k in ("clean", "rough")}
+    if not all(by.values()):
+        raise SystemExit(f"{a.insample}: no clean or no rough engine solve to size on")
+    levels = {k: size_model_error([item(r) for r in rows]) for k, rows in by.items()}
+    one = size_model_error([item(r) for r in ins])
+    order = {tag_of(*s): i for i, s in enumerate(LOGS)}
+    new = sorted((r for r in load(a.work / "cache") if r["name"] in order),
+                 key=lambda r: order[r["name"]])
+    for r in new:
+        r["rule"] = kind_of(r["features"])
+        r["level"] = levels.get(LEVEL_OF.get(r["rule"], ""))
+    expect = {"clean": "clean engine or simulator", "rough": "rough engine",
+              "rim clean": "clean engine or simulator"}
+
+    lines = ["# The per-kind model-error levels on engine logs they were not sized on", "",
+             "Command: `nice -n 10 python benchmarks/uncertainty_engine_heldout.py` (after "
+             "`python benchmarks/uncertainty_collect.py --seeds 0 --pushes 0 --jobs 1 --only "
+             "\"engine clean,engine rough\" --engine-dir out/more --cache out/ucal_engine`; "
+             "out/more as results/uncertainty_calibrated_engine.md says). Every number "
+             "below comes from it.", "",
+             __doc__.split("\n\n", 1)[1].split("Usage:")[0].strip(), "",
+             f"The levels, sized on the in-sample engine solves ({len(by['clean'])} clean, "
+             f"{len(by['rough'])} rough; k: the robust band's scale x, y, theta; s: the "
+             "floor; g: the growth, its sd at the log's end):", "",
+             f"- clean: {level_text(levels['clean'])}",
+             f"- rough: {level_text(levels['rough'])}",
+             f"- one level of all {len(ins)} (for comparison): {level_text(one)}", "",
+             "## The logs and the kind the rule reads off each", "",
+             "| log | made as | rows | knots | revolutions | clock cv | dropouts /1000 rows | "
+             "the rule says | right? | solve |", "|---|---|---:|---:|---:|---:|---:|---|---|---|"]
+    for r in new:
+        f = r["features"]
+        ok = r["rule"] == expect[r["made"]]
+        lines.append(f"| {r['name']} | {r['made']} | {f['rows']} | {len(r['knots'])} | "
+                     f"{r['revolutions']:.2f} | {f['clock_cv']:.3f} | {f['dropouts']:.1f} | "
+                     f"{r['rule']} | {'yes' if ok else 'NO'} | "
+                     f"{'ok' if r['success'] else 'failed (exit 3)'} |")
+    n_ok = sum(r["rule"] == expect[r["made"]] for r in new if r["made"] != "rim clean")
+    n_kind = sum(r["made"] != "rim clean" for r in new)
+    lines += ["", f"The rule reads the kind the log was made as on {n_ok} of {n_kind} "
+              "clean and rough logs. The rim-support logs recorded cleanly are read as clean "
+              "by construction (the rule reads the recording, not the physics).", "",
+              "## Coverage", "",
+              "Pooled % of knots within 2 sd (k95). *The kind's level*: the level of the kind "
+              "the rule read off the log; *one level*: the level of all in-sample engine "
+              "logs, told no kind.", "",
+              "| logs | solves | bands | x | y | theta |", "|---|---:|---|---:|---:|---:|"]
+    groups = [("clean, new", [r for r in new if r["made"] == "clean"]),
+              ("rough, new", [r for r in new if r["made"] == "rough"]),
+              ("clean and rough, new", [r for r in new if r["made"] != "rim clean"]),
+              ("clean, new, solves that succeeded",
+               [r for r in new if r["made"] == "clean" and r["success"]]),
+              ("rough, new, solves that succeeded",
+               [r for r in new if r["made"] == "rough" and r["success"]]),
+              ("rim support recorded cleanly", [r for r in new if r["made"] == "rim clean"])]
+    figs = []
+    for name, rows in groups:
+        if not rows:
+            continue
+        z = {"robust": pooled(rows, lambda r: None),
+             "the kind's level": pooled(rows, lambda r: r["level"]),
+             "one level": pooled(rows, lambda r: one)}
+        for label, zz in z.items():
+            lines.append(f"| {name} | {len(rows)} | {label} | "
+                         + " | ".join(cell(zz[q]) for q in Q) + " |")
+        if name in ("clean, new", "rough, new"):
+            figs.append(robust_figure(name.replace(", ", " "), z, a.figures,
+                                      stem="reliability_heldout_engine", legend="lower right",
+                                      title_size=9))
+    lines += ["", "Per log: % within 2 sd, robust -> the kind's level -> one level; the error "
+              "RMS and the median robust sd (x / y mm, theta deg).", "",
+              "| log | x | y | theta | RMS error | median robust sd |",
+              "|---|---:|---:|---:|---|---|"]
+    for r in new:
+        zz = [zs(r, lv, ZERO) for lv in (None, r["level"], one)]
+        e = r["err"][1:]
+        rms = np.sqrt(np.mean(e ** 2, axis=0))
+        v = r["robust"]["var"]
+        sd = [float(np.median(np.sqrt(v[v[:, i] > 0, i]))) for i in range(3)]
+        lines.append(f"| {r['name']}{'' if r['success'] else ' (failed)'} | " + " | ".join(
+            " -> ".join(pct(z[q]) for z in zz) for q in Q)
+            + f" | {rms[0]:.2f} / {rms[1]:.2f} / {math.degrees(rms[2]):.2f} | "
+            f"{sd[0]:.2f} / {sd[1]:.2f} / {math.degrees(sd[2]):.2f} |")
+    lines += ["", "Figures: " + ", ".join(f"`{os.path.relpath(p, ROOT)}`" for p in figs), ""]
+    a.out.parent.mkdir(parents=True, exist_ok=True)
+    a.out.write_text("\n".join(lines) + "\n")
+    print("\n".join(lines[lines.index("## The logs and the kind the rule reads off each"):]))
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
