@@ -218,6 +218,12 @@ def main(argv: list[str] | None = None) -> int:
     for r in new:
         r["rule"] = kind_of(r["features"])
         r["level"] = levels.get(LEVEL_OF.get(r["rule"], ""))
+    for r in new:  # what more paths would do: the kind's logs and the other new ones
+        k = LEVEL_OF.get(r["rule"], "")
+        more = [o for o in new if o is not r and LEVEL_OF.get(o["rule"], "") == k
+                and o["made"] != "rim clean"]
+        r["level_more"] = (size_model_error([item(o) for o in by[k] + more])
+                           if k in by else None)
     expect = {"clean": "clean engine or simulator", "rough": "rough engine",
               "rim clean": "clean engine or simulator"}
 
@@ -252,7 +258,9 @@ def main(argv: list[str] | None = None) -> int:
               "## Coverage", "",
               "Pooled % of knots within 2 sd (k95). *The kind's level*: the level of the kind "
               "the rule read off the log; *one level*: the level of all in-sample engine "
-              "logs, told no kind.", "",
+              "logs, told no kind; *+ the other new logs*: the kind's level sized again on "
+              "its in-sample logs and the other new logs of the kind (each new log held "
+              "out): what calibration logs over more paths would give.", "",
               "| logs | solves | bands | x | y | theta |", "|---|---:|---|---:|---:|---:|"]
     groups = [("clean, new", [r for r in new if r["made"] == "clean"]),
               ("rough, new", [r for r in new if r["made"] == "rough"]),
@@ -268,7 +276,8 @@ def main(argv: list[str] | None = None) -> int:
             continue
         z = {"robust": pooled(rows, lambda r: None),
              "the kind's level": pooled(rows, lambda r: r["level"]),
-             "one level": pooled(rows, lambda r: one)}
+             "one level": pooled(rows, lambda r: one),
+             "+ the other new logs": pooled(rows, lambda r: r["level_more"])}
         for label, zz in z.items():
             lines.append(f"| {name} | {len(rows)} | {label} | "
                          + " | ".join(cell(zz[q]) for q in Q) + " |")
@@ -276,12 +285,13 @@ def main(argv: list[str] | None = None) -> int:
             figs.append(robust_figure(name.replace(", ", " "), z, a.figures,
                                       stem="reliability_heldout_engine", legend="lower right",
                                       title_size=9))
-    lines += ["", "Per log: % within 2 sd, robust -> the kind's level -> one level; the error "
+    lines += ["", "Per log: % within 2 sd, robust -> the kind's level -> one level -> + the "
+              "other new logs; the error "
               "RMS and the median robust sd (x / y mm, theta deg).", "",
               "| log | x | y | theta | RMS error | median robust sd |",
               "|---|---:|---:|---:|---|---|"]
     for r in new:
-        zz = [zs(r, lv, ZERO) for lv in (None, r["level"], one)]
+        zz = [zs(r, lv, ZERO) for lv in (None, r["level"], one, r["level_more"])]
         e = r["err"][1:]
         rms = np.sqrt(np.mean(e ** 2, axis=0))
         v = r["robust"]["var"]
