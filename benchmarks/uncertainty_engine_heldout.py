@@ -212,12 +212,16 @@ def main(argv: list[str] | None = None) -> int:
         raise SystemExit(f"{a.insample}: no clean or no rough engine solve to size on")
     levels = {k: size_model_error([item(r) for r in rows]) for k, rows in by.items()}
     one = size_model_error([item(r) for r in ins])
+    # the kind's level sized on the in-sample solves that succeeded only (exit 0)
+    levels_ok = {k: size_model_error([item(r) for r in rows if r["success"]])
+                 for k, rows in by.items()}
     order = {tag_of(*s): i for i, s in enumerate(LOGS)}
     new = sorted((r for r in load(a.work / "cache") if r["name"] in order),
                  key=lambda r: order[r["name"]])
     for r in new:
         r["rule"] = kind_of(r["features"])
         r["level"] = levels.get(LEVEL_OF.get(r["rule"], ""))
+        r["level_ok"] = levels_ok.get(LEVEL_OF.get(r["rule"], ""))
     for r in new:  # what more paths would do: the kind's logs and the other new ones
         k = LEVEL_OF.get(r["rule"], "")
         more = [o for o in new if o is not r and LEVEL_OF.get(o["rule"], "") == k
@@ -239,7 +243,9 @@ def main(argv: list[str] | None = None) -> int:
              "floor; g: the growth, its sd at the log's end):", "",
              f"- clean: {level_text(levels['clean'])}",
              f"- rough: {level_text(levels['rough'])}",
-             f"- one level of all {len(ins)} (for comparison): {level_text(one)}", "",
+             f"- one level of all {len(ins)} (for comparison): {level_text(one)}",
+             *(f"- {k}, of the {sum(r['success'] for r in by[k])} in-sample solves that "
+               f"succeeded: {level_text(lv)}" for k, lv in levels_ok.items()), "",
              "## The logs and the kind the rule reads off each", "",
              "| log | made as | rows | knots | revolutions | clock cv | dropouts /1000 rows | "
              "the rule says | right? | solve |", "|---|---|---:|---:|---:|---:|---:|---|---|---|"]
@@ -260,7 +266,9 @@ def main(argv: list[str] | None = None) -> int:
               "the rule read off the log; *one level*: the level of all in-sample engine "
               "logs, told no kind; *+ the other new logs*: the kind's level sized again on "
               "its in-sample logs and the other new logs of the kind (each new log held "
-              "out): what calibration logs over more paths would give.", "",
+              "out): what calibration logs over more paths would give; *of the solves that "
+              "succeeded*: the kind's level sized on its in-sample solves that exit 0 only.",
+              "",
               "| logs | solves | bands | x | y | theta |", "|---|---:|---|---:|---:|---:|"]
     groups = [("clean, new", [r for r in new if r["made"] == "clean"]),
               ("rough, new", [r for r in new if r["made"] == "rough"]),
@@ -277,7 +285,8 @@ def main(argv: list[str] | None = None) -> int:
         z = {"robust": pooled(rows, lambda r: None),
              "the kind's level": pooled(rows, lambda r: r["level"]),
              "one level": pooled(rows, lambda r: one),
-             "+ the other new logs": pooled(rows, lambda r: r["level_more"])}
+             "+ the other new logs": pooled(rows, lambda r: r["level_more"]),
+             "of the solves that succeeded": pooled(rows, lambda r: r["level_ok"])}
         for label, zz in z.items():
             lines.append(f"| {name} | {len(rows)} | {label} | "
                          + " | ".join(cell(zz[q]) for q in Q) + " |")
@@ -286,12 +295,14 @@ def main(argv: list[str] | None = None) -> int:
                                       stem="reliability_heldout_engine", legend="lower right",
                                       title_size=9))
     lines += ["", "Per log: % within 2 sd, robust -> the kind's level -> one level -> + the "
-              "other new logs; the error "
-              "RMS and the median robust sd (x / y mm, theta deg).", "",
-              "| log | x | y | theta | RMS error | median robust sd |",
-              "|---|---:|---:|---:|---|---|"]
+              "other new logs -> of the solves that succeeded; the error "
+              "RMS and the median robust sd (x / y mm, theta deg); the robust bands' k95 "
+              "(the factor they would need on this log alone).", "",
+              "| log | x | y | theta | RMS error | median robust sd | robust k95 |",
+              "|---|---:|---:|---:|---|---|---|"]
     for r in new:
-        zz = [zs(r, lv, ZERO) for lv in (None, r["level"], one, r["level_more"])]
+        zz = [zs(r, lv, ZERO) for lv in (None, r["level"], one, r["level_more"],
+                                          r["level_ok"])]
         e = r["err"][1:]
         rms = np.sqrt(np.mean(e ** 2, axis=0))
         v = r["robust"]["var"]
@@ -299,7 +310,16 @@ def main(argv: list[str] | None = None) -> int:
         lines.append(f"| {r['name']}{'' if r['success'] else ' (failed)'} | " + " | ".join(
             " -> ".join(pct(z[q]) for z in zz) for q in Q)
             + f" | {rms[0]:.2f} / {rms[1]:.2f} / {math.degrees(rms[2]):.2f} | "
-            f"{sd[0]:.2f} / {sd[1]:.2f} / {math.degrees(sd[2]):.2f} |")
+            f"{sd[0]:.2f} / {sd[1]:.2f} / {math.degrees(sd[2]):.2f} | "
+            + " / ".join(f"{np.quantile(zz[0][q], 0.9545) / 2:.2f}" for q in Q) + " |")
+    lines += ["", "The in-sample logs the levels were sized on, for comparison: the robust "
+              "bands' k95 per log, x / y / theta (how far each log's own factor lies from "
+              "the others': the spread a level sized on a few logs inherits).", "",
+              "| log | kind | solve | robust k95 |", "|---|---|---|---|"]
+    for r in ins:
+        z = zs(r, None, ZERO)
+        lines.append(f"| {r['name']} | {r['kind']} | {'ok' if r['success'] else 'failed'} | "
+                     + " / ".join(f"{np.quantile(z[q], 0.9545) / 2:.2f}" for q in Q) + " |")
     lines += ["", "Figures: " + ", ".join(f"`{os.path.relpath(p, ROOT)}`" for p in figs), ""]
     a.out.parent.mkdir(parents=True, exist_ok=True)
     a.out.write_text("\n".join(lines) + "\n")
