@@ -15,7 +15,7 @@ clean logs, the rough level on the 7 rough ones, as ``calibrate --model-error-on
 size them) are applied, unchanged, to fresh engine logs made here
 (``tactile_nlp.bench.engine_logs`` and ``rough_logs``, the generators of the committed logs):
 other starts and push angles, two shapes no engine log had (a pentagon, a 120 x 70 mm
-rectangle), other lengths (most of them 1-2 revolutions of the probe around the object),
+rectangle), shorter logs (0.66-1.32 revolutions of the probe around the object, against 1.1-1.5),
 and for the rough logs other flicker / jitter seeds. Also, apart, the rough logs' physics
 (rim-heavy support) recorded cleanly (every control step a row, a regular clock, no
 flicker): another rig the rule cannot tell from a clean one. Each log is solved once with
@@ -237,7 +237,7 @@ def main(argv: list[str] | None = None) -> int:
              "\"engine clean,engine rough\" --engine-dir out/more --cache out/ucal_engine`; "
              "out/more as results/uncertainty_calibrated_engine.md says). Every number "
              "below comes from it.", "",
-             __doc__.split("\n\n", 1)[1].split("Usage:")[0].strip(), "",
+             __doc__.split("\n\n", 2)[2].split("Usage:")[0].strip(), "",
              f"The levels, sized on the in-sample engine solves ({len(by['clean'])} clean, "
              f"{len(by['rough'])} rough; k: the robust band's scale x, y, theta; s: the "
              "floor; g: the growth, its sd at the log's end):", "",
