@@ -15,8 +15,9 @@ clean logs, the rough level on the 7 rough ones, as ``calibrate --model-error-on
 size them) are applied, unchanged, to fresh engine logs made here
 (``tactile_nlp.bench.engine_logs`` and ``rough_logs``, the generators of the committed logs):
 other starts and push angles, two shapes no engine log had (a pentagon, a 120 x 70 mm
-rectangle), shorter logs (0.66-1.32 revolutions of the probe around the object, against 1.1-1.5),
-and for the rough logs other flicker / jitter seeds. Also, apart, the rough logs' physics
+rectangle), shorter logs (0.66-1.32 revolutions of the probe around the object; the
+3,000-step clean in-sample logs make 1.1, the 18,000-sample rough ones about 1.5), and for
+the rough logs other flicker / jitter seeds. Also, apart, the rough logs' physics
 (rim-heavy support) recorded cleanly (every control step a row, a regular clock, no
 flicker): another rig the rule cannot tell from a clean one. Each log is solved once with
 the defaults (``benchmarks/uncertainty_collect.solve_case``: robust covariance; the truth for
