@@ -33,8 +33,9 @@ def main() -> int:
         "",
         f"From the bench run `{payload['command']}` ({payload.get('clock', 'wall')} "
         "seconds). Earlier stages: the coarse solve (build and solve); the last stage's "
-        "iterations until G <= 0.05 mm from its G trace (IPOPT's: the time only; the "
-        "structured solver has no trace: its whole run stands for its time to G).",
+        "iterations until G <= 0.05 mm from its G trace (IPOPT's and the structured "
+        "solver's: the time only; a row without one: its whole run stands for its time "
+        "to G).",
         "",
         table(records),
         "",

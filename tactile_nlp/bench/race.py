@@ -4,8 +4,8 @@
 G <= 0.05 mm (its G trace). This splits that time into the stages before the last (the
 coarse solve), the last stage's build and the last stage's iterations until that G, with
 the last stage's time per iteration: whether a solver is ahead by its iterations or by what
-an iteration costs. Records without a G trace (the structured solver's) count their whole
-run instead. Units: seconds on the bench's clock (CPU or wall, as the run says).
+an iteration costs. A record without a G trace (a structured solve that fell back to IPOPT)
+counts its whole run instead. Units: seconds on the bench's clock (CPU or wall, as the run says).
 """
 
 from __future__ import annotations
@@ -69,9 +69,8 @@ def table(records: list[dict[str, Any]]) -> str:
 
 
 def leads(records: list[dict[str, Any]]) -> list[str]:
-    """Per T: the fastest peer to G against IPOPT hard's time to G and the structured
-    solver's whole run (it has no G trace: its whole run is an upper bound of its time to
-    G)."""
+    """Per T: the fastest peer to G against IPOPT hard's and the structured solver's time to
+    G (a record without one: its whole run, an upper bound of its time to G)."""
     rows = [s for s in (split(r) for r in records) if s is not None]
     lines = []
     for t in sorted({s["T"] for s in rows}):

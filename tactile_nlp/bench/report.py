@@ -3,8 +3,9 @@ records its workers return (:mod:`tactile_nlp.bench.runner`).
 
 Every ratio is of two rows of the same run (compare ratios measured together: absolute
 seconds drift on a shared machine). The peers' time to a given G comes from their G trace
-(:meth:`tactile_nlp.bench.peers.base.PeerResult.time_to_G`), IPOPT's from its iteration callback
-(:class:`tactile_nlp.bench.trace.IterationTrace`), both without the G evaluations.
+(:meth:`tactile_nlp.bench.peers.base.PeerResult.time_to_G`), IPOPT's and the structured
+solver's from their iterates (:class:`tactile_nlp.bench.trace.IterationTrace`), all without
+the G evaluations.
 """
 
 from __future__ import annotations
@@ -231,7 +232,7 @@ def peer_summary(records: list[dict[str, Any]]) -> list[str]:
         for o in (hard, same, structured):
             if o is None:
                 continue
-            both = o is hard and reach is not None and o.get("time_to_G_s") is not None
+            both = o is not same and reach is not None and o.get("time_to_G_s") is not None
             mine, theirs = ((reach, o["time_to_G_s"]) if both
                             else (r["build_solve_s"], o["build_solve_s"]))
             what = "time to G" if both else "whole runs"
@@ -249,25 +250,30 @@ PEER_TARGETS = {400: 1.0, 10000: 3.0}  # IPOPT hard's lead in time to G: ahead, 
 
 
 def race_lines(records: list[dict[str, Any]]) -> list[str]:
-    """Per peer T: IPOPT hard's time to G <= G_TARGET_MM against the fastest peer row's
-    (any peer, any stiffness) that reaches it, with the target lead of PEER_TARGETS."""
+    """Per peer T: IPOPT hard's and the structured solver's time to G <= G_TARGET_MM against
+    the fastest peer row's (any peer, any stiffness) that reaches it, with the target lead of
+    PEER_TARGETS."""
     lines = []
     for t in sorted({r["config"]["T"] for r in records
                      if r["config"]["solver"] in PEER_SOLVERS}):
-        hard = _find(records, solver="ipopt", motion="hard", T=t, N=8, threads=1, stiff=1.0)
         peers = [r for r in records if r["config"]["solver"] in PEER_SOLVERS
                  and r["config"]["T"] == t and r.get("time_to_G_s") is not None]
-        if hard is None or hard.get("time_to_G_s") is None or not peers:
-            continue
-        best = min(peers, key=lambda r: r["time_to_G_s"])
-        lead = best["time_to_G_s"] / hard["time_to_G_s"]
-        want = PEER_TARGETS.get(t)
-        verdict = "" if want is None else (
-            f" (target {'ahead' if want == 1.0 else f'>= {want:g}x'}: "
-            f"{'met' if lead >= want and (want > 1.0 or lead > 1.0) else 'not met'})")
-        lines.append(f"T={t:,}: IPOPT hard reaches G <= {G_TARGET_MM} mm after "
-                     f"{hard['time_to_G_s']:.2f} s, the fastest peer ({best['label']}) after "
-                     f"{best['time_to_G_s']:.2f} s: IPOPT **{lead:.2f}x** faster{verdict}")
+        for solver, name, short in (("ipopt", "IPOPT hard", "IPOPT"),
+                                    ("structured", "the structured solver", "structured")):
+            hard = _find(records, solver=solver, motion="hard", T=t, N=8, threads=1,
+                         stiff=1.0)
+            if hard is None or hard.get("time_to_G_s") is None or not peers:
+                continue
+            best = min(peers, key=lambda r: r["time_to_G_s"])
+            lead = best["time_to_G_s"] / hard["time_to_G_s"]
+            want = PEER_TARGETS.get(t)
+            verdict = "" if want is None else (
+                f" (target {'ahead' if want == 1.0 else f'>= {want:g}x'}: "
+                f"{'met' if lead >= want and (want > 1.0 or lead > 1.0) else 'not met'})")
+            lines.append(f"T={t:,}: {name} reaches G <= {G_TARGET_MM} mm after "
+                         f"{hard['time_to_G_s']:.2f} s, the fastest peer ({best['label']}) "
+                         f"after {best['time_to_G_s']:.2f} s: {short} **{lead:.2f}x** "
+                         f"faster{verdict}")
     return lines
 
 

@@ -203,13 +203,18 @@ def run_ipopt(problem_path: Path, cfg: Config, log: Any, truth: Any) -> dict[str
     problem = cfg.load(problem_path, ["estimation.solver.method=structured"] if structured
                        else None)
     rss0 = _maxrss_mb()
-    # the G trace rides on IPOPT's iteration callback: none for the structured solver
-    trace = (IterationTrace(truth, np.arange(0, len(log), cfg.subsample))
-             if truth and not structured else None)
+    # the G trace rides on IPOPT's iteration callback, or on the structured solver's hook
+    trace = IterationTrace(truth, np.arange(0, len(log), cfg.subsample)) if truth else None
     t0 = clock.now()
-    est = estimate(problem, log, truth, solver_factory=None if trace is None else trace.solver)
+    est = estimate(problem, log, truth,
+                   solver_factory=None if trace is None or structured else trace.solver,
+                   on_iterate=trace.structured if trace is not None and structured else None)
     total = clock.now() - t0
     s = est.solve
+    if "structured_status" in s.stats and trace is not None:
+        # the structured solver failed and IPOPT solved from the start: the trace's
+        # iterates are not the result's (its whole run stands for its time to G)
+        trace.points.clear()
     build = est.total_build_s  # every stage (coarse-to-fine continuation included)
     # the G trace's own evaluations (inside IPOPT's iteration callback) are not IPOPT's time
     paused = 0.0 if trace is None else trace.paused_s

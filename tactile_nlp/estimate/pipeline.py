@@ -11,6 +11,7 @@ import math
 from collections.abc import Callable
 from contextvars import ContextVar
 from dataclasses import dataclass, replace
+from functools import partial
 from typing import Any
 
 import numpy as np
@@ -86,6 +87,9 @@ from tactile_nlp.nlp.terms import hard_constraint_flags, optional_terms, weights
 
 COVERAGE_WARNING = 0.9  # mode PS: warn when the contacts covered less of the outline
 PARTIAL_RADIUS_MM = 30.0  # a partial log's circle guess (mode PS, radius auto): the paper's
+
+# called with (the NLP, an iterate x, the solver's seconds so far) after every iterate
+IterateHook = Callable[[Any, np.ndarray, float], None]
 
 
 def simulate_problem(problem: Problem) -> tuple[ContactLog, SimulationInfo]:
@@ -398,6 +402,7 @@ def estimate(
     truth: Truth | None = None,
     solver_factory: Callable[[TactileNLP, SolverSpec], Any] | None = None,
     warm: Estimate | None = None,
+    on_iterate: IterateHook | None = None,
 ) -> Estimate:
     """Build, guess and solve, in the stages the settings ask for
     (:mod:`tactile_nlp.estimate.stages`:
@@ -411,13 +416,16 @@ def estimate(
     warnings of the result. ``warm``: start from that estimate's shape and poses instead of the
     initial guess (resampled to this problem's control points, interpolated to its knots);
     a warm start replaces the coarse, radius-search and robust stages, not ``staged`` c.
+    ``on_iterate(nlp, x, seconds)``: called after every iterate of the last stage's
+    structured solve (``estimation.solver.method: structured``; the bench's G trace), with
+    the solver's time so far; IPOPT's iterates reach a ``solver_factory``'s callback instead.
 
     Within one call, solves of one NLP structure share its NLP (built once: the spacing
     check's re-solve, a second start, the free-c stage from the same knots).
     """
     token = _NLP_CACHE.set({})
     try:
-        return _estimate(problem, log, truth, solver_factory, warm)
+        return _estimate(problem, log, truth, solver_factory, warm, on_iterate)
     finally:
         _NLP_CACHE.reset(token)
 
@@ -443,7 +451,7 @@ def _nlp_for(structure: Structure, lazy: bool) -> TactileNLP:
 
 def _estimate(problem: Problem, log: ContactLog, truth: Truth | None,
               solver_factory: Callable[[TactileNLP, SolverSpec], Any] | None,
-              warm: Estimate | None) -> Estimate:
+              warm: Estimate | None, on_iterate: IterateHook | None = None) -> Estimate:
     check_data_weights(problem)
     found = data_checks.check_problem_log(problem, log)
     log, glitches = estimator_rows(problem, log)
@@ -454,7 +462,8 @@ def _estimate(problem: Problem, log: ContactLog, truth: Truth | None,
     _progress.info("%s: %s%s", problem.name, timeline.summary(), glitched if len(glitches) else "")
 
     def solve_stage(p: Problem, start: Estimate | None, final: bool) -> Estimate:
-        return _solve_once(p, log, truth, solver_factory if final else None, start, timeline)
+        return _solve_once(p, log, truth, solver_factory if final else None, start, timeline,
+                           on_iterate if final else None)
 
     n_rows = int(np.sum(log.in_contact))  # knots are rows in contact
     first = None
@@ -706,12 +715,14 @@ def _start(problem: Problem, prep: _Prepared, truth: Truth | None,
 
 def _run_solver(problem: Problem, prep: _Prepared, truth: Truth | None,
                 solver_factory: Callable[[TactileNLP, SolverSpec], Any] | None,
-                x0: np.ndarray, p: np.ndarray, lbx: np.ndarray, ubx: np.ndarray) -> SolveOutput:
+                x0: np.ndarray, p: np.ndarray, lbx: np.ndarray, ubx: np.ndarray,
+                on_iterate: IterateHook | None = None) -> SolveOutput:
     """IPOPT from x0 (a supplied solver, else one built here, with a progress line every
     second or two when the command line shows progress)."""
     options = problem.estimation.solver
     if options.method == "structured" and solver_factory is None:
-        out = structured_solve(prep.nlp, x0, p, lbx, ubx, options)
+        hook = None if on_iterate is None else partial(on_iterate, prep.nlp)
+        out = structured_solve(prep.nlp, x0, p, lbx, ubx, options, on_iterate=hook)
         if out.success:
             return out
         fallback = solve(prep.nlp, x0, p, lbx, ubx, options)
@@ -772,12 +783,13 @@ def _solve_once(
     solver_factory: Callable[[TactileNLP, SolverSpec], Any] | None,
     warm: Estimate | None,
     timeline: Timeline | None = None,
+    on_iterate: IterateHook | None = None,
 ) -> Estimate:
     """One IPOPT solve of the problem as configured (no stages): prepare, start, solve,
     assess."""
     prep = _prepare(problem, log, truth, timeline)
     x0, lbx, ubx, p = _start(problem, prep, truth, warm)
-    out = _run_solver(problem, prep, truth, solver_factory, x0, p, lbx, ubx)
+    out = _run_solver(problem, prep, truth, solver_factory, x0, p, lbx, ubx, on_iterate)
     return _assess(problem, prep, truth, out, x0, p, lbx, ubx)
 
 

@@ -35,6 +35,7 @@ to IPOPT.
 
 from __future__ import annotations
 
+from collections.abc import Callable
 from dataclasses import dataclass
 
 import numpy as np
@@ -84,6 +85,9 @@ class StructuredOptions:
     # less of their decrease (T = 100,000: cost 1143.7 against 1121.1): "always"
     soc: str = "always"
     trace: list | None = None  # if a list: one dict per iteration appended (diagnostics)
+    # called with (x, this solve's seconds so far) at the start point and after every
+    # accepted step (the bench's G trace: its time to a G, as IPOPT's iteration callback)
+    on_iterate: Callable[[np.ndarray, float], None] | None = None
 
 
 _PROMISE = 10.0  # see the stall count in solve_structured
@@ -570,6 +574,8 @@ def solve_structured(ib: ItemBlocks, x0: np.ndarray, p: np.ndarray, lbx: np.ndar
         return xt
 
     fac = None
+    if opt.on_iterate is not None:
+        opt.on_iterate(x, clock.now() - t0)
     with interrupts.handling():
         while it < opt.max_iter:
             interrupts.check()
@@ -649,7 +655,10 @@ def solve_structured(ib: ItemBlocks, x0: np.ndarray, p: np.ndarray, lbx: np.ndar
                                   "full": trial is not None})
             if not accepted:
                 if mu >= 1e8:
-                    status = "line search failed (no decrease of the merit)"
+                    status = ("line search failed: the filter accepted no step, even at "
+                              "the largest damping" if filt is not None else
+                              "line search failed: no step decreased the l1 merit, even at "
+                              "the largest damping")
                     break
                 mu *= 100.0
                 continue
@@ -659,6 +668,8 @@ def solve_structured(ib: ItemBlocks, x0: np.ndarray, p: np.ndarray, lbx: np.ndar
             x = xt
             blocks = trial if trial is not None else evaluate(x, True)
             F, c = _cost_and_constraints(blocks)
+            if opt.on_iterate is not None:
+                opt.on_iterate(x, clock.now() - t0)
             mu = max(mu / opt.mu_down, 1e-12) if alpha == 1.0 else min(mu * 10.0, 1e8)
             c_max = float(np.abs(c).max()) if c.size else 0.0
             change = abs(F - F_old) / max(1.0, abs(F))
@@ -701,16 +712,21 @@ def structured_options(nlp: object, spec: object) -> StructuredOptions:
 
 
 def structured_solve(nlp: TactileNLP, x0: np.ndarray, p: np.ndarray, lbx: np.ndarray,
-                     ubx: np.ndarray, spec: object) -> SolveOutput:
+                     ubx: np.ndarray, spec: object,
+                     on_iterate: Callable[[np.ndarray, float], None] | None = None
+                     ) -> SolveOutput:
     """:func:`solve_structured` on a built NLP's structure and terms with the stopping rule
     of ``spec`` (``estimation.solver``); an NLP without the chain structure comes back as
-    a failed solve whose status says why (the caller then runs IPOPT)."""
+    a failed solve whose status says why (the caller then runs IPOPT). ``on_iterate``: see
+    :class:`StructuredOptions`."""
     t0 = clock.now()
     try:
         compile_c = compile_wanted()
         ib = (nlp.item_blocks(compile_c) if hasattr(nlp, "item_blocks")
               else ItemBlocks(nlp.structure, nlp.terms, compile_c=compile_c))
-        out = solve_structured(ib, x0, p, lbx, ubx, structured_options(nlp, spec))
+        opt = structured_options(nlp, spec)
+        opt.on_iterate = on_iterate
+        out = solve_structured(ib, x0, p, lbx, ubx, opt)
     except NotStructured as e:
         return SolveOutput(np.asarray(x0, float), float("nan"), f"not structured: {e}", False,
                            0, 0.0, 0.0, float("nan"), {"solver": "structured"})

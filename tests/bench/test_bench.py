@@ -203,6 +203,30 @@ def test_iteration_trace_time_to_G() -> None:  # noqa: N802
     assert trace.time_to_G(1.5, 0.01) is None
 
 
+def test_the_structured_solvers_g_trace_follows_its_iterates(square_yaml, short_overrides):
+    """The G trace on the structured solver's iterates: from the start point's G to the
+    result's, in the solver's own time, the G evaluations' time kept apart."""
+    from tactile_nlp.bench.trace import IterationTrace
+    from tactile_nlp.config.problem import load_problem
+    from tactile_nlp.estimate.pipeline import estimate, load_data
+
+    problem = load_problem(square_yaml, short_overrides + [
+        "estimation.uncertainty.enabled=false", "estimation.solver.method=structured"])
+    log, truth, _ = load_data(problem)
+    trace = IterationTrace(truth, np.arange(0, len(log.probe), 10))  # subsample 10
+    est = estimate(problem, log, truth, on_iterate=trace.structured)
+    s = est.solve
+    assert s.stats.get("solver") == "structured" and "structured_status" not in s.stats
+    assert np.array_equal(est.knots, trace.knots)  # the trace's truth rows are the knots
+    assert len(trace.points) == s.iterations + 1  # the start, then every accepted step
+    ts, gs = np.array(trace.points).T
+    assert gs[0] == pytest.approx(est.metrics_initial["G_mm"], rel=1e-9)
+    assert gs[-1] == pytest.approx(est.metrics["G_mm"], rel=1e-9)
+    assert gs[-1] < 0.5 * gs[0]  # the solve moved G
+    assert np.all(np.diff(ts) > 0) and ts[-1] <= s.solve_s - trace.paused_s
+    assert trace.paused_s > 0
+
+
 def test_race_lines_name_the_fastest_peer() -> None:
     from tactile_nlp.bench.report import race_lines
 
@@ -212,12 +236,17 @@ def test_race_lines_name_the_fastest_peer() -> None:
 
     recs = [rec(400, "ipopt", 0.2, "hard", 1.0), rec(400, "ceres", 0.3),
             rec(400, "symforce", None), rec(10000, "ipopt", 2.0, "hard", 1.0),
-            rec(10000, "ceres", 5.0), rec(10000, "gtsam", 4.0)]
+            rec(10000, "ceres", 5.0), rec(10000, "gtsam", 4.0),
+            rec(10000, "structured", 1.0, "hard", 1.0)]
     lines = race_lines(recs)
     assert "fastest peer (ceres T=400) after 0.30 s: IPOPT **1.50x** faster (target ahead: met)" \
         in lines[0]
     assert "(gtsam T=10000) after 4.00 s: IPOPT **2.00x** faster (target >= 3x: not met)" \
         in lines[1]
+    assert lines[2].startswith("T=10,000: the structured solver reaches G <= 0.05 mm after "
+                               "1.00 s") and "structured **4.00x** faster (target >= 3x: met)" \
+        in lines[2]
+    assert len(lines) == 3  # no structured row at T = 400: no line
 
 
 def test_structured_rows_alternate_with_ipopts_and_are_compared() -> None:

@@ -152,7 +152,7 @@ def test_a_failed_structured_solve_falls_back_to_ipopt(square_yaml, short_overri
                            + ["estimation.solver.method=structured"])
     log, truth, _ = load_data(problem)
 
-    def failing(nlp, x0, p, lbx, ubx, spec):
+    def failing(nlp, x0, p, lbx, ubx, spec, on_iterate=None):
         return SolveOutput(np.asarray(x0), np.nan, "line search failed (test)", False, 7,
                            0.0, 0.5, np.nan, {"solver": "structured"})
 
@@ -188,6 +188,23 @@ def test_a_bounded_variable_at_its_bound_is_no_success(square_yaml, short_overri
     ib = ItemBlocks(est.nlp.structure, est.nlp.terms)
     out = ss.solve_structured(ib, x0, est.p, lbx, ubx, ss.StructuredOptions(max_iter=30))
     assert not out.success
+
+
+@pytest.mark.parametrize("globalisation", ["filter", "merit"])
+def test_a_line_search_that_takes_no_step_says_which_rule_refused(
+        square_yaml, short_overrides, monkeypatch, globalisation):
+    """Every trial point refused (the rule made to refuse): the status names the rule."""
+    problem = load_problem(square_yaml, short_overrides + NO_COVARIANCE
+                           + ["estimation.solver.max_iter=1"])
+    est = estimate(problem, *load_data(problem)[:2])
+    monkeypatch.setattr(ss._Filter, "accepts", lambda self, *a: False)
+    monkeypatch.setattr(ss, "_merit", lambda *a: np.inf)
+    ib = ItemBlocks(est.nlp.structure, est.nlp.terms)
+    out = ss.solve_structured(ib, est.x0, est.p, est.lbx, est.ubx, ss.StructuredOptions(
+        max_iter=20, globalisation=globalisation, mu0=1e8))  # at the largest damping
+    assert not out.success
+    word = "the filter accepted no step" if globalisation == "filter" else "the l1 merit"
+    assert out.status.startswith("line search failed: ") and word in out.status
 
 
 def test_the_filter_takes_a_cost_descent_the_l1_merit_refuses():
