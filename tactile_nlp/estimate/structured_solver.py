@@ -12,10 +12,10 @@ Jacobians as numbers). One iteration:
    knot (pose k, then the multipliers of the constraints whose first knot is k: a band of
    half-width 5 + rows) and the border last (2N shape values, the free globals, the
    multipliers of the shape-only constraints, e.g. the centroid gauge);
-3. the band is factorised once (LAPACK gbsv) for the border columns and the right-hand
-   side together; the border's Schur complement (about 20 x 20) is solved densely and the
-   poses are recovered by back substitution: O(T) work and memory, no general sparse
-   factorisation and no copy of a KKT matrix;
+3. the band is factorised once (LAPACK gbtrf) and solved with all border columns in one
+   pass (:mod:`tactile_nlp.estimate.band_solve`); the border's Schur complement (about
+   20 x 20) is solved densely and the poses are recovered by one more band solve: O(T)
+   work and memory, no general sparse factorisation and no copy of a KKT matrix;
 4. a backtracking line search with IPOPT's filter (Waechter and Biegler 2006): a trial
    point is taken where it lowers the cost (Armijo) while the constraints are nearly met,
    else where it lowers the constraint violation |c|_1 or the cost against the current
@@ -40,10 +40,11 @@ from dataclasses import dataclass
 
 import numpy as np
 from scipy.linalg import LinAlgError, lu_factor, lu_solve
-from scipy.linalg.lapack import dgbtrf, dgbtrs
+from scipy.linalg.lapack import dgbtrf
 
 from tactile_nlp.base import clock, interrupts
 from tactile_nlp.config.ipopt import ipopt_settings
+from tactile_nlp.estimate.band_solve import lu_solve_rows
 from tactile_nlp.estimate.solver import SolveOutput
 from tactile_nlp.nlp.compiled import compile_wanted
 from tactile_nlp.nlp.formulation import TactileNLP
@@ -446,16 +447,15 @@ def _tdot(a: np.ndarray, b: np.ndarray) -> np.ndarray:
     return np.einsum("ij,i...->j...", a, b)
 
 
-_SCHUR_COLS = 4  # border columns solved with the band at a time (n x 4 doubles, not n x 20)
-
-
 class _Factored:
-    """The assembled system factorised: the band (LAPACK gbtrf), the border's Schur
-    complement (dense LU); solves any right-hand side.
+    """The assembled system factorised: the band (LAPACK gbtrf), its solve with the border
+    columns, the border's Schur complement (dense LU); solves any right-hand side.
 
-    The band's solves with the border columns are made a few columns at a time for the
-    Schur complement and not kept (at T = 100,000 they were a second n x 20 array of
-    some 100 MB): a solve then takes two band solves, each O(n h)."""
+    The band's solve with all border columns, X = A^-1 C, is one pass through the factor
+    for every column together (:mod:`tactile_nlp.estimate.band_solve`; LAPACK's gbtrs,
+    one triangular solve per column, took 3-4x as long at T = 10,000). X is kept: the band
+    is symmetric (the KKT matrix is), so C^T A^-1 r = X^T r, and a solve then takes one
+    band solve, not two, and no longer reads C."""
 
     def __init__(self, sysm: _System) -> None:
         """Factorises ``sysm``'s band in place (its band is then the factor)."""
@@ -465,32 +465,19 @@ class _Factored:
         self.lu, self.piv, info = dgbtrf(sysm.ab, h, h, overwrite_ab=1)
         if info != 0:
             raise LinAlgError(f"the chain's band is singular (gbtrf info {info})")
-        self.cb = sysm.cb  # padded rows: zero
-        schur = sysm.bb.copy()
-        for j in range(0, self.cb.shape[1], _SCHUR_COLS):
-            cols = slice(j, j + _SCHUR_COLS)
-            # einsum, not BLAS, for small ones: these thin products are memory-bound, and
-            # a threaded BLAS on a shared machine made them 100x slower than the whole
-            # factorisation
-            schur[:, cols] -= _tdot(self.cb, self._band_solve(self.cb[:, cols]))
-        self.s_lu = lu_factor(schur, check_finite=False)
-
-    def _band_solve(self, b: np.ndarray) -> np.ndarray:
-        x, info = dgbtrs(self.lu, self.h, self.h, b, self.piv)
-        if info != 0:
-            raise LinAlgError(f"gbtrs info {info}")
-        return x
+        self.x_border = lu_solve_rows(self.lu, self.piv, h, h, sysm.cb)  # padded rows: 0
+        self.s_lu = lu_factor(sysm.bb - _tdot(sysm.cb, self.x_border), check_finite=False)
 
     def solve(self, rc: np.ndarray, rb: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """(chain unknowns, border unknowns) for the right-hand side (rc, rb): the border
-        from the Schur complement, then the chain from its band with the border's columns
-        moved to the right-hand side."""
-        r = np.zeros(self.cb.shape[0])
+        from the Schur complement, then the chain as A^-1 rc less the border's part."""
+        r = np.zeros(self.x_border.shape[0])
         r[:min(len(rc), self.n)] = rc[:self.n]  # the padding's right-hand side: zero
-        z = lu_solve(self.s_lu, rb - _tdot(self.cb, self._band_solve(r)), check_finite=False)
-        r -= (self.cb @ z if z.size * r.size > _BLAS_FROM else
-              np.einsum("ij,j->i", self.cb, z))
-        return self._band_solve(r)[:self.n], z
+        y = lu_solve_rows(self.lu, self.piv, self.h, self.h, r)
+        z = lu_solve(self.s_lu, rb - _tdot(self.x_border, r), check_finite=False)
+        y -= (self.x_border @ z if z.size * y.size > _BLAS_FROM else
+              np.einsum("ij,j->i", self.x_border, z))
+        return y[:self.n], z
 
 
 def _unpack(ix: _Indexing, y: np.ndarray, z: np.ndarray) -> tuple[np.ndarray, np.ndarray]:

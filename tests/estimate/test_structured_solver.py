@@ -50,7 +50,9 @@ def _dense_kkt(sysm: ss._System) -> tuple[np.ndarray, np.ndarray]:
 
 @pytest.mark.parametrize("motion", ["hard", "soft"])
 def test_the_chain_and_border_factorisation_solves_the_kkt_system(square_yaml, short_overrides,
-                                                                   motion):
+                                                                   motion, monkeypatch):
+    """Against a dense solve of the whole KKT matrix: with the compiled kernel's border
+    solve (all columns in one pass) and with LAPACK's per-column one (no compiler)."""
     est = estimate(load_problem(square_yaml, short_overrides + NO_COVARIANCE + [
         f"estimation.motion={motion}", "estimation.solver.max_iter=2"]), *load_data(
         load_problem(square_yaml, short_overrides))[:2])
@@ -60,9 +62,30 @@ def test_the_chain_and_border_factorisation_solves_the_kkt_system(square_yaml, s
     sysm, _ = ss._assemble(ix, blocks, 1e-6)
     K, rhs = _dense_kkt(sysm)
     assert np.allclose(K, K.T, rtol=0, atol=1e-9 * np.abs(K).max())  # assembled symmetric
-    y, z = ss._Factored(sysm).solve(sysm.rc, sysm.rb)
     ref = np.linalg.solve(K, rhs)
-    assert np.abs(np.concatenate([y, z]) - ref).max() <= 1e-8 * max(1.0, np.abs(ref).max())
+    from functools import partial
+
+    from tactile_nlp.estimate import band_solve
+    solvers = {"kernel": band_solve.lu_solve_rows,
+               "lapack": partial(band_solve.lu_solve_rows, use_kernel=False)}
+    if band_solve.kernel() is None:
+        solvers.pop("kernel")
+    steps = {}
+    for name, solver in solvers.items():
+        monkeypatch.setattr(ss, "lu_solve_rows", solver)
+        sysm, _ = ss._assemble(ix, blocks, 1e-6)  # a fresh band: the factor overwrites it
+        fac = ss._Factored(sysm)
+        y, z = fac.solve(sysm.rc, sysm.rb)
+        assert np.abs(np.concatenate([y, z]) - ref).max() <= 1e-8 * max(1.0, np.abs(ref).max())
+        # a second right-hand side (the second-order correction's) from the same factor
+        rc2, rb2 = np.roll(sysm.rc, 7), -sysm.rb
+        ref2 = np.linalg.solve(K, np.concatenate([rc2[:ix.n_chain], rb2]))
+        y2, z2 = fac.solve(rc2, rb2)
+        assert np.abs(np.concatenate([y2, z2]) - ref2).max() <= 1e-8 * max(
+            1.0, np.abs(ref2).max())
+        steps[name] = np.concatenate([y, z])
+    if len(steps) == 2:
+        assert np.abs(steps["kernel"] - steps["lapack"]).max() <= 1e-9 * np.abs(ref).max()
 
 
 def _dense_reference(ix: ss._Indexing, blocks, mu: float) -> np.ndarray:
