@@ -4,10 +4,10 @@ in a small C kernel compiled once and kept on disk.
 The structured solver (:mod:`tactile_nlp.estimate.structured_solver`) needs A^-1 C for the
 band A of its KKT system and the 16-18 border columns C, every iteration. LAPACK's
 ``gbtrs`` makes that one triangular band solve (``tbsv``) per column: at T = 10,000 (a band
-of 60,000 rows) it took 6-8 times the factorisation itself. The kernel here runs the same
-row operations over every right-hand side of a row together (the right-hand sides stored
-row by row, so the innermost loop runs over contiguous memory): the same arithmetic, once
-through the factor instead of once per column.
+of 60,000 rows) it took 3-8 times the factorisation itself (results/kkt_border.md). The
+kernel here runs the same row operations over every right-hand side of a row together
+(the right-hand sides stored row by row, so the innermost loop runs over contiguous
+memory): the same arithmetic, once through the factor instead of once per column.
 
 Where no C compiler is found, or compiling fails, :func:`kernel` is None and
 :func:`lu_solve_rows` calls LAPACK's ``gbtrs`` (the same numbers to rounding;
