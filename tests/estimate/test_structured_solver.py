@@ -50,7 +50,9 @@ def _dense_kkt(sysm: ss._System) -> tuple[np.ndarray, np.ndarray]:
 
 @pytest.mark.parametrize("motion", ["hard", "soft"])
 def test_the_chain_and_border_factorisation_solves_the_kkt_system(square_yaml, short_overrides,
-                                                                   motion):
+                                                                   motion, monkeypatch):
+    """Against a dense solve of the whole KKT matrix: with the compiled kernel's border
+    solve (all columns in one pass) and with LAPACK's per-column one (no compiler)."""
     est = estimate(load_problem(square_yaml, short_overrides + NO_COVARIANCE + [
         f"estimation.motion={motion}", "estimation.solver.max_iter=2"]), *load_data(
         load_problem(square_yaml, short_overrides))[:2])
@@ -60,9 +62,30 @@ def test_the_chain_and_border_factorisation_solves_the_kkt_system(square_yaml, s
     sysm, _ = ss._assemble(ix, blocks, 1e-6)
     K, rhs = _dense_kkt(sysm)
     assert np.allclose(K, K.T, rtol=0, atol=1e-9 * np.abs(K).max())  # assembled symmetric
-    y, z = ss._Factored(sysm).solve(sysm.rc, sysm.rb)
     ref = np.linalg.solve(K, rhs)
-    assert np.abs(np.concatenate([y, z]) - ref).max() <= 1e-8 * max(1.0, np.abs(ref).max())
+    from functools import partial
+
+    from tactile_nlp.estimate import band_solve
+    solvers = {"kernel": band_solve.lu_solve_rows,
+               "lapack": partial(band_solve.lu_solve_rows, use_kernel=False)}
+    if band_solve.kernel() is None:
+        solvers.pop("kernel")
+    steps = {}
+    for name, solver in solvers.items():
+        monkeypatch.setattr(ss, "lu_solve_rows", solver)
+        sysm, _ = ss._assemble(ix, blocks, 1e-6)  # a fresh band: the factor overwrites it
+        fac = ss._Factored(sysm)
+        y, z = fac.solve(sysm.rc, sysm.rb)
+        assert np.abs(np.concatenate([y, z]) - ref).max() <= 1e-8 * max(1.0, np.abs(ref).max())
+        # a second right-hand side (the second-order correction's) from the same factor
+        rc2, rb2 = np.roll(sysm.rc, 7), -sysm.rb
+        ref2 = np.linalg.solve(K, np.concatenate([rc2[:ix.n_chain], rb2]))
+        y2, z2 = fac.solve(rc2, rb2)
+        assert np.abs(np.concatenate([y2, z2]) - ref2).max() <= 1e-8 * max(
+            1.0, np.abs(ref2).max())
+        steps[name] = np.concatenate([y, z])
+    if len(steps) == 2:
+        assert np.abs(steps["kernel"] - steps["lapack"]).max() <= 1e-9 * np.abs(ref).max()
 
 
 def _dense_reference(ix: ss._Indexing, blocks, mu: float) -> np.ndarray:
@@ -152,7 +175,7 @@ def test_a_failed_structured_solve_falls_back_to_ipopt(square_yaml, short_overri
                            + ["estimation.solver.method=structured"])
     log, truth, _ = load_data(problem)
 
-    def failing(nlp, x0, p, lbx, ubx, spec):
+    def failing(nlp, x0, p, lbx, ubx, spec, on_iterate=None):
         return SolveOutput(np.asarray(x0), np.nan, "line search failed (test)", False, 7,
                            0.0, 0.5, np.nan, {"solver": "structured"})
 
@@ -188,6 +211,23 @@ def test_a_bounded_variable_at_its_bound_is_no_success(square_yaml, short_overri
     ib = ItemBlocks(est.nlp.structure, est.nlp.terms)
     out = ss.solve_structured(ib, x0, est.p, lbx, ubx, ss.StructuredOptions(max_iter=30))
     assert not out.success
+
+
+@pytest.mark.parametrize("globalisation", ["filter", "merit"])
+def test_a_line_search_that_takes_no_step_says_which_rule_refused(
+        square_yaml, short_overrides, monkeypatch, globalisation):
+    """Every trial point refused (the rule made to refuse): the status names the rule."""
+    problem = load_problem(square_yaml, short_overrides + NO_COVARIANCE
+                           + ["estimation.solver.max_iter=1"])
+    est = estimate(problem, *load_data(problem)[:2])
+    monkeypatch.setattr(ss._Filter, "accepts", lambda self, *a: False)
+    monkeypatch.setattr(ss, "_merit", lambda *a: np.inf)
+    ib = ItemBlocks(est.nlp.structure, est.nlp.terms)
+    out = ss.solve_structured(ib, est.x0, est.p, est.lbx, est.ubx, ss.StructuredOptions(
+        max_iter=20, globalisation=globalisation, mu0=1e8))  # at the largest damping
+    assert not out.success
+    word = "the filter accepted no step" if globalisation == "filter" else "the l1 merit"
+    assert out.status.startswith("line search failed: ") and word in out.status
 
 
 def test_the_filter_takes_a_cost_descent_the_l1_merit_refuses():
