@@ -79,11 +79,11 @@ def configured(r: dict):  # noqa: ANN201
     """The solve's ReferenceErrors with the settings it was solved with."""
     from dataclasses import replace
 
-    from tactile_nlp.config.level_configuration import configuration
     from tactile_nlp.config.problem import load_problem
+    from tactile_nlp.config.solve_settings import LEVEL_KEYS, SolveSettings
 
-    return replace(item(r), configuration=configuration(load_problem(r["path"],
-                                                                     r["overrides"])))
+    return replace(item(r), configuration=SolveSettings.of(
+        load_problem(r["path"], r["overrides"]), LEVEL_KEYS))
 
 
 def summary(rows: list[dict]) -> str:

@@ -131,10 +131,10 @@ def _model_error(args: argparse.Namespace, prof: Any) -> int:
         "{:.3g} deg; within 2 sd on the calibration logs {:.0f} / {:.0f} / {:.0f} %".format(
             *level.scale, level.floor[0], level.floor[1], math.degrees(level.floor[2]),
             *(100 * cov[q] for q in ("x", "y", "theta"))))
-    sized = level.extra.get("sized_with", {})
     say("model error: the level holds for solves made as these were ("
-        + ", ".join(f"{k} {v}" for k, v in sized.items() if k in (
-            "contacts", "physics.probe_offset", "cone_robust")) + "); a later solve made "
+        + ", ".join(f"{k.removeprefix('estimation.')} {v}" for k, v in level.sized_with.items()
+                    if k in ("estimation.contacts", "estimation.physics.probe_offset",
+                             "estimation.cone_robust")) + "); a later solve made "
         "otherwise is warned (model_error.sized_with). A push imported with `import mit-push "
         "--physics` is solved with contacts from the probe: size its level with "
         "--model-error-only on the calibration pushes imported so (docs/uncertainty.md)")

@@ -111,15 +111,13 @@ def cmd_mit_push(args: argparse.Namespace) -> int:
 
 def _level_differs(profile: PhysicsProfile | None, out: Path) -> list[str]:
     """Where the imported problem's solve differs from the solves the profile's level was
-    sized on (:func:`tactile_nlp.config.level_configuration.mismatch`; none: no level, or
-    one that records nothing)."""
+    sized on (:meth:`tactile_nlp.config.solve_settings.SolveSettings.differences`; none: no
+    level, or one that records nothing)."""
     if profile is None or profile.model_error is None:
         return []
-    from tactile_nlp.config.level_configuration import mismatch
     from tactile_nlp.config.problem import load_problem
 
-    return mismatch(profile.model_error.extra.get("sized_with"),
-                    load_problem(out / "problem.yaml"))
+    return profile.model_error.sized_with.differences(load_problem(out / "problem.yaml"))
 
 
 def _positive(kind: type, zero: bool = False, most: float | None = None) -> Any:

@@ -12,6 +12,9 @@ A small YAML file written by ``tactile-nlp calibrate`` (:mod:`tactile_nlp.estima
     cross_validation: {...}
     rig:                   # optional: rig constants (an extrinsic calibration)
       probe_shift_mm: [0.95, 0.05]   # added to every logged probe position, mm
+    calibrated_with:       # the settings the physics was fitted under (config.solve_settings)
+      estimation.motion: soft
+      estimation.weights.G: 10.0
 
 The rig's probe shift is used by the import (``tactile-nlp import mit-push --physics``):
 it moves the probe stream into the frame of the first pose before the contacts are made.
@@ -35,12 +38,15 @@ from typing import Any
 
 import yaml
 
+from tactile_nlp.config.solve_settings import SettingsError, SolveSettings
+
 PROFILE_TAG = "tactile-nlp physics profile"
 COMPONENTS = ("x", "y", "theta")  # a model-error level's pose components: mm, mm, rad
 PROFILE_VERSION = 1
 QUANTITIES = ("c_scale", "mu_c", "probe_offset_mm")
 LIMITS = {"c_scale": (0.0, 3.0), "mu_c": (0.0, 10.0), "probe_offset_mm": (-100.0, 100.0)}
-# the estimation settings a profile was calibrated under (a problem using it gets them)
+# the estimation settings a profile's physics was calibrated under (a problem using it gets
+# them; config.solve_settings)
 CALIBRATED_WITH = "calibrated_with"
 SHIFT_LIMIT_MM = 50.0  # |each component| of rig.probe_shift_mm a profile may carry
 
@@ -80,6 +86,9 @@ class ModelErrorLevel:
     level_sd_pct: tuple[float, float, float] = (0.0, 0.0, 0.0)  # sd of the band width, %
     logs: int = 0
     extra: dict[str, Any] = field(default_factory=dict)
+    # the settings of the solves it was sized on (empty: not recorded, an older profile):
+    # a solve made otherwise is warned (config.solve_settings)
+    sized_with: SolveSettings = field(default_factory=SolveSettings)
 
     def to_dict(self) -> dict[str, Any]:
         """The profile's ``model_error`` mapping (floor of theta in rad and in deg)."""
@@ -94,6 +103,8 @@ class ModelErrorLevel:
              "effective_errors": dict(zip(COMPONENTS, map(float, self.effective_errors))),
              "level_sd_pct": dict(zip(COMPONENTS, map(float, self.level_sd_pct))),
              "logs": int(self.logs)}
+        if self.sized_with:
+            d["sized_with"] = self.sized_with.to_dict()
         d.update(self.extra)
         return d
 
@@ -121,8 +132,13 @@ class ModelErrorLevel:
         scale = triple("scale", COMPONENTS, 0.0)
         floor = triple("floor", ("x_mm", "y_mm", "theta_rad"), 0.0)
         growth = triple("growth", ("x_mm", "y_mm", "theta_rad"), 0.0)
+        try:
+            sized_with = SolveSettings.read(d.get("sized_with"), "model_error.sized_with",
+                                            pooled=True, short_keys=True)
+        except SettingsError as exc:
+            raise ModelErrorError(f"{source}: {exc}") from None
         known = {"model", "scale", "floor", "growth", "correlation_knots", "effective_errors",
-                 "level_sd_pct", "logs"}
+                 "level_sd_pct", "logs", "sized_with"}
         corr = d.get("correlation_knots") or {}
         neff = d.get("effective_errors") or {}
         lsd = d.get("level_sd_pct") or {}
@@ -131,7 +147,8 @@ class ModelErrorLevel:
                    effective_errors=tuple(float(neff.get(q, 0.0)) for q in COMPONENTS),
                    level_sd_pct=tuple(float(lsd.get(q, 0.0)) for q in COMPONENTS),
                    logs=int(d.get("logs") or 0),
-                   extra={k: v for k, v in d.items() if k not in known})
+                   extra={k: v for k, v in d.items() if k not in known},
+                   sized_with=sized_with)
 
 
 @dataclass
@@ -146,15 +163,9 @@ class PhysicsProfile:
     extra: dict[str, Any] = field(default_factory=dict)  # cross-validation, solve summary
     physics: bool = True  # c_scale, mu_c, probe_offset_mm calibrated (False: a level only)
     model_error: ModelErrorLevel | None = None  # the rig's model-error level, if sized
-
-    def calibrated_with(self) -> dict[str, Any]:
-        """The estimation settings the physics was calibrated under (``calibrated_with``:
-        dotted problem-file key -> value; {} for a profile an older version wrote): a problem
-        that uses the profile gets them unless it sets its own (its physics was fitted under
-        that cost and motion model: a hand-written real-push problem at the schema's weights
-        with a profile fitted under the import's went 7.8 mm and 30 deg off, exit 3, and
-        1.5 mm and 6.5 deg, exit 0, with them)."""
-        return dict(self.extra.get(CALIBRATED_WITH) or {})
+    # the estimation settings the physics was calibrated under (empty for a profile an
+    # older version wrote): a problem that uses the profile gets them unless it sets its own
+    calibrated_with: SolveSettings = field(default_factory=SolveSettings)
 
     def _between_pushes(self, key: str, upper: float = math.inf) -> float | None:
         """calibrate's ``between_pushes[key]`` when it is a number in (0, upper], else None
@@ -190,6 +201,8 @@ class PhysicsProfile:
         if self.model_error is not None:
             d["model_error"] = self.model_error.to_dict()
         d["logs"] = list(self.logs)
+        if self.calibrated_with:
+            d[CALIBRATED_WITH] = self.calibrated_with.to_dict()
         d.update(self.extra)
         return d
 
@@ -228,24 +241,6 @@ def _check_rig(rig: Any, source: str) -> None:
                            f"within +-{SHIFT_LIMIT_MM:g}, got {v!r}")
 
 
-def _check_calibrated_with(settings: Any, source: str) -> None:
-    """A profile's ``calibrated_with``: absent, or a mapping of problem-file keys under
-    ``estimation.`` to plain values (numbers, strings, booleans)."""
-    if settings is None:
-        return
-    if not isinstance(settings, dict):
-        raise ProfileError(f"{source}: '{CALIBRATED_WITH}': expected a mapping of "
-                           f"estimation keys to values, got {settings!r}")
-    for k, v in settings.items():
-        if not isinstance(k, str) or not k.startswith("estimation."):
-            raise ProfileError(f"{source}: '{CALIBRATED_WITH}': expected keys under "
-                               f"'estimation.' (e.g. estimation.weights.G), got {k!r}")
-        if not isinstance(v, (bool, int, float, str)) or (
-                isinstance(v, float) and not math.isfinite(v)):
-            raise ProfileError(f"{source}: '{CALIBRATED_WITH}.{k}': expected a number, a "
-                               f"string or a boolean, got {v!r}")
-
-
 def load_profile(path: str | Path) -> PhysicsProfile:
     """Read and check a profile file (errors name the file and the field)."""
     path = Path(path)
@@ -272,13 +267,16 @@ def load_profile(path: str | Path) -> PhysicsProfile:
     if not isinstance(sd, dict):
         raise ProfileError(f"{path}: 'sd': expected a mapping, got {sd!r}")
     _check_rig(d.get("rig"), str(path))
-    _check_calibrated_with(d.get(CALIBRATED_WITH), str(path))
+    try:
+        settings = SolveSettings.read(d.get(CALIBRATED_WITH), CALIBRATED_WITH)
+    except SettingsError as exc:
+        raise ProfileError(f"{path}: {exc}") from None
     extra = {k: v for k, v in d.items()
              if k not in {"profile", "version", "sd", "logs", "physics", "model_error",
-                          *QUANTITIES}}
+                          CALIBRATED_WITH, *QUANTITIES}}
     return PhysicsProfile(**values, sd={k: float(v) for k, v in sd.items()},
                           logs=[str(x) for x in d.get("logs") or []], extra=extra,
-                          physics=physics, model_error=level)
+                          physics=physics, model_error=level, calibrated_with=settings)
 
 
 def level_path(problem: Any) -> Path | None:
@@ -303,16 +301,17 @@ def profile_path(problem: Any) -> Path | None:
     return path if path.is_absolute() else problem.base_dir / path
 
 
-def apply_profile(problem: Any) -> Any:
+def apply_profile(problem: Any, profile: PhysicsProfile | None = None) -> Any:
     """The problem with ``estimation.physics.profile`` resolved: c, mu_c and the probe
     offset known at the profile's values (c as c_scale x c of the outline), the limit
-    surface that of the shape. A problem without a profile, or whose profile calibrated no
-    physics (a model-error level only), is returned as is."""
+    surface that of the shape. ``profile``: that file as already read (else it is read
+    here). A problem without a profile, or whose profile calibrated no physics (a
+    model-error level only), is returned as is."""
     est = problem.estimation
     path = profile_path(problem)
     if path is None:
         return problem
-    prof = load_profile(path)
+    prof = load_profile(path) if profile is None else profile
     if not prof.physics:
         return problem
     physics = replace(est.physics, c="known", mu_c="known", probe_offset="known",

@@ -261,7 +261,8 @@ def problem_from_dict(
         )
 
     problem = read(d)
-    settings = _profile_settings(problem, source)
+    profile = _read_profile(problem, source)  # read once: its settings, then its physics
+    settings = profile.calibrated_with if profile is not None and profile.physics else {}
     notes, warnings = [], []
     if settings:
         given = {k: _given(d, k) for k in settings}
@@ -280,7 +281,8 @@ def problem_from_dict(
                 f"profile ({problem.estimation.physics.profile}): its physics was fitted under "
                 "these settings, not the schema's defaults (set a key in the problem file to "
                 "use your own)")
-        differ = [k for k, v in given.items() if v is not _UNSET and v != settings[k]]
+        differ = [k for k, v in given.items()
+                  if v is not _UNSET and not settings.holds_for(k, v)]
         if differ:
             warnings.append(
                 "the physics profile was calibrated with "
@@ -288,7 +290,7 @@ def problem_from_dict(
                 + ", ".join(f"{k} {given[k]}" for k in differ) + ": the profile's physics "
                 "(c_scale, mu_c, probe offset) was fitted under the profile's cost and motion "
                 "model, not these, and may not hold (remove the key to use the profile's)")
-    out = _with_profile(problem, source)
+    out = _with_profile(problem, profile, source)
     if notes or warnings:
         out = replace(out, profile_notes=tuple(notes), profile_warnings=tuple(warnings))
     return out
@@ -307,34 +309,34 @@ def _given(d: Any, key: str) -> Any:
     return node
 
 
-def _profile_settings(problem: Problem, source: str) -> dict[str, Any]:
-    """The estimation settings the problem's physics profile was calibrated with
-    (``calibrated_with``: dotted key -> value; {} without a profile or for an older one)."""
+def _read_profile(problem: Problem, source: str) -> Any:
+    """The problem's physics profile (``estimation.physics.profile``; None without one); a
+    profile that cannot be read is a problem-file error naming the key, the profile file
+    and its field."""
     from tactile_nlp.config.physics_profile import ProfileError, load_profile, profile_path
 
     path = profile_path(problem)
     if path is None:
-        return {}
+        return None
     try:
-        prof = load_profile(path)
+        return load_profile(path)
     except ProfileError as exc:
         raise ProblemError(source, "estimation.physics.profile", str(exc)) from None
-    return dict(prof.calibrated_with()) if prof.physics else {}
 
 
-def _with_profile(problem: Problem, source: str) -> Problem:
-    """``estimation.physics.profile`` resolved
-    (:func:`tactile_nlp.config.physics_profile.apply_profile`);
-    a profile that cannot be read is a problem-file error naming the key."""
-    from tactile_nlp.config.physics_profile import ProfileError, apply_profile
+def _with_profile(problem: Problem, profile: Any, source: str) -> Problem:
+    """The problem with its physics profile (read by :func:`_read_profile`) resolved
+    (:func:`tactile_nlp.config.physics_profile.apply_profile`); a model-error level named
+    by its own file is checked to exist (errors name the key)."""
+    from tactile_nlp.config.physics_profile import (
+        ProfileError,
+        apply_profile,
+        level_path,
+        load_profile,
+    )
 
-    try:
-        out = apply_profile(problem)
-    except ProfileError as exc:
-        raise ProblemError(source, "estimation.physics.profile", str(exc)) from None
+    out = problem if profile is None else apply_profile(problem, profile)
     if problem.estimation.uncertainty.model_error not in ("profile", "none"):
-        from tactile_nlp.config.physics_profile import level_path, load_profile
-
         key = "estimation.uncertainty.model_error"
         try:
             prof = load_profile(level_path(problem))

@@ -20,7 +20,7 @@ from __future__ import annotations
 
 import math
 import time
-from dataclasses import dataclass, field, replace
+from dataclasses import dataclass, field, fields, replace
 from pathlib import Path
 from typing import Any
 
@@ -29,8 +29,9 @@ import numpy as np
 import scipy.sparse as sp
 import scipy.sparse.linalg as spla
 
-from tactile_nlp.config.physics_profile import CALIBRATED_WITH, PhysicsProfile
+from tactile_nlp.config.physics_profile import PhysicsProfile
 from tactile_nlp.config.problem import Problem, load_problem
+from tactile_nlp.config.solve_settings import SolveSettings
 from tactile_nlp.estimate import calibrate_checks, data_checks
 from tactile_nlp.estimate.joint_solver import joint_solver
 from tactile_nlp.estimate.outcome import PipelineError
@@ -379,35 +380,31 @@ def rig_of(problems: list[Problem]) -> dict[str, Any]:
 PRIOR_WEIGHTS = ("c_prior", "mu_prior", "offset_prior")
 
 
-def calibrated_with(problems: list[Problem]) -> tuple[dict[str, Any], list[str]]:
+def physics_keys() -> tuple[str, ...]:
+    """The settings a physics fit depends on, as problem-file keys: the motion model and
+    every cost weight but the priors on the physics (sorted)."""
+    from tactile_nlp.config.estimation_settings import WeightsSpec
+
+    return tuple(sorted(["estimation.motion"] + [
+        f"estimation.weights.{f.name}" for f in fields(WeightsSpec)
+        if f.name not in PRIOR_WEIGHTS]))
+
+
+def weight_defaults() -> dict[str, float]:
+    """The schema's default of each cost weight, by problem-file key."""
+    from tactile_nlp.config.estimation_settings import WeightsSpec
+
+    return {f"estimation.weights.{f.name}": float(f.default) for f in fields(WeightsSpec)}
+
+
+def calibrated_with(problems: list[Problem]) -> tuple[SolveSettings, list[str]]:
     """The estimation settings the joint NLP's cost and motion model used, as problem-file
     keys: the motion model, and each cost weight off the schema's default (the priors on
     the physics aside), where every log's problem agrees (the profile's
     ``calibrated_with``); and the keys on which they disagree (not recorded)."""
-    from dataclasses import fields
-
-    from tactile_nlp.config.estimation_settings import WeightsSpec
-
-    def keys(pr: Problem) -> dict[str, Any]:
-        est = pr.estimation
-        out: dict[str, Any] = {"estimation.motion": est.motion}
-        for f in fields(WeightsSpec):
-            v = getattr(est.weights, f.name)
-            if f.name not in PRIOR_WEIGHTS and v != f.default:
-                out[f"estimation.weights.{f.name}"] = float(v)
-        return out
-
-    each = [keys(pr) for pr in problems]
-    names = sorted({k for e in each for k in e})
-    defaults = {f"estimation.weights.{f.name}": float(f.default) for f in fields(WeightsSpec)}
-    agreed, disagree = {}, []
-    for k in names:
-        vals = [e.get(k, defaults.get(k)) for e in each]
-        if all(v == vals[0] for v in vals):
-            agreed[k] = vals[0]
-        else:
-            disagree.append(k)
-    return agreed, disagree
+    each = [SolveSettings.of(pr, physics_keys()) for pr in problems]
+    agreed, disagree = SolveSettings.shared(each, pool=False)
+    return agreed.without(weight_defaults()), disagree
 
 
 def calibrate(paths: list[Path], overrides: list[str] | None = None, cv: bool = True,
@@ -500,11 +497,11 @@ def calibrate(paths: list[Path], overrides: list[str] | None = None, cv: bool = 
         logs[0].problem.estimation.physics.probe_offset_bounds_mm, cv,
         at_bound=full.at_bound, bounds=global_bounds(logs))
     settings, disagree = calibrated_with(problems)
-    extra[CALIBRATED_WITH] = settings
     if disagree:
         extra["checks"]["warnings"].append(
             f"the logs' problems differ in {', '.join(disagree)}: the profile records the "
             "settings they share only, so a problem that uses it gets none of these (set "
             "them as the calibration logs had them)")
-    prof = PhysicsProfile(**full.values, sd=sd, logs=[str(p) for p in paths], extra=extra)
+    prof = PhysicsProfile(**full.values, sd=sd, logs=[str(p) for p in paths], extra=extra,
+                          calibrated_with=settings)
     return prof, full, folds

@@ -594,7 +594,6 @@ def attach_uncertainty(result: Estimate, problem: Problem) -> None:
     """The posterior covariance at the last stage's solution (``estimation.uncertainty``),
     into ``result.posterior`` and ``result.uncertainty``; where it cannot be computed (the
     data leave the estimate unidentified) a warning says why."""
-    from tactile_nlp.config.level_configuration import mismatch
     from tactile_nlp.posterior import uncertainty
 
     level, source = rig_model_error(problem)
@@ -606,7 +605,7 @@ def attach_uncertainty(result: Estimate, problem: Problem) -> None:
         result.warnings.append(f"uncertainty not computed: {e}")
         return
     result.warnings += [f"uncertainty: {w}" for w in result.posterior.warnings]
-    differ = [] if level is None else mismatch(level.extra.get("sized_with"), problem)
+    differ = [] if level is None else level.sized_with.differences(problem)
     if differ:
         result.uncertainty.model_error["configuration_differs"] = differ
         result.warnings.append(

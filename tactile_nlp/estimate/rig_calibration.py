@@ -20,9 +20,9 @@ from typing import Any
 
 import numpy as np
 
-from tactile_nlp.config.level_configuration import common, configuration
 from tactile_nlp.config.physics_profile import ModelErrorLevel
 from tactile_nlp.config.problem import Problem, load_problem
+from tactile_nlp.config.solve_settings import LEVEL_KEYS, SolveSettings
 from tactile_nlp.estimate.pipeline import estimate
 from tactile_nlp.estimate.rig_shift import reference_log
 
@@ -35,8 +35,9 @@ class ReferenceErrors:
     errors: np.ndarray  # (T, 3) estimate minus reference at the knots: x mm, y mm, theta rad
     variances: np.ndarray  # (T, 3) the robust pose variances of the same solve
     success: bool
-    # the solve's settings a level depends on (config.level_configuration); None: unknown
-    configuration: dict[str, str] | None = None
+    # the solve's settings a level depends on (config.solve_settings.LEVEL_KEYS); None:
+    # unknown
+    configuration: SolveSettings | None = None
 
 
 def _without_level(problem: Problem) -> Problem:
@@ -67,7 +68,7 @@ def reference_errors(problem: Problem,
     ref = U.truth_in_gauge(truth.poses[res.knots], res.poses)
     return ReferenceErrors(str(problem.source), res.poses - ref,
                            np.diagonal(post.pose_cov(), axis1=1, axis2=2).copy(),
-                           bool(res.solve.success), configuration(problem))
+                           bool(res.solve.success), SolveSettings.of(problem, LEVEL_KEYS))
 
 
 def size_model_error(items: list[ReferenceErrors],
@@ -76,7 +77,7 @@ def size_model_error(items: list[ReferenceErrors],
     """The level from the calibration logs' errors (see :func:`posterior.model_error.
     fit_level`), with the reference's own error ``reference_sd`` (mm, mm, rad); the level
     records the settings of the solves it was sized on (``sized_with``: a later solve made
-    otherwise is warned, :func:`config.level_configuration.mismatch`)."""
+    otherwise is warned, :meth:`config.solve_settings.SolveSettings.differences`)."""
     from tactile_nlp.posterior.model_error import fit_level
 
     level = fit_level([i.errors for i in items], [i.variances for i in items], reference_sd)
@@ -89,7 +90,7 @@ def size_model_error(items: list[ReferenceErrors],
         "calibration_coverage_2sd": coverage(items, level, reference_sd)}
     configs = [i.configuration for i in items if i.configuration is not None]
     if configs:
-        level.extra["sized_with"] = common(configs)
+        level.sized_with = SolveSettings.shared(configs, pool=True)[0]
     return level
 
 

@@ -351,9 +351,9 @@ def test_import_says_where_the_profiles_level_was_sized_otherwise(
     whose push is solved with contacts from the probe and its own offset, says so; a level
     sized on solves made as the import makes them, or recording nothing, says nothing."""
     from tactile_nlp.cli import main
-    from tactile_nlp.config.level_configuration import configuration
     from tactile_nlp.config.physics_profile import ModelErrorLevel, PhysicsProfile, save_profile
     from tactile_nlp.config.problem import load_problem
+    from tactile_nlp.config.solve_settings import LEVEL_KEYS, SolveSettings
 
     h5, shape, *_ = simulated_push(tmp_path)
     base = dict(c_scale=1.2, mu_c=MU, probe_offset_mm=0.9)
@@ -361,13 +361,14 @@ def test_import_says_where_the_profiles_level_was_sized_otherwise(
     imp = tmp_path / "imp"
     assert main(["import", "mit-push", str(h5), "--shape-file", str(shape), "--physics",
                  str(tmp_path / "plain.yaml"), "--mu-c", str(MU), "--out", str(imp)]) == 0
-    as_imported = configuration(load_problem(imp / "problem.yaml"))
-    as_calibrate = dict(as_imported, contacts="fixed", cone_robust="none")
-    as_calibrate["physics.probe_offset"] = "known"
+    as_imported = SolveSettings.of(load_problem(imp / "problem.yaml"), LEVEL_KEYS)
+    as_calibrate = SolveSettings({**as_imported, "estimation.contacts": "fixed",
+                                  "estimation.cone_robust": "none",
+                                  "estimation.physics.probe_offset": "known"})
     said = []
     for name, sized in (("calib", as_calibrate), ("same", as_imported), ("old", None)):
         lev = ModelErrorLevel(scale=(1.5, 1.5, 1.5), logs=3,
-                              extra={} if sized is None else {"sized_with": sized})
+                              sized_with=SolveSettings() if sized is None else sized)
         save_profile(PhysicsProfile(**base, model_error=lev), tmp_path / f"{name}.yaml")
         capsys.readouterr()
         assert main(["import", "mit-push", str(h5), "--shape-file", str(shape), "--physics",

@@ -148,7 +148,7 @@ def test_cli_calibrate_writes_a_profile(tmp_path: Path, problems: list[Path],
     assert "leave-one-out over 2 logs: median held-out error" in err
     prof = load_profile(out)
     # the settings the physics was fitted under: a problem using the profile gets them
-    assert prof.calibrated_with() == {"estimation.motion": "soft", "estimation.weights.G": 10.0,
+    assert prof.calibrated_with == {"estimation.motion": "soft", "estimation.weights.G": 10.0,
                                       "estimation.weights.L": 1000.0}
     # two logs cannot size the rig's probe shift: the profile says why and carries none
     assert "needs 3" in prof.extra["rig"]["reason"] and prof.probe_shift_mm() == (0.0, 0.0)

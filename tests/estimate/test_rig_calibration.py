@@ -157,11 +157,10 @@ def test_calibrate_with_the_physics_and_the_level(tmp_path: Path) -> None:
     assert prob.estimation.physics.c == "known" and rig_model_error(prob)[0] is not None
     # the level records the solves it was sized on: the physics known, as a later solve
     # with the profile makes it, so that solve is not told it differs
-    from tactile_nlp.config.level_configuration import mismatch
-
-    sized = prof.model_error.extra["sized_with"]
-    assert sized["physics.c"] == "known" and sized["physics.probe_offset"] == "known"
-    assert mismatch(sized, prob) == []
+    sized = prof.model_error.sized_with
+    assert sized["estimation.physics.c"] == "known"
+    assert sized["estimation.physics.probe_offset"] == "known"
+    assert sized.differences(prob) == []
 
 
 def test_the_model_error_is_sized_on_logs_shifted_as_the_profile_says(
@@ -235,21 +234,21 @@ def test_a_level_applied_to_a_solve_made_otherwise_is_said(tmp_path: Path) -> No
     """A level records the settings of the solves it was sized on; a solve made otherwise
     (here hard motion for a level sized on soft) gets a warning naming the setting and the
     record in result.json; the same level on a solve made alike says nothing."""
-    from tactile_nlp.config.level_configuration import common, configuration
+    from tactile_nlp.config.solve_settings import LEVEL_KEYS, SolveSettings
     from tactile_nlp.estimate.rig_calibration import ReferenceErrors, size_model_error
 
     path = logged_problem(tmp_path, "held", 20.0)
     problem = load_problem(path)
     rng = np.random.default_rng(0)
     items = [ReferenceErrors(f"log{i}", rng.normal(0, 0.3, (40, 3)), np.full((40, 3), 0.01),
-                             True, configuration(problem)) for i in range(3)]
+                             True, SolveSettings.of(problem, LEVEL_KEYS)) for i in range(3)]
     level = size_model_error(items)
-    assert level.extra["sized_with"] == common([configuration(problem)])
-    assert level.extra["sized_with"]["motion"] == "soft"
-    hard = dict(level.extra["sized_with"], motion="hard")
+    assert level.sized_with == SolveSettings.of(problem, LEVEL_KEYS)
+    assert level.sized_with["estimation.motion"] == "soft"
+    hard = SolveSettings({**level.sized_with, "estimation.motion": "hard"})
     save_profile(PhysicsProfile(physics=False, model_error=level), tmp_path / "same.yaml")
-    save_profile(PhysicsProfile(physics=False, model_error=replace(
-        level, extra=dict(level.extra, sized_with=hard))), tmp_path / "other.yaml")
+    save_profile(PhysicsProfile(physics=False, model_error=replace(level, sized_with=hard)),
+                 tmp_path / "other.yaml")
     log, truth, _ = load_data(problem)
     res = estimate(problem, log, truth)
     warned = []
