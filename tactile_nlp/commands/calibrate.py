@@ -77,15 +77,35 @@ def cmd_calibrate(args: argparse.Namespace) -> int:
     tmp.replace(args.out)
     print(args.out)
     found = prof.extra.get("checks") or {}
+    failure = (f"the joint solve: IPOPT {full.status}" if full is not None and not full.success
+               else "; ".join(found["undecided"]) if found.get("undecided") else None)
+    if prof.physics and not args.no_plots:
+        print(_figure(args, prof, failure))
     for w in found.get("warnings", []):
         say(f"WARNING: {w}")
-    if full is not None and not full.success:
-        say_failure(f"the joint solve: IPOPT {full.status}")
-        return 3
-    if found.get("undecided"):  # the profile is written, its checks say why it is no success
-        say_failure("; ".join(found["undecided"]))
+    if failure:  # the profile is written, its checks say why it is no success
+        say_failure(failure)
         return 3
     return 0
+
+
+def _figure(args: argparse.Namespace, prof: Any, failure: str | None) -> Path:
+    """PROFILE.png beside the profile: the globals by leave-one-out fold, the held-out
+    logs' pose errors (:mod:`tactile_nlp.output.calibration_figures`), marked as no success
+    where calibrate exits 3."""
+    from tactile_nlp.output.calibration_figures import plot_calibration
+    from tactile_nlp.output.style import failure_mark
+
+    path = args.out.with_suffix(".png")
+    if path == args.out:  # a profile named *.png: its figure beside it, not over it
+        path = args.out.with_name(args.out.name + ".png")
+    tmp = path.with_name(path.stem + ".partial.png")
+    title = (f"{args.out.name}: c_scale {prof.c_scale:.4g}, mu_c {prof.mu_c:.4g}, probe "
+             f"offset {prof.probe_offset_mm:+.3f} mm, from {len(prof.logs)} logs")
+    with failure_mark(failure):
+        plot_calibration(tmp, prof, title)
+    tmp.replace(path)
+    return path
 
 
 def _unused_options(args: argparse.Namespace) -> str | None:
@@ -166,6 +186,9 @@ def register(subparsers: Any) -> None:
                    help="the profile file written (replaced only when the solve is done)")
     p.add_argument("--set", dest="overrides", action="append", default=[],
                    metavar="KEY.PATH=VALUE", help="override a key of every problem")
+    p.add_argument("--no-plots", action="store_true",
+                   help="skip the figure (PROFILE.png beside the profile: each global by "
+                   "leave-one-out fold, each held-out log's pose error)")
     p.add_argument("--cv", action=argparse.BooleanOptionalAction, default=None,
                    help="leave-one-log-out cross-validation (one joint solve per log; "
                    f"default: with at most {CV_MAX_LOGS} logs)")

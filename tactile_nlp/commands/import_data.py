@@ -79,7 +79,7 @@ def mu_c_of(args: argparse.Namespace, profile: PhysicsProfile | None) -> float:
 
 
 def cmd_mit_push(args: argparse.Namespace) -> int:
-    """Import one push and write DIR/contacts.csv and DIR/problem.yaml."""
+    """Import one push and write DIR/contacts.csv, DIR/problem.yaml and DIR/import.png."""
     check_output_dir(args.out)  # before the import's work (an OutputError: exit 2)
     try:
         profile = None if args.physics is None else load_profile(args.physics)
@@ -89,7 +89,8 @@ def cmd_mit_push(args: argparse.Namespace) -> int:
         files = write_import(imp, args.out, name=args.name, mu_c=mu_c_of(args, profile),
                              subsample=args.subsample, initial_pose=args.initial_pose,
                              profile=profile,
-                             profile_path=None if profile is None else args.physics.resolve())
+                             profile_path=None if profile is None else args.physics.resolve(),
+                             figure=not args.no_plots)
     except (MitPushError, OutlineError, MissingExtraError, ProfileError) as exc:
         _log(f"error: {exc}")
         return EXIT_BAD_INPUT
@@ -215,6 +216,9 @@ def _add_mit_push(sub: Any) -> None:
                    help="write estimation.initial_guess.pose, the Vicon pose at the first row "
                    "in contact (default; --no-initial-pose: the solve then guesses it from "
                    "the contacts)")
+    p.add_argument("--no-plots", action="store_true",
+                   help="skip the figure (import.png: the probe path, the contacts and the "
+                   "outline at the first pose; the force over time)")
     p.set_defaults(func=cmd_mit_push)
 
 

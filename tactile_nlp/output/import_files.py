@@ -1,6 +1,7 @@
-"""The files of an imported recording: its contact log (``contacts.csv``) and a problem file
+"""The files of an imported recording: its contact log (``contacts.csv``), a problem file
 that ``tactile-nlp solve`` runs (``problem.yaml``, its header saying where every number came
-from), written together into the output folder."""
+from) and, if asked, its figure (``import.png``, :mod:`tactile_nlp.output.import_figures`),
+written together into the output folder."""
 
 from __future__ import annotations
 
@@ -191,7 +192,7 @@ def _header(imp: ImportedPush, profile_path: Path | None = None) -> list[str]:
     ]
 
 
-IMPORT_FILES = ("contacts.csv", "problem.yaml")  # what an import writes
+IMPORT_FILES = ("contacts.csv", "problem.yaml", "import.png")  # what an import writes
 
 
 def write_import(
@@ -204,9 +205,11 @@ def write_import(
     initial_pose: bool = True,
     profile: PhysicsProfile | None = None,
     profile_path: Path | None = None,
-) -> tuple[Path, Path]:
-    """Write OUT/contacts.csv and OUT/problem.yaml (validated before writing); with
-    ``initial_pose``, the first recorded pose as ``estimation.initial_guess.pose``."""
+    figure: bool = False,
+) -> tuple[Path, ...]:
+    """Write OUT/contacts.csv and OUT/problem.yaml (validated before writing), and with
+    ``figure`` OUT/import.png; with ``initial_pose``, the first recorded pose as
+    ``estimation.initial_guess.pose``. The files written, in that order."""
     log = imp.contact_log()
     n_contact = int(log.in_contact.sum())
     if n_contact < 2:
@@ -234,7 +237,11 @@ def write_import(
     with staged_outputs(out, IMPORT_FILES) as stage:
         save_csv(log, stage / "contacts.csv")
         (stage / "problem.yaml").write_text(text, encoding="utf-8")
-    return out / "contacts.csv", out / "problem.yaml"
+        if figure:
+            from tactile_nlp.output.import_figures import plot_import
+
+            plot_import(stage / "import.png", imp)
+    return tuple(out / n for n in IMPORT_FILES[: 3 if figure else 2])
 
 
 def describe(imp: ImportedPush) -> str:

@@ -179,6 +179,12 @@ def test_cli_writes_a_log_and_a_problem_that_load(push, tmp_path, capsys):
     first = push.poses[push.phase == 2][0]  # the first recorded pose in contact, held
     assert np.allclose(problem.estimation.initial_guess.pose, first)
     assert problem.estimation.initial_guess.hold_pose
+    # its figure (the probe path, contacts, the outline at the first pose; the force) is
+    # written with the files and named on stdout
+    png = out / "import.png"
+    assert png.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n" and png.stat().st_size > 20_000
+    assert captured.out.split() == [str(out / n) for n in
+                                    ("contacts.csv", "problem.yaml", "import.png")]
 
 
 def test_cli_no_initial_pose_leaves_the_pose_out(push, tmp_path):
@@ -187,6 +193,11 @@ def test_cli_no_initial_pose_leaves_the_pose_out(push, tmp_path):
                  "--no-initial-pose"]) == 0
     est = yaml.safe_load((out / "problem.yaml").read_text())["estimation"]
     assert "initial_guess" not in est
+    assert (out / "import.png").exists()
+    # --no-plots: no figure, and a figure an earlier import wrote there goes with it
+    assert main(["import", "mit-push", str(push.h5), "--contacts", "vicon", "--out", str(out),
+                 "--no-plots"]) == 0
+    assert not (out / "import.png").exists() and (out / "problem.yaml").exists()
 
 
 def test_cli_solve_runs_on_the_import(push, tmp_path):

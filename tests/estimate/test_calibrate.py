@@ -141,7 +141,12 @@ def test_cli_calibrate_writes_a_profile(tmp_path: Path, problems: list[Path],
                                        capsys: pytest.CaptureFixture[str]) -> None:
     out = tmp_path / "profile.yaml"
     assert main(["calibrate", *map(str, problems[:2]), "--out", str(out), "--probe-shift"]) == 0
-    err = capsys.readouterr().err
+    said = capsys.readouterr()
+    err = said.err
+    # its figure beside it (the globals by fold, the held-out errors), named on stdout
+    png = out.with_suffix(".png")
+    assert said.out.split() == [str(out), str(png)]
+    assert png.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n" and png.stat().st_size > 20_000
     # each leave-one-out run says which it is (its solves print their own stage lines)
     for k, p in enumerate(problems[:2]):
         assert f"leave-one-out {k + 1} of 2: the joint solve without {p.stem}," in err
@@ -169,9 +174,10 @@ def test_cli_skips_the_cross_validation_of_many_logs_unless_asked(
     many = problems * 5  # 15 logs: above the limit
     assert len(many) > cmd.CV_MAX_LOGS
     out = tmp_path / "p.yaml"
-    assert main(["calibrate", *map(str, many), "--out", str(out)]) == 0
+    assert main(["calibrate", *map(str, many), "--out", str(out), "--no-plots"]) == 0
     assert "cross-validation skipped: 15 logs" in capsys.readouterr().err
     assert "cross_validation" not in load_profile(out).extra
+    assert not out.with_suffix(".png").exists()  # --no-plots
 
 
 def test_the_globals_sd_with_equality_constraints_by_hand() -> None:
@@ -258,12 +264,20 @@ def test_cli_calibrate_exits_3_where_the_logs_do_not_decide_the_globals(
     prof = PhysicsProfile(1.0, 0.25, 0.0, extra={"checks": checks})
     monkeypatch.setattr(cal, "calibrate", lambda *a, **k: (
         prof, SimpleNamespace(success=True, status="Solved_To_Acceptable_Level"), []))
+    import tactile_nlp.output.style as style
+
+    marks, save = [], style.save_figure
+    monkeypatch.setattr(style, "save_figure",
+                        lambda fig, path: marks.append(list(style._failures)) or save(fig, path))
     out = tmp_path / "p.yaml"
     assert main(["calibrate", str(tmp_path / "a.yaml"), "--out", str(out), "--no-cv"]) == 3
     err = capsys.readouterr().err
     assert "WARNING: the cone scale 29.8 deg" in err
     assert "exit 3: the joint solve ended at its start" in err
     assert load_profile(out).extra["checks"] == checks
+    # the figure (no folds: the joint solve's values alone) carries the exit 3's reason
+    assert (tmp_path / "p.png").is_file()
+    assert marks == [["the joint solve ended at its start: ..."]]
 
 
 def test_a_stalled_joint_solve_is_undecided_with_the_probe_shift_too(

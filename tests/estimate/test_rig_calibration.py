@@ -99,6 +99,7 @@ def test_calibrate_model_error_only_writes_a_level_a_solve_uses(tmp_path: Path) 
     assert main(["calibrate", *map(str, paths), "--model-error-only", "--out", str(out)]) == 0
     prof = load_profile(out)
     assert not prof.physics and prof.model_error is not None
+    assert not (tmp_path / "rig.png").exists()  # no physics, no figure of it
     assert "true_*" in prof.model_error.extra["reference"]
     assert prof.model_error.logs == 3
     cov = prof.model_error.extra["calibration_coverage_2sd"]
