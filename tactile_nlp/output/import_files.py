@@ -192,7 +192,8 @@ def _header(imp: ImportedPush, profile_path: Path | None = None) -> list[str]:
     ]
 
 
-IMPORT_FILES = ("contacts.csv", "problem.yaml", "import.png")  # what an import writes
+IMPORT_FIGURE = "import.png"  # the import's figure (output.import_figures)
+IMPORT_FILES = ("contacts.csv", "problem.yaml", IMPORT_FIGURE)  # what an import writes
 
 
 def write_import(
@@ -240,8 +241,8 @@ def write_import(
         if figure:
             from tactile_nlp.output.import_figures import plot_import
 
-            plot_import(stage / "import.png", imp)
-    return tuple(out / n for n in IMPORT_FILES[: 3 if figure else 2])
+            plot_import(stage / IMPORT_FIGURE, imp)
+    return (out / "contacts.csv", out / "problem.yaml", *([out / IMPORT_FIGURE] if figure else []))
 
 
 def describe(imp: ImportedPush) -> str:
