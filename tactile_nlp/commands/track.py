@@ -274,6 +274,10 @@ def _finish(args: argparse.Namespace, problem: Any, tracker: Any, rep: Any, trut
                           time.perf_counter() - t_start, source, plausibility=pl)
     if not result.success:
         result.failure = "; ".join(reasons) or "no success"
+    # the settings a physics profile gave the problem (or that differ from its own), kept in
+    # result.json as solve keeps them, and said on stderr below
+    result.notes = list(problem.profile_notes) + list(result.notes)
+    result.warnings = list(problem.profile_warnings) + list(result.warnings)
     files = write_outputs(args.out, rep, history, tracker, result, truth,
                           plots=not args.no_plots)
     o = result.online

@@ -232,8 +232,12 @@ def test_track_says_the_settings_a_physics_profile_gave_or_that_differ(
           *_sets(tiny_overrides + ["online.window_knots=10",
                                    f"estimation.physics.profile={prof}"])])
     err = capsys.readouterr().err
-    assert "WARNING: the physics profile was calibrated with estimation.weights.G 10.0; this " \
-           "problem sets estimation.weights.G 0.5" in err
+    said = ("the physics profile was calibrated with estimation.weights.G 10.0; this problem "
+            "sets estimation.weights.G 0.5")
+    assert f"WARNING: {said}" in err
+    # and kept in result.json, as solve keeps it
+    warnings = json.loads((tmp_path / "t" / "result.json").read_text())["warnings"]
+    assert warnings[0].startswith(said)
 
 
 def test_a_replay_says_the_data_checks_warnings_and_the_glitch_rows_it_keeps(
