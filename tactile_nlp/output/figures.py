@@ -15,7 +15,7 @@ import numpy as np
 from matplotlib.axes import Axes
 from matplotlib.patches import Circle
 
-from tactile_nlp.model.geometry import polygon_area, polygon_centroid, to_world
+from tactile_nlp.model.geometry import polygon_area, polygon_centroid, to_object, to_world
 from tactile_nlp.output.style import (
     ARROW_MM,
     CONTACT_COLOR,
@@ -260,7 +260,7 @@ def _instant_panel(
     contact = np.asarray(sc.contact, dtype=float)
     if nearby:
         lo, hi = max(0, t - NEARBY_KNOTS), min(len(contact), t + NEARBY_KNOTS + 1)
-        near = contact[lo:hi]
+        near = _moved_to_knot(contact, np.asarray(sc.estimate_poses, dtype=float), lo, hi, t)
         ax.plot(
             near[:, 0],
             near[:, 1],
@@ -268,7 +268,8 @@ def _instant_panel(
             color="0.35",
             ms=3,
             zorder=6,
-            label=lab(f"contacts, knots ±{NEARBY_KNOTS}"),
+            label=lab(f"contacts of knots ±{NEARBY_KNOTS}, moved to this knot by the "
+                      f"{SUBJECT_LABELS[sc.subject]}'s poses"),
         )
     ax.plot(
         [contact[t, 0]],
@@ -282,6 +283,18 @@ def _instant_panel(
     c = _centre(t, sc.estimate_shape, sc.estimate_poses, sc.true_vertices, sc.true_poses)
     ax.set_xlim(c[0] - half_width, c[0] + half_width)
     ax.set_ylim(c[1] - half_width, c[1] + half_width)
+
+
+def _moved_to_knot(contact: np.ndarray, poses: np.ndarray, lo: int, hi: int,
+                   t: int) -> np.ndarray:
+    """The world contacts of knots lo..hi-1 where they would be at knot ``t``: each into the
+    object frame by its own knot's pose, then out by knot t's (the object moves between
+    knots, so the raw world points do not lie on the outline drawn at t even where the fit
+    is exact; moved, they do where the poses and the outline fit them)."""
+    out = np.empty((hi - lo, 2))
+    for k, j in enumerate(range(lo, hi)):
+        out[k] = to_world(to_object(contact[j : j + 1], poses[j]), poses[t])[0]
+    return out
 
 
 def _centre(

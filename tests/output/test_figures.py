@@ -277,3 +277,18 @@ def test_a_long_failure_reason_keeps_its_advice_on_the_figure() -> None:
     assert "solve with estimation.motion: hard, or log more of the object" in text
     assert text.endswith("(the whole reason: result.json, failure)")
     assert len(text) <= FAILURE_CHARS + ADVICE_CHARS + 1
+
+
+def test_nearby_contacts_are_moved_to_the_drawn_knot() -> None:
+    """estimate.png's neighbouring contacts: each through its own knot's pose into the
+    object frame and out by the drawn knot's, so contacts that fit the outline lie on it
+    (the raw world points do not, as the object moves between knots)."""
+    from tactile_nlp.model.geometry import to_world
+    from tactile_nlp.output.figures import _moved_to_knot
+
+    body = np.array([[50.0, 0.0], [50.0, 10.0], [0.0, 50.0], [-50.0, 5.0]])  # object frame
+    poses = np.array([[0.0, 0.0, 0.0], [3.0, 1.0, 0.1], [6.0, 2.5, 0.25], [9.0, 4.0, 0.4]])
+    world = np.vstack([to_world(body[k : k + 1], poses[k]) for k in range(4)])
+    moved = _moved_to_knot(world, poses, 0, 4, 2)
+    assert np.allclose(moved, to_world(body, poses[2]))
+    assert not np.allclose(world, to_world(body, poses[2]))  # unmoved, they are off it
