@@ -623,15 +623,18 @@ def narrow_bands_note(problem: Problem, level: Any) -> str | None:
     them (None: a simulated log, where the model is the simulator's, or a level in use, or
     one switched off on purpose with ``model_error: none``). The robust bands count the
     data's noise; on recorded logs the model is wrong too (2-sigma coverage 77-81 % on 57
-    real pushes, results/uncertainty_calibrated.md; 67-87 % on 14 physics-engine logs,
-    results/uncertainty_calibrated_engine.md, whose rerun replaces that file's engine rows;
-    target 80-98 %; one real push's error stayed outside its band for half the push, exit 0)."""
+    real pushes, results/uncertainty_calibrated.md; 67-87 % pooled over 14 physics-engine
+    logs, and on one exit-0 log 4 % of its knots in theta, results/uncertainty_calibrated_
+    engine.md, whose rerun replaces that file's engine rows; target 80-98 %; one real push's
+    error stayed outside its band for half the push, exit 0). The pooled figures are what
+    many logs give: one log's may be far lower, which the note says too."""
     if level is not None or problem.data.simulate is not None \
             or problem.estimation.uncertainty.model_error == "none":
         return None
     return ("the pose bands count the data's noise, not the model's error: on recorded logs "
             "they are too narrow (77-81 % of knots within 2 sd of the reference over 57 real "
-            "pushes, 67-87 % on 14 physics-engine logs, against 95 %); a rig's model-error "
+            "pushes, 67-87 % over 14 physics-engine logs, against 95 %; on one log, far "
+            "fewer: 4 % in theta on an engine log that exits 0); a rig's model-error "
             "level sized once on logs with reference poses widens them (tactile-nlp "
             "calibrate ... --model-error, then estimation.physics.profile; "
             "docs/uncertainty.md)")

@@ -86,7 +86,8 @@ def plot_track(path: str | Path, instants: Sequence[Instant],
     ax_l.set_yscale("log")
     ax_l.set(xlabel=clock, ylabel="delay (ms)",
              title="last sample of a knot -> its estimate")
-    ax_l.legend(fontsize=8)
+    # beside the panel, not over it: the largest delays (the start-up batch) sit in a corner
+    ax_l.legend(fontsize=8, loc="upper left", bbox_to_anchor=(1.01, 1.0), frameon=False)
     for ax in (ax_g, ax_l):
         ax.grid(True, lw=0.4, alpha=0.4)
     for k, idx in enumerate(_instants(tracking, n_shapes)):
@@ -123,9 +124,10 @@ def plot_track(path: str | Path, instants: Sequence[Instant],
         ax.set_title(wrap_title(f"{it.time_s:.1f} s, {it.phase}{label}", 30), fontsize=8)
         ax.set_xlabel("x (mm)")
         ax.grid(True, lw=0.4, alpha=0.4)
-        if k == 0:
+        if k == 0:  # one legend for the instants, below them (not over an outline)
             ax.set_ylabel("y (mm)")
-            ax.legend(fontsize=8)
+            fig.legend(*ax.get_legend_handles_labels(), fontsize=8, loc="upper center",
+                       bbox_to_anchor=(0.5, 0.07), ncol=3, frameon=False)
     from tactile_nlp.output.style import save_figure
 
     return save_figure(fig, path)

@@ -83,6 +83,7 @@ def test_a_recorded_log_without_a_model_error_level_says_its_bands_are_too_narro
     logged = load_problem(square, [f"data.log={tmp_path / 'log.csv'}"])
     note = narrow_bands_note(logged, None)
     assert note is not None and "--model-error" in note and "77-81 %" in note
+    assert "4 % in theta" in note  # one log can be far below the pooled figures
     assert narrow_bands_note(logged, object()) is None  # a level in use
     off = load_problem(square, [f"data.log={tmp_path / 'log.csv'}",
                                 "estimation.uncertainty.model_error=none"])
