@@ -80,7 +80,7 @@ def mu_c_of(args: argparse.Namespace, profile: PhysicsProfile | None) -> float:
     return float(profile.mu_c) if profile is not None and profile.physics else NOMINAL_MU_C
 
 
-def _import(args: argparse.Namespace) -> tuple[PhysicsProfile | None, Any, tuple[Path, Path]]:
+def _import(args: argparse.Namespace) -> tuple[PhysicsProfile | None, Any, tuple[Path, ...]]:
     """The import itself (the profile, the imported push, the files written); raises
     MitPushError, OutlineError, MissingExtraError or ProfileError."""
     profile = None if args.physics is None else load_profile(args.physics)
@@ -91,7 +91,8 @@ def _import(args: argparse.Namespace) -> tuple[PhysicsProfile | None, Any, tuple
                          subsample=args.subsample, initial_pose=args.initial_pose,
                          profile=profile,
                          profile_path=None if profile is None else args.physics.resolve(),
-                         record=import_record(args))
+                         record=import_record(args),
+                         figure=not getattr(args, "no_plots", False))
     return profile, imp, files
 
 
@@ -143,7 +144,8 @@ def reimport(problem: Path, profile: Path, out: Path) -> Path:
 
 
 def cmd_mit_push(args: argparse.Namespace) -> int:
-    """Import one push and write DIR/contacts.csv, DIR/problem.yaml and DIR/import.json."""
+    """Import one push and write DIR/contacts.csv, DIR/problem.yaml, DIR/import.json and
+    DIR/import.png."""
     check_output_dir(args.out)  # before the import's work (an OutputError: exit 2)
     try:
         profile, imp, files = _import(args)
@@ -168,15 +170,13 @@ def cmd_mit_push(args: argparse.Namespace) -> int:
 
 def _level_differs(profile: PhysicsProfile | None, out: Path) -> list[str]:
     """Where the imported problem's solve differs from the solves the profile's level was
-    sized on (:func:`tactile_nlp.config.level_configuration.mismatch`; none: no level, or
-    one that records nothing)."""
+    sized on (:meth:`tactile_nlp.config.solve_settings.SolveSettings.differences`; none: no
+    level, or one that records nothing)."""
     if profile is None or profile.model_error is None:
         return []
-    from tactile_nlp.config.level_configuration import mismatch
     from tactile_nlp.config.problem import load_problem
 
-    return mismatch(profile.model_error.extra.get("sized_with"),
-                    load_problem(out / "problem.yaml"))
+    return profile.model_error.sized_with.differences(load_problem(out / "problem.yaml"))
 
 
 def _positive(kind: type, zero: bool = False, most: float | None = None) -> Any:
@@ -278,6 +278,9 @@ def _add_mit_push(sub: Any) -> None:
                    help="write estimation.initial_guess.pose, the Vicon pose at the first row "
                    "in contact (default; --no-initial-pose: the solve then guesses it from "
                    "the contacts)")
+    p.add_argument("--no-plots", action="store_true",
+                   help="skip the figure (import.png: the probe path, the contacts and the "
+                   "outline at the first pose; the force over time)")
     p.set_defaults(func=cmd_mit_push)
 
 

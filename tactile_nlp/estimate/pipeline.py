@@ -603,7 +603,6 @@ def attach_uncertainty(result: Estimate, problem: Problem) -> None:
     """The posterior covariance at the last stage's solution (``estimation.uncertainty``),
     into ``result.posterior`` and ``result.uncertainty``; where it cannot be computed (the
     data leave the estimate unidentified) a warning says why."""
-    from tactile_nlp.config.level_configuration import mismatch
     from tactile_nlp.posterior import uncertainty
 
     level, source = rig_model_error(problem)
@@ -615,7 +614,7 @@ def attach_uncertainty(result: Estimate, problem: Problem) -> None:
         result.warnings.append(f"uncertainty not computed: {e}")
         return
     result.warnings += [f"uncertainty: {w}" for w in result.posterior.warnings]
-    differ = [] if level is None else mismatch(level.extra.get("sized_with"), problem)
+    differ = [] if level is None else level.sized_with.differences(problem)
     if differ:
         result.uncertainty.model_error["configuration_differs"] = differ
         result.warnings.append(
@@ -633,15 +632,18 @@ def narrow_bands_note(problem: Problem, level: Any) -> str | None:
     them (None: a simulated log, where the model is the simulator's, or a level in use, or
     one switched off on purpose with ``model_error: none``). The robust bands count the
     data's noise; on recorded logs the model is wrong too (2-sigma coverage 77-81 % on 57
-    real pushes, results/uncertainty_calibrated.md; 67-87 % on 14 physics-engine logs,
-    results/uncertainty_calibrated_engine.md, whose rerun replaces that file's engine rows;
-    target 80-98 %; one real push's error stayed outside its band for half the push, exit 0)."""
+    real pushes, results/uncertainty_calibrated.md; 67-87 % pooled over 14 physics-engine
+    logs, and on one exit-0 log 4 % of its knots in theta, results/uncertainty_calibrated_
+    engine.md, whose rerun replaces that file's engine rows; target 80-98 %; one real push's
+    error stayed outside its band for half the push, exit 0). The pooled figures are what
+    many logs give: one log's may be far lower, which the note says too."""
     if level is not None or problem.data.simulate is not None \
             or problem.estimation.uncertainty.model_error == "none":
         return None
     return ("the pose bands count the data's noise, not the model's error: on recorded logs "
             "they are too narrow (77-81 % of knots within 2 sd of the reference over 57 real "
-            "pushes, 67-87 % on 14 physics-engine logs, against 95 %); a rig's model-error "
+            "pushes, 67-87 % over 14 physics-engine logs, against 95 %; on one log, far "
+            "fewer: 4 % in theta on an engine log that exits 0); a rig's model-error "
             "level sized once on logs with reference poses widens them (tactile-nlp "
             "calibrate ... --model-error, then estimation.physics.profile; "
             "docs/uncertainty.md)")

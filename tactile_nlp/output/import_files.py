@@ -1,6 +1,7 @@
-"""The files of an imported recording: its contact log (``contacts.csv``) and a problem file
+"""The files of an imported recording: its contact log (``contacts.csv``), a problem file
 that ``tactile-nlp solve`` runs (``problem.yaml``, its header saying where every number came
-from), written together into the output folder."""
+from) and, if asked, its figure (``import.png``, :mod:`tactile_nlp.output.import_figures`),
+written together into the output folder."""
 
 from __future__ import annotations
 
@@ -196,7 +197,8 @@ def _header(imp: ImportedPush, profile_path: Path | None = None) -> list[str]:
 
 
 IMPORT_RECORD = "import.json"  # the push file and the import's options (an import again)
-IMPORT_FILES = ("contacts.csv", "problem.yaml", IMPORT_RECORD)  # what an import writes
+IMPORT_FIGURE = "import.png"  # the import's figure (output.import_figures)
+IMPORT_FILES = ("contacts.csv", "problem.yaml", IMPORT_RECORD, IMPORT_FIGURE)  # what it writes
 
 
 def write_import(
@@ -210,11 +212,14 @@ def write_import(
     profile: PhysicsProfile | None = None,
     profile_path: Path | None = None,
     record: dict[str, Any] | None = None,
-) -> tuple[Path, Path]:
-    """Write OUT/contacts.csv and OUT/problem.yaml (validated before writing); with
-    ``initial_pose``, the first recorded pose as ``estimation.initial_guess.pose``; with
-    ``record`` (the push file and the import's options), OUT/import.json, so that the same
-    import can be made again with a profile (``calibrate --level-as-import``)."""
+    figure: bool = False,
+) -> tuple[Path, ...]:
+    """Write OUT/contacts.csv and OUT/problem.yaml (validated before writing), and with
+    ``figure`` OUT/import.png; with ``initial_pose``, the first recorded pose as
+    ``estimation.initial_guess.pose``; with ``record`` (the push file and the import's
+    options), OUT/import.json, so that the same import can be made again with a profile
+    (``calibrate --level-as-import``). The csv, the yaml and the figure if drawn, in that
+    order."""
     log = imp.contact_log()
     n_contact = int(log.in_contact.sum())
     if n_contact < 2:
@@ -245,7 +250,11 @@ def write_import(
         if record is not None:
             (stage / IMPORT_RECORD).write_text(json.dumps(record, indent=1) + "\n",
                                                encoding="utf-8")
-    return out / "contacts.csv", out / "problem.yaml"
+        if figure:
+            from tactile_nlp.output.import_figures import plot_import
+
+            plot_import(stage / IMPORT_FIGURE, imp)
+    return (out / "contacts.csv", out / "problem.yaml", *([out / IMPORT_FIGURE] if figure else []))
 
 
 def describe(imp: ImportedPush) -> str:
