@@ -219,6 +219,26 @@ def run(d: tuple[str, Path, list[str]], work: Path, reuse: bool = False) -> tupl
     return name, code, res, margins(res), m, cpu, why
 
 
+def drift_cells(res: dict) -> tuple[str, str]:
+    """The drift check's cells: the largest / last turn difference from the batch solve of
+    the same log, deg (- : not made; 'batch no success': not checked), and c of the track /
+    the batch, mm."""
+    d = (res.get("online") or {}).get("drift")
+    if not d:
+        return "-", "-"
+    c = f"{d['track_c_mm']:.3g} / {_f(d.get('batch_c_mm'))}"
+    if not d.get("checked"):
+        return "batch no success", c
+    mp = "" if d.get("enforced", True) else " (mode P: figures only)"
+    return f"{d['theta_max_deg']:.2f} / {d['theta_last_deg']:.2f}{mp}", c
+
+
+def drifting(res: dict) -> bool:
+    """The drift check flagged the track."""
+    d = (res.get("online") or {}).get("drift")
+    return bool(d) and not d.get("ok", True)
+
+
 def _f(v: float | None, fmt: str = ".3g") -> str:
     return "-" if v is None else format(v, fmt)
 
@@ -270,12 +290,17 @@ def write(out: Path, command: str, rows: list[tuple], total: int) -> None:
         "force stream or fewer than 5 moving intervals at that stride); theta worst / last: "
         "|theta - true theta| over the track's knots, each as last estimated, and at the last "
         "knot, deg (evaluation only; - : the log is simulated in the run, or has no true "
-        "poses). The exit-3 reason of "
+        "poses). drift: the drift check (online.drift_check_deg), the largest / last "
+        "difference of the track's turn from the batch solve of the same log (relative to "
+        "the first knot), deg; batch no success: the batch failed its checks, the drift is "
+        "not checked; mode P: figures only, not a check (docs/online.md); c: the track's / the "
+        "batch's, mm. The exit-3 reason of "
         "a start-up that never ended is the tracker's own rule (1.3 revolutions), not this "
         "check.", "",
         "| data set | exit | G (mm) | RMSE (mm / deg) | theta worst / last (deg) | travel | "
-        "turn | push | gap (mm) | shape | force | CPU s | reason of an exit 3 |",
-        "|---|---:|---:|---|---|---:|---:|---:|---:|---:|---:|---:|---|"]
+        "turn | push | gap (mm) | shape | force | drift (deg) | c (mm) | CPU s | reason of an "
+        "exit 3 |",
+        "|---|---:|---:|---|---|---:|---:|---:|---:|---:|---:|---|---|---:|---|"]
     for name, code, res, mg, m, cpu, why in rows:
         rmse = ("-" if m.get("translation_rmse_mm") is None else
                 f"{m['translation_rmse_mm']:.3g} / {m.get('rotation_rmse_deg', 0):.3g}")
@@ -285,8 +310,9 @@ def write(out: Path, command: str, rows: list[tuple], total: int) -> None:
         lines.append(f"| {name} | {code} | {_f(g, '.4g')} | {rmse} | {rot} | "
                      f"{_f(mg['travel'])} | {_f(mg['turn'])} | {_f(mg['push'])} | "
                      f"{_f(mg['gap_mm'])} | {_f(mg['shape'])} | {_f(mg.get('force'))} | "
-                     f"{cpu:.0f} | {why.replace('|', '/')} |")
-    flagged = [r for r in rows if (r[2].get("plausibility") or {}).get("problems")]
+                     f"{' | '.join(drift_cells(res))} | {cpu:.0f} | {why.replace('|', '/')} |")
+    flagged = [r for r in rows if (r[2].get("plausibility") or {}).get("problems")
+               or drifting(r[2])]
     lines += ["", f"Flagged by the check: {len(flagged)} of {len(rows)} tracks"
               + (": " + ", ".join(r[0] for r in flagged) if flagged else "") + "."]
     if len(rows) < total:

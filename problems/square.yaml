@@ -218,3 +218,5 @@ online:
   shape_prior_mm: 20.0      # std of the start-up's prior holding the control points at the start
                             # circle, mm > 0 (null: none); dropped when the start-up ends
   time_unit_s: 0.004        # seconds per unit of the log's t, > 0 (0.004: samples at 250 Hz)
+  drift_check_deg: 5.0      # deg > 0 (null: none): at the end of a replay the batch solves the
+                            # same log; a track turning further from it at any knot is exit 3

@@ -238,6 +238,13 @@ class Online:
     faults: StreamFaults | None = doc("the input stream's faults (None: older files)", None)
     source: str | None = doc("where the samples came from: replay (the problem's log read "
                              "whole) | follow FILE | follow stdin (None: older files)", None)
+    drift: dict[str, Any] | None = doc(
+        "the track against the batch solve of the same log (tactile_nlp.online.track_check:"
+        " drift_check): knots compared, the largest and last turn difference (deg, relative "
+        "to the first knot), the largest position difference (mm), both c (mm), why the batch "
+        "is no success (then nothing compared), enforced (false: mode P, figures only), checked, "
+        "ok; None: not made (--follow, "
+        "online.drift_check_deg null, older files)", None)
 
 
 @dataclass

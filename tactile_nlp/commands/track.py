@@ -13,7 +13,8 @@ result record with its ``online`` figures; G uses each knot's pose as last estim
 the final shape) and ``DIR/track.png`` (G and the outline over time, the delays). Exit
 codes as ``solve``: 0 done, 2 bad input, 3 an update failed, the start-up never ended
 (the estimates are provisional) or the track is implausible (the batch's blow-up checks on
-the final estimate, tactile_nlp.online.track_check: its reason is the failure), 130
+the final estimate, tactile_nlp.online.track_check: its reason is the failure) or drifts
+(its turn departs from the batch solve of the same log, a replay only), 130
 interrupted (nothing is written). ``--follow`` (tactile_nlp.online.follow) reads the log as
 it is written, or stdin, and ends at SIGINT / SIGTERM (the results are written: that is how
 a live run ends), after ``--idle-s`` without a new row, or at the end of stdin.
@@ -154,7 +155,7 @@ def cmd_track(args: argparse.Namespace) -> int:
     rep = replay(tracker, log, realtime=args.realtime,
                  observe=_observer(tracker, truth, history, n_knots, len(log)))
     return _finish(args, problem, tracker, rep, truth, history, t_start, "replay",
-                   data_warnings, force=log.force)
+                   data_warnings, force=log.force, log=log)
 
 
 def _observer(tracker: Any, truth: Any, history: list[dict[str, Any]], n_knots: int | None,
@@ -231,13 +232,15 @@ def _follow(args: argparse.Namespace, problem: Any, tracker: Any, t_start: float
 
 def _finish(args: argparse.Namespace, problem: Any, tracker: Any, rep: Any, truth: Any,
             history: list[dict[str, Any]], t_start: float, source: str,
-            data_warnings: list[str] | None = None, force: Any = None) -> int:
+            data_warnings: list[str] | None = None, force: Any = None,
+            log: Any = None) -> int:
     """Warnings, the record and the files of a replay or a follow; the exit code.
     ``data_warnings``: what the data checks said of a replayed log (no failure);
-    ``force``: the log's force stream, for the force check on the track."""
+    ``force``: the log's force stream, for the force check on the track; ``log``: the
+    replayed log, for the drift check (the batch solve of it; None: not made)."""
     from tactile_nlp.estimate.metrics import G_metric
     from tactile_nlp.online.replay import final_metrics, track_record
-    from tactile_nlp.online.track_check import track_plausibility
+    from tactile_nlp.online.track_check import drift_check, track_plausibility
     from tactile_nlp.online.tracker import TRACKING, TrackerError
 
     if not rep.updates:
@@ -265,13 +268,29 @@ def _finish(args: argparse.Namespace, problem: Any, tracker: Any, rep: Any, trut
     pl = track_plausibility(tracker, force)
     implausible = [] if pl is None or pl.ok else [
         "implausible track: " + "; ".join(pl.problems)]
+    drift, unchecked = None, []
+    limit = problem.online.drift_check_deg
+    if log is not None and limit is not None and tracker.phase == TRACKING:
+        _log(f"{problem.name}: drift check: the batch solve of the same log ...")
+        # mode P: figures only (the known outline's contacts pin each pose; track_check)
+        drift = drift_check(problem, log, tracker, limit, enforced=tracker.mode == "PS")
+        if drift.checked:
+            _log(f"drift check: the track's turn within {drift.theta_max_deg:.2f} deg of the "
+                 f"batch's ({f'limit {limit:g} deg' if drift.enforced else 'mode P: figures only'}"
+                 f"), c {drift.track_c_mm:.2f} mm against {drift.batch_c_mm:.2f} "
+                 f"({drift.batch_cpu_s:.1f} s CPU)")
+        elif drift.enforced:
+            unchecked = [drift.unchecked_text()]
+        if not drift.ok:
+            implausible.append(drift.problem_text())
     metrics = {} if truth is None else final_metrics(tracker, truth.vertices,
                                                      truth.poses[tracker.knot_rows()])
     warnings = implausible + warnings  # said as a warning and kept as the failure
     reasons = list(warnings)
-    warnings = [*warnings, *(data_warnings or [])]  # the reasons first, then the data's
+    # the reasons first, then what is not checked, then the data's
+    warnings = [*warnings, *unchecked, *(data_warnings or [])]
     result = track_record(problem, tracker, rep, metrics, warnings,
-                          time.perf_counter() - t_start, source, plausibility=pl)
+                          time.perf_counter() - t_start, source, plausibility=pl, drift=drift)
     if not result.success:
         result.failure = "; ".join(reasons) or "no success"
     files = write_outputs(args.out, rep, history, tracker, result, truth,
@@ -360,7 +379,9 @@ def register(subparsers: Any) -> None:
         "OUT/track.csv (one row per update), OUT/result.json (with online: updates, rate, "
         "delays, window) and OUT/track.png. Exit code 3 if an update failed, the start-up "
         "never ended or the track is implausible (it blew up, outran the probe or turned "
-        "across a gap further than the probe could turn it).")
+        "across a gap further than the probe could turn it) or drifts (at the end of a "
+        "replay the batch solves the same log: the track's turn departs from the batch's by "
+        "more than online.drift_check_deg).")
     add_problem_args(p)
     add_out_arg(p)
     p.add_argument("--realtime", action="store_true",

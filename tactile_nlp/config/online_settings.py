@@ -13,6 +13,13 @@ from tactile_nlp.config.schema import setting
 # --------------------------------------------------------------------------------------------
 
 
+def _batch_results(problem: object) -> bool:
+    """The drift check runs in ``track`` only, after the replay: a batch solve (what a
+    sweep's case is) computes the same without it, so a stored result lacking the key
+    counts."""
+    return True
+
+
 @dataclass(frozen=True)
 class OnlineSpec:
     """The moving-horizon tracker (``tactile-nlp track``, tactile_nlp.online.tracker): the window
@@ -42,3 +49,9 @@ class OnlineSpec:
     time_unit_s: float = setting(
         0.004, doc="seconds per unit of the log's t (0.004: t counts samples at 250 Hz)",
         unit="s", gt=0, le=3600)
+    drift_check_deg: float | None = setting(
+        5.0, doc="at the end of a replay the batch solves the same log with the problem's own "
+        "physics; a track whose turn departs from that batch's (one that passed its checks) "
+        "by more than this at any knot, relative to the first knot, is not trusted (exit 3). "
+        "null: no batch solve, no drift check", unit="deg", gt=0, le=180, legacy=None,
+        legacy_equivalent=_batch_results)

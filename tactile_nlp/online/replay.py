@@ -20,6 +20,7 @@ import gc
 import time
 from collections.abc import Callable
 from dataclasses import asdict, dataclass, field
+from typing import Any
 
 import numpy as np
 
@@ -128,9 +129,11 @@ def final_metrics(tracker: Tracker, truth_vertices: np.ndarray,
     return evaluate(tracker.state(0.0).shape, tracker.knot_poses(), truth_vertices, true_poses)
 
 
-def online_summary(rep: Replay, tracker: Tracker, source: str = "replay") -> record.Online:
+def online_summary(rep: Replay, tracker: Tracker, source: str = "replay",
+                   drift: dict[str, Any] | None = None) -> record.Online:
     """The record's ``online`` figures: updates, rate, delays (p50, p99, max), window, the
-    stream's faults."""
+    stream's faults; ``drift``: the drift check's figures
+    (:meth:`tactile_nlp.online.track_check.Drift.to_dict`; None: not made)."""
     delay = np.array([u.delay_ms for u in rep.updates]) if rep.updates else np.zeros(1)
     busy = sum(u.latency_ms for u in rep.updates) / 1e3
     knots = tracker.knots if tracker.reinit is None else tracker.reinit.knots
@@ -142,15 +145,17 @@ def online_summary(rep: Replay, tracker: Tracker, source: str = "replay") -> rec
         window_knots=tracker.W, solver=tracker.solver_name, max_iter=tracker.max_iter,
         realtime=rep.realtime, compute_s=rep.compute_s, duration_s=rep.duration_s,
         start_up_knots=start_up, faults=record.StreamFaults(**asdict(tracker.faults)),
-        source=source)
+        source=source, drift=drift)
 
 
 def track_record(problem: Problem, tracker: Tracker, rep: Replay, metrics: dict[str, float],
                  warnings: list[str], total_s: float, source: str = "replay",
-                 plausibility: Plausibility | None = None) -> record.Result:
+                 plausibility: Plausibility | None = None, drift: Any = None
+                 ) -> record.Result:
     """The result.json of a replay: the usual record (final shape, each knot's last pose,
     the start-up batch as a stage), its ``online`` figures and the track's plausibility
-    (:mod:`tactile_nlp.online.track_check`; an implausible track is no success)."""
+    and drift (:mod:`tactile_nlp.online.track_check`; an implausible or drifting track is
+    no success; ``drift``: a :class:`~tactile_nlp.online.track_check.Drift` or None)."""
     last = rep.final
     est = problem.estimation
     re = tracker.reinit
@@ -166,7 +171,7 @@ def track_record(problem: Problem, tracker: Tracker, rep: Replay, metrics: dict[
         motion=tracker.structure.motion, motion_requested=est.motion,
         prediction=est.prediction, hessian=est.hessian,
         success=all(u.state.success for u in rep.updates) and tracker.phase == TRACKING
-        and (plausibility is None or plausibility.ok),
+        and (plausibility is None or plausibility.ok) and (drift is None or drift.ok),
         status=last.status, iterations=int(sum(u.state.iterations for u in rep.updates)),
         iterations_last_stage=last.iterations, G_mm=metrics.get("G_mm"), G_initial_mm=None,
         metrics={k: jsonable(v) for k, v in metrics.items()}, cost=jsonable(tracker.cost),
@@ -179,6 +184,7 @@ def track_record(problem: Problem, tracker: Tracker, rep: Replay, metrics: dict[
         stages=[] if re is None else [re.stage_record(f"start-up batch: {len(re.knots)} knots")],
         shape=last.shape.tolist(), poses=tracker.knot_poses().tolist(),
         knots=tracker.knot_rows().tolist(), warnings=list(warnings),
-        settings=problem.to_dict(), online=online_summary(rep, tracker, source),
+        settings=problem.to_dict(), online=online_summary(
+            rep, tracker, source, None if drift is None else jsonable(drift.to_dict())),
         plausibility=None if plausibility is None else {
             k: jsonable(v) for k, v in plausibility.to_dict().items()})

@@ -12,14 +12,37 @@ a knot's pose is the window's estimate as it left, and its knot-to-knot jitter i
 (:func:`~tactile_nlp.estimate.plausibility.check_track`). Where the log has a force stream,
 the batch's force check too (the centroid moves along the measured force), over the same
 stride. They read no truth. Units: mm and rad.
+
+The drift check (:func:`drift_check`): at the end of a replay, the batch solves the same log
+with the problem's own physics (``tactile-nlp solve``: on a recorded log c staged and kept
+only where its gate allows), and each knot's turn as tracked is compared with the batch's.
+The tracker frees c without that gate; where its c is off (a noisy probe pulls it), every
+tracking knot is the dead reckoning of the hard motion model with that c, and the track
+drifts inside every check above. A track that departs from a batch that passed its checks
+by more than ``online.drift_check_deg`` is not trusted (exit 3); where the batch itself is
+no success, the drift is not checked and a warning says so. Reads no truth.
+
+Mode PS only: with the outline known (mode P) the window's contacts observe each pose, and
+on real pushes the batch is no better a reference than the track (a truth-free import of an
+ellip3 push: the batch passes its checks at 5.7 deg RMSE against the Vicon, the track is at
+2.7 deg and turns up to 16 deg from the batch), so there the figures are kept but do not
+decide (``enforced`` false).
 """
 
 from __future__ import annotations
 
+import time
+from dataclasses import asdict, dataclass, replace
 from types import SimpleNamespace
+from typing import Any
 
 import numpy as np
 
+from tactile_nlp.config.problem import Problem
+from tactile_nlp.data.contact_log import ContactLog
+from tactile_nlp.estimate.data_checks import DataError
+from tactile_nlp.estimate.outcome import PipelineError
+from tactile_nlp.estimate.pipeline import estimate
 from tactile_nlp.estimate.plausibility import Plausibility, check_track
 from tactile_nlp.online.tracker import Tracker
 
@@ -59,3 +82,105 @@ def track_plausibility(tracker: Tracker, force: np.ndarray | None = None
                        force=None if force is None else np.asarray(force)[data.knots],
                        force_limit_deg=None if force is None else
                        tracker.problem.estimation.force_check_deg)
+
+
+@dataclass(frozen=True)
+class Drift:
+    """The track against the batch solve of the same log (:func:`drift_check`).
+
+    Turns are compared relative to the first knot (the gauge), the batch's interpolated at
+    the track's knot rows; deg and mm. ``batch_failure``: why the batch is no success
+    (then nothing is compared: ``knots`` 0)."""
+
+    limit_deg: float
+    knots: int  # knots compared
+    theta_max_deg: float | None  # the largest |turn as tracked - the batch's turn|
+    theta_last_deg: float | None  # the same at the last knot compared
+    worst_knot: int | None  # the knot of theta_max_deg
+    xy_max_mm: float | None  # the largest |position as tracked - the batch's|
+    track_c_mm: float  # the track's final c
+    batch_c_mm: float | None  # the batch's c
+    batch_failure: str | None
+    batch_cpu_s: float
+    enforced: bool = True  # a drift past the limit fails the track (false: figures only)
+
+    @property
+    def checked(self) -> bool:
+        """The batch passed its checks and knots were compared."""
+        return self.batch_failure is None and self.knots > 0
+
+    @property
+    def ok(self) -> bool:
+        """Not flagged: not enforced, unchecked (said by :meth:`unchecked_text`) or inside
+        the limit."""
+        return (not self.enforced or not self.checked
+                or float(self.theta_max_deg) <= self.limit_deg)
+
+    def problem_text(self) -> str:
+        """Why the track is not trusted (only where it is flagged)."""
+        return (f"drifting track: its turn departs from the batch solve of the same log by "
+                f"{self.theta_max_deg:.2f} deg at knot {self.worst_knot} "
+                f"({self.theta_last_deg:.2f} deg at the last; limit online.drift_check_deg = "
+                f"{self.limit_deg:g} deg; positions up to {self.xy_max_mm:.2f} mm apart); the "
+                f"track's c {self.track_c_mm:.2f} mm, the batch's {self.batch_c_mm:.2f} mm "
+                "(the tracker frees c without the batch's physics gate): the track's poses are "
+                "not trusted, `tactile-nlp solve` gives the batch's")
+
+    def unchecked_text(self) -> str:
+        """Said where the drift could not be checked."""
+        return (f"the track's drift is not checked: the batch solve of the same log is no "
+                f"success ({self.batch_failure}); the track's poses are not confirmed by it")
+
+    def to_dict(self) -> dict[str, Any]:
+        """For result.json's online section."""
+        return {**asdict(self), "checked": self.checked, "ok": self.ok}
+
+
+def drift_check(problem: Problem, log: ContactLog, tracker: Tracker, limit_deg: float,
+                enforced: bool = True) -> Drift:
+    """The batch solve of ``log`` (the replayed log) with ``problem``'s own settings (the
+    user's, not the tracker's: its physics staged and gated as ``solve`` does), and each
+    tracked knot's turn and position against it (:func:`compare_with_batch`); ``enforced``
+    false: figures only (mode P). Reads no truth."""
+    t0 = time.process_time()
+    track_c = float(tracker.state(0.0).c)
+    try:
+        batch = estimate(problem, log)
+        failure = None if batch.solve.success else (batch.failure or "no success")
+    except (PipelineError, DataError) as e:
+        batch, failure = None, str(e)
+    cpu = time.process_time() - t0
+    if batch is None or failure is not None:
+        return Drift(limit_deg, 0, None, None, None, None, track_c,
+                     None if batch is None else float(batch.c), failure, cpu, enforced)
+    return replace(compare_with_batch(tracker.knot_rows(), tracker.knot_poses(), batch.knots,
+                                      batch.poses, limit_deg, track_c, float(batch.c), cpu),
+                   enforced=enforced)
+
+
+def compare_with_batch(rows: np.ndarray, poses: np.ndarray, batch_rows: np.ndarray,
+                       batch_poses: np.ndarray, limit_deg: float, track_c: float,
+                       batch_c: float, cpu_s: float = 0.0) -> Drift:
+    """The tracked knots (log ``rows``, ``poses`` (T, 3)) against the batch's (its knots'
+    rows and poses, interpolated at the tracked rows it spans): the turn difference
+    relative to the first knot compared (the batch and the track fix theta there alike),
+    the position difference. mm, rad in; deg out."""
+    rows = np.asarray(rows, dtype=float)
+    b_rows, b_poses = np.asarray(batch_rows, dtype=float), np.asarray(batch_poses, dtype=float)
+    poses = np.asarray(poses, dtype=float)
+    inside = (rows >= b_rows[0]) & (rows <= b_rows[-1])
+    if inside.sum() < 2:
+        return Drift(limit_deg, 0, None, None, None, None, track_c, batch_c,
+                     "the batch's knots do not span the track's", cpu_s)
+    r = rows[inside]
+    b = np.column_stack([np.interp(r, b_rows, b_poses[:, 0]),
+                         np.interp(r, b_rows, b_poses[:, 1]),
+                         np.interp(r, b_rows, np.unwrap(b_poses[:, 2]))])
+    t = poses[inside]
+    dtheta = np.unwrap(t[:, 2]) - b[:, 2]
+    dtheta = np.degrees(np.abs(dtheta - dtheta[0]))
+    k = int(np.argmax(dtheta))
+    return Drift(limit_deg, int(inside.sum()), float(dtheta[k]), float(dtheta[-1]),
+                 int(np.flatnonzero(inside)[k]),
+                 float(np.max(np.hypot(t[:, 0] - b[:, 0], t[:, 1] - b[:, 1]))), track_c,
+                 batch_c, None, cpu_s)

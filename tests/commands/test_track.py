@@ -71,6 +71,10 @@ def test_track_writes_csv_record_and_figure(tracked, square_yaml, capsys):
     np.testing.assert_allclose([float(last[f"s{i}_{a}"]) for i in range(8) for a in "xy"],
                                np.ravel(res.shape), rtol=0, atol=0)
     assert float(last["G_mm"]) == pytest.approx(res.G_mm, rel=1e-12)
+    # the drift check: the batch of the same log, and a track that follows it
+    d = o.drift
+    assert d["checked"] and d["ok"] and d["knots"] == 250 and d["theta_max_deg"] < 0.5
+    assert d["batch_failure"] is None and abs(d["batch_c_mm"] - d["track_c_mm"]) < 0.5
 
 
 def test_a_log_shorter_than_the_start_up_is_provisional(square_yaml, half_turn_overrides,
@@ -198,6 +202,7 @@ def test_a_track_that_turns_across_a_gap_exits_3_with_the_reason(square_yaml, tm
     good = json.loads((out / "result.json").read_text())
     assert good["success"] and good["plausibility"]["problems"] == []
     assert good["plausibility"]["gap_worst"]["rows"] == [690, 700]
+    assert good["online"]["drift"]["ok"] and good["online"]["drift"]["checked"]
     capsys.readouterr()
     real = Tracker.knot_poses
 
@@ -217,6 +222,11 @@ def test_a_track_that_turns_across_a_gap_exits_3_with_the_reason(square_yaml, tm
     res = json.loads((out / "result.json").read_text())
     assert not res["success"] and res["failure"].startswith("implausible track: across the gap")
     assert res["plausibility"]["codes"] == ["gap"]
+    # a quarter turn away from the batch of the same log: the drift check says so too
+    d = res["online"]["drift"]
+    assert "; drifting track: its turn departs from the batch solve of the same log" in \
+        res["failure"] and not d["ok"] and 85.0 < d["theta_max_deg"] < 95.0
+    assert d["worst_knot"] >= 70
 
 
 def test_track_says_the_settings_a_physics_profile_gave_or_that_differ(

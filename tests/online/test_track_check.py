@@ -6,6 +6,7 @@ from __future__ import annotations
 from types import SimpleNamespace
 
 import numpy as np
+import pytest
 
 from tactile_nlp.estimate.initial_guess import circle_shape
 from tactile_nlp.online.track_check import steps_push_mm, track_plausibility
@@ -106,3 +107,93 @@ def test_a_track_off_the_measured_force_is_implausible(square):
     assert track_plausibility(_tracker(square, off)).ok  # no force stream
     force[::7] = np.nan  # missing force rows are left out, not a crash
     assert track_plausibility(_tracker(square, off), force).codes == ["force"]
+
+
+def test_a_track_that_turns_away_from_the_batch_is_flagged_and_a_close_one_passes():
+    """The drift check's comparison: the batch's knots (every 4th row) interpolated at the
+    track's (every 2nd); the track's turn drifting 8 deg away by the last knot is flagged
+    with the numbers, 1 deg of jitter passes."""
+    from tactile_nlp.online.track_check import compare_with_batch
+
+    b_rows = np.arange(0, 401, 4)
+    b_poses = np.column_stack([np.linspace(0, 20, len(b_rows)), np.zeros(len(b_rows)),
+                               np.linspace(0.0, 1.0, len(b_rows))])
+    rows = np.arange(0, 401, 2)
+    truth_like = np.column_stack([np.linspace(0, 20, len(rows)), np.zeros(len(rows)),
+                                  np.linspace(0.0, 1.0, len(rows))])
+    drifting = truth_like.copy()
+    drifting[:, 2] += np.radians(np.linspace(0.0, 8.0, len(rows)))
+    d = compare_with_batch(rows, drifting, b_rows, b_poses, 5.0, 19.0, 23.0)
+    assert d.checked and not d.ok and d.knots == len(rows)
+    assert np.isclose(d.theta_max_deg, 8.0) and d.worst_knot == len(rows) - 1
+    assert "8.00 deg at knot 200" in d.problem_text() and "c 19.00 mm" in d.problem_text()
+    close = truth_like.copy()
+    close[:, 2] += np.radians(np.sin(np.arange(len(rows))))  # +-1 deg
+    assert compare_with_batch(rows, close, b_rows, b_poses, 5.0, 23.0, 23.0).ok
+    # a constant offset from the first knot on is the gauge, not drift
+    shifted = truth_like.copy()
+    shifted[:, 2] += 0.3
+    d = compare_with_batch(rows, shifted, b_rows, b_poses, 5.0, 23.0, 23.0)
+    assert d.ok and d.theta_max_deg < 1e-9
+
+
+def test_a_batch_that_is_no_success_leaves_the_drift_unchecked_and_says_so():
+    from tactile_nlp.online.track_check import Drift, compare_with_batch
+
+    d = Drift(5.0, 0, None, None, None, None, 19.0, None, "the spacing check failed", 1.0)
+    assert d.ok and not d.checked
+    assert "not checked" in d.unchecked_text() and "the spacing check failed" in \
+        d.unchecked_text()
+    assert d.to_dict()["checked"] is False
+    # a batch that does not span the track's knots compares nothing
+    d = compare_with_batch(np.arange(10), np.zeros((10, 3)), np.array([20, 30]),
+                           np.zeros((2, 3)), 5.0, 1.0, 1.0)
+    assert not d.checked and d.ok
+
+
+@pytest.mark.slow
+def test_a_track_given_a_wrong_c_is_flagged_and_the_right_one_passes(square_yaml,
+                                                                      short_overrides):
+    """The drift check on real tracks of the square's short log (250 knots): the tracker
+    given c 0.7 times the outline's (a deliberate error the window cannot see: its poses
+    are the dead reckoning of that c) turns 19 deg away from the batch of the same log
+    (22 deg off the truth); given the problem's own c it stays within 0.1 deg."""
+    from tactile_nlp.config.problem import load_problem
+    from tactile_nlp.estimate.pipeline import load_data
+    from tactile_nlp.online.replay import replay
+    from tactile_nlp.online.track_check import drift_check
+    from tactile_nlp.online.tracker import Tracker
+
+    sets = [*short_overrides, "online.window_knots=10", "estimation.weights.F=0"]
+    problem = load_problem(square_yaml, sets)
+    log, _, _ = load_data(problem)
+    good = Tracker(problem)
+    replay(good, log)
+    d = drift_check(problem, log, good, 5.0)
+    assert d.checked and d.ok and d.theta_max_deg < 0.1 and d.knots == 250
+    wrong = Tracker(load_problem(square_yaml, [*sets, "estimation.physics.c_scale=0.7"]))
+    replay(wrong, log)
+    d = drift_check(problem, log, wrong, 5.0)
+    assert wrong.phase == "tracking" and d.checked and not d.ok and d.theta_max_deg > 10.0
+    assert d.problem_text().startswith("drifting track: its turn departs from the batch")
+
+
+@pytest.mark.slow
+def test_the_noisy_probe_log_that_drifts_exits_3_naming_the_drift(noisy_ellipse_log, tmp_path,
+                                                                   capsys):
+    """The new user's noisy ellipse (tests/online/test_tracker.py: the track 7.8 deg off the
+    truth at its last knot with every other check inside its limit): `track` exits 3 with
+    the drift check's reason, and result.json keeps its figures."""
+    import json
+
+    from tactile_nlp.cli import main
+
+    code = main(["track", str(noisy_ellipse_log), "--out", str(tmp_path / "o"), "--no-plots"])
+    err = capsys.readouterr().err
+    assert code == 3, err
+    assert err.strip().splitlines()[-1].startswith("exit 3: drifting track: its turn departs")
+    res = json.loads((tmp_path / "o" / "result.json").read_text())
+    d = res["online"]["drift"]
+    assert not res["success"] and d["checked"] and not d["ok"] and d["theta_max_deg"] > 5.0
+    assert res["plausibility"]["problems"] == []  # the other checks: inside every limit
+    assert d["batch_c_mm"] > d["track_c_mm"] + 2.0  # the gate kept c nearer the outline's

@@ -254,7 +254,7 @@ def test_a_recorded_log_is_tracked_with_c_free_and_the_rest_known(square_yaml, t
 @pytest.mark.slow
 @pytest.mark.xfail(strict=True, reason="open: the tracker frees c without the batch's physics "
                    "gate, and on a noisy probe its hard motion model drifts (docs/online.md)")
-def test_a_noisy_probe_log_is_tracked_with_the_batch_physics(tmp_path):
+def test_a_noisy_probe_log_is_tracked_with_the_batch_physics(noisy_ellipse_log):
     """A new user's log: a simulated ellipse pushed across its long side with a noisy probe
     (0.05 mm on 0.18 mm steps) and a 40-row gap, saved as a log (physics auto: staged),
     then 5 rows deleted (dropouts) and 8 flagged out of contact (a loss). With c freed
@@ -263,25 +263,7 @@ def test_a_noisy_probe_log_is_tracked_with_the_batch_physics(tmp_path):
     own hand-edited log: 11.5 deg). With the batch's staged physics in the start-up they
     end at 1.0 deg, none past 3.7 deg, but that variant tracked the engine logs worse
     (docs/online.md), so it is not the default: this test is the open defect."""
-    import yaml
-
-    from tactile_nlp.data.contact_log import save_csv
-
-    sim = {"name": "ellipse", "object": {"ellipse": {"a": 45.0, "b": 25.0, "n_vertices": 48}},
-           "probe": {"radius": 5.0}, "friction": {"mu_s": 0.25, "mu_c": 0.25},
-           "data": {"simulate": {"steps": 2600, "step_mm": 0.18, "seed": 3,
-                                 "gaps": [[1400, 1440]], "noise": {
-                                     "contact_mm": 0.2, "normal_deg": 1.0, "probe_mm": 0.05}}},
-           "estimation": {"subsample": 8, "control_points": 10}}
-    (tmp_path / "sim.yaml").write_text(yaml.safe_dump(sim))
-    log, _, _ = load_data(load_problem(tmp_path / "sim.yaml"))
-    flags = np.ones(len(log), bool)
-    flags[597:605] = False  # the loss
-    keep = np.setdiff1d(np.arange(len(log)), [300, 700, 701, 1100, 1900])  # the dropouts
-    log = replace(log, in_contact=flags)._take(keep)
-    save_csv(log, tmp_path / "log.csv")
-    (tmp_path / "p.yaml").write_text(yaml.safe_dump({**sim, "data": {"log": "log.csv"}}))
-    problem = load_problem(tmp_path / "p.yaml")
+    problem = load_problem(noisy_ellipse_log)
     log, truth, _ = load_data(problem)
     tracker = Tracker(problem)
     replay(tracker, log)
