@@ -229,8 +229,7 @@ def drift_cells(res: dict) -> tuple[str, str]:
     c = f"{d['track_c_mm']:.3g} / {_f(d.get('batch_c_mm'))}"
     if not d.get("checked"):
         return "batch no success", c
-    mp = "" if d.get("enforced", True) else " (mode P: figures only)"
-    return f"{d['theta_max_deg']:.2f} / {d['theta_last_deg']:.2f}{mp}", c
+    return f"{d['theta_max_deg']:.2f} / {d['theta_last_deg']:.2f}", c
 
 
 def drifting(res: dict) -> bool:
@@ -293,8 +292,8 @@ def write(out: Path, command: str, rows: list[tuple], total: int) -> None:
         "poses). drift: the drift check (online.drift_check_deg), the largest / last "
         "difference of the track's turn from the batch solve of the same log (relative to "
         "the first knot), deg; batch no success: the batch failed its checks, the drift is "
-        "not checked; mode P: figures only, not a check (docs/online.md); c: the track's / the "
-        "batch's, mm. The exit-3 reason of "
+        "not checked; - : not made (mode P: docs/online.md); c: the track's / the batch's, mm. "
+        "The exit-3 reason of "
         "a start-up that never ended is the tracker's own rule (1.3 revolutions), not this "
         "check.", "",
         "| data set | exit | G (mm) | RMSE (mm / deg) | theta worst / last (deg) | travel | "

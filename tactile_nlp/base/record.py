@@ -242,8 +242,7 @@ class Online:
         "the track against the batch solve of the same log (tactile_nlp.online.track_check:"
         " drift_check): knots compared, the largest and last turn difference (deg, relative "
         "to the first knot), the largest position difference (mm), both c (mm), why the batch "
-        "is no success (then nothing compared), enforced (false: mode P, figures only), checked, "
-        "ok; None: not made (--follow, "
+        "is no success (then nothing compared), checked, ok; None: not made (mode P, --follow, "
         "online.drift_check_deg null, older files)", None)
 
 

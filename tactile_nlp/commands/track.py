@@ -270,16 +270,16 @@ def _finish(args: argparse.Namespace, problem: Any, tracker: Any, rep: Any, trut
         "implausible track: " + "; ".join(pl.problems)]
     drift, unchecked = None, []
     limit = problem.online.drift_check_deg
-    if log is not None and limit is not None and tracker.phase == TRACKING:
+    # mode PS only: with a known outline the contacts pin each pose (track_check)
+    if log is not None and limit is not None and tracker.phase == TRACKING \
+            and tracker.mode == "PS":
         _log(f"{problem.name}: drift check: the batch solve of the same log ...")
-        # mode P: figures only (the known outline's contacts pin each pose; track_check)
-        drift = drift_check(problem, log, tracker, limit, enforced=tracker.mode == "PS")
+        drift = drift_check(problem, log, tracker, limit)
         if drift.checked:
             _log(f"drift check: the track's turn within {drift.theta_max_deg:.2f} deg of the "
-                 f"batch's ({f'limit {limit:g} deg' if drift.enforced else 'mode P: figures only'}"
-                 f"), c {drift.track_c_mm:.2f} mm against {drift.batch_c_mm:.2f} "
-                 f"({drift.batch_cpu_s:.1f} s CPU)")
-        elif drift.enforced:
+                 f"batch's (limit {limit:g} deg), c {drift.track_c_mm:.2f} mm against "
+                 f"{drift.batch_c_mm:.2f} ({drift.batch_cpu_s:.1f} s CPU)")
+        else:
             unchecked = [drift.unchecked_text()]
         if not drift.ok:
             implausible.append(drift.problem_text())

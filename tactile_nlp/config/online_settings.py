@@ -53,5 +53,5 @@ class OnlineSpec:
         5.0, doc="at the end of a replay the batch solves the same log with the problem's own "
         "physics; a track whose turn departs from that batch's (one that passed its checks) "
         "by more than this at any knot, relative to the first knot, is not trusted (exit 3; "
-        "mode P: figures only, in result.json). null: no batch solve, no drift check",
+        "mode PS only). null: no batch solve, no drift check",
         unit="deg", gt=0, le=180, legacy=None, legacy_equivalent=_batch_results)

@@ -25,14 +25,14 @@ no success, the drift is not checked and a warning says so. Reads no truth.
 Mode PS only: with the outline known (mode P) the window's contacts observe each pose, and
 on real pushes the batch is no better a reference than the track (a truth-free import of an
 ellip3 push: the batch passes its checks at 5.7 deg RMSE against the Vicon, the track is at
-2.7 deg and turns up to 16 deg from the batch), so there the figures are kept but do not
-decide (``enforced`` false).
+2.7 deg and, in a run of a version that checked mode P, 16 deg from the batch), so
+``track`` makes no drift check there.
 """
 
 from __future__ import annotations
 
 import time
-from dataclasses import asdict, dataclass, replace
+from dataclasses import asdict, dataclass
 from types import SimpleNamespace
 from typing import Any
 
@@ -102,7 +102,6 @@ class Drift:
     batch_c_mm: float | None  # the batch's c
     batch_failure: str | None
     batch_cpu_s: float
-    enforced: bool = True  # a drift past the limit fails the track (false: figures only)
 
     @property
     def checked(self) -> bool:
@@ -111,10 +110,8 @@ class Drift:
 
     @property
     def ok(self) -> bool:
-        """Not flagged: not enforced, unchecked (said by :meth:`unchecked_text`) or inside
-        the limit."""
-        return (not self.enforced or not self.checked
-                or float(self.theta_max_deg) <= self.limit_deg)
+        """Not flagged: unchecked (said by :meth:`unchecked_text`) or inside the limit."""
+        return not self.checked or float(self.theta_max_deg) <= self.limit_deg
 
     def problem_text(self) -> str:
         """Why the track is not trusted (only where it is flagged)."""
@@ -136,12 +133,12 @@ class Drift:
         return {**asdict(self), "checked": self.checked, "ok": self.ok}
 
 
-def drift_check(problem: Problem, log: ContactLog, tracker: Tracker, limit_deg: float,
-                enforced: bool = True) -> Drift:
+def drift_check(problem: Problem, log: ContactLog, tracker: Tracker, limit_deg: float
+                ) -> Drift:
     """The batch solve of ``log`` (the replayed log) with ``problem``'s own settings (the
     user's, not the tracker's: its physics staged and gated as ``solve`` does), and each
-    tracked knot's turn and position against it (:func:`compare_with_batch`); ``enforced``
-    false: figures only (mode P). Reads no truth."""
+    tracked knot's turn and position against it (:func:`compare_with_batch`). Reads no
+    truth."""
     t0 = time.process_time()
     track_c = float(tracker.state(0.0).c)
     try:
@@ -152,10 +149,9 @@ def drift_check(problem: Problem, log: ContactLog, tracker: Tracker, limit_deg: 
     cpu = time.process_time() - t0
     if batch is None or failure is not None:
         return Drift(limit_deg, 0, None, None, None, None, track_c,
-                     None if batch is None else float(batch.c), failure, cpu, enforced)
-    return replace(compare_with_batch(tracker.knot_rows(), tracker.knot_poses(), batch.knots,
-                                      batch.poses, limit_deg, track_c, float(batch.c), cpu),
-                   enforced=enforced)
+                     None if batch is None else float(batch.c), failure, cpu)
+    return compare_with_batch(tracker.knot_rows(), tracker.knot_poses(), batch.knots,
+                              batch.poses, limit_deg, track_c, float(batch.c), cpu)
 
 
 def compare_with_batch(rows: np.ndarray, poses: np.ndarray, batch_rows: np.ndarray,
