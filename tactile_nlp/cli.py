@@ -118,7 +118,12 @@ def _user_errors() -> tuple[type[BaseException], ...]:
 
 def main(argv: list[str] | None = None) -> int:
     """Run one sub-command; its exit code. SIGINT and SIGTERM are handled from the start
-    (the imports of the sub-commands included): exit 128 + the signal number."""
+    (the imports of the sub-commands included): exit 128 + the signal number, where this is
+    the process's command line (``argv`` None: ``tactile-nlp``, ``python -m tactile_nlp``).
+    Called from a Python program with an ``argv`` list (a script, a test), an interrupt
+    is said on stderr and then raised as :class:`tactile_nlp.base.interrupts.Interrupted`
+    (a KeyboardInterrupt; ``exit_code`` 128 + the signal number), so that a Ctrl-C stops
+    the program too, not only this command (the test suite went on after one)."""
     from tactile_nlp.base import interrupts
     from tactile_nlp.base.stderr_filter import library_lines_hidden
 
@@ -143,6 +148,8 @@ def main(argv: list[str] | None = None) -> int:
         stop = interrupts.cause(exc)  # whatever a signal turned into on its way up
         if stop is not None or isinstance(exc, KeyboardInterrupt):
             _log(f"{stop or exc or 'interrupted'}")
+            if argv is not None:  # in-process: the caller is interrupted too
+                raise (stop or exc) from None
             return stop.exit_code if stop is not None else EXIT_INTERRUPTED
         if isinstance(exc, _user_errors()):
             _log(f"error: {exc}")

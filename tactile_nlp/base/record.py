@@ -77,6 +77,10 @@ class Stage:
     solve_s: float = doc("IPOPT wall time, s")
     cost: float | None = doc("final cost (None: not finite)")
     G_mm: float | None = doc("the paper's G metric of this stage, mm (None without truth)")
+    plausible: bool | None = doc("this solve passed the checks against the data "
+                                 "(None: not checked)", default=None)
+    check_failed: str | None = doc("the first check against the data this solve failed "
+                                   "(None: it failed none, or was not checked)", default=None)
 
 
 @dataclass

@@ -108,7 +108,8 @@ def cmd_solve(args: argparse.Namespace) -> int:
     # none of its own; result.json's stages lists the earlier ones
     n = len(result.stages) + 1
     for st in result.stages:
-        say(f"earlier solve ('{st.stage}'): {st.status} after {st.iterations} iterations")
+        say(f"earlier solve ('{st.stage}'): {st.status} after {st.iterations} iterations"
+            + ("" if st.cost is None else f", cost {st.cost:.6g}") + checks_text(st))
     say(("" if n == 1 else "the result: ")
         + f"{s.status} after {s.iterations} iterations, cost {s.f:.6g}{metric}; "
         f"build {result.total_build_s:.2f} s, solve {result.total_solve_s:.2f} s"
@@ -256,3 +257,19 @@ def force_check_text(plausibility: Any, limit_deg: float | None) -> str:
     verdict = "passed" if deg <= limit_deg else "failed"
     return (f"force check: {verdict}, the estimated centroid moves {deg:.3g} deg off the "
             f"measured force (mean over {n} intervals; limit {limit_deg:g} deg)")
+
+
+CHECK_CHARS = 140  # an earlier solve's failed check, clipped to this many characters
+
+
+def checks_text(stage: Any) -> str:
+    """What the checks against the data said of an earlier solve (``record.Stage``), for its
+    stderr line: which solves passed them, and the first check a failed one failed."""
+    if stage.plausible is None:
+        return ""
+    if stage.plausible:
+        return "; passed the checks against the data"
+    why = stage.check_failed or ""
+    if len(why) > CHECK_CHARS:
+        why = why[:CHECK_CHARS].rstrip() + " ..."
+    return f"; failed the checks against the data ({why})"

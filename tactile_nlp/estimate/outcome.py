@@ -116,6 +116,9 @@ class Estimate:
             solve_s=self.solve.solve_s,
             cost=_finite(self.solve.f),
             G_mm=self.metrics.get("G_mm"),
+            plausible=None if self.plausibility is None else bool(self.plausibility.ok),
+            check_failed=(self.plausibility.problems[0] if self.plausibility is not None
+                          and self.plausibility.problems else None),
         )
 
 

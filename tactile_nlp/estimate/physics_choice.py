@@ -156,6 +156,24 @@ def held_physics_lines(weak: list[str], sds: dict[str, tuple[float, float, float
     return line(unknown), line(agree)
 
 
+def kept_loose_line(weak: list[str], sds: dict[str, tuple[float, float, float]],
+                    problem: Problem, held_problem: str) -> str:
+    """The warning for physics the data do not identify but that are kept all the same,
+    because held at the belief the solve fails the checks against the data
+    (``held_problem``, the first it failed) where the estimate passes them: the estimated
+    values are loose (their posterior sd below), the belief is ruled out."""
+    believed = {"c": f"c_scale {problem.estimation.physics.c_scale:g} x c(uniform pressure)",
+                "mu_c": f"{problem.estimator_mu_c():.4g}", "probe_offset": "0 mm"}
+    parts = [f"{q} {abs(sds[q][2]):.2g} posterior sd from the belief {believed[q]} "
+             f"(posterior sd {sds[q][0]:.3g} against the prior's {sds[q][1]:.3g})"
+             for q in weak]
+    return ("physics: the data pull " + "; ".join(parts) + " but do not pin it down "
+            f"(posterior sd not below {IDENTIFIED_RATIO:g} x the prior's); held at the "
+            f"belief, the solve fails the checks against the data ({held_problem}), so the "
+            "estimate with the physics free, which passes them, is kept: its physics values "
+            "are loose (result.json: physics, uncertainty)")
+
+
 # --- what the data gain ----------------------------------------------------------------
 
 # the contacts, the probe's free space, the motion (and their forms with contacts from the

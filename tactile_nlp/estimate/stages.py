@@ -682,10 +682,17 @@ class FreeC(Stage):
         note = [] if warning is None else [warning]
         self.info = info
         # the prior physics' solve is a point of the held problem too, at its own cost
-        if worse(e, prev) or choice.above(e, prev):
+        kept = prev if worse(e, prev) or choice.above(e, prev) else e
+        if plausible(best) and not blown_up(best) and not plausible(kept):
+            # the belief does not fit the data where the estimate does: a solve that passes
+            # the checks is not replaced by one that fails them (an engine hexagon at
+            # subsample 40: free, cost 1,162, G 1.42 mm; held, cost 3,611, G 1.71 mm and the
+            # contacts 0.99 mm off the outline)
+            tried.append(("unidentified physics held at the belief (implausible)", e))
+            return best, [choice.kept_loose_line(weak, sds, requested, _first_problem(kept))]
+        if kept is prev:
             tried.append(("unidentified physics held at the belief", e))
-            return prev, note
-        return e, note
+        return kept, note
 
 
 class SpacingCheck(Stage):
@@ -853,6 +860,11 @@ def _as_solved(requested: Problem, ctx: StageContext, e: Estimate) -> Problem:
     robust = problem.estimation.robust if st.robust != "none" else "none"
     return _carry_radius(with_estimation(problem, physics=physics, robust=robust,
                                          limit_surface="free" if free["c"] else "shape"), e)
+
+
+def _first_problem(e: Estimate) -> str:
+    """The first check ``e`` failed ('' where it failed none)."""
+    return e.plausibility.problems[0] if e.plausibility and e.plausibility.problems else ""
 
 
 def _keep(prev: Estimate, tried: list[tuple[str, Estimate]], warning: str) -> Estimate:

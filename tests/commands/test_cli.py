@@ -360,3 +360,47 @@ def test_the_force_checks_verdict_is_one_line():
     assert force_check_text(few, 15.0) == ("force check: not run: 2 intervals move the "
                                            "centroid enough, of the 5 it needs")
     assert force_check_text(passed, None).startswith("force check: off")
+
+
+def test_a_sigint_in_an_in_process_call_interrupts_the_caller(monkeypatch, capsys):
+    """``main([...])`` from a Python program (the test suite: a Ctrl-C during a test that
+    calls it was turned into exit 130 and the suite went on): a real SIGINT is said on
+    stderr and raised as a KeyboardInterrupt, exit code 130 on it. From the command line
+    (a process, ``argv`` None) it is exit 130: tests/base/test_interrupts.py."""
+    import os
+    import signal
+    import time
+
+    from tactile_nlp.base import interrupts
+    from tactile_nlp.commands import solve
+
+    def signalled(args):  # noqa: ANN001, ANN202
+        os.kill(os.getpid(), signal.SIGINT)
+        time.sleep(5)  # the handler raises before this ends
+        return 0
+
+    monkeypatch.setattr(solve, "cmd_keys", signalled)
+    with pytest.raises(KeyboardInterrupt) as e:
+        main(["keys"])
+    assert isinstance(e.value, interrupts.Interrupted) and e.value.exit_code == 130
+    assert "interrupted by SIGINT" in capsys.readouterr().err
+    assert signal.getsignal(signal.SIGINT) is signal.default_int_handler  # pytest's again
+    interrupts.reset()
+
+
+def test_an_earlier_solves_line_says_whether_it_passed_the_checks():
+    """A user could not see that an earlier solve had passed the checks where the result
+    failed them (the lines gave IPOPT's status only)."""
+    from tactile_nlp.base import record
+    from tactile_nlp.commands.solve import checks_text
+
+    st = record.Stage("physics free from the start", 124, 8, "free", "none",
+                      "Solved_To_Acceptable_Level", True, 34, 0.1, 1.0, 1161.8, 1.42,
+                      plausible=True)
+    assert checks_text(st) == "; passed the checks against the data"
+    st.plausible, st.check_failed = False, "the contacts sit 0.987 mm " + "x" * 300
+    text = checks_text(st)
+    assert text.startswith("; failed the checks against the data (the contacts sit 0.987 mm")
+    assert text.endswith("...)") and len(text) < 200
+    st.plausible = None
+    assert checks_text(st) == ""

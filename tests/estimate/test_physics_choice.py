@@ -131,6 +131,41 @@ def test_unidentified_physics_are_held_and_never_cost_more(on_a_log, monkeypatch
     assert out.name == "known" and any("do not identify mu_c" in w for w in out.warnings)
 
 
+def test_a_plausible_estimate_is_not_held_into_an_implausible_one(on_a_log, monkeypatch):
+    """The engine hexagon at subsample 40 (a user's log): free from the start, plausible at
+    cost 1,162 (G 1.42 mm), c and mu_c pulled 3.1 and 1.4 sd from the belief but loose; the
+    prior physics' solve and the held one both fail the residual check (cost 3,611, G 1.71
+    mm). Holding them gave the implausible one (exit 3); the plausible estimate is kept,
+    with a warning that its physics are loose and why the belief was not used."""
+    sds = {"c": (3.85, 6.81, 3.1), "mu_c": (0.0572, 0.1, 1.4)}
+    monkeypatch.setattr(physics_choice, "unidentified",
+                        lambda e, p, q: (["c", "mu_c"], sds, None))
+
+    def poor(fake: Fake) -> Fake:  # a poor fit, not a blow-up (no recovery)
+        fake.plausibility = Plausibility(problems=["the contacts sit 0.987 mm"],
+                                         codes=["residual"])
+        fake.solve.success = False
+        return fake
+
+    seen: list[str] = []
+    ctx = _ctx({"known": (3611.0, True), "free": (1162.0, True)}, seen)  # held: both known
+    plain = ctx.solve
+    ctx.solve = lambda p, w, f: (lambda e: poor(e) if e.name != "free" else e)(plain(p, w, f))
+    plan = [s for s in stages.plan(on_a_log, 1200) if s.name != "spacing check"]
+    out = stages.run(plan, ctx, on_a_log)
+    assert seen == ["known", "free", "known"] and out.name == "free" and out.solve.success
+    (w,) = [w for w in out.warnings if w.startswith("physics:")]
+    assert "c 3.1 posterior sd from the belief" in w and "mu_c 1.4" in w
+    assert "held at the belief, the solve fails the checks" in w and "0.987 mm" in w
+    held = [s for s in out.stages if s.stage.startswith("unidentified physics held")]
+    assert held and held[0].stage.endswith("(implausible)")
+    # the held solve plausible: it is the result, as before
+    seen.clear()
+    ctx.solve = plain
+    out = stages.run(plan, ctx, on_a_log)
+    assert out.name == "known" and any("do not pin it down" in w for w in out.warnings)
+
+
 def test_the_held_physics_warning_says_which_test_each_quantity_failed(on_a_log):
     """A quantity the data pin down (posterior sd a fifth of the prior's) whose estimate
     agrees with the belief is not called unidentified, and not warned about: an

@@ -172,7 +172,9 @@ def test_an_interrupted_export_tracker_leaves_the_earlier_export(exported: Path,
     args = ["export-tracker", str(square_yaml), "--out", str(out), "--inputs-only"]
     for s in SMALL + ["online.window_knots=12"]:  # another export's files
         args += ["--set", s]
-    assert main(args) == 130
+    with pytest.raises(interrupts.Interrupted) as e:  # in-process: the caller is interrupted
+        main(args)
+    assert e.value.exit_code == 130
     assert "interrupted by SIGINT" in capsys.readouterr().err
     assert _snapshot(out) == before and not list(out.glob(".partial-*"))
 
