@@ -72,7 +72,7 @@ def build_parser() -> argparse.ArgumentParser:
         description="Recover the shape and trajectory of a pushed planar object from contact "
         "points and normals (Yu et al., IROS 2015) as a CasADi NLP solved by IPOPT. "
         "Units: millimetres and radians.",
-        epilog=EXIT_CODES_HELP, formatter_class=HelpFormatter,
+        epilog=EXIT_CODES_HELP, formatter_class=HelpFormatter, allow_abbrev=False,
     )
     parser.add_argument("--version", action="version", version=f"tactile-nlp {__version__}")
     parser.add_argument("--verbose", action="store_true",
@@ -93,9 +93,11 @@ def build_parser() -> argparse.ArgumentParser:
 
 def _common_options(sub: Any) -> None:
     """Every sub-command (the plugins' and nested ones too): defaults and exit codes in its
-    help, and ``--verbose``."""
+    help, ``--verbose``, and only whole option names."""
     for command in sub.choices.values():
         command.formatter_class = HelpFormatter
+        # an option's prefix is no option (a mistyped `--no-plot` was taken as --no-plots)
+        command.allow_abbrev = False
         if command.epilog is None:
             command.epilog = EXIT_CODES_HELP
         command.add_argument("--verbose", action="store_true", default=argparse.SUPPRESS,

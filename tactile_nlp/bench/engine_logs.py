@@ -496,7 +496,7 @@ def source_of(name: str, a: argparse.Namespace) -> tuple[str, Path]:
 
 def main() -> None:
     """Generate the logs and YAMLs of the named shapes."""
-    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0], allow_abbrev=False)
     ap.add_argument("shapes", nargs="*", default=["square", "triangle"])
     ap.add_argument("--steps", type=int, default=None, help="control steps (default: YAML's)")
     ap.add_argument("--yaml-only", action="store_true", help="rewrite the YAMLs only")

@@ -414,7 +414,7 @@ def report(errors: list[PushErrors], pushes: list[ImportedPush], combos: list,
 
 
 def main(argv: list[str] | None = None) -> int:
-    parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0], allow_abbrev=False)
     parser.add_argument("--shared", type=Path, default=None, help="shared folder (see doc)")
     parser.add_argument("--work", type=Path, default=ROOT / "out" / "real_physics",
                         help="where the imported logs and problem files go")

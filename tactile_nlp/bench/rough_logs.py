@@ -258,7 +258,7 @@ def speed_study(name: str, samples: int, speeds: list[float], rate_hz: float) ->
 def main() -> None:
     """Generate the rough logs, JSONs and YAMLs of the named shapes (or, with
     ``--speed-study``, only measure how quasi-static the engine is at several speeds)."""
-    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0], allow_abbrev=False)
     ap.add_argument("shapes", nargs="*", default=["square", "triangle", "hexagon", "ellipse"])
     ap.add_argument("--samples", type=int, default=SAMPLES, help="sensor samples")
     ap.add_argument("--speed", type=float, default=SPEED_MM_S, help="probe speed, mm/s")

@@ -119,14 +119,14 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
 def main(argv: list[str] | None = None) -> int:
     argv = sys.argv[1:] if argv is None else argv
     if argv and argv[0] == "--worker":
-        p = argparse.ArgumentParser()
+        p = argparse.ArgumentParser(allow_abbrev=False)
         p.add_argument("--worker")
         p.add_argument("--log", type=Path)
         p.add_argument("--problem", type=Path)
         a = p.parse_args(argv)
         print(json.dumps(worker(a.worker, a.log, a.problem), default=str))
         return 0
-    p = argparse.ArgumentParser(prog="python -m tactile_nlp.commands.bench")
+    p = argparse.ArgumentParser(prog="python -m tactile_nlp.commands.bench", allow_abbrev=False)
     add_arguments(p)
     args = p.parse_args(argv)
     args.argv_echo = argv

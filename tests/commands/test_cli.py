@@ -404,3 +404,24 @@ def test_an_earlier_solves_line_says_whether_it_passed_the_checks():
     assert text.endswith("...)") and len(text) < 200
     st.plausible = None
     assert checks_text(st) == ""
+
+
+def test_an_option_is_taken_by_its_whole_name_only(capsys):
+    """A mistyped ``--no-plot`` was taken as ``--no-plots`` (argparse's prefix matching):
+    every sub-command refuses a prefix, as a bad argument (exit 2, the option named)."""
+    import argparse
+
+    from tactile_nlp.cli import build_parser
+
+    with pytest.raises(SystemExit) as e:
+        main(["solve", "problems/square.yaml", "--out", "x", "--no-plot"])
+    assert e.value.code == 2 and "unrecognized arguments: --no-plot" in capsys.readouterr().err
+
+    def parsers(p: argparse.ArgumentParser):  # noqa: ANN202
+        yield p
+        for a in p._actions:
+            if isinstance(a, argparse._SubParsersAction):
+                for c in a.choices.values():
+                    yield from parsers(c)
+
+    assert not [p.prog for p in parsers(build_parser()) if p.allow_abbrev]
