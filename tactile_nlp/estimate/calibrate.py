@@ -111,7 +111,7 @@ def log_nlp(problem: Problem, warm: bool = False,
     found = data_checks.check_problem_log(problem, log)
     log, _ = estimator_rows(problem, log)
     tl = time_line_of(problem, log)
-    data_checks.enforce(found, problem.source)
+    data_checks.enforce(found, problem.source, problem.log_path())
     est = problem.estimation
     elog = estimator_log(problem, log)
     data = prepare_data(elog, est.subsample, est.prediction, tl)

@@ -20,7 +20,8 @@ a check run on the rows in contact maps its indices back to the log's rows.
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
+from pathlib import Path
 from typing import TYPE_CHECKING, Literal
 
 import numpy as np
@@ -67,6 +68,7 @@ class Finding:
 
     level: Literal["error", "warning"]
     message: str  # what is wrong, with numbers and the first rows
+    of_log: bool = False  # the log's own contradiction (else the settings')
 
 
 def _rows(idx: np.ndarray, rows: np.ndarray | None = None) -> str:
@@ -312,12 +314,18 @@ def _lateral_findings(rel: np.ndarray, normal: np.ndarray, n: int, far: float,
     return []
 
 
-def enforce(findings: list[Finding], source: str) -> list[str]:
-    """Raise :class:`DataError` naming ``source`` if any finding is an error; else return the
-    warnings' messages."""
-    errors = [f.message for f in findings if f.level == "error"]
+def enforce(findings: list[Finding], source: str, log: str | Path | None = None) -> list[str]:
+    """Raise :class:`DataError` if any finding is an error, naming the file that is wrong:
+    ``log`` (the log file, as the problem ``source``'s data.log) for the log's own
+    contradictions, ``source`` for the rest (a log in metres was named by its problem file
+    only); else return the warnings' messages."""
+    errors = [f for f in findings if f.level == "error"]
     if errors:
-        raise DataError(f"{source}: " + "; ".join(errors))
+        own = [f.message for f in errors if f.of_log and log is not None]
+        rest = [f.message for f in errors if not (f.of_log and log is not None)]
+        parts = ([f"{log} (data.log of {source}): " + "; ".join(own)] if own else []) + (
+            [f"{source}: " + "; ".join(rest)] if rest else [])
+        raise DataError("; ".join(parts))
     return [f.message for f in findings if f.level == "warning"]
 
 
@@ -372,7 +380,8 @@ def check_problem_log(problem: Problem, log: ContactLog) -> list[Finding]:
     if log.in_contact is not None and not log.in_contact.all():
         rows = np.flatnonzero(log.in_contact)  # messages name the log's rows, not these
         log = log.in_contact_rows()  # the checks read contacts: rows without them say nothing
-    found = check_log(log, problem.estimator_probe_radius(), period, rows)
+    found = [replace(f, of_log=True)
+             for f in check_log(log, problem.estimator_probe_radius(), period, rows)]
     turns = turns_hint(problem)
     if turns is not None:
         found.append(turns)

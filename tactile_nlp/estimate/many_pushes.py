@@ -210,7 +210,7 @@ def read_logs(problem: Problem) -> list[PushLog]:
         found = data_checks.check_problem_log(with_estimation(sub, mode="P"), raw)
         log, _ = estimator_rows(sub, raw)
         tl = time_line_of(sub, log)
-        data_checks.enforce(found, sub.source)
+        data_checks.enforce(found, sub.source, path)
         elog = estimator_log(sub, log)
         data = prepare_data(elog, est.subsample, est.prediction, tl)
         out.append(PushLog(path, sub, log, truth, with_free_space(sub, elog, data), first))

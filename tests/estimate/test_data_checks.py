@@ -118,7 +118,9 @@ def test_solve_refuses_flipped_normals_with_exit_2_and_writes_nothing(tmp_path, 
     out = tmp_path / "out"
     assert main(["solve", str(tmp_path / "p.yaml"), "--out", str(out)]) == EXIT_BAD_INPUT
     err = capsys.readouterr().err
-    assert "p.yaml: the normals point from the probe into the object" in err
+    # the log is what is wrong: named, as its problem's data.log
+    assert f"{tmp_path / 'flipped.csv'} (data.log of {tmp_path / 'p.yaml'}): the normals point " \
+        "from the probe into the object" in err
     assert "Traceback" not in err and not (out / "result.json").exists()
 
 
@@ -452,3 +454,21 @@ def test_warnings_name_the_logs_rows_counted_from_0_past_rows_without_contact(tm
     msgs = [f.message for f in check_problem_log(load_problem(tmp_path / "p.yaml"), read)]
     flipped = [m for m in msgs if "normal points away" in m]
     assert len(flipped) == 1 and "(row 20)" in flipped[0], msgs
+
+
+def test_a_settings_error_names_the_problem_file_and_a_log_error_the_log():
+    """A log in metres was named by its problem file ("metres.yaml: the contacts span
+    0.175 mm ..."), not by the log that is wrong; a settings error stays the problem's."""
+    from tactile_nlp.estimate.data_checks import DataError, Finding, enforce
+
+    found = [Finding("error", "the contacts span 0.175 mm", of_log=True),
+             Finding("error", "estimation.mode: P holds the object's outline fixed"),
+             Finding("warning", "a warning", of_log=True)]
+    with pytest.raises(DataError) as e:
+        enforce(found, "metres.yaml", "bad/metres.csv")
+    assert str(e.value) == ("bad/metres.csv (data.log of metres.yaml): the contacts span "
+                            "0.175 mm; metres.yaml: estimation.mode: P holds the object's "
+                            "outline fixed")
+    with pytest.raises(DataError, match="^metres.yaml: the contacts span"):  # no log file
+        enforce(found[:1], "metres.yaml")
+    assert enforce(found[2:], "metres.yaml", "bad/metres.csv") == ["a warning"]
