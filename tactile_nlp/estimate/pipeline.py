@@ -448,7 +448,8 @@ def _estimate(problem: Problem, log: ContactLog, truth: Truth | None,
     found = data_checks.check_problem_log(problem, log)
     log, glitches = estimator_rows(problem, log)
     timeline = time_line_of(problem, log)
-    data_warnings = data_checks.enforce(found, problem.source, problem.log_path())  # DataError: nothing to solve
+    # DataError: nothing to solve
+    data_warnings = data_checks.enforce(found, problem.source, problem.log_path())
     data_warnings += pushed_losses(log, timeline)
     glitched = f"; {len(glitches)} rows with a glitching normal read as without contact"
     _progress.info("%s: %s%s", problem.name, timeline.summary(), glitched if len(glitches) else "")
