@@ -176,6 +176,8 @@ def _calibration_check(problem: Any, log: Any, out: Path) -> None:
         return
     path = Path(out) / "calibration_check.json"
     write_json_atomic(path, c.as_dict(), indent=2)
+    for line in c.part_lines():
+        say(f"calibration check: {line}")
     say(f"calibration check ({c.method}): k95 = {c.k95:.2f} over {len(c.z)} points: "
         f"{c.verdict}")
     print(path)

@@ -47,23 +47,52 @@ class CalibrationCheck:
     parts: list[tuple[int, int]] = field(default_factory=list)  # row ranges solved
     shared_row: int = 0  # the log row both parts compare at
     method: str = ""  # the covariance method checked (estimation.uncertainty.method)
+    # each part's solve: rows, success, IPOPT's status, iterations over its stages, why it
+    # is no success, its stages that did not converge (a part at the iteration cap was not
+    # said: the check read "the bands hold" all the same)
+    part_solves: list[dict[str, Any]] = field(default_factory=list)
 
     def as_dict(self) -> dict[str, Any]:
         return {"k95": self.k95, "holds": self.holds, "conservative": self.conservative,
                 "z": self.z, "parts": [list(p) for p in self.parts],
                 "shared_row": self.shared_row, "method": self.method, "k95_limit": K95_LIMIT,
-                "k95_conservative_below": conservative_limit(len(self.z))}
+                "k95_conservative_below": conservative_limit(len(self.z)),
+                "parts_converged": self.parts_converged, "part_solves": self.part_solves}
+
+    @property
+    def parts_converged(self) -> bool:
+        """Both parts' solves are a success (converged, every check passed)."""
+        return all(p["success"] for p in self.part_solves)
 
     @property
     def verdict(self) -> str:
         """The check's finding in words."""
         if not self.holds:
-            return "the bands are too narrow for this log"
-        if self.conservative:
-            return (f"the bands look conservative (too wide: right bands give k95 above "
+            text = "the bands are too narrow for this log"
+        elif self.conservative:
+            text = (f"the bands look conservative (too wide: right bands give k95 above "
                     f"{conservative_limit(len(self.z)):.2f} on {len(self.z)} points in 99 % "
                     "of logs)")
-        return "the bands hold"
+        else:
+            text = "the bands hold"
+        failed = [f"part {k + 1} (rows {p['rows'][0]}-{p['rows'][1]})"
+                  for k, p in enumerate(self.part_solves) if not p["success"]]
+        if failed:
+            text += (f", but {' and '.join(failed)} {'is' if len(failed) == 1 else 'are'} "
+                     "no success: an unfinished or implausible part's outline and bands say "
+                     "little, and so does the check")
+        return text
+
+    def part_lines(self) -> list[str]:
+        """One line a part: how its solve ended."""
+        out = []
+        for k, p in enumerate(self.part_solves):
+            how = "success" if p["success"] else f"no success ({p['failure']})"
+            capped = (f"; stages not converged: {', '.join(p['unconverged_stages'])}"
+                      if p["unconverged_stages"] else "")
+            out.append(f"part {k + 1} (rows {p['rows'][0]}-{p['rows'][1]}): {p['status']}, "
+                       f"{p['iterations']} IPOPT iterations over its stages, {how}{capped}")
+        return out
 
 
 @functools.lru_cache(maxsize=64)
@@ -134,12 +163,13 @@ def calibration_check(problem: Any, log: Any) -> CalibrationCheck:
     n, step = len(log), problem.estimation.subsample
     b, shared, e = _cuts(n, step)
     parts = [(0, e), (b, n)]
-    sols = []
+    sols, solves = [], []
     for lo, hi in parts:
         res = estimate(problem, log._take(slice(lo, hi)))
         if res.posterior is None:
             raise ValueError(f"no posterior for rows {lo}-{hi}: {res.warnings[-1:]}")
         sols.append(res)
+        solves.append(part_solve(res, lo, hi))
     w = [_world(r, shared - lo) for r, (lo, _) in zip(sols, parts)]
     z = []
     for i, j in ((0, 1), (1, 0)):
@@ -150,4 +180,15 @@ def calibration_check(problem: Any, log: Any) -> CalibrationCheck:
             var = float(nrm @ C @ nrm + nrm @ ocov[k] @ nrm)
             z.append(abs(float(np.dot(p - q, nrm))) / np.sqrt(max(var, 1e-300)))
     return of_scores(z, parts=parts, shared_row=shared,
-                     method=problem.estimation.uncertainty.method)
+                     method=problem.estimation.uncertainty.method, part_solves=solves)
+
+
+def part_solve(res: Any, lo: int, hi: int) -> dict[str, Any]:
+    """How the solve of one part (rows ``lo``-``hi``, an ``Estimate``) ended."""
+    from tactile_nlp.estimate.solver import SUCCESS_STATUSES
+
+    return {"rows": [int(lo), int(hi)], "success": bool(res.solve.success),
+            "status": str(res.solve.status), "iterations": int(res.total_iterations),
+            "failure": res.failure,
+            "unconverged_stages": [st.stage for st in res.stages
+                                   if st.status not in SUCCESS_STATUSES]}

@@ -57,3 +57,42 @@ def test_the_check_applies_to_mode_ps_with_the_posterior_only():
     assert "--model-error --reference-std" in why and "estimation.physics.profile" in why
     assert "uncertainty" in not_applicable(
         load_problem(square, ["estimation.uncertainty.enabled=false"]))
+
+
+def test_each_parts_solve_is_reported_and_an_unfinished_part_qualifies_the_verdict():
+    """A user's second part ran ~490 of 500 IPOPT iterations and the check said "the bands
+    hold" with no word of it: each part's solve is recorded (calibration_check.json) and
+    said; a part that is no success qualifies the verdict."""
+    from types import SimpleNamespace
+
+    from tactile_nlp.estimate.calibration_check import part_solve
+
+    def fake(success, status, stages, failure=None):  # noqa: ANN001, ANN202
+        return SimpleNamespace(solve=SimpleNamespace(success=success, status=status),
+                               total_iterations=sum(it for _, _, it in stages) + 5,
+                               failure=failure,
+                               stages=[SimpleNamespace(stage=n, status=st, iterations=it)
+                                       for n, st, it in stages])
+
+    ok = part_solve(fake(True, "Solve_Succeeded", [("main", "Solve_Succeeded", 20)]), 0, 600)
+    capped = part_solve(fake(False, "Solve_Succeeded",
+                             [("main", "Maximum_Iterations_Exceeded", 500)],
+                             "IPOPT: Maximum_Iterations_Exceeded"), 400, 1000)
+    assert ok == {"rows": [0, 600], "success": True, "status": "Solve_Succeeded",
+                  "iterations": 25, "failure": None, "unconverged_stages": []}
+    assert capped["unconverged_stages"] == ["main"] and capped["iterations"] == 505
+    z = list(np.abs(np.random.default_rng(1).standard_normal(40)))
+    both = of_scores(z, part_solves=[ok, ok])
+    assert both.parts_converged and both.verdict in ("the bands hold",
+                                                     "the bands are too narrow for this log")
+    one = of_scores(z, part_solves=[ok, capped])
+    d = one.as_dict()
+    assert d["parts_converged"] is False and d["part_solves"][1]["unconverged_stages"] == ["main"]
+    assert one.verdict.endswith("but part 2 (rows 400-1000) is no success: an unfinished or "
+                                "implausible part's outline and bands say little, and so does "
+                                "the check")
+    lines = one.part_lines()
+    assert lines[0] == ("part 1 (rows 0-600): Solve_Succeeded, 25 IPOPT iterations over its "
+                        "stages, success")
+    assert "no success (IPOPT: Maximum_Iterations_Exceeded)" in lines[1]
+    assert lines[1].endswith("stages not converged: main")
