@@ -180,7 +180,8 @@ def _table_md(sweep: Sweep, cols: list[Column], rows: list[dict]) -> str:
         "",
         "G: the paper's metric (Eq. 10, mm); Resnorm: final cost; time: build + guess + "
         "IPOPT wall time of the case (the shared, cached log simulation is excluded); "
-        "failed: raised or IPOPT did not converge.",
+        "IPOPT it: iterations summed over the case's solves (every stage; `solve`'s last "
+        "line gives the result's own); failed: raised or IPOPT did not converge.",
         "",
         _md_row([c.header for c in md_cols]),
         "|" + "|".join("---" for _ in md_cols) + "|",
@@ -220,10 +221,16 @@ def _summary_md(sweep: Sweep, cols: list[Column], rows: list[dict]) -> str:
     heads = [*gkeys, "n ok / n", *(f"{c.header} mean ± std" for c in means),
              *(c.header for c in firsts)]
     seeds = [k for k in sweep.matrix_keys if k in SEED_KEYS]
+    title, how = (
+        (f"aggregated over {', '.join(seeds)}",
+         "Mean ± sample std over the converged cases of each group.") if seeds else
+        ("one case a group (no seed axis)",
+         f"The matrix has no seed axis ({', '.join(SEED_KEYS)}), so each group is one case: "
+         "the mean is its value and the std 0 (a converged case), or empty."))
     lines = [
-        f"# {Path(sweep.source).name}: aggregated over {', '.join(seeds) or 'nothing'}",
+        f"# {Path(sweep.source).name}: {title}",
         "",
-        "Mean ± sample std over the converged cases of each group.",
+        how,
         "",
         _md_row(heads),
         "|" + "|".join("---" for _ in heads) + "|",

@@ -105,3 +105,19 @@ def test_no_paper_no_paper_columns(tiny_sweep, tmp_path) -> None:
                                          (2.5e7, "2.50e+07"), (4e-4, "4.00e-04"), (9, "9")])
 def test_cell(v, text) -> None:
     assert tables.cell(v) == text
+
+
+def test_a_sweep_without_a_seed_axis_says_so_and_the_iterations_are_labelled(
+        outcome, monkeypatch) -> None:
+    """summary.md's title read "aggregated over nothing" on a sweep with no seed axis; the
+    table's IPOPT it (30 for a case whose solve said "after 5 iterations") is the sum over
+    the case's stages, and the legend says so."""
+    sw, out, _ = outcome
+    monkeypatch.setattr(sw, "matrix_keys", [k for k in sw.matrix_keys if k not in
+                                            tables.SEED_KEYS])
+    tables.write_tables(sw, out, tables.collect_rows(sw, out))
+    summary = (out / "summary.md").read_text().splitlines()
+    assert "nothing" not in summary[0] and summary[0].endswith("one case a group (no seed axis)")
+    assert summary[2].startswith("The matrix has no seed axis (data.simulate.seed)")
+    md = (out / "table.md").read_text()
+    assert "IPOPT it: iterations summed over the case's solves (every stage" in md
