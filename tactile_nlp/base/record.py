@@ -81,6 +81,23 @@ class Stage:
                                  "(None: not checked)", default=None)
     check_failed: str | None = doc("the first check against the data this solve failed "
                                    "(None: it failed none, or was not checked)", default=None)
+    supplied_solver: bool = doc("this solve used the solver the caller supplied (solve "
+                                "--compiled: the exported library), not one built here",
+                                default=False)
+
+
+@dataclass
+class Compiled:
+    """Which solves of ``solve --compiled DIR`` used the exported library: it serves the
+    solves of the exported NLP structure that a job makes with the requested problem (its
+    final stages); the others are IPOPT built here."""
+
+    library: str = doc("the compiled library loaded (DIR/libtactile_nlp.so)")
+    result: bool = doc("the result's own solve used it")
+    stages: list[str] = doc("the earlier solves (result.json stages) that used it",
+                            default_factory=list)
+    not_used: list[str] = doc("the earlier solves that did not (IPOPT built here)",
+                              default_factory=list)
 
 
 @dataclass
@@ -295,6 +312,8 @@ class Result:
         "contacts touched); None: not checked (mode S, older files)", None)
     uncertainty: Uncertainty | None = doc(
         "posterior covariance at the solution (None: not computed)", None)
+    compiled: Compiled | None = doc("solve --compiled only: which solves used the "
+                                    "exported library", None)
     online: Online | None = doc("the tracker's run (tactile-nlp track only); poses are each "
                                 "knot's last estimate, G uses them with the final shape", None)
     version: int = doc("version of this record's layout", RECORD_VERSION)

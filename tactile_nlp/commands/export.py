@@ -36,6 +36,9 @@ def cmd_export(args: argparse.Namespace) -> int:
         if (args.out / name).exists():
             print(args.out / name)
     ref = m["reference"]
+    w = ref["solve"]
+    print(f"{problem.name}: the exported NLP and reference/ are the last solve of the problem "
+          f"{w['problem']}: {w['as_solve']}", file=sys.stderr)
     if not ref["success"]:  # as `solve` of the same problem: exit 3, and why
         say_failure(f"the reference solve in Python: {ref['failure']} (the export is "
                     f"written; its C program reproduces that solve, and its exit code "

@@ -95,7 +95,8 @@ def cmd_solve(args: argparse.Namespace) -> int:
          f"solving mode {est.mode}, motion {est.motion}, prediction {est.prediction}, "
          f"subsample {est.subsample} ...")
     result = estimate(problem, log, truth, solver_factory=factory)
-    info = summary(problem, result, time.perf_counter() - t0)
+    library = None if factory is None else str(getattr(factory, "library", args.compiled))
+    info = summary(problem, result, time.perf_counter() - t0, library)
     files = write_estimate(args.out, info, result, log, truth,
                            problem.estimator_probe_radius(), plots=not args.no_plots)
     say(f"{problem.name}: {knot_intervals_text(result)}")
@@ -110,6 +111,8 @@ def cmd_solve(args: argparse.Namespace) -> int:
     for st in result.stages:
         say(f"earlier solve ('{st.stage}'): {st.status} after {st.iterations} iterations"
             + ("" if st.cost is None else f", cost {st.cost:.6g}") + checks_text(st))
+    if info.get("compiled") is not None:
+        say(compiled_text(info["compiled"]))
     say(("" if n == 1 else "the result: ")
         + f"{s.status} after {s.iterations} iterations, cost {s.f:.6g}{metric}; "
         f"build {result.total_build_s:.2f} s, solve {result.total_solve_s:.2f} s"
@@ -275,3 +278,16 @@ def checks_text(stage: Any) -> str:
     if len(why) > CHECK_CHARS:
         why = why[:CHECK_CHARS].rstrip() + " ..."
     return f"; failed the checks against the data ({why})"
+
+
+def compiled_text(c: dict[str, Any]) -> str:
+    """Which solves used the library of ``solve --compiled`` (result.json's ``compiled``)."""
+    used = (["the result's solve"] if c["result"] else []) + [f"'{x}'" for x in c["stages"]]
+    text = f"--compiled: {c['library']} " + (
+        f"solved {', '.join(used)}" if used else "solved none of this job's solves")
+    if c["not_used"]:
+        text += (f"; IPOPT built here solved {', '.join(repr(x) for x in c['not_used'])} "
+                 "(the library serves the exported NLP's structure only)")
+    if not c["result"]:
+        text += "; the result's own solve did not use the library"
+    return text

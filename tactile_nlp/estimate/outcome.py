@@ -65,6 +65,7 @@ class Estimate:
     uncertainty: record.Uncertainty | None = None
     # why the job is no success (exit 3), in the order found; each is also a warning
     failures: list[str] = field(default_factory=list)
+    supplied_solver: bool = False  # solved with the caller's solver (solve --compiled)
 
     def fail(self, reason: str, first: bool = False) -> None:
         """Make this estimate no success for ``reason`` (said as a warning and kept as the
@@ -119,6 +120,7 @@ class Estimate:
             plausible=None if self.plausibility is None else bool(self.plausibility.ok),
             check_failed=(self.plausibility.problems[0] if self.plausibility is not None
                           and self.plausibility.problems else None),
+            supplied_solver=bool(self.supplied_solver),
         )
 
 

@@ -779,7 +779,9 @@ def _solve_once(
     prep = _prepare(problem, log, truth, timeline)
     x0, lbx, ubx, p = _start(problem, prep, truth, warm)
     out = _run_solver(problem, prep, truth, solver_factory, x0, p, lbx, ubx)
-    return _assess(problem, prep, truth, out, x0, p, lbx, ubx)
+    result = _assess(problem, prep, truth, out, x0, p, lbx, ubx)
+    result.supplied_solver = solver_factory is not None
+    return result
 
 
 def _check_plausibility(result: Estimate, mode: str, log: ContactLog,
@@ -845,8 +847,18 @@ def implausible_hint(log: ContactLog, probe_radius: float | None, offset_mm: flo
     return hint
 
 
-def result_record(problem: Problem, result: Estimate, total_s: float) -> record.Result:
-    """The result record of a job (what result.json holds)."""
+def compiled_record(result: Estimate, library: str) -> record.Compiled:
+    """Which solves of ``result`` used the supplied solver (``library``: solve --compiled)."""
+    return record.Compiled(library=library, result=bool(result.supplied_solver),
+                           stages=[st.stage for st in result.stages if st.supplied_solver],
+                           not_used=[st.stage for st in result.stages
+                                     if not st.supplied_solver])
+
+
+def result_record(problem: Problem, result: Estimate, total_s: float,
+                  compiled: str | None = None) -> record.Result:
+    """The result record of a job (what result.json holds); ``compiled``: the library
+    ``solve --compiled`` loaded."""
     s = result.solve
     m = result.metrics
     return record.Result(
@@ -899,9 +911,11 @@ def result_record(problem: Problem, result: Estimate, total_s: float) -> record.
             k: (_finite(v) if isinstance(v, float) else v)
             for k, v in result.plausibility.to_dict().items()},
         uncertainty=result.uncertainty,
+        compiled=None if compiled is None else compiled_record(result, compiled),
     )
 
 
-def summary(problem: Problem, result: Estimate, total_s: float) -> dict[str, Any]:
+def summary(problem: Problem, result: Estimate, total_s: float,
+            compiled: str | None = None) -> dict[str, Any]:
     """The result.json content (:func:`result_record` as a dict)."""
-    return result_record(problem, result, total_s).to_dict()
+    return result_record(problem, result, total_s, compiled).to_dict()

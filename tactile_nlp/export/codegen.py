@@ -41,11 +41,11 @@ import numpy as np
 
 from tactile_nlp.base.compiler import NoCompiler, compiler_path, run_compiler
 from tactile_nlp.base.fileio import jsonable, staged_outputs, write_text_atomic
-from tactile_nlp.config.estimation_settings import SolverSpec
+from tactile_nlp.config.estimation_settings import SolverSpec, physics_modes
 from tactile_nlp.config.ipopt import ipopt_options
 from tactile_nlp.config.problem import Problem
 from tactile_nlp.estimate.data_checks import check_simulated_knots
-from tactile_nlp.estimate.outcome import Estimate, PipelineError, Truth
+from tactile_nlp.estimate.outcome import Estimate, PipelineError, Truth, _finite
 from tactile_nlp.estimate.pipeline import estimate, load_data
 from tactile_nlp.estimate.solver import make_solver
 from tactile_nlp.nlp.layout import global_scalar
@@ -221,6 +221,23 @@ def _reference_verdict(manifest: dict[str, Any]) -> str:
             "only whether IPOPT converged): do not take its result as an estimate.")
 
 
+def _which_solve_text(manifest: dict[str, Any]) -> str:
+    """The README's words for ``manifest['reference']['solve']``."""
+    w = manifest["reference"].get("solve")
+    if w is None:
+        return ""
+    phys = ", ".join(
+        f"{q} {v['mode']}" + ("" if v["value"] is None else f" ({v['value']:.4g})")
+        for q, v in w["physics"].items())
+    earlier = ("; earlier solves of the job: " + "; ".join(f"'{x}'" for x in w["earlier_solves"])
+               if w["earlier_solves"] else "")
+    same = "" if w["reference_is_library_nlp"] else (
+        " The reference's NLP is not the library's (another structure): compare with care.")
+    return (f"\n## Which solve this is\n\nThe exported NLP and `reference/` are the last "
+            f"solve of the problem {w['problem']} (physics: {phys}{earlier}): "
+            f"{w['as_solve']}.{same} `manifest.json`: reference.solve.\n")
+
+
 def _readme(problem: Problem, nlp: Any, manifest: dict[str, Any]) -> str:
     lay = nlp.layout
     rows = "\n".join(
@@ -270,7 +287,7 @@ the rpath points there. libcasadi is not needed by the C program.
 
 The C program judges IPOPT's convergence only; the checks of the estimate against the data
 (`tactile-nlp solve`'s plausibility checks) are Python's. {_reference_verdict(manifest)}
-
+{_which_solve_text(manifest)}
 `tactile_solve` reads `p` fully precomputed: the contact log is turned into `p` by Python
 (`tactile-nlp export` with another log gives another `p.txt`; `--inputs-only` skips the
 compile). Decision variables: `x = [shape x (N), shape y (N), (x, y, theta) per knot
@@ -313,7 +330,8 @@ def export(
     # be the library's)
     from tactile_nlp.estimate.stages import physics_free, staged_physics
 
-    if staged_physics(problem):
+    freed = staged_physics(problem)
+    if freed:
         problem = physics_free(problem)
     check_simulated_knots(problem)
     log, truth, _ = load_data(problem)
@@ -334,12 +352,41 @@ def export(
             raise CodegenError(f"{name}: sparse output; the C driver expects it dense")
 
     with staged_outputs(folder, EXPORT_FILES, last="manifest.json") as stage:
-        return _write_export(stage, problem, result, captured, reference_s, opt, compile_code)
+        return _write_export(stage, problem, result, captured, reference_s, opt, compile_code,
+                             freed)
+
+
+def which_solve(problem: Problem, result: Estimate, freed: list[str],
+                library_nlp: Any) -> dict[str, Any]:
+    """Which solve the export's NLP and its reference are: the physics each quantity had
+    (known or free, and its value), the earlier solves of the reference job, whether the
+    reference is the library's NLP, and how it relates to ``tactile-nlp solve`` of the
+    same problem (``freed``: the staged quantities the export freed from the start)."""
+    modes = physics_modes(problem)
+    values = {"c": result.physics.get("c"), "mu_c": result.physics.get("mu"),
+              "probe_offset": result.physics.get("probe_offset")}
+    if freed:
+        q = ", ".join(freed)
+        as_solve = (f"not necessarily what `tactile-nlp solve` of this problem returns: solve "
+                    f"solves {q} known first, then frees them, and may keep the prior "
+                    "physics' solve or hold a quantity the data do not identify at its "
+                    "belief and re-solve (its result.json stages say which); an export is "
+                    f"one NLP, so it frees {q} from the start")
+    else:
+        as_solve = "the problem as `tactile-nlp solve` solves it (no staged physics)"
+    return {"problem": f"with its staged physics ({', '.join(freed)}) free from the start"
+            if freed else "as given",
+            "physics": {q: {"mode": modes[q], "value": _finite(values[q])}
+                        for q in modes},
+            "earlier_solves": [st.stage for st in result.stages],
+            "reference_is_library_nlp": structure_dict(result.nlp.structure)
+            == structure_dict(library_nlp.structure),
+            "as_solve": as_solve}
 
 
 def _write_export(
     folder: Path, problem: Problem, result: Estimate, captured: dict[str, Any],
-    reference_s: float, opt: str, compile_code: bool,
+    reference_s: float, opt: str, compile_code: bool, freed: list[str] | None = None,
 ) -> dict[str, Any]:
     """Generate, document and (with ``compile_code``) compile the export in ``folder``."""
     nlp, solver = captured["nlp"], captured["solver"]
@@ -376,7 +423,9 @@ def _write_export(
                       "cost": result.solve.f, "solve_s": result.solve.solve_s,
                       "G_mm": result.metrics.get("G_mm"),
                       # the job's verdict (converged and plausible) and why not, as solve's
-                      "success": bool(result.solve.success), "failure": result.failure},
+                      "success": bool(result.solve.success), "failure": result.failure,
+                      # which solve this is (stage, physics), and how it relates to solve's
+                      "solve": which_solve(problem, result, list(freed or ()), nlp)},
     }
     if compile_code:
         print(f"compiling {LIBRARY} and {DRIVER} ({opt}) ...", file=sys.stderr, flush=True)
@@ -536,6 +585,7 @@ def compiled_solver_factory(folder: Path) -> Any:
             raise CodegenError(f"{lib}: CasADi cannot load it as the exported NLP "
                                f"({str(exc).strip().splitlines()[-1]}): export again") from None
 
+    factory.library = str(lib)  # type: ignore[attr-defined]  # what result.json names
     return factory
 
 

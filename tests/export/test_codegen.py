@@ -231,3 +231,57 @@ def test_an_export_whose_reference_solve_fails_exits_3(square_yaml, tiny_overrid
     ref = json.loads((out / "manifest.json").read_text())["reference"]
     assert ref["success"] is False and ref["failure"]
     assert "is no success" in (out / "README.md").read_text()
+
+
+@needs_cc
+def test_a_compiled_solve_says_which_solves_used_the_library(
+        square_yaml, tiny_overrides, exported: Path, tmp_path: Path, capsys) -> None:
+    """`solve --compiled` printed and recorded nothing of the library: a user could not
+    tell whether it was used at all, or for one stage only."""
+    out = tmp_path / "out"
+    args = ["solve", str(square_yaml), "--out", str(out), "--no-plots", "--compiled",
+            str(exported)]
+    for s in tiny_overrides:
+        args += ["--set", s]
+    assert main(args) == 0
+    r = json.loads((out / "result.json").read_text())
+    c = r["compiled"]
+    assert c["library"] == str(exported / codegen.LIBRARY)
+    assert sorted(c["stages"] + c["not_used"]) == sorted(s["stage"] for s in r["stages"])
+    assert [s["supplied_solver"] for s in r["stages"]] == [
+        s["stage"] in c["stages"] for s in r["stages"]]
+    # the main solve used it; here the spacing check's relaxed re-solve (IPOPT built here,
+    # capped) is the result, and the record says so
+    assert c["stages"] and c["result"] is False
+    err = capsys.readouterr().err
+    assert f"--compiled: {exported / codegen.LIBRARY} solved '{c['stages'][0]}'" in err
+    assert "the result's own solve did not use the library" in err
+    plain = tmp_path / "plain"
+    assert main(["solve", str(square_yaml), "--out", str(plain), "--no-plots"]
+                + [x for s in tiny_overrides for x in ("--set", s)]) == 0
+    assert "compiled" not in json.loads((plain / "result.json").read_text())
+
+
+def test_the_export_of_a_log_says_which_solve_it_is(square_yaml, tiny_overrides,
+                                                   tmp_path: Path) -> None:
+    """On a log (physics auto: c and mu_c staged) the export's NLP and reference are the
+    problem with them free from the start, not what `solve` returns (which may hold mu_c
+    at its belief and re-solve): the manifest and the README say which solve it is."""
+    from tactile_nlp.data.contact_log import save_csv
+
+    log, _, _ = load_data(load_problem(square_yaml, tiny_overrides))
+    save_csv(log, tmp_path / "log.csv")
+    (tmp_path / "p.yaml").write_text("probe: {radius: 5.0}\nfriction: {mu_c: 0.25}\n"
+                                     "data: {log: log.csv}\n"
+                                     "estimation: {subsample: 10, control_points: 6}\n")
+    out = tmp_path / "out"
+    assert main(["export", str(tmp_path / "p.yaml"), "--out", str(out),
+                 "--inputs-only"]) in (0, 3)
+    w = json.loads((out / "manifest.json").read_text())["reference"]["solve"]
+    assert w["problem"] == "with its staged physics (c, mu_c) free from the start"
+    assert w["physics"]["c"]["mode"] == w["physics"]["mu_c"]["mode"] == "free"
+    assert w["physics"]["probe_offset"] == {"mode": "known", "value": 0.0}
+    assert w["reference_is_library_nlp"] is True
+    assert w["as_solve"].startswith("not necessarily what `tactile-nlp solve`")
+    readme = (out / "README.md").read_text()
+    assert "## Which solve this is" in readme and "c free (" in readme
