@@ -312,12 +312,20 @@ def test_an_interrupt_that_surfaces_as_another_exception_still_exits_as_interrup
                               "set") from None
 
     monkeypatch.setattr(solve_commands, "cmd_keys", keys)
+    monkeypatch.setattr(sys, "argv", ["tactile-nlp", "keys"])
     try:
-        assert cli.main(["keys"]) == 143
+        assert cli.main() == 143  # the process's command line: the exit code
     finally:
         interrupts.reset()
     err = capsys.readouterr().err
     assert "interrupted by SIGTERM" in err and "Traceback" not in err
+    try:  # called with an argv from a program: the program is interrupted too
+        with pytest.raises(interrupts.Interrupted) as e:
+            cli.main(["keys"])
+        assert e.value.exit_code == 143
+    finally:
+        interrupts.reset()
+    assert "interrupted by SIGTERM" in capsys.readouterr().err
     monkeypatch.setattr(solve_commands, "cmd_keys", lambda args: 1 / 0)  # no signal: a plain error
     with pytest.raises(ZeroDivisionError):
         cli.main(["keys"])
