@@ -19,8 +19,11 @@ model's other errors: on simulated triangles of 5,000 and 8,000 steps c and mu_c
 off took G from 0.08 to 0.48 and 0.23 mm). Otherwise it is held at the believed value with a
 warning. The threshold is a compromise, measured: at 2 sd the engine's ellipse and rough
 triangle (estimates 1.5 and 1.3 sd off) lost 0.14 and 0.11 mm of G; at 1 sd the simulated
-triangles of 4,000 and 6,000 steps (1.2-1.6 sd) keep G 0.30 and 0.36 mm. Units: c and the
-probe offset in mm, mu_c without unit.
+triangles of 4,000 and 6,000 steps (1.2-1.6 sd) keep G 0.30 and 0.36 mm. Where the belief
+cannot fit the data (held, the solve fails the checks against the data that the free
+estimate passes) the free estimate is kept all the same, said loose
+(:func:`kept_loose_line`): a solve that passes the checks is not replaced by one that fails
+them. Units: c and the probe offset in mm, mu_c without unit.
 """
 
 from __future__ import annotations

@@ -589,7 +589,10 @@ class FreeC(Stage):
     from the solve with them known (``auto`` on a log: also solved free from the main
     stage's start, that solve first). Never returns an estimate that costs more than the
     one with the prior physics; a quantity the data do not identify is held at its belief
-    (:mod:`tactile_nlp.estimate.physics_choice`)."""
+    (:mod:`tactile_nlp.estimate.physics_choice`), unless held (and with the prior physics)
+    the solve fails the checks against the data that the free estimate passes: then the free
+    estimate is kept, with a warning that its physics are loose (a user's engine hexagon at
+    subsample 40 and 50: exit 3, G 1.71 and 1.73 mm; kept, exit 0, G 0.32 and 0.34 mm)."""
 
     name = "free c"
     records_itself = True
