@@ -19,8 +19,11 @@ model's other errors: on simulated triangles of 5,000 and 8,000 steps c and mu_c
 off took G from 0.08 to 0.48 and 0.23 mm). Otherwise it is held at the believed value with a
 warning. The threshold is a compromise, measured: at 2 sd the engine's ellipse and rough
 triangle (estimates 1.5 and 1.3 sd off) lost 0.14 and 0.11 mm of G; at 1 sd the simulated
-triangles of 4,000 and 6,000 steps (1.2-1.6 sd) keep G 0.30 and 0.36 mm. Units: c and the
-probe offset in mm, mu_c without unit.
+triangles of 4,000 and 6,000 steps (1.2-1.6 sd) keep G 0.30 and 0.36 mm. Where the belief
+cannot fit the data (held, the solve fails the checks against the data that the free
+estimate passes) the free estimate is kept all the same, said loose
+(:func:`kept_loose_line`): a solve that passes the checks is not replaced by one that fails
+them. Units: c and the probe offset in mm, mu_c without unit.
 """
 
 from __future__ import annotations
@@ -154,6 +157,24 @@ def held_physics_lines(weak: list[str], sds: dict[str, tuple[float, float, float
                 + " (the belief) is used instead of the estimate")
 
     return line(unknown), line(agree)
+
+
+def kept_loose_line(weak: list[str], sds: dict[str, tuple[float, float, float]],
+                    problem: Problem, held_problem: str) -> str:
+    """The warning for physics the data do not identify but that are kept all the same,
+    because held at the belief the solve fails the checks against the data
+    (``held_problem``, the first it failed) where the estimate passes them: the estimated
+    values are loose (their posterior sd below), the belief is ruled out."""
+    believed = {"c": f"c_scale {problem.estimation.physics.c_scale:g} x c(uniform pressure)",
+                "mu_c": f"{problem.estimator_mu_c():.4g}", "probe_offset": "0 mm"}
+    parts = [f"{q} {abs(sds[q][2]):.2g} posterior sd from the belief {believed[q]} "
+             f"(posterior sd {sds[q][0]:.3g} against the prior's {sds[q][1]:.3g})"
+             for q in weak]
+    return ("physics: the data pull " + "; ".join(parts) + " but do not pin it down "
+            f"(posterior sd not below {IDENTIFIED_RATIO:g} x the prior's); held at the "
+            f"belief, the solve fails the checks against the data ({held_problem}), so the "
+            "estimate with the physics free, which passes them, is kept: its physics values "
+            "are loose (result.json: physics, uncertainty)")
 
 
 # --- what the data gain ----------------------------------------------------------------
