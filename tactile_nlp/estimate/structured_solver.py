@@ -83,6 +83,21 @@ class StructuredOptions:
     # 10 and saved the fine stage's values passes, but its uncorrected full steps realised
     # less of their decrease (T = 100,000: cost 1143.7 against 1121.1): "always"
     soc: str = "always"
+    # the watchdog (IPOPT's, its watchdog_shortened_iter_trigger and _trial_iter_max):
+    # after this many shortened steps in a row the full step is taken though the filter
+    # refuses it, and up to ``watchdog_trials`` such steps are judged against the point
+    # before them; none accepted: back to that point, the line search as before. 0: off.
+    # A step along the Gauss-Newton direction that crosses a stick/slide kink of the motion
+    # constraints is refused at every length but a tiny one (simulated ellipse: alpha 1e-3
+    # to 1e-5 for 8 iterations, the cost then "stalled" 2.9 % above IPOPT's)
+    watchdog: int = 3
+    watchdog_trials: int = 3
+    # a step counts toward the stall stop only where it is a full step at a damping below
+    # this (relative to diag J^T J): a shortened or damped step that changes the cost
+    # little shows the line search's trouble, not a stationary point; ``crawl_iter`` such
+    # steps in a row stop the solve as failed (the caller then runs IPOPT)
+    mu_calm: float = 1e-2
+    crawl_iter: int = 10
     trace: list | None = None  # if a list: one dict per iteration appended (diagnostics)
 
 
@@ -99,9 +114,14 @@ class _Filter:
     """The filter line search's acceptance test at one iterate (cost F, violation theta,
     directional derivative gd of the cost along the step)."""
 
-    def __init__(self, theta0: float) -> None:
+    def __init__(self, theta0: float, theta_feasible: float = 0.0) -> None:
         self.theta_max = _THETA_MAX * max(1.0, theta0)
         self.theta_min = _THETA_MIN * max(1.0, theta0)
+        # a violation at or below this (the constraints met to their tolerance) is no
+        # measure to trade against the cost: between two such points the cost decides
+        # (on the engine ellipse a damped step that lowered |c|_1 from 2.5e-12 to 4e-13
+        # raised the cost 3 % across a jump of the contact term, and back: 450 iterations)
+        self.theta_feasible = theta_feasible
         self.entries: list[tuple[float, float]] = []
 
     def at(self, F: float, theta: float, gd: float) -> None:
@@ -118,7 +138,7 @@ class _Filter:
             return False
         if any(theta_t >= tj and Ft >= Fj for tj, Fj in self.entries):
             return False
-        if self.f_type(alpha):
+        if self.f_type(alpha) or max(self.theta, theta_t) <= self.theta_feasible:
             return Ft <= self.F + _ETA * alpha * self.gd
         return (theta_t <= (1.0 - _GAMMA_THETA) * self.theta
                 or Ft <= self.F - _GAMMA_PHI * self.theta)
@@ -511,6 +531,60 @@ def _max_step(x: np.ndarray, dx: np.ndarray, lbx: np.ndarray, ubx: np.ndarray,
     return max(alpha, 0.0)
 
 
+
+class _Bounds:
+    """The bounded free variables of the border (the free globals: c, mu_c, the probe
+    offset) handled as an active set: one at its bound whose step points out of the box is
+    pinned there (its KKT row and column replaced by the identity), released when its row's
+    residual (the force holding it, a bound multiplier's estimate) points inside; a step is
+    projected onto the box. (Cutting the whole step at 99.5 % of the way to the bound, the
+    earlier rule, crawled: on the engine ellipse c neared its bound by steps of alpha 1e-3,
+    stalled 45 % above IPOPT's cost, and a start exactly on the bound gave alpha = 0 and a
+    failed line search at every damping.)"""
+
+    def __init__(self, ix: _Indexing, lbx: np.ndarray, ubx: np.ndarray,
+                 bounded: np.ndarray) -> None:
+        self.lbx, self.ubx = lbx, ubx
+        self.border = np.flatnonzero(bounded & (ix.x_border >= 0))  # x indices
+        self.pos = ix.x_border[self.border]  # their border positions
+        self.chain = bounded & (ix.x_border < 0)  # bounded chain variables: step cut
+
+    def at(self, x: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """(at the upper bound, at the lower bound) of the border's bounded variables."""
+        xb = x[self.border]
+        return xb >= self.ubx[self.border], xb <= self.lbx[self.border]
+
+    def pin(self, sysm: _System, which: np.ndarray) -> list[tuple[int, np.ndarray,
+                                                                    np.ndarray, float]]:
+        """Pins the border positions ``self.pos[which]`` in the assembled system; returns
+        their rows as they were (chain part, border part, right-hand side)."""
+        saved = []
+        for j in self.pos[which]:
+            saved.append((int(j), sysm.cb[:, j].copy(), sysm.bb[:, j].copy(),
+                          float(sysm.rb[j])))
+            sysm.cb[:, j] = 0.0
+            sysm.bb[j, :] = 0.0
+            sysm.bb[:, j] = 0.0
+            sysm.bb[j, j] = 1.0
+            sysm.rb[j] = 0.0
+        return saved
+
+    @staticmethod
+    def pushes(saved: list, y: np.ndarray, z: np.ndarray) -> np.ndarray:
+        """Per pinned row: the residual of its unpinned KKT row at the pinned solution (> 0:
+        the variable would rise if free)."""
+        n = len(y)
+        return np.array([r - float(cb[:n] @ y) - float(bb @ z) for _, cb, bb, r in saved])
+
+    def project(self, x: np.ndarray, dx: np.ndarray) -> np.ndarray:
+        """dx with the border's bounded components cut to the box at the full step."""
+        i = self.border
+        if len(i):
+            dx = dx.copy()
+            dx[i] = np.clip(x[i] + dx[i], self.lbx[i], self.ubx[i]) - x[i]
+        return dx
+
+
 def _merit(F: float, c: np.ndarray, rho: float) -> float:
     """The l1 merit (inf where not finite)."""
     m = F + rho * float(np.abs(c).sum())
@@ -552,12 +626,15 @@ def solve_structured(ib: ItemBlocks, x0: np.ndarray, p: np.ndarray, lbx: np.ndar
 
     blocks = evaluate(x, True)
     ix = _Indexing(ib, blocks, fixed)
+    bnd = _Bounds(ix, lbx, ubx, bounded)
     F, c = _cost_and_constraints(blocks)
     mu, rho = opt.mu0, 0.0
-    filt = _Filter(float(np.abs(c).sum())) if opt.globalisation == "filter" else None
+    filt = (_Filter(float(np.abs(c).sum()), opt.tol_c) if opt.globalisation == "filter"
+            else None)
     theta_small = _THETA_MIN * max(1.0, float(np.abs(c).sum()))
     sysm = None  # the KKT arrays, reused from iterate to iterate
     status, it, calm = "Maximum_Iterations_Exceeded", 0, 0
+    short_run, crawl, wd, wd_off = 0, 0, None, False  # the watchdog's state (see options)
 
     def _corrected(xt: np.ndarray, at_xt: list[TermBlocks]) -> np.ndarray:
         """xt moved by the second-order correction for the constraint values at xt (the
@@ -565,7 +642,8 @@ def solve_structured(ib: ItemBlocks, x0: np.ndarray, p: np.ndarray, lbx: np.ndar
         tk = clock.now()
         soc, _ = _unpack(ix, *fac.solve(*_constraint_rhs(ix, at_xt)))
         spent["kkt"] += clock.now() - tk
-        if np.all(np.isfinite(soc)) and _max_step(xt, soc, lbx, ubx, bounded) == 1.0:
+        soc = bnd.project(xt, soc)
+        if np.all(np.isfinite(soc)) and _max_step(xt, soc, lbx, ubx, bnd.chain) == 1.0:
             return xt + soc
         return xt
 
@@ -578,10 +656,27 @@ def solve_structured(ib: ItemBlocks, x0: np.ndarray, p: np.ndarray, lbx: np.ndar
             tk = clock.now()
             try:
                 fac = None  # the last factor's arrays go before the next one's come
-                sysm, grad = _assemble(ix, blocks, mu, sysm)
-                fac = _Factored(sysm)
-                rc, rb = sysm.rc.copy(), sysm.rb.copy()
-                dx, lam = _unpack(ix, *fac.solve(rc, rb))
+                # the bounded globals on their bound pinned; those whose row then pushes
+                # inside released and the system solved again (once)
+                up, lo = bnd.at(x)
+                pinned = up | lo
+                for _ in range(2):
+                    sysm, grad = _assemble(ix, blocks, mu, sysm)
+                    saved = bnd.pin(sysm, pinned) if pinned.any() else []
+                    fac = _Factored(sysm)
+                    rc, rb = sysm.rc.copy(), sysm.rb.copy()
+                    y, z = fac.solve(rc, rb)
+                    if not saved:
+                        break
+                    push, idx = bnd.pushes(saved, y, z), np.flatnonzero(pinned)
+                    inward = np.where(up[idx], push < 0, push > 0)
+                    if not inward.any():
+                        break
+                    pinned = pinned.copy()
+                    pinned[idx[inward]] = False
+                    fac = None
+                dx, lam = _unpack(ix, y, z)
+                dx = bnd.project(x, dx)
             except (LinAlgError, ValueError) as e:
                 status = f"KKT factorisation failed: {e}"
                 break
@@ -607,8 +702,8 @@ def solve_structured(ib: ItemBlocks, x0: np.ndarray, p: np.ndarray, lbx: np.ndar
                 if filt is not None:
                     return filt.accepts(Ft, float(np.abs(ctv).sum()), a)
                 return _merit(Ft, ctv, rho) <= merit - 1e-4 * a * pred
-            alpha = _max_step(x, dx, lbx, ubx, bounded)
-            accepted, trial = False, None
+            alpha = _max_step(x, dx, lbx, ubx, bnd.chain)
+            accepted, trial, forced = False, None, False
             # the iterate's Jacobians are not needed for the trial points: released before
             # they are evaluated (one set of item blocks alive, not two: some 0.1 GB at
             # T = 100,000), evaluated again only if no step is accepted
@@ -633,6 +728,31 @@ def solve_structured(ib: ItemBlocks, x0: np.ndarray, p: np.ndarray, lbx: np.ndar
                         Ft, ctv = _cost_and_constraints(trial)
                         accepted = accepts(Ft, ctv, 1.0)
                         xt = xs
+                if filt is not None and trial is not None and wd is not None:
+                    # a watchdog trial: the full step judged against the point before it
+                    filt.at(wd["F"], wd["theta"], wd["gd"])
+                    ok = filt.accepts(Ft, float(np.abs(ctv).sum()), 1.0)
+                    filt.at(F, theta, gd)
+                    if ok:
+                        wd, accepted, forced = None, True, False
+                    elif wd["trials"] < opt.watchdog_trials:
+                        wd["trials"] += 1
+                        accepted = forced = True
+                    else:  # the watchdog failed: back to its point
+                        x, F, c, mu = wd["x"], wd["F"], wd["c"], wd["mu"]
+                        wd, wd_off, short_run, trial = None, True, 0, None
+                        filt.at(F, float(np.abs(c).sum()), 0.0)
+                        it += 1
+                        if opt.trace is not None:
+                            opt.trace.append({"it": it, "F": F, "theta": theta, "mu": mu,
+                                              "alpha": -1.0, "gd": gd, "full": False})
+                        continue
+                elif (filt is not None and trial is not None and not accepted
+                      and opt.watchdog and short_run >= opt.watchdog and not wd_off
+                      and np.isfinite(Ft) and np.all(np.isfinite(ctv))):
+                    wd = {"x": x, "F": F, "c": c, "theta": theta, "gd": gd, "mu": mu,
+                          "trials": 1}
+                    accepted = forced = True
                 if not accepted:
                     trial, alpha = None, 0.5
             while not accepted and alpha > 1e-10:
@@ -653,9 +773,12 @@ def solve_structured(ib: ItemBlocks, x0: np.ndarray, p: np.ndarray, lbx: np.ndar
                     break
                 mu *= 100.0
                 continue
-            if filt is not None:
+            if filt is not None and not forced:
                 filt.record(alpha)
-            F_old = F
+            short_run = short_run + 1 if alpha < 1.0 else 0
+            if alpha == 1.0 and not forced and wd is None:
+                wd_off = False
+            F_old, mu_step = F, mu
             x = xt
             blocks = trial if trial is not None else evaluate(x, True)
             F, c = _cost_and_constraints(blocks)
@@ -667,10 +790,17 @@ def solve_structured(ib: ItemBlocks, x0: np.ndarray, p: np.ndarray, lbx: np.ndar
             # little of it (T = 100,000: the fine stage's second step predicted 7 % and
             # realised 0.09 %, the next three 2 %); it does not count as stalled
             promised = -gd / max(1.0, abs(F_old)) > _PROMISE * opt.acceptable_obj_change_tol
-            calm = calm + 1 if (change <= opt.acceptable_obj_change_tol and not promised
-                                and c_max <= opt.acceptable_constr_viol_tol) else 0
+            small = (change <= opt.acceptable_obj_change_tol and not promised
+                     and c_max <= opt.acceptable_constr_viol_tol)
+            clean = alpha == 1.0 and not forced and wd is None and mu_step <= opt.mu_calm
+            calm = calm + 1 if small and clean else 0
+            crawl = crawl + 1 if small and not clean else 0
             if calm >= opt.acceptable_iter:
                 status = ACCEPTABLE
+                break
+            if crawl >= opt.crawl_iter:
+                status = ("the line search crawls (shortened or damped steps that lower the "
+                          "cost little)")
                 break
     success = status in (CONVERGED, ACCEPTABLE)
     at_bound = bounded & ((np.abs(x - lbx) <= 1e-6 * (1 + np.abs(lbx)))
@@ -716,3 +846,29 @@ def structured_solve(nlp: TactileNLP, x0: np.ndarray, p: np.ndarray, lbx: np.nda
                            0, 0.0, 0.0, float("nan"), {"solver": "structured"})
     out.solver_build_s = clock.now() - t0 - out.solve_s
     return out
+
+
+# the structured solver's failures that leave a feasible point where the cost has stopped
+# falling: a bounded global held on its bound (the active set's point, without IPOPT's
+# bound multiplier), or shortened steps that lower the cost little (see ``crawl_iter``)
+SOFT_FAILURES = ("a bounded variable ends at its bound", "the line search crawls")
+
+
+def kept_after_fallback(structured: SolveOutput, ipopt: SolveOutput,
+                        opt: StructuredOptions) -> SolveOutput:
+    """The better by cost of a failed structured solve and IPOPT's solve from the same
+    start (both times counted): IPOPT's unless the structured point is feasible, failed
+    softly (:data:`SOFT_FAILURES`) and has the lower cost (on the engine ellipse's coarse
+    stage the structured solver crawled at a cost 1.4 % below IPOPT's iteration limit)."""
+    ipopt.solve_s += structured.solve_s  # the failed attempt's time counts
+    ipopt.stats["structured_status"] = structured.status
+    soft = structured.status.startswith(SOFT_FAILURES)
+    feasible = (np.isfinite(structured.f)
+                and structured.constraint_violation <= opt.acceptable_constr_viol_tol)
+    if not (soft and feasible and (not np.isfinite(ipopt.f) or structured.f < ipopt.f)):
+        return ipopt
+    structured.stats["kept_over_ipopt"] = (f"{ipopt.status}, cost {ipopt.f:.6g} against "
+                                           f"{structured.f:.6g}")
+    structured.solve_s += ipopt.solve_s
+    structured.status, structured.success = ACCEPTABLE, True
+    return structured
