@@ -860,7 +860,8 @@ def kept_after_fallback(structured: SolveOutput, ipopt: SolveOutput,
     start (both times counted): IPOPT's unless the structured point is feasible, failed
     softly (:data:`SOFT_FAILURES`) and has the lower cost (on the engine ellipse's coarse
     stage the structured solver crawled at a cost 1.4 % below IPOPT's iteration limit)."""
-    ipopt.solve_s += structured.solve_s  # the failed attempt's time counts
+    both_s = ipopt.solve_s + structured.solve_s  # the failed attempt's time counts
+    ipopt.solve_s = both_s
     ipopt.stats["structured_status"] = structured.status
     soft = structured.status.startswith(SOFT_FAILURES)
     feasible = (np.isfinite(structured.f)
@@ -869,6 +870,6 @@ def kept_after_fallback(structured: SolveOutput, ipopt: SolveOutput,
         return ipopt
     structured.stats["kept_over_ipopt"] = (f"{ipopt.status}, cost {ipopt.f:.6g} against "
                                            f"{structured.f:.6g}")
-    structured.solve_s += ipopt.solve_s
+    structured.solve_s = both_s
     structured.status, structured.success = ACCEPTABLE, True
     return structured

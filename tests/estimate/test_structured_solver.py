@@ -190,6 +190,59 @@ def test_a_bounded_variable_at_its_bound_is_no_success(square_yaml, short_overri
     assert not out.success
 
 
+def test_a_start_on_a_bound_is_pinned_not_a_failed_line_search(square_yaml, short_overrides):
+    """c started exactly on its upper bound with the optimum beyond it: the step that
+    pushes it out is not cut to alpha = 0 for every variable (the earlier rule: a failed
+    line search at every damping); c is held on the bound, the rest moves to the best
+    point with it there, and the end on the bound is the soft failure the caller weighs
+    against IPOPT."""
+    problem = load_problem(square_yaml, short_overrides + NO_COVARIANCE + [
+        "estimation.limit_surface=free"])
+    log, truth, _ = load_data(problem)
+    est = estimate(problem, log, truth)
+    i = est.nlp.layout.global_index("c")
+    lbx, ubx = est.lbx.copy(), est.ubx.copy()
+    x0 = est.solve.x.copy()
+    x0[i] = ubx[i] = est.solve.x[i] * 0.97  # the bound below the optimum's c
+    ib = ItemBlocks(est.nlp.structure, est.nlp.terms)
+    out = ss.solve_structured(ib, x0, est.p, lbx, ubx, ss.StructuredOptions(max_iter=30))
+    assert out.status == "a bounded variable ends at its bound", out.status
+    assert out.x[i] == ubx[i]
+    assert np.isfinite(out.f) and out.constraint_violation <= 1e-6  # feasible again
+
+
+def _out(f, status, success, viol=1e-9):
+    return SolveOutput(np.zeros(2), f, status, success, 5, 0.0, 1.0, viol, {})
+
+
+def test_a_soft_failure_below_ipopts_cost_is_kept():
+    """After a failed structured solve: IPOPT's result, unless the structured point is
+    feasible, failed softly (on a bound, or crawling) and costs less."""
+    opt = ss.StructuredOptions()
+    crawl = ss.SOFT_FAILURES[1] + " (test)"
+    kept = ss.kept_after_fallback(_out(10.0, crawl, False), _out(10.5, "ipopt", True), opt)
+    assert kept.f == 10.0 and kept.success and kept.status == ss.ACCEPTABLE
+    assert kept.solve_s == 2.0 and "10.5" in kept.stats["kept_over_ipopt"]
+    assert ss.kept_after_fallback(_out(11.0, crawl, False), _out(10.5, "ipopt", True),
+                                  opt).f == 10.5
+    assert ss.kept_after_fallback(_out(10.0, "line search failed", False),
+                                  _out(10.5, "ipopt", True), opt).f == 10.5
+    assert ss.kept_after_fallback(_out(10.0, crawl, False, viol=1e-3),
+                                  _out(10.5, "ipopt", True), opt).f == 10.5
+
+
+def test_between_feasible_points_the_filter_judges_by_the_cost():
+    """The state of a 450-iteration cycle on the engine ellipse: |c|_1 2.5e-12, a damped
+    step (gd -2e-9) to |c|_1 4e-13 and a 3 % higher cost. The violation's fall is noise:
+    refused once the constraints are met to their tolerance (accepted without it)."""
+    old, new = ss._Filter(theta0=1.0), ss._Filter(theta0=1.0, theta_feasible=1e-8)
+    for filt in (old, new):
+        filt.at(13.68, 2.5e-12, -2e-9)
+    assert old.accepts(14.16, 4e-13, 1.0)
+    assert not new.accepts(14.16, 4e-13, 1.0)
+    assert new.accepts(13.68 - 1e-6, 4e-13, 1.0)
+
+
 def test_the_filter_takes_a_cost_descent_the_l1_merit_refuses():
     """The state where the l1 merit stopped on the engine square (F 30.96, |c|_1 1.3e-4,
     gd -0.1, rho 3.7e3): the full step lowers the cost to 30.88 at |c|_1 3e-4. The merit
