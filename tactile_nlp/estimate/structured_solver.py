@@ -86,11 +86,13 @@ class StructuredOptions:
     # the watchdog (IPOPT's, its watchdog_shortened_iter_trigger and _trial_iter_max):
     # after this many shortened steps in a row the full step is taken though the filter
     # refuses it, and up to ``watchdog_trials`` such steps are judged against the point
-    # before them; none accepted: back to that point, the line search as before. 0: off.
-    # A step along the Gauss-Newton direction that crosses a stick/slide kink of the motion
-    # constraints is refused at every length but a tiny one (simulated ellipse: alpha 1e-3
-    # to 1e-5 for 8 iterations, the cost then "stalled" 2.9 % above IPOPT's)
-    watchdog: int = 3
+    # before them; none accepted: back to that point, the line search as before. 0 (the
+    # default): off. A step along the Gauss-Newton direction that crosses a stick/slide
+    # kink of the motion constraints is refused at every length but a tiny one (simulated
+    # ellipse: alpha 1e-3 to 1e-5 for 8 iterations). With the watchdog on (3) the ellipse
+    # ended at cost 343.51 (IPOPT 330.55; without it and without the crawl stop 339.97); off,
+    # the crawl stop hands the solve to IPOPT, which ends at its own 330.55
+    watchdog: int = 0
     watchdog_trials: int = 3
     # a step counts toward the stall stop only where it is a full step at a damping below
     # this (relative to diag J^T J): a shortened or damped step that changes the cost
