@@ -90,16 +90,9 @@ class StructuredOptions:
     # default): off. A step along the Gauss-Newton direction that crosses a stick/slide
     # kink of the motion constraints is refused at every length but a tiny one (simulated
     # ellipse: alpha 1e-3 to 1e-5 for 8 iterations). With the watchdog on (3) the ellipse
-    # ended at cost 343.51 (IPOPT 330.55; without it and without the crawl stop 339.97); off,
-    # the crawl stop hands the solve to IPOPT, which ends at its own 330.55
+    # ended at cost 343.51 (IPOPT 330.55; without the watchdog 339.97)
     watchdog: int = 0
     watchdog_trials: int = 3
-    # a step counts toward the stall stop only where it is a full step at a damping below
-    # this (relative to diag J^T J): a shortened or damped step that changes the cost
-    # little shows the line search's trouble, not a stationary point; ``crawl_iter`` such
-    # steps in a row stop the solve as failed (the caller then runs IPOPT)
-    mu_calm: float = 1e-2
-    crawl_iter: int = 10
     trace: list | None = None  # if a list: one dict per iteration appended (diagnostics)
 
 
@@ -636,7 +629,7 @@ def solve_structured(ib: ItemBlocks, x0: np.ndarray, p: np.ndarray, lbx: np.ndar
     theta_small = _THETA_MIN * max(1.0, float(np.abs(c).sum()))
     sysm = None  # the KKT arrays, reused from iterate to iterate
     status, it, calm = "Maximum_Iterations_Exceeded", 0, 0
-    short_run, crawl, wd, wd_off = 0, 0, None, False  # the watchdog's state (see options)
+    short_run, wd, wd_off = 0, None, False  # the watchdog's state (see options)
 
     def _corrected(xt: np.ndarray, at_xt: list[TermBlocks]) -> np.ndarray:
         """xt moved by the second-order correction for the constraint values at xt (the
@@ -780,7 +773,7 @@ def solve_structured(ib: ItemBlocks, x0: np.ndarray, p: np.ndarray, lbx: np.ndar
             short_run = short_run + 1 if alpha < 1.0 else 0
             if alpha == 1.0 and not forced and wd is None:
                 wd_off = False
-            F_old, mu_step = F, mu
+            F_old = F
             x = xt
             blocks = trial if trial is not None else evaluate(x, True)
             F, c = _cost_and_constraints(blocks)
@@ -792,17 +785,16 @@ def solve_structured(ib: ItemBlocks, x0: np.ndarray, p: np.ndarray, lbx: np.ndar
             # little of it (T = 100,000: the fine stage's second step predicted 7 % and
             # realised 0.09 %, the next three 2 %); it does not count as stalled
             promised = -gd / max(1.0, abs(F_old)) > _PROMISE * opt.acceptable_obj_change_tol
-            small = (change <= opt.acceptable_obj_change_tol and not promised
-                     and c_max <= opt.acceptable_constr_viol_tol)
-            clean = alpha == 1.0 and not forced and wd is None and mu_step <= opt.mu_calm
-            calm = calm + 1 if small and clean else 0
-            crawl = crawl + 1 if small and not clean else 0
+            # (a stop for shortened or damped steps that change the cost little, handing
+            # the solve to IPOPT, was tried: it made the simulated ellipse end at IPOPT's
+            # cost, but it also fired on the square (the five square rows of
+            # results/structured_vs_ipopt.md), where such steps end at or below IPOPT's
+            # cost, and IPOPT then ran after every such solve)
+            calm = calm + 1 if (change <= opt.acceptable_obj_change_tol and not promised
+                                and c_max <= opt.acceptable_constr_viol_tol
+                                and wd is None) else 0
             if calm >= opt.acceptable_iter:
                 status = ACCEPTABLE
-                break
-            if crawl >= opt.crawl_iter:
-                status = ("the line search crawls (shortened or damped steps that lower the "
-                          "cost little)")
                 break
     success = status in (CONVERGED, ACCEPTABLE)
     at_bound = bounded & ((np.abs(x - lbx) <= 1e-6 * (1 + np.abs(lbx)))
@@ -852,16 +844,16 @@ def structured_solve(nlp: TactileNLP, x0: np.ndarray, p: np.ndarray, lbx: np.nda
 
 # the structured solver's failures that leave a feasible point where the cost has stopped
 # falling: a bounded global held on its bound (the active set's point, without IPOPT's
-# bound multiplier), or shortened steps that lower the cost little (see ``crawl_iter``)
-SOFT_FAILURES = ("a bounded variable ends at its bound", "the line search crawls")
+# bound multiplier)
+SOFT_FAILURES = ("a bounded variable ends at its bound",)
 
 
 def kept_after_fallback(structured: SolveOutput, ipopt: SolveOutput,
                         opt: StructuredOptions) -> SolveOutput:
     """The better by cost of a failed structured solve and IPOPT's solve from the same
     start (both times counted): IPOPT's unless the structured point is feasible, failed
-    softly (:data:`SOFT_FAILURES`) and has the lower cost (on the engine ellipse's coarse
-    stage the structured solver crawled at a cost 1.4 % below IPOPT's iteration limit)."""
+    softly (:data:`SOFT_FAILURES`) and has the lower cost (on the engine ellipse a stage
+    whose c ended on its bound: 8,795 against IPOPT's 8,825)."""
     both_s = ipopt.solve_s + structured.solve_s  # the failed attempt's time counts
     ipopt.solve_s = both_s
     ipopt.stats["structured_status"] = structured.status

@@ -217,9 +217,9 @@ def _out(f, status, success, viol=1e-9):
 
 def test_a_soft_failure_below_ipopts_cost_is_kept():
     """After a failed structured solve: IPOPT's result, unless the structured point is
-    feasible, failed softly (on a bound, or crawling) and costs less."""
+    feasible, failed softly (on a bound) and costs less."""
     opt = ss.StructuredOptions()
-    crawl = ss.SOFT_FAILURES[1] + " (test)"
+    crawl = ss.SOFT_FAILURES[0]
     kept = ss.kept_after_fallback(_out(10.0, crawl, False), _out(10.5, "ipopt", True), opt)
     assert kept.f == 10.0 and kept.success and kept.status == ss.ACCEPTABLE
     assert kept.solve_s == 2.0 and "10.5" in kept.stats["kept_over_ipopt"]
