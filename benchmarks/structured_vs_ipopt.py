@@ -68,9 +68,7 @@ def main() -> None:
                         f"{np.abs(e.shape - ip.shape).max():.4f}",
                         f"{100 * (e.solve.f - ip.solve.f) / ip.solve.f:+.2f}"]
             fell = e.solve.stats.get("structured_status")
-            kept = e.solve.stats.get("kept_over_ipopt")
-            status = e.solve.status + (f" (IPOPT after: {fell})" if fell else "") + (
-                f" (kept over IPOPT's: {kept})" if kept else "")
+            status = e.solve.status + (f" (IPOPT after: {fell})" if fell else "")
             lines.append(f"| {case} | {rule} | {method} | {status} | {e.total_iterations} "
                          f"| {e.solve.f:.5f} | {e.metrics.get('G_mm', float('nan')):.4f} "
                          f"| {cpu:.2f} | "

@@ -419,8 +419,7 @@ class SolverSpec:
         "ipopt", doc="ipopt: IPOPT with MUMPS | structured: a Gauss-Newton SQP that "
         "factorises the KKT system along the pose chain with the shape as a border (the "
         "same NLP and IPOPT's stall rule, except that a step whose model promised over 10x the "
-        "stall tolerance does not count as stalled; where it fails IPOPT solves again from "
-        "the same start, and after an end on a bound the lower-cost point of the two is kept)",
+        "stall tolerance does not count as stalled; IPOPT takes over where it fails)",
         legacy="ipopt")
     max_iter: int = setting(500, doc="maximum IPOPT iterations", ge=1, le=MAX_ITERATIONS)
     tol: float = setting(1.0e-8, doc="IPOPT convergence tolerance", gt=0, le=1)

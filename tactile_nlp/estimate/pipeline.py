@@ -65,11 +65,7 @@ from tactile_nlp.estimate.stages import (  # noqa: F401 (public here: peers, ben
     blown_up,
     with_estimation,
 )
-from tactile_nlp.estimate.structured_solver import (
-    kept_after_fallback,
-    structured_options,
-    structured_solve,
-)
+from tactile_nlp.estimate.structured_solver import structured_solve
 from tactile_nlp.model.geometry import rotate, softmin_probe_contact, to_object_xy, to_world_xy
 from tactile_nlp.model.mechanics import limit_surface_c
 from tactile_nlp.nlp.formulation import (
@@ -719,7 +715,9 @@ def _run_solver(problem: Problem, prep: _Prepared, truth: Truth | None,
         if out.success:
             return out
         fallback = solve(prep.nlp, x0, p, lbx, ubx, options)
-        return kept_after_fallback(out, fallback, structured_options(prep.nlp, options))
+        fallback.stats["structured_status"] = out.status
+        fallback.solve_s += out.solve_s  # the failed attempt's time counts
+        return fallback
     solver = None if solver_factory is None else solver_factory(prep.nlp, options)
     if solver is None and solve_progress.wanted():
         solver = make_solver(prep.nlp, options,

@@ -93,6 +93,17 @@ class StructuredOptions:
     # ended at cost 343.51 (IPOPT 330.55; without the watchdog 339.97)
     watchdog: int = 0
     watchdog_trials: int = 3
+    # the bounded free globals: "cut" (the default) cuts the whole step at 99.5 % of the way
+    # to a bound, and a variable that ends on one is a failure (IPOPT solves the stage);
+    # "active" holds one on its bound as an active set (:class:`_Bounds`) and projects the
+    # steps. "active" removes the alpha = 0 failure of a start on a bound, but on the
+    # engine rough ellipse that failure had handed the main stage to IPOPT (cost 20.52):
+    # solved here it stalls on shortened steps at 27.19 (the stall rule with c and mu_c
+    # free is 1e-2), so it is not the default
+    bounds: str = "cut"
+    # the filter between points that meet the constraints to tol_c (|c|_1): judged by the
+    # cost alone (see _Filter.theta_feasible); off (False) by default
+    feasible_by_cost: bool = False
     trace: list | None = None  # if a list: one dict per iteration appended (diagnostics)
 
 
@@ -133,7 +144,8 @@ class _Filter:
             return False
         if any(theta_t >= tj and Ft >= Fj for tj, Fj in self.entries):
             return False
-        if self.f_type(alpha) or max(self.theta, theta_t) <= self.theta_feasible:
+        if self.f_type(alpha) or (self.theta_feasible > 0.0
+                                  and max(self.theta, theta_t) <= self.theta_feasible):
             return Ft <= self.F + _ETA * alpha * self.gd
         return (theta_t <= (1.0 - _GAMMA_THETA) * self.theta
                 or Ft <= self.F - _GAMMA_PHI * self.theta)
@@ -526,16 +538,16 @@ def _max_step(x: np.ndarray, dx: np.ndarray, lbx: np.ndarray, ubx: np.ndarray,
     return max(alpha, 0.0)
 
 
-
 class _Bounds:
     """The bounded free variables of the border (the free globals: c, mu_c, the probe
     offset) handled as an active set: one at its bound whose step points out of the box is
     pinned there (its KKT row and column replaced by the identity), released when its row's
     residual (the force holding it, a bound multiplier's estimate) points inside; a step is
-    projected onto the box. (Cutting the whole step at 99.5 % of the way to the bound, the
-    earlier rule, crawled: on the engine ellipse c neared its bound by steps of alpha 1e-3,
-    stalled 45 % above IPOPT's cost, and a start exactly on the bound gave alpha = 0 and a
-    failed line search at every damping.)"""
+    projected onto the box (``bounds="active"``). Cutting the whole step at 99.5 % of the
+    way to the bound (the default) crawls: in one stage of the engine ellipse c neared its
+    bound by steps of alpha 0.02 to 0.001 and the stall rule stopped it 45 % above IPOPT's
+    cost, and the next stage, started exactly on the bound, got alpha = 0 and a failed line
+    search at every damping (IPOPT then solved it)."""
 
     def __init__(self, ix: _Indexing, lbx: np.ndarray, ubx: np.ndarray,
                  bounded: np.ndarray) -> None:
@@ -622,10 +634,12 @@ def solve_structured(ib: ItemBlocks, x0: np.ndarray, p: np.ndarray, lbx: np.ndar
     blocks = evaluate(x, True)
     ix = _Indexing(ib, blocks, fixed)
     bnd = _Bounds(ix, lbx, ubx, bounded)
+    active = opt.bounds == "active"
+    cut = bnd.chain if active else bounded  # the variables whose bound cuts the step
     F, c = _cost_and_constraints(blocks)
     mu, rho = opt.mu0, 0.0
-    filt = (_Filter(float(np.abs(c).sum()), opt.tol_c) if opt.globalisation == "filter"
-            else None)
+    filt = (_Filter(float(np.abs(c).sum()), opt.tol_c if opt.feasible_by_cost else 0.0)
+            if opt.globalisation == "filter" else None)
     theta_small = _THETA_MIN * max(1.0, float(np.abs(c).sum()))
     sysm = None  # the KKT arrays, reused from iterate to iterate
     status, it, calm = "Maximum_Iterations_Exceeded", 0, 0
@@ -637,8 +651,9 @@ def solve_structured(ib: ItemBlocks, x0: np.ndarray, p: np.ndarray, lbx: np.ndar
         tk = clock.now()
         soc, _ = _unpack(ix, *fac.solve(*_constraint_rhs(ix, at_xt)))
         spent["kkt"] += clock.now() - tk
-        soc = bnd.project(xt, soc)
-        if np.all(np.isfinite(soc)) and _max_step(xt, soc, lbx, ubx, bnd.chain) == 1.0:
+        if active:
+            soc = bnd.project(xt, soc)
+        if np.all(np.isfinite(soc)) and _max_step(xt, soc, lbx, ubx, cut) == 1.0:
             return xt + soc
         return xt
 
@@ -654,7 +669,7 @@ def solve_structured(ib: ItemBlocks, x0: np.ndarray, p: np.ndarray, lbx: np.ndar
                 # the bounded globals on their bound pinned; those whose row then pushes
                 # inside released and the system solved again (once)
                 up, lo = bnd.at(x)
-                pinned = up | lo
+                pinned = (up | lo) if active else np.zeros(len(bnd.border), dtype=bool)
                 for _ in range(2):
                     sysm, grad = _assemble(ix, blocks, mu, sysm)
                     saved = bnd.pin(sysm, pinned) if pinned.any() else []
@@ -671,7 +686,8 @@ def solve_structured(ib: ItemBlocks, x0: np.ndarray, p: np.ndarray, lbx: np.ndar
                     pinned[idx[inward]] = False
                     fac = None
                 dx, lam = _unpack(ix, y, z)
-                dx = bnd.project(x, dx)
+                if active:
+                    dx = bnd.project(x, dx)
             except (LinAlgError, ValueError) as e:
                 status = f"KKT factorisation failed: {e}"
                 break
@@ -697,7 +713,7 @@ def solve_structured(ib: ItemBlocks, x0: np.ndarray, p: np.ndarray, lbx: np.ndar
                 if filt is not None:
                     return filt.accepts(Ft, float(np.abs(ctv).sum()), a)
                 return _merit(Ft, ctv, rho) <= merit - 1e-4 * a * pred
-            alpha = _max_step(x, dx, lbx, ubx, bnd.chain)
+            alpha = _max_step(x, dx, lbx, ubx, cut)
             accepted, trial, forced = False, None, False
             # the iterate's Jacobians are not needed for the trial points: released before
             # they are evaluated (one set of item blocks alive, not two: some 0.1 GB at
@@ -841,29 +857,3 @@ def structured_solve(nlp: TactileNLP, x0: np.ndarray, p: np.ndarray, lbx: np.nda
     out.solver_build_s = clock.now() - t0 - out.solve_s
     return out
 
-
-# the structured solver's failures that leave a feasible point where the cost has stopped
-# falling: a bounded global held on its bound (the active set's point, without IPOPT's
-# bound multiplier)
-SOFT_FAILURES = ("a bounded variable ends at its bound",)
-
-
-def kept_after_fallback(structured: SolveOutput, ipopt: SolveOutput,
-                        opt: StructuredOptions) -> SolveOutput:
-    """The better by cost of a failed structured solve and IPOPT's solve from the same
-    start (both times counted): IPOPT's unless the structured point is feasible, failed
-    softly (:data:`SOFT_FAILURES`) and has the lower cost (on the engine ellipse a stage
-    whose c ended on its bound: 8,795 against IPOPT's 8,825)."""
-    both_s = ipopt.solve_s + structured.solve_s  # the failed attempt's time counts
-    ipopt.solve_s = both_s
-    ipopt.stats["structured_status"] = structured.status
-    soft = structured.status.startswith(SOFT_FAILURES)
-    feasible = (np.isfinite(structured.f)
-                and structured.constraint_violation <= opt.acceptable_constr_viol_tol)
-    if not (soft and feasible and (not np.isfinite(ipopt.f) or structured.f < ipopt.f)):
-        return ipopt
-    structured.stats["kept_over_ipopt"] = (f"{ipopt.status}, cost {ipopt.f:.6g} against "
-                                           f"{structured.f:.6g}")
-    structured.solve_s = both_s
-    structured.status, structured.success = ACCEPTABLE, True
-    return structured

@@ -191,11 +191,10 @@ def test_a_bounded_variable_at_its_bound_is_no_success(square_yaml, short_overri
 
 
 def test_a_start_on_a_bound_is_pinned_not_a_failed_line_search(square_yaml, short_overrides):
-    """c started exactly on its upper bound with the optimum beyond it: the step that
-    pushes it out is not cut to alpha = 0 for every variable (the earlier rule: a failed
-    line search at every damping); c is held on the bound, the rest moves to the best
-    point with it there, and the end on the bound is the soft failure the caller weighs
-    against IPOPT."""
+    """``bounds="active"``: c started exactly on its upper bound with the optimum beyond
+    it. The step that pushes it out is not cut to alpha = 0 for every variable (the
+    default rule: a failed line search at every damping); c is held on the bound and the
+    rest moves to a feasible point with it there; the end on the bound is reported."""
     problem = load_problem(square_yaml, short_overrides + NO_COVARIANCE + [
         "estimation.limit_surface=free"])
     log, truth, _ = load_data(problem)
@@ -205,30 +204,13 @@ def test_a_start_on_a_bound_is_pinned_not_a_failed_line_search(square_yaml, shor
     x0 = est.solve.x.copy()
     x0[i] = ubx[i] = est.solve.x[i] * 0.97  # the bound below the optimum's c
     ib = ItemBlocks(est.nlp.structure, est.nlp.terms)
-    out = ss.solve_structured(ib, x0, est.p, lbx, ubx, ss.StructuredOptions(max_iter=30))
+    out = ss.solve_structured(ib, x0, est.p, lbx, ubx,
+                              ss.StructuredOptions(max_iter=30, bounds="active"))
     assert out.status == "a bounded variable ends at its bound", out.status
+    cut = ss.solve_structured(ib, x0, est.p, lbx, ubx, ss.StructuredOptions(max_iter=30))
+    assert cut.status.startswith("line search failed"), cut.status  # the default rule
     assert out.x[i] == ubx[i]
     assert np.isfinite(out.f) and out.constraint_violation <= 1e-6  # feasible again
-
-
-def _out(f, status, success, viol=1e-9):
-    return SolveOutput(np.zeros(2), f, status, success, 5, 0.0, 1.0, viol, {})
-
-
-def test_a_soft_failure_below_ipopts_cost_is_kept():
-    """After a failed structured solve: IPOPT's result, unless the structured point is
-    feasible, failed softly (on a bound) and costs less."""
-    opt = ss.StructuredOptions()
-    crawl = ss.SOFT_FAILURES[0]
-    kept = ss.kept_after_fallback(_out(10.0, crawl, False), _out(10.5, "ipopt", True), opt)
-    assert kept.f == 10.0 and kept.success and kept.status == ss.ACCEPTABLE
-    assert kept.solve_s == 2.0 and "10.5" in kept.stats["kept_over_ipopt"]
-    assert ss.kept_after_fallback(_out(11.0, crawl, False), _out(10.5, "ipopt", True),
-                                  opt).f == 10.5
-    assert ss.kept_after_fallback(_out(10.0, "line search failed", False),
-                                  _out(10.5, "ipopt", True), opt).f == 10.5
-    assert ss.kept_after_fallback(_out(10.0, crawl, False, viol=1e-3),
-                                  _out(10.5, "ipopt", True), opt).f == 10.5
 
 
 def test_between_feasible_points_the_filter_judges_by_the_cost():
