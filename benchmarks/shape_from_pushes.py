@@ -3,27 +3,29 @@ real MIT pushes of butter, hex and ellip1.
 
     python benchmarks/shape_from_pushes.py [--mit ../shared/data/mit-push]
         [--out results/shape_from_pushes.md] [--figure results/shape_from_pushes.png]
-        [--shapes butter,hex,ellip1]
+        [--shapes butter,hex,ellip1] [--contacts force,vicon] [--no-soft]
 
 Simulated: 3 and 4 pushes of the square and the hexagon, each 1,500 steps (under one
 revolution), from other corners and initial poses, contact noise 0.1 mm, normals 0.5 deg,
 first poses recorded. Real: every push of a shape imported with `tactile-nlp import
 mit-push` (truth-free contacts, the default; and `--contacts vicon`, which uses the truth,
-as the upper bound), one problem over all of them: mode PS, 16 control points, hard
-motion (the pushing model as a constraint: each log's poses follow from its first pose,
-its contacts and its physics; at most 500 iterations), the importer's weights (G 10,
-L 1000, subsample 2), c and mu_c free per log (data.log_physics own, the default), each
-log's first pose its first Vicon row (held); then (truth-free) the importer's soft
-motion. The
-outline is measured where the contacts touched it: the dataset's outline sampled at 2,000
-points in its frame, the points within 3 mm of a contact (every contact row, mapped by the
-Vicon pose, evaluation only) kept, and their distance to the estimated outline, placed by
-the first log's first pose (held at the Vicon's, so no fitting): RMS.
+as the upper bound; with `--contacts force,torque,vicon` also the truth-free import with
+`--normals force_torque`, the normals from the sensor's torque), one problem over all of
+them: mode PS, 16 control points, hard motion (the pushing model as a constraint: each
+log's poses follow from its first pose, its contacts and its physics; at most 500
+iterations), the importer's weights (G 10, L 1000, subsample 2), c and mu_c free per log
+(data.log_physics own, the default), each log's first pose its first Vicon row (held);
+then (truth-free) the importer's soft motion. The outline is measured where the contacts
+touched it: the dataset's outline sampled at 2,000 points in its frame, the points within
+3 mm of a contact (every contact row, mapped by the Vicon pose, evaluation only) kept, and
+their distance to the estimated outline, placed by the first log's first pose (held at the
+Vicon's, so no fitting): RMS.
 """
 
 from __future__ import annotations
 
 import argparse
+import re
 import subprocess
 import sys
 import tempfile
@@ -49,6 +51,17 @@ MIT_ESTIMATION = {"mode": "PS", "subsample": 2, "motion": "hard", "control_point
                   "physics": {"c": "free", "mu_c": "free"}, "solver": {"max_iter": MAX_ITER}}
 TARGET_MM = 1.5
 VARIANTS = (("defaults", []), ("soft motion", ["estimation.motion=soft"]))
+# the real pushes' imports: the truth-free contacts with the friction-cone normals (the
+# importer's default), the same contacts with the normals from the sensor's torque, and the
+# Vicon's contacts (the truth, the upper bound)
+CONTACTS = {"force": ("truth-free", []),
+            "torque": ("truth-free, torque normals", ["--normals", "force_torque"]),
+            "vicon": ("Vicon contacts (upper bound)", ["--contacts", "vicon"])}
+DEFAULT_CONTACTS = ("force", "vicon")
+
+
+# the plausibility fit check's message: the contacts' distance and the log's limit (mm)
+FIT_MESSAGE = re.compile(r"contacts sit ([0-9.eE+-]+) mm .*?\(limit ([0-9.eE+-]+) mm")
 
 
 def exit3_checks(r) -> str:
@@ -56,10 +69,12 @@ def exit3_checks(r) -> str:
     check the number of logs it flagged (fit: contacts off the outline; travel: the
     centroid travels far more than the probe pushes; motion: the poses part from the
     pushing model's; force: it moves off the measured force; turn: the object turns far
-    more than the probe pushes)."""
+    more than the probe pushes); for the fit check also by how much the worst flagged log's
+    contacts sit beyond its limit."""
     if r.success:
         return "-"
     counts: dict[str, int] = {}
+    fit_over: list[float] = []
     for f in r.failures:
         if f.startswith("IPOPT"):
             counts[f"IPOPT {r.status}"] = 0
@@ -77,9 +92,14 @@ def exit3_checks(r) -> str:
             if key is None and previous is not None:
                 continue  # a message's own "; ": the rest of the previous one
             key = key or problem.split(" (")[0][:40]
+            m = FIT_MESSAGE.search(problem) if key == "fit" else None
+            if m:
+                fit_over.append(float(m.group(1)) - float(m.group(2)))
             counts[key] = counts.get(key, 0) + 1
             previous = key
-    return ", ".join(f"{k} {v}" if v else k for k, v in counts.items())
+    return ", ".join((f"{k} {v}" if v else k)
+                     + (f" (up to {max(fit_over):.2f} mm over)" if k == "fit" and fit_over
+                        else "") for k, v in counts.items())
 
 
 def fit_at_truth(r) -> tuple[int, list[float]]:
@@ -140,9 +160,8 @@ def mit_problem(mit: Path, shape: str, contacts: str, folder: Path) -> Path:
     dirs = []
     for f in files:
         d = folder / f.stem.split("shape=")[1]
-        cmd = [sys.executable, "-m", "tactile_nlp", "import", "mit-push", str(f), "--out", str(d)]
-        if contacts == "vicon":
-            cmd += ["--contacts", "vicon"]
+        cmd = [sys.executable, "-m", "tactile_nlp", "import", "mit-push", str(f), "--out", str(d),
+               *CONTACTS[contacts][1]]
         subprocess.run(cmd, check=True, capture_output=True, cwd=ROOT)
         dirs.append(d)
     first = yaml.safe_load((dirs[0] / "problem.yaml").read_text())
@@ -168,8 +187,19 @@ def main() -> None:
                     help="also write each case's shape.png under this folder")
     ap.add_argument("--shapes", default=",".join(MIT_SHAPES),
                     help="the MIT shapes solved (comma-separated)")
+    ap.add_argument("--contacts", default=",".join(DEFAULT_CONTACTS),
+                    help="the real pushes' imports solved (comma-separated): force (truth-free, "
+                    "the cone model's normals), torque (truth-free, --normals force_torque), "
+                    "vicon (the truth's contacts)")
+    ap.add_argument("--no-soft", action="store_true",
+                    help="skip the soft-motion rows (section: Other settings)")
     args = ap.parse_args()
     shapes = [s for s in args.shapes.split(",") if s]
+    kinds = [c for c in args.contacts.split(",") if c]
+    unknown = sorted(set(kinds) - set(CONTACTS))
+    if unknown:
+        raise SystemExit(f"--contacts: unknown {', '.join(unknown)} (known: "
+                         f"{', '.join(CONTACTS)})")
     panels: dict[str, dict[str, object]] = {}
     t0 = time.perf_counter()
     sim_rows, mit_rows, other_rows = [], [], []
@@ -183,12 +213,12 @@ def main() -> None:
                                     ", ".join(f"{v:.2f}" for v in revs)))
                 print(sim_rows[-1], flush=True)
         for shape in shapes:
-            for contacts in ("force", "vicon"):
+            for contacts in kinds:
                 folder = Path(tmp) / f"{shape}_{contacts}"
                 path = mit_problem(args.mit, shape, contacts, folder)
-                label = "truth-free" if contacts == "force" else "Vicon contacts (upper bound)"
+                label = CONTACTS[contacts][0]
                 for variant, overrides in VARIANTS:
-                    if variant != "defaults" and contacts != "force":
+                    if variant != "defaults" and (contacts != "force" or args.no_soft):
                         continue
                     r = solve_many(load_problem(path, overrides))
                     if variant == "defaults":
@@ -202,7 +232,7 @@ def main() -> None:
                     print(rows[-1], flush=True)
     text = "\n".join([
         "# One outline from several pushes", "",
-        "    nice -n 10 python benchmarks/shape_from_pushes.py --out results/shape_from_pushes.md",
+        "    nice -n 10 python benchmarks/shape_from_pushes.py " + " ".join(sys.argv[1:]),
         "", "(figure: results/shape_from_pushes.png)", "",
         "Mode PS over several logs of one object (`data.logs`): one outline shared, each log "
         "its own poses, each log's first pose its first recorded pose (held). How the "
@@ -223,11 +253,11 @@ def main() -> None:
         "Every push of the shape in one problem; estimation: "
         + ", ".join(f"{k} {v}" for k, v in MIT_ESTIMATION.items()) + ".", "",
         HEAD, *mit_rows, "",
-        "## Other settings", "",
-        "The truth-free problems with the importer's soft motion (the "
-        "pushing model as a cost, L 1000; this table's default until the joint solve was "
-        "damped).", "",
-        HEAD, *other_rows, "",
+        *(["## Other settings", "",
+           "The truth-free problems with the importer's soft motion (the "
+           "pushing model as a cost, L 1000; this table's default until the joint solve was "
+           "damped).", "",
+           HEAD, *other_rows, ""] if other_rows else []),
         f"Total time {time.perf_counter() - t0:.0f} s on the 2-core machine, shared with "
         "other jobs (solve times are not comparable across rows).", ""])
     args.out.write_text(text, encoding="utf-8")
@@ -268,6 +298,7 @@ def outline_figure(path: Path, panels: dict[str, dict[str, object]]) -> None:
         ax.plot(touched[:, 0], touched[:, 1], ".", color="0.6", ms=3,
                 label=f"touched (within {TOUCHED_WITHIN_MM:g} mm of a contact)")
         for key, style, name in (("force", "r-", "truth-free"),
+                                 ("torque", "g-.", "truth-free, torque normals"),
                                  ("vicon", "b--", "Vicon contacts (uses the truth)")):
             if key not in runs:
                 continue
