@@ -233,7 +233,7 @@ def main() -> None:
     text = "\n".join([
         "# One outline from several pushes", "",
         "    nice -n 10 python benchmarks/shape_from_pushes.py " + " ".join(sys.argv[1:]),
-        "", "(figure: results/shape_from_pushes.png)", "",
+        "", f"(figure: {_shown(args.figure)})", "",
         "Mode PS over several logs of one object (`data.logs`): one outline shared, each log "
         "its own poses, each log's first pose its first recorded pose (held). How the "
         "outline is measured: the dataset's (or simulated) outline sampled at 2,000 points, "
@@ -265,6 +265,16 @@ def main() -> None:
     if panels and args.figure is not None:
         outline_figure(args.figure, panels)
         print(args.figure)
+
+
+def _shown(path: Path | None) -> str:
+    """A path as the results file names it: relative to the repository where inside it."""
+    if path is None:
+        return "none"
+    try:
+        return str(path.resolve().relative_to(ROOT))
+    except ValueError:
+        return str(path)
 
 
 def touched_points(r) -> np.ndarray:
