@@ -19,15 +19,13 @@ from __future__ import annotations
 import ctypes
 import hashlib
 import os
-import tempfile
 from pathlib import Path
 
 import numpy as np
 from scipy.linalg import LinAlgError
 from scipy.linalg.lapack import dgbtrs
 
-from tactile_nlp.base.compiler import NoCompiler, compiler_path, run_compiler
-from tactile_nlp.nlp.compiled import OFF_ENV, cache_dir
+from tactile_nlp.nlp.compiled import OFF_ENV, cached_library
 
 FLAGS = ("-O2", "-fPIC", "-shared")
 
@@ -81,33 +79,14 @@ _state: dict[str, object] = {}  # "kernel": the loaded function or None (looked 
 def _library() -> Path | None:
     """The kernel's shared library, from the disk cache or compiled now (named by the
     SHA-256 of its source and flags); None without a compiler or where compiling fails."""
-    try:
-        cc = compiler_path()
-    except NoCompiler:
-        return None
     key = hashlib.sha256((SOURCE + "\0" + " ".join(FLAGS)).encode()).hexdigest()[:24]
-    folder = cache_dir()
-    lib = folder / f"band_lu_solve_rows_{key}.so"
-    if lib.is_file():
-        return lib
-    part = folder / f".{lib.name}.{os.getpid()}.part"
-    try:
-        folder.mkdir(parents=True, exist_ok=True)
-        with tempfile.TemporaryDirectory(prefix="tactile_band_") as tmp:
-            src = Path(tmp) / "band.c"
-            src.write_text(SOURCE)
-            code, _ = run_compiler([cc, *FLAGS, "-w", str(src), "-o", str(part)], Path(tmp))
-        if code != 0:
-            part.unlink(missing_ok=True)
-            return None
-        os.replace(part, lib)  # atomic: a reader never sees half a library
-    except OSError:
-        part.unlink(missing_ok=True)
-        return None
-    except BaseException:  # an interrupt: no part file kept
-        part.unlink(missing_ok=True)
-        raise
-    return lib
+
+    def source(tmp: Path) -> Path:
+        src = tmp / "band.c"
+        src.write_text(SOURCE)
+        return src
+
+    return cached_library(f"band_lu_solve_rows_{key}", source, FLAGS)
 
 
 def kernel() -> object | None:

@@ -20,6 +20,7 @@ import hashlib
 import os
 import tempfile
 import time
+from collections.abc import Callable, Sequence
 from pathlib import Path
 
 import casadi as ca
@@ -98,32 +99,46 @@ def library(f: ca.Function) -> Path | None:
     """The shared library of ``f``'s generated C (the symbol ``f.name()``), from the disk
     cache or compiled now, whatever its size; None where no compiler is available or
     compiling fails. (The benchmarks' native peers call it from C++.)"""
+    return cached_library(f"{f.name()}_{_key(f)}", lambda tmp: _source(f, tmp),
+                          (*OPT.split(), "-fPIC", "-shared"), libs=("-lm",),
+                          seconds=compile_seconds)
+
+
+def cached_library(name: str, source: Callable[[Path], Path], flags: Sequence[str],
+                   libs: Sequence[str] = (), seconds: list[float] | None = None
+                   ) -> Path | None:
+    """``cache_dir()/name.so``, or compiled now from the C file ``source(tmp)`` writes in a
+    temporary folder, with ``flags`` (and ``libs`` after the source); ``name`` carries the
+    hash of what the library is made from. The library appears atomically (a reader never
+    sees half of one) and an interrupt keeps no part file. The compile time is added to
+    ``seconds[0]``. None where no compiler is available or compiling fails."""
     try:
         cc = compiler_path()
     except NoCompiler:
         return None
-    key = _key(f)
     folder = cache_dir()
-    lib = folder / f"{f.name()}_{key}.so"
-    if not lib.is_file():
-        with tempfile.TemporaryDirectory(prefix="tactile_fn_") as tmp:
-            src = _source(f, Path(tmp))
-            t0 = time.perf_counter()
-            part = folder / f".{lib.name}.{os.getpid()}.part"
-            try:
-                folder.mkdir(parents=True, exist_ok=True)
-                code, _ = run_compiler([cc, *OPT.split(), "-fPIC", "-shared", "-w", str(src),
-                                        "-o", str(part), "-lm"], Path(tmp))
-                if code != 0:
-                    part.unlink(missing_ok=True)
-                    return None
-                os.replace(part, lib)  # atomic: a reader never sees half a library
-            except OSError:
+    lib = folder / f"{name}.so"
+    if lib.is_file():
+        return lib
+    part = folder / f".{lib.name}.{os.getpid()}.part"
+    with tempfile.TemporaryDirectory(prefix="tactile_fn_") as tmp:
+        src = source(Path(tmp))
+        t0 = time.perf_counter()
+        try:
+            folder.mkdir(parents=True, exist_ok=True)
+            code, _ = run_compiler([cc, *flags, "-w", str(src), "-o", str(part), *libs],
+                                   Path(tmp))
+            if code != 0:
                 part.unlink(missing_ok=True)
                 return None
-            except BaseException:  # an interrupt: the compiler stopped, no part file kept
-                part.unlink(missing_ok=True)
-                raise
-            finally:
-                compile_seconds[0] += time.perf_counter() - t0
+            os.replace(part, lib)  # atomic: a reader never sees half a library
+        except OSError:
+            part.unlink(missing_ok=True)
+            return None
+        except BaseException:  # an interrupt: the compiler stopped, no part file kept
+            part.unlink(missing_ok=True)
+            raise
+        finally:
+            if seconds is not None:
+                seconds[0] += time.perf_counter() - t0
     return lib
