@@ -85,16 +85,6 @@ class StructuredOptions:
     # 10 and saved the fine stage's values passes, but its uncorrected full steps realised
     # less of their decrease (T = 100,000: cost 1143.7 against 1121.1): "always"
     soc: str = "always"
-    # the watchdog (IPOPT's, its watchdog_shortened_iter_trigger and _trial_iter_max):
-    # after this many shortened steps in a row the full step is taken though the filter
-    # refuses it, and up to ``watchdog_trials`` such steps are judged against the point
-    # before them; none accepted: back to that point, the line search as before. 0 (the
-    # default): off. A step along the Gauss-Newton direction that crosses a stick/slide
-    # kink of the motion constraints is refused at every length but a tiny one (simulated
-    # ellipse: alpha 1e-3 to 1e-5 for 8 iterations). With the watchdog on (3) the ellipse
-    # ended at cost 343.51 (IPOPT 330.55; without the watchdog 339.97)
-    watchdog: int = 0
-    watchdog_trials: int = 3
     # the bounded free globals: "cut" (the default) cuts the whole step at 99.5 % of the way
     # to a bound, and a variable that ends on one is a failure (IPOPT solves the stage);
     # "active" holds one on its bound as an active set (:class:`_Bounds`) and projects the
@@ -634,7 +624,6 @@ def solve_structured(ib: ItemBlocks, x0: np.ndarray, p: np.ndarray, lbx: np.ndar
     theta_small = _THETA_MIN * max(1.0, float(np.abs(c).sum()))
     sysm = None  # the KKT arrays, reused from iterate to iterate
     status, it, calm = "Maximum_Iterations_Exceeded", 0, 0
-    short_run, wd, wd_off = 0, None, False  # the watchdog's state (see options)
 
     def _corrected(xt: np.ndarray, at_xt: list[TermBlocks]) -> np.ndarray:
         """xt moved by the second-order correction for the constraint values at xt (the
@@ -707,7 +696,7 @@ def solve_structured(ib: ItemBlocks, x0: np.ndarray, p: np.ndarray, lbx: np.ndar
                     return filt.accepts(Ft, float(np.abs(ctv).sum()), a)
                 return _merit(Ft, ctv, rho) <= merit - 1e-4 * a * pred
             alpha = _max_step(x, dx, lbx, ubx, cut)
-            accepted, trial, forced = False, None, False
+            accepted, trial = False, None
             # the iterate's Jacobians are not needed for the trial points: released before
             # they are evaluated (one set of item blocks alive, not two: some 0.1 GB at
             # T = 100,000), evaluated again only if no step is accepted
@@ -732,31 +721,6 @@ def solve_structured(ib: ItemBlocks, x0: np.ndarray, p: np.ndarray, lbx: np.ndar
                         Ft, ctv = _cost_and_constraints(trial)
                         accepted = accepts(Ft, ctv, 1.0)
                         xt = xs
-                if filt is not None and trial is not None and wd is not None:
-                    # a watchdog trial: the full step judged against the point before it
-                    filt.at(wd["F"], wd["theta"], wd["gd"])
-                    ok = filt.accepts(Ft, float(np.abs(ctv).sum()), 1.0)
-                    filt.at(F, theta, gd)
-                    if ok:
-                        wd, accepted, forced = None, True, False
-                    elif wd["trials"] < opt.watchdog_trials:
-                        wd["trials"] += 1
-                        accepted = forced = True
-                    else:  # the watchdog failed: back to its point
-                        x, F, c, mu = wd["x"], wd["F"], wd["c"], wd["mu"]
-                        wd, wd_off, short_run, trial = None, True, 0, None
-                        filt.at(F, float(np.abs(c).sum()), 0.0)
-                        it += 1
-                        if opt.trace is not None:
-                            opt.trace.append({"it": it, "F": F, "theta": theta, "mu": mu,
-                                              "alpha": -1.0, "gd": gd, "full": False})
-                        continue
-                elif (filt is not None and trial is not None and not accepted
-                      and opt.watchdog and short_run >= opt.watchdog and not wd_off
-                      and np.isfinite(Ft) and np.all(np.isfinite(ctv))):
-                    wd = {"x": x, "F": F, "c": c, "theta": theta, "gd": gd, "mu": mu,
-                          "trials": 1}
-                    accepted = forced = True
                 if not accepted:
                     trial, alpha = None, 0.5
             while not accepted and alpha > 1e-10:
@@ -780,11 +744,8 @@ def solve_structured(ib: ItemBlocks, x0: np.ndarray, p: np.ndarray, lbx: np.ndar
                     break
                 mu *= 100.0
                 continue
-            if filt is not None and not forced:
+            if filt is not None:
                 filt.record(alpha)
-            short_run = short_run + 1 if alpha < 1.0 else 0
-            if alpha == 1.0 and not forced and wd is None:
-                wd_off = False
             F_old = F
             x = xt
             blocks = trial if trial is not None else evaluate(x, True)
@@ -805,8 +766,7 @@ def solve_structured(ib: ItemBlocks, x0: np.ndarray, p: np.ndarray, lbx: np.ndar
             # results/structured_vs_ipopt.md), where such steps end at or below IPOPT's
             # cost, and IPOPT then ran after every such solve)
             calm = calm + 1 if (change <= opt.acceptable_obj_change_tol and not promised
-                                and c_max <= opt.acceptable_constr_viol_tol
-                                and wd is None) else 0
+                                and c_max <= opt.acceptable_constr_viol_tol) else 0
             if calm >= opt.acceptable_iter:
                 status = ACCEPTABLE
                 break
