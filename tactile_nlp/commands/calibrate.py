@@ -102,7 +102,7 @@ def _figure(args: argparse.Namespace, prof: Any, failure: str | None) -> Path:
     tmp = path.with_name(path.stem + ".partial.png")
     title = (f"{args.out.name}: c_scale {prof.c_scale:.4g}, mu_c {prof.mu_c:.4g}, probe "
              f"offset {prof.probe_offset_mm:+.3f} mm, from {len(prof.logs)} logs")
-    with failure_mark(failure):
+    with failure_mark(failure, f"{args.out.name}, checks"):
         plot_calibration(tmp, prof, title)
     tmp.replace(path)
     return path
@@ -111,7 +111,8 @@ def _figure(args: argparse.Namespace, prof: Any, failure: str | None) -> Path:
 def _unused_options(args: argparse.Namespace) -> str | None:
     """Why options given together do nothing (None: they compose)."""
     if args.model_error_only:
-        given = [o for o, v in (("--probe-shift", args.probe_shift), ("--shift-logs",
+        given = [o for o, v in (("--model-error", args.model_error),
+                                ("--probe-shift", args.probe_shift), ("--shift-logs",
                  args.shift_logs), ("--warm", args.warm), ("--cv", args.cv)) if v]
         if given:
             return (f"{', '.join(given)}: --model-error-only calibrates no physics (no joint "

@@ -175,6 +175,20 @@ class PhysicsProfile:
             and 0 < v <= upper
         return float(v) if ok else None
 
+    def undecided(self) -> list[str]:
+        """Why ``tactile-nlp calibrate`` judged this profile's physics undecided (it exited
+        3 and wrote the profile all the same, the reasons under ``checks.undecided``); []
+        where it decided them or the profile does not say."""
+        checks = self.extra.get("checks") or {}
+        found = checks.get("undecided") if isinstance(checks, dict) else None
+        return [str(r) for r in found] if isinstance(found, list) else []
+
+    def undecided_note(self) -> str:
+        """What a profile whose calibration exited 3 means for a push that uses it."""
+        return ("the physics profile was judged undecided by its calibration (calibrate "
+                f"exited 3: {'; '.join(self.undecided())}): its values are used as known all "
+                "the same; calibrate on more logs, or of more shapes, before trusting them")
+
     def offset_spread_mm(self) -> float | None:
         """The sd of the probe offset between pushes (calibrate's ``between_pushes``), or
         None where the profile does not give it (an older profile)."""

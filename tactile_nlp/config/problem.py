@@ -290,6 +290,8 @@ def problem_from_dict(
                 + ", ".join(f"{k} {given[k]}" for k in differ) + ": the profile's physics "
                 "(c_scale, mu_c, probe offset) was fitted under the profile's cost and motion "
                 "model, not these, and may not hold (remove the key to use the profile's)")
+    if profile is not None and profile.physics and profile.undecided():
+        notes.append(profile.undecided_note())
     out = _with_profile(problem, profile, source)
     if notes or warnings:
         out = replace(out, profile_notes=tuple(notes), profile_warnings=tuple(warnings))

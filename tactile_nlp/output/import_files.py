@@ -111,7 +111,7 @@ def import_notes(profile: PhysicsProfile | None) -> list[str]:
     and on stderr."""
     sd = None if profile is None else profile.offset_spread_mm()
     cone = None if profile is None else profile.cone_scale_deg()
-    out = []
+    out = [] if profile is None or not profile.undecided() else [profile.undecided_note()]
     if sd is not None and OFFSET_BOUND_SDS * sd > OFFSET_BOUND_MAX_MM:
         out.append(
             f"the profile's probe offset spread between pushes, {sd:.3g} mm, would bound this "
@@ -218,8 +218,8 @@ def write_import(
     ``figure`` OUT/import.png; with ``initial_pose``, the first recorded pose as
     ``estimation.initial_guess.pose``; with ``record`` (the push file and the import's
     options), OUT/import.json, so that the same import can be made again with a profile
-    (``calibrate --level-as-import``). The csv, the yaml and the figure if drawn, in that
-    order."""
+    (``calibrate --level-as-import``). The files written: the csv, the yaml, then the record
+    and the figure where written."""
     log = imp.contact_log()
     n_contact = int(log.in_contact.sum())
     if n_contact < 2:
@@ -254,7 +254,9 @@ def write_import(
             from tactile_nlp.output.import_figures import plot_import
 
             plot_import(stage / IMPORT_FIGURE, imp)
-    return (out / "contacts.csv", out / "problem.yaml", *([out / IMPORT_FIGURE] if figure else []))
+    return (out / "contacts.csv", out / "problem.yaml",
+            *([out / IMPORT_RECORD] if record is not None else []),
+            *([out / IMPORT_FIGURE] if figure else []))
 
 
 def describe(imp: ImportedPush) -> str:

@@ -39,17 +39,19 @@ CONTACT_COLOR = "tab:green"
 
 FAILURE_COLOR = "red"
 FAILURE_CHARS = 240  # a failure reason longer than this is shortened on the figure
-_failures: list[str] = []  # the reasons of the failure marks in force (innermost last)
+# the failure marks in force (innermost last): (reason, where the whole reason is written)
+_failures: list[tuple[str, str]] = []
 
 
 @contextmanager
-def failure_mark(reason: str | None) -> Iterator[None]:
+def failure_mark(reason: str | None, where: str = "result.json, failure") -> Iterator[None]:
     """Every figure saved inside carries a red top line 'NO SUCCESS (exit 3): reason' (a
-    reader who opens only the PNGs of a failed solve sees that it failed; None: no mark)."""
+    reader who opens only the PNGs of a failed solve sees that it failed; None: no mark);
+    ``where``: the file and field that hold the whole reason (a shortened one says so)."""
     if not reason:
         yield
         return
-    _failures.append(str(reason))
+    _failures.append((str(reason), where))
     try:
         yield
     finally:
@@ -59,7 +61,7 @@ def failure_mark(reason: str | None) -> Iterator[None]:
 ADVICE_CHARS = 100  # a long reason's last clause (its advice) kept if at most this long
 
 
-def failure_text(reason: str) -> str:
+def failure_text(reason: str, where: str = "result.json, failure") -> str:
     """``reason`` for a figure: one longer than FAILURE_CHARS keeps its head (within that),
     its last clause (where a reason says what to do; at most ADVICE_CHARS) and says where
     the whole reason is."""
@@ -68,16 +70,16 @@ def failure_text(reason: str) -> str:
         return reason
     tail = reason.rsplit("; ", 1)[-1] if "; " in reason else ""
     tail = tail if len(tail) <= ADVICE_CHARS else ""
-    where = " (the whole reason: result.json, failure)"
-    head = shorten(reason, FAILURE_CHARS - len(where), placeholder=" ...")
-    return head + (f" {tail}" if tail else "") + where
+    said = f" (the whole reason: {where})"
+    head = shorten(reason, FAILURE_CHARS - len(said), placeholder=" ...")
+    return head + (f" {tail}" if tail else "") + said
 
 
 def _mark_failure(fig: plt.Figure) -> None:
     """The failure mark in force, above everything else on the figure."""
     if not _failures:
         return
-    text = "NO SUCCESS (exit 3): " + failure_text(_failures[-1])
+    text = "NO SUCCESS (exit 3): " + failure_text(*_failures[-1])
     width = max(TITLE_CHARS, int(TITLE_CHARS * fig.get_figwidth() / 6.4))
     fig.text(0.5, 1.0, wrap_title(text, width), color=FAILURE_COLOR, ha="center", va="bottom",
              fontsize="medium", fontweight="bold", transform=fig.transFigure)

@@ -184,7 +184,7 @@ def test_cli_writes_a_log_and_a_problem_that_load(push, tmp_path, capsys):
     png = out / "import.png"
     assert png.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n" and png.stat().st_size > 20_000
     assert captured.out.split() == [str(out / n) for n in
-                                    ("contacts.csv", "problem.yaml", "import.png")]
+                                    ("contacts.csv", "problem.yaml", "import.json", "import.png")]
 
 
 def test_cli_no_initial_pose_leaves_the_pose_out(push, tmp_path):

@@ -328,6 +328,8 @@ def test_cli_calibrate_refuses_options_that_would_do_nothing(
         capsys.readouterr().err
     assert main(["calibrate", a, "--out", str(out), "--shift-logs"]) == 2
     assert "it needs --probe-shift" in capsys.readouterr().err
+    assert main(["calibrate", a, "--out", str(out), "--model-error", "--model-error-only"]) == 2
+    assert "--model-error: --model-error-only calibrates no physics" in capsys.readouterr().err
     assert not out.exists()
 
 
@@ -422,3 +424,27 @@ def test_a_global_on_its_bound_makes_the_calibration_undecided() -> None:
     (text,) = found["undecided"]
     assert "c_scale 0.5003 on its bound 0.5 (of [0.5, 2])" in text
     assert "mu_c" not in text.split(":")[0]
+
+
+def test_a_profile_its_calibration_left_undecided_is_said_where_it_is_used(
+        tmp_path: Path) -> None:
+    """calibrate writes a profile whose physics it could not decide (exit 3, the reasons
+    under checks.undecided); an import with it and a solve of a problem using it say so."""
+    from tactile_nlp.config.physics_profile import PhysicsProfile, save_profile
+    from tactile_nlp.config.problem import load_problem
+    from tactile_nlp.output.import_files import import_notes
+
+    reason = "c_scale 0.5023 at its bound 0.5"
+    prof = PhysicsProfile(**FIVE, extra={"checks": {"undecided": [reason], "warnings": []}})
+    assert prof.undecided() == [reason]
+    assert any(reason in n and "undecided" in n for n in import_notes(prof))
+    assert PhysicsProfile(**FIVE).undecided() == []
+    path = tmp_path / "rig.yaml"
+    save_profile(prof, path, "test")
+    problem = tmp_path / "p.yaml"
+    problem.write_text(yaml.safe_dump({
+        "name": "p", "object": {"polygon": [[-40, -40], [40, -40], [40, 40], [-40, 40]]},
+        "data": {"simulate": {"steps": 200}},
+        "estimation": {"physics": {"profile": str(path)}}}), encoding="utf-8")
+    notes = load_problem(problem).profile_notes
+    assert any(reason in n for n in notes)

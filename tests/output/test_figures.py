@@ -276,6 +276,7 @@ def test_a_long_failure_reason_keeps_its_advice_on_the_figure() -> None:
     assert text.startswith("hard-motion check: poses that follow") and " ... " in text
     assert "solve with estimation.motion: hard, or log more of the object" in text
     assert text.endswith("(the whole reason: result.json, failure)")
+    assert failure_text(long, "rig.yaml, checks").endswith("(the whole reason: rig.yaml, checks)")
     assert len(text) <= FAILURE_CHARS + ADVICE_CHARS + 1
 
 
