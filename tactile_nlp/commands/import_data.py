@@ -39,6 +39,7 @@ from tactile_nlp.output.import_files import (
     IMPORT_RECORD,
     KNOTS_TARGET,
     MIN_GUESS_KNOTS,
+    PROBLEM_FILE,
     describe,
     import_notes,
     write_import,
@@ -96,8 +97,9 @@ def _import(args: argparse.Namespace) -> tuple[PhysicsProfile | None, Any, tuple
     return profile, imp, files
 
 
-# not the import's own options: what a re-import (reimport) gives anew or leaves out
-_NOT_RECORDED = ("func", "out", "physics", "command", "format")
+# not the import's own options: what a re-import (reimport) gives anew or leaves out (a
+# re-import draws no figure, whatever the first import did)
+_NOT_RECORDED = ("func", "out", "physics", "command", "format", "no_plots")
 
 
 def import_record(args: argparse.Namespace) -> dict[str, Any]:
@@ -124,7 +126,9 @@ def reimport(problem: Path, profile: Path, out: Path) -> Path:
     """Import the push behind ``problem`` (the problem file of an ``import mit-push``, its
     import.json beside it) again into ``out`` with ``--physics profile``: the importer's own
     code path with the options that import was given, as a later push of the rig is imported.
-    Returns the new problem file. Raises ReimportError (no record), MitPushError,
+    Returns the new problem file. Draws no import.png (a re-import's problem is solved, not
+    looked at), whether or not the record has ``no_plots`` (records from before it was
+    recorded, or since it is not, have none). Raises ReimportError (no record), MitPushError,
     OutlineError, MissingExtraError or ProfileError."""
     rec_path = Path(problem).parent / IMPORT_RECORD
     try:
@@ -135,12 +139,15 @@ def reimport(problem: Path, profile: Path, out: Path) -> Path:
             f"{problem}: no readable {IMPORT_RECORD} beside it ({exc.__class__.__name__}): "
             "only a push imported by `tactile-nlp import mit-push` (this version, which "
             "writes it) can be imported again with the profile") from None
-    args = argparse.Namespace(**given, physics=Path(profile), out=Path(out))
+    args = argparse.Namespace(**given)
+    args.physics, args.out, args.no_plots = Path(profile), Path(out), True
     args.file = Path(args.file)
     args.shape_file = None if args.shape_file is None else Path(args.shape_file)
     if args.probe_shift is not None:
         args.probe_shift = tuple(args.probe_shift)
-    return _import(args)[2][1]
+    _, _, files = _import(args)
+    (problem_file,) = (f for f in files if f.name == PROBLEM_FILE)
+    return problem_file
 
 
 def cmd_mit_push(args: argparse.Namespace) -> int:

@@ -196,9 +196,10 @@ def _header(imp: ImportedPush, profile_path: Path | None = None) -> list[str]:
     ]
 
 
+PROBLEM_FILE = "problem.yaml"  # the problem that `tactile-nlp solve` runs
 IMPORT_RECORD = "import.json"  # the push file and the import's options (an import again)
 IMPORT_FIGURE = "import.png"  # the import's figure (output.import_figures)
-IMPORT_FILES = ("contacts.csv", "problem.yaml", IMPORT_RECORD, IMPORT_FIGURE)  # what it writes
+IMPORT_FILES = ("contacts.csv", PROBLEM_FILE, IMPORT_RECORD, IMPORT_FIGURE)  # what it writes
 
 
 def write_import(
@@ -254,7 +255,7 @@ def write_import(
             from tactile_nlp.output.import_figures import plot_import
 
             plot_import(stage / IMPORT_FIGURE, imp)
-    return (out / "contacts.csv", out / "problem.yaml", *([out / IMPORT_FIGURE] if figure else []))
+    return (out / "contacts.csv", out / PROBLEM_FILE, *([out / IMPORT_FIGURE] if figure else []))
 
 
 def describe(imp: ImportedPush) -> str:
