@@ -50,6 +50,22 @@ def _compiled_function_cache(tmp_path_factory: pytest.TempPathFactory):
         os.environ[CACHE_ENV] = old
 
 
+@pytest.fixture(scope="session", autouse=True)
+def _sigint_as_in_a_terminal():
+    """SIGINT handled as in a terminal (Python's KeyboardInterrupt) during the tests, also
+    where the suite was started in the background by a shell without job control, which
+    starts it with SIGINT ignored: the interrupt tests signal the process itself. Restored
+    after."""
+    import signal
+
+    old = signal.getsignal(signal.SIGINT)
+    if old == signal.SIG_IGN:
+        signal.signal(signal.SIGINT, signal.default_int_handler)
+    yield
+    if old == signal.SIG_IGN:
+        signal.signal(signal.SIGINT, old)
+
+
 def _read_only(vertices: tuple) -> np.ndarray:
     a = np.array(vertices, dtype=float)
     a.setflags(write=False)

@@ -277,7 +277,7 @@ def test_cli_calibrate_exits_3_where_the_logs_do_not_decide_the_globals(
     assert load_profile(out).extra["checks"] == checks
     # the figure (no folds: the joint solve's values alone) carries the exit 3's reason
     assert (tmp_path / "p.png").is_file()
-    assert marks == [["the joint solve ended at its start: ..."]]
+    assert marks == [[("the joint solve ended at its start: ...", "p.yaml, checks")]]
 
 
 def test_a_stalled_joint_solve_is_undecided_with_the_probe_shift_too(
