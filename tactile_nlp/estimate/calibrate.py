@@ -256,18 +256,23 @@ def _global_sd(r: np.ndarray, J: sp.spmatrix, lb: np.ndarray, ub: np.ndarray,
     loc = np.flatnonzero(free >= len(GLOBALS))
     m = 0 if Jg is None else Jg.shape[0]
     s2 = float(r @ r) / max(1, len(r) - len(free) + m)
-    if m == 0:
-        H_ll = H[loc][:, loc].tocsc() + sp.identity(len(loc)) * 1e-12
-        H_lg = H[loc][:, g].toarray()
-        schur = H[g][:, g].toarray() - H_lg.T @ spla.splu(H_ll).solve(H_lg)
-        cov = s2 * np.linalg.inv(schur)
-    else:
-        A = sp.csc_matrix(Jg)[:, free]
-        reg = sp.diags(np.where(free >= len(GLOBALS), 1e-12, 0.0))
-        K = sp.bmat([[H + reg, A.T], [A, None]], format="csc")
-        E = np.zeros((K.shape[0], len(g)))
-        E[g, np.arange(len(g))] = 1.0
-        cov = s2 * spla.splu(K).solve(E)[g]
+    try:
+        if m == 0:
+            H_ll = H[loc][:, loc].tocsc() + sp.identity(len(loc)) * 1e-12
+            H_lg = H[loc][:, g].toarray()
+            schur = H[g][:, g].toarray() - H_lg.T @ spla.splu(H_ll).solve(H_lg)
+            cov = s2 * np.linalg.inv(schur)
+        else:
+            A = sp.csc_matrix(Jg)[:, free]
+            reg = sp.diags(np.where(free >= len(GLOBALS), 1e-12, 0.0))
+            K = sp.bmat([[H + reg, A.T], [A, None]], format="csc")
+            E = np.zeros((K.shape[0], len(g)))
+            E[g, np.arange(len(g))] = 1.0
+            cov = s2 * spla.splu(K).solve(E)[g]
+    except (np.linalg.LinAlgError, RuntimeError):
+        # a singular information: the logs carry none on some global (a push that only
+        # translates the object says nothing of c or mu_c); every free global unknown
+        cov = np.full((len(g), len(g)), np.inf)
     sd = {name: 0.0 for name in GLOBALS}
     for k, i in enumerate(free[g]):
         sd[GLOBALS[i]] = float(math.sqrt(max(cov[k, k], 0.0)))

@@ -50,9 +50,24 @@ def _fmt(values: dict[str, float]) -> str:
     return ", ".join(f"{k} {v:.4g}" for k, v in values.items())
 
 
+def unidentified(sd: dict[str, float]) -> str | None:
+    """Why globals the logs carry no information on are not calibrated (None: every global
+    has a finite sd)."""
+    none = [k for k, v in sd.items() if not math.isfinite(v)]
+    if not none:
+        return None
+    return (f"the logs carry no information on {', '.join(none)} (the joint solve's "
+            "information matrix is singular in them: pushes that only translate the object, "
+            "for one, say nothing of c and mu_c); their values are not the logs'; calibrate "
+            "on pushes that turn the object")
+
+
 def stalled(values: dict[str, float], start: dict[str, float], sd: dict[str, float],
             iterations: int) -> str | None:
-    """Why the joint solve did not move from its start (None: it moved)."""
+    """Why the joint solve did not move from its start (None: it moved, or a global's sd is
+    unknown: :func:`unidentified` says so)."""
+    if not all(math.isfinite(sd.get(k, 0.0)) for k in values):
+        return None
     moved = {k: abs(values[k] - start[k]) / max(sd.get(k, 0.0), 1e-12) for k in values}
     if max(moved.values()) >= STALL_SDS:
         return None
@@ -165,7 +180,8 @@ def checks(values: dict[str, float], start: dict[str, float], sd: dict[str, floa
            bounds: dict[str, tuple[float, float]] | None = None) -> dict[str, list[str]]:
     """``undecided`` (reasons for exit 3) and ``warnings`` of a calibration (``at_bound``:
     the globals on their ``bounds``)."""
-    undecided = [r for r in (stalled(values, start, sd, iterations), loose(values, sd),
+    undecided = [r for r in (unidentified(sd), stalled(values, start, sd, iterations),
+                             loose(values, sd),
                              on_bound(values, at_bound or [], bounds or {}),
                              fold_disagreement(values, folds)) if r is not None]
     warnings = between_push_warnings(spread, offset_bounds) + held_out_warnings(folds)

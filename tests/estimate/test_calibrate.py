@@ -448,3 +448,23 @@ def test_a_profile_its_calibration_left_undecided_is_said_where_it_is_used(
         "estimation": {"physics": {"profile": str(path)}}}), encoding="utf-8")
     notes = load_problem(problem).profile_notes
     assert any(reason in n for n in notes)
+
+
+def test_globals_the_logs_carry_no_information_on_are_undecided_not_a_crash() -> None:
+    """A pure translation says nothing of c and mu_c: the joint solve's information matrix
+    is singular there (it crashed, exit 1); the sd are infinite and the calibration is
+    undecided with that reason (the 'ended at its start' test cannot judge an unknown sd)."""
+    import scipy.sparse as sp
+
+    from tactile_nlp.estimate.calibrate import GLOBALS, _global_sd
+    from tactile_nlp.estimate.calibrate_checks import checks
+
+    n = len(GLOBALS)
+    J = np.zeros((6, n + 2))
+    J[:3, n], J[3:, n + 1] = 1.0, 1.0  # only the two local variables are seen
+    lb, ub = np.full(n + 2, -10.0), np.full(n + 2, 10.0)
+    sd = _global_sd(np.ones(6), sp.csr_matrix(J), lb, ub, np.zeros(n + 2))
+    assert all(math.isinf(v) for v in sd.values())
+    found = checks(FIVE, BELIEF, sd, 12, [], {}, (-3.0, 3.0), False)
+    assert found["undecided"][0].startswith("the logs carry no information on c_scale")
+    assert not any("ended at its start" in r for r in found["undecided"])
