@@ -164,9 +164,10 @@ def _model_error(args: argparse.Namespace, prof: Any) -> int:
         + ", ".join(f"{k.removeprefix('estimation.')} {v}" for k, v in level.sized_with.items()
                     if k in ("estimation.contacts", "estimation.physics.probe_offset",
                              "estimation.cone_robust")) + "); a later solve made "
-        "otherwise is warned (model_error.sized_with)" + ("" if args.level_as_import else
-        ". A push imported with `import mit-push --physics` is solved with contacts from the "
-        "probe: size its level with --level-as-import (docs/uncertainty.md)"))
+        "otherwise is warned (model_error.sized_with)" + (
+            "" if args.level_as_import or level.sized_with.get("estimation.contacts") == "probe"
+            else ". A push imported with `import mit-push --physics` is solved with contacts "
+            "from the probe: size its level with --level-as-import (docs/uncertainty.md)"))
     prof.model_error = level
     return 0
 
