@@ -428,6 +428,13 @@ def calibrate(paths: list[Path], overrides: list[str] | None = None, cv: bool = 
     say = progress or (lambda msg: None)
     t0 = time.perf_counter()
     problems = [load_problem(p, overrides) for p in paths]
+    for p, pr in zip(paths, problems):
+        if pr.estimation.physics.profile:
+            raise PipelineError(
+                f"{p}: estimation.physics.profile is {pr.estimation.physics.profile}: a log "
+                "solved with a profile already carries its physics (its probe radius the "
+                "profile's offset, its logged probe its shift): calibrating on it counts them "
+                "twice; calibrate on the logs imported without --physics")
     rig = rig_of(problems) if probe_shift else None
     shift = None
     if rig is not None and "probe_shift_mm" in rig:

@@ -276,3 +276,17 @@ def test_a_log_whose_poses_the_motion_fixes_is_sized(tmp_path: Path) -> None:
     item = reference_errors(problem)
     assert item.errors.shape == item.variances.shape and len(item.errors) > 5
     assert np.all(np.isfinite(item.variances)) and np.all(item.variances >= 0.0)
+
+
+def test_calibrate_refuses_a_log_solved_with_a_profile(tmp_path: Path) -> None:
+    """A log whose problem already applies a profile carries its offset and shift:
+    calibrating the physics on it would count them twice (exit 2, naming the file)."""
+    from tactile_nlp.estimate.calibrate import calibrate
+    from tactile_nlp.estimate.outcome import PipelineError
+
+    rig = tmp_path / "rig.yaml"
+    save_profile(PhysicsProfile(c_scale=1.0, mu_c=0.3, probe_offset_mm=0.5), rig)
+    plain = logged_problem(tmp_path, "plain", 5.0)
+    used = logged_problem(tmp_path, "used", 15.0, profile=str(rig))
+    with pytest.raises(PipelineError, match=r"used.yaml: estimation.physics.profile"):
+        calibrate([plain, used], cv=False)
