@@ -9,7 +9,7 @@ import math
 from pathlib import Path
 from typing import Any
 
-from tactile_nlp.base.fileio import output_path
+from tactile_nlp.base.fileio import atomic_path, output_path
 from tactile_nlp.commands.common import EXIT_BAD_INPUT, say_failure
 from tactile_nlp.commands.common import log as say
 
@@ -99,12 +99,11 @@ def _figure(args: argparse.Namespace, prof: Any, failure: str | None) -> Path:
     path = args.out.with_suffix(".png")
     if path == args.out:  # a profile named *.png: its figure beside it, not over it
         path = args.out.with_name(args.out.name + ".png")
-    tmp = path.with_name(path.stem + ".partial.png")
     title = (f"{args.out.name}: c_scale {prof.c_scale:.4g}, mu_c {prof.mu_c:.4g}, probe "
              f"offset {prof.probe_offset_mm:+.3f} mm, from {len(prof.logs)} logs")
-    with failure_mark(failure, f"{args.out.name}, checks"):
+    with failure_mark(failure, f"{args.out.name}, checks"), \
+            atomic_path(path, suffix=".png") as tmp:
         plot_calibration(tmp, prof, title)
-    tmp.replace(path)
     return path
 
 
