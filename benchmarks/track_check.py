@@ -128,12 +128,13 @@ def data_sets(work: Path, engine: bool, pushes: int) -> list[tuple[str, Path, li
         for p in sorted((ROOT / "problems").glob("physics*.yaml")):
             kind = "rough engine" if p.stem.startswith("physics_rough") else "clean engine"
             out.append((f"{kind} {p.stem.split('_')[-1]}", p, []))
-        for label, shape, revs in (("clean", "square", (1, 2)), ("clean", "triangle", (1, 2)),
-                                   ("rough", "square", (1,))):
+        for label, shape, revs in (("clean", "square", (1, 1.5, 2)),
+                                   ("clean", "triangle", (1, 1.5, 2)),
+                                   ("clean", "hexagon", (1.5,)), ("rough", "square", (1,))):
             stem = "physics" if label == "clean" else "physics_rough"
             full = ROOT / "problems" / f"{stem}_{shape}.yaml"
             for rev in revs:
-                p, turned, n = cut_log(full, rev, work / "logs" / f"{label}_{shape}_{rev}rev")
+                p, turned, n = cut_log(full, rev, work / "logs" / f"{label}_{shape}_{rev:g}rev")
                 if turned >= rev:
                     out.append((f"{label} engine {shape}, {turned:.2f} rev ({n} rows)", p, []))
         out.append(("simulated hexagon, 20-row gap (docs/data.md)",
@@ -153,6 +154,10 @@ def data_sets(work: Path, engine: bool, pushes: int) -> list[tuple[str, Path, li
             print(f"{name}: import exit {code}: {reason(code, err)}", file=sys.stderr)
             continue
         out.append((name, folder / "problem.yaml", []))
+        # the same import tracked in mode PS (the outline estimated too): the drift check's
+        # case on real data, where a single push turns the contact normal well under the
+        # start-up's 1.3 revolutions
+        out.append((f"{name}, mode PS", folder / "problem.yaml", ["estimation.mode=PS"]))
     return out
 
 
@@ -188,6 +193,8 @@ def rotation_error_deg(problem: Path, res: dict) -> tuple[float | None, float | 
     if not res.get("poses") or not res.get("knots"):
         return None, None
     src = load_problem(problem)
+    if src.data.log is None:  # simulated in the run: no log on disk
+        return None, None
     log = load_csv((problem.parent / src.data.log).resolve())
     if log.true_pose is None:
         return None, None
@@ -214,9 +221,36 @@ def run(d: tuple[str, Path, list[str]], work: Path, reuse: bool = False) -> tupl
     res = json.loads(res_path.read_text()) if res_path.is_file() else {}
     print(f"{name}: exit {code}, {cpu:.0f} s CPU; {why[:200]}", file=sys.stderr, flush=True)
     m = dict(res.get("metrics") or {})
-    m["rot_worst_deg"], m["rot_last_deg"] = rotation_error_deg(problem, res) if not sets \
-        else (None, None)  # a simulated problem with overrides: its log is not on disk
+    m["rot_worst_deg"], m["rot_last_deg"] = rotation_error_deg(problem, res)
+    m["normal_turn_rev"] = normal_turn_rev(problem, sets)
     return name, code, res, margins(res), m, cpu, why
+
+
+def normal_turn_rev(problem: Path, sets: list[str]) -> float:
+    """How far the logged contact normal turns over the log's rows in contact, revolutions
+    (the tracker's start-up ends at online.start_revolutions of the paper guess's period,
+    once this is past 0.9)."""
+    from tactile_nlp.config.problem import load_problem
+    from tactile_nlp.estimate.pipeline import load_data
+
+    # the log is the mode's alike (a mode PS run of a non-convex outline is refused)
+    log, _, _ = load_data(load_problem(problem, [s for s in sets
+                                                 if not s.startswith("estimation.mode")]))
+    n = np.asarray(log.normal, dtype=float)
+    if log.in_contact is not None:
+        n = n[np.asarray(log.in_contact, dtype=bool)]
+    a = np.unwrap(np.arctan2(n[:, 1], n[:, 0]))
+    return float(abs(a[-1] - a[0]) / (2 * np.pi)) if len(a) else 0.0
+
+
+def start_up_cell(res: dict) -> str:
+    """Which start-up batch the tracking began from: gated (the batch's physics gate held c:
+    c tied to the shape), c free (the gate freed the physics), - : one batch (c not staged,
+    mode P, or the start-up never ended)."""
+    stages = res.get("stages") or []
+    if len(stages) < 2:
+        return "-"
+    return "gated" if "(c free from the start)" in stages[1]["stage"] else "c free"
 
 
 def drift_cells(res: dict) -> tuple[str, str]:
@@ -293,13 +327,17 @@ def write(out: Path, command: str, rows: list[tuple], total: int) -> None:
         "difference of the track's turn from the batch solve of the same log (relative to "
         "the first knot), deg; batch no success: the batch failed its checks, the drift is "
         "not checked; - : not made (mode P: docs/online.md); c: the track's / the batch's, mm. "
+        "start-up: which start-up batch the tracking began from (gated: the batch's physics "
+        "gate held c and mu_c, the window ties c to the shape; c free: the gate freed them, "
+        "the c-free batch; - : one batch, c not staged, or no start-up ended); normal turn: "
+        "how far the logged contact normal turns over the rows in contact, revolutions. "
         "The exit-3 reason of "
         "a start-up that never ended is the tracker's own rule (1.3 revolutions), not this "
         "check.", "",
         "| data set | exit | G (mm) | RMSE (mm / deg) | theta worst / last (deg) | travel | "
-        "turn | push | gap (mm) | shape | force | drift (deg) | c (mm) | CPU s | reason of an "
-        "exit 3 |",
-        "|---|---:|---:|---|---|---:|---:|---:|---:|---:|---:|---|---|---:|---|"]
+        "turn | push | gap (mm) | shape | force | drift (deg) | c (mm) | start-up | normal turn "
+        "(rev) | CPU s | reason of an exit 3 |",
+        "|---|---:|---:|---|---|---:|---:|---:|---:|---:|---:|---|---|---|---:|---:|---|"]
     for name, code, res, mg, m, cpu, why in rows:
         rmse = ("-" if m.get("translation_rmse_mm") is None else
                 f"{m['translation_rmse_mm']:.3g} / {m.get('rotation_rmse_deg', 0):.3g}")
@@ -309,7 +347,8 @@ def write(out: Path, command: str, rows: list[tuple], total: int) -> None:
         lines.append(f"| {name} | {code} | {_f(g, '.4g')} | {rmse} | {rot} | "
                      f"{_f(mg['travel'])} | {_f(mg['turn'])} | {_f(mg['push'])} | "
                      f"{_f(mg['gap_mm'])} | {_f(mg['shape'])} | {_f(mg.get('force'))} | "
-                     f"{' | '.join(drift_cells(res))} | {cpu:.0f} | {why.replace('|', '/')} |")
+                     f"{' | '.join(drift_cells(res))} | {start_up_cell(res)} | "
+                     f"{m.get('normal_turn_rev', 0):.2f} | {cpu:.0f} | {why.replace('|', '/')} |")
     flagged = [r for r in rows if (r[2].get("plausibility") or {}).get("problems")
                or drifting(r[2])]
     lines += ["", f"Flagged by the check: {len(flagged)} of {len(rows)} tracks"

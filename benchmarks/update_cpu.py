@@ -2,7 +2,9 @@
 waited for a core), for one or more checkouts of the code in turn: on a shared machine the
 wall-clock update time is this stretched by the other processes, so this is the figure
 that says what the code costs. For each problem file (e.g. imported MIT pushes) and root:
-CPU p50 / p99 / max and wall p50 / p99 of every update of a replay as fast as possible.
+CPU p50 / p99 / max and wall p50 / p99 of every update of a replay as fast as possible, and
+in mode PS the start-up's updates, the tracking phase's and the update that ran the start-up
+batch ("switch") apart.
 
     python benchmarks/update_cpu.py --roots BEFORE AFTER --problems IMP1/problem.yaml ...
     python benchmarks/update_cpu.py --lattice   # the lattice search: 25 new rows vs 300 rows
@@ -37,20 +39,24 @@ def measure(problem_yaml: str, window: int | None) -> dict:
                            [f"online.window_knots={window}"])
     log, _, _ = load_data(problem)
     tracker = Tracker(problem)
-    cpu, wall = [], []
+    cpu, wall, phase = [], [], []
     gc.collect()
     gc.freeze()  # as replay does
     for s in samples_of(log):
         c0, w0 = time.thread_time(), time.perf_counter()
         if tracker.add(s):
+            before = tracker.phase
             tracker.solve(w0, s.t)
             cpu.append(1e3 * (time.thread_time() - c0))
+            # the update that ran the start-up batch apart: it is neither phase's
+            phase.append(before if tracker.phase == before else "switch")
             wall.append(1e3 * (time.perf_counter() - w0))
             tracker.refresh_band()  # after the update, as replay does
     gc.unfreeze()
     import tactile_nlp
 
-    return {"W": tracker.W, "cpu": cpu, "wall": wall, "code": tactile_nlp.__file__}
+    return {"W": tracker.W, "cpu": cpu, "wall": wall, "phase": phase,
+            "code": tactile_nlp.__file__}
 
 
 def root_label(root: Path) -> str:
@@ -129,6 +135,13 @@ def main(argv: list[str] | None = None) -> int:
                   f"CPU p50 / p99 / max "
                   f"{np.median(c):.2f} / {np.percentile(c, 99):.2f} / {c.max():.2f} ms, wall "
                   f"p50 / p99 {np.median(w):.2f} / {np.percentile(w, 99):.2f} ms", flush=True)
+            ph = np.array(r.get("phase") or [])
+            for name in ("start-up", "tracking", "switch"):  # mode PS: each phase apart
+                if (ph == name).any() and (ph != name).any():
+                    v = c[ph == name]
+                    print(f"  {name}: {len(v)} updates, CPU p50 / p99 / max "
+                          f"{np.median(v):.2f} / {np.percentile(v, 99):.2f} / {v.max():.2f} ms",
+                          flush=True)
     for root, v in acc.items():
         c, w = np.array(v["cpu"]), np.array(v["wall"])
         print(f"all, {names[root]}: {len(c)} updates, CPU p50 / p99 / max {np.median(c):.2f} / "

@@ -154,8 +154,10 @@ def cmd_track(args: argparse.Namespace) -> int:
     history: list[dict[str, Any]] = []
     rep = replay(tracker, log, realtime=args.realtime,
                  observe=_observer(tracker, truth, history, n_knots, len(log)))
+    # the notes said above, kept in result.json's notes as well
+    notes = [n.removeprefix("note: ") for n in (note, contacts) if n]
     return _finish(args, problem, tracker, rep, truth, history, t_start, "replay",
-                   data_warnings, force=log.force, log=log)
+                   data_warnings, force=log.force, log=log, notes=notes)
 
 
 def _observer(tracker: Any, truth: Any, history: list[dict[str, Any]], n_knots: int | None,
@@ -233,14 +235,20 @@ def _follow(args: argparse.Namespace, problem: Any, tracker: Any, t_start: float
 def _finish(args: argparse.Namespace, problem: Any, tracker: Any, rep: Any, truth: Any,
             history: list[dict[str, Any]], t_start: float, source: str,
             data_warnings: list[str] | None = None, force: Any = None,
-            log: Any = None) -> int:
+            log: Any = None, notes: list[str] | None = None) -> int:
     """Warnings, the record and the files of a replay or a follow; the exit code.
     ``data_warnings``: what the data checks said of a replayed log (no failure);
     ``force``: the log's force stream, for the force check on the track; ``log``: the
-    replayed log, for the drift check (the batch solve of it; None: not made)."""
+    replayed log, for the drift check (the batch solve of it; None: not made); ``notes``:
+    what was said on stderr as a note before the replay, kept in result.json's notes."""
+    from tactile_nlp.commands.solve import pose_errors_text
     from tactile_nlp.estimate.metrics import G_metric
     from tactile_nlp.online.replay import final_metrics, track_record
-    from tactile_nlp.online.track_check import drift_check, track_plausibility
+    from tactile_nlp.online.track_check import (
+        drift_check,
+        soft_motion_warnings,
+        track_plausibility,
+    )
     from tactile_nlp.online.tracker import TRACKING, TrackerError
 
     if not rep.updates:
@@ -266,6 +274,7 @@ def _finish(args: argparse.Namespace, problem: Any, tracker: Any, rep: Any, trut
         warnings.append(f"{len(failed)} updates failed (first at knot {failed[0].knot}: "
                         f"status {failed[0].state.status})")
     pl = track_plausibility(tracker, force)
+    motion = soft_motion_warnings(pl)  # mode P, soft motion: said, not refused
     implausible = [] if pl is None or pl.ok else [
         "implausible track: " + "; ".join(pl.problems)]
     drift, unchecked = None, []
@@ -288,14 +297,17 @@ def _finish(args: argparse.Namespace, problem: Any, tracker: Any, rep: Any, trut
     warnings = implausible + warnings  # said as a warning and kept as the failure
     reasons = list(warnings)
     # the reasons first, then what is not checked, then the data's
-    warnings = [*warnings, *unchecked, *(data_warnings or [])]
+    warnings = [*warnings, *unchecked, *motion, *(data_warnings or [])]
     result = track_record(problem, tracker, rep, metrics, warnings,
                           time.perf_counter() - t_start, source, plausibility=pl, drift=drift)
     if not result.success:
         result.failure = "; ".join(reasons) or "no success"
     # the settings a physics profile gave the problem (or that differ from its own), kept in
     # result.json as solve keeps them, and said on stderr below
-    result.notes = list(problem.profile_notes) + list(result.notes)
+    if tracker.start_up_note:  # which start-up batch the tracking phase started from
+        notes = [*(notes or []), tracker.start_up_note]
+        _log(f"note: {tracker.start_up_note}")
+    result.notes = list(problem.profile_notes) + list(notes or []) + list(result.notes)
     result.warnings = list(problem.profile_warnings) + list(result.warnings)
     files = write_outputs(args.out, rep, history, tracker, result, truth,
                           plots=not args.no_plots)
@@ -304,7 +316,8 @@ def _finish(args: argparse.Namespace, problem: Any, tracker: Any, rep: Any, trut
     _log(f"{o.updates} updates in {o.compute_s:.2f} s for {o.duration_s:.1f} s of recording "
          f"({o.duration_s / max(o.compute_s, 1e-9):.1f}x real time), delay p50 "
          f"{o.latency_ms.p50:.1f} ms, p99 {o.latency_ms.p99:.1f} ms"
-         f"{_target_text(o.latency_ms.p99)}, max {o.latency_ms.max:.0f} ms{gtxt}")
+         f"{_target_text(o.latency_ms.p99)}, max {o.latency_ms.max:.0f} ms{gtxt}"
+         f"{pose_errors_text(result.metrics)}")
     f = o.faults
     if f is not None and any(v for v in vars(f).values()):
         _log("stream: " + ", ".join(f"{k} {v:g}" for k, v in vars(f).items() if v))
@@ -362,7 +375,8 @@ def _write_track_files(out: Path, rep: Any, history: list[dict[str, Any]], track
         from tactile_nlp.output.track_figures import Instant, plot_track
 
         instants = [Instant((u.t - t0) * unit, u.delay_ms, u.state.phase, u.state.shape,
-                            u.state.pose, h["G_mm"], h["true_pose"], u.state.shape_sd_mm)
+                            u.state.pose, h["G_mm"], h["true_pose"], u.state.shape_sd_mm,
+                            u.state.pose_sd)
                     for u, h in zip(rep.updates, history)]
         with failure_mark(result.failure):  # a failed run's figure says so
             plot_track(out / "track.png", instants, None if truth is None else truth.vertices)

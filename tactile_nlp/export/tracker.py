@@ -123,7 +123,7 @@ def _header(window: Window, subsample: int, max_iter: int) -> str:
         f"#define TRK_MAX_ITER {max_iter}", f"#define TRK_GAUGE_WEIGHT {GAUGE_WEIGHT!r}",
         "#define TRK_LINE_SEARCH {" + ", ".join(repr(a) for a in LINE_SEARCH) + "}",
     ]
-    for name in ("obs", "knot_scale", "steps", "mu", "arrival_R", "arrival_offset"):
+    for name in ("obs", "knot_scale", "steps", "mu", "c_scale", "arrival_R", "arrival_offset"):
         lines.append(f"#define TRK_P_{name.upper()} {f[name].start}")
     return "\n".join(lines + ["#endif", ""])
 
@@ -222,6 +222,30 @@ def reference_rows(tracker: Tracker, samples: list[Any]) -> str:
     return "\n".join(lines) + "\n"
 
 
+JITTER_REFUSAL = ("{}: the log's stamps jitter by more than 0.45 period (the tracker counts "
+                  "samples on a lattice); the C program counts by spacing")
+# the tracking phase cannot begin before the knots' contact normals have turned this far
+# (tactile_nlp.online.tracker: Tracker._seen_revolutions is 0 until then)
+EARLIEST_TRACKING_TURN_RAD = 0.9 * 2 * np.pi
+
+
+def lattice_before_tracking(problem: Problem, samples: list[Any]) -> bool:
+    """Whether the tracker's stream counts ``samples`` on a lattice (stamps that jitter)
+    before its tracking phase can begin: the rows taken without a solve
+    (:meth:`~tactile_nlp.online.tracker.Tracker.add`) up to where the contact normals have
+    turned :data:`EARLIEST_TRACKING_TURN_RAD`. The export refuses such a log; said after
+    the start-up batch, the refusal came 49 s into a rough engine log's export whose
+    counting switched at row 44."""
+    rows = Tracker(problem)
+    for smp in samples:
+        rows.add(smp)
+        if rows.stream.counter.mode != "spacing":
+            return True
+        if abs(rows._turn) >= EARLIEST_TRACKING_TURN_RAD:
+            return False
+    return False
+
+
 def export_tracker(problem: Problem, folder: Path, opt: str = DEFAULT_OPT,
                    compile_code: bool = True) -> dict[str, Any]:
     """Generate, compile and document the tracker for the problem; its start state, samples
@@ -241,6 +265,8 @@ def export_tracker(problem: Problem, folder: Path, opt: str = DEFAULT_OPT,
                            "mode P in Python")
     log, _, _ = load_data(problem)
     samples = samples_of(log)  # every row: the C program reads the time line too
+    if lattice_before_tracking(problem, samples):  # before the start-up batch's solve
+        raise CodegenError(JITTER_REFUSAL.format(problem.source))
     tracker = Tracker(problem)
     i = 0
     while tracker.phase != TRACKING and i < len(samples):
@@ -250,9 +276,7 @@ def export_tracker(problem: Problem, folder: Path, opt: str = DEFAULT_OPT,
         raise CodegenError(f"{problem.source}: the log ends before the tracking phase "
                            "(a revolution and a bit): nothing for the C tracker to do")
     if tracker.stream.counter.mode != "spacing":
-        raise CodegenError(f"{problem.source}: the log's stamps jitter by more than 0.45 "
-                           "period (the tracker counts samples on a lattice); the C program "
-                           "counts by spacing")
+        raise CodegenError(JITTER_REFUSAL.format(problem.source))
     w, _ = tracker._window(tracker.first)
     if tracker.W - 1 != len(w.structure.intervals()):
         raise CodegenError("the exported window needs a motion term on every interval")

@@ -148,6 +148,17 @@ def online_summary(rep: Replay, tracker: Tracker, source: str = "replay",
         source=source, drift=drift)
 
 
+def _other_start_up(tracker: Tracker) -> list[record.Stage]:
+    """The start-up batch the tracking phase did not start from, as a stage (none: c was
+    not staged, one batch ran; :meth:`Tracker._gate`)."""
+    other = tracker.start_up_other
+    if other is None:
+        return []
+    # the gate held the physics: the other is the c-free batch; else the gated one
+    how = "c free from the start" if tracker.start_up_note else "the physics staged and gated"
+    return [other.stage_record(f"start-up batch ({how}): {len(other.knots)} knots, not used")]
+
+
 def track_record(problem: Problem, tracker: Tracker, rep: Replay, metrics: dict[str, float],
                  warnings: list[str], total_s: float, source: str = "replay",
                  plausibility: Plausibility | None = None, drift: Any = None
@@ -181,7 +192,8 @@ def track_record(problem: Problem, tracker: Tracker, rep: Replay, metrics: dict[
         time=record.Timing(build_s=tracker.build_s, symbolic_s=tracker.build_s, nlpsol_s=0.0,
                            guess_s=0.0 if re is None else re.guess_s, solve_s=solve_s,
                            total_s=total_s),
-        stages=[] if re is None else [re.stage_record(f"start-up batch: {len(re.knots)} knots")],
+        stages=[] if re is None else [re.stage_record(f"start-up batch: {len(re.knots)} knots")]
+        + _other_start_up(tracker),
         shape=last.shape.tolist(), poses=tracker.knot_poses().tolist(),
         knots=tracker.knot_rows().tolist(), warnings=list(warnings),
         settings=problem.to_dict(), online=online_summary(

@@ -16,11 +16,13 @@ stride. They read no truth. Units: mm and rad.
 The drift check (:func:`drift_check`): at the end of a replay, the batch solves the same log
 with the problem's own physics (``tactile-nlp solve``: on a recorded log c staged and kept
 only where its gate allows), and each knot's turn as tracked is compared with the batch's.
-The tracker frees c without that gate; where its c is off (a noisy probe pulls it), every
-tracking knot is the dead reckoning of the hard motion model with that c, and the track
-drifts inside every check above. A track that departs from a batch that passed its checks
-by more than ``online.drift_check_deg`` is not trusted (exit 3); where the batch itself is
-no success, the drift is not checked and a warning says so. Reads no truth.
+The tracker's start-up batch goes through that gate on the data so far, but the gate can
+decide otherwise on the whole log, and the window re-estimates a free c; where the track's
+c is off (a noisy probe pulls it), every tracking knot is the dead reckoning of the hard
+motion model with that c, and the track drifts inside every check above. A track that
+departs from a batch that passed its checks by more than ``online.drift_check_deg`` is not
+trusted (exit 3); where the batch itself is no success, the drift is not checked and a
+warning says so. Reads no truth.
 
 Mode PS only: with the outline known (mode P) the window's contacts observe each pose, and
 on real pushes the batch is no better a reference than the track (a truth-free import of an
@@ -44,6 +46,8 @@ from tactile_nlp.estimate.data_checks import DataError
 from tactile_nlp.estimate.outcome import PipelineError
 from tactile_nlp.estimate.pipeline import estimate
 from tactile_nlp.estimate.plausibility import Plausibility, check_track
+from tactile_nlp.nlp.functions import prediction_function
+from tactile_nlp.nlp.layout import STEP_FIELDS
 from tactile_nlp.online.tracker import Tracker
 
 
@@ -57,6 +61,47 @@ def steps_push_mm(steps: list[np.ndarray]) -> float:
     s = np.concatenate([np.asarray(st, dtype=float).reshape(-1, 6) for st in steps])
     push = np.maximum(0.0, -np.einsum("ij,ij->i", s[:, 4:6], s[:, 2:4]))
     return float(np.sum(push[np.isfinite(push)]))
+
+
+def track_motion_gaps(tracker: Tracker) -> np.ndarray | None:
+    """(M, 3) the pushing model's gap on each motion interval of the track (interval j from
+    knot j to j + 1, those with a motion term): pose j + 1 as tracked minus the model's
+    prediction from pose j as tracked through the interval's raw steps, with the track's
+    final c and the believed mu_c (the batch's soft motion terms K and L unweighted,
+    :func:`~tactile_nlp.estimate.plausibility.motion_gaps`). None where they are not made:
+    hard motion (each window's constraints follow the model) or mode PS (its drift check
+    compares the track with a batch that makes the soft-motion check)."""
+    if getattr(tracker, "mode", "PS") != "P" or tracker.problem.estimation.motion != "soft":
+        return None
+    kn = tracker.knots
+    poses = tracker.knot_poses()
+    c = float(tracker.state(0.0).c)
+    gaps = []
+    for j, active in enumerate(kn.active):
+        if not active:
+            continue
+        steps = np.asarray(kn.steps[j], dtype=float).ravel()
+        q = np.asarray(prediction_function(steps.size // STEP_FIELDS)(
+            poses[j], c, tracker.mu_c, 0.0, steps), dtype=float).ravel()
+        gaps.append(poses[j + 1] - q)
+    return np.asarray(gaps, dtype=float).reshape(-1, 3)
+
+
+def soft_motion_warnings(pl: Plausibility | None) -> list[str]:
+    """The soft-motion check's verdict on a track (:func:`track_motion_gaps`) taken out of
+    ``pl``'s problems and said as a warning: not a reason to refuse the track. On 15 real
+    pushes tracked in mode P without a profile it flagged 5 (results/track_soft_motion.md):
+    two the push check refuses anyway, the hexagon push `solve` refuses on it (14.7 deg RMS
+    against the Vicon), and two tracks 1.31 mm / 1.34 deg and 1.52 mm / 3.05 deg off the
+    Vicon, which an exit 3 would have thrown away. Its figures stay in ``pl``."""
+    if pl is None or "motion" not in pl.codes:
+        return []
+    said = [t for c, t in zip(pl.codes, pl.problems) if c == "motion"]
+    pl.drop("motion")
+    return [f"the track fails the soft-motion check `solve` refuses an estimate on: {t}; not "
+            "a failure of the track (on real pushes it also flags tracks close to the "
+            "reference), but its rotation is not confirmed by the pushing model: compare "
+            "`tactile-nlp solve` of the same problem" for t in said]
 
 
 def track_plausibility(tracker: Tracker, force: np.ndarray | None = None
@@ -81,7 +126,8 @@ def track_plausibility(tracker: Tracker, force: np.ndarray | None = None
                        window_knots=tracker.W,
                        force=None if force is None else np.asarray(force)[data.knots],
                        force_limit_deg=None if force is None else
-                       tracker.problem.estimation.force_check_deg)
+                       tracker.problem.estimation.force_check_deg,
+                       motion_gap=track_motion_gaps(tracker))
 
 
 @dataclass(frozen=True)
@@ -120,8 +166,9 @@ class Drift:
                 f"({self.theta_last_deg:.2f} deg at the last; limit online.drift_check_deg = "
                 f"{self.limit_deg:g} deg; positions up to {self.xy_max_mm:.2f} mm apart); the "
                 f"track's c {self.track_c_mm:.2f} mm, the batch's {self.batch_c_mm:.2f} mm "
-                "(the tracker frees c without the batch's physics gate): the track's poses are "
-                "not trusted, `tactile-nlp solve` gives the batch's")
+                "(the batch's physics gate decides c on the whole log, the tracker's start-up "
+                "on the data so far): the track's poses are not trusted, `tactile-nlp solve` "
+                "gives the batch's")
 
     def unchecked_text(self) -> str:
         """Said where the drift could not be checked."""

@@ -32,6 +32,11 @@ turned by ``online.start_revolutions`` revolutions, the batch estimator
 solves the data so far, once; its solution is the estimate of every knot so far and,
 marginalised onto the last W knots, starts the tracking phase (the start-up prior is
 dropped). A window longer than the log is therefore the batch solve (tests/test_online.py).
+Where the problem stages c (a recorded log), that batch runs twice: with c free from the
+start (mu_c and the probe offset known: what the window estimates) and with the physics
+staged and gated as ``solve`` does; the tracking phase starts from the gated one where its
+gate held c and mu_c at their belief (the window then ties c to the shape), else from the
+c-free one (:meth:`Tracker._gate`).
 
 Units: mm and rad; ``t`` in the log's unit (``online.time_unit_s`` seconds each).
 """
@@ -182,8 +187,12 @@ class Tracker:
         # the known outline (mode P), centred on its centroid as the batch's truth is
         self.outline = problem.object.vertices() if est.mode == "P" else None
         # the tracker estimates c at most (free or staged: free from the start); mu_c and the
-        # probe offset stay at their believed values, in the window and the start-up batch
-        c_mode = physics_modes(problem)["c"]
+        # probe offset stay at their believed values, in the window and the start-up batch;
+        # where c is staged the start-up also solves with the problem's physics through the
+        # batch's gate (_reinitialise), and where that gate holds them the window ties c
+        # to the shape
+        modes = physics_modes(problem)
+        c_mode = modes["c"]
         self.limit_surface = "shape" if c_mode == "known" else "free"
         # and it reads every row in contact as a contact (no normal-glitch test: the batch
         # would drop a row the tracker keeps, and their knots would differ); its stream
@@ -195,6 +204,15 @@ class Tracker:
             contacts="fixed", cone_robust="none")
         est = problem.estimation
         self.problem = problem
+        # the start-up batch as `solve` stages and gates the physics (c and mu_c as the
+        # problem has them; the probe offset known: the tracker has none)
+        self.gated_problem = None if c_mode != "staged" or est.mode != "PS" else \
+            with_estimation(problem, physics=replace(est.physics, c="staged", mu_c=(
+                "staged" if modes["mu_c"] != "known" else "known")))
+        # the other start-up batch (not the one the tracking phase starts from), and what
+        # the choice between them was (None: one batch, c not staged or not yet run)
+        self.start_up_other: Estimate | None = None
+        self.start_up_note: str | None = None
         self.W = int(window_knots or online.window_knots)
         if self.W < 2:
             raise TrackerError(f"{problem.source}: online.window_knots: need >= 2, got {self.W}")
@@ -296,7 +314,7 @@ class Tracker:
         if self._published is None:
             shape = self.start_shape()
             self._published = TrackState(t, -1, np.full(3, np.nan), shape,
-                                         float(limit_surface_c(shape)), self.phase)
+                                         self._c_of(shape), self.phase)
         return replace(self._published, t=t, solved=False, iterations=0, status="",
                        success=True, latency_ms=0.0)
 
@@ -478,7 +496,7 @@ class Tracker:
         act = self.knots.active[first : first + self.W - 1]
         active = tuple(j for j in range(self.W - 1) if j >= len(act) or act[j])
         cut = tuple(j for j in range(len(act)) if not act[j])
-        key = (self.W, active, cut, self.k_steps)
+        key = (self.W, active, cut, self.k_steps, self.limit_surface)
         if key not in self._windows:
             est = self.problem.estimation
             n_points = est.control_points if self.outline is None else len(self.outline)
@@ -630,6 +648,13 @@ class Tracker:
                          in_contact=np.array([r.on for r in rows]))
         t0 = time.perf_counter()
         result = estimate(self.problem, log)
+        if self.gated_problem is not None:
+            try:
+                gated = estimate(self.gated_problem, log)
+            except PipelineError:  # the c-free batch solved: it stays the start
+                gated = None
+            result = result if gated is None else self._gate(result, gated)
+        self.limit_surface = "free" if result.nlp.layout.free_c else "shape"
         if not result.solve.success:
             self.start_up_failure = result.failure
         n = len(self.knots)
@@ -662,6 +687,32 @@ class Tracker:
         return WindowSolve(self.x, s.f, s.status, s.success, result.total_iterations,
                            time.perf_counter() - t0, s.constraint_violation)
 
+    def _gate(self, free: Estimate, gated: Estimate) -> Estimate:
+        """The start-up batch the tracking phase starts from: ``free`` (c free from the
+        start, mu_c known: what the window can estimate) unless the batch's physics gate,
+        in ``gated`` (the problem's physics staged as `solve` stages them), held c and mu_c
+        at their belief: then ``gated``, whose c the window ties to the shape as it does
+        (the free c is the model's error pulling it: a noisy probe's log, c 20.2 mm free
+        against the outline's 23.0, tracked 7.8 deg off the truth with c free and 0.8 with
+        c tied). Where the gate frees c or mu_c, ``free``: the window cannot estimate
+        mu_c, and where c is freed the gate found the data identify it (on the engine logs
+        and their 2-revolution cuts it frees c at the start-up, so nothing changes there)."""
+        lay = gated.nlp.layout
+        held = not lay.free_c and "mu" not in lay.globals
+        d = np.unwrap(free.poses[:, 2]) - np.unwrap(gated.poses[:, 2])
+        turn = float(np.degrees(np.max(np.abs(d - d[0]))))
+        if not held:
+            self.start_up_other = gated
+            return free
+        self.start_up_other = free
+        self.start_up_note = (
+            f"the start-up batch: the physics gate held c at the belief "
+            f"({gated.c:.2f} mm, c_scale {self.problem.estimation.physics.c_scale:g} x "
+            f"c(uniform pressure) of the outline) where c free from the start took "
+            f"{free.c:.2f} mm (the two batches' turns up to {turn:.2f} deg apart): the "
+            f"tracking window ties c to the shape")
+        return gated
+
     def _parameters(self, w: Window, first: int) -> np.ndarray:
         """p of the window starting at knot ``first``, with the knots received so far."""
         W, kn = self.W, self.knots
@@ -677,7 +728,8 @@ class Tracker:
                           np.array([kn.normal[i] for i in idx]), steps, (), travel=travel,
                           knot_scale=(np.arange(first, first + W) < len(kn)).astype(float))
         est = self.problem.estimation
-        values = parameter_values(est.softmin.temperature_mm, self.mu_c, est.robust_scale)
+        values = parameter_values(est.softmin.temperature_mm, self.mu_c, est.robust_scale,
+                                  est.physics.c_scale)
         lay = w.nlp.layout
         return lay.pack_p(data, weights_of(est.weights),
                           **{k: v for k, v in values.items() if k in lay.p_fields},
@@ -695,10 +747,12 @@ class Tracker:
                           window_knots=self.n_valid)
 
     def _c_of(self, shape: np.ndarray) -> float:
-        """c of the shape under uniform pressure (the compiled function of the layout)."""
+        """The believed c of the shape: ``estimation.physics.c_scale`` x c(uniform
+        pressure) (the compiled function of the layout), as the window's limit-surface term
+        ties it (c known) and the batch publishes it."""
         if self._c_function is None:
             self._c_function = Buffered(limit_surface_function(len(shape)))
-        return float(self._c_function(shape)[0][0])
+        return self.problem.estimation.physics.c_scale * float(self._c_function(shape)[0][0])
 
     @property
     def structure(self) -> Structure:

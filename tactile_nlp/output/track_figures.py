@@ -38,6 +38,9 @@ class Instant:
     G_mm: float | None = None  # of the estimate so far (None: no truth)
     true_pose: np.ndarray | None = None  # (3,) of the newest knot
     band_mm: np.ndarray | None = None  # (N,) published sd of each control point (None: none)
+    # (3,) published sd of the newest pose: x, y mm, theta rad (None: none; mode P publishes
+    # only this band)
+    pose_sd: np.ndarray | None = None
 
 
 def _closed(p: np.ndarray) -> np.ndarray:
@@ -48,34 +51,58 @@ def plot_track(path: str | Path, instants: Sequence[Instant],
                true_vertices: np.ndarray | None = None, n_shapes: int = 4,
                batch_G_mm: float | None = None) -> Path:
     """G over time, the delay over time and the outline at ``n_shapes`` instants (the end
-    of the start-up, then evenly to the last update), in the world at the newest knot."""
+    of the start-up, then evenly to the last update), in the world at the newest knot; the
+    published bands: the shape's (the control points' sd) and the newest pose's (its
+    position sd and turn sd over time, and an ellipse of its position about the centroid
+    with the outline turned by its turn sd in the outline panels)."""
     t = np.array([i.time_s for i in instants])
     delay = np.array([i.delay_ms for i in instants])
     tracking = np.array([i.phase == "tracking" for i in instants])
     fig = plt.figure(figsize=(12, 7.6))
     grid = fig.add_gridspec(2, n_shapes, hspace=0.35, wspace=0.3)
-    ax_g = fig.add_subplot(grid[0, : n_shapes // 2])
-    ax_l = fig.add_subplot(grid[0, n_shapes // 2 :])
+    # the top two panels with room between them for the delay panel's y-label and its log
+    # ticks (on the outline panels' spacing the label was drawn inside the G panel)
+    top = grid[0, :].subgridspec(1, 2, wspace=0.25)
+    ax_g = fig.add_subplot(top[0, 0])
+    ax_l = fig.add_subplot(top[0, 1])
     g = np.array([np.nan if i.G_mm is None else i.G_mm for i in instants])
     band = np.array([np.nan if i.band_mm is None or not len(i.band_mm) else
                      float(np.median(i.band_mm)) for i in instants])
     if np.isfinite(g).any():
-        ax_g.semilogy(t[~tracking], g[~tracking], ".", ms=3, color="tab:orange",
-                      label="G, start-up (growing window)")
+        if (~tracking).any():  # mode P has no start-up
+            ax_g.semilogy(t[~tracking], g[~tracking], ".", ms=3, color="tab:orange",
+                          label="G, start-up (growing window)")
         ax_g.semilogy(t[tracking], g[tracking], "-", color="tab:blue", label="G, tracking")
         if batch_G_mm is not None:
             ax_g.axhline(batch_G_mm, color="black", ls="--", lw=1, label="batch, whole log")
     if np.isfinite(band).any():
         ax_g.semilogy(t, band, "-", lw=1, color="tab:green",
                       label="published band (median sd)")
-    if np.isfinite(g).any() or np.isfinite(band).any():
-        ax_g.legend(fontsize=8)
+    pose_sd = np.array([np.full(3, np.nan) if i.pose_sd is None else
+                        np.asarray(i.pose_sd, dtype=float) for i in instants]).reshape(-1, 3)
+    position_sd = np.max(pose_sd[:, :2], axis=1) if len(pose_sd) else pose_sd[:, 0]
+    # the pose band where no shape band is published (mode P: the outline is known)
+    pose_band = not np.isfinite(band).any() and bool(np.isfinite(position_sd).any())
+    if pose_band:
+        ax_g.semilogy(t, position_sd, "-", lw=1, color="tab:green",
+                      label="pose band: position sd (mm, the larger of x, y)")
+        ax_g.semilogy(t, np.degrees(pose_sd[:, 2]), ":", lw=1.2, color="tab:green",
+                      label="pose band: turn sd (deg)")
+    if np.isfinite(g).any() or np.isfinite(band).any() or pose_band:
+        # headroom above the curves for the legend: drawn over them, it hid the first
+        # published values (the pose band starts high and falls)
+        lo, hi = ax_g.get_ylim()
+        ax_g.set_ylim(lo, hi * (hi / lo) ** 0.7)
+        ax_g.legend(fontsize=8, loc="upper right", framealpha=0.9)
     clock = "time (s, the replay's clock: online.time_unit_s per unit of t)"
-    ax_g.set(xlabel=clock, ylabel="mm",
-             title="G (the shape now, each knot's pose as last\nestimated)"
-             + (" and the band" if np.isfinite(band).any() else "")
-             if np.isfinite(g).any() else "the published band (median sd of the control\n"
-             "points; no G: the problem gives no true outline)")
+    banded = " and the band" if np.isfinite(band).any() else (
+        " and the pose band" if pose_band else "")
+    ax_g.set(xlabel=clock, ylabel="mm, deg" if pose_band else "mm",
+             title="G (the shape now, each knot's pose as last\nestimated)" + banded
+             if np.isfinite(g).any() else (
+                 "the published pose band (the newest pose's sd;\nno G: no true poses)"
+                 if pose_band else "the published band (median sd of the control\n"
+                 "points; no G: the problem gives no true outline)"))
     ax_l.plot(t, delay, ".", ms=3, color="tab:blue")
     if len(delay):
         ax_l.axhline(np.percentile(delay, 99), color="tab:red", lw=1,
@@ -90,6 +117,7 @@ def plot_track(path: str | Path, instants: Sequence[Instant],
     ax_l.legend(fontsize=8, loc="upper left", bbox_to_anchor=(1.01, 1.0), frameon=False)
     for ax in (ax_g, ax_l):
         ax.grid(True, lw=0.4, alpha=0.4)
+    legend: dict[str, Any] = {}
     for k, idx in enumerate(_instants(tracking, n_shapes)):
         ax = fig.add_subplot(grid[1, k])
         it = instants[idx]
@@ -115,6 +143,8 @@ def plot_track(path: str | Path, instants: Sequence[Instant],
                         (x, y), BAND_SIGMAS * BAND_SCALE * sd, color="tab:green", alpha=0.18,
                         lw=0, label=f"±{BAND_SIGMAS:g}σ ({note})" if x == world[0, 0] else None))
         label = "" if it.G_mm is None else f", G {it.G_mm:.3g} mm"
+        if it.band_mm is None and it.pose_sd is not None:
+            label += _pose_band(ax, it, half)
         sd = np.asarray(it.band_mm if it.band_mm is not None else [], dtype=float)
         sd = sd[np.isfinite(sd)]
         if len(sd) and 2 * sd.max() > half:  # a band wider than the view: said, not drawn
@@ -124,13 +154,48 @@ def plot_track(path: str | Path, instants: Sequence[Instant],
         ax.set_title(wrap_title(f"{it.time_s:.1f} s, {it.phase}{label}", 30), fontsize=8)
         ax.set_xlabel("x (mm)")
         ax.grid(True, lw=0.4, alpha=0.4)
-        if k == 0:  # one legend for the instants, below them (not over an outline)
+        if k == 0:
             ax.set_ylabel("y (mm)")
-            fig.legend(*ax.get_legend_handles_labels(), fontsize=8, loc="upper center",
-                       bbox_to_anchor=(0.5, 0.07), ncol=3, frameon=False)
+        for h, lab in zip(*ax.get_legend_handles_labels()):  # each kind once, any panel's
+            legend.setdefault(lab.split(" (")[0], []).append((lab, h))
+    if legend:  # one legend for the instants, below them (not over an outline)
+        from tactile_nlp.output.style import band_note
+
+        # a band's label names its panel's widest band: where the panels differ, the kind
+        labels = [e[0][0] if len({lab for lab, _ in e}) == 1 else f"{k} ({band_note()})"
+                  for k, e in legend.items()]
+        fig.legend([e[0][1] for e in legend.values()], labels, fontsize=8,
+                   loc="upper center", bbox_to_anchor=(0.5, 0.07), ncol=3, frameon=False)
     from tactile_nlp.output.style import save_figure
 
     return save_figure(fig, path)
+
+
+def _pose_band(ax: Any, it: Instant, half: float) -> str:
+    """The newest pose's band in an outline panel: the ellipse of +-BAND_SIGMAS sd of its
+    position about the centroid and the outline turned by +-BAND_SIGMAS sd of its turn
+    (about the centroid), each where it fits the view; returns the title's words."""
+    from matplotlib.patches import Ellipse
+
+    from tactile_nlp.output.style import BAND_SCALE, BAND_SIGMAS, band_note
+
+    sd = np.asarray(it.pose_sd, dtype=float)
+    if not np.isfinite(sd).all():
+        return ""
+    k = BAND_SIGMAS * BAND_SCALE
+    w, h = 2 * k * sd[0], 2 * k * sd[1]
+    text = f", pose ±{BAND_SIGMAS:g}σ {BAND_SIGMAS * max(sd[:2]):.2g} mm / " \
+           f"{np.degrees(BAND_SIGMAS * sd[2]):.2g} deg"
+    if max(w, h) <= 2 * half:  # an ellipse wider than the view: said, not drawn
+        ax.add_patch(Ellipse((it.pose[0], it.pose[1]), w, h, color="tab:green", alpha=0.3,
+                             lw=0, label=f"pose ±{BAND_SIGMAS:g}σ: position ({band_note()})"))
+    if k * sd[2] < np.pi / 2:
+        for sign in (-1.0, 1.0):
+            turned = _closed(to_world(it.shape, it.pose + np.array([0.0, 0.0,
+                                                                    sign * k * sd[2]])))
+            ax.plot(turned[:, 0], turned[:, 1], "-", lw=0.8, color="tab:green", alpha=0.7,
+                    label=f"pose ±{BAND_SIGMAS:g}σ: turn" if sign > 0 else None)
+    return text
 
 
 def _view(ax: Any, points: np.ndarray) -> float:

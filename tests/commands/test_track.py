@@ -229,6 +229,44 @@ def test_a_track_that_turns_across_a_gap_exits_3_with_the_reason(square_yaml, tm
     assert d["worst_knot"] >= 70
 
 
+def test_a_mode_p_track_with_soft_motion_gets_the_soft_motion_check(
+        square_yaml, tiny_overrides, tmp_path, monkeypatch, capsys):
+    """A real hexagon push in mode P: `solve` exits 3 on the soft-motion check, `track`
+    exited 0 at 14.7 deg RMS against the Vicon without a word: the tracker did not make the
+    check. The tiny square's own track passes it; the same track held at its first turn
+    (the object never turns where the pushing model turns it about two revolutions) fails it
+    and says so as a warning, on stderr and in result.json, without refusing the track (on
+    real pushes it also flags a track 1.3 mm / 1.3 deg off the Vicon)."""
+    from tactile_nlp.online.tracker import Tracker
+
+    log, truth, _ = load_data(load_problem(square_yaml, tiny_overrides))
+    sets = _sets(tiny_overrides + ["estimation.mode=P", "estimation.motion=soft",
+                                   "estimation.initial_guess.pose="
+                                   f"{[float(v) for v in truth.poses[0]]}"])
+    out = tmp_path / "p"
+    assert main(["track", str(square_yaml), "--out", str(out), "--no-plots", *sets]) == EXIT_OK
+    res = json.loads((out / "result.json").read_text())
+    assert res["success"] and res["plausibility"]["motion_excess_rad"] < 0.1
+    assert "soft-motion" not in capsys.readouterr().err
+    real = Tracker.knot_poses
+
+    def unturned(self):  # the poses without their turn
+        q = real(self)
+        q[:, 2] = q[0, 2]
+        return q
+
+    monkeypatch.setattr(Tracker, "knot_poses", unturned)
+    out = tmp_path / "t"
+    assert main(["track", str(square_yaml), "--out", str(out), "--no-plots", *sets]) == EXIT_OK
+    err = capsys.readouterr().err
+    assert "WARNING: the track fails the soft-motion check `solve` refuses an estimate on: " \
+        "by knot " in err
+    res = json.loads((out / "result.json").read_text())
+    assert res["success"] and res["plausibility"]["motion_excess_rad"] > 0.1
+    assert "motion" not in res["plausibility"]["codes"]
+    assert any(w.startswith("the track fails the soft-motion check") for w in res["warnings"])
+
+
 def test_track_says_the_settings_a_physics_profile_gave_or_that_differ(
         square_yaml, tiny_overrides, tmp_path, capsys):
     """The tracker reads the problem as solve does: a profile's calibrated_with that the
@@ -283,3 +321,41 @@ def test_contacts_from_the_probe_are_said_to_be_read_as_logged(square_yaml) -> N
     assert contacts_note(load_problem(square_yaml)) is None
     probe = load_problem(square_yaml, ["estimation.mode=P", "estimation.contacts=probe"])
     assert "the tracker reads the log's contacts" in contacts_note(probe)
+
+
+def test_a_mode_p_import_is_tracked_with_its_pose_errors_band_and_notes(tmp_path, capsys,
+                                                                       monkeypatch):
+    """`track` on an import (mode P, the outline known): the result line gives the pose
+    RMSE against the log's true poses (G alone says nothing of the poses there), the figure
+    is given the pose band track.csv has, and what the run said as a note on stderr (here:
+    contacts from the probe read as logged) is in result.json's notes too."""
+    from mit_synthetic import build_push
+
+    from tactile_nlp.output import track_figures
+
+    push = build_push(tmp_path)
+    assert main(["import", "mit-push", str(push.h5), "--out", str(tmp_path / "i")]) == 0
+    capsys.readouterr()
+    drawn: list = []  # what the figure is given (tests/output draws it)
+    monkeypatch.setattr(track_figures, "plot_track",
+                        lambda path, instants, *a, **k: drawn.append(instants) or path)
+    code = main(["track", str(tmp_path / "i" / "problem.yaml"), "--out", str(tmp_path / "t"),
+                 "--set", "estimation.contacts=probe"])
+    err = capsys.readouterr().err
+    assert code == EXIT_OK, err
+    res = json.loads((tmp_path / "t" / "result.json").read_text())
+    m = res["metrics"]
+    said = (f"pose RMSE {m['translation_rmse_mm']:.2f} mm / {m['rotation_rmse_deg']:.2f} deg "
+            "against the log's true poses")
+    assert said in err
+    (note,) = [n for n in res["notes"] if "the tracker reads the log's contacts" in n]
+    assert f"note: {note}" in err
+    with open(tmp_path / "t" / "track.csv", newline="") as f:
+        rows = list(csv.DictReader(f))
+    banded = [r for r in rows if r["x_sd"]]
+    assert banded and not any(r["s0_sd"] for r in rows)  # mode P: the pose band only
+    (instants,) = drawn
+    with_band = [i for i in instants if i.pose_sd is not None]
+    assert len(with_band) == len(banded)
+    np.testing.assert_allclose(with_band[-1].pose_sd,
+                               [float(banded[-1][k]) for k in ("x_sd", "y_sd", "theta_sd")])

@@ -57,6 +57,7 @@ def test_the_c_tracker_gives_the_python_trackers_estimates(exported: Path, tmp_p
     assert diff < 1e-6  # mm, rad (measured: 0: the same functions, the same loop)
 
 
+@pytest.mark.slow  # 7-13 s: the default suite keeps the cheaper tests of this path
 def test_the_compiled_library_serves_the_python_tracker(exported: Path, square_yaml):
     problem = load_problem(square_yaml, SMALL)
     log, truth, _ = load_data(problem)
@@ -184,9 +185,13 @@ def test_the_c_tracker_reads_dropouts_and_losses_as_python(exported: Path, squar
     """A log with absent rows, rows without contact and a loss after the start-up: the C
     program bridges and holds them as the Python tracker does (the same estimates). The
     log's export generates the same C sources as the module's export (the same structure),
-    so the module's compiled library and program are that export's."""
+    so the module's compiled library and program are that export's. Its c is known at
+    c_scale 0.7, not 1 (a parameter, so the same sources): the C program ties c to 0.7 x
+    c(shape) of its shape as Python does (one that left c_scale out would tie it to 1 x
+    c(shape) and move every pose)."""
     from tactile_nlp.data.contact_log import ContactLog, save_csv
     from tactile_nlp.export.tracker import DRIVER, GENERATED, LIBRARY
+    from tactile_nlp.model.mechanics import limit_surface_c
 
     log, _, _ = load_data(load_problem(square_yaml, SMALL))
     n = len(log)
@@ -205,7 +210,7 @@ def test_the_c_tracker_reads_dropouts_and_losses_as_python(exported: Path, squar
     (tmp_path / "p.yaml").write_text(
         "object: {polygon: [[-50, -50], [50, -50], [50, 50], [-50, 50]]}\n"
         "probe: {radius: 5.0}\ndata: {log: log.csv}\n"
-        "estimation: {subsample: 10, physics: {c: known, mu_c: known}}\n"
+        "estimation: {subsample: 10, physics: {c: known, c_scale: 0.7, mu_c: known}}\n"
         "online: {window_knots: 10}\n")
     out = tmp_path / "export"
     assert main(["export-tracker", str(tmp_path / "p.yaml"), "--out", str(out),
@@ -222,6 +227,31 @@ def test_the_c_tracker_reads_dropouts_and_losses_as_python(exported: Path, squar
     np.testing.assert_array_equal(c["knot"], py["knot"])
     cols = ["x", "y", "theta", "c"] + [f"s{i}_{a}" for i in range(8) for a in "xy"]
     assert max(np.max(np.abs(c[k] - py[k])) for k in cols) < 1e-6  # mm, rad
+    for row in c[:: max(1, len(c) // 5)]:  # c = the believed c_scale x c(shape)
+        shape = np.array([[row[f"s{i}_x"], row[f"s{i}_y"]] for i in range(8)])
+        assert abs(row["c"] - 0.7 * float(limit_surface_c(shape))) < 1e-3 * row["c"], row["c"]
+
+
+def test_a_log_whose_stamps_jitter_is_refused_before_the_start_up_solve(
+        square_yaml, tmp_path: Path, monkeypatch) -> None:
+    """A rough engine log (stamps jittered by up to 0.45 period): the export refused it,
+    exit 2, but only after the start-up batch's solve (49 s); the stream's counting had
+    switched to the lattice at row 44. Now refused before any solve, with the same reason."""
+    from tactile_nlp.data.contact_log import save_csv
+    from tactile_nlp.export.tracker import export_tracker
+
+    log, _, _ = load_data(load_problem(square_yaml, SMALL))
+    jittered = log.t + 0.48 * np.median(np.diff(log.t)) * (np.arange(len(log)) % 2)
+    save_csv(type(log)(**{**vars(log), "t": jittered}), tmp_path / "jitter.csv")
+    problem = load_problem(square_yaml, [*SMALL, "data.simulate=null",
+                                         f"data.log={tmp_path / 'jitter.csv'}"])
+
+    def no_solve(self, *a, **k):  # noqa: ANN001, ANN002, ANN003, ANN202
+        raise AssertionError("solved before refusing")
+
+    monkeypatch.setattr(Tracker, "solve", no_solve)
+    with pytest.raises(CodegenError, match="stamps jitter by more than 0.45 period"):
+        export_tracker(problem, tmp_path / "x", compile_code=False)
 
 
 def test_mode_p_is_refused_with_its_reason(square_yaml, tmp_path: Path) -> None:

@@ -76,6 +76,7 @@ def run_track(d: Path, out: str, *extra: str, stdin=None, **kw) -> subprocess.Po
                             text=True, env=env, **kw)
 
 
+@pytest.mark.slow  # 7-13 s: the default suite keeps the cheaper tests of this path
 def test_follow_a_file_as_it_is_written(written):
     d, n_rows = written
     (d / "live.csv").write_text("")

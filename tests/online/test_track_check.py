@@ -109,6 +109,44 @@ def test_a_track_off_the_measured_force_is_implausible(square):
     assert track_plausibility(_tracker(square, off), force).codes == ["force"]
 
 
+def test_a_mode_p_track_that_turns_away_from_the_pushing_model_is_implausible(square):
+    """The batch's soft-motion check on a track (mode P, soft motion): a real hexagon push
+    that `solve` refuses on it (0.26 rad against the model's 0.028) tracked with exit 0 at
+    14.7 deg RMS. The model's own dead reckoning passes; the same push turned 0.5 rad more
+    fails it in the batch's words, said as a warning (commands/track.py); hard motion and
+    mode PS are not checked here."""
+    from tactile_nlp.nlp.functions import prediction_function
+    from tactile_nlp.online.track_check import soft_motion_warnings, track_motion_gaps
+
+    n = 21
+    base = _tracker(square, np.zeros((n, 3)))
+    poses = np.zeros((n, 3))
+    for j in range(n - 1):  # the pushing model's dead reckoning through each step
+        steps = base.knots.steps[j].ravel()
+        poses[j + 1] = np.asarray(prediction_function(1)(poses[j], 38.26, 0.25, 0.0,
+                                                         steps)).ravel()
+
+    def tracker(q: np.ndarray, mode: str = "P", motion: str = "soft") -> SimpleNamespace:
+        t = _tracker(square, q)
+        t.mode, t.mu_c = mode, 0.25
+        t.problem.estimation.motion = motion
+        return t
+
+    assert np.abs(track_motion_gaps(tracker(poses))).max() < 1e-9
+    pl = track_plausibility(tracker(poses))
+    assert pl.ok and pl.motion_excess_rad is not None
+    turned = poses.copy()
+    turned[:, 2] += np.linspace(0.0, 0.5, n)
+    pl = track_plausibility(tracker(turned))
+    assert pl.codes == ["motion"] and "the pushing model" in pl.problems[0]
+    (said,) = soft_motion_warnings(pl)  # said as a warning, not a reason to refuse
+    assert pl.ok and pl.motion_excess_rad > 0.1 and "the pushing model" in said
+    assert soft_motion_warnings(pl) == [] and soft_motion_warnings(None) == []
+    assert track_motion_gaps(tracker(turned, motion="hard")) is None
+    assert track_motion_gaps(tracker(turned, mode="PS")) is None
+    assert track_plausibility(tracker(turned, motion="hard")).ok
+
+
 def test_a_track_that_turns_away_from_the_batch_is_flagged_and_a_close_one_passes():
     """The drift check's comparison: the batch's knots (every 4th row) interpolated at the
     track's (every 2nd); the track's turn drifting 8 deg away by the last knot is flagged
@@ -179,11 +217,15 @@ def test_a_track_given_a_wrong_c_is_flagged_and_the_right_one_passes(square_yaml
 
 
 @pytest.mark.slow
-def test_the_noisy_probe_log_that_drifts_exits_3_naming_the_drift(noisy_ellipse_log, tmp_path,
-                                                                   capsys):
-    """The new user's noisy ellipse (tests/online/test_tracker.py: the track 7.8 deg off the
-    truth at its last knot with every other check inside its limit): `track` exits 3 with
-    the drift check's reason, and result.json keeps its figures."""
+def test_the_noisy_probe_log_no_longer_drifts_and_exits_3_for_its_start_up(
+        noisy_ellipse_log, tmp_path, capsys):
+    """The new user's noisy ellipse (tests/online/test_tracker.py): with c free from the
+    start its track drifted 6.09 deg from the batch of the same log (exit 3, drifting).
+    The start-up batch now goes through the batch's physics gate, which holds c: the track
+    stays within the drift limit of the batch (measured 2.64 deg, c 23.12 mm against the
+    batch's 23.16), and `track` exits 3 for what that start-up batch fails (the spacing
+    check: 1.3 revolutions do not decide this outline), as `solve` of those rows would;
+    result.json's notes say which start-up batch the tracking began from."""
     import json
 
     from tactile_nlp.cli import main
@@ -191,9 +233,15 @@ def test_the_noisy_probe_log_that_drifts_exits_3_naming_the_drift(noisy_ellipse_
     code = main(["track", str(noisy_ellipse_log), "--out", str(tmp_path / "o"), "--no-plots"])
     err = capsys.readouterr().err
     assert code == 3, err
-    assert err.strip().splitlines()[-1].startswith("exit 3: drifting track: its turn departs")
+    assert "exit 3: the start-up batch (279 knots) is no success: the log does not decide " \
+        "the outline" in err and "drifting" not in err
     res = json.loads((tmp_path / "o" / "result.json").read_text())
     d = res["online"]["drift"]
-    assert not res["success"] and d["checked"] and not d["ok"] and d["theta_max_deg"] > 5.0
-    assert res["plausibility"]["problems"] == []  # the other checks: inside every limit
-    assert d["batch_c_mm"] > d["track_c_mm"] + 2.0  # the gate kept c nearer the outline's
+    assert not res["success"] and d["checked"] and d["ok"] and d["theta_max_deg"] < 4.0
+    assert abs(d["batch_c_mm"] - d["track_c_mm"]) < 0.5
+    assert res["plausibility"]["problems"] == []
+    (note,) = [n for n in res["notes"] if n.startswith("the start-up batch: the physics gate")]
+    assert f"note: {note}" in err
+    assert [s["stage"] for s in res["stages"]] == [
+        "start-up batch: 279 knots", "start-up batch (c free from the start): 279 knots, "
+        "not used"]

@@ -16,6 +16,7 @@ from tactile_nlp.config.problem import load_problem
 from tactile_nlp.estimate.metrics import G_metric
 from tactile_nlp.estimate.pipeline import estimate, load_data, structure_for
 from tactile_nlp.estimate.solver import solve
+from tactile_nlp.model.mechanics import limit_surface_c
 from tactile_nlp.nlp.formulation import build, pack_parameters, prepare_data
 from tactile_nlp.online.replay import final_metrics, online_summary, replay, samples_of
 from tactile_nlp.online.tracker import GAUGE_WEIGHT, Sample, Tracker, TrackerError
@@ -251,18 +252,66 @@ def test_a_recorded_log_is_tracked_with_c_free_and_the_rest_known(square_yaml, t
     assert np.all(np.isfinite(tracker.knot_poses()))
 
 
+def test_the_start_up_takes_the_gated_batch_only_where_the_gate_held_the_physics():
+    """Tracker._gate: the batch solved as `solve` stages the physics is the start where
+    its gate held c and mu_c (c tied to the shape, mu_c not a variable); where it freed
+    either, the c-free batch (what the window estimates) is, and the other is kept aside."""
+    from types import SimpleNamespace
+
+    def batch(c: float, globals_: tuple[str, ...], turn: float = 0.0) -> SimpleNamespace:
+        lay = SimpleNamespace(free_c="c" in globals_, globals=globals_)
+        poses = np.zeros((5, 3))
+        poses[:, 2] = np.linspace(0.0, turn, 5)
+        return SimpleNamespace(c=c, nlp=SimpleNamespace(layout=lay), poses=poses)
+
+    problem = SimpleNamespace(estimation=SimpleNamespace(physics=SimpleNamespace(c_scale=1.0)))
+    free = batch(20.2, ("c",))
+    for gated, held in ((batch(23.0, (), np.radians(6.0)), True),
+                        (batch(22.0, ("c", "mu")), False), (batch(23.0, ("mu",)), False),
+                        (batch(21.0, ("c",)), False)):
+        t = SimpleNamespace(problem=problem, start_up_other=None, start_up_note=None)
+        out = Tracker._gate(t, free, gated)
+        assert out is (gated if held else free) and t.start_up_other is (free if held else gated)
+        assert (t.start_up_note is not None) == held
+    t = SimpleNamespace(problem=problem, start_up_other=None, start_up_note=None)
+    Tracker._gate(t, free, batch(23.0, (), np.radians(6.0)))
+    assert "took 20.20 mm (the two batches' turns up to 6.00 deg apart)" in t.start_up_note
+
+
+def test_a_known_c_is_the_believed_c_scale_times_the_outline_s(square_yaml, tiny_overrides):
+    """Mode P (c known): the window ties c to c_scale x c(uniform pressure) of the outline,
+    as the batch does, and publishes that c: with c_scale 0.7 the track follows the batch
+    solved with 0.7 (measured 0.03 deg apart; the batch with c_scale 1 is 21 deg away) and
+    its c is 0.7 times the c_scale-1 track's."""
+    base = tiny_overrides + ["estimation.mode=P", "online.window_knots=10"]
+    log, truth, _ = load_data(load_problem(square_yaml, base))
+    p0 = [float(v) for v in truth.poses[0]]
+    sets = base + [f"estimation.initial_guess.pose=[{p0[0]!r},{p0[1]!r},{p0[2]!r}]"]
+    tracks = {}
+    for scale in (1.0, 0.7):
+        problem = load_problem(square_yaml, sets + [f"estimation.physics.c_scale={scale}"])
+        tracks[scale] = Tracker(problem)
+        replay(tracks[scale], log)
+    batch = estimate(problem, log)  # c_scale 0.7
+    assert tracks[0.7].state(0.0).c == pytest.approx(0.7 * tracks[1.0].state(0.0).c, rel=1e-12)
+    assert tracks[0.7].state(0.0).c == pytest.approx(batch.c, rel=1e-9)
+
+    def apart(poses: np.ndarray) -> float:
+        return float(np.degrees(np.abs(tracks[0.7].knot_poses()[:, 2] - poses[:, 2])).max())
+
+    assert apart(batch.poses) < 0.5 and apart(tracks[1.0].knot_poses()) > 10.0
+
+
 @pytest.mark.slow
-@pytest.mark.xfail(strict=True, reason="open: the tracker frees c without the batch's physics "
-                   "gate, and on a noisy probe its hard motion model drifts (docs/online.md)")
 def test_a_noisy_probe_log_is_tracked_with_the_batch_physics(noisy_ellipse_log):
     """A new user's log: a simulated ellipse pushed across its long side with a noisy probe
     (0.05 mm on 0.18 mm steps) and a 40-row gap, saved as a log (physics auto: staged),
-    then 5 rows deleted (dropouts) and 8 flagged out of contact (a loss). With c freed
-    without the batch's gate the tracker took c 18.9 mm (the truth's 23.8) and its 41
-    tracking knots drift to 7.8 deg off the truth at the last (evaluation only; the user's
-    own hand-edited log: 11.5 deg). With the batch's staged physics in the start-up they
-    end at 1.0 deg, none past 3.7 deg, but that variant tracked the engine logs worse
-    (docs/online.md), so it is not the default: this test is the open defect."""
+    then 5 rows deleted (dropouts) and 8 flagged out of contact (a loss). c freed without
+    the batch's gate took 20.2 mm at the start-up (the truth's 23.8, the outline's 23.0)
+    and its 41 tracking knots drifted to 7.8 deg off the truth at the last (evaluation
+    only). The start-up batch solved as `solve` stages the physics: the gate holds c and
+    mu_c at the belief, the window ties c to the shape, and the tracking knots end 0.8 deg
+    off, none past 3.7 deg."""
     problem = load_problem(noisy_ellipse_log)
     log, truth, _ = load_data(problem)
     tracker = Tracker(problem)
@@ -272,3 +321,10 @@ def test_a_noisy_probe_log_is_tracked_with_the_batch_physics(noisy_ellipse_log):
     n0 = len(tracker.reinit.knots)
     err = np.degrees(np.abs(tracker.knot_poses()[n0:, 2] - truth.poses[rows[n0:], 2]))
     assert len(err) > 30 and err[-1] < 2.0 and err.max() < 6.0
+    # the gated batch was the start: c tied to the shape, the c-free batch kept aside
+    assert tracker.limit_surface == "shape" and not tracker.reinit.nlp.layout.free_c
+    assert tracker.start_up_other.nlp.layout.free_c
+    assert tracker.start_up_other.c < tracker.reinit.c - 2.0
+    assert tracker.start_up_note.startswith("the start-up batch: the physics gate held c")
+    c_shape = problem.estimation.physics.c_scale * limit_surface_c(tracker.state(0.0).shape)
+    assert tracker.state(0.0).c == pytest.approx(c_shape, rel=1e-9)

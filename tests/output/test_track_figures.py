@@ -9,6 +9,7 @@ matplotlib.use("Agg")
 
 import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
+import pytest  # noqa: E402
 
 from tactile_nlp.output import track_figures  # noqa: E402
 from tactile_nlp.output.track_figures import Instant, plot_track  # noqa: E402
@@ -75,3 +76,38 @@ def test_the_top_panel_is_titled_by_what_it_draws(tmp_path, monkeypatch):
                        None) for i in range(9)]
     plot_track(tmp_path / "c.png", no_band, SQUARE, n_shapes=4)
     assert seen[-1][0].startswith("G (the shape now") and "band" not in seen[-1][0]
+
+
+def test_a_pose_band_is_drawn_where_no_shape_band_is_published(tmp_path, monkeypatch):
+    """Mode P publishes only the newest pose's band (track.csv x_sd, y_sd, theta_sd): the
+    top panel draws its position and turn sd over time, each outline panel the ellipse of
+    its position about the centroid and the outline turned by its turn sd, and its title
+    gives both; an instant without one draws none."""
+    from matplotlib.patches import Ellipse
+
+    seen: list[list] = []
+
+    def keep(fig, path):  # noqa: ANN001, ANN202
+        seen.append([a for a in fig.axes])
+        return path
+
+    monkeypatch.setattr("tactile_nlp.output.style.save_figure", keep)
+    pose = np.array([100.0, 50.0, 0.2])
+    run = [Instant(0.1 * i, 5.0, "tracking", SQUARE, pose, 0.3, pose, None,
+                   None if i == 0 else np.array([0.5, 0.25, np.radians(1.0)]))
+           for i in range(9)]
+    plot_track(tmp_path / "p.png", run, SQUARE, n_shapes=4)
+    top, _, *panels = seen[0]
+    labels = [ln.get_label() for ln in top.get_lines()]
+    assert "pose band: position sd (mm, the larger of x, y)" in labels
+    assert "pose band: turn sd (deg)" in labels
+    assert top.get_title().replace("\n", " ").endswith("and the pose band")
+    first, *rest = panels
+    assert not [p for p in first.patches if isinstance(p, Ellipse)]  # no band published
+    for ax in rest:
+        (e,) = [p for p in ax.patches if isinstance(p, Ellipse)]
+        assert e.center == (100.0, 50.0) and e.width == pytest.approx(2.0)  # +-2 sd of 0.5
+        assert e.height == pytest.approx(1.0)
+        assert "pose ±2σ 1 mm / 2 deg" in ax.get_title().replace("\n", " ")
+        assert len(ax.get_lines()) == 4  # estimate, truth, the outline turned -2 sd, +2 sd
+    plt.close("all")

@@ -136,7 +136,7 @@ static double shape_c_of(void) {
   const double *in[1] = {x};
   double *out[1] = {&c};
   call(shape_c, "shape_c", 1, in, 1, out);
-  return c;
+  return p[TRK_P_C_SCALE] * c; /* c tied to the shape: the believed c_scale x c(shape) */
 }
 
 /* The arrival cost of the leaving first knot, then everything moves one knot down. */
