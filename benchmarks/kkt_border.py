@@ -5,7 +5,10 @@ run (CPU seconds, median over repeats taken in turn):
   columns four at a time, the Schur product per chunk; each solve two band solves);
 - ``lapack``: today's factor with LAPACK's gbtrs on all border columns together (what runs
   without a C compiler; one band solve per solve);
-- ``kernel``: today's factor with the compiled kernel (tactile_nlp/estimate/band_solve.py).
+- ``kernel``: today's factor with the compiled kernel (tactile_nlp/estimate/band_solve.py),
+  the assembly in NumPy;
+- ``assembly``: the same with the assembly in the compiled kernels too
+  (tactile_nlp/estimate/kkt_assembly.py; today's default).
 
 One iteration's KKT work is what ``solve_structured`` does per iterate: the assembly, the
 factorisation with the border, and two solves (the step and its second-order correction).
@@ -93,7 +96,7 @@ def one_iteration(ix, blocks, variant: str) -> dict[str, float]:  # noqa: ANN001
     ss.lu_solve_rows = (partial(band_solve.lu_solve_rows, use_kernel=False)
                         if variant == "lapack" else band_solve.lu_solve_rows)
     t0 = clock()
-    sysm, _ = ss._assemble(ix, blocks, 1e-6)
+    sysm, _ = ss._assemble(ix, blocks, 1e-6, compiled=variant == "assembly")
     t1 = clock()
     fac = _Before(sysm) if variant == "before" else ss._Factored(sysm)
     t2 = clock()
@@ -114,10 +117,12 @@ def main() -> int:
     ap.add_argument("--repeats", type=int, default=7)
     ap.add_argument("--out", type=Path)
     args = ap.parse_args()
-    if band_solve.kernel() is None:
-        print("no C compiler: the kernel cannot be built", file=sys.stderr)
+    from tactile_nlp.estimate import kkt_assembly
+
+    if band_solve.kernel() is None or kkt_assembly.kernels() is None:
+        print("no C compiler: the kernels cannot be built", file=sys.stderr)
         return 3
-    variants = ("before", "lapack", "kernel")
+    variants = ("before", "lapack", "kernel", "assembly")
     cmd = "python benchmarks/kkt_border.py " + " ".join(sys.argv[1:])
     lines = [f"Command: `{cmd}`", "",
              f"Machine: {platform.processor() or platform.machine()}, {os.cpu_count()} "

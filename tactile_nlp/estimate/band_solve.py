@@ -17,15 +17,13 @@ tests/estimate/test_band_solve.py).
 from __future__ import annotations
 
 import ctypes
-import hashlib
-import os
-from pathlib import Path
+import functools
 
 import numpy as np
 from scipy.linalg import LinAlgError
 from scipy.linalg.lapack import dgbtrs
 
-from tactile_nlp.nlp.compiled import OFF_ENV, cached_library
+from tactile_nlp.nlp.compiled import c_kernels
 
 FLAGS = ("-O2", "-fPIC", "-shared")
 
@@ -73,39 +71,16 @@ void band_lu_solve_rows(int n, int kl, int ku, const double *ab, int ldab,
 
 _DP = ctypes.POINTER(ctypes.c_double)
 _IP = ctypes.POINTER(ctypes.c_int)
-_state: dict[str, object] = {}  # "kernel": the loaded function or None (looked up once)
 
 
-def _library() -> Path | None:
-    """The kernel's shared library, from the disk cache or compiled now (named by the
-    SHA-256 of its source and flags); None without a compiler or where compiling fails."""
-    key = hashlib.sha256((SOURCE + "\0" + " ".join(FLAGS)).encode()).hexdigest()[:24]
-
-    def source(tmp: Path) -> Path:
-        src = tmp / "band.c"
-        src.write_text(SOURCE)
-        return src
-
-    return cached_library(f"band_lu_solve_rows_{key}", source, FLAGS)
-
-
+@functools.cache  # looked up once a process (the solver asks every iteration)
 def kernel() -> object | None:
     """The compiled kernel (a ctypes function), or None: no compiler, compiling failed, or
     $TACTILE_NLP_INTERPRET is 1 (then LAPACK's per-column solves)."""
-    if "kernel" not in _state:
-        fn = None
-        if os.environ.get(OFF_ENV, "").strip() not in ("1", "true", "yes"):
-            lib = _library()
-            if lib is not None:
-                try:
-                    fn = ctypes.CDLL(str(lib)).band_lu_solve_rows
-                    fn.restype = None
-                    fn.argtypes = [ctypes.c_int, ctypes.c_int, ctypes.c_int, _DP,
-                                   ctypes.c_int, _IP, _DP, ctypes.c_int, ctypes.c_int]
-                except (OSError, AttributeError):
-                    fn = None
-        _state["kernel"] = fn
-    return _state["kernel"]
+    fns = c_kernels("band_lu_solve_rows", SOURCE, FLAGS, {"band_lu_solve_rows": (
+        None, [ctypes.c_int, ctypes.c_int, ctypes.c_int, _DP, ctypes.c_int, _IP, _DP,
+               ctypes.c_int, ctypes.c_int])})
+    return None if fns is None else fns[0]
 
 
 def lu_solve_rows(lu: np.ndarray, piv: np.ndarray, kl: int, ku: int, b: np.ndarray,

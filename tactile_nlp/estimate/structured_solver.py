@@ -44,6 +44,7 @@ from scipy.linalg.lapack import dgbtrf
 
 from tactile_nlp.base import clock, interrupts
 from tactile_nlp.config.ipopt import ipopt_settings
+from tactile_nlp.estimate import kkt_assembly
 from tactile_nlp.estimate.band_solve import lu_solve_rows
 from tactile_nlp.estimate.solver import SolveOutput
 from tactile_nlp.nlp.compiled import compile_wanted
@@ -96,6 +97,12 @@ class StructuredOptions:
     # the filter between points that meet the constraints to tol_c (|c|_1): judged by the
     # cost alone (see _Filter.theta_feasible); off (False) by default
     feasible_by_cost: bool = False
+    # the stall count: a step counts as stalled only where the model's predicted decrease
+    # -g'dx is below the rule's tolerance of the cost as well (True; a stop that a kink's
+    # short realised steps cannot trigger), or, by default, unless it promised 10x that
+    # (see _PROMISE). True: the simulated ellipse 51 iterations to the same local minimum
+    # (35), the square at T = 10,000 11 fine iterations (3): off (docs/speed.md)
+    stall_by_model: bool = False
     trace: list | None = None  # if a list: one dict per iteration appended (diagnostics)
     # called with (x, this solve's seconds so far) at the start point and after every
     # accepted step (the bench's G trace: its time to a G, as IPOPT's iteration callback)
@@ -263,6 +270,7 @@ class _Indexing:
         self.primal_border = self.x_border[primal[self.x_border >= 0]]
         self.fixed_chain = self.x_chain[np.flatnonzero(fixed & (self.x_chain >= 0))]
         self.fixed_border = self.x_border[np.flatnonzero(fixed & (self.x_border >= 0))]
+        self.placement: kkt_assembly.Placement | None = None  # the compiled assembly's maps
 
     def _block_map(self, b: TermBlocks) -> _BlockMap:
         """A term's local columns: the border ones (the same x for every item) and the pose
@@ -342,11 +350,15 @@ def _cost_and_constraints(blocks: list[TermBlocks]) -> tuple[float, np.ndarray]:
 
 
 def _assemble(ix: _Indexing, blocks: list[TermBlocks], mu: float,
-              sysm: _System | None = None) -> tuple[_System, np.ndarray]:
+              sysm: _System | None = None, compiled: bool = True
+              ) -> tuple[_System, np.ndarray]:
     """The damped KKT system at an iterate; also the cost gradient J^T r (n_x).
 
-    Each statement adds one pose input's (or pair's) entries for all items at once: the
-    items of a term read distinct poses, so no two of its entries land on one place."""
+    The cost terms and the chain constraints go through the compiled kernels
+    (:mod:`tactile_nlp.estimate.kkt_assembly`) where there are (and ``compiled``); else,
+    and for the border constraints, NumPy: each statement adds one pose input's (or
+    pair's) entries for all items at once (the items of a term read distinct poses, so no
+    two of its entries land on one place)."""
     if sysm is None:
         sysm = _System(ix)
     else:  # the last iterate's arrays, zeroed: no fresh pages to fault in
@@ -354,12 +366,26 @@ def _assemble(ix: _Indexing, blocks: list[TermBlocks], mu: float,
             a.fill(0.0)
     h = ix.half_band
     band, cb, bb, rc, rb = sysm.band, sysm.cb, sysm.bb, sysm.rc, sysm.rb
+    kern = kkt_assembly.kernels() if compiled else None
+    if kern is not None and ix.placement is None:
+        ix.placement = kkt_assembly.Placement(ix.x_chain, ix.x_border, ix.fixed,
+                                              ix.chain_pos)
     for i, (b, bm) in enumerate(zip(blocks, ix.maps)):
         jac = b.jac
         if bm.held is not None:  # held variables' columns zeroed (in place: a fresh array)
             jac[bm.held[0], :, bm.held[1]] = 0.0
         bl, bp = bm.bl, bm.bp  # slices where they are runs: views, not copies
         nb = len(bm.border_local)
+        if kern is not None and b.role == "cost":
+            kkt_assembly.add_cost(kern[0], ix.placement, jac, b.rows, b.cols, h, sysm.ab,
+                                  cb, rc, rb)
+            if nb:
+                _add_border_gram(bb, jac[:, :, bl].reshape(-1, nb), bp)
+            continue
+        if kern is not None and i in ix.chain_pos:
+            kkt_assembly.add_chain_constraint(kern[1], ix.placement, i, jac, b.rows, b.cols,
+                                              h, sysm.ab, cb, rc)
+            continue
         tri = bm.tri or [c3 for c3, _ in bm.triples]
         if b.role == "cost":
             # the pose rows of every item's Gram matrix J_item^T J_item in one batched
@@ -396,12 +422,7 @@ def _assemble(ix: _Indexing, blocks: list[TermBlocks], mu: float,
                     r3, c3 = rows[:, :, None], cols[:, None, :]
                     band[h + r3 - c3, np.broadcast_to(c3, (n, 3, 3))] += hab
             if nb:
-                jb = jac[:, :, bl].reshape(-1, nb)
-                gb = _tdot(jb, jb)
-                if isinstance(bp, slice):
-                    bb[bp, bp] += gb
-                else:
-                    bb[np.ix_(bp, bp)] += gb
+                _add_border_gram(bb, jac[:, :, bl].reshape(-1, nb), bp)
                 rb[bp] -= g[:, bl].sum(axis=0)
         elif i in ix.chain_pos:
             pos = ix.chain_pos[i]  # (n, m)
@@ -451,6 +472,16 @@ def _assemble(ix: _Indexing, blocks: list[TermBlocks], mu: float,
     band[h, ix.fixed_chain] = 1.0
     bb[ix.fixed_border, ix.fixed_border] = 1.0
     return sysm, grad
+
+
+def _add_border_gram(bb: np.ndarray, jb: np.ndarray, bp: slice | np.ndarray) -> None:
+    """bb[bp, bp] += jb^T jb: a cost term's border block (jb: its border columns of all
+    items' rows)."""
+    gb = _tdot(jb, jb)
+    if isinstance(bp, slice):
+        bb[bp, bp] += gb
+    else:
+        bb[np.ix_(bp, bp)] += gb
 
 
 _BLAS_FROM = 200_000  # entries: below, numpy's own loops (a threaded BLAS on a shared
@@ -759,7 +790,8 @@ def solve_structured(ib: ItemBlocks, x0: np.ndarray, p: np.ndarray, lbx: np.ndar
             # does not show that the cost has stopped falling, only that this step realised
             # little of it (T = 100,000: the fine stage's second step predicted 7 % and
             # realised 0.09 %, the next three 2 %); it does not count as stalled
-            promised = -gd / max(1.0, abs(F_old)) > _PROMISE * opt.acceptable_obj_change_tol
+            promise = 1.0 if opt.stall_by_model else _PROMISE
+            promised = -gd / max(1.0, abs(F_old)) > promise * opt.acceptable_obj_change_tol
             # (a stop for shortened or damped steps that change the cost little, handing
             # the solve to IPOPT, was tried: it made the simulated ellipse end at IPOPT's
             # cost, but it also fired on the square (the five square rows of

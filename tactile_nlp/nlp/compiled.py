@@ -16,11 +16,12 @@ caller keeps the interpreted function (the same numbers; tests/nlp/test_lazy_nlp
 
 from __future__ import annotations
 
+import ctypes
 import hashlib
 import os
 import tempfile
 import time
-from collections.abc import Callable, Sequence
+from collections.abc import Callable, Mapping, Sequence
 from pathlib import Path
 
 import casadi as ca
@@ -37,6 +38,8 @@ MAX_INSTRUCTIONS = 10_000
 
 # seconds spent compiling in this process (the bench and the solver's stats report it)
 compile_seconds = [0.0]
+# the C kernels loaded in this process (c_kernels): (name, key) -> functions or None
+_kernels: dict[tuple[str, str], tuple[object, ...] | None] = {}
 
 
 def cache_dir() -> Path:
@@ -142,3 +145,39 @@ def cached_library(name: str, source: Callable[[Path], Path], flags: Sequence[st
             if seconds is not None:
                 seconds[0] += time.perf_counter() - t0
     return lib
+
+
+def c_kernels(name: str, source: str, flags: Sequence[str],
+              signatures: Mapping[str, tuple[object, Sequence[object]]]
+              ) -> tuple[object, ...] | None:
+    """The functions of the C ``source`` as ctypes functions, in the order of
+    ``signatures`` (symbol: (restype, argtypes)), or None: $TACTILE_NLP_INTERPRET is 1, no
+    compiler, or compiling or loading fails (the caller keeps its NumPy path). The library
+    is :func:`cached_library` ``name`` + the SHA-256 of the source and ``flags``, so an
+    edited kernel is compiled again; it is looked up once a process."""
+    key = hashlib.sha256((source + "\0" + " ".join(flags)).encode()).hexdigest()[:24]
+    if (name, key) in _kernels:
+        return _kernels[(name, key)]
+    fns: tuple[object, ...] | None = None
+    if os.environ.get(OFF_ENV, "").strip() not in ("1", "true", "yes"):
+
+        def write(tmp: Path) -> Path:
+            src = tmp / f"{name}.c"
+            src.write_text(source)
+            return src
+
+        lib = cached_library(f"{name}_{key}", write, flags)
+        if lib is not None:
+            try:
+                dll = ctypes.CDLL(str(lib))
+                loaded = []
+                for symbol, (restype, argtypes) in signatures.items():
+                    fn = getattr(dll, symbol)
+                    fn.restype = restype
+                    fn.argtypes = list(argtypes)
+                    loaded.append(fn)
+                fns = tuple(loaded)
+            except (OSError, AttributeError):
+                fns = None
+    _kernels[(name, key)] = fns
+    return fns

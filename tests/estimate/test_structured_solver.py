@@ -302,3 +302,24 @@ def test_structured_reaches_ipopts_optimum_on_the_engine_square(problems_dir):
     assert abs(st.metrics["G_mm"] - ip.metrics["G_mm"]) <= 0.005
     assert np.abs(st.poses[:, :2] - ip.poses[:, :2]).max() <= 0.05
     assert np.abs(st.shape - ip.shape).max() <= 0.2
+
+
+def test_the_stall_count_by_the_model_never_stops_before_the_default(square_yaml,
+                                                                      short_overrides):
+    """``stall_by_model``: a step counts as stalled only where its predicted decrease is
+    small too, so the solve stops no earlier than by the default count, at a point whose
+    predicted decrease is within the rule's tolerance."""
+    problem = load_problem(square_yaml, short_overrides + NO_COVARIANCE
+                           + ["estimation.solver.max_iter=1"])
+    est = estimate(problem, *load_data(problem)[:2])
+    ib = ItemBlocks(est.nlp.structure, est.nlp.terms)
+    runs = {}
+    for by_model in (False, True):
+        trace: list = []
+        opt = ss.StructuredOptions(max_iter=80, stall_by_model=by_model, trace=trace)
+        runs[by_model] = (ss.solve_structured(ib, est.x0, est.p, est.lbx, est.ubx, opt), trace)
+    (plain, _), (model, trace) = runs[False], runs[True]
+    assert plain.success and model.success
+    assert model.iterations >= plain.iterations
+    last = trace[-opt.acceptable_iter:]  # the stalled steps that stopped it
+    assert all(-r["gd"] / max(1.0, r["F"]) <= opt.acceptable_obj_change_tol for r in last)
