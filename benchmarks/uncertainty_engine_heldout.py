@@ -10,9 +10,10 @@ of engine log (clean, rough) and results/level_kind.md read the kind off each lo
 stream: real; an irregular clock, sd / median of the time steps above 0.05, or more than 1
 contact on/off change per 1,000 rows: rough engine; else clean), both on the same 14 logs:
 in sample. Here the rule (``benchmarks/level_kind.py``'s ``kind_of``) and the levels sized on
-all 14 (``tactile_nlp.estimate.rig_calibration.size_model_error``: the clean level on the 7
-clean logs, the rough level on the 7 rough ones, as ``calibrate --model-error-only`` would
-size them) are applied, unchanged, to fresh engine logs made here
+the 14 (``tactile_nlp.estimate.rig_calibration.size_model_error``: the clean level on the 7
+clean logs, the rough level on the 7 rough ones, each on the solves of them that passed
+their checks, as ``calibrate --model-error-only`` sizes them) are applied, unchanged, to
+fresh engine logs made here
 (``tactile_nlp.bench.engine_logs`` and ``rough_logs``, the generators of the committed logs):
 other starts and push angles, two shapes no engine log had (a pentagon, a 120 x 70 mm
 rectangle), shorter logs (0.66-1.32 revolutions of the probe around the object; the
@@ -24,10 +25,15 @@ the defaults (``benchmarks/uncertainty_collect.solve_case``: robust covariance; 
 evaluation only) and its knots' errors checked against its robust bands widened by the level
 of the kind the rule read off it.
 
+Batch 2 (``--batch 2``) is a second set of fresh logs, made after batch 1 had been read (its
+logs were looked at when the levels' flaws were found, so they are no longer out of
+sample): 6 clean and 3 rough, other corners, push angles and seeds again, and a trapezoid,
+a shape no engine log had; the rough ones 6,000 samples (0.4-0.5 revolutions).
+
 Cells: pooled % of knots within 2 sd (k95: the factor the bands would still need); target
 80-98 %.
 
-Usage: ``python benchmarks/uncertainty_engine_heldout.py [--work out/engine_heldout]
+Usage: ``python benchmarks/uncertainty_engine_heldout.py [--batch 1] [--work out/engine_heldout]
 [--insample out/ucal_engine] [--jobs 1] [--only NAMES] [--out
 results/uncertainty_engine_heldout.md] [--figures docs/figures]``.
 """
@@ -61,6 +67,7 @@ NEW_SHAPES = {
                              round(55 * math.sin(math.pi / 2 + 2 * math.pi * i / 5), 3)]
                             for i in range(5)]),
     "rectangle": ("square", [[-60, -35], [60, -35], [60, 35], [-60, 35]]),
+    "trapezoid": ("square", [[-55, -40], [55, -40], [30, 40], [-30, 40]]),
 }
 # (made as, shape, start corner, push angle deg, length, seed): clean length in control steps
 # of 0.2 mm, rough in 50 Hz samples of 0.04 mm; "rim clean": the rough logs' physics,
@@ -78,6 +85,25 @@ LOGS = [
     ("rough", "rectangle", "lower-left", 8.0, 10000, 9),
     ("rim clean", "square", "lower-right", 10.0, 10000, 0),
 ]
+# a second batch, made after the first had been read (its 11 logs were looked at when the
+# levels' flaws were found, so they are no longer out of sample): other corners, angles and
+# seeds again, and a trapezoid, a shape no engine log had
+LOGS_2 = [
+    ("clean", "square", "upper-left", 25.0, 2800, 0),
+    ("clean", "triangle", "lower-left", 8.0, 3000, 0),
+    ("clean", "hexagon", "upper-right", 18.0, 2600, 0),
+    ("clean", "pentagon", "upper-left", 14.0, 2800, 0),
+    ("clean", "trapezoid", "lower-right", 10.0, 3000, 0),
+    ("clean", "rectangle", "lower-left", 22.0, 2800, 0),
+    ("rough", "square", "lower-right", 14.0, 6000, 13),
+    ("rough", "triangle", "upper-left", 10.0, 6000, 17),
+    ("rough", "hexagon", "lower-left", 18.0, 6000, 19),
+]
+# (three more rough logs were planned, a trapezoid, a rectangle and a pentagon; on a shared
+# machine their engine runs and solves, about 25 minutes each, did not fit the session. The
+# rough logs here are 6,000 samples, 0.4-0.5 revolutions, for the same reason: shorter than
+# any in-sample rough log)
+BATCHES = {"1": LOGS, "2": LOGS_2}
 CORNER = {"lower-left": "ll", "lower-right": "lr", "upper-left": "ul", "upper-right": "ur"}
 
 
@@ -182,7 +208,11 @@ def main(argv: list[str] | None = None) -> int:
     from tactile_nlp.estimate.rig_calibration import size_model_error
 
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    ap.add_argument("--work", type=Path, default=ROOT / "out" / "engine_heldout")
+    ap.add_argument("--batch", choices=sorted(BATCHES), default="1",
+                    help="which fresh logs: 1 (the first 11) or 2 (the second batch, made "
+                    "after the first had been read)")
+    ap.add_argument("--work", type=Path, default=None,
+                    help="default out/engine_heldout (batch 1), out/engine_heldout2 (2)")
     ap.add_argument("--insample", type=Path, default=ROOT / "out" / "ucal_engine",
                     help="the 14 engine solves the levels are sized on "
                     "(benchmarks/uncertainty_collect.py --cache)")
@@ -190,12 +220,16 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--only", default="", help="comma-separated log names (ho_...) to make "
                     "and solve; the report uses every cached one")
     ap.add_argument("--no-report", action="store_true")
-    ap.add_argument("--out", type=Path,
-                    default=ROOT / "results" / "uncertainty_engine_heldout.md")
+    ap.add_argument("--out", type=Path, default=None, help="default results/"
+                    "uncertainty_engine_heldout.md (batch 1), ..._heldout2.md (batch 2)")
     ap.add_argument("--figures", type=Path, default=ROOT / "docs" / "figures")
     a = ap.parse_args(argv)
+    suffix = "" if a.batch == "1" else a.batch
+    a.work = a.work or ROOT / "out" / f"engine_heldout{suffix}"
+    a.out = a.out or ROOT / "results" / f"uncertainty_engine_heldout{suffix}.md"
+    logs = BATCHES[a.batch]
     a.work.mkdir(parents=True, exist_ok=True)
-    specs = [s for s in LOGS if not a.only or tag_of(*s) in a.only.split(",")]
+    specs = [s for s in logs if not a.only or tag_of(*s) in a.only.split(",")]
     jobs = [(s, a.work) for s in specs]
     if a.jobs > 1:
         with ProcessPoolExecutor(max_workers=a.jobs) as pool:
@@ -211,12 +245,13 @@ def main(argv: list[str] | None = None) -> int:
     by = {k: [r for r in ins if r["kind"] == f"engine {k}"] for k in ("clean", "rough")}
     if not all(by.values()):
         raise SystemExit(f"{a.insample}: no clean or no rough engine solve to size on")
+    # the kind's level as calibrate --model-error sizes it: on the in-sample solves that
+    # passed their checks; and as before, the failed solves counted too (for comparison)
     levels = {k: size_model_error([item(r) for r in rows]) for k, rows in by.items()}
     one = size_model_error([item(r) for r in ins])
-    # the kind's level sized on the in-sample solves that succeeded only (exit 0)
-    levels_ok = {k: size_model_error([item(r) for r in rows if r["success"]])
+    levels_ok = {k: size_model_error([item(r) for r in rows], include_failed=True)
                  for k, rows in by.items()}
-    order = {tag_of(*s): i for i, s in enumerate(LOGS)}
+    order = {tag_of(*s): i for i, s in enumerate(logs)}
     new = sorted((r for r in load(a.work / "cache") if r["name"] in order),
                  key=lambda r: order[r["name"]])
     for r in new:
@@ -229,24 +264,42 @@ def main(argv: list[str] | None = None) -> int:
                 and o["made"] != "rim clean"]
         r["level_more"] = (size_model_error([item(o) for o in by[k] + more])
                            if k in by else None)
+    sd_text = {k: "level sd (leave one log out) " + " / ".join(
+        f"{v:.0f}" for v in lv.level_sd_pct) + " % (noise only: " + " / ".join(
+        f"{lv.extra['level_sd_noise_pct'][q]:.0f}" for q in Q) + " %); each calibration log "
+        "with the level of the others: " + " / ".join(
+        f"{100 * lv.extra['held_out_coverage_2sd'][q]['pooled']:.0f}" for q in Q)
+        + " % pooled, per log " + " / ".join(
+        f"{100 * lv.extra['held_out_coverage_2sd'][q]['min']:.0f}-"
+        f"{100 * lv.extra['held_out_coverage_2sd'][q]['max']:.0f}" for q in Q) + " %; left out: "
+        + (", ".join(f"{Path(d['log']).name} ({d['why'][:60]})" for d in lv.extra["left_out"])
+           or "none") for k, lv in levels.items()}
     expect = {"clean": "clean engine or simulator", "rough": "rough engine",
               "rim clean": "clean engine or simulator"}
 
-    lines = ["# The per-kind model-error levels on engine logs they were not sized on", "",
-             "Command: `nice -n 10 python benchmarks/uncertainty_engine_heldout.py` (after "
+    batch = "" if a.batch == "1" else f" --batch {a.batch}"
+    lines = ["# The per-kind model-error levels on engine logs they were not sized on"
+             + ("" if a.batch == "1" else f" (batch {a.batch})"), "",
+             f"Command: `nice -n 10 python benchmarks/uncertainty_engine_heldout.py{batch}` "
+             "(after "
              "`python benchmarks/uncertainty_collect.py --seeds 0 --pushes 0 --jobs 1 --only "
              "\"engine clean,engine rough\" --engine-dir out/more --cache out/ucal_engine`; "
              "out/more as results/uncertainty_calibrated_engine.md says). Every number "
              "below comes from it.", "",
              __doc__.split("\n\n", 2)[2].split("Usage:")[0].strip(), "",
-             f"The levels, sized on the in-sample engine solves ({len(by['clean'])} clean, "
-             f"{len(by['rough'])} rough; k: the robust band's scale x, y, theta; s: the "
-             "floor; g: the growth, its sd at the log's end):", "",
-             f"- clean: {level_text(levels['clean'])}",
-             f"- rough: {level_text(levels['rough'])}",
-             f"- one level of all {len(ins)} (for comparison): {level_text(one)}",
-             *(f"- {k}, of the {sum(r['success'] for r in by[k])} in-sample solves that "
-               f"succeeded: {level_text(lv)}" for k, lv in levels_ok.items()), "",
+             f"The in-sample solves read ({os.path.relpath(a.insample, ROOT)}): "
+             f"{len(by['clean'])} clean ({', '.join(r['name'] for r in by['clean'])}) and "
+             f"{len(by['rough'])} rough ({', '.join(r['name'] for r in by['rough'])}).", "",
+             f"The levels, sized as `calibrate --model-error` sizes them: on the in-sample "
+             f"engine solves ({len(by['clean'])} clean, {len(by['rough'])} rough) that passed "
+             "their checks (exit 0), each failed one left out (k: the robust band's scale x, "
+             "y, theta; s: the floor; g: the growth, its sd at the log's end):", "",
+             *(f"- {k}, of the {sum(r['success'] for r in by[k])} solves that passed: "
+               f"{level_text(levels[k])}; {sd_text[k]}" for k in levels),
+             f"- one level of all {sum(r['success'] for r in ins)} that passed (for "
+             f"comparison): {level_text(one)}",
+             *(f"- {k}, all {len(by[k])} counted, the failed too (as before): "
+               f"{level_text(lv)}" for k, lv in levels_ok.items()), "",
              "## The logs and the kind the rule reads off each", "",
              "| log | made as | rows | knots | revolutions | clock cv | dropouts /1000 rows | "
              "the rule says | right? | solve |", "|---|---|---:|---:|---:|---:|---:|---|---|---|"]
@@ -267,8 +320,9 @@ def main(argv: list[str] | None = None) -> int:
               "the rule read off the log; *one level*: the level of all in-sample engine "
               "logs, told no kind; *+ the other new logs*: the kind's level sized again on "
               "its in-sample logs and the other new logs of the kind (each new log held "
-              "out): what calibration logs over more paths would give; *of the solves that "
-              "succeeded*: the kind's level sized on its in-sample solves that exit 0 only.",
+              "out): what calibration logs over more paths would give; *failed counted*: "
+              "the kind's level sized on all its in-sample solves, the failed too (as "
+              "before).",
               "",
               "| logs | solves | bands | x | y | theta |", "|---|---:|---|---:|---:|---:|"]
     groups = [("clean, new", [r for r in new if r["made"] == "clean"]),
@@ -287,16 +341,16 @@ def main(argv: list[str] | None = None) -> int:
              "the kind's level": pooled(rows, lambda r: r["level"]),
              "one level": pooled(rows, lambda r: one),
              "+ the other new logs": pooled(rows, lambda r: r["level_more"]),
-             "of the solves that succeeded": pooled(rows, lambda r: r["level_ok"])}
+             "failed counted": pooled(rows, lambda r: r["level_ok"])}
         for label, zz in z.items():
             lines.append(f"| {name} | {len(rows)} | {label} | "
                          + " | ".join(cell(zz[q]) for q in Q) + " |")
         if name in ("clean, new", "rough, new"):
             figs.append(robust_figure(name.replace(", ", " "), z, a.figures,
-                                      stem="reliability_heldout_engine", legend="lower right",
-                                      title_size=9))
+                                      stem=f"reliability_heldout{suffix}_engine",
+                                      legend="lower right", title_size=9))
     lines += ["", "Per log: % within 2 sd, robust -> the kind's level -> one level -> + the "
-              "other new logs -> of the solves that succeeded; the error "
+              "other new logs -> failed counted; the error "
               "RMS and the median robust sd (x / y mm, theta deg); the robust bands' k95 "
               "(the factor they would need on this log alone).", "",
               "| log | x | y | theta | RMS error | median robust sd | robust k95 |",

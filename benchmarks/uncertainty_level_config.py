@@ -9,7 +9,7 @@ name, in the two halves of
 benchmarks/uncertainty_calibrated.py (alternate pushes); ``--stride S`` keeps every S-th push
 of each half (the CPU). For each half H and the other half O:
 
-1. ``tactile-nlp calibrate <H> --reference-std 0.5,0.5 --no-cv --out profile_H.yaml``: the
+1. ``tactile-nlp calibrate <H> --no-cv --out profile_H.yaml``: the
    physics of H (c scale, mu_c, probe offset), as ``calibrate --model-error`` calibrates it;
 2. *calibrate's solves*: each push of H as ``calibrate --model-error`` solves it to size the
    level (the default import, the profile's values known: ``estimate.calibrate.
@@ -102,13 +102,15 @@ def main(argv: list[str] | None = None) -> int:
     from uncertainty_collect import load
 
     from tactile_nlp.config.physics_profile import PhysicsProfile, save_profile
-    from tactile_nlp.estimate.rig_calibration import size_model_error
+    from tactile_nlp.estimate.rig_calibration import TooFewSolves, size_model_error
 
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--work", type=Path, default=ROOT / "out" / "ucal_config")
     ap.add_argument("--pushes", type=Path, default=ROOT / "out" / "uncertainty_robust")
     ap.add_argument("--stride", type=int, default=2)
     ap.add_argument("--jobs", type=int, default=1)
+    ap.add_argument("--profiles", default="A,B", help="the halves whose profile is "
+                    "calibrated and checked on the other half (default both: A,B)")
     ap.add_argument("--out", type=Path,
                     default=ROOT / "results" / "uncertainty_level_config.md")
     ap.add_argument("--figures", type=Path, default=ROOT / "docs" / "figures")
@@ -124,6 +126,8 @@ def main(argv: list[str] | None = None) -> int:
     cache.mkdir(parents=True, exist_ok=True)
     jobs = []
     for cal, held in (("A", "B"), ("B", "A")):
+        if cal not in a.profiles.split(","):
+            continue
         prof = half_profile(a.work, cal, h[cal], stop=False)
         over = calibrate_overrides(prof)
         for f in h[cal]:
@@ -146,32 +150,52 @@ def main(argv: list[str] | None = None) -> int:
         by.setdefault(tag, []).append(r)
     lines = ["# A model-error level sized as calibrate sizes it, against one sized as a later "
              "push is solved", "",
-             f"Command: `python benchmarks/uncertainty_level_config.py --stride {a.stride}` "
+             f"Command: `python benchmarks/uncertainty_level_config.py --stride {a.stride}"
+             + ("" if a.profiles == "A,B" else f" --profiles {a.profiles}") + "` "
              "(it imports the pushes first where --pushes holds none, as "
              "benchmarks/uncertainty_collect.py does). Every number below comes from it.", "",
              __doc__.split("\n\n", 1)[1].split("Usage:")[0].strip(), "",
              "The calibration pushes, solved both ways (medians over the pushes): the RMS "
              "error against the Vicon, the median robust sd, and their ratio, x / y mm, "
-             "theta deg; converged: the solves whose solver succeeded.", "",
-             "| half | solves | pushes | RMS error | robust sd | ratio | converged |",
+             "theta deg; passed: the solves that passed their checks (exit 0).", "",
+             "| half | solves | pushes | RMS error | robust sd | ratio | passed |",
              "|---|---|---:|---|---|---|---:|"]
     levels: dict[str, dict[str, object]] = {}
+    undecided: list[str] = []  # levels no calibration could size (too few solves passed)
     for cal in ("A", "B"):
         for tag, label in ((f"calib{cal}", "as calibrate solves them"),
                            (f"import{cal}", "as the import with the profile")):
             if by.get(tag):
                 lines.append(f"| {cal} | {label} | {len(by[tag])} | {summary(by[tag])} |")
-                lev = size_model_error([configured(r) for r in by[tag]], VICON)
-                levels.setdefault(cal, {})[label] = lev
-                # the level alone, for `solve --set estimation.uncertainty.model_error=FILE`
-                save_profile(PhysicsProfile(physics=False, model_error=lev),
-                             a.work / f"level_{cal}_{tag[:-1]}.yaml",
-                             f"Model-error level of benchmarks/uncertainty_level_config.py: "
-                             f"half {cal}'s pushes solved {label}.")
+                items = [configured(r) for r in by[tag]]
+                try:  # the solves that passed their checks, as calibrate sizes it
+                    lev = size_model_error(items, VICON)
+                except TooFewSolves as e:
+                    undecided.append(f"half {cal}, {label}: {e}")
+                    lev = None
+                if lev is not None:
+                    levels.setdefault(cal, {})[label] = lev
+                    # the level alone, for `solve --set estimation.uncertainty.model_error=F`
+                    save_profile(PhysicsProfile(physics=False, model_error=lev),
+                                 a.work / f"level_{cal}_{tag[:-1]}.yaml",
+                                 f"Model-error level of benchmarks/uncertainty_level_config."
+                                 f"py: half {cal}'s pushes solved {label}.")
+                if tag.startswith("calib"):  # as before: the failed solves counted too
+                    levels.setdefault(cal, {})[f"{label}, failed solves counted"] = \
+                        size_model_error(items, VICON, include_failed=True)
     for cal, other in (("A", "B"), ("B", "A")):  # cross-fitted: out-of-sample physics
         if by.get(f"held{other}"):
-            levels.setdefault(cal, {})["on the other half's held-out solves"] = \
-                size_model_error([configured(r) for r in by[f"held{other}"]], VICON)
+            try:
+                levels.setdefault(cal, {})["on the other half's held-out solves"] = \
+                    size_model_error([configured(r) for r in by[f"held{other}"]], VICON)
+            except TooFewSolves as e:
+                undecided.append(f"half {cal}, cross-fitted: {e}")
+    lines += ["", "Each level is sized, as `calibrate --model-error` sizes it, on the "
+              "calibration solves that passed their checks (exit 0); a failed solve is left "
+              "out (*failed solves counted*: the level sized on all of them, as before, for "
+              "comparison)." + (" Where fewer than three passed, no level:" if undecided
+                                else "")]
+    lines += [f"- {u}" for u in undecided]
     lines += ["", "Held out: the other half's pushes imported with `--physics profile_H.yaml`; "
               "pooled % of knots within 2 sd (k95), target 80-98 %.", "",
               "| profile of | held-out pushes | bands | x | y | theta |",
@@ -195,7 +219,9 @@ def main(argv: list[str] | None = None) -> int:
                      + " | ".join(cell(np.concatenate(z[q])) for q in Q) + " |")
     if pooled:  # the reliability diagram of both halves pooled, one panel a level
         short = {"robust": "robust", "+ level sized as calibrate solves them":
-                 "calibrate's level", "+ level sized as the import with the profile":
+                 "calibrate's level", "+ level sized as calibrate solves them, failed solves "
+                 "counted": "calibrate's level, failed counted",
+                 "+ level sized as the import with the profile":
                  "level of the import's solves", "+ level sized on the other half's "
                  "held-out solves": "cross-fitted level"}
         fig = robust_figure("real pushes with a profile", {

@@ -59,13 +59,18 @@ def cmd_calibrate(args: argparse.Namespace) -> int:
             header += ("\nrig.probe_shift_mm: added to every logged probe position by the "
                        "import (--physics);\nan EXTRINSIC calibration: sized against the "
                        "calibration logs' reference poses (the Vicon), with probe_offset_mm.")
+    undecided = None  # why no model-error level was sized (exit 3)
     if (args.model_error or args.model_error_only) and full is not None and not full.success:
         # the profile is written as without --model-error (exit 3 below), with no level
         say(f"WARNING: no model-error level sized: the joint solve ended {full.status}")
     elif args.model_error or args.model_error_only:
-        code = _model_error(args, prof)
+        code, undecided = _model_error(args, prof)
+        if undecided and args.model_error_only:  # no physics and no level: nothing to write
+            say_failure(undecided)
+            return 3
         if code:
             return code
+    if prof.model_error is not None:
         header += ("\nmodel_error: the rig's model-error level, sized against the "
                    "calibration logs' reference poses (true_*);\na solve with this profile "
                    "widens its pose bands by it and never reads its own truth;\nit holds for "
@@ -79,6 +84,9 @@ def cmd_calibrate(args: argparse.Namespace) -> int:
     found = prof.extra.get("checks") or {}
     failure = (f"the joint solve: IPOPT {full.status}" if full is not None and not full.success
                else "; ".join(found["undecided"]) if found.get("undecided") else None)
+    if (args.model_error or args.model_error_only) and prof.model_error is None and \
+            not failure:  # the physics is written, the level could not be sized
+        failure = undecided
     if prof.physics and not args.no_plots:
         print(_figure(args, prof, failure))
     for w in found.get("warnings", []):
@@ -121,14 +129,20 @@ def _unused_options(args: argparse.Namespace) -> str | None:
     if args.level_as_import and not args.model_error:
         return ("--level-as-import imports each push again with the physics just calibrated: "
                 "it needs --model-error (not --model-error-only)")
+    if args.reference_std is not None and not (args.model_error or args.model_error_only):
+        return ("--reference-std is the reference poses' own error, which only the "
+                "model-error level reads: it needs --model-error (or --model-error-only); "
+                "the physics alone are calibrated without it")
     return None
 
 
-def _model_error(args: argparse.Namespace, prof: Any) -> int:
-    """Size the model-error level into ``prof`` (0), or say why not (exit 2)."""
+def _model_error(args: argparse.Namespace, prof: Any) -> tuple[int, str | None]:
+    """Size the model-error level into ``prof`` ((0, None)); or say why not: bad input
+    ((2, None)), or fewer calibration solves passed their checks than a level needs ((0,
+    the reason): the data do not decide it, calibrate exits 3)."""
     from tactile_nlp.config.physics_profile import ModelErrorError
     from tactile_nlp.estimate.outcome import PipelineError
-    from tactile_nlp.estimate.rig_calibration import calibrate_model_error
+    from tactile_nlp.estimate.rig_calibration import TooFewSolves, calibrate_model_error
 
     physics = None
     if prof.physics:
@@ -138,7 +152,7 @@ def _model_error(args: argparse.Namespace, prof: Any) -> int:
 
         def physics(problem: Any) -> Any:
             return profile_problem(problem, values)
-    mm, deg = args.reference_std
+    mm, deg = args.reference_std or (0.0, 0.0)
     say("model error: solving each log, then comparing it with its reference poses "
         "(true_*): a rig calibration")
     try:
@@ -151,9 +165,14 @@ def _model_error(args: argparse.Namespace, prof: Any) -> int:
                      else None)
             level, _ = calibrate_model_error(args.problems, args.overrides,
                                              (mm, mm, math.radians(deg)), physics, say, shift)
+    except TooFewSolves as e:
+        say(f"WARNING: {e}")
+        return 0, str(e)
     except (PipelineError, ModelErrorError) as e:
         say(f"error: {e}")
-        return EXIT_BAD_INPUT
+        return EXIT_BAD_INPUT, None
+    for left in level.extra.get("left_out", []):
+        say(f"model error: left out {_short(left['log'])}: {left['why']}")
     cov = level.extra["calibration_coverage_2sd"]
     say("model error: scale x {:.3g}, y {:.3g}, theta {:.3g}; floor {:.3g} mm, {:.3g} mm, "
         "{:.3g} deg; within 2 sd on the calibration logs {:.0f} / {:.0f} / {:.0f} %".format(
@@ -167,8 +186,25 @@ def _model_error(args: argparse.Namespace, prof: Any) -> int:
             "" if args.level_as_import or level.sized_with.get("estimation.contacts") == "probe"
             else ". A push imported with `import mit-push --physics` is solved with contacts "
             "from the probe: size its level with --level-as-import (docs/uncertainty.md)"))
+    sd = level.level_sd_pct
+    say("model error: sized on {} of {} logs (the solves that passed their checks); the "
+        "level's sd from the spread between logs (each left out in turn): x {}, y {}, theta "
+        "{} % of its band".format(level.logs, level.logs + len(level.extra.get("left_out", [])),
+                                  *(f"{v:.0f}" if math.isfinite(v) else "n/a" for v in sd)))
+    held = level.extra.get("held_out_coverage_2sd")
+    if held:
+        say("model error: each log within 2 sd of the level sized without it (pooled, min-max "
+            "over logs) " + "; ".join(
+                f"{q} {100 * h['pooled']:.0f} % ({100 * h['min']:.0f}-{100 * h['max']:.0f})"
+                for q, h in held.items()))
     prof.model_error = level
-    return 0
+    return 0, None
+
+
+def _short(path: str) -> str:
+    """A calibration log's name as the progress lines give it (folder/file)."""
+    p = Path(path)
+    return f"{p.parent.name}/{p.name}" if p.parent.name else p.name
 
 
 def _level_as_import(args: argparse.Namespace, prof: Any,
@@ -198,7 +234,11 @@ def _level_as_import(args: argparse.Namespace, prof: Any,
                 raise PipelineError(f"--level-as-import: {exc}") from None
             say(f"  imported again with the profile: {Path(p).parent.name}")
         level, _ = calibrate_model_error(again, args.overrides, reference_sd, None, say, None)
-    level.extra["calibration_logs"] = [str(p) for p in args.problems]
+    # the pushes as given, for their imports again (a temporary folder)
+    given = {str(a): str(p) for a, p in zip(again, args.problems)}
+    level.extra["calibration_logs"] = [given.get(q, q) for q in level.extra["calibration_logs"]]
+    for left in level.extra.get("left_out", []):
+        left["log"] = given.get(left["log"], left["log"])
     level.extra["solved_as"] = ("each push imported again with this profile, as `import "
                                 "mit-push --physics` imports a later push")
     return level
@@ -248,8 +288,10 @@ def register(subparsers: Any) -> None:
     p.add_argument("--model-error", action="store_true",
                    help="also size the rig's model-error level against the logs' reference "
                    "poses (true_*): each log solved with the calibrated physics, its error "
-                   "against the reference compared with its robust bands; a solve with the "
-                   "profile widens its pose bands by it (docs/uncertainty.md)")
+                   "against the reference compared with its robust bands, on the solves "
+                   "that pass their checks (each failed one said and left out; exit 3 where "
+                   "fewer than 3 pass); a solve with the profile widens its pose bands by it "
+                   "(docs/uncertainty.md)")
     p.add_argument("--model-error-only", action="store_true",
                    help="size the model-error level only (no physics: e.g. mode PS logs); "
                    "the profile then leaves every problem's physics as it is")
@@ -258,7 +300,8 @@ def register(subparsers: Any) -> None:
                    "imported again with the physics just calibrated, as `import mit-push "
                    "--physics` imports a later push (each problem must be an import's, its "
                    "import.json beside it), instead of on the problems as they are")
-    p.add_argument("--reference-std", type=_reference_std, default=(0.0, 0.0),
-                   metavar="MM,DEG", help="the reference poses' own error (e.g. 0.5,0.5 for "
-                   "a motion capture), added in quadrature; default 0,0")
+    p.add_argument("--reference-std", type=_reference_std, default=None,
+                   metavar="MM,DEG", help="with --model-error or --model-error-only (refused "
+                   "otherwise): the reference poses' own error (e.g. 0.5,0.5 for a motion "
+                   "capture), added in quadrature; default 0,0")
     p.set_defaults(func=cmd_calibrate)

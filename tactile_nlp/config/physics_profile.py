@@ -83,7 +83,10 @@ class ModelErrorLevel:
     growth: tuple[float, float, float] = (0.0, 0.0, 0.0)  # sd at the log's end (var ~ t)
     correlation_knots: tuple[float, float, float] = (1.0, 1.0, 1.0)
     effective_errors: tuple[float, float, float] = (0.0, 0.0, 0.0)
-    level_sd_pct: tuple[float, float, float] = (0.0, 0.0, 0.0)  # sd of the band width, %
+    # the level's sd from the spread between logs (each left out in turn), % of its band;
+    # NaN where unknown (a component with fewer than 3 logs with variances): the profile
+    # stores it as null, never as .nan
+    level_sd_pct: tuple[float, float, float] = (0.0, 0.0, 0.0)
     logs: int = 0
     extra: dict[str, Any] = field(default_factory=dict)
     # the settings of the solves it was sized on (empty: not recorded, an older profile):
@@ -101,7 +104,8 @@ class ModelErrorLevel:
                         "theta_rad": float(self.growth[2])},
              "correlation_knots": dict(zip(COMPONENTS, map(float, self.correlation_knots))),
              "effective_errors": dict(zip(COMPONENTS, map(float, self.effective_errors))),
-             "level_sd_pct": dict(zip(COMPONENTS, map(float, self.level_sd_pct))),
+             "level_sd_pct": {q: float(v) if math.isfinite(v) else None
+                              for q, v in zip(COMPONENTS, self.level_sd_pct)},
              "logs": int(self.logs)}
         if self.sized_with:
             d["sized_with"] = self.sized_with.to_dict()
@@ -145,7 +149,8 @@ class ModelErrorLevel:
         return cls(scale=scale, floor=floor, growth=growth,
                    correlation_knots=tuple(float(corr.get(q, 1.0)) for q in COMPONENTS),
                    effective_errors=tuple(float(neff.get(q, 0.0)) for q in COMPONENTS),
-                   level_sd_pct=tuple(float(lsd.get(q, 0.0)) for q in COMPONENTS),
+                   level_sd_pct=tuple(math.nan if lsd.get(q, 0.0) is None
+                                      else float(lsd.get(q, 0.0)) for q in COMPONENTS),
                    logs=int(d.get("logs") or 0),
                    extra={k: v for k, v in d.items() if k not in known},
                    sized_with=sized_with)

@@ -20,7 +20,7 @@ from typing import Any
 
 import numpy as np
 
-from tactile_nlp.config.physics_profile import ModelErrorLevel
+from tactile_nlp.config.physics_profile import ModelErrorError, ModelErrorLevel
 from tactile_nlp.config.problem import Problem, load_problem
 from tactile_nlp.config.solve_settings import LEVEL_KEYS, SolveSettings
 from tactile_nlp.estimate.pipeline import estimate
@@ -34,10 +34,19 @@ class ReferenceErrors:
     log: str  # the problem file
     errors: np.ndarray  # (T, 3) estimate minus reference at the knots: x mm, y mm, theta rad
     variances: np.ndarray  # (T, 3) the robust pose variances of the same solve
-    success: bool
+    success: bool  # the solve passed its checks (a solve's exit 0)
     # the solve's settings a level depends on (config.solve_settings.LEVEL_KEYS); None:
     # unknown
     configuration: SolveSettings | None = None
+    failure: str | None = None  # why the solve is no success (its exit 3), None: unknown
+
+
+MIN_LOGS = 3  # solves that passed their checks: fewer, no level (and no spread between logs)
+
+
+class TooFewSolves(ModelErrorError):
+    """Fewer than MIN_LOGS calibration solves passed their checks: the data do not decide a
+    level (``calibrate`` exits 3)."""
 
 
 def _without_level(problem: Problem) -> Problem:
@@ -68,27 +77,50 @@ def reference_errors(problem: Problem,
     ref = U.truth_in_gauge(truth.poses[res.knots], res.poses)
     return ReferenceErrors(str(problem.source), res.poses - ref,
                            np.diagonal(post.pose_cov(), axis1=1, axis2=2).copy(),
-                           bool(res.solve.success), SolveSettings.of(problem, LEVEL_KEYS))
+                           bool(res.solve.success), SolveSettings.of(problem, LEVEL_KEYS),
+                           res.failure)
+
+
+def left_out_why(item: ReferenceErrors) -> str:
+    """Why a calibration solve is left out of a level: the reason it failed its checks."""
+    return item.failure or "its solve failed its checks (exit 3)"
 
 
 def size_model_error(items: list[ReferenceErrors],
-                     reference_sd: tuple[float, float, float] = (0.0, 0.0, 0.0)
-                     ) -> ModelErrorLevel:
+                     reference_sd: tuple[float, float, float] = (0.0, 0.0, 0.0),
+                     include_failed: bool = False) -> ModelErrorLevel:
     """The level from the calibration logs' errors (see :func:`posterior.model_error.
-    fit_level`), with the reference's own error ``reference_sd`` (mm, mm, rad); the level
-    records the settings of the solves it was sized on (``sized_with``: a later solve made
-    otherwise is warned, :meth:`config.solve_settings.SolveSettings.differences`)."""
+    fit_level`), with the reference's own error ``reference_sd`` (mm, mm, rad), sized on the
+    solves that passed their checks only: a failed solve's last iterate is no estimate a
+    user keeps (it exits 3), and its error, often far beyond its bands, would size the
+    level for solves that succeed (``extra["left_out"]`` names each left out and why;
+    ``include_failed``: all of them, for a comparison only). Raises TooFewSolves where fewer
+    than MIN_LOGS remain. The level records the settings of the solves it was sized on
+    (``sized_with``: a later solve made otherwise is warned,
+    :meth:`config.solve_settings.SolveSettings.differences`)."""
     from tactile_nlp.posterior.model_error import fit_level
 
-    level = fit_level([i.errors for i in items], [i.variances for i in items], reference_sd)
-    level.extra = {
+    used = [i for i in items if i.success or include_failed]
+    left = [i for i in items if not (i.success or include_failed)]
+    if len(used) < MIN_LOGS:
+        why = "; ".join(f"{_short_name(i.log)}: {left_out_why(i)}" for i in left)
+        raise TooFewSolves(
+            f"model error: {len(used)} of {len(items)} calibration solves passed their checks, "
+            f"fewer than {MIN_LOGS}: no level sized (a level from failed solves would size "
+            f"the bands of solves that succeed by errors they do not make)"
+            + (f"; left out: {why}" if why else ""))
+    level = fit_level([i.errors for i in used], [i.variances for i in used], reference_sd)
+    level.extra.update({
         "reference": "the calibration logs' true_* poses (a rig calibration); a log solved "
                      "with this profile does not read its own",
         "reference_sd": {"x_mm": float(reference_sd[0]), "y_mm": float(reference_sd[1]),
                          "theta_deg": math.degrees(reference_sd[2])},
-        "calibration_logs": [i.log for i in items],
-        "calibration_coverage_2sd": coverage(items, level, reference_sd)}
-    configs = [i.configuration for i in items if i.configuration is not None]
+        "calibration_logs": [i.log for i in used],
+        "left_out": [{"log": i.log, "why": left_out_why(i)} for i in left],
+        "calibration_coverage_2sd": coverage(used, level, reference_sd)})
+    if include_failed:
+        level.extra["includes_failed_solves"] = sum(not i.success for i in used)
+    configs = [i.configuration for i in used if i.configuration is not None]
     if configs:
         level.sized_with = SolveSettings.shared(configs, pool=True)[0]
     return level
@@ -130,7 +162,8 @@ def calibrate_model_error(paths: list[Path], overrides: list[str] | None = None,
                           ) -> tuple[ModelErrorLevel, list[ReferenceErrors]]:
     """Solve each calibration log (with ``physics``, a function problem -> problem, e.g. the
     physics just calibrated; None: as the file says; ``probe_shift_mm``: the rig's probe
-    shift that physics was sized with, added to each log) and size the level."""
+    shift that physics was sized with, added to each log) and size the level on the solves
+    that passed their checks (raises TooFewSolves where fewer than MIN_LOGS did)."""
     say = progress or (lambda msg: None)
     items = []
     for p in paths:
@@ -139,10 +172,11 @@ def calibrate_model_error(paths: list[Path], overrides: list[str] | None = None,
             problem = physics(problem)
         item = reference_errors(problem, probe_shift_mm)
         say(f"  reference {_short_name(p)}: {len(item.errors)} knots"
-            + ("" if item.success else " (solve not converged: its last iterate)"))
+            + ("" if item.success else f"; left out, its solve failed its checks: "
+               f"{left_out_why(item)}"))
         items.append(item)
     return size_model_error(items, reference_sd), items
 
 
-__all__ = ["ReferenceErrors", "calibrate_model_error", "coverage", "reference_errors",
-           "size_model_error"]
+__all__ = ["MIN_LOGS", "ReferenceErrors", "TooFewSolves", "calibrate_model_error", "coverage",
+           "left_out_why", "reference_errors", "size_model_error"]

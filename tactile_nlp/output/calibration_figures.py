@@ -27,6 +27,20 @@ def _name(log: str) -> str:
     return name[:half] + "..." + name[-half:]
 
 
+def clipped_band(value: float, half: float, bounds: tuple[float, float] | None
+                 ) -> tuple[float, float, list[float]]:
+    """The band ``value`` +- ``half`` kept inside the global's ``bounds`` of the joint solve
+    (a value outside them is no calibration result), and the bounds it reached, which the
+    figure draws (a c scale on its bound 0.5 with a 2-sd band to 0.1 read as if 0.1 were
+    possible)."""
+    lo, hi = value - half, value + half
+    if bounds is None:
+        return lo, hi, []
+    b_lo, b_hi = float(bounds[0]), float(bounds[1])
+    reached = [b for b, out in ((b_lo, lo <= b_lo), (b_hi, hi >= b_hi)) if out]
+    return max(lo, b_lo), min(hi, b_hi), reached
+
+
 def plot_calibration(path: Path, profile: Any, title: str = "") -> Path:
     """Write the figure of a :class:`tactile_nlp.config.physics_profile.PhysicsProfile`
     with calibrated physics to ``path``."""
@@ -39,17 +53,25 @@ def plot_calibration(path: Path, profile: Any, title: str = "") -> Path:
     grid = fig.add_gridspec(2, 3, height_ratios=[1.0, 1.2], hspace=0.55, wspace=0.35)
     x = np.arange(len(folds))
     names = [_name(f["log"]) for f in folds]
+    bounds = (profile.extra.get("solve") or {}).get("bounds") or {}
     for i, (key, label) in enumerate(GLOBALS):
         ax = fig.add_subplot(grid[0, i])
         v, sd = float(getattr(profile, key)), float(profile.sd.get(key, 0.0))
         ax.axhline(v, color=EST_COLOR, lw=1.5, label="the profile (all logs)")
-        ax.axhspan(v - 2 * sd, v + 2 * sd, color=EST_COLOR, alpha=0.2,
-                   label="±2 sd of the joint solve")
+        lo, hi, reached = clipped_band(v, 2 * sd, bounds.get(key))
+        ax.axhspan(lo, hi, color=EST_COLOR, alpha=0.2,
+                   label="±2 sd of the joint solve (inside the bounds)")
         if key in jack and np.isfinite(jack[key]):
             j = float(jack[key])
             for s in (-2, 2):
-                ax.axhline(v + s * j, color=EST_COLOR, ls=":", lw=1,
+                ax.axhline(float(np.clip(v + s * j, *bounds[key])) if key in bounds
+                           else v + s * j, color=EST_COLOR, ls=":", lw=1,
                            label="±2 jackknife sd" if s < 0 else None)
+        for k, b in enumerate(reached):
+            ax.axhline(b, color="red", ls="--", lw=1.2,
+                       label="bound of the joint solve" if k == 0 else None)
+            ax.annotate(f"bound {b:g}", (0.02, b), xycoords=("axes fraction", "data"),
+                        fontsize=7, color="red", va="bottom")
         if folds:
             ok = np.array([bool(f.get("fold_success", True)) for f in folds])
             y = np.array([float(f[key]) for f in folds])
@@ -63,9 +85,13 @@ def plot_calibration(path: Path, profile: Any, title: str = "") -> Path:
             ax.set_xticks([])
         ax.set_title(f"{label}: {v:.4g}", fontsize=9)
         ax.grid(alpha=0.3)
-        if i == 0:
-            fig.legend(*ax.get_legend_handles_labels(), fontsize=7, loc="upper center",
-                       ncol=5, bbox_to_anchor=(0.5, 0.955), frameon=False)
+        if i == len(GLOBALS) - 1:  # every entry of the three panels, each once
+            seen: dict[str, Any] = {}
+            for a in fig.axes:
+                for h, lab in zip(*a.get_legend_handles_labels()):
+                    seen.setdefault(lab, h)
+            fig.legend(list(seen.values()), list(seen), fontsize=7, loc="upper center",
+                       ncol=6, bbox_to_anchor=(0.5, 0.955), frameon=False)
     ax = fig.add_subplot(grid[1, :])
     if folds:
         tr = np.array([float(f["translation_rmse_mm"]) for f in folds])

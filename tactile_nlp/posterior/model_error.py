@@ -25,9 +25,12 @@ likelihood, every log weighted alike (a long log does not outvote a short one), 
 reference's own error r_q added: error_q(t) ~ N(0, k_q^2 v_q(t) + s_q^2 + g_q^2 f(t) +
 r_q^2). The standardised errors are serially
 correlated; their integrated autocorrelation time (``correlation_knots``) gives the
-effective number of independent errors the level rests on and the level's own standard
-deviation (first order: sd(log sigma) = 1 / sqrt(2 n_eff)). It is reported, not added: the
-bands are marginal per knot.
+effective number of independent errors the level rests on (``effective_errors``). The
+level's own standard deviation (``level_sd_pct``) is taken from the spread between logs:
+the level sized again with each log left out in turn (a jackknife of its band width), since
+logs of one rig differ by more than noise (their paths, shapes, solves); the sd they would
+have if they differed by noise only, 1 / sqrt(2 n_eff), is kept beside it for comparison.
+Both are reported, not added: the bands are marginal per knot.
 
 Assumption: the calibration logs and the later logs are of one rig (object family, surface,
 probe, motion, settings), so the estimator's error relative to its robust band is
@@ -100,18 +103,75 @@ def integrated_time(z: np.ndarray) -> float:
     return tau
 
 
+def _fit_component(groups: list[tuple[np.ndarray, np.ndarray, np.ndarray]], r2: float,
+                   start: np.ndarray | None = None
+                   ) -> tuple[tuple[float, float, float], np.ndarray]:
+    """(k, s, g) of one component by maximum likelihood over ``groups`` (per log: its
+    errors, robust variances and knot fractions), every log weighted alike, and the
+    optimiser's parameters; ``start``: those of a fit to start from (a leave-one-out refit
+    starts at the full fit's, instead of the four cold starts)."""
+    from scipy.optimize import minimize
+
+    cat = [np.concatenate([g[i] for g in groups]) for i in range(3)]
+    w = np.concatenate([np.full(len(g[0]), 1.0 / (len(g[0]) * len(groups))) for g in groups])
+    ms = float(np.mean(cat[0] ** 2)) + 1e-300  # the errors' mean square
+    tiny = 0.5 * math.log(1e-8 * ms)
+    starts = ([(tiny, tiny, tiny), (0.5 * math.log(8.0), tiny, tiny),
+               (tiny, 0.5 * math.log(ms), tiny), (tiny, tiny, 0.5 * math.log(2 * ms))]
+              if start is None else [start])
+    best = min((minimize(_nll, np.array(s0), args=(*cat, r2, w), method="Nelder-Mead",
+                         options={"xatol": 1e-4, "fatol": 1e-10, "maxiter": 4000})
+                for s0 in starts), key=lambda o: o.fun)
+    a, b, c = best.x
+    k = math.sqrt(1.0 + math.exp(2 * a))
+    s = math.exp(b) if math.exp(2 * b) > 1e-6 * ms else 0.0  # far below every error: none
+    g = math.exp(c) if math.exp(2 * c) > 1e-6 * ms else 0.0
+    k = 1.0 if k - 1.0 < 1e-4 else k
+    return (k, s, g), best.x
+
+
+def band_width(groups: list[tuple[np.ndarray, np.ndarray, np.ndarray]],
+               ksg: tuple[float, float, float], r2: float = 0.0) -> float:
+    """The typical band a level (k, s, g) gives on ``groups``' knots: the geometric mean of
+    its sd sqrt(k^2 v + s^2 + g^2 f + r^2) over the knots, every log weighted alike (one
+    number to compare levels of different forms by; geometric, so that a log with narrow
+    robust bands, whose band is mostly the floor, counts as much as one with wide bands)."""
+    k, s, g = ksg
+    return math.exp(0.5 * float(np.mean([np.mean(np.log(k * k * v + s * s + g * g * f + r2))
+                                         for _, v, f in groups])))
+
+
+def jackknife_sd(values: list[float]) -> float:
+    """The leave-one-out (jackknife) standard deviation of an estimate from its ``values``
+    with each of n units left out in turn: sqrt((n - 1) / n sum (v_i - mean)^2); nan for
+    fewer than 3 units (a spread of two refits is no spread)."""
+    v = np.asarray(values, dtype=float)
+    n = len(v)
+    if n < 3:
+        return math.nan
+    return float(math.sqrt((n - 1) / n * np.sum((v - v.mean()) ** 2)))
+
+
 def fit_level(errors: list[np.ndarray], variances: list[np.ndarray],
               reference_sd: tuple[float, float, float] = (0.0, 0.0, 0.0)) -> ModelErrorLevel:
     """The level from calibration logs: ``errors[i]`` (T_i, 3) the estimate minus the
     reference pose of log i (x mm, y mm, theta rad), ``variances[i]`` (T_i, 3) the robust
     pose variances of the same solve; ``reference_sd`` the reference's own error (mm, mm,
     rad: e.g. a motion capture's). Raises ModelErrorError where a component has fewer than
-    MIN_KNOTS knots with a variance."""
-    from scipy.optimize import minimize
+    MIN_KNOTS knots with a variance.
 
+    The level's own sd (``level_sd_pct``) is the leave-one-log-out (jackknife) sd of its
+    band width (:func:`band_width` on all the calibration knots, in % of it): the level
+    sized again without each log in turn. It holds the spread between logs, which differ by
+    more than noise (paths, shapes, how a solve ended); ``level_sd_noise_pct`` is the first-
+    order sd if they differed by noise only, 1 / sqrt(2 n_eff), n_eff the effective number of
+    independent errors (the standardised errors' integrated autocorrelation time), for
+    comparison. ``extra["held_out_coverage_2sd"]``: each log's fraction of knots within 2 sd
+    of the level sized without it, per component (min, max over logs, and pooled)."""
     if len(errors) != len(variances) or not errors:
         raise ModelErrorError("model error: no calibration logs")
-    scale, floor, growth, corr, neff, lsd = [], [], [], [], [], []
+    scale, floor, growth, corr, neff, lsd, nsd = [], [], [], [], [], [], []
+    held: dict[str, dict[str, float]] = {}
     for q in range(3):
         r2 = float(reference_sd[q]) ** 2
         groups = []
@@ -124,21 +184,7 @@ def fit_level(errors: list[np.ndarray], variances: list[np.ndarray],
         if n < MIN_KNOTS:
             raise ModelErrorError(f"model error: {COMPONENTS[q]}: {n} knots with a variance "
                                   f"in the calibration logs, fewer than {MIN_KNOTS}")
-        cat = [np.concatenate([g[i] for g in groups]) for i in range(3)]
-        w = np.concatenate([np.full(len(g[0]), 1.0 / (len(g[0]) * len(groups)))
-                            for g in groups])
-        ms = float(np.mean(cat[0] ** 2)) + 1e-300  # the errors' mean square
-        tiny = 0.5 * math.log(1e-8 * ms)
-        starts = [(tiny, tiny, tiny), (0.5 * math.log(8.0), tiny, tiny),
-                  (tiny, 0.5 * math.log(ms), tiny), (tiny, tiny, 0.5 * math.log(2 * ms))]
-        best = min((minimize(_nll, np.array(s0), args=(*cat, r2, w), method="Nelder-Mead",
-                             options={"xatol": 1e-4, "fatol": 1e-10, "maxiter": 4000})
-                    for s0 in starts), key=lambda o: o.fun)
-        a, b, c = best.x
-        k = math.sqrt(1.0 + math.exp(2 * a))
-        s = math.exp(b) if math.exp(2 * b) > 1e-6 * ms else 0.0  # far below every error: none
-        g = math.exp(c) if math.exp(2 * c) > 1e-6 * ms else 0.0
-        k = 1.0 if k - 1.0 < 1e-4 else k
+        (k, s, g), x_full = _fit_component(groups, r2)
         taus, n_eff = [], 0.0
         for e, v, f in groups:
             z = e / np.sqrt(k * k * v + s * s + g * g * f + r2)
@@ -150,11 +196,29 @@ def fit_level(errors: list[np.ndarray], variances: list[np.ndarray],
         growth.append(g)
         corr.append(float(np.median(taus)))
         neff.append(n_eff)
-        lsd.append(100.0 / math.sqrt(2 * max(n_eff, 1.0)))
+        nsd.append(100.0 / math.sqrt(2 * max(n_eff, 1.0)))
+        # leave one log out: the level without it, its band width on all the knots, and
+        # the held-out log's coverage by it
+        widths, inside, total, per_log = [], 0, 0, []
+        if len(groups) >= 3:
+            for i, (e, v, f) in enumerate(groups):
+                (ki, si, gi), _ = _fit_component(groups[:i] + groups[i + 1:], r2,
+                                                 x_full)
+                widths.append(math.log(band_width(groups, (ki, si, gi), r2)))
+                ok = np.abs(e) < 2 * np.sqrt(ki * ki * v + si * si + gi * gi * f + r2)
+                inside += int(ok.sum())
+                total += len(ok)
+                per_log.append(float(ok.mean()))
+        lsd.append(100.0 * jackknife_sd(widths))
+        held[COMPONENTS[q]] = ({"pooled": inside / total, "min": min(per_log),
+                                "max": max(per_log)} if total else {})
+    extra = {"level_sd_noise_pct": dict(zip(COMPONENTS, nsd))}
+    if all(held.values()):
+        extra["held_out_coverage_2sd"] = held
     return ModelErrorLevel(scale=tuple(scale), floor=tuple(floor), growth=tuple(growth),
                            correlation_knots=tuple(corr), effective_errors=tuple(neff),
-                           level_sd_pct=tuple(lsd), logs=len(errors))
+                           level_sd_pct=tuple(lsd), logs=len(errors), extra=extra)
 
 
-__all__ = ["COMPONENTS", "ModelErrorError", "ModelErrorLevel", "fit_level", "fraction",
-           "inflate_pose_cov", "integrated_time"]
+__all__ = ["COMPONENTS", "ModelErrorError", "ModelErrorLevel", "band_width", "fit_level",
+           "fraction", "inflate_pose_cov", "integrated_time", "jackknife_sd"]

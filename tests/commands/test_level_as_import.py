@@ -83,7 +83,8 @@ def test_a_reimport_draws_no_figure_whatever_the_record_says(tmp_path, record):
 
 def test_calibrate_sizes_the_level_on_the_pushes_imported_again(tmp_path, monkeypatch,
                                                                 capsys):
-    """``calibrate --model-error --level-as-import`` on two imported synthetic pushes: each
+    """``calibrate --model-error --level-as-import`` on three imported synthetic pushes (a
+    level needs three solves that pass their checks): each
     is imported again with the profile (contacts from the probe, as a later push's import
     with --physics makes them), and the level is sized on those solves, so its
     ``sized_with`` is the re-import's, not the first import's (contacts from the force).
@@ -94,7 +95,7 @@ def test_calibrate_sizes_the_level_on_the_pushes_imported_again(tmp_path, monkey
     import tactile_nlp.estimate.calibrate as cal
 
     problems = []
-    for i in range(2):
+    for i in range(3):
         push = build_push(tmp_path / f"data{i}")
         out = tmp_path / f"push{i}"
         assert main(["import", "mit-push", str(push.h5), *OPTIONS, "--no-plots",
@@ -109,7 +110,7 @@ def test_calibrate_sizes_the_level_on_the_pushes_imported_again(tmp_path, monkey
     assert main(["calibrate", *map(str, problems), "--model-error", "--level-as-import",
                  "--no-cv", "--no-plots", "--out", str(rig)]) == 0
     err = capsys.readouterr().err
-    assert err.count("imported again with the profile") == 2
+    assert err.count("imported again with the profile") == 3
     level = load_profile(rig).model_error
     assert level is not None
     assert level.sized_with["estimation.contacts"] == "probe"

@@ -330,6 +330,9 @@ def test_cli_calibrate_refuses_options_that_would_do_nothing(
     assert "it needs --probe-shift" in capsys.readouterr().err
     assert main(["calibrate", a, "--out", str(out), "--model-error", "--model-error-only"]) == 2
     assert "--model-error: --model-error-only calibrates no physics" in capsys.readouterr().err
+    # the reference's error is read by the level only
+    assert main(["calibrate", a, "--out", str(out), "--reference-std", "0.5,0.5"]) == 2
+    assert "--reference-std is the reference poses' own error" in capsys.readouterr().err
     assert not out.exists()
 
 

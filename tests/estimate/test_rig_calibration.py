@@ -290,3 +290,69 @@ def test_calibrate_refuses_a_log_solved_with_a_profile(tmp_path: Path) -> None:
     used = logged_problem(tmp_path, "used", 15.0, profile=str(rig))
     with pytest.raises(PipelineError, match=r"used.yaml: estimation.physics.profile"):
         calibrate([plain, used], cv=False)
+
+
+def _items(n_ok: int, n_failed: int, seed: int = 0) -> list:
+    """Calibration solves: ``n_ok`` that passed their checks (errors 0.3 mm / 0.3 mm / 0.3
+    deg-ish about bands of 0.1), ``n_failed`` that did not, 20 times further off."""
+    from tactile_nlp.estimate.rig_calibration import ReferenceErrors
+
+    rng = np.random.default_rng(seed)
+    ok = [ReferenceErrors(f"ok{i}.yaml", rng.normal(0, [0.3, 0.3, 0.005], (60, 3)),
+                          np.full((60, 3), 0.01), True) for i in range(n_ok)]
+    bad = [ReferenceErrors(f"bad{i}.yaml", rng.normal(0, [6.0, 6.0, 0.1], (60, 3)),
+                           np.full((60, 3), 0.01), False,
+                           failure="IPOPT: Maximum_Iterations_Exceeded") for i in range(n_failed)]
+    return ok + bad
+
+
+def test_a_level_is_sized_with_its_failed_solves_left_out() -> None:
+    """A failed solve (exit 3) is left out of the level and named with its reason: the
+    level equals the one of the solves that passed alone, and is far narrower than the one
+    that counts the failed solve; fewer than three solves left: no level (TooFewSolves)."""
+    from tactile_nlp.estimate.rig_calibration import TooFewSolves, size_model_error
+
+    items = _items(4, 1)
+    level = size_model_error(items)
+    alone = size_model_error(items[:4])
+    assert level.logs == 4 and level.floor == alone.floor and level.scale == alone.scale
+    assert level.extra["left_out"] == [{"log": "bad0.yaml",
+                                        "why": "IPOPT: Maximum_Iterations_Exceeded"}]
+    assert level.extra["calibration_logs"] == [f"ok{i}.yaml" for i in range(4)]
+    counted = size_model_error(items, include_failed=True)
+    assert counted.logs == 5 and counted.floor[0] > 3 * level.floor[0]
+    assert counted.extra["includes_failed_solves"] == 1
+    with pytest.raises(TooFewSolves, match=r"2 of 4 calibration solves passed.*bad0.yaml: "
+                       r"IPOPT: Maximum_Iterations_Exceeded"):
+        size_model_error(_items(2, 2))
+
+
+def test_calibrate_exits_3_where_too_few_solves_pass(tmp_path: Path,
+                                                     monkeypatch: pytest.MonkeyPatch,
+                                                     capsys: pytest.CaptureFixture) -> None:
+    """calibrate --model-error-only: each failed solve said as left out with its reason;
+    where fewer than three pass, exit 3 and no profile (it would hold nothing); where
+    enough pass, exit 0 with the level of those only."""
+    import tactile_nlp.estimate.rig_calibration as rc
+    from tactile_nlp.cli import main
+    from tactile_nlp.config.physics_profile import load_profile
+
+    paths = []
+    for i in range(5):
+        paths.append(tmp_path / f"log{i}.yaml")
+        paths[-1].write_text("x")
+    for n_ok, code in ((2, 3), (4, 0)):
+        items = iter(_items(n_ok, 5 - n_ok, seed=n_ok))
+        monkeypatch.setattr(rc, "load_problem", lambda p, o: p)
+        monkeypatch.setattr(rc, "reference_errors", lambda p, s, it=items: next(it))
+        out = tmp_path / f"rig{n_ok}.yaml"
+        assert main(["calibrate", *map(str, paths), "--model-error-only", "--out",
+                     str(out)]) == code
+        err = capsys.readouterr().err
+        assert err.count("left out, its solve failed its checks: IPOPT: Maximum_") == 5 - n_ok
+        if code == 3:
+            assert not out.exists() and "fewer than 3: no level sized" in err
+        else:
+            level = load_profile(out).model_error
+            assert level.logs == 4 and len(level.extra["left_out"]) == 1
+            assert "the level's sd from the spread between logs" in err

@@ -147,3 +147,53 @@ def test_the_corner_bias_needs_corners_and_is_material_only_beside_a_narrow_band
     assert not_covered(rec(0.1, 4), sq, poses, False)[0].startswith("a bias, not in the bands")
     small = not_covered(rec(1.0, 4), sq, poses, False)[0]  # bias 0.2 mm, band sd 1 mm
     assert small.startswith("a bias, small beside the bands") and "0.2 x the corners'" in small
+
+
+def _spread_logs(sigmas: list[float], T: int = 200) -> tuple[list[np.ndarray],
+                                                             list[np.ndarray]]:
+    """Logs whose errors are +-sigma_i at every knot (alternating: no noise in their mean
+    square, no correlation), with robust variances far below them: a level that is a floor
+    only, s^2 = the mean over logs of sigma_i^2."""
+    sign = np.where(np.arange(T) % 2 == 0, 1.0, -1.0)[:, None]
+    errs = [sign * np.array([s, 2 * s, 0.01 * s]) for s in sigmas]
+    return errs, [np.full((T, 3), 1e-12) for _ in sigmas]
+
+
+def test_the_level_sd_is_the_leave_one_log_out_spread() -> None:
+    """Logs of one rig that differ by more than noise: the level's sd is the jackknife of
+    its band over the logs left out in turn (by hand: s_-i^2 = the mean of the others'
+    sigma^2), not the first-order noise-only sd, which is a few % here whatever the spread."""
+    from tactile_nlp.posterior.model_error import jackknife_sd
+
+    sigmas = [0.2, 0.5, 1.0, 0.3, 2.0, 0.7]
+    lev = fit_level(*_spread_logs(sigmas))
+    s2 = np.array(sigmas) ** 2
+    assert lev.floor[0] == pytest.approx(math.sqrt(s2.mean()), rel=1e-3)
+    loo = [0.5 * math.log((s2.sum() - v) / (len(s2) - 1)) for v in s2]
+    want = 100 * math.sqrt((len(loo) - 1) / len(loo) * np.sum((np.array(loo) - np.mean(loo)) ** 2))
+    assert want > 15  # the toy's spread is large
+    for q in range(3):  # y and theta: the same logs scaled, the same relative spread
+        assert lev.level_sd_pct[q] == pytest.approx(want, rel=0.02)
+        assert lev.extra["level_sd_noise_pct"][("x", "y", "theta")[q]] < want / 5
+    assert jackknife_sd(loo) * 100 == pytest.approx(want)
+    # each log held out: the widest log's errors are far outside the others' level
+    held = lev.extra["held_out_coverage_2sd"]["x"]
+    assert held["min"] == 0.0 and held["max"] == 1.0
+    # logs alike: no spread between them
+    same = fit_level(*_spread_logs([0.5] * 5))
+    assert max(same.level_sd_pct) < 0.1
+    # two logs: a spread of two refits is no spread
+    assert all(math.isnan(v) for v in fit_level(*_spread_logs([0.5, 1.0])).level_sd_pct)
+
+
+def test_an_unknown_level_sd_is_stored_as_null_and_read_back_unknown(tmp_path: Path) -> None:
+    """Two logs give no spread between logs (NaN in memory): the profile stores null, not
+    .nan, and reading it back gives the level's sd unknown again (calibrate prints n/a)."""
+    lev = fit_level(*_spread_logs([0.5, 1.0]))
+    save_profile(PhysicsProfile(physics=False, model_error=lev), tmp_path / "p.yaml")
+    text = (tmp_path / "p.yaml").read_text()
+    assert "nan" not in text.lower()
+    assert "level_sd_pct:\n    x: null\n    y: null\n    theta: null" in text
+    back = load_profile(tmp_path / "p.yaml").model_error
+    assert back is not None and all(math.isnan(v) for v in back.level_sd_pct)
+    assert back.floor == pytest.approx(lev.floor)
