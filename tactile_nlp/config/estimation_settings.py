@@ -572,8 +572,17 @@ class EstimationSpec:
         "variance times 1 + (r / this)^2 on a knot interval, r the probe's speed change to "
         "the neighbouring intervals over its median speed, less 0.05 (steady; from the probe "
         "track alone); soft motion only (with hard motion the rows are constraints, which a "
-        "factor does not change); on the held-out real pushes it does not help "
-        "(docs/real-robots.md); null: every interval weighted alike", gt=0, le=100,
+        "factor does not change; set otherwise it is ignored with a warning); on the "
+        "held-out real pushes it does not help (docs/real-robots.md); null: every interval "
+        "weighted alike", gt=0, le=100, legacy=None)
+    motion_still_scale: float | None = setting(
+        None, doc="contacts probe: the factor on the motion term's rows on a knot interval "
+        "where the probe stands still (it travels under 5 % of the median travel of the "
+        "moving intervals, those travelling over 10 % of the largest interval's travel; "
+        "from the probe track alone): nothing pushes the object there, so the model's "
+        "prediction, no motion, holds whatever the physics, and a large factor keeps the "
+        "estimate from drifting where the probe is still (docs/real-robots.md); soft motion "
+        "only (set otherwise: ignored with a warning); null: no such factor", gt=0, le=1e4,
         legacy=None)
     cone_scale_deg: float = setting(
         5.0, doc="contacts probe: scale of cone_robust, the angle outside the cone up to which "

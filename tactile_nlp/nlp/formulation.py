@@ -65,6 +65,9 @@ class TactileData:
     # the scale of the motion rows' down-weighting where the probe's speed changes
     # (terms.MOTION_SCALE, nlp.motion_weight; None: every interval weighted alike)
     motion_accel_scale: float | None = None
+    # the factor on the motion rows where the probe stands still (terms.MOTION_SCALE,
+    # nlp.motion_weight; None: none)
+    motion_still_scale: float | None = None
 
     def __post_init__(self) -> None:
         if self.travel is None:

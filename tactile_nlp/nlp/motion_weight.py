@@ -11,6 +11,17 @@ the median speed count as steady, as the sampling of a probe moving at constant 
 them), s the scale (``estimation.motion_accel_scale``). The rows of the motion term are
 scaled by the square root of the inverse, 1 / sqrt(1 + (r / s)^2): exactly 1 where the
 probe's speed is steady.
+
+Where the probe stands still over a whole interval, nothing pushes the object: the model's
+prediction (no motion) is exact whatever the physics, quasi-static or not. On the real pushes
+the estimate drifts there all the same (up to 1.8 mm and 4.4 deg before the probe first moves,
+with contacts from the probe: the cone term turns the outline towards a preload's force, and
+the soft motion spreads the steady phase's misfit over the still knots;
+results/real_still_heldout.md, *The drift before the probe first moves*).
+``estimation.motion_still_scale`` multiplies the motion rows of such an interval by a factor
+(its weight by the factor squared): an interval is still where the probe travels less than
+``STILL`` of the median travel of the moving intervals (those travelling more than ``MOVING``
+of the largest interval's travel).
 """
 
 from __future__ import annotations
@@ -18,6 +29,8 @@ from __future__ import annotations
 import numpy as np
 
 STEADY = 0.05  # relative speed changes up to this count as steady (factor exactly 1)
+STILL = 0.05  # an interval whose probe travels less than this of the median travel is still
+MOVING = 0.1  # the median is over the intervals travelling more than this of the largest
 PROBE_DX = 4  # the probe displacement's first field in a raw step (layout.STEP_FIELDS)
 
 
@@ -42,12 +55,31 @@ def relative_speed_change(speeds: np.ndarray) -> np.ndarray:
     return change / float(np.median(v[v > 0]))
 
 
-def motion_scales(steps: np.ndarray, scale: float | None) -> np.ndarray:
+def interval_travel(steps: np.ndarray) -> np.ndarray:
+    """The probe's travel per interval (mm): the summed length of its raw steps."""
+    return np.hypot(steps[:, :, PROBE_DX], steps[:, :, PROBE_DX + 1]).sum(axis=1)
+
+
+def still_intervals(steps: np.ndarray) -> np.ndarray:
+    """(T-1,) True where the probe travels less than ``STILL`` of the median travel of the
+    moving intervals (those over ``MOVING`` of the largest travel); none if none moves."""
+    d = interval_travel(steps)
+    if not len(d) or d.max() <= 0:
+        return np.zeros(len(d), dtype=bool)
+    return d < STILL * float(np.median(d[d > MOVING * d.max()]))
+
+
+def motion_scales(steps: np.ndarray, scale: float | None,
+                  still: float | None = None) -> np.ndarray:
     """The factor on each interval's motion rows: 1 / sqrt(1 + (r / scale)^2), r the
     :func:`relative_speed_change` less ``STEADY`` (0 below it); ones where ``scale`` is None
-    (the model trusted alike on every interval)."""
+    (the model trusted alike on every interval). ``still``: the factor on the intervals where
+    the probe stands still (:func:`still_intervals`), instead; None: no such factor."""
     n = steps.shape[0]
-    if scale is None:
-        return np.ones(n)
-    r = np.maximum(relative_speed_change(interval_speeds(steps)) - STEADY, 0.0)
-    return 1.0 / np.sqrt(1.0 + (r / float(scale)) ** 2)
+    out = np.ones(n)
+    if scale is not None:
+        r = np.maximum(relative_speed_change(interval_speeds(steps)) - STEADY, 0.0)
+        out = 1.0 / np.sqrt(1.0 + (r / float(scale)) ** 2)
+    if still is not None:
+        out = np.where(still_intervals(steps), float(still), out)
+    return out

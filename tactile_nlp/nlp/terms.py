@@ -229,8 +229,10 @@ SIZE = ParamField(
 MOTION_SCALE = ParamField(
     "motion_scale", "contacts from the probe: per interval, the factor on the motion rows "
     "(1 / sqrt(1 + (r / s)^2), r the probe's relative speed change beyond 0.05, s "
-    "estimation.motion_accel_scale; 1 without it) (T-1 values)", per="interval",
-    from_data=lambda d: motion_scales(d.steps, getattr(d, "motion_accel_scale", None)),
+    "estimation.motion_accel_scale; 1 without it; estimation.motion_still_scale where the "
+    "probe stands still) (T-1 values)", per="interval",
+    from_data=lambda d: motion_scales(d.steps, getattr(d, "motion_accel_scale", None),
+                                      getattr(d, "motion_still_scale", None)),
 )
 
 PROBE_R = ParamField("probe_r", "contacts from the probe: the probe radius the estimator "

@@ -106,6 +106,9 @@ def test_the_engine_logs_probe_is_steady(problems_dir: Path, name: str) -> None:
     log, _, _ = load_data(problem)
     data = prepare_data(log, problem.estimation.subsample, problem.estimation.prediction)
     np.testing.assert_array_equal(motion_scales(data.steps, 0.02), np.ones(len(data.steps)))
+    # nor does their probe stand still over a knot interval: the still factor changes nothing
+    np.testing.assert_array_equal(motion_scales(data.steps, None, 100.0),
+                                  np.ones(len(data.steps)))
 
 
 def test_the_nlp_scales_the_probe_motion_rows_by_the_field(square_yaml: Path,
@@ -133,3 +136,52 @@ def test_the_nlp_scales_the_probe_motion_rows_by_the_field(square_yaml: Path,
     for name in ("K_probe", "L_probe"):
         others[blocks[name]] = False
     np.testing.assert_array_equal(r_half[others], r[others])
+
+
+def test_still_intervals_and_their_factor_by_hand() -> None:
+    """Travels 0, 0.001, 2, 2, 1, 2 mm per interval (the largest 2: the median of those over
+    0.2 mm is 2, the still limit 0.1 mm): the first two are still and take the factor, the
+    others keep the speed-change factor (none here: ones); without the key, ones."""
+    from tactile_nlp.nlp.motion_weight import still_intervals
+
+    s = _steps([[0.0, 0.0], [0.0005, 0.0005], [1.0, 1.0], [1.0, 1.0], [0.5, 0.5], [1.0, 1.0]])
+    np.testing.assert_array_equal(still_intervals(s), [True, True, False, False, False, False])
+    np.testing.assert_array_equal(motion_scales(s, None, 100.0),
+                                  [100.0, 100.0, 1.0, 1.0, 1.0, 1.0])
+    np.testing.assert_array_equal(motion_scales(s, None), np.ones(6))
+    # with the speed-change factor too: the still intervals take 100, the others as before
+    both = motion_scales(s, 0.5, 100.0)
+    np.testing.assert_array_equal(both[:2], [100.0, 100.0])
+    np.testing.assert_allclose(both[2:], motion_scales(s, 0.5)[2:], rtol=0, atol=0)
+    # a slow push (0.04 mm a row) is not still; nothing moves at all: nothing is still
+    np.testing.assert_array_equal(still_intervals(_steps([[0.04, 0.04]] * 4)), [False] * 4)
+    np.testing.assert_array_equal(still_intervals(_steps([[0.0]] * 3)), [False] * 3)
+
+
+def test_the_parameter_field_reads_the_still_factor() -> None:
+    class Data:
+        steps = _steps([[0.0, 0.0], [1.0, 1.0], [1.0, 1.0]])
+        motion_accel_scale = None
+        motion_still_scale: float | None = 30.0
+
+    np.testing.assert_array_equal(MOTION_SCALE.from_data(Data()), [30.0, 1.0, 1.0])
+    Data.motion_still_scale = None
+    np.testing.assert_array_equal(MOTION_SCALE.from_data(Data()), np.ones(3))
+
+
+def test_the_still_key_reaches_the_nlp_data(square_yaml: Path, tiny_overrides: list[str]
+                                            ) -> None:
+    """estimation.motion_still_scale is carried into the NLP's data (contacts from the
+    probe); the simulated square's probe never stands still, so no factor applies."""
+    from tactile_nlp.estimate.pipeline import _prepare
+
+    over = tiny_overrides + ["estimation.mode=P", "estimation.contacts=probe",
+                             "estimation.motion=soft", "estimation.initial_guess.hold_pose=true",
+                             "estimation.initial_guess.pose=[0,0,0]",
+                             "estimation.motion_still_scale=50"]
+    problem = load_problem(square_yaml, over)
+    log, truth, _ = load_data(problem)
+    prep = _prepare(problem, log, truth, None)
+    assert prep.packed.motion_still_scale == 50.0
+    np.testing.assert_array_equal(MOTION_SCALE.from_data(prep.packed),
+                                  np.ones(len(prep.packed.steps)))
