@@ -105,6 +105,28 @@ def main() -> int:
     return 0
 
 
+def shape_rows(per: dict[str, dict], cols: list[str]) -> list[str]:
+    """The table's rows per shape, over all pushes and for the worst push: the median (the
+    largest for the worst push) of each column's translation / rotation RMSE, over the
+    pushes where it is finite."""
+    lines: list[str] = []
+    shapes = sorted({v["shape"] for v in per.values()})
+    for s in [*shapes, "all", "worst push"]:
+        sel = [v for v in per.values() if s in ("all", "worst push", v["shape"])]
+        cells = []
+        for c in cols:
+            a = np.array([v[c][:2] for v in sel], dtype=float)
+            ok = np.isfinite(a[:, 0])
+            if not ok.any():
+                cells.append("-")
+                continue
+            st = np.max if s == "worst push" else np.median
+            cells.append(f"{st(a[ok, 0]):.2f} / {st(a[ok, 1]):.2f}")
+        lines.append(f"| {s} | {len(sel) if s != 'worst push' else ''} | "
+                     + " | ".join(cells) + " |")
+    return lines
+
+
 def table(per: dict[str, dict], args: argparse.Namespace) -> list[str]:
     lines = ["# Normals from the torque on held-out real pushes", "",
              f"Command: `nice -n 10 python benchmarks/real_torque_heldout.py --study {args.study} "
@@ -116,20 +138,7 @@ def table(per: dict[str, dict], args: argparse.Namespace) -> list[str]:
              "solved with the profile of the other half; worst push: the largest of each.", "",
              "| shape | pushes | " + " | ".join(LABEL[c] for c in COLS) + " |",
              "|---|---:|" + "---|" * len(COLS)]
-    shapes = sorted({v["shape"] for v in per.values()})
-    for s in [*shapes, "all", "worst push"]:
-        sel = [v for v in per.values() if s in ("all", "worst push", v["shape"])]
-        cells = []
-        for c in COLS:
-            a = np.array([v[c][:2] for v in sel], dtype=float)
-            ok = np.isfinite(a[:, 0])
-            if not ok.any():
-                cells.append("-")
-                continue
-            st = np.max if s == "worst push" else np.median
-            cells.append(f"{st(a[ok, 0]):.2f} / {st(a[ok, 1]):.2f}")
-        lines.append(f"| {s} | {len(sel) if s != 'worst push' else ''} | "
-                     + " | ".join(cells) + " |")
+    lines += shape_rows(per, list(COLS))
     lines += ["", "Exit 0 of the solves (the others exit 3 where a check says the data cannot "
               "decide; scored all the same): " + "; ".join(
                   f"{LABEL[c]} {sum(v[c][2] == 0 for v in per.values())} / {len(per)}"

@@ -3,7 +3,8 @@ real MIT pushes of butter, hex and ellip1.
 
     python benchmarks/shape_from_pushes.py [--mit ../shared/data/mit-push]
         [--out results/shape_from_pushes.md] [--figure results/shape_from_pushes.png]
-        [--shapes butter,hex,ellip1] [--contacts force,vicon] [--no-soft]
+        [--shapes butter,hex,ellip1] [--contacts force,vicon] [--offsets known,own]
+        [--no-soft]
 
 Simulated: 3 and 4 pushes of the square and the hexagon, each 1,500 steps (under one
 revolution), from other corners and initial poses, contact noise 0.1 mm, normals 0.5 deg,
@@ -15,7 +16,9 @@ them: mode PS, 16 control points, hard motion (the pushing model as a constraint
 log's poses follow from its first pose, its contacts and its physics; at most 500
 iterations), the importer's weights (G 10, L 1000, subsample 2), c and mu_c free per log
 (data.log_physics own, the default), each log's first pose its first Vicon row (held);
-then (truth-free) the importer's soft motion. The outline is measured where the contacts
+then (truth-free) the importer's soft motion. With ``--offsets known,own`` also each
+log's own probe offset (free, prior sd 1 mm about the nominal radius, their mean held at
+it: data.log_offset_mean held). The outline is measured where the contacts
 touched it: the dataset's outline sampled at 2,000 points in its frame, the points within
 3 mm of a contact (every contact row, mapped by the Vicon pose, evaluation only) kept, and
 their distance to the estimated outline, placed by the first log's first pose (held at the
@@ -58,6 +61,15 @@ CONTACTS = {"force": ("truth-free", []),
             "torque": ("truth-free, torque normals", ["--normals", "force_torque"]),
             "vicon": ("Vicon contacts (upper bound)", ["--contacts", "vicon"])}
 DEFAULT_CONTACTS = ("force", "vicon")
+# the probe offsets of the real pushes' logs: known (the nominal radius for every log: the
+# earlier rows) or each log's own, free around the nominal radius (prior sd 1 mm:
+# estimation.weights.offset_prior 1, bounds +-3 mm) with their mean held at it
+# (data.log_offset_mean: held): the probe's gap beyond its radius is mostly a constant of
+# each push (results/shape_contact_error.md)
+OFFSETS = {"known": ("", []),
+           "own": ("each log's own offset", ["estimation.physics.probe_offset=free",
+                                             "data.log_offset_mean=held"])}
+DEFAULT_OFFSETS = ("known",)
 
 
 # the plausibility fit check's message: the contacts' distance and the log's limit (mm)
@@ -131,6 +143,37 @@ def fit_at_truth(r) -> tuple[int, list[float]]:
     return over, dists
 
 
+def signed_distance(points: np.ndarray, poses: np.ndarray, outline: np.ndarray) -> np.ndarray:
+    """World points' signed distance (mm) to the outline at the poses: positive outside."""
+    from tactile_nlp.model.geometry import point_polygon_distance, points_in_polygon, to_object
+
+    local = np.array([to_object(p[None, :], q)[0] for p, q in zip(points, poses)])
+    d = point_polygon_distance(local, outline)
+    return np.where(points_in_polygon(local, outline), -d, d)
+
+
+def offsets_at_truth(r) -> str | None:
+    """Each log's estimated probe offset against its probe's mean gap beyond the nominal
+    radius at the truth (the dataset's outline at the Vicon poses, evaluation only): the
+    correlation over the logs, the RMS difference, and the same RMS for offsets all 0;
+    None where the logs estimate no offset."""
+    est = [p.get("probe_offset") for p in r.physics]
+    if any(v is None for v in est):
+        return None
+    gaps = []
+    for item in r.logs:
+        d = item.data
+        dist = signed_distance(item.log.probe[d.knots], item.truth.poses[d.knots],
+                               np.asarray(item.truth.vertices, dtype=float))
+        gaps.append(float(np.mean(dist)) - item.problem.estimator_probe_radius())
+    est, gaps = np.asarray(est, dtype=float), np.asarray(gaps)
+    corr = float(np.corrcoef(est, gaps)[0, 1]) if len(est) > 2 else float("nan")
+    return (f"estimated {', '.join(f'{v:+.2f}' for v in est)} mm; at the truth "
+            f"{', '.join(f'{v:+.2f}' for v in gaps)} mm; correlation {corr:.2f}, RMS "
+            f"difference {np.sqrt(np.mean((est - gaps) ** 2)):.2f} mm (offsets 0: "
+            f"{np.sqrt(np.mean(gaps ** 2)):.2f} mm)")
+
+
 def row(name: str, r, revs: str) -> str:
     o = r.outline
     over, dists = fit_at_truth(r)
@@ -191,6 +234,10 @@ def main() -> None:
                     help="the real pushes' imports solved (comma-separated): force (truth-free, "
                     "the cone model's normals), torque (truth-free, --normals force_torque), "
                     "vicon (the truth's contacts)")
+    ap.add_argument("--offsets", default=",".join(DEFAULT_OFFSETS),
+                    help="the real pushes' probe offsets (comma-separated): known (the nominal "
+                    "radius, every log), own (each log's own, free, their mean held at the "
+                    "nominal)")
     ap.add_argument("--no-soft", action="store_true",
                     help="skip the soft-motion rows (section: Other settings)")
     args = ap.parse_args()
@@ -200,9 +247,13 @@ def main() -> None:
     if unknown:
         raise SystemExit(f"--contacts: unknown {', '.join(unknown)} (known: "
                          f"{', '.join(CONTACTS)})")
+    offsets = [o for o in args.offsets.split(",") if o]
+    if sorted(set(offsets) - set(OFFSETS)):
+        raise SystemExit(f"--offsets: unknown {', '.join(sorted(set(offsets) - set(OFFSETS)))}"
+                         f" (known: {', '.join(OFFSETS)})")
     panels: dict[str, dict[str, object]] = {}
     t0 = time.perf_counter()
-    sim_rows, mit_rows, other_rows = [], [], []
+    sim_rows, mit_rows, other_rows, offset_lines = [], [], [], []
     with tempfile.TemporaryDirectory() as tmp:
         for shape in ("square", "hexagon"):
             for n in (3, 4):
@@ -217,19 +268,26 @@ def main() -> None:
                 folder = Path(tmp) / f"{shape}_{contacts}"
                 path = mit_problem(args.mit, shape, contacts, folder)
                 label = CONTACTS[contacts][0]
-                for variant, overrides in VARIANTS:
-                    if variant != "defaults" and (contacts != "force" or args.no_soft):
+                for (variant, overrides), offset in ((v, o) for v in VARIANTS
+                                                     for o in offsets):
+                    if variant != "defaults" and (contacts != "force" or args.no_soft
+                                                  or offset != "known"):
                         continue
-                    r = solve_many(load_problem(path, overrides))
+                    r = solve_many(load_problem(path, overrides + OFFSETS[offset][1]))
                     if variant == "defaults":
-                        panels.setdefault(shape, {})[contacts] = r
-                    _figure(args.figures, f"mit_{shape}_{contacts}_{variant}".replace(" ", "_"),
-                            r)
+                        panels.setdefault(shape, {})[(contacts, offset)] = r
+                    _figure(args.figures, f"mit_{shape}_{contacts}_{offset}_{variant}"
+                            .replace(" ", "_"), r)
                     rows = mit_rows if variant == "defaults" else other_rows
-                    rows.append(row(f"{shape}, {label}" + (f", {variant}" if variant !=
-                                                           "defaults" else ""), r,
-                                    "one side, straight"))
+                    name = ", ".join(x for x in (shape, label, OFFSETS[offset][0],
+                                                 variant if variant != "defaults" else "")
+                                     if x)
+                    rows.append(row(name, r, "one side, straight"))
                     print(rows[-1], flush=True)
+                    found = offsets_at_truth(r)
+                    if found:
+                        offset_lines.append(f"- {name}: {found}")
+                        print(offset_lines[-1], flush=True)
     text = "\n".join([
         "# One outline from several pushes", "",
         "    nice -n 10 python benchmarks/shape_from_pushes.py " + " ".join(sys.argv[1:]),
@@ -251,8 +309,15 @@ def main() -> None:
         HEAD, *sim_rows, "",
         "## Real pushes (MIT pushing dataset)", "",
         "Every push of the shape in one problem; estimation: "
-        + ", ".join(f"{k} {v}" for k, v in MIT_ESTIMATION.items()) + ".", "",
+        + ", ".join(f"{k} {v}" for k, v in MIT_ESTIMATION.items()) + "."
+        + (" Rows with each log's own offset: estimation.physics.probe_offset free "
+           "(each log its own, prior sd 1 mm about the nominal radius, bounds +-3 mm), "
+           "data.log_offset_mean held (their mean at the nominal radius)."
+           if "own" in offsets else ""), "",
         HEAD, *mit_rows, "",
+        *(["Each log's own offset against its probe's mean gap beyond the nominal radius "
+           "at the truth (the dataset's outline at the Vicon poses, evaluation only), "
+           "in the order of data.logs:", "", *offset_lines, ""] if offset_lines else []),
         *(["## Other settings", "",
            "The truth-free problems with the importer's soft motion (the "
            "pushing model as a cost, L 1000; this table's default until the joint solve was "
@@ -307,9 +372,20 @@ def outline_figure(path: Path, panels: dict[str, dict[str, object]]) -> None:
         touched = touched_points(first)
         ax.plot(touched[:, 0], touched[:, 1], ".", color="0.6", ms=3,
                 label=f"touched (within {TOUCHED_WITHIN_MM:g} mm of a contact)")
-        for key, style, name in (("force", "r-", "truth-free"),
-                                 ("torque", "g-.", "truth-free, torque normals"),
-                                 ("vicon", "b--", "Vicon contacts (uses the truth)")):
+        # beside each log's own offset, the known-offset curves say theirs (else the red one
+        # read as the truth-free estimate, the magenta one as something else)
+        known = (", offsets known (nominal radius)"
+                 if any(o == "own" for _, o in runs) else "")
+        for key, style, name in ((("force", "known"), "r-", "truth-free" + known),
+                                 (("force", "own"), "m-", "truth-free, each log's own offset"),
+                                 (("torque", "known"), "g-.",
+                                  "truth-free, torque normals" + known),
+                                 (("torque", "own"), "c-.",
+                                  "truth-free, torque normals, each log's own offset"),
+                                 (("vicon", "known"), "b--",
+                                  "Vicon contacts (uses the truth)" + known),
+                                 (("vicon", "own"), "k:",
+                                  "Vicon contacts, each log's own offset")):
             if key not in runs:
                 continue
             r = runs[key]

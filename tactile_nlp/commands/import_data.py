@@ -42,6 +42,7 @@ from tactile_nlp.output.import_files import (
     PROBLEM_FILE,
     describe,
     import_notes,
+    torque_tare_warning,
     write_import,
 )
 
@@ -54,9 +55,10 @@ def import_options(args: argparse.Namespace, profile: PhysicsProfile | None) -> 
     offset = args.probe_offset
     if offset is None and profile is not None and profile.physics and args.contacts == "force":
         offset = profile.probe_offset_mm
+    tolerance = ContactDetection.tolerance_mm if args.tolerance is None else args.tolerance
     det = ContactDetection(
         probe_radius_mm=args.probe_radius, probe_offset_mm=offset,
-        tolerance_mm=args.tolerance, force_threshold_n=args.force_threshold,
+        tolerance_mm=tolerance, force_threshold_n=args.force_threshold,
     )
     # the cone of the normals: --mu-c, else the nominal, not the profile's mu_c: that one is
     # the motion model's, calibrated on logs whose normals came from the nominal cone (with
@@ -69,9 +71,47 @@ def import_options(args: argparse.Namespace, profile: PhysicsProfile | None) -> 
         profile.probe_shift_mm() if profile is not None else (0.0, 0.0))
     return ImportOptions(
         detection=det, outline_yaw_offset=math.radians(args.outline_yaw_offset_deg),
-        simplify_mm=args.simplify, normals=args.normals, time_base=args.time_base,
+        simplify_mm=args.simplify, normals=normals_of(args), time_base=args.time_base,
         contacts=args.contacts, force=force, probe_shift_mm=(float(shift[0]), float(shift[1])),
     )
+
+
+def normals_of(args: argparse.Namespace) -> str:
+    """--normals, else the contacts' own: the outline's at the Vicon pose (vicon), the
+    friction-cone model's from the force (force)."""
+    if args.normals is not None:
+        return str(args.normals)
+    return "outline" if args.contacts == "vicon" else "force"
+
+
+def offset_from(args: argparse.Namespace, profile: PhysicsProfile | None) -> str | None:
+    """Where the import's probe offset comes from, as its files say it (None: estimated from
+    the Vicon, contacts vicon without --probe-offset)."""
+    if args.probe_offset is not None:
+        return "given, --probe-offset"
+    if args.contacts == "vicon":
+        if profile is not None and profile.physics:
+            return (f"estimated from the Vicon; the profile's {profile.probe_offset_mm:+.3f} "
+                    "mm is not used with --contacts vicon")
+        return None
+    if profile is not None and profile.physics:
+        return "from the profile"
+    return "none given: 0"
+
+
+def refused(args: argparse.Namespace) -> str | None:
+    """Why the options contradict each other (None: they do not): an option that means
+    nothing with the contacts asked for is refused, not silently ignored."""
+    if args.contacts == "force" and args.normals == "outline":
+        return ("--normals outline is the study setting's (--contacts vicon: the outline's "
+                "normal at the Vicon pose, which uses the truth); the truth-free import "
+                "(--contacts force) makes its normals from the force: --normals force (the "
+                "friction-cone model, the default) or force_torque (the sensor's torque)")
+    if args.contacts == "force" and args.tolerance is not None:
+        return ("--tolerance is the contact band of --contacts vicon (the probe's distance "
+                "to the outline at the Vicon pose); the truth-free import (--contacts force) "
+                "detects contact from the force: give --force-threshold, or --contacts vicon")
+    return None
 
 
 def mu_c_of(args: argparse.Namespace, profile: PhysicsProfile | None) -> float:
@@ -87,13 +127,14 @@ def _import(args: argparse.Namespace) -> tuple[PhysicsProfile | None, Any, tuple
     profile = None if args.physics is None else load_profile(args.physics)
     opts = import_options(args, profile)
     imp = import_push(args.file, args.shape_file, opts)
-    _log(describe(imp))
+    source = offset_from(args, profile)
+    _log(describe(imp, source))
     files = write_import(imp, args.out, name=args.name, mu_c=mu_c_of(args, profile),
                          subsample=args.subsample, initial_pose=args.initial_pose,
                          profile=profile,
                          profile_path=None if profile is None else args.physics.resolve(),
                          record=import_record(args),
-                         figure=not getattr(args, "no_plots", False))
+                         figure=not getattr(args, "no_plots", False), offset_from=source)
     return profile, imp, files
 
 
@@ -153,12 +194,19 @@ def reimport(problem: Path, profile: Path, out: Path) -> Path:
 def cmd_mit_push(args: argparse.Namespace) -> int:
     """Import one push and write DIR/contacts.csv, DIR/problem.yaml, DIR/import.json and
     DIR/import.png."""
+    why = refused(args)
+    if why is not None:
+        _log(f"error: {why}")
+        return EXIT_BAD_INPUT
     check_output_dir(args.out)  # before the import's work (an OutputError: exit 2)
     try:
         profile, imp, files = _import(args)
     except (MitPushError, OutlineError, MissingExtraError, ProfileError) as exc:
         _log(f"error: {exc}")
         return EXIT_BAD_INPUT
+    tare = torque_tare_warning(imp)
+    if tare is not None:
+        _log(f"WARNING: {tare}")
     for note in import_notes(profile) if imp.options.contacts != "vicon" else []:
         _log(f"WARNING: {note}")
     differ = _level_differs(profile, args.out)
@@ -249,12 +297,13 @@ def _add_mit_push(sub: Any) -> None:
                    help="probe motion this far off the force line puts the force on the "
                    "friction cone's edge (contacts force)")
     p.add_argument("--normals", choices=("outline", "force", "force_torque"),
-                   default="outline",
+                   default=None,
                    help="with --contacts vicon: normals from the outline at the Vicon pose "
-                   "(default) or the force direction (refused on a frozen force stream); "
-                   "with --contacts force: force_torque takes the friction angle from the "
-                   "sensor's torque about the probe axis (tz = -r |F| sin a) instead of the "
-                   "friction-cone model's slip side (the others: the cone model)")
+                   "(outline, the default) or the force direction (force; refused on a "
+                   "frozen force stream); with --contacts force: from the force by the "
+                   "friction-cone model's slip side (force, the default) or with the "
+                   "friction angle from the sensor's torque about the probe axis "
+                   "(force_torque: tz = -r |F| sin a); outline is refused there")
     p.add_argument("--time-base", choices=("samples", "seconds"), default="samples",
                    help="log t: probe-stream sample index (default; a dropped row is a contact "
                    "loss) or seconds (the stream's timing jitter then reads as gaps)")
@@ -263,9 +312,9 @@ def _add_mit_push(sub: Any) -> None:
     p.add_argument("--probe-offset", type=float, default=None, metavar="MM",
                    help="effective minus nominal radius, mm (default: the profile's, else 0 "
                    "with --contacts force; estimated per push from the Vicon with vicon)")
-    p.add_argument("--tolerance", type=_positive(float), default=ContactDetection.tolerance_mm,
-                   metavar="MM", help="contact band half-width around the effective radius "
-                   "(--contacts vicon)")
+    p.add_argument("--tolerance", type=_positive(float), default=None, metavar="MM",
+                   help="contact band half-width around the effective radius (--contacts "
+                   f"vicon only, refused otherwise; default {ContactDetection.tolerance_mm:g})")
     p.add_argument("--force-threshold", type=_positive(float, zero=True),
                    default=ContactDetection.force_threshold_n, metavar="N",
                    help="minimum force of a contact where the stream is live")

@@ -148,6 +148,14 @@ def _check_logs(value: Any, at: KeyPath) -> Any:
 
 FirstPoses = Literal["recorded", "unknown"]
 LogPhysics = Literal["own", "shared"]
+LogOffsetMean = Literal["held", "prior"]
+
+
+def _no_own_free_offsets(problem: Any) -> bool:
+    """legacy_when of data.log_offset_mean: held changes nothing unless several logs each
+    estimate their own probe offset."""
+    return (problem.data.logs is None or problem.data.log_physics == "shared"
+            or problem.estimation.physics.probe_offset != "free")
 
 
 @rules(Exclusive(("simulate", "logs")), Exclusive(("simulate", "log")), _one_log_source)
@@ -182,6 +190,19 @@ class DataSpec:
         doc="with logs, an estimated c, mu_c or probe offset: own (each log its own) | shared "
         "(one value for all logs: one surface, one probe); a calibrated profile "
         "(estimation.physics.profile) makes them known instead",
+    )
+    log_offset_mean: LogOffsetMean = setting(
+        "held",
+        doc="with logs, each log its own estimated probe offset (estimation.physics."
+        "probe_offset free, log_physics own): held: the logs' offsets average to "
+        "estimation.physics.probe_offset_mm (an offset common to every log moves the "
+        "contacts as a dilated outline does, which the data do not tell apart: the believed "
+        "radius or a profile decides it, each log's deviation from it is estimated; so held "
+        "imposes the believed radius on the pushes' mean, and a wrong belief dilates or "
+        "shrinks the outline by its error) | prior: "
+        "each offset has its prior only (the common part then follows the data and the size "
+        "prior)",
+        legacy="prior", legacy_when=_no_own_free_offsets,
     )
 
 

@@ -156,6 +156,9 @@ def read_yaml_mapping(
         d = yaml_load(text)
     except yaml.YAMLError as exc:
         raise _yaml_error(file, exc) from exc
+    if d is None:  # nothing but blank lines and comments ("got None" said nothing)
+        raise ProblemError(file, "", f"the {what} is empty (no keys: only blank lines or "
+                           "comments); expected a mapping of keys at the top level")
     if not isinstance(d, dict):
         raise ProblemError(file, "", f"expected a mapping at the top level, got {got(d)}")
     return d

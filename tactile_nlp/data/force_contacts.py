@@ -139,11 +139,20 @@ def _moving_mean(x: np.ndarray, w: int) -> np.ndarray:
     return ((c[b] - c[a]) / (b - a)[:, None]).reshape(x.shape)
 
 
-def torque_zero(force: np.ndarray, torque_nmm: np.ndarray, s: ForceContactSettings) -> float:
-    """The sensor's torque zero, N mm: the median torque of the rows without force (0 when
-    fewer than ``torque_zero_rows`` rows have |F| below ``torque_zero_n``)."""
+def torque_tare(force: np.ndarray, torque_nmm: np.ndarray, s: ForceContactSettings
+                ) -> tuple[float, int]:
+    """The sensor's torque zero, N mm, and the rows it was tared from: the median torque of
+    the rows without force (|F| below ``torque_zero_n``); 0 when fewer than
+    ``torque_zero_rows`` such rows exist (a push that starts under a preload has none), which
+    the import then says."""
     quiet = np.hypot(force[:, 0], force[:, 1]) < s.torque_zero_n
-    return float(np.median(torque_nmm[quiet])) if quiet.sum() >= s.torque_zero_rows else 0.0
+    n = int(quiet.sum())
+    return (float(np.median(torque_nmm[quiet])) if n >= s.torque_zero_rows else 0.0), n
+
+
+def torque_zero(force: np.ndarray, torque_nmm: np.ndarray, s: ForceContactSettings) -> float:
+    """The sensor's torque zero, N mm (:func:`torque_tare`)."""
+    return torque_tare(force, torque_nmm, s)[0]
 
 
 def torque_normals(

@@ -455,6 +455,9 @@ class ImportedPush:
     options: ImportOptions
     notes: list[str] = field(default_factory=list)
     slip: np.ndarray | None = None  # (R,) force contacts: slip fraction (0 stick, +-1 slide)
+    # normals force_torque: the torque's zero (N mm) and the rows without force it was tared
+    # from (fewer than ForceContactSettings.torque_zero_rows: not tared, the zero is 0)
+    torque_tare: tuple[float, int] | None = None
 
     @property
     def effective_radius_mm(self) -> float:
@@ -587,9 +590,10 @@ def import_push(
     frozen = force_frozen_fraction(raw.ft_wrench)
     d = opts.detection
     live = frozen <= d.frozen_limit
-    slip = None
+    slip = tare = None
     if opts.contacts == "force":
-        contact, normal, det, slip = _force_import(streams, frozen, live, opts, str(path))
+        contact, normal, det, slip, tare = _force_import(streams, frozen, live, opts,
+                                                         str(path))
     else:
         contact, normal, det = _vicon_import(streams, vertices, poses, frozen, live, opts,
                                              str(path))
@@ -605,14 +609,20 @@ def import_push(
         vertices=vertices, n_outline_raw=len(outline), outline_centroid=centroid,
         streams=streams, poses=poses, contact=contact, normal=normal, detection=det,
         force_frozen_fraction=frozen, options=opts, notes=list(raw.notes), slip=slip,
+        torque_tare=tare,
     )
 
 
 def _force_import(
     streams: Streams, frozen: float, live: bool, opts: ImportOptions, source: str
-) -> tuple[np.ndarray, np.ndarray, Detection, np.ndarray]:
-    """Contacts, normals, detection and slip from the probe and the force (truth-free)."""
-    from tactile_nlp.data.force_contacts import ForceContactSettings, force_contacts
+) -> tuple[np.ndarray, np.ndarray, Detection, np.ndarray, tuple[float, int] | None]:
+    """Contacts, normals, detection and slip from the probe and the force (truth-free), and
+    with the torque's normals the torque's tare (zero N mm, rows it was tared from)."""
+    from tactile_nlp.data.force_contacts import (
+        ForceContactSettings,
+        force_contacts,
+        torque_tare,
+    )
 
     d = opts.detection
     if not live:
@@ -630,7 +640,8 @@ def _force_import(
     fc = force_contacts(streams.probe, streams.force, d.probe_radius_mm + offset, s, torque)
     n = len(streams.probe)
     det = Detection(fc.in_contact, np.full(n, np.nan), offset, False, np.zeros(n, bool), True)
-    return fc.contact, fc.normal, det, fc.slip
+    tare = None if torque is None else torque_tare(streams.force, torque[0], s)
+    return fc.contact, fc.normal, det, fc.slip, tare
 
 
 def _vicon_import(

@@ -8,7 +8,10 @@ its time line, knots, contact, motion and free-space terms); the joint NLP
 rest (poses, any free c, mu_c, probe offset) per log, or maps the free physics of every log
 to one shared value. What is shared is counted once: the shape terms (S, V, R), and with
 shared physics its priors, weigh in the first log only, the others get weight 0. Where a
-log is partial the size prior R holds the parts of the outline no contact touched.
+log is partial the size prior R holds the parts of the outline no contact touched. With
+each log its own free probe offset, ``data.log_offset_mean: held`` adds one linear
+constraint: the offsets' mean is the believed one (a common offset is the outline's
+dilation, :func:`offset_mean_constraint`).
 
 The gauge (the object frame) has two forms, ``data.first_poses``:
 
@@ -286,7 +289,11 @@ def build_logs(problem: Problem, logs: list[PushLog]) -> tuple[np.ndarray, float
         ph = est.physics
         bounds = GlobalBounds(est.c_bounds_scale, mu_c, ph.mu_c_bounds,
                               ph.probe_offset_bounds_mm)
-        x0, lbx, ubx = start_point(nlp, "PS", shape0, poses0, bounds=bounds)
+        # held offsets start at their mean (which the constraint holds), else at 0
+        starts = ({"probe_offset": ph.probe_offset_mm}
+                  if problem.data.log_offset_mean == "held"
+                  and problem.data.log_physics == "own" else None)
+        x0, lbx, ubx = start_point(nlp, "PS", shape0, poses0, bounds=bounds, starts=starts)
         j = nlp.layout.pose_slice.start
         if item.first_pose is not None:  # held: the recorded pose
             x0[j:j + 3] = lbx[j:j + 3] = ubx[j:j + 3] = item.first_pose
@@ -324,6 +331,36 @@ def joint_maps(logs: list[PushLog], shared_physics: bool
     return [selection_map(n_x, start, rows) for rows, n_x in pairs], start
 
 
+def offset_mean_held(problem: Problem, logs: list[PushLog]) -> bool:
+    """Whether the logs' own probe offsets average to the believed one
+    (``data.log_offset_mean: held`` with each log its own free offset)."""
+    return (problem.data.log_offset_mean == "held" and problem.data.log_physics == "own"
+            and len(logs) > 1 and all(item.nlp.structure.probe_offset == "free"
+                                      for item in logs))
+
+
+def offset_mean_constraint(problem: Problem, logs: list[PushLog], maps: list[sp.csr_matrix],
+                           n: int) -> tuple[sp.csr_matrix, np.ndarray] | None:
+    """``data.log_offset_mean: held``: one row A X = b, the mean of the logs' own probe
+    offsets equal to ``estimation.physics.probe_offset_mm``; None where it does not apply.
+
+    Why: an offset common to every log moves every contact along its normal as a dilated
+    outline does, so the contacts do not decide it; left to the priors, the size prior R
+    decides it with the outline (two simulated partial square pushes with offsets 1.1 and
+    -0.1 mm, prior mean 0.5: estimated 0.65 and -0.53, the outline 0.51 mm RMS off; held:
+    0.20 mm, tests/estimate/test_many_pushes.py). Held, each log's offset is its deviation
+    from the believed radius (or a profile's)."""
+    if not offset_mean_held(problem, logs):
+        return None
+    cols = []
+    for item, m in zip(logs, maps):
+        row = item.nlp.layout.global_index("probe_offset")
+        cols.append(int(sp.csr_matrix(m)[row].indices[0]))
+    a = sp.csr_matrix((np.full(len(cols), 1.0 / len(cols)), ([0] * len(cols), cols)),
+                      shape=(1, n))
+    return a, np.array([problem.estimation.physics.probe_offset_mm])
+
+
 def joint_start(logs: list[PushLog], maps: list[sp.csr_matrix], n: int
                 ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """X0 and its bounds from the logs' own (what they share: the first log's)."""
@@ -344,7 +381,8 @@ def solve_many(problem: Problem, progress: Any = None) -> ManyPushes:
     cover_check(problem, logs)
     shape0, size = build_logs(problem, logs)
     maps, n = joint_maps(logs, problem.data.log_physics == "shared")
-    joint = stack([item.nlp for item in logs], [item.p for item in logs], maps)
+    joint = stack([item.nlp for item in logs], [item.p for item in logs], maps,
+                  linear=offset_mean_constraint(problem, logs, maps, n))
     solver, keep = joint_solver(joint, problem.estimation.solver.max_iter, PRINT_LEVEL,
                                  "many_pushes", stall=SHARED_OUTLINE_STALL,
                                  damping=DAMPING)
@@ -437,7 +475,8 @@ def check_logs(result: ManyPushes) -> None:
                                                                      item.p)
                                             if result.xs else None),
                                 force=elog.force,
-                                force_limit_deg=item.problem.estimation.force_check_deg)
+                                force_limit_deg=item.problem.estimation.force_check_deg,
+                                motion_contacts=plausibility.motion_contacts(item.nlp))
         if not pl.ok:
             result.fail(f"data.logs[{i}] ({result.problem.data.logs[i]}): implausible "
                         "estimate: " + "; ".join(pl.problems))

@@ -52,9 +52,12 @@ class JointNLP:
 
 
 def stack(nlps: Sequence[TactileNLP], ps: Sequence[np.ndarray],
-          maps: Sequence[sp.spmatrix]) -> JointNLP:
+          maps: Sequence[sp.spmatrix],
+          linear: tuple[sp.spmatrix, np.ndarray] | None = None) -> JointNLP:
     """The joint NLP of ``nlps`` (each with its parameters ``ps[i]`` and map ``maps[i]``,
-    all with the same number of columns, the length of X)."""
+    all with the same number of columns, the length of X). ``linear``: (A, b), equality
+    constraints A X = b across the logs (e.g. the mean of the logs' own probe offsets held),
+    after the logs' own constraints, as A X - b = 0 (not in ``constraint_blocks``)."""
     n = maps[0].shape[1]
     X = ca.MX.sym("X", n)
     P = ca.MX.sym("p", 0)
@@ -75,5 +78,10 @@ def stack(nlps: Sequence[TactileNLP], ps: Sequence[np.ndarray],
         gblocks.append(slice(g0, g0 + g.shape[0]))
         r0 += r.shape[0]
         g0 += g.shape[0]
+    if linear is not None:
+        A, b = linear
+        a = sparse_dm(A)
+        gs.append(ca.mtimes(a, X) - ca.DM(np.asarray(b, dtype=float).reshape(-1, 1)))
+        Jgs.append(ca.MX(a))
     return JointNLP(X, P, ca.vertcat(*rs), ca.vertcat(*Js), ca.densify(ca.vertcat(*gs)),
                     ca.vertcat(*Jgs), ca.vertcat(*plain), rblocks, gblocks)

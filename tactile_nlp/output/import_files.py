@@ -144,7 +144,7 @@ def _contacts_lines(imp: ImportedPush, profile_path: Path | None) -> list[str]:
                 "  no Vicon while it pushes (the default, contacts: force, is truth-free)."]
     f = o.force or ForceContactSettings(force_threshold_n=o.detection.force_threshold_n)
     how = (f"  normals from the sensor's torque (the friction angle asin(tz / r|F|), "
-           f"+-{f.torque_window} rows, tared, inside the cone of mu_c {f.mu_c:g});"
+           f"+-{f.torque_window} rows, {_tare_words(imp)}, inside the cone of mu_c {f.mu_c:g});"
            if o.normals == "force_torque" else
            f"  normals by the friction-cone model (mu_c {f.mu_c:g}, cone edge at "
            f"{f.slide_angle_deg:g} deg of probe motion off the force line);")
@@ -157,12 +157,44 @@ def _contacts_lines(imp: ImportedPush, profile_path: Path | None) -> list[str]:
     return lines
 
 
-def _header(imp: ImportedPush, profile_path: Path | None = None) -> list[str]:
+def _tare_words(imp: ImportedPush) -> str:
+    """How the torque's zero was set, for the problem file's comment."""
+    if imp.torque_tare is None:
+        return "tared"
+    zero, rows = imp.torque_tare
+    if rows < _tare_settings(imp).torque_zero_rows:
+        return f"not tared: {rows} rows without force, the zero taken as 0"
+    return f"tared at {zero:+.3g} N mm from {rows} rows without force"
+
+
+def _tare_settings(imp: ImportedPush) -> ForceContactSettings:
+    o = imp.options
+    return o.force or ForceContactSettings(force_threshold_n=o.detection.force_threshold_n)
+
+
+def torque_tare_warning(imp: ImportedPush) -> str | None:
+    """Where the torque's normals had too few rows without force to tare the sensor's zero
+    (a push that starts under a preload): the zero is 0 and a sensor offset turns every
+    normal by asin(offset / r|F|); None where it was tared (or no torque was read)."""
+    if imp.torque_tare is None:
+        return None
+    _, rows = imp.torque_tare
+    s = _tare_settings(imp)
+    if rows >= s.torque_zero_rows:
+        return None
+    return (f"the torque's zero is not tared: {rows} rows have |F| below "
+            f"{s.torque_zero_n:g} N (at least {s.torque_zero_rows} needed; this push starts "
+            "under force), so the zero is taken as 0 N mm and a sensor offset turns the "
+            "torque's normals (record a moment without contact before the push)")
+
+
+def _header(imp: ImportedPush, profile_path: Path | None = None,
+            offset_from: str | None = None) -> list[str]:
     s = imp.summary()
     o = imp.options
     cx, cy = imp.outline_centroid
-    how = ("estimated" if s["probe_offset_estimated"] else
-           "from the profile" if profile_path is not None else "given")
+    how = offset_from or ("estimated" if s["probe_offset_estimated"] else
+                          "from the profile" if profile_path is not None else "given")
     return [
         "Imported by `tactile-nlp import mit-push` (MIT pushing dataset) from",
         f"  {imp.source.name}",
@@ -214,13 +246,16 @@ def write_import(
     profile_path: Path | None = None,
     record: dict[str, Any] | None = None,
     figure: bool = False,
+    offset_from: str | None = None,
 ) -> tuple[Path, ...]:
     """Write OUT/contacts.csv and OUT/problem.yaml (validated before writing), and with
     ``figure`` OUT/import.png; with ``initial_pose``, the first recorded pose as
     ``estimation.initial_guess.pose``; with ``record`` (the push file and the import's
     options), OUT/import.json, so that the same import can be made again with a profile
-    (``calibrate --level-as-import``). The files written: the csv, the yaml, then the record
-    and the figure where written."""
+    (``calibrate --level-as-import``). ``offset_from``: where the probe offset came from, for
+    the problem file's comment (None: estimated, else the profile's where a profile is
+    given, else given). The files written: the csv, the yaml, then the record and the
+    figure where written."""
     log = imp.contact_log()
     n_contact = int(log.in_contact.sum())
     if n_contact < 2:
@@ -229,7 +264,7 @@ def write_import(
     sub = subsample or default_subsample(n_contact)
     d = problem_dict(imp, name, mu_c, sub, initial_pose, profile, profile_path)
     problem_from_dict(d, str(out / "problem.yaml"), base_dir=out)
-    header = _header(imp, profile_path)
+    header = _header(imp, profile_path, offset_from)
     header = header if initial_pose else header[:-2]
     e = d["estimation"]
     if e.get("contacts") == "probe":
@@ -260,8 +295,9 @@ def write_import(
             *([out / IMPORT_FIGURE] if figure else []))
 
 
-def describe(imp: ImportedPush) -> str:
-    """One paragraph for stderr: what was detected."""
+def describe(imp: ImportedPush, offset_from: str | None = None) -> str:
+    """One paragraph for stderr: what was detected (``offset_from``: where the probe offset
+    came from; None: estimated or given)."""
     s = imp.summary()
     text = (f"{imp.source.name}: {s['rows']} probe samples, {s['in_contact']} in contact "
             f"({s['contact_segments']} contact segments)")
@@ -269,7 +305,7 @@ def describe(imp: ImportedPush) -> str:
         text += (f"; push {s['push_length_mm']:.1f} mm, object travel "
                  f"{s['object_travel_mm']:.1f} mm, rotation "
                  f"{math.degrees(s['object_rotation_rad']):+.1f} deg")
-    how = "estimated" if s["probe_offset_estimated"] else "given"
+    how = offset_from or ("estimated" if s["probe_offset_estimated"] else "given")
     text += (f"; probe offset {s['probe_offset_mm']:+.2f} mm ({how}; effective radius "
              f"{s['effective_radius_mm']:.3f} mm); force stream "
              + ("frozen (not used)" if s["force_frozen"] else "live"))

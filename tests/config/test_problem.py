@@ -202,6 +202,16 @@ def test_top_level_must_be_mapping(tmp_path: Path) -> None:
         load_problem(write(tmp_path, "- 1\n- 2\n", "list.yaml"))
 
 
+def test_an_empty_problem_file_is_said_to_be_empty(tmp_path: Path) -> None:
+    """An empty file (or one of comments only) said 'expected a mapping at the top level,
+    got None'."""
+    for name, text in (("empty.yaml", ""), ("comments.yaml", "# nothing yet\n\n")):
+        with pytest.raises(ProblemError) as ei:
+            load_problem(write(tmp_path, text, name))
+        msg = str(ei.value)
+        assert name in msg and "is empty" in msg and "None" not in msg, msg
+
+
 def test_yaml12_float_and_int_for_float(tmp_path: Path) -> None:
     p = load_problem(write(tmp_path, "estimation: {solver: {tol: 1e-6}}\nprobe: {radius: 4}\n"))
     assert p.estimation.solver.tol == 1e-6

@@ -459,3 +459,81 @@ def test_the_cli_imports_torque_normals_and_says_so(tmp_path: Path) -> None:
     assert np.allclose(log.normal[rows], n_w[None, :], atol=1e-6)
     assert main(["import", "mit-push", str(h5), "--shape-file", str(shape), "--contacts",
                  "vicon", "--normals", "force_torque", "--out", str(tmp_path / "v")]) == 2
+
+
+def test_the_torque_tare_and_its_fallback_are_said(tmp_path: Path,
+                                                   capsys: pytest.CaptureFixture) -> None:
+    """The torque's zero tared from the 20 rows without force: the problem file says at what
+    and from how many rows; a push whose every row carries force (a preload) has nothing to
+    tare on: the zero is 0, which the import warns of and the problem file says."""
+    from tactile_nlp.cli import main
+
+    h5, shape, *_ = simulated_push(tmp_path)
+    _with_torque(h5, 0.4)
+    out = tmp_path / "tared"
+    assert main(["import", "mit-push", str(h5), "--shape-file", str(shape), "--mu-c", str(MU),
+                 "--normals", "force_torque", "--no-plots", "--out", str(out)]) == 0
+    assert "not tared" not in capsys.readouterr().err
+    text = (out / "problem.yaml").read_text()
+    assert "from 20 rows without force" in text and "tared at +0.4" in text
+    with h5py.File(h5, "r+") as f:  # a preload: 0.5 N on the resting rows too
+        w = f["ft_wrench"][()]
+        w[:20, 1:3] *= 0.5 / np.hypot(w[:20, 1], w[:20, 2])[:, None]
+        del f["ft_wrench"]
+        f.create_dataset("ft_wrench", data=w)
+    out = tmp_path / "preload"
+    assert main(["import", "mit-push", str(h5), "--shape-file", str(shape), "--mu-c", str(MU),
+                 "--normals", "force_torque", "--no-plots", "--out", str(out)]) == 0
+    err = capsys.readouterr().err
+    assert "WARNING: the torque's zero is not tared: 0 rows have |F| below 0.2 N" in err
+    assert "not tared: 0 rows without force, the zero taken as 0" in (
+        out / "problem.yaml").read_text()
+
+
+def test_options_that_mean_nothing_for_the_contacts_are_refused(
+        tmp_path: Path, capsys: pytest.CaptureFixture) -> None:
+    """With the truth-free contacts, --normals outline (the Vicon's outline normal) and
+    --tolerance (the Vicon contact band) are refused with exit 2 and what to give instead;
+    --normals force is the cone model, the default; with --contacts vicon both are taken."""
+    from tactile_nlp.cli import main
+
+    h5, shape, *_ = simulated_push(tmp_path)
+    base = ["import", "mit-push", str(h5), "--shape-file", str(shape), "--mu-c", str(MU),
+            "--no-plots"]
+    assert main([*base, "--normals", "outline", "--out", str(tmp_path / "o")]) == 2
+    err = capsys.readouterr().err
+    assert "--normals outline is the study setting's (--contacts vicon" in err
+    assert "--normals force (the friction-cone model, the default)" in err
+    assert main([*base, "--tolerance", "2", "--out", str(tmp_path / "t")]) == 2
+    assert "--tolerance is the contact band of --contacts vicon" in capsys.readouterr().err
+    assert not (tmp_path / "o").exists() and not (tmp_path / "t").exists()
+    assert main([*base, "--normals", "force", "--out", str(tmp_path / "f")]) == 0
+    assert main([*base, "--out", str(tmp_path / "d")]) == 0
+    assert ((tmp_path / "f" / "contacts.csv").read_text()
+            == (tmp_path / "d" / "contacts.csv").read_text())
+    assert main([*base, "--contacts", "vicon", "--normals", "outline", "--tolerance", "2",
+                 "--out", str(tmp_path / "v")]) == 0
+
+
+def test_the_probe_offset_is_labelled_by_its_source(tmp_path: Path,
+                                                    capsys: pytest.CaptureFixture) -> None:
+    """--probe-offset with a profile: the files say the offset was given, not the
+    profile's; the profile's own, from the profile; none at all, the default 0."""
+    from tactile_nlp.cli import main
+    from tactile_nlp.config.physics_profile import PhysicsProfile, save_profile
+
+    h5, shape, *_ = simulated_push(tmp_path)
+    save_profile(PhysicsProfile(c_scale=1.2, mu_c=MU, probe_offset_mm=0.9), tmp_path / "p.yaml")
+    base = ["import", "mit-push", str(h5), "--shape-file", str(shape), "--no-plots"]
+    prof = ["--physics", str(tmp_path / "p.yaml")]
+    cases = [([*prof, "--probe-offset", "2.0"], "+2.000 mm (given, --probe-offset)"),
+             (prof, "+0.900 mm (from the profile)"),
+             ([], "+0.000 mm (none given: 0)"),
+             ([*prof, "--contacts", "vicon"],
+              "(estimated from the Vicon; the profile's +0.900 mm is not used")]
+    for k, (extra, words) in enumerate(cases):
+        out = tmp_path / f"o{k}"
+        assert main([*base, *extra, "--out", str(out)]) == 0
+        assert words in (out / "problem.yaml").read_text()
+        err = capsys.readouterr().err
+        assert (words.split(" mm")[0][:5] in err if words[0] == "+" else words[1:] in err)

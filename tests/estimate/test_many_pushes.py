@@ -194,3 +194,101 @@ def test_each_log_is_checked_against_its_force_stream(square: tuple[Path, list[f
     assert not off.success
     flagged = [f for f in off.failures if "off the measured force" in f]
     assert len(flagged) == 1 and flagged[0].startswith("data.logs[1]"), off.failures
+
+
+OWN_OFFSETS = (1.1, -0.1)  # each log's probe offset, mm: mean 0.5, the believed one
+
+
+@pytest.fixture(scope="module")
+def offset_pushes(tmp_path_factory: pytest.TempPathFactory) -> Path:
+    """Two partial square pushes whose contacts sit each its own probe offset out along
+    their normals (a probe whose gap beyond its radius differs between pushes)."""
+    folder = tmp_path_factory.mktemp("offsets")
+    path, _ = simulate_pushes(folder, "square", 2, 800, NOISE)
+    for i, off in enumerate(OWN_OFFSETS):
+        log = load_csv(folder / f"push{i}.csv")
+        on = log.in_contact
+        log.contact[on] = log.contact[on] + off * log.normal[on]
+        save_csv(log, folder / f"push{i}.csv")
+    return path
+
+
+FREE_OFFSET = ["estimation.physics.probe_offset=free", "estimation.physics.probe_offset_mm=0.5"]
+
+
+def test_each_logs_own_probe_offset_with_their_mean_held(offset_pushes: Path) -> None:
+    """Each log its own free offset, their mean held at the believed 0.5 mm: the shape and
+    each offset come back (as the same pushes without offsets: 0.20 mm RMS; offsets 1.05
+    and -0.05 against 1.1 and -0.1). The same pushes on their priors alone are the slow
+    test below."""
+    held = solve_many(load_problem(offset_pushes, FREE_OFFSET))
+    assert held.success, held.failures
+    got = [p["probe_offset"] for p in held.physics]
+    assert np.allclose(got, OWN_OFFSETS, atol=0.1), got
+    assert held.outline["touched_rms_mm"] < 0.25, held.outline
+    assert abs(np.mean(got) - 0.5) < 1e-6  # the constraint holds the mean
+
+
+@pytest.mark.slow
+def test_each_logs_own_probe_offset_on_their_priors_alone_shrinks_the_outline(
+        offset_pushes: Path) -> None:
+    """What held mends: on their priors alone (the legacy data.log_offset_mean: prior) the
+    size prior shrinks the outline with the offsets (0.51 mm RMS, offsets 0.65 and -0.53,
+    against 0.20 held; both logs at the believed 0.5 mm: 0.57 mm). Slow: a second joint
+    solve of the pushes (the held one is the default test above)."""
+    prior = solve_many(load_problem(offset_pushes,
+                                    FREE_OFFSET + ["data.log_offset_mean=prior"]))
+    assert prior.outline["touched_rms_mm"] > 0.4, prior.outline
+    off = [p["probe_offset"] for p in prior.physics]
+    assert np.max(np.abs(np.subtract(off, OWN_OFFSETS))) > 0.3, off
+
+
+@pytest.mark.slow
+def test_a_wrong_belief_held_costs_about_what_the_priors_alone_do(offset_pushes: Path) -> None:
+    """held's worst case: the believed radius 0.5 mm too small (0.0 against the pushes'
+    mean 0.5). Held imposes the belief on the offsets' mean, so the outline dilates by the
+    error (0.55 mm RMS where touched, against 0.20 with the belief right), about what the
+    priors alone (legacy prior) give on the same belief (0.52 mm): within 0.05 mm. Slow: two
+    joint solves (about 4 s)."""
+    wrong = ["estimation.physics.probe_offset=free", "estimation.physics.probe_offset_mm=0.0"]
+    held = solve_many(load_problem(offset_pushes, wrong))
+    prior = solve_many(load_problem(offset_pushes, wrong + ["data.log_offset_mean=prior"]))
+    assert held.success and prior.success, (held.failures, prior.failures)
+    got = [p["probe_offset"] for p in held.physics]
+    assert abs(np.mean(got)) < 1e-6, got  # the mean held at the (wrong) belief
+    h, p = held.outline["touched_rms_mm"], prior.outline["touched_rms_mm"]
+    assert h > 0.4, held.outline  # the belief's error shows in the outline
+    assert h < p + 0.05, (h, p)
+
+
+def test_the_offset_mean_is_held_only_for_each_logs_own_free_offset(offset_pushes: Path
+                                                                    ) -> None:
+    """data.log_offset_mean: held adds its one constraint only where every log has its own
+    free offset; prior (the legacy value), a known or a shared offset: the NLP as before."""
+    from tactile_nlp.estimate.many_pushes import (
+        build_logs,
+        joint_maps,
+        offset_mean_constraint,
+        read_logs,
+    )
+
+    def constraint(overrides: list[str]):
+        problem = load_problem(offset_pushes, overrides)
+        logs = read_logs(problem)
+        build_logs(problem, logs)
+        maps, n = joint_maps(logs, problem.data.log_physics == "shared")
+        return offset_mean_constraint(problem, logs, maps, n), logs, maps
+
+    (a, b), logs, maps = constraint(FREE_OFFSET)
+    assert a.shape[0] == 1 and a.nnz == 2 and np.allclose(a.data, 0.5) and b[0] == 0.5
+    for item, m in zip(logs, maps):  # the columns of the logs' offsets, which start there
+        row = item.nlp.layout.global_index("probe_offset")
+        assert m[row].indices[0] in a.indices and item.x0[row] == 0.5
+    for overrides in (FREE_OFFSET + ["data.log_offset_mean=prior"],
+                      FREE_OFFSET + ["data.log_physics=shared"],
+                      ["estimation.physics.probe_offset_mm=0.5"]):
+        got, logs, _ = constraint(overrides)
+        assert got is None, overrides
+        if "data.log_offset_mean=prior" in overrides:  # the legacy start: offset 0
+            assert all(item.x0[item.nlp.layout.global_index("probe_offset")] == 0.0
+                       for item in logs)
