@@ -55,6 +55,8 @@ data:
                             # held) | unknown (estimated)
   log_physics: own          # with logs, an estimated c, mu_c, probe offset: own (each log its
                             # own) | shared (one value for all logs)
+  log_offset_mean: held     # with logs, each log its own free probe offset: held (their mean
+                            # at estimation.physics.probe_offset_mm) | prior (priors only)
 
 # The estimator (the NLP solved by IPOPT).
 estimation:
@@ -108,6 +110,8 @@ estimation:
   cone_scale_deg: 5.0       # contacts probe: its scale (deg outside the cone)
   motion_accel_scale: null  # contacts probe: the motion term's noise grows where the probe
                             # speeds up or slows down (null: every interval alike)
+  motion_still_scale: null  # contacts probe: the factor on the motion rows where the probe
+                            # stands still (null: none)
   force_check_deg: 15.0     # a log with a force stream: exit 3 where the estimated centroid
                             # moves further than this off the measured force (null: no check)
   # mode P: after the solve, each contact's normal re-derived from the known outline at the

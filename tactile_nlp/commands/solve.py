@@ -282,9 +282,15 @@ def checks_text(stage: Any) -> str:
 
 def compiled_text(c: dict[str, Any]) -> str:
     """Which solves used the library of ``solve --compiled`` (result.json's ``compiled``)."""
-    used = (["the result's solve"] if c["result"] else []) + [f"'{x}'" for x in c["stages"]]
+    earlier = ", ".join(f"'{x}'" for x in c["stages"])
+    if c["result"]:  # said apart: a list read as the result's solve and its name
+        n = len(c["stages"])
+        used = "the result's own solve" + (
+            f" and the earlier solve{'' if n == 1 else 's'} {earlier}" if n else "")
+    else:
+        used = earlier
     text = f"--compiled: {c['library']} " + (
-        f"solved {', '.join(used)}" if used else "solved none of this job's solves")
+        f"solved {used}" if used else "solved none of this job's solves")
     if c["not_used"]:
         text += (f"; IPOPT built here solved {', '.join(repr(x) for x in c['not_used'])} "
                  "(the library serves the exported NLP's structure only)")

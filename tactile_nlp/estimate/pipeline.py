@@ -259,7 +259,8 @@ def nlp_data(problem: Problem, log: ContactLog, data: TactileData,
     pd = merge_substeps(probe_data(log, est.subsample, est.prediction, timeline,
                                    direction=est.cone_direction), est.max_substeps)
     return replace(pd, free_space=data.free_space, size_prior_mm=data.size_prior_mm,
-                   motion_accel_scale=est.motion_accel_scale)
+                   motion_accel_scale=est.motion_accel_scale,
+                   motion_still_scale=est.motion_still_scale)
 
 
 def probe_contact_rows(shape: np.ndarray, poses: np.ndarray, probe: np.ndarray,
@@ -459,6 +460,7 @@ def _estimate(problem: Problem, log: ContactLog, truth: Truth | None,
     # DataError: nothing to solve
     data_warnings = data_checks.enforce(found, problem.source, problem.log_path())
     data_warnings += pushed_losses(log, timeline)
+    setting_warnings = inert_setting_warnings(problem)
     glitched = f"; {len(glitches)} rows with a glitching normal read as without contact"
     _progress.info("%s: %s%s", problem.name, timeline.summary(), glitched if len(glitches) else "")
 
@@ -480,8 +482,8 @@ def _estimate(problem: Problem, log: ContactLog, truth: Truth | None,
             "contacts fixed (the log's); next: contacts from the probe, from this estimate")
             ] + result.stages
     result = _outline_normal_passes(problem, log, truth, result, n_rows)
-    result.warnings = ([f"data: {w}" for w in data_warnings] + list(problem.profile_warnings)
-                       + result.warnings)
+    result.warnings = ([f"data: {w}" for w in data_warnings] + setting_warnings
+                       + list(problem.profile_warnings) + result.warnings)
     result.notes = list(problem.profile_notes) + result.notes
     result.glitch_rows = [int(i) for i in glitches]
     result.warnings += physics_warnings(problem, result)
@@ -572,6 +574,25 @@ def _outline_normal_passes(problem: Problem, log: ContactLog, truth: Truth | Non
             f"normals from the log ({'force' if k == 0 else 'outline'}); next: outline "
             "normals at this estimate")] + result.stages
     return result
+
+
+def inert_setting_warnings(problem: Problem) -> list[str]:
+    """Warnings for settings that are set but change nothing in this problem, so a user
+    does not read a run as having used them: the motion term's interval factors
+    (``estimation.motion_accel_scale``, ``motion_still_scale``) weight soft motion rows of
+    contacts from the probe only (hard rows are constraints, which a factor does not
+    change; fixed contacts have no probe track to classify the intervals by)."""
+    est = problem.estimation
+    why = ("the contacts are the log's (estimation.contacts: fixed), not from the probe"
+           if est.contacts != "probe" else
+           "the motion model is hard constraints (estimation.motion: hard), which a factor "
+           "does not change" if est.motion == "hard" and est.mode != "S" else None)
+    if why is None:
+        return []
+    return [f"estimation.{key} = {getattr(est, key):g} is ignored: {why}; it weights the "
+            f"soft motion rows of contacts from the probe only"
+            for key in ("motion_accel_scale", "motion_still_scale")
+            if getattr(est, key) is not None]
 
 
 def check_data_weights(problem: Problem) -> None:
@@ -817,7 +838,8 @@ def _check_plausibility(result: Estimate, mode: str, log: ContactLog,
                             log_rows=(log.probe, log.contact, log.normal, log.in_contact),
                             probe_offset_mm=float(result.physics.get("probe_offset") or 0.0),
                             motion_gap=plausibility.motion_gaps(result.nlp, s.x, result.p),
-                            force=log.force, force_limit_deg=force_limit_deg)
+                            force=log.force, force_limit_deg=force_limit_deg,
+                            motion_contacts=plausibility.motion_contacts(result.nlp))
     result.plausibility = pl
     if mode == "PS" and pl.coverage is not None and pl.coverage < COVERAGE_WARNING:
         result.warnings.append(

@@ -28,7 +28,8 @@ object pushed by a probe cannot do what such iterates do, so an estimate is impl
 - (soft motion) by some knot it has turned by a factor of more than :data:`MOTION_RATIO`
   more or less than the pushing model predicts for it, beyond :data:`MOTION_SLACK_RAD`:
   accumulated from the first knot, the gap D between the estimate's rotation E and the
-  model's prediction M from the same poses and the logged contacts (:func:`motion_drift`)
+  model's prediction M from the same poses and contacts (:func:`motion_drift`: the logged
+  ones, or with contacts from the probe those it puts on the outline at the poses)
   exceeds (MOTION_RATIO - 1) x the smaller of |E| and |M| there plus the slack. Soft motion
   trades the motion model against the contacts; where the two disagree by that much it
   settled between them, and neither is the answer (a simulated square with 0.2 mm of
@@ -394,6 +395,19 @@ def motion_gaps(nlp: Any, x: np.ndarray, p: np.ndarray) -> np.ndarray | None:
     return np.column_stack([k.reshape(-1, 2) / np.sqrt(wk), l_ / np.sqrt(wl)])
 
 
+LOGGED_CONTACTS = "the logged contacts"
+PROBE_CONTACTS = ("the contacts from the probe at those poses (the logged contacts only "
+                  "started the solve)")
+
+
+def motion_contacts(nlp: Any) -> str:
+    """Which contacts the motion model's gaps (:func:`motion_gaps`) were taken with, for the
+    soft-motion check's sentence: the logged ones (K, L) or, with contacts from the probe
+    (K_probe, L_probe), those the probe puts on the outline at the estimated poses."""
+    blocks = getattr(nlp, "residual_blocks", {}) or {}
+    return PROBE_CONTACTS if "K_probe" in blocks and "K" not in blocks else LOGGED_CONTACTS
+
+
 def motion_drift(poses: np.ndarray, intervals: Any, gaps: np.ndarray
                  ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """(D, E, M), each (M, 3) at the end of every motion interval (``intervals``: interval
@@ -408,9 +422,11 @@ def motion_drift(poses: np.ndarray, intervals: Any, gaps: np.ndarray
     return d, e, e - d
 
 
-def _check_motion(out: Plausibility, poses: np.ndarray, data: Any, gaps: np.ndarray) -> None:
+def _check_motion(out: Plausibility, poses: np.ndarray, data: Any, gaps: np.ndarray,
+                  contacts: str = LOGGED_CONTACTS) -> None:
     """The soft-motion check (see the module docstring): the estimate's accumulated rotation
-    against the pushing model's for it, knot by knot, a factor MOTION_RATIO either way."""
+    against the pushing model's for it, knot by knot, a factor MOTION_RATIO either way
+    (``contacts``: which contacts the model's prediction used, :func:`motion_contacts`)."""
     d, e, m = motion_drift(poses, data.motion_intervals, gaps)
     out.motion_drift_rad = float(np.max(np.abs(d[:, 2])))
     out.model_turn_rad = float(np.max(np.abs(m[:, 2])))
@@ -425,7 +441,7 @@ def _check_motion(out: Plausibility, poses: np.ndarray, data: Any, gaps: np.ndar
     if out.motion_excess_rad > MOTION_SLACK_RAD:
         limit = abs(d[i, 2]) - out.motion_excess_rad + MOTION_SLACK_RAD
         out.add("motion", f"by knot {knot} the estimate has turned {e[i, 2]:.3g} rad where "
-                f"the pushing model, from the same poses and the logged contacts, turns it "
+                f"the pushing model, from the same poses and {contacts}, turns it "
                 f"{m[i, 2]:.3g} rad: the two part by {abs(d[i, 2]):.3g} rad (limit "
                 f"{limit:.3g} rad: {MOTION_RATIO:g} x either way + {MOTION_SLACK_RAD:g} rad); "
                 "the soft motion settled between contacts and a motion model that disagree "
@@ -567,7 +583,8 @@ def check_track(shape: np.ndarray, poses: np.ndarray, c: float, data: Any,
                 probe_path_mm: float, probe_push_mm: float, initial_shape: np.ndarray,
                 shape_known: bool = False, window_knots: int = 1,
                 force: np.ndarray | None = None,
-                force_limit_deg: float | None = FORCE_ANGLE_DEG) -> Plausibility:
+                force_limit_deg: float | None = FORCE_ANGLE_DEG,
+                motion_gap: np.ndarray | None = None) -> Plausibility:
     """The plausibility of a track (the online tracker's final shape and each knot's pose
     as last estimated): the batch's blow-up checks (not finite, shape, travel, turn, c, gap,
     push) with the probe's path and push summed over the knot intervals, as the tracker
@@ -580,12 +597,17 @@ def check_track(shape: np.ndarray, poses: np.ndarray, c: float, data: Any,
     earlier shape, and a window's constraints are its own. ``force``: the logged probe
     force (K, 2) at the knots (None: no force stream, no check): the batch's force check
     (``force_limit_deg``, estimation.force_check_deg) over every ``window_knots``-th knot
-    (:func:`strided_force_intervals`), for the same reason as the path."""
+    (:func:`strided_force_intervals`), for the same reason as the path. ``motion_gap``: the
+    motion model's gap on each of ``data.motion_intervals`` at the track's poses (soft
+    motion, as :func:`motion_gaps`; None: no soft-motion check), for the batch's soft-motion
+    check (the gaps telescope: a knot's jitter about its path adds its jitter only)."""
     out = _check_poses(shape, poses, c, data, probe_path_mm, initial_shape, shape_known,
                        stride=window_knots)
     if "nonfinite" in out.codes:
         return out
     _check_push(out, probe_push_mm)
+    if motion_gap is not None and len(motion_gap):
+        _check_motion(out, poses, data, motion_gap)
     if force is not None and force_limit_deg is not None and len(poses) > 1:
         q, f, motion = strided_force_intervals(poses, np.asarray(force, dtype=float),
                                                data.motion_intervals, window_knots)
@@ -611,6 +633,7 @@ def check(
     motion_gap: np.ndarray | None = None,
     force: np.ndarray | None = None,
     force_limit_deg: float | None = FORCE_ANGLE_DEG,
+    motion_contacts: str = LOGGED_CONTACTS,
 ) -> Plausibility:
     """The plausibility of an estimate (shape, poses at ``data.knots``, c) of the log whose
     estimator rows have the probe centres ``probe`` (see the module docstring);
@@ -620,14 +643,16 @@ def check(
     = probe - (r + offset) n); ``motion_gap``: the soft motion terms' gaps
     (:func:`motion_gaps`; None: hard motion, no motion check); ``force``: the logged probe
     force (N, world) at every row of the estimator log (None: no force sensor, no check);
-    ``force_limit_deg``: the force check's limit (None: no force check)."""
+    ``force_limit_deg``: the force check's limit (None: no force check);
+    ``motion_contacts``: which contacts the motion gaps were taken with
+    (:func:`motion_contacts`), as the soft-motion check says it."""
     rows = np.arange(int(data.knots[0]), int(data.knots[-1]) + 1)
     probe_path = float(np.sum(np.hypot(*np.diff(probe[rows], axis=0).T)))
     out = _check_poses(shape, poses, c, data, probe_path, initial_shape, shape_known)
     if "nonfinite" in out.codes:
         return out
     if motion_gap is not None and len(motion_gap):
-        _check_motion(out, poses, data, motion_gap)
+        _check_motion(out, poses, data, motion_gap, motion_contacts)
     if force is not None and force_limit_deg is not None and len(data.knots) > 1:
         _check_force(out, poses, data, np.asarray(force, dtype=float)[np.asarray(data.knots)],
                      force_limit_deg)

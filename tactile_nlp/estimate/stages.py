@@ -34,6 +34,10 @@ does), a later stage never starts from a blow-up, and a later stage that blows u
 implausible where the estimate before it is plausible, gives way to that estimate (no
 success; a free-c stage keeps the prior physics' solve and says so).
 
+Where the free-c stage keeps a loose free-physics estimate over an implausible one with the
+physics held at the belief (:class:`FreeC`), both go through the later checks and the one
+that passes them all is the result (both passing: the free one; see :func:`run`).
+
 Each stage takes the problem as configured and the estimate so far, and returns a new
 estimate; :func:`run` records the superseded one under ``Estimate.stages`` with a label that
 says what the next stage changed. To add a stage: a class with ``run`` (and ``applies``),
@@ -50,6 +54,7 @@ from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
+from tactile_nlp.base import record
 from tactile_nlp.config.coarse import coarse_stage_of
 from tactile_nlp.config.estimation_settings import PHYSICS_QUANTITIES, physics_modes
 from tactile_nlp.config.limits import MIN_KNOTS
@@ -91,6 +96,11 @@ class StageContext:
     # said before each stage's "stage k of n" (a pipeline that runs the stages twice, as
     # contacts from the probe after the fixed contacts' start, tells the runs apart)
     label_prefix: str = ""
+    # a second candidate the later checks judge too (the free-c stage's estimate with the
+    # physics held at the belief, where a loose free one was kept over it), with the
+    # warnings it carries as the result
+    alternative: Estimate | None = None
+    alternative_warnings: list[str] = field(default_factory=list)
 
     def n_rows(self) -> int:
         """Rows in contact: the knots are taken from them."""
@@ -241,8 +251,10 @@ class Main(Stage):
             first = kept
         if not _partial_guess(problem, first):
             return self._respaced(ctx, problem, first)
-        if start is not None:
-            return first
+        # a partial log gets its second start after a coarse stage too: the coarse stage
+        # started from the same partial-log guess, so it confirms nothing (the engine's rough
+        # ellipse cut to its first 25 % of rows, 0.34 revolutions: one start, exit 0 at G
+        # 19.4 mm)
         if len(first.knots) < MIN_KNOTS:  # too few knots for the paper's guess: one start
             first.warnings.append(
                 f"the log turns less than a revolution and has {len(first.knots)} knots, "
@@ -304,6 +316,7 @@ class Main(Stage):
         best.stages.append(other.stage_record(label))
         if best is paper:
             ctx.settled.update(no_partial)
+            ctx.main_start = None  # later stages start from the paper's guess, as it did
             best.guess, best.metrics_initial = first.guess, first.metrics_initial
             best.warnings.append("the paper's guess (a revolution assumed, no size prior) fits"
                                  " the data better than the partial-log guess: its estimate "
@@ -592,7 +605,11 @@ class FreeC(Stage):
     (:mod:`tactile_nlp.estimate.physics_choice`), unless held (and with the prior physics)
     the solve fails the checks against the data that the free estimate passes: then the free
     estimate is kept, with a warning that its physics are loose (a user's engine hexagon at
-    subsample 40 and 50: exit 3, G 1.71 and 1.73 mm; kept, exit 0, G 0.32 and 0.34 mm)."""
+    subsample 40 and 50: exit 3, G 1.71 and 1.73 mm; kept, exit 0, G 0.32 and 0.34 mm; with
+    the later stages' changes the data identify the physics there: exit 0, G 0.48 and 0.50
+    mm, the rule not needed, results/short_gate.md). The implausible held estimate is then
+    the run's second candidate (``ctx.alternative``): where the kept one fails a later
+    check, :func:`run` puts the held one through the same checks."""
 
     name = "free c"
     records_itself = True
@@ -690,8 +707,15 @@ class FreeC(Stage):
             # the belief does not fit the data where the estimate does: a solve that passes
             # the checks is not replaced by one that fails them (an engine hexagon at
             # subsample 40: free, cost 1,162, G 1.42 mm; held, cost 3,611, G 1.71 mm and the
-            # contacts 0.99 mm off the outline)
+            # contacts 0.99 mm off the outline). The held one goes through the later checks
+            # too (:func:`run`): the spacing check can make it pass where the free one fails
+            # (the engine hexagon's first 25 % of rows: free, the check's outline unconfirmed,
+            # exit 3, G 2.58 mm; held, relaxed spacing adopted, exit 0, G 1.37 mm)
             tried.append(("unidentified physics held at the belief (implausible)", e))
+            ctx.alternative = kept
+            ctx.alternative_warnings = note + (
+                ["physics: the result is the solve with the prior physics"]
+                if kept is prev else [])
             return best, [choice.kept_loose_line(weak, sds, requested, _first_problem(kept))]
         if kept is prev:
             tried.append(("unidentified physics held at the belief", e))
@@ -870,20 +894,37 @@ def _first_problem(e: Estimate) -> str:
     return e.plausibility.problems[0] if e.plausibility and e.plausibility.problems else ""
 
 
+def _tried_records(tried: list[tuple[str, Estimate]], but: Estimate | None = None
+                   ) -> list[record.Stage]:
+    """The ``tried`` solves (except ``but``) as stage records, each after its own earlier
+    solves (a coarse stage, a solve it replaced), which would otherwise be lost."""
+    return [r for label, e in tried if e is not but
+            for r in list(e.stages) + [e.stage_record(label)]]
+
+
 def _keep(prev: Estimate, tried: list[tuple[str, Estimate]], warning: str) -> Estimate:
     """``prev`` kept over the ``tried`` solves, which are recorded as its stages."""
-    prev.stages = prev.stages + [e.stage_record(label) for label, e in tried]
+    prev.stages = prev.stages + _tried_records(tried)
     prev.warnings.append(warning)
     return prev
 
 
 def _choose(prev: Estimate, best: Estimate, tried: list[tuple[str, Estimate]],
             label: str) -> Estimate:
-    """``best`` (prev itself, or one of ``tried``) with the others recorded as stages."""
+    """``best`` (prev itself, or one of ``tried``, or the re-solve with the unidentified
+    physics held) with the others recorded as stages, and a note naming the solve that is
+    the result (the stages list only the others: without it a result that is the second of
+    two free solves reads as the first)."""
     if best is prev:
         return _keep(prev, tried, "physics: the result is the solve with the prior physics")
     _supersede(prev, best, label)
-    best.stages += [e.stage_record(lab) for lab, e in tried if e is not best]
+    best.stages += _tried_records(tried, but=best)
+    name = next((lab for lab, e in tried if e is best),
+                "unidentified physics held at the belief")
+    best.notes = _merged(best.notes, [
+        f"the result is the physics stage's solve '{name}' (cost {choice.cost(best):.6g}, against "
+        f"{choice.cost(prev):.6g} with the prior physics); result.json stages lists the "
+        "others"])
     return best
 
 
@@ -920,8 +961,13 @@ def plan(problem: Problem, n_rows: int, warm: bool = False) -> list[Stage]:
 def run(stages: list[Stage], ctx: StageContext, requested: Problem,
         warm: Estimate | None = None) -> Estimate:
     """Run the stages in order; each superseded estimate is recorded in the next one's
-    ``stages`` (its guess, guess time and warnings carried forward)."""
+    ``stages`` (its guess, guess time and warnings carried forward). Where a stage left a
+    second candidate (``ctx.alternative``) and the result fails a check, the later checks
+    judge that candidate too, and it is the result where it passes them all
+    (:func:`_take_back`); where the first passes, it is the result."""
     current = warm
+    alt: Estimate | None = None  # the second candidate, and the checks it is to go through
+    checks: list[Stage] = []
     for i, stage in enumerate(stages):
         later = not isinstance(stage, (Coarse, Main, Recover))
         if isinstance(stage, (SpacingCheck, HardCheck)) and (current is None
@@ -951,10 +997,64 @@ def run(stages: list[Stage], ctx: StageContext, requested: Problem,
                                                                 or stage.records_itself):
             _supersede(current, nxt, stage.label(current))
         current = nxt
+        if (isinstance(stage, FreeC) and ctx.alternative is not None
+                and ctx.alternative is not current):
+            alt, checks = ctx.alternative, [s for s in stages[i + 1:]
+                                            if isinstance(s, (SpacingCheck, HardCheck))]
     assert current is not None
     if ctx.undecided is not None:  # whatever a later stage made of it
         current.fail(ctx.undecided)
+    elif alt is not None and not passes(current):  # the second candidate, checked alike
+        for stage in checks:
+            alt = _check_alternative(stage, stages, ctx, requested, alt)
+        if passes(alt):
+            return _take_back(current, alt, ctx.alternative_warnings)
     return current
+
+
+def passes(e: Estimate) -> bool:
+    """The estimate passed every check: a converged solve, plausible, no failure named."""
+    return bool(e.solve.success) and plausible(e) and not e.failures
+
+
+def _check_alternative(stage: Stage, stages: list[Stage], ctx: StageContext,
+                       requested: Problem, alt: Estimate) -> Estimate:
+    """A check stage run on the second candidate as on the first: nothing done on a
+    blow-up; a check's estimate that is worse gives way to it (recorded, no success)."""
+    if blown_up(alt):
+        return alt
+    label = f"{ctx.label_prefix}{_which(stage, stages)} ({stage.name})"
+    _progress.info("%s, on the estimate with the physics held at the belief ...", label)
+    with solve_progress.stage(f"{label}, held physics"):
+        nxt = stage.run(ctx, requested, alt)
+    if worse(nxt, alt):
+        _fall_back(alt, nxt, stage.name)
+        return alt
+    return nxt
+
+
+HELD_TAKEN = "the estimate with the physics held at the belief passes every check"
+
+
+def _take_back(primary: Estimate, alt: Estimate, held_warnings: list[str]) -> Estimate:
+    """``alt`` (the physics held at the belief) as the result over ``primary`` (the loose
+    free physics, which failed a later check): ``primary``'s solves that ``alt`` does not
+    record already, then ``primary`` itself, become its stages; its warnings, notes."""
+    def same(a: record.Stage, b: record.Stage) -> bool:  # one solve, whatever its label
+        return replace(a, stage="") == replace(b, stage="")
+
+    label = "physics free, kept loose over the held physics; it failed a later check"
+    extra = [s for s in primary.stages if not any(same(s, t) for t in alt.stages)]
+    alt.stages = alt.stages + extra + [primary.stage_record(label)]
+    alt.notes = _merged(alt.notes, primary.notes,
+                        [superseded(label, w) for w in primary.warnings],
+                        [f"physics: the estimate with the physics free was kept loose (held "
+                         f"at the belief, the solve failed the checks against the data), then "
+                         f"failed a later check ({primary.failure}); after the same checks "
+                         f"{HELD_TAKEN} and is the result (the free one: result.json, "
+                         "stages)"])
+    alt.warnings = alt.warnings + [w for w in held_warnings if w not in alt.warnings]
+    return alt
 
 
 def _which(stage: Stage, stages: list[Stage]) -> str:

@@ -421,6 +421,23 @@ def test_an_earlier_solves_line_says_whether_it_passed_the_checks():
     assert checks_text(st) == ""
 
 
+def test_the_compiled_line_says_the_results_solve_apart_from_the_earlier_ones():
+    """A short engine log: '--compiled: ... solved the result's solve, 'physics free from
+    the start'' read as the result being the solve so named, an earlier one."""
+    from tactile_nlp.commands.solve import compiled_text
+
+    c = {"library": "lib.so", "result": True, "stages": ["physics free from the start"],
+         "not_used": ["physics known"]}
+    text = compiled_text(c)
+    assert ("lib.so solved the result's own solve and the earlier solve 'physics free "
+            "from the start'; IPOPT built here solved 'physics known'") in text
+    c["stages"] = []
+    assert "solved the result's own solve;" in compiled_text(c)
+    c.update(result=False, stages=["a", "b"])
+    assert "solved 'a', 'b'" in compiled_text(c)
+    assert compiled_text(c).endswith("the result's own solve did not use the library")
+
+
 def test_an_option_is_taken_by_its_whole_name_only(capsys):
     """A mistyped ``--no-plot`` was taken as ``--no-plots`` (argparse's prefix matching):
     every sub-command refuses a prefix, as a bad argument (exit 2, the option named)."""

@@ -41,6 +41,7 @@ class Fake:
     physics: dict = field(default_factory=lambda: {"mu": 0.25})
     failures: list = field(default_factory=list)
     fail = Estimate.fail  # no success, for a reason said as a warning
+    failure = Estimate.failure
 
     def __post_init__(self) -> None:
         self.plausibility = Plausibility(problems=[] if self.ok else ["blew up"],
@@ -164,6 +165,117 @@ def test_a_plausible_estimate_is_not_held_into_an_implausible_one(on_a_log, monk
     ctx.solve = plain
     out = stages.run(plan, ctx, on_a_log)
     assert out.name == "known" and any("do not pin it down" in w for w in out.warnings)
+
+
+def test_the_held_estimate_goes_through_the_later_checks_too(on_a_log, monkeypatch):
+    """The engine hexagon's first 25 % of rows: the free estimate (plausible, physics loose)
+    was kept over the implausible held one, then failed the spacing check (its relaxed
+    outline unconfirmed: exit 3, G 2.58 mm), where the held one passes it (the relaxed
+    spacing adopted: exit 0, G 1.37 mm). Both go through the check; the one that passes
+    every check is the result. Where the free one passes, it is the result and the held one
+    is not checked."""
+    sds = {"c": (19.9, 6.65, 1.1), "mu_c": (0.331, 0.1, 0.54)}
+    monkeypatch.setattr(physics_choice, "unidentified",
+                        lambda e, p, q: (["c", "mu_c"], sds, None))
+
+    def poor(fake: Fake) -> Fake:
+        fake.plausibility = Plausibility(problems=["the contacts sit 0.316 mm"],
+                                         codes=["residual"])
+        fake.solve.success = False
+        return fake
+
+    checked: list[str] = []
+    fails_free = {"on": True}
+
+    def spacing(self, ctx, requested, prev):  # noqa: ANN001, ANN202
+        checked.append(prev.name)
+        if prev.name == "free" and fails_free["on"]:
+            prev.fail("the log does not decide the outline")
+            return prev
+        if prev.name == "known":  # relaxed spacing adopted: it fits, a new estimate
+            return Fake("known relaxed", 270.0, True)
+        return prev
+
+    monkeypatch.setattr(stages.SpacingCheck, "run", spacing)
+    seen: list[str] = []
+    ctx = _ctx({"known": (1556.0, True), "free": (1322.0, True)}, seen)
+    plain = ctx.solve
+    ctx.solve = lambda p, w, f: (lambda e: poor(e) if e.name != "free" else e)(plain(p, w, f))
+    plan = stages.plan(on_a_log, 1200)
+    assert plan[-1].name == "spacing check"
+    out = stages.run(plan, ctx, on_a_log)
+    assert checked == ["free", "known"] and out.name == "known relaxed"
+    assert stages.passes(out)
+    assert any(stages.HELD_TAKEN in n and "does not decide the outline" in n
+               for n in out.notes)
+    assert any("do not pin it down" in w for w in out.warnings)  # the physics held: said
+    assert [s.stage for s in out.stages][-1].startswith("physics free, kept loose")
+    # the free one passes the check: it is the result, the held one is not checked
+    checked.clear()
+    fails_free["on"] = False
+    ctx = _ctx({"known": (1556.0, True), "free": (1322.0, True)}, seen)
+    plain2 = ctx.solve
+    ctx.solve = lambda p, w, f: (lambda e: poor(e) if e.name != "free" else e)(
+        plain2(p, w, f))
+    out = stages.run(plan, ctx, on_a_log)
+    assert checked == ["free"] and out.name == "free" and stages.passes(out)
+    # neither passes: the free one's failure is the result's, as before
+    checked.clear()
+    fails_free["on"] = True
+    monkeypatch.setattr(stages.SpacingCheck, "run", lambda self, c, r, prev: (
+        checked.append(prev.name), prev.fail(f"{prev.name} undecided"), prev)[-1])
+    ctx = _ctx({"known": (1556.0, True), "free": (1322.0, True)}, seen)
+    plain3 = ctx.solve
+    ctx.solve = lambda p, w, f: (lambda e: poor(e) if e.name != "free" else e)(
+        plain3(p, w, f))
+    out = stages.run(plan, ctx, on_a_log)
+    assert checked == ["free", "known"] and out.name == "free"
+    assert out.failures == ["free undecided"]
+
+
+def test_the_held_estimate_goes_through_the_hard_motion_check_too(on_a_log, monkeypatch):
+    """Soft motion: the kept free estimate passes the spacing check and fails the
+    hard-motion check; the held one (made plausible by its spacing check) passes both and
+    is the result, each check run on it once, in the plan's order."""
+    sds = {"c": (19.9, 6.65, 1.1), "mu_c": (0.331, 0.1, 0.54)}
+    monkeypatch.setattr(physics_choice, "unidentified",
+                        lambda e, p, q: (["c", "mu_c"], sds, None))
+    soft = replace(on_a_log, estimation=replace(on_a_log.estimation, motion="soft"))
+    plan = stages.plan(soft, 1200)
+    assert [s.name for s in plan][-2:] == ["spacing check", "hard-motion check"]
+    checked: list[str] = []
+
+    def spacing(self, ctx, requested, prev):  # noqa: ANN001, ANN202
+        checked.append(f"spacing {prev.name}")  # the held one: relaxed spacing adopted
+        return Fake("known relaxed", 270.0, True) if prev.name == "known" else prev
+
+    def hard(self, ctx, requested, prev):  # noqa: ANN001, ANN202
+        checked.append(f"hard {prev.name}")
+        if prev.name == "free":
+            prev.fail("hard-motion check: the contacts do not ask for the soft motion")
+        return prev
+
+    monkeypatch.setattr(stages.SpacingCheck, "run", spacing)
+    monkeypatch.setattr(stages.HardCheck, "run", hard)
+
+    def poor(fake: Fake) -> Fake:
+        fake.plausibility = Plausibility(problems=["the contacts sit 0.316 mm"],
+                                         codes=["residual"])
+        fake.solve.success = False
+        return fake
+
+    ctx = _ctx({"known": (1556.0, True), "free": (1322.0, True)}, [])
+    plain = ctx.solve
+
+    def solve(p, w, f):  # noqa: ANN001, ANN202
+        e = plain(p, w, f)
+        return e if e.name == "free" else poor(e)
+
+    ctx.solve = solve
+    out = stages.run(plan, ctx, soft)
+    assert checked == ["spacing free", "hard free", "spacing known", "hard known relaxed"]
+    assert out.name == "known relaxed" and stages.passes(out)
+    assert any("hard-motion check: the contacts" in n for n in out.notes)
 
 
 def test_the_held_physics_warning_says_which_test_each_quantity_failed(on_a_log):

@@ -9,6 +9,7 @@ import numpy as np
 
 from tactile_nlp.config.problem import load_problem
 from tactile_nlp.estimate.diagnostics import physics_record, physics_warnings, unpinned_knots
+from tactile_nlp.estimate.pipeline import inert_setting_warnings
 from tactile_nlp.model.mechanics import limit_surface_c
 from tactile_nlp.nlp.formulation import TactileData, build
 from tactile_nlp.nlp.layout import Structure
@@ -115,3 +116,18 @@ def test_a_probe_offset_stopped_at_the_free_space_margin_is_on_a_bound(square, s
     # on the variable's own bound (-3 mm): the bound's message, not the margin's
     (box,) = physics_warnings(problem, _result(square, c0, 0.25, free, -3.0, True))
     assert "probe_offset = -3 mm is on its bound (belief" in box
+
+
+def test_motion_interval_factors_set_where_they_change_nothing_are_warned(square_yaml):
+    probe = ["estimation.mode=P", "estimation.contacts=probe"]
+    scales = ["estimation.motion_still_scale=100", "estimation.motion_accel_scale=2"]
+    soft = load_problem(square_yaml, probe + scales + ["estimation.motion=soft"])
+    assert inert_setting_warnings(soft) == []  # used: soft rows of contacts from the probe
+    hard = inert_setting_warnings(load_problem(square_yaml, probe + scales
+                                               + ["estimation.motion=hard"]))
+    assert len(hard) == 2 and all("ignored" in w and "hard" in w for w in hard)
+    assert "motion_still_scale = 100" in hard[1]
+    fixed = inert_setting_warnings(load_problem(
+        square_yaml, ["estimation.motion=soft", "estimation.motion_still_scale=100"]))
+    assert len(fixed) == 1 and "motion_still_scale" in fixed[0] and "fixed" in fixed[0]
+    assert inert_setting_warnings(load_problem(square_yaml)) == []  # unset: nothing to say

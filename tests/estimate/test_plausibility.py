@@ -484,3 +484,25 @@ def test_the_implausible_hint_blames_probe_radius_only_where_it_is_off() -> None
     assert implausible_hint(log(4.745), 4.745, 0.0) == ""
     first = implausible_hint(log(4.745), 4.745, 0.0, profile_differs=True)
     assert first.startswith(" (first: this problem sets estimation settings other than")
+
+
+def test_the_motion_check_says_which_contacts_the_model_was_run_with(square):
+    """The soft-motion check's sentence names the contacts the pushing model's prediction
+    used: the logged ones, or with contacts from the probe (K_probe, L_probe) those the
+    probe puts on the outline at the estimated poses, of which the logged ones were only
+    the start."""
+    from tactile_nlp.estimate.plausibility import PROBE_CONTACTS, motion_contacts
+
+    data, probe, poses = _pushed_up()
+    gaps = np.zeros((len(poses) - 1, 3))
+    gaps[:, 2] = 0.05  # the model turns the object 1 rad where the estimate does not
+    said = {}
+    for blocks in ({"K": 0, "L": 1}, {"K_probe": 0, "L_probe": 1}):
+        words = motion_contacts(SimpleNamespace(residual_blocks=blocks))
+        pl = check(square, poses, 38.26, data, probe, 1e-9, square, shape_known=True,
+                   motion_gap=gaps, motion_contacts=words)
+        assert "motion" in pl.codes
+        said[next(iter(blocks))] = pl.problems[pl.codes.index("motion")]
+    assert "from the same poses and the logged contacts, turns it" in said["K"]
+    assert f"from the same poses and {PROBE_CONTACTS}, turns it" in said["K_probe"]
+    assert "logged contacts only started the solve" in said["K_probe"]

@@ -323,6 +323,45 @@ def test_the_physics_stage_prefers_a_converged_free_solve_to_a_cheaper_unconverg
     assert out.name == "from start"
 
 
+def test_the_physics_stage_names_the_free_solve_it_keeps_and_records_the_others_stages(
+        square_yaml, monkeypatch):
+    """A short engine square: the prior physics' solve implausible (cost 1,026), the free
+    solve from the start plausible (3,055, after a coarse solve of its own), the free solve
+    from the prior physics' solve the result (4.44). The result's stages listed only the
+    other two, nothing said the result was the second free solve, and the from-start solve's
+    own coarse stage was dropped."""
+    from tactile_nlp.estimate import physics_choice
+
+    p = load_problem(square_yaml, ["data.simulate.steps=1200", "estimation.subsample=10",
+                                   "estimation.physics.c=staged",
+                                   "estimation.physics.mu_c=staged"])
+    prior = _costed("prior", 1026.0, True)
+    prior.plausibility = Plausibility(problems=["the contacts sit 0.546 mm"],
+                                      codes=["residual"])
+    prior.physics = {"mu": 0.25}
+    start = _costed("from start", 3054.7, True)
+    start.stages = [record.Stage("coarse, physics free", 40, 8, "free", "none",
+                                 "Maximum_Iterations_Exceeded", False, 50, 0.0, 0.0, 900.0,
+                                 None)]
+
+    def solve(pr, warm, final):  # noqa: ANN001, ANN202
+        return _costed("from prior", 4.44, True) if warm is prior else start
+
+    monkeypatch.setattr(stages.FreeC, "_from_start", lambda self, ctx, free: solve(
+        free, None, True))
+    monkeypatch.setattr(physics_choice, "data_prefer", lambda b, pr: (True, ""))
+    monkeypatch.setattr(physics_choice, "unidentified", lambda e, pr, q: ([], {}, None))
+    out = stages.FreeC(["c", "mu_c"], from_start=True).run(stages.StageContext(
+        None, None, solve), p, prior)
+    assert out.name == "from prior"
+    assert [s.stage for s in out.stages] == [
+        "physics known: c from the shape, mu_c = 0.25", "coarse, physics free",
+        "physics free from the start"]
+    assert any("the result is the physics stage's solve 'physics free from the prior "
+               "physics' solve'" in n
+               for n in out.notes)
+
+
 def test_two_starts_of_a_partial_log_decide_only_where_both_converged(problem):
     """A 1,500-step square with 0.08 mm noise (0.57 revolutions): the partial-log start at
     the iteration cap (cost 1,389, G 24.6 mm), the paper's at cost 5.55 (G 0.59 mm): the
@@ -343,6 +382,36 @@ def test_two_starts_of_a_partial_log_decide_only_where_both_converged(problem):
         assert (ctx.undecided is None) is ok, conv
         if not ok:
             assert "not both converged" in ctx.undecided
+
+
+def test_a_partial_log_gets_its_second_start_after_a_coarse_stage_too(problem):
+    """The engine's rough ellipse cut to its first 25 % of rows (0.34 revolutions, a coarse
+    stage of 8 control points): the main stage started from the coarse stage, which started
+    from the same partial-log guess, and no second start ran: exit 0 at G 19.4 mm. The
+    paper's guess is solved too; where the two starts end apart at costs that do not
+    decide, the log does not decide the estimate (no success)."""
+    from types import SimpleNamespace
+
+    square = np.array([[-50, -50], [0, -50], [50, -50], [50, 0], [50, 50], [0, 50],
+                       [-50, 50], [-50, 0]], dtype=float)
+    calls: list = []
+
+    def solve(p, warm, final):  # noqa: ANN001, ANN202
+        partial = p.estimation.initial_guess.partial_logs
+        calls.append(("partial" if partial else "paper", warm is not None))
+        e = _costed("partial" if partial else "paper", 100.0 if partial else 110.0, True)
+        e.guess = SimpleNamespace(method="partial: circle behind the first contact"
+                                  if partial else "paper")
+        e.shape, e.poses = square.copy(), np.zeros((len(e.knots), 3))
+        e.poses[:, 0] = 0.0 if partial else 20.0  # 20 mm apart
+        return e
+
+    ctx = stages.StageContext(None, None, solve)
+    coarse = _costed("coarse", 50.0, True)
+    best = stages.Main(final=True).run(ctx, problem, coarse)
+    assert calls == [("partial", True), ("paper", False)]
+    assert best.name == "partial" and "the log does not decide" in ctx.undecided
+    assert [s.stage for s in best.stages] == ["from the paper's guess (a revolution assumed)"]
 
 
 # --- soft motion: the hard-motion check ----------------------------------------------------
@@ -414,6 +483,7 @@ def test_the_hard_check_is_planned_for_soft_motion_in_mode_PS_only(soft, problem
     assert not any(isinstance(s, stages.HardCheck) for s in stages.plan(soft, 1200, warm=True))
 
 
+@pytest.mark.slow  # 7-13 s: the default suite keeps the cheaper tests of this path
 def test_the_simulated_ellipse_solved_soft_exits_3_from_the_hard_motion_check(problems_dir,
                                                                               tmp_path):
     """The ellipse of 4,000 steps solved with soft motion converges, passes every other
