@@ -67,6 +67,13 @@ def _readme_api_example() -> str | None:
 def test_the_readme_api_example_runs(tmp_path: Path) -> None:
     code = _readme_api_example()
     assert code is not None, "README.md: the Python API example (after <!-- api-example -->)"
+    # and says where the tracker's start-up ended: the example prints no provisional pose
+    code += "\nprint('start-up batch knots', len(tracker.reinit.knots))\n"
     run = subprocess.run([sys.executable, "-c", code], cwd=ROOT, capture_output=True,
                          text=True, timeout=600)
     assert run.returncode == 0, run.stderr[-2000:]
+    lines = run.stdout.splitlines()
+    n_start = int(lines[-1].split()[-1])
+    knots = [int(ln.split()[0]) for ln in lines[:-1] if re.match(r"\d+ \[", ln)]
+    assert knots, run.stdout
+    assert min(knots) >= n_start - 1, (n_start, knots)  # the batch's last knot and on
