@@ -2,9 +2,11 @@
 `tactile-nlp track` on every physics-engine log (problems/physics*.yaml and
 problems/physics_rough*.yaml), the clean square's and triangle's engine logs cut to one and
 two revolutions and the rough square's to one, real MIT pushes imported truth-free, and the
-simulated hexagon with a 20-row gap of docs/data.md. A good track must pass (no false
-alarm); each row gives the exit code, the reason of an exit 3, the error against the truth
-(evaluation only) and how close each check came to its limit.
+simulated hexagon with a 20-row gap of docs/data.md, and the simulated noise-free ellipse cut
+to 1.5 revolutions (read as a recorded log: its start-up runs both batches, c free and the
+physics staged and gated). A good track must pass (no false alarm); each row gives the exit
+code, the reason of an exit 3, the error against the truth (evaluation only) and how close
+each check came to its limit.
 
     nice -n 10 python benchmarks/track_check.py [--work DIR] [--out results/track_check.md]
         [--pushes 4] [--no-engine] [--no-real] [--only TEXT ...] [--jobs 1] [--reuse]
@@ -121,6 +123,27 @@ def user_ellipse(work: Path) -> Path:
                       USER_LOSS)
 
 
+def simulated_ellipse(work: Path, revolutions: float = 1.5) -> tuple[Path, float, int]:
+    """problems/ellipse.yaml simulated by the repository's simulator (its settings:
+    noise-free, 10,000 steps, about 4 revolutions), read as a recorded log (``data.log``, so
+    its physics are staged as a log's and the tracker's start-up gates them) and cut
+    where the probe has gone ``revolutions`` times around; (problem, revolutions, rows)."""
+    import yaml
+
+    folder = work / "logs" / "sim_ellipse"
+    folder.mkdir(parents=True, exist_ok=True)
+    src = ROOT / "problems" / "ellipse.yaml"
+    if not (folder / "sim" / "contacts.csv").is_file():
+        code, _, _, err = cli(["simulate", str(src), "--out", str(folder / "sim")])
+        if code != 0:
+            raise SystemExit(f"simulate {src}: exit {code}: {reason(code, err)}")
+    d = yaml.safe_load(src.read_text())
+    d["data"] = {"log": "sim/contacts.csv"}
+    (folder / "problem.yaml").write_text(yaml.safe_dump(d, sort_keys=False))
+    return cut_log(folder / "problem.yaml", revolutions,
+                   work / "logs" / f"sim_ellipse_{revolutions:g}rev")
+
+
 def data_sets(work: Path, engine: bool, pushes: int) -> list[tuple[str, Path, list[str]]]:
     """(name, problem file, --set overrides) of every data set."""
     out: list[tuple[str, Path, list[str]]] = []
@@ -146,6 +169,8 @@ def data_sets(work: Path, engine: bool, pushes: int) -> list[tuple[str, Path, li
                                "physics_square_2rev_dropped", ENGINE_DROPPED), []))
         out.append(("a user's noisy ellipse log (dropouts, a loss, a gap)", user_ellipse(work),
                     []))
+        p, turned, n = simulated_ellipse(work)
+        out.append((f"simulated ellipse, noise-free, {turned:.2f} rev ({n} rows)", p, []))
     for h5 in pick_pushes(pushes):
         folder = work / "real" / h5.stem[:80]
         code, _, _, err = cli(["import", "mit-push", str(h5), "--out", str(folder)])
