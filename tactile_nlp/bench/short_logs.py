@@ -40,7 +40,7 @@ class Case:
     exit_code: int
     G_mm: float | None
     cost: float | None
-    reason: str  # exit 3: the first problem found; else ""
+    reason: str  # exit 3: the first problem found; exit 2: the refusal; else ""
 
     def target_mm(self) -> float | None:
         """The G target at this length (None: no target, outside 3,000-10,000 steps and at
@@ -50,11 +50,11 @@ class Case:
         return G_TARGET_MM if 3000 <= self.steps <= 10000 else None
 
     def verdict(self) -> str:
-        """met (G within target, exit 0), exit 3 (refused, with a reason), MISSED (exit 0
-        above the target) or - (no target)."""
+        """met (G within target, exit 0), exit 3 (no success, with a reason), exit 2
+        (refused before the solve), MISSED (exit 0 above the target) or - (no target)."""
         t = self.target_mm()
-        if self.exit_code == 3:
-            return "exit 3"
+        if self.exit_code in (2, 3):
+            return f"exit {self.exit_code}"
         if t is None:
             return "-"
         return "met" if self.exit_code == 0 and self.G_mm is not None and self.G_mm <= t \
@@ -82,15 +82,19 @@ def write_log_problem(problem_file: Path, steps: int, folder: Path,
 
 def solve_case(yaml_file: Path, out: Path, overrides: list[str]) -> tuple[int, dict[str, Any]]:
     """``tactile-nlp solve yaml_file --out out --no-plots [--set ...]``: exit code and
-    result.json (empty where none was written). Run as a user runs it (``python -m
-    tactile_nlp``, a process of its own); its output is swallowed."""
+    result.json (where none was written: its ``failure`` the last ``error:`` line, if any).
+    Run as a user runs it (``python -m tactile_nlp``, a process of its own); its output is
+    swallowed."""
     argv = [sys.executable, "-m", "tactile_nlp", "solve", str(yaml_file), "--out", str(out),
             "--no-plots"]
     for s in overrides:
         argv += ["--set", s]
-    code = subprocess.run(argv, capture_output=True, text=True).returncode
+    run = subprocess.run(argv, capture_output=True, text=True)
     path = out / "result.json"
-    return code, json.loads(path.read_text()) if path.exists() else {}
+    if path.exists():
+        return run.returncode, json.loads(path.read_text())
+    errors = [ln for ln in run.stderr.splitlines() if ln.startswith("error:")]
+    return run.returncode, {"failure": errors[-1]} if errors else {}  # refused: why
 
 
 def reason(result: dict[str, Any]) -> str:
@@ -121,7 +125,7 @@ def run_case(problem_file: Path, shape: str, steps: int, physics: str,
     yaml_file, revs = write_log_problem(problem_file, steps, folder, overrides)
     code, r = solve_case(yaml_file, folder / physics, PHYSICS[physics])
     return Case(shape, steps, revs, physics, code, r.get("G_mm"), r.get("cost"),
-                reason(r) if code == 3 else "")
+                reason(r) if code in (2, 3) else "")
 
 
 def markdown(cases: list[Case], command: str) -> str:
@@ -136,13 +140,13 @@ def markdown(cases: list[Case], command: str) -> str:
              f"steps G <= {G_TARGET_MM} mm or exit 3; under one revolution G <= "
              f"{G_SHORT_TARGET_MM} mm or exit 3; never exit 0 above those.", "",
              "| shape | steps | revolutions | physics | exit | G mm | cost | verdict | reason "
-             "(exit 3) |", "|---|---:|---:|---|---:|---:|---:|---|---|"]
+             "(exit 2, 3) |", "|---|---:|---:|---|---:|---:|---:|---|---|"]
     for c in cases:
         g = "-" if c.G_mm is None else f"{c.G_mm:.3g}"
         f = "-" if c.cost is None else f"{c.cost:.4g}"
         lines.append(f"| {c.shape} | {c.steps} | {c.revolutions:.2f} | {c.physics} | "
                      f"{c.exit_code} | {g} | {f} | {c.verdict()} | {c.reason[:160]} |")
-    missed = [c for c in cases if c.verdict() == "MISSED"]
+    missed = [c for c in cases if c.verdict() == "MISSED"]  # exit 0 only
     lines += ["", f"Missed (exit 0 above the target): {len(missed)} of "
               f"{sum(c.target_mm() is not None for c in cases)} cases with a target."]
     return "\n".join(lines) + "\n"

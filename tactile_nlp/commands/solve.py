@@ -62,7 +62,11 @@ def cmd_simulate(args: argparse.Namespace) -> int:
 def cmd_solve(args: argparse.Namespace) -> int:
     from tactile_nlp.base.fileio import check_output_dir
     from tactile_nlp.config.problem import load_problem
-    from tactile_nlp.estimate.data_checks import check_simulated_knots
+    from tactile_nlp.estimate.data_checks import (
+        DataError,
+        check_simulated_knots,
+        partial_knots_problem,
+    )
     from tactile_nlp.estimate.diagnostics import knot_intervals_text
     from tactile_nlp.estimate.pipeline import estimate, load_data, no_truth_note, summary
     from tactile_nlp.output.report import write_estimate
@@ -87,6 +91,9 @@ def cmd_solve(args: argparse.Namespace) -> int:
         factory = compiled_solver_factory(args.compiled)
     say(f"{problem.name}: loading data ({describe_input(problem)}) ...")
     log, truth, _ = load_data(problem)
+    short = partial_knots_problem(problem, log)  # refused before the solve, not after it
+    if short is not None:
+        raise DataError(f"{problem.source}: {short}")
     note = no_truth_note(problem, log, poses_evaluated=True)
     if note:
         say(note)

@@ -339,15 +339,20 @@ def normal_coverage_deg(normals: np.ndarray) -> float:
     return float(360.0 - gaps.max())
 
 
-def knot_count_problem(n_rows: int, subsample: int, paper_guess: bool) -> str | None:
+PERIOD_WHY = " (the paper's initial guess finds the period from them)"
+
+
+def knot_count_problem(n_rows: int, subsample: int, paper_guess: bool,
+                       why: str = PERIOD_WHY) -> str | None:
     """Why ``n_rows`` rows at knot stride ``subsample`` are too few or too many knots for the
     estimator (None: they are not). The paper's initial guess needs MIN_KNOTS knots to find
-    the period; any solve needs 2; more than MAX_KNOTS would take hours and gigabytes."""
+    the period (``why`` says what needs them); any solve needs 2; more than MAX_KNOTS would
+    take hours and gigabytes."""
     from tactile_nlp.config.limits import MAX_KNOTS, MIN_KNOTS
 
     knots = len(range(0, n_rows, subsample))
     need = MIN_KNOTS if paper_guess else 2
-    why = " (the paper's initial guess finds the period from them)" if paper_guess else ""
+    why = why if paper_guess else ""
     if knots < need:
         if n_rows < need:
             return (f"{n_rows} row{'s' * (n_rows != 1)} in contact give {knots} "
@@ -363,6 +368,31 @@ def knot_count_problem(n_rows: int, subsample: int, paper_guess: bool) -> str | 
                 f"time and memory grow with T): use estimation.subsample >= "
                 f"{math.ceil(n_rows / MAX_KNOTS)}")
     return None
+
+
+PARTIAL_WHY = (" (a log that turns less than a revolution is solved from two starts, the "
+               "second from the paper's guess, which needs them; from one start nothing "
+               "confirms the estimate, and the solve ends in exit 3)")
+
+
+def partial_knots_problem(problem: Problem, log: ContactLog) -> str | None:
+    """Why a log whose normals turn less than a revolution has too few knots for the
+    estimator to judge it (None: enough, or the rule does not apply): mode PS from the
+    paper's guess solves it from the partial-log guess and from the paper's guess, which
+    needs MIN_KNOTS knots; with one start the estimate is no success (the stages' rule), so
+    the solve command refuses such a log before solving it. Rows without contact do not
+    count (the knots are taken from the rows in contact)."""
+    from tactile_nlp.estimate.partial_logs import is_partial
+
+    est = problem.estimation
+    guess = est.initial_guess
+    if est.mode != "PS" or guess.kind != "paper" or not guess.partial_logs:
+        return None
+    if log.in_contact is not None and not log.in_contact.all():
+        log = log.in_contact_rows()
+    if len(log) < 2 or not is_partial(log.normal[:: est.subsample]):
+        return None  # too few rows: the knot count check says it
+    return knot_count_problem(len(log), est.subsample, True, PARTIAL_WHY)
 
 
 # mode P without the outline it holds fixed (said by these checks, and by the pipeline for a

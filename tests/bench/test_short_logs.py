@@ -15,6 +15,7 @@ def test_the_targets_by_length():
     assert _case(4000, 1.5, 0, 0.2).verdict() == "met"  # 3,000-10,000 steps: 0.2 mm
     assert _case(4000, 1.5, 0, 0.21).verdict() == "MISSED"
     assert _case(4000, 1.5, 3, 9.0).verdict() == "exit 3"  # refused: allowed
+    assert _case(1900, 0.72, 2, None).verdict() == "exit 2"  # refused before the solve
     assert _case(2600, 1.01, 0, 5.0).verdict() == "-"  # no target there
     text = markdown([_case(4000, 1.5, 0, 0.21), _case(4000, 1.5, 3, 2.0)], "cmd")
     assert "Command: `cmd`" in text and "Missed (exit 0 above the target): 1 of 2" in text

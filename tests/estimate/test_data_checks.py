@@ -217,6 +217,48 @@ def test_logs_too_short_for_the_estimator_exit_2(tmp_path):
     assert code == EXIT_BAD_INPUT and "use estimation.subsample <= 10" in err, err
 
 
+def _partial_square(rows: int) -> ContactLog:
+    """The simulated square's first ``rows`` rows (0.75 revolutions at 2,000), no truth."""
+    from tactile_nlp.config.problem import load_problem
+    from tactile_nlp.estimate.pipeline import simulate_problem
+
+    problem = load_problem(ROOT / "problems" / "square.yaml", ["data.simulate.steps=2000"])
+    log, _ = simulate_problem(problem)
+    return replace(log.slice(0, rows), true_pose=None)
+
+
+def test_a_partial_log_needs_20_knots_for_its_second_start():
+    """The smallest partial log the estimator can judge: 20 knots (the paper's guess, the
+    second start, needs them; from one start the estimate is no success). 19 knots are
+    refused, 20 are not; mode P and another guess kind are not asked for them."""
+    from tactile_nlp.config.problem import load_problem
+    from tactile_nlp.estimate.data_checks import partial_knots_problem
+
+    def why(rows: int, *sets: str) -> str | None:
+        problem = load_problem(ROOT / "problems" / "square.yaml",
+                               ["estimation.subsample=100", *sets])
+        return partial_knots_problem(problem, _partial_square(rows))
+
+    short = why(1900)  # rows 0, 100, ..., 1800: 19 knots, 0.7 revolutions
+    assert short is not None and "1900 rows at estimation.subsample = 100 give 19 knots" in short
+    assert "needs at least 20" in short and "use estimation.subsample <= 99" in short
+    assert why(1901) is None  # 20 knots
+    assert why(1900, "estimation.initial_guess.kind=truth") is None
+    assert why(1900, "estimation.initial_guess.partial_logs=false") is None  # the period rule
+
+
+def test_a_log_of_2_knots_is_refused_before_any_solve(tmp_path, monkeypatch):
+    """The issue: a 30-row log at subsample 15 (2 knots) was solved three times (about 15 s)
+    before its exit 3."""
+    from tactile_nlp.estimate import pipeline
+
+    monkeypatch.setattr(pipeline, "estimate", lambda *a, **k: pytest.fail("solved"))
+    code, err, out = _solve_log(tmp_path, _partial_square(30), subsample=15)
+    assert code == EXIT_BAD_INPUT and not out.exists(), err
+    assert "30 rows at estimation.subsample = 15 give 2 knots, but the estimator needs at " \
+           "least 20 (a log that turns less than a revolution is solved from two starts" in err
+
+
 def test_a_guess_without_the_period_needs_two_knots_only(tmp_path, square):
     """Mode P with a first pose dead-reckons the known outline: no period to find, so a
     10-row push (an MIT push had 10 rows in contact) is solved, not refused for 20 knots."""
