@@ -256,10 +256,12 @@ class Main(Stage):
         # ellipse cut to its first 25 % of rows, 0.34 revolutions: one start, exit 0 at G
         # 19.4 mm)
         if len(first.knots) < MIN_KNOTS:  # too few knots for the paper's guess: one start
-            first.warnings.append(
-                f"the log turns less than a revolution and has {len(first.knots)} knots, "
-                f"fewer than the {MIN_KNOTS} a second start from the paper's guess needs: "
-                "nothing confirms the estimate from another start")
+            # no success, as where the second start fails: of 23 such logs (the simulated
+            # square, triangle, hexagon and ellipse cut at 0.07-0.8 revolutions, 2-19 knots)
+            # the two that passed their checks from their one start were 19.3 and 19.6 mm
+            # off (the ellipse at 10 knots; results/short_partial_knots.md). The solve
+            # command refuses such a log before solving it (data_checks.partial_knots_problem)
+            ctx.undecided = partial_knots_text(len(first.knots))
             return first
         return self._second_start(ctx, problem, first)
 
@@ -354,6 +356,14 @@ def _or_direct(ctx: StageContext, problem: Problem, from_coarse: Estimate, final
     direct.warnings.append("the solve from the coarse stage did not finish well; the same "
                            "problem solved from the initial guess is the result")
     return direct
+
+
+def partial_knots_text(knots: int) -> str:
+    """Why a partial log of ``knots`` (< MIN_KNOTS) knots is no success from its one start."""
+    return (f"the log does not decide the estimate: it turns less than a revolution and has "
+            f"{knots} knots, fewer than the {MIN_KNOTS} a second start from the paper's guess "
+            "needs, so nothing confirms the estimate of its one start (a smaller "
+            "estimation.subsample gives more knots)")
 
 
 def _partial_guess(problem: Problem, e: Estimate) -> bool:

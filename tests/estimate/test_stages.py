@@ -452,6 +452,36 @@ def soft(square_yaml):
                                       "estimation.motion=soft"])
 
 
+@pytest.mark.parametrize("n_knots", [19, 20])
+def test_a_partial_log_under_20_knots_is_no_success_from_its_one_start(problem, n_knots):
+    """Under 20 knots the paper's guess cannot make the second start: the one start's
+    estimate is no success (the simulated ellipse cut at 0.41 revolutions, 10 knots, passed
+    its checks from one start 19.3 mm off); at 20 the second start runs."""
+    from types import SimpleNamespace
+
+    calls: list = []
+
+    def solve(p, warm, final):  # noqa: ANN001, ANN202
+        partial = p.estimation.initial_guess.partial_logs
+        calls.append("partial" if partial else "paper")
+        e = _costed(calls[-1], 100.0 if partial else 1.0, True)
+        e.knots = np.arange(n_knots) * 10
+        e.guess = SimpleNamespace(method="partial: circle behind the first contact"
+                                  if partial else "paper")
+        e.poses = np.zeros((n_knots, 3))
+        return e
+
+    ctx = stages.StageContext(None, None, solve)
+    best = stages.Main(final=True).run(ctx, problem, None)
+    if n_knots < 20:
+        assert calls == ["partial"] and best.name == "partial"
+        assert "has 19 knots, fewer than the 20 a second start" in ctx.undecided
+        assert "does not decide the estimate" in ctx.undecided
+    else:
+        assert calls == ["partial", "paper"] and best.name == "paper"  # 100 times cheaper
+        assert ctx.undecided is None
+
+
 def test_a_soft_estimate_a_plausible_hard_fit_turns_differently_from_is_no_success(soft):
     """The simulated ellipse's soft solve exited 0 at G 2.36 mm, turned up to 0.47 rad off
     the truth, where poses that follow the motion model fit the contacts too (G 0.64 mm):
