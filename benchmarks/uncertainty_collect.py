@@ -23,8 +23,10 @@ import pickle
 import sys
 import time
 import warnings
+from collections.abc import Callable
 from concurrent.futures import ProcessPoolExecutor
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 
@@ -109,6 +111,15 @@ def run(job: tuple, cache: Path) -> str:
         tmp.write_bytes(pickle.dumps(r))
         tmp.replace(f)
     return job[1]
+
+
+def map_jobs(fn: Callable[[Any], Any], jobs: list, workers: int = 1) -> list:
+    """``fn`` of every job, in order: in a pool of ``workers`` processes (one job a task),
+    or in this process where ``workers`` is 1 (a failing job's traceback is then its own)."""
+    if workers > 1:
+        with ProcessPoolExecutor(max_workers=workers) as pool:
+            return list(pool.map(fn, jobs, chunksize=1))
+    return [fn(j) for j in jobs]
 
 
 def load(cache: Path, kind: str | None = None) -> list[dict]:

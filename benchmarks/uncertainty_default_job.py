@@ -26,14 +26,13 @@ import math
 import os
 import pickle
 import sys
-from concurrent.futures import ProcessPoolExecutor
 from pathlib import Path
 
 import numpy as np
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 from uncertainty_calibrated import cell, zs  # noqa: E402
-from uncertainty_collect import solve_case  # noqa: E402
+from uncertainty_collect import map_jobs, solve_case  # noqa: E402
 from uncertainty_robust import figure as robust_figure  # noqa: E402
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -89,12 +88,7 @@ def main(argv: list[str] | None = None) -> int:
     a = ap.parse_args(argv)
     a.cache.mkdir(parents=True, exist_ok=True)
     jobs = [(s, a.cache) for s in LOGS + TURNED]
-    if a.jobs > 1:
-        with ProcessPoolExecutor(max_workers=a.jobs) as pool:
-            list(pool.map(run, jobs, chunksize=1))
-    else:
-        for j in jobs:
-            run(j)
+    map_jobs(run, jobs, a.jobs)
     rows = [pickle.loads((a.cache / f"{name_of(*s)}.pkl").read_bytes()) for s in LOGS]
     rows = [r for r in rows if "var" in r.get("robust", {})]
     z = [zs(r, None, ZERO) for r in rows]

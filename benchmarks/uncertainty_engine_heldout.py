@@ -47,7 +47,6 @@ import pickle
 import re
 import sys
 import time
-from concurrent.futures import ProcessPoolExecutor
 from pathlib import Path
 
 import numpy as np
@@ -55,7 +54,7 @@ import numpy as np
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 from level_kind import features, kind_of  # noqa: E402
 from uncertainty_calibrated import cell, item, level_text, zs  # noqa: E402
-from uncertainty_collect import load, solve_case  # noqa: E402
+from uncertainty_collect import load, map_jobs, solve_case  # noqa: E402
 from uncertainty_robust import figure as robust_figure  # noqa: E402
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -231,12 +230,7 @@ def main(argv: list[str] | None = None) -> int:
     a.work.mkdir(parents=True, exist_ok=True)
     specs = [s for s in logs if not a.only or tag_of(*s) in a.only.split(",")]
     jobs = [(s, a.work) for s in specs]
-    if a.jobs > 1:
-        with ProcessPoolExecutor(max_workers=a.jobs) as pool:
-            list(pool.map(solve, jobs, chunksize=1))
-    else:
-        for j in jobs:
-            solve(j)
+    map_jobs(solve, jobs, a.jobs)
     if a.no_report:
         return 0
 
