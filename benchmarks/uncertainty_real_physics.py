@@ -65,13 +65,16 @@ def tool(*args: str, stop: bool = True) -> bool:
 
 def half_profile(work: Path, cal: str, pushes: list[Path], *options: str,
                  stop: bool = True) -> Path:
-    """``work/profile_CAL.yaml``: ``tactile-nlp calibrate`` over one half's pushes with the
-    Vicon's 0.5 mm / 0.5 deg as the reference's error, no cross-validation and ``options``
-    (made once: an existing profile is reused)."""
+    """``work/profile_CAL.yaml``: ``tactile-nlp calibrate`` over one half's pushes, no
+    cross-validation and ``options``, with the Vicon's 0.5 mm / 0.5 deg as the reference's
+    error where ``options`` size a model-error level (the command refuses it otherwise: the
+    physics alone do not read it). Made once: an existing profile is reused."""
     prof = work / f"profile_{cal}.yaml"
+    level = any(o in ("--model-error", "--model-error-only") for o in options)
     if not prof.exists():
         tool("calibrate", *[str(f / "problem.yaml") for f in pushes], *options,
-             "--reference-std", "0.5,0.5", "--no-cv", "--out", str(prof), stop=stop)
+             *(("--reference-std", "0.5,0.5") if level else ()), "--no-cv", "--out",
+             str(prof), stop=stop)
         print(f"profile {cal}: {len(pushes)} pushes -> {prof}", flush=True)
     return prof
 
