@@ -121,9 +121,9 @@ def _pose_rows(lin: Linearization, rk: np.ndarray) -> np.ndarray:
 
 def _systematic(lin: Linearization, tangent: Tangent, JZ: np.ndarray, K: np.ndarray,
                 x: np.ndarray, rk: np.ndarray
-                ) -> tuple[np.ndarray, np.ndarray, np.ndarray, float] | None:
-    """(L0, delta, M delta, t2) of :func:`systematic_error`'s fit, t2 delta's chi-square
-    against its own (HAC) covariance; None where M has not full rank."""
+                ) -> tuple[np.ndarray, np.ndarray, np.ndarray, float, np.ndarray] | None:
+    """(L0, delta, M delta, t2, cov) of :func:`systematic_error`'s fit, t2 delta's chi-square
+    against cov, its own (HAC) covariance; None where M has not full rank."""
     ch = tangent.chain
     P = lin.poses
     q = np.asarray(x, dtype=float)[P]
@@ -148,7 +148,7 @@ def _systematic(lin: Linearization, tangent: Tangent, JZ: np.ndarray, K: np.ndar
         t2 = float(delta @ np.linalg.solve(cov, delta))
     except np.linalg.LinAlgError:
         t2 = 0.0
-    return S - tangent.Z @ KVS, delta, fit, t2
+    return S - tangent.Z @ KVS, delta, fit, t2, cov
 
 
 def systematic_error(lin: Linearization, tangent: Tangent, JZ: np.ndarray, K: np.ndarray,
@@ -168,7 +168,7 @@ def systematic_error(lin: Linearization, tangent: Tangent, JZ: np.ndarray, K: np
     found = _systematic(lin, tangent, JZ, K, x, rk)
     if found is None or found[3] <= SYSTEMATIC_CHI2:
         return np.zeros((lin.n, 0)), np.zeros(3), np.zeros_like(lin.r)
-    L0, delta, fit, _ = found
+    L0, delta, fit = found[:3]
     # the error's variance delta^2 where the residuals show it (a chi-square test of delta
     # against its own noise at 99 %); none where noise explains it
     return L0 * np.abs(delta), delta, fit
@@ -185,7 +185,7 @@ def systematic_missed(lin: Linearization, tangent: Tangent, JZ: np.ndarray, K: n
     found = _systematic(lin, tangent, JZ, K, x, rk)
     if found is None or not SYSTEMATIC_HINT_CHI2 < found[3] <= SYSTEMATIC_CHI2:
         return None
-    L0, delta, _, t2 = found
+    L0, delta, _, t2 = found[:4]
     return L0 * np.abs(delta), delta, t2
 
 
