@@ -181,8 +181,12 @@ def _calibration_check(problem: Any, log: Any, out: Path) -> None:
     write_json_atomic(path, c.as_dict(), indent=2)
     for line in c.part_lines():
         say(f"calibration check: {line}")
-    say(f"calibration check ({c.method}): k95 = {c.k95:.2f} over {len(c.z)} points: "
-        f"{c.verdict}")
+    if c.parts_converged:
+        say(f"calibration check ({c.method}): k95 = {c.k95:.2f} over {len(c.z)} points: "
+            f"{c.verdict}")
+    else:  # the verdict first, the number only as the record of what was compared
+        say(f"calibration check ({c.method}): {c.verdict} (k95 = {c.k95:.2f} over "
+            f"{len(c.z)} points)")
     print(path)
 
 

@@ -53,8 +53,10 @@ class CalibrationCheck:
     part_solves: list[dict[str, Any]] = field(default_factory=list)
 
     def as_dict(self) -> dict[str, Any]:
-        return {"k95": self.k95, "holds": self.holds, "conservative": self.conservative,
-                "z": self.z, "parts": [list(p) for p in self.parts],
+        decided = self.parts_converged  # a part that is no success: no verdict (null)
+        return {"k95": self.k95, "holds": self.holds if decided else None,
+                "conservative": self.conservative if decided else None,
+                "verdict": self.verdict, "z": self.z, "parts": [list(p) for p in self.parts],
                 "shared_row": self.shared_row, "method": self.method, "k95_limit": K95_LIMIT,
                 "k95_conservative_below": conservative_limit(len(self.z)),
                 "parts_converged": self.parts_converged, "part_solves": self.part_solves}
@@ -66,22 +68,22 @@ class CalibrationCheck:
 
     @property
     def verdict(self) -> str:
-        """The check's finding in words."""
-        if not self.holds:
-            text = "the bands are too narrow for this log"
-        elif self.conservative:
-            text = (f"the bands look conservative (too wide: right bands give k95 above "
-                    f"{conservative_limit(len(self.z)):.2f} on {len(self.z)} points in 99 % "
-                    "of logs)")
-        else:
-            text = "the bands hold"
+        """The check's finding in words: none where a part is no success (its outline and
+        bands say little, so their comparison decides nothing)."""
         failed = [f"part {k + 1} (rows {p['rows'][0]}-{p['rows'][1]})"
                   for k, p in enumerate(self.part_solves) if not p["success"]]
         if failed:
-            text += (f", but {' and '.join(failed)} {'is' if len(failed) == 1 else 'are'} "
-                     "no success: an unfinished or implausible part's outline and bands say "
-                     "little, and so does the check")
-        return text
+            return (f"no verdict: {' and '.join(failed)} "
+                    f"{'is' if len(failed) == 1 else 'are'} no success, and an unfinished or "
+                    "implausible part's outline and bands say little, so the comparison "
+                    "(k95) decides nothing about the bands")
+        if not self.holds:
+            return "the bands are too narrow for this log"
+        if self.conservative:
+            return (f"the bands look conservative (too wide: right bands give k95 above "
+                    f"{conservative_limit(len(self.z)):.2f} on {len(self.z)} points in 99 % "
+                    "of logs)")
+        return "the bands hold"
 
     def part_lines(self) -> list[str]:
         """One line a part: how its solve ended."""

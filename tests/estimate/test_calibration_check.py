@@ -88,11 +88,31 @@ def test_each_parts_solve_is_reported_and_an_unfinished_part_qualifies_the_verdi
     one = of_scores(z, part_solves=[ok, capped])
     d = one.as_dict()
     assert d["parts_converged"] is False and d["part_solves"][1]["unconverged_stages"] == ["main"]
-    assert one.verdict.endswith("but part 2 (rows 400-1000) is no success: an unfinished or "
-                                "implausible part's outline and bands say little, and so does "
-                                "the check")
+    assert one.verdict.startswith("no verdict: part 2 (rows 400-1000) is no success")
+    assert d["holds"] is None and d["conservative"] is None and d["verdict"] == one.verdict
+    assert "the bands hold" not in one.verdict
+
     lines = one.part_lines()
     assert lines[0] == ("part 1 (rows 0-600): Solve_Succeeded, 25 IPOPT iterations over its "
                         "stages, success")
     assert "no success (IPOPT: Maximum_Iterations_Exceeded)" in lines[1]
     assert lines[1].endswith("stages not converged: main")
+
+
+def test_both_parts_failed_gives_no_verdict_even_where_k95_would_pass():
+    """A user's check said "k95 0.56: the bands hold" and only then that both parts were no
+    success (the truth: 7-44 % inside 2 sd): with the parts failed there is no verdict, in
+    the log line and in calibration_check.json."""
+    bad = {"rows": [0, 2021], "success": False, "status": "Solved_To_Acceptable_Level",
+           "iterations": 99, "failure": "the log does not decide the outline",
+           "unconverged_stages": []}
+    z = list(np.abs(np.random.default_rng(2).standard_normal(16)) * 0.3)  # k95 well < 1.5
+    c = of_scores(z, part_solves=[bad, dict(bad, rows=[1350, 3365])])
+    assert c.holds  # the number alone would pass ...
+    assert c.verdict.startswith("no verdict: part 1 (rows 0-2021) and part 2 (rows "
+                                "1350-3365) are no success")  # ... but it is not read
+    assert "hold" not in c.verdict and "conservative" not in c.verdict
+    d = c.as_dict()
+    assert d["holds"] is None and d["conservative"] is None and d["k95"] == c.k95
+    ok = dict(bad, success=True, failure=None)
+    assert of_scores(z, part_solves=[ok, ok]).as_dict()["holds"] is True
