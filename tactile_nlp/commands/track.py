@@ -69,7 +69,7 @@ def replay_data_warnings(problem: Any, log: Any) -> list[str]:
     them), and the rows whose normal glitches, which the batch reads as without contact and
     the tracker keeps: a user sees what the tracker was fed. Their errors are the batch's to
     refuse; the tracker does not refuse on them."""
-    from tactile_nlp.data.timeline import normal_glitches
+    from tactile_nlp.data.timeline import glitch_rows_text, normal_glitches
     from tactile_nlp.estimate.data_checks import check_problem_log
 
     out = [f"data: {f.message}" for f in check_problem_log(problem, log)
@@ -78,12 +78,9 @@ def replay_data_warnings(problem: Any, log: Any) -> list[str]:
         jump = problem.estimation.time_line.max_normal_jump_deg
         rows = normal_glitches(log, jump)
         if len(rows):
-            shown = ", ".join(str(int(r)) for r in rows[:5]) + (
-                f" and {len(rows) - 5} more" if len(rows) > 5 else "")
-            out.append(f"data: {len(rows)} rows with a glitching normal (a one-row spike of "
-                       f"more than {jump:g} deg; samples {shown}, counted from 0 as poses.csv's "
-                       "sample): `solve` reads them as without contact, the tracker keeps them "
-                       "as contacts")
+            out.append(f"data: {glitch_rows_text(rows)}, a one-row spike of more than "
+                       f"{jump:g} deg: `solve` reads them as without contact, the tracker keeps "
+                       "them as contacts")
     return out
 
 

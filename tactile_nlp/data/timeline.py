@@ -188,6 +188,20 @@ def normal_glitches(log: ContactLog, max_jump_deg: float = DEFAULT_MAX_NORMAL_JU
     return rows[1:-1][spike]
 
 
+GLITCH_ROWS_SHOWN = 5  # a line names this many glitching rows, then "and K more"
+
+
+def glitch_rows_text(rows: np.ndarray | list[int]) -> str:
+    """"1 row with a glitching normal (sample 31, counted from 0 as poses.csv's sample)":
+    the rows :func:`normal_glitches` found, the first few named."""
+    rows = [int(r) for r in rows]
+    shown = ", ".join(str(r) for r in rows[:GLITCH_ROWS_SHOWN]) + (
+        f" and {len(rows) - GLITCH_ROWS_SHOWN} more" if len(rows) > GLITCH_ROWS_SHOWN else "")
+    one = len(rows) == 1
+    return (f"{len(rows)} row{'' if one else 's'} with a glitching normal (sample"
+            f"{'' if one else 's'} {shown}, counted from 0 as poses.csv's sample)")
+
+
 def without_glitches(log: ContactLog, rows: np.ndarray) -> ContactLog:
     """The log with ``rows`` made rows without contact (a copy; the log itself if none), its
     other columns kept (the force stream too: the cone term and the force check read it)."""

@@ -162,7 +162,9 @@ def time_line_text(result: Estimate) -> str:
     t = time_line_record(result)
     if t is None:
         return "time line: none"
-    glitches = f"{len(t.glitch_rows)} rows with a glitching normal read as without contact; "
+    from tactile_nlp.data.timeline import glitch_rows_text
+
+    glitches = f"{glitch_rows_text(t.glitch_rows)} read as without contact; "
     return (f"{glitches if t.glitch_rows else ''}{t.summary}; of {t.knot_intervals} knot "
             f"intervals {t.intervals_bridged} bridge "
             f"a dropout, {t.intervals_held} hold the object still over a loss, "

@@ -29,6 +29,7 @@ from tactile_nlp.data.simulator import SimulationInfo, add_observation_noise, co
 from tactile_nlp.data.timeline import (
     Timeline,
     classify,
+    glitch_rows_text,
     normal_glitches,
     pushed_losses,
     without_glitches,
@@ -461,7 +462,7 @@ def _estimate(problem: Problem, log: ContactLog, truth: Truth | None,
     data_warnings = data_checks.enforce(found, problem.source, problem.log_path())
     data_warnings += pushed_losses(log, timeline)
     setting_warnings = inert_setting_warnings(problem)
-    glitched = f"; {len(glitches)} rows with a glitching normal read as without contact"
+    glitched = f"; {glitch_rows_text(glitches)} read as without contact"
     _progress.info("%s: %s%s", problem.name, timeline.summary(), glitched if len(glitches) else "")
 
     def solve_stage(p: Problem, start: Estimate | None, final: bool) -> Estimate:

@@ -246,7 +246,7 @@ def test_log_with_rows_without_contact_solves_on_its_contact_rows(square_yaml, t
     assert r["G_mm"] is not None  # the true poses followed the rows kept
 
 
-def test_a_rig_log_bridges_flicker_and_estimates_its_physics(square_yaml, tmp_path):
+def test_a_rig_log_bridges_flicker_and_estimates_its_physics(square_yaml, tmp_path, capsys):
     """A recorded log (data.log) with flicker, two rows absent and one normal glitch: every
     knot interval keeps a motion relation, c and mu_c are estimated by default, and
     result.json and stderr say what the time line did and what was estimated. The start is
@@ -272,8 +272,10 @@ def test_a_rig_log_bridges_flicker_and_estimates_its_physics(square_yaml, tmp_pa
     problem = tmp_path / "rig.yaml"
     problem.write_text("name: rig\n" + KNOWN_SQUARE + "data:\n  log: rig.csv\n"
                        "estimation:\n  subsample: 10\n  initial_guess: {kind: truth+noise}\n")
+    capsys.readouterr()
     code = main(["solve", str(problem), "--out", str(tmp_path / "o"), "--no-plots"])
     assert code == EXIT_OK
+    assert "1 row with a glitching normal (sample 398, counted from 0" in capsys.readouterr().err
     r = json.loads((tmp_path / "o" / "result.json").read_text())
     tl = r["time_line"]
     assert tl["counts"]["dropouts"] == 3 and tl["glitch_rows"] == [398]  # 2 absent before

@@ -304,7 +304,7 @@ def test_a_replay_says_the_data_checks_warnings_and_the_glitch_rows_it_keeps(
     said = replay_data_warnings(problem, replace(log, normal=normal))
     assert any(w.startswith("data: the normal points away from the probe") for w in said), said
     (glitch,) = [w for w in said if "glitching normal" in w]
-    assert "1 rows" in glitch and "samples 146, counted from 0" in glitch
+    assert "1 row with" in glitch and "(sample 146, counted from 0" in glitch
     assert "the tracker keeps them" in glitch
 
 

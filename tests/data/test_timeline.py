@@ -10,6 +10,7 @@ from tactile_nlp.data.timeline import (
     IntervalKind,
     classify,
     count_periods,
+    glitch_rows_text,
     nominal_period,
     normal_glitches,
     without_glitches,
@@ -369,3 +370,13 @@ def test_a_loss_while_the_probe_pushes_into_the_object_is_said() -> None:
     lifted.probe[80:88, 1] += 3.0  # away: an ordinary loss
     assert pushed_losses(lifted, classify(lifted)) == []
     assert pushed_losses(push_log(), classify(push_log())) == []
+
+
+def test_the_glitch_line_names_its_rows_a_few_at_most() -> None:
+    """The time line said "1 rows with a glitching normal" and not which row (the tracker's
+    warning named it): both name the samples, the first five, then how many more."""
+    assert glitch_rows_text([31]) == ("1 row with a glitching normal (sample 31, counted "
+                                      "from 0 as poses.csv's sample)")
+    many = glitch_rows_text(np.arange(10, 80, 10))
+    assert many.startswith("7 rows with a glitching normal (samples 10, 20, 30, 40, 50 and 2 "
+                           "more, counted from 0")
