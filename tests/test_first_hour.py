@@ -109,6 +109,9 @@ def test_a_solve_reports_the_time_line_first_and_its_iterations(tmp_path, capsys
     counts = {int(m.group(1)) for m in re.finditer(r"stage \d+ of (\d+)", err)}
     assert len(counts) == 1
     assert "CasADi -" not in err
+    from tests.estimate.test_solve_progress import iterations_go_back_only_after_a_new_solve
+
+    assert iterations_go_back_only_after_a_new_solve(err)  # a stage's next solve is said
     r = json.loads((tmp_path / "o" / "result.json").read_text())
     starts = sum(1 for ln in its if "IPOPT iteration 0:" in ln)  # one a solve (a restart too)
     assert starts >= 1 and r["iterations"] >= len(its) - starts
@@ -130,6 +133,9 @@ def test_a_staged_solve_counts_its_solves_and_names_the_stage_of_each_line(
     line = re.compile(r"stage \d of 3 \((main|free c|spacing check)\): IPOPT iteration")
     assert its and all(line.match(ln) for ln in its)
     assert any(ln.startswith("stage 2 of 3 (free c)") for ln in its)
+    from tests.estimate.test_solve_progress import iterations_go_back_only_after_a_new_solve
+
+    assert iterations_go_back_only_after_a_new_solve(err)
     assert not re.search(r"^solve \d+ of \d+", err, flags=re.M)  # one counter: the stages'
     earlier = re.findall(r"^earlier solve \('([^']+)'\)", err, flags=re.M)
     n = len(earlier) + 1

@@ -466,6 +466,7 @@ def _estimate(problem: Problem, log: ContactLog, truth: Truth | None,
     _progress.info("%s: %s%s", problem.name, timeline.summary(), glitched if len(glitches) else "")
 
     def solve_stage(p: Problem, start: Estimate | None, final: bool) -> Estimate:
+        solve_progress.solve_begins(start is not None)  # a stage's further solve is said
         return _solve_once(p, log, truth, solver_factory if final else None, start, timeline,
                            on_iterate if final else None)
 
@@ -515,6 +516,7 @@ def _fixed_contacts_start(problem: Problem, log: ContactLog, truth: Truth | None
     fixed = with_estimation(problem, contacts="fixed")
 
     def solve_stage(p: Problem, start: Estimate | None, final: bool) -> Estimate:
+        solve_progress.solve_begins(start is not None)  # a stage's further solve is said
         return _solve_once(p, log, truth, None, start, timeline)
 
     first = stages.run(stages.plan(fixed, n_rows),

@@ -22,6 +22,8 @@ import numpy as np
 _progress = logging.getLogger("tactile_nlp.estimate.solver")
 EVERY_S = 1.5  # seconds between two progress lines
 _stage: list[str] = []  # the stage being solved (innermost last), named in each line
+_begun: list[int] = []  # the IPOPT solves begun in each of those stages
+_why: list[str] = []  # why the next solve runs (innermost last; see attempt())
 
 
 @contextlib.contextmanager
@@ -29,10 +31,41 @@ def stage(label: str) -> Iterator[None]:
     """The solves inside belong to ``label`` (e.g. "stage 2 of 3 (free c)"): their progress
     lines start with it, so a line says which of a job's solves it is about."""
     _stage.append(label)
+    _begun.append(0)
     try:
         yield
     finally:
         _stage.pop()
+        _begun.pop()
+
+
+@contextlib.contextmanager
+def attempt(why: str) -> Iterator[None]:
+    """The solve inside runs for ``why`` (e.g. "a restart from the outline spaced evenly"):
+    the line that says a further solve begins within a stage names it."""
+    _why.append(why)
+    try:
+        yield
+    finally:
+        _why.pop()
+
+
+def solve_begins(warm: bool) -> str | None:
+    """One IPOPT solve begins (``warm``: from an earlier estimate, else from the initial
+    guess). From a stage's second solve on, a line says so (its iteration count starts again
+    at 0, so its progress lines would otherwise read as going backwards); the line, or
+    None."""
+    if not _stage:
+        return None
+    _begun[-1] += 1
+    if _begun[-1] < 2:
+        return None
+    why = _why[-1] if _why else ("from an earlier estimate" if warm
+                                 else "from the initial guess")
+    line = (f"  {_stage[-1]}: IPOPT solve {_begun[-1]} of this stage begins ({why}); its "
+            "iterations count from 0 again")
+    _progress.info("%s", line)
+    return line
 
 
 def stage_prefix() -> str:

@@ -274,7 +274,9 @@ class Main(Stage):
         if gain <= 0 or not respacing.worth_trying(gain, choice.cost(first)):
             return first
         start = replace(first, shape=respacing.evenly_spaced(first.shape))
-        second = ctx.solve(problem, start, self.final)
+        with solve_progress.attempt("a restart from the outline spaced evenly: the control "
+                                    "points bunched up"):
+            second = ctx.solve(problem, start, self.final)
         if blown_up(second) or not respacing.lower_enough(choice.cost(second),
                                                           choice.cost(first)):
             first.stages.append(second.stage_record("from the outline spaced evenly"))
@@ -298,7 +300,9 @@ class Main(Stage):
         prior's 80, G 9.8 mm; the paper's guess: cost 1.05, G 0.18 mm)."""
         no_partial = {"initial_guess": replace(problem.estimation.initial_guess,
                                                partial_logs=False)}
-        paper = ctx.solve(with_estimation(problem, **no_partial), None, False)
+        with solve_progress.attempt("a second start from the paper's guess: the log turns "
+                                    "less than a revolution"):
+            paper = ctx.solve(with_estimation(problem, **no_partial), None, False)
         if blown_up(paper) or blown_up(first):
             best = first if blown_up(paper) else paper
             other = paper if best is first else first
@@ -340,7 +344,9 @@ def _or_direct(ctx: StageContext, problem: Problem, from_coarse: Estimate, final
     0.39 mm, exit 3) where stride 44 (403 knots, no coarse stage) converged (G 0.37 mm)."""
     if converged(from_coarse) and not blown_up(from_coarse):
         return from_coarse
-    direct = ctx.solve(problem, None, final)
+    with solve_progress.attempt("from the initial guess, no coarse stage: the solve from the "
+                                "coarse stage did not converge or blew up"):
+        direct = ctx.solve(problem, None, final)
     cands = [from_coarse, direct]
     best = (choice.lowest(cands, lambda e: converged(e) and plausible(e))
             or choice.lowest(cands, lambda e: converged(e) and not blown_up(e))
@@ -634,11 +640,13 @@ class FreeC(Stage):
                              prev)
         tried: list[tuple[str, Estimate]] = []
         if self.from_start:
-            tried.append(("physics free from the start", self._from_start(ctx, free)))
+            with solve_progress.attempt("physics free from the start"):
+                tried.append(("physics free from the start", self._from_start(ctx, free)))
         b = tried[0][1] if tried else None
         if b is None or choice.above(b, prev) or blown_up(b) or not b.solve.success:
-            tried.append(("physics free from the prior physics' solve",
-                          ctx.solve(free, prev, True)))
+            with solve_progress.attempt("physics free from the prior physics' solve"):
+                tried.append(("physics free from the prior physics' solve",
+                              ctx.solve(free, prev, True)))
         cands = [e for _, e in tried]
         # converged before unconverged (the engine's clean triangle: a converged free solve
         # of cost 1,626 lost to a 500-iteration iterate of cost 1,392, both fitting poorly)
@@ -697,7 +705,8 @@ class FreeC(Stage):
         physics = replace(physics, **{q: "known" for q in weak})
         held = with_estimation(requested, physics=physics,
                                limit_surface="free" if physics.c == "free" else "shape")
-        e = ctx.solve(_carry_radius(held, prev), best, False)
+        with solve_progress.attempt(f"{', '.join(weak)} held at the belief"):
+            e = ctx.solve(_carry_radius(held, prev), best, False)
         warning, info = choice.held_physics_lines(weak, sds, requested)
         note = [] if warning is None else [warning]
         self.info = info
@@ -776,7 +785,9 @@ class SpacingCheck(Stage):
         cap = min(est.solver.max_iter, respacing.CHECK_MAX_ITER)
         relaxed = with_estimation(problem, weights=replace(w, S=relax * w.S),
                                   solver=replace(est.solver, max_iter=cap))
-        e = ctx.solve(relaxed, prev, False)
+        with solve_progress.attempt(f"the spacing check: the spacing weight S {relax * w.S:g} "
+                                    f"instead of {w.S:g}"):
+            e = ctx.solve(relaxed, prev, False)
         pl = prev.plausibility
         if pl is not None:  # the check's own figures (it led to nothing: not a stage)
             pl.spacing_check = {"weight_S": relax * w.S, "status": e.solve.status,
