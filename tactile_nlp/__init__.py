@@ -25,3 +25,9 @@ def __getattr__(name: str) -> Any:
 
         return getattr(api, name)
     raise AttributeError(f"module 'tactile_nlp' has no attribute {name!r}")
+
+
+def __dir__() -> list[str]:
+    """The module's names with the API's (loaded on first use), for ``dir()`` and tab
+    completion."""
+    return sorted(set(globals()) | set(__all__))

@@ -10,6 +10,11 @@
     tracker = tn.Tracker(problem)              # online: one tn.Sample at a time
     state = tracker.update(tn.Sample(t, probe, contact, normal))
 
+CasADi's own warning lines (``CasADi - ... WARNING("LDL factorization has zeros in D")``,
+harmless in a solve) are kept off ``sys.stderr`` during these calls, as the command line
+keeps them off unless ``--verbose``; set ``tactile_nlp.api.LIBRARY_LINES_SHOWN = True`` to
+see them.
+
 Units: mm and radians. ``solve`` runs the same code path as ``tactile-nlp solve`` (stages,
 checks, posterior); it raises :class:`PipelineError` (a subclass of ValueError) on a problem
 that cannot run as configured, and returns a result whose ``success`` is False when the
@@ -18,16 +23,21 @@ solver did not converge.
 
 from __future__ import annotations
 
+import functools
 import time
+from collections.abc import Callable
 from pathlib import Path
+from typing import Any, TypeVar
 
 from tactile_nlp.base.record import Result
+from tactile_nlp.base.stderr_filter import library_lines_hidden
 from tactile_nlp.config.problem import Problem, load_problem
 from tactile_nlp.data.contact_log import ContactLog, load_csv
 from tactile_nlp.estimate.outcome import Estimate, PipelineError, Truth
 from tactile_nlp.estimate.pipeline import estimate, load_data, result_record
 from tactile_nlp.online.replay import samples_of
-from tactile_nlp.online.tracker import Sample, Tracker, TrackState
+from tactile_nlp.online.tracker import Sample, TrackState
+from tactile_nlp.online.tracker import Tracker as _Tracker
 
 __all__ = [
     "ContactLog", "Estimate", "PipelineError", "Problem", "Result", "Sample", "Tracker",
@@ -35,12 +45,45 @@ __all__ = [
     "solve_estimate",
 ]
 
+LIBRARY_LINES_SHOWN = False  # True: CasADi's own warning lines reach sys.stderr
+F = TypeVar("F", bound=Callable[..., Any])
+
+
+def _library_lines_hidden(func: F) -> F:
+    """``func`` with CasADi's own lines kept off ``sys.stderr`` while it runs (unless
+    :data:`LIBRARY_LINES_SHOWN`), as the command line does."""
+    @functools.wraps(func)
+    def wrapped(*args: Any, **kwargs: Any) -> Any:
+        with library_lines_hidden(not LIBRARY_LINES_SHOWN):
+            return func(*args, **kwargs)
+    return wrapped  # type: ignore[return-value]
+
+
+def _hidden_method(name: str) -> Callable[..., Any]:
+    """The tracker's method ``name`` (looked up at each call) with CasADi's lines hidden."""
+    @functools.wraps(getattr(_Tracker, name))
+    def method(self: _Tracker, *args: Any, **kwargs: Any) -> Any:
+        with library_lines_hidden(not LIBRARY_LINES_SHOWN):
+            return getattr(_Tracker, name)(self, *args, **kwargs)
+    return method
+
+
+class Tracker(_Tracker):
+    __doc__ = _Tracker.__doc__
+
+    __init__ = _hidden_method("__init__")
+    warm_up = _hidden_method("warm_up")
+    update = _hidden_method("update")
+    solve = _hidden_method("solve")
+    refresh_band = _hidden_method("refresh_band")
+
 
 def load_log(path: str | Path) -> ContactLog:
     """A contact log from a CSV file (columns and units: README's "Your own log")."""
     return load_csv(Path(path))
 
 
+@_library_lines_hidden
 def simulate(problem: Problem) -> tuple[ContactLog, Truth]:
     """The log of the problem's simulated push (``data.simulate``) and its ground truth."""
     if problem.data.simulate is None:
@@ -51,6 +94,7 @@ def simulate(problem: Problem) -> tuple[ContactLog, Truth]:
     return log, truth
 
 
+@_library_lines_hidden
 def solve_estimate(problem: Problem, log: ContactLog | None = None,
                    truth: Truth | None = None) -> Estimate:
     """The full in-memory estimate (NLP, iterate, posterior) of the problem on ``log``
@@ -60,6 +104,7 @@ def solve_estimate(problem: Problem, log: ContactLog | None = None,
     return estimate(problem, log, truth)
 
 
+@_library_lines_hidden
 def solve(problem: Problem, log: ContactLog | None = None,
           truth: Truth | None = None) -> Result:
     """Estimate shape and poses; the result record (what ``result.json`` holds). ``truth``

@@ -70,3 +70,49 @@ def test_the_readme_api_example_runs(tmp_path: Path) -> None:
     run = subprocess.run([sys.executable, "-c", code], cwd=ROOT, capture_output=True,
                          text=True, timeout=600)
     assert run.returncode == 0, run.stderr[-2000:]
+
+
+def _ldl_warning() -> None:
+    """CasADi's own warning line on sys.stderr, as a tracker's window solve gives it: an
+    LDL factorisation of a singular matrix."""
+    import casadi as ca
+
+    a = ca.DM([[1.0, 0.0], [0.0, 0.0]])
+    solver = ca.Linsol("ldl_zeros", "ldl", a.sparsity())
+    solver.sfact(a)
+    solver.nfact(a)
+
+
+def test_the_api_keeps_casadis_lines_off_stderr_as_the_cli_does(capsys, monkeypatch) -> None:
+    """A user's Tracker loop printed 116 lines of CasADi's "LDL factorization has zeros in
+    D" that the command line hides: the API's calls hide them too (unless asked)."""
+    from tactile_nlp import api
+    from tactile_nlp.online.tracker import Tracker as Inner
+
+    _ldl_warning()
+    assert "LDL factorization has zeros in D" in capsys.readouterr().err  # the real line
+    problem = tn.load_problem(ROOT / "problems" / "square.yaml", ["data.simulate.steps=300"])
+    log, _ = tn.simulate(problem)
+    inner = Inner.update
+
+    def noisy_update(self, sample):  # noqa: ANN001, ANN202
+        _ldl_warning()
+        print("a line of the user's own", file=sys.stderr)
+        return inner(self, sample)
+
+    monkeypatch.setattr(Inner, "update", noisy_update)
+    tracker = tn.Tracker(problem)
+    assert isinstance(tracker, Inner)
+    samples = list(tn.samples_of(log))[:20]
+    for s in samples:
+        tracker.update(s)
+    err = capsys.readouterr().err
+    assert "CasADi -" not in err and err.count("a line of the user's own") == len(samples)
+    monkeypatch.setattr(api, "LIBRARY_LINES_SHOWN", True)
+    tracker.update(samples[-1])
+    assert "LDL factorization has zeros in D" in capsys.readouterr().err  # asked for: shown
+
+
+def test_dir_of_the_package_lists_the_api() -> None:
+    names = dir(tn)
+    assert {"solve", "Tracker", "load_problem", "Sample", "samples_of"} <= set(names)
