@@ -163,7 +163,12 @@ def _write_figures(folder: Path, summary: dict[str, Any], result: Estimate, log:
     )
     written += list(FIGURES)
     if unc is not None:
-        from tactile_nlp.output.uncertainty_figures import band_caption, plot_pose_bands
+        from tactile_nlp.output.uncertainty_figures import (
+            band_caption,
+            band_caveat,
+            plot_pose_bands,
+            time_axis_label,
+        )
         from tactile_nlp.posterior.uncertainty import truth_in_gauge
 
         # the pose errors need the true poses only: a log's true_* columns serve without an
@@ -179,7 +184,8 @@ def _write_figures(folder: Path, summary: dict[str, Any], result: Estimate, log:
                 f"{m['rotation_rmse_deg']:.2f} deg)")
         plot_pose_bands(folder / POSE_BANDS, log.t[k], result.poses, np.asarray(unc.poses_std),
                         err, true, title=f"{summary['problem']}: {what} 2-sigma bands{rmse}\n"
-                        + band_caption(unc))
+                        + band_caption(unc) + "\n" + band_caveat(unc, summary.get("settings")),
+                        xlabel=time_axis_label(summary.get("settings")))
         written.append(POSE_BANDS)
     return written
 

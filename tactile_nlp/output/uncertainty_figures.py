@@ -169,6 +169,43 @@ def band_caption(unc: Any) -> str:
     return text
 
 
+def band_caveat(unc: Any, settings: dict[str, Any] | None) -> str:
+    """The main caveat of a result's bands in one line: they count the data's noise, and
+    the model's error only where a rig's model-error level widened them (which applied:
+    a level, a simulated log, the level switched off, or none on a recorded log).
+    ``settings``: result.json's ``settings`` (None: not known)."""
+    if getattr(unc, "model_error", None):
+        return ("the band counts the data's noise and a rig's model-error level (calibrated "
+                "on other logs of the rig), which widened it for the model's error")
+    s = settings or {}
+    base = "caveat: the band counts the data's noise, not the model's error"
+    if (s.get("data") or {}).get("simulate") is not None:
+        return base + " (a simulated log: its push follows the model itself)"
+    if ((s.get("estimation") or {}).get("uncertainty") or {}).get("model_error") == "none":
+        return base + " (estimation.uncertainty.model_error: none)"
+    return (base + ": no model-error level widened it, and on recorded logs such bands are "
+            "too narrow (docs/uncertainty.md)")
+
+
+def time_axis_label(settings: dict[str, Any] | None) -> str:
+    """The time axis's label: t in seconds or milliseconds where the problem names the log's
+    time unit (``online.time_unit_s`` other than its default), the simulator's samples on a
+    simulated log, else the log's own t with no unit. ``settings``: result.json's."""
+    from tactile_nlp.config.online_settings import OnlineSpec
+
+    s = settings or {}
+    if (s.get("data") or {}).get("simulate") is not None:
+        return "t (samples of the simulated push)"
+    unit = (s.get("online") or {}).get("time_unit_s")
+    if unit is None or unit == OnlineSpec().time_unit_s:
+        return "t (the log's t, its unit not given: online.time_unit_s names it)"
+    if unit == 1:
+        return "t (s)"
+    if unit == 0.001:
+        return "t (ms)"
+    return f"t (the log's t, {unit:g} s each: online.time_unit_s)"
+
+
 POSE_NAMES = ("x (mm)", "y (mm)", "theta (deg)")
 
 

@@ -233,3 +233,35 @@ def test_the_caption_names_the_long_run_variance():
                           propagated_noise={"motion_pct": 0.0}, motion_pct_source="none")
     assert band_caption(unc) == ("band: 2 standard deviations, counting errors that persist "
                                  "over 7 knots (the residuals' long-run variance)")
+
+
+def test_the_pose_figure_states_its_caveat_and_which_applied():
+    """poses.png's caption repeats the bands' main caveat (the data's noise, not the model's
+    error) and says which case applied: a rig's level, a simulated log, the level switched
+    off, or a recorded log with none."""
+    from types import SimpleNamespace
+
+    recorded = {"data": {"log": "robot.csv"}, "estimation": {"uncertainty": {
+        "model_error": "profile"}}}
+    plain = SimpleNamespace(model_error=None)
+    text = P.band_caveat(plain, recorded)
+    assert text.startswith("caveat: the band counts the data's noise, not the model's error:")
+    assert "no model-error level widened it" in text and "too narrow" in text
+    assert "simulated log" in P.band_caveat(plain, {"data": {"simulate": {"steps": 10}}})
+    off = {"data": {"log": "x.csv"}, "estimation": {"uncertainty": {"model_error": "none"}}}
+    assert P.band_caveat(plain, off).endswith("(estimation.uncertainty.model_error: none)")
+    level = P.band_caveat(SimpleNamespace(model_error={"source": "p.yaml"}), recorded)
+    assert "model-error level" in level and "widened it" in level and "not the" not in level
+
+
+def test_the_time_axis_names_the_logs_unit_where_the_problem_gives_it():
+    from tactile_nlp.config.online_settings import OnlineSpec
+
+    log = {"data": {"log": "x.csv"}}
+    assert P.time_axis_label({**log, "online": {"time_unit_s": 1.0}}) == "t (s)"
+    assert P.time_axis_label({**log, "online": {"time_unit_s": 0.001}}) == "t (ms)"
+    assert "0.01 s each" in P.time_axis_label({**log, "online": {"time_unit_s": 0.01}})
+    default = {**log, "online": {"time_unit_s": OnlineSpec().time_unit_s}}
+    assert P.time_axis_label(default).startswith("t (the log's t, its unit not given")
+    assert P.time_axis_label(None).startswith("t (the log's t")
+    assert P.time_axis_label({"data": {"simulate": {}}}) == "t (samples of the simulated push)"
