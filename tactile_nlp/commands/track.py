@@ -375,8 +375,19 @@ def _write_track_files(out: Path, rep: Any, history: list[dict[str, Any]], track
                             u.state.pose, h["G_mm"], h["true_pose"], u.state.shape_sd_mm,
                             u.state.pose_sd)
                     for u, h in zip(rep.updates, history)]
+        # each knot's turn as last estimated (what the drift check compares), at the time
+        # of the update that first published it
+        when: dict[int, float] = {}
+        for u in rep.updates:
+            when.setdefault(int(u.state.knot), (u.t - t0) * unit)
+        poses = np.asarray(tracker.knot_poses(), dtype=float)
+        knots = sorted(k for k in when if 0 <= k < len(poses))
+        turns = (np.array([when[k] for k in knots]), poses[knots, 2]) if knots else None
+        online = getattr(result, "online", None)
+        drift = getattr(online, "drift", None)
         with failure_mark(result.failure):  # a failed run's figure says so
-            plot_track(out / "track.png", instants, None if truth is None else truth.vertices)
+            plot_track(out / "track.png", instants, None if truth is None else truth.vertices,
+                       knot_turns=turns, drift=drift if isinstance(drift, dict) else None)
     return [Path(f).name for f in files] + (["track.png"] if plots else [])
 
 

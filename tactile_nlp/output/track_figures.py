@@ -49,22 +49,28 @@ def _closed(p: np.ndarray) -> np.ndarray:
 
 def plot_track(path: str | Path, instants: Sequence[Instant],
                true_vertices: np.ndarray | None = None, n_shapes: int = 4,
-               batch_G_mm: float | None = None) -> Path:
-    """G over time, the delay over time and the outline at ``n_shapes`` instants (the end
-    of the start-up, then evenly to the last update), in the world at the newest knot; the
-    published bands: the shape's (the control points' sd) and the newest pose's (its
-    position sd and turn sd over time, and an ellipse of its position about the centroid
-    with the outline turned by its turn sd in the outline panels)."""
+               batch_G_mm: float | None = None,
+               knot_turns: tuple[np.ndarray, np.ndarray] | None = None,
+               drift: dict[str, Any] | None = None) -> Path:
+    """G over time, the turn (theta) over time, the delay over time and the outline at
+    ``n_shapes`` instants (the end of the start-up, then evenly to the last update), in the
+    world at the newest knot; the published bands: the shape's (the control points' sd) and
+    the newest pose's (its position sd and turn sd over time, and an ellipse of its position
+    about the centroid with the outline turned by its turn sd in the outline panels).
+    ``knot_turns``: (time s, theta rad) of each knot as last estimated (what the drift
+    check compares with the batch); ``drift``: result.json's ``online.drift`` (the check's
+    finding, said in the turn panel's title)."""
     t = np.array([i.time_s for i in instants])
     delay = np.array([i.delay_ms for i in instants])
     tracking = np.array([i.phase == "tracking" for i in instants])
-    fig = plt.figure(figsize=(12, 7.6))
+    fig = plt.figure(figsize=(14, 7.6))
     grid = fig.add_gridspec(2, n_shapes, hspace=0.35, wspace=0.3)
-    # the top two panels with room between them for the delay panel's y-label and its log
-    # ticks (on the outline panels' spacing the label was drawn inside the G panel)
-    top = grid[0, :].subgridspec(1, 2, wspace=0.25)
+    # the top panels with room between them for the y-labels and the log ticks (on the
+    # outline panels' spacing the delay panel's label was drawn inside the G panel)
+    top = grid[0, :].subgridspec(1, 3, wspace=0.3)
     ax_g = fig.add_subplot(top[0, 0])
-    ax_l = fig.add_subplot(top[0, 1])
+    ax_l = fig.add_subplot(top[0, 2])
+    ax_th = fig.add_subplot(top[0, 1])  # created third: fig.axes[2], the outlines from [3]
     g = np.array([np.nan if i.G_mm is None else i.G_mm for i in instants])
     band = np.array([np.nan if i.band_mm is None or not len(i.band_mm) else
                      float(np.median(i.band_mm)) for i in instants])
@@ -94,7 +100,7 @@ def plot_track(path: str | Path, instants: Sequence[Instant],
         lo, hi = ax_g.get_ylim()
         ax_g.set_ylim(lo, hi * (hi / lo) ** 0.7)
         ax_g.legend(fontsize=8, loc="upper right", framealpha=0.9)
-    clock = "time (s, the replay's clock: online.time_unit_s per unit of t)"
+    clock = "time (s, the replay's clock:\nonline.time_unit_s per unit of t)"
     banded = " and the band" if np.isfinite(band).any() else (
         " and the pose band" if pose_band else "")
     ax_g.set(xlabel=clock, ylabel="mm, deg" if pose_band else "mm",
@@ -115,7 +121,8 @@ def plot_track(path: str | Path, instants: Sequence[Instant],
              title="last sample of a knot -> its estimate")
     # beside the panel, not over it: the largest delays (the start-up batch) sit in a corner
     ax_l.legend(fontsize=8, loc="upper left", bbox_to_anchor=(1.01, 1.0), frameon=False)
-    for ax in (ax_g, ax_l):
+    _turn_panel(ax_th, instants, t, tracking, knot_turns, drift, clock)
+    for ax in (ax_g, ax_l, ax_th):
         ax.grid(True, lw=0.4, alpha=0.4)
     legend: dict[str, Any] = {}
     for k, idx in enumerate(_instants(tracking, n_shapes)):
@@ -169,6 +176,43 @@ def plot_track(path: str | Path, instants: Sequence[Instant],
     from tactile_nlp.output.style import save_figure
 
     return save_figure(fig, path)
+
+
+def _turn_panel(ax: Any, instants: Sequence[Instant], t: np.ndarray, tracking: np.ndarray,
+                knot_turns: tuple[np.ndarray, np.ndarray] | None,
+                drift: dict[str, Any] | None, clock: str) -> None:
+    """The newest knot's turn as published at each update (the start-up's dots, then the
+    tracking's line), each knot's as last estimated, the truth's; the drift check's
+    finding in the title (red where it flagged the track)."""
+    if not len(instants):
+        return
+    theta = np.degrees(np.unwrap([float(i.pose[2]) for i in instants]))
+    if (~tracking).any():
+        ax.plot(t[~tracking], theta[~tracking], ".", ms=3, color="tab:orange",
+                label="start-up (newest knot)")
+    if tracking.any():
+        ax.plot(t[tracking], theta[tracking], "-", lw=2.4, alpha=0.5, color="tab:blue",
+                label="tracking (newest knot, as published)")
+    if knot_turns is not None and len(knot_turns[0]):
+        ax.plot(knot_turns[0], np.degrees(np.unwrap(knot_turns[1])), "-", lw=0.8,
+                color="tab:purple", label="each knot as last estimated")
+    true = [(ti, float(i.true_pose[2])) for ti, i in zip(t, instants) if i.true_pose is not None]
+    if true:
+        tt, th = np.array(true).T
+        ax.plot(tt, np.degrees(np.unwrap(th)), "--", lw=1.0, color="black", label="truth")
+    title, color = "the turn (theta)", "black"
+    if drift and drift.get("checked"):
+        ok = bool(drift.get("ok"))
+        title += (f"; drift check: up to {drift['theta_max_deg']:.2f} deg from the batch "
+                  f"(limit {drift['limit_deg']:g} deg){'' if ok else ': drifting'}")
+        color = "black" if ok else "tab:red"
+    elif drift:
+        title += "; drift not checked (the batch solve is no success)"
+    from tactile_nlp.output.style import wrap_title
+
+    ax.set_title(wrap_title(title, 42), color=color)
+    ax.set(xlabel=clock, ylabel="theta (deg)")
+    ax.legend(fontsize=8, loc="best", framealpha=0.9)
 
 
 def _pose_band(ax: Any, it: Instant, half: float) -> str:
