@@ -254,7 +254,12 @@ steps per interval ({s['n_x']} variables, {s['n_g']} constraints, {s['n_p']} par
 The NLP structure (motion model, Hessian, intervals with a motion term...) is recorded in
 `manifest.json`; `tactile-nlp solve --compiled DIR` refuses a problem whose structure differs.
 Data, weights and the softmin temperature are parameters: any log of the same structure runs
-on the same library.
+on the same library. Another log's inputs come from a Python job on it (`tactile-nlp export
+PROBLEM --set data.log=NEW.csv --inputs-only --out NEWDIR`, which runs the Python solve: the
+inputs are its last solve's start and parameters, which the earlier solves decide); compare
+NEWDIR/manifest.json's `structure` and `sizes` with this folder's before running this
+`tactile_solve` on them (it refuses an input file of another length, not another structure of
+the same sizes).
 
 ## Files
 
