@@ -230,7 +230,10 @@ def test_an_export_whose_reference_solve_fails_exits_3(square_yaml, tiny_overrid
     assert last.startswith("exit 3: the reference solve in Python: ") and "IPOPT" in last
     ref = json.loads((out / "manifest.json").read_text())["reference"]
     assert ref["success"] is False and ref["failure"]
-    assert "is no success" in (out / "README.md").read_text()
+    readme = (out / "README.md").read_text()
+    assert "is no success" in readme
+    # how another log's inputs are made, and what to compare before running them
+    assert "--inputs-only --out NEWDIR" in readme and "`structure` and `sizes`" in readme
 
 
 @needs_cc
