@@ -29,6 +29,7 @@ from tactile_nlp.data.simulator import SimulationInfo, add_observation_noise, co
 from tactile_nlp.data.timeline import (
     Timeline,
     classify,
+    glitch_rows_text,
     normal_glitches,
     pushed_losses,
     without_glitches,
@@ -461,10 +462,11 @@ def _estimate(problem: Problem, log: ContactLog, truth: Truth | None,
     data_warnings = data_checks.enforce(found, problem.source, problem.log_path())
     data_warnings += pushed_losses(log, timeline)
     setting_warnings = inert_setting_warnings(problem)
-    glitched = f"; {len(glitches)} rows with a glitching normal read as without contact"
+    glitched = f"; {glitch_rows_text(glitches)} read as without contact"
     _progress.info("%s: %s%s", problem.name, timeline.summary(), glitched if len(glitches) else "")
 
     def solve_stage(p: Problem, start: Estimate | None, final: bool) -> Estimate:
+        solve_progress.solve_begins(start is not None)  # a stage's further solve is said
         return _solve_once(p, log, truth, solver_factory if final else None, start, timeline,
                            on_iterate if final else None)
 
@@ -514,6 +516,7 @@ def _fixed_contacts_start(problem: Problem, log: ContactLog, truth: Truth | None
     fixed = with_estimation(problem, contacts="fixed")
 
     def solve_stage(p: Problem, start: Estimate | None, final: bool) -> Estimate:
+        solve_progress.solve_begins(start is not None)  # a stage's further solve is said
         return _solve_once(p, log, truth, None, start, timeline)
 
     first = stages.run(stages.plan(fixed, n_rows),
