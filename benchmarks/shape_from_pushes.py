@@ -59,8 +59,16 @@ VARIANTS = (("defaults", []), ("soft motion", ["estimation.motion=soft"]))
 # Vicon's contacts (the truth, the upper bound)
 CONTACTS = {"force": ("truth-free", []),
             "torque": ("truth-free, torque normals", ["--normals", "force_torque"]),
-            "vicon": ("Vicon contacts (upper bound)", ["--contacts", "vicon"])}
+            "vicon": ("Vicon contacts (upper bound)", ["--contacts", "vicon"]),
+            "probe": ("truth-free, contacts from the probe", [])}
 DEFAULT_CONTACTS = ("force", "vicon")
+# contacts from the probe (the truth-free import; estimation.contacts: probe): the NLP
+# places each contact on the estimated outline from the probe centre and radius; the cone
+# term measures the import's normals (the friction-cone model's, which carry the friction
+# angle already) as a normal measurement (cone_mu_c 0), through a Cauchy loss
+PROBE_ESTIMATION = ["estimation.contacts=probe", "estimation.cone_direction=normal",
+                    "estimation.cone_mu_c=0", "estimation.cone_robust=cauchy"]
+ESTIMATION_BY_CONTACTS = {"probe": PROBE_ESTIMATION}
 # the probe offsets of the real pushes' logs: known (the nominal radius for every log: the
 # earlier rows) or each log's own, free around the nominal radius (prior sd 1 mm:
 # estimation.weights.offset_prior 1, bounds +-3 mm) with their mean held at it
@@ -118,25 +126,41 @@ def fit_at_truth(r) -> tuple[int, list[float]]:
     """The plausibility fit check read at the truth (evaluation only): per log, its
     contacts at its knots against the dataset's outline at the Vicon poses, the RMS of the
     closest 90 % (:func:`fit_residual_mm`) and the check's limit for that log (3 x the
-    contacts' sample-to-sample scatter + 0.3 mm); the number of logs over it, and the
-    distances."""
+    contacts' sample-to-sample scatter + 0.3 mm); with contacts from the probe the probe
+    centres' gap beyond the radius and the log's offset (an estimated offset: the log's
+    mean gap at the truth) and the probe centres' scatter; the number of logs over it, and
+    the distances."""
     from tactile_nlp.estimate.pipeline import estimator_log
     from tactile_nlp.estimate.plausibility import (
         RESIDUAL_FACTOR,
         RESIDUAL_FLOOR_MM,
         contact_noise_mm,
         fit_residual_mm,
+        probe_fit_residual_mm,
+        probe_gaps_mm,
     )
 
     over, dists = 0, []
     for i, item in enumerate(r.logs):
         d = item.data
-        off = float(r.physics[i].get("probe_offset", 0.0) or 0.0)
-        dist = fit_residual_mm(np.asarray(item.truth.vertices, dtype=float),
-                               item.truth.poses[d.knots], d.contact - off * d.normal)
+        truth = np.asarray(item.truth.vertices, dtype=float)
+        q = item.truth.poses[d.knots]
         elog = estimator_log(item.problem, item.log)
         sel = slice(int(d.knots[0]), int(d.knots[-1]) + 1)
-        noise = contact_noise_mm(elog.contact[sel], elog.normal[sel],
+        if item.probe_data is not None:
+            # contacts from the probe: the probe centres' gap; an estimated offset at the
+            # one the truth gives the log (its mean gap), a known one at the believed
+            radius = item.problem.estimator_probe_radius()
+            off = (float(np.mean(probe_gaps_mm(truth, q, elog.probe[d.knots], radius)))
+                   if "probe_offset" in r.physics[i] else
+                   item.problem.estimation.physics.probe_offset_mm)
+            dist = probe_fit_residual_mm(truth, q, elog.probe[d.knots], radius + off)
+            measured = elog.probe
+        else:
+            off = float(r.physics[i].get("probe_offset", 0.0) or 0.0)
+            dist = fit_residual_mm(truth, q, d.contact - off * d.normal)
+            measured = elog.contact
+        noise = contact_noise_mm(measured[sel], elog.normal[sel],
                                  None if elog.in_contact is None else elog.in_contact[sel])
         over += dist > RESIDUAL_FACTOR * noise + RESIDUAL_FLOOR_MM
         dists.append(dist)
@@ -233,7 +257,8 @@ def main() -> None:
     ap.add_argument("--contacts", default=",".join(DEFAULT_CONTACTS),
                     help="the real pushes' imports solved (comma-separated): force (truth-free, "
                     "the cone model's normals), torque (truth-free, --normals force_torque), "
-                    "vicon (the truth's contacts)")
+                    "vicon (the truth's contacts), probe (truth-free, contacts from the probe: "
+                    "estimation.contacts probe)")
     ap.add_argument("--offsets", default=",".join(DEFAULT_OFFSETS),
                     help="the real pushes' probe offsets (comma-separated): known (the nominal "
                     "radius, every log), own (each log's own, free, their mean held at the "
@@ -273,7 +298,8 @@ def main() -> None:
                     if variant != "defaults" and (contacts != "force" or args.no_soft
                                                   or offset != "known"):
                         continue
-                    r = solve_many(load_problem(path, overrides + OFFSETS[offset][1]))
+                    r = solve_many(load_problem(path, overrides + OFFSETS[offset][1]
+                                                + ESTIMATION_BY_CONTACTS.get(contacts, [])))
                     if variant == "defaults":
                         panels.setdefault(shape, {})[(contacts, offset)] = r
                     _figure(args.figures, f"mit_{shape}_{contacts}_{offset}_{variant}"
@@ -382,6 +408,10 @@ def outline_figure(path: Path, panels: dict[str, dict[str, object]]) -> None:
                                   "truth-free, torque normals" + known),
                                  (("torque", "own"), "c-.",
                                   "truth-free, torque normals, each log's own offset"),
+                                 (("probe", "known"), "y-",
+                                  "truth-free, contacts from the probe" + known),
+                                 (("probe", "own"), "m--",
+                                  "truth-free, contacts from the probe, each log's own offset"),
                                  (("vicon", "known"), "b--",
                                   "Vicon contacts (uses the truth)" + known),
                                  (("vicon", "own"), "k:",

@@ -540,10 +540,11 @@ class EstimationSpec:
     )
     contacts: Literal["fixed", "probe"] = setting(
         "fixed", doc="fixed: the log's contact points and normals are the measurements (D, "
-        "G) and the motion model's inputs | probe (mode P): the contact point and normal are "
-        "functions of the pose, the outline point closest to the probe centre and the "
-        "outline's normal there; measured: the probe centre at the probe radius from the "
-        "outline (D), the force direction inside the friction cone around the normal "
+        "G) and the motion model's inputs | probe (mode P, or mode PS over data.logs): the "
+        "contact point and normal are functions of the pose (and of the estimated outline), "
+        "the outline point closest to the probe centre and the outline's normal there; "
+        "measured: the probe centre at the probe radius from the outline (D), the force "
+        "direction inside the friction cone around the normal "
         "(weight cone); the motion model pushes at that point along that normal",
         legacy="fixed")
     cone_mu_c: float | None = setting(

@@ -115,17 +115,18 @@ def logs_are_mode_ps_rule(values: dict[str, Any], at: KeyPath) -> None:
 
 def probe_contacts_are_mode_p_rule(values: dict[str, Any], at: KeyPath) -> None:
     """``estimation.contacts: probe`` makes the contacts functions of the pose of a known
-    outline: mode P."""
+    outline (mode P), or of the shared outline of several logs (``data.logs``, mode PS)."""
     est = values["estimation"]
     if est.contacts == "probe" and est.outline_normals.passes > 0:
         raise (at / "estimation" / "outline_normals" / "passes").problem(
             "contacts probe has no fixed normals to re-derive: the normal is the outline's at "
             "the pose inside the NLP; give passes 0 (or contacts fixed)")
-    if est.contacts != "probe" or est.mode == "P":
+    if est.contacts != "probe" or est.mode == "P" or values["data"].logs is not None:
         return
     raise (at / "estimation" / "contacts").problem(
         f"probe (the contacts from the probe centre and a known outline at the pose) needs "
-        f"estimation.mode P, got {est.mode}")
+        f"estimation.mode P, or several logs of one shape (data.logs, mode PS), got mode "
+        f"{est.mode} on one log")
 
 
 PROBLEM_RULES = (polygon_fits_the_model_rule, logs_are_mode_ps_rule,

@@ -43,6 +43,7 @@ import scipy.sparse as sp
 
 from tactile_nlp.config.problem import Problem
 from tactile_nlp.data.contact_log import ContactLog, load_csv
+from tactile_nlp.data.timeline import Timeline
 from tactile_nlp.estimate import data_checks
 from tactile_nlp.estimate.initial_guess import circle_shape
 from tactile_nlp.estimate.joint_solver import joint_solver
@@ -53,6 +54,7 @@ from tactile_nlp.estimate.pipeline import (
     PARTIAL_RADIUS_MM,
     estimator_log,
     estimator_rows,
+    nlp_data,
     structure_for,
     time_line_of,
     truth_of_log,
@@ -136,6 +138,10 @@ class PushLog:
     lbx: np.ndarray | None = None
     ubx: np.ndarray | None = None
     p: np.ndarray | None = None
+    timeline: Timeline | None = None  # the log's time line (its glitches out)
+    # contacts from the probe (estimation.contacts: probe): the data the NLP's parameters
+    # are packed from (the probe centres and force directions on the same knots)
+    probe_data: TactileData | None = None
 
 
 @dataclass
@@ -162,6 +168,9 @@ class ManyPushes:
     contact_rms: list[float] = field(default_factory=list)  # per log: contacts to outline, mm
     failures: list[str] = field(default_factory=list)  # why no success (each also a warning)
     xs: list[np.ndarray] = field(default_factory=list)  # per log: its NLP's variables
+    x_joint: np.ndarray | None = None  # the joint vector X of the solution
+    # contacts from the probe: the joint solve with the logs' fixed contacts it started from
+    fixed_start: ManyPushes | None = None
 
     def fail(self, reason: str) -> None:
         """No success for ``reason`` (a warning, and the failure result.json reports)."""
@@ -216,7 +225,8 @@ def read_logs(problem: Problem) -> list[PushLog]:
         data_checks.enforce(found, sub.source, path)
         elog = estimator_log(sub, log)
         data = prepare_data(elog, est.subsample, est.prediction, tl)
-        out.append(PushLog(path, sub, log, truth, with_free_space(sub, elog, data), first))
+        out.append(PushLog(path, sub, log, truth, with_free_space(sub, elog, data), first,
+                           timeline=tl))
     return out
 
 
@@ -260,22 +270,31 @@ def partial_logs(logs: list[PushLog]) -> bool:
     return any(is_partial(item.data.normal) for item in logs)
 
 
-def build_logs(problem: Problem, logs: list[PushLog]) -> tuple[np.ndarray, float | None]:
+def build_logs(problem: Problem, logs: list[PushLog], size_mm: float | None = None
+               ) -> tuple[np.ndarray, float | None]:
     """Each log's NLP, start, bounds and parameters, in place; the start outline and the
-    size prior (the first log's, where every log alone is partial; else none)."""
+    size prior (the first log's, where every log alone is partial; else none): the start
+    circle's radius, or ``size_mm`` where given (contacts from the probe: the size of the
+    outline the fixed contacts gave)."""
     est = problem.estimation
     n_points = est.control_points
     radius = start_radius(logs)
     shape0 = circle_shape(n_points, radius)
     c0 = float(limit_surface_c(shape0))
-    size = radius if partial_logs(logs) and est.initial_guess.partial_logs else None
+    size = ((radius if size_mm is None else float(size_mm))
+            if partial_logs(logs) and est.initial_guess.partial_logs else None)
     known = all(item.first_pose is not None for item in logs)
     for i, item in enumerate(logs):
         sub = item.problem if i == 0 else shape_terms_off(item.problem)
         data = replace(item.data, size_prior_mm=size if i == 0 else None)
         item.data = data
         weights = weights_of(sub.estimation.weights)
-        structure = structure_for(sub, n_points, data, weights)
+        # contacts from the probe: the NLP's data are the probe centres and force
+        # directions on the same knots (the start's dead reckoning keeps the logged contacts)
+        probe = (nlp_data(sub, estimator_log(sub, item.log), data, item.timeline)
+                 if est.contacts == "probe" else None)
+        item.probe_data = probe
+        structure = structure_for(sub, n_points, data if probe is None else probe, weights)
         # the frame: held first poses fix it; else the first log's centroid and theta
         structure = replace(structure, frame_fixed=known or i > 0,
                             optional_terms=tuple(t for t in optional_terms(weights)
@@ -301,7 +320,8 @@ def build_logs(problem: Problem, logs: list[PushLog]) -> tuple[np.ndarray, float
             lbx[j + 2], ubx[j + 2] = -np.inf, np.inf
         item.problem = sub
         item.nlp, item.x0, item.lbx, item.ubx = nlp, x0, lbx, ubx
-        item.p = pack_parameters(nlp.layout, data, sub.estimation, mu_c)
+        item.p = pack_parameters(nlp.layout, data if probe is None else probe, sub.estimation,
+                                 mu_c, sub.estimator_probe_radius())
     return shape0, size
 
 
@@ -372,14 +392,43 @@ def joint_start(logs: list[PushLog], maps: list[sp.csr_matrix], n: int
 
 
 def solve_many(problem: Problem, progress: Any = None) -> ManyPushes:
-    """Read the logs, build the joint NLP, solve it, evaluate where the logs have truth."""
+    """Read the logs, build the joint NLP, solve it, evaluate where the logs have truth.
+
+    With contacts from the probe (``estimation.contacts: probe``) first the same joint solve
+    with the logs' own (fixed) contacts, then the probe's from that estimate (as mode P
+    starts its probe NLP), unless the first is not finite (the probe's then starts from
+    the circle)."""
     say = progress or (lambda msg: None)
     if problem.estimation.mode != "PS":  # the schema's rule; a programmatic problem too
         raise PipelineError(f"{problem.source}: estimation.mode: data.logs needs mode PS")
+    if problem.estimation.contacts != "probe":
+        return _solve_joint(problem, say)
+    first = _solve_joint(with_estimation(problem, contacts="fixed"), say)
+    start = first.x_joint if np.all(np.isfinite(first.x_joint)) else None
+    say(f"{problem.name}: contacts fixed: {first.status}, {first.iterations} iterations; "
+        "next: contacts from the probe" + (", from that estimate" if start is not None
+                                           else ", from the circle"))
+    # the size prior about the first outline's size: about the start circle's it shrank
+    # the outline against contacts from the probe, which hold it less than the logs'
+    # normals do (two simulated partial square pushes: 2.8 mm off, against 0.39 mm)
+    size = (float(np.mean(np.hypot(first.shape[:, 0], first.shape[:, 1])))
+            if start is not None else None)
+    result = _solve_joint(problem, say, start, size)
+    result.fixed_start = first
+    result.build_s += first.build_s
+    result.solve_s += first.solve_s
+    return result
+
+
+def _solve_joint(problem: Problem, say: Any, start: np.ndarray | None = None,
+                 size_mm: float | None = None) -> ManyPushes:
+    """One joint solve of ``problem`` (:func:`solve_many`); ``start``: the joint vector to
+    start from (clipped into this NLP's bounds; None: the circle and dead reckoning);
+    ``size_mm``: the size prior's mean (None: the start circle's radius)."""
     t0 = time.perf_counter()
     logs = read_logs(problem)
     cover_check(problem, logs)
-    shape0, size = build_logs(problem, logs)
+    shape0, size = build_logs(problem, logs, size_mm)
     maps, n = joint_maps(logs, problem.data.log_physics == "shared")
     joint = stack([item.nlp for item in logs], [item.p for item in logs], maps,
                   linear=offset_mean_constraint(problem, logs, maps, n))
@@ -387,6 +436,8 @@ def solve_many(problem: Problem, progress: Any = None) -> ManyPushes:
                                  "many_pushes", stall=SHARED_OUTLINE_STALL,
                                  damping=DAMPING)
     x0, lb, ub = joint_start(logs, maps, n)
+    if start is not None:
+        x0 = np.clip(np.asarray(start, dtype=float), lb, ub)
     build_s = time.perf_counter() - t0
     say(f"{problem.name}: {len(logs)} logs, {sum(item.data.n_knots for item in logs)} knots, "
         f"{n} variables (built in {build_s:.1f} s); solving ...")
@@ -417,7 +468,7 @@ def solve_many(problem: Problem, progress: Any = None) -> ManyPushes:
     result = ManyPushes(problem, logs, shapes[0], shape0, poses, guesses, physics,
                         status in ("Solve_Succeeded", "Solved_To_Acceptable_Level"), status,
                         int(stats.get("iter_count", -1)), float(out["f"]), viol, build_s,
-                        solve_s, metrics, xs=[m @ x for m in maps])
+                        solve_s, metrics, xs=[m @ x for m in maps], x_joint=x)
     check_logs(result)
     placed = [i for i, item in enumerate(logs) if item.first_pose is None and i > 0]
     if placed and all(is_partial(item.data.normal) for item in logs):
@@ -476,7 +527,9 @@ def check_logs(result: ManyPushes) -> None:
                                             if result.xs else None),
                                 force=elog.force,
                                 force_limit_deg=item.problem.estimation.force_check_deg,
-                                motion_contacts=plausibility.motion_contacts(item.nlp))
+                                motion_contacts=plausibility.motion_contacts(item.nlp),
+                                probe_radius_mm=(item.problem.estimator_probe_radius()
+                                                 if item.probe_data is not None else None))
         if not pl.ok:
             result.fail(f"data.logs[{i}] ({result.problem.data.logs[i]}): implausible "
                         "estimate: " + "; ".join(pl.problems))

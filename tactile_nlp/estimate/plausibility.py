@@ -322,6 +322,30 @@ def fit_residual_mm(shape: np.ndarray, poses: np.ndarray, contact: np.ndarray,
     return float(np.sqrt(np.mean(dist[:n] ** 2)))
 
 
+def probe_gaps_mm(shape: np.ndarray, poses: np.ndarray, probe: np.ndarray,
+                  radius_mm: float) -> np.ndarray:
+    """(T,) each knot's probe centre, in the object frame of its pose, its signed distance
+    to the outline (positive outside) minus ``radius_mm`` (the probe radius plus its
+    offset): the residual of contacts from the probe (0 where the probe touches the
+    outline; the contact they imply always lies on it)."""
+    from tactile_nlp.model.geometry import points_in_polygon
+
+    d = np.asarray(probe, dtype=float) - poses[:, :2]
+    cs, sn = np.cos(poses[:, 2]), np.sin(poses[:, 2])
+    p = np.column_stack([cs * d[:, 0] + sn * d[:, 1], -sn * d[:, 0] + cs * d[:, 1]])
+    dist = point_polygon_distance(p, shape)
+    return np.where(points_in_polygon(p, shape), -dist, dist) - radius_mm
+
+
+def probe_fit_residual_mm(shape: np.ndarray, poses: np.ndarray, probe: np.ndarray,
+                          radius_mm: float, keep: float = RESIDUAL_KEEP) -> float:
+    """:func:`fit_residual_mm` of contacts from the probe: the RMS of the closest ``keep``
+    of :func:`probe_gaps_mm` in size."""
+    gap = np.sort(np.abs(probe_gaps_mm(shape, poses, probe, radius_mm)))
+    n = max(1, int(np.ceil(keep * len(gap))))
+    return float(np.sqrt(np.mean(gap[:n] ** 2)))
+
+
 def _every(out: Plausibility) -> str:
     """How a path was summed, for a message ("" where knot by knot)."""
     k = out.path_stride_knots
@@ -341,24 +365,33 @@ def _check_push(out: Plausibility, push_mm: float) -> None:
 
 
 def _check_data_fit(out: Plausibility, shape: np.ndarray, poses: np.ndarray, data: Any,
-                    rows: Any, residual: bool = True, probe_offset_mm: float = 0.0) -> None:
+                    rows: Any, residual: bool = True, probe_offset_mm: float = 0.0,
+                    probe_radius_mm: float | None = None) -> None:
     """The push and (with ``residual``) residual checks; ``rows``: the estimator log (probe,
     contact, normal and in_contact of every row). With a known outline (mode P) the
     residuals measure the poses' error, and a held first pose measured 0.36 mm off gives
     that much: no check there. The contacts are read as the model reads them: moved by the
     probe offset along their normals (an estimated offset; the engine's square believing a
     5.5 mm probe: offset -0.46 mm, G 0.33 mm, and its contacts as logged 0.44 mm from the
-    outline, over the limit)."""
+    outline, over the limit). With contacts from the probe (``probe_radius_mm``: the probe
+    radius the estimator believes) the residual is the probe centre's distance to the
+    outline minus that radius and the offset (:func:`probe_fit_residual_mm`), the noise the
+    probe centres' own scatter along the normals: what that NLP measures."""
     probe, contact, normal, in_contact = rows
     k0, k1 = int(data.knots[0]), int(data.knots[-1])
     _check_push(out, probe_push_mm(probe, normal, in_contact, k0, k1))
     sel = slice(k0, k1 + 1)
-    out.contact_noise_mm = contact_noise_mm(contact[sel], normal[sel],
+    measured = contact if probe_radius_mm is None else probe
+    out.contact_noise_mm = contact_noise_mm(measured[sel], normal[sel],
                                             None if in_contact is None else in_contact[sel])
-    contacts = np.asarray(data.contact, dtype=float)
-    if probe_offset_mm:
-        contacts = contacts - probe_offset_mm * np.asarray(data.normal, dtype=float)
-    out.residual_mm = fit_residual_mm(shape, poses, contacts)
+    if probe_radius_mm is not None:
+        out.residual_mm = probe_fit_residual_mm(shape, poses, probe[np.asarray(data.knots)],
+                                                probe_radius_mm + probe_offset_mm)
+    else:
+        contacts = np.asarray(data.contact, dtype=float)
+        if probe_offset_mm:
+            contacts = contacts - probe_offset_mm * np.asarray(data.normal, dtype=float)
+        out.residual_mm = fit_residual_mm(shape, poses, contacts)
     limit = RESIDUAL_FACTOR * out.contact_noise_mm + RESIDUAL_FLOOR_MM
     if residual and out.residual_mm > limit:
         out.add("residual", f"the contacts sit {out.residual_mm:.3g} mm (RMS of the closest "
@@ -634,6 +667,7 @@ def check(
     force: np.ndarray | None = None,
     force_limit_deg: float | None = FORCE_ANGLE_DEG,
     motion_contacts: str = LOGGED_CONTACTS,
+    probe_radius_mm: float | None = None,
 ) -> Plausibility:
     """The plausibility of an estimate (shape, poses at ``data.knots``, c) of the log whose
     estimator rows have the probe centres ``probe`` (see the module docstring);
@@ -645,7 +679,9 @@ def check(
     force (N, world) at every row of the estimator log (None: no force sensor, no check);
     ``force_limit_deg``: the force check's limit (None: no force check);
     ``motion_contacts``: which contacts the motion gaps were taken with
-    (:func:`motion_contacts`), as the soft-motion check says it."""
+    (:func:`motion_contacts`), as the soft-motion check says it; ``probe_radius_mm``: with
+    contacts from the probe the probe radius the estimator believes (the residual check then
+    reads the probe centres, :func:`_check_data_fit`; None: the logged contacts)."""
     rows = np.arange(int(data.knots[0]), int(data.knots[-1]) + 1)
     probe_path = float(np.sum(np.hypot(*np.diff(probe[rows], axis=0).T)))
     out = _check_poses(shape, poses, c, data, probe_path, initial_shape, shape_known)
@@ -658,7 +694,7 @@ def check(
                      force_limit_deg)
     if log_rows is not None:
         _check_data_fit(out, shape, poses, data, log_rows, residual=not shape_known,
-                        probe_offset_mm=probe_offset_mm)
+                        probe_offset_mm=probe_offset_mm, probe_radius_mm=probe_radius_mm)
     if constraint_violation > CONSTRAINT_TOL:
         out.add("constraints", f"the {constraints} are violated by "
                 f"{constraint_violation:.3g} (limit {CONSTRAINT_TOL:g} mm, rad)")

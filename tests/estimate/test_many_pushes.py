@@ -292,3 +292,52 @@ def test_the_offset_mean_is_held_only_for_each_logs_own_free_offset(offset_pushe
         if "data.log_offset_mean=prior" in overrides:  # the legacy start: offset 0
             assert all(item.x0[item.nlp.layout.global_index("probe_offset")] == 0.0
                        for item in logs)
+
+
+
+PROBE = ["estimation.contacts=probe", "estimation.cone_direction=normal",
+         "estimation.cone_mu_c=0"]
+
+
+@pytest.fixture(scope="module")
+def gap_pushes(tmp_path_factory: pytest.TempPathFactory) -> Path:
+    """Two partial square pushes whose probe sits each its own gap beyond its radius (1.1
+    and -0.1 mm out along the normals: a probe whose skin differs between pushes), the
+    logged contacts with it (probe - r n, as an import makes them)."""
+    folder = tmp_path_factory.mktemp("gaps")
+    path, _ = simulate_pushes(folder, "square", 2, 800, NOISE)
+    for i, off in enumerate(OWN_OFFSETS):
+        log = load_csv(folder / f"push{i}.csv")
+        on = log.in_contact
+        log.contact[on] = log.contact[on] + off * log.normal[on]
+        log.probe[on] = log.probe[on] + off * log.normal[on]
+        save_csv(log, folder / f"push{i}.csv")
+    return path
+
+
+@pytest.mark.slow
+def test_the_probe_fit_check_passes_the_truth_and_refuses_a_wrong_outline(gap_pushes: Path
+                                                                          ) -> None:
+    """The per-log fit check with contacts from the probe, read at the truth (the simulated
+    square at the true poses, each log's offset its gap): no log flagged, though the logged
+    contacts sit 1.1 and -0.1 mm off the outline; the same poses with the square 2 %
+    larger (its edges 1 mm out) or the offsets known at the believed 0.5 mm: every log
+    flagged by the fit check. Slow (about 10 s: the pushes simulated, the NLPs built)."""
+    from tactile_nlp.estimate.initial_guess import resample_polygon
+    from tactile_nlp.estimate.many_pushes import ManyPushes, build_logs, check_logs, read_logs
+
+    problem = load_problem(gap_pushes, FREE_OFFSET + PROBE)
+    logs = read_logs(problem)
+    build_logs(problem, logs)
+    square = resample_polygon(np.asarray(logs[0].truth.vertices, dtype=float), 8)
+
+    def flagged(shape: np.ndarray, offsets: list[float]) -> list[str]:
+        r = ManyPushes(problem, logs, shape, square, [i.truth.poses[i.data.knots] for i in logs],
+                       [], [{"c": 38.26, "probe_offset": o} for o in offsets], True,
+                       "Solve_Succeeded", 1, 0.0, 0.0, 0.0, 0.0)
+        check_logs(r)
+        return [f for f in r.failures if "contacts sit" in f]
+
+    assert flagged(square, list(OWN_OFFSETS)) == []
+    assert len(flagged(1.02 * square, list(OWN_OFFSETS))) == 2
+    assert len(flagged(square, [0.5, 0.5])) == 2

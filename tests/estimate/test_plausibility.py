@@ -506,3 +506,25 @@ def test_the_motion_check_says_which_contacts_the_model_was_run_with(square):
     assert "from the same poses and the logged contacts, turns it" in said["K"]
     assert f"from the same poses and {PROBE_CONTACTS}, turns it" in said["K_probe"]
     assert "logged contacts only started the solve" in said["K_probe"]
+
+
+def test_contacts_from_the_probe_are_checked_by_the_probe_gap(square):
+    """With contacts from the probe (probe_radius_mm) the fit check reads the probe centres'
+    distance to the outline minus the radius and offset, not the logged contacts: logged
+    contacts 1 mm off (a wrong normal or probe gap at import) do not flag the true outline;
+    an outline 1 mm inside the probe's reach is flagged (1 mm, on a probe track without
+    scatter), unless the log's probe offset is that 1 mm."""
+    data, probe, poses = _along_bottom(square, n=200)
+    p, contact, normal, on = _log_rows(data, probe)
+    off = (p, contact + [0.0, 1.0], normal, on)  # the logged contacts 1 mm inside
+    moved = SimpleNamespace(**{**data.__dict__, "contact": off[1]})
+    assert not check(square, poses, 38.26, moved, probe, 0.0, circle_shape(8, 30.0),
+                     log_rows=off).ok
+    assert check(square, poses, 38.26, moved, probe, 0.0, circle_shape(8, 30.0),
+                 log_rows=off, probe_radius_mm=5.0).ok
+    shrunk = square * 0.98  # the bottom edge 1 mm further from the probe
+    pl = check(shrunk, poses, 38.26, moved, probe, 0.0, circle_shape(8, 30.0), log_rows=off,
+               probe_radius_mm=5.0)
+    assert pl.codes == ["residual"] and pl.residual_mm == pytest.approx(1.0)
+    assert check(shrunk, poses, 38.26, moved, probe, 0.0, circle_shape(8, 30.0),
+                 log_rows=off, probe_radius_mm=5.0, probe_offset_mm=1.0).ok
