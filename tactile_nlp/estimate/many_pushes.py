@@ -60,6 +60,7 @@ from tactile_nlp.estimate.pipeline import (
     truth_of_log,
     with_free_space,
 )
+from tactile_nlp.estimate.plausibility import CONSTRAINT_TOL
 from tactile_nlp.estimate.stages import with_estimation
 from tactile_nlp.model.geometry import to_world
 from tactile_nlp.model.mechanics import limit_surface_c
@@ -84,6 +85,13 @@ PRINT_LEVEL = 0  # IPOPT output of the joint solve
 # model's stick/slide kinks the iterates cycle near the optimum (3 simulated square pushes:
 # 500 iterations within 5e-5 of the cost, the outline 0.01 mm from the truth)
 SHARED_OUTLINE_STALL: dict[str, Any] = {}
+# contacts from the probe: the same stop with the constraints met to the per-log check's
+# tolerance (plausibility.CONSTRAINT_TOL) instead of 1e-6. The probe's association moves
+# with the outline inside every motion step, and the iterates cycle at its kinks: two
+# simulated partial square pushes cycled with period 5 from iteration ~100 to the
+# 500-iteration limit, the cost within 0.015 % and the violation 1e-6 to 1.1e-4 along
+# each cycle, so the 1e-6 stop never held three iterates running
+PROBE_STALL: dict[str, Any] = {"acceptable_constr_viol_tol": CONSTRAINT_TOL}
 # Levenberg-Marquardt damping of the joint solve's Gauss-Newton Hessian. Without it the
 # Hessian of many partial logs is singular (directions no log's residual sees) and the
 # steps run away: 10 real hexagon pushes took steps of 1e6-6e7 with line-search steps of
@@ -432,8 +440,10 @@ def _solve_joint(problem: Problem, say: Any, start: np.ndarray | None = None,
     maps, n = joint_maps(logs, problem.data.log_physics == "shared")
     joint = stack([item.nlp for item in logs], [item.p for item in logs], maps,
                   linear=offset_mean_constraint(problem, logs, maps, n))
+    probe = problem.estimation.contacts == "probe"
     solver, keep = joint_solver(joint, problem.estimation.solver.max_iter, PRINT_LEVEL,
-                                 "many_pushes", stall=SHARED_OUTLINE_STALL,
+                                 "many_pushes",
+                                 stall=PROBE_STALL if probe else SHARED_OUTLINE_STALL,
                                  damping=DAMPING)
     x0, lb, ub = joint_start(logs, maps, n)
     if start is not None:

@@ -341,3 +341,24 @@ def test_the_probe_fit_check_passes_the_truth_and_refuses_a_wrong_outline(gap_pu
     assert flagged(square, list(OWN_OFFSETS)) == []
     assert len(flagged(1.02 * square, list(OWN_OFFSETS))) == 2
     assert len(flagged(square, [0.5, 0.5])) == 2
+
+
+@pytest.mark.slow
+def test_contacts_from_the_probe_recover_the_square_from_partial_pushes(
+        gap_pushes: Path) -> None:
+    """Contacts from the probe in mode PS (estimation.contacts: probe over data.logs): the
+    joint solve with the logs' own contacts, then the probe's from it, each log's own
+    offset free (their mean held at the believed 0.5 mm): the outline comes back (measured
+    0.26 mm RMS where touched, the first solve's 0.33), the offsets apart as the gaps are
+    (0.88 and 0.12 mm against 1.1 and -0.1), and the fit check, which reads the probe's
+    gap, passes. Slow: two joint solves, the second with the outline inside the motion
+    model."""
+    r = solve_many(load_problem(gap_pushes, FREE_OFFSET + PROBE))
+    assert r.fixed_start is not None  # the first solve, with the logs' own contacts
+    assert set(r.logs[0].nlp.residual_blocks) >= {"D_probe", "cone"}
+    assert "D" not in r.logs[0].nlp.residual_blocks
+    assert r.success, r.failures
+    assert r.outline["touched_rms_mm"] < 0.3, r.outline
+    assert r.outline["touched_rms_mm"] < r.fixed_start.outline["touched_rms_mm"]
+    got = [p["probe_offset"] for p in r.physics]
+    assert got[0] - got[1] > 0.6 and abs(np.mean(got) - 0.5) < 1e-6, got
