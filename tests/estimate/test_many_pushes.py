@@ -199,18 +199,25 @@ def test_each_log_is_checked_against_its_force_stream(square: tuple[Path, list[f
 OWN_OFFSETS = (1.1, -0.1)  # each log's probe offset, mm: mean 0.5, the believed one
 
 
-@pytest.fixture(scope="module")
-def offset_pushes(tmp_path_factory: pytest.TempPathFactory) -> Path:
-    """Two partial square pushes whose contacts sit each its own probe offset out along
-    their normals (a probe whose gap beyond its radius differs between pushes)."""
-    folder = tmp_path_factory.mktemp("offsets")
+def _pushes_moved_out(folder: Path, probe_too: bool) -> Path:
+    """Two partial square pushes with each log's contacts (and with ``probe_too`` its probe
+    centres) moved OWN_OFFSETS[i] out along the normals; the problem file."""
     path, _ = simulate_pushes(folder, "square", 2, 800, NOISE)
     for i, off in enumerate(OWN_OFFSETS):
         log = load_csv(folder / f"push{i}.csv")
         on = log.in_contact
         log.contact[on] = log.contact[on] + off * log.normal[on]
+        if probe_too:
+            log.probe[on] = log.probe[on] + off * log.normal[on]
         save_csv(log, folder / f"push{i}.csv")
     return path
+
+
+@pytest.fixture(scope="module")
+def offset_pushes(tmp_path_factory: pytest.TempPathFactory) -> Path:
+    """Two partial square pushes whose contacts sit each its own probe offset out along
+    their normals (a probe whose gap beyond its radius differs between pushes)."""
+    return _pushes_moved_out(tmp_path_factory.mktemp("offsets"), probe_too=False)
 
 
 FREE_OFFSET = ["estimation.physics.probe_offset=free", "estimation.physics.probe_offset_mm=0.5"]
@@ -304,15 +311,7 @@ def gap_pushes(tmp_path_factory: pytest.TempPathFactory) -> Path:
     """Two partial square pushes whose probe sits each its own gap beyond its radius (1.1
     and -0.1 mm out along the normals: a probe whose skin differs between pushes), the
     logged contacts with it (probe - r n, as an import makes them)."""
-    folder = tmp_path_factory.mktemp("gaps")
-    path, _ = simulate_pushes(folder, "square", 2, 800, NOISE)
-    for i, off in enumerate(OWN_OFFSETS):
-        log = load_csv(folder / f"push{i}.csv")
-        on = log.in_contact
-        log.contact[on] = log.contact[on] + off * log.normal[on]
-        log.probe[on] = log.probe[on] + off * log.normal[on]
-        save_csv(log, folder / f"push{i}.csv")
-    return path
+    return _pushes_moved_out(tmp_path_factory.mktemp("gaps"), probe_too=True)
 
 
 @pytest.mark.slow
