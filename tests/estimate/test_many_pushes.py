@@ -199,18 +199,25 @@ def test_each_log_is_checked_against_its_force_stream(square: tuple[Path, list[f
 OWN_OFFSETS = (1.1, -0.1)  # each log's probe offset, mm: mean 0.5, the believed one
 
 
-@pytest.fixture(scope="module")
-def offset_pushes(tmp_path_factory: pytest.TempPathFactory) -> Path:
-    """Two partial square pushes whose contacts sit each its own probe offset out along
-    their normals (a probe whose gap beyond its radius differs between pushes)."""
-    folder = tmp_path_factory.mktemp("offsets")
+def _pushes_moved_out(folder: Path, probe_too: bool) -> Path:
+    """Two partial square pushes with each log's contacts (and with ``probe_too`` its probe
+    centres) moved OWN_OFFSETS[i] out along the normals; the problem file."""
     path, _ = simulate_pushes(folder, "square", 2, 800, NOISE)
     for i, off in enumerate(OWN_OFFSETS):
         log = load_csv(folder / f"push{i}.csv")
         on = log.in_contact
         log.contact[on] = log.contact[on] + off * log.normal[on]
+        if probe_too:
+            log.probe[on] = log.probe[on] + off * log.normal[on]
         save_csv(log, folder / f"push{i}.csv")
     return path
+
+
+@pytest.fixture(scope="module")
+def offset_pushes(tmp_path_factory: pytest.TempPathFactory) -> Path:
+    """Two partial square pushes whose contacts sit each its own probe offset out along
+    their normals (a probe whose gap beyond its radius differs between pushes)."""
+    return _pushes_moved_out(tmp_path_factory.mktemp("offsets"), probe_too=False)
 
 
 FREE_OFFSET = ["estimation.physics.probe_offset=free", "estimation.physics.probe_offset_mm=0.5"]
@@ -292,3 +299,65 @@ def test_the_offset_mean_is_held_only_for_each_logs_own_free_offset(offset_pushe
         if "data.log_offset_mean=prior" in overrides:  # the legacy start: offset 0
             assert all(item.x0[item.nlp.layout.global_index("probe_offset")] == 0.0
                        for item in logs)
+
+
+
+PROBE = ["estimation.contacts=probe", "estimation.cone_direction=normal",
+         "estimation.cone_mu_c=0"]
+
+
+@pytest.fixture(scope="module")
+def gap_pushes(tmp_path_factory: pytest.TempPathFactory) -> Path:
+    """Two partial square pushes whose probe sits each its own gap beyond its radius (1.1
+    and -0.1 mm out along the normals: a probe whose skin differs between pushes), the
+    logged contacts with it (probe - r n, as an import makes them)."""
+    return _pushes_moved_out(tmp_path_factory.mktemp("gaps"), probe_too=True)
+
+
+@pytest.mark.slow
+def test_the_probe_fit_check_passes_the_truth_and_refuses_a_wrong_outline(gap_pushes: Path
+                                                                          ) -> None:
+    """The per-log fit check with contacts from the probe, read at the truth (the simulated
+    square at the true poses, each log's offset its gap): no log flagged, though the logged
+    contacts sit 1.1 and -0.1 mm off the outline; the same poses with the square 2 %
+    larger (its edges 1 mm out) or the offsets known at the believed 0.5 mm: every log
+    flagged by the fit check. Slow (about 10 s: the pushes simulated, the NLPs built)."""
+    from tactile_nlp.estimate.initial_guess import resample_polygon
+    from tactile_nlp.estimate.many_pushes import ManyPushes, build_logs, check_logs, read_logs
+
+    problem = load_problem(gap_pushes, FREE_OFFSET + PROBE)
+    logs = read_logs(problem)
+    build_logs(problem, logs)
+    square = resample_polygon(np.asarray(logs[0].truth.vertices, dtype=float), 8)
+
+    def flagged(shape: np.ndarray, offsets: list[float]) -> list[str]:
+        r = ManyPushes(problem, logs, shape, square, [i.truth.poses[i.data.knots] for i in logs],
+                       [], [{"c": 38.26, "probe_offset": o} for o in offsets], True,
+                       "Solve_Succeeded", 1, 0.0, 0.0, 0.0, 0.0)
+        check_logs(r)
+        return [f for f in r.failures if "contacts sit" in f]
+
+    assert flagged(square, list(OWN_OFFSETS)) == []
+    assert len(flagged(1.02 * square, list(OWN_OFFSETS))) == 2
+    assert len(flagged(square, [0.5, 0.5])) == 2
+
+
+@pytest.mark.slow
+def test_contacts_from_the_probe_recover_the_square_from_partial_pushes(
+        gap_pushes: Path) -> None:
+    """Contacts from the probe in mode PS (estimation.contacts: probe over data.logs): the
+    joint solve with the logs' own contacts, then the probe's from it, each log's own
+    offset free (their mean held at the believed 0.5 mm): the outline comes back (measured
+    0.26 mm RMS where touched, the first solve's 0.33), the offsets apart as the gaps are
+    (0.88 and 0.12 mm against 1.1 and -0.1), and the fit check, which reads the probe's
+    gap, passes. Slow: two joint solves, the second with the outline inside the motion
+    model."""
+    r = solve_many(load_problem(gap_pushes, FREE_OFFSET + PROBE))
+    assert r.fixed_start is not None  # the first solve, with the logs' own contacts
+    assert set(r.logs[0].nlp.residual_blocks) >= {"D_probe", "cone"}
+    assert "D" not in r.logs[0].nlp.residual_blocks
+    assert r.success, r.failures
+    assert r.outline["touched_rms_mm"] < 0.3, r.outline
+    assert r.outline["touched_rms_mm"] < r.fixed_start.outline["touched_rms_mm"]
+    got = [p["probe_offset"] for p in r.physics]
+    assert got[0] - got[1] > 0.6 and abs(np.mean(got) - 0.5) < 1e-6, got
