@@ -55,14 +55,11 @@ def main() -> int:
     args = ap.parse_args()
     scales = args.scale or [100.0]
     rt.REUSE = args.reuse
-    live = [f for f in sorted(rt.H5.glob("*.h5")) if rt.shape_of(f) != "rect1"][:: args.stride]
-    halves = {"A": live[0::2], "B": live[1::2]}
+    halves = rt.halves_of(args.stride)
     sets = ([], *([f"estimation.motion_still_scale={s:g}"] for s in scales))
     per: dict[str, dict] = {}
     for cal, test in (("A", "B"), ("B", "A")):
-        prof = args.study / f"profile_{cal}.yaml"
-        if not prof.is_file():
-            prof, _, _ = rt.calibrate_half(halves[cal], args.work, cal)
+        prof = rt.study_profile(args.study, halves[cal], args.work, cal)
 
         def one(f: Path, cal: str = cal, prof: Path = prof) -> tuple[Path, dict]:
             folder = args.work / f"tf_{cal}" / f.stem

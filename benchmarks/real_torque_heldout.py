@@ -75,13 +75,10 @@ def main() -> int:
     ap.add_argument("--reuse", action="store_true")
     args = ap.parse_args()
     rt.REUSE = args.reuse
-    live = [f for f in sorted(rt.H5.glob("*.h5")) if rt.shape_of(f) != "rect1"][:: args.stride]
-    halves = {"A": live[0::2], "B": live[1::2]}
+    halves = rt.halves_of(args.stride)
     per: dict[str, dict] = {}
     for cal, test in (("A", "B"), ("B", "A")):
-        prof = args.study / f"profile_{cal}.yaml"
-        if not prof.is_file():
-            prof, _, _ = rt.calibrate_half(halves[cal], args.work, cal)
+        prof = rt.study_profile(args.study, halves[cal], args.work, cal)
 
         def one(f: Path, cal: str = cal, prof: Path = prof) -> tuple[Path, dict]:
             got = rt.import_and_solve(

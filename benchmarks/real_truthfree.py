@@ -138,6 +138,22 @@ def calibrate_half(files: list[Path], work: Path, name: str
     return prof, time.perf_counter() - t0, code
 
 
+def halves_of(stride: int) -> dict[str, list[Path]]:
+    """The live-force pushes (rect1 left out) sorted by file name, every ``stride``-th,
+    split into halves A (even) and B (odd)."""
+    live = [f for f in sorted(H5.glob("*.h5")) if shape_of(f) != "rect1"][::stride]
+    return {"A": live[0::2], "B": live[1::2]}
+
+
+def study_profile(study: Path, files: list[Path], work: Path, name: str) -> Path:
+    """Half ``name``'s profile: ``study``'s profile_NAME.yaml where that run made one, else
+    calibrated on ``files`` in ``work``."""
+    prof = study / f"profile_{name}.yaml"
+    if not prof.is_file():
+        prof, _, _ = calibrate_half(files, work, name)
+    return prof
+
+
 def rig_note(profile_text: str) -> str:
     """The profile's rig probe shift, if any (sized at the calibration logs' reference
     poses: an extrinsic calibration)."""
@@ -214,8 +230,7 @@ def main() -> int:
     global REUSE
     REUSE = args.reuse
     CALIBRATE_ARGS.extend(args.calibrate_arg)
-    live = [f for f in sorted(H5.glob("*.h5")) if shape_of(f) != "rect1"][:: args.stride]
-    halves = {"A": live[0::2], "B": live[1::2]}
+    halves = halves_of(args.stride)
     rows: dict[str, dict[str, list]] = {}
     per_push: dict[str, list] = {}
     notes = []

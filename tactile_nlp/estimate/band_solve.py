@@ -17,7 +17,6 @@ tests/estimate/test_band_solve.py).
 from __future__ import annotations
 
 import ctypes
-import functools
 
 import numpy as np
 from scipy.linalg import LinAlgError
@@ -73,10 +72,10 @@ _DP = ctypes.POINTER(ctypes.c_double)
 _IP = ctypes.POINTER(ctypes.c_int)
 
 
-@functools.cache  # looked up once a process (the solver asks every iteration)
 def kernel() -> object | None:
     """The compiled kernel (a ctypes function), or None: no compiler, compiling failed, or
-    $TACTILE_NLP_INTERPRET is 1 (then LAPACK's per-column solves)."""
+    $TACTILE_NLP_INTERPRET is 1 (then LAPACK's per-column solves). Looked up once a process
+    (:func:`tactile_nlp.nlp.compiled.c_kernels` keeps it)."""
     fns = c_kernels("band_lu_solve_rows", SOURCE, FLAGS, {"band_lu_solve_rows": (
         None, [ctypes.c_int, ctypes.c_int, ctypes.c_int, _DP, ctypes.c_int, _IP, _DP,
                ctypes.c_int, ctypes.c_int])})

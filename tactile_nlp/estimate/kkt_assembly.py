@@ -18,7 +18,6 @@ Where no C compiler is found, compiling fails or $TACTILE_NLP_INTERPRET is 1,
 from __future__ import annotations
 
 import ctypes
-import functools
 
 import numpy as np
 
@@ -134,10 +133,10 @@ _CHAIN_ARGS = [_I, _I, _I, _DP, _L, _L, _L, _DP, _L, _L, _IP, _IP, _IP, _IP, _I,
                _I, _DP, _IP, _IP]
 
 
-@functools.cache  # looked up once a process (the solver asks every iteration)
 def kernels() -> tuple[object, object] | None:
     """The compiled (cost, chain constraint) kernels as ctypes functions, or None: no
-    compiler, compiling failed, or $TACTILE_NLP_INTERPRET is 1."""
+    compiler, compiling failed, or $TACTILE_NLP_INTERPRET is 1. Looked up once a process
+    (:func:`tactile_nlp.nlp.compiled.c_kernels` keeps it)."""
     fns = c_kernels("kkt_assembly", SOURCE, FLAGS,
                     {"kkt_cost": (ctypes.c_int, _COST_ARGS),
                      "kkt_chain_constraint": (ctypes.c_int, _CHAIN_ARGS)})

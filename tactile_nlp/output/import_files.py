@@ -142,7 +142,7 @@ def _contacts_lines(imp: ImportedPush, profile_path: Path | None) -> list[str]:
                 "  to the probe at the Vicon pose and contact is detected from that distance; a "
                 "robot has",
                 "  no Vicon while it pushes (the default, contacts: force, is truth-free)."]
-    f = o.force or ForceContactSettings(force_threshold_n=o.detection.force_threshold_n)
+    f = _force_settings(imp)
     how = (f"  normals from the sensor's torque (the friction angle asin(tz / r|F|), "
            f"+-{f.torque_window} rows, {_tare_words(imp)}, inside the cone of mu_c {f.mu_c:g});"
            if o.normals == "force_torque" else
@@ -162,12 +162,14 @@ def _tare_words(imp: ImportedPush) -> str:
     if imp.torque_tare is None:
         return "tared"
     zero, rows = imp.torque_tare
-    if rows < _tare_settings(imp).torque_zero_rows:
+    if rows < _force_settings(imp).torque_zero_rows:
         return f"not tared: {rows} rows without force, the zero taken as 0"
     return f"tared at {zero:+.3g} N mm from {rows} rows without force"
 
 
-def _tare_settings(imp: ImportedPush) -> ForceContactSettings:
+def _force_settings(imp: ImportedPush) -> ForceContactSettings:
+    """The force-contact settings the import used (its options', else the defaults at its
+    detection threshold)."""
     o = imp.options
     return o.force or ForceContactSettings(force_threshold_n=o.detection.force_threshold_n)
 
@@ -179,7 +181,7 @@ def torque_tare_warning(imp: ImportedPush) -> str | None:
     if imp.torque_tare is None:
         return None
     _, rows = imp.torque_tare
-    s = _tare_settings(imp)
+    s = _force_settings(imp)
     if rows >= s.torque_zero_rows:
         return None
     return (f"the torque's zero is not tared: {rows} rows have |F| below "
