@@ -154,8 +154,8 @@ def _other_start_up(tracker: Tracker) -> list[record.Stage]:
     other = tracker.start_up_other
     if other is None:
         return []
-    # the gate held the physics: the other is the c-free batch; else the gated one
-    how = "c free from the start" if tracker.start_up_note else "the physics staged and gated"
+    # the tracking started from the gated batch: the other is the c-free one; else the gated
+    how = "c free from the start" if tracker.start_up_gated else "the physics staged and gated"
     return [other.stage_record(f"start-up batch ({how}): {len(other.knots)} knots, not used")]
 
 

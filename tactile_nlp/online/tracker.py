@@ -35,8 +35,8 @@ dropped). A window longer than the log is therefore the batch solve (tests/test_
 Where the problem stages c (a recorded log), that batch runs twice: with c free from the
 start (mu_c and the probe offset known: what the window estimates) and with the physics
 staged and gated as ``solve`` does; the tracking phase starts from the gated one where its
-gate held c and mu_c at their belief (the window then ties c to the shape), else from the
-c-free one (:meth:`Tracker._gate`).
+gate held c and mu_c at their belief (the window then ties c to the shape) and it passed its
+checks or neither did, else from the c-free one (:meth:`Tracker._gate`).
 
 Units: mm and rad; ``t`` in the log's unit (``online.time_unit_s`` seconds each).
 """
@@ -213,6 +213,7 @@ class Tracker:
         # the choice between them was (None: one batch, c not staged or not yet run)
         self.start_up_other: Estimate | None = None
         self.start_up_note: str | None = None
+        self.start_up_gated = False  # the tracking started from the gated batch
         self.W = int(window_knots or online.window_knots)
         if self.W < 2:
             raise TrackerError(f"{problem.source}: online.window_knots: need >= 2, got {self.W}")
@@ -691,26 +692,33 @@ class Tracker:
         """The start-up batch the tracking phase starts from: ``free`` (c free from the
         start, mu_c known: what the window can estimate) unless the batch's physics gate,
         in ``gated`` (the problem's physics staged as `solve` stages them), held c and mu_c
-        at their belief: then ``gated``, whose c the window ties to the shape as it does
-        (the free c is the model's error pulling it: a noisy probe's log, c 20.2 mm free
-        against the outline's 23.0, tracked 7.8 deg off the truth with c free and 0.8 with
-        c tied). Where the gate frees c or mu_c, ``free``: the window cannot estimate
-        mu_c, and where c is freed the gate found the data identify it (on the engine logs
-        and their 2-revolution cuts it frees c at the start-up, so nothing changes there)."""
+        at their belief and ``gated`` passed its checks (or neither batch did): then
+        ``gated``, whose c the window ties to the shape as it does (the free c is the
+        model's error pulling it: a noisy probe's log, c 20.2 mm free against the outline's
+        23.0, tracked 7.8 deg off the truth with c free and 0.8 with c tied). Where the gate
+        frees c or mu_c, ``free``: the window cannot estimate mu_c, and where c is freed the
+        gate found the data identify it (on the engine logs and their 2-revolution cuts it
+        frees c at the start-up, so nothing changes there). Where the gate held the physics
+        but only ``free`` passed its checks, ``free``, with a note saying so."""
         lay = gated.nlp.layout
         held = not lay.free_c and "mu" not in lay.globals
-        d = np.unwrap(free.poses[:, 2]) - np.unwrap(gated.poses[:, 2])
-        turn = float(np.degrees(np.max(np.abs(d - d[0]))))
         if not held:
             self.start_up_other = gated
             return free
-        self.start_up_other = free
-        self.start_up_note = (
-            f"the start-up batch: the physics gate held c at the belief "
-            f"({gated.c:.2f} mm, c_scale {self.problem.estimation.physics.c_scale:g} x "
-            f"c(uniform pressure) of the outline) where c free from the start took "
-            f"{free.c:.2f} mm (the two batches' turns up to {turn:.2f} deg apart): the "
-            f"tracking window ties c to the shape")
+        d = np.unwrap(free.poses[:, 2]) - np.unwrap(gated.poses[:, 2])
+        turn = float(np.degrees(np.max(np.abs(d - d[0]))))
+        held_at = (f"the start-up batch: the physics gate held c at the belief "
+                   f"({gated.c:.2f} mm, c_scale {self.problem.estimation.physics.c_scale:g} x "
+                   f"c(uniform pressure) of the outline) where c free from the start took "
+                   f"{free.c:.2f} mm (the two batches' turns up to {turn:.2f} deg apart)")
+        if free.solve.success and not gated.solve.success:
+            self.start_up_other = gated
+            self.start_up_note = (
+                f"{held_at}, but that batch failed its checks ({gated.failure}) where the "
+                f"c-free one passed: the tracking starts from the c-free batch, c free")
+            return free
+        self.start_up_other, self.start_up_gated = free, True
+        self.start_up_note = f"{held_at}: the tracking window ties c to the shape"
         return gated
 
     def _parameters(self, w: Window, first: int) -> np.ndarray:

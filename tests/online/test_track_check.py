@@ -217,15 +217,14 @@ def test_a_track_given_a_wrong_c_is_flagged_and_the_right_one_passes(square_yaml
 
 
 @pytest.mark.slow
-def test_the_noisy_probe_log_no_longer_drifts_and_exits_3_for_its_start_up(
+def test_the_noisy_probe_log_starts_from_the_passing_batch_and_its_drift_is_flagged(
         noisy_ellipse_log, tmp_path, capsys):
-    """The new user's noisy ellipse (tests/online/test_tracker.py): with c free from the
-    start its track drifted 6.09 deg from the batch of the same log (exit 3, drifting).
-    The start-up batch now goes through the batch's physics gate, which holds c: the track
-    stays within the drift limit of the batch (measured 2.64 deg, c 23.12 mm against the
-    batch's 23.16), and `track` exits 3 for what that start-up batch fails (the spacing
-    check: 1.3 revolutions do not decide this outline), as `solve` of those rows would;
-    result.json's notes say which start-up batch the tracking began from."""
+    """The new user's noisy ellipse (tests/online/test_tracker.py): the start-up batch
+    through the batch's physics gate holds c but fails its spacing check (1.3 revolutions
+    do not decide this outline with c tied); the c-free batch passes it and is the start.
+    With c free the track drifts 6.09 deg from the batch of the same log, which passes
+    (measured; c 19.26 mm against the batch's 23.16): `track` exits 3 for the drift, and
+    result.json's notes say which start-up batch the tracking began from and why."""
     import json
 
     from tactile_nlp.cli import main
@@ -233,15 +232,15 @@ def test_the_noisy_probe_log_no_longer_drifts_and_exits_3_for_its_start_up(
     code = main(["track", str(noisy_ellipse_log), "--out", str(tmp_path / "o"), "--no-plots"])
     err = capsys.readouterr().err
     assert code == 3, err
-    assert "exit 3: the start-up batch (279 knots) is no success: the log does not decide " \
-        "the outline" in err and "drifting" not in err
+    assert "exit 3: drifting track: its turn departs from the batch" in err
+    assert "the start-up batch (279 knots) is no success" not in err
     res = json.loads((tmp_path / "o" / "result.json").read_text())
     d = res["online"]["drift"]
-    assert not res["success"] and d["checked"] and d["ok"] and d["theta_max_deg"] < 4.0
-    assert abs(d["batch_c_mm"] - d["track_c_mm"]) < 0.5
-    assert res["plausibility"]["problems"] == []
+    assert not res["success"] and d["checked"] and not d["ok"] and d["theta_max_deg"] > 5.0
+    assert d["batch_c_mm"] - d["track_c_mm"] > 2.0
     (note,) = [n for n in res["notes"] if n.startswith("the start-up batch: the physics gate")]
+    assert "but that batch failed its checks (the log does not decide the outline" in note
     assert f"note: {note}" in err
-    assert [s["stage"] for s in res["stages"]] == [
-        "start-up batch: 279 knots", "start-up batch (c free from the start): 279 knots, "
-        "not used"]
+    assert [(s["stage"], s["success"]) for s in res["stages"]] == [
+        ("start-up batch: 279 knots", True),
+        ("start-up batch (the physics staged and gated): 279 knots, not used", False)]

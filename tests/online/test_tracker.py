@@ -16,7 +16,6 @@ from tactile_nlp.config.problem import load_problem
 from tactile_nlp.estimate.metrics import G_metric
 from tactile_nlp.estimate.pipeline import estimate, load_data, structure_for
 from tactile_nlp.estimate.solver import solve
-from tactile_nlp.model.mechanics import limit_surface_c
 from tactile_nlp.nlp.formulation import build, pack_parameters, prepare_data
 from tactile_nlp.online.replay import final_metrics, online_summary, replay, samples_of
 from tactile_nlp.online.tracker import GAUGE_WEIGHT, Sample, Tracker, TrackerError
@@ -254,28 +253,47 @@ def test_a_recorded_log_is_tracked_with_c_free_and_the_rest_known(square_yaml, t
 
 def test_the_start_up_takes_the_gated_batch_only_where_the_gate_held_the_physics():
     """Tracker._gate: the batch solved as `solve` stages the physics is the start where
-    its gate held c and mu_c (c tied to the shape, mu_c not a variable); where it freed
-    either, the c-free batch (what the window estimates) is, and the other is kept aside."""
+    its gate held c and mu_c (c tied to the shape, mu_c not a variable) and it passed its
+    checks, or neither batch did; where the gate freed either, or only the c-free batch
+    passed, the c-free batch (what the window estimates) is, and the other is kept aside."""
     from types import SimpleNamespace
 
-    def batch(c: float, globals_: tuple[str, ...], turn: float = 0.0) -> SimpleNamespace:
+    def batch(c: float, globals_: tuple[str, ...], turn: float = 0.0,
+              ok: bool = True) -> SimpleNamespace:
         lay = SimpleNamespace(free_c="c" in globals_, globals=globals_)
         poses = np.zeros((5, 3))
         poses[:, 2] = np.linspace(0.0, turn, 5)
-        return SimpleNamespace(c=c, nlp=SimpleNamespace(layout=lay), poses=poses)
+        return SimpleNamespace(c=c, nlp=SimpleNamespace(layout=lay), poses=poses,
+                               solve=SimpleNamespace(success=ok),
+                               failure=None if ok else "the log does not decide the outline")
+
+    def gate(free: SimpleNamespace, gated: SimpleNamespace) -> tuple:
+        t = SimpleNamespace(problem=problem, start_up_other=None, start_up_note=None,
+                            start_up_gated=False)
+        return Tracker._gate(t, free, gated), t
 
     problem = SimpleNamespace(estimation=SimpleNamespace(physics=SimpleNamespace(c_scale=1.0)))
     free = batch(20.2, ("c",))
     for gated, held in ((batch(23.0, (), np.radians(6.0)), True),
                         (batch(22.0, ("c", "mu")), False), (batch(23.0, ("mu",)), False),
-                        (batch(21.0, ("c",)), False)):
-        t = SimpleNamespace(problem=problem, start_up_other=None, start_up_note=None)
-        out = Tracker._gate(t, free, gated)
+                        (batch(21.0, ("c",)), False), (batch(21.0, ("c",), ok=False), False)):
+        out, t = gate(free, gated)
         assert out is (gated if held else free) and t.start_up_other is (free if held else gated)
-        assert (t.start_up_note is not None) == held
-    t = SimpleNamespace(problem=problem, start_up_other=None, start_up_note=None)
-    Tracker._gate(t, free, batch(23.0, (), np.radians(6.0)))
-    assert "took 20.20 mm (the two batches' turns up to 6.00 deg apart)" in t.start_up_note
+        assert (t.start_up_note is not None) == held == t.start_up_gated
+    out, t = gate(free, batch(23.0, (), np.radians(6.0)))
+    assert "took 20.20 mm (the two batches' turns up to 6.00 deg apart): the tracking window " \
+        "ties c to the shape" in t.start_up_note
+    # held, but only the c-free batch passed its checks: the c-free batch, said in the note
+    gated = batch(23.0, (), np.radians(6.0), ok=False)
+    out, t = gate(free, gated)
+    assert out is free and t.start_up_other is gated and not t.start_up_gated
+    assert "but that batch failed its checks (the log does not decide the outline) where " \
+        "the c-free one passed: the tracking starts from the c-free batch" in t.start_up_note
+    # held and neither passed: the gated batch, as where both pass
+    for ok_free in (True, False):
+        gated = batch(23.0, (), np.radians(6.0), ok=ok_free)
+        out, t = gate(batch(20.2, ("c",), ok=ok_free), gated)
+        assert out is gated and t.start_up_gated
 
 
 def test_a_known_c_is_the_believed_c_scale_times_the_outline_s(square_yaml, tiny_overrides):
@@ -303,28 +321,27 @@ def test_a_known_c_is_the_believed_c_scale_times_the_outline_s(square_yaml, tiny
 
 
 @pytest.mark.slow
-def test_a_noisy_probe_log_is_tracked_with_the_batch_physics(noisy_ellipse_log):
+def test_a_noisy_probe_log_starts_from_the_batch_that_passes(noisy_ellipse_log):
     """A new user's log: a simulated ellipse pushed across its long side with a noisy probe
     (0.05 mm on 0.18 mm steps) and a 40-row gap, saved as a log (physics auto: staged),
-    then 5 rows deleted (dropouts) and 8 flagged out of contact (a loss). c freed without
-    the batch's gate took 20.2 mm at the start-up (the truth's 23.8, the outline's 23.0)
-    and its 41 tracking knots drifted to 7.8 deg off the truth at the last (evaluation
-    only). The start-up batch solved as `solve` stages the physics: the gate holds c and
-    mu_c at the belief, the window ties c to the shape, and the tracking knots end 0.8 deg
-    off, none past 3.7 deg."""
+    then 5 rows deleted (dropouts) and 8 flagged out of contact (a loss). The start-up
+    batch solved as `solve` stages the physics holds c and mu_c at the belief (c tied to
+    the outline's 23.0 mm) but fails its spacing check on 1.3 revolutions; c freed without
+    the gate (20.2 mm; the truth's 23.8) passes it, so the tracking starts from that batch
+    and keeps the gated one aside, and its tracking knots drift to 7.8 deg off the truth
+    at the last (evaluation only; `track`'s drift check flags it, results/track_check.md)."""
     problem = load_problem(noisy_ellipse_log)
     log, truth, _ = load_data(problem)
     tracker = Tracker(problem)
     replay(tracker, log)
     assert tracker.phase == "tracking" and tracker.faults.dropouts and tracker.faults.losses
+    assert tracker.limit_surface == "free" and tracker.reinit.solve.success
+    assert tracker.reinit.c < 21.0 and not tracker.start_up_gated
+    other = tracker.start_up_other
+    assert not other.nlp.layout.free_c and not other.solve.success
+    assert "the log does not decide the outline" in other.failure
+    assert "but that batch failed its checks" in tracker.start_up_note
     rows = tracker.knot_rows()
     n0 = len(tracker.reinit.knots)
     err = np.degrees(np.abs(tracker.knot_poses()[n0:, 2] - truth.poses[rows[n0:], 2]))
-    assert len(err) > 30 and err[-1] < 2.0 and err.max() < 6.0
-    # the gated batch was the start: c tied to the shape, the c-free batch kept aside
-    assert tracker.limit_surface == "shape" and not tracker.reinit.nlp.layout.free_c
-    assert tracker.start_up_other.nlp.layout.free_c
-    assert tracker.start_up_other.c < tracker.reinit.c - 2.0
-    assert tracker.start_up_note.startswith("the start-up batch: the physics gate held c")
-    c_shape = problem.estimation.physics.c_scale * limit_surface_c(tracker.state(0.0).shape)
-    assert tracker.state(0.0).c == pytest.approx(c_shape, rel=1e-9)
+    assert len(err) > 30 and err[-1] > 5.0  # the c-free start drifts
