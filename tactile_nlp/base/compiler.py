@@ -40,6 +40,15 @@ def compiler_path() -> str:
         "e.g. `apt-get install gcc`, or set CC to its path")
 
 
+def has_compiler() -> bool:
+    """Whether :func:`compiler_path` finds a compiler."""
+    try:
+        compiler_path()
+    except NoCompiler:
+        return False
+    return True
+
+
 def run_compiler(cmd: list[str], folder: Path) -> tuple[int, str]:
     """Run a compiler call in a process group of its own (exit code, stderr). Interrupted,
     the whole group gets SIGTERM: the driver removes its temporary files and its cc1 stops

@@ -8,17 +8,9 @@ import numpy as np
 import pytest
 from scipy.linalg.lapack import dgbtrf, dgbtrs
 
-from tactile_nlp.base.compiler import NoCompiler, compiler_path
+from tactile_nlp.base.compiler import compiler_path, has_compiler
 from tactile_nlp.estimate import band_solve
 from tactile_nlp.nlp import compiled as compiled_mod
-
-
-def _has_compiler() -> bool:
-    try:
-        compiler_path()
-    except NoCompiler:
-        return False
-    return True
 
 
 def _built() -> None:
@@ -39,7 +31,7 @@ def _band(n: int, h: int, rng: np.random.Generator) -> tuple[np.ndarray, np.ndar
     return A, ab
 
 
-@pytest.mark.skipif(not _has_compiler(), reason="no C compiler")
+@pytest.mark.skipif(not has_compiler(), reason="no C compiler")
 @pytest.mark.parametrize("n,h", [(1, 2), (7, 3), (300, 8)])
 def test_the_kernel_solves_as_lapack_and_a_dense_solve(n, h):
     _built()
@@ -63,7 +55,7 @@ def test_the_kernel_solves_as_lapack_and_a_dense_solve(n, h):
     assert np.array_equal(b, kept)  # the right-hand side is not overwritten
 
 
-@pytest.mark.skipif(not _has_compiler(), reason="no C compiler")
+@pytest.mark.skipif(not has_compiler(), reason="no C compiler")
 def test_a_factor_of_the_wrong_shape_is_refused():
     _built()
     _, ab = _band(10, 2, np.random.default_rng(0))

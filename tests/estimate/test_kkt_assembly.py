@@ -7,7 +7,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from tactile_nlp.base.compiler import NoCompiler, compiler_path
+from tactile_nlp.base.compiler import compiler_path, has_compiler
 from tactile_nlp.config.problem import load_problem
 from tactile_nlp.estimate import kkt_assembly
 from tactile_nlp.estimate import structured_solver as ss
@@ -16,14 +16,6 @@ from tactile_nlp.nlp import compiled as compiled_mod
 from tactile_nlp.nlp.item_blocks import ItemBlocks
 
 GAP = ["data.simulate.gaps=[[1000,1150]]"]  # 150 steps lost: the chain is cut
-
-
-def _has_compiler() -> bool:
-    try:
-        compiler_path()
-    except NoCompiler:
-        return False
-    return True
 
 
 def _kernels() -> tuple[object, object]:
@@ -45,7 +37,7 @@ def _system(square_yaml, overrides):
     return ss._Indexing(ib, blocks, est.lbx == est.ubx), blocks, est
 
 
-@pytest.mark.skipif(not _has_compiler(), reason="no C compiler")
+@pytest.mark.skipif(not has_compiler(), reason="no C compiler")
 @pytest.mark.parametrize("extra", [["estimation.motion=hard"], ["estimation.motion=soft"],
                                    GAP], ids=["hard", "soft", "gap"])
 def test_the_compiled_assembly_agrees_with_numpys(square_yaml, short_overrides, extra):
@@ -64,7 +56,7 @@ def test_the_compiled_assembly_agrees_with_numpys(square_yaml, short_overrides, 
     assert np.abs(ref[0]).max() > 0 and np.abs(ref[1]).max() > 0  # something was placed
 
 
-@pytest.mark.skipif(not _has_compiler(), reason="no C compiler")
+@pytest.mark.skipif(not has_compiler(), reason="no C compiler")
 def test_an_entry_outside_the_band_is_refused(square_yaml, short_overrides):
     ix, blocks, _ = _system(square_yaml, short_overrides)
     sysm = ss._System(ix)

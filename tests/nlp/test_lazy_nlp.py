@@ -8,21 +8,13 @@ import casadi as ca
 import numpy as np
 import pytest
 
-from tactile_nlp.base.compiler import NoCompiler, compiler_path
+from tactile_nlp.base.compiler import has_compiler
 from tactile_nlp.config.problem import load_problem
 from tactile_nlp.estimate import pipeline
 from tactile_nlp.estimate.pipeline import load_data
 from tactile_nlp.nlp import compiled as compiled_mod
 from tactile_nlp.nlp.formulation import LazyNLP, build
 from tactile_nlp.nlp.item_blocks import ItemBlocks
-
-
-def _has_compiler() -> bool:
-    try:
-        compiler_path()
-    except NoCompiler:
-        return False
-    return True
 
 
 def _prepared(square_yaml, overrides):
@@ -74,7 +66,7 @@ def test_lazy_nlp_rows_and_jacobians_match_the_built_nlp(square_yaml, short_over
     assert not lazy.is_built
 
 
-@pytest.mark.skipif(not _has_compiler(), reason="no C compiler")
+@pytest.mark.skipif(not has_compiler(), reason="no C compiler")
 def test_compiled_item_functions_give_the_interpreters_numbers(square_yaml, short_overrides,
                                                                tmp_path, monkeypatch):
     monkeypatch.setenv(compiled_mod.CACHE_ENV, str(tmp_path))
