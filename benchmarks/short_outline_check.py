@@ -5,16 +5,16 @@ logs that exit 0 in results/short_logs.md (:data:`SIMULATED_SHORT`), the whole e
 and the shipped simulated problems at their defaults. Each row: G (mm, against the log's true
 poses: evaluation only), the check's signal (the median posterior sd of the outline's control
 points along their normals, mm, from result.json's uncertainty.shape_normal_std; its
-largest; the fitted motion bias, % of the twist), the exit code without the check and with
-it (tactile_nlp.estimate.outline_check), and the reason of an exit 3.
+largest; the fitted motion bias, % of the twist; the covered share), the exit code, whether
+the check (tactile_nlp.estimate.outline_check) warns, and the reason of an exit 3.
 
     nice -n 10 python -P benchmarks/short_outline_check.py [--work DIR] [--only TEXT ...]
-        [--reuse] [--out results/short_outline_check.md]
+        [--skip TEXT ...] [--reuse] [--out results/short_outline_check.md]
 
-Each solve is a fresh process of this checkout (PYTHONPATH). "without the check" is read
-from result.json: 0 where the job succeeded or the check's reason is its only failure.
-``--reuse`` reads an earlier run's files in --work (made with or without the check: both
-exits are derived the same way). Units: mm.
+Each solve is a fresh process of this checkout (PYTHONPATH). The exit code is read from
+result.json: 0 where the job succeeded or the check's reason is its only failure (a draft
+of the check failed the job). ``--reuse`` reads an earlier run's files in --work (made with
+or without the check: the exit and the warning are derived the same way). Units: mm.
 """
 
 from __future__ import annotations
@@ -40,7 +40,7 @@ ENGINE = ("physics_square", "physics_triangle", "physics_hexagon", "physics_elli
           "physics_rough_square", "physics_rough_triangle", "physics_rough_hexagon",
           "physics_rough_ellipse")
 ROWS_LOGS = ("physics_hexagon", "physics_square", "physics_ellipse", "physics_triangle")
-SIMULATED = ("square", "ellipse", "hexagon", "triangle", "fig8")
+SIMULATED = ("square", "ellipse", "hexagon", "triangle")  # fig8.yaml is a sweep
 # the shortest simulated logs that exit 0 in results/short_logs.md (0.75 to 1.01 revolutions)
 SIMULATED_SHORT = (("square", 2000), ("square", 2500), ("triangle", 2000), ("triangle", 2500),
                    ("hexagon", 2500))
@@ -82,34 +82,51 @@ def cut(problem: Path, folder: Path, rows: int | None = None, fraction: float | 
     return folder / "problem.yaml"
 
 
-def cases(work: Path) -> list[tuple[str, Path]]:
-    """(name, problem file) of every case, the new user's case first."""
+def cases(work: Path) -> list[tuple[str, Path, list[str]]]:
+    """(name, problem file, extra solve arguments) of every case, the new user's first."""
     logs, out = work / "logs", []
     hexagon = ROOT / "problems" / "physics_hexagon.yaml"
-    out.append(("physics_hexagon 2000 rows", cut(hexagon, logs / "hexagon_2000", rows=2000)))
+    out.append(("physics_hexagon 2000 rows", cut(hexagon, logs / "hexagon_2000", rows=2000),
+                []))
+    out.append(("physics_hexagon 2000 rows, subsample 10", logs / "hexagon_2000" /
+                "problem.yaml", ["--set", "estimation.subsample=10"]))
     for seed in (7, 99):
         out.append((f"physics_hexagon 2000 rows, noise seed {seed}",
-                    cut(hexagon, logs / f"hexagon_2000_n{seed}", rows=2000, noise_seed=seed)))
+                    cut(hexagon, logs / f"hexagon_2000_n{seed}", rows=2000, noise_seed=seed),
+                    []))
     for name in ROWS_LOGS:
         for rows in (2000, 3000, 4000):
             if (name, rows) != ("physics_hexagon", 2000):
                 out.append((f"{name} {rows} rows",
                             cut(ROOT / "problems" / f"{name}.yaml",
-                                logs / f"{name}_{rows}", rows=rows)))
+                                logs / f"{name}_{rows}", rows=rows), []))
     from tactile_nlp.bench.short_logs import write_log_problem
 
     for name, steps in SIMULATED_SHORT:
         problem, rev = write_log_problem(ROOT / "problems" / f"{name}.yaml", steps,
                                          logs / f"sim_{name}_{steps}")
-        out.append((f"simulated {name} {steps} steps ({rev:.2f} rev)", problem))
+        out.append((f"simulated {name} {steps} steps ({rev:.2f} rev)", problem, []))
     for name in ENGINE:
         for f in (0.25, 0.5, 0.75):
             out.append((f"{name} {round(100 * f)} %",
                         cut(ROOT / "problems" / f"{name}.yaml",
-                            logs / f"{name}_{round(100 * f)}pc", fraction=f)))
-    for name in ENGINE + SIMULATED:
-        out.append((f"{name} whole (defaults)", ROOT / "problems" / f"{name}.yaml"))
+                            logs / f"{name}_{round(100 * f)}pc", fraction=f), []))
+    for name in ENGINE:
+        out.append((f"{name} whole (defaults)", ROOT / "problems" / f"{name}.yaml", []))
+    for name in SIMULATED:
+        out.append((f"simulated {name} whole (defaults)", ROOT / "problems" / f"{name}.yaml",
+                    []))
     return out
+
+
+def turns(problem: Path) -> float | None:
+    """The probe's turns around the object over the problem's log (from its true poses:
+    evaluation only); None for a simulated problem."""
+    from tactile_nlp.data.contact_log import load_csv
+    from tactile_nlp.data.simulator import revolutions
+
+    log = (yaml.safe_load(problem.read_text()).get("data") or {}).get("log")
+    return None if log is None else revolutions(load_csv(problem.parent / log))
 
 
 def signal(out: Path) -> dict:
@@ -127,9 +144,9 @@ def signal(out: Path) -> dict:
     check_only = failure.startswith(outline_check.REASON_START) and \
         "; " not in failure.replace("(median; ", "(median, ")
     before = 0 if r.get("success") or check_only else 3
-    return {"sd": sd, "sd_max": None if sd is None else max(nstd),
-            "bias": u.get("motion_drift_pct"), "before": before,
-            "after": 3 if before or reason else 0, "fires": reason is not None}
+    cover = (r.get("plausibility") or {}).get("coverage")
+    return {"cover": cover, "sd": sd, "sd_max": None if sd is None else max(nstd),
+            "bias": u.get("motion_drift_pct"), "before": before, "fires": reason is not None}
 
 
 def fmt(v: float | None, spec: str = ".3f") -> str:
@@ -140,34 +157,37 @@ def fmt(v: float | None, spec: str = ".3f") -> str:
 def markdown(rows: list[tuple[str, dict]], command: str) -> str:
     """The results file."""
     lines = ["# The outline check on short logs", "", f"`{command}`", "",
-             "G (mm, against the log's true poses: evaluation only) of `tactile-nlp solve "
+             "*rev*: the probe's turns around the object (from the true poses); G (mm, "
+             "against the log's true poses: evaluation only) of `tactile-nlp solve "
              "--no-plots` with each problem's settings; *outline sd*: the median posterior "
              "standard deviation of the outline's control points along their normals (mm, "
              "result.json uncertainty.shape_normal_std), the signal of the check (limit "
              f"{outline_check.OUTLINE_SD_LIMIT_MM:g} mm); *max sd*: the largest; *motion "
              "bias*: the fitted motion-model bias (% of the twist, x/y/theta; named in the "
-             "reason, not used); the exit code without the check and with it. Exit-3 "
-             "reasons other than the check's are below the table.", "",
-             "| case | G mm | outline sd mm | max sd mm | motion bias % | exit without | "
-             "exit with |", "|---|---|---|---|---|---|---|"]
+             "reason, not used); *covered*: the share of the outline the contacts touched "
+             "(result.json plausibility.coverage); the exit code; whether the check warns. "
+             "Exit-3 reasons are below the table.", "",
+             "| case | rev | G mm | outline sd mm | max sd mm | motion bias % | covered % | "
+             "exit | warns |", "|---|---|---|---|---|---|---|---|---|"]
     why = []
     for name, r in rows:
         bias = "-" if not r.get("bias") else "/".join(f"{v:+.0f}" for v in r["bias"])
-        flip = " (the check)" if r.get("after") != r.get("before") else ""
-        lines.append(f"| {name} | {fmt(r.get('G_mm'))} | {fmt(r.get('sd'), '.2f')} | "
-                     f"{fmt(r.get('sd_max'), '.2f')} | {bias} | {r.get('before', '-')} | "
-                     f"{r.get('after', '-')}{flip} |")
+        cover = "-" if r.get("cover") is None else f"{100 * r['cover']:.0f}"
+        lines.append(f"| {name} | {fmt(r.get('rev'), '.2f')} | {fmt(r.get('G_mm'))} | "
+                     f"{fmt(r.get('sd'), '.2f')} | "
+                     f"{fmt(r.get('sd_max'), '.2f')} | {bias} | {cover} | "
+                     f"{r.get('before', '-')} | {'yes' if r.get('fires') else ''} |")
         if r.get("why") and r.get("before") == 3:
             why.append(f"- {name}: {r['why']}")
     exit0 = [r for _, r in rows if r.get("before") == 0]
-    flips = [n for n, r in rows if r.get("before") == 0 and r.get("after") == 3]
-    lines += ["", f"{len(rows)} cases; {len(exit0)} exit 0 without the check; the check "
-              f"makes {len(flips)} of them exit 3: {', '.join(flips) or 'none'}."]
-    if exit0:
-        kept = [r["sd"] for r in exit0 if r.get("sd") is not None and r["after"] == 0]
-        if kept:
-            lines.append(f"Largest outline sd of an exit-0 case the check keeps: "
-                         f"{max(kept):.2f} mm.")
+    warned = [f"{n} (G {fmt(r.get('G_mm'))})" for n, r in rows
+              if r.get("before") == 0 and r.get("fires")]
+    lines += ["", f"{len(rows)} cases; {len(exit0)} exit 0; the check warns on "
+              f"{len(warned)} of them: {', '.join(warned) or 'none'}."]
+    quiet = [r["sd"] for r in exit0 if r.get("sd") is not None and not r.get("fires")]
+    if quiet:
+        lines.append(f"Largest outline sd of an exit-0 case without the warning: "
+                     f"{max(quiet):.2f} mm.")
     return "\n".join(lines + [""] + why) + "\n"
 
 
@@ -176,22 +196,24 @@ def main() -> int:
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     ap.add_argument("--work", type=Path, default=Path("/tmp/short_outline_check"))
     ap.add_argument("--only", nargs="*", default=None, help="cases whose name has one of these")
+    ap.add_argument("--skip", nargs="*", default=(), help="leave out cases whose name has one")
     ap.add_argument("--reuse", action="store_true")
     ap.add_argument("--out", type=Path, default=ROOT / "results" / "short_outline_check.md")
     args = ap.parse_args()
     command = "python -P benchmarks/short_outline_check.py " + " ".join(
         shlex.quote(a) for a in sys.argv[1:])
     rows = []
-    for name, problem in cases(args.work):
-        if args.only and not any(t in name for t in args.only):
+    for name, problem, extra in cases(args.work):
+        if args.only and not any(t in name for t in args.only) or \
+                any(t in name for t in args.skip):
             continue
         out = args.work / "runs" / name.replace(" ", "_").replace(",", "").replace("%", "pc")
-        r = solve(ROOT, problem, [], out, reuse=args.reuse)
-        r.update(signal(out))
+        r = solve(ROOT, problem, extra, out, reuse=args.reuse)
+        r.update(signal(out), rev=turns(problem))
         rows.append((name, r))
         print(f"{name}: G {fmt(r.get('G_mm'))} mm, outline sd {fmt(r.get('sd'), '.2f')} mm "
-              f"(max {fmt(r.get('sd_max'), '.2f')}), exit {r.get('before')} -> "
-              f"{r.get('after')} (run: {r['exit']})", flush=True)
+              f"(max {fmt(r.get('sd_max'), '.2f')}), exit {r.get('before')}, "
+              f"warns {bool(r.get('fires'))} (run: {r['exit']})", flush=True)
     args.out.write_text(markdown(rows, command.strip()))
     print(args.out)
     return 0

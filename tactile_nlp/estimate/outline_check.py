@@ -1,14 +1,13 @@
-"""The outline check: an estimate whose outline the log leaves loose is no success.
+"""The outline check: a warning where the log leaves the estimate's outline loose.
 
 A log that goes around its object about once can solve to a plausible outline that is
 still mm off: the contacts are fitted, but the poses and the outline trade against each
 other along the unvisited stretch, and the motion model's fitted bias absorbs the
 difference. The posterior says so: the outline's control points have a standard deviation
 along their normals of several mm. This check reads that (``uncertainty.shape_normal_std``
-of result.json) and makes the estimate no success (exit 3) where the typical control
-point's standard deviation (the median over the control points: the stretches the contacts
-did not reach count only where they are most of the outline) is above
-:data:`OUTLINE_SD_LIMIT_MM`. It reads no truth.
+of result.json) and warns where the typical control point's standard deviation (the
+median over the control points: the stretches the contacts did not reach count only where
+they are most of the outline) is above :data:`OUTLINE_SD_LIMIT_MM`. It reads no truth.
 """
 
 from __future__ import annotations
@@ -19,12 +18,13 @@ from typing import Any
 import numpy as np
 
 # mm; the median posterior sd of the outline's control points along their normals above
-# which the log does not pin the outline down: between the largest of an exit-0 case that
-# is right (2.6 mm: the engine hexagon's and triangle's first 25 % of rows, G 1.1-1.4 mm)
-# and the smallest of the one-revolution engine hexagon that exited 0 with G 5.6-6.4 mm
-# (4.1 mm), near their geometric mean (results/short_outline_check.md)
+# which the log does not pin the outline down: between the engine hexagon's and triangle's
+# first 25 % of rows (2.6 mm, G 1.1-1.4 mm) and the engine hexagon's first 2,000 rows (4.2
+# to 6.8 mm, G 5.6-6.4 mm; results/short_outline_check.md), their geometric mean. Right
+# estimates reach it too (a simulated triangle at 0.83 revolutions, G 0.20 mm: 4.8 mm), so
+# it warns, it does not fail
 OUTLINE_SD_LIMIT_MM = 3.3
-# the failure's first words (benchmarks/short_outline_check.py finds the check by them)
+# the warning's first words (benchmarks/short_outline_check.py finds the check by them)
 REASON_START = "the log does not pin down the outline"
 
 
@@ -42,7 +42,7 @@ def outline_sd_mm(normal_std: Sequence[float] | None) -> float | None:
 def loose_outline_reason(normal_std: Sequence[float] | None,
                          motion_drift_pct: Sequence[float] | None = None,
                          limit_mm: float = OUTLINE_SD_LIMIT_MM) -> str | None:
-    """Why the estimate is no success where its outline is loose (its median control-point
+    """What the warning says where the estimate's outline is loose (its median control-point
     sd above ``limit_mm``), or None. ``motion_drift_pct`` (the fitted motion-model bias,
     % of the twist: x, y, theta) is named in the reason where given; it does not decide."""
     sd = outline_sd_mm(normal_std)
@@ -62,12 +62,14 @@ def loose_outline_reason(normal_std: Sequence[float] | None,
 
 
 def apply(result: Any, mode: str) -> str | None:
-    """Make ``result`` (an :class:`~tactile_nlp.estimate.outcome.Estimate`) no success where
-    its outline is loose (mode PS, with a posterior); the reason, or None."""
+    """Warn where the outline of ``result`` (an :class:`~tactile_nlp.estimate.outcome.
+    Estimate`) is loose (mode PS, with a posterior); the warning, or None. A warning, not
+    exit 3: right estimates reach the same signal (a simulated triangle at 0.83
+    revolutions: G 0.20 mm, 4.8 mm; results/short_outline_check.md)."""
     u = getattr(result, "uncertainty", None)
     if mode != "PS" or u is None:
         return None
     reason = loose_outline_reason(u.shape_normal_std, u.motion_drift_pct)
     if reason is not None:
-        result.fail(reason)
+        result.warnings.append(reason)
     return reason

@@ -1,5 +1,5 @@
 """The outline check (tactile_nlp.estimate.outline_check): hand values, and a slow end-to-end
-solve of the engine hexagon cut to 2,000 rows (about one revolution)."""
+solve of the engine hexagon cut to 2,000 rows (0.82 revolutions): it warns."""
 
 from __future__ import annotations
 
@@ -43,19 +43,18 @@ def test_rule_against_the_limit() -> None:
     assert oc.loose_outline_reason(triangle) is None
 
 
-def test_apply_fails_the_estimate_in_mode_ps_only() -> None:
-    failed: list[str] = []
+def test_apply_warns_in_mode_ps_only() -> None:
     unc = SimpleNamespace(shape_normal_std=[6.0] * 8, motion_drift_pct=None)
-    est = SimpleNamespace(uncertainty=unc, fail=failed.append)
-    assert oc.apply(est, "P") is None and not failed
+    est = SimpleNamespace(uncertainty=unc, warnings=[])
+    assert oc.apply(est, "P") is None and not est.warnings
     why = oc.apply(est, "PS")
-    assert why is not None and failed == [why]
-    est = SimpleNamespace(uncertainty=None, fail=failed.append)
-    assert oc.apply(est, "PS") is None and len(failed) == 1
+    assert why is not None and est.warnings == [why]
+    est = SimpleNamespace(uncertainty=None, warnings=[])
+    assert oc.apply(est, "PS") is None and not est.warnings
 
 
 @pytest.mark.slow
-def test_one_revolution_engine_hexagon_exits_3(tmp_path: Path) -> None:
+def test_one_revolution_engine_hexagon_warns(tmp_path: Path) -> None:
     lines = (ROOT / "problems" / "physics" / "hexagon.csv").read_text().splitlines()
     (tmp_path / "hex2000.csv").write_text("\n".join(lines[:2002]) + "\n")
     out = tmp_path / "out"
@@ -65,8 +64,8 @@ def test_one_revolution_engine_hexagon_exits_3(tmp_path: Path) -> None:
          str(ROOT / "problems" / "physics_hexagon.yaml"), "--set",
          f"data.log={tmp_path / 'hex2000.csv'}", "--out", str(out), "--no-plots"],
         env=env, capture_output=True, text=True, timeout=1800)
-    assert proc.returncode == 3, proc.stderr[-2000:]
-    assert oc.REASON_START in proc.stderr
+    assert proc.returncode == 0, proc.stderr[-2000:]
+    assert "WARNING: " + oc.REASON_START in proc.stderr
     r = json.loads((out / "result.json").read_text())
-    assert r["success"] is False and r["failure"].startswith(oc.REASON_START)
+    assert any(w.startswith(oc.REASON_START) for w in r["warnings"])
     assert r["metrics"]["G_mm"] > 2.0  # evaluation only: the estimate is indeed loose
