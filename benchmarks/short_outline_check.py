@@ -9,7 +9,7 @@ largest; the fitted motion bias, % of the twist; the covered share), the exit co
 the check (tactile_nlp.estimate.outline_check) warns, and the reason of an exit 3.
 
     nice -n 10 python -P benchmarks/short_outline_check.py [--work DIR] [--only TEXT ...]
-        [--skip TEXT ...] [--reuse] [--out results/short_outline_check.md]
+        [--skip TEXT ...] [--reuse] [--note TEXT] [--out results/short_outline_check.md]
 
 Each solve is a fresh process of this checkout (PYTHONPATH). The exit code is read from
 result.json: 0 where the job succeeded or the check's reason is its only failure (a draft
@@ -154,9 +154,10 @@ def fmt(v: float | None, spec: str = ".3f") -> str:
     return "-" if v is None else format(v, spec)
 
 
-def markdown(rows: list[tuple[str, dict]], command: str) -> str:
-    """The results file."""
+def markdown(rows: list[tuple[str, dict]], command: str, note: str = "") -> str:
+    """The results file (``note``: a line under the command)."""
     lines = ["# The outline check on short logs", "", f"`{command}`", "",
+             *([note, ""] if note else []),
              "*rev*: the probe's turns around the object (from the true poses); G (mm, "
              "against the log's true poses: evaluation only) of `tactile-nlp solve "
              "--no-plots` with each problem's settings; *outline sd*: the median posterior "
@@ -198,6 +199,7 @@ def main() -> int:
     ap.add_argument("--only", nargs="*", default=None, help="cases whose name has one of these")
     ap.add_argument("--skip", nargs="*", default=(), help="leave out cases whose name has one")
     ap.add_argument("--reuse", action="store_true")
+    ap.add_argument("--note", default="", help="a line under the command (the code it ran)")
     ap.add_argument("--out", type=Path, default=ROOT / "results" / "short_outline_check.md")
     args = ap.parse_args()
     command = "python -P benchmarks/short_outline_check.py " + " ".join(
@@ -214,7 +216,7 @@ def main() -> int:
         print(f"{name}: G {fmt(r.get('G_mm'))} mm, outline sd {fmt(r.get('sd'), '.2f')} mm "
               f"(max {fmt(r.get('sd_max'), '.2f')}), exit {r.get('before')}, "
               f"warns {bool(r.get('fires'))} (run: {r['exit']})", flush=True)
-    args.out.write_text(markdown(rows, command.strip()))
+    args.out.write_text(markdown(rows, command.strip(), args.note))
     print(args.out)
     return 0
 

@@ -103,7 +103,7 @@ def cmd_solve(args: argparse.Namespace) -> int:
          f"solving mode {est.mode}, motion {est.motion}, prediction {est.prediction}, "
          f"subsample {est.subsample} ...")
     result = estimate(problem, log, truth, solver_factory=factory)
-    outline_check.apply(result, est.mode)  # exit 3 where the log leaves the outline loose
+    outline_check.apply(result, est.mode)  # a warning where the log leaves the outline loose
     library = None if factory is None else str(getattr(factory, "library", args.compiled))
     info = summary(problem, result, time.perf_counter() - t0, library)
     files = write_estimate(args.out, info, result, log, truth,
