@@ -241,6 +241,18 @@ def check_output_dir(path: str | Path, what: str = "--out") -> Path:
     return path
 
 
+def check_output_file(path: str | Path, what: str = "--out") -> Path:
+    """Raise :class:`OutputError` (naming ``what`` and ``path``) unless ``path`` can be written
+    as a file: not a folder, and its folder writable (checked as :func:`check_output_dir`
+    does, nothing left behind). Called before the work, so a long run is not lost on it."""
+    path = Path(path)
+    if path.is_dir():
+        raise OutputError(f"{what} {path}: is a folder; expected a file name (e.g. "
+                          f"{path / 'profile.yaml'})")
+    check_output_dir(path.parent, what=f"{what} {path}: its folder")
+    return path
+
+
 def _pid_alive(pid: int) -> bool:
     try:
         os.kill(pid, 0)

@@ -9,7 +9,7 @@ import math
 from pathlib import Path
 from typing import Any
 
-from tactile_nlp.base.fileio import atomic_path, output_path
+from tactile_nlp.base.fileio import atomic_path, check_output_file, output_path
 from tactile_nlp.commands.common import EXIT_BAD_INPUT, say_failure
 from tactile_nlp.commands.common import log as say
 
@@ -30,6 +30,7 @@ def cmd_calibrate(args: argparse.Namespace) -> int:
     if unused:
         say(f"error: {unused}")
         return EXIT_BAD_INPUT
+    check_output_file(args.out)  # before the solves: a folder given as --out loses nothing
     if args.model_error_only:
         prof, full = PhysicsProfile(physics=False, logs=[str(p) for p in args.problems]), None
         header = (f"Model-error level written by `tactile-nlp calibrate --model-error-only` "

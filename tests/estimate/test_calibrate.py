@@ -471,3 +471,24 @@ def test_globals_the_logs_carry_no_information_on_are_undecided_not_a_crash() ->
     found = checks(FIVE, BELIEF, sd, 12, [], {}, (-3.0, 3.0), False)
     assert found["undecided"][0].startswith("the logs carry no information on c_scale")
     assert not any("ended at its start" in r for r in found["undecided"])
+
+
+def test_cli_calibrate_refuses_a_folder_as_out_before_any_solve(
+        tmp_path: Path, monkeypatch: pytest.MonkeyPatch,
+        capsys: pytest.CaptureFixture[str]) -> None:
+    """``--out w/`` (a folder) was found only after the joint solve and the folds (exit 1,
+    "Is a directory"): it is refused before them (exit 2), naming the path."""
+    import tactile_nlp.estimate.calibrate as cal
+
+    calls = []
+    monkeypatch.setattr(cal, "calibrate", lambda *a, **k: calls.append(a))
+    folder = tmp_path / "w"
+    folder.mkdir()
+    assert main(["calibrate", str(tmp_path / "a.yaml"), "--out", str(folder), "--no-cv"]) == 2
+    assert "is a folder; expected a file name" in capsys.readouterr().err
+    assert calls == []
+    under_a_file = tmp_path / "f.txt"
+    under_a_file.write_text("x")
+    assert main(["calibrate", str(tmp_path / "a.yaml"), "--out",
+                 str(under_a_file / "p.yaml"), "--no-cv"]) == 2
+    assert calls == []
