@@ -184,7 +184,7 @@ def band_caveat(unc: Any, settings: dict[str, Any] | None) -> str:
     if ((s.get("estimation") or {}).get("uncertainty") or {}).get("model_error") == "none":
         return base + " (estimation.uncertainty.model_error: none)"
     return (base + ": no model-error level widened it, and on recorded logs such bands are "
-            "too narrow (docs/uncertainty.md)")
+            "often too narrow (docs/uncertainty.md)")
 
 
 def time_axis_label(settings: dict[str, Any] | None) -> str:
