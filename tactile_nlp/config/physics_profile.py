@@ -143,15 +143,41 @@ class ModelErrorLevel:
             raise ModelErrorError(f"{source}: {exc}") from None
         known = {"model", "scale", "floor", "growth", "correlation_knots", "effective_errors",
                  "level_sd_pct", "logs", "sized_with"}
-        corr = d.get("correlation_knots") or {}
-        neff = d.get("effective_errors") or {}
-        lsd = d.get("level_sd_pct") or {}
+
+        def optional(key: str, default: float, positive: bool, null_ok: bool = False
+                     ) -> tuple[float, ...]:
+            """A per-component mapping the level may omit (then ``default``): finite
+            numbers > 0 (``positive``) or >= 0; ``null_ok``: null (or .nan) is unknown."""
+            m = d.get(key)
+            if m is None:
+                return (default,) * len(COMPONENTS)
+            if not isinstance(m, dict):
+                raise ModelErrorError(f"{source}: 'model_error.{key}': expected a mapping "
+                                      f"with {', '.join(COMPONENTS)}, got {m!r}")
+            out = []
+            for q in COMPONENTS:
+                v = m.get(q, default)
+                if null_ok and (v is None or (_is_number(v) and math.isnan(v))):
+                    out.append(math.nan)
+                    continue
+                if not _is_number(v) or not math.isfinite(v) or v < 0 or (positive and v == 0):
+                    what = "> 0" if positive else ">= 0"
+                    raise ModelErrorError(
+                        f"{source}: 'model_error.{key}.{q}': expected a number {what}"
+                        + (" (null: unknown)" if null_ok else "") + f", got {v!r}")
+                out.append(float(v))
+            return tuple(out)
+
+        n_logs = d.get("logs") or 0
+        if not _is_number(n_logs) or not math.isfinite(n_logs) or n_logs != int(n_logs) \
+                or n_logs < 0:
+            raise ModelErrorError(f"{source}: 'model_error.logs': expected a whole number >= "
+                                  f"0 (the logs the level was sized on), got {n_logs!r}")
         return cls(scale=scale, floor=floor, growth=growth,
-                   correlation_knots=tuple(float(corr.get(q, 1.0)) for q in COMPONENTS),
-                   effective_errors=tuple(float(neff.get(q, 0.0)) for q in COMPONENTS),
-                   level_sd_pct=tuple(math.nan if lsd.get(q, 0.0) is None
-                                      else float(lsd.get(q, 0.0)) for q in COMPONENTS),
-                   logs=int(d.get("logs") or 0),
+                   correlation_knots=optional("correlation_knots", 1.0, True),
+                   effective_errors=optional("effective_errors", 0.0, False),
+                   level_sd_pct=optional("level_sd_pct", 0.0, False, null_ok=True),
+                   logs=int(n_logs),
                    extra={k: v for k, v in d.items() if k not in known},
                    sized_with=sized_with)
 
@@ -233,13 +259,31 @@ def save_profile(profile: PhysicsProfile, path: str | Path, header: str = "") ->
     Path(path).write_text(text, encoding="utf-8")
 
 
+def _is_number(v: Any) -> bool:
+    """A YAML number (an int or a float, NaN and inf included; not a bool)."""
+    return isinstance(v, (int, float)) and not isinstance(v, bool)
+
+
 def _number(d: dict, key: str, source: str) -> float:
     v = d.get(key)
     lo, hi = LIMITS[key]
-    if isinstance(v, bool) or not isinstance(v, (int, float)) or not math.isfinite(v) \
-            or not lo <= v <= hi:
+    if not _is_number(v) or not math.isfinite(v) or not lo <= v <= hi:
         raise ProfileError(f"{source}: '{key}': expected a number in [{lo}, {hi}], got {v!r}")
     return float(v)
+
+
+def _check_sd(sd: Any, source: str) -> dict[str, float]:
+    """A profile's ``sd``: a mapping of numbers >= 0 (calibrate writes .inf where the logs
+    carry no information on a quantity; .nan is unknown too)."""
+    if sd is None:
+        return {}
+    if not isinstance(sd, dict):
+        raise ProfileError(f"{source}: 'sd': expected a mapping, got {sd!r}")
+    for k, v in sd.items():
+        if not _is_number(v) or v < 0:
+            raise ProfileError(f"{source}: 'sd.{k}': expected a number >= 0 (the standard "
+                               f"deviation; .inf or .nan: unknown), got {v!r}")
+    return {str(k): float(v) for k, v in sd.items()}
 
 
 def _check_rig(rig: Any, source: str) -> None:
@@ -282,9 +326,11 @@ def load_profile(path: str | Path) -> PhysicsProfile:
         raise ProfileError(f"{path}: 'physics: not calibrated' and no 'model_error': the "
                            "profile holds nothing")
     values = {q: _number(d, q, str(path)) for q in QUANTITIES} if physics else {}
-    sd = d.get("sd") or {}
-    if not isinstance(sd, dict):
-        raise ProfileError(f"{path}: 'sd': expected a mapping, got {sd!r}")
+    sd = _check_sd(d.get("sd"), str(path))
+    logs = d.get("logs")
+    if logs is not None and not isinstance(logs, list):
+        raise ProfileError(f"{path}: 'logs': expected a list of the problem files it was "
+                           f"calibrated on, got {logs!r}")
     _check_rig(d.get("rig"), str(path))
     try:
         settings = SolveSettings.read(d.get(CALIBRATED_WITH), CALIBRATED_WITH)
@@ -293,8 +339,7 @@ def load_profile(path: str | Path) -> PhysicsProfile:
     extra = {k: v for k, v in d.items()
              if k not in {"profile", "version", "sd", "logs", "physics", "model_error",
                           CALIBRATED_WITH, *QUANTITIES}}
-    return PhysicsProfile(**values, sd={k: float(v) for k, v in sd.items()},
-                          logs=[str(x) for x in d.get("logs") or []], extra=extra,
+    return PhysicsProfile(**values, sd=sd, logs=[str(x) for x in logs or []], extra=extra,
                           physics=physics, model_error=level, calibrated_with=settings)
 
 
