@@ -304,6 +304,31 @@ def _check_rig(rig: Any, source: str) -> None:
                            f"within +-{SHIFT_LIMIT_MM:g}, got {v!r}")
 
 
+# calibrate's between_pushes: key -> (what it is, lowest, highest, lowest allowed)
+BETWEEN_PUSHES = {
+    "cone_scale_deg": ("the scale of the cone term's robust loss, deg", 0.0, 90.0, False),
+    "probe_offset_sd_mm": ("the probe offset's sd between pushes, mm", 0.0, 100.0, True),
+}
+
+
+def _check_between_pushes(bp: Any, source: str) -> None:
+    """A profile's ``between_pushes``: absent, or a mapping whose known keys (if given) are
+    finite numbers in their range (a malformed one is refused, not replaced by a default)."""
+    if bp is None:
+        return
+    if not isinstance(bp, dict):
+        raise ProfileError(f"{source}: 'between_pushes': expected a mapping, got {bp!r}")
+    for key, (what, lo, hi, lo_ok) in BETWEEN_PUSHES.items():
+        v = bp.get(key)
+        if v is None:
+            continue
+        if not _is_number(v) or not math.isfinite(v) or not (lo <= v if lo_ok else lo < v) \
+                or v > hi:
+            rng = f"[{lo:g}, {hi:g}]" if lo_ok else f"({lo:g}, {hi:g}]"
+            raise ProfileError(f"{source}: 'between_pushes.{key}': expected a number in {rng} "
+                               f"({what}), got {v!r}")
+
+
 def load_profile(path: str | Path) -> PhysicsProfile:
     """Read and check a profile file (errors name the file and the field)."""
     path = Path(path)
@@ -332,6 +357,7 @@ def load_profile(path: str | Path) -> PhysicsProfile:
         raise ProfileError(f"{path}: 'logs': expected a list of the problem files it was "
                            f"calibrated on, got {logs!r}")
     _check_rig(d.get("rig"), str(path))
+    _check_between_pushes(d.get("between_pushes"), str(path))
     try:
         settings = SolveSettings.read(d.get(CALIBRATED_WITH), CALIBRATED_WITH)
     except SettingsError as exc:

@@ -48,3 +48,13 @@ def test_solve_with_a_bad_profile_field_exits_2_naming_it(tmp_path: Path, capsys
     err = capsys.readouterr().err
     assert code == EXIT_BAD_INPUT, err
     assert "bad.yaml" in err and "'sd.mu_c'" in err and "expected a number" in err
+
+
+def test_import_with_a_list_cone_scale_exits_2(tmp_path: Path, capsys) -> None:
+    push = build_push(tmp_path / "data")
+    bad = _profile(tmp_path, between_pushes={"cone_scale_deg": [1, 2]})
+    code = main(["import", "mit-push", str(push.h5), "--physics", str(bad),
+                 "--out", str(tmp_path / "out")])
+    err = capsys.readouterr().err
+    assert code == EXIT_BAD_INPUT, err
+    assert "'between_pushes.cone_scale_deg'" in err and "[1, 2]" in err

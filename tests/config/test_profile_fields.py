@@ -47,6 +47,8 @@ FIELDS: dict[str, set[str]] = {
     "model_error.logs": {"null"},  # not recorded
     "rig.probe_shift_mm": {"null", "list"},  # no shift; [1, 2] a shift of (1, 2) mm
     "rig.probe_shift_mm.0": {"negative"},
+    "between_pushes.cone_scale_deg": {"null"},  # not given: the import's default scale
+    "between_pushes.probe_offset_sd_mm": {"null"},  # not given: the import's default prior
 }
 
 
@@ -96,4 +98,16 @@ def test_a_logs_entry_that_is_not_a_list_is_an_error(tmp_path: Path) -> None:
     d = _good()
     d["logs"] = 5
     with pytest.raises(ProfileError, match="'logs': expected a list"):
+        load_profile(_write(tmp_path, d))
+
+
+def test_a_list_cone_scale_is_refused_not_replaced(tmp_path: Path) -> None:
+    """cone_scale_deg: [1, 2] was silently read as absent (the import then wrote 5 deg)."""
+    d = _good()
+    d["between_pushes"]["cone_scale_deg"] = [1, 2]
+    with pytest.raises(ProfileError, match=r"'between_pushes\.cone_scale_deg': expected a "
+                                           r"number in \(0, 90\].*got \[1, 2\]"):
+        load_profile(_write(tmp_path, d))
+    d["between_pushes"] = [5.0]
+    with pytest.raises(ProfileError, match="'between_pushes': expected a mapping"):
         load_profile(_write(tmp_path, d))
