@@ -38,6 +38,7 @@ from typing import Any
 
 import yaml
 
+from tactile_nlp.config.schema import did_you_mean
 from tactile_nlp.config.solve_settings import SettingsError, SolveSettings
 
 PROFILE_TAG = "tactile-nlp physics profile"
@@ -264,9 +265,32 @@ def _is_number(v: Any) -> bool:
     return isinstance(v, (int, float)) and not isinstance(v, bool)
 
 
+# the top-level keys a profile may hold (calibrate writes them); another key is kept as is,
+# unless it is a misspelling of one of these (then it is refused with the fix)
+KNOWN_KEYS = ("profile", "version", "physics", *QUANTITIES, "sd", "model_error", "logs",
+              CALIBRATED_WITH, "solve", "between_pushes", "rig", "cross_validation", "checks")
+
+
+def _misspelt(keys: Any, known: tuple[str, ...], key: str | None = None) -> list[str]:
+    """The keys among ``keys`` that are not in ``known`` but near one of them (``key``:
+    near that one only), each as "'k' is not a known key: did you mean 'x'?"."""
+    out = []
+    for k in keys:
+        if k in known:
+            continue
+        hint = did_you_mean(str(k), list(known) if key is None else [key])
+        if hint:
+            out.append(f"{str(k)!r} is not a known key: {hint.strip()}")
+    return out
+
+
 def _number(d: dict, key: str, source: str) -> float:
     v = d.get(key)
     lo, hi = LIMITS[key]
+    if key not in d:
+        near = _misspelt(d, KNOWN_KEYS, key)
+        raise ProfileError(f"{source}: missing key {key!r} (expected a number in [{lo}, {hi}])"
+                           + "".join(f"; {n}" for n in near))
     if not _is_number(v) or not math.isfinite(v) or not lo <= v <= hi:
         raise ProfileError(f"{source}: '{key}': expected a number in [{lo}, {hi}], got {v!r}")
     return float(v)
@@ -280,6 +304,10 @@ def _check_sd(sd: Any, source: str) -> dict[str, float]:
     if not isinstance(sd, dict):
         raise ProfileError(f"{source}: 'sd': expected a mapping, got {sd!r}")
     for k, v in sd.items():
+        if k not in QUANTITIES:
+            raise ProfileError(f"{source}: 'sd.{k}': unknown key; "
+                               f"{did_you_mean(str(k), list(QUANTITIES))}"
+                               f"allowed keys: {', '.join(QUANTITIES)}")
         if not _is_number(v) or v < 0:
             raise ProfileError(f"{source}: 'sd.{k}': expected a number >= 0 (the standard "
                                f"deviation; .inf or .nan: unknown), got {v!r}")
@@ -351,6 +379,9 @@ def load_profile(path: str | Path) -> PhysicsProfile:
         raise ProfileError(f"{path}: 'physics: not calibrated' and no 'model_error': the "
                            "profile holds nothing")
     values = {q: _number(d, q, str(path)) for q in QUANTITIES} if physics else {}
+    near = _misspelt(d, KNOWN_KEYS)
+    if near:
+        raise ProfileError(f"{path}: {'; '.join(near)}")
     sd = _check_sd(d.get("sd"), str(path))
     logs = d.get("logs")
     if logs is not None and not isinstance(logs, list):

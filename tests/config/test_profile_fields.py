@@ -111,3 +111,26 @@ def test_a_list_cone_scale_is_refused_not_replaced(tmp_path: Path) -> None:
     d["between_pushes"] = [5.0]
     with pytest.raises(ProfileError, match="'between_pushes': expected a mapping"):
         load_profile(_write(tmp_path, d))
+
+
+def test_a_misspelt_key_is_named_with_the_missing_one(tmp_path: Path) -> None:
+    """mu_cc for mu_c said only "'mu_c': ... got None"."""
+    d = _good()
+    d["mu_cc"] = d.pop("mu_c")
+    with pytest.raises(ProfileError) as e:
+        load_profile(_write(tmp_path, d))
+    msg = str(e.value)
+    assert "missing key 'mu_c'" in msg and "'mu_cc' is not a known key" in msg, msg
+    assert "did you mean 'mu_c'?" in msg
+    d = _good()
+    d["between_push"] = d.pop("between_pushes")  # a misspelt section is refused too
+    with pytest.raises(ProfileError, match="'between_push' is not a known key: did you mean "
+                                           "'between_pushes'"):
+        load_profile(_write(tmp_path, d))
+    d = _good()
+    d["sd"]["mu_cc"] = d["sd"].pop("mu_c")
+    with pytest.raises(ProfileError, match=r"'sd\.mu_cc': unknown key; did you mean 'mu_c'"):
+        load_profile(_write(tmp_path, d))
+    d = _good()
+    d["notes"] = "rig B, new probe"  # a key near none is kept
+    assert load_profile(_write(tmp_path, d)).extra["notes"] == "rig B, new probe"
