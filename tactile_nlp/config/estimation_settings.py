@@ -20,6 +20,8 @@ from tactile_nlp.config.limits import (
     MAX_SEED,
     MAX_STEPS,
     MAX_WEIGHT,
+    MU_C_BOUNDS,
+    PROBE_OFFSET_BOUNDS_MM,
     Counting,
     Hessian,
     InitialGuessKind,
@@ -155,12 +157,12 @@ class PhysicsSpec:
         "value when known, its prior mean when estimated", gt=0, le=3, legacy=1.0,
     )
     mu_c_bounds: tuple[float, float] = setting(
-        (0.05, 1.0), doc="bounds of an estimated mu_c", shape="[lo, hi] with 0 < lo < hi <= 10",
-        check=_lo_below_hi, legacy=(0.05, 1.0),
+        MU_C_BOUNDS, doc="bounds of an estimated mu_c", shape="[lo, hi] with 0 < lo < hi <= 10",
+        check=_lo_below_hi, legacy=MU_C_BOUNDS,
     )
     probe_offset_bounds_mm: tuple[float, float] = setting(
-        (-3.0, 3.0), doc="bounds of an estimated probe-radius offset", unit="mm",
-        shape="[lo, hi] with lo < hi", check=_lo_below_hi_any, legacy=(-3.0, 3.0),
+        PROBE_OFFSET_BOUNDS_MM, doc="bounds of an estimated probe-radius offset", unit="mm",
+        shape="[lo, hi] with lo < hi", check=_lo_below_hi_any, legacy=PROBE_OFFSET_BOUNDS_MM,
     )
     probe_offset_mm: float = setting(
         0.0, doc="probe-radius offset the estimator believes: its value when known, its prior "

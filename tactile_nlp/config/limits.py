@@ -42,3 +42,12 @@ MAX_LOGS = 1000  # logs of one multi-log problem (data.logs)
 MAX_ITERATIONS = 100_000  # IPOPT iterations
 MAX_WEIGHT = 1.0e9  # a cost weight (the stiff-penalty studies use 1e6)
 MIN_KNOTS = 20  # knots the initial guess needs (it finds the period of the contact normals)
+
+# The bounds the physics is estimated within (calibrate's joint NLP, a solve with the
+# physics free): c_scale (c / c(uniform pressure)), mu_c, the probe-radius offset (mm). A
+# physics profile's values are refused outside them (a profile calibrate could not write);
+# mu_c's and the offset's are the defaults of estimation.physics.mu_c_bounds and
+# probe_offset_bounds_mm (a profile calibrated under others records them: solve.bounds)
+C_SCALE_BOUNDS = (0.5, 2.0)
+MU_C_BOUNDS = (0.05, 1.0)
+PROBE_OFFSET_BOUNDS_MM = (-3.0, 3.0)

@@ -38,6 +38,7 @@ from typing import Any
 
 import yaml
 
+from tactile_nlp.config.limits import C_SCALE_BOUNDS, MU_C_BOUNDS, PROBE_OFFSET_BOUNDS_MM
 from tactile_nlp.config.schema import did_you_mean
 from tactile_nlp.config.solve_settings import SettingsError, SolveSettings
 
@@ -45,6 +46,7 @@ PROFILE_TAG = "tactile-nlp physics profile"
 COMPONENTS = ("x", "y", "theta")  # a model-error level's pose components: mm, mm, rad
 PROFILE_VERSION = 1
 QUANTITIES = ("c_scale", "mu_c", "probe_offset_mm")
+# the widest bounds a profile may record for its fit (solve.bounds): the problem keys' ranges
 LIMITS = {"c_scale": (0.0, 3.0), "mu_c": (0.0, 10.0), "probe_offset_mm": (-100.0, 100.0)}
 # the estimation settings a profile's physics was calibrated under (a problem using it gets
 # them; config.solve_settings)
@@ -284,15 +286,34 @@ def _misspelt(keys: Any, known: tuple[str, ...], key: str | None = None) -> list
     return out
 
 
+def fit_bounds(d: dict) -> dict[str, tuple[float, float]]:
+    """Per quantity, the bounds its calibration fitted it within: the profile's
+    ``solve.bounds`` (calibrate records them) where a valid [lo, hi] inside LIMITS, else
+    the estimator's defaults (config.limits)."""
+    out = dict(zip(QUANTITIES, (C_SCALE_BOUNDS, MU_C_BOUNDS, PROBE_OFFSET_BOUNDS_MM)))
+    solve = d.get("solve")
+    rec = solve.get("bounds") if isinstance(solve, dict) else None
+    for q in QUANTITIES:
+        b = rec.get(q) if isinstance(rec, dict) else None
+        if isinstance(b, list) and len(b) == 2 and all(_is_number(x) for x in b) \
+                and LIMITS[q][0] <= b[0] < b[1] <= LIMITS[q][1]:
+            out[q] = (float(b[0]), float(b[1]))
+    return out
+
+
 def _number(d: dict, key: str, source: str) -> float:
     v = d.get(key)
-    lo, hi = LIMITS[key]
+    lo, hi = fit_bounds(d)[key]
     if key not in d:
         near = _misspelt(d, KNOWN_KEYS, key)
         raise ProfileError(f"{source}: missing key {key!r} (expected a number in [{lo}, {hi}])"
                            + "".join(f"; {n}" for n in near))
-    if not _is_number(v) or not math.isfinite(v) or not lo <= v <= hi:
+    if not _is_number(v) or not math.isfinite(v):
         raise ProfileError(f"{source}: '{key}': expected a number in [{lo}, {hi}], got {v!r}")
+    if not lo <= v <= hi:
+        raise ProfileError(f"{source}: '{key}': {v!r} is outside [{lo}, {hi}], the bounds "
+                           "calibrate fits it within (a calibrated profile cannot hold it; "
+                           "check the value, or calibrate again)")
     return float(v)
 
 

@@ -29,6 +29,7 @@ import numpy as np
 import scipy.sparse as sp
 import scipy.sparse.linalg as spla
 
+from tactile_nlp.config.limits import C_SCALE_BOUNDS
 from tactile_nlp.config.physics_profile import PhysicsProfile
 from tactile_nlp.config.problem import Problem, load_problem
 from tactile_nlp.config.solve_settings import SolveSettings
@@ -68,7 +69,6 @@ from tactile_nlp.nlp.formulation import (
 from tactile_nlp.nlp.joint import selection_map, stack
 
 GLOBALS = ("c_scale", "mu_c", "probe_offset_mm")
-C_SCALE_BOUNDS = (0.5, 2.0)
 PRINT_LEVEL = 0  # IPOPT output of the joint solve
 
 
@@ -482,7 +482,8 @@ def calibrate(paths: list[Path], overrides: list[str] | None = None, cv: bool = 
     extra: dict[str, Any] = {"solve": {
         "success": full.success, "status": full.status, "iterations": full.iterations,
         "build_s": round(build_s, 2), "solve_s": round(full.solve_s, 2),
-        "cost": full.cost, "bounds": {"c_scale": list(C_SCALE_BOUNDS)},
+        "cost": full.cost,
+        "bounds": {k: [float(lo), float(hi)] for k, (lo, hi) in global_bounds(logs).items()},
         "at_bound": full.at_bound, "probe_offset_nlp_mm": nlp_offset,
         "sd_is": "Gauss-Newton s^2 (J^T J)^-1: white-noise, a lower bound under model error"},
         "between_pushes": spread}

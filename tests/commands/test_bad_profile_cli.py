@@ -58,3 +58,13 @@ def test_import_with_a_list_cone_scale_exits_2(tmp_path: Path, capsys) -> None:
     err = capsys.readouterr().err
     assert code == EXIT_BAD_INPUT, err
     assert "'between_pushes.cone_scale_deg'" in err and "[1, 2]" in err
+
+
+def test_import_with_an_offset_calibrate_cannot_fit_exits_2(tmp_path: Path, capsys) -> None:
+    push = build_push(tmp_path / "data")
+    bad = _profile(tmp_path, probe_offset_mm=50)
+    code = main(["import", "mit-push", str(push.h5), "--physics", str(bad),
+                 "--out", str(tmp_path / "out")])
+    err = capsys.readouterr().err
+    assert code == EXIT_BAD_INPUT, err
+    assert "'probe_offset_mm': 50 is outside [-3.0, 3.0]" in err

@@ -38,7 +38,7 @@ def _good() -> dict[str, Any]:
 
 # each numeric field, and the bad kinds it accepts (with what they mean)
 FIELDS: dict[str, set[str]] = {
-    "c_scale": set(), "mu_c": set(), "probe_offset_mm": {"negative"},
+    "c_scale": set(), "mu_c": set(), "probe_offset_mm": set(),
     "sd.c_scale": {"inf", "nan"}, "sd.mu_c": {"inf", "nan"}, "sd.probe_offset_mm": {"inf", "nan"},
     "model_error.scale.x": set(), "model_error.floor.y_mm": set(),
     "model_error.growth.theta_rad": set(), "model_error.correlation_knots.x": set(),
@@ -84,7 +84,8 @@ def test_each_numeric_field_fuzzed_is_an_error_naming_file_and_field(
         load_profile(path)
     msg = str(e.value)
     named = field.removesuffix(".0")  # an element: its list is named
-    assert str(path) in msg and f"'{named}'" in msg and "expected" in msg, msg
+    assert str(path) in msg and f"'{named}'" in msg, msg
+    assert "expected" in msg or "is outside" in msg, msg
 
 
 def test_sd_mu_c_abc_says_the_field_and_what_was_expected(tmp_path: Path) -> None:
@@ -134,3 +135,44 @@ def test_a_misspelt_key_is_named_with_the_missing_one(tmp_path: Path) -> None:
     d = _good()
     d["notes"] = "rig B, new probe"  # a key near none is kept
     assert load_profile(_write(tmp_path, d)).extra["notes"] == "rig B, new probe"
+
+
+@pytest.mark.parametrize(("key", "value", "bounds"), [
+    ("probe_offset_mm", 50, "[-3.0, 3.0]"), ("probe_offset_mm", -3.5, "[-3.0, 3.0]"),
+    ("c_scale", 2.5, "[0.5, 2.0]"), ("c_scale", 0.1, "[0.5, 2.0]"),
+    ("mu_c", 0.02, "[0.05, 1.0]"), ("mu_c", 1.5, "[0.05, 1.0]"),
+])
+def test_a_value_calibrate_cannot_fit_is_refused_with_its_bounds(
+        tmp_path: Path, key: str, value: float, bounds: str) -> None:
+    """probe_offset_mm: 50 was read as an effective radius of 54.7 mm for a 4.7 mm probe,
+    though calibrate fits the offset within +-3 mm."""
+    d = _good()
+    d[key] = value
+    with pytest.raises(ProfileError) as e:
+        load_profile(_write(tmp_path, d))
+    msg = str(e.value)
+    assert f"'{key}': {value!r} is outside {bounds}" in msg and "calibrate" in msg, msg
+
+
+def test_the_bounds_are_calibrates_own(tmp_path: Path) -> None:
+    """One declaration: calibrate's c_scale bounds and the estimator's default mu_c and
+    offset bounds are the profile's."""
+    from tactile_nlp.config.estimation_settings import PhysicsSpec
+    from tactile_nlp.config.physics_profile import fit_bounds
+    from tactile_nlp.estimate import calibrate
+
+    b = fit_bounds({})
+    assert b["c_scale"] == calibrate.C_SCALE_BOUNDS
+    assert b["mu_c"] == PhysicsSpec().mu_c_bounds
+    assert b["probe_offset_mm"] == PhysicsSpec().probe_offset_bounds_mm
+
+
+def test_a_profile_calibrated_within_wider_bounds_records_and_uses_them(tmp_path: Path) -> None:
+    d = _good()
+    d["probe_offset_mm"] = 5.0
+    d["solve"] = {"bounds": {"c_scale": [0.5, 2.0], "mu_c": [0.05, 1.0],
+                             "probe_offset_mm": [-8.0, 8.0]}}
+    assert load_profile(_write(tmp_path, d)).probe_offset_mm == 5.0
+    d["solve"]["bounds"]["probe_offset_mm"] = [-200.0, 200.0]  # past LIMITS: the default
+    with pytest.raises(ProfileError, match=r"5\.0 is outside \[-3\.0, 3\.0\]"):
+        load_profile(_write(tmp_path, d))
