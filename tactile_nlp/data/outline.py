@@ -77,11 +77,31 @@ def simplify_outline(vertices: np.ndarray, tol_mm: float) -> np.ndarray:
     return kept
 
 
+NPY_MAGIC = b"\x93NUMPY"  # the first bytes of every .npy file (numpy.lib.format)
+
+
 def load_npy_outline(path: str | Path, scale: float = 1000.0) -> np.ndarray:
     """An outline stored as an (n, 2) ``.npy`` array (the MIT dataset's ``<shape>_ext.npy``,
     metres): multiplied by ``scale`` (default m -> mm), cleaned, counter-clockwise."""
+    unit = ("metres, as the dataset's <shape>_ext.npy" if scale == 1000.0
+            else f"times {scale:g} in mm")
+    expected = f"expected an (n, 2) array of floats, {unit}"
     try:
-        raw = np.asarray(np.load(path, allow_pickle=False), dtype=float)
-    except (OSError, ValueError, TypeError) as exc:
-        raise OutlineError(f"{path}: cannot read the outline (.npy, (n, 2) floats): {exc}") from exc
+        with open(path, "rb") as f:
+            head = f.read(len(NPY_MAGIC))
+    except OSError as exc:
+        raise OutlineError(f"{path}: cannot read the outline: {exc.strerror or exc}") from None
+    if head != NPY_MAGIC:  # never handed to np.load: a text file, an .stl, a .npz
+        raise OutlineError(f"{path}: not a .npy array file ({expected})")
+    try:
+        arr = np.load(path, allow_pickle=False)
+    except (OSError, ValueError, EOFError) as exc:
+        what = ("a .npy file of Python objects, not of numbers" if "pickle" in str(exc)
+                else f"a damaged .npy file ({exc})")
+        raise OutlineError(f"{path}: {what} ({expected})") from None
+    try:
+        raw = np.asarray(arr, dtype=float)
+    except (ValueError, TypeError):
+        raise OutlineError(f"{path}: a .npy array of {arr.dtype}, not of numbers "
+                           f"({expected})") from None
     return clean_outline(raw * scale, str(path))

@@ -52,5 +52,34 @@ def test_load_npy_outline_metres_to_mm(tmp_path):
     v = load_npy_outline(p)
     assert polygon_area(v) == pytest.approx(100.0)
     (tmp_path / "bad.npy").write_text("no")
-    with pytest.raises(OutlineError, match="bad.npy: cannot read the outline"):
+    with pytest.raises(OutlineError, match="bad.npy: not a .npy array file"):
         load_npy_outline(tmp_path / "bad.npy")
+
+
+@pytest.mark.parametrize("kind", ["text", "stl", "npz", "objects", "strings", "truncated"])
+def test_an_outline_that_is_no_npy_array_of_floats_says_so(tmp_path, kind):
+    """A text file or the dataset's .stl gave numpy's "pickled (object) data ... allow_pickle"
+    message, an invitation to load the file unsafely: the error says what the file is not,
+    and pickle is never allowed."""
+    p = tmp_path / "x_ext.npy"
+    if kind == "text":
+        p.write_text("0.0, 0.0\n0.05, 0.0\n0.0, 0.05\n")
+    elif kind == "stl":
+        p.write_bytes(b"solid hex\n facet normal 0 0 1\n" + bytes(range(200)))
+    elif kind == "npz":
+        with open(p, "wb") as f:
+            np.savez(f, a=SQUARE / 1000.0)
+    elif kind == "objects":
+        np.save(p, np.array([{"x": 1}, None], dtype=object), allow_pickle=True)
+    elif kind == "strings":
+        np.save(p, np.array([["a", "b"], ["c", "d"], ["e", "f"]]))
+    else:
+        np.save(p, SQUARE / 1000.0)
+        p.write_bytes(p.read_bytes()[:90])
+    with pytest.raises(OutlineError) as e:
+        load_npy_outline(p)
+    msg = str(e.value)
+    assert msg.startswith(f"{p}: ") and "expected an (n, 2) array of floats, metres" in msg
+    assert "allow_pickle" not in msg
+    if kind in ("text", "stl", "npz"):
+        assert "not a .npy array file" in msg
