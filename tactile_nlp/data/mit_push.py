@@ -63,6 +63,11 @@ COLUMNS = {
 }
 NOMINAL_PROBE_RADIUS_MM = 4.745  # the dataset's probe database
 OUTLINE_YAW_OFFSET = math.pi / 2  # outline frame = Vicon frame turned by this (see docstring)
+# the truth-free import refuses an outline whose gap to the probe centre at the first pose
+# in contact (beyond the effective radius) passes this, mm: on the 57 pushes with a live
+# force the push's own outline gives -0.46..+1.46 mm, another shape's outline in its place
+# passes 5 mm in 78 % of 570 swaps (results/outline_first_pose_gap.md)
+FIRST_POSE_GAP_LIMIT_MM = 5.0
 
 TimeBase = Literal["samples", "seconds"]
 NormalSource = Literal["outline", "force", "force_torque"]
@@ -507,6 +512,34 @@ class ImportedPush:
         return out
 
 
+def first_pose_gap_mm(probe: np.ndarray, vertices: np.ndarray, poses: np.ndarray,
+                      in_contact: np.ndarray, radius_mm: float) -> float | None:
+    """The probe centre's distance to the outline minus ``radius_mm`` at the first row in
+    contact (its pose the first pose the import writes, the one Vicon pose it may use),
+    negative with the probe centre inside the outline; None without a row in contact."""
+    rows = np.flatnonzero(in_contact)
+    if not len(rows):
+        return None
+    k = int(rows[0])
+    _, _, dist, inside = contact_geometry(probe[k : k + 1], vertices, poses[k : k + 1])
+    return float(-dist[0] - radius_mm if inside[0] else dist[0] - radius_mm)
+
+
+def check_first_pose_gap(probe: np.ndarray, vertices: np.ndarray, poses: np.ndarray,
+                         det: Detection, radius_mm: float, shape_path: Path) -> None:
+    """Refuse an outline that is not the pushed object's (another shape's file under the
+    right name): at the first pose in contact the probe centre lies on the outline within
+    FIRST_POSE_GAP_LIMIT_MM of the effective radius ``radius_mm + det.offset_mm``."""
+    r = radius_mm + det.offset_mm
+    gap = first_pose_gap_mm(probe, vertices, poses, det.in_contact, r)
+    if gap is not None and abs(gap) > FIRST_POSE_GAP_LIMIT_MM:
+        raise MitPushError(
+            f"{shape_path}: at the first pose in contact the probe (radius {r:.3f} mm) is "
+            f"{gap:+.1f} mm from this outline (negative: overlapping it; on the dataset's own "
+            f"outlines -0.5..+1.5 mm, limit +-{FIRST_POSE_GAP_LIMIT_MM:g} mm): this outline is "
+            "not the pushed object's; give the pushed shape's outline (--shape-file)")
+
+
 def parse_file_name(path: str | Path) -> dict[str, str]:
     """The ``key=value`` fields of a dataset file name (motion_surface, shape, a, v, i, s, t):
     each value runs to the last ``_`` before the next ``=``."""
@@ -594,6 +627,8 @@ def import_push(
     if opts.contacts == "force":
         contact, normal, det, slip, tare = _force_import(streams, frozen, live, opts,
                                                          str(path))
+        check_first_pose_gap(streams.probe, vertices, poses, det, d.probe_radius_mm,
+                             shape_path)
     else:
         contact, normal, det = _vicon_import(streams, vertices, poses, frozen, live, opts,
                                              str(path))

@@ -6,6 +6,7 @@ from __future__ import annotations
 
 import math
 import sys
+from types import SimpleNamespace
 
 import numpy as np
 import pytest
@@ -330,3 +331,31 @@ def test_the_real_hexagon_push_names_what_its_truth_free_estimate_gets_wrong(tmp
     code, r = results["vicon"]
     assert code == 0 and r["plausibility"]["motion_excess_rad"] < MOTION_SLACK_RAD
     assert r["G_mm"] < 2.0
+
+
+def test_the_first_pose_gap_refuses_another_outline_and_keeps_its_own(tmp_path):
+    """first_pose_gap_mm: the probe centre's distance to the outline minus the radius at the
+    first row in contact (negative inside); check_first_pose_gap refuses past the limit."""
+    from tactile_nlp.data.mit_push import (
+        FIRST_POSE_GAP_LIMIT_MM,
+        MitPushError,
+        check_first_pose_gap,
+        first_pose_gap_mm,
+    )
+
+    square = np.array([[-30.0, -30.0], [30.0, -30.0], [30.0, 30.0], [-30.0, 30.0]])
+    poses = np.array([[90.0, 50.0, 0.0], [100.0, 50.0, 0.0]])
+    probe = np.array([[0.0, 0.0], [100.0 - 30.0 - 5.0 - 1.0, 50.0]])  # row 1: 1 mm off
+    contact = np.array([False, True])
+    assert first_pose_gap_mm(probe, square, poses, contact, 5.0) == pytest.approx(1.0)
+    assert first_pose_gap_mm(probe, square, poses, np.zeros(2, bool), 5.0) is None
+    inside = np.array([[0.0, 0.0], [90.0, 50.0]])  # 20 mm inside the square's side
+    assert first_pose_gap_mm(inside, square, poses, contact, 5.0) == pytest.approx(-25.0)
+    det = SimpleNamespace(in_contact=contact, offset_mm=0.0)
+    check_first_pose_gap(probe, square, poses, det, 5.0, tmp_path / "sq_ext.npy")
+    far = probe + [[0.0, 0.0], [-(FIRST_POSE_GAP_LIMIT_MM + 0.5), 0.0]]
+    with pytest.raises(MitPushError, match=r"sq_ext.npy: at the first pose in contact the "
+                                           r"probe \(radius 5.000 mm\) is \+6.5 mm"):
+        check_first_pose_gap(far, square, poses, det, 5.0, tmp_path / "sq_ext.npy")
+    with pytest.raises(MitPushError, match=r"is -25.0 mm from this outline"):
+        check_first_pose_gap(inside, square, poses, det, 5.0, tmp_path / "sq_ext.npy")
