@@ -38,12 +38,15 @@ from typing import Any
 
 import yaml
 
+from tactile_nlp.config.limits import C_SCALE_BOUNDS, MU_C_BOUNDS, PROBE_OFFSET_BOUNDS_MM
+from tactile_nlp.config.schema import did_you_mean
 from tactile_nlp.config.solve_settings import SettingsError, SolveSettings
 
 PROFILE_TAG = "tactile-nlp physics profile"
 COMPONENTS = ("x", "y", "theta")  # a model-error level's pose components: mm, mm, rad
 PROFILE_VERSION = 1
 QUANTITIES = ("c_scale", "mu_c", "probe_offset_mm")
+# the widest bounds a profile may record for its fit (solve.bounds): the problem keys' ranges
 LIMITS = {"c_scale": (0.0, 3.0), "mu_c": (0.0, 10.0), "probe_offset_mm": (-100.0, 100.0)}
 # the estimation settings a profile's physics was calibrated under (a problem using it gets
 # them; config.solve_settings)
@@ -143,15 +146,41 @@ class ModelErrorLevel:
             raise ModelErrorError(f"{source}: {exc}") from None
         known = {"model", "scale", "floor", "growth", "correlation_knots", "effective_errors",
                  "level_sd_pct", "logs", "sized_with"}
-        corr = d.get("correlation_knots") or {}
-        neff = d.get("effective_errors") or {}
-        lsd = d.get("level_sd_pct") or {}
+
+        def optional(key: str, default: float, positive: bool, null_ok: bool = False
+                     ) -> tuple[float, ...]:
+            """A per-component mapping the level may omit (then ``default``): finite
+            numbers > 0 (``positive``) or >= 0; ``null_ok``: null (or .nan) is unknown."""
+            m = d.get(key)
+            if m is None:
+                return (default,) * len(COMPONENTS)
+            if not isinstance(m, dict):
+                raise ModelErrorError(f"{source}: 'model_error.{key}': expected a mapping "
+                                      f"with {', '.join(COMPONENTS)}, got {m!r}")
+            out = []
+            for q in COMPONENTS:
+                v = m.get(q, default)
+                if null_ok and (v is None or (_is_number(v) and math.isnan(v))):
+                    out.append(math.nan)
+                    continue
+                if not _is_number(v) or not math.isfinite(v) or v < 0 or (positive and v == 0):
+                    what = "> 0" if positive else ">= 0"
+                    raise ModelErrorError(
+                        f"{source}: 'model_error.{key}.{q}': expected a number {what}"
+                        + (" (null: unknown)" if null_ok else "") + f", got {v!r}")
+                out.append(float(v))
+            return tuple(out)
+
+        n_logs = d.get("logs") or 0
+        if not _is_number(n_logs) or not math.isfinite(n_logs) or n_logs != int(n_logs) \
+                or n_logs < 0:
+            raise ModelErrorError(f"{source}: 'model_error.logs': expected a whole number >= "
+                                  f"0 (the logs the level was sized on), got {n_logs!r}")
         return cls(scale=scale, floor=floor, growth=growth,
-                   correlation_knots=tuple(float(corr.get(q, 1.0)) for q in COMPONENTS),
-                   effective_errors=tuple(float(neff.get(q, 0.0)) for q in COMPONENTS),
-                   level_sd_pct=tuple(math.nan if lsd.get(q, 0.0) is None
-                                      else float(lsd.get(q, 0.0)) for q in COMPONENTS),
-                   logs=int(d.get("logs") or 0),
+                   correlation_knots=optional("correlation_knots", 1.0, True),
+                   effective_errors=optional("effective_errors", 0.0, False),
+                   level_sd_pct=optional("level_sd_pct", 0.0, False, null_ok=True),
+                   logs=int(n_logs),
                    extra={k: v for k, v in d.items() if k not in known},
                    sized_with=sized_with)
 
@@ -233,13 +262,77 @@ def save_profile(profile: PhysicsProfile, path: str | Path, header: str = "") ->
     Path(path).write_text(text, encoding="utf-8")
 
 
+def _is_number(v: Any) -> bool:
+    """A YAML number (an int or a float, NaN and inf included; not a bool)."""
+    return isinstance(v, (int, float)) and not isinstance(v, bool)
+
+
+# the top-level keys a profile may hold (calibrate writes them); another key is kept as is,
+# unless it is a misspelling of one of these (then it is refused with the fix)
+KNOWN_KEYS = ("profile", "version", "physics", *QUANTITIES, "sd", "model_error", "logs",
+              CALIBRATED_WITH, "solve", "between_pushes", "rig", "cross_validation", "checks")
+
+
+def _misspelt(keys: Any, known: tuple[str, ...], key: str | None = None) -> list[str]:
+    """The keys among ``keys`` that are not in ``known`` but near one of them (``key``:
+    near that one only), each as "'k' is not a known key: did you mean 'x'?"."""
+    out = []
+    for k in keys:
+        if k in known:
+            continue
+        hint = did_you_mean(str(k), list(known) if key is None else [key])
+        if hint:
+            out.append(f"{str(k)!r} is not a known key: {hint.strip()}")
+    return out
+
+
+def fit_bounds(d: dict) -> dict[str, tuple[float, float]]:
+    """Per quantity, the bounds its calibration fitted it within: the profile's
+    ``solve.bounds`` (calibrate records them) where a valid [lo, hi] inside LIMITS, else
+    the estimator's defaults (config.limits)."""
+    out = dict(zip(QUANTITIES, (C_SCALE_BOUNDS, MU_C_BOUNDS, PROBE_OFFSET_BOUNDS_MM)))
+    solve = d.get("solve")
+    rec = solve.get("bounds") if isinstance(solve, dict) else None
+    for q in QUANTITIES:
+        b = rec.get(q) if isinstance(rec, dict) else None
+        if isinstance(b, list) and len(b) == 2 and all(_is_number(x) for x in b) \
+                and LIMITS[q][0] <= b[0] < b[1] <= LIMITS[q][1]:
+            out[q] = (float(b[0]), float(b[1]))
+    return out
+
+
 def _number(d: dict, key: str, source: str) -> float:
     v = d.get(key)
-    lo, hi = LIMITS[key]
-    if isinstance(v, bool) or not isinstance(v, (int, float)) or not math.isfinite(v) \
-            or not lo <= v <= hi:
+    lo, hi = fit_bounds(d)[key]
+    if key not in d:
+        near = _misspelt(d, KNOWN_KEYS, key)
+        raise ProfileError(f"{source}: missing key {key!r} (expected a number in [{lo}, {hi}])"
+                           + "".join(f"; {n}" for n in near))
+    if not _is_number(v) or not math.isfinite(v):
         raise ProfileError(f"{source}: '{key}': expected a number in [{lo}, {hi}], got {v!r}")
+    if not lo <= v <= hi:
+        raise ProfileError(f"{source}: '{key}': {v!r} is outside [{lo}, {hi}], the bounds "
+                           "calibrate fits it within (a calibrated profile cannot hold it; "
+                           "check the value, or calibrate again)")
     return float(v)
+
+
+def _check_sd(sd: Any, source: str) -> dict[str, float]:
+    """A profile's ``sd``: a mapping of numbers >= 0 (calibrate writes .inf where the logs
+    carry no information on a quantity; .nan is unknown too)."""
+    if sd is None:
+        return {}
+    if not isinstance(sd, dict):
+        raise ProfileError(f"{source}: 'sd': expected a mapping, got {sd!r}")
+    for k, v in sd.items():
+        if k not in QUANTITIES:
+            raise ProfileError(f"{source}: 'sd.{k}': unknown key; "
+                               f"{did_you_mean(str(k), list(QUANTITIES))}"
+                               f"allowed keys: {', '.join(QUANTITIES)}")
+        if not _is_number(v) or v < 0:
+            raise ProfileError(f"{source}: 'sd.{k}': expected a number >= 0 (the standard "
+                               f"deviation; .inf or .nan: unknown), got {v!r}")
+    return {str(k): float(v) for k, v in sd.items()}
 
 
 def _check_rig(rig: Any, source: str) -> None:
@@ -258,6 +351,31 @@ def _check_rig(rig: Any, source: str) -> None:
     if not ok:
         raise ProfileError(f"{source}: 'rig.probe_shift_mm': expected two numbers (x, y mm) "
                            f"within +-{SHIFT_LIMIT_MM:g}, got {v!r}")
+
+
+# calibrate's between_pushes: key -> (what it is, lowest, highest, lowest allowed)
+BETWEEN_PUSHES = {
+    "cone_scale_deg": ("the scale of the cone term's robust loss, deg", 0.0, 90.0, False),
+    "probe_offset_sd_mm": ("the probe offset's sd between pushes, mm", 0.0, 100.0, True),
+}
+
+
+def _check_between_pushes(bp: Any, source: str) -> None:
+    """A profile's ``between_pushes``: absent, or a mapping whose known keys (if given) are
+    finite numbers in their range (a malformed one is refused, not replaced by a default)."""
+    if bp is None:
+        return
+    if not isinstance(bp, dict):
+        raise ProfileError(f"{source}: 'between_pushes': expected a mapping, got {bp!r}")
+    for key, (what, lo, hi, lo_ok) in BETWEEN_PUSHES.items():
+        v = bp.get(key)
+        if v is None:
+            continue
+        if not _is_number(v) or not math.isfinite(v) or not (lo <= v if lo_ok else lo < v) \
+                or v > hi:
+            rng = f"[{lo:g}, {hi:g}]" if lo_ok else f"({lo:g}, {hi:g}]"
+            raise ProfileError(f"{source}: 'between_pushes.{key}': expected a number in {rng} "
+                               f"({what}), got {v!r}")
 
 
 def load_profile(path: str | Path) -> PhysicsProfile:
@@ -282,10 +400,16 @@ def load_profile(path: str | Path) -> PhysicsProfile:
         raise ProfileError(f"{path}: 'physics: not calibrated' and no 'model_error': the "
                            "profile holds nothing")
     values = {q: _number(d, q, str(path)) for q in QUANTITIES} if physics else {}
-    sd = d.get("sd") or {}
-    if not isinstance(sd, dict):
-        raise ProfileError(f"{path}: 'sd': expected a mapping, got {sd!r}")
+    near = _misspelt(d, KNOWN_KEYS)
+    if near:
+        raise ProfileError(f"{path}: {'; '.join(near)}")
+    sd = _check_sd(d.get("sd"), str(path))
+    logs = d.get("logs")
+    if logs is not None and not isinstance(logs, list):
+        raise ProfileError(f"{path}: 'logs': expected a list of the problem files it was "
+                           f"calibrated on, got {logs!r}")
     _check_rig(d.get("rig"), str(path))
+    _check_between_pushes(d.get("between_pushes"), str(path))
     try:
         settings = SolveSettings.read(d.get(CALIBRATED_WITH), CALIBRATED_WITH)
     except SettingsError as exc:
@@ -293,8 +417,7 @@ def load_profile(path: str | Path) -> PhysicsProfile:
     extra = {k: v for k, v in d.items()
              if k not in {"profile", "version", "sd", "logs", "physics", "model_error",
                           CALIBRATED_WITH, *QUANTITIES}}
-    return PhysicsProfile(**values, sd={k: float(v) for k, v in sd.items()},
-                          logs=[str(x) for x in d.get("logs") or []], extra=extra,
+    return PhysicsProfile(**values, sd=sd, logs=[str(x) for x in logs or []], extra=extra,
                           physics=physics, model_error=level, calibrated_with=settings)
 
 
