@@ -513,13 +513,18 @@ def contact_rms(shape: np.ndarray, poses: np.ndarray, data: TactileData) -> floa
 def check_logs(result: ManyPushes) -> None:
     """Each log's estimate against its data (:func:`tactile_nlp.estimate.plausibility.check`,
     as a single-log solve: its fit, its soft motion terms' drift, the measured force where
-    the log has a force stream, ``estimation.force_check_deg``): an implausible log makes
-    the joint estimate no success."""
+    the log has a force stream, ``estimation.force_check_deg``) and the shared outline once
+    (:func:`tactile_nlp.estimate.plausibility.check_outline`: it crosses itself or has a
+    needle): an implausible log or outline makes the joint estimate no success."""
     from tactile_nlp.estimate import plausibility
 
     if not result.success:
         result.fail(f"IPOPT did not converge: status {result.status} after "
                     f"{result.iterations} iterations; the result is its last iterate")
+    outline = plausibility.Plausibility()
+    plausibility.check_outline(outline, result.shape)
+    for problem in outline.problems:
+        result.fail(f"implausible outline: {problem}")
     for i, item in enumerate(result.logs):
         elog = estimator_log(item.problem, item.log)
         result.contact_rms.append(contact_rms(result.shape, result.poses[i], item.data))
@@ -539,7 +544,8 @@ def check_logs(result: ManyPushes) -> None:
                                 force_limit_deg=item.problem.estimation.force_check_deg,
                                 motion_contacts=plausibility.motion_contacts(item.nlp),
                                 probe_radius_mm=(item.problem.estimator_probe_radius()
-                                                 if item.probe_data is not None else None))
+                                                 if item.probe_data is not None else None),
+                                outline=False)
         if not pl.ok:
             result.fail(f"data.logs[{i}] ({result.problem.data.logs[i]}): implausible "
                         "estimate: " + "; ".join(pl.problems))

@@ -69,6 +69,13 @@ object pushed by a probe cannot do what such iterates do, so an estimate is impl
   worst of the 7 defaults that miss 1.5 mm / 1.5 deg, and passes estimates 4.2-7.1 mm off
   at 11-14 deg (results/real_force_check_holdout.md): a weak line, not a guarantee. Logs
   without a force stream are not checked;
+- (shape estimated) its outline is no outline of an object: it crosses itself, or a control
+  point is a needle, the outline turning back at it by more than 180 - :data:`SPIKE_ANGLE_DEG`
+  degrees (its inner angle between the two neighbours under that; :func:`outline_spikes`).
+  No corner of the shapes of the real-push dataset is that sharp (the sharpest triangle's is
+  35.5 deg), and concave outlines pass (the butterfly's, 16 points on it: 120 deg and more);
+  ten real hexagon pushes solved at subsample 7 gave a needle of 20.6 deg with the untouched
+  sides 20-30 mm inside, and every other check passed it;
 - its hard constraints are violated by more than :data:`CONSTRAINT_TOL` (mm, rad);
 - it is not finite.
 
@@ -92,6 +99,7 @@ from tactile_nlp.model.geometry import (
     point_polygon_distance,
     point_set_diameter,
     polygon_perimeter,
+    polygon_self_intersections,
 )
 
 SHAPE_FACTOR = 5.0
@@ -100,7 +108,7 @@ TRAVEL_SLACK_MM = 2.0
 TURN_SLACK_RAD = 0.2
 CONSTRAINT_TOL = 1e-4
 # no success, but a start for later stages (and no reason for a restart)
-NOT_BLOW_UPS = ("constraints", "residual", "motion", "force")
+NOT_BLOW_UPS = ("constraints", "residual", "motion", "force", "outline")
 PUSH_FACTOR = 3.0
 RESIDUAL_FACTOR = 3.0
 RESIDUAL_FLOOR_MM = 0.3
@@ -109,6 +117,7 @@ MOTION_SLACK_RAD = 0.1
 FORCE_ANGLE_DEG = 15.0  # the force check's limit on the mean angle of the centroid's motion
 FORCE_STEP_MM = 0.3  # ... over the motion intervals that move the centroid at least this
 FORCE_INTERVALS = 5  # ... where there are at least this many (else no check)
+SPIKE_ANGLE_DEG = 25.0  # a control point whose inner angle is sharper than this: a needle
 GAP_SLACK_MM = 2.0  # the gap prior is a soft hinge: a turn or travel this far past its bound
 
 
@@ -123,7 +132,7 @@ class Plausibility:
 
     problems: list[str] = field(default_factory=list)
     # per problem: "nonfinite", "shape", "travel", "turn", "c", "push", "gap" (a blow-up),
-    # "residual", "motion", "force" or "constraints"
+    # "residual", "motion", "force", "outline" or "constraints"
     codes: list[str] = field(default_factory=list)
     shape_extent_mm: float | None = None  # widest distance between control points
     contact_extent_mm: float | None = None  # widest distance between observed contacts, world
@@ -142,6 +151,8 @@ class Plausibility:
     spacing_moved_mm: float | None = None
     spacing_limit_mm: float | None = None
     spacing_check: dict[str, Any] | None = None
+    # the outline's sharpest inner angle at a control point (deg; shape estimated)
+    outline_min_angle_deg: float | None = None
     # soft motion: the largest accumulated departure of the estimate from the motion model
     # over the motion intervals (rotation, rad; translation, mm) and the largest accumulated
     # motion the model predicts from the same poses (:func:`motion_drift`)
@@ -350,6 +361,36 @@ def _every(out: Plausibility) -> str:
     """How a path was summed, for a message ("" where knot by knot)."""
     k = out.path_stride_knots
     return "" if k <= 1 else f" (every {k}th knot)"
+
+
+def outline_spikes(shape: np.ndarray) -> tuple[float, int, list[tuple[int, int]]]:
+    """The outline's sharpest inner angle at a control point (deg, between the edges to its
+    two neighbours: 180 on a straight run, 90 at a square's corner, near 0 at a needle), that
+    point's index, and the pairs of edges that cross (:func:`polygon_self_intersections`)."""
+    v = np.asarray(shape, dtype=float)
+    u, w = np.roll(v, 1, axis=0) - v, np.roll(v, -1, axis=0) - v
+    norm = np.hypot(*u.T) * np.hypot(*w.T)
+    cos = np.sum(u * w, axis=1) / np.where(norm > 0, norm, 1.0)
+    angle = np.degrees(np.arccos(np.clip(np.where(norm > 0, cos, -1.0), -1.0, 1.0)))
+    i = int(np.argmin(angle))
+    return float(angle[i]), i, polygon_self_intersections(v)
+
+
+def check_outline(out: Plausibility, shape: np.ndarray) -> None:
+    """The outline check (see the module docstring): a self-crossing outline or a needle
+    (a control point's inner angle under :data:`SPIKE_ANGLE_DEG`) is a problem "outline"."""
+    angle, i, crossings = outline_spikes(shape)
+    out.outline_min_angle_deg = angle
+    v = np.asarray(shape, dtype=float)
+    if crossings:
+        a, b = crossings[0]
+        out.add("outline", f"the outline crosses itself ({len(crossings)} pair(s) of edges, "
+                f"e.g. the edges from control points {a} and {b}): no object's outline")
+    if angle < SPIKE_ANGLE_DEG:
+        out.add("outline", f"the outline has a needle at control point {i} ({v[i, 0]:.4g}, "
+                f"{v[i, 1]:.4g}) mm: it turns back there, an inner angle of {angle:.3g} deg "
+                f"(limit {SPIKE_ANGLE_DEG:g} deg; a smooth outline's or a triangle's corner is "
+                "wider)")
 
 
 def _check_push(out: Plausibility, push_mm: float) -> None:
@@ -668,6 +709,7 @@ def check(
     force_limit_deg: float | None = FORCE_ANGLE_DEG,
     motion_contacts: str = LOGGED_CONTACTS,
     probe_radius_mm: float | None = None,
+    outline: bool = True,
 ) -> Plausibility:
     """The plausibility of an estimate (shape, poses at ``data.knots``, c) of the log whose
     estimator rows have the probe centres ``probe`` (see the module docstring);
@@ -681,7 +723,9 @@ def check(
     ``motion_contacts``: which contacts the motion gaps were taken with
     (:func:`motion_contacts`), as the soft-motion check says it; ``probe_radius_mm``: with
     contacts from the probe the probe radius the estimator believes (the residual check then
-    reads the probe centres, :func:`_check_data_fit`; None: the logged contacts)."""
+    reads the probe centres, :func:`_check_data_fit`; None: the logged contacts);
+    ``outline``: make the outline check (:func:`check_outline`) where the shape is estimated
+    (False: the caller makes it once, e.g. for an outline shared by several logs)."""
     rows = np.arange(int(data.knots[0]), int(data.knots[-1]) + 1)
     probe_path = float(np.sum(np.hypot(*np.diff(probe[rows], axis=0).T)))
     out = _check_poses(shape, poses, c, data, probe_path, initial_shape, shape_known)
@@ -695,6 +739,8 @@ def check(
     if log_rows is not None:
         _check_data_fit(out, shape, poses, data, log_rows, residual=not shape_known,
                         probe_offset_mm=probe_offset_mm, probe_radius_mm=probe_radius_mm)
+    if outline and not shape_known:
+        check_outline(out, shape)
     if constraint_violation > CONSTRAINT_TOL:
         out.add("constraints", f"the {constraints} are violated by "
                 f"{constraint_violation:.3g} (limit {CONSTRAINT_TOL:g} mm, rad)")
