@@ -4,7 +4,7 @@ real MIT pushes of butter, hex and ellip1.
     python benchmarks/shape_from_pushes.py [--mit ../shared/data/mit-push]
         [--out results/shape_from_pushes.md] [--figure results/shape_from_pushes.png]
         [--shapes butter,hex,ellip1] [--contacts force,vicon] [--offsets known,own]
-        [--no-soft]
+        [--no-soft] [--set KEY=VALUE ...]
 
 Simulated: 3 and 4 pushes of the square and the hexagon, each 1,500 steps (under one
 revolution), from other corners and initial poses, contact noise 0.1 mm, normals 0.5 deg,
@@ -98,6 +98,10 @@ def exit3_checks(r) -> str:
     for f in r.failures:
         if f.startswith("IPOPT"):
             counts[f"IPOPT {r.status}"] = 0
+            continue
+        if f.startswith("implausible outline: "):  # the shared outline's own check
+            key = "outline " + ("crosses itself" if "crosses itself" in f else "needle")
+            counts[key] = 0
             continue
         if "implausible estimate: " not in f:
             counts["not decided"] = 0
@@ -265,6 +269,10 @@ def main() -> None:
                     "nominal)")
     ap.add_argument("--no-soft", action="store_true",
                     help="skip the soft-motion rows (section: Other settings)")
+    ap.add_argument("--set", dest="overrides", action="append", default=[],
+                    metavar="KEY=VALUE",
+                    help="a setting of the real pushes' problems over the table's (e.g. "
+                    "estimation.subsample=7; repeatable; the table's heading names them)")
     args = ap.parse_args()
     shapes = [s for s in args.shapes.split(",") if s]
     kinds = [c for c in args.contacts.split(",") if c]
@@ -299,7 +307,8 @@ def main() -> None:
                                                   or offset != "known"):
                         continue
                     r = solve_many(load_problem(path, overrides + OFFSETS[offset][1]
-                                                + ESTIMATION_BY_CONTACTS.get(contacts, [])))
+                                                + ESTIMATION_BY_CONTACTS.get(contacts, [])
+                                                + args.overrides))
                     if variant == "defaults":
                         panels.setdefault(shape, {})[(contacts, offset)] = r
                     _figure(args.figures, f"mit_{shape}_{contacts}_{offset}_{variant}"
@@ -339,7 +348,9 @@ def main() -> None:
         + (" Rows with each log's own offset: estimation.physics.probe_offset free "
            "(each log its own, prior sd 1 mm about the nominal radius, bounds +-3 mm), "
            "data.log_offset_mean held (their mean at the nominal radius)."
-           if "own" in offsets else ""), "",
+           if "own" in offsets else "")
+        + (" Over that (--set): " + ", ".join(args.overrides) + "."
+           if args.overrides else ""), "",
         HEAD, *mit_rows, "",
         *(["Each log's own offset against its probe's mean gap beyond the nominal radius "
            "at the truth (the dataset's outline at the Vicon poses, evaluation only), "
