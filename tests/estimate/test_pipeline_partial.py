@@ -62,10 +62,16 @@ def test_mode_p_holds_the_given_first_pose(pentagon_log):
 
 
 def test_mode_ps_seen_from_one_side_is_calm_and_says_so(pentagon_log):
+    """No balloon, the coverage said; the unobserved stretch, which only the size prior
+    holds, folds back on itself (an inner angle of about 1 deg; G about 11 mm), and the
+    outline check refuses that, and only that."""
     path, _ = pentagon_log
     r = _solve(path, ["estimation.mode=PS"])
     assert r.guess.method.startswith("partial: circle behind the first contact")
-    assert r.plausibility is not None and r.plausibility.ok  # no balloon
+    assert r.plausibility is not None
+    assert r.plausibility.problems and all(
+        "the outline has a needle" in p or "crosses itself" in p
+        for p in r.plausibility.problems), r.plausibility.problems
     assert r.plausibility.coverage < 0.5
     assert any("% of the estimated outline; the rest is unobserved" in w for w in r.warnings)
     assert r.plausibility.shape_extent_mm < 3 * 100  # the pentagon is 95 mm across
