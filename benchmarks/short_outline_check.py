@@ -6,7 +6,7 @@ and the shipped simulated problems at their defaults. Each row: G (mm, against t
 poses: evaluation only), the check's signal (the median posterior sd of the outline's control
 points along their normals, mm, from result.json's uncertainty.shape_normal_std; its
 largest; the fitted motion bias, % of the twist; the covered share), the exit code, whether
-the check (tactile_nlp.estimate.outline_check) warns, and the reason of an exit 3.
+the check (tactile_nlp.estimate.loose_outline) warns, and the reason of an exit 3.
 
     nice -n 10 python -P benchmarks/short_outline_check.py [--work DIR] [--only TEXT ...]
         [--skip TEXT ...] [--reuse] [--note TEXT] [--out results/short_outline_check.md]
@@ -34,7 +34,7 @@ sys.path.insert(0, str(ROOT))
 
 from short_gate import solve  # noqa: E402
 
-from tactile_nlp.estimate import outline_check  # noqa: E402
+from tactile_nlp.estimate import loose_outline  # noqa: E402
 
 ENGINE = ("physics_square", "physics_triangle", "physics_hexagon", "physics_ellipse",
           "physics_rough_square", "physics_rough_triangle", "physics_rough_hexagon",
@@ -137,11 +137,11 @@ def signal(out: Path) -> dict:
     r = json.loads(res.read_text())
     u = r.get("uncertainty") or {}
     nstd = u.get("shape_normal_std")
-    sd = outline_check.outline_sd_mm(nstd)
-    reason = outline_check.loose_outline_reason(nstd, u.get("motion_drift_pct"))
+    sd = loose_outline.outline_sd_mm(nstd)
+    reason = loose_outline.loose_outline_reason(nstd, u.get("motion_drift_pct"))
     failure = r.get("failure") or ""
     # (an earlier wording of the reason held "(median; ")
-    check_only = failure.startswith(outline_check.REASON_START) and \
+    check_only = failure.startswith(loose_outline.REASON_START) and \
         "; " not in failure.replace("(median; ", "(median, ")
     before = 0 if r.get("success") or check_only else 3
     cover = (r.get("plausibility") or {}).get("coverage")
@@ -163,7 +163,7 @@ def markdown(rows: list[tuple[str, dict]], command: str, note: str = "") -> str:
              "--no-plots` with each problem's settings; *outline sd*: the median posterior "
              "standard deviation of the outline's control points along their normals (mm, "
              "result.json uncertainty.shape_normal_std), the signal of the check (limit "
-             f"{outline_check.OUTLINE_SD_LIMIT_MM:g} mm); *max sd*: the largest; *motion "
+             f"{loose_outline.OUTLINE_SD_LIMIT_MM:g} mm); *max sd*: the largest; *motion "
              "bias*: the fitted motion-model bias (% of the twist, x/y/theta; named in the "
              "reason, not used); *covered*: the share of the outline the contacts touched "
              "(result.json plausibility.coverage); the exit code; whether the check warns. "

@@ -33,7 +33,7 @@ from tactile_nlp.base.record import Result
 from tactile_nlp.base.stderr_filter import library_lines_hidden
 from tactile_nlp.config.problem import Problem, load_problem
 from tactile_nlp.data.contact_log import ContactLog, load_csv
-from tactile_nlp.estimate import outline_check
+from tactile_nlp.estimate import loose_outline
 from tactile_nlp.estimate.outcome import Estimate, PipelineError, Truth
 from tactile_nlp.estimate.pipeline import estimate, load_data, result_record
 from tactile_nlp.online.replay import samples_of
@@ -103,7 +103,7 @@ def solve_estimate(problem: Problem, log: ContactLog | None = None,
     if log is None:
         log, truth, _ = load_data(problem)
     est = estimate(problem, log, truth)
-    outline_check.apply(est, problem.estimation.mode)  # as `tactile-nlp solve` does
+    loose_outline.apply(est, problem.estimation.mode)  # as `tactile-nlp solve` does
     return est
 
 

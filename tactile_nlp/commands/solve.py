@@ -62,7 +62,7 @@ def cmd_simulate(args: argparse.Namespace) -> int:
 def cmd_solve(args: argparse.Namespace) -> int:
     from tactile_nlp.base.fileio import check_output_dir
     from tactile_nlp.config.problem import load_problem
-    from tactile_nlp.estimate import outline_check
+    from tactile_nlp.estimate import loose_outline
     from tactile_nlp.estimate.data_checks import (
         DataError,
         check_simulated_knots,
@@ -103,7 +103,7 @@ def cmd_solve(args: argparse.Namespace) -> int:
          f"solving mode {est.mode}, motion {est.motion}, prediction {est.prediction}, "
          f"subsample {est.subsample} ...")
     result = estimate(problem, log, truth, solver_factory=factory)
-    outline_check.apply(result, est.mode)  # a warning where the log leaves the outline loose
+    loose_outline.apply(result, est.mode)  # a warning where the log leaves the outline loose
     library = None if factory is None else str(getattr(factory, "library", args.compiled))
     info = summary(problem, result, time.perf_counter() - t0, library)
     files = write_estimate(args.out, info, result, log, truth,

@@ -1,5 +1,5 @@
-"""The outline check (tactile_nlp.estimate.outline_check): hand values, and a slow end-to-end
-solve of the engine hexagon cut to 2,000 rows (0.82 revolutions): it warns."""
+"""The loose-outline warning (tactile_nlp.estimate.loose_outline): hand values, and a slow
+end-to-end solve of the engine hexagon cut to 2,000 rows (0.82 revolutions): it warns."""
 
 from __future__ import annotations
 
@@ -12,7 +12,7 @@ from types import SimpleNamespace
 
 import pytest
 
-from tactile_nlp.estimate import outline_check as oc
+from tactile_nlp.estimate import loose_outline as oc
 
 ROOT = Path(__file__).resolve().parents[2]
 

@@ -1,4 +1,4 @@
-"""The outline check: a warning where the log leaves the estimate's outline loose.
+"""The loose-outline warning: where the log leaves the estimate's outline loose.
 
 A log that goes around its object about once can solve to a plausible outline that is
 still mm off: the contacts are fitted, but the poses and the outline trade against each
