@@ -41,10 +41,13 @@ def outline_sd_mm(normal_std: Sequence[float] | None) -> float | None:
 
 def loose_outline_reason(normal_std: Sequence[float] | None,
                          motion_drift_pct: Sequence[float] | None = None,
-                         limit_mm: float = OUTLINE_SD_LIMIT_MM) -> str | None:
+                         limit_mm: float | None = None) -> str | None:
     """What the warning says where the estimate's outline is loose (its median control-point
-    sd above ``limit_mm``), or None. ``motion_drift_pct`` (the fitted motion-model bias,
-    % of the twist: x, y, theta) is named in the reason where given; it does not decide."""
+    sd above ``limit_mm``, default :data:`OUTLINE_SD_LIMIT_MM`), or None.
+    ``motion_drift_pct`` (the fitted motion-model bias, % of the twist: x, y, theta) is named
+    in the reason where given; it does not decide."""
+    if limit_mm is None:
+        limit_mm = OUTLINE_SD_LIMIT_MM
     sd = outline_sd_mm(normal_std)
     if sd is None or sd <= limit_mm:
         return None
@@ -61,15 +64,23 @@ def loose_outline_reason(normal_std: Sequence[float] | None,
             "down)")
 
 
-def apply(result: Any, mode: str) -> str | None:
+def apply(result: Any, mode: str, about: str = "") -> str | None:
     """Warn where the outline of ``result`` (an :class:`~tactile_nlp.estimate.outcome.
-    Estimate`) is loose (mode PS, with a posterior); the warning, or None. A warning, not
-    exit 3: right estimates reach the same signal (a simulated triangle at 0.83
-    revolutions: G 0.20 mm, 4.8 mm; results/short_outline_check.md)."""
+    Estimate`) is loose (mode PS, with a posterior); the warning (appended to
+    ``result.warnings``), or None. ``about``: said after the reason (which estimate it is,
+    where the command reports another too). A warning, not exit 3: right estimates reach
+    the same signal (a simulated triangle at 0.83 revolutions: G 0.20 mm, 4.8 mm;
+    results/short_outline_check.md)."""
     u = getattr(result, "uncertainty", None)
     if mode != "PS" or u is None:
         return None
     reason = loose_outline_reason(u.shape_normal_std, u.motion_drift_pct)
     if reason is not None:
+        reason += f"; {about}" if about else ""
         result.warnings.append(reason)
     return reason
+
+
+def warned(warnings: Sequence[str] | None) -> bool:
+    """Whether a result's ``warnings`` (result.json) hold the loose-outline warning."""
+    return any(str(w).startswith(REASON_START) for w in warnings or ())
