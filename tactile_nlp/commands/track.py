@@ -107,6 +107,22 @@ def time_unit_warning(t: Any, unit_s: float) -> str | None:
             "sample period for t in samples (the delays and --realtime read it)")
 
 
+def start_up_loose_outline(tracker: Any) -> list[str]:
+    """The loose-outline warning of ``solve`` (:func:`tactile_nlp.estimate.loose_outline.
+    apply`) on the tracker's start-up batch, the batch estimate of the outline the tracking
+    window starts from and refines (mode PS; its posterior as ``solve``'s); [] where it is
+    not loose, or there is none (mode P: the outline known; the start-up never ended)."""
+    from tactile_nlp.estimate import loose_outline
+
+    batch = tracker.reinit
+    if batch is None:
+        return []
+    why = loose_outline.apply(batch, tracker.mode, about=(
+        f"the tracker's start-up batch ({len(batch.knots)} knots), the outline the tracking "
+        "window starts from"))
+    return [] if why is None else [why]
+
+
 def cmd_track(args: argparse.Namespace) -> int:
     from tactile_nlp.config.problem import load_problem
     from tactile_nlp.estimate.pipeline import load_data, no_truth_note
@@ -293,8 +309,9 @@ def _finish(args: argparse.Namespace, problem: Any, tracker: Any, rep: Any, trut
                                                      truth.poses[tracker.knot_rows()])
     warnings = implausible + warnings  # said as a warning and kept as the failure
     reasons = list(warnings)
+    loose = start_up_loose_outline(tracker)  # said, not a failure (as `solve` says it)
     # the reasons first, then what is not checked, then the data's
-    warnings = [*warnings, *unchecked, *motion, *(data_warnings or [])]
+    warnings = [*warnings, *unchecked, *loose, *motion, *(data_warnings or [])]
     result = track_record(problem, tracker, rep, metrics, warnings,
                           time.perf_counter() - t_start, source, plausibility=pl, drift=drift)
     if not result.success:

@@ -102,6 +102,30 @@ def test_a_log_shorter_than_the_start_up_is_provisional(square_yaml, half_turn_o
     assert not (out / "track.png").exists()
 
 
+def test_the_start_up_batch_gets_the_loose_outline_warning_of_solve(
+        square_yaml, tiny_overrides, tmp_path, capsys, monkeypatch, tracked):
+    """The loose-outline check of `solve` on the start-up batch: with its limit at 0 every
+    posterior sd is loose, and the warning reaches result.json's warnings (solve's key) and
+    stderr, naming the start-up batch; a track is not refused on it. The tiny square (about
+    one revolution, the start-up ended at 1 revolution; no drift check: time)."""
+    from tactile_nlp.estimate import loose_outline
+
+    # at the check's own limit the two-revolution square (the module's track) is not loose
+    assert not loose_outline.warned(json.loads((tracked[1] / "result.json").read_text())[
+        "warnings"])
+    monkeypatch.setattr(loose_outline, "OUTLINE_SD_LIMIT_MM", 0.0)
+    out = tmp_path / "out"
+    overrides = tiny_overrides + ["online.window_knots=10", "online.start_revolutions=1",
+                                  "online.drift_check_deg=null", "estimation.weights.F=0"]
+    main(["track", str(square_yaml), "--out", str(out), "--no-plots", *_sets(overrides)])
+    err = capsys.readouterr().err
+    res = json.loads((out / "result.json").read_text())
+    said = [w for w in res["warnings"] if w.startswith(loose_outline.REASON_START)]
+    assert len(said) == 1 and "start-up batch" in said[0]
+    assert f"WARNING: {said[0]}" in err.splitlines()
+    assert said[0] not in (res.get("failure") or "")  # a warning, not a reason to refuse
+
+
 def test_a_window_longer_than_the_log_is_refused(square_yaml, tiny_overrides, tmp_path,
                                                  capsys):
     code = main(["track", str(square_yaml), "--out", str(tmp_path / "o"),
