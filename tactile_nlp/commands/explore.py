@@ -56,6 +56,7 @@ def explore_problem(args: argparse.Namespace) -> Any:
 def cmd_explore(args: argparse.Namespace) -> int:
     from tactile_nlp.base.fileio import check_output_dir, staged_outputs
     from tactile_nlp.data.contact_log import save_csv
+    from tactile_nlp.estimate import loose_outline
     from tactile_nlp.estimate.outcome import Truth
     from tactile_nlp.estimate.pipeline import estimate, summary
     from tactile_nlp.explore.loop import run
@@ -102,6 +103,7 @@ def cmd_explore(args: argparse.Namespace) -> int:
     truth = Truth(out.sim.vertices, log.true_pose)
     say(f"{problem.name}: batch solve of the whole log ({len(log)} rows) ...")
     result = estimate(problem, log, truth)
+    loose_outline.apply(result, problem.estimation.mode)  # as `solve` warns (stderr below)
     info = summary(problem, result, time.perf_counter() - t0)
     info["exploration"] = {"policy": args.policy, "world": args.world,
                            "budget_mm": args.budget_mm,

@@ -11,6 +11,7 @@ import numpy as np
 from tactile_nlp.cli import main
 from tactile_nlp.commands.common import EXIT_BAD_INPUT
 from tactile_nlp.data.contact_log import load_csv
+from tactile_nlp.estimate import loose_outline
 from tactile_nlp.output.explore_figures import animation_writer
 
 
@@ -26,6 +27,9 @@ def test_explore_writes_the_log_the_record_and_one_row_per_decision(square_yaml,
         return result
 
     monkeypatch.setattr(pipeline, "estimate", noted)
+    # the loose-outline check of `solve` with its limit at 0: any posterior sd is loose, so
+    # its warning must reach result.json and stderr (the check itself: test_loose_outline)
+    monkeypatch.setattr(loose_outline, "OUTLINE_SD_LIMIT_MM", 0.0)
     out = tmp_path / "explore"
     code = main(["explore", str(square_yaml), "--policy", "contour", "--budget-mm", "35",
                  "--follow-mm", "20", "--out", str(out),
@@ -52,8 +56,12 @@ def test_explore_writes_the_log_the_record_and_one_row_per_decision(square_yaml,
     rec = json.loads((out / "result.json").read_text())
     assert rec["exploration"]["policy"] == "contour" and rec["exploration"]["decisions"] == 2
     # the batch solve's notes are said as solve says them, and kept in result.json
-    assert "note: batch solve: the batch solve's note" in capsys.readouterr().err.splitlines()
+    err = capsys.readouterr().err
+    assert "note: batch solve: the batch solve's note" in err.splitlines()
     assert rec["notes"][-1] == "the batch solve's note"
+    # and so is the loose-outline warning (solve's key: result.json warnings)
+    assert loose_outline.warned(rec["warnings"])
+    assert f"WARNING: batch solve: {loose_outline.REASON_START}" in err
     # the probe really followed: it travelled about its budget around the object
     assert np.sum(np.hypot(*np.diff(log.probe, axis=0).T)) > 35
 
