@@ -25,6 +25,7 @@ from pathlib import Path
 from typing import Any
 
 from tactile_nlp.config.yaml_io import ProblemError
+from tactile_nlp.estimate import loose_outline
 from tactile_nlp.sweep import worker
 from tactile_nlp.sweep.spec import Case, Sweep
 from tactile_nlp.sweep.store import SweepStore, case_meta, log_key
@@ -324,9 +325,11 @@ class Scheduler:
         else:
             self.progress.failed += 1
         g = summary.get("G_mm")
+        loose = [w for w in summary.get("warnings") or () if loose_outline.warned([w])]
         self.progress.line(
             f"{case.case_id}: {summary['status']}, {summary['iterations']} it, "
             f"G = {'n/a' if g is None else f'{g:.3f}'} mm"
+            + "".join(f"; WARNING: {w}" for w in loose)
         )
 
     def record_failure(self, case: Case, error: str, tb: str = "") -> None:

@@ -21,6 +21,7 @@ from typing import Any
 
 from tactile_nlp.base import record
 from tactile_nlp.base.fileio import write_text_atomic
+from tactile_nlp.estimate import loose_outline
 from tactile_nlp.sweep.spec import SEED_KEYS, Case, Sweep, short_key
 from tactile_nlp.sweep.store import SweepStore
 
@@ -55,7 +56,9 @@ class Column:
     name: str  # the row's key and the table.csv header
     header: str  # the table.md header ("": not in table.md)
     value: Callable[[CaseOutcome], Any]  # the value, from the case and its files
-    summary: str = ""  # summary.md: "mean" (mean ± std over converged cases), "first"
+    # summary.md: "mean" (mean ± std over converged cases), "first", "count" (the group's
+    # cases where it is true)
+    summary: str = ""
     paper: bool = False  # a paper value: the column is left out when the sweep has none
     fmt: Callable[[Any], str] = cell  # its text in table.md and summary.md
 
@@ -80,6 +83,15 @@ def _failed(o: CaseOutcome) -> bool:
     return o.result is None or not o.result.success
 
 
+def _loose_outline(o: CaseOutcome) -> bool | None:
+    """Whether the case's estimate got `solve`'s loose-outline warning
+    (:mod:`tactile_nlp.estimate.loose_outline`; None: no result, or mode P: the outline
+    known)."""
+    if o.result is None or o.result.mode != "PS":
+        return None
+    return loose_outline.warned(o.result.warnings)
+
+
 def _error(o: CaseOutcome) -> str:
     if o.result is not None:
         return "" if o.result.success else "; ".join(o.result.warnings)
@@ -95,6 +107,7 @@ CASE_COLUMNS = (
 CASE_TAIL = (
     Column("status", "status", _status),
     Column("failed", "failed", _failed),
+    Column("loose_outline", "loose outline", _loose_outline, summary="count"),
     Column("paper_G_mm", "paper G (mm)", _paper("G_mm"), summary="first", paper=True),
     Column("paper_resnorm", "paper Resnorm", _paper("resnorm"), paper=True),
     Column("paper_time_s", "paper time (s)", _paper("time_s"), paper=True),
@@ -181,7 +194,9 @@ def _table_md(sweep: Sweep, cols: list[Column], rows: list[dict]) -> str:
         "G: the paper's metric (Eq. 10, mm); Resnorm: final cost; time: build + guess + "
         "IPOPT wall time of the case (the shared, cached log simulation is excluded); "
         "IPOPT it: iterations summed over the case's solves (every stage; `solve`'s last "
-        "line gives the result's own); failed: raised or IPOPT did not converge.",
+        "line gives the result's own); failed: raised or IPOPT did not converge; loose "
+        "outline: the estimate got `solve`'s warning that the log does not pin down the "
+        "outline (its posterior sd along the normals; empty in mode P).",
         "",
         _md_row([c.header for c in md_cols]),
         "|" + "|".join("---" for _ in md_cols) + "|",
@@ -218,8 +233,9 @@ def _summary_md(sweep: Sweep, cols: list[Column], rows: list[dict]) -> str:
     gkeys = [k for k, _ in next(iter(groups))] if groups else []
     means = [c for c in cols if c.summary == "mean"]
     firsts = [c for c in cols if c.summary == "first"]
+    counts = [c for c in cols if c.summary == "count"]
     heads = [*gkeys, "n ok / n", *(f"{c.header} mean ± std" for c in means),
-             *(c.header for c in firsts)]
+             *(c.header for c in firsts), *(f"n {c.header}" for c in counts)]
     seeds = [k for k in sweep.matrix_keys if k in SEED_KEYS]
     title, how = (
         (f"aggregated over {', '.join(seeds)}",
@@ -227,6 +243,8 @@ def _summary_md(sweep: Sweep, cols: list[Column], rows: list[dict]) -> str:
         ("one case a group (no seed axis)",
          f"The matrix has no seed axis ({', '.join(SEED_KEYS)}), so each group is one case: "
          "the mean is its value and the std 0 (a converged case), or empty."))
+    if counts:
+        how += " " + "; ".join(f"n {c.header}: the group's cases with it" for c in counts) + "."
     lines = [
         f"# {Path(sweep.source).name}: {title}",
         "",
@@ -245,5 +263,6 @@ def _summary_md(sweep: Sweep, cols: list[Column], rows: list[dict]) -> str:
             else:
                 cells.append("")
         cells += [c.fmt(rs[0].get(c.name)) for c in firsts]
+        cells += [str(sum(r.get(c.name) is True for r in rs)) for c in counts]
         lines.append(_md_row(cells))
     return "\n".join(lines) + "\n"

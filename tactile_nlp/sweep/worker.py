@@ -132,6 +132,7 @@ def _run_case(
     problem: Problem, meta: dict[str, Any], log_path: str | None, plots_dir: str | None
 ) -> dict[str, Any]:
     from tactile_nlp.data.contact_log import load_npz
+    from tactile_nlp.estimate import loose_outline
     from tactile_nlp.estimate.outcome import Truth
     from tactile_nlp.estimate.pipeline import estimate, load_data, summary
 
@@ -144,6 +145,7 @@ def _run_case(
             log, truth, _ = load_data(problem)
         t_load = time.perf_counter() - t0
         result = estimate(problem, log, truth)
+        loose_outline.apply(result, problem.estimation.mode)  # as `tactile-nlp solve` warns
         info = summary(problem, result, time.perf_counter() - t0)
         info["time"]["load_s"] = t_load
         info["sweep"] = meta

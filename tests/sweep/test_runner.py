@@ -129,6 +129,40 @@ def test_scheduler_fails_the_cases_of_a_log_that_cannot_be_simulated(
                for c in sw.cases)
 
 
+def test_a_case_gets_the_loose_outline_warning_of_solve(square_yaml, tmp_path, write_file,
+                                                        monkeypatch, capsys) -> None:
+    """A case's solve goes through `solve`'s loose-outline check: with its limit at 0 every
+    posterior sd is loose, so the warning is in the case's result.json (solve's key), on
+    the progress line (stderr) and flagged in the tables. One tiny mode-PS case in this
+    process (the limit patched here reaches it)."""
+    from tactile_nlp.estimate import loose_outline
+    from tactile_nlp.sweep.tables import write_tables
+
+    monkeypatch.setattr(loose_outline, "OUTLINE_SD_LIMIT_MM", 0.0)
+    p = write_file(f"base: {square_yaml}\nmatrix:\n  data.simulate.steps: [600]\n"
+                   "  data.simulate.step_mm: [1.0]\n  estimation.subsample: [10]\n"
+                   "  estimation.control_points: [6]\n"
+                   "cases:\n  - {name: PS, set: {estimation.mode: PS}}\n", "sweep.yaml")
+    sw = load_sweep(p)
+    store = SweepStore(tmp_path / "out")
+    store.prepare()
+    sched = Scheduler(store, InlineExecutor(), Progress(len(sw.cases)))
+    sched.plan(sw.cases)
+    sched.run()
+    res = store.result(sw.cases[0])
+    assert res is not None and res["mode"] == "PS"
+    said = [w for w in res["warnings"] if w.startswith(loose_outline.REASON_START)]
+    assert len(said) == 1
+    line = next(s for s in capsys.readouterr().err.splitlines() if sw.cases[0].case_id in s
+                and "G = " in s)
+    assert f"WARNING: {said[0]}" in line
+    rows = collect_rows(sw, tmp_path / "out")
+    assert [r["loose_outline"] for r in rows] == [True]
+    write_tables(sw, tmp_path / "out", rows)
+    summary = (tmp_path / "out" / "summary.md").read_text().splitlines()
+    assert summary[4].endswith("| n loose outline |") and summary[6].endswith("| 1 |")
+
+
 def test_sweep_runs_resumes_and_forces(tiny_sweep, tmp_path, capsys, mtimes, read_csv) -> None:
     p = tiny_sweep()
     out = tmp_path / "out"

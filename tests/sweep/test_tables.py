@@ -8,6 +8,7 @@ import csv
 import pytest
 
 from tactile_nlp.base import record
+from tactile_nlp.estimate import loose_outline
 from tactile_nlp.sweep import tables
 from tactile_nlp.sweep.spec import load_sweep
 from tactile_nlp.sweep.store import SweepStore
@@ -30,7 +31,8 @@ def outcome(tiny_sweep, tmp_path, make_record):  # noqa: ANN001, ANN201
     store = SweepStore(tmp_path / "out")
     store.prepare()
     store.write_result(by["hard", 0], _result(by["hard", 0], 1.0))
-    store.write_result(by["hard", 1], _result(by["hard", 1], 3.0))
+    store.write_result(by["hard", 1], _result(by["hard", 1], 3.0, warnings=[
+        f"{loose_outline.REASON_START}: its control points have ..."]))
     store.write_result(by["soft", 0], _result(by["soft", 0], 50.0, False, "Maximum_Iterations",
                                               ["IPOPT did not converge"]))
     store.write_failure(by["soft", 1], "ValueError: boom")
@@ -51,6 +53,9 @@ def test_rows_from_results_failures_and_paper(outcome) -> None:
     assert (soft1["status"], soft1["error"], soft1["failed"]) == ("error", "ValueError: boom",
                                                                  True)
     assert soft1["G_mm"] is None
+    # solve's loose-outline warning, flagged per case (none without a result)
+    assert [rows[by[k].case_id]["loose_outline"] for k in (("hard", 0), ("hard", 1),
+            ("soft", 0), ("soft", 1))] == [False, True, False, None]
 
 
 def test_csv_md_and_summary(outcome) -> None:
@@ -69,12 +74,15 @@ def test_csv_md_and_summary(outcome) -> None:
     assert summary[0].endswith("aggregated over data.simulate.seed")
     head = summary[4]
     assert "| n ok / n | G (mm) mean ± std | Resnorm mean ± std | time (s) mean ± std |" in head
-    assert head.endswith("| paper G (mm) |")
+    assert head.endswith("| paper G (mm) | n loose outline |")
     hard = next(line for line in summary if "| hard |" in line)
-    # G 1 and 3 mm: mean 2, sample std sqrt(2) = 1.41; cost 2 G; time 0.5 + 0.25 + 1.25 s
-    assert "| 2 / 2 | 2 ± 1.41 | 4 ± 2.83 | 2 ± 0 | 5.3 |" in hard
+    # G 1 and 3 mm: mean 2, sample std sqrt(2) = 1.41; cost 2 G; time 0.5 + 0.25 + 1.25 s;
+    # one of the two with the loose-outline warning
+    assert hard.endswith("| 2 / 2 | 2 ± 1.41 | 4 ± 2.83 | 2 ± 0 | 5.3 | 1 |")
     soft = next(line for line in summary if "| soft |" in line)
-    assert "| 0 / 2 |  |  |  | 5.3 |" in soft
+    assert soft.endswith("| 0 / 2 |  |  |  | 5.3 | 0 |")
+    assert "| failed | loose outline |" in md
+    assert [r["loose_outline"] for r in rows] == ["False", "True", "False", ""]
 
 
 def test_a_new_column_is_declared_once(outcome, monkeypatch) -> None:
