@@ -14,7 +14,7 @@ from __future__ import annotations
 
 import math
 import warnings
-from dataclasses import dataclass, replace
+from dataclasses import dataclass, field, replace
 from pathlib import Path
 from typing import Any
 
@@ -23,6 +23,7 @@ import numpy as np
 from tactile_nlp.config.physics_profile import ModelErrorError, ModelErrorLevel
 from tactile_nlp.config.problem import Problem, load_problem
 from tactile_nlp.config.solve_settings import LEVEL_KEYS, SolveSettings
+from tactile_nlp.estimate import loose_outline
 from tactile_nlp.estimate.pipeline import estimate
 from tactile_nlp.estimate.rig_shift import reference_log
 
@@ -39,6 +40,9 @@ class ReferenceErrors:
     # unknown
     configuration: SolveSettings | None = None
     failure: str | None = None  # why the solve is no success (its exit 3), None: unknown
+    # what the solve warns that a level should know of: `solve`'s loose-outline warning
+    # (mode PS: the log leaves its estimated outline loose, :mod:`.loose_outline`)
+    warnings: list[str] = field(default_factory=list)
 
 
 MIN_LOGS = 3  # solves that passed their checks: fewer, no level (and no spread between logs)
@@ -75,10 +79,18 @@ def reference_errors(problem: Problem,
         post = U.posterior(res.nlp, res.solve.x, res.p, res.lbx, res.ubx, spec.noise,
                            spec.method, outline=spec.outline_error)
     ref = U.truth_in_gauge(truth.poses[res.knots], res.poses)
+    said = []
+    if problem.estimation.mode == "PS":  # the outline estimated: `solve`'s check on it
+        lay = res.nlp.layout
+        res.uncertainty = U.summary(post, res.shape, {g: lay.global_index(g)
+                                                      for g in lay.globals})
+        why = loose_outline.apply(res, "PS", about=f"the calibration log "
+                                  f"{_short_name(problem.source)}")
+        said = [] if why is None else [why]
     return ReferenceErrors(str(problem.source), res.poses - ref,
                            np.diagonal(post.pose_cov(), axis1=1, axis2=2).copy(),
                            bool(res.solve.success), SolveSettings.of(problem, LEVEL_KEYS),
-                           res.failure)
+                           res.failure, said)
 
 
 def left_out_why(item: ReferenceErrors) -> str:
@@ -118,6 +130,9 @@ def size_model_error(items: list[ReferenceErrors],
         "calibration_logs": [i.log for i in used],
         "left_out": [{"log": i.log, "why": left_out_why(i)} for i in left],
         "calibration_coverage_2sd": coverage(used, level, reference_sd)})
+    said = [w for i in used for w in i.warnings]
+    if said:  # as a solve's result.json keeps them (its warnings)
+        level.extra["warnings"] = said
     if include_failed:
         level.extra["includes_failed_solves"] = sum(not i.success for i in used)
     configs = [i.configuration for i in used if i.configuration is not None]
@@ -174,6 +189,8 @@ def calibrate_model_error(paths: list[Path], overrides: list[str] | None = None,
         say(f"  reference {_short_name(p)}: {len(item.errors)} knots"
             + ("" if item.success else f"; left out, its solve failed its checks: "
                f"{left_out_why(item)}"))
+        for w in item.warnings:
+            say(f"WARNING: {w}")
         items.append(item)
     return size_model_error(items, reference_sd), items
 

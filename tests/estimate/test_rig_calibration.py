@@ -113,6 +113,30 @@ def test_calibrate_model_error_only_writes_a_level_a_solve_uses(tmp_path: Path) 
                  str(tmp_path / "x.yaml")]) == 2
 
 
+def test_calibration_logs_in_mode_ps_get_the_loose_outline_warning_of_solve(
+        tmp_path: Path, square_yaml: Path, monkeypatch, capsys) -> None:
+    """--model-error-only on mode-PS logs: each log's solve estimates its outline and gets
+    `solve`'s loose-outline check; with its limit at 0 every posterior sd is loose, so each
+    log's warning is on stderr and in the level's warnings (solve's key). The tiny square
+    (600 steps of 1 mm), written three times as a logged problem."""
+    from tactile_nlp.bench.short_logs import write_log_problem
+    from tactile_nlp.cli import main
+    from tactile_nlp.config.physics_profile import load_profile
+    from tactile_nlp.estimate import loose_outline
+
+    monkeypatch.setattr(loose_outline, "OUTLINE_SD_LIMIT_MM", 0.0)
+    tiny = ["estimation.subsample=10", "estimation.control_points=6", "data.simulate.step_mm=1.0"]
+    paths = [write_log_problem(square_yaml, 600, tmp_path / f"log{i}",
+                               [*tiny, f"data.simulate.seed={i}"])[0] for i in range(3)]
+    out = tmp_path / "rig.yaml"
+    main(["calibrate", *map(str, paths), "--model-error-only", "--out", str(out)])
+    err = capsys.readouterr().err
+    said = load_profile(out).model_error.extra["warnings"]
+    assert len(said) == 3 and all(w.startswith(loose_outline.REASON_START) for w in said)
+    assert all(f"log{i}/problem.yaml" in w for i, w in enumerate(said))
+    assert all(f"WARNING: {w}" in err.splitlines() for w in said)
+
+
 def test_a_level_path_without_a_level_is_a_problem_error(tmp_path: Path) -> None:
     from tactile_nlp.config.problem import ProblemError
 
