@@ -30,11 +30,11 @@ import subprocess
 import sys
 from pathlib import Path
 
-import yaml
-
 ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT / "benchmarks"))
 sys.path.insert(0, str(ROOT))
+
+from tactile_nlp.bench.short_logs import cut_log_problem  # noqa: E402
 
 LOGS = ("physics_square", "physics_triangle", "physics_hexagon", "physics_rough_square",
         "physics_rough_triangle")
@@ -47,19 +47,8 @@ HELD_TAKEN = "the estimate with the physics held at the belief passes every chec
 def cut(problem: Path, fraction: float, folder: Path) -> Path:
     """The problem's log cut to its first ``fraction`` of data rows (its comment lines and
     header kept), written with a copy of the problem that reads it; the problem file."""
-    d = yaml.safe_load(problem.read_text())
-    log = (problem.parent / d["data"]["log"]).resolve()
-    lines = log.read_text().splitlines()
-    head = [line for line in lines if line.startswith("#")]
-    body = [line for line in lines if line and not line.startswith("#")]
-    header, rows = body[0], body[1:]
-    folder.mkdir(parents=True, exist_ok=True)
-    (folder / "contacts.csv").write_text(
-        "\n".join(head + [header] + rows[: int(len(rows) * fraction)]) + "\n")
-    d["name"] = f"{d['name']}_{round(100 * fraction)}"
-    d["data"] = {"log": "contacts.csv"}
-    (folder / "problem.yaml").write_text(yaml.safe_dump(d, sort_keys=False))
-    return folder / "problem.yaml"
+    return cut_log_problem(problem, folder, fraction=fraction,
+                           suffix=str(round(100 * fraction)))
 
 
 def cases(work: Path, fractions: list[float], user: bool, logs: tuple[str, ...] = LOGS,

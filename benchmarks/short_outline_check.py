@@ -34,6 +34,7 @@ sys.path.insert(0, str(ROOT))
 
 from short_gate import solve  # noqa: E402
 
+from tactile_nlp.bench.short_logs import cut_log_problem  # noqa: E402
 from tactile_nlp.estimate import loose_outline  # noqa: E402
 
 ENGINE = ("physics_square", "physics_triangle", "physics_hexagon", "physics_ellipse",
@@ -52,34 +53,27 @@ def cut(problem: Path, folder: Path, rows: int | None = None, fraction: float | 
     """The problem's log cut to its first ``rows`` data rows (or ``fraction`` of them), with
     sensor noise of :data:`NOISE` added where ``noise_seed`` is given (the true columns
     kept), written with a copy of the problem that reads it; the problem file."""
-    d = yaml.safe_load(problem.read_text())
-    log = (problem.parent / d["data"]["log"]).resolve()
-    lines = log.read_text().splitlines()
-    head = [line for line in lines if line.startswith("#")]
-    body = [line for line in lines if line and not line.startswith("#")]
-    header, data = body[0], body[1:]
-    n = rows if rows is not None else int(len(data) * fraction)
-    data = data[:n]
-    if noise_seed is not None:
-        cols = header.split(",")
-        a = np.array([[float(v) for v in r.split(",")] for r in data])
-        rng = np.random.default_rng(noise_seed)
-        i = {c: cols.index(c) for c in cols}
-        for c in ("contact_x", "contact_y"):
-            a[:, i[c]] += rng.normal(0.0, NOISE["contact_mm"], len(a))
-        for c in ("probe_x", "probe_y"):
-            a[:, i[c]] += rng.normal(0.0, NOISE["probe_mm"], len(a))
-        turn = np.deg2rad(rng.normal(0.0, NOISE["normal_deg"], len(a)))
-        nx, ny = a[:, i["normal_x"]].copy(), a[:, i["normal_y"]].copy()
-        a[:, i["normal_x"]] = np.cos(turn) * nx - np.sin(turn) * ny
-        a[:, i["normal_y"]] = np.sin(turn) * nx + np.cos(turn) * ny
-        data = [",".join(repr(float(v)) for v in r) for r in a]
-    folder.mkdir(parents=True, exist_ok=True)
-    (folder / "contacts.csv").write_text("\n".join(head + [header] + data) + "\n")
-    d["name"] = f"{d['name']}_{folder.name}"
-    d["data"] = {"log": "contacts.csv"}
-    (folder / "problem.yaml").write_text(yaml.safe_dump(d, sort_keys=False))
-    return folder / "problem.yaml"
+    edit = None if noise_seed is None else (lambda header, data: noisy(header, data,
+                                                                       noise_seed))
+    return cut_log_problem(problem, folder, rows=rows, fraction=fraction, edit=edit)
+
+
+def noisy(header: str, data: list[str], seed: int) -> list[str]:
+    """The log's data rows (CSV text, columns ``header``) with sensor noise of
+    :data:`NOISE` (seeded) on the contacts, the probe and the normals' direction."""
+    cols = header.split(",")
+    a = np.array([[float(v) for v in r.split(",")] for r in data])
+    rng = np.random.default_rng(seed)
+    i = {c: cols.index(c) for c in cols}
+    for c in ("contact_x", "contact_y"):
+        a[:, i[c]] += rng.normal(0.0, NOISE["contact_mm"], len(a))
+    for c in ("probe_x", "probe_y"):
+        a[:, i[c]] += rng.normal(0.0, NOISE["probe_mm"], len(a))
+    turn = np.deg2rad(rng.normal(0.0, NOISE["normal_deg"], len(a)))
+    nx, ny = a[:, i["normal_x"]].copy(), a[:, i["normal_y"]].copy()
+    a[:, i["normal_x"]] = np.cos(turn) * nx - np.sin(turn) * ny
+    a[:, i["normal_y"]] = np.sin(turn) * nx + np.cos(turn) * ny
+    return [",".join(repr(float(v)) for v in r) for r in a]
 
 
 def cases(work: Path) -> list[tuple[str, Path, list[str]]]:

@@ -13,6 +13,7 @@ from __future__ import annotations
 import json
 import subprocess
 import sys
+from collections.abc import Callable
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
@@ -78,6 +79,33 @@ def write_log_problem(problem_file: Path, steps: int, folder: Path,
     d["name"] = f"{problem.name}_{steps}"
     (folder / "problem.yaml").write_text(yaml.safe_dump(d, sort_keys=False))
     return folder / "problem.yaml", float(revolutions(log))
+
+
+def cut_log_problem(problem_file: Path, folder: Path, rows: int | None = None,
+                    fraction: float | None = None, suffix: str | None = None,
+                    edit: Callable[[str, list[str]], list[str]] | None = None) -> Path:
+    """The recorded log of ``problem_file`` (its ``data.log``) cut to its first ``rows``
+    data rows, or the first ``fraction`` of them (its comment lines and header kept), and
+    ``edit(header, rows)`` applied to the rows kept where given (e.g. sensor noise added);
+    written to ``folder`` as contacts.csv with a copy of the problem that reads it, named
+    ``<name>_<suffix>`` (default the folder's name); the problem file."""
+    if (rows is None) == (fraction is None):
+        raise ValueError("cut_log_problem: give rows or fraction, one of them")
+    d = yaml.safe_load(problem_file.read_text())
+    log = (problem_file.parent / d["data"]["log"]).resolve()
+    lines = log.read_text().splitlines()
+    head = [line for line in lines if line.startswith("#")]
+    body = [line for line in lines if line and not line.startswith("#")]
+    header, data = body[0], body[1:]
+    data = data[: rows if rows is not None else int(len(data) * fraction)]
+    if edit is not None:
+        data = edit(header, data)
+    folder.mkdir(parents=True, exist_ok=True)
+    (folder / "contacts.csv").write_text("\n".join(head + [header] + data) + "\n")
+    d["name"] = f"{d['name']}_{folder.name if suffix is None else suffix}"
+    d["data"] = {"log": "contacts.csv"}
+    (folder / "problem.yaml").write_text(yaml.safe_dump(d, sort_keys=False))
+    return folder / "problem.yaml"
 
 
 def solve_case(yaml_file: Path, out: Path, overrides: list[str]) -> tuple[int, dict[str, Any]]:

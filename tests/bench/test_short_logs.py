@@ -50,3 +50,30 @@ def test_a_held_out_case_changes_the_simulation(tmp_path):
     a, b = load_csv(clean.parent / "contacts.csv"), load_csv(noisy.parent / "contacts.csv")
     assert np.allclose(a.probe, b.probe)
     assert 0.2 < float(np.std(b.contact - a.contact)) < 1.0
+
+
+def test_a_recorded_log_is_cut_with_its_comments_header_and_a_problem_reading_it(tmp_path):
+    """cut_log_problem (benchmarks/short_gate.py and short_outline_check.py cut with it):
+    the first rows or fraction of the data rows, the comment lines and the header kept, the
+    edit applied to the rows kept, the problem renamed and reading the cut log."""
+    import pytest
+    import yaml
+
+    from tactile_nlp.bench.short_logs import cut_log_problem
+
+    rows = [f"{i},{i * 0.5}" for i in range(10)]
+    (tmp_path / "log.csv").write_text("# a comment\nt,probe_x\n" + "\n".join(rows) + "\n")
+    (tmp_path / "p.yaml").write_text(yaml.safe_dump({"name": "push",
+                                                     "data": {"log": "log.csv"}}))
+    p = cut_log_problem(tmp_path / "p.yaml", tmp_path / "first4", rows=4)
+    assert (tmp_path / "first4" / "contacts.csv").read_text().splitlines() == [
+        "# a comment", "t,probe_x", *rows[:4]]
+    assert yaml.safe_load(p.read_text()) == {"name": "push_first4",
+                                             "data": {"log": "contacts.csv"}}
+    p = cut_log_problem(tmp_path / "p.yaml", tmp_path / "half", fraction=0.55, suffix="55",
+                        edit=lambda header, data: [f"{r},{header}" for r in data])
+    assert (tmp_path / "half" / "contacts.csv").read_text().splitlines()[2:] == [
+        f"{r},t,probe_x" for r in rows[:5]]  # int(10 x 0.55) rows, then edited
+    assert yaml.safe_load(p.read_text())["name"] == "push_55"
+    with pytest.raises(ValueError, match="rows or fraction"):
+        cut_log_problem(tmp_path / "p.yaml", tmp_path / "x", rows=2, fraction=0.5)
