@@ -107,22 +107,6 @@ def time_unit_warning(t: Any, unit_s: float) -> str | None:
             "sample period for t in samples (the delays and --realtime read it)")
 
 
-def start_up_loose_outline(tracker: Any) -> list[str]:
-    """The loose-outline warning of ``solve`` (:func:`tactile_nlp.estimate.loose_outline.
-    apply`) on the tracker's start-up batch, the batch estimate of the outline the tracking
-    window starts from and refines (mode PS; its posterior as ``solve``'s); [] where it is
-    not loose, or there is none (mode P: the outline known; the start-up never ended)."""
-    from tactile_nlp.estimate import loose_outline
-
-    batch = tracker.reinit
-    if batch is None:
-        return []
-    why = loose_outline.apply(batch, tracker.mode, about=(
-        f"the tracker's start-up batch ({len(batch.knots)} knots), the outline the tracking "
-        "window starts from"))
-    return [] if why is None else [why]
-
-
 def cmd_track(args: argparse.Namespace) -> int:
     from tactile_nlp.config.problem import load_problem
     from tactile_nlp.estimate.pipeline import load_data, no_truth_note
@@ -249,23 +233,16 @@ def _finish(args: argparse.Namespace, problem: Any, tracker: Any, rep: Any, trut
             history: list[dict[str, Any]], t_start: float, source: str,
             data_warnings: list[str] | None = None, force: Any = None,
             log: Any = None, notes: list[str] | None = None) -> int:
-    """Warnings, the record and the files of a replay or a follow; the exit code.
+    """The record (:func:`tactile_nlp.online.track_check.track_result`: the checks, the
+    warnings) and the files of a replay or a follow; the exit code.
     ``data_warnings``: what the data checks said of a replayed log (no failure);
     ``force``: the log's force stream, for the force check on the track; ``log``: the
     replayed log, for the drift check (the batch solve of it; None: not made); ``notes``:
     what was said on stderr as a note before the replay, kept in result.json's notes."""
     from tactile_nlp.commands.solve import pose_errors_text
     from tactile_nlp.estimate.metrics import G_metric
-    from tactile_nlp.online.replay import final_metrics, track_record
-    from tactile_nlp.online.track_check import (
-        drift_check,
-        soft_motion_warnings,
-        track_plausibility,
-    )
-    from tactile_nlp.online.tracker import TRACKING, TrackerError
+    from tactile_nlp.online.track_check import track_result
 
-    if not rep.updates:
-        raise TrackerError(f"{problem.source}: the log has fewer than 2 knots: nothing to track")
     if truth is not None and all(h["G_mm"] is None for h in history):  # followed: G after
         rows = tracker.knot_rows()
         for u, h in zip(rep.updates, history):
@@ -273,56 +250,10 @@ def _finish(args: argparse.Namespace, problem: Any, tracker: Any, rep: Any, trut
             h["true_pose"] = truth.poses[rows[u.state.knot]]
             h["G_mm"] = G_metric(u.state.shape, tracker.knot_poses()[:k], truth.vertices,
                                  truth.poses[rows[:k]])
-    warnings = []  # these, where they apply, are why the run is no success
-    if tracker.phase != TRACKING:
-        warnings.append(f"the start-up never ended: the log covers less than "
-                        f"online.start_revolutions = {problem.online.start_revolutions} "
-                        "revolutions; the estimates are provisional: the start-up window's, the "
-                        "start circle's prior still in them (their band says how much)")
-    if tracker.start_up_failure:
-        warnings.append(f"the start-up batch ({len(tracker.reinit.knots)} knots) is no success: "
-                        f"{tracker.start_up_failure}")
-    failed = [u for u in rep.updates if not u.state.success]
-    if failed:
-        warnings.append(f"{len(failed)} updates failed (first at knot {failed[0].knot}: "
-                        f"status {failed[0].state.status})")
-    pl = track_plausibility(tracker, force)
-    motion = soft_motion_warnings(pl)  # mode P, soft motion: said, not refused
-    implausible = [] if pl is None or pl.ok else [
-        "implausible track: " + "; ".join(pl.problems)]
-    drift, unchecked = None, []
-    limit = problem.online.drift_check_deg
-    # mode PS only: with a known outline the contacts pin each pose (track_check)
-    if log is not None and limit is not None and tracker.phase == TRACKING \
-            and tracker.mode == "PS":
-        _log(f"{problem.name}: drift check: the batch solve of the same log ...")
-        drift = drift_check(problem, log, tracker, limit)
-        if drift.checked:
-            _log(f"drift check: the track's turn within {drift.theta_max_deg:.2f} deg of the "
-                 f"batch's (limit {limit:g} deg), c {drift.track_c_mm:.2f} mm against "
-                 f"{drift.batch_c_mm:.2f} ({drift.batch_cpu_s:.1f} s CPU)")
-        else:
-            unchecked = [drift.unchecked_text()]
-        if not drift.ok:
-            implausible.append(drift.problem_text())
-    metrics = {} if truth is None else final_metrics(tracker, truth.vertices,
-                                                     truth.poses[tracker.knot_rows()])
-    warnings = implausible + warnings  # said as a warning and kept as the failure
-    reasons = list(warnings)
-    loose = start_up_loose_outline(tracker)  # said, not a failure (as `solve` says it)
-    # the reasons first, then what is not checked, then the data's
-    warnings = [*warnings, *unchecked, *loose, *motion, *(data_warnings or [])]
-    result = track_record(problem, tracker, rep, metrics, warnings,
-                          time.perf_counter() - t_start, source, plausibility=pl, drift=drift)
-    if not result.success:
-        result.failure = "; ".join(reasons) or "no success"
-    # the settings a physics profile gave the problem (or that differ from its own), kept in
-    # result.json as solve keeps them, and said on stderr below
+    result = track_result(problem, tracker, rep, truth, log, force, data_warnings, notes,
+                          source, started=t_start, say=_log)
     if tracker.start_up_note:  # which start-up batch the tracking phase started from
-        notes = [*(notes or []), tracker.start_up_note]
         _log(f"note: {tracker.start_up_note}")
-    result.notes = list(problem.profile_notes) + list(notes or []) + list(result.notes)
-    result.warnings = list(problem.profile_warnings) + list(result.warnings)
     files = write_outputs(args.out, rep, history, tracker, result, truth,
                           plots=not args.no_plots)
     o = result.online
@@ -338,7 +269,7 @@ def _finish(args: argparse.Namespace, problem: Any, tracker: Any, rep: Any, trut
     for p in files:
         print(p)
     # the settings a physics profile gave the problem (or that differ from its own)
-    say_outcome(list(problem.profile_notes), list(problem.profile_warnings) + warnings)
+    say_outcome(list(problem.profile_notes), result.warnings)
     if not result.success:
         say_failure(result.failure)
         return 3

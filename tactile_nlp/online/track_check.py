@@ -24,6 +24,9 @@ departs from a batch that passed its checks by more than ``online.drift_check_de
 trusted (exit 3); where the batch itself is no success, the drift is not checked and a
 warning says so. Reads no truth.
 
+:func:`track_result` makes the record of a finished track with all of these (what
+``tactile-nlp track`` writes as result.json and the Python API's ``track`` returns).
+
 Mode PS only: with the outline known (mode P) the window's contacts observe each pose, and
 on real pushes the batch is no better a reference than the track (a truth-free import of an
 ellip3 push: the batch passes its checks at 5.7 deg RMSE against the Vicon, the track is at
@@ -40,15 +43,18 @@ from typing import Any
 
 import numpy as np
 
+from tactile_nlp.base import record
 from tactile_nlp.config.problem import Problem
 from tactile_nlp.data.contact_log import ContactLog
+from tactile_nlp.estimate import loose_outline
 from tactile_nlp.estimate.data_checks import DataError
 from tactile_nlp.estimate.outcome import PipelineError
 from tactile_nlp.estimate.pipeline import estimate
 from tactile_nlp.estimate.plausibility import Plausibility, check_track
 from tactile_nlp.nlp.functions import prediction_function
 from tactile_nlp.nlp.layout import STEP_FIELDS
-from tactile_nlp.online.tracker import Tracker
+from tactile_nlp.online.replay import Replay, final_metrics, track_record
+from tactile_nlp.online.tracker import TRACKING, Tracker, TrackerError
 
 
 def steps_push_mm(steps: list[np.ndarray]) -> float:
@@ -227,3 +233,89 @@ def compare_with_batch(rows: np.ndarray, poses: np.ndarray, batch_rows: np.ndarr
                  int(np.flatnonzero(inside)[k]),
                  float(np.max(np.hypot(t[:, 0] - b[:, 0], t[:, 1] - b[:, 1]))), track_c,
                  batch_c, None, cpu_s)
+
+
+def start_up_loose_outline(tracker: Tracker) -> list[str]:
+    """The loose-outline warning of ``solve`` (:func:`tactile_nlp.estimate.loose_outline.
+    apply`) on the tracker's start-up batch, the batch estimate of the outline the tracking
+    window starts from and refines (mode PS; its posterior as ``solve``'s); [] where it is
+    not loose, or there is none (mode P: the outline known; the start-up never ended)."""
+    batch = tracker.reinit
+    if batch is None:
+        return []
+    why = loose_outline.apply(batch, tracker.mode, about=(
+        f"the tracker's start-up batch ({len(batch.knots)} knots), the outline the tracking "
+        "window starts from"))
+    return [] if why is None else [why]
+
+
+def track_result(problem: Problem, tracker: Tracker, rep: Replay, truth: Any = None,
+                 log: ContactLog | None = None, force: np.ndarray | None = None,
+                 data_warnings: list[str] | None = None, notes: list[str] | None = None,
+                 source: str = "replay", started: float | None = None,
+                 say: Any = None) -> record.Result:
+    """The result record of a finished replay or follow (``problem``: the user's, not the
+    tracker's), with every check ``tactile-nlp track`` makes: the start-up ended and
+    succeeded, every update succeeded, the track's plausibility (``force``: the log's force
+    stream, for the force check), the soft-motion check (said), the drift check against the
+    batch solve of ``log`` (mode PS, the start-up ended, ``online.drift_check_deg`` set;
+    ``log`` None: not made, as with ``--follow``), the start-up batch's loose outline (said).
+    An implausible, drifting or unfinished track is no success, its reasons the failure.
+    ``truth``: the metrics only (never an input); ``data_warnings``: what the data checks
+    said of the log; ``notes``: said before the replay; ``started``: when the run started
+    (``time.perf_counter()``; None: this call), for the record's total time; ``say(line)``:
+    the drift check's progress lines. Raises TrackerError where the log made fewer than 2
+    knots."""
+    t0 = time.perf_counter() if started is None else started
+    say = say or (lambda line: None)
+    if not rep.updates:
+        raise TrackerError(f"{problem.source}: the log has fewer than 2 knots: nothing to track")
+    warnings = []  # these, where they apply, are why the run is no success
+    if tracker.phase != TRACKING:
+        warnings.append(f"the start-up never ended: the log covers less than "
+                        f"online.start_revolutions = {problem.online.start_revolutions} "
+                        "revolutions; the estimates are provisional: the start-up window's, the "
+                        "start circle's prior still in them (their band says how much)")
+    if tracker.start_up_failure:
+        warnings.append(f"the start-up batch ({len(tracker.reinit.knots)} knots) is no success: "
+                        f"{tracker.start_up_failure}")
+    failed = [u for u in rep.updates if not u.state.success]
+    if failed:
+        warnings.append(f"{len(failed)} updates failed (first at knot {failed[0].knot}: "
+                        f"status {failed[0].state.status})")
+    pl = track_plausibility(tracker, force)
+    motion = soft_motion_warnings(pl)  # mode P, soft motion: said, not refused
+    implausible = [] if pl is None or pl.ok else [
+        "implausible track: " + "; ".join(pl.problems)]
+    drift, unchecked = None, []
+    limit = problem.online.drift_check_deg
+    # mode PS only: with a known outline the contacts pin each pose (module docstring)
+    if log is not None and limit is not None and tracker.phase == TRACKING \
+            and tracker.mode == "PS":
+        say(f"{problem.name}: drift check: the batch solve of the same log ...")
+        drift = drift_check(problem, log, tracker, limit)
+        if drift.checked:
+            say(f"drift check: the track's turn within {drift.theta_max_deg:.2f} deg of the "
+                f"batch's (limit {limit:g} deg), c {drift.track_c_mm:.2f} mm against "
+                f"{drift.batch_c_mm:.2f} ({drift.batch_cpu_s:.1f} s CPU)")
+        else:
+            unchecked = [drift.unchecked_text()]
+        if not drift.ok:
+            implausible.append(drift.problem_text())
+    metrics = {} if truth is None else final_metrics(tracker, truth.vertices,
+                                                     truth.poses[tracker.knot_rows()])
+    warnings = implausible + warnings  # said as a warning and kept as the failure
+    reasons = list(warnings)
+    loose = start_up_loose_outline(tracker)  # said, not a failure (as `solve` says it)
+    # the reasons first, then what is not checked, then the data's
+    warnings = [*warnings, *unchecked, *loose, *motion, *(data_warnings or [])]
+    result = track_record(problem, tracker, rep, metrics, warnings,
+                          time.perf_counter() - t0, source, plausibility=pl, drift=drift)
+    if not result.success:
+        result.failure = "; ".join(reasons) or "no success"
+    # which start-up batch the tracking phase started from; the settings a physics profile
+    # gave the problem (or that differ from its own), kept as solve keeps them
+    notes = [*(notes or []), *([tracker.start_up_note] if tracker.start_up_note else [])]
+    result.notes = list(problem.profile_notes) + notes + list(result.notes)
+    result.warnings = list(problem.profile_warnings) + list(result.warnings)
+    return result
