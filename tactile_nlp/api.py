@@ -10,6 +10,8 @@
     tracker = tn.Tracker(problem)              # online: one tn.Sample at a time
     state = tracker.update(tn.Sample(t, probe, contact, normal))
 
+    record = tn.track(problem, log, truth)     # a replay, as `tactile-nlp track` (checks too)
+
 CasADi's own warning lines (``CasADi - ... WARNING("LDL factorization has zeros in D")``,
 harmless in a solve) are kept off ``sys.stderr`` during these calls, as the command line
 keeps them off unless ``--verbose``; set ``tactile_nlp.api.LIBRARY_LINES_SHOWN = True`` to
@@ -43,7 +45,7 @@ from tactile_nlp.online.tracker import Tracker as _Tracker
 __all__ = [
     "ContactLog", "Estimate", "PipelineError", "Problem", "Result", "Sample", "Tracker",
     "TrackState", "Truth", "load_log", "load_problem", "samples_of", "simulate", "solve",
-    "solve_estimate",
+    "solve_estimate", "track",
 ]
 
 LIBRARY_LINES_SHOWN = False  # True: CasADi's own warning lines reach sys.stderr
@@ -115,3 +117,25 @@ def solve(problem: Problem, log: ContactLog | None = None,
     t0 = time.perf_counter()
     est = solve_estimate(problem, log, truth)
     return result_record(problem, est, time.perf_counter() - t0)
+
+
+@_library_lines_hidden
+def track(problem: Problem, log: ContactLog | None = None,
+          truth: Truth | None = None) -> Result:
+    """Replay ``log`` (default: the problem's own data, simulated or read) through the
+    tracker as ``tactile-nlp track`` does, writing no files; the result record (what its
+    result.json holds), with every check it makes: ``online.drift`` (at the end the batch
+    solves the same log; mode PS), ``plausibility``, the data checks' and the start-up
+    batch's loose-outline warnings. ``success`` is False, with the ``failure``, where the
+    track is implausible, drifts from the batch or never ended its start-up (where
+    ``track`` exits 3). ``truth`` (optional) is used for the metrics only."""
+    from tactile_nlp.online.replay import replay
+    from tactile_nlp.online.track_check import replay_data_warnings, track_result
+
+    t0 = time.perf_counter()
+    if log is None:
+        log, truth, _ = load_data(problem)
+    tracker = _Tracker(problem)
+    rep = replay(tracker, log)
+    return track_result(problem, tracker, rep, truth, log, force=log.force,
+                        data_warnings=replay_data_warnings(problem, log), started=t0)

@@ -58,6 +58,34 @@ def test_the_tracker_takes_samples_one_at_a_time() -> None:
     assert np.all(np.isfinite(states[-1].shape))
 
 
+def test_track_returns_the_record_of_track_with_its_drift_check(tmp_path: Path) -> None:
+    """tn.track: the replay and the checks of `tactile-nlp track`, as a record: the tiny
+    square with the start-up ended at one revolution drifts from the batch (by 16 deg, limit
+    5), and the record says so as the command's result.json does."""
+    from tactile_nlp.cli import main
+
+    sets = ["data.simulate.steps=600", "estimation.subsample=10", "estimation.control_points=6",
+            "data.simulate.step_mm=1.0", "online.window_knots=10", "online.start_revolutions=1",
+            "estimation.weights.F=0"]
+    problem = tn.load_problem(ROOT / "problems" / "square.yaml", sets)
+    res = tn.track(problem)
+    assert isinstance(res, tn.Result) and res.online is not None
+    d = res.online.drift
+    assert d["checked"] and not d["ok"] and d["theta_max_deg"] > d["limit_deg"] == 5.0
+    assert not res.success and res.failure.startswith("drifting track")
+    assert res.stages[0].stage.startswith("start-up batch")
+    # the command on the same problem: the same checks, the same verdict
+    out = tmp_path / "out"
+    assert main(["track", str(ROOT / "problems" / "square.yaml"), "--out", str(out),
+                 "--no-plots", *[a for s in sets for a in ("--set", s)]]) == 3
+    cli = tn.Result.from_dict(__import__("json").loads((out / "result.json").read_text()))
+    assert cli.failure == res.failure and cli.warnings == res.warnings
+    timed = ("batch_cpu_s",)  # the batch's CPU time: the one figure that differs
+    assert {k: v for k, v in cli.online.drift.items() if k not in timed} == {
+        k: v for k, v in d.items() if k not in timed}
+    assert cli.poses == res.poses and cli.shape == res.shape
+
+
 def _readme_api_example() -> str | None:
     text = (ROOT / "README.md").read_text()
     m = re.search(r"<!-- api-example -->\s*```python\n(.*?)```", text, re.S)

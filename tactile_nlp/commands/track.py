@@ -64,26 +64,6 @@ def _target_text(p99_ms: float) -> str:
     return f" (above the {TARGET_MS:g} ms target)" if p99_ms > TARGET_MS else ""
 
 
-def replay_data_warnings(problem: Any, log: Any) -> list[str]:
-    """The batch's data checks' warnings on a replayed log (``data: ...``, as ``solve`` says
-    them), and the rows whose normal glitches, which the batch reads as without contact and
-    the tracker keeps: a user sees what the tracker was fed. Their errors are the batch's to
-    refuse; the tracker does not refuse on them."""
-    from tactile_nlp.data.timeline import glitch_rows_text, normal_glitches
-    from tactile_nlp.estimate.data_checks import check_problem_log
-
-    out = [f"data: {f.message}" for f in check_problem_log(problem, log)
-           if f.level == "warning"]
-    if log.in_contact is not None:
-        jump = problem.estimation.time_line.max_normal_jump_deg
-        rows = normal_glitches(log, jump)
-        if len(rows):
-            out.append(f"data: {glitch_rows_text(rows)}, a one-row spike of more than "
-                       f"{jump:g} deg: `solve` reads them as without contact, the tracker keeps "
-                       "them as contacts")
-    return out
-
-
 # a sample period outside this range (s) is most likely online.time_unit_s misread
 PLAUSIBLE_PERIOD_S = (1e-4, 10.0)
 
@@ -111,6 +91,7 @@ def cmd_track(args: argparse.Namespace) -> int:
     from tactile_nlp.config.problem import load_problem
     from tactile_nlp.estimate.pipeline import load_data, no_truth_note
     from tactile_nlp.online.replay import replay
+    from tactile_nlp.online.track_check import replay_data_warnings
     from tactile_nlp.online.tracker import Tracker, TrackerError
 
     t_start = time.perf_counter()

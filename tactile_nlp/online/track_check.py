@@ -235,6 +235,26 @@ def compare_with_batch(rows: np.ndarray, poses: np.ndarray, batch_rows: np.ndarr
                  batch_c, None, cpu_s)
 
 
+def replay_data_warnings(problem: Problem, log: ContactLog) -> list[str]:
+    """The batch's data checks' warnings on a replayed log (``data: ...``, as ``solve`` says
+    them), and the rows whose normal glitches, which the batch reads as without contact and
+    the tracker keeps: a user sees what the tracker was fed. Their errors are the batch's to
+    refuse; the tracker does not refuse on them."""
+    from tactile_nlp.data.timeline import glitch_rows_text, normal_glitches
+    from tactile_nlp.estimate.data_checks import check_problem_log
+
+    out = [f"data: {f.message}" for f in check_problem_log(problem, log)
+           if f.level == "warning"]
+    if log.in_contact is not None:
+        jump = problem.estimation.time_line.max_normal_jump_deg
+        rows = normal_glitches(log, jump)
+        if len(rows):
+            out.append(f"data: {glitch_rows_text(rows)}, a one-row spike of more than "
+                       f"{jump:g} deg: `solve` reads them as without contact, the tracker keeps "
+                       "them as contacts")
+    return out
+
+
 def start_up_loose_outline(tracker: Tracker) -> list[str]:
     """The loose-outline warning of ``solve`` (:func:`tactile_nlp.estimate.loose_outline.
     apply`) on the tracker's start-up batch, the batch estimate of the outline the tracking

@@ -318,7 +318,7 @@ def test_a_replay_says_the_data_checks_warnings_and_the_glitch_rows_it_keeps(
     as without contact but the tracker keeps (a user sees what the tracker was fed)."""
     from dataclasses import replace
 
-    from tactile_nlp.commands.track import replay_data_warnings
+    from tactile_nlp.online.track_check import replay_data_warnings
 
     problem = load_problem(square_yaml, tiny_overrides)
     log, _, _ = load_data(problem)
