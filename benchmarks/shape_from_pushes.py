@@ -3,8 +3,8 @@ real MIT pushes of butter, hex and ellip1.
 
     python benchmarks/shape_from_pushes.py [--mit ../shared/data/mit-push]
         [--out results/shape_from_pushes.md] [--figure results/shape_from_pushes.png]
-        [--shapes butter,hex,ellip1] [--contacts force,vicon] [--offsets known,own]
-        [--no-soft] [--set KEY=VALUE ...]
+        [--shapes butter,hex,ellip1] [--contacts force,vicon]
+        [--offsets known,own,truth] [--no-soft] [--set KEY=VALUE ...]
 
 Simulated: 3 and 4 pushes of the square and the hexagon, each 1,500 steps (under one
 revolution), from other corners and initial poses, contact noise 0.1 mm, normals 0.5 deg,
@@ -18,7 +18,8 @@ iterations), the importer's weights (G 10, L 1000, subsample 2), c and mu_c free
 (data.log_physics own, the default), each log's first pose its first Vicon row (held);
 then (truth-free) the importer's soft motion. With ``--offsets known,own`` also each
 log's own probe offset (free, prior sd 1 mm about the nominal radius, their mean held at
-it: data.log_offset_mean held). The outline is measured where the contacts
+it: data.log_offset_mean held); with ``truth`` the oracle: each log's radius the nominal
+plus its probe's mean gap at the truth (uses the truth). The outline is measured where the contacts
 touched it: the dataset's outline sampled at 2,000 points in its frame, the points within
 3 mm of a contact (every contact row, mapped by the Vicon pose, evaluation only) kept, and
 their distance to the estimated outline, placed by the first log's first pose (held at the
@@ -28,6 +29,7 @@ Vicon's, so no fitting): RMS.
 from __future__ import annotations
 
 import argparse
+import contextlib
 import re
 import subprocess
 import sys
@@ -76,7 +78,11 @@ ESTIMATION_BY_CONTACTS = {"probe": PROBE_ESTIMATION}
 # each push (results/shape_contact_error.md)
 OFFSETS = {"known": ("", []),
            "own": ("each log's own offset", ["estimation.physics.probe_offset=free",
-                                             "data.log_offset_mean=held"])}
+                                             "data.log_offset_mean=held"]),
+           # the oracle (a study setting that uses the truth): each log's believed radius
+           # the nominal plus its probe's mean gap at the truth (the dataset's outline at the
+           # Vicon poses), known: what a perfect per-log offset would give
+           "truth": ("each log's offset at its true gap (uses the truth)", [])}
 DEFAULT_OFFSETS = ("known",)
 
 
@@ -202,6 +208,42 @@ def offsets_at_truth(r) -> str | None:
             f"{np.sqrt(np.mean(gaps ** 2)):.2f} mm)")
 
 
+def true_gaps(problem) -> list[float]:
+    """Each log's probe's mean gap beyond the believed radius at the truth (its contact rows;
+    the dataset's outline at the Vicon poses): the oracle's offsets (evaluation only)."""
+    from tactile_nlp.data.contact_log import load_csv
+
+    outline = np.asarray(problem.object.vertices(), dtype=float)
+    gaps = []
+    for path in problem.checked_log_paths():
+        log = load_csv(path)
+        rows = (np.ones(len(log.t), dtype=bool) if log.in_contact is None
+                else np.asarray(log.in_contact, dtype=bool))
+        dist = signed_distance(log.probe[rows], log.true_pose[rows], outline)
+        gaps.append(float(np.mean(dist)) - problem.estimator_probe_radius())
+    return gaps
+
+
+@contextlib.contextmanager
+def radii_at_truth(problem):
+    """While solving ``problem``: each log's believed probe radius the nominal plus its mean
+    gap at the truth (:func:`true_gaps`), the oracle row (uses the truth)."""
+    from tactile_nlp.estimate import many_pushes
+    from tactile_nlp.estimate.stages import with_estimation
+
+    radius, gaps = problem.estimator_probe_radius(), true_gaps(problem)
+    plain = many_pushes.log_problem
+
+    def at_truth(p, index, path):
+        return with_estimation(plain(p, index, path), probe_radius=radius + gaps[index])
+
+    many_pushes.log_problem = at_truth
+    try:
+        yield
+    finally:
+        many_pushes.log_problem = plain
+
+
 def row(name: str, r, revs: str) -> str:
     o = r.outline
     over, dists = fit_at_truth(r)
@@ -266,7 +308,8 @@ def main() -> None:
     ap.add_argument("--offsets", default=",".join(DEFAULT_OFFSETS),
                     help="the real pushes' probe offsets (comma-separated): known (the nominal "
                     "radius, every log), own (each log's own, free, their mean held at the "
-                    "nominal)")
+                    "nominal), truth (each log's radius the nominal plus its mean gap at the "
+                    "truth: an oracle that uses the truth)")
     ap.add_argument("--no-soft", action="store_true",
                     help="skip the soft-motion rows (section: Other settings)")
     ap.add_argument("--set", dest="overrides", action="append", default=[],
@@ -306,9 +349,14 @@ def main() -> None:
                     if variant != "defaults" and (contacts != "force" or args.no_soft
                                                   or offset != "known"):
                         continue
-                    r = solve_many(load_problem(path, overrides + OFFSETS[offset][1]
-                                                + ESTIMATION_BY_CONTACTS.get(contacts, [])
-                                                + args.overrides))
+                    problem = load_problem(path, overrides + OFFSETS[offset][1]
+                                           + ESTIMATION_BY_CONTACTS.get(contacts, [])
+                                           + args.overrides)
+                    if offset == "truth":
+                        with radii_at_truth(problem):
+                            r = solve_many(problem)
+                    else:
+                        r = solve_many(problem)
                     if variant == "defaults":
                         panels.setdefault(shape, {})[(contacts, offset)] = r
                     _figure(args.figures, f"mit_{shape}_{contacts}_{offset}_{variant}"
@@ -349,6 +397,10 @@ def main() -> None:
            "(each log its own, prior sd 1 mm about the nominal radius, bounds +-3 mm), "
            "data.log_offset_mean held (their mean at the nominal radius)."
            if "own" in offsets else "")
+        + (" Rows with each log's offset at its true gap (an oracle that uses the truth): "
+           "each log's believed probe radius the nominal plus its probe's mean gap at the "
+           "truth (its contact rows, the dataset's outline at the Vicon poses), known."
+           if "truth" in offsets else "")
         + (" Over that (--set): " + ", ".join(args.overrides) + "."
            if args.overrides else ""), "",
         HEAD, *mit_rows, "",
@@ -423,6 +475,9 @@ def outline_figure(path: Path, panels: dict[str, dict[str, object]]) -> None:
                                   "truth-free, contacts from the probe" + known),
                                  (("probe", "own"), "m--",
                                   "truth-free, contacts from the probe, each log's own offset"),
+                                 (("probe", "truth"), "g:",
+                                  "contacts from the probe, each log's offset at its true "
+                                  "gap (uses the truth)"),
                                  (("vicon", "known"), "b--",
                                   "Vicon contacts (uses the truth)" + known),
                                  (("vicon", "own"), "k:",

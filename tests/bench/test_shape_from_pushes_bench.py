@@ -68,3 +68,30 @@ def test_an_unknown_contacts_kind_is_refused(monkeypatch):
     monkeypatch.setattr(sys, "argv", ["shape_from_pushes.py", "--contacts", "force,truth"])
     with pytest.raises(SystemExit, match="unknown truth"):
         bench.main()
+
+
+def test_the_oracle_radii_are_each_logs_true_gap_and_only_while_solving(tmp_path):
+    """--offsets truth: each log's believed radius is the nominal plus its probe's mean gap
+    at the truth, and only inside the context (the next row's logs are the plain ones)."""
+    from tactile_nlp.bench.partial_pushes import simulate_pushes
+    from tactile_nlp.config.problem import load_problem
+    from tactile_nlp.data.contact_log import load_csv, save_csv
+    from tactile_nlp.estimate import many_pushes
+
+    bench = _bench()
+    path, _ = simulate_pushes(tmp_path, "square", 2, 300)
+    # the second log's probe 0.7 mm further out along its normals: its gap +0.7 mm
+    log = load_csv(tmp_path / "push1.csv")
+    log.probe = log.probe + 0.7 * log.normal
+    save_csv(log, tmp_path / "push1.csv")
+    problem = load_problem(path)
+    gaps = bench.true_gaps(problem)
+    assert gaps[0] == pytest.approx(0.0, abs=0.02)
+    assert gaps[1] == pytest.approx(0.7, abs=0.02)
+    radius = problem.estimator_probe_radius()
+    paths = problem.checked_log_paths()
+    with bench.radii_at_truth(problem):
+        inside = [many_pushes.log_problem(problem, i, p).estimator_probe_radius()
+                  for i, p in enumerate(paths)]
+    assert inside == pytest.approx([radius + g for g in gaps])
+    assert many_pushes.log_problem(problem, 1, paths[1]).estimator_probe_radius() == radius
