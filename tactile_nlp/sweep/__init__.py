@@ -11,10 +11,11 @@ table.csv, table.md, summary.md) and figures (``figures``) are written from the 
 The sub-command is :mod:`tactile_nlp.commands.sweep`. Units: mm and rad.
 """
 
+from tactile_nlp.sweep.case_identity import case_settings
 from tactile_nlp.sweep.figures import write_figures
 from tactile_nlp.sweep.runner import Scheduler, run_sweep
 from tactile_nlp.sweep.spec import Case, Sweep, load_sweep, sweep_from_dict
-from tactile_nlp.sweep.store import CASE_FIGURES, SweepStore, case_settings, log_key, settings_match
+from tactile_nlp.sweep.store import CASE_FIGURES, SweepStore, log_key, settings_match
 from tactile_nlp.sweep.tables import Column, all_columns, collect_rows, write_tables
 from tactile_nlp.sweep.worker import run_case, simulate_to_cache
 

@@ -24,7 +24,7 @@ from typing import Any
 from tactile_nlp.config.problem import Problem, _got, apply_overrides, problem_from_dict
 from tactile_nlp.config.yaml_io import ProblemError, read_yaml_mapping
 from tactile_nlp.estimate.data_checks import check_simulated_knots
-from tactile_nlp.sweep.store import case_id_for, case_settings, settings_hash
+from tactile_nlp.sweep.case_identity import case_id_for, case_settings, settings_hash
 
 SWEEP_KEYS = ("base", "matrix", "cases", "paper", "figures", "description")
 PAPER_KEYS = ("G_mm", "resnorm", "time_s")

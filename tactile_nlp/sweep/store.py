@@ -15,7 +15,6 @@ under the new id.
 
 from __future__ import annotations
 
-import hashlib
 import json
 import os
 import re
@@ -25,8 +24,9 @@ from typing import TYPE_CHECKING, Any
 
 from tactile_nlp.base.fileio import normalise, write_json_atomic
 from tactile_nlp.config.problem import Problem, problem_from_dict
-from tactile_nlp.config.schema import fill_legacy_keys, identity_omissions
+from tactile_nlp.config.schema import fill_legacy_keys
 from tactile_nlp.config.yaml_io import ProblemError
+from tactile_nlp.sweep.case_identity import case_settings, settings_hash
 
 if TYPE_CHECKING:
     from tactile_nlp.sweep.spec import Case
@@ -37,34 +37,8 @@ CASE_FIGURES = ("initial_guess.png", "estimate.png", "instants.png")  # --plots,
 
 
 # --------------------------------------------------------------------------------------------
-# Identity
+# Identity (a case's own: :mod:`.case_identity`)
 # --------------------------------------------------------------------------------------------
-
-
-def case_settings(problem: Any) -> dict[str, Any]:
-    """A problem's settings as a case stores and compares them: without the keys its
-    identity leaves out (machine resources such as threads, and keys at their legacy value:
-    :func:`tactile_nlp.config.schema.identity_omissions`), so that a run with more threads, or a
-    version that only added keys, reuses the results."""
-    d = normalise(problem.to_dict())
-    for path in identity_omissions(problem):
-        node = d
-        for key in path[:-1]:
-            node = node.get(key, {}) if isinstance(node, dict) else {}
-        if isinstance(node, dict):
-            node.pop(path[-1], None)
-    return d
-
-
-def settings_hash(x: Any, n: int = 8) -> str:
-    """First ``n`` hex digits of the SHA-1 of ``x`` as sorted-key JSON."""
-    return hashlib.sha1(json.dumps(x, sort_keys=True).encode()).hexdigest()[:n]
-
-
-def case_id_for(label: str, settings_hash: str) -> str:
-    """Folder name of a case: its label made file-name safe, then its settings hash."""
-    slug = re.sub(r"[^A-Za-z0-9.+=-]+", "_", label).strip("_")[:60] or "case"
-    return f"{slug}-{settings_hash}"
 
 
 def log_key(problem: Problem) -> str | None:
