@@ -31,14 +31,15 @@ import numpy as np
 from tactile_nlp.posterior.covariance import Linearization, NullspaceCovariance, Tangent
 from tactile_nlp.posterior.robust_covariance import block_length, block_meat, knot_scores, row_knots
 
-__all__ = ["bin_correlation", "hac_meat", "identified_axes", "model_error_pct", "outline_bins",
-           "outline_error", "principal_axes", "split_half_variance", "visit_parity",
-           "white_excess"]
+__all__ = ["bin_correlation", "chosen_drift", "drift_components", "hac_meat",
+           "identified_axes", "model_error_pct", "outline_bins", "outline_error", "principal_axes",
+           "split_half_variance", "visit_parity", "white_excess"]
 
 TEMPLATE_FRAC = 0.01  # process noise of the template: 1 % of each twist component
 MAX_MODEL_ERROR_PCT = 100.0  # the settings' bound of noise.motion_pct
 EXCESS_SIGMA = 3.0  # the residuals' excess over white noise counts beyond this many sd
 SYSTEMATIC_CHI2 = 11.34  # chi-square, 3 degrees of freedom, 99 %: a systematic error shows
+SYSTEMATIC_COMPONENT_CHI2 = 6.63  # ... 1 degree of freedom, 99 %: a component it is in
 SYSTEMATIC_HINT_CHI2 = 6.25  # ... 90 %: below the test, a hint that is said where it matters
 MISSED_WIDER = 2.0  # ... where the bands it would add pass the bands' own sd this many times
 OUTLINE_BINS = 36  # the outline's stretches: 10-degree bins of the contact's object-frame angle
@@ -119,11 +120,12 @@ def _pose_rows(lin: Linearization, rk: np.ndarray) -> np.ndarray:
     return Jp
 
 
-def _systematic(lin: Linearization, tangent: Tangent, JZ: np.ndarray, K: np.ndarray,
-                x: np.ndarray, rk: np.ndarray
-                ) -> tuple[np.ndarray, np.ndarray, np.ndarray, float, np.ndarray] | None:
-    """(L0, delta, M delta, t2, cov) of :func:`systematic_error`'s fit, t2 delta's chi-square
-    against cov, its own (HAC) covariance; None where M has not full rank."""
+def _drift_design(lin: Linearization, tangent: Tangent, JZ: np.ndarray, K: np.ndarray,
+                  x: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """(L0, M), each with a column per twist component c (x, y, theta): the poses' part of a
+    drift the estimate keeps, L0 = (I - Z K V^T) S, and its part in the residuals,
+    M = (I - J Z K (J Z)^T) J S, S = A_dep^-1 (D_t diag(twist_t)) along the chain
+    (:func:`systematic_error`)."""
     ch = tangent.chain
     P = lin.poses
     q = np.asarray(x, dtype=float)[P]
@@ -135,58 +137,123 @@ def _systematic(lin: Linearization, tangent: Tangent, JZ: np.ndarray, K: np.ndar
     S[P] = ch.solve(rhs)
     JS = lin.J.dot(S)
     KVS = K @ (JZ.T @ JS)
-    M = JS - JZ @ KVS
+    return S - tangent.Z @ KVS, JS - JZ @ KVS
+
+
+def _drift_fit(M: np.ndarray, r: np.ndarray, rk: np.ndarray, T: int
+               ) -> tuple[np.ndarray, np.ndarray, float] | None:
+    """(delta, its own (HAC) covariance, its chi-square) of the least-squares fit of the
+    residuals r on the columns of M; None where M has not full rank."""
     MtM = M.T @ M
-    if not np.all(np.isfinite(MtM)) or np.linalg.matrix_rank(MtM) < 3:
+    if not np.all(np.isfinite(MtM)) or np.linalg.matrix_rank(MtM) < M.shape[1]:
         return None
-    delta = np.linalg.solve(MtM, M.T @ lin.r)
-    fit = M @ delta
+    delta = np.linalg.solve(MtM, M.T @ r)
     inv = np.linalg.inv(MtM)
-    G = knot_scores(M, lin.r - fit, rk, len(P))
-    cov = inv @ block_meat(G, block_length(G)) @ inv  # delta's own (HAC) covariance
+    G = knot_scores(M, r - M @ delta, rk, T)
+    cov = inv @ block_meat(G, block_length(G)) @ inv
     try:
         t2 = float(delta @ np.linalg.solve(cov, delta))
     except np.linalg.LinAlgError:
         t2 = 0.0
-    return S - tangent.Z @ KVS, delta, fit, t2, cov
+    return delta, cov, t2
+
+
+def _systematic(lin: Linearization, tangent: Tangent, JZ: np.ndarray, K: np.ndarray,
+                x: np.ndarray, rk: np.ndarray
+                ) -> tuple[np.ndarray, np.ndarray, np.ndarray, float, np.ndarray, np.ndarray
+                           ] | None:
+    """(L0, delta, M delta, t2, cov, M) of :func:`systematic_error`'s fit of all three
+    components, t2 delta's chi-square against cov, its own (HAC) covariance; None where M
+    has not full rank."""
+    L0, M = _drift_design(lin, tangent, JZ, K, x)
+    found = _drift_fit(M, lin.r, rk, len(lin.poses))
+    if found is None:
+        return None
+    delta, cov, t2 = found
+    return L0, delta, M @ delta, t2, cov, M
+
+
+def chosen_drift(L0: np.ndarray, M: np.ndarray, r: np.ndarray, rk: np.ndarray, T: int
+                 ) -> tuple[np.ndarray, np.ndarray, np.ndarray] | None:
+    """(L, delta, fit) of :func:`systematic_error` from the drift's columns L0 (its part in
+    the poses, n x 3) and M (in the residuals r, m x 3; ``rk`` the knot of each row, T
+    knots): the components :func:`drift_components` chooses (all three where none passes
+    alone) fitted again without the others; L = L0_c |delta_c| per chosen component c.
+    None where their columns of M have not full rank."""
+    chosen = drift_components(M, r, rk, T) or [0, 1, 2]
+    d = _drift_fit(M[:, chosen], r, rk, T)
+    if d is None:
+        return None
+    delta = np.zeros(3)
+    delta[chosen] = d[0]
+    return L0[:, chosen] * np.abs(d[0]), delta, M[:, chosen] @ d[0]
+
+
+def drift_components(M: np.ndarray, r: np.ndarray, rk: np.ndarray, T: int,
+                     chi2: float = SYSTEMATIC_COMPONENT_CHI2) -> list[int]:
+    """The twist components a drift is in (forward selection): the component whose fit, added
+    to those already chosen, gives it the largest chi-square against its own (HAC) noise,
+    while that passes ``chi2`` (1 degree of freedom). The three columns of M can be nearly
+    collinear (on the default job a drift of x and y in proportion changes the residuals
+    hardly more than one of theta alone): the joint fit then spreads a theta drift over
+    all three, each component within its own noise, and x and y get the bands of a drift
+    that is not there."""
+    chosen: list[int] = []
+    while len(chosen) < M.shape[1]:
+        best, best_c = chi2, -1
+        for c in range(M.shape[1]):
+            if c in chosen:
+                continue
+            found = _drift_fit(M[:, chosen + [c]], r, rk, T)
+            if found is not None:
+                z2 = found[0][-1] ** 2 / max(found[1][-1, -1], 1e-300)
+                if z2 > best:
+                    best, best_c = z2, c
+        if best_c < 0:
+            break
+        chosen.append(best_c)
+    return sorted(chosen)
 
 
 def systematic_error(lin: Linearization, tangent: Tangent, JZ: np.ndarray, K: np.ndarray,
-                     x: np.ndarray, rk: np.ndarray) -> tuple[np.ndarray, np.ndarray, float]:
+                     x: np.ndarray, rk: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """A systematic motion error: each interval's twist off by the same fraction delta_c
     per component c (x, y, theta; a friction or pressure error that the model's physics
     misses, a discretisation error). The truth's poses then leave the model's by S delta,
     S = A_dep^-1 (D_t diag(twist_t)) along the chain; the estimate absorbs the part along
     its tangent space and keeps the rest, L0 delta, L0 = (I - Z K V^T) S, which shows in
-    the residuals as M delta, M = (I - J Z K (J Z)^T) J S. delta is fitted to the
-    residuals (least squares), and each component's variance taken as delta_c^2 where delta
-    differs from zero by more than its own noise (the fit's block sandwich, a chi-square
-    test at 99 %), none elsewhere: (L,
-    the n x 3 factor L0 diag(sd) of the covariance it adds; delta, zero where the test
-    finds none; its fit to the residuals, M delta, zero there). ``rk``: the knot of each
-    residual row."""
+    the residuals as M delta, M = (I - J Z K (J Z)^T) J S. Whether there is one: delta of
+    all three components fitted to the residuals (least squares) and tested against its
+    own noise (the fit's block sandwich, a chi-square test at 99 %). Where it is, the
+    components it is in (:func:`drift_components`: each one's own test at 99 %; all three
+    where none passes alone) are fitted again without the others, and each one's variance
+    taken as delta_c^2; it reaches the other pose components only through the chain, L0.
+    Returns (L, the n x k factor L0_c |delta_c| of the covariance it adds, a column per
+    chosen component; delta, zero in the components not chosen and where the test finds
+    none; its fit to the residuals, M delta). ``rk``: the knot of each residual row."""
+    none = np.zeros((lin.n, 0)), np.zeros(3), np.zeros_like(lin.r)
     found = _systematic(lin, tangent, JZ, K, x, rk)
     if found is None or found[3] <= SYSTEMATIC_CHI2:
-        return np.zeros((lin.n, 0)), np.zeros(3), np.zeros_like(lin.r)
-    L0, delta, fit = found[:3]
-    # the error's variance delta^2 where the residuals show it (a chi-square test of delta
-    # against its own noise at 99 %); none where noise explains it
-    return L0 * np.abs(delta), delta, fit
+        return none
+    chosen = chosen_drift(found[0], found[5], lin.r, rk, len(lin.poses))
+    return none if chosen is None else chosen
 
 
 def systematic_missed(lin: Linearization, tangent: Tangent, JZ: np.ndarray, K: np.ndarray,
                       x: np.ndarray, rk: np.ndarray
                       ) -> tuple[np.ndarray, np.ndarray, float] | None:
     """A systematic motion error the 99 % test leaves out of the bands although the
-    residuals hint at it (t2 past SYSTEMATIC_HINT_CHI2, 90 %): (L, the n x 3 factor it
-    would add, L0 diag(|delta|); delta; t2). None where there is no such hint. The test is
-    all or nothing: one log edited by a few rows moved t2 from 24 to 8.2 and its pose bands
-    15 times narrower, with the same estimate and error."""
+    residuals hint at it (t2 past SYSTEMATIC_HINT_CHI2, 90 %): (L, the n x k factor it
+    would add, as :func:`systematic_error` would give it; delta; t2). None where there is
+    no such hint. The test is all or nothing: one log edited by a few rows moved t2 from 24
+    to 8.2 and its pose bands 15 times narrower, with the same estimate and error."""
     found = _systematic(lin, tangent, JZ, K, x, rk)
     if found is None or not SYSTEMATIC_HINT_CHI2 < found[3] <= SYSTEMATIC_CHI2:
         return None
-    L0, delta, _, t2 = found[:4]
-    return L0 * np.abs(delta), delta, t2
+    chosen = chosen_drift(found[0], found[5], lin.r, rk, len(lin.poses))
+    if chosen is None:
+        return None
+    return chosen[0], chosen[1], found[3]
 
 
 def outline_bins(contacts: np.ndarray, poses: np.ndarray, bins: int = OUTLINE_BINS
