@@ -10,7 +10,9 @@ With hard motion (the default job and its family of deterministic logs,
 - *random walk*: the twist's process noise the residuals' excess over white noise sizes
   (``propagated_noise.motion_pct``);
 - *drift*: the systematic motion error, each twist component off by a fitted fraction
-  delta (``motion_drift_pct``), with variance delta^2 where its chi-square test fires.
+  delta (``motion_drift_pct``): where the joint chi-square test of all three fires, the
+  components each one's own test chooses (forward selection), refitted alone, each with
+  variance delta_c^2.
 
 Each part is read off the same posterior (the sandwich before the other two are combined
 into it; the drift's low-rank factor), so the three add up to the robust band (checked: the
@@ -52,19 +54,25 @@ Q = ("x", "y", "theta")
 
 def drift_factor(form: str):  # noqa: ANN201
     """A stand-in for :func:`robust_posterior.systematic_error` that gives the drift's
-    low-rank factor in another ``form`` (the same fit, the same test): ``delta2``, each
-    component's variance delta_c^2, independent (the shipped form); ``debiased``,
+    low-rank factor in another ``form`` (the same joint test): ``components``, the shipped
+    one (the components chosen by their own tests, refitted alone, each with variance
+    delta_c^2); the others from the joint fit of all three: ``delta2``, each component's
+    variance delta_c^2, independent (the form shipped before the choice); ``debiased``,
     max(delta_c^2 - cov_cc, 0) (the moment estimate: E[delta_c^2] = true_c^2 + cov_cc);
     ``joint``, the positive part of delta delta^T - cov (rank one: the components move
     together); ``signed``, the pose error a drift of exactly delta gives, L0 delta (rank
     one, no debiasing)."""
     from tactile_nlp.posterior import robust_posterior as RP
 
+    shipped = RP.systematic_error
+
     def systematic_error(lin, tangent, JZ, K, x, rk):  # noqa: ANN001, ANN202
+        if form == "components":
+            return shipped(lin, tangent, JZ, K, x, rk)
         found = RP._systematic(lin, tangent, JZ, K, x, rk)
         if found is None or found[3] <= RP.SYSTEMATIC_CHI2:
             return np.zeros((lin.n, 0)), np.zeros(3), np.zeros_like(lin.r)
-        L0, delta, fit, _, cov = found
+        L0, delta, fit, _, cov = found[:5]
         if form == "delta2":
             return L0 * np.abs(delta), delta, fit
         if form == "debiased":
@@ -77,7 +85,7 @@ def drift_factor(form: str):  # noqa: ANN201
     return systematic_error
 
 
-FORMS = ("delta2", "debiased", "joint", "signed")
+FORMS = ("components", "delta2", "debiased", "joint", "signed")
 
 
 def parts_of(jb: tuple) -> dict:
@@ -116,16 +124,13 @@ def parts_of(jb: tuple) -> dict:
                 found[3], found[1], np.sqrt(np.maximum(np.diag(found[4]), 0.0)))
         return found
 
-    orig_err = RP.systematic_error
     C.NullspaceCovariance.combine, RP._systematic = combine, systematic
-    RP.systematic_error = drift_factor("delta2")  # the parts of the band as it was
-    try:
+    try:  # the parts of the band as shipped
         with warnings.catch_warnings():
             warnings.simplefilter("ignore")
             post = U.posterior(res.nlp, res.solve.x, res.p, res.lbx, res.ubx, None, "robust")
     finally:
         C.NullspaceCovariance.combine, RP._systematic = orig_combine, orig_sys
-        RP.systematic_error = orig_err
 
     total = diag(post.pose_cov())
     sand = seen.get("sandwich", total)
@@ -208,9 +213,11 @@ def hard_tables(rows: list[dict]) -> list[str]:
                      + " | " + " / ".join(boot) + " |")
     lines += ["", "Per log: % inside 2 sd (x / y / theta) with the sandwich, + random walk, + "
               "drift; the median share of the variance of each part (x / y); the random walk "
-              "(% of the twist); the drift's delta (% of the twist, x / y / theta; none: the test "
-              "found none), its chi-square (the test fires above 11.34) and each fitted "
-              "|delta| over its own sd (the fit's block sandwich), fired or not.", "",
+              "(% of the twist); the drift's delta (% of the twist, x / y / theta; 0.00: not "
+              "in the bands, the joint test found none or the component's own test did not "
+              "choose it), the joint fit's chi-square (the test fires above 11.34) and each "
+              "jointly fitted |delta| over its own sd (the fit's block sandwich), fired or "
+              "not.", "",
               "| log | exit | sandwich | + random walk | + drift | share x: s / rw / d | "
               "share y | motion % | delta % | chi-square | abs(delta) / sd |",
               "|---|---:|---|---|---|---|---|---:|---|---:|---|"]
@@ -232,9 +239,12 @@ def forms_table(rows: list[dict]) -> list[str]:
     """Pooled 2-sigma coverage per data set with the drift in each of FORMS (the solves that
     passed their checks), and the 5-95 % interval over the logs resampled."""
     lines = ["", "## The drift's variance in other forms, per data set", "",
-             "The same solves, the robust band with the drift's part in each form (the fit and "
-             "its test unchanged; `drift_factor`): *delta2* each component's variance "
-             "delta_c^2, independent; *debiased* max(delta_c^2 - its own noise variance, 0); "
+             "The same solves, the robust band with the drift's part in each form (the joint "
+             "test unchanged; `drift_factor`): *components* (the robust band as shipped) the "
+             "components their own tests choose, refitted alone, each one's variance "
+             "delta_c^2; the others from the joint fit of all three: *delta2* each "
+             "component's variance delta_c^2, independent; *debiased* max(delta_c^2 - its "
+             "own noise variance, 0); "
              "*joint* the positive part of delta delta^T less delta's covariance (rank one); "
              "*signed* L0 delta, the pose error of a drift of exactly delta. Solves that passed "
              "their checks; pooled % within 2 sd x / y / theta (5-95 % over the logs "
@@ -344,9 +354,12 @@ def main(argv: list[str] | None = None) -> int:
              "Command: `nice -n 10 python benchmarks/uncertainty_band_parts.py"
              + (f" --seeds {a.seeds}" if a.seeds != 10 else "")
              + (f" --engine {a.engine}" if a.engine else "")
-             + f" --pushes-cache {caches}` (after `python benchmarks/uncertainty_level_config.py"
-             " --stride S --profiles A --work W` for each cache W/cache). Every number "
-             "below comes from it.", "", __doc__.split("\n\n", 1)[1].split("Usage:")[0].strip(),
+             + (f" --pushes-cache {caches}` (after `python benchmarks/uncertainty_level_config.py"
+                " --stride S --profiles A --work W` for each cache W/cache)." if caches else
+                " --pushes-cache` (no real pushes: the drift is a hard-motion part; the soft "
+                "motion's real pushes do not use it).")
+             + " Every number below comes from it.", "",
+             __doc__.split("\n\n", 1)[1].split("Usage:")[0].strip(),
              "", "## The default job's family (hard motion)", ""]
     lines += hard_tables([r for r in rows if r["kind"] == "default job"])
     lines += forms_table(rows)
