@@ -176,7 +176,8 @@ class Uncertainty:
         "a systematic error of the motion model fitted to the residuals: each twist "
         "component (x, y, theta) off by this % over the whole log; its effect is in the "
         "bands (robust, hard motion; zeros: the residuals show none, a chi-square test at "
-        "99 %; null: not estimated)", default=None)
+        "99 %; a zero component: its own test at 99 % does not choose it; null: not "
+        "estimated)", default=None)
     shape_tangent_std: list[float] = doc(
         "std of each control point along the outline's tangent there (N), mm",
         default_factory=list)
