@@ -28,7 +28,10 @@ of the kind the rule read off it.
 Batch 2 (``--batch 2``) is a second set of fresh logs, made after batch 1 had been read (its
 logs were looked at when the levels' flaws were found, so they are no longer out of
 sample): 6 clean and 3 rough, other corners, push angles and seeds again, and a trapezoid,
-a shape no engine log had; the rough ones 6,000 samples (0.4-0.5 revolutions).
+a shape no engine log had; the rough ones 6,000 samples (0.4-0.5 revolutions). Batch 3
+(``--batch 3``), made after batch 2 had been read: 4 rough logs of 18,000 samples, the
+in-sample rough logs' length (about 1.5 revolutions), so that the rough level is checked
+on solves that can pass.
 
 Cells: pooled % of knots within 2 sd (k95: the factor the bands would still need); target
 80-98 %.
@@ -98,11 +101,19 @@ LOGS_2 = [
     ("rough", "triangle", "upper-left", 10.0, 6000, 17),
     ("rough", "hexagon", "lower-left", 18.0, 6000, 19),
 ]
-# (three more rough logs were planned, a trapezoid, a rectangle and a pentagon; on a shared
-# machine their engine runs and solves, about 25 minutes each, did not fit the session. The
-# rough logs here are 6,000 samples, 0.4-0.5 revolutions, for the same reason: shorter than
-# any in-sample rough log)
-BATCHES = {"1": LOGS, "2": LOGS_2}
+# (the rough logs of batch 2 are 6,000 samples, 0.4-0.5 revolutions: shorter than any
+# in-sample rough log, and every one of them failed its checks, so they say nothing of the
+# rough level on solves that pass)
+# a third batch, made after the second had been read: rough logs only, 18,000 samples (the
+# in-sample rough logs' length, about 1.5 revolutions: results/rough_lengths.md found
+# about one revolution the least a rough solve passes at), other corners, angles and seeds
+LOGS_3 = [
+    ("rough", "square", "upper-right", 8.0, 18000, 23),
+    ("rough", "triangle", "lower-left", 16.0, 18000, 29),
+    ("rough", "pentagon", "lower-right", 12.0, 18000, 31),
+    ("rough", "trapezoid", "upper-left", 6.0, 18000, 37),
+]
+BATCHES = {"1": LOGS, "2": LOGS_2, "3": LOGS_3}
 CORNER = {"lower-left": "ll", "lower-right": "lr", "upper-left": "ul", "upper-right": "ur"}
 
 
@@ -208,10 +219,11 @@ def main(argv: list[str] | None = None) -> int:
 
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--batch", choices=sorted(BATCHES), default="1",
-                    help="which fresh logs: 1 (the first 11) or 2 (the second batch, made "
-                    "after the first had been read)")
+                    help="which fresh logs: 1 (the first 11), 2 (the second batch, made "
+                    "after the first had been read) or 3 (rough logs of the in-sample length, "
+                    "made after the second had been read)")
     ap.add_argument("--work", type=Path, default=None,
-                    help="default out/engine_heldout (batch 1), out/engine_heldout2 (2)")
+                    help="default out/engine_heldout (batch 1), out/engine_heldoutN (batch N)")
     ap.add_argument("--insample", type=Path, default=ROOT / "out" / "ucal_engine",
                     help="the 14 engine solves the levels are sized on "
                     "(benchmarks/uncertainty_collect.py --cache)")
@@ -220,7 +232,7 @@ def main(argv: list[str] | None = None) -> int:
                     "and solve; the report uses every cached one")
     ap.add_argument("--no-report", action="store_true")
     ap.add_argument("--out", type=Path, default=None, help="default results/"
-                    "uncertainty_engine_heldout.md (batch 1), ..._heldout2.md (batch 2)")
+                    "uncertainty_engine_heldout.md (batch 1), ..._heldoutN.md (batch N)")
     ap.add_argument("--figures", type=Path, default=ROOT / "docs" / "figures")
     a = ap.parse_args(argv)
     suffix = "" if a.batch == "1" else a.batch
