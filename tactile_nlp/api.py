@@ -37,7 +37,7 @@ from tactile_nlp.config.problem import Problem, load_problem
 from tactile_nlp.data.contact_log import ContactLog, load_csv
 from tactile_nlp.estimate import loose_outline
 from tactile_nlp.estimate.outcome import Estimate, PipelineError, Truth
-from tactile_nlp.estimate.pipeline import estimate, load_data, result_record
+from tactile_nlp.estimate.pipeline import estimate, load_data, result_record, truth_of_log
 from tactile_nlp.online.replay import samples_of
 from tactile_nlp.online.tracker import Sample, TrackState
 from tactile_nlp.online.tracker import Tracker as _Tracker
@@ -97,13 +97,25 @@ def simulate(problem: Problem) -> tuple[ContactLog, Truth]:
     return log, truth
 
 
+def _data(problem: Problem, log: ContactLog | None, truth: Truth | None
+          ) -> tuple[ContactLog, Truth | None]:
+    """The log to solve and the truth for the metrics: the problem's own data where no log
+    is given; a given log's own ``true_*`` columns where no truth is (as the command line
+    reads them: the problem's outline with them, for the metrics only)."""
+    if log is None:
+        log, truth, _ = load_data(problem)
+    elif truth is None:
+        truth = truth_of_log(problem, log.true_pose)
+    return log, truth
+
+
 @_library_lines_hidden
 def solve_estimate(problem: Problem, log: ContactLog | None = None,
                    truth: Truth | None = None) -> Estimate:
     """The full in-memory estimate (NLP, iterate, posterior) of the problem on ``log``
-    (default: the problem's own data, simulated or read)."""
-    if log is None:
-        log, truth, _ = load_data(problem)
+    (default: the problem's own data, simulated or read). ``truth`` (default: the log's own
+    ``true_*`` columns, where it has them) is used for the metrics only."""
+    log, truth = _data(problem, log, truth)
     est = estimate(problem, log, truth)
     loose_outline.apply(est, problem.estimation.mode)  # as `tactile-nlp solve` does
     return est
@@ -113,7 +125,8 @@ def solve_estimate(problem: Problem, log: ContactLog | None = None,
 def solve(problem: Problem, log: ContactLog | None = None,
           truth: Truth | None = None) -> Result:
     """Estimate shape and poses; the result record (what ``result.json`` holds). ``truth``
-    (optional) is used for the metrics only, never as an input."""
+    (default: the log's own ``true_*`` columns, where it has them) is used for the metrics
+    only, never as an input."""
     t0 = time.perf_counter()
     est = solve_estimate(problem, log, truth)
     return result_record(problem, est, time.perf_counter() - t0)
@@ -128,13 +141,13 @@ def track(problem: Problem, log: ContactLog | None = None,
     solves the same log; mode PS), ``plausibility``, the data checks' and the start-up
     batch's loose-outline warnings. ``success`` is False, with the ``failure``, where the
     track is implausible, drifts from the batch or never ended its start-up (where
-    ``track`` exits 3). ``truth`` (optional) is used for the metrics only."""
+    ``track`` exits 3). ``truth`` (default: the log's own ``true_*`` columns, where it has
+    them) is used for the metrics only."""
     from tactile_nlp.online.replay import replay
     from tactile_nlp.online.track_check import replay_data_warnings, track_result
 
     t0 = time.perf_counter()
-    if log is None:
-        log, truth, _ = load_data(problem)
+    log, truth = _data(problem, log, truth)
     tracker = _Tracker(problem)
     rep = replay(tracker, log)
     return track_result(problem, tracker, rep, truth, log, force=log.force,

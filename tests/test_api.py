@@ -39,6 +39,27 @@ def test_load_simulate_solve_on_a_short_push() -> None:
     assert result.to_dict()["problem"] == problem.name
 
 
+def test_a_given_log_brings_its_own_truth_columns_for_the_metrics(tmp_path: Path,
+                                                                 tiny_overrides) -> None:
+    """tn.solve / tn.track of a log read with tn.load_log and no truth: the log's own true_*
+    columns give the metrics, as the command line reads them (they were dropped)."""
+    from tactile_nlp.data.contact_log import save_csv
+
+    problem = tn.load_problem(ROOT / "problems" / "square.yaml", tiny_overrides)
+    log, truth = tn.simulate(problem)
+    save_csv(log, tmp_path / "c.csv")
+    read = tn.load_log(tmp_path / "c.csv")
+    assert read.true_pose is not None
+    given = tn.solve(problem, log, truth)
+    own = tn.solve(problem, read)
+    assert own.G_mm is not None and own.metrics
+    assert own.G_mm == pytest.approx(given.G_mm, rel=1e-6, abs=1e-9)
+    read.true_pose = None  # no truth columns: no metrics, and the same estimate
+    bare = tn.solve(problem, read)
+    assert bare.G_mm is None
+    np.testing.assert_allclose(bare.shape, own.shape, rtol=0, atol=1e-9)
+
+
 def test_simulate_refuses_a_problem_that_reads_a_log(tmp_path: Path) -> None:
     yaml = tmp_path / "p.yaml"
     (tmp_path / "c.csv").write_text("t,probe_x,probe_y,contact_x,contact_y,normal_x,normal_y\n")
