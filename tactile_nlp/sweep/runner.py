@@ -326,9 +326,12 @@ class Scheduler:
             self.progress.failed += 1
         g = summary.get("G_mm")
         loose = [w for w in summary.get("warnings") or () if loose_outline.warned([w])]
+        failure = summary.get("failure")  # why the case is no success, as solve's exit 3
         self.progress.line(
             f"{case.case_id}: {summary['status']}, {summary['iterations']} it, "
             f"G = {'n/a' if g is None else f'{g:.3f}'} mm"
+            + ("" if summary["success"] or not failure
+               else f"; NO SUCCESS: {str(failure).splitlines()[0][:300]}")
             + "".join(f"; WARNING: {w}" for w in loose)
         )
 

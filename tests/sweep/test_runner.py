@@ -320,3 +320,22 @@ def test_dask_executor(tiny_sweep, tmp_path, mtimes, read_csv) -> None:
         assert mtimes(out) == before
     rows = read_csv(out / "table.csv")
     assert all(r["failed"] == "False" for r in rows)
+
+
+def test_a_case_that_is_no_success_says_why_on_its_progress_line(tiny_sweep, tmp_path,
+                                                                  capsys) -> None:
+    """A finished case whose solve is no success (solve's exit 3) has the failure's first
+    line on its progress line, before its warnings; a success has none."""
+    sw = load_sweep(tiny_sweep())
+    store = SweepStore(tmp_path / "out")
+    store.prepare()
+    sched = Scheduler(store, InlineExecutor(), Progress(len(sw.cases)))
+    base = {"status": "Solve_Succeeded", "iterations": 7, "G_mm": 0.736, "warnings": []}
+    sched.record_result(sw.cases[0], {**base, "success": False,
+                                      "failure": "implausible estimate: the outline crosses "
+                                                 "itself\nsecond line"})
+    sched.record_result(sw.cases[1 % len(sw.cases)], {**base, "success": True,
+                                                      "failure": None})
+    lines = [s for s in capsys.readouterr().err.splitlines() if "G = 0.736 mm" in s]
+    assert lines[0].endswith("; NO SUCCESS: implausible estimate: the outline crosses itself")
+    assert "NO SUCCESS" not in lines[-1] and len(lines) == 2
