@@ -22,6 +22,7 @@ from pathlib import Path
 from typing import Any
 
 from tactile_nlp.config.problem import Problem, _got, apply_overrides, problem_from_dict
+from tactile_nlp.config.schema import did_you_mean
 from tactile_nlp.config.yaml_io import ProblemError, read_yaml_mapping
 from tactile_nlp.estimate.data_checks import check_simulated_knots
 from tactile_nlp.sweep.case_identity import case_id_for, case_settings, settings_hash
@@ -96,7 +97,8 @@ def sweep_from_dict(d: dict, source: str, base_dir: Path) -> Sweep:
     unknown = [k for k in d if k not in SWEEP_KEYS]
     if unknown:
         raise ProblemError(
-            source, str(unknown[0]), f"unknown key; allowed keys: {', '.join(SWEEP_KEYS)}"
+            source, str(unknown[0]), f"unknown key; {did_you_mean(unknown[0], list(SWEEP_KEYS))}"
+            f"allowed keys: {', '.join(SWEEP_KEYS)}"
         )
     base, base_source, problem_dir, base_name = _load_base(d, source, base_dir)
     try:  # the base alone must be a valid problem
@@ -180,7 +182,8 @@ def _parse_cases(raw: Any, source: str, default_exp: str) -> list[tuple[str, dic
             raise ProblemError(source, where, f"expected a mapping {{name, set}}, got {_got(c)}")
         bad = [k for k in c if k not in ("name", "set")]
         if bad:
-            raise ProblemError(source, f"{where}.{bad[0]}", "unknown key; allowed keys: name, set")
+            raise ProblemError(source, f"{where}.{bad[0]}", "unknown key; "
+                               f"{did_you_mean(bad[0], ['name', 'set'])}allowed keys: name, set")
         name = c.get("name")
         if not isinstance(name, str) or not name.strip():
             raise ProblemError(

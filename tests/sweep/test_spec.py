@@ -36,10 +36,11 @@ def test_range_string(square_yaml, write_file) -> None:
         ("matrix:\n  estimation.motoin: [hard]\n", "matrix.estimation.motoin", "motoin"),
         ("cases:\n  - {name: a, set: {estimation.weights.X: 1}}\n", "cases[0].set", "'X'"),
         ("cases:\n  - {name: a, set: {estimation.motion: fast}}\n", "cases[0]", "hard | soft"),
-        ("cases:\n  - {name: a, sett: {}}\n", "cases[0].sett", "unknown key"),
+        ("cases:\n  - {name: a, sett: {}}\n", "cases[0].sett", "did you mean 'set'?"),
         ("cases:\n  - {name: a}\n  - {name: a}\n", "cases[1].name", "duplicate"),
         ("paper:\n  P: {G: 1}\n", "paper.P.G", "unknown key"),
         ("bogus: 1\n", "bogus", "allowed keys"),
+        ("matirx:\n  data.simulate.seed: [0]\n", "matirx", "did you mean 'matrix'?"),
     ],
 )
 def test_malformed_sweep_names_file_and_key(
