@@ -1,12 +1,14 @@
 """The outline check on short logs: `solve --no-plots` on engine logs cut to 2,000, 3,000 and
 4,000 rows and to 25, 50 and 75 % of their rows, the 2,000-row hexagon cut with sensor noise
-added (seeds 7 and 99: contact 0.1 mm, normal 1 deg, probe 0.002 mm), the shortest simulated
+added (seeds 7 and 99: contact 0.1 mm, normal 1 deg, probe 0.002 mm) and the square,
+triangle and hexagon cut to 3,000 and 4,000 rows with the same noise, the shortest simulated
 logs that exit 0 in results/short_logs.md (:data:`SIMULATED_SHORT`), the whole engine logs
-and the shipped simulated problems at their defaults. Each row: G (mm, against the log's true
-poses: evaluation only), the check's signal (the median posterior sd of the outline's control
-points along their normals, mm, from result.json's uncertainty.shape_normal_std; its
-largest; the fitted motion bias, % of the twist; the covered share), the exit code, whether
-the check (tactile_nlp.estimate.loose_outline) warns, and the reason of an exit 3.
+and the shipped simulated problems at their defaults. Each row: G (mm, against the log's
+true poses: evaluation only) and the rotation RMSE (deg, the same), the check's signal (the
+median posterior sd of the outline's control points along their normals, mm, from
+result.json's uncertainty.shape_normal_std; its largest; the fitted motion bias, % of the
+twist; the covered share), the exit code, whether the check
+(tactile_nlp.estimate.loose_outline) warns, and the reason of an exit 3.
 
     nice -n 10 python -P benchmarks/short_outline_check.py [--work DIR] [--only TEXT ...]
         [--skip TEXT ...] [--reuse] [--note TEXT] [--out results/short_outline_check.md]
@@ -46,6 +48,7 @@ SIMULATED = ("square", "ellipse", "hexagon", "triangle")  # fig8.yaml is a sweep
 SIMULATED_SHORT = (("square", 2000), ("square", 2500), ("triangle", 2000), ("triangle", 2500),
                    ("hexagon", 2500))
 NOISE = {"contact_mm": 0.1, "normal_deg": 1.0, "probe_mm": 0.002}
+NOISY_LOGS = ("physics_square", "physics_triangle", "physics_hexagon")
 
 
 def cut(problem: Path, folder: Path, rows: int | None = None, fraction: float | None = None,
@@ -88,6 +91,15 @@ def cases(work: Path) -> list[tuple[str, Path, list[str]]]:
         out.append((f"physics_hexagon 2000 rows, noise seed {seed}",
                     cut(hexagon, logs / f"hexagon_2000_n{seed}", rows=2000, noise_seed=seed),
                     []))
+    # about one to 1.5 revolutions with the same sensor noise: where the check is silent and
+    # the physics are held at the believed values (a new user's cuts)
+    for name in NOISY_LOGS:
+        for rows in (3000, 4000):
+            for seed in (7, 99):
+                out.append((f"{name} {rows} rows, noise seed {seed}",
+                            cut(ROOT / "problems" / f"{name}.yaml",
+                                logs / f"{name}_{rows}_n{seed}", rows=rows, noise_seed=seed),
+                            []))
     for name in ROWS_LOGS:
         for rows in (2000, 3000, 4000):
             if (name, rows) != ("physics_hexagon", 2000):
@@ -139,7 +151,8 @@ def signal(out: Path) -> dict:
         "; " not in failure.replace("(median; ", "(median, ")
     before = 0 if r.get("success") or check_only else 3
     cover = (r.get("plausibility") or {}).get("coverage")
-    return {"cover": cover, "sd": sd, "sd_max": None if sd is None else max(nstd),
+    rot = (r.get("metrics") or {}).get("rotation_rmse_deg")
+    return {"cover": cover, "rot": rot, "sd": sd, "sd_max": None if sd is None else max(nstd),
             "bias": u.get("motion_drift_pct"), "before": before, "fires": reason is not None}
 
 
@@ -153,7 +166,8 @@ def markdown(rows: list[tuple[str, dict]], command: str, note: str = "") -> str:
     lines = ["# The outline check on short logs", "", f"`{command}`", "",
              *([note, ""] if note else []),
              "*rev*: the probe's turns around the object (from the true poses); G (mm, "
-             "against the log's true poses: evaluation only) of `tactile-nlp solve "
+             "against the log's true poses: evaluation only) and the rotation RMSE (deg) "
+             "of `tactile-nlp solve "
              "--no-plots` with each problem's settings; *outline sd*: the median posterior "
              "standard deviation of the outline's control points along their normals (mm, "
              "result.json uncertainty.shape_normal_std), the signal of the check (limit "
@@ -162,14 +176,15 @@ def markdown(rows: list[tuple[str, dict]], command: str, note: str = "") -> str:
              "reason, not used); *covered*: the share of the outline the contacts touched "
              "(result.json plausibility.coverage); the exit code; whether the check warns. "
              "Exit-3 reasons are below the table.", "",
-             "| case | rev | G mm | outline sd mm | max sd mm | motion bias % | covered % | "
-             "exit | warns |", "|---|---|---|---|---|---|---|---|---|"]
+             "| case | rev | G mm | rotation RMSE deg | outline sd mm | max sd mm | "
+             "motion bias % | covered % | exit | warns |",
+             "|---|---|---|---|---|---|---|---|---|---|"]
     why = []
     for name, r in rows:
         bias = "-" if not r.get("bias") else "/".join(f"{v:+.0f}" for v in r["bias"])
         cover = "-" if r.get("cover") is None else f"{100 * r['cover']:.0f}"
         lines.append(f"| {name} | {fmt(r.get('rev'), '.2f')} | {fmt(r.get('G_mm'))} | "
-                     f"{fmt(r.get('sd'), '.2f')} | "
+                     f"{fmt(r.get('rot'), '.2f')} | {fmt(r.get('sd'), '.2f')} | "
                      f"{fmt(r.get('sd_max'), '.2f')} | {bias} | {cover} | "
                      f"{r.get('before', '-')} | {'yes' if r.get('fires') else ''} |")
         if r.get("why") and r.get("before") == 3:
