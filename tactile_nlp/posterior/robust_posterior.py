@@ -176,15 +176,15 @@ def _systematic(lin: Linearization, tangent: Tangent, JZ: np.ndarray, K: np.ndar
 def chosen_drift(L0: np.ndarray, M: np.ndarray, r: np.ndarray, rk: np.ndarray, T: int
                  ) -> tuple[np.ndarray, np.ndarray, np.ndarray] | None:
     """(L, delta, fit) of :func:`systematic_error` from the drift's columns L0 (its part in
-    the poses, n x 3) and M (in the residuals r, m x 3; ``rk`` the knot of each row, T
-    knots): the components :func:`drift_components` chooses (all three where none passes
-    alone) fitted again without the others; L = L0_c |delta_c| per chosen component c.
-    None where their columns of M have not full rank."""
-    chosen = drift_components(M, r, rk, T) or [0, 1, 2]
+    the poses, n x k) and M (in the residuals r, m x k; ``rk`` the knot of each row, T
+    knots; k = 3 twist components): the components :func:`drift_components` chooses (all
+    of them where none passes alone) fitted again without the others; L = L0_c |delta_c|
+    per chosen component c. None where their columns of M have not full rank."""
+    chosen = drift_components(M, r, rk, T) or list(range(M.shape[1]))
     d = _drift_fit(M[:, chosen], r, rk, T)
     if d is None:
         return None
-    delta = np.zeros(3)
+    delta = np.zeros(M.shape[1])
     delta[chosen] = d[0]
     return L0[:, chosen] * np.abs(d[0]), delta, M[:, chosen] @ d[0]
 

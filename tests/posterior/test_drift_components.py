@@ -44,14 +44,6 @@ def test_a_theta_drift_widens_x_and_y_by_the_chains_geometry_alone() -> None:
     # x and y: exactly the theta drift's lever through the chain, d^2 times the hand sums
     np.testing.assert_allclose(var, (d * cols[:, :, 2]) ** 2, rtol=1e-12, atol=0.0)
     np.testing.assert_allclose(fit, d * L0[:, 2], rtol=1e-12)
-    # the joint fit of all three components finds x and y steps off by their noise, and
-    # each component's delta_c^2 would add that to the x and y bands on top of the lever
-    joint = np.linalg.lstsq(L0, r, rcond=None)[0]
-    old = np.sum((L0 * np.abs(joint)) ** 2, axis=1).reshape(T, 3)
-    lever = (joint[2] * cols[:, :2, 2]) ** 2
-    extra = (joint[:2] * np.stack([cols[:, 0, 0], cols[:, 1, 1]], axis=1)) ** 2
-    np.testing.assert_allclose(old[:, :2], lever + extra, rtol=1e-12)
-    assert np.all(extra[2:] > 0.0)
 
 
 def test_a_drift_of_the_x_steps_is_found_in_x_and_does_not_reach_theta() -> None:
@@ -69,3 +61,56 @@ def test_white_noise_alone_chooses_no_component() -> None:
     L0, rk = _toy()
     r = 0.01 * np.random.default_rng(2).standard_normal(len(rk))
     assert RP.drift_components(L0, r, rk, T) == []
+
+
+def test_the_bands_come_from_the_poses_columns_and_the_fit_from_the_residuals() -> None:
+    """L0 (the drift's part in the poses) and M (its part in the residuals) differ where the
+    estimate absorbs part of it: here M is L0 with one direction projected out. The bands
+    are L0's theta column times |delta|, the fit M's."""
+    L0, rk = _toy()
+    rng = np.random.default_rng(3)
+    u = rng.standard_normal(len(rk))
+    u /= np.linalg.norm(u)
+    M = L0 - np.outer(u, u @ L0)  # (I - u u^T) L0
+    r = 0.02 * M[:, 2] + 0.01 * rng.standard_normal(len(rk))
+    assert RP.drift_components(M, r, rk, T) == [2]
+    L, delta, fit = RP.chosen_drift(L0, M, r, rk, T)
+    d = delta[2]
+    assert abs(d - 0.02) < 0.001 * 0.02
+    np.testing.assert_allclose(L[:, 0], L0[:, 2] * abs(d), rtol=1e-12)
+    np.testing.assert_allclose(fit, M[:, 2] * d, rtol=1e-12)
+    assert not np.allclose(L[:, 0], M[:, 2] * abs(d), rtol=1e-3)
+
+
+def _patterns(n: int, k: int, seed: int) -> np.ndarray:
+    """k orthonormal random columns of n rows."""
+    q, _ = np.linalg.qr(np.random.default_rng(seed).standard_normal((n, k)))
+    return q
+
+
+def test_a_drift_no_component_explains_alone_keeps_all_of_them() -> None:
+    """Two nearly opposite columns (e1 +- eps e2 ... ) whose sum alone is in the residuals:
+    each fitted alone explains almost nothing, together they fit it exactly, so no
+    component passes its own test and all are fitted together."""
+    n, T_ = 600, 200
+    rk = np.repeat(np.arange(T_), 3)
+    e = _patterns(n, 3, 4)
+    eps = 0.05
+    M = np.column_stack([e[:, 0] + eps * e[:, 1], -e[:, 0] + eps * e[:, 1], e[:, 2]])
+    r = M @ np.array([1.0, 1.0, 0.0]) + 1e-4 * np.random.default_rng(5).standard_normal(n)
+    assert RP.drift_components(M, r, rk, T_) == []
+    L, delta, fit = RP.chosen_drift(M, M, r, rk, T_)
+    np.testing.assert_allclose(delta, [1.0, 1.0, 0.0], atol=0.02)
+    assert L.shape == (n, 3)
+
+
+def test_no_drift_where_the_columns_are_not_independent() -> None:
+    """Two equal columns and residuals that no component explains: all would be fitted
+    together, and they have no full rank, so there is no drift (None)."""
+    n, T_ = 600, 200
+    rk = np.repeat(np.arange(T_), 3)
+    e = _patterns(n, 2, 6)
+    M = np.column_stack([e[:, 0], e[:, 0], e[:, 1]])
+    r = 1e-3 * np.random.default_rng(7).standard_normal(n)
+    assert RP.drift_components(M, r, rk, T_) == []
+    assert RP.chosen_drift(M, M, r, rk, T_) is None
