@@ -1,7 +1,8 @@
 """The outline check on short logs: `solve --no-plots` on engine logs cut to 2,000, 3,000 and
 4,000 rows and to 25, 50 and 75 % of their rows, the 2,000-row hexagon cut with sensor noise
 added (seeds 7 and 99: contact 0.1 mm, normal 1 deg, probe 0.002 mm) and the square,
-triangle and hexagon cut to 3,000 and 4,000 rows with the same noise, the shortest simulated
+triangle and hexagon cut to 3,000 and 4,000 rows with the same noise (and the hexagon to 2,900,
+3,000 and 3,100 rows with three more noise draws), the shortest simulated
 logs that exit 0 in results/short_logs.md (:data:`SIMULATED_SHORT`), the whole engine logs
 and the shipped simulated problems at their defaults. Each row: G (mm, against the log's
 true poses: evaluation only) and the rotation RMSE (deg, the same), the check's signal (the
@@ -100,6 +101,12 @@ def cases(work: Path) -> list[tuple[str, Path, list[str]]]:
                             cut(ROOT / "problems" / f"{name}.yaml",
                                 logs / f"{name}_{rows}_n{seed}", rows=rows, noise_seed=seed),
                             []))
+    # the hexagon about its spacing check's edge near 1.2 revolutions: other cuts and draws
+    for rows in (2900, 3000, 3100):
+        for seed in (1, 2, 3):
+            out.append((f"physics_hexagon {rows} rows, noise seed {seed}",
+                        cut(hexagon, logs / f"hexagon_{rows}_n{seed}", rows=rows,
+                            noise_seed=seed), []))
     for name in ROWS_LOGS:
         for rows in (2000, 3000, 4000):
             if (name, rows) != ("physics_hexagon", 2000):

@@ -326,12 +326,13 @@ class Scheduler:
             self.progress.failed += 1
         g = summary.get("G_mm")
         loose = [w for w in summary.get("warnings") or () if loose_outline.warned([w])]
-        failure = summary.get("failure")  # why the case is no success, as solve's exit 3
+        # why the case is no success, as solve's exit 3 says it (its status where none)
+        failure = (str(summary.get("failure") or "").strip().splitlines() or
+                   [str(summary.get("status"))])[0][:300]
         self.progress.line(
             f"{case.case_id}: {summary['status']}, {summary['iterations']} it, "
             f"G = {'n/a' if g is None else f'{g:.3f}'} mm"
-            + ("" if summary["success"] or not failure
-               else f"; NO SUCCESS: {str(failure).splitlines()[0][:300]}")
+            + ("" if summary["success"] else f"; NO SUCCESS: {failure}")
             + "".join(f"; WARNING: {w}" for w in loose)
         )
 

@@ -85,11 +85,16 @@ def _failed(o: CaseOutcome) -> bool:
 
 def _loose_outline(o: CaseOutcome) -> bool | None:
     """Whether the case's estimate got `solve`'s loose-outline warning
-    (:mod:`tactile_nlp.estimate.loose_outline`; None: no result, or mode P: the outline
-    known)."""
+    (:mod:`tactile_nlp.estimate.loose_outline`; None where the check was not made: no
+    result, mode P (the outline known), or no posterior to read)."""
     if o.result is None or o.result.mode != "PS":
         return None
-    return loose_outline.warned(o.result.warnings)
+    u = o.result.uncertainty
+    if loose_outline.warned(o.result.warnings):
+        return True
+    if u is None or loose_outline.outline_sd_mm(u.shape_normal_std) is None:
+        return None
+    return False
 
 
 def _error(o: CaseOutcome) -> str:

@@ -24,9 +24,14 @@ def outcome(tiny_sweep, tmp_path, make_record):  # noqa: ANN001, ANN201
     by = {(c.problem.estimation.motion, c.problem.data.simulate.seed): c for c in sw.cases}
     def _result(case, G, success=True, status="Solve_Succeeded", warnings=()):  # noqa: ANN001, ANN202
         timing = record.Timing(0.5, 0.25, 0.25, 0.25, 1.25, 3.0, load_s=9.0)
+        posterior = record.Uncertainty(  # what the loose-outline check reads
+            method="nullspace", variance_factor=1.0, residual_std={"D": 1.0},
+            residual_std_source={}, propagated_noise={}, shape_cov=[],
+            shape_normal_std=[0.1, 0.2, 0.1], poses_std=[], globals_std={},
+            stationarity_sigma=None, time_s=0.0)
         return make_record(settings=case.settings, G_mm=G, cost=2 * G, iterations=7,
                            status=status, success=success, warnings=list(warnings),
-                           time=timing).to_dict()
+                           time=timing, uncertainty=posterior).to_dict()
 
     store = SweepStore(tmp_path / "out")
     store.prepare()
@@ -83,6 +88,16 @@ def test_csv_md_and_summary(outcome) -> None:
     assert soft.endswith("| 0 / 2 |  |  |  | 5.3 | 0 |")
     assert "| failed | loose outline |" in md
     assert [r["loose_outline"] for r in rows] == ["False", "True", "False", ""]
+
+
+def test_a_case_without_a_posterior_was_not_checked_for_a_loose_outline(make_record) -> None:
+    """No posterior (estimation.uncertainty off): the check was not made, so the column is
+    empty, not "no"; the warning itself still counts."""
+    plain = make_record()
+    assert plain.uncertainty is None
+    assert tables._loose_outline(tables.CaseOutcome(None, plain, None, {})) is None
+    said = make_record(warnings=[f"{loose_outline.REASON_START}: ..."])
+    assert tables._loose_outline(tables.CaseOutcome(None, said, None, {})) is True
 
 
 def test_a_new_column_is_declared_once(outcome, monkeypatch) -> None:
