@@ -43,7 +43,7 @@ def _window(root: Path, problem: Path) -> int:
     """The problem's online.window_knots, at most its knots (as benchmarks/online.py)."""
     code = ("import sys; from tactile_nlp.config.problem import load_problem; "
             "from tactile_nlp.estimate.pipeline import load_data; "
-            "from tactile_nlp.commands.track import knots_in; p = load_problem(sys.argv[1]); "
+            "from tactile_nlp.online.track_check import knots_in; p = load_problem(sys.argv[1]); "
             "print(min(p.online.window_knots, knots_in(load_data(p)[0], "
             "p.estimation.subsample)))")
     env = {**os.environ, "PYTHONPATH": str(root)}

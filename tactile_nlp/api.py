@@ -141,14 +141,18 @@ def track(problem: Problem, log: ContactLog | None = None,
     solves the same log; mode PS), ``plausibility``, the data checks' and the start-up
     batch's loose-outline warnings. ``success`` is False, with the ``failure``, where the
     track is implausible, drifts from the batch or never ended its start-up (where
-    ``track`` exits 3). ``truth`` (default: the log's own ``true_*`` columns, where it has
-    them) is used for the metrics only."""
+    ``track`` exits 3); a window longer than the log is refused (TrackerError, where
+    ``track`` exits 2), and the notes and warnings ``track`` says before the replay are the
+    record's. ``truth`` (default: the log's own ``true_*`` columns, where it has them) is
+    used for the metrics only."""
     from tactile_nlp.online.replay import replay
-    from tactile_nlp.online.track_check import replay_data_warnings, track_result
+    from tactile_nlp.online.track_check import replay_data_warnings, replay_preamble, track_result
 
     t0 = time.perf_counter()
     log, truth = _data(problem, log, truth)
+    said = replay_preamble(problem, log)  # as track: a window longer than the log refused
     tracker = _Tracker(problem)
     rep = replay(tracker, log)
     return track_result(problem, tracker, rep, truth, log, force=log.force,
-                        data_warnings=replay_data_warnings(problem, log), started=t0)
+                        data_warnings=said.warnings + replay_data_warnings(problem, log),
+                        notes=said.notes, started=t0)

@@ -60,6 +60,18 @@ def test_a_given_log_brings_its_own_truth_columns_for_the_metrics(tmp_path: Path
     np.testing.assert_allclose(bare.shape, own.shape, rtol=0, atol=1e-9)
 
 
+def test_track_refuses_a_window_longer_than_the_log_as_the_command_does(tiny_overrides
+                                                                          ) -> None:
+    """tn.track makes track's checks before the replay: a window longer than the log is
+    the batch solve, refused (the command's exit 2) before any update."""
+    from tactile_nlp.online.tracker import TrackerError
+
+    problem = tn.load_problem(ROOT / "problems" / "square.yaml",
+                              tiny_overrides + ["online.window_knots=500"])
+    with pytest.raises(TrackerError, match="window of 500 knots is longer than the log"):
+        tn.track(problem)
+
+
 def test_simulate_refuses_a_problem_that_reads_a_log(tmp_path: Path) -> None:
     yaml = tmp_path / "p.yaml"
     (tmp_path / "c.csv").write_text("t,probe_x,probe_y,contact_x,contact_y,normal_x,normal_y\n")

@@ -42,21 +42,6 @@ from tactile_nlp.commands.common import (
 from tactile_nlp.commands.common import log as _log
 
 
-def knots_in(log: Any, subsample: int) -> int:
-    """Knots the batch (and the tracker) make of a log: rows in contact 0, s, 2s, ..."""
-    rows = int(np.sum(log.in_contact)) if log.in_contact is not None else len(log)
-    return len(range(0, rows, subsample))
-
-
-def contacts_note(problem: Any) -> str | None:
-    """A note where the problem asks for contacts from the probe (the import's default with a
-    profile): the tracker reads the log's contacts, fixed (tactile_nlp.online.tracker)."""
-    if problem.estimation.contacts != "probe":
-        return None
-    return ("note: estimation.contacts is probe (the batch's setting): the tracker reads the "
-            "log's contacts and normals as measured (fixed contacts)")
-
-
 def _target_text(p99_ms: float) -> str:
     """Said after the delays where their p99 misses the delay target (track.png draws it)."""
     from tactile_nlp.output.track_figures import TARGET_MS
@@ -64,34 +49,11 @@ def _target_text(p99_ms: float) -> str:
     return f" (above the {TARGET_MS:g} ms target)" if p99_ms > TARGET_MS else ""
 
 
-# a sample period outside this range (s) is most likely online.time_unit_s misread
-PLAUSIBLE_PERIOD_S = (1e-4, 10.0)
-
-
-def time_unit_warning(t: Any, unit_s: float) -> str | None:
-    """A warning where the log's median t spacing times ``online.time_unit_s`` gives a
-    sample period no sensor has (a log stamped in seconds read with the default 0.004 s:
-    16 us a sample, a 62.5 kHz log); None where it is plausible or unknown."""
-    dt = np.diff(np.asarray(t, dtype=float))
-    dt = dt[np.isfinite(dt) & (dt > 0)]
-    if not len(dt):
-        return None
-    step = float(np.median(dt))
-    period = step * unit_s
-    lo, hi = PLAUSIBLE_PERIOD_S
-    if lo <= period <= hi:
-        return None
-    return (f"online.time_unit_s: the log's t advances {step:g} a sample, times time_unit_s "
-            f"{unit_s:g} s = {period:.3g} s a sample (a {1 / period:.3g} Hz log?); "
-            "time_unit_s is the length of one unit of t in seconds: 1 for t in seconds, the "
-            "sample period for t in samples (the delays and --realtime read it)")
-
-
 def cmd_track(args: argparse.Namespace) -> int:
     from tactile_nlp.config.problem import load_problem
-    from tactile_nlp.estimate.pipeline import load_data, no_truth_note
+    from tactile_nlp.estimate.pipeline import load_data
     from tactile_nlp.online.replay import replay
-    from tactile_nlp.online.track_check import replay_data_warnings
+    from tactile_nlp.online.track_check import replay_data_warnings, replay_preamble
     from tactile_nlp.online.tracker import Tracker, TrackerError
 
     t_start = time.perf_counter()
@@ -108,23 +70,12 @@ def cmd_track(args: argparse.Namespace) -> int:
     if args.follow:
         return _follow(args, problem, Tracker(problem, compiled=compiled), t_start)
     log, truth, _ = load_data(problem)
-    note = no_truth_note(problem, log)
-    if note:
-        _log(note)
-    unit_warning = time_unit_warning(log.t, problem.online.time_unit_s)
-    if unit_warning:
-        _log(f"WARNING: {unit_warning}")
-    data_warnings = replay_data_warnings(problem, log)
-    contacts = contacts_note(problem)
-    if contacts:
-        _log(contacts)
-    online, est = problem.online, problem.estimation
-    n_knots = knots_in(log, est.subsample)
-    if online.window_knots > n_knots:
-        raise TrackerError(
-            f"{problem.source}: online.window_knots: a window of {online.window_knots} knots "
-            f"is longer than the log ({n_knots} knots of {est.subsample} rows): that is the "
-            "batch solve, `tactile-nlp solve`")
+    said = replay_preamble(problem, log)
+    for n in said.notes:
+        _log(f"note: {n}")
+    # said with the result's warnings at the end, and kept in result.json
+    data_warnings = said.warnings + replay_data_warnings(problem, log)
+    n_knots = said.n_knots
     tracker = Tracker(problem, compiled=compiled)
     _log(f"{problem.name}: tracking {len(log)} samples ({n_knots} knots) with a window of "
          f"{tracker.W} knots, solver {tracker.solver_name} ({tracker.max_iter} iterations), "
@@ -133,9 +84,8 @@ def cmd_track(args: argparse.Namespace) -> int:
     rep = replay(tracker, log, realtime=args.realtime,
                  observe=_observer(tracker, truth, history, n_knots, len(log)))
     # the notes said above, kept in result.json's notes as well
-    notes = [n.removeprefix("note: ") for n in (note, contacts) if n]
     return _finish(args, problem, tracker, rep, truth, history, t_start, "replay",
-                   data_warnings, force=log.force, log=log, notes=notes)
+                   data_warnings, force=log.force, log=log, notes=said.notes)
 
 
 def _observer(tracker: Any, truth: Any, history: list[dict[str, Any]], n_knots: int | None,
@@ -173,6 +123,7 @@ def _follow(args: argparse.Namespace, problem: Any, tracker: Any, t_start: float
     """``--follow``: the source as it grows (tactile_nlp.online.follow); the truth from its true_*
     columns, where every row has them."""
     from tactile_nlp.estimate.outcome import Truth
+    from tactile_nlp.online import track_check
     from tactile_nlp.online.follow import LineSource, follow
     from tactile_nlp.online.tracker import TrackerError
 
@@ -203,7 +154,8 @@ def _follow(args: argparse.Namespace, problem: Any, tracker: Any, t_start: float
         truth = Truth(problem.object.vertices(), np.array(parser.true_poses))
     n, unit = tracker.stream.rows_given, problem.online.time_unit_s
     if n > 1 and rep.duration_s > 0:  # the mean spacing of the rows taken
-        warning = time_unit_warning(np.linspace(0.0, rep.duration_s / unit, n), unit)
+        warning = track_check.time_unit_warning(np.linspace(0.0, rep.duration_s / unit, n),
+                                                unit)
         if warning:
             _log(f"WARNING: {warning}")
     source = f"follow {'stdin' if path is None else path}"

@@ -235,6 +235,74 @@ def compare_with_batch(rows: np.ndarray, poses: np.ndarray, batch_rows: np.ndarr
                  batch_c, None, cpu_s)
 
 
+def knots_in(log: ContactLog, subsample: int) -> int:
+    """Knots the batch (and the tracker) make of a log: rows in contact 0, s, 2s, ..."""
+    rows = int(np.sum(log.in_contact)) if log.in_contact is not None else len(log)
+    return len(range(0, rows, subsample))
+
+
+def contacts_note(problem: Problem) -> str | None:
+    """A note where the problem asks for contacts from the probe (the import's default with a
+    profile): the tracker reads the log's contacts, fixed (tactile_nlp.online.tracker)."""
+    if problem.estimation.contacts != "probe":
+        return None
+    return ("estimation.contacts is probe (the batch's setting): the tracker reads the "
+            "log's contacts and normals as measured (fixed contacts)")
+
+
+
+# a sample period outside this range (s) is most likely online.time_unit_s misread
+PLAUSIBLE_PERIOD_S = (1e-4, 10.0)
+
+
+def time_unit_warning(t: Any, unit_s: float) -> str | None:
+    """A warning where the log's median t spacing times ``online.time_unit_s`` gives a
+    sample period no sensor has (a log stamped in seconds read with the default 0.004 s:
+    16 us a sample, a 62.5 kHz log); None where it is plausible or unknown."""
+    dt = np.diff(np.asarray(t, dtype=float))
+    dt = dt[np.isfinite(dt) & (dt > 0)]
+    if not len(dt):
+        return None
+    step = float(np.median(dt))
+    period = step * unit_s
+    lo, hi = PLAUSIBLE_PERIOD_S
+    if lo <= period <= hi:
+        return None
+    return (f"online.time_unit_s: the log's t advances {step:g} a sample, times time_unit_s "
+            f"{unit_s:g} s = {period:.3g} s a sample (a {1 / period:.3g} Hz log?); "
+            "time_unit_s is the length of one unit of t in seconds: 1 for t in seconds, the "
+            "sample period for t in samples (the delays and --realtime read it)")
+
+
+@dataclass
+class ReplayPreamble:
+    """What a replay says before it starts (notes, warnings), and the log's knots."""
+
+    notes: list[str]
+    warnings: list[str]
+    n_knots: int
+
+
+def replay_preamble(problem: Problem, log: ContactLog) -> ReplayPreamble:
+    """The checks ``tactile-nlp track`` and :func:`tactile_nlp.track` make of a log before
+    replaying it: a window longer than the log is refused (TrackerError: that is the batch
+    solve); notes where the log's truth gives no metrics or the contacts are read as
+    measured; a warning where ``online.time_unit_s`` gives an implausible sample period."""
+    from tactile_nlp.estimate.pipeline import no_truth_note
+
+    est, online = problem.estimation, problem.online
+    n_knots = knots_in(log, est.subsample)
+    if online.window_knots > n_knots:
+        raise TrackerError(
+            f"{problem.source}: online.window_knots: a window of {online.window_knots} knots "
+            f"is longer than the log ({n_knots} knots of {est.subsample} rows): that is the "
+            "batch solve, `tactile-nlp solve`")
+    notes = [n.removeprefix("note: ") for n in (no_truth_note(problem, log),
+                                                contacts_note(problem)) if n]
+    unit = time_unit_warning(log.t, online.time_unit_s)
+    return ReplayPreamble(notes, [unit] if unit else [], n_knots)
+
+
 def replay_data_warnings(problem: Problem, log: ContactLog) -> list[str]:
     """The batch's data checks' warnings on a replayed log (``data: ...``, as ``solve`` says
     them), and the rows whose normal glitches, which the batch reads as without contact and

@@ -181,7 +181,7 @@ def test_a_time_unit_that_makes_an_absurd_sample_rate_is_warned():
     sample; the same log with 1, or sample numbers with 0.004, are fine."""
     import numpy as np
 
-    from tactile_nlp.commands.track import time_unit_warning
+    from tactile_nlp.online.track_check import time_unit_warning
 
     seconds = 0.004 * np.arange(100)
     text = time_unit_warning(seconds, 0.004)
@@ -340,7 +340,7 @@ def test_a_missed_delay_target_is_said() -> None:
 
 
 def test_contacts_from_the_probe_are_said_to_be_read_as_logged(square_yaml) -> None:
-    from tactile_nlp.commands.track import contacts_note
+    from tactile_nlp.online.track_check import contacts_note
 
     assert contacts_note(load_problem(square_yaml)) is None
     probe = load_problem(square_yaml, ["estimation.mode=P", "estimation.contacts=probe"])
