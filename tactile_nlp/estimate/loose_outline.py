@@ -77,7 +77,8 @@ def apply(result: Any, mode: str, about: str = "") -> str | None:
     reason = loose_outline_reason(u.shape_normal_std, u.motion_drift_pct)
     if reason is not None:
         reason += f"; {about}" if about else ""
-        result.warnings.append(reason)
+        if reason not in result.warnings:  # applied twice (a record made again): said once
+            result.warnings.append(reason)
     return reason
 
 

@@ -49,6 +49,7 @@ def test_apply_warns_in_mode_ps_only() -> None:
     assert oc.apply(est, "P") is None and not est.warnings
     why = oc.apply(est, "PS")
     assert why is not None and est.warnings == [why]
+    assert oc.apply(est, "PS") == why and est.warnings == [why]  # again: said once
     est = SimpleNamespace(uncertainty=None, warnings=[])
     assert oc.apply(est, "PS") is None and not est.warnings
 
