@@ -18,9 +18,10 @@ from typing import Any
 import numpy as np
 
 # mm; the median posterior sd of the outline's control points along their normals above
-# which the log does not pin the outline down: between the engine hexagon's and triangle's
-# first 25 % of rows (2.6 mm, G 1.1-1.4 mm) and the engine hexagon's first 2,000 rows (4.2
-# to 6.8 mm, G 5.6-6.4 mm; results/short_outline_check.md), their geometric mean. Right
+# which the log does not pin the outline down: between the engine triangle's first 25 % of
+# rows (2.6 mm, G 1.1 mm: the largest of the exit-0 cases without it) and the engine
+# hexagon's first 2,000 rows (4.0 to 7.1 mm, G 5.6-6.4 mm; results/short_outline_check.md),
+# about their geometric mean (3.2). Right
 # estimates reach it too (a simulated triangle at 0.83 revolutions, G 0.20 mm: 4.8 mm), so
 # it warns, it does not fail
 OUTLINE_SD_LIMIT_MM = 3.3
