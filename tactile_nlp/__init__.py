@@ -14,8 +14,8 @@ __version__ = "0.1.0"
 
 __all__ = [
     "ContactLog", "Estimate", "PipelineError", "Problem", "Result", "Sample", "Tracker",
-    "TrackState", "Truth", "__version__", "load_log", "load_problem", "samples_of", "simulate",
-    "solve", "solve_estimate", "track",
+    "TrackState", "TrackerError", "Truth", "__version__", "load_log", "load_problem",
+    "samples_of", "simulate", "solve", "solve_estimate", "track",
 ]
 
 

@@ -39,13 +39,13 @@ from tactile_nlp.estimate import loose_outline
 from tactile_nlp.estimate.outcome import Estimate, PipelineError, Truth
 from tactile_nlp.estimate.pipeline import estimate, load_data, result_record, truth_of_log
 from tactile_nlp.online.replay import samples_of
-from tactile_nlp.online.tracker import Sample, TrackState
+from tactile_nlp.online.tracker import Sample, TrackerError, TrackState
 from tactile_nlp.online.tracker import Tracker as _Tracker
 
 __all__ = [
     "ContactLog", "Estimate", "PipelineError", "Problem", "Result", "Sample", "Tracker",
-    "TrackState", "Truth", "load_log", "load_problem", "samples_of", "simulate", "solve",
-    "solve_estimate", "track",
+    "TrackState", "TrackerError", "Truth", "load_log", "load_problem", "samples_of",
+    "simulate", "solve", "solve_estimate", "track",
 ]
 
 LIBRARY_LINES_SHOWN = False  # True: CasADi's own warning lines reach sys.stderr
@@ -106,6 +106,10 @@ def _data(problem: Problem, log: ContactLog | None, truth: Truth | None
         log, truth, _ = load_data(problem)
     elif truth is None:
         truth = truth_of_log(problem, log.true_pose)
+    elif len(truth.poses) != len(log):  # its rows are the log's: another's would be read
+        raise PipelineError(
+            f"truth: {len(truth.poses)} poses for a log of {len(log)} rows: the truth must be "
+            "the log's own (a pose per row, as tn.simulate returns them with their log)")
     return log, truth
 
 
@@ -141,7 +145,7 @@ def track(problem: Problem, log: ContactLog | None = None,
     solves the same log; mode PS), ``plausibility``, the data checks' and the start-up
     batch's loose-outline warnings. ``success`` is False, with the ``failure``, where the
     track is implausible, drifts from the batch or never ended its start-up (where
-    ``track`` exits 3); a window longer than the log is refused (TrackerError, where
+    ``track`` exits 3); a window longer than the log is refused (:class:`TrackerError`, where
     ``track`` exits 2), and the notes and warnings ``track`` says before the replay are the
     record's. ``truth`` (default: the log's own ``true_*`` columns, where it has them) is
     used for the metrics only."""

@@ -54,6 +54,12 @@ def test_a_given_log_brings_its_own_truth_columns_for_the_metrics(tmp_path: Path
     own = tn.solve(problem, read)
     assert own.G_mm is not None and own.metrics
     assert own.G_mm == pytest.approx(given.G_mm, rel=1e-6, abs=1e-9)
+    # another log's truth (other rows) is refused, not read as this log's
+    other = tn.simulate(tn.load_problem(ROOT / "problems" / "square.yaml",
+                                        tiny_overrides + ["data.simulate.steps=500"]))[1]
+    for call in (tn.solve, tn.track):
+        with pytest.raises(tn.PipelineError, match="500 poses for a log of 600 rows"):
+            call(problem, read, other)
     read.true_pose = None  # no truth columns: no metrics, and the same estimate
     bare = tn.solve(problem, read)
     assert bare.G_mm is None
@@ -64,11 +70,9 @@ def test_track_refuses_a_window_longer_than_the_log_as_the_command_does(tiny_ove
                                                                           ) -> None:
     """tn.track makes track's checks before the replay: a window longer than the log is
     the batch solve, refused (the command's exit 2) before any update."""
-    from tactile_nlp.online.tracker import TrackerError
-
     problem = tn.load_problem(ROOT / "problems" / "square.yaml",
                               tiny_overrides + ["online.window_knots=500"])
-    with pytest.raises(TrackerError, match="window of 500 knots is longer than the log"):
+    with pytest.raises(tn.TrackerError, match="window of 500 knots is longer than the log"):
         tn.track(problem)
 
 

@@ -328,7 +328,8 @@ class Scheduler:
         loose = [w for w in summary.get("warnings") or () if loose_outline.warned([w])]
         # why the case is no success, as solve's exit 3 says it (its status where none)
         failure = (str(summary.get("failure") or "").strip().splitlines() or
-                   [str(summary.get("status"))])[0][:300]
+                   [str(summary.get("status"))])[0]
+        failure = failure if len(failure) <= 300 else failure[:299] + "…"
         self.progress.line(
             f"{case.case_id}: {summary['status']}, {summary['iterations']} it, "
             f"G = {'n/a' if g is None else f'{g:.3f}'} mm"

@@ -56,7 +56,7 @@ class Column:
     name: str  # the row's key and the table.csv header
     header: str  # the table.md header ("": not in table.md)
     value: Callable[[CaseOutcome], Any]  # the value, from the case and its files
-    # summary.md: "mean" (mean ± std over converged cases), "first", "count" (the group's
+    # summary.md: "mean" (mean ± std over successful cases), "first", "count" (the group's
     # cases where it is true)
     summary: str = ""
     paper: bool = False  # a paper value: the column is left out when the sweep has none
@@ -199,9 +199,10 @@ def _table_md(sweep: Sweep, cols: list[Column], rows: list[dict]) -> str:
         "G: the paper's metric (Eq. 10, mm); Resnorm: final cost; time: build + guess + "
         "IPOPT wall time of the case (the shared, cached log simulation is excluded); "
         "IPOPT it: iterations summed over the case's solves (every stage; `solve`'s last "
-        "line gives the result's own); failed: raised or IPOPT did not converge; loose "
-        "outline: the estimate got `solve`'s warning that the log does not pin down the "
-        "outline (its posterior sd along the normals; empty in mode P).",
+        "line gives the result's own); failed: raised, or no success (IPOPT did not "
+        "converge, or a check failed: `solve`'s exit 3); loose outline: the estimate got "
+        "`solve`'s warning that the log does not pin down the outline (its posterior sd "
+        "along the normals; empty where not checked: mode P, no posterior).",
         "",
         _md_row([c.header for c in md_cols]),
         "|" + "|".join("---" for _ in md_cols) + "|",
@@ -244,10 +245,10 @@ def _summary_md(sweep: Sweep, cols: list[Column], rows: list[dict]) -> str:
     seeds = [k for k in sweep.matrix_keys if k in SEED_KEYS]
     title, how = (
         (f"aggregated over {', '.join(seeds)}",
-         "Mean ± sample std over the converged cases of each group.") if seeds else
+         "Mean ± sample std over the successful cases of each group (n ok).") if seeds else
         ("one case a group (no seed axis)",
          f"The matrix has no seed axis ({', '.join(SEED_KEYS)}), so each group is one case: "
-         "the mean is its value and the std 0 (a converged case), or empty."))
+         "the mean is its value and the std 0 (a successful case), or empty."))
     if counts:
         how += " " + "; ".join(f"n {c.header}: the group's cases with it" for c in counts) + "."
     lines = [
