@@ -67,7 +67,7 @@ def cmd_explore(args: argparse.Namespace) -> int:
         path_figure,
         progress_figure,
     )
-    from tactile_nlp.output.report import write_estimate_files
+    from tactile_nlp.output.report import RESULT_FILES, write_estimate_files
 
     t0 = time.perf_counter()
     try:
@@ -109,7 +109,7 @@ def cmd_explore(args: argparse.Namespace) -> int:
                            "budget_mm": args.budget_mm,
                            "travel_mm": out.sim.travel_mm, "decisions": len(out.decisions),
                            "warnings": out.warnings}
-    with staged_outputs(args.out, EXPLORE_FILES, last="result.json") as stage:
+    with staged_outputs(args.out, (*EXPLORE_FILES, *RESULT_FILES), last="result.json") as stage:
         save_csv(log, stage / "contacts.csv")
         write_exploration_csv(stage / "exploration.csv", out.decisions)
         where = ", engine" if args.world == "engine" else ""

@@ -215,13 +215,13 @@ def write_outputs(out: Path, rep: Any, history: list[dict[str, Any]], tracker: A
     (result.json last; :func:`tactile_nlp.base.fileio.staged_outputs`): an interrupted run
     replaces nothing, and a run without plots removes the previous run's figure."""
     from tactile_nlp.base.fileio import staged_outputs
+    from tactile_nlp.output.report import RESULT_FILES
 
-    with staged_outputs(out, TRACK_FILES, last="result.json") as stage:
+    with staged_outputs(out, RESULT_FILES, last="result.json") as stage:
         names = _write_track_files(stage, rep, history, tracker, result, truth, plots)
     return [Path(out) / n for n in names]
 
 
-TRACK_FILES = ("track.csv", "result.json", "track.png")  # what `track` writes
 
 
 def _write_track_files(out: Path, rep: Any, history: list[dict[str, Any]], tracker: Any,

@@ -9,8 +9,7 @@ from typing import Any
 import numpy as np
 
 from tactile_nlp.base.fileio import staged_outputs, write_json_atomic
-
-FILES = ("result.json", "shape.png", "poses")  # what a multi-log solve writes
+from tactile_nlp.output.report import RESULT_FILES
 
 
 def _closed(v: np.ndarray) -> np.ndarray:
@@ -62,7 +61,7 @@ def write_many(out: Path, info: dict[str, Any], result: Any, plots: bool = True)
     from tactile_nlp.estimate.metrics import to_frames
 
     names = []
-    with staged_outputs(out, FILES, last="result.json") as stage:
+    with staged_outputs(out, RESULT_FILES, last="result.json") as stage:
         (stage / "poses").mkdir()
         for i, (item, q) in enumerate(zip(result.logs, result.poses)):
             knots = item.data.knots

@@ -27,6 +27,14 @@ SIMULATION_FILES = ("contacts.csv", "contacts.png")  # what `simulate` writes
 FIGURES = ("initial_guess.png", "estimate.png", "instants.png")  # a solve's figures
 POSE_BANDS = "poses.png"  # the poses with 2-sigma bands (and their errors, with a truth)
 ESTIMATE_FILES = ("result.json", "poses.csv", *FIGURES, POSE_BANDS)  # what `solve` writes
+# every command's result files that are never a run's input (solve, --calibration-check,
+# track, a multi-log solve, explore): a run that writes a result.json removes those an
+# earlier run of any of them left (the tool's own, unchanged since: staged_outputs), so a
+# track into a solve's folder leaves no solve poses.csv beside its result.json. Not the
+# logs (contacts.csv): a folder's log may be what the run reads
+RESULT_FILES = (*ESTIMATE_FILES, "calibration_check.json", "track.csv", "track.png",
+                "shape.png", "poses", "exploration.csv", "exploration.png", "path.png",
+                "animation.gif", "animation.mp4")
 
 
 POSES_HEADER = "knot,t,x,y,theta,sample"  # units: see POSES_COLUMNS (docs/data.md)
@@ -89,7 +97,7 @@ def write_estimate(
     """result.json, poses.csv and (optionally) the paper's Fig. 2c/2d and Fig. 7, moved into
     ``out`` together (result.json last); the previous run's figures go when ``plots`` is
     off."""
-    with staged_outputs(out, ESTIMATE_FILES, last="result.json") as stage:
+    with staged_outputs(out, RESULT_FILES, last="result.json") as stage:
         names = write_estimate_files(stage, summary, result, log, truth, probe_radius, plots)
     return [out / name for name in names]
 

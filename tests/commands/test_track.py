@@ -383,3 +383,27 @@ def test_a_mode_p_import_is_tracked_with_its_pose_errors_band_and_notes(tmp_path
     assert len(with_band) == len(banded)
     np.testing.assert_allclose(with_band[-1].pose_sd,
                                [float(banded[-1][k]) for k in ("x_sd", "y_sd", "theta_sd")])
+
+
+def test_a_track_into_a_solves_folder_leaves_none_of_the_solves_files(square_yaml,
+                                                                       tiny_overrides,
+                                                                       tmp_path):
+    """One result in a folder: a track into a folder that holds a solve's result removes
+    the solve's poses.csv and figures (the tool's own, unchanged), and a solve after it
+    the track's files; the user's own file and the log stay."""
+    out = tmp_path / "out"
+    sets = [a for s in tiny_overrides for a in ("--set", s)]
+    assert main(["solve", str(square_yaml), "--out", str(out), *sets]) == EXIT_OK
+    assert (out / "poses.csv").is_file() and (out / "estimate.png").is_file()
+    (out / "my_notes.txt").write_text("mine")
+    code = main(["track", str(square_yaml), "--out", str(out), *sets,
+                 "--set", "online.window_knots=10"])
+    assert code in (EXIT_OK, EXIT_NOT_CONVERGED)
+    names = {p.name for p in out.iterdir() if not p.name.startswith(".")}
+    assert {"track.csv", "result.json", "my_notes.txt"} <= names
+    assert not names & {"poses.csv", "estimate.png", "instants.png", "poses.png",
+                        "initial_guess.png"}
+    assert main(["solve", str(square_yaml), "--out", str(out), "--no-plots", *sets]) == EXIT_OK
+    names = {p.name for p in out.iterdir() if not p.name.startswith(".")}
+    assert "poses.csv" in names and "my_notes.txt" in names
+    assert not names & {"track.csv", "track.png"}
