@@ -17,7 +17,7 @@ from pathlib import Path
 from typing import Any
 
 from tactile_nlp.base.fileio import check_output_dir, exclusive_lock
-from tactile_nlp.commands.common import add_out_arg
+from tactile_nlp.commands.common import EXIT_CODES_HELP, add_out_arg
 from tactile_nlp.config.yaml_io import ProblemError
 from tactile_nlp.sweep.figures import write_figures
 from tactile_nlp.sweep.runner import make_executor, run_sweep
@@ -40,6 +40,16 @@ def _workers(text: str) -> int:
     return n
 
 
+# a sweep keeps each case as it ends (that is how a rerun resumes): its interrupt differs
+SWEEP_EXIT_CODES_HELP = EXIT_CODES_HELP.replace(
+    "  130  interrupted (SIGINT, Ctrl-C); nothing in --out is replaced\n"
+    "  143  terminated (SIGTERM); nothing in --out is replaced",
+    "  130  interrupted (SIGINT, Ctrl-C): the cases that ended are kept (a rerun resumes;\n"
+    "       with --force they replace the earlier ones), a case in flight keeps its\n"
+    "       earlier result, and the tables are written of what the folder then holds\n"
+    "  143  terminated (SIGTERM): the same")
+
+
 def register(subparsers: Any) -> None:
     """Add the ``sweep`` sub-command."""
     p = subparsers.add_parser(
@@ -49,6 +59,7 @@ def register(subparsers: Any) -> None:
         "parallel worker processes (or on a Dask cluster), write OUT/cases/<id>/result.json, "
         "OUT/table.csv, OUT/table.md, OUT/summary.md and figures. Resumable: finished cases "
         "with unchanged settings are skipped. Exit code 3 if any case failed.",
+        epilog=SWEEP_EXIT_CODES_HELP,
     )
     p.add_argument("sweep", type=Path, help="sweep YAML file")
     add_out_arg(p)

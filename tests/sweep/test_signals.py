@@ -114,3 +114,15 @@ def test_a_second_sweep_into_the_same_folder_is_refused(cli_run, two_cases, tmp_
     assert run.finish()[0] == 130
     with exclusive_lock(out / ".logs" / "sweep.lock"):  # it went with the process
         pass
+
+
+def test_the_sweeps_help_says_what_an_interrupt_keeps(capsys):
+    """The tables written and the finished cases kept on a signal (the test above) are
+    what `sweep --help` says, not the other commands' 'nothing in --out is replaced'."""
+    from tactile_nlp.cli import main
+
+    with pytest.raises(SystemExit):
+        main(["sweep", "--help"])
+    text = capsys.readouterr().out
+    assert "the cases that ended are kept" in text and "tables are written" in text
+    assert "nothing in --out is replaced" not in text
