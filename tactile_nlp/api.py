@@ -150,7 +150,7 @@ def track(problem: Problem, log: ContactLog | None = None,
     record's. ``truth`` (default: the log's own ``true_*`` columns, where it has them) is
     used for the metrics only."""
     from tactile_nlp.online.replay import replay
-    from tactile_nlp.online.track_check import replay_data_warnings, replay_preamble, track_result
+    from tactile_nlp.online.track_check import replay_preamble, track_result
 
     t0 = time.perf_counter()
     log, truth = _data(problem, log, truth)
@@ -158,5 +158,4 @@ def track(problem: Problem, log: ContactLog | None = None,
     tracker = _Tracker(problem)
     rep = replay(tracker, log)
     return track_result(problem, tracker, rep, truth, log, force=log.force,
-                        data_warnings=said.warnings + replay_data_warnings(problem, log),
-                        notes=said.notes, started=t0)
+                        data_warnings=said.warnings, notes=said.notes, started=t0)

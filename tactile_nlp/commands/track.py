@@ -53,7 +53,7 @@ def cmd_track(args: argparse.Namespace) -> int:
     from tactile_nlp.config.problem import load_problem
     from tactile_nlp.estimate.pipeline import load_data
     from tactile_nlp.online.replay import replay
-    from tactile_nlp.online.track_check import replay_data_warnings, replay_preamble
+    from tactile_nlp.online.track_check import replay_preamble
     from tactile_nlp.online.tracker import Tracker, TrackerError
 
     t_start = time.perf_counter()
@@ -73,8 +73,6 @@ def cmd_track(args: argparse.Namespace) -> int:
     said = replay_preamble(problem, log)
     for n in said.notes:
         _log(f"note: {n}")
-    # said with the result's warnings at the end, and kept in result.json
-    data_warnings = said.warnings + replay_data_warnings(problem, log)
     n_knots = said.n_knots
     tracker = Tracker(problem, compiled=compiled)
     _log(f"{problem.name}: tracking {len(log)} samples ({n_knots} knots) with a window of "
@@ -84,8 +82,9 @@ def cmd_track(args: argparse.Namespace) -> int:
     rep = replay(tracker, log, realtime=args.realtime,
                  observe=_observer(tracker, truth, history, n_knots, len(log)))
     # the notes said above, kept in result.json's notes as well
+    # its warnings said with the result's at the end, and kept in result.json
     return _finish(args, problem, tracker, rep, truth, history, t_start, "replay",
-                   data_warnings, force=log.force, log=log, notes=said.notes)
+                   said.warnings, force=log.force, log=log, notes=said.notes)
 
 
 def _observer(tracker: Any, truth: Any, history: list[dict[str, Any]], n_knots: int | None,
@@ -220,8 +219,6 @@ def write_outputs(out: Path, rep: Any, history: list[dict[str, Any]], tracker: A
     with staged_outputs(out, RESULT_FILES, last="result.json") as stage:
         names = _write_track_files(stage, rep, history, tracker, result, truth, plots)
     return [Path(out) / n for n in names]
-
-
 
 
 def _write_track_files(out: Path, rep: Any, history: list[dict[str, Any]], tracker: Any,

@@ -250,7 +250,6 @@ def contacts_note(problem: Problem) -> str | None:
             "log's contacts and normals as measured (fixed contacts)")
 
 
-
 # a sample period outside this range (s) is most likely online.time_unit_s misread
 PLAUSIBLE_PERIOD_S = (1e-4, 10.0)
 
@@ -276,7 +275,8 @@ def time_unit_warning(t: Any, unit_s: float) -> str | None:
 
 @dataclass
 class ReplayPreamble:
-    """What a replay says before it starts (notes, warnings), and the log's knots."""
+    """What a replay says of its log before it starts (notes; warnings, kept with the
+    result's), and the log's knots."""
 
     notes: list[str]
     warnings: list[str]
@@ -287,7 +287,8 @@ def replay_preamble(problem: Problem, log: ContactLog) -> ReplayPreamble:
     """The checks ``tactile-nlp track`` and :func:`tactile_nlp.track` make of a log before
     replaying it: a window longer than the log is refused (TrackerError: that is the batch
     solve); notes where the log's truth gives no metrics or the contacts are read as
-    measured; a warning where ``online.time_unit_s`` gives an implausible sample period."""
+    measured; warnings where ``online.time_unit_s`` gives an implausible sample period and
+    where the data checks find something (:func:`replay_data_warnings`)."""
     from tactile_nlp.estimate.pipeline import no_truth_note
 
     est, online = problem.estimation, problem.online
@@ -300,7 +301,8 @@ def replay_preamble(problem: Problem, log: ContactLog) -> ReplayPreamble:
     notes = [n.removeprefix("note: ") for n in (no_truth_note(problem, log),
                                                 contacts_note(problem)) if n]
     unit = time_unit_warning(log.t, online.time_unit_s)
-    return ReplayPreamble(notes, [unit] if unit else [], n_knots)
+    return ReplayPreamble(notes, [unit] * bool(unit) + replay_data_warnings(problem, log),
+                          n_knots)
 
 
 def replay_data_warnings(problem: Problem, log: ContactLog) -> list[str]:
