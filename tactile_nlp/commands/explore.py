@@ -20,9 +20,9 @@ from tactile_nlp.commands.common import (
     say_outcome,
 )
 from tactile_nlp.commands.common import log as say
+from tactile_nlp.output.report import EXPLORE_RESULT_FILES, RESULT_FILES
 
-EXPLORE_FILES = ("contacts.csv", "exploration.csv", "exploration.png", "path.png",
-                 "animation.gif", "animation.mp4")
+EXPLORE_FILES = ("contacts.csv", *EXPLORE_RESULT_FILES)  # besides the batch solve's
 CSV_COLUMNS = ("decision", "travel_mm", "G_mm", "shape_std_mm", "action", "decide_ms",
                "estimate_s", "rows", "converged")
 
@@ -67,7 +67,7 @@ def cmd_explore(args: argparse.Namespace) -> int:
         path_figure,
         progress_figure,
     )
-    from tactile_nlp.output.report import RESULT_FILES, write_estimate_files
+    from tactile_nlp.output.report import write_estimate_files
 
     t0 = time.perf_counter()
     try:
@@ -109,7 +109,7 @@ def cmd_explore(args: argparse.Namespace) -> int:
                            "budget_mm": args.budget_mm,
                            "travel_mm": out.sim.travel_mm, "decisions": len(out.decisions),
                            "warnings": out.warnings}
-    with staged_outputs(args.out, (*EXPLORE_FILES, *RESULT_FILES), last="result.json") as stage:
+    with staged_outputs(args.out, ("contacts.csv", *RESULT_FILES), last="result.json") as stage:
         save_csv(log, stage / "contacts.csv")
         write_exploration_csv(stage / "exploration.csv", out.decisions)
         where = ", engine" if args.world == "engine" else ""

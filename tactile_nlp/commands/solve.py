@@ -179,6 +179,7 @@ def _calibration_check(problem: Any, log: Any, out: Path) -> None:
     outlines in units of their bands, write OUT/calibration_check.json."""
     from tactile_nlp.base.fileio import write_json_atomic
     from tactile_nlp.estimate.calibration_check import calibration_check
+    from tactile_nlp.output.report import CALIBRATION_CHECK
 
     say(f"{problem.name}: calibration check (two overlapping parts of the log) ...")
     try:
@@ -186,7 +187,7 @@ def _calibration_check(problem: Any, log: Any, out: Path) -> None:
     except ValueError as e:
         say(f"calibration check not done: {e}")
         return
-    path = Path(out) / "calibration_check.json"
+    path = Path(out) / CALIBRATION_CHECK
     write_json_atomic(path, c.as_dict(), indent=2)
     for line in c.part_lines():
         say(f"calibration check: {line}")

@@ -27,14 +27,18 @@ SIMULATION_FILES = ("contacts.csv", "contacts.png")  # what `simulate` writes
 FIGURES = ("initial_guess.png", "estimate.png", "instants.png")  # a solve's figures
 POSE_BANDS = "poses.png"  # the poses with 2-sigma bands (and their errors, with a truth)
 ESTIMATE_FILES = ("result.json", "poses.csv", *FIGURES, POSE_BANDS)  # what `solve` writes
-# every command's result files that are never a run's input (solve, --calibration-check,
-# track, a multi-log solve, explore): a run that writes a result.json removes those an
-# earlier run of any of them left (the tool's own, unchanged since: staged_outputs), so a
-# track into a solve's folder leaves no solve poses.csv beside its result.json. Not the
-# logs (contacts.csv): a folder's log may be what the run reads
-RESULT_FILES = (*ESTIMATE_FILES, "calibration_check.json", "track.csv", "track.png",
-                "shape.png", "poses", "exploration.csv", "exploration.png", "path.png",
-                "animation.gif", "animation.mp4")
+# what `solve --calibration-check` adds, after the result (written apart, not recorded as
+# the tool's: a later run leaves it)
+CALIBRATION_CHECK = "calibration_check.json"
+TRACK_FILES = ("track.csv", "track.png")  # what `track` writes beside result.json
+PUSHES_FILES = ("shape.png", "poses")  # ... a solve of several logs (data.logs)
+EXPLORE_RESULT_FILES = ("exploration.csv", "exploration.png", "path.png", "animation.gif",
+                        "animation.mp4")  # ... `explore`, besides its log and the solve's
+# every command's result files that are never a run's input: a run that writes a
+# result.json removes those an earlier run of any of them left (the tool's own, unchanged
+# since: staged_outputs), so a track into a solve's folder leaves no solve poses.csv beside
+# its result.json. Not the logs (contacts.csv): a folder's log may be what the run reads
+RESULT_FILES = (*ESTIMATE_FILES, *TRACK_FILES, *PUSHES_FILES, *EXPLORE_RESULT_FILES)
 
 
 POSES_HEADER = "knot,t,x,y,theta,sample"  # units: see POSES_COLUMNS (docs/data.md)
